@@ -230,6 +230,7 @@ class Scene:
         would recompute the pose from ``qpos0``, so it is cleared.
         """
         m, eq = self.model, self.grasp_equality(side)
+        mujoco.mj_kinematics(m, data)  # after mj_step, xpos still holds the pre-step pose
         b1, b2 = m.eq_obj1id[eq], m.eq_obj2id[eq]
         rot1 = data.xmat[b1].reshape(3, 3)
         q1_inv, rel = np.empty(4), np.empty(4)
@@ -420,7 +421,9 @@ def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None
     _add_table(spec, table, robot)
     model = spec.compile()
     srdf = robots / robot.string("robot.srdf")
-    posture = reference_posture(srdf, robot.string("robot.reference_posture"))
+    named = reference_posture(srdf, robot.string("robot.reference_posture"))
+    # Joints the SRDF leaves out (the grippers) stay at 0, Pinocchio's neutral.
+    posture = {n: named.get(n, 0.0) for n in hinges}
     geom = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("floor",)}
     soles = {s: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}_sole_box") for s in SIDES}
     return Scene(model, robot, table, posture, hinges, geom["floor"], soles)

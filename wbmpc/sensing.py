@@ -20,6 +20,7 @@ Conventions, stated once (SI units):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -64,8 +65,15 @@ class ZmpMeasurement:
 
 
 def _planar_pose(xpos: np.ndarray, xmat: np.ndarray) -> Pose2D:
-    rot = xmat.reshape(3, 3)
-    return Pose2D(float(xpos[0]), float(xpos[1]), float(np.arctan2(rot[1, 0], rot[0, 0])))
+    """Position and yaw of a frame (``xmat`` row-major 9-vector)."""
+    return Pose2D(float(xpos[0]), float(xpos[1]), math.atan2(float(xmat[3]), float(xmat[0])))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~10x more on one pair)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 class Sensors:
@@ -98,10 +106,12 @@ class Sensors:
         )
 
     def sole(self, data: mujoco.MjData, side: Side) -> SoleMeasurement:
-        w = self.sole_wrench(data, side)
-        fz = float(w.force[2])
+        sensed = data.sensordata
+        force, torque = sensed[self._force[side, "sole"]], sensed[self._torque[side, "sole"]]
+        fz = -float(force[2])  # contact force = minus the sensor reading
         if fz > CONTACT_FORCE_MIN:
-            local = np.array([-w.torque[1] / fz, w.torque[0] / fz])
+            tau_x, tau_y = -float(torque[0]), -float(torque[1])
+            local = np.array([-tau_y / fz, tau_x / fz])
         else:
             local = np.full(2, np.nan)
         site = self._sole_site[side]
@@ -116,14 +126,18 @@ class Sensors:
         (the planned footstep), else the measured one.
         """
         soles = {s: self.sole(data, s) for s in SIDES}
-        total, weighted = 0.0, np.zeros(2)
+        total = px = py = 0.0
         for side, sole in soles.items():
             if not sole.in_contact:
                 continue
             frame = sole_frames[side] if sole_frames is not None else sole.pose
-            weighted += sole.normal_force * frame.transform_points([sole.zmp_local])[0]
-            total += sole.normal_force
-        zmp = weighted / total if total > 0.0 else np.full(2, np.nan)
+            cos, sin = math.cos(frame.yaw), math.sin(frame.yaw)
+            lx, ly = float(sole.zmp_local[0]), float(sole.zmp_local[1])
+            f = sole.normal_force
+            px += f * (frame.x + cos * lx - sin * ly)
+            py += f * (frame.y + sin * lx + cos * ly)
+            total += f
+        zmp = np.array([px / total, py / total]) if total > 0.0 else np.full(2, np.nan)
         return ZmpMeasurement(zmp, total, soles)
 
     def contact_zmp(self, data: mujoco.MjData) -> FloatArray:
@@ -186,8 +200,8 @@ class Sensors:
         force = -f_parent - weight
         torque = (
             -tau_parent
-            - np.cross(data.site_xpos[site] - hand, f_parent)
-            - np.cross(data.subtree_com[body] - hand, weight)
+            - _cross(data.site_xpos[site] - hand, f_parent)
+            - _cross(data.subtree_com[body] - hand, weight)
         )
         return Wrench(force, torque)
 

@@ -1,0 +1,162 @@
+"""The MuJoCo scene: compiles, maps to Pinocchio by name, the table obeys f = c v + b, welds."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbmpc.config import ModelFile
+from wbmpc.errors import InvalidProblemError, ModelFileError
+from wbmpc.footsteps import SIDES
+from wbmpc.scene import Scene, TableConfig, build_scene, example_robot_data_dir
+
+OBJ = mujoco.mjtObj
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return build_scene()
+
+
+@pytest.fixture(scope="module")
+def pinocchio_model() -> pin.Model:
+    robot = ModelFile.load("talos")
+    urdf = example_robot_data_dir() / robot.string("robot.urdf")
+    return pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+
+
+def test_model_compiles_with_the_documented_parts(scene: Scene) -> None:
+    m = scene.model
+    assert m.opt.timestep == pytest.approx(0.002)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert m.nu == len(scene.hinge_names) == 32
+    assert m.body_subtreemass[scene.id(OBJ.mjOBJ_BODY, "base_link")] == pytest.approx(90.272, 1e-4)
+    for side in SIDES:
+        for name in (f"{side}_sole_force", f"{side}_sole_torque", f"{side}_wrist_force"):
+            assert m.sensor_dim[scene.id(OBJ.mjOBJ_SENSOR, name)] == 3
+        assert not m.eq_active0[scene.grasp_equality(side)]
+    # The wrist servo can hold 30 N m, not the URDF's 3 N m.
+    wrist = scene.id(OBJ.mjOBJ_ACTUATOR, "arm_left_5_joint")
+    assert m.actuator_forcerange[wrist].tolist() == [-30.0, 30.0]
+    table = scene.id(OBJ.mjOBJ_BODY, "table")
+    assert m.body_subtreemass[table] == pytest.approx(20.0 + 55.0 + 2 * 0.2)
+
+
+def test_reference_posture_matches_pinocchio(scene: Scene, pinocchio_model: pin.Model) -> None:
+    robot = ModelFile.load("talos")
+    pin.loadReferenceConfigurations(
+        pinocchio_model, str(example_robot_data_dir() / robot.string("robot.srdf"))
+    )
+    q_ref = pinocchio_model.referenceConfigurations["half_sitting"]
+    jmap = scene.joint_map(list(pinocchio_model.names)[2:])
+    expected = [scene.half_sitting[n] for n in jmap.names]
+    np.testing.assert_allclose(q_ref[7:], expected, atol=1e-12)
+
+
+def test_joint_map_matches_pinocchio_kinematics(scene: Scene, pinocchio_model: pin.Model) -> None:
+    """Same q (and v) through the map: sole and hand frames agree in pose and velocity."""
+    m, pm = scene.model, pinocchio_model
+    pd, d = pm.createData(), mujoco.MjData(m)
+    jmap = scene.joint_map(list(pm.names)[2:])
+    rng = np.random.default_rng(3)
+    q = pin.randomConfiguration(pm, np.r_[-np.ones(7), pm.lowerPositionLimit[7:]],
+                                np.r_[np.ones(7), pm.upperPositionLimit[7:]])  # fmt: skip
+    v = rng.normal(size=pm.nv)
+    jmap.to_mujoco(q, d.qpos)
+    d.qvel[0:3] = pin.Quaternion(q[3:7]).toRotationMatrix() @ v[0:3]  # MuJoCo: world frame
+    d.qvel[3:6] = v[3:6]
+    d.qvel[jmap.dof_index] = v[6:]
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(jmap.from_mujoco(d.qpos), q, atol=1e-12)
+    np.testing.assert_allclose(jmap.velocity_from_mujoco(d.qpos, d.qvel), v, atol=1e-12)
+    pin.forwardKinematics(pm, pd, q, v)
+    pin.updateFramePlacements(pm, pd)
+    twist = np.empty(6)
+    for side in SIDES:
+        for frame, site in ((f"{side}_sole_link", f"{side}_sole"),
+                            (f"gripper_{side}_joint", f"{side}_hand")):  # fmt: skip
+            fid, sid = pm.getFrameId(frame), scene.id(OBJ.mjOBJ_SITE, site)
+            np.testing.assert_allclose(d.site_xpos[sid], pd.oMf[fid].translation, atol=1e-9)
+            world = pin.getFrameVelocity(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED)
+            mujoco.mj_objectVelocity(m, d, OBJ.mjOBJ_SITE, sid, twist, 0)
+            np.testing.assert_allclose(twist[3:], world.linear, atol=1e-9)
+        sole = pm.getFrameId(f"{side}_sole_link")
+        rot = d.site_xmat[scene.id(OBJ.mjOBJ_SITE, f"{side}_sole")].reshape(3, 3)
+        np.testing.assert_allclose(rot, pd.oMf[sole].rotation, atol=1e-9)
+
+
+def test_joint_map_rejects_foreign_names(scene: Scene) -> None:
+    with pytest.raises(InvalidProblemError, match="not_a_joint"):
+        scene.joint_map([*scene.hinge_names[1:], "not_a_joint"])
+
+
+def test_table_reproduces_viscous_plus_coulomb_force(scene: Scene) -> None:
+    """Constant push F until steady: the least-squares fit of F = c v + b sign(v) (Eq. 8)."""
+    m, d = scene.model, mujoco.MjData(scene.model)
+    table = scene.id(OBJ.mjOBJ_BODY, "table")
+    dofs = [m.jnt_dofadr[scene.id(OBJ.mjOBJ_JOINT, f"table_{a}")] for a in ("x", "y", "yaw")]
+    c, b = scene.table.damping, scene.table.frictionloss
+    for axis, pushes in ((0, (40.0, 70.0, -55.0)), (2, (14.0, -20.0))):
+        speeds = []
+        for push in pushes:
+            scene.reset_half_sitting(d)
+            # x: a force at the CoM; yaw: a torque about the vertical through the centre.
+            d.xfrc_applied[table, 0 if axis == 0 else 5] = push
+            for _ in range(int(2.5 / m.opt.timestep)):  # 5 time constants M / c
+                mujoco.mj_step(m, d)
+            speeds.append(d.qvel[dofs[axis]])
+        a = np.column_stack([speeds, np.sign(speeds)])
+        fit_c, fit_b = np.linalg.lstsq(a, pushes, rcond=None)[0]
+        assert fit_c == pytest.approx(c[axis], rel=0.05)
+        assert fit_b == pytest.approx(b[axis], rel=0.05)
+        assert d.qvel[dofs[1]] == pytest.approx(0.0, abs=1e-6)  # no cross-axis motion
+
+
+def test_weld_engages_and_releases_without_jump(scene: Scene) -> None:
+    m, d = scene.model, mujoco.MjData(scene.model)
+    scene.reset_half_sitting(d)
+    for _ in range(100):
+        mujoco.mj_step(m, d)
+    hand = scene.id(OBJ.mjOBJ_BODY, "gripper_left_base_link")
+    handle = scene.id(OBJ.mjOBJ_BODY, "table_handle_left")
+
+    def relative() -> np.ndarray:
+        return d.xmat[hand].reshape(3, 3).T @ (d.xpos[handle] - d.xpos[hand])
+
+    scene.engage_grasp(d, "left")
+    start, table_start = relative(), d.qpos[-3:].copy()
+    mujoco.mj_forward(m, d)
+    rows = (d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (
+        d.efc_id == scene.grasp_equality("left")
+    )
+    assert rows.sum() == 6
+    np.testing.assert_allclose(d.efc_pos[rows], 0.0, atol=1e-12)  # welded where it stands
+    for _ in range(100):
+        mujoco.mj_step(m, d)
+    mujoco.mj_kinematics(m, d)
+    assert np.linalg.norm(relative() - start) < 1e-4
+    assert np.abs(d.qpos[-3:] - table_start).max() < 1e-3
+    scene.release_grasp(d, "left")
+    for _ in range(100):
+        mujoco.mj_step(m, d)
+    assert not d.eq_active[scene.grasp_equality("left")]
+    assert np.abs(d.qvel[-3:]).max() < 1e-3  # released table at rest
+    # Pulling the released table moves it away from the hand.
+    d.xfrc_applied[scene.id(OBJ.mjOBJ_BODY, "table")] = (60.0, 0, 0, 0, 0, 0)
+    for _ in range(250):
+        mujoco.mj_step(m, d)
+    mujoco.mj_kinematics(m, d)
+    assert np.linalg.norm(relative() - start) > 0.02
+
+
+def test_table_config_is_validated() -> None:
+    assert TableConfig.load(load_mass=0.0).load_mass == 0.0
+    with pytest.raises(InvalidProblemError, match="load_mass"):
+        TableConfig.load(load_mass=120.0)
+    with pytest.raises(InvalidProblemError, match="damping"):
+        TableConfig.load(damping=(-1.0, 0.0, 0.0))
+    with pytest.raises(ModelFileError, match="not found"):
+        TableConfig.load("no_such_table")
