@@ -1,0 +1,304 @@
+"""Joint trajectories over the planning horizon, and their validation (paper Sec. IV-V).
+
+From a :class:`~wbmpc.footsteps.FootstepPlan` (soles), a :class:`TorsoReference`
+(centre of mass and torso yaw from the torso layer) and, while grasping, an
+:class:`ObjectTrajectory` with a :class:`Grasp` (hands rigid to the object),
+:func:`solve_horizon` produces ``q(t_k)`` at ``t_k = t_0 + k T`` over the
+horizon (default 2 s at ``T`` = ``wholebody_ik.horizon_period``). Each sample
+starts from the previous one and runs up to ``iterations_per_sample`` IK
+steps, all within the velocity limits over one period, so that
+``|q_{k+1} - q_k| <= v_max T`` holds joint by joint.
+
+A trajectory is used only once validated (paper: "implemented immediately
+after they are generated and validated"): joint position and velocity limits,
+and task residuals under the tolerances of the model file. Sample 0 is the
+given initial state and is checked for limits only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.errors import InvalidProblemError, WbmpcError
+from wbmpc.footsteps import FootstepPlan
+from wbmpc.geometry import FloatArray
+from wbmpc.wholebody_ik import IKTargets, TaskResiduals, WholeBodyIK, sole_pose
+
+
+class InvalidTrajectoryError(WbmpcError):
+    """A horizon failed validation; ``reasons`` says why, ``solution`` keeps it."""
+
+    def __init__(self, reasons: tuple[str, ...], solution: HorizonSolution | None = None):
+        self.reasons = tuple(reasons)
+        self.solution = solution
+        super().__init__("invalid joint trajectory: " + "; ".join(self.reasons))
+
+
+def _check_times(name: str, times: FloatArray) -> FloatArray:
+    times = np.asarray(times, dtype=float)
+    if times.ndim != 1 or times.size < 1 or not np.all(np.isfinite(times)):
+        raise InvalidProblemError(name, "expected a finite 1-D array of times")
+    if np.any(np.diff(times) <= 0.0):
+        raise InvalidProblemError(name, "times must increase strictly")
+    return times
+
+
+def _interp(times: FloatArray, values: FloatArray, t: float) -> FloatArray:
+    """Linear interpolation of rows of ``values``, held constant outside ``times``."""
+    if values.ndim == 1:
+        return np.interp(t, times, values)
+    return np.array([np.interp(t, times, values[:, i]) for i in range(values.shape[1])])
+
+
+@dataclass(frozen=True)
+class TorsoReference:
+    """What the IK takes from the torso layer, sampled at ``times`` (s).
+
+    Attributes:
+        com: (n, 3) whole-body CoM in the world (m): the point mass p_r.
+        yaw: (n,) heading of the upright torso (rad), the yaw of p_R.
+    """
+
+    times: FloatArray
+    com: FloatArray
+    yaw: FloatArray
+
+    def __post_init__(self) -> None:
+        times = _check_times("torso.times", self.times)
+        com = np.asarray(self.com, dtype=float)
+        yaw = np.unwrap(np.asarray(self.yaw, dtype=float))
+        if com.shape != (times.size, 3) or not np.all(np.isfinite(com)):
+            raise InvalidProblemError("torso.com", f"expected finite ({times.size}, 3)")
+        if yaw.shape != times.shape or not np.all(np.isfinite(yaw)):
+            raise InvalidProblemError("torso.yaw", f"expected finite ({times.size},)")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "com", com)
+        object.__setattr__(self, "yaw", yaw)
+
+    def at(self, t: float) -> tuple[FloatArray, float]:
+        return _interp(self.times, self.com, t), float(np.interp(t, self.times, self.yaw))
+
+
+@dataclass(frozen=True)
+class ObjectTrajectory:
+    """Planar object frame ``(x, y, yaw)`` at ``times`` (m, rad), at a fixed ``height`` (m)."""
+
+    times: FloatArray
+    poses: FloatArray
+    height: float
+
+    def __post_init__(self) -> None:
+        times = _check_times("object.times", self.times)
+        poses = np.array(self.poses, dtype=float)
+        if poses.shape != (times.size, 3) or not np.all(np.isfinite(poses)):
+            raise InvalidProblemError("object.poses", f"expected finite ({times.size}, 3)")
+        poses[:, 2] = np.unwrap(poses[:, 2])
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "poses", poses)
+
+    def at(self, t: float) -> FloatArray:
+        """4x4 world pose of the object frame at ``t``."""
+        x, y, yaw = _interp(self.times, self.poses, t)
+        out = np.eye(4)
+        out[:3, :3] = pin.utils.rotate("z", yaw)
+        out[:3, 3] = (x, y, self.height)
+        return out
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """Hand poses in the object frame (4x4), fixed when the hands close (Sec. V)."""
+
+    left: FloatArray
+    right: FloatArray
+
+    @classmethod
+    def at(cls, ik: WholeBodyIK, q: FloatArray, object_pose: FloatArray) -> Grasp:
+        """The grasp that holds the hands where they are at ``q``."""
+        kin = ik.kinematics(q)
+        inverse = pin.SE3(np.asarray(object_pose, dtype=float)).inverse()
+        return cls(
+            *((inverse * kin.placements[f"{side}_hand"]).homogeneous for side in ("left", "right"))
+        )
+
+    def hands(self, object_pose: FloatArray) -> tuple[FloatArray, FloatArray]:
+        return object_pose @ self.left, object_pose @ self.right
+
+
+def targets_at(
+    plan: FootstepPlan,
+    torso: TorsoReference,
+    t: float,
+    grasp: Grasp | None = None,
+    obj: ObjectTrajectory | None = None,
+) -> IKTargets:
+    """IK targets at time ``t`` (s): soles from the plan, CoM and yaw from the
+    torso layer, hands from the object and the grasp (if both are given)."""
+    if (grasp is None) != (obj is None):
+        raise InvalidProblemError("grasp", "a grasp needs an object trajectory and vice versa")
+    feet = plan.feet_at(t)
+    com, yaw = torso.at(t)
+    hands = grasp.hands(obj.at(t)) if grasp is not None else (None, None)
+    return IKTargets(
+        left_sole=sole_pose(feet.left, feet.left_height),
+        right_sole=sole_pose(feet.right, feet.right_height),
+        left_contact=feet.left_contact,
+        right_contact=feet.right_contact,
+        com=com,
+        torso_yaw=yaw,
+        left_hand=hands[0],
+        right_hand=hands[1],
+    )
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Configurations ``q`` (n, nq) at uniformly spaced ``times`` (n,) (s)."""
+
+    times: FloatArray
+    q: FloatArray
+
+    @property
+    def period(self) -> float:
+        return float(self.times[1] - self.times[0]) if self.times.size > 1 else 0.0
+
+    def displacements(self, model: pin.Model) -> FloatArray:
+        """(n-1, nv) tangent steps ``q_{k+1} ⊖ q_k``."""
+        return np.array(
+            [pin.difference(model, a, b) for a, b in zip(self.q[:-1], self.q[1:], strict=True)]
+        )
+
+    def at(self, model: pin.Model, t: float) -> FloatArray:
+        """Configuration at ``t``, interpolated on the manifold (held outside)."""
+        if t <= self.times[0]:
+            return self.q[0].copy()
+        if t >= self.times[-1]:
+            return self.q[-1].copy()
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        s = (t - self.times[k]) / (self.times[k + 1] - self.times[k])
+        return pin.interpolate(model, self.q[k], self.q[k + 1], s)
+
+
+@dataclass(frozen=True)
+class ResidualTrace:
+    """Task residuals per sample, one (n,) array per :class:`TaskResiduals` field."""
+
+    stance: FloatArray
+    swing_position: FloatArray
+    swing_orientation: FloatArray
+    hand_position: FloatArray
+    hand_orientation: FloatArray
+    com_horizontal: FloatArray
+    com_vertical: FloatArray
+    torso_orientation: FloatArray
+
+    @classmethod
+    def stack(cls, rows: list[TaskResiduals]) -> ResidualTrace:
+        return cls(
+            **{f.name: np.array([getattr(r, f.name) for r in rows]) for f in fields(TaskResiduals)}
+        )
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """``valid`` and, when not, one reason per violated check."""
+
+    valid: bool
+    reasons: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class HorizonSolution:
+    """A joint trajectory, its task residuals, IK steps per sample and its validation."""
+
+    trajectory: JointTrajectory
+    residuals: ResidualTrace
+    iterations: FloatArray
+    report: ValidationReport
+
+    def require_valid(self) -> HorizonSolution:
+        """``self`` if valid, else raise :class:`InvalidTrajectoryError`."""
+        if not self.report.valid:
+            raise InvalidTrajectoryError(self.report.reasons, self)
+        return self
+
+
+def solve_horizon(
+    ik: WholeBodyIK,
+    q0: FloatArray,
+    plan: FootstepPlan,
+    torso: TorsoReference,
+    start_time: float,
+    grasp: Grasp | None = None,
+    obj: ObjectTrajectory | None = None,
+    duration: float | None = None,
+    period: float | None = None,
+) -> HorizonSolution:
+    """Joint trajectory from ``q0`` at ``start_time`` over ``duration`` (s).
+
+    ``duration`` and ``period`` default to the model file's horizon. The
+    result is validated (:func:`validate`) but returned even when invalid:
+    call :meth:`HorizonSolution.require_valid` to reject it.
+    """
+    settings = ik.settings
+    duration = settings.horizon_duration if duration is None else duration
+    period = settings.horizon_period if period is None else period
+    if not (period > 0.0 and duration >= period):
+        raise InvalidProblemError(
+            "period", f"need 0 < period <= duration, got {period}, {duration}"
+        )
+    count = round(duration / period) + 1
+    times = start_time + period * np.arange(count)
+    q = np.array(q0, dtype=float)
+    configurations = [q]
+    residuals = [ik.residuals(ik.kinematics(q), targets_at(plan, torso, times[0], grasp, obj))]
+    iterations = [0]
+    for t in times[1:]:
+        targets = targets_at(plan, torso, float(t), grasp, obj)
+        q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)
+        configurations.append(q)
+        residuals.append(residual)
+        iterations.append(steps)
+    trajectory = JointTrajectory(times, np.array(configurations))
+    trace = ResidualTrace.stack(residuals)
+    return HorizonSolution(trajectory, trace, np.array(iterations), validate(ik, trajectory, trace))
+
+
+def validate(
+    ik: WholeBodyIK, trajectory: JointTrajectory, residuals: ResidualTrace
+) -> ValidationReport:
+    """Check limits and task residuals; each reason names the worst sample."""
+    robot, s = ik.robot, ik.settings
+    reasons: list[str] = []
+    times, q = trajectory.times, trajectory.q
+    if not np.all(np.isfinite(q)):
+        return ValidationReport(False, ("non-finite configuration",))
+    joints = q[:, 7:]
+    excess = np.maximum(robot.lower[6:] - joints, joints - robot.upper[6:]).max(axis=1)
+    if excess.max() > s.joint_limit_tolerance:
+        k = int(np.argmax(excess))
+        reasons.append(f"joint limit exceeded by {excess[k]:.3g} rad at t={times[k]:.3f} s")
+    if times.size > 1:
+        speed = np.abs(trajectory.displacements(robot.model)[:, 6:]) / trajectory.period
+        ratio = (speed / robot.velocity_limit[6:]).max(axis=1)
+        if ratio.max() > 1.0 + 1e-6:
+            k = int(np.argmax(ratio))
+            reasons.append(f"velocity limit exceeded x{ratio[k]:.3f} at t={times[k]:.3f} s")
+    checks = (
+        ("stance sole", residuals.stance, s.stance_foot_tolerance),
+        ("swing sole", residuals.swing_position, s.swing_foot_tolerance),
+        ("hand", residuals.hand_position, s.hand_tolerance),
+        ("CoM (horizontal)", residuals.com_horizontal, s.com_tolerance),
+        ("torso orientation", residuals.torso_orientation, s.torso_orientation_tolerance),
+    )
+    for name, values, tolerance in checks:
+        values = np.nan_to_num(values[1:], nan=0.0)  # sample 0 is the given state
+        if values.size and values.max() > tolerance:
+            k = int(np.argmax(values)) + 1
+            reasons.append(
+                f"{name} residual {values[k - 1]:.3g} > {tolerance:.3g} at t={times[k]:.3f} s"
+            )
+    return ValidationReport(not reasons, tuple(reasons))

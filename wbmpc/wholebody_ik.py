@@ -1,0 +1,516 @@
+"""Differential whole-body IK as a QP over the robot's velocity DoF (paper Sec. V).
+
+One IK step finds a tangent displacement ``dq`` (shape (nv,), m and rad over
+one step) and returns ``q' = q ⊕ dq`` (Pinocchio ``integrate``). Each task
+has an error ``e(q)`` and a Jacobian ``J = de/dq`` so that
+``e(q ⊕ dq) ≈ e(q) + J dq``. The step solves
+
+    minimize    sum_i w_i ||J_i dq + g_i e_i||^2 + mu ||dq||^2
+    subject to  J_st dq = -e_st               (each stance sole, 6 rows)
+                lb <= dq <= ub                (joint position and velocity limits)
+
+with ``w_i`` a weight, ``g_i`` in (0, 1] the fraction of the error removed in
+one step, and ``mu = tikhonov + lm * sum_i w_i ||e_i||^2`` (Levenberg-Marquardt
+damping: small near the solution, large far from it or near singularities).
+
+Tasks:
+- sole and hand poses: ``e = log6(T_target^-1 T(q))`` (linear m, angular rad,
+  in the frame's local axes), ``J = Jlog6(.) J_local``;
+- centre of mass: ``e = c(q) - c_target`` (m, world), ``J = J_com``;
+- torso orientation: ``e = log3(R_target^T R(q))`` with ``R_target = Rz(yaw)``
+  (upright, rad), ``J = Jlog3(.) J_local,angular``;
+- posture: ``e = q_joints - q_ref,joints`` (rad), resolves the arms' redundancy.
+
+Chest joints are held at their constant (``lb = ub``), free-flyer entries are
+unbounded, and joint bounds are
+``max(q_min - q, q_anchor - v_max T - q) <= dq <= min(q_max - q, q_anchor + v_max T - q)``
+where ``q_anchor`` is the configuration at the start of the sample period
+``T``, so several IK steps per sample still respect the velocity limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from wbmpc.errors import InvalidProblemError, SolverError
+from wbmpc.geometry import FloatArray, Pose2D
+from wbmpc.robot import RobotModel
+
+# "proxsuite" and "osqp" go through qpsolvers (a fresh solver per QP);
+# "proxsuite-warm" keeps one proxsuite dense QP per constraint count, updates
+# it and warm-starts from the previous step: same problem, ~5x less overhead.
+SOLVERS = ("proxsuite", "osqp", "proxsuite-warm")
+_QPSOLVERS_NAME = {"proxsuite": "proxqp", "osqp": "osqp", "proxsuite-warm": "proxqp"}
+# Tight tolerances: the stance equality must hold to well below 1e-6 m and the
+# two backends must agree to 1e-6 on the golden trajectories.
+_SOLVER_SETTINGS = {
+    "proxsuite": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "polish": True, "max_iter": 50000},
+}
+
+
+class _WarmProxsuite:
+    """Persistent proxsuite dense QPs (box constraints), one per equality count."""
+
+    def __init__(self) -> None:
+        self._qps: dict[tuple[int, int], object] = {}
+
+    def solve(self, problem: qpsolvers.Problem) -> tuple[FloatArray, bool, str]:
+        import proxsuite
+
+        n, n_eq = problem.P.shape[0], problem.A.shape[0]
+        qp = self._qps.get((n, n_eq))
+        args = (
+            problem.P,
+            problem.q,
+            problem.A,
+            problem.b,
+            None,
+            None,
+            None,
+            problem.lb,
+            problem.ub,
+        )
+        if qp is None:
+            qp = proxsuite.proxqp.dense.QP(n, n_eq, 0, True)
+            qp.settings.eps_abs = _SOLVER_SETTINGS["proxsuite"]["eps_abs"]
+            qp.settings.eps_rel = 0.0
+            qp.settings.initial_guess = (
+                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            )
+            qp.init(*args)
+            self._qps[(n, n_eq)] = qp
+        else:
+            qp.update(*args)
+        qp.solve()
+        status = qp.results.info.status
+        return (
+            qp.results.x.copy(),
+            status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED,
+            str(status),
+        )
+
+
+def available_solvers() -> tuple[str, ...]:
+    """Backends of :data:`SOLVERS` that qpsolvers can call here."""
+    return tuple(s for s in SOLVERS if _QPSOLVERS_NAME[s] in qpsolvers.available_solvers)
+
+
+def sole_pose(pose: Pose2D, height: float = 0.0) -> FloatArray:
+    """4x4 world pose of a flat sole at planar ``pose`` and ``height`` (m)."""
+    out = np.eye(4)
+    out[:3, :3] = pin.utils.rotate("z", pose.yaw)
+    out[:3, 3] = (pose.x, pose.y, height)
+    return out
+
+
+def _distance(a: FloatArray, b: FloatArray) -> float:
+    d = a - b
+    return math.sqrt(float(d @ d))
+
+
+def _angle(a: FloatArray, b: FloatArray) -> float:
+    """Rotation angle of ``a^T b`` (rad), accurate near zero (atan2 of sin and cos)."""
+    m = a.T @ b
+    sine = 0.5 * math.sqrt(
+        (m[2, 1] - m[1, 2]) ** 2 + (m[0, 2] - m[2, 0]) ** 2 + (m[1, 0] - m[0, 1]) ** 2
+    )
+    cosine = 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0)
+    return math.atan2(sine, cosine)
+
+
+def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
+    if value is None:
+        return None
+    array = np.asarray(value, dtype=float)
+    if array.shape != (4, 4) or not np.all(np.isfinite(array)):
+        raise InvalidProblemError(name, f"expected a finite 4x4 pose, got shape {array.shape}")
+    rotation = array[:3, :3]
+    if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-6 or np.linalg.det(rotation) < 0:
+        raise InvalidProblemError(name, "rotation block is not in SO(3)")
+    return array
+
+
+@dataclass(frozen=True)
+class IKTargets:
+    """What one IK step aims at; poses are 4x4 world transforms (m).
+
+    A sole in contact is a hard equality; a sole out of contact is a soft
+    (swing) task. A hand target of ``None`` leaves that arm to the posture
+    task. ``com`` is the whole-body centre of mass (m, world); ``torso_yaw``
+    (rad) the heading of the upright torso.
+    """
+
+    left_sole: FloatArray
+    right_sole: FloatArray
+    left_contact: bool
+    right_contact: bool
+    com: FloatArray
+    torso_yaw: float
+    left_hand: FloatArray | None = None
+    right_hand: FloatArray | None = None
+    _placements: dict = field(init=False, repr=False, compare=False, default=None)
+
+    def __post_init__(self) -> None:
+        for name in ("left_sole", "right_sole", "left_hand", "right_hand"):
+            object.__setattr__(self, name, _as_pose(getattr(self, name), name))
+        com = np.asarray(self.com, dtype=float)
+        if com.shape != (3,) or not np.all(np.isfinite(com)):
+            raise InvalidProblemError("com", f"expected a finite (3,) vector, got {com}")
+        object.__setattr__(self, "com", com)
+        if not np.isfinite(self.torso_yaw):
+            raise InvalidProblemError("torso_yaw", f"not finite: {self.torso_yaw}")
+        if not (self.left_contact or self.right_contact):
+            raise InvalidProblemError("contact", "at least one sole must support the robot")
+        placements = {
+            name: pin.SE3(getattr(self, name))
+            for name in ("left_sole", "right_sole", "left_hand", "right_hand")
+            if getattr(self, name) is not None
+        }
+        object.__setattr__(self, "_placements", placements)
+
+    def placement(self, name: str) -> pin.SE3:
+        """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""
+        return self._placements[name]
+
+
+@dataclass(frozen=True)
+class TaskResiduals:
+    """Task errors at one configuration: norms in m (positions) and rad (angles).
+
+    ``*_position``/``*_orientation`` are norms of the linear/angular parts of
+    ``log6``; ``nan`` where the task is inactive (e.g. no hand target).
+    ``stance`` is the worst of the soles in contact (position and angle).
+    """
+
+    stance: float
+    swing_position: float
+    swing_orientation: float
+    hand_position: float
+    hand_orientation: float
+    com_horizontal: float
+    com_vertical: float
+    torso_orientation: float
+
+    def within(self, ik_settings) -> bool:
+        """True when every active task is within its tolerance."""
+        s = ik_settings
+        checks = (
+            (self.stance, s.stance_foot_tolerance),
+            (self.swing_position, s.swing_foot_tolerance),
+            (self.hand_position, s.hand_tolerance),
+            (self.com_horizontal, s.com_tolerance),
+            (self.torso_orientation, s.torso_orientation_tolerance),
+        )
+        return all(not (value > tol) for value, tol in checks)  # nan (inactive) passes
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Frame placements and Jacobians at one configuration (reused across targets)."""
+
+    q: FloatArray
+    placements: dict[str, pin.SE3]
+    jacobians: dict[str, FloatArray]  # LOCAL frame Jacobians, (6, nv)
+    com: FloatArray
+    com_jacobian: FloatArray  # (3, nv), world
+
+
+@dataclass(frozen=True)
+class TaskTerm:
+    """One task evaluated: error ``e`` (k,), Jacobian ``J`` (k, nv), weight and gain.
+
+    ``weight`` is a scalar or one weight per row (k,).
+
+    A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
+    those velocity indices (``jacobian`` is then ``None``): the posture task.
+    """
+
+    name: str
+    error: FloatArray
+    jacobian: FloatArray | None
+    weight: float | FloatArray = 1.0
+    gain: float = 1.0
+    columns: slice | None = None
+
+    def dense_jacobian(self, nv: int) -> FloatArray:
+        if self.jacobian is not None:
+            return self.jacobian
+        return np.eye(nv)[self.columns]
+
+
+@dataclass(frozen=True)
+class IKStep:
+    """Result of one IK step: new configuration, displacement and the QP solved.
+
+    ``residuals`` are the task errors at the *input* configuration.
+    """
+
+    q: FloatArray
+    dq: FloatArray
+    residuals: TaskResiduals
+    problem: qpsolvers.Problem = field(repr=False)
+
+
+class WholeBodyIK:
+    """Differential QP IK on a :class:`RobotModel` (one instance per thread).
+
+    Args:
+        robot: loaded model; weights and tolerances come from its model file.
+        solver: ``"proxsuite"`` (default) or ``"osqp"``, called through qpsolvers.
+        posture: reference configuration of the posture task (default: the
+            model's reference posture).
+    """
+
+    def __init__(
+        self, robot: RobotModel, solver: str = "proxsuite", posture: FloatArray | None = None
+    ):
+        if solver not in SOLVERS:
+            raise InvalidProblemError("solver", f"expected one of {SOLVERS}, got {solver!r}")
+        self.robot = robot
+        self.solver = solver
+        self.settings = robot.description.ik
+        self.data = robot.new_data()
+        self.posture = robot.q_reference.copy() if posture is None else np.asarray(posture)
+        if self.posture.shape != (robot.nq,):
+            raise InvalidProblemError("posture", f"expected shape ({robot.nq},)")
+        held_v = np.array(robot.held_v_indices, dtype=int)
+        self._chest_target = np.concatenate(
+            [self.settings.chest_posture, robot.q_reference[held_v + 1]]
+        )
+        chest_v = np.concatenate([np.array(robot.chest_v_indices, dtype=int), held_v])
+        self._chest_q, self._chest_j = chest_v + 1, chest_v - 6  # one-DoF joints: q = v + 1
+        self._lower, self._upper = robot.lower[6:], robot.upper[6:]
+        self._velocity_limit = robot.velocity_limit[6:]
+        self._diagonal = np.diag_indices(robot.nv)
+        s = self.settings
+        self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
+        self._warm = _WarmProxsuite() if solver == "proxsuite-warm" else None
+
+    # -- kinematics and tasks ------------------------------------------------
+    def kinematics(self, q: FloatArray) -> Kinematics:
+        """Forward kinematics, frame Jacobians (LOCAL) and CoM Jacobian at ``q``."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
+            raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
+        model, data = self.robot.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        com = pin.centerOfMass(model, data, q, False).copy()
+        com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()
+        placements, jacobians = {}, {}
+        for role, fid in self.robot.frame_ids.items():
+            placements[role] = pin.SE3(data.oMf[fid])
+            jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL).copy()
+        return Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+
+    @staticmethod
+    def pose_task(kin: Kinematics, role: str, target: pin.SE3) -> tuple[FloatArray, FloatArray]:
+        """``e = log6(T_t^-1 T)`` (6,) and ``J = Jlog6 J_local`` (6, nv)."""
+        relative = target.actInv(kin.placements[role])
+        return pin.log6(relative).vector, pin.Jlog6(relative) @ kin.jacobians[role]
+
+    @staticmethod
+    def torso_task(kin: Kinematics, yaw: float) -> tuple[FloatArray, FloatArray]:
+        """``e = log3(Rz(yaw)^T R_torso)`` (3,) and its Jacobian (3, nv)."""
+        relative = pin.utils.rotate("z", yaw).T @ kin.placements["torso"].rotation
+        return pin.log3(relative), pin.Jlog3(relative) @ kin.jacobians["torso"][3:]
+
+    def terms(self, kin: Kinematics, targets: IKTargets) -> tuple[list[TaskTerm], list[TaskTerm]]:
+        """(hard equality terms, soft cost terms) for ``targets`` at ``kin``."""
+        s = self.settings
+        hard, soft = [], []
+        for side in ("left", "right"):
+            error, jac = self.pose_task(kin, f"{side}_sole", targets.placement(f"{side}_sole"))
+            if getattr(targets, f"{side}_contact"):
+                hard.append(TaskTerm(f"{side}_sole", error, jac))
+            else:
+                soft.append(
+                    TaskTerm(f"{side}_sole", error, jac, s.swing_foot_weight, s.swing_foot_gain)
+                )
+            hand = getattr(targets, f"{side}_hand")
+            if hand is not None:
+                error, jac = self.pose_task(kin, f"{side}_hand", targets.placement(f"{side}_hand"))
+                soft.append(TaskTerm(f"{side}_hand", error, jac, self._hand_weights, s.hand_gain))
+        soft.append(
+            TaskTerm("com", kin.com - targets.com, kin.com_jacobian, s.com_weight, s.com_gain)
+        )
+        error, jac = self.torso_task(kin, targets.torso_yaw)
+        soft.append(
+            TaskTerm("torso", error, jac, s.torso_orientation_weight, s.torso_orientation_gain)
+        )
+        posture_error = kin.q[7:] - self.posture[7:]
+        soft.append(
+            TaskTerm(
+                "posture", posture_error, None, s.posture_weight, s.posture_gain, slice(6, None)
+            )
+        )
+        return hard, soft
+
+    def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
+        """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`).
+
+        Positions are Euclidean distances (m) between the frame and its
+        target; angles are ``||log3(R_t^T R)||`` (rad).
+        """
+        stance, swing_p, swing_r, hand_p, hand_r = 0.0, [], [], [], []
+        for side in ("left", "right"):
+            current, target = kin.placements[f"{side}_sole"], targets.placement(f"{side}_sole")
+            dp = _distance(current.translation, target.translation)
+            dr = _angle(target.rotation, current.rotation)
+            if getattr(targets, f"{side}_contact"):
+                stance = max(stance, dp, dr)
+            else:
+                swing_p.append(dp)
+                swing_r.append(dr)
+            if getattr(targets, f"{side}_hand") is not None:
+                current, target = kin.placements[f"{side}_hand"], targets.placement(f"{side}_hand")
+                hand_p.append(_distance(current.translation, target.translation))
+                hand_r.append(_angle(target.rotation, current.rotation))
+        com = kin.com - targets.com
+        torso = pin.utils.rotate("z", targets.torso_yaw)
+        nan = float("nan")
+        return TaskResiduals(
+            stance=stance,
+            swing_position=max(swing_p, default=nan),
+            swing_orientation=max(swing_r, default=nan),
+            hand_position=max(hand_p, default=nan),
+            hand_orientation=max(hand_r, default=nan),
+            com_horizontal=float(np.hypot(com[0], com[1])),
+            com_vertical=float(abs(com[2])),
+            torso_orientation=_angle(torso, kin.placements["torso"].rotation),
+        )
+
+    # -- the QP ----------------------------------------------------------------
+    def bounds(
+        self, q: FloatArray, q_anchor: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """Box ``lb <= dq <= ub`` from position limits, velocity limits and the chest."""
+        reach = self._velocity_limit * period
+        lb = np.maximum(self._lower - q[7:], q_anchor[7:] - reach - q[7:])
+        ub = np.minimum(self._upper - q[7:], q_anchor[7:] + reach - q[7:])
+        chest = np.clip(self._chest_target - q[self._chest_q], lb[self._chest_j], ub[self._chest_j])
+        lb[self._chest_j] = chest
+        ub[self._chest_j] = chest
+        if np.any(lb > ub + 1e-12):
+            bad = [self.robot.model.names[int(j) + 2] for j in np.flatnonzero(lb > ub + 1e-12)]
+            raise InvalidProblemError(
+                "q", f"joints {bad} are outside their limits by more than one period can correct"
+            )
+        free = np.full(6, np.inf)
+        return np.concatenate([-free, lb]), np.concatenate([free, np.maximum(ub, lb)])
+
+    def build_problem(
+        self, hard: list[TaskTerm], soft: list[TaskTerm], lb: FloatArray, ub: FloatArray
+    ) -> qpsolvers.Problem:
+        """The QP of the module docstring, as a qpsolvers ``Problem``.
+
+        Soft terms are stacked as ``S = [sqrt(w_i) J_i]`` and
+        ``r = [sqrt(w_i) g_i e_i]`` so that ``H = S^T S + mu I`` and
+        ``c = S^T r`` take one product each.
+        """
+        nv = self.robot.nv
+        dense = [t for t in soft if t.columns is None]
+        scale = [np.sqrt(np.broadcast_to(t.weight, t.error.shape)) for t in dense]
+        stacked = np.vstack([k[:, None] * t.jacobian for k, t in zip(scale, dense, strict=True)])
+        target = np.concatenate([k * t.gain * t.error for k, t in zip(scale, dense, strict=True)])
+        hessian = stacked.T @ stacked
+        linear = stacked.T @ target
+        weighted_error = float(target @ target) + sum(
+            t.weight * float(t.error @ t.error) for t in soft if t.columns is not None
+        )
+        damping = self.settings.tikhonov_damping + self.settings.lm_damping * weighted_error
+        diagonal = np.full(nv, damping)
+        for term in soft:
+            if term.columns is not None:
+                diagonal[term.columns] += term.weight
+                linear[term.columns] += term.weight * term.gain * term.error
+        hessian[self._diagonal] += diagonal
+        a_eq = np.vstack([t.jacobian for t in hard])
+        b_eq = -np.concatenate([t.error for t in hard])
+        return qpsolvers.Problem(hessian, linear, None, None, a_eq, b_eq, lb, ub)
+
+    def solve_problem(self, problem: qpsolvers.Problem) -> FloatArray:
+        """Solve with the selected backend; raise :class:`SolverError` on failure."""
+        try:
+            if self._warm is not None:
+                x, found, status = self._warm.solve(problem)
+            else:
+                name = _QPSOLVERS_NAME[self.solver]
+                solution = qpsolvers.solve_problem(
+                    problem, solver=name, **_SOLVER_SETTINGS[self.solver]
+                )
+                x, found = solution.x, solution.found
+                status = str(getattr(solution.extras.get("info"), "status", "not found"))
+        except Exception as exc:  # a backend's own exception, re-raised as ours
+            raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
+        if not found or x is None or not np.all(np.isfinite(x)):
+            raise SolverError(self.solver, status, problem, "IK QP has no solution")
+        eq_residual = float(np.max(np.abs(problem.A @ x - problem.b)))
+        box = float(max(np.max(problem.lb[6:] - x[6:]), np.max(x[6:] - problem.ub[6:])))
+        if eq_residual > 1e-8 or box > 1e-8:
+            raise SolverError(
+                self.solver,
+                "inaccurate",
+                problem,
+                f"equality residual {eq_residual:.2e}, bound violation {box:.2e}",
+            )
+        x[6:] = np.clip(x[6:], problem.lb[6:], problem.ub[6:])
+        return x
+
+    def step(
+        self,
+        q: FloatArray,
+        targets: IKTargets,
+        period: float,
+        q_anchor: FloatArray | None = None,
+    ) -> IKStep:
+        """One QP step from ``q`` towards ``targets``.
+
+        ``period`` (s) scales the velocity limits; ``q_anchor`` (default ``q``)
+        is the configuration they are measured from.
+
+        Raises:
+            InvalidProblemError: ``q`` is malformed or too far outside its limits.
+            SolverError: the QP failed; the error keeps the problem.
+        """
+        kin = self.kinematics(q)
+        anchor = kin.q if q_anchor is None else np.asarray(q_anchor, dtype=float)
+        q_next, dq, problem = self._step(kin, targets, period, anchor)
+        return IKStep(q_next, dq, self.residuals(kin, targets), problem)
+
+    def _step(
+        self, kin: Kinematics, targets: IKTargets, period: float, anchor: FloatArray
+    ) -> tuple[FloatArray, FloatArray, qpsolvers.Problem]:
+        if not period > 0.0:
+            raise InvalidProblemError("period", f"expected > 0 s, got {period}")
+        lb, ub = self.bounds(kin.q, anchor, period)
+        problem = self.build_problem(*self.terms(kin, targets), lb, ub)
+        dq = self.solve_problem(problem)
+        q_next = pin.integrate(self.robot.model, kin.q, dq)
+        q_next = self.robot.clip_to_limits(q_next)  # removes sub-1e-8 solver overshoot only
+        return q_next, dq, problem
+
+    def solve(
+        self, q: FloatArray, targets: IKTargets, period: float, max_iterations: int
+    ) -> tuple[FloatArray, TaskResiduals, int]:
+        """At least one and at most ``max_iterations`` steps from ``q``, all
+        within the velocity limits over ``period`` measured from ``q``;
+        stops once every task is within tolerance.
+
+        Returns the configuration, its residuals and the number of steps.
+        """
+        anchor = np.asarray(q, dtype=float).copy()
+        kin = self.kinematics(anchor)
+        for iteration in range(1, max_iterations + 1):
+            current = self._step(kin, targets, period, anchor)[0]
+            kin = self.kinematics(current)
+            residuals = self.residuals(kin, targets)
+            if iteration == max_iterations or residuals.within(self.settings):
+                return current, residuals, iteration
+        raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
