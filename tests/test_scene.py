@@ -10,6 +10,7 @@ import pytest
 from wbmpc.config import ModelFile
 from wbmpc.errors import InvalidProblemError, ModelFileError
 from wbmpc.footsteps import SIDES
+from wbmpc.robot import load_robot
 from wbmpc.scene import Scene, TableConfig, build_scene, example_robot_data_dir
 
 OBJ = mujoco.mjtObj
@@ -22,9 +23,8 @@ def scene() -> Scene:
 
 @pytest.fixture(scope="module")
 def pinocchio_model() -> pin.Model:
-    robot = ModelFile.load("talos")
-    urdf = example_robot_data_dir() / robot.string("robot.urdf")
-    return pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    """The IK's own model (wbmpc.robot), loaded from the same URDF."""
+    return load_robot("talos").model
 
 
 def test_model_compiles_with_the_documented_parts(scene: Scene) -> None:

@@ -27,7 +27,6 @@ What the conversion adds to the URDF:
 from __future__ import annotations
 
 import re
-import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,24 +37,16 @@ import numpy as np
 from wbmpc.config import ModelFile
 from wbmpc.errors import InvalidProblemError, ModelFileError
 from wbmpc.footsteps import SIDES, Side
+from wbmpc.robot import robots_data_dir
 
-_ERD_ROBOTS = Path("share") / "example-robot-data" / "robots"
 _MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
 SERVO_GROUPS = ("leg", "torso", "arm", "head", "gripper")
 FLOOR_BIT, ROBOT_BIT = 1, 2  # contype bits: sole boxes / other robot meshes
 
 
 def example_robot_data_dir() -> Path:
-    """``share/example-robot-data/robots`` of the installed wheel, found through ``sys.path``.
-
-    Private locator until ``wbmpc.robot`` provides one (the same rule: for each
-    ``p`` on ``sys.path``, ``p/../../../share/example-robot-data/robots``).
-    """
-    for entry in sys.path:
-        candidate = (Path(entry) / ".." / ".." / ".." / _ERD_ROBOTS).resolve()
-        if candidate.is_dir():
-            return candidate
-    raise FileNotFoundError("example-robot-data is not installed: no share/ directory on sys.path")
+    """``share/example-robot-data/robots``: the same files the Pinocchio model loads."""
+    return robots_data_dir()
 
 
 def reference_posture(srdf: Path, name: str) -> dict[str, float]:
