@@ -1,0 +1,413 @@
+"""Object layer: joystick command -> footsteps, object path and torso bounds (Sec. VI).
+
+One cycle (every Δt = 150 ms) takes the state and a :class:`TeleopCommand`:
+
+1. Mode machine (Sec. IV): a deferred switch waits for rest; OBJECT needs a grasp,
+   ROBOT needs free hands; HANDS start opens the hands, HANDS end closes them and
+   grasps when both hands are within tolerance of the handles.
+2. Steps that lift before ``t + Δt`` are kept; later ones are planned again.
+3. Walking modes: a command (vx, vy, ω) in the world is valid for 2 s. Steps land
+   every τ = step_period. Each step moves the reference q (p_O in OBJECT, p_R in
+   ROBOT) along the commanded curve ``q(s) = (q_xy + s v, q_yaw + s ω)``, s in [0, τ],
+   and places the swing sole by Eq. 2, ``p_sw(s) = q(s) T_O^R T_R^sw``. The last step
+   that lands within the 2 s is a closing step (s = 0): it brings the swing sole
+   beside the stance sole, so the feet and the object are still 2 s after the last
+   command (the ZMP then returns between the feet over one transfer time).
+
+Command interpretation (Sec. VI-B):
+
+- ``BASELINE``: s = τ when that landing is valid, else s = 0 (object kept still).
+- ``BOUNDED`` (the paper's): s* = the end of the valid interval of [0, τ] that
+  starts at s = 0, found on the analytic P (polygon half-planes and yaw bounds,
+  smooth in s) by sampling and bisection; the velocity is bounded to s*/τ of the
+  command; and the object/torso follow the history-adjusted midpoint
+  p_O^k† = (p_O^{k-1} + p_O^k)/2 while the feet follow the original p_O^k.
+
+A landing is valid when it lies in P(stance) and, holding an object, when the
+control rectangles lie in the shrunk W_T at every object pose of their interval
+(checked at the ends of the linear pieces: exact for translations, Sec. VI-A's
+"small rotations" approximation otherwise).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from wbmpc.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
+from wbmpc.errors import InvalidProblemError
+from wbmpc.footsteps import Footstep, FootstepPlan, Side
+from wbmpc.geometry import Pose2D, wrap_angle
+from wbmpc.object_plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
+from wbmpc.workspaces import ObjectLayerConstants, control_rectangle, control_rectangle_vertices
+
+_OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
+
+
+class Interpretation(Enum):
+    BASELINE = "baseline"
+    BOUNDED = "bounded"
+
+
+@dataclass(frozen=True)
+class TeleopState:
+    """Everything the object layer remembers between cycles (a value; never mutated)."""
+
+    time: float
+    modes: ModeState
+    start_time: float
+    initial_left: Pose2D
+    initial_right: Pose2D
+    initial_robot: Pose2D
+    steps: tuple[StepRecord, ...]
+    hand_track: tuple[tuple[float, Vec3], ...]
+    grasp: Grasp | None
+    velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class CycleReport:
+    """What one cycle did: the mode decision, the steps planned, the velocity bound."""
+
+    time: float
+    command: TeleopCommand | None
+    decision: ModeDecision | None
+    refused: str = ""
+    new_steps: tuple[StepRecord, ...] = ()
+    velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    grasped: bool | None = None  # set when HANDS ended this cycle
+
+
+def largest_valid(violation: Callable[[float], float], upper: float, samples: int = 16) -> float:
+    """Largest s in [0, upper] with violation <= 0 on all of [0, s] (0 if invalid at 0).
+
+    ``violation`` is smooth in s; it is sampled at ``samples`` points and the first
+    crossing is bisected to 1e-7 of ``upper``.
+    """
+    previous = 0.0
+    if violation(0.0) > 0.0:
+        return 0.0
+    for s in np.linspace(0.0, upper, samples + 1)[1:]:
+        if violation(float(s)) > 0.0:
+            lo, hi = previous, float(s)
+            while hi - lo > 1e-7 * upper:
+                mid = (lo + hi) / 2.0
+                lo, hi = (mid, hi) if violation(mid) <= 0.0 else (lo, mid)
+            return lo
+        previous = float(s)
+    return upper
+
+
+class ObjectLayer:
+    """Stateless planner; the state is a :class:`TeleopState` value passed in and out."""
+
+    def __init__(
+        self,
+        constants: ObjectLayerConstants,
+        obj: ObjectSpec | None = None,
+        interpretation: Interpretation = Interpretation.BOUNDED,
+    ):
+        self.c = constants
+        self.obj = obj
+        self.interpretation = interpretation
+        self.modes = ModeMachine()
+
+    # ----------------------------------------------------------------- state
+    def initial_state(
+        self, robot: Pose2D, grasping: bool = False, time: float = 0.0, hands: Vec3 | None = None
+    ) -> TeleopState:
+        """Robot standing at p_R = ``robot`` with both soles at T_R^F p_R (Eq. 1)."""
+        left = robot.compose(self.c.foot_offset("left"))
+        right = robot.compose(self.c.foot_offset("right"))
+        grasp = None
+        if grasping:
+            if self.obj is None:
+                raise InvalidProblemError("robot.grasping", "no object to grasp")
+            grasp = Grasp(robot.relative_to(self.obj.pose))
+            handles = self.obj.handles_world(self.obj.pose)
+            mid = robot.inverse().transform_points(handles[:, :2].mean(axis=0))[0]
+            hands = (float(mid[0]), float(mid[1]), float(handles[:, 2].mean()))
+        if hands is None:
+            hands = self.c.workspace.nominal_hands
+        lo, hi = np.array(self.c.teleop.hand_box_min), np.array(self.c.teleop.hand_box_max)
+        if np.any(np.asarray(hands) < lo - 1e-9) or np.any(np.asarray(hands) > hi + 1e-9):
+            raise InvalidProblemError("hands", f"p_H {hands} outside the hand box [{lo}, {hi}]")
+        return TeleopState(
+            time, ModeState(), time, left, right, robot, (), ((time, tuple(hands)),), grasp
+        )
+
+    def plan(self, state: TeleopState, window_from: float | None = None) -> ObjectPlan:
+        """The plan of ``state``; with ``window_from``, footsteps landing before
+        ``window_from - 2 τ`` are folded into the initial feet (shorter plan)."""
+        records = state.steps
+        left, right, start = state.initial_left, state.initial_right, state.start_time
+        if window_from is not None:
+            keep = [
+                r
+                for r in records
+                if r.footstep.land_time >= window_from - 2 * self.c.gait.step_period
+            ]
+            for r in records[: len(records) - len(keep)]:
+                left, right = (
+                    (r.footstep.pose, right)
+                    if r.footstep.side == "left"
+                    else (left, r.footstep.pose)
+                )
+                start = r.footstep.land_time
+            records = tuple(keep)
+        footsteps = FootstepPlan(
+            left,
+            right,
+            tuple(r.footstep for r in records),
+            self.c.foot,
+            start,
+            self.c.gait.transfer_time,
+            self.c.gait.lift_height,
+        )
+        return ObjectPlan(
+            state.time,
+            footsteps,
+            records,
+            self._track(state, robot=True),
+            self._track(state, robot=False) if self.obj is not None else None,
+            self._rectangles(state),
+            state.hand_track,
+            self.obj,
+            state.grasp,
+            self.c.teleop.hand_half_span,
+            state.velocity_bound,
+            state.modes.active,
+        )
+
+    def rest_time(self, state: TeleopState) -> float:
+        if not state.steps:
+            return state.start_time
+        return state.steps[-1].footstep.land_time + self.c.gait.transfer_time
+
+    def _track(self, state: TeleopState, robot: bool) -> PoseTrack:
+        tau = self.c.gait.step_period
+        pose = state.initial_robot if robot else self.obj.pose  # type: ignore[union-attr]
+        knots = [(state.start_time, pose)]
+        for r in state.steps:
+            if not robot and r.mode is not Mode.OBJECT:
+                continue
+            hold = max(r.knot_time - tau, knots[-1][0])
+            if hold > knots[-1][0]:
+                knots.append((hold, knots[-1][1]))
+            knots.append((r.knot_time, r.robot if robot else r.adjusted))
+        return PoseTrack(knots)
+
+    def _rectangles(self, state: TeleopState):
+        feet = [self.c.foot.centre(state.initial_left), self.c.foot.centre(state.initial_right)]
+        standing = control_rectangle(
+            feet[0], feet[1], state.initial_robot.yaw, self.c.control_margin
+        )
+        half = self.c.gait.step_period / 2.0
+        later = [(r.knot_time - half, r.rectangle) for r in state.steps]
+        return ((state.start_time, standing), *later)
+
+    # ----------------------------------------------------------------- cycle
+    def step(
+        self, state: TeleopState, command: TeleopCommand | None, time: float | None = None
+    ) -> tuple[TeleopState, CycleReport]:
+        """One cycle at ``command.time`` (or ``time`` when no command arrived)."""
+        t = command.time if command is not None else time
+        if t is None or t < state.time - 1e-9:
+            raise InvalidProblemError("command.time", f"{t} is before the last cycle {state.time}")
+        at_rest = t >= self.rest_time(state) - 1e-9
+        state = replace(state, time=t)
+        if command is None:
+            modes, decision = self.modes.settle(state.modes, at_rest)
+            state, report = self._on_mode_change(replace(state, modes=modes), decision, None)
+            return state, report
+        modes, decision = self.modes.decide(state.modes, command, at_rest)
+        state, report = self._on_mode_change(replace(state, modes=modes), decision, command)
+        if not decision.apply:
+            return state, report
+        mode = modes.active
+        if mode is Mode.OBJECT and state.grasp is None:
+            return state, replace(report, refused="OBJECT needs a grasp (use HANDS)")
+        if mode is Mode.ROBOT and state.grasp is not None:
+            return state, replace(report, refused="ROBOT needs free hands: release (HANDS) first")
+        if mode is Mode.HANDS:
+            return self._move_hands(state, command), report
+        state, new = self._walk(state, command)
+        return state, replace(report, new_steps=new, velocity_bound=state.velocity_bound)
+
+    def _on_mode_change(self, state, decision: ModeDecision | None, command):
+        report = CycleReport(state.time, command, decision)
+        if decision is None:
+            return state, report
+        if decision.ended is Mode.HANDS:
+            state, grasped = self._close_hands(state)
+            report = replace(report, grasped=grasped)
+        if decision.started is Mode.HANDS:
+            state = replace(state, grasp=None)  # hands open at the start of HANDS
+        return state, report
+
+    # ----------------------------------------------------------------- hands
+    def _move_hands(self, state: TeleopState, command: TeleopCommand) -> TeleopState:
+        dt, lim = self.c.gait.command_period, self.c.teleop
+        now = self.plan(state).hands_offset(state.time)
+        velocity = np.array(command.axes) * lim.max_hand_speed * (0.0 if command.stop else 1.0)
+        target = np.clip(now + velocity * dt, lim.hand_box_min, lim.hand_box_max)
+        knots = tuple(k for k in state.hand_track if k[0] < state.time)
+        knots += ((state.time, tuple(now)), (state.time + dt, tuple(map(float, target))))
+        return replace(state, hand_track=knots)
+
+    def _close_hands(self, state: TeleopState) -> tuple[TeleopState, bool]:
+        if self.obj is None:
+            return state, False
+        plan = self.plan(state)
+        hands = plan.hand_targets(state.time)
+        handles = self.obj.handles_world(plan.object_pose(state.time))
+        if np.max(np.linalg.norm(hands - handles, axis=1)) > self.c.teleop.grasp_tolerance:
+            return state, False
+        robot, obj = plan.robot_pose(state.time), plan.object_pose(state.time)
+        return replace(state, grasp=Grasp(robot.relative_to(obj))), True
+
+    # ----------------------------------------------------------------- walking
+    def _walk(self, state: TeleopState, command: TeleopCommand):
+        g, lim = self.c.gait, self.c.teleop
+        t, dt = state.time, g.command_period
+        mode = command.mode
+        scale = 0.0 if command.stop else 1.0
+        v = (
+            np.array(command.axes)
+            * [lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed]
+            * scale
+        )
+        kept = tuple(r for r in state.steps if r.footstep.lift_time < t + dt - 1e-9)
+        dropped = state.steps[len(kept) :]
+        state = replace(state, steps=kept)
+        plan = self.plan(state)
+        left, right = plan.footsteps.placements()[-1][1:]
+        offset = state.grasp.robot_in_object if mode is Mode.OBJECT else Pose2D(0.0, 0.0, 0.0)
+        last = kept[-1] if kept else None
+        walking = last is not None and last.footstep.land_time + g.double_support >= t + dt - 1e-9
+        if walking and last.mode is mode:
+            target, adjusted = last.target, last.adjusted
+            next_lift, side = last.footstep.land_time + g.double_support, _OTHER[last.footstep.side]
+        else:
+            rest = plan.object_pose(t) if mode is Mode.OBJECT else plan.robot_pose(t)
+            target = adjusted = rest
+            start = last.footstep.land_time + g.double_support if last else t
+            next_lift, side = max(t + dt + g.transfer_time, start), None
+            if dropped:  # a walk announced last cycle keeps its start time and first foot
+                next_lift, side = dropped[0].footstep.lift_time, dropped[0].footstep.side
+        deadline = t + g.command_validity
+        new: list[StepRecord] = []
+        feet = {"left": left, "right": right}
+        bound = None
+        while next_lift + g.single_support <= deadline + 1e-9:
+            moving = next_lift + g.step_period + g.single_support <= deadline + 1e-9
+            moving = moving and bool(np.any(v != 0.0))
+            if not moving and self._nominal(feet, target, offset):
+                break
+            sides = [side] if side is not None else ["left", "right"]
+            options = [
+                self._plan_step(
+                    feet,
+                    s,
+                    target,
+                    adjusted,
+                    offset,
+                    v if moving else 0 * v,
+                    next_lift,
+                    mode,
+                    new[-1] if new else last,
+                    plan,
+                )
+                for s in sides
+            ]
+            record = max(options, key=lambda r: r.fraction)
+            if bound is None and moving:
+                bound = tuple(float(x) for x in v * record.fraction)
+            new.append(record)
+            feet[record.footstep.side] = record.footstep.pose
+            target, adjusted = record.target, record.adjusted
+            side = _OTHER[record.footstep.side]
+            next_lift += g.step_period
+        bound = bound if bound is not None else (0.0, 0.0, 0.0)
+        state = replace(state, steps=kept + tuple(new), velocity_bound=bound)
+        return state, tuple(new)
+
+    def _nominal(self, feet, target: Pose2D, offset: Pose2D) -> bool:
+        robot = target.compose(offset)
+        for side in ("left", "right"):
+            want = robot.compose(self.c.foot_offset(side))
+            got = feet[side]
+            if (
+                np.linalg.norm(want.position - got.position) > 1e-9
+                or abs(wrap_angle(want.yaw - got.yaw)) > 1e-9
+            ):
+                return False
+        return True
+
+    def _plan_step(self, feet, side: Side, target, adjusted, offset, v, lift, mode, previous, plan):
+        g = self.c.gait
+        tau = g.step_period
+        stance = feet[_OTHER[side]]
+        knot = lift + g.single_support + g.double_support / 2.0
+        prev_knot = previous.knot_time if previous is not None else None
+        hold = max(knot - tau, prev_knot if prev_knot is not None else -np.inf)
+        prev_rect = (
+            previous.rectangle if previous is not None else plan.torso_bounds(plan.time)
+        ).vertices
+        stance_centre = self.c.foot.centre(stance)
+        hands = plan.hands_offset(plan.time) if mode is Mode.OBJECT else None
+        bounded = self.interpretation is Interpretation.BOUNDED
+
+        def candidate(s: float):
+            tgt = Pose2D(
+                target.x + s * v[0], target.y + s * v[1], float(wrap_angle(target.yaw + s * v[2]))
+            )
+            adj = target.interpolate(tgt, 0.5) if bounded else tgt
+            swing = tgt.compose(offset).compose(self.c.foot_offset(side))
+            robot = adj.compose(offset)
+            rect = control_rectangle_vertices(
+                stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin
+            )
+            p_viol = self.c.region.violation(stance, side, swing)
+            w_viol = float("nan")
+            if mode is Mode.OBJECT:
+                start = (knot - tau / 2.0 - hold) / (knot - hold)
+                # Object (hence p_R) at the start of this rectangle's interval, at its knot,
+                # and at its end if the next step does not move (look-ahead: a zero step
+                # stays valid next cycle, so largest_valid always starts from a valid s = 0).
+                mid = adjusted.interpolate(adj, start).compose(offset)
+                ahead = adj.interpolate(tgt, 0.5).compose(offset)
+                feet = [
+                    self.c.foot.centre(tgt.compose(offset).compose(self.c.foot_offset(f)))
+                    for f in ("left", "right")
+                ]
+                standing = control_rectangle_vertices(*feet, robot.yaw, self.c.control_margin)
+                w = self.c.workspace
+                w_viol = max(
+                    w.violation(mid, rect, hands),
+                    w.violation(robot, rect, hands),
+                    w.violation(mid, prev_rect, hands),
+                    w.violation(ahead, rect, hands),
+                    w.violation(ahead, standing, hands),
+                )
+            return tgt, adj, swing, robot, rect, p_viol, w_viol
+
+        def violation(s: float) -> float:
+            _, _, _, _, _, p_viol, w_viol = candidate(s)
+            return p_viol if np.isnan(w_viol) else max(p_viol, w_viol)
+
+        if not np.any(v != 0.0):
+            s = 0.0
+        elif bounded:
+            s = largest_valid(violation, tau)
+        else:
+            s = tau if violation(tau) <= 0.0 else 0.0
+        tgt, adj, swing, robot, rect, p_viol, w_viol = candidate(s)
+        step = Footstep(side, swing, lift, lift + g.single_support)
+        rect = control_rectangle(
+            stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin
+        )
+        return StepRecord(step, mode, stance, tgt, adj, robot, knot, s / tau, p_viol, w_viol, rect)
