@@ -31,11 +31,13 @@ where ``q_anchor`` is the configuration at the start of the sample period
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 import qpsolvers
+import scipy.sparse
 
 from wbmpc.errors import InvalidProblemError, SolverError
 from wbmpc.geometry import FloatArray, Pose2D
@@ -50,7 +52,7 @@ _QPSOLVERS_NAME = {"proxsuite": "proxqp", "osqp": "osqp", "proxsuite-warm": "pro
 # two backends must agree to 1e-6 on the golden trajectories.
 _SOLVER_SETTINGS = {
     "proxsuite": {"eps_abs": 1e-10, "eps_rel": 0.0},
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "polish": True, "max_iter": 50000},
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "polishing": True, "max_iter": 50000},
 }
 
 
@@ -442,9 +444,19 @@ class WholeBodyIK:
                 x, found, status = self._warm.solve(problem)
             else:
                 name = _QPSOLVERS_NAME[self.solver]
-                solution = qpsolvers.solve_problem(
-                    problem, solver=name, **_SOLVER_SETTINGS[self.solver]
-                )
+                posed = problem
+                if self.solver == "osqp":  # OSQP takes sparse matrices
+                    posed = qpsolvers.Problem(
+                        *(
+                            scipy.sparse.csc_matrix(m) if m is not None and m.ndim == 2 else m
+                            for m in problem.unpack()
+                        )
+                    )
+                with warnings.catch_warnings():  # osqp 1.x warns about its own defaults
+                    warnings.simplefilter("ignore", PendingDeprecationWarning)
+                    solution = qpsolvers.solve_problem(
+                        posed, solver=name, **_SOLVER_SETTINGS[self.solver]
+                    )
                 x, found = solution.x, solution.found
                 status = str(getattr(solution.extras.get("info"), "status", "not found"))
         except Exception as exc:  # a backend's own exception, re-raised as ours

@@ -1,0 +1,64 @@
+"""Multi-body ZMP from Pinocchio centroidal dynamics, against the point-mass model."""
+
+import numpy as np
+import pytest
+
+from wbmpc.ik_cases import make_case
+from wbmpc.ik_horizon import JointTrajectory, solve_horizon
+from wbmpc.multibody_zmp import multibody_zmp, point_mass_zmp, zmp_error
+from wbmpc.robot import load_robot
+from wbmpc.wholebody_ik import WholeBodyIK
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("talos")
+
+
+def _still(robot, n=5):
+    return JointTrajectory(np.arange(n) * 0.05, np.tile(robot.q_reference, (n, 1)))
+
+
+def test_standing_still_zmp_is_the_com(robot):
+    trace = multibody_zmp(robot, _still(robot))
+    assert np.allclose(trace.zmp, trace.com[:, :2], atol=1e-12)
+    assert np.allclose(trace.angular_momentum_rate, 0.0, atol=1e-12)
+
+
+def test_push_on_the_robot_moves_the_zmp_forward(robot):
+    """Force ON the robot (+x, 40 N at 0.68 m): zmp shifts by z_h f / (m g) = 3.07 cm."""
+    n = 5
+    force = np.tile([40.0, 0.0, 0.0], (n, 1))
+    point = np.tile([0.4, 0.0, 0.68], (n, 1))
+    trace = multibody_zmp(robot, _still(robot, n), force, point)
+    shift = trace.zmp[:, 0] - trace.com[:, 0]
+    expected = 0.68 * 40.0 / (robot.description.mass * 9.81)
+    assert expected == pytest.approx(0.0307, abs=1e-4)
+    assert np.allclose(shift, expected, atol=1e-9)
+    pm = point_mass_zmp(trace.com, np.zeros((n, 3)), 9.81, robot.description.mass, force, 0.68)
+    assert np.allclose(pm, trace.zmp, atol=1e-9)
+
+
+def test_pure_translation_matches_the_point_mass(robot):
+    """A rigid body translated horizontally has no angular momentum: both models agree."""
+    times = np.arange(41) * 0.05
+    q = np.tile(robot.q_reference, (times.size, 1))
+    q[:, 0] += 0.05 * np.sin(2.0 * np.pi * times)
+    q[:, 1] += 0.03 * np.cos(2.0 * np.pi * times)
+    trajectory = JointTrajectory(times, q)
+    error, trace = zmp_error(robot, trajectory, multibody_zmp(robot, trajectory).com)
+    assert np.abs(error).max() < 1e-9
+    # and the linear momentum rate is m times the CoM's second difference
+    second = (trace.com[2:] - 2.0 * trace.com[1:-1] + trace.com[:-2]) / 0.05**2
+    assert np.allclose(trace.com_acceleration[1:-1], second, atol=1e-9)
+
+
+def test_multibody_error_of_a_step_in_place_is_centimetric(robot):
+    ik = WholeBodyIK(robot)
+    case = make_case("step_in_place", ik)
+    solution = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0)
+    times = solution.trajectory.times
+    com = np.array([case.torso.at(t)[0] for t in times])
+    error, _ = zmp_error(robot, solution.trajectory, com)
+    # Swing-leg and arm motion the point mass ignores: nonzero but bounded.
+    assert 1e-3 < np.abs(error).max() < 0.03

@@ -1,0 +1,247 @@
+"""Whole-body QP IK: task Jacobians, the QP step, limits, the 2 s horizon, golden trajectories.
+
+Golden references live in ``tests/data/ik_golden_<case>.npz``. After an
+intended change, regenerate them with ``WBMPC_REGEN_GOLDEN=1 pytest
+tests/test_wholebody_ik.py`` and commit the new files with the reason.
+"""
+
+import itertools
+import os
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import qpsolvers
+
+from wbmpc.errors import InvalidProblemError, SolverError
+from wbmpc.ik_cases import CASES, make_case
+from wbmpc.ik_horizon import InvalidTrajectoryError, solve_horizon
+from wbmpc.robot import load_robot
+from wbmpc.wholebody_ik import IKTargets, WholeBodyIK, available_solvers, sole_pose
+
+DATA = Path(__file__).parent / "data"
+REGENERATE = os.environ.get("WBMPC_REGEN_GOLDEN") == "1"
+SOLVERS = available_solvers()
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("talos")
+
+
+@pytest.fixture(scope="module", params=SOLVERS)
+def ik(request, robot):
+    return WholeBodyIK(robot, solver=request.param)
+
+
+@pytest.fixture(scope="module")
+def cases(robot):
+    """Cases built once (with proxsuite) and reused by every solver."""
+    builder = WholeBodyIK(robot)
+    return {name: make_case(name, builder) for name in CASES}
+
+
+def _targets_here(ik, q, **changes):
+    """Targets met exactly at ``q`` (both soles in contact, hands where they are)."""
+    kin = ik.kinematics(q)
+    values = dict(
+        left_sole=kin.placements["left_sole"].homogeneous,
+        right_sole=kin.placements["right_sole"].homogeneous,
+        left_contact=True,
+        right_contact=True,
+        com=kin.com,
+        torso_yaw=float(pin.rpy.matrixToRpy(kin.placements["torso"].rotation)[2]),
+        left_hand=kin.placements["left_hand"].homogeneous,
+        right_hand=kin.placements["right_hand"].homogeneous,
+    )
+    values.update(changes)
+    return IKTargets(**values)
+
+
+def _random_configuration(robot, seed=0):
+    rng = np.random.default_rng(seed)
+    q = robot.q_reference.copy()
+    q[7:] += rng.uniform(-0.2, 0.2, robot.nq - 7)
+    q[:3] += rng.uniform(-0.1, 0.1, 3)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*rng.uniform(-0.3, 0.3, 3))).coeffs()
+    return robot.clip_to_limits(q)
+
+
+def test_task_jacobians_match_finite_differences(robot):
+    ik = WholeBodyIK(robot)
+    q = _random_configuration(robot)
+    targets = _targets_here(ik, _random_configuration(robot, seed=1), left_contact=False)
+    hard, soft = ik.terms(ik.kinematics(q), targets)
+    rng = np.random.default_rng(2)
+    eps = 1e-6
+    for _ in range(3):
+        direction = rng.standard_normal(robot.nv)
+        plus = ik.terms(ik.kinematics(pin.integrate(robot.model, q, eps * direction)), targets)
+        minus = ik.terms(ik.kinematics(pin.integrate(robot.model, q, -eps * direction)), targets)
+        for k, term in enumerate(hard + soft):
+            numeric = ((plus[0] + plus[1])[k].error - (minus[0] + minus[1])[k].error) / (2 * eps)
+            analytic = term.dense_jacobian(robot.nv) @ direction
+            assert np.allclose(numeric, analytic, atol=1e-6), term.name
+
+
+def test_zero_velocity_when_every_task_is_met(ik, cases):
+    q = cases["grasped_push"].q0.copy()
+    # Turn the base so that the torso is exactly upright (the torso task met).
+    kin = ik.kinematics(q)
+    torso = kin.placements["torso"].rotation
+    yaw = float(pin.rpy.matrixToRpy(torso)[2])
+    base = pin.Quaternion(q[3:7]).matrix()
+    q[3:7] = pin.Quaternion(pin.utils.rotate("z", yaw) @ torso.T @ base).coeffs()
+    met = WholeBodyIK(ik.robot, ik.solver, posture=q)
+    step = met.step(q, _targets_here(met, q), period=0.05)
+    assert np.abs(step.dq).max() < 1e-8
+
+
+def test_errors_decrease_to_convergence(ik, cases):
+    q = cases["step_in_place"].q0
+    kin = ik.kinematics(q)
+    hands = [kin.placements[f"{s}_hand"].homogeneous.copy() for s in ("left", "right")]
+    for hand in hands:
+        hand[:3, 3] += (0.05, 0.0, 0.03)
+    targets = _targets_here(
+        ik, q, com=kin.com + np.array([0.02, -0.01, 0.0]), left_hand=hands[0], right_hand=hands[1]
+    )
+    errors, steps = [], []
+    for _ in range(60):
+        step = ik.step(q, targets, period=0.05)
+        errors.append(max(step.residuals.hand_position, step.residuals.com_horizontal))
+        steps.append(np.abs(step.dq).max())
+        q = step.q
+    final = ik.residuals(ik.kinematics(q), targets)
+    assert all(b <= a * 1.01 for a, b in itertools.pairwise(errors))
+    # The posture task (gain 0.1) settles the null space geometrically.
+    assert steps[-1] < 1e-3 * steps[0]
+    assert final.hand_position < 2e-3 and final.com_horizontal < 1e-3
+    assert final.stance < 1e-6
+
+
+def test_limits_hold_after_integration(ik, cases):
+    """An unreachable hand target drives the arm into its limits: the joints
+    stop at them and never move faster than the velocity limits."""
+    robot = ik.robot
+    q = cases["step_in_place"].q0
+    far = ik.kinematics(q).placements["left_hand"].homogeneous.copy()
+    far[:3, 3] += (0.0, 1.0, 0.5)
+    targets = _targets_here(ik, q, left_hand=far, right_hand=None)
+    period = 0.05
+    touched = False
+    for _ in range(40):
+        step = ik.step(q, targets, period)
+        assert np.all(step.q[7:] >= robot.lower[6:] - 1e-9)
+        assert np.all(step.q[7:] <= robot.upper[6:] + 1e-9)
+        speed = np.abs(pin.difference(robot.model, q, step.q)[6:]) / period
+        assert np.all(speed <= robot.velocity_limit[6:] * (1 + 1e-6))
+        margin = np.minimum(step.q[7:] - robot.lower[6:], robot.upper[6:] - step.q[7:])
+        margin[[i - 6 for i in robot.held_v_indices]] = np.inf  # held at a limit already
+        touched |= bool(margin.min() < 1e-9)
+        q = step.q
+    assert touched
+    chest = [q[i + 1] for i in robot.chest_v_indices]
+    assert np.allclose(chest, robot.description.ik.chest_posture, atol=1e-9)
+
+
+def test_stance_equality_residual_below_a_micrometre(ik, cases):
+    q = cases["step_in_place"].q0
+    kin = ik.kinematics(q)
+    targets = _targets_here(ik, q, com=kin.com + np.array([0.03, 0.02, -0.01]))
+    q, residuals, _ = ik.solve(q, targets, period=0.05, max_iterations=3)
+    assert residuals.stance < 1e-6
+
+
+def test_bad_targets_and_states_are_refused(ik, cases):
+    q = cases["step_in_place"].q0
+    with pytest.raises(InvalidProblemError):
+        _targets_here(ik, q, left_contact=False, right_contact=False)
+    with pytest.raises(InvalidProblemError):
+        _targets_here(ik, q, left_hand=np.zeros((4, 4)))
+    bent = q.copy()
+    bent[7 + 3] = -1.0  # left knee 1 rad beyond its limit: not correctable in one period
+    with pytest.raises(InvalidProblemError):
+        ik.step(bent, _targets_here(ik, q), period=0.05)
+
+
+def test_solver_failure_raises_with_the_problem(ik):
+    n = ik.robot.nv
+    problem = qpsolvers.Problem(
+        np.eye(n),
+        np.zeros(n),
+        None,
+        None,
+        np.eye(n)[6:7],
+        np.array([1.0]),
+        np.full(n, -0.1),
+        np.full(n, 0.1),
+    )
+    with pytest.raises(SolverError) as caught:
+        ik.solve_problem(problem)
+    assert caught.value.problem is problem and caught.value.solver == ik.solver
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_horizon_is_valid_and_within_tolerances(ik, cases, name):
+    case = cases[name]
+    solution = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj)
+    assert solution.report.valid, solution.report.reasons
+    assert solution.trajectory.q.shape == (41, ik.robot.nq)
+    assert np.nanmax(solution.residuals.stance[1:]) < 1e-6
+    solution.require_valid()
+    _compare_with_golden(name, solution.trajectory.q, ik.solver)
+
+
+def test_unreachable_plan_is_rejected_with_reasons(robot, cases):
+    ik = WholeBodyIK(robot)
+    case = cases["grasped_push"]
+    moved = type(case.obj)(
+        case.obj.times, case.obj.poses + np.array([0.6, 0.0, 0.0]), case.obj.height
+    )
+    solution = solve_horizon(
+        ik, case.q0, case.plan, case.torso, 0.0, case.grasp, moved, duration=0.5
+    )
+    assert not solution.report.valid
+    assert any(reason.startswith("hand residual") for reason in solution.report.reasons)
+    with pytest.raises(InvalidTrajectoryError) as caught:
+        solution.require_valid()
+    assert caught.value.solution is solution
+
+
+def _compare_with_golden(name, q, solver):
+    """Every solver must reproduce the reference (written from proxsuite) to 1e-6."""
+    path = DATA / f"ik_golden_{name}.npz"
+    if REGENERATE:
+        if solver == "proxsuite":
+            DATA.mkdir(exist_ok=True)
+            np.savez_compressed(path, q=q)
+        return
+    if not path.is_file():
+        pytest.fail(
+            f"golden reference {path} is missing: run WBMPC_REGEN_GOLDEN=1 pytest {__file__} "
+            "and commit it"
+        )
+    reference = np.load(path)["q"]
+    assert reference.shape == q.shape, f"{path}: shape {reference.shape} != {q.shape}"
+    worst = float(np.abs(reference - q).max())
+    assert worst < 1e-6, f"{path}: joint trajectory differs by {worst:.3g} (> 1e-6)"
+
+
+def test_sole_pose_is_flat_at_its_height():
+    from wbmpc.geometry import Pose2D
+
+    pose = sole_pose(Pose2D(0.1, -0.2, 0.5), 0.03)
+    assert np.allclose(pose[:3, 3], (0.1, -0.2, 0.03))
+    assert np.allclose(pose[2, :3], (0.0, 0.0, 1.0))
+
+
+@pytest.mark.skipif(REGENERATE, reason="regenerating the references")
+def test_golden_check_fails_loudly_when_missing_or_different(cases):
+    with pytest.raises(pytest.fail.Exception, match="missing"):
+        _compare_with_golden("no_such_case", np.zeros((2, 39)), "proxsuite")
+    reference = np.load(DATA / "ik_golden_step_in_place.npz")["q"]
+    _compare_with_golden("step_in_place", reference + 5e-7, "proxsuite")
+    with pytest.raises(AssertionError, match="differs"):
+        _compare_with_golden("step_in_place", reference + 2e-6, "proxsuite")
