@@ -7,11 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wbmpc.config import ModelFile
 from wbmpc.errors import InvalidProblemError, ModelFileError
 from wbmpc.footsteps import SIDES
 from wbmpc.robot import load_robot
-from wbmpc.scene import Scene, TableConfig, build_scene, example_robot_data_dir
+from wbmpc.scene import Scene, TableConfig, build_scene
 
 OBJ = mujoco.mjtObj
 
@@ -46,11 +45,7 @@ def test_model_compiles_with_the_documented_parts(scene: Scene) -> None:
 
 
 def test_reference_posture_matches_pinocchio(scene: Scene, pinocchio_model: pin.Model) -> None:
-    robot = ModelFile.load("talos")
-    pin.loadReferenceConfigurations(
-        pinocchio_model, str(example_robot_data_dir() / robot.string("robot.srdf"))
-    )
-    q_ref = pinocchio_model.referenceConfigurations["half_sitting"]
+    q_ref = load_robot("talos").q_reference
     jmap = scene.joint_map(list(pinocchio_model.names)[2:])
     expected = [scene.half_sitting[n] for n in jmap.names]
     np.testing.assert_allclose(q_ref[7:], expected, atol=1e-12)
