@@ -30,7 +30,6 @@ where ``q_anchor`` is the configuration at the start of the sample period
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -40,8 +39,29 @@ import qpsolvers
 import scipy.sparse
 
 from wbmpc.errors import InvalidProblemError, SolverError
-from wbmpc.geometry import FloatArray, Pose2D
+from wbmpc.geometry import FloatArray
+from wbmpc.ik_types import (
+    IKTargets,
+    Kinematics,
+    TaskResiduals,
+    TaskTerm,
+    distance,
+    rotation_angle,
+    sole_pose,
+)
 from wbmpc.robot import RobotModel
+
+__all__ = [
+    "SOLVERS",
+    "IKStep",
+    "IKTargets",
+    "Kinematics",
+    "TaskResiduals",
+    "TaskTerm",
+    "WholeBodyIK",
+    "available_solvers",
+    "sole_pose",
+]
 
 # "proxsuite" and "osqp" go through qpsolvers (a fresh solver per QP);
 # "proxsuite-warm" keeps one proxsuite dense QP per constraint count, updates
@@ -103,149 +123,6 @@ def available_solvers() -> tuple[str, ...]:
     return tuple(s for s in SOLVERS if _QPSOLVERS_NAME[s] in qpsolvers.available_solvers)
 
 
-def sole_pose(pose: Pose2D, height: float = 0.0) -> FloatArray:
-    """4x4 world pose of a flat sole at planar ``pose`` and ``height`` (m)."""
-    out = np.eye(4)
-    out[:3, :3] = pin.utils.rotate("z", pose.yaw)
-    out[:3, 3] = (pose.x, pose.y, height)
-    return out
-
-
-def _distance(a: FloatArray, b: FloatArray) -> float:
-    d = a - b
-    return math.sqrt(float(d @ d))
-
-
-def _angle(a: FloatArray, b: FloatArray) -> float:
-    """Rotation angle of ``a^T b`` (rad), accurate near zero (atan2 of sin and cos)."""
-    m = a.T @ b
-    sine = 0.5 * math.sqrt(
-        (m[2, 1] - m[1, 2]) ** 2 + (m[0, 2] - m[2, 0]) ** 2 + (m[1, 0] - m[0, 1]) ** 2
-    )
-    cosine = 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0)
-    return math.atan2(sine, cosine)
-
-
-def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
-    if value is None:
-        return None
-    array = np.asarray(value, dtype=float)
-    if array.shape != (4, 4) or not np.all(np.isfinite(array)):
-        raise InvalidProblemError(name, f"expected a finite 4x4 pose, got shape {array.shape}")
-    rotation = array[:3, :3]
-    if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-6 or np.linalg.det(rotation) < 0:
-        raise InvalidProblemError(name, "rotation block is not in SO(3)")
-    return array
-
-
-@dataclass(frozen=True)
-class IKTargets:
-    """What one IK step aims at; poses are 4x4 world transforms (m).
-
-    A sole in contact is a hard equality; a sole out of contact is a soft
-    (swing) task. A hand target of ``None`` leaves that arm to the posture
-    task. ``com`` is the whole-body centre of mass (m, world); ``torso_yaw``
-    (rad) the heading of the upright torso.
-    """
-
-    left_sole: FloatArray
-    right_sole: FloatArray
-    left_contact: bool
-    right_contact: bool
-    com: FloatArray
-    torso_yaw: float
-    left_hand: FloatArray | None = None
-    right_hand: FloatArray | None = None
-    _placements: dict = field(init=False, repr=False, compare=False, default=None)
-
-    def __post_init__(self) -> None:
-        for name in ("left_sole", "right_sole", "left_hand", "right_hand"):
-            object.__setattr__(self, name, _as_pose(getattr(self, name), name))
-        com = np.asarray(self.com, dtype=float)
-        if com.shape != (3,) or not np.all(np.isfinite(com)):
-            raise InvalidProblemError("com", f"expected a finite (3,) vector, got {com}")
-        object.__setattr__(self, "com", com)
-        if not np.isfinite(self.torso_yaw):
-            raise InvalidProblemError("torso_yaw", f"not finite: {self.torso_yaw}")
-        if not (self.left_contact or self.right_contact):
-            raise InvalidProblemError("contact", "at least one sole must support the robot")
-        placements = {
-            name: pin.SE3(getattr(self, name))
-            for name in ("left_sole", "right_sole", "left_hand", "right_hand")
-            if getattr(self, name) is not None
-        }
-        object.__setattr__(self, "_placements", placements)
-
-    def placement(self, name: str) -> pin.SE3:
-        """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""
-        return self._placements[name]
-
-
-@dataclass(frozen=True)
-class TaskResiduals:
-    """Task errors at one configuration: norms in m (positions) and rad (angles).
-
-    ``*_position``/``*_orientation`` are norms of the linear/angular parts of
-    ``log6``; ``nan`` where the task is inactive (e.g. no hand target).
-    ``stance`` is the worst of the soles in contact (position and angle).
-    """
-
-    stance: float
-    swing_position: float
-    swing_orientation: float
-    hand_position: float
-    hand_orientation: float
-    com_horizontal: float
-    com_vertical: float
-    torso_orientation: float
-
-    def within(self, ik_settings) -> bool:
-        """True when every active task is within its tolerance."""
-        s = ik_settings
-        checks = (
-            (self.stance, s.stance_foot_tolerance),
-            (self.swing_position, s.swing_foot_tolerance),
-            (self.hand_position, s.hand_tolerance),
-            (self.com_horizontal, s.com_tolerance),
-            (self.torso_orientation, s.torso_orientation_tolerance),
-        )
-        return all(not (value > tol) for value, tol in checks)  # nan (inactive) passes
-
-
-@dataclass(frozen=True)
-class Kinematics:
-    """Frame placements and Jacobians at one configuration (reused across targets)."""
-
-    q: FloatArray
-    placements: dict[str, pin.SE3]
-    jacobians: dict[str, FloatArray]  # LOCAL frame Jacobians, (6, nv)
-    com: FloatArray
-    com_jacobian: FloatArray  # (3, nv), world
-
-
-@dataclass(frozen=True)
-class TaskTerm:
-    """One task evaluated: error ``e`` (k,), Jacobian ``J`` (k, nv), weight and gain.
-
-    ``weight`` is a scalar or one weight per row (k,).
-
-    A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
-    those velocity indices (``jacobian`` is then ``None``): the posture task.
-    """
-
-    name: str
-    error: FloatArray
-    jacobian: FloatArray | None
-    weight: float | FloatArray = 1.0
-    gain: float = 1.0
-    columns: slice | None = None
-
-    def dense_jacobian(self, nv: int) -> FloatArray:
-        if self.jacobian is not None:
-            return self.jacobian
-        return np.eye(nv)[self.columns]
-
-
 @dataclass(frozen=True)
 class IKStep:
     """Result of one IK step: new configuration, displacement and the QP solved.
@@ -264,7 +141,9 @@ class WholeBodyIK:
 
     Args:
         robot: loaded model; weights and tolerances come from its model file.
-        solver: ``"proxsuite"`` (default) or ``"osqp"``, called through qpsolvers.
+        solver: ``"proxsuite"`` (default) or ``"osqp"``, called through qpsolvers,
+            or ``"proxsuite-warm"``: proxsuite's dense API kept between steps and
+            warm-started (same QP and tolerances, about half the solve time).
         posture: reference configuration of the posture task (default: the
             model's reference posture).
     """
@@ -286,12 +165,13 @@ class WholeBodyIK:
             [self.settings.chest_posture, robot.q_reference[held_v + 1]]
         )
         chest_v = np.concatenate([np.array(robot.chest_v_indices, dtype=int), held_v])
-        self._chest_q, self._chest_j = chest_v + 1, chest_v - 6  # one-DoF joints: q = v + 1
+        self._chest_q, self._chest_v = chest_v + 1, chest_v  # one-DoF joints: q = v + 1
         self._lower, self._upper = robot.lower[6:], robot.upper[6:]
         self._velocity_limit = robot.velocity_limit[6:]
         self._diagonal = np.diag_indices(robot.nv)
         s = self.settings
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
+        self._sqrt_hand_weights = np.sqrt(self._hand_weights)
         self._warm = _WarmProxsuite() if solver == "proxsuite-warm" else None
 
     # -- kinematics and tasks ------------------------------------------------
@@ -363,8 +243,8 @@ class WholeBodyIK:
         stance, swing_p, swing_r, hand_p, hand_r = 0.0, [], [], [], []
         for side in ("left", "right"):
             current, target = kin.placements[f"{side}_sole"], targets.placement(f"{side}_sole")
-            dp = _distance(current.translation, target.translation)
-            dr = _angle(target.rotation, current.rotation)
+            dp = distance(current.translation, target.translation)
+            dr = rotation_angle(target.rotation, current.rotation)
             if getattr(targets, f"{side}_contact"):
                 stance = max(stance, dp, dr)
             else:
@@ -372,8 +252,8 @@ class WholeBodyIK:
                 swing_r.append(dr)
             if getattr(targets, f"{side}_hand") is not None:
                 current, target = kin.placements[f"{side}_hand"], targets.placement(f"{side}_hand")
-                hand_p.append(_distance(current.translation, target.translation))
-                hand_r.append(_angle(target.rotation, current.rotation))
+                hand_p.append(distance(current.translation, target.translation))
+                hand_r.append(rotation_angle(target.rotation, current.rotation))
         com = kin.com - targets.com
         torso = pin.utils.rotate("z", targets.torso_yaw)
         nan = float("nan")
@@ -385,7 +265,7 @@ class WholeBodyIK:
             hand_orientation=max(hand_r, default=nan),
             com_horizontal=float(np.hypot(com[0], com[1])),
             com_vertical=float(abs(com[2])),
-            torso_orientation=_angle(torso, kin.placements["torso"].rotation),
+            torso_orientation=rotation_angle(torso, kin.placements["torso"].rotation),
         )
 
     # -- the QP ----------------------------------------------------------------
@@ -393,19 +273,22 @@ class WholeBodyIK:
         self, q: FloatArray, q_anchor: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray]:
         """Box ``lb <= dq <= ub`` from position limits, velocity limits and the chest."""
-        reach = self._velocity_limit * period
-        lb = np.maximum(self._lower - q[7:], q_anchor[7:] - reach - q[7:])
-        ub = np.minimum(self._upper - q[7:], q_anchor[7:] + reach - q[7:])
-        chest = np.clip(self._chest_target - q[self._chest_q], lb[self._chest_j], ub[self._chest_j])
-        lb[self._chest_j] = chest
-        ub[self._chest_j] = chest
-        if np.any(lb > ub + 1e-12):
-            bad = [self.robot.model.names[int(j) + 2] for j in np.flatnonzero(lb > ub + 1e-12)]
+        joints, reach = q[7:], self._velocity_limit * period
+        lb, ub = np.full(self.robot.nv, -np.inf), np.full(self.robot.nv, np.inf)
+        start = q_anchor[7:] - joints
+        np.maximum(self._lower - joints, start - reach, out=lb[6:])
+        np.minimum(self._upper - joints, start + reach, out=ub[6:])
+        held = np.clip(self._chest_target - q[self._chest_q], lb[self._chest_v], ub[self._chest_v])
+        lb[self._chest_v] = held
+        ub[self._chest_v] = held
+        crossed = lb[6:] > ub[6:] + 1e-12
+        if crossed.any():
+            bad = [self.robot.model.names[int(j) + 2] for j in np.flatnonzero(crossed)]
             raise InvalidProblemError(
                 "q", f"joints {bad} are outside their limits by more than one period can correct"
             )
-        free = np.full(6, np.inf)
-        return np.concatenate([-free, lb]), np.concatenate([free, np.maximum(ub, lb)])
+        np.maximum(ub, lb, out=ub)
+        return lb, ub
 
     def build_problem(
         self, hard: list[TaskTerm], soft: list[TaskTerm], lb: FloatArray, ub: FloatArray
@@ -417,23 +300,28 @@ class WholeBodyIK:
         ``c = S^T r`` take one product each.
         """
         nv = self.robot.nv
-        dense = [t for t in soft if t.columns is None]
-        scale = [np.sqrt(np.broadcast_to(t.weight, t.error.shape)) for t in dense]
-        stacked = np.vstack([k[:, None] * t.jacobian for k, t in zip(scale, dense, strict=True)])
-        target = np.concatenate([k * t.gain * t.error for k, t in zip(scale, dense, strict=True)])
-        hessian = stacked.T @ stacked
-        linear = stacked.T @ target
-        weighted_error = float(target @ target) + sum(
-            t.weight * float(t.error @ t.error) for t in soft if t.columns is not None
-        )
-        damping = self.settings.tikhonov_damping + self.settings.lm_damping * weighted_error
-        diagonal = np.full(nv, damping)
+        rows = sum(t.error.size for t in soft if t.columns is None)
+        stacked, target = np.empty((rows, nv)), np.empty(rows)
+        weighted_error, row = 0.0, 0
+        diagonal = np.zeros(nv)
+        linear = np.zeros(nv)
         for term in soft:
-            if term.columns is not None:
+            if term.columns is not None:  # implicit identity Jacobian (posture)
                 diagonal[term.columns] += term.weight
                 linear[term.columns] += term.weight * term.gain * term.error
+                weighted_error += term.weight * float(term.error @ term.error)
+                continue
+            k, m = np.sqrt(term.weight), term.error.size
+            scaled = k * term.error
+            weighted_error += float(scaled @ scaled)
+            np.multiply(np.reshape(k, (-1, 1)), term.jacobian, out=stacked[row : row + m])
+            np.multiply(term.gain, scaled, out=target[row : row + m])
+            row += m
+        hessian = stacked.T @ stacked
+        linear += stacked.T @ target
+        diagonal += self.settings.tikhonov_damping + self.settings.lm_damping * weighted_error
         hessian[self._diagonal] += diagonal
-        a_eq = np.vstack([t.jacobian for t in hard])
+        a_eq = np.vstack([t.jacobian for t in hard]) if len(hard) > 1 else hard[0].jacobian
         b_eq = -np.concatenate([t.error for t in hard])
         return qpsolvers.Problem(hessian, linear, None, None, a_eq, b_eq, lb, ub)
 

@@ -1,0 +1,164 @@
+"""Whole-body IK timings, residuals and multi-body ZMP error on the canonical IK cases.
+
+    python benchmarks/ik_step.py --out DIR [--solvers proxsuite,osqp,proxsuite-warm] [--repeat 5]
+
+Writes ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
+workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
+step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
+(kinematics, task assembly, QP, integration, residuals) and the breakdown
+times its parts on the same pairs. Run it on an idle core: the numbers are
+wall-clock times of single-threaded Python + C++ (BLAS threads pinned to 1).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.ik_cases import CASES, make_case
+from wbmpc.ik_horizon import solve_horizon, targets_at
+from wbmpc.multibody_zmp import zmp_error
+from wbmpc.robot import load_robot
+from wbmpc.wholebody_ik import WholeBodyIK, available_solvers
+
+
+def _ms(samples: list[float]) -> dict[str, float]:
+    a = np.asarray(samples) * 1e3
+    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "n": int(a.size)}
+
+
+def bench_solver(robot, solver: str, repeat: int) -> dict:
+    ik = WholeBodyIK(robot, solver)
+    out: dict = {"cases": {}}
+    step, kinematics, assemble, qp, residuals = [], [], [], [], []
+    for name in CASES:
+        case = make_case(name, ik)
+        start = time.perf_counter()
+        solution = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj)
+        horizon_s = time.perf_counter() - start
+        traj = solution.trajectory
+        period = traj.period
+        com = np.array([case.torso.at(t)[0] for t in traj.times])
+        start = time.perf_counter()
+        error, _ = zmp_error(robot, traj, com)
+        zmp_s = time.perf_counter() - start
+        r = solution.residuals
+        out["cases"][name] = {
+            "valid": solution.report.valid,
+            "reasons": list(solution.report.reasons),
+            "samples": int(traj.times.size),
+            "ik_steps": int(solution.iterations.sum()),
+            "horizon_ms": horizon_s * 1e3,
+            "multibody_zmp_ms": zmp_s * 1e3,
+            "max_residual": {
+                "stance_m_or_rad": float(np.nanmax(r.stance[1:])),
+                "swing_position_m": float(np.nanmax(np.nan_to_num(r.swing_position[1:]))),
+                "hand_position_m": float(np.nanmax(np.nan_to_num(r.hand_position[1:]))),
+                "com_horizontal_m": float(np.nanmax(r.com_horizontal[1:])),
+                "torso_orientation_rad": float(np.nanmax(r.torso_orientation[1:])),
+            },
+            "multibody_zmp_error_m": {
+                "max": float(np.abs(error).max()),
+                "rms_x": float(np.sqrt(np.mean(error[:, 0] ** 2))),
+                "rms_y": float(np.sqrt(np.mean(error[:, 1] ** 2))),
+            },
+        }
+        pairs = [
+            (traj.q[k], targets_at(case.plan, case.torso, traj.times[k + 1], case.grasp, case.obj))
+            for k in range(traj.times.size - 1)
+        ]
+        for _ in range(repeat):
+            for q, targets in pairs:
+                t0 = time.perf_counter()
+                ik.step(q, targets, period)
+                t1 = time.perf_counter()
+                kin = ik.kinematics(q)
+                t2 = time.perf_counter()
+                lb, ub = ik.bounds(q, q, period)
+                problem = ik.build_problem(*ik.terms(kin, targets), lb, ub)
+                t3 = time.perf_counter()
+                ik.solve_problem(problem)
+                t4 = time.perf_counter()
+                ik.residuals(kin, targets)
+                t5 = time.perf_counter()
+                step.append(t1 - t0)
+                kinematics.append(t2 - t1)
+                assemble.append(t3 - t2)
+                qp.append(t4 - t3)
+                residuals.append(t5 - t4)
+    out["ik_step_ms"] = _ms(step)
+    out["breakdown_ms"] = {
+        "kinematics": _ms(kinematics),
+        "bounds_tasks_assembly": _ms(assemble),
+        "qp_solve": _ms(qp),
+        "residuals": _ms(residuals),
+    }
+    return out
+
+
+def _markdown(results: dict) -> str:
+    lines = [
+        "# Whole-body IK benchmark",
+        "",
+        f"Machine: {results['machine']}. Target (issue 4): IK step median <= 0.2 ms.",
+        "",
+        "| solver | step median ms | step p99 ms | kinematics | assembly | QP | residuals |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for solver, r in results["solvers"].items():
+        b = r["breakdown_ms"]
+        lines.append(
+            f"| {solver} | {r['ik_step_ms']['median']:.3f} | {r['ik_step_ms']['p99']:.3f} | "
+            + " | ".join(f"{b[k]['median']:.3f}" for k in b)
+            + " |"
+        )
+    lines += [
+        "",
+        "| solver | case | valid | IK steps | horizon ms | stance res. | hand res. m "
+        "| CoM res. m | multi-body ZMP err max m |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for solver, r in results["solvers"].items():
+        for name, c in r["cases"].items():
+            m = c["max_residual"]
+            lines.append(
+                f"| {solver} | {name} | {c['valid']} | {c['ik_steps']} | {c['horizon_ms']:.1f} | "
+                f"{m['stance_m_or_rad']:.2e} | {m['hand_position_m']:.2e} | "
+                f"{m['com_horizontal_m']:.2e} | {c['multibody_zmp_error_m']['max']:.4f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--solvers", default=",".join(available_solvers()))
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args(argv)
+    robot = load_robot("talos")
+    results = {
+        "machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} CPUs, Python {platform.python_version()}",
+        "solvers": {},
+    }
+    for solver in args.solvers.split(","):
+        results["solvers"][solver] = bench_solver(robot, solver, args.repeat)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "ik_results.json").write_text(json.dumps(results, indent=2))
+    (args.out / "ik_results.md").write_text(_markdown(results))
+    print(_markdown(results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

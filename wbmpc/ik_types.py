@@ -1,0 +1,159 @@
+"""Typed values of the whole-body IK: targets, task terms, kinematics, residuals.
+
+Poses are 4x4 homogeneous world transforms (m); angles are in rad. These are
+the values :mod:`wbmpc.wholebody_ik` computes with and returns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.errors import InvalidProblemError
+from wbmpc.geometry import FloatArray, Pose2D
+
+
+def sole_pose(pose: Pose2D, height: float = 0.0) -> FloatArray:
+    """4x4 world pose of a flat sole at planar ``pose`` and ``height`` (m)."""
+    out = np.eye(4)
+    out[:3, :3] = pin.utils.rotate("z", pose.yaw)
+    out[:3, 3] = (pose.x, pose.y, height)
+    return out
+
+
+def distance(a: FloatArray, b: FloatArray) -> float:
+    d = a - b
+    return math.sqrt(float(d @ d))
+
+
+def rotation_angle(a: FloatArray, b: FloatArray) -> float:
+    """Rotation angle of ``a^T b`` (rad), accurate near zero (atan2 of sin and cos)."""
+    m = a.T @ b
+    sine = 0.5 * math.sqrt(
+        (m[2, 1] - m[1, 2]) ** 2 + (m[0, 2] - m[2, 0]) ** 2 + (m[1, 0] - m[0, 1]) ** 2
+    )
+    cosine = 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0)
+    return math.atan2(sine, cosine)
+
+
+def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
+    if value is None:
+        return None
+    array = np.asarray(value, dtype=float)
+    if array.shape != (4, 4) or not np.all(np.isfinite(array)):
+        raise InvalidProblemError(name, f"expected a finite 4x4 pose, got shape {array.shape}")
+    rotation = array[:3, :3]
+    if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-6 or np.linalg.det(rotation) < 0:
+        raise InvalidProblemError(name, "rotation block is not in SO(3)")
+    return array
+
+
+@dataclass(frozen=True)
+class IKTargets:
+    """What one IK step aims at; poses are 4x4 world transforms (m).
+
+    A sole in contact is a hard equality; a sole out of contact is a soft
+    (swing) task. A hand target of ``None`` leaves that arm to the posture
+    task. ``com`` is the whole-body centre of mass (m, world); ``torso_yaw``
+    (rad) the heading of the upright torso.
+    """
+
+    left_sole: FloatArray
+    right_sole: FloatArray
+    left_contact: bool
+    right_contact: bool
+    com: FloatArray
+    torso_yaw: float
+    left_hand: FloatArray | None = None
+    right_hand: FloatArray | None = None
+    _placements: dict = field(init=False, repr=False, compare=False, default=None)
+
+    def __post_init__(self) -> None:
+        for name in ("left_sole", "right_sole", "left_hand", "right_hand"):
+            object.__setattr__(self, name, _as_pose(getattr(self, name), name))
+        com = np.asarray(self.com, dtype=float)
+        if com.shape != (3,) or not np.all(np.isfinite(com)):
+            raise InvalidProblemError("com", f"expected a finite (3,) vector, got {com}")
+        object.__setattr__(self, "com", com)
+        if not np.isfinite(self.torso_yaw):
+            raise InvalidProblemError("torso_yaw", f"not finite: {self.torso_yaw}")
+        if not (self.left_contact or self.right_contact):
+            raise InvalidProblemError("contact", "at least one sole must support the robot")
+        placements = {
+            name: pin.SE3(getattr(self, name))
+            for name in ("left_sole", "right_sole", "left_hand", "right_hand")
+            if getattr(self, name) is not None
+        }
+        object.__setattr__(self, "_placements", placements)
+
+    def placement(self, name: str) -> pin.SE3:
+        """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""
+        return self._placements[name]
+
+
+@dataclass(frozen=True)
+class TaskResiduals:
+    """Task errors at one configuration: norms in m (positions) and rad (angles).
+
+    ``*_position``/``*_orientation`` are norms of the linear/angular parts of
+    ``log6``; ``nan`` where the task is inactive (e.g. no hand target).
+    ``stance`` is the worst of the soles in contact (position and angle).
+    """
+
+    stance: float
+    swing_position: float
+    swing_orientation: float
+    hand_position: float
+    hand_orientation: float
+    com_horizontal: float
+    com_vertical: float
+    torso_orientation: float
+
+    def within(self, ik_settings) -> bool:
+        """True when every active task is within its tolerance."""
+        s = ik_settings
+        checks = (
+            (self.stance, s.stance_foot_tolerance),
+            (self.swing_position, s.swing_foot_tolerance),
+            (self.hand_position, s.hand_tolerance),
+            (self.com_horizontal, s.com_tolerance),
+            (self.torso_orientation, s.torso_orientation_tolerance),
+        )
+        return all(not (value > tol) for value, tol in checks)  # nan (inactive) passes
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Frame placements and Jacobians at one configuration (reused across targets)."""
+
+    q: FloatArray
+    placements: dict[str, pin.SE3]
+    jacobians: dict[str, FloatArray]  # LOCAL frame Jacobians, (6, nv)
+    com: FloatArray
+    com_jacobian: FloatArray  # (3, nv), world
+
+
+@dataclass(frozen=True)
+class TaskTerm:
+    """One task evaluated: error ``e`` (k,), Jacobian ``J`` (k, nv), weight and gain.
+
+    ``weight`` is a scalar or one weight per row (k,).
+
+    A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
+    those velocity indices (``jacobian`` is then ``None``): the posture task.
+    """
+
+    name: str
+    error: FloatArray
+    jacobian: FloatArray | None
+    weight: float | FloatArray = 1.0
+    gain: float = 1.0
+    columns: slice | None = None
+
+    def dense_jacobian(self, nv: int) -> FloatArray:
+        if self.jacobian is not None:
+            return self.jacobian
+        return np.eye(nv)[self.columns]
