@@ -30,16 +30,15 @@ where ``q_anchor`` is the configuration at the start of the sample period
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 import qpsolvers
-import scipy.sparse
 
 from wbmpc.errors import InvalidProblemError, SolverError
 from wbmpc.geometry import FloatArray
+from wbmpc.ik_backends import SOLVERS, available_solvers, make_backend
 from wbmpc.ik_types import (
     IKTargets,
     Kinematics,
@@ -63,65 +62,6 @@ __all__ = [
     "sole_pose",
 ]
 
-# "proxsuite" and "osqp" go through qpsolvers (a fresh solver per QP);
-# "proxsuite-warm" keeps one proxsuite dense QP per constraint count, updates
-# it and warm-starts from the previous step: same problem, ~5x less overhead.
-SOLVERS = ("proxsuite", "osqp", "proxsuite-warm")
-_QPSOLVERS_NAME = {"proxsuite": "proxqp", "osqp": "osqp", "proxsuite-warm": "proxqp"}
-# Tight tolerances: the stance equality must hold to well below 1e-6 m and the
-# two backends must agree to 1e-6 on the golden trajectories.
-_SOLVER_SETTINGS = {
-    "proxsuite": {"eps_abs": 1e-10, "eps_rel": 0.0},
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "polishing": True, "max_iter": 50000},
-}
-
-
-class _WarmProxsuite:
-    """Persistent proxsuite dense QPs (box constraints), one per equality count."""
-
-    def __init__(self) -> None:
-        self._qps: dict[tuple[int, int], object] = {}
-
-    def solve(self, problem: qpsolvers.Problem) -> tuple[FloatArray, bool, str]:
-        import proxsuite
-
-        n, n_eq = problem.P.shape[0], problem.A.shape[0]
-        qp = self._qps.get((n, n_eq))
-        args = (
-            problem.P,
-            problem.q,
-            problem.A,
-            problem.b,
-            None,
-            None,
-            None,
-            problem.lb,
-            problem.ub,
-        )
-        if qp is None:
-            qp = proxsuite.proxqp.dense.QP(n, n_eq, 0, True)
-            qp.settings.eps_abs = _SOLVER_SETTINGS["proxsuite"]["eps_abs"]
-            qp.settings.eps_rel = 0.0
-            qp.settings.initial_guess = (
-                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            )
-            qp.init(*args)
-            self._qps[(n, n_eq)] = qp
-        else:
-            qp.update(*args)
-        qp.solve()
-        status = qp.results.info.status
-        return (
-            qp.results.x.copy(),
-            status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED,
-            str(status),
-        )
-
-
-def available_solvers() -> tuple[str, ...]:
-    """Backends of :data:`SOLVERS` that qpsolvers can call here."""
-    return tuple(s for s in SOLVERS if _QPSOLVERS_NAME[s] in qpsolvers.available_solvers)
-
 
 @dataclass(frozen=True)
 class IKStep:
@@ -142,8 +82,7 @@ class WholeBodyIK:
     Args:
         robot: loaded model; weights and tolerances come from its model file.
         solver: ``"proxsuite"`` (default) or ``"osqp"``, called through qpsolvers,
-            or ``"proxsuite-warm"``: proxsuite's dense API kept between steps and
-            warm-started (same QP and tolerances, about half the solve time).
+            or ``"proxsuite-warm"``, warm-started (see :mod:`wbmpc.ik_backends`).
         posture: reference configuration of the posture task (default: the
             model's reference posture).
     """
@@ -172,7 +111,7 @@ class WholeBodyIK:
         s = self.settings
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
         self._sqrt_hand_weights = np.sqrt(self._hand_weights)
-        self._warm = _WarmProxsuite() if solver == "proxsuite-warm" else None
+        self._backend = make_backend(solver)
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
@@ -328,25 +267,7 @@ class WholeBodyIK:
     def solve_problem(self, problem: qpsolvers.Problem) -> FloatArray:
         """Solve with the selected backend; raise :class:`SolverError` on failure."""
         try:
-            if self._warm is not None:
-                x, found, status = self._warm.solve(problem)
-            else:
-                name = _QPSOLVERS_NAME[self.solver]
-                posed = problem
-                if self.solver == "osqp":  # OSQP takes sparse matrices
-                    posed = qpsolvers.Problem(
-                        *(
-                            scipy.sparse.csc_matrix(m) if m is not None and m.ndim == 2 else m
-                            for m in problem.unpack()
-                        )
-                    )
-                with warnings.catch_warnings():  # osqp 1.x warns about its own defaults
-                    warnings.simplefilter("ignore", PendingDeprecationWarning)
-                    solution = qpsolvers.solve_problem(
-                        posed, solver=name, **_SOLVER_SETTINGS[self.solver]
-                    )
-                x, found = solution.x, solution.found
-                status = str(getattr(solution.extras.get("info"), "status", "not found"))
+            x, found, status = self._backend.solve(problem)
         except Exception as exc:  # a backend's own exception, re-raised as ours
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
         if not found or x is None or not np.all(np.isfinite(x)):
