@@ -205,8 +205,14 @@ class ObjectLayer:
         standing = control_rectangle(
             feet[0], feet[1], state.initial_robot.yaw, self.c.control_margin
         )
-        half = self.c.gait.step_period / 2.0
-        later = [(r.knot_time - half, r.rectangle) for r in state.steps]
+        tau = self.c.gait.step_period
+        later, previous_knot = [], -np.inf
+        for r in state.steps:
+            # The first step of a walk takes over when the object starts moving (the CoM
+            # starts leaning into the hand force); later ones at mid-swing.
+            first = previous_knot < r.knot_time - tau - 1e-9
+            later.append((r.knot_time - (tau if first else tau / 2.0), r.rectangle))
+            previous_knot = r.knot_time
         return ((state.start_time, standing), *later)
 
     # ----------------------------------------------------------------- cycle
@@ -263,11 +269,16 @@ class ObjectLayer:
             return state, False
         plan = self.plan(state)
         hands = plan.hand_targets(state.time)
-        handles = self.obj.handles_world(plan.object_pose(state.time))
-        if np.max(np.linalg.norm(hands - handles, axis=1)) > self.c.teleop.grasp_tolerance:
+        obj = plan.object_pose(state.time)
+        errors = [
+            float(np.max(np.linalg.norm(hands - self.obj.handles_world(obj, i), axis=1)))
+            for i in range(len(self.obj.handles))
+        ]
+        site = int(np.argmin(errors))
+        if errors[site] > self.c.teleop.grasp_tolerance:
             return state, False
-        robot, obj = plan.robot_pose(state.time), plan.object_pose(state.time)
-        return replace(state, grasp=Grasp(robot.relative_to(obj))), True
+        robot = plan.robot_pose(state.time)
+        return replace(state, grasp=Grasp(robot.relative_to(obj), site)), True
 
     # ----------------------------------------------------------------- walking
     def _walk(self, state: TeleopState, command: TeleopCommand):
@@ -335,6 +346,19 @@ class ObjectLayer:
         state = replace(state, steps=kept + tuple(new), velocity_bound=bound)
         return state, tuple(new)
 
+    def lean(self, velocity) -> np.ndarray:
+        """Static CoM lean ``z_o f / (m g)`` (m) for the object moving at ``velocity``
+        (m/s, world xy), with f = c v + b v/|v| the force the hands exert on it."""
+        v = np.asarray(velocity, dtype=float)[:2]
+        speed = float(np.linalg.norm(v))
+        if self.obj is None or speed < 1e-9:
+            return np.zeros(2)
+        force = self.obj.viscous * v + self.obj.coulomb * v / speed
+        return self.obj.handle_height * force / (self.c.robot_mass * self.c.gravity)
+
+    def _lean(self, start: Pose2D, end: Pose2D, duration: float) -> np.ndarray:
+        return self.lean((end.position - start.position) / duration)
+
     def _nominal(self, feet, target: Pose2D, offset: Pose2D) -> bool:
         robot = target.compose(offset)
         for side in ("left", "right"):
@@ -354,6 +378,7 @@ class ObjectLayer:
         knot = lift + g.single_support + g.double_support / 2.0
         prev_knot = previous.knot_time if previous is not None else None
         hold = max(knot - tau, prev_knot if prev_knot is not None else -np.inf)
+        first = prev_knot is None or prev_knot < knot - tau - 1e-9
         prev_rect = (
             previous.rectangle if previous is not None else plan.torso_bounds(plan.time)
         ).vertices
@@ -368,8 +393,9 @@ class ObjectLayer:
             adj = target.interpolate(tgt, 0.5) if bounded else tgt
             swing = tgt.compose(offset).compose(self.c.foot_offset(side))
             robot = adj.compose(offset)
+            lean = self._lean(adjusted, adj, knot - hold) if mode is Mode.OBJECT else None
             rect = control_rectangle_vertices(
-                stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin
+                stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin, lean
             )
             p_viol = self.c.region.violation(stance, side, swing)
             w_viol = float("nan")
@@ -384,7 +410,7 @@ class ObjectLayer:
                     self.c.foot.centre(tgt.compose(offset).compose(self.c.foot_offset(f)))
                     for f in ("left", "right")
                 ]
-                standing = control_rectangle_vertices(*feet, robot.yaw, self.c.control_margin)
+                standing = control_rectangle_vertices(*feet, robot.yaw, self.c.control_margin, lean)
                 w = self.c.workspace
                 w_viol = max(
                     w.violation(mid, rect, hands),
@@ -393,10 +419,12 @@ class ObjectLayer:
                     w.violation(ahead, rect, hands),
                     w.violation(ahead, standing, hands),
                 )
-            return tgt, adj, swing, robot, rect, p_viol, w_viol
+                if first:  # this rectangle also holds while the object is still at rest
+                    w_viol = max(w_viol, w.violation(adjusted.compose(offset), rect, hands))
+            return tgt, adj, swing, robot, rect, p_viol, w_viol, lean
 
         def violation(s: float) -> float:
-            _, _, _, _, _, p_viol, w_viol = candidate(s)
+            p_viol, w_viol = candidate(s)[5:7]
             return p_viol if np.isnan(w_viol) else max(p_viol, w_viol)
 
         if not np.any(v != 0.0):
@@ -405,9 +433,9 @@ class ObjectLayer:
             s = largest_valid(violation, tau)
         else:
             s = tau if violation(tau) <= 0.0 else 0.0
-        tgt, adj, swing, robot, rect, p_viol, w_viol = candidate(s)
+        tgt, adj, swing, robot, rect, p_viol, w_viol, lean = candidate(s)
         step = Footstep(side, swing, lift, lift + g.single_support)
         rect = control_rectangle(
-            stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin
+            stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin, lean
         )
         return StepRecord(step, mode, stance, tgt, adj, robot, knot, s / tau, p_viol, w_viol, rect)

@@ -42,7 +42,8 @@ class ObjectSpec:
     Attributes:
         mass: kg. viscous: c of f = c v + b (N s/m). coulomb: b (N).
         size: (length, width, height) of its box (m).
-        handles: left and right handle points in the object frame (m).
+        handles: grasp sites, each a (left, right) pair of handle points in the object
+            frame (m); a grasp closes on the pair nearest to the hands.
         pose: initial p_O in the world.
     """
 
@@ -50,7 +51,7 @@ class ObjectSpec:
     viscous: float
     coulomb: float
     size: Vec3
-    handles: tuple[Vec3, Vec3]
+    handles: tuple[tuple[Vec3, Vec3], ...]
     pose: Pose2D
 
     def __post_init__(self) -> None:
@@ -63,9 +64,18 @@ class ObjectSpec:
         if len(self.size) != 3 or min(self.size) <= 0.0:
             raise InvalidProblemError("object.size", f"expected three lengths > 0, got {self.size}")
 
-    def handles_world(self, pose: Pose2D) -> FloatArray:
-        """Handle points (2, 3) in the world for object pose ``pose``."""
         h = np.asarray(self.handles, dtype=float)
+        if h.ndim != 3 or h.shape[1:] != (2, 3) or not np.all(np.isfinite(h)):
+            raise InvalidProblemError("object.handles", f"expected (n, 2, 3) points, got {h.shape}")
+
+    @property
+    def handle_height(self) -> float:
+        """Mean height of the handles (z_o of Eq. 3-5), m."""
+        return float(np.mean(np.asarray(self.handles)[:, :, 2]))
+
+    def handles_world(self, pose: Pose2D, site: int = 0) -> FloatArray:
+        """Handle points (2, 3) of grasp site ``site`` in the world for object pose ``pose``."""
+        h = np.asarray(self.handles[site], dtype=float)
         return np.column_stack([pose.transform_points(h[:, :2]), h[:, 2]])
 
     def outline(self, pose: Pose2D) -> ConvexPolygon:
@@ -122,9 +132,10 @@ class PoseTrack:
 
 @dataclass(frozen=True)
 class Grasp:
-    """A rigid grasp: p_R = p_O * robot_in_object (T_O^R), hands on the object's handles."""
+    """A rigid grasp: p_R = p_O * robot_in_object (T_O^R), hands on handle pair ``site``."""
 
     robot_in_object: Pose2D
+    site: int = 0
 
 
 @dataclass(frozen=True)
@@ -183,7 +194,7 @@ class ObjectPlan:
     def hand_targets(self, t: float) -> FloatArray:
         """Left and right hand points (2, 3) in the world."""
         if self.grasp is not None and self.obj is not None:
-            return self.obj.handles_world(self.object_pose(t))
+            return self.obj.handles_world(self.object_pose(t), self.grasp.site)
         robot = self.robot_pose(t)
         p_h = self.hands_offset(t)
         span = np.array([0.0, self.hand_half_span])

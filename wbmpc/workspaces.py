@@ -113,23 +113,38 @@ class TorsoWorkspace:
 
 
 def control_rectangle_vertices(
-    first: FloatArray, second: FloatArray, yaw: float, margin: tuple[float, float]
+    first: FloatArray,
+    second: FloatArray,
+    yaw: float,
+    margin: tuple[float, float],
+    lean: FloatArray | None = None,
 ) -> FloatArray:
     """Counter-clockwise vertices (4, 2) of the rectangle oriented at ``yaw`` bounding two
-    points, grown by ``margin`` (mx, my): in the frame R(yaw),
-    [min(u) - mx, max(u) + mx] x [min(v) - my, max(v) + my]."""
+    points (and the same points moved by ``lean``), grown by ``margin`` (mx, my): in the
+    frame R(yaw), [min(u) - mx, max(u) + mx] x [min(v) - my, max(v) + my].
+
+    ``lean`` is the static CoM offset ``z_o f / (m g)`` that a hand force f on the object
+    asks for (Eq. 4 at rest); the paper's rectangle has none.
+    """
     r = rotation_2d(yaw)
-    local = np.array([first, second], dtype=float) @ r
+    points = [first, second]
+    if lean is not None:
+        points += [np.asarray(first) + lean, np.asarray(second) + lean]
+    local = np.array(points, dtype=float) @ r
     (x0, y0), (x1, y1) = local.min(axis=0) - margin, local.max(axis=0) + margin
     corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
     return corners @ r.T
 
 
 def control_rectangle(
-    first: FloatArray, second: FloatArray, yaw: float, margin: tuple[float, float]
+    first: FloatArray,
+    second: FloatArray,
+    yaw: float,
+    margin: tuple[float, float],
+    lean: FloatArray | None = None,
 ) -> ConvexPolygon:
     """:func:`control_rectangle_vertices` as a polygon (needs a non-zero area)."""
-    return ConvexPolygon(control_rectangle_vertices(first, second, yaw, margin))
+    return ConvexPolygon(control_rectangle_vertices(first, second, yaw, margin, lean))
 
 
 @dataclass(frozen=True)
@@ -176,6 +191,8 @@ class ObjectLayerConstants:
     control_margin: tuple[float, float]
     gait: GaitTiming
     teleop: TeleopLimits
+    robot_mass: float
+    gravity: float
 
     def foot_offset(self, side: Side) -> Pose2D:
         """T_R^F of Eq. 1: the sole pose in the p_R frame."""
@@ -226,6 +243,8 @@ class ObjectLayerConstants:
             m.numbers("torso_workspace.control_margin", 2),  # type: ignore[arg-type]
             gait,
             teleop,
+            m.number("robot.mass", positive=True),
+            m.number("torso_layer.gravity", positive=True),
         )
         left, right = constants.foot_offset("left"), constants.foot_offset("right")
         if constants.region.violation(left, "right", right) > 0.0:

@@ -1,0 +1,65 @@
+"""Command-line entry point ``wbmpc`` (argparse subcommands).
+
+Each subcommand is a small function here that parses its arguments and calls a
+library function; add new ones with :func:`_add_plan`'s pattern.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from wbmpc.errors import WbmpcError
+
+
+def _add_plan(subparsers) -> None:
+    p = subparsers.add_parser(
+        "plan",
+        help="run a scenario's planning layers (object + torso, no physics)",
+        description="Writes DIR/plan.json and DIR/footsteps.png.",
+    )
+    p.add_argument("scenario", help="scenario TOML file (see docs/scenarios.md)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument(
+        "--torso",
+        choices=("lq", "qp", "none"),
+        default="lq",
+        help="torso layer tracking the plan: LQ preview, QP, or none (default lq)",
+    )
+    p.set_defaults(func=_plan)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from wbmpc.plan_report import write_plan
+
+    doc = write_plan(args.scenario, args.out, args.torso)
+    s = doc["summary"]
+    print(
+        f"{doc['scenario']}: {s['steps']} footsteps, all valid: {s['all_steps_valid']}, "
+        f"at rest at {s['rest_time']:.2f} s -> {args.out}/plan.json, {args.out}/footsteps.png"
+    )
+    if doc["torso"] is not None:
+        t = doc["torso"]
+        print(
+            f"torso ({t['method']}): ZMP RMS error {t['zmp_rms_error'] * 1e3:.1f} mm, "
+            f"max support violation {t['max_support_violation'] * 1e3:+.1f} mm, "
+            f"max torso-bound violation {t['max_torso_violation'] * 1e3:+.1f} mm"
+        )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="wbmpc", description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    _add_plan(subparsers)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except WbmpcError as exc:
+        print(f"wbmpc {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
