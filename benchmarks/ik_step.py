@@ -5,8 +5,8 @@
 Writes ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
 workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
 step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
-(kinematics, task assembly, QP, integration, residuals) and the breakdown
-times its parts on the same pairs. Run it on an idle core: the numbers are
+(kinematics, tasks and QP assembly, QP solve, integration, residuals) and
+the breakdown times its parts on the same pairs. Run it on an idle core: the numbers are
 wall-clock times of single-threaded Python + C++ (BLAS threads pinned to 1).
 """
 
@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from wbmpc.ik_cases import CASES, make_case
 from wbmpc.ik_horizon import solve_horizon, targets_at
@@ -87,9 +88,9 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
                 lb, ub = ik.bounds(q, q, period)
                 problem = ik.build_problem(*ik.terms(kin, targets), lb, ub)
                 t3 = time.perf_counter()
-                ik.solve_problem(problem)
+                dq = ik.solve_problem(problem)
                 t4 = time.perf_counter()
-                ik.residuals(kin, targets)
+                robot.clip_to_limits(pin.integrate(robot.model, q, dq))
                 t5 = time.perf_counter()
                 step.append(t1 - t0)
                 kinematics.append(t2 - t1)
@@ -101,7 +102,7 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         "kinematics": _ms(kinematics),
         "bounds_tasks_assembly": _ms(assemble),
         "qp_solve": _ms(qp),
-        "residuals": _ms(residuals),
+        "integrate": _ms(residuals),
     }
     return out
 
@@ -112,7 +113,7 @@ def _markdown(results: dict) -> str:
         "",
         f"Machine: {results['machine']}. Target (issue 4): IK step median <= 0.2 ms.",
         "",
-        "| solver | step median ms | step p99 ms | kinematics | assembly | QP | residuals |",
+        "| solver | step median ms | step p99 ms | kinematics | assembly | QP | integrate |",
         "|---|---|---|---|---|---|---|",
     ]
     for solver, r in results["solvers"].items():

@@ -30,6 +30,7 @@ where ``q_anchor`` is the configuration at the start of the sample period
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,15 +40,7 @@ import qpsolvers
 from wbmpc.errors import InvalidProblemError, SolverError
 from wbmpc.geometry import FloatArray
 from wbmpc.ik_backends import SOLVERS, available_solvers, make_backend
-from wbmpc.ik_types import (
-    IKTargets,
-    Kinematics,
-    TaskResiduals,
-    TaskTerm,
-    distance,
-    rotation_angle,
-    sole_pose,
-)
+from wbmpc.ik_types import IKTargets, Kinematics, TaskResiduals, TaskTerm, sole_pose
 from wbmpc.robot import RobotModel
 
 __all__ = [
@@ -74,6 +67,10 @@ class IKStep:
     dq: FloatArray
     residuals: TaskResiduals
     problem: qpsolvers.Problem = field(repr=False)
+
+
+def _norm(v: FloatArray) -> float:
+    return math.sqrt(float(v @ v))
 
 
 class WholeBodyIK:
@@ -110,7 +107,7 @@ class WholeBodyIK:
         self._diagonal = np.diag_indices(robot.nv)
         s = self.settings
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
-        self._sqrt_hand_weights = np.sqrt(self._hand_weights)
+        self._sqrt_cache: dict[int, tuple] = {}
         self._backend = make_backend(solver)
 
     # -- kinematics and tasks ------------------------------------------------
@@ -174,37 +171,29 @@ class WholeBodyIK:
         return hard, soft
 
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
-        """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`).
+        """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`)."""
+        return self._residuals(*self.terms(kin, targets))
 
-        Positions are Euclidean distances (m) between the frame and its
-        target; angles are ``||log3(R_t^T R)||`` (rad).
-        """
-        stance, swing_p, swing_r, hand_p, hand_r = 0.0, [], [], [], []
-        for side in ("left", "right"):
-            current, target = kin.placements[f"{side}_sole"], targets.placement(f"{side}_sole")
-            dp = distance(current.translation, target.translation)
-            dr = rotation_angle(target.rotation, current.rotation)
-            if getattr(targets, f"{side}_contact"):
-                stance = max(stance, dp, dr)
-            else:
-                swing_p.append(dp)
-                swing_r.append(dr)
-            if getattr(targets, f"{side}_hand") is not None:
-                current, target = kin.placements[f"{side}_hand"], targets.placement(f"{side}_hand")
-                hand_p.append(distance(current.translation, target.translation))
-                hand_r.append(rotation_angle(target.rotation, current.rotation))
-        com = kin.com - targets.com
-        torso = pin.utils.rotate("z", targets.torso_yaw)
+    @staticmethod
+    def _residuals(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
+        """Residuals from evaluated terms: norms of the linear (m) and angular
+        (rad) parts of each ``log6`` error (to first order, the distance and the
+        rotation angle to the target)."""
         nan = float("nan")
+        by_name = {t.name: t.error for t in soft}
+        stance = max(max(_norm(t.error[:3]), _norm(t.error[3:])) for t in hard)
+        swing = [by_name[n] for n in ("left_sole", "right_sole") if n in by_name]
+        hands = [by_name[n] for n in ("left_hand", "right_hand") if n in by_name]
+        com = by_name["com"]
         return TaskResiduals(
             stance=stance,
-            swing_position=max(swing_p, default=nan),
-            swing_orientation=max(swing_r, default=nan),
-            hand_position=max(hand_p, default=nan),
-            hand_orientation=max(hand_r, default=nan),
-            com_horizontal=float(np.hypot(com[0], com[1])),
-            com_vertical=float(abs(com[2])),
-            torso_orientation=rotation_angle(torso, kin.placements["torso"].rotation),
+            swing_position=max((_norm(e[:3]) for e in swing), default=nan),
+            swing_orientation=max((_norm(e[3:]) for e in swing), default=nan),
+            hand_position=max((_norm(e[:3]) for e in hands), default=nan),
+            hand_orientation=max((_norm(e[3:]) for e in hands), default=nan),
+            com_horizontal=math.hypot(com[0], com[1]),
+            com_vertical=abs(float(com[2])),
+            torso_orientation=_norm(by_name["torso"]),
         )
 
     # -- the QP ----------------------------------------------------------------
@@ -229,6 +218,20 @@ class WholeBodyIK:
         np.maximum(ub, lb, out=ub)
         return lb, ub
 
+    def _sqrt_weight(self, term: TaskTerm) -> tuple[FloatArray | float, FloatArray | float]:
+        """``sqrt(weight)`` as a row factor and a column factor (cached per weight)."""
+        weight = term.weight
+        if isinstance(weight, float):
+            k = math.sqrt(weight)
+            return k, k
+        key = id(weight)
+        cached = self._sqrt_cache.get(key)
+        if cached is None or cached[0] is not weight:
+            k = np.sqrt(np.asarray(weight, dtype=float))
+            cached = (weight, k, k.reshape(-1, 1))
+            self._sqrt_cache[key] = cached
+        return cached[1], cached[2]
+
     def build_problem(
         self, hard: list[TaskTerm], soft: list[TaskTerm], lb: FloatArray, ub: FloatArray
     ) -> qpsolvers.Problem:
@@ -240,22 +243,23 @@ class WholeBodyIK:
         """
         nv = self.robot.nv
         rows = sum(t.error.size for t in soft if t.columns is None)
-        stacked, target = np.empty((rows, nv)), np.empty(rows)
-        weighted_error, row = 0.0, 0
-        diagonal = np.zeros(nv)
-        linear = np.zeros(nv)
+        stacked, scaled, gains = np.empty((rows, nv)), np.empty(rows), np.empty(rows)
+        diagonal, linear = np.zeros(nv), np.zeros(nv)
+        posture_error, row = 0.0, 0
         for term in soft:
             if term.columns is not None:  # implicit identity Jacobian (posture)
                 diagonal[term.columns] += term.weight
                 linear[term.columns] += term.weight * term.gain * term.error
-                weighted_error += term.weight * float(term.error @ term.error)
+                posture_error += term.weight * float(term.error @ term.error)
                 continue
-            k, m = np.sqrt(term.weight), term.error.size
-            scaled = k * term.error
-            weighted_error += float(scaled @ scaled)
-            np.multiply(np.reshape(k, (-1, 1)), term.jacobian, out=stacked[row : row + m])
-            np.multiply(term.gain, scaled, out=target[row : row + m])
+            k_row, k_col = self._sqrt_weight(term)
+            m = term.error.size
+            np.multiply(k_col, term.jacobian, out=stacked[row : row + m])
+            np.multiply(k_row, term.error, out=scaled[row : row + m])
+            gains[row : row + m] = term.gain
             row += m
+        target = gains * scaled
+        weighted_error = float(scaled @ scaled) + posture_error
         hessian = stacked.T @ stacked
         linear += stacked.T @ target
         diagonal += self.settings.tikhonov_damping + self.settings.lm_damping * weighted_error
@@ -302,16 +306,21 @@ class WholeBodyIK:
         """
         kin = self.kinematics(q)
         anchor = kin.q if q_anchor is None else np.asarray(q_anchor, dtype=float)
-        q_next, dq, problem = self._step(kin, targets, period, anchor)
-        return IKStep(q_next, dq, self.residuals(kin, targets), problem)
+        terms = self.terms(kin, targets)
+        q_next, dq, problem = self._step(kin, terms, period, anchor)
+        return IKStep(q_next, dq, self._residuals(*terms), problem)
 
     def _step(
-        self, kin: Kinematics, targets: IKTargets, period: float, anchor: FloatArray
+        self,
+        kin: Kinematics,
+        terms: tuple[list[TaskTerm], list[TaskTerm]],
+        period: float,
+        anchor: FloatArray,
     ) -> tuple[FloatArray, FloatArray, qpsolvers.Problem]:
         if not period > 0.0:
             raise InvalidProblemError("period", f"expected > 0 s, got {period}")
         lb, ub = self.bounds(kin.q, anchor, period)
-        problem = self.build_problem(*self.terms(kin, targets), lb, ub)
+        problem = self.build_problem(*terms, lb, ub)
         dq = self.solve_problem(problem)
         q_next = pin.integrate(self.robot.model, kin.q, dq)
         q_next = self.robot.clip_to_limits(q_next)  # removes sub-1e-8 solver overshoot only
@@ -326,12 +335,16 @@ class WholeBodyIK:
 
         Returns the configuration, its residuals and the number of steps.
         """
+        if max_iterations < 1:
+            raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
         anchor = np.asarray(q, dtype=float).copy()
         kin = self.kinematics(anchor)
+        terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
-            current = self._step(kin, targets, period, anchor)[0]
+            current = self._step(kin, terms, period, anchor)[0]
             kin = self.kinematics(current)
-            residuals = self.residuals(kin, targets)
+            terms = self.terms(kin, targets)
+            residuals = self._residuals(*terms)
             if iteration == max_iterations or residuals.within(self.settings):
-                return current, residuals, iteration
-        raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
+                break
+        return current, residuals, iteration
