@@ -40,6 +40,8 @@ def test_model_compiles_with_the_documented_parts(scene: Scene) -> None:
     # The wrist servo can hold 30 N m, not the URDF's 3 N m.
     wrist = scene.id(OBJ.mjOBJ_ACTUATOR, "arm_left_5_joint")
     assert m.actuator_forcerange[wrist].tolist() == [-30.0, 30.0]
+    joint = scene.id(OBJ.mjOBJ_JOINT, "arm_left_5_joint")  # the URDF importer's clamp, too
+    assert m.jnt_actfrcrange[joint].tolist() == [-30.0, 30.0]
     table = scene.id(OBJ.mjOBJ_BODY, "table")
     assert m.body_subtreemass[table] == pytest.approx(20.0 + 55.0 + 2 * 0.2)
 

@@ -12,7 +12,9 @@ Every control tick (``[executor] control_period``, 2 ms) :meth:`BalanceExecutor.
    ``G = I + J_com,legs D``; hence ``s = G^-1 (c_target - c(q_target))``;
 4. offsets each hand by its Eq. 9 impedance ``dx`` (when a planned hand force
    is given) minus the pelvis shift, through the arm by damped least squares;
-5. sends ``q_target + dq`` to the position servos and steps the physics.
+5. sends ``q_target + dq`` to the position servos (the grippers' targets come
+   from :class:`~wbmpc.grasp.Grasp`, which also switches the welds) and steps
+   the physics.
 
 Joint targets come in Pinocchio's order (``RobotModel``); the map to MuJoCo
 is by name (:class:`~wbmpc.scene.JointMap`). SI units throughout.
@@ -31,6 +33,7 @@ from wbmpc.config import ModelFile
 from wbmpc.errors import InvalidProblemError
 from wbmpc.footsteps import SIDES, Side
 from wbmpc.geometry import FloatArray, Pose2D
+from wbmpc.grasp import Grasp, GraspConfig
 from wbmpc.robot import RobotModel
 from wbmpc.scene import Scene
 from wbmpc.sensing import Sensors, ZmpMeasurement
@@ -54,6 +57,7 @@ class ExecutorConfig:
     hand_damping: float
     stabilizer: StabilizerGains
     impedance: ImpedanceGains
+    grasp: GraspConfig
 
     @classmethod
     def from_model_file(cls, model_file: ModelFile | str = "talos") -> ExecutorConfig:
@@ -64,6 +68,7 @@ class ExecutorConfig:
             f.number("executor.hand_damping", positive=True),
             StabilizerGains.from_model_file(f),
             ImpedanceGains.from_model_file(f),
+            GraspConfig.from_model_file(f),
         )
 
 
@@ -116,6 +121,7 @@ class BalanceExecutor:
         self.joints = scene.joint_map(list(robot.model.names)[2:])
         self.stabilizer = DcmZmpStabilizer(config.stabilizer)
         self.impedance = {s: HandImpedance(config.impedance) for s in SIDES}
+        self.grasp = Grasp(scene, config.grasp)
         self._pdata = robot.new_data()
         self._legs = {s: [robot.joint_v_index(f"leg_{s}_{i}_joint") for i in range(1, 7)]
                       for s in SIDES}  # fmt: skip
@@ -133,6 +139,7 @@ class BalanceExecutor:
             self.joints.to_mujoco(np.asarray(q, dtype=float), self.data.qpos)
             self.joints.ctrl_from_joints(np.asarray(q, dtype=float)[7:], self.data.ctrl)
             mujoco.mj_forward(self.scene.model, self.data)
+        self.grasp.reset(self.data)
         self.stabilizer.reset()
         for hand in self.impedance.values():
             hand.reset()
@@ -215,6 +222,7 @@ class BalanceExecutor:
             move = offsets[side] - np.array([shift[0], shift[1], 0.0])
             dq[cols] = maps.arm_per_hand_move[side] @ move
         self.joints.ctrl_from_joints(q_target[7:] + dq[6:], d.ctrl)
+        self.grasp.apply(d)  # gripper targets, the handle's resistance, weld switches
         for _ in range(self.substeps):
             mujoco.mj_step(self.scene.model, d)
         return TickRecord(d.time, zmp, out.zmp_command, com, out.com_target, shift, forces,

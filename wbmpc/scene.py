@@ -395,6 +395,9 @@ def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None
         servo, effort = _servo_for(name, servos, robot)
         joint = spec.joint(name)
         joint.armature = armature
+        # The URDF importer also clamps the joint's total actuator force at the
+        # URDF effort (actfrcrange); that would override the limits chosen here.
+        joint.actfrcrange = [-effort, effort]
         actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         actuator.set_to_position(kp=servo.kp, kv=servo.kv)
         actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE

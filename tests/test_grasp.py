@@ -1,0 +1,105 @@
+"""Grasp: close until the motor torque passes the threshold, weld, open, release; no jump."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbmpc.errors import InvalidProblemError
+from wbmpc.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.footsteps import SIDES
+from wbmpc.grasp import GraspConfig, GraspState
+from wbmpc.robot import RobotModel, load_robot
+from wbmpc.scene import TableConfig, build_scene
+
+ZERO = np.zeros(2)
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return load_robot("talos")
+
+
+def executor_with_handles_at_the_hands(robot: RobotModel, at_hands: bool) -> BalanceExecutor:
+    """A scene whose table handles sit on the half_sitting hand frames (or stay far away)."""
+    config = ExecutorConfig.from_model_file("talos")
+    scene = build_scene()
+    if at_hands:
+        probe = BalanceExecutor(scene, robot, config)
+        probe.reset()
+        hand = probe.sensors.hand_position(probe.data, "left")
+        table = TableConfig.load()
+        scene = build_scene(
+            table=TableConfig.load(
+                handle_height=float(hand[2]),
+                handle_half_spacing=float(hand[1]),
+                initial_pose=(float(hand[0]) - table.handle_x, 0.0, 0.0),
+            )
+        )
+    executor = BalanceExecutor(scene, robot, config)
+    executor.reset()
+    return executor
+
+
+def tick(executor: BalanceExecutor, robot: RobotModel, seconds: float) -> None:
+    q_target = executor.configuration()
+    q_target[7:] = robot.q_reference[7:]
+    com = pin.centerOfMass(robot.model, robot.new_data(), q_target)[:2].copy()
+    for _ in range(round(seconds / executor.config.control_period)):
+        executor.tick(q_target, com, ZERO, com)
+
+
+def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: RobotModel) -> None:
+    executor = executor_with_handles_at_the_hands(robot, at_hands=True)
+    grasp, data = executor.grasp, executor.data
+    assert all(grasp.handle_distance(data, s) < 1e-6 for s in SIDES)
+    tick(executor, robot, 0.3)  # the servos settle under gravity first
+    for side in SIDES:
+        grasp.close(side)
+    path = [executor.sensors.hand_position(data, "left")]
+    for _ in range(250):  # at most 0.5 s
+        tick(executor, robot, executor.config.control_period)
+        path.append(executor.sensors.hand_position(data, "left"))
+        if all(grasp.state[s] == GraspState.GRASPED for s in SIDES):
+            break
+    assert all(grasp.state[s] == GraspState.GRASPED for s in SIDES)
+    threshold = executor.config.grasp.force_threshold
+    assert all(grasp.closing_torque(data, s) >= threshold for s in SIDES)
+    assert all(data.eq_active[executor.scene.grasp_equality(s)] for s in SIDES)
+    for _ in range(50):  # 0.1 s held: the weld engaged where the hand was
+        tick(executor, robot, executor.config.control_period)
+        path.append(executor.sensors.hand_position(data, "left"))
+    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert steps.max() < 2e-4  # m per 2 ms tick
+    assert np.linalg.norm(path[-1] - path[0]) < 1e-3
+    tick(executor, robot, 0.5)
+    table_rest = data.qpos[-3:].copy()
+    for side in SIDES:
+        grasp.open(data, side)
+        assert not data.eq_active[executor.scene.grasp_equality(side)]
+    tick(executor, robot, 1.0)
+    assert all(grasp.state[s] == GraspState.OPEN for s in SIDES)
+    assert np.abs(data.qpos[-3:] - table_rest).max() < 1e-3  # released where it was
+    assert not executor.fallen()
+
+
+def test_closing_on_nothing_misses(robot: RobotModel) -> None:
+    executor = executor_with_handles_at_the_hands(robot, at_hands=False)
+    executor.grasp.close("left")
+    tick(executor, robot, 1.0)
+    assert executor.grasp.state["left"] == GraspState.MISSED
+    assert executor.grasp.state["right"] == GraspState.OPEN
+    assert not executor.data.eq_active[executor.scene.grasp_equality("left")]
+    executor.grasp.open(executor.data, "left")
+    tick(executor, robot, 1.0)
+    assert executor.grasp.state["left"] == GraspState.OPEN
+
+
+def test_grasp_config_is_validated() -> None:
+    config = GraspConfig.from_model_file("talos")
+    assert config.closed_position < config.contact_position < config.open_position
+    with pytest.raises(InvalidProblemError, match="contact_position"):
+        GraspConfig(0.0, -1.0, 0.5, 50.0, 0.5, 0.03, 0.05)
+    with pytest.raises(InvalidProblemError, match="force_threshold"):
+        GraspConfig(0.0, -1.0, -0.4, 50.0, 0.0, 0.03, 0.05)
