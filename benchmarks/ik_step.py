@@ -27,8 +27,8 @@ import numpy as np
 import pinocchio as pin
 
 from wbmpc.ik_cases import CASES, make_case
-from wbmpc.ik_horizon import solve_horizon, targets_at
-from wbmpc.multibody_zmp import zmp_error
+from wbmpc.ik_horizon import TorsoReference, solve_horizon, targets_at
+from wbmpc.multibody_zmp import correct_zmp_reference, lipm_com_for_zmp, zmp_error
 from wbmpc.robot import load_robot
 from wbmpc.wholebody_ik import WholeBodyIK, available_solvers
 
@@ -36,6 +36,25 @@ from wbmpc.wholebody_ik import WholeBodyIK, available_solvers
 def _ms(samples: list[float]) -> dict[str, float]:
     a = np.asarray(samples) * 1e3
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "n": int(a.size)}
+
+
+def _correction(robot, ik, case, period: float) -> list[float]:
+    """Max |zmp_mb - zmp_d| before and after 1 and 2 corrections (Sec. VII), with the
+    exact point-mass CoM of :func:`lipm_com_for_zmp` standing in for the torso layer."""
+    height, gravity = robot.description.com_height, 9.81
+    times = np.arange(round(ik.settings.horizon_duration / period) + 1) * period
+    start = ik.kinematics(case.q0).com[:2]
+
+    def torso(reference):
+        xy = lipm_com_for_zmp(reference, period, height, gravity, start, reference[-1])
+        return np.column_stack([xy, np.full(times.size, height)])
+
+    def joints(com):
+        reference = TorsoReference(times, com, np.zeros(times.size))
+        return solve_horizon(ik, case.q0, case.plan, reference, 0.0, case.grasp, case.obj)
+
+    rounds = correct_zmp_reference(case.plan.zmp_reference(times), torso, joints, robot, 2)
+    return [r.max_tracking_error for r in rounds]
 
 
 def bench_solver(robot, solver: str, repeat: int) -> dict:
@@ -74,6 +93,7 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
                 "rms_y": float(np.sqrt(np.mean(error[:, 1] ** 2))),
             },
         }
+        out["cases"][name]["multibody_zmp_err_m"] = _correction(robot, ik, case, period)
         pairs = [
             (traj.q[k], targets_at(case.plan, case.torso, traj.times[k + 1], case.grasp, case.obj))
             for k in range(traj.times.size - 1)
@@ -126,8 +146,8 @@ def _markdown(results: dict) -> str:
     lines += [
         "",
         "| solver | case | valid | IK steps | horizon ms | stance res. | hand res. m "
-        "| CoM res. m | multi-body ZMP err max m |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| CoM res. m | model ZMP err m | ZMP err m: before, 1, 2 corrections |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for solver, r in results["solvers"].items():
         for name, c in r["cases"].items():
@@ -135,7 +155,9 @@ def _markdown(results: dict) -> str:
             lines.append(
                 f"| {solver} | {name} | {c['valid']} | {c['ik_steps']} | {c['horizon_ms']:.1f} | "
                 f"{m['stance_m_or_rad']:.2e} | {m['hand_position_m']:.2e} | "
-                f"{m['com_horizontal_m']:.2e} | {c['multibody_zmp_error_m']['max']:.4f} |"
+                f"{m['com_horizontal_m']:.2e} | {c['multibody_zmp_error_m']['max']:.4f} | "
+                + ", ".join(f"{e:.4f}" for e in c["multibody_zmp_err_m"])
+                + " |"
             )
     return "\n".join(lines) + "\n"
 

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from wbmpc.ik_cases import make_case
-from wbmpc.ik_horizon import JointTrajectory, solve_horizon
-from wbmpc.multibody_zmp import multibody_zmp, point_mass_zmp, zmp_error
+from wbmpc.ik_horizon import JointTrajectory, TorsoReference, solve_horizon
+from wbmpc.multibody_zmp import (
+    correct_zmp_reference,
+    finite_difference_acceleration,
+    lipm_com_for_zmp,
+    multibody_zmp,
+    point_mass_zmp,
+    zmp_error,
+)
 from wbmpc.robot import load_robot
 from wbmpc.wholebody_ik import WholeBodyIK
 
@@ -62,3 +69,35 @@ def test_multibody_error_of_a_step_in_place_is_centimetric(robot):
     error, _ = zmp_error(robot, solution.trajectory, com)
     # Swing-leg and arm motion the point mass ignores: nonzero but bounded.
     assert 1e-3 < np.abs(error).max() < 0.03
+
+
+def test_lipm_com_reproduces_its_zmp(robot):
+    times = np.arange(41) * 0.05
+    zmp = np.column_stack([0.1 * np.sin(times), 0.05 * np.sign(np.sin(3 * times))])
+    com = lipm_com_for_zmp(zmp, 0.05, 0.87, 9.81, zmp[0], zmp[-1])
+    com3 = np.column_stack([com, np.full(times.size, 0.87)])
+    acc = finite_difference_acceleration(com3, 0.05)
+    assert np.allclose(point_mass_zmp(com3, acc, 9.81, 1.0)[1:-1], zmp[1:-1], atol=1e-12)
+
+
+def test_correction_loop_shrinks_the_multibody_zmp_error(robot):
+    """Sec. VII: offsetting the reference by the model error, twice, cuts the
+    whole-body ZMP tracking error by about ten each time."""
+    ik = WholeBodyIK(robot, "proxsuite-warm")
+    case = make_case("step_in_place", ik)
+    period, height, gravity = 0.05, robot.description.com_height, 9.81
+    times = np.arange(41) * period
+    start = ik.kinematics(case.q0).com[:2]
+
+    def torso(reference):
+        xy = lipm_com_for_zmp(reference, period, height, gravity, start, reference[-1])
+        return np.column_stack([xy, np.full(times.size, height)])
+
+    def joints(com):
+        reference = TorsoReference(times, com, np.zeros(times.size))
+        return solve_horizon(ik, case.q0, case.plan, reference, 0.0)
+
+    rounds = correct_zmp_reference(case.plan.zmp_reference(times), torso, joints, robot, 2)
+    errors = [r.max_tracking_error for r in rounds]
+    assert all(r.valid for r in rounds)
+    assert errors[0] > 5e-3 and errors[1] < errors[0] / 5 and errors[2] < errors[1] / 5

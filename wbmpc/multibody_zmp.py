@@ -171,3 +171,95 @@ def zmp_error(
     predicted = com[:, :2] - com[:, 2:3] * acc[:, :2] / gravity
     predicted = predicted + point[:, 2:3] * force[:, :2] / (mass * gravity)
     return trace.zmp - predicted, trace
+
+
+def lipm_com_for_zmp(
+    zmp: FloatArray,
+    period: float,
+    height: float,
+    gravity: float,
+    start: FloatArray,
+    end: FloatArray,
+) -> FloatArray:
+    """Point-mass CoM (n, 2) whose ZMP is exactly ``zmp`` (n, 2) on the sample grid.
+
+    Solves the boundary-value problem ``c_k - (h / g) (c_{k+1} - 2 c_k + c_{k-1}) / T^2
+    = zmp_k`` for k = 1..n-2 with ``c_0 = start`` and ``c_{n-1} = end`` (a banded
+    solve). A non-causal stand-in for the torso layer, used to exercise the
+    multi-body correction loop on its own; the torso layer plugs in instead.
+    """
+    import scipy.linalg
+
+    zmp = np.asarray(zmp, dtype=float)
+    n = zmp.shape[0]
+    a = -height / (gravity * period**2)
+    bands = np.zeros((3, n))
+    bands[1] = 1.0 - 2.0 * a
+    bands[0, 1:] = a
+    bands[2, :-1] = a
+    bands[1, 0] = bands[1, -1] = 1.0
+    bands[0, 1] = 0.0  # row 0 is c_0 = start
+    bands[2, -2] = 0.0  # row n-1 is c_{n-1} = end
+    rhs = zmp.copy()
+    rhs[0], rhs[-1] = start, end
+    return scipy.linalg.solve_banded((1, 1), bands, rhs)
+
+
+@dataclass(frozen=True)
+class CorrectionRound:
+    """One pass of the Sec. VII loop: reference used, torso CoM, whole-body ZMP.
+
+    ``tracking_error`` is ``zmp_multibody - zmp_d`` (n, 2) and
+    ``model_error`` is ``zmp_multibody - zmp_point_mass`` (n, 2), m.
+    """
+
+    zmp_reference: FloatArray
+    com: FloatArray
+    trajectory: JointTrajectory
+    tracking_error: FloatArray
+    model_error: FloatArray
+    valid: bool
+
+    @property
+    def max_tracking_error(self) -> float:
+        """Worst |zmp_mb - zmp_d| (m) over interior samples (the two end samples
+        use one-sided differences)."""
+        return float(np.abs(self.tracking_error[1:-1]).max())
+
+
+def correct_zmp_reference(
+    zmp_desired: FloatArray,
+    solve_torso,
+    solve_joints,
+    robot: RobotModel,
+    rounds: int = 2,
+) -> list[CorrectionRound]:
+    """Iterate: torso from the reference, joints from the torso, then offset the
+    plan's ZMP by the multi-body model error: ``ref_{i+1} = zmp_d - (zmp_mb,i - zmp_pm,i)``
+    (a fixed-point iteration on ``zmp_mb(ref) = zmp_d``).
+
+    Args:
+        zmp_desired: (n, 2) the plan's ZMP at the trajectory's samples.
+        solve_torso: ``reference (n, 2) -> com (n, 3)``, the torso layer.
+        solve_joints: ``com (n, 3) -> HorizonSolution``, the whole-body IK.
+        rounds: corrections after the first solve (the result has rounds + 1 entries).
+    """
+    zmp_desired = np.asarray(zmp_desired, dtype=float)
+    reference = zmp_desired.copy()
+    out = []
+    for _ in range(rounds + 1):
+        com = solve_torso(reference)
+        solution = solve_joints(com)
+        model_error, trace = zmp_error(robot, solution.trajectory, com)
+        out.append(
+            CorrectionRound(
+                reference,
+                com,
+                solution.trajectory,
+                trace.zmp - zmp_desired,
+                model_error,
+                solution.report.valid,
+            )
+        )
+        reference = zmp_desired - model_error
+    return out
