@@ -25,6 +25,7 @@ import pinocchio as pin
 from wbmpc.errors import InvalidProblemError, WbmpcError
 from wbmpc.footsteps import FootstepPlan
 from wbmpc.geometry import FloatArray
+from wbmpc.ik_types import yaw_rotation
 from wbmpc.wholebody_ik import IKTargets, TaskResiduals, WholeBodyIK, sole_pose
 
 
@@ -102,8 +103,9 @@ class ObjectTrajectory:
     def at(self, t: float) -> FloatArray:
         """4x4 world pose of the object frame at ``t``."""
         x, y, yaw = _interp(self.times, self.poses, t)
-        out = np.eye(4)
-        out[:3, :3] = pin.utils.rotate("z", yaw)
+        out = np.zeros((4, 4))
+        out[:3, :3] = yaw_rotation(yaw)
+        out[3, 3] = 1.0
         out[:3, 3] = (x, y, self.height)
         return out
 

@@ -15,11 +15,20 @@ import pinocchio as pin
 from wbmpc.errors import InvalidProblemError
 from wbmpc.geometry import FloatArray, Pose2D
 
+_DIAGONAL3 = np.diag_indices(3)
+
+
+def yaw_rotation(yaw: float) -> FloatArray:
+    """Rz(yaw), 3x3."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
 
 def sole_pose(pose: Pose2D, height: float = 0.0) -> FloatArray:
     """4x4 world pose of a flat sole at planar ``pose`` and ``height`` (m)."""
-    out = np.eye(4)
-    out[:3, :3] = pin.utils.rotate("z", pose.yaw)
+    out = np.zeros((4, 4))
+    out[:3, :3] = yaw_rotation(pose.yaw)
+    out[3, 3] = 1.0
     out[:3, 3] = (pose.x, pose.y, height)
     return out
 
@@ -46,7 +55,11 @@ def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
     if array.shape != (4, 4) or not np.all(np.isfinite(array)):
         raise InvalidProblemError(name, f"expected a finite 4x4 pose, got shape {array.shape}")
     rotation = array[:3, :3]
-    if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-6 or np.linalg.det(rotation) < 0:
+    gram = rotation.T @ rotation
+    gram[_DIAGONAL3] -= 1.0
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if np.abs(gram).max() > 1e-6 or determinant < 0.0:
         raise InvalidProblemError(name, "rotation block is not in SO(3)")
     return array
 

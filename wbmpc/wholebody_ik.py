@@ -40,7 +40,14 @@ import qpsolvers
 from wbmpc.errors import InvalidProblemError, SolverError
 from wbmpc.geometry import FloatArray
 from wbmpc.ik_backends import SOLVERS, available_solvers, make_backend
-from wbmpc.ik_types import IKTargets, Kinematics, TaskResiduals, TaskTerm, sole_pose
+from wbmpc.ik_types import (
+    IKTargets,
+    Kinematics,
+    TaskResiduals,
+    TaskTerm,
+    sole_pose,
+    yaw_rotation,
+)
 from wbmpc.robot import RobotModel
 
 __all__ = [
@@ -136,7 +143,7 @@ class WholeBodyIK:
     @staticmethod
     def torso_task(kin: Kinematics, yaw: float) -> tuple[FloatArray, FloatArray]:
         """``e = log3(Rz(yaw)^T R_torso)`` (3,) and its Jacobian (3, nv)."""
-        relative = pin.utils.rotate("z", yaw).T @ kin.placements["torso"].rotation
+        relative = yaw_rotation(yaw).T @ kin.placements["torso"].rotation
         return pin.log3(relative), pin.Jlog3(relative) @ kin.jacobians["torso"][3:]
 
     def terms(self, kin: Kinematics, targets: IKTargets) -> tuple[list[TaskTerm], list[TaskTerm]]:
