@@ -15,7 +15,7 @@ import numpy as np
 
 from wbmpc.footsteps import Footstep, FootstepPlan
 from wbmpc.geometry import Pose2D
-from wbmpc.ik_horizon import Grasp, ObjectTrajectory, TorsoReference
+from wbmpc.ik_horizon import GraspOffsets, ObjectTrajectory, TorsoReference
 from wbmpc.robot import RobotModel
 from wbmpc.wholebody_ik import IKTargets, WholeBodyIK, sole_pose
 
@@ -30,7 +30,7 @@ class IKCase:
     q0: np.ndarray
     plan: FootstepPlan
     torso: TorsoReference
-    grasp: Grasp | None
+    grasp: GraspOffsets | None
     obj: ObjectTrajectory | None
 
 
@@ -101,7 +101,7 @@ def make_case(name: str, ik: WholeBodyIK, duration: float = 2.0) -> IKCase:
         standing.left_sole, standing.right_sole, True, True, standing.com, 0.0, *hands
     )
     q = _settle(ik, q, reach)
-    grasp = Grasp.at(ik, q, start)
+    grasp = GraspOffsets.at(ik, q, start)
     times = np.linspace(0.0, duration, 201)
     s = np.clip((times - 0.2) / (duration - 0.4), 0.0, 1.0)
     x = 0.3 + 0.1 * (3.0 * s**2 - 2.0 * s**3)

@@ -2,7 +2,7 @@
 
 From a :class:`~wbmpc.footsteps.FootstepPlan` (soles), a :class:`TorsoReference`
 (centre of mass and torso yaw from the torso layer) and, while grasping, an
-:class:`ObjectTrajectory` with a :class:`Grasp` (hands rigid to the object),
+:class:`ObjectTrajectory` with a :class:`GraspOffsets` (hands rigid to the object),
 :func:`solve_horizon` produces ``q(t_k)`` at ``t_k = t_0 + k T`` over the
 horizon (default 2 s at ``T`` = ``wholebody_ik.horizon_period``). Each sample
 starts from the previous one and runs up to ``iterations_per_sample`` IK
@@ -111,14 +111,14 @@ class ObjectTrajectory:
 
 
 @dataclass(frozen=True)
-class Grasp:
+class GraspOffsets:
     """Hand poses in the object frame (4x4), fixed when the hands close (Sec. V)."""
 
     left: FloatArray
     right: FloatArray
 
     @classmethod
-    def at(cls, ik: WholeBodyIK, q: FloatArray, object_pose: FloatArray) -> Grasp:
+    def at(cls, ik: WholeBodyIK, q: FloatArray, object_pose: FloatArray) -> GraspOffsets:
         """The grasp that holds the hands where they are at ``q``."""
         kin = ik.kinematics(q)
         inverse = pin.SE3(np.asarray(object_pose, dtype=float)).inverse()
@@ -134,7 +134,7 @@ def targets_at(
     plan: FootstepPlan,
     torso: TorsoReference,
     t: float,
-    grasp: Grasp | None = None,
+    grasp: GraspOffsets | None = None,
     obj: ObjectTrajectory | None = None,
 ) -> IKTargets:
     """IK targets at time ``t`` (s): soles from the plan, CoM and yaw from the
@@ -234,7 +234,7 @@ def solve_horizon(
     plan: FootstepPlan,
     torso: TorsoReference,
     start_time: float,
-    grasp: Grasp | None = None,
+    grasp: GraspOffsets | None = None,
     obj: ObjectTrajectory | None = None,
     duration: float | None = None,
     period: float | None = None,
