@@ -166,6 +166,7 @@ def test_bad_targets_and_states_are_refused(ik, cases):
         ik.step(bent, _targets_here(ik, q), period=0.05)
 
 
+@pytest.mark.filterwarnings("ignore:OSQP exited")
 def test_solver_failure_raises_with_the_problem(ik):
     n = ik.robot.nv
     problem = qpsolvers.Problem(
@@ -245,3 +246,14 @@ def test_golden_check_fails_loudly_when_missing_or_different(cases):
     _compare_with_golden("step_in_place", reference + 5e-7, "proxsuite")
     with pytest.raises(AssertionError, match="differs"):
         _compare_with_golden("step_in_place", reference + 2e-6, "proxsuite")
+
+
+def test_torso_reference_from_the_planar_point_mass():
+    from wbmpc.ik_horizon import TorsoReference
+
+    times = np.array([0.0, 0.05, 0.1])
+    reference = TorsoReference.from_planar(times, [[0, 0], [0.01, 0], [0.02, 0.01]], 0.87, 0.1)
+    com, yaw = reference.at(0.075)
+    assert np.allclose(com, (0.015, 0.005, 0.87)) and yaw == pytest.approx(0.1)
+    with pytest.raises(InvalidProblemError):
+        TorsoReference(times[::-1], reference.com, reference.yaw)

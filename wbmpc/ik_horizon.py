@@ -79,6 +79,16 @@ class TorsoReference:
         object.__setattr__(self, "com", com)
         object.__setattr__(self, "yaw", yaw)
 
+    @classmethod
+    def from_planar(
+        cls, times: FloatArray, com_xy: FloatArray, height: float, yaw: FloatArray | float = 0.0
+    ) -> TorsoReference:
+        """From the torso layer's horizontal point mass (n, 2) at a constant ``height`` (m)."""
+        com_xy = np.asarray(com_xy, dtype=float)
+        n = com_xy.shape[0]
+        com = np.column_stack([com_xy, np.full(n, float(height))])
+        return cls(times, com, np.broadcast_to(np.asarray(yaw, dtype=float), (n,)).copy())
+
     def at(self, t: float) -> tuple[FloatArray, float]:
         return _interp(self.times, self.com, t), float(np.interp(t, self.times, self.yaw))
 

@@ -131,7 +131,7 @@ class WholeBodyIK:
         placements, jacobians = {}, {}
         for role, fid in self.robot.frame_ids.items():
             placements[role] = pin.SE3(data.oMf[fid])
-            jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL).copy()
+            jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # a new array
         return Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
 
     @staticmethod
