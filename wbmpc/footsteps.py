@@ -62,7 +62,9 @@ class Footstep:
 
     def __post_init__(self) -> None:
         if self.side not in SIDES:
-            raise InvalidProblemError("footstep.side", f"expected 'left' or 'right', got {self.side!r}")
+            raise InvalidProblemError(
+                "footstep.side", f"expected 'left' or 'right', got {self.side!r}"
+            )
         if not self.land_time > self.lift_time:
             raise InvalidProblemError(
                 "footstep.land_time",
@@ -107,6 +109,9 @@ class FootstepPlan:
     transfer_time: float = 0.2
     lift_height: float = 0.05
     _waypoints: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
+    _phases: tuple[FloatArray, tuple[ConvexPolygon, ...]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "steps", tuple(self.steps))
@@ -121,6 +126,7 @@ class FootstepPlan:
         if self.transfer_time <= 0.0:
             raise InvalidProblemError("transfer_time", f"expected > 0, got {self.transfer_time}")
         object.__setattr__(self, "_waypoints", self._zmp_waypoints())
+        object.__setattr__(self, "_phases", self._support_phases())
 
     @property
     def end_time(self) -> float:
@@ -199,34 +205,62 @@ class FootstepPlan:
             heights[swing.side] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
             contact[swing.side] = False
         return FeetState(
-            poses["left"], poses["right"], heights["left"], heights["right"],
-            contact["left"], contact["right"],
+            poses["left"],
+            poses["right"],
+            heights["left"],
+            heights["right"],
+            contact["left"],
+            contact["right"],
         )
+
+    def _support_phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:
+        """Phase start times and their support polygons (constant within a phase)."""
+        foot = self.foot
+        left, right = self.initial_left, self.initial_right
+
+        def both() -> ConvexPolygon:
+            corners = np.vstack([foot.polygon(left).vertices, foot.polygon(right).vertices])
+            return ConvexPolygon.hull(corners)
+
+        starts, polygons = [-np.inf], [both()]
+        for step in self.steps:
+            support = right if step.side == "left" else left
+            starts.append(step.lift_time)
+            polygons.append(foot.polygon(support))
+            if step.side == "left":
+                left = step.pose
+            else:
+                right = step.pose
+            starts.append(step.land_time)
+            polygons.append(both())
+        return np.asarray(starts), tuple(polygons)
 
     def support_polygon(self, t: float) -> ConvexPolygon:
         """Support polygon at ``t``: the stance sole, or the hull of both soles."""
-        feet = self.feet_at(t)
-        polygons = [
-            self.foot.polygon(feet.pose(side))
-            for side in SIDES
-            if (feet.left_contact if side == "left" else feet.right_contact)
-        ]
-        if len(polygons) == 1:
-            return polygons[0]
-        return ConvexPolygon.hull(np.vstack([p.vertices for p in polygons]))
+        starts, polygons = self._phases
+        return polygons[int(np.searchsorted(starts, t, side="right")) - 1]
+
+    def support_polygons(self, times: FloatArray) -> list[ConvexPolygon]:
+        """:meth:`support_polygon` at each of ``times``."""
+        starts, polygons = self._phases
+        index = np.searchsorted(starts, np.asarray(times, dtype=float), side="right") - 1
+        return [polygons[i] for i in index]
 
 
 def pad_halfplanes(
-    polygons: list[ConvexPolygon], rows: int
+    polygons: list[ConvexPolygon | None], rows: int
 ) -> tuple[FloatArray, FloatArray]:
     """Stack polygons' half-planes into fixed-size arrays ``(n, rows, 2)``, ``(n, rows)``.
 
-    Unused rows are ``0 . p <= 1``, always true, so a QP built for ``rows``
-    half-planes per step accepts any polygon with at most that many edges.
+    Unused rows (all of them for a ``None`` polygon) are ``0 . p <= 1``, always
+    true, so a QP built for ``rows`` half-planes per step accepts any polygon
+    with at most that many edges.
     """
     normals = np.zeros((len(polygons), rows, 2))
     offsets = np.ones((len(polygons), rows))
     for k, polygon in enumerate(polygons):
+        if polygon is None:
+            continue
         a, b = polygon.halfplanes
         if len(b) > rows:
             raise InvalidProblemError(

@@ -106,6 +106,12 @@ class ConvexPolygon:
             )
         v.setflags(write=False)
         object.__setattr__(self, "vertices", v)
+        normals = np.column_stack([edges[:, 1], -edges[:, 0]])
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        offsets = np.einsum("ij,ij->i", normals, v)
+        normals.setflags(write=False)
+        offsets.setflags(write=False)
+        object.__setattr__(self, "_halfplanes", (normals, offsets))
 
     @classmethod
     def rectangle(cls, pose: Pose2D, front: float, back: float, half_width: float) -> ConvexPolygon:
@@ -138,11 +144,7 @@ class ConvexPolygon:
     @property
     def halfplanes(self) -> tuple[FloatArray, FloatArray]:
         """``(normals (n, 2), offsets (n,))`` with ``normals @ p <= offsets`` inside."""
-        v = self.vertices
-        edges = np.roll(v, -1, axis=0) - v
-        normals = np.column_stack([edges[:, 1], -edges[:, 0]])
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-        return normals, np.einsum("ij,ij->i", normals, v)
+        return self._halfplanes  # type: ignore[attr-defined]
 
     def signed_distance(self, point: ArrayLike) -> float:
         """Largest half-plane violation: < 0 inside (minus the margin), > 0 outside.

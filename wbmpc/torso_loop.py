@@ -1,0 +1,225 @@
+"""Closed-loop runs of the torso layer on the cart-table plant.
+
+The plant is the point-mass model of :mod:`wbmpc.cart_table` integrated
+exactly at ``plant_period`` (s); its measured ZMP uses the *actual* hand force
+while the controller plans with a *predicted* one, so a wrong prediction
+shows up as ZMP error, as it would on the robot. Both controllers act every
+plant period:
+
+* :class:`LQPreviewController` applies Eq. 7 at the plant period with its
+  own preview length (the classical 5 ms law);
+* :class:`QPController` re-solves the receding-horizon QP from the current
+  state (coarser model period, same horizon in seconds) and applies the
+  first jerk.
+
+Force predictions: ``"exact"`` previews the actual force along the horizon;
+``"reactive"`` (the paper's reactive strategy) holds the force measured now.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from wbmpc.cart_table import CartTableParams, integrate
+from wbmpc.footsteps import FootstepPlan
+from wbmpc.geometry import ConvexPolygon, FloatArray
+from wbmpc.lq_preview import lq_increment, lq_preview_gains
+from wbmpc.qp_backends import SolverSettings
+from wbmpc.torso import torso_qp_for
+from wbmpc.torso_problem import build_torso_problem
+
+ForceProfile = Callable[[FloatArray], FloatArray]
+PREDICTIONS = ("exact", "reactive")
+
+
+def no_force(times: FloatArray) -> FloatArray:
+    return np.zeros((np.size(times), 2))
+
+
+@dataclass(frozen=True)
+class TorsoScenario:
+    """A footstep plan, the actual hand force, and how the force is predicted."""
+
+    name: str
+    plan: FootstepPlan
+    params: CartTableParams
+    duration: float
+    actual_force: ForceProfile = no_force
+    prediction: str = "exact"
+    torso_bounds: Callable[[float], ConvexPolygon | None] | None = None
+
+    def predicted_force(self, now: float) -> ForceProfile:
+        """The force profile a controller sees at time ``now``."""
+        if self.prediction == "exact":
+            return self.actual_force
+        if self.prediction == "reactive":
+            held = self.actual_force(np.array([now]))[0]
+            return lambda times: np.tile(held, (np.size(times), 1))
+        raise ValueError(f"unknown prediction {self.prediction!r}; expected {PREDICTIONS}")
+
+
+@dataclass(frozen=True)
+class TorsoLoopTrace:
+    """Time series of a closed-loop run (plant samples) and per-step timings.
+
+    ``step_times`` is the wall time of each whole controller call (s),
+    ``solve_times`` that of the solver alone (the QP; for the closed-form law
+    the two are the same).
+    """
+
+    scenario: str
+    controller: str
+    times: FloatArray
+    states: FloatArray
+    zmp: FloatArray
+    zmp_reference: FloatArray
+    support_margin: FloatArray
+    torso_margin: FloatArray
+    step_times: FloatArray
+    solve_times: FloatArray
+    horizon: float
+    period: float
+
+    def metrics(self, tolerance: float = 1e-4) -> dict[str, float | int | str]:
+        """Summary numbers; "outside" means past the boundary by more than ``tolerance`` m."""
+        error = np.linalg.norm(self.zmp - self.zmp_reference, axis=1)
+        return {
+            "name": self.scenario,
+            "controller": self.controller,
+            "zmp_rms_m": float(np.sqrt(np.mean(error**2))),
+            "zmp_max_outside_m": float(max(0.0, self.support_margin.max())),
+            "steps_outside": int(np.sum(self.support_margin > tolerance)),
+            "torso_max_outside_m": float(max(0.0, self.torso_margin.max())),
+            "solve_ms_median": float(np.median(self.solve_times) * 1e3),
+            "solve_ms_p99": float(np.percentile(self.solve_times, 99) * 1e3),
+            "step_ms_median": float(np.median(self.step_times) * 1e3),
+            "step_ms_p99": float(np.percentile(self.step_times, 99) * 1e3),
+            "horizon_s": self.horizon,
+            "period_s": self.period,
+        }
+
+
+class LQPreviewController:
+    """The closed-form law at the plant period (Eq. 7, incremental form)."""
+
+    name = "lq"
+
+    def __init__(
+        self,
+        scenario: TorsoScenario,
+        period: float,
+        preview: float,
+        qe: float = 1.0,
+        r: float = 1e-6,
+    ):
+        p = scenario.params
+        self.period = period
+        self.steps = round(preview / period)
+        self.gains = lq_preview_gains(p.com_height, period, self.steps, qe, r, p.gravity)
+        self.scenario = scenario
+        self._last_state: FloatArray | None = None
+        self._jerk = np.zeros(2)
+
+    def __call__(self, now: float, state: FloatArray) -> FloatArray:
+        scenario, p = self.scenario, self.scenario.params
+        times = now + self.period * np.arange(self.steps + 1)
+        force = scenario.predicted_force(now)(times)
+        beta_d = scenario.plan.zmp_reference(times) + p.force_to_zmp_shift(force)
+        last = state if self._last_state is None else self._last_state
+        self._jerk = self._jerk + lq_increment(
+            self.gains, state @ p.output_row - beta_d[0], state - last, beta_d
+        )
+        self._last_state = state.copy()
+        return self._jerk
+
+
+class QPController:
+    """The receding-horizon QP re-solved every plant period."""
+
+    name = "qp"
+
+    def __init__(
+        self,
+        scenario: TorsoScenario,
+        period: float,
+        horizon: float,
+        solver: str = "osqp",
+        settings: SolverSettings | None = None,
+        **options,
+    ):
+        self.scenario = scenario
+        self.period = period
+        self.steps = round(horizon / period)
+        self.solver = solver
+        self.settings = settings
+        self.options = options
+        self._jerk = np.zeros(2)
+        self.solve_times: list[float] = []
+
+    def __call__(self, now: float, state: FloatArray) -> FloatArray:
+        sc = self.scenario
+        problem = build_torso_problem(
+            sc.plan,
+            now,
+            state,
+            self._jerk,
+            self.period,
+            self.steps,
+            sc.params,
+            predicted_force=sc.predicted_force(now),
+            torso_bounds=sc.torso_bounds,
+            **self.options,
+        )
+        solution = torso_qp_for(problem, self.solver, self.settings).solve(problem)
+        self.solve_times.append(solution.solve_time)
+        self._jerk = solution.first_jerk
+        return self._jerk
+
+
+def run_torso_loop(
+    scenario: TorsoScenario,
+    controller: Callable[[float, FloatArray], FloatArray],
+    plant_period: float = 0.005,
+) -> TorsoLoopTrace:
+    """Run ``controller`` on the cart-table plant for ``scenario.duration`` seconds."""
+    p, plan = scenario.params, scenario.plan
+    steps = round(scenario.duration / plant_period)
+    times = plan.start_time + plant_period * np.arange(steps + 1)
+    states = np.zeros((steps + 1, 2, 3))
+    states[0, :, 0] = plan.zmp_reference(times[0])
+    step_times = np.empty(steps)
+    for k in range(steps):
+        started = time.perf_counter()
+        jerk = controller(float(times[k]), states[k])
+        step_times[k] = time.perf_counter() - started
+        states[k + 1] = integrate(states[k], jerk, plant_period)
+    zmp = p.zmp(states, scenario.actual_force(times))
+    support = np.array(
+        [plan.support_polygon(float(t)).signed_distance(z) for t, z in zip(times, zmp, strict=True)]
+    )
+    torso = np.full(steps + 1, -np.inf)
+    if scenario.torso_bounds is not None:
+        for k, t in enumerate(times):
+            bounds = scenario.torso_bounds(float(t))
+            if bounds is not None:
+                torso[k] = bounds.signed_distance(states[k, :, 0])
+    horizon = getattr(controller, "steps", 0) * getattr(controller, "period", 0.0)
+    solve_times = np.asarray(getattr(controller, "solve_times", step_times))
+    return TorsoLoopTrace(
+        scenario=scenario.name,
+        controller=getattr(controller, "name", type(controller).__name__),
+        times=times,
+        states=states,
+        zmp=zmp,
+        zmp_reference=plan.zmp_reference(times),
+        support_margin=support,
+        torso_margin=torso,
+        step_times=step_times,
+        solve_times=solve_times,
+        horizon=float(horizon),
+        period=float(getattr(controller, "period", plant_period)),
+    )
