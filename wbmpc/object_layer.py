@@ -342,7 +342,8 @@ class ObjectLayer:
             target, adjusted = record.target, record.adjusted
             side = _OTHER[record.footstep.side]
             next_lift += g.step_period
-        bound = bound if bound is not None else (0.0, 0.0, 0.0)
+        if bound is None:  # no moving step fits this window: the last bound still holds
+            bound = state.velocity_bound if np.any(v != 0.0) else (0.0, 0.0, 0.0)
         state = replace(state, steps=kept + tuple(new), velocity_bound=bound)
         return state, tuple(new)
 

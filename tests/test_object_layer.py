@@ -1,0 +1,327 @@
+"""Object layer (paper Sec. VI): footstep region, torso workspace, command interpretation."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from wbmpc.commands import Mode, TeleopCommand
+from wbmpc.errors import InvalidProblemError
+from wbmpc.geometry import ConvexPolygon, Pose2D, wrap_angle
+from wbmpc.object_layer import Interpretation, ObjectLayer, largest_valid
+from wbmpc.object_plan import ObjectSpec
+from wbmpc.workspaces import ObjectLayerConstants, control_rectangle
+
+C = ObjectLayerConstants.load("talos")
+DT = C.gait.command_period
+TABLE = ObjectSpec(
+    55.0, 30.0, 20.0, (0.8, 0.6, 0.75),
+    (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)), ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))),
+    Pose2D(0.81, 0.0, 0.0),
+)  # fmt: skip
+
+
+def run(layer, state, segments, t0=0.0, tail=4.0):
+    """Send each (mode, axes, duration) segment every Δt, then idle ``tail`` seconds."""
+    reports, t = [], t0
+    for mode, axes, duration in segments:
+        for _ in range(round(duration / DT)):
+            state, rep = layer.step(state, TeleopCommand(round(t, 9), mode, axes))
+            reports.append(rep)
+            t += DT
+    last = t - DT
+    for _ in range(round(tail / DT)):
+        state, rep = layer.step(state, None, round(t, 9))
+        reports.append(rep)
+        t += DT
+    return state, reports, last
+
+
+def grasped(interpretation=Interpretation.BOUNDED):
+    layer = ObjectLayer(C, TABLE, interpretation)
+    return layer, layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
+
+
+def overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for n in np.column_stack([edges[:, 1], -edges[:, 0]]):
+            if (a @ n).max() < (b @ n).min() or (b @ n).max() < (a @ n).min():
+                return False
+    return True
+
+
+# ---------------------------------------------------------------- regions
+
+
+def test_region_holds_the_nominal_stance_and_mirrors():
+    left, right = C.foot_offset("left"), C.foot_offset("right")
+    assert C.region.contains(left, "right", right)
+    assert C.region.contains(right, "left", left)
+    # A right foot on the left of the left foot (crossed legs) is outside for both.
+    assert not C.region.contains(left, "right", Pose2D(0.0, 0.3, 0.0))
+    assert not C.region.contains(right, "left", Pose2D(0.0, -0.3, 0.0))
+    # Yaw bounds, mirrored: +0.15 rad on the right foot is the same as -0.15 on the left.
+    r = C.region.violation(left, "right", Pose2D(0.0, -0.085, 0.15))
+    m = C.region.violation(right, "left", Pose2D(0.0, 0.085, -0.15))
+    assert r == pytest.approx(m)
+    assert C.region.violation(left, "right", Pose2D(0.0, -0.085, 0.3)) == pytest.approx(0.1)
+
+
+def test_region_excludes_foot_collision():
+    """No landing in P (any x, y and yaw inside it) overlaps the stance sole."""
+    rng = np.random.default_rng(0)
+    lo, hi = C.region.polygon.vertices.min(axis=0), C.region.polygon.vertices.max(axis=0)
+    stance = C.foot.polygon(Pose2D(0.0, 0.0, 0.0)).vertices
+    for x, y, yaw in zip(
+        rng.uniform(lo[0], hi[0], 3000),
+        np.r_[rng.uniform(lo[1], hi[1], 2000), np.full(1000, hi[1])],
+        rng.uniform(C.region.yaw_min, C.region.yaw_max, 3000),
+        strict=True,
+    ):
+        swing = Pose2D(x, y, yaw)
+        assert C.region.contains(Pose2D(0, 0, 0), "right", swing)
+        assert not overlap(stance, C.foot.polygon(swing).vertices)
+
+
+def test_torso_workspace_is_shrunk_and_moves_with_the_robot():
+    raw, shrunk = C.workspace.polygon, C.workspace.local()
+    assert np.allclose(raw.vertices.min(axis=0) + C.workspace.safety_margin,
+                       shrunk.vertices.min(axis=0))  # fmt: skip
+    robot = Pose2D(1.0, 2.0, 0.5)
+    standing = control_rectangle(
+        C.foot.centre(robot.compose(C.foot_offset("left"))),
+        C.foot.centre(robot.compose(C.foot_offset("right"))),
+        robot.yaw, C.control_margin,
+    )  # fmt: skip
+    assert C.workspace.violation(robot, standing.vertices) < 0.0
+    assert C.workspace.violation(Pose2D(1.3, 2.0, 0.5), standing.vertices) > 0.0
+    # Hands grasped 5 cm further forward shift W_T forward by as much.
+    hands = [*np.array(C.workspace.nominal_hands), 0.05, 0.0, 0.0]
+    point = robot.transform_points([[shrunk.vertices[:, 0].max() + 0.04, 0.0]])
+    assert C.workspace.violation(robot, point) > 0.0
+    assert C.workspace.violation(robot, point, hands) < 0.0
+
+
+def test_largest_valid_finds_the_first_crossing():
+    assert largest_valid(lambda s: s - 0.3, 1.0) == pytest.approx(0.3, abs=1e-6)
+    assert largest_valid(lambda s: -1.0, 0.9) == 0.9
+    assert largest_valid(lambda s: 1.0, 0.9) == 0.0
+    # Valid again after an invalid gap: only the interval from 0 counts.
+    assert largest_valid(lambda s: 0.01 - abs(s - 0.5), 1.0) == pytest.approx(0.49, abs=1e-6)
+
+
+# ---------------------------------------------------------------- walking
+
+
+def test_stance_feet_follow_eq_2():
+    layer, state = grasped()
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (0.6, 0.3, 0.4), 4.0)])
+    offset = state.grasp.robot_in_object
+    assert state.steps
+    for r in state.steps:
+        want = r.target.compose(offset).compose(C.foot_offset(r.footstep.side))
+        assert np.allclose(want.as_array(), r.footstep.pose.as_array(), atol=1e-12)
+        assert r.robot == r.adjusted.compose(offset)
+
+
+def test_history_adjustment_is_the_midpoint():
+    layer, state = grasped()
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 5.0)])
+    steps = state.steps
+    for a, b in itertools.pairwise(steps):
+        mid = a.target.interpolate(b.target, 0.5)
+        assert np.allclose(mid.as_array(), b.adjusted.as_array(), atol=1e-12)
+
+
+def test_rotation_alternates_feet_at_constant_object_velocity():
+    """Fig. 3(c): a pure rotation command; the right foot moves out sideways on odd steps,
+    the left foot comes beside it on even steps, yet p_O† turns at a constant rate."""
+    layer, state = grasped()
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (0.0, 0.0, 1.0), 12.0)])
+    plan = layer.plan(state)
+    moving = [r for r in state.steps if r.fraction > 0.0]
+    assert len(moving) >= 10
+    # Alternation: consecutive displacements differ by a factor > 2 (P binds differently
+    # for the outer and the inner foot), steady after the first step.
+    fractions = np.array([r.fraction for r in moving[1:]])
+    assert np.all(
+        np.maximum(fractions[1:], fractions[:-1]) > 2 * np.minimum(fractions[1:], fractions[:-1])
+    )
+    odd = [r for r in moving if r.footstep.side == moving[0].footstep.side]
+    assert odd[0].footstep.side == "right"
+    # Object angular velocity on the knot segments after the first step.
+    knots = [r.knot_time for r in moving]
+    rates = [plan.object_track.velocity(t - 0.1)[2] for t in knots[2:]]
+    rates = np.array(rates)
+    assert np.all(rates > 0.0)
+    assert np.max(np.abs(rates / rates.mean() - 1.0)) < 0.05
+    # The object turns about its centre (pure rotation): its position does not move.
+    p = plan.object_pose(knots[-1])
+    assert np.hypot(p.x - TABLE.pose.x, p.y - TABLE.pose.y) < 1e-9
+    assert p.yaw > 0.3
+
+
+def test_bounded_interpretation_keeps_the_object_moving_where_baseline_stops():
+    """A command over the bound: the baseline keeps the object still on steps where the
+    full displacement is invalid; the paper's method moves it by the largest valid step."""
+    results = {}
+    for interp in Interpretation:
+        layer, state = grasped(interp)
+        state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 8.0)])
+        plan = layer.plan(state)
+        results[interp] = (state, plan.object_pose(plan.rest_time).x - TABLE.pose.x)
+        for r in state.steps:
+            assert r.region_violation <= 1e-9 and r.workspace_violation <= 1e-9
+    base_state, base_dist = results[Interpretation.BASELINE]
+    _, bounded_dist = results[Interpretation.BOUNDED]
+    assert all(r.fraction in (0.0, 1.0) for r in base_state.steps)
+    assert bounded_dist > base_dist + 0.1
+
+
+def test_velocity_bound_is_reported_and_never_above_the_command():
+    layer, state = grasped()
+    state, reports, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 6.0)])
+    bounds = np.array([r.velocity_bound for r in reports if r.new_steps])
+    assert np.all(bounds[:, 0] <= C.teleop.max_linear_speed + 1e-12)
+    assert np.any(bounds[:, 0] < C.teleop.max_linear_speed - 0.01)  # the bound is active
+    assert np.all(bounds[:, 0] > 0.0)
+
+
+def test_refusals_and_hands_mode():
+    layer = ObjectLayer(C, TABLE)
+    free = layer.initial_state(Pose2D(0.0, 0.0, 0.0))
+    _, rep = layer.step(free, TeleopCommand(0.0, Mode.OBJECT, (1, 0, 0)))
+    assert "grasp" in rep.refused and not rep.new_steps
+    layer, state = grasped()
+    _, rep = layer.step(state, TeleopCommand(0.0, Mode.ROBOT, (1, 0, 0)))
+    assert "free hands" in rep.refused
+    # HANDS opens the hands; moving them back 10 cm and closing does not grasp.
+    state, _, _ = run(layer, state, [(Mode.HANDS, (-1.0, 0.0, 0.0), 1.05)], tail=0.0)
+    assert state.grasp is None
+    p_h = layer.plan(state).hands_offset(state.time + DT)
+    assert p_h[0] == pytest.approx(TABLE.pose.x - 0.45 - C.teleop.max_hand_speed * 1.05, abs=1e-9)
+    state, rep = layer.step(state, TeleopCommand(state.time + DT, Mode.OBJECT, (1, 0, 0)))
+    assert rep.grasped is False and "grasp" in rep.refused
+    # Back to the handles: the grasp closes on the same site.
+    state, _reps, _ = run(layer, state, [(Mode.HANDS, (1.0, 0.0, 0.0), 1.05)], t0=state.time + DT)
+    state, rep = layer.step(state, TeleopCommand(state.time + DT, Mode.OBJECT, (1, 0, 0)))
+    assert rep.grasped is True and state.grasp.site == 0 and rep.new_steps
+    # The hand box clips p_H.
+    state, _, _ = run(layer, state, [(Mode.HANDS, (0.0, 0.0, 1.0), 6.0)], t0=state.time + 6.0)
+    assert layer.plan(state).hands_offset(state.time + DT)[2] == pytest.approx(
+        C.teleop.hand_box_max[2]
+    )
+
+
+def test_initial_state_checks():
+    layer = ObjectLayer(C, None)
+    with pytest.raises(InvalidProblemError):
+        layer.initial_state(Pose2D(0, 0, 0), grasping=True)
+    with pytest.raises(InvalidProblemError):
+        layer.initial_state(Pose2D(0, 0, 0), hands=(2.0, 0.0, 0.9))
+
+
+# ---------------------------------------------------------------- properties
+
+axes = st.tuples(*[st.floats(-1.0, 1.0, allow_nan=False)] * 3)
+segment = st.tuples(axes, st.floats(0.15, 2.5))
+
+
+def check_plan(layer, state, reports, last_command, mode):
+    plan = layer.plan(state)
+    # Every footstep lies in P of the previous stance sole, and the records say so.
+    feet = {"left": plan.footsteps.initial_left, "right": plan.footsteps.initial_right}
+    for r in state.steps:
+        stance = feet["right" if r.footstep.side == "left" else "left"]
+        assert r.stance == stance
+        assert C.region.violation(stance, r.footstep.side, r.footstep.pose) <= 1e-9
+        feet[r.footstep.side] = r.footstep.pose
+        if mode is Mode.OBJECT:
+            assert r.workspace_violation <= 1e-9
+    # At rest no later than 2 s after the last command: feet still, nominal about p_R.
+    last_land = state.steps[-1].footstep.land_time if state.steps else 0.0
+    assert last_land <= last_command + C.gait.command_validity + 1e-9
+    assert plan.rest_time <= last_command + C.gait.command_validity + C.gait.transfer_time + 1e-9
+    robot = plan.robot_pose(plan.rest_time)
+    for side in ("left", "right"):
+        want = robot.compose(C.foot_offset(side))
+        got = plan.feet_at(plan.rest_time + 1.0).pose(side)
+        assert np.allclose(want.position, got.position, atol=1e-9)
+        assert abs(wrap_angle(want.yaw - got.yaw)) < 1e-9
+    # The commanded velocity is never exceeded by the planned reference.
+    track = plan.object_track if mode is Mode.OBJECT else plan.robot_track
+    speeds = np.diff(track.poses, axis=0) / np.maximum(np.diff(track.times), 1e-12)[:, None]
+    assert np.all(
+        np.hypot(speeds[:, 0], speeds[:, 1]) <= np.sqrt(2) * C.teleop.max_linear_speed + 1e-9
+    )
+    assert np.all(np.abs(speeds[:, 2]) <= C.teleop.max_angular_speed + 1e-9)
+    # Control rectangles lie in the shrunk W_T at the object pose of every instant.
+    if mode is Mode.OBJECT:
+        hands = plan.hands_offset(0.0)
+        worst = max(
+            C.workspace.violation(plan.robot_pose(t), plan.torso_bounds(t).vertices, hands)
+            for t in np.arange(0.0, plan.rest_time + 0.5, 0.05)
+        )
+        assert worst <= 2e-3  # exact for translations; rotations within 2 mm
+    return plan
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(segment, min_size=1, max_size=3), st.sampled_from(list(Interpretation)))
+def test_random_object_commands_keep_every_constraint(segments, interpretation):
+    layer, state = grasped(interpretation)
+    segs = [(Mode.OBJECT, a, d) for a, d in segments]
+    state, reports, last = run(layer, state, segs, tail=2.5)
+    check_plan(layer, state, reports, last, Mode.OBJECT)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(segment, min_size=1, max_size=3))
+def test_random_robot_commands_keep_every_constraint(segments):
+    layer = ObjectLayer(C, None)
+    state = layer.initial_state(Pose2D(0.3, -0.2, 1.0))
+    state, reports, last = run(layer, state, [(Mode.ROBOT, a, d) for a, d in segments], tail=2.5)
+    check_plan(layer, state, reports, last, Mode.ROBOT)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(axes, st.floats(0.3, 3.0), st.floats(0.0, 1.5))
+def test_deferred_switch_happens_at_rest(walk_axes, walk_time, switch_delay):
+    """HANDS asked while walking: deferred, and done at the first cycle at rest."""
+    layer, state = grasped()
+    state, _, last = run(layer, state, [(Mode.OBJECT, walk_axes, walk_time)], tail=0.0)
+    t = round(last + DT + round(switch_delay / DT) * DT, 9)
+    walking = t < layer.rest_time(state) - 1e-9
+    state, rep = layer.step(state, TeleopCommand(t, Mode.HANDS, (0.0, 0.0, 0.0)))
+    assert rep.decision.deferred == walking
+    if not walking:
+        return
+    rest = layer.rest_time(state)
+    assert rest <= last + C.gait.command_validity + C.gait.transfer_time + 1e-9
+    while True:
+        t = round(t + DT, 9)
+        state, rep = layer.step(state, None, t)
+        if rep.decision is not None:
+            break
+        assert t < rest + 1e-9
+    assert rep.decision.started is Mode.HANDS and t >= rest - 1e-9 and t < rest + DT
+    assert state.modes.active is Mode.HANDS and state.grasp is None
+
+
+def test_plan_value_for_the_torso_layer():
+    layer, state = grasped()
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 3.0)], tail=0.0)
+    plan = layer.plan(state, window_from=state.time)
+    assert isinstance(plan.torso_bounds(state.time), ConvexPolygon)
+    assert plan.zmp_reference(np.array([state.time, state.time + 1.0])).shape == (2, 2)
+    hands = plan.hand_targets(state.time)
+    assert np.allclose(hands, TABLE.handles_world(plan.object_pose(state.time)))
+    full = layer.plan(state)
+    for t in np.arange(state.time, full.rest_time, 0.1):
+        assert np.allclose(plan.zmp_reference(t), full.zmp_reference(t))
+        assert np.allclose(plan.support_polygon(t).vertices, full.support_polygon(t).vertices)
