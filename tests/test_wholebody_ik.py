@@ -257,3 +257,23 @@ def test_torso_reference_from_the_planar_point_mass():
     assert np.allclose(com, (0.015, 0.005, 0.87)) and yaw == pytest.approx(0.1)
     with pytest.raises(InvalidProblemError):
         TorsoReference(times[::-1], reference.com, reference.yaw)
+
+
+def test_hands_mode_moves_the_hands_with_the_legs_static(robot, cases):
+    from wbmpc.ik_horizon import resolved_rate_targets
+
+    legs = robot.leg_joints()
+    assert len(legs) == 12 and all(name.startswith("leg_") for name in legs)
+    q = cases["grasped_push"].q0
+    ik = WholeBodyIK(robot, posture=q, frozen_joints=legs)  # posture: the pose at mode entry
+    start = ik.kinematics(q)
+    twists = np.zeros((2, 6))
+    twists[:, 0] = 0.1  # both hands forward at 0.1 m/s
+    for _ in range(10):
+        q = ik.step(q, resolved_rate_targets(ik, q, twists, 0.01), 0.01).q
+    end = ik.kinematics(q)
+    moved = end.placements["left_hand"].translation - start.placements["left_hand"].translation
+    assert moved[0] == pytest.approx(0.01, abs=1e-3)
+    leg_v = [robot.joint_v_index(j) for j in legs]
+    assert np.allclose(q[np.array(leg_v) + 1], cases["grasped_push"].q0[np.array(leg_v) + 1])
+    assert np.allclose(q[:7], cases["grasped_push"].q0[:7], atol=1e-9)  # the base stays put

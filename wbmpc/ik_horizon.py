@@ -166,6 +166,38 @@ def targets_at(
     )
 
 
+def resolved_rate_targets(
+    ik: WholeBodyIK, q: FloatArray, hand_twists: FloatArray, period: float
+) -> IKTargets:
+    """HANDS mode (Sec. III): targets that move each hand by its world twist
+    ``[v (m/s), w (rad/s)]`` (rows left, right) over ``period`` (s), soles held
+    where they are and no CoM task. Use with an IK whose legs are frozen and
+    whose posture is the configuration at mode entry, so that the posture task
+    only damps the null space instead of pulling the arms back:
+    ``WholeBodyIK(robot, posture=q_entry, frozen_joints=robot.leg_joints())``."""
+    twists = np.asarray(hand_twists, dtype=float)
+    if twists.shape != (2, 6) or not np.all(np.isfinite(twists)):
+        raise InvalidProblemError("hand_twists", f"expected finite (2, 6), got {twists.shape}")
+    kin = ik.kinematics(q)
+    hands = []
+    for row, side in zip(twists, ("left", "right"), strict=True):
+        pose = kin.placements[f"{side}_hand"].homogeneous.copy()
+        pose[:3, 3] += row[:3] * period
+        pose[:3, :3] = pin.exp3(row[3:] * period) @ pose[:3, :3]
+        hands.append(pose)
+    torso = kin.placements["torso"].rotation
+    return IKTargets(
+        left_sole=kin.placements["left_sole"].homogeneous,
+        right_sole=kin.placements["right_sole"].homogeneous,
+        left_contact=True,
+        right_contact=True,
+        com=None,
+        torso_yaw=float(np.arctan2(torso[1, 0], torso[0, 0])),
+        left_hand=hands[0],
+        right_hand=hands[1],
+    )
+
+
 @dataclass(frozen=True)
 class JointTrajectory:
     """Configurations ``q`` (n, nq) at uniformly spaced ``times`` (n,) (s)."""

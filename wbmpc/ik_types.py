@@ -70,7 +70,8 @@ class IKTargets:
 
     A sole in contact is a hard equality; a sole out of contact is a soft
     (swing) task. A hand target of ``None`` leaves that arm to the posture
-    task. ``com`` is the whole-body centre of mass (m, world); ``torso_yaw``
+    task. ``com`` is the whole-body centre of mass (m, world; ``None``: no CoM
+    task, as in HANDS mode with the legs frozen); ``torso_yaw``
     (rad) the heading of the upright torso.
     """
 
@@ -78,7 +79,7 @@ class IKTargets:
     right_sole: FloatArray
     left_contact: bool
     right_contact: bool
-    com: FloatArray
+    com: FloatArray | None
     torso_yaw: float
     left_hand: FloatArray | None = None
     right_hand: FloatArray | None = None
@@ -87,10 +88,11 @@ class IKTargets:
     def __post_init__(self) -> None:
         for name in ("left_sole", "right_sole", "left_hand", "right_hand"):
             object.__setattr__(self, name, _as_pose(getattr(self, name), name))
-        com = np.asarray(self.com, dtype=float)
-        if com.shape != (3,) or not np.all(np.isfinite(com)):
-            raise InvalidProblemError("com", f"expected a finite (3,) vector, got {com}")
-        object.__setattr__(self, "com", com)
+        if self.com is not None:
+            com = np.asarray(self.com, dtype=float)
+            if com.shape != (3,) or not np.all(np.isfinite(com)):
+                raise InvalidProblemError("com", f"expected a finite (3,) vector, got {com}")
+            object.__setattr__(self, "com", com)
         if not np.isfinite(self.torso_yaw):
             raise InvalidProblemError("torso_yaw", f"not finite: {self.torso_yaw}")
         if not (self.left_contact or self.right_contact):

@@ -218,6 +218,14 @@ class RobotModel:
             raise FrameNotFoundError(joint, list(self.model.names))
         return self.model.joints[self.model.getJointId(joint)].idx_v
 
+    def leg_joints(self) -> tuple[str, ...]:
+        """Joints between the root and the soles (from the kinematic tree)."""
+        names = []
+        for role in ("left_sole", "right_sole"):
+            parent = self.model.frames[self.frame_ids[role]].parentJoint
+            names += [self.model.names[j] for j in self.model.supports[parent][2:]]
+        return tuple(names)
+
     def standing_configuration(self, left: Pose2D, right: Pose2D) -> FloatArray:
         """Reference posture with the base placed between two flat soles at z = 0.
 

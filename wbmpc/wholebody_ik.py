@@ -89,10 +89,16 @@ class WholeBodyIK:
             or ``"proxsuite-warm"``, warm-started (see :mod:`wbmpc.ik_backends`).
         posture: reference configuration of the posture task (default: the
             model's reference posture).
+        frozen_joints: joints that keep their current value (``dq = 0``), e.g.
+            the legs in HANDS mode (resolved-rate hands, legs static).
     """
 
     def __init__(
-        self, robot: RobotModel, solver: str = "proxsuite", posture: FloatArray | None = None
+        self,
+        robot: RobotModel,
+        solver: str = "proxsuite",
+        posture: FloatArray | None = None,
+        frozen_joints: tuple[str, ...] = (),
     ):
         if solver not in SOLVERS:
             raise InvalidProblemError("solver", f"expected one of {SOLVERS}, got {solver!r}")
@@ -116,6 +122,7 @@ class WholeBodyIK:
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
         self._sqrt_cache: dict[int, tuple] = {}
         self._backend = make_backend(solver)
+        self._frozen_v = np.array([robot.joint_v_index(j) for j in frozen_joints], dtype=int)
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
@@ -162,9 +169,10 @@ class WholeBodyIK:
             if hand is not None:
                 error, jac = self.pose_task(kin, f"{side}_hand", targets.placement(f"{side}_hand"))
                 soft.append(TaskTerm(f"{side}_hand", error, jac, self._hand_weights, s.hand_gain))
-        soft.append(
-            TaskTerm("com", kin.com - targets.com, kin.com_jacobian, s.com_weight, s.com_gain)
-        )
+        if targets.com is not None:
+            soft.append(
+                TaskTerm("com", kin.com - targets.com, kin.com_jacobian, s.com_weight, s.com_gain)
+            )
         error, jac = self.torso_task(kin, targets.torso_yaw)
         soft.append(
             TaskTerm("torso", error, jac, s.torso_orientation_weight, s.torso_orientation_gain)
@@ -191,7 +199,7 @@ class WholeBodyIK:
         stance = max(max(_norm(t.error[:3]), _norm(t.error[3:])) for t in hard)
         swing = [by_name[n] for n in ("left_sole", "right_sole") if n in by_name]
         hands = [by_name[n] for n in ("left_hand", "right_hand") if n in by_name]
-        com = by_name["com"]
+        com = by_name.get("com", (nan, nan, nan))
         return TaskResiduals(
             stance=stance,
             swing_position=max((_norm(e[:3]) for e in swing), default=nan),
@@ -199,7 +207,7 @@ class WholeBodyIK:
             hand_position=max((_norm(e[:3]) for e in hands), default=nan),
             hand_orientation=max((_norm(e[3:]) for e in hands), default=nan),
             com_horizontal=math.hypot(com[0], com[1]),
-            com_vertical=abs(float(com[2])),
+            com_vertical=abs(float(com[2])),  # nan without a CoM task
             torso_orientation=_norm(by_name["torso"]),
         )
 
@@ -216,6 +224,8 @@ class WholeBodyIK:
         held = np.clip(self._chest_target - q[self._chest_q], lb[self._chest_v], ub[self._chest_v])
         lb[self._chest_v] = held
         ub[self._chest_v] = held
+        lb[self._frozen_v] = 0.0  # frozen joints keep their current value
+        ub[self._frozen_v] = 0.0
         crossed = lb[6:] > ub[6:] + 1e-12
         if crossed.any():
             bad = [self.robot.model.names[int(j) + 2] for j in np.flatnonzero(crossed)]
