@@ -101,7 +101,7 @@ def test_torso_workspace_is_shrunk_and_moves_with_the_robot():
     assert C.workspace.violation(robot, standing.vertices) < 0.0
     assert C.workspace.violation(Pose2D(1.3, 2.0, 0.5), standing.vertices) > 0.0
     # Hands grasped 5 cm further forward shift W_T forward by as much.
-    hands = [*np.array(C.workspace.nominal_hands), 0.05, 0.0, 0.0]
+    hands = np.asarray(C.workspace.nominal_hands) + np.array([0.05, 0.0, 0.0])
     point = robot.transform_points([[shrunk.vertices[:, 0].max() + 0.04, 0.0]])
     assert C.workspace.violation(robot, point) > 0.0
     assert C.workspace.violation(robot, point, hands) < 0.0

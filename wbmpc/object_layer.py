@@ -411,7 +411,10 @@ class ObjectLayer:
                     self.c.foot.centre(tgt.compose(offset).compose(self.c.foot_offset(f)))
                     for f in ("left", "right")
                 ]
-                standing = control_rectangle_vertices(*feet, robot.yaw, self.c.control_margin, lean)
+                rest = tgt.compose(offset)
+                standing = control_rectangle_vertices(
+                    *feet, rest.yaw, self.c.control_margin, self._lean(adj, tgt, tau)
+                )
                 w = self.c.workspace
                 w_viol = max(
                     w.violation(mid, rect, hands),
@@ -419,6 +422,7 @@ class ObjectLayer:
                     w.violation(mid, prev_rect, hands),
                     w.violation(ahead, rect, hands),
                     w.violation(ahead, standing, hands),
+                    w.violation(rest, standing, hands),
                 )
                 if first:  # this rectangle also holds while the object is still at rest
                     w_viol = max(w_viol, w.violation(adjusted.compose(offset), rect, hands))
