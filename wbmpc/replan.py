@@ -1,0 +1,258 @@
+"""The 150 ms replanning loop (paper Sec. IV): object -> force -> torso -> joints.
+
+Every command period Δt, :meth:`Planner.step` takes the current valid plan
+(:class:`PlanState`), runs the object layer on the new command, predicts the
+hand force on the object ``f = c v + b v/|v|`` from the object's planned
+velocity, solves the torso QP and the whole-body IK over the 2 s horizon that
+starts at ``t + Δt`` from the state the current trajectories reach there, and
+validates the result. An invalid plan is rejected and the previous one kept
+(paper: trajectories are "implemented immediately after they are generated and
+validated"). Optionally the multi-body ZMP error is fed back into the torso
+layer's reference (end of Sec. VII) ``corrections`` times.
+
+Force convention: the torso layer takes ``f`` as the force the hands exert on
+the object; the multi-body ZMP takes the force on the robot, ``-f``, applied
+at the midpoint of the hands.
+"""
+
+from __future__ import annotations
+
+import time as clock
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from wbmpc.cart_table import CartTableParams
+from wbmpc.commands import TeleopCommand
+from wbmpc.errors import WbmpcError
+from wbmpc.ik_horizon import (
+    GraspOffsets,
+    HorizonSolution,
+    JointTrajectory,
+    ObjectTrajectory,
+    TorsoReference,
+    solve_horizon,
+)
+from wbmpc.ik_types import IKTargets, sole_pose
+from wbmpc.multibody_zmp import zmp_error
+from wbmpc.object_layer import ObjectLayer, TeleopState
+from wbmpc.object_plan import ObjectPlan
+from wbmpc.plan_report import object_force
+from wbmpc.robot import RobotModel
+from wbmpc.torso import TorsoLayerSettings, solve_torso_horizon
+from wbmpc.torso_problem import TorsoHorizonSolution, build_torso_problem
+from wbmpc.wholebody_ik import WholeBodyIK
+
+
+@dataclass(frozen=True)
+class PlanState:
+    """The valid plan being executed, from ``start`` over the horizon."""
+
+    start: float
+    teleop: TeleopState
+    plan: ObjectPlan
+    trajectory: JointTrajectory
+    torso: TorsoHorizonSolution
+    grasp: GraspOffsets | None
+
+
+@dataclass(frozen=True)
+class ReplanReport:
+    """One cycle: accepted or not (with reasons), time per layer (ms), IK work."""
+
+    time: float
+    accepted: bool
+    reasons: tuple[str, ...]
+    object_ms: float
+    torso_ms: float
+    ik_ms: float
+    total_ms: float
+    ik_steps: int
+    # max |zmp_mb - zmp_pm,0| per round (m): whole-body ZMP against the ZMP the
+    # torso layer planned in the first round, before and after each correction
+    zmp_errors: tuple[float, ...] = field(default=())
+
+
+class Planner:
+    """Object layer + torso QP + whole-body IK, re-planned every command period."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        layer: ObjectLayer,
+        ik_solver: str = "proxsuite-warm",
+        torso_solver: str = "osqp",
+        corrections: int = 0,
+    ):
+        self.robot = robot
+        self.layer = layer
+        self.ik = WholeBodyIK(robot, ik_solver)
+        self.torso_solver = torso_solver
+        self.corrections = corrections
+        self.settings = TorsoLayerSettings.from_model(robot.description.name)
+        self.period = self.settings.qp_period
+        self.steps = round(self.settings.horizon / self.period)
+        self.command_period = layer.c.gait.command_period
+        params = CartTableParams.from_model(robot.description.name)
+        if layer.obj is not None:
+            params = replace(params, hand_height=layer.obj.handle_height)
+        self.params = params
+
+    # -- start -------------------------------------------------------------
+    def initial(self, teleop: TeleopState) -> PlanState:
+        """Settle the robot on the initial plan (hands on the handles when grasping)
+        and plan the first horizon; raises :class:`InvalidTrajectoryError` if invalid."""
+        plan = self.layer.plan(teleop)
+        t0 = teleop.time
+        feet = plan.feet_at(t0)
+        q = self.robot.standing_configuration(feet.left, feet.right)
+        kin = self.ik.kinematics(q)
+        hands = [None, None]
+        if plan.grasp is not None:
+            points = plan.hand_targets(t0)
+            for i, side in enumerate(("left", "right")):
+                pose = kin.placements[f"{side}_hand"].homogeneous.copy()
+                pose[:3, 3] = points[i]
+                hands[i] = pose
+        com = np.array([*plan.zmp_reference(t0), self.params.com_height])
+        targets = IKTargets(
+            sole_pose(feet.left),
+            sole_pose(feet.right),
+            True,
+            True,
+            com,
+            plan.robot_pose(t0).yaw,
+            *hands,
+        )
+        for _ in range(100):
+            q = self.ik.step(q, targets, 0.1).q
+        grasp = None
+        if plan.grasp is not None:
+            grasp = GraspOffsets.at(self.ik, q, self._object_frame(plan, t0))
+        state0 = np.zeros((2, 3))
+        state0[:, 0] = self.ik.kinematics(q).com[:2]
+        torso = self._solve_torso(plan, t0, state0, np.zeros(2))
+        solution, _ = self._solve_joints(plan, t0, q, torso, grasp)
+        solution.require_valid()
+        return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp)
+
+    # -- one cycle -----------------------------------------------------------
+    def step(
+        self, state: PlanState, command: TeleopCommand | None, now: float
+    ) -> tuple[PlanState, ReplanReport]:
+        """Plan from ``now + Δt``; keep ``state`` when the new plan is invalid."""
+        begin = clock.perf_counter()
+        start = now + self.command_period
+        teleop, cycle = self.layer.step(state.teleop, command, now)
+        plan = self.layer.plan(teleop)
+        after_object = clock.perf_counter()
+        k = round((start - state.torso.times[0]) / self.period)
+        if not 0 < k < state.torso.times.size:
+            raise WbmpcError(f"cycle at {now} s is outside the current horizon")
+        grasp = state.grasp
+        if plan.grasp is None:
+            grasp = None
+        elif grasp is None:  # hands just closed on the handles: fix the offsets now
+            q_now = state.trajectory.at(self.robot.model, now)
+            grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
+        q0 = state.trajectory.at(self.robot.model, start)
+        torso = self._solve_torso(plan, start, state.torso.states[k], state.torso.jerks[k - 1])
+        after_torso = clock.perf_counter()
+        torso_ms = (after_torso - after_object) * 1e3
+        solution, errors = self._solve_joints(plan, start, q0, torso, grasp)
+        ik_ms = (clock.perf_counter() - after_torso) * 1e3
+        steps = int(solution.iterations.sum())
+        for _ in range(self.corrections):
+            t1 = clock.perf_counter()
+            torso = self._solve_torso(
+                plan, start, state.torso.states[k], state.torso.jerks[k - 1], errors
+            )
+            t2 = clock.perf_counter()
+            solution, errors = self._solve_joints(plan, start, q0, torso, grasp, errors)
+            torso_ms += (t2 - t1) * 1e3
+            ik_ms += (clock.perf_counter() - t2) * 1e3
+            steps += int(solution.iterations.sum())
+        reasons = solution.report.reasons
+        if cycle.refused:
+            reasons = (*reasons, f"object layer: {cycle.refused}")
+        accepted = solution.report.valid
+        report = ReplanReport(
+            now,
+            accepted,
+            reasons,
+            (after_object - begin) * 1e3,
+            torso_ms,
+            ik_ms,
+            (clock.perf_counter() - begin) * 1e3,
+            steps,
+            tuple(errors["tracking"]),
+        )
+        if not accepted:
+            return state, report
+        return PlanState(start, teleop, plan, solution.trajectory, torso, grasp), report
+
+    # -- layers ------------------------------------------------------------------
+    def _object_frame(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        pose = plan.object_pose(t)
+        return ObjectTrajectory(
+            np.array([t]), pose.as_array()[None], self.layer.obj.handle_height
+        ).at(t)
+
+    def _times(self, start: float) -> np.ndarray:
+        return start + self.period * np.arange(self.steps + 1)
+
+    def _solve_torso(
+        self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
+    ) -> TorsoHorizonSolution:
+        problem = build_torso_problem(
+            plan.footsteps,
+            start,
+            np.asarray(state0),
+            np.asarray(jerk0),
+            self.period,
+            self.steps,
+            self.params,
+            predicted_force=lambda t: object_force(plan, t),
+            torso_bounds=plan.torso_bounds,
+            soft_constraints=True,
+            slack_weight=self.settings.slack_weight,
+            qe=self.settings.qe,
+            r=self.settings.qp_r,
+        )
+        if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
+            problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
+        return solve_torso_horizon(problem, "qp", self.torso_solver)
+
+    def _solve_joints(
+        self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None
+    ) -> tuple[HorizonSolution, dict]:
+        times = self._times(start)
+        yaw = np.array([plan.robot_pose(float(t)).yaw for t in times])
+        reference = TorsoReference.from_planar(
+            times, torso.com_positions, self.params.com_height, yaw
+        )
+        obj = None
+        if grasp is not None:
+            poses = np.array([plan.object_pose(float(t)).as_array() for t in times])
+            obj = ObjectTrajectory(times, poses, self.layer.obj.handle_height)
+        solution = solve_horizon(
+            self.ik,
+            q0,
+            plan.footsteps,
+            reference,
+            start,
+            grasp,
+            obj,
+            duration=self.settings.horizon,
+            period=self.period,
+        )
+        force = np.zeros((times.size, 3))
+        force[:, :2] = -object_force(plan, times)  # on the robot
+        points = np.array([plan.hand_targets(float(t)).mean(axis=0) for t in times])
+        model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
+        # Error measured against the first round's point-mass ZMP (what the torso layer
+        # planned); the next torso reference is zmp_d - (zmp_mb - zmp_pm) of this round.
+        planned = previous["planned"] if previous else trace.zmp - model
+        tracking = [*previous["tracking"]] if previous else []
+        tracking.append(float(np.abs(trace.zmp - planned)[1:-1].max()))
+        return solution, {"model": model, "planned": planned, "tracking": tracking}
