@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+
+from tests.torso_fixtures import FOOT, walk
+from wbmpc import InvalidProblemError
+from wbmpc.footsteps import Footstep, FootstepPlan, pad_halfplanes
+from wbmpc.geometry import Pose2D
+
+
+def test_zmp_reference_never_leaves_the_support_polygon():
+    plan = walk(steps=6, length=0.3)
+    times = np.arange(-0.5, plan.end_time + 1.0, 0.01)
+    for t, zmp in zip(times, plan.zmp_reference(times), strict=True):
+        assert plan.support_polygon(float(t)).contains(zmp, 1e-9), t
+
+
+def test_single_support_is_the_stance_sole():
+    plan = walk(steps=2, length=0.2)
+    first = plan.steps[0]
+    mid_swing = (first.lift_time + first.land_time) / 2
+    polygon = plan.support_polygon(mid_swing)
+    np.testing.assert_allclose(polygon.vertices, FOOT.polygon(plan.initial_left).vertices)
+    np.testing.assert_allclose(plan.zmp_reference(mid_swing), FOOT.centre(plan.initial_left))
+
+
+def test_swing_foot_lifts_and_lands_softly():
+    plan = walk(steps=1, length=0.2)
+    step = plan.steps[0]
+    duration = step.land_time - step.lift_time
+    apex = plan.feet_at(step.lift_time + duration / 2)
+    assert not apex.right_contact and apex.right_height == pytest.approx(plan.lift_height)
+    end = plan.feet_at(step.land_time - 1e-6)
+    assert end.right_height < 1e-9
+    np.testing.assert_allclose(end.right.as_array(), step.pose.as_array(), atol=1e-6)
+    assert plan.feet_at(step.land_time).right_contact
+
+
+def test_overlapping_swings_are_refused():
+    a = Footstep("right", Pose2D(0.2, -0.085, 0.0), 0.5, 1.2)
+    b = Footstep("left", Pose2D(0.4, 0.085, 0.0), 1.0, 1.7)
+    with pytest.raises(InvalidProblemError, match=r"steps\[1\]"):
+        FootstepPlan(Pose2D(0, 0.085, 0), Pose2D(0, -0.085, 0), (a, b), FOOT)
+
+
+def test_bad_footstep_fields_are_refused():
+    with pytest.raises(InvalidProblemError, match="side"):
+        Footstep("middle", Pose2D(0, 0, 0), 0.0, 1.0)
+    with pytest.raises(InvalidProblemError, match="land_time"):
+        Footstep("left", Pose2D(0, 0, 0), 1.0, 1.0)
+
+
+def test_padding_keeps_unused_rows_trivially_true():
+    plan = walk(steps=1)
+    normals, offsets = pad_halfplanes([plan.support_polygon(0.0), None], 8)
+    assert normals.shape == (2, 8, 2)
+    assert np.all(normals[1] == 0.0) and np.all(offsets[1] == 1.0)
+    with pytest.raises(InvalidProblemError, match="edges"):
+        pad_halfplanes([plan.support_polygon(0.0)], 3)

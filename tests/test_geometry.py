@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+
+from wbmpc import InvalidProblemError
+from wbmpc.geometry import ConvexPolygon, Pose2D, wrap_angle
+
+
+def test_se2_compose_inverse_and_relative():
+    a = Pose2D(1.0, 2.0, 0.5)
+    b = Pose2D(-0.3, 0.4, -1.2)
+    identity = a.compose(a.inverse())
+    np.testing.assert_allclose(identity.as_array(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(a.compose(b).relative_to(a).as_array(), b.as_array(), atol=1e-12)
+    np.testing.assert_allclose(a.transform_points([[0.0, 0.0]])[0], [1.0, 2.0])
+
+
+def test_interpolation_takes_the_short_way_round():
+    a, b = Pose2D(0, 0, 3.0), Pose2D(0, 0, -3.0)
+    mid = a.interpolate(b, 0.5)
+    assert abs(wrap_angle(mid.yaw - np.pi)) < 1e-12
+
+
+def test_nonfinite_pose_is_refused():
+    with pytest.raises(InvalidProblemError, match="pose"):
+        Pose2D(np.nan, 0.0, 0.0)
+
+
+def test_rectangle_halfplanes_and_containment():
+    r = ConvexPolygon.rectangle(Pose2D(1.0, 0.0, np.pi / 2), 0.1, 0.2, 0.05)
+    normals, _ = r.halfplanes
+    assert normals.shape == (4, 2)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    assert r.contains([1.0, 0.09]) and not r.contains([1.0, 0.11])
+    assert r.signed_distance([1.0, 0.0]) == pytest.approx(-0.05)
+    np.testing.assert_allclose(r.centroid, [1.0, -0.05], atol=1e-12)
+
+
+def test_hull_of_two_feet_and_shrink():
+    left = ConvexPolygon.rectangle(Pose2D(0.2, 0.1, 0.0), 0.1, 0.1, 0.05)
+    right = ConvexPolygon.rectangle(Pose2D(0.0, -0.1, 0.0), 0.1, 0.1, 0.05)
+    hull = ConvexPolygon.hull(np.vstack([left.vertices, right.vertices]))
+    assert len(hull.vertices) == 6
+    for p in np.vstack([left.vertices, right.vertices]):
+        assert hull.contains(p, 1e-12)
+    inner = hull.shrink(0.01)
+    assert inner.signed_distance(hull.centroid) == pytest.approx(
+        hull.signed_distance(hull.centroid) + 0.01
+    )
+
+
+@pytest.mark.parametrize(
+    "vertices",
+    [[[0, 0], [1, 0]], [[0, 0], [0, 1], [1, 0]], [[0, 0], [1, 0], [0.5, 0.1], [1, 1], [0, 1]]],
+)
+def test_nonconvex_or_clockwise_polygons_are_refused(vertices):
+    with pytest.raises(InvalidProblemError, match="polygon"):
+        ConvexPolygon(np.array(vertices, dtype=float))

@@ -1,0 +1,35 @@
+from pathlib import Path
+
+import pytest
+
+from wbmpc import ModelFileError
+from wbmpc.torso_cases import load_torso_cases
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmark_case_file_loads():
+    cases = load_torso_cases(ROOT / "problems/torso/benchmark.toml")
+    names = [c.name for c in cases]
+    assert "nominal_walk" in names and "torso_bound_active" in names
+    push = next(c for c in cases if c.name == "push_100N_reactive")
+    assert push.prediction == "reactive"
+    assert push.actual_force([5.0])[0, 0] == 100.0 and push.actual_force([0.0])[0, 0] == 0.0
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ('[[case]]\nname = "a"\nduration = 1.0\nstep_lenght = 0.2\n', "case[0].step_lenght"),
+        ('[[case]]\nname = "a"\nduration = "long"\n', "case[0].duration"),
+        ('[[case]]\nname = "a"\n', "case[0].duration"),
+        ('[[case]]\nname = "a"\nduration = 1.0\nprediction = "psychic"\n', "case[0].prediction"),
+        ("title = 1\n", "case"),
+    ],
+)
+def test_bad_case_files_name_the_field(tmp_path, text, field):
+    path = tmp_path / "cases.toml"
+    path.write_text(text)
+    with pytest.raises(ModelFileError) as err:
+        load_torso_cases(path)
+    assert err.value.field == field and err.value.path == path

@@ -1,0 +1,48 @@
+"""Closed loop on the cart-table plant: the QP keeps the ZMP where the LQ law leaves."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tests.torso_fixtures import PARAMS, walk
+from wbmpc.qp_backends import SolverSettings
+from wbmpc.torso_cases import force_step
+from wbmpc.torso_loop import LQPreviewController, QPController, TorsoScenario, run_torso_loop
+
+
+def scenario(**changes):
+    base = TorsoScenario(
+        "push", walk(steps=4), PARAMS, duration=3.5, actual_force=force_step(100.0, 2.0)
+    )
+    return replace(base, **changes)
+
+
+def run(sc, controller):
+    if controller == "lq":
+        return run_torso_loop(sc, LQPreviewController(sc, 0.005, 2.0))
+    return run_torso_loop(sc, QPController(sc, 0.05, 2.0, settings=SolverSettings.realtime()))
+
+
+@pytest.mark.parametrize("controller", ["lq", "qp"])
+def test_correct_prediction_keeps_the_zmp_inside(controller):
+    # Starting from rest 0.5 s before the first lift, both track to ~1 cm RMS
+    # (measured: LQ 8.9 mm, QP 12.1 mm).
+    metrics = run(scenario(prediction="exact"), controller).metrics()
+    assert metrics["steps_outside"] == 0
+    assert metrics["zmp_rms_m"] < 0.015
+
+
+def test_unannounced_100N_step_pushes_lq_out_but_not_the_qp():
+    lq = run(scenario(prediction="reactive"), "lq").metrics()
+    qp = run(scenario(prediction="reactive"), "qp").metrics()
+    assert lq["zmp_max_outside_m"] > 0.01
+    assert qp["steps_outside"] == 0
+
+
+def test_trace_has_consistent_shapes_and_timings():
+    trace = run(scenario(duration=0.5), "qp")
+    n = round(0.5 / 0.005)
+    assert trace.states.shape == (n + 1, 2, 3) and trace.zmp.shape == (n + 1, 2)
+    assert trace.solve_times.shape == (n,) and np.all(trace.solve_times <= trace.step_times)
+    assert trace.metrics()["horizon_s"] == pytest.approx(2.0)
