@@ -154,7 +154,8 @@ def test_rotation_alternates_feet_at_constant_object_velocity():
     )
     odd = [r for r in moving if r.footstep.side == moving[0].footstep.side]
     assert odd[0].footstep.side == "right"
-    # Object angular velocity on the knot segments after the first step.
+    # Object angular velocity on the knot segments from the second landing on (the first
+    # step from rest is bounded more tightly: the segment before is 14 % slower).
     knots = [r.knot_time for r in moving]
     rates = [plan.object_track.velocity(t - 0.1)[2] for t in knots[2:]]
     rates = np.array(rates)

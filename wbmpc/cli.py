@@ -17,7 +17,9 @@ def _add_plan(subparsers) -> None:
     p = subparsers.add_parser(
         "plan",
         help="run a scenario's planning layers (object + torso, no physics)",
-        description="Writes DIR/plan.json and DIR/footsteps.png.",
+        description="Writes DIR/plan.json and DIR/footsteps.png. Exit status: 0 done, "
+        "2 bad scenario (file, field and what was expected on stderr), 3 torso layer failed "
+        "(the plan is still written, with the error in plan.json).",
     )
     p.add_argument("scenario", help="scenario TOML file (see docs/scenarios.md)")
     p.add_argument("--out", required=True, help="output directory")
@@ -39,8 +41,11 @@ def _plan(args: argparse.Namespace) -> int:
         f"{doc['scenario']}: {s['steps']} footsteps, all valid: {s['all_steps_valid']}, "
         f"at rest at {s['rest_time']:.2f} s -> {args.out}/plan.json, {args.out}/footsteps.png"
     )
-    if doc["torso"] is not None:
-        t = doc["torso"]
+    t = doc["torso"]
+    if t is not None and "error" in t:
+        print(f"wbmpc plan: torso layer ({t['method']}) failed: {t['error']}", file=sys.stderr)
+        return 3
+    if t is not None:
         print(
             f"torso ({t['method']}): ZMP RMS error {t['zmp_rms_error'] * 1e3:.1f} mm, "
             f"max support violation {t['max_support_violation'] * 1e3:+.1f} mm, "

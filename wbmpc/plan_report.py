@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wbmpc.errors import SolverError
 from wbmpc.geometry import FloatArray
 from wbmpc.object_plan import ObjectPlan
 from wbmpc.scenario import Scenario, ScenarioRun, run_scenario
@@ -186,7 +187,7 @@ def draw_footsteps(run: ScenarioRun, path: Path) -> None:
     from matplotlib.patches import Polygon
 
     plan, layer = run.plan, run.layer
-    fig, ax = plt.subplots(figsize=(9, 8))
+    fig, (ax, ax_v) = plt.subplots(2, 1, figsize=(9, 10), gridspec_kw={"height_ratios": [3, 1]})
     colours = {"left": "tab:blue", "right": "tab:red"}
     for side, pose in (
         ("left", plan.footsteps.initial_left),
@@ -228,6 +229,17 @@ def draw_footsteps(run: ScenarioRun, path: Path) -> None:
         f"{run.scenario.name}: {len(plan.records)} footsteps ({run.scenario.interpretation.value})"
     )
     ax.legend(loc="best", fontsize=8)
+    # Object velocity (Fig. 3(c): constant while the feet alternate).
+    track = plan.object_track if plan.object_track is not None else plan.robot_track
+    vt = np.linspace(plan.footsteps.start_time, plan.rest_time, 800)
+    vel = np.array([track.velocity(float(x)) for x in vt])
+    ax_v.plot(vt, np.hypot(vel[:, 0], vel[:, 1]), "k-", lw=1, label="|v| of p_O† (m/s)")
+    ax_v.plot(vt, vel[:, 2], color="tab:purple", lw=1, label="ω of p_O† (rad/s)")
+    for r in plan.records:
+        ax_v.axvline(r.footstep.land_time, color=colours[r.footstep.side], lw=0.4, alpha=0.5)
+    ax_v.set_xlabel("t (s); vertical lines: landings (blue left, red right)")
+    ax_v.grid(True, lw=0.3)
+    ax_v.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -237,8 +249,12 @@ def write_plan(scenario_path: str | Path, out: str | Path, torso: str = "lq") ->
     """Run a scenario file and write ``out/plan.json`` and ``out/footsteps.png``."""
     scenario = Scenario.load(scenario_path)
     run = run_scenario(scenario)
-    check = run_torso(run, torso)
-    document = plan_document(run, check)
+    try:
+        check = run_torso(run, torso)
+        document = plan_document(run, check)
+    except SolverError as exc:  # the plan is still written, with what failed
+        document = plan_document(run, None)
+        document["torso"] = {"method": torso, "error": str(exc)}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "plan.json").write_text(json.dumps(document, indent=1))

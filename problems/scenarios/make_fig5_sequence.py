@@ -1,0 +1,165 @@
+"""Write ``fig5_sequence.toml``: the paper's Fig. 5/6 task as a recorded joystick script.
+
+Rerun with ``.venv/bin/python problems/scenarios/make_fig5_sequence.py``. A scripted
+operator drives the object layer cycle by cycle (one command per Δt, like the
+joystick): push and pull twice, rotate, release (HANDS: hands back), walk around
+the table (ROBOT, through a waypoint beside it), reach the side handles (HANDS),
+grasp (the switch to OBJECT closes the hands) and push and pull again from the
+side. The operator steers by the planned poses (proportional on the pose error,
+axes rounded to 0.05); the commands it sent are written as the scenario's timed
+script, so ``wbmpc plan`` replays exactly this run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.commands import Mode, TeleopCommand
+from wbmpc.geometry import Pose2D, wrap_angle
+from wbmpc.object_layer import ObjectLayer
+from wbmpc.object_plan import ObjectSpec
+from wbmpc.workspaces import ObjectLayerConstants
+
+BACK = ((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9))
+# Side handles on the table's -y side, for a robot facing +y (its left is world -x).
+SIDE = ((-0.2, -0.35, 0.9), (0.2, -0.35, 0.9))
+TABLE = ObjectSpec(55.0, 30.0, 20.0, (0.8, 0.6, 0.75), (BACK, SIDE), Pose2D(0.81, 0.0, 0.0))
+
+
+class Operator:
+    def __init__(self) -> None:
+        self.c = ObjectLayerConstants.load("talos")
+        self.layer = ObjectLayer(self.c, TABLE)
+        self.state = self.layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
+        self.t = 0.0
+        self.sent: list[tuple[float, Mode, tuple[float, float, float]]] = []
+
+    def send(self, mode: Mode | None, axes=(0.0, 0.0, 0.0)) -> None:
+        t = round(self.t, 9)
+        if mode is None:
+            self.state, _ = self.layer.step(self.state, None, t)
+        else:
+            axes = tuple(float(np.clip(np.round(a * 20) / 20, -1, 1)) for a in axes)
+            self.state, report = self.layer.step(self.state, TeleopCommand(t, mode, axes))
+            if report.refused or report.decision.deferred:
+                raise RuntimeError(f"{t}: {report.refused or report.decision.message}")
+            self.sent.append((t, mode, axes))
+        self.t += self.c.gait.command_period
+
+    def hold(self, mode: Mode, axes, seconds: float) -> None:
+        for _ in range(round(seconds / self.c.gait.command_period)):
+            self.send(mode, axes)
+
+    def rest(self) -> None:
+        while self.t < self.layer.rest_time(self.state) - 1e-9:
+            self.send(None)
+        self.send(None)
+
+    @property
+    def plan(self):
+        return self.layer.plan(self.state)
+
+    def walk_to(self, goal: Pose2D, tolerance=(0.01, 0.02), limit=60.0) -> None:
+        """ROBOT mode, world-frame velocity proportional to the error of the planned
+        rest pose (what the operator sees the robot heading for)."""
+        lim = self.c.teleop
+        for _ in range(round(limit / self.c.gait.command_period)):
+            now = self.plan.robot_pose(self.layer.rest_time(self.state))
+            err = np.array([goal.x - now.x, goal.y - now.y, wrap_angle(goal.yaw - now.yaw)])
+            if np.hypot(*err[:2]) < tolerance[0] and abs(err[2]) < tolerance[1]:
+                return
+            axes = err * [
+                1.0 / lim.max_linear_speed,
+                1.0 / lim.max_linear_speed,
+                1.0 / lim.max_angular_speed,
+            ]
+            self.send(Mode.ROBOT, axes)
+        raise RuntimeError(f"did not reach {goal}")
+
+    def reach(self, site: int, limit=10.0) -> None:
+        """HANDS mode: move p_H to the midpoint of grasp site ``site``."""
+        for _ in range(round(limit / self.c.gait.command_period)):
+            plan = self.plan
+            robot, obj = plan.robot_pose(self.t), plan.object_pose(self.t)
+            handles = TABLE.handles_world(obj, site)
+            mid = robot.inverse().transform_points(handles[:, :2].mean(axis=0))[0]
+            err = np.r_[mid, handles[:, 2].mean()] - plan.hands_offset(self.t)
+            if np.linalg.norm(err) < 0.004:
+                return
+            self.send(Mode.HANDS, err / (self.c.teleop.max_hand_speed * self.c.gait.command_period))
+        raise RuntimeError("hands did not reach the handles")
+
+
+def record() -> Operator:
+    op = Operator()
+    for axes in ((1, 0, 0), (-1, 0, 0), (1, 0, 0), (-1, 0, 0)):  # push and pull twice
+        op.hold(Mode.OBJECT, axes, 4.0)
+    op.hold(Mode.OBJECT, (0, 0, 1), 8.0)  # rotate counter-clockwise
+    op.rest()
+    op.hold(Mode.HANDS, (-1, 0, 0), 1.05)  # release: hands open, move back 10 cm
+    obj = op.plan.object_pose(op.t)
+    op.walk_to(obj.compose(Pose2D(-0.85, -0.8, 0.0)))  # beside the table's back corner
+    op.walk_to(obj.compose(Pose2D(0.0, -0.35 - 0.359, np.pi / 2)))  # facing its side
+    op.rest()
+    op.reach(site=1)
+    heading = op.plan.robot_pose(op.t).yaw
+    forward = (np.cos(heading), np.sin(heading), 0.0)
+    op.hold(Mode.OBJECT, forward, 4.0)  # the HANDS -> OBJECT switch grasps the side handles
+    if op.state.grasp is None or op.state.grasp.site != 1:
+        raise RuntimeError("the side grasp did not close")
+    op.hold(Mode.OBJECT, tuple(-a for a in forward), 4.0)
+    op.rest()
+    return op
+
+
+def to_toml(op: Operator) -> str:
+    dt = op.c.gait.command_period
+    entries: list[list] = []
+    for t, mode, axes in op.sent:
+        if (
+            entries
+            and entries[-1][2] == mode
+            and entries[-1][3] == axes
+            and abs(entries[-1][1] - t) < 1e-6
+        ):
+            entries[-1][1] = round(t + dt, 9)
+        else:
+            entries.append([t, round(t + dt, 9), mode, axes])
+    fmt = lambda xs: "[" + ", ".join(f"{x:g}" for x in xs) + "]"  # noqa: E731
+    lines = [
+        "# The paper's Fig. 5/6 task, recorded from a scripted operator by",
+        "# make_fig5_sequence.py (rerun it to regenerate): push and pull twice, rotate,",
+        "# release, walk around the table, grasp its side handles, push and pull again.",
+        'name = "fig5_sequence"',
+        'description = "Push/pull twice, rotate, release, walk around, side grasp, repeat."',
+        f"duration = {np.ceil(op.t + 1.0):g}",
+        'interpretation = "bounded"',
+        "",
+        "[robot]",
+        'model = "talos"',
+        "pose = [0, 0, 0]",
+        "grasping = true",
+        "",
+        "[object]",
+        f"mass = {TABLE.mass:g}",
+        f"viscous = {TABLE.viscous:g}",
+        f"coulomb = {TABLE.coulomb:g}",
+        f"size = {fmt(TABLE.size)}",
+        "# grasp sites: back handles (left, right), side handles (left, right)",
+        f"handles = [[{fmt(BACK[0])}, {fmt(BACK[1])}], [{fmt(SIDE[0])}, {fmt(SIDE[1])}]]",
+        f"pose = {fmt(TABLE.pose.as_array())}",
+    ]
+    for start, end, mode, axes in entries:
+        lines += ["", "[[commands]]", f"start = {start:g}", f"end = {end:g}"]
+        lines += [f'mode = "{mode.value}"', f"axes = {fmt(axes)}"]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    operator = record()
+    out = Path(__file__).with_name("fig5_sequence.toml")
+    out.write_text(to_toml(operator))
+    print(f"{out}: {len(operator.sent)} commands, {len(operator.state.steps)} footsteps, "
+          f"{operator.t:.1f} s")  # fmt: skip

@@ -1,0 +1,99 @@
+"""``wbmpc plan``: outputs on a good scenario, a clear non-zero exit on a bad one."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from wbmpc.cli import main
+
+SHORT = """
+name = "short_push"
+duration = 2.5
+
+[robot]
+pose = [0.0, 0.0, 0.0]
+grasping = true
+
+[object]
+mass = 55.0
+viscous = 30.0
+coulomb = 20.0
+size = [0.8, 0.6, 0.75]
+handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]
+pose = [0.81, 0.0, 0.0]
+
+[[commands]]
+start = 0.0
+end = 1.2
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+
+[[commands]]
+start = 1.2
+end = 1.5
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+"""
+
+
+@pytest.fixture
+def scenario(tmp_path: Path) -> Path:
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT)
+    return path
+
+
+def test_plan_writes_json_and_picture(scenario, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", str(scenario), "--out", str(out), "--torso", "none"]) == 0
+    doc = json.loads((out / "plan.json").read_text())
+    assert (out / "footsteps.png").stat().st_size > 10_000
+    assert doc["scenario"] == "short_push" and doc["torso"] is None
+    steps = doc["footsteps"]
+    assert steps and {"time", "side", "x", "y", "yaw"} <= set(steps[0])
+    assert all(s["valid"] for s in steps) and doc["summary"]["all_steps_valid"]
+    assert [s["side"] for s in steps] == ["left", "right", "left"][: len(steps)]
+    assert doc["object_poses"][-1]["x"] > 0.81
+    cycles = doc["cycles"]
+    assert all({"velocity_bound", "constraints_ok"} <= set(c) for c in cycles)
+    # The HANDS command asked while walking is deferred and said so.
+    hands = [c for c in cycles if c["mode"] == "hands"]
+    assert hands and all(c["deferred"] and "deferred" in c["message"] for c in hands)
+    assert doc["summary"]["deferred_switches"] == len(hands)
+    assert "all valid: True" in capsys.readouterr().out
+
+
+def test_plan_runs_the_torso_layer(scenario, tmp_path):
+    pytest.importorskip("wbmpc.torso_loop")
+    out = tmp_path / "out"
+    assert main(["plan", str(scenario), "--out", str(out), "--torso", "lq"]) == 0
+    torso = json.loads((out / "plan.json").read_text())["torso"]
+    assert torso["method"] == "lq"
+    assert torso["max_support_violation"] < 0.0  # the ZMP stays in the support polygon
+    assert torso["max_torso_violation"] < 0.0  # the CoM stays in the control rectangles
+    assert torso["zmp_rms_error"] < 0.02
+
+
+def test_bad_scenario_exits_non_zero_with_the_field(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SHORT.replace('mode = "object"', 'mode = "fly"'))
+    assert main(["plan", str(bad), "--out", str(tmp_path / "o"), "--torso", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "commands[0].mode" in err and "expected one of" in err
+    assert not (tmp_path / "o" / "plan.json").exists()
+
+
+def test_console_script_entry_point(tmp_path):
+    missing = tmp_path / "missing.toml"
+    proc = subprocess.run(
+        [sys.executable, "-m", "wbmpc.cli", "plan", str(missing), "--out", str(tmp_path)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "not found" in proc.stderr
+    usage = subprocess.run([sys.executable, "-m", "wbmpc.cli"], capture_output=True, text=True)
+    assert usage.returncode != 0 and "plan" in usage.stderr
