@@ -58,7 +58,11 @@ class PlanState:
 
 @dataclass(frozen=True)
 class ReplanReport:
-    """One cycle: accepted or not (with reasons), time per layer (ms), IK work."""
+    """One cycle: accepted or not (with reasons), time per layer (ms), IK work.
+
+    ``ik_ms`` is the joint horizons (with validation); ``zmp_ms`` the multi-body
+    ZMP evaluations; both summed over the correction rounds, like ``torso_ms``.
+    """
 
     time: float
     accepted: bool
@@ -66,6 +70,7 @@ class ReplanReport:
     object_ms: float
     torso_ms: float
     ik_ms: float
+    zmp_ms: float
     total_ms: float
     ik_steps: int
     # max |zmp_mb - zmp_pm,0| per round (m): whole-body ZMP against the ZMP the
@@ -182,7 +187,8 @@ class Planner:
             reasons,
             (after_object - begin) * 1e3,
             torso_ms,
-            ik_ms,
+            ik_ms - errors["zmp_ms"],
+            errors["zmp_ms"],
             (clock.perf_counter() - begin) * 1e3,
             steps,
             tuple(errors["tracking"]),
@@ -246,6 +252,7 @@ class Planner:
             duration=self.settings.horizon,
             period=self.period,
         )
+        begin = clock.perf_counter()
         force = np.zeros((times.size, 3))
         force[:, :2] = -object_force(plan, times)  # on the robot
         points = np.array([plan.hand_targets(float(t)).mean(axis=0) for t in times])
@@ -255,4 +262,6 @@ class Planner:
         planned = previous["planned"] if previous else trace.zmp - model
         tracking = [*previous["tracking"]] if previous else []
         tracking.append(float(np.abs(trace.zmp - planned)[1:-1].max()))
-        return solution, {"model": model, "planned": planned, "tracking": tracking}
+        zmp_ms = (clock.perf_counter() - begin) * 1e3 + (previous["zmp_ms"] if previous else 0.0)
+        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms}
+        return solution, errors

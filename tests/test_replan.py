@@ -1,0 +1,51 @@
+"""Replanning loop: object layer -> force -> torso QP -> whole-body IK, validated."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from wbmpc.config import models_dir
+from wbmpc.object_layer import ObjectLayer
+from wbmpc.replan import Planner
+from wbmpc.robot import load_robot
+from wbmpc.scenario import Scenario
+from wbmpc.workspaces import ObjectLayerConstants
+
+PUSH = models_dir().parent / "problems" / "scenarios" / "push.toml"
+
+
+@pytest.fixture(scope="module")
+def push():
+    scenario = Scenario.load(PUSH)
+    constants = ObjectLayerConstants.load(scenario.model)
+    layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
+    planner = Planner(load_robot(scenario.model), layer)
+    state = planner.initial(layer.initial_state(scenario.robot_pose, scenario.grasping))
+    return scenario, planner, state
+
+
+def test_a_cycle_plans_two_seconds_from_t_plus_dt(push):
+    scenario, planner, state = push
+    now = planner.command_period
+    new, report = planner.step(state, scenario.command_at(now), now)
+    assert report.accepted, report.reasons
+    times = new.trajectory.times
+    assert times[0] == pytest.approx(now + planner.command_period)
+    assert times[-1] - times[0] == pytest.approx(2.0)
+    # the new plan starts where the executed one is at t + Δt
+    model = planner.robot.model
+    assert np.allclose(new.trajectory.q[0], state.trajectory.at(model, times[0]), atol=1e-12)
+    assert new.grasp is not None and report.ik_steps >= times.size - 1
+    assert min(report.object_ms, report.torso_ms, report.ik_ms, report.zmp_ms) > 0.0
+
+
+def test_an_invalid_plan_is_rejected_and_the_previous_kept(push):
+    scenario, planner, state = push
+    strict = Planner(planner.robot, planner.layer)
+    strict.ik.settings = dataclasses.replace(strict.ik.settings, hand_tolerance=1e-12)
+    now = planner.command_period
+    kept, report = strict.step(state, scenario.command_at(now), now)
+    assert not report.accepted
+    assert any(reason.startswith("hand residual") for reason in report.reasons)
+    assert kept is state
