@@ -219,6 +219,19 @@ def test_refusals_and_hands_mode():
     )
 
 
+def test_malformed_raw_command_keeps_the_last_valid_plan():
+    layer, state = grasped()
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 1.5)], tail=0.0)
+    before = layer.plan(state)
+    same, rep = layer.step_raw(state, state.time + DT, "object", (float("nan"), 0.0, 0.0))
+    assert same is state and "axes[0]" in rep.refused and "NaN" in rep.refused
+    assert layer.plan(same).records == before.records
+    same, rep = layer.step_raw(state, state.time + DT, "swim", (0.0, 0.0, 0.0))
+    assert same is state and "mode" in rep.refused
+    _, rep = layer.step_raw(state, state.time + DT, "object", (5.0, 0.0, 0.0))
+    assert rep.command.clipped and rep.command.axes[0] == 1.0 and not rep.refused
+
+
 def test_initial_state_checks():
     layer = ObjectLayer(C, None)
     with pytest.raises(InvalidProblemError):

@@ -37,7 +37,14 @@ from enum import Enum
 
 import numpy as np
 
-from wbmpc.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
+from wbmpc.commands import (
+    InvalidCommandError,
+    Mode,
+    ModeDecision,
+    ModeMachine,
+    ModeState,
+    TeleopCommand,
+)
 from wbmpc.errors import InvalidProblemError
 from wbmpc.footsteps import Footstep, FootstepPlan, Side
 from wbmpc.geometry import Pose2D, wrap_angle
@@ -243,6 +250,18 @@ class ObjectLayer:
         state, new = self._walk(state, command)
         return state, replace(report, new_steps=new, velocity_bound=state.velocity_bound)
 
+    def step_raw(
+        self, state: TeleopState, time: float, mode, axes, buttons=()
+    ) -> tuple[TeleopState, CycleReport]:
+        """A cycle from raw joystick values. A malformed command (NaN or infinite axis or
+        time, unknown mode or button) is refused: the state, hence the last valid plan,
+        is returned unchanged and the report says why."""
+        try:
+            command = TeleopCommand(time, mode, tuple(axes), frozenset(buttons))
+        except InvalidCommandError as exc:
+            return state, CycleReport(state.time, None, None, refused=str(exc))
+        return self.step(state, command)
+
     def _on_mode_change(self, state, decision: ModeDecision | None, command):
         report = CycleReport(state.time, command, decision)
         if decision is None:
@@ -257,7 +276,7 @@ class ObjectLayer:
     # ----------------------------------------------------------------- hands
     def _move_hands(self, state: TeleopState, command: TeleopCommand) -> TeleopState:
         dt, lim = self.c.gait.command_period, self.c.teleop
-        now = self.plan(state).hands_offset(state.time)
+        now = self.plan(state, window_from=state.time).hands_offset(state.time)
         velocity = np.array(command.axes) * lim.max_hand_speed * (0.0 if command.stop else 1.0)
         target = np.clip(now + velocity * dt, lim.hand_box_min, lim.hand_box_max)
         knots = tuple(k for k in state.hand_track if k[0] < state.time)
@@ -267,7 +286,7 @@ class ObjectLayer:
     def _close_hands(self, state: TeleopState) -> tuple[TeleopState, bool]:
         if self.obj is None:
             return state, False
-        plan = self.plan(state)
+        plan = self.plan(state, window_from=state.time)
         hands = plan.hand_targets(state.time)
         obj = plan.object_pose(state.time)
         errors = [
@@ -294,7 +313,7 @@ class ObjectLayer:
         kept = tuple(r for r in state.steps if r.footstep.lift_time < t + dt - 1e-9)
         dropped = state.steps[len(kept) :]
         state = replace(state, steps=kept)
-        plan = self.plan(state)
+        plan = self.plan(state, window_from=t)
         left, right = plan.footsteps.placements()[-1][1:]
         offset = state.grasp.robot_in_object if mode is Mode.OBJECT else Pose2D(0.0, 0.0, 0.0)
         last = kept[-1] if kept else None
