@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -103,3 +104,34 @@ def test_grasp_config_is_validated() -> None:
         GraspConfig(0.0, -1.0, 0.5, 50.0, 0.5, 0.03, 0.05)
     with pytest.raises(InvalidProblemError, match="force_threshold"):
         GraspConfig(0.0, -1.0, -0.4, 50.0, 0.0, 0.03, 0.05)
+
+
+def test_holds_the_55_kg_table_against_a_push(robot: RobotModel) -> None:
+    """Both hands welded to the loaded table, the stabilizer and Eq. 9 on: 40 N pushing
+    the table towards the robot for 2 s is shared by the hands without ringing or a fall.
+    (With position-only arm corrections the welded wrists twisted the table and the
+    loop rang to hundreds of newtons within 0.5 s.)"""
+    executor = executor_with_handles_at_the_hands(robot, at_hands=True)
+    data, scene = executor.data, executor.scene
+    assert executor.scene.table.load_mass == 55.0
+    tick(executor, robot, 0.3)
+    for side in SIDES:
+        executor.grasp.close(side)
+    tick(executor, robot, 0.3)
+    assert all(executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
+    q_target = executor.configuration()
+    q_target[7:] = robot.q_reference[7:]
+    com = pin.centerOfMass(robot.model, robot.new_data(), q_target)[:2].copy()
+    table = scene.id(mujoco.mjtObj.mjOBJ_BODY, "table")
+    start = data.qpos[-3:].copy()
+    plan = {s: np.zeros(3) for s in SIDES}
+    peak = 0.0
+    for k in range(1500):
+        data.xfrc_applied[table, 0] = -40.0 if k >= 500 else 0.0
+        record = executor.tick(q_target, com, ZERO, com, hand_force_plan=plan)
+        peak = max(peak, *(np.abs(f).max() for f in record.hand_force.values()))
+    assert not executor.fallen()
+    assert peak < 30.0  # N per hand: 40 N less the table's 25 N friction, shared
+    pressed = sum(record.hand_force[s][0] for s in SIDES)
+    assert pressed == pytest.approx(-15.0, abs=5.0)  # the table presses the hands back (-x)
+    assert np.abs(data.qpos[-3:] - start).max() < 0.03

@@ -13,7 +13,7 @@ from wbmpc.config import ModelFile
 from wbmpc.footsteps import SIDES, FootGeometry
 from wbmpc.geometry import ConvexPolygon, Pose2D
 from wbmpc.scene import Scene, build_scene
-from wbmpc.sensing import Sensors
+from wbmpc.sensing import Sensors, zmp_without_hands
 
 
 @dataclass(frozen=True)
@@ -124,3 +124,30 @@ def test_com_velocity_is_filled(scene: Scene) -> None:
     com, velocity = sensors.com(d)
     assert com[2] == pytest.approx(0.8767, abs=2e-3)  # torso_layer.com_height
     np.testing.assert_allclose(velocity, [0.3, 0.0, 0.0], atol=1e-9)
+
+
+def test_zmp_without_hands_is_the_gravito_inertial_zmp(scene: Scene) -> None:
+    """A steady 30 N forward, 20 N down on a hand: the sole ZMP shifts, p_gi stays under the CoM."""
+    m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
+    scene.reset_half_sitting(d)
+    gripper = scene.id(mujoco.mjtObj.mjOBJ_BODY, "gripper_left_base_link")
+    d.xfrc_applied[gripper, :3] = (30.0, 0.0, -20.0)
+    shifted, without, com = [], [], []
+    for step in range(1000):
+        mujoco.mj_step(m, d)
+        if step >= 500 and step % 5 == 0:  # the last second, averaged over the sway
+            mujoco.mj_forward(m, d)
+            measured = sensors.zmp(d)
+            hands = [sensors.hand_wrench(d, s) for s in SIDES]
+            points = [sensors.hand_position(d, s) for s in SIDES]
+            shifted.append(measured.zmp)
+            without.append(
+                zmp_without_hands(
+                    measured.zmp, measured.normal_force, points, [w.force for w in hands],
+                    [w.torque for w in hands],
+                )
+            )  # fmt: skip
+            com.append(sensors.com(d)[0][:2])
+    com_mean = np.mean(com, axis=0)
+    assert np.mean(shifted, axis=0)[0] - com_mean[0] > 0.02  # the push moved the sole ZMP
+    np.testing.assert_allclose(np.mean(without, axis=0), com_mean, atol=1e-3)

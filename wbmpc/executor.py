@@ -5,13 +5,17 @@ Every control tick (``[executor] control_period``, 2 ms) :meth:`BalanceExecutor.
 1. measures the ZMP from the sole F/T (each sole in the frame the caller
    names, normally the planned footstep), the CoM and the hand wrenches;
 2. runs the :class:`~wbmpc.stabilizer.DcmZmpStabilizer` on the planned CoM,
-   CoM velocity and ZMP, which returns a CoM target ``c_ref + dc``;
+   CoM velocity and the sole ZMP, which returns a CoM target ``c_ref + dc``
+   (the ZMP with the hand forces in it: welded to a table, regulating the
+   gravito-inertial ZMP of :func:`~wbmpc.sensing.zmp_without_hands` instead
+   rang to the clip within a second in MuJoCo, while this form holds);
 3. realises ``c_target - c(q_target)`` by a *pelvis shift*: the base moves by
    ``s`` (x, y) with both soles held, so the legs change by ``dq = D s`` with
    ``J_leg D = -[I_2; 0]`` per leg, and the CoM moves by ``G s`` with
    ``G = I + J_com,legs D``; hence ``s = G^-1 (c_target - c(q_target))``;
 4. offsets each hand by its Eq. 9 impedance ``dx`` (when a planned hand force
-   is given) minus the pelvis shift, through the arm by damped least squares;
+   is given) minus the pelvis shift, through the arm by damped least squares
+   on the 6-D hand Jacobian with the orientation held;
 5. sends ``q_target + dq`` to the position servos (the grippers' targets come
    from :class:`~wbmpc.grasp.Grasp`, which also switches the welds) and steps
    the physics.
@@ -94,7 +98,11 @@ class TickRecord:
 
 @dataclass(frozen=True)
 class _CorrectionMaps:
-    """At one ``q_target``: CoM (x, y), its Jacobian, ``G^-1``, leg ``D``, arm DLS (7 x 3)."""
+    """At one ``q_target``: CoM (x, y), its Jacobian, ``G^-1``, leg ``D``, arm DLS (7 x 3).
+
+    The arm map takes a hand translation (m) to arm joint steps (rad) that
+    leave the hand's orientation unchanged (6-D damped least squares).
+    """
 
     com: FloatArray
     com_jacobian: FloatArray
@@ -176,9 +184,11 @@ class BalanceExecutor:
             legs[side] = np.linalg.solve(jleg, -_PLANAR)
             gain += jcom[:2, cols] @ legs[side]
         for side, cols in self._arms.items():
-            jhand = pin.getFrameJacobian(model, pdata, self._hand_frame[side], frame)[:3, cols]
-            damped = jhand @ jhand.T + self.config.hand_damping * np.eye(3)
-            arms[side] = jhand.T @ np.linalg.inv(damped)
+            # Position moves with the hand's orientation held: a welded hand that
+            # turned would twist the object, and the wrists would ring against it.
+            jhand = pin.getFrameJacobian(model, pdata, self._hand_frame[side], frame)[:, cols]
+            damped = jhand @ jhand.T + self.config.hand_damping * np.eye(6)
+            arms[side] = (jhand.T @ np.linalg.inv(damped))[:, :3]
         maps = _CorrectionMaps(
             pdata.com[0][:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms
         )
@@ -202,6 +212,7 @@ class BalanceExecutor:
         dt, d = self.config.control_period, self.data
         zmp = self.sensors.zmp(d, sole_frames)
         com, com_velocity = self.sensors.com(d)
+        wrenches = {s: self.sensors.hand_wrench(d, s) for s in SIDES}
         out = self.stabilizer.step(dt, com, com_velocity, com_ref, com_velocity_ref, zmp_ref,
                                    zmp.zmp)  # fmt: skip
         q_target = np.asarray(q_target, dtype=float)
@@ -212,7 +223,7 @@ class BalanceExecutor:
             dq[cols] = maps.legs_per_shift[side] @ shift
         forces, offsets, limited = {}, {}, False
         for side, cols in self._arms.items():
-            forces[side] = self.sensors.hand_wrench(d, side).force
+            forces[side] = wrenches[side].force
             offsets[side] = np.zeros(3)
             if hand_force_plan is not None and side in hand_force_plan:
                 imp = self.impedance[side].step(dt, forces[side], hand_force_plan[side])

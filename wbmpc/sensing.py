@@ -16,6 +16,12 @@ Conventions, stated once (SI units):
 * A hand wrench is the force ON the robot at the hand site (the Pinocchio
   frame ``gripper_*_joint``), in the world frame, torque about the hand site,
   with the static weight of the links beyond the wrist sensor removed.
+* The hands' share of the sole ZMP (:func:`zmp_without_hands`): with hand
+  forces ``f_h`` and torques ``tau_h`` at points ``h``, moment balance about the
+  world origin gives ``p R_z = m g p_gi + A`` with
+  ``A_x = sum(h_z f_x - h_x f_z + tau_y)``, ``A_y = sum(h_z f_y - h_y f_z - tau_x)``
+  and ``m g = R_z + sum f_z``, where ``p_gi = c - z_c cdd / g`` is the ZMP of
+  gravity and inertia alone (the cart-table ZMP without force).
 """
 
 from __future__ import annotations
@@ -74,6 +80,30 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )
+
+
+def zmp_without_hands(
+    zmp: FloatArray,
+    normal_force: float,
+    points: list[FloatArray],
+    forces: list[FloatArray],
+    torques: list[FloatArray] | None = None,
+) -> FloatArray:
+    """``p_gi = (p R_z - A) / (R_z + sum f_z)``: the sole ZMP with the hand wrenches taken out.
+
+    ``zmp`` (m) and ``normal_force`` ``R_z`` (N) are the soles'; ``points`` (m),
+    ``forces`` (N, ON the robot) and ``torques`` (N m, about the points) are
+    the hands', all in the world frame. For a plan, pass the planned ZMP, the
+    planned forces and ``R_z = m g - sum f_z``.
+    """
+    a_x = a_y = f_z = 0.0
+    for k, (h, f) in enumerate(zip(points, forces, strict=True)):
+        tau_x, tau_y = (float(torques[k][0]), float(torques[k][1])) if torques else (0.0, 0.0)
+        a_x += h[2] * f[0] - h[0] * f[2] + tau_y
+        a_y += h[2] * f[1] - h[1] * f[2] - tau_x
+        f_z += f[2]
+    weight = normal_force + f_z
+    return np.array([zmp[0] * normal_force - a_x, zmp[1] * normal_force - a_y]) / weight
 
 
 class Sensors:
