@@ -339,3 +339,47 @@ def test_plan_value_for_the_torso_layer():
     for t in np.arange(state.time, full.rest_time, 0.1):
         assert np.allclose(plan.zmp_reference(t), full.zmp_reference(t))
         assert np.allclose(plan.support_polygon(t).vertices, full.support_polygon(t).vertices)
+
+
+@pytest.mark.parametrize("axes", [(0.0, 1.0, 0.0), (1.0, -1.0, 0.0), (-1.0, 0.4, 0.0)])
+def test_bounded_displacement_matches_the_closed_form_for_translation(axes):
+    """ROBOT mode, pure translation: P's half-planes are linear in s, so the largest valid
+    s has a closed form; the planner's sampling + bisection must find it."""
+    layer = ObjectLayer(C, None)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.4))
+    state, _, last = run(layer, state, [(Mode.ROBOT, axes, 4.0)], tail=0.0)
+    v = np.array(axes[:2]) * C.teleop.max_linear_speed
+    tau = C.gait.step_period
+    normals, offsets = C.region.polygon.halfplanes
+    target = Pose2D(0.0, 0.0, 0.4)
+    checked = 0
+    for r in state.steps:
+        if r.footstep.lift_time >= last + DT:
+            break  # planned after the last command (closing steps)
+        d = C.foot_offset(r.footstep.side)
+        q0 = C.region.relative(r.stance, r.footstep.side, target.compose(d))
+        w = r.stance.inverse().compose(Pose2D(*v, 0.0)).position - r.stance.inverse().position
+        if r.footstep.side == "left":
+            w = w * [1.0, -1.0]
+        slack = offsets - normals @ q0.position
+        rate = normals @ w
+        limits = [sl / rt for sl, rt in zip(slack, rate, strict=True) if rt > 1e-12]
+        expected = min([tau, *limits])
+        assert r.fraction * tau == pytest.approx(max(expected, 0.0), abs=1e-6)
+        checked += expected < tau  # P binds on this step
+        target = r.target
+    assert checked >= 1
+
+
+def test_the_com_leans_into_a_push():
+    """Sign convention: f is the force the hands exert on the object; pushing at +x asks
+    the CoM to lean forward by z_o f / (m g) (Eq. 4 at rest)."""
+    layer = ObjectLayer(C, TABLE)
+    lean = layer.lean([0.1, 0.0])
+    force = TABLE.viscous * 0.1 + TABLE.coulomb
+    assert lean[0] == pytest.approx(0.9 * force / (C.robot_mass * C.gravity))
+    assert lean[0] > 0.02 and lean[1] == 0.0
+    assert np.allclose(layer.lean([0.0, 0.0]), 0.0)
+    rect = control_rectangle([0.0, -0.1], [0.2, 0.1], 0.0, (0.0, 0.0), np.array([0.03, 0.0]))
+    assert np.allclose(rect.vertices.min(axis=0), [0.0, -0.1])
+    assert np.allclose(rect.vertices.max(axis=0), [0.23, 0.1])
