@@ -348,7 +348,9 @@ class WholeBodyIK:
     ) -> tuple[FloatArray, TaskResiduals, int]:
         """At least one and at most ``max_iterations`` steps from ``q``, all
         within the velocity limits over ``period`` measured from ``q``;
-        stops once every task is within tolerance.
+        stops once every task is within tolerance. If the stance soles are
+        then still off by more than their tolerance, one more step projects
+        onto the contact constraints alone.
 
         Returns the configuration, its residuals and the number of steps.
         """
@@ -364,4 +366,23 @@ class WholeBodyIK:
             residuals = self._residuals(*terms)
             if iteration == max_iterations or residuals.within(self.settings):
                 break
+        if residuals.stance > self.settings.stance_foot_tolerance:
+            # Soft tasks still moving the robot leave a second-order stance error
+            # (|dq|^2): one projection onto the contact constraints removes it.
+            current = self._project(kin, terms[0], period, anchor)
+            kin = self.kinematics(current)
+            terms = self.terms(kin, targets)
+            residuals = self._residuals(*terms)
         return current, residuals, iteration
+
+    def _project(
+        self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
+    ) -> FloatArray:
+        """Smallest ``dq`` (within the bounds) with ``J_st dq = -e_st``."""
+        lb, ub = self.bounds(kin.q, anchor, period)
+        nv = self.robot.nv
+        a_eq = np.vstack([t.jacobian for t in hard])
+        b_eq = -np.concatenate([t.error for t in hard])
+        problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
+        dq = self.solve_problem(problem)
+        return self.robot.clip_to_limits(pin.integrate(self.robot.model, kin.q, dq))
