@@ -277,3 +277,15 @@ def test_hands_mode_moves_the_hands_with_the_legs_static(robot, cases):
     leg_v = [robot.joint_v_index(j) for j in legs]
     assert np.allclose(q[np.array(leg_v) + 1], cases["grasped_push"].q0[np.array(leg_v) + 1])
     assert np.allclose(q[:7], cases["grasped_push"].q0[:7], atol=1e-9)  # the base stays put
+
+
+def test_one_step_then_projection_meets_the_stance_tolerance(ik, cases):
+    """A single large step leaves a second-order stance error; the projection
+    onto the contact constraints removes it."""
+    q = cases["step_in_place"].q0
+    kin = ik.kinematics(q)
+    targets = _targets_here(ik, q, com=kin.com + np.array([0.04, 0.03, -0.02]))
+    after_one = ik.step(q, targets, period=0.05).q
+    assert ik.residuals(ik.kinematics(after_one), targets).stance > 1e-6
+    _, residuals, steps = ik.solve(q, targets, period=0.05, max_iterations=1)
+    assert steps == 1 and residuals.stance < 1e-6
