@@ -134,7 +134,7 @@ def test_weld_engages_and_releases_without_jump(scene: Scene) -> None:
     for _ in range(100):
         mujoco.mj_step(m, d)
     mujoco.mj_kinematics(m, d)
-    assert np.linalg.norm(relative() - start) < 1e-4
+    assert np.linalg.norm(relative() - start) < 5e-4  # the soft weld (solref 0.05 s) gives a little
     assert np.abs(d.qpos[-3:] - table_start).max() < 1e-3
     scene.release_grasp(d, "left")
     for _ in range(100):
