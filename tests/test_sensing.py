@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from wbmpc.config import ModelFile
+from wbmpc.errors import InvalidProblemError
 from wbmpc.footsteps import SIDES, FootGeometry
 from wbmpc.geometry import ConvexPolygon, Pose2D
 from wbmpc.scene import Scene, build_scene
-from wbmpc.sensing import Sensors, zmp_without_hands
+from wbmpc.sensing import HeldForce, Sensors, zmp_without_hands
 
 
 @dataclass(frozen=True)
@@ -151,3 +152,13 @@ def test_zmp_without_hands_is_the_gravito_inertial_zmp(scene: Scene) -> None:
     com_mean = np.mean(com, axis=0)
     assert np.mean(shifted, axis=0)[0] - com_mean[0] > 0.02  # the push moved the sole ZMP
     np.testing.assert_allclose(np.mean(without, axis=0), com_mean, atol=1e-3)
+
+
+def test_held_force_is_the_reactive_strategy() -> None:
+    """The measured force is latched every 0.15 s and held in between."""
+    held = HeldForce(0.15)
+    outputs = [held.update(0.001 * k, [float(k), 0.0])[0] for k in range(400)]
+    assert outputs[0] == 0.0 and outputs[149] == 0.0
+    assert outputs[150] == 150.0 and outputs[299] == 150.0 and outputs[300] == 300.0
+    with pytest.raises(InvalidProblemError, match="hold"):
+        HeldForce(0.0)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from wbmpc.errors import InvalidProblemError
 from wbmpc.footsteps import SIDES, Side
 from wbmpc.geometry import FloatArray, Pose2D
 from wbmpc.scene import Scene
@@ -243,3 +244,25 @@ class Sensors:
         """
         mujoco.mj_subtreeVel(self.scene.model, data)
         return data.subtree_com[self._root].copy(), data.subtree_linvel[self._root].copy()
+
+
+class HeldForce:
+    """The reactive force input (paper Sec. VIII-A): a measured force held for ``hold`` s.
+
+    ``update(t, f)`` latches ``f`` when ``hold`` seconds have passed since the last
+    latch (and on the first call) and returns the latched value: the force the
+    torso layer previews as constant over its horizon until the force model
+    (Eq. 8) replaces it. Units: s, and whatever unit ``f`` carries (N).
+    """
+
+    def __init__(self, hold: float = 0.15):
+        if not hold > 0.0:
+            raise InvalidProblemError("hold", f"expected > 0 s, got {hold}")
+        self.hold = hold
+        self._since = -math.inf
+        self._value = np.zeros(0)
+
+    def update(self, time: float, force: FloatArray) -> FloatArray:
+        if time - self._since >= self.hold - 1e-9:
+            self._since, self._value = time, np.array(force, dtype=float)
+        return self._value.copy()
