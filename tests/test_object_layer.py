@@ -383,3 +383,32 @@ def test_the_com_leans_into_a_push():
     rect = control_rectangle([0.0, -0.1], [0.2, 0.1], 0.0, (0.0, 0.0), np.array([0.03, 0.0]))
     assert np.allclose(rect.vertices.min(axis=0), [0.0, -0.1])
     assert np.allclose(rect.vertices.max(axis=0), [0.23, 0.1])
+
+
+def test_closed_form_region_bound_agrees_with_bisection():
+    """FootstepRegion.largest_step (translation: linear, rotation: sinusoidal half-planes)
+    against a dense numerical search, on random stances, offsets and commands."""
+    rng = np.random.default_rng(1)
+    binding = 0
+    for _ in range(150):
+        side = str(rng.choice(["left", "right"]))
+        other = "right" if side == "left" else "left"
+        start = Pose2D(*rng.uniform(-1, 1, 2), rng.uniform(-3, 3))
+        grasp = Pose2D(rng.uniform(-0.9, 0.0), rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.3))
+        landing = grasp.compose(C.foot_offset(side))
+        jitter = Pose2D(*rng.normal(0, 0.03, 2), rng.normal(0, 0.05))
+        stance = start.compose(grasp).compose(C.foot_offset(other)).compose(jitter)
+        if rng.random() < 0.5:
+            v = np.r_[rng.uniform(-0.3, 0.3, 2), 0.0]
+        else:
+            v = np.r_[0.0, 0.0, rng.uniform(-0.5, 0.5)]
+
+        def violation(s, v=v, start=start, stance=stance, side=side, landing=landing):
+            q = Pose2D(start.x + s * v[0], start.y + s * v[1], start.yaw + s * v[2])
+            return C.region.violation(stance, side, q.compose(landing))
+
+        closed = C.region.largest_step(stance, side, start, v, landing, 0.9)
+        assert closed == pytest.approx(largest_valid(violation, 0.9, samples=100), abs=1e-5)
+        binding += 0.0 < closed < 0.9
+    assert binding > 25
+    assert C.region.largest_step(stance, side, start, [0.1, 0.0, 0.1], landing, 0.9) is None

@@ -18,9 +18,11 @@ Command interpretation (Sec. VI-B):
 
 - ``BASELINE``: s = τ when that landing is valid, else s = 0 (object kept still).
 - ``BOUNDED`` (the paper's): s* = the end of the valid interval of [0, τ] that
-  starts at s = 0, found on the analytic P (polygon half-planes and yaw bounds,
-  smooth in s) by sampling and bisection; the velocity is bounded to s*/τ of the
-  command; and the object/torso follow the history-adjusted midpoint
+  starts at s = 0. On the analytic P (polygon half-planes, yaw bounds) it is solved
+  in closed form for a translation or a rotation command
+  (:meth:`FootstepRegion.largest_step`); a combined command, and the W_T condition
+  below that bound, are solved by sampling and bisection. The velocity is bounded to
+  s*/τ of the command, and the object/torso follow the history-adjusted midpoint
   p_O^k† = (p_O^{k-1} + p_O^k)/2 while the feet follow the original p_O^k.
 
 A landing is valid when it lies in P(stance) and, holding an object, when the
@@ -454,7 +456,15 @@ class ObjectLayer:
         if not np.any(v != 0.0):
             s = 0.0
         elif bounded:
-            s = largest_valid(violation, tau)
+            # P alone in closed form where there is one, then W_T by bisection below it.
+            landing = offset.compose(self.c.foot_offset(side))
+            s_p = self.c.region.largest_step(stance, side, target, v, landing, tau)
+            if s_p is None:
+                s = largest_valid(violation, tau)
+            elif mode is Mode.OBJECT:
+                s = largest_valid(violation, s_p)
+            else:
+                s = s_p
         else:
             s = tau if violation(tau) <= 0.0 else 0.0
         tgt, adj, swing, robot, rect, p_viol, w_viol, lean = candidate(s)

@@ -24,7 +24,7 @@ import numpy as np
 from wbmpc.config import ModelFile
 from wbmpc.errors import InvalidProblemError, ModelFileError
 from wbmpc.footsteps import FootGeometry, Side
-from wbmpc.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d
+from wbmpc.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -63,12 +63,88 @@ class FootstepRegion:
     def contains(self, stance: Pose2D, swing_side: Side, swing: Pose2D, tol: float = 1e-9) -> bool:
         return self.violation(stance, swing_side, swing) <= tol
 
+    def largest_step(
+        self,
+        stance: Pose2D,
+        swing_side: Side,
+        start: Pose2D,
+        velocity: FloatArray,
+        offset: Pose2D,
+        upper: float,
+    ) -> float | None:
+        """Closed-form largest s in [0, upper] with the landing valid on all of [0, s].
+
+        The reference moves along ``q(s) = (start_xy + s v, start_yaw + s ω)`` and the
+        swing sole lands at ``q(s) * offset``. With ``a = R_st M n`` (M the mirror of a
+        left swing) a half-plane ``n . M R_st^T (p - p_st) <= b`` of P reads
+
+            g(s) = a . (c0 - p_st) - b + s a . v + ρ cos(θ0 + ω s - ψ) <= 0,
+
+        ρ, ψ from ``a . R(φ) d = ρ cos(φ - ψ)``; the yaw bounds are linear in s. g is
+        linear for ω = 0 and sinusoidal for v = 0: both are solved exactly. Returns None
+        for a combined translation and rotation (no closed form; the caller bisects), and
+        0 when the landing at s = 0 is already invalid.
+        """
+        v = np.asarray(velocity, dtype=float)
+        translating, rotating = bool(np.any(v[:2] != 0.0)), v[2] != 0.0
+        if translating and rotating:
+            return None
+        if self.violation(stance, swing_side, start.compose(offset)) > 1e-12:
+            return 0.0
+        mirror = 1.0 if swing_side == "right" else -1.0
+        normals, offsets = self._halfplanes
+        r_st = rotation_2d(stance.yaw)
+        best = upper
+        # Yaw: m (θ0 + s ω + dθ - θ_st) in [yaw_min, yaw_max], linear in s.
+        rate = mirror * v[2]
+        yaw0 = mirror * float(wrap_angle(start.yaw + offset.yaw - stance.yaw))
+        if rate > 0.0:
+            best = min(best, (self.yaw_max - yaw0) / rate)
+        elif rate < 0.0:
+            best = min(best, (self.yaw_min - yaw0) / rate)
+        for n, b in zip(normals, offsets, strict=True):
+            a = r_st @ (np.array([1.0, mirror]) * n)
+            if not rotating:
+                c = a @ (start.compose(offset).position - stance.position) - b
+                k = a @ v[:2]
+                if k > 0.0:
+                    best = min(best, -c / k)
+                continue
+            d = offset.position
+            big_a, big_b = a @ d, a[1] * d[0] - a[0] * d[1]
+            rho, psi = float(np.hypot(big_a, big_b)), float(np.arctan2(big_b, big_a))
+            c = a @ (start.position - stance.position) - b
+            if rho < 1e-15 or abs(c / rho) >= 1.0:
+                continue  # never crosses the boundary (valid at s = 0, so always valid)
+            alpha = float(np.arccos(-c / rho))
+            # Roots of cos(θ0 + ω s - ψ) = -c/ρ; the first one with g increasing binds.
+            for root in _angle_roots(start.yaw - psi, v[2], alpha, best):
+                phase = start.yaw + v[2] * root - psi
+                if -rho * v[2] * np.sin(phase) > 0.0:
+                    best = min(best, root)
+                    break
+        return max(0.0, min(best, upper))
+
     def world_polygon(self, stance: Pose2D, swing_side: Side) -> ConvexPolygon:
         """P's (x, y) polygon placed at the stance sole, for plots."""
         v = self.polygon.vertices
         if swing_side == "left":
             v = v[::-1] * [1.0, -1.0]
         return ConvexPolygon(stance.transform_points(v))
+
+
+def _angle_roots(phase0: float, omega: float, alpha: float, upper: float) -> list[float]:
+    """Sorted s in (0, upper] with phase0 + omega s = +-alpha (mod 2 pi)."""
+    roots = []
+    span = abs(omega) * upper
+    for sign in (1.0, -1.0):
+        base = sign * alpha - phase0
+        first = np.ceil((min(0.0, base) - span - base) / (2 * np.pi)) - 1
+        for k in range(int(first), int(first) + int(span / (2 * np.pi)) + 4):
+            s = (base + 2 * np.pi * k) / omega
+            if 1e-15 < s <= upper:
+                roots.append(float(s))
+    return sorted(roots)
 
 
 @dataclass(frozen=True)
