@@ -110,7 +110,20 @@ def markdown(results: dict) -> str:
         f"LQ step: median {s['lq_step_ms_median']:.4f} ms. "
         f"Ratio QP solve / LQ step (median): {s['qp_over_lq_median']:.1f}x.",
         f"QP steps_outside on correctly predicted cases: {s['qp_steps_outside_exact']}.",
+        "",
+        "The `qp` rows re-solve at every 5 ms tick. Re-solving only every QP period "
+        f"({results['qp_period_s']} s) and following the plan in between:",
+        "",
+        "| name | zmp_rms_m | zmp_max_outside_m | steps_outside | torso_max_outside_m "
+        "| solve_ms_median | solve_ms_p99 |",
+        "|---|---|---|---|---|---|---|",
     ]
+    for v in results["qp_replan_every_period"]:
+        lines.append(
+            f"| {v['name']} | {v['zmp_rms_m']:.4g} | {v['zmp_max_outside_m']:.4g} | "
+            f"{v['steps_outside']} | {v['torso_max_outside_m']:.4g} | "
+            f"{v['solve_ms_median']:.4g} | {v['solve_ms_p99']:.4g} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -132,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = [replace(s, duration=min(s.duration, 4.0)) for s in scenarios if s.name in keep]
 
     settings = SolverSettings.realtime()
-    cases, lq_steps, qp_solves, qp_steps = [], [], [], []
+    cases, variants, lq_steps, qp_solves, qp_steps = [], [], [], [], []
     exact_outside = 0
     started = time.perf_counter()
     for scenario in scenarios:
@@ -148,6 +161,18 @@ def main(argv: list[str] | None = None) -> int:
             slack_weight=layer.slack_weight,
         )
         traces = [run_torso_loop(scenario, lq), run_torso_loop(scenario, qp)]
+        slow = QPController(
+            scenario,
+            layer.qp_period,
+            layer.horizon,
+            args.solver,
+            settings,
+            replan_period=layer.qp_period,
+            qe=layer.qe,
+            r=layer.qp_r,
+        )
+        variant = run_torso_loop(scenario, slow).metrics()
+        variants.append(variant | {"replan_period_s": layer.qp_period})
         for trace in traces:
             metrics = trace.metrics()
             cases.append(metrics)
@@ -178,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         "horizon_s": layer.horizon,
         "wall_time_s": time.perf_counter() - started,
         "cases": cases,
+        "qp_replan_every_period": variants,
         "summary": {
             "qp_solve_ms_median": float(np.median(qp_solve)),
             "qp_solve_ms_p99": float(np.percentile(qp_solve, 99)),

@@ -149,11 +149,19 @@ def load_torso_cases(path: str | Path, model: ModelFile | str = "talos") -> list
 
 
 def _torso_corridor(plan: FootstepPlan, half_width: float):
-    """A box on the point mass: |y - y_mid| <= half_width, x free within 10 m."""
+    """A box on the point mass: |y - y_mid| <= half_width, x free within 10 m.
+
+    ``y_mid`` is the midline of the feet placed at ``t`` (the swing foot's
+    previous placement while it swings); one polygon per placement.
+    """
+    placements = plan.placements()
+    starts = np.array([t for t, _, _ in placements])
+    boxes = [
+        ConvexPolygon.rectangle(Pose2D(0.0, (left.y + right.y) / 2.0, 0.0), 10.0, 10.0, half_width)
+        for _, left, right in placements
+    ]
 
     def bounds(t: float) -> ConvexPolygon:
-        feet = plan.feet_at(t)
-        mid = (feet.left.y + feet.right.y) / 2.0
-        return ConvexPolygon.rectangle(Pose2D(0.0, mid, 0.0), 10.0, 10.0, half_width)
+        return boxes[max(int(np.searchsorted(starts, t, side="right")) - 1, 0)]
 
     return bounds

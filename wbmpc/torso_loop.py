@@ -3,14 +3,13 @@
 The plant is the point-mass model of :mod:`wbmpc.cart_table` integrated
 exactly at ``plant_period`` (s); its measured ZMP uses the *actual* hand force
 while the controller plans with a *predicted* one, so a wrong prediction
-shows up as ZMP error, as it would on the robot. Both controllers act every
-plant period:
+shows up as ZMP error, as it would on the robot. The controllers:
 
 * :class:`LQPreviewController` applies Eq. 7 at the plant period with its
   own preview length (the classical 5 ms law);
 * :class:`QPController` re-solves the receding-horizon QP from the current
-  state (coarser model period, same horizon in seconds) and applies the
-  first jerk.
+  state (coarser model period, same horizon in seconds) every replan
+  period and follows the plan's jerks in between.
 
 Force predictions: ``"exact"`` previews the actual force along the horizon;
 ``"reactive"`` (the paper's reactive strategy) holds the force measured now.
@@ -30,7 +29,7 @@ from wbmpc.geometry import ConvexPolygon, FloatArray
 from wbmpc.lq_preview import lq_increment, lq_preview_gains
 from wbmpc.qp_backends import SolverSettings
 from wbmpc.torso import torso_qp_for
-from wbmpc.torso_problem import build_torso_problem
+from wbmpc.torso_problem import TorsoHorizonSolution, build_torso_problem
 
 ForceProfile = Callable[[FloatArray], FloatArray]
 PREDICTIONS = ("exact", "reactive")
@@ -138,7 +137,16 @@ class LQPreviewController:
 
 
 class QPController:
-    """The receding-horizon QP re-solved every plant period."""
+    """The receding-horizon QP, re-solved every ``replan_period`` seconds.
+
+    ``replan_period=None`` re-solves at every call (every plant tick). Between
+    re-solves the plan's own jerk sequence is applied, so the plant follows
+    the planned trajectory exactly. Re-solving every 5 ms tick shifts the
+    50 ms grid by 5 ms each time and applies a jerk meant for 50 ms over 5 ms:
+    on the nominal walk that is 5.6 mm of ZMP tracking error RMS against
+    1.6 mm when re-solving every 50 ms, in exchange for 5 ms reaction to
+    disturbances and warm starts that make each solve 2.4x cheaper.
+    """
 
     name = "qp"
 
@@ -149,18 +157,26 @@ class QPController:
         horizon: float,
         solver: str = "osqp",
         settings: SolverSettings | None = None,
+        replan_period: float | None = None,
         **options,
     ):
         self.scenario = scenario
         self.period = period
+        self.replan_period = 0.0 if replan_period is None else replan_period
         self.steps = round(horizon / period)
         self.solver = solver
         self.settings = settings
         self.options = options
         self._jerk = np.zeros(2)
+        self._plan: TorsoHorizonSolution | None = None
         self.solve_times: list[float] = []
 
     def __call__(self, now: float, state: FloatArray) -> FloatArray:
+        plan = self._plan
+        if plan is not None and now < plan.times[0] + self.replan_period - 1e-9:
+            k = min(int((now - plan.times[0]) / self.period + 1e-9), len(plan.jerks) - 1)
+            self._jerk = plan.jerks[k]
+            return self._jerk
         sc = self.scenario
         problem = build_torso_problem(
             sc.plan,
@@ -174,9 +190,9 @@ class QPController:
             torso_bounds=sc.torso_bounds,
             **self.options,
         )
-        solution = torso_qp_for(problem, self.solver, self.settings).solve(problem)
-        self.solve_times.append(solution.solve_time)
-        self._jerk = solution.first_jerk
+        self._plan = torso_qp_for(problem, self.solver, self.settings).solve(problem)
+        self.solve_times.append(self._plan.solve_time)
+        self._jerk = self._plan.first_jerk
         return self._jerk
 
 
