@@ -156,24 +156,33 @@ class OsqpBackend(QpBackend):
 
 
 class ProxsuiteBackend(QpBackend):
-    """ProxQP sparse, equality rows passed as ``A w = b``, the rest as ``l <= C w <= u``."""
+    """ProxQP sparse, equality rows passed as ``A w = b``, the rest as ``l <= C w <= u``.
+
+    The row split is computed once: slicing a CSC matrix by rows on every
+    solve cost more than the solve itself.
+    """
 
     name = "proxsuite"
 
     def _split(self, data: QpData):
-        eq = data.equality.astype(bool)
-        a = data.constraints
-        return (
-            sp.csc_matrix(a[eq]),
-            data.lower[eq],
-            sp.csc_matrix(a[~eq]),
-            np.clip(data.lower[~eq], -_BIG, _BIG),
-            np.clip(data.upper[~eq], -_BIG, _BIG),
-            eq,
-        )
+        """Equality and inequality parts of ``data``'s constraints and bounds."""
+        eq = self._eq
+        a_eq, c_in = self._a_eq.copy(), self._c_in.copy()
+        a_eq.data = data.constraints.data[self._eq_entries]
+        c_in.data = data.constraints.data[self._in_entries]
+        lower, upper = data.lower[~eq], data.upper[~eq]
+        return a_eq, data.lower[eq], c_in, np.clip(lower, -_BIG, _BIG), np.clip(upper, -_BIG, _BIG)
 
     def _setup(self, data: QpData) -> None:
-        a_eq, b, c_in, lo, hi, self._eq = self._split(data)
+        self._eq = data.equality.astype(bool)
+        marker = data.constraints.copy()
+        marker.data = np.arange(marker.nnz, dtype=float)
+        eq_part = sp.csc_matrix(marker[self._eq])
+        in_part = sp.csc_matrix(marker[~self._eq])
+        self._eq_entries = eq_part.data.astype(np.int64)
+        self._in_entries = in_part.data.astype(np.int64)
+        self._a_eq, self._c_in = eq_part, in_part
+        a_eq, b, c_in, lo, hi = self._split(data)
         self._qp = proxsuite.proxqp.sparse.QP(data.hessian.shape[0], a_eq.shape[0], c_in.shape[0])
         st = self._qp.settings
         st.eps_abs, st.eps_rel, st.max_iter = self.settings.eps_abs, 0.0, self.settings.max_iter
@@ -182,7 +191,7 @@ class ProxsuiteBackend(QpBackend):
         self._qp.init(data.hessian, data.gradient, a_eq, b, c_in, lo, hi)
 
     def _update(self, data: QpData, hessian_changed: bool, constraints_changed: bool) -> None:
-        a_eq, b, c_in, lo, hi, _ = self._split(data)
+        a_eq, b, c_in, lo, hi = self._split(data)
         self._qp.update(
             H=data.hessian if hessian_changed else None,
             g=data.gradient,
