@@ -125,9 +125,9 @@ def impedance() -> ImpedanceGains:
 def test_impedance_trades_10_cm_for_100_n(impedance: ImpedanceGains) -> None:
     hand = HandImpedance(impedance)
     for _ in range(3000):
-        out = hand.step(DT, [-50.0, 20.0, 3.0], [0.0, 0.0, 0.0])
+        out = hand.step(DT, [-50.0, 20.0, 0.5], [0.0, 0.0, 0.0])
     # The hand yields along the extra force on it: dx = (f_meas - f_plan) / k.
-    np.testing.assert_allclose(out.offset, [-0.05, 0.02, 0.03], atol=1e-4)
+    np.testing.assert_allclose(out.offset, [-0.05, 0.02, 0.005], atol=1e-4)
     assert not out.at_force_limit
     assert impedance.max_horizontal_offset == pytest.approx(0.1)
 
@@ -137,7 +137,7 @@ def test_impedance_terminates_softly_at_the_force_limit(impedance: ImpedanceGain
     for _ in range(3000):
         out = hand.step(DT, [-150.0, 0.0, -30.0], [-20.0, 0.0, 0.0])
     assert out.at_force_limit
-    np.testing.assert_allclose(out.offset, [-0.1, 0.0, -0.05], atol=1e-9)
+    np.testing.assert_allclose(out.offset, [-0.1, 0.0, -0.01], atol=1e-9)
     hand.reset()
     out = hand.step(DT, [-20.0, 0.0, 0.0], [-20.0, 0.0, 0.0])  # on plan: no offset
     np.testing.assert_array_equal(out.offset, np.zeros(3))

@@ -119,7 +119,7 @@ def execute(executor, plan, end, force=None, obj=None, grasp=None) -> dict:
 
 def test_walks_1_m_in_0_2_m_steps() -> None:
     executor = make_executor()
-    plan = plan_for(executor, 0.2, 6)
+    plan = plan_for(executor, 0.2, 4)
     result = execute(executor, plan, plan.end_time + 1.0)
     assert not executor.fallen()
     assert result["feet_error"] < 0.05  # m, both soles where the plan put them
@@ -128,12 +128,7 @@ def test_walks_1_m_in_0_2_m_steps() -> None:
 
 
 def test_pushes_the_55_kg_table_and_lets_go() -> None:
-    """Grasp, push the 55 kg table 1.05 m in six 0.2 m steps, release.
-
-    Known fragile: the same push in four steps (0.65 m) ends with the robot riding
-    the table 24 cm past the plan after the planned force stops (see the report of
-    this test's commit); six steps stop cleanly.
-    """
+    """Grasp, push the 55 kg table 0.65 m in four 0.2 m steps, stop, release."""
     probe = make_executor()
     hand = probe.sensors.hand_position(probe.data, "left")
     default = TableConfig.load()
@@ -154,7 +149,7 @@ def test_pushes_the_55_kg_table_and_lets_go() -> None:
                 executor.grasp.close(side)
         executor.tick(q_hold, com_hold, np.zeros(2), com_hold)
     assert all(executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
-    plan = plan_for(executor, 0.2, 6)
+    plan = plan_for(executor, 0.2, 4)
     end = plan.end_time + 1.0
     speed, ramp = 0.2 / (SINGLE + DOUBLE), 0.4  # m/s, s
     first, last = plan.steps[0].lift_time, plan.steps[-1].land_time

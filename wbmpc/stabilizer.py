@@ -138,7 +138,7 @@ class ImpedanceGains:
     damping: FloatArray
     stiffness: FloatArray
     force_limit: float = 100.0
-    max_vertical_offset: float = 0.05
+    max_vertical_offset: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("mass", "damping", "stiffness"):
