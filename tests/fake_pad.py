@@ -1,0 +1,63 @@
+"""An SDL2 virtual joystick (``SDL_JoystickAttachVirtual``) behind pygame, for tests.
+
+pygame bundles its own libSDL2; loading that same library with ctypes gives the
+virtual-joystick calls pygame does not wrap. The pad's axis and button changes
+then reach pygame as real SDL events when the queue is pumped.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+
+SDL_JOYSTICK_TYPE_GAMECONTROLLER = 1
+
+
+def _sdl() -> ctypes.CDLL:
+    import pygame
+
+    root = os.path.dirname(os.path.dirname(pygame.__file__))
+    found = glob.glob(os.path.join(root, "pygame.libs", "libSDL2-2*"))
+    if not found:
+        raise RuntimeError("pygame's bundled libSDL2 not found")
+    lib = ctypes.CDLL(found[0])
+    lib.SDL_JoystickAttachVirtual.restype = ctypes.c_int
+    lib.SDL_JoystickOpen.restype = ctypes.c_void_p
+    lib.SDL_JoystickSetVirtualAxis.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int16]
+    lib.SDL_JoystickSetVirtualButton.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint8]
+    lib.SDL_JoystickClose.argtypes = [ctypes.c_void_p]
+    return lib
+
+
+class VirtualPad:
+    """A pad with ``axes`` axes and ``buttons`` buttons, attached at construction."""
+
+    def __init__(self, axes: int = 6, buttons: int = 10):
+        import pygame
+
+        pygame.display.init()
+        pygame.joystick.init()
+        self._sdl = _sdl()
+        self.index = self._sdl.SDL_JoystickAttachVirtual(
+            SDL_JOYSTICK_TYPE_GAMECONTROLLER, axes, buttons, 0
+        )
+        if self.index < 0:
+            raise RuntimeError("SDL_JoystickAttachVirtual failed")
+        self._handle = self._sdl.SDL_JoystickOpen(self.index)
+        self.attached = True
+
+    def axis(self, index: int, value: float) -> None:
+        """Set an axis to ``value`` in [-1, 1]."""
+        raw = max(-32768, min(32767, round(value * 32767)))
+        self._sdl.SDL_JoystickSetVirtualAxis(self._handle, index, raw)
+
+    def button(self, index: int, pressed: bool) -> None:
+        self._sdl.SDL_JoystickSetVirtualButton(self._handle, index, int(pressed))
+
+    def detach(self) -> None:
+        """Unplug the pad (SDL sends JOYDEVICEREMOVED)."""
+        if self.attached:
+            self._sdl.SDL_JoystickClose(self._handle)
+            self._sdl.SDL_JoystickDetachVirtual(self.index)
+            self.attached = False
