@@ -61,10 +61,12 @@ def plan_for(executor: BalanceExecutor, length: float, count: int) -> FootstepPl
     )
 
 
-def execute(executor, plan, end, force=None, obj=None, grasp=None) -> dict:
-    """Torso layer (with ``force``: N the robot exerts, (n, 2)), IK, then the executor."""
+def execute(executor, plan, end, force=None, obj=None, grasp=None, q0=None) -> dict:
+    """Torso layer (with ``force``: N the robot exerts, (n, 2)), IK, then the executor.
+
+    The IK starts from ``q0`` (default: the measured configuration)."""
     robot, config = executor.robot, executor.config
-    q0 = executor.configuration()
+    q0 = executor.configuration() if q0 is None else q0
     height = pin.centerOfMass(robot.model, robot.new_data(), q0)[2]
     params = CartTableParams.from_model("talos")
     if obj is not None:
@@ -100,7 +102,7 @@ def execute(executor, plan, end, force=None, obj=None, grasp=None) -> dict:
         )
         if np.all(np.isfinite(record.zmp.zmp)):
             errors.append(np.linalg.norm(record.zmp.zmp - zmp_ref))
-        if hands is not None and hands["left"][0] < 0.0:
+        if hands is not None and hands["left"][0] != 0.0:
             pushed.append((sum(record.hand_force[s][0] for s in SIDES), 2 * hands["left"][0]))
         if k % 25 == 0 and executor.fallen():
             break
@@ -114,6 +116,7 @@ def execute(executor, plan, end, force=None, obj=None, grasp=None) -> dict:
         "feet_error": float(feet_error),
         "pushed": np.array(pushed),
         "time": executor.data.time - start,
+        "last_target": ik.trajectory.q[-1],
     }
 
 
@@ -127,8 +130,42 @@ def test_walks_1_m_in_0_2_m_steps() -> None:
     print(f"walk 1 m: ZMP RMS {result['zmp_rms'] * 100:.1f} cm, feet {result['feet_error']:.3f} m")
 
 
-def test_pushes_the_55_kg_table_and_lets_go() -> None:
-    """Grasp, push the 55 kg table 0.65 m in four 0.2 m steps, stop, release."""
+def move_table(executor, table, length: float, count: int, height: float, q_start=None):
+    """Walk ``count`` steps of ``length`` (m) holding the table, which follows at the mean
+    walking speed; the torso layer and the hands plan ``f = c v + b sign(v)``."""
+    robot, data = executor.robot, executor.data
+    plan = plan_for(executor, length, count)
+    end = plan.end_time + 1.0
+    speed, ramp = length / (SINGLE + DOUBLE), 0.4  # m/s, s
+    first, last = plan.steps[0].lift_time, plan.steps[-1].land_time
+
+    def object_speed(t):
+        t = np.asarray(t, dtype=float)
+        return speed * np.clip(np.minimum((t - first) / ramp, (last - t) / ramp), 0.0, 1.0)
+
+    def force(t):  # N the robot exerts on the table: the learned model of Eq. 8
+        v = object_speed(t)
+        f = table.damping[0] * v + table.frictionloss[0] * np.clip(v / 0.02, -1.0, 1.0)
+        return np.column_stack([f, np.zeros_like(f)])
+
+    joint = executor.scene.model.jnt_qposadr[
+        executor.scene.id(mujoco.mjtObj.mjOBJ_JOINT, "table_x")
+    ]
+    before = float(data.qpos[joint])
+    times = np.arange(0.0, end + HOLD, 0.01)
+    x = table.initial_pose[0] + before
+    x = x + np.concatenate([[0.0], np.cumsum(object_speed(times[1:]) * 0.01)])
+    obj = ObjectTrajectory(times, np.column_stack([x, np.zeros((times.size, 2))]), height)
+    # A new plan starts from the last commanded configuration (the measured one
+    # lacks the servos' sag under load and the feedback offsets).
+    q0 = executor.configuration() if q_start is None else q_start
+    grasp = GraspOffsets.at(WholeBodyIK(robot), q0, obj.at(0.0))
+    result = execute(executor, plan, end, force=force, obj=obj, grasp=grasp, q0=q0)
+    return float(data.qpos[joint]) - before, float(x[-1] - x[0]), result
+
+
+def test_pushes_the_55_kg_table_pulls_it_back_and_lets_go() -> None:
+    """Grasp, push the 55 kg table 0.65 m in four 0.2 m steps, pull it back, release."""
     probe = make_executor()
     hand = probe.sensors.hand_position(probe.data, "left")
     default = TableConfig.load()
@@ -149,40 +186,26 @@ def test_pushes_the_55_kg_table_and_lets_go() -> None:
                 executor.grasp.close(side)
         executor.tick(q_hold, com_hold, np.zeros(2), com_hold)
     assert all(executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
-    plan = plan_for(executor, 0.2, 4)
-    end = plan.end_time + 1.0
-    speed, ramp = 0.2 / (SINGLE + DOUBLE), 0.4  # m/s, s
-    first, last = plan.steps[0].lift_time, plan.steps[-1].land_time
-
-    def object_speed(t):
-        t = np.asarray(t, dtype=float)
-        return speed * np.clip(np.minimum((t - first) / ramp, (last - t) / ramp), 0.0, 1.0)
-
-    def force(t):  # N the robot exerts on the table: the learned model f = c v + b
-        v = object_speed(t)
-        f = table.damping[0] * v + table.frictionloss[0] * np.clip(v / 0.02, 0.0, 1.0)
-        return np.column_stack([f, np.zeros_like(f)])
-
-    times = np.arange(0.0, end + HOLD, 0.01)
-    x = table.initial_pose[0] + np.concatenate([[0.0], np.cumsum(object_speed(times[1:]) * 0.01)])
-    obj = ObjectTrajectory(times, np.column_stack([x, np.zeros((times.size, 2))]), float(hand[2]))
-    grasp = GraspOffsets.at(WholeBodyIK(robot), executor.configuration(), obj.at(0.0))
-    table_x = executor.scene.id(mujoco.mjtObj.mjOBJ_JOINT, "table_x")
-    before = data.qpos[executor.scene.model.jnt_qposadr[table_x]]
-    result = execute(executor, plan, end, force=force, obj=obj, grasp=grasp)
-    assert not executor.fallen()
-    moved = data.qpos[executor.scene.model.jnt_qposadr[table_x]] - before
-    assert moved == pytest.approx(x[-1] - x[0], abs=0.05)
-    assert result["feet_error"] < 0.05
-    assert result["zmp_rms"] < 0.08
-    measured, planned = result["pushed"].mean(axis=0)
-    assert measured == pytest.approx(planned, rel=0.2)  # N, force on the robot
+    q_start = None
+    for length in (0.2, -0.2):
+        moved, planned, result = move_table(executor, table, length, 4, float(hand[2]), q_start)
+        q_start = result["last_target"]
+        assert not executor.fallen()
+        assert moved == pytest.approx(planned, abs=0.05)
+        assert result["feet_error"] < 0.05
+        # Pulling back right after the push rings more (11 cm, the table yaws ~0.09
+        # rad) than pulling from rest (6 cm): not understood yet, bounded here.
+        assert result["zmp_rms"] < (0.08 if length > 0 else 0.12)
+        measured, predicted = result["pushed"].mean(axis=0)
+        assert measured == pytest.approx(predicted, rel=0.2)  # N, force on the robot
+        rms = result["zmp_rms"] * 100
+        print(f"table {moved:+.2f} m (plan {planned:+.2f}): ZMP RMS {rms:.1f} cm, "
+              f"force {measured:.0f} N (plan {predicted:.0f})")  # fmt: skip
     for side in SIDES:
         executor.grasp.open(data, side)
+    q_hold = executor.configuration()
     for _ in range(250):
-        executor.tick(executor.configuration(), executor.sensors.com(data)[0], np.zeros(2),
-                      executor.sensors.com(data)[0])  # fmt: skip
+        com = executor.sensors.com(data)[0]
+        executor.tick(q_hold, com, np.zeros(2), com)
     assert all(executor.grasp.state[s] == GraspState.OPEN for s in SIDES)
     assert not executor.fallen()
-    print(f"push {moved:.2f} m: ZMP RMS {result['zmp_rms'] * 100:.1f} cm, "
-          f"force {measured:.0f} N (plan {planned:.0f} N)")  # fmt: skip
