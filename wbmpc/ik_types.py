@@ -15,6 +15,8 @@ import pinocchio as pin
 from wbmpc.errors import InvalidProblemError
 from wbmpc.geometry import FloatArray, Pose2D
 
+_IDENTITY3 = np.eye(3)
+
 
 def yaw_rotation(yaw: float) -> FloatArray:
     """Rz(yaw), 3x3."""
@@ -49,26 +51,21 @@ def rotation_angle(a: FloatArray, b: FloatArray) -> float:
 def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
     """``value`` as a 4x4 rigid transform, or an :class:`InvalidProblemError`.
 
-    Checked with plain floats (this runs for every target of every IK sample).
+    Checked cheaply: this runs for every target of every IK sample.
     """
     if value is None:
         return None
     array = np.asarray(value, dtype=float)
     if array.shape != (4, 4):
         raise InvalidProblemError(name, f"expected a 4x4 pose, got shape {array.shape}")
-    rows = array.tolist()
-    if not math.isfinite(math.fsum(map(math.fsum, rows))):
+    if not math.isfinite(float(array.sum())):
         raise InvalidProblemError(name, "pose is not finite")
-    (a, b, c, _), (d, e, f, _), (g, h, i, _), last = rows
+    rotation = array[:3, :3]
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
     determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    columns = ((a, d, g), (b, e, h), (c, f, i))
-    orthonormal = all(
-        abs(sum(x * y for x, y in zip(u, v, strict=True)) - (1.0 if m == n else 0.0)) <= 1e-6
-        for m, u in enumerate(columns)
-        for n, v in enumerate(columns)
-        if n >= m
-    )
-    if not orthonormal or determinant < 0.0 or last != [0.0, 0.0, 0.0, 1.0]:
+    gram = rotation.T @ rotation - _IDENTITY3
+    bottom = array[3].tolist()
+    if abs(gram).max() > 1e-6 or determinant < 0.0 or bottom != [0.0, 0.0, 0.0, 1.0]:
         raise InvalidProblemError(name, "not a rigid transform (rotation block not in SO(3))")
     return array
 

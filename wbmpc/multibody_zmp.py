@@ -54,6 +54,18 @@ class ZmpTrace:
     angular_momentum_rate: FloatArray
 
 
+_DATA: dict[int, tuple[pin.Model, pin.Data]] = {}
+
+
+def _data(robot: RobotModel) -> pin.Data:
+    """A workspace per model, reused (creating one costs about a millisecond)."""
+    entry = _DATA.get(id(robot.model))
+    if entry is None or entry[0] is not robot.model:
+        entry = (robot.model, robot.new_data())
+        _DATA[id(robot.model)] = entry
+    return entry[1]
+
+
 def finite_difference_acceleration(values: FloatArray, period: float) -> FloatArray:
     """Second differences of rows ``(x_{k+1} - 2 x_k + x_{k-1}) / T^2``, ends copied."""
     values = np.asarray(values, dtype=float)
@@ -93,7 +105,7 @@ def multibody_zmp(
     force = _check_force("hand_force", hand_force, n)
     point = _check_force("hand_point", hand_point, n)
     model = robot.model
-    data = robot.new_data()
+    data = _data(robot)
     steps = trajectory.displacements(model) / period  # (n-1, nv) mean velocities
     velocity = np.empty((n, model.nv))
     velocity[1:-1] = 0.5 * (steps[1:] + steps[:-1])
@@ -104,22 +116,23 @@ def multibody_zmp(
     mass = float(sum(inertia.mass for inertia in model.inertias))
     gravity = float(np.linalg.norm(model.gravity.linear))
     com = np.empty((n, 3))
-    com_acc = np.empty((n, 3))
+    linear_rate = np.empty((n, 3))
     l_dot = np.empty((n, 3))
-    zmp = np.empty((n, 2))
     for k in range(n):
         pin.computeCentroidalMomentumTimeVariation(model, data, q[k], velocity[k], acceleration[k])
         com[k] = data.com[0]
-        com_acc[k] = data.dhg.linear / mass
+        linear_rate[k] = data.dhg.linear
         l_dot[k] = data.dhg.angular
-        total = mass * (com_acc[k] + np.array([0.0, 0.0, gravity]))
-        f_feet = total - force[k]
-        tau = np.cross(com[k], total) + l_dot[k] - np.cross(point[k], force[k])
-        if f_feet[2] <= 0.0:
-            raise InvalidProblemError(
-                "trajectory", f"feet would pull on the floor at t={times[k]:.3f} s"
-            )
-        zmp[k] = (-tau[1] / f_feet[2], tau[0] / f_feet[2])
+    com_acc = linear_rate / mass
+    total = linear_rate + np.array([0.0, 0.0, mass * gravity])
+    f_feet = total - force
+    tau = np.cross(com, total) + l_dot - np.cross(point, force)
+    if np.any(f_feet[:, 2] <= 0.0):
+        k = int(np.argmax(f_feet[:, 2] <= 0.0))
+        raise InvalidProblemError(
+            "trajectory", f"feet would pull on the floor at t={times[k]:.3f} s"
+        )
+    zmp = np.column_stack([-tau[:, 1] / f_feet[:, 2], tau[:, 0] / f_feet[:, 2]])
     return ZmpTrace(times.copy(), zmp, com, com_acc, l_dot)
 
 

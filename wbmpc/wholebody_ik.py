@@ -122,12 +122,20 @@ class WholeBodyIK:
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
         self._sqrt_cache: dict[int, tuple] = {}
         self._backend = make_backend(solver)
+        self._last_kinematics: Kinematics | None = None
         self._frozen_v = np.array([robot.joint_v_index(j) for j in frozen_joints], dtype=int)
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
-        """Forward kinematics, frame Jacobians (LOCAL) and CoM Jacobian at ``q``."""
+        """Forward kinematics, frame Jacobians (LOCAL) and CoM Jacobian at ``q``.
+
+        The last result is reused when ``q`` is unchanged (a horizon's sample
+        starts where the previous one ended).
+        """
         q = np.asarray(q, dtype=float)
+        last = self._last_kinematics
+        if last is not None and q.shape == last.q.shape and np.array_equal(q, last.q):
+            return last
         if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
             raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
         model, data = self.robot.model, self.data
@@ -139,7 +147,8 @@ class WholeBodyIK:
         for role, fid in self.robot.frame_ids.items():
             placements[role] = pin.SE3(data.oMf[fid])
             jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # a new array
-        return Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        self._last_kinematics = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        return self._last_kinematics
 
     @staticmethod
     def pose_task(kin: Kinematics, role: str, target: pin.SE3) -> tuple[FloatArray, FloatArray]:
