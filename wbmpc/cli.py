@@ -54,10 +54,35 @@ def _plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_report(subparsers) -> None:
+    p = subparsers.add_parser(
+        "report",
+        help="turn a run's trace into PNG plots and a Markdown page",
+        description="Reads DIR/trace.json, trace.bin and events.jsonl (see wbmpc.trace), complete "
+        "or cut short, and writes OUT/report.md with force_velocity.png, zmp_support.png, "
+        "top_view.png and solver_times.png (those the trace has data for). Exit status: 0 done "
+        "(a partial trace is reported as far as it goes, with a warning), 2 no readable trace.",
+    )
+    p.add_argument("dir", help="run directory holding the trace (or its trace/ sub-directory)")
+    p.add_argument("--out", help="output directory (default DIR/report)")
+    p.set_defaults(func=_report)
+
+
+def _report(args: argparse.Namespace) -> int:
+    from wbmpc.trace_report import write_report
+
+    files = write_report(args.dir, args.out)
+    print(f"{files.page} ({len(files.plots)} plots: {', '.join(p.name for p in files.plots)})")
+    if not files.complete:
+        print("wbmpc report: warning: the trace is partial (see the page's notes)", file=sys.stderr)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="wbmpc", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_plan(subparsers)
+    _add_report(subparsers)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
