@@ -1,0 +1,319 @@
+"""Force models (Sec. VIII-A): reactive, least-squares friction (Eq. 8), online RLS, JSON."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from wbmpc.errors import InvalidProblemError, ModelFileError
+from wbmpc.force_fit import SampleScreen, fit_friction, solve_eq8
+from wbmpc.force_model import (
+    FrictionForceModel,
+    FrictionParams,
+    PlannedMotion,
+    ReactiveForceModel,
+    WrenchSample,
+    hand_forces,
+    make_force_model,
+    wrench_on_object,
+)
+from wbmpc.force_model_io import load_force_model, model_path, save_force_model
+from wbmpc.force_online import OnlineForceModel, OnlineSettings
+
+TRUE = FrictionParams(viscous=150.0, coulomb=25.0, rot_viscous=30.0, rot_coulomb=8.0)
+HEAVY = FrictionParams(viscous=330.0, coulomb=55.0, rot_viscous=66.0, rot_coulomb=17.6)
+
+
+def push_pull(params, duration, rate=100.0, start=0.0, noise=2.0, seed=0):
+    """Samples of pushing/pulling and turning: speed 0.05-0.45 m/s, heading and yaw rate varying."""
+    rng = np.random.default_rng(seed)
+    times = start + np.arange(round(duration * rate)) / rate
+    speed = 0.25 + 0.2 * np.sin(2 * np.pi * times / 3.1)
+    heading = np.where(np.sin(2 * np.pi * times / 5.3) >= 0, 0.0, np.pi) + 0.3 * np.sin(times)
+    v = speed[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
+    w = 0.4 * np.sin(2 * np.pi * times / 2.3)
+    out = []
+    for t, vk, wk in zip(times, v, w, strict=True):
+        f = params.force(vk) + rng.normal(0.0, noise, 2)
+        tau = float(params.torque(wk)) + rng.normal(0.0, noise / 2)
+        out.append(WrenchSample(t, [*vk, wk], f, tau))
+    return out
+
+
+def feed(model, samples):
+    for s in samples:
+        model = model.observe(s)
+    return model
+
+
+def test_least_squares_recovers_c_and_b_within_2_percent():
+    fit = fit_friction(push_pull(TRUE, 20.0))
+    p = fit.params
+    errors = [
+        abs(p.viscous / 150.0 - 1),
+        abs(p.coulomb / 25.0 - 1),
+        abs(p.rot_viscous / 30.0 - 1),
+        abs(p.rot_coulomb / 8.0 - 1),
+    ]
+    assert fit.translation_identified and fit.rotation_identified
+    assert max(errors) < 0.02, errors  # measured: 0.3-0.8 %
+    assert fit.translation_rms == pytest.approx(2.0, rel=0.15)  # the 2 N noise per axis
+    assert fit.rejected["settling"] == 30  # the first 0.3 s after the grasp
+
+
+def test_least_squares_ignores_spikes_and_refuses_a_single_speed():
+    samples = push_pull(TRUE, 20.0)
+    for k in range(100, 2000, 97):  # 150 N impacts that pass the force limit
+        s = samples[k]
+        samples[k] = replace(
+            s, force=s.force + 150.0 * s.velocity[:2] / np.linalg.norm(s.velocity[:2])
+        )
+    p = fit_friction(samples).params
+    assert p.viscous == pytest.approx(150.0, rel=0.02) and p.coulomb == pytest.approx(
+        25.0, rel=0.02
+    )
+    assert solve_eq8(np.column_stack([np.full(50, 0.3), np.full(50, 70.0)])) is None
+
+
+def test_standing_still_is_not_learned_from():
+    still = [WrenchSample(t, [0, 0, 0], [12.0, -3.0], 1.0) for t in np.arange(0, 5, 0.01)]
+    fit = fit_friction(still)
+    assert not fit.translation_identified and fit.params == FrictionParams()
+    model = feed(OnlineForceModel.start(), push_pull(TRUE, 10.0))
+    after = feed(model, [replace(s, time=s.time + 10.0) for s in still])
+    assert after.translation == model.translation and after.rotation == model.rotation
+    assert after.counts["still"] == len(still)
+
+
+def first_converged(model, samples, target, tol=0.05):
+    """Time from which c, b (translation) stay within ``tol`` of ``target``."""
+    ok = []
+    for s in samples:
+        model = model.observe(s)
+        p = model.params
+        ok.append(
+            abs(p.viscous / target.viscous - 1) < tol and abs(p.coulomb / target.coulomb - 1) < tol
+        )
+    bad = [s.time for s, good in zip(samples, ok, strict=True) if not good]
+    return (bad[-1] if bad else samples[0].time), model
+
+
+def test_rls_learns_from_nothing_then_a_load_step_within_a_few_seconds():
+    model = OnlineForceModel.start()
+    t_first, model = first_converged(model, push_pull(TRUE, 10.0), TRUE)
+    assert t_first < 3.0  # measured: 1.6 s, 0.3 s of it the grasp settling
+    assert not model.translation.resets
+    # 25 kg -> 55 kg on the table: c and b x 2.2 at t = 10 s.
+    t_step, model = first_converged(model, push_pull(HEAVY, 10.0, start=10.0, seed=1), HEAVY)
+    assert t_step - 10.0 < 3.0  # measured: 0.8 s, through the change detector
+    assert model.translation.resets == 1
+
+
+def test_rls_without_the_change_detector_follows_the_forgetting_time():
+    settings = OnlineSettings(persist_time=1e9, max_pending=1, gate=1e9)
+    model = feed(OnlineForceModel.start(settings), push_pull(TRUE, 10.0))
+    t_step, _ = first_converged(model, push_pull(HEAVY, 15.0, start=10.0, seed=1), HEAVY)
+    assert 1.0 < t_step - 10.0 < 10.0  # measured: 5.9 s, ~3 forgetting times of 2 s
+
+
+def bad_samples(start):
+    """NaN, a dropout (zeros), a stale repeat, an over-limit spike, a short gated spike."""
+    good = push_pull(TRUE, 1.0, start=start, seed=3)
+    v = good[0].velocity
+    return [
+        replace(good[0], force=[np.nan, 0.0]),
+        replace(good[1], velocity=[np.inf, 0.0, 0.0]),
+        replace(good[2], force=[0.0, 0.0], torque=0.0),
+        replace(good[3], time=good[2].time - 1.0),
+        replace(good[4], force=[900.0, 0.0]),
+        *[replace(s, force=s.force + 120.0 * v[:2] / np.linalg.norm(v[:2])) for s in good[5:20]],
+    ]
+
+
+def test_bad_samples_are_rejected_without_touching_the_estimate():
+    model = feed(OnlineForceModel.start(), push_pull(TRUE, 10.0))
+    after = feed(model, bad_samples(10.0))
+    assert after.translation.theta == model.translation.theta
+    assert after.translation.covariance == model.translation.covariance
+    for reason in ("not_finite", "dropout", "stale", "force_limit", "outlier"):
+        assert after.counts[reason] >= 1, reason
+    # the 0.15 s spike ends, good samples resume and the held spike samples are dropped
+    after = feed(after, push_pull(TRUE, 2.0, start=10.3, seed=4))
+    assert after.translation.resets == 0 and not after.translation.pending
+    assert after.params.viscous == pytest.approx(150.0, rel=0.05)
+    assert after.latest.finite
+
+
+def test_grasp_and_release_transients_are_skipped():
+    model = feed(OnlineForceModel.start(), push_pull(TRUE, 10.0))
+    release = [
+        replace(s, in_contact=False, force=[300.0, 40.0]) for s in push_pull(TRUE, 1, start=10.0)
+    ]
+    regrasp = [replace(s, force=[250.0, -90.0]) for s in push_pull(TRUE, 0.25, start=11.0)]
+    after = feed(model, release + regrasp)
+    assert after.translation == model.translation
+    assert after.counts["no_contact"] == 100
+    assert after.counts["settling"] - model.counts["settling"] == 25  # 0.25 s after the re-grasp
+
+
+def motion(velocities):
+    v = np.asarray(velocities, dtype=float)
+    return PlannedMotion(0.05 * np.arange(len(v)), v)
+
+
+def test_reactive_holds_the_last_measurement_over_the_horizon():
+    m = ReactiveForceModel().observe(WrenchSample(1.0, [0.2, 0, 0], [60.0, 5.0], 2.0))
+    m = m.observe(WrenchSample(1.01, [0.2, 0, 0], [np.nan, 5.0], 2.0))  # dropout: keep the last
+    p = m.predict(motion([[0.4, 0, 0]] * 41))
+    assert p.force.shape == (41, 2)
+    np.testing.assert_array_equal(p.force, np.tile([60.0, 5.0], (41, 1)))
+    np.testing.assert_array_equal(p.torque, np.full(41, 2.0))
+    assert np.all(ReactiveForceModel().predict(motion([[0, 0, 0]] * 3)).force == 0.0)
+
+
+def test_friction_predicts_along_the_motion_and_holds_the_lateral_residual():
+    model = FrictionForceModel(TRUE)
+    measured = WrenchSample(0.0, [0.2, 0.0, 0.0], [61.0, 7.0], 0.0)  # model: 55 N along x
+    p = model.predict(
+        motion([[0.2, 0, 0], [0, 0.3, 0], [-0.4, 0, 0], [0, 0, 0], [0, 0, -0.5]]), measured
+    )
+    np.testing.assert_allclose(p.force[0], [55.0, 7.0])  # tangential 6 N residual dropped
+    np.testing.assert_allclose(p.force[1], [0.0, 70.0 + 7.0])
+    np.testing.assert_allclose(p.force[2], [-85.0, 7.0])
+    np.testing.assert_allclose(p.force[3], [0.0, 7.0])
+    np.testing.assert_allclose(p.torque, [0, 0, 0, 0, -23.0])
+    # measured still: the whole measured force is held (reactive where the model is silent)
+    still = model.predict(motion([[0, 0, 0], [0.2, 0, 0]]), WrenchSample(0, [0, 0, 0], [10, 3], 1))
+    np.testing.assert_allclose(still.force, [[10, 3], [65, 3]])
+    np.testing.assert_allclose(still.torque, [1, 1])
+
+
+def test_known_parameters_reproduce_the_planners_object_force():
+    from wbmpc.object_plan import ObjectSpec, PoseTrack
+    from wbmpc.plan_report import object_force
+
+    spec = ObjectSpec(75.0, 150.0, 25.0, (0.8, 0.7, 0.72), (((0, 0.2, 0.9), (0, -0.2, 0.9)),), None)
+    track = PoseTrack(
+        [(0.0, _pose(0, 0, 0)), (1.0, _pose(0.3, 0.1, 0.2)), (2.0, _pose(0.3, 0.1, 0.2))]
+    )
+
+    class Plan:
+        obj, object_track, grasp = spec, track, object()
+
+    times = np.linspace(0, 2.5, 26)
+    model = FrictionForceModel(FrictionParams.from_object_spec(spec))
+    np.testing.assert_allclose(model.profile(Plan)(times), object_force(Plan, times), atol=1e-12)
+
+
+def _pose(x, y, yaw):
+    from wbmpc.geometry import Pose2D
+
+    return Pose2D(x, y, yaw)
+
+
+def test_hand_geometry_couple_and_measurement_convention():
+    offsets = np.array([[-0.45, 0.2], [-0.45, -0.2]])
+    f = hand_forces([[40.0, 0.0]], [16.0], offsets)[0]
+    np.testing.assert_allclose(f.sum(axis=0), [40.0, 0.0], atol=1e-12)
+    torque = sum(r[0] * fi[1] - r[1] * fi[0] for r, fi in zip(offsets, f, strict=True))
+    assert torque == pytest.approx(16.0)
+    # the same hand forces measured ON the robot give back the wrench ON the object
+    centre = np.array([1.0, 2.0])
+    points = offsets + centre
+    force, tau = wrench_on_object(points, -np.column_stack([f, [0, 0]]), np.zeros((2, 3)), centre)
+    np.testing.assert_allclose(force, [40.0, 0.0], atol=1e-12)
+    assert tau == pytest.approx(16.0)
+
+
+def test_profile_feeds_the_torso_layer_shape():
+    p = FrictionForceModel(TRUE).predict(motion([[0.2, 0, 0]] * 3 + [[0, 0, 0]] * 2))
+    f = p.profile()(np.array([0.0, 0.125, 1.0]))
+    np.testing.assert_allclose(f, [[55.0, 0.0], [27.5, 0.0], [0.0, 0.0]])
+
+
+def test_factory():
+    assert make_force_model("reactive").name == "reactive"
+    assert make_force_model("friction", params=TRUE).params == TRUE
+    assert make_force_model("online").name == "online"
+    with pytest.raises(InvalidProblemError, match="unknown force model 'magic'") as err:
+        make_force_model("magic")
+    assert err.value.field == "force_model"
+    with pytest.raises(InvalidProblemError, match="needs identified parameters"):
+        make_force_model("friction")
+    assert make_force_model("online", forgetting_time=5.0).settings.forgetting_time == 5.0
+    with pytest.raises(InvalidProblemError) as err:
+        make_force_model("online", forgetting=5.0)
+    assert err.value.field == "online_settings"
+    with pytest.raises(InvalidProblemError, match="only the online model"):
+        make_force_model("reactive", forgetting_time=5.0)
+
+
+def test_save_load_round_trip_is_identical(tmp_path):
+    friction = FrictionForceModel(fit_friction(push_pull(TRUE, 5.0)).params)
+    path = save_force_model(friction, model_path(tmp_path, "table-55kg"), "table-55kg")
+    assert load_force_model(path, "table-55kg") == friction
+    online = feed(OnlineForceModel.start(), push_pull(TRUE, 5.0) + bad_samples(5.0))
+    assert online.translation.pending  # mid-spike: everything, transient state included
+    save_force_model(online, tmp_path / "online.json", "table-55kg")
+    loaded = load_force_model(tmp_path / "online.json")
+    assert loaded == online
+    nxt = push_pull(TRUE, 1.0, start=5.3, seed=5)
+    assert feed(loaded, nxt) == feed(online, nxt)
+    # reused in a new run: the factory keeps what was learned and restarts the clock
+    again = make_force_model("online", path=tmp_path / "online.json")
+    assert again.translation.theta == online.translation.theta and again.last_time is None
+    assert make_force_model("friction", path=path).params == friction.params
+    seeded = make_force_model("online", path=path)
+    assert seeded.params == friction.params
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: d["params"].update(viscous=-1.0), "params.viscous"),
+        (lambda d: d["params"].update(coulomb="25"), "params.coulomb"),
+        (lambda d: d["params"].pop("min_rate"), "params.min_rate"),
+        (lambda d: d["params"].update(min_speed=0.0), "params.min_speed"),
+        (lambda d: d.update(kind="magic"), "kind"),
+        (lambda d: d.update(version=7), "version"),
+        (lambda d: d.update(object="chair"), "object"),
+        (lambda d: d["translation"].update(theta=[1.0]), "translation.theta"),
+        (lambda d: d["translation"].update(covariance=[1.0, 2.0, 1.0]), "translation.covariance"),
+        (lambda d: d["rotation"].update(accepted=1.5), "rotation.accepted"),
+        (lambda d: d["translation"].update(pending=[[1, 2]]), "translation.pending"),
+        (lambda d: d["settings"]["screen"].update(max_force=-1), "settings.screen.max_force"),
+        (lambda d: d["settings"].update(forgetting_time=None), "settings.forgetting_time"),
+        (lambda d: d["latest"].update(velocity=[0, 0]), "latest.velocity"),
+        (lambda d: d["run"].update(counts={"accepted": -1}), "run.counts"),
+    ],
+)
+def test_bad_files_are_refused_naming_the_field(tmp_path, edit, field):
+    model = feed(OnlineForceModel.start(), push_pull(TRUE, 1.0))
+    path = save_force_model(model, tmp_path / "m.json", "table")
+    doc = json.loads(path.read_text())
+    edit(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelFileError) as err:
+        load_force_model(path, "table")
+    assert err.value.field == field
+
+
+def test_unreadable_files_are_refused(tmp_path):
+    with pytest.raises(ModelFileError, match="not found"):
+        load_force_model(tmp_path / "none.json")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ModelFileError, match="not valid JSON"):
+        load_force_model(tmp_path / "bad.json")
+    with pytest.raises(InvalidProblemError, match="nothing to save"):
+        save_force_model(ReactiveForceModel(), tmp_path / "r.json", "table")
+
+
+def test_screen_settings_and_sample_shapes_are_validated():
+    with pytest.raises(InvalidProblemError, match="forgetting_time"):
+        OnlineSettings(forgetting_time=0.0)
+    with pytest.raises(InvalidProblemError, match="velocity"):
+        WrenchSample(0.0, [0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(InvalidProblemError, match="viscous"):
+        FrictionParams(viscous=np.nan)
+    assert SampleScreen().check(WrenchSample(0, [0.1, 0, 0], [1, 0]), None, 0.0) == "settling"
