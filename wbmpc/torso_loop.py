@@ -12,7 +12,8 @@ shows up as ZMP error, as it would on the robot. The controllers:
   period and follows the plan's jerks in between.
 
 Force predictions: ``"exact"`` previews the actual force along the horizon;
-``"reactive"`` (the paper's reactive strategy) holds the force measured now.
+``"reactive"`` (the paper's reactive strategy,
+:class:`wbmpc.force_model.ReactiveForceModel`) holds the force measured now.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import numpy as np
 
 from wbmpc.cart_table import CartTableParams, integrate
 from wbmpc.footsteps import FootstepPlan
+from wbmpc.force_model import PlannedMotion, ReactiveForceModel, WrenchSample
 from wbmpc.geometry import ConvexPolygon, FloatArray
 from wbmpc.lq_preview import lq_increment, lq_preview_gains
 from wbmpc.qp_backends import SolverSettings
@@ -56,8 +58,9 @@ class TorsoScenario:
         if self.prediction == "exact":
             return self.actual_force
         if self.prediction == "reactive":
-            held = self.actual_force(np.array([now]))[0]
-            return lambda times: np.tile(held, (np.size(times), 1))
+            measured = WrenchSample(now, np.zeros(3), self.actual_force(np.array([now]))[0])
+            model = ReactiveForceModel(measured)
+            return lambda times: model.predict(PlannedMotion.still(times)).force
         raise ValueError(f"unknown prediction {self.prediction!r}; expected {PREDICTIONS}")
 
 
