@@ -1,0 +1,100 @@
+"""Operator display (Fig. 2): geoms appended to a MuJoCo scene, status text."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbmpc.commands import Mode
+from wbmpc.footsteps import FootGeometry, Footstep
+from wbmpc.geometry import Pose2D
+from wbmpc.operator_display import (
+    BALL_RADIUS,
+    Footprint,
+    OperatorView,
+    draw_operator_display,
+    footprints,
+    status_text,
+)
+
+ARROW, SPHERE, BOX, LINE = (
+    mujoco.mjtGeom.mjGEOM_ARROW,
+    mujoco.mjtGeom.mjGEOM_SPHERE,
+    mujoco.mjtGeom.mjGEOM_BOX,
+    mujoco.mjtGeom.mjGEOM_LINE,
+)
+
+
+@pytest.fixture
+def scene() -> mujoco.MjvScene:
+    return mujoco.MjvScene(mujoco.MjModel.from_xml_string("<mujoco/>"), maxgeom=100)
+
+
+def view(**kw) -> OperatorView:
+    base = dict(
+        mode=Mode.OBJECT,
+        frame_position=(1.0, 0.0, 0.9),
+        frame_yaw=np.pi / 2,
+        linear_velocity=(0.1, 0.0, 0.0),
+        angular_velocity=0.2,
+        footsteps=(Footprint(0.2, 0.1, 0.0, "left"), Footprint(0.4, -0.1, 0.0, "right")),
+        support_polygon=np.array([[0, 0], [0.2, 0], [0.2, 0.1], [0, 0.1]]),
+        zmp=(0.1, 0.05),
+        zmp_planned=(0.1, 0.04),
+        messages=("velocity bounded by footstep region",),
+    )
+    base.update(kw)
+    return OperatorView(**base)
+
+
+def geoms(scene):
+    return [scene.geoms[i] for i in range(scene.ngeom)]
+
+
+def test_display_draws_frame_ball_footsteps_polygon_and_zmp(scene):
+    assert draw_operator_display(scene, view()) == 0
+    types = [g.type for g in geoms(scene)]
+    # 3 frame axes + ball + velocity arrow + rotation arrow, 2 soles, 4 edges, 2 ZMP
+    assert types.count(ARROW) == 5 and types.count(BOX) == 2 and types.count(LINE) == 4
+    assert types.count(SPHERE) == 3 and scene.ngeom == 14
+    x_axis = geoms(scene)[0]
+    np.testing.assert_allclose(x_axis.pos, [1.0, 0.0, 0.9])
+    np.testing.assert_allclose(x_axis.mat[:, 2], [0.0, 1.0, 0.0], atol=1e-9)  # yaw 90°: x -> +y
+    ball = geoms(scene)[3]
+    np.testing.assert_allclose(ball.pos, [1.2, 0.0, 0.9])  # 2 s of 0.1 m/s ahead
+    assert ball.size[0] == pytest.approx(BALL_RADIUS)
+    rotation = geoms(scene)[5]
+    assert rotation.pos[2] > 0.9 and rotation.mat[2, 2] > 0.99  # pointing up: ccw
+
+
+def test_clockwise_rotation_points_down_and_no_mode_draws_no_frame(scene):
+    draw_operator_display(scene, view(angular_velocity=-0.2, footsteps=(), zmp=None))
+    rotation = geoms(scene)[5]
+    assert rotation.mat[2, 2] < -0.99
+    draw_operator_display(scene, view(mode=None, footsteps=(), zmp=None), clear=True)
+    assert [g.type for g in geoms(scene)].count(ARROW) == 0
+
+
+def test_display_appends_and_reports_what_did_not_fit():
+    small = mujoco.MjvScene(mujoco.MjModel.from_xml_string("<mujoco/>"), maxgeom=5)
+    small.ngeom = 2  # geoms of the model already there stay
+    assert draw_operator_display(small, view()) == 11
+    assert small.ngeom == 5
+
+
+def test_status_text_lists_mode_command_and_reasons():
+    left, right = status_text(view(), sim_time=12.3)
+    assert left.splitlines() == ["time", "mode", "command", "ZMP", "note"]
+    assert "OBJECT" in right and "+0.200 rad/s" in right and "bounded" in right
+    left, right = status_text(view(mode=Mode.HANDS, linear_velocity=(0.0, 0.0, 0.05)))
+    assert "+0.050 m/s" in right.splitlines()[1]
+    assert "hold a mode button" in status_text(view(mode=None))[1]
+
+
+def test_footprints_are_centred_on_the_sole():
+    foot = FootGeometry(front=0.15, back=0.05, half_width=0.05)
+    step = Footstep("left", Pose2D(1.0, 0.5, np.pi / 2), 0.0, 0.8)
+    (print_,) = footprints([step], foot)
+    assert (print_.x, print_.y) == pytest.approx((1.0, 0.55))
+    assert print_.side == "left" and print_.yaw == pytest.approx(np.pi / 2)
