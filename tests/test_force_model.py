@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from wbmpc.errors import InvalidProblemError, ModelFileError
+from wbmpc.force_eval import replay_prediction_error
 from wbmpc.force_fit import SampleScreen, fit_friction, solve_eq8
 from wbmpc.force_model import (
     FrictionForceModel,
@@ -317,3 +318,36 @@ def test_screen_settings_and_sample_shapes_are_validated():
     with pytest.raises(InvalidProblemError, match="viscous"):
         FrictionParams(viscous=np.nan)
     assert SampleScreen().check(WrenchSample(0, [0.1, 0, 0], [1, 0]), None, 0.0) == "settling"
+
+
+def smooth_run(params, duration, mass=75.0, noise=4.0, rate=100.0, seed=0):
+    """Push/pull along x with some sway, inertia of a 75 kg table included (unmodelled)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(round(duration * rate)) / rate
+    vx = 0.3 * np.sin(2 * np.pi * t / 6.0) + 0.05 * np.sin(2 * np.pi * t / 1.7)
+    v = np.column_stack([vx, 0.05 * np.sin(2 * np.pi * t / 4.1)])
+    a = np.gradient(v, t, axis=0)
+    return [
+        WrenchSample(t[k], [*v[k], 0.0], params.force(v[k]) + mass * a[k] + rng.normal(0, noise, 2))
+        for k in range(t.size)
+    ]
+
+
+def test_friction_model_predicts_the_horizon_better_than_holding_the_force():
+    run = smooth_run(TRUE, 30.0)
+    fit = fit_friction(run[:1500])
+    assert fit.params.viscous == pytest.approx(150.0, rel=0.05)  # inertia averages out
+    test = run[1500:]
+    rms = {
+        (m.name, h): replay_prediction_error(m, test, h, stride=5).rms
+        for m in (ReactiveForceModel(), FrictionForceModel(fit.params), OnlineForceModel.start())
+        for h in (0.15, 1.0)
+    }
+    # measured: reactive 16 / 67 N at 0.15 / 1 s ahead, friction 19 / 23 N, online 21 / 34 N:
+    # holding the force wins just after a measurement (it carries the unmodelled inertia,
+    # 75 kg x up to 0.3 m/s^2), the model wins over the horizon the torso layer plans.
+    assert rms["friction", 1.0] < 0.5 * rms["reactive", 1.0]
+    assert rms["online", 1.0] < 0.7 * rms["reactive", 1.0]
+    assert rms["reactive", 0.15] < rms["friction", 0.15] < 1.5 * rms["reactive", 0.15]
+    with pytest.raises(InvalidProblemError, match="lookahead"):
+        replay_prediction_error(ReactiveForceModel(), test, -1.0)

@@ -154,7 +154,8 @@ def fit_friction(
         solved = solve_eq8(np.array(rows)) if rows else None
         if solved is not None:
             theta, rms, kept = solved
-            params = replace(params, **{names[0]: max(theta[0], 0.0), names[1]: max(theta[1], 0.0)})
+            values = {names[0]: max(float(theta[0]), 0.0), names[1]: max(float(theta[1]), 0.0)}
+            params = replace(params, **values)
             out.append((True, kept, rms))
         else:
             out.append((False, 0, float("nan")))
