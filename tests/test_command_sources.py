@@ -281,3 +281,50 @@ def test_a_bad_joystick_mapping_names_the_field(tmp_path, text, field):
     with pytest.raises(ModelFileError) as info:
         JoystickConfig.load(path)
     assert info.value.field == field
+
+
+def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
+    """The round trip at the planning level: the object layer fed by the script and by
+    its recording gives the same footsteps and object path (within 1e-9)."""
+    from wbmpc.object_layer import ObjectLayer
+    from wbmpc.workspaces import ObjectLayerConstants
+
+    scenario = Scenario.load(SCENARIOS / "push.toml")
+    constants = ObjectLayerConstants.load(scenario.model)
+
+    def plan_with(source):
+        layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
+        state = layer.initial_state(scenario.robot_pose, scenario.grasping)
+        for t in cycles(scenario.duration):
+            state, _ = layer.step(state, source.poll(t).command, t)
+        return layer.plan(state)
+
+    path = tmp_path / "push.jsonl"
+    with Recorded(ScriptSource.from_scenario(scenario), path) as live:
+        first = plan_with(live)
+    second = plan_with(RecordingSource.load(path))
+    a = [r.footstep for r in first.records]
+    b = [r.footstep for r in second.records]
+    assert len(a) == len(b) > 4
+    for x, y in zip(a, b, strict=True):
+        assert x.side == y.side and abs(x.land_time - y.land_time) <= 1e-9
+        np.testing.assert_allclose(x.pose.as_array(), y.pose.as_array(), atol=1e-9, rtol=0)
+    for t in np.linspace(0.0, first.rest_time, 50):
+        np.testing.assert_allclose(
+            first.object_pose(t).as_array(), second.object_pose(t).as_array(), atol=1e-9, rtol=0
+        )
+
+
+def test_open_source_by_kind(tmp_path: Path):
+    from wbmpc.command_sources import open_source
+
+    script = open_source("script", SCENARIOS / "push.toml", record=tmp_path / "rec.jsonl")
+    assert isinstance(script, Recorded) and script.poll(0.0).command.mode is Mode.OBJECT
+    script.close()
+    replay = open_source("recording", tmp_path / "rec.jsonl")
+    assert replay.poll(0.0).command.axes == (1.0, 0.0, 0.0)
+    assert isinstance(open_source("keyboard"), KeyboardSource)
+    with pytest.raises(ValueError, match="expected one of"):
+        open_source("mouse")
+    with pytest.raises(ValueError, match="needs a file"):
+        open_source("script")

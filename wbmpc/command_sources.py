@@ -38,7 +38,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from wbmpc.commands import InvalidCommandError, Mode, TeleopCommand
-from wbmpc.errors import ModelFileError
+from wbmpc.errors import InvalidProblemError, ModelFileError
 from wbmpc.scenario import CommandEntry, Scenario
 
 RECORDING_FORMAT = "wbmpc-commands"
@@ -359,3 +359,36 @@ class KeyboardSource(CommandSource):
             state, messages = self.state, tuple(self._messages)
             self._messages.clear()
         return CommandSample(time, state.command(time), messages)
+
+
+# --------------------------------------------------------------------- factory
+SOURCE_KINDS = ("script", "recording", "joystick", "keyboard")
+
+
+def open_source(
+    kind: str,
+    path: str | Path | None = None,
+    record: str | Path | None = None,
+) -> CommandSource:
+    """The source a command line asks for, recorded to ``record`` when given.
+
+    ``path`` is the scenario file (``script``), the recording (``recording``) or an
+    optional joystick mapping (``joystick``; default ``models/joystick_default.toml``).
+    A joystick with no pad connected raises :class:`wbmpc.joystick.NoJoystickError`.
+    """
+    if kind not in SOURCE_KINDS:
+        raise InvalidProblemError("command_source", f"{kind!r}: expected one of {SOURCE_KINDS}")
+    if kind in ("script", "recording") and path is None:
+        raise InvalidProblemError("command_source", f"{kind!r} needs a file")
+    source: CommandSource
+    if kind == "script":
+        source = ScriptSource.from_scenario(path)  # type: ignore[arg-type]
+    elif kind == "recording":
+        source = RecordingSource.load(path)  # type: ignore[arg-type]
+    elif kind == "joystick":
+        from wbmpc.joystick import JoystickConfig, JoystickSource
+
+        source = JoystickSource(JoystickConfig.load(path))
+    else:
+        source = KeyboardSource()
+    return Recorded(source, record) if record is not None else source
