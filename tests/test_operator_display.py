@@ -98,3 +98,14 @@ def test_footprints_are_centred_on_the_sole():
     (print_,) = footprints([step], foot)
     assert (print_.x, print_.y) == pytest.approx((1.0, 0.55))
     assert print_.side == "left" and print_.yaw == pytest.approx(np.pi / 2)
+
+
+def test_viewer_availability_says_what_to_do_without_a_display(monkeypatch):
+    import sys
+
+    from wbmpc.operator_display import viewer_available
+
+    monkeypatch.setattr(sys, "platform", "linux")
+    ok, message = viewer_available({})
+    assert not ok and "DISPLAY" in message and "MUJOCO_GL=egl" in message
+    assert viewer_available({"DISPLAY": ":0"})[0]

@@ -199,3 +199,20 @@ def footprints(steps: Sequence, foot) -> tuple[Footprint, ...]:
         x, y = foot.centre(s.pose)
         out.append(Footprint(float(x), float(y), s.pose.yaw, s.side))
     return tuple(out)
+
+
+def viewer_available(environ: dict[str, str] | None = None) -> tuple[bool, str]:
+    """Whether the MuJoCo viewer can open a window here, and what to do if not."""
+    import os
+    import sys
+
+    env = os.environ if environ is None else environ
+    if sys.platform.startswith("linux") and not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
+        return False, (
+            "no display (DISPLAY and WAYLAND_DISPLAY are unset), so the viewer cannot open: "
+            "run headless from a scenario or a recording, forward X (ssh -X) or use a desktop "
+            "session; videos render offscreen with MUJOCO_GL=egl"
+        )
+    if sys.platform == "darwin":
+        return True, "on macOS the passive viewer needs the mjpython launcher (mjpython -m wbmpc)"
+    return True, "a display is available"
