@@ -10,6 +10,7 @@ solved by least squares (:func:`fit_friction`). Units and conventions:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 
@@ -58,19 +59,25 @@ class SampleScreen:
             return "no_contact"
         if contact_since is None or sample.time - contact_since < self.settle_time:
             return "settling"
-        moving = np.linalg.norm(sample.velocity[:2]) >= self.min_speed
-        if moving and not np.any(sample.force) and sample.torque == 0.0:
+        vx, vy, _ = sample.velocity.tolist()
+        fx, fy = sample.force.tolist()
+        if math.hypot(vx, vy) >= self.min_speed and fx == fy == sample.torque == 0.0:
             return "dropout"
-        if np.linalg.norm(sample.force) > self.max_force or abs(sample.torque) > self.max_torque:
+        if math.hypot(fx, fy) > self.max_force or abs(sample.torque) > self.max_torque:
             return "force_limit"
         return None
 
     def regressors(self, sample: WrenchSample) -> tuple[tuple[float, float] | None, ...]:
         """``(s, f·t)`` and ``(|ω|, τ sign ω)`` of Eq. 8, None for a still channel."""
-        v, w = sample.velocity[:2], float(sample.velocity[2])
-        s = float(np.linalg.norm(v))
-        lin = (s, float(sample.force @ v) / s) if s >= self.min_speed else None
-        rot = (abs(w), sample.torque * float(np.sign(w))) if abs(w) >= self.min_rate else None
+        vx, vy, w = sample.velocity.tolist()
+        fx, fy = sample.force.tolist()
+        s = math.hypot(vx, vy)
+        lin = (s, (fx * vx + fy * vy) / s) if s >= self.min_speed else None
+        rot = (
+            (abs(w), sample.torque if w > 0 else -sample.torque)
+            if abs(w) >= self.min_rate
+            else None
+        )
         return lin, rot
 
 

@@ -32,6 +32,7 @@ measurement, :meth:`ForceModel.predict` maps a :class:`PlannedMotion` to a
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -82,11 +83,13 @@ class WrenchSample:
         object.__setattr__(self, "force", _vector("force", self.force, (2,), False))
         object.__setattr__(self, "time", float(self.time))
         object.__setattr__(self, "torque", float(self.torque))
+        values = (self.time, self.torque, *self.velocity.tolist(), *self.force.tolist())
+        object.__setattr__(self, "_finite", all(math.isfinite(v) for v in values))
 
     @property
     def finite(self) -> bool:
-        values = [self.time, self.torque, *self.velocity, *self.force]
-        return bool(np.all(np.isfinite(values)))
+        """No NaN or inf anywhere (a usable measurement)."""
+        return self._finite  # type: ignore[attr-defined]
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, WrenchSample):

@@ -109,37 +109,40 @@ class RLSChannel:
         return self.identified or (self.accepted >= s.min_samples and span >= s.min_span)
 
     def _rls(self, t: float, x: float, y: float, s: OnlineSettings) -> RLSChannel:
+        """One RLS step (module docstring), in scalars: ``P = [[a, b], [b, d]]``, ``x = [x, 1]``;
+        clears any run of outliers."""
         dt = 0.0 if self.last_time is None else max(t - self.last_time, 0.0)
         lam = math.exp(-dt / s.forgetting_time)
-        xv, theta, p = np.array([x, 1.0]), np.array(self.theta), self.matrix
-        e = y - xv @ theta
-        px = p @ xv
-        gain = px / (lam + xv @ px)
-        theta = theta + gain * e
-        p = p - np.outer(gain, px)
-        if np.trace(p) / lam <= s.max_trace:
-            p = p / lam
-        p = 0.5 * (p + p.T)
-        var = lam * self.noise_var + (1.0 - lam) * e * e / (1.0 + xv @ px)
-        return replace(
-            self,
-            theta=(float(theta[0]), float(theta[1])),
-            covariance=(float(p[0, 0]), float(p[0, 1]), float(p[1, 1])),
-            noise_var=float(var),
-            accepted=self.accepted + 1,
-            first_time=t if self.first_time is None else self.first_time,
-            last_time=t,
+        a, b, d = self.covariance
+        px0, px1 = a * x + b, b * x + d
+        xpx = x * px0 + px1
+        k0, k1 = px0 / (lam + xpx), px1 / (lam + xpx)
+        e = y - (self.theta[0] * x + self.theta[1])
+        a, b, d = a - k0 * px0, b - k0 * px1, d - k1 * px1
+        if (a + d) / lam <= s.max_trace:
+            a, b, d = a / lam, b / lam, d / lam
+        return RLSChannel(
+            (self.theta[0] + k0 * e, self.theta[1] + k1 * e),
+            (a, b, d),
+            lam * self.noise_var + (1.0 - lam) * e * e / (1.0 + xpx),
+            self.accepted + 1,
+            self.identified,
+            t if self.first_time is None else self.first_time,
+            t,
+            None,
+            (),
+            self.resets,
         )
 
     def update(
         self, t: float, x: float, y: float, s: OnlineSettings, floor: float
     ) -> tuple[RLSChannel, str]:
         """The channel after sample ``(x, y)`` and what became of it."""
-        xv = np.array([x, 1.0])
-        e = y - xv @ np.array(self.theta)
-        bound = s.gate * math.sqrt(max(self.noise_var, floor**2) * (1.0 + xv @ self.matrix @ xv))
-        if abs(e) <= bound:
-            return replace(self._rls(t, x, y, s), outlier_since=None, pending=()), "accepted"
+        a, b, d = self.covariance
+        xpx = a * x * x + 2.0 * b * x + d
+        e = y - (self.theta[0] * x + self.theta[1])
+        if abs(e) <= s.gate * math.sqrt(max(self.noise_var, floor**2) * (1.0 + xpx)):
+            return self._rls(t, x, y, s), "accepted"
         since = t if self.outlier_since is None else self.outlier_since
         pending = (*self.pending, (t, x, y))[-s.max_pending :]
         if t - since < s.persist_time:
@@ -224,31 +227,29 @@ class OnlineForceModel(ForceModel):
 
     def observe(self, sample: WrenchSample) -> OnlineForceModel:
         screen, s = self.settings.screen, self.settings
+        changes: dict[str, object] = {}
         since = self.contact_since
         if sample.finite:
             since = (since if since is not None else sample.time) if sample.in_contact else None
+            changes["contact_since"] = since
+            if self.last_time is None or sample.time > self.last_time:
+                changes.update(latest=sample, last_time=sample.time)
         reason = screen.check(sample, self.last_time, since)
-        model = replace(self, contact_since=since)
-        if sample.finite and (self.last_time is None or sample.time > self.last_time):
-            model = replace(model, latest=sample, last_time=sample.time)
         reasons = [reason] if reason is not None else []
         if reason is None:
             lin, rot = screen.regressors(sample)
-            changes = {}
             for name, row, floor in (
                 ("translation", lin, s.force_noise_floor),
                 ("rotation", rot, s.torque_noise_floor),
             ):
                 if row is not None:
-                    channel, why = getattr(self, name).update(sample.time, *row, s, floor)
-                    changes[name] = channel
+                    changes[name], why = getattr(self, name).update(sample.time, *row, s, floor)
                     reasons.append(why)
-            model = replace(model, **changes)
             reasons = reasons or ["still"]
         counts = dict(self.counts)
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
-        return replace(model, counts=counts, last_reason="+".join(reasons))
+        return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None
