@@ -58,7 +58,7 @@ def test_least_squares_recovers_c_and_b_within_2_percent():
         abs(p.rot_coulomb / 8.0 - 1),
     ]
     assert fit.translation_identified and fit.rotation_identified
-    assert max(errors) < 0.02, errors  # measured: 0.3-0.8 %
+    assert max(errors) < 0.02, errors  # measured: 0.1-0.8 %
     assert fit.translation_rms == pytest.approx(2.0, rel=0.15)  # the 2 N noise per axis
     assert fit.rejected["settling"] == 30  # the first 0.3 s after the grasp
 
@@ -351,3 +351,41 @@ def test_friction_model_predicts_the_horizon_better_than_holding_the_force():
     assert rms["reactive", 0.15] < rms["friction", 0.15] < 1.5 * rms["reactive", 0.15]
     with pytest.raises(InvalidProblemError, match="lookahead"):
         replay_prediction_error(ReactiveForceModel(), test, -1.0)
+
+
+def test_on_an_object_layer_plan_into_the_torso_problem():
+    """Push then turn on the planner's own plan: the torso problem gets the planner's force
+    while pushing; turning about the centre asks for a couple only (no net force)."""
+    from tests.test_object_layer import TABLE, run
+    from tests.torso_fixtures import PARAMS
+    from wbmpc.commands import Mode
+    from wbmpc.object_layer import ObjectLayer
+    from wbmpc.plan_report import object_force
+    from wbmpc.torso_problem import build_torso_problem
+    from wbmpc.workspaces import ObjectLayerConstants
+
+    layer = ObjectLayer(ObjectLayerConstants.load("talos"), TABLE)
+    state = layer.initial_state(_pose(0.0, 0.0, 0.0), grasping=True)
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 2.0)], tail=0.0)
+    plan = layer.plan(state)
+    model = FrictionForceModel(
+        replace(FrictionParams.from_object_spec(TABLE), rot_viscous=30.0, rot_coulomb=8.0)
+    )
+    problem = build_torso_problem(
+        plan.footsteps, state.time, np.zeros((2, 3)), np.zeros(2), 0.05, 40, PARAMS,
+        predicted_force=model.profile(plan),
+    )  # fmt: skip
+    np.testing.assert_allclose(problem.predicted_force, object_force(plan, problem.times))
+    assert problem.predicted_force[:, 0].max() > 20.0
+    state, _, _ = run(layer, state, [(Mode.OBJECT, (0.0, 0.0, 1.0), 3.0)], state.time + 0.15, 0.0)
+    plan = layer.plan(state)
+    times = state.time + 0.05 * np.arange(41)
+    turn = model.predict(PlannedMotion.from_plan(plan, times))
+    assert np.abs(turn.force).max() < 1e-9 and turn.torque.max() > 2.0
+    offsets = (
+        TABLE.handles_world(plan.object_pose(times[0]))[:, :2]
+        - plan.object_pose(times[0]).as_array()[:2]
+    )
+    split = hand_forces(turn.force, turn.torque, offsets)
+    np.testing.assert_allclose(split.sum(axis=1), 0.0, atol=1e-9)
+    assert np.abs(split).max() > 2.0

@@ -38,8 +38,8 @@ class SampleScreen:
     max_force: float = 400.0
     max_torque: float = 150.0
     settle_time: float = 0.3
-    min_speed: float = 0.03
-    min_rate: float = 0.08
+    min_speed: float = 0.01
+    min_rate: float = 0.01
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -205,15 +205,17 @@ class FrictionParams:
     """Viscous friction of one object (Eq. 8), translation and rotation.
 
     ``min_speed`` (m/s) and ``min_rate`` (rad/s): below them the object is taken
-    as still (no direction of motion, no friction predicted).
+    as still (no direction of motion, no friction predicted). Well below what
+    the object layer plans with the shipped Talos constants: 0.04-0.08 m/s
+    pushing, 0.02-0.03 rad/s turning.
     """
 
     viscous: float = 0.0
     coulomb: float = 0.0
     rot_viscous: float = 0.0
     rot_coulomb: float = 0.0
-    min_speed: float = 0.02
-    min_rate: float = 0.05
+    min_speed: float = 0.005
+    min_rate: float = 0.005
 
     def __post_init__(self) -> None:
         for name in ("viscous", "coulomb", "rot_viscous", "rot_coulomb"):
