@@ -140,10 +140,8 @@ def fit_friction(
     lin, rot = [], []
     last, since = None, None
     for sample in samples:
-        if sample.in_contact and since is None and sample.finite:
-            since = sample.time
-        elif not sample.in_contact:
-            since = None
+        if sample.finite:  # same bookkeeping as OnlineForceModel.observe
+            since = (since if since is not None else sample.time) if sample.in_contact else None
         reason = screen.check(sample, last, since)
         if sample.finite and (last is None or sample.time > last):
             last = sample.time

@@ -259,8 +259,9 @@ class ForceModel(ABC):
     latest: WrenchSample | None
 
     def observe(self, sample: WrenchSample) -> ForceModel:
-        """The model after measuring ``sample`` (a non-finite sample is ignored)."""
-        return replace(self, latest=sample) if sample.finite else self  # type: ignore[type-var]
+        """The model after measuring ``sample`` (a non-finite or older sample is ignored)."""
+        newer = self.latest is None or sample.time > self.latest.time
+        return replace(self, latest=sample) if sample.finite and newer else self  # type: ignore[type-var]
 
     @abstractmethod
     def predict(
