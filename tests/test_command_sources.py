@@ -328,3 +328,17 @@ def test_open_source_by_kind(tmp_path: Path):
         open_source("mouse")
     with pytest.raises(ValueError, match="needs a file"):
         open_source("script")
+
+
+def test_a_mapping_beyond_the_pad_is_reported(sdl_dummy):
+    from tests.fake_pad import VirtualPad
+    from wbmpc.joystick import JoystickSource
+
+    small = VirtualPad(axes=2, buttons=3)
+    try:
+        source = JoystickSource()
+        messages = source.poll(0.0).messages
+        assert "axes [3]" in messages[1] and "buttons [5]" in messages[1]
+        source.close()
+    finally:
+        small.detach()

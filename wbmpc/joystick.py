@@ -233,6 +233,14 @@ class JoystickSource(CommandSource):
             f"joystick: using {pad.get_name()!r} ({pad.get_numaxes()} axes, "
             f"{pad.get_numbuttons()} buttons)"
         )
+        missing_axes = [a.index for a in self.config.axes if a.index >= pad.get_numaxes()]
+        buttons = [b for b, _ in self.config.mode_buttons] + [self.config.stop_button]
+        missing = [b for b in buttons if b is not None and b >= pad.get_numbuttons()]
+        if missing_axes or missing:
+            self._messages.append(
+                f"joystick: the mapping names axes {missing_axes} and buttons {missing} "
+                "this pad lacks (they read as 0 / released): check the mapping file"
+            )
         return True
 
     def _ours(self, event) -> bool:

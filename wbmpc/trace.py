@@ -36,7 +36,7 @@ import json
 import math
 import os
 import time as _time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -455,8 +455,3 @@ def run_schema(joints: int = 0) -> TraceSchema:
     if joints:
         columns.append(Column("q", (joints,), "m, rad"))
     return TraceSchema(tuple(columns))
-
-
-def events_of(trace: Trace, kinds: Sequence[str]) -> list[TraceEvent]:
-    """The trace's events of the given kinds, in order."""
-    return [e for e in trace.events if e.kind in kinds]
