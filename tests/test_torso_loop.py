@@ -10,10 +10,15 @@ from wbmpc.qp_backends import SolverSettings
 from wbmpc.torso_cases import force_step
 from wbmpc.torso_loop import LQPreviewController, QPController, TorsoScenario, run_torso_loop
 
+# Hands at 0.68 m: a 100 N step moves the ZMP by 7.7 cm, which the QP can
+# absorb within the sole and the LQ law cannot. (At Talos's nominal 0.90 m
+# the same step moves it 10.2 cm, past what any controller can absorb.)
+PARAMS_068 = replace(PARAMS, hand_height=0.68)
+
 
 def scenario(**changes):
     base = TorsoScenario(
-        "push", walk(steps=4), PARAMS, duration=3.5, actual_force=force_step(100.0, 2.0)
+        "push", walk(steps=4), PARAMS_068, duration=3.5, actual_force=force_step(100.0, 2.0)
     )
     return replace(base, **changes)
 
