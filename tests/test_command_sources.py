@@ -182,9 +182,21 @@ def sdl_dummy(monkeypatch):
 def pad(sdl_dummy):
     from tests.fake_pad import VirtualPad
 
-    pad = VirtualPad()
+    try:
+        pad = VirtualPad()
+    except (OSError, RuntimeError, AttributeError) as exc:  # no bundled SDL2 with virtual pads
+        pytest.skip(f"no SDL virtual joystick: {exc}")
     yield pad
     pad.detach()
+
+
+def virtual_config():
+    """The default mapping, restricted to the SDL virtual pad (a real pad may be plugged in)."""
+    from dataclasses import replace
+
+    from wbmpc.joystick import JoystickConfig
+
+    return replace(JoystickConfig.load(), name="virtual")
 
 
 def test_shaping_is_continuous_and_reaches_one():
@@ -198,10 +210,9 @@ def test_shaping_is_continuous_and_reaches_one():
 
 
 def test_joystick_maps_axes_and_buttons_and_a_disconnect_is_a_zero_command(pad):
-    from wbmpc.joystick import JoystickConfig, JoystickSource
+    from wbmpc.joystick import JoystickSource
 
-    config = JoystickConfig.load()
-    source = JoystickSource(config)
+    source = JoystickSource(virtual_config())
     assert source.connected
     assert os.environ["SDL_VIDEODRIVER"] == "dummy"
     first = source.poll(0.0)
@@ -234,7 +245,7 @@ def test_joystick_maps_axes_and_buttons_and_a_disconnect_is_a_zero_command(pad):
 def test_joystick_state_from_injected_pygame_events(pad):
     from wbmpc.joystick import JoystickSource
 
-    source = JoystickSource()
+    source = JoystickSource(virtual_config())
     source.poll(0.0)
     iid = source._pad.get_instance_id()
     post = pygame.event.post
@@ -334,9 +345,12 @@ def test_a_mapping_beyond_the_pad_is_reported(sdl_dummy):
     from tests.fake_pad import VirtualPad
     from wbmpc.joystick import JoystickSource
 
-    small = VirtualPad(axes=2, buttons=3)
     try:
-        source = JoystickSource()
+        small = VirtualPad(axes=2, buttons=3)
+    except (OSError, RuntimeError, AttributeError) as exc:
+        pytest.skip(f"no SDL virtual joystick: {exc}")
+    try:
+        source = JoystickSource(virtual_config())
         messages = source.poll(0.0).messages
         assert "axes [3]" in messages[1] and "buttons [5]" in messages[1]
         source.close()
