@@ -150,27 +150,22 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     for scenario in scenarios:
         lq = LQPreviewController(scenario, layer.lq_period, layer.horizon, layer.lq_qe, layer.lq_r)
-        qp = QPController(
-            scenario,
-            layer.qp_period,
-            layer.horizon,
-            args.solver,
-            settings,
-            qe=layer.qe,
-            r=layer.qp_r,
-            slack_weight=layer.slack_weight,
-        )
+
+        def qp_controller(replan_period, scenario=scenario):
+            return QPController(
+                scenario,
+                layer.qp_period,
+                layer.horizon,
+                args.solver,
+                settings,
+                replan_period=replan_period,
+                qe=layer.qe,
+                r=layer.qp_r,
+                slack_weight=layer.slack_weight,
+            )
+
+        qp, slow = qp_controller(None), qp_controller(layer.qp_period)
         traces = [run_torso_loop(scenario, lq), run_torso_loop(scenario, qp)]
-        slow = QPController(
-            scenario,
-            layer.qp_period,
-            layer.horizon,
-            args.solver,
-            settings,
-            replan_period=layer.qp_period,
-            qe=layer.qe,
-            r=layer.qp_r,
-        )
         variant = run_torso_loop(scenario, slow).metrics()
         variants.append(variant | {"replan_period_s": layer.qp_period})
         for trace in traces:
