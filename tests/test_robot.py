@@ -71,3 +71,13 @@ def test_ik_settings_are_read_from_the_model_file(robot):
     assert len(robot.chest_v_indices) == 2 and len(robot.held_v_indices) == 4
     assert 0.0 < settings.posture_gain <= 1.0
     assert settings.stance_foot_tolerance <= 1e-6
+
+
+def test_errors_live_in_one_tree():
+    """The IK's errors are defined in wbmpc.errors and still importable from their modules."""
+    from wbmpc import errors, ik_horizon, robot
+
+    assert robot.FrameNotFoundError is errors.FrameNotFoundError
+    assert ik_horizon.InvalidTrajectoryError is errors.InvalidTrajectoryError
+    assert issubclass(errors.FrameNotFoundError, errors.InvalidProblemError)
+    assert issubclass(errors.InvalidTrajectoryError, errors.WbmpcError)

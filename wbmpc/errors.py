@@ -29,6 +29,15 @@ class InvalidProblemError(WbmpcError, ValueError):
         super().__init__(f"{field}: {reason}")
 
 
+class FrameNotFoundError(InvalidProblemError):
+    """A frame (or joint) name is not in the model; ``valid_names`` lists those that are."""
+
+    def __init__(self, name: str, valid_names: list[str]):
+        self.name = name
+        self.valid_names = tuple(valid_names)
+        super().__init__("frame", f"no frame {name!r}; valid frames: {list(valid_names)}")
+
+
 class ModelFileError(WbmpcError, ValueError):
     """A model or scenario file is missing a field or holds a wrong value.
 
@@ -64,3 +73,17 @@ class SolverError(WbmpcError):
 
 class InfeasibleProblemError(SolverError):
     """The solver proved (or strongly suspects) that the constraints cannot hold."""
+
+
+class InvalidTrajectoryError(WbmpcError):
+    """A joint horizon failed validation (limits, task residuals).
+
+    Attributes:
+        reasons: one line per violated check.
+        solution: the rejected :class:`~wbmpc.ik_horizon.HorizonSolution`, kept for debugging.
+    """
+
+    def __init__(self, reasons: tuple[str, ...], solution: Any = None):
+        self.reasons = tuple(reasons)
+        self.solution = solution
+        super().__init__("invalid joint trajectory: " + "; ".join(self.reasons))

@@ -22,20 +22,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.errors import InvalidProblemError, WbmpcError
+from wbmpc.errors import InvalidProblemError, InvalidTrajectoryError
 from wbmpc.footsteps import FootstepPlan
 from wbmpc.geometry import FloatArray
 from wbmpc.ik_types import yaw_rotation
 from wbmpc.wholebody_ik import IKTargets, TaskResiduals, WholeBodyIK, sole_pose
-
-
-class InvalidTrajectoryError(WbmpcError):
-    """A horizon failed validation; ``reasons`` says why, ``solution`` keeps it."""
-
-    def __init__(self, reasons: tuple[str, ...], solution: HorizonSolution | None = None):
-        self.reasons = tuple(reasons)
-        self.solution = solution
-        super().__init__("invalid joint trajectory: " + "; ".join(self.reasons))
 
 
 def _check_times(name: str, times: FloatArray) -> FloatArray:

@@ -23,20 +23,11 @@ import numpy as np
 import pinocchio as pin
 
 from wbmpc.config import ModelFile
-from wbmpc.errors import InvalidProblemError, ModelFileError
+from wbmpc.errors import FrameNotFoundError, ModelFileError
 from wbmpc.footsteps import FootGeometry
 from wbmpc.geometry import FloatArray, Pose2D
 
 ROBOT_FRAMES = ("left_sole", "right_sole", "left_hand", "right_hand", "torso")
-
-
-class FrameNotFoundError(InvalidProblemError):
-    """A frame name is not in the model; ``valid_names`` lists those that are."""
-
-    def __init__(self, name: str, valid_names: list[str]):
-        self.name = name
-        self.valid_names = tuple(valid_names)
-        super().__init__("frame", f"no frame {name!r}; valid frames: {list(valid_names)}")
 
 
 def robots_data_dir() -> Path:
