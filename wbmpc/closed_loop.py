@@ -1,0 +1,295 @@
+"""``wbmpc run``: a scenario closed loop in MuJoCo (paper Sec. IV, VIII-B, IX).
+
+Every command period Δt (150 ms) the :class:`~wbmpc.replan.Planner` replans from the
+command source (the scenario's script) over 2 s from ``t + Δt``; between two
+cycles the :class:`~wbmpc.executor.BalanceExecutor` runs its feedback ticks (2 ms)
+on the plan being executed. Grasps and releases follow the plan's grasp (the
+object layer's HANDS mode); the force model is fed the measured hand wrenches and
+predicts the force for the torso layer (``--controller qp|lq``) and the hands'
+Eq. 9 plan. A solver exception or an invalid plan keeps the previous plan (counted
+in ``plans_rejected`` with its reasons); a fall ends the run and is recorded.
+
+SI units throughout: m, s, rad, N. Forces on the robot unless stated (the
+torso layer and the force model take the force the hands exert on the object).
+"""
+
+from __future__ import annotations
+
+import time as clock
+from collections import Counter
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from wbmpc.command_sources import CommandSource, ScriptSource
+from wbmpc.commands import Mode
+from wbmpc.errors import InvalidProblemError
+from wbmpc.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.footsteps import SIDES
+from wbmpc.force_model import (
+    FORCE_MODELS,
+    ForceModel,
+    FrictionParams,
+    PlannedMotion,
+    WrenchSample,
+    hand_forces,
+    make_force_model,
+    wrench_on_object,
+)
+from wbmpc.grasp import GraspState
+from wbmpc.object_layer import ObjectLayer
+from wbmpc.object_plan import ObjectPlan
+from wbmpc.replan import Planner, PlanState
+from wbmpc.robot import load_robot
+from wbmpc.scenario import Scenario
+from wbmpc.scene import TableConfig, build_scene
+from wbmpc.torso import METHODS, solve_torso_horizon
+from wbmpc.torso_problem import TorsoHorizonSolution, build_torso_problem
+from wbmpc.workspaces import ObjectLayerConstants
+
+SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
+GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
+FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
+FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
+    ``force_model``: one of :data:`wbmpc.force_model.FORCE_MODELS` ("friction" uses the
+    scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
+    control ticks per trace sample; ``progress``: None draws on a terminal only."""
+
+    controller: str = "qp"
+    duration: float | None = None
+    force_model: str = "friction"
+    force_model_path: Path | None = None
+    video: bool = False
+    trace_ticks: int = 5
+    progress: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.controller not in METHODS:
+            raise InvalidProblemError(
+                "controller", f"unknown {self.controller!r}; expected one of {METHODS}"
+            )
+        if self.force_model not in FORCE_MODELS:
+            raise InvalidProblemError(
+                "force_model", f"unknown {self.force_model!r}; expected one of {FORCE_MODELS}"
+            )
+        if self.duration is not None and not self.duration > 0.0:
+            raise InvalidProblemError("duration", f"expected > 0 s, got {self.duration}")
+
+
+class ClosedLoopPlanner(Planner):
+    """The :class:`Planner` with the torso method chosen and the force from a force model.
+
+    ``force_model`` is replaced by the loop as measurements arrive; each torso solve
+    previews the force it predicts on the plan's object track.
+    """
+
+    def __init__(self, robot, layer: ObjectLayer, controller: str, force_model: ForceModel):
+        super().__init__(robot, layer)
+        self.controller = controller
+        self.force_model = force_model
+
+    def _solve_torso(
+        self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
+    ) -> TorsoHorizonSolution:
+        problem = build_torso_problem(
+            plan.footsteps,
+            start,
+            np.asarray(state0),
+            np.asarray(jerk0),
+            self.period,
+            self.steps,
+            self.params,
+            predicted_force=self.force_model.profile(plan),
+            torso_bounds=plan.torso_bounds,
+            soft_constraints=True,
+            slack_weight=self.settings.slack_weight,
+            qe=self.settings.qe,
+            r=self.settings.qp_r,
+        )
+        if errors is not None:
+            problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
+        return solve_torso_horizon(problem, self.controller, self.torso_solver)
+
+
+def table_config(scenario: Scenario) -> TableConfig:
+    """The simulated table of ``scenario``: its mass, c and b, size and first handle pair.
+
+    The table's own rotational friction stays that of ``models/table.toml``; without an
+    object the table is put far away (the scene always has one).
+    """
+    default = TableConfig.load()
+    obj = scenario.obj
+    if obj is None:
+        return replace(default, initial_pose=FAR_AWAY)
+    left = np.asarray(obj.handles[0][0], dtype=float)
+    return replace(
+        default,
+        load_mass=float(obj.mass),
+        top_size=(float(obj.size[0]), float(obj.size[1]), default.top_size[2]),
+        initial_pose=tuple(float(v) for v in obj.pose.as_array()),
+        damping=(obj.viscous, obj.viscous, default.damping[2]),
+        frictionloss=(obj.coulomb, obj.coulomb, default.frictionloss[2]),
+        handle_height=float(left[2]),
+        handle_x=float(left[0]),
+        handle_half_spacing=float(abs(left[1])),
+    )
+
+
+@dataclass
+class LoopRecord:
+    """What the loop accumulates for the summary (filled while it runs)."""
+
+    margins: list[float] = field(default_factory=list)  # m, each tick with contact
+    path_errors: list[float] = field(default_factory=list)  # m, grasped ticks
+    replan_ms: list[float] = field(default_factory=list)
+    rejected: Counter = field(default_factory=Counter)
+    grasps: int = 0
+    missed_grasps: int = 0
+    fell: bool = False
+    fall_reason: str = ""
+    sim_time: float = 0.0
+
+
+class ClosedLoop:
+    """One closed-loop run of a scenario; :meth:`run` drives it, ``on_sample`` hooks write."""
+
+    def __init__(self, scenario: Scenario, settings: RunSettings, source: CommandSource):
+        self.scenario, self.settings, self.source = scenario, settings, source
+        self.robot = load_robot(scenario.model)
+        self.constants = ObjectLayerConstants.load(scenario.model)
+        self.layer = ObjectLayer(self.constants, scenario.obj, scenario.interpretation)
+        self.force_model = self._make_force_model()
+        self.planner = ClosedLoopPlanner(
+            self.robot, self.layer, settings.controller, self.force_model
+        )
+        self.scene = build_scene(table=table_config(scenario))
+        self.executor = BalanceExecutor(
+            self.scene, self.robot, ExecutorConfig.from_model_file(scenario.model)
+        )
+        self.record = LoopRecord()
+        m, j = self.scene.model, mujoco.mjtObj.mjOBJ_JOINT
+        ids = [self.scene.id(j, f"table_{a}") for a in ("x", "y", "yaw")]
+        self._table_q = [int(m.jnt_qposadr[i]) for i in ids]
+        self._table_v = [int(m.jnt_dofadr[i]) for i in ids]
+        self._table_origin = np.array(self.scene.table.initial_pose, dtype=float)
+        self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
+
+    def _make_force_model(self) -> ForceModel:
+        s = self.settings
+        params = None
+        if s.force_model in ("friction", "online") and s.force_model_path is None:
+            if self.scenario.obj is not None:
+                params = FrictionParams.from_object_spec(self.scenario.obj)
+            elif s.force_model == "friction":
+                params = FrictionParams()
+        return make_force_model(s.force_model, params=params, path=s.force_model_path)
+
+    # -- measurements ------------------------------------------------------------
+    def table_pose(self) -> np.ndarray:
+        """(x, y, yaw) of the table in the world."""
+        q = self.executor.data.qpos[self._table_q]
+        return np.array([self._table_origin[0] + q[0], self._table_origin[1] + q[1], q[2]])
+
+    def table_velocity(self) -> np.ndarray:
+        return self.executor.data.qvel[self._table_v].copy()
+
+    def robot_pose(self) -> np.ndarray:
+        """(x, y, yaw) of the base in the world."""
+        d = self.executor.data
+        w, x, y, z = d.qpos[3:7]
+        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return np.array([d.qpos[0], d.qpos[1], yaw])
+
+    def grasped(self) -> bool:
+        return all(self.executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
+
+    # -- grasp switches ------------------------------------------------------------
+    def _follow_grasp(self, plan: ObjectPlan, t: float, events: list) -> None:
+        """Close the grippers when the plan holds the object, open them when it lets go."""
+        g, d = self.executor.grasp, self.executor.data
+        if plan.grasp is not None:
+            for side in SIDES:
+                if g.state[side] in (GraspState.OPEN, GraspState.OPENING):
+                    g.close(side)
+        else:
+            if any(g.state[s] in (GraspState.GRASPED, GraspState.CLOSING) for s in SIDES):
+                events.append((t, "grasp", "released", {}))
+            for side in SIDES:
+                g.open(d, side)
+
+    def _count_grasp(self, before: dict, t: float, events: list) -> None:
+        after = self.executor.grasp.state
+        if before != after:
+            if self.grasped() and not all(before[s] == GraspState.GRASPED for s in SIDES):
+                self.record.grasps += 1
+                events.append((t, "grasp", "both hands grasped (weld engaged)", {}))
+            for s in SIDES:
+                if after[s] == GraspState.MISSED and before[s] != GraspState.MISSED:
+                    self.record.missed_grasps += 1
+                    events.append((t, "grasp", f"{s} hand missed the handle", {}))
+
+    # -- per-cycle hand plan ----------------------------------------------------------
+    def hand_plan(self, state: PlanState) -> tuple[np.ndarray, np.ndarray] | None:
+        """Times and per-hand forces ON the robot (n, 2, 3) for the Eq. 9 impedance."""
+        plan = state.plan
+        if plan.grasp is None or plan.obj is None:
+            return None
+        times = state.torso.times
+        motion = PlannedMotion.from_plan(plan, times)
+        prediction = self.planner.force_model.predict(motion)
+        centre = plan.object_pose(float(times[0])).position
+        offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
+        on_object = hand_forces(prediction.force, prediction.torque, offsets)
+        on_robot = np.zeros((times.size, 2, 3))
+        on_robot[:, :, :2] = -on_object
+        return times, on_robot
+
+    def observe_force(self, t: float) -> None:
+        """Feed the force model the hands' measured wrench on the object."""
+        sensors, d = self.executor.sensors, self.executor.data
+        wrenches = [sensors.hand_wrench(d, s) for s in SIDES]
+        points = np.array([sensors.hand_position(d, s) for s in SIDES])
+        force, torque = wrench_on_object(
+            points,
+            np.array([w.force for w in wrenches]),
+            np.array([w.torque for w in wrenches]),
+            self.table_pose()[:2],
+        )
+        sample = WrenchSample(t, self.table_velocity(), force, torque, self.grasped())
+        self.planner.force_model = self.planner.force_model.observe(sample)
+
+    @staticmethod
+    def commanded_velocity(constants: ObjectLayerConstants, command) -> np.ndarray:
+        """The velocity the command's axes ask for (m/s, rad/s); zero with none or stop."""
+        if command is None or command.stop:
+            return np.zeros(3)
+        lim = constants.teleop
+        if command.mode is Mode.HANDS:
+            return np.asarray(command.axes) * lim.max_hand_speed
+        scale = np.array([lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed])
+        return np.asarray(command.axes) * scale
+
+
+def interpolate_torso(torso: TorsoHorizonSolution, t: float) -> tuple[np.ndarray, ...]:
+    """CoM position, CoM velocity and ZMP (planar) of the torso plan at ``t``."""
+    s = torso.states
+    values = (s[:, :, 0], s[:, :, 1], torso.zmp)
+    return tuple(np.array([np.interp(t, torso.times, v[:, i]) for i in (0, 1)]) for v in values)
+
+
+def timed(function, *args):
+    """``function(*args)`` and its wall time (ms)."""
+    begin = clock.perf_counter()
+    result = function(*args)
+    return result, (clock.perf_counter() - begin) * 1e3
+
+
+def script_source(scenario: Scenario) -> ScriptSource:
+    return ScriptSource.from_scenario(scenario)

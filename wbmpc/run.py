@@ -1,0 +1,305 @@
+"""``wbmpc run SCENARIO --out DIR``: run a scenario closed loop and write its record.
+
+Writes ``DIR/trace`` (:mod:`wbmpc.trace`, one sample every ``trace_ticks`` control
+ticks), ``DIR/summary.json`` (:func:`summarise`), ``DIR/report/`` and
+``DIR/traces.png`` (:mod:`wbmpc.trace_report`: Fig. 5 style force and velocity on
+mode bands), and with ``video`` ``DIR/run.mp4`` (offscreen, ``MUJOCO_GL=egl``).
+The loop itself is :class:`wbmpc.closed_loop.ClosedLoop`. SI units: m, s, rad, N.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time as clock
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.closed_loop import (
+    FORCE_SAMPLE_TICKS,
+    GRASP_WAIT,
+    SETTLE_TIME,
+    ClosedLoop,
+    RunSettings,
+    interpolate_torso,
+)
+from wbmpc.command_sources import CommandSource, ScriptSource
+from wbmpc.footsteps import SIDES
+from wbmpc.geometry import wrap_angle
+from wbmpc.progress import RunProgress
+from wbmpc.scenario import Scenario
+from wbmpc.trace import TraceWriter, run_schema
+from wbmpc.video import VideoWriter
+
+FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
+
+
+def run_closed_loop(
+    scenario: Scenario | str | Path,
+    out: str | Path,
+    settings: RunSettings | None = None,
+    source: CommandSource | None = None,
+) -> dict:
+    """Run ``scenario`` closed loop, write ``out``; returns the summary (also in JSON)."""
+    settings = settings or RunSettings()
+    scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    source = source or ScriptSource.from_scenario(scenario)
+    setup_begin = clock.perf_counter()
+    loop = ClosedLoop(scenario, settings, source)
+    teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
+    state = loop.planner.initial(teleop)
+    loop.executor.reset(state.trajectory.q[0])
+    setup_s = clock.perf_counter() - setup_begin
+    duration = settings.duration if settings.duration is not None else scenario.duration
+    meta = {
+        "scenario": scenario.name,
+        "source": f"wbmpc run (MuJoCo closed loop, {source.name})",
+        "controller": settings.controller,
+        "force_model": settings.force_model,
+        "command_period": loop.planner.command_period,
+        "control_period": loop.executor.config.control_period,
+        "interpretation": scenario.interpretation.value,
+    }
+    schema = run_schema(loop.robot.model.nq)
+    video = VideoWriter(out / "run.mp4", loop.scene.model) if settings.video else None
+    wall_begin = clock.perf_counter()
+    object_start = loop.table_pose()
+    with TraceWriter(out / "trace", schema, meta) as trace, RunProgress(
+        duration, settings.progress
+    ) as progress:
+        runner = _Runner(loop, trace, progress, video, settings)
+        try:
+            runner.settle(state)
+            runner.cycles(state, duration)
+        finally:
+            if video is not None:
+                video.close()
+            for t, kind, message, data in sorted(runner.events, key=lambda e: e[0]):
+                trace.event(t, message, kind, data)
+    wall_s = clock.perf_counter() - wall_begin
+    summary = summarise(loop, runner, object_start, wall_s, setup_s)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    _plots(out)
+    return summary
+
+
+class _Runner:
+    """The tick and cycle loops over one :class:`ClosedLoop` (state between them)."""
+
+    def __init__(self, loop: ClosedLoop, trace, progress, video, settings: RunSettings):
+        self.loop, self.trace, self.progress, self.video = loop, trace, progress, video
+        self.settings = settings
+        self.events: list[tuple[float, str, str, dict]] = []
+        self.landed: set[tuple[str, float]] = set()
+        self.zmp_errors: list[float] = []
+        self.ticks = 0
+        self.last_plan = None
+        self.command = None
+        self.solve_ms = (math.nan, math.nan, math.nan)
+
+    # -- standing on the initial plan (and closing the hands) ----------------------------
+    def settle(self, state) -> None:
+        ex, loop = self.loop.executor, self.loop
+        q0 = state.trajectory.q[0]
+        com = pin.centerOfMass(loop.robot.model, loop.robot.new_data(), q0)[:2].copy()
+        feet = state.plan.feet_at(state.start)
+        frames = {"left": feet.left, "right": feet.right}
+        closing = state.plan.grasp is not None
+        limit = SETTLE_TIME + (GRASP_WAIT if closing else 0.0)
+        period = ex.config.control_period
+        before = dict(ex.grasp.state)
+        for k in range(round(limit / period)):
+            if closing and k == round(0.5 * SETTLE_TIME / period):
+                loop._follow_grasp(state.plan, 0.0, self.events)
+            ex.tick(q0, com, np.zeros(2), com, frames)
+            if k * period >= SETTLE_TIME and (not closing or loop.grasped()):
+                break
+        loop._count_grasp(before, 0.0, self.events)
+        loop.time_offset = float(ex.data.time)
+
+    # -- the 150 ms cycles -----------------------------------------------------------
+    def cycles(self, state, duration: float) -> None:
+        loop, planner = self.loop, self.loop.planner
+        period = planner.command_period
+        ticks = round(period / loop.executor.config.control_period)
+        for k in range(math.floor(duration / period + 1e-9)):
+            now = round(k * period, 9)
+            sample = self.loop.source.poll(now)
+            self.command = sample.command
+            for message in sample.messages:
+                self.events.append((now, "source", message, {}))
+            new = self._replan(state, sample.command, now)
+            loop._follow_grasp(state.plan, now, self.events)
+            hand_plan = loop.hand_plan(state)
+            self._landings(state, now, period)
+            for i in range(ticks):
+                if not self._tick(state, now + i * loop.executor.config.control_period, hand_plan):
+                    return
+            state = new
+            mode = state.plan.mode.value if state.plan.mode is not None else "none"
+            self.progress.update(now + period, mode)
+
+    def _replan(self, state, command, now: float):
+        record, begin = self.loop.record, clock.perf_counter()
+        try:
+            new, report = self.loop.planner.step(state, command, now)
+        except Exception as exc:  # noqa: BLE001 - no solver failure may end the run
+            reason = f"{type(exc).__name__}: {exc}"[:300]
+            record.rejected[reason] += 1
+            record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
+            self.events.append((now, "rejected", reason, {}))
+            self.solve_ms = (math.nan, math.nan, math.nan)
+            return state
+        record.replan_ms.append(report.total_ms)
+        self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
+        if not report.accepted:
+            for reason in report.reasons:
+                record.rejected[reason] += 1
+            self.events.append((now, "rejected", "; ".join(report.reasons)[:500], {}))
+        return new
+
+    def _landings(self, state, now: float, period: float) -> None:
+        foot = self.loop.constants.foot
+        size = {"length": foot.front + foot.back, "width": 2 * foot.half_width}
+        for step in state.plan.steps:
+            key = (step.side, round(step.land_time, 6))
+            if now <= step.land_time < now + period and key not in self.landed:
+                self.landed.add(key)
+                x, y = foot.centre(step.pose)
+                data = {"side": step.side, "x": float(x), "y": float(y), "yaw": step.pose.yaw}
+                self.events.append((step.land_time, "footstep", f"{step.side} foot lands",
+                                    {**data, **size}))  # fmt: skip
+
+    # -- one control tick ----------------------------------------------------------------
+    def _tick(self, state, t: float, hand_plan) -> bool:
+        loop, ex = self.loop, self.loop.executor
+        plan = state.plan
+        q = state.trajectory.at(loop.robot.model, t)
+        com, velocity, zmp_plan = interpolate_torso(state.torso, t)
+        feet = plan.feet_at(t)
+        hands = None
+        grasped = loop.grasped()
+        if hand_plan is not None and grasped:
+            times, forces = hand_plan
+            hands = {
+                s: np.array([np.interp(t, times, forces[:, i, j]) for j in range(3)])
+                for i, s in enumerate(SIDES)
+            }
+        before = dict(ex.grasp.state)
+        record = ex.tick(q, com, velocity, zmp_plan, {"left": feet.left, "right": feet.right},
+                         hands)  # fmt: skip
+        loop._count_grasp(before, t, self.events)
+        self.ticks += 1
+        zmp = record.zmp.zmp
+        margin = math.nan
+        if np.all(np.isfinite(zmp)):
+            margin = -plan.support_polygon(t).signed_distance(zmp)
+            loop.record.margins.append(margin)
+            self.zmp_errors.append(float(np.linalg.norm(zmp - zmp_plan)))
+        if self.ticks % FORCE_SAMPLE_TICKS == 0:
+            loop.observe_force(t)
+        if self.ticks % self.settings.trace_ticks == 0:
+            self._sample(state, t, record, zmp_plan, margin, grasped)
+        if self.video is not None:
+            self.video.maybe_frame(ex.data)
+        loop.record.sim_time = float(ex.data.time)
+        fallen = ex.data.qpos[2] < ex.config.fall_height or (
+            self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
+        )
+        if fallen:
+            on_floor = ex.sensors.bodies_on_floor(ex.data)
+            reason = f"base at {ex.data.qpos[2]:.3f} m" + (
+                f", on the floor: {', '.join(on_floor)}" if on_floor else ""
+            )
+            loop.record.fell, loop.record.fall_reason = True, reason
+            self.events.append((t, "fall", f"fell: {reason}", {}))
+            return False
+        return True
+
+    def _sample(self, state, t, record, zmp_plan, margin, grasped) -> None:
+        loop, plan = self.loop, state.plan
+        if plan.grasp is not None and grasped:
+            target = plan.object_pose(t).position
+            loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
+        d = loop.executor.data
+        cycle_start = abs((t / loop.planner.command_period) - round(t / loop.planner.command_period))
+        solve = self.solve_ms if cycle_start < 1e-6 else (math.nan,) * 3
+        command = self.command
+        axes = np.asarray(command.axes) if command is not None else np.zeros(3)
+        mode = plan.mode.value if plan.mode is not None else "none"
+        self.trace.append(
+            t,
+            mode=mode,
+            command_axes=axes,
+            commanded_velocity=loop.commanded_velocity(loop.constants, command),
+            object_velocity=loop.table_velocity(),
+            robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
+            object_pose=loop.table_pose(),
+            robot_pose=loop.robot_pose(),
+            hand_force=np.array([record.hand_force[s] for s in SIDES]),
+            zmp=record.zmp.zmp,
+            zmp_planned=zmp_plan,
+            support_margin=margin,
+            solve_time_object=solve[0] / 1e3,
+            solve_time_torso=solve[1] / 1e3,
+            solve_time_ik=solve[2] / 1e3,
+            q=loop.executor.configuration(),
+        )
+
+
+def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, setup_s: float):
+    """The run's numbers (SI units; ``*_ms`` in milliseconds)."""
+    r = loop.record
+    margins = np.asarray(r.margins)
+    period = loop.executor.config.control_period
+    replan = np.asarray(r.replan_ms) if r.replan_ms else np.full(1, math.nan)
+    has_object = loop.scenario.obj is not None
+    end = loop.table_pose()
+    sim_time = r.sim_time
+    zmp_err = np.asarray(runner.zmp_errors)
+    return {
+        "scenario": loop.scenario.name,
+        "controller": loop.settings.controller,
+        "force_model": loop.settings.force_model,
+        "fell": r.fell,
+        "fall_reason": r.fall_reason,
+        "sim_time_s": sim_time,
+        "plan_time_s": sim_time - loop.time_offset,
+        "wall_time_s": wall_s,
+        "setup_time_s": setup_s,
+        "real_time_factor": sim_time / wall_s if wall_s > 0 else math.nan,
+        "zmp_min_margin_m": float(margins.min()) if margins.size else math.nan,
+        "zmp_outside_ms": float(np.sum(margins < 0.0) * period * 1e3),
+        "zmp_rms_error_m": float(np.sqrt(np.mean(zmp_err**2))) if zmp_err.size else math.nan,
+        "object_displacement_m": float(np.linalg.norm(end[:2] - object_start[:2]))
+        if has_object
+        else None,
+        "object_rotation_rad": float(wrap_angle(end[2] - object_start[2])) if has_object else None,
+        "object_final_pose": [float(v) for v in end] if has_object else None,
+        "object_path_rms_error_m": float(np.sqrt(np.mean(np.square(r.path_errors))))
+        if r.path_errors
+        else None,
+        "robot_final_pose": [float(v) for v in loop.robot_pose()],
+        "grasps": r.grasps,
+        "missed_grasps": r.missed_grasps,
+        "plans_rejected": int(sum(1 for e in runner.events if e[1] == "rejected")),
+        "rejection_reasons": dict(r.rejected.most_common(10)),
+        "replan_ms_median": float(np.median(replan)),
+        "replan_ms_p99": float(np.percentile(replan, 99)),
+        "replan_ms_max": float(np.max(replan)),
+    }
+
+
+def _plots(out: Path) -> None:
+    """``out/report`` from the trace, and its Fig. 5 plot copied to ``out/traces.png``."""
+    from wbmpc.trace_report import write_report
+
+    files = write_report(out / "trace", out / "report")
+    for plot in files.plots:
+        if plot.name == "force_velocity.png":
+            shutil.copyfile(plot, out / "traces.png")
