@@ -78,11 +78,60 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_run(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="run a scenario closed loop in MuJoCo (planner every 150 ms, 2 ms feedback)",
+        description="Writes DIR/trace (see wbmpc.trace), DIR/summary.json, DIR/traces.png "
+        "(Fig. 5 style), DIR/report/ and with --video DIR/run.mp4. Exit status: 0 done, "
+        "1 the robot fell (recorded in summary.json), 2 bad scenario or arguments.",
+    )
+    p.add_argument("scenario", help="scenario TOML file (see docs/scenarios.md)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
+    p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--video", action="store_true", help="render DIR/run.mp4 offscreen (EGL)")
+    p.add_argument(
+        "--force-model",
+        choices=("reactive", "friction", "online"),
+        default="friction",
+        help="force input to the torso layer and the hands (default friction: the "
+        "scenario's c, b unless --force-model-file names a fitted model)",
+    )
+    p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import os
+
+    if args.video:  # before MuJoCo is imported: offscreen rendering without a display
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    from pathlib import Path
+
+    from wbmpc.closed_loop import RunSettings
+    from wbmpc.run import run_closed_loop, summary_line
+
+    settings = RunSettings(
+        controller=args.controller,
+        duration=args.duration,
+        force_model=args.force_model,
+        force_model_path=Path(args.force_model_file) if args.force_model_file else None,
+        video=args.video,
+        progress=False if args.no_progress else None,
+    )
+    s = run_closed_loop(args.scenario, args.out, settings)
+    print(f"{summary_line(s)} -> {args.out}/summary.json")
+    return 1 if s["fell"] else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="wbmpc", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_plan(subparsers)
     _add_report(subparsers)
+    _add_run(subparsers)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -69,9 +69,10 @@ def run_closed_loop(
     video = VideoWriter(out / "run.mp4", loop.scene.model) if settings.video else None
     wall_begin = clock.perf_counter()
     object_start = loop.table_pose()
-    with TraceWriter(out / "trace", schema, meta) as trace, RunProgress(
-        duration, settings.progress
-    ) as progress:
+    with (
+        TraceWriter(out / "trace", schema, meta) as trace,
+        RunProgress(duration, settings.progress) as progress,
+    ):
         runner = _Runner(loop, trace, progress, video, settings)
         try:
             runner.settle(state)
@@ -148,7 +149,7 @@ class _Runner:
         record, begin = self.loop.record, clock.perf_counter()
         try:
             new, report = self.loop.planner.step(state, command, now)
-        except Exception as exc:  # noqa: BLE001 - no solver failure may end the run
+        except Exception as exc:  # no solver failure may end the run
             reason = f"{type(exc).__name__}: {exc}"[:300]
             record.rejected[reason] += 1
             record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
@@ -227,8 +228,7 @@ class _Runner:
             target = plan.object_pose(t).position
             loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
         d = loop.executor.data
-        cycle_start = abs((t / loop.planner.command_period) - round(t / loop.planner.command_period))
-        solve = self.solve_ms if cycle_start < 1e-6 else (math.nan,) * 3
+        solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
         command = self.command
         axes = np.asarray(command.axes) if command is not None else np.zeros(3)
         mode = plan.mode.value if plan.mode is not None else "none"
@@ -293,6 +293,21 @@ def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, se
         "replan_ms_p99": float(np.percentile(replan, 99)),
         "replan_ms_max": float(np.max(replan)),
     }
+
+
+def summary_line(s: dict) -> str:
+    """One line of the summary's main numbers (mm, ms) for the console."""
+    fell = f"FELL ({s['fall_reason']})" if s["fell"] else "no fall"
+    path = s["object_path_rms_error_m"]
+    path_text = "-" if path is None else f"{path * 1e3:.1f} mm"
+    return (
+        f"{s['scenario']} ({s['controller']}): {fell}, {s['sim_time_s']:.1f} s sim in "
+        f"{s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.2f}), ZMP min margin "
+        f"{s['zmp_min_margin_m'] * 1e3:+.1f} mm ({s['zmp_outside_ms']:.0f} ms outside), "
+        f"object path RMS {path_text}, grasps {s['grasps']}, plans rejected "
+        f"{s['plans_rejected']}, replan median {s['replan_ms_median']:.0f} ms, "
+        f"p99 {s['replan_ms_p99']:.0f} ms"
+    )
 
 
 def _plots(out: Path) -> None:
