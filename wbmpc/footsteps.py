@@ -15,6 +15,7 @@ polygon: a segment between two foot centres lies in the hull of both feet.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -109,9 +110,6 @@ class FootstepPlan:
     transfer_time: float = 0.2
     lift_height: float = 0.05
     _waypoints: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
-    _phases: tuple[FloatArray, tuple[ConvexPolygon, ...]] = field(
-        init=False, repr=False, compare=False
-    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "steps", tuple(self.steps))
@@ -126,7 +124,6 @@ class FootstepPlan:
         if self.transfer_time <= 0.0:
             raise InvalidProblemError("transfer_time", f"expected > 0, got {self.transfer_time}")
         object.__setattr__(self, "_waypoints", self._zmp_waypoints())
-        object.__setattr__(self, "_phases", self._support_phases())
 
     @property
     def end_time(self) -> float:
@@ -213,8 +210,11 @@ class FootstepPlan:
             contact["right"],
         )
 
-    def _support_phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:
-        """Phase start times and their support polygons (constant within a phase)."""
+    @cached_property
+    def _phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:
+        """Phase start times and their support polygons (constant within a phase).
+
+        Built on first use: the object layer makes many plans that never ask."""
         foot = self.foot
         left, right = self.initial_left, self.initial_right
 

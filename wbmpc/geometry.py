@@ -7,6 +7,7 @@ unit outward normals, the form the torso QP constrains the ZMP with.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,8 @@ FloatArray = NDArray[np.float64]
 
 def wrap_angle(angle: ArrayLike) -> FloatArray | float:
     """Angle(s) wrapped to [-pi, pi)."""
+    if isinstance(angle, float):  # scalar fast path (the object layer's inner loops)
+        return (angle + math.pi) % (2.0 * math.pi) - math.pi
     wrapped = (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
     return float(wrapped) if wrapped.ndim == 0 else wrapped
 
@@ -38,7 +41,7 @@ class Pose2D:
     yaw: float
 
     def __post_init__(self) -> None:
-        if not np.all(np.isfinite([self.x, self.y, self.yaw])):
+        if not (math.isfinite(self.x) and math.isfinite(self.y) and math.isfinite(self.yaw)):
             raise InvalidProblemError("pose", f"non-finite pose {self.as_array()}")
 
     @classmethod
@@ -57,12 +60,20 @@ class Pose2D:
 
     def compose(self, other: Pose2D) -> Pose2D:
         """``self * other``: ``other`` expressed in this pose's frame, mapped out."""
-        p = self.position + rotation_2d(self.yaw) @ other.position
-        return Pose2D(float(p[0]), float(p[1]), float(wrap_angle(self.yaw + other.yaw)))
+        c, s = math.cos(self.yaw), math.sin(self.yaw)  # scalars: no 2x2 arrays in inner loops
+        return Pose2D(
+            float(self.x + (c * other.x - s * other.y)),
+            float(self.y + (s * other.x + c * other.y)),
+            float(wrap_angle(float(self.yaw + other.yaw))),
+        )
 
     def inverse(self) -> Pose2D:
-        p = -rotation_2d(self.yaw).T @ self.position
-        return Pose2D(float(p[0]), float(p[1]), float(wrap_angle(-self.yaw)))
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Pose2D(
+            float(-(c * self.x + s * self.y)),
+            float(-(-s * self.x + c * self.y)),
+            float(wrap_angle(float(-self.yaw))),
+        )
 
     def relative_to(self, frame: Pose2D) -> Pose2D:
         """This pose expressed in ``frame``: ``frame^-1 * self``."""
@@ -75,9 +86,12 @@ class Pose2D:
 
     def interpolate(self, other: Pose2D, s: float) -> Pose2D:
         """Pose at fraction ``s`` in [0, 1] from self to other (shortest yaw)."""
-        dyaw = float(wrap_angle(other.yaw - self.yaw))
-        p = (1.0 - s) * self.position + s * other.position
-        return Pose2D(float(p[0]), float(p[1]), float(wrap_angle(self.yaw + s * dyaw)))
+        dyaw = float(wrap_angle(float(other.yaw - self.yaw)))
+        return Pose2D(
+            float((1.0 - s) * self.x + s * other.x),
+            float((1.0 - s) * self.y + s * other.y),
+            float(wrap_angle(float(self.yaw + s * dyaw))),
+        )
 
 
 @dataclass(frozen=True)
@@ -95,10 +109,13 @@ class ConvexPolygon:
             raise InvalidProblemError("polygon", f"expected (n>=3, 2) vertices, got {v.shape}")
         if not np.all(np.isfinite(v)):
             raise InvalidProblemError("polygon", "non-finite vertex")
-        edges = np.roll(v, -1, axis=0) - v
-        following = np.roll(edges, -1, axis=0)
+        edges = np.empty_like(v)  # v[i+1] - v[i], cyclic (np.roll, without its overhead)
+        np.subtract(v[1:], v[:-1], out=edges[:-1])
+        np.subtract(v[0], v[-1], out=edges[-1])
+        following = np.concatenate([edges[1:], edges[:1]])
         cross = edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
-        if np.any(np.linalg.norm(edges, axis=1) < 1e-12):
+        lengths = np.hypot(edges[:, 0], edges[:, 1])
+        if np.any(lengths < 1e-12):
             raise InvalidProblemError("polygon", "repeated vertex")
         if np.any(cross <= 1e-14):
             raise InvalidProblemError(
@@ -107,8 +124,8 @@ class ConvexPolygon:
         v.setflags(write=False)
         object.__setattr__(self, "vertices", v)
         normals = np.column_stack([edges[:, 1], -edges[:, 0]])
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-        offsets = np.einsum("ij,ij->i", normals, v)
+        normals /= lengths[:, None]
+        offsets = normals[:, 0] * v[:, 0] + normals[:, 1] * v[:, 1]
         normals.setflags(write=False)
         offsets.setflags(write=False)
         object.__setattr__(self, "_halfplanes", (normals, offsets))

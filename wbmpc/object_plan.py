@@ -121,6 +121,14 @@ class PoseTrack:
         x, y, yaw = (float(np.interp(t, self.times, self.poses[:, i])) for i in range(3))
         return Pose2D(x, y, float(wrap_angle(yaw)))
 
+    def sample(self, times: FloatArray) -> FloatArray:
+        """Poses ``(x, y, yaw)`` at each of ``times``, shape (n, 3): ``self(t)`` for many t
+        (yaw wrapped the same way)."""
+        t = np.asarray(times, dtype=float)
+        out = np.column_stack([np.interp(t, self.times, self.poses[:, i]) for i in range(3)])
+        out[:, 2] = wrap_angle(out[:, 2])
+        return out
+
     def velocity(self, t: float) -> FloatArray:
         """(vx, vy, ω) of the segment holding ``t`` (zero outside the knots)."""
         i = int(np.searchsorted(self.times, t, side="right"))
