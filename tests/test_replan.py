@@ -36,8 +36,20 @@ def test_a_cycle_plans_two_seconds_from_t_plus_dt(push):
     # the new plan starts where the executed one is at t + Δt
     model = planner.robot.model
     assert np.allclose(new.trajectory.q[0], state.trajectory.at(model, times[0]), atol=1e-12)
-    assert new.grasp is not None and report.ik_steps >= times.size - 1
+    assert new.grasp is not None and report.ik_steps > 0
     assert min(report.object_ms, report.torso_ms, report.ik_ms, report.zmp_ms) > 0.0
+
+
+def test_the_current_plan_seeds_the_next(push):
+    """The new horizon overlaps the current one but for its last Δt: most samples are
+    kept from it, and the plan is valid all the same."""
+    scenario, planner, state = push
+    for k in (1, 2, 3):
+        now = k * planner.command_period
+        state, report = planner.step(state, scenario.command_at(now), now)
+        assert report.accepted, report.reasons
+    samples = state.trajectory.times.size - 1
+    assert report.ik_steps < samples
 
 
 def test_an_invalid_plan_is_rejected_and_the_previous_kept(push):

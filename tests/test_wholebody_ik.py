@@ -195,6 +195,38 @@ def test_horizon_is_valid_and_within_tolerances(ik, cases, name):
     _compare_with_golden(name, solution.trajectory.q, ik.solver)
 
 
+def test_a_warm_start_keeps_the_samples_that_still_fit(robot, cases):
+    """Seeded with its own solution the horizon takes no IK step; a seed shifted by one
+    sample (the next cycle's) is kept where it fits, and is checked like any other."""
+    ik = WholeBodyIK(robot)
+    case = cases["grasped_push"]
+    args = (ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj)
+    cold = solve_horizon(*args, duration=1.0)
+    again = solve_horizon(*args, duration=1.0, warm_start=cold.trajectory)
+    assert again.report.valid and not again.iterations.any()
+    assert np.array_equal(again.trajectory.q, cold.trajectory.q)
+    period = cold.trajectory.period
+    later = solve_horizon(
+        ik,
+        cold.trajectory.q[1],
+        case.plan,
+        case.torso,
+        period,
+        case.grasp,
+        case.obj,
+        duration=1.0,
+        warm_start=cold.trajectory,
+    )
+    assert later.report.valid, later.report.reasons
+    assert later.iterations[-1] > 0  # past the seed's end: solved
+    assert (later.iterations == 0).sum() >= 10
+    moved = type(case.obj)(
+        case.obj.times, case.obj.poses + np.array([0.6, 0.0, 0.0]), case.obj.height
+    )
+    seeded = solve_horizon(*args[:-1], moved, duration=0.5, warm_start=cold.trajectory)
+    assert not seeded.report.valid  # a seed never hides a violated task
+
+
 def test_unreachable_plan_is_rejected_with_reasons(robot, cases):
     ik = WholeBodyIK(robot)
     case = cases["grasped_push"]

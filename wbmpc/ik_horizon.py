@@ -271,12 +271,20 @@ def solve_horizon(
     obj: ObjectTrajectory | None = None,
     duration: float | None = None,
     period: float | None = None,
+    warm_start: JointTrajectory | None = None,
 ) -> HorizonSolution:
     """Joint trajectory from ``q0`` at ``start_time`` over ``duration`` (s).
 
     ``duration`` and ``period`` default to the model file's horizon. The
     result is validated (:func:`validate`) but returned even when invalid:
     call :meth:`HorizonSolution.require_valid` to reject it.
+
+    ``warm_start`` (the previous valid plan, on the same time grid) seeds the
+    samples it covers: its ``q_w(t_k)`` is kept as is (0 IK steps) when a step
+    from ``q_{k-1}`` may reach it (:meth:`WholeBodyIK.within_bounds`) and its
+    residuals for the new targets are within ``REUSE_FRACTION`` of the
+    tolerances; otherwise the IK steps start from it (or from ``q_{k-1}`` when
+    it is out of reach). Validation is the same either way.
     """
     settings = ik.settings
     duration = settings.horizon_duration if duration is None else duration
@@ -291,15 +299,41 @@ def solve_horizon(
     configurations = [q]
     residuals = [ik.residuals(ik.kinematics(q), targets_at(plan, torso, times[0], grasp, obj))]
     iterations = [0]
-    for t in times[1:]:
+    guesses = _warm_samples(warm_start, times)
+    for t, guess in zip(times[1:], guesses[1:], strict=True):
         targets = targets_at(plan, torso, float(t), grasp, obj)
-        q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)
+        if guess is not None and ik.within_bounds(guess, q, period):
+            residual = ik.residuals(ik.kinematics(guess), targets)
+            if residual.within(settings, REUSE_FRACTION):
+                q, steps = guess, 0
+            else:
+                q, residual, steps = ik.solve(
+                    q, targets, period, settings.iterations_per_sample, start=guess
+                )
+        else:
+            q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)
         configurations.append(q)
         residuals.append(residual)
         iterations.append(steps)
     trajectory = JointTrajectory(times, np.array(configurations))
     trace = ResidualTrace.stack(residuals)
     return HorizonSolution(trajectory, trace, np.array(iterations), validate(ik, trajectory, trace))
+
+
+# A warm-start sample is kept only with this much headroom on every tolerance, so that
+# reused samples do not drift to the edge of validity over successive plans.
+REUSE_FRACTION = 0.5
+
+
+def _warm_samples(warm: JointTrajectory | None, times: FloatArray) -> list[FloatArray | None]:
+    """``warm.q`` at each of ``times`` where both grids coincide (to 1 us), else None."""
+    if warm is None or warm.times.size < 2:
+        return [None] * times.size
+    index = np.rint((times - warm.times[0]) / warm.period).astype(int)
+    inside = (index >= 0) & (index < warm.times.size)
+    clipped = np.clip(index, 0, warm.times.size - 1)
+    aligned = inside & (np.abs(warm.times[clipped] - times) < 1e-6)
+    return [warm.q[i].copy() if ok else None for i, ok in zip(clipped, aligned, strict=True)]
 
 
 def validate(

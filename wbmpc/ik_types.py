@@ -133,8 +133,8 @@ class TaskResiduals:
     com_vertical: float
     torso_orientation: float
 
-    def within(self, ik_settings) -> bool:
-        """True when every active task is within its tolerance."""
+    def within(self, ik_settings, scale: float = 1.0) -> bool:
+        """True when every active task is within ``scale`` times its tolerance."""
         s = ik_settings
         checks = (
             (self.stance, s.stance_foot_tolerance),
@@ -143,7 +143,7 @@ class TaskResiduals:
             (self.com_horizontal, s.com_tolerance),
             (self.torso_orientation, s.torso_orientation_tolerance),
         )
-        return all(not (value > tol) for value, tol in checks)  # nan (inactive) passes
+        return all(not (value > scale * tol) for value, tol in checks)  # nan passes
 
 
 @dataclass(frozen=True)

@@ -107,7 +107,7 @@ class Planner:
     def initial(self, teleop: TeleopState) -> PlanState:
         """Settle the robot on the initial plan (hands on the handles when grasping)
         and plan the first horizon; raises :class:`InvalidTrajectoryError` if invalid."""
-        plan = self.layer.plan(teleop)
+        plan = self.layer.plan(teleop, window_from=teleop.time)
         t0 = teleop.time
         feet = plan.feet_at(t0)
         q = self.robot.standing_configuration(feet.left, feet.right)
@@ -149,7 +149,9 @@ class Planner:
         begin = clock.perf_counter()
         start = now + self.command_period
         teleop, cycle = self.layer.step(state.teleop, command, now)
-        plan = self.layer.plan(teleop)
+        # Steps that landed long before now are folded into the initial feet: the same
+        # plan from now on, without rebuilding the whole history every cycle.
+        plan = self.layer.plan(teleop, window_from=now)
         after_object = clock.perf_counter()
         k = round((start - state.torso.times[0]) / self.period)
         if not 0 < k < state.torso.times.size:
@@ -164,7 +166,9 @@ class Planner:
         torso = self._solve_torso(plan, start, state.torso.states[k], state.torso.jerks[k - 1])
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
-        solution, errors = self._solve_joints(plan, start, q0, torso, grasp)
+        # The current plan covers all but the last Δt of the new horizon: its samples seed
+        # the IK (kept where they still meet the new targets, see solve_horizon).
+        solution, errors = self._solve_joints(plan, start, q0, torso, grasp, warm=state.trajectory)
         ik_ms = (clock.perf_counter() - after_torso) * 1e3
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
@@ -173,7 +177,9 @@ class Planner:
                 plan, start, state.torso.states[k], state.torso.jerks[k - 1], errors
             )
             t2 = clock.perf_counter()
-            solution, errors = self._solve_joints(plan, start, q0, torso, grasp, errors)
+            solution, errors = self._solve_joints(
+                plan, start, q0, torso, grasp, errors, warm=solution.trajectory
+            )
             torso_ms += (t2 - t1) * 1e3
             ik_ms += (clock.perf_counter() - t2) * 1e3
             steps += int(solution.iterations.sum())
@@ -230,17 +236,17 @@ class Planner:
         return solve_torso_horizon(problem, "qp", self.torso_solver)
 
     def _solve_joints(
-        self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None
+        self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None
     ) -> tuple[HorizonSolution, dict]:
         times = self._times(start)
-        yaw = np.array([plan.robot_pose(float(t)).yaw for t in times])
+        robot = plan.robot_track.sample(times)
         reference = TorsoReference.from_planar(
-            times, torso.com_positions, self.params.com_height, yaw
+            times, torso.com_positions, self.params.com_height, robot[:, 2]
         )
+        track = plan.object_track if plan.object_track is not None else plan.robot_track
         obj = None
         if grasp is not None:
-            poses = np.array([plan.object_pose(float(t)).as_array() for t in times])
-            obj = ObjectTrajectory(times, poses, self.layer.obj.handle_height)
+            obj = ObjectTrajectory(times, track.sample(times), self.layer.obj.handle_height)
         solution = solve_horizon(
             self.ik,
             q0,
@@ -251,11 +257,12 @@ class Planner:
             obj,
             duration=self.settings.horizon,
             period=self.period,
+            warm_start=warm,
         )
         begin = clock.perf_counter()
         force = np.zeros((times.size, 3))
         force[:, :2] = -object_force(plan, times)  # on the robot
-        points = np.array([plan.hand_targets(float(t)).mean(axis=0) for t in times])
+        points = _hand_midpoints(plan, times, robot)
         model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
         # Error measured against the first round's point-mass ZMP (what the torso layer
         # planned); the next torso reference is zmp_d - (zmp_mb - zmp_pm) of this round.
@@ -265,3 +272,22 @@ class Planner:
         zmp_ms = (clock.perf_counter() - begin) * 1e3 + (previous["zmp_ms"] if previous else 0.0)
         errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms}
         return solution, errors
+
+
+def _hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
+    """Mean of ``plan.hand_targets(t)`` (n, 3) at ``times``, ``robot`` the p_R samples:
+    the grasped handle pair's midpoint on the object, else p_H placed from p_R."""
+    if plan.grasp is not None and plan.obj is not None:
+        handles = np.asarray(plan.obj.handles[plan.grasp.site], dtype=float)
+        local, height = handles[:, :2].mean(axis=0), float(handles[:, 2].mean())
+        poses = plan.object_track.sample(times) if plan.object_track is not None else robot
+    else:
+        knots = np.array([k[0] for k in plan.hand_track])
+        values = np.array([k[1] for k in plan.hand_track])
+        offsets = np.column_stack([np.interp(times, knots, values[:, i]) for i in range(3)])
+        local, height, poses = offsets[:, :2], offsets[:, 2], robot
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    local = np.broadcast_to(local, (times.size, 2))
+    x = poses[:, 0] + c * local[:, 0] - s * local[:, 1]
+    y = poses[:, 1] + s * local[:, 0] + c * local[:, 1]
+    return np.column_stack([x, y, np.broadcast_to(height, times.size)])

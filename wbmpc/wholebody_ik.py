@@ -352,21 +352,41 @@ class WholeBodyIK:
         q_next = self.robot.clip_to_limits(q_next)  # removes sub-1e-8 solver overshoot only
         return q_next, dq, problem
 
+    def within_bounds(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
+        """Whether ``q_next`` is one that a step from ``q_anchor`` over ``period`` (s) may
+        reach: joints within their position limits and ``|q_next - q_anchor| <= v_max T``,
+        held (chest, frozen) joints at their values (to 1e-9 rad)."""
+        joints, start = q_next[7:], q_anchor[7:]
+        reach = self._velocity_limit * period
+        if np.any(joints < self._lower) or np.any(joints > self._upper):
+            return False
+        if np.any(np.abs(joints - start) > reach):
+            return False
+        if np.any(np.abs(q_next[self._chest_q] - self._chest_target) > 1e-9):
+            return False
+        frozen = self._frozen_v + 1
+        return not np.any(np.abs(q_next[frozen] - q_anchor[frozen]) > 1e-9)
+
     def solve(
-        self, q: FloatArray, targets: IKTargets, period: float, max_iterations: int
+        self,
+        q: FloatArray,
+        targets: IKTargets,
+        period: float,
+        max_iterations: int,
+        start: FloatArray | None = None,
     ) -> tuple[FloatArray, TaskResiduals, int]:
-        """At least one and at most ``max_iterations`` steps from ``q``, all
-        within the velocity limits over ``period`` measured from ``q``;
-        stops once every task is within tolerance. If the stance soles are
-        then still off by more than their tolerance, one more step projects
-        onto the contact constraints alone.
+        """At least one and at most ``max_iterations`` steps from ``start``
+        (default ``q``), all within the velocity limits over ``period`` measured
+        from ``q``; stops once every task is within tolerance. If the stance
+        soles are then still off by more than their tolerance, one more step
+        projects onto the contact constraints alone.
 
         Returns the configuration, its residuals and the number of steps.
         """
         if max_iterations < 1:
             raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
         anchor = np.asarray(q, dtype=float).copy()
-        kin = self.kinematics(anchor)
+        kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
         terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
             current = self._step(kin, terms, period, anchor)[0]
