@@ -54,7 +54,14 @@ _PLANAR = np.vstack([np.eye(2), np.zeros((4, 2))])  # a base translation in x, y
 
 @dataclass(frozen=True)
 class ExecutorConfig:
-    """control_period (s), fall_height (m), hand_damping (m^2) and the feedback gains."""
+    """control_period (s), fall_height (m), hand_damping (m^2) and the feedback gains.
+
+    ``zmp_filter_time`` (s): time constant of a first-order low-pass on the sole ZMP
+    the stabilizer regulates (0: none). Unfiltered, the ZMP integrator and the pelvis
+    shift rang at the control rate (250 Hz, a sign flip every 2 ms tick) after each
+    touchdown with the 55 kg table welded to the hands: hand forces +-100 N, ZMP
+    RMS 4.9 cm on a push; 5 ms brings them to +-20 N and 2.1 cm.
+    """
 
     control_period: float
     fall_height: float
@@ -62,6 +69,7 @@ class ExecutorConfig:
     stabilizer: StabilizerGains
     impedance: ImpedanceGains
     grasp: GraspConfig
+    zmp_filter_time: float = 0.0
 
     @classmethod
     def from_model_file(cls, model_file: ModelFile | str = "talos") -> ExecutorConfig:
@@ -73,6 +81,9 @@ class ExecutorConfig:
             StabilizerGains.from_model_file(f),
             ImpedanceGains.from_model_file(f),
             GraspConfig.from_model_file(f),
+            f.number("executor.zmp_filter_time", minimum=0.0)
+            if "zmp_filter_time" in f.table("executor")
+            else 0.0,
         )
 
 
@@ -138,6 +149,7 @@ class BalanceExecutor:
         self._sole_frame = {s: robot.frame_ids[f"{s}_sole"] for s in SIDES}
         self._hand_frame = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
         self._cached: tuple[FloatArray, _CorrectionMaps] | None = None
+        self._zmp_filtered: FloatArray | None = None
 
     # -- state ----------------------------------------------------------------
     def reset(self, q: FloatArray | None = None) -> None:
@@ -149,6 +161,7 @@ class BalanceExecutor:
             mujoco.mj_forward(self.scene.model, self.data)
         self.grasp.reset(self.data)
         self.stabilizer.reset()
+        self._zmp_filtered = None
         for hand in self.impedance.values():
             hand.reset()
 
@@ -161,6 +174,19 @@ class BalanceExecutor:
         return bool(
             self.data.qpos[2] < self.config.fall_height or self.sensors.bodies_on_floor(self.data)
         )
+
+    def _filter_zmp(self, zmp: FloatArray) -> FloatArray:
+        """The low-passed sole ZMP (``zmp_filter_time``); restarts after a NaN (no contact)."""
+        tau = self.config.zmp_filter_time
+        if tau <= 0.0 or not np.all(np.isfinite(zmp)):
+            self._zmp_filtered = None
+            return zmp
+        if self._zmp_filtered is None:
+            self._zmp_filtered = np.array(zmp, dtype=float)
+        else:
+            dt = self.config.control_period
+            self._zmp_filtered = self._zmp_filtered + dt / (tau + dt) * (zmp - self._zmp_filtered)
+        return self._zmp_filtered.copy()
 
     # -- the tick -------------------------------------------------------------
     def _maps(self, q_target: FloatArray) -> _CorrectionMaps:
@@ -214,7 +240,7 @@ class BalanceExecutor:
         com, com_velocity = self.sensors.com(d)
         wrenches = {s: self.sensors.hand_wrench(d, s) for s in SIDES}
         out = self.stabilizer.step(dt, com, com_velocity, com_ref, com_velocity_ref, zmp_ref,
-                                   zmp.zmp)  # fmt: skip
+                                   self._filter_zmp(zmp.zmp))  # fmt: skip
         q_target = np.asarray(q_target, dtype=float)
         maps = self._maps(q_target)
         shift = maps.shift_per_com @ (out.com_target - maps.com)
