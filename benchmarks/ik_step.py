@@ -100,10 +100,10 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         ]
         for _ in range(repeat):
             for q, targets in pairs:
-                ik._last_kinematics = None
+                ik._kinematics_cache.clear()
                 t0 = time.perf_counter()
                 ik.step(q, targets, period)
-                ik._last_kinematics = None  # time a real evaluation, not the reuse
+                ik._kinematics_cache.clear()  # time a real evaluation, not the reuse
                 t1 = time.perf_counter()
                 kin = ik.kinematics(q)
                 t2 = time.perf_counter()

@@ -321,3 +321,21 @@ def test_one_step_then_projection_meets_the_stance_tolerance(ik, cases):
     assert ik.residuals(ik.kinematics(after_one), targets).stance > 1e-6
     _, residuals, steps = ik.solve(q, targets, period=0.05, max_iterations=1)
     assert steps == 1 and residuals.stance < 1e-6
+
+
+def test_targets_along_matches_targets_at(cases):
+    """The horizon's targets, built in one pass, are those of :func:`targets_at`."""
+    from wbmpc.ik_horizon import targets_along, targets_at
+
+    for case in cases.values():
+        times = np.linspace(0.0, 2.0, 41)
+        along = targets_along(case.plan, case.torso, times, case.grasp, case.obj)
+        for t, got in zip(times, along, strict=True):
+            want = targets_at(case.plan, case.torso, float(t), case.grasp, case.obj)
+            for name in ("left_sole", "right_sole", "left_hand", "right_hand", "com"):
+                a, b = getattr(got, name), getattr(want, name)
+                assert (a is None) == (b is None) and (a is None or np.allclose(a, b, atol=1e-12))
+            assert got.left_contact == want.left_contact
+            assert got.right_contact == want.right_contact
+            assert got.torso_yaw == pytest.approx(want.torso_yaw, abs=1e-12)
+            assert got.placement("left_sole").isApprox(want.placement("left_sole"), 1e-12)

@@ -15,7 +15,7 @@ polygon: a segment between two foot centres lies in the hull of both feet.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Literal
 
 import numpy as np
@@ -219,14 +219,13 @@ class FootstepPlan:
         left, right = self.initial_left, self.initial_right
 
         def both() -> ConvexPolygon:
-            corners = np.vstack([foot.polygon(left).vertices, foot.polygon(right).vertices])
-            return ConvexPolygon.hull(corners)
+            return _double_support(foot, left, right)
 
         starts, polygons = [-np.inf], [both()]
         for step in self.steps:
             support = right if step.side == "left" else left
             starts.append(step.lift_time)
-            polygons.append(foot.polygon(support))
+            polygons.append(_single_support(foot, support))
             if step.side == "left":
                 left = step.pose
             else:
@@ -245,6 +244,21 @@ class FootstepPlan:
         starts, polygons = self._phases
         index = np.searchsorted(starts, np.asarray(times, dtype=float), side="right") - 1
         return [polygons[i] for i in index]
+
+
+# Support polygons are values of (foot, poses): cached, since every replanning cycle
+# rebuilds a plan over mostly the same footsteps (a hull costs about a millisecond).
+@lru_cache(maxsize=256)
+def _single_support(foot: FootGeometry, pose: Pose2D) -> ConvexPolygon:
+    return foot.polygon(pose)
+
+
+@lru_cache(maxsize=256)
+def _double_support(foot: FootGeometry, left: Pose2D, right: Pose2D) -> ConvexPolygon:
+    corners = np.vstack(
+        [_single_support(foot, left).vertices, _single_support(foot, right).vertices]
+    )
+    return ConvexPolygon.hull(corners)
 
 
 def pad_halfplanes(

@@ -157,6 +157,47 @@ def targets_at(
     )
 
 
+def _planar_poses(xy_yaw: FloatArray, heights: FloatArray) -> FloatArray:
+    """(n, 4, 4) world poses ``Rz(yaw)`` at ``(x, y, height)`` from (n, 3) and (n,)."""
+    n = len(xy_yaw)
+    out = np.zeros((n, 4, 4))
+    c, s = np.cos(xy_yaw[:, 2]), np.sin(xy_yaw[:, 2])
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = c, -s, s, c
+    out[:, 2, 2] = out[:, 3, 3] = 1.0
+    out[:, 0, 3], out[:, 1, 3], out[:, 2, 3] = xy_yaw[:, 0], xy_yaw[:, 1], heights
+    return out
+
+
+def targets_along(
+    plan: FootstepPlan,
+    torso: TorsoReference,
+    times: FloatArray,
+    grasp: GraspOffsets | None = None,
+    obj: ObjectTrajectory | None = None,
+) -> list[IKTargets]:
+    """:func:`targets_at` at each of ``times``, built and checked in one pass."""
+    if (grasp is None) != (obj is None):
+        raise InvalidProblemError("grasp", "a grasp needs an object trajectory and vice versa")
+    times = np.asarray(times, dtype=float)
+    feet = [plan.feet_at(float(t)) for t in times]
+    soles = {}
+    for side in ("left", "right"):
+        poses = np.array([getattr(f, side).as_array() for f in feet])
+        heights = np.array([getattr(f, f"{side}_height") for f in feet])
+        soles[side] = _planar_poses(poses, heights)
+    contacts = np.array([(f.left_contact, f.right_contact) for f in feet])
+    com = np.column_stack([np.interp(times, torso.times, torso.com[:, i]) for i in range(3)])
+    yaw = np.interp(times, torso.times, torso.yaw)
+    hands: tuple[FloatArray | None, FloatArray | None] = (None, None)
+    if grasp is not None:
+        planar = np.column_stack([np.interp(times, obj.times, obj.poses[:, i]) for i in range(3)])
+        frames = _planar_poses(planar, np.full(times.size, obj.height))
+        hands = (frames @ grasp.left, frames @ grasp.right)
+    return IKTargets.sequence(
+        soles["left"], soles["right"], contacts[:, 0], contacts[:, 1], com, yaw, *hands
+    )
+
+
 def resolved_rate_targets(
     ik: WholeBodyIK, q: FloatArray, hand_twists: FloatArray, period: float
 ) -> IKTargets:
@@ -297,11 +338,11 @@ def solve_horizon(
     times = start_time + period * np.arange(count)
     q = np.array(q0, dtype=float)
     configurations = [q]
-    residuals = [ik.residuals(ik.kinematics(q), targets_at(plan, torso, times[0], grasp, obj))]
+    every = targets_along(plan, torso, times, grasp, obj)
+    residuals = [ik.residuals(ik.kinematics(q), every[0])]
     iterations = [0]
     guesses = _warm_samples(warm_start, times)
-    for t, guess in zip(times[1:], guesses[1:], strict=True):
-        targets = targets_at(plan, torso, float(t), grasp, obj)
+    for targets, guess in zip(every[1:], guesses[1:], strict=True):
         if guess is not None and ik.within_bounds(guess, q, period):
             residual = ik.residuals(ik.kinematics(guess), targets)
             if residual.within(settings, REUSE_FRACTION):

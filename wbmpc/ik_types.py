@@ -70,6 +70,21 @@ def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
     return array
 
 
+def check_pose_stack(stack: FloatArray, name: str) -> FloatArray:
+    """:func:`_as_pose` for (n, 4, 4) poses at once (same checks, one pass)."""
+    array = np.asarray(stack, dtype=float)
+    if array.ndim != 3 or array.shape[1:] != (4, 4):
+        raise InvalidProblemError(name, f"expected (n, 4, 4) poses, got shape {array.shape}")
+    if not math.isfinite(float(array.sum())):
+        raise InvalidProblemError(name, "pose is not finite")
+    rotation = array[:, :3, :3]
+    gram = np.abs(np.einsum("kji,kjl->kil", rotation, rotation) - _IDENTITY3).max(initial=0.0)
+    bottom_ok = np.array_equal(array[:, 3], np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(array), 4)))
+    if gram > 1e-6 or np.any(np.linalg.det(rotation) < 0.0) or not bottom_ok:
+        raise InvalidProblemError(name, "not a rigid transform (rotation block not in SO(3))")
+    return array
+
+
 @dataclass(frozen=True)
 class IKTargets:
     """What one IK step aims at; poses are 4x4 world transforms (m).
@@ -109,6 +124,56 @@ class IKTargets:
             if getattr(self, name) is not None
         }
         object.__setattr__(self, "_placements", placements)
+
+    @classmethod
+    def sequence(
+        cls,
+        left_sole: FloatArray,
+        right_sole: FloatArray,
+        left_contact: FloatArray,
+        right_contact: FloatArray,
+        com: FloatArray | None,
+        torso_yaw: FloatArray,
+        left_hand: FloatArray | None = None,
+        right_hand: FloatArray | None = None,
+    ) -> list[IKTargets]:
+        """One target per row of stacked values ((n, 4, 4) poses, (n,) contacts and yaw,
+        (n, 3) CoM), checked as :meth:`__post_init__` checks one, in one pass."""
+        poses = {"left_sole": left_sole, "right_sole": right_sole}
+        poses |= {"left_hand": left_hand, "right_hand": right_hand}
+        poses = {k: check_pose_stack(v, k) for k, v in poses.items() if v is not None}
+        n = len(poses["left_sole"])
+        contacts = np.column_stack([left_contact, right_contact]).astype(bool)
+        yaw = np.asarray(torso_yaw, dtype=float)
+        if any(len(v) != n for v in poses.values()) or contacts.shape != (n, 2):
+            raise InvalidProblemError("targets", f"expected {n} rows of every value")
+        if com is not None:
+            com = np.asarray(com, dtype=float)
+            if com.shape != (n, 3) or not np.all(np.isfinite(com)):
+                raise InvalidProblemError("com", f"expected finite ({n}, 3), got {com.shape}")
+        if yaw.shape != (n,) or not np.all(np.isfinite(yaw)):
+            raise InvalidProblemError("torso_yaw", f"expected finite ({n},)")
+        if not np.all(contacts.any(axis=1)):
+            raise InvalidProblemError("contact", "at least one sole must support the robot")
+        out = []
+        for k in range(n):
+            target = cls.__new__(cls)  # values checked above: skip the per-target checks
+            rows = {name: stack[k] for name, stack in poses.items()}
+            values = {
+                "left_sole": rows["left_sole"],
+                "right_sole": rows["right_sole"],
+                "left_contact": bool(contacts[k, 0]),
+                "right_contact": bool(contacts[k, 1]),
+                "com": None if com is None else com[k],
+                "torso_yaw": float(yaw[k]),
+                "left_hand": rows.get("left_hand"),
+                "right_hand": rows.get("right_hand"),
+                "_placements": {name: pin.SE3(row) for name, row in rows.items()},
+            }
+            for name, value in values.items():
+                object.__setattr__(target, name, value)
+            out.append(target)
+        return out
 
     def placement(self, name: str) -> pin.SE3:
         """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""

@@ -76,6 +76,9 @@ class IKStep:
     problem: qpsolvers.Problem = field(repr=False)
 
 
+KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB each
+
+
 def _norm(v: FloatArray) -> float:
     return math.sqrt(float(v @ v))
 
@@ -122,20 +125,23 @@ class WholeBodyIK:
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
         self._sqrt_cache: dict[int, tuple] = {}
         self._backend = make_backend(solver)
-        self._last_kinematics: Kinematics | None = None
+        self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._frozen_v = np.array([robot.joint_v_index(j) for j in frozen_joints], dtype=int)
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
         """Forward kinematics, frame Jacobians (LOCAL) and CoM Jacobian at ``q``.
 
-        The last result is reused when ``q`` is unchanged (a horizon's sample
-        starts where the previous one ended).
+        Results are cached by the exact bytes of ``q`` (the last ``KINEMATICS_CACHE``
+        configurations): a sample starts where the previous one ended, and a warm-started
+        horizon revisits the previous plan's samples.
         """
         q = np.asarray(q, dtype=float)
-        last = self._last_kinematics
-        if last is not None and q.shape == last.q.shape and np.array_equal(q, last.q):
-            return last
+        key = q.tobytes()
+        cache = self._kinematics_cache
+        cached = cache.get(key)
+        if cached is not None and q.shape == cached.q.shape:
+            return cached
         if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
             raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
         model, data = self.robot.model, self.data
@@ -147,27 +153,40 @@ class WholeBodyIK:
         for role, fid in self.robot.frame_ids.items():
             placements[role] = pin.SE3(data.oMf[fid])
             jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # a new array
-        self._last_kinematics = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
-        return self._last_kinematics
+        if len(cache) >= KINEMATICS_CACHE:
+            del cache[next(iter(cache))]  # oldest first (dicts keep insertion order)
+        cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        return cache[key]
 
     @staticmethod
-    def pose_task(kin: Kinematics, role: str, target: pin.SE3) -> tuple[FloatArray, FloatArray]:
-        """``e = log6(T_t^-1 T)`` (6,) and ``J = Jlog6 J_local`` (6, nv)."""
+    def pose_task(
+        kin: Kinematics, role: str, target: pin.SE3, jacobian: bool = True
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """``e = log6(T_t^-1 T)`` (6,) and ``J = Jlog6 J_local`` (6, nv) (or None)."""
         relative = target.actInv(kin.placements[role])
-        return pin.log6(relative).vector, pin.Jlog6(relative) @ kin.jacobians[role]
+        error = pin.log6(relative).vector
+        return error, (pin.Jlog6(relative) @ kin.jacobians[role]) if jacobian else None
 
     @staticmethod
-    def torso_task(kin: Kinematics, yaw: float) -> tuple[FloatArray, FloatArray]:
-        """``e = log3(Rz(yaw)^T R_torso)`` (3,) and its Jacobian (3, nv)."""
+    def torso_task(
+        kin: Kinematics, yaw: float, jacobian: bool = True
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """``e = log3(Rz(yaw)^T R_torso)`` (3,) and its Jacobian (3, nv) (or None)."""
         relative = yaw_rotation(yaw).T @ kin.placements["torso"].rotation
-        return pin.log3(relative), pin.Jlog3(relative) @ kin.jacobians["torso"][3:]
+        error = pin.log3(relative)
+        return error, (pin.Jlog3(relative) @ kin.jacobians["torso"][3:]) if jacobian else None
 
-    def terms(self, kin: Kinematics, targets: IKTargets) -> tuple[list[TaskTerm], list[TaskTerm]]:
-        """(hard equality terms, soft cost terms) for ``targets`` at ``kin``."""
+    def terms(
+        self, kin: Kinematics, targets: IKTargets, jacobians: bool = True
+    ) -> tuple[list[TaskTerm], list[TaskTerm]]:
+        """(hard equality terms, soft cost terms) for ``targets`` at ``kin``; without
+        ``jacobians`` only the errors (for residuals)."""
         s = self.settings
         hard, soft = [], []
         for side in ("left", "right"):
-            error, jac = self.pose_task(kin, f"{side}_sole", targets.placement(f"{side}_sole"))
+            error, jac = self.pose_task(
+                kin, f"{side}_sole", targets.placement(f"{side}_sole"), jacobians
+            )
             if getattr(targets, f"{side}_contact"):
                 hard.append(TaskTerm(f"{side}_sole", error, jac))
             else:
@@ -176,13 +195,15 @@ class WholeBodyIK:
                 )
             hand = getattr(targets, f"{side}_hand")
             if hand is not None:
-                error, jac = self.pose_task(kin, f"{side}_hand", targets.placement(f"{side}_hand"))
+                error, jac = self.pose_task(
+                    kin, f"{side}_hand", targets.placement(f"{side}_hand"), jacobians
+                )
                 soft.append(TaskTerm(f"{side}_hand", error, jac, self._hand_weights, s.hand_gain))
         if targets.com is not None:
             soft.append(
                 TaskTerm("com", kin.com - targets.com, kin.com_jacobian, s.com_weight, s.com_gain)
             )
-        error, jac = self.torso_task(kin, targets.torso_yaw)
+        error, jac = self.torso_task(kin, targets.torso_yaw, jacobians)
         soft.append(
             TaskTerm("torso", error, jac, s.torso_orientation_weight, s.torso_orientation_gain)
         )
@@ -196,7 +217,7 @@ class WholeBodyIK:
 
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
         """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`)."""
-        return self._residuals(*self.terms(kin, targets))
+        return self._residuals(*self.terms(kin, targets, jacobians=False))
 
     @staticmethod
     def _residuals(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
