@@ -195,36 +195,31 @@ def test_horizon_is_valid_and_within_tolerances(ik, cases, name):
     _compare_with_golden(name, solution.trajectory.q, ik.solver)
 
 
-def test_a_warm_start_keeps_the_samples_that_still_fit(robot, cases):
-    """Seeded with its own solution the horizon takes no IK step; a seed shifted by one
-    sample (the next cycle's) is kept where it fits, and is checked like any other."""
+def test_a_warm_start_keeps_the_samples_of_unchanged_targets(robot, cases):
+    """Seeded with its own solution the horizon takes no IK step; a horizon one sample
+    later (the next cycle's) keeps the seed's samples and solves only past its end;
+    changed targets are solved again, and checked like any other."""
     ik = WholeBodyIK(robot)
     case = cases["grasped_push"]
     args = (ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj)
     cold = solve_horizon(*args, duration=1.0)
-    again = solve_horizon(*args, duration=1.0, warm_start=cold.trajectory)
+    again = solve_horizon(*args, duration=1.0, warm_start=cold)
     assert again.report.valid and not again.iterations.any()
     assert np.array_equal(again.trajectory.q, cold.trajectory.q)
     period = cold.trajectory.period
+    q1 = cold.trajectory.q[1]
     later = solve_horizon(
-        ik,
-        cold.trajectory.q[1],
-        case.plan,
-        case.torso,
-        period,
-        case.grasp,
-        case.obj,
-        duration=1.0,
-        warm_start=cold.trajectory,
+        ik, q1, case.plan, case.torso, period, case.grasp, case.obj, 1.0, warm_start=cold
     )
     assert later.report.valid, later.report.reasons
-    assert later.iterations[-1] > 0  # past the seed's end: solved
-    assert (later.iterations == 0).sum() >= 10
+    assert not later.iterations[:-1].any() and later.iterations[-1] > 0
+    assert np.array_equal(later.trajectory.q[:-1], cold.trajectory.q[1:])
     moved = type(case.obj)(
         case.obj.times, case.obj.poses + np.array([0.6, 0.0, 0.0]), case.obj.height
     )
-    seeded = solve_horizon(*args[:-1], moved, duration=0.5, warm_start=cold.trajectory)
-    assert not seeded.report.valid  # a seed never hides a violated task
+    seeded = solve_horizon(*args[:-1], moved, duration=0.5, warm_start=cold)
+    assert seeded.iterations[1:].all()  # every changed target is solved again
+    assert not seeded.report.valid  # and a seed never hides a violated task
 
 
 def test_unreachable_plan_is_rejected_with_reasons(robot, cases):

@@ -294,6 +294,7 @@ class HorizonSolution:
     residuals: ResidualTrace
     iterations: FloatArray
     report: ValidationReport
+    targets: tuple[IKTargets, ...] = ()  # per sample; what a warm start compares against
 
     def require_valid(self) -> HorizonSolution:
         """``self`` if valid, else raise :class:`InvalidTrajectoryError`."""
@@ -312,7 +313,7 @@ def solve_horizon(
     obj: ObjectTrajectory | None = None,
     duration: float | None = None,
     period: float | None = None,
-    warm_start: JointTrajectory | None = None,
+    warm_start: HorizonSolution | None = None,
 ) -> HorizonSolution:
     """Joint trajectory from ``q0`` at ``start_time`` over ``duration`` (s).
 
@@ -320,12 +321,16 @@ def solve_horizon(
     result is validated (:func:`validate`) but returned even when invalid:
     call :meth:`HorizonSolution.require_valid` to reject it.
 
-    ``warm_start`` (the previous valid plan, on the same time grid) seeds the
-    samples it covers: its ``q_w(t_k)`` is kept as is (0 IK steps) when a step
-    from ``q_{k-1}`` may reach it (:meth:`WholeBodyIK.within_bounds`) and its
-    residuals for the new targets are within ``REUSE_FRACTION`` of the
-    tolerances; otherwise the IK steps start from it (or from ``q_{k-1}`` when
-    it is out of reach). Validation is the same either way.
+    ``warm_start`` is the previous plan's solution (same time grid). Each IK sample
+    is a function of the previous sample and of its targets, so while the new
+    horizon starts on the old one's samples and its targets are those of the old
+    plan (within ``SAME_TARGETS`` m / rad), the old samples are the answer and are
+    kept as they are (0 IK steps): the same trajectory, with none of the seams a
+    looser reuse would put into its accelerations (hence the multi-body ZMP). From
+    the first changed target on, every sample is solved (at least one step), starting
+    from the old sample when a step from ``q_{k-1}`` may reach it
+    (:meth:`WholeBodyIK.within_bounds`), else from ``q_{k-1}``. Validation is the
+    same either way.
     """
     settings = ik.settings
     duration = settings.horizon_duration if duration is None else duration
@@ -341,16 +346,18 @@ def solve_horizon(
     every = targets_along(plan, torso, times, grasp, obj)
     residuals = [ik.residuals(ik.kinematics(q), every[0])]
     iterations = [0]
-    guesses = _warm_samples(warm_start, times)
-    for targets, guess in zip(every[1:], guesses[1:], strict=True):
-        if guess is not None and ik.within_bounds(guess, q, period):
-            residual = ik.residuals(ik.kinematics(guess), targets)
-            if residual.within(settings, REUSE_FRACTION):
-                q, steps = guess, 0
-            else:
-                q, residual, steps = ik.solve(
-                    q, targets, period, settings.iterations_per_sample, start=guess
-                )
+    old = _warm_samples(warm_start, times)
+    same = old[0] is not None and np.allclose(old[0][0], q, rtol=0.0, atol=1e-12)
+    for targets, previous in zip(every[1:], old[1:], strict=True):
+        guess, old_targets = previous if previous is not None else (None, None)
+        same = same and guess is not None and targets.close_to(old_targets, SAME_TARGETS)
+        if same:
+            q, steps = guess, 0
+            residual = ik.residuals(ik.kinematics(q), targets)
+        elif guess is not None and ik.within_bounds(guess, q, period):
+            q, residual, steps = ik.solve(
+                q, targets, period, settings.iterations_per_sample, start=guess
+            )
         else:
             q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)
         configurations.append(q)
@@ -358,23 +365,32 @@ def solve_horizon(
         iterations.append(steps)
     trajectory = JointTrajectory(times, np.array(configurations))
     trace = ResidualTrace.stack(residuals)
-    return HorizonSolution(trajectory, trace, np.array(iterations), validate(ik, trajectory, trace))
+    report = validate(ik, trajectory, trace)
+    return HorizonSolution(trajectory, trace, np.array(iterations), report, tuple(every))
 
 
-# A warm-start sample is kept only with this much headroom on every tolerance, so that
-# reused samples do not drift to the edge of validity over successive plans.
-REUSE_FRACTION = 0.5
+# Targets closer than this (m; rad; rotation-matrix entries) to the warm start's count as
+# unchanged: a kept sample is then about 1e-6 m from what a new solve would give, which
+# second differences at T = 50 ms turn into ~0.03 mm of multi-body ZMP.
+SAME_TARGETS = 1e-6
 
 
-def _warm_samples(warm: JointTrajectory | None, times: FloatArray) -> list[FloatArray | None]:
-    """``warm.q`` at each of ``times`` where both grids coincide (to 1 us), else None."""
-    if warm is None or warm.times.size < 2:
+def _warm_samples(
+    warm: HorizonSolution | None, times: FloatArray
+) -> list[tuple[FloatArray, IKTargets] | None]:
+    """``(q, targets)`` of ``warm`` at each of ``times`` where both grids coincide
+    (to 1 us), else None."""
+    if warm is None or warm.trajectory.times.size < 2 or len(warm.targets) == 0:
         return [None] * times.size
-    index = np.rint((times - warm.times[0]) / warm.period).astype(int)
-    inside = (index >= 0) & (index < warm.times.size)
-    clipped = np.clip(index, 0, warm.times.size - 1)
-    aligned = inside & (np.abs(warm.times[clipped] - times) < 1e-6)
-    return [warm.q[i].copy() if ok else None for i, ok in zip(clipped, aligned, strict=True)]
+    old = warm.trajectory
+    index = np.rint((times - old.times[0]) / old.period).astype(int)
+    inside = (index >= 0) & (index < old.times.size)
+    clipped = np.clip(index, 0, old.times.size - 1)
+    aligned = inside & (np.abs(old.times[clipped] - times) < 1e-6)
+    return [
+        (old.q[i].copy(), warm.targets[i]) if ok else None
+        for i, ok in zip(clipped, aligned, strict=True)
+    ]
 
 
 def validate(

@@ -175,6 +175,21 @@ class IKTargets:
             out.append(target)
         return out
 
+    def close_to(self, other: IKTargets, tolerance: float) -> bool:
+        """Same contacts and every target within ``tolerance`` (m and rotation-matrix
+        entries; rad for the yaw) of ``other``'s."""
+        if (self.left_contact, self.right_contact) != (other.left_contact, other.right_contact):
+            return False
+        if abs(self.torso_yaw - other.torso_yaw) > tolerance:
+            return False
+        for name in ("left_sole", "right_sole", "left_hand", "right_hand", "com"):
+            a, b = getattr(self, name), getattr(other, name)
+            if (a is None) != (b is None):
+                return False
+            if a is not None and np.max(np.abs(a - b)) > tolerance:
+                return False
+        return True
+
     def placement(self, name: str) -> pin.SE3:
         """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""
         return self._placements[name]

@@ -30,6 +30,7 @@ from wbmpc.ik_horizon import (
     HorizonSolution,
     JointTrajectory,
     ObjectTrajectory,
+    ResidualTrace,
     TorsoReference,
     solve_horizon,
 )
@@ -54,6 +55,7 @@ class PlanState:
     trajectory: JointTrajectory
     torso: TorsoHorizonSolution
     grasp: GraspOffsets | None
+    solution: HorizonSolution | None = None  # of ``trajectory``: seeds the next horizon
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,9 @@ class ReplanReport:
     # max |zmp_mb - zmp_pm,0| per round (m): whole-body ZMP against the ZMP the
     # torso layer planned in the first round, before and after each correction
     zmp_errors: tuple[float, ...] = field(default=())
+    # the new horizon's task residuals per sample (accepted or not), for joint-space reports
+    residuals: ResidualTrace | None = field(default=None, repr=False)
+    trajectory: JointTrajectory | None = field(default=None, repr=False)
 
 
 class Planner:
@@ -139,7 +144,7 @@ class Planner:
         torso = self._solve_torso(plan, t0, state0, np.zeros(2))
         solution, _ = self._solve_joints(plan, t0, q, torso, grasp)
         solution.require_valid()
-        return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp)
+        return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp, solution)
 
     # -- one cycle -----------------------------------------------------------
     def step(
@@ -167,8 +172,8 @@ class Planner:
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
-        # the IK (kept where they still meet the new targets, see solve_horizon).
-        solution, errors = self._solve_joints(plan, start, q0, torso, grasp, warm=state.trajectory)
+        # the IK (kept while the targets are unchanged, see solve_horizon).
+        solution, errors = self._solve_joints(plan, start, q0, torso, grasp, warm=state.solution)
         ik_ms = (clock.perf_counter() - after_torso) * 1e3
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
@@ -178,7 +183,7 @@ class Planner:
             )
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
-                plan, start, q0, torso, grasp, errors, warm=solution.trajectory
+                plan, start, q0, torso, grasp, errors, warm=solution
             )
             torso_ms += (t2 - t1) * 1e3
             ik_ms += (clock.perf_counter() - t2) * 1e3
@@ -198,10 +203,13 @@ class Planner:
             (clock.perf_counter() - begin) * 1e3,
             steps,
             tuple(errors["tracking"]),
+            solution.residuals,
+            solution.trajectory,
         )
         if not accepted:
             return state, report
-        return PlanState(start, teleop, plan, solution.trajectory, torso, grasp), report
+        state = PlanState(start, teleop, plan, solution.trajectory, torso, grasp, solution)
+        return state, report
 
     # -- layers ------------------------------------------------------------------
     def _object_frame(self, plan: ObjectPlan, t: float) -> np.ndarray:
