@@ -22,6 +22,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from wbmpc.command_sources import CommandSource, ScriptSource
 from wbmpc.commands import Mode
@@ -38,6 +39,7 @@ from wbmpc.force_model import (
     make_force_model,
     wrench_on_object,
 )
+from wbmpc.geometry import Pose2D
 from wbmpc.grasp import GraspState
 from wbmpc.object_layer import ObjectLayer
 from wbmpc.object_plan import ObjectPlan
@@ -52,6 +54,7 @@ from wbmpc.workspaces import ObjectLayerConstants
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
+SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
 
@@ -147,6 +150,7 @@ class LoopRecord:
     """What the loop accumulates for the summary (filled while it runs)."""
 
     margins: list[float] = field(default_factory=list)  # m, each tick with contact
+    sole_margins: list[float] = field(default_factory=list)  # m, each tick, loaded soles
     path_errors: list[float] = field(default_factory=list)  # m, grasped ticks
     replan_ms: list[float] = field(default_factory=list)
     rejected: Counter = field(default_factory=Counter)
@@ -265,6 +269,17 @@ class ClosedLoop:
         sample = WrenchSample(t, self.table_velocity(), force, torque, self.grasped())
         self.planner.force_model = self.planner.force_model.observe(sample)
 
+    def sole_margin(self, soles) -> float:
+        """Least distance (m) of a loaded sole's own CoP to the edge of that sole (> 0
+        inside; the tipping margin). Soles under ``SOLE_LOADED`` N are skipped: their CoP
+        is noise while they land or lift. NaN when none is loaded."""
+        foot, margin = self.constants.foot, np.inf
+        for sole in soles:
+            if sole.normal_force >= SOLE_LOADED:
+                x, y = sole.zmp_local
+                margin = min(margin, foot.front - x, x + foot.back, foot.half_width - abs(y))
+        return float(margin) if np.isfinite(margin) else float("nan")
+
     @staticmethod
     def commanded_velocity(constants: ObjectLayerConstants, command) -> np.ndarray:
         """The velocity the command's axes ask for (m/s, rad/s); zero with none or stop."""
@@ -275,6 +290,38 @@ class ClosedLoop:
             return np.asarray(command.axes) * lim.max_hand_speed
         scale = np.array([lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed])
         return np.asarray(command.axes) * scale
+
+
+def feet_drift(executor: BalanceExecutor, planned: dict) -> Pose2D:
+    """Where the plan's world lies in the simulation: ``D`` with ``real = D * planned`` for
+    the loaded soles (normal-force weighted; identity when neither is loaded).
+
+    The soles land a few millimetres off the plan at every step (2-8 cm after a 1 m
+    walk and a turn); the sole ZMP is measured in the planned sole frames while the CoM
+    is measured in the world, so without this the stabilizer read the drift as a CoM
+    error, its offset ran into the clip while turning and the robot fell.
+    """
+    weights, drifts = [], []
+    for side in SIDES:
+        sole = executor.sensors.sole(executor.data, side)
+        if sole.normal_force >= SOLE_LOADED:
+            weights.append(sole.normal_force)
+            drifts.append(sole.pose.compose(planned[side].inverse()).as_array())
+    if not weights:
+        return Pose2D(0.0, 0.0, 0.0)
+    return Pose2D.from_array(np.average(np.array(drifts), axis=0, weights=weights))
+
+
+def drifted_configuration(q: np.ndarray, drift: Pose2D) -> np.ndarray:
+    """Pinocchio ``q`` with its floating base (xyz, quaternion xyzw) moved by ``drift``."""
+    out = q.copy()
+    c, s = np.cos(drift.yaw), np.sin(drift.yaw)
+    out[0], out[1] = drift.x + c * q[0] - s * q[1], drift.y + s * q[0] + c * q[1]
+    half = drift.yaw / 2.0
+    turn = pin.Quaternion(np.cos(half), 0.0, 0.0, np.sin(half))  # w, x, y, z
+    base = pin.Quaternion(q[6], q[3], q[4], q[5])
+    out[3:7] = (turn * base).coeffs()  # x, y, z, w
+    return out
 
 
 def interpolate_torso(torso: TorsoHorizonSolution, t: float) -> tuple[np.ndarray, ...]:

@@ -24,17 +24,20 @@ from wbmpc.closed_loop import (
     SETTLE_TIME,
     ClosedLoop,
     RunSettings,
+    drifted_configuration,
+    feet_drift,
     interpolate_torso,
 )
 from wbmpc.command_sources import CommandSource, ScriptSource
 from wbmpc.footsteps import SIDES
-from wbmpc.geometry import wrap_angle
+from wbmpc.geometry import Pose2D, rotation_2d, wrap_angle
 from wbmpc.progress import RunProgress
 from wbmpc.scenario import Scenario
 from wbmpc.trace import TraceWriter, run_schema
 from wbmpc.video import VideoWriter
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
+DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
 def run_closed_loop(
@@ -102,6 +105,7 @@ class _Runner:
         self.last_plan = None
         self.command = None
         self.solve_ms = (math.nan, math.nan, math.nan)
+        self.drift = Pose2D(0.0, 0.0, 0.0)
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -180,9 +184,14 @@ class _Runner:
     def _tick(self, state, t: float, hand_plan) -> bool:
         loop, ex = self.loop, self.loop.executor
         plan = state.plan
-        q = state.trajectory.at(loop.robot.model, t)
         com, velocity, zmp_plan = interpolate_torso(state.torso, t)
         feet = plan.feet_at(t)
+        planned = {"left": feet.left, "right": feet.right}
+        if self.ticks % DRIFT_TICKS == 0:
+            self.drift = feet_drift(ex, planned)
+        d = self.drift  # the plan moved to where the feet really are
+        q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)
+        rotation = rotation_2d(d.yaw)
         hands = None
         grasped = loop.grasped()
         if hand_plan is not None and grasped:
@@ -192,20 +201,31 @@ class _Runner:
                 for i, s in enumerate(SIDES)
             }
         before = dict(ex.grasp.state)
-        record = ex.tick(q, com, velocity, zmp_plan, {"left": feet.left, "right": feet.right},
-                         hands)  # fmt: skip
+        record = ex.tick(
+            q,
+            d.transform_points(com)[0],
+            rotation @ velocity,
+            d.transform_points(zmp_plan)[0],
+            {side: d.compose(pose) for side, pose in planned.items()},
+            hands,
+        )
         loop._count_grasp(before, t, self.events)
         self.ticks += 1
-        zmp = record.zmp.zmp
+        zmp = record.zmp.zmp  # in the plan's world from here on
+        if np.all(np.isfinite(zmp)):
+            zmp = d.inverse().transform_points(zmp)[0]
         margin = math.nan
         if np.all(np.isfinite(zmp)):
             margin = -plan.support_polygon(t).signed_distance(zmp)
             loop.record.margins.append(margin)
             self.zmp_errors.append(float(np.linalg.norm(zmp - zmp_plan)))
+        sole = loop.sole_margin(record.zmp.soles.values())
+        if math.isfinite(sole):
+            loop.record.sole_margins.append(sole)
         if self.ticks % FORCE_SAMPLE_TICKS == 0:
             loop.observe_force(t)
         if self.ticks % self.settings.trace_ticks == 0:
-            self._sample(state, t, record, zmp_plan, margin, grasped)
+            self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
         if self.video is not None:
             self.video.maybe_frame(ex.data)
         loop.record.sim_time = float(ex.data.time)
@@ -222,7 +242,7 @@ class _Runner:
             return False
         return True
 
-    def _sample(self, state, t, record, zmp_plan, margin, grasped) -> None:
+    def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
         loop, plan = self.loop, state.plan
         if plan.grasp is not None and grasped:
             target = plan.object_pose(t).position
@@ -242,7 +262,7 @@ class _Runner:
             object_pose=loop.table_pose(),
             robot_pose=loop.robot_pose(),
             hand_force=np.array([record.hand_force[s] for s in SIDES]),
-            zmp=record.zmp.zmp,
+            zmp=zmp,
             zmp_planned=zmp_plan,
             support_margin=margin,
             solve_time_object=solve[0] / 1e3,
@@ -275,6 +295,7 @@ def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, se
         "real_time_factor": sim_time / wall_s if wall_s > 0 else math.nan,
         "zmp_min_margin_m": float(margins.min()) if margins.size else math.nan,
         "zmp_outside_ms": float(np.sum(margins < 0.0) * period * 1e3),
+        "sole_cop_min_margin_m": float(np.min(r.sole_margins)) if r.sole_margins else math.nan,
         "zmp_rms_error_m": float(np.sqrt(np.mean(zmp_err**2))) if zmp_err.size else math.nan,
         "object_displacement_m": float(np.linalg.norm(end[:2] - object_start[:2]))
         if has_object
@@ -286,6 +307,7 @@ def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, se
         else None,
         "robot_final_pose": [float(v) for v in loop.robot_pose()],
         "grasps": r.grasps,
+        "grasped_at_end": loop.grasped(),
         "missed_grasps": r.missed_grasps,
         "plans_rejected": int(sum(1 for e in runner.events if e[1] == "rejected")),
         "rejection_reasons": dict(r.rejected.most_common(10)),
