@@ -19,7 +19,8 @@ def _add_plan(subparsers) -> None:
         help="run a scenario's planning layers (object + torso, no physics)",
         description="Writes DIR/plan.json and DIR/footsteps.png. Exit status: 0 done, "
         "2 bad scenario (file, field and what was expected on stderr), 3 torso layer failed "
-        "(the plan is still written, with the error in plan.json).",
+        "(the plan is still written, with the error in plan.json), 4 with --ik: a plan was "
+        'rejected or the loop could not run (reasons in plan.json\'s "ik" section).',
     )
     p.add_argument("scenario", help="scenario TOML file (see docs/scenarios.md)")
     p.add_argument("--out", required=True, help="output directory")
@@ -28,6 +29,12 @@ def _add_plan(subparsers) -> None:
         choices=("lq", "qp", "none"),
         default="lq",
         help="torso layer tracking the plan: LQ preview, QP, or none (default lq)",
+    )
+    p.add_argument(
+        "--ik",
+        action="store_true",
+        help="also run the full replanning loop kinematically (object, torso QP, whole-body "
+        "IK every 150 ms) and add joint-space checks to plan.json (see wbmpc.plan_ik)",
     )
     p.set_defaults(func=_plan)
 
@@ -51,6 +58,14 @@ def _plan(args: argparse.Namespace) -> int:
             f"max support violation {t['max_support_violation'] * 1e3:+.1f} mm, "
             f"max torso-bound violation {t['max_torso_violation'] * 1e3:+.1f} mm"
         )
+    if args.ik:
+        from wbmpc.plan_ik import summary_line, write_ik_checks
+
+        ik = write_ik_checks(args.scenario, args.out, doc)["ik"]
+        line, ok = summary_line(ik)
+        print(line, file=sys.stdout if ok else sys.stderr)
+        if not ok:
+            return 4
     return 0
 
 
