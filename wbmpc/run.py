@@ -132,7 +132,7 @@ class _Runner:
         loop, planner = self.loop, self.loop.planner
         period = planner.command_period
         ticks = round(period / loop.executor.config.control_period)
-        for k in range(math.floor(duration / period + 1e-9)):
+        for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.loop.source.poll(now)
             self.command = sample.command

@@ -1,0 +1,79 @@
+"""Closed-loop runs in MuJoCo (``wbmpc run``): stand, walk and turn, push and pull the table.
+
+Each runs a shipped scenario for under a minute of simulated time through
+:func:`wbmpc.run.run_closed_loop` (planner every 150 ms, executor at 2 ms) and checks
+the summary and the trace. "ZMP inside the support polygon" is checked against the
+*planned* polygon (the one the torso layer constrains): at touchdown the measured
+ZMP may step a few millimetres over it for a few ticks while the plan has already
+switched support, so the checks are a worst case of -1 cm for at most 1 % of the run
+and a median margin of several centimetres.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from wbmpc.closed_loop import RunSettings
+from wbmpc.config import models_dir
+from wbmpc.geometry import wrap_angle
+from wbmpc.run import run_closed_loop
+from wbmpc.scenario import Scenario, run_scenario
+from wbmpc.trace import read_trace
+
+SCENARIOS = models_dir().parent / "problems" / "scenarios"
+
+
+def run(name: str, tmp_path, **settings) -> tuple[dict, object]:
+    summary = run_closed_loop(
+        SCENARIOS / f"{name}.toml", tmp_path / name, RunSettings(progress=False, **settings)
+    )
+    assert json.loads((tmp_path / name / "summary.json").read_text())["fell"] == summary["fell"]
+    assert (tmp_path / name / "traces.png").is_file()
+    return summary, read_trace(tmp_path / name / "trace")
+
+
+def check_zmp(summary: dict, trace, median_margin: float) -> None:
+    assert summary["zmp_min_margin_m"] > -0.01, summary["zmp_min_margin_m"]
+    assert summary["zmp_outside_ms"] <= 0.01 * summary["plan_time_s"] * 1e3
+    margin = trace["support_margin"]
+    assert np.nanmedian(margin) > median_margin
+
+
+def test_stands_still_for_5_s(tmp_path) -> None:
+    summary, _ = run("stand", tmp_path)
+    assert not summary["fell"]
+    assert 5.0 <= summary["plan_time_s"] < 5.2
+    assert np.hypot(*summary["robot_final_pose"][:2]) < 0.01  # m
+    assert abs(summary["robot_final_pose"][2]) < 0.01  # rad
+    assert summary["zmp_outside_ms"] == 0.0
+    assert summary["zmp_min_margin_m"] > 0.05  # m: the ZMP stays between the feet
+    assert summary["plans_rejected"] == 0
+
+
+def test_walks_1_m_forward_and_turns_90_degrees(tmp_path) -> None:
+    scenario = Scenario.load(SCENARIOS / "walk_forward_turn.toml")
+    plan = run_scenario(scenario).plan
+    goal = plan.robot_pose(scenario.duration)
+    assert goal.x == pytest.approx(1.0, abs=0.05) and goal.yaw == pytest.approx(np.pi / 2, 0.05)
+    summary, trace = run("walk_forward_turn", tmp_path)
+    assert not summary["fell"], summary["fall_reason"]
+    x, y, yaw = summary["robot_final_pose"]  # the base; p_R is between the soles
+    assert np.hypot(x - goal.x, y - goal.y) < 0.08
+    assert abs(wrap_angle(yaw - goal.yaw)) < 0.05
+    check_zmp(summary, trace, 0.02)
+    assert summary["plans_rejected"] == 0
+
+
+def test_grasps_pushes_pulls_back_and_releases_the_55_kg_table(tmp_path) -> None:
+    summary, trace = run("push_pull", tmp_path)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["grasps"] == 1 and not summary["grasped_at_end"]
+    pushed = trace["object_pose"][:, 0] - trace["object_pose"][0, 0]
+    assert np.nanmax(pushed) > 0.4  # m: the planned push is 0.46 m
+    assert summary["object_displacement_m"] < 0.02  # back where it started (plan: 5 mm)
+    assert abs(summary["object_rotation_rad"]) < 0.02
+    assert summary["object_path_rms_error_m"] < 0.02
+    check_zmp(summary, trace, 0.02)
