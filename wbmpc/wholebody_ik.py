@@ -147,8 +147,8 @@ class WholeBodyIK:
         model, data = self.robot.model, self.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        com = pin.centerOfMass(model, data, q, False).copy()
-        com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()
+        com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()  # sets data.com[0]
+        com = data.com[0].copy()
         placements, jacobians = {}, {}
         for role, fid in self.robot.frame_ids.items():
             placements[role] = pin.SE3(data.oMf[fid])
@@ -412,17 +412,16 @@ class WholeBodyIK:
         for iteration in range(1, max_iterations + 1):
             current = self._step(kin, terms, period, anchor)[0]
             kin = self.kinematics(current)
-            terms = self.terms(kin, targets)
-            residuals = self._residuals(*terms)
+            residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
             if iteration == max_iterations or residuals.within(self.settings):
                 break
+            terms = self.terms(kin, targets)
         if residuals.stance > self.settings.stance_foot_tolerance:
             # Soft tasks still moving the robot leave a second-order stance error
             # (|dq|^2): one projection onto the contact constraints removes it.
-            current = self._project(kin, terms[0], period, anchor)
+            current = self._project(kin, self.terms(kin, targets)[0], period, anchor)
             kin = self.kinematics(current)
-            terms = self.terms(kin, targets)
-            residuals = self._residuals(*terms)
+            residuals = self.residuals(kin, targets)
         return current, residuals, iteration
 
     def _project(
