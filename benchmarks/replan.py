@@ -7,7 +7,10 @@ Plays each shipped scenario (``problems/scenarios/*.toml``) one command period
 at a time through :class:`wbmpc.replan.Planner` and writes ``DIR/results.json``
 and ``DIR/results.md``. Times are wall-clock on one thread (BLAS pinned to 1).
 ``ik_step_ms`` is the IK time of a cycle divided by its IK steps (kinematics,
-tasks, QP, integration, residuals), median/p99 over cycles. The multi-body ZMP
+tasks, QP, integration, residuals), median/p99 over cycles; with the warm start most
+samples of a cycle take no step, so it also carries their residual checks and is no
+longer the cost of one step (``benchmarks/ik_step.py`` times that); ``ik_steps`` is
+the QP steps per cycle (40 samples cold take about 80). The multi-body ZMP
 error (max over the horizon of |zmp_mb - zmp_pm,0|, the whole-body ZMP against
 the torso layer's planned point-mass ZMP) is measured before and after one and
 two corrections on the first ``--correction-cycles`` cycles of each scenario,
@@ -73,6 +76,7 @@ def run(path: Path, duration: float | None, corrections: int, cycles: int | None
         "zmp_ms": [r.zmp_ms for r in reports],
         "total_ms": [r.total_ms for r in reports],
         "ik_step_ms": [r.ik_ms / max(r.ik_steps, 1) for r in reports],
+        "ik_steps": [r.ik_steps for r in reports],
         "zmp_errors": [list(r.zmp_errors) for r in reports],
     }
 
@@ -99,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         "machine": f"{platform.node()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
         "ik_step_ms_median": _stats(flat("ik_step_ms"))["median"],
         "ik_step_ms_p99": _stats(flat("ik_step_ms"))["p99"],
+        "ik_steps_per_cycle_median": _stats(flat("ik_steps"))["median"],
         "replan_ms_median": _stats(flat("total_ms"))["median"],
         "replan_ms_p99": _stats(flat("total_ms"))["p99"],
         "torso_ms_median": _stats(flat("torso_ms"))["median"],
@@ -122,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                         "zmp_ms",
                         "total_ms",
                         "ik_step_ms",
+                        "ik_steps",
                     )
                 },
             }
@@ -140,8 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         "replan median <= 30 ms, p99 <= 150 ms.",
         "",
         "| scenario | cycles | rejected | object ms | torso ms | IK ms | MB-ZMP ms "
-        "| replan ms (median) | replan ms (p99) | IK step ms |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| replan ms (median) | replan ms (p99) | IK step ms | IK steps |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, s in results["scenarios"].items():
         lines.append(
@@ -149,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{s['torso_ms']['median']:.1f} | {s['ik_ms']['median']:.1f} | "
             f"{s['zmp_ms']['median']:.1f} | {s['total_ms']['median']:.1f} | "
             f"{s['total_ms']['p99']:.1f} | "
-            f"{s['ik_step_ms']['median']:.3f} |"
+            f"{s['ik_step_ms']['median']:.3f} | {s['ik_steps']['median']:.0f} |"
         )
     lines += [
         "",
