@@ -334,3 +334,20 @@ def test_targets_along_matches_targets_at(cases):
             assert got.right_contact == want.right_contact
             assert got.torso_yaw == pytest.approx(want.torso_yaw, abs=1e-12)
             assert got.placement("left_sole").isApprox(want.placement("left_sole"), 1e-12)
+
+
+def test_residuals_from_errors_match_the_task_terms(robot, cases):
+    """``residuals`` (errors only, every sample) equals the norms of the QP's task terms."""
+    import dataclasses
+
+    from wbmpc.ik_horizon import targets_at
+
+    ik = WholeBodyIK(robot)
+    for case in cases.values():
+        for t in (0.0, 0.45, 0.9, 1.35):  # double support and swing phases
+            targets = targets_at(case.plan, case.torso, t, case.grasp, case.obj)
+            kin = ik.kinematics(_random_configuration(robot, seed=int(t * 100)))
+            fast, full = ik.residuals(kin, targets), ik._residuals(*ik.terms(kin, targets))
+            for f in dataclasses.fields(fast):
+                a, b = getattr(fast, f.name), getattr(full, f.name)
+                assert (np.isnan(a) and np.isnan(b)) or a == pytest.approx(b, rel=1e-12, abs=1e-15)

@@ -258,3 +258,40 @@ class TaskTerm:
         if self.jacobian is not None:
             return self.jacobian
         return np.eye(nv)[self.columns]
+
+
+def _norm3(x: float, y: float, z: float) -> float:
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
+    """:class:`TaskResiduals` of ``targets`` at ``kin`` from the task errors alone (no
+    Jacobians): ``log6`` of the soles and hands, CoM offset, ``log3`` of the torso; the
+    same norms as the IK's task terms give."""
+    nan = float("nan")
+    stance = 0.0
+    swing, hands = [], []
+    for side in ("left", "right"):
+        sole = f"{side}_sole"
+        e = pin.log6(targets.placement(sole).actInv(kin.placements[sole])).vector.tolist()
+        lin, ang = _norm3(e[0], e[1], e[2]), _norm3(e[3], e[4], e[5])
+        if targets.left_contact if side == "left" else targets.right_contact:
+            stance = max(stance, lin, ang)
+        else:
+            swing.append((lin, ang))
+        hand = f"{side}_hand"
+        if getattr(targets, hand) is not None:
+            e = pin.log6(targets.placement(hand).actInv(kin.placements[hand])).vector.tolist()
+            hands.append((_norm3(e[0], e[1], e[2]), _norm3(e[3], e[4], e[5])))
+    com = (nan, nan, nan) if targets.com is None else (kin.com - targets.com).tolist()
+    torso = pin.log3(yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation)
+    return TaskResiduals(
+        stance=stance,
+        swing_position=max((a for a, _ in swing), default=nan),
+        swing_orientation=max((b for _, b in swing), default=nan),
+        hand_position=max((a for a, _ in hands), default=nan),
+        hand_orientation=max((b for _, b in hands), default=nan),
+        com_horizontal=math.hypot(com[0], com[1]),
+        com_vertical=abs(com[2]),
+        torso_orientation=_norm3(*torso.tolist()),
+    )

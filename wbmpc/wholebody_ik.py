@@ -46,6 +46,7 @@ from wbmpc.ik_types import (
     TaskResiduals,
     TaskTerm,
     sole_pose,
+    task_residuals,
     yaw_rotation,
 )
 from wbmpc.robot import RobotModel
@@ -216,8 +217,9 @@ class WholeBodyIK:
         return hard, soft
 
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
-        """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`)."""
-        return self._residuals(*self.terms(kin, targets, jacobians=False))
+        """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`): the
+        :meth:`_residuals` of :meth:`terms`, from the errors alone (every sample)."""
+        return task_residuals(kin, targets)
 
     @staticmethod
     def _residuals(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
