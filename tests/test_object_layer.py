@@ -412,3 +412,31 @@ def test_closed_form_region_bound_agrees_with_bisection():
         binding += 0.0 < closed < 0.9
     assert binding > 25
     assert C.region.largest_step(stance, side, start, [0.1, 0.0, 0.1], landing, 0.9) is None
+
+
+def test_a_windowed_plan_is_the_plan_from_its_window_on():
+    """``plan(state, window_from=t)`` drops the history, not the future: through two walks
+    with a long rest between them (the folded steps leave the ZMP on a sole), poses, ZMP
+    reference, support polygons, torso bounds and hand targets agree with the full plan
+    from t on, every cycle."""
+    layer, state = grasped()
+    script = [((1.0, 0.0, 0.0), 1.5), ((0.0, 0.0, 0.0), 3.0), ((-1.0, 0.0, 0.0), 1.5)]
+    t = 0.0
+    for axes, duration in script:
+        for _ in range(round(duration / DT)):
+            state, _ = layer.step(state, TeleopCommand(round(t, 9), Mode.OBJECT, axes))
+            t += DT
+            full, window = layer.plan(state), layer.plan(state, window_from=state.time)
+            for s in np.arange(state.time, state.time + 2.5, 0.1):
+                s = float(s)
+                assert np.allclose(window.zmp_reference(s), full.zmp_reference(s), atol=1e-12)
+                a, b = window.object_pose(s).as_array(), full.object_pose(s).as_array()
+                assert np.allclose(a, b)
+                a, b = window.robot_pose(s).as_array(), full.robot_pose(s).as_array()
+                assert np.allclose(a, b)
+                a, b = window.torso_bounds(s).vertices, full.torso_bounds(s).vertices
+                assert np.allclose(a, b)
+                assert np.allclose(window.hand_targets(s), full.hand_targets(s))
+                a, b = window.support_polygon(s).vertices, full.support_polygon(s).vertices
+                assert np.allclose(a, b)
+    assert len(window.steps) < len(full.steps)  # the first walk was folded

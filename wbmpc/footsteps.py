@@ -109,6 +109,9 @@ class FootstepPlan:
     start_time: float = 0.0
     transfer_time: float = 0.2
     lift_height: float = 0.05
+    # ZMP (x, y) at ``start_time`` when this plan continues an earlier one whose last
+    # step landed then (the earlier support sole's centre); None: between the feet.
+    initial_zmp: tuple[float, float] | None = None
     _waypoints: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -147,12 +150,16 @@ class FootstepPlan:
         foot = self.foot
         left, right = self.initial_left, self.initial_right
         point = (foot.centre(left) + foot.centre(right)) / 2.0
+        continued = self.initial_zmp is not None
+        if continued:  # as if the earlier steps were still here (see ObjectLayer.plan)
+            point = np.asarray(self.initial_zmp, dtype=float)
         times, points = [self.start_time], [point]
         previous_land = self.start_time
         for k, step in enumerate(self.steps):
             support = right if step.side == "left" else left
             centre = foot.centre(support)
-            transfer = self.transfer_time if k == 0 else step.lift_time - previous_land
+            first = k == 0 and not continued
+            transfer = self.transfer_time if first else step.lift_time - previous_land
             shift_start = max(step.lift_time - transfer, times[-1])
             times += [shift_start, step.lift_time, step.land_time]
             points += [points[-1], centre, centre]
@@ -161,7 +168,7 @@ class FootstepPlan:
             else:
                 right = step.pose
             previous_land = step.land_time
-        if self.steps:
+        if self.steps or continued:
             times.append(previous_land + self.transfer_time)
             points.append((foot.centre(left) + foot.centre(right)) / 2.0)
         return np.asarray(times), np.asarray(points)

@@ -150,22 +150,30 @@ class ObjectLayer:
 
     def plan(self, state: TeleopState, window_from: float | None = None) -> ObjectPlan:
         """The plan of ``state``; with ``window_from``, footsteps landing before
-        ``window_from - 2 τ`` are folded into the initial feet (shorter plan)."""
+        ``window_from - 2 τ`` are folded into the initial feet, and the pose tracks and
+        rectangles start at their last knot before that time: the same plan from
+        ``window_from`` on, at a cost that does not grow with the session's length."""
         records = state.steps
         left, right, start = state.initial_left, state.initial_right, state.start_time
+        since = None if window_from is None else window_from - 2 * self.c.gait.step_period
+        initial_zmp = None  # the ZMP where the folded steps left it (same reference)
         if window_from is not None:
             keep = [
                 r
                 for r in records
                 if r.footstep.land_time >= window_from - 2 * self.c.gait.step_period
             ]
+            support = None
             for r in records[: len(records) - len(keep)]:
+                support = right if r.footstep.side == "left" else left
                 left, right = (
                     (r.footstep.pose, right)
                     if r.footstep.side == "left"
                     else (left, r.footstep.pose)
                 )
                 start = r.footstep.land_time
+            if support is not None:
+                initial_zmp = tuple(float(v) for v in self.c.foot.centre(support))
             records = tuple(keep)
         footsteps = FootstepPlan(
             left,
@@ -175,14 +183,15 @@ class ObjectLayer:
             start,
             self.c.gait.transfer_time,
             self.c.gait.lift_height,
+            initial_zmp,
         )
         return ObjectPlan(
             state.time,
             footsteps,
             records,
-            self._track(state, robot=True),
-            self._track(state, robot=False) if self.obj is not None else None,
-            self._rectangles(state),
+            self._track(state, robot=True, since=since),
+            self._track(state, robot=False, since=since) if self.obj is not None else None,
+            self._rectangles(state, since),
             state.hand_track,
             self.obj,
             state.grasp,
@@ -196,11 +205,30 @@ class ObjectLayer:
             return state.start_time
         return state.steps[-1].footstep.land_time + self.c.gait.transfer_time
 
-    def _track(self, state: TeleopState, robot: bool) -> PoseTrack:
+    @staticmethod
+    def _first_after(records, since: float | None, keep=lambda r: True) -> int:
+        """Index of the last record kept by ``keep`` whose knot is before ``since`` (the
+        window's first), or 0 without a window or such a record."""
+        if since is None:
+            return 0
+        for i in range(len(records) - 1, -1, -1):
+            if records[i].knot_time < since and keep(records[i]):
+                return i
+        return 0
+
+    def _track(self, state: TeleopState, robot: bool, since: float | None = None) -> PoseTrack:
+        """p_R† (``robot``) or p_O† through the records' knots; with ``since``, from the
+        last knot before it (the same track after that knot)."""
         tau = self.c.gait.step_period
         pose = state.initial_robot if robot else self.obj.pose  # type: ignore[union-attr]
         knots = [(state.start_time, pose)]
-        for r in state.steps:
+        records = state.steps
+        first = self._first_after(records, since, lambda r: robot or r.mode is Mode.OBJECT)
+        if first > 0:
+            r = records[first]
+            knots = [(r.knot_time, r.robot if robot else r.adjusted)]
+            records = records[first + 1 :]
+        for r in records:
             if not robot and r.mode is not Mode.OBJECT:
                 continue
             hold = max(r.knot_time - tau, knots[-1][0])
@@ -209,19 +237,28 @@ class ObjectLayer:
             knots.append((r.knot_time, r.robot if robot else r.adjusted))
         return PoseTrack(knots)
 
-    def _rectangles(self, state: TeleopState):
-        feet = [self.c.foot.centre(state.initial_left), self.c.foot.centre(state.initial_right)]
-        standing = control_rectangle(
-            feet[0], feet[1], state.initial_robot.yaw, self.c.control_margin
-        )
+    def _rectangles(self, state: TeleopState, since: float | None = None):
+        """``(start, control rectangle)`` per record after the standing one; with
+        ``since``, from the last record whose knot is before it."""
         tau = self.c.gait.step_period
         later, previous_knot = [], -np.inf
-        for r in state.steps:
+        records = state.steps
+        start = self._first_after(records, since)
+        if start > 0:  # the standing rectangle and the records before ``start`` are over
+            previous_knot = records[start - 1].knot_time
+            records = records[start:]
+        for r in records:
             # The first step of a walk takes over when the object starts moving (the CoM
             # starts leaning into the hand force); later ones at mid-swing.
             first = previous_knot < r.knot_time - tau - 1e-9
             later.append((r.knot_time - (tau if first else tau / 2.0), r.rectangle))
             previous_knot = r.knot_time
+        if later and len(records) < len(state.steps):
+            return tuple(later)
+        feet = [self.c.foot.centre(state.initial_left), self.c.foot.centre(state.initial_right)]
+        standing = control_rectangle(
+            feet[0], feet[1], state.initial_robot.yaw, self.c.control_margin
+        )
         return ((state.start_time, standing), *later)
 
     # ----------------------------------------------------------------- cycle
