@@ -41,6 +41,7 @@ from wbmpc.force_model import (
 )
 from wbmpc.geometry import Pose2D
 from wbmpc.grasp import GraspState
+from wbmpc.ik_horizon import GraspOffsets, ObjectTrajectory
 from wbmpc.object_layer import ObjectLayer
 from wbmpc.object_plan import ObjectPlan
 from wbmpc.replan import Planner, PlanState
@@ -54,6 +55,7 @@ from wbmpc.workspaces import ObjectLayerConstants
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
+REACH_RANGE = 0.15  # m: planned hands this close to the handles are aimed at the real ones
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
@@ -98,6 +100,30 @@ class ClosedLoopPlanner(Planner):
         self.controller = controller
         self.force_model = force_model
 
+    def _solve_joints(self, plan, start, q0, torso, grasp, *args, **kwargs):
+        """Free hands follow the plan's p_H (HANDS mode, reaching for a handle).
+
+        The :class:`Planner` leaves the hands to the posture task when nothing is
+        grasped, so a released arm sagged back to half-sitting, ~0.3 m from the
+        handles, and every regrasp missed. Here the hands are held, as if grasped, to
+        a frame at the planned p_H midpoint: at the plan's hand points, with the
+        orientation they have at ``q0``.
+        """
+        if grasp is None and plan.obj is not None:
+            plan = _FreeHandsPlan(plan)
+            frame = ObjectTrajectory(
+                np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height
+            ).at(start)
+            held = GraspOffsets.at(self.ik, q0, frame)  # orientations as they are at q0
+            inverse = np.linalg.inv(frame)
+            poses = []
+            for pose, point in zip((held.left, held.right), plan.hand_targets(start), strict=True):
+                pose = pose.copy()
+                pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: the plan's p_H
+                poses.append(pose)
+            grasp = GraspOffsets(*poses)
+        return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
+
     def _solve_torso(
         self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
     ) -> TorsoHorizonSolution:
@@ -119,6 +145,38 @@ class ClosedLoopPlanner(Planner):
         if errors is not None:
             problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
         return solve_torso_horizon(problem, self.controller, self.torso_solver)
+
+
+class _VirtualTrack:
+    """The free hands' frame: midpoint of the planned hands p_H, robot yaw; no velocity
+    (so no object force is planned while the hands are free)."""
+
+    def __init__(self, plan: ObjectPlan):
+        self.plan = plan
+
+    def __call__(self, t: float) -> Pose2D:
+        middle = self.plan.hand_targets(t)[:, :2].mean(axis=0)
+        return Pose2D(float(middle[0]), float(middle[1]), self.plan.robot_pose(t).yaw)
+
+    def sample(self, times) -> np.ndarray:
+        return np.array([self(float(t)).as_array() for t in np.atleast_1d(times)])
+
+    def velocity(self, t: float) -> np.ndarray:
+        return np.zeros(3)
+
+
+class _FreeHandsPlan:
+    """``plan`` with its object track replaced by the free hands' frame (read-only view)."""
+
+    def __init__(self, plan: ObjectPlan):
+        self._plan = plan
+        self.object_track = _VirtualTrack(plan)
+
+    def object_pose(self, t: float) -> Pose2D:
+        return self.object_track(t)
+
+    def __getattr__(self, name: str):
+        return getattr(self._plan, name)
 
 
 def table_config(scenario: Scenario) -> TableConfig:
@@ -254,6 +312,31 @@ class ClosedLoop:
         on_robot = np.zeros((times.size, 2, 3))
         on_robot[:, :, :2] = -on_object
         return times, on_robot
+
+    def reach_correction(self, plan: ObjectPlan, t: float, drift: Pose2D) -> dict | None:
+        """Hand offsets (world, m) that put free hands on the *real* handles.
+
+        The plan aims the hands at its own table; with the feet drift applied they go
+        where that table would be relative to the real feet, which after some walking
+        is centimetres from the real one (a regrasp after stepping back and returning
+        missed by ~6 cm). While the hands are not both welded and the plan has them
+        within ``REACH_RANGE`` of the simulated handle pair, each hand is offset by
+        (real handle - drifted planned handle), fading to zero at twice the range:
+        what an operator watching the real table does. None without an object or
+        while grasped.
+        """
+        if plan.obj is None or self.grasped():
+            return None
+        planned = plan.obj.handles_world(plan.object_pose(t), 0)
+        gap = float(np.linalg.norm(plan.hand_targets(t) - planned, axis=1).max())
+        weight = float(np.clip(2.0 - gap / REACH_RANGE, 0.0, 1.0))  # fades out to 2x range
+        d = self.executor.data
+        out = {}
+        for i, side in enumerate(SIDES):
+            real = d.xpos[self.scene.id(mujoco.mjtObj.mjOBJ_BODY, f"table_handle_{side}")]
+            aimed = np.array([*drift.transform_points(planned[i, :2])[0], planned[i, 2]])
+            out[side] = weight * (real - aimed)
+        return out
 
     def observe_force(self, t: float) -> None:
         """Feed the force model the hands' measured wrench on the object."""

@@ -200,6 +200,13 @@ class _Runner:
                 s: np.array([np.interp(t, times, forces[:, i, j]) for j in range(3)])
                 for i, s in enumerate(SIDES)
             }
+        correction = loop.reach_correction(plan, t, d)
+        if correction is not None:  # Eq. 9 driven to the offset: f_plan = f_meas - k dx
+            stiffness = ex.config.impedance.stiffness
+            hands = {
+                s: ex.sensors.hand_wrench(ex.data, s).force - stiffness * correction[s]
+                for s in SIDES
+            }
         before = dict(ex.grasp.state)
         record = ex.tick(
             q,
