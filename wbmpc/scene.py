@@ -42,6 +42,10 @@ from wbmpc.robot import robots_data_dir
 _MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
 SERVO_GROUPS = ("leg", "torso", "arm", "head", "gripper")
 FLOOR_BIT, ROBOT_BIT = 1, 2  # contype bits: sole boxes / other robot meshes
+# The table's geoms are for show; contype = conaffinity = 0 would make the compiler's
+# discardvisual drop them (the table was invisible in videos). This bit is in no
+# geom's contype, so they still touch nothing.
+SHOW_BIT = 1 << 5
 
 
 def example_robot_data_dir() -> Path:
@@ -322,7 +326,7 @@ def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> Non
         size=[length / 2.0, width / 2.0, thick / 2.0],
         pos=[0.0, 0.0, top_z],
         contype=0,
-        conaffinity=0,
+        conaffinity=SHOW_BIT,
         rgba=[0.6, 0.45, 0.3, 1.0],
     )
     # Mass and inertia are given explicitly below; the geoms are for show.
@@ -338,7 +342,7 @@ def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> Non
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[side / 2.0, side / 2.0, 0.1],
             contype=0,
-            conaffinity=0,
+            conaffinity=SHOW_BIT,
             mass=table.load_mass,
             rgba=[0.3, 0.3, 0.35, 1.0],
         )
@@ -352,7 +356,7 @@ def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> Non
             size=[table.handle_radius, table.handle_half_length, 0.0],
             quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0],  # cylinder axis along y
             contype=0,
-            conaffinity=0,
+            conaffinity=SHOW_BIT,
             mass=0.2,
         )
         weld = spec.add_equality(
