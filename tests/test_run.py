@@ -77,3 +77,30 @@ def test_grasps_pushes_pulls_back_and_releases_the_55_kg_table(tmp_path) -> None
     assert abs(summary["object_rotation_rad"]) < 0.02
     assert summary["object_path_rms_error_m"] < 0.02
     check_zmp(summary, trace, 0.02)
+
+
+def test_regrasps_after_stepping_back_and_returning(tmp_path) -> None:
+    summary, _ = run("regrasp", tmp_path)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["grasps"] == 2 and summary["missed_grasps"] == 0
+    assert summary["grasped_at_end"]
+
+
+def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch) -> None:
+    from wbmpc.closed_loop import ClosedLoopPlanner
+    from wbmpc.errors import SolverError
+
+    real, calls = ClosedLoopPlanner.step, []
+
+    def failing(self, state, command, now):
+        calls.append(now)
+        if len(calls) % 3 == 0:
+            raise SolverError("osqp", "injected failure")
+        return real(self, state, command, now)
+
+    monkeypatch.setattr(ClosedLoopPlanner, "step", failing)
+    summary, trace = run("stand", tmp_path, duration=1.5)
+    assert not summary["fell"]
+    assert summary["plans_rejected"] == len(calls) // 3 > 0
+    assert any("injected failure" in reason for reason in summary["rejection_reasons"])
+    assert any(e.kind == "rejected" for e in trace.events)
