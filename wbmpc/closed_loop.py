@@ -47,7 +47,7 @@ from wbmpc.object_plan import ObjectPlan
 from wbmpc.replan import Planner, PlanState
 from wbmpc.robot import load_robot
 from wbmpc.scenario import Scenario
-from wbmpc.scene import TableConfig, build_scene
+from wbmpc.scene import TableConfig, build_scene, handle_body
 from wbmpc.torso import METHODS, solve_torso_horizon
 from wbmpc.torso_problem import TorsoHorizonSolution, build_torso_problem
 from wbmpc.workspaces import ObjectLayerConstants
@@ -180,7 +180,7 @@ class _FreeHandsPlan:
 
 
 def table_config(scenario: Scenario) -> TableConfig:
-    """The simulated table of ``scenario``: its mass, c and b, size and first handle pair.
+    """The simulated table of ``scenario``: its mass, c and b, size and grasp sites.
 
     The table's own rotational friction stays that of ``models/table.toml``; without an
     object the table is put far away (the scene always has one).
@@ -200,6 +200,9 @@ def table_config(scenario: Scenario) -> TableConfig:
         handle_height=float(left[2]),
         handle_x=float(left[0]),
         handle_half_spacing=float(abs(left[1])),
+        extra_handles=tuple(
+            tuple(tuple(float(v) for v in point) for point in site) for site in obj.handles[1:]
+        ),
     )
 
 
@@ -320,20 +323,23 @@ class ClosedLoop:
         where that table would be relative to the real feet, which after some walking
         is centimetres from the real one (a regrasp after stepping back and returning
         missed by ~6 cm). While the hands are not both welded and the plan has them
-        within ``REACH_RANGE`` of the simulated handle pair, each hand is offset by
+        within ``REACH_RANGE`` of a grasp site's handles, each hand is offset by
         (real handle - drifted planned handle), fading to zero at twice the range:
         what an operator watching the real table does. None without an object or
         while grasped.
         """
         if plan.obj is None or self.grasped():
             return None
-        planned = plan.obj.handles_world(plan.object_pose(t), 0)
-        gap = float(np.linalg.norm(plan.hand_targets(t) - planned, axis=1).max())
+        hands, pose = plan.hand_targets(t), plan.object_pose(t)
+        sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
+        gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
+        site = int(np.argmin(gaps))
+        planned, gap = sites[site], gaps[site]
         weight = float(np.clip(2.0 - gap / REACH_RANGE, 0.0, 1.0))  # fades out to 2x range
         d = self.executor.data
         out = {}
         for i, side in enumerate(SIDES):
-            real = d.xpos[self.scene.id(mujoco.mjtObj.mjOBJ_BODY, f"table_handle_{side}")]
+            real = d.xpos[self.scene.id(mujoco.mjtObj.mjOBJ_BODY, handle_body(side, site))]
             aimed = np.array([*drift.transform_points(planned[i, :2])[0], planned[i, 2]])
             out[side] = weight * (real - aimed)
         return out

@@ -35,7 +35,7 @@ import numpy as np
 from wbmpc.config import ModelFile
 from wbmpc.errors import InvalidProblemError
 from wbmpc.footsteps import SIDES, Side
-from wbmpc.scene import Scene
+from wbmpc.scene import Scene, handle_body
 
 
 class GraspState(enum.Enum):
@@ -92,7 +92,10 @@ class Grasp:
         self._dof = {s: int(m.jnt_dofadr[joint[s]]) for s in SIDES}
         self._actuator = {s: scene.id(obj.mjOBJ_ACTUATOR, f"gripper_{s}_joint") for s in SIDES}
         self._hand = {s: scene.id(obj.mjOBJ_SITE, f"{s}_hand") for s in SIDES}
-        self._handle = {s: scene.id(obj.mjOBJ_BODY, f"table_handle_{s}") for s in SIDES}
+        self._handles = {
+            s: [scene.id(obj.mjOBJ_BODY, handle_body(s, k)) for k in range(scene.grasp_sites)]
+            for s in SIDES
+        }
         self.state = dict.fromkeys(SIDES, GraspState.OPEN)
 
     def close(self, side: Side) -> None:
@@ -110,9 +113,16 @@ class Grasp:
             self.state[side] = GraspState.OPEN
 
     def handle_distance(self, data: mujoco.MjData, side: Side) -> float:
-        """m, from the hand frame to the handle origin."""
-        gap = data.xpos[self._handle[side]] - data.site_xpos[self._hand[side]]
-        return float(np.linalg.norm(gap))
+        """m, from the hand frame to the nearest handle origin (of any grasp site)."""
+        return float(np.min(self._gaps(data, side)))
+
+    def nearest_site(self, data: mujoco.MjData, side: Side) -> int:
+        """The grasp site whose ``side`` handle is nearest to that hand."""
+        return int(np.argmin(self._gaps(data, side)))
+
+    def _gaps(self, data: mujoco.MjData, side: Side) -> np.ndarray:
+        gap = data.xpos[self._handles[side]] - data.site_xpos[self._hand[side]]
+        return np.linalg.norm(gap, axis=1)
 
     def closing_torque(self, data: mujoco.MjData, side: Side) -> float:
         """N m, the handle's reaction on the finger (the strain gauge), as last applied."""
@@ -134,7 +144,7 @@ class Grasp:
             data.qfrc_applied[self._dof[side]] = max(press, 0.0)
             if state == GraspState.CLOSING:
                 if held and self.closing_torque(data, side) >= c.force_threshold:
-                    self.scene.engage_grasp(data, side)
+                    self.scene.engage_grasp(data, side, self.nearest_site(data, side))
                     self.state[side] = GraspState.GRASPED
                 elif abs(q - c.closed_position) <= c.settled_error:
                     self.state[side] = GraspState.MISSED

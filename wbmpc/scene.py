@@ -90,6 +90,9 @@ class TableConfig:
     handle_half_spacing: float
     handle_radius: float
     handle_half_length: float
+    # Further grasp sites (table frame, m): ((left x, y, z), (right x, y, z)) each;
+    # site k >= 1 is the bodies handle_body(side, k) with welds grasp_<side>_<k>.
+    extra_handles: tuple = ()
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.load_mass <= 90.0:
@@ -212,10 +215,15 @@ class Scene:
         data.qpos[m.jnt_qposadr[yaw]] = self.table.initial_pose[2]
         mujoco.mj_forward(m, data)
 
-    def grasp_equality(self, side: Side) -> int:
-        return self.id(mujoco.mjtObj.mjOBJ_EQUALITY, f"grasp_{side}")
+    @property
+    def grasp_sites(self) -> int:
+        """Handle pairs on the table (site 0 from the ``handle_*`` fields, then extras)."""
+        return 1 + len(self.table.extra_handles)
 
-    def engage_grasp(self, data: mujoco.MjData, side: Side) -> None:
+    def grasp_equality(self, side: Side, site: int = 0) -> int:
+        return self.id(mujoco.mjtObj.mjOBJ_EQUALITY, _weld_name(side, site))
+
+    def engage_grasp(self, data: mujoco.MjData, side: Side, site: int = 0) -> None:
         """Weld the ``side`` gripper to its handle at their current relative pose (no jump).
 
         Weld data: ``[anchor (3, in body2), relpos (3, in body1), relquat (4, body1 ->
@@ -224,7 +232,7 @@ class Scene:
         R1^T (x2 - x1)`` and ``relquat = q1^-1 q2``; the flag (index 11), when set,
         would recompute the pose from ``qpos0``, so it is cleared.
         """
-        m, eq = self.model, self.grasp_equality(side)
+        m, eq = self.model, self.grasp_equality(side, site)
         mujoco.mj_kinematics(m, data)  # after mj_step, xpos still holds the pre-step pose
         b1, b2 = m.eq_obj1id[eq], m.eq_obj2id[eq]
         rot1 = data.xmat[b1].reshape(3, 3)
@@ -238,7 +246,18 @@ class Scene:
         data.eq_active[eq] = 1
 
     def release_grasp(self, data: mujoco.MjData, side: Side) -> None:
-        data.eq_active[self.grasp_equality(side)] = 0
+        """Release the ``side`` hand from whichever site holds it."""
+        for site in range(self.grasp_sites):
+            data.eq_active[self.grasp_equality(side, site)] = 0
+
+
+def handle_body(side: Side, site: int = 0) -> str:
+    """Name of the ``side`` handle body of grasp site ``site``."""
+    return f"table_handle_{side}" if site == 0 else f"table_handle_{side}_{site}"
+
+
+def _weld_name(side: Side, site: int) -> str:
+    return f"grasp_{side}" if site == 0 else f"grasp_{side}_{site}"
 
 
 def _servos(robot: ModelFile) -> dict[str, Servo]:
@@ -346,29 +365,31 @@ def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> Non
             mass=table.load_mass,
             rgba=[0.3, 0.3, 0.35, 1.0],
         )
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        handle = body.add_body(
-            name=f"table_handle_{side}",
-            pos=[table.handle_x, sign * table.handle_half_spacing, table.handle_height],
-        )
-        handle.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-            size=[table.handle_radius, table.handle_half_length, 0.0],
-            quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0],  # cylinder axis along y
-            contype=0,
-            conaffinity=SHOW_BIT,
-            mass=0.2,
-        )
-        weld = spec.add_equality(
-            name=f"grasp_{side}",
-            type=mujoco.mjtEq.mjEQ_WELD,
-            objtype=mujoco.mjtObj.mjOBJ_BODY,
-            name1=robot.string(f"mujoco.{side}_grasp_body"),
-            name2=f"table_handle_{side}",
-            active=False,
-            solref=list(robot.numbers("mujoco.weld_solref", 2)),
-        )
-        weld.data[0:3] = 0.0
+    first = tuple(
+        (table.handle_x, sign * table.handle_half_spacing, table.handle_height)
+        for sign in (1.0, -1.0)
+    )
+    for site, points in enumerate((first, *table.extra_handles)):
+        for side, point in zip(("left", "right"), points, strict=True):
+            handle = body.add_body(name=handle_body(side, site), pos=[float(v) for v in point])
+            handle.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[table.handle_radius, table.handle_half_length, 0.0],
+                quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0],  # cylinder axis along y
+                contype=0,
+                conaffinity=SHOW_BIT,
+                mass=0.2,
+            )
+            weld = spec.add_equality(
+                name=_weld_name(side, site),
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=robot.string(f"mujoco.{side}_grasp_body"),
+                name2=handle_body(side, site),
+                active=False,
+                solref=list(robot.numbers("mujoco.weld_solref", 2)),
+            )
+            weld.data[0:3] = 0.0
 
 
 def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None) -> Scene:
