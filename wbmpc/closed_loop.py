@@ -220,6 +220,10 @@ class LoopRecord:
     fell: bool = False
     fall_reason: str = ""
     sim_time: float = 0.0
+    # every force-model measurement (10 ms), and per cycle the hand plan's horizon times
+    # (s) with the net force it predicted ON the object (n, 2) N: for benchmarks
+    force_samples: list[WrenchSample] = field(default_factory=list)
+    force_plans: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
 
 class ClosedLoop:
@@ -312,6 +316,7 @@ class ClosedLoop:
         centre = plan.object_pose(float(times[0])).position
         offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
         on_object = hand_forces(prediction.force, prediction.torque, offsets)
+        self.record.force_plans.append((np.array(times, dtype=float), prediction.force.copy()))
         on_robot = np.zeros((times.size, 2, 3))
         on_robot[:, :, :2] = -on_object
         return times, on_robot
@@ -356,6 +361,7 @@ class ClosedLoop:
             self.table_pose()[:2],
         )
         sample = WrenchSample(t, self.table_velocity(), force, torque, self.grasped())
+        self.record.force_samples.append(sample)
         self.planner.force_model = self.planner.force_model.observe(sample)
 
     def sole_margin(self, soles) -> float:

@@ -13,6 +13,7 @@ import json
 import math
 import shutil
 import time as clock
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -45,8 +46,13 @@ def run_closed_loop(
     out: str | Path,
     settings: RunSettings | None = None,
     source: CommandSource | None = None,
+    on_finish: Callable[[ClosedLoop], None] | None = None,
 ) -> dict:
-    """Run ``scenario`` closed loop, write ``out``; returns the summary (also in JSON)."""
+    """Run ``scenario`` closed loop, write ``out``; returns the summary (also in JSON).
+
+    ``on_finish(loop)``, when given, sees the finished loop (its ``record`` holds the
+    force-model samples and predictions: benchmarks/force_model.py).
+    """
     settings = settings or RunSettings()
     scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
     out = Path(out)
@@ -89,6 +95,8 @@ def run_closed_loop(
     summary = summarise(loop, runner, object_start, wall_s, setup_s)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     _plots(out)
+    if on_finish is not None:
+        on_finish(loop)
     return summary
 
 
