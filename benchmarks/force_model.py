@@ -1,0 +1,459 @@
+"""Force-model benchmark (issue 6, paper Sec. VIII-A and [29]): reactive vs learned friction.
+
+    .venv/bin/python benchmarks/force_model.py --out DIR [--quick] [--duration-scale S]
+
+One push/pull/rotate scenario (:func:`scenario_text`: push at half then full speed,
+pull back at full then half speed, turn in place, rest) is run in MuJoCo through
+:func:`wbmpc.run.run_closed_loop` for loads of 0, 25, 55 and 90 kg on the 20 kg table
+and two friction settings of the simulated casters (``low``: c = 30 N s/m, b = 20 N,
+as the shipped scenarios; ``high``: c = 150 N s/m, b = 25 N, as ``models/table.toml``).
+For every load and friction, one simulation at a time:
+
+1. ``reactive``: the last measured force held over the horizon. Its force samples
+   (10 ms) are the data set: :func:`wbmpc.force_fit.fit_friction` solves Eq. 8 by least
+   squares for c, b (and c_ω, b_ω), saved per object with
+   :func:`wbmpc.force_model_io.save_force_model`.
+2. ``friction``: the fitted model loaded back from that file (never the scenario's
+   true values).
+3. ``online``: RLS seeded by the same file, learning on during the run; the learned
+   model is saved too.
+
+Per case: ``fell``; ``force_pred_rms_n``: RMS of ``|f̂ - f|`` (N) of the net force the
+executed plan predicted (the Eq. 9 hand plan and the torso layer's force, 0-0.15 s
+ahead of the measurement that made it) against the measured force, every grasped
+10 ms sample after the 0.3 s grasp settle; ``force_replay_rms_n``:
+:func:`wbmpc.force_eval.replay_prediction_error` of the run's initial model on its
+own samples 0.15 s and 1 s ahead (the measured velocity as plan);
+``force_std_n``: the ripple of the sensed force, RMS of ``|f - f̄|`` with ``f̄`` its
+0.5 s centred moving average (what is left is variance, not the push/pull signal);
+``zmp_rms_m``, ``zmp_min_margin_m``, ``object_path_rms_error_m`` from the run's
+summary (:func:`wbmpc.run.summarise`). Writes ``DIR/results.json``,
+``DIR/results.md``, ``DIR/force_<load>kg_<friction>.png`` (predicted vs measured
+force, each model), ``DIR/zmp_error.png``; runs in ``DIR/runs/``, models in
+``DIR/models/``. A finished case (its ``case.json``) is kept when rerun.
+
+``--quick``: 55 kg and ``low`` friction only. ``--duration-scale`` stretches or
+shrinks every segment of the scenario (tests use a short one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.closed_loop import ClosedLoop, RunSettings
+from wbmpc.force_eval import replay_prediction_error
+from wbmpc.force_fit import fit_friction
+from wbmpc.force_model import ForceModel, WrenchSample, make_force_model
+from wbmpc.force_model_io import load_force_model, model_path, save_force_model
+from wbmpc.run import run_closed_loop, summary_line
+from wbmpc.scenario import Scenario
+from wbmpc.scene import TableConfig
+
+LOADS = (0.0, 25.0, 55.0, 90.0)  # kg on the table (its own 20 kg not included)
+FRICTIONS = {"low": (30.0, 20.0), "high": (150.0, 25.0)}  # (c N s/m, b N) on x and y
+MODELS = ("reactive", "friction", "online")
+SETTLE = 0.3  # s after the grasp closes: samples the learners reject (impact)
+RIPPLE_WINDOW = 0.5  # s: the moving average the force ripple is taken about
+LOOKAHEADS = (0.15, 1.0)  # s: replayed prediction errors
+# (start, end, axes) in the object mode, s and unit axes: two speeds each way for Eq. 8
+SEGMENTS = (
+    (0.0, 4.0, (0.5, 0.0, 0.0)),
+    (4.0, 8.0, (1.0, 0.0, 0.0)),
+    (8.0, 12.0, (-1.0, 0.0, 0.0)),
+    (12.0, 16.0, (-0.5, 0.0, 0.0)),
+    (16.0, 21.0, (0.0, 0.0, 1.0)),
+)
+REST = 1.5  # s at rest after the last segment
+
+
+def scenario_text(load: float, viscous: float, coulomb: float, scale: float = 1.0) -> str:
+    """The push/pull/rotate scenario (TOML) for ``load`` kg and the casters' c, b.
+
+    The scenario's mass must be > 0: a 0 kg load is written as 1 g.
+    """
+    mass = max(load, 1e-3)
+    lines = [
+        f'name = "force_{load:g}kg"',
+        'description = "Push, pull back and turn the table: force-model benchmark."',
+        f"duration = {(SEGMENTS[-1][1] + REST) * scale:.3f}",
+        'interpretation = "bounded"',
+        "",
+        "[robot]",
+        'model = "talos"',
+        "pose = [0.0, 0.0, 0.0]",
+        "grasping = true",
+        "",
+        "[object]",
+        f"mass = {mass}",
+        f"viscous = {viscous}",
+        f"coulomb = {coulomb}",
+        "size = [0.8, 0.6, 0.75]",
+        "handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]",
+        "pose = [0.81, 0.0, 0.0]",
+    ]
+    for start, end, axes in SEGMENTS:
+        lines += [
+            "",
+            "[[commands]]",
+            f"start = {start * scale:.3f}",
+            f"end = {end * scale:.3f}",
+            'mode = "object"',
+            f"axes = [{', '.join(str(a) for a in axes)}]",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def true_values(friction: str) -> dict[str, float]:
+    """The simulated casters' c, b (x, y) and the table's own rotation c_ω, b_ω."""
+    table = TableConfig.load()
+    c, b = FRICTIONS[friction]
+    return {
+        "viscous": c,
+        "coulomb": b,
+        "rot_viscous": float(table.damping[2]),
+        "rot_coulomb": float(table.frictionloss[2]),
+    }
+
+
+def settled(samples: list[WrenchSample]) -> list[WrenchSample]:
+    """The grasped samples at least :data:`SETTLE` after the grasp closed (time order)."""
+    out, since = [], None
+    for s in samples:
+        since = (since if since is not None else s.time) if s.in_contact else None
+        if s.in_contact and s.finite and s.time - since >= SETTLE:
+            out.append(s)
+    return out
+
+
+def in_loop_errors(
+    samples: list[WrenchSample], plans: list[tuple[np.ndarray, np.ndarray]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, measured and predicted net force (n, 2) of the plan being executed.
+
+    A sample at ``t`` is compared with the latest hand plan that starts at or before
+    ``t`` and covers it (the plan the hands and the torso acted on).
+    """
+    starts = np.array([p[0][0] for p in plans]) if plans else np.zeros(0)
+    times, measured, predicted = [], [], []
+    for s in settled(samples):
+        k = int(np.searchsorted(starts, s.time + 1e-9)) - 1
+        if k < 0:
+            continue
+        t, f = plans[k]
+        if s.time > t[-1]:
+            continue
+        times.append(s.time)
+        measured.append(s.force)
+        predicted.append([np.interp(s.time, t, f[:, 0]), np.interp(s.time, t, f[:, 1])])
+    return np.array(times), np.array(measured).reshape(-1, 2), np.array(predicted).reshape(-1, 2)
+
+
+def ripple(samples: list[WrenchSample]) -> float:
+    """RMS of ``|f - f̄|`` (N), ``f̄`` the centred :data:`RIPPLE_WINDOW` moving average.
+
+    Per grasped stretch of samples; NaN with fewer samples than one window.
+    """
+    kept = settled(samples)
+    if len(kept) < 3:
+        return math.nan
+    times = np.array([s.time for s in kept])
+    force = np.array([s.force for s in kept])
+    period = float(np.median(np.diff(times)))
+    width = max(round(RIPPLE_WINDOW / period) | 1, 3)
+    if force.shape[0] < width:
+        return math.nan
+    kernel = np.ones(width) / width
+    mean = np.column_stack([np.convolve(force[:, i], kernel, mode="valid") for i in (0, 1)])
+    half = width // 2
+    deviation = force[half : half + mean.shape[0]] - mean
+    return float(np.sqrt(np.mean(np.sum(deviation**2, axis=1))))
+
+
+def rms(errors: np.ndarray) -> float:
+    """RMS of the rows' norms; NaN for none."""
+    if errors.shape[0] == 0:
+        return math.nan
+    return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
+
+
+def run_case(
+    out: Path, load: float, friction: str, name: str, settings: RunSettings, initial: ForceModel
+) -> tuple[dict, ClosedLoop | None]:
+    """One closed-loop run; the case's numbers and the finished loop."""
+    case_dir = out / "runs" / f"{load:g}kg_{friction}_{name}"
+    scenario = Scenario.load(out / "scenarios" / f"{load:g}kg_{friction}.toml")
+    finished: list[ClosedLoop] = []
+    summary = run_closed_loop(scenario, case_dir, settings, on_finish=finished.append)
+    print(summary_line(summary), flush=True)
+    loop = finished[0]
+    samples = loop.record.force_samples
+    times, measured, predicted = in_loop_errors(samples, loop.record.force_plans)
+    replay = {
+        f"{lookahead:g}": replay_prediction_error(initial, samples, lookahead).rms
+        for lookahead in LOOKAHEADS
+    }
+    case = {
+        "load_kg": load,
+        "friction": friction,
+        "true_c": FRICTIONS[friction][0],
+        "true_b": FRICTIONS[friction][1],
+        "force_model": name,
+        "fell": bool(summary["fell"]),
+        "fall_reason": summary["fall_reason"],
+        "force_pred_rms_n": rms(predicted - measured),
+        "force_replay_rms_n": replay,
+        "force_std_n": ripple(samples),
+        "zmp_rms_m": summary["zmp_rms_error_m"],
+        "zmp_min_margin_m": summary["zmp_min_margin_m"],
+        "object_path_rms_error_m": summary["object_path_rms_error_m"],
+        "sim_time_s": summary["sim_time_s"],
+        "wall_time_s": summary["wall_time_s"],
+    }
+    series = {
+        "time": times.tolist(),
+        "measured": measured.tolist(),
+        "predicted": predicted.tolist(),
+    }
+    (case_dir / "force_series.json").write_text(json.dumps(series) + "\n")
+    (case_dir / "case.json").write_text(json.dumps(case, indent=2, allow_nan=True) + "\n")
+    return case, loop
+
+
+def load_case(out: Path, load: float, friction: str, name: str) -> dict | None:
+    """A case finished by an earlier run of the benchmark, or None."""
+    path = out / "runs" / f"{load:g}kg_{friction}_{name}" / "case.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def run_setting(out: Path, load: float, friction: str, scale: float) -> tuple[list[dict], dict]:
+    """The three models on one load and friction; the cases and the identification."""
+    (out / "scenarios").mkdir(parents=True, exist_ok=True)
+    c, b = FRICTIONS[friction]
+    text = scenario_text(load, c, b, scale)
+    (out / "scenarios" / f"{load:g}kg_{friction}.toml").write_text(text)
+    obj = f"table-{load:g}kg-{friction}"
+    fitted_path = model_path(out / "models", obj)
+    fit_path = out / "models" / f"{obj}.fit.json"
+    cases = []
+    case = load_case(out, load, friction, "reactive")
+    if case is None or not fitted_path.is_file():
+        settings = RunSettings(force_model="reactive", progress=False)
+        case, loop = run_case(
+            out, load, friction, "reactive", settings, make_force_model("reactive")
+        )
+        fit = fit_friction(loop.record.force_samples)
+        save_force_model(make_force_model("friction", params=fit.params), fitted_path, obj)
+        record = {
+            "object": obj,
+            "identified": asdict(fit.params),
+            "true": true_values(friction),
+            "translation_identified": fit.translation_identified,
+            "rotation_identified": fit.rotation_identified,
+            "translation_samples": fit.translation_samples,
+            "rotation_samples": fit.rotation_samples,
+            "translation_rms_n": fit.translation_rms,
+            "rotation_rms_nm": fit.rotation_rms,
+            "rejected": fit.rejected,
+        }
+        fit_path.write_text(json.dumps(record, indent=2, allow_nan=True) + "\n")
+    cases.append(case)
+    identification = json.loads(fit_path.read_text())
+    load_force_model(fitted_path, obj)  # the file (not the scenario's values) must load
+    for name in ("friction", "online"):
+        case = load_case(out, load, friction, name)
+        if case is None:
+            settings = RunSettings(force_model=name, force_model_path=fitted_path, progress=False)
+            initial = make_force_model(name, path=fitted_path)  # as the run starts
+            case, loop = run_case(out, load, friction, name, settings, initial)
+            if name == "online":  # the learned model, per object, for the next run
+                learned = model_path(out / "models", f"{obj}-online")
+                save_force_model(loop.planner.force_model, learned, obj)
+        cases.append(case)
+    return cases, identification
+
+
+def cell(value, scale: float = 1.0, fmt: str = "{:.1f}") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return fmt.format(value * scale)
+
+
+def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
+    """The results table, the identified parameters and the per-setting verdicts."""
+    lines = [
+        "# Force-model benchmark (MuJoCo closed loop, issue 6)",
+        "",
+        note,
+        "",
+        "| load kg | friction | model | fell | force pred RMS N | replay 0.15 s N | replay 1 s N "
+        "| force ripple N | ZMP RMS mm | ZMP min margin mm | object path RMS mm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cases:
+        replay = c["force_replay_rms_n"]
+        lines.append(
+            f"| {c['load_kg']:g} | {c['friction']} | {c['force_model']} | {c['fell']} "
+            f"| {cell(c['force_pred_rms_n'])} | {cell(replay.get('0.15'))} "
+            f"| {cell(replay.get('1'))} | {cell(c['force_std_n'])} "
+            f"| {cell(c['zmp_rms_m'], 1e3)} | {cell(c['zmp_min_margin_m'], 1e3, '{:+.1f}')} "
+            f"| {cell(c['object_path_rms_error_m'], 1e3)} |"
+        )
+    lines += [
+        "",
+        "## Identified (Eq. 8 least squares on the reactive run) vs simulated",
+        "",
+        "| object | c N s/m (true) | b N (true) | c_ω N m s (true) | b_ω N m (true) "
+        "| rows lin / rot | residual N / N m |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for f in fits:
+        i, t = f["identified"], f["true"]
+        pairs = [
+            f"{i[k]:.1f} ({t[k]:g})" for k in ("viscous", "coulomb", "rot_viscous", "rot_coulomb")
+        ]
+        lines.append(
+            f"| {f['object']} | " + " | ".join(pairs) + f" | {f['translation_samples']} / "
+            f"{f['rotation_samples']} | {cell(f['translation_rms_n'])} / "
+            f"{cell(f['rotation_rms_nm'])} |"
+        )
+    lines += ["", "## Against reactive (same load and friction)", ""]
+    lines += verdicts(cases)
+    return "\n".join(lines) + "\n"
+
+
+def verdicts(cases: list[dict]) -> list[str]:
+    """Per learned model: how many settings it beat reactive on, per metric."""
+    by_key = {(c["load_kg"], c["friction"], c["force_model"]): c for c in cases}
+    metrics = (  # (label, key, better when lower)
+        ("force prediction RMS", "force_pred_rms_n", True),
+        ("force ripple", "force_std_n", True),
+        ("ZMP RMS error", "zmp_rms_m", True),
+        ("ZMP min margin", "zmp_min_margin_m", False),
+        ("object path RMS", "object_path_rms_error_m", True),
+    )
+    lines = []
+    for model in ("friction", "online"):
+        for label, key, lower in metrics:
+            wins, total, worse = 0, 0, []
+            for (load, friction, name), case in by_key.items():
+                base = by_key.get((load, friction, "reactive"))
+                if name != model or base is None:
+                    continue
+                a, r = case[key], base[key]
+                if a is None or r is None or math.isnan(a) or math.isnan(r):
+                    continue
+                total += 1
+                if (a < r) if lower else (a > r):
+                    wins += 1
+                else:
+                    worse.append(f"{load:g} kg {friction}")
+            tail = f"; not better at {', '.join(worse)}" if worse else ""
+            lines.append(f"- {model}, {label}: better than reactive in {wins}/{total}{tail}")
+    return lines
+
+
+def plots(out: Path, cases: list[dict]) -> list[Path]:
+    """Predicted vs measured force per setting, and the ZMP error and margin per load."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    settings = sorted({(c["load_kg"], c["friction"]) for c in cases})
+    for load, friction in settings:
+        fig, axes = plt.subplots(len(MODELS), 1, figsize=(9, 7), sharex=True)
+        for ax, name in zip(axes, MODELS, strict=True):
+            path = out / "runs" / f"{load:g}kg_{friction}_{name}" / "force_series.json"
+            if not path.is_file():
+                continue
+            s = json.loads(path.read_text())
+            t = np.array(s["time"])
+            m, p = np.array(s["measured"]).reshape(-1, 2), np.array(s["predicted"]).reshape(-1, 2)
+            ax.plot(t, m[:, 0], lw=0.7, color="0.5", label="measured f_x")
+            ax.plot(t, p[:, 0], lw=1.0, color="C0", label="predicted f_x")
+            ax.plot(t, m[:, 1], lw=0.7, color="0.75", label="measured f_y")
+            ax.plot(t, p[:, 1], lw=1.0, color="C1", label="predicted f_y")
+            ax.set_ylabel(f"{name}\nN on table")
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc="upper right", fontsize=7, ncol=4)
+        axes[-1].set_xlabel("plan time s")
+        fig.suptitle(f"{load:g} kg, {friction} friction: executed plan's force vs measured")
+        fig.tight_layout()
+        path = out / f"force_{load:g}kg_{friction}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for j, friction in enumerate(FRICTIONS):
+        for k, name in enumerate(MODELS):
+            rows = sorted(
+                (c["load_kg"], c["zmp_rms_m"], c["zmp_min_margin_m"])
+                for c in cases
+                if c["friction"] == friction and c["force_model"] == name
+            )
+            if not rows:
+                continue
+            x, e, m = (np.array(v, dtype=float) for v in zip(*rows, strict=True))
+            style = dict(color=f"C{k}", ls="-" if j == 0 else "--", marker="o")
+            ax1.plot(x, e * 1e3, label=f"{name}, {friction}", **style)
+            ax2.plot(x, m * 1e3, **style)
+    ax1.set(xlabel="load kg", ylabel="ZMP RMS error mm", title="measured vs planned ZMP")
+    ax2.set(xlabel="load kg", ylabel="ZMP min margin mm", title="worst tick (> 0 inside)")
+    ax1.legend(fontsize=7)
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "zmp_error.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--quick", action="store_true", help="55 kg, low friction only")
+    parser.add_argument(
+        "--duration-scale", type=float, default=1.0, help="scale of every scenario segment"
+    )
+    args = parser.parse_args(argv)
+    if not args.duration_scale > 0.0:
+        parser.error(f"--duration-scale must be > 0, got {args.duration_scale}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    loads, frictions = ((55.0,), ("low",)) if args.quick else (LOADS, tuple(FRICTIONS))
+    begin = time.perf_counter()
+    cases, fits = [], []
+    for friction in frictions:
+        for load in loads:
+            new, fit = run_setting(args.out, load, friction, args.duration_scale)
+            cases += new
+            fits.append(fit)
+            doc = {"cases": cases, "identification": fits}
+            (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
+    wall = time.perf_counter() - begin
+    note = (
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, one "
+        f"simulation at a time, {wall:.0f} s wall; scenario segments x{args.duration_scale:g}. "
+        "Force prediction RMS: the executed plan's net force (0-0.15 s ahead) vs the "
+        "measured one, grasped samples after a 0.3 s settle; replay: "
+        "force_eval.replay_prediction_error with the measured velocity as plan; "
+        "ripple: RMS of the measured force about its 0.5 s moving average."
+    )
+    (args.out / "results.md").write_text(markdown(cases, fits, note))
+    for path in plots(args.out, cases):
+        print(f"-> {path}")
+    print(f"-> {args.out / 'results.json'}, {args.out / 'results.md'} ({wall:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
