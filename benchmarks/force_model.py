@@ -63,6 +63,8 @@ MODELS = ("reactive", "friction", "online")
 SETTLE = 0.3  # s after the grasp closes: samples the learners reject (impact)
 RIPPLE_WINDOW = 0.5  # s: the moving average the force ripple is taken about
 LOOKAHEADS = (0.15, 1.0)  # s: replayed prediction errors
+STEADY_WINDOW = 0.3  # s: velocity smoothing before the acceleration of the steady fit
+STEADY_ACCEL = (0.05, 0.05)  # m/s^2, rad/s^2: "steady" samples of the comparison fit
 # (start, end, axes) in the object mode, s and unit axes: two speeds each way for Eq. 8
 SEGMENTS = (
     (0.0, 4.0, (0.5, 0.0, 0.0)),
@@ -72,6 +74,7 @@ SEGMENTS = (
     (16.0, 21.0, (0.0, 0.0, 1.0)),
 )
 REST = 1.5  # s at rest after the last segment
+SAMPLE_COLUMNS = ("time", "vx", "vy", "wz", "fx", "fy", "torque", "in_contact")
 
 
 def scenario_text(load: float, viscous: float, coulomb: float, scale: float = 1.0) -> str:
@@ -156,6 +159,43 @@ def in_loop_errors(
     return np.array(times), np.array(measured).reshape(-1, 2), np.array(predicted).reshape(-1, 2)
 
 
+def steady(samples: list[WrenchSample]) -> list[WrenchSample]:
+    """The samples at nearly constant velocity (inertia out of Eq. 8's data).
+
+    Acceleration from the :data:`STEADY_WINDOW` moving average of the measured
+    velocity; kept below :data:`STEADY_ACCEL`. Only for the comparison fit: the
+    model used in the runs is fitted on every sample, as the paper did.
+    """
+    if len(samples) < 5:
+        return []
+    times = np.array([s.time for s in samples])
+    velocity = np.array([s.velocity for s in samples])
+    period = float(np.median(np.diff(times)))
+    width = max(round(STEADY_WINDOW / period) | 1, 3)
+    kernel = np.ones(width) / width
+    smooth = np.column_stack([np.convolve(velocity[:, i], kernel, mode="same") for i in range(3)])
+    accel = np.gradient(smooth, times, axis=0)
+    lin = np.hypot(accel[:, 0], accel[:, 1]) < STEADY_ACCEL[0]
+    rot = np.abs(accel[:, 2]) < STEADY_ACCEL[1]
+    edge = np.zeros(len(samples), bool)
+    edge[width // 2 : len(samples) - width // 2] = True  # the average is whole there
+    return [s for s, ok in zip(samples, lin & rot & edge, strict=True) if ok]
+
+
+def fit_record(fit) -> dict:
+    """A :class:`wbmpc.force_fit.FrictionFit` as JSON."""
+    return {
+        "identified": asdict(fit.params),
+        "translation_identified": fit.translation_identified,
+        "rotation_identified": fit.rotation_identified,
+        "translation_samples": fit.translation_samples,
+        "rotation_samples": fit.rotation_samples,
+        "translation_rms_n": fit.translation_rms,
+        "rotation_rms_nm": fit.rotation_rms,
+        "rejected": fit.rejected,
+    }
+
+
 def ripple(samples: list[WrenchSample]) -> float:
     """RMS of ``|f - f̄|`` (N), ``f̄`` the centred :data:`RIPPLE_WINDOW` moving average.
 
@@ -223,6 +263,10 @@ def run_case(
         "predicted": predicted.tolist(),
     }
     (case_dir / "force_series.json").write_text(json.dumps(series) + "\n")
+    raw = [[s.time, *s.velocity, *s.force, s.torque, float(s.in_contact)] for s in samples]
+    (case_dir / "force_samples.json").write_text(
+        json.dumps({"columns": SAMPLE_COLUMNS, "rows": raw}, allow_nan=True) + "\n"
+    )
     (case_dir / "case.json").write_text(json.dumps(case, indent=2, allow_nan=True) + "\n")
     return case, loop
 
@@ -249,20 +293,11 @@ def run_setting(out: Path, load: float, friction: str, scale: float) -> tuple[li
         case, loop = run_case(
             out, load, friction, "reactive", settings, make_force_model("reactive")
         )
-        fit = fit_friction(loop.record.force_samples)
+        samples = loop.record.force_samples
+        fit = fit_friction(samples)
         save_force_model(make_force_model("friction", params=fit.params), fitted_path, obj)
-        record = {
-            "object": obj,
-            "identified": asdict(fit.params),
-            "true": true_values(friction),
-            "translation_identified": fit.translation_identified,
-            "rotation_identified": fit.rotation_identified,
-            "translation_samples": fit.translation_samples,
-            "rotation_samples": fit.rotation_samples,
-            "translation_rms_n": fit.translation_rms,
-            "rotation_rms_nm": fit.rotation_rms,
-            "rejected": fit.rejected,
-        }
+        record = {"object": obj, "true": true_values(friction), **fit_record(fit)}
+        record["steady_fit"] = fit_record(fit_friction(steady(samples)))
         fit_path.write_text(json.dumps(record, indent=2, allow_nan=True) + "\n")
     cases.append(case)
     identification = json.loads(fit_path.read_text())
@@ -284,6 +319,13 @@ def cell(value, scale: float = 1.0, fmt: str = "{:.1f}") -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
     return fmt.format(value * scale)
+
+
+def relative(value: float, truth: float) -> str:
+    """``+12 %`` of ``truth``, or the difference when the truth is 0."""
+    if truth == 0.0:
+        return f"{value - truth:+.1f}"
+    return f"{(value - truth) / truth * 100.0:+.0f} %"
 
 
 def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
@@ -310,20 +352,34 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
         "",
         "## Identified (Eq. 8 least squares on the reactive run) vs simulated",
         "",
-        "| object | c N s/m (true) | b N (true) | c_ω N m s (true) | b_ω N m (true) "
-        "| rows lin / rot | residual N / N m |",
-        "|---|---|---|---|---|---|---|",
+        "Identified value (error against the simulated table's true value). `all`: every",
+        "screened sample (the model the friction and online runs used); `steady`: only",
+        "samples at nearly constant velocity (|a| < 0.05 m/s^2, rad/s^2), a comparison.",
+        "",
+        "| object | samples | c N s/m | b N | c_ω N m s/rad | b_ω N m | rows lin / rot "
+        "| residual N / N m |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for f in fits:
-        i, t = f["identified"], f["true"]
-        pairs = [
-            f"{i[k]:.1f} ({t[k]:g})" for k in ("viscous", "coulomb", "rot_viscous", "rot_coulomb")
-        ]
-        lines.append(
-            f"| {f['object']} | " + " | ".join(pairs) + f" | {f['translation_samples']} / "
-            f"{f['rotation_samples']} | {cell(f['translation_rms_n'])} / "
-            f"{cell(f['rotation_rms_nm'])} |"
-        )
+        t = f["true"]
+        for label, g in (("all", f), ("steady", f.get("steady_fit"))):
+            if g is None:
+                continue
+            i = g["identified"]
+            ok = {"viscous": "translation", "coulomb": "translation"}
+            pairs = [
+                f"{i[k]:.1f} ({relative(i[k], t[k])})"
+                if g[f"{ok.get(k, 'rotation')}_identified"]
+                else "not identified"
+                for k in ("viscous", "coulomb", "rot_viscous", "rot_coulomb")
+            ]
+            lines.append(
+                f"| {f['object']} | {label} | " + " | ".join(pairs) + f" | "
+                f"{g['translation_samples']} / {g['rotation_samples']} | "
+                f"{cell(g['translation_rms_n'])} / {cell(g['rotation_rms_nm'])} |"
+            )
+    truths = sorted({tuple(f["true"].items()) for f in fits})
+    lines += ["", "True: " + "; ".join(", ".join(f"{k} {v:g}" for k, v in t) for t in truths)]
     lines += ["", "## Against reactive (same load and friction)", ""]
     lines += verdicts(cases)
     return "\n".join(lines) + "\n"
