@@ -29,7 +29,7 @@ own samples 0.15 s and 1 s ahead (the measured velocity as plan);
 ``zmp_rms_m``, ``zmp_min_margin_m``, ``object_path_rms_error_m`` from the run's
 summary (:func:`wbmpc.run.summarise`). Writes ``DIR/results.json``,
 ``DIR/results.md``, ``DIR/force_<load>kg_<friction>.png`` (predicted vs measured
-force, each model), ``DIR/zmp_error.png``; runs in ``DIR/runs/``, models in
+force, each model; the ZMP error over time), ``DIR/zmp_error.png``; runs in ``DIR/runs/``, models in
 ``DIR/models/``. A finished case (its ``case.json``) is kept when rerun.
 
 ``--quick``: 55 kg and ``low`` friction only. ``--duration-scale`` stretches or
@@ -56,6 +56,7 @@ from wbmpc.force_model_io import load_force_model, model_path, save_force_model
 from wbmpc.run import run_closed_loop, summary_line
 from wbmpc.scenario import Scenario
 from wbmpc.scene import TableConfig
+from wbmpc.trace import read_trace
 
 LOADS = (0.0, 25.0, 55.0, 90.0)  # kg on the table (its own 20 kg not included)
 FRICTIONS = {"low": (30.0, 20.0), "high": (150.0, 25.0)}  # (c N s/m, b N) on x and y
@@ -426,8 +427,18 @@ def plots(out: Path, cases: list[dict]) -> list[Path]:
     written = []
     settings = sorted({(c["load_kg"], c["friction"]) for c in cases})
     for load, friction in settings:
-        fig, axes = plt.subplots(len(MODELS), 1, figsize=(9, 7), sharex=True)
-        for ax, name in zip(axes, MODELS, strict=True):
+        fig, axes = plt.subplots(len(MODELS) + 1, 1, figsize=(9, 9), sharex=True)
+        for k, name in enumerate(MODELS):
+            run = out / "runs" / f"{load:g}kg_{friction}_{name}"
+            if not (run / "trace").is_dir():
+                continue
+            trace = read_trace(run / "trace")
+            error = np.linalg.norm(trace["zmp"] - trace["zmp_planned"], axis=1)
+            axes[-1].plot(trace.time, error * 1e3, lw=0.7, color=f"C{k}", label=name)
+        axes[-1].set_ylabel("ZMP error mm\n(measured - planned)")
+        axes[-1].legend(loc="upper right", fontsize=7, ncol=3)
+        axes[-1].grid(alpha=0.3)
+        for ax, name in zip(axes[:-1], MODELS, strict=True):
             path = out / "runs" / f"{load:g}kg_{friction}_{name}" / "force_series.json"
             if not path.is_file():
                 continue
