@@ -75,6 +75,13 @@ SEGMENTS = (
     (16.0, 21.0, (0.0, 0.0, 1.0)),
 )
 REST = 1.5  # s at rest after the last segment
+TIE = {  # differences from reactive counted as a tie (N, m)
+    "force_pred_rms_n": 0.5,
+    "force_std_n": 0.5,
+    "zmp_rms_m": 0.5e-3,
+    "zmp_min_margin_m": 0.5e-3,
+    "object_path_rms_error_m": 0.5e-3,
+}
 SAMPLE_COLUMNS = ("time", "vx", "vy", "wz", "fx", "fy", "torque", "in_contact")
 
 
@@ -349,6 +356,27 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
             f"| {cell(c['zmp_rms_m'], 1e3)} | {cell(c['zmp_min_margin_m'], 1e3, '{:+.1f}')} "
             f"| {cell(c['object_path_rms_error_m'], 1e3)} |"
         )
+    lines += ["", "Mean over the settings each model ran (falls included):", ""]
+    lines += [
+        "| model | runs | falls | force pred RMS N | force ripple N | ZMP RMS mm "
+        "| ZMP min margin mm | object path RMS mm |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name in MODELS:
+        rows = [c for c in cases if c["force_model"] == name]
+        if not rows:
+            continue
+
+        def mean(key: str, rows: list[dict] = rows) -> float:
+            values = [r[key] for r in rows if r[key] is not None and not math.isnan(r[key])]
+            return float(np.mean(values)) if values else math.nan
+
+        lines.append(
+            f"| {name} | {len(rows)} | {sum(r['fell'] for r in rows)} "
+            f"| {cell(mean('force_pred_rms_n'))} | {cell(mean('force_std_n'))} "
+            f"| {cell(mean('zmp_rms_m'), 1e3)} | {cell(mean('zmp_min_margin_m'), 1e3, '{:+.1f}')} "
+            f"| {cell(mean('object_path_rms_error_m'), 1e3)} |"
+        )
     lines += [
         "",
         "## Identified (Eq. 8 least squares on the reactive run) vs simulated",
@@ -381,13 +409,16 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
             )
     truths = sorted({tuple(f["true"].items()) for f in fits})
     lines += ["", "True: " + "; ".join(", ".join(f"{k} {v:g}" for k, v in t) for t in truths)]
-    lines += ["", "## Against reactive (same load and friction)", ""]
+    lines += ["", "## Against reactive (same load and friction; ties: within 0.5 N / 0.5 mm)", ""]
     lines += verdicts(cases)
     return "\n".join(lines) + "\n"
 
 
 def verdicts(cases: list[dict]) -> list[str]:
-    """Per learned model: how many settings it beat reactive on, per metric."""
+    """Per learned model and metric: settings where it beat reactive, tied or lost.
+
+    A tie: within :data:`TIE` (N or m, per metric) of reactive.
+    """
     by_key = {(c["load_kg"], c["friction"], c["force_model"]): c for c in cases}
     metrics = (  # (label, key, better when lower)
         ("force prediction RMS", "force_pred_rms_n", True),
@@ -399,7 +430,7 @@ def verdicts(cases: list[dict]) -> list[str]:
     lines = []
     for model in ("friction", "online"):
         for label, key, lower in metrics:
-            wins, total, worse = 0, 0, []
+            better, tied, worse = [], [], []
             for (load, friction, name), case in by_key.items():
                 base = by_key.get((load, friction, "reactive"))
                 if name != model or base is None:
@@ -407,13 +438,17 @@ def verdicts(cases: list[dict]) -> list[str]:
                 a, r = case[key], base[key]
                 if a is None or r is None or math.isnan(a) or math.isnan(r):
                     continue
-                total += 1
-                if (a < r) if lower else (a > r):
-                    wins += 1
+                gain = (r - a) if lower else (a - r)
+                where = f"{load:g} kg {friction}"
+                if abs(gain) <= TIE[key]:
+                    tied.append(where)
                 else:
-                    worse.append(f"{load:g} kg {friction}")
-            tail = f"; not better at {', '.join(worse)}" if worse else ""
-            lines.append(f"- {model}, {label}: better than reactive in {wins}/{total}{tail}")
+                    (better if gain > 0 else worse).append(where)
+            tail = f" (worse at {', '.join(worse)})" if worse else ""
+            lines.append(
+                f"- {model}, {label}: better in {len(better)}, tied in {len(tied)}, "
+                f"worse in {len(worse)}{tail}"
+            )
     return lines
 
 
