@@ -53,6 +53,7 @@ COLUMNS = [
     "step_ms_median",
     "horizon_s",
     "period_s",
+    "solver_failures",
 ]
 
 
@@ -110,6 +111,10 @@ def markdown(results: dict) -> str:
         f"LQ step: median {s['lq_step_ms_median']:.4f} ms. "
         f"Ratio QP solve / LQ step (median): {s['qp_over_lq_median']:.1f}x.",
         f"QP steps_outside on correctly predicted cases: {s['qp_steps_outside_exact']}.",
+        "`solver_failures`: hard-constrained solves that failed (infeasible once an "
+        "unannounced force step moves the ZMP past the sole, or past the 5 ms deadline); "
+        "the controller then solves the soft-constrained problem without deadline, else "
+        "follows its last plan.",
         "",
         "The `qp` rows re-solve at every 5 ms tick. Re-solving only every QP period "
         f"({results['qp_period_s']} s) and following the plan in between:",

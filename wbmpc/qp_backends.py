@@ -64,16 +64,20 @@ class SolverSettings:
     polish: bool = True
     check_termination: int = 5
     casadi_plugin: str = "qrqp"
+    time_limit: float = 0.0  # s, OSQP only; 0 means none
 
     @classmethod
-    def realtime(cls) -> SolverSettings:
-        """0.1 mm tolerances, no polishing: warm-started solves in ~0.5 ms here.
+    def realtime(cls, deadline: float = 0.005) -> SolverSettings:
+        """0.1 mm tolerances, no polishing, a deadline: warm solves in ~0.5 ms here.
 
         Measured on the benchmark set: constraint violations stay under
         0.2 mm; 1e-6 with polishing costs 1.6x the time for no visible change
-        in the ZMP.
+        in the ZMP. A solve that would pass ``deadline`` (s, the control
+        period) fails with status "run time limit reached", so the caller
+        keeps its previous plan instead of waiting (an infeasible problem
+        otherwise ran 20000 iterations, ~0.3 s, before giving up).
         """
-        return cls(eps_abs=1e-4, eps_rel=1e-4, max_iter=20000, polish=False)
+        return cls(eps_abs=1e-4, eps_rel=1e-4, max_iter=20000, polish=False, time_limit=deadline)
 
 
 class QpBackend:
@@ -133,6 +137,7 @@ class OsqpBackend(QpBackend):
             warm_starting=True,
             verbose=False,
             check_termination=s.check_termination,
+            time_limit=s.time_limit if s.time_limit > 0.0 else 1e10,  # OSQP's own "none"
         )
 
     def _update(self, data: QpData, hessian_changed: bool, constraints_changed: bool) -> None:

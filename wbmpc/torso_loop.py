@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from wbmpc.cart_table import CartTableParams, integrate
+from wbmpc.errors import SolverError
 from wbmpc.footsteps import FootstepPlan
 from wbmpc.force_model import PlannedMotion, ReactiveForceModel, WrenchSample
 from wbmpc.geometry import ConvexPolygon, FloatArray
@@ -85,6 +86,7 @@ class TorsoLoopTrace:
     solve_times: FloatArray
     horizon: float
     period: float
+    solver_failures: tuple[str, ...] = ()
 
     def metrics(self, tolerance: float = 1e-4) -> dict[str, float | int | str]:
         """Summary numbers; "outside" means past the boundary by more than ``tolerance`` m."""
@@ -102,6 +104,7 @@ class TorsoLoopTrace:
             "step_ms_p99": float(np.percentile(self.step_times, 99) * 1e3),
             "horizon_s": self.horizon,
             "period_s": self.period,
+            "solver_failures": len(self.solver_failures),
         }
 
 
@@ -142,6 +145,10 @@ class LQPreviewController:
 class QPController:
     """The receding-horizon QP, re-solved every ``replan_period`` seconds.
 
+    A failed solve (infeasible, or past the settings' deadline) falls back to
+    the same problem with soft constraints, then to the last plan; each
+    failure is recorded in ``failures``.
+
     ``replan_period=None`` re-solves at every call (every plant tick). Between
     re-solves the plan's own jerk sequence is applied, so the plant follows
     the planned trajectory exactly. Re-solving every 5 ms tick shifts the
@@ -173,13 +180,18 @@ class QPController:
         self._jerk = np.zeros(2)
         self._plan: TorsoHorizonSolution | None = None
         self.solve_times: list[float] = []
+        self.failures: list[str] = []
+
+    def _follow_plan(self, now: float) -> FloatArray:
+        plan = self._plan
+        k = min(int((now - plan.times[0]) / self.period + 1e-9), len(plan.jerks) - 1)
+        self._jerk = plan.jerks[k]
+        return self._jerk
 
     def __call__(self, now: float, state: FloatArray) -> FloatArray:
         plan = self._plan
         if plan is not None and now < plan.times[0] + self.replan_period - 1e-9:
-            k = min(int((now - plan.times[0]) / self.period + 1e-9), len(plan.jerks) - 1)
-            self._jerk = plan.jerks[k]
-            return self._jerk
+            return self._follow_plan(now)
         sc = self.scenario
         problem = build_torso_problem(
             sc.plan,
@@ -193,10 +205,35 @@ class QPController:
             torso_bounds=sc.torso_bounds,
             **self.options,
         )
-        self._plan = torso_qp_for(problem, self.solver, self.settings).solve(problem)
+        started = time.perf_counter()
+        try:
+            self._plan = torso_qp_for(problem, self.solver, self.settings).solve(problem)
+        except SolverError as error:
+            self.failures.append(f"{now:.3f} s: {error}")
+            self._plan = self._fallback(problem, now)
+            self.solve_times.append(time.perf_counter() - started)
+            return self._jerk if self._plan is None else self._follow_plan(now)
         self.solve_times.append(self._plan.solve_time)
         self._jerk = self._plan.first_jerk
         return self._jerk
+
+    def _fallback(self, problem, now: float) -> TorsoHorizonSolution | None:
+        """The soft-constrained problem (always feasible), else the last plan.
+
+        Following a stale plan open loop diverges within a second once its
+        horizon runs out (measured: 51 m of ZMP error RMS on an unannounced
+        150 N push), so the slack version comes first.
+        """
+        if not problem.soft_constraints:
+            soft = problem.with_(soft_constraints=True)
+            # No deadline here: a cold soft solve takes ~0.1 s (1500 OSQP
+            # iterations), later ones are warm. Late beats diverging.
+            relaxed = replace(self.settings or SolverSettings(), time_limit=0.0)
+            try:
+                return torso_qp_for(soft, self.solver, relaxed).solve(soft)
+            except SolverError as error:
+                self.failures.append(f"{now:.3f} s: soft: {error}")
+        return self._plan
 
 
 def run_torso_loop(
@@ -241,4 +278,5 @@ def run_torso_loop(
         solve_times=solve_times,
         horizon=float(horizon),
         period=float(getattr(controller, "period", plant_period)),
+        solver_failures=tuple(getattr(controller, "failures", ())),
     )
