@@ -48,8 +48,8 @@ from wbmpc.replan import Planner, PlanState
 from wbmpc.robot import load_robot
 from wbmpc.scenario import Scenario
 from wbmpc.scene import TableConfig, build_scene, handle_body
-from wbmpc.torso import METHODS, solve_torso_horizon
-from wbmpc.torso_problem import TorsoHorizonSolution, build_torso_problem
+from wbmpc.torso import METHODS
+from wbmpc.torso_problem import TorsoHorizonSolution
 from wbmpc.workspaces import ObjectLayerConstants
 
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
@@ -96,7 +96,7 @@ class ClosedLoopPlanner(Planner):
     """
 
     def __init__(self, robot, layer: ObjectLayer, controller: str, force_model: ForceModel):
-        super().__init__(robot, layer)
+        super().__init__(robot, layer, torso_method=controller)
         self.controller = controller
         self.force_model = force_model
 
@@ -124,27 +124,8 @@ class ClosedLoopPlanner(Planner):
             grasp = GraspOffsets(*poses)
         return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
 
-    def _solve_torso(
-        self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
-    ) -> TorsoHorizonSolution:
-        problem = build_torso_problem(
-            plan.footsteps,
-            start,
-            np.asarray(state0),
-            np.asarray(jerk0),
-            self.period,
-            self.steps,
-            self.params,
-            predicted_force=self.force_model.profile(plan),
-            torso_bounds=plan.torso_bounds,
-            soft_constraints=True,
-            slack_weight=self.settings.slack_weight,
-            qe=self.settings.qe,
-            r=self.settings.qp_r,
-        )
-        if errors is not None:
-            problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
-        return solve_torso_horizon(problem, self.controller, self.torso_solver)
+    def _predicted_force(self, plan: ObjectPlan):
+        return self.force_model.profile(plan)
 
 
 class _VirtualTrack:

@@ -93,11 +93,13 @@ class Planner:
         ik_solver: str = "proxsuite-warm",
         torso_solver: str = "osqp",
         corrections: int = 0,
+        torso_method: str = "qp",
     ):
         self.robot = robot
         self.layer = layer
         self.ik = WholeBodyIK(robot, ik_solver)
         self.torso_solver = torso_solver
+        self.torso_method = torso_method
         self.corrections = corrections
         self.settings = TorsoLayerSettings.from_model(robot.description.name)
         self.period = self.settings.qp_period
@@ -232,7 +234,7 @@ class Planner:
             self.period,
             self.steps,
             self.params,
-            predicted_force=lambda t: object_force(plan, t),
+            predicted_force=self._predicted_force(plan),
             torso_bounds=plan.torso_bounds,
             soft_constraints=True,
             slack_weight=self.settings.slack_weight,
@@ -241,7 +243,12 @@ class Planner:
         )
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
             problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
-        return solve_torso_horizon(problem, "qp", self.torso_solver)
+        return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
+
+    def _predicted_force(self, plan: ObjectPlan):
+        """Force on the object along the horizon, ``times -> (n, 2)``: the object's
+        known friction along its planned motion (a force model can replace it)."""
+        return lambda t: object_force(plan, t)
 
     def _solve_joints(
         self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None
