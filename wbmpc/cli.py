@@ -27,8 +27,8 @@ def _add_plan(subparsers) -> None:
     p.add_argument(
         "--torso",
         choices=("lq", "qp", "none"),
-        default="lq",
-        help="torso layer tracking the plan: LQ preview, QP, or none (default lq)",
+        default="qp",
+        help="torso layer tracking the plan: QP, LQ preview baseline, or none (default qp)",
     )
     p.add_argument(
         "--ik",
