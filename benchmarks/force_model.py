@@ -80,6 +80,7 @@ TIE = {  # differences from reactive counted as a tie (N, m)
     "force_std_n": 0.5,
     "zmp_rms_m": 0.5e-3,
     "zmp_min_margin_m": 0.5e-3,
+    "zmp_outside_ms": 4.0,
     "object_path_rms_error_m": 0.5e-3,
 }
 SAMPLE_COLUMNS = ("time", "vx", "vy", "wz", "fx", "fy", "torque", "in_contact")
@@ -261,6 +262,7 @@ def run_case(
         "force_std_n": ripple(samples),
         "zmp_rms_m": summary["zmp_rms_error_m"],
         "zmp_min_margin_m": summary["zmp_min_margin_m"],
+        "zmp_outside_ms": summary["zmp_outside_ms"],
         "object_path_rms_error_m": summary["object_path_rms_error_m"],
         "sim_time_s": summary["sim_time_s"],
         "wall_time_s": summary["wall_time_s"],
@@ -281,8 +283,13 @@ def run_case(
 
 def load_case(out: Path, load: float, friction: str, name: str) -> dict | None:
     """A case finished by an earlier run of the benchmark, or None."""
-    path = out / "runs" / f"{load:g}kg_{friction}_{name}" / "case.json"
-    return json.loads(path.read_text()) if path.is_file() else None
+    run = out / "runs" / f"{load:g}kg_{friction}_{name}"
+    if not (run / "case.json").is_file():
+        return None
+    case = json.loads((run / "case.json").read_text())
+    if "zmp_outside_ms" not in case:  # a case written before the field was added
+        case["zmp_outside_ms"] = json.loads((run / "summary.json").read_text())["zmp_outside_ms"]
+    return case
 
 
 def run_setting(out: Path, load: float, friction: str, scale: float) -> tuple[list[dict], dict]:
@@ -344,8 +351,8 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
         note,
         "",
         "| load kg | friction | model | fell | force pred RMS N | replay 0.15 s N | replay 1 s N "
-        "| force ripple N | ZMP RMS mm | ZMP min margin mm | object path RMS mm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| force ripple N | ZMP RMS mm | ZMP min margin mm | ZMP outside ms | object path RMS mm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cases:
         replay = c["force_replay_rms_n"]
@@ -354,13 +361,14 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
             f"| {cell(c['force_pred_rms_n'])} | {cell(replay.get('0.15'))} "
             f"| {cell(replay.get('1'))} | {cell(c['force_std_n'])} "
             f"| {cell(c['zmp_rms_m'], 1e3)} | {cell(c['zmp_min_margin_m'], 1e3, '{:+.1f}')} "
+            f"| {cell(c.get('zmp_outside_ms'), 1.0, '{:.0f}')} "
             f"| {cell(c['object_path_rms_error_m'], 1e3)} |"
         )
     lines += ["", "Mean over the settings each model ran (falls included):", ""]
     lines += [
         "| model | runs | falls | force pred RMS N | force ripple N | ZMP RMS mm "
-        "| ZMP min margin mm | object path RMS mm |",
-        "|---|---|---|---|---|---|---|---|",
+        "| ZMP min margin mm | ZMP outside ms | object path RMS mm |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name in MODELS:
         rows = [c for c in cases if c["force_model"] == name]
@@ -375,6 +383,7 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
             f"| {name} | {len(rows)} | {sum(r['fell'] for r in rows)} "
             f"| {cell(mean('force_pred_rms_n'))} | {cell(mean('force_std_n'))} "
             f"| {cell(mean('zmp_rms_m'), 1e3)} | {cell(mean('zmp_min_margin_m'), 1e3, '{:+.1f}')} "
+            f"| {cell(mean('zmp_outside_ms'), 1.0, '{:.0f}')} "
             f"| {cell(mean('object_path_rms_error_m'), 1e3)} |"
         )
     lines += [
@@ -409,7 +418,11 @@ def markdown(cases: list[dict], fits: list[dict], note: str) -> str:
             )
     truths = sorted({tuple(f["true"].items()) for f in fits})
     lines += ["", "True: " + "; ".join(", ".join(f"{k} {v:g}" for k, v in t) for t in truths)]
-    lines += ["", "## Against reactive (same load and friction; ties: within 0.5 N / 0.5 mm)", ""]
+    lines += [
+        "",
+        "## Against reactive (same load and friction; ties: within 0.5 N / 0.5 mm / 4 ms)",
+        "",
+    ]
     lines += verdicts(cases)
     return "\n".join(lines) + "\n"
 
@@ -425,6 +438,7 @@ def verdicts(cases: list[dict]) -> list[str]:
         ("force ripple", "force_std_n", True),
         ("ZMP RMS error", "zmp_rms_m", True),
         ("ZMP min margin", "zmp_min_margin_m", False),
+        ("ZMP time outside the support", "zmp_outside_ms", True),
         ("object path RMS", "object_path_rms_error_m", True),
     )
     lines = []
