@@ -9,24 +9,13 @@ from pathlib import Path
 
 import pytest
 
+from tests.scenario_text import scenario_text
 from wbmpc.cli import main
 
-SHORT = """
-name = "short_push"
-duration = 2.5
-
-[robot]
-pose = [0.0, 0.0, 0.0]
-grasping = true
-
-[object]
-mass = 55.0
-viscous = 30.0
-coulomb = 20.0
-size = [0.8, 0.6, 0.75]
-handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]
-pose = [0.81, 0.0, 0.0]
-
+SHORT = scenario_text(
+    "short_push",
+    2.5,
+    """
 [[commands]]
 start = 0.0
 end = 1.2
@@ -38,7 +27,8 @@ start = 1.2
 end = 1.5
 mode = "hands"
 axes = [0.0, 0.0, 0.0]
-"""
+""",
+)
 
 
 @pytest.fixture

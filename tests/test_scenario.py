@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.scenario_text import scenario_text
 from wbmpc.commands import Mode
 from wbmpc.errors import ModelFileError
 from wbmpc.object_layer import Interpretation
@@ -14,28 +15,17 @@ from wbmpc.scenario import Scenario, run_scenario
 SCENARIOS = Path(__file__).resolve().parents[1] / "problems" / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
 
-GOOD = """
-name = "t"
-duration = 3.0
-
-[robot]
-pose = [0.0, 0.0, 0.0]
-grasping = true
-
-[object]
-mass = 55.0
-viscous = 30.0
-coulomb = 20.0
-size = [0.8, 0.6, 0.75]
-handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]
-pose = [0.81, 0.0, 0.0]
-
+GOOD = scenario_text(
+    "t",
+    3.0,
+    """
 [[commands]]
 start = 0.0
 end = 1.5
 mode = "object"
 axes = [1.0, 0.0, 0.0]
-"""
+""",
+)
 
 
 def write(tmp_path: Path, text: str) -> Path:
