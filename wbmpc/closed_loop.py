@@ -44,10 +44,11 @@ from wbmpc.grasp import GraspState
 from wbmpc.ik_horizon import GraspOffsets, ObjectTrajectory
 from wbmpc.object_layer import ObjectLayer
 from wbmpc.object_plan import ObjectPlan
+from wbmpc.reach import GraspControl
 from wbmpc.replan import Planner, PlanState
 from wbmpc.robot import load_robot
 from wbmpc.scenario import Scenario
-from wbmpc.scene import TableConfig, build_scene, handle_body
+from wbmpc.scene import TableConfig, build_scene
 from wbmpc.torso import METHODS
 from wbmpc.torso_problem import TorsoHorizonSolution
 from wbmpc.workspaces import ObjectLayerConstants
@@ -55,7 +56,6 @@ from wbmpc.workspaces import ObjectLayerConstants
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
-REACH_RANGE = 0.15  # m: planned hands this close to the handles are aimed at the real ones
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
@@ -99,6 +99,7 @@ class ClosedLoopPlanner(Planner):
         super().__init__(robot, layer, torso_method=controller)
         self.controller = controller
         self.force_model = force_model
+        self.hand_offsets = None  # (plan, t) -> (2, 3) plan-frame offsets of free hands
 
     def _solve_joints(self, plan, start, q0, torso, grasp, *args, **kwargs):
         """Free hands follow the plan's p_H (HANDS mode, reaching for a handle).
@@ -110,6 +111,7 @@ class ClosedLoopPlanner(Planner):
         orientation they have at ``q0``.
         """
         if grasp is None and plan.obj is not None:
+            offsets = self.hand_offsets(plan, start) if self.hand_offsets is not None else None
             plan = _FreeHandsPlan(plan)
             frame = ObjectTrajectory(
                 np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height
@@ -117,12 +119,19 @@ class ClosedLoopPlanner(Planner):
             held = GraspOffsets.at(self.ik, q0, frame)  # orientations as they are at q0
             inverse = np.linalg.inv(frame)
             poses = []
-            for pose, point in zip((held.left, held.right), plan.hand_targets(start), strict=True):
+            points = plan.hand_targets(start)
+            if offsets is not None:  # aimed at the real handles (wbmpc.reach)
+                points = points + offsets
+            for pose, point in zip((held.left, held.right), points, strict=True):
                 pose = pose.copy()
                 pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: the plan's p_H
                 poses.append(pose)
             grasp = GraspOffsets(*poses)
         return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
+
+    def _holds_hands(self, plan: ObjectPlan) -> bool:
+        """Free hands are held at p_H too when there is an object to reach for."""
+        return plan.obj is not None
 
     def _predicted_force(self, plan: ObjectPlan):
         return self.force_model.profile(plan)
@@ -230,6 +239,8 @@ class ClosedLoop:
         self._table_v = [int(m.jnt_dofadr[i]) for i in ids]
         self._table_origin = np.array(self.scene.table.initial_pose, dtype=float)
         self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
+        self.grasp_control = GraspControl(self)
+        self.planner.hand_offsets = self.grasp_control.plan_offsets
 
     def _make_force_model(self) -> ForceModel:
         s = self.settings
@@ -260,30 +271,12 @@ class ClosedLoop:
     def grasped(self) -> bool:
         return all(self.executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
 
-    # -- grasp switches ------------------------------------------------------------
+    # -- grasp switches (wbmpc.reach) -------------------------------------------------
     def _follow_grasp(self, plan: ObjectPlan, t: float, events: list) -> None:
-        """Close the grippers when the plan holds the object, open them when it lets go."""
-        g, d = self.executor.grasp, self.executor.data
-        if plan.grasp is not None:
-            for side in SIDES:
-                if g.state[side] in (GraspState.OPEN, GraspState.OPENING):
-                    g.close(side)
-        else:
-            if any(g.state[s] in (GraspState.GRASPED, GraspState.CLOSING) for s in SIDES):
-                events.append((t, "grasp", "released", {}))
-            for side in SIDES:
-                g.open(d, side)
+        self.grasp_control.follow(plan, t, events)
 
     def _count_grasp(self, before: dict, t: float, events: list) -> None:
-        after = self.executor.grasp.state
-        if before != after:
-            if self.grasped() and not all(before[s] == GraspState.GRASPED for s in SIDES):
-                self.record.grasps += 1
-                events.append((t, "grasp", "both hands grasped (weld engaged)", {}))
-            for s in SIDES:
-                if after[s] == GraspState.MISSED and before[s] != GraspState.MISSED:
-                    self.record.missed_grasps += 1
-                    events.append((t, "grasp", f"{s} hand missed the handle", {}))
+        self.grasp_control.count(before, t, events)
 
     # -- per-cycle hand plan ----------------------------------------------------------
     def hand_plan(self, state: PlanState) -> tuple[np.ndarray, np.ndarray] | None:
@@ -301,34 +294,6 @@ class ClosedLoop:
         on_robot = np.zeros((times.size, 2, 3))
         on_robot[:, :, :2] = -on_object
         return times, on_robot
-
-    def reach_correction(self, plan: ObjectPlan, t: float, drift: Pose2D) -> dict | None:
-        """Hand offsets (world, m) that put free hands on the *real* handles.
-
-        The plan aims the hands at its own table; with the feet drift applied they go
-        where that table would be relative to the real feet, which after some walking
-        is centimetres from the real one (a regrasp after stepping back and returning
-        missed by ~6 cm). While the hands are not both welded and the plan has them
-        within ``REACH_RANGE`` of a grasp site's handles, each hand is offset by
-        (real handle - drifted planned handle), fading to zero at twice the range:
-        what an operator watching the real table does. None without an object or
-        while grasped.
-        """
-        if plan.obj is None or self.grasped():
-            return None
-        hands, pose = plan.hand_targets(t), plan.object_pose(t)
-        sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
-        gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
-        site = int(np.argmin(gaps))
-        planned, gap = sites[site], gaps[site]
-        weight = float(np.clip(2.0 - gap / REACH_RANGE, 0.0, 1.0))  # fades out to 2x range
-        d = self.executor.data
-        out = {}
-        for i, side in enumerate(SIDES):
-            real = d.xpos[self.scene.id(mujoco.mjtObj.mjOBJ_BODY, handle_body(side, site))]
-            aimed = np.array([*drift.transform_points(planned[i, :2])[0], planned[i, 2]])
-            out[side] = weight * (real - aimed)
-        return out
 
     def observe_force(self, t: float) -> None:
         """Feed the force model the hands' measured wrench on the object."""

@@ -120,7 +120,7 @@ class Planner:
         q = self.robot.standing_configuration(feet.left, feet.right)
         kin = self.ik.kinematics(q)
         hands = [None, None]
-        if plan.grasp is not None:
+        if self._holds_hands(plan):
             points = plan.hand_targets(t0)
             for i, side in enumerate(("left", "right")):
                 pose = kin.placements[f"{side}_hand"].homogeneous.copy()
@@ -147,6 +147,10 @@ class Planner:
         solution, _ = self._solve_joints(plan, t0, q, torso, grasp)
         solution.require_valid()
         return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp, solution)
+
+    def _holds_hands(self, plan: ObjectPlan) -> bool:
+        """Whether the hands track the plan's p_H (here: only while grasping)."""
+        return plan.grasp is not None
 
     # -- one cycle -----------------------------------------------------------
     def step(

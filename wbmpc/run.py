@@ -143,10 +143,10 @@ class _Runner:
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.loop.source.poll(now)
-            self.command = sample.command
             for message in sample.messages:
                 self.events.append((now, "source", message, {}))
-            new = self._replan(state, sample.command, now)
+            self.command = loop.grasp_control.gate(state.plan, sample.command, now, self.events)
+            new = self._replan(state, self.command, now)
             loop._follow_grasp(state.plan, now, self.events)
             hand_plan = loop.hand_plan(state)
             self._landings(state, now, period)
@@ -196,7 +196,7 @@ class _Runner:
         feet = plan.feet_at(t)
         planned = {"left": feet.left, "right": feet.right}
         if self.ticks % DRIFT_TICKS == 0:
-            self.drift = feet_drift(ex, planned)
+            self.drift = loop.grasp_control.drift = feet_drift(ex, planned)
         d = self.drift  # the plan moved to where the feet really are
         q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)
         rotation = rotation_2d(d.yaw)
@@ -208,7 +208,7 @@ class _Runner:
                 s: np.array([np.interp(t, times, forces[:, i, j]) for j in range(3)])
                 for i, s in enumerate(SIDES)
             }
-        correction = loop.reach_correction(plan, t, d)
+        correction = loop.grasp_control.tick_correction(plan, t, q)
         if correction is not None:  # Eq. 9 driven to the offset: f_plan = f_meas - k dx
             stiffness = ex.config.impedance.stiffness
             hands = {
