@@ -111,7 +111,7 @@ class ClosedLoopPlanner(Planner):
         orientation they have at ``q0``.
         """
         if grasp is None and plan.obj is not None:
-            offsets = self.hand_offsets(plan, start) if self.hand_offsets is not None else None
+            points = self._hand_points(plan, start)
             plan = _FreeHandsPlan(plan)
             frame = ObjectTrajectory(
                 np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height
@@ -119,9 +119,6 @@ class ClosedLoopPlanner(Planner):
             held = GraspOffsets.at(self.ik, q0, frame)  # orientations as they are at q0
             inverse = np.linalg.inv(frame)
             poses = []
-            points = plan.hand_targets(start)
-            if offsets is not None:  # aimed at the real handles (wbmpc.reach)
-                points = points + offsets
             for pose, point in zip((held.left, held.right), points, strict=True):
                 pose = pose.copy()
                 pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: the plan's p_H
@@ -132,6 +129,12 @@ class ClosedLoopPlanner(Planner):
     def _holds_hands(self, plan: ObjectPlan) -> bool:
         """Free hands are held at p_H too when there is an object to reach for."""
         return plan.obj is not None
+
+    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        """The plan's p_H, moved onto the real handles while free (wbmpc.reach)."""
+        points = plan.hand_targets(t)
+        offsets = self.hand_offsets(plan, t) if self.hand_offsets is not None else None
+        return points if offsets is None else points + offsets
 
     def _predicted_force(self, plan: ObjectPlan):
         return self.force_model.profile(plan)

@@ -58,6 +58,8 @@ class GraspControl:
         self._retries = 0
         self._missed_at: float | None = None
         self._waiting = False
+        if loop.executor.data is not None:  # handle positions valid before the first step
+            mujoco.mj_forward(loop.scene.model, loop.executor.data)
 
     # -- where the hands should go ------------------------------------------------------
     def _site(self, plan: ObjectPlan, t: float) -> tuple[int, float] | None:

@@ -121,7 +121,7 @@ class Planner:
         kin = self.ik.kinematics(q)
         hands = [None, None]
         if self._holds_hands(plan):
-            points = plan.hand_targets(t0)
+            points = self._hand_points(plan, t0)
             for i, side in enumerate(("left", "right")):
                 pose = kin.placements[f"{side}_hand"].homogeneous.copy()
                 pose[:3, 3] = points[i]
@@ -151,6 +151,10 @@ class Planner:
     def _holds_hands(self, plan: ObjectPlan) -> bool:
         """Whether the hands track the plan's p_H (here: only while grasping)."""
         return plan.grasp is not None
+
+    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        """(2, 3) where the initial configuration puts the held hands (the plan's)."""
+        return plan.hand_targets(t)
 
     # -- one cycle -----------------------------------------------------------
     def step(

@@ -1,0 +1,157 @@
+"""wbmpc.reach: aiming at the real handles, waiting for the weld, retrying a miss."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from wbmpc import closed_loop
+from wbmpc.closed_loop import RunSettings
+from wbmpc.commands import Mode, TeleopCommand
+from wbmpc.footsteps import SIDES
+from wbmpc.grasp import GraspState
+from wbmpc.reach import MAX_RETRIES, GraspControl
+from wbmpc.run import run_closed_loop
+
+
+class _FakeGrasp:
+    """The part of wbmpc.grasp.Grasp that GraspControl drives, with settable distances."""
+
+    def __init__(self) -> None:
+        self.state = dict.fromkeys(SIDES, GraspState.OPEN)
+        self.config = SimpleNamespace(capture_distance=0.03)
+        self.distance = dict.fromkeys(SIDES, 0.01)
+
+    def close(self, side) -> None:
+        if self.state[side] is GraspState.OPEN:
+            self.state[side] = GraspState.CLOSING
+
+    def open(self, data, side) -> None:
+        if self.state[side] is not GraspState.OPEN:
+            self.state[side] = GraspState.OPENING
+
+    def handle_distance(self, data, side) -> float:
+        return self.distance[side]
+
+
+def _control() -> tuple[GraspControl, _FakeGrasp]:
+    grasp = _FakeGrasp()
+    loop = SimpleNamespace(
+        executor=SimpleNamespace(grasp=grasp, data=None),
+        grasped=lambda: all(grasp.state[s] is GraspState.GRASPED for s in SIDES),
+        robot=SimpleNamespace(
+            model=SimpleNamespace(createData=lambda: None),
+            frame_ids={"left_hand": 0, "right_hand": 1},
+        ),
+    )
+    return GraspControl(loop), grasp
+
+
+HOLDING = SimpleNamespace(grasp=object(), obj=None)
+FREE = SimpleNamespace(grasp=None, obj=None)
+
+
+def test_object_commands_wait_for_both_welds_and_the_wait_is_said_once() -> None:
+    control, grasp = _control()
+    push = TeleopCommand(1.0, Mode.OBJECT, (1.0, 0.0, 0.0))
+    events: list = []
+    held = [control.gate(HOLDING, replace(push, time=t), t, events) for t in (1.0, 1.15)]
+    assert all(c.axes == (0.0, 0.0, 0.0) and c.mode is Mode.OBJECT for c in held)
+    assert [e[2] for e in events] == ["object motion held until both hands grasp"]
+    hands = TeleopCommand(1.3, Mode.HANDS, (0.5, 0.0, 0.0))
+    assert control.gate(HOLDING, hands, 1.3, events).axes == hands.axes
+    grasp.state = dict.fromkeys(SIDES, GraspState.GRASPED)
+    assert control.gate(HOLDING, push, 1.45, events).axes == push.axes
+    assert control.gate(FREE, push, 1.6, events).axes == push.axes
+    assert len(events) == 1
+
+
+def test_a_missed_grasp_reopens_and_closes_again_once_the_hand_is_back() -> None:
+    control, grasp = _control()
+    events: list = []
+    control.follow(HOLDING, 0.0, events)
+    assert all(grasp.state[s] is GraspState.CLOSING for s in SIDES)
+    grasp.state["left"] = GraspState.MISSED
+    control.follow(HOLDING, 0.15, events)
+    assert grasp.state["left"] is GraspState.OPENING  # reopens first
+    grasp.state["left"] = GraspState.OPEN  # the gripper has opened
+    grasp.distance["left"] = 0.05  # hand not back at the handle yet: wait
+    control.follow(HOLDING, 0.30, events)
+    assert grasp.state["left"] is GraspState.OPEN
+    grasp.distance["left"] = 0.02
+    control.follow(HOLDING, 0.45, events)
+    assert grasp.state["left"] is GraspState.CLOSING
+    assert [e[2] for e in events] == ["left hand closes again (retry 1)"]
+
+
+def test_retries_are_bounded_and_a_release_resets_them() -> None:
+    control, grasp = _control()
+    events: list = []
+    t = 0.0
+    for _ in range(MAX_RETRIES + 3):
+        control.follow(HOLDING, t, events)
+        grasp.state = dict.fromkeys(SIDES, GraspState.MISSED)
+        control.follow(HOLDING, t + 0.15, events)
+        grasp.state = {s: GraspState.OPEN if v is GraspState.OPENING else v
+                       for s, v in grasp.state.items()}  # fmt: skip
+        t += 0.3
+    assert control._retries == MAX_RETRIES
+    assert all(grasp.state[s] is GraspState.MISSED for s in SIDES)  # gave up, stays closed
+    control.follow(FREE, t, events)
+    assert control._retries == 0 and all(grasp.state[s] is GraspState.OPENING for s in SIDES)
+
+
+SCENARIO = """
+name = "grasp_offset_table"
+duration = 5.0
+interpretation = "bounded"
+
+[robot]
+pose = [0.0, 0.0, 0.0]
+grasping = false
+
+[object]
+mass = 55.0
+viscous = 30.0
+coulomb = 20.0
+size = [0.8, 0.6, 0.75]
+handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]
+pose = [0.81, 0.0, 0.0]
+
+[[commands]]
+start = 0.0
+end = 0.3
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+
+[[commands]]
+start = 0.45
+end = 3.5
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+"""
+
+
+def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkeypatch) -> None:
+    """The simulated table stands 8.5 cm and 0.1 rad off the plan's (the handles 5-10 cm
+    from the planned ones, beyond the 3 cm capture distance): the hands are aimed at
+    the real handles, catch them first time, and push the table forward."""
+    path = tmp_path / "grasp_offset_table.toml"
+    path.write_text(SCENARIO)
+    planned = closed_loop.table_config
+
+    def displaced(scenario):
+        table = planned(scenario)
+        x, y, yaw = table.initial_pose
+        return replace(table, initial_pose=(x - 0.03, y + 0.08, yaw + 0.1))
+
+    monkeypatch.setattr(closed_loop, "table_config", displaced)
+    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
+    assert not s["fell"], s["fall_reason"]
+    assert s["grasps"] == 1 and s["missed_grasps"] == 0 and s["grasped_at_end"]
+    assert s["object_displacement_m"] > 0.05
+    assert s["object_final_pose"][1] == pytest.approx(0.08, abs=0.03)  # pushed straight on
+    assert np.isfinite(s["object_path_rms_error_m"])
