@@ -106,7 +106,7 @@ def test_retries_are_bounded_and_a_release_resets_them() -> None:
 
 SCENARIO = """
 name = "grasp_offset_table"
-duration = 5.0
+duration = 8.5
 interpretation = "bounded"
 
 [robot]
@@ -132,13 +132,20 @@ start = 0.45
 end = 3.5
 mode = "object"
 axes = [1.0, 0.0, 0.0]
+
+[[commands]]
+start = 6.0
+end = 7.05
+mode = "hands"
+axes = [-1.0, 0.0, 0.0]
 """
 
 
 def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkeypatch) -> None:
     """The simulated table stands 8.5 cm and 0.1 rad off the plan's (the handles 5-10 cm
     from the planned ones, beyond the 3 cm capture distance): the hands are aimed at
-    the real handles, catch them first time, and push the table forward."""
+    the real handles, catch them first time, push the table forward and let it go
+    (the release plan starts from hands that are not where the plan's p_H is)."""
     path = tmp_path / "grasp_offset_table.toml"
     path.write_text(SCENARIO)
     planned = closed_loop.table_config
@@ -151,7 +158,8 @@ def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkey
     monkeypatch.setattr(closed_loop, "table_config", displaced)
     s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
     assert not s["fell"], s["fall_reason"]
-    assert s["grasps"] == 1 and s["missed_grasps"] == 0 and s["grasped_at_end"]
+    assert s["grasps"] == 1 and s["missed_grasps"] == 0 and not s["grasped_at_end"]
+    assert s["plans_rejected"] == 0, s["rejection_reasons"]
     assert s["object_displacement_m"] > 0.05
     assert s["object_final_pose"][1] == pytest.approx(0.08, abs=0.03)  # pushed straight on
     assert np.isfinite(s["object_path_rms_error_m"])

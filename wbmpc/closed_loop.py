@@ -57,6 +57,7 @@ SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
+MAX_HAND_STEP = 0.004  # m per replan: the most free hands' targets move at the plan's start
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
 
@@ -108,10 +109,20 @@ class ClosedLoopPlanner(Planner):
         grasped, so a released arm sagged back to half-sitting, ~0.3 m from the
         handles, and every regrasp missed. Here the hands are held, as if grasped, to
         a frame at the planned p_H midpoint: at the plan's hand points, with the
-        orientation they have at ``q0``.
+        orientation they have at ``q0``. Where those points lie more than
+        ``MAX_HAND_STEP`` from the hands at ``q0`` (a release after a grasp that was
+        aimed at the real handles, a new aim), they move there by that much per cycle:
+        a jump would fail the horizon's first-sample check and be rejected every cycle.
         """
         if grasp is None and plan.obj is not None:
             points = self._hand_points(plan, start)
+            kin = self.ik.kinematics(q0)
+            for i, side in enumerate(SIDES):
+                now = kin.placements[f"{side}_hand"].translation
+                step = points[i] - now
+                length = float(np.linalg.norm(step))
+                if length > MAX_HAND_STEP:
+                    points[i] = now + step * (MAX_HAND_STEP / length)
             plan = _FreeHandsPlan(plan)
             frame = ObjectTrajectory(
                 np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height

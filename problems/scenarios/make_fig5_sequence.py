@@ -3,11 +3,12 @@
 Rerun with ``.venv/bin/python problems/scenarios/make_fig5_sequence.py``. A scripted
 operator drives the object layer cycle by cycle (one command per Δt, like the
 joystick): push and pull twice, rotate, release (HANDS: hands back), walk around
-the table (ROBOT, through a waypoint beside it), reach the side handles (HANDS),
-grasp (the switch to OBJECT closes the hands) and push and pull again from the
-side. The operator steers by the planned poses (proportional on the pose error,
-axes rounded to 0.05); the commands it sent are written as the scenario's timed
-script, so ``wbmpc plan`` replays exactly this run.
+the table (ROBOT, through a waypoint beside its back corner), reach the other
+handles (HANDS: the side ones, then the back ones again), grasp (the switch to
+OBJECT closes the hands) and start over, rotating back and forth, for about 4.5
+minutes (the paper's run), then a last push and pull. The operator steers by the
+planned poses (proportional on the pose error, axes rounded to 0.05); the commands
+it sent are written as the scenario's timed script, so ``wbmpc plan`` replays exactly this run.
 """
 
 from __future__ import annotations
@@ -92,25 +93,46 @@ class Operator:
         raise RuntimeError("hands did not reach the handles")
 
 
-def record() -> Operator:
-    op = Operator()
-    for axes in ((1, 0, 0), (-1, 0, 0), (1, 0, 0), (-1, 0, 0)):  # push and pull twice
-        op.hold(Mode.OBJECT, axes, 4.0)
-    op.hold(Mode.OBJECT, (0, 0, 1), 8.0)  # rotate counter-clockwise
-    op.rest()
-    op.hold(Mode.HANDS, (-1, 0, 0), 1.05)  # release: hands open, move back 10 cm
-    obj = op.plan.object_pose(op.t)
-    op.walk_to(obj.compose(Pose2D(-0.85, -0.8, 0.0)))  # beside the table's back corner
-    op.walk_to(obj.compose(Pose2D(0.0, -0.35 - 0.359, np.pi / 2)))  # facing its side
-    op.rest()
-    op.reach(site=1)
+# The robot's pose in the table's frame at each grasp site (facing the handles).
+STANDS = (Pose2D(-0.81, 0.0, 0.0), Pose2D(0.0, -0.35 - 0.359, np.pi / 2))
+CORNER = Pose2D(-0.85, -0.8, 0.0)  # the waypoint beside the table's back corner
+DURATION = 270.0  # s: about the paper's 4.5 minutes
+
+
+def push_pull_rotate(op: Operator, turn: float) -> None:
+    """Push and pull twice along the robot's heading, then rotate the table by ``turn``."""
     heading = op.plan.robot_pose(op.t).yaw
-    forward = (np.cos(heading), np.sin(heading), 0.0)
-    op.hold(Mode.OBJECT, forward, 4.0)  # the HANDS -> OBJECT switch grasps the side handles
-    if op.state.grasp is None or op.state.grasp.site != 1:
-        raise RuntimeError("the side grasp did not close")
-    op.hold(Mode.OBJECT, tuple(-a for a in forward), 4.0)
+    forward = np.array([np.cos(heading), np.sin(heading), 0.0])
+    for sign in (1, -1, 1, -1):
+        op.hold(Mode.OBJECT, tuple(sign * forward), 4.0)
+    op.hold(Mode.OBJECT, (0, 0, turn), 8.0)
     op.rest()
+
+
+def regrasp(op: Operator, site: int) -> None:
+    """Release (HANDS: open, hands back 10 cm), walk around the table's back corner to
+    grasp site ``site`` and grasp it (the HANDS -> OBJECT switch closes the hands)."""
+    op.hold(Mode.HANDS, (-1, 0, 0), 1.05)
+    obj = op.plan.object_pose(op.t)
+    op.walk_to(obj.compose(CORNER))
+    op.walk_to(obj.compose(STANDS[site]))
+    op.rest()
+    op.reach(site=site)
+    op.hold(Mode.OBJECT, (0, 0, 0), 0.6)
+    if op.state.grasp is None or op.state.grasp.site != site:
+        raise RuntimeError(f"the grasp of site {site} did not close")
+
+
+def record() -> Operator:
+    """Repeat the paper's cycle (push/pull twice, rotate, release, walk around, grasp at
+    the other site), rotating back and forth, and end with a last push/pull and rotation
+    once a further cycle would run past ``DURATION``."""
+    op, site, turn = Operator(), 0, 1.0
+    while op.t < DURATION - 60.0:
+        push_pull_rotate(op, turn)
+        site, turn = 1 - site, -turn
+        regrasp(op, site)
+    push_pull_rotate(op, turn)
     return op
 
 
@@ -131,9 +153,10 @@ def to_toml(op: Operator) -> str:
     lines = [
         "# The paper's Fig. 5/6 task, recorded from a scripted operator by",
         "# make_fig5_sequence.py (rerun it to regenerate): push and pull twice, rotate,",
-        "# release, walk around the table, grasp its side handles, push and pull again.",
+        "# release, walk around the table, grasp it at the other handles; repeated for",
+        "# about 4.5 minutes, then a last push and pull.",
         'name = "fig5_sequence"',
-        'description = "Push/pull twice, rotate, release, walk around, side grasp, repeat."',
+        'description = "Push/pull twice, rotate, release, walk around, regrasp; repeated 4.5 min."',
         f"duration = {np.ceil(op.t + 1.0):g}",
         'interpretation = "bounded"',
         "",
