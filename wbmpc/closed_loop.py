@@ -57,7 +57,7 @@ SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
-MAX_HAND_STEP = 0.004  # m per replan: the most free hands' targets move at the plan's start
+MAX_HAND_STEP = 0.004  # m per replan: the most the free hands' offset from p_H changes
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
 
@@ -101,6 +101,7 @@ class ClosedLoopPlanner(Planner):
         self.controller = controller
         self.force_model = force_model
         self.hand_offsets = None  # (plan, t) -> (2, 3) plan-frame offsets of free hands
+        self._free_offset: tuple | None = None  # free hands' offset from p_H (last valid plan)
 
     def _solve_joints(self, plan, start, q0, torso, grasp, *args, **kwargs):
         """Free hands follow the plan's p_H (HANDS mode, reaching for a handle).
@@ -109,33 +110,42 @@ class ClosedLoopPlanner(Planner):
         grasped, so a released arm sagged back to half-sitting, ~0.3 m from the
         handles, and every regrasp missed. Here the hands are held, as if grasped, to
         a frame at the planned p_H midpoint: at the plan's hand points, with the
-        orientation they have at ``q0``. Where those points lie more than
-        ``MAX_HAND_STEP`` from the hands at ``q0`` (a release after a grasp that was
-        aimed at the real handles, a new aim), they move there by that much per cycle:
-        a jump would fail the horizon's first-sample check and be rejected every cycle.
+        orientation they have at ``q0``, moved by the aim at the real handles
+        (:mod:`wbmpc.reach`). That offset changes by at most ``MAX_HAND_STEP`` per
+        cycle, starting, on the first free cycle, from where the hands are at ``q0``:
+        after a grasp aimed at the real handles the hands are centimetres from the
+        plan's p_H, and a jump there would fail the horizon's first-sample check and be
+        rejected every cycle (the robot never let go).
         """
-        if grasp is None and plan.obj is not None:
-            points = self._hand_points(plan, start)
+        if grasp is not None or plan.obj is None:
+            self._free_offset = None
+            return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
+        base = plan.hand_targets(start)
+        wanted = self._hand_points(plan, start) - base
+        kept = self._free_offset  # (start, offset before, offset) of the last valid plan
+        previous = None if kept is None else (kept[1] if abs(kept[0] - start) < 1e-9 else kept[2])
+        if previous is None:
             kin = self.ik.kinematics(q0)
-            for i, side in enumerate(SIDES):
-                now = kin.placements[f"{side}_hand"].translation
-                step = points[i] - now
-                length = float(np.linalg.norm(step))
-                if length > MAX_HAND_STEP:
-                    points[i] = now + step * (MAX_HAND_STEP / length)
-            plan = _FreeHandsPlan(plan)
-            frame = ObjectTrajectory(
-                np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height
-            ).at(start)
-            held = GraspOffsets.at(self.ik, q0, frame)  # orientations as they are at q0
-            inverse = np.linalg.inv(frame)
-            poses = []
-            for pose, point in zip((held.left, held.right), points, strict=True):
-                pose = pose.copy()
-                pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: the plan's p_H
-                poses.append(pose)
-            grasp = GraspOffsets(*poses)
-        return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
+            previous = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES]) - base
+        step = wanted - previous
+        length = np.linalg.norm(step, axis=1, keepdims=True)
+        offset = previous + step * np.minimum(1.0, MAX_HAND_STEP / np.maximum(length, 1e-12))
+        plan = _FreeHandsPlan(plan)
+        frame = ObjectTrajectory(
+            np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height
+        ).at(start)
+        held = GraspOffsets.at(self.ik, q0, frame)  # orientations as they are at q0
+        inverse = np.linalg.inv(frame)
+        poses = []
+        for pose, point in zip((held.left, held.right), base + offset, strict=True):
+            pose = pose.copy()
+            pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: p_H + offset
+            poses.append(pose)
+        held = GraspOffsets(*poses)
+        result = super()._solve_joints(plan, start, q0, torso, held, *args, **kwargs)
+        if result[0].report.valid:  # a second solve of the same cycle starts from the same
+            self._free_offset = (start, previous, offset)
+        return result
 
     def _holds_hands(self, plan: ObjectPlan) -> bool:
         """Free hands are held at p_H too when there is an object to reach for."""

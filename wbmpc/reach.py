@@ -5,9 +5,10 @@ where pushing left it, and the robot's feet are centimetres off the plan after s
 walking (the *feet drift* ``D``: ``real = D * planned``). An operator watching the
 table closes that gap by eye. :class:`GraspControl` does it for the closed loop:
 
-* **Aim** (:meth:`GraspControl.plan_offsets`): while the hands are free and the plan
-  has them within ``REACH_RANGE`` of a grasp site, the whole-body IK aims each hand
-  at the real handle expressed in the plan's frame, ``D^-1 h_real - h_planned``
+* **Aim** (:meth:`GraspControl.plan_offsets`): while the hands are free, the robot is
+  not in ROBOT mode and the plan has them within ``REACH_RANGE`` of a grasp site, the
+  whole-body IK aims each hand at the real handle expressed in the plan's frame,
+  ``D^-1 h_real - h_planned``
   (weighted ``w = clip(2 - gap / REACH_RANGE, 0, 1)``: full within the range, none at
   twice it). Doing it in the IK, not only as an executor offset, matters: the
   executor's arm correction is linearised at the planned posture, and a 6 cm
@@ -63,9 +64,15 @@ class GraspControl:
 
     # -- where the hands should go ------------------------------------------------------
     def _site(self, plan: ObjectPlan, t: float) -> tuple[int, float] | None:
-        """The grasp site nearest to the planned hands and its weight (None: no object)."""
+        """The grasp site nearest to the planned hands and its weight (None: no object).
+
+        The weight is zero in ROBOT mode: walking past the table, the arms do not
+        reach for handles that happen to come within range (the IK strained and
+        its plans were rejected while the robot turned beside the table)."""
         if plan.obj is None:
             return None
+        if plan.mode is Mode.ROBOT:
+            return 0, 0.0
         hands, pose = plan.hand_targets(t), plan.object_pose(t)
         sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
         gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
@@ -139,8 +146,8 @@ class GraspControl:
                 events.append((t, "grasp", f"{side} hand closes again (retry {self._retries})",
                                {"distance": g.handle_distance(d, side)}))  # fmt: skip
             g.close(side)
-        if all(g.state[s] != GraspState.OPEN for s in SIDES):
-            self._missed_at = None
+        if all(g.state[s] in (GraspState.CLOSING, GraspState.GRASPED) for s in SIDES):
+            self._missed_at = None  # every retry has started
 
     def count(self, before: dict, t: float, events: list) -> None:
         """Count grasps (both welds engaged) and misses since ``before`` (grasp states)."""
