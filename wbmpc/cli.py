@@ -115,6 +115,12 @@ def _add_run(subparsers) -> None:
     )
     p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--commands",
+        metavar="FILE",
+        help="replay this recording (wbmpc teleop writes one) instead of the scenario's "
+        "script, exactly (RunSettings.exact_replay)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -135,9 +141,64 @@ def _run(args: argparse.Namespace) -> int:
         force_model_path=Path(args.force_model_file) if args.force_model_file else None,
         video=args.video,
         progress=False if args.no_progress else None,
+        exact_replay=args.commands is not None,
     )
-    s = run_closed_loop(args.scenario, args.out, settings)
+    source = None
+    if args.commands is not None:
+        from wbmpc.command_sources import RecordingSource
+
+        source = RecordingSource.load(args.commands)
+    s = run_closed_loop(args.scenario, args.out, settings, source)
     print(f"{summary_line(s)} -> {args.out}/summary.json")
+    return 1 if s["fell"] else 0
+
+
+def _add_teleop(subparsers) -> None:
+    p = subparsers.add_parser(
+        "teleop",
+        help="drive the robot live (pad or keyboard) in the MuJoCo viewer, recorded",
+        description="The closed loop of wbmpc run with a live command source, paced to real "
+        "time, with the operator display (Fig. 2) in the MuJoCo viewer. Close the window or "
+        "press Ctrl-C to stop. Writes what wbmpc run writes and the recording "
+        "(default DIR/commands.jsonl; replay: wbmpc run SCENARIO --commands FILE). Exit "
+        "status: 0 done, 1 the robot fell, 2 no display (what to do on stderr), no pad, "
+        "bad scenario or arguments.",
+    )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--joystick", action="store_true", help="a pad through pygame/SDL2")
+    which.add_argument(
+        "--keyboard", action="store_true", help="keys in the viewer (default without a pad)"
+    )
+    p.add_argument("--scenario", help="robot and table setup (default: push_pull.toml)")
+    p.add_argument("--record", help="recording file (default DIR/commands.jsonl)")
+    p.add_argument("--out", default="runs/teleop", help="output directory (default runs/teleop)")
+    p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
+    p.add_argument("--duration", type=float, help="simulated seconds at most (default 600)")
+    p.add_argument("--mapping", help="joystick mapping (default models/joystick_default.toml)")
+    p.add_argument(
+        "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
+    )
+    p.set_defaults(func=_teleop)
+
+
+def _teleop(args: argparse.Namespace) -> int:
+    from wbmpc.closed_loop import RunSettings
+    from wbmpc.run import summary_line
+    from wbmpc.teleop import DEFAULT_SCENARIO, teleop
+
+    kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
+    settings = RunSettings(controller=args.controller, duration=args.duration)
+    s = teleop(kind, args.scenario, args.out, args.record, settings, args.mapping,
+               viewer=not args.no_viewer)  # fmt: skip
+    t = s["teleop"]
+    print(f"{summary_line(s)} -> {args.out}/summary.json")
+    if t["behind_real_time_s"] > 0.0:
+        print(f"wbmpc teleop: {t['behind_real_time_s']:.1f} s behind real time in total")
+    scenario = args.scenario or DEFAULT_SCENARIO
+    print(
+        f"recorded {t['commands_recorded']} cycles to {t['recording']}; replay: wbmpc run "
+        f"{scenario} --commands {t['recording']} --out {args.out}-replay"
+    )
     return 1 if s["fell"] else 0
 
 
@@ -147,6 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _add_plan(subparsers)
     _add_report(subparsers)
     _add_run(subparsers)
+    _add_teleop(subparsers)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -65,7 +65,11 @@ class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
     ``force_model``: one of :data:`wbmpc.force_model.FORCE_MODELS` ("friction" uses the
     scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
-    control ticks per trace sample; ``progress``: None draws on a terminal only."""
+    control ticks per trace sample; ``progress``: None draws on a terminal only;
+    ``exact_replay``: the run depends on its commands only, not on the wall clock or
+    on what ran before in the process (cached torso solvers are reset; a deadline
+    on the replan must not fire), so a replayed recording gives the same trace to
+    the last bit (docs/operator_interface.md, "Exact replay")."""
 
     controller: str = "qp"
     duration: float | None = None
@@ -74,6 +78,7 @@ class RunSettings:
     video: bool = False
     trace_ticks: int = 5
     progress: bool | None = None
+    exact_replay: bool = False
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:

@@ -13,7 +13,7 @@ import json
 import math
 import shutil
 import time as clock
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +33,9 @@ from wbmpc.command_sources import CommandSource, ScriptSource
 from wbmpc.footsteps import SIDES
 from wbmpc.geometry import Pose2D, rotation_2d, wrap_angle
 from wbmpc.progress import RunProgress
+from wbmpc.run_observer import CycleEvent, RunObserver
 from wbmpc.scenario import Scenario
+from wbmpc.torso import clear_solver_cache
 from wbmpc.trace import TraceWriter, run_schema
 from wbmpc.video import VideoWriter
 
@@ -47,11 +49,13 @@ def run_closed_loop(
     settings: RunSettings | None = None,
     source: CommandSource | None = None,
     on_finish: Callable[[ClosedLoop], None] | None = None,
+    observers: Sequence[RunObserver] = (),
 ) -> dict:
     """Run ``scenario`` closed loop, write ``out``; returns the summary (also in JSON).
 
     ``on_finish(loop)``, when given, sees the finished loop (its ``record`` holds the
-    force-model samples and predictions: benchmarks/force_model.py).
+    force-model samples and predictions: benchmarks/force_model.py). ``observers``
+    see every cycle and tick (:mod:`wbmpc.run_observer`: the live viewer, videos).
     """
     settings = settings or RunSettings()
     scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
@@ -59,6 +63,8 @@ def run_closed_loop(
     out.mkdir(parents=True, exist_ok=True)
     source = source or ScriptSource.from_scenario(scenario)
     setup_begin = clock.perf_counter()
+    if settings.exact_replay:
+        clear_solver_cache()
     loop = ClosedLoop(scenario, settings, source)
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)
@@ -82,7 +88,8 @@ def run_closed_loop(
         TraceWriter(out / "trace", schema, meta) as trace,
         RunProgress(duration, settings.progress) as progress,
     ):
-        runner = _Runner(loop, trace, progress, video, settings)
+        watchers = [*observers, *([video] if video is not None else [])]
+        runner = _Runner(loop, trace, progress, watchers, settings)
         try:
             runner.settle(state)
             runner.cycles(state, duration)
@@ -103,8 +110,8 @@ def run_closed_loop(
 class _Runner:
     """The tick and cycle loops over one :class:`ClosedLoop` (state between them)."""
 
-    def __init__(self, loop: ClosedLoop, trace, progress, video, settings: RunSettings):
-        self.loop, self.trace, self.progress, self.video = loop, trace, progress, video
+    def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
+        self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
         self.events: list[tuple[float, str, str, dict]] = []
         self.landed: set[tuple[str, float]] = set()
@@ -114,6 +121,7 @@ class _Runner:
         self.command = None
         self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
+        self.report, self.rejected, self.stopped = None, "", False
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -147,6 +155,10 @@ class _Runner:
             for message in sample.messages:
                 self.events.append((now, "source", message, {}))
             new = self._replan(state, sample.command, now)
+            seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
+            if not all([o.on_cycle(seen) for o in self.observers]):
+                self.stopped = True  # the viewer was closed, Ctrl-C
+                return
             loop._follow_grasp(state.plan, now, self.events)
             hand_plan = loop.hand_plan(state)
             self._landings(state, now, period)
@@ -159,21 +171,24 @@ class _Runner:
 
     def _replan(self, state, command, now: float):
         record, begin = self.loop.record, clock.perf_counter()
+        self.report, self.rejected = None, ""
         try:
             new, report = self.loop.planner.step(state, command, now)
         except Exception as exc:  # no solver failure may end the run
-            reason = f"{type(exc).__name__}: {exc}"[:300]
+            reason = self.rejected = f"{type(exc).__name__}: {exc}"[:300]
             record.rejected[reason] += 1
             record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
             self.events.append((now, "rejected", reason, {}))
             self.solve_ms = (math.nan, math.nan, math.nan)
             return state
         record.replan_ms.append(report.total_ms)
+        self.report = report
         self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
         if not report.accepted:
             for reason in report.reasons:
                 record.rejected[reason] += 1
-            self.events.append((now, "rejected", "; ".join(report.reasons)[:500], {}))
+            self.rejected = "; ".join(report.reasons)[:500]
+            self.events.append((now, "rejected", self.rejected, {}))
         return new
 
     def _landings(self, state, now: float, period: float) -> None:
@@ -241,8 +256,8 @@ class _Runner:
             loop.observe_force(t)
         if self.ticks % self.settings.trace_ticks == 0:
             self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
-        if self.video is not None:
-            self.video.maybe_frame(ex.data)
+        for observer in self.observers:
+            observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
         fallen = ex.data.qpos[2] < ex.config.fall_height or (
             self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
@@ -303,6 +318,7 @@ def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, se
         "force_model": loop.settings.force_model,
         "fell": r.fell,
         "fall_reason": r.fall_reason,
+        "stopped_early": runner.stopped,  # an observer ended it (viewer closed, Ctrl-C)
         "sim_time_s": sim_time,
         "plan_time_s": sim_time - loop.time_offset,
         "wall_time_s": wall_s,

@@ -39,6 +39,17 @@ def torso_qp_for(
     return _CACHE[key]
 
 
+def clear_solver_cache() -> None:
+    """Forget the cached :class:`TorsoQP` solvers and their warm starts.
+
+    A cached OSQP solver starts its next solve from the previous one's solution, so a
+    second closed-loop run in the same process starts from the first run's last
+    iterate and differs from it by ~1e-13 m (within OSQP's tolerance, but not
+    bit-identical). Exact replays (``RunSettings.exact_replay``) clear it first.
+    """
+    _CACHE.clear()
+
+
 def solve_torso_horizon(
     problem: TorsoHorizonProblem,
     method: str = "qp",
