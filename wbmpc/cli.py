@@ -174,7 +174,9 @@ def _add_teleop(subparsers) -> None:
     p.add_argument("--out", default="runs/teleop", help="output directory (default runs/teleop)")
     p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
     p.add_argument("--duration", type=float, help="simulated seconds at most (default 600)")
-    p.add_argument("--mapping", help="joystick mapping (default models/joystick_default.toml)")
+    p.add_argument(
+        "--joystick-config", help="joystick mapping (default models/joystick_default.toml)"
+    )
     p.add_argument(
         "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
     )
@@ -188,7 +190,7 @@ def _teleop(args: argparse.Namespace) -> int:
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
     settings = RunSettings(controller=args.controller, duration=args.duration)
-    s = teleop(kind, args.scenario, args.out, args.record, settings, args.mapping,
+    s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
                viewer=not args.no_viewer)  # fmt: skip
     t = s["teleop"]
     print(f"{summary_line(s)} -> {args.out}/summary.json")

@@ -28,7 +28,9 @@ def text_patch(left: str, right: str, width: int, font_size: float = FONT_SIZE) 
     style = dict(fontsize=font_size, family="monospace", va="top", color="white")
     top = 1.0 - 4.0 / height
     figure.text(6.0 / width, top, left, ha="left", weight="bold", **style)
-    figure.text(0.15, top, right, ha="left", **style)
+    label = max((len(x) for x in left.split("\n")), default=0)  # monospace: 0.6 em a char
+    column = 6.0 + (label + 1) * 0.6 * font_size * 100.0 / 72.0
+    figure.text(column / width, top, right, ha="left", **style)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba()).copy()
 

@@ -33,6 +33,7 @@ from wbmpc.object_layer import CycleReport
 from wbmpc.operator_display import OperatorView, footprints
 from wbmpc.run_observer import CycleEvent
 
+OBJECT_FRAME_ABOVE = 0.3  # m: p_O is drawn this high above the table top (clear of the load)
 BOUND_TOLERANCE = 1e-3  # a velocity below (1 - this) of the command's is "bounded"
 
 
@@ -82,7 +83,7 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
         angular = 0.0
     else:
         frame = d.compose(plan.object_pose(t)) if mode is Mode.OBJECT else robot
-        height = loop.scene.table.handle_height if mode is Mode.OBJECT else 0.0
+        height = loop.scene.table.top_height + OBJECT_FRAME_ABOVE if mode is Mode.OBJECT else 0.0
         position, yaw = (frame.x, frame.y, float(height)), frame.yaw
         linear = (*_rotate(commanded[:2], d.yaw), 0.0)
         angular = float(commanded[2])

@@ -15,6 +15,7 @@ Rendering needs an OpenGL context without a display: set ``MUJOCO_GL=egl`` (or
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 from pathlib import Path
 
@@ -43,10 +44,16 @@ class OverlayRenderer:
         self.dropped_geoms = 0
 
     def render(
-        self, data: mujoco.MjData, view: OperatorView | None = None, sim_time: float | None = None
+        self,
+        data: mujoco.MjData,
+        view: OperatorView | None = None,
+        sim_time: float | None = None,
+        offset=(0.0, 0.0),
     ) -> np.ndarray:
-        """An RGB frame (h, w, 3) uint8 looking at the robot, with ``view`` drawn."""
-        self.camera.lookat[:] = np.array([data.qpos[0], data.qpos[1], 0.8])
+        """An RGB frame (h, w, 3) uint8 looking at the robot (+ ``offset``, m, in the
+        floor plane), with ``view`` drawn."""
+        x, y = data.qpos[0] + offset[0], data.qpos[1] + offset[1]
+        self.camera.lookat[:] = np.array([x, y, 0.8])
         self._renderer.update_scene(data, self.camera)
         if view is not None:
             self.dropped_geoms += draw_operator_display(self._renderer.scene, view)
@@ -119,31 +126,42 @@ class VideoWriter(_ViewFollower):
 
 class Snapshot(_ViewFollower):
     """One PNG frame at plan time ``time`` (s), ``width`` x ``height``, to ``path``
-    (the tutorial's picture: docs/images/make_operator_display.py)."""
+    (the tutorial's picture: docs/images/make_operator_display.py). The renderer is
+    made at the first cycle; ``camera`` (distance m, azimuth and elevation in
+    degrees) and ``look_ahead`` (m, along the robot's heading, where the camera
+    looks) frame the picture. The run ends once the picture is taken."""
 
-    def __init__(self, path: str | Path, model: mujoco.MjModel, time: float,
-                 width: int = 640, height: int = 480):  # fmt: skip
+    def __init__(self, path: str | Path, time: float, width: int = 640, height: int = 480,
+                 camera: tuple[float, float, float] = (2.8, 120.0, -58.0),
+                 look_ahead: float = 0.4):  # fmt: skip
         super().__init__(overlay=True)
         self.path, self.time = Path(path), float(time)
-        self._frames = OverlayRenderer(model, width, height)
-        self._start: float | None = None
+        self.size, self.camera, self.look_ahead = (width, height), camera, look_ahead
+        self._frames: OverlayRenderer | None = None
+        self._start = 0.0
         self.taken = False
-
-    @property
-    def camera(self) -> mujoco.MjvCamera:
-        return self._frames.camera
 
     def on_cycle(self, event: CycleEvent) -> bool:
         super().on_cycle(event)
+        if self._frames is None:
+            model = copy.copy(event.loop.scene.model)  # brighter light for a still picture
+            model.vis.headlight.ambient[:] = 0.45
+            model.vis.headlight.diffuse[:] = 0.75
+            self._frames = OverlayRenderer(model, *self.size)
+            c = self._frames.camera
+            c.distance, c.azimuth, c.elevation = self.camera
         self._start = event.loop.time_offset  # simulated time at plan time 0
-        return not self.taken  # the run can end once the picture is taken
+        return not self.taken
 
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
-        if self.taken or self._start is None or data.time - self._start + 1e-9 < self.time:
+        if self.taken or self._frames is None or data.time - self._start + 1e-9 < self.time:
             return
         import matplotlib.image
 
-        frame = self._frames.render(data, self.current(zmp), self.cycle_time)
+        w, x, y, z = data.qpos[3:7]
+        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        ahead = self.look_ahead * np.array([np.cos(yaw), np.sin(yaw)])
+        frame = self._frames.render(data, self.current(zmp), self.cycle_time, ahead)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         matplotlib.image.imsave(self.path, frame)
         self.taken = True

@@ -1,0 +1,42 @@
+"""Why a command was deferred, bounded or refused, in the operator's words."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbmpc.commands import Mode, ModeDecision, TeleopCommand
+from wbmpc.object_layer import CycleReport
+from wbmpc.operator_view import cycle_notes
+
+ASKED = np.array([0.2, 0.0, 0.0])  # m/s, rad/s: what the axes ask for
+
+
+def report(command, decision, **kw) -> CycleReport:
+    return CycleReport(1.05, command, decision, **kw)
+
+
+def test_a_walk_slower_than_commanded_is_bounded_by_the_footstep_region():
+    command = TeleopCommand(1.05, Mode.OBJECT, (1.0, 0.0, 0.0))
+    bounded = report(command, ModeDecision(apply=True), velocity_bound=(0.124, 0.0, 0.0))
+    assert cycle_notes(bounded, command, ASKED) == (
+        "velocity bounded by footstep region: 62% of the command",
+    )
+    free = report(command, ModeDecision(apply=True), velocity_bound=(0.2, 0.0, 0.0))
+    assert cycle_notes(free, command, ASKED) == ()
+
+
+def test_a_deferred_switch_and_a_refusal_are_said():
+    command = TeleopCommand(1.05, Mode.HANDS, (0.0, 0.0, 0.0))
+    message = "switch robot -> hands deferred: the robot is walking and comes to rest first"
+    deferred = report(command, ModeDecision(apply=False, deferred=True, message=message))
+    assert cycle_notes(deferred, command, np.zeros(3)) == (message,)
+    walk = TeleopCommand(1.05, Mode.OBJECT, (1.0, 0.0, 0.0))
+    refused = report(walk, ModeDecision(apply=True), refused="OBJECT needs a grasp (use HANDS)")
+    notes = cycle_notes(refused, walk, ASKED)
+    assert notes == ("refused: OBJECT needs a grasp (use HANDS)",)  # not "bounded" as well
+
+
+def test_clipped_axes_are_said_even_without_a_cycle_report():
+    command = TeleopCommand(1.05, Mode.ROBOT, (1.5, 0.0, 0.0))
+    assert command.clipped
+    assert cycle_notes(None, command, ASKED) == ("axes clipped to [-1, 1]",)

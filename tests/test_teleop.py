@@ -1,0 +1,175 @@
+"""``wbmpc teleop`` and exact replay: a live session is recorded and replays bit for bit.
+
+The closed-loop tests here are short (about a second of simulated time each): a
+scripted session through the live viewer path (a stand-in viewer handle records
+what is drawn), closed after about a second, replayed with ``RecordingSource``;
+and a headless session from an SDL virtual pad. "The same trace" is every
+column, bit for bit, except the three solver-time columns, which measure the wall
+clock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbmpc import cli
+from wbmpc.closed_loop import RunSettings
+from wbmpc.command_sources import RecordingSource, ScriptSource
+from wbmpc.config import models_dir
+from wbmpc.run import run_closed_loop
+from wbmpc.scenario import Scenario
+from wbmpc.teleop import RealTimePacer, TeleopError, teleop
+from wbmpc.trace import read_trace
+
+SCENARIOS = models_dir().parent / "problems" / "scenarios"
+WALL_CLOCK_COLUMNS = ("solve_time_object", "solve_time_torso", "solve_time_ik")
+
+
+def assert_same_trace(a_dir, b_dir) -> None:
+    a, b = read_trace(a_dir), read_trace(b_dir)
+    assert a.complete and b.complete
+    assert a.time.size == b.time.size > 50
+    np.testing.assert_array_equal(a.time, b.time)
+    for name in a.columns:
+        if name in WALL_CLOCK_COLUMNS:
+            assert a.has_data(name) and b.has_data(name)  # measured, not compared
+            continue
+        # bit for bit (stricter than the issue's 1e-9: a warm start left over from an
+        # earlier run in the process differs by up to 5e-10 N, which 1e-9 would pass)
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert [(e.time, e.kind, e.message) for e in a.events] == [
+        (e.time, e.kind, e.message) for e in b.events
+    ]
+
+
+class FakeViewer:
+    """Stands in for ``mujoco.viewer.Handle``: counts frames, keeps the user scene and
+    the texts, and is "closed" by the operator after ``frames`` frames."""
+
+    def __init__(self, model, data, key_callback, frames: int):
+        self.user_scn = mujoco.MjvScene(model, maxgeom=200)
+        self.key_callback, self.frames, self.closes_after = key_callback, 0, frames
+        self.geoms: list[int] = []
+        self.texts: list[tuple] = []
+
+    def lock(self):
+        return contextlib.nullcontext()
+
+    def is_running(self) -> bool:
+        return self.frames < self.closes_after
+
+    def set_texts(self, texts) -> None:
+        self.texts.append(texts)
+
+    def sync(self) -> None:
+        self.frames += 1
+        self.geoms.append(self.user_scn.ngeom)
+
+    def close(self) -> None:
+        self.closes_after = 0
+
+
+def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path):
+    scenario = Scenario.load(SCENARIOS / "push_pull.toml")  # grasped: the push starts at 0
+    viewers: list[FakeViewer] = []
+
+    def launch(model, data, key_callback):
+        viewers.append(FakeViewer(model, data, key_callback, frames=36))  # 1.2 s at 30 Hz
+        return viewers[-1]
+
+    live = tmp_path / "live"
+    settings = RunSettings(progress=False, exact_replay=True)
+    summary = teleop(scenario=scenario, out=live, settings=settings, launch=launch,
+                     source=ScriptSource.from_scenario(scenario))  # fmt: skip
+    viewer = viewers[0]
+    assert summary["stopped_early"] and not summary["fell"]
+    assert json.loads((live / "summary.json").read_text())["teleop"]["viewer"]
+    assert viewer.frames == 36 and min(viewer.geoms) >= 8  # axes, ball, polygon, ZMP, steps
+    assert any("OBJECT" in t[3] for t in viewer.texts)
+    period = 0.15
+    cycles = round(summary["plan_time_s"] / period)
+    assert 1.0 <= cycles * period <= 1.6
+    moved = read_trace(live / "trace")["object_pose"][:, 0]
+    assert moved[-1] - moved[0] > 0.02  # m: the table is being pushed
+    recording = live / "commands.jsonl"
+    assert summary["teleop"]["commands_recorded"] == cycles + 1  # the stop cycle too
+    replay = tmp_path / "replay"
+    settings = RunSettings(progress=False, exact_replay=True, duration=cycles * period)
+    again = run_closed_loop(scenario, replay, settings, RecordingSource.load(recording))
+    assert not again["stopped_early"]
+    assert again["plan_time_s"] == pytest.approx(summary["plan_time_s"], abs=1e-9)
+    assert_same_trace(live / "trace", replay / "trace")
+
+
+def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkeypatch):
+    import pygame
+
+    from tests.fake_pad import VirtualPad
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    try:
+        pad = VirtualPad()
+    except (OSError, RuntimeError, AttributeError) as exc:  # no bundled SDL2 with virtual pads
+        pytest.skip(f"no SDL virtual joystick: {exc}")
+    mapping = tmp_path / "pad.toml"  # the default mapping, for the virtual pad only
+    default = (models_dir() / "joystick_default.toml").read_text()
+    mapping.write_text(default.replace('name = ""', 'name = "virtual"', 1))
+    out = tmp_path / "pad"
+    try:
+        pad.button(1, True)  # OBJECT held
+        pad.axis(1, -0.8)  # stick forward
+        settings = RunSettings(progress=False, exact_replay=True, duration=0.9)
+        summary = teleop("joystick", SCENARIOS / "push_pull.toml", out, settings=settings,
+                         mapping=mapping, viewer=False)  # fmt: skip
+    finally:
+        pad.detach()
+        pygame.joystick.quit()
+        pygame.event.clear()
+    assert not summary["fell"] and not summary["stopped_early"]
+    assert summary["wall_time_s"] >= 0.9  # paced: never faster than real time
+    lines = (out / "commands.jsonl").read_text().splitlines()
+    sent = [json.loads(x)["command"] for x in lines[1:]]
+    assert len(sent) == 6 and all(c["mode"] == "object" and c["axes"][0] > 0.5 for c in sent)
+    replay = tmp_path / "replay"
+    settings = RunSettings(progress=False, exact_replay=True, duration=0.9)
+    run_closed_loop(SCENARIOS / "push_pull.toml", replay, settings,
+                    RecordingSource.load(out / "commands.jsonl"))  # fmt: skip
+    assert_same_trace(out / "trace", replay / "trace")
+
+
+def test_without_a_display_teleop_exits_2_and_says_what_to_do(monkeypatch, capsys, tmp_path):
+    import wbmpc.operator_display as display
+
+    monkeypatch.setattr(display, "viewer_available", lambda: (False, "no display: set it"))
+    assert cli.main(["teleop", "--keyboard", "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err
+    assert "DISPLAY" in err and "--commands" in err and "--video" in err and "--no-viewer" in err
+    assert not (tmp_path / "t").exists()  # refused before anything ran
+
+
+def test_the_keyboard_needs_the_viewer():
+    with pytest.raises(TeleopError, match="viewer"):
+        teleop("keyboard", viewer=False)
+
+
+def test_the_pacer_sleeps_ahead_of_the_clock_and_lets_lost_time_go():
+    wall, slept, said = [0.0], [], []
+
+    def sleep(s):
+        slept.append(s)
+        wall[0] += s
+
+    pacer = RealTimePacer(slack=0.15, say=said.append, clock_fn=lambda: wall[0], sleep=sleep)
+    pacer.pace(0.0)
+    pacer.pace(0.1)  # 0.1 s of simulation in no wall time: wait 0.1 s
+    assert slept == [pytest.approx(0.1)]
+    wall[0] += 0.5  # a slow replan: 0.4 s behind
+    pacer.pace(0.2)
+    assert pacer.behind_s == pytest.approx(0.4) and pacer.slips == 1 and said
+    pacer.pace(0.3)  # re-anchored: no burst to catch up, it waits again
+    assert slept[-1] == pytest.approx(0.1)
