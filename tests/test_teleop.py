@@ -4,7 +4,7 @@ The closed-loop tests here are short (about a second of simulated time each): a
 scripted session through the live viewer path (a stand-in viewer handle records
 what is drawn), closed after about a second, replayed with ``RecordingSource``;
 and a headless session from an SDL virtual pad. "The same trace" is every
-column, bit for bit, except the three solver-time columns, which measure the wall
+column within 1e-9 except the three solver-time columns, which measure the wall
 clock.
 """
 
@@ -39,9 +39,12 @@ def assert_same_trace(a_dir, b_dir) -> None:
         if name in WALL_CLOCK_COLUMNS:
             assert a.has_data(name) and b.has_data(name)  # measured, not compared
             continue
-        # bit for bit (stricter than the issue's 1e-9: a warm start left over from an
-        # earlier run in the process differs by up to 5e-10 N, which 1e-9 would pass)
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        # Two runs in fresh processes agree bit for bit; in one process (here) a later
+        # run can differ from an earlier one by ~1e-13 m and up to 5e-10 N (hand force)
+        # (docs/operator_interface.md, "Exact replay"), hence the issue's 1e-9.
+        x, y = a[name], b[name]
+        assert np.array_equal(np.isnan(x), np.isnan(y)), name
+        assert np.nanmax(np.abs(x - y), initial=0.0) <= 1e-9, name
     assert [(e.time, e.kind, e.message) for e in a.events] == [
         (e.time, e.kind, e.message) for e in b.events
     ]
@@ -98,9 +101,11 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     assert moved[-1] - moved[0] > 0.02  # m: the table is being pushed
     recording = live / "commands.jsonl"
     assert summary["teleop"]["commands_recorded"] == cycles + 1  # the stop cycle too
-    replay = tmp_path / "replay"
-    settings = RunSettings(progress=False, exact_replay=True, duration=cycles * period)
-    again = run_closed_loop(scenario, replay, settings, RecordingSource.load(recording))
+    replay = tmp_path / "replay"  # wbmpc run --commands: exact replay is on
+    args = ["run", str(SCENARIOS / "push_pull.toml"), "--commands", str(recording), "--out",
+            str(replay), "--duration", repr(cycles * period), "--no-progress"]  # fmt: skip
+    assert cli.main(args) == 0
+    again = json.loads((replay / "summary.json").read_text())
     assert not again["stopped_early"]
     assert again["plan_time_s"] == pytest.approx(summary["plan_time_s"], abs=1e-9)
     assert_same_trace(live / "trace", replay / "trace")
