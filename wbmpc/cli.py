@@ -199,7 +199,8 @@ def _teleop(args: argparse.Namespace) -> int:
     scenario = args.scenario or DEFAULT_SCENARIO
     print(
         f"recorded {t['commands_recorded']} cycles to {t['recording']}; replay: wbmpc run "
-        f"{scenario} --commands {t['recording']} --out {args.out}-replay"
+        f"{scenario} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
+        f"--out {args.out}-replay"
     )
     return 1 if s["fell"] else 0
 

@@ -29,7 +29,7 @@ def text_patch(left: str, right: str, width: int, font_size: float = FONT_SIZE) 
     top = 1.0 - 4.0 / height
     figure.text(6.0 / width, top, left, ha="left", weight="bold", **style)
     label = max((len(x) for x in left.split("\n")), default=0)  # monospace: 0.6 em a char
-    column = 6.0 + (label + 1) * 0.6 * font_size * 100.0 / 72.0
+    column = 6.0 + (label + 2) * 0.6 * font_size * 100.0 / 72.0  # bold labels run wider
     figure.text(column / width, top, right, ha="left", **style)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba()).copy()
