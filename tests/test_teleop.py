@@ -178,3 +178,19 @@ def test_the_pacer_sleeps_ahead_of_the_clock_and_lets_lost_time_go():
     assert pacer.behind_s == pytest.approx(0.4) and pacer.slips == 1 and said
     pacer.pace(0.3)  # re-anchored: no burst to catch up, it waits again
     assert slept[-1] == pytest.approx(0.1)
+
+
+def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():
+    import os
+    import signal
+    import threading
+
+    from wbmpc.teleop import stop_on_interrupt
+
+    stop, before = threading.Event(), signal.getsignal(signal.SIGINT)
+    with stop_on_interrupt(stop):
+        os.kill(os.getpid(), signal.SIGINT)  # handled: no KeyboardInterrupt
+        assert stop.wait(1.0)
+        with pytest.raises(KeyboardInterrupt):  # the second one interrupts
+            os.kill(os.getpid(), signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is before
