@@ -56,6 +56,7 @@ class FakeViewer:
 
     def __init__(self, model, data, key_callback, frames: int):
         self.user_scn = mujoco.MjvScene(model, maxgeom=200)
+        self.cam = mujoco.MjvCamera()
         self.key_callback, self.frames, self.closes_after = key_callback, 0, frames
         self.geoms: list[int] = []
         self.texts: list[tuple] = []
@@ -93,6 +94,7 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     assert summary["stopped_early"] and not summary["fell"]
     assert json.loads((live / "summary.json").read_text())["teleop"]["viewer"]
     assert viewer.frames == 36 and min(viewer.geoms) >= 8  # axes, ball, polygon, ZMP, steps
+    assert viewer.cam.type == mujoco.mjtCamera.mjCAMERA_TRACKING  # it follows the robot
     assert any("OBJECT" in t[3] for t in viewer.texts)
     period = 0.15
     cycles = round(summary["plan_time_s"] / period)

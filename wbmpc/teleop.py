@@ -162,7 +162,12 @@ class LiveViewer(Paced):
 
         if self.handle is None:
             data = event.loop.executor.data
-            self.handle = self._launch(event.loop.scene.model, data, self.key_callback)
+            try:
+                self.handle = self._launch(event.loop.scene.model, data, self.key_callback)
+            except Exception as exc:  # GLFW and the GL driver raise their own types
+                raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
+                                                     "any")) from exc  # fmt: skip
+            _follow_robot(self.handle, event.loop.scene.model)
         if self.stop.is_set() or not self.handle.is_running():
             return False
         self.view, self.cycle_time = view_of(event), event.time
@@ -179,13 +184,25 @@ class LiveViewer(Paced):
         with h.lock():
             draw_operator_display(h.user_scn, view, clear=True)
         left, right = status_text(view, self.cycle_time)
-        h.set_texts((None, None, left, right))
+        if hasattr(h, "set_texts"):  # not in older MuJoCo releases
+            h.set_texts((None, None, left, right))
         h.sync()
         self.frames += 1
 
     def close(self) -> None:
         if self.handle is not None:
             self.handle.close()
+
+
+def _follow_robot(handle, model) -> None:
+    """Point the viewer's camera at the robot and keep it there (tracking camera)."""
+    import mujoco
+
+    with handle.lock():
+        cam = handle.cam
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = int(model.jnt_bodyid[0])  # the floating base
+        cam.distance, cam.azimuth, cam.elevation = 4.0, 135.0, -20.0
 
 
 def _launch_passive(model, data, key_callback):
