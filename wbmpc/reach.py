@@ -45,6 +45,7 @@ from wbmpc.scene import handle_body
 
 REACH_RANGE = 0.15  # m: planned hands this close to a site's handles are aimed at the real ones
 MAX_RETRIES = 4  # closing attempts after a miss, per grasp
+SITE_PERIOD = 0.05  # s: how often the executor re-evaluates the nearest site and its weight
 RETRY_WAIT = 1.0  # s: a retry closes anyway after this long, even if the hands are not back
 
 
@@ -59,6 +60,7 @@ class GraspControl:
         self._retries = 0
         self._missed_at: float | None = None
         self._waiting = False
+        self._site_cache: tuple | None = None  # (plan, time, (site, weight)) per tick_correction
         if loop.executor.data is not None:  # handle positions valid before the first step
             mujoco.mj_forward(loop.scene.model, loop.executor.data)
 
@@ -100,10 +102,14 @@ class GraspControl:
 
     def tick_correction(self, plan: ObjectPlan, t: float, q_target: np.ndarray) -> dict | None:
         """World offsets (m) from each executed hand ``FK(q_target)`` to its real handle,
-        weighted as :meth:`plan_offsets`; None without an object or while grasped."""
-        found = self._site(plan, t)
-        if found is None or self.loop.grasped():
+        weighted as :meth:`plan_offsets` (the site and weight re-evaluated every
+        ``SITE_PERIOD``); None without an object or while grasped."""
+        if plan.obj is None or self.loop.grasped():
             return None
+        cached = self._site_cache
+        if cached is None or cached[0] is not plan or not 0.0 <= t - cached[1] < SITE_PERIOD:
+            self._site_cache = cached = (plan, t, self._site(plan, t))
+        found = cached[2]
         site, weight = found
         if weight == 0.0:
             return {s: np.zeros(3) for s in SIDES}
