@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from wbmpc.autopilot import Autopilot
 from wbmpc.closed_loop import (
     FORCE_SAMPLE_TICKS,
     GRASP_WAIT,
@@ -61,6 +62,9 @@ def run_closed_loop(
     scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if source is None and scenario.tasks:  # a scripted operator that watches the run
+        source = Autopilot.from_scenario(scenario)
+        observers = (*observers, source)
     source = source or ScriptSource.from_scenario(scenario)
     setup_begin = clock.perf_counter()
     if settings.exact_replay:

@@ -23,6 +23,7 @@ from wbmpc.errors import ModelFileError
 from wbmpc.geometry import Pose2D
 from wbmpc.object_layer import CycleReport, Interpretation, ObjectLayer, TeleopState
 from wbmpc.object_plan import ObjectPlan, ObjectSpec
+from wbmpc.tasks import Task, parse_tasks
 from wbmpc.workspaces import ObjectLayerConstants
 
 
@@ -49,6 +50,7 @@ class Scenario:
     grasping: bool
     obj: ObjectSpec | None
     entries: tuple[CommandEntry, ...]
+    tasks: tuple[Task, ...] = ()  # a scripted operator's tasks instead of entries (wbmpc.tasks)
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
@@ -62,6 +64,7 @@ class Scenario:
             raise ModelFileError(path, "<file>", f"not valid TOML: {exc}") from exc
         r = _Reader(path)
         known = {"name", "description", "duration", "interpretation", "robot", "object", "commands"}
+        known |= {"tasks"}
         r.no_extra(data, "", known)
         robot = r.table(data, "robot")
         r.no_extra(robot, "robot.", {"model", "pose", "grasping"})
@@ -125,6 +128,10 @@ class Scenario:
         for i in range(1, len(entries)):
             if entries[i].start < entries[i - 1].end - 1e-9:
                 raise ModelFileError(path, f"commands[{i}].start", "overlaps the previous entry")
+        sites = len(obj.handles) if obj is not None else 0
+        tasks = parse_tasks(path, r, r.get(data, "tasks", list, default=[]), sites)
+        if tasks and entries:
+            raise ModelFileError(path, "tasks", "give [[commands]] or [[tasks]], not both")
         return cls(
             path=path,
             name=r.get(data, "name", str, default=path.stem),
@@ -136,6 +143,7 @@ class Scenario:
             grasping=grasping,
             obj=obj,
             entries=tuple(entries),
+            tasks=tasks,
         )
 
     def command_at(self, time: float) -> TeleopCommand | None:

@@ -13,6 +13,7 @@ it sent are written as the scenario's timed script, so ``wbmpc plan`` replays ex
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -180,9 +181,58 @@ def to_toml(op: Operator) -> str:
     return "\n".join(lines) + "\n"
 
 
+def task_list() -> list[dict]:
+    """The same cycle as operator tasks (wbmpc.tasks) for a scripted operator that
+    watches the run (wbmpc.autopilot): walks to, and reaches for, the *real* table."""
+    tasks: list[dict] = []
+    site, turn = 0, 1.0
+    for cycle in range(5):
+        for sign in (1, -1, 1, -1):
+            tasks.append(dict(kind="hold", mode="object", axes=[sign, 0, 0], seconds=4.0,
+                              frame="robot"))  # fmt: skip
+        tasks += [dict(kind="hold", mode="object", axes=[0, 0, turn], seconds=8.0)]
+        tasks += [dict(kind="rest")]
+        if cycle == 4:
+            break
+        site, turn = 1 - site, -turn
+        tasks += [
+            dict(kind="hold", mode="hands", axes=[-1, 0, 0], seconds=1.05),
+            dict(kind="walk_to", pose=[CORNER.x, CORNER.y, CORNER.yaw]),
+            dict(kind="walk_to", pose=[float(v) for v in STANDS[site].as_array()]),
+            dict(kind="rest"),
+            dict(kind="reach", site=site),
+            dict(kind="hold", mode="object", axes=[0, 0, 0], seconds=0.6),
+        ]
+    return tasks
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, list):
+        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+    return f"{v:g}"
+
+
+def to_tasks_toml(text: str) -> str:
+    """``fig5_sequence.toml``'s text with the commands replaced by :func:`task_list`."""
+    head = text[: text.index("[[commands]]")].rstrip() + "\n"
+    head = head.replace('name = "fig5_sequence"', 'name = "fig5_operator"')
+    old = "# The paper's Fig. 5/6 task, recorded from a scripted operator by"
+    head = head.replace(
+        old, "# The paper's Fig. 5/6 task as operator tasks (wbmpc.tasks), written by"
+    )
+    head = re.sub(r"duration = [0-9.]+", "duration = 300", head)  # the operator's pace varies
+    lines = [head.rstrip()]
+    for task in task_list():
+        lines += ["", "[[tasks]]", *(f"{k} = {_toml_value(v)}" for k, v in task.items())]
+    return "\n".join(lines) + "\n"
+
+
 if __name__ == "__main__":
     operator = record()
     out = Path(__file__).with_name("fig5_sequence.toml")
     out.write_text(to_toml(operator))
+    out.with_name("fig5_operator.toml").write_text(to_tasks_toml(to_toml(operator)))
     print(f"{out}: {len(operator.sent)} commands, {len(operator.state.steps)} footsteps, "
           f"{operator.t:.1f} s")  # fmt: skip
