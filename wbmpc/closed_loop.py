@@ -65,7 +65,9 @@ class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
     ``force_model``: one of :data:`wbmpc.force_model.FORCE_MODELS` ("friction" uses the
     scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
-    control ticks per trace sample; ``progress``: None draws on a terminal only."""
+    control ticks per trace sample; ``progress``: None draws on a terminal only;
+    ``replan_deadline`` (s): a replan that took longer is abandoned for the previous plan
+    (None: never; exact replays need None, wall time varies)."""
 
     controller: str = "qp"
     duration: float | None = None
@@ -74,6 +76,7 @@ class RunSettings:
     video: bool = False
     trace_ticks: int = 5
     progress: bool | None = None
+    replan_deadline: float | None = 0.15
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -86,6 +89,9 @@ class RunSettings:
             )
         if self.duration is not None and not self.duration > 0.0:
             raise InvalidProblemError("duration", f"expected > 0 s, got {self.duration}")
+        if self.replan_deadline is not None and not self.replan_deadline > 0.0:
+            raise InvalidProblemError("replan_deadline", f"expected > 0 s or None, got "
+                                      f"{self.replan_deadline}")  # fmt: skip
 
 
 class ClosedLoopPlanner(Planner):

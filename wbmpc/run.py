@@ -30,9 +30,11 @@ from wbmpc.closed_loop import (
     interpolate_torso,
 )
 from wbmpc.command_sources import CommandSource, ScriptSource
+from wbmpc.events import EventLog
 from wbmpc.footsteps import SIDES
 from wbmpc.geometry import Pose2D, rotation_2d, wrap_angle
 from wbmpc.progress import RunProgress
+from wbmpc.safety import RunGuard
 from wbmpc.scenario import Scenario
 from wbmpc.trace import TraceWriter, run_schema
 from wbmpc.video import VideoWriter
@@ -89,8 +91,6 @@ def run_closed_loop(
         finally:
             if video is not None:
                 video.close()
-            for t, kind, message, data in sorted(runner.events, key=lambda e: e[0]):
-                trace.event(t, message, kind, data)
     wall_s = clock.perf_counter() - wall_begin
     summary = summarise(loop, runner, object_start, wall_s, setup_s)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
@@ -106,7 +106,8 @@ class _Runner:
     def __init__(self, loop: ClosedLoop, trace, progress, video, settings: RunSettings):
         self.loop, self.trace, self.progress, self.video = loop, trace, progress, video
         self.settings = settings
-        self.events: list[tuple[float, str, str, dict]] = []
+        self.events = EventLog(trace, progress.write)  # (t, kind, message, data), to the trace
+        self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
         self.zmp_errors: list[float] = []
         self.ticks = 0
@@ -142,10 +143,8 @@ class _Runner:
         ticks = round(period / loop.executor.config.control_period)
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
-            sample = self.loop.source.poll(now)
+            sample = self.guard.poll(now)  # never raises; bad input reported once per kind
             self.command = sample.command
-            for message in sample.messages:
-                self.events.append((now, "source", message, {}))
             new = self._replan(state, sample.command, now)
             loop._follow_grasp(state.plan, now, self.events)
             hand_plan = loop.hand_plan(state)
@@ -160,6 +159,7 @@ class _Runner:
     def _replan(self, state, command, now: float):
         record, begin = self.loop.record, clock.perf_counter()
         try:
+            self.guard.before_replan(now)  # a solver_failure fault raises here
             new, report = self.loop.planner.step(state, command, now)
         except Exception as exc:  # no solver failure may end the run
             reason = f"{type(exc).__name__}: {exc}"[:300]
@@ -167,13 +167,20 @@ class _Runner:
             record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
             self.events.append((now, "rejected", reason, {}))
             self.solve_ms = (math.nan, math.nan, math.nan)
+            self.guard.replan_done(now, accepted=False)
             return state
         record.replan_ms.append(report.total_ms)
         self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
+        self.guard.replan_done(now, report.accepted)
         if not report.accepted:
             for reason in report.reasons:
                 record.rejected[reason] += 1
             self.events.append((now, "rejected", "; ".join(report.reasons)[:500], {}))
+            return new
+        deadline = self.settings.replan_deadline
+        if deadline is not None and report.total_ms > deadline * 1e3:  # too late to be used
+            self.guard.abandon(now, report.total_ms, deadline)
+            return state
         return new
 
     def _landings(self, state, now: float, period: float) -> None:
@@ -226,6 +233,7 @@ class _Runner:
         )
         loop._count_grasp(before, t, self.events)
         self.ticks += 1
+        self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
         zmp = record.zmp.zmp  # in the plan's world from here on
         if np.all(np.isfinite(zmp)):
             zmp = d.inverse().transform_points(zmp)[0]
@@ -329,6 +337,7 @@ def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, se
         "replan_ms_median": float(np.median(replan)),
         "replan_ms_p99": float(np.percentile(replan, 99)),
         "replan_ms_max": float(np.max(replan)),
+        **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 from wbmpc.commands import KNOWN_BUTTONS, Mode, TeleopCommand
 from wbmpc.errors import ModelFileError
+from wbmpc.faults import Expectation, Fault, parse_expect, parse_faults
 from wbmpc.geometry import Pose2D
 from wbmpc.object_layer import CycleReport, Interpretation, ObjectLayer, TeleopState
 from wbmpc.object_plan import ObjectPlan, ObjectSpec
@@ -49,6 +50,8 @@ class Scenario:
     grasping: bool
     obj: ObjectSpec | None
     entries: tuple[CommandEntry, ...]
+    faults: tuple[Fault, ...] = ()  # [[faults]]: wbmpc.faults
+    expect: Expectation | None = None  # [expect]: what a fault scenario must end with
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
@@ -62,6 +65,7 @@ class Scenario:
             raise ModelFileError(path, "<file>", f"not valid TOML: {exc}") from exc
         r = _Reader(path)
         known = {"name", "description", "duration", "interpretation", "robot", "object", "commands"}
+        known |= {"faults", "expect"}
         r.no_extra(data, "", known)
         robot = r.table(data, "robot")
         r.no_extra(robot, "robot.", {"model", "pose", "grasping"})
@@ -88,6 +92,7 @@ class Scenario:
                 ),  # type: ignore[arg-type]
                 pose=Pose2D(*r.numbers(o, "object.pose", 3)),
             )
+            _check_geometry(path, obj)
         grasping = r.get(robot, "robot.grasping", bool, default=False)
         if grasping and obj is None:
             raise ModelFileError(path, "robot.grasping", "true needs an [object] table")
@@ -136,6 +141,8 @@ class Scenario:
             grasping=grasping,
             obj=obj,
             entries=tuple(entries),
+            faults=parse_faults(path, data["faults"]) if "faults" in data else (),
+            expect=parse_expect(path, data["expect"]) if "expect" in data else None,
         )
 
     def command_at(self, time: float) -> TeleopCommand | None:
@@ -143,6 +150,32 @@ class Scenario:
             if e.start - 1e-9 <= time < e.end - 1e-9:
                 return TeleopCommand(time, e.mode, e.axes, e.buttons)
         return None
+
+
+HANDLE_REACH = 0.5  # m: a handle at most this far outside the table's top (in x, y)
+HANDLE_SPACING = 0.05  # m: least distance between a site's left and right handles
+
+
+def _check_geometry(path: Path, obj: ObjectSpec) -> None:
+    """Impossible geometry: a handle under the floor, off the table, or both hands on one point."""
+    half = (obj.size[0] / 2.0 + HANDLE_REACH, obj.size[1] / 2.0 + HANDLE_REACH)
+    for i, pair in enumerate(obj.handles):
+        for j, (x, y, z) in enumerate(pair):
+            if z <= 0.0 or abs(x) > half[0] or abs(y) > half[1]:
+                raise ModelFileError(
+                    path,
+                    f"object.handles[{i}][{j}]",
+                    f"expected a point above "
+                    f"the floor within {HANDLE_REACH} m of the table top "
+                    f"(|x| <= {half[0]:g}, |y| <= {half[1]:g}), got "
+                    f"{[x, y, z]}",
+                )
+        if math.dist(pair[0], pair[1]) < HANDLE_SPACING:
+            raise ModelFileError(
+                path,
+                f"object.handles[{i}]",
+                f"expected left and right handles >= {HANDLE_SPACING} m apart",
+            )
 
 
 class _Reader:

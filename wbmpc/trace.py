@@ -21,7 +21,9 @@ crash or Ctrl-C leaves a readable record:
     last record can be cut by a crash; the reader drops that partial record.
 ``events.jsonl``
     Append-only, one JSON object per line: ``{"t": s, "kind": str, "message": str,
-    "data": {...}}``. The reader ignores a last line cut by a crash.
+    "data": {...}}``, in the order they were written (a run writes each as it
+    happens; a footstep is announced before its time); the reader sorts them by
+    time (stable) and ignores a last line cut by a crash.
 
 Both data files are flushed (and fsync'ed) whenever ``flush_interval`` of wall time
 (default 0.5 s, at most 1 s) has passed since the last flush, at the next
@@ -422,7 +424,7 @@ def _read_events(path: Path, notes: list[str]) -> list[TraceEvent]:
         except (json.JSONDecodeError, KeyError, TypeError, ValueError):
             last = number == len(lines)
             notes.append(f"{EVENTS}:{number}: {'cut last line' if last else 'bad line'} skipped")
-    return events
+    return sorted(events, key=lambda e: e.time)  # written as they happen, read in time order
 
 
 def run_schema(joints: int = 0) -> TraceSchema:

@@ -1,0 +1,152 @@
+"""Fault matrix: each ``problems/faults/*.toml`` closed loop, checked against its ``[expect]``.
+
+    .venv/bin/python benchmarks/faults.py --out DIR [--quick] [--cases NAME ...]
+        [--problems DIR] [--duration S]
+
+One case per scenario file (a single fault each: F/T noise, bias, dropouts, a jam,
+a load and a friction change, pushes on the torso, injected solver failures, bad
+commands), run one after the other through :func:`wbmpc.run.run_closed_loop`, with
+the run directories kept under ``DIR/runs/<name>``. Writes ``DIR/results.json``::
+
+    {"cases": [{"name", "fell", "trace_complete", "plans_rejected", "message",
+                "expected", "outcome", "passed", "replans_abandoned", ...}], ...}
+
+and ``DIR/results.md`` (a table). ``passed``: no fall, the trace complete (closed
+and readable) and the scenario's ``[expect]`` met. ``--quick``: the first three
+cases cut to 4 s of plan time (a smoke run: the expectations are not checked).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+from wbmpc.closed_loop import RunSettings
+from wbmpc.config import models_dir
+from wbmpc.faults import Expectation
+from wbmpc.run import run_closed_loop
+from wbmpc.scenario import Scenario
+from wbmpc.trace import read_trace
+
+PROBLEMS = models_dir().parent / "problems" / "faults"
+QUICK_CASES, QUICK_DURATION = 3, 4.0
+COLUMNS = (  # (header, key, format)
+    ("case", "name", "{}"),
+    ("expected", "expected", "{}"),
+    ("outcome", "outcome", "{}"),
+    ("passed", "passed", "{}"),
+    ("fell", "fell", "{}"),
+    ("trace complete", "trace_complete", "{}"),
+    ("rejected", "plans_rejected", "{}"),
+    ("abandoned", "replans_abandoned", "{}"),
+    ("object moved m", "object_displacement_m", "{:.3f}"),
+    ("ZMP min margin mm", "zmp_min_margin_mm", "{:+.1f}"),
+    ("ZMP outside ms", "zmp_outside_ms", "{:.0f}"),
+    ("RTF", "real_time_factor", "{:.2f}"),
+    ("message", "message", "{}"),
+)
+
+
+def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict:
+    """One fault scenario: its summary's main numbers, the trace's state and the verdict."""
+    scenario = Scenario.load(path)
+    expect = scenario.expect or Expectation()
+    run_dir = out / "runs" / path.stem
+    row = {"name": path.stem, "file": str(path), "expected": expect.outcome}
+    try:
+        s = run_closed_loop(scenario, run_dir, RunSettings(duration=duration, progress=False))
+    except Exception as exc:  # a crash is a failed case, with what crashed
+        row.update(
+            fell=None,
+            trace_complete=False,
+            plans_rejected=None,
+            outcome="crash",
+            passed=False,
+            message=f"crashed: {type(exc).__name__}: {exc}"[:300],
+        )
+        return row
+    try:
+        trace = read_trace(run_dir / "trace")
+        complete, notes = trace.complete, list(trace.notes)
+    except Exception as exc:  # an unreadable trace is recorded, not raised
+        complete, notes = False, [f"unreadable: {exc}"]
+    ok, message = expect.check(s) if check else (not s["fell"], "quick: expectation not checked")
+    if not complete:
+        ok, message = False, f"trace incomplete ({'; '.join(notes)}); {message}"
+    row.update(
+        fell=s["fell"],
+        trace_complete=complete,
+        plans_rejected=s["plans_rejected"],
+        replans_abandoned=s["replans_abandoned"],
+        rejection_reasons=s["rejection_reasons"],
+        outcome=s["outcome"],
+        passed=ok,
+        message=message,
+        faults=s["faults"],
+        input_problems=s["input_problems"],
+        sensor_ticks_held=s["sensor_ticks_held"],
+        object_displacement_m=s["object_displacement_m"],
+        zmp_min_margin_mm=s["zmp_min_margin_m"] * 1e3,
+        zmp_outside_ms=s["zmp_outside_ms"],
+        real_time_factor=s["real_time_factor"],
+        sim_time_s=s["sim_time_s"],
+        replan_ms_p99=s["replan_ms_p99"],
+    )
+    return row
+
+
+def markdown(rows: list[dict], note: str) -> str:
+    lines = [
+        f"# Fault matrix\n\n{note}\n",
+        "| " + " | ".join(c[0] for c in COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
+    ]
+    for row in rows:
+        cells = []
+        for _, key, fmt in COLUMNS:
+            value = row.get(key)
+            cells.append("-" if value is None else fmt.format(value).replace("|", "/"))
+        lines.append("| " + " | ".join(cells) + " |")
+    passed = sum(1 for r in rows if r["passed"])
+    lines.append(f"\n{passed} of {len(rows)} cases passed.")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--quick", action="store_true", help="3 cases, 4 s each, no checks")
+    parser.add_argument("--cases", nargs="*", help="case names (file stems); default all")
+    parser.add_argument("--problems", type=Path, default=PROBLEMS, help="scenario directory")
+    parser.add_argument("--duration", type=float, help="plan seconds per case (default: file's)")
+    args = parser.parse_args(argv)
+    paths = sorted(args.problems.glob("*.toml"))
+    if args.cases:
+        paths = [p for p in paths if p.stem in set(args.cases)]
+    duration, check = args.duration, True
+    if args.quick:
+        paths, duration, check = paths[:QUICK_CASES], duration or QUICK_DURATION, False
+    args.out.mkdir(parents=True, exist_ok=True)
+    begin = time.perf_counter()
+    rows = []
+    for path in paths:
+        rows.append(run_case(path, args.out, duration, check and args.duration is None))
+        r = rows[-1]
+        print(f"{r['name']}: {'PASS' if r['passed'] else 'FAIL'} ({r['message']})", flush=True)
+    wall = time.perf_counter() - begin
+    note = (
+        f"`benchmarks/faults.py --out {args.out}{' --quick' if args.quick else ''}` on "
+        f"{platform.machine()} ({platform.python_version()}), {wall:.0f} s wall for "
+        f"{len(rows)} cases; replan deadline 150 ms."
+    )
+    doc = {"cases": rows, "wall_time_s": wall, "quick": args.quick, "note": note}
+    (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
+    (args.out / "results.md").write_text(markdown(rows, note))
+    return doc
+
+
+if __name__ == "__main__":
+    main()

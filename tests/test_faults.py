@@ -1,0 +1,225 @@
+"""Faults from scenario files: parsing with field-level errors, expectations, the injector."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.scenario_text import scenario_text
+from wbmpc.errors import ModelFileError
+from wbmpc.faults import (
+    Expectation,
+    FaultInjector,
+    FrictionChange,
+    LoadChange,
+    SensorDropout,
+    SensorNoise,
+    TableJam,
+    TorsoPush,
+)
+from wbmpc.scenario import Scenario
+from wbmpc.scene import build_scene
+
+FAULT_FILES = sorted((Path(__file__).resolve().parents[1] / "problems" / "faults").glob("*.toml"))
+
+NOISE = """
+[[faults]]
+kind = "sensor_noise"
+start = 1.0
+duration = 2.0
+sensors = ["left_wrist"]
+force_std = 5.0
+seed = 3
+"""
+
+
+def load(tmp_path: Path, faults: str, expect: str = "") -> Scenario:
+    path = tmp_path / "f.toml"
+    path.write_text(scenario_text("f", 3.0, faults + expect))
+    return Scenario.load(path)
+
+
+def test_the_shipped_fault_scenarios_load_with_an_expectation():
+    assert len(FAULT_FILES) >= 10
+    kinds = set()
+    for path in FAULT_FILES:
+        s = Scenario.load(path)
+        assert s.faults and s.expect is not None, path
+        kinds |= {f.kind for f in s.faults}
+    assert kinds == {
+        "sensor_noise",
+        "sensor_bias",
+        "sensor_dropout",
+        "table_jam",
+        "load_change",
+        "friction_change",
+        "push",
+        "solver_failure",
+        "bad_command",
+    }
+
+
+def test_a_fault_and_an_expectation_parse(tmp_path):
+    s = load(tmp_path, NOISE, '[expect]\noutcome = "stop"\nmax_plans_rejected = 3\n')
+    (fault,) = s.faults
+    assert fault == SensorNoise(1.0, 3.0, ("left_wrist",), 5.0, 0.0, 3)
+    assert fault.active(1.0) and not fault.active(3.0) and fault.kind == "sensor_noise"
+    assert s.expect == Expectation("stop", 3)
+    assert load(tmp_path, "").faults == () and load(tmp_path, "").expect is None
+
+
+@pytest.mark.parametrize(
+    "old, new, field, expected",
+    [
+        ('kind = "sensor_noise"', 'kind = "gremlin"', "faults[0].kind", "one of"),
+        ("start = 1.0", "", "faults[0].start", "missing"),
+        ("start = 1.0", "start = -1.0", "faults[0].start", ">= 0"),
+        ("duration = 2.0", "duration = 2.0\nend = 3.0", "faults[0].duration", "exactly one"),
+        ("duration = 2.0", "end = 0.5", "faults[0].end", "> start"),
+        ('sensors = ["left_wrist"]', 'sensors = ["nose"]', "faults[0].sensors", "list of"),
+        ("force_std = 5.0", 'force_std = "loud"', "faults[0].force_std", "finite number"),
+        ("force_std = 5.0", "force_std = -5.0", "faults[0].force_std", ">= 0"),
+        ("seed = 3", "seed = 1.5", "faults[0].seed", "integer"),
+        ("seed = 3", "seed = 3\ncolour = 1", "faults[0].colour", "unknown field"),
+    ],
+)
+def test_a_malformed_fault_names_file_and_field(tmp_path, old, new, field, expected):
+    assert old in NOISE
+    with pytest.raises(ModelFileError) as info:
+        load(tmp_path, NOISE.replace(old, new, 1))
+    assert info.value.field == field and expected in info.value.reason
+    assert info.value.path == tmp_path / "f.toml"
+
+
+@pytest.mark.parametrize(
+    "table, field, expected",
+    [
+        ('kind = "load_change"\nstart = 1.0\nmass = 95.0', "faults[0].mass", "0-90 kg"),
+        (
+            'kind = "load_change"\nstart = 1.0\nduration = 1.0\nmass = 9.0',
+            "faults[0].duration",
+            "unknown field",
+        ),
+        ('kind = "table_jam"\nstart = 1.0\nduration = 1.0', "faults[0].force", "force"),
+        (
+            'kind = "push"\nstart = 1.0\nduration = 0.1\nforce = 50.0\ndirection = [0, 0]',
+            "faults[0].direction",
+            "non-zero",
+        ),
+        (
+            'kind = "bad_command"\nstart = 1.0\nduration = 1.0\nvalue = "rude"',
+            "faults[0].value",
+            "one of",
+        ),
+        (
+            'kind = "sensor_dropout"\nstart = 1.0\nduration = 1.0\nmode = "off"',
+            "faults[0].mode",
+            "one of",
+        ),
+    ],
+)
+def test_kind_specific_fields_are_checked(tmp_path, table, field, expected):
+    with pytest.raises(ModelFileError) as info:
+        load(tmp_path, f"\n[[faults]]\n{table}\n")
+    assert info.value.field == field and expected in info.value.reason
+
+
+def test_a_malformed_expect_table_is_refused(tmp_path):
+    with pytest.raises(ModelFileError) as info:
+        load(tmp_path, "", '[expect]\noutcome = "win"\n')
+    assert info.value.field == "expect.outcome"
+    with pytest.raises(ModelFileError) as info:
+        load(tmp_path, "", "[expect]\nmax_plans_rejected = -1\n")
+    assert info.value.field == "expect.max_plans_rejected"
+    path = tmp_path / "top.toml"
+    path.write_text("faults = 3\n" + scenario_text("f", 3.0, ""))
+    with pytest.raises(ModelFileError) as info:
+        Scenario.load(path)
+    assert info.value.field == "faults"
+
+
+def test_the_expectation_checks_fall_outcome_and_bounds():
+    e = Expectation("release", max_plans_rejected=2, min_object_displacement=0.1)
+    good = {"fell": False, "outcome": "release", "plans_rejected": 1, "object_displacement_m": 0.2}
+    assert e.check(good) == (True, "outcome release as expected")
+    ok, why = e.check({**good, "fell": True, "fall_reason": "base at 0.3 m"})
+    assert not ok and "fell" in why
+    ok, why = e.check({**good, "outcome": "continue", "plans_rejected": 5})
+    assert not ok and "expected release" in why and "5 plans rejected" in why
+    assert not e.check({**good, "object_displacement_m": 0.05})[0]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene()
+
+
+def _injector(scene, faults):
+    import mujoco
+
+    data = mujoco.MjData(scene.model)
+    mujoco.mj_forward(scene.model, data)
+    return FaultInjector(faults, scene, data), data
+
+
+def test_sensor_faults_rewrite_the_readings(scene):
+    noise = SensorNoise(0.0, 1.0, ("left_wrist",), 5.0, 0.0, 7)
+    injector, data = _injector(scene, [noise])
+    s = injector._slices["left_wrist", "force"]
+    clean = data.sensordata[s].copy()
+    lines = injector.after_step(0.0)
+    assert lines == [
+        ("fault sensor_noise starts: sensor_noise from 0 s to 1 s", {"fault": "sensor_noise"})
+    ]
+    first = data.sensordata[s] - clean
+    assert np.all(first != 0.0) and np.all(np.abs(first) < 30.0)
+    again, data2 = _injector(scene, [noise])  # same seed, same noise
+    again.after_step(0.0)
+    np.testing.assert_array_equal(data2.sensordata[s] - clean, first)
+    torque = injector._slices["left_wrist", "torque"]
+    np.testing.assert_array_equal(data.sensordata[torque], data2.sensordata[torque])
+    assert injector.after_step(1.0)[0][0].startswith("fault sensor_noise ends")
+
+    drop, data = _injector(scene, [SensorDropout(0.5, 1.0, ("right_sole",), "nan")])
+    drop.after_step(0.0)
+    assert np.all(np.isfinite(data.sensordata))
+    drop.after_step(0.5)
+    assert np.all(np.isnan(data.sensordata[drop._slices["right_sole", "force"]]))
+    assert np.all(np.isfinite(data.sensordata[drop._slices["left_sole", "force"]]))
+
+    freeze, data = _injector(scene, [SensorDropout(0.0, 1.0, ("left_sole",), "freeze")])
+    s = freeze._slices["left_sole", "force"]
+    freeze.after_step(0.0)
+    held = data.sensordata[s].copy()
+    data.sensordata[s] += 1.0  # what the next physics step would change
+    freeze.after_step(0.002)
+    np.testing.assert_array_equal(data.sensordata[s], held)
+
+
+def test_physical_faults_change_the_model_and_the_applied_forces(scene):
+    faults = [
+        TableJam(1.0, 2.0, (-300.0, 0.0), 1000.0),
+        LoadChange(1.0, math.inf, 80.0),
+        FrictionChange(1.5, math.inf, 60.0, 40.0),
+        TorsoPush(1.0, 1.2, 50.0, (0.0, 1.0)),
+    ]
+    injector, data = _injector(scene, faults)
+    m = scene.model
+    c0 = m.dof_damping[injector._table_dofs].copy()
+    injector.after_step(0.5)
+    assert not np.any(data.xfrc_applied)
+    injector.after_step(1.0)
+    np.testing.assert_allclose(data.xfrc_applied[injector._table, :3], [-300.0, 0.0, 0.0])
+    np.testing.assert_allclose(data.xfrc_applied[injector._torso, :3], [0.0, 50.0, 0.0])
+    np.testing.assert_allclose(m.dof_damping[injector._table_dofs], c0 + 1000.0)
+    assert m.body_mass[injector._load] == 80.0
+    injector.after_step(1.5)  # the push is over; the friction changes
+    assert not np.any(data.xfrc_applied[injector._torso])
+    np.testing.assert_allclose(m.dof_damping[injector._table_dofs], 60.0 + 1000.0)
+    np.testing.assert_allclose(m.dof_frictionloss[injector._table_dofs], 40.0)
+    injector.after_step(2.0)  # the jam is over
+    assert not np.any(data.xfrc_applied)
+    np.testing.assert_allclose(m.dof_damping[injector._table_dofs], 60.0)

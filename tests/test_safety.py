@@ -1,0 +1,211 @@
+"""Safety: bad input reported once per kind, sensors held, plans degraded, a jam released."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbmpc.command_sources import CommandSample, CommandSource, RecordingSource
+from wbmpc.commands import Mode, TeleopCommand
+from wbmpc.faults import FaultInjector
+from wbmpc.safety import (
+    JAM_TIME,
+    STALE_TIME,
+    STOP_AFTER,
+    STOP_CYCLES,
+    Degrader,
+    InputGuard,
+    SensorGuard,
+    Supervisor,
+)
+from wbmpc.scene import build_scene
+
+PERIOD = 0.15
+
+
+class Steady(CommandSource):
+    """Pushes forward at every poll, except in ``silent`` (no command) windows."""
+
+    def __init__(self, silent=()):
+        self.silent = silent
+
+    def poll(self, time: float) -> CommandSample:
+        if any(a <= time < b for a, b in self.silent):
+            return CommandSample(time)
+        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (1.0, 0.0, 0.0)))
+
+
+class Broken(CommandSource):
+    """A live source whose device hands it NaN axes: building the command raises."""
+
+    def poll(self, time: float) -> CommandSample:
+        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (math.nan, 0.0, 0.0)))
+
+
+def cycles(guard: InputGuard, n: int, corrupt=None, start=0.0):
+    return [guard.poll(round(start + k * PERIOD, 9), corrupt) for k in range(n)]
+
+
+@pytest.mark.parametrize(
+    "corrupt, problem, words",
+    [
+        ("nan", "invalid axes[0]", "NaN/inf refused"),
+        ("inf", "invalid axes[0]", "NaN/inf refused"),
+        ("unknown_mode", "invalid mode", "expected one of"),
+        ("out_of_range", "axes out of range", "clipped"),
+    ],
+)
+def test_a_bad_command_is_one_event_however_long_it_lasts(corrupt, problem, words):
+    events = []
+    guard = InputGuard(Steady(), events, validity=2.0)
+    samples = cycles(guard, 10, corrupt)
+    assert len(events) == 1 and events[0][1] == "input" and words in events[0][2]
+    assert guard.problems == {problem: 10}
+    if corrupt == "out_of_range":  # clipped, still sent
+        assert all(s.command.axes == (1.0, 0.0, 0.0) for s in samples)
+    else:  # refused: nothing sent this cycle
+        assert all(s.command is None for s in samples)
+
+
+def test_a_source_that_raises_never_escapes():
+    events = []
+    samples = cycles(InputGuard(Broken(), events, 2.0), 5)
+    assert all(s.command is None for s in samples) and len(events) == 1
+
+
+def test_a_gap_says_once_that_the_robot_comes_to_rest():
+    events = []
+    guard = InputGuard(Steady(silent=[(1.0, 5.0), (6.0, 9.0)]), events, validity=2.0)
+    cycles(guard, 70)
+    gaps = [e for e in events if e[3].get("problem") == "gap"]
+    assert [round(e[0], 2) for e in gaps] == [3.0, 7.95]  # first polls 2 s after 0.9, 5.85 s
+    assert "comes to rest" in gaps[0][2] and guard.problems["gap"] == 2
+
+
+def test_a_burst_from_a_recording_is_one_event():
+    burst = [TeleopCommand(t, Mode.OBJECT, (0.5, 0.0, 0.0)) for t in (0.01, 0.02, 0.03)]
+    samples = [CommandSample(c.time, c) for c in burst] * 1
+    later = [
+        CommandSample(0.3 + c.time, TeleopCommand(0.3 + c.time, Mode.OBJECT, (0.5, 0, 0)))
+        for c in burst
+    ]
+    events = []
+    guard = InputGuard(RecordingSource(samples + later), events, 2.0)
+    got = cycles(guard, 4)
+    assert got[1].command.time == 0.03 and got[3].command.time == pytest.approx(0.33)
+    assert len(events) == 1 and "kept the latest" in events[0][2]
+    assert guard.problems["burst"] == 2
+
+
+def test_the_degrader_halves_per_rejection_stops_and_recovers():
+    events = []
+    d = Degrader(events)
+    command = TeleopCommand(1.0, Mode.OBJECT, (1.0, 0.5, 0.0))
+    speeds = []
+    for accepted in [False] * (STOP_AFTER + 2) + [True] * (STOP_AFTER + 1):
+        d.update(1.0, accepted)
+        c = d.filter(command)
+        speeds.append((c.axes[0], c.stop))
+    assert speeds[:STOP_AFTER] == [(0.5, False), (0.25, False), (0.125, False), (0.0, True)]
+    assert speeds[STOP_AFTER + 1] == (0.0, True)  # stays stopped while plans fail
+    assert speeds[STOP_AFTER + 2] == (0.125, False)  # the first accepted plan: back up
+    assert speeds[-1] == (1.0, False) and d.stopped
+    assert d.filter(None) is None
+    assert [e[1] for e in events] == ["safety"] * (2 * STOP_AFTER)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene()
+
+
+def test_the_sensor_guard_holds_the_last_good_reading(scene):
+    data = mujoco.MjData(scene.model)
+    mujoco.mj_forward(scene.model, data)
+    slices = FaultInjector((), scene, data)._slices
+    data.sensordata[:] = 0.0
+    data.sensordata[slices["left_wrist", "force"]] = [1.0, 2.0, 3.0]
+    events = []
+    guard = SensorGuard(slices, data, events, 0.002)
+    assert not guard.check(0.0)
+    data.sensordata[slices["left_wrist", "force"]] = [np.nan, 0.0, 0.0]
+    data.sensordata[slices["right_sole", "force"]] = [0.0, 0.0, 1e5]  # implausible
+    assert not guard.check(0.002)
+    np.testing.assert_array_equal(data.sensordata[slices["left_wrist", "force"]], [1, 2, 3])
+    assert np.all(np.isfinite(data.sensordata))
+    assert [e[2].split(" F/T")[0] for e in events] == ["right_sole", "left_wrist"]
+    assert "not finite" in events[1][2] and "N >" in events[0][2]
+    t = 0.002
+    while t < 0.002 + STALE_TIME - 0.01:  # still bad: no new event, stale after STALE_TIME
+        t += 0.002
+        data.sensordata[slices["left_wrist", "force"]] = np.nan
+        assert not guard.check(t)
+    data.sensordata[slices["left_wrist", "force"]] = np.nan
+    assert guard.check(t + 0.02)
+    data.sensordata[slices["left_wrist", "force"]] = [4.0, 5.0, 6.0]
+    data.sensordata[slices["right_sole", "force"]] = [0.0, 0.0, 600.0]
+    assert not guard.check(t + 0.022)
+    assert len(events) == 4 and "good again" in events[-1][2]
+    assert guard.ticks_held["left_wrist"] > 200
+
+
+def _fake_loop(force):
+    wrench = SimpleNamespace(force=np.array(force))
+    sensors = SimpleNamespace(hand_wrench=lambda data, side: wrench)
+    impedance = SimpleNamespace(force_limit=100.0)
+    executor = SimpleNamespace(
+        sensors=sensors, data=None, config=SimpleNamespace(impedance=impedance)
+    )
+    loop = SimpleNamespace(executor=executor, held=True)
+    loop.grasped = lambda: loop.held
+    return loop
+
+
+def test_a_jam_stops_then_releases_and_ignores_the_operator():
+    loop = _fake_loop([60.0, 0.0, 0.0])  # two hands: 120 N net, over the 100 N limit
+    events = []
+    s = Supervisor(loop, events)
+    push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
+    t = 0.0
+    while t < JAM_TIME - 0.01:
+        s.after_tick(t, False)
+        t += 0.002
+    assert s.jammed_at is None and s.filter(0.0, push, Mode.OBJECT) is push
+    s.after_tick(t + 0.01, False)
+    assert s.jammed_at is not None and "jam" in events[-1][2]
+    sent = [s.filter(k * PERIOD, push, Mode.OBJECT) for k in range(STOP_CYCLES + 3)]
+    assert all(c.stop and c.mode is Mode.OBJECT and c.axes == (0, 0, 0) for c in sent[:2])
+    assert all(c.mode is Mode.HANDS and c.axes == (0, 0, 0) for c in sent[STOP_CYCLES:])
+    loop.held = False
+    s.after_tick(2.0, False)
+    assert s.released and events[-1][2] == "released the table after the jam"
+
+
+def test_a_short_force_peak_is_no_jam():
+    loop = _fake_loop([80.0, 0.0, 0.0])
+    s = Supervisor(loop, [])
+    for k in range(100):
+        loop.executor.sensors = SimpleNamespace(
+            hand_wrench=lambda d, side, k=k: SimpleNamespace(
+                force=np.array([80.0 if k % 50 < 40 else 20.0, 0.0, 0.0])
+            )
+        )
+        s.after_tick(k * 0.01, False)
+    assert s.jammed_at is None
+
+
+def test_a_stale_sensor_stops_until_it_is_good():
+    s = Supervisor(_fake_loop([0.0, 0.0, 0.0]), events := [])
+    push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
+    s.after_tick(0.0, True)
+    assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped
+    s.after_tick(1.0, False)
+    assert s.filter(1.0, push, Mode.OBJECT) is push
+    assert [e[2] for e in events] == [
+        "a sensor is stale: commanding a stop",
+        "sensors good again: commands resume",
+    ]
