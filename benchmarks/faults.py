@@ -26,6 +26,7 @@ from pathlib import Path
 
 from wbmpc.closed_loop import RunSettings
 from wbmpc.config import models_dir
+from wbmpc.errors import WbmpcError
 from wbmpc.faults import Expectation
 from wbmpc.run import run_closed_loop
 from wbmpc.scenario import Scenario
@@ -52,10 +53,16 @@ COLUMNS = (  # (header, key, format)
 
 def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict:
     """One fault scenario: its summary's main numbers, the trace's state and the verdict."""
-    scenario = Scenario.load(path)
+    row = {"name": path.stem, "file": str(path), "expected": None}
+    try:
+        scenario = Scenario.load(path)
+    except WbmpcError as exc:  # refused before anything starts: a failed case, with why
+        row.update(fell=None, trace_complete=False, plans_rejected=None, outcome="refused",
+                   passed=False, message=f"scenario refused: {exc}"[:300])  # fmt: skip
+        return row
     expect = scenario.expect or Expectation()
     run_dir = out / "runs" / path.stem
-    row = {"name": path.stem, "file": str(path), "expected": expect.outcome}
+    row["expected"] = expect.outcome
     try:
         s = run_closed_loop(scenario, run_dir, RunSettings(duration=duration, progress=False))
     except Exception as exc:  # a crash is a failed case, with what crashed

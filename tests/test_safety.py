@@ -209,3 +209,65 @@ def test_a_stale_sensor_stops_until_it_is_good():
         "a sensor is stale: commanding a stop",
         "sensors good again: commands resume",
     ]
+
+
+# ----------------------------------------------------------------- in the closed loop
+STAND_WITH_FAULTS = """
+name = "stand_faults"
+duration = 2.5
+
+[robot]
+pose = [0.0, 0.0, 0.0]
+
+[[commands]]
+start = 0.0
+end = 2.5
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+
+[[faults]]
+kind = "sensor_dropout"
+start = 0.45
+duration = 0.2
+mode = "nan"
+
+[[faults]]
+kind = "solver_failure"
+start = 1.05
+duration = 0.6
+"""
+
+
+def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
+    from wbmpc.closed_loop import RunSettings
+    from wbmpc.run import run_closed_loop
+    from wbmpc.trace import read_trace
+
+    path = tmp_path / "s.toml"
+    path.write_text(STAND_WITH_FAULTS)
+    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False, replan_deadline=None))
+    assert not s["fell"]
+    assert s["sensor_ticks_held"] == {
+        name: 100 for name in ("left_sole", "right_sole", "left_wrist", "right_wrist")
+    }
+    assert s["plans_rejected"] == 4 and s["replans_abandoned"] == 0
+    (reason,) = s["rejection_reasons"]
+    assert "InjectedSolverFailure" in reason and s["outcome"] == "stop"
+    trace = read_trace(tmp_path / "run" / "trace")
+    assert trace.complete and np.all(np.isfinite(trace["hand_force"]))
+    kinds = [e.kind for e in trace.events]
+    assert kinds.count("sensor") == 8 and kinds.count("fault") == 4
+    assert kinds.count("rejected") == 4 and kinds.count("safety") == 2 * STOP_AFTER
+    assert [e.time for e in trace.events] == sorted(e.time for e in trace.events)
+
+
+def test_a_late_replan_is_abandoned_for_the_previous_plan(tmp_path):
+    from wbmpc.closed_loop import RunSettings
+    from wbmpc.run import run_closed_loop
+
+    path = tmp_path / "s.toml"
+    path.write_text(STAND_WITH_FAULTS[: STAND_WITH_FAULTS.index("[[faults]]")])
+    settings = RunSettings(progress=False, duration=1.0, replan_deadline=1e-4)
+    s = run_closed_loop(path, tmp_path / "run", settings)
+    assert not s["fell"] and s["replans_abandoned"] == 7 and s["plans_rejected"] == 0
+    assert s["outcome"] == "continue"

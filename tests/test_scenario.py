@@ -76,6 +76,30 @@ def test_a_good_file_loads_with_defaults(tmp_path):
             "(left, right)",
         ),
         ('name = "t"', 'name = "t"\ninterpretation = "guess"', "interpretation", "one of"),
+        ('name = "t"', 'name = "t"\nspeed = 2', "speed", "unknown field"),
+        ("[robot]\npose = [0.0, 0.0, 0.0]\ngrasping = true\n", "", "robot", "missing table"),
+        ("mass = 55.0", "mass = -55.0", "object.mass", "> 0"),
+        ("mass = 55.0", 'mass = "heavy"', "object.mass", "finite number"),
+        ("size = [0.8, 0.6, 0.75]", "size = [0.8, -0.6, 0.75]", "object.size", "> 0"),
+        (
+            "[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]",
+            "[-0.45, 0.2, -0.1], [-0.45, -0.2, 0.9]",
+            "object.handles[0][0]",
+            "above the floor",
+        ),
+        (
+            "[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]",
+            "[-0.45, 0.2, 0.9], [-3.0, -0.2, 0.9]",
+            "object.handles[0][1]",
+            "of the table top",
+        ),
+        (
+            "[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]",
+            "[-0.45, 0.0, 0.9], [-0.45, 0.01, 0.9]",
+            "object.handles[0]",
+            "apart",
+        ),
+        ("[[commands]]", '[expect]\noutcome = "maybe"\n\n[[commands]]', "expect.outcome", "one of"),
     ],
 )
 def test_malformed_files_name_the_field(tmp_path, old, new, field, expected):

@@ -51,7 +51,8 @@ class InjectedSolverFailure(InfeasibleProblemError):
     """The failure a ``solver_failure`` fault injects into a replan."""
 
     def __init__(self, time: float):
-        super().__init__("injected", "infeasible", detail=f"solver_failure fault at {time:.2f} s")
+        super().__init__("injected", "infeasible", detail="solver_failure fault")
+        self.time = time
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,63 @@
+"""The fault-matrix benchmark (benchmarks/faults.py) on one tiny case: schema and files."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FIELDS = {"name", "fell", "trace_complete", "plans_rejected", "message", "expected", "outcome",
+          "passed", "replans_abandoned", "faults"}  # fmt: skip
+
+TINY = """
+name = "tiny"
+duration = 1.5
+
+[robot]
+pose = [0.0, 0.0, 0.0]
+
+[[commands]]
+start = 0.0
+end = 1.5
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+
+[[faults]]
+kind = "sensor_bias"
+start = 0.3
+end = 1.2
+sensors = ["left_sole"]
+force = [0.0, 0.0, 30.0]
+
+[expect]
+outcome = "continue"
+max_plans_rejected = 0
+"""
+
+
+def _benchmark():
+    spec = importlib.util.spec_from_file_location("faults_bench", ROOT / "benchmarks/faults.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_matrix_writes_one_checked_row_per_case(tmp_path):
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    (problems / "tiny.toml").write_text(TINY)
+    (problems / "broken.toml").write_text(TINY.replace('outcome = "continue"', "outcome = 3"))
+    doc = _benchmark().main(["--out", str(tmp_path / "out"), "--problems", str(problems)])
+    written = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert written["cases"] == json.loads(json.dumps(doc["cases"]))
+    broken, tiny = written["cases"]
+    assert FIELDS <= set(tiny)
+    assert tiny["name"] == "tiny" and tiny["passed"] and tiny["trace_complete"]
+    assert tiny["fell"] is False and tiny["plans_rejected"] == 0 and tiny["outcome"] == "continue"
+    assert tiny["message"] == "outcome continue as expected"
+    assert tiny["faults"] == ["sensor_bias from 0.3 s to 1.2 s"]
+    assert not broken["passed"] and "expect.outcome" in broken["message"]
+    table = (tmp_path / "out" / "results.md").read_text()
+    assert "| tiny | continue | continue | True | False | True | 0 |" in table
+    assert "1 of 2 cases passed." in table
