@@ -101,6 +101,30 @@ def test_a_burst_from_a_recording_is_one_event():
     assert guard.problems["burst"] == 2
 
 
+def test_a_switch_asked_mid_stride_is_one_event_and_refusals_one_per_kind():
+    from wbmpc.commands import ModeDecision
+    from wbmpc.object_layer import CycleReport
+
+    deferred = ModeDecision(False, deferred=True, message="switch object -> hands deferred")
+    done = ModeDecision(False, started=Mode.HANDS, ended=Mode.OBJECT, message="robot at rest")
+    applied = ModeDecision(True)
+    events = []
+    guard = InputGuard(Steady(), events, 2.0)
+    for k, decision in enumerate([applied, deferred, deferred, None, deferred, done, applied]):
+        guard.cycle(k * PERIOD, CycleReport(k * PERIOD, None, decision))
+    guard.cycle(1.2, None)  # a replan that raised: no report
+    for k in range(3):
+        guard.cycle(
+            1.5 + k * PERIOD, CycleReport(1.5, None, applied, refused="OBJECT needs a grasp")
+        )
+    assert [(e[1], e[2]) for e in events] == [
+        ("mode", "switch object -> hands deferred"),
+        ("mode", "robot at rest"),
+        ("input", "command refused: OBJECT needs a grasp"),
+    ]
+    assert guard.problems == {"refused: OBJECT needs a grasp": 3}
+
+
 def test_the_degrader_halves_per_rejection_stops_and_recovers():
     events = []
     d = Degrader(events)

@@ -36,7 +36,7 @@ from wbmpc.ik_horizon import (
 )
 from wbmpc.ik_types import IKTargets, sole_pose
 from wbmpc.multibody_zmp import zmp_error
-from wbmpc.object_layer import ObjectLayer, TeleopState
+from wbmpc.object_layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_plan import ObjectPlan
 from wbmpc.plan_report import object_force
 from wbmpc.robot import RobotModel
@@ -81,6 +81,7 @@ class ReplanReport:
     # the new horizon's task residuals per sample (accepted or not), for joint-space reports
     residuals: ResidualTrace | None = field(default=None, repr=False)
     trajectory: JointTrajectory | None = field(default=None, repr=False)
+    cycle: CycleReport | None = field(default=None, repr=False)  # the object layer's cycle
 
 
 class Planner:
@@ -207,6 +208,7 @@ class Planner:
             tuple(errors["tracking"]),
             solution.residuals,
             solution.trajectory,
+            cycle,
         )
         if not accepted:
             return state, report

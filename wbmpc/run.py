@@ -171,7 +171,7 @@ class _Runner:
             return state
         record.replan_ms.append(report.total_ms)
         self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
-        self.guard.replan_done(now, report.accepted)
+        self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals
         if not report.accepted:
             for reason in report.reasons:
                 record.rejected[reason] += 1

@@ -62,11 +62,28 @@ class InputGuard:
         self.problems: Counter = Counter()
         self.last_valid: float | None = None
         self._gap_reported = False
+        self._deferred = False  # a deferred mode switch is pending (reported once)
 
-    def _report(self, now: float, kind: str, message: str) -> None:
+    def report(self, now: float, kind: str, message: str) -> None:
         if kind not in self.problems:
             self.events.append((now, "input", message, {"problem": kind}))
         self.problems[kind] += 1
+
+    def cycle(self, now: float, cycle) -> None:
+        """The object layer's :class:`~wbmpc.object_layer.CycleReport` (None: no plan):
+        mode events, a switch deferred while walking (once per request) and refused
+        commands (once per kind)."""
+        if cycle is None:
+            return
+        decision = cycle.decision
+        deferred = decision is not None and decision.deferred
+        if deferred and not self._deferred:
+            self.events.append((now, "mode", decision.message, {}))
+        elif decision is not None and not deferred and decision.message:
+            self.events.append((now, "mode", decision.message, {}))
+        self._deferred = deferred or (self._deferred and decision is None)
+        if cycle.refused:
+            self.report(now, f"refused: {cycle.refused}", f"command refused: {cycle.refused}")
 
     def poll(self, now: float, corrupt: str | None = None) -> CommandSample:
         try:
@@ -75,17 +92,17 @@ class InputGuard:
                 sample = replace(sample, command=_corrupted(sample.command, corrupt))
         except (ValueError, TypeError, KeyError) as exc:  # InvalidCommandError is a ValueError
             field = getattr(exc, "field", type(exc).__name__)
-            self._report(now, f"invalid {field}", f"command refused, none sent this cycle: {exc}")
+            self.report(now, f"invalid {field}", f"command refused, none sent this cycle: {exc}")
             sample = CommandSample(now)
         for message in sample.messages:
             if "commands within one cycle" in message:
-                self._report(now, "burst", message)
+                self.report(now, "burst", message)
             else:
                 self.events.append((now, "source", message, {}))
         command = sample.command
         if command is not None:
             if command.clipped:
-                self._report(
+                self.report(
                     now, "axes out of range", f"axes outside [-1, 1] clipped to {command.axes}"
                 )
             self.last_valid, self._gap_reported = now, False
@@ -290,8 +307,10 @@ class RunGuard:
         if self.injector.replan_fails(now):
             raise InjectedSolverFailure(now)
 
-    def replan_done(self, now: float, accepted: bool) -> None:
+    def replan_done(self, now: float, accepted: bool, cycle=None) -> None:
+        """After a replan: the degrader's level, and the object layer's cycle report."""
         self.degrader.update(now, accepted)
+        self.input.cycle(now, cycle)
 
     def abandon(self, now: float, took_ms: float, deadline: float) -> None:
         self.abandoned += 1
@@ -307,6 +326,7 @@ class RunGuard:
     # -- per tick ------------------------------------------------------------------
     def after_tick(self, t_next: float) -> None:
         """After the physics step: faults for the next tick, then the sensor guard."""
+        t_next = round(t_next, 9)
         for message, data in self.injector.after_step(t_next):
             self.events.append((t_next, "fault", message, data))
         stale = self.sensors.check(t_next)
