@@ -51,6 +51,7 @@ COLUMNS = (  # (header, summary key, scale, format)
     ("grasps", "grasps", None, "{}"),
     ("missed", "missed_grasps", None, "{}"),
     ("rejected", "plans_rejected", None, "{}"),
+    ("abandoned", "replans_abandoned", None, "{}"),
     ("replan p50 ms", "replan_ms_median", 1.0, "{:.0f}"),
     ("replan p99 ms", "replan_ms_p99", 1.0, "{:.0f}"),
 )

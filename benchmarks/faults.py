@@ -81,6 +81,9 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict
     except Exception as exc:  # an unreadable trace is recorded, not raised
         complete, notes = False, [f"unreadable: {exc}"]
     ok, message = expect.check(s) if check else (not s["fell"], "quick: expectation not checked")
+    said = s["safety_events"]
+    if said:  # what the safety layer did, first and last
+        message += f"; {said[0]}" + (f" ... {said[-1]}" if len(said) > 1 else "")
     if not complete:
         ok, message = False, f"trace incomplete ({'; '.join(notes)}); {message}"
     row.update(

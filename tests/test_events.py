@@ -76,7 +76,7 @@ def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
     deadline = time.monotonic() + 120.0
     try:
         while time.monotonic() < deadline:
-            if events.is_file() and events.read_text().count("\n") >= 2:
+            if events.is_file() and events.read_text().count("\n") >= 3:
                 if samples.stat().st_size > 0:
                     break
             assert child.poll() is None, "the run ended before it could be killed"
@@ -87,7 +87,8 @@ def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
         child.wait()
     trace = read_trace(out / "trace")
     assert not trace.complete and len(trace) > 50
-    assert [e.message for e in trace.events][:2] == [
+    assert [e.message for e in trace.events][:3] == [
+        "mode none -> hands",
         "fault push starts: push from 0.3 s to 0.4 s",
         "fault push ends: push from 0.3 s to 0.4 s",
     ]

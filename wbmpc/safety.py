@@ -345,4 +345,7 @@ class RunGuard:
             "input_problems": dict(self.input.problems),
             "sensor_ticks_held": dict(self.sensors.ticks_held),
             "faults": [f.describe() for f in self.injector.faults],
+            "safety_events": [f"{e[0]:.2f} s: {e[2]}" for e in self.events if e[1] == "safety"][
+                :20
+            ],
         }
