@@ -115,6 +115,13 @@ def _add_run(subparsers) -> None:
     )
     p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--replan-deadline",
+        type=float,
+        default=0.15,
+        help="s: a replan that took longer is abandoned for the previous plan (default 0.15; "
+        "0 disables it, for exact replays); see docs/reliability.md",
+    )
     p.set_defaults(func=_run)
 
 
@@ -135,6 +142,7 @@ def _run(args: argparse.Namespace) -> int:
         force_model_path=Path(args.force_model_file) if args.force_model_file else None,
         video=args.video,
         progress=False if args.no_progress else None,
+        replan_deadline=args.replan_deadline if args.replan_deadline > 0 else None,
     )
     s = run_closed_loop(args.scenario, args.out, settings)
     print(f"{summary_line(s)} -> {args.out}/summary.json")
