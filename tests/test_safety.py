@@ -11,7 +11,7 @@ import pytest
 
 from wbmpc.command_sources import CommandSample, CommandSource, RecordingSource
 from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.faults import FaultInjector
+from wbmpc.fault_injector import FaultInjector
 from wbmpc.safety import (
     JAM_TIME,
     STALE_TIME,

@@ -1,8 +1,9 @@
 """Faults injected from a scenario file (``[[faults]]``) and the expected outcome (``[expect]``).
 
 Each fault is a frozen dataclass active on ``[start, end)`` of plan time (s, the
-time the command script uses). The :class:`FaultInjector` applies them once per
-control tick, right after the physics step (one hook in ``run._Runner._tick``):
+time the command script uses). :class:`wbmpc.fault_injector.FaultInjector` applies
+them once per control tick, right after the physics step (one hook in
+``run._Runner._tick``):
 
 * sensor faults rewrite the F/T readings in ``MjData.sensordata`` that the step
   just produced, so every reader of that tick (the executor's ZMP and hand
@@ -35,16 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import mujoco
-import numpy as np
-
 from wbmpc.errors import InfeasibleProblemError, ModelFileError
 
 SENSORS = ("left_sole", "right_sole", "left_wrist", "right_wrist")
 OUTCOMES = ("continue", "stop", "release")
 BAD_VALUES = ("nan", "inf", "unknown_mode", "out_of_range")
-PUSH_BODY = "torso_2_link"
-LOAD_SIDE = 0.4  # m: the load is a 0.4 x 0.4 x 0.2 m box (wbmpc.scene._add_table)
 
 
 class InjectedSolverFailure(InfeasibleProblemError):
@@ -360,106 +356,3 @@ def _parse_fault(f: _Fields) -> Fault:
     else:
         fault = BadCommand(**base, value=f.choice("value", BAD_VALUES))
     return fault
-
-
-# ---------------------------------------------------------------------- injection
-class FaultInjector:
-    """Applies a scenario's faults to one ``Scene`` and ``MjData`` (see the module doc).
-
-    :meth:`after_step` is called once per control tick after the physics step with
-    the plan time the next tick starts at; it returns the lines to record (a fault
-    starting or ending), each once.
-    """
-
-    def __init__(self, faults, scene, data: mujoco.MjData):
-        self.faults = tuple(faults)
-        self.scene, self.data = scene, data
-        m, obj = scene.model, mujoco.mjtObj
-        self._slices = {}
-        for name in SENSORS:
-            for quantity in ("force", "torque"):
-                i = scene.id(obj.mjOBJ_SENSOR, f"{name}_{quantity}")
-                self._slices[name, quantity] = slice(
-                    int(m.sensor_adr[i]), int(m.sensor_adr[i] + m.sensor_dim[i])
-                )
-        self._table = scene.id(obj.mjOBJ_BODY, "table")
-        self._load = scene.id(obj.mjOBJ_BODY, "table_load")
-        self._torso = scene.id(obj.mjOBJ_BODY, PUSH_BODY)
-        dofs = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"table_{a}")]) for a in ("x", "y")]
-        self._table_dofs = dofs
-        self._damping0 = m.dof_damping[dofs].copy()
-        self._rng = {
-            id(f): np.random.default_rng(f.seed) for f in self.faults if isinstance(f, SensorNoise)
-        }
-        self._frozen: dict[int, dict] = {}
-        self._state: dict[int, bool] = {}  # fault -> was active
-
-    def replan_fails(self, t: float) -> bool:
-        return any(isinstance(f, SolverFailure) and f.active(t) for f in self.faults)
-
-    def bad_command(self, t: float) -> str | None:
-        for f in self.faults:
-            if isinstance(f, BadCommand) and f.active(t):
-                return f.value
-        return None
-
-    def after_step(self, t: float) -> list[tuple[str, dict]]:
-        """Apply every fault for the tick starting at plan time ``t``; the new lines."""
-        m, d = self.scene.model, self.data
-        lines = []
-        d.xfrc_applied[self._table] = 0.0
-        d.xfrc_applied[self._torso] = 0.0
-        jam_damping = 0.0
-        for f in self.faults:
-            on = f.active(t)
-            was = self._state.get(id(f), False)
-            if on != was:
-                self._state[id(f)] = on
-                verb = "starts" if on else "ends"
-                lines.append((f"fault {f.kind} {verb}: {f.describe()}", {"fault": f.kind}))
-                if on:
-                    self._switch_on(f)
-            if not on:
-                continue
-            if isinstance(f, TableJam):
-                d.xfrc_applied[self._table, :2] += f.force
-                jam_damping += f.damping
-            elif isinstance(f, TorsoPush):
-                d.xfrc_applied[self._torso, :2] += f.force * np.asarray(f.direction)
-            elif isinstance(f, SensorNoise | SensorBias | SensorDropout):
-                self._corrupt(f)
-        m.dof_damping[self._table_dofs] = self._damping0 + jam_damping  # c, plus a jam's
-        return lines
-
-    def _switch_on(self, f: Fault) -> None:
-        m = self.scene.model
-        if isinstance(f, LoadChange):
-            m.body_mass[self._load] = f.mass
-            s, h = LOAD_SIDE, 0.2
-            m.body_inertia[self._load] = (
-                f.mass / 12.0 * np.array([s * s + h * h, s * s + h * h, 2 * s * s])
-            )
-        elif isinstance(f, FrictionChange):
-            self._damping0 = np.full(2, f.viscous)
-            m.dof_damping[self._table_dofs] = f.viscous
-            m.dof_frictionloss[self._table_dofs] = f.coulomb
-        elif isinstance(f, SensorDropout) and f.mode == "freeze":
-            self._frozen[id(f)] = {
-                key: self.data.sensordata[s].copy() for key, s in self._slices.items()
-            }
-
-    def _corrupt(self, f: Fault) -> None:
-        sensed = self.data.sensordata
-        for name in f.sensors:  # type: ignore[attr-defined]
-            for quantity in ("force", "torque"):
-                s = self._slices[name, quantity]
-                if isinstance(f, SensorNoise):
-                    std = f.force_std if quantity == "force" else f.torque_std
-                    if std > 0.0:
-                        sensed[s] += self._rng[id(f)].normal(0.0, std, 3)
-                elif isinstance(f, SensorBias):
-                    sensed[s] += np.asarray(f.force if quantity == "force" else f.torque)
-                elif f.mode == "nan":  # type: ignore[attr-defined]
-                    sensed[s] = np.nan
-                else:
-                    sensed[s] = self._frozen[id(f)][name, quantity]

@@ -43,7 +43,8 @@ import numpy as np
 
 from wbmpc.command_sources import CommandSample, CommandSource
 from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.faults import SENSORS, FaultInjector, InjectedSolverFailure
+from wbmpc.fault_injector import FaultInjector
+from wbmpc.faults import SENSORS, InjectedSolverFailure
 from wbmpc.footsteps import SIDES
 
 FORCE_LIMITS = {"sole": 5000.0, "wrist": 1500.0}  # N: above this a reading is implausible
