@@ -81,6 +81,14 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict
     except Exception as exc:  # an unreadable trace is recorded, not raised
         complete, notes = False, [f"unreadable: {exc}"]
     ok, message = expect.check(s) if check else (not s["fell"], "quick: expectation not checked")
+    inputs = {k: n for k, n in s["input_problems"].items() if k != "gap"}
+    if inputs:
+        message += "; bad input (cycles): " + ", ".join(f"{k} {n}" for k, n in inputs.items())
+    if s["sensor_ticks_held"]:
+        held = max(s["sensor_ticks_held"].values())
+        message += f"; F/T held {held} ticks ({', '.join(s['sensor_ticks_held'])})"
+    if s["plans_rejected"]:
+        message += f"; {s['plans_rejected']} plans rejected"
     said = s["safety_events"]
     if said:  # what the safety layer did, first and last
         message += f"; {said[0]}" + (f" ... {said[-1]}" if len(said) > 1 else "")
