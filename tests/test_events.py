@@ -95,3 +95,30 @@ def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
     files = write_report(out / "trace", tmp_path / "report")
     assert files.page.is_file() and not files.complete
     assert not (out / "summary.json").exists()
+
+
+def test_an_exception_in_a_tick_is_recorded_and_the_trace_stays_readable(tmp_path, monkeypatch):
+    import pytest
+
+    from wbmpc.closed_loop import RunSettings
+    from wbmpc.run import run_closed_loop
+    from wbmpc.safety import RunGuard
+
+    real = RunGuard.after_tick
+
+    def breaking(self, t_next):
+        if t_next > 0.5:
+            raise FloatingPointError("injected in a tick")
+        real(self, t_next)
+
+    monkeypatch.setattr(RunGuard, "after_tick", breaking)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(SCENARIO.replace("duration = 60.0", "duration = 2.0"))
+    with pytest.raises(FloatingPointError):
+        run_closed_loop(scenario, tmp_path / "run", RunSettings(progress=False))
+    trace = read_trace(tmp_path / "run" / "trace")
+    assert trace.complete and 0.45 < trace.time[-1] <= 0.5
+    crash = [e for e in trace.events if e.kind == "crash"]
+    assert len(crash) == 1 and crash[0].message == "FloatingPointError: injected in a tick"
+    assert "fault push starts" in trace.events[1].message
+    assert write_report(tmp_path / "run" / "trace", tmp_path / "report").page.is_file()

@@ -19,7 +19,7 @@ from collections import Counter
 from collections.abc import Callable
 
 PROBLEM_KINDS = frozenset(
-    {"source", "input", "rejected", "abandoned", "fault", "sensor", "safety", "fall"}
+    {"source", "input", "rejected", "abandoned", "fault", "sensor", "safety", "fall", "crash"}
 )
 _NUMBER = re.compile(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?")
 

@@ -88,6 +88,10 @@ def run_closed_loop(
         try:
             runner.settle(state)
             runner.cycles(state, duration)
+        except Exception as exc:  # recorded before the trace closes, then raised
+            t = float(loop.executor.data.time) - loop.time_offset
+            runner.events.append((t, "crash", f"{type(exc).__name__}: {exc}"[:500], {}))
+            raise
         finally:
             if video is not None:
                 video.close()
