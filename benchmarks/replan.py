@@ -85,7 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument(
-        "--scenarios", default=",".join(p.stem for p in sorted(SCENARIOS.glob("*.toml")))
+        "--scenarios",
+        default=",".join(
+            p.stem for p in sorted(SCENARIOS.glob("*.toml")) if p.stem != "fig5_operator"
+        ),
     )
     parser.add_argument("--duration", type=float, default=None, help="cap per scenario (s)")
     parser.add_argument("--correction-cycles", type=int, default=4)

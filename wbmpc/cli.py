@@ -121,6 +121,13 @@ def _add_run(subparsers) -> None:
         help="replay this recording (wbmpc teleop writes one) instead of the scenario's "
         "script, exactly (RunSettings.exact_replay)",
     )
+    p.add_argument(
+        "--replan-deadline",
+        type=float,
+        default=0.15,
+        help="s: a replan that took longer is abandoned for the previous plan (default 0.15; "
+        "0 disables it, for exact replays); see docs/reliability.md",
+    )
     p.set_defaults(func=_run)
 
 
@@ -142,6 +149,7 @@ def _run(args: argparse.Namespace) -> int:
         video=args.video,
         progress=False if args.no_progress else None,
         exact_replay=args.commands is not None,
+        replan_deadline=args.replan_deadline if args.replan_deadline > 0 else None,
     )
     source = None
     if args.commands is not None:

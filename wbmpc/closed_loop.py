@@ -70,7 +70,10 @@ class RunSettings:
     ``exact_replay``: the run depends on its commands only, not on the wall clock or
     on what ran before in the process (cached torso solvers are reset; a deadline
     on the replan must not fire), so a replayed recording gives the same trace to
-    the last bit (docs/operator_interface.md, "Exact replay")."""
+    the last bit (docs/operator_interface.md, "Exact replay").
+
+    ``replan_deadline`` (s): a replan that took longer is abandoned for the previous plan
+    (None: never; ignored with ``exact_replay``: wall time varies)."""
 
     controller: str = "qp"
     duration: float | None = None
@@ -80,6 +83,7 @@ class RunSettings:
     trace_ticks: int = 5
     progress: bool | None = None
     exact_replay: bool = False
+    replan_deadline: float | None = 0.15
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -92,6 +96,9 @@ class RunSettings:
             )
         if self.duration is not None and not self.duration > 0.0:
             raise InvalidProblemError("duration", f"expected > 0 s, got {self.duration}")
+        if self.replan_deadline is not None and not self.replan_deadline > 0.0:
+            raise InvalidProblemError("replan_deadline", f"expected > 0 s or None, got "
+                                      f"{self.replan_deadline}")  # fmt: skip
 
 
 class ClosedLoopPlanner(Planner):

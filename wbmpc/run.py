@@ -31,10 +31,12 @@ from wbmpc.closed_loop import (
     interpolate_torso,
 )
 from wbmpc.command_sources import CommandSource, ScriptSource
+from wbmpc.events import EventLog
 from wbmpc.footsteps import SIDES
 from wbmpc.geometry import Pose2D, rotation_2d, wrap_angle
 from wbmpc.progress import RunProgress
 from wbmpc.run_observer import CycleEvent, RunObserver
+from wbmpc.safety import RunGuard
 from wbmpc.scenario import Scenario
 from wbmpc.torso import clear_solver_cache
 from wbmpc.trace import TraceWriter, run_schema
@@ -97,11 +99,13 @@ def run_closed_loop(
         try:
             runner.settle(state)
             runner.cycles(state, duration)
+        except Exception as exc:  # recorded before the trace closes, then raised
+            t = float(loop.executor.data.time) - loop.time_offset
+            runner.events.append((t, "crash", f"{type(exc).__name__}: {exc}"[:500], {}))
+            raise
         finally:
             if video is not None:
                 video.close()
-            for t, kind, message, data in sorted(runner.events, key=lambda e: e[0]):
-                trace.event(t, message, kind, data)
     wall_s = clock.perf_counter() - wall_begin
     summary = summarise(loop, runner, object_start, wall_s, setup_s)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
@@ -117,7 +121,8 @@ class _Runner:
     def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
-        self.events: list[tuple[float, str, str, dict]] = []
+        self.events = EventLog(trace, progress.write)  # (t, kind, message, data), to the trace
+        self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
         self.zmp_errors: list[float] = []
         self.ticks = 0
@@ -154,9 +159,7 @@ class _Runner:
         ticks = round(period / loop.executor.config.control_period)
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
-            sample = self.loop.source.poll(now)
-            for message in sample.messages:
-                self.events.append((now, "source", message, {}))
+            sample = self.guard.poll(now)  # never raises; bad input reported once per kind
             self.command = loop.grasp_control.gate(state.plan, sample.command, now, self.events)
             new = self._replan(state, self.command, now)
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
@@ -177,6 +180,7 @@ class _Runner:
         record, begin = self.loop.record, clock.perf_counter()
         self.report, self.rejected = None, ""
         try:
+            self.guard.before_replan(now)  # a solver_failure fault raises here
             new, report = self.loop.planner.step(state, command, now)
         except Exception as exc:  # no solver failure may end the run
             reason = self.rejected = f"{type(exc).__name__}: {exc}"[:300]
@@ -184,15 +188,24 @@ class _Runner:
             record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
             self.events.append((now, "rejected", reason, {}))
             self.solve_ms = (math.nan, math.nan, math.nan)
+            self.guard.replan_done(now, accepted=False)
             return state
         record.replan_ms.append(report.total_ms)
         self.report = report
         self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
+        self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals
         if not report.accepted:
             for reason in report.reasons:
                 record.rejected[reason] += 1
             self.rejected = "; ".join(report.reasons)[:500]
             self.events.append((now, "rejected", self.rejected, {}))
+            return new
+        deadline = None if self.settings.exact_replay else self.settings.replan_deadline
+        if deadline is not None and report.total_ms > deadline * 1e3:  # too late to be used
+            self.guard.abandon(now, report.total_ms, deadline)
+            late = f"{report.total_ms:.0f} ms > the {deadline * 1e3:.0f} ms cycle"
+            self.rejected = f"abandoned: {late}"
+            return state
         return new
 
     def _landings(self, state, now: float, period: float) -> None:
@@ -245,6 +258,7 @@ class _Runner:
         )
         loop._count_grasp(before, t, self.events)
         self.ticks += 1
+        self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
         zmp = record.zmp.zmp  # in the plan's world from here on
         if np.all(np.isfinite(zmp)):
             zmp = d.inverse().transform_points(zmp)[0]
@@ -349,6 +363,7 @@ def summarise(loop: ClosedLoop, runner: _Runner, object_start, wall_s: float, se
         "replan_ms_median": float(np.median(replan)),
         "replan_ms_p99": float(np.percentile(replan, 99)),
         "replan_ms_max": float(np.max(replan)),
+        **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }
 
 
