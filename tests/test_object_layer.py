@@ -440,3 +440,23 @@ def test_a_windowed_plan_is_the_plan_from_its_window_on():
                 a, b = window.support_polygon(s).vertices, full.support_polygon(s).vertices
                 assert np.allclose(a, b)
     assert len(window.steps) < len(full.steps)  # the first walk was folded
+
+
+def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
+    """The closed loop's table feedback: with free hands the plan's p_O† restarts at the
+    measured pose; while grasped the plan keeps its own account."""
+    from wbmpc.geometry import Pose2D
+    from wbmpc.object_layer import ObjectLayer
+    from wbmpc.object_plan import ObjectSpec
+    from wbmpc.workspaces import ObjectLayerConstants
+
+    handles = (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),)
+    spec = ObjectSpec(55.0, 30.0, 20.0, (0.8, 0.6, 0.75), handles, Pose2D(0.81, 0.0, 0.0))
+    layer = ObjectLayer(ObjectLayerConstants.load("talos"), spec)
+    free = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
+    seen = Pose2D(0.84, 0.05, 0.1)
+    moved = layer.plan(layer.reanchor(free, seen, 0.0), window_from=0.0)
+    assert np.allclose(moved.object_pose(1.0).as_array(), seen.as_array(), atol=1e-12)
+    assert np.allclose(layer.plan(free).object_pose(1.0).as_array(), spec.pose.as_array())
+    grasped = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
+    assert layer.reanchor(grasped, seen, 0.0) is grasped

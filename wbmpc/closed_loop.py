@@ -73,7 +73,14 @@ class RunSettings:
     the last bit (docs/operator_interface.md, "Exact replay").
 
     ``replan_deadline`` (s): a replan that took longer is abandoned for the previous plan
-    (None: never; ignored with ``exact_replay``: wall time varies)."""
+    (None: never; ignored with ``exact_replay``: wall time varies).
+
+    ``table_feedback``: move the object layer's table to the measured one while the
+    hands are free (:meth:`ClosedLoopPlanner.step`). None (default): on for live,
+    recorded and task-driven operators, off for a scenario's own ``[[commands]]``
+    script, which was written against the plan's table (with feedback its reach
+    would stop short of a table that moved, and the object layer would refuse the
+    grasp)."""
 
     controller: str = "qp"
     duration: float | None = None
@@ -84,6 +91,7 @@ class RunSettings:
     progress: bool | None = None
     exact_replay: bool = False
     replan_deadline: float | None = 0.15
+    table_feedback: bool | None = None
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -114,6 +122,16 @@ class ClosedLoopPlanner(Planner):
         self.force_model = force_model
         self.hand_offsets = None  # (plan, t) -> (2, 3) plan-frame offsets of free hands
         self._free_offset: tuple | None = None  # free hands' offset from p_H (last valid plan)
+        self.table_in_plan = None  # () -> Pose2D: the real table in the plan's frame, or None
+
+    def step(self, state, command, now):
+        """:meth:`Planner.step` with the object layer's table moved to where the real
+        one stands, while the hands are free (the feedback the paper's operator gives
+        by looking): grasps and walks are planned around the real table."""
+        table = self.table_in_plan() if self.table_in_plan is not None else None
+        if table is not None and state.teleop.grasp is None:
+            state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
+        return super().step(state, command, now)
 
     def _solve_joints(self, plan, start, q0, torso, grasp, *args, **kwargs):
         """Free hands follow the plan's p_H (HANDS mode, reaching for a handle).
@@ -277,6 +295,8 @@ class ClosedLoop:
         self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
         self.grasp_control = GraspControl(self)
         self.planner.hand_offsets = self.grasp_control.plan_offsets
+        if scenario.obj is not None:
+            self.planner.table_in_plan = self.table_in_plan
 
     def _make_force_model(self) -> ForceModel:
         s = self.settings
@@ -293,6 +313,10 @@ class ClosedLoop:
         """(x, y, yaw) of the table in the world."""
         q = self.executor.data.qpos[self._table_q]
         return np.array([self._table_origin[0] + q[0], self._table_origin[1] + q[1], q[2]])
+
+    def table_in_plan(self) -> Pose2D:
+        """The table's pose in the plan's frame, ``D^-1 T_real`` (D: the feet drift)."""
+        return self.grasp_control.drift.inverse().compose(Pose2D(*self.table_pose()))
 
     def table_velocity(self) -> np.ndarray:
         return self.executor.data.qvel[self._table_v].copy()

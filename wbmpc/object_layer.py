@@ -75,6 +75,7 @@ class TeleopState:
     hand_track: tuple[tuple[float, Vec3], ...]
     grasp: Grasp | None
     velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_anchor: tuple[float, Pose2D] | None = None  # (time, pose) the object was seen at
 
 
 @dataclass(frozen=True)
@@ -200,6 +201,15 @@ class ObjectLayer:
             state.modes.active,
         )
 
+    def reanchor(self, state: TeleopState, pose: Pose2D, time: float) -> TeleopState:
+        """``state`` with the object at ``pose`` from ``time`` on (where it was measured,
+        in the plan's frame): the plan's p_O† restarts there instead of following its
+        own account of the pushes. Only while the hands are free; a grasped object
+        moves with the plan."""
+        if self.obj is None or state.grasp is not None:
+            return state
+        return replace(state, object_anchor=(float(time), pose))
+
     def rest_time(self, state: TeleopState) -> float:
         if not state.steps:
             return state.start_time
@@ -223,6 +233,12 @@ class ObjectLayer:
         pose = state.initial_robot if robot else self.obj.pose  # type: ignore[union-attr]
         knots = [(state.start_time, pose)]
         records = state.steps
+        if not robot and state.object_anchor is not None:  # seen there: that is its history
+            knots = [state.object_anchor]
+            later = len(records)
+            while later > 0 and records[later - 1].knot_time > state.object_anchor[0]:
+                later -= 1
+            records = records[later:]
         first = self._first_after(records, since, lambda r: robot or r.mode is Mode.OBJECT)
         if first > 0:
             r = records[first]

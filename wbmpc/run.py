@@ -67,11 +67,15 @@ def run_closed_loop(
     if source is None and scenario.tasks:  # a scripted operator that watches the run
         source = Autopilot.from_scenario(scenario)
         observers = (*observers, source)
+    blind = source is None  # the scenario's own [[commands]], written against the plan
     source = source or ScriptSource.from_scenario(scenario)
     setup_begin = clock.perf_counter()
     if settings.exact_replay:
         clear_solver_cache()
     loop = ClosedLoop(scenario, settings, source)
+    feedback = settings.table_feedback if settings.table_feedback is not None else not blind
+    if not feedback:
+        loop.planner.table_in_plan = None
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)
     loop.executor.reset(state.trajectory.q[0])
