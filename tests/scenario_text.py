@@ -15,6 +15,28 @@ pose = [0.81, 0.0, 0.0]
 """
 
 
-def scenario_text(name: str, duration: float, commands: str) -> str:
-    """A grasping Talos in front of the 55 kg table, with the given command tables."""
-    return f'\nname = "{name}"\nduration = {duration}\n{ROBOT_AND_TABLE}{commands}'
+def scenario_text(name: str, duration: float, commands: str, grasping: bool = True) -> str:
+    """Talos in front of the 55 kg table (grasping it or not), with the given tables."""
+    setup = (
+        ROBOT_AND_TABLE
+        if grasping
+        else ROBOT_AND_TABLE.replace("grasping = true", "grasping = false")
+    )
+    return f'\nname = "{name}"\nduration = {duration}\n{setup}{commands}'
+
+
+def displace_table(monkeypatch, dx: float = 0.0, dy: float = 0.0, dyaw: float = 0.0) -> None:
+    """Make the simulated table stand off the scenario's pose (the plan's) by
+    (dx, dy, dyaw): wbmpc.closed_loop.table_config patched for the test."""
+    from dataclasses import replace
+
+    from wbmpc import closed_loop
+
+    planned = closed_loop.table_config
+
+    def displaced(scenario):
+        table = planned(scenario)
+        x, y, yaw = table.initial_pose
+        return replace(table, initial_pose=(x + dx, y + dy, yaw + dyaw))
+
+    monkeypatch.setattr(closed_loop, "table_config", displaced)

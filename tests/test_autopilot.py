@@ -2,33 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from wbmpc import closed_loop
+from tests.scenario_text import displace_table, scenario_text
 from wbmpc.closed_loop import RunSettings
 from wbmpc.geometry import Pose2D
 from wbmpc.run import run_closed_loop
 
-SCENARIO = """
-name = "walk_to_the_real_table"
-duration = 16.0
-interpretation = "bounded"
-
-[robot]
-pose = [0.0, 0.0, 0.0]
-grasping = false
-
-[object]
-mass = 55.0
-viscous = 30.0
-coulomb = 20.0
-size = [0.8, 0.6, 0.75]
-handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]
-pose = [0.81, 0.0, 0.0]
-
+SCENARIO = scenario_text(
+    "walk_to_the_real_table",
+    16.0,
+    """
 [[tasks]]
 kind = "walk_to"
 pose = [-0.81, 0.0, 0.0]
@@ -55,7 +40,9 @@ frame = "robot"
 
 [[tasks]]
 kind = "rest"
-"""
+""",
+    grasping=False,
+)
 
 
 def test_walks_to_and_grasps_the_table_where_it_really_is(tmp_path, monkeypatch) -> None:
@@ -64,14 +51,7 @@ def test_walks_to_and_grasps_the_table_where_it_really_is(tmp_path, monkeypatch)
     real table, so the robot side-steps, stands square behind it, grasps and pushes."""
     path = tmp_path / "walk_to_the_real_table.toml"
     path.write_text(SCENARIO)
-    planned = closed_loop.table_config
-
-    def displaced(scenario):
-        table = planned(scenario)
-        x, y, yaw = table.initial_pose
-        return replace(table, initial_pose=(x, y + 0.07, yaw + 0.05))
-
-    monkeypatch.setattr(closed_loop, "table_config", displaced)
+    displace_table(monkeypatch, dy=0.07, dyaw=0.05)
     s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
     assert not s["fell"], s["fall_reason"]
     assert s["grasps"] == 1 and s["missed_grasps"] == 0 and s["grasped_at_end"]

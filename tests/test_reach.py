@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from wbmpc import closed_loop
+from tests.scenario_text import displace_table, scenario_text
 from wbmpc.closed_loop import RunSettings
 from wbmpc.commands import Mode, TeleopCommand
 from wbmpc.footsteps import SIDES
@@ -104,23 +104,10 @@ def test_retries_are_bounded_and_a_release_resets_them() -> None:
     assert control._retries == 0 and all(grasp.state[s] is GraspState.OPENING for s in SIDES)
 
 
-SCENARIO = """
-name = "grasp_offset_table"
-duration = 8.5
-interpretation = "bounded"
-
-[robot]
-pose = [0.0, 0.0, 0.0]
-grasping = false
-
-[object]
-mass = 55.0
-viscous = 30.0
-coulomb = 20.0
-size = [0.8, 0.6, 0.75]
-handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]
-pose = [0.81, 0.0, 0.0]
-
+SCENARIO = scenario_text(
+    "grasp_offset_table",
+    8.5,
+    """
 [[commands]]
 start = 0.0
 end = 0.3
@@ -138,7 +125,9 @@ start = 6.0
 end = 7.05
 mode = "hands"
 axes = [-1.0, 0.0, 0.0]
-"""
+""",
+    grasping=False,
+)
 
 
 def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkeypatch) -> None:
@@ -148,14 +137,7 @@ def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkey
     (the release plan starts from hands that are not where the plan's p_H is)."""
     path = tmp_path / "grasp_offset_table.toml"
     path.write_text(SCENARIO)
-    planned = closed_loop.table_config
-
-    def displaced(scenario):
-        table = planned(scenario)
-        x, y, yaw = table.initial_pose
-        return replace(table, initial_pose=(x - 0.03, y + 0.08, yaw + 0.1))
-
-    monkeypatch.setattr(closed_loop, "table_config", displaced)
+    displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
     s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
     assert not s["fell"], s["fall_reason"]
     assert s["grasps"] == 1 and s["missed_grasps"] == 0 and not s["grasped_at_end"]

@@ -297,7 +297,7 @@ class _Runner:
     def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
         loop, plan = self.loop, state.plan
         if plan.grasp is not None and grasped:
-            target = plan.object_pose(t).position
+            target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
             loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
         d = loop.executor.data
         solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
