@@ -84,7 +84,7 @@ def test_a_missed_grasp_reopens_and_closes_again_once_the_hand_is_back() -> None
     grasp.distance["left"] = 0.02
     control.follow(HOLDING, 0.45, events)
     assert grasp.state["left"] is GraspState.CLOSING
-    assert [e[2] for e in events] == ["left hand closes again (retry 1)"]
+    assert [e[2] for e in events] == ["closing again (retry 1): left 2.0 cm"]
 
 
 def test_retries_are_bounded_and_a_release_resets_them() -> None:

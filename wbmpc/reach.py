@@ -141,6 +141,7 @@ class GraspControl:
             self._missed_at = t if self._missed_at is None else self._missed_at
             return
         capture = g.config.capture_distance
+        retried = []
         for side in SIDES:
             if g.state[side] != GraspState.OPEN:
                 continue
@@ -148,10 +149,13 @@ class GraspControl:
                 near = g.handle_distance(d, side) <= capture
                 if not near and t - self._missed_at < RETRY_WAIT:
                     continue
-                self._retries += 1
-                events.append((t, "grasp", f"{side} hand closes again (retry {self._retries})",
-                               {"distance": g.handle_distance(d, side)}))  # fmt: skip
+                retried.append(side)
             g.close(side)
+        if retried:  # one attempt, whichever hands it takes
+            self._retries += 1
+            gaps = {s: g.handle_distance(d, s) for s in retried}
+            text = ", ".join(f"{s} {gap * 100:.1f} cm" for s, gap in gaps.items())
+            events.append((t, "grasp", f"closing again (retry {self._retries}): {text}", gaps))
         if all(g.state[s] in (GraspState.CLOSING, GraspState.GRASPED) for s in SIDES):
             self._missed_at = None  # every retry has started
 

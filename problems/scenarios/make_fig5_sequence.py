@@ -214,17 +214,19 @@ def _toml_value(v) -> str:
     return f"{v:g}"
 
 
-def to_tasks_toml(text: str) -> str:
-    """``fig5_sequence.toml``'s text with the commands replaced by :func:`task_list`."""
+def to_tasks_toml(text: str, tasks: list[dict] | None = None) -> str:
+    """A scenario's text with its commands replaced by ``tasks`` (default
+    :func:`task_list`), renamed ``fig5_operator`` when it was ``fig5_sequence``."""
     head = text[: text.index("[[commands]]")].rstrip() + "\n"
     head = head.replace('name = "fig5_sequence"', 'name = "fig5_operator"')
     old = "# The paper's Fig. 5/6 task, recorded from a scripted operator by"
     head = head.replace(
         old, "# The paper's Fig. 5/6 task as operator tasks (wbmpc.tasks), written by"
     )
-    head = re.sub(r"duration = [0-9.]+", "duration = 300", head)  # the operator's pace varies
+    longer = round(float(re.search(r"duration = ([0-9.]+)", head).group(1)) * 1.13)
+    head = re.sub(r"duration = [0-9.]+", f"duration = {longer}", head)  # its pace varies
     lines = [head.rstrip()]
-    for task in task_list():
+    for task in task_list() if tasks is None else tasks:
         lines += ["", "[[tasks]]", *(f"{k} = {_toml_value(v)}" for k, v in task.items())]
     return "\n".join(lines) + "\n"
 

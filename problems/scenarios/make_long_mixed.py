@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np
-from make_fig5_sequence import Operator, to_toml
+from make_fig5_sequence import Operator, to_tasks_toml, to_toml
 
 from wbmpc.commands import Mode
 from wbmpc.geometry import Pose2D
@@ -63,6 +63,30 @@ def record() -> Operator:
     return op
 
 
+def task_list(cycles: int = 17) -> list[dict]:
+    """The same cycle as operator tasks (wbmpc.tasks) for ``long_mixed_operator.toml``:
+    the step back and return are taken from the real table (0.81 m behind its centre),
+    so no square-up is needed; ``cycles`` of about 34 s, then a last push and pull."""
+    tasks: list[dict] = []
+    for _ in range(cycles):
+        for axes, seconds in (([1, 0, 0], 5.0), ([-1, 0, 0], 5.0), ([0, 0, 1], 4.0),
+                              ([0, 0, -1], 4.0)):  # fmt: skip
+            tasks.append(dict(kind="hold", mode="object", axes=axes, seconds=seconds,
+                              frame="robot"))  # fmt: skip
+        tasks += [
+            dict(kind="rest"),
+            dict(kind="hold", mode="hands", axes=[-1, 0, 0], seconds=1.05),
+            dict(kind="walk_to", pose=[-1.21, 0, 0]),
+            dict(kind="walk_to", pose=[-0.81, 0, 0], tolerance=[0.004, 0.01]),
+            dict(kind="rest"),
+            dict(kind="reach", site=0),
+            dict(kind="hold", mode="object", axes=[0, 0, 0], seconds=0.3),
+        ]
+    for axes in ([1, 0, 0], [-1, 0, 0]):
+        tasks.append(dict(kind="hold", mode="object", axes=axes, seconds=5.0, frame="robot"))
+    return [*tasks, dict(kind="rest")]
+
+
 if __name__ == "__main__":
     operator = record()
     text = to_toml(operator).splitlines()
@@ -77,5 +101,9 @@ if __name__ == "__main__":
     ]
     out = Path(__file__).with_name("long_mixed.toml")
     out.write_text("\n".join(header + body) + "\n")
+    tasks = to_tasks_toml(out.read_text(), task_list())
+    tasks = tasks.replace('name = "long_mixed"', 'name = "long_mixed_operator"')
+    tasks = tasks.replace("recorded from a scripted operator by", "as operator tasks, written by")
+    out.with_name("long_mixed_operator.toml").write_text(tasks)
     print(f"{out}: {len(operator.sent)} commands, {len(operator.state.steps)} footsteps, "
           f"{operator.t:.1f} s")  # fmt: skip
