@@ -86,8 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument(
         "--scenarios",
-        default=",".join(
-            p.stem for p in sorted(SCENARIOS.glob("*.toml")) if p.stem != "fig5_operator"
+        default=",".join(  # operator tasks need the closed loop: not replayable here
+            p.stem for p in sorted(SCENARIOS.glob("*.toml")) if not Scenario.load(p).tasks
         ),
     )
     parser.add_argument("--duration", type=float, default=None, help="cap per scenario (s)")
