@@ -151,7 +151,7 @@ class ClosedLoopPlanner(Planner):
             self._free_offset = None
             return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
         base = plan.hand_targets(start)
-        wanted = self._hand_points(plan, start) - base
+        wanted = self._aim(plan, start)
         kept = self._free_offset  # (start, offset before, offset) of the last valid plan
         previous = None if kept is None else (kept[1] if abs(kept[0] - start) < 1e-9 else kept[2])
         if previous is None:
@@ -181,11 +181,15 @@ class ClosedLoopPlanner(Planner):
         """Free hands are held at p_H too when there is an object to reach for."""
         return plan.obj is not None
 
-    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
-        """The plan's p_H, moved onto the real handles while free (wbmpc.reach)."""
-        points = plan.hand_targets(t)
+    def _aim(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        """(2, 3) offsets that move the plan's free hands onto the real handles
+        (:mod:`wbmpc.reach`; zero without an aim)."""
         offsets = self.hand_offsets(plan, t) if self.hand_offsets is not None else None
-        return points if offsets is None else points + offsets
+        return np.zeros((2, 3)) if offsets is None else offsets
+
+    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        """The plan's p_H, moved onto the real handles while free."""
+        return plan.hand_targets(t) + self._aim(plan, t)
 
     def _predicted_force(self, plan: ObjectPlan):
         return self.force_model.profile(plan)
@@ -295,7 +299,10 @@ class ClosedLoop:
         self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
         self.grasp_control = GraspControl(self)
         self.planner.hand_offsets = self.grasp_control.plan_offsets
-        if scenario.obj is not None:
+        feedback = settings.table_feedback
+        if feedback is None:  # a scenario's own script was written against the plan's table
+            feedback = not isinstance(source, ScriptSource)
+        if scenario.obj is not None and feedback:
             self.planner.table_in_plan = self.table_in_plan
 
     def _make_force_model(self) -> ForceModel:
@@ -330,13 +337,6 @@ class ClosedLoop:
 
     def grasped(self) -> bool:
         return all(self.executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
-
-    # -- grasp switches (wbmpc.reach) -------------------------------------------------
-    def _follow_grasp(self, plan: ObjectPlan, t: float, events: list) -> None:
-        self.grasp_control.follow(plan, t, events)
-
-    def _count_grasp(self, before: dict, t: float, events: list) -> None:
-        self.grasp_control.count(before, t, events)
 
     # -- per-cycle hand plan ----------------------------------------------------------
     def hand_plan(self, state: PlanState) -> tuple[np.ndarray, np.ndarray] | None:
@@ -437,7 +437,3 @@ def timed(function, *args):
     begin = clock.perf_counter()
     result = function(*args)
     return result, (clock.perf_counter() - begin) * 1e3
-
-
-def script_source(scenario: Scenario) -> ScriptSource:
-    return ScriptSource.from_scenario(scenario)

@@ -67,15 +67,11 @@ def run_closed_loop(
     if source is None and scenario.tasks:  # a scripted operator that watches the run
         source = Autopilot.from_scenario(scenario)
         observers = (*observers, source)
-    blind = source is None  # the scenario's own [[commands]], written against the plan
     source = source or ScriptSource.from_scenario(scenario)
     setup_begin = clock.perf_counter()
     if settings.exact_replay:
         clear_solver_cache()
     loop = ClosedLoop(scenario, settings, source)
-    feedback = settings.table_feedback if settings.table_feedback is not None else not blind
-    if not feedback:
-        loop.planner.table_in_plan = None
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)
     loop.executor.reset(state.trajectory.q[0])
@@ -149,11 +145,11 @@ class _Runner:
         before = dict(ex.grasp.state)
         for k in range(round(limit / period)):
             if closing and k == round(0.5 * SETTLE_TIME / period):
-                loop._follow_grasp(state.plan, 0.0, self.events)
+                loop.grasp_control.follow(state.plan, 0.0, self.events)
             ex.tick(q0, com, np.zeros(2), com, frames)
             if k * period >= SETTLE_TIME and (not closing or loop.grasped()):
                 break
-        loop._count_grasp(before, 0.0, self.events)
+        loop.grasp_control.count(before, 0.0, self.events)
         loop.time_offset = float(ex.data.time)
 
     # -- the 150 ms cycles -----------------------------------------------------------
@@ -170,7 +166,7 @@ class _Runner:
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return
-            loop._follow_grasp(state.plan, now, self.events)
+            loop.grasp_control.follow(state.plan, now, self.events)
             hand_plan = loop.hand_plan(state)
             self._landings(state, now, period)
             for i in range(ticks):
@@ -260,7 +256,7 @@ class _Runner:
             {side: d.compose(pose) for side, pose in planned.items()},
             hands,
         )
-        loop._count_grasp(before, t, self.events)
+        loop.grasp_control.count(before, t, self.events)
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
         zmp = record.zmp.zmp  # in the plan's world from here on
