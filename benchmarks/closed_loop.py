@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/closed_loop.py --out DIR [--scenarios push pull ...]
         [--controllers qp lq] [--include RUN_DIR ...]
 
-Runs each scenario with each controller through :func:`wbmpc.run.run_closed_loop`
+Runs each scenario with each controller through :func:`wbmpc.loop.run.run_closed_loop`
 (one after the other: one simulation at a time), keeps every run directory under
 ``DIR/<scenario>_<controller>`` and writes ``DIR/closed_loop.json`` (every summary)
 and ``DIR/closed_loop.md`` (falls, ZMP margin, path error, real-time factor, replan
@@ -21,9 +21,9 @@ import platform
 import time
 from pathlib import Path
 
-from wbmpc.closed_loop import RunSettings
-from wbmpc.config import models_dir
-from wbmpc.run import run_closed_loop, summary_line
+from wbmpc.core.config import models_dir
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop, summary_line
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 DEFAULT = (

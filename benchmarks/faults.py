@@ -5,7 +5,7 @@
 
 One case per scenario file (a single fault each: F/T noise, bias, dropouts, a jam,
 a load and a friction change, pushes on the torso, injected solver failures, bad
-commands), run one after the other through :func:`wbmpc.run.run_closed_loop`, with
+commands), run one after the other through :func:`wbmpc.loop.run.run_closed_loop`, with
 the run directories kept under ``DIR/runs/<name>``. Writes ``DIR/results.json``::
 
     {"cases": [{"name", "fell", "trace_complete", "plans_rejected", "message",
@@ -24,13 +24,13 @@ import platform
 import time
 from pathlib import Path
 
-from wbmpc.closed_loop import RunSettings
-from wbmpc.config import models_dir
-from wbmpc.errors import WbmpcError
-from wbmpc.faults import Expectation
-from wbmpc.run import run_closed_loop
-from wbmpc.scenario import Scenario
-from wbmpc.trace import read_trace
+from wbmpc.core.config import models_dir
+from wbmpc.core.errors import WbmpcError
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.record.trace import read_trace
+from wbmpc.reliability.faults import Expectation
+from wbmpc.scenario.file import Scenario
 
 PROBLEMS = models_dir().parent / "problems" / "faults"
 QUICK_CASES, QUICK_DURATION = 3, 4.0

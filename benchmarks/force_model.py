@@ -4,15 +4,15 @@
 
 One push/pull/rotate scenario (:func:`scenario_text`: push at half then full speed,
 pull back at full then half speed, turn in place, rest) is run in MuJoCo through
-:func:`wbmpc.run.run_closed_loop` for loads of 0, 25, 55 and 90 kg on the 20 kg table
+:func:`wbmpc.loop.run.run_closed_loop` for loads of 0, 25, 55 and 90 kg on the 20 kg table
 and two friction settings of the simulated casters (``low``: c = 30 N s/m, b = 20 N,
 as the shipped scenarios; ``high``: c = 150 N s/m, b = 25 N, as ``models/table.toml``).
 For every load and friction, one simulation at a time:
 
 1. ``reactive``: the last measured force held over the horizon. Its force samples
-   (10 ms) are the data set: :func:`wbmpc.force_fit.fit_friction` solves Eq. 8 by least
+   (10 ms) are the data set: :func:`wbmpc.force.fit.fit_friction` solves Eq. 8 by least
    squares for c, b (and c_ω, b_ω), saved per object with
-   :func:`wbmpc.force_model_io.save_force_model`.
+   :func:`wbmpc.force.files.save_force_model`.
 2. ``friction``: the fitted model loaded back from that file (never the scenario's
    true values).
 3. ``online``: RLS seeded by the same file, learning on during the run; the learned
@@ -22,12 +22,12 @@ Per case: ``fell``; ``force_pred_rms_n``: RMS of ``|f̂ - f|`` (N) of the net fo
 executed plan predicted (the Eq. 9 hand plan and the torso layer's force, 0-0.15 s
 ahead of the measurement that made it) against the measured force, every grasped
 10 ms sample after the 0.3 s grasp settle; ``force_replay_rms_n``:
-:func:`wbmpc.force_eval.replay_prediction_error` of the run's initial model on its
+:func:`wbmpc.force.evaluation.replay_prediction_error` of the run's initial model on its
 own samples 0.15 s and 1 s ahead (the measured velocity as plan);
 ``force_std_n``: the ripple of the sensed force, RMS of ``|f - f̄|`` with ``f̄`` its
 0.5 s centred moving average (what is left is variance, not the push/pull signal);
 ``zmp_rms_m``, ``zmp_min_margin_m``, ``object_path_rms_error_m`` from the run's
-summary (:func:`wbmpc.run.summarise`). Writes ``DIR/results.json``,
+summary (:func:`wbmpc.loop.run.summarise`). Writes ``DIR/results.json``,
 ``DIR/results.md``, ``DIR/force_<load>kg_<friction>.png`` (predicted vs measured
 force, each model; the ZMP error over time), ``DIR/zmp_error.png``; runs in ``DIR/runs/``, models in
 ``DIR/models/``. A finished case (its ``case.json``) is kept when rerun.
@@ -48,15 +48,15 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.closed_loop import ClosedLoop, RunSettings
-from wbmpc.force_eval import replay_prediction_error
-from wbmpc.force_fit import fit_friction
-from wbmpc.force_model import ForceModel, WrenchSample, make_force_model
-from wbmpc.force_model_io import load_force_model, model_path, save_force_model
-from wbmpc.run import run_closed_loop, summary_line
-from wbmpc.scenario import Scenario
-from wbmpc.scene import TableConfig
-from wbmpc.trace import read_trace
+from wbmpc.force.evaluation import replay_prediction_error
+from wbmpc.force.files import load_force_model, model_path, save_force_model
+from wbmpc.force.fit import fit_friction
+from wbmpc.force.model import ForceModel, WrenchSample, make_force_model
+from wbmpc.loop.closed_loop import ClosedLoop, RunSettings
+from wbmpc.loop.run import run_closed_loop, summary_line
+from wbmpc.record.trace import read_trace
+from wbmpc.scenario.file import Scenario
+from wbmpc.sim.scene import TableConfig
 
 LOADS = (0.0, 25.0, 55.0, 90.0)  # kg on the table (its own 20 kg not included)
 FRICTIONS = {"low": (30.0, 20.0), "high": (150.0, 25.0)}  # (c N s/m, b N) on x and y
@@ -192,7 +192,7 @@ def steady(samples: list[WrenchSample]) -> list[WrenchSample]:
 
 
 def fit_record(fit) -> dict:
-    """A :class:`wbmpc.force_fit.FrictionFit` as JSON."""
+    """A :class:`wbmpc.force.fit.FrictionFit` as JSON."""
     return {
         "identified": asdict(fit.params),
         "translation_identified": fit.translation_identified,

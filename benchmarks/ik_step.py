@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.ik_cases import CASES, make_case
-from wbmpc.ik_horizon import TorsoReference, solve_horizon, targets_at
-from wbmpc.multibody_zmp import correct_zmp_reference, lipm_com_for_zmp, zmp_error
-from wbmpc.robot import load_robot
-from wbmpc.wholebody_ik import WholeBodyIK, available_solvers
+from wbmpc.core.robot import load_robot
+from wbmpc.wholebody.cases import CASES, make_case
+from wbmpc.wholebody.horizon import TorsoReference, solve_horizon, targets_at
+from wbmpc.wholebody.ik import WholeBodyIK, available_solvers
+from wbmpc.wholebody.multibody_zmp import correct_zmp_reference, lipm_com_for_zmp, zmp_error
 
 
 def _ms(samples: list[float]) -> dict[str, float]:

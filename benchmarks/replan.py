@@ -4,7 +4,7 @@
                                 [--correction-cycles 4]
 
 Plays each shipped scenario (``problems/scenarios/*.toml``) one command period
-at a time through :class:`wbmpc.replan.Planner` and writes ``DIR/results.json``
+at a time through :class:`wbmpc.planning.planner.Planner` and writes ``DIR/results.json``
 and ``DIR/results.md``. Times are wall-clock on one thread (BLAS pinned to 1).
 ``ik_step_ms`` is the IK time of a cycle divided by its IK steps (kinematics,
 tasks, QP, integration, residuals), median/p99 over cycles; with the warm start most
@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.config import models_dir
-from wbmpc.object_layer import ObjectLayer
-from wbmpc.replan import Planner
-from wbmpc.robot import load_robot
-from wbmpc.scenario import Scenario
-from wbmpc.workspaces import ObjectLayerConstants
+from wbmpc.core.config import models_dir
+from wbmpc.core.robot import load_robot
+from wbmpc.object_layer.layer import ObjectLayer
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
+from wbmpc.planning.planner import Planner
+from wbmpc.scenario.file import Scenario
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 

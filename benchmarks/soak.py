@@ -26,11 +26,11 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from wbmpc.closed_loop import RunSettings
-from wbmpc.config import models_dir
-from wbmpc.faults import SENSORS, SensorNoise
-from wbmpc.run import run_closed_loop
-from wbmpc.scenario import Scenario
+from wbmpc.core.config import models_dir
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.reliability.faults import SENSORS, SensorNoise
+from wbmpc.scenario.file import Scenario
 
 SCENARIO = models_dir().parent / "problems" / "scenarios" / "long_mixed.toml"
 

@@ -29,16 +29,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from wbmpc.config import ModelFile  # noqa: E402
-from wbmpc.qp_backends import SolverSettings  # noqa: E402
-from wbmpc.torso import TorsoLayerSettings  # noqa: E402
-from wbmpc.torso_cases import load_torso_cases  # noqa: E402
-from wbmpc.torso_loop import (  # noqa: E402
+from wbmpc.core.config import ModelFile  # noqa: E402
+from wbmpc.qp.torso_backends import SolverSettings  # noqa: E402
+from wbmpc.torso_layer.cart_table_loop import (  # noqa: E402
     LQPreviewController,
     QPController,
     TorsoLoopTrace,
     run_torso_loop,
 )
+from wbmpc.torso_layer.cases import load_torso_cases  # noqa: E402
+from wbmpc.torso_layer.solve import TorsoLayerSettings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 COLUMNS = [

@@ -27,10 +27,10 @@ def scenario_text(name: str, duration: float, commands: str, grasping: bool = Tr
 
 def displace_table(monkeypatch, dx: float = 0.0, dy: float = 0.0, dyaw: float = 0.0) -> None:
     """Make the simulated table stand off the scenario's pose (the plan's) by
-    (dx, dy, dyaw): wbmpc.closed_loop.table_config patched for the test."""
+    (dx, dy, dyaw): wbmpc.loop.closed_loop.table_config patched for the test."""
     from dataclasses import replace
 
-    from wbmpc import closed_loop
+    from wbmpc.loop import closed_loop
 
     planned = closed_loop.table_config
 

@@ -1,4 +1,4 @@
-"""wbmpc.autopilot: a scripted operator that steers by the real table."""
+"""wbmpc.teleop.autopilot: a scripted operator that steers by the real table."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from tests.scenario_text import displace_table, scenario_text
-from wbmpc.closed_loop import RunSettings
-from wbmpc.geometry import Pose2D
-from wbmpc.run import run_closed_loop
+from wbmpc.core.geometry import Pose2D
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
 
 SCENARIO = scenario_text(
     "walk_to_the_real_table",

@@ -4,7 +4,7 @@ import scipy.linalg
 
 from tests.torso_fixtures import PARAMS
 from wbmpc import InvalidProblemError
-from wbmpc.cart_table import CartTableParams, discrete_model, integrate, previous_state
+from wbmpc.torso_layer.cart_table import CartTableParams, discrete_model, integrate, previous_state
 
 
 def test_a_push_makes_the_robot_lean_into_it():

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tests.scenario_text import scenario_text
-from wbmpc.cli import main
+from wbmpc.cli.main import main
 
 SHORT = scenario_text(
     "short_push",
@@ -59,7 +59,7 @@ def test_plan_writes_json_and_picture(scenario, tmp_path, capsys):
 
 
 def test_plan_runs_the_torso_layer(scenario, tmp_path):
-    pytest.importorskip("wbmpc.torso_loop")
+    pytest.importorskip("wbmpc.torso_layer.cart_table_loop")
     out = tmp_path / "out"
     assert main(["plan", str(scenario), "--out", str(out), "--torso", "lq"]) == 0
     torso = json.loads((out / "plan.json").read_text())["torso"]
@@ -81,9 +81,9 @@ def test_bad_scenario_exits_non_zero_with_the_field(tmp_path, capsys):
 def test_console_script_entry_point(tmp_path):
     missing = tmp_path / "missing.toml"
     proc = subprocess.run(
-        [sys.executable, "-m", "wbmpc.cli", "plan", str(missing), "--out", str(tmp_path)],
+        [sys.executable, "-m", "wbmpc", "plan", str(missing), "--out", str(tmp_path)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert proc.returncode == 2 and "not found" in proc.stderr
-    usage = subprocess.run([sys.executable, "-m", "wbmpc.cli"], capture_output=True, text=True)
+    usage = subprocess.run([sys.executable, "-m", "wbmpc"], capture_output=True, text=True)
     assert usage.returncode != 0 and "plan" in usage.stderr

@@ -10,7 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wbmpc.command_sources import (
+from wbmpc.core.errors import ModelFileError
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.scenario.file import Scenario
+from wbmpc.teleop.sources import (
     DEFAULT_KEYMAP,
     CommandSample,
     KeyboardSource,
@@ -21,9 +24,6 @@ from wbmpc.command_sources import (
     ScriptSource,
     apply_key,
 )
-from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.errors import ModelFileError
-from wbmpc.scenario import Scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "problems" / "scenarios"
 PERIOD = 0.15
@@ -194,13 +194,13 @@ def virtual_config():
     """The default mapping, restricted to the SDL virtual pad (a real pad may be plugged in)."""
     from dataclasses import replace
 
-    from wbmpc.joystick import JoystickConfig
+    from wbmpc.teleop.joystick import JoystickConfig
 
     return replace(JoystickConfig.load(), name="virtual")
 
 
 def test_shaping_is_continuous_and_reaches_one():
-    from wbmpc.joystick import shape_axis
+    from wbmpc.teleop.joystick import shape_axis
 
     assert shape_axis(0.05, 0.1, 1.5) == 0.0
     assert shape_axis(0.1 + 1e-9, 0.1, 1.5) == pytest.approx(0.0, abs=1e-9)
@@ -210,7 +210,7 @@ def test_shaping_is_continuous_and_reaches_one():
 
 
 def test_joystick_maps_axes_and_buttons_and_a_disconnect_is_a_zero_command(pad):
-    from wbmpc.joystick import JoystickSource
+    from wbmpc.teleop.joystick import JoystickSource
 
     source = JoystickSource(virtual_config())
     assert source.connected
@@ -243,7 +243,7 @@ def test_joystick_maps_axes_and_buttons_and_a_disconnect_is_a_zero_command(pad):
 
 
 def test_joystick_state_from_injected_pygame_events(pad):
-    from wbmpc.joystick import JoystickSource
+    from wbmpc.teleop.joystick import JoystickSource
 
     source = JoystickSource(virtual_config())
     source.poll(0.0)
@@ -263,7 +263,7 @@ def test_joystick_state_from_injected_pygame_events(pad):
 
 
 def test_no_pad_is_a_clear_error(sdl_dummy):
-    from wbmpc.joystick import JoystickSource, NoJoystickError
+    from wbmpc.teleop.joystick import JoystickSource, NoJoystickError
 
     pygame.joystick.init()
     if pygame.joystick.get_count():
@@ -285,7 +285,7 @@ def test_no_pad_is_a_clear_error(sdl_dummy):
     ],
 )
 def test_a_bad_joystick_mapping_names_the_field(tmp_path, text, field):
-    from wbmpc.joystick import JoystickConfig
+    from wbmpc.teleop.joystick import JoystickConfig
 
     path = tmp_path / "pad.toml"
     path.write_text(text)
@@ -297,8 +297,8 @@ def test_a_bad_joystick_mapping_names_the_field(tmp_path, text, field):
 def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
     """The round trip at the planning level: the object layer fed by the script and by
     its recording gives the same footsteps and object path (within 1e-9)."""
-    from wbmpc.object_layer import ObjectLayer
-    from wbmpc.workspaces import ObjectLayerConstants
+    from wbmpc.object_layer.layer import ObjectLayer
+    from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     scenario = Scenario.load(SCENARIOS / "push.toml")
     constants = ObjectLayerConstants.load(scenario.model)
@@ -327,7 +327,7 @@ def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
 
 
 def test_open_source_by_kind(tmp_path: Path):
-    from wbmpc.command_sources import open_source
+    from wbmpc.teleop.sources import open_source
 
     script = open_source("script", SCENARIOS / "push.toml", record=tmp_path / "rec.jsonl")
     assert isinstance(script, Recorded) and script.poll(0.0).command.mode is Mode.OBJECT
@@ -343,7 +343,7 @@ def test_open_source_by_kind(tmp_path: Path):
 
 def test_a_mapping_beyond_the_pad_is_reported(sdl_dummy):
     from tests.fake_pad import VirtualPad
-    from wbmpc.joystick import JoystickSource
+    from wbmpc.teleop.joystick import JoystickSource
 
     try:
         small = VirtualPad(axes=2, buttons=3)

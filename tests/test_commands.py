@@ -8,14 +8,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wbmpc.commands import (
+from wbmpc.core.errors import WbmpcError
+from wbmpc.object_layer.commands import (
     InvalidCommandError,
     Mode,
     ModeMachine,
     ModeState,
     TeleopCommand,
 )
-from wbmpc.errors import WbmpcError
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])

@@ -1,7 +1,7 @@
 import pytest
 
 from wbmpc import ModelFileError
-from wbmpc.config import ModelFile
+from wbmpc.core.config import ModelFile
 
 
 def test_talos_model_file_loads_with_typed_fields():

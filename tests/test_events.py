@@ -9,9 +9,9 @@ import sys
 import time
 from pathlib import Path
 
-from wbmpc.events import EventLog, problem_kind
-from wbmpc.trace import Column, TraceSchema, TraceWriter, read_trace
-from wbmpc.trace_report import write_report
+from wbmpc.record.events import EventLog, problem_kind
+from wbmpc.record.report import write_report
+from wbmpc.record.trace import Column, TraceSchema, TraceWriter, read_trace
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,8 +38,8 @@ def test_each_event_reaches_the_trace_and_a_problem_prints_once_per_kind(tmp_pat
 
 KILLED = """
 import sys
-from wbmpc.closed_loop import RunSettings
-from wbmpc.run import run_closed_loop
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
 run_closed_loop(sys.argv[1], sys.argv[2], RunSettings(progress=False))
 """
 
@@ -100,9 +100,9 @@ def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
 def test_an_exception_in_a_tick_is_recorded_and_the_trace_stays_readable(tmp_path, monkeypatch):
     import pytest
 
-    from wbmpc.closed_loop import RunSettings
-    from wbmpc.run import run_closed_loop
-    from wbmpc.safety import RunGuard
+    from wbmpc.loop.closed_loop import RunSettings
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.reliability.guard import RunGuard
 
     real = RunGuard.after_tick
 

@@ -10,11 +10,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wbmpc.errors import InvalidProblemError
-from wbmpc.executor import BalanceExecutor, ExecutorConfig
-from wbmpc.footsteps import SIDES
-from wbmpc.robot import RobotModel, load_robot
-from wbmpc.scene import Scene, build_scene
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.robot import RobotModel, load_robot
+from wbmpc.object_layer.footsteps import SIDES
+from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.sim.scene import Scene, build_scene
 
 BODY = mujoco.mjtObj.mjOBJ_BODY
 ZERO = np.zeros(2)

@@ -7,9 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from wbmpc.fault_injector import FaultInjector
-from wbmpc.faults import FrictionChange, LoadChange, SensorDropout, SensorNoise, TableJam, TorsoPush
-from wbmpc.scene import build_scene
+from wbmpc.reliability.faults import (
+    FrictionChange,
+    LoadChange,
+    SensorDropout,
+    SensorNoise,
+    TableJam,
+    TorsoPush,
+)
+from wbmpc.reliability.injector import FaultInjector
+from wbmpc.sim.scene import build_scene
 
 
 @pytest.fixture(scope="module")

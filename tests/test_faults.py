@@ -7,12 +7,12 @@ from pathlib import Path
 import pytest
 
 from tests.scenario_text import scenario_text
-from wbmpc.errors import ModelFileError
-from wbmpc.faults import (
+from wbmpc.core.errors import ModelFileError
+from wbmpc.reliability.faults import (
     Expectation,
     SensorNoise,
 )
-from wbmpc.scenario import Scenario
+from wbmpc.scenario.file import Scenario
 
 FAULT_FILES = sorted((Path(__file__).resolve().parents[1] / "problems" / "faults").glob("*.toml"))
 

@@ -3,8 +3,8 @@ import pytest
 
 from tests.torso_fixtures import FOOT, walk
 from wbmpc import InvalidProblemError
-from wbmpc.footsteps import Footstep, FootstepPlan, pad_halfplanes
-from wbmpc.geometry import Pose2D
+from wbmpc.core.geometry import Pose2D
+from wbmpc.object_layer.footsteps import Footstep, FootstepPlan, pad_halfplanes
 
 
 def test_zmp_reference_never_leaves_the_support_polygon():

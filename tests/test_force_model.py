@@ -6,10 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wbmpc.errors import InvalidProblemError, ModelFileError
-from wbmpc.force_eval import replay_prediction_error
-from wbmpc.force_fit import SampleScreen, fit_friction, solve_eq8
-from wbmpc.force_model import (
+from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.force.evaluation import replay_prediction_error
+from wbmpc.force.files import load_force_model, model_path, save_force_model
+from wbmpc.force.fit import SampleScreen, fit_friction, solve_eq8
+from wbmpc.force.model import (
     FrictionForceModel,
     FrictionParams,
     PlannedMotion,
@@ -19,8 +20,7 @@ from wbmpc.force_model import (
     make_force_model,
     wrench_on_object,
 )
-from wbmpc.force_model_io import load_force_model, model_path, save_force_model
-from wbmpc.force_online import OnlineForceModel, OnlineSettings
+from wbmpc.force.online import OnlineForceModel, OnlineSettings
 
 TRUE = FrictionParams(viscous=150.0, coulomb=25.0, rot_viscous=30.0, rot_coulomb=8.0)
 HEAVY = FrictionParams(viscous=330.0, coulomb=55.0, rot_viscous=66.0, rot_coulomb=17.6)
@@ -191,8 +191,8 @@ def test_friction_predicts_along_the_motion_and_holds_the_lateral_residual():
 
 
 def test_known_parameters_reproduce_the_planners_object_force():
-    from wbmpc.object_plan import ObjectSpec, PoseTrack
-    from wbmpc.plan_report import object_force
+    from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
+    from wbmpc.scenario.plan_report import object_force
 
     spec = ObjectSpec(75.0, 150.0, 25.0, (0.8, 0.7, 0.72), (((0, 0.2, 0.9), (0, -0.2, 0.9)),), None)
     track = PoseTrack(
@@ -208,7 +208,7 @@ def test_known_parameters_reproduce_the_planners_object_force():
 
 
 def _pose(x, y, yaw):
-    from wbmpc.geometry import Pose2D
+    from wbmpc.core.geometry import Pose2D
 
     return Pose2D(x, y, yaw)
 
@@ -358,11 +358,11 @@ def test_on_an_object_layer_plan_into_the_torso_problem():
     while pushing; turning about the centre asks for a couple only (no net force)."""
     from tests.test_object_layer import TABLE, run
     from tests.torso_fixtures import PARAMS
-    from wbmpc.commands import Mode
-    from wbmpc.object_layer import ObjectLayer
-    from wbmpc.plan_report import object_force
-    from wbmpc.torso_problem import build_torso_problem
-    from wbmpc.workspaces import ObjectLayerConstants
+    from wbmpc.object_layer.commands import Mode
+    from wbmpc.object_layer.layer import ObjectLayer
+    from wbmpc.object_layer.workspaces import ObjectLayerConstants
+    from wbmpc.scenario.plan_report import object_force
+    from wbmpc.torso_layer.problem import build_torso_problem
 
     layer = ObjectLayer(ObjectLayerConstants.load("talos"), TABLE)
     state = layer.initial_state(_pose(0.0, 0.0, 0.0), grasping=True)

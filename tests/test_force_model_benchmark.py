@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.force_model import WrenchSample
+from wbmpc.force.model import WrenchSample
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = {

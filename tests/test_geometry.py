@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from wbmpc import InvalidProblemError
-from wbmpc.geometry import ConvexPolygon, Pose2D, wrap_angle
+from wbmpc.core.geometry import ConvexPolygon, Pose2D, wrap_angle
 
 
 def test_se2_compose_inverse_and_relative():

@@ -7,12 +7,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wbmpc.errors import InvalidProblemError
-from wbmpc.executor import BalanceExecutor, ExecutorConfig
-from wbmpc.footsteps import SIDES
-from wbmpc.grasp import GraspConfig, GraspState
-from wbmpc.robot import RobotModel, load_robot
-from wbmpc.scene import TableConfig, build_scene
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.robot import RobotModel, load_robot
+from wbmpc.object_layer.footsteps import SIDES
+from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.sim.grasp import GraspConfig, GraspState
+from wbmpc.sim.scene import TableConfig, build_scene
 
 ZERO = np.zeros(2)
 

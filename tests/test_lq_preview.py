@@ -3,7 +3,7 @@ import pytest
 
 from tests.torso_fixtures import problem
 from wbmpc import InvalidProblemError
-from wbmpc.lq_preview import augmented_system, lq_preview_gains, solve_lq_horizon
+from wbmpc.torso_layer.lq_preview import augmented_system, lq_preview_gains, solve_lq_horizon
 
 
 def test_published_jrl_walkgen_gains():

@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from wbmpc.ik_cases import make_case
-from wbmpc.ik_horizon import JointTrajectory, TorsoReference, solve_horizon
-from wbmpc.multibody_zmp import (
+from wbmpc.core.robot import load_robot
+from wbmpc.wholebody.cases import make_case
+from wbmpc.wholebody.horizon import JointTrajectory, TorsoReference, solve_horizon
+from wbmpc.wholebody.ik import WholeBodyIK
+from wbmpc.wholebody.multibody_zmp import (
     correct_zmp_reference,
     finite_difference_acceleration,
     lipm_com_for_zmp,
@@ -13,8 +15,6 @@ from wbmpc.multibody_zmp import (
     point_mass_zmp,
     zmp_error,
 )
-from wbmpc.robot import load_robot
-from wbmpc.wholebody_ik import WholeBodyIK
 
 
 @pytest.fixture(scope="module")

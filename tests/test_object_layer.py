@@ -9,12 +9,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.errors import InvalidProblemError
-from wbmpc.geometry import ConvexPolygon, Pose2D, wrap_angle
-from wbmpc.object_layer import Interpretation, ObjectLayer, largest_valid
-from wbmpc.object_plan import ObjectSpec
-from wbmpc.workspaces import ObjectLayerConstants, control_rectangle
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import ConvexPolygon, Pose2D, wrap_angle
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.layer import Interpretation, ObjectLayer, largest_valid
+from wbmpc.object_layer.plan import ObjectSpec
+from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
 
 C = ObjectLayerConstants.load("talos")
 DT = C.gait.command_period
@@ -445,10 +445,10 @@ def test_a_windowed_plan_is_the_plan_from_its_window_on():
 def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
     """The closed loop's table feedback: with free hands the plan's p_O† restarts at the
     measured pose; while grasped the plan keeps its own account."""
-    from wbmpc.geometry import Pose2D
-    from wbmpc.object_layer import ObjectLayer
-    from wbmpc.object_plan import ObjectSpec
-    from wbmpc.workspaces import ObjectLayerConstants
+    from wbmpc.core.geometry import Pose2D
+    from wbmpc.object_layer.layer import ObjectLayer
+    from wbmpc.object_layer.plan import ObjectSpec
+    from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     handles = (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),)
     spec = ObjectSpec(55.0, 30.0, 20.0, (0.8, 0.6, 0.75), handles, Pose2D(0.81, 0.0, 0.0))

@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.commands import Mode
-from wbmpc.footsteps import FootGeometry, Footstep
-from wbmpc.geometry import Pose2D
-from wbmpc.operator_display import (
+from wbmpc.core.geometry import Pose2D
+from wbmpc.object_layer.commands import Mode
+from wbmpc.object_layer.footsteps import FootGeometry, Footstep
+from wbmpc.teleop.display import (
     BALL_RADIUS,
     Footprint,
     OperatorView,
@@ -103,7 +103,7 @@ def test_footprints_are_centred_on_the_sole():
 def test_viewer_availability_says_what_to_do_without_a_display(monkeypatch):
     import sys
 
-    from wbmpc.operator_display import viewer_available
+    from wbmpc.teleop.display import viewer_available
 
     monkeypatch.setattr(sys, "platform", "linux")
     ok, message = viewer_available({})

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbmpc.commands import Mode, ModeDecision, TeleopCommand
-from wbmpc.object_layer import CycleReport
-from wbmpc.operator_view import cycle_notes
+from wbmpc.object_layer.commands import Mode, ModeDecision, TeleopCommand
+from wbmpc.object_layer.layer import CycleReport
+from wbmpc.teleop.view import cycle_notes
 
 ASKED = np.array([0.2, 0.0, 0.0])  # m/s, rad/s: what the axes ask for
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from tests.test_cli import SHORT
-from wbmpc.cli import main
-from wbmpc.plan_ik import CHECKS, summary_line
+from wbmpc.cli.main import main
+from wbmpc.scenario.plan_ik import CHECKS, summary_line
 
 
 @pytest.fixture(scope="module")

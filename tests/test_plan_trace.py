@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.command_sources import Recorded, RecordingSource, ScriptSource
-from wbmpc.plan_trace import run_from_source, write_plan_trace
-from wbmpc.scenario import Scenario, run_scenario
-from wbmpc.trace import read_trace
-from wbmpc.trace_report import write_report
+from wbmpc.record.report import write_report
+from wbmpc.record.trace import read_trace
+from wbmpc.scenario.file import Scenario, run_scenario
+from wbmpc.scenario.plan_trace import run_from_source, write_plan_trace
+from wbmpc.teleop.sources import Recorded, RecordingSource, ScriptSource
 
 PUSH = Path(__file__).resolve().parent.parent / "problems" / "scenarios" / "push.toml"
 

@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from wbmpc.progress import RunProgress
+from wbmpc.record.progress import RunProgress
 
 
 class Clock:

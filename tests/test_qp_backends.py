@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from wbmpc import InfeasibleProblemError, InvalidProblemError
-from wbmpc.qp_backends import SOLVERS, QpData, SolverSettings, make_backend
+from wbmpc.qp.torso_backends import SOLVERS, QpData, SolverSettings, make_backend
 
 SETTINGS = SolverSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 

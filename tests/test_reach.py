@@ -1,4 +1,4 @@
-"""wbmpc.reach: aiming at the real handles, waiting for the weld, retrying a miss."""
+"""wbmpc.sim.reach: aiming at the real handles, waiting for the weld, retrying a miss."""
 
 from __future__ import annotations
 
@@ -9,16 +9,16 @@ import numpy as np
 import pytest
 
 from tests.scenario_text import displace_table, scenario_text
-from wbmpc.closed_loop import RunSettings
-from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.footsteps import SIDES
-from wbmpc.grasp import GraspState
-from wbmpc.reach import MAX_RETRIES, GraspControl
-from wbmpc.run import run_closed_loop
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.footsteps import SIDES
+from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.reach import MAX_RETRIES, GraspControl
 
 
 class _FakeGrasp:
-    """The part of wbmpc.grasp.Grasp that GraspControl drives, with settable distances."""
+    """The part of wbmpc.sim.grasp.Grasp that GraspControl drives, with settable distances."""
 
     def __init__(self) -> None:
         self.state = dict.fromkeys(SIDES, GraspState.OPEN)

@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wbmpc.config import models_dir
-from wbmpc.object_layer import ObjectLayer
-from wbmpc.replan import Planner
-from wbmpc.robot import load_robot
-from wbmpc.scenario import Scenario
-from wbmpc.workspaces import ObjectLayerConstants
+from wbmpc.core.resources import models_dir
+from wbmpc.core.robot import load_robot
+from wbmpc.object_layer.layer import ObjectLayer
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
+from wbmpc.planning.planner import Planner
+from wbmpc.scenario.file import Scenario
 
 PUSH = models_dir().parent / "problems" / "scenarios" / "push.toml"
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wbmpc.cli import main
-from wbmpc.trace import SAMPLES, Column, TraceSchema, TraceWriter, read_trace, run_schema
-from wbmpc.trace_report import summary, write_report
+from wbmpc.cli.main import main
+from wbmpc.record.report import summary, write_report
+from wbmpc.record.trace import SAMPLES, Column, TraceSchema, TraceWriter, read_trace, run_schema
 
 PLOTS = ("force_velocity.png", "zmp_support.png", "top_view.png", "solver_times.png")
 

@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wbmpc.config import models_dir
-from wbmpc.errors import ModelFileError
-from wbmpc.geometry import Pose2D
-from wbmpc.robot import ROBOT_FRAMES, FrameNotFoundError, load_robot, robots_data_dir
+from wbmpc.core.errors import ModelFileError
+from wbmpc.core.geometry import Pose2D
+from wbmpc.core.resources import models_dir
+from wbmpc.core.robot import ROBOT_FRAMES, FrameNotFoundError, load_robot, robots_data_dir
 
 
 @pytest.fixture(scope="module")
@@ -74,8 +74,9 @@ def test_ik_settings_are_read_from_the_model_file(robot):
 
 
 def test_errors_live_in_one_tree():
-    """The IK's errors are defined in wbmpc.errors and still importable from their modules."""
-    from wbmpc import errors, ik_horizon, robot
+    """The IK's errors are defined in wbmpc.core.errors and still importable from their modules."""
+    from wbmpc.core import errors, robot
+    from wbmpc.wholebody import horizon as ik_horizon
 
     assert robot.FrameNotFoundError is errors.FrameNotFoundError
     assert ik_horizon.InvalidTrajectoryError is errors.InvalidTrajectoryError

@@ -1,7 +1,7 @@
 """Closed-loop runs in MuJoCo (``wbmpc run``): stand, walk and turn, push and pull the table.
 
 Each runs a shipped scenario for under a minute of simulated time through
-:func:`wbmpc.run.run_closed_loop` (planner every 150 ms, executor at 2 ms) and checks
+:func:`wbmpc.loop.run.run_closed_loop` (planner every 150 ms, executor at 2 ms) and checks
 the summary and the trace. "ZMP inside the support polygon" is checked against the
 *planned* polygon (the one the torso layer constrains): at touchdown the measured
 ZMP may step a few millimetres over it for a few ticks while the plan has already
@@ -16,12 +16,12 @@ import json
 import numpy as np
 import pytest
 
-from wbmpc.closed_loop import RunSettings
-from wbmpc.config import models_dir
-from wbmpc.geometry import wrap_angle
-from wbmpc.run import run_closed_loop
-from wbmpc.scenario import Scenario, run_scenario
-from wbmpc.trace import read_trace
+from wbmpc.core.geometry import wrap_angle
+from wbmpc.core.resources import models_dir
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.record.trace import read_trace
+from wbmpc.scenario.file import Scenario, run_scenario
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 
@@ -87,8 +87,8 @@ def test_regrasps_after_stepping_back_and_returning(tmp_path) -> None:
 
 
 def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch) -> None:
-    from wbmpc.closed_loop import ClosedLoopPlanner
-    from wbmpc.errors import SolverError
+    from wbmpc.core.errors import SolverError
+    from wbmpc.loop.closed_loop import ClosedLoopPlanner
 
     real, calls = ClosedLoopPlanner.step, []
 

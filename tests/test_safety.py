@@ -9,10 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.command_sources import CommandSample, CommandSource, RecordingSource
-from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.fault_injector import FaultInjector
-from wbmpc.safety import (
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.reliability.guard import (
     JAM_TIME,
     STALE_TIME,
     STOP_AFTER,
@@ -22,7 +20,9 @@ from wbmpc.safety import (
     SensorGuard,
     Supervisor,
 )
-from wbmpc.scene import build_scene
+from wbmpc.reliability.injector import FaultInjector
+from wbmpc.sim.scene import build_scene
+from wbmpc.teleop.sources import CommandSample, CommandSource, RecordingSource
 
 PERIOD = 0.15
 
@@ -102,8 +102,8 @@ def test_a_burst_from_a_recording_is_one_event():
 
 
 def test_a_switch_asked_mid_stride_is_one_event_and_refusals_one_per_kind():
-    from wbmpc.commands import ModeDecision
-    from wbmpc.object_layer import CycleReport
+    from wbmpc.object_layer.commands import ModeDecision
+    from wbmpc.object_layer.layer import CycleReport
 
     deferred = ModeDecision(False, deferred=True, message="switch object -> hands deferred")
     done = ModeDecision(False, started=Mode.HANDS, ended=Mode.OBJECT, message="robot at rest")
@@ -263,9 +263,9 @@ duration = 0.6
 
 
 def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
-    from wbmpc.closed_loop import RunSettings
-    from wbmpc.run import run_closed_loop
-    from wbmpc.trace import read_trace
+    from wbmpc.loop.closed_loop import RunSettings
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.record.trace import read_trace
 
     path = tmp_path / "s.toml"
     path.write_text(STAND_WITH_FAULTS)
@@ -286,8 +286,8 @@ def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
 
 
 def test_a_late_replan_is_abandoned_for_the_previous_plan(tmp_path):
-    from wbmpc.closed_loop import RunSettings
-    from wbmpc.run import run_closed_loop
+    from wbmpc.loop.closed_loop import RunSettings
+    from wbmpc.loop.run import run_closed_loop
 
     path = tmp_path / "s.toml"
     path.write_text(STAND_WITH_FAULTS[: STAND_WITH_FAULTS.index("[[faults]]")])

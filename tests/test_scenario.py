@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from tests.scenario_text import scenario_text
-from wbmpc.commands import Mode
-from wbmpc.errors import ModelFileError
-from wbmpc.object_layer import Interpretation
-from wbmpc.scenario import Scenario, run_scenario
+from wbmpc.core.errors import ModelFileError
+from wbmpc.object_layer.commands import Mode
+from wbmpc.object_layer.layer import Interpretation
+from wbmpc.scenario.file import Scenario, run_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "problems" / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
@@ -43,7 +43,7 @@ def test_the_shipped_scenarios_are_there():
 def test_shipped_scenarios_load(path):
     s = Scenario.load(path)
     assert s.duration > 0 and (s.entries or s.tasks)
-    if s.entries:  # a recorded script (else operator tasks: wbmpc.autopilot)
+    if s.entries:  # a recorded script (else operator tasks: wbmpc.teleop.autopilot)
         assert s.command_at(s.entries[0].start).mode is s.entries[0].mode
 
 

@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wbmpc.errors import InvalidProblemError, ModelFileError
-from wbmpc.footsteps import SIDES
-from wbmpc.robot import load_robot
-from wbmpc.scene import Scene, TableConfig, build_scene
+from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.robot import load_robot
+from wbmpc.object_layer.footsteps import SIDES
+from wbmpc.sim.scene import Scene, TableConfig, build_scene
 
 OBJ = mujoco.mjtObj
 
@@ -22,7 +22,7 @@ def scene() -> Scene:
 
 @pytest.fixture(scope="module")
 def pinocchio_model() -> pin.Model:
-    """The IK's own model (wbmpc.robot), loaded from the same URDF."""
+    """The IK's own model (wbmpc.core.robot), loaded from the same URDF."""
     return load_robot("talos").model
 
 

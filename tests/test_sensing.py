@@ -9,12 +9,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.config import ModelFile
-from wbmpc.errors import InvalidProblemError
-from wbmpc.footsteps import SIDES, FootGeometry
-from wbmpc.geometry import ConvexPolygon, Pose2D
-from wbmpc.scene import Scene, build_scene
-from wbmpc.sensing import HeldForce, Sensors, zmp_without_hands
+from wbmpc.core.config import ModelFile
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.object_layer.footsteps import SIDES, FootGeometry
+from wbmpc.sim.scene import Scene, build_scene
+from wbmpc.sim.sensing import HeldForce, Sensors, zmp_without_hands
 
 
 @dataclass(frozen=True)

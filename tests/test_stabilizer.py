@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from wbmpc.errors import InvalidProblemError
-from wbmpc.stabilizer import (
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.sim.stabilizer import (
     DcmZmpStabilizer,
     HandImpedance,
     ImpedanceGains,

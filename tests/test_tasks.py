@@ -1,13 +1,13 @@
-"""wbmpc.tasks: a scenario's [[tasks]], refused field by field when malformed."""
+"""wbmpc.teleop.tasks: a scenario's [[tasks]], refused field by field when malformed."""
 
 from __future__ import annotations
 
 import pytest
 
 from tests.scenario_text import scenario_text
-from wbmpc.commands import Mode
-from wbmpc.errors import ModelFileError
-from wbmpc.scenario import Scenario
+from wbmpc.core.errors import ModelFileError
+from wbmpc.object_layer.commands import Mode
+from wbmpc.scenario.file import Scenario
 
 TASKS = """
 [[tasks]]

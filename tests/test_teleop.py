@@ -17,14 +17,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc import cli
-from wbmpc.closed_loop import RunSettings
-from wbmpc.command_sources import RecordingSource, ScriptSource
-from wbmpc.config import models_dir
-from wbmpc.run import run_closed_loop
-from wbmpc.scenario import Scenario
-from wbmpc.teleop import RealTimePacer, TeleopError, teleop
-from wbmpc.trace import read_trace
+from wbmpc.cli import main as cli
+from wbmpc.core.resources import models_dir
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.teleop_session import RealTimePacer, TeleopError, teleop
+from wbmpc.record.trace import read_trace
+from wbmpc.scenario.file import Scenario
+from wbmpc.teleop.sources import RecordingSource, ScriptSource
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 WALL_CLOCK_COLUMNS = ("solve_time_object", "solve_time_torso", "solve_time_ik")
@@ -150,7 +150,7 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
 
 
 def test_without_a_display_teleop_exits_2_and_says_what_to_do(monkeypatch, capsys, tmp_path):
-    import wbmpc.operator_display as display
+    import wbmpc.teleop.display as display
 
     monkeypatch.setattr(display, "viewer_available", lambda: (False, "no display: set it"))
     assert cli.main(["teleop", "--keyboard", "--out", str(tmp_path / "t")]) == 2
@@ -187,7 +187,7 @@ def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():
     import signal
     import threading
 
-    from wbmpc.teleop import stop_on_interrupt
+    from wbmpc.loop.teleop_session import stop_on_interrupt
 
     stop, before = threading.Event(), signal.getsignal(signal.SIGINT)
     with stop_on_interrupt(stop):

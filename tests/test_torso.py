@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from wbmpc import InvalidProblemError
-from wbmpc.qp_backends import SOLVERS, SolverSettings
-from wbmpc.torso import TorsoLayerSettings, solve_torso_horizon, torso_qp_for
-from wbmpc.torso_problem import TorsoHorizonProblem
+from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
+from wbmpc.torso_layer.problem import TorsoHorizonProblem
+from wbmpc.torso_layer.solve import TorsoLayerSettings, solve_torso_horizon, torso_qp_for
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = sorted((ROOT / "problems/torso/golden").glob("*.npz"))

@@ -3,7 +3,7 @@ from pathlib import Path
 import pytest
 
 from wbmpc import ModelFileError
-from wbmpc.torso_cases import load_torso_cases
+from wbmpc.torso_layer.cases import load_torso_cases
 
 ROOT = Path(__file__).resolve().parents[1]
 

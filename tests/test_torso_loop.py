@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 
 from tests.torso_fixtures import PARAMS, walk
-from wbmpc.qp_backends import SolverSettings
-from wbmpc.torso_cases import force_step
-from wbmpc.torso_loop import LQPreviewController, QPController, TorsoScenario, run_torso_loop
+from wbmpc.qp.torso_backends import SolverSettings
+from wbmpc.torso_layer.cart_table_loop import (
+    LQPreviewController,
+    QPController,
+    TorsoScenario,
+    run_torso_loop,
+)
+from wbmpc.torso_layer.cases import force_step
 
 # Hands at 0.68 m: a 100 N step moves the ZMP by 7.7 cm, which the QP can
 # absorb within the sole and the LQ law cannot. (At Talos's nominal 0.90 m

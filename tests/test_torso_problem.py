@@ -3,7 +3,7 @@ import pytest
 
 from tests.torso_fixtures import problem
 from wbmpc import InvalidProblemError
-from wbmpc.torso_problem import TorsoHorizonProblem, constraint_margins
+from wbmpc.torso_layer.problem import TorsoHorizonProblem, constraint_margins
 
 
 def test_problem_samples_the_plan_on_the_horizon_grid():

@@ -5,12 +5,12 @@ import pytest
 
 from tests.torso_fixtures import FOOT, problem, walk
 from wbmpc import InfeasibleProblemError, InvalidProblemError, SolverError
-from wbmpc.footsteps import FootGeometry
-from wbmpc.geometry import ConvexPolygon, Pose2D
-from wbmpc.lq_preview import solve_lq_horizon
-from wbmpc.qp_backends import SOLVERS, SolverSettings
-from wbmpc.torso_problem import constraint_margins
-from wbmpc.torso_qp import QpStructure, TorsoQP
+from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.object_layer.footsteps import FootGeometry
+from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
+from wbmpc.torso_layer.lq_preview import solve_lq_horizon
+from wbmpc.torso_layer.problem import constraint_margins
+from wbmpc.torso_layer.qp import QpStructure, TorsoQP
 
 TIGHT = SolverSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wbmpc.commands import Mode
-from wbmpc.trace import (
+from wbmpc.object_layer.commands import Mode
+from wbmpc.record.trace import (
     EVENTS,
     HEADER,
     SAMPLES,
@@ -98,7 +98,7 @@ def test_a_truncated_trace_is_still_readable(tmp_path: Path):
 def test_a_process_killed_mid_run_leaves_a_readable_trace(tmp_path: Path):
     script = f"""
 import os
-from wbmpc.trace import TraceWriter, run_schema
+from wbmpc.record.trace import TraceWriter, run_schema
 w = TraceWriter({str(tmp_path)!r}, run_schema(4), flush_interval=0.5)
 for k in range(200):
     w.append(k * 0.15, mode="robot", q=[k, 0, 0, 0], support_margin=0.05)

@@ -10,11 +10,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.commands import Mode
-from wbmpc.errors import WbmpcError
-from wbmpc.frame_text import TextOverlay, blend
-from wbmpc.operator_display import Footprint, OperatorView
-from wbmpc.video import OverlayRenderer
+from wbmpc.core.errors import WbmpcError
+from wbmpc.object_layer.commands import Mode
+from wbmpc.record.frame_text import TextOverlay, blend
+from wbmpc.record.video import OverlayRenderer
+from wbmpc.teleop.display import Footprint, OperatorView
 
 FLOOR = """<mujoco><worldbody><light pos="0 0 3"/>
 <geom type="plane" size="3 3 0.1" rgba="0.5 0.5 0.5 1"/>

@@ -3,7 +3,7 @@
 The plan is the layered pipeline below the object layer: a footstep plan of
 0.2 m steps (0.6 s single + 0.2 s double support, 1.6 s initial hold = the
 preview), the Kajita preview CoM on the cart-table model, the QP IK over the
-whole walk, then :class:`~wbmpc.executor.BalanceExecutor` at 2 ms. Pushing
+whole walk, then :class:`~wbmpc.sim.executor.BalanceExecutor` at 2 ms. Pushing
 adds the table (handles placed on the half-sitting hands, grasped by the
 strain-gauge test), an object path at the mean walking speed, the planned
 force ``f = c v + b`` in the torso layer and as the hands' Eq. 9 plan.
@@ -18,16 +18,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wbmpc.cart_table import CartTableParams
-from wbmpc.executor import BalanceExecutor, ExecutorConfig
-from wbmpc.footsteps import SIDES, Footstep, FootstepPlan
-from wbmpc.geometry import Pose2D
-from wbmpc.grasp import GraspState
-from wbmpc.ik_horizon import GraspOffsets, ObjectTrajectory, TorsoReference, solve_horizon
-from wbmpc.robot import load_robot
-from wbmpc.scene import TableConfig, build_scene
-from wbmpc.torso_loop import LQPreviewController, TorsoScenario, run_torso_loop
-from wbmpc.wholebody_ik import WholeBodyIK
+from wbmpc.core.geometry import Pose2D
+from wbmpc.core.robot import load_robot
+from wbmpc.object_layer.footsteps import SIDES, Footstep, FootstepPlan
+from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.scene import TableConfig, build_scene
+from wbmpc.torso_layer.cart_table import CartTableParams
+from wbmpc.torso_layer.cart_table_loop import LQPreviewController, TorsoScenario, run_torso_loop
+from wbmpc.wholebody.horizon import GraspOffsets, ObjectTrajectory, TorsoReference, solve_horizon
+from wbmpc.wholebody.ik import WholeBodyIK
 
 HOLD, SINGLE, DOUBLE = 1.6, 0.6, 0.2  # s
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbmpc.cart_table import CartTableParams
-from wbmpc.config import ModelFile
-from wbmpc.footsteps import FootGeometry
-from wbmpc.lq_preview import solve_lq_horizon
-from wbmpc.torso_cases import straight_walk
-from wbmpc.torso_problem import TorsoHorizonProblem, build_torso_problem
+from wbmpc.core.config import ModelFile
+from wbmpc.object_layer.footsteps import FootGeometry
+from wbmpc.torso_layer.cart_table import CartTableParams
+from wbmpc.torso_layer.cases import straight_walk
+from wbmpc.torso_layer.lq_preview import solve_lq_horizon
+from wbmpc.torso_layer.problem import TorsoHorizonProblem, build_torso_problem
 
 MODEL = ModelFile.load("talos")
 PARAMS = CartTableParams.from_model(MODEL)

@@ -5,7 +5,7 @@ torso trajectory balancing the ZMP with the hand force, whole-body joints.
 SI units everywhere: m, s, kg, N, rad.
 """
 
-from wbmpc.errors import (
+from wbmpc.core.errors import (
     InfeasibleProblemError,
     InvalidProblemError,
     ModelFileError,

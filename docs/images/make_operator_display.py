@@ -5,7 +5,7 @@ operator display (Fig. 2) drawn, rendered offscreen.
 
 Runs problems/scenarios/push_pull.toml closed loop until plan time ``--time`` (the
 robot pushing the table in OBJECT mode, walking) and saves one 640x480 PNG through
-:class:`wbmpc.video.Snapshot`.
+:class:`wbmpc.record.video.Snapshot`.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ SCENARIO = HERE.parents[1] / "problems" / "scenarios" / "push_pull.toml"
 
 
 def main() -> None:
-    from wbmpc.closed_loop import RunSettings
-    from wbmpc.run import run_closed_loop
-    from wbmpc.video import Snapshot
+    from wbmpc.loop.closed_loop import RunSettings
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.record.video import Snapshot
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--time", type=float, default=3.3, help="plan time of the frame (s)")

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.commands import Mode, TeleopCommand
-from wbmpc.geometry import Pose2D, wrap_angle
-from wbmpc.object_layer import ObjectLayer
-from wbmpc.object_plan import ObjectSpec
-from wbmpc.workspaces import ObjectLayerConstants
+from wbmpc.core.geometry import Pose2D, wrap_angle
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.layer import ObjectLayer
+from wbmpc.object_layer.plan import ObjectSpec
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
 BACK = ((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9))
 # Side handles on the table's -y side, for a robot facing +y (its left is world -x).
@@ -182,8 +182,8 @@ def to_toml(op: Operator) -> str:
 
 
 def task_list() -> list[dict]:
-    """The same cycle as operator tasks (wbmpc.tasks) for a scripted operator that
-    watches the run (wbmpc.autopilot): walks to, and reaches for, the *real* table."""
+    """The same cycle as operator tasks (wbmpc.teleop.tasks) for a scripted operator that
+    watches the run (wbmpc.teleop.autopilot): walks to, and reaches for, the *real* table."""
     tasks: list[dict] = []
     site, turn = 0, 1.0
     for cycle in range(5):
@@ -221,7 +221,7 @@ def to_tasks_toml(text: str, tasks: list[dict] | None = None) -> str:
     head = head.replace('name = "fig5_sequence"', 'name = "fig5_operator"')
     old = "# The paper's Fig. 5/6 task, recorded from a scripted operator by"
     head = head.replace(
-        old, "# The paper's Fig. 5/6 task as operator tasks (wbmpc.tasks), written by"
+        old, "# The paper's Fig. 5/6 task as operator tasks (wbmpc.teleop.tasks), written by"
     )
     longer = round(float(re.search(r"duration = ([0-9.]+)", head).group(1)) * 1.13)
     head = re.sub(r"duration = [0-9.]+", f"duration = {longer}", head)  # its pace varies

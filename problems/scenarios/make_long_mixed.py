@@ -19,8 +19,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 import numpy as np
 from make_fig5_sequence import Operator, to_tasks_toml, to_toml
 
-from wbmpc.commands import Mode
-from wbmpc.geometry import Pose2D
+from wbmpc.core.geometry import Pose2D
+from wbmpc.object_layer.commands import Mode
 
 DURATION = 600.0  # s
 
@@ -64,7 +64,7 @@ def record() -> Operator:
 
 
 def task_list(cycles: int = 17) -> list[dict]:
-    """The same cycle as operator tasks (wbmpc.tasks) for ``long_mixed_operator.toml``:
+    """The same cycle as operator tasks (wbmpc.teleop.tasks) for ``long_mixed_operator.toml``:
     the step back and return are taken from the real table (0.81 m behind its centre),
     so no square-up is needed; ``cycles`` of about 34 s, then a last push and pull."""
     tasks: list[dict] = []

@@ -3,7 +3,7 @@
     python problems/torso/make_golden_problems.py
 
 Each problem is a 2 s horizon at 50 ms from a state the LQ law reaches on the
-same plan, sampled from a Talos straight walk (``wbmpc.torso_cases``).
+same plan, sampled from a Talos straight walk (``wbmpc.torso_layer.cases``).
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.cart_table import CartTableParams
-from wbmpc.config import ModelFile
-from wbmpc.footsteps import FootGeometry
-from wbmpc.geometry import ConvexPolygon, Pose2D
-from wbmpc.lq_preview import solve_lq_horizon
-from wbmpc.torso_cases import straight_walk
-from wbmpc.torso_problem import build_torso_problem
+from wbmpc.core.config import ModelFile
+from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.object_layer.footsteps import FootGeometry
+from wbmpc.torso_layer.cart_table import CartTableParams
+from wbmpc.torso_layer.cases import straight_walk
+from wbmpc.torso_layer.lq_preview import solve_lq_horizon
+from wbmpc.torso_layer.problem import build_torso_problem
 
 HERE = Path(__file__).resolve().parent / "golden"
 PERIOD, STEPS = 0.05, 40

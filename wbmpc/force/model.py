@@ -1,0 +1,390 @@
+"""Predicted hand force on the object along the horizon (paper Sec. VIII-A).
+
+Conventions, stated once (SI units: m, s, rad, N, N m):
+
+* Planar, world frame. The object's motion is the velocity of its centre
+  ``v = (v_x, v_y)`` (m/s) and its yaw rate ``ω`` (rad/s).
+* ``f = (f_x, f_y)`` (N) is the net force the hands exert ON the object, the
+  torso layer's convention (:mod:`wbmpc.torso_layer.cart_table`); ``τ`` (N m) is the
+  torque ON the object about the vertical through its centre.
+  :func:`wrench_on_object` converts the executor's hand wrenches (force ON the
+  robot, :mod:`wbmpc.sim.sensing`) to this convention.
+* Viscous friction along the direction of motion (Eq. 8 with ``ẋ = s``): with
+  speed ``s = |v|`` and tangent ``t = v / s``,
+
+      f = (c s + b) t,        τ = c_ω ω + b_ω sign(ω),
+
+  ``c`` (N s/m), ``b`` (N), ``c_ω`` (N m s/rad), ``b_ω`` (N m). In the tangent
+  frame ``ẋ >= 0``, so ``b`` is the force at vanishing speed: the casters'
+  Coulomb friction plus any constant sensor bias along the motion.
+* Lateral forces (along ``n``, ``t`` turned by +90°) are not modelled: the
+  lateral part of the latest measured residual is held, in the world frame,
+  over the horizon (handled reactively). The robot pulls the object sideways
+  only when the plan moves the centre sideways, e.g. rotating about a point
+  that is not the centre.
+* A torque reaches the hands as a couple (:func:`hand_forces`), so it changes
+  each hand's force but never the net force the torso layer balances.
+
+A model is a value: :meth:`ForceModel.observe` returns the model updated with a
+measurement, :meth:`ForceModel.predict` maps a :class:`PlannedMotion` to a
+:class:`ForcePrediction`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
+
+FORCE_MODELS = ("reactive", "friction", "online")
+
+
+def _vector(name: str, value: object, shape: tuple[int, ...], finite: bool = True) -> FloatArray:
+    a = np.array(value, dtype=float)
+    if a.shape != shape:
+        raise InvalidProblemError(name, f"expected shape {shape}, got {a.shape}")
+    if finite and not np.all(np.isfinite(a)):
+        raise InvalidProblemError(name, "contains NaN or inf")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class WrenchSample:
+    """One measurement: the object's velocity and the hands' wrench on it.
+
+    May hold NaN (a sensor dropout): :class:`SampleScreen` rejects it.
+
+    Attributes:
+        time: s. velocity: (3,) ``(v_x, v_y, ω)``. force: (2,) net force on the
+        object. torque: about its centre. in_contact: both hands hold it.
+    """
+
+    time: float
+    velocity: FloatArray
+    force: FloatArray
+    torque: float = 0.0
+    in_contact: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", _vector("velocity", self.velocity, (3,), False))
+        object.__setattr__(self, "force", _vector("force", self.force, (2,), False))
+        object.__setattr__(self, "time", float(self.time))
+        object.__setattr__(self, "torque", float(self.torque))
+        values = (self.time, self.torque, *self.velocity.tolist(), *self.force.tolist())
+        object.__setattr__(self, "_finite", all(math.isfinite(v) for v in values))
+
+    @property
+    def finite(self) -> bool:
+        """No NaN or inf anywhere (a usable measurement)."""
+        return self._finite  # type: ignore[attr-defined]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, WrenchSample):
+            return NotImplemented
+        a = [self.time, self.torque, *self.velocity, *self.force, self.in_contact]
+        b = [other.time, other.torque, *other.velocity, *other.force, other.in_contact]
+        return bool(np.array_equal(a, b, equal_nan=True))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedMotion:
+    """The object's planned motion at the horizon samples.
+
+    Attributes:
+        times: (n,) s. velocity: (n, 3) ``(v_x, v_y, ω)`` of the object centre.
+        in_contact: (n,) whether the hands hold the object (no force otherwise).
+    """
+
+    times: FloatArray
+    velocity: FloatArray
+    in_contact: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        times = np.array(self.times, dtype=float).reshape(-1)
+        object.__setattr__(self, "times", _vector("times", times, times.shape))
+        object.__setattr__(self, "velocity", _vector("velocity", self.velocity, (times.size, 3)))
+        contact = np.ones(times.size, bool) if self.in_contact is None else self.in_contact
+        contact = np.array(contact, dtype=bool)
+        if contact.shape != times.shape:
+            raise InvalidProblemError("in_contact", f"expected shape {times.shape}")
+        object.__setattr__(self, "in_contact", contact)
+
+    @classmethod
+    def still(cls, times: FloatArray) -> PlannedMotion:
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        return cls(times, np.zeros((times.size, 3)))
+
+    @classmethod
+    def from_plan(cls, plan: ObjectPlan, times: FloatArray) -> PlannedMotion:
+        """Velocity of p_O†(t) (the object layer's piecewise-linear track) at ``times``."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        if plan.object_track is None or plan.grasp is None:
+            return cls(times, np.zeros((times.size, 3)), np.zeros(times.size, bool))
+        velocity = np.array([plan.object_track.velocity(float(t)) for t in times])
+        return cls(times, velocity.reshape(times.size, 3))
+
+
+@dataclass(frozen=True, eq=False)
+class ForcePrediction:
+    """Predicted force (n, 2) and torque (n,) on the object at ``times`` (n,)."""
+
+    times: FloatArray
+    force: FloatArray
+    torque: FloatArray
+
+    def profile(self) -> Callable[[FloatArray], FloatArray]:
+        """``times -> (n, 2)`` for :func:`wbmpc.torso_layer.problem.build_torso_problem`
+        (linear between samples, held beyond them)."""
+
+        def force_at(times: FloatArray) -> FloatArray:
+            t = np.atleast_1d(np.asarray(times, dtype=float))
+            return np.column_stack([np.interp(t, self.times, self.force[:, i]) for i in (0, 1)])
+
+        return force_at
+
+
+def wrench_on_object(
+    hand_points: FloatArray,
+    forces_on_robot: FloatArray,
+    torques_on_robot: FloatArray,
+    centre: FloatArray,
+) -> tuple[FloatArray, float]:
+    """Net planar force and torque about ``centre`` ON the object from two hand wrenches.
+
+    ``hand_points`` (2, >=2) world positions of the hands, ``forces_on_robot`` and
+    ``torques_on_robot`` (2, 3) as :meth:`wbmpc.sim.sensing.Sensors.hand_wrench` gives
+    them (ON the robot). By Newton's third law the object receives ``-F_i``, ``-T_i``:
+    ``f = -Σ F_i[:2]``, ``τ = Σ (h_i - c) × (-F_i) - T_i,z``.
+    """
+    r = np.asarray(hand_points, dtype=float)[:, :2] - np.asarray(centre, dtype=float)[:2]
+    f = -np.asarray(forces_on_robot, dtype=float)[:, :2]
+    tau = np.sum(r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]) - np.sum(
+        np.asarray(torques_on_robot, dtype=float)[:, 2]
+    )
+    return f.sum(axis=0), float(tau)
+
+
+def hand_forces(force: FloatArray, torque: FloatArray, hand_offsets: FloatArray) -> FloatArray:
+    """Split the net force and torque between the two hands (n, 2, 2), ON the object.
+
+    ``hand_offsets`` (2, 2) or (n, 2, 2): the hands' positions relative to the
+    object centre, world frame. Per sample, the least-norm ``(f_1, f_2)`` with
+    ``f_1 + f_2 = f`` and ``r_1 × f_1 + r_2 × f_2 = τ``: the net force is
+    unchanged and the torque is carried by a couple (the grasp is rigid).
+    """
+    force = np.atleast_2d(np.asarray(force, dtype=float))
+    torque = np.atleast_1d(np.asarray(torque, dtype=float))
+    r = np.broadcast_to(np.asarray(hand_offsets, dtype=float), (force.shape[0], 2, 2))
+    if np.linalg.norm(r[:, 0] - r[:, 1], axis=1).min() < 1e-6:
+        raise InvalidProblemError("hand_offsets", "the hands coincide: no couple can carry τ")
+    out = np.empty((force.shape[0], 2, 2))
+    for k in range(force.shape[0]):
+        (x1, y1), (x2, y2) = r[k]
+        a = np.array([[1, 0, 1, 0], [0, 1, 0, 1], [-y1, x1, -y2, x2]], dtype=float)
+        out[k] = (np.linalg.pinv(a) @ np.array([*force[k], torque[k]])).reshape(2, 2)
+    return out
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Viscous friction of one object (Eq. 8), translation and rotation.
+
+    ``min_speed`` (m/s) and ``min_rate`` (rad/s): below them the object is taken
+    as still (no direction of motion, no friction predicted). Well below what
+    the object layer plans with the shipped Talos constants: 0.04-0.08 m/s
+    pushing, 0.02-0.03 rad/s turning.
+    """
+
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    rot_viscous: float = 0.0
+    rot_coulomb: float = 0.0
+    min_speed: float = 0.005
+    min_rate: float = 0.005
+
+    def __post_init__(self) -> None:
+        for name in ("viscous", "coulomb", "rot_viscous", "rot_coulomb"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0.0:
+                raise InvalidProblemError(name, f"expected a finite value >= 0, got {value}")
+        for name in ("min_speed", "min_rate"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0.0:
+                raise InvalidProblemError(name, f"expected a finite value > 0, got {value}")
+
+    @classmethod
+    def from_object_spec(cls, spec: ObjectSpec) -> FrictionParams:
+        """The object layer's known c and b (rotation unknown there: 0)."""
+        return cls(viscous=spec.viscous, coulomb=spec.coulomb)
+
+    def force(self, velocity: FloatArray) -> FloatArray:
+        """``(c s + b) v / s`` for (..., >=2) velocities; 0 below ``min_speed``."""
+        v = np.asarray(velocity, dtype=float)[..., :2]
+        s = np.linalg.norm(v, axis=-1, keepdims=True)
+        moving = s >= self.min_speed
+        unit = np.divide(v, s, out=np.zeros_like(v), where=moving)
+        return np.where(moving, (self.viscous * s + self.coulomb) * unit, 0.0)
+
+    def torque(self, rate: FloatArray) -> FloatArray:
+        """``c_ω ω + b_ω sign(ω)``; 0 below ``min_rate``."""
+        w = np.asarray(rate, dtype=float)
+        return np.where(
+            np.abs(w) >= self.min_rate, self.rot_viscous * w + self.rot_coulomb * np.sign(w), 0.0
+        )
+
+
+class ForceModel(ABC):
+    """Predicts the hands' force on the object along the horizon.
+
+    ``latest`` is the latest valid measurement :meth:`observe` kept; the
+    prediction starts from it unless the caller passes one.
+    """
+
+    name: ClassVar[str]
+    latest: WrenchSample | None
+
+    def observe(self, sample: WrenchSample) -> ForceModel:
+        """The model after measuring ``sample`` (a non-finite or older sample is ignored)."""
+        newer = self.latest is None or sample.time > self.latest.time
+        return replace(self, latest=sample) if sample.finite and newer else self  # type: ignore[type-var]
+
+    @abstractmethod
+    def predict(
+        self, motion: PlannedMotion, measured: WrenchSample | None = None
+    ) -> ForcePrediction: ...
+
+    def profile(
+        self, plan: ObjectPlan, measured: WrenchSample | None = None
+    ) -> Callable[[FloatArray], FloatArray]:
+        """``times -> (n, 2)`` predicted on ``plan``'s object track (torso-layer input)."""
+        return lambda times: self.predict(PlannedMotion.from_plan(plan, times), measured).force
+
+    def _measured(self, measured: WrenchSample | None) -> WrenchSample | None:
+        m = self.latest if measured is None else measured
+        return m if m is not None and m.finite and m.in_contact else None
+
+
+@dataclass(frozen=True)
+class ReactiveForceModel(ForceModel):
+    """The paper's baseline: the last measured wrench held over the whole horizon.
+
+    The paper assumes it constant for the 0.15 s until the next plan; the
+    horizon beyond that holds it too (the plan is replaced before it matters).
+    """
+
+    latest: WrenchSample | None = None
+    name: ClassVar[str] = "reactive"
+
+    def predict(self, motion: PlannedMotion, measured: WrenchSample | None = None):
+        m = self._measured(measured)
+        n = motion.times.size
+        if m is None:
+            return ForcePrediction(motion.times, np.zeros((n, 2)), np.zeros(n))
+        held = motion.in_contact.astype(float)
+        return ForcePrediction(motion.times, held[:, None] * m.force, held * m.torque)
+
+
+def friction_prediction(
+    params: FrictionParams, motion: PlannedMotion, measured: WrenchSample | None
+) -> ForcePrediction:
+    """Model along the motion plus the held lateral residual (see module docstring).
+
+    With the residual ``r = f_m - f̂(v_m)`` of the latest measurement: moving
+    (``s_m >= min_speed``) keeps only ``(r · n_m) n_m``; still keeps all of
+    ``r`` (no direction to split, so the model is reactive there). Likewise for
+    the torque: ``τ_m - τ̂(ω_m)`` is held only while the object does not turn.
+    """
+    force = params.force(motion.velocity)
+    torque = params.torque(motion.velocity[:, 2])
+    if measured is not None:
+        r = measured.force - params.force(measured.velocity)
+        s = float(np.linalg.norm(measured.velocity[:2]))
+        if s >= params.min_speed:
+            n = np.array([-measured.velocity[1], measured.velocity[0]]) / s
+            r = float(r @ n) * n
+        force = force + r
+        if abs(measured.velocity[2]) < params.min_rate:
+            torque = torque + (measured.torque - float(params.torque(measured.velocity[2])))
+    held = motion.in_contact.astype(float)
+    return ForcePrediction(motion.times, held[:, None] * force, held * torque)
+
+
+@dataclass(frozen=True)
+class FrictionForceModel(ForceModel):
+    """The learned viscous friction model (Eq. 8) with reactive lateral forces."""
+
+    params: FrictionParams = FrictionParams()
+    latest: WrenchSample | None = None
+    name: ClassVar[str] = "friction"
+
+    def predict(self, motion: PlannedMotion, measured: WrenchSample | None = None):
+        return friction_prediction(self.params, motion, self._measured(measured))
+
+
+# -- factory ---------------------------------------------------------------------------------
+
+
+def make_force_model(
+    name: str,
+    *,
+    params: FrictionParams | None = None,
+    path: str | Path | None = None,
+    **online_settings: object,
+) -> ForceModel:
+    """The model ``wbmpc run --force-model NAME`` selects.
+
+    ``reactive``: no parameters. ``friction``: identified ``params`` or a model
+    file ``path`` (:func:`wbmpc.force.files.load_force_model`) is required.
+    ``online``: starts from ``path`` (a saved online model continues learning;
+    a friction file seeds it) or ``params``, or learns from nothing;
+    ``online_settings`` are :class:`wbmpc.force.online.OnlineSettings` fields.
+    """
+    from wbmpc.force.files import load_force_model
+    from wbmpc.force.online import OnlineForceModel, OnlineSettings
+
+    if name not in FORCE_MODELS:
+        raise InvalidProblemError(
+            "force_model",
+            f"unknown force model {name!r}; expected one of {', '.join(FORCE_MODELS)}",
+        )
+    if online_settings and name != "online":
+        raise InvalidProblemError(
+            "online_settings", f"only the online model takes them, not {name!r}"
+        )
+    loaded = load_force_model(path) if path is not None else None
+    if name == "reactive":
+        return ReactiveForceModel()
+    if name == "friction":
+        if isinstance(loaded, FrictionForceModel | OnlineForceModel):
+            params = loaded.params
+        if params is None:
+            raise InvalidProblemError(
+                "force_model",
+                "'friction' needs identified parameters: a model file (fit_friction on samples "
+                "of a reactive run, then save_force_model) or FrictionParams",
+            )
+        return FrictionForceModel(params)
+    try:
+        settings = OnlineSettings(**online_settings)  # type: ignore[arg-type]
+    except TypeError as exc:
+        raise InvalidProblemError("online_settings", str(exc)) from exc
+    if isinstance(loaded, OnlineForceModel):
+        return replace(loaded.new_run(), settings=settings) if online_settings else loaded.new_run()
+    if isinstance(loaded, FrictionForceModel):
+        params = loaded.params
+    return OnlineForceModel.start(settings, params)

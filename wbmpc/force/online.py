@@ -1,0 +1,268 @@
+"""Online learning of the friction model: recursive least squares with forgetting.
+
+Beyond the paper (Sec. VIII-A fits Eq. 8 once): each channel (translation
+``θ = [c, b]``, regressor ``x = [s, 1]``, output ``y = f·t``; rotation
+``θ = [c_ω, b_ω]``, ``x = [|ω|, 1]``, ``y = τ sign ω``; see
+:mod:`wbmpc.force.model`) is updated per accepted sample at time ``t``, ``Δt``
+(s) after the channel's previous one:
+
+    λ = exp(-Δt / T_f)                    forgetting: weights decay as exp(-age / T_f)
+    e = y - x^T θ                         a-priori innovation
+    k = P x / (λ + x^T P x)
+    θ <- θ + k e
+    P <- (P - k x^T P) / λ                without the 1/λ when trace(P) would pass
+                                          max_trace (no covariance wind-up while the
+                                          speed stays constant)
+    σ² <- λ σ² + (1 - λ) e² / (1 + x^T P x)
+
+so the memory is ``T_f`` seconds whatever the sample rate. Guards:
+
+* :class:`wbmpc.force.model.SampleScreen` (NaN, dropouts, stale times, grasp
+  transients, force spikes); a still channel is not updated at all (no
+  forgetting either): standing still changes nothing.
+* Innovation gate: ``|e| > gate · sqrt(max(σ², σ_floor²) (1 + x^T P x))`` is an
+  outlier and is held back. Outliers that persist for ``persist_time`` are a
+  real change (a new load), not a spike: ``P`` is reset to ``P0`` and the held
+  samples are replayed, so the new friction is learned in well under a second
+  of motion; shorter runs of outliers are dropped.
+* Until a channel has ``min_samples`` over ``min_span`` seconds (after a start
+  from nothing or a reset) the model predicts that channel reactively.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.force.fit import SampleScreen
+from wbmpc.force.model import (
+    ForceModel,
+    ForcePrediction,
+    FrictionParams,
+    PlannedMotion,
+    ReactiveForceModel,
+    WrenchSample,
+    friction_prediction,
+)
+
+Pending = tuple[tuple[float, float, float], ...]
+
+
+@dataclass(frozen=True)
+class OnlineSettings:
+    """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
+    units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable."""
+
+    forgetting_time: float = 2.0
+    initial_covariance: float = 100.0
+    max_trace: float = 1000.0
+    gate: float = 5.0
+    force_noise_floor: float = 2.0
+    torque_noise_floor: float = 1.0
+    persist_time: float = 0.3
+    min_samples: int = 10
+    min_span: float = 0.5
+    max_pending: int = 2000
+    screen: SampleScreen = field(default_factory=SampleScreen)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name != "screen" and (not math.isfinite(value) or value <= 0):
+                raise InvalidProblemError(f.name, f"expected a finite value > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class RLSChannel:
+    """The estimate of one channel: ``θ`` (2,), ``P`` as ``(p11, p12, p22)``, ``σ²``.
+
+    ``accepted`` counts samples since the start or the last reset, from
+    ``first_time``; ``identified`` marks an estimate seeded from an identified
+    model. ``outlier_since``/``pending``: a run of gated samples ``(t, x, y)``.
+    """
+
+    theta: tuple[float, float]
+    covariance: tuple[float, float, float]
+    noise_var: float
+    accepted: int = 0
+    identified: bool = False
+    first_time: float | None = None
+    last_time: float | None = None
+    outlier_since: float | None = None
+    pending: Pending = ()
+    resets: int = 0
+
+    @classmethod
+    def start(cls, theta, p0: float, noise_floor: float, identified: bool) -> RLSChannel:
+        return cls((float(theta[0]), float(theta[1])), (p0, 0.0, p0), noise_floor**2, 0, identified)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        p11, p12, p22 = self.covariance
+        return np.array([[p11, p12], [p12, p22]])
+
+    def ready(self, s: OnlineSettings) -> bool:
+        span = 0.0 if self.first_time is None else self.last_time - self.first_time
+        return self.identified or (self.accepted >= s.min_samples and span >= s.min_span)
+
+    def _rls(self, t: float, x: float, y: float, s: OnlineSettings) -> RLSChannel:
+        """One RLS step (module docstring), in scalars: ``P = [[a, b], [b, d]]``, ``x = [x, 1]``;
+        clears any run of outliers."""
+        dt = 0.0 if self.last_time is None else max(t - self.last_time, 0.0)
+        lam = math.exp(-dt / s.forgetting_time)
+        a, b, d = self.covariance
+        px0, px1 = a * x + b, b * x + d
+        xpx = x * px0 + px1
+        k0, k1 = px0 / (lam + xpx), px1 / (lam + xpx)
+        e = y - (self.theta[0] * x + self.theta[1])
+        a, b, d = a - k0 * px0, b - k0 * px1, d - k1 * px1
+        if (a + d) / lam <= s.max_trace:
+            a, b, d = a / lam, b / lam, d / lam
+        return RLSChannel(
+            (self.theta[0] + k0 * e, self.theta[1] + k1 * e),
+            (a, b, d),
+            lam * self.noise_var + (1.0 - lam) * e * e / (1.0 + xpx),
+            self.accepted + 1,
+            self.identified,
+            t if self.first_time is None else self.first_time,
+            t,
+            None,
+            (),
+            self.resets,
+        )
+
+    def update(
+        self, t: float, x: float, y: float, s: OnlineSettings, floor: float
+    ) -> tuple[RLSChannel, str]:
+        """The channel after sample ``(x, y)`` and what became of it."""
+        a, b, d = self.covariance
+        xpx = a * x * x + 2.0 * b * x + d
+        e = y - (self.theta[0] * x + self.theta[1])
+        if abs(e) <= s.gate * math.sqrt(max(self.noise_var, floor**2) * (1.0 + xpx)):
+            return self._rls(t, x, y, s), "accepted"
+        since = t if self.outlier_since is None else self.outlier_since
+        pending = (*self.pending, (t, x, y))[-s.max_pending :]
+        if t - since < s.persist_time:
+            return replace(self, outlier_since=since, pending=pending), "outlier"
+        p0 = s.initial_covariance
+        channel = replace(
+            self,
+            covariance=(p0, 0.0, p0),
+            accepted=0,
+            identified=False,
+            first_time=None,
+            last_time=None,
+            outlier_since=None,
+            pending=(),
+            resets=self.resets + 1,
+        )
+        for sample in pending:
+            channel = channel._rls(*sample, s)
+        return channel, "change"
+
+
+@dataclass(frozen=True)
+class OnlineForceModel(ForceModel):
+    """The friction model of :mod:`wbmpc.force.model`, learned while it runs.
+
+    ``prior`` gives the still thresholds and the values used before anything is
+    learned; ``counts`` tallies what :meth:`observe` did with each sample
+    (``accepted``, ``change``, ``outlier``, ``still`` or a screen reason; a
+    sample counts once per channel that used it or once for its rejection).
+    """
+
+    settings: OnlineSettings
+    prior: FrictionParams
+    translation: RLSChannel
+    rotation: RLSChannel
+    latest: WrenchSample | None = None
+    last_time: float | None = None
+    contact_since: float | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+    last_reason: str = ""
+    name = "online"
+
+    @classmethod
+    def start(
+        cls, settings: OnlineSettings | None = None, prior: FrictionParams | None = None
+    ) -> OnlineForceModel:
+        """From an identified ``prior`` (ready at once) or from nothing (c = b = 0)."""
+        settings = settings or OnlineSettings()
+        identified = prior is not None
+        prior = prior or FrictionParams()
+        p0 = settings.initial_covariance
+        lin = RLSChannel.start(
+            (prior.viscous, prior.coulomb), p0, settings.force_noise_floor, identified
+        )
+        rot = RLSChannel.start(
+            (prior.rot_viscous, prior.rot_coulomb), p0, settings.torque_noise_floor, identified
+        )
+        return cls(settings, prior, lin, rot)
+
+    def new_run(self) -> OnlineForceModel:
+        """Keep what was learned, forget the run (times restart, no pending samples)."""
+        clear = {"last_time": None, "outlier_since": None, "pending": (), "first_time": None}
+        return replace(
+            self,
+            translation=replace(self.translation, **clear),
+            rotation=replace(self.rotation, **clear),
+            latest=None,
+            last_time=None,
+            contact_since=None,
+            counts={},
+            last_reason="",
+        )
+
+    @property
+    def params(self) -> FrictionParams:
+        """Current estimate, clipped at 0; the prior's values for a channel not ready."""
+        p, s = self.prior, self.settings
+        lin = self.translation.theta if self.translation.ready(s) else (p.viscous, p.coulomb)
+        rot = self.rotation.theta if self.rotation.ready(s) else (p.rot_viscous, p.rot_coulomb)
+        c, b, cw, bw = (max(float(v), 0.0) for v in (*lin, *rot))
+        return replace(p, viscous=c, coulomb=b, rot_viscous=cw, rot_coulomb=bw)
+
+    def observe(self, sample: WrenchSample) -> OnlineForceModel:
+        screen, s = self.settings.screen, self.settings
+        changes: dict[str, object] = {}
+        since = self.contact_since
+        if sample.finite:
+            since = (since if since is not None else sample.time) if sample.in_contact else None
+            changes["contact_since"] = since
+            if self.last_time is None or sample.time > self.last_time:
+                changes.update(latest=sample, last_time=sample.time)
+        reason = screen.check(sample, self.last_time, since)
+        reasons = [reason] if reason is not None else []
+        if reason is None:
+            lin, rot = screen.regressors(sample)
+            for name, row, floor in (
+                ("translation", lin, s.force_noise_floor),
+                ("rotation", rot, s.torque_noise_floor),
+            ):
+                if row is not None:
+                    changes[name], why = getattr(self, name).update(sample.time, *row, s, floor)
+                    reasons.append(why)
+            reasons = reasons or ["still"]
+        counts = dict(self.counts)
+        for why in reasons:
+            counts[why] = counts.get(why, 0) + 1
+        return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
+
+    def predict(
+        self, motion: PlannedMotion, measured: WrenchSample | None = None
+    ) -> ForcePrediction:
+        measured = self._measured(measured)
+        model = friction_prediction(self.params, motion, measured)
+        lin_ready = self.translation.ready(self.settings)
+        rot_ready = self.rotation.ready(self.settings)
+        if lin_ready and rot_ready:
+            return model
+        reactive = ReactiveForceModel().predict(motion, measured)
+        return ForcePrediction(
+            motion.times,
+            model.force if lin_ready else reactive.force,
+            model.torque if rot_ready else reactive.torque,
+        )

@@ -1,0 +1,321 @@
+"""``wbmpc teleop``: drive the robot live from a pad or the keyboard (paper Sec. III).
+
+The MuJoCo closed loop of ``wbmpc run`` (:func:`wbmpc.loop.run.run_closed_loop`, same
+planner, executor and trace) with a live :class:`~wbmpc.teleop.sources.CommandSource`
+instead of the scenario's script; the scenario gives only the robot and table
+setup. Two observers (:mod:`wbmpc.planning.observer`) make it live:
+
+- :class:`RealTimePacer`: the simulation never runs ahead of the wall clock (it
+  sleeps at every frame, 30 Hz of simulated time). When the loop is slower than
+  real time it cannot catch up without jumping, so it lets the lost time go
+  (``behind_s`` in the summary, said on the console and in the viewer) instead of
+  running faster than real time afterwards.
+- :class:`LiveViewer`: ``mujoco.viewer.launch_passive`` opened on the run's model
+  and data; every frame draws the Fig. 2 display (:func:`~wbmpc.teleop.view.view_of`)
+  into ``viewer.user_scn`` under ``viewer.lock()``, sets the status texts and calls
+  ``viewer.sync()``. Closing the window ends the run at the next cycle.
+
+Ctrl-C ends the run at the next cycle too (a second Ctrl-C stops at once); either
+way the trace is closed and ``summary.json`` written. Every session is recorded
+(default ``OUT/commands.jsonl``) and replays with
+``wbmpc run SCENARIO --commands FILE`` (exact: docs/operator_interface.md).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time as clock
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.core.errors import WbmpcError
+from wbmpc.core.resources import problems_dir
+from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.planning.observer import CycleEvent, RunObserver
+from wbmpc.scenario.file import Scenario
+from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
+from wbmpc.teleop.sources import CommandSource, KeyboardSource, Recorded
+
+DEFAULT_SCENARIO = problems_dir() / "scenarios" / "push_pull.toml"
+DEFAULT_DURATION = 600.0  # s of simulated time when --duration is not given
+FRAME_RATE = 30.0  # Hz of simulated time: viewer frames and pacing points
+SAY_EVERY = 5.0  # s of wall time between two "behind real time" console lines
+
+
+class TeleopError(WbmpcError):
+    """A live session cannot start as asked (no display, no keyboard without a viewer)."""
+
+
+def no_display_message(reason: str, kind: str) -> str:
+    """What to do when the viewer cannot open (``reason``: :func:`viewer_available`'s)."""
+    what = reason.split(":")[0]  # the diagnosis, without viewer_available's advice
+    pad = (
+        "the keyboard is read through the viewer window, but a pad runs headless"
+        if kind == "keyboard"
+        else "a pad runs headless"
+    )
+    return (
+        f"{what}. To drive live, set DISPLAY (or WAYLAND_DISPLAY): use a desktop session, "
+        "or ssh -X. Without a display, replay a recording: wbmpc run SCENARIO --commands "
+        "FILE --out DIR, with --video to render it offscreen (MUJOCO_GL=egl); "
+        f"{pad}: wbmpc teleop --joystick --no-viewer"
+    )
+
+
+class RealTimePacer:
+    """Keeps simulated time from running ahead of the wall clock.
+
+    :meth:`pace` is called with the simulated time (s); it sleeps until the wall
+    clock has caught up. Behind by more than ``slack`` (s), it re-anchors: the lost
+    time is added to ``behind_s`` and counted in ``slips``, and ``say`` is told at
+    most every :data:`SAY_EVERY` s.
+    """
+
+    def __init__(
+        self,
+        slack: float = 0.15,
+        say: Callable[[str], None] | None = None,
+        clock_fn: Callable[[], float] = clock.perf_counter,
+        sleep: Callable[[float], None] = clock.sleep,
+    ):
+        self.slack, self._say = slack, say or (lambda m: print(m, file=sys.stderr))
+        self._clock, self._sleep = clock_fn, sleep
+        self._anchor: float | None = None  # wall time at simulated time 0
+        self._said = -np.inf
+        self.behind_s = 0.0
+        self.slips = 0
+        self.lag = 0.0  # s the last pace was behind (0 when on time)
+
+    def pace(self, sim_time: float) -> None:
+        now = self._clock()
+        if self._anchor is None:
+            self._anchor = now - sim_time
+        ahead = sim_time - (now - self._anchor)
+        self.lag = max(0.0, -ahead)
+        if ahead > 0.0:
+            self._sleep(ahead)
+        elif -ahead > self.slack:
+            self.behind_s += -ahead
+            self.slips += 1
+            self._anchor = now - sim_time
+            if now - self._said >= SAY_EVERY:
+                self._said = now
+                self._say(
+                    f"teleop: the loop cannot keep up with real time ({self.behind_s:.1f} s "
+                    f"lost so far, {self.slips} slips); the simulation runs slower than the clock"
+                )
+
+
+class Paced(RunObserver):
+    """Real-time pacing at :data:`FRAME_RATE` and a stop flag (Ctrl-C); no window."""
+
+    def __init__(self, pacer: RealTimePacer | None = None, stop: threading.Event | None = None):
+        self.pacer = pacer or RealTimePacer()
+        self.stop = stop or threading.Event()
+        self._next = -np.inf
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        return not self.stop.is_set()
+
+    def on_tick(self, data, zmp: np.ndarray) -> None:
+        if data.time + 1e-9 < self._next:
+            return
+        self._next = data.time + 1.0 / FRAME_RATE
+        self.pacer.pace(float(data.time))
+        self.frame(data, zmp)
+
+    def frame(self, data, zmp: np.ndarray) -> None:
+        """Called at every pacing point, after the wait (the viewer draws here)."""
+
+
+class LiveViewer(Paced):
+    """The passive viewer with the operator display; see the module docstring.
+
+    ``launch(model, data, key_callback)`` opens the viewer (default
+    ``mujoco.viewer.launch_passive``; tests pass a stand-in) at the first cycle.
+    """
+
+    def __init__(
+        self,
+        key_callback: Callable[[int], None] | None = None,
+        launch: Callable | None = None,
+        pacer: RealTimePacer | None = None,
+        stop: threading.Event | None = None,
+    ):
+        super().__init__(pacer, stop)
+        self.key_callback = key_callback
+        self._launch = launch or _launch_passive
+        self.handle = None
+        self.view: OperatorView | None = None
+        self.cycle_time = 0.0
+        self.frames = 0
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        from wbmpc.teleop.view import view_of
+
+        if self.handle is None:
+            data = event.loop.executor.data
+            try:
+                self.handle = self._launch(event.loop.scene.model, data, self.key_callback)
+            except Exception as exc:  # GLFW and the GL driver raise their own types
+                raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
+                                                     "any")) from exc  # fmt: skip
+            _follow_robot(self.handle, event.loop.scene.model)
+        if self.stop.is_set() or not self.handle.is_running():
+            return False
+        self.view, self.cycle_time = view_of(event), event.time
+        return True
+
+    def frame(self, data, zmp: np.ndarray) -> None:
+        h = self.handle
+        if h is None or self.view is None or not h.is_running():
+            return
+        finite = zmp is not None and np.all(np.isfinite(zmp))
+        view = replace(self.view, zmp=(float(zmp[0]), float(zmp[1])) if finite else None)
+        if self.pacer.lag > self.pacer.slack:
+            view = replace(view, messages=(*view.messages, "behind real time"))
+        with h.lock():
+            draw_operator_display(h.user_scn, view, clear=True)
+        left, right = status_text(view, self.cycle_time)
+        if hasattr(h, "set_texts"):  # not in older MuJoCo releases
+            h.set_texts((None, None, left, right))
+        h.sync()
+        self.frames += 1
+
+    def close(self) -> None:
+        if self.handle is not None:
+            self.handle.close()
+
+
+def _follow_robot(handle, model) -> None:
+    """Point the viewer's camera at the robot and keep it there (tracking camera)."""
+    import mujoco
+
+    with handle.lock():
+        cam = handle.cam
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = int(model.jnt_bodyid[0])  # the floating base
+        cam.distance, cam.azimuth, cam.elevation = 4.0, 135.0, -20.0
+
+
+def _launch_passive(model, data, key_callback):
+    import mujoco.viewer
+
+    return mujoco.viewer.launch_passive(
+        model, data, key_callback=key_callback, show_left_ui=False, show_right_ui=False
+    )
+
+
+@contextmanager
+def stop_on_interrupt(stop: threading.Event) -> Iterator[None]:
+    """Ctrl-C sets ``stop`` (the run ends at the next cycle); a second one interrupts."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+        print("\nteleop: stopping after this cycle (Ctrl-C again: at once)", file=sys.stderr)
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def open_live_source(kind: str | None, mapping: str | Path | None, viewer: bool) -> CommandSource:
+    """The live source: ``"joystick"``, ``"keyboard"`` or None (a pad if one is connected,
+    else the keyboard). Raises :class:`~wbmpc.teleop.joystick.NoJoystickError` for a missing pad."""
+    from wbmpc.teleop.joystick import JoystickConfig, JoystickSource, NoJoystickError
+
+    if kind == "keyboard" and not viewer:
+        raise TeleopError(
+            "the keyboard is read through the viewer window: drop --no-viewer, or use a pad "
+            "(--joystick --no-viewer)"
+        )
+    if kind in (None, "joystick"):
+        try:
+            return JoystickSource(JoystickConfig.load(mapping))
+        except NoJoystickError:
+            if kind == "joystick" or not viewer:
+                raise
+    return KeyboardSource()
+
+
+def teleop(
+    kind: str | None = None,
+    scenario: str | Path | Scenario | None = None,
+    out: str | Path = "runs/teleop",
+    record: str | Path | None = None,
+    settings: RunSettings | None = None,
+    mapping: str | Path | None = None,
+    viewer: bool = True,
+    launch: Callable | None = None,
+    source: CommandSource | None = None,
+) -> dict:
+    """Run a live session; returns the run's summary with a ``"teleop"`` section.
+
+    Args:
+        kind: "joystick", "keyboard" or None (see :func:`open_live_source`).
+        scenario: robot and table setup (default ``problems/scenarios/push_pull.toml``);
+            its command script is not used.
+        out: run directory (trace, summary, report; the recording by default).
+        record: recording file (default ``out/commands.jsonl``).
+        settings: run settings; the duration defaults to :data:`DEFAULT_DURATION`.
+        mapping: joystick mapping file (default ``models/joystick_default.toml``).
+        viewer: open the MuJoCo viewer (needs a display); False runs headless (a pad).
+        launch: viewer launcher (tests); source: a live source built elsewhere (tests).
+
+    Raises:
+        TeleopError: no display for the viewer, or the keyboard without a viewer.
+    """
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.teleop.display import viewer_available
+
+    if viewer and launch is None:
+        ok, reason = viewer_available()
+        if not ok:
+            raise TeleopError(no_display_message(reason, kind or "any"))
+    scenario = scenario if scenario is not None else DEFAULT_SCENARIO
+    if not isinstance(scenario, Scenario):
+        if not Path(scenario).is_file():
+            raise TeleopError(f"scenario {scenario} not found: pass --scenario FILE")
+        scenario = Scenario.load(scenario)
+    settings = settings or RunSettings()
+    if settings.duration is None:
+        settings = replace(settings, duration=DEFAULT_DURATION)
+    out = Path(out)
+    record = Path(record) if record is not None else out / "commands.jsonl"
+    live = source or open_live_source(kind, mapping, viewer)
+    stop = threading.Event()
+    key = live.on_key if isinstance(live, KeyboardSource) else None
+    watcher = LiveViewer(key, launch, stop=stop) if viewer else Paced(stop=stop)
+    recorded = Recorded(live, record)
+    try:
+        with stop_on_interrupt(stop):
+            summary = run_closed_loop(scenario, out, settings, recorded, observers=[watcher])
+    finally:
+        recorded.close()
+        if isinstance(watcher, LiveViewer):
+            watcher.close()
+    summary["teleop"] = {
+        "source": live.name,
+        "recording": str(record),
+        "commands_recorded": recorded.recorder.count,
+        "viewer": viewer,
+        "behind_real_time_s": watcher.pacer.behind_s,
+        "real_time_slips": watcher.pacer.slips,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    return summary

@@ -1,0 +1,292 @@
+"""Footstep plans: where each foot is, what supports the robot, where the ZMP goes.
+
+A :class:`FootstepPlan` is the typed value the object layer hands to the torso
+layer and to the whole-body IK. Times are in seconds, poses are sole-frame
+poses in the world (:class:`~wbmpc.core.geometry.Pose2D`, metres and radians).
+
+The ZMP reference ``zmp_d(t)`` is piecewise linear (paper Sec. VII: the
+stance foot centre): it rests between the feet while standing, moves to the
+support foot's centre during the double support that precedes each lift,
+stays there through single support, and returns between the feet over one
+transfer time after the last landing. That path never leaves the support
+polygon: a segment between two foot centres lies in the hull of both feet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+from typing import Literal
+
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D
+
+Side = Literal["left", "right"]
+SIDES: tuple[Side, Side] = ("left", "right")
+
+
+@dataclass(frozen=True)
+class FootGeometry:
+    """Sole rectangle in the sole frame: x in [-back, front], y in +-half_width (m)."""
+
+    front: float
+    back: float
+    half_width: float
+
+    def __post_init__(self) -> None:
+        for name in ("front", "back", "half_width"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0.0:
+                raise InvalidProblemError(f"foot.{name}", f"expected > 0, got {value}")
+
+    def polygon(self, pose: Pose2D) -> ConvexPolygon:
+        return ConvexPolygon.rectangle(pose, self.front, self.back, self.half_width)
+
+    def centre(self, pose: Pose2D) -> FloatArray:
+        """World position of the sole rectangle's centre."""
+        return pose.transform_points([[(self.front - self.back) / 2.0, 0.0]])[0]
+
+    def shrink(self, margin: float) -> FootGeometry:
+        return FootGeometry(self.front - margin, self.back - margin, self.half_width - margin)
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """One swing: ``side`` lifts at ``lift_time`` and lands on ``pose`` at ``land_time``."""
+
+    side: Side
+    pose: Pose2D
+    lift_time: float
+    land_time: float
+
+    def __post_init__(self) -> None:
+        if self.side not in SIDES:
+            raise InvalidProblemError(
+                "footstep.side", f"expected 'left' or 'right', got {self.side!r}"
+            )
+        if not self.land_time > self.lift_time:
+            raise InvalidProblemError(
+                "footstep.land_time",
+                f"landing at {self.land_time} s must follow lift at {self.lift_time} s",
+            )
+
+
+@dataclass(frozen=True)
+class FeetState:
+    """Both feet at one instant: poses, heights (m) and contact flags."""
+
+    left: Pose2D
+    right: Pose2D
+    left_height: float
+    right_height: float
+    left_contact: bool
+    right_contact: bool
+
+    def pose(self, side: Side) -> Pose2D:
+        return self.left if side == "left" else self.right
+
+
+@dataclass(frozen=True)
+class FootstepPlan:
+    """Alternating contact sequence starting from both feet on the ground.
+
+    Attributes:
+        initial_left, initial_right: sole poses at ``start_time``.
+        steps: swings in time order; swings may not overlap (one foot always
+            supports the robot).
+        foot: sole rectangle.
+        transfer_time: duration of the ZMP shift before the first lift and
+            after the last landing (s).
+        lift_height: apex of the swing foot (m).
+    """
+
+    initial_left: Pose2D
+    initial_right: Pose2D
+    steps: tuple[Footstep, ...]
+    foot: FootGeometry
+    start_time: float = 0.0
+    transfer_time: float = 0.2
+    lift_height: float = 0.05
+    # ZMP (x, y) at ``start_time`` when this plan continues an earlier one whose last
+    # step landed then (the earlier support sole's centre); None: between the feet.
+    initial_zmp: tuple[float, float] | None = None
+    _waypoints: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "steps", tuple(self.steps))
+        previous_land = self.start_time
+        for k, step in enumerate(self.steps):
+            if step.lift_time < previous_land - 1e-12:
+                raise InvalidProblemError(
+                    f"steps[{k}].lift_time",
+                    f"lifts at {step.lift_time} s before the previous landing at {previous_land} s",
+                )
+            previous_land = step.land_time
+        if self.transfer_time <= 0.0:
+            raise InvalidProblemError("transfer_time", f"expected > 0, got {self.transfer_time}")
+        object.__setattr__(self, "_waypoints", self._zmp_waypoints())
+
+    @property
+    def end_time(self) -> float:
+        """Time at which the ZMP is back between the feet after the last step."""
+        last = self.steps[-1].land_time if self.steps else self.start_time
+        return last + self.transfer_time
+
+    def placements(self) -> list[tuple[float, Pose2D, Pose2D]]:
+        """``(time, left, right)`` after the start and after each landing."""
+        left, right = self.initial_left, self.initial_right
+        out = [(self.start_time, left, right)]
+        for step in self.steps:
+            if step.side == "left":
+                left = step.pose
+            else:
+                right = step.pose
+            out.append((step.land_time, left, right))
+        return out
+
+    def _zmp_waypoints(self) -> tuple[FloatArray, FloatArray]:
+        foot = self.foot
+        left, right = self.initial_left, self.initial_right
+        point = (foot.centre(left) + foot.centre(right)) / 2.0
+        continued = self.initial_zmp is not None
+        if continued:  # as if the earlier steps were still here (see ObjectLayer.plan)
+            point = np.asarray(self.initial_zmp, dtype=float)
+        times, points = [self.start_time], [point]
+        previous_land = self.start_time
+        for k, step in enumerate(self.steps):
+            support = right if step.side == "left" else left
+            centre = foot.centre(support)
+            first = k == 0 and not continued
+            transfer = self.transfer_time if first else step.lift_time - previous_land
+            shift_start = max(step.lift_time - transfer, times[-1])
+            times += [shift_start, step.lift_time, step.land_time]
+            points += [points[-1], centre, centre]
+            if step.side == "left":
+                left = step.pose
+            else:
+                right = step.pose
+            previous_land = step.land_time
+        if self.steps or continued:
+            times.append(previous_land + self.transfer_time)
+            points.append((foot.centre(left) + foot.centre(right)) / 2.0)
+        return np.asarray(times), np.asarray(points)
+
+    def zmp_reference(self, times: FloatArray | float) -> FloatArray:
+        """Desired ZMP ``zmp_d`` at ``times``: shape (n, 2) (or (2,) for a scalar)."""
+        t = np.asarray(times, dtype=float)
+        wt, wp = self._waypoints
+        out = np.column_stack([np.interp(t.ravel(), wt, wp[:, i]) for i in range(2)])
+        return out[0] if t.ndim == 0 else out
+
+    def _active_step(self, t: float) -> Footstep | None:
+        for step in self.steps:
+            if step.lift_time <= t < step.land_time:
+                return step
+        return None
+
+    def feet_at(self, t: float) -> FeetState:
+        """Feet at time ``t``; the swing foot blends with 3s^2 - 2s^3 and lifts by
+        ``16 h s^2 (1 - s)^2`` (zero velocity at lift and touchdown)."""
+        left, right = self.initial_left, self.initial_right
+        swing = None
+        for step in self.steps:
+            if t >= step.land_time:
+                left, right = (step.pose, right) if step.side == "left" else (left, step.pose)
+            elif t >= step.lift_time:
+                swing = step
+                break
+            else:
+                break
+        heights = {"left": 0.0, "right": 0.0}
+        contact = {"left": True, "right": True}
+        poses = {"left": left, "right": right}
+        if swing is not None:
+            s = (t - swing.lift_time) / (swing.land_time - swing.lift_time)
+            blend = 3.0 * s**2 - 2.0 * s**3
+            poses[swing.side] = poses[swing.side].interpolate(swing.pose, blend)
+            heights[swing.side] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
+            contact[swing.side] = False
+        return FeetState(
+            poses["left"],
+            poses["right"],
+            heights["left"],
+            heights["right"],
+            contact["left"],
+            contact["right"],
+        )
+
+    @cached_property
+    def _phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:
+        """Phase start times and their support polygons (constant within a phase).
+
+        Built on first use: the object layer makes many plans that never ask."""
+        foot = self.foot
+        left, right = self.initial_left, self.initial_right
+
+        def both() -> ConvexPolygon:
+            return _double_support(foot, left, right)
+
+        starts, polygons = [-np.inf], [both()]
+        for step in self.steps:
+            support = right if step.side == "left" else left
+            starts.append(step.lift_time)
+            polygons.append(_single_support(foot, support))
+            if step.side == "left":
+                left = step.pose
+            else:
+                right = step.pose
+            starts.append(step.land_time)
+            polygons.append(both())
+        return np.asarray(starts), tuple(polygons)
+
+    def support_polygon(self, t: float) -> ConvexPolygon:
+        """Support polygon at ``t``: the stance sole, or the hull of both soles."""
+        starts, polygons = self._phases
+        return polygons[int(np.searchsorted(starts, t, side="right")) - 1]
+
+    def support_polygons(self, times: FloatArray) -> list[ConvexPolygon]:
+        """:meth:`support_polygon` at each of ``times``."""
+        starts, polygons = self._phases
+        index = np.searchsorted(starts, np.asarray(times, dtype=float), side="right") - 1
+        return [polygons[i] for i in index]
+
+
+# Support polygons are values of (foot, poses): cached, since every replanning cycle
+# rebuilds a plan over mostly the same footsteps (a hull costs about a millisecond).
+@lru_cache(maxsize=256)
+def _single_support(foot: FootGeometry, pose: Pose2D) -> ConvexPolygon:
+    return foot.polygon(pose)
+
+
+@lru_cache(maxsize=256)
+def _double_support(foot: FootGeometry, left: Pose2D, right: Pose2D) -> ConvexPolygon:
+    corners = np.vstack(
+        [_single_support(foot, left).vertices, _single_support(foot, right).vertices]
+    )
+    return ConvexPolygon.hull(corners)
+
+
+def pad_halfplanes(
+    polygons: list[ConvexPolygon | None], rows: int
+) -> tuple[FloatArray, FloatArray]:
+    """Stack polygons' half-planes into fixed-size arrays ``(n, rows, 2)``, ``(n, rows)``.
+
+    Unused rows (all of them for a ``None`` polygon) are ``0 . p <= 1``, always
+    true, so a QP built for ``rows`` half-planes per step accepts any polygon
+    with at most that many edges.
+    """
+    normals = np.zeros((len(polygons), rows, 2))
+    offsets = np.ones((len(polygons), rows))
+    for k, polygon in enumerate(polygons):
+        if polygon is None:
+            continue
+        a, b = polygon.halfplanes
+        if len(b) > rows:
+            raise InvalidProblemError(
+                f"polygon[{k}]", f"has {len(b)} edges, more than the {rows} rows available"
+            )
+        normals[k, : len(b)] = a
+        offsets[k, : len(b)] = b
+    return normals, offsets

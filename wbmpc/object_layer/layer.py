@@ -1,0 +1,532 @@
+"""Object layer: joystick command -> footsteps, object path and torso bounds (Sec. VI).
+
+One cycle (every Δt = 150 ms) takes the state and a :class:`TeleopCommand`:
+
+1. Mode machine (Sec. IV): a deferred switch waits for rest; OBJECT needs a grasp,
+   ROBOT needs free hands; HANDS start opens the hands, HANDS end closes them and
+   grasps when both hands are within tolerance of the handles.
+2. Steps that lift before ``t + Δt`` are kept; later ones are planned again.
+3. Walking modes: a command (vx, vy, ω) in the world is valid for 2 s. Steps land
+   every τ = step_period. Each step moves the reference q (p_O in OBJECT, p_R in
+   ROBOT) along the commanded curve ``q(s) = (q_xy + s v, q_yaw + s ω)``, s in [0, τ],
+   and places the swing sole by Eq. 2, ``p_sw(s) = q(s) T_O^R T_R^sw``. The last step
+   that lands within the 2 s is a closing step (s = 0): it brings the swing sole
+   beside the stance sole, so the feet and the object are still 2 s after the last
+   command (the ZMP then returns between the feet over one transfer time).
+
+Command interpretation (Sec. VI-B):
+
+- ``BASELINE``: s = τ when that landing is valid, else s = 0 (object kept still).
+- ``BOUNDED`` (the paper's): s* = the end of the valid interval of [0, τ] that
+  starts at s = 0. On the analytic P (polygon half-planes, yaw bounds) it is solved
+  in closed form for a translation or a rotation command
+  (:meth:`FootstepRegion.largest_step`); a combined command, and the W_T condition
+  below that bound, are solved by sampling and bisection. The velocity is bounded to
+  s*/τ of the command, and the object/torso follow the history-adjusted midpoint
+  p_O^k† = (p_O^{k-1} + p_O^k)/2 while the feet follow the original p_O^k.
+
+A landing is valid when it lies in P(stance) and, holding an object, when the
+control rectangles lie in the shrunk W_T at every object pose of their interval
+(checked at the ends of the linear pieces: exact for translations, Sec. VI-A's
+"small rotations" approximation otherwise).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import Pose2D, wrap_angle
+from wbmpc.object_layer.commands import (
+    InvalidCommandError,
+    Mode,
+    ModeDecision,
+    ModeMachine,
+    ModeState,
+    TeleopCommand,
+)
+from wbmpc.object_layer.footsteps import Footstep, FootstepPlan, Side
+from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
+from wbmpc.object_layer.workspaces import (
+    ObjectLayerConstants,
+    control_rectangle,
+    control_rectangle_vertices,
+)
+
+_OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
+
+
+class Interpretation(Enum):
+    BASELINE = "baseline"
+    BOUNDED = "bounded"
+
+
+@dataclass(frozen=True)
+class TeleopState:
+    """Everything the object layer remembers between cycles (a value; never mutated)."""
+
+    time: float
+    modes: ModeState
+    start_time: float
+    initial_left: Pose2D
+    initial_right: Pose2D
+    initial_robot: Pose2D
+    steps: tuple[StepRecord, ...]
+    hand_track: tuple[tuple[float, Vec3], ...]
+    grasp: Grasp | None
+    velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_anchor: tuple[float, Pose2D] | None = None  # (time, pose) the object was seen at
+
+
+@dataclass(frozen=True)
+class CycleReport:
+    """What one cycle did: the mode decision, the steps planned, the velocity bound."""
+
+    time: float
+    command: TeleopCommand | None
+    decision: ModeDecision | None
+    refused: str = ""
+    new_steps: tuple[StepRecord, ...] = ()
+    velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    grasped: bool | None = None  # set when HANDS ended this cycle
+
+
+def largest_valid(violation: Callable[[float], float], upper: float, samples: int = 16) -> float:
+    """Largest s in [0, upper] with violation <= 0 on all of [0, s] (0 if invalid at 0).
+
+    ``violation`` is smooth in s; it is sampled at ``samples`` points and the first
+    crossing is bisected to 1e-7 of ``upper``.
+    """
+    previous = 0.0
+    if violation(0.0) > 0.0:
+        return 0.0
+    for s in np.linspace(0.0, upper, samples + 1)[1:]:
+        if violation(float(s)) > 0.0:
+            lo, hi = previous, float(s)
+            while hi - lo > 1e-7 * upper:
+                mid = (lo + hi) / 2.0
+                lo, hi = (mid, hi) if violation(mid) <= 0.0 else (lo, mid)
+            return lo
+        previous = float(s)
+    return upper
+
+
+class ObjectLayer:
+    """Stateless planner; the state is a :class:`TeleopState` value passed in and out."""
+
+    def __init__(
+        self,
+        constants: ObjectLayerConstants,
+        obj: ObjectSpec | None = None,
+        interpretation: Interpretation = Interpretation.BOUNDED,
+    ):
+        self.c = constants
+        self.obj = obj
+        self.interpretation = interpretation
+        self.modes = ModeMachine()
+
+    # ----------------------------------------------------------------- state
+    def initial_state(
+        self, robot: Pose2D, grasping: bool = False, time: float = 0.0, hands: Vec3 | None = None
+    ) -> TeleopState:
+        """Robot standing at p_R = ``robot`` with both soles at T_R^F p_R (Eq. 1)."""
+        left = robot.compose(self.c.foot_offset("left"))
+        right = robot.compose(self.c.foot_offset("right"))
+        grasp = None
+        if grasping:
+            if self.obj is None:
+                raise InvalidProblemError("robot.grasping", "no object to grasp")
+            grasp = Grasp(robot.relative_to(self.obj.pose))
+            handles = self.obj.handles_world(self.obj.pose)
+            mid = robot.inverse().transform_points(handles[:, :2].mean(axis=0))[0]
+            hands = (float(mid[0]), float(mid[1]), float(handles[:, 2].mean()))
+        if hands is None:
+            hands = self.c.workspace.nominal_hands
+        lo, hi = np.array(self.c.teleop.hand_box_min), np.array(self.c.teleop.hand_box_max)
+        if np.any(np.asarray(hands) < lo - 1e-9) or np.any(np.asarray(hands) > hi + 1e-9):
+            raise InvalidProblemError("hands", f"p_H {hands} outside the hand box [{lo}, {hi}]")
+        return TeleopState(
+            time, ModeState(), time, left, right, robot, (), ((time, tuple(hands)),), grasp
+        )
+
+    def plan(self, state: TeleopState, window_from: float | None = None) -> ObjectPlan:
+        """The plan of ``state``; with ``window_from``, footsteps landing before
+        ``window_from - 2 τ`` are folded into the initial feet, and the pose tracks and
+        rectangles start at their last knot before that time: the same plan from
+        ``window_from`` on, at a cost that does not grow with the session's length."""
+        records = state.steps
+        left, right, start = state.initial_left, state.initial_right, state.start_time
+        since = None if window_from is None else window_from - 2 * self.c.gait.step_period
+        initial_zmp = None  # the ZMP where the folded steps left it (same reference)
+        if window_from is not None:
+            keep = [
+                r
+                for r in records
+                if r.footstep.land_time >= window_from - 2 * self.c.gait.step_period
+            ]
+            support = None
+            for r in records[: len(records) - len(keep)]:
+                support = right if r.footstep.side == "left" else left
+                left, right = (
+                    (r.footstep.pose, right)
+                    if r.footstep.side == "left"
+                    else (left, r.footstep.pose)
+                )
+                start = r.footstep.land_time
+            if support is not None:
+                initial_zmp = tuple(float(v) for v in self.c.foot.centre(support))
+            records = tuple(keep)
+        footsteps = FootstepPlan(
+            left,
+            right,
+            tuple(r.footstep for r in records),
+            self.c.foot,
+            start,
+            self.c.gait.transfer_time,
+            self.c.gait.lift_height,
+            initial_zmp,
+        )
+        return ObjectPlan(
+            state.time,
+            footsteps,
+            records,
+            self._track(state, robot=True, since=since),
+            self._track(state, robot=False, since=since) if self.obj is not None else None,
+            self._rectangles(state, since),
+            state.hand_track,
+            self.obj,
+            state.grasp,
+            self.c.teleop.hand_half_span,
+            state.velocity_bound,
+            state.modes.active,
+        )
+
+    def reanchor(self, state: TeleopState, pose: Pose2D, time: float) -> TeleopState:
+        """``state`` with the object at ``pose`` from ``time`` on (where it was measured,
+        in the plan's frame): the plan's p_O† restarts there instead of following its
+        own account of the pushes. Only while the hands are free; a grasped object
+        moves with the plan."""
+        if self.obj is None or state.grasp is not None:
+            return state
+        return replace(state, object_anchor=(float(time), pose))
+
+    def rest_time(self, state: TeleopState) -> float:
+        if not state.steps:
+            return state.start_time
+        return state.steps[-1].footstep.land_time + self.c.gait.transfer_time
+
+    @staticmethod
+    def _first_after(records, since: float | None, keep=lambda r: True) -> int:
+        """Index of the last record kept by ``keep`` whose knot is before ``since`` (the
+        window's first), or 0 without a window or such a record."""
+        if since is None:
+            return 0
+        for i in range(len(records) - 1, -1, -1):
+            if records[i].knot_time < since and keep(records[i]):
+                return i
+        return 0
+
+    def _track(self, state: TeleopState, robot: bool, since: float | None = None) -> PoseTrack:
+        """p_R† (``robot``) or p_O† through the records' knots; with ``since``, from the
+        last knot before it (the same track after that knot)."""
+        tau = self.c.gait.step_period
+        pose = state.initial_robot if robot else self.obj.pose  # type: ignore[union-attr]
+        knots = [(state.start_time, pose)]
+        records = state.steps
+        if not robot and state.object_anchor is not None:  # seen there: that is its history
+            knots = [state.object_anchor]
+            later = len(records)
+            while later > 0 and records[later - 1].knot_time > state.object_anchor[0]:
+                later -= 1
+            records = records[later:]
+        first = self._first_after(records, since, lambda r: robot or r.mode is Mode.OBJECT)
+        if first > 0:
+            r = records[first]
+            knots = [(r.knot_time, r.robot if robot else r.adjusted)]
+            records = records[first + 1 :]
+        for r in records:
+            if not robot and r.mode is not Mode.OBJECT:
+                continue
+            hold = max(r.knot_time - tau, knots[-1][0])
+            if hold > knots[-1][0]:
+                knots.append((hold, knots[-1][1]))
+            knots.append((r.knot_time, r.robot if robot else r.adjusted))
+        return PoseTrack(knots)
+
+    def _rectangles(self, state: TeleopState, since: float | None = None):
+        """``(start, control rectangle)`` per record after the standing one; with
+        ``since``, from the last record whose knot is before it."""
+        tau = self.c.gait.step_period
+        later, previous_knot = [], -np.inf
+        records = state.steps
+        start = self._first_after(records, since)
+        if start > 0:  # the standing rectangle and the records before ``start`` are over
+            previous_knot = records[start - 1].knot_time
+            records = records[start:]
+        for r in records:
+            # The first step of a walk takes over when the object starts moving (the CoM
+            # starts leaning into the hand force); later ones at mid-swing.
+            first = previous_knot < r.knot_time - tau - 1e-9
+            later.append((r.knot_time - (tau if first else tau / 2.0), r.rectangle))
+            previous_knot = r.knot_time
+        if later and len(records) < len(state.steps):
+            return tuple(later)
+        feet = [self.c.foot.centre(state.initial_left), self.c.foot.centre(state.initial_right)]
+        standing = control_rectangle(
+            feet[0], feet[1], state.initial_robot.yaw, self.c.control_margin
+        )
+        return ((state.start_time, standing), *later)
+
+    # ----------------------------------------------------------------- cycle
+    def step(
+        self, state: TeleopState, command: TeleopCommand | None, time: float | None = None
+    ) -> tuple[TeleopState, CycleReport]:
+        """One cycle at ``command.time`` (or ``time`` when no command arrived)."""
+        t = command.time if command is not None else time
+        if t is None or t < state.time - 1e-9:
+            raise InvalidProblemError("command.time", f"{t} is before the last cycle {state.time}")
+        at_rest = t >= self.rest_time(state) - 1e-9
+        state = replace(state, time=t)
+        if command is None:
+            modes, decision = self.modes.settle(state.modes, at_rest)
+            state, report = self._on_mode_change(replace(state, modes=modes), decision, None)
+            return state, report
+        modes, decision = self.modes.decide(state.modes, command, at_rest)
+        state, report = self._on_mode_change(replace(state, modes=modes), decision, command)
+        if not decision.apply:
+            return state, report
+        mode = modes.active
+        if mode is Mode.OBJECT and state.grasp is None:
+            return state, replace(report, refused="OBJECT needs a grasp (use HANDS)")
+        if mode is Mode.ROBOT and state.grasp is not None:
+            return state, replace(report, refused="ROBOT needs free hands: release (HANDS) first")
+        if mode is Mode.HANDS:
+            return self._move_hands(state, command), report
+        state, new = self._walk(state, command)
+        return state, replace(report, new_steps=new, velocity_bound=state.velocity_bound)
+
+    def step_raw(
+        self, state: TeleopState, time: float, mode, axes, buttons=()
+    ) -> tuple[TeleopState, CycleReport]:
+        """A cycle from raw joystick values. A malformed command (NaN or infinite axis or
+        time, unknown mode or button) is refused: the state, hence the last valid plan,
+        is returned unchanged and the report says why."""
+        try:
+            command = TeleopCommand(time, mode, tuple(axes), frozenset(buttons))
+        except InvalidCommandError as exc:
+            return state, CycleReport(state.time, None, None, refused=str(exc))
+        return self.step(state, command)
+
+    def _on_mode_change(self, state, decision: ModeDecision | None, command):
+        report = CycleReport(state.time, command, decision)
+        if decision is None:
+            return state, report
+        if decision.ended is Mode.HANDS:
+            state, grasped = self._close_hands(state)
+            report = replace(report, grasped=grasped)
+        if decision.started is Mode.HANDS:
+            state = replace(state, grasp=None)  # hands open at the start of HANDS
+        return state, report
+
+    # ----------------------------------------------------------------- hands
+    def _move_hands(self, state: TeleopState, command: TeleopCommand) -> TeleopState:
+        dt, lim = self.c.gait.command_period, self.c.teleop
+        now = self.plan(state, window_from=state.time).hands_offset(state.time)
+        velocity = np.array(command.axes) * lim.max_hand_speed * (0.0 if command.stop else 1.0)
+        target = np.clip(now + velocity * dt, lim.hand_box_min, lim.hand_box_max)
+        knots = tuple(k for k in state.hand_track if k[0] < state.time)
+        knots += ((state.time, tuple(now)), (state.time + dt, tuple(map(float, target))))
+        return replace(state, hand_track=knots)
+
+    def _close_hands(self, state: TeleopState) -> tuple[TeleopState, bool]:
+        if self.obj is None:
+            return state, False
+        plan = self.plan(state, window_from=state.time)
+        hands = plan.hand_targets(state.time)
+        obj = plan.object_pose(state.time)
+        errors = [
+            float(np.max(np.linalg.norm(hands - self.obj.handles_world(obj, i), axis=1)))
+            for i in range(len(self.obj.handles))
+        ]
+        site = int(np.argmin(errors))
+        if errors[site] > self.c.teleop.grasp_tolerance:
+            return state, False
+        robot = plan.robot_pose(state.time)
+        return replace(state, grasp=Grasp(robot.relative_to(obj), site)), True
+
+    # ----------------------------------------------------------------- walking
+    def _walk(self, state: TeleopState, command: TeleopCommand):
+        g, lim = self.c.gait, self.c.teleop
+        t, dt = state.time, g.command_period
+        mode = command.mode
+        scale = 0.0 if command.stop else 1.0
+        v = (
+            np.array(command.axes)
+            * [lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed]
+            * scale
+        )
+        kept = tuple(r for r in state.steps if r.footstep.lift_time < t + dt - 1e-9)
+        dropped = state.steps[len(kept) :]
+        state = replace(state, steps=kept)
+        plan = self.plan(state, window_from=t)
+        left, right = plan.footsteps.placements()[-1][1:]
+        offset = state.grasp.robot_in_object if mode is Mode.OBJECT else Pose2D(0.0, 0.0, 0.0)
+        last = kept[-1] if kept else None
+        walking = last is not None and last.footstep.land_time + g.double_support >= t + dt - 1e-9
+        if walking and last.mode is mode:
+            target, adjusted = last.target, last.adjusted
+            next_lift, side = last.footstep.land_time + g.double_support, _OTHER[last.footstep.side]
+        else:
+            rest = plan.object_pose(t) if mode is Mode.OBJECT else plan.robot_pose(t)
+            target = adjusted = rest
+            start = last.footstep.land_time + g.double_support if last else t
+            next_lift, side = max(t + dt + g.transfer_time, start), None
+            if dropped:  # a walk announced last cycle keeps its start time and first foot
+                next_lift, side = dropped[0].footstep.lift_time, dropped[0].footstep.side
+        deadline = t + g.command_validity
+        new: list[StepRecord] = []
+        feet = {"left": left, "right": right}
+        bound = None
+        while next_lift + g.single_support <= deadline + 1e-9:
+            moving = next_lift + g.step_period + g.single_support <= deadline + 1e-9
+            moving = moving and bool(np.any(v != 0.0))
+            if not moving and self._nominal(feet, target, offset):
+                break
+            sides = [side] if side is not None else ["left", "right"]
+            options = [
+                self._plan_step(
+                    feet,
+                    s,
+                    target,
+                    adjusted,
+                    offset,
+                    v if moving else 0 * v,
+                    next_lift,
+                    mode,
+                    new[-1] if new else last,
+                    plan,
+                )
+                for s in sides
+            ]
+            record = max(options, key=lambda r: r.fraction)
+            if bound is None and moving:
+                bound = tuple(float(x) for x in v * record.fraction)
+            new.append(record)
+            feet[record.footstep.side] = record.footstep.pose
+            target, adjusted = record.target, record.adjusted
+            side = _OTHER[record.footstep.side]
+            next_lift += g.step_period
+        if bound is None:  # no moving step fits this window: the last bound still holds
+            bound = state.velocity_bound if np.any(v != 0.0) else (0.0, 0.0, 0.0)
+        state = replace(state, steps=kept + tuple(new), velocity_bound=bound)
+        return state, tuple(new)
+
+    def lean(self, velocity) -> np.ndarray:
+        """Static CoM lean ``z_o f / (m g)`` (m) for the object moving at ``velocity``
+        (m/s, world xy), with f = c v + b v/|v| the force the hands exert on it."""
+        v = np.asarray(velocity, dtype=float)[:2]
+        speed = float(np.linalg.norm(v))
+        if self.obj is None or speed < 1e-9:
+            return np.zeros(2)
+        force = self.obj.viscous * v + self.obj.coulomb * v / speed
+        return self.obj.handle_height * force / (self.c.robot_mass * self.c.gravity)
+
+    def _lean(self, start: Pose2D, end: Pose2D, duration: float) -> np.ndarray:
+        return self.lean((end.position - start.position) / duration)
+
+    def _nominal(self, feet, target: Pose2D, offset: Pose2D) -> bool:
+        robot = target.compose(offset)
+        for side in ("left", "right"):
+            want = robot.compose(self.c.foot_offset(side))
+            got = feet[side]
+            if (
+                np.linalg.norm(want.position - got.position) > 1e-9
+                or abs(wrap_angle(want.yaw - got.yaw)) > 1e-9
+            ):
+                return False
+        return True
+
+    def _plan_step(self, feet, side: Side, target, adjusted, offset, v, lift, mode, previous, plan):
+        g = self.c.gait
+        tau = g.step_period
+        stance = feet[_OTHER[side]]
+        knot = lift + g.single_support + g.double_support / 2.0
+        prev_knot = previous.knot_time if previous is not None else None
+        hold = max(knot - tau, prev_knot if prev_knot is not None else -np.inf)
+        first = prev_knot is None or prev_knot < knot - tau - 1e-9
+        prev_rect = (
+            previous.rectangle if previous is not None else plan.torso_bounds(plan.time)
+        ).vertices
+        stance_centre = self.c.foot.centre(stance)
+        hands = plan.hands_offset(plan.time) if mode is Mode.OBJECT else None
+        bounded = self.interpretation is Interpretation.BOUNDED
+
+        def candidate(s: float):
+            tgt = Pose2D(
+                target.x + s * v[0], target.y + s * v[1], float(wrap_angle(target.yaw + s * v[2]))
+            )
+            adj = target.interpolate(tgt, 0.5) if bounded else tgt
+            swing = tgt.compose(offset).compose(self.c.foot_offset(side))
+            robot = adj.compose(offset)
+            lean = self._lean(adjusted, adj, knot - hold) if mode is Mode.OBJECT else None
+            rect = control_rectangle_vertices(
+                stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin, lean
+            )
+            p_viol = self.c.region.violation(stance, side, swing)
+            w_viol = float("nan")
+            if mode is Mode.OBJECT:
+                start = (knot - tau / 2.0 - hold) / (knot - hold)
+                # Object (hence p_R) at the start of this rectangle's interval, at its knot,
+                # and at its end if the next step does not move (look-ahead: a zero step
+                # stays valid next cycle, so largest_valid always starts from a valid s = 0).
+                mid = adjusted.interpolate(adj, start).compose(offset)
+                ahead = adj.interpolate(tgt, 0.5).compose(offset)
+                feet = [
+                    self.c.foot.centre(tgt.compose(offset).compose(self.c.foot_offset(f)))
+                    for f in ("left", "right")
+                ]
+                rest = tgt.compose(offset)
+                standing = control_rectangle_vertices(
+                    *feet, rest.yaw, self.c.control_margin, self._lean(adj, tgt, tau)
+                )
+                w = self.c.workspace
+                w_viol = max(
+                    w.violation(mid, rect, hands),
+                    w.violation(robot, rect, hands),
+                    w.violation(mid, prev_rect, hands),
+                    w.violation(ahead, rect, hands),
+                    w.violation(ahead, standing, hands),
+                    w.violation(rest, standing, hands),
+                )
+                if first:  # this rectangle also holds while the object is still at rest
+                    w_viol = max(w_viol, w.violation(adjusted.compose(offset), rect, hands))
+            return tgt, adj, swing, robot, rect, p_viol, w_viol, lean
+
+        def violation(s: float) -> float:
+            p_viol, w_viol = candidate(s)[5:7]
+            return p_viol if np.isnan(w_viol) else max(p_viol, w_viol)
+
+        if not np.any(v != 0.0):
+            s = 0.0
+        elif bounded:
+            # P alone in closed form where there is one, then W_T by bisection below it.
+            landing = offset.compose(self.c.foot_offset(side))
+            s_p = self.c.region.largest_step(stance, side, target, v, landing, tau)
+            if s_p is None:
+                s = largest_valid(violation, tau)
+            elif mode is Mode.OBJECT:
+                s = largest_valid(violation, s_p)
+            else:
+                s = s_p
+        else:
+            s = tau if violation(tau) <= 0.0 else 0.0
+        tgt, adj, swing, robot, rect, p_viol, w_viol, lean = candidate(s)
+        step = Footstep(side, swing, lift, lift + g.single_support)
+        rect = control_rectangle(
+            stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin, lean
+        )
+        return StepRecord(step, mode, stance, tgt, adj, robot, knot, s / tau, p_viol, w_viol, rect)

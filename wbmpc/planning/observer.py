@@ -1,0 +1,65 @@
+"""Hooks into the closed-loop run (:func:`wbmpc.loop.run.run_closed_loop`): who watches it.
+
+An observer sees every command cycle (Δt = 150 ms) once, right after the replan,
+as a :class:`CycleEvent`, and every control tick (2 ms) with the simulation data
+and the measured ZMP. The offscreen video (:class:`wbmpc.record.video.VideoWriter`) and
+the live viewer of ``wbmpc teleop`` (:class:`wbmpc.loop.teleop_session.LiveViewer`) are
+observers; neither changes the simulation, so a run with or without them gives
+the same trace. An observer that returns False from :meth:`RunObserver.on_cycle`
+ends the run there, as if its duration were reached: the trace is closed and the
+summary written (the viewer was closed, Ctrl-C).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wbmpc.core.geometry import Pose2D
+from wbmpc.teleop.sources import CommandSample
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from wbmpc.loop.closed_loop import ClosedLoop
+    from wbmpc.planning.planner import PlanState, ReplanReport
+
+
+@dataclass(frozen=True)
+class CycleEvent:
+    """One command cycle as the loop saw it.
+
+    Attributes:
+        time: the cycle's plan time (s; 0 when the commands start, after the settle).
+        sample: what the command source gave.
+        executing: the plan the ticks of this cycle execute, over [time, time + Δt).
+        planned: the plan made this cycle (from time + Δt; ``executing`` if rejected).
+        report: the planner's report; None when the planner raised (reason in
+            ``rejected``).
+        rejected: why the new plan was not taken ("" when it was).
+        drift: where the plan's world lies in the simulation (``real = drift * planned``).
+        loop: the closed loop (model, data, measurements).
+    """
+
+    time: float
+    sample: CommandSample
+    executing: PlanState
+    planned: PlanState
+    report: ReplanReport | None
+    rejected: str
+    drift: Pose2D
+    loop: ClosedLoop
+
+
+class RunObserver:
+    """Base class: override what you need; the defaults do nothing."""
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        """After each replan, before the cycle's ticks; False ends the run now."""
+        return True
+
+    def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
+        """After each control tick: ``zmp`` is the measured ZMP in the simulation's
+        world (m, (2,), NaN without contact)."""

@@ -1,0 +1,319 @@
+"""The 150 ms replanning loop (paper Sec. IV): object -> force -> torso -> joints.
+
+Every command period Δt, :meth:`Planner.step` takes the current valid plan
+(:class:`PlanState`), runs the object layer on the new command, predicts the
+hand force on the object ``f = c v + b v/|v|`` from the object's planned
+velocity, solves the torso QP and the whole-body IK over the 2 s horizon that
+starts at ``t + Δt`` from the state the current trajectories reach there, and
+validates the result. An invalid plan is rejected and the previous one kept
+(paper: trajectories are "implemented immediately after they are generated and
+validated"). Optionally the multi-body ZMP error is fed back into the torso
+layer's reference (end of Sec. VII) ``corrections`` times.
+
+Force convention: the torso layer takes ``f`` as the force the hands exert on
+the object; the multi-body ZMP takes the force on the robot, ``-f``, applied
+at the midpoint of the hands.
+"""
+
+from __future__ import annotations
+
+import time as clock
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from wbmpc.core.errors import WbmpcError
+from wbmpc.core.robot import RobotModel
+from wbmpc.object_layer.commands import TeleopCommand
+from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
+from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.scenario.plan_report import object_force
+from wbmpc.torso_layer.cart_table import CartTableParams
+from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
+from wbmpc.torso_layer.solve import TorsoLayerSettings, solve_torso_horizon
+from wbmpc.wholebody.horizon import (
+    GraspOffsets,
+    HorizonSolution,
+    JointTrajectory,
+    ObjectTrajectory,
+    ResidualTrace,
+    TorsoReference,
+    solve_horizon,
+)
+from wbmpc.wholebody.ik import WholeBodyIK
+from wbmpc.wholebody.multibody_zmp import zmp_error
+from wbmpc.wholebody.types import IKTargets, sole_pose
+
+
+@dataclass(frozen=True)
+class PlanState:
+    """The valid plan being executed, from ``start`` over the horizon."""
+
+    start: float
+    teleop: TeleopState
+    plan: ObjectPlan
+    trajectory: JointTrajectory
+    torso: TorsoHorizonSolution
+    grasp: GraspOffsets | None
+    solution: HorizonSolution | None = None  # of ``trajectory``: seeds the next horizon
+
+
+@dataclass(frozen=True)
+class ReplanReport:
+    """One cycle: accepted or not (with reasons), time per layer (ms), IK work.
+
+    ``ik_ms`` is the joint horizons (with validation); ``zmp_ms`` the multi-body
+    ZMP evaluations; both summed over the correction rounds, like ``torso_ms``.
+    """
+
+    time: float
+    accepted: bool
+    reasons: tuple[str, ...]
+    object_ms: float
+    torso_ms: float
+    ik_ms: float
+    zmp_ms: float
+    total_ms: float
+    ik_steps: int
+    # max |zmp_mb - zmp_pm,0| per round (m): whole-body ZMP against the ZMP the
+    # torso layer planned in the first round, before and after each correction
+    zmp_errors: tuple[float, ...] = field(default=())
+    # the new horizon's task residuals per sample (accepted or not), for joint-space reports
+    residuals: ResidualTrace | None = field(default=None, repr=False)
+    trajectory: JointTrajectory | None = field(default=None, repr=False)
+    # the object layer's account of the cycle (mode decision, refusal, velocity bound)
+    cycle: CycleReport | None = field(default=None, repr=False)
+
+
+class Planner:
+    """Object layer + torso QP + whole-body IK, re-planned every command period."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        layer: ObjectLayer,
+        ik_solver: str = "proxsuite-warm",
+        torso_solver: str = "osqp",
+        corrections: int = 0,
+        torso_method: str = "qp",
+    ):
+        self.robot = robot
+        self.layer = layer
+        self.ik = WholeBodyIK(robot, ik_solver)
+        self.torso_solver = torso_solver
+        self.torso_method = torso_method
+        self.corrections = corrections
+        self.settings = TorsoLayerSettings.from_model(robot.description.name)
+        self.period = self.settings.qp_period
+        self.steps = round(self.settings.horizon / self.period)
+        self.command_period = layer.c.gait.command_period
+        params = CartTableParams.from_model(robot.description.name)
+        if layer.obj is not None:
+            params = replace(params, hand_height=layer.obj.handle_height)
+        self.params = params
+
+    # -- start -------------------------------------------------------------
+    def initial(self, teleop: TeleopState) -> PlanState:
+        """Settle the robot on the initial plan (hands on the handles when grasping)
+        and plan the first horizon; raises :class:`InvalidTrajectoryError` if invalid."""
+        plan = self.layer.plan(teleop, window_from=teleop.time)
+        t0 = teleop.time
+        feet = plan.feet_at(t0)
+        q = self.robot.standing_configuration(feet.left, feet.right)
+        kin = self.ik.kinematics(q)
+        hands = [None, None]
+        if self._holds_hands(plan):
+            points = self._hand_points(plan, t0)
+            for i, side in enumerate(("left", "right")):
+                pose = kin.placements[f"{side}_hand"].homogeneous.copy()
+                pose[:3, 3] = points[i]
+                hands[i] = pose
+        com = np.array([*plan.zmp_reference(t0), self.params.com_height])
+        targets = IKTargets(
+            sole_pose(feet.left),
+            sole_pose(feet.right),
+            True,
+            True,
+            com,
+            plan.robot_pose(t0).yaw,
+            *hands,
+        )
+        for _ in range(100):
+            q = self.ik.step(q, targets, 0.1).q
+        grasp = None
+        if plan.grasp is not None:
+            grasp = GraspOffsets.at(self.ik, q, self._object_frame(plan, t0))
+        state0 = np.zeros((2, 3))
+        state0[:, 0] = self.ik.kinematics(q).com[:2]
+        torso = self._solve_torso(plan, t0, state0, np.zeros(2))
+        solution, _ = self._solve_joints(plan, t0, q, torso, grasp)
+        solution.require_valid()
+        return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp, solution)
+
+    def _holds_hands(self, plan: ObjectPlan) -> bool:
+        """Whether the hands track the plan's p_H (here: only while grasping)."""
+        return plan.grasp is not None
+
+    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        """(2, 3) where the initial configuration puts the held hands (the plan's)."""
+        return plan.hand_targets(t)
+
+    # -- one cycle -----------------------------------------------------------
+    def step(
+        self, state: PlanState, command: TeleopCommand | None, now: float
+    ) -> tuple[PlanState, ReplanReport]:
+        """Plan from ``now + Δt``; keep ``state`` when the new plan is invalid."""
+        begin = clock.perf_counter()
+        start = now + self.command_period
+        teleop, cycle = self.layer.step(state.teleop, command, now)
+        # Steps that landed long before now are folded into the initial feet: the same
+        # plan from now on, without rebuilding the whole history every cycle.
+        plan = self.layer.plan(teleop, window_from=now)
+        after_object = clock.perf_counter()
+        k = round((start - state.torso.times[0]) / self.period)
+        if not 0 < k < state.torso.times.size:
+            raise WbmpcError(f"cycle at {now} s is outside the current horizon")
+        grasp = state.grasp
+        if plan.grasp is None:
+            grasp = None
+        elif grasp is None:  # hands just closed on the handles: fix the offsets now
+            q_now = state.trajectory.at(self.robot.model, now)
+            grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
+        q0 = state.trajectory.at(self.robot.model, start)
+        torso = self._solve_torso(plan, start, state.torso.states[k], state.torso.jerks[k - 1])
+        after_torso = clock.perf_counter()
+        torso_ms = (after_torso - after_object) * 1e3
+        # The current plan covers all but the last Δt of the new horizon: its samples seed
+        # the IK (kept while the targets are unchanged, see solve_horizon).
+        solution, errors = self._solve_joints(plan, start, q0, torso, grasp, warm=state.solution)
+        ik_ms = (clock.perf_counter() - after_torso) * 1e3
+        steps = int(solution.iterations.sum())
+        for _ in range(self.corrections):
+            t1 = clock.perf_counter()
+            torso = self._solve_torso(
+                plan, start, state.torso.states[k], state.torso.jerks[k - 1], errors
+            )
+            t2 = clock.perf_counter()
+            solution, errors = self._solve_joints(
+                plan, start, q0, torso, grasp, errors, warm=solution
+            )
+            torso_ms += (t2 - t1) * 1e3
+            ik_ms += (clock.perf_counter() - t2) * 1e3
+            steps += int(solution.iterations.sum())
+        reasons = solution.report.reasons
+        if cycle.refused:
+            reasons = (*reasons, f"object layer: {cycle.refused}")
+        accepted = solution.report.valid
+        report = ReplanReport(
+            now,
+            accepted,
+            reasons,
+            (after_object - begin) * 1e3,
+            torso_ms,
+            ik_ms - errors["zmp_ms"],
+            errors["zmp_ms"],
+            (clock.perf_counter() - begin) * 1e3,
+            steps,
+            tuple(errors["tracking"]),
+            solution.residuals,
+            solution.trajectory,
+            cycle,
+        )
+        if not accepted:
+            return state, report
+        state = PlanState(start, teleop, plan, solution.trajectory, torso, grasp, solution)
+        return state, report
+
+    # -- layers ------------------------------------------------------------------
+    def _object_frame(self, plan: ObjectPlan, t: float) -> np.ndarray:
+        pose = plan.object_pose(t)
+        return ObjectTrajectory(
+            np.array([t]), pose.as_array()[None], self.layer.obj.handle_height
+        ).at(t)
+
+    def _times(self, start: float) -> np.ndarray:
+        return start + self.period * np.arange(self.steps + 1)
+
+    def _solve_torso(
+        self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
+    ) -> TorsoHorizonSolution:
+        problem = build_torso_problem(
+            plan.footsteps,
+            start,
+            np.asarray(state0),
+            np.asarray(jerk0),
+            self.period,
+            self.steps,
+            self.params,
+            predicted_force=self._predicted_force(plan),
+            torso_bounds=plan.torso_bounds,
+            soft_constraints=True,
+            slack_weight=self.settings.slack_weight,
+            qe=self.settings.qe,
+            r=self.settings.qp_r,
+        )
+        if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
+            problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
+        return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
+
+    def _predicted_force(self, plan: ObjectPlan):
+        """Force on the object along the horizon, ``times -> (n, 2)``: the object's
+        known friction along its planned motion (a force model can replace it)."""
+        return lambda t: object_force(plan, t)
+
+    def _solve_joints(
+        self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None
+    ) -> tuple[HorizonSolution, dict]:
+        times = self._times(start)
+        robot = plan.robot_track.sample(times)
+        reference = TorsoReference.from_planar(
+            times, torso.com_positions, self.params.com_height, robot[:, 2]
+        )
+        track = plan.object_track if plan.object_track is not None else plan.robot_track
+        obj = None
+        if grasp is not None:
+            obj = ObjectTrajectory(times, track.sample(times), self.layer.obj.handle_height)
+        solution = solve_horizon(
+            self.ik,
+            q0,
+            plan.footsteps,
+            reference,
+            start,
+            grasp,
+            obj,
+            duration=self.settings.horizon,
+            period=self.period,
+            warm_start=warm,
+        )
+        begin = clock.perf_counter()
+        force = np.zeros((times.size, 3))
+        force[:, :2] = -object_force(plan, times)  # on the robot
+        points = _hand_midpoints(plan, times, robot)
+        model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
+        # Error measured against the first round's point-mass ZMP (what the torso layer
+        # planned); the next torso reference is zmp_d - (zmp_mb - zmp_pm) of this round.
+        planned = previous["planned"] if previous else trace.zmp - model
+        tracking = [*previous["tracking"]] if previous else []
+        tracking.append(float(np.abs(trace.zmp - planned)[1:-1].max()))
+        zmp_ms = (clock.perf_counter() - begin) * 1e3 + (previous["zmp_ms"] if previous else 0.0)
+        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms}
+        return solution, errors
+
+
+def _hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
+    """Mean of ``plan.hand_targets(t)`` (n, 3) at ``times``, ``robot`` the p_R samples:
+    the grasped handle pair's midpoint on the object, else p_H placed from p_R."""
+    if plan.grasp is not None and plan.obj is not None:
+        handles = np.asarray(plan.obj.handles[plan.grasp.site], dtype=float)
+        local, height = handles[:, :2].mean(axis=0), float(handles[:, 2].mean())
+        poses = plan.object_track.sample(times) if plan.object_track is not None else robot
+    else:
+        knots = np.array([k[0] for k in plan.hand_track])
+        values = np.array([k[1] for k in plan.hand_track])
+        offsets = np.column_stack([np.interp(times, knots, values[:, i]) for i in range(3)])
+        local, height, poses = offsets[:, :2], offsets[:, 2], robot
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    local = np.broadcast_to(local, (times.size, 2))
+    x = poses[:, 0] + c * local[:, 0] - s * local[:, 1]
+    y = poses[:, 1] + s * local[:, 0] + c * local[:, 1]
+    return np.column_stack([x, y, np.broadcast_to(height, times.size)])

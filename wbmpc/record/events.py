@@ -1,0 +1,52 @@
+"""The run's event log: each event goes to the trace as it happens, problems to the console once.
+
+``run._Runner`` and :class:`~wbmpc.loop.closed_loop.ClosedLoop` append ``(t, kind, message,
+data)`` tuples (t in s of plan time). :class:`EventLog` keeps them (the summary counts
+them) and writes each to the :class:`~wbmpc.record.trace.TraceWriter` at once, so a crash
+loses at most what the writer had not flushed (<= 1 s of wall time); the reader
+orders events by time (footstep events are announced before they happen).
+
+Problem kinds (:data:`PROBLEM_KINDS`) also get one console line per *kind of
+problem*: the message with its numbers blanked out (``"3 commands within one cycle
+at t = 1.050 s"`` and ``"2 commands ... 4.200 s"`` are one kind), so a failure that
+repeats every cycle prints once and the trace and ``summary.json`` hold the counts.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Callable
+
+PROBLEM_KINDS = frozenset(
+    {"source", "input", "rejected", "abandoned", "fault", "sensor", "safety", "fall", "crash"}
+)
+_NUMBER = re.compile(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?")
+
+
+def problem_kind(kind: str, message: str) -> str:
+    """The key a console line is printed once for: the kind and the message without numbers."""
+    return f"{kind}: {_NUMBER.sub('#', message)}"
+
+
+class EventLog(list):
+    """A list of event tuples that writes each to ``trace`` when appended.
+
+    ``console(line)`` prints a line (``RunProgress.write``); None prints nothing.
+    ``repeats`` counts the problem lines not printed again.
+    """
+
+    def __init__(self, trace, console: Callable[[str], None] | None = None):
+        super().__init__()
+        self.trace, self.console = trace, console
+        self.repeats: Counter = Counter()
+
+    def append(self, event) -> None:
+        t, kind, message, data = event
+        super().append(event)
+        self.trace.event(t, message, kind, data)
+        if kind in PROBLEM_KINDS and self.console is not None:
+            key = problem_kind(kind, message)
+            if key not in self.repeats:
+                self.console(f"wbmpc run: t = {t:.2f} s: {kind}: {message}")
+            self.repeats[key] += 1

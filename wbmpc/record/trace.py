@@ -1,0 +1,459 @@
+"""The run record: an incremental trace writer and a reader that accepts a truncated trace.
+
+A closed-loop run writes one sample per tick it chooses (a control tick, a command
+cycle): a time (s) and named float arrays declared in a :class:`TraceSchema` when
+the trace is opened, plus string events (mode switches, refused commands, solver
+failures, footsteps). SI units: each column states its unit once, in the schema.
+
+On-disk format (version 1), three files in the run directory, chosen so that a
+crash or Ctrl-C leaves a readable record:
+
+``trace.json``
+    The header, written (atomically: temporary file + rename) before any sample:
+    ``{"format": "wbmpc-trace", "version": 1, "dtype": "<f8", "record_floats": n,
+    "columns": [{"name", "shape", "unit", "labels", "offset"}, ...], "meta": {...},
+    "created": ISO time, "closed": false}``. :meth:`TraceWriter.close` rewrites it
+    with ``"closed": true``, ``"samples"`` and ``"wall_time"``.
+``trace.bin``
+    Append-only fixed-size records of little-endian float64: the time first, then
+    each column flattened (C order) at its ``offset``. A label column (e.g. the
+    mode) stores the index into its ``labels``; a missing value is NaN. Only the
+    last record can be cut by a crash; the reader drops that partial record.
+``events.jsonl``
+    Append-only, one JSON object per line: ``{"t": s, "kind": str, "message": str,
+    "data": {...}}``, in the order they were written (a run writes each as it
+    happens; a footstep is announced before its time); the reader sorts them by
+    time (stable) and ignores a last line cut by a crash.
+
+Both data files are flushed (and fsync'ed) whenever ``flush_interval`` of wall time
+(default 0.5 s, at most 1 s) has passed since the last flush, at the next
+:meth:`~TraceWriter.append` or :meth:`~TraceWriter.event`, and on close; the
+writer is a context manager, so an exception or a KeyboardInterrupt closes it.
+A hard crash thus loses at most the samples of the last second of wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time as _time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wbmpc.core.errors import WbmpcError
+
+FORMAT = "wbmpc-trace"
+VERSION = 1
+HEADER, SAMPLES, EVENTS = "trace.json", "trace.bin", "events.jsonl"
+MAX_FLUSH_INTERVAL = 1.0  # s of wall time a crash may lose (issue 8)
+_DTYPE = np.dtype("<f8")
+
+
+class TraceError(WbmpcError):
+    """A trace is malformed, or a sample does not fit the schema.
+
+    Attributes:
+        field: the column, file or argument at fault, e.g. ``"zmp"`` or ``"trace.json"``.
+        reason: what was expected and what was found.
+    """
+
+    def __init__(self, field: str, reason: str):
+        self.field = field
+        self.reason = reason
+        super().__init__(f"trace {field}: {reason}")
+
+
+@dataclass(frozen=True)
+class Column:
+    """One named float array per sample.
+
+    Attributes:
+        name: identifier (letters, digits, ``_``), not ``"time"``.
+        shape: array shape per sample; ``()`` for a scalar.
+        unit: SI unit, stated once here (``"m"``, ``"N"``, ``"s"``, ``""``).
+        labels: for a label column, the allowed strings (stored as their index).
+    """
+
+    name: str
+    shape: tuple[int, ...] = ()
+    unit: str = ""
+    labels: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier() or self.name == "time":
+            raise TraceError(self.name or "<column>", "expected an identifier other than 'time'")
+        shape = tuple(self.shape)
+        if not all(isinstance(n, int | np.integer) and n > 0 for n in shape):
+            raise TraceError(self.name, f"shape must be positive integers, got {self.shape!r}")
+        object.__setattr__(self, "shape", tuple(int(n) for n in shape))
+        labels = tuple(self.labels)
+        if labels and (shape != () or len(set(labels)) != len(labels)):
+            raise TraceError(self.name, "a label column is a scalar with distinct labels")
+        object.__setattr__(self, "labels", labels)
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+
+@dataclass(frozen=True)
+class TraceSchema:
+    """The columns of a trace, in record order (the time comes first, implicitly)."""
+
+    columns: tuple[Column, ...]
+
+    def __post_init__(self) -> None:
+        names = [c.name for c in self.columns]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise TraceError(duplicates[0], "column declared twice")
+
+    @classmethod
+    def of(cls, *columns: Column) -> TraceSchema:
+        return cls(tuple(columns))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.columns)
+
+    def offsets(self) -> dict[str, int]:
+        """Float offset of each column in a record (the time is at 0)."""
+        out, at = {}, 1
+        for c in self.columns:
+            out[c.name] = at
+            at += c.size
+        return out
+
+    @property
+    def record_floats(self) -> int:
+        return 1 + sum(c.size for c in self.columns)
+
+    def column(self, name: str) -> Column:
+        for c in self.columns:
+            if c.name == name:
+                return c
+        raise TraceError(name, f"no such column; columns are {list(self.names)}")
+
+
+@dataclass(frozen=True)
+class TraceEvent:
+    """A string event: ``kind`` (e.g. ``"mode"``, ``"refused"``, ``"footstep"``) and ``data``."""
+
+    time: float
+    kind: str
+    message: str
+    data: Mapping[str, Any] = field(default_factory=dict)
+
+
+class TraceWriter:
+    """Appends samples and events to a run directory; see the module docstring.
+
+    Use as a context manager, or call :meth:`close`. ``clock`` (wall time, s) is
+    injectable for tests.
+    """
+
+    def __init__(
+        self,
+        directory: str | Path,
+        schema: TraceSchema,
+        meta: Mapping[str, Any] | None = None,
+        flush_interval: float = 0.5,
+        clock: Callable[[], float] = _time.monotonic,
+    ):
+        if not 0.0 < flush_interval <= MAX_FLUSH_INTERVAL:
+            raise TraceError("flush_interval", f"expected in (0, 1] s, got {flush_interval}")
+        self.directory = Path(directory)
+        self.schema = schema
+        self.flush_interval = flush_interval
+        self._clock = clock
+        self._offsets = schema.offsets()
+        self._columns = {c.name: c for c in schema.columns}
+        self._buffer: list[np.ndarray] = []
+        self._events: list[str] = []
+        self._samples = 0
+        self._last_time = -math.inf
+        self.directory.mkdir(parents=True, exist_ok=True)
+        if (self.directory / HEADER).exists():
+            raise TraceError(HEADER, f"{self.directory} already holds a trace")
+        self._header = {
+            "format": FORMAT,
+            "version": VERSION,
+            "dtype": _DTYPE.str,
+            "record_floats": schema.record_floats,
+            "columns": [
+                {
+                    "name": c.name,
+                    "shape": list(c.shape),
+                    "unit": c.unit,
+                    "labels": list(c.labels),
+                    "offset": self._offsets[c.name],
+                }
+                for c in schema.columns
+            ],
+            "meta": dict(meta or {}),
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+            "closed": False,
+        }
+        _write_json_atomic(self.directory / HEADER, self._header)
+        self._bin = (self.directory / SAMPLES).open("ab")
+        self._jsonl = (self.directory / EVENTS).open("a", encoding="utf-8")
+        self._opened = self._last_flush = clock()
+        self.closed = False
+
+    # ------------------------------------------------------------------ writing
+    def append(self, time: float, **values: Any) -> None:
+        """One sample at ``time`` (s, non-decreasing). A column left out is NaN; an
+        unknown name, a wrong shape or a label not in the column's labels is refused."""
+        self._check_open()
+        t = float(time)
+        if not math.isfinite(t) or t < self._last_time:
+            raise TraceError("time", f"expected finite and >= {self._last_time}, got {time!r}")
+        record = np.full(self.schema.record_floats, np.nan)
+        record[0] = t
+        for name, value in values.items():
+            column = self._columns.get(name)
+            if column is None:
+                raise TraceError(name, f"not in the schema; columns are {list(self.schema.names)}")
+            at = self._offsets[name]
+            record[at : at + column.size] = _encode(column, value)
+        self._last_time = t
+        self._buffer.append(record)
+        self._samples += 1
+        self._maybe_flush()
+
+    def event(
+        self, time: float, message: str, kind: str = "message", data: Mapping | None = None
+    ) -> None:
+        """A string event; ``data`` must be JSON-serialisable."""
+        self._check_open()
+        try:
+            line = json.dumps(
+                {"t": float(time), "kind": str(kind), "message": str(message), "data": data or {}},
+                allow_nan=True,
+            )
+        except (TypeError, ValueError) as exc:
+            raise TraceError("event.data", f"not JSON-serialisable: {exc}") from exc
+        self._events.append(line + "\n")
+        self._maybe_flush()
+
+    def flush(self) -> None:
+        """Write buffered samples and events to disk now (fsync'ed)."""
+        if self._buffer:
+            self._bin.write(np.asarray(self._buffer, dtype=_DTYPE).tobytes())
+            self._buffer.clear()
+        if self._events:
+            self._jsonl.write("".join(self._events))
+            self._events.clear()
+        for stream in (self._bin, self._jsonl):
+            stream.flush()
+            os.fsync(stream.fileno())
+        self._last_flush = self._clock()
+
+    def close(self) -> None:
+        """Flush, and mark the header closed (a trace without the mark is partial)."""
+        if self.closed:
+            return
+        self.flush()
+        self._bin.close()
+        self._jsonl.close()
+        self.closed = True
+        header = dict(self._header, closed=True, samples=self._samples)
+        header["wall_time"] = self._clock() - self._opened
+        _write_json_atomic(self.directory / HEADER, header)
+
+    def __enter__(self) -> TraceWriter:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    @property
+    def samples(self) -> int:
+        return self._samples
+
+    def _maybe_flush(self) -> None:
+        if self._clock() - self._last_flush >= self.flush_interval:
+            self.flush()
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise TraceError("writer", "the trace is closed")
+
+
+def _encode(column: Column, value: Any) -> np.ndarray:
+    if column.labels:
+        if value is None:
+            return np.array([np.nan])
+        text = getattr(value, "value", value)  # an Enum such as Mode
+        if text not in column.labels:
+            raise TraceError(column.name, f"expected one of {list(column.labels)}, got {value!r}")
+        return np.array([float(column.labels.index(text))])
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TraceError(column.name, f"expected numbers of shape {column.shape}: {exc}") from exc
+    if array.shape != column.shape:
+        raise TraceError(column.name, f"expected shape {column.shape}, got {array.shape}")
+    return array.ravel()
+
+
+def _write_json_atomic(path: Path, document: Mapping) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(document, indent=1))
+    os.replace(tmp, path)
+
+
+# ---------------------------------------------------------------------- reading
+@dataclass(frozen=True)
+class Trace:
+    """A trace read back: ``time`` (n,), ``columns[name]`` (n, *shape), events.
+
+    Attributes:
+        complete: the writer closed it; False for a run that crashed or still runs.
+        notes: what the reader had to skip (a partial record, a cut event line).
+    """
+
+    directory: Path
+    schema: TraceSchema
+    meta: Mapping[str, Any]
+    time: np.ndarray
+    columns: Mapping[str, np.ndarray]
+    events: tuple[TraceEvent, ...]
+    complete: bool
+    notes: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.columns
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        if name not in self.columns:
+            raise TraceError(name, f"no such column; columns are {list(self.columns)}")
+        return self.columns[name]
+
+    def labels(self, name: str) -> list[str | None]:
+        """A label column decoded: one string (None where missing) per sample."""
+        column = self.schema.column(name)
+        if not column.labels:
+            raise TraceError(name, "not a label column")
+        return [None if np.isnan(v) else column.labels[int(v)] for v in self.columns[name]]
+
+    def has_data(self, name: str) -> bool:
+        """True when the column exists and holds at least one finite value."""
+        return name in self.columns and bool(np.any(np.isfinite(self.columns[name])))
+
+
+def read_trace(directory: str | Path) -> Trace:
+    """Read a trace, complete or not; raises :class:`TraceError` without a usable header."""
+    directory = Path(directory)
+    path = directory / HEADER
+    if not path.is_file():
+        raise TraceError(HEADER, f"no trace in {directory} (missing {HEADER})")
+    try:
+        header = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise TraceError(HEADER, f"not valid JSON: {exc}") from exc
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise TraceError(HEADER, f"expected format {FORMAT!r}")
+    if header.get("version") != VERSION:
+        raise TraceError(HEADER, f"version {header.get('version')!r}; this reader reads {VERSION}")
+    try:
+        schema = TraceSchema(
+            tuple(
+                Column(c["name"], tuple(c["shape"]), c.get("unit", ""), tuple(c.get("labels", ())))
+                for c in header["columns"]
+            )
+        )
+    except (KeyError, TypeError) as exc:
+        raise TraceError(HEADER, f"malformed columns: {exc!r}") from exc
+    if schema.record_floats != header.get("record_floats"):
+        raise TraceError(HEADER, "record_floats does not match the columns")
+    notes: list[str] = []
+    raw = (directory / SAMPLES).read_bytes() if (directory / SAMPLES).exists() else b""
+    record_bytes = schema.record_floats * _DTYPE.itemsize
+    whole = len(raw) // record_bytes
+    if len(raw) % record_bytes:
+        notes.append(f"{SAMPLES}: dropped a partial last record ({len(raw) % record_bytes} bytes)")
+    data = np.frombuffer(raw[: whole * record_bytes], dtype=_DTYPE).reshape(
+        whole, schema.record_floats
+    )
+    offsets = schema.offsets()
+    columns = {
+        c.name: data[:, offsets[c.name] : offsets[c.name] + c.size].reshape(whole, *c.shape).copy()
+        for c in schema.columns
+    }
+    events = _read_events(directory / EVENTS, notes)
+    closed = bool(header.get("closed"))
+    if closed and header.get("samples") not in (None, whole):
+        notes.append(f"{SAMPLES}: header says {header['samples']} samples, found {whole}")
+    if not closed:
+        notes.append("the trace was not closed: the run crashed, was killed or is still running")
+    return Trace(
+        directory,
+        schema,
+        header.get("meta", {}),
+        data[:, 0].copy(),
+        columns,
+        tuple(events),
+        closed and not notes,
+        tuple(notes),
+    )
+
+
+def _read_events(path: Path, notes: list[str]) -> list[TraceEvent]:
+    if not path.exists():
+        return []
+    events = []
+    lines = path.read_text(encoding="utf-8", errors="replace").split("\n")
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            e = json.loads(line)
+            events.append(TraceEvent(float(e["t"]), str(e["kind"]), str(e["message"]), e["data"]))
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            last = number == len(lines)
+            notes.append(f"{EVENTS}:{number}: {'cut last line' if last else 'bad line'} skipped")
+    return sorted(events, key=lambda e: e.time)  # written as they happen, read in time order
+
+
+def run_schema(joints: int = 0) -> TraceSchema:
+    """The columns a closed-loop run writes and ``wbmpc report`` plots.
+
+    Velocities are (vx, vy, ω) in the world (m/s, rad/s) except in HANDS, where
+    ``commanded_velocity`` is the hand frame's (vx, vy, vz) relative to p_R (m/s).
+    ``hand_force`` is the force ON the robot at each hand (left, right) in the
+    world (N). ``support_margin``: signed distance from the measured ZMP to the
+    support polygon's boundary, positive inside (m).
+    """
+    from wbmpc.object_layer.commands import Mode
+
+    columns = [
+        Column("mode", (), "", ("none", *(m.value for m in Mode))),
+        Column("command_axes", (3,), ""),
+        Column("commanded_velocity", (3,), "m/s, rad/s"),
+        Column("object_velocity", (3,), "m/s, rad/s"),
+        Column("robot_velocity", (3,), "m/s, rad/s"),
+        Column("object_pose", (3,), "m, rad"),
+        Column("robot_pose", (3,), "m, rad"),
+        Column("hand_force", (2, 3), "N"),
+        Column("zmp", (2,), "m"),
+        Column("zmp_planned", (2,), "m"),
+        Column("support_margin", (), "m"),
+        Column("solve_time_object", (), "s"),
+        Column("solve_time_torso", (), "s"),
+        Column("solve_time_ik", (), "s"),
+    ]
+    if joints:
+        columns.append(Column("q", (joints,), "m, rad"))
+    return TraceSchema(tuple(columns))

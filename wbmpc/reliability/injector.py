@@ -1,0 +1,130 @@
+"""Applies the faults of :mod:`wbmpc.reliability.faults` to a MuJoCo scene, once per control tick.
+
+Sensor faults rewrite ``MjData.sensordata`` right after the physics step (every
+reader of the next tick sees them); physical faults set ``xfrc_applied`` and the
+table's ``dof_damping``/``dof_frictionloss``/load mass for the next step. SI units.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from wbmpc.reliability.faults import (
+    SENSORS,
+    BadCommand,
+    Fault,
+    FrictionChange,
+    LoadChange,
+    SensorBias,
+    SensorDropout,
+    SensorNoise,
+    SolverFailure,
+    TableJam,
+    TorsoPush,
+)
+
+PUSH_BODY = "torso_2_link"
+LOAD_SIDE = 0.4  # m: the load is a 0.4 x 0.4 x 0.2 m box (wbmpc.sim.scene._add_table)
+
+
+class FaultInjector:
+    """Applies a scenario's faults to one ``Scene`` and ``MjData`` (see the module doc).
+
+    :meth:`after_step` is called once per control tick after the physics step with
+    the plan time the next tick starts at; it returns the lines to record (a fault
+    starting or ending), each once.
+    """
+
+    def __init__(self, faults, scene, data: mujoco.MjData):
+        self.faults = tuple(faults)
+        self.scene, self.data = scene, data
+        m, obj = scene.model, mujoco.mjtObj
+        self._slices = {}
+        for name in SENSORS:
+            for quantity in ("force", "torque"):
+                i = scene.id(obj.mjOBJ_SENSOR, f"{name}_{quantity}")
+                self._slices[name, quantity] = slice(
+                    int(m.sensor_adr[i]), int(m.sensor_adr[i] + m.sensor_dim[i])
+                )
+        self._table = scene.id(obj.mjOBJ_BODY, "table")
+        self._load = scene.id(obj.mjOBJ_BODY, "table_load")
+        self._torso = scene.id(obj.mjOBJ_BODY, PUSH_BODY)
+        dofs = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"table_{a}")]) for a in ("x", "y")]
+        self._table_dofs = dofs
+        self._damping0 = m.dof_damping[dofs].copy()
+        self._rng = {
+            id(f): np.random.default_rng(f.seed) for f in self.faults if isinstance(f, SensorNoise)
+        }
+        self._frozen: dict[int, dict] = {}
+        self._state: dict[int, bool] = {}  # fault -> was active
+
+    def replan_fails(self, t: float) -> bool:
+        return any(isinstance(f, SolverFailure) and f.active(t) for f in self.faults)
+
+    def bad_command(self, t: float) -> str | None:
+        for f in self.faults:
+            if isinstance(f, BadCommand) and f.active(t):
+                return f.value
+        return None
+
+    def after_step(self, t: float) -> list[tuple[str, dict]]:
+        """Apply every fault for the tick starting at plan time ``t``; the new lines."""
+        m, d = self.scene.model, self.data
+        lines = []
+        d.xfrc_applied[self._table] = 0.0
+        d.xfrc_applied[self._torso] = 0.0
+        jam_damping = 0.0
+        for f in self.faults:
+            on = f.active(t)
+            was = self._state.get(id(f), False)
+            if on != was:
+                self._state[id(f)] = on
+                verb = "starts" if on else "ends"
+                lines.append((f"fault {f.kind} {verb}: {f.describe()}", {"fault": f.kind}))
+                if on:
+                    self._switch_on(f)
+            if not on:
+                continue
+            if isinstance(f, TableJam):
+                d.xfrc_applied[self._table, :2] += f.force
+                jam_damping += f.damping
+            elif isinstance(f, TorsoPush):
+                d.xfrc_applied[self._torso, :2] += f.force * np.asarray(f.direction)
+            elif isinstance(f, SensorNoise | SensorBias | SensorDropout):
+                self._corrupt(f)
+        m.dof_damping[self._table_dofs] = self._damping0 + jam_damping  # c, plus a jam's
+        return lines
+
+    def _switch_on(self, f: Fault) -> None:
+        m = self.scene.model
+        if isinstance(f, LoadChange):
+            m.body_mass[self._load] = f.mass
+            s, h = LOAD_SIDE, 0.2
+            m.body_inertia[self._load] = (
+                f.mass / 12.0 * np.array([s * s + h * h, s * s + h * h, 2 * s * s])
+            )
+        elif isinstance(f, FrictionChange):
+            self._damping0 = np.full(2, f.viscous)
+            m.dof_damping[self._table_dofs] = f.viscous
+            m.dof_frictionloss[self._table_dofs] = f.coulomb
+        elif isinstance(f, SensorDropout) and f.mode == "freeze":
+            self._frozen[id(f)] = {
+                key: self.data.sensordata[s].copy() for key, s in self._slices.items()
+            }
+
+    def _corrupt(self, f: Fault) -> None:
+        sensed = self.data.sensordata
+        for name in f.sensors:  # type: ignore[attr-defined]
+            for quantity in ("force", "torque"):
+                s = self._slices[name, quantity]
+                if isinstance(f, SensorNoise):
+                    std = f.force_std if quantity == "force" else f.torque_std
+                    if std > 0.0:
+                        sensed[s] += self._rng[id(f)].normal(0.0, std, 3)
+                elif isinstance(f, SensorBias):
+                    sensed[s] += np.asarray(f.force if quantity == "force" else f.torque)
+                elif f.mode == "nan":  # type: ignore[attr-defined]
+                    sensed[s] = np.nan
+                else:
+                    sensed[s] = self._frozen[id(f)][name, quantity]

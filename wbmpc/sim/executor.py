@@ -1,0 +1,266 @@
+"""The executor: joint targets from the IK, online feedback, MuJoCo (paper Sec. VIII-B).
+
+Every control tick (``[executor] control_period``, 2 ms) :meth:`BalanceExecutor.tick`
+
+1. measures the ZMP from the sole F/T (each sole in the frame the caller
+   names, normally the planned footstep), the CoM and the hand wrenches;
+2. runs the :class:`~wbmpc.sim.stabilizer.DcmZmpStabilizer` on the planned CoM,
+   CoM velocity and the sole ZMP, which returns a CoM target ``c_ref + dc``
+   (the ZMP with the hand forces in it: welded to a table, regulating the
+   gravito-inertial ZMP of :func:`~wbmpc.sim.sensing.zmp_without_hands` instead
+   rang to the clip within a second in MuJoCo, while this form holds);
+3. realises ``c_target - c(q_target)`` by a *pelvis shift*: the base moves by
+   ``s`` (x, y) with both soles held, so the legs change by ``dq = D s`` with
+   ``J_leg D = -[I_2; 0]`` per leg, and the CoM moves by ``G s`` with
+   ``G = I + J_com,legs D``; hence ``s = G^-1 (c_target - c(q_target))``;
+4. offsets each hand by its Eq. 9 impedance ``dx`` (when a planned hand force
+   is given) minus the pelvis shift, through the arm by damped least squares
+   on the 6-D hand Jacobian with the orientation held;
+5. sends ``q_target + dq`` to the position servos (the grippers' targets come
+   from :class:`~wbmpc.sim.grasp.Grasp`, which also switches the welds) and steps
+   the physics.
+
+Joint targets come in Pinocchio's order (``RobotModel``); the map to MuJoCo
+is by name (:class:`~wbmpc.sim.scene.JointMap`). SI units throughout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.core.config import ModelFile
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.robot import RobotModel
+from wbmpc.object_layer.footsteps import SIDES, Side
+from wbmpc.sim.grasp import Grasp, GraspConfig
+from wbmpc.sim.scene import Scene
+from wbmpc.sim.sensing import Sensors, ZmpMeasurement
+from wbmpc.sim.stabilizer import (
+    DcmZmpStabilizer,
+    HandImpedance,
+    ImpedanceGains,
+    StabilizerGains,
+)
+
+MAPS_TOLERANCE = 0.02  # rad or m: the correction maps are recomputed past this change of q_target
+_PLANAR = np.vstack([np.eye(2), np.zeros((4, 2))])  # a base translation in x, y (6 x 2)
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """control_period (s), fall_height (m), hand_damping (m^2) and the feedback gains.
+
+    ``zmp_filter_time`` (s): time constant of a first-order low-pass on the sole ZMP
+    the stabilizer regulates (0: none). Unfiltered, the ZMP integrator and the pelvis
+    shift rang at the control rate (250 Hz, a sign flip every 2 ms tick) after each
+    touchdown with the 55 kg table welded to the hands: hand forces +-100 N, ZMP
+    RMS 4.9 cm on a push; 5 ms brings them to +-20 N and 2.1 cm.
+    """
+
+    control_period: float
+    fall_height: float
+    hand_damping: float
+    stabilizer: StabilizerGains
+    impedance: ImpedanceGains
+    grasp: GraspConfig
+    zmp_filter_time: float = 0.0
+
+    @classmethod
+    def from_model_file(cls, model_file: ModelFile | str = "talos") -> ExecutorConfig:
+        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
+        return cls(
+            f.number("executor.control_period", positive=True),
+            f.number("executor.fall_height", positive=True),
+            f.number("executor.hand_damping", positive=True),
+            StabilizerGains.from_model_file(f),
+            ImpedanceGains.from_model_file(f),
+            GraspConfig.from_model_file(f),
+            f.number("executor.zmp_filter_time", minimum=0.0)
+            if "zmp_filter_time" in f.table("executor")
+            else 0.0,
+        )
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """What one tick measured and commanded (world frame; m, N).
+
+    ``pelvis_shift`` is the base displacement ``s`` realising the CoM target;
+    ``hand_offset`` the Eq. 9 offset of each hand (zero without a force plan);
+    ``hand_force`` the measured force ON each hand.
+    """
+
+    time: float
+    zmp: ZmpMeasurement
+    zmp_command: FloatArray
+    com: FloatArray
+    com_target: FloatArray
+    pelvis_shift: FloatArray
+    hand_force: dict[Side, FloatArray]
+    hand_offset: dict[Side, FloatArray]
+    at_force_limit: bool
+
+
+@dataclass(frozen=True)
+class _CorrectionMaps:
+    """At one ``q_target``: CoM (x, y), its Jacobian, ``G^-1``, leg ``D``, arm DLS (7 x 3).
+
+    The arm map takes a hand translation (m) to arm joint steps (rad) that
+    leave the hand's orientation unchanged (6-D damped least squares).
+    """
+
+    com: FloatArray
+    com_jacobian: FloatArray
+    shift_per_com: FloatArray
+    legs_per_shift: dict[Side, FloatArray]
+    arm_per_hand_move: dict[Side, FloatArray]
+
+
+class BalanceExecutor:
+    """Owns one ``MjData`` and runs the feedback at the control period."""
+
+    def __init__(self, scene: Scene, robot: RobotModel, config: ExecutorConfig):
+        step = scene.model.opt.timestep
+        substeps = round(config.control_period / step)
+        if substeps < 1 or abs(substeps * step - config.control_period) > 1e-9:
+            raise InvalidProblemError(
+                "executor.control_period",
+                f"{config.control_period} s is not a multiple of the {step} s physics step",
+            )
+        self.scene, self.robot, self.config = scene, robot, config
+        self.substeps = substeps
+        self.data = mujoco.MjData(scene.model)
+        self.sensors = Sensors(scene)
+        self.joints = scene.joint_map(list(robot.model.names)[2:])
+        self.stabilizer = DcmZmpStabilizer(config.stabilizer)
+        self.impedance = {s: HandImpedance(config.impedance) for s in SIDES}
+        self.grasp = Grasp(scene, config.grasp)
+        self._pdata = robot.new_data()
+        self._legs = {s: [robot.joint_v_index(f"leg_{s}_{i}_joint") for i in range(1, 7)]
+                      for s in SIDES}  # fmt: skip
+        self._arms = {s: [robot.joint_v_index(f"arm_{s}_{i}_joint") for i in range(1, 8)]
+                      for s in SIDES}  # fmt: skip
+        self._sole_frame = {s: robot.frame_ids[f"{s}_sole"] for s in SIDES}
+        self._hand_frame = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
+        self._cached: tuple[FloatArray, _CorrectionMaps] | None = None
+        self._zmp_filtered: FloatArray | None = None
+
+    # -- state ----------------------------------------------------------------
+    def reset(self, q: FloatArray | None = None) -> None:
+        """Half-sitting on the floor (or Pinocchio ``q``, servos holding it); feedback reset."""
+        self.scene.reset_half_sitting(self.data)
+        if q is not None:
+            self.joints.to_mujoco(np.asarray(q, dtype=float), self.data.qpos)
+            self.joints.ctrl_from_joints(np.asarray(q, dtype=float)[7:], self.data.ctrl)
+            mujoco.mj_forward(self.scene.model, self.data)
+        self.grasp.reset(self.data)
+        self.stabilizer.reset()
+        self._zmp_filtered = None
+        for hand in self.impedance.values():
+            hand.reset()
+
+    def configuration(self) -> FloatArray:
+        """The simulated robot's configuration in Pinocchio's order."""
+        return self.joints.from_mujoco(self.data.qpos)
+
+    def fallen(self) -> bool:
+        """Base under ``fall_height`` or a body other than the soles on the floor."""
+        return bool(
+            self.data.qpos[2] < self.config.fall_height or self.sensors.bodies_on_floor(self.data)
+        )
+
+    def _filter_zmp(self, zmp: FloatArray) -> FloatArray:
+        """The low-passed sole ZMP (``zmp_filter_time``); restarts after a NaN (no contact)."""
+        tau = self.config.zmp_filter_time
+        if tau <= 0.0 or not np.all(np.isfinite(zmp)):
+            self._zmp_filtered = None
+            return zmp
+        if self._zmp_filtered is None:
+            self._zmp_filtered = np.array(zmp, dtype=float)
+        else:
+            dt = self.config.control_period
+            self._zmp_filtered = self._zmp_filtered + dt / (tau + dt) * (zmp - self._zmp_filtered)
+        return self._zmp_filtered.copy()
+
+    # -- the tick -------------------------------------------------------------
+    def _maps(self, q_target: FloatArray) -> _CorrectionMaps:
+        """Linear maps of the corrections at ``q_target``, recomputed when it changes."""
+        if self._cached is not None:
+            q_cached, maps = self._cached
+            step = pin.difference(self.robot.model, q_cached, q_target)
+            if np.abs(step).max() <= MAPS_TOLERANCE:
+                # First order in the step: the maps themselves barely change.
+                com = maps.com + maps.com_jacobian @ step
+                return _CorrectionMaps(com, maps.com_jacobian, maps.shift_per_com,
+                                       maps.legs_per_shift, maps.arm_per_hand_move)  # fmt: skip
+        model, pdata = self.robot.model, self._pdata
+        jcom = pin.jacobianCenterOfMass(model, pdata, q_target)
+        pin.computeJointJacobians(model, pdata, q_target)
+        pin.updateFramePlacements(model, pdata)
+        frame = pin.LOCAL_WORLD_ALIGNED
+        gain, legs, arms = np.eye(2), {}, {}
+        for side, cols in self._legs.items():
+            jleg = pin.getFrameJacobian(model, pdata, self._sole_frame[side], frame)[:, cols]
+            legs[side] = np.linalg.solve(jleg, -_PLANAR)
+            gain += jcom[:2, cols] @ legs[side]
+        for side, cols in self._arms.items():
+            # Position moves with the hand's orientation held: a welded hand that
+            # turned would twist the object, and the wrists would ring against it.
+            jhand = pin.getFrameJacobian(model, pdata, self._hand_frame[side], frame)[:, cols]
+            damped = jhand @ jhand.T + self.config.hand_damping * np.eye(6)
+            arms[side] = (jhand.T @ np.linalg.inv(damped))[:, :3]
+        maps = _CorrectionMaps(
+            pdata.com[0][:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms
+        )
+        self._cached = (q_target.copy(), maps)
+        return maps
+
+    def tick(
+        self,
+        q_target: FloatArray,
+        com_ref: FloatArray,
+        com_velocity_ref: FloatArray,
+        zmp_ref: FloatArray,
+        sole_frames: Mapping[Side, Pose2D] | None = None,
+        hand_force_plan: Mapping[Side, FloatArray] | None = None,
+    ) -> TickRecord:
+        """One control period; ``q_target`` in Pinocchio's order, CoM/ZMP planar (x, y).
+
+        ``hand_force_plan`` (force ON each hand, N) enables the Eq. 9 impedance of
+        that hand; hands without a plan follow ``q_target`` as they are.
+        """
+        dt, d = self.config.control_period, self.data
+        zmp = self.sensors.zmp(d, sole_frames)
+        com, com_velocity = self.sensors.com(d)
+        wrenches = {s: self.sensors.hand_wrench(d, s) for s in SIDES}
+        out = self.stabilizer.step(dt, com, com_velocity, com_ref, com_velocity_ref, zmp_ref,
+                                   self._filter_zmp(zmp.zmp))  # fmt: skip
+        q_target = np.asarray(q_target, dtype=float)
+        maps = self._maps(q_target)
+        shift = maps.shift_per_com @ (out.com_target - maps.com)
+        dq = np.zeros(self.robot.model.nv)
+        for side, cols in self._legs.items():
+            dq[cols] = maps.legs_per_shift[side] @ shift
+        forces, offsets, limited = {}, {}, False
+        for side, cols in self._arms.items():
+            forces[side] = wrenches[side].force
+            offsets[side] = np.zeros(3)
+            if hand_force_plan is not None and side in hand_force_plan:
+                imp = self.impedance[side].step(dt, forces[side], hand_force_plan[side])
+                offsets[side] = imp.offset
+                limited |= imp.at_force_limit
+            # The pelvis shift carries the hands along: take it back out at the arms.
+            move = offsets[side] - np.array([shift[0], shift[1], 0.0])
+            dq[cols] = maps.arm_per_hand_move[side] @ move
+        self.joints.ctrl_from_joints(q_target[7:] + dq[6:], d.ctrl)
+        self.grasp.apply(d)  # gripper targets, the handle's resistance, weld switches
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.scene.model, d)
+        return TickRecord(d.time, zmp, out.zmp_command, com, out.com_target, shift, forces,
+                          offsets, limited)  # fmt: skip

@@ -1,0 +1,189 @@
+"""Reaching for and grasping the real table in the closed loop (paper Sec. IX).
+
+The object layer plans from its own, ideal, table; in the simulation the table is
+where pushing left it, and the robot's feet are centimetres off the plan after some
+walking (the *feet drift* ``D``: ``real = D * planned``). An operator watching the
+table closes that gap by eye. :class:`GraspControl` does it for the closed loop:
+
+* **Aim** (:meth:`GraspControl.plan_offsets`): while the hands are free, the robot is
+  not in ROBOT mode and the plan has them within ``REACH_RANGE`` of a grasp site, the
+  whole-body IK aims each hand at the real handle expressed in the plan's frame,
+  ``D^-1 h_real - h_planned``
+  (weighted ``w = clip(2 - gap / REACH_RANGE, 0, 1)``: full within the range, none at
+  twice it). Doing it in the IK, not only as an executor offset, matters: the
+  executor's arm correction is linearised at the planned posture, and a 6 cm
+  correction after walking around the table (drift 7 cm, 0.03 rad) was realised only
+  to ~60 %: the side grasp of the Fig. 5 sequence missed by 3-5 cm.
+* **Residual** (:meth:`GraspControl.tick_correction`): what is left between the real
+  handle and the hand of the executed configuration ``FK(q_target)`` (the plan is up
+  to one cycle old) is applied through Eq. 9 at every tick.
+* **Close** (:meth:`GraspControl.follow`): the grippers close when the plan holds the
+  object and open when it lets go. A gripper that closed on nothing (MISSED) opens
+  again and retries once the hand is back within the capture distance (at most
+  ``MAX_RETRIES`` per grasp), as the operator would.
+* **Wait** (:meth:`GraspControl.gate`): while the plan holds the object but the welds
+  are not both engaged, OBJECT-mode commands are held at zero, so the planned table
+  does not start moving away from hands that have not caught it yet.
+
+SI units: m, s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.core.geometry import Pose2D
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.footsteps import SIDES
+from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.scene import handle_body
+
+REACH_RANGE = 0.15  # m: planned hands this close to a site's handles are aimed at the real ones
+MAX_RETRIES = 4  # closing attempts after a miss, per grasp
+SITE_PERIOD = 0.05  # s: how often the executor re-evaluates the nearest site and its weight
+RETRY_WAIT = 1.0  # s: a retry closes anyway after this long, even if the hands are not back
+
+
+class GraspControl:
+    """Aim, close, retry and wait, for one :class:`~wbmpc.loop.closed_loop.ClosedLoop`."""
+
+    def __init__(self, loop):
+        self.loop = loop
+        self.drift = Pose2D(0.0, 0.0, 0.0)  # the feet drift, kept up to date by the runner
+        self._pdata = loop.robot.model.createData()
+        self._hand_frames = {s: loop.robot.frame_ids[f"{s}_hand"] for s in SIDES}
+        self._retries = 0
+        self._missed_at: float | None = None
+        self._waiting = False
+        self._site_cache: tuple | None = None  # (plan, time, (site, weight)) per tick_correction
+        if loop.executor.data is not None:  # handle positions valid before the first step
+            mujoco.mj_forward(loop.scene.model, loop.executor.data)
+
+    # -- where the hands should go ------------------------------------------------------
+    def _site(self, plan: ObjectPlan, t: float) -> tuple[int, float] | None:
+        """The grasp site nearest to the planned hands and its weight (None: no object).
+
+        The weight is zero in ROBOT mode: walking past the table, the arms do not
+        reach for handles that happen to come within range (the IK strained and
+        its plans were rejected while the robot turned beside the table)."""
+        if plan.obj is None:
+            return None
+        if plan.mode is Mode.ROBOT:
+            return 0, 0.0
+        hands, pose = plan.hand_targets(t), plan.object_pose(t)
+        sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
+        gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
+        site = int(np.argmin(gaps))
+        return site, float(np.clip(2.0 - gaps[site] / REACH_RANGE, 0.0, 1.0))
+
+    def real_handles(self, site: int) -> np.ndarray:
+        """(2, 3) world positions of the simulated handles of ``site`` (left, right)."""
+        scene, d = self.loop.scene, self.loop.executor.data
+        ids = [scene.id(mujoco.mjtObj.mjOBJ_BODY, handle_body(s, site)) for s in SIDES]
+        return d.xpos[ids].copy()
+
+    def plan_offsets(self, plan: ObjectPlan, t: float) -> np.ndarray | None:
+        """(2, 3) offsets in the plan's frame that move the planned free hands onto the
+        real handles, ``w (D^-1 h_real - h_planned)``; None without an object or while
+        both hands hold it."""
+        found = self._site(plan, t)
+        if found is None or self.loop.grasped():
+            return None
+        site, weight = found
+        planned = plan.obj.handles_world(plan.object_pose(t), site)
+        real = self.real_handles(site)
+        real[:, :2] = self.drift.inverse().transform_points(real[:, :2])
+        return weight * (real - planned)
+
+    def tick_correction(self, plan: ObjectPlan, t: float, q_target: np.ndarray) -> dict | None:
+        """World offsets (m) from each executed hand ``FK(q_target)`` to its real handle,
+        weighted as :meth:`plan_offsets` (the site and weight re-evaluated every
+        ``SITE_PERIOD``); None without an object or while grasped."""
+        if plan.obj is None or self.loop.grasped():
+            return None
+        cached = self._site_cache
+        if cached is None or cached[0] is not plan or not 0.0 <= t - cached[1] < SITE_PERIOD:
+            self._site_cache = cached = (plan, t, self._site(plan, t))
+        found = cached[2]
+        site, weight = found
+        if weight == 0.0:
+            return {s: np.zeros(3) for s in SIDES}
+        model, data = self.loop.robot.model, self._pdata
+        pin.forwardKinematics(model, data, q_target)
+        real = self.real_handles(site)
+        out = {}
+        for i, side in enumerate(SIDES):
+            hand = pin.updateFramePlacement(model, data, self._hand_frames[side]).translation
+            out[side] = weight * (real[i] - hand)
+        return out
+
+    # -- closing and opening --------------------------------------------------------------
+    def follow(self, plan: ObjectPlan, t: float, events: list) -> None:
+        """Close the grippers when the plan holds the object (retrying after a miss),
+        open them when it lets go."""
+        g, d = self.loop.executor.grasp, self.loop.executor.data
+        if plan.grasp is None:
+            if any(g.state[s] in (GraspState.GRASPED, GraspState.CLOSING) for s in SIDES):
+                events.append((t, "grasp", "released", {}))
+            for side in SIDES:
+                g.open(d, side)
+            self._retries, self._missed_at = 0, None
+            return
+        missed = [s for s in SIDES if g.state[s] == GraspState.MISSED]
+        if missed and self._retries < MAX_RETRIES:
+            for side in missed:
+                g.open(d, side)
+            self._missed_at = t if self._missed_at is None else self._missed_at
+            return
+        capture = g.config.capture_distance
+        retried = []
+        for side in SIDES:
+            if g.state[side] != GraspState.OPEN:
+                continue
+            if self._missed_at is not None:  # a retry: wait until the hand is back
+                near = g.handle_distance(d, side) <= capture
+                if not near and t - self._missed_at < RETRY_WAIT:
+                    continue
+                retried.append(side)
+            g.close(side)
+        if retried:  # one attempt, whichever hands it takes
+            self._retries += 1
+            gaps = {s: g.handle_distance(d, s) for s in retried}
+            text = ", ".join(f"{s} {gap * 100:.1f} cm" for s, gap in gaps.items())
+            events.append((t, "grasp", f"closing again (retry {self._retries}): {text}", gaps))
+        if all(g.state[s] in (GraspState.CLOSING, GraspState.GRASPED) for s in SIDES):
+            self._missed_at = None  # every retry has started
+
+    def count(self, before: dict, t: float, events: list) -> None:
+        """Count grasps (both welds engaged) and misses since ``before`` (grasp states)."""
+        loop, after = self.loop, self.loop.executor.grasp.state
+        if before == after:
+            return
+        if loop.grasped() and not all(before[s] == GraspState.GRASPED for s in SIDES):
+            loop.record.grasps += 1
+            self._retries = 0
+            events.append((t, "grasp", "both hands grasped (weld engaged)", {}))
+        for s in SIDES:
+            if after[s] == GraspState.MISSED and before[s] != GraspState.MISSED:
+                loop.record.missed_grasps += 1
+                distance = loop.executor.grasp.handle_distance(loop.executor.data, s)
+                events.append((t, "grasp", f"{s} hand missed the handle ({distance * 100:.1f} cm)",
+                               {"distance": distance}))  # fmt: skip
+
+    def gate(
+        self, plan: ObjectPlan, command: TeleopCommand | None, t: float, events: list
+    ) -> TeleopCommand | None:
+        """``command`` with its axes zeroed while the plan holds the object but the hands
+        have not both caught it (OBJECT mode only); said once per wait."""
+        waiting = plan.grasp is not None and not self.loop.grasped()
+        if waiting and not self._waiting:
+            events.append((t, "grasp", "object motion held until both hands grasp", {}))
+        self._waiting = waiting
+        if not waiting or command is None or command.mode is not Mode.OBJECT:
+            return command
+        return replace(command, axes=(0.0, 0.0, 0.0))

@@ -1,0 +1,448 @@
+"""The MuJoCo scene: Talos from example-robot-data, a floor, and a table on casters.
+
+The model is built at run time with ``MjSpec`` from the same URDF that the
+Pinocchio IK model loads (no generated XML is stored: its mesh paths are
+machine paths). Constants live in ``models/talos.toml`` ``[mujoco]`` and
+``models/table.toml``; SI units throughout (m, s, kg, N, rad).
+
+What the conversion adds to the URDF:
+
+* a free joint on ``base_link``; a floor plane;
+* a box sole on ``left_sole_link`` / ``right_sole_link`` matching ``[foot]``,
+  its bottom face on the sole plane, and the only robot geom that touches the
+  floor with friction (the other collision meshes touch the floor only, so a
+  fall can be detected; the robot does not collide with itself or the table);
+* sites and 6-axis force/torque sensors at both soles (``left_sole`` ...) and
+  at both wrist F/T bodies (``left_wrist`` ...), plus hand sites at the
+  Pinocchio frames ``gripper_*_joint`` (``left_hand``, ``right_hand``);
+* one position servo per hinge, ``tau = kp (q_ref - q) - kv qdot`` clipped to
+  the effort limits of ``[mujoco.servo.*]`` (the arm limits are raised above
+  the URDF's: see the comments there);
+* the table (:mod:`models/table.toml`) on slide-x / slide-y / hinge-yaw joints
+  with damping ``c`` and frictionloss ``b``: ``f = c v + b sign(v)``;
+* one weld equality per hand (``grasp_left``, ``grasp_right``) between the
+  gripper base and a handle body, inactive until :meth:`Scene.engage_grasp`.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from wbmpc.core.config import ModelFile
+from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.robot import robots_data_dir
+from wbmpc.object_layer.footsteps import SIDES, Side
+
+_MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
+SERVO_GROUPS = ("leg", "torso", "arm", "head", "gripper")
+FLOOR_BIT, ROBOT_BIT = 1, 2  # contype bits: sole boxes / other robot meshes
+# The table's geoms are for show; contype = conaffinity = 0 would make the compiler's
+# discardvisual drop them (the table was invisible in videos). This bit is in no
+# geom's contype, so they still touch nothing.
+SHOW_BIT = 1 << 5
+
+
+def example_robot_data_dir() -> Path:
+    """``share/example-robot-data/robots``: the same files the Pinocchio model loads."""
+    return robots_data_dir()
+
+
+def reference_posture(srdf: Path, name: str) -> dict[str, float]:
+    """Joint values of the SRDF ``group_state`` ``name`` (radians), root joint excluded."""
+    for state in ET.parse(srdf).getroot().iter("group_state"):
+        if state.get("name") == name:
+            return {
+                j.get("name", ""): float(j.get("value", "nan"))
+                for j in state.iter("joint")
+                if j.get("name") != "root_joint"
+            }
+    raise ModelFileError(srdf, f"group_state {name!r}", "not found in the SRDF")
+
+
+@dataclass(frozen=True)
+class Servo:
+    """Position-servo gains of one joint group: kp (N m/rad), kv (N m s/rad), efforts (N m)."""
+
+    kp: float
+    kv: float
+    effort: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class TableConfig:
+    """The table on casters (``models/table.toml``); see the file for units and meaning."""
+
+    base_mass: float
+    load_mass: float
+    top_size: tuple[float, float, float]
+    top_height: float
+    initial_pose: tuple[float, float, float]
+    damping: tuple[float, float, float]
+    frictionloss: tuple[float, float, float]
+    handle_height: float
+    handle_x: float
+    handle_half_spacing: float
+    handle_radius: float
+    handle_half_length: float
+    # Further grasp sites (table frame, m): ((left x, y, z), (right x, y, z)) each;
+    # site k >= 1 is the bodies handle_body(side, k) with welds grasp_<side>_<k>.
+    extra_handles: tuple = ()
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.load_mass <= 90.0:
+            raise InvalidProblemError("table.load_mass", f"expected 0-90 kg, got {self.load_mass}")
+        for name in ("damping", "frictionloss"):
+            if any(v < 0.0 for v in getattr(self, name)):
+                raise InvalidProblemError(f"table.{name}", "expected >= 0 on every axis")
+
+    @classmethod
+    def load(cls, name_or_path: str | Path = "table", **overrides: object) -> TableConfig:
+        f = ModelFile.load(name_or_path)
+        fields = {
+            "base_mass": f.number("table.base_mass", positive=True),
+            "load_mass": f.number("table.load_mass", minimum=0.0),
+            "top_size": f.numbers("table.top_size", 3),
+            "top_height": f.number("table.top_height", positive=True),
+            "initial_pose": f.numbers("table.initial_pose", 3),
+            "damping": f.numbers("table.damping", 3),
+            "frictionloss": f.numbers("table.frictionloss", 3),
+            "handle_height": f.number("table.handles.height", positive=True),
+            "handle_x": f.number("table.handles.x"),
+            "handle_half_spacing": f.number("table.handles.half_spacing", positive=True),
+            "handle_radius": f.number("table.handles.radius", positive=True),
+            "handle_half_length": f.number("table.handles.half_length", positive=True),
+        }
+        fields.update(overrides)
+        return cls(**fields)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class JointMap:
+    """Pinocchio configuration order <-> MuJoCo ``qpos`` / ``qvel`` / ``ctrl``, matched by name.
+
+    Pinocchio: ``q = [p (3), quat xyzw (4), joints...]``, ``v = [v_lin, w]`` both in
+    the base frame. MuJoCo free joint: ``qpos = [p, quat wxyz]``, ``qvel = [v_lin
+    world, w base]``. ``qpos_index[i]``, ``dof_index[i]`` and ``ctrl_index[i]`` are
+    MuJoCo's indices of Pinocchio's i-th 1-DoF joint.
+    """
+
+    names: tuple[str, ...]
+    qpos_index: np.ndarray
+    dof_index: np.ndarray
+    ctrl_index: np.ndarray
+
+    def to_mujoco(self, q: np.ndarray, qpos: np.ndarray) -> None:
+        """Write Pinocchio's ``q`` (nq 7 + n) into MuJoCo's ``qpos`` in place (table untouched)."""
+        qpos[0:3] = q[0:3]
+        qpos[3:7] = (q[6], q[3], q[4], q[5])
+        qpos[self.qpos_index] = q[7:]
+
+    def from_mujoco(self, qpos: np.ndarray) -> np.ndarray:
+        q = np.empty(7 + len(self.names))
+        q[0:3] = qpos[0:3]
+        q[3:7] = (qpos[4], qpos[5], qpos[6], qpos[3])
+        q[7:] = qpos[self.qpos_index]
+        return q
+
+    def velocity_from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """Pinocchio's ``v``: the free-flyer linear velocity rotated into the base frame."""
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, qpos[3:7])
+        v = np.empty(6 + len(self.names))
+        v[0:3] = rot.reshape(3, 3).T @ qvel[0:3]
+        v[3:6] = qvel[3:6]
+        v[6:] = qvel[self.dof_index]
+        return v
+
+    def ctrl_from_joints(self, joints: np.ndarray, ctrl: np.ndarray) -> None:
+        """Servo targets from Pinocchio-ordered joint positions ``q[7:]`` (rad)."""
+        ctrl[self.ctrl_index] = joints
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled model with the names and indices the executor and sensing need."""
+
+    model: mujoco.MjModel
+    robot: ModelFile
+    table: TableConfig
+    half_sitting: dict[str, float]
+    hinge_names: tuple[str, ...]
+    floor_geom: int
+    sole_geoms: dict[Side, int]
+
+    def joint_map(self, pinocchio_names: tuple[str, ...] | list[str]) -> JointMap:
+        """Index maps for Pinocchio's 1-DoF joint names (``model.names[2:]``)."""
+        names = tuple(pinocchio_names)
+        if sorted(names) != sorted(self.hinge_names):
+            missing = sorted(set(self.hinge_names) ^ set(names))
+            raise InvalidProblemError("pinocchio_names", f"differ from the robot's: {missing}")
+        m = self.model
+        jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
+        aid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
+        return JointMap(
+            names,
+            np.array([m.jnt_qposadr[j] for j in jid]),
+            np.array([m.jnt_dofadr[j] for j in jid]),
+            np.array(aid),
+        )
+
+    def id(self, kind: mujoco.mjtObj, name: str) -> int:
+        index = mujoco.mj_name2id(self.model, kind, name)
+        if index < 0:
+            raise InvalidProblemError("name", f"no {kind.name} named {name!r} in the scene")
+        return index
+
+    def reset_half_sitting(self, data: mujoco.MjData) -> None:
+        """Half-sitting with both soles on the floor (z = 0), servos holding it, table at rest."""
+        m = self.model
+        mujoco.mj_resetData(m, data)
+        for name, value in self.half_sitting.items():
+            j = self.id(mujoco.mjtObj.mjOBJ_JOINT, name)
+            data.qpos[m.jnt_qposadr[j]] = value
+            data.ctrl[self.id(mujoco.mjtObj.mjOBJ_ACTUATOR, name)] = value
+        data.qpos[0:7] = (0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0)
+        mujoco.mj_kinematics(m, data)
+        soles = [self.id(mujoco.mjtObj.mjOBJ_SITE, f"{s}_sole") for s in SIDES]
+        data.qpos[2] -= float(np.mean(data.site_xpos[soles, 2]))
+        yaw = self.id(mujoco.mjtObj.mjOBJ_JOINT, "table_yaw")
+        data.qpos[m.jnt_qposadr[yaw]] = self.table.initial_pose[2]
+        mujoco.mj_forward(m, data)
+
+    @property
+    def grasp_sites(self) -> int:
+        """Handle pairs on the table (site 0 from the ``handle_*`` fields, then extras)."""
+        return 1 + len(self.table.extra_handles)
+
+    def grasp_equality(self, side: Side, site: int = 0) -> int:
+        return self.id(mujoco.mjtObj.mjOBJ_EQUALITY, _weld_name(side, site))
+
+    def engage_grasp(self, data: mujoco.MjData, side: Side, site: int = 0) -> None:
+        """Weld the ``side`` gripper to its handle at their current relative pose (no jump).
+
+        Weld data: ``[anchor (3, in body2), relpos (3, in body1), relquat (4, body1 ->
+        body2), torquescale, flag]``; the constraint is ``x1 + R1 relpos = x2 + R2 anchor``
+        and ``q1 relquat = q2``. With the anchor at the handle origin, ``relpos =
+        R1^T (x2 - x1)`` and ``relquat = q1^-1 q2``; the flag (index 11), when set,
+        would recompute the pose from ``qpos0``, so it is cleared.
+        """
+        m, eq = self.model, self.grasp_equality(side, site)
+        mujoco.mj_kinematics(m, data)  # after mj_step, xpos still holds the pre-step pose
+        b1, b2 = m.eq_obj1id[eq], m.eq_obj2id[eq]
+        rot1 = data.xmat[b1].reshape(3, 3)
+        q1_inv, rel = np.empty(4), np.empty(4)
+        mujoco.mju_negQuat(q1_inv, data.xquat[b1])
+        mujoco.mju_mulQuat(rel, q1_inv, data.xquat[b2])
+        m.eq_data[eq, 0:3] = 0.0
+        m.eq_data[eq, 3:6] = rot1.T @ (data.xpos[b2] - data.xpos[b1])
+        m.eq_data[eq, 6:10] = rel
+        m.eq_data[eq, 11] = 0.0
+        data.eq_active[eq] = 1
+
+    def release_grasp(self, data: mujoco.MjData, side: Side) -> None:
+        """Release the ``side`` hand from whichever site holds it."""
+        for site in range(self.grasp_sites):
+            data.eq_active[self.grasp_equality(side, site)] = 0
+
+
+def handle_body(side: Side, site: int = 0) -> str:
+    """Name of the ``side`` handle body of grasp site ``site``."""
+    return f"table_handle_{side}" if site == 0 else f"table_handle_{side}_{site}"
+
+
+def _weld_name(side: Side, site: int) -> str:
+    return f"grasp_{side}" if site == 0 else f"grasp_{side}_{site}"
+
+
+def _servos(robot: ModelFile) -> dict[str, Servo]:
+    out = {}
+    for group in SERVO_GROUPS:
+        key = f"mujoco.servo.{group}"
+        out[group] = Servo(
+            robot.number(f"{key}.kp", positive=True),
+            robot.number(f"{key}.kv", minimum=0.0),
+            robot.numbers(f"{key}.effort"),
+        )
+    return out
+
+
+def _servo_for(joint: str, servos: dict[str, Servo], robot: ModelFile) -> tuple[Servo, float]:
+    """The group servo of ``joint`` and its effort limit (by the joint's index in the chain)."""
+    group = joint.split("_")[0]
+    if group not in servos:
+        raise ModelFileError(robot.path, f"mujoco.servo.{group}", f"no servo for {joint}")
+    digits = re.findall(r"_(\d)_joint$", joint)
+    index = int(digits[0]) - 1 if digits else 0
+    servo = servos[group]
+    if index >= len(servo.effort):
+        raise ModelFileError(robot.path, f"mujoco.servo.{group}.effort", f"none for {joint}")
+    return servo, servo.effort[index]
+
+
+def _add_robot_parts(spec: mujoco.MjSpec, robot: ModelFile) -> None:
+    half = robot.number("mujoco.sole_box_height", positive=True) / 2.0
+    front, back = robot.number("foot.front"), robot.number("foot.back")
+    half_width = robot.number("foot.half_width")
+    friction = robot.number("mujoco.floor_friction", positive=True)
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity = ROBOT_BIT, 0
+        if geom.parent.name.startswith("leg_") and geom.parent.name.endswith("_6_link"):
+            geom.contype = 0  # the ankle mesh: the sole box replaces it
+    offset = robot.numbers("mujoco.hand_offset", 3)
+    for side in SIDES:
+        sole = spec.body(robot.string(f"frames.{side}_sole"))
+        sole.add_geom(
+            name=f"{side}_sole_box",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[(front + back) / 2.0, half_width, half],
+            pos=[(front - back) / 2.0, 0.0, half],
+            contype=FLOOR_BIT,
+            conaffinity=0,
+            condim=3,
+            friction=[friction, 0.005, 0.0001],
+        )
+        sole.add_site(name=f"{side}_sole")
+        wrist = spec.body(robot.string(f"mujoco.{side}_wrist_body"))
+        wrist.add_site(name=f"{side}_wrist")
+        spec.body(robot.string(f"mujoco.{side}_grasp_body")).add_site(
+            name=f"{side}_hand", pos=list(offset)
+        )
+        for kind, quantity in ((mujoco.mjtSensor.mjSENS_FORCE, "force"),
+                               (mujoco.mjtSensor.mjSENS_TORQUE, "torque")):  # fmt: skip
+            for where in ("sole", "wrist"):
+                spec.add_sensor(
+                    name=f"{side}_{where}_{quantity}",
+                    type=kind,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE,
+                    objname=f"{side}_{where}",
+                )
+
+
+def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> None:
+    x, y, _ = table.initial_pose  # the yaw is set in qpos by Scene.reset_half_sitting
+    length, width, thick = table.top_size
+    body = spec.worldbody.add_body(name="table", pos=[x, y, 0.0], mass=table.base_mass)
+    for axis, (jtype, direction) in enumerate(
+        (("x", [1, 0, 0]), ("y", [0, 1, 0]), ("yaw", [0, 0, 1]))
+    ):
+        body.add_joint(
+            name=f"table_{jtype}",
+            type=mujoco.mjtJoint.mjJNT_HINGE if jtype == "yaw" else mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=direction,
+            damping=[table.damping[axis], 0.0, 0.0],
+            frictionloss=table.frictionloss[axis],
+        )
+    top_z = table.top_height - thick / 2.0
+    body.add_geom(
+        name="table_top",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[length / 2.0, width / 2.0, thick / 2.0],
+        pos=[0.0, 0.0, top_z],
+        contype=0,
+        conaffinity=SHOW_BIT,
+        rgba=[0.6, 0.45, 0.3, 1.0],
+    )
+    # Mass and inertia are given explicitly below; the geoms are for show.
+    body.explicitinertial = True
+    body.ipos = [0.0, 0.0, top_z / 2.0]
+    body.inertia = [table.base_mass * (width**2 + top_z**2) / 12.0,
+                    table.base_mass * (length**2 + top_z**2) / 12.0,
+                    table.base_mass * (length**2 + width**2) / 12.0]  # fmt: skip
+    load = body.add_body(name="table_load", pos=[0.0, 0.0, table.top_height + 0.1])
+    if table.load_mass > 0.0:
+        side = 0.4
+        load.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[side / 2.0, side / 2.0, 0.1],
+            contype=0,
+            conaffinity=SHOW_BIT,
+            mass=table.load_mass,
+            rgba=[0.3, 0.3, 0.35, 1.0],
+        )
+    first = tuple(
+        (table.handle_x, sign * table.handle_half_spacing, table.handle_height)
+        for sign in (1.0, -1.0)
+    )
+    for site, points in enumerate((first, *table.extra_handles)):
+        for side, point in zip(("left", "right"), points, strict=True):
+            handle = body.add_body(name=handle_body(side, site), pos=[float(v) for v in point])
+            handle.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[table.handle_radius, table.handle_half_length, 0.0],
+                quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0],  # cylinder axis along y
+                contype=0,
+                conaffinity=SHOW_BIT,
+                mass=0.2,
+            )
+            weld = spec.add_equality(
+                name=_weld_name(side, site),
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=robot.string(f"mujoco.{side}_grasp_body"),
+                name2=handle_body(side, site),
+                active=False,
+                solref=list(robot.numbers("mujoco.weld_solref", 2)),
+            )
+            weld.data[0:3] = 0.0
+
+
+def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None) -> Scene:
+    """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile."""
+    robot = robot or ModelFile.load("talos")
+    table = table or TableConfig.load()
+    robots = example_robot_data_dir()
+    urdf = robots / robot.string("robot.urdf")
+    if not urdf.is_file():
+        raise ModelFileError(robot.path, "robot.urdf", f"{urdf} does not exist")
+    meshdir = urdf.parent.parent / "meshes"
+    tag = (
+        f'<mujoco><compiler meshdir="{meshdir}" discardvisual="true" fusestatic="false"'
+        ' strippath="false" balanceinertia="true"/></mujoco>'
+    )
+    text = _MESH_PREFIX.sub("", urdf.read_text())
+    text = re.sub(r"(<robot[^>]*>)", lambda match: match.group(1) + tag, text, count=1)
+    spec = mujoco.MjSpec.from_string(text)
+    spec.modelname = robot.string("robot.name")
+    spec.option.timestep = robot.number("mujoco.timestep", positive=True)
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.body("base_link").add_freejoint(name="root_joint")
+    _add_robot_parts(spec, robot)
+    servos, armature = _servos(robot), robot.number("mujoco.armature", minimum=0.0)
+    hinges = tuple(j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE)
+    for name in hinges:
+        servo, effort = _servo_for(name, servos, robot)
+        joint = spec.joint(name)
+        joint.armature = armature
+        # The URDF importer also clamps the joint's total actuator force at the
+        # URDF effort (actfrcrange); that would override the limits chosen here.
+        joint.actfrcrange = [-effort, effort]
+        actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        actuator.set_to_position(kp=servo.kp, kv=servo.kv)
+        actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        actuator.forcerange = [-effort, effort]
+        actuator.ctrlrange = joint.range
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0.0, 0.0, 0.05],
+        contype=0,
+        conaffinity=FLOOR_BIT | ROBOT_BIT,
+        friction=[robot.number("mujoco.floor_friction"), 0.005, 0.0001],
+    )
+    _add_table(spec, table, robot)
+    model = spec.compile()
+    srdf = robots / robot.string("robot.srdf")
+    named = reference_posture(srdf, robot.string("robot.reference_posture"))
+    # Joints the SRDF leaves out (the grippers) stay at 0, Pinocchio's neutral.
+    posture = {n: named.get(n, 0.0) for n in hinges}
+    geom = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("floor",)}
+    soles = {s: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}_sole_box") for s in SIDES}
+    return Scene(model, robot, table, posture, hinges, geom["floor"], soles)

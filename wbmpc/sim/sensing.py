@@ -1,0 +1,268 @@
+"""What the executor measures in the MuJoCo scene: sole ZMP, hand wrenches, CoM, falls.
+
+Conventions, stated once (SI units):
+
+* A sole's contact wrench is the wrench the floor applies to the foot,
+  expressed in that sole's frame, torque about the sole-frame origin (which
+  lies on the sole plane). MuJoCo's F/T sensor gives the wrench the parent
+  link applies to the sensor's body, so the contact wrench is its negative
+  (the 0.01 kg sole link's weight, 0.1 N, is neglected).
+* A sole's ZMP in its own frame, from that wrench ``(f, tau)`` on the plane
+  ``z = 0``: ``p_x = -tau_y / f_z``, ``p_y = tau_x / f_z``.
+* The robot's ZMP is the normal-force-weighted mean of the soles' ZMPs, each
+  mapped to the world through *the sole frame the caller names* (the planned
+  footstep) or, by default, the measured sole pose. Mapping through the plan
+  keeps slip and yaw drift of a foot out of the ZMP error (DESIGN.md).
+* A hand wrench is the force ON the robot at the hand site (the Pinocchio
+  frame ``gripper_*_joint``), in the world frame, torque about the hand site,
+  with the static weight of the links beyond the wrist sensor removed.
+* The hands' share of the sole ZMP (:func:`zmp_without_hands`): with hand
+  forces ``f_h`` and torques ``tau_h`` at points ``h``, moment balance about the
+  world origin gives ``p R_z = m g p_gi + A`` with
+  ``A_x = sum(h_z f_x - h_x f_z + tau_y)``, ``A_y = sum(h_z f_y - h_y f_z - tau_x)``
+  and ``m g = R_z + sum f_z``, where ``p_gi = c - z_c cdd / g`` is the ZMP of
+  gravity and inertia alone (the cart-table ZMP without force).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.object_layer.footsteps import SIDES, Side
+from wbmpc.sim.scene import Scene
+
+CONTACT_FORCE_MIN = 10.0  # N; below this a sole is not in contact (its ZMP is undefined)
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """A force (N) and a torque (N m), in the frame its producer names."""
+
+    force: FloatArray
+    torque: FloatArray
+
+
+@dataclass(frozen=True)
+class SoleMeasurement:
+    """One sole: normal force (N), ZMP in the sole frame (m), measured sole pose in the world."""
+
+    normal_force: float
+    zmp_local: FloatArray
+    pose: Pose2D
+
+    @property
+    def in_contact(self) -> bool:
+        return self.normal_force > CONTACT_FORCE_MIN
+
+
+@dataclass(frozen=True)
+class ZmpMeasurement:
+    """The robot's measured ZMP (world, m; NaN when no sole is loaded) and per-sole data."""
+
+    zmp: FloatArray
+    normal_force: float
+    soles: dict[Side, SoleMeasurement]
+
+
+def _planar_pose(xpos: np.ndarray, xmat: np.ndarray) -> Pose2D:
+    """Position and yaw of a frame (``xmat`` row-major 9-vector)."""
+    return Pose2D(float(xpos[0]), float(xpos[1]), math.atan2(float(xmat[3]), float(xmat[0])))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~10x more on one pair)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def zmp_without_hands(
+    zmp: FloatArray,
+    normal_force: float,
+    points: list[FloatArray],
+    forces: list[FloatArray],
+    torques: list[FloatArray] | None = None,
+) -> FloatArray:
+    """``p_gi = (p R_z - A) / (R_z + sum f_z)``: the sole ZMP with the hand wrenches taken out.
+
+    ``zmp`` (m) and ``normal_force`` ``R_z`` (N) are the soles'; ``points`` (m),
+    ``forces`` (N, ON the robot) and ``torques`` (N m, about the points) are
+    the hands', all in the world frame. For a plan, pass the planned ZMP, the
+    planned forces and ``R_z = m g - sum f_z``.
+    """
+    a_x = a_y = f_z = 0.0
+    for k, (h, f) in enumerate(zip(points, forces, strict=True)):
+        tau_x, tau_y = (float(torques[k][0]), float(torques[k][1])) if torques else (0.0, 0.0)
+        a_x += h[2] * f[0] - h[0] * f[2] + tau_y
+        a_y += h[2] * f[1] - h[1] * f[2] - tau_x
+        f_z += f[2]
+    weight = normal_force + f_z
+    return np.array([zmp[0] * normal_force - a_x, zmp[1] * normal_force - a_y]) / weight
+
+
+class Sensors:
+    """Reads the scene's sensors from an ``MjData`` (indices resolved once, for 1 kHz use)."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        m = scene.model
+        obj = mujoco.mjtObj
+
+        def sensor(name: str) -> slice:
+            i = scene.id(obj.mjOBJ_SENSOR, name)
+            return slice(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i])
+
+        self._sole_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_sole") for s in SIDES}
+        self._wrist_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_wrist") for s in SIDES}
+        self._hand_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_hand") for s in SIDES}
+        self._wrist_body = {s: int(m.site_bodyid[self._wrist_site[s]]) for s in SIDES}
+        self._force = {(s, w): sensor(f"{s}_{w}_force") for s in SIDES for w in ("sole", "wrist")}
+        self._torque = {(s, w): sensor(f"{s}_{w}_torque") for s in SIDES for w in ("sole", "wrist")}
+        self._root = scene.id(obj.mjOBJ_BODY, "base_link")
+        self._sole_bodies = {int(m.geom_bodyid[g]) for g in scene.sole_geoms.values()}
+
+    # -- feet -----------------------------------------------------------------
+    def sole_wrench(self, data: mujoco.MjData, side: Side) -> Wrench:
+        """Contact wrench on the ``side`` foot in its sole frame (minus the sensor reading)."""
+        return Wrench(
+            -data.sensordata[self._force[side, "sole"]],
+            -data.sensordata[self._torque[side, "sole"]],
+        )
+
+    def sole(self, data: mujoco.MjData, side: Side) -> SoleMeasurement:
+        sensed = data.sensordata
+        force, torque = sensed[self._force[side, "sole"]], sensed[self._torque[side, "sole"]]
+        fz = -float(force[2])  # contact force = minus the sensor reading
+        if fz > CONTACT_FORCE_MIN:
+            tau_x, tau_y = -float(torque[0]), -float(torque[1])
+            local = np.array([-tau_y / fz, tau_x / fz])
+        else:
+            local = np.full(2, np.nan)
+        site = self._sole_site[side]
+        return SoleMeasurement(fz, local, _planar_pose(data.site_xpos[site], data.site_xmat[site]))
+
+    def zmp(
+        self, data: mujoco.MjData, sole_frames: Mapping[Side, Pose2D] | None = None
+    ) -> ZmpMeasurement:
+        """``p = sum_i f_i T_i(p_i) / sum_i f_i`` over the loaded soles.
+
+        ``T_i`` is the planar pose of sole ``i``: ``sole_frames[i]`` when given
+        (the planned footstep), else the measured one.
+        """
+        soles = {s: self.sole(data, s) for s in SIDES}
+        total = px = py = 0.0
+        for side, sole in soles.items():
+            if not sole.in_contact:
+                continue
+            frame = sole_frames[side] if sole_frames is not None else sole.pose
+            cos, sin = math.cos(frame.yaw), math.sin(frame.yaw)
+            lx, ly = float(sole.zmp_local[0]), float(sole.zmp_local[1])
+            f = sole.normal_force
+            px += f * (frame.x + cos * lx - sin * ly)
+            py += f * (frame.y + sin * lx + cos * ly)
+            total += f
+        zmp = np.array([px / total, py / total]) if total > 0.0 else np.full(2, np.nan)
+        return ZmpMeasurement(zmp, total, soles)
+
+    def contact_zmp(self, data: mujoco.MjData) -> FloatArray:
+        """ZMP on the floor plane from MuJoCo's contact forces: the reference the F/T is checked on.
+
+        ``p_x = -tau_y / f_z``, ``p_y = tau_x / f_z`` with ``tau = sum_k r_k x f_k`` over
+        floor contacts (forces on the robot, world frame, about the world origin).
+        """
+        m, floor = self.scene.model, self.scene.floor_geom
+        force, torque, local = np.zeros(3), np.zeros(3), np.zeros(6)
+        for k in range(data.ncon):
+            contact = data.contact[k]
+            if floor not in (contact.geom1, contact.geom2):
+                continue
+            mujoco.mj_contactForce(m, data, k, local)
+            # The contact frame's first row is the normal, from geom1 to geom2;
+            # the force acts on geom2. The floor is geom1 when its id is lower.
+            f = contact.frame.reshape(3, 3).T @ local[:3]
+            if contact.geom2 == floor:
+                f = -f
+            force += f
+            torque += np.cross(contact.pos, f)
+        if force[2] <= CONTACT_FORCE_MIN:
+            return np.full(2, np.nan)
+        return np.array([-torque[1] / force[2], torque[0] / force[2]])
+
+    def bodies_on_floor(self, data: mujoco.MjData) -> list[str]:
+        """Names of the bodies other than the soles that touch the floor (a fall when not empty)."""
+        m, floor = self.scene.model, self.scene.floor_geom
+        names = set()
+        for k in range(data.ncon):
+            contact = data.contact[k]
+            if floor not in (contact.geom1, contact.geom2):
+                continue
+            other = contact.geom2 if contact.geom1 == floor else contact.geom1
+            body = int(m.geom_bodyid[other])
+            if body not in self._sole_bodies:
+                names.add(m.body(body).name)
+        return sorted(names)
+
+    # -- hands ----------------------------------------------------------------
+    def hand_position(self, data: mujoco.MjData, side: Side) -> FloatArray:
+        return data.site_xpos[self._hand_site[side]].copy()
+
+    def hand_wrench(self, data: mujoco.MjData, side: Side) -> Wrench:
+        """Force on the robot at the hand site and torque about it (world frame).
+
+        The wrist sensor measures ``(F_s, tau_s)``, the wrench the forearm applies to
+        the hand subtree (mass ``m_h``, CoM ``c``), in the sensor site frame at ``s``.
+        Static balance of the subtree gives the external wrench at the hand ``h``:
+        ``F = -R F_s - m_h g``, ``tau_h = -R tau_s - (s - h) x R F_s - (c - h) x m_h g``.
+        """
+        m = self.scene.model
+        site, body = self._wrist_site[side], self._wrist_body[side]
+        rot = data.site_xmat[site].reshape(3, 3)
+        f_parent = rot @ data.sensordata[self._force[side, "wrist"]]
+        tau_parent = rot @ data.sensordata[self._torque[side, "wrist"]]
+        weight = m.body_subtreemass[body] * m.opt.gravity
+        hand = data.site_xpos[self._hand_site[side]]
+        force = -f_parent - weight
+        torque = (
+            -tau_parent
+            - _cross(data.site_xpos[site] - hand, f_parent)
+            - _cross(data.subtree_com[body] - hand, weight)
+        )
+        return Wrench(force, torque)
+
+    # -- centre of mass -------------------------------------------------------
+    def com(self, data: mujoco.MjData) -> tuple[FloatArray, FloatArray]:
+        """Robot CoM position and velocity (world, m and m/s).
+
+        ``subtree_linvel`` is only filled by ``mj_subtreeVel``; this runs it first.
+        """
+        mujoco.mj_subtreeVel(self.scene.model, data)
+        return data.subtree_com[self._root].copy(), data.subtree_linvel[self._root].copy()
+
+
+class HeldForce:
+    """The reactive force input (paper Sec. VIII-A): a measured force held for ``hold`` s.
+
+    ``update(t, f)`` latches ``f`` when ``hold`` seconds have passed since the last
+    latch (and on the first call) and returns the latched value: the force the
+    torso layer previews as constant over its horizon until the force model
+    (Eq. 8) replaces it. Units: s, and whatever unit ``f`` carries (N).
+    """
+
+    def __init__(self, hold: float = 0.15):
+        if not hold > 0.0:
+            raise InvalidProblemError("hold", f"expected > 0 s, got {hold}")
+        self.hold = hold
+        self._since = -math.inf
+        self._value = np.zeros(0)
+
+    def update(self, time: float, force: FloatArray) -> FloatArray:
+        if time - self._since >= self.hold - 1e-9:
+            self._since, self._value = time, np.array(force, dtype=float)
+        return self._value.copy()

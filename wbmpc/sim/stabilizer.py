@@ -1,0 +1,215 @@
+"""Online feedback at the control tick (paper Sec. VIII-B): balance and hand impedance.
+
+Both are small stateful filters with frozen gains, SI units (m, s, N, kg),
+planar quantities as ``(x, y)`` in the world, hand quantities ``(x, y, z)``.
+
+:class:`DcmZmpStabilizer` is the balance law DESIGN.md reports as what made
+Talos walk in MuJoCo: DCM feedback into a ZMP regulator that moves the CoM
+reference. With ``omega = sqrt(g / z_c)`` and the DCM ``xi = c + cdot / omega``::
+
+    p_cmd  = p_ref + (1 + k_dcm / omega) (xi - xi_ref)
+    d(dc)/dt = -k_zmp (p_cmd - p_meas) - k_leak dc ,   |dc_i| <= max_offset
+    c_target = c_ref + dc
+
+``p_ref`` and ``c_ref`` must come from one plan that includes the predicted
+hand force (the torso layer's ZMP-with-force): then ``p_meas = p_ref`` at
+``c = c_ref`` and nothing is corrected. A steady ZMP shift ``delta`` the plan
+left out (an unpredicted hand force ``f``: ``delta = z_h f / (m g)``) settles,
+for a servo that tracks ``c_target``, at::
+
+    dc = k_zmp delta / (k_zmp k_dcm / omega + k_leak)
+
+in the direction of ``delta``, so the measured ZMP ends at ``delta + dc``:
+the loop stays stable but does not cancel the shift; unplanned forces must
+reach the plan (the reactive strategy, Sec. VIII-A). ``tests/test_stabilizer.py``
+checks this on a servo-tracked LIPM.
+
+:class:`HandImpedance` is Eq. 9: the planned hand position is offset by
+``dx`` with ``m ddx + d dx' + k dx = f_meas - f_plan`` (force ON the hand),
+clipped at ``force_limit / k`` horizontally, which the caller sees as a
+soft termination.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wbmpc.core.config import ModelFile
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray
+
+
+def _vector(name: str, value: object, size: int) -> FloatArray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise InvalidProblemError(name, f"expected {size} finite numbers, got {value!r}")
+    return array
+
+
+@dataclass(frozen=True)
+class StabilizerGains:
+    """omega (1/s), k_dcm (1/s), k_zmp (1/s), k_leak (1/s), max_offset (m)."""
+
+    omega: float
+    k_dcm: float = 2.0
+    k_zmp: float = 20.0
+    k_leak: float = 1.0
+    max_offset: float = 0.08
+
+    def __post_init__(self) -> None:
+        for name in ("omega", "k_dcm", "k_zmp", "k_leak", "max_offset"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0 or (name == "omega" and value == 0.0):
+                raise InvalidProblemError(f"stabilizer.{name}", f"expected >= 0, got {value}")
+
+    @classmethod
+    def from_model_file(cls, model_file: ModelFile | str = "talos") -> StabilizerGains:
+        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
+        g = f.number("torso_layer.gravity", positive=True)
+        z = f.number("torso_layer.com_height", positive=True)
+        return cls(
+            omega=math.sqrt(g / z),
+            k_dcm=f.number("stabilizer.k_dcm", minimum=0.0),
+            k_zmp=f.number("stabilizer.k_zmp", minimum=0.0),
+            k_leak=f.number("stabilizer.k_leak", minimum=0.0),
+            max_offset=f.number("stabilizer.max_offset", positive=True),
+        )
+
+    def unplanned_offset_response(self, delta: float) -> float:
+        """Steady CoM offset (m) for a steady unplanned ZMP shift ``delta`` (m)."""
+        return self.k_zmp * delta / (self.k_zmp * self.k_dcm / self.omega + self.k_leak)
+
+
+@dataclass(frozen=True)
+class StabilizerOutput:
+    """CoM target for the IK (m), the ZMP the regulator asked for (m), the offset (m)."""
+
+    com_target: FloatArray
+    zmp_command: FloatArray
+    com_offset: FloatArray
+
+
+class DcmZmpStabilizer:
+    """DCM feedback into a ZMP regulator on the CoM reference (see the module docstring)."""
+
+    def __init__(self, gains: StabilizerGains):
+        self.gains = gains
+        self.offset = np.zeros(2)
+
+    def reset(self) -> None:
+        self.offset = np.zeros(2)
+
+    def step(
+        self,
+        dt: float,
+        com: FloatArray,
+        com_velocity: FloatArray,
+        com_ref: FloatArray,
+        com_velocity_ref: FloatArray,
+        zmp_ref: FloatArray,
+        zmp_measured: FloatArray,
+    ) -> StabilizerOutput:
+        """One tick of ``dt`` seconds; planar (x, y) inputs, first two entries used.
+
+        A NaN ``zmp_measured`` (no sole loaded) skips the ZMP term; the offset only leaks.
+        """
+        if not dt > 0.0:
+            raise InvalidProblemError("dt", f"expected > 0, got {dt}")
+        k, omega = self.gains, self.gains.omega
+        xi = np.asarray(com[:2]) + np.asarray(com_velocity[:2]) / omega
+        xi_ref = np.asarray(com_ref[:2]) + np.asarray(com_velocity_ref[:2]) / omega
+        zmp_cmd = np.asarray(zmp_ref[:2]) + (1.0 + k.k_dcm / omega) * (xi - xi_ref)
+        rate = -k.k_leak * self.offset
+        measured = np.asarray(zmp_measured[:2])
+        if np.all(np.isfinite(measured)):
+            rate = rate - k.k_zmp * (zmp_cmd - measured)
+        self.offset = np.clip(self.offset + dt * rate, -k.max_offset, k.max_offset)
+        return StabilizerOutput(np.asarray(com_ref[:2]) + self.offset, zmp_cmd, self.offset.copy())
+
+
+@dataclass(frozen=True)
+class ImpedanceGains:
+    """Per world axis: mass (kg), damping (N s/m), stiffness (N/m); force limit (N)."""
+
+    mass: FloatArray
+    damping: FloatArray
+    stiffness: FloatArray
+    force_limit: float = 100.0
+    max_vertical_offset: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "damping", "stiffness"):
+            value = _vector(f"hand_impedance.{name}", getattr(self, name), 3)
+            if np.any(value <= 0.0):
+                raise InvalidProblemError(f"hand_impedance.{name}", f"expected > 0, got {value}")
+            object.__setattr__(self, name, value)
+        for name in ("force_limit", "max_vertical_offset"):
+            if not getattr(self, name) > 0.0:
+                raise InvalidProblemError(f"hand_impedance.{name}", "expected > 0")
+
+    @classmethod
+    def from_model_file(cls, model_file: ModelFile | str = "talos") -> ImpedanceGains:
+        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
+        return cls(
+            np.array(f.numbers("hand_impedance.mass", 3)),
+            np.array(f.numbers("hand_impedance.damping", 3)),
+            np.array(f.numbers("hand_impedance.stiffness", 3)),
+            f.number("hand_impedance.force_limit", positive=True),
+            f.number("hand_impedance.max_vertical_offset", positive=True),
+        )
+
+    @property
+    def max_horizontal_offset(self) -> float:
+        """m: the offset at which the spring carries ``force_limit`` (10 cm for 100 N)."""
+        return self.force_limit / float(np.min(self.stiffness[:2]))
+
+
+@dataclass(frozen=True)
+class ImpedanceOutput:
+    """Offset (m) to add to the planned hand position, its rate (m/s), and the limit flag."""
+
+    offset: FloatArray
+    velocity: FloatArray
+    at_force_limit: bool
+
+
+class HandImpedance:
+    """Eq. 9 for one hand, integrated semi-implicitly (velocity first) at the tick."""
+
+    def __init__(self, gains: ImpedanceGains):
+        self.gains = gains
+        self.offset = np.zeros(3)
+        self.velocity = np.zeros(3)
+
+    def reset(self) -> None:
+        self.offset = np.zeros(3)
+        self.velocity = np.zeros(3)
+
+    def step(
+        self, dt: float, force_measured: FloatArray, force_planned: FloatArray
+    ) -> ImpedanceOutput:
+        """``m a = (f_meas - f_plan) - d v - k dx``; forces ON the hand, world frame (N)."""
+        if not dt > 0.0:
+            raise InvalidProblemError("dt", f"expected > 0, got {dt}")
+        g = self.gains
+        error = np.asarray(force_measured, dtype=float) - np.asarray(force_planned, dtype=float)
+        accel = (error - g.damping * self.velocity - g.stiffness * self.offset) / g.mass
+        self.velocity = self.velocity + dt * accel
+        offset = self.offset + dt * self.velocity
+        limited = False
+        horizontal = float(np.hypot(offset[0], offset[1]))
+        if horizontal > g.max_horizontal_offset:
+            offset[:2] *= g.max_horizontal_offset / horizontal
+            # Remove the outward velocity so the offset rests on the limit.
+            radial = offset[:2] / np.linalg.norm(offset[:2])
+            outward = max(0.0, float(self.velocity[:2] @ radial))
+            self.velocity[:2] -= outward * radial
+            limited = True
+        if abs(offset[2]) > g.max_vertical_offset:
+            offset[2] = math.copysign(g.max_vertical_offset, offset[2])
+            self.velocity[2] = 0.0
+        self.offset = offset
+        return ImpedanceOutput(offset.copy(), self.velocity.copy(), limited)

@@ -1,0 +1,219 @@
+"""The operator display of paper Fig. 2, drawn as decoration geoms into a MuJoCo scene.
+
+:func:`draw_operator_display` appends geoms to any ``mujoco.MjvScene``: the passive
+viewer's ``user_scn`` (call it under ``viewer.lock()`` with ``clear=True`` each
+frame) or a ``mujoco.Renderer``'s ``scene`` after ``update_scene`` (for videos).
+It draws
+
+- the controlled frame (p_R in ROBOT, p_O in OBJECT, p_H in HANDS) with its axes
+  (x red, y green, z blue);
+- the commanded velocity as a ball where the frame would be after ``preview``
+  seconds (Sec. IV: a command holds 2 s), joined by an arrow, and the rotation
+  rate as a vertical arrow on the ball (up: counter-clockwise), as in Fig. 2;
+- the planned footsteps (left blue, right red), the support polygon, and the
+  measured (red) and planned (cyan) ZMP on the floor.
+
+:func:`status_text` gives the two text columns for ``viewer.set_texts``: the mode,
+the command, and why a command was bounded or deferred. Units: m, rad, s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from wbmpc.object_layer.commands import Mode
+
+AXIS_LENGTH = 0.25  # m
+AXIS_WIDTH = 0.012  # m
+BALL_RADIUS = 0.04  # m
+RATE_SCALE = 0.15  # m of vertical arrow per rad of rotation over the preview
+FLOOR = 0.003  # m above the floor for footsteps, polygon and ZMP
+_RGBA = {
+    "x": (0.9, 0.1, 0.1, 1.0),
+    "y": (0.1, 0.8, 0.1, 1.0),
+    "z": (0.1, 0.3, 0.95, 1.0),
+    "ball": (1.0, 0.85, 0.1, 0.9),
+    "left": (0.1, 0.4, 1.0, 0.35),
+    "right": (1.0, 0.2, 0.2, 0.35),
+    "polygon": (0.1, 0.1, 0.1, 1.0),
+    "zmp": (0.95, 0.05, 0.05, 1.0),
+    "zmp_planned": (0.0, 0.8, 0.9, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """A planned footstep: sole centre (m), yaw (rad), side ``"left"``/``"right"``."""
+
+    x: float
+    y: float
+    yaw: float
+    side: str
+
+
+@dataclass(frozen=True)
+class OperatorView:
+    """What the display shows for one frame.
+
+    Attributes:
+        mode: the active mode (None: standing, no mode yet).
+        frame_position: the controlled frame's origin in the world (m), (3,).
+        frame_yaw: its heading (rad).
+        linear_velocity: commanded velocity of the frame in the world (m/s), (3,).
+        angular_velocity: commanded rotation rate about z (rad/s).
+        footsteps: planned footsteps still ahead.
+        foot_size: sole (length, width) (m).
+        support_polygon: current support polygon vertices (m), (k, 2); may be empty.
+        zmp: measured ZMP (m), (2,), or None.
+        zmp_planned: planned ZMP (m), (2,), or None.
+        messages: lines for the operator (bounded, deferred, refused, disconnected).
+        preview: seconds of commanded motion the ball shows (the command validity).
+    """
+
+    mode: Mode | None
+    frame_position: tuple[float, float, float]
+    frame_yaw: float = 0.0
+    linear_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angular_velocity: float = 0.0
+    footsteps: tuple[Footprint, ...] = ()
+    foot_size: tuple[float, float] = (0.2, 0.1)
+    support_polygon: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    zmp: tuple[float, float] | None = None
+    zmp_planned: tuple[float, float] | None = None
+    messages: tuple[str, ...] = ()
+    preview: float = 2.0
+
+
+def _rotz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class _Painter:
+    """Appends geoms to a scene until it is full, counting what did not fit."""
+
+    def __init__(self, scene: mujoco.MjvScene):
+        self.scene = scene
+        self.added = 0
+        self.dropped = 0
+
+    def _next(self):
+        if self.scene.ngeom >= self.scene.maxgeom:
+            self.dropped += 1
+            return None
+        geom = self.scene.geoms[self.scene.ngeom]
+        self.scene.ngeom += 1
+        self.added += 1
+        return geom
+
+    def shape(self, kind, size, pos, mat, colour) -> None:
+        geom = self._next()
+        if geom is not None:
+            rgba = np.array(_RGBA[colour], dtype=np.float32)
+            mujoco.mjv_initGeom(
+                geom, kind, np.asarray(size, float), np.asarray(pos, float), mat.ravel(), rgba
+            )
+
+    def connector(self, kind, width, start, end, colour) -> None:
+        geom = self._next()
+        if geom is not None:
+            rgba = np.array(_RGBA[colour], dtype=np.float32)
+            mujoco.mjv_initGeom(geom, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+            a, b = np.asarray(start, float), np.asarray(end, float)
+            mujoco.mjv_connector(geom, kind, width, a, b)
+
+
+def draw_operator_display(scene: mujoco.MjvScene, view: OperatorView, clear: bool = False) -> int:
+    """Append the display's geoms to ``scene`` (after clearing it when ``clear``);
+    returns how many geoms did not fit in ``scene.maxgeom``."""
+    if clear:
+        scene.ngeom = 0
+    paint = _Painter(scene)
+    arrow, line = mujoco.mjtGeom.mjGEOM_ARROW, mujoco.mjtGeom.mjGEOM_LINE
+    origin = np.asarray(view.frame_position, float)
+    rotation = _rotz(view.frame_yaw)
+    if view.mode is not None:
+        for i, name in enumerate("xyz"):
+            paint.connector(arrow, AXIS_WIDTH, origin, origin + AXIS_LENGTH * rotation[:, i], name)
+    velocity = np.asarray(view.linear_velocity, float)
+    ball = origin + velocity * view.preview
+    if view.mode is not None:
+        eye = np.eye(3)
+        paint.shape(mujoco.mjtGeom.mjGEOM_SPHERE, [BALL_RADIUS, 0, 0], ball, eye, "ball")
+        if np.linalg.norm(velocity) * view.preview > BALL_RADIUS:
+            paint.connector(arrow, AXIS_WIDTH / 2, origin, ball, "ball")
+        turn = view.angular_velocity * view.preview * RATE_SCALE
+        if abs(turn) > 1e-3:
+            up = np.array([0.0, 0.0, 1.0])
+            base = ball + np.copysign(BALL_RADIUS, turn) * up
+            paint.connector(arrow, AXIS_WIDTH, base, base + turn * up, "z")
+    length, width = view.foot_size
+    for step in view.footsteps:
+        paint.shape(
+            mujoco.mjtGeom.mjGEOM_BOX,
+            [length / 2, width / 2, 0.001],
+            [step.x, step.y, FLOOR],
+            _rotz(step.yaw),
+            "left" if step.side == "left" else "right",
+        )
+    polygon = np.asarray(view.support_polygon, float).reshape(-1, 2)
+    for k in range(len(polygon)):
+        a, b = polygon[k], polygon[(k + 1) % len(polygon)]
+        paint.connector(line, 3.0, [*a, FLOOR], [*b, FLOOR], "polygon")
+    for point, colour in ((view.zmp, "zmp"), (view.zmp_planned, "zmp_planned")):
+        if point is not None and np.all(np.isfinite(point)):
+            paint.shape(
+                mujoco.mjtGeom.mjGEOM_SPHERE, [0.02, 0, 0], [*point, FLOOR], np.eye(3), colour
+            )
+    return paint.dropped
+
+
+def status_text(view: OperatorView, sim_time: float | None = None) -> tuple[str, str]:
+    """(left, right) text columns: labels and values, one line each."""
+    rows: list[tuple[str, str]] = []
+    if sim_time is not None:
+        rows.append(("time", f"{sim_time:.2f} s"))
+    rows.append(("mode", view.mode.value.upper() if view.mode else "none (hold a mode button)"))
+    v = view.linear_velocity
+    if view.mode is Mode.HANDS:
+        rows.append(("hands v", f"{v[0]:+.3f} {v[1]:+.3f} {v[2]:+.3f} m/s"))
+    elif view.mode is not None:
+        rows.append(("command", f"{v[0]:+.3f} {v[1]:+.3f} m/s {view.angular_velocity:+.3f} rad/s"))
+    if view.zmp is not None and len(view.support_polygon):
+        rows.append(("ZMP", f"{view.zmp[0]:+.3f} {view.zmp[1]:+.3f} m"))
+    for message in view.messages:
+        rows.append(("note", message))
+    return "\n".join(r[0] for r in rows), "\n".join(r[1] for r in rows)
+
+
+def footprints(steps: Sequence, foot) -> tuple[Footprint, ...]:
+    """Footprints of :class:`wbmpc.object_layer.footsteps.Footstep` values (sole pose and side),
+    centred on the sole rectangle of ``foot`` (a
+    :class:`wbmpc.object_layer.footsteps.FootGeometry`).
+    The view's ``foot_size`` is then ``(foot.front + foot.back, 2 * foot.half_width)``."""
+    out = []
+    for s in steps:
+        x, y = foot.centre(s.pose)
+        out.append(Footprint(float(x), float(y), s.pose.yaw, s.side))
+    return tuple(out)
+
+
+def viewer_available(environ: dict[str, str] | None = None) -> tuple[bool, str]:
+    """Whether the MuJoCo viewer can open a window here, and what to do if not."""
+    import os
+    import sys
+
+    env = os.environ if environ is None else environ
+    if sys.platform.startswith("linux") and not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
+        return False, (
+            "no display (DISPLAY and WAYLAND_DISPLAY are unset), so the viewer cannot open: "
+            "run headless from a scenario or a recording, forward X (ssh -X) or use a desktop "
+            "session; videos render offscreen with MUJOCO_GL=egl"
+        )
+    if sys.platform == "darwin":
+        return True, "on macOS the passive viewer needs the mjpython launcher (mjpython -m wbmpc)"
+    return True, "a display is available"

@@ -1,0 +1,301 @@
+"""A 3-axis joystick or gamepad through pygame (SDL2), as a :class:`CommandSource`.
+
+The pad's axes and buttons are mapped by a small TOML file (axis indices differ
+across pads, and between wired and Bluetooth), by default
+``models/joystick_default.toml``::
+
+    name = ""                    # pick the first pad whose name contains this ("": any)
+    deadzone = 0.1               # |raw| below this reads 0
+    exponent = 1.5               # out = sign(u) ((|u| - deadzone) / (1 - deadzone))^exponent
+    [axes]                       # command axis <- pad axis (index, invert)
+    x = { index = 1, invert = true }   # vx (forward)
+    y = { index = 0, invert = true }   # vy (left)
+    z = { index = 3, invert = true }   # ω counter-clockwise; vz (up) in HANDS
+    [buttons]                    # held button -> mode (Sec. III); stop is optional
+    hands = 0
+    object = 1
+    robot = 2
+    stop = 5
+
+Every :meth:`JoystickSource.poll` pumps SDL's event queue and updates the pad's
+state from its events (axis motion, buttons, device added/removed), so state
+injected with ``pygame.event.post`` and SDL virtual joysticks behave like a pad.
+A command is sent while exactly one mode button is held. A pad that disconnects
+sends zero commands in the last mode (the walk plans zero velocity and the robot
+is at rest within the 2 s command validity) and says so once; it is picked up
+again when it reconnects. No window is opened: ``SDL_VIDEODRIVER`` defaults to
+``dummy`` and background joystick events are allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from wbmpc.core.errors import ModelFileError, WbmpcError
+from wbmpc.core.resources import models_dir
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.teleop.sources import CommandSample, CommandSource
+
+DEFAULT_CONFIG = models_dir() / "joystick_default.toml"
+_PACKAGED_CONFIG = Path(__file__).resolve().parent / "_models" / "joystick_default.toml"
+
+
+class NoJoystickError(WbmpcError):
+    """No pad matching the configuration is connected."""
+
+
+@dataclass(frozen=True)
+class AxisMap:
+    """Command axis from pad axis ``index``, sign flipped when ``invert``."""
+
+    index: int
+    invert: bool = False
+
+
+@dataclass(frozen=True)
+class JoystickConfig:
+    """Pad mapping; see the module docstring for the file format."""
+
+    axes: tuple[AxisMap, AxisMap, AxisMap]
+    mode_buttons: tuple[tuple[int, Mode], ...]
+    stop_button: int | None = None
+    deadzone: float = 0.1
+    exponent: float = 1.0
+    name: str = ""
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> JoystickConfig:
+        """Read a mapping file; errors name the file, the field and what was expected."""
+        if path is None:
+            path = DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else _PACKAGED_CONFIG
+        path = Path(path)
+        if not path.is_file():
+            raise ModelFileError(path, "<file>", "joystick mapping file not found")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ModelFileError(path, "<file>", f"not valid TOML: {exc}") from exc
+        _no_extra(path, data, "", {"name", "deadzone", "exponent", "axes", "buttons"})
+        deadzone = _number(path, data, "deadzone", 0.1)
+        if not 0.0 <= deadzone < 1.0:
+            raise ModelFileError(path, "deadzone", f"expected in [0, 1), got {deadzone}")
+        exponent = _number(path, data, "exponent", 1.0)
+        if exponent <= 0.0:
+            raise ModelFileError(path, "exponent", f"expected > 0, got {exponent}")
+        name = data.get("name", "")
+        if not isinstance(name, str):
+            raise ModelFileError(path, "name", f"expected a string, got {name!r}")
+        axes_table = _table(path, data, "axes")
+        _no_extra(path, axes_table, "axes.", {"x", "y", "z"})
+        axes = []
+        for key in ("x", "y", "z"):
+            entry = axes_table.get(key)
+            if not isinstance(entry, dict):
+                raise ModelFileError(path, f"axes.{key}", "expected { index = n, invert = bool }")
+            _no_extra(path, entry, f"axes.{key}.", {"index", "invert"})
+            invert = entry.get("invert", False)
+            if not isinstance(invert, bool):
+                raise ModelFileError(path, f"axes.{key}.invert", f"expected a bool, got {invert!r}")
+            axes.append(AxisMap(_index(path, entry, f"axes.{key}.index"), invert))
+        buttons = _table(path, data, "buttons")
+        _no_extra(path, buttons, "buttons.", {*(m.value for m in Mode), "stop"})
+        modes = []
+        for mode in Mode:
+            if mode.value not in buttons:
+                raise ModelFileError(path, f"buttons.{mode.value}", "missing button index")
+            modes.append((_index(path, buttons, f"buttons.{mode.value}"), mode))
+        stop = _index(path, buttons, "buttons.stop") if "stop" in buttons else None
+        used = [b for b, _ in modes] + ([stop] if stop is not None else [])
+        if len(set(used)) != len(used):
+            raise ModelFileError(path, "buttons", f"each button once, got {buttons}")
+        return cls(tuple(axes), tuple(modes), stop, deadzone, exponent, name)  # type: ignore[arg-type]
+
+
+def _no_extra(path: Path, data: dict, prefix: str, known: set[str]) -> None:
+    extra = sorted(set(data) - known)
+    if extra:
+        raise ModelFileError(path, prefix + extra[0], f"unknown field; known {sorted(known)}")
+
+
+def _table(path: Path, data: dict, name: str) -> dict:
+    if not isinstance(data.get(name), dict):
+        raise ModelFileError(path, name, "missing table")
+    return data[name]
+
+
+def _number(path: Path, data: dict, name: str, default: float) -> float:
+    value = data.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ModelFileError(path, name, f"expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _index(path: Path, data: dict, field: str) -> int:
+    value = data.get(field.rsplit(".", 1)[-1])
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ModelFileError(path, field, f"expected an index >= 0, got {value!r}")
+    return value
+
+
+def shape_axis(raw: float, deadzone: float, exponent: float) -> float:
+    """Deadzone and power shaping of one raw axis value in [-1, 1] (continuous at the
+    deadzone edge, ±1 at the ends)."""
+    u = min(1.0, max(-1.0, float(raw)))
+    magnitude = abs(u)
+    if magnitude <= deadzone:
+        return 0.0
+    return math.copysign(((magnitude - deadzone) / (1.0 - deadzone)) ** exponent, u)
+
+
+def pad_command(
+    config: JoystickConfig, axes: dict[int, float], pressed: set[int], time: float
+) -> tuple[TeleopCommand | None, str | None]:
+    """The command for a pad state (raw axis values by index, buttons held): None
+    without exactly one mode button held; a message when several are held."""
+    held = [mode for button, mode in config.mode_buttons if button in pressed]
+    if len(held) != 1:
+        message = None
+        if len(held) > 1:
+            message = f"joystick: several mode buttons held ({[m.value for m in held]}): ignored"
+        return None, message
+    values = []
+    for a in config.axes:
+        raw = axes.get(a.index, 0.0)
+        value = shape_axis(-raw if a.invert else raw, config.deadzone, config.exponent)
+        values.append(value + 0.0)  # no -0.0 in the record
+    buttons = frozenset({"stop"}) if config.stop_button in pressed else frozenset()
+    return TeleopCommand(time, held[0], tuple(values), buttons), None
+
+
+class JoystickSource(CommandSource):
+    """A pad read through pygame's joystick events; see the module docstring.
+
+    Args:
+        config: the mapping (default: ``models/joystick_default.toml``).
+        require_pad: raise :class:`NoJoystickError` when no pad is connected now.
+    """
+
+    name = "joystick"
+
+    def __init__(self, config: JoystickConfig | None = None, require_pad: bool = True):
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+        os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+        import pygame
+
+        self._pg = pygame
+        self.config = config or JoystickConfig.load()
+        pygame.display.init()  # the event queue needs the (dummy) video subsystem
+        pygame.joystick.init()
+        self._pad = None
+        self._axes: dict[int, float] = {}
+        self._pressed: set[int] = set()
+        self._last_mode: Mode | None = None
+        self._messages: list[str] = []
+        self._said_ambiguous = False
+        self._seen = False
+        for index in range(pygame.joystick.get_count()):
+            if self._open(index):
+                break
+        if self._pad is None and require_pad:
+            seen = [self._device_name(i) for i in range(pygame.joystick.get_count())]
+            wanted = f" named like {self.config.name!r}" if self.config.name else ""
+            raise NoJoystickError(
+                f"no joystick{wanted} connected (SDL sees {seen or 'none'}); "
+                "connect one, or use the keyboard (--keyboard) or a script (--scenario)"
+            )
+
+    @property
+    def connected(self) -> bool:
+        return self._pad is not None
+
+    def _device_name(self, index: int) -> str:
+        try:
+            return self._pg.joystick.Joystick(index).get_name()
+        except self._pg.error:
+            return "?"
+
+    def _open(self, index: int) -> bool:
+        try:
+            pad = self._pg.joystick.Joystick(index)
+        except self._pg.error:
+            return False
+        if self.config.name and self.config.name.lower() not in pad.get_name().lower():
+            return False
+        self._pad = pad
+        self._seen = True
+        self._axes = {i: pad.get_axis(i) for i in range(pad.get_numaxes())}
+        self._pressed = {i for i in range(pad.get_numbuttons()) if pad.get_button(i)}
+        self._messages.append(
+            f"joystick: using {pad.get_name()!r} ({pad.get_numaxes()} axes, "
+            f"{pad.get_numbuttons()} buttons)"
+        )
+        missing_axes = [a.index for a in self.config.axes if a.index >= pad.get_numaxes()]
+        buttons = [b for b, _ in self.config.mode_buttons] + [self.config.stop_button]
+        missing = [b for b in buttons if b is not None and b >= pad.get_numbuttons()]
+        if missing_axes or missing:
+            self._messages.append(
+                f"joystick: the mapping names axes {missing_axes} and buttons {missing} "
+                "this pad lacks (they read as 0 / released): check the mapping file"
+            )
+        return True
+
+    def _ours(self, event) -> bool:
+        return self._pad is not None and event.instance_id == self._pad.get_instance_id()
+
+    def pump(self) -> None:
+        """Drain SDL's joystick events into the pad state (called by :meth:`poll`)."""
+        pg = self._pg
+        for event in pg.event.get(
+            (
+                pg.JOYAXISMOTION,
+                pg.JOYBUTTONDOWN,
+                pg.JOYBUTTONUP,
+                pg.JOYDEVICEADDED,
+                pg.JOYDEVICEREMOVED,
+            )
+        ):
+            if event.type == pg.JOYDEVICEADDED:
+                was_seen = self._seen
+                if self._pad is None and self._open(event.device_index) and was_seen:
+                    self._messages[-1] += " (reconnected)"
+            elif event.type == pg.JOYDEVICEREMOVED:
+                if self._ours(event):
+                    self._pad = None
+                    self._axes, self._pressed = {}, set()
+                    self._messages.append(
+                        "joystick disconnected: sending zero commands, the robot comes to rest "
+                        "within 2 s; reconnect the pad to go on"
+                    )
+            elif not self._ours(event):
+                continue
+            elif event.type == pg.JOYAXISMOTION:
+                self._axes[event.axis] = float(event.value)
+            elif event.type == pg.JOYBUTTONDOWN:
+                self._pressed.add(event.button)
+            else:
+                self._pressed.discard(event.button)
+
+    def poll(self, time: float) -> CommandSample:
+        self.pump()
+        if self._pad is None:
+            command = None
+            if self._last_mode is not None:
+                command = TeleopCommand(time, self._last_mode, (0.0, 0.0, 0.0))
+        else:
+            command, message = pad_command(self.config, self._axes, self._pressed, time)
+            if message and not self._said_ambiguous:
+                self._messages.append(message)
+            self._said_ambiguous = message is not None
+            if command is not None:
+                self._last_mode = command.mode
+        messages, self._messages = tuple(self._messages), []
+        return CommandSample(time, command, messages)
+
+    def close(self) -> None:
+        self._pad = None
+        self._pg.joystick.quit()

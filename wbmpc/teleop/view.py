@@ -1,0 +1,124 @@
+"""What the operator display shows for a closed-loop cycle: :class:`OperatorView` values.
+
+:func:`cycle_notes` says in words why a command did not act as sent, from the
+object layer's :class:`~wbmpc.object_layer.layer.CycleReport` (carried to the loop in
+:attr:`wbmpc.planning.planner.ReplanReport.cycle`) and the planner's verdict:
+
+- "switch robot -> hands deferred: ..." (``ModeDecision.deferred``, Sec. IV: a mode
+  switch waits until the robot is at rest), and the switch once done;
+- "velocity bounded by footstep region: 62 % of the command" when the first
+  moving step of the walk could take only a fraction of the commanded velocity
+  (``velocity_bound`` against axes x limits; Sec. VI's bounded interpretation);
+- "refused: OBJECT needs a grasp (use HANDS)" (``CycleReport.refused``);
+- "plan rejected: ..." when the new plan failed validation or the solver raised
+  (the previous plan goes on);
+- "axes clipped to [-1, 1]" when the source sent a larger axis.
+
+:func:`view_of` builds the Fig. 2 view of a :class:`~wbmpc.planning.observer.CycleEvent`
+in the simulation's world: plan quantities are moved by the loop's feet drift
+(``real = drift * planned``, see :func:`wbmpc.loop.closed_loop.feet_drift`) so the
+footsteps sit on the real feet. The controlled frame is p_R in ROBOT, p_O in
+OBJECT and the midpoint of the hands p_H in HANDS. Units: m, s, rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from wbmpc.loop.closed_loop import ClosedLoop, interpolate_torso
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.layer import CycleReport
+from wbmpc.planning.observer import CycleEvent
+from wbmpc.teleop.display import OperatorView, footprints
+
+OBJECT_FRAME_ABOVE = 0.3  # m: p_O is drawn this high above the table top (clear of the load)
+BOUND_TOLERANCE = 1e-3  # a velocity below (1 - this) of the command's is "bounded"
+
+
+def cycle_notes(
+    cycle: CycleReport | None, command: TeleopCommand | None, commanded: np.ndarray
+) -> tuple[str, ...]:
+    """Why the command of this cycle was deferred, bounded or refused (may be empty).
+
+    ``commanded`` is the velocity the command's axes ask for (vx, vy, ω) in m/s, rad/s
+    (:meth:`ClosedLoop.commanded_velocity`).
+    """
+    notes: list[str] = []
+    if command is not None and command.clipped:
+        notes.append("axes clipped to [-1, 1]")
+    if cycle is None:
+        return tuple(notes)
+    decision = cycle.decision
+    if decision is not None and decision.message:
+        notes.append(decision.message)
+    if cycle.refused:
+        notes.append(f"refused: {cycle.refused}")
+    walks = command is not None and command.mode.walks and not command.stop
+    if walks and decision is not None and decision.apply and not cycle.refused:
+        asked = float(np.linalg.norm(commanded))
+        bound = float(np.linalg.norm(cycle.velocity_bound))
+        if asked > 0.0 and bound < (1.0 - BOUND_TOLERANCE) * asked:
+            notes.append(f"velocity bounded by footstep region: {bound / asked:.0%} of the command")
+    return tuple(notes)
+
+
+def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
+    """The operator display for ``event`` (``zmp``: measured ZMP, simulation world)."""
+    loop: ClosedLoop = event.loop
+    state, executing, t = event.planned, event.executing, event.time
+    plan, d = state.plan, event.drift
+    command = event.sample.command
+    mode = plan.mode
+    commanded = loop.commanded_velocity(loop.constants, command)
+    robot = d.compose(plan.robot_pose(t))
+    if mode is Mode.HANDS:
+        hands = plan.hand_targets(t)
+        middle = hands.mean(axis=0)
+        position = (*d.transform_points(middle[:2])[0], float(middle[2]))
+        yaw = robot.yaw
+        local = np.array([commanded[0], commanded[1]])
+        linear = (*_rotate(local, yaw), float(commanded[2]))
+        angular = 0.0
+    else:
+        frame = d.compose(plan.object_pose(t)) if mode is Mode.OBJECT else robot
+        height = loop.scene.table.top_height + OBJECT_FRAME_ABOVE if mode is Mode.OBJECT else 0.0
+        position, yaw = (frame.x, frame.y, float(height)), frame.yaw
+        linear = (*_rotate(commanded[:2], d.yaw), 0.0)
+        angular = float(commanded[2])
+    if command is None or command.mode is not mode:
+        linear, angular = (0.0, 0.0, 0.0), 0.0  # deferred or nothing sent: nothing moves yet
+    foot = loop.constants.foot
+    ahead = [s for s in plan.steps if s.land_time > t]
+    steps = tuple(
+        replace(f, x=x, y=y, yaw=f.yaw + d.yaw)
+        for f in footprints(ahead, foot)
+        for x, y in d.transform_points([[f.x, f.y]])
+    )
+    polygon = d.transform_points(executing.plan.support_polygon(t).vertices)
+    _, _, planned_zmp = interpolate_torso(executing.torso, t)
+    notes = cycle_notes(event.report.cycle if event.report else None, command, commanded)
+    if event.rejected:
+        notes = (*notes, f"plan rejected: {event.rejected}"[:160])
+    measured = None
+    if zmp is not None and np.all(np.isfinite(zmp)):
+        measured = (float(zmp[0]), float(zmp[1]))
+    return OperatorView(
+        mode=mode,
+        frame_position=tuple(float(v) for v in position),
+        frame_yaw=float(yaw),
+        linear_velocity=tuple(float(v) for v in linear),
+        angular_velocity=angular,
+        footsteps=steps,
+        foot_size=(foot.front + foot.back, 2 * foot.half_width),
+        support_polygon=polygon,
+        zmp=measured,
+        zmp_planned=tuple(float(v) for v in d.transform_points(planned_zmp)[0]),
+        messages=notes,
+    )
+
+
+def _rotate(xy, yaw: float) -> tuple[float, float]:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return float(c * xy[0] - s * xy[1]), float(s * xy[0] + c * xy[1])

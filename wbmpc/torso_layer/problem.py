@@ -1,0 +1,292 @@
+"""Typed values of the torso layer: a horizon problem and its solution.
+
+Sample ``k`` of every per-step array is at time ``t0 + k T``, k = 0..N, with
+``T = period`` (s). Row 0 is "now": the QP cannot change it (it fixes the LQ
+law's current error), rows 1..N are the horizon. Axes are (x, y) in the
+world frame; states are ``[position, velocity, acceleration]`` of the point
+mass ``p_r`` per axis (m, m/s, m/s^2); jerks are m/s^3; forces are the force
+the hands exert ON the object (N), see :mod:`wbmpc.torso_layer.cart_table`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import ConvexPolygon, FloatArray
+from wbmpc.object_layer.footsteps import FootstepPlan, pad_halfplanes
+from wbmpc.torso_layer.cart_table import CartTableParams
+
+TERMINAL_CONDITIONS = ("none", "rest")
+TERMINAL_COSTS = ("none", "dare")
+
+
+def _array(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArray:
+    a = np.array(value, dtype=float)
+    if a.ndim != len(shape) or any(
+        s is not None and s != d for s, d in zip(shape, a.shape, strict=False)
+    ):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise InvalidProblemError(name, f"expected shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidProblemError(name, "contains NaN or inf")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class TorsoHorizonProblem:
+    """One receding-horizon torso problem (paper Sec. VII, Eq. 3-7).
+
+    Attributes:
+        period: sampling period T (s).
+        initial_state: (2, 3) point-mass state now, rows x and y.
+        previous_jerk: (2,) jerk applied over the last period (for R on Δu).
+        zmp_reference: (N+1, 2) desired ZMP zmp_d (stance-foot centres).
+        support_normals, support_offsets: (N+1, M, 2), (N+1, M) support
+            polygon per sample, ``normals @ zmp <= offsets``; unused rows 0 <= 1.
+        torso_normals, torso_offsets: (N+1, K, 2), (N+1, K) workspace of the
+            point mass position per sample, same convention (K may be 0).
+        predicted_force: (N+1, 2) hand force on the object along the horizon.
+        params: point-mass constants.
+        qe, r: weights of J = Σ qe (β - β_d)^2 + r (Δu)^2 (Eq. 6).
+        terminal: "rest" forces zero velocity and acceleration at sample N.
+        terminal_cost: "dare" adds the LQ preview law's infinite-horizon
+            cost-to-go (reference held at sample N beyond the horizon).
+        soft_constraints: replace hard ZMP/torso constraints by slacks with
+            ``slack_weight`` (linear and quadratic), so that an infeasible
+            problem degrades instead of failing.
+    """
+
+    period: float
+    initial_state: FloatArray
+    previous_jerk: FloatArray
+    zmp_reference: FloatArray
+    support_normals: FloatArray
+    support_offsets: FloatArray
+    torso_normals: FloatArray
+    torso_offsets: FloatArray
+    predicted_force: FloatArray
+    params: CartTableParams
+    qe: float = 1.0
+    r: float = 1e-6
+    terminal: str = "none"
+    terminal_cost: str = "dare"
+    soft_constraints: bool = False
+    slack_weight: float = 1e6
+    start_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.period) or self.period <= 0.0:
+            raise InvalidProblemError("period", f"expected a finite value > 0, got {self.period}")
+        set_ = lambda name, shape: object.__setattr__(  # noqa: E731
+            self, name, _array(name, getattr(self, name), shape)
+        )
+        set_("initial_state", (2, 3))
+        set_("previous_jerk", (2,))
+        set_("zmp_reference", (None, 2))
+        samples = self.zmp_reference.shape[0]
+        if samples < 2:
+            raise InvalidProblemError(
+                "zmp_reference", f"horizon shorter than one step: {samples} sample(s), need >= 2"
+            )
+        set_("support_normals", (samples, None, 2))
+        set_("support_offsets", (samples, self.support_normals.shape[1]))
+        set_("torso_normals", (samples, None, 2))
+        set_("torso_offsets", (samples, self.torso_normals.shape[1]))
+        set_("predicted_force", (samples, 2))
+        if self.support_normals.shape[1] < 3:
+            raise InvalidProblemError("support_normals", "a support polygon needs >= 3 half-planes")
+        self._check_polygons("support", self.support_normals, self.support_offsets)
+        self._check_polygons("torso", self.torso_normals, self.torso_offsets)
+        for name in ("qe", "slack_weight"):
+            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0.0:
+                raise InvalidProblemError(name, f"expected > 0, got {getattr(self, name)}")
+        if not np.isfinite(self.r) or self.r < 0.0:
+            raise InvalidProblemError("r", f"expected >= 0, got {self.r}")
+        if self.terminal not in TERMINAL_CONDITIONS:
+            raise InvalidProblemError("terminal", f"expected one of {TERMINAL_CONDITIONS}")
+        if self.terminal_cost not in TERMINAL_COSTS:
+            raise InvalidProblemError("terminal_cost", f"expected one of {TERMINAL_COSTS}")
+        if self.terminal_cost == "dare" and self.r <= 0.0:
+            raise InvalidProblemError("r", "the DARE terminal cost needs r > 0")
+
+    @staticmethod
+    def _check_polygons(name: str, normals: FloatArray, offsets: FloatArray) -> None:
+        """Each row is a unit normal or an unused ``0 . p <= c`` row with c >= 0."""
+        norms = np.linalg.norm(normals, axis=2)
+        unused = norms < 1e-12
+        if np.any(unused & (offsets < 0.0)):
+            raise InvalidProblemError(f"{name}_offsets", "an all-zero row with a negative offset")
+        if np.any(~unused & (np.abs(norms - 1.0) > 1e-6)):
+            raise InvalidProblemError(f"{name}_normals", "normals must be unit vectors or zero")
+        used = ~unused
+        if name == "support" and np.any(used.sum(axis=1) < 3):
+            k = int(np.argmax(used.sum(axis=1) < 3))
+            raise InvalidProblemError(f"{name}_normals", f"sample {k} has fewer than 3 half-planes")
+
+    @property
+    def horizon_steps(self) -> int:
+        """N, the number of controlled periods."""
+        return self.zmp_reference.shape[0] - 1
+
+    @property
+    def times(self) -> FloatArray:
+        return self.start_time + self.period * np.arange(self.horizon_steps + 1)
+
+    @property
+    def beta_reference(self) -> FloatArray:
+        """``β_d = zmp_d + z_o f / (m_r g)`` (N+1, 2), Eq. 5."""
+        return self.zmp_reference + self.params.force_to_zmp_shift(self.predicted_force)
+
+    def with_(self, **changes: object) -> TorsoHorizonProblem:
+        """A copy with some fields replaced (validated again)."""
+        return replace(self, **changes)
+
+    def save(self, path: str | Path) -> None:
+        """Write the problem as a compressed ``.npz`` data file."""
+        data = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, CartTableParams):
+                for p in fields(value):
+                    data[f"params.{p.name}"] = getattr(value, p.name)
+            else:
+                data[f.name] = value
+        np.savez_compressed(path, **data)
+
+    @classmethod
+    def load(cls, path: str | Path) -> TorsoHorizonProblem:
+        with np.load(path, allow_pickle=False) as data:
+            params = CartTableParams(
+                **{p.name: float(data[f"params.{p.name}"]) for p in fields(CartTableParams)}
+            )
+            kwargs: dict[str, object] = {"params": params}
+            for f in fields(cls):
+                if f.name == "params" or f.name not in data:
+                    continue
+                value = data[f.name]
+                kwargs[f.name] = value.item() if value.ndim == 0 else value
+        for key in ("terminal", "terminal_cost"):
+            if key in kwargs:
+                kwargs[key] = str(kwargs[key])
+        kwargs["soft_constraints"] = bool(kwargs.get("soft_constraints", False))
+        return cls(**kwargs)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class TorsoHorizonSolution:
+    """Solution of a :class:`TorsoHorizonProblem`.
+
+    Attributes:
+        times: (N+1,) sample times (s).
+        states: (N+1, 2, 3) point-mass states, row 0 the initial state.
+        jerks: (N, 2) inputs; ``jerks[0]`` is what a receding-horizon loop applies.
+        zmp: (N+1, 2) ZMP under the predicted force (Eq. 4).
+        method: "qp" or "lq"; solver: backend name ("lq" for the closed form).
+        status: solver status string; solve_time: wall time of the solve (s).
+        iterations: solver iterations (0 for the closed form).
+        support_active, torso_active: (N+1,) samples with an active constraint.
+        max_slack: largest constraint relaxation used (m); 0 when hard.
+    """
+
+    times: FloatArray
+    states: FloatArray
+    jerks: FloatArray
+    zmp: FloatArray
+    method: str
+    solver: str
+    status: str
+    solve_time: float
+    iterations: int
+    support_active: FloatArray
+    torso_active: FloatArray
+    max_slack: float = 0.0
+
+    @property
+    def com_positions(self) -> FloatArray:
+        """(N+1, 2) horizontal positions of the point mass p_r (m)."""
+        return self.states[:, :, 0]
+
+    @property
+    def first_jerk(self) -> FloatArray:
+        return self.jerks[0]
+
+
+def constraint_margins(
+    problem: TorsoHorizonProblem, states: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Largest half-plane violation per sample for the ZMP and the torso (m).
+
+    Negative inside. Unused padding rows are ignored; a sample without torso
+    bounds gets ``-inf``.
+    """
+    zmp = problem.params.zmp(states, problem.predicted_force)
+    used = np.linalg.norm(problem.support_normals, axis=2) > 0.0
+    support = np.einsum("kmi,ki->km", problem.support_normals, zmp) - problem.support_offsets
+    support = np.where(used, support, -np.inf).max(axis=1)
+    if problem.torso_normals.shape[1] == 0:
+        return support, np.full(support.shape, -np.inf)
+    used_t = np.linalg.norm(problem.torso_normals, axis=2) > 0.0
+    torso = np.einsum("kmi,ki->km", problem.torso_normals, states[:, :, 0]) - problem.torso_offsets
+    return support, np.where(used_t, torso, -np.inf).max(axis=1)
+
+
+def build_torso_problem(
+    plan: FootstepPlan,
+    start_time: float,
+    initial_state: FloatArray,
+    previous_jerk: FloatArray,
+    period: float,
+    steps: int,
+    params: CartTableParams,
+    predicted_force: Callable[[FloatArray], FloatArray] | FloatArray | None = None,
+    torso_bounds: Callable[[float], ConvexPolygon | None] | None = None,
+    support_margin: float = 0.0,
+    support_rows: int = 8,
+    torso_rows: int = 4,
+    **options: object,
+) -> TorsoHorizonProblem:
+    """Sample a footstep plan into a horizon problem at ``start_time + k period``.
+
+    Args:
+        predicted_force: force on the object (N) as a function of the sample
+            times returning (n, 2), or an (N+1, 2) array, or None for zero.
+        torso_bounds: workspace polygon of the point mass at a time, or None.
+        support_margin: shrink each support polygon by this much (m).
+        options: further :class:`TorsoHorizonProblem` fields (qe, r, terminal...).
+    """
+    times = start_time + period * np.arange(steps + 1)
+    polygons = plan.support_polygons(times)
+    if support_margin > 0.0:
+        polygons = [p.shrink(support_margin) for p in polygons]
+    support_n, support_o = pad_halfplanes(polygons, support_rows)
+    torso = [torso_bounds(float(t)) if torso_bounds else None for t in times]
+    if any(p is not None for p in torso):
+        torso_n, torso_o = pad_halfplanes(torso, torso_rows)
+    else:
+        torso_n, torso_o = np.zeros((steps + 1, 0, 2)), np.zeros((steps + 1, 0))
+    if predicted_force is None:
+        force = np.zeros((steps + 1, 2))
+    elif callable(predicted_force):
+        force = np.asarray(predicted_force(times), dtype=float)
+    else:
+        force = np.asarray(predicted_force, dtype=float)
+    return TorsoHorizonProblem(
+        period=period,
+        initial_state=initial_state,
+        previous_jerk=previous_jerk,
+        zmp_reference=plan.zmp_reference(times),
+        support_normals=support_n,
+        support_offsets=support_o,
+        torso_normals=torso_n,
+        torso_offsets=torso_o,
+        predicted_force=force,
+        params=params,
+        start_time=start_time,
+        **options,  # type: ignore[arg-type]
+    )

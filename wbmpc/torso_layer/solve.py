@@ -1,0 +1,110 @@
+"""The torso layer's public entry point: solve a horizon by QP or by the LQ law.
+
+    >>> solution = solve_torso_horizon(problem, method="qp", solver="osqp")
+    >>> solution.first_jerk            # what a receding-horizon loop applies now
+
+A :class:`TorsoQP` is built once per problem structure and cached here, so
+repeated calls with problems of the same shape reuse the casadi functions and
+the warm-started solver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from wbmpc.core.config import ModelFile
+from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
+from wbmpc.torso_layer.lq_preview import solve_lq_horizon
+from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
+from wbmpc.torso_layer.qp import QpStructure, TorsoQP
+
+METHODS = ("qp", "lq")
+_CACHE: dict[tuple[QpStructure, str, SolverSettings], TorsoQP] = {}
+_CACHE_SIZE = 16
+
+
+def torso_qp_for(
+    problem: TorsoHorizonProblem, solver: str = "osqp", settings: SolverSettings | None = None
+) -> TorsoQP:
+    """The cached :class:`TorsoQP` for this problem's structure and solver."""
+    if solver not in SOLVERS:
+        raise InvalidProblemError("solver", f"unknown solver {solver!r}; expected one of {SOLVERS}")
+    settings = settings or SolverSettings()
+    key = (QpStructure.of(problem), solver, settings)
+    if key not in _CACHE:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = TorsoQP(key[0], solver, settings)
+    return _CACHE[key]
+
+
+def clear_solver_cache() -> None:
+    """Forget the cached :class:`TorsoQP` solvers and their warm starts.
+
+    A cached OSQP solver starts its next solve from the previous one's solution, so a
+    second closed-loop run in the same process starts from the first run's last
+    iterate and differs from it by ~1e-13 m (within OSQP's tolerance, but not
+    bit-identical). Exact replays (``RunSettings.exact_replay``) clear it first.
+    """
+    _CACHE.clear()
+
+
+def solve_torso_horizon(
+    problem: TorsoHorizonProblem,
+    method: str = "qp",
+    solver: str = "osqp",
+    settings: SolverSettings | None = None,
+) -> TorsoHorizonSolution:
+    """Torso trajectory over the horizon of ``problem``.
+
+    Args:
+        method: "qp" (receding-horizon QP with hard constraints) or "lq"
+            (the closed-form LQ preview law, constraints only evaluated).
+        solver: QP backend, one of "osqp", "proxsuite", "casadi".
+    """
+    if method == "lq":
+        return solve_lq_horizon(problem)
+    if method != "qp":
+        raise InvalidProblemError("method", f"unknown method {method!r}; expected one of {METHODS}")
+    return torso_qp_for(problem, solver, settings).solve(problem)
+
+
+@dataclass(frozen=True)
+class TorsoLayerSettings:
+    """Torso-layer constants of a robot model file (``[torso_layer]``, ``[lq_preview]``).
+
+    Attributes:
+        qp_period, horizon: QP sampling period and horizon (s).
+        qe, qp_r, slack_weight: QP weights (Eq. 6) and the soft-constraint weight.
+        lq_period, lq_qe, lq_r: the classical LQ preview law's period and weights.
+    """
+
+    qp_period: float
+    horizon: float
+    qe: float
+    qp_r: float
+    slack_weight: float
+    lq_period: float
+    lq_qe: float
+    lq_r: float
+
+    @classmethod
+    def from_model(cls, model: ModelFile | str = "talos") -> TorsoLayerSettings:
+        model = model if isinstance(model, ModelFile) else ModelFile.load(model)
+        n = lambda field: model.number(field, positive=True)  # noqa: E731
+        horizon = n("torso_layer.qp_horizon")
+        if abs(n("lq_preview.preview") - horizon) > 1e-9:
+            raise ModelFileError(
+                model.path, "lq_preview.preview", "must equal torso_layer.qp_horizon (same preview)"
+            )
+        return cls(
+            qp_period=n("torso_layer.qp_period"),
+            horizon=horizon,
+            qe=n("torso_layer.qe"),
+            qp_r=n("torso_layer.qp_r"),
+            slack_weight=n("torso_layer.slack_weight"),
+            lq_period=n("lq_preview.period"),
+            lq_qe=n("lq_preview.qe"),
+            lq_r=n("lq_preview.r"),
+        )

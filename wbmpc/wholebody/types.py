@@ -1,0 +1,297 @@
+"""Typed values of the whole-body IK: targets, task terms, kinematics, residuals.
+
+Poses are 4x4 homogeneous world transforms (m); angles are in rad. These are
+the values :mod:`wbmpc.wholebody.ik` computes with and returns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray, Pose2D
+
+_IDENTITY3 = np.eye(3)
+
+
+def yaw_rotation(yaw: float) -> FloatArray:
+    """Rz(yaw), 3x3."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def sole_pose(pose: Pose2D, height: float = 0.0) -> FloatArray:
+    """4x4 world pose of a flat sole at planar ``pose`` and ``height`` (m)."""
+    out = np.zeros((4, 4))
+    out[:3, :3] = yaw_rotation(pose.yaw)
+    out[3, 3] = 1.0
+    out[:3, 3] = (pose.x, pose.y, height)
+    return out
+
+
+def distance(a: FloatArray, b: FloatArray) -> float:
+    d = a - b
+    return math.sqrt(float(d @ d))
+
+
+def rotation_angle(a: FloatArray, b: FloatArray) -> float:
+    """Rotation angle of ``a^T b`` (rad), accurate near zero (atan2 of sin and cos)."""
+    m = a.T @ b
+    sine = 0.5 * math.sqrt(
+        (m[2, 1] - m[1, 2]) ** 2 + (m[0, 2] - m[2, 0]) ** 2 + (m[1, 0] - m[0, 1]) ** 2
+    )
+    cosine = 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0)
+    return math.atan2(sine, cosine)
+
+
+def _as_pose(value: FloatArray | None, name: str) -> FloatArray | None:
+    """``value`` as a 4x4 rigid transform, or an :class:`InvalidProblemError`.
+
+    Checked cheaply: this runs for every target of every IK sample.
+    """
+    if value is None:
+        return None
+    array = np.asarray(value, dtype=float)
+    if array.shape != (4, 4):
+        raise InvalidProblemError(name, f"expected a 4x4 pose, got shape {array.shape}")
+    if not math.isfinite(float(array.sum())):
+        raise InvalidProblemError(name, "pose is not finite")
+    rotation = array[:3, :3]
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    gram = rotation.T @ rotation - _IDENTITY3
+    bottom = array[3].tolist()
+    if abs(gram).max() > 1e-6 or determinant < 0.0 or bottom != [0.0, 0.0, 0.0, 1.0]:
+        raise InvalidProblemError(name, "not a rigid transform (rotation block not in SO(3))")
+    return array
+
+
+def check_pose_stack(stack: FloatArray, name: str) -> FloatArray:
+    """:func:`_as_pose` for (n, 4, 4) poses at once (same checks, one pass)."""
+    array = np.asarray(stack, dtype=float)
+    if array.ndim != 3 or array.shape[1:] != (4, 4):
+        raise InvalidProblemError(name, f"expected (n, 4, 4) poses, got shape {array.shape}")
+    if not math.isfinite(float(array.sum())):
+        raise InvalidProblemError(name, "pose is not finite")
+    rotation = array[:, :3, :3]
+    gram = np.abs(np.einsum("kji,kjl->kil", rotation, rotation) - _IDENTITY3).max(initial=0.0)
+    bottom_ok = np.array_equal(array[:, 3], np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(array), 4)))
+    if gram > 1e-6 or np.any(np.linalg.det(rotation) < 0.0) or not bottom_ok:
+        raise InvalidProblemError(name, "not a rigid transform (rotation block not in SO(3))")
+    return array
+
+
+@dataclass(frozen=True)
+class IKTargets:
+    """What one IK step aims at; poses are 4x4 world transforms (m).
+
+    A sole in contact is a hard equality; a sole out of contact is a soft
+    (swing) task. A hand target of ``None`` leaves that arm to the posture
+    task. ``com`` is the whole-body centre of mass (m, world; ``None``: no CoM
+    task, as in HANDS mode with the legs frozen); ``torso_yaw``
+    (rad) the heading of the upright torso.
+    """
+
+    left_sole: FloatArray
+    right_sole: FloatArray
+    left_contact: bool
+    right_contact: bool
+    com: FloatArray | None
+    torso_yaw: float
+    left_hand: FloatArray | None = None
+    right_hand: FloatArray | None = None
+    _placements: dict = field(init=False, repr=False, compare=False, default=None)
+
+    def __post_init__(self) -> None:
+        for name in ("left_sole", "right_sole", "left_hand", "right_hand"):
+            object.__setattr__(self, name, _as_pose(getattr(self, name), name))
+        if self.com is not None:
+            com = np.asarray(self.com, dtype=float)
+            if com.shape != (3,) or not np.all(np.isfinite(com)):
+                raise InvalidProblemError("com", f"expected a finite (3,) vector, got {com}")
+            object.__setattr__(self, "com", com)
+        if not np.isfinite(self.torso_yaw):
+            raise InvalidProblemError("torso_yaw", f"not finite: {self.torso_yaw}")
+        if not (self.left_contact or self.right_contact):
+            raise InvalidProblemError("contact", "at least one sole must support the robot")
+        placements = {
+            name: pin.SE3(getattr(self, name))
+            for name in ("left_sole", "right_sole", "left_hand", "right_hand")
+            if getattr(self, name) is not None
+        }
+        object.__setattr__(self, "_placements", placements)
+
+    @classmethod
+    def sequence(
+        cls,
+        left_sole: FloatArray,
+        right_sole: FloatArray,
+        left_contact: FloatArray,
+        right_contact: FloatArray,
+        com: FloatArray | None,
+        torso_yaw: FloatArray,
+        left_hand: FloatArray | None = None,
+        right_hand: FloatArray | None = None,
+    ) -> list[IKTargets]:
+        """One target per row of stacked values ((n, 4, 4) poses, (n,) contacts and yaw,
+        (n, 3) CoM), checked as :meth:`__post_init__` checks one, in one pass."""
+        poses = {"left_sole": left_sole, "right_sole": right_sole}
+        poses |= {"left_hand": left_hand, "right_hand": right_hand}
+        poses = {k: check_pose_stack(v, k) for k, v in poses.items() if v is not None}
+        n = len(poses["left_sole"])
+        contacts = np.column_stack([left_contact, right_contact]).astype(bool)
+        yaw = np.asarray(torso_yaw, dtype=float)
+        if any(len(v) != n for v in poses.values()) or contacts.shape != (n, 2):
+            raise InvalidProblemError("targets", f"expected {n} rows of every value")
+        if com is not None:
+            com = np.asarray(com, dtype=float)
+            if com.shape != (n, 3) or not np.all(np.isfinite(com)):
+                raise InvalidProblemError("com", f"expected finite ({n}, 3), got {com.shape}")
+        if yaw.shape != (n,) or not np.all(np.isfinite(yaw)):
+            raise InvalidProblemError("torso_yaw", f"expected finite ({n},)")
+        if not np.all(contacts.any(axis=1)):
+            raise InvalidProblemError("contact", "at least one sole must support the robot")
+        out = []
+        for k in range(n):
+            target = cls.__new__(cls)  # values checked above: skip the per-target checks
+            rows = {name: stack[k] for name, stack in poses.items()}
+            values = {
+                "left_sole": rows["left_sole"],
+                "right_sole": rows["right_sole"],
+                "left_contact": bool(contacts[k, 0]),
+                "right_contact": bool(contacts[k, 1]),
+                "com": None if com is None else com[k],
+                "torso_yaw": float(yaw[k]),
+                "left_hand": rows.get("left_hand"),
+                "right_hand": rows.get("right_hand"),
+                "_placements": {name: pin.SE3(row) for name, row in rows.items()},
+            }
+            for name, value in values.items():
+                object.__setattr__(target, name, value)
+            out.append(target)
+        return out
+
+    def close_to(self, other: IKTargets, tolerance: float) -> bool:
+        """Same contacts and every target within ``tolerance`` (m and rotation-matrix
+        entries; rad for the yaw) of ``other``'s."""
+        if (self.left_contact, self.right_contact) != (other.left_contact, other.right_contact):
+            return False
+        if abs(self.torso_yaw - other.torso_yaw) > tolerance:
+            return False
+        for name in ("left_sole", "right_sole", "left_hand", "right_hand", "com"):
+            a, b = getattr(self, name), getattr(other, name)
+            if (a is None) != (b is None):
+                return False
+            if a is not None and np.max(np.abs(a - b)) > tolerance:
+                return False
+        return True
+
+    def placement(self, name: str) -> pin.SE3:
+        """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""
+        return self._placements[name]
+
+
+@dataclass(frozen=True)
+class TaskResiduals:
+    """Task errors at one configuration: norms in m (positions) and rad (angles).
+
+    ``*_position``/``*_orientation`` are norms of the linear/angular parts of
+    ``log6``; ``nan`` where the task is inactive (e.g. no hand target).
+    ``stance`` is the worst of the soles in contact (position and angle).
+    """
+
+    stance: float
+    swing_position: float
+    swing_orientation: float
+    hand_position: float
+    hand_orientation: float
+    com_horizontal: float
+    com_vertical: float
+    torso_orientation: float
+
+    def within(self, ik_settings, scale: float = 1.0) -> bool:
+        """True when every active task is within ``scale`` times its tolerance."""
+        s = ik_settings
+        checks = (
+            (self.stance, s.stance_foot_tolerance),
+            (self.swing_position, s.swing_foot_tolerance),
+            (self.hand_position, s.hand_tolerance),
+            (self.com_horizontal, s.com_tolerance),
+            (self.torso_orientation, s.torso_orientation_tolerance),
+        )
+        return all(not (value > scale * tol) for value, tol in checks)  # nan passes
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Frame placements and Jacobians at one configuration (reused across targets)."""
+
+    q: FloatArray
+    placements: dict[str, pin.SE3]
+    jacobians: dict[str, FloatArray]  # LOCAL frame Jacobians, (6, nv)
+    com: FloatArray
+    com_jacobian: FloatArray  # (3, nv), world
+
+
+@dataclass(frozen=True)
+class TaskTerm:
+    """One task evaluated: error ``e`` (k,), Jacobian ``J`` (k, nv), weight and gain.
+
+    ``weight`` is a scalar or one weight per row (k,).
+
+    A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
+    those velocity indices (``jacobian`` is then ``None``): the posture task.
+    """
+
+    name: str
+    error: FloatArray
+    jacobian: FloatArray | None
+    weight: float | FloatArray = 1.0
+    gain: float = 1.0
+    columns: slice | None = None
+
+    def dense_jacobian(self, nv: int) -> FloatArray:
+        if self.jacobian is not None:
+            return self.jacobian
+        return np.eye(nv)[self.columns]
+
+
+def _norm3(x: float, y: float, z: float) -> float:
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
+    """:class:`TaskResiduals` of ``targets`` at ``kin`` from the task errors alone (no
+    Jacobians): ``log6`` of the soles and hands, CoM offset, ``log3`` of the torso; the
+    same norms as the IK's task terms give."""
+    nan = float("nan")
+    stance = 0.0
+    swing, hands = [], []
+    for side in ("left", "right"):
+        sole = f"{side}_sole"
+        e = pin.log6(targets.placement(sole).actInv(kin.placements[sole])).vector.tolist()
+        lin, ang = _norm3(e[0], e[1], e[2]), _norm3(e[3], e[4], e[5])
+        if targets.left_contact if side == "left" else targets.right_contact:
+            stance = max(stance, lin, ang)
+        else:
+            swing.append((lin, ang))
+        hand = f"{side}_hand"
+        if getattr(targets, hand) is not None:
+            e = pin.log6(targets.placement(hand).actInv(kin.placements[hand])).vector.tolist()
+            hands.append((_norm3(e[0], e[1], e[2]), _norm3(e[3], e[4], e[5])))
+    com = (nan, nan, nan) if targets.com is None else (kin.com - targets.com).tolist()
+    torso = pin.log3(yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation)
+    return TaskResiduals(
+        stance=stance,
+        swing_position=max((a for a, _ in swing), default=nan),
+        swing_orientation=max((b for _, b in swing), default=nan),
+        hand_position=max((a for a, _ in hands), default=nan),
+        hand_orientation=max((b for _, b in hands), default=nan),
+        com_horizontal=math.hypot(com[0], com[1]),
+        com_vertical=abs(com[2]),
+        torso_orientation=_norm3(*torso.tolist()),
+    )
