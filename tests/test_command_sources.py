@@ -263,7 +263,8 @@ def test_joystick_state_from_injected_pygame_events(pad):
 
 
 def test_no_pad_is_a_clear_error(sdl_dummy):
-    from wbmpc.teleop.joystick import JoystickSource, NoJoystickError
+    from wbmpc.core.errors import NoJoystickError
+    from wbmpc.teleop.joystick import JoystickSource
 
     pygame.joystick.init()
     if pygame.joystick.get_count():

@@ -8,14 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wbmpc.core.errors import WbmpcError
-from wbmpc.object_layer.commands import (
-    InvalidCommandError,
-    Mode,
-    ModeMachine,
-    ModeState,
-    TeleopCommand,
-)
+from wbmpc.core.errors import InvalidCommandError, WbmpcError
+from wbmpc.object_layer.commands import Mode, ModeMachine, ModeState, TeleopCommand
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])

@@ -11,8 +11,8 @@ import pinocchio as pin
 import pytest
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import RobotModel, load_robot
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.scene import Scene, build_scene
 

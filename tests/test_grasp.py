@@ -8,8 +8,8 @@ import pinocchio as pin
 import pytest
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import RobotModel, load_robot
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.grasp import GraspConfig, GraspState
 from wbmpc.sim.scene import TableConfig, build_scene

@@ -6,9 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode
-from wbmpc.object_layer.footsteps import FootGeometry, Footstep
+from wbmpc.object_layer.footsteps import Footstep
 from wbmpc.teleop.display import (
     BALL_RADIUS,
     Footprint,

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from tests.scenario_text import displace_table, scenario_text
+from wbmpc.core.feet import SIDES
 from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.object_layer.commands import Mode, TeleopCommand
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.reach import MAX_RETRIES, GraspControl
 

@@ -8,8 +8,8 @@ import pinocchio as pin
 import pytest
 
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import load_robot
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.sim.scene import Scene, TableConfig, build_scene
 
 OBJ = mujoco.mjtObj

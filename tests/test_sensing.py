@@ -11,8 +11,8 @@ import pytest
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES, FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
-from wbmpc.object_layer.footsteps import SIDES, FootGeometry
 from wbmpc.sim.scene import Scene, build_scene
 from wbmpc.sim.sensing import HeldForce, Sensors, zmp_without_hands
 

@@ -18,10 +18,11 @@ import numpy as np
 import pytest
 
 from wbmpc.cli import main as cli
+from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import models_dir
 from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
-from wbmpc.loop.teleop_session import RealTimePacer, TeleopError, teleop
+from wbmpc.loop.teleop_session import RealTimePacer, teleop
 from wbmpc.record.trace import read_trace
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.sources import RecordingSource, ScriptSource

@@ -5,8 +5,8 @@ import pytest
 
 from tests.torso_fixtures import FOOT, problem, walk
 from wbmpc import InfeasibleProblemError, InvalidProblemError, SolverError
+from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
-from wbmpc.object_layer.footsteps import FootGeometry
 from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
 from wbmpc.torso_layer.problem import constraint_margins

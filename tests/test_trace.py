@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbmpc.core.errors import TraceError
 from wbmpc.object_layer.commands import Mode
 from wbmpc.record.trace import (
     EVENTS,
     HEADER,
     SAMPLES,
     Column,
-    TraceError,
     TraceSchema,
     TraceWriter,
     read_trace,

@@ -18,9 +18,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
-from wbmpc.object_layer.footsteps import SIDES, Footstep, FootstepPlan
+from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.scene import TableConfig, build_scene

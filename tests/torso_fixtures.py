@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbmpc.core.config import ModelFile
-from wbmpc.object_layer.footsteps import FootGeometry
+from wbmpc.core.feet import FootGeometry
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.cases import straight_walk
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon

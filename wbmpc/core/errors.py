@@ -88,3 +88,49 @@ class InvalidTrajectoryError(WbmpcError):
         self.reasons = tuple(reasons)
         self.solution = solution
         super().__init__("invalid joint trajectory: " + "; ".join(self.reasons))
+
+
+class InvalidCommandError(WbmpcError, ValueError):
+    """A teleoperation command is malformed.
+
+    Attributes:
+        field: offending field, e.g. ``"axes[1]"``.
+        reason: what was expected.
+        value: the value received.
+    """
+
+    def __init__(self, field: str, reason: str, value: object = None):
+        self.field = field
+        self.reason = reason
+        self.value = value
+        super().__init__(f"command {field}: {reason} (got {value!r})")
+
+
+class NoJoystickError(WbmpcError):
+    """No pad matching the configuration is connected."""
+
+
+class InjectedSolverFailure(InfeasibleProblemError):
+    """The failure a ``solver_failure`` fault injects into a replan."""
+
+    def __init__(self, time: float):
+        super().__init__("injected", "infeasible", detail="solver_failure fault")
+        self.time = time
+
+
+class TraceError(WbmpcError):
+    """A trace is malformed, or a sample does not fit the schema.
+
+    Attributes:
+        field: the column, file or argument at fault, e.g. ``"zmp"`` or ``"trace.json"``.
+        reason: what was expected and what was found.
+    """
+
+    def __init__(self, field: str, reason: str):
+        self.field = field
+        self.reason = reason
+        super().__init__(f"trace {field}: {reason}")
+
+
+class TeleopError(WbmpcError):
+    """A live session cannot start as asked (no display, no keyboard without a viewer)."""

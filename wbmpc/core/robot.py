@@ -24,8 +24,8 @@ import pinocchio as pin
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import FrameNotFoundError, ModelFileError
+from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import FloatArray, Pose2D
-from wbmpc.object_layer.footsteps import FootGeometry
 
 ROBOT_FRAMES = ("left_sole", "right_sole", "left_hand", "right_hand", "torso")
 

@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
 from wbmpc.force.model import (
@@ -38,7 +39,6 @@ from wbmpc.force.model import (
     wrench_on_object,
 )
 from wbmpc.object_layer.commands import Mode
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.object_layer.workspaces import ObjectLayerConstants

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, rotation_2d, wrap_angle
 from wbmpc.loop.closed_loop import (
     FORCE_SAMPLE_TICKS,
@@ -30,7 +31,6 @@ from wbmpc.loop.closed_loop import (
     feet_drift,
     interpolate_torso,
 )
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
 from wbmpc.record.progress import RunProgress

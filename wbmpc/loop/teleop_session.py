@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.core.errors import WbmpcError
+from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import problems_dir
 from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.planning.observer import CycleEvent, RunObserver
@@ -47,10 +47,6 @@ DEFAULT_SCENARIO = problems_dir() / "scenarios" / "push_pull.toml"
 DEFAULT_DURATION = 600.0  # s of simulated time when --duration is not given
 FRAME_RATE = 30.0  # Hz of simulated time: viewer frames and pacing points
 SAY_EVERY = 5.0  # s of wall time between two "behind real time" console lines
-
-
-class TeleopError(WbmpcError):
-    """A live session cannot start as asked (no display, no keyboard without a viewer)."""
 
 
 def no_display_message(reason: str, kind: str) -> str:
@@ -237,7 +233,8 @@ def stop_on_interrupt(stop: threading.Event) -> Iterator[None]:
 def open_live_source(kind: str | None, mapping: str | Path | None, viewer: bool) -> CommandSource:
     """The live source: ``"joystick"``, ``"keyboard"`` or None (a pad if one is connected,
     else the keyboard). Raises :class:`~wbmpc.teleop.joystick.NoJoystickError` for a missing pad."""
-    from wbmpc.teleop.joystick import JoystickConfig, JoystickSource, NoJoystickError
+    from wbmpc.core.errors import NoJoystickError
+    from wbmpc.teleop.joystick import JoystickConfig, JoystickSource
 
     if kind == "keyboard" and not viewer:
         raise TeleopError(

@@ -25,27 +25,11 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
-from wbmpc.core.errors import WbmpcError
+from wbmpc.core.errors import InvalidCommandError
 
 #: Buttons a command may carry besides the mode button.
 #: ``stop``: walking modes plan zero velocity (come to rest as fast as the gait allows).
 KNOWN_BUTTONS: frozenset[str] = frozenset({"stop"})
-
-
-class InvalidCommandError(WbmpcError, ValueError):
-    """A teleoperation command is malformed.
-
-    Attributes:
-        field: offending field, e.g. ``"axes[1]"``.
-        reason: what was expected.
-        value: the value received.
-    """
-
-    def __init__(self, field: str, reason: str, value: object = None):
-        self.field = field
-        self.reason = reason
-        self.value = value
-        super().__init__(f"command {field}: {reason} (got {value!r})")
 
 
 class Mode(Enum):

@@ -16,40 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
-from typing import Literal
 
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES, FootGeometry, Side
 from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D
-
-Side = Literal["left", "right"]
-SIDES: tuple[Side, Side] = ("left", "right")
-
-
-@dataclass(frozen=True)
-class FootGeometry:
-    """Sole rectangle in the sole frame: x in [-back, front], y in +-half_width (m)."""
-
-    front: float
-    back: float
-    half_width: float
-
-    def __post_init__(self) -> None:
-        for name in ("front", "back", "half_width"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0.0:
-                raise InvalidProblemError(f"foot.{name}", f"expected > 0, got {value}")
-
-    def polygon(self, pose: Pose2D) -> ConvexPolygon:
-        return ConvexPolygon.rectangle(pose, self.front, self.back, self.half_width)
-
-    def centre(self, pose: Pose2D) -> FloatArray:
-        """World position of the sole rectangle's centre."""
-        return pose.transform_points([[(self.front - self.back) / 2.0, 0.0]])[0]
-
-    def shrink(self, margin: float) -> FootGeometry:
-        return FootGeometry(self.front - margin, self.back - margin, self.half_width - margin)
 
 
 @dataclass(frozen=True)

@@ -39,17 +39,11 @@ from enum import Enum
 
 import numpy as np
 
-from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.errors import InvalidCommandError, InvalidProblemError
+from wbmpc.core.feet import Side
 from wbmpc.core.geometry import Pose2D, wrap_angle
-from wbmpc.object_layer.commands import (
-    InvalidCommandError,
-    Mode,
-    ModeDecision,
-    ModeMachine,
-    ModeState,
-    TeleopCommand,
-)
-from wbmpc.object_layer.footsteps import Footstep, FootstepPlan, Side
+from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
+from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
 from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
 from wbmpc.object_layer.workspaces import (
     ObjectLayerConstants,

@@ -23,8 +23,8 @@ import numpy as np
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.feet import FootGeometry, Side
 from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d, wrap_angle
-from wbmpc.object_layer.footsteps import FootGeometry, Side
 
 
 @dataclass(frozen=True)

@@ -46,27 +46,13 @@ from typing import Any
 
 import numpy as np
 
-from wbmpc.core.errors import WbmpcError
+from wbmpc.core.errors import TraceError
 
 FORMAT = "wbmpc-trace"
 VERSION = 1
 HEADER, SAMPLES, EVENTS = "trace.json", "trace.bin", "events.jsonl"
 MAX_FLUSH_INTERVAL = 1.0  # s of wall time a crash may lose (issue 8)
 _DTYPE = np.dtype("<f8")
-
-
-class TraceError(WbmpcError):
-    """A trace is malformed, or a sample does not fit the schema.
-
-    Attributes:
-        field: the column, file or argument at fault, e.g. ``"zmp"`` or ``"trace.json"``.
-        reason: what was expected and what was found.
-    """
-
-    def __init__(self, field: str, reason: str):
-        self.field = field
-        self.reason = reason
-        super().__init__(f"trace {field}: {reason}")
 
 
 @dataclass(frozen=True)

@@ -36,19 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wbmpc.core.errors import InfeasibleProblemError, ModelFileError
+from wbmpc.core.errors import ModelFileError
 
 SENSORS = ("left_sole", "right_sole", "left_wrist", "right_wrist")
 OUTCOMES = ("continue", "stop", "release")
 BAD_VALUES = ("nan", "inf", "unknown_mode", "out_of_range")
-
-
-class InjectedSolverFailure(InfeasibleProblemError):
-    """The failure a ``solver_failure`` fault injects into a replan."""
-
-    def __init__(self, time: float):
-        super().__init__("injected", "infeasible", detail="solver_failure fault")
-        self.time = time
 
 
 @dataclass(frozen=True)

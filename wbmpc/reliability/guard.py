@@ -41,9 +41,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from wbmpc.core.errors import InjectedSolverFailure
+from wbmpc.core.feet import SIDES
 from wbmpc.object_layer.commands import Mode, TeleopCommand
-from wbmpc.object_layer.footsteps import SIDES
-from wbmpc.reliability.faults import SENSORS, InjectedSolverFailure
+from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.injector import FaultInjector
 from wbmpc.teleop.sources import CommandSample, CommandSource
 

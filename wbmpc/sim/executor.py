@@ -35,9 +35,9 @@ import pinocchio as pin
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.core.robot import RobotModel
-from wbmpc.object_layer.footsteps import SIDES, Side
 from wbmpc.sim.grasp import Grasp, GraspConfig
 from wbmpc.sim.scene import Scene
 from wbmpc.sim.sensing import Sensors, ZmpMeasurement

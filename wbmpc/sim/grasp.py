@@ -34,7 +34,7 @@ import numpy as np
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.object_layer.footsteps import SIDES, Side
+from wbmpc.core.feet import SIDES, Side
 from wbmpc.sim.scene import Scene, handle_body
 
 

@@ -36,9 +36,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
-from wbmpc.object_layer.footsteps import SIDES
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.scene import handle_body

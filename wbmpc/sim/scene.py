@@ -36,8 +36,8 @@ import numpy as np
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.robot import robots_data_dir
-from wbmpc.object_layer.footsteps import SIDES, Side
 
 _MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
 SERVO_GROUPS = ("leg", "torso", "arm", "head", "gripper")

@@ -34,8 +34,8 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.geometry import FloatArray, Pose2D
-from wbmpc.object_layer.footsteps import SIDES, Side
 from wbmpc.sim.scene import Scene
 
 CONTACT_FORCE_MIN = 10.0  # N; below this a sole is not in contact (its ZMP is undefined)

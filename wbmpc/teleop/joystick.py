@@ -35,17 +35,13 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from wbmpc.core.errors import ModelFileError, WbmpcError
+from wbmpc.core.errors import ModelFileError, NoJoystickError
 from wbmpc.core.resources import models_dir
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.teleop.sources import CommandSample, CommandSource
 
 DEFAULT_CONFIG = models_dir() / "joystick_default.toml"
 _PACKAGED_CONFIG = Path(__file__).resolve().parent / "_models" / "joystick_default.toml"
-
-
-class NoJoystickError(WbmpcError):
-    """No pad matching the configuration is connected."""
 
 
 @dataclass(frozen=True)

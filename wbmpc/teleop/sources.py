@@ -37,8 +37,8 @@ from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 
-from wbmpc.core.errors import InvalidProblemError, ModelFileError
-from wbmpc.object_layer.commands import InvalidCommandError, Mode, TeleopCommand
+from wbmpc.core.errors import InvalidCommandError, InvalidProblemError, ModelFileError
+from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.scenario.file import CommandEntry, Scenario
 
 RECORDING_FORMAT = "wbmpc-commands"

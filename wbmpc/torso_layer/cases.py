@@ -24,8 +24,9 @@ import numpy as np
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import ModelFileError
+from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
-from wbmpc.object_layer.footsteps import FootGeometry, Footstep, FootstepPlan
+from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.cart_table_loop import PREDICTIONS, TorsoScenario
 
