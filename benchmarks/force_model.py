@@ -51,7 +51,8 @@ import numpy as np
 from wbmpc.force.evaluation import replay_prediction_error
 from wbmpc.force.files import load_force_model, model_path, save_force_model
 from wbmpc.force.fit import fit_friction
-from wbmpc.force.model import ForceModel, WrenchSample, make_force_model
+from wbmpc.force.model import ForceModel, WrenchSample
+from wbmpc.force.registry import make_force_model
 from wbmpc.loop.closed_loop import ClosedLoop, RunSettings
 from wbmpc.loop.run import run_closed_loop, summary_line
 from wbmpc.record.trace import read_trace

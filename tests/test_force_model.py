@@ -17,10 +17,10 @@ from wbmpc.force.model import (
     ReactiveForceModel,
     WrenchSample,
     hand_forces,
-    make_force_model,
     wrench_on_object,
 )
 from wbmpc.force.online import OnlineForceModel, OnlineSettings
+from wbmpc.force.registry import make_force_model
 
 TRUE = FrictionParams(viscous=150.0, coulomb=25.0, rot_viscous=30.0, rot_coulomb=8.0)
 HEAVY = FrictionParams(viscous=330.0, coulomb=55.0, rot_viscous=66.0, rot_coulomb=17.6)
@@ -190,9 +190,19 @@ def test_friction_predicts_along_the_motion_and_holds_the_lateral_residual():
     np.testing.assert_allclose(still.torque, [1, 1])
 
 
-def test_known_parameters_reproduce_the_planners_object_force():
+def _friction_by_hand(spec, track, times):
+    """c v + b v / |v| along ``track`` (N, (n, 2)), written out here; still below 5 mm/s."""
+    out = np.zeros((len(times), 2))
+    for k, t in enumerate(times):
+        v = track.velocity(float(t))[:2]
+        speed = float(np.linalg.norm(v))
+        if speed >= 0.005:
+            out[k] = spec.viscous * v + spec.coulomb * v / speed
+    return out
+
+
+def test_known_parameters_give_viscous_plus_coulomb_along_the_plan():
     from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
-    from wbmpc.scenario.plan_report import object_force
 
     spec = ObjectSpec(75.0, 150.0, 25.0, (0.8, 0.7, 0.72), (((0, 0.2, 0.9), (0, -0.2, 0.9)),), None)
     track = PoseTrack(
@@ -204,7 +214,9 @@ def test_known_parameters_reproduce_the_planners_object_force():
 
     times = np.linspace(0, 2.5, 26)
     model = FrictionForceModel(FrictionParams.from_object_spec(spec))
-    np.testing.assert_allclose(model.profile(Plan)(times), object_force(Plan, times), atol=1e-12)
+    expected = _friction_by_hand(spec, track, times)
+    assert np.abs(expected).max() > 50.0
+    np.testing.assert_allclose(model.profile(Plan)(times), expected, atol=1e-12)
 
 
 def _pose(x, y, yaw):
@@ -361,7 +373,6 @@ def test_on_an_object_layer_plan_into_the_torso_problem():
     from wbmpc.object_layer.commands import Mode
     from wbmpc.object_layer.layer import ObjectLayer
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
-    from wbmpc.scenario.plan_report import object_force
     from wbmpc.torso_layer.problem import build_torso_problem
 
     layer = ObjectLayer(ObjectLayerConstants.load("talos"), TABLE)
@@ -375,7 +386,8 @@ def test_on_an_object_layer_plan_into_the_torso_problem():
         plan.footsteps, state.time, np.zeros((2, 3)), np.zeros(2), 0.05, 40, PARAMS,
         predicted_force=model.profile(plan),
     )  # fmt: skip
-    np.testing.assert_allclose(problem.predicted_force, object_force(plan, problem.times))
+    expected = _friction_by_hand(TABLE, plan.object_track, problem.times)
+    np.testing.assert_allclose(problem.predicted_force, expected, atol=1e-12)
     assert problem.predicted_force[:, 0].max() > 20.0
     state, _, _ = run(layer, state, [(Mode.OBJECT, (0.0, 0.0, 1.0), 3.0)], state.time + 0.15, 0.0)
     plan = layer.plan(state)

@@ -44,11 +44,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
 
 if TYPE_CHECKING:
-    from pathlib import Path
-
     from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
-
-FORCE_MODELS = ("reactive", "friction", "online")
 
 
 def _vector(name: str, value: object, shape: tuple[int, ...], finite: bool = True) -> FloatArray:
@@ -240,6 +236,15 @@ class FrictionParams:
         unit = np.divide(v, s, out=np.zeros_like(v), where=moving)
         return np.where(moving, (self.viscous * s + self.coulomb) * unit, 0.0)
 
+    def along(self, track, times: FloatArray) -> FloatArray:
+        """:meth:`force` (n, 2) at the velocities of a planned ``track`` (any object with
+        ``velocity(t) -> (vx, vy, ω)``, e.g. :attr:`ObjectPlan.object_track`) at ``times``;
+        zero without a track."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        if track is None:
+            return np.zeros((times.size, 2))
+        return self.force(np.array([track.velocity(float(t)) for t in times]).reshape(-1, 3))
+
     def torque(self, rate: FloatArray) -> FloatArray:
         """``c_ω ω + b_ω sign(ω)``; 0 below ``min_rate``."""
         w = np.asarray(rate, dtype=float)
@@ -337,54 +342,3 @@ class FrictionForceModel(ForceModel):
 
 
 # -- factory ---------------------------------------------------------------------------------
-
-
-def make_force_model(
-    name: str,
-    *,
-    params: FrictionParams | None = None,
-    path: str | Path | None = None,
-    **online_settings: object,
-) -> ForceModel:
-    """The model ``wbmpc run --force-model NAME`` selects.
-
-    ``reactive``: no parameters. ``friction``: identified ``params`` or a model
-    file ``path`` (:func:`wbmpc.force.files.load_force_model`) is required.
-    ``online``: starts from ``path`` (a saved online model continues learning;
-    a friction file seeds it) or ``params``, or learns from nothing;
-    ``online_settings`` are :class:`wbmpc.force.online.OnlineSettings` fields.
-    """
-    from wbmpc.force.files import load_force_model
-    from wbmpc.force.online import OnlineForceModel, OnlineSettings
-
-    if name not in FORCE_MODELS:
-        raise InvalidProblemError(
-            "force_model",
-            f"unknown force model {name!r}; expected one of {', '.join(FORCE_MODELS)}",
-        )
-    if online_settings and name != "online":
-        raise InvalidProblemError(
-            "online_settings", f"only the online model takes them, not {name!r}"
-        )
-    loaded = load_force_model(path) if path is not None else None
-    if name == "reactive":
-        return ReactiveForceModel()
-    if name == "friction":
-        if isinstance(loaded, FrictionForceModel | OnlineForceModel):
-            params = loaded.params
-        if params is None:
-            raise InvalidProblemError(
-                "force_model",
-                "'friction' needs identified parameters: a model file (fit_friction on samples "
-                "of a reactive run, then save_force_model) or FrictionParams",
-            )
-        return FrictionForceModel(params)
-    try:
-        settings = OnlineSettings(**online_settings)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise InvalidProblemError("online_settings", str(exc)) from exc
-    if isinstance(loaded, OnlineForceModel):
-        return replace(loaded.new_run(), settings=settings) if online_settings else loaded.new_run()
-    if isinstance(loaded, FrictionForceModel):
-        params = loaded.params
-    return OnlineForceModel.start(settings, params)
