@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 
 from wbmpc.core.errors import ModelFileError
-from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.commands import CommandSample, Mode, TeleopCommand
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.sources import (
     DEFAULT_KEYMAP,
-    CommandSample,
     KeyboardSource,
     KeyboardState,
     Recorded,
@@ -39,7 +38,7 @@ def play(source, times) -> list[CommandSample]:
 
 def test_script_source_agrees_with_the_scenario_lookup():
     scenario = Scenario.load(SCENARIOS / "fig5_sequence.toml")
-    source = ScriptSource.from_scenario(scenario)
+    source = ScriptSource(scenario.entries)
     for t in cycles(scenario.duration):
         assert source.poll(t).command == scenario.command_at(t)
 
@@ -48,7 +47,7 @@ def test_record_a_scripted_sequence_and_replay_it_identically(tmp_path: Path):
     scenario = Scenario.load(SCENARIOS / "fig5_sequence.toml")
     times = cycles(scenario.duration)
     path = tmp_path / "session.jsonl"
-    with Recorded(ScriptSource.from_scenario(scenario), path) as live:
+    with Recorded(ScriptSource(scenario.entries), path) as live:
         original = play(live, times)
     replayed = play(RecordingSource.load(path), times)
     assert sum(s.command is not None for s in original) > 300
@@ -312,7 +311,7 @@ def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
         return layer.plan(state)
 
     path = tmp_path / "push.jsonl"
-    with Recorded(ScriptSource.from_scenario(scenario), path) as live:
+    with Recorded(ScriptSource(scenario.entries), path) as live:
         first = plan_with(live)
     second = plan_with(RecordingSource.load(path))
     a = [r.footstep for r in first.records]
@@ -328,7 +327,7 @@ def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
 
 
 def test_open_source_by_kind(tmp_path: Path):
-    from wbmpc.teleop.sources import open_source
+    from wbmpc.scenario.sources import open_source
 
     script = open_source("script", SCENARIOS / "push.toml", record=tmp_path / "rec.jsonl")
     assert isinstance(script, Recorded) and script.poll(0.0).command.mode is Mode.OBJECT

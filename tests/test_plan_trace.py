@@ -17,7 +17,7 @@ PUSH = Path(__file__).resolve().parent.parent / "problems" / "scenarios" / "push
 
 def test_record_a_scripted_run_replay_it_and_get_the_same_trace(tmp_path: Path):
     scenario = Scenario.load(PUSH)
-    with Recorded(ScriptSource.from_scenario(scenario), tmp_path / "push.jsonl") as live:
+    with Recorded(ScriptSource(scenario.entries), tmp_path / "push.jsonl") as live:
         run, _ = run_from_source(scenario, live)
     write_plan_trace(run, tmp_path / "live")
     replayed, messages = run_from_source(scenario, RecordingSource.load(tmp_path / "push.jsonl"))
@@ -35,7 +35,7 @@ def test_record_a_scripted_run_replay_it_and_get_the_same_trace(tmp_path: Path):
 
 def test_the_plan_trace_matches_the_plan(tmp_path: Path):
     scenario = Scenario.load(PUSH)
-    run, _ = run_from_source(scenario, ScriptSource.from_scenario(scenario))
+    run, _ = run_from_source(scenario, ScriptSource(scenario.entries))
     reference = run_scenario(scenario)
     assert len(run.plan.records) == len(reference.plan.records)
     trace = read_trace(write_plan_trace(run, tmp_path / "t"))

@@ -88,9 +88,9 @@ def test_regrasps_after_stepping_back_and_returning(tmp_path) -> None:
 
 def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch) -> None:
     from wbmpc.core.errors import SolverError
-    from wbmpc.loop.closed_loop import ClosedLoopPlanner
+    from wbmpc.planning.planner import Planner
 
-    real, calls = ClosedLoopPlanner.step, []
+    real, calls = Planner.step, []
 
     def failing(self, state, command, now):
         calls.append(now)
@@ -98,7 +98,7 @@ def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch)
             raise SolverError("osqp", "injected failure")
         return real(self, state, command, now)
 
-    monkeypatch.setattr(ClosedLoopPlanner, "step", failing)
+    monkeypatch.setattr(Planner, "step", failing)
     summary, trace = run("stand", tmp_path, duration=1.5)
     assert not summary["fell"]
     assert summary["plans_rejected"] == len(calls) // 3 > 0

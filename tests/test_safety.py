@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.guard import (
     JAM_TIME,
     STALE_TIME,
@@ -22,7 +22,7 @@ from wbmpc.reliability.guard import (
 )
 from wbmpc.reliability.injector import FaultInjector
 from wbmpc.sim.scene import build_scene
-from wbmpc.teleop.sources import CommandSample, CommandSource, RecordingSource
+from wbmpc.teleop.sources import RecordingSource
 
 PERIOD = 0.15
 

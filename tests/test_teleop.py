@@ -90,7 +90,7 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     live = tmp_path / "live"
     settings = RunSettings(progress=False, exact_replay=True)
     summary = teleop(scenario=scenario, out=live, settings=settings, launch=launch,
-                     source=ScriptSource.from_scenario(scenario))  # fmt: skip
+                     source=ScriptSource(scenario.entries))  # fmt: skip
     viewer = viewers[0]
     assert summary["stopped_early"] and not summary["fell"]
     assert json.loads((live / "summary.json").read_text())["teleop"]["viewer"]

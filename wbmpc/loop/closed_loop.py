@@ -29,29 +29,26 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
 from wbmpc.force.model import (
-    FORCE_MODELS,
     ForceModel,
     FrictionParams,
     PlannedMotion,
     WrenchSample,
     hand_forces,
-    make_force_model,
     wrench_on_object,
 )
-from wbmpc.object_layer.commands import Mode
+from wbmpc.force.registry import FORCE_MODELS, make_force_model
+from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.layer import ObjectLayer
-from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
+from wbmpc.planning.hands import ReachingHands
 from wbmpc.planning.planner import Planner, PlanState
 from wbmpc.scenario.file import Scenario
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.reach import GraspControl
 from wbmpc.sim.scene import TableConfig, build_scene
-from wbmpc.teleop.sources import CommandSource, ScriptSource
-from wbmpc.torso_layer.problem import TorsoHorizonSolution
+from wbmpc.teleop.sources import ScriptSource
 from wbmpc.torso_layer.solve import METHODS
-from wbmpc.wholebody.horizon import GraspOffsets, ObjectTrajectory
 
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
@@ -64,7 +61,7 @@ FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, ra
 @dataclass(frozen=True)
 class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
-    ``force_model``: one of :data:`wbmpc.force.model.FORCE_MODELS` ("friction" uses the
+    ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("friction" uses the
     scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
     control ticks per trace sample; ``progress``: None draws on a terminal only;
     ``exact_replay``: the run depends on its commands only, not on the wall clock or
@@ -76,7 +73,7 @@ class RunSettings:
     (None: never; ignored with ``exact_replay``: wall time varies).
 
     ``table_feedback``: move the object layer's table to the measured one while the
-    hands are free (:meth:`ClosedLoopPlanner.step`). None (default): on for live,
+    hands are free (:class:`~wbmpc.planning.planner.Planner`, ``table_in_plan``). None (default): on for live,
     recorded and task-driven operators, off for a scenario's own ``[[commands]]``
     script, which was written against the plan's table (with feedback its reach
     would stop short of a table that moved, and the object layer would refuse the
@@ -107,124 +104,6 @@ class RunSettings:
         if self.replan_deadline is not None and not self.replan_deadline > 0.0:
             raise InvalidProblemError("replan_deadline", f"expected > 0 s or None, got "
                                       f"{self.replan_deadline}")  # fmt: skip
-
-
-class ClosedLoopPlanner(Planner):
-    """The :class:`Planner` with the torso method chosen and the force from a force model.
-
-    ``force_model`` is replaced by the loop as measurements arrive; each torso solve
-    previews the force it predicts on the plan's object track.
-    """
-
-    def __init__(self, robot, layer: ObjectLayer, controller: str, force_model: ForceModel):
-        super().__init__(robot, layer, torso_method=controller)
-        self.controller = controller
-        self.force_model = force_model
-        self.hand_offsets = None  # (plan, t) -> (2, 3) plan-frame offsets of free hands
-        self._free_offset: tuple | None = None  # free hands' offset from p_H (last valid plan)
-        self.table_in_plan = None  # () -> Pose2D: the real table in the plan's frame, or None
-
-    def step(self, state, command, now):
-        """:meth:`Planner.step` with the object layer's table moved to where the real
-        one stands, while the hands are free (the feedback the paper's operator gives
-        by looking): grasps and walks are planned around the real table."""
-        table = self.table_in_plan() if self.table_in_plan is not None else None
-        if table is not None and state.teleop.grasp is None:
-            state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
-        return super().step(state, command, now)
-
-    def _solve_joints(self, plan, start, q0, torso, grasp, *args, **kwargs):
-        """Free hands follow the plan's p_H (HANDS mode, reaching for a handle).
-
-        The :class:`Planner` leaves the hands to the posture task when nothing is
-        grasped, so a released arm sagged back to half-sitting, ~0.3 m from the
-        handles, and every regrasp missed. Here the hands are held, as if grasped, to
-        a frame at the planned p_H midpoint: at the plan's hand points, with the
-        orientation they have at ``q0``, moved by the aim at the real handles
-        (:mod:`wbmpc.sim.reach`). That offset changes by at most ``MAX_HAND_STEP`` per
-        cycle, starting, on the first free cycle, from where the hands are at ``q0``:
-        after a grasp aimed at the real handles the hands are centimetres from the
-        plan's p_H, and a jump there would fail the horizon's first-sample check and be
-        rejected every cycle (the robot never let go).
-        """
-        if grasp is not None or plan.obj is None:
-            self._free_offset = None
-            return super()._solve_joints(plan, start, q0, torso, grasp, *args, **kwargs)
-        base = plan.hand_targets(start)
-        wanted = self._aim(plan, start)
-        kept = self._free_offset  # (start, offset before, offset) of the last valid plan
-        previous = None if kept is None else (kept[1] if abs(kept[0] - start) < 1e-9 else kept[2])
-        if previous is None:
-            kin = self.ik.kinematics(q0)
-            previous = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES]) - base
-        step = wanted - previous
-        length = np.linalg.norm(step, axis=1, keepdims=True)
-        offset = previous + step * np.minimum(1.0, MAX_HAND_STEP / np.maximum(length, 1e-12))
-        plan = _FreeHandsPlan(plan)
-        frame = ObjectTrajectory(
-            np.array([start]), plan.object_track.sample(start), self.layer.obj.handle_height
-        ).at(start)
-        held = GraspOffsets.at(self.ik, q0, frame)  # orientations as they are at q0
-        inverse = np.linalg.inv(frame)
-        poses = []
-        for pose, point in zip((held.left, held.right), base + offset, strict=True):
-            pose = pose.copy()
-            pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: p_H + offset
-            poses.append(pose)
-        held = GraspOffsets(*poses)
-        result = super()._solve_joints(plan, start, q0, torso, held, *args, **kwargs)
-        if result[0].report.valid:  # a second solve of the same cycle starts from the same
-            self._free_offset = (start, previous, offset)
-        return result
-
-    def _holds_hands(self, plan: ObjectPlan) -> bool:
-        """Free hands are held at p_H too when there is an object to reach for."""
-        return plan.obj is not None
-
-    def _aim(self, plan: ObjectPlan, t: float) -> np.ndarray:
-        """(2, 3) offsets that move the plan's free hands onto the real handles
-        (:mod:`wbmpc.sim.reach`; zero without an aim)."""
-        offsets = self.hand_offsets(plan, t) if self.hand_offsets is not None else None
-        return np.zeros((2, 3)) if offsets is None else offsets
-
-    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
-        """The plan's p_H, moved onto the real handles while free."""
-        return plan.hand_targets(t) + self._aim(plan, t)
-
-    def _predicted_force(self, plan: ObjectPlan):
-        return self.force_model.profile(plan)
-
-
-class _VirtualTrack:
-    """The free hands' frame: midpoint of the planned hands p_H, robot yaw; no velocity
-    (so no object force is planned while the hands are free)."""
-
-    def __init__(self, plan: ObjectPlan):
-        self.plan = plan
-
-    def __call__(self, t: float) -> Pose2D:
-        middle = self.plan.hand_targets(t)[:, :2].mean(axis=0)
-        return Pose2D(float(middle[0]), float(middle[1]), self.plan.robot_pose(t).yaw)
-
-    def sample(self, times) -> np.ndarray:
-        return np.array([self(float(t)).as_array() for t in np.atleast_1d(times)])
-
-    def velocity(self, t: float) -> np.ndarray:
-        return np.zeros(3)
-
-
-class _FreeHandsPlan:
-    """``plan`` with its object track replaced by the free hands' frame (read-only view)."""
-
-    def __init__(self, plan: ObjectPlan):
-        self._plan = plan
-        self.object_track = _VirtualTrack(plan)
-
-    def object_pose(self, t: float) -> Pose2D:
-        return self.object_track(t)
-
-    def __getattr__(self, name: str):
-        return getattr(self._plan, name)
 
 
 def table_config(scenario: Scenario) -> TableConfig:
@@ -283,8 +162,13 @@ class ClosedLoop:
         self.constants = ObjectLayerConstants.load(scenario.model)
         self.layer = ObjectLayer(self.constants, scenario.obj, scenario.interpretation)
         self.force_model = self._make_force_model()
-        self.planner = ClosedLoopPlanner(
-            self.robot, self.layer, settings.controller, self.force_model
+        self.hands = ReachingHands(max_step=MAX_HAND_STEP)
+        self.planner = Planner(
+            self.robot,
+            self.layer,
+            torso_method=settings.controller,
+            force_model=self.force_model,
+            hands=self.hands,
         )
         self.scene = build_scene(table=table_config(scenario))
         self.executor = BalanceExecutor(
@@ -298,7 +182,7 @@ class ClosedLoop:
         self._table_origin = np.array(self.scene.table.initial_pose, dtype=float)
         self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
         self.grasp_control = GraspControl(self)
-        self.planner.hand_offsets = self.grasp_control.plan_offsets
+        self.hands.aim = self.grasp_control.plan_offsets
         feedback = settings.table_feedback
         if feedback is None:  # a scenario's own script was written against the plan's table
             feedback = not isinstance(source, ScriptSource)
@@ -381,17 +265,6 @@ class ClosedLoop:
                 margin = min(margin, foot.front - x, x + foot.back, foot.half_width - abs(y))
         return float(margin) if np.isfinite(margin) else float("nan")
 
-    @staticmethod
-    def commanded_velocity(constants: ObjectLayerConstants, command) -> np.ndarray:
-        """The velocity the command's axes ask for (m/s, rad/s); zero with none or stop."""
-        if command is None or command.stop:
-            return np.zeros(3)
-        lim = constants.teleop
-        if command.mode is Mode.HANDS:
-            return np.asarray(command.axes) * lim.max_hand_speed
-        scale = np.array([lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed])
-        return np.asarray(command.axes) * scale
-
 
 def feet_drift(executor: BalanceExecutor, planned: dict) -> Pose2D:
     """Where the plan's world lies in the simulation: ``D`` with ``real = D * planned`` for
@@ -423,13 +296,6 @@ def drifted_configuration(q: np.ndarray, drift: Pose2D) -> np.ndarray:
     base = pin.Quaternion(q[6], q[3], q[4], q[5])
     out[3:7] = (turn * base).coeffs()  # x, y, z, w
     return out
-
-
-def interpolate_torso(torso: TorsoHorizonSolution, t: float) -> tuple[np.ndarray, ...]:
-    """CoM position, CoM velocity and ZMP (planar) of the torso plan at ``t``."""
-    s = torso.states
-    values = (s[:, :, 0], s[:, :, 1], torso.zmp)
-    return tuple(np.array([np.interp(t, torso.times, v[:, i]) for i in (0, 1)]) for v in values)
 
 
 def timed(function, *args):

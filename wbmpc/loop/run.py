@@ -29,8 +29,9 @@ from wbmpc.loop.closed_loop import (
     RunSettings,
     drifted_configuration,
     feet_drift,
-    interpolate_torso,
 )
+from wbmpc.object_layer.commands import CommandSource
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
 from wbmpc.record.progress import RunProgress
@@ -39,7 +40,7 @@ from wbmpc.record.video import VideoWriter
 from wbmpc.reliability.guard import RunGuard
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.autopilot import Autopilot
-from wbmpc.teleop.sources import CommandSource, ScriptSource
+from wbmpc.teleop.sources import ScriptSource
 from wbmpc.torso_layer.solve import clear_solver_cache
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
@@ -65,9 +66,10 @@ def run_closed_loop(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if source is None and scenario.tasks:  # a scripted operator that watches the run
-        source = Autopilot.from_scenario(scenario)
+        constants = ObjectLayerConstants.load(scenario.model)
+        source = Autopilot(scenario.tasks, constants, scenario.obj)
         observers = (*observers, source)
-    source = source or ScriptSource.from_scenario(scenario)
+    source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
     if settings.exact_replay:
         clear_solver_cache()
@@ -224,7 +226,7 @@ class _Runner:
     def _tick(self, state, t: float, hand_plan) -> bool:
         loop, ex = self.loop, self.loop.executor
         plan = state.plan
-        com, velocity, zmp_plan = interpolate_torso(state.torso, t)
+        com, velocity, zmp_plan = state.torso.interpolate(t)
         feet = plan.feet_at(t)
         planned = {"left": feet.left, "right": feet.right}
         if self.ticks % DRIFT_TICKS == 0:
@@ -304,7 +306,7 @@ class _Runner:
             t,
             mode=mode,
             command_axes=axes,
-            commanded_velocity=loop.commanded_velocity(loop.constants, command),
+            commanded_velocity=loop.constants.teleop.commanded_velocity(command),
             object_velocity=loop.table_velocity(),
             robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
             object_pose=loop.table_pose(),

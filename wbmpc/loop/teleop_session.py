@@ -38,10 +38,11 @@ import numpy as np
 from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import problems_dir
 from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.object_layer.commands import CommandSource
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
-from wbmpc.teleop.sources import CommandSource, KeyboardSource, Recorded
+from wbmpc.teleop.sources import KeyboardSource, Recorded
 
 DEFAULT_SCENARIO = problems_dir() / "scenarios" / "push_pull.toml"
 DEFAULT_DURATION = 600.0  # s of simulated time when --duration is not given

@@ -22,6 +22,7 @@ decision says so.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -182,3 +183,31 @@ class ModeMachine:
 
 def _name(mode: Mode | None) -> str:
     return mode.value if mode is not None else "none"
+
+
+@dataclass(frozen=True)
+class CommandSample:
+    """What a source gave for one cycle: ``command`` (None: nothing sent) and messages."""
+
+    time: float
+    command: TeleopCommand | None = None
+    messages: tuple[str, ...] = ()
+
+
+class CommandSource(ABC):
+    """Polled once per command cycle, with non-decreasing times (s)."""
+
+    name: str = "source"
+
+    @abstractmethod
+    def poll(self, time: float) -> CommandSample:
+        """The command for the cycle at ``time``."""
+
+    def close(self) -> None:  # noqa: B027 - most sources hold nothing
+        """Release what the source holds (a device, a file)."""
+
+    def __enter__(self) -> CommandSource:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()

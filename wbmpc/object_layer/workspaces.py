@@ -25,6 +25,7 @@ from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.feet import FootGeometry, Side
 from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d, wrap_angle
+from wbmpc.object_layer.commands import Mode, TeleopCommand
 
 
 @dataclass(frozen=True)
@@ -254,6 +255,16 @@ class TeleopLimits:
     hand_box_max: tuple[float, float, float]
     hand_half_span: float
     grasp_tolerance: float
+
+    def commanded_velocity(self, command: TeleopCommand | None) -> FloatArray:
+        """The velocity ``command``'s axes ask for: HANDS (vx, vy, vz) of p_H in m/s,
+        OBJECT and ROBOT (vx, vy, ω) in m/s and rad/s; zero with no command or stop."""
+        if command is None or command.stop:
+            return np.zeros(3)
+        if command.mode is Mode.HANDS:
+            return np.asarray(command.axes) * self.max_hand_speed
+        linear, angular = self.max_linear_speed, self.max_angular_speed
+        return np.asarray(command.axes) * np.array([linear, linear, angular])
 
 
 @dataclass(frozen=True)

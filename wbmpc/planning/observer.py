@@ -13,18 +13,34 @@ summary written (the viewer was closed, Ctrl-C).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from wbmpc.core.geometry import Pose2D
-from wbmpc.teleop.sources import CommandSample
+from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.object_layer.commands import CommandSample
+from wbmpc.object_layer.layer import ObjectLayer
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
+from wbmpc.planning.planner import PlanState, ReplanReport
 
 if TYPE_CHECKING:
     import mujoco
 
-    from wbmpc.loop.closed_loop import ClosedLoop
-    from wbmpc.planning.planner import PlanState, ReplanReport
+    from wbmpc.sim.scene import Scene
+
+
+class LoopView(Protocol):
+    """What an observer may read of the running loop (:class:`wbmpc.loop.closed_loop.ClosedLoop`
+    is one): the planning layers' constants and the simulation, never to change them."""
+
+    layer: ObjectLayer
+    constants: ObjectLayerConstants
+    scene: Scene
+    time_offset: float  # s: simulated time at plan time 0 (after the settle)
+
+    def table_pose(self) -> FloatArray:
+        """(x, y, yaw) of the simulated table in the world (m, rad)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -50,7 +66,7 @@ class CycleEvent:
     report: ReplanReport | None
     rejected: str
     drift: Pose2D
-    loop: ClosedLoop
+    loop: LoopView
 
 
 class RunObserver:

@@ -10,6 +10,11 @@ validates the result. An invalid plan is rejected and the previous one kept
 validated"). Optionally the multi-body ZMP error is fed back into the torso
 layer's reference (end of Sec. VII) ``corrections`` times.
 
+What differs between an offline plan and the closed loop is handed in, not
+overridden: the force model that predicts the hand force (default: the object's
+known friction along its planned motion), the strategy for the free hands
+(:mod:`wbmpc.planning.hands`) and, optionally, where the real table stands.
+
 Force convention: the torso layer takes ``f`` as the force the hands exert on
 the object; the multi-body ZMP takes the force on the robot, ``-f``, applied
 at the midpoint of the hands.
@@ -18,16 +23,19 @@ at the midpoint of the hands.
 from __future__ import annotations
 
 import time as clock
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from wbmpc.core.errors import WbmpcError
+from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import RobotModel
+from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams
 from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
-from wbmpc.scenario.plan_report import object_force
+from wbmpc.planning.hands import HandsWhileGrasped, HandTargets, HeldHands
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
 from wbmpc.torso_layer.solve import TorsoLayerSettings, solve_torso_horizon
@@ -86,7 +94,23 @@ class ReplanReport:
 
 
 class Planner:
-    """Object layer + torso QP + whole-body IK, re-planned every command period."""
+    """Object layer + torso QP + whole-body IK, re-planned every command period.
+
+    Args:
+        robot, layer: the robot model and the object layer.
+        ik_solver, torso_solver: QP backends of the IK and the torso QP.
+        corrections: Sec. VII multi-body ZMP corrections per cycle.
+        torso_method: "qp" or "lq" (the LQ preview law).
+        force_model: predicts the hands' force on the object along the horizon (the
+            torso layer's input and the multi-body ZMP's load); the closed loop replaces
+            it as measurements arrive. Default: the object's known viscous and Coulomb
+            friction along its planned motion.
+        hands: where free hands go (:class:`~wbmpc.planning.hands.HandsWhileGrasped`
+            by default).
+        table_in_plan: ``() -> Pose2D | None``, the real table in the plan's frame: while
+            the hands are free the object layer's table is moved there before each
+            replan (the feedback the paper's operator gives by looking).
+    """
 
     def __init__(
         self,
@@ -96,6 +120,9 @@ class Planner:
         torso_solver: str = "osqp",
         corrections: int = 0,
         torso_method: str = "qp",
+        force_model: ForceModel | None = None,
+        hands: HandTargets | None = None,
+        table_in_plan: Callable[[], Pose2D | None] | None = None,
     ):
         self.robot = robot
         self.layer = layer
@@ -103,6 +130,12 @@ class Planner:
         self.torso_solver = torso_solver
         self.torso_method = torso_method
         self.corrections = corrections
+        if force_model is None:
+            known = FrictionParams.from_object_spec(layer.obj) if layer.obj is not None else None
+            force_model = FrictionForceModel(known or FrictionParams())
+        self.force_model = force_model
+        self.hands = hands if hands is not None else HandsWhileGrasped()
+        self.table_in_plan = table_in_plan
         self.settings = TorsoLayerSettings.from_model(robot.description.name)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
@@ -122,8 +155,8 @@ class Planner:
         q = self.robot.standing_configuration(feet.left, feet.right)
         kin = self.ik.kinematics(q)
         hands = [None, None]
-        if self._holds_hands(plan):
-            points = self._hand_points(plan, t0)
+        if self.hands.holds_initially(plan):
+            points = self.hands.points(plan, t0)
             for i, side in enumerate(("left", "right")):
                 pose = kin.placements[f"{side}_hand"].homogeneous.copy()
                 pose[:3, 3] = points[i]
@@ -150,20 +183,15 @@ class Planner:
         solution.require_valid()
         return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp, solution)
 
-    def _holds_hands(self, plan: ObjectPlan) -> bool:
-        """Whether the hands track the plan's p_H (here: only while grasping)."""
-        return plan.grasp is not None
-
-    def _hand_points(self, plan: ObjectPlan, t: float) -> np.ndarray:
-        """(2, 3) where the initial configuration puts the held hands (the plan's)."""
-        return plan.hand_targets(t)
-
     # -- one cycle -----------------------------------------------------------
     def step(
         self, state: PlanState, command: TeleopCommand | None, now: float
     ) -> tuple[PlanState, ReplanReport]:
         """Plan from ``now + Δt``; keep ``state`` when the new plan is invalid."""
         begin = clock.perf_counter()
+        table = self.table_in_plan() if self.table_in_plan is not None else None
+        if table is not None and state.teleop.grasp is None:
+            state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
         start = now + self.command_period
         teleop, cycle = self.layer.step(state.teleop, command, now)
         # Steps that landed long before now are folded into the initial feet: the same
@@ -245,7 +273,7 @@ class Planner:
             self.period,
             self.steps,
             self.params,
-            predicted_force=self._predicted_force(plan),
+            predicted_force=self.force_model.profile(plan),
             torso_bounds=plan.torso_bounds,
             soft_constraints=True,
             slack_weight=self.settings.slack_weight,
@@ -256,38 +284,47 @@ class Planner:
             problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
         return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
 
-    def _predicted_force(self, plan: ObjectPlan):
-        """Force on the object along the horizon, ``times -> (n, 2)``: the object's
-        known friction along its planned motion (a force model can replace it)."""
-        return lambda t: object_force(plan, t)
-
     def _solve_joints(
         self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None
     ) -> tuple[HorizonSolution, dict]:
+        """The joint horizon from ``start`` and its multi-body ZMP error.
+
+        Grasped hands keep ``grasp``'s offsets from the object's planned track; free
+        hands go where :attr:`hands` says (held like a grasp to a frame of its own, or
+        left to the posture task)."""
         times = self._times(start)
         robot = plan.robot_track.sample(times)
         reference = TorsoReference.from_planar(
             times, torso.com_positions, self.params.com_height, robot[:, 2]
         )
-        track = plan.object_track if plan.object_track is not None else plan.robot_track
-        obj = None
+        held = None
         if grasp is not None:
-            obj = ObjectTrajectory(times, track.sample(times), self.layer.obj.handle_height)
+            self.hands.holding()
+            track = plan.object_track if plan.object_track is not None else plan.robot_track
+            held = HeldHands(grasp, track.sample)
+        elif plan.obj is not None:
+            height = self.layer.obj.handle_height
+            held = self.hands.free_hands(self.ik, plan, start, q0, height)
+        obj = None
+        if held is not None:
+            obj = ObjectTrajectory(times, held.track(times), self.layer.obj.handle_height)
         solution = solve_horizon(
             self.ik,
             q0,
             plan.footsteps,
             reference,
             start,
-            grasp,
+            held.offsets if held is not None else None,
             obj,
             duration=self.settings.horizon,
             period=self.period,
             warm_start=warm,
         )
+        if grasp is None and plan.obj is not None:
+            self.hands.solved(solution.report.valid)
         begin = clock.perf_counter()
         force = np.zeros((times.size, 3))
-        force[:, :2] = -object_force(plan, times)  # on the robot
+        force[:, :2] = -self.force_model.profile(plan)(times)  # on the robot
         points = _hand_midpoints(plan, times, robot)
         model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
         # Error measured against the first round's point-mass ZMP (what the torso layer

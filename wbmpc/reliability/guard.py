@@ -43,10 +43,9 @@ import numpy as np
 
 from wbmpc.core.errors import InjectedSolverFailure
 from wbmpc.core.feet import SIDES
-from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.injector import FaultInjector
-from wbmpc.teleop.sources import CommandSample, CommandSource
 
 FORCE_LIMITS = {"sole": 5000.0, "wrist": 1500.0}  # N: above this a reading is implausible
 TORQUE_LIMITS = {"sole": 1000.0, "wrist": 300.0}  # N m

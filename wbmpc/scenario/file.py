@@ -25,18 +25,8 @@ from wbmpc.object_layer.layer import CycleReport, Interpretation, ObjectLayer, T
 from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.reliability.faults import Expectation, Fault, parse_expect, parse_faults
+from wbmpc.teleop.sources import CommandEntry
 from wbmpc.teleop.tasks import Task, parse_tasks
-
-
-@dataclass(frozen=True)
-class CommandEntry:
-    """Send ``mode``/``axes``/``buttons`` at every cycle in [start, end) (s)."""
-
-    start: float
-    end: float
-    mode: Mode
-    axes: tuple[float, float, float]
-    buttons: frozenset[str]
 
 
 @dataclass(frozen=True)

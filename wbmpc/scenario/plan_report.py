@@ -17,23 +17,19 @@ import numpy as np
 
 from wbmpc.core.errors import SolverError
 from wbmpc.core.geometry import FloatArray
+from wbmpc.force.model import FrictionParams
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.scenario.file import Scenario, ScenarioRun, run_scenario
 
 TORSO_METHODS = ("lq", "qp", "none")
 
 
-def object_force(plan: ObjectPlan, times: FloatArray) -> FloatArray:
-    """Planned hand force on the object (N), (n, 2): viscous plus Coulomb along v."""
-    out = np.zeros((len(times), 2))
-    if plan.obj is None or plan.object_track is None:
-        return out
-    for k, t in enumerate(times):
-        v = plan.object_track.velocity(float(t))[:2]
-        speed = float(np.linalg.norm(v))
-        if speed > 1e-9:
-            out[k] = plan.obj.viscous * v + plan.obj.coulomb * v / speed
-    return out
+def planned_friction(plan: ObjectPlan, times: FloatArray) -> FloatArray:
+    """The hands' force on the object (N), (n, 2), that the object's known viscous and
+    Coulomb friction asks for along its planned track (zero without an object)."""
+    if plan.obj is None:
+        return np.zeros((np.size(times), 2))
+    return FrictionParams.from_object_spec(plan.obj).along(plan.object_track, times)
 
 
 @dataclass(frozen=True)
@@ -68,7 +64,7 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
     start = plan.footsteps.start_time
     end = max(plan.rest_time, run.scenario.duration) + 1.0
     grid = np.arange(start, end + settings.horizon + 0.01, 0.01)
-    force_grid = object_force(plan, grid)
+    force_grid = planned_friction(plan, grid)
 
     def force(times: FloatArray) -> FloatArray:
         t = np.asarray(times, dtype=float)

@@ -19,12 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.object_layer.commands import Mode
+from wbmpc.object_layer.commands import CommandSource, Mode
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.record.trace import TraceWriter, run_schema
 from wbmpc.scenario.file import Scenario, ScenarioRun
-from wbmpc.scenario.plan_report import object_force
-from wbmpc.teleop.sources import CommandSource
+from wbmpc.scenario.plan_report import planned_friction
 
 
 def run_from_source(
@@ -83,7 +82,7 @@ def write_plan_trace(run: ScenarioRun, directory: str | Path, sample_period: flo
     cycle_times = np.array([r[0] for r in rows])
     end = max(plan.rest_time, run.scenario.duration)
     times = np.arange(plan.footsteps.start_time, end + 1e-9, sample_period)
-    force = object_force(plan, times)
+    force = planned_friction(plan, times)
     robot_track = plan.robot_track
     object_track = plan.object_track if plan.object_track is not None else robot_track
     with TraceWriter(directory, run_schema(), meta) as trace:

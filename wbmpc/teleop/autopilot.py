@@ -29,11 +29,9 @@ from __future__ import annotations
 import numpy as np
 
 from wbmpc.core.geometry import Pose2D, wrap_angle
-from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.observer import CycleEvent, RunObserver
-from wbmpc.scenario.file import Scenario
-from wbmpc.teleop.sources import CommandSample, CommandSource
 from wbmpc.teleop.tasks import Task
 
 REACHED = 0.004  # m: the hands are at the handles
@@ -51,10 +49,6 @@ class Autopilot(CommandSource, RunObserver):
         self.axes: tuple[float, float, float] | None = None  # hold axes, fixed at the start
         self.view: CycleEvent | None = None
         self.table: Pose2D | None = None  # the real table in the plan's frame
-
-    @classmethod
-    def from_scenario(cls, scenario: Scenario) -> Autopilot:
-        return cls(scenario.tasks, ObjectLayerConstants.load(scenario.model), scenario.obj)
 
     # -- what it sees ---------------------------------------------------------------
     def on_cycle(self, event: CycleEvent) -> bool:

@@ -37,8 +37,7 @@ from pathlib import Path
 
 from wbmpc.core.errors import ModelFileError, NoJoystickError
 from wbmpc.core.resources import models_dir
-from wbmpc.object_layer.commands import Mode, TeleopCommand
-from wbmpc.teleop.sources import CommandSample, CommandSource
+from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 
 DEFAULT_CONFIG = models_dir() / "joystick_default.toml"
 _PACKAGED_CONFIG = Path(__file__).resolve().parent / "_models" / "joystick_default.toml"

@@ -31,50 +31,31 @@ import bisect
 import json
 import math
 import threading
-from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 
-from wbmpc.core.errors import InvalidCommandError, InvalidProblemError, ModelFileError
-from wbmpc.object_layer.commands import Mode, TeleopCommand
-from wbmpc.scenario.file import CommandEntry, Scenario
+from wbmpc.core.errors import InvalidCommandError, ModelFileError
+from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 
 RECORDING_FORMAT = "wbmpc-commands"
 RECORDING_VERSION = 1
 TIME_TOLERANCE = 1e-6  # s: a recorded command belongs to the poll at its time +- this
 
 
-@dataclass(frozen=True)
-class CommandSample:
-    """What a source gave for one cycle: ``command`` (None: nothing sent) and messages."""
-
-    time: float
-    command: TeleopCommand | None = None
-    messages: tuple[str, ...] = ()
-
-
-class CommandSource(ABC):
-    """Polled once per command cycle, with non-decreasing times (s)."""
-
-    name: str = "source"
-
-    @abstractmethod
-    def poll(self, time: float) -> CommandSample:
-        """The command for the cycle at ``time``."""
-
-    def close(self) -> None:  # noqa: B027 - most sources hold nothing
-        """Release what the source holds (a device, a file)."""
-
-    def __enter__(self) -> CommandSource:
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self.close()
-
-
 # ---------------------------------------------------------------------- script
+@dataclass(frozen=True)
+class CommandEntry:
+    """Send ``mode``/``axes``/``buttons`` at every cycle in [start, end) (s)."""
+
+    start: float
+    end: float
+    mode: Mode
+    axes: tuple[float, float, float]
+    buttons: frozenset[str]
+
+
 class ScriptSource(CommandSource):
     """A scenario's timed command list: an entry sends its command at every cycle in
     [start, end) (same rule and 1e-9 s tolerance as :meth:`Scenario.command_at`)."""
@@ -84,12 +65,6 @@ class ScriptSource(CommandSource):
     def __init__(self, entries: Sequence[CommandEntry]):
         self.entries = tuple(entries)
         self._starts = [e.start - 1e-9 for e in self.entries]
-
-    @classmethod
-    def from_scenario(cls, scenario: Scenario | str | Path) -> ScriptSource:
-        if not isinstance(scenario, Scenario):
-            scenario = Scenario.load(scenario)
-        return cls(scenario.entries)
 
     def poll(self, time: float) -> CommandSample:
         i = bisect.bisect_right(self._starts, time) - 1
@@ -359,36 +334,3 @@ class KeyboardSource(CommandSource):
             state, messages = self.state, tuple(self._messages)
             self._messages.clear()
         return CommandSample(time, state.command(time), messages)
-
-
-# --------------------------------------------------------------------- factory
-SOURCE_KINDS = ("script", "recording", "joystick", "keyboard")
-
-
-def open_source(
-    kind: str,
-    path: str | Path | None = None,
-    record: str | Path | None = None,
-) -> CommandSource:
-    """The source a command line asks for, recorded to ``record`` when given.
-
-    ``path`` is the scenario file (``script``), the recording (``recording``) or an
-    optional joystick mapping (``joystick``; default ``models/joystick_default.toml``).
-    A joystick with no pad connected raises :class:`wbmpc.teleop.joystick.NoJoystickError`.
-    """
-    if kind not in SOURCE_KINDS:
-        raise InvalidProblemError("command_source", f"{kind!r}: expected one of {SOURCE_KINDS}")
-    if kind in ("script", "recording") and path is None:
-        raise InvalidProblemError("command_source", f"{kind!r} needs a file")
-    source: CommandSource
-    if kind == "script":
-        source = ScriptSource.from_scenario(path)  # type: ignore[arg-type]
-    elif kind == "recording":
-        source = RecordingSource.load(path)  # type: ignore[arg-type]
-    elif kind == "joystick":
-        from wbmpc.teleop.joystick import JoystickConfig, JoystickSource
-
-        source = JoystickSource(JoystickConfig.load(path))
-    else:
-        source = KeyboardSource()
-    return Recorded(source, record) if record is not None else source

@@ -27,7 +27,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from wbmpc.loop.closed_loop import ClosedLoop, interpolate_torso
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.layer import CycleReport
 from wbmpc.planning.observer import CycleEvent
@@ -43,7 +42,7 @@ def cycle_notes(
     """Why the command of this cycle was deferred, bounded or refused (may be empty).
 
     ``commanded`` is the velocity the command's axes ask for (vx, vy, ω) in m/s, rad/s
-    (:meth:`ClosedLoop.commanded_velocity`).
+    (:meth:`~wbmpc.object_layer.workspaces.TeleopLimits.commanded_velocity`).
     """
     notes: list[str] = []
     if command is not None and command.clipped:
@@ -66,12 +65,12 @@ def cycle_notes(
 
 def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
     """The operator display for ``event`` (``zmp``: measured ZMP, simulation world)."""
-    loop: ClosedLoop = event.loop
+    loop = event.loop
     state, executing, t = event.planned, event.executing, event.time
     plan, d = state.plan, event.drift
     command = event.sample.command
     mode = plan.mode
-    commanded = loop.commanded_velocity(loop.constants, command)
+    commanded = loop.constants.teleop.commanded_velocity(command)
     robot = d.compose(plan.robot_pose(t))
     if mode is Mode.HANDS:
         hands = plan.hand_targets(t)
@@ -97,7 +96,7 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
         for x, y in d.transform_points([[f.x, f.y]])
     )
     polygon = d.transform_points(executing.plan.support_polygon(t).vertices)
-    _, _, planned_zmp = interpolate_torso(executing.torso, t)
+    _, _, planned_zmp = executing.torso.interpolate(t)
     notes = cycle_notes(event.report.cycle if event.report else None, command, commanded)
     if event.rejected:
         notes = (*notes, f"plan rejected: {event.rejected}"[:160])

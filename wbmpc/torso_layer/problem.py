@@ -216,6 +216,15 @@ class TorsoHorizonSolution:
     def first_jerk(self) -> FloatArray:
         return self.jerks[0]
 
+    def interpolate(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Point-mass position (2,), velocity (2,) and ZMP (2,) at ``t`` (s), linear
+        between samples (held beyond the horizon's ends)."""
+        s = self.states
+        values = (s[:, :, 0], s[:, :, 1], self.zmp)
+        return tuple(  # type: ignore[return-value]
+            np.array([np.interp(t, self.times, v[:, i]) for i in (0, 1)]) for v in values
+        )
+
 
 def constraint_margins(
     problem: TorsoHorizonProblem, states: FloatArray

@@ -1,0 +1,117 @@
+"""The package's layout: layers as subpackages, imports only downward, no cycle.
+
+Every ``import`` in the package is parsed (module level, inside functions and under
+``TYPE_CHECKING`` alike) and resolved to a module of the package. A module may import
+its own subpackage and those before it in :data:`LAYERS`; nothing may import upwards
+and no two modules may import each other through any chain.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import wbmpc
+
+PACKAGE = Path(wbmpc.__file__).parent
+
+# Bottom to top: a subpackage may import only itself and those listed before it.
+LAYERS = (
+    "core",
+    "qp",
+    "object_layer",
+    "force",
+    "torso_layer",
+    "wholebody",
+    "sim",
+    "planning",
+    "teleop",
+    "reliability",
+    "record",
+    "scenario",
+    "loop",
+    "cli",
+)
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
+    return out
+
+
+def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The package modules ``name`` imports (a package's own children excluded)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = name.split(".")
+                keep = len(base) - node.level + (1 if path.name == "__init__.py" else 0)
+                target = ".".join(base[:keep] + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            candidates = [target, *(f"{target}.{a.name}" for a in node.names)]
+        elif isinstance(node, ast.Import):
+            candidates = [a.name for a in node.names]
+        else:
+            continue
+        for target in candidates:
+            if target in modules and target != name and not target.startswith(name + "."):
+                found.add(target)
+    return found
+
+
+def _layer(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 2 or (len(parts) == 2 and parts[1] in LAYERS) else None
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = _modules()
+    return {name: _imports(name, path, modules) for name, path in modules.items()}
+
+
+def test_every_module_belongs_to_a_layer():
+    top_level = {"wbmpc", "wbmpc.__main__", "wbmpc._api"}
+    stray = sorted(m for m in _modules() if m not in top_level and _layer(m) not in LAYERS)
+    assert not stray, f"modules outside the layer subpackages {LAYERS}: {stray}"
+
+
+def test_imports_go_only_downward():
+    rank = {layer: i for i, layer in enumerate(LAYERS)}
+    upward = []
+    for module, targets in _graph().items():
+        layer = _layer(module)
+        if layer is None:
+            continue  # the top-level API may import any layer
+        for target in targets:
+            other = _layer(target)
+            if other is None:
+                upward.append(f"{module} -> {target} (the top level)")
+            elif rank[other] > rank[layer]:
+                upward.append(f"{module} -> {target}")
+    assert not upward, "imports that go up the layer order:\n" + "\n".join(sorted(upward))
+
+
+def test_no_import_cycle():
+    graph = _graph()
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    cycles = []
+
+    def visit(module: str, path: list[str]) -> None:
+        state[module] = 1
+        for target in sorted(graph[module]):
+            if state.get(target) == 1:
+                cycles.append(" -> ".join([*path[path.index(target) :], target]))
+            elif target not in state:
+                visit(target, [*path, target])
+        state[module] = 2
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
+    assert not cycles, "import cycles:\n" + "\n".join(cycles)

@@ -1,0 +1,161 @@
+"""Where the whole-body IK puts the hands: strategies the :class:`~wbmpc.planning.planner.Planner`
+is given.
+
+While the hands hold the object, the IK keeps them at fixed offsets from it
+(:class:`~wbmpc.wholebody.horizon.GraspOffsets`, fixed when they closed). While they are
+free, the planner asks its :class:`HandTargets` strategy:
+
+- :class:`HandsWhileGrasped` (the default): free hands are left to the posture task.
+- :class:`ReachingHands` (the closed loop): free hands are held at the plan's hand
+  midpoint p_H, moved by an aim at the real handles (:mod:`wbmpc.sim.reach`), so a
+  released arm does not sag back to half-sitting, ~0.3 m from the handles, and miss
+  every regrasp. Their offset from p_H changes by at most ``max_step`` per cycle,
+  starting, on the first free cycle, from where the hands are: after a grasp aimed at
+  the real handles the hands are centimetres from the plan's p_H, and a jump there
+  would fail the horizon's first-sample check and be rejected every cycle (the robot
+  never let go).
+
+SI units: m, s, rad.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.wholebody.horizon import GraspOffsets, ObjectTrajectory
+from wbmpc.wholebody.ik import WholeBodyIK
+
+#: (plan, t) -> (2, 3) plan-frame offsets moving the planned free hands onto the real
+#: handles, or None (no object, or nothing to aim at).
+HandAim = Callable[[ObjectPlan, float], FloatArray | None]
+
+
+@dataclass(frozen=True)
+class HeldHands:
+    """Hands held at ``offsets`` from a frame that follows ``track`` (``times -> (n, 3)``
+    planar poses ``(x, y, yaw)``) at the object's handle height."""
+
+    offsets: GraspOffsets
+    track: Callable[[FloatArray], FloatArray]
+
+
+class HandTargets(Protocol):
+    """A strategy for the hands while they hold nothing."""
+
+    def holds_initially(self, plan: ObjectPlan) -> bool:
+        """Whether the initial configuration puts the hands at :meth:`points`."""
+        ...
+
+    def points(self, plan: ObjectPlan, t: float) -> FloatArray:
+        """(2, 3) world points of the left and right hand at ``t``."""
+        ...
+
+    def free_hands(
+        self, ik: WholeBodyIK, plan: ObjectPlan, start: float, q0: FloatArray, height: float
+    ) -> HeldHands | None:
+        """Targets of free hands over the horizon from ``start`` (``q0`` the configuration
+        there, ``height`` the handles' height), or None to leave them to the posture."""
+        ...
+
+    def solved(self, valid: bool) -> None:
+        """The horizon planned with the last :meth:`free_hands` was ``valid`` or not."""
+        ...
+
+    def holding(self) -> None:
+        """This cycle the hands hold the object (:meth:`free_hands` is not asked)."""
+        ...
+
+
+class HandsWhileGrasped:
+    """The hands follow the plan only while they hold the object."""
+
+    def holds_initially(self, plan: ObjectPlan) -> bool:
+        return plan.grasp is not None
+
+    def points(self, plan: ObjectPlan, t: float) -> FloatArray:
+        return plan.hand_targets(t)
+
+    def free_hands(self, ik, plan, start, q0, height) -> HeldHands | None:
+        return None
+
+    def solved(self, valid: bool) -> None:
+        pass
+
+    def holding(self) -> None:
+        pass
+
+
+class ReachingHands:
+    """Free hands held at p_H plus ``aim``, moving at most ``max_step`` per cycle."""
+
+    def __init__(self, aim: HandAim | None = None, max_step: float = 0.004):
+        self.aim = aim
+        self.max_step = max_step
+        self._kept: tuple[float, FloatArray, FloatArray] | None = None  # last valid plan
+        self._pending: tuple[float, FloatArray, FloatArray] | None = None
+
+    def holds_initially(self, plan: ObjectPlan) -> bool:
+        return plan.obj is not None
+
+    def offsets(self, plan: ObjectPlan, t: float) -> FloatArray:
+        """(2, 3) aim at ``t`` (zero without one)."""
+        aim = self.aim(plan, t) if self.aim is not None else None
+        return np.zeros((2, 3)) if aim is None else aim
+
+    def points(self, plan: ObjectPlan, t: float) -> FloatArray:
+        return plan.hand_targets(t) + self.offsets(plan, t)
+
+    def free_hands(self, ik, plan, start, q0, height) -> HeldHands | None:
+        if plan.obj is None:
+            self._kept = self._pending = None
+            return None
+        base = plan.hand_targets(start)
+        kept = self._kept  # (start, offset before, offset) of the last valid plan
+        # a second solve of the same cycle (a correction round) starts from the same offset
+        previous = None if kept is None else (kept[1] if abs(kept[0] - start) < 1e-9 else kept[2])
+        if previous is None:
+            kin = ik.kinematics(q0)
+            previous = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES]) - base
+        step = self.offsets(plan, start) - previous
+        length = np.linalg.norm(step, axis=1, keepdims=True)
+        offset = previous + step * np.minimum(1.0, self.max_step / np.maximum(length, 1e-12))
+        track = _hands_track(plan)
+        frame = ObjectTrajectory(np.array([start]), track(np.array([start])), height).at(start)
+        held = GraspOffsets.at(ik, q0, frame)  # orientations as they are at q0
+        inverse = np.linalg.inv(frame)
+        poses = []
+        for pose, point in zip((held.left, held.right), base + offset, strict=True):
+            pose = pose.copy()
+            pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: p_H + offset
+            poses.append(pose)
+        self._pending = (start, previous, offset)
+        return HeldHands(GraspOffsets(*poses), track)
+
+    def solved(self, valid: bool) -> None:
+        if valid and self._pending is not None:
+            self._kept = self._pending
+        self._pending = None
+
+    def holding(self) -> None:
+        self._kept = self._pending = None  # the next free cycle starts from where they are
+
+
+def _hands_track(plan: ObjectPlan) -> Callable[[FloatArray], FloatArray]:
+    """The free hands' frame: the midpoint of the planned hands p_H with the robot's yaw.
+    It has no velocity of its own, so no object force is planned while the hands are free."""
+
+    def sample(times: FloatArray) -> FloatArray:
+        out = []
+        for t in np.atleast_1d(times):
+            middle = plan.hand_targets(float(t))[:, :2].mean(axis=0)
+            out.append(Pose2D(float(middle[0]), float(middle[1]), plan.robot_pose(t).yaw))
+        return np.array([p.as_array() for p in out])
+
+    return sample
