@@ -22,8 +22,9 @@ import time
 from pathlib import Path
 
 from wbmpc.core.config import models_dir
-from wbmpc.loop.closed_loop import RunSettings
-from wbmpc.loop.run import run_closed_loop, summary_line
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
+from wbmpc.loop.summary import summary_line
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 DEFAULT = (

@@ -26,8 +26,8 @@ from pathlib import Path
 
 from wbmpc.core.config import models_dir
 from wbmpc.core.errors import WbmpcError
-from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 from wbmpc.record.trace import read_trace
 from wbmpc.reliability.faults import Expectation
 from wbmpc.scenario.file import Scenario

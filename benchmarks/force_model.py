@@ -27,7 +27,7 @@ own samples 0.15 s and 1 s ahead (the measured velocity as plan);
 ``force_std_n``: the ripple of the sensed force, RMS of ``|f - f̄|`` with ``f̄`` its
 0.5 s centred moving average (what is left is variance, not the push/pull signal);
 ``zmp_rms_m``, ``zmp_min_margin_m``, ``object_path_rms_error_m`` from the run's
-summary (:func:`wbmpc.loop.run.summarise`). Writes ``DIR/results.json``,
+summary (:func:`wbmpc.loop.summary.summarise`). Writes ``DIR/results.json``,
 ``DIR/results.md``, ``DIR/force_<load>kg_<friction>.png`` (predicted vs measured
 force, each model; the ZMP error over time), ``DIR/zmp_error.png``; runs in ``DIR/runs/``, models in
 ``DIR/models/``. A finished case (its ``case.json``) is kept when rerun.
@@ -53,8 +53,10 @@ from wbmpc.force.files import load_force_model, model_path, save_force_model
 from wbmpc.force.fit import fit_friction
 from wbmpc.force.model import ForceModel, WrenchSample
 from wbmpc.force.registry import make_force_model
-from wbmpc.loop.closed_loop import ClosedLoop, RunSettings
-from wbmpc.loop.run import run_closed_loop, summary_line
+from wbmpc.loop.closed_loop import ClosedLoop
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
+from wbmpc.loop.summary import summary_line
 from wbmpc.record.trace import read_trace
 from wbmpc.scenario.file import Scenario
 from wbmpc.sim.scene import TableConfig

@@ -27,8 +27,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from wbmpc.core.config import models_dir
-from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.faults import SENSORS, SensorNoise
 from wbmpc.scenario.file import Scenario
 

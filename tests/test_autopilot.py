@@ -7,8 +7,8 @@ import pytest
 
 from tests.scenario_text import displace_table, scenario_text
 from wbmpc.core.geometry import Pose2D
-from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 
 SCENARIO = scenario_text(
     "walk_to_the_real_table",

@@ -59,7 +59,6 @@ def test_plan_writes_json_and_picture(scenario, tmp_path, capsys):
 
 
 def test_plan_runs_the_torso_layer(scenario, tmp_path):
-    pytest.importorskip("wbmpc.torso_layer.cart_table_loop")
     out = tmp_path / "out"
     assert main(["plan", str(scenario), "--out", str(out), "--torso", "lq"]) == 0
     torso = json.loads((out / "plan.json").read_text())["torso"]
@@ -87,3 +86,31 @@ def test_console_script_entry_point(tmp_path):
     assert proc.returncode == 2 and "not found" in proc.stderr
     usage = subprocess.run([sys.executable, "-m", "wbmpc"], capture_output=True, text=True)
     assert usage.returncode != 0 and "plan" in usage.stderr
+
+
+def test_version_and_help_from_python_m():
+    from wbmpc import __version__
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "wbmpc", "--version"], capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == f"wbmpc {__version__}"
+    assert __version__[0].isdigit()
+
+
+def test_scenarios_lists_the_shipped_ones_with_descriptions(capsys):
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    names = [line.split()[0] for line in lines]
+    assert {"push_pull", "walk", "faults/table_jam"} <= set(names)
+    push_pull = next(line for line in lines if line.startswith("push_pull "))
+    assert "push it 0.5 m" in push_pull
+
+
+def test_commands_take_a_shipped_scenarios_name(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", "push", "--out", str(out), "--torso", "none"]) == 0
+    assert json.loads((out / "plan.json").read_text())["scenario"] == "push"
+    assert main(["plan", "no_such_scenario", "--out", str(out), "--torso", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "no_such_scenario" in err and "shipped: " in err and "push_pull" in err

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pygame
 import pytest
 
 from wbmpc.core.errors import ModelFileError
@@ -165,7 +166,6 @@ def test_keyboard_source_is_fed_by_the_viewer_callback():
 
 
 # --------------------------------------------------------------------- joystick
-pygame = pytest.importorskip("pygame")
 
 
 @pytest.fixture

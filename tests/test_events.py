@@ -38,7 +38,7 @@ def test_each_event_reaches_the_trace_and_a_problem_prints_once_per_kind(tmp_pat
 
 KILLED = """
 import sys
-from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.run import run_closed_loop
 run_closed_loop(sys.argv[1], sys.argv[2], RunSettings(progress=False))
 """
@@ -100,8 +100,8 @@ def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
 def test_an_exception_in_a_tick_is_recorded_and_the_trace_stays_readable(tmp_path, monkeypatch):
     import pytest
 
-    from wbmpc.loop.closed_loop import RunSettings
     from wbmpc.loop.run import run_closed_loop
+    from wbmpc.loop.settings import RunSettings
     from wbmpc.reliability.guard import RunGuard
 
     real = RunGuard.after_tick

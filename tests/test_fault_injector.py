@@ -35,7 +35,7 @@ def _injector(scene, faults):
 def test_sensor_faults_rewrite_the_readings(scene):
     noise = SensorNoise(0.0, 1.0, ("left_wrist",), 5.0, 0.0, 7)
     injector, data = _injector(scene, [noise])
-    s = injector._slices["left_wrist", "force"]
+    s = injector.sensor_slices["left_wrist", "force"]
     clean = data.sensordata[s].copy()
     lines = injector.after_step(0.0)
     assert lines == [
@@ -46,7 +46,7 @@ def test_sensor_faults_rewrite_the_readings(scene):
     again, data2 = _injector(scene, [noise])  # same seed, same noise
     again.after_step(0.0)
     np.testing.assert_array_equal(data2.sensordata[s] - clean, first)
-    torque = injector._slices["left_wrist", "torque"]
+    torque = injector.sensor_slices["left_wrist", "torque"]
     np.testing.assert_array_equal(data.sensordata[torque], data2.sensordata[torque])
     assert injector.after_step(1.0)[0][0].startswith("fault sensor_noise ends")
 
@@ -54,11 +54,11 @@ def test_sensor_faults_rewrite_the_readings(scene):
     drop.after_step(0.0)
     assert np.all(np.isfinite(data.sensordata))
     drop.after_step(0.5)
-    assert np.all(np.isnan(data.sensordata[drop._slices["right_sole", "force"]]))
-    assert np.all(np.isfinite(data.sensordata[drop._slices["left_sole", "force"]]))
+    assert np.all(np.isnan(data.sensordata[drop.sensor_slices["right_sole", "force"]]))
+    assert np.all(np.isfinite(data.sensordata[drop.sensor_slices["left_sole", "force"]]))
 
     freeze, data = _injector(scene, [SensorDropout(0.0, 1.0, ("left_sole",), "freeze")])
-    s = freeze._slices["left_sole", "force"]
+    s = freeze.sensor_slices["left_sole", "force"]
     freeze.after_step(0.0)
     held = data.sensordata[s].copy()
     data.sensordata[s] += 1.0  # what the next physics step would change

@@ -11,7 +11,7 @@ import pytest
 
 from tests.test_cli import SHORT
 from wbmpc.cli.main import main
-from wbmpc.scenario.plan_ik import CHECKS, summary_line
+from wbmpc.scenario.plan_ik import CHECKS, ik_summary_line
 
 
 @pytest.fixture(scope="module")
@@ -62,9 +62,9 @@ def test_rejections_make_the_command_fail_with_the_reasons():
         "max_velocity_ratio": 0.5,
         "replan_ms_median": 20.0,
     }
-    line, ok = summary_line({"cycles": cycles, "summary": summary})
+    line, ok = ik_summary_line({"cycles": cycles, "summary": summary})
     assert not ok and "1 plans rejected" in line and "hand residual" in line
-    line, ok = summary_line({"error": "initial plan: invalid", "cycles": [], "summary": None})
+    line, ok = ik_summary_line({"error": "initial plan: invalid", "cycles": [], "summary": None})
     assert not ok and "initial plan" in line
 
 

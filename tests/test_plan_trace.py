@@ -8,7 +8,7 @@ import numpy as np
 
 from wbmpc.record.report import write_report
 from wbmpc.record.trace import read_trace
-from wbmpc.scenario.file import Scenario, run_scenario
+from wbmpc.scenario.file import Scenario, plan_script
 from wbmpc.scenario.plan_trace import run_from_source, write_plan_trace
 from wbmpc.teleop.sources import Recorded, RecordingSource, ScriptSource
 
@@ -36,7 +36,7 @@ def test_record_a_scripted_run_replay_it_and_get_the_same_trace(tmp_path: Path):
 def test_the_plan_trace_matches_the_plan(tmp_path: Path):
     scenario = Scenario.load(PUSH)
     run, _ = run_from_source(scenario, ScriptSource(scenario.entries))
-    reference = run_scenario(scenario)
+    reference = plan_script(scenario)
     assert len(run.plan.records) == len(reference.plan.records)
     trace = read_trace(write_plan_trace(run, tmp_path / "t"))
     modes = trace.labels("mode")

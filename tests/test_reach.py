@@ -10,15 +10,15 @@ import pytest
 
 from tests.scenario_text import displace_table, scenario_text
 from wbmpc.core.feet import SIDES
-from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.reach import MAX_RETRIES, GraspControl
 
 
 class _FakeGrasp:
-    """The part of wbmpc.sim.grasp.Grasp that GraspControl drives, with settable distances."""
+    """The part of wbmpc.sim.grasp.Grippers that GraspControl drives, with settable distances."""
 
     def __init__(self) -> None:
         self.state = dict.fromkeys(SIDES, GraspState.OPEN)

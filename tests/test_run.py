@@ -18,10 +18,10 @@ import pytest
 
 from wbmpc.core.geometry import wrap_angle
 from wbmpc.core.resources import models_dir
-from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 from wbmpc.record.trace import read_trace
-from wbmpc.scenario.file import Scenario, run_scenario
+from wbmpc.scenario.file import Scenario, plan_script
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 
@@ -55,7 +55,7 @@ def test_stands_still_for_5_s(tmp_path) -> None:
 
 def test_walks_1_m_forward_and_turns_90_degrees(tmp_path) -> None:
     scenario = Scenario.load(SCENARIOS / "walk_forward_turn.toml")
-    plan = run_scenario(scenario).plan
+    plan = plan_script(scenario).plan
     goal = plan.robot_pose(scenario.duration)
     assert goal.x == pytest.approx(1.0, abs=0.05) and goal.yaw == pytest.approx(np.pi / 2, 0.05)
     summary, trace = run("walk_forward_turn", tmp_path)

@@ -150,7 +150,7 @@ def scene():
 def test_the_sensor_guard_holds_the_last_good_reading(scene):
     data = mujoco.MjData(scene.model)
     mujoco.mj_forward(scene.model, data)
-    slices = FaultInjector((), scene, data)._slices
+    slices = FaultInjector((), scene, data).sensor_slices
     data.sensordata[:] = 0.0
     data.sensordata[slices["left_wrist", "force"]] = [1.0, 2.0, 3.0]
     events = []
@@ -263,8 +263,8 @@ duration = 0.6
 
 
 def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
-    from wbmpc.loop.closed_loop import RunSettings
     from wbmpc.loop.run import run_closed_loop
+    from wbmpc.loop.settings import RunSettings
     from wbmpc.record.trace import read_trace
 
     path = tmp_path / "s.toml"
@@ -286,8 +286,8 @@ def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
 
 
 def test_a_late_replan_is_abandoned_for_the_previous_plan(tmp_path):
-    from wbmpc.loop.closed_loop import RunSettings
     from wbmpc.loop.run import run_closed_loop
+    from wbmpc.loop.settings import RunSettings
 
     path = tmp_path / "s.toml"
     path.write_text(STAND_WITH_FAULTS[: STAND_WITH_FAULTS.index("[[faults]]")])

@@ -10,7 +10,7 @@ from tests.scenario_text import scenario_text
 from wbmpc.core.errors import ModelFileError
 from wbmpc.object_layer.commands import Mode
 from wbmpc.object_layer.layer import Interpretation
-from wbmpc.scenario.file import Scenario, run_scenario
+from wbmpc.scenario.file import Scenario, plan_script
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "problems" / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
@@ -130,7 +130,7 @@ def test_overlapping_entries_and_grasp_without_object_are_refused(tmp_path):
 
 
 def test_run_scenario_pushes_the_object_forward(tmp_path):
-    run = run_scenario(Scenario.load(write(tmp_path, GOOD)))
+    run = plan_script(Scenario.load(write(tmp_path, GOOD)))
     assert len(run.reports) == 21  # cycles at 0, 0.15, ..., 3.0
     plan = run.plan
     assert plan.records and all(r.region_violation <= 1e-9 for r in plan.records)

@@ -20,8 +20,8 @@ import pytest
 from wbmpc.cli import main as cli
 from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import models_dir
-from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.teleop_session import RealTimePacer, teleop
 from wbmpc.record.trace import read_trace
 from wbmpc.scenario.file import Scenario

@@ -1,22 +1,123 @@
 """wbmpc: humanoid teleoperation for whole-body manipulation.
 
-Layers (paper: Stilman, Nishiwaki, Kagami): object trajectory and footsteps,
-torso trajectory balancing the ZMP with the hand force, whole-body joints.
+A reimplementation of Stilman, Nishiwaki and Kagami, *Humanoid Teleoperation for Whole
+Body Manipulation*, on PAL Talos: the object layer turns joystick commands into an object
+path and footsteps (Sec. VI), the torso layer balances the ZMP with the predicted hand
+force, by a receding-horizon QP or the LQ preview law (Sec. VII), the whole-body IK turns
+both into joints (Sec. V), replanned every 150 ms and run closed loop in MuJoCo.
 SI units everywhere: m, s, kg, N, rad.
+
+    >>> import wbmpc
+    >>> result = wbmpc.run_scenario("push_pull", wbmpc.RunSettings(duration=3.0))
+    >>> wbmpc.lq_preview_gains(0.814, 0.005, 320).integral   # Kajita's published 618.7
+
+The names below are the public API; each is loaded on first use, so ``import wbmpc``
+stays light (neither MuJoCo nor matplotlib is imported until a run or a plot needs it).
+The layers themselves are the subpackages, bottom to top: ``core``, ``qp``,
+``object_layer``, ``force``, ``torso_layer``, ``wholebody``, ``sim``, ``planning``,
+``teleop``, ``reliability``, ``record``, ``scenario``, ``loop``, ``cli``.
 """
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
 
 from wbmpc.core.errors import (
     InfeasibleProblemError,
     InvalidProblemError,
+    InvalidTrajectoryError,
     ModelFileError,
     SolverError,
     WbmpcError,
 )
+from wbmpc.core.version import __version__
+
+#: Public name -> the module that defines it (imported on first access).
+_LAZY = {
+    # geometry and the robot
+    "Pose2D": "wbmpc.core.geometry",
+    "ConvexPolygon": "wbmpc.core.geometry",
+    "FootGeometry": "wbmpc.core.feet",
+    "RobotModel": "wbmpc.core.robot",
+    "load_robot": "wbmpc.core.robot",
+    # object layer (Sec. III, IV, VI)
+    "Mode": "wbmpc.object_layer.commands",
+    "TeleopCommand": "wbmpc.object_layer.commands",
+    "FootstepPlan": "wbmpc.object_layer.footsteps",
+    "ObjectLayer": "wbmpc.object_layer.layer",
+    "ObjectPlan": "wbmpc.object_layer.plan",
+    # force model (Sec. VIII-A)
+    "make_force_model": "wbmpc.force.registry",
+    # torso layer (Sec. VII)
+    "CartTableParams": "wbmpc.torso_layer.cart_table",
+    "lq_preview_gains": "wbmpc.torso_layer.lq_preview",
+    "TorsoHorizonProblem": "wbmpc.torso_layer.problem",
+    "TorsoHorizonSolution": "wbmpc.torso_layer.problem",
+    "build_torso_problem": "wbmpc.torso_layer.problem",
+    "solve_torso_horizon": "wbmpc.torso_layer.solve",
+    # whole-body IK (Sec. V)
+    "WholeBodyIK": "wbmpc.wholebody.ik",
+    "solve_horizon": "wbmpc.wholebody.horizon",
+    # the 150 ms replan
+    "Planner": "wbmpc.planning.planner",
+    # scenarios and runs
+    "Scenario": "wbmpc.scenario.file",
+    "find_scenario": "wbmpc.scenario.shipped",
+    "shipped_scenarios": "wbmpc.scenario.shipped",
+    "RunSettings": "wbmpc.loop.settings",
+    "RunResult": "wbmpc.loop.run",
+    "run_scenario": "wbmpc.loop.run",
+    "read_trace": "wbmpc.record.trace",
+}
 
 __all__ = [
     "InfeasibleProblemError",
     "InvalidProblemError",
+    "InvalidTrajectoryError",
     "ModelFileError",
     "SolverError",
     "WbmpcError",
+    "__version__",
+    *_LAZY,
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wbmpc' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:  # what type checkers and editors see
+    from wbmpc.core.feet import FootGeometry
+    from wbmpc.core.geometry import ConvexPolygon, Pose2D
+    from wbmpc.core.robot import RobotModel, load_robot
+    from wbmpc.force.registry import make_force_model
+    from wbmpc.loop.run import RunResult, run_scenario
+    from wbmpc.loop.settings import RunSettings
+    from wbmpc.object_layer.commands import Mode, TeleopCommand
+    from wbmpc.object_layer.footsteps import FootstepPlan
+    from wbmpc.object_layer.layer import ObjectLayer
+    from wbmpc.object_layer.plan import ObjectPlan
+    from wbmpc.planning.planner import Planner
+    from wbmpc.record.trace import read_trace
+    from wbmpc.scenario.file import Scenario
+    from wbmpc.scenario.shipped import find_scenario, shipped_scenarios
+    from wbmpc.torso_layer.cart_table import CartTableParams
+    from wbmpc.torso_layer.lq_preview import lq_preview_gains
+    from wbmpc.torso_layer.problem import (
+        TorsoHorizonProblem,
+        TorsoHorizonSolution,
+        build_torso_problem,
+    )
+    from wbmpc.torso_layer.solve import solve_torso_horizon
+    from wbmpc.wholebody.horizon import solve_horizon
+    from wbmpc.wholebody.ik import WholeBodyIK

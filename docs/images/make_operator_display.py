@@ -21,8 +21,8 @@ SCENARIO = HERE.parents[1] / "problems" / "scenarios" / "push_pull.toml"
 
 
 def main() -> None:
-    from wbmpc.loop.closed_loop import RunSettings
     from wbmpc.loop.run import run_closed_loop
+    from wbmpc.loop.settings import RunSettings
     from wbmpc.record.video import Snapshot
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -18,13 +18,11 @@ from __future__ import annotations
 import time as clock
 from collections import Counter
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
@@ -36,7 +34,8 @@ from wbmpc.force.model import (
     hand_forces,
     wrench_on_object,
 )
-from wbmpc.force.registry import FORCE_MODELS, make_force_model
+from wbmpc.force.registry import make_force_model
+from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
@@ -48,7 +47,6 @@ from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.reach import GraspControl
 from wbmpc.sim.scene import TableConfig, build_scene
 from wbmpc.teleop.sources import ScriptSource
-from wbmpc.torso_layer.solve import METHODS
 
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
@@ -56,54 +54,6 @@ FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
 MAX_HAND_STEP = 0.004  # m per replan: the most the free hands' offset from p_H changes
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
-
-
-@dataclass(frozen=True)
-class RunSettings:
-    """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
-    ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("friction" uses the
-    scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
-    control ticks per trace sample; ``progress``: None draws on a terminal only;
-    ``exact_replay``: the run depends on its commands only, not on the wall clock or
-    on what ran before in the process (cached torso solvers are reset; a deadline
-    on the replan must not fire), so a replayed recording gives the same trace to
-    the last bit (docs/operator_interface.md, "Exact replay").
-
-    ``replan_deadline`` (s): a replan that took longer is abandoned for the previous plan
-    (None: never; ignored with ``exact_replay``: wall time varies).
-
-    ``table_feedback``: move the object layer's table to the measured one while the
-    hands are free (:class:`~wbmpc.planning.planner.Planner`, ``table_in_plan``). None (default): on for live,
-    recorded and task-driven operators, off for a scenario's own ``[[commands]]``
-    script, which was written against the plan's table (with feedback its reach
-    would stop short of a table that moved, and the object layer would refuse the
-    grasp)."""
-
-    controller: str = "qp"
-    duration: float | None = None
-    force_model: str = "friction"
-    force_model_path: Path | None = None
-    video: bool = False
-    trace_ticks: int = 5
-    progress: bool | None = None
-    exact_replay: bool = False
-    replan_deadline: float | None = 0.15
-    table_feedback: bool | None = None
-
-    def __post_init__(self) -> None:
-        if self.controller not in METHODS:
-            raise InvalidProblemError(
-                "controller", f"unknown {self.controller!r}; expected one of {METHODS}"
-            )
-        if self.force_model not in FORCE_MODELS:
-            raise InvalidProblemError(
-                "force_model", f"unknown {self.force_model!r}; expected one of {FORCE_MODELS}"
-            )
-        if self.duration is not None and not self.duration > 0.0:
-            raise InvalidProblemError("duration", f"expected > 0 s, got {self.duration}")
-        if self.replan_deadline is not None and not self.replan_deadline > 0.0:
-            raise InvalidProblemError("replan_deadline", f"expected > 0 s or None, got "
-                                      f"{self.replan_deadline}")  # fmt: skip
 
 
 def table_config(scenario: Scenario) -> TableConfig:

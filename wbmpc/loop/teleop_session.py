@@ -37,7 +37,7 @@ import numpy as np
 
 from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import problems_dir
-from wbmpc.loop.closed_loop import RunSettings
+from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.scenario.file import Scenario

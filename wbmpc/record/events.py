@@ -1,6 +1,6 @@
 """The run's event log: each event goes to the trace as it happens, problems to the console once.
 
-``run._Runner`` and :class:`~wbmpc.loop.closed_loop.ClosedLoop` append ``(t, kind, message,
+``loop.runner.Runner`` and :class:`~wbmpc.loop.closed_loop.ClosedLoop` append ``(t, kind, message,
 data)`` tuples (t in s of plan time). :class:`EventLog` keeps them (the summary counts
 them) and writes each to the :class:`~wbmpc.record.trace.TraceWriter` at once, so a crash
 loses at most what the writer had not flushed (<= 1 s of wall time); the reader

@@ -3,7 +3,7 @@
 Each fault is a frozen dataclass active on ``[start, end)`` of plan time (s, the
 time the command script uses). :class:`wbmpc.reliability.injector.FaultInjector` applies
 them once per control tick, right after the physics step (one hook in
-``run._Runner._tick``):
+``loop.runner.Runner._tick``):
 
 * sensor faults rewrite the F/T readings in ``MjData.sensordata`` that the step
   just produced, so every reader of that tick (the executor's ZMP and hand

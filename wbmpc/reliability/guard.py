@@ -1,6 +1,6 @@
 """What keeps a run safe when its inputs fail: commands, sensors, plans, a jammed table.
 
-:class:`RunGuard` is the one object ``run._Runner`` calls: at each cycle
+:class:`RunGuard` is the one object ``loop.runner.Runner`` calls: at each cycle
 (:meth:`~RunGuard.poll`, :meth:`~RunGuard.before_replan`, :meth:`~RunGuard.replan_done`)
 and after each control tick (:meth:`~RunGuard.after_tick`). Its parts:
 
@@ -288,7 +288,9 @@ class RunGuard:
         ex = loop.executor
         self.injector = FaultInjector(faults, loop.scene, ex.data)
         self.input = InputGuard(loop.source, events, loop.constants.gait.command_validity)
-        self.sensors = SensorGuard(self.injector._slices, ex.data, events, ex.config.control_period)
+        self.sensors = SensorGuard(
+            self.injector.sensor_slices, ex.data, events, ex.config.control_period
+        )
         self.degrader = Degrader(events)
         self.supervisor = Supervisor(loop, events)
         self.abandoned = 0

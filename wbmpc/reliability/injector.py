@@ -34,17 +34,21 @@ class FaultInjector:
     :meth:`after_step` is called once per control tick after the physics step with
     the plan time the next tick starts at; it returns the lines to record (a fault
     starting or ending), each once.
+
+    Attributes:
+        sensor_slices: ``(sensor, "force" | "torque") -> slice`` of ``data.sensordata``
+            for each F/T sensor of :data:`~wbmpc.reliability.faults.SENSORS`.
     """
 
     def __init__(self, faults, scene, data: mujoco.MjData):
         self.faults = tuple(faults)
         self.scene, self.data = scene, data
         m, obj = scene.model, mujoco.mjtObj
-        self._slices = {}
+        self.sensor_slices = {}
         for name in SENSORS:
             for quantity in ("force", "torque"):
                 i = scene.id(obj.mjOBJ_SENSOR, f"{name}_{quantity}")
-                self._slices[name, quantity] = slice(
+                self.sensor_slices[name, quantity] = slice(
                     int(m.sensor_adr[i]), int(m.sensor_adr[i] + m.sensor_dim[i])
                 )
         self._table = scene.id(obj.mjOBJ_BODY, "table")
@@ -110,14 +114,14 @@ class FaultInjector:
             m.dof_frictionloss[self._table_dofs] = f.coulomb
         elif isinstance(f, SensorDropout) and f.mode == "freeze":
             self._frozen[id(f)] = {
-                key: self.data.sensordata[s].copy() for key, s in self._slices.items()
+                key: self.data.sensordata[s].copy() for key, s in self.sensor_slices.items()
             }
 
     def _corrupt(self, f: Fault) -> None:
         sensed = self.data.sensordata
         for name in f.sensors:  # type: ignore[attr-defined]
             for quantity in ("force", "torque"):
-                s = self._slices[name, quantity]
+                s = self.sensor_slices[name, quantity]
                 if isinstance(f, SensorNoise):
                     std = f.force_std if quantity == "force" else f.torque_std
                     if std > 0.0:

@@ -5,7 +5,7 @@ script; the format is documented field by field in ``docs/scenarios.md``. A
 malformed file is refused with :class:`~wbmpc.core.errors.ModelFileError` naming the
 file, the dotted field (``commands[2].axes``) and what was expected.
 
-:func:`run_scenario` plays the script cycle by cycle (every Δt; a command is sent
+:func:`plan_script` plays the script cycle by cycle (every Δt; a command is sent
 at each cycle an entry covers, none otherwise) with ideal execution: each cycle
 starts from the previous cycle's plan.
 """
@@ -246,7 +246,7 @@ class ScenarioRun:
     plan: ObjectPlan
 
 
-def run_scenario(scenario: Scenario, constants: ObjectLayerConstants | None = None) -> ScenarioRun:
+def plan_script(scenario: Scenario, constants: ObjectLayerConstants | None = None) -> ScenarioRun:
     """Play the command script for ``scenario.duration`` seconds, one cycle per Δt.
 
     Operator tasks (``[[tasks]]``) steer by the simulated robot and table, so they

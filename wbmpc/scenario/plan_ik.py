@@ -136,7 +136,7 @@ def _summary(cycles: list[dict], tolerances: dict) -> dict:
     }
 
 
-def summary_line(section: dict) -> tuple[str, bool]:
+def ik_summary_line(section: dict) -> tuple[str, bool]:
     """One line on the ``"ik"`` section, and whether every plan was accepted."""
     s = section["summary"]
     if s is None or "error" in section:

@@ -19,7 +19,7 @@ from wbmpc.core.errors import SolverError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.force.model import FrictionParams
 from wbmpc.object_layer.plan import ObjectPlan
-from wbmpc.scenario.file import Scenario, ScenarioRun, run_scenario
+from wbmpc.scenario.file import Scenario, ScenarioRun, plan_script
 
 TORSO_METHODS = ("lq", "qp", "none")
 
@@ -249,7 +249,7 @@ def draw_footsteps(run: ScenarioRun, path: Path) -> None:
 def write_plan(scenario_path: str | Path, out: str | Path, torso: str = "lq") -> dict:
     """Run a scenario file and write ``out/plan.json`` and ``out/footsteps.png``."""
     scenario = Scenario.load(scenario_path)
-    run = run_scenario(scenario)
+    run = plan_script(scenario)
     try:
         check = run_torso(run, torso)
         document = plan_document(run, check)

@@ -2,7 +2,7 @@
 
 :func:`run_from_source` plays a scenario's object layer with commands from any
 :class:`~wbmpc.teleop.sources.CommandSource` (a script, a recording, a pad), as
-:func:`wbmpc.scenario.file.run_scenario` does with the script. :func:`write_plan_trace`
+:func:`wbmpc.scenario.file.plan_script` does with the script. :func:`write_plan_trace`
 writes what that plan says in the closed-loop trace format (:mod:`wbmpc.record.trace`):
 mode, command, commanded and planned velocities and poses, the planned hand
 force (viscous + Coulomb along the object's planned velocity, split equally

@@ -17,7 +17,7 @@ Every control tick (``[executor] control_period``, 2 ms) :meth:`BalanceExecutor.
    is given) minus the pelvis shift, through the arm by damped least squares
    on the 6-D hand Jacobian with the orientation held;
 5. sends ``q_target + dq`` to the position servos (the grippers' targets come
-   from :class:`~wbmpc.sim.grasp.Grasp`, which also switches the welds) and steps
+   from :class:`~wbmpc.sim.grasp.Grippers`, which also switches the welds) and steps
    the physics.
 
 Joint targets come in Pinocchio's order (``RobotModel``); the map to MuJoCo
@@ -38,7 +38,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.core.robot import RobotModel
-from wbmpc.sim.grasp import Grasp, GraspConfig
+from wbmpc.sim.grasp import GraspConfig, Grippers
 from wbmpc.sim.scene import Scene
 from wbmpc.sim.sensing import Sensors, ZmpMeasurement
 from wbmpc.sim.stabilizer import (
@@ -140,7 +140,7 @@ class BalanceExecutor:
         self.joints = scene.joint_map(list(robot.model.names)[2:])
         self.stabilizer = DcmZmpStabilizer(config.stabilizer)
         self.impedance = {s: HandImpedance(config.impedance) for s in SIDES}
-        self.grasp = Grasp(scene, config.grasp)
+        self.grasp = Grippers(scene, config.grasp)
         self._pdata = robot.new_data()
         self._legs = {s: [robot.joint_v_index(f"leg_{s}_{i}_joint") for i in range(1, 7)]
                       for s in SIDES}  # fmt: skip

@@ -81,7 +81,7 @@ class GraspConfig:
         )
 
 
-class Grasp:
+class Grippers:
     """Both hands' grasp state machines on one scene; :meth:`apply` runs once per tick."""
 
     def __init__(self, scene: Scene, config: GraspConfig):

@@ -1,0 +1,81 @@
+"""``wbmpc run SCENARIO``: a scenario closed loop in MuJoCo."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="run a scenario closed loop in MuJoCo (planner every 150 ms, 2 ms feedback)",
+        description="Writes DIR/trace (see wbmpc.record.trace), DIR/summary.json, DIR/traces.png "
+        "(Fig. 5 style), DIR/report/ and with --video DIR/run.mp4. Exit status: 0 done, "
+        "1 the robot fell (recorded in summary.json), 2 bad scenario or arguments.",
+    )
+    p.add_argument(
+        "scenario",
+        help="a shipped scenario's name (wbmpc scenarios lists them) or a scenario TOML file "
+        "(see docs/scenarios.md)",
+    )
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
+    p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--video", action="store_true", help="render DIR/run.mp4 offscreen (EGL)")
+    p.add_argument(
+        "--force-model",
+        choices=("reactive", "friction", "online"),
+        default="friction",
+        help="force input to the torso layer and the hands (default friction: the "
+        "scenario's c, b unless --force-model-file names a fitted model)",
+    )
+    p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--commands",
+        metavar="FILE",
+        help="replay this recording (wbmpc teleop writes one) instead of the scenario's "
+        "script, exactly (RunSettings.exact_replay)",
+    )
+    p.add_argument(
+        "--replan-deadline",
+        type=float,
+        default=0.15,
+        help="s: a replan that took longer is abandoned for the previous plan (default 0.15; "
+        "0 disables it, for exact replays); see docs/reliability.md",
+    )
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from wbmpc.scenario.shipped import find_scenario
+
+    args.scenario = str(find_scenario(args.scenario))
+    import os
+
+    if args.video:  # before MuJoCo is imported: offscreen rendering without a display
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    from pathlib import Path
+
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.loop.settings import RunSettings
+    from wbmpc.loop.summary import summary_line
+
+    settings = RunSettings(
+        controller=args.controller,
+        duration=args.duration,
+        force_model=args.force_model,
+        force_model_path=Path(args.force_model_file) if args.force_model_file else None,
+        video=args.video,
+        progress=False if args.no_progress else None,
+        exact_replay=args.commands is not None,
+        replan_deadline=args.replan_deadline if args.replan_deadline > 0 else None,
+    )
+    source = None
+    if args.commands is not None:
+        from wbmpc.teleop.sources import RecordingSource
+
+        source = RecordingSource.load(args.commands)
+    s = run_closed_loop(args.scenario, args.out, settings, source)
+    print(f"{summary_line(s)} -> {args.out}/summary.json")
+    return 1 if s["fell"] else 0

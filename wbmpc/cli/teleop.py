@@ -1,0 +1,64 @@
+"""``wbmpc teleop``: drive the robot live, recorded."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "teleop",
+        help="drive the robot live (pad or keyboard) in the MuJoCo viewer, recorded",
+        description="The closed loop of wbmpc run with a live command source, paced to real "
+        "time, with the operator display (Fig. 2) in the MuJoCo viewer. Close the window or "
+        "press Ctrl-C to stop. Writes what wbmpc run writes and the recording "
+        "(default DIR/commands.jsonl; replay: wbmpc run SCENARIO --commands FILE). Exit "
+        "status: 0 done, 1 the robot fell, 2 no display (what to do on stderr), no pad, "
+        "bad scenario or arguments.",
+    )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--joystick", action="store_true", help="a pad through pygame/SDL2")
+    which.add_argument(
+        "--keyboard", action="store_true", help="keys in the viewer (default without a pad)"
+    )
+    p.add_argument(
+        "--scenario",
+        help="robot and table setup: a shipped scenario's name or a file (default push_pull)",
+    )
+    p.add_argument("--record", help="recording file (default DIR/commands.jsonl)")
+    p.add_argument("--out", default="runs/teleop", help="output directory (default runs/teleop)")
+    p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
+    p.add_argument("--duration", type=float, help="simulated seconds at most (default 600)")
+    p.add_argument(
+        "--joystick-config", help="joystick mapping (default models/joystick_default.toml)"
+    )
+    p.add_argument(
+        "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
+    )
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from wbmpc.scenario.shipped import find_scenario
+
+    if args.scenario is not None:
+        args.scenario = str(find_scenario(args.scenario))
+    from wbmpc.loop.settings import RunSettings
+    from wbmpc.loop.summary import summary_line
+    from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, teleop
+
+    kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
+    settings = RunSettings(controller=args.controller, duration=args.duration)
+    s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
+               viewer=not args.no_viewer)  # fmt: skip
+    t = s["teleop"]
+    print(f"{summary_line(s)} -> {args.out}/summary.json")
+    if t["behind_real_time_s"] > 0.0:
+        print(f"wbmpc teleop: {t['behind_real_time_s']:.1f} s behind real time in total")
+    scenario = args.scenario or DEFAULT_SCENARIO
+    print(
+        f"recorded {t['commands_recorded']} cycles to {t['recording']}; replay: wbmpc run "
+        f"{scenario} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
+        f"--out {args.out}-replay"
+    )
+    return 1 if s["fell"] else 0

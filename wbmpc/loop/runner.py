@@ -1,0 +1,240 @@
+"""The cycle and tick loops of a closed-loop run (paper Sec. IV, VIII-B).
+
+Every command period Δt the :class:`Runner` polls the command source (through the run
+guard), replans, shows the cycle to the observers and then runs the cycle's control
+ticks (2 ms) on the plan being executed; the plan made this cycle takes over at the
+next cycle (a plan asked at t takes effect at t + Δt). Each tick samples the plan,
+moves it by the feet's drift, runs the executor, checks for a fall and writes the
+trace every ``trace_ticks`` ticks. SI units: m, s, rad, N.
+"""
+
+from __future__ import annotations
+
+import math
+import time as clock
+
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import Pose2D, rotation_2d
+from wbmpc.loop.closed_loop import (
+    FORCE_SAMPLE_TICKS,
+    GRASP_WAIT,
+    SETTLE_TIME,
+    ClosedLoop,
+    drifted_configuration,
+    feet_drift,
+)
+from wbmpc.loop.settings import RunSettings
+from wbmpc.planning.observer import CycleEvent
+from wbmpc.record.events import EventLog
+from wbmpc.reliability.guard import RunGuard
+
+FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
+DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
+
+
+class Runner:
+    """The tick and cycle loops over one :class:`ClosedLoop` (state between them)."""
+
+    def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
+        self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
+        self.settings = settings
+        self.events = EventLog(trace, progress.write)  # (t, kind, message, data), to the trace
+        self.guard = RunGuard(loop, loop.scenario.faults, self.events)
+        self.landed: set[tuple[str, float]] = set()
+        self.zmp_errors: list[float] = []
+        self.ticks = 0
+        self.last_plan = None
+        self.command = None
+        self.solve_ms = (math.nan, math.nan, math.nan)
+        self.drift = Pose2D(0.0, 0.0, 0.0)
+        self.report, self.rejected, self.stopped = None, "", False
+
+    # -- standing on the initial plan (and closing the hands) ----------------------------
+    def settle(self, state) -> None:
+        ex, loop = self.loop.executor, self.loop
+        q0 = state.trajectory.q[0]
+        com = pin.centerOfMass(loop.robot.model, loop.robot.new_data(), q0)[:2].copy()
+        feet = state.plan.feet_at(state.start)
+        frames = {"left": feet.left, "right": feet.right}
+        closing = state.plan.grasp is not None
+        limit = SETTLE_TIME + (GRASP_WAIT if closing else 0.0)
+        period = ex.config.control_period
+        before = dict(ex.grasp.state)
+        for k in range(round(limit / period)):
+            if closing and k == round(0.5 * SETTLE_TIME / period):
+                loop.grasp_control.follow(state.plan, 0.0, self.events)
+            ex.tick(q0, com, np.zeros(2), com, frames)
+            if k * period >= SETTLE_TIME and (not closing or loop.grasped()):
+                break
+        loop.grasp_control.count(before, 0.0, self.events)
+        loop.time_offset = float(ex.data.time)
+
+    # -- the 150 ms cycles -----------------------------------------------------------
+    def cycles(self, state, duration: float) -> None:
+        loop, planner = self.loop, self.loop.planner
+        period = planner.command_period
+        ticks = round(period / loop.executor.config.control_period)
+        for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
+            now = round(k * period, 9)
+            sample = self.guard.poll(now)  # never raises; bad input reported once per kind
+            self.command = loop.grasp_control.gate(state.plan, sample.command, now, self.events)
+            new = self._replan(state, self.command, now)
+            seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
+            if not all([o.on_cycle(seen) for o in self.observers]):
+                self.stopped = True  # the viewer was closed, Ctrl-C
+                return
+            loop.grasp_control.follow(state.plan, now, self.events)
+            hand_plan = loop.hand_plan(state)
+            self._landings(state, now, period)
+            for i in range(ticks):
+                if not self._tick(state, now + i * loop.executor.config.control_period, hand_plan):
+                    return
+            state = new
+            mode = state.plan.mode.value if state.plan.mode is not None else "none"
+            self.progress.update(now + period, mode)
+
+    def _replan(self, state, command, now: float):
+        record, begin = self.loop.record, clock.perf_counter()
+        self.report, self.rejected = None, ""
+        try:
+            self.guard.before_replan(now)  # a solver_failure fault raises here
+            new, report = self.loop.planner.step(state, command, now)
+        except Exception as exc:  # no solver failure may end the run
+            reason = self.rejected = f"{type(exc).__name__}: {exc}"[:300]
+            record.rejected[reason] += 1
+            record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
+            self.events.append((now, "rejected", reason, {}))
+            self.solve_ms = (math.nan, math.nan, math.nan)
+            self.guard.replan_done(now, accepted=False)
+            return state
+        record.replan_ms.append(report.total_ms)
+        self.report = report
+        self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
+        self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals
+        if not report.accepted:
+            for reason in report.reasons:
+                record.rejected[reason] += 1
+            self.rejected = "; ".join(report.reasons)[:500]
+            self.events.append((now, "rejected", self.rejected, {}))
+            return new
+        deadline = None if self.settings.exact_replay else self.settings.replan_deadline
+        if deadline is not None and report.total_ms > deadline * 1e3:  # too late to be used
+            self.guard.abandon(now, report.total_ms, deadline)
+            late = f"{report.total_ms:.0f} ms > the {deadline * 1e3:.0f} ms cycle"
+            self.rejected = f"abandoned: {late}"
+            return state
+        return new
+
+    def _landings(self, state, now: float, period: float) -> None:
+        foot = self.loop.constants.foot
+        size = {"length": foot.front + foot.back, "width": 2 * foot.half_width}
+        for step in state.plan.steps:
+            key = (step.side, round(step.land_time, 6))
+            if now <= step.land_time < now + period and key not in self.landed:
+                self.landed.add(key)
+                x, y = foot.centre(step.pose)
+                data = {"side": step.side, "x": float(x), "y": float(y), "yaw": step.pose.yaw}
+                self.events.append((step.land_time, "footstep", f"{step.side} foot lands",
+                                    {**data, **size}))  # fmt: skip
+
+    # -- one control tick ----------------------------------------------------------------
+    def _tick(self, state, t: float, hand_plan) -> bool:
+        loop, ex = self.loop, self.loop.executor
+        plan = state.plan
+        com, velocity, zmp_plan = state.torso.interpolate(t)
+        feet = plan.feet_at(t)
+        planned = {"left": feet.left, "right": feet.right}
+        if self.ticks % DRIFT_TICKS == 0:
+            self.drift = loop.grasp_control.drift = feet_drift(ex, planned)
+        d = self.drift  # the plan moved to where the feet really are
+        q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)
+        rotation = rotation_2d(d.yaw)
+        hands = None
+        grasped = loop.grasped()
+        if hand_plan is not None and grasped:
+            times, forces = hand_plan
+            hands = {
+                s: np.array([np.interp(t, times, forces[:, i, j]) for j in range(3)])
+                for i, s in enumerate(SIDES)
+            }
+        correction = loop.grasp_control.tick_correction(plan, t, q)
+        if correction is not None:  # Eq. 9 driven to the offset: f_plan = f_meas - k dx
+            stiffness = ex.config.impedance.stiffness
+            hands = {
+                s: ex.sensors.hand_wrench(ex.data, s).force - stiffness * correction[s]
+                for s in SIDES
+            }
+        before = dict(ex.grasp.state)
+        record = ex.tick(
+            q,
+            d.transform_points(com)[0],
+            rotation @ velocity,
+            d.transform_points(zmp_plan)[0],
+            {side: d.compose(pose) for side, pose in planned.items()},
+            hands,
+        )
+        loop.grasp_control.count(before, t, self.events)
+        self.ticks += 1
+        self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
+        zmp = record.zmp.zmp  # in the plan's world from here on
+        if np.all(np.isfinite(zmp)):
+            zmp = d.inverse().transform_points(zmp)[0]
+        margin = math.nan
+        if np.all(np.isfinite(zmp)):
+            margin = -plan.support_polygon(t).signed_distance(zmp)
+            loop.record.margins.append(margin)
+            self.zmp_errors.append(float(np.linalg.norm(zmp - zmp_plan)))
+        sole = loop.sole_margin(record.zmp.soles.values())
+        if math.isfinite(sole):
+            loop.record.sole_margins.append(sole)
+        if self.ticks % FORCE_SAMPLE_TICKS == 0:
+            loop.observe_force(t)
+        if self.ticks % self.settings.trace_ticks == 0:
+            self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
+        for observer in self.observers:
+            observer.on_tick(ex.data, record.zmp.zmp)
+        loop.record.sim_time = float(ex.data.time)
+        fallen = ex.data.qpos[2] < ex.config.fall_height or (
+            self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
+        )
+        if fallen:
+            on_floor = ex.sensors.bodies_on_floor(ex.data)
+            reason = f"base at {ex.data.qpos[2]:.3f} m" + (
+                f", on the floor: {', '.join(on_floor)}" if on_floor else ""
+            )
+            loop.record.fell, loop.record.fall_reason = True, reason
+            self.events.append((t, "fall", f"fell: {reason}", {}))
+            return False
+        return True
+
+    def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
+        loop, plan = self.loop, state.plan
+        if plan.grasp is not None and grasped:
+            target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
+            loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
+        d = loop.executor.data
+        solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
+        command = self.command
+        axes = np.asarray(command.axes) if command is not None else np.zeros(3)
+        mode = plan.mode.value if plan.mode is not None else "none"
+        self.trace.append(
+            t,
+            mode=mode,
+            command_axes=axes,
+            commanded_velocity=loop.constants.teleop.commanded_velocity(command),
+            object_velocity=loop.table_velocity(),
+            robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
+            object_pose=loop.table_pose(),
+            robot_pose=loop.robot_pose(),
+            hand_force=np.array([record.hand_force[s] for s in SIDES]),
+            zmp=zmp,
+            zmp_planned=zmp_plan,
+            support_margin=margin,
+            solve_time_object=solve[0] / 1e3,
+            solve_time_torso=solve[1] / 1e3,
+            solve_time_ik=solve[2] / 1e3,
+            q=loop.executor.configuration(),
+        )

@@ -1,0 +1,76 @@
+"""A closed-loop run's numbers: ``summary.json`` and its console line.
+
+SI units; ``*_ms`` keys are in milliseconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wbmpc.core.geometry import wrap_angle
+from wbmpc.loop.closed_loop import ClosedLoop
+from wbmpc.loop.runner import Runner
+
+
+def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, setup_s: float):
+    """The run's numbers (SI units; ``*_ms`` in milliseconds)."""
+    r = loop.record
+    margins = np.asarray(r.margins)
+    period = loop.executor.config.control_period
+    replan = np.asarray(r.replan_ms) if r.replan_ms else np.full(1, math.nan)
+    has_object = loop.scenario.obj is not None
+    end = loop.table_pose()
+    sim_time = r.sim_time
+    zmp_err = np.asarray(runner.zmp_errors)
+    return {
+        "scenario": loop.scenario.name,
+        "controller": loop.settings.controller,
+        "force_model": loop.settings.force_model,
+        "fell": r.fell,
+        "fall_reason": r.fall_reason,
+        "stopped_early": runner.stopped,  # an observer ended it (viewer closed, Ctrl-C)
+        "sim_time_s": sim_time,
+        "plan_time_s": sim_time - loop.time_offset,
+        "wall_time_s": wall_s,
+        "setup_time_s": setup_s,
+        "real_time_factor": sim_time / wall_s if wall_s > 0 else math.nan,
+        "zmp_min_margin_m": float(margins.min()) if margins.size else math.nan,
+        "zmp_outside_ms": float(np.sum(margins < 0.0) * period * 1e3),
+        "sole_cop_min_margin_m": float(np.min(r.sole_margins)) if r.sole_margins else math.nan,
+        "zmp_rms_error_m": float(np.sqrt(np.mean(zmp_err**2))) if zmp_err.size else math.nan,
+        "object_displacement_m": float(np.linalg.norm(end[:2] - object_start[:2]))
+        if has_object
+        else None,
+        "object_rotation_rad": float(wrap_angle(end[2] - object_start[2])) if has_object else None,
+        "object_final_pose": [float(v) for v in end] if has_object else None,
+        "object_path_rms_error_m": float(np.sqrt(np.mean(np.square(r.path_errors))))
+        if r.path_errors
+        else None,
+        "robot_final_pose": [float(v) for v in loop.robot_pose()],
+        "grasps": r.grasps,
+        "grasped_at_end": loop.grasped(),
+        "missed_grasps": r.missed_grasps,
+        "plans_rejected": int(sum(1 for e in runner.events if e[1] == "rejected")),
+        "rejection_reasons": dict(r.rejected.most_common(10)),
+        "replan_ms_median": float(np.median(replan)),
+        "replan_ms_p99": float(np.percentile(replan, 99)),
+        "replan_ms_max": float(np.max(replan)),
+        **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
+    }
+
+
+def summary_line(s: dict) -> str:
+    """One line of the summary's main numbers (mm, ms) for the console."""
+    fell = f"FELL ({s['fall_reason']})" if s["fell"] else "no fall"
+    path = s["object_path_rms_error_m"]
+    path_text = "-" if path is None else f"{path * 1e3:.1f} mm"
+    return (
+        f"{s['scenario']} ({s['controller']}): {fell}, {s['sim_time_s']:.1f} s sim in "
+        f"{s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.2f}), ZMP min margin "
+        f"{s['zmp_min_margin_m'] * 1e3:+.1f} mm ({s['zmp_outside_ms']:.0f} ms outside), "
+        f"object path RMS {path_text}, grasps {s['grasps']}, plans rejected "
+        f"{s['plans_rejected']}, replan median {s['replan_ms_median']:.0f} ms, "
+        f"p99 {s['replan_ms_p99']:.0f} ms"
+    )
