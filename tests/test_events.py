@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import subprocess
@@ -16,10 +17,10 @@ from wbmpc.record.trace import Column, TraceSchema, TraceWriter, read_trace
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_each_event_reaches_the_trace_and_a_problem_prints_once_per_kind(tmp_path):
-    lines = []
+def test_each_event_reaches_the_trace_and_a_problem_is_logged_once_per_kind(tmp_path, caplog):
+    caplog.set_level(logging.WARNING, logger="wbmpc.run")
     with TraceWriter(tmp_path / "t", TraceSchema.of(Column("x"))) as trace:
-        log = EventLog(trace, lines.append)
+        log = EventLog(trace)
         log.append((0.3, "footstep", "left foot lands", {"x": 0.1}))  # announced early
         for k in range(5):
             log.append((0.15 * k, "rejected", f"QP infeasible at {0.15 * k:.2f} s", {}))
@@ -28,9 +29,9 @@ def test_each_event_reaches_the_trace_and_a_problem_prints_once_per_kind(tmp_pat
         written = read_trace(tmp_path / "t")  # before close: already on disk
         assert len(written.events) == 7 and not written.complete
     assert len(log) == 7 and log.repeats[problem_kind("rejected", "QP infeasible at 0.60 s")] == 5
-    assert lines == [
-        "wbmpc run: t = 0.00 s: rejected: QP infeasible at 0.00 s",
-        "wbmpc run: t = 0.20 s: rejected: IK failed",
+    assert [r.getMessage() for r in caplog.records if r.name == "wbmpc.run"] == [
+        "t = 0.00 s: rejected: QP infeasible at 0.00 s",
+        "t = 0.20 s: rejected: IK failed",
     ]
     times = [e.time for e in read_trace(tmp_path / "t").events]
     assert times == sorted(times) and times[-1] == 0.6

@@ -37,3 +37,18 @@ def test_progress_is_silent_off_a_terminal():
     bar.close()
     assert stream.getvalue() == "" and bar.mode == "none"
     assert RunProgress(1.0, enabled=False).real_time_factor == 0.0
+
+
+def test_console_logging_shows_library_records_as_prefixed_lines(capsys):
+    import logging
+
+    from wbmpc.record.progress import console_logging
+
+    logger = logging.getLogger("wbmpc.run")
+    logger.warning("before: not shown")  # the library alone prints nothing
+    with console_logging("wbmpc run"):
+        logger.warning("t = %.2f s: %s", 1.5, "abandoned")
+        logging.getLogger("wbmpc.teleop").debug("below the level")
+    logger.warning("after: not shown")
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["wbmpc run: t = 1.50 s: abandoned"]

@@ -20,6 +20,7 @@ The layers themselves are the subpackages, bottom to top: ``core``, ``qp``,
 
 from __future__ import annotations
 
+import logging
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
@@ -32,6 +33,10 @@ from wbmpc.core.errors import (
     WbmpcError,
 )
 from wbmpc.core.version import __version__
+
+# A library says what happens through the ``wbmpc`` loggers and prints nothing itself;
+# the command line shows them as console lines (wbmpc.record.progress.console_logging).
+logging.getLogger("wbmpc").addHandler(logging.NullHandler())
 
 #: Public name -> the module that defines it (imported on first access).
 _LAZY = {

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from wbmpc.cli import plan, report, run, scenarios, teleop
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.version import __version__
+from wbmpc.record.progress import console_logging
 
 SUBCOMMANDS = (run, plan, teleop, report, scenarios)
 
@@ -31,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with console_logging(f"wbmpc {args.command}"):  # the library's messages, as lines
+            return args.func(args)
     except WbmpcError as exc:
         print(f"wbmpc {args.command}: error: {exc}", file=sys.stderr)
         return 2

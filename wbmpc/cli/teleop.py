@@ -43,6 +43,13 @@ def main(args: argparse.Namespace) -> int:
 
     if args.scenario is not None:
         args.scenario = str(find_scenario(args.scenario))
+    if not args.keyboard:  # a pad may be read: SDL without a window, before pygame loads
+        import os
+
+        from wbmpc.teleop.joystick import HEADLESS_SDL
+
+        for name, value in HEADLESS_SDL.items():
+            os.environ.setdefault(name, value)
     from wbmpc.loop.settings import RunSettings
     from wbmpc.loop.summary import summary_line
     from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, teleop

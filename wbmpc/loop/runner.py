@@ -41,7 +41,7 @@ class Runner:
     def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
-        self.events = EventLog(trace, progress.write)  # (t, kind, message, data), to the trace
+        self.events = EventLog(trace)  # (t, kind, message, data), to the trace; problems logged
         self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
         self.zmp_errors: list[float] = []

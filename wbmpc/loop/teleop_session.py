@@ -24,8 +24,8 @@ way the trace is closed and ``summary.json`` written. Every session is recorded
 from __future__ import annotations
 
 import json
+import logging
 import signal
-import sys
 import threading
 import time as clock
 from collections.abc import Callable, Iterator
@@ -44,6 +44,7 @@ from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
 from wbmpc.teleop.sources import KeyboardSource, Recorded
 
+LOG = logging.getLogger("wbmpc.teleop")
 DEFAULT_SCENARIO = problems_dir() / "scenarios" / "push_pull.toml"
 DEFAULT_DURATION = 600.0  # s of simulated time when --duration is not given
 FRAME_RATE = 30.0  # Hz of simulated time: viewer frames and pacing points
@@ -82,7 +83,7 @@ class RealTimePacer:
         clock_fn: Callable[[], float] = clock.perf_counter,
         sleep: Callable[[float], None] = clock.sleep,
     ):
-        self.slack, self._say = slack, say or (lambda m: print(m, file=sys.stderr))
+        self.slack, self._say = slack, say or LOG.warning
         self._clock, self._sleep = clock_fn, sleep
         self._anchor: float | None = None  # wall time at simulated time 0
         self._said = -np.inf
@@ -222,7 +223,7 @@ def stop_on_interrupt(stop: threading.Event) -> Iterator[None]:
         if stop.is_set():
             raise KeyboardInterrupt
         stop.set()
-        print("\nteleop: stopping after this cycle (Ctrl-C again: at once)", file=sys.stderr)
+        LOG.warning("stopping after this cycle (Ctrl-C again: at once)")
 
     signal.signal(signal.SIGINT, handler)
     try:

@@ -6,21 +6,24 @@ them) and writes each to the :class:`~wbmpc.record.trace.TraceWriter` at once, s
 loses at most what the writer had not flushed (<= 1 s of wall time); the reader
 orders events by time (footstep events are announced before they happen).
 
-Problem kinds (:data:`PROBLEM_KINDS`) also get one console line per *kind of
-problem*: the message with its numbers blanked out (``"3 commands within one cycle
-at t = 1.050 s"`` and ``"2 commands ... 4.200 s"`` are one kind), so a failure that
-repeats every cycle prints once and the trace and ``summary.json`` hold the counts.
+Problem kinds (:data:`PROBLEM_KINDS`) are also logged (logger ``wbmpc.run``, level
+WARNING) once per *kind of problem*: the message with its numbers blanked out (``"3
+commands within one cycle at t = 1.050 s"`` and ``"2 commands ... 4.200 s"`` are one
+kind), so a failure that repeats every cycle is said once and the trace and
+``summary.json`` hold the counts. The command line shows these records as console
+lines (:class:`wbmpc.record.progress.ConsoleHandler`).
 """
 
 from __future__ import annotations
 
+import logging
 import re
 from collections import Counter
-from collections.abc import Callable
 
 PROBLEM_KINDS = frozenset(
     {"source", "input", "rejected", "abandoned", "fault", "sensor", "safety", "fall", "crash"}
 )
+LOG = logging.getLogger("wbmpc.run")
 _NUMBER = re.compile(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?")
 
 
@@ -32,21 +35,21 @@ def problem_kind(kind: str, message: str) -> str:
 class EventLog(list):
     """A list of event tuples that writes each to ``trace`` when appended.
 
-    ``console(line)`` prints a line (``RunProgress.write``); None prints nothing.
-    ``repeats`` counts the problem lines not printed again.
+    ``repeats`` counts each kind of problem (:func:`problem_kind`); only its first one
+    is logged.
     """
 
-    def __init__(self, trace, console: Callable[[str], None] | None = None):
+    def __init__(self, trace):
         super().__init__()
-        self.trace, self.console = trace, console
+        self.trace = trace
         self.repeats: Counter = Counter()
 
     def append(self, event) -> None:
         t, kind, message, data = event
         super().append(event)
         self.trace.event(t, message, kind, data)
-        if kind in PROBLEM_KINDS and self.console is not None:
+        if kind in PROBLEM_KINDS:
             key = problem_kind(kind, message)
             if key not in self.repeats:
-                self.console(f"wbmpc run: t = {t:.2f} s: {kind}: {message}")
+                LOG.warning("t = %.2f s: %s: %s", t, kind, message)
             self.repeats[key] += 1

@@ -8,9 +8,11 @@ seconds per wall-clock second since the start (> 1: faster than real time).
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import sys
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TextIO
 
 from tqdm import tqdm
@@ -91,3 +93,36 @@ class RunProgress:
 
     def __exit__(self, *exc_info) -> None:
         self.close()
+
+
+class ConsoleHandler(logging.Handler):
+    """Log records as console lines ``PREFIX: message`` that do not break a progress bar
+    (written through ``tqdm.write``)."""
+
+    def __init__(self, prefix: str, stream: TextIO | None = None):
+        super().__init__()
+        self.prefix, self.stream = prefix, stream
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            stream = self.stream if self.stream is not None else sys.stderr
+            tqdm.write(f"{self.prefix}: {record.getMessage()}", file=stream)
+        except Exception:  # a logging handler must not raise
+            self.handleError(record)
+
+
+@contextlib.contextmanager
+def console_logging(prefix: str, level: int = logging.INFO) -> Iterator[ConsoleHandler]:
+    """Show the ``wbmpc`` loggers' records at ``level`` and above on the console while the
+    block runs (the command line's console lines); the handler is removed afterwards."""
+    logger = logging.getLogger("wbmpc")
+    handler = ConsoleHandler(prefix)
+    handler.setLevel(level)
+    before = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(min(level, before) if before else level)
+    try:
+        yield handler
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(before)

@@ -54,9 +54,6 @@ def find_trace(directory: str | Path) -> Path:
 def write_report(directory: str | Path, out: str | Path | None = None) -> ReportFiles:
     """Read the trace in ``directory`` and write the plots and ``report.md`` to ``out``
     (default ``directory/report``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     source = find_trace(directory)
     trace = read_trace(source)
     out = Path(out) if out is not None else Path(directory) / "report"
@@ -116,15 +113,13 @@ def _finish(fig, axes, path: Path) -> None:
     axes[-1].set_xlabel("t (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
 
 
 def _figure(rows: int, height: float = 2.6):
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no backend chosen, no global state
 
-    fig, axes = plt.subplots(rows, 1, figsize=(10, height * rows), sharex=True, squeeze=False)
+    fig = Figure(figsize=(10, height * rows))
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)
     return fig, list(axes[:, 0])
 
 
@@ -190,10 +185,11 @@ def _top_view(trace: Trace, path: Path) -> str | None:
     paths = [c for c in ("object_pose", "robot_pose") if trace.has_data(c)]
     if not steps and not paths:
         return "no object_pose/robot_pose data and no footstep events"
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
     from matplotlib.patches import Polygon
 
-    fig, ax = plt.subplots(figsize=(8, 7))
+    fig = Figure(figsize=(8, 7))
+    ax = fig.subplots()
     labels = {"object_pose": ("black", "object p_O"), "robot_pose": ("tab:purple", "robot p_R")}
     s = _stride(trace)
     for name in paths:
@@ -226,7 +222,6 @@ def _top_view(trace: Trace, path: Path) -> str | None:
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return None
 
 

@@ -181,14 +181,12 @@ def _pose(p) -> dict:
 def draw_footsteps(run: ScenarioRun, path: Path) -> None:
     """Fig. 3-style picture: soles, object outlines, p_O† and p_R† paths, control
     rectangles and a few torso workspaces."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no backend chosen, no global state
     from matplotlib.patches import Polygon
 
     plan, layer = run.plan, run.layer
-    fig, (ax, ax_v) = plt.subplots(2, 1, figsize=(9, 10), gridspec_kw={"height_ratios": [3, 1]})
+    fig = Figure(figsize=(9, 10))
+    ax, ax_v = fig.subplots(2, 1, gridspec_kw={"height_ratios": [3, 1]})
     colours = {"left": "tab:blue", "right": "tab:red"}
     for side, pose in (
         ("left", plan.footsteps.initial_left),
@@ -243,7 +241,6 @@ def draw_footsteps(run: ScenarioRun, path: Path) -> None:
     ax_v.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def write_plan(scenario_path: str | Path, out: str | Path, torso: str = "lq") -> dict:

@@ -30,7 +30,6 @@ again when it reconnects. No window is opened: ``SDL_VIDEODRIVER`` defaults to
 from __future__ import annotations
 
 import math
-import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +39,14 @@ from wbmpc.core.resources import models_dir
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 
 DEFAULT_CONFIG = models_dir() / "joystick_default.toml"
+#: The SDL environment a pad needs to be read without a window (no video output, events
+#: while the window is not focused, no pygame banner). An application sets it before
+#: pygame is first imported (``wbmpc teleop`` does); the library never changes it.
+HEADLESS_SDL = {
+    "SDL_VIDEODRIVER": "dummy",
+    "SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS": "1",
+    "PYGAME_HIDE_SUPPORT_PROMPT": "1",
+}
 _PACKAGED_CONFIG = Path(__file__).resolve().parent / "_models" / "joystick_default.toml"
 
 
@@ -177,14 +184,18 @@ class JoystickSource(CommandSource):
     name = "joystick"
 
     def __init__(self, config: JoystickConfig | None = None, require_pad: bool = True):
-        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-        os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
-        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         import pygame
 
         self._pg = pygame
         self.config = config or JoystickConfig.load()
-        pygame.display.init()  # the event queue needs the (dummy) video subsystem
+        try:
+            pygame.display.init()  # the event queue needs the (dummy) video subsystem
+        except pygame.error as exc:
+            raise NoJoystickError(
+                f"SDL could not start its event queue ({exc}); without a display, set "
+                "SDL_VIDEODRIVER=dummy before pygame is imported (wbmpc teleop does: "
+                "wbmpc.teleop.joystick.HEADLESS_SDL)"
+            ) from exc
         pygame.joystick.init()
         self._pad = None
         self._axes: dict[int, float] = {}
