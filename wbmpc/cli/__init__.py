@@ -1,1 +1,2 @@
-"""cli."""
+"""The `wbmpc` command line: one module per subcommand.
+"""

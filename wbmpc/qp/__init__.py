@@ -1,1 +1,2 @@
-"""qp."""
+"""QP solver backends: the structured torso QP's and the whole-body IK's.
+"""
