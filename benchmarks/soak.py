@@ -1,7 +1,7 @@
 """Soak: the 10-minute ``long_mixed`` scenario several times, seeded F/T noise, memory use.
 
     .venv/bin/python benchmarks/soak.py --out DIR [--runs 3] [--duration S]
-        [--force-std N] [--torque-std NM] [--deadline S]
+        [--force-std N] [--torque-std NM]
 
 Run ``k`` (0-based) plays ``problems/scenarios/long_mixed.toml`` with a
 ``sensor_noise`` fault on every F/T sensor for the whole run (``--force-std`` N and
@@ -9,9 +9,8 @@ Run ``k`` (0-based) plays ``problems/scenarios/long_mixed.toml`` with a
 so a leak shows as a resident set (RSS) that grows from run to run. Records per run
 the RSS at its start and end (``/proc/self/statm``), falls, the real-time factor,
 ``plans_rejected``, ``replans_abandoned`` and the outcome; writes ``DIR/soak.json``
-and ``DIR/soak.md``, the runs under ``DIR/run_<k>``. The replan deadline is off by
-default (``--deadline``): the soak runs niced beside other work, where wall-time
-abandonment would make the runs depend on the machine's load.
+and ``DIR/soak.md``, the runs under ``DIR/run_<k>``. Offline runs never abandon a
+late replan (RunSettings), so the result does not depend on the machine's load.
 """
 
 from __future__ import annotations
@@ -45,7 +44,7 @@ def soak_run(k: int, out: Path, args) -> dict:
     scenario = Scenario.load(SCENARIO)
     noise = SensorNoise(0.0, math.inf, SENSORS, args.force_std, args.torque_std, seed=k)
     scenario = replace(scenario, faults=(*scenario.faults, noise))
-    settings = RunSettings(duration=args.duration, progress=False, replan_deadline=args.deadline)
+    settings = RunSettings(duration=args.duration, progress=False)
     start = rss_mib()
     begin = time.perf_counter()
     s = run_closed_loop(scenario, out / f"run_{k}", settings)
@@ -92,7 +91,6 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--duration", type=float, help="plan seconds per run (default 600)")
     parser.add_argument("--force-std", type=float, default=2.0, help="N per axis")
     parser.add_argument("--torque-std", type=float, default=0.2, help="N m per axis")
-    parser.add_argument("--deadline", type=float, help="replan deadline (s); default none")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []

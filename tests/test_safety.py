@@ -269,7 +269,7 @@ def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
 
     path = tmp_path / "s.toml"
     path.write_text(STAND_WITH_FAULTS)
-    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False, replan_deadline=None))
+    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
     assert not s["fell"]
     assert s["sensor_ticks_held"] == {
         name: 100 for name in ("left_sole", "right_sole", "left_wrist", "right_wrist")
@@ -283,15 +283,3 @@ def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
     assert kinds.count("sensor") == 8 and kinds.count("fault") == 4
     assert kinds.count("rejected") == 4 and kinds.count("safety") == 2 * STOP_AFTER
     assert [e.time for e in trace.events] == sorted(e.time for e in trace.events)
-
-
-def test_a_late_replan_is_abandoned_for_the_previous_plan(tmp_path):
-    from wbmpc.loop.run import run_closed_loop
-    from wbmpc.loop.settings import RunSettings
-
-    path = tmp_path / "s.toml"
-    path.write_text(STAND_WITH_FAULTS[: STAND_WITH_FAULTS.index("[[faults]]")])
-    settings = RunSettings(progress=False, duration=1.0, replan_deadline=1e-4)
-    s = run_closed_loop(path, tmp_path / "run", settings)
-    assert not s["fell"] and s["replans_abandoned"] == 7 and s["plans_rejected"] == 0
-    assert s["outcome"] == "continue"

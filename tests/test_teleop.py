@@ -14,9 +14,9 @@ import contextlib
 import json
 
 import mujoco
-import numpy as np
 import pytest
 
+from tests.trace_compare import assert_same_trace
 from wbmpc.cli import main as cli
 from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import models_dir
@@ -28,27 +28,6 @@ from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.sources import RecordingSource, ScriptSource
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
-WALL_CLOCK_COLUMNS = ("solve_time_object", "solve_time_torso", "solve_time_ik")
-
-
-def assert_same_trace(a_dir, b_dir) -> None:
-    a, b = read_trace(a_dir), read_trace(b_dir)
-    assert a.complete and b.complete
-    assert a.time.size == b.time.size > 50
-    np.testing.assert_array_equal(a.time, b.time)
-    for name in a.columns:
-        if name in WALL_CLOCK_COLUMNS:
-            assert a.has_data(name) and b.has_data(name)  # measured, not compared
-            continue
-        # Two runs in fresh processes agree bit for bit; in one process (here) a later
-        # run can differ from an earlier one by ~1e-13 m and up to 5e-10 N (hand force)
-        # (docs/operator_interface.md, "Exact replay"), hence the 1e-9.
-        x, y = a[name], b[name]
-        assert np.array_equal(np.isnan(x), np.isnan(y)), name
-        assert np.nanmax(np.abs(x - y), initial=0.0) <= 1e-9, name
-    assert [(e.time, e.kind, e.message) for e in a.events] == [
-        (e.time, e.kind, e.message) for e in b.events
-    ]
 
 
 class FakeViewer:
@@ -88,7 +67,7 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
         return viewers[-1]
 
     live = tmp_path / "live"
-    settings = RunSettings(progress=False, exact_replay=True)
+    settings = RunSettings(progress=False)
     summary = teleop(scenario=scenario, out=live, settings=settings, launch=launch,
                      source=ScriptSource(scenario.entries))  # fmt: skip
     viewer = viewers[0]
@@ -104,7 +83,7 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     assert moved[-1] - moved[0] > 0.02  # m: the table is being pushed
     recording = live / "commands.jsonl"
     assert summary["teleop"]["commands_recorded"] == cycles + 1  # the stop cycle too
-    replay = tmp_path / "replay"  # wbmpc run --commands: exact replay is on
+    replay = tmp_path / "replay"  # wbmpc run --commands: offline, so exact
     args = ["run", str(SCENARIOS / "push_pull.toml"), "--commands", str(recording), "--out",
             str(replay), "--duration", repr(cycles * period), "--no-progress"]  # fmt: skip
     assert cli.main(args) == 0
@@ -131,7 +110,7 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
     try:
         pad.button(1, True)  # OBJECT held
         pad.axis(1, -0.8)  # stick forward
-        settings = RunSettings(progress=False, exact_replay=True, duration=0.9)
+        settings = RunSettings(progress=False, duration=0.9)
         summary = teleop("joystick", SCENARIOS / "push_pull.toml", out, settings=settings,
                          mapping=mapping, viewer=False)  # fmt: skip
     finally:
@@ -144,7 +123,7 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
     sent = [json.loads(x)["command"] for x in lines[1:]]
     assert len(sent) == 6 and all(c["mode"] == "object" and c["axes"][0] > 0.5 for c in sent)
     replay = tmp_path / "replay"
-    settings = RunSettings(progress=False, exact_replay=True, duration=0.9)
+    settings = RunSettings(progress=False, duration=0.9)
     run_closed_loop(SCENARIOS / "push_pull.toml", replay, settings,
                     RecordingSource.load(out / "commands.jsonl"))  # fmt: skip
     assert_same_trace(out / "trace", replay / "trace")

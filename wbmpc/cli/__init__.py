@@ -1,2 +1,1 @@
-"""The `wbmpc` command line: one module per subcommand.
-"""
+"""The `wbmpc` command line: one module per subcommand."""

@@ -35,24 +35,30 @@ def add_parser(subparsers) -> None:
         "--commands",
         metavar="FILE",
         help="replay this recording (wbmpc teleop writes one) instead of the scenario's "
-        "script, exactly (RunSettings.exact_replay)",
+        "script, exactly: an offline run depends on its commands only",
     )
     p.add_argument(
-        "--replan-deadline",
+        "--replan-budget",
         type=float,
         default=0.15,
-        help="s: a replan that took longer is abandoned for the previous plan (default 0.15; "
-        "0 disables it, for exact replays); see docs/reliability.md",
+        help="s of wall time a replan may take (default 0.15, the command period); offline, a "
+        "replan over it is only counted (replans_late in summary.json)",
+    )
+    p.add_argument(
+        "--realtime-deadline",
+        action="store_true",
+        help="abandon a replan over budget for the previous plan, as a real-time loop must "
+        "(the result then depends on the machine's speed); see docs/reliability.md",
     )
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    import os
+
     from wbmpc.scenario.shipped import find_scenario
 
     args.scenario = str(find_scenario(args.scenario))
-    import os
-
     if args.video:  # before MuJoCo is imported: offscreen rendering without a display
         os.environ.setdefault("MUJOCO_GL", "egl")
     from pathlib import Path
@@ -68,8 +74,8 @@ def main(args: argparse.Namespace) -> int:
         force_model_path=Path(args.force_model_file) if args.force_model_file else None,
         video=args.video,
         progress=False if args.no_progress else None,
-        exact_replay=args.commands is not None,
-        replan_deadline=args.replan_deadline if args.replan_deadline > 0 else None,
+        replan_budget=args.replan_budget,
+        realtime_deadline=args.realtime_deadline,
     )
     source = None
     if args.commands is not None:

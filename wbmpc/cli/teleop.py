@@ -55,7 +55,9 @@ def main(args: argparse.Namespace) -> int:
     from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, teleop
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
-    settings = RunSettings(controller=args.controller, duration=args.duration)
+    settings = RunSettings(
+        controller=args.controller, duration=args.duration, realtime_deadline=True
+    )
     s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
                viewer=not args.no_viewer)  # fmt: skip
     t = s["teleop"]

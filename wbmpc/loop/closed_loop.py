@@ -91,6 +91,7 @@ class LoopRecord:
     sole_margins: list[float] = field(default_factory=list)  # m, each tick, loaded soles
     path_errors: list[float] = field(default_factory=list)  # m, grasped ticks
     replan_ms: list[float] = field(default_factory=list)
+    layer_ms: list[tuple[float, float, float]] = field(default_factory=list)  # object, torso, IK
     rejected: Counter = field(default_factory=Counter)
     grasps: int = 0
     missed_grasps: int = 0

@@ -131,8 +131,7 @@ def run_closed_loop(
         observers = (*observers, source)
     source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
-    if settings.exact_replay:
-        clear_solver_cache()
+    clear_solver_cache()  # no run starts from another's warm start (until the cache goes)
     loop = ClosedLoop(scenario, settings, source)
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)

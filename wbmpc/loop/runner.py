@@ -3,7 +3,12 @@
 Every command period Δt the :class:`Runner` polls the command source (through the run
 guard), replans, shows the cycle to the observers and then runs the cycle's control
 ticks (2 ms) on the plan being executed; the plan made this cycle takes over at the
-next cycle (a plan asked at t takes effect at t + Δt). Each tick samples the plan,
+next cycle (a plan asked at t takes effect at t + Δt), whatever the replan's wall time
+(see :class:`~wbmpc.loop.settings.RunSettings`: only a real-time run abandons late
+plans). A command whose cycle planned nothing (rejected, abandoned, failed) is carried
+to the next cycle that sends none, so no operator command is lost to a bad cycle; a
+newer command supersedes it (a stick's command is a state, not an event). Each tick
+samples the plan,
 moves it by the feet's drift, runs the executor, checks for a fall and writes the
 trace every ``trace_ticks`` ticks. SI units: m, s, rad, N.
 """
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time as clock
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -51,6 +57,8 @@ class Runner:
         self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
         self.report, self.rejected, self.stopped = None, "", False
+        self.carried = None  # the command of a cycle that planned nothing (see module doc)
+        self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -80,8 +88,12 @@ class Runner:
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.guard.poll(now)  # never raises; bad input reported once per kind
-            self.command = loop.grasp_control.gate(state.plan, sample.command, now, self.events)
-            new = self._replan(state, self.command, now)
+            command = sample.command
+            if command is None and self.carried is not None:  # a bad cycle's command, again
+                command = replace(self.carried, time=now)
+            self.command = loop.grasp_control.gate(state.plan, command, now, self.events)
+            new, taken = self._replan(state, self.command, now)
+            self.carried = None if taken else command
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
@@ -90,14 +102,19 @@ class Runner:
             hand_plan = loop.hand_plan(state)
             self._landings(state, now, period)
             for i in range(ticks):
-                if not self._tick(state, now + i * loop.executor.config.control_period, hand_plan):
+                begin = clock.perf_counter()
+                alive = self._tick(state, now + i * loop.executor.config.control_period, hand_plan)
+                self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
+                if not alive:
                     return
             state = new
             mode = state.plan.mode.value if state.plan.mode is not None else "none"
             self.progress.update(now + period, mode)
 
     def _replan(self, state, command, now: float):
+        """The plan the next cycle executes, and whether it is this cycle's new one."""
         record, begin = self.loop.record, clock.perf_counter()
+        planner = self.loop.planner
         self.report, self.rejected = None, ""
         try:
             self.guard.before_replan(now)  # a solver_failure fault raises here
@@ -109,8 +126,9 @@ class Runner:
             self.events.append((now, "rejected", reason, {}))
             self.solve_ms = (math.nan, math.nan, math.nan)
             self.guard.replan_done(now, accepted=False)
-            return state
+            return state, False
         record.replan_ms.append(report.total_ms)
+        record.layer_ms.append((report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms))
         self.report = report
         self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
         self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals
@@ -119,14 +137,20 @@ class Runner:
                 record.rejected[reason] += 1
             self.rejected = "; ".join(report.reasons)[:500]
             self.events.append((now, "rejected", self.rejected, {}))
-            return new
-        deadline = None if self.settings.exact_replay else self.settings.replan_deadline
-        if deadline is not None and report.total_ms > deadline * 1e3:  # too late to be used
-            self.guard.abandon(now, report.total_ms, deadline)
-            late = f"{report.total_ms:.0f} ms > the {deadline * 1e3:.0f} ms cycle"
-            self.rejected = f"abandoned: {late}"
-            return state
-        return new
+            return new, False
+        budget = self.settings.replan_budget
+        if report.total_ms > budget * 1e3:
+            self.guard.late(now, report.total_ms, budget)
+            if self.settings.realtime_deadline:
+                left = float(state.torso.times[-1]) - (now + 2.0 * planner.command_period)
+                if left >= self.settings.stretch_margin:  # too late to be used: keep the old
+                    self.guard.abandon(now, report.total_ms, budget)
+                    self.rejected = f"abandoned: {report.total_ms:.0f} ms > {budget * 1e3:.0f} ms"
+                    return state, False
+                self.events.append((now, "late", f"late plan taken: the current plan ends in "
+                                    f"{left + planner.command_period:.2f} s (the loop stretches)",
+                                    {}))  # fmt: skip
+        return new, True
 
     def _landings(self, state, now: float, period: float) -> None:
         foot = self.loop.constants.foot

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,13 +17,15 @@ class RunSettings:
     ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("friction" uses the
     scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
     control ticks per trace sample; ``progress``: None draws on a terminal only;
-    ``exact_replay``: the run depends on its commands only, not on the wall clock or
-    on what ran before in the process (cached torso solvers are reset; a deadline
-    on the replan must not fire), so a replayed recording gives the same trace to
-    the last bit (docs/operator_interface.md, "Exact replay").
-
-    ``replan_deadline`` (s): a replan that took longer is abandoned for the previous plan
-    (None: never; ignored with ``exact_replay``: wall time varies).
+    ``replan_budget`` (s, the command period): the wall time a replan may take. An
+    offline run (the default) depends on its inputs only, never on the machine's speed:
+    the planner's latency is modelled in simulated time (a plan asked at t takes over at
+    t + Δt) and a replan over budget is only counted (``replans_late``). With
+    ``realtime_deadline`` (live teleop, ``wbmpc run --realtime-deadline``) a late plan is
+    abandoned for the previous one, as a real robot would have to, unless the previous
+    plan would run out within ``stretch_margin`` s: then the late plan is taken and the
+    loop falls behind real time instead (the period stretches) rather than running out
+    of plan.
 
     ``table_feedback``: move the object layer's table to the measured one while the
     hands are free (:class:`~wbmpc.planning.planner.Planner`, ``table_in_plan``). None
@@ -38,8 +41,9 @@ class RunSettings:
     video: bool = False
     trace_ticks: int = 5
     progress: bool | None = None
-    exact_replay: bool = False
-    replan_deadline: float | None = 0.15
+    replan_budget: float = 0.15
+    realtime_deadline: bool = False
+    stretch_margin: float = 1.0
     table_feedback: bool | None = None
 
     def __post_init__(self) -> None:
@@ -53,6 +57,7 @@ class RunSettings:
             )
         if self.duration is not None and not self.duration > 0.0:
             raise InvalidProblemError("duration", f"expected > 0 s, got {self.duration}")
-        if self.replan_deadline is not None and not self.replan_deadline > 0.0:
-            raise InvalidProblemError("replan_deadline", f"expected > 0 s or None, got "
-                                      f"{self.replan_deadline}")  # fmt: skip
+        for name in ("replan_budget", "stretch_margin"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise InvalidProblemError(name, f"expected a finite number > 0 s, got {value!r}")

@@ -24,6 +24,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
     end = loop.table_pose()
     sim_time = r.sim_time
     zmp_err = np.asarray(runner.zmp_errors)
+    layers = np.asarray(r.layer_ms) if r.layer_ms else np.full((1, 3), math.nan)
     return {
         "scenario": loop.scenario.name,
         "controller": loop.settings.controller,
@@ -57,8 +58,21 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "replan_ms_median": float(np.median(replan)),
         "replan_ms_p99": float(np.percentile(replan, 99)),
         "replan_ms_max": float(np.max(replan)),
+        "object_ms_median": float(np.median(layers[:, 0])),
+        "torso_ms_median": float(np.median(layers[:, 1])),
+        "ik_ms_median": float(np.median(layers[:, 2])),
+        "tick_ms_median": _median(runner.tick_ms),
+        "tick_ms_p99": _percentile(runner.tick_ms, 99),
         **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }
+
+
+def _median(values) -> float:
+    return float(np.median(values)) if len(values) else math.nan
+
+
+def _percentile(values, q: float) -> float:
+    return float(np.percentile(values, q)) if len(values) else math.nan
 
 
 def summary_line(s: dict) -> str:

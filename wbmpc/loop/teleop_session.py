@@ -291,7 +291,7 @@ def teleop(
         if not Path(scenario).is_file():
             raise TeleopError(f"scenario {scenario} not found: pass --scenario FILE")
         scenario = Scenario.load(scenario)
-    settings = settings or RunSettings()
+    settings = settings or RunSettings(realtime_deadline=True)  # a live session runs in real time
     if settings.duration is None:
         settings = replace(settings, duration=DEFAULT_DURATION)
     out = Path(out)

@@ -1,2 +1,1 @@
-"""QP solver backends: the structured torso QP's and the whole-body IK's.
-"""
+"""QP solver backends: the structured torso QP's and the whole-body IK's."""

@@ -21,7 +21,18 @@ import re
 from collections import Counter
 
 PROBLEM_KINDS = frozenset(
-    {"source", "input", "rejected", "abandoned", "fault", "sensor", "safety", "fall", "crash"}
+    {
+        "source",
+        "input",
+        "rejected",
+        "abandoned",
+        "late",
+        "fault",
+        "sensor",
+        "safety",
+        "fall",
+        "crash",
+    }
 )
 LOG = logging.getLogger("wbmpc.run")
 _NUMBER = re.compile(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?")

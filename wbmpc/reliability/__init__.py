@@ -1,2 +1,1 @@
-"""Faults injected from scenario files and the run guard that detects and rides them out.
-"""
+"""Faults injected from scenario files and the run guard that detects and rides them out."""

@@ -294,6 +294,7 @@ class RunGuard:
         self.degrader = Degrader(events)
         self.supervisor = Supervisor(loop, events)
         self.abandoned = 0
+        self.late_count = 0
         self.mode: Mode | None = None
 
     # -- per cycle -----------------------------------------------------------------
@@ -315,7 +316,12 @@ class RunGuard:
         self.degrader.update(now, accepted)
         self.input.cycle(now, cycle)
 
+    def late(self, now: float, took_ms: float, budget: float) -> None:
+        """A replan took ``took_ms`` ms, over its ``budget`` (s) of wall time."""
+        self.late_count += 1
+
     def abandon(self, now: float, took_ms: float, deadline: float) -> None:
+        """A late plan was abandoned (real-time runs only)."""
         self.abandoned += 1
         self.events.append(
             (
@@ -344,6 +350,7 @@ class RunGuard:
             outcome = "stop"
         return {
             "outcome": outcome,
+            "replans_late": self.late_count,
             "replans_abandoned": self.abandoned,
             "input_problems": dict(self.input.problems),
             "sensor_ticks_held": dict(self.sensors.ticks_held),

@@ -1,0 +1,130 @@
+"""wbmpc.loop.runner: results that do not depend on the machine's speed, no command lost.
+
+Closed-loop runs of 1-3 s of simulated time: a budget no replan can meet (0.1 ms) makes
+every replan late. Offline that changes nothing but the count; in real time late plans
+are abandoned until the current plan would run out, then taken (the loop stretches).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from tests.scenario_text import scenario_text
+from tests.trace_compare import assert_same_trace
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
+from wbmpc.record.trace import read_trace
+
+STAND = """
+name = "stand"
+duration = 1.0
+
+[robot]
+pose = [0.0, 0.0, 0.0]
+
+[[commands]]
+start = 0.0
+end = 1.0
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+"""
+
+
+def _stand(tmp_path: Path) -> Path:
+    path = tmp_path / "stand.toml"
+    path.write_text(STAND)
+    return path
+
+
+def test_offline_a_late_replan_is_counted_and_changes_nothing(tmp_path):
+    path = _stand(tmp_path)
+    late = run_closed_loop(path, tmp_path / "late", RunSettings(progress=False, replan_budget=1e-4))
+    assert late["replans_late"] == 7 and late["replans_abandoned"] == 0
+    assert late["plans_rejected"] == 0 and not late["fell"]
+    on_time = run_closed_loop(path, tmp_path / "on_time", RunSettings(progress=False))
+    assert on_time["replans_late"] < 7
+    assert_same_trace(tmp_path / "late" / "trace", tmp_path / "on_time" / "trace", 0.0)
+
+
+def test_in_real_time_late_plans_are_abandoned_until_the_plan_would_run_out(tmp_path):
+    settings = RunSettings(progress=False, replan_budget=1e-4, realtime_deadline=True)
+    s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings)
+    # The initial plan covers [0, 2] s: abandoned at 0, ..., 0.6 s; at 0.75 s it would end
+    # 1.25 s after the new plan's start, under the 1 s margin plus a cycle: taken; the
+    # plan taken then covers [0.9, 2.9] s, so the replan at 0.9 s is abandoned again.
+    assert s["replans_late"] == 7 and s["replans_abandoned"] == 6 and not s["fell"]
+    events = read_trace(tmp_path / "rt" / "trace").events
+    taken = [e for e in events if e.kind == "late"]
+    assert [round(e.time, 2) for e in taken] == [0.75] and "stretches" in taken[0].message
+    assert sum(e.kind == "abandoned" for e in events) == 6
+
+
+ONE_PRESS = scenario_text(
+    "one_press",
+    3.0,
+    """
+[[commands]]
+start = 0.6
+end = 0.75
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+
+[[faults]]
+kind = "solver_failure"
+start = 0.55
+duration = 0.1
+""",
+)
+
+
+def test_the_command_of_a_failed_cycle_is_applied_by_the_next(tmp_path):
+    """One cycle of OBJECT at 0.6 s whose replan fails: the next cycle (which sends
+    nothing) plans it, so the table still moves as far as without the failure."""
+    path = tmp_path / "press.toml"
+    path.write_text(ONE_PRESS)
+    s = run_closed_loop(path, tmp_path / "failed", RunSettings(progress=False))
+    assert s["plans_rejected"] == 1
+    clean = tmp_path / "clean.toml"
+    clean.write_text(ONE_PRESS[: ONE_PRESS.index("[[faults]]")])
+    c = run_closed_loop(clean, tmp_path / "clean", RunSettings(progress=False))
+    assert c["plans_rejected"] == 0
+    moved = s["object_displacement_m"]
+    assert moved > 0.005  # m: the press was not lost
+    assert abs(moved - c["object_displacement_m"]) < 0.003
+
+
+DETERMINISM = """
+import sys
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
+run_closed_loop(sys.argv[1], sys.argv[2], RunSettings(progress=False, duration=1.5), report=False)
+"""
+
+
+def test_fresh_processes_give_the_same_trace_also_with_the_core_loaded(tmp_path):
+    """The same run twice in fresh processes, the second beside a process that keeps the
+    same core busy: every physical column identical, bit for bit."""
+    scenario = Path(__file__).resolve().parents[1] / "problems" / "scenarios" / "push.toml"
+    core = str(min(os.sched_getaffinity(0)))
+    quiet = subprocess.run(
+        ["taskset", "-c", core, sys.executable, "-c", DETERMINISM, str(scenario),
+         str(tmp_path / "quiet")], capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert quiet.returncode == 0, quiet.stderr
+    burner = subprocess.Popen(["taskset", "-c", core, sys.executable, "-c", "while True: pass"])
+    try:
+        busy = subprocess.run(
+            ["taskset", "-c", core, sys.executable, "-c", DETERMINISM, str(scenario),
+             str(tmp_path / "busy")], capture_output=True, text=True, check=False,
+        )  # fmt: skip
+    finally:
+        burner.kill()
+        burner.wait()
+    assert busy.returncode == 0, busy.stderr
+    assert_same_trace(tmp_path / "quiet" / "trace", tmp_path / "busy" / "trace", 0.0)
+    assert np.ptp(read_trace(tmp_path / "busy" / "trace")["object_pose"][:, 0]) > 0.01
