@@ -21,7 +21,7 @@ import platform
 import time
 from pathlib import Path
 
-from wbmpc.core.config import models_dir
+from wbmpc.core.resources import models_dir
 from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop, summary_line
 

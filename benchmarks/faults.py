@@ -24,8 +24,8 @@ import platform
 import time
 from pathlib import Path
 
-from wbmpc.core.config import models_dir
 from wbmpc.core.errors import WbmpcError
+from wbmpc.core.resources import models_dir
 from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.record.trace import read_trace

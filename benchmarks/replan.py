@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.core.config import models_dir
+from wbmpc.core.resources import models_dir
 from wbmpc.core.robot import load_robot
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants

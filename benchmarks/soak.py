@@ -26,7 +26,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from wbmpc.core.config import models_dir
+from wbmpc.core.resources import models_dir
 from wbmpc.loop.closed_loop import RunSettings
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.reliability.faults import SENSORS, SensorNoise

@@ -29,7 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from wbmpc.core.config import ModelFile  # noqa: E402
+from wbmpc.core.model import load_model_file  # noqa: E402
 from wbmpc.qp.torso_backends import SolverSettings  # noqa: E402
 from wbmpc.torso_layer.cart_table_loop import (  # noqa: E402
     LQPreviewController,
@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     pinning = pin_to_one_core()
 
-    model = ModelFile.load("talos")
+    model = load_model_file("talos")
     layer = TorsoLayerSettings.from_model(model)
     scenarios = load_torso_cases(args.cases, model)
     if args.quick:

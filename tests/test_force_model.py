@@ -287,6 +287,11 @@ def test_save_load_round_trip_is_identical(tmp_path):
         (lambda d: d["settings"].update(forgetting_time=None), "settings.forgetting_time"),
         (lambda d: d["latest"].update(velocity=[0, 0]), "latest.velocity"),
         (lambda d: d["run"].update(counts={"accepted": -1}), "run.counts"),
+        (lambda d: d["rotation"].update(gain=1.0), "rotation.gain"),
+        (lambda d: d["settings"]["screen"].update(max_speed=1.0), "settings.screen.max_speed"),
+        (lambda d: d.update(notes="fitted by hand"), "notes"),
+        (lambda d: d["translation"].update(resets=True), "translation.resets"),
+        (lambda d: d["settings"].update(min_samples=10.0), "settings.min_samples"),
     ],
 )
 def test_bad_files_are_refused_naming_the_field(tmp_path, edit, field):
@@ -298,6 +303,23 @@ def test_bad_files_are_refused_naming_the_field(tmp_path, edit, field):
     with pytest.raises(ModelFileError) as err:
         load_force_model(path, "table")
     assert err.value.field == field
+
+
+def test_the_file_tables_mirror_the_dataclasses_they_fill():
+    from dataclasses import fields
+
+    from wbmpc.force import files
+    from wbmpc.force.online import RLSChannel
+
+    pairs = [
+        (files.ParamsTable, FrictionParams),
+        (files.SampleTable, WrenchSample),
+        (files.ScreenTable, SampleScreen),
+        (files.SettingsTable, OnlineSettings),
+        (files.ChannelTable, RLSChannel),
+    ]
+    for table, dataclass in pairs:
+        assert list(table.model_fields) == [f.name for f in fields(dataclass)], table
 
 
 def test_unreadable_files_are_refused(tmp_path):

@@ -9,10 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.core.model import load_model_file
 from wbmpc.sim.scene import Scene, build_scene
 from wbmpc.sim.sensing import HeldForce, Sensors, zmp_without_hands
 
@@ -36,8 +36,8 @@ def scene() -> Scene:
 @pytest.fixture(scope="module")
 def standing(scene: Scene) -> StandingTrace:
     """2 s of simulated standing in half_sitting under the servos, sampled every 10 ms."""
-    robot = ModelFile.load("talos")
-    foot = FootGeometry(*(robot.number(f"foot.{k}") for k in ("front", "back", "half_width")))
+    robot = load_model_file("talos")
+    foot = FootGeometry(robot.foot.front, robot.foot.back, robot.foot.half_width)
     m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
     scene.reset_half_sitting(d)
     heights, zmps, contact, margins, forces, on_floor = [], [], [], [], [], set()

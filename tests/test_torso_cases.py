@@ -24,7 +24,12 @@ def test_benchmark_case_file_loads():
         ('[[case]]\nname = "a"\nduration = "long"\n', "case[0].duration"),
         ('[[case]]\nname = "a"\n', "case[0].duration"),
         ('[[case]]\nname = "a"\nduration = 1.0\nprediction = "psychic"\n', "case[0].prediction"),
-        ("title = 1\n", "case"),
+        ("", "case"),
+        ("case = []\n", "case"),
+        # unknown keys are refused at the top level too, and reported first
+        ('title = 1\n[[case]]\nname = "a"\nduration = 1.0\n', "title"),
+        ("title = 1\n", "title"),
+        ('[[case]]\nname = "a"\nduration = 1.0\nsteps = 2.0\n', "case[0].steps"),
     ],
 )
 def test_bad_case_files_name_the_field(tmp_path, text, field):

@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.feet import FootGeometry
+from wbmpc.core.model import load_model_file
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.cases import straight_walk
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, build_torso_problem
 
-MODEL = ModelFile.load("talos")
+MODEL = load_model_file("talos")
 PARAMS = CartTableParams.from_model(MODEL)
-FOOT = FootGeometry(
-    MODEL.number("foot.front"), MODEL.number("foot.back"), MODEL.number("foot.half_width")
-)
-HALF_STANCE = MODEL.number("foot.half_stance_width")
+FOOT = FootGeometry(MODEL.foot.front, MODEL.foot.back, MODEL.foot.half_width)
+HALF_STANCE = MODEL.foot.half_stance_width
 
 
 def walk(steps: int = 4, length: float = 0.2, foot: FootGeometry = FOOT):

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.core.model import load_model_file
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.cases import straight_walk
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
@@ -25,12 +25,10 @@ PERIOD, STEPS = 0.05, 40
 
 
 def main() -> None:
-    model = ModelFile.load("talos")
+    model = load_model_file("talos")
     params = CartTableParams.from_model(model)
-    foot = FootGeometry(
-        model.number("foot.front"), model.number("foot.back"), model.number("foot.half_width")
-    )
-    half = model.number("foot.half_stance_width")
+    foot = FootGeometry(model.foot.front, model.foot.back, model.foot.half_width)
+    half = model.foot.half_stance_width
 
     def plan(steps, length, sole=foot):
         return straight_walk(steps, length, sole, half, 0.9, 0.2, start=0.5)

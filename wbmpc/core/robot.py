@@ -15,17 +15,17 @@ humanoid is a new model file, not a code change. SI units: m, rad, kg, s.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import FrameNotFoundError, ModelFileError
 from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.model import RobotModelFile, load_model_file
 
 ROBOT_FRAMES = ("left_sole", "right_sole", "left_hand", "right_hand", "torso")
 
@@ -80,33 +80,12 @@ class IKSettings:
     joint_limit_tolerance: float
 
     @classmethod
-    def from_model_file(cls, model_file: ModelFile) -> IKSettings:
-        table = "wholebody_ik"
-        names = {}
-        for key in ("chest_joints", "held_joints"):
-            joints = model_file.table(table).get(key)
-            if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints):
-                raise ModelFileError(
-                    model_file.path, f"{table}.{key}", f"expected joint names, got {joints!r}"
-                )
-            names[key] = tuple(joints)
-        values = {}
-        for name, kind in cls.__annotations__.items():
-            if name in ("chest_joints", "chest_posture", "held_joints"):
-                continue
-            dotted = f"{table}.{name}"
-            if kind == "int":
-                values[name] = int(model_file.number(dotted, minimum=1))
-            elif name.endswith("_gain"):
-                values[name] = model_file.number(dotted, positive=True)
-                if values[name] > 1.0:
-                    raise ModelFileError(model_file.path, dotted, "a gain must be in (0, 1]")
-            elif name.endswith("_weight") or name.endswith("_period"):
-                values[name] = model_file.number(dotted, positive=True)
-            else:
-                values[name] = model_file.number(dotted, minimum=0.0)
-        posture = model_file.numbers(f"{table}.chest_posture", length=len(names["chest_joints"]))
-        return cls(chest_posture=posture, **names, **values)
+    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> IKSettings:
+        """The ``[wholebody_ik]`` section of a model file (validated there)."""
+        if not isinstance(model_file, RobotModelFile):
+            model_file = load_model_file(model_file)
+        section = model_file.wholebody_ik
+        return cls(**{f.name: getattr(section, f.name) for f in fields(cls)})
 
 
 @dataclass(frozen=True)
@@ -128,30 +107,27 @@ class RobotDescription:
     ik: IKSettings
 
     @classmethod
-    def from_model_file(cls, model_file: ModelFile | str = "talos") -> RobotDescription:
-        if isinstance(model_file, str):
-            model_file = ModelFile.load(model_file)
+    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> RobotDescription:
+        if not isinstance(model_file, RobotModelFile):
+            model_file = load_model_file(model_file)
+        robot, foot, torso = model_file.robot, model_file.foot, model_file.torso_layer
         robots = robots_data_dir()
         paths = {}
         for key in ("urdf", "srdf"):
-            path = robots / model_file.string(f"robot.{key}")
+            path = robots / getattr(robot, key)
             if not path.is_file():
                 raise ModelFileError(model_file.path, f"robot.{key}", f"{path} does not exist")
             paths[key] = path
         return cls(
-            name=model_file.string("robot.name"),
+            name=robot.name,
             urdf=paths["urdf"],
             srdf=paths["srdf"],
-            reference_posture=model_file.string("robot.reference_posture"),
-            mass=model_file.number("robot.mass", positive=True),
-            frames={role: model_file.string(f"frames.{role}") for role in ROBOT_FRAMES},
-            foot=FootGeometry(
-                model_file.number("foot.front", positive=True),
-                model_file.number("foot.back", positive=True),
-                model_file.number("foot.half_width", positive=True),
-            ),
-            com_height=model_file.number("torso_layer.com_height", positive=True),
-            gravity=model_file.number("torso_layer.gravity", positive=True),
+            reference_posture=robot.reference_posture,
+            mass=robot.mass,
+            frames={role: getattr(model_file.frames, role) for role in ROBOT_FRAMES},
+            foot=FootGeometry(foot.front, foot.back, foot.half_width),
+            com_height=torso.com_height,
+            gravity=torso.gravity,
             ik=IKSettings.from_model_file(model_file),
         )
 
@@ -173,6 +149,7 @@ class RobotModel:
         lower, upper: position limits of the joints in tangent coordinates
             (shape (nv,), -inf/+inf on the six free-flyer entries).
         velocity_limit: shape (nv,), rad/s (inf on the free flyer).
+        model_file: the model file's typed value, for the layers that need its numbers.
     """
 
     model: pin.Model
@@ -184,6 +161,7 @@ class RobotModel:
     lower: FloatArray
     upper: FloatArray
     velocity_limit: FloatArray
+    model_file: RobotModelFile
 
     @property
     def nq(self) -> int:
@@ -255,7 +233,7 @@ def load_robot(name: str = "talos") -> RobotModel:
         ModelFileError: a field is missing or wrong, or a named frame or chest
             joint is not in the URDF (the message lists the valid names).
     """
-    model_file = ModelFile.load(name)
+    model_file = load_model_file(name)
     description = RobotDescription.from_model_file(model_file)
     model = pin.buildModelFromUrdf(str(description.urdf), pin.JointModelFreeFlyer())
     pin.loadReferenceConfigurations(model, str(description.srdf), False)
@@ -300,4 +278,5 @@ def load_robot(name: str = "talos") -> RobotModel:
         lower=lower,
         upper=upper,
         velocity_limit=velocity * description.ik.velocity_limit_scale,
+        model_file=model_file,
     )

@@ -14,19 +14,31 @@ The file, SI units as in :mod:`wbmpc.force.model`::
      "run": {"last_time", "contact_since", "counts", "last_reason"}}
 
 Floats are written with ``repr`` precision, so a saved model loads back equal.
-A bad file raises :class:`ModelFileError` naming the dotted field.
+A bad file is refused by its schema (:class:`ForceModelFile`) or by the dataclass it
+fills, with :class:`ModelFileError` naming the dotted field.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import asdict, fields
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
-from wbmpc.core.config import ModelFile
+from pydantic import ConfigDict, Field, RootModel, model_validator
+
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.schema import (
+    Index,
+    NonNegative,
+    Reason,
+    Schema,
+    Vec2,
+    Vec3,
+    field_error,
+    read_json,
+    validate,
+)
 from wbmpc.force.fit import SampleScreen
 from wbmpc.force.model import (
     ForceModel,
@@ -85,125 +97,151 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
     return path
 
 
-class _Reader:
-    """Typed access to a parsed JSON document, errors naming the dotted field."""
+# ------------------------------------------------------------------------ schema
+# The tables mirror the dataclasses field for field (tests/test_force_model.py checks it);
+# the dataclasses check the values, and their errors are reported on the field.
+class ParamsTable(Schema):
+    """:class:`FrictionParams`: c (N s/m), b (N), c_ω, b_ω, still thresholds."""
 
-    def __init__(self, path: Path, data: dict[str, Any]):
-        self.file = ModelFile(path, data)
-        self.path = path
+    viscous: float
+    coulomb: float
+    rot_viscous: float
+    rot_coulomb: float
+    min_speed: float
+    min_rate: float
 
-    def error(self, dotted: str, reason: str) -> ModelFileError:
-        return ModelFileError(self.path, dotted, reason)
 
-    def raw(self, dotted: str) -> Any:
-        return self.file._get(dotted)
+class SampleTable(Schema):
+    """:class:`WrenchSample`: time (s), object twist (3), force (2, N), torque (N m)."""
 
-    def value(self, dotted: str, kind: str) -> Any:
-        """A field of ``kind``: float, int, bool, str, optional float, tuple[float, n]."""
-        if kind == "float":
-            return self.file.number(dotted)
-        if kind.startswith("float | None"):
-            return None if self.raw(dotted) is None else self.file.number(dotted)
-        if kind == "str":
-            value = self.raw(dotted)
-            if not isinstance(value, str):
-                raise self.error(dotted, f"expected a string, got {value!r}")
-            return value
-        if kind in ("int", "bool"):
-            value = self.raw(dotted)
-            if kind == "bool" and not isinstance(value, bool):
-                raise self.error(dotted, f"expected true or false, got {value!r}")
-            if kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
-                raise self.error(dotted, f"expected an integer, got {value!r}")
-            return value
-        if kind.startswith("tuple[float"):
-            return self.file.numbers(dotted, kind.count("float"))
-        raise AssertionError(kind)
+    time: float
+    velocity: Vec3
+    force: Vec2
+    torque: float
+    in_contact: bool
 
-    def dataclass(self, dotted: str, cls: type, **nested: Any) -> Any:
-        if not isinstance(self.raw(dotted), dict):
-            raise self.error(dotted, "expected a table of fields")
-        kwargs = dict(nested)
-        for f in fields(cls):
-            if f.name not in kwargs:
-                kwargs[f.name] = self.value(f"{dotted}.{f.name}", str(f.type))
-        try:
-            return cls(**kwargs)
-        except InvalidProblemError as exc:
-            raise self.error(f"{dotted}.{exc.field}", exc.reason) from exc
 
-    def sample(self, dotted: str) -> WrenchSample | None:
-        if self.raw(dotted) is None:
-            return None
-        return WrenchSample(
-            self.value(f"{dotted}.time", "float"),
-            self.file.numbers(f"{dotted}.velocity", 3),
-            self.file.numbers(f"{dotted}.force", 2),
-            self.value(f"{dotted}.torque", "float"),
-            self.value(f"{dotted}.in_contact", "bool"),
-        )
+class ScreenTable(Schema):
+    """:class:`SampleScreen`."""
 
-    def channel(self, dotted: str) -> RLSChannel:
-        pending = self.raw(f"{dotted}.pending")
-        if not isinstance(pending, list) or not all(
-            isinstance(row, list)
-            and len(row) == 3
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in row)
-            and all(math.isfinite(v) for v in row)
-            for row in pending
-        ):
-            raise self.error(f"{dotted}.pending", "expected a list of [t, x, y] number triples")
-        rows = tuple(tuple(float(v) for v in row) for row in pending)
-        channel = self.dataclass(dotted, RLSChannel, pending=rows)
-        p11, p12, p22 = channel.covariance
+    max_force: float
+    max_torque: float
+    settle_time: float
+    min_speed: float
+    min_rate: float
+
+
+class SettingsTable(Schema):
+    """:class:`OnlineSettings`."""
+
+    forgetting_time: float
+    initial_covariance: float
+    max_trace: float
+    gate: float
+    force_noise_floor: float
+    torque_noise_floor: float
+    persist_time: float
+    min_samples: int
+    min_span: float
+    max_pending: int
+    screen: ScreenTable
+
+
+class ChannelTable(Schema):
+    """:class:`RLSChannel`: θ, P as (p11, p12, p22) positive definite, σ² >= 0, ..."""
+
+    theta: Vec2
+    covariance: Vec3
+    noise_var: NonNegative
+    accepted: int
+    identified: bool
+    first_time: float | None
+    last_time: float | None
+    outlier_since: float | None
+    pending: Annotated[
+        tuple[tuple[float, float, float], ...],
+        Reason("expected a list of [t, x, y] number triples"),
+    ]
+    resets: int
+
+    @model_validator(mode="after")
+    def _positive_definite(self) -> ChannelTable:
+        p11, p12, p22 = self.covariance
         if p11 <= 0.0 or p22 <= 0.0 or p11 * p22 - p12 * p12 <= 0.0:
-            raise self.error(f"{dotted}.covariance", "expected a positive definite (p11, p12, p22)")
-        if channel.noise_var < 0.0:
-            raise self.error(f"{dotted}.noise_var", f"expected >= 0, got {channel.noise_var}")
-        return channel
+            raise field_error("covariance", "expected a positive definite (p11, p12, p22)")
+        return self
+
+
+class RunTable(Schema):
+    """The online model's run state."""
+
+    last_time: float | None
+    contact_since: float | None
+    counts: Annotated[dict[str, Index], Reason("expected a table of counts >= 0")]
+    last_reason: str
+
+
+class _Document(Schema):
+    format: Literal[FORMAT]
+    version: Literal[VERSION]
+    object: str
+    params: ParamsTable
+    latest: SampleTable | None
+
+
+class FrictionDocument(_Document):
+    """A fitted friction model (``kind = "friction"``)."""
+
+    kind: Literal["friction"]
+
+
+class OnlineDocument(_Document):
+    """An online (RLS) model with its prior and state (``kind = "online"``)."""
+
+    kind: Literal["online"]
+    settings: SettingsTable
+    translation: ChannelTable
+    rotation: ChannelTable
+    run: RunTable
+
+
+class ForceModelFile(
+    RootModel[Annotated[FrictionDocument | OnlineDocument, Field(discriminator="kind")]]
+):
+    """A force-model file, by its ``kind``."""
+
+    model_config = ConfigDict(strict=True, frozen=True)
 
 
 def load_force_model(path: str | Path, object_name: str | None = None) -> ForceModel:
     """Read a model written by :func:`save_force_model` (of ``object_name`` when given)."""
     path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(path, "<file>", "not found")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelFileError(path, "<file>", f"not valid JSON: {exc}") from exc
-    if not isinstance(data, dict):
-        raise ModelFileError(path, "<file>", "expected a JSON object")
-    r = _Reader(path, data)
-    if r.raw("format") != FORMAT:
-        raise r.error("format", f"expected {FORMAT!r}, got {data.get('format')!r}")
-    if r.raw("version") != VERSION:
-        raise r.error("version", f"expected {VERSION}, got {data.get('version')!r}")
-    name = r.value("object", "str")
-    if object_name is not None and name != object_name:
-        raise r.error("object", f"the model is of {name!r}, not {object_name!r}")
-    kind = r.raw("kind")
-    if kind not in ("friction", "online"):
-        raise r.error("kind", f"expected 'friction' or 'online', got {kind!r}")
-    params = r.dataclass("params", FrictionParams)
-    latest = r.sample("latest")
-    if kind == "friction":
+    doc = validate(ForceModelFile, read_json(path), path)
+    if object_name is not None and doc.object != object_name:
+        raise ModelFileError(path, "object", f"the model is of {doc.object!r}, not {object_name!r}")
+
+    def build(cls: type, table: Schema, field: str, **nested: Any) -> Any:
+        values = {f.name: getattr(table, f.name) for f in fields(cls) if f.name not in nested}
+        try:
+            return cls(**values, **nested)
+        except InvalidProblemError as exc:
+            raise ModelFileError(path, f"{field}.{exc.field}", exc.reason) from exc
+
+    params = build(FrictionParams, doc.params, "params")
+    latest = None if doc.latest is None else build(WrenchSample, doc.latest, "latest")
+    if isinstance(doc, FrictionDocument):
         return FrictionForceModel(params, latest)
-    screen = r.dataclass("settings.screen", SampleScreen)
-    settings = r.dataclass("settings", OnlineSettings, screen=screen)
-    counts = r.raw("run.counts")
-    if not isinstance(counts, dict) or not all(
-        isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in counts.values()
-    ):
-        raise r.error("run.counts", "expected a table of counts >= 0")
+    screen = build(SampleScreen, doc.settings.screen, "settings.screen")
+    settings = build(OnlineSettings, doc.settings, "settings", screen=screen)
+    run = doc.run
     return OnlineForceModel(
         settings,
         params,
-        r.channel("translation"),
-        r.channel("rotation"),
+        build(RLSChannel, doc.translation, "translation"),
+        build(RLSChannel, doc.rotation, "rotation"),
         latest,
-        r.value("run.last_time", "float | None"),
-        r.value("run.contact_since", "float | None"),
-        dict(counts),
-        r.value("run.last_reason", "str"),
+        run.last_time,
+        run.contact_since,
+        dict(run.counts),
+        run.last_reason,
     )

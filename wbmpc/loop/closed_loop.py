@@ -280,15 +280,15 @@ class ClosedLoop:
     def __init__(self, scenario: Scenario, settings: RunSettings, source: CommandSource):
         self.scenario, self.settings, self.source = scenario, settings, source
         self.robot = load_robot(scenario.model)
-        self.constants = ObjectLayerConstants.load(scenario.model)
+        self.constants = ObjectLayerConstants.from_model(self.robot.model_file)
         self.layer = ObjectLayer(self.constants, scenario.obj, scenario.interpretation)
         self.force_model = self._make_force_model()
         self.planner = ClosedLoopPlanner(
             self.robot, self.layer, settings.controller, self.force_model
         )
-        self.scene = build_scene(table=table_config(scenario))
+        self.scene = build_scene(self.robot.model_file, table_config(scenario))
         self.executor = BalanceExecutor(
-            self.scene, self.robot, ExecutorConfig.from_model_file(scenario.model)
+            self.scene, self.robot, ExecutorConfig.from_model_file(self.robot.model_file)
         )
         self.record = LoopRecord()
         m, j = self.scene.model, mujoco.mjtObj.mjOBJ_JOINT

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.feet import FootGeometry, Side
 from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d, wrap_angle
+from wbmpc.core.model import RobotModelFile, load_model_file
 
 
 @dataclass(frozen=True)
@@ -277,50 +277,46 @@ class ObjectLayerConstants:
 
     @classmethod
     def load(cls, name_or_path: str | Path = "talos") -> ObjectLayerConstants:
-        m = ModelFile.load(name_or_path)
-        foot = FootGeometry(
-            m.number("foot.front", positive=True),
-            m.number("foot.back", positive=True),
-            m.number("foot.half_width", positive=True),
-        )
-        region = FootstepRegion(
-            _polygon(m, "footstep_region.polygon"),
-            m.number("footstep_region.yaw_min"),
-            m.number("footstep_region.yaw_max"),
-        )
-        workspace = TorsoWorkspace(
-            _polygon(m, "torso_workspace.polygon"),
-            m.number("torso_workspace.safety_margin", minimum=0.0),
-            m.numbers("hands.nominal", 3),  # type: ignore[arg-type]
-        )
-        gait = GaitTiming(
-            m.number("gait.step_period", positive=True),
-            m.number("gait.double_support", positive=True),
-            m.number("swing.lift_height", positive=True),
-            m.number("teleop.command_period", positive=True),
-            m.number("teleop.command_validity", positive=True),
-        )
-        if gait.double_support >= gait.step_period:
-            raise ModelFileError(m.path, "gait.double_support", "must be below step_period")
-        teleop = TeleopLimits(
-            m.number("teleop.max_linear_speed", positive=True),
-            m.number("teleop.max_angular_speed", positive=True),
-            m.number("teleop.max_hand_speed", positive=True),
-            m.numbers("hands.box_min", 3),  # type: ignore[arg-type]
-            m.numbers("hands.box_max", 3),  # type: ignore[arg-type]
-            m.number("hands.half_span", positive=True),
-            m.number("hands.grasp_tolerance", positive=True),
-        )
+        """The constants of ``models/<name>.toml`` (or a path): :meth:`from_model`."""
+        return cls.from_model(load_model_file(name_or_path))
+
+    @classmethod
+    def from_model(cls, m: RobotModelFile) -> ObjectLayerConstants:
+        """The object layer's constants from a model file (its sections are validated
+        there); refused when the nominal stance is not a valid landing in P."""
+        foot, hands, teleop = m.foot, m.hands, m.teleop
         constants = cls(
-            foot,
-            m.number("foot.half_stance_width", positive=True),
-            region,
-            workspace,
-            m.numbers("torso_workspace.control_margin", 2),  # type: ignore[arg-type]
-            gait,
-            teleop,
-            m.number("robot.mass", positive=True),
-            m.number("torso_layer.gravity", positive=True),
+            FootGeometry(foot.front, foot.back, foot.half_width),
+            foot.half_stance_width,
+            FootstepRegion(
+                _polygon(m.footstep_region.polygon),
+                m.footstep_region.yaw_min,
+                m.footstep_region.yaw_max,
+            ),
+            TorsoWorkspace(
+                _polygon(m.torso_workspace.polygon),
+                m.torso_workspace.safety_margin,
+                hands.nominal,
+            ),
+            m.torso_workspace.control_margin,
+            GaitTiming(
+                m.gait.step_period,
+                m.gait.double_support,
+                m.swing.lift_height,
+                teleop.command_period,
+                teleop.command_validity,
+            ),
+            TeleopLimits(
+                teleop.max_linear_speed,
+                teleop.max_angular_speed,
+                teleop.max_hand_speed,
+                hands.box_min,
+                hands.box_max,
+                hands.half_span,
+                hands.grasp_tolerance,
+            ),
+            m.robot.mass,
+            m.torso_layer.gravity,
         )
         left, right = constants.foot_offset("left"), constants.foot_offset("right")
         if constants.region.violation(left, "right", right) > 0.0:
@@ -328,11 +324,6 @@ class ObjectLayerConstants:
         return constants
 
 
-def _polygon(m: ModelFile, field: str) -> ConvexPolygon:
-    flat = m.numbers(field)
-    if len(flat) < 6 or len(flat) % 2:
-        raise ModelFileError(m.path, field, "expected x0, y0, x1, y1, ... (>= 3 vertices)")
-    try:
-        return ConvexPolygon(np.reshape(flat, (-1, 2)))
-    except InvalidProblemError as exc:
-        raise ModelFileError(m.path, field, exc.reason) from exc
+def _polygon(flat: tuple[float, ...]) -> ConvexPolygon:
+    """The polygon of ``x0, y0, x1, y1, ...`` (checked convex by the model file's schema)."""
+    return ConvexPolygon(np.reshape(flat, (-1, 2)))

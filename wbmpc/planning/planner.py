@@ -103,11 +103,11 @@ class Planner:
         self.torso_solver = torso_solver
         self.torso_method = torso_method
         self.corrections = corrections
-        self.settings = TorsoLayerSettings.from_model(robot.description.name)
+        self.settings = TorsoLayerSettings.from_model(robot.model_file)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
         self.command_period = layer.c.gait.command_period
-        params = CartTableParams.from_model(robot.description.name)
+        params = CartTableParams.from_model(robot.model_file)
         if layer.obj is not None:
             params = replace(params, hand_height=layer.obj.handle_height)
         self.params = params

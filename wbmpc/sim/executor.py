@@ -33,10 +33,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.core.robot import RobotModel
 from wbmpc.sim.grasp import Grasp, GraspConfig
 from wbmpc.sim.scene import Scene
@@ -72,18 +72,18 @@ class ExecutorConfig:
     zmp_filter_time: float = 0.0
 
     @classmethod
-    def from_model_file(cls, model_file: ModelFile | str = "talos") -> ExecutorConfig:
-        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
+    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> ExecutorConfig:
+        """``[executor]`` and the feedback sections of a model file (or its name or path)."""
+        f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
+        e = f.executor
         return cls(
-            f.number("executor.control_period", positive=True),
-            f.number("executor.fall_height", positive=True),
-            f.number("executor.hand_damping", positive=True),
+            e.control_period,
+            e.fall_height,
+            e.hand_damping,
             StabilizerGains.from_model_file(f),
             ImpedanceGains.from_model_file(f),
             GraspConfig.from_model_file(f),
-            f.number("executor.zmp_filter_time", minimum=0.0)
-            if "zmp_filter_time" in f.table("executor")
-            else 0.0,
+            e.zmp_filter_time,
         )
 
 

@@ -27,14 +27,14 @@ Constants: ``models/talos.toml`` ``[grasp]``; SI units (rad, N m, m).
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, Side
+from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.sim.scene import Scene, handle_body
 
 
@@ -71,14 +71,10 @@ class GraspConfig:
                 )
 
     @classmethod
-    def from_model_file(cls, model_file: ModelFile | str = "talos") -> GraspConfig:
-        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
-        signed = ("open_position", "closed_position", "contact_position")
-        positive = ("finger_stiffness", "force_threshold", "capture_distance", "settled_error")
-        return cls(
-            *(f.number(f"grasp.{k}") for k in signed),
-            *(f.number(f"grasp.{k}", positive=True) for k in positive),
-        )
+    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> GraspConfig:
+        """``[grasp]`` of a model file (or its name or path)."""
+        f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
+        return cls(**{k.name: getattr(f.grasp, k.name) for k in fields(cls)})
 
 
 class Grasp:

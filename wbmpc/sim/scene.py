@@ -34,9 +34,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.feet import SIDES, Side
+from wbmpc.core.model import RobotModelFile, TableModelFile, load_model_file, load_table_file
 from wbmpc.core.robot import robots_data_dir
 
 _MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
@@ -103,20 +103,25 @@ class TableConfig:
 
     @classmethod
     def load(cls, name_or_path: str | Path = "table", **overrides: object) -> TableConfig:
-        f = ModelFile.load(name_or_path)
+        """The table of ``models/<name>.toml`` (or a path), with fields ``overrides``."""
+        return cls.from_model(load_table_file(name_or_path), **overrides)
+
+    @classmethod
+    def from_model(cls, table_file: TableModelFile, **overrides: object) -> TableConfig:
+        t, h = table_file.table, table_file.table.handles
         fields = {
-            "base_mass": f.number("table.base_mass", positive=True),
-            "load_mass": f.number("table.load_mass", minimum=0.0),
-            "top_size": f.numbers("table.top_size", 3),
-            "top_height": f.number("table.top_height", positive=True),
-            "initial_pose": f.numbers("table.initial_pose", 3),
-            "damping": f.numbers("table.damping", 3),
-            "frictionloss": f.numbers("table.frictionloss", 3),
-            "handle_height": f.number("table.handles.height", positive=True),
-            "handle_x": f.number("table.handles.x"),
-            "handle_half_spacing": f.number("table.handles.half_spacing", positive=True),
-            "handle_radius": f.number("table.handles.radius", positive=True),
-            "handle_half_length": f.number("table.handles.half_length", positive=True),
+            "base_mass": t.base_mass,
+            "load_mass": t.load_mass,
+            "top_size": t.top_size,
+            "top_height": t.top_height,
+            "initial_pose": t.initial_pose,
+            "damping": t.damping,
+            "frictionloss": t.frictionloss,
+            "handle_height": h.height,
+            "handle_x": h.x,
+            "handle_half_spacing": h.half_spacing,
+            "handle_radius": h.radius,
+            "handle_half_length": h.half_length,
         }
         fields.update(overrides)
         return cls(**fields)  # type: ignore[arg-type]
@@ -170,7 +175,7 @@ class Scene:
     """A compiled model with the names and indices the executor and sensing need."""
 
     model: mujoco.MjModel
-    robot: ModelFile
+    robot: RobotModelFile
     table: TableConfig
     half_sitting: dict[str, float]
     hinge_names: tuple[str, ...]
@@ -260,19 +265,12 @@ def _weld_name(side: Side, site: int) -> str:
     return f"grasp_{side}" if site == 0 else f"grasp_{side}_{site}"
 
 
-def _servos(robot: ModelFile) -> dict[str, Servo]:
-    out = {}
-    for group in SERVO_GROUPS:
-        key = f"mujoco.servo.{group}"
-        out[group] = Servo(
-            robot.number(f"{key}.kp", positive=True),
-            robot.number(f"{key}.kv", minimum=0.0),
-            robot.numbers(f"{key}.effort"),
-        )
-    return out
+def _servos(robot: RobotModelFile) -> dict[str, Servo]:
+    sections = {group: getattr(robot.mujoco.servo, group) for group in SERVO_GROUPS}
+    return {group: Servo(s.kp, s.kv, s.effort) for group, s in sections.items()}
 
 
-def _servo_for(joint: str, servos: dict[str, Servo], robot: ModelFile) -> tuple[Servo, float]:
+def _servo_for(joint: str, servos: dict[str, Servo], robot: RobotModelFile) -> tuple[Servo, float]:
     """The group servo of ``joint`` and its effort limit (by the joint's index in the chain)."""
     group = joint.split("_")[0]
     if group not in servos:
@@ -285,18 +283,18 @@ def _servo_for(joint: str, servos: dict[str, Servo], robot: ModelFile) -> tuple[
     return servo, servo.effort[index]
 
 
-def _add_robot_parts(spec: mujoco.MjSpec, robot: ModelFile) -> None:
-    half = robot.number("mujoco.sole_box_height", positive=True) / 2.0
-    front, back = robot.number("foot.front"), robot.number("foot.back")
-    half_width = robot.number("foot.half_width")
-    friction = robot.number("mujoco.floor_friction", positive=True)
+def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
+    sim = robot.mujoco
+    half = sim.sole_box_height / 2.0
+    front, back, half_width = robot.foot.front, robot.foot.back, robot.foot.half_width
+    friction = sim.floor_friction
     for geom in spec.geoms:
         geom.contype, geom.conaffinity = ROBOT_BIT, 0
         if geom.parent.name.startswith("leg_") and geom.parent.name.endswith("_6_link"):
             geom.contype = 0  # the ankle mesh: the sole box replaces it
-    offset = robot.numbers("mujoco.hand_offset", 3)
+    offset = sim.hand_offset
     for side in SIDES:
-        sole = spec.body(robot.string(f"frames.{side}_sole"))
+        sole = spec.body(getattr(robot.frames, f"{side}_sole"))
         sole.add_geom(
             name=f"{side}_sole_box",
             type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -308,9 +306,9 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: ModelFile) -> None:
             friction=[friction, 0.005, 0.0001],
         )
         sole.add_site(name=f"{side}_sole")
-        wrist = spec.body(robot.string(f"mujoco.{side}_wrist_body"))
+        wrist = spec.body(getattr(sim, f"{side}_wrist_body"))
         wrist.add_site(name=f"{side}_wrist")
-        spec.body(robot.string(f"mujoco.{side}_grasp_body")).add_site(
+        spec.body(getattr(sim, f"{side}_grasp_body")).add_site(
             name=f"{side}_hand", pos=list(offset)
         )
         for kind, quantity in ((mujoco.mjtSensor.mjSENS_FORCE, "force"),
@@ -324,7 +322,7 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: ModelFile) -> None:
                 )
 
 
-def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> None:
+def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: RobotModelFile) -> None:
     x, y, _ = table.initial_pose  # the yaw is set in qpos by Scene.reset_half_sitting
     length, width, thick = table.top_size
     body = spec.worldbody.add_body(name="table", pos=[x, y, 0.0], mass=table.base_mass)
@@ -384,20 +382,20 @@ def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> Non
                 name=_weld_name(side, site),
                 type=mujoco.mjtEq.mjEQ_WELD,
                 objtype=mujoco.mjtObj.mjOBJ_BODY,
-                name1=robot.string(f"mujoco.{side}_grasp_body"),
+                name1=getattr(robot.mujoco, f"{side}_grasp_body"),
                 name2=handle_body(side, site),
                 active=False,
-                solref=list(robot.numbers("mujoco.weld_solref", 2)),
+                solref=list(robot.mujoco.weld_solref),
             )
             weld.data[0:3] = 0.0
 
 
-def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None) -> Scene:
+def build_scene(robot: RobotModelFile | None = None, table: TableConfig | None = None) -> Scene:
     """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile."""
-    robot = robot or ModelFile.load("talos")
+    robot = robot or load_model_file("talos")
     table = table or TableConfig.load()
     robots = example_robot_data_dir()
-    urdf = robots / robot.string("robot.urdf")
+    urdf = robots / robot.robot.urdf
     if not urdf.is_file():
         raise ModelFileError(robot.path, "robot.urdf", f"{urdf} does not exist")
     meshdir = urdf.parent.parent / "meshes"
@@ -408,13 +406,13 @@ def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None
     text = _MESH_PREFIX.sub("", urdf.read_text())
     text = re.sub(r"(<robot[^>]*>)", lambda match: match.group(1) + tag, text, count=1)
     spec = mujoco.MjSpec.from_string(text)
-    spec.modelname = robot.string("robot.name")
-    spec.option.timestep = robot.number("mujoco.timestep", positive=True)
+    spec.modelname = robot.robot.name
+    spec.option.timestep = robot.mujoco.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.body("base_link").add_freejoint(name="root_joint")
     _add_robot_parts(spec, robot)
-    servos, armature = _servos(robot), robot.number("mujoco.armature", minimum=0.0)
+    servos, armature = _servos(robot), robot.mujoco.armature
     hinges = tuple(j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE)
     for name in hinges:
         servo, effort = _servo_for(name, servos, robot)
@@ -435,12 +433,12 @@ def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None
         size=[0.0, 0.0, 0.05],
         contype=0,
         conaffinity=FLOOR_BIT | ROBOT_BIT,
-        friction=[robot.number("mujoco.floor_friction"), 0.005, 0.0001],
+        friction=[robot.mujoco.floor_friction, 0.005, 0.0001],
     )
     _add_table(spec, table, robot)
     model = spec.compile()
-    srdf = robots / robot.string("robot.srdf")
-    named = reference_posture(srdf, robot.string("robot.reference_posture"))
+    srdf = robots / robot.robot.srdf
+    named = reference_posture(srdf, robot.robot.reference_posture)
     # Joints the SRDF leaves out (the grippers) stay at 0, Pinocchio's neutral.
     posture = {n: named.get(n, 0.0) for n in hinges}
     geom = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("floor",)}

@@ -37,9 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
+from wbmpc.core.model import RobotModelFile, load_model_file
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -66,17 +66,12 @@ class StabilizerGains:
                 raise InvalidProblemError(f"stabilizer.{name}", f"expected >= 0, got {value}")
 
     @classmethod
-    def from_model_file(cls, model_file: ModelFile | str = "talos") -> StabilizerGains:
-        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
-        g = f.number("torso_layer.gravity", positive=True)
-        z = f.number("torso_layer.com_height", positive=True)
-        return cls(
-            omega=math.sqrt(g / z),
-            k_dcm=f.number("stabilizer.k_dcm", minimum=0.0),
-            k_zmp=f.number("stabilizer.k_zmp", minimum=0.0),
-            k_leak=f.number("stabilizer.k_leak", minimum=0.0),
-            max_offset=f.number("stabilizer.max_offset", positive=True),
-        )
+    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> StabilizerGains:
+        """``[stabilizer]`` of a model file, omega from its ``[torso_layer]``."""
+        f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
+        s = f.stabilizer
+        omega = math.sqrt(f.torso_layer.gravity / f.torso_layer.com_height)
+        return cls(omega, s.k_dcm, s.k_zmp, s.k_leak, s.max_offset)
 
     def unplanned_offset_response(self, delta: float) -> float:
         """Steady CoM offset (m) for a steady unplanned ZMP shift ``delta`` (m)."""
@@ -151,14 +146,16 @@ class ImpedanceGains:
                 raise InvalidProblemError(f"hand_impedance.{name}", "expected > 0")
 
     @classmethod
-    def from_model_file(cls, model_file: ModelFile | str = "talos") -> ImpedanceGains:
-        f = ModelFile.load(model_file) if isinstance(model_file, str) else model_file
+    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> ImpedanceGains:
+        """``[hand_impedance]`` of a model file (or its name or path)."""
+        f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
+        h = f.hand_impedance
         return cls(
-            np.array(f.numbers("hand_impedance.mass", 3)),
-            np.array(f.numbers("hand_impedance.damping", 3)),
-            np.array(f.numbers("hand_impedance.stiffness", 3)),
-            f.number("hand_impedance.force_limit", positive=True),
-            f.number("hand_impedance.max_vertical_offset", positive=True),
+            np.array(h.mass),
+            np.array(h.damping),
+            np.array(h.stiffness),
+            h.force_limit,
+            h.max_vertical_offset,
         )
 
     @property

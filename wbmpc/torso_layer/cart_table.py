@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
+from wbmpc.core.model import RobotModelFile, load_model_file
 
 
 @dataclass(frozen=True)
@@ -48,14 +48,12 @@ class CartTableParams:
             raise InvalidProblemError("hand_height", f"expected >= 0, got {self.hand_height}")
 
     @classmethod
-    def from_model(cls, model: ModelFile | str = "talos") -> CartTableParams:
-        model = model if isinstance(model, ModelFile) else ModelFile.load(model)
-        return cls(
-            com_height=model.number("torso_layer.com_height", positive=True),
-            hand_height=model.number("torso_layer.hand_height", minimum=0.0),
-            mass=model.number("robot.mass", positive=True),
-            gravity=model.number("torso_layer.gravity", positive=True),
-        )
+    def from_model(cls, model: RobotModelFile | str = "talos") -> CartTableParams:
+        """The point mass of a model file (or its name or path)."""
+        if not isinstance(model, RobotModelFile):
+            model = load_model_file(model)
+        torso = model.torso_layer
+        return cls(torso.com_height, torso.hand_height, model.robot.mass, torso.gravity)
 
     @property
     def output_row(self) -> FloatArray:

@@ -19,29 +19,39 @@ and optional narrower feet or a torso box. Fields and units:
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field
 
-from wbmpc.core.config import ModelFile
-from wbmpc.core.errors import ModelFileError
 from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.core.model import RobotModelFile, load_model_file
+from wbmpc.core.schema import Index, Name, NonNegative, Positive, Schema, read_toml, validate
 from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.cart_table_loop import PREDICTIONS, TorsoScenario
 
-_FIELDS = {
-    "name": str,
-    "steps": int,
-    "step_length": float,
-    "start": float,
-    "duration": float,
-    "force": float,
-    "force_time": float,
-    "prediction": str,
-    "foot_shrink": float,
-    "torso_half_width": float,
-}
+
+class TorsoCase(Schema):
+    """One ``[[case]]`` table (fields and units: the module docstring)."""
+
+    name: Name
+    steps: Index = 0
+    step_length: float = 0.0
+    start: float = 1.0
+    duration: Positive
+    force: float = 0.0
+    force_time: float = 3.0
+    prediction: Literal[PREDICTIONS] = "exact"
+    foot_shrink: NonNegative = 0.0
+    torso_half_width: Positive | None = None
+
+
+class TorsoCaseFile(Schema):
+    """A torso case file: one or more ``[[case]]`` tables."""
+
+    case: Annotated[tuple[TorsoCase, ...], Field(min_length=1)]
 
 
 def straight_walk(
@@ -80,69 +90,38 @@ def force_step(magnitude: float, at: float):
     return profile
 
 
-def load_torso_cases(path: str | Path, model: ModelFile | str = "talos") -> list[TorsoScenario]:
+def load_torso_cases(
+    path: str | Path, model: RobotModelFile | str = "talos"
+) -> list[TorsoScenario]:
     """Read a case file into closed-loop scenarios (refusing bad fields by name)."""
-    import tomllib
-
     path = Path(path)
-    model = model if isinstance(model, ModelFile) else ModelFile.load(model)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ModelFileError(path, "<file>", str(exc)) from exc
-    cases = data.get("case")
-    if not isinstance(cases, list) or not cases:
-        raise ModelFileError(path, "case", "expected one or more [[case]] tables")
+    model = model if isinstance(model, RobotModelFile) else load_model_file(model)
+    cases = validate(TorsoCaseFile, read_toml(path, "case file not found"), path).case
     params = CartTableParams.from_model(model)
-    foot = FootGeometry(
-        model.number("foot.front", positive=True),
-        model.number("foot.back", positive=True),
-        model.number("foot.half_width", positive=True),
-    )
-    half_width = model.number("foot.half_stance_width", positive=True)
-    step_period = model.number("gait.step_period", positive=True)
-    double_support = model.number("gait.double_support", positive=True)
+    foot = FootGeometry(model.foot.front, model.foot.back, model.foot.half_width)
     scenarios = []
-    for k, case in enumerate(cases):
-        where = f"case[{k}]"
-        for key, value in case.items():
-            expected = _FIELDS.get(key)
-            if expected is None:
-                raise ModelFileError(
-                    path, f"{where}.{key}", f"unknown field; known: {sorted(_FIELDS)}"
-                )
-            if expected is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if not isinstance(value, expected) or isinstance(value, bool):
-                raise ModelFileError(path, f"{where}.{key}", f"expected {expected.__name__}")
-        for key in ("name", "duration"):
-            if key not in case:
-                raise ModelFileError(path, f"{where}.{key}", "missing field")
-        prediction = case.get("prediction", "exact")
-        if prediction not in PREDICTIONS:
-            raise ModelFileError(path, f"{where}.prediction", f"expected one of {PREDICTIONS}")
-        shrink = case.get("foot_shrink", 0.0)
-        case_foot = foot.shrink(shrink) if shrink else foot
+    for case in cases:
+        case_foot = foot.shrink(case.foot_shrink) if case.foot_shrink else foot
         plan = straight_walk(
-            case.get("steps", 0),
-            case.get("step_length", 0.0),
+            case.steps,
+            case.step_length,
             case_foot,
-            half_width,
-            step_period,
-            double_support,
-            case.get("start", 1.0),
+            model.foot.half_stance_width,
+            model.gait.step_period,
+            model.gait.double_support,
+            case.start,
         )
         bounds = None
-        if "torso_half_width" in case:
-            bounds = _torso_corridor(plan, case["torso_half_width"])
+        if case.torso_half_width is not None:
+            bounds = _torso_corridor(plan, case.torso_half_width)
         scenarios.append(
             TorsoScenario(
-                name=case["name"],
+                name=case.name,
                 plan=plan,
                 params=params,
-                duration=case["duration"],
-                actual_force=force_step(case.get("force", 0.0), case.get("force_time", 3.0)),
-                prediction=prediction,
+                duration=case.duration,
+                actual_force=force_step(case.force, case.force_time),
+                prediction=case.prediction,
                 torso_bounds=bounds,
             )
         )

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from wbmpc.core.config import ModelFile
-from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
@@ -90,21 +90,18 @@ class TorsoLayerSettings:
     lq_r: float
 
     @classmethod
-    def from_model(cls, model: ModelFile | str = "talos") -> TorsoLayerSettings:
-        model = model if isinstance(model, ModelFile) else ModelFile.load(model)
-        n = lambda field: model.number(field, positive=True)  # noqa: E731
-        horizon = n("torso_layer.qp_horizon")
-        if abs(n("lq_preview.preview") - horizon) > 1e-9:
-            raise ModelFileError(
-                model.path, "lq_preview.preview", "must equal torso_layer.qp_horizon (same preview)"
-            )
+    def from_model(cls, model: RobotModelFile | str = "talos") -> TorsoLayerSettings:
+        """``[torso_layer]`` and ``[lq_preview]`` of a model file (or its name or path)."""
+        if not isinstance(model, RobotModelFile):
+            model = load_model_file(model)
+        torso, lq = model.torso_layer, model.lq_preview
         return cls(
-            qp_period=n("torso_layer.qp_period"),
-            horizon=horizon,
-            qe=n("torso_layer.qe"),
-            qp_r=n("torso_layer.qp_r"),
-            slack_weight=n("torso_layer.slack_weight"),
-            lq_period=n("lq_preview.period"),
-            lq_qe=n("lq_preview.qe"),
-            lq_r=n("lq_preview.r"),
+            qp_period=torso.qp_period,
+            horizon=torso.qp_horizon,
+            qe=torso.qe,
+            qp_r=torso.qp_r,
+            slack_weight=torso.slack_weight,
+            lq_period=lq.period,
+            lq_qe=lq.qe,
+            lq_r=lq.r,
         )

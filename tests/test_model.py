@@ -1,0 +1,193 @@
+"""wbmpc.core.model: the robot and table model files, read once into typed values."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from wbmpc import ModelFileError
+from wbmpc.core import model as model_module
+from wbmpc.core.model import (
+    GraspSection,
+    RobotModelFile,
+    WholeBodyIKSection,
+    load_model_file,
+    load_table_file,
+)
+from wbmpc.core.resources import models_dir
+from wbmpc.core.robot import IKSettings
+from wbmpc.sim.grasp import GraspConfig
+
+TALOS = (models_dir() / "talos.toml").read_text()
+
+
+def edited(tmp_path: Path, old: str, new: str, text: str = TALOS, name="robot.toml") -> Path:
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def refused(path: Path, loader=load_model_file) -> ModelFileError:
+    with pytest.raises(ModelFileError) as info:
+        loader(path)
+    assert info.value.path == path
+    return info.value
+
+
+def test_talos_model_file_loads_with_typed_sections():
+    model = load_model_file("talos")
+    assert isinstance(model, RobotModelFile) and model.path == models_dir() / "talos.toml"
+    assert model.robot.mass == pytest.approx(90.27, abs=0.01)
+    assert model.frames.left_sole == "left_sole_link"
+    assert model.wholebody_ik.iterations_per_sample == 3
+    assert type(model.wholebody_ik.iterations_per_sample) is int
+    assert model.mujoco.servo.arm.effort == (100.0, 100.0, 60.0, 60.0, 30.0, 30.0, 30.0)
+    assert model.hands.nominal == (0.359, 0.0, 0.90) and model.executor.zmp_filter_time == 0.005
+    with pytest.raises(ValueError, match="frozen"):
+        model.robot.mass = 1.0  # type: ignore[misc]
+
+
+def test_a_model_file_is_read_once_per_file_version(tmp_path):
+    assert load_model_file("talos") is load_model_file(models_dir() / "talos.toml")
+    path = edited(tmp_path, "mass = 90.272192", "mass = 90.0")
+    first = load_model_file(path)
+    assert load_model_file(path) is first and first.robot.mass == 90.0
+    path.write_text(TALOS.replace("mass = 90.272192", "mass = 91.25"))
+    assert load_model_file(path).robot.mass == 91.25  # an edited file is read again
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "expected"),
+    [
+        ("mass = 90.272192", "mass = -3.0", "robot.mass", "> 0"),
+        ('name = "talos"', "name = 4", "robot.name", "expected a string, got 4"),
+        ('name = "talos"', 'name = ""', "robot.name", "non-empty string"),
+        ("half_width = 0.067\n", "", "foot.half_width", "missing field"),
+        ("half_width = 0.067\n", 'half_width = 0.067\nsize = [1, "a"]\n', "foot.size", "unknown"),
+        ("[swing]\nlift_height = 0.05", "", "swing", "missing table"),
+        # unknown keys are refused in every table, nested ones too
+        ("kp = 200.0", "kp = 200.0\nki = 1.0", "mujoco.servo.head.ki", "unknown field"),
+        ("[swing]", "[swimg]\nlift_height = 0.05\n[swing]", "swimg", "did you mean 'swing'"),
+        # an int field takes no float, however round, and no bool
+        (
+            "iterations_per_sample = 3",
+            "iterations_per_sample = 3.7",
+            "wholebody_ik.iterations_per_sample",
+            "integer",
+        ),
+        (
+            "iterations_per_sample = 3",
+            "iterations_per_sample = 3.0",
+            "wholebody_ik.iterations_per_sample",
+            "integer",
+        ),
+        (
+            "iterations_per_sample = 3",
+            "iterations_per_sample = true",
+            "wholebody_ik.iterations_per_sample",
+            "integer",
+        ),
+        (
+            "iterations_per_sample = 3",
+            "iterations_per_sample = 0",
+            "wholebody_ik.iterations_per_sample",
+            ">= 1",
+        ),
+        # a bool is never a number, nor a string
+        ("mass = 90.272192", "mass = true", "robot.mass", "finite number"),
+        ("gravity = 9.81", 'gravity = "9.81"', "torso_layer.gravity", "finite number"),
+        ("timestep = 0.002", "timestep = nan", "mujoco.timestep", "finite number"),
+        ("posture_gain = 0.1", "posture_gain = 1.5", "wholebody_ik.posture_gain", "<= 1"),
+        (
+            "chest_posture = [0.0, 0.006761]",
+            "chest_posture = [0.0]",
+            "wholebody_ik.chest_posture",
+            "expected 2 numbers",
+        ),
+        (
+            'chest_joints = ["torso_1_joint", "torso_2_joint"]',
+            "chest_joints = [1, 2]",
+            "wholebody_ik.chest_joints",
+            "joint names",
+        ),
+        (
+            "hand_offset = [0.0, 0.02025, -0.03]",
+            "hand_offset = [0.0, 0.02025]",
+            "mujoco.hand_offset",
+            "3 finite numbers",
+        ),
+        (
+            "double_support = 0.2",
+            "double_support = 0.9",
+            "gait.double_support",
+            "below step_period",
+        ),
+        ("preview = 2.0", "preview = 1.5", "lq_preview.preview", "torso_layer.qp_horizon"),
+        ("yaw_max = 0.2", "yaw_max = -0.3", "footstep_region.yaw_max", "> yaw_min"),
+        (
+            "polygon = [-0.20, -0.30, 0.30, -0.30, 0.30, -0.161, -0.20, -0.161]",
+            "polygon = [-0.20, -0.30, 0.30]",
+            "footstep_region.polygon",
+            ">= 3 vertices",
+        ),
+    ],
+)
+def test_a_bad_model_file_names_the_field(tmp_path, old, new, field, expected):
+    error = refused(edited(tmp_path, old, new))
+    assert error.field == field and expected in error.reason, str(error)
+
+
+def test_unknown_model_and_bad_toml(tmp_path):
+    with pytest.raises(ModelFileError, match="shipped models"):
+        load_model_file("asimo")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot\n")
+    with pytest.raises(ModelFileError, match="not valid TOML"):
+        load_model_file(bad)
+
+
+def test_the_table_file_is_typed_and_strict(tmp_path):
+    table = load_table_file("table")
+    assert table.table.handles.height == 0.90 and table.table.top_size == (0.8, 0.7, 0.03)
+    text = (models_dir() / "table.toml").read_text()
+    path = edited(tmp_path, "radius = 0.015", "radius = 0.015\ncolour = 1", text, "t.toml")
+    error = refused(path, load_table_file)
+    assert error.field == "table.handles.colour" and "unknown field" in error.reason
+    path = edited(tmp_path, "load_mass = 55.0", "load_mass = -1", text, "t.toml")
+    assert refused(path, load_table_file).field == "table.load_mass"
+
+
+@pytest.mark.parametrize(
+    ("section", "dataclass"), [(WholeBodyIKSection, IKSettings), (GraspSection, GraspConfig)]
+)
+def test_sections_fill_their_dataclasses_field_for_field(section, dataclass):
+    assert list(section.model_fields) == [f.name for f in dataclasses.fields(dataclass)]
+
+
+def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):
+    """Robot, object layer, torso layer, executor and scene from one file: one read."""
+    from wbmpc.core.robot import load_robot
+    from wbmpc.object_layer.workspaces import ObjectLayerConstants
+    from wbmpc.sim.executor import ExecutorConfig
+    from wbmpc.sim.scene import build_scene
+    from wbmpc.torso_layer.cart_table import CartTableParams
+    from wbmpc.torso_layer.solve import TorsoLayerSettings
+
+    reads = []
+    read_toml = model_module.read_toml
+    monkeypatch.setattr(model_module, "read_toml", lambda p: reads.append(p) or read_toml(p))
+    path = edited(tmp_path, "mass = 90.272192", "mass = 90.25")
+    robot = load_robot(str(path))
+    model = robot.model_file
+    assert model is load_model_file(path) and robot.description.mass == 90.25
+    constants = ObjectLayerConstants.from_model(model)
+    assert constants.robot_mass == ObjectLayerConstants.load(path).robot_mass == 90.25
+    assert constants.gait == ObjectLayerConstants.load("talos").gait
+    assert TorsoLayerSettings.from_model(model) == TorsoLayerSettings.from_model("talos")
+    assert CartTableParams.from_model(model).mass == 90.25
+    assert ExecutorConfig.from_model_file(model).grasp == ExecutorConfig.from_model_file().grasp
+    assert build_scene(model).robot is model
+    assert reads.count(path) == 1  # (the talos comparisons may read models/talos.toml)

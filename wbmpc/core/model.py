@@ -1,0 +1,386 @@
+"""The robot and table model files (``models/<name>.toml``), read once into typed values.
+
+:func:`load_model_file` reads a robot model file (``models/talos.toml``) into a
+:class:`RobotModelFile`: one frozen section per TOML table, validated by the strict
+schemas of :mod:`wbmpc.core.schema` (unknown keys and wrong types refused, constraints
+checked, errors as ``ModelFileError(file, dotted field, reason)``). It is cached by
+file, so the layers that need the file's numbers (the robot model, the object layer's
+constants, the torso layer, the MuJoCo scene and executor) take this one value, or
+the section they need, and none of them opens the file. :func:`load_table_file` does
+the same for a table file (``models/table.toml``).
+
+Each field's meaning and source are documented in the shipped files; SI units
+throughout (m, s, kg, N, rad).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import AfterValidator, Field, PrivateAttr, model_validator
+
+from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.geometry import ConvexPolygon
+from wbmpc.core.resources import models_dir
+from wbmpc.core.schema import (
+    Name,
+    NonNegative,
+    Numbers,
+    Positive,
+    Reason,
+    Schema,
+    Vec2,
+    Vec3,
+    field_error,
+    read_toml,
+    validate,
+)
+
+Gain = Annotated[float, Field(gt=0.0, le=1.0)]
+JointNames = Annotated[tuple[str, ...], Reason("expected joint names")]
+
+
+def _polygon(flat: tuple[float, ...]) -> tuple[float, ...]:
+    if len(flat) < 6 or len(flat) % 2:
+        raise field_error("", f"expected x0, y0, x1, y1, ... (>= 3 vertices), got {list(flat)}")
+    try:
+        ConvexPolygon(np.reshape(flat, (-1, 2)))
+    except InvalidProblemError as exc:
+        raise field_error("", exc.reason) from None
+    return flat
+
+
+#: A convex polygon as its counter-clockwise vertices ``x0, y0, x1, y1, ...`` (m).
+Polygon = Annotated[Numbers, AfterValidator(_polygon)]
+
+
+class RobotSection(Schema):
+    """``[robot]``: the URDF/SRDF under example-robot-data's ``robots/`` and the mass."""
+
+    name: Name
+    urdf: Name
+    srdf: Name
+    reference_posture: Name
+    mass: Positive
+
+
+class FramesSection(Schema):
+    """``[frames]``: the model's frame names of the soles, hands and torso."""
+
+    left_sole: Name
+    right_sole: Name
+    left_hand: Name
+    right_hand: Name
+    torso: Name
+
+
+class FootSection(Schema):
+    """``[foot]``: the sole rectangle in the sole frame and half the stance width (m)."""
+
+    front: Positive
+    back: Positive
+    half_width: Positive
+    half_stance_width: Positive
+
+
+class TorsoLayerSection(Schema):
+    """``[torso_layer]``: the point mass, hand height and the receding-horizon QP."""
+
+    com_height: Positive
+    hand_height: NonNegative
+    gravity: Positive
+    qp_period: Positive
+    qp_horizon: Positive
+    qe: Positive
+    qp_r: Positive
+    slack_weight: Positive
+
+
+class LqPreviewSection(Schema):
+    """``[lq_preview]``: the classical LQ preview law (period s, preview s, weights)."""
+
+    period: Positive
+    preview: Positive
+    qe: Positive
+    r: Positive
+
+
+class GaitSection(Schema):
+    """``[gait]``: constant stance period and its double support (s)."""
+
+    step_period: Positive
+    double_support: Positive
+
+    @model_validator(mode="after")
+    def _double_support_below_step_period(self) -> GaitSection:
+        if self.double_support >= self.step_period:
+            raise field_error("double_support", "must be below step_period")
+        return self
+
+
+class WholeBodyIKSection(Schema):
+    """``[wholebody_ik]``: weights, gains (in (0, 1]), damping, horizon, tolerances."""
+
+    chest_joints: JointNames
+    chest_posture: Numbers
+    held_joints: JointNames
+    swing_foot_weight: Positive
+    hand_weight: Positive
+    hand_orientation_weight: Positive
+    com_weight: Positive
+    torso_orientation_weight: Positive
+    posture_weight: Positive
+    swing_foot_gain: Gain
+    hand_gain: Gain
+    com_gain: Gain
+    torso_orientation_gain: Gain
+    posture_gain: Gain
+    tikhonov_damping: NonNegative
+    lm_damping: NonNegative
+    velocity_limit_scale: NonNegative
+    horizon_period: Positive
+    horizon_duration: NonNegative
+    iterations_per_sample: Annotated[int, Field(ge=1)]
+    stance_foot_tolerance: NonNegative
+    swing_foot_tolerance: NonNegative
+    hand_tolerance: NonNegative
+    com_tolerance: NonNegative
+    torso_orientation_tolerance: NonNegative
+    joint_limit_tolerance: NonNegative
+
+    @model_validator(mode="after")
+    def _a_posture_per_chest_joint(self) -> WholeBodyIKSection:
+        if len(self.chest_posture) != len(self.chest_joints):
+            expected = f"expected {len(self.chest_joints)} numbers, got {len(self.chest_posture)}"
+            raise field_error("chest_posture", expected)
+        return self
+
+
+class ServoSection(Schema):
+    """One joint group's position servo: kp (N m/rad), kv (N m s/rad), efforts (N m)."""
+
+    kp: Positive
+    kv: NonNegative
+    effort: Numbers
+
+
+class ServoGroups(Schema):
+    """``[mujoco.servo.<group>]``, one per joint group (the joint name's first word)."""
+
+    leg: ServoSection
+    torso: ServoSection
+    arm: ServoSection
+    head: ServoSection
+    gripper: ServoSection
+
+
+class MujocoSection(Schema):
+    """``[mujoco]``: the simulated robot (wbmpc.sim.scene)."""
+
+    timestep: Positive
+    armature: NonNegative
+    floor_friction: Positive
+    sole_box_height: Positive
+    left_wrist_body: Name
+    right_wrist_body: Name
+    left_grasp_body: Name
+    right_grasp_body: Name
+    hand_offset: Vec3
+    weld_solref: Vec2
+    servo: ServoGroups
+
+
+class StabilizerSection(Schema):
+    """``[stabilizer]``: DCM/ZMP feedback gains (1/s) and the CoM offset clip (m)."""
+
+    k_dcm: NonNegative
+    k_zmp: NonNegative
+    k_leak: NonNegative
+    max_offset: Positive
+
+
+class HandImpedanceSection(Schema):
+    """``[hand_impedance]``: Eq. 9 per world axis (kg, N/m, N s/m) and its limits."""
+
+    mass: Vec3
+    stiffness: Vec3
+    damping: Vec3
+    force_limit: Positive
+    max_vertical_offset: Positive
+
+
+class FootstepRegionSection(Schema):
+    """``[footstep_region]``: P, the right swing sole in the left stance frame."""
+
+    polygon: Polygon
+    yaw_min: float
+    yaw_max: float
+
+    @model_validator(mode="after")
+    def _yaw_bounds_ordered(self) -> FootstepRegionSection:
+        if not self.yaw_min < self.yaw_max:
+            raise field_error("yaw_max", f"expected > yaw_min ({self.yaw_min}), got {self.yaw_max}")
+        return self
+
+
+class HandsSection(Schema):
+    """``[hands]``: the nominal grasp and the HANDS-mode box, in the p_R frame (m)."""
+
+    nominal: Vec3
+    half_span: Positive
+    box_min: Vec3
+    box_max: Vec3
+    grasp_tolerance: Positive
+
+
+class TorsoWorkspaceSection(Schema):
+    """``[torso_workspace]``: W_T, its safety margin and the control rectangle's growth."""
+
+    polygon: Polygon
+    safety_margin: NonNegative
+    control_margin: Vec2
+
+
+class SwingSection(Schema):
+    """``[swing]``: apex height of the swing sole (m)."""
+
+    lift_height: Positive
+
+
+class TeleopSection(Schema):
+    """``[teleop]``: command period and validity (s), speed scales of the axes."""
+
+    command_period: Positive
+    command_validity: Positive
+    max_linear_speed: Positive
+    max_angular_speed: Positive
+    max_hand_speed: Positive
+
+
+class ExecutorSection(Schema):
+    """``[executor]``: the feedback loop between the IK and MuJoCo (wbmpc.sim.executor)."""
+
+    control_period: Positive
+    fall_height: Positive
+    hand_damping: Positive
+    zmp_filter_time: NonNegative = 0.0
+
+
+class GraspSection(Schema):
+    """``[grasp]``: gripper positions (rad), finger model and grasp test (wbmpc.sim.grasp)."""
+
+    open_position: float
+    closed_position: float
+    contact_position: float
+    finger_stiffness: Positive
+    force_threshold: Positive
+    capture_distance: Positive
+    settled_error: Positive
+
+
+class RobotModelFile(Schema):
+    """A robot model file (``models/talos.toml``): one typed section per table.
+
+    ``path`` is the file it was read from (for error messages).
+    """
+
+    robot: RobotSection
+    frames: FramesSection
+    foot: FootSection
+    torso_layer: TorsoLayerSection
+    lq_preview: LqPreviewSection
+    gait: GaitSection
+    wholebody_ik: WholeBodyIKSection
+    mujoco: MujocoSection
+    stabilizer: StabilizerSection
+    hand_impedance: HandImpedanceSection
+    footstep_region: FootstepRegionSection
+    hands: HandsSection
+    torso_workspace: TorsoWorkspaceSection
+    swing: SwingSection
+    teleop: TeleopSection
+    executor: ExecutorSection
+    grasp: GraspSection
+    _path: Path = PrivateAttr(default=Path("<memory>"))
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    @model_validator(mode="after")
+    def _one_preview(self) -> RobotModelFile:
+        if abs(self.lq_preview.preview - self.torso_layer.qp_horizon) > 1e-9:
+            reason = "must equal torso_layer.qp_horizon (same preview)"
+            raise field_error("lq_preview.preview", reason)
+        return self
+
+
+class TableHandlesSection(Schema):
+    """``[table.handles]``: the handle bars on the edge facing the robot (table frame, m)."""
+
+    height: Positive
+    x: float
+    half_spacing: Positive
+    radius: Positive
+    half_length: Positive
+
+
+class TableSection(Schema):
+    """``[table]``: the table on casters, f = c v + b sign(v) per planar axis."""
+
+    base_mass: Positive
+    load_mass: NonNegative
+    top_size: Vec3
+    top_height: Positive
+    initial_pose: Vec3
+    damping: Vec3
+    frictionloss: Vec3
+    handles: TableHandlesSection
+
+
+class TableModelFile(Schema):
+    """A table model file (``models/table.toml``)."""
+
+    table: TableSection
+    _path: Path = PrivateAttr(default=Path("<memory>"))
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+
+def model_file_path(name_or_path: str | Path) -> Path:
+    """``models/<name>.toml`` for a name, the path itself for a ``.toml`` path."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = models_dir() / f"{name_or_path}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in models_dir().glob("*.toml"))
+        raise ModelFileError(path, "<file>", f"not found; shipped models: {known}")
+    return path
+
+
+def load_model_file(name_or_path: str | Path = "talos") -> RobotModelFile:
+    """The robot model file ``models/<name>.toml`` (or a path), read once per file."""
+    return _load(RobotModelFile, model_file_path(name_or_path))
+
+
+def load_table_file(name_or_path: str | Path = "table") -> TableModelFile:
+    """The table model file ``models/<name>.toml`` (or a path), read once per file."""
+    return _load(TableModelFile, model_file_path(name_or_path))
+
+
+def _load(schema: type[RobotModelFile] | type[TableModelFile], path: Path):
+    stat = path.stat()
+    return _cached(schema, path, stat.st_mtime_ns, stat.st_size)
+
+
+@cache
+def _cached(schema, path: Path, mtime_ns: int, size: int):
+    """One validated value per path and file version (an edited file is read again)."""
+    value = validate(schema, read_toml(path), path)
+    value._path = path
+    return value
