@@ -24,7 +24,8 @@ them once per control tick, right after the physics step (one hook in
   ``"nan"``, ``"inf"``, ``"unknown_mode"``, ``"out_of_range"``), as a faulty pad
   or recording would: see :mod:`wbmpc.reliability.guard`.
 
-The parser refuses a malformed table with :class:`~wbmpc.core.errors.ModelFileError`
+The tables' schemas (:class:`FaultTable`, :class:`ExpectTable`, part of the scenario
+file's schema) refuse a malformed table with :class:`~wbmpc.core.errors.ModelFileError`
 naming the file, the dotted field (``faults[1].force``) and what was expected.
 SI units: s, N, N m, kg, N s/m.
 """
@@ -33,10 +34,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
+from typing import Annotated, Literal
 
-from wbmpc.core.errors import ModelFileError
+from pydantic import Field, model_validator
+
+from wbmpc.core.schema import (
+    Index,
+    NonNegative,
+    Positive,
+    Reason,
+    Schema,
+    Vec2,
+    Vec3,
+    field_error,
+)
 
 SENSORS = ("left_sole", "right_sole", "left_wrist", "right_wrist")
 OUTCOMES = ("continue", "stop", "release")
@@ -128,8 +139,6 @@ _KINDS: dict[str, type[Fault]] = {
     "bad_command": BadCommand,
 }
 _KIND_OF = {cls: name for name, cls in _KINDS.items()}
-# Faults that change the model for good from ``start`` (no duration/end).
-_PERMANENT = (LoadChange, FrictionChange)
 
 
 @dataclass(frozen=True)
@@ -172,179 +181,172 @@ class Expectation:
         return True, f"outcome {got} as expected"
 
 
-# ------------------------------------------------------------------------ parsing
-def parse_faults(path: Path, entries: Any) -> tuple[Fault, ...]:
-    """The ``[[faults]]`` array of a scenario file."""
-    if not isinstance(entries, list):
-        raise ModelFileError(path, "faults", "expected an array of tables ([[faults]])")
-    return tuple(_parse_fault(_Fields(path, f"faults[{i}]", e)) for i, e in enumerate(entries))
+# ------------------------------------------------------------------------ schema
+#: ``sensors``: a non-empty list of F/T sensor names (duplicates dropped).
+Sensors = Annotated[
+    tuple[Literal[SENSORS], ...],
+    Field(min_length=1),
+    Reason(f"expected a non-empty list of {list(SENSORS)}"),
+]
 
 
-def parse_expect(path: Path, table: Any) -> Expectation:
-    """The ``[expect]`` table of a scenario file."""
-    f = _Fields(path, "expect", table)
-    f.known({"outcome", "max_plans_rejected", "min_object_displacement", "max_object_displacement"})
-    outcome = f.choice("outcome", OUTCOMES, "continue")
-    rejected = f.get("max_plans_rejected", None)
-    if rejected is not None and (
-        not isinstance(rejected, int) or isinstance(rejected, bool) or rejected < 0
-    ):
-        raise ModelFileError(
-            path, "expect.max_plans_rejected", f"expected an integer >= 0, got {rejected!r}"
+class _Windowed(Schema):
+    """A fault active on [start, start + duration) or [start, end) (s): one of the two."""
+
+    start: NonNegative
+    duration: Positive | None = None
+    end: float | None = None
+
+    @model_validator(mode="after")
+    def _one_window(self) -> _Windowed:
+        if (self.duration is None) == (self.end is None):
+            raise field_error("duration", "expected exactly one of duration or end (s)")
+        if self.end is not None and self.end <= self.start:
+            raise field_error("end", f"expected > start ({self.start}), got {self.end}")
+        return self
+
+    def window(self) -> dict[str, float]:
+        end = self.start + self.duration if self.duration is not None else self.end
+        return {"start": self.start, "end": float(end)}  # type: ignore[arg-type]
+
+
+class _FromStart(Schema):
+    """A fault that changes the model for good from ``start`` (s)."""
+
+    start: NonNegative
+
+    def window(self) -> dict[str, float]:
+        return {"start": self.start, "end": math.inf}
+
+
+class SensorNoiseTable(_Windowed):
+    kind: Literal["sensor_noise"]
+    sensors: Sensors = SENSORS
+    force_std: NonNegative = 0.0
+    torque_std: NonNegative = 0.0
+    seed: Index = 0
+
+    def build(self) -> Fault:
+        sensors = tuple(dict.fromkeys(self.sensors))
+        return SensorNoise(**self.window(), sensors=sensors, force_std=self.force_std,
+                           torque_std=self.torque_std, seed=self.seed)  # fmt: skip
+
+
+class SensorBiasTable(_Windowed):
+    kind: Literal["sensor_bias"]
+    sensors: Sensors = SENSORS
+    force: Vec3 = (0.0, 0.0, 0.0)
+    torque: Vec3 = (0.0, 0.0, 0.0)
+
+    def build(self) -> Fault:
+        sensors = tuple(dict.fromkeys(self.sensors))
+        return SensorBias(**self.window(), sensors=sensors, force=self.force, torque=self.torque)
+
+
+class SensorDropoutTable(_Windowed):
+    kind: Literal["sensor_dropout"]
+    sensors: Sensors = SENSORS
+    mode: Literal["nan", "freeze"] = "nan"
+
+    def build(self) -> Fault:
+        sensors = tuple(dict.fromkeys(self.sensors))
+        return SensorDropout(**self.window(), sensors=sensors, mode=self.mode)
+
+
+class TableJamTable(_Windowed):
+    kind: Literal["table_jam"]
+    force: Vec2 = (0.0, 0.0)
+    damping: NonNegative = 0.0
+
+    @model_validator(mode="after")
+    def _jams(self) -> TableJamTable:
+        if not any(self.force) and self.damping == 0.0:
+            reason = "a jam needs a force [fx, fy] (N) or a damping (N s/m) > 0"
+            raise field_error("force", reason)
+        return self
+
+    def build(self) -> Fault:
+        return TableJam(**self.window(), force=self.force, damping=self.damping)
+
+
+class LoadChangeTable(_FromStart):
+    kind: Literal["load_change"]
+    mass: Annotated[
+        float, Field(ge=0.0, le=90.0), Reason("expected 0-90 kg (the table model's range)")
+    ]
+
+    def build(self) -> Fault:
+        return LoadChange(**self.window(), mass=self.mass)
+
+
+class FrictionChangeTable(_FromStart):
+    kind: Literal["friction_change"]
+    viscous: NonNegative
+    coulomb: NonNegative
+
+    def build(self) -> Fault:
+        return FrictionChange(**self.window(), viscous=self.viscous, coulomb=self.coulomb)
+
+
+class TorsoPushTable(_Windowed):
+    kind: Literal["push"]
+    force: NonNegative
+    direction: Vec2 = (1.0, 0.0)
+
+    @model_validator(mode="after")
+    def _has_a_direction(self) -> TorsoPushTable:
+        if math.hypot(*self.direction) == 0.0:
+            raise field_error("direction", "expected a non-zero (x, y)")
+        return self
+
+    def build(self) -> Fault:
+        norm = math.hypot(*self.direction)
+        direction = (self.direction[0] / norm, self.direction[1] / norm)
+        return TorsoPush(**self.window(), force=self.force, direction=direction)
+
+
+class SolverFailureTable(_Windowed):
+    kind: Literal["solver_failure"]
+
+    def build(self) -> Fault:
+        return SolverFailure(**self.window())
+
+
+class BadCommandTable(_Windowed):
+    kind: Literal["bad_command"]
+    value: Literal[BAD_VALUES]
+
+    def build(self) -> Fault:
+        return BadCommand(**self.window(), value=self.value)
+
+
+#: One ``[[faults]]`` table, by its ``kind``.
+FaultTable = Annotated[
+    SensorNoiseTable | SensorBiasTable | SensorDropoutTable | TableJamTable | LoadChangeTable
+    | FrictionChangeTable | TorsoPushTable | SolverFailureTable | BadCommandTable,
+    Field(discriminator="kind"),
+]  # fmt: skip
+
+
+class ExpectTable(Schema):
+    """``[expect]``: what a fault scenario must end with (:class:`Expectation`)."""
+
+    outcome: Literal[OUTCOMES] = "continue"
+    max_plans_rejected: Index | None = None
+    min_object_displacement: NonNegative | None = None
+    max_object_displacement: NonNegative | None = None
+
+    @model_validator(mode="after")
+    def _bounds_ordered(self) -> ExpectTable:
+        low, high = self.min_object_displacement, self.max_object_displacement
+        if low is not None and high is not None and high < low:
+            raise field_error("max_object_displacement", f"expected >= {low}, got {high}")
+        return self
+
+    def build(self) -> Expectation:
+        return Expectation(
+            self.outcome,
+            self.max_plans_rejected,
+            self.min_object_displacement,
+            self.max_object_displacement,
         )
-    low = f.number("min_object_displacement", None, minimum=0.0)
-    high = f.number("max_object_displacement", None, minimum=0.0)
-    if low is not None and high is not None and high < low:
-        raise ModelFileError(path, "expect.max_object_displacement", f"expected >= {low}")
-    return Expectation(outcome, rejected, low, high)
-
-
-class _Fields:
-    """Typed access to one table with file + dotted-field errors."""
-
-    def __init__(self, path: Path, where: str, data: Any):
-        if not isinstance(data, dict):
-            raise ModelFileError(path, where, "expected a table")
-        self.path, self.where, self.data = path, where, data
-
-    def error(self, key: str, reason: str) -> ModelFileError:
-        return ModelFileError(self.path, f"{self.where}.{key}", reason)
-
-    def known(self, keys: set[str]) -> None:
-        extra = sorted(set(self.data) - keys)
-        if extra:
-            raise self.error(extra[0], f"unknown field; known {sorted(keys)}")
-
-    def get(self, key: str, default: Any = ...) -> Any:
-        if key not in self.data:
-            if default is ...:
-                raise self.error(key, "missing field")
-            return default
-        return self.data[key]
-
-    def number(self, key, default: Any = ..., minimum=None, positive=False) -> Any:
-        value = self.get(key, default)
-        if value is default and default is not ...:
-            return value
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            raise self.error(key, f"expected a finite number, got {value!r}")
-        if positive and value <= 0.0:
-            raise self.error(key, f"expected > 0, got {value}")
-        if minimum is not None and value < minimum:
-            raise self.error(key, f"expected >= {minimum}, got {value}")
-        return float(value)
-
-    def vector(self, key, size: int, default: Any) -> tuple[float, ...]:
-        value = self.get(key, default)
-        ok = (
-            isinstance(value, list | tuple)
-            and len(value) == size
-            and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                for v in value
-            )
-        )
-        if not ok:
-            raise self.error(key, f"expected {size} finite numbers, got {value!r}")
-        return tuple(float(v) for v in value)
-
-    def choice(self, key: str, choices: tuple[str, ...], default: Any = ...) -> str:
-        value = self.get(key, default)
-        if value not in choices:
-            raise self.error(key, f"expected one of {list(choices)}, got {value!r}")
-        return value
-
-    def sensors(self) -> tuple[str, ...]:
-        value = self.get("sensors", list(SENSORS))
-        if not isinstance(value, list) or not value or not all(v in SENSORS for v in value):
-            raise self.error("sensors", f"expected a non-empty list of {list(SENSORS)}")
-        return tuple(dict.fromkeys(value))
-
-
-_FIELDS: dict[type[Fault], set[str]] = {
-    SensorNoise: {"sensors", "force_std", "torque_std", "seed"},
-    SensorBias: {"sensors", "force", "torque"},
-    SensorDropout: {"sensors", "mode"},
-    TableJam: {"force", "damping"},
-    LoadChange: {"mass"},
-    FrictionChange: {"viscous", "coulomb"},
-    TorsoPush: {"force", "direction"},
-    SolverFailure: set(),
-    BadCommand: {"value"},
-}
-
-
-def _parse_fault(f: _Fields) -> Fault:
-    kind = f.choice("kind", tuple(_KINDS))
-    cls = _KINDS[kind]
-    timing = {"start"} if cls in _PERMANENT else {"start", "duration", "end"}
-    f.known({"kind", *timing, *_FIELDS[cls]})
-    start = f.number("start", minimum=0.0)
-    end = math.inf
-    if cls not in _PERMANENT:
-        if ("duration" in f.data) == ("end" in f.data):
-            raise f.error("duration", "expected exactly one of duration or end (s)")
-        if "duration" in f.data:
-            end = start + f.number("duration", positive=True)
-        else:
-            end = f.number("end")
-            if end <= start:
-                raise f.error("end", f"expected > start ({start}), got {end}")
-    base = {"start": start, "end": end}
-    if cls is SensorNoise:
-        seed = f.get("seed", 0)
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise f.error("seed", f"expected an integer >= 0, got {seed!r}")
-        fault: Fault = SensorNoise(
-            **base,
-            sensors=f.sensors(),
-            seed=seed,
-            force_std=f.number("force_std", 0.0, minimum=0.0),
-            torque_std=f.number("torque_std", 0.0, minimum=0.0),
-        )
-    elif cls is SensorBias:
-        fault = SensorBias(
-            **base,
-            sensors=f.sensors(),
-            force=f.vector("force", 3, [0, 0, 0]),
-            torque=f.vector("torque", 3, [0, 0, 0]),
-        )  # type: ignore[arg-type]
-    elif cls is SensorDropout:
-        fault = SensorDropout(
-            **base, sensors=f.sensors(), mode=f.choice("mode", ("nan", "freeze"), "nan")
-        )
-    elif cls is TableJam:
-        force = f.vector("force", 2, [0, 0])
-        damping = f.number("damping", 0.0, minimum=0.0)
-        if not any(force) and damping == 0.0:
-            raise f.error("force", "a jam needs a force [fx, fy] (N) or a damping (N s/m) > 0")
-        fault = TableJam(**base, force=force, damping=damping)  # type: ignore[arg-type]
-    elif cls is LoadChange:
-        fault = LoadChange(**base, mass=f.number("mass", minimum=0.0))
-        if fault.mass > 90.0:
-            raise f.error("mass", f"expected 0-90 kg (the table model's range), got {fault.mass}")
-    elif cls is FrictionChange:
-        fault = FrictionChange(
-            **base,
-            viscous=f.number("viscous", minimum=0.0),
-            coulomb=f.number("coulomb", minimum=0.0),
-        )
-    elif cls is TorsoPush:
-        direction = f.vector("direction", 2, [1, 0])
-        norm = math.hypot(*direction)
-        if norm == 0.0:
-            raise f.error("direction", "expected a non-zero (x, y)")
-        fault = TorsoPush(
-            **base,
-            force=f.number("force", minimum=0.0),
-            direction=(direction[0] / norm, direction[1] / norm),
-        )
-    elif cls is SolverFailure:
-        fault = SolverFailure(**base)
-    else:
-        fault = BadCommand(**base, value=f.choice("value", BAD_VALUES))
-    return fault

@@ -2,7 +2,8 @@
 
 A scenario is a robot, an optional object, the initial poses and a timed command
 script; the format is documented field by field in ``docs/scenarios.md``. A
-malformed file is refused with :class:`~wbmpc.core.errors.ModelFileError` naming the
+malformed file is refused by its schema (:class:`ScenarioFile`; ``wbmpc schema scenario``
+prints it as JSON Schema) with :class:`~wbmpc.core.errors.ModelFileError` naming the
 file, the dotted field (``commands[2].axes``) and what was expected.
 
 :func:`run_scenario` plays the script cycle by cycle (every Δt; a command is sent
@@ -13,19 +14,32 @@ starts from the previous cycle's plan.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
 
 from wbmpc.core.errors import ModelFileError
 from wbmpc.core.geometry import Pose2D
+from wbmpc.core.schema import (
+    Name,
+    NonNegative,
+    Positive,
+    Reason,
+    Schema,
+    Vec3,
+    field_error,
+    read_toml,
+    validate,
+    vector,
+)
 from wbmpc.object_layer.commands import KNOWN_BUTTONS, Mode, TeleopCommand
 from wbmpc.object_layer.layer import CycleReport, Interpretation, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
-from wbmpc.reliability.faults import Expectation, Fault, parse_expect, parse_faults
-from wbmpc.teleop.tasks import Task, parse_tasks
+from wbmpc.reliability.faults import Expectation, ExpectTable, Fault, FaultTable
+from wbmpc.teleop.tasks import Axes, ReachTable, Task, TaskTable
 
 
 @dataclass(frozen=True)
@@ -59,99 +73,26 @@ class Scenario:
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
+        """Read and validate a scenario file (:class:`ScenarioFile`)."""
         path = Path(path)
-        if not path.is_file():
-            raise ModelFileError(path, "<file>", "scenario file not found")
-        try:
-            with path.open("rb") as stream:
-                data = tomllib.load(stream)
-        except tomllib.TOMLDecodeError as exc:
-            raise ModelFileError(path, "<file>", f"not valid TOML: {exc}") from exc
-        r = _Reader(path)
-        known = {"name", "description", "duration", "interpretation", "robot", "object", "commands"}
-        known |= {"tasks", "faults", "expect"}
-        r.no_extra(data, "", known)
-        robot = r.table(data, "robot")
-        r.no_extra(robot, "robot.", {"model", "pose", "grasping"})
-        obj = None
-        if "object" in data:
-            o = r.table(data, "object")
-            r.no_extra(o, "object.", {"mass", "viscous", "coulomb", "size", "handles", "pose"})
-            sites = r.get(o, "object.handles", list)
-            if not sites or not all(isinstance(p, list) and len(p) == 2 for p in sites):
-                raise ModelFileError(
-                    path, "object.handles", "expected [[[x, y, z], [x, y, z]], ...] (left, right)"
-                )
-            obj = ObjectSpec(
-                mass=r.number(o, "object.mass", positive=True),
-                viscous=r.number(o, "object.viscous", minimum=0.0),
-                coulomb=r.number(o, "object.coulomb", minimum=0.0),
-                size=r.numbers(o, "object.size", 3, positive=True),  # type: ignore[arg-type]
-                handles=tuple(
-                    tuple(
-                        r.numbers({"h": h}, f"object.handles[{i}][{j}]", 3, key="h")
-                        for j, h in enumerate(pair)
-                    )
-                    for i, pair in enumerate(sites)
-                ),  # type: ignore[arg-type]
-                pose=Pose2D(*r.numbers(o, "object.pose", 3)),
-            )
-            _check_geometry(path, obj)
-        grasping = r.get(robot, "robot.grasping", bool, default=False)
-        if grasping and obj is None:
-            raise ModelFileError(path, "robot.grasping", "true needs an [object] table")
-        interpretation = r.get(data, "interpretation", str, default="bounded")
-        try:
-            interp = Interpretation(interpretation)
-        except ValueError:
-            choices = [i.value for i in Interpretation]
-            raise ModelFileError(path, "interpretation", f"expected one of {choices}") from None
-        entries = []
-        for i, e in enumerate(r.get(data, "commands", list, default=[])):
-            f = f"commands[{i}]"
-            if not isinstance(e, dict):
-                raise ModelFileError(path, f, "expected a table ([[commands]])")
-            r.no_extra(e, f + ".", {"start", "end", "mode", "axes", "buttons"})
-            start = r.number(e, f"{f}.start", minimum=0.0, key="start")
-            end = r.number(e, f"{f}.end", key="end")
-            if end <= start:
-                raise ModelFileError(path, f"{f}.end", f"expected > start ({start}), got {end}")
-            mode_name = r.get(e, f"{f}.mode", str, key="mode")
-            try:
-                mode = Mode(mode_name)
-            except ValueError:
-                names = [m.value for m in Mode]
-                raise ModelFileError(path, f"{f}.mode", f"expected one of {names}") from None
-            axes = r.numbers(e, f"{f}.axes", 3, key="axes")
-            if max(abs(a) for a in axes) > 1.0:
-                raise ModelFileError(path, f"{f}.axes", f"expected values in [-1, 1], got {axes}")
-            buttons = r.get(e, f"{f}.buttons", list, default=[], key="buttons")
-            if not all(isinstance(b, str) and b in KNOWN_BUTTONS for b in buttons):
-                raise ModelFileError(
-                    path, f"{f}.buttons", f"expected names in {sorted(KNOWN_BUTTONS)}"
-                )
-            entries.append(CommandEntry(start, end, mode, axes, frozenset(buttons)))  # type: ignore[arg-type]
-        for i in range(1, len(entries)):
-            if entries[i].start < entries[i - 1].end - 1e-9:
-                raise ModelFileError(path, f"commands[{i}].start", "overlaps the previous entry")
-        sites = len(obj.handles) if obj is not None else 0
-        tasks = parse_tasks(path, r, r.get(data, "tasks", list, default=[]), sites)
-        if tasks and entries:
-            raise ModelFileError(path, "tasks", "give [[commands]] or [[tasks]], not both")
+        f = validate(ScenarioFile, read_toml(path, "scenario file not found"), path)
         return cls(
             path=path,
-            name=r.get(data, "name", str, default=path.stem),
-            description=r.get(data, "description", str, default=""),
-            duration=r.number(data, "duration", positive=True),
-            model=r.get(robot, "robot.model", str, default="talos", key="model"),
-            interpretation=interp,
-            robot_pose=Pose2D(*r.numbers(robot, "robot.pose", 3, key="pose")),
-            grasping=grasping,
-            obj=obj,
-            entries=tuple(entries),
-            tasks=tasks,
-            faults=parse_faults(path, data["faults"]) if "faults" in data else (),
-            expect=parse_expect(path, data["expect"]) if "expect" in data else None,
+            name=path.stem if f.name is None else f.name,
+            description=f.description,
+            duration=f.duration,
+            model=f.robot.model,
+            interpretation=f.interpretation,
+            robot_pose=Pose2D(*f.robot.pose),
+            grasping=f.robot.grasping,
+            obj=None if f.object is None else f.object.build(),
+            entries=tuple(
+                CommandEntry(c.start, c.end, c.mode, c.axes, frozenset(c.buttons))
+                for c in f.commands
+            ),
+            tasks=tuple(t.build() for t in f.tasks),
+            faults=tuple(fault.build() for fault in f.faults),
+            expect=None if f.expect is None else f.expect.build(),
         )
 
     def command_at(self, time: float) -> TeleopCommand | None:
@@ -164,85 +105,115 @@ class Scenario:
 HANDLE_REACH = 0.5  # m: a handle at most this far outside the table's top (in x, y)
 HANDLE_SPACING = 0.05  # m: least distance between a site's left and right handles
 
-
-def _check_geometry(path: Path, obj: ObjectSpec) -> None:
-    """Impossible geometry: a handle under the floor, off the table, or both hands on one point."""
-    half = (obj.size[0] / 2.0 + HANDLE_REACH, obj.size[1] / 2.0 + HANDLE_REACH)
-    for i, pair in enumerate(obj.handles):
-        for j, (x, y, z) in enumerate(pair):
-            if z <= 0.0 or abs(x) > half[0] or abs(y) > half[1]:
-                raise ModelFileError(
-                    path,
-                    f"object.handles[{i}][{j}]",
-                    f"expected a point above "
-                    f"the floor within {HANDLE_REACH} m of the table top "
-                    f"(|x| <= {half[0]:g}, |y| <= {half[1]:g}), got "
-                    f"{[x, y, z]}",
-                )
-        if math.dist(pair[0], pair[1]) < HANDLE_SPACING:
-            raise ModelFileError(
-                path,
-                f"object.handles[{i}]",
-                f"expected left and right handles >= {HANDLE_SPACING} m apart",
-            )
+# ------------------------------------------------------------------------ schema
+#: Extra buttons held with a command, names from :data:`KNOWN_BUTTONS`.
+Buttons = Annotated[
+    tuple[Literal[tuple(sorted(KNOWN_BUTTONS))], ...],
+    Reason(f"expected names in {sorted(KNOWN_BUTTONS)}"),
+]
+Size = vector(3, positive=True)
+#: Grasp sites: (left, right) pairs of handle points (x, y, z) in the object frame (m).
+Handles = Annotated[
+    tuple[tuple[Vec3, Vec3], ...],
+    Field(min_length=1),
+    Reason("expected [[[x, y, z], [x, y, z]], ...] (left, right)"),
+]
 
 
-class _Reader:
-    """Typed field access with file + dotted-field errors."""
+class RobotTable(Schema):
+    """``[robot]``: the robot model, its initial pose and whether it starts grasping."""
 
-    def __init__(self, path: Path):
-        self.path = path
+    model: Name = "talos"
+    """Robot model: a name in ``models/`` or a path to a ``.toml`` model file."""
+    pose: Vec3
+    """Initial p_R (x, y, yaw) in the world (m, rad)."""
+    grasping: bool = False
+    """True: the hands start closed on the object's first grasp site (needs [object])."""
 
-    def table(self, data: dict, name: str) -> dict:
-        value = data.get(name)
-        if not isinstance(value, dict):
-            raise ModelFileError(self.path, name, "missing table")
-        return value
 
-    def no_extra(self, data: dict, prefix: str, known: set[str]) -> None:
-        extra = sorted(set(data) - known)
-        if extra:
-            raise ModelFileError(
-                self.path, prefix + extra[0], f"unknown field; known {sorted(known)}"
-            )
+class ObjectTable(Schema):
+    """``[object]``: the table on casters, f = c v + b (Eq. 8)."""
 
-    def get(self, data: dict, field: str, kind: type, default: Any = ..., key: str | None = None):
-        key = key or field.split(".")[-1]
-        if key not in data:
-            if default is ...:
-                raise ModelFileError(self.path, field, "missing field")
-            return default
-        value = data[key]
-        if not isinstance(value, kind) or (kind in (int, float) and isinstance(value, bool)):
-            raise ModelFileError(self.path, field, f"expected {kind.__name__}, got {value!r}")
-        return value
+    mass: Positive
+    """kg"""
+    viscous: NonNegative
+    """c, N s/m"""
+    coulomb: NonNegative
+    """b, N"""
+    size: Size
+    """(length, width, height) of its box (m)."""
+    handles: Handles
+    pose: Vec3
+    """Initial p_O (x, y, yaw) in the world (m, rad)."""
 
-    def number(self, data, field, positive=False, minimum=None, key=None) -> float:
-        value = self.get(data, field, object, key=key)
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            raise ModelFileError(self.path, field, f"expected a finite number, got {value!r}")
-        if positive and value <= 0:
-            raise ModelFileError(self.path, field, f"expected > 0, got {value}")
-        if minimum is not None and value < minimum:
-            raise ModelFileError(self.path, field, f"expected >= {minimum}, got {value}")
-        return float(value)
+    @model_validator(mode="after")
+    def _possible_geometry(self) -> ObjectTable:
+        """A handle under the floor, off the table, or both hands on one point is refused."""
+        half = (self.size[0] / 2.0 + HANDLE_REACH, self.size[1] / 2.0 + HANDLE_REACH)
+        for i, pair in enumerate(self.handles):
+            for j, (x, y, z) in enumerate(pair):
+                if z <= 0.0 or abs(x) > half[0] or abs(y) > half[1]:
+                    raise field_error(
+                        f"handles[{i}][{j}]",
+                        f"expected a point above the floor within {HANDLE_REACH} m of the "
+                        f"table top (|x| <= {half[0]:g}, |y| <= {half[1]:g}), got {[x, y, z]}",
+                    )
+            if math.dist(pair[0], pair[1]) < HANDLE_SPACING:
+                reason = f"expected left and right handles >= {HANDLE_SPACING} m apart"
+                raise field_error(f"handles[{i}]", reason)
+        return self
 
-    def numbers(self, data, field, length, positive=False, key=None) -> tuple[float, ...]:
-        value = self.get(data, field, list, key=key)
-        ok = len(value) == length and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value
-        )
-        if not ok or (positive and min(value) <= 0):
-            sign = " > 0" if positive else ""
-            raise ModelFileError(
-                self.path, field, f"expected {length} finite numbers{sign}, got {value!r}"
-            )
-        return tuple(float(v) for v in value)
+    def build(self) -> ObjectSpec:
+        return ObjectSpec(self.mass, self.viscous, self.coulomb, self.size, self.handles,
+                          Pose2D(*self.pose))  # fmt: skip
+
+
+class CommandTable(Schema):
+    """One ``[[commands]]`` entry: send mode/axes/buttons at every cycle in [start, end)."""
+
+    start: NonNegative
+    end: float
+    mode: Mode
+    axes: Axes
+    buttons: Buttons = ()
+
+    @model_validator(mode="after")
+    def _ends_after_start(self) -> CommandTable:
+        if self.end <= self.start:
+            raise field_error("end", f"expected > start ({self.start}), got {self.end}")
+        return self
+
+
+class ScenarioFile(Schema):
+    """A scenario file (``problems/scenarios/*.toml``; docs/scenarios.md)."""
+
+    name: str | None = None
+    """Default: the file's stem."""
+    description: str = ""
+    duration: Positive
+    """Seconds of plan time to play."""
+    interpretation: Interpretation = Interpretation.BOUNDED
+    robot: RobotTable
+    object: ObjectTable | None = None
+    commands: tuple[CommandTable, ...] = ()
+    tasks: tuple[TaskTable, ...] = ()
+    faults: tuple[FaultTable, ...] = ()
+    expect: ExpectTable | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ScenarioFile:
+        if self.robot.grasping and self.object is None:
+            raise field_error("robot.grasping", "true needs an [object] table")
+        for i in range(1, len(self.commands)):
+            if self.commands[i].start < self.commands[i - 1].end - 1e-9:
+                raise field_error(f"commands[{i}].start", "overlaps the previous entry")
+        sites = 0 if self.object is None else len(self.object.handles)
+        for i, task in enumerate(self.tasks):
+            if isinstance(task, ReachTable) and not 0 <= task.site < sites:
+                raise field_error(f"tasks[{i}].site", f"expected 0 to {sites - 1}, got {task.site}")
+        if self.tasks and self.commands:
+            raise field_error("tasks", "give [[commands]] or [[tasks]], not both")
+        return self
 
 
 @dataclass(frozen=True)

@@ -15,26 +15,23 @@ paper's operator does by watching the robot. Kinds (SI units: m, s, rad)::
     optional on walk_to / reach: limit (s, default 60 / 10): give up and go on
 
 ``hold`` with ``frame = "robot"`` turns the axes' x, y by the robot's heading when
-the task starts (``[1, 0, 0]`` pushes along it). Malformed tasks are refused with
+the task starts (``[1, 0, 0]`` pushes along it). Malformed tasks are refused by the
+schema (:data:`TaskTable`, part of the scenario file's) with
 :class:`~wbmpc.core.errors.ModelFileError` naming the field (``tasks[3].site``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Annotated, Literal
 
-from wbmpc.core.errors import ModelFileError
+from pydantic import AfterValidator, Field
+
 from wbmpc.core.geometry import Pose2D
+from wbmpc.core.schema import Positive, Reason, Schema, Vec3, field_error, vector
 from wbmpc.object_layer.commands import Mode
 
 TASK_KINDS = ("hold", "rest", "walk_to", "reach")
-TASK_KEYS = {
-    "hold": {"mode", "axes", "seconds", "frame"},
-    "rest": set(),
-    "walk_to": {"pose", "tolerance", "limit"},
-    "reach": {"site", "limit"},
-}
 
 
 @dataclass(frozen=True)
@@ -52,46 +49,63 @@ class Task:
     limit: float = 60.0
 
 
-def parse_tasks(path: Path, reader, items: list, sites: int) -> tuple[Task, ...]:
-    """``items`` (the TOML array ``tasks``) as tasks; ``reader`` is the scenario's
-    field reader (:class:`wbmpc.scenario.file._Reader`), ``sites`` the object's grasp sites."""
-    tasks = []
-    for i, item in enumerate(items):
-        f = f"tasks[{i}]"
-        if not isinstance(item, dict):
-            raise ModelFileError(path, f, "expected a table")
-        kind = reader.get(item, f"{f}.kind", str)
-        if kind not in TASK_KINDS:
-            raise ModelFileError(path, f"{f}.kind", f"expected one of {TASK_KINDS}, got {kind!r}")
-        reader.no_extra(item, f"{f}.", TASK_KEYS[kind] | {"kind"})
-        if kind == "hold":
-            try:
-                mode = Mode(reader.get(item, f"{f}.mode", str))
-            except ValueError:
-                names = [m.value for m in Mode]
-                raise ModelFileError(path, f"{f}.mode", f"expected one of {names}") from None
-            frame = reader.get(item, f"{f}.frame", str, default="world")
-            if frame not in ("world", "robot"):
-                expected = f'expected "world" or "robot", got {frame!r}'
-                raise ModelFileError(path, f"{f}.frame", expected)
-            axes = reader.numbers(item, f"{f}.axes", 3)
-            if any(abs(a) > 1.0 for a in axes):
-                raise ModelFileError(path, f"{f}.axes", f"expected values in [-1, 1], got {axes}")
-            seconds = reader.number(item, f"{f}.seconds", positive=True)
-            tasks.append(Task(kind, mode, axes, seconds, frame))  # type: ignore[arg-type]
-        elif kind == "rest":
-            tasks.append(Task(kind))
-        elif kind == "walk_to":
-            pose = Pose2D(*reader.numbers(item, f"{f}.pose", 3))
-            tolerance = (0.01, 0.02)
-            if "tolerance" in item:
-                tolerance = reader.numbers(item, f"{f}.tolerance", 2, positive=True)
-            limit = reader.number(item, f"{f}.limit", positive=True) if "limit" in item else 60.0
-            tasks.append(Task(kind, pose=pose, tolerance=tolerance, limit=limit))  # type: ignore[arg-type]
-        else:
-            site = reader.get(item, f"{f}.site", int)
-            if not 0 <= site < sites:
-                raise ModelFileError(path, f"{f}.site", f"expected 0 to {sites - 1}, got {site}")
-            limit = reader.number(item, f"{f}.limit", positive=True) if "limit" in item else 10.0
-            tasks.append(Task(kind, site=site, limit=limit))
-    return tuple(tasks)
+# ------------------------------------------------------------------------ schema
+def _axes_in_range(axes: tuple[float, float, float]) -> tuple[float, float, float]:
+    if any(abs(a) > 1.0 for a in axes):
+        raise field_error("", f"expected values in [-1, 1], got {axes}")
+    return axes
+
+
+#: Joystick axes (x, y, z), each in [-1, 1].
+Axes = Annotated[Vec3, AfterValidator(_axes_in_range)]
+Tolerance = vector(2, positive=True)
+
+
+class HoldTable(Schema):
+    """Hold ``mode`` with ``axes`` for ``seconds``; ``frame = "robot"`` turns x, y by the
+    heading at the task's start."""
+
+    kind: Literal["hold"]
+    mode: Mode
+    axes: Axes
+    seconds: Positive
+    frame: Annotated[Literal["world", "robot"], Reason('expected "world" or "robot"')] = "world"
+
+    def build(self) -> Task:
+        return Task(self.kind, self.mode, self.axes, self.seconds, self.frame)
+
+
+class RestTable(Schema):
+    """Send nothing until the plan is at rest."""
+
+    kind: Literal["rest"]
+
+    def build(self) -> Task:
+        return Task(self.kind)
+
+
+class WalkToTable(Schema):
+    """Walk to ``pose`` [x, y, yaw] in the table's frame, within ``tolerance`` [m, rad]."""
+
+    kind: Literal["walk_to"]
+    pose: Vec3
+    tolerance: Tolerance = (0.01, 0.02)
+    limit: Positive = 60.0
+
+    def build(self) -> Task:
+        return Task(self.kind, pose=Pose2D(*self.pose), tolerance=self.tolerance, limit=self.limit)
+
+
+class ReachTable(Schema):
+    """HANDS mode to the handles of grasp site ``site`` (checked against the object)."""
+
+    kind: Literal["reach"]
+    site: int
+    limit: Positive = 10.0
+
+    def build(self) -> Task:
+        return Task(self.kind, site=self.site, limit=self.limit)
+
+
+#: One ``[[tasks]]`` table, by its ``kind``.
+TaskTable = Annotated[HoldTable | RestTable | WalkToTable | ReachTable, Field(discriminator="kind")]
