@@ -31,12 +31,15 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
-from wbmpc.core.errors import ModelFileError, NoJoystickError
+from pydantic import Field, model_validator
+
+from wbmpc.core.errors import NoJoystickError
 from wbmpc.core.resources import models_dir
+from wbmpc.core.schema import Index, Positive, Schema, field_error, read_toml, validate
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.teleop.sources import CommandSample, CommandSource
 
@@ -65,76 +68,60 @@ class JoystickConfig:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> JoystickConfig:
-        """Read a mapping file; errors name the file, the field and what was expected."""
+        """Read a mapping file (:class:`JoystickFile`); errors name the file, the field
+        and what was expected."""
         if path is None:
             path = DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else _PACKAGED_CONFIG
         path = Path(path)
-        if not path.is_file():
-            raise ModelFileError(path, "<file>", "joystick mapping file not found")
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ModelFileError(path, "<file>", f"not valid TOML: {exc}") from exc
-        _no_extra(path, data, "", {"name", "deadzone", "exponent", "axes", "buttons"})
-        deadzone = _number(path, data, "deadzone", 0.1)
-        if not 0.0 <= deadzone < 1.0:
-            raise ModelFileError(path, "deadzone", f"expected in [0, 1), got {deadzone}")
-        exponent = _number(path, data, "exponent", 1.0)
-        if exponent <= 0.0:
-            raise ModelFileError(path, "exponent", f"expected > 0, got {exponent}")
-        name = data.get("name", "")
-        if not isinstance(name, str):
-            raise ModelFileError(path, "name", f"expected a string, got {name!r}")
-        axes_table = _table(path, data, "axes")
-        _no_extra(path, axes_table, "axes.", {"x", "y", "z"})
-        axes = []
-        for key in ("x", "y", "z"):
-            entry = axes_table.get(key)
-            if not isinstance(entry, dict):
-                raise ModelFileError(path, f"axes.{key}", "expected { index = n, invert = bool }")
-            _no_extra(path, entry, f"axes.{key}.", {"index", "invert"})
-            invert = entry.get("invert", False)
-            if not isinstance(invert, bool):
-                raise ModelFileError(path, f"axes.{key}.invert", f"expected a bool, got {invert!r}")
-            axes.append(AxisMap(_index(path, entry, f"axes.{key}.index"), invert))
-        buttons = _table(path, data, "buttons")
-        _no_extra(path, buttons, "buttons.", {*(m.value for m in Mode), "stop"})
-        modes = []
-        for mode in Mode:
-            if mode.value not in buttons:
-                raise ModelFileError(path, f"buttons.{mode.value}", "missing button index")
-            modes.append((_index(path, buttons, f"buttons.{mode.value}"), mode))
-        stop = _index(path, buttons, "buttons.stop") if "stop" in buttons else None
-        used = [b for b, _ in modes] + ([stop] if stop is not None else [])
+        f = validate(JoystickFile, read_toml(path, "joystick mapping file not found"), path)
+        axes = tuple(AxisMap(a.index, a.invert) for a in (f.axes.x, f.axes.y, f.axes.z))
+        modes = tuple((getattr(f.buttons, mode.value), mode) for mode in Mode)
+        return cls(axes, modes, f.buttons.stop, f.deadzone, f.exponent, f.name)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------ schema
+class AxisTable(Schema):
+    """A command axis from pad axis ``index``, sign flipped when ``invert``."""
+
+    index: Index
+    invert: bool = False
+
+
+class AxesTable(Schema):
+    """``[axes]``: vx (forward), vy (left), ω counter-clockwise (HANDS: vz up)."""
+
+    x: AxisTable
+    y: AxisTable
+    z: AxisTable
+
+
+class ButtonsTable(Schema):
+    """``[buttons]``: the button held for each mode (Sec. III); ``stop`` is optional."""
+
+    hands: Index
+    object: Index
+    robot: Index
+    stop: Index | None = None
+
+    @model_validator(mode="after")
+    def _each_button_once(self) -> ButtonsTable:
+        used = [b for b in (self.hands, self.object, self.robot, self.stop) if b is not None]
         if len(set(used)) != len(used):
-            raise ModelFileError(path, "buttons", f"each button once, got {buttons}")
-        return cls(tuple(axes), tuple(modes), stop, deadzone, exponent, name)  # type: ignore[arg-type]
+            raise field_error("", f"each button once, got {self.model_dump(exclude_none=True)}")
+        return self
 
 
-def _no_extra(path: Path, data: dict, prefix: str, known: set[str]) -> None:
-    extra = sorted(set(data) - known)
-    if extra:
-        raise ModelFileError(path, prefix + extra[0], f"unknown field; known {sorted(known)}")
+class JoystickFile(Schema):
+    """A joystick mapping file (``models/joystick_default.toml``)."""
 
-
-def _table(path: Path, data: dict, name: str) -> dict:
-    if not isinstance(data.get(name), dict):
-        raise ModelFileError(path, name, "missing table")
-    return data[name]
-
-
-def _number(path: Path, data: dict, name: str, default: float) -> float:
-    value = data.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ModelFileError(path, name, f"expected a finite number, got {value!r}")
-    return float(value)
-
-
-def _index(path: Path, data: dict, field: str) -> int:
-    value = data.get(field.rsplit(".", 1)[-1])
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ModelFileError(path, field, f"expected an index >= 0, got {value!r}")
-    return value
+    name: str = ""
+    """The first pad whose name contains this ("": any pad)."""
+    deadzone: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
+    """|raw axis| below this reads as 0."""
+    exponent: Positive = 1.0
+    """> 1: finer control near the centre."""
+    axes: AxesTable
+    buttons: ButtonsTable
 
 
 def shape_axis(raw: float, deadzone: float, exponent: float) -> float:

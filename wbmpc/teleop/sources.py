@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import bisect
 import json
-import math
 import threading
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
@@ -38,11 +37,16 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from wbmpc.core.errors import InvalidCommandError, InvalidProblemError, ModelFileError
+from wbmpc.core.schema import validate
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.scenario.file import CommandEntry, Scenario
+from wbmpc.teleop.recording_file import (
+    RECORDING_FORMAT,
+    RECORDING_VERSION,
+    RecordingHeader,
+    RecordingLine,
+)
 
-RECORDING_FORMAT = "wbmpc-commands"
-RECORDING_VERSION = 1
 TIME_TOLERANCE = 1e-6  # s: a recorded command belongs to the poll at its time +- this
 
 
@@ -193,6 +197,7 @@ class RecordingSource(CommandSource):
             raise ModelFileError(
                 path, "line 1", f"expected a {RECORDING_FORMAT} v{RECORDING_VERSION} header"
             )
+        validate(RecordingHeader, header, path, prefix="line 1")
         samples, notes = [], []
         for i in range(1, len(lines)):
             try:
@@ -237,34 +242,16 @@ def _json_line(path: Path, lines: list[str], index: int) -> dict:
     return document
 
 
-def _sample(path: Path, index: int, d: dict) -> CommandSample:
+def _sample(path: Path, index: int, document: dict) -> CommandSample:
     where = f"line {index + 1}"
-    extra = sorted(set(d) - {"t", "command", "messages"})
-    if extra:
-        raise ModelFileError(path, f"{where}.{extra[0]}", "unknown field")
-    t = d.get("t")
-    messages = d.get("messages", [])
-    if not isinstance(messages, list) or not all(isinstance(m, str) for m in messages):
-        raise ModelFileError(path, f"{where}.messages", "expected a list of strings")
-    c = d.get("command")
-    if c is not None and not isinstance(c, dict):
-        raise ModelFileError(path, f"{where}.command", "expected an object or null")
-    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t) or t < 0:
-        raise ModelFileError(path, f"{where}.t", f"expected a finite time >= 0 s, got {t!r}")
-    command = None
+    line = validate(RecordingLine, document, path, prefix=where)
+    command, c = None, line.command
     if c is not None:
         try:
-            command = TeleopCommand(
-                float(t),
-                Mode.parse(c.get("mode")),
-                tuple(c.get("axes", ())),
-                frozenset(c.get("buttons", ())),
-                clipped=bool(c.get("clipped", False)),
-            )
-        except (InvalidCommandError, TypeError) as exc:
-            name = getattr(exc, "field", "command")
-            raise ModelFileError(path, f"{where}.command.{name}", str(exc)) from exc
-    return CommandSample(float(t), command, tuple(messages))
+            command = TeleopCommand(line.t, c.mode, c.axes, frozenset(c.buttons), c.clipped)
+        except InvalidCommandError as exc:
+            raise ModelFileError(path, f"{where}.command.{exc.field}", str(exc)) from exc
+    return CommandSample(line.t, command, line.messages)
 
 
 # -------------------------------------------------------------------- keyboard
