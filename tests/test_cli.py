@@ -87,3 +87,39 @@ def test_console_script_entry_point(tmp_path):
     assert proc.returncode == 2 and "not found" in proc.stderr
     usage = subprocess.run([sys.executable, "-m", "wbmpc"], capture_output=True, text=True)
     assert usage.returncode != 0 and "plan" in usage.stderr
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "wbmpc", *args], capture_output=True, text=True, check=False
+    )
+
+
+def test_an_unknown_key_in_a_scenario_or_model_file_exits_2_naming_file_and_key(tmp_path):
+    from wbmpc.core.resources import models_dir
+
+    bad = tmp_path / "typo.toml"
+    bad.write_text(SHORT.replace("[robot]", "[robot]\ncolour = 1"))
+    proc = _cli("plan", str(bad), "--out", str(tmp_path / "o"), "--torso", "none")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"{bad}: robot.colour: unknown field" in proc.stderr
+    robot = tmp_path / "robot.toml"
+    talos = (models_dir() / "talos.toml").read_text()
+    robot.write_text(talos.replace("lift_height = 0.05", "lift_height = 0.05\nlift_speed = 1"))
+    scenario = tmp_path / "other_robot.toml"
+    scenario.write_text(SHORT.replace("[robot]", f"[robot]\nmodel = {str(robot)!r}"))
+    proc = _cli("plan", str(scenario), "--out", str(tmp_path / "o"), "--torso", "none")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"{robot}: swing.lift_speed: unknown field" in proc.stderr
+    assert not (tmp_path / "o" / "plan.json").exists()
+
+
+def test_schema_prints_the_json_schema_of_a_file_kind(capsys):
+    assert main(["schema", "scenario"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert {"duration", "robot", "commands", "tasks", "faults"} <= set(schema["properties"])
+    assert schema["additionalProperties"] is False
+    with pytest.raises(SystemExit) as exit_:
+        main(["schema", "spreadsheet"])
+    assert exit_.value.code == 2

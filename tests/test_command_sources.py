@@ -112,6 +112,16 @@ def test_a_recording_cut_by_a_crash_is_replayed_up_to_the_cut(tmp_path: Path):
         ('{"t": 0.0, "command": {"mode": "robot", "axes": [NaN, 0, 0]}}', "line 2.command.axes[0]"),
         ('{"t": -1, "command": null}', "line 2.t"),
         ('{"t": 0.0, "speed": 1}', "line 2.speed"),
+        ('{"t": true, "command": null}', "line 2.t"),
+        (
+            '{"t": 0.0, "command": {"mode": "robot", "axes": [0, 0, 0], "clipped": 1}}',
+            "line 2.command.clipped",
+        ),
+        (
+            '{"t": 0.0, "command": {"mode": "robot", "axes": [0, 0, 0], "hue": 1}}',
+            "line 2.command.hue",
+        ),
+        ('{"t": 0.0, "messages": [1]}', "line 2.messages[0]"),
         ("[1, 2]", "line 2"),
     ],
 )
@@ -283,6 +293,9 @@ def test_no_pad_is_a_clear_error(sdl_dummy):
         ("[axes]\nx = { index = -1 }\n", "axes.x.index"),
         ("[axes]\nw = 1\n", "axes.w"),
         ("wheel = 2\n", "wheel"),
+        ("deadzone = true\n", "deadzone"),
+        ("[axes]\nx = { index = 1.0 }\n", "axes.x.index"),
+        ("[axes]\nx = { index = 1, invert = 1 }\n", "axes.x.invert"),
     ],
 )
 def test_a_bad_joystick_mapping_names_the_field(tmp_path, text, field):

@@ -74,6 +74,9 @@ def test_a_fault_and_an_expectation_parse(tmp_path):
         ("force_std = 5.0", 'force_std = "loud"', "faults[0].force_std", "finite number"),
         ("force_std = 5.0", "force_std = -5.0", "faults[0].force_std", ">= 0"),
         ("seed = 3", "seed = 1.5", "faults[0].seed", "integer"),
+        ("seed = 3", "seed = 3.0", "faults[0].seed", "integer"),
+        ("seed = 3", "seed = true", "faults[0].seed", "integer"),
+        ("force_std = 5.0", "force_std = true", "faults[0].force_std", "finite number"),
         ("seed = 3", "seed = 3\ncolour = 1", "faults[0].colour", "unknown field"),
     ],
 )

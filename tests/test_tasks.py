@@ -59,6 +59,8 @@ def test_tasks_load_with_their_defaults(tmp_path) -> None:
         ("axes = [1, 0, 0]", "tasks[0].axes", "[-1, 1]"),
         ("seconds = 2.0", "tasks[0].seconds", "expected > 0"),
         ("pose = [-0.9, 0.0, 0.0]", "tasks[2].pose", "3 finite numbers"),
+        ("limit = 5.0", "tasks[3].limit", "finite number"),
+        ("seconds = 2.0\n", "tasks[0].seconds", "finite number"),
     ],
 )
 def test_a_malformed_task_is_refused_naming_the_field(tmp_path, replace, field, expected):
@@ -70,6 +72,8 @@ def test_a_malformed_task_is_refused_naming_the_field(tmp_path, replace, field, 
         "axes = [1, 0, 0]": "axes = [2, 0, 0]",
         "seconds = 2.0": "seconds = 0.0",
         "pose = [-0.9, 0.0, 0.0]": "pose = [-0.9, 0.0]",
+        "limit = 5.0": "limit = true",
+        "seconds = 2.0\n": 'seconds = "2"\n',
     }[replace]
     with pytest.raises(ModelFileError) as err:
         _load(tmp_path, TASKS.replace(replace, bad))
@@ -79,7 +83,10 @@ def test_a_malformed_task_is_refused_naming_the_field(tmp_path, replace, field, 
 def test_unknown_task_keys_and_tasks_with_commands_are_refused(tmp_path) -> None:
     with pytest.raises(ModelFileError) as err:
         _load(tmp_path, TASKS.replace("limit = 5.0", "limit = 5.0\nspeed = 2"))
-    assert err.value.field == "tasks[3].speed"
+    assert err.value.field == "tasks[3].speed" and "unknown field" in err.value.reason
+    with pytest.raises(ModelFileError) as err:
+        _load(tmp_path, TASKS.replace("site = 0", "site = 0.0"))
+    assert err.value.field == "tasks[3].site" and "integer" in err.value.reason
     commands = '\n[[commands]]\nstart = 0\nend = 1\nmode = "robot"\naxes = [0, 0, 0]\n'
     with pytest.raises(ModelFileError) as err:
         _load(tmp_path, TASKS + commands)

@@ -10,6 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from wbmpc.cli.schema import add_schema
 from wbmpc.core.errors import WbmpcError
 
 
@@ -220,6 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _add_report(subparsers)
     _add_run(subparsers)
     _add_teleop(subparsers)
+    add_schema(subparsers)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
