@@ -25,7 +25,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from wbmpc.core.config import models_dir
+from wbmpc.core.resources import models_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.faults import SENSORS, SensorNoise

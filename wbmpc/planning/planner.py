@@ -136,11 +136,11 @@ class Planner:
         self.force_model = force_model
         self.hands = hands if hands is not None else HandsWhileGrasped()
         self.table_in_plan = table_in_plan
-        self.settings = TorsoLayerSettings.from_model(robot.description.name)
+        self.settings = TorsoLayerSettings.from_model(robot.model_file)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
         self.command_period = layer.c.gait.command_period
-        params = CartTableParams.from_model(robot.description.name)
+        params = CartTableParams.from_model(robot.model_file)
         if layer.obj is not None:
             params = replace(params, hand_height=layer.obj.handle_height)
         self.params = params
