@@ -27,7 +27,14 @@ _QPSOLVERS_NAME = {"proxsuite": "proxqp", "osqp": "osqp"}
 # backends must agree to 1e-6 on the golden trajectories.
 _SETTINGS = {
     "proxsuite": {"eps_abs": 1e-10, "eps_rel": 0.0},
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "polishing": True, "max_iter": 50000},
+    # adaptive_rho_interval fixed: OSQP's default times rho updates by the wall clock
+    "osqp": {
+        "eps_abs": 1e-10,
+        "eps_rel": 0.0,
+        "polishing": True,
+        "max_iter": 50000,
+        "adaptive_rho_interval": 25,
+    },
 }
 
 Result = tuple[FloatArray | None, bool, str]

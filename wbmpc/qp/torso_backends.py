@@ -39,6 +39,9 @@ class QpData:
     equality: FloatArray
 
 
+ADAPTIVE_RHO_INTERVAL = 25  # OSQP iterations between rho updates (see OsqpBackend)
+
+
 @dataclass(frozen=True)
 class QpResult:
     """Primal ``x``, constraint multipliers ``y``, status, iterations, time (s)."""
@@ -138,6 +141,10 @@ class OsqpBackend(QpBackend):
             verbose=False,
             check_termination=s.check_termination,
             time_limit=s.time_limit if s.time_limit > 0.0 else 1e10,  # OSQP's own "none"
+            # OSQP's default (0) times its rho updates by a fraction of the measured setup
+            # time: the iterates then depend on the machine's speed. A fixed interval keeps
+            # a solve a function of its problem alone.
+            adaptive_rho_interval=ADAPTIVE_RHO_INTERVAL,
         )
 
     def _update(self, data: QpData, hessian_changed: bool, constraints_changed: bool) -> None:
