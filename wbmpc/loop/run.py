@@ -9,6 +9,7 @@ The loop itself is :class:`wbmpc.loop.closed_loop.ClosedLoop`. SI units: m, s, r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -34,6 +35,7 @@ from wbmpc.loop.closed_loop import (
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
 from wbmpc.record.progress import RunProgress
+from wbmpc.record.schema import configuration_meta, padded_footsteps, padded_polygon
 from wbmpc.record.trace import TraceWriter, run_schema
 from wbmpc.record.video import VideoWriter
 from wbmpc.reliability.guard import RunGuard
@@ -75,6 +77,7 @@ def run_closed_loop(
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)
     loop.executor.reset(state.trajectory.q[0])
+    joint_names = tuple(loop.robot.model.names[2:])  # Pinocchio's order, after the free flyer
     setup_s = clock.perf_counter() - setup_begin
     duration = settings.duration if settings.duration is not None else scenario.duration
     meta = {
@@ -85,8 +88,11 @@ def run_closed_loop(
         "command_period": loop.planner.command_period,
         "control_period": loop.executor.config.control_period,
         "interpretation": scenario.interpretation.value,
+        "robot": {"model": scenario.model, "urdf": loop.scene.robot.string("robot.urdf")},
+        "table": dataclasses.asdict(loop.scene.table),
+        "configuration": configuration_meta(joint_names),
     }
-    schema = run_schema(loop.robot.model.nq)
+    schema = run_schema(joint_names=joint_names)
     video = VideoWriter(out / "run.mp4", loop.scene.model) if settings.video else None
     wall_begin = clock.perf_counter()
     object_start = loop.table_pose()
@@ -131,6 +137,7 @@ class _Runner:
         self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
         self.report, self.rejected, self.stopped = None, "", False
+        self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -162,6 +169,7 @@ class _Runner:
             sample = self.guard.poll(now)  # never raises; bad input reported once per kind
             self.command = loop.grasp_control.gate(state.plan, sample.command, now, self.events)
             new = self._replan(state, self.command, now)
+            self._plan_steps(new.plan)
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
@@ -207,6 +215,14 @@ class _Runner:
             self.rejected = f"abandoned: {late}"
             return state
         return new
+
+    def _plan_steps(self, plan) -> None:
+        """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""
+        foot = self.loop.constants.foot
+        self.steps_ahead = [
+            (s.land_time, *(float(v) for v in foot.centre(s.pose)), s.pose.yaw, s.side)
+            for s in plan.steps
+        ]
 
     def _landings(self, state, now: float, period: float) -> None:
         foot = self.loop.constants.foot
@@ -313,6 +329,9 @@ class _Runner:
             zmp=zmp,
             zmp_planned=zmp_plan,
             support_margin=margin,
+            support_polygon=padded_polygon(plan.support_polygon(t).vertices),
+            plan_drift=self.drift.as_array(),
+            footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
             solve_time_object=solve[0] / 1e3,
             solve_time_torso=solve[1] / 1e3,
             solve_time_ik=solve[2] / 1e3,

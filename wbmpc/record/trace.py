@@ -11,9 +11,12 @@ crash or Ctrl-C leaves a readable record:
 ``trace.json``
     The header, written (atomically: temporary file + rename) before any sample:
     ``{"format": "wbmpc-trace", "version": 1, "dtype": "<f8", "record_floats": n,
-    "columns": [{"name", "shape", "unit", "labels", "offset"}, ...], "meta": {...},
-    "created": ISO time, "closed": false}``. :meth:`TraceWriter.close` rewrites it
-    with ``"closed": true``, ``"samples"`` and ``"wall_time"``.
+    "columns": [{"name", "shape", "unit", "labels", "offset"[, "components",
+    "component_units"]}, ...], "meta": {...}, "created": ISO time, "closed": false}``
+    (:mod:`wbmpc.record.schema`: ``components`` name a column's flattened entries,
+    ``component_units`` give each its unit where they differ; a reader of an older
+    trace finds neither). :meth:`TraceWriter.close` rewrites it with ``"closed":
+    true``, ``"samples"`` and ``"wall_time"``.
 ``trace.bin``
     Append-only fixed-size records of little-endian float64: the time first, then
     each column flattened (C order) at its ``offset``. A label column (e.g. the
@@ -39,7 +42,7 @@ import math
 import os
 import time as _time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -47,94 +50,32 @@ from typing import Any
 import numpy as np
 
 from wbmpc.core.errors import TraceError
+from wbmpc.record.schema import (
+    Column,
+    TraceEvent,
+    TraceSchema,
+    encode,
+    run_schema,
+)
+
+__all__ = [
+    "EVENTS",
+    "HEADER",
+    "SAMPLES",
+    "Column",
+    "Trace",
+    "TraceEvent",
+    "TraceSchema",
+    "TraceWriter",
+    "read_trace",
+    "run_schema",
+]
 
 FORMAT = "wbmpc-trace"
 VERSION = 1
 HEADER, SAMPLES, EVENTS = "trace.json", "trace.bin", "events.jsonl"
 MAX_FLUSH_INTERVAL = 1.0  # s of wall time a crash may lose (issue 8)
 _DTYPE = np.dtype("<f8")
-
-
-@dataclass(frozen=True)
-class Column:
-    """One named float array per sample.
-
-    Attributes:
-        name: identifier (letters, digits, ``_``), not ``"time"``.
-        shape: array shape per sample; ``()`` for a scalar.
-        unit: SI unit, stated once here (``"m"``, ``"N"``, ``"s"``, ``""``).
-        labels: for a label column, the allowed strings (stored as their index).
-    """
-
-    name: str
-    shape: tuple[int, ...] = ()
-    unit: str = ""
-    labels: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not self.name.isidentifier() or self.name == "time":
-            raise TraceError(self.name or "<column>", "expected an identifier other than 'time'")
-        shape = tuple(self.shape)
-        if not all(isinstance(n, int | np.integer) and n > 0 for n in shape):
-            raise TraceError(self.name, f"shape must be positive integers, got {self.shape!r}")
-        object.__setattr__(self, "shape", tuple(int(n) for n in shape))
-        labels = tuple(self.labels)
-        if labels and (shape != () or len(set(labels)) != len(labels)):
-            raise TraceError(self.name, "a label column is a scalar with distinct labels")
-        object.__setattr__(self, "labels", labels)
-
-    @property
-    def size(self) -> int:
-        return math.prod(self.shape)
-
-
-@dataclass(frozen=True)
-class TraceSchema:
-    """The columns of a trace, in record order (the time comes first, implicitly)."""
-
-    columns: tuple[Column, ...]
-
-    def __post_init__(self) -> None:
-        names = [c.name for c in self.columns]
-        duplicates = sorted({n for n in names if names.count(n) > 1})
-        if duplicates:
-            raise TraceError(duplicates[0], "column declared twice")
-
-    @classmethod
-    def of(cls, *columns: Column) -> TraceSchema:
-        return cls(tuple(columns))
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(c.name for c in self.columns)
-
-    def offsets(self) -> dict[str, int]:
-        """Float offset of each column in a record (the time is at 0)."""
-        out, at = {}, 1
-        for c in self.columns:
-            out[c.name] = at
-            at += c.size
-        return out
-
-    @property
-    def record_floats(self) -> int:
-        return 1 + sum(c.size for c in self.columns)
-
-    def column(self, name: str) -> Column:
-        for c in self.columns:
-            if c.name == name:
-                return c
-        raise TraceError(name, f"no such column; columns are {list(self.names)}")
-
-
-@dataclass(frozen=True)
-class TraceEvent:
-    """A string event: ``kind`` (e.g. ``"mode"``, ``"refused"``, ``"footstep"``) and ``data``."""
-
-    time: float
-    kind: str
-    message: str
-    data: Mapping[str, Any] = field(default_factory=dict)
 
 
 class TraceWriter:
@@ -172,16 +113,7 @@ class TraceWriter:
             "version": VERSION,
             "dtype": _DTYPE.str,
             "record_floats": schema.record_floats,
-            "columns": [
-                {
-                    "name": c.name,
-                    "shape": list(c.shape),
-                    "unit": c.unit,
-                    "labels": list(c.labels),
-                    "offset": self._offsets[c.name],
-                }
-                for c in schema.columns
-            ],
+            "columns": [c.header(self._offsets[c.name]) for c in schema.columns],
             "meta": dict(meta or {}),
             "created": datetime.now(UTC).isoformat(timespec="seconds"),
             "closed": False,
@@ -207,7 +139,7 @@ class TraceWriter:
             if column is None:
                 raise TraceError(name, f"not in the schema; columns are {list(self.schema.names)}")
             at = self._offsets[name]
-            record[at : at + column.size] = _encode(column, value)
+            record[at : at + column.size] = encode(column, value)
         self._last_time = t
         self._buffer.append(record)
         self._samples += 1
@@ -270,23 +202,6 @@ class TraceWriter:
     def _check_open(self) -> None:
         if self.closed:
             raise TraceError("writer", "the trace is closed")
-
-
-def _encode(column: Column, value: Any) -> np.ndarray:
-    if column.labels:
-        if value is None:
-            return np.array([np.nan])
-        text = getattr(value, "value", value)  # an Enum such as Mode
-        if text not in column.labels:
-            raise TraceError(column.name, f"expected one of {list(column.labels)}, got {value!r}")
-        return np.array([float(column.labels.index(text))])
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TraceError(column.name, f"expected numbers of shape {column.shape}: {exc}") from exc
-    if array.shape != column.shape:
-        raise TraceError(column.name, f"expected shape {column.shape}, got {array.shape}")
-    return array.ravel()
 
 
 def _write_json_atomic(path: Path, document: Mapping) -> None:
@@ -354,12 +269,7 @@ def read_trace(directory: str | Path) -> Trace:
     if header.get("version") != VERSION:
         raise TraceError(HEADER, f"version {header.get('version')!r}; this reader reads {VERSION}")
     try:
-        schema = TraceSchema(
-            tuple(
-                Column(c["name"], tuple(c["shape"]), c.get("unit", ""), tuple(c.get("labels", ())))
-                for c in header["columns"]
-            )
-        )
+        schema = TraceSchema(tuple(Column.from_header(c) for c in header["columns"]))
     except (KeyError, TypeError) as exc:
         raise TraceError(HEADER, f"malformed columns: {exc!r}") from exc
     if schema.record_floats != header.get("record_floats"):
@@ -411,35 +321,3 @@ def _read_events(path: Path, notes: list[str]) -> list[TraceEvent]:
             last = number == len(lines)
             notes.append(f"{EVENTS}:{number}: {'cut last line' if last else 'bad line'} skipped")
     return sorted(events, key=lambda e: e.time)  # written as they happen, read in time order
-
-
-def run_schema(joints: int = 0) -> TraceSchema:
-    """The columns a closed-loop run writes and ``wbmpc report`` plots.
-
-    Velocities are (vx, vy, ω) in the world (m/s, rad/s) except in HANDS, where
-    ``commanded_velocity`` is the hand frame's (vx, vy, vz) relative to p_R (m/s).
-    ``hand_force`` is the force ON the robot at each hand (left, right) in the
-    world (N). ``support_margin``: signed distance from the measured ZMP to the
-    support polygon's boundary, positive inside (m).
-    """
-    from wbmpc.object_layer.commands import Mode
-
-    columns = [
-        Column("mode", (), "", ("none", *(m.value for m in Mode))),
-        Column("command_axes", (3,), ""),
-        Column("commanded_velocity", (3,), "m/s, rad/s"),
-        Column("object_velocity", (3,), "m/s, rad/s"),
-        Column("robot_velocity", (3,), "m/s, rad/s"),
-        Column("object_pose", (3,), "m, rad"),
-        Column("robot_pose", (3,), "m, rad"),
-        Column("hand_force", (2, 3), "N"),
-        Column("zmp", (2,), "m"),
-        Column("zmp_planned", (2,), "m"),
-        Column("support_margin", (), "m"),
-        Column("solve_time_object", (), "s"),
-        Column("solve_time_torso", (), "s"),
-        Column("solve_time_ik", (), "s"),
-    ]
-    if joints:
-        columns.append(Column("q", (joints,), "m, rad"))
-    return TraceSchema(tuple(columns))
