@@ -107,6 +107,14 @@ def _add_run(subparsers) -> None:
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
     p.add_argument("--video", action="store_true", help="render DIR/run.mp4 offscreen (EGL)")
     p.add_argument(
+        "--video-size",
+        type=_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video frame size in pixels (default 640x480; e.g. 1280x720)",
+    )
+    _add_rerun(p)
+    p.add_argument(
         "--force-model",
         choices=("reactive", "friction", "online"),
         default="friction",
@@ -147,6 +155,7 @@ def _run(args: argparse.Namespace) -> int:
         force_model=args.force_model,
         force_model_path=Path(args.force_model_file) if args.force_model_file else None,
         video=args.video,
+        video_size=args.video_size,
         progress=False if args.no_progress else None,
         exact_replay=args.commands is not None,
         replan_deadline=args.replan_deadline if args.replan_deadline > 0 else None,
@@ -156,9 +165,47 @@ def _run(args: argparse.Namespace) -> int:
         from wbmpc.teleop.sources import RecordingSource
 
         source = RecordingSource.load(args.commands)
-    s = run_closed_loop(args.scenario, args.out, settings, source)
+    observers = _rerun_observers(args)
+    try:
+        s = run_closed_loop(args.scenario, args.out, settings, source, observers=observers)
+    finally:
+        for observer in observers:
+            observer.close()
     print(f"{summary_line(s)} -> {args.out}/summary.json")
     return 1 if s["fell"] else 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from exc
+    if width < 16 or height < 16 or width % 2 or height % 2:
+        raise argparse.ArgumentTypeError(f"expected even sizes of at least 16, got {text!r}")
+    return width, height
+
+
+def _add_rerun(p) -> None:
+    p.add_argument(
+        "--rerun",
+        nargs="?",
+        const="viewer",
+        metavar="viewer|web|FILE.rrd",
+        help="stream the run to rerun while it runs: its viewer (the default), its web "
+        "viewer (on --bind), or an .rrd file (headless); see wbmpc view",
+    )
+    p.add_argument("--bind", default="127.0.0.1", help="web viewer address (default 127.0.0.1)")
+    p.add_argument(
+        "--analytics", action="store_true", help="let rerun collect its usage data (default off)"
+    )
+
+
+def _rerun_observers(args: argparse.Namespace) -> list:
+    if args.rerun is None:
+        return []
+    from wbmpc.record.rerun_live import RerunObserver
+
+    return [RerunObserver(args.rerun, args.bind, args.analytics)]
 
 
 def _add_teleop(subparsers) -> None:
@@ -188,6 +235,7 @@ def _add_teleop(subparsers) -> None:
     p.add_argument(
         "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
     )
+    _add_rerun(p)
     p.set_defaults(func=_teleop)
 
 
@@ -198,8 +246,13 @@ def _teleop(args: argparse.Namespace) -> int:
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
     settings = RunSettings(controller=args.controller, duration=args.duration)
-    s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
-               viewer=not args.no_viewer)  # fmt: skip
+    observers = _rerun_observers(args)
+    try:
+        s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
+                   viewer=not args.no_viewer, observers=observers)  # fmt: skip
+    finally:
+        for observer in observers:
+            observer.close()
     t = s["teleop"]
     print(f"{summary_line(s)} -> {args.out}/summary.json")
     if t["behind_real_time_s"] > 0.0:
@@ -213,6 +266,61 @@ def _teleop(args: argparse.Namespace) -> int:
     return 1 if s["fell"] else 0
 
 
+def _add_view(subparsers) -> None:
+    p = subparsers.add_parser(
+        "view",
+        help="replay a run in 3-D in rerun (robot, footsteps, ZMP, forces, plots, events)",
+        description="Reads DIR's trace and shows it in rerun on the run's time line: Talos "
+        "from its URDF, the table, planned footsteps, support polygon, measured and planned "
+        "ZMP, hand forces, the commanded velocity (Fig. 2), plots and events. --save writes "
+        "an .rrd without opening a viewer; --web serves rerun's web viewer. rerun's usage "
+        "analytics are off unless --analytics. Exit status: 0 done, 2 no readable trace, "
+        "no display for the viewer, or rerun missing.",
+    )
+    p.add_argument("dir", help="run directory holding the trace (or its trace/ sub-directory)")
+    p.add_argument("--save", metavar="FILE.rrd", help="write the recording here; no viewer")
+    p.add_argument("--web", action="store_true", help="serve rerun's web viewer")
+    p.add_argument("--bind", default="127.0.0.1", help="web viewer address (default 127.0.0.1)")
+    p.add_argument(
+        "--rate", type=float, default=50.0, help="3-D frames per second of run (default 50)"
+    )
+    p.add_argument(
+        "--analytics", action="store_true", help="let rerun collect its usage data (default off)"
+    )
+    p.set_defaults(func=_view)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from wbmpc.record.rerun_view import view_run
+
+    path = view_run(args.dir, args.save, args.web, args.bind, args.analytics, args.rate)
+    if path is not None:
+        print(f"{path} (check: python -m rerun rrd verify {path}; open: python -m rerun {path})")
+    return 0
+
+
+def _add_export(subparsers) -> None:
+    p = subparsers.add_parser(
+        "export",
+        help="write a run's trace as Parquet or MCAP (Foxglove)",
+        description="Parquet: one row per sample, named columns, units in the schema's "
+        "metadata. MCAP: JSON messages, one topic per group of columns, events on "
+        "/wbmpc/events (foxglove.Log). See wbmpc.record.export. Exit status: 0 done, "
+        "2 no readable trace or a package missing.",
+    )
+    p.add_argument("dir", help="run directory holding the trace (or its trace/ sub-directory)")
+    p.add_argument("--to", choices=("parquet", "mcap"), required=True, help="format")
+    p.add_argument("--out", required=True, help="output file")
+    p.set_defaults(func=_export)
+
+
+def _export(args: argparse.Namespace) -> int:
+    from wbmpc.record.export import export_run
+
+    print(export_run(args.dir, args.to, args.out))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="wbmpc", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True)
@@ -220,6 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _add_report(subparsers)
     _add_run(subparsers)
     _add_teleop(subparsers)
+    _add_view(subparsers)
+    _add_export(subparsers)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -132,5 +132,10 @@ class TraceError(WbmpcError):
         super().__init__(f"trace {field}: {reason}")
 
 
+class ViewerError(WbmpcError):
+    """The 3-D view or an export cannot be made as asked (a missing optional package, no
+    display for the viewer, a viewer process that failed)."""
+
+
 class TeleopError(WbmpcError):
     """A live session cannot start as asked (no display, no keyboard without a viewer)."""

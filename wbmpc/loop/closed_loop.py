@@ -87,6 +87,7 @@ class RunSettings:
     force_model: str = "friction"
     force_model_path: Path | None = None
     video: bool = False
+    video_size: tuple[int, int] = (640, 480)  # pixels (width, height) of --video frames
     trace_ticks: int = 5
     progress: bool | None = None
     exact_replay: bool = False

@@ -93,7 +93,12 @@ def run_closed_loop(
         "configuration": configuration_meta(joint_names),
     }
     schema = run_schema(joint_names=joint_names)
-    video = VideoWriter(out / "run.mp4", loop.scene.model) if settings.video else None
+    size = settings.video_size
+    video = (
+        VideoWriter(out / "run.mp4", loop.scene.model, width=size[0], height=size[1])
+        if settings.video
+        else None
+    )
     wall_begin = clock.perf_counter()
     object_start = loop.table_pose()
     with (
@@ -127,7 +132,7 @@ class _Runner:
     def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
-        self.events = EventLog(trace, progress.write)  # (t, kind, message, data), to the trace
+        self.events = EventLog(trace, progress.write, observers)  # (t, kind, message, data)
         self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
         self.zmp_errors: list[float] = []

@@ -28,7 +28,7 @@ import signal
 import sys
 import threading
 import time as clock
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -260,6 +260,7 @@ def teleop(
     viewer: bool = True,
     launch: Callable | None = None,
     source: CommandSource | None = None,
+    observers: Sequence[RunObserver] = (),
 ) -> dict:
     """Run a live session; returns the run's summary with a ``"teleop"`` section.
 
@@ -273,6 +274,7 @@ def teleop(
         mapping: joystick mapping file (default ``models/joystick_default.toml``).
         viewer: open the MuJoCo viewer (needs a display); False runs headless (a pad).
         launch: viewer launcher (tests); source: a live source built elsewhere (tests).
+        observers: more run observers (``--rerun``: :class:`wbmpc.record.rerun_live.RerunObserver`).
 
     Raises:
         TeleopError: no display for the viewer, or the keyboard without a viewer.
@@ -301,7 +303,9 @@ def teleop(
     recorded = Recorded(live, record)
     try:
         with stop_on_interrupt(stop):
-            summary = run_closed_loop(scenario, out, settings, recorded, observers=[watcher])
+            summary = run_closed_loop(
+                scenario, out, settings, recorded, observers=[watcher, *observers]
+            )
     finally:
         recorded.close()
         if isinstance(watcher, LiveViewer):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 PROBLEM_KINDS = frozenset(
     {"source", "input", "rejected", "abandoned", "fault", "sensor", "safety", "fall", "crash"}
@@ -33,18 +33,24 @@ class EventLog(list):
     """A list of event tuples that writes each to ``trace`` when appended.
 
     ``console(line)`` prints a line (``RunProgress.write``); None prints nothing.
-    ``repeats`` counts the problem lines not printed again.
+    ``repeats`` counts the problem lines not printed again. Each of ``listeners``
+    that has an ``on_event(t, kind, message, data)`` method sees every event as it
+    is appended (the live rerun view, :class:`wbmpc.record.rerun_live.RerunObserver`).
     """
 
-    def __init__(self, trace, console: Callable[[str], None] | None = None):
+    def __init__(self, trace, console: Callable[[str], None] | None = None,
+                 listeners: Iterable = ()):  # fmt: skip
         super().__init__()
         self.trace, self.console = trace, console
+        self.listeners = [x for x in listeners if callable(getattr(x, "on_event", None))]
         self.repeats: Counter = Counter()
 
     def append(self, event) -> None:
         t, kind, message, data = event
         super().append(event)
         self.trace.event(t, message, kind, data)
+        for listener in self.listeners:
+            listener.on_event(t, kind, message, data)
         if kind in PROBLEM_KINDS and self.console is not None:
             key = problem_kind(kind, message)
             if key not in self.repeats:

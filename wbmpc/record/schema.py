@@ -23,7 +23,7 @@ from wbmpc.core.errors import TraceError
 # as a unit quaternion in x, y, z, w order (MuJoCo's qpos holds w, x, y, z), then one
 # angle per 1-DoF joint (rad), in Pinocchio's joint order (model.names[2:]).
 BASE_COMPONENTS = ("base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw")
-BASE_UNITS = ("m", "m", "m", "", "", "", "")
+BASE_UNITS = ("m", "m", "m", "1", "1", "1", "1")  # "1": dimensionless
 SUPPORT_VERTICES = 8  # the hull of two rectangular soles has at most 8 corners
 FOOTSTEPS_AHEAD = 6  # planned footsteps a sample keeps (the next ones to land)
 SIDE_CODES = ("left", "right")  # ``footsteps_planned[:, 3]``: 0 left, 1 right

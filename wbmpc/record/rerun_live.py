@@ -1,0 +1,173 @@
+"""``wbmpc run --rerun`` / ``wbmpc teleop --rerun``: the run streamed to rerun while it runs.
+
+:class:`RerunObserver` is a :class:`~wbmpc.planning.observer.RunObserver` that sends
+the entities of :class:`~wbmpc.record.rerun_scene.RunScene` (those of ``wbmpc view``):
+each cycle the Fig. 2 view of :func:`wbmpc.teleop.view.view_of` (footsteps ahead,
+support polygon, planned ZMP, controlled frame and commanded velocity, all in the
+simulation's world) and the cycle's solve times; every ``1 / rate`` s of simulated
+time the robot's configuration, the table, the measured ZMP, the hand forces and
+the plotted velocities; and the run's events as they are appended (it is an
+``on_event`` listener of :class:`~wbmpc.record.events.EventLog`). It changes
+nothing in the simulation: a run with or without it writes the same trace.
+
+``target`` is ``"viewer"`` (rerun's viewer, started as a child process),
+``"web"`` (rerun's web viewer served on ``bind``) or a path ending in ``.rrd``
+(a file, headless). The cost to the real-time factor is measured by
+``benchmarks/rerun_live.py``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.core.errors import ViewerError
+from wbmpc.core.feet import SIDES
+from wbmpc.planning.observer import CycleEvent, RunObserver
+
+DEFAULT_LIVE_RATE = 25.0  # Hz of simulated time for the 3-D entities
+
+
+class RerunObserver(RunObserver):
+    """Streams a run to rerun (see the module docstring)."""
+
+    def __init__(self, target: str = "viewer", bind: str = "127.0.0.1", analytics: bool = False,
+                 rate: float = DEFAULT_LIVE_RATE):  # fmt: skip
+        if target not in ("viewer", "web") and not str(target).endswith(".rrd"):
+            raise ViewerError(f"--rerun: expected viewer, web or FILE.rrd, got {target!r}")
+        self.target, self.bind, self.analytics = str(target), bind, analytics
+        self.period = 1.0 / rate
+        self.scene = None
+        self.viewer = None
+        self.frames = 0
+        self._loop = None
+        self._next = -np.inf
+        self._polygon = None
+        self._kinematics = None
+        self._work = tempfile.TemporaryDirectory(prefix="wbmpc-rerun-")
+
+    # -- the stream ------------------------------------------------------------------
+    def _start(self, loop) -> None:
+        from wbmpc.core.robot import robots_data_dir
+        from wbmpc.record.rerun_scene import RunScene, SceneSetup
+        from wbmpc.record.rerun_sinks import ViewerProcess
+        from wbmpc.record.rerun_view import recording
+
+        rec = recording()
+        if self.target.endswith(".rrd"):
+            Path(self.target).parent.mkdir(parents=True, exist_ok=True)
+            rec.save(self.target)
+        else:
+            self.viewer = ViewerProcess(self.target == "web", self.bind, self.analytics)
+            self.viewer.wait_ready()
+            rec.connect_grpc(self.viewer.url)
+            if self.viewer.web_url:
+                print(f"wbmpc: streaming to rerun's web viewer on {self.viewer.web_url}")
+        import dataclasses
+
+        foot = loop.constants.foot
+        setup = SceneSetup(
+            robots_data_dir() / loop.scene.robot.string("robot.urdf"),
+            tuple(loop.robot.model.names[2:]),
+            dataclasses.asdict(loop.scene.table),
+            (foot.front + foot.back, 2 * foot.half_width),
+        )
+        self.scene = RunScene(rec, setup, Path(self._work.name))
+        self.scene.static()
+        self._loop = loop
+        self._kinematics = loop.robot.new_data()
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        from wbmpc.teleop.view import view_of
+
+        if self.scene is None:
+            self._start(event.loop)
+        scene, t = self.scene, np.array([event.time])
+        view = view_of(event)
+        steps = [(f.x, f.y, f.yaw, 0.0 if f.side == "left" else 1.0) for f in view.footsteps]
+        scene.footsteps(t, [np.reshape(steps, (-1, 4))])
+        self._polygon = np.asarray(view.support_polygon, dtype=float).reshape(-1, 2)
+        scene.support_polygon(t, [self._polygon])
+        planned = view.zmp_planned if view.zmp_planned is not None else (np.nan, np.nan)
+        scene.zmp(t, None, np.reshape(planned, (1, 2)))
+        scene.command(t, [_frame(view)])
+        command = loop_command(event)
+        names = tuple(f"commanded_velocity_{k}" for k in range(3))
+        scene.scalars("velocity/commanded_velocity", t, command[None], names)
+        if event.report is not None:
+            r = event.report
+            for name, ms in (("object", r.object_ms), ("torso", r.torso_ms),
+                             ("ik", r.ik_ms + r.zmp_ms)):  # fmt: skip
+                scene.scalars(f"solve_time/{name}", t, np.array([ms / 1e3]))
+        return True
+
+    def on_tick(self, data, zmp: np.ndarray) -> None:
+        loop = self._loop
+        if loop is None or data.time + 1e-9 < self._next:
+            return
+        self._next = data.time + self.period
+        self.frames += 1
+        scene = self.scene
+        t = np.array([data.time - loop.time_offset])
+        q = loop.executor.configuration()
+        scene.robot(t, q[None])
+        scene.table(t, loop.table_pose()[None])
+        zmp = np.asarray(zmp, dtype=float).reshape(1, 2)
+        scene.zmp(t, zmp, None)
+        hands = _hands(loop.robot, self._kinematics, q)
+        forces = np.array([loop.executor.sensors.hand_wrench(data, s).force for s in SIDES])
+        scene.hand_forces(t, hands[None], forces[None])
+        names = tuple(f"hand_force_{s}_{a}" for s in SIDES for a in "xyz")
+        scene.scalars("hand_force/hand_force", t, forces.reshape(1, 6), names)
+        robot = np.array([data.qvel[0], data.qvel[1], data.qvel[5]])
+        for name, value in (("object_velocity", loop.table_velocity()), ("robot_velocity", robot)):
+            entries = tuple(f"{name}_{e}" for e in ("vx", "vy", "wz"))
+            scene.scalars(f"velocity/{name}", t, value[None], entries)
+        if self._polygon is not None and len(self._polygon) >= 3 and np.all(np.isfinite(zmp)):
+            from wbmpc.core.geometry import ConvexPolygon
+
+            margin = -ConvexPolygon(self._polygon).signed_distance(zmp[0])
+            scene.scalars("zmp_margin/support_margin", t, np.array([margin]))
+
+    def on_event(self, t: float, kind: str, message: str, data) -> None:
+        """An event of the run's :class:`~wbmpc.record.events.EventLog`, as it is appended."""
+        if self.scene is not None:
+            self.scene.events([t], [kind], [message])
+
+    def close(self) -> None:
+        """Flush the stream; a web viewer keeps serving until Ctrl-C (see ViewerProcess)."""
+        if self.scene is not None:
+            self.scene.rec.flush()
+        if self.viewer is not None:
+            self.viewer.close()
+        if self.scene is not None:
+            self.scene.rec.disconnect()
+        self._work.cleanup()
+
+
+def loop_command(event: CycleEvent) -> np.ndarray:
+    """The velocity the cycle's command asks for (m/s, rad/s), as the trace records it."""
+    loop = event.loop
+    return np.asarray(loop.commanded_velocity(loop.constants, event.sample.command), dtype=float)
+
+
+def _frame(view):
+    from wbmpc.record.rerun_scene import CommandFrame
+
+    if view.mode is None:
+        return None
+    return CommandFrame(view.frame_position, view.frame_yaw, view.linear_velocity,
+                        view.angular_velocity)  # fmt: skip
+
+
+def _hands(robot, data, q: np.ndarray) -> np.ndarray:
+    """The hand frames' positions (2, 3) by Pinocchio's forward kinematics."""
+    import pinocchio as pin
+
+    pin.forwardKinematics(robot.model, data, q)
+    return np.array([
+        pin.updateFramePlacement(robot.model, data, robot.frame_ids[f"{s}_hand"]).translation
+        for s in SIDES
+    ])  # fmt: skip
