@@ -6,9 +6,10 @@ each cycle the Fig. 2 view of :func:`wbmpc.teleop.view.view_of` (footsteps ahead
 support polygon, planned ZMP, controlled frame and commanded velocity, all in the
 simulation's world) and the cycle's solve times; every ``1 / rate`` s of simulated
 time the robot's configuration, the table, the measured ZMP, the hand forces and
-the plotted velocities; and the run's events as they are appended (it is an
-``on_event`` listener of :class:`~wbmpc.record.events.EventLog`). It changes
-nothing in the simulation: a run with or without it writes the same trace.
+the plotted velocities, sent in one call per quantity at the next cycle; and the
+run's events as they are appended (it is an ``on_event`` listener of
+:class:`~wbmpc.record.events.EventLog`). It changes nothing in the simulation: a run
+with or without it writes the same trace.
 
 ``target`` is ``"viewer"`` (rerun's viewer, started as a child process),
 ``"web"`` (rerun's web viewer served on ``bind``) or a path ending in ``.rrd``
@@ -19,6 +20,7 @@ nothing in the simulation: a run with or without it writes the same trace.
 from __future__ import annotations
 
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +48,11 @@ class RerunObserver(RunObserver):
         self._next = -np.inf
         self._polygon = None
         self._kinematics = None
+        self._rows: list[tuple] = []
         self._work = tempfile.TemporaryDirectory(prefix="wbmpc-rerun-")
+        self.start_s = 0.0  # s of wall time to open the stream and log the static scene
+        self.log_s = 0.0  # s of wall time in on_cycle / on_tick after that
+        import wbmpc.record.rerun_scene  # noqa: F401  (rerun: ~1 s to import, before the run)
 
     # -- the stream ------------------------------------------------------------------
     def _start(self, loop) -> None:
@@ -80,10 +86,19 @@ class RerunObserver(RunObserver):
         self._kinematics = loop.robot.new_data()
 
     def on_cycle(self, event: CycleEvent) -> bool:
-        from wbmpc.teleop.view import view_of
-
+        begin = time.perf_counter()
         if self.scene is None:
             self._start(event.loop)
+            self.start_s = time.perf_counter() - begin
+            begin = time.perf_counter()
+        self._cycle(event)
+        self.log_s += time.perf_counter() - begin
+        return True
+
+    def _cycle(self, event: CycleEvent) -> None:
+        from wbmpc.teleop.view import view_of
+
+        self.flush()
         scene, t = self.scene, np.array([event.time])
         view = view_of(event)
         steps = [(f.x, f.y, f.yaw, 0.0 if f.side == "left" else 1.0) for f in view.footsteps]
@@ -101,7 +116,6 @@ class RerunObserver(RunObserver):
             for name, ms in (("object", r.object_ms), ("torso", r.torso_ms),
                              ("ik", r.ik_ms + r.zmp_ms)):  # fmt: skip
                 scene.scalars(f"solve_time/{name}", t, np.array([ms / 1e3]))
-        return True
 
     def on_tick(self, data, zmp: np.ndarray) -> None:
         loop = self._loop
@@ -109,27 +123,51 @@ class RerunObserver(RunObserver):
             return
         self._next = data.time + self.period
         self.frames += 1
-        scene = self.scene
-        t = np.array([data.time - loop.time_offset])
+        begin = time.perf_counter()
+        self._frame(loop, data, zmp)
+        self.log_s += time.perf_counter() - begin
+
+    def _frame(self, loop, data, zmp: np.ndarray) -> None:
+        """One frame's values, kept until the next cycle sends them (:meth:`flush`)."""
         q = loop.executor.configuration()
-        scene.robot(t, q[None])
-        scene.table(t, loop.table_pose()[None])
-        zmp = np.asarray(zmp, dtype=float).reshape(1, 2)
-        scene.zmp(t, zmp, None)
-        hands = _hands(loop.robot, self._kinematics, q)
-        forces = np.array([loop.executor.sensors.hand_wrench(data, s).force for s in SIDES])
-        scene.hand_forces(t, hands[None], forces[None])
-        names = tuple(f"hand_force_{s}_{a}" for s in SIDES for a in "xyz")
-        scene.scalars("hand_force/hand_force", t, forces.reshape(1, 6), names)
-        robot = np.array([data.qvel[0], data.qvel[1], data.qvel[5]])
-        for name, value in (("object_velocity", loop.table_velocity()), ("robot_velocity", robot)):
-            entries = tuple(f"{name}_{e}" for e in ("vx", "vy", "wz"))
-            scene.scalars(f"velocity/{name}", t, value[None], entries)
+        zmp = np.asarray(zmp, dtype=float).reshape(2)
+        margin = np.nan
         if self._polygon is not None and len(self._polygon) >= 3 and np.all(np.isfinite(zmp)):
             from wbmpc.core.geometry import ConvexPolygon
 
-            margin = -ConvexPolygon(self._polygon).signed_distance(zmp[0])
-            scene.scalars("zmp_margin/support_margin", t, np.array([margin]))
+            margin = -ConvexPolygon(self._polygon).signed_distance(zmp)
+        self._rows.append((
+            data.time - loop.time_offset,
+            q,
+            loop.table_pose(),
+            zmp,
+            _hands(loop.robot, self._kinematics, q),
+            np.array([loop.executor.sensors.hand_wrench(data, s).force for s in SIDES]),
+            loop.table_velocity(),
+            np.array([data.qvel[0], data.qvel[1], data.qvel[5]]),
+            margin,
+        ))  # fmt: skip
+
+    def flush(self) -> None:
+        """Send the frames kept since the last cycle, each quantity in one call (the
+        stream lags the run by at most a cycle, 150 ms, and costs a quarter as much)."""
+        if not self._rows or self.scene is None:
+            return
+        scene = self.scene
+        t, q, table, zmp, hands, forces, v_object, v_robot, margin = (
+            np.array(c) for c in zip(*self._rows, strict=True)
+        )
+        self._rows.clear()
+        scene.robot(t, q)
+        scene.table(t, table)
+        scene.zmp(t, zmp, None)
+        scene.hand_forces(t, hands, forces)
+        names = tuple(f"hand_force_{s}_{a}" for s in SIDES for a in "xyz")
+        scene.scalars("hand_force/hand_force", t, forces.reshape(len(t), 6), names)
+        for name, value in (("object_velocity", v_object), ("robot_velocity", v_robot)):
+            entries = tuple(f"{name}_{e}" for e in ("vx", "vy", "wz"))
+            scene.scalars(f"velocity/{name}", t, value, entries)
+        scene.scalars("zmp_margin/support_margin", t, margin)
 
     def on_event(self, t: float, kind: str, message: str, data) -> None:
         """An event of the run's :class:`~wbmpc.record.events.EventLog`, as it is appended."""
@@ -139,6 +177,7 @@ class RerunObserver(RunObserver):
     def close(self) -> None:
         """Flush the stream; a web viewer keeps serving until Ctrl-C (see ViewerProcess)."""
         if self.scene is not None:
+            self.flush()
             self.scene.rec.flush()
         if self.viewer is not None:
             self.viewer.close()
