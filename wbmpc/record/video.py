@@ -1,6 +1,9 @@
 """Offscreen frames of a run with the operator display: mp4 videos and single pictures.
 
-A MuJoCo ``Renderer`` follows the robot; after ``update_scene`` the Fig. 2 display
+A MuJoCo ``Renderer`` follows the robot (:class:`FollowCamera`: position and heading,
+smoothed) in the scene's light and over its floor grid (:mod:`wbmpc.sim.scene`), at
+640 x 480 or any size (``wbmpc run --video --video-size 1280x720``); after
+``update_scene`` the Fig. 2 display
 (:func:`wbmpc.teleop.display.draw_operator_display`: controlled frame, commanded
 velocity, footsteps, support polygon, measured and planned ZMP) is added to its
 scene as decoration geoms, and the status text (mode, command, why a command was
@@ -27,11 +30,47 @@ from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.frame_text import TextOverlay
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
 
+LOOK_HEIGHT = 0.8  # m: where the camera looks, above the robot's base position
+
+
+class FollowCamera:
+    """A camera that follows the robot: it looks at the base (x, y, :data:`LOOK_HEIGHT`)
+    from ``azimuth`` degrees off the robot's heading, both smoothed with the time
+    constant ``tau`` (s of simulated time) so that the sway of a step does not shake
+    the picture: ``x += (1 - exp(-Δt / tau)) (target - x)``."""
+
+    def __init__(self, camera: mujoco.MjvCamera, azimuth: float = 135.0, tau: float = 0.8):
+        self.camera, self.azimuth, self.tau = camera, azimuth, tau
+        self._time: float | None = None
+        self._heading = 0.0  # deg, smoothed
+
+    def update(self, data: mujoco.MjData, offset=(0.0, 0.0)) -> None:
+        w, x, y, z = data.qpos[3:7]
+        heading = np.degrees(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        target = np.array([data.qpos[0] + offset[0], data.qpos[1] + offset[1], LOOK_HEIGHT])
+        if self._time is None or data.time < self._time:
+            gain, self._heading = 1.0, heading
+            self.camera.lookat[:] = target
+        else:
+            gain = 1.0 - np.exp(-(data.time - self._time) / self.tau)
+        self._time = float(data.time)
+        turn = (heading - self._heading + 180.0) % 360.0 - 180.0  # the short way round
+        self._heading += gain * turn
+        self.camera.lookat[:] += gain * (target - self.camera.lookat)
+        self.camera.azimuth = self._heading + self.azimuth
+
 
 class OverlayRenderer:
-    """Frames of ``model`` (``width`` x ``height``) with an optional operator view."""
+    """Frames of ``model`` (``width`` x ``height``) with an optional operator view;
+    ``follow`` points a :class:`FollowCamera` at the robot, else the camera looks at
+    the base from the fixed ``camera`` angles."""
 
-    def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480):
+    def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480,
+                 follow: bool = True):  # fmt: skip
+        # The offscreen buffer must hold the frame (MuJoCo's default is 640 x 480);
+        # a visual setting, the physics does not read it.
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
         try:
             self._renderer = mujoco.Renderer(model, height, width)
         except Exception as exc:  # the GL backend raises its own types
@@ -40,6 +79,7 @@ class OverlayRenderer:
             ) from exc
         self.camera = mujoco.MjvCamera()
         self.camera.distance, self.camera.azimuth, self.camera.elevation = 4.0, 135.0, -20.0
+        self.follow = FollowCamera(self.camera) if follow else None
         self._text = TextOverlay(width)
         self.dropped_geoms = 0
 
@@ -52,8 +92,11 @@ class OverlayRenderer:
     ) -> np.ndarray:
         """An RGB frame (h, w, 3) uint8 looking at the robot (+ ``offset``, m, in the
         floor plane), with ``view`` drawn."""
-        x, y = data.qpos[0] + offset[0], data.qpos[1] + offset[1]
-        self.camera.lookat[:] = np.array([x, y, 0.8])
+        if self.follow is not None:
+            self.follow.update(data, offset)
+        else:
+            x, y = data.qpos[0] + offset[0], data.qpos[1] + offset[1]
+            self.camera.lookat[:] = np.array([x, y, LOOK_HEIGHT])
         self._renderer.update_scene(data, self.camera)
         if view is not None:
             self.dropped_geoms += draw_operator_display(self._renderer.scene, view)
@@ -147,7 +190,7 @@ class Snapshot(_ViewFollower):
             model = copy.copy(event.loop.scene.model)  # brighter light for a still picture
             model.vis.headlight.ambient[:] = 0.45
             model.vis.headlight.diffuse[:] = 0.75
-            self._frames = OverlayRenderer(model, *self.size)
+            self._frames = OverlayRenderer(model, *self.size, follow=False)
             c = self._frames.camera
             c.distance, c.azimuth, c.elevation = self.camera
         self._start = event.loop.time_offset  # simulated time at plan time 0

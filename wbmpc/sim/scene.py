@@ -7,7 +7,8 @@ machine paths). Constants live in ``models/talos.toml`` ``[mujoco]`` and
 
 What the conversion adds to the URDF:
 
-* a free joint on ``base_link``; a floor plane;
+* a free joint on ``base_link``; a floor plane (with a grid texture, a sky and a
+  sun for pictures: :func:`_add_looks`, which the physics does not read);
 * a box sole on ``left_sole_link`` / ``right_sole_link`` matching ``[foot]``,
   its bottom face on the sole plane, and the only robot geom that touches the
   floor with friction (the other collision meshes touch the floor only, so a
@@ -392,8 +393,39 @@ def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: ModelFile) -> Non
             weld.data[0:3] = 0.0
 
 
-def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None) -> Scene:
-    """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile."""
+def _add_looks(spec: mujoco.MjSpec) -> str:
+    """What a picture needs and the physics does not read: a sky, a floor grid (0.5 m
+    squares, edges marked), a sun and a brighter headlight. Returns the
+    floor's material name. No body, geom or joint is added, so a scene built with
+    ``looks=False`` simulates the same to the bit (tests/test_scene.py)."""
+    spec.add_texture(
+        name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.55, 0.7, 0.85], rgb2=[0.05, 0.08, 0.12], width=256, height=1536,
+    )  # fmt: skip
+    spec.add_texture(
+        name="floor_grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512,
+        rgb1=[0.32, 0.36, 0.4], rgb2=[0.27, 0.31, 0.35],
+        mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.75, 0.78, 0.8],
+    )  # fmt: skip
+    material = spec.add_material(name="floor_grid", texrepeat=[2, 2], texuniform=True,
+                                 reflectance=0.08)  # fmt: skip
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_grid"  # 0.5 m squares
+    sun = spec.worldbody.add_light(name="sun", pos=[1.0, -1.0, 4.0], dir=[-0.25, 0.25, -1.0])
+    sun.diffuse, sun.specular, sun.castshadow = [0.6, 0.6, 0.6], [0.2, 0.2, 0.2], True
+    if hasattr(mujoco, "mjtLightType"):  # MuJoCo >= 3.3; before, ``directional``
+        sun.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
+    return "floor_grid"
+
+
+def build_scene(
+    robot: ModelFile | None = None, table: TableConfig | None = None, looks: bool = True
+) -> Scene:
+    """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile.
+    ``looks`` adds the sky, floor grid and lights of :func:`_add_looks` (rendering only)."""
     robot = robot or ModelFile.load("talos")
     table = table or TableConfig.load()
     robots = example_robot_data_dir()
@@ -429,7 +461,7 @@ def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None
         actuator.forcerange = [-effort, effort]
         actuator.ctrlrange = joint.range
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    spec.worldbody.add_geom(
+    floor = spec.worldbody.add_geom(
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0.0, 0.0, 0.05],
@@ -437,6 +469,14 @@ def build_scene(robot: ModelFile | None = None, table: TableConfig | None = None
         conaffinity=FLOOR_BIT | ROBOT_BIT,
         friction=[robot.number("mujoco.floor_friction"), 0.005, 0.0001],
     )
+    if looks:
+        floor.material = _add_looks(spec)
+        # The compiler's discardvisual would drop the floor's material and textures too;
+        # drop what it would drop of the geoms (those that touch nothing: the ankle
+        # meshes) here, and keep the rest.
+        for geom in [g for g in spec.geoms if g.contype == 0 and g.conaffinity == 0]:
+            spec.delete(geom)
+        spec.compiler.discardvisual = False
     _add_table(spec, table, robot)
     model = spec.compile()
     srdf = robots / robot.string("robot.srdf")
