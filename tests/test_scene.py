@@ -157,3 +157,32 @@ def test_table_config_is_validated() -> None:
         TableConfig.load(damping=(-1.0, 0.0, 0.0))
     with pytest.raises(ModelFileError, match="not found"):
         TableConfig.load("no_such_table")
+
+
+def test_the_looks_change_nothing_the_physics_reads(scene: Scene) -> None:
+    plain = build_scene(looks=False)
+    a, b = scene.model, plain.model
+    assert a.nlight == 1 and b.nlight == 0 and a.geom_matid[scene.floor_geom] >= 0
+    assert (a.ngeom, a.nbody, a.njnt, a.nu, a.neq) == (b.ngeom, b.nbody, b.njnt, b.nu, b.neq)
+    for name in (
+        "body_mass",
+        "body_inertia",
+        "geom_size",
+        "geom_friction",
+        "geom_contype",
+        "geom_conaffinity",
+        "geom_pos",
+        "jnt_range",
+        "dof_damping",
+        "actuator_gainprm",
+    ):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name  # fmt: skip
+    da, db = mujoco.MjData(a), mujoco.MjData(b)
+    scene.reset_half_sitting(da)
+    plain.reset_half_sitting(db)
+    for _ in range(300):  # 0.3 s of standing on the servos: contacts, sensors, actuators
+        mujoco.mj_step(a, da)
+        mujoco.mj_step(b, db)
+    assert da.ncon > 0
+    np.testing.assert_array_equal(da.qpos, db.qpos)
+    np.testing.assert_array_equal(da.sensordata, db.sensordata)

@@ -171,3 +171,51 @@ def test_run_schema_columns():
     assert schema.column("q").shape == (32,)
     assert schema.column("mode").labels == ("none", "hands", "object", "robot")
     assert "q" not in run_schema().names
+
+
+def test_columns_name_their_entries_and_units_in_the_header(tmp_path: Path):
+    joints = ("leg_left_1_joint", "arm_right_7_joint")
+    schema = run_schema(joint_names=joints)
+    q = schema.column("q")
+    assert q.shape == (9,) and q.unit == "m, 1, rad"
+    assert q.components[:7] == ("base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz",
+                                "base_qw")  # fmt: skip
+    assert q.components[7:] == joints and q.entry_units()[3:] == ("1",) * 4 + ("rad",) * 2
+    assert schema.column("hand_force").entry_names()[3] == "right_x"
+    assert schema.column("object_velocity").entry_units() == ("m/s", "m/s", "rad/s")
+    with TraceWriter(tmp_path, schema) as w:
+        w.append(0.0, q=np.arange(9.0))
+    header = json.loads((tmp_path / HEADER).read_text())
+    entry = next(c for c in header["columns"] if c["name"] == "q")
+    assert entry["components"][-1] == "arm_right_7_joint" and entry["component_units"][0] == "m"
+    back = read_trace(tmp_path)
+    assert back.schema.column("q") == q and back["q"][0, 8] == 8.0
+
+
+def test_a_header_without_components_still_reads(tmp_path: Path):
+    with TraceWriter(tmp_path, SCHEMA) as w:
+        w.append(0.0, zmp=[1.0, 2.0])
+    header = json.loads((tmp_path / HEADER).read_text())
+    assert all("components" not in c for c in header["columns"])  # none declared
+    trace = read_trace(tmp_path)
+    assert trace.schema.column("zmp").entry_names() == ("0", "1") and trace["zmp"][0, 1] == 2.0
+
+
+def test_components_must_match_the_shape():
+    with pytest.raises(TraceError, match="components: expected 2"):
+        Column("zmp", (2,), "m", components=("x",))
+    with pytest.raises(TraceError, match="distinct"):
+        Column("zmp", (2,), "m", components=("x", "x"))
+
+
+def test_the_plan_columns_are_padded_with_nan():
+    from wbmpc.record.schema import FOOTSTEPS_AHEAD, padded_footsteps, padded_polygon
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    polygon = padded_polygon(square)
+    assert polygon.shape == (8, 2) and np.array_equal(polygon[:4], square)
+    assert np.all(np.isnan(polygon[4:]))
+    steps = padded_footsteps([(0.1, 0.085, 0.0, "left"), (0.2, -0.085, 0.1, "right")] * 4)
+    assert steps.shape == (FOOTSTEPS_AHEAD, 4) and steps[1, 3] == 1.0 and steps[0, 3] == 0.0
+    with pytest.raises(TraceError, match="support_polygon"):
+        padded_polygon(np.zeros((9, 2)))

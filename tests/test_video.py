@@ -66,3 +66,33 @@ def test_text_is_rendered_once_per_new_text_and_blended_in_place():
     assert frame[:10].mean() < 200 and frame[-10:].min() == 255  # the box darkens the top only
     patch = np.zeros((5, 5, 4), np.uint8)  # fully transparent: nothing changes
     assert np.array_equal(blend(frame.copy(), patch, 190, 95), frame)
+
+
+def test_the_camera_follows_the_robots_position_and_heading(renderer):
+    from wbmpc.record.video import FollowCamera
+
+    frames, data = renderer
+    camera = FollowCamera(frames.camera, azimuth=135.0, tau=0.5)
+    data.qpos[0:2] = (1.0, 2.0)
+    camera.update(data)  # the first frame: at once
+    np.testing.assert_allclose(frames.camera.lookat, (1.0, 2.0, 0.8))
+    assert frames.camera.azimuth == pytest.approx(135.0)
+    data.qpos[3:7] = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))  # turned 90 degrees
+    data.qpos[0] = 2.0
+    data.time += 0.5  # one time constant: 63 % of the way
+    camera.update(data)
+    gain = 1.0 - np.exp(-1.0)
+    assert frames.camera.lookat[0] == pytest.approx(1.0 + gain)
+    assert frames.camera.azimuth == pytest.approx(135.0 + 90.0 * gain)
+
+
+def test_a_1280_by_720_frame():
+    model = mujoco.MjModel.from_xml_string(FLOOR)
+    try:
+        frames = OverlayRenderer(model, 1280, 720)
+    except WbmpcError as exc:
+        pytest.skip(f"no offscreen OpenGL here: {exc}")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert frames.render(data).shape == (720, 1280, 3)
+    frames.close()

@@ -49,6 +49,7 @@ class RerunObserver(RunObserver):
         self._polygon = None
         self._kinematics = None
         self._rows: list[tuple] = []
+        self._events: list[tuple[float, str, str]] = []  # until the stream is open
         self._work = tempfile.TemporaryDirectory(prefix="wbmpc-rerun-")
         self.start_s = 0.0  # s of wall time to open the stream and log the static scene
         self.log_s = 0.0  # s of wall time in on_cycle / on_tick after that
@@ -82,6 +83,8 @@ class RerunObserver(RunObserver):
         )
         self.scene = RunScene(rec, setup, Path(self._work.name))
         self.scene.static()
+        if self._events:  # those of the settle (grasp, first mode), before the first cycle
+            self._send_events()
         self._loop = loop
         self._kinematics = loop.robot.new_data()
 
@@ -171,8 +174,14 @@ class RerunObserver(RunObserver):
 
     def on_event(self, t: float, kind: str, message: str, data) -> None:
         """An event of the run's :class:`~wbmpc.record.events.EventLog`, as it is appended."""
+        self._events.append((t, kind, message))
         if self.scene is not None:
-            self.scene.events([t], [kind], [message])
+            self._send_events()
+
+    def _send_events(self) -> None:
+        times, kinds, messages = zip(*self._events, strict=True)
+        self.scene.events(list(times), list(kinds), list(messages))
+        self._events.clear()
 
     def close(self) -> None:
         """Flush the stream; a web viewer keeps serving until Ctrl-C (see ViewerProcess)."""
