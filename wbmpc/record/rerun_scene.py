@@ -116,7 +116,7 @@ def blueprint() -> rrb.Blueprint:
         )
     ]
     eye = rrb.EyeControls3D(
-        position=(-0.9, -1.9, 1.9),
+        position=(0.3, -2.3, 2.1),
         look_target=(0.35, 0.0, 0.35),
         eye_up=(0.0, 0.0, 1.0),
         tracking_entity=TRACKED,

@@ -1,0 +1,66 @@
+"""Regenerate docs/images/rerun_view.png: rerun's viewer showing ``wbmpc view`` of a push.
+
+    python docs/images/make_rerun_view.py [--time 2.0] [--duration 3] [--out FILE]
+
+Runs problems/scenarios/push.toml closed loop for ``--duration`` s, writes its
+recording (:func:`wbmpc.record.rerun_view.write_rrd`), opens it in rerun's viewer in
+headless mode (``rerun.Viewer.spawn(headless=True)``, analytics off), moves the time
+cursor to plan time ``--time`` and saves a screenshot, reduced to ``--width`` pixels
+and 256 colours. The headless viewer needs a Vulkan or GL adapter; on a machine
+without a GPU, Mesa's software one: ``apt-get install mesa-vulkan-drivers``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+SCENARIO = HERE.parents[1] / "problems" / "scenarios" / "push.toml"
+
+
+def main() -> None:
+    import rerun as rr
+    from PIL import Image
+
+    from wbmpc.loop.closed_loop import RunSettings
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.record.rerun_sinks import viewer_environment
+    from wbmpc.record.rerun_view import write_rrd
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--time", type=float, default=2.0, help="plan time shown (s)")
+    parser.add_argument("--duration", type=float, default=3.0, help="simulated s of the run")
+    parser.add_argument("--width", type=int, default=1200, help="width of the PNG (pixels)")
+    parser.add_argument("--out", type=Path, default=HERE / "rerun_view.png")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="wbmpc-picture-") as work:
+        run = Path(work) / "push"
+        settings = RunSettings(duration=args.duration, progress=False, replan_deadline=None)
+        run_closed_loop(SCENARIO, run, settings)
+        rrd = write_rrd(run, Path(work) / "push.rrd")
+        os.environ.update(viewer_environment())  # the spawned viewer inherits it
+        viewer = rr.Viewer.spawn(headless=True, port=9877, hide_welcome_screen=True,
+                                 extra_args=["--window-size", "1600x900"])  # fmt: skip
+        try:
+            viewer.open(str(rrd))
+            time.sleep(3.0)  # the meshes and chunks load
+            viewer.set_time("time", duration=args.time, play_state="paused")
+            time.sleep(2.0)
+            shot = Path(work) / "shot.png"
+            viewer.save_screenshot(str(shot))
+        finally:
+            viewer.quit()
+        image = Image.open(shot).convert("RGB")
+        height = round(image.height * args.width / image.width)
+        image = image.resize((args.width, height), Image.LANCZOS).quantize(256)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        image.save(args.out, optimize=True)
+    print(f"{args.out} ({args.out.stat().st_size / 1024:.0f} KB)")
+
+
+if __name__ == "__main__":
+    main()
