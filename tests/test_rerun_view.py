@@ -15,7 +15,8 @@ import rerun as rr
 
 from wbmpc.cli.main import main
 from wbmpc.core.robot import load_robot, robots_data_dir
-from wbmpc.record.rerun_scene import JointTable, visual_urdf
+from wbmpc.record.rerun_joints import JointTable
+from wbmpc.record.rerun_scene import visual_urdf
 from wbmpc.record.rerun_sinks import viewer_environment
 from wbmpc.record.trace import read_trace
 
