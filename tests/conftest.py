@@ -14,3 +14,20 @@ if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def push_run(tmp_path_factory):
+    """A short closed-loop push (1.2 s of commands: a step, the hands on the table), made
+    once per test session for the view and export tests: its run directory."""
+    from wbmpc.core.resources import problems_dir
+    from wbmpc.loop.run import run_closed_loop
+    from wbmpc.loop.settings import RunSettings
+
+    out = tmp_path_factory.mktemp("push_run")
+    scenario = problems_dir() / "scenarios" / "push.toml"
+    run_closed_loop(scenario, out, RunSettings(duration=1.2, progress=False))
+    return out

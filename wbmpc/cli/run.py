@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from wbmpc.cli.rerun_options import add_rerun, rerun_observers, video_size
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
@@ -22,6 +24,14 @@ def add_parser(subparsers) -> None:
     p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
     p.add_argument("--video", action="store_true", help="render DIR/run.mp4 offscreen (EGL)")
+    p.add_argument(
+        "--video-size",
+        type=video_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video frame size in pixels (default 640x480; e.g. 1280x720)",
+    )
+    add_rerun(p)
     p.add_argument(
         "--force-model",
         choices=("reactive", "friction", "online"),
@@ -73,6 +83,7 @@ def main(args: argparse.Namespace) -> int:
         force_model=args.force_model,
         force_model_path=Path(args.force_model_file) if args.force_model_file else None,
         video=args.video,
+        video_size=args.video_size,
         progress=False if args.no_progress else None,
         replan_budget=args.replan_budget,
         realtime_deadline=args.realtime_deadline,
@@ -82,6 +93,11 @@ def main(args: argparse.Namespace) -> int:
         from wbmpc.teleop.sources import RecordingSource
 
         source = RecordingSource.load(args.commands)
-    s = run_closed_loop(args.scenario, args.out, settings, source)
+    observers = rerun_observers(args)
+    try:
+        s = run_closed_loop(args.scenario, args.out, settings, source, observers=observers)
+    finally:
+        for observer in observers:
+            observer.close()
     print(f"{summary_line(s)} -> {args.out}/summary.json")
     return 1 if s["fell"] else 0

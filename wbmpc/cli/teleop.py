@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from wbmpc.cli.rerun_options import add_rerun, rerun_observers
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
@@ -35,6 +37,7 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
     )
+    add_rerun(p)
     p.set_defaults(func=main)
 
 
@@ -58,8 +61,13 @@ def main(args: argparse.Namespace) -> int:
     settings = RunSettings(
         controller=args.controller, duration=args.duration, realtime_deadline=True
     )
-    s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
-               viewer=not args.no_viewer)  # fmt: skip
+    observers = rerun_observers(args)
+    try:
+        s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
+                   viewer=not args.no_viewer, observers=observers)  # fmt: skip
+    finally:
+        for observer in observers:
+            observer.close()
     t = s["teleop"]
     print(f"{summary_line(s)} -> {args.out}/summary.json")
     if t["behind_real_time_s"] > 0.0:

@@ -15,6 +15,7 @@ itself is :class:`wbmpc.loop.closed_loop.ClosedLoop`, its cycles and ticks
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import tempfile
@@ -33,6 +34,7 @@ from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.observer import RunObserver
 from wbmpc.record.progress import RunProgress
+from wbmpc.record.schema import configuration_meta
 from wbmpc.record.trace import TraceWriter, run_schema
 from wbmpc.scenario.file import Scenario
 from wbmpc.scenario.shipped import find_scenario
@@ -136,6 +138,7 @@ def run_closed_loop(
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)
     loop.executor.reset(state.trajectory.q[0])
+    joint_names = tuple(loop.robot.model.names[2:])  # Pinocchio's order, after the free flyer
     setup_s = clock.perf_counter() - setup_begin
     duration = settings.duration if settings.duration is not None else scenario.duration
     meta = {
@@ -146,13 +149,17 @@ def run_closed_loop(
         "command_period": loop.planner.command_period,
         "control_period": loop.executor.config.control_period,
         "interpretation": scenario.interpretation.value,
+        "robot": {"model": scenario.model, "urdf": loop.scene.robot.robot.urdf},
+        "table": dataclasses.asdict(loop.scene.table),
+        "configuration": configuration_meta(joint_names),
     }
-    schema = run_schema(loop.robot.model.nq)
+    schema = run_schema(joint_names=joint_names)
     video = None
     if settings.video:
         from wbmpc.record.video import VideoWriter
 
-        video = VideoWriter(out / "run.mp4", loop.scene.model)
+        width, height = settings.video_size
+        video = VideoWriter(out / "run.mp4", loop.scene.model, width=width, height=height)
     wall_begin = clock.perf_counter()
     object_start = loop.table_pose()
     with (

@@ -35,6 +35,7 @@ from wbmpc.loop.closed_loop import (
 from wbmpc.loop.settings import RunSettings
 from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
+from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
@@ -47,7 +48,7 @@ class Runner:
     def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
-        self.events = EventLog(trace)  # (t, kind, message, data), to the trace; problems logged
+        self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
         self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
         self.zmp_errors: list[float] = []
@@ -59,6 +60,7 @@ class Runner:
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
+        self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -93,6 +95,7 @@ class Runner:
                 command = replace(self.carried, time=now)
             self.command = loop.grasp_control.gate(state.plan, command, now, self.events)
             new, taken = self._replan(state, self.command, now)
+            self._plan_steps(new.plan)
             self.carried = None if taken else command
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
             if not all([o.on_cycle(seen) for o in self.observers]):
@@ -151,6 +154,14 @@ class Runner:
                                     f"{left + planner.command_period:.2f} s (the loop stretches)",
                                     {}))  # fmt: skip
         return new, True
+
+    def _plan_steps(self, plan) -> None:
+        """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""
+        foot = self.loop.constants.foot
+        self.steps_ahead = [
+            (s.land_time, *(float(v) for v in foot.centre(s.pose)), s.pose.yaw, s.side)
+            for s in plan.steps
+        ]
 
     def _landings(self, state, now: float, period: float) -> None:
         foot = self.loop.constants.foot
@@ -257,6 +268,9 @@ class Runner:
             zmp=zmp,
             zmp_planned=zmp_plan,
             support_margin=margin,
+            support_polygon=padded_polygon(plan.support_polygon(t).vertices),
+            plan_drift=self.drift.as_array(),
+            footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
             solve_time_object=solve[0] / 1e3,
             solve_time_torso=solve[1] / 1e3,
             solve_time_ik=solve[2] / 1e3,

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.robot import RobotModel
 from wbmpc.object_layer.commands import CommandSample
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
@@ -33,6 +34,7 @@ class LoopView(Protocol):
     """What an observer may read of the running loop (:class:`wbmpc.loop.closed_loop.ClosedLoop`
     is one): the planning layers' constants and the simulation, never to change them."""
 
+    robot: RobotModel
     layer: ObjectLayer
     constants: ObjectLayerConstants
     scene: Scene

@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import re
 from collections import Counter
+from collections.abc import Iterable
 
 PROBLEM_KINDS = frozenset(
     {
@@ -47,18 +48,23 @@ class EventLog(list):
     """A list of event tuples that writes each to ``trace`` when appended.
 
     ``repeats`` counts each kind of problem (:func:`problem_kind`); only its first one
-    is logged.
+    is logged. Each of ``listeners`` that has an ``on_event(t, kind, message, data)``
+    method sees every event as it is appended (the live rerun view,
+    :class:`wbmpc.record.rerun_live.RerunObserver`).
     """
 
-    def __init__(self, trace):
+    def __init__(self, trace, listeners: Iterable = ()):
         super().__init__()
         self.trace = trace
+        self.listeners = [x for x in listeners if callable(getattr(x, "on_event", None))]
         self.repeats: Counter = Counter()
 
     def append(self, event) -> None:
         t, kind, message, data = event
         super().append(event)
         self.trace.event(t, message, kind, data)
+        for listener in self.listeners:
+            listener.on_event(t, kind, message, data)
         if kind in PROBLEM_KINDS:
             key = problem_kind(kind, message)
             if key not in self.repeats:

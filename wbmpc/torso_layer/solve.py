@@ -45,7 +45,7 @@ def clear_solver_cache() -> None:
     A cached OSQP solver starts its next solve from the previous one's solution, so a
     second closed-loop run in the same process starts from the first run's last
     iterate and differs from it by ~1e-13 m (within OSQP's tolerance, but not
-    bit-identical). Exact replays (``RunSettings.exact_replay``) clear it first.
+    bit-identical). Every closed-loop run clears it first (wbmpc.loop.run).
     """
     _CACHE.clear()
 

@@ -1,0 +1,221 @@
+"""``wbmpc run --rerun`` / ``wbmpc teleop --rerun``: the run streamed to rerun while it runs.
+
+:class:`RerunObserver` is a :class:`~wbmpc.planning.observer.RunObserver` that sends
+the entities of :class:`~wbmpc.record.rerun_scene.RunScene` (those of ``wbmpc view``):
+each cycle the Fig. 2 view of :func:`wbmpc.teleop.view.view_of` (footsteps ahead,
+support polygon, planned ZMP, controlled frame and commanded velocity, all in the
+simulation's world) and the cycle's solve times; every ``1 / rate`` s of simulated
+time the robot's configuration, the table, the measured ZMP, the hand forces and
+the plotted velocities, sent in one call per quantity at the next cycle; and the
+run's events as they are appended (it is an ``on_event`` listener of
+:class:`~wbmpc.record.events.EventLog`). It changes nothing in the simulation: a run
+with or without it writes the same trace.
+
+``target`` is ``"viewer"`` (rerun's viewer, started as a child process),
+``"web"`` (rerun's web viewer served on ``bind``) or a path ending in ``.rrd``
+(a file, headless). The cost to the real-time factor is measured by
+``benchmarks/rerun_live.py``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.core.errors import ViewerError
+from wbmpc.core.feet import SIDES
+from wbmpc.planning.observer import CycleEvent, RunObserver
+
+DEFAULT_LIVE_RATE = 25.0  # Hz of simulated time for the 3-D entities
+
+
+class RerunObserver(RunObserver):
+    """Streams a run to rerun (see the module docstring)."""
+
+    def __init__(self, target: str = "viewer", bind: str = "127.0.0.1", analytics: bool = False,
+                 rate: float = DEFAULT_LIVE_RATE):  # fmt: skip
+        if target not in ("viewer", "web") and not str(target).endswith(".rrd"):
+            raise ViewerError(f"--rerun: expected viewer, web or FILE.rrd, got {target!r}")
+        self.target, self.bind, self.analytics = str(target), bind, analytics
+        self.period = 1.0 / rate
+        self.scene = None
+        self.viewer = None
+        self.frames = 0
+        self._loop = None
+        self._next = -np.inf
+        self._polygon = None
+        self._kinematics = None
+        self._rows: list[tuple] = []
+        self._events: list[tuple[float, str, str]] = []  # until the stream is open
+        self._work = tempfile.TemporaryDirectory(prefix="wbmpc-rerun-")
+        self.start_s = 0.0  # s of wall time to open the stream and log the static scene
+        self.log_s = 0.0  # s of wall time in on_cycle / on_tick after that
+        import wbmpc.record.rerun_scene  # noqa: F401  (rerun: ~1 s to import, before the run)
+
+    # -- the stream ------------------------------------------------------------------
+    def _start(self, loop) -> None:
+        from wbmpc.core.robot import robots_data_dir
+        from wbmpc.record.rerun_scene import RunScene, SceneSetup
+        from wbmpc.record.rerun_sinks import ViewerProcess
+        from wbmpc.record.rerun_view import recording
+
+        rec = recording()
+        if self.target.endswith(".rrd"):
+            Path(self.target).parent.mkdir(parents=True, exist_ok=True)
+            rec.save(self.target)
+        else:
+            self.viewer = ViewerProcess(self.target == "web", self.bind, self.analytics)
+            self.viewer.wait_ready()
+            rec.connect_grpc(self.viewer.url)
+            if self.viewer.web_url:
+                print(f"wbmpc: streaming to rerun's web viewer on {self.viewer.web_url}")
+        import dataclasses
+
+        foot = loop.constants.foot
+        setup = SceneSetup(
+            robots_data_dir() / loop.scene.robot.robot.urdf,
+            tuple(loop.robot.model.names[2:]),
+            dataclasses.asdict(loop.scene.table),
+            (foot.front + foot.back, 2 * foot.half_width),
+        )
+        self.scene = RunScene(rec, setup, Path(self._work.name))
+        self.scene.static()
+        if self._events:  # those of the settle (grasp, first mode), before the first cycle
+            self._send_events()
+        self._loop = loop
+        self._kinematics = loop.robot.new_data()
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        begin = time.perf_counter()
+        if self.scene is None:
+            self._start(event.loop)
+            self.start_s = time.perf_counter() - begin
+            begin = time.perf_counter()
+        self._cycle(event)
+        self.log_s += time.perf_counter() - begin
+        return True
+
+    def _cycle(self, event: CycleEvent) -> None:
+        from wbmpc.teleop.view import view_of
+
+        self.flush()
+        scene, t = self.scene, np.array([event.time])
+        view = view_of(event)
+        steps = [(f.x, f.y, f.yaw, 0.0 if f.side == "left" else 1.0) for f in view.footsteps]
+        scene.footsteps(t, [np.reshape(steps, (-1, 4))])
+        self._polygon = np.asarray(view.support_polygon, dtype=float).reshape(-1, 2)
+        scene.support_polygon(t, [self._polygon])
+        planned = view.zmp_planned if view.zmp_planned is not None else (np.nan, np.nan)
+        scene.zmp(t, None, np.reshape(planned, (1, 2)))
+        scene.command(t, [_frame(view)])
+        command = loop_command(event)
+        names = tuple(f"commanded_velocity_{k}" for k in range(3))
+        scene.scalars("velocity/commanded_velocity", t, command[None], names)
+        if event.report is not None:
+            r = event.report
+            for name, ms in (("object", r.object_ms), ("torso", r.torso_ms),
+                             ("ik", r.ik_ms + r.zmp_ms)):  # fmt: skip
+                scene.scalars(f"solve_time/{name}", t, np.array([ms / 1e3]))
+
+    def on_tick(self, data, zmp: np.ndarray) -> None:
+        loop = self._loop
+        if loop is None or data.time + 1e-9 < self._next:
+            return
+        self._next = data.time + self.period
+        self.frames += 1
+        begin = time.perf_counter()
+        self._frame(loop, data, zmp)
+        self.log_s += time.perf_counter() - begin
+
+    def _frame(self, loop, data, zmp: np.ndarray) -> None:
+        """One frame's values, kept until the next cycle sends them (:meth:`flush`)."""
+        q = loop.executor.configuration()
+        zmp = np.asarray(zmp, dtype=float).reshape(2)
+        margin = np.nan
+        if self._polygon is not None and len(self._polygon) >= 3 and np.all(np.isfinite(zmp)):
+            from wbmpc.core.geometry import ConvexPolygon
+
+            margin = -ConvexPolygon(self._polygon).signed_distance(zmp)
+        self._rows.append((
+            data.time - loop.time_offset,
+            q,
+            loop.table_pose(),
+            zmp,
+            _hands(loop.robot, self._kinematics, q),
+            np.array([loop.executor.sensors.hand_wrench(data, s).force for s in SIDES]),
+            loop.table_velocity(),
+            np.array([data.qvel[0], data.qvel[1], data.qvel[5]]),
+            margin,
+        ))  # fmt: skip
+
+    def flush(self) -> None:
+        """Send the frames kept since the last cycle, each quantity in one call (the
+        stream lags the run by at most a cycle, 150 ms, and costs a quarter as much)."""
+        if not self._rows or self.scene is None:
+            return
+        scene = self.scene
+        t, q, table, zmp, hands, forces, v_object, v_robot, margin = (
+            np.array(c) for c in zip(*self._rows, strict=True)
+        )
+        self._rows.clear()
+        scene.robot(t, q)
+        scene.table(t, table)
+        scene.zmp(t, zmp, None)
+        scene.hand_forces(t, hands, forces)
+        names = tuple(f"hand_force_{s}_{a}" for s in SIDES for a in "xyz")
+        scene.scalars("hand_force/hand_force", t, forces.reshape(len(t), 6), names)
+        for name, value in (("object_velocity", v_object), ("robot_velocity", v_robot)):
+            entries = tuple(f"{name}_{e}" for e in ("vx", "vy", "wz"))
+            scene.scalars(f"velocity/{name}", t, value, entries)
+        scene.scalars("zmp_margin/support_margin", t, margin)
+
+    def on_event(self, t: float, kind: str, message: str, data) -> None:
+        """An event of the run's :class:`~wbmpc.record.events.EventLog`, as it is appended."""
+        self._events.append((t, kind, message))
+        if self.scene is not None:
+            self._send_events()
+
+    def _send_events(self) -> None:
+        times, kinds, messages = zip(*self._events, strict=True)
+        self.scene.events(list(times), list(kinds), list(messages))
+        self._events.clear()
+
+    def close(self) -> None:
+        """Flush the stream; a web viewer keeps serving until Ctrl-C (see ViewerProcess)."""
+        if self.scene is not None:
+            self.flush()
+            self.scene.rec.flush()
+        if self.viewer is not None:
+            self.viewer.close()
+        if self.scene is not None:
+            self.scene.rec.disconnect()
+        self._work.cleanup()
+
+
+def loop_command(event: CycleEvent) -> np.ndarray:
+    """The velocity the cycle's command asks for (m/s, rad/s), as the trace records it."""
+    loop = event.loop
+    return np.asarray(loop.constants.teleop.commanded_velocity(event.sample.command), dtype=float)
+
+
+def _frame(view):
+    from wbmpc.record.rerun_scene import CommandFrame
+
+    if view.mode is None:
+        return None
+    return CommandFrame(view.frame_position, view.frame_yaw, view.linear_velocity,
+                        view.angular_velocity)  # fmt: skip
+
+
+def _hands(robot, data, q: np.ndarray) -> np.ndarray:
+    """The hand frames' positions (2, 3) by Pinocchio's forward kinematics."""
+    import pinocchio as pin
+
+    pin.forwardKinematics(robot.model, data, q)
+    return np.array([
+        pin.updateFramePlacement(robot.model, data, robot.frame_ids[f"{s}_hand"]).translation
+        for s in SIDES
+    ])  # fmt: skip
