@@ -116,7 +116,7 @@ class Planner:
         self,
         robot: RobotModel,
         layer: ObjectLayer,
-        ik_solver: str = "proxsuite-warm",
+        ik_solver: str = "daqp",
         torso_solver: str = "osqp",
         corrections: int = 0,
         torso_method: str = "qp",

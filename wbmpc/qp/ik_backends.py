@@ -8,6 +8,10 @@ and returns ``(x, found, status)``. Names (:data:`SOLVERS`):
   reference path; OSQP gets sparse matrices).
 - ``"proxsuite-warm"``: proxsuite's dense API, one QP object per equality
   count, updated and warm-started from the previous step.
+- ``"daqp"``: DAQP's dense active-set solver (the default): the exact optimum of these
+  small problems (38 variables, 6-12 equalities, the joint box) in ~0.06 ms, and the
+  same answer to the bit whatever the process's memory layout (proxsuite's differs by
+  ~1e-14 between processes, which made closed-loop runs not repeatable).
 (An equality-only KKT solve tried first, kept when no bound is active, was
 measured slower than the warm proxsuite call on this machine: dropped.)
 """
@@ -16,13 +20,15 @@ from __future__ import annotations
 
 import warnings
 
+import numpy as np
 import qpsolvers
 import scipy.sparse
 
 from wbmpc.core.geometry import FloatArray
 
-SOLVERS = ("proxsuite", "osqp", "proxsuite-warm")
+SOLVERS = ("daqp", "proxsuite", "osqp", "proxsuite-warm")
 _QPSOLVERS_NAME = {"proxsuite": "proxqp", "osqp": "osqp"}
+_NEEDS = {"daqp": "daqp", "proxsuite": "proxqp", "osqp": "osqp", "proxsuite-warm": "proxqp"}
 # Tight tolerances: the stance equality must hold to well below 1e-6 m and the
 # backends must agree to 1e-6 on the golden trajectories.
 _SETTINGS = {
@@ -43,7 +49,7 @@ Result = tuple[FloatArray | None, bool, str]
 def available_solvers() -> tuple[str, ...]:
     """Backends of :data:`SOLVERS` whose solver is installed here."""
     installed = qpsolvers.available_solvers
-    return tuple(s for s in SOLVERS if _QPSOLVERS_NAME.get(s, "proxqp") in installed)
+    return tuple(s for s in SOLVERS if _NEEDS[s] in installed)
 
 
 class QpsolversBackend:
@@ -99,7 +105,42 @@ class WarmProxsuite:
         return qp.results.x.copy(), solved, str(status)
 
 
-def make_backend(solver: str) -> QpsolversBackend | WarmProxsuite:
+#: What DAQP takes for an infinite bound (the free-flyer rows of the box).
+DAQP_INFINITY = 1e30
+#: DAQP's exit flags that mean a solution (optimal; optimal with soft constraints).
+DAQP_SOLVED = (1, 2)
+#: Bound and equality violation DAQP accepts (its default, 1e-6, is looser than the
+#: 1e-8 the IK checks its steps against).
+DAQP_PRIMAL_TOLERANCE = 1e-12
+
+
+class DaqpBackend:
+    """DAQP on ``min 1/2 x^T P x + q^T x, A x = b, lb <= x <= ub``: the box as simple
+    bounds, the equalities as rows of sense 5 (equality)."""
+
+    def __init__(self) -> None:
+        self._sense: dict[tuple[int, int], object] = {}
+
+    def solve(self, problem: qpsolvers.Problem) -> Result:
+        import daqp
+
+        n, m = problem.P.shape[0], problem.A.shape[0]
+        sense = self._sense.get((n, m))
+        if sense is None:
+            sense = self._sense[(n, m)] = np.concatenate(
+                [np.zeros(n, dtype=np.int32), np.full(m, 5, dtype=np.int32)]
+            )
+        upper = np.concatenate([np.minimum(problem.ub, DAQP_INFINITY), problem.b])
+        lower = np.concatenate([np.maximum(problem.lb, -DAQP_INFINITY), problem.b])
+        x, _, flag, _ = daqp.solve(
+            problem.P, problem.q, problem.A, upper, lower, sense, primal_tol=DAQP_PRIMAL_TOLERANCE
+        )
+        return x, flag in DAQP_SOLVED, f"daqp exit flag {flag}"
+
+
+def make_backend(solver: str) -> QpsolversBackend | WarmProxsuite | DaqpBackend:
+    if solver == "daqp":
+        return DaqpBackend()
     if solver == "proxsuite-warm":
         return WarmProxsuite()
     return QpsolversBackend(solver)

@@ -13,19 +13,11 @@ with ``w_i`` a weight, ``g_i`` in (0, 1] the fraction of the error removed in
 one step, and ``mu = tikhonov + lm * sum_i w_i ||e_i||^2`` (Levenberg-Marquardt
 damping: small near the solution, large far from it or near singularities).
 
-Tasks:
-- sole and hand poses: ``e = log6(T_target^-1 T(q))`` (linear m, angular rad,
-  in the frame's local axes), ``J = Jlog6(.) J_local``;
-- centre of mass: ``e = c(q) - c_target`` (m, world), ``J = J_com``;
-- torso orientation: ``e = log3(R_target^T R(q))`` with ``R_target = Rz(yaw)``
-  (upright, rad), ``J = Jlog3(.) J_local,angular``;
-- posture: ``e = q_joints - q_ref,joints`` (rad), resolves the arms' redundancy.
-
-Chest joints are held at their constant (``lb = ub``), free-flyer entries are
-unbounded, and joint bounds are
-``max(q_min - q, q_anchor - v_max T - q) <= dq <= min(q_max - q, q_anchor + v_max T - q)``
-where ``q_anchor`` is the configuration at the start of the sample period
-``T``, so several IK steps per sample still respect the velocity limits.
+The tasks are :mod:`wbmpc.wholebody.tasks` (soles, hands, CoM, torso orientation,
+posture) and the box is :class:`~wbmpc.wholebody.limits.ConfigurationLimit` (position
+and velocity limits over the sample period, held and frozen joints);
+:meth:`WholeBodyIK.step` composes them into one QP, as pink's ``solve_ik`` does with its
+tasks and limits.
 """
 
 from __future__ import annotations
@@ -41,14 +33,23 @@ from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
 from wbmpc.qp.ik_backends import SOLVERS, available_solvers, make_backend
+from wbmpc.wholebody.limits import ConfigurationLimit
+from wbmpc.wholebody.tasks import (
+    ComTask,
+    HandTask,
+    PostureTask,
+    SoleTask,
+    Task,
+    TorsoOrientationTask,
+)
 from wbmpc.wholebody.types import (
     IKTargets,
     Kinematics,
     TaskResiduals,
     TaskTerm,
+    residuals_of,
     sole_pose,
     task_residuals,
-    yaw_rotation,
 )
 
 __all__ = [
@@ -60,6 +61,7 @@ __all__ = [
     "TaskTerm",
     "WholeBodyIK",
     "available_solvers",
+    "default_tasks",
     "sole_pose",
 ]
 
@@ -89,20 +91,23 @@ class WholeBodyIK:
 
     Args:
         robot: loaded model; weights and tolerances come from its model file.
-        solver: ``"proxsuite"`` (default) or ``"osqp"``, called through qpsolvers,
-            or ``"proxsuite-warm"``, warm-started (see :mod:`wbmpc.qp.ik_backends`).
+        solver: a backend of :data:`SOLVERS` (:mod:`wbmpc.qp.ik_backends`): ``"daqp"``
+            (default), ``"proxsuite"`` or ``"osqp"`` through qpsolvers, or
+            ``"proxsuite-warm"``.
         posture: reference configuration of the posture task (default: the
             model's reference posture).
         frozen_joints: joints that keep their current value (``dq = 0``), e.g.
             the legs in HANDS mode (resolved-rate hands, legs static).
+        tasks: the tasks (default :func:`default_tasks` from the model file).
     """
 
     def __init__(
         self,
         robot: RobotModel,
-        solver: str = "proxsuite",
+        solver: str = "daqp",
         posture: FloatArray | None = None,
         frozen_joints: tuple[str, ...] = (),
+        tasks: tuple[Task, ...] | None = None,
     ):
         if solver not in SOLVERS:
             raise InvalidProblemError("solver", f"expected one of {SOLVERS}, got {solver!r}")
@@ -113,21 +118,16 @@ class WholeBodyIK:
         self.posture = robot.q_reference.copy() if posture is None else np.asarray(posture)
         if self.posture.shape != (robot.nq,):
             raise InvalidProblemError("posture", f"expected shape ({robot.nq},)")
-        held_v = np.array(robot.held_v_indices, dtype=int)
-        self._chest_target = np.concatenate(
-            [self.settings.chest_posture, robot.q_reference[held_v + 1]]
-        )
-        chest_v = np.concatenate([np.array(robot.chest_v_indices, dtype=int), held_v])
-        self._chest_q, self._chest_v = chest_v + 1, chest_v  # one-DoF joints: q = v + 1
-        self._lower, self._upper = robot.lower[6:], robot.upper[6:]
-        self._velocity_limit = robot.velocity_limit[6:]
+        self.tasks = tasks if tasks is not None else default_tasks(robot, self.posture)
+        self._soles = tuple(t for t in self.tasks if isinstance(t, SoleTask))
+        frozen = np.array([robot.joint_v_index(j) for j in frozen_joints], dtype=int)
+        self.limit = ConfigurationLimit(robot, frozen)
         self._diagonal = np.diag_indices(robot.nv)
-        s = self.settings
-        self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
-        self._sqrt_cache: dict[int, tuple] = {}
+        self._layouts: dict[tuple, tuple[FloatArray, FloatArray]] = {}
+        self._damping = np.full(robot.nv, self.settings.tikhonov_damping)
         self._backend = make_backend(solver)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
-        self._frozen_v = np.array([robot.joint_v_index(j) for j in frozen_joints], dtype=int)
+        self._stance_data = robot.new_data()  # forward kinematics of the stance correction
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
@@ -146,74 +146,29 @@ class WholeBodyIK:
         if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
             raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
         model, data = self.robot.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
+        pin.computeJointJacobians(model, data, q)  # one pass: placements and joint Jacobians
         com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()  # sets data.com[0]
         com = data.com[0].copy()
         placements, jacobians = {}, {}
-        for role, fid in self.robot.frame_ids.items():
-            placements[role] = pin.SE3(data.oMf[fid])
+        for role, fid in self.robot.frame_ids.items():  # only the task frames (of ~120)
+            placements[role] = pin.updateFramePlacement(model, data, fid)  # a copy
             jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # a new array
         if len(cache) >= KINEMATICS_CACHE:
             del cache[next(iter(cache))]  # oldest first (dicts keep insertion order)
         cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
         return cache[key]
 
-    @staticmethod
-    def pose_task(
-        kin: Kinematics, role: str, target: pin.SE3, jacobian: bool = True
-    ) -> tuple[FloatArray, FloatArray | None]:
-        """``e = log6(T_t^-1 T)`` (6,) and ``J = Jlog6 J_local`` (6, nv) (or None)."""
-        relative = target.actInv(kin.placements[role])
-        error = pin.log6(relative).vector
-        return error, (pin.Jlog6(relative) @ kin.jacobians[role]) if jacobian else None
-
-    @staticmethod
-    def torso_task(
-        kin: Kinematics, yaw: float, jacobian: bool = True
-    ) -> tuple[FloatArray, FloatArray | None]:
-        """``e = log3(Rz(yaw)^T R_torso)`` (3,) and its Jacobian (3, nv) (or None)."""
-        relative = yaw_rotation(yaw).T @ kin.placements["torso"].rotation
-        error = pin.log3(relative)
-        return error, (pin.Jlog3(relative) @ kin.jacobians["torso"][3:]) if jacobian else None
-
     def terms(
-        self, kin: Kinematics, targets: IKTargets, jacobians: bool = True
+        self, kin: Kinematics, targets: IKTargets, jacobians: bool = True, stance_only=False
     ) -> tuple[list[TaskTerm], list[TaskTerm]]:
-        """(hard equality terms, soft cost terms) for ``targets`` at ``kin``; without
-        ``jacobians`` only the errors (for residuals)."""
-        s = self.settings
+        """(hard equality terms, soft cost terms) of :attr:`tasks` for ``targets`` at
+        ``kin``; without ``jacobians`` only the errors (for residuals); with
+        ``stance_only`` only the soles' terms."""
         hard, soft = [], []
-        for side in ("left", "right"):
-            error, jac = self.pose_task(
-                kin, f"{side}_sole", targets.placement(f"{side}_sole"), jacobians
-            )
-            if getattr(targets, f"{side}_contact"):
-                hard.append(TaskTerm(f"{side}_sole", error, jac))
-            else:
-                soft.append(
-                    TaskTerm(f"{side}_sole", error, jac, s.swing_foot_weight, s.swing_foot_gain)
-                )
-            hand = getattr(targets, f"{side}_hand")
-            if hand is not None:
-                error, jac = self.pose_task(
-                    kin, f"{side}_hand", targets.placement(f"{side}_hand"), jacobians
-                )
-                soft.append(TaskTerm(f"{side}_hand", error, jac, self._hand_weights, s.hand_gain))
-        if targets.com is not None:
-            soft.append(
-                TaskTerm("com", kin.com - targets.com, kin.com_jacobian, s.com_weight, s.com_gain)
-            )
-        error, jac = self.torso_task(kin, targets.torso_yaw, jacobians)
-        soft.append(
-            TaskTerm("torso", error, jac, s.torso_orientation_weight, s.torso_orientation_gain)
-        )
-        posture_error = kin.q[7:] - self.posture[7:]
-        soft.append(
-            TaskTerm(
-                "posture", posture_error, None, s.posture_weight, s.posture_gain, slice(6, None)
-            )
-        )
+        for task in self._soles if stance_only else self.tasks:
+            term = task.term(kin, targets, jacobians)
+            if term is not None:
+                (hard if term.hard else soft).append(term)
         return hard, soft
 
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
@@ -226,95 +181,62 @@ class WholeBodyIK:
         """Residuals from evaluated terms: norms of the linear (m) and angular
         (rad) parts of each ``log6`` error (to first order, the distance and the
         rotation angle to the target)."""
-        nan = float("nan")
-        by_name = {t.name: t.error for t in soft}
-        stance = max(max(_norm(t.error[:3]), _norm(t.error[3:])) for t in hard)
-        swing = [by_name[n] for n in ("left_sole", "right_sole") if n in by_name]
-        hands = [by_name[n] for n in ("left_hand", "right_hand") if n in by_name]
-        com = by_name.get("com", (nan, nan, nan))
-        return TaskResiduals(
-            stance=stance,
-            swing_position=max((_norm(e[:3]) for e in swing), default=nan),
-            swing_orientation=max((_norm(e[3:]) for e in swing), default=nan),
-            hand_position=max((_norm(e[:3]) for e in hands), default=nan),
-            hand_orientation=max((_norm(e[3:]) for e in hands), default=nan),
-            com_horizontal=math.hypot(com[0], com[1]),
-            com_vertical=abs(float(com[2])),  # nan without a CoM task
-            torso_orientation=_norm(by_name["torso"]),
+        by_name = {t.name: t.error.tolist() for t in soft}
+        return residuals_of(
+            [t.error.tolist() for t in hard],
+            [by_name[n] for n in ("left_sole", "right_sole") if n in by_name],
+            [by_name[n] for n in ("left_hand", "right_hand") if n in by_name],
+            by_name.get("com"),
+            by_name["torso"],
         )
 
     # -- the QP ----------------------------------------------------------------
     def bounds(
         self, q: FloatArray, q_anchor: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray]:
-        """Box ``lb <= dq <= ub`` from position limits, velocity limits and the chest."""
-        joints, reach = q[7:], self._velocity_limit * period
-        lb, ub = np.full(self.robot.nv, -np.inf), np.full(self.robot.nv, np.inf)
-        start = q_anchor[7:] - joints
-        np.maximum(self._lower - joints, start - reach, out=lb[6:])
-        np.minimum(self._upper - joints, start + reach, out=ub[6:])
-        held = np.clip(self._chest_target - q[self._chest_q], lb[self._chest_v], ub[self._chest_v])
-        lb[self._chest_v] = held
-        ub[self._chest_v] = held
-        lb[self._frozen_v] = 0.0  # frozen joints keep their current value
-        ub[self._frozen_v] = 0.0
-        crossed = lb[6:] > ub[6:] + 1e-12
-        if crossed.any():
-            bad = [self.robot.model.names[int(j) + 2] for j in np.flatnonzero(crossed)]
-            raise InvalidProblemError(
-                "q", f"joints {bad} are outside their limits by more than one period can correct"
-            )
-        np.maximum(ub, lb, out=ub)
-        return lb, ub
+        """Box ``lb <= dq <= ub`` (:meth:`ConfigurationLimit.bounds`)."""
+        return self.limit.bounds(q, q_anchor, period)
 
-    def _sqrt_weight(self, term: TaskTerm) -> tuple[FloatArray | float, FloatArray | float]:
-        """``sqrt(weight)`` as a row factor and a column factor (cached per weight)."""
-        weight = term.weight
-        if isinstance(weight, float):
-            k = math.sqrt(weight)
-            return k, k
-        key = id(weight)
-        cached = self._sqrt_cache.get(key)
-        if cached is None or cached[0] is not weight:
-            k = np.sqrt(np.asarray(weight, dtype=float))
-            cached = (weight, k, k.reshape(-1, 1))
-            self._sqrt_cache[key] = cached
-        return cached[1], cached[2]
+    def _row_factors(self, dense: list[TaskTerm]) -> tuple[FloatArray, FloatArray]:
+        """``sqrt(w)`` (rows,) and the gains (rows,) of the stacked soft rows, cached per
+        layout (the active tasks change with contacts and hand targets, not per step)."""
+        key = tuple((t.name, t.error.size, id(t.weight), t.gain) for t in dense)
+        cached = self._layouts.get(key)
+        if cached is None:
+            root = [np.broadcast_to(np.sqrt(t.weight), t.error.shape) for t in dense]
+            gain = [np.full(t.error.size, t.gain) for t in dense]
+            cached = self._layouts[key] = (np.concatenate(root), np.concatenate(gain))
+        return cached
 
     def build_problem(
         self, hard: list[TaskTerm], soft: list[TaskTerm], lb: FloatArray, ub: FloatArray
     ) -> qpsolvers.Problem:
         """The QP of the module docstring, as a qpsolvers ``Problem``.
 
-        Soft terms are stacked as ``S = [sqrt(w_i) J_i]`` and
-        ``r = [sqrt(w_i) g_i e_i]`` so that ``H = S^T S + mu I`` and
-        ``c = S^T r`` take one product each.
+        Soft terms are stacked as ``S = [sqrt(w_i) J_i]`` and ``s = [sqrt(w_i) e_i]``
+        so that ``H = S^T S + mu I`` and ``c = S^T (g * s)`` take one product each; the
+        posture's identity Jacobian adds to the diagonal only.
         """
-        nv = self.robot.nv
-        rows = sum(t.error.size for t in soft if t.columns is None)
-        stacked, scaled, gains = np.empty((rows, nv)), np.empty(rows), np.empty(rows)
-        diagonal, linear = np.zeros(nv), np.zeros(nv)
-        posture_error, row = 0.0, 0
+        dense = [t for t in soft if t.columns is None]
+        root, gain = self._row_factors(dense)
+        stacked = np.concatenate([t.jacobian for t in dense])
+        stacked *= root[:, None]
+        scaled = np.concatenate([t.error for t in dense])
+        scaled *= root
+        hessian = stacked.T @ stacked
+        linear = stacked.T @ (gain * scaled)
+        weighted_error = float(scaled @ scaled)
+        damping = self._damping.copy()
         for term in soft:
             if term.columns is not None:  # implicit identity Jacobian (posture)
-                diagonal[term.columns] += term.weight
+                damping[term.columns] += term.weight
                 linear[term.columns] += term.weight * term.gain * term.error
-                posture_error += term.weight * float(term.error @ term.error)
-                continue
-            k_row, k_col = self._sqrt_weight(term)
-            m = term.error.size
-            np.multiply(k_col, term.jacobian, out=stacked[row : row + m])
-            np.multiply(k_row, term.error, out=scaled[row : row + m])
-            gains[row : row + m] = term.gain
-            row += m
-        target = gains * scaled
-        weighted_error = float(scaled @ scaled) + posture_error
-        hessian = stacked.T @ stacked
-        linear += stacked.T @ target
-        diagonal += self.settings.tikhonov_damping + self.settings.lm_damping * weighted_error
-        hessian[self._diagonal] += diagonal
-        a_eq = np.vstack([t.jacobian for t in hard]) if len(hard) > 1 else hard[0].jacobian
-        b_eq = -np.concatenate([t.error for t in hard])
+                weighted_error += term.weight * float(term.error @ term.error)
+        damping += self.settings.lm_damping * weighted_error
+        hessian[self._diagonal] += damping
+        a_eq = np.concatenate([t.jacobian for t in hard]) if len(hard) > 1 else hard[0].jacobian
+        b_eq = np.concatenate([t.error for t in hard])
+        np.negative(b_eq, out=b_eq)
         return qpsolvers.Problem(hessian, linear, None, None, a_eq, b_eq, lb, ub)
 
     def solve_problem(self, problem: qpsolvers.Problem) -> FloatArray:
@@ -323,10 +245,11 @@ class WholeBodyIK:
             x, found, status = self._backend.solve(problem)
         except Exception as exc:  # a backend's own exception, re-raised as ours
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
-        if not found or x is None or not np.all(np.isfinite(x)):
+        if not found or x is None or not math.isfinite(float(x.sum())):
             raise SolverError(self.solver, status, problem, "IK QP has no solution")
-        eq_residual = float(np.max(np.abs(problem.A @ x - problem.b)))
-        box = float(max(np.max(problem.lb[6:] - x[6:]), np.max(x[6:] - problem.ub[6:])))
+        eq_residual = float(np.abs(problem.A @ x - problem.b).max())
+        joints = x[6:]
+        box = max(float((problem.lb[6:] - joints).max()), float((joints - problem.ub[6:]).max()))
         if eq_residual > 1e-8 or box > 1e-8:
             raise SolverError(
                 self.solver,
@@ -334,7 +257,8 @@ class WholeBodyIK:
                 problem,
                 f"equality residual {eq_residual:.2e}, bound violation {box:.2e}",
             )
-        x[6:] = np.clip(x[6:], problem.lb[6:], problem.ub[6:])
+        if box > 0.0:  # sub-1e-8 overshoot: back inside the box
+            np.clip(joints, problem.lb[6:], problem.ub[6:], out=joints)
         return x
 
     def step(
@@ -376,19 +300,9 @@ class WholeBodyIK:
         return q_next, dq, problem
 
     def within_bounds(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
-        """Whether ``q_next`` is one that a step from ``q_anchor`` over ``period`` (s) may
-        reach: joints within their position limits and ``|q_next - q_anchor| <= v_max T``,
-        held (chest, frozen) joints at their values (to 1e-9 rad)."""
-        joints, start = q_next[7:], q_anchor[7:]
-        reach = self._velocity_limit * period
-        if np.any(joints < self._lower) or np.any(joints > self._upper):
-            return False
-        if np.any(np.abs(joints - start) > reach):
-            return False
-        if np.any(np.abs(q_next[self._chest_q] - self._chest_target) > 1e-9):
-            return False
-        frozen = self._frozen_v + 1
-        return not np.any(np.abs(q_next[frozen] - q_anchor[frozen]) > 1e-9)
+        """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``
+        (:meth:`ConfigurationLimit.reachable`)."""
+        return self.limit.reachable(q_next, q_anchor, period)
 
     def solve(
         self,
@@ -400,9 +314,9 @@ class WholeBodyIK:
     ) -> tuple[FloatArray, TaskResiduals, int]:
         """At least one and at most ``max_iterations`` steps from ``start``
         (default ``q``), all within the velocity limits over ``period`` measured
-        from ``q``; stops once every task is within tolerance. If the stance
-        soles are then still off by more than their tolerance, one more step
-        projects onto the contact constraints alone.
+        from ``q``; stops once every soft task is within tolerance. The stance soles,
+        then still off by the second order of the last step (``|dq|^2``, a few
+        micrometres), are projected back onto their contacts (:meth:`_project`).
 
         Returns the configuration, its residuals and the number of steps.
         """
@@ -413,27 +327,78 @@ class WholeBodyIK:
         terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
             current = self._step(kin, terms, period, anchor)[0]
+            current = self._stance_correction(current, terms[0], targets, period, anchor)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
-            if iteration == max_iterations or residuals.within(self.settings):
+            if iteration == max_iterations or residuals.within(self.settings, stance=False):
                 break
             terms = self.terms(kin, targets)
-        if residuals.stance > self.settings.stance_foot_tolerance:
-            # Soft tasks still moving the robot leave a second-order stance error
-            # (|dq|^2): one projection onto the contact constraints removes it.
-            current = self._project(kin, self.terms(kin, targets)[0], period, anchor)
+        if residuals.stance > self.settings.stance_foot_tolerance:  # rare: fresh Jacobians
+            hard = self.terms(kin, targets, stance_only=True)[0]
+            current = self._project(kin, hard, period, anchor)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)
         return current, residuals, iteration
 
+    def _stance_correction(
+        self,
+        q: FloatArray,
+        hard: list[TaskTerm],
+        targets: IKTargets,
+        period: float,
+        anchor: FloatArray,
+    ) -> FloatArray:
+        """``q`` with the stance soles moved back onto their contacts after a step.
+
+        The step's linearised equality ``J dq = -e`` leaves a second-order error
+        (``|dq|^2``: micrometres) at ``q``. One Gauss-Newton correction with the step's
+        own Jacobian ``J`` (not recomputed: its change over the step times the
+        correction is far below the tolerance) removes it, from forward kinematics of
+        the stance frames alone: ``dq_c = -J^T (J J^T)^-1 e(q)``. Kept only when it
+        stays within the step's bounds (else the caller projects with fresh Jacobians).
+        """
+        model, data = self.robot.model, self._stance_data
+        pin.forwardKinematics(model, data, q)
+        errors = []
+        for term in hard:
+            placement = pin.updateFramePlacement(model, data, self.robot.frame_ids[term.name])
+            errors.append(pin.log6(targets.placement(term.name).actInv(placement)).vector)
+        error = np.concatenate(errors)
+        if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
+            return q
+        jacobian = np.vstack([term.jacobian for term in hard])
+        dq = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
+        corrected = self.robot.clip_to_limits(pin.integrate(model, q, dq))
+        return corrected if self.limit.reachable(corrected, anchor, period) else q
+
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
     ) -> FloatArray:
-        """Smallest ``dq`` (within the bounds) with ``J_st dq = -e_st``."""
+        """Smallest ``dq`` with ``J_st dq = -e_st``, within the bounds.
+
+        The least-norm step ``dq = -J^T (J J^T)^-1 e`` (a few micrometres and
+        microradians: what the step before left of second order) is taken when it
+        stays inside the box, else the QP ``min |dq|^2`` with the box decides."""
         lb, ub = self.bounds(kin.q, anchor, period)
-        nv = self.robot.nv
         a_eq = np.vstack([t.jacobian for t in hard])
         b_eq = -np.concatenate([t.error for t in hard])
-        problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
-        dq = self.solve_problem(problem)
+        dq = a_eq.T @ np.linalg.solve(a_eq @ a_eq.T, b_eq)
+        if np.any(dq[6:] < lb[6:]) or np.any(dq[6:] > ub[6:]):
+            nv = self.robot.nv
+            problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
+            dq = self.solve_problem(problem)
         return self.robot.clip_to_limits(pin.integrate(self.robot.model, kin.q, dq))
+
+
+def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
+    """The IK's tasks with the weights and gains of the robot's model file."""
+    s = robot.description.ik
+    return (
+        SoleTask("left", s.swing_foot_weight, s.swing_foot_gain),
+        HandTask("left", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
+        SoleTask("right", s.swing_foot_weight, s.swing_foot_gain),
+        HandTask("right", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
+        ComTask(s.com_weight, s.com_gain),
+        TorsoOrientationTask(s.torso_orientation_weight, s.torso_orientation_gain),
+        PostureTask(posture, s.posture_weight, s.posture_gain),
+    )

@@ -213,11 +213,12 @@ class TaskResiduals:
     com_vertical: float
     torso_orientation: float
 
-    def within(self, ik_settings, scale: float = 1.0) -> bool:
-        """True when every active task is within ``scale`` times its tolerance."""
+    def within(self, ik_settings, scale: float = 1.0, stance: bool = True) -> bool:
+        """True when every active task is within ``scale`` times its tolerance (the
+        stance soles too unless ``stance`` is False)."""
         s = ik_settings
         checks = (
-            (self.stance, s.stance_foot_tolerance),
+            (self.stance if stance else 0.0, s.stance_foot_tolerance),
             (self.swing_position, s.swing_foot_tolerance),
             (self.hand_position, s.hand_tolerance),
             (self.com_horizontal, s.com_tolerance),
@@ -244,7 +245,8 @@ class TaskTerm:
     ``weight`` is a scalar or one weight per row (k,).
 
     A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
-    those velocity indices (``jacobian`` is then ``None``): the posture task.
+    those velocity indices (``jacobian`` is then ``None``): the posture task. A
+    ``hard`` term is an equality ``J dq = -e`` (a stance sole), weight and gain unused.
     """
 
     name: str
@@ -253,6 +255,7 @@ class TaskTerm:
     weight: float | FloatArray = 1.0
     gain: float = 1.0
     columns: slice | None = None
+    hard: bool = False
 
     def dense_jacobian(self, nv: int) -> FloatArray:
         if self.jacobian is not None:
@@ -264,34 +267,43 @@ def _norm3(x: float, y: float, z: float) -> float:
     return math.sqrt(x * x + y * y + z * z)
 
 
+def residuals_of(
+    stance: list, swing: list, hands: list, com: list | None, torso: list
+) -> TaskResiduals:
+    """:class:`TaskResiduals` from task errors as lists: ``log6`` errors (6 numbers each)
+    of the stance soles, the swing soles and the hands, the CoM offset (3 or None) and
+    the torso's ``log3`` (3). Plain floats: this runs after every IK step."""
+    nan = float("nan")
+    lin = [_norm3(*e[:3]) for e in swing], [_norm3(*e[:3]) for e in hands]
+    ang = [_norm3(*e[3:]) for e in swing], [_norm3(*e[3:]) for e in hands]
+    return TaskResiduals(
+        stance=max((max(_norm3(*e[:3]), _norm3(*e[3:])) for e in stance), default=0.0),
+        swing_position=max(lin[0], default=nan),
+        swing_orientation=max(ang[0], default=nan),
+        hand_position=max(lin[1], default=nan),
+        hand_orientation=max(ang[1], default=nan),
+        com_horizontal=nan if com is None else math.hypot(com[0], com[1]),
+        com_vertical=nan if com is None else abs(com[2]),
+        torso_orientation=_norm3(*torso),
+    )
+
+
 def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
     """:class:`TaskResiduals` of ``targets`` at ``kin`` from the task errors alone (no
     Jacobians): ``log6`` of the soles and hands, CoM offset, ``log3`` of the torso; the
     same norms as the IK's task terms give."""
-    nan = float("nan")
-    stance = 0.0
-    swing, hands = [], []
+    stance, swing, hands = [], [], []
     for side in ("left", "right"):
         sole = f"{side}_sole"
         e = pin.log6(targets.placement(sole).actInv(kin.placements[sole])).vector.tolist()
-        lin, ang = _norm3(e[0], e[1], e[2]), _norm3(e[3], e[4], e[5])
-        if targets.left_contact if side == "left" else targets.right_contact:
-            stance = max(stance, lin, ang)
-        else:
-            swing.append((lin, ang))
+        (
+            stance if (targets.left_contact if side == "left" else targets.right_contact) else swing
+        ).append(e)
         hand = f"{side}_hand"
         if getattr(targets, hand) is not None:
-            e = pin.log6(targets.placement(hand).actInv(kin.placements[hand])).vector.tolist()
-            hands.append((_norm3(e[0], e[1], e[2]), _norm3(e[3], e[4], e[5])))
-    com = (nan, nan, nan) if targets.com is None else (kin.com - targets.com).tolist()
+            hands.append(
+                pin.log6(targets.placement(hand).actInv(kin.placements[hand])).vector.tolist()
+            )
+    com = None if targets.com is None else (kin.com - targets.com).tolist()
     torso = pin.log3(yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation)
-    return TaskResiduals(
-        stance=stance,
-        swing_position=max((a for a, _ in swing), default=nan),
-        swing_orientation=max((b for _, b in swing), default=nan),
-        hand_position=max((a for a, _ in hands), default=nan),
-        hand_orientation=max((b for _, b in hands), default=nan),
-        com_horizontal=math.hypot(com[0], com[1]),
-        com_vertical=abs(com[2]),
-        torso_orientation=_norm3(*torso.tolist()),
-    )
+    return residuals_of(stance, swing, hands, com, torso.tolist())

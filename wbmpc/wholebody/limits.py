@@ -1,0 +1,88 @@
+"""The box on one IK step: joint position and velocity limits, held and frozen joints.
+
+For a step ``dq`` from ``q`` within a sample period ``T`` that started at ``q_anchor``:
+
+    max(q_min - q, q_anchor - v_max T - q) <= dq <= min(q_max - q, q_anchor + v_max T - q)
+
+joint by joint (tangent coordinates; the six free-flyer entries are unbounded), so that
+several steps per sample still keep ``|q_{k+1} - q_k| <= v_max T``. Held joints (the
+chest while it is fixed, the grippers, the head) are driven to their constant
+(``lb = ub``); frozen joints keep their current value (``dq = 0``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray
+from wbmpc.core.robot import RobotModel
+
+HELD_TOLERANCE = 1e-9  # rad: a held or frozen joint counts as where it must be
+
+
+class ConfigurationLimit:
+    """Position, velocity, held and frozen joints of ``robot`` as a box on ``dq``.
+
+    Args:
+        robot: the model (its limits, chest and held joints from the model file).
+        frozen_v: velocity indices that keep their value (e.g. the legs in HANDS mode).
+    """
+
+    def __init__(self, robot: RobotModel, frozen_v: FloatArray | None = None):
+        self.robot = robot
+        settings = robot.description.ik
+        held_v = np.array(robot.held_v_indices, dtype=int)
+        self.held_target = np.concatenate(
+            [np.asarray(settings.chest_posture, dtype=float), robot.q_reference[held_v + 1]]
+        )
+        held = np.concatenate([np.array(robot.chest_v_indices, dtype=int), held_v])
+        self.held_q, self.held_v = held + 1, held  # one-DoF joints: q index = v index + 1
+        self.frozen_v = np.asarray(frozen_v if frozen_v is not None else [], dtype=int)
+        self.lower, self.upper = robot.lower[6:], robot.upper[6:]
+        self.velocity = robot.velocity_limit[6:]
+        self._lb = np.full(robot.nv, -np.inf)
+        self._ub = np.full(robot.nv, np.inf)
+
+    def bounds(
+        self, q: FloatArray, q_anchor: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """``(lb, ub)`` of the step from ``q`` (fresh arrays, (nv,) each).
+
+        Raises:
+            InvalidProblemError: a joint is further outside its limits than one period
+                can correct (the box would be empty).
+        """
+        joints, reach = q[7:], self.velocity * period
+        lb, ub = self._lb.copy(), self._ub.copy()
+        start = q_anchor[7:] - joints
+        np.maximum(self.lower - joints, start - reach, out=lb[6:])
+        np.minimum(self.upper - joints, start + reach, out=ub[6:])
+        held = np.clip(self.held_target - q[self.held_q], lb[self.held_v], ub[self.held_v])
+        lb[self.held_v] = held
+        ub[self.held_v] = held
+        lb[self.frozen_v] = 0.0
+        ub[self.frozen_v] = 0.0
+        crossed = lb[6:] > ub[6:] + 1e-12
+        if crossed.any():
+            names = self.robot.model.names
+            bad = [names[int(j) + 2] for j in np.flatnonzero(crossed)]
+            raise InvalidProblemError(
+                "q", f"joints {bad} are outside their limits by more than one period can correct"
+            )
+        np.maximum(ub, lb, out=ub)
+        return lb, ub
+
+    def reachable(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
+        """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``:
+        joints inside their position limits and within ``v_max T`` of the anchor, held
+        and frozen joints where they must be (to :data:`HELD_TOLERANCE`)."""
+        joints, start = q_next[7:], q_anchor[7:]
+        if np.any(joints < self.lower) or np.any(joints > self.upper):
+            return False
+        if np.any(np.abs(joints - start) > self.velocity * period):
+            return False
+        if np.any(np.abs(q_next[self.held_q] - self.held_target) > HELD_TOLERANCE):
+            return False
+        frozen = self.frozen_v + 1
+        return not np.any(np.abs(q_next[frozen] - q_anchor[frozen]) > HELD_TOLERANCE)
