@@ -67,7 +67,7 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         solution = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj)
         horizon_s = time.perf_counter() - start
         traj = solution.trajectory
-        period = traj.period
+        period = float(traj.intervals[0])
         com = np.array([case.torso.at(t)[0] for t in traj.times])
         start = time.perf_counter()
         error, _ = zmp_error(robot, traj, com)

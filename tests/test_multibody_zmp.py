@@ -76,8 +76,19 @@ def test_lipm_com_reproduces_its_zmp(robot):
     zmp = np.column_stack([0.1 * np.sin(times), 0.05 * np.sign(np.sin(3 * times))])
     com = lipm_com_for_zmp(zmp, 0.05, 0.87, 9.81, zmp[0], zmp[-1])
     com3 = np.column_stack([com, np.full(times.size, 0.87)])
-    acc = finite_difference_acceleration(com3, 0.05)
+    acc = finite_difference_acceleration(com3, times)
     assert np.allclose(point_mass_zmp(com3, acc, 9.81, 1.0)[1:-1], zmp[1:-1], atol=1e-12)
+
+
+def test_second_differences_are_exact_for_a_parabola_on_a_non_uniform_grid():
+    times = np.array([0.0, 0.05, 0.1, 0.15, 0.3, 0.45, 0.5])
+    values = np.column_stack([3.0 * times**2 - times, -0.5 * times**2 + 2.0])
+    acc = finite_difference_acceleration(values, times)
+    assert np.allclose(acc, [[6.0, -1.0]] * times.size, atol=1e-9)
+    uniform = np.arange(6) * 0.05
+    x = np.sin(uniform)[:, None]
+    expected = (x[2:] - 2 * x[1:-1] + x[:-2]) / 0.05**2
+    assert np.allclose(finite_difference_acceleration(x, uniform)[1:-1], expected, atol=1e-12)
 
 
 def test_correction_loop_shrinks_the_multibody_zmp_error(robot):

@@ -206,7 +206,7 @@ def test_a_warm_start_keeps_the_samples_of_unchanged_targets(robot, cases):
     again = solve_horizon(*args, duration=1.0, warm_start=cold)
     assert again.report.valid and not again.iterations.any()
     assert np.array_equal(again.trajectory.q, cold.trajectory.q)
-    period = cold.trajectory.period
+    period = float(cold.trajectory.intervals[0])
     q1 = cold.trajectory.q[1]
     later = solve_horizon(
         ik, q1, case.plan, case.torso, period, case.grasp, case.obj, 1.0, warm_start=cold

@@ -143,6 +143,8 @@ class WholeBodyIKSection(Schema):
     velocity_limit_scale: NonNegative
     horizon_period: Positive
     horizon_duration: NonNegative
+    horizon_fine_duration: NonNegative
+    horizon_coarse_period: Positive
     iterations_per_sample: Annotated[int, Field(ge=1)]
     stance_foot_tolerance: NonNegative
     swing_foot_tolerance: NonNegative
@@ -150,6 +152,14 @@ class WholeBodyIKSection(Schema):
     com_tolerance: NonNegative
     torso_orientation_tolerance: NonNegative
     joint_limit_tolerance: NonNegative
+
+    @model_validator(mode="after")
+    def _a_grid_that_fits(self) -> WholeBodyIKSection:
+        if self.horizon_coarse_period < self.horizon_period:
+            raise field_error("horizon_coarse_period", "must be >= horizon_period")
+        if self.horizon_fine_duration > self.horizon_duration:
+            raise field_error("horizon_fine_duration", "must be <= horizon_duration")
+        return self
 
     @model_validator(mode="after")
     def _a_posture_per_chest_joint(self) -> WholeBodyIKSection:

@@ -71,6 +71,8 @@ class IKSettings:
     velocity_limit_scale: float
     horizon_period: float
     horizon_duration: float
+    horizon_fine_duration: float
+    horizon_coarse_period: float
     iterations_per_sample: int
     stance_foot_tolerance: float
     swing_foot_tolerance: float

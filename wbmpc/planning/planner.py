@@ -46,6 +46,7 @@ from wbmpc.wholebody.horizon import (
     ObjectTrajectory,
     ResidualTrace,
     TorsoReference,
+    horizon_times,
     solve_horizon,
 )
 from wbmpc.wholebody.ik import WholeBodyIK
@@ -260,6 +261,7 @@ class Planner:
         ).at(t)
 
     def _times(self, start: float) -> np.ndarray:
+        """The torso layer's sample times from ``start`` (its own grid)."""
         return start + self.period * np.arange(self.steps + 1)
 
     def _solve_torso(
@@ -281,7 +283,11 @@ class Planner:
             r=self.settings.qp_r,
         )
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
-            problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
+            # the error is measured on the IK's samples: onto the torso layer's grid
+            model = np.column_stack(
+                [np.interp(problem.times, errors["times"], errors["model"][:, i]) for i in (0, 1)]
+            )
+            problem = problem.with_(zmp_reference=problem.zmp_reference - model)
         return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
 
     def _solve_joints(
@@ -292,11 +298,11 @@ class Planner:
         Grasped hands keep ``grasp``'s offsets from the object's planned track; free
         hands go where :attr:`hands` says (held like a grasp to a frame of its own, or
         left to the posture task)."""
-        times = self._times(start)
+        times = horizon_times(start, self.ik.settings, self.settings.horizon)  # the IK's grid
         robot = plan.robot_track.sample(times)
-        reference = TorsoReference.from_planar(
-            times, torso.com_positions, self.params.com_height, robot[:, 2]
-        )
+        com = torso.com_positions
+        com = np.column_stack([np.interp(times, torso.times, com[:, i]) for i in (0, 1)])
+        reference = TorsoReference.from_planar(times, com, self.params.com_height, robot[:, 2])
         held = None
         if grasp is not None:
             self.hands.holding()
@@ -316,9 +322,8 @@ class Planner:
             start,
             held.offsets if held is not None else None,
             obj,
-            duration=self.settings.horizon,
-            period=self.period,
             warm_start=warm,
+            times=times,
         )
         if grasp is None and plan.obj is not None:
             self.hands.solved(solution.report.valid)
@@ -333,7 +338,8 @@ class Planner:
         tracking = [*previous["tracking"]] if previous else []
         tracking.append(float(np.abs(trace.zmp - planned)[1:-1].max()))
         zmp_ms = (clock.perf_counter() - begin) * 1e3 + (previous["zmp_ms"] if previous else 0.0)
-        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms}
+        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms,
+                  "times": times}  # fmt: skip
         return solution, errors
 
 

@@ -52,7 +52,8 @@ def joint_checks(robot: RobotModel, trajectory: JointTrajectory, residuals: Resi
     margin = np.minimum(joints - robot.lower[6:], robot.upper[6:] - joints)
     held = np.array([*robot.held_v_indices, *robot.chest_v_indices], dtype=int) - 6
     margin[:, held] = np.inf  # not moved by the IK (the grippers rest on a limit)
-    speed = np.abs(trajectory.displacements(robot.model)[:, 6:]) / trajectory.period
+    steps = np.abs(trajectory.displacements(robot.model)[:, 6:])
+    speed = steps / trajectory.intervals[:, None]
     return {
         "residuals": {name: _max(getattr(residuals, name)) for name in CHECKS},
         "joint_limit_margin": float(margin.min()),

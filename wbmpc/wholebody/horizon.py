@@ -232,14 +232,16 @@ def resolved_rate_targets(
 
 @dataclass(frozen=True)
 class JointTrajectory:
-    """Configurations ``q`` (n, nq) at uniformly spaced ``times`` (n,) (s)."""
+    """Configurations ``q`` (n, nq) at increasing ``times`` (n,) (s), not necessarily
+    uniform (:func:`horizon_times`: fine near the start, coarse later)."""
 
     times: FloatArray
     q: FloatArray
 
     @property
-    def period(self) -> float:
-        return float(self.times[1] - self.times[0]) if self.times.size > 1 else 0.0
+    def intervals(self) -> FloatArray:
+        """(n-1,) time from each sample to the next (s)."""
+        return np.diff(self.times)
 
     def displacements(self, model: pin.Model) -> FloatArray:
         """(n-1, nv) tangent steps ``q_{k+1} ⊖ q_k``."""
@@ -303,6 +305,21 @@ class HorizonSolution:
         return self
 
 
+def horizon_times(start: float, settings, duration: float | None = None) -> FloatArray:
+    """The horizon's sample times from ``start`` (s): every ``horizon_period`` over the
+    first ``horizon_fine_duration``, then every ``horizon_coarse_period``, and the
+    horizon's end (``duration``, default ``horizon_duration``) as the last sample."""
+    duration = settings.horizon_duration if duration is None else duration
+    fine = min(settings.horizon_fine_duration, duration)
+    near = settings.horizon_period * np.arange(round(fine / settings.horizon_period) + 1)
+    coarse = settings.horizon_coarse_period
+    far = near[-1] + coarse * np.arange(1, int((duration - near[-1]) / coarse + 1e-9) + 1)
+    offsets = np.concatenate([near, far])
+    if duration - offsets[-1] > 1e-9:
+        offsets = np.append(offsets, duration)
+    return start + offsets
+
+
 def solve_horizon(
     ik: WholeBodyIK,
     q0: FloatArray,
@@ -314,12 +331,15 @@ def solve_horizon(
     duration: float | None = None,
     period: float | None = None,
     warm_start: HorizonSolution | None = None,
+    times: FloatArray | None = None,
 ) -> HorizonSolution:
     """Joint trajectory from ``q0`` at ``start_time`` over ``duration`` (s).
 
-    ``duration`` and ``period`` default to the model file's horizon. The
-    result is validated (:func:`validate`) but returned even when invalid:
-    call :meth:`HorizonSolution.require_valid` to reject it.
+    The samples are ``times`` when given (increasing, ``times[0] = start_time``: e.g.
+    :func:`horizon_times`), else every ``period`` over ``duration`` (both default to
+    the model file's ``horizon_period`` and ``horizon_duration``). The result is
+    validated (:func:`validate`) but returned even when invalid: call
+    :meth:`HorizonSolution.require_valid` to reject it.
 
     ``warm_start`` is the previous plan's solution (same time grid). Each IK sample
     is a function of the previous sample and of its targets, so while the new
@@ -333,14 +353,19 @@ def solve_horizon(
     same either way.
     """
     settings = ik.settings
-    duration = settings.horizon_duration if duration is None else duration
-    period = settings.horizon_period if period is None else period
-    if not (period > 0.0 and duration >= period):
-        raise InvalidProblemError(
-            "period", f"need 0 < period <= duration, got {period}, {duration}"
-        )
-    count = round(duration / period) + 1
-    times = start_time + period * np.arange(count)
+    if times is None:
+        duration = settings.horizon_duration if duration is None else duration
+        period = settings.horizon_period if period is None else period
+        if not (period > 0.0 and duration >= period):
+            raise InvalidProblemError(
+                "period", f"need 0 < period <= duration, got {period}, {duration}"
+            )
+        times = start_time + period * np.arange(round(duration / period) + 1)
+    else:
+        times = _check_times("times", times)
+        if times.size < 2 or abs(times[0] - start_time) > 1e-9:
+            raise InvalidProblemError("times", f"expected >= 2 times from {start_time} s")
+    periods = np.diff(times)
     q = np.array(q0, dtype=float)
     configurations = [q]
     every = targets_along(plan, torso, times, grasp, obj)
@@ -348,7 +373,7 @@ def solve_horizon(
     iterations = [0]
     old = _warm_samples(warm_start, times)
     same = old[0] is not None and np.allclose(old[0][0], q, rtol=0.0, atol=1e-12)
-    for targets, previous in zip(every[1:], old[1:], strict=True):
+    for targets, previous, period in zip(every[1:], old[1:], periods, strict=True):
         guess, old_targets = previous if previous is not None else (None, None)
         same = same and guess is not None and targets.close_to(old_targets, SAME_TARGETS)
         if same:
@@ -383,10 +408,9 @@ def _warm_samples(
     if warm is None or warm.trajectory.times.size < 2 or len(warm.targets) == 0:
         return [None] * times.size
     old = warm.trajectory
-    index = np.rint((times - old.times[0]) / old.period).astype(int)
-    inside = (index >= 0) & (index < old.times.size)
+    index = np.searchsorted(old.times, times - 1e-6)
     clipped = np.clip(index, 0, old.times.size - 1)
-    aligned = inside & (np.abs(old.times[clipped] - times) < 1e-6)
+    aligned = np.abs(old.times[clipped] - times) < 1e-6
     return [
         (old.q[i].copy(), warm.targets[i]) if ok else None
         for i, ok in zip(clipped, aligned, strict=True)
@@ -408,7 +432,8 @@ def validate(
         k = int(np.argmax(excess))
         reasons.append(f"joint limit exceeded by {excess[k]:.3g} rad at t={times[k]:.3f} s")
     if times.size > 1:
-        speed = np.abs(trajectory.displacements(robot.model)[:, 6:]) / trajectory.period
+        steps = np.abs(trajectory.displacements(robot.model)[:, 6:])
+        speed = steps / trajectory.intervals[:, None]
         ratio = (speed / robot.velocity_limit[6:]).max(axis=1)
         if ratio.max() > 1.0 + 1e-6:
             k = int(np.argmax(ratio))

@@ -66,12 +66,16 @@ def _data(robot: RobotModel) -> pin.Data:
     return entry[1]
 
 
-def finite_difference_acceleration(values: FloatArray, period: float) -> FloatArray:
-    """Second differences of rows ``(x_{k+1} - 2 x_k + x_{k-1}) / T^2``, ends copied."""
+def finite_difference_acceleration(values: FloatArray, times: FloatArray) -> FloatArray:
+    """Second differences of rows at ``times`` (n,), ends copied:
+    ``2 ((x_{k+1} - x_k) / h_k - (x_k - x_{k-1}) / h_{k-1}) / (h_{k-1} + h_k)``, which is
+    ``(x_{k+1} - 2 x_k + x_{k-1}) / T^2`` on a uniform grid."""
     values = np.asarray(values, dtype=float)
     out = np.zeros_like(values)
     if values.shape[0] >= 3:
-        out[1:-1] = (values[2:] - 2.0 * values[1:-1] + values[:-2]) / period**2
+        h = np.diff(np.asarray(times, dtype=float)).reshape(-1, *([1] * (values.ndim - 1)))
+        slopes = np.diff(values, axis=0) / h
+        out[1:-1] = 2.0 * (slopes[1:] - slopes[:-1]) / (h[1:] + h[:-1])
         out[0], out[-1] = out[1], out[-2]
     return out
 
@@ -101,17 +105,17 @@ def multibody_zmp(
     n = times.size
     if n < 3:
         raise InvalidProblemError("trajectory", "need at least 3 samples to differentiate")
-    period = trajectory.period
     force = _check_force("hand_force", hand_force, n)
     point = _check_force("hand_point", hand_point, n)
     model = robot.model
     data = _data(robot)
-    steps = trajectory.displacements(model) / period  # (n-1, nv) mean velocities
-    velocity = np.empty((n, model.nv))
-    velocity[1:-1] = 0.5 * (steps[1:] + steps[:-1])
+    h = trajectory.intervals[:, None]  # (n-1, 1): the grid may be non-uniform
+    steps = trajectory.displacements(model) / h  # (n-1, nv) mean velocities
+    velocity = np.empty((n, model.nv))  # second-order accurate on a non-uniform grid
+    velocity[1:-1] = (h[1:] * steps[:-1] + h[:-1] * steps[1:]) / (h[1:] + h[:-1])
     velocity[0], velocity[-1] = steps[0], steps[-1]
     acceleration = np.empty((n, model.nv))
-    acceleration[1:-1] = (steps[1:] - steps[:-1]) / period
+    acceleration[1:-1] = 2.0 * (steps[1:] - steps[:-1]) / (h[1:] + h[:-1])
     acceleration[0], acceleration[-1] = acceleration[1], acceleration[-2]
     mass = float(sum(inertia.mass for inertia in model.inertias))
     gravity = float(np.linalg.norm(model.gravity.linear))
@@ -178,7 +182,7 @@ def zmp_error(
         raise InvalidProblemError("point_mass_com", f"expected shape {trace.com.shape}")
     gravity = float(np.linalg.norm(robot.model.gravity.linear))
     mass = float(sum(inertia.mass for inertia in robot.model.inertias))
-    acc = finite_difference_acceleration(com, trajectory.period)
+    acc = finite_difference_acceleration(com, trajectory.times)
     point = _check_force("hand_point", hand_point, com.shape[0])
     force = _check_force("hand_force", hand_force, com.shape[0])
     predicted = com[:, :2] - com[:, 2:3] * acc[:, :2] / gravity
