@@ -142,8 +142,11 @@ def test_limits_hold_after_integration(ik, cases):
         touched |= bool(margin.min() < 1e-9)
         q = step.q
     assert touched
-    chest = [q[i + 1] for i in robot.chest_v_indices]
-    assert np.allclose(chest, robot.description.ik.chest_posture, atol=1e-9)
+    # Held joints (the grippers, the head, and the chest unless the model file frees it)
+    # stay at their values.
+    assert np.allclose(q[ik.limit.held_q], ik.limit.held_target, atol=1e-9)
+    chest_held = set(robot.chest_v_indices) <= set(ik.limit.held_v.tolist())
+    assert chest_held != robot.description.ik.chest_free
 
 
 def test_stance_equality_residual_below_a_micrometre(ik, cases):
@@ -351,3 +354,29 @@ def test_residuals_from_errors_match_the_task_terms(robot, cases):
             for f in dataclasses.fields(fast):
                 a, b = getattr(fast, f.name), getattr(full, f.name)
                 assert (np.isnan(a) and np.isnan(b)) or a == pytest.approx(b, rel=1e-12, abs=1e-15)
+
+
+def test_a_free_chest_leans_to_reach_and_is_pulled_back_harder(robot, cases):
+    """The model file frees the chest: the IK bends it for hands far ahead and low (the
+    arms alone would not get there), and its posture weight is chest_weight."""
+    settings = robot.description.ik
+    assert settings.chest_free
+    ik = WholeBodyIK(robot)
+    posture = next(t for t in ik.tasks if t.name == "posture")
+    chest = np.array(robot.chest_v_indices) - 6
+    assert np.all(posture.weight[chest] == settings.chest_weight)
+    assert np.all(np.delete(posture.weight, chest) == settings.posture_weight)
+    q = cases["grasped_push"].q0
+    kin = ik.kinematics(q)
+    hands = {}
+    for side in ("left", "right"):
+        pose = kin.placements[f"{side}_hand"].homogeneous.copy()
+        pose[:3, 3] += (0.15, 0.0, -0.1)
+        hands[f"{side}_hand"] = pose
+    targets = _targets_here(ik, q, **hands)
+    for _ in range(60):
+        q = ik.step(q, targets, 0.1).q
+    residuals = ik.residuals(ik.kinematics(q), targets)
+    assert residuals.hand_position < robot.description.ik.hand_tolerance
+    pitch = q[robot.chest_v_indices[1] + 1] - cases["grasped_push"].q0[robot.chest_v_indices[1] + 1]
+    assert pitch > 0.05  # leaned forward (torso_2 pitches the chest down and ahead)

@@ -152,6 +152,7 @@ class WholeBodyIKSection(Schema):
     com_tolerance: NonNegative
     torso_orientation_tolerance: NonNegative
     joint_limit_tolerance: NonNegative
+    chest_weight: Positive | None = None  # None: the chest is held at chest_posture
 
     @model_validator(mode="after")
     def _a_grid_that_fits(self) -> WholeBodyIKSection:

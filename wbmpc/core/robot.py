@@ -80,6 +80,14 @@ class IKSettings:
     com_tolerance: float
     torso_orientation_tolerance: float
     joint_limit_tolerance: float
+    chest_weight: float | None = None  # None: the chest is held at chest_posture
+
+    @property
+    def chest_free(self) -> bool:
+        """Whether the chest joints move (the posture task pulls them to the reference
+        posture with ``chest_weight``) rather than being held at ``chest_posture`` (the
+        paper's constant chest)."""
+        return self.chest_weight is not None
 
     @classmethod
     def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> IKSettings:

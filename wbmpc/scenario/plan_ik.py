@@ -50,7 +50,8 @@ def joint_checks(robot: RobotModel, trajectory: JointTrajectory, residuals: Resi
     """Largest residual per task, joint-limit margin (rad) and velocity ratio of a horizon."""
     joints = trajectory.q[:, 7:]
     margin = np.minimum(joints - robot.lower[6:], robot.upper[6:] - joints)
-    held = np.array([*robot.held_v_indices, *robot.chest_v_indices], dtype=int) - 6
+    chest = () if robot.description.ik.chest_free else robot.chest_v_indices
+    held = np.array([*robot.held_v_indices, *chest], dtype=int) - 6
     margin[:, held] = np.inf  # not moved by the IK (the grippers rest on a limit)
     steps = np.abs(trajectory.displacements(robot.model)[:, 6:])
     speed = steps / trajectory.intervals[:, None]

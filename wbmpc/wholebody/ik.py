@@ -231,7 +231,7 @@ class WholeBodyIK:
             if term.columns is not None:  # implicit identity Jacobian (posture)
                 damping[term.columns] += term.weight
                 linear[term.columns] += term.weight * term.gain * term.error
-                weighted_error += term.weight * float(term.error @ term.error)
+                weighted_error += float((term.weight * term.error) @ term.error)
         damping += self.settings.lm_damping * weighted_error
         hessian[self._diagonal] += damping
         a_eq = np.concatenate([t.jacobian for t in hard]) if len(hard) > 1 else hard[0].jacobian
@@ -393,6 +393,9 @@ class WholeBodyIK:
 def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
     """The IK's tasks with the weights and gains of the robot's model file."""
     s = robot.description.ik
+    weight = np.full(robot.nv - 6, s.posture_weight)
+    if s.chest_free:  # the chest moves, pulled to the posture harder than the other joints
+        weight[np.array(robot.chest_v_indices, dtype=int) - 6] = s.chest_weight
     return (
         SoleTask("left", s.swing_foot_weight, s.swing_foot_gain),
         HandTask("left", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
@@ -400,5 +403,5 @@ def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
         HandTask("right", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
         ComTask(s.com_weight, s.com_gain),
         TorsoOrientationTask(s.torso_orientation_weight, s.torso_orientation_gain),
-        PostureTask(posture, s.posture_weight, s.posture_gain),
+        PostureTask(posture, weight if s.chest_free else s.posture_weight, s.posture_gain),
     )

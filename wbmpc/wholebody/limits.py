@@ -6,8 +6,8 @@ For a step ``dq`` from ``q`` within a sample period ``T`` that started at ``q_an
 
 joint by joint (tangent coordinates; the six free-flyer entries are unbounded), so that
 several steps per sample still keep ``|q_{k+1} - q_k| <= v_max T``. Held joints (the
-chest while it is fixed, the grippers, the head) are driven to their constant
-(``lb = ub``); frozen joints keep their current value (``dq = 0``).
+chest unless the model file frees it, the grippers, the head) are driven to their
+constant (``lb = ub``); frozen joints keep their current value (``dq = 0``).
 """
 
 from __future__ import annotations
@@ -33,10 +33,12 @@ class ConfigurationLimit:
         self.robot = robot
         settings = robot.description.ik
         held_v = np.array(robot.held_v_indices, dtype=int)
+        chest = () if settings.chest_free else robot.chest_v_indices
+        chest_posture = () if settings.chest_free else settings.chest_posture
         self.held_target = np.concatenate(
-            [np.asarray(settings.chest_posture, dtype=float), robot.q_reference[held_v + 1]]
+            [np.asarray(chest_posture, dtype=float), robot.q_reference[held_v + 1]]
         )
-        held = np.concatenate([np.array(robot.chest_v_indices, dtype=int), held_v])
+        held = np.concatenate([np.array(chest, dtype=int), held_v])
         self.held_q, self.held_v = held + 1, held  # one-DoF joints: q index = v index + 1
         self.frozen_v = np.asarray(frozen_v if frozen_v is not None else [], dtype=int)
         self.lower, self.upper = robot.lower[6:], robot.upper[6:]

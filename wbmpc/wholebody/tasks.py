@@ -109,7 +109,8 @@ class TorsoOrientationTask(Task):
 
 
 class PostureTask(Task):
-    """Joint positions towards ``posture`` (nq,): the joints' error, identity Jacobian."""
+    """Joint positions towards ``posture`` (nq,): the joints' error, identity Jacobian;
+    ``weight`` a scalar or one per joint (nv - 6,) (a free chest weighs more)."""
 
     name = "posture"
 
