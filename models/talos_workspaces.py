@@ -1,8 +1,8 @@
 """Offline IK sampling of the Talos model: footstep region P and torso workspace W_T.
 
-Rerun with ``.venv/bin/python models/talos_workspaces.py`` (about a minute on one core);
-it prints the numbers appended to ``models/talos.toml`` as ``[footstep_region]``,
-``[hands]`` and ``[torso_workspace]``.
+Rerun with ``.venv/bin/python models/talos_workspaces.py`` (a few minutes on one core);
+it prints the numbers of ``models/talos.toml``'s ``[footstep_region]`` and
+``[torso_workspace]`` (``--json FILE`` also writes them, with the reach grids).
 
 Method (paper Sec. VI-A):
 
@@ -11,34 +11,52 @@ Method (paper Sec. VI-A):
   half-sitting base height with the mean yaw (double support at touchdown). Each leg (6
   joints) is solved by damped least squares for the 6-D sole pose; a sample is reachable when
   both legs converge (1 mm, 0.01 rad) inside the joint limits less 0.05 rad. The region kept
-  is the largest rectangle of cells reachable for every sampled yaw, then capped by the gait
-  probe of DESIGN.md (0.4 m steps walked) and by foot collision (the sole rectangles, with a
-  clearance, may not overlap for any x in the region and yaw in the bounds).
-- W_T: hands held fixed at the nominal grasp (position and orientation fixed w.r.t. p_R);
-  the base is translated on a grid (dx, dy) at constant height and yaw; both arms (7 joints
-  each, torso joints fixed at half-sitting) are solved for the 6-D gripper pose. The reached
-  set, expressed as the whole-body CoM offset from p_R, gives the largest axis-aligned
-  rectangle of reachable cells.
+  is the largest rectangle of cells reachable for every sampled yaw, then capped by what the
+  closed loop walks (``CAP_*``, ``benchmarks/object_tracking.py``) and by foot collision (the
+  sole rectangles, with a clearance, may not overlap for any x in the region and yaw in the
+  bounds).
+- W_T: the whole-body IK itself (:class:`wbmpc.wholebody.ik.WholeBodyIK`, the weights and
+  the free chest of ``models/talos.toml``), not a model of it. The hands hold the nominal
+  grasp (positions (HAND_FORWARD, +-HALF_SPAN, HAND_HEIGHT) in the p_R frame, orientation
+  where they settle from half-sitting, as the planner's first plan puts them); the CoM
+  target is moved on a 1 cm grid of offsets (dx, dy) from p_R at the torso layer's height,
+  the pelvis upright, both soles on the floor under the CoM (so that the legs, whose reach
+  is P's business, do not limit it). Each cell starts from a reached neighbour's
+  configuration (the IK moves continuously in the loop too) and counts as reached when the
+  IK's own validation passes (stance, hand position, CoM, torso orientation within the
+  ``[wholebody_ik]`` tolerances, joints inside their limits) and the hands turn by less
+  than HAND_ROTATION from the grasp. W_T is a convex polygon inside the reached cells:
+  the convex hull's half-planes (in NORMALS directions), each pulled in until no
+  unreached cell is left inside.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import sys
+from collections import deque
 
 import numpy as np
 import pinocchio as pin
 
-LIMIT_MARGIN = 0.05  # rad kept from every joint limit
+LIMIT_MARGIN = 0.05  # rad kept from every leg joint limit (P)
 HALF_SPAN = 0.2  # m, lateral half distance between the hands (table handles)
-HAND_FORWARD = 0.35  # m, nominal hands ahead of p_R (chosen among 0.30-0.40 for the widest W_T)
-HAND_HEIGHT = 0.90  # m; 0.68 m is out of reach of the gripper frames with the chest fixed
-YAW_BOUND = 0.2  # rad, relative sole yaw bound of P (DESIGN.md probe turned 15 deg per step)
+HAND_FORWARD = 0.359  # m, nominal hands ahead of p_R ([hands] nominal)
+HAND_HEIGHT = 0.90  # m, the shipped tables' handles
+HAND_ROTATION = 0.05  # rad, largest turn of a hand from its grasp orientation in W_T
+YAW_BOUND = 0.25  # rad, relative sole yaw bound of P
 CLEARANCE = 0.005  # m kept between the soles
-# Gait caps on P (m), below the 0.4 m steps the DESIGN.md probe walked, for a 55 kg load.
-CAP_FORWARD, CAP_BACKWARD, CAP_LATERAL = 0.30, 0.20, 0.30
-GRID_WT = 0.01  # m, base offset grid of W_T
+# Caps on P (m) below the legs' reach: what the closed loop walks without falling
+# (benchmarks/object_tracking.py: ROBOT mode full stick, 0.27 m forward steps).
+CAP_FORWARD, CAP_BACKWARD, CAP_LATERAL = 0.30, 0.20, 0.40
+GRID_WT = 0.01  # m, CoM offset grid of W_T
+RANGE_WT = 0.45  # m, largest CoM offset sampled
+IK_STEPS = 40  # IK steps per W_T cell (from the neighbour's configuration)
+NORMALS = 16  # half-plane directions of the W_T polygon
 FOOT = (0.104, 0.116, 0.067)  # front, back, half width (models/talos.toml [foot])
+HALF_STANCE = 0.085  # m ([foot] half_stance_width)
 
 
 def load_talos() -> tuple[pin.Model, np.ndarray]:
@@ -103,7 +121,7 @@ def footstep_region(model, q0):
     right_q, right_v = chain_indices(model, "leg_right")
     xs = np.arange(-0.50, 0.5001, 0.025)
     ys = np.arange(-0.60, -0.0999, 0.025)
-    yaws = np.array([-YAW_BOUND, -YAW_BOUND / 2, 0.0, YAW_BOUND / 2, YAW_BOUND])
+    yaws = np.linspace(-YAW_BOUND, YAW_BOUND, 5)
     reach = np.ones((len(xs), len(ys)), dtype=bool)
     left = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.0]))
     for yaw in yaws:
@@ -112,67 +130,14 @@ def footstep_region(model, q0):
                 if not reach[i, j]:
                     continue
                 q = q0.copy()
-                mid_yaw = yaw / 2.0
                 q[:3] = [x / 2.0, y / 2.0, base_height]
-                q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0, 0, mid_yaw)).coeffs()
+                q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0, 0, yaw / 2.0)).coeffs()
                 right = pin.SE3(pin.rpy.rpyToMatrix(0, 0, yaw), np.array([x, y, 0.0]))
                 ok = solve_chain(model, data, q, "left_sole_link", left, left_q, left_v)
                 ok = ok and solve_chain(model, data, q, "right_sole_link", right, right_q, right_v)
                 reach[i, j] = ok
     i0, i1, j0, j1 = largest_rectangle(reach)
     return xs[i0], xs[i1], -ys[j1], -ys[j0], reach.mean()
-
-
-def nominal_hands(model, q0, forward, height):
-    """Solve both arms for grippers at (forward, +-HALF_SPAN, height) with the base at
-    half-sitting; returns the configuration and the two gripper placements reached."""
-    data = model.createData()
-    q = q0.copy()
-    placements = []
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        qi, vi = chain_indices(model, f"arm_{side}")
-        fid = model.getFrameId(f"gripper_{side}_joint")
-        # Position-only first (orientation free), then freeze the reached orientation.
-        target = np.array([forward, sign * HALF_SPAN, height])
-        for _ in range(300):
-            pin.forwardKinematics(model, data, q)
-            pin.updateFramePlacement(model, data, fid)
-            err = target - data.oMf[fid].translation
-            if np.linalg.norm(err) < 1e-4:
-                break
-            jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3, vi]
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(3), err)
-            lower = model.lowerPositionLimit[qi] + LIMIT_MARGIN
-            upper = model.upperPositionLimit[qi] - LIMIT_MARGIN
-            q[qi] = np.clip(q[qi] + dq, lower, upper)
-        pin.forwardKinematics(model, data, q)
-        pin.updateFramePlacement(model, data, fid)
-        placements.append(data.oMf[fid].copy())
-    return q, placements
-
-
-def torso_workspace(model, q_grasp, placements):
-    data = model.createData()
-    arms = [chain_indices(model, "arm_left"), chain_indices(model, "arm_right")]
-    frames = ["gripper_left_joint", "gripper_right_joint"]
-    com0 = pin.centerOfMass(model, data, q_grasp)[:2].copy()
-    ds = np.arange(-0.30, 0.3001, GRID_WT)
-    reach = np.zeros((len(ds), len(ds)), dtype=bool)
-    coms = np.zeros((len(ds), len(ds), 2))
-    for i, dx in enumerate(ds):
-        for j, dy in enumerate(ds):
-            q = q_grasp.copy()
-            q[0] += dx
-            q[1] += dy
-            ok = all(
-                solve_chain(model, data, q, f, target, qi, vi, iterations=120)
-                for f, target, (qi, vi) in zip(frames, placements, arms, strict=True)
-            )
-            reach[i, j] = ok
-            coms[i, j] = pin.centerOfMass(model, data, q)[:2]
-    i0, i1, j0, j1 = largest_rectangle(reach)
-    corners = coms[[i0, i0, i1, i1], [j0, j1, j0, j1]]
-    return ds[i0], ds[i1], ds[j0], ds[j1], corners, com0, reach.mean()
 
 
 def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> bool:
@@ -212,38 +177,218 @@ def collision_free_lateral(x_lo, x_hi) -> float:
     return worst
 
 
+class WorkspaceSampler:
+    """The whole-body IK holding the nominal grasp, asked for CoM offsets (see above)."""
+
+    def __init__(self):
+        from wbmpc.core.geometry import Pose2D
+        from wbmpc.core.robot import load_robot
+        from wbmpc.wholebody.ik import WholeBodyIK
+
+        self.pose = Pose2D
+        self.robot = robot = load_robot("talos")
+        self.ik = WholeBodyIK(robot)
+        self.settings = robot.description.ik
+        self.height = robot.description.com_height
+        q = robot.standing_configuration(Pose2D(0, HALF_STANCE, 0), Pose2D(0, -HALF_STANCE, 0))
+        kin = self.ik.kinematics(q)
+        self.hands = []
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            pose = kin.placements[f"{side}_hand"].homogeneous.copy()
+            pose[:3, 3] = (HAND_FORWARD, sign * HALF_SPAN, HAND_HEIGHT)
+            self.hands.append(pose)
+        targets = self.targets(0.0, 0.0)
+        for _ in range(100):  # as Planner.initial settles the first plan
+            q = self.ik.step(q, targets, 0.1).q
+        self.q_nominal = q
+        kin = self.ik.kinematics(q)
+        self.grasp = [kin.placements[f"{s}_hand"].rotation.copy() for s in ("left", "right")]
+        self.com_nominal = kin.com[:2].copy()
+        self.chest = [robot.model.joints[robot.model.getJointId(j)].idx_q for j in
+                      self.settings.chest_joints]  # fmt: skip
+
+    def targets(self, dx: float, dy: float):
+        from wbmpc.wholebody.types import IKTargets, sole_pose
+
+        left = self.pose(dx, dy + HALF_STANCE, 0.0)
+        right = self.pose(dx, dy - HALF_STANCE, 0.0)
+        com = np.array([dx, dy, self.height])
+        return IKTargets(sole_pose(left), sole_pose(right), True, True, com, 0.0, *self.hands)
+
+    def reach(self, q: np.ndarray, dx: float, dy: float) -> tuple[np.ndarray, bool]:
+        targets = self.targets(dx, dy)
+        for _ in range(IK_STEPS):
+            q = self.ik.step(q, targets, 0.2).q
+        kin = self.ik.kinematics(q)
+        ok = self.ik.residuals(kin, targets).within(self.settings)
+        for rotation, side in zip(self.grasp, ("left", "right"), strict=True):
+            turn = pin.log3(rotation.T @ kin.placements[f"{side}_hand"].rotation)
+            ok = ok and float(np.linalg.norm(turn)) <= HAND_ROTATION
+        return q, bool(ok)
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Reached mask over ``offsets`` x ``offsets`` (BFS from the nominal grasp)."""
+        offsets = np.round(np.arange(-RANGE_WT, RANGE_WT + 1e-9, GRID_WT), 6)
+        n = len(offsets)
+        centre = n // 2
+        reached = np.zeros((n, n), dtype=bool)
+        visited = np.zeros((n, n), dtype=bool)
+        chest = {}
+        queue = deque([((centre, centre), self.q_nominal)])
+        visited[centre, centre] = True
+        while queue:
+            (i, j), q_from = queue.popleft()
+            q, ok = self.reach(q_from.copy(), offsets[i], offsets[j])
+            if not ok:
+                continue
+            reached[i, j] = True
+            chest[(i, j)] = q[self.chest].copy()
+            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                a, b = i + di, j + dj
+                if 0 <= a < n and 0 <= b < n and not visited[a, b]:
+                    visited[a, b] = True
+                    queue.append(((a, b), q))
+        return offsets, reached, chest
+
+
+def inscribed_polygon(offsets: np.ndarray, reached: np.ndarray) -> np.ndarray:
+    """Counter-clockwise vertices of a convex polygon holding only reached cells, of large
+    area: ``{p : n_k . p <= h_k}`` over NORMALS directions. Start from the reached cells'
+    hull and, while an unreached cell is inside, pull in by a grid step the half-plane
+    whose outermost step holds the fewest reached cells per unreached one; then local
+    search: pull one half-plane in by 1-3 steps, push every other one out while no
+    unreached cell comes inside, keep it when the area grows."""
+    xs, ys = np.meshgrid(offsets, offsets, indexing="ij")
+    points = np.column_stack([xs.ravel(), ys.ravel()])
+    ok = reached.ravel()
+    angles = 2 * np.pi * np.arange(NORMALS) / NORMALS
+    normals = np.column_stack([np.cos(angles), np.sin(angles)])
+    proj = points @ normals.T
+    bad_proj = proj[~ok]
+
+    def valid(h):
+        return not np.any(np.all(bad_proj <= h + 1e-9, axis=1))
+
+    h = proj[ok].max(axis=0)
+    while not valid(h):
+        inside = np.all(proj <= h + 1e-9, axis=1)
+        band = (proj > (h - GRID_WT + 1e-9)) & inside[:, None]
+        bad = (band & ~ok[:, None]).sum(axis=0)
+        good = (band & ok[:, None]).sum(axis=0)
+        cost = np.where(bad > 0, good / np.maximum(bad, 1), np.inf)
+        h[int(np.argmin(cost))] -= GRID_WT
+    top = proj[ok].max(axis=0)
+
+    def grown(h):
+        h = h.copy()
+        changed = True
+        while changed:
+            changed = False
+            for k in range(len(h)):
+                if h[k] + GRID_WT <= top[k] + 1e-9:
+                    h[k] += GRID_WT
+                    if valid(h):
+                        changed = True
+                    else:
+                        h[k] -= GRID_WT
+        return h
+
+    h = grown(h)
+    best = _area(_halfplanes_to_vertices(normals, h))
+    improved = True
+    while improved:
+        improved = False
+        for k in range(len(h)):
+            for pull in (1, 2, 3):
+                trial = h.copy()
+                trial[k] -= pull * GRID_WT
+                trial = grown(trial)
+                area = _area(_halfplanes_to_vertices(normals, trial))
+                if area > best + 1e-9:
+                    h, best, improved = trial, area, True
+    return _halfplanes_to_vertices(normals, h)
+
+
+def _area(v: np.ndarray) -> float:
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
+
+
+def _halfplanes_to_vertices(normals: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Vertices of {p : n_k . p <= h_k} (bounded, normals sorted by angle)."""
+    vertices = []
+    for k in range(len(h)):
+        candidates = []
+        for m in range(len(h)):
+            if m == k:
+                continue
+            a = np.array([normals[k], normals[m]])
+            if abs(np.linalg.det(a)) < 1e-12:
+                continue
+            p = np.linalg.solve(a, [h[k], h[m]])
+            if np.all(normals @ p <= h + 1e-9):
+                candidates.append(p)
+        vertices.extend(candidates)
+    v = np.unique(np.round(np.array(vertices), 6), axis=0)
+    centre = v.mean(axis=0)
+    order = np.argsort(np.arctan2(v[:, 1] - centre[1], v[:, 0] - centre[0]))
+    v = v[order]
+    keep = [i for i in range(len(v)) if _turns(v[i - 1], v[i], v[(i + 1) % len(v)])]
+    return v[keep]
+
+
+def _turns(a, b, c) -> bool:
+    """Whether b is a corner of a -> b -> c (not on the segment)."""
+    return abs((b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])) > 1e-9
+
+
 def main() -> None:
-    model, q0 = load_talos()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", help="also write the numbers and reach grids here")
+    parser.add_argument("--skip-region", action="store_true", help="W_T only")
+    args = parser.parse_args()
     np.set_printoptions(precision=4, suppress=True)
-    x_lo, x_hi, y_lo, y_hi, frac = footstep_region(model, q0)
-    print(
-        f"# P, IK-reachable for every sampled yaw: x [{x_lo:.3f}, {x_hi:.3f}]"
-        f"  |y| [{y_lo:.3f}, {y_hi:.3f}]  (reachable fraction of grid {frac:.2f})"
-    )
-    x_lo, x_hi = max(x_lo, -CAP_BACKWARD), min(x_hi, CAP_FORWARD)
-    y_hi = min(y_hi, CAP_LATERAL)
-    y_lo = max(y_lo, collision_free_lateral(x_lo, x_hi))
-    print(f"# P after gait caps and collision: x [{x_lo:.3f}, {x_hi:.3f}] |y| [{y_lo:.4f}, {y_hi}]")
-    q_grasp, placements = nominal_hands(model, q0, HAND_FORWARD, HAND_HEIGHT)
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q0)
-    p_r = (
-        data.oMf[model.getFrameId("left_sole_link")].translation
-        + data.oMf[model.getFrameId("right_sole_link")].translation
-    ) / 2.0
-    bx0, bx1, by0, by1, corners, com0, frac = torso_workspace(model, q_grasp, placements)
-    print(f"# hands reached {placements[0].translation}, {placements[1].translation}; p_R {p_r}")
-    print(
-        f"# W_T base offsets x [{bx0:+.2f}, {bx1:+.2f}] y [{by0:+.2f}, {by1:+.2f}]"
-        f" (fraction {frac:.2f}); CoM at nominal {com0 - p_r[:2]}"
-    )
-    rel = corners - p_r[:2]
-    print(f"# W_T CoM corners in p_R frame:\n{rel}")
-    print(
-        f"# W_T CoM rectangle (inner): x [{max(rel[0, 0], rel[1, 0]):.4f}, "
-        f"{min(rel[2, 0], rel[3, 0]):.4f}] y [{max(rel[0, 1], rel[2, 1]):.4f}, "
-        f"{min(rel[1, 1], rel[3, 1]):.4f}]"
-    )
+    out: dict = {}
+    if not args.skip_region:
+        model, q0 = load_talos()
+        x_lo, x_hi, y_lo, y_hi, frac = footstep_region(model, q0)
+        print(
+            f"# P, IK-reachable for every sampled yaw in +-{YAW_BOUND}: x [{x_lo:.3f}, "
+            f"{x_hi:.3f}]  |y| [{y_lo:.3f}, {y_hi:.3f}]  (reachable fraction {frac:.2f})"
+        )
+        reach = {"x": [x_lo, x_hi], "y": [y_lo, y_hi]}
+        x_lo, x_hi = max(x_lo, -CAP_BACKWARD), min(x_hi, CAP_FORWARD)
+        y_hi = min(y_hi, CAP_LATERAL)
+        y_lo = max(y_lo, collision_free_lateral(x_lo, x_hi))
+        print(f"# P after caps and collision: x [{x_lo:.3f}, {x_hi:.3f}] |y| [{y_lo:.4f}, {y_hi}]")
+        out["footstep_region"] = {"legs_reach": reach, "x": [x_lo, x_hi], "y": [y_lo, y_hi],
+                                  "yaw": YAW_BOUND}  # fmt: skip
+    sampler = WorkspaceSampler()
+    offsets, reached, chest = sampler.grid()
+    polygon = inscribed_polygon(offsets, reached)
+    q = sampler.q_nominal
+    print(f"# W_T: nominal CoM {sampler.com_nominal}, chest {q[sampler.chest]}")
+    print(f"# W_T reached cells {int(reached.sum())} of {reached.size}")
+    for name, (dx, dy) in {"+x": (1, 0), "-x": (-1, 0), "+y": (0, 1), "-y": (0, -1)}.items():
+        c = len(offsets) // 2
+        k = 0
+        while 0 <= c + (k + 1) * dx < len(offsets) and 0 <= c + (k + 1) * dy < len(offsets):
+            if not reached[c + (k + 1) * dx, c + (k + 1) * dy]:
+                break
+            k += 1
+        print(f"#   reach along {name}: {k * GRID_WT:.2f} m")
+    print("# W_T polygon (p_R frame, counter-clockwise):")
+    print("polygon = [" + ", ".join(f"{x:.3f}, {y:.3f}" for x, y in polygon) + "]")
+    out["torso_workspace"] = {
+        "polygon": polygon.round(4).tolist(),
+        "offsets": offsets.tolist(),
+        "reached": reached.astype(int).tolist(),
+        "chest": {f"{offsets[i]:.2f},{offsets[j]:.2f}": v.round(4).tolist()
+                  for (i, j), v in chest.items()},
+    }  # fmt: skip
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f)
 
 
 if __name__ == "__main__":

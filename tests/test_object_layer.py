@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import ConvexPolygon, Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, TeleopCommand
-from wbmpc.object_layer.layer import Interpretation, ObjectLayer, largest_valid
+from wbmpc.object_layer.layer import Interpretation, ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
 
@@ -46,52 +46,14 @@ def grasped(interpretation=Interpretation.BOUNDED):
     return layer, layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
 
 
-def overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        for n in np.column_stack([edges[:, 1], -edges[:, 0]]):
-            if (a @ n).max() < (b @ n).min() or (b @ n).max() < (a @ n).min():
-                return False
-    return True
-
-
 # ---------------------------------------------------------------- regions
-
-
-def test_region_holds_the_nominal_stance_and_mirrors():
-    left, right = C.foot_offset("left"), C.foot_offset("right")
-    assert C.region.contains(left, "right", right)
-    assert C.region.contains(right, "left", left)
-    # A right foot on the left of the left foot (crossed legs) is outside for both.
-    assert not C.region.contains(left, "right", Pose2D(0.0, 0.3, 0.0))
-    assert not C.region.contains(right, "left", Pose2D(0.0, -0.3, 0.0))
-    # Yaw bounds, mirrored: +0.15 rad on the right foot is the same as -0.15 on the left.
-    r = C.region.violation(left, "right", Pose2D(0.0, -0.085, 0.15))
-    m = C.region.violation(right, "left", Pose2D(0.0, 0.085, -0.15))
-    assert r == pytest.approx(m)
-    assert C.region.violation(left, "right", Pose2D(0.0, -0.085, 0.3)) == pytest.approx(0.1)
-
-
-def test_region_excludes_foot_collision():
-    """No landing in P (any x, y and yaw inside it) overlaps the stance sole."""
-    rng = np.random.default_rng(0)
-    lo, hi = C.region.polygon.vertices.min(axis=0), C.region.polygon.vertices.max(axis=0)
-    stance = C.foot.polygon(Pose2D(0.0, 0.0, 0.0)).vertices
-    for x, y, yaw in zip(
-        rng.uniform(lo[0], hi[0], 3000),
-        np.r_[rng.uniform(lo[1], hi[1], 2000), np.full(1000, hi[1])],
-        rng.uniform(C.region.yaw_min, C.region.yaw_max, 3000),
-        strict=True,
-    ):
-        swing = Pose2D(x, y, yaw)
-        assert C.region.contains(Pose2D(0, 0, 0), "right", swing)
-        assert not overlap(stance, C.foot.polygon(swing).vertices)
 
 
 def test_torso_workspace_is_shrunk_and_moves_with_the_robot():
     raw, shrunk = C.workspace.polygon, C.workspace.local()
-    assert np.allclose(raw.vertices.min(axis=0) + C.workspace.safety_margin,
-                       shrunk.vertices.min(axis=0))  # fmt: skip
+    normals, offsets = raw.halfplanes  # every edge moves in by the safety margin
+    support = (shrunk.vertices @ normals.T).max(axis=0)
+    assert np.allclose(support, offsets - C.workspace.safety_margin)
     robot = Pose2D(1.0, 2.0, 0.5)
     standing = control_rectangle(
         C.foot.centre(robot.compose(C.foot_offset("left"))),
@@ -105,14 +67,6 @@ def test_torso_workspace_is_shrunk_and_moves_with_the_robot():
     point = robot.transform_points([[shrunk.vertices[:, 0].max() + 0.04, 0.0]])
     assert C.workspace.violation(robot, point) > 0.0
     assert C.workspace.violation(robot, point, hands) < 0.0
-
-
-def test_largest_valid_finds_the_first_crossing():
-    assert largest_valid(lambda s: s - 0.3, 1.0) == pytest.approx(0.3, abs=1e-6)
-    assert largest_valid(lambda s: -1.0, 0.9) == 0.9
-    assert largest_valid(lambda s: 1.0, 0.9) == 0.0
-    # Valid again after an invalid gap: only the interval from 0 counts.
-    assert largest_valid(lambda s: 0.01 - abs(s - 0.5), 1.0) == pytest.approx(0.49, abs=1e-6)
 
 
 # ---------------------------------------------------------------- walking
@@ -168,29 +122,33 @@ def test_rotation_alternates_feet_at_constant_object_velocity():
 
 
 def test_bounded_interpretation_keeps_the_object_moving_where_baseline_stops():
-    """A command over the bound: the baseline keeps the object still on steps where the
-    full displacement is invalid; the paper's method moves it by the largest valid step."""
+    """A command over the bound (sideways: the closing step may hardly move, the soles
+    may not collide): the baseline keeps the object still on steps where the full
+    displacement is invalid; the paper's method moves it by the largest valid step."""
     results = {}
     for interp in Interpretation:
         layer, state = grasped(interp)
-        state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 8.0)])
+        state, _, _ = run(layer, state, [(Mode.OBJECT, (0.0, 1.0, 0.0), 8.0)])
         plan = layer.plan(state)
-        results[interp] = (state, plan.object_pose(plan.rest_time).x - TABLE.pose.x)
+        results[interp] = (state, plan.object_pose(plan.rest_time).y - TABLE.pose.y)
         for r in state.steps:
             assert r.region_violation <= 1e-9 and r.workspace_violation <= 1e-9
     base_state, base_dist = results[Interpretation.BASELINE]
     _, bounded_dist = results[Interpretation.BOUNDED]
     assert all(r.fraction in (0.0, 1.0) for r in base_state.steps)
+    assert any(r.fraction == 0.0 and r.limit > 0.0 for r in base_state.steps)  # stopped
     assert bounded_dist > base_dist + 0.1
 
 
 def test_velocity_bound_is_reported_and_never_above_the_command():
     layer, state = grasped()
-    state, reports, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 6.0)])
+    state, reports, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 1.0), 6.0)])
     bounds = np.array([r.velocity_bound for r in reports if r.new_steps])
-    assert np.all(bounds[:, 0] <= C.teleop.max_linear_speed + 1e-12)
-    assert np.any(bounds[:, 0] < C.teleop.max_linear_speed - 0.01)  # the bound is active
-    assert np.all(bounds[:, 0] > 0.0)
+    asked = C.teleop.velocity(Mode.OBJECT, (1.0, 0.0, 1.0))
+    assert np.all(np.abs(bounds) <= np.abs(asked) + 1e-12)
+    assert np.any(bounds[:, 0] < asked[0] - 0.01)  # the bound is active
+    assert np.all(bounds[:, 0] > 0.0) and np.all(bounds[:, 2] > 0.0)
+    assert np.allclose(bounds[:, 0] / asked[0], bounds[:, 2] / asked[2])  # along the command
 
 
 def test_refusals_and_hands_mode():
@@ -270,10 +228,14 @@ def check_plan(layer, state, reports, last_command, mode):
     # The commanded velocity is never exceeded by the planned reference.
     track = plan.object_track if mode is Mode.OBJECT else plan.robot_track
     speeds = np.diff(track.poses, axis=0) / np.maximum(np.diff(track.times), 1e-12)[:, None]
-    assert np.all(
-        np.hypot(speeds[:, 0], speeds[:, 1]) <= np.sqrt(2) * C.teleop.max_linear_speed + 1e-9
+    lim = C.teleop
+    linear, angular = (
+        (lim.max_linear_speed * np.sqrt(2), lim.max_angular_speed)
+        if mode is Mode.OBJECT
+        else (np.hypot(lim.robot_forward_speed, lim.robot_lateral_speed), lim.robot_angular_speed)
     )
-    assert np.all(np.abs(speeds[:, 2]) <= C.teleop.max_angular_speed + 1e-9)
+    assert np.all(np.hypot(speeds[:, 0], speeds[:, 1]) <= linear + 1e-9)
+    assert np.all(np.abs(speeds[:, 2]) <= angular + 1e-9)
     # Control rectangles lie in the shrunk W_T at the object pose of every instant.
     if mode is Mode.OBJECT:
         hands = plan.hands_offset(0.0)
@@ -344,11 +306,11 @@ def test_plan_value_for_the_torso_layer():
 @pytest.mark.parametrize("axes", [(0.0, 1.0, 0.0), (1.0, -1.0, 0.0), (-1.0, 0.4, 0.0)])
 def test_bounded_displacement_matches_the_closed_form_for_translation(axes):
     """ROBOT mode, pure translation: P's half-planes are linear in s, so the largest valid
-    s has a closed form; the planner's sampling + bisection must find it."""
+    s has a closed form: the planner must find it (up to the step's catch-up limit)."""
     layer = ObjectLayer(C, None)
     state = layer.initial_state(Pose2D(0.0, 0.0, 0.4))
     state, _, last = run(layer, state, [(Mode.ROBOT, axes, 4.0)], tail=0.0)
-    v = np.array(axes[:2]) * C.teleop.max_linear_speed
+    v = C.teleop.velocity(Mode.ROBOT, axes, 0.4)[:2]
     tau = C.gait.step_period
     normals, offsets = C.region.polygon.halfplanes
     target = Pose2D(0.0, 0.0, 0.4)
@@ -364,9 +326,9 @@ def test_bounded_displacement_matches_the_closed_form_for_translation(axes):
         slack = offsets - normals @ q0.position
         rate = normals @ w
         limits = [sl / rt for sl, rt in zip(slack, rate, strict=True) if rt > 1e-12]
-        expected = min([tau, *limits])
+        expected = min([r.limit * tau, *limits])
         assert r.fraction * tau == pytest.approx(max(expected, 0.0), abs=1e-6)
-        checked += expected < tau  # P binds on this step
+        checked += expected < r.limit * tau  # P binds on this step
         target = r.target
     assert checked >= 1
 
@@ -383,35 +345,6 @@ def test_the_com_leans_into_a_push():
     rect = control_rectangle([0.0, -0.1], [0.2, 0.1], 0.0, (0.0, 0.0), np.array([0.03, 0.0]))
     assert np.allclose(rect.vertices.min(axis=0), [0.0, -0.1])
     assert np.allclose(rect.vertices.max(axis=0), [0.23, 0.1])
-
-
-def test_closed_form_region_bound_agrees_with_bisection():
-    """FootstepRegion.largest_step (translation: linear, rotation: sinusoidal half-planes)
-    against a dense numerical search, on random stances, offsets and commands."""
-    rng = np.random.default_rng(1)
-    binding = 0
-    for _ in range(150):
-        side = str(rng.choice(["left", "right"]))
-        other = "right" if side == "left" else "left"
-        start = Pose2D(*rng.uniform(-1, 1, 2), rng.uniform(-3, 3))
-        grasp = Pose2D(rng.uniform(-0.9, 0.0), rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.3))
-        landing = grasp.compose(C.foot_offset(side))
-        jitter = Pose2D(*rng.normal(0, 0.03, 2), rng.normal(0, 0.05))
-        stance = start.compose(grasp).compose(C.foot_offset(other)).compose(jitter)
-        if rng.random() < 0.5:
-            v = np.r_[rng.uniform(-0.3, 0.3, 2), 0.0]
-        else:
-            v = np.r_[0.0, 0.0, rng.uniform(-0.5, 0.5)]
-
-        def violation(s, v=v, start=start, stance=stance, side=side, landing=landing):
-            q = Pose2D(start.x + s * v[0], start.y + s * v[1], start.yaw + s * v[2])
-            return C.region.violation(stance, side, q.compose(landing))
-
-        closed = C.region.largest_step(stance, side, start, v, landing, 0.9)
-        assert closed == pytest.approx(largest_valid(violation, 0.9, samples=100), abs=1e-5)
-        binding += 0.0 < closed < 0.9
-    assert binding > 25
-    assert C.region.largest_step(stance, side, start, [0.1, 0.0, 0.1], landing, 0.9) is None
 
 
 def test_a_windowed_plan_is_the_plan_from_its_window_on():
@@ -460,3 +393,24 @@ def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
     assert np.allclose(layer.plan(free).object_pose(1.0).as_array(), spec.pose.as_array())
     grasped = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
     assert layer.reanchor(grasped, seen, 0.0) is grasped
+
+
+def test_stopping_pose_is_where_a_stop_comes_to_rest():
+    """The pose the walk comes to rest at if the next command is a stop: the steps
+    already lifting are kept, it is where a stop (then no command) ends, and it never
+    lies ahead of the rest pose of the plan, which holds the steps a held stick takes."""
+    layer = ObjectLayer(C, None)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0))
+    gaps, t = [], 0.0
+    for _ in range(round(4.0 / DT)):
+        state, _ = layer.step(state, TeleopCommand(round(t, 9), Mode.ROBOT, (1.0, 0.0, 0.0)))
+        t += DT
+        robot, obj = layer.stopping_pose(state, round(t, 9))
+        assert obj == robot  # no object: p_O is p_R
+        planned = layer.plan(state).robot_pose(layer.rest_time(state))
+        gaps.append(planned.x - robot.x)
+    assert min(gaps) > -1e-12 and max(gaps) > 0.1
+    stopped, _ = layer.step(state, TeleopCommand(round(t, 9), Mode.ROBOT, (0, 0, 0), {"stop"}))
+    stopped, _, _ = run(layer, stopped, [], t0=t + DT, tail=3.0)
+    rest = layer.plan(stopped).robot_pose(layer.rest_time(stopped))
+    assert np.allclose(rest.as_array(), robot.as_array(), atol=1e-12)

@@ -262,13 +262,18 @@ class SwingSection(Schema):
 
 
 class TeleopSection(Schema):
-    """``[teleop]``: command period and validity (s), speed scales of the axes."""
+    """``[teleop]``: command period and validity (s), speed scales of the axes (OBJECT:
+    ``max_*``; ROBOT: ``robot_*`` in the robot's frame, default the OBJECT scales)."""
 
     command_period: Positive
     command_validity: Positive
     max_linear_speed: Positive
     max_angular_speed: Positive
     max_hand_speed: Positive
+    robot_forward_speed: Positive | None = None
+    robot_backward_speed: Positive | None = None
+    robot_lateral_speed: Positive | None = None
+    robot_angular_speed: Positive | None = None
 
 
 class ExecutorSection(Schema):

@@ -259,7 +259,9 @@ class Runner:
             t,
             mode=mode,
             command_axes=axes,
-            commanded_velocity=loop.constants.teleop.commanded_velocity(command),
+            commanded_velocity=loop.constants.teleop.commanded_velocity(
+                command, plan.robot_pose(t).yaw
+            ),
             object_velocity=loop.table_velocity(),
             robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
             object_pose=loop.table_pose(),

@@ -6,36 +6,19 @@ One cycle (every Δt = 150 ms) takes the state and a :class:`TeleopCommand`:
    ROBOT needs free hands; HANDS start opens the hands, HANDS end closes them and
    grasps when both hands are within tolerance of the handles.
 2. Steps that lift before ``t + Δt`` are kept; later ones are planned again.
-3. Walking modes: a command (vx, vy, ω) in the world is valid for 2 s. Steps land
-   every τ = step_period. Each step moves the reference q (p_O in OBJECT, p_R in
-   ROBOT) along the commanded curve ``q(s) = (q_xy + s v, q_yaw + s ω)``, s in [0, τ],
-   and places the swing sole by Eq. 2, ``p_sw(s) = q(s) T_O^R T_R^sw``. The last step
-   that lands within the 2 s is a closing step (s = 0): it brings the swing sole
-   beside the stance sole, so the feet and the object are still 2 s after the last
-   command (the ZMP then returns between the feet over one transfer time).
-
-Command interpretation (Sec. VI-B):
-
-- ``BASELINE``: s = τ when that landing is valid, else s = 0 (object kept still).
-- ``BOUNDED`` (the paper's): s* = the end of the valid interval of [0, τ] that
-  starts at s = 0. On the analytic P (polygon half-planes, yaw bounds) it is solved
-  in closed form for a translation or a rotation command
-  (:meth:`FootstepRegion.largest_step`); a combined command, and the W_T condition
-  below that bound, are solved by sampling and bisection. The velocity is bounded to
-  s*/τ of the command, and the object/torso follow the history-adjusted midpoint
-  p_O^k† = (p_O^{k-1} + p_O^k)/2 while the feet follow the original p_O^k.
-
-A landing is valid when it lies in P(stance) and, holding an object, when the
-control rectangles lie in the shrunk W_T at every object pose of their interval
-(checked at the ends of the linear pieces: exact for translations, Sec. VI-A's
-"small rotations" approximation otherwise).
+3. Walking modes: a command (vx, vy, ω) in the world (:meth:`TeleopLimits.velocity`)
+   is valid for 2 s. Steps land every τ = step_period; each moves the reference q (p_O
+   in OBJECT, p_R in ROBOT) along the commanded curve and places the swing sole by
+   Eq. 2 (:mod:`wbmpc.object_layer.stepping`: how far, BASELINE or BOUNDED, closed form
+   on P, catch-up). The last step that lands within the 2 s is a closing step (s = 0):
+   it brings the swing sole beside the stance sole, so the feet and the object are
+   still 2 s after the last command (the ZMP then returns between the feet over one
+   transfer time).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
-from enum import Enum
 
 import numpy as np
 
@@ -43,20 +26,14 @@ from wbmpc.core.errors import InvalidCommandError, InvalidProblemError
 from wbmpc.core.feet import Side
 from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
-from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
+from wbmpc.object_layer.footsteps import FootstepPlan
 from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
-from wbmpc.object_layer.workspaces import (
-    ObjectLayerConstants,
-    control_rectangle,
-    control_rectangle_vertices,
-)
+from wbmpc.object_layer.stepping import Interpretation, StepContext, StepPlanner, largest_valid
+from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
+
+__all__ = ["CycleReport", "Interpretation", "ObjectLayer", "TeleopState", "largest_valid"]
 
 _OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
-
-
-class Interpretation(Enum):
-    BASELINE = "baseline"
-    BOUNDED = "bounded"
 
 
 @dataclass(frozen=True)
@@ -89,26 +66,6 @@ class CycleReport:
     grasped: bool | None = None  # set when HANDS ended this cycle
 
 
-def largest_valid(violation: Callable[[float], float], upper: float, samples: int = 16) -> float:
-    """Largest s in [0, upper] with violation <= 0 on all of [0, s] (0 if invalid at 0).
-
-    ``violation`` is smooth in s; it is sampled at ``samples`` points and the first
-    crossing is bisected to 1e-7 of ``upper``.
-    """
-    previous = 0.0
-    if violation(0.0) > 0.0:
-        return 0.0
-    for s in np.linspace(0.0, upper, samples + 1)[1:]:
-        if violation(float(s)) > 0.0:
-            lo, hi = previous, float(s)
-            while hi - lo > 1e-7 * upper:
-                mid = (lo + hi) / 2.0
-                lo, hi = (mid, hi) if violation(mid) <= 0.0 else (lo, mid)
-            return lo
-        previous = float(s)
-    return upper
-
-
 class ObjectLayer:
     """Stateless planner; the state is a :class:`TeleopState` value passed in and out."""
 
@@ -122,6 +79,7 @@ class ObjectLayer:
         self.obj = obj
         self.interpretation = interpretation
         self.modes = ModeMachine()
+        self.stepper = StepPlanner(constants, obj, interpretation)
 
     # ----------------------------------------------------------------- state
     def initial_state(
@@ -212,6 +170,17 @@ class ObjectLayer:
         if not state.steps:
             return state.start_time
         return state.steps[-1].footstep.land_time + self.c.gait.transfer_time
+
+    def stopping_pose(self, state: TeleopState, time: float) -> tuple[Pose2D, Pose2D]:
+        """(p_R, p_O) where the walk comes to rest if the command at ``time`` (s) is a stop
+        (the steps already lifting kept): unlike the rest pose of ``state``'s plan, it
+        does not move with the steps a new command plans again. Scripted operators steer
+        by it."""
+        mode = state.modes.active
+        if mode is not None and mode.walks and time >= state.time - 1e-9:
+            state, _ = self.step(state, TeleopCommand(time, mode, (0.0, 0.0, 0.0), {"stop"}))
+        plan, rest = self.plan(state), self.rest_time(state)
+        return plan.robot_pose(rest), plan.object_pose(rest)
 
     @staticmethod
     def _first_after(records, since: float | None, keep=lambda r: True) -> int:
@@ -354,15 +323,9 @@ class ObjectLayer:
 
     # ----------------------------------------------------------------- walking
     def _walk(self, state: TeleopState, command: TeleopCommand):
-        g, lim = self.c.gait, self.c.teleop
+        g = self.c.gait
         t, dt = state.time, g.command_period
         mode = command.mode
-        scale = 0.0 if command.stop else 1.0
-        v = (
-            np.array(command.axes)
-            * [lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed]
-            * scale
-        )
         kept = tuple(r for r in state.steps if r.footstep.lift_time < t + dt - 1e-9)
         dropped = state.steps[len(kept) :]
         state = replace(state, steps=kept)
@@ -381,6 +344,8 @@ class ObjectLayer:
             next_lift, side = max(t + dt + g.transfer_time, start), None
             if dropped:  # a walk announced last cycle keeps its start time and first foot
                 next_lift, side = dropped[0].footstep.lift_time, dropped[0].footstep.side
+        heading = target.compose(offset).yaw  # p_R's: ROBOT mode scales in its frame
+        v = self.c.teleop.commanded_velocity(command, heading)
         deadline = t + g.command_validity
         new: list[StepRecord] = []
         feet = {"left": left, "right": right}
@@ -391,24 +356,18 @@ class ObjectLayer:
             if not moving and self._nominal(feet, target, offset):
                 break
             sides = [side] if side is not None else ["left", "right"]
-            options = [
-                self._plan_step(
-                    feet,
-                    s,
-                    target,
-                    adjusted,
-                    offset,
-                    v if moving else 0 * v,
-                    next_lift,
-                    mode,
-                    new[-1] if new else last,
-                    plan,
-                )
-                for s in sides
-            ]
-            record = max(options, key=lambda r: r.fraction)
+            ctx = StepContext(
+                feet, target, adjusted, offset, v if moving else 0 * v, next_lift, mode,
+                new[-1] if new else last, plan,
+            )  # fmt: skip
+            record = max((self.stepper.plan(ctx, s) for s in sides), key=lambda r: r.fraction)
             if bound is None and moving:
-                bound = tuple(float(x) for x in v * record.fraction)
+                # p† moves by (s_{k-1} + s_k) v / 2 over the period ending at this knot.
+                continues = self.stepper.continues(ctx, record.knot_time)
+                before = ctx.previous.fraction if continues else 1.0
+                bounded = self.interpretation is Interpretation.BOUNDED
+                share = (before + record.fraction) / 2.0 if bounded else record.fraction
+                bound = tuple(float(x) for x in v * share)
             new.append(record)
             feet[record.footstep.side] = record.footstep.pose
             target, adjusted = record.target, record.adjusted
@@ -422,15 +381,7 @@ class ObjectLayer:
     def lean(self, velocity) -> np.ndarray:
         """Static CoM lean ``z_o f / (m g)`` (m) for the object moving at ``velocity``
         (m/s, world xy), with f = c v + b v/|v| the force the hands exert on it."""
-        v = np.asarray(velocity, dtype=float)[:2]
-        speed = float(np.linalg.norm(v))
-        if self.obj is None or speed < 1e-9:
-            return np.zeros(2)
-        force = self.obj.viscous * v + self.obj.coulomb * v / speed
-        return self.obj.handle_height * force / (self.c.robot_mass * self.c.gravity)
-
-    def _lean(self, start: Pose2D, end: Pose2D, duration: float) -> np.ndarray:
-        return self.lean((end.position - start.position) / duration)
+        return self.stepper.lean(np.asarray(velocity, dtype=float)[:2])
 
     def _nominal(self, feet, target: Pose2D, offset: Pose2D) -> bool:
         robot = target.compose(offset)
@@ -443,84 +394,3 @@ class ObjectLayer:
             ):
                 return False
         return True
-
-    def _plan_step(self, feet, side: Side, target, adjusted, offset, v, lift, mode, previous, plan):
-        g = self.c.gait
-        tau = g.step_period
-        stance = feet[_OTHER[side]]
-        knot = lift + g.single_support + g.double_support / 2.0
-        prev_knot = previous.knot_time if previous is not None else None
-        hold = max(knot - tau, prev_knot if prev_knot is not None else -np.inf)
-        first = prev_knot is None or prev_knot < knot - tau - 1e-9
-        prev_rect = (
-            previous.rectangle if previous is not None else plan.torso_bounds(plan.time)
-        ).vertices
-        stance_centre = self.c.foot.centre(stance)
-        hands = plan.hands_offset(plan.time) if mode is Mode.OBJECT else None
-        bounded = self.interpretation is Interpretation.BOUNDED
-
-        def candidate(s: float):
-            tgt = Pose2D(
-                target.x + s * v[0], target.y + s * v[1], float(wrap_angle(target.yaw + s * v[2]))
-            )
-            adj = target.interpolate(tgt, 0.5) if bounded else tgt
-            swing = tgt.compose(offset).compose(self.c.foot_offset(side))
-            robot = adj.compose(offset)
-            lean = self._lean(adjusted, adj, knot - hold) if mode is Mode.OBJECT else None
-            rect = control_rectangle_vertices(
-                stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin, lean
-            )
-            p_viol = self.c.region.violation(stance, side, swing)
-            w_viol = float("nan")
-            if mode is Mode.OBJECT:
-                start = (knot - tau / 2.0 - hold) / (knot - hold)
-                # Object (hence p_R) at the start of this rectangle's interval, at its knot,
-                # and at its end if the next step does not move (look-ahead: a zero step
-                # stays valid next cycle, so largest_valid always starts from a valid s = 0).
-                mid = adjusted.interpolate(adj, start).compose(offset)
-                ahead = adj.interpolate(tgt, 0.5).compose(offset)
-                feet = [
-                    self.c.foot.centre(tgt.compose(offset).compose(self.c.foot_offset(f)))
-                    for f in ("left", "right")
-                ]
-                rest = tgt.compose(offset)
-                standing = control_rectangle_vertices(
-                    *feet, rest.yaw, self.c.control_margin, self._lean(adj, tgt, tau)
-                )
-                w = self.c.workspace
-                w_viol = max(
-                    w.violation(mid, rect, hands),
-                    w.violation(robot, rect, hands),
-                    w.violation(mid, prev_rect, hands),
-                    w.violation(ahead, rect, hands),
-                    w.violation(ahead, standing, hands),
-                    w.violation(rest, standing, hands),
-                )
-                if first:  # this rectangle also holds while the object is still at rest
-                    w_viol = max(w_viol, w.violation(adjusted.compose(offset), rect, hands))
-            return tgt, adj, swing, robot, rect, p_viol, w_viol, lean
-
-        def violation(s: float) -> float:
-            p_viol, w_viol = candidate(s)[5:7]
-            return p_viol if np.isnan(w_viol) else max(p_viol, w_viol)
-
-        if not np.any(v != 0.0):
-            s = 0.0
-        elif bounded:
-            # P alone in closed form where there is one, then W_T by bisection below it.
-            landing = offset.compose(self.c.foot_offset(side))
-            s_p = self.c.region.largest_step(stance, side, target, v, landing, tau)
-            if s_p is None:
-                s = largest_valid(violation, tau)
-            elif mode is Mode.OBJECT:
-                s = largest_valid(violation, s_p)
-            else:
-                s = s_p
-        else:
-            s = tau if violation(tau) <= 0.0 else 0.0
-        tgt, adj, swing, robot, rect, p_viol, w_viol, lean = candidate(s)
-        step = Footstep(side, swing, lift, lift + g.single_support)
-        rect = control_rectangle(
-            stance_centre, self.c.foot.centre(swing), robot.yaw, self.c.control_margin, lean
-        )
-        return StepRecord(step, mode, stance, tgt, adj, robot, knot, s / tau, p_viol, w_viol, rect)

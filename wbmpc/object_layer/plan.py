@@ -91,6 +91,13 @@ class StepRecord:
         region_violation: P violation of the landing w.r.t. ``stance`` (<= 0 valid).
         workspace_violation: W_T violation of the control rectangles (<= 0 valid; NaN
             when no object is held).
+        limit: the largest fraction the step was allowed (catch-up after a step cut
+            short: up to 2; 0 for a closing step), see :mod:`wbmpc.object_layer.stepping`.
+        binding: for a step whose constraints stop it short of max(1, limit) (of the
+            command), the one that does: a constraint of P (:meth:`FootstepRegion.worst`)
+            or ``"W_T"``; "" otherwise. The next step may then catch up.
+        excess: that constraint's violation at the commanded step, s = τ (m or rad; < 0
+            when only a catch-up beyond the command was cut).
     """
 
     footstep: Footstep
@@ -104,6 +111,9 @@ class StepRecord:
     region_violation: float
     workspace_violation: float
     rectangle: ConvexPolygon
+    limit: float = 1.0
+    binding: str = ""
+    excess: float = 0.0
 
 
 class PoseTrack:

@@ -1,9 +1,7 @@
 """Kinematic regions of the object layer (paper Sec. VI-A) and the constants they need.
 
-- :class:`FootstepRegion` P(p_sw): where the swing sole may land, relative to the
-  previous stance sole: a convex polygon in (x, y) plus yaw bounds, written for a
-  right swing foot in the left stance frame and mirrored (y -> -y, yaw -> -yaw)
-  for a left swing foot. Collision-free by construction (see models/talos.toml).
+- :class:`~wbmpc.object_layer.region.FootstepRegion` P(p_sw) (:mod:`wbmpc.object_layer.region`):
+  where the swing sole may land, relative to the previous stance sole.
 - :class:`TorsoWorkspace` W_T(p_R): where the CoM point mass may be, in the p_R
   frame, while both hands hold a fixed object at the nominal grasp, shrunk by a
   safety margin for the impedance deviation of the object.
@@ -21,131 +19,23 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.core.errors import InvalidProblemError, ModelFileError
+from wbmpc.core.errors import ModelFileError
 from wbmpc.core.feet import FootGeometry, Side
-from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d, wrap_angle
+from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d
 from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.region import FootstepRegion
 
-
-@dataclass(frozen=True)
-class FootstepRegion:
-    """P: right swing sole pose (x, y, yaw) in the left stance sole frame.
-
-    A landing ``q = stance^-1 * swing`` (mirrored for a left swing) is valid when
-    ``polygon.contains(q.xy)`` and ``yaw_min <= q.yaw <= yaw_max``.
-    """
-
-    polygon: ConvexPolygon
-    yaw_min: float
-    yaw_max: float
-
-    def __post_init__(self) -> None:
-        if not self.yaw_min < self.yaw_max:
-            raise InvalidProblemError("footstep_region.yaw", f"{self.yaw_min} >= {self.yaw_max}")
-
-    @staticmethod
-    def relative(stance: Pose2D, swing_side: Side, swing: Pose2D) -> Pose2D:
-        """Swing pose in the stance frame, mirrored to the right-swing convention."""
-        q = swing.relative_to(stance)
-        return q if swing_side == "right" else Pose2D(q.x, -q.y, -q.yaw)
-
-    @cached_property
-    def _halfplanes(self) -> tuple[FloatArray, FloatArray]:
-        return self.polygon.halfplanes
-
-    def violation(self, stance: Pose2D, swing_side: Side, swing: Pose2D) -> float:
-        """Largest constraint violation (m for x, y; rad for yaw); <= 0 inside P."""
-        q = self.relative(stance, swing_side, swing)
-        normals, offsets = self._halfplanes
-        distance = float(np.max(normals @ [q.x, q.y] - offsets))
-        return max(distance, self.yaw_min - q.yaw, q.yaw - self.yaw_max)
-
-    def contains(self, stance: Pose2D, swing_side: Side, swing: Pose2D, tol: float = 1e-9) -> bool:
-        return self.violation(stance, swing_side, swing) <= tol
-
-    def largest_step(
-        self,
-        stance: Pose2D,
-        swing_side: Side,
-        start: Pose2D,
-        velocity: FloatArray,
-        offset: Pose2D,
-        upper: float,
-    ) -> float | None:
-        """Closed-form largest s in [0, upper] with the landing valid on all of [0, s].
-
-        The reference moves along ``q(s) = (start_xy + s v, start_yaw + s ω)`` and the
-        swing sole lands at ``q(s) * offset``. With ``a = R_st M n`` (M the mirror of a
-        left swing) a half-plane ``n . M R_st^T (p - p_st) <= b`` of P reads
-
-            g(s) = a . (c0 - p_st) - b + s a . v + ρ cos(θ0 + ω s - ψ) <= 0,
-
-        ρ, ψ from ``a . R(φ) d = ρ cos(φ - ψ)``; the yaw bounds are linear in s. g is
-        linear for ω = 0 and sinusoidal for v = 0: both are solved exactly. Returns None
-        for a combined translation and rotation (no closed form; the caller bisects), and
-        0 when the landing at s = 0 is already invalid.
-        """
-        v = np.asarray(velocity, dtype=float)
-        translating, rotating = bool(np.any(v[:2] != 0.0)), v[2] != 0.0
-        if translating and rotating:
-            return None
-        if self.violation(stance, swing_side, start.compose(offset)) > 1e-12:
-            return 0.0
-        mirror = 1.0 if swing_side == "right" else -1.0
-        normals, offsets = self._halfplanes
-        r_st = rotation_2d(stance.yaw)
-        best = upper
-        # Yaw: m (θ0 + s ω + dθ - θ_st) in [yaw_min, yaw_max], linear in s.
-        rate = mirror * v[2]
-        yaw0 = mirror * float(wrap_angle(start.yaw + offset.yaw - stance.yaw))
-        if rate > 0.0:
-            best = min(best, (self.yaw_max - yaw0) / rate)
-        elif rate < 0.0:
-            best = min(best, (self.yaw_min - yaw0) / rate)
-        for n, b in zip(normals, offsets, strict=True):
-            a = r_st @ (np.array([1.0, mirror]) * n)
-            if not rotating:
-                c = a @ (start.compose(offset).position - stance.position) - b
-                k = a @ v[:2]
-                if k > 0.0:
-                    best = min(best, -c / k)
-                continue
-            d = offset.position
-            big_a, big_b = a @ d, a[1] * d[0] - a[0] * d[1]
-            rho, psi = float(np.hypot(big_a, big_b)), float(np.arctan2(big_b, big_a))
-            c = a @ (start.position - stance.position) - b
-            if rho < 1e-15 or abs(c / rho) >= 1.0:
-                continue  # never crosses the boundary (valid at s = 0, so always valid)
-            alpha = float(np.arccos(-c / rho))
-            # Roots of cos(θ0 + ω s - ψ) = -c/ρ; the first one with g increasing binds.
-            for root in _angle_roots(start.yaw - psi, v[2], alpha, best):
-                phase = start.yaw + v[2] * root - psi
-                if -rho * v[2] * np.sin(phase) > 0.0:
-                    best = min(best, root)
-                    break
-        return max(0.0, min(best, upper))
-
-    def world_polygon(self, stance: Pose2D, swing_side: Side) -> ConvexPolygon:
-        """P's (x, y) polygon placed at the stance sole, for plots."""
-        v = self.polygon.vertices
-        if swing_side == "left":
-            v = v[::-1] * [1.0, -1.0]
-        return ConvexPolygon(stance.transform_points(v))
-
-
-def _angle_roots(phase0: float, omega: float, alpha: float, upper: float) -> list[float]:
-    """Sorted s in (0, upper] with phase0 + omega s = +-alpha (mod 2 pi)."""
-    roots = []
-    span = abs(omega) * upper
-    for sign in (1.0, -1.0):
-        base = sign * alpha - phase0
-        first = np.ceil((min(0.0, base) - span - base) / (2 * np.pi)) - 1
-        for k in range(int(first), int(first) + int(span / (2 * np.pi)) + 4):
-            s = (base + 2 * np.pi * k) / omega
-            if 1e-15 < s <= upper:
-                roots.append(float(s))
-    return sorted(roots)
+__all__ = [
+    "FootstepRegion",
+    "GaitTiming",
+    "ObjectLayerConstants",
+    "TeleopLimits",
+    "TorsoWorkspace",
+    "control_rectangle",
+    "control_rectangle_vertices",
+    "control_rectangles",
+]
 
 
 @dataclass(frozen=True)
@@ -188,6 +78,18 @@ class TorsoWorkspace:
             local = local - (np.asarray(hands, dtype=float)[:2] - self.nominal_hands[:2])
         return float(np.max(local @ normals.T - offsets))
 
+    def violations(self, robots: FloatArray, points: FloatArray, hands=None) -> FloatArray:
+        """:meth:`violation` for many robot poses at once: ``robots`` (n, 3) ``(x, y, yaw)``,
+        ``points`` (n, k, 2) or (k, 2) world points; returns (n,)."""
+        normals, offsets = self._halfplanes
+        robots = np.asarray(robots, dtype=float)
+        rel = np.asarray(points, dtype=float) - robots[:, None, :2]
+        c, s = np.cos(robots[:, 2])[:, None], np.sin(robots[:, 2])[:, None]
+        local = np.stack([c * rel[..., 0] + s * rel[..., 1], c * rel[..., 1] - s * rel[..., 0]], -1)
+        if hands is not None:
+            local = local - (np.asarray(hands, dtype=float)[:2] - self.nominal_hands[:2])
+        return (local @ normals.T - offsets).max(axis=(1, 2))
+
 
 def control_rectangle_vertices(
     first: FloatArray,
@@ -224,6 +126,35 @@ def control_rectangle(
     return ConvexPolygon(control_rectangle_vertices(first, second, yaw, margin, lean))
 
 
+def control_rectangles(
+    first: FloatArray,
+    second: FloatArray,
+    yaw: FloatArray,
+    margin: tuple[float, float],
+    lean: FloatArray | None = None,
+) -> FloatArray:
+    """:func:`control_rectangle_vertices` for n rectangles at once: ``first``, ``second``
+    (n, 2) or (2,), ``yaw`` (n,), ``lean`` (n, 2) or None; returns (n, 4, 2)."""
+    yaw = np.asarray(yaw, dtype=float)
+    n = yaw.size
+    points = np.empty((n, 2 if lean is None else 4, 2))
+    points[:, 0], points[:, 1] = first, second
+    if lean is not None:
+        points[:, 2] = points[:, 0] + lean
+        points[:, 3] = points[:, 1] + lean
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    u = c * points[..., 0] + s * points[..., 1]  # in the rectangle's frame R(yaw)
+    v = c * points[..., 1] - s * points[..., 0]
+    u0, u1 = u.min(axis=1) - margin[0], u.max(axis=1) + margin[0]
+    v0, v1 = v.min(axis=1) - margin[1], v.max(axis=1) + margin[1]
+    cu = np.column_stack([u0, u1, u1, u0])
+    cv = np.column_stack([v0, v0, v1, v1])
+    out = np.empty((n, 4, 2))
+    out[..., 0] = c * cu - s * cv
+    out[..., 1] = s * cu + c * cv
+    return out
+
+
 @dataclass(frozen=True)
 class GaitTiming:
     """Constant step timing (paper Sec. IV): one landing every ``step_period`` (s)."""
@@ -246,7 +177,15 @@ class GaitTiming:
 
 @dataclass(frozen=True)
 class TeleopLimits:
-    """Axis scales and hand limits (m/s, rad/s, m)."""
+    """Axis scales and hand limits (m/s, rad/s, m).
+
+    OBJECT mode scales the world axes (vx, vy) by ``max_linear_speed`` and ω by
+    ``max_angular_speed``. ROBOT mode scales them in the robot's frame: with the heading
+    θ, the stick ``b = R(θ)^T (ax, ay)`` asks for ``R(θ) (b_x s_x, b_y robot_lateral_speed)``,
+    s_x = ``robot_forward_speed`` forwards (b_x >= 0) and ``robot_backward_speed``
+    backwards, and ω = a_ω ``robot_angular_speed``: full stick walks faster forwards
+    than sideways or backwards, whichever way the robot faces.
+    """
 
     max_linear_speed: float
     max_angular_speed: float
@@ -255,16 +194,49 @@ class TeleopLimits:
     hand_box_max: tuple[float, float, float]
     hand_half_span: float
     grasp_tolerance: float
+    robot_forward_speed: float = 0.1
+    robot_backward_speed: float = 0.1
+    robot_lateral_speed: float = 0.1
+    robot_angular_speed: float = 0.2
 
-    def commanded_velocity(self, command: TeleopCommand | None) -> FloatArray:
-        """The velocity ``command``'s axes ask for: HANDS (vx, vy, vz) of p_H in m/s,
-        OBJECT and ROBOT (vx, vy, ω) in m/s and rad/s; zero with no command or stop."""
+    def velocity(self, mode: Mode, axes, heading: float = 0.0) -> FloatArray:
+        """The velocity ``axes`` (3,) ask for in ``mode`` with the robot heading ``heading``
+        (rad): HANDS (vx, vy, vz) of p_H (m/s), OBJECT and ROBOT (vx, vy, ω) (world)."""
+        a = np.asarray(axes, dtype=float)
+        if mode is Mode.HANDS:
+            return a * self.max_hand_speed
+        if mode is Mode.OBJECT:
+            linear, angular = self.max_linear_speed, self.max_angular_speed
+            return a * np.array([linear, linear, angular])
+        r = rotation_2d(heading)
+        b = r.T @ a[:2]
+        forward = self.robot_forward_speed if b[0] >= 0.0 else self.robot_backward_speed
+        return np.array(
+            [*(r @ (b * [forward, self.robot_lateral_speed])), a[2] * self.robot_angular_speed]
+        )
+
+    def axes_for(self, mode: Mode, velocity, heading: float = 0.0) -> FloatArray:
+        """The axes (unclipped) that ask for ``velocity`` in ``mode``: :meth:`velocity`'s
+        inverse."""
+        v = np.asarray(velocity, dtype=float)
+        if mode is Mode.HANDS:
+            return v / self.max_hand_speed
+        if mode is Mode.OBJECT:
+            linear, angular = self.max_linear_speed, self.max_angular_speed
+            return v / np.array([linear, linear, angular])
+        r = rotation_2d(heading)
+        local = r.T @ v[:2]
+        forward = self.robot_forward_speed if local[0] >= 0.0 else self.robot_backward_speed
+        return np.array(
+            [*(r @ (local / [forward, self.robot_lateral_speed])), v[2] / self.robot_angular_speed]
+        )
+
+    def commanded_velocity(self, command: TeleopCommand | None, heading: float = 0.0) -> FloatArray:
+        """The velocity ``command``'s axes ask for (:meth:`velocity`; ``heading``, rad, is
+        the robot's, used in ROBOT mode); zero with no command or stop."""
         if command is None or command.stop:
             return np.zeros(3)
-        if command.mode is Mode.HANDS:
-            return np.asarray(command.axes) * self.max_hand_speed
-        linear, angular = self.max_linear_speed, self.max_angular_speed
-        return np.asarray(command.axes) * np.array([linear, linear, angular])
+        return self.velocity(command.mode, command.axes, heading)
 
 
 @dataclass(frozen=True)
@@ -296,6 +268,12 @@ class ObjectLayerConstants:
         """The object layer's constants from a model file (its sections are validated
         there); refused when the nominal stance is not a valid landing in P."""
         foot, hands, teleop = m.foot, m.hands, m.teleop
+        robot_speeds = (
+            teleop.robot_forward_speed or teleop.max_linear_speed,
+            teleop.robot_backward_speed or teleop.max_linear_speed,
+            teleop.robot_lateral_speed or teleop.max_linear_speed,
+            teleop.robot_angular_speed or teleop.max_angular_speed,
+        )
         constants = cls(
             FootGeometry(foot.front, foot.back, foot.half_width),
             foot.half_stance_width,
@@ -325,6 +303,7 @@ class ObjectLayerConstants:
                 hands.box_max,
                 hands.half_span,
                 hands.grasp_tolerance,
+                *robot_speeds,
             ),
             m.robot.mass,
             m.torso_layer.gravity,

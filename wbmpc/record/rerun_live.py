@@ -197,8 +197,9 @@ class RerunObserver(RunObserver):
 
 def loop_command(event: CycleEvent) -> np.ndarray:
     """The velocity the cycle's command asks for (m/s, rad/s), as the trace records it."""
-    loop = event.loop
-    return np.asarray(loop.constants.teleop.commanded_velocity(event.sample.command), dtype=float)
+    loop, command = event.loop, event.sample.command
+    heading = event.executing.plan.robot_pose(event.time).yaw  # ROBOT mode: the robot's frame
+    return np.asarray(loop.constants.teleop.commanded_velocity(command, heading), dtype=float)
 
 
 def _frame(view):

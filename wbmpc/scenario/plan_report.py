@@ -117,6 +117,8 @@ def plan_document(run: ScenarioRun, torso: TorsoCheck | None, sample: float = 0.
                 "yaw": f.pose.yaw,
                 "mode": r.mode.value,
                 "fraction": r.fraction,
+                "limit": r.limit,
+                "binding": r.binding,
                 "region_violation": r.region_violation,
                 "workspace_violation": w,
                 "valid": r.region_violation <= 1e-9 and (w is None or w <= 1e-9),

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.object_layer.commands import CommandSource, Mode
+from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.record.trace import TraceWriter, run_schema
 from wbmpc.scenario.file import Scenario, ScenarioRun
@@ -51,7 +51,6 @@ def run_from_source(
 def _cycle_table(run: ScenarioRun) -> list[tuple[float, str, np.ndarray, np.ndarray]]:
     """Per cycle: time, active mode, axes sent and the commanded velocity they mean."""
     lim = run.layer.c.teleop
-    walk_scale = np.array([lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed])
     mode, rows = "none", []
     for r in run.reports:
         d, c = r.decision, r.command
@@ -62,8 +61,8 @@ def _cycle_table(run: ScenarioRun) -> list[tuple[float, str, np.ndarray, np.ndar
         if c is not None and d is not None and d.apply and not r.refused:
             mode = c.mode.value
             axes = np.array(c.axes)
-            scale = lim.max_hand_speed if c.mode is Mode.HANDS else walk_scale
-            velocity = axes * scale * (0.0 if c.stop else 1.0)
+            heading = run.plan.robot_pose(r.time).yaw  # ROBOT mode scales in the robot's frame
+            velocity = lim.commanded_velocity(c, heading)
         rows.append((r.time, mode, axes, velocity))
     return rows
 

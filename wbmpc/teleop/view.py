@@ -70,7 +70,7 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
     plan, d = state.plan, event.drift
     command = event.sample.command
     mode = plan.mode
-    commanded = loop.constants.teleop.commanded_velocity(command)
+    commanded = loop.constants.teleop.commanded_velocity(command, plan.robot_pose(t).yaw)
     robot = d.compose(plan.robot_pose(t))
     if mode is Mode.HANDS:
         hands = plan.hand_targets(t)

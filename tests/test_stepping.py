@@ -1,0 +1,101 @@
+"""One footstep of a walk (wbmpc.object_layer.stepping): the W_T search, the catch-up,
+the vectorised checks against their one-at-a-time forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbmpc.core.geometry import Pose2D
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.layer import ObjectLayer
+from wbmpc.object_layer.plan import ObjectSpec
+from wbmpc.object_layer.stepping import largest_valid, lean
+from wbmpc.object_layer.workspaces import (
+    ObjectLayerConstants,
+    control_rectangle_vertices,
+    control_rectangles,
+)
+
+C = ObjectLayerConstants.load("talos")
+DT, TAU = C.gait.command_period, C.gait.step_period
+TABLE = ObjectSpec(
+    55.0, 30.0, 20.0, (0.8, 0.6, 0.75), (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
+    Pose2D(0.81, 0.0, 0.0),
+)  # fmt: skip
+
+
+def walk(layer, state, mode, axes, seconds):
+    for k in range(round(seconds / DT)):
+        state, _ = layer.step(state, TeleopCommand(round(k * DT, 9), mode, axes))
+    return state
+
+
+def test_largest_valid_finds_the_first_crossing():
+    assert largest_valid(lambda s: s - 0.3, 1.0) == pytest.approx(0.3, abs=1e-3)
+    assert largest_valid(lambda s: s - 0.3, 1.0) <= 0.3  # the valid end of the bracket
+    assert largest_valid(lambda s: -np.ones_like(s), 0.9) == 0.9
+    assert largest_valid(lambda s: np.ones_like(s), 0.9) == 0.0
+    # Valid again after an invalid gap: only the interval from 0 counts.
+    gap = largest_valid(lambda s: 0.01 - np.abs(s - 0.5), 1.0)
+    assert gap == pytest.approx(0.49, abs=1e-3) and gap <= 0.49
+
+
+def test_vectorised_rectangles_and_workspace_match_the_single_forms():
+    rng = np.random.default_rng(4)
+    n = 50
+    first, second = rng.uniform(-0.3, 0.3, (n, 2)), rng.uniform(-0.3, 0.3, (n, 2))
+    yaw, leans = rng.uniform(-3, 3, n), rng.normal(0, 0.03, (n, 2))
+    many = control_rectangles(first, second, yaw, (0.02, 0.01), leans)
+    robots = np.column_stack([rng.uniform(-0.2, 0.2, (n, 2)), rng.uniform(-3, 3, n)])
+    hands = np.array([0.40, 0.02, 0.9])
+    got = C.workspace.violations(robots, many, hands)
+    for k in range(n):
+        one = control_rectangle_vertices(first[k], second[k], yaw[k], (0.02, 0.01), leans[k])
+        assert np.allclose(many[k], one, atol=1e-12)
+        want = C.workspace.violation(Pose2D(*robots[k]), one, hands)
+        assert got[k] == pytest.approx(want, abs=1e-12)
+
+
+def test_lean_of_many_velocities_is_the_lean_of_each():
+    v = np.array([[0.1, 0.0], [0.0, -0.05], [0.0, 0.0], [0.03, 0.04]])
+    many = lean(TABLE, v, C.robot_mass, C.gravity)
+    for row, out in zip(v, many, strict=True):
+        speed = np.linalg.norm(row)
+        force = TABLE.viscous * row + (TABLE.coulomb * row / speed if speed > 0 else 0.0)
+        assert np.allclose(out, TABLE.handle_height * force / (C.robot_mass * C.gravity))
+    assert np.all(many[2] == 0.0)
+
+
+@pytest.mark.parametrize("axes", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, -1.0, 0.0)])
+def test_catch_up_after_a_short_closing_step_keeps_p_dagger_within_the_command(axes):
+    """Sideways and turning: the closing step can hardly move the object (the soles may
+    not collide), so the opening step after it makes up the shortfall (fraction > 1);
+    s_k + s_{k-1} <= 2 τ keeps p_O† never faster than the command."""
+    layer = ObjectLayer(C, TABLE)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
+    state = walk(layer, state, Mode.OBJECT, axes, 8.0)
+    moving = [r for r in state.steps if r.limit > 0.0]
+    fractions = np.array([r.fraction for r in moving])
+    assert fractions.max() > 1.2  # the catch-up is used
+    assert np.all(fractions[1:] + fractions[:-1] <= 2.0 + 1e-9)
+    assert np.all(fractions <= np.array([r.limit for r in moving]) + 1e-9)
+    assert moving[0].limit == 1.0  # no catch-up on the first step of a walk
+    plan = layer.plan(state)
+    speeds = np.diff(plan.object_track.poses, axis=0) / np.diff(plan.object_track.times)[:, None]
+    asked = C.teleop.velocity(Mode.OBJECT, axes)
+    assert np.all(np.hypot(*speeds[:, :2].T) <= np.hypot(*asked[:2]) + 1e-9)
+    assert np.all(np.abs(speeds[:, 2]) <= abs(asked[2]) + 1e-9)
+
+
+def test_a_transient_cut_does_not_lock_the_walk_into_long_and_short_steps():
+    """After a catch-up step, the next one is limited to 2 - f (the invariant) but, not
+    having been cut short by a constraint, the one after goes back to at most 1."""
+    layer = ObjectLayer(C, TABLE)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
+    state = walk(layer, state, Mode.OBJECT, (1.0, 0.0, 0.0), 6.0)
+    for a, b in zip(state.steps[:-1], state.steps[1:], strict=True):
+        if b.limit == 0.0:
+            continue
+        cut = a.fraction < a.limit - 1e-9
+        assert b.limit == pytest.approx(2.0 - a.fraction if cut else min(1.0, 2.0 - a.fraction))

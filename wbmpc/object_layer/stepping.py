@@ -1,0 +1,352 @@
+"""One footstep of a walking mode: how far along the commanded curve it may go (Sec. VI-B).
+
+A step k lifts at ``lift``, lands at ``lift + single_support`` and has its knot at
+``knot = land + double_support / 2``. It moves the reference q (p_O in OBJECT, p_R in
+ROBOT) from the previous target ``p^{k-1}`` along the :class:`CommandCurve` by s:
+``p^k = curve(s)``, and places the swing sole by Eq. 2, ``p_sw = p^k T_O^R T_R^sw``.
+
+Interpretations:
+
+- ``BASELINE``: s = τ when that landing is valid, else s = 0 (object kept still).
+- ``BOUNDED`` (the paper's): s* = the end of the valid interval of [0, s_max] that starts
+  at s = 0. P is solved in closed form (:meth:`FootstepRegion.largest_step`: linear or
+  sinusoidal on every piece of the curve, for translation, rotation and both); the W_T
+  condition below that bound is evaluated for many s at once and its first crossing is
+  bracketed to ``s_max / 32^2`` (:func:`largest_valid`), keeping the last valid sample.
+  The object and the torso follow the history-adjusted midpoint
+  ``p^k† = (p^{k-1} + p^k) / 2``; the feet follow p^k.
+
+Catch-up: the midpoint makes p† move by ``(s_{k-1} + s_k) |v| / 2`` over one period, so
+``s_k <= 2τ - s_{k-1}`` keeps p† never faster than the command. After a step that a
+constraint cut short of max(τ, its s_max) (``StepRecord.binding``), s_max = 2τ - s_{k-1}:
+the next step may make up the shortfall (a sideways or turning walk, whose closing step
+can hardly move the reference, then keeps the commanded speed as long as the opening
+step fits). Otherwise s_max = min(τ, 2τ - s_{k-1}), and the first step of a walk has
+s_max = τ.
+
+A landing is valid when it lies in P(stance) and, holding an object, when the control
+rectangles lie in the shrunk W_T at every object pose of their interval (checked at the
+ends of the linear pieces: exact for translations, Sec. VI-A's "small rotations"
+approximation otherwise).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from wbmpc.core.feet import Side
+from wbmpc.core.geometry import FloatArray, Pose2D, wrap_angle
+from wbmpc.object_layer.commands import Mode
+from wbmpc.object_layer.footsteps import Footstep
+from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec, StepRecord
+from wbmpc.object_layer.region import CommandCurve
+from wbmpc.object_layer.workspaces import (
+    ObjectLayerConstants,
+    control_rectangle,
+    control_rectangles,
+)
+
+_OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
+
+
+class Interpretation(Enum):
+    BASELINE = "baseline"
+    BOUNDED = "bounded"
+
+
+def largest_valid(violation, upper: float, samples: int = 32, rounds: int = 2) -> float:
+    """Largest sampled s in [0, upper] with ``violation <= 0`` on all samples of [0, s]
+    (0 if invalid at 0). ``violation`` maps an array of s (n,) to (n,); each round
+    samples the current bracket at ``samples`` points, so the first crossing is
+    bracketed to ``upper / samples**rounds`` and the lower end (valid) is returned."""
+    return first_crossing(violation, upper, samples, rounds)[0]
+
+
+def first_crossing(violation, upper: float, samples: int = 32, rounds: int = 2):
+    """:func:`largest_valid` and the violation there: ``(s, violation(s))``."""
+    lo, hi, value = 0.0, upper, math.nan
+    for round_ in range(rounds):
+        s = np.linspace(lo, hi, samples + 1)  # the first round includes s = 0
+        if round_ > 0:
+            s = s[1:]
+        values = np.broadcast_to(np.asarray(violation(s), dtype=float), s.shape)
+        bad = values > 0.0
+        if round_ == 0 and bad[0]:
+            return 0.0, float(values[0])
+        if not bad.any():
+            return (hi, float(values[-1])) if hi == upper else (lo, value)
+        k = int(np.argmax(bad))
+        if k > 0:
+            lo, value = float(s[k - 1]), float(values[k - 1])
+        hi = float(s[k])
+    return lo, value
+
+
+def lean(obj: ObjectSpec | None, velocity: FloatArray, mass: float, gravity: float) -> FloatArray:
+    """Static CoM lean ``z_o f / (m g)`` (m) for the object moving at ``velocity`` ((2,)
+    or (n, 2) m/s, world), with f = c v + b v/|v| the force the hands exert on it."""
+    v = np.asarray(velocity, dtype=float)
+    if obj is None:
+        return np.zeros_like(v)
+    speed = np.hypot(v[..., 0], v[..., 1])[..., None]
+    unit = np.divide(v, speed, out=np.zeros_like(v), where=speed >= 1e-9)
+    force = obj.viscous * v + obj.coulomb * unit
+    return np.where(speed >= 1e-9, obj.handle_height * force / (mass * gravity), 0.0)
+
+
+def _compose(poses: FloatArray, other: Pose2D) -> FloatArray:
+    """``pose * other`` for each row of ``poses`` (n, 3) (yaw not wrapped)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    out = np.empty_like(poses)
+    out[:, 0] = poses[:, 0] + c * other.x - s * other.y
+    out[:, 1] = poses[:, 1] + s * other.x + c * other.y
+    out[:, 2] = poses[:, 2] + other.yaw
+    return out
+
+
+def _pose(row: FloatArray) -> Pose2D:
+    return Pose2D(float(row[0]), float(row[1]), float(wrap_angle(row[2])))
+
+
+def _lerp(a: FloatArray, b: FloatArray, t: float) -> FloatArray:
+    """:meth:`Pose2D.interpolate` row by row (``a`` (3,) or (n, 3), ``b`` (n, 3))."""
+    out = np.empty_like(b)
+    out[:, :2] = (1 - t) * np.asarray(a)[..., :2] + t * b[:, :2]
+    out[:, 2] = np.asarray(a)[..., 2] + t * wrap_angle(b[:, 2] - np.asarray(a)[..., 2])
+    return out
+
+
+@dataclass(frozen=True)
+class StepContext:
+    """What one step is planned from: the feet, the reference and the plan so far.
+
+    Attributes:
+        feet: current sole poses by side. target, adjusted: p^{k-1} and p^{k-1}†.
+        offset: T_O^R in OBJECT, identity in ROBOT. velocity: (vx, vy, ω) commanded.
+        lift: lift time of the step (s). mode: the walking mode. previous: the step
+        before (None at the start of a walk). plan: the plan before this cycle's steps.
+    """
+
+    feet: dict
+    target: Pose2D
+    adjusted: Pose2D
+    offset: Pose2D
+    velocity: FloatArray
+    lift: float
+    mode: Mode
+    previous: StepRecord | None
+    plan: ObjectPlan
+
+
+class StepPlanner:
+    """Plans one footstep of a walk (see the module docstring).
+
+    A step is a function of its context only, and each cycle plans again the steps that
+    have not lifted yet, mostly from the same context as the cycle before: the last
+    MEMO steps are kept and returned again for an equal context (the same inputs, the
+    previous record the same object), which gives the same record, only sooner.
+    """
+
+    MEMO = 64
+
+    def __init__(self, constants: ObjectLayerConstants, obj: ObjectSpec | None, interpretation):
+        self.c, self.obj, self.interpretation = constants, obj, interpretation
+        self._memo: OrderedDict = OrderedDict()
+
+    def _key(self, ctx: StepContext, side: Side) -> tuple:
+        hands = None
+        if ctx.mode is Mode.OBJECT:
+            hands = tuple(ctx.plan.hands_offset(ctx.plan.time))
+        before = None
+        if ctx.previous is None:  # the step starts from the plan's current rectangle
+            before = ctx.plan.torso_bounds(ctx.plan.time).vertices.tobytes()
+        return (side, ctx.feet[_OTHER[side]], ctx.target, ctx.adjusted, ctx.offset,
+                tuple(float(v) for v in ctx.velocity), ctx.lift, ctx.mode,
+                id(ctx.previous), before, hands)  # fmt: skip
+
+    def lean(self, velocity: FloatArray) -> FloatArray:
+        return lean(self.obj, velocity, self.c.robot_mass, self.c.gravity)
+
+    def continues(self, ctx: StepContext, knot: float) -> bool:
+        """Whether the step with knot ``knot`` continues the walk of ``ctx.previous``
+        (same mode, one period later, a moving step)."""
+        previous, tau = ctx.previous, self.c.gait.step_period
+        return (
+            previous is not None
+            and previous.mode is ctx.mode
+            and previous.knot_time >= knot - tau - 1e-9
+            and previous.limit > 0.0
+        )
+
+    def limit(self, ctx: StepContext, knot: float) -> float:
+        """s_max / τ of the step with knot ``knot`` (catch-up, module docstring)."""
+        if not self.continues(ctx, knot):
+            return 1.0
+        previous = ctx.previous
+        rest = 2.0 - previous.fraction
+        return max(0.0, rest if previous.binding else min(1.0, rest))
+
+    def plan(self, ctx: StepContext, side: Side) -> StepRecord:
+        """The step of ``side`` from ``ctx`` (memoised, see the class docstring)."""
+        key = self._key(ctx, side)
+        hit = self._memo.get(key)
+        if hit is not None and hit[0] is ctx.previous:
+            self._memo.move_to_end(key)
+            return hit[1]
+        record = self._plan(ctx, side)
+        self._memo[key] = (ctx.previous, record)
+        if len(self._memo) > self.MEMO:
+            self._memo.popitem(last=False)
+        return record
+
+    def _plan(self, ctx: StepContext, side: Side) -> StepRecord:
+        c, g = self.c, self.c.gait
+        tau = g.step_period
+        stance = ctx.feet[_OTHER[side]]
+        knot = ctx.lift + g.single_support + g.double_support / 2.0
+        curve = CommandCurve(ctx.target, tuple(ctx.velocity), tau)
+        moving = curve.moving
+        limit = self.limit(ctx, knot) if moving else 0.0
+        checks = _Candidates(self, ctx, side, stance, knot, curve)
+        w = None  # the W_T violation at s, when the search found it
+        if not moving or limit == 0.0:
+            s = 0.0
+        elif self.interpretation is Interpretation.BOUNDED:
+            # The constraints' bound is searched up to at least the full command step, so
+            # that a step they cut short says so even when its limit is smaller.
+            landing = ctx.offset.compose(c.foot_offset(side))
+            full = max(limit, 1.0) * tau
+            s_p = c.region.largest_step(stance, side, curve, landing, full)
+            s_c = s_p
+            if ctx.mode is Mode.OBJECT and s_c > 0.0:
+                s_c, w = first_crossing(checks.workspace, s_c)
+            s = min(s_c, limit * tau)
+            if s < s_c:
+                w = None  # the violation found was at s_c
+            record = checks.record(s, limit, w)
+            if s_c < full - 1e-9:  # cut short by a constraint: which, by how much at s = τ
+                if s_c < s_p - 1e-9 or s_p >= full - 1e-9:
+                    excess = float(checks.workspace(np.array([tau]))[0])
+                    return replace(record, binding="W_T", excess=excess)
+                name, excess = c.region.worst(stance, side, curve.pose(tau).compose(landing))
+                return replace(record, binding=name, excess=excess)
+            return record
+        else:
+            s = tau if checks.total(np.array([tau]))[0] <= 0.0 else 0.0
+        return checks.record(s, limit, w)
+
+
+class _Candidates:
+    """The landing, poses, rectangles and checks of one step for many s at once."""
+
+    def __init__(self, planner: StepPlanner, ctx, side, stance, knot, curve):
+        self.p, self.ctx, self.side, self.stance, self.knot, self.curve = (
+            planner,
+            ctx,
+            side,
+            stance,
+            knot,
+            curve,
+        )
+        c, tau = planner.c, planner.c.gait.step_period
+        previous = ctx.previous
+        prev_knot = previous.knot_time if previous is not None else None
+        self.hold = max(knot - tau, prev_knot if prev_knot is not None else -np.inf)
+        self.first = prev_knot is None or prev_knot < knot - tau - 1e-9
+        prev_rect = previous.rectangle if previous is not None else None
+        if prev_rect is None:
+            prev_rect = ctx.plan.torso_bounds(ctx.plan.time)
+        self.prev_rect = prev_rect.vertices
+        self.stance_centre = c.foot.centre(stance)
+        self.hands = ctx.plan.hands_offset(ctx.plan.time) if ctx.mode is Mode.OBJECT else None
+        self.bounded = planner.interpretation is Interpretation.BOUNDED
+        self.swing_offset = ctx.offset.compose(c.foot_offset(side))
+        self.centre = Pose2D((c.foot.front - c.foot.back) / 2.0, 0.0, 0.0)
+
+    def poses(self, s: FloatArray) -> dict[str, FloatArray]:
+        """Target, p†, swing sole, p_R† and the rectangle with its lean at each s."""
+        ctx, c = self.ctx, self.p.c
+        target, adjusted = ctx.target.as_array(), ctx.adjusted.as_array()
+        tgt = self.curve.poses(s)
+        adj = _lerp(target, tgt, 0.5) if self.bounded else tgt
+        swing = _compose(tgt, self.swing_offset)
+        robot = _compose(adj, ctx.offset)
+        lean = None
+        if ctx.mode is Mode.OBJECT:
+            lean = self.p.lean((adj[:, :2] - adjusted[:2]) / (self.knot - self.hold))
+        rect = control_rectangles(
+            self.stance_centre, _compose(swing, self.centre)[:, :2], robot[:, 2],
+            c.control_margin, lean,
+        )  # fmt: skip
+        return {"target": tgt, "adjusted": adj, "swing": swing, "robot": robot,
+                "rect": rect, "lean": lean}  # fmt: skip
+
+    def region(self, swing: FloatArray) -> FloatArray:
+        region = self.p.c.region
+        return np.array(
+            [region.violation(self.stance, self.side, Pose2D.from_array(q)) for q in swing]
+        )
+
+    def workspace(self, s: FloatArray, poses: dict | None = None) -> FloatArray:
+        """Largest W_T violation of the rectangles at each s (<= 0 valid)."""
+        c, ctx, tau = self.p.c, self.ctx, self.p.c.gait.step_period
+        d = poses if poses is not None else self.poses(s)
+        tgt, adj, robot, rect = d["target"], d["adjusted"], d["robot"], d["rect"]
+        start = (self.knot - tau / 2.0 - self.hold) / (self.knot - self.hold)
+        # Object (hence p_R) at the start of this rectangle's interval, at its knot, and
+        # at its end if the next step does not move (look-ahead: a zero step stays valid
+        # next cycle, so the search always starts from a valid s = 0).
+        mid = _compose(_lerp(ctx.adjusted.as_array(), adj, start), ctx.offset)
+        ahead = _compose(_lerp(adj, tgt, 0.5), ctx.offset)
+        rest = _compose(tgt, ctx.offset)
+        feet = [
+            _compose(rest, c.foot_offset(f).compose(self.centre))[:, :2] for f in ("left", "right")
+        ]
+        standing = control_rectangles(
+            feet[0], feet[1], rest[:, 2], c.control_margin,
+            self.p.lean((tgt[:, :2] - adj[:, :2]) / tau),
+        )  # fmt: skip
+        # One batched test of every (p_R, rectangle) pair.
+        n = len(tgt)
+        prev = np.broadcast_to(self.prev_rect, rect.shape)
+        pairs = [(mid, rect), (robot, rect), (mid, prev), (ahead, rect), (ahead, standing),
+                 (rest, standing)]  # fmt: skip
+        if self.first:  # this rectangle also holds while the object is still at rest
+            at_rest = _compose(ctx.adjusted.as_array()[None], ctx.offset)
+            pairs.append((np.repeat(at_rest, n, 0), rect))
+        robots = np.concatenate([r for r, _ in pairs])
+        points = np.concatenate([p for _, p in pairs])
+        out = c.workspace.violations(robots, points, self.hands)
+        return out.reshape(len(pairs), n).max(axis=0)
+
+    def total(self, s: FloatArray) -> FloatArray:
+        d = self.poses(s)
+        p = self.region(d["swing"])
+        return np.maximum(p, self.workspace(s, d)) if self.ctx.mode is Mode.OBJECT else p
+
+    def record(self, s: float, limit: float, w: float | None = None) -> StepRecord:
+        """The step at ``s``, its poses composed one at a time (Eq. 2 exactly); ``w``:
+        its W_T violation when already known."""
+        c, g, ctx = self.p.c, self.p.c.gait, self.ctx
+        tgt = self.curve.pose(s)
+        adj = ctx.target.interpolate(tgt, 0.5) if self.bounded else tgt
+        swing = tgt.compose(ctx.offset).compose(c.foot_offset(self.side))
+        robot = adj.compose(ctx.offset)
+        p_viol = c.region.violation(self.stance, self.side, swing)
+        lean, w_viol = None, float("nan")
+        if ctx.mode is Mode.OBJECT:
+            lean = self.p.lean((adj.position - ctx.adjusted.position) / (self.knot - self.hold))
+            w_viol = float(self.workspace(np.array([s]))[0]) if w is None else w
+        step = Footstep(self.side, swing, ctx.lift, ctx.lift + g.single_support)
+        rect = control_rectangle(
+            self.stance_centre, c.foot.centre(swing), robot.yaw, c.control_margin, lean
+        )
+        return StepRecord(
+            step, ctx.mode, self.stance, tgt, adj, robot, self.knot, s / g.step_period,
+            p_viol, w_viol, rect, limit,
+        )  # fmt: skip
