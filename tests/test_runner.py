@@ -13,11 +13,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tests.scenario_text import scenario_text
 from tests.trace_compare import assert_same_trace
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
+from wbmpc.planning.observer import RunObserver
 from wbmpc.record.trace import read_trace
 
 STAND = """
@@ -82,20 +84,40 @@ duration = 0.1
 )
 
 
+class _LastPlan(RunObserver):
+    def on_cycle(self, event) -> bool:
+        self.plan = event.planned.plan
+        return True
+
+    @property
+    def moved(self) -> float:
+        """How far the last plan moves the table (m)."""
+        plan = self.plan
+        return plan.object_pose(plan.rest_time).x - plan.object_pose(0.0).x
+
+
 def test_the_command_of_a_failed_cycle_is_applied_by_the_next(tmp_path):
     """One cycle of OBJECT at 0.6 s whose replan fails: the next cycle (which sends
-    nothing) plans it, so the table still moves as far as without the failure."""
+    nothing) plans it, so the table is planned to move as far as without the failure
+    (one step, 0.09 m), and does (within the tracking error: 0.0905 and 0.0872 m when
+    written, the failed run one cycle later)."""
     path = tmp_path / "press.toml"
     path.write_text(ONE_PRESS)
-    s = run_closed_loop(path, tmp_path / "failed", RunSettings(progress=False))
+    failed = _LastPlan()
+    s = run_closed_loop(path, tmp_path / "failed", RunSettings(progress=False), None, None,
+                        (failed,))  # fmt: skip
     assert s["plans_rejected"] == 1
     clean = tmp_path / "clean.toml"
     clean.write_text(ONE_PRESS[: ONE_PRESS.index("[[faults]]")])
-    c = run_closed_loop(clean, tmp_path / "clean", RunSettings(progress=False))
+    seen = _LastPlan()
+    c = run_closed_loop(clean, tmp_path / "clean", RunSettings(progress=False), None, None,
+                        (seen,))  # fmt: skip
     assert c["plans_rejected"] == 0
+    assert failed.moved == pytest.approx(seen.moved, abs=1e-9) and failed.moved > 0.05
     moved = s["object_displacement_m"]
     assert moved > 0.005  # m: the press was not lost
-    assert abs(moved - c["object_displacement_m"]) < 0.003
+    for run in (s, c):
+        assert abs(run["object_displacement_m"] - seen.moved) < 0.005
 
 
 DETERMINISM = """

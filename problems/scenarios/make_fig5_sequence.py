@@ -7,7 +7,7 @@ the table (ROBOT, through a waypoint beside its back corner), reach the other
 handles (HANDS: the side ones, then the back ones again), grasp (the switch to
 OBJECT closes the hands) and start over, rotating back and forth, for about 4.5
 minutes (the paper's run), then a last push and pull. The operator steers by the
-planned poses (proportional on the pose error, axes rounded to 0.05); the commands
+planned poses (proportional on the pose error, axes rounded to 0.01); the commands
 it sent are written as the scenario's timed script, so ``wbmpc plan`` replays exactly this run.
 """
 
@@ -43,7 +43,7 @@ class Operator:
         if mode is None:
             self.state, _ = self.layer.step(self.state, None, t)
         else:
-            axes = tuple(float(np.clip(np.round(a * 20) / 20, -1, 1)) for a in axes)
+            axes = tuple(float(np.clip(np.round(a * 100) / 100, -1, 1)) for a in axes)
             self.state, report = self.layer.step(self.state, TeleopCommand(t, mode, axes))
             if report.refused or report.decision.deferred:
                 raise RuntimeError(f"{t}: {report.refused or report.decision.message}")
@@ -64,20 +64,17 @@ class Operator:
         return self.layer.plan(self.state)
 
     def walk_to(self, goal: Pose2D, tolerance=(0.01, 0.02), limit=60.0) -> None:
-        """ROBOT mode, world-frame velocity proportional to the error of the planned
-        rest pose (what the operator sees the robot heading for)."""
+        """ROBOT mode, world-frame velocity proportional to the error of the pose the
+        robot would stop at (ObjectLayer.stopping_pose): the error over the command
+        validity, what a command held that long walks."""
         lim = self.c.teleop
         for _ in range(round(limit / self.c.gait.command_period)):
-            now = self.plan.robot_pose(self.layer.rest_time(self.state))
+            now = self.layer.stopping_pose(self.state, round(self.t, 9))[0]
             err = np.array([goal.x - now.x, goal.y - now.y, wrap_angle(goal.yaw - now.yaw)])
             if np.hypot(*err[:2]) < tolerance[0] and abs(err[2]) < tolerance[1]:
                 return
-            axes = err * [
-                1.0 / lim.max_linear_speed,
-                1.0 / lim.max_linear_speed,
-                1.0 / lim.max_angular_speed,
-            ]
-            self.send(Mode.ROBOT, axes)
+            velocity = err / self.c.gait.command_validity
+            self.send(Mode.ROBOT, lim.axes_for(Mode.ROBOT, velocity, now.yaw))
         raise RuntimeError(f"did not reach {goal}")
 
     def reach(self, site: int, limit=10.0) -> None:

@@ -25,14 +25,16 @@ from wbmpc.object_layer.commands import Mode
 DURATION = 600.0  # s
 
 
-def square_up(op: Operator, limit: float = 10.0) -> None:
+def square_up(op: Operator, limit: float = 20.0) -> None:
     """Turn the table back to yaw 0 (the left and right turns do not cancel exactly)."""
     speed = op.c.teleop.max_angular_speed
+    validity = op.c.gait.command_validity  # the error over it: what a held command turns
     for _ in range(round(limit / op.c.gait.command_period)):
-        yaw = op.plan.object_pose(op.layer.rest_time(op.state)).yaw
+        yaw = op.layer.stopping_pose(op.state, round(op.t, 9))[1].yaw
         if abs(yaw) < 0.01:
+            op.rest()
             return
-        op.send(Mode.OBJECT, (0.0, 0.0, float(np.clip(-yaw / speed, -1.0, 1.0))))
+        op.send(Mode.OBJECT, (0.0, 0.0, float(np.clip(-yaw / validity / speed, -1.0, 1.0))))
     raise RuntimeError(f"{op.t:.2f} s: the table did not turn back to yaw 0")
 
 

@@ -10,9 +10,9 @@ plan's frame, where the table really is: ``T = D^-1 T_real``. Per task
 * ``hold``: the task's axes for its seconds (``frame = "robot"``: turned by the
   planned heading when the task starts);
 * ``rest``: nothing, until the plan's rest time has passed;
-* ``walk_to``: ROBOT mode, axes proportional to the error between the goal
-  ``T * pose`` and the planned rest pose (what the robot heads for),
-  ``a = e / v_max`` (``w_max`` for yaw), until within the tolerance;
+* ``walk_to``: ROBOT mode, a velocity proportional to the error between the goal
+  ``T * pose`` and the pose the robot would stop at (``ObjectLayer.stopping_pose``),
+  ``v = e / T_v`` (T_v the command validity), until within the tolerance;
 * ``reach``: HANDS mode, ``a = e / (v_hand Δt)`` on the error between the *plan's*
   handle pair's midpoint (robot frame, at height) and the planned p_H, until 4 mm:
   the object layer grasps only when p_H is at its own table's handles, and
@@ -101,12 +101,16 @@ class Autopilot(CommandSource, RunObserver):
         lim = self.c.teleop
         if task.kind == "walk_to":
             goal = self.table.compose(task.pose)
-            now = plan.robot_pose(layer.rest_time(state.teleop))
+            now = layer.stopping_pose(state.teleop, time)[0]
             err = np.array([goal.x - now.x, goal.y - now.y, wrap_angle(goal.yaw - now.yaw)])
             if np.hypot(*err[:2]) < task.tolerance[0] and abs(err[2]) < task.tolerance[1]:
                 return False
-            scale = [1 / lim.max_linear_speed, 1 / lim.max_linear_speed, 1 / lim.max_angular_speed]
-            return TeleopCommand(time, Mode.ROBOT, _joystick(err * scale))
+            # The error over the command validity: what a command held that long walks
+            # (a higher gain overshoots the rest pose and hunts about the goal).
+            velocity = err / self.c.gait.command_validity
+            return TeleopCommand(
+                time, Mode.ROBOT, _joystick(lim.axes_for(Mode.ROBOT, velocity, now.yaw))
+            )
         robot = plan.robot_pose(time)  # reach: the plan's handles (see the module doc)
         handles = self.obj.handles_world(plan.object_pose(time), task.site)
         mid = robot.inverse().transform_points(handles[:, :2].mean(axis=0))[0]
