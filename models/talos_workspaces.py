@@ -46,7 +46,7 @@ HALF_SPAN = 0.2  # m, lateral half distance between the hands (table handles)
 HAND_FORWARD = 0.359  # m, nominal hands ahead of p_R ([hands] nominal)
 HAND_HEIGHT = 0.90  # m, the shipped tables' handles
 HAND_ROTATION = 0.05  # rad, largest turn of a hand from its grasp orientation in W_T
-YAW_BOUND = 0.25  # rad, relative sole yaw bound of P
+YAW_BOUND = 0.20  # rad, relative sole yaw bound of P (0.25 took the ZMP out turning)
 CLEARANCE = 0.005  # m kept between the soles
 # Caps on P (m) below the legs' reach: what the closed loop walks without falling
 # (benchmarks/object_tracking.py: ROBOT mode full stick, 0.27 m forward steps).

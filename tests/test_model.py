@@ -128,7 +128,7 @@ def test_a_model_file_is_read_once_per_file_version(tmp_path):
         ("preview = 2.0", "preview = 1.5", "lq_preview.preview", "torso_layer.qp_horizon"),
         ("yaw_max = 0.2", "yaw_max = -0.3", "footstep_region.yaw_max", "> yaw_min"),
         (
-            "polygon = [-0.20, -0.40, 0.30, -0.40, 0.30, -0.166, -0.20, -0.166]",
+            "polygon = [-0.20, -0.40, 0.30, -0.40, 0.30, -0.161, -0.20, -0.161]",
             "polygon = [-0.20, -0.30, 0.30]",
             "footstep_region.polygon",
             ">= 3 vertices",

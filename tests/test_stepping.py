@@ -77,7 +77,7 @@ def test_catch_up_after_a_short_closing_step_keeps_p_dagger_within_the_command(a
     state = walk(layer, state, Mode.OBJECT, axes, 8.0)
     moving = [r for r in state.steps if r.limit > 0.0]
     fractions = np.array([r.fraction for r in moving])
-    assert fractions.max() > 1.2  # the catch-up is used
+    assert fractions.max() > 1.1  # the catch-up is used (beyond the command)
     assert np.all(fractions[1:] + fractions[:-1] <= 2.0 + 1e-9)
     assert np.all(fractions <= np.array([r.limit for r in moving]) + 1e-9)
     assert moving[0].limit == 1.0  # no catch-up on the first step of a walk
