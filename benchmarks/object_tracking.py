@@ -1,0 +1,371 @@
+"""Object and robot tracking: does the table (or the robot) go where the stick says?
+
+    .venv/bin/python benchmarks/object_tracking.py --out DIR [--cases push pull ...]
+        [--compare OLD/results.json]
+
+Closed loop in MuJoCo (:func:`wbmpc.loop.run.run_closed_loop`, QP torso layer), one case
+after the other: each command is held 8 s (``--seconds``) at full stick, then the robot comes
+to rest. OBJECT cases grasp a table on casters (55 kg: c = 30 N s/m, b = 20 N, the shipped
+scenarios'; 70 and 90 kg with c and b in proportion to the mass, as rolling resistance
+grows with the load); ROBOT cases walk with free hands.
+
+``commanded`` and ``achieved`` are speeds (m/s or rad/s) over the steady part, [2, 8] s
+(``steady``): achieved is the least-squares slope of the measured table pose (OBJECT) or
+base pose (ROBOT, whose sway averages out over the fit) along the case's axis; ``ratio``
+= achieved / commanded. A case with two axes (push and turn) reports the worse ratio,
+both under ``axes``. ``fell`` and ``zmp_min_margin_m`` (the worst tick's measured ZMP
+to the planned support polygon, m, < 0 outside) are the run's summary. ``steps`` tells
+what bounded the plan over the steady part: per moving step its fraction of the
+command and, for a step cut short, the constraint that cut it (a constraint of P or
+W_T, ``wbmpc.object_layer.plan.StepRecord``) with its violation at the commanded step.
+
+Writes ``DIR/results.json`` (``{"cases": [...]}``), ``DIR/results.md`` and
+``DIR/tracking.png``; each run's directory (trace, summary) is kept under ``DIR/runs``.
+Run again with ``--cases``, only those are run again (the others are kept from
+``results.json``; ``--no-run`` only writes the report); ``--compare`` adds what the same
+stick achieved in an earlier results.json. Run it on a quiet core:
+``taskset -c 1`` with OPENBLAS_NUM_THREADS=1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import shutil
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.core.geometry import Pose2D
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
+from wbmpc.object_layer.commands import Mode
+from wbmpc.object_layer.layer import Interpretation
+from wbmpc.object_layer.plan import ObjectSpec
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
+from wbmpc.planning.observer import CycleEvent, RunObserver
+from wbmpc.scenario.file import Scenario
+from wbmpc.teleop.sources import CommandEntry
+
+COMMAND_S = 8.0  # s each command is held (--seconds)
+REST_S = 3.0  # s after it (the robot comes to rest)
+SETTLE_S = 2.0  # s: the speeds are measured over [SETTLE_S, COMMAND_S] (shorter: a quarter)
+AXES = {"x": 0, "y": 1, "yaw": 2}
+BASE = dict(c=30.0, b=20.0, mass=55.0)  # the shipped tables' casters
+TARGETS = {  # ratio the issue asks for (issue 15), per case
+    "push": 0.8, "pull": 0.8, "sideways_left": 0.5, "sideways_right": 0.5,
+    "rotate_left": 0.5, "rotate_right": 0.5, "push_and_turn": 0.5, "zigzag": 0.5,
+    "push_90kg": 0.5, "pull_90kg": 0.5,
+}  # fmt: skip
+ROBOT_FORWARD_TARGET = 0.25  # m/s achieved, ROBOT mode forward
+
+
+@dataclass(frozen=True)
+class Case:
+    """One benchmark case: ``segments`` of (start, end, axes), ``axes`` measured."""
+
+    name: str
+    mode: Mode
+    load_kg: float | None
+    segments: tuple[tuple[float, float, tuple[float, float, float]], ...]
+    measured: tuple[str, ...]
+
+
+def steady(command_s: float) -> tuple[float, float]:
+    """The part of a case the speeds are measured over (s)."""
+    return min(SETTLE_S, command_s / 4.0), command_s
+
+
+def cases(command_s: float = COMMAND_S) -> tuple[Case, ...]:
+    """The cases, each command held ``command_s`` seconds."""
+
+    def _held(axes):
+        return ((0.0, command_s, tuple(float(a) for a in axes)),)
+
+    def _zigzag():  # vx full, vy +-0.8 of full stick, switching every 2 s
+        return tuple((t, min(t + 2.0, command_s), (1.0, 0.8 if k % 2 == 0 else -0.8, 0.0))
+                     for k, t in enumerate(np.arange(0.0, command_s, 2.0)))  # fmt: skip
+
+    return (
+        Case("push", Mode.OBJECT, 55.0, _held((1, 0, 0)), ("x",)),
+        Case("pull", Mode.OBJECT, 55.0, _held((-1, 0, 0)), ("x",)),
+        Case("sideways_left", Mode.OBJECT, 55.0, _held((0, 1, 0)), ("y",)),
+        Case("sideways_right", Mode.OBJECT, 55.0, _held((0, -1, 0)), ("y",)),
+        Case("rotate_left", Mode.OBJECT, 55.0, _held((0, 0, 1)), ("yaw",)),
+        Case("rotate_right", Mode.OBJECT, 55.0, _held((0, 0, -1)), ("yaw",)),
+        Case("push_and_turn", Mode.OBJECT, 55.0, _held((1, 0, 1)), ("x", "yaw")),
+        Case("zigzag", Mode.OBJECT, 55.0, _zigzag(), ("x",)),
+        Case("push_70kg", Mode.OBJECT, 70.0, _held((1, 0, 0)), ("x",)),
+        Case("pull_70kg", Mode.OBJECT, 70.0, _held((-1, 0, 0)), ("x",)),
+        Case("push_90kg", Mode.OBJECT, 90.0, _held((1, 0, 0)), ("x",)),
+        Case("pull_90kg", Mode.OBJECT, 90.0, _held((-1, 0, 0)), ("x",)),
+        Case("robot_forward", Mode.ROBOT, None, _held((1, 0, 0)), ("x",)),
+        Case("robot_sideways", Mode.ROBOT, None, _held((0, 1, 0)), ("y",)),
+        Case("robot_turning", Mode.ROBOT, None, _held((0, 0, 1)), ("yaw",)),
+    )
+
+
+CASES = cases()
+
+
+def table(load_kg: float) -> ObjectSpec:
+    """The shipped 55 kg table with ``load_kg`` on it (c and b in proportion)."""
+    scale = load_kg / BASE["mass"]
+    return ObjectSpec(
+        load_kg, BASE["c"] * scale, BASE["b"] * scale, (0.8, 0.6, 0.75),
+        (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),), Pose2D(0.81, 0.0, 0.0),
+    )  # fmt: skip
+
+
+def scenario(case: Case, command_s: float = COMMAND_S) -> Scenario:
+    obj = table(case.load_kg) if case.mode is Mode.OBJECT else None
+    entries = tuple(
+        CommandEntry(a, b, case.mode, axes, frozenset()) for a, b, axes in case.segments
+    )
+    return Scenario(
+        path=Path(f"{case.name}.toml"), name=case.name, description=f"benchmark {case.name}",
+        duration=command_s + REST_S, model="talos", interpretation=Interpretation.BOUNDED,
+        robot_pose=Pose2D(0.0, 0.0, 0.0), grasping=obj is not None, obj=obj, entries=entries,
+    )  # fmt: skip
+
+
+class Sampler(RunObserver):
+    """The measured pose of the table (OBJECT) or the base (ROBOT) every cycle, and the
+    last plan (its footstep records)."""
+
+    def __init__(self, mode: Mode):
+        self.mode, self.times, self.poses, self.last = mode, [], [], None
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        loop = event.loop
+        pose = loop.table_pose() if self.mode is Mode.OBJECT else loop.robot_pose()
+        self.times.append(event.time)
+        self.poses.append(np.asarray(pose, dtype=float))
+        self.last = event.planned
+        return True
+
+
+def commanded_velocity(case: Case, constants: ObjectLayerConstants, part) -> np.ndarray:
+    """The mean commanded (vx, vy, ω) over ``part`` (s) (the robot faces +x)."""
+    lim = constants.teleop
+    total, weight = np.zeros(3), 0.0
+    for a, b, axes in case.segments:
+        span = max(0.0, min(b, part[1]) - max(a, part[0]))
+        if hasattr(lim, "velocity"):
+            asked = lim.velocity(case.mode, axes, 0.0)
+        else:  # an object layer before ROBOT mode had its own scales (--compare runs)
+            scale = [lim.max_linear_speed, lim.max_linear_speed, lim.max_angular_speed]
+            asked = np.asarray(axes) * scale
+        total += span * asked
+        weight += span
+    return total / weight
+
+
+def slope(times: np.ndarray, values: np.ndarray, part) -> float:
+    """Least-squares rate of ``values`` over ``part`` (s)."""
+    keep = (times >= part[0] - 1e-9) & (times <= part[1] + 1e-9)
+    return float(np.polyfit(times[keep], values[keep], 1)[0])
+
+
+def step_summary(records, part) -> dict:
+    """What bounded the plan's moving steps that land in ``part`` (s)."""
+    steady = [r for r in records if part[0] <= r.footstep.land_time <= part[1]]
+    if steady and not hasattr(steady[0], "limit"):  # an older object layer: no diagnosis
+        steps = [r for r in steady if r.fraction > 0.0 or r.region_violation > -1e-6]
+        mean = float(np.mean([r.fraction for r in steps])) if steps else math.nan
+        return {"moving": len(steps), "mean_fraction": mean, "cut_short": 0, "binding": {},
+                "largest_excess": {}}  # fmt: skip
+    steps = [r for r in steady if r.limit > 0.0]
+    cut = [r for r in steps if r.binding]
+    worst: dict[str, float] = {}
+    for r in cut:
+        worst[r.binding] = max(worst.get(r.binding, -math.inf), r.excess)
+    return {
+        "moving": len(steps),
+        "mean_fraction": float(np.mean([r.fraction for r in steps])) if steps else math.nan,
+        "cut_short": len(cut),
+        "binding": dict(Counter(r.binding for r in cut)),
+        "largest_excess": {k: round(v, 4) for k, v in worst.items()},
+    }
+
+
+def run_case(case: Case, out: Path, constants: ObjectLayerConstants, command_s=COMMAND_S):
+    sampler = Sampler(case.mode)
+    settings = RunSettings(controller="qp", progress=False)
+    run_dir = out / "runs" / case.name
+    shutil.rmtree(run_dir, ignore_errors=True)  # a case run again replaces its record
+    part = steady(command_s)
+    summary = run_closed_loop(scenario(case, command_s), run_dir, settings, None, None, (sampler,),
+                              report=False)  # fmt: skip
+    times, poses = np.array(sampler.times), np.array(sampler.poses)
+    poses[:, 2] = np.unwrap(poses[:, 2])
+    asked = commanded_velocity(case, constants, part)
+    axes = []
+    for name in case.measured:
+        k = AXES[name]
+        got = slope(times, poses[:, k], part) if len(times) > 3 else math.nan
+        axes.append({"axis": name, "commanded": float(asked[k]), "achieved": got,
+                     "ratio": got / float(asked[k])})  # fmt: skip
+    worst = min(axes, key=lambda a: a["ratio"] if math.isfinite(a["ratio"]) else -math.inf)
+    records = sampler.last.teleop.steps if sampler.last is not None else ()
+    return {
+        "name": case.name,
+        "mode": case.mode.value,
+        "load_kg": case.load_kg,
+        "commanded": worst["commanded"],
+        "achieved": worst["achieved"],
+        "ratio": worst["ratio"],
+        "fell": bool(summary["fell"]),
+        "zmp_min_margin_m": float(summary["zmp_min_margin_m"]),
+        "axes": axes,
+        "target": TARGETS.get(case.name),
+        "steps": step_summary(records, part),
+        "plans_rejected": summary["plans_rejected"],
+        "object_ms_median": summary.get("object_ms_median"),
+        "replan_ms_median": summary.get("replan_ms_median"),
+        "real_time_factor": summary.get("real_time_factor"),
+    }
+
+
+def verdict(case: dict) -> str:
+    if case["fell"]:
+        return "FELL"
+    if case["name"] == "robot_forward":
+        return "ok" if case["achieved"] >= ROBOT_FORWARD_TARGET else "short"
+    target = case.get("target")
+    if target is None:
+        return "-"
+    return "ok" if case["ratio"] >= target else "short"
+
+
+def markdown(cases: list[dict], old: dict[str, dict], note: str) -> str:
+    unit = {"x": "m/s", "y": "m/s", "yaw": "rad/s"}
+    lines = [
+        "# Object and robot tracking (MuJoCo closed loop, full stick 8 s)",
+        "",
+        note,
+        "",
+        "| case | mode | load kg | axis | commanded | achieved | ratio | target | "
+        + ("achieved before | " if old else "")
+        + "fell | ZMP min margin mm | " + ("before mm | " if old else "")
+        + "verdict | what bounded the plan |",
+        "|---|---|---|---|---|---|---|---|" + ("---|" if old else "") + "---|---|"
+        + ("---|" if old else "") + "---|---|",
+    ]  # fmt: skip
+    for c in cases:
+        axis = "/".join(a["axis"] for a in c["axes"])
+        units = unit[c["axes"][0]["axis"]]
+        target = c.get("target")
+        target_text = f">= {target:.1f}" if target is not None else "-"
+        if c["name"] == "robot_forward":
+            target_text = f">= {ROBOT_FORWARD_TARGET} m/s"
+        s = c["steps"]
+        bound = ", ".join(
+            f"{k} x{n} (by {s['largest_excess'][k]:+.3f})" for k, n in s["binding"].items()
+        )
+        bound = f"{s['cut_short']}/{s['moving']} steps cut: {bound}" if bound else "none"
+        before = old.get(c["name"])
+        cells = [
+            c["name"], c["mode"], "-" if c["load_kg"] is None else f"{c['load_kg']:.0f}", axis,
+            f"{c['commanded']:+.3f} {units}", f"{c['achieved']:+.3f}", f"{c['ratio']:.2f}",
+            target_text,
+        ]  # fmt: skip
+        if old:  # what the same stick achieved before (its own scales then), this run's units
+            cells.append(f"{before['achieved']:+.3f}" if before else "-")
+        cells += [str(c["fell"]), f"{c['zmp_min_margin_m'] * 1e3:+.1f}"]
+        if old:
+            cells.append(f"{before['zmp_min_margin_m'] * 1e3:+.1f}" if before else "-")
+        cells += [verdict(c), bound]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def plot(cases: list[dict], old: dict[str, dict], path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    names = [c["name"] for c in cases]
+    x = np.arange(len(cases))
+    ax.bar(x + (0.2 if old else 0.0), [c["ratio"] for c in cases], 0.4, label="this run")
+    if old:  # the speed the same stick achieved before, over this run's command
+        before = [old[c["name"]]["achieved"] / c["commanded"] if c["name"] in old else np.nan
+                  for c in cases]  # fmt: skip
+        ax.bar(x - 0.2, before, 0.4, label="before (same stick)", color="0.7")
+    for k, c in enumerate(cases):
+        target = c.get("target")
+        if c["name"] == "robot_forward":
+            target = ROBOT_FORWARD_TARGET / c["commanded"]
+        if target is not None:
+            ax.plot([k - 0.4, k + 0.4], [target, target], "k--", lw=1)
+        if c["fell"]:
+            ax.text(k, 0.05, "fell", ha="center", color="red", rotation=90)
+    ax.set_xticks(x, names, rotation=45, ha="right")
+    ax.set_ylabel("achieved / commanded")
+    ax.set_ylim(0.0, 1.2)
+    ax.set_title("Tracking at full stick (dashed: target)")
+    ax.legend()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--cases", nargs="+", default=[c.name for c in CASES],
+                        choices=[c.name for c in CASES])  # fmt: skip
+    parser.add_argument("--compare", type=Path, help="an earlier results.json (before)")
+    parser.add_argument("--no-run", action="store_true", help="only write the report")
+    parser.add_argument("--seconds", type=float, default=COMMAND_S, help="each command held")
+    args = parser.parse_args(argv)
+    all_cases = cases(args.seconds)
+    part = steady(args.seconds)
+    if args.no_run:
+        args.cases = []
+    args.out.mkdir(parents=True, exist_ok=True)
+    constants = ObjectLayerConstants.load("talos")
+    done_path = args.out / "results.json"
+    done = {}
+    if done_path.is_file():  # resume: keep the cases already run
+        done = {c["name"]: c for c in json.loads(done_path.read_text())["cases"]}
+    results = []
+    for case in all_cases:
+        if case.name not in args.cases:
+            if case.name in done:
+                results.append(done[case.name])
+            continue
+        begin = time.perf_counter()
+        result = run_case(case, args.out, constants, args.seconds)
+        results.append(result)
+        print(
+            f"{case.name}: ratio {result['ratio']:.2f} ({result['achieved']:+.3f} of "
+            f"{result['commanded']:+.3f}), fell {result['fell']}, ZMP margin "
+            f"{result['zmp_min_margin_m'] * 1e3:+.1f} mm [{time.perf_counter() - begin:.0f} s]",
+            flush=True,
+        )
+        done_path.write_text(json.dumps({"cases": results}, indent=2) + "\n")
+    old = {}
+    if args.compare is not None:
+        old = {c["name"]: c for c in json.loads(args.compare.read_text())["cases"]}
+    note = (
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or 'cpu'}"
+        f", one case at a time; speeds over [{part[0]:g}, {part[1]:g}] s (least-squares "
+        "slope of the measured table or base pose); loads 70 and 90 kg with c, b scaled "
+        "from 55 kg (30 N s/m, 20 N) by the mass. 'What bounded the plan': moving steps "
+        "landing in the steady part cut short by a constraint of P (right-swing frame, m "
+        "or rad) or by W_T, with the largest violation the commanded step (fraction 1) would have "
+        "had (< 0: only a catch-up beyond the command was cut)."
+    )
+    (args.out / "results.md").write_text(markdown(results, old, note))
+    plot(results, old, args.out / "tracking.png")
+    print(f"-> {args.out / 'results.md'}, {done_path}, {args.out / 'tracking.png'}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,56 @@
+"""The tracking benchmark (benchmarks/object_tracking.py) on one short case: keys and files."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+KEYS = {"name", "mode", "load_kg", "commanded", "achieved", "ratio", "fell", "zmp_min_margin_m"}
+
+
+def _benchmark():
+    path = ROOT / "benchmarks/object_tracking.py"
+    spec = importlib.util.spec_from_file_location("object_tracking", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_cases_are_the_issue_s():
+    bench = _benchmark()
+    names = {c.name for c in bench.CASES}
+    assert {"push", "pull", "sideways_left", "sideways_right", "rotate_left", "rotate_right",
+            "push_and_turn", "zigzag", "push_70kg", "pull_70kg", "push_90kg", "pull_90kg",
+            "robot_forward", "robot_sideways", "robot_turning"} == names  # fmt: skip
+    assert all(c.segments[-1][1] == 8.0 for c in bench.CASES)
+    heavy = bench.table(90.0)
+    assert heavy.viscous == pytest.approx(30.0 * 90 / 55) and heavy.coulomb == pytest.approx(
+        20.0 * 90 / 55
+    )
+    t = np.linspace(0.0, 10.0, 101)
+    assert bench.slope(t, 0.3 * t + 0.05 * np.sin(7 * t), (2.0, 8.0)) == pytest.approx(
+        0.3, abs=0.01
+    )
+
+
+def test_one_short_case_writes_the_results(tmp_path):
+    bench = _benchmark()
+    out = tmp_path / "out"
+    results = bench.main(["--out", str(out), "--cases", "robot_forward", "--seconds", "2.4"])
+    written = json.loads((out / "results.json").read_text())["cases"]
+    assert [c["name"] for c in written] == ["robot_forward"] == [c["name"] for c in results]
+    case = written[0]
+    assert KEYS <= set(case)
+    assert case["mode"] == "robot" and case["load_kg"] is None and case["fell"] is False
+    assert case["commanded"] == pytest.approx(0.3)
+    assert case["ratio"] == pytest.approx(case["achieved"] / case["commanded"])
+    assert 0.1 < case["achieved"] < 0.4  # walking forwards, at most the stick's speed
+    assert "| robot_forward | robot |" in (out / "results.md").read_text()
+    assert (out / "tracking.png").stat().st_size > 10_000
