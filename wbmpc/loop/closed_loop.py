@@ -15,13 +15,13 @@ torso layer and the force model take the force the hands exert on the object).
 
 from __future__ import annotations
 
+import math
 import time as clock
 from collections import Counter
 from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
@@ -171,7 +171,8 @@ class ClosedLoop:
         return np.array([d.qpos[0], d.qpos[1], yaw])
 
     def grasped(self) -> bool:
-        return all(self.executor.grasp.state[s] == GraspState.GRASPED for s in SIDES)
+        state = self.executor.grasp.state
+        return state["left"] is GraspState.GRASPED and state["right"] is GraspState.GRASPED
 
     # -- per-cycle hand plan ----------------------------------------------------------
     def hand_plan(self, state: PlanState) -> tuple[np.ndarray, np.ndarray] | None:
@@ -226,26 +227,27 @@ def feet_drift(executor: BalanceExecutor, planned: dict) -> Pose2D:
     is measured in the world, so without this the stabilizer read the drift as a CoM
     error, its offset ran into the clip while turning and the robot fell.
     """
-    weights, drifts = [], []
+    total, x, y, yaw = 0.0, 0.0, 0.0, 0.0
     for side in SIDES:
         sole = executor.sensors.sole(executor.data, side)
         if sole.normal_force >= SOLE_LOADED:
-            weights.append(sole.normal_force)
-            drifts.append(sole.pose.compose(planned[side].inverse()).as_array())
-    if not weights:
+            w = sole.normal_force
+            d = sole.pose.compose(planned[side].inverse())
+            total, x, y, yaw = total + w, x + w * d.x, y + w * d.y, yaw + w * d.yaw
+    if total == 0.0:
         return Pose2D(0.0, 0.0, 0.0)
-    return Pose2D.from_array(np.average(np.array(drifts), axis=0, weights=weights))
+    return Pose2D(x / total, y / total, yaw / total)
 
 
 def drifted_configuration(q: np.ndarray, drift: Pose2D) -> np.ndarray:
     """Pinocchio ``q`` with its floating base (xyz, quaternion xyzw) moved by ``drift``."""
     out = q.copy()
-    c, s = np.cos(drift.yaw), np.sin(drift.yaw)
-    out[0], out[1] = drift.x + c * q[0] - s * q[1], drift.y + s * q[0] + c * q[1]
-    half = drift.yaw / 2.0
-    turn = pin.Quaternion(np.cos(half), 0.0, 0.0, np.sin(half))  # w, x, y, z
-    base = pin.Quaternion(q[6], q[3], q[4], q[5])
-    out[3:7] = (turn * base).coeffs()  # x, y, z, w
+    c, s = math.cos(drift.yaw), math.sin(drift.yaw)
+    x, y, _, qx, qy, qz, qw = q[:7].tolist()
+    out[0], out[1] = drift.x + c * x - s * y, drift.y + s * x + c * y
+    # turn (cos(yaw/2), 0, 0, sin(yaw/2)) * base, written out (w, x, y, z)
+    tw, tz = math.cos(drift.yaw / 2.0), math.sin(drift.yaw / 2.0)
+    out[3:7] = (tw * qx - tz * qy, tw * qy + tz * qx, tw * qz + tz * qw, tw * qw - tz * qz)
     return out
 
 

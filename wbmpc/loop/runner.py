@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time as clock
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -38,6 +38,35 @@ from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
 
+
+@dataclass(frozen=True)
+class CycleSamples:
+    """What a cycle's ticks read of the plan they execute, sampled at once at the
+    cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
+    the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
+    or None. One vectorised interpolation per cycle instead of several per tick."""
+
+    times: np.ndarray
+    com: np.ndarray
+    com_velocity: np.ndarray
+    zmp: np.ndarray
+    polygons: list
+    hand_forces: np.ndarray | None
+
+    @classmethod
+    def of(cls, state, hand_plan, start: float, ticks: int, period: float) -> CycleSamples:
+        times = start + period * np.arange(ticks)
+        com, velocity, zmp = state.torso.interpolate(times)
+        forces = None
+        if hand_plan is not None:
+            plan_times, plan_forces = hand_plan
+            flat = plan_forces.reshape(len(plan_times), -1)
+            forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
+            forces = forces.reshape(ticks, *plan_forces.shape[1:])
+        polygons = state.plan.footsteps.support_polygons(times)
+        return cls(times, com, velocity, zmp, polygons, forces)
+
+
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
@@ -57,6 +86,7 @@ class Runner:
         self.command = None
         self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
+        self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
@@ -85,8 +115,8 @@ class Runner:
     # -- the 150 ms cycles -----------------------------------------------------------
     def cycles(self, state, duration: float) -> None:
         loop, planner = self.loop, self.loop.planner
-        period = planner.command_period
-        ticks = round(period / loop.executor.config.control_period)
+        period, control = planner.command_period, loop.executor.config.control_period
+        ticks = round(period / control)
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.guard.poll(now)  # never raises; bad input reported once per kind
@@ -102,11 +132,11 @@ class Runner:
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return
             loop.grasp_control.follow(state.plan, now, self.events)
-            hand_plan = loop.hand_plan(state)
             self._landings(state, now, period)
+            plan = CycleSamples.of(state, loop.hand_plan(state), now, ticks, control)
             for i in range(ticks):
                 begin = clock.perf_counter()
-                alive = self._tick(state, now + i * loop.executor.config.control_period, hand_plan)
+                alive = self._tick(state, plan, i)
                 self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
                 if not alive:
                     return
@@ -176,50 +206,42 @@ class Runner:
                                     {**data, **size}))  # fmt: skip
 
     # -- one control tick ----------------------------------------------------------------
-    def _tick(self, state, t: float, hand_plan) -> bool:
+    def _tick(self, state, samples: CycleSamples, i: int) -> bool:
         loop, ex = self.loop, self.loop.executor
-        plan = state.plan
-        com, velocity, zmp_plan = state.torso.interpolate(t)
+        plan, t = state.plan, float(samples.times[i])
+        com, velocity, zmp_plan = samples.com[i], samples.com_velocity[i], samples.zmp[i]
         feet = plan.feet_at(t)
         planned = {"left": feet.left, "right": feet.right}
         if self.ticks % DRIFT_TICKS == 0:
             self.drift = loop.grasp_control.drift = feet_drift(ex, planned)
+            self._drift_rotation = rotation_2d(self.drift.yaw)
         d = self.drift  # the plan moved to where the feet really are
         q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)
-        rotation = rotation_2d(d.yaw)
-        hands = None
+        rotation = self._drift_rotation
         grasped = loop.grasped()
-        if hand_plan is not None and grasped:
-            times, forces = hand_plan
-            hands = {
-                s: np.array([np.interp(t, times, forces[:, i, j]) for j in range(3)])
-                for i, s in enumerate(SIDES)
-            }
-        correction = loop.grasp_control.tick_correction(plan, t, q)
-        if correction is not None:  # Eq. 9 driven to the offset: f_plan = f_meas - k dx
-            stiffness = ex.config.impedance.stiffness
-            hands = {
-                s: ex.sensors.hand_wrench(ex.data, s).force - stiffness * correction[s]
-                for s in SIDES
-            }
+        hands = None
+        if samples.hand_forces is not None and grasped:
+            forces = samples.hand_forces[i]
+            hands = {s: forces[k] for k, s in enumerate(SIDES)}
+        correction = loop.grasp_control.tick_correction(plan, t, q)  # Eq. 9 to the handles
         before = dict(ex.grasp.state)
         record = ex.tick(
             q,
-            d.transform_points(com)[0],
+            rotation @ com + d.position,
             rotation @ velocity,
-            d.transform_points(zmp_plan)[0],
+            rotation @ zmp_plan + d.position,
             {side: d.compose(pose) for side, pose in planned.items()},
             hands,
+            correction,
         )
         loop.grasp_control.count(before, t, self.events)
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
         zmp = record.zmp.zmp  # in the plan's world from here on
-        if np.all(np.isfinite(zmp)):
-            zmp = d.inverse().transform_points(zmp)[0]
         margin = math.nan
-        if np.all(np.isfinite(zmp)):
-            margin = -plan.support_polygon(t).signed_distance(zmp)
+        if math.isfinite(zmp[0]) and math.isfinite(zmp[1]):
+            zmp = rotation.T @ (zmp - d.position)
+            margin = -samples.polygons[i].signed_distance(zmp)
             loop.record.margins.append(margin)
             self.zmp_errors.append(float(np.linalg.norm(zmp - zmp_plan)))
         sole = loop.sole_margin(record.zmp.soles.values())

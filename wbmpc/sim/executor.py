@@ -26,6 +26,7 @@ is by name (:class:`~wbmpc.sim.scene.JointMap`). SI units throughout.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -40,7 +41,7 @@ from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.core.robot import RobotModel
 from wbmpc.sim.grasp import GraspConfig, Grippers
 from wbmpc.sim.scene import Scene
-from wbmpc.sim.sensing import Sensors, ZmpMeasurement
+from wbmpc.sim.sensing import Sensors, Wrench, ZmpMeasurement
 from wbmpc.sim.stabilizer import (
     DcmZmpStabilizer,
     HandImpedance,
@@ -149,7 +150,9 @@ class BalanceExecutor:
         self._sole_frame = {s: robot.frame_ids[f"{s}_sole"] for s in SIDES}
         self._hand_frame = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
         self._cached: tuple[FloatArray, _CorrectionMaps] | None = None
-        self._zmp_filtered: FloatArray | None = None
+        self._com = np.zeros(2)  # CoM (x, y) of the last q_target, to first order
+        self.hand_wrenches: dict[Side, Wrench] = {}  # measured at the start of the last tick
+        self._zmp_filtered: tuple[float, float] | None = None
 
     # -- state ----------------------------------------------------------------
     def reset(self, q: FloatArray | None = None) -> None:
@@ -178,15 +181,18 @@ class BalanceExecutor:
     def _filter_zmp(self, zmp: FloatArray) -> FloatArray:
         """The low-passed sole ZMP (``zmp_filter_time``); restarts after a NaN (no contact)."""
         tau = self.config.zmp_filter_time
-        if tau <= 0.0 or not np.all(np.isfinite(zmp)):
+        x, y = float(zmp[0]), float(zmp[1])
+        if tau <= 0.0 or not (math.isfinite(x) and math.isfinite(y)):
             self._zmp_filtered = None
             return zmp
         if self._zmp_filtered is None:
-            self._zmp_filtered = np.array(zmp, dtype=float)
+            self._zmp_filtered = (x, y)
         else:
             dt = self.config.control_period
-            self._zmp_filtered = self._zmp_filtered + dt / (tau + dt) * (zmp - self._zmp_filtered)
-        return self._zmp_filtered.copy()
+            a = dt / (tau + dt)
+            fx, fy = self._zmp_filtered
+            self._zmp_filtered = (fx + a * (x - fx), fy + a * (y - fy))
+        return np.array(self._zmp_filtered)
 
     # -- the tick -------------------------------------------------------------
     def _maps(self, q_target: FloatArray) -> _CorrectionMaps:
@@ -196,9 +202,8 @@ class BalanceExecutor:
             step = pin.difference(self.robot.model, q_cached, q_target)
             if np.abs(step).max() <= MAPS_TOLERANCE:
                 # First order in the step: the maps themselves barely change.
-                com = maps.com + maps.com_jacobian @ step
-                return _CorrectionMaps(com, maps.com_jacobian, maps.shift_per_com,
-                                       maps.legs_per_shift, maps.arm_per_hand_move)  # fmt: skip
+                self._com = maps.com + maps.com_jacobian @ step
+                return maps
         model, pdata = self.robot.model, self._pdata
         jcom = pin.jacobianCenterOfMass(model, pdata, q_target)
         pin.computeJointJacobians(model, pdata, q_target)
@@ -219,6 +224,7 @@ class BalanceExecutor:
             pdata.com[0][:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms
         )
         self._cached = (q_target.copy(), maps)
+        self._com = maps.com
         return maps
 
     def tick(
@@ -229,35 +235,43 @@ class BalanceExecutor:
         zmp_ref: FloatArray,
         sole_frames: Mapping[Side, Pose2D] | None = None,
         hand_force_plan: Mapping[Side, FloatArray] | None = None,
+        hand_correction: Mapping[Side, FloatArray] | None = None,
     ) -> TickRecord:
         """One control period; ``q_target`` in Pinocchio's order, CoM/ZMP planar (x, y).
 
         ``hand_force_plan`` (force ON each hand, N) enables the Eq. 9 impedance of
         that hand; hands without a plan follow ``q_target`` as they are.
+        ``hand_correction`` (world offsets, m) drives Eq. 9 to move each hand by its
+        offset instead: ``f_plan = f_measured - k dx`` (reaching for a handle).
         """
         dt, d = self.config.control_period, self.data
         zmp = self.sensors.zmp(d, sole_frames)
         com, com_velocity = self.sensors.com(d)
-        wrenches = {s: self.sensors.hand_wrench(d, s) for s in SIDES}
+        wrenches = self.hand_wrenches = {s: self.sensors.hand_wrench(d, s) for s in SIDES}
+        if hand_correction is not None:
+            k = self.config.impedance.stiffness
+            hand_force_plan = {s: wrenches[s].force - k * hand_correction[s] for s in SIDES}
         out = self.stabilizer.step(dt, com, com_velocity, com_ref, com_velocity_ref, zmp_ref,
                                    self._filter_zmp(zmp.zmp))  # fmt: skip
         q_target = np.asarray(q_target, dtype=float)
         maps = self._maps(q_target)
-        shift = maps.shift_per_com @ (out.com_target - maps.com)
+        shift = maps.shift_per_com @ (out.com_target - self._com)
         dq = np.zeros(self.robot.model.nv)
         for side, cols in self._legs.items():
             dq[cols] = maps.legs_per_shift[side] @ shift
         forces, offsets, limited = {}, {}, False
+        back = np.array([shift[0], shift[1], 0.0])
         for side, cols in self._arms.items():
             forces[side] = wrenches[side].force
-            offsets[side] = np.zeros(3)
             if hand_force_plan is not None and side in hand_force_plan:
                 imp = self.impedance[side].step(dt, forces[side], hand_force_plan[side])
                 offsets[side] = imp.offset
                 limited |= imp.at_force_limit
-            # The pelvis shift carries the hands along: take it back out at the arms.
-            move = offsets[side] - np.array([shift[0], shift[1], 0.0])
-            dq[cols] = maps.arm_per_hand_move[side] @ move
+                # The pelvis shift carries the hands along: take it back out at the arms.
+                dq[cols] = maps.arm_per_hand_move[side] @ (imp.offset - back)
+            else:
+                offsets[side] = np.zeros(3)
+                dq[cols] = maps.arm_per_hand_move[side] @ -back
         self.joints.ctrl_from_joints(q_target[7:] + dq[6:], d.ctrl)
         self.grasp.apply(d)  # gripper targets, the handle's resistance, weld switches
         for _ in range(self.substeps):

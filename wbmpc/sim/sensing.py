@@ -76,13 +76,6 @@ def _planar_pose(xpos: np.ndarray, xmat: np.ndarray) -> Pose2D:
     return Pose2D(float(xpos[0]), float(xpos[1]), math.atan2(float(xmat[3]), float(xmat[0])))
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """3-vector cross product (np.cross costs ~10x more on one pair)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-
-
 def zmp_without_hands(
     zmp: FloatArray,
     normal_force: float,
@@ -123,6 +116,11 @@ class Sensors:
         self._wrist_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_wrist") for s in SIDES}
         self._hand_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_hand") for s in SIDES}
         self._wrist_body = {s: int(m.site_bodyid[self._wrist_site[s]]) for s in SIDES}
+        # The hand subtree's weight beyond each wrist sensor (N, world): m_h g, constant.
+        self._weight = {
+            s: tuple((m.body_subtreemass[self._wrist_body[s]] * m.opt.gravity).tolist())
+            for s in SIDES
+        }
         self._force = {(s, w): sensor(f"{s}_{w}_force") for s in SIDES for w in ("sole", "wrist")}
         self._torque = {(s, w): sensor(f"{s}_{w}_torque") for s in SIDES for w in ("sole", "wrist")}
         self._root = scene.id(obj.mjOBJ_BODY, "base_link")
@@ -141,8 +139,7 @@ class Sensors:
         force, torque = sensed[self._force[side, "sole"]], sensed[self._torque[side, "sole"]]
         fz = -float(force[2])  # contact force = minus the sensor reading
         if fz > CONTACT_FORCE_MIN:
-            tau_x, tau_y = -float(torque[0]), -float(torque[1])
-            local = np.array([-tau_y / fz, tau_x / fz])
+            local = np.array([float(torque[1]) / fz, -float(torque[0]) / fz])  # -tau_y, tau_x
         else:
             local = np.full(2, np.nan)
         site = self._sole_site[side]
@@ -163,7 +160,7 @@ class Sensors:
                 continue
             frame = sole_frames[side] if sole_frames is not None else sole.pose
             cos, sin = math.cos(frame.yaw), math.sin(frame.yaw)
-            lx, ly = float(sole.zmp_local[0]), float(sole.zmp_local[1])
+            lx, ly = sole.zmp_local.tolist()
             f = sole.normal_force
             px += f * (frame.x + cos * lx - sin * ly)
             py += f * (frame.y + sin * lx + cos * ly)
@@ -220,19 +217,26 @@ class Sensors:
         the hand subtree (mass ``m_h``, CoM ``c``), in the sensor site frame at ``s``.
         Static balance of the subtree gives the external wrench at the hand ``h``:
         ``F = -R F_s - m_h g``, ``tau_h = -R tau_s - (s - h) x R F_s - (c - h) x m_h g``.
+        Written out in floats: it runs several times per 2 ms control tick.
         """
-        m = self.scene.model
-        site, body = self._wrist_site[side], self._wrist_body[side]
-        rot = data.site_xmat[site].reshape(3, 3)
-        f_parent = rot @ data.sensordata[self._force[side, "wrist"]]
-        tau_parent = rot @ data.sensordata[self._torque[side, "wrist"]]
-        weight = m.body_subtreemass[body] * m.opt.gravity
-        hand = data.site_xpos[self._hand_site[side]]
-        force = -f_parent - weight
-        torque = (
-            -tau_parent
-            - _cross(data.site_xpos[site] - hand, f_parent)
-            - _cross(data.subtree_com[body] - hand, weight)
+        site, body, weight = self._wrist_site[side], self._wrist_body[side], self._weight[side]
+        r = data.site_xmat[site].tolist()
+        fs = data.sensordata[self._force[side, "wrist"]].tolist()
+        ts = data.sensordata[self._torque[side, "wrist"]].tolist()
+        f = [r[3 * i] * fs[0] + r[3 * i + 1] * fs[1] + r[3 * i + 2] * fs[2] for i in range(3)]
+        tau = [r[3 * i] * ts[0] + r[3 * i + 1] * ts[1] + r[3 * i + 2] * ts[2] for i in range(3)]
+        hx, hy, hz = data.site_xpos[self._hand_site[side]].tolist()
+        sx, sy, sz = data.site_xpos[site].tolist()
+        cx, cy, cz = data.subtree_com[body].tolist()
+        a, c = (sx - hx, sy - hy, sz - hz), (cx - hx, cy - hy, cz - hz)
+        wx, wy, wz = weight
+        force = np.array([-f[0] - wx, -f[1] - wy, -f[2] - wz])
+        torque = np.array(
+            [
+                -tau[0] - (a[1] * f[2] - a[2] * f[1]) - (c[1] * wz - c[2] * wy),
+                -tau[1] - (a[2] * f[0] - a[0] * f[2]) - (c[2] * wx - c[0] * wz),
+                -tau[2] - (a[0] * f[1] - a[1] * f[0]) - (c[0] * wy - c[1] * wx),
+            ]
         )
         return Wrench(force, torque)
 

@@ -114,15 +114,22 @@ class DcmZmpStabilizer:
         if not dt > 0.0:
             raise InvalidProblemError("dt", f"expected > 0, got {dt}")
         k, omega = self.gains, self.gains.omega
-        xi = np.asarray(com[:2]) + np.asarray(com_velocity[:2]) / omega
-        xi_ref = np.asarray(com_ref[:2]) + np.asarray(com_velocity_ref[:2]) / omega
-        zmp_cmd = np.asarray(zmp_ref[:2]) + (1.0 + k.k_dcm / omega) * (xi - xi_ref)
-        rate = -k.k_leak * self.offset
-        measured = np.asarray(zmp_measured[:2])
-        if np.all(np.isfinite(measured)):
-            rate = rate - k.k_zmp * (zmp_cmd - measured)
-        self.offset = np.clip(self.offset + dt * rate, -k.max_offset, k.max_offset)
-        return StabilizerOutput(np.asarray(com_ref[:2]) + self.offset, zmp_cmd, self.offset.copy())
+        gain = 1.0 + k.k_dcm / omega
+        ox, oy = self.offset.tolist()
+        mx, my = float(zmp_measured[0]), float(zmp_measured[1])
+        cmd, new = [], []
+        for i, (o, m) in enumerate(((ox, mx), (oy, my))):  # per axis, in floats (each tick)
+            xi = float(com[i]) + float(com_velocity[i]) / omega
+            xi_ref = float(com_ref[i]) + float(com_velocity_ref[i]) / omega
+            z = float(zmp_ref[i]) + gain * (xi - xi_ref)
+            rate = -k.k_leak * o
+            if math.isfinite(mx) and math.isfinite(my):
+                rate = rate - k.k_zmp * (z - m)
+            cmd.append(z)
+            new.append(min(max(o + dt * rate, -k.max_offset), k.max_offset))
+        self.offset = np.array(new)
+        target = np.array([float(com_ref[0]) + new[0], float(com_ref[1]) + new[1]])
+        return StabilizerOutput(target, np.array(cmd), self.offset.copy())
 
 
 @dataclass(frozen=True)
@@ -180,6 +187,8 @@ class HandImpedance:
         self.gains = gains
         self.offset = np.zeros(3)
         self.velocity = np.zeros(3)
+        self._gains: ImpedanceGains | None = None
+        self._axes: tuple = ()
 
     def reset(self) -> None:
         self.offset = np.zeros(3)
@@ -192,21 +201,29 @@ class HandImpedance:
         if not dt > 0.0:
             raise InvalidProblemError("dt", f"expected > 0, got {dt}")
         g = self.gains
-        error = np.asarray(force_measured, dtype=float) - np.asarray(force_planned, dtype=float)
-        accel = (error - g.damping * self.velocity - g.stiffness * self.offset) / g.mass
-        self.velocity = self.velocity + dt * accel
-        offset = self.offset + dt * self.velocity
+        if self._gains is not g:  # per-axis gains as floats (the step runs every tick)
+            self._gains = g
+            axes = (g.mass.tolist(), g.damping.tolist(), g.stiffness.tolist())
+            self._axes = tuple(zip(*axes, strict=True))
+        fm, fp = np.asarray(force_measured).tolist(), np.asarray(force_planned).tolist()
+        velocity, offset = self.velocity.tolist(), self.offset.tolist()
+        for i, (mass, damping, stiffness) in enumerate(self._axes):
+            accel = ((fm[i] - fp[i]) - damping * velocity[i] - stiffness * offset[i]) / mass
+            velocity[i] = velocity[i] + dt * accel
+            offset[i] = offset[i] + dt * velocity[i]
         limited = False
-        horizontal = float(np.hypot(offset[0], offset[1]))
+        horizontal = math.hypot(offset[0], offset[1])
         if horizontal > g.max_horizontal_offset:
-            offset[:2] *= g.max_horizontal_offset / horizontal
+            scale = g.max_horizontal_offset / horizontal
+            offset[0], offset[1] = offset[0] * scale, offset[1] * scale
             # Remove the outward velocity so the offset rests on the limit.
-            radial = offset[:2] / np.linalg.norm(offset[:2])
-            outward = max(0.0, float(self.velocity[:2] @ radial))
-            self.velocity[:2] -= outward * radial
+            norm = math.hypot(offset[0], offset[1])
+            rx, ry = offset[0] / norm, offset[1] / norm
+            outward = max(0.0, velocity[0] * rx + velocity[1] * ry)
+            velocity[0], velocity[1] = velocity[0] - outward * rx, velocity[1] - outward * ry
             limited = True
         if abs(offset[2]) > g.max_vertical_offset:
             offset[2] = math.copysign(g.max_vertical_offset, offset[2])
-            self.velocity[2] = 0.0
-        self.offset = offset
-        return ImpedanceOutput(offset.copy(), self.velocity.copy(), limited)
+            velocity[2] = 0.0
+        self.offset, self.velocity = np.array(offset), np.array(velocity)
+        return ImpedanceOutput(self.offset.copy(), self.velocity.copy(), limited)

@@ -216,13 +216,17 @@ class TorsoHorizonSolution:
     def first_jerk(self) -> FloatArray:
         return self.jerks[0]
 
-    def interpolate(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Point-mass position (2,), velocity (2,) and ZMP (2,) at ``t`` (s), linear
-        between samples (held beyond the horizon's ends)."""
+    def interpolate(self, t: float | FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Point-mass position, velocity and ZMP at ``t`` (s): (2,) each for one time,
+        (n, 2) for n times; linear between samples, held beyond the horizon's ends."""
         s = self.states
         values = (s[:, :, 0], s[:, :, 1], self.zmp)
+        if np.ndim(t) == 0:
+            return tuple(  # type: ignore[return-value]
+                np.array([np.interp(t, self.times, v[:, i]) for i in (0, 1)]) for v in values
+            )
         return tuple(  # type: ignore[return-value]
-            np.array([np.interp(t, self.times, v[:, i]) for i in (0, 1)]) for v in values
+            np.column_stack([np.interp(t, self.times, v[:, i]) for i in (0, 1)]) for v in values
         )
 
 
