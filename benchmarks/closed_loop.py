@@ -89,19 +89,41 @@ def main() -> None:
     parser.add_argument("--scenarios", nargs="+", default=list(DEFAULT))
     parser.add_argument("--controllers", nargs="+", default=["qp", "lq"], choices=["qp", "lq"])
     parser.add_argument("--include", nargs="*", default=[], type=Path, help="earlier run dirs")
+    parser.add_argument(
+        "--corrections",
+        nargs="+",
+        type=int,
+        default=[0],
+        help="Sec. VII multi-body ZMP corrections per replan; several values run side by side",
+    )
+    parser.add_argument(
+        "--exact-replay",
+        action="store_true",
+        help="no replan deadline: the runs depend on the commands only, not on machine load",
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for name in args.scenarios:
         for controller in args.controllers:
-            run_dir = args.out / f"{name}_{controller}"
-            if (run_dir / "summary.json").is_file():  # resume: a finished run is kept
-                summary = json.loads((run_dir / "summary.json").read_text())
-            else:
-                settings = RunSettings(controller=controller, progress=False)
-                summary = run_closed_loop(SCENARIOS / f"{name}.toml", run_dir, settings)
-            print(summary_line(summary), flush=True)
-            summaries.append(summary)
+            for corrections in args.corrections:
+                suffix = f"_corr{corrections}" if args.corrections != [0] else ""
+                run_dir = args.out / f"{name}_{controller}{suffix}"
+                if (run_dir / "summary.json").is_file():  # resume: a finished run is kept
+                    summary = json.loads((run_dir / "summary.json").read_text())
+                else:
+                    settings = RunSettings(
+                        controller=controller,
+                        progress=False,
+                        corrections=corrections,
+                        exact_replay=args.exact_replay,
+                    )
+                    summary = run_closed_loop(SCENARIOS / f"{name}.toml", run_dir, settings)
+                summary = summary | {"corrections": corrections}
+                if suffix:
+                    summary["controller"] = f"{controller} corr={corrections}"
+                print(summary_line(summary), flush=True)
+                summaries.append(summary)
     for run_dir in args.include:
         summary = json.loads((run_dir / "summary.json").read_text())
         print(summary_line(summary), flush=True)

@@ -1,6 +1,6 @@
 """Whole-body IK timings, residuals and multi-body ZMP error on the canonical IK cases.
 
-    python benchmarks/ik_step.py --out DIR [--solvers proxsuite,osqp,proxsuite-warm] [--repeat 5]
+    python benchmarks/ik_step.py --out DIR [--solvers proxqp,osqp,proxqp-warm] [--repeat 5]
 
 Writes ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
 workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each

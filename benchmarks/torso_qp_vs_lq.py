@@ -1,11 +1,15 @@
 """Torso layer benchmark: receding-horizon QP against the LQ preview law, closed loop.
 
-    python benchmarks/torso_qp_vs_lq.py --out results/torso [--quick] [--solver osqp]
+    python benchmarks/torso_qp_vs_lq.py --out results/torso [--quick] [--solvers daqp,osqp]
 
-Runs every case of ``problems/torso/benchmark.toml`` with both controllers on
-the cart-table plant (5 ms) and writes ``results.json``, ``results.md`` and one
-``zmp_<case>.png`` per case (ZMP against the support polygon's extent). Timings
-are taken on one core (the process is pinned and BLAS threads are limited).
+Runs every case of ``problems/torso/benchmark.toml`` on the cart-table plant (5 ms)
+with the LQ law and with the QP on every backend (re-solved every tick on the
+model file's ``tick_qp_grid``), then times the planner's torso step (sampling the
+plan, building, solving: the shapes of ``Planner._solve_torso``, re-solved every
+150 ms), and writes ``results.json``, ``results.md`` and one ``zmp_<case>.png`` per
+case (ZMP against the support polygon's extent). Timings are taken on one core
+(the process is pinned and BLAS threads are limited); no solver has a time limit,
+so every number but the timings is the same on any machine.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from wbmpc.core.config import ModelFile  # noqa: E402
-from wbmpc.qp.torso_backends import SolverSettings  # noqa: E402
+from wbmpc.qp import QpSettings, available_solvers  # noqa: E402
 from wbmpc.torso_layer.cart_table_loop import (  # noqa: E402
     LQPreviewController,
     QPController,
@@ -38,21 +42,28 @@ from wbmpc.torso_layer.cart_table_loop import (  # noqa: E402
     run_torso_loop,
 )
 from wbmpc.torso_layer.cases import load_torso_cases  # noqa: E402
-from wbmpc.torso_layer.solve import TorsoLayerSettings  # noqa: E402
+from wbmpc.torso_layer.problem import build_torso_problem  # noqa: E402
+from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+QUICK = ("nominal_walk", "push_100N_exact", "push_100N_reactive", "torso_bound_active")
+TARGETS = {"solve_median_ms": 0.15, "solve_p99_ms": 0.5, "planner_step_median_ms": 1.0}
+# Per backend, the settings of the closed loop. OSQP: 1e-6 m with polishing (a polished
+# solution is the active-set one; 1e-4 without polish left 0.13 mm past the torso bound).
+SETTINGS = {"osqp": QpSettings(eps_abs=1e-6, polish=True), "proxqp": QpSettings(eps_abs=1e-7)}
 COLUMNS = [
     "name",
     "controller",
+    "solver",
     "zmp_rms_m",
     "zmp_max_outside_m",
     "steps_outside",
     "torso_max_outside_m",
     "solve_ms_median",
     "solve_ms_p99",
+    "backend_ms_median",
+    "backend_ms_p99",
     "step_ms_median",
-    "horizon_s",
-    "period_s",
     "solver_failures",
 ]
 
@@ -63,6 +74,13 @@ def pin_to_one_core() -> str:
         os.sched_setaffinity(0, {core})
         return f"pinned to core {core}"
     return "not pinned"
+
+
+def load_average() -> str:
+    try:
+        return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "load average unknown"
 
 
 def plot_case(path: Path, traces: list[TorsoLoopTrace], plan) -> None:
@@ -77,7 +95,7 @@ def plot_case(path: Path, traces: list[TorsoLoopTrace], plan) -> None:
     for i, (ax, label) in enumerate(zip(axes, ("x", "y"), strict=True)):
         ax.fill_between(t, extents[:, i], extents[:, i + 2], color="0.85", label="support polygon")
         ax.plot(t, traces[0].zmp_reference[:, i], "k--", lw=1, label="ZMP reference")
-        for trace, colour in zip(traces, ("tab:red", "tab:blue"), strict=True):
+        for trace, colour in zip(traces, ("tab:red", "tab:blue"), strict=False):
             ax.plot(t, trace.zmp[:, i], color=colour, lw=1.2, label=f"ZMP {trace.controller}")
         ax.set_ylabel(f"{label} [m]")
     axes[0].set_title(traces[0].scenario)
@@ -88,130 +106,164 @@ def plot_case(path: Path, traces: list[TorsoLoopTrace], plan) -> None:
     plt.close(fig)
 
 
+def planner_steps(scenario, layer: TorsoLayerSettings, solver: str, lq_trace) -> np.ndarray:
+    """Wall time (s) of the planner's torso step, every 150 ms along the LQ run's states:
+    ``build_torso_problem`` at the planner's options (50 ms x 40, soft constraints) and
+    a warm :class:`TorsoSolver` solve."""
+    torso = TorsoSolver(solver, SETTINGS.get(solver))
+    steps, jerk = [], np.zeros(2)
+    every = round(0.15 / 0.005)
+    for k in range(0, lq_trace.times.size - 1, every):
+        now = float(lq_trace.times[k])
+        started = time.perf_counter()
+        problem = build_torso_problem(
+            scenario.plan,
+            now,
+            lq_trace.states[k],
+            jerk,
+            layer.qp_period,
+            round(layer.horizon / layer.qp_period),
+            scenario.params,
+            predicted_force=scenario.predicted_force(now),
+            torso_bounds=scenario.torso_bounds,
+            soft_constraints=True,
+            slack_weight=layer.slack_weight,
+            qe=layer.qe,
+            r=layer.qp_r,
+        )
+        solution = torso.solve(problem)
+        steps.append(time.perf_counter() - started)
+        jerk = solution.first_jerk
+    return np.array(steps[1:])  # the first one builds the casadi model
+
+
+def fmt(value) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def markdown(results: dict) -> str:
+    grid = results["tick_grid"]
     lines = [
         "# Torso layer: receding-horizon QP vs LQ preview (closed loop, cart-table plant)",
         "",
-        f"Machine: {results['machine']}; {results['pinning']}; solver {results['solver']}.",
-        f"QP: period {results['qp_period_s']} s, horizon {results['horizon_s']} s; "
-        f"LQ: period {results['lq_period_s']} s, preview {results['horizon_s']} s.",
+        f"Machine: {results['machine']}; {results['pinning']}; {results['load']}.",
+        f"QP: re-solved every 5 ms tick on {grid} over {results['horizon_s']} s "
+        f"({results['tick_steps']} steps, r {results['tick_r']:g}); LQ: period "
+        f"{results['lq_period_s']} s, preview {results['horizon_s']} s. Solve = the QP solve "
+        "(backend problem, backend, states); backend = the backend alone; step = the whole "
+        "controller call (sampling the plan, building the problem, solving).",
         "",
         "| " + " | ".join(COLUMNS) + " |",
         "|" + "---|" * len(COLUMNS),
     ]
     for case in results["cases"]:
-        cells = [f"{case[c]:.4g}" if isinstance(case[c], float) else str(case[c]) for c in COLUMNS]
-        lines.append("| " + " | ".join(cells) + " |")
-    s = results["summary"]
+        lines.append("| " + " | ".join(fmt(case.get(c, "")) for c in COLUMNS) + " |")
     lines += [
         "",
-        f"QP solve over all cases: median {s['qp_solve_ms_median']:.3f} ms, "
-        f"p99 {s['qp_solve_ms_p99']:.3f} ms (targets <= 1 ms, <= 3 ms); whole QP step "
-        f"(problem sampling + solve) median {s['qp_step_ms_median']:.3f} ms.",
-        f"LQ step: median {s['lq_step_ms_median']:.4f} ms. "
-        f"Ratio QP solve / LQ step (median): {s['qp_over_lq_median']:.1f}x.",
-        f"QP steps_outside on correctly predicted cases: {s['qp_steps_outside_exact']}.",
-        "`solver_failures`: hard-constrained solves that failed (infeasible once an "
-        "unannounced force step moves the ZMP past the sole, or past the 5 ms deadline); "
-        "the controller then solves the soft-constrained problem without deadline, else "
-        "follows its last plan.",
+        "Targets: QP solve median <= 0.15 ms and p99 <= 0.5 ms on every case; planner "
+        "torso step median <= 1 ms. Per backend, worst case over the cases:",
         "",
-        "The `qp` rows re-solve at every 5 ms tick. Re-solving only every QP period "
-        f"({results['qp_period_s']} s) and following the plan in between:",
-        "",
-        "| name | zmp_rms_m | zmp_max_outside_m | steps_outside | torso_max_outside_m "
-        "| solve_ms_median | solve_ms_p99 |",
+        "| solver | worst solve median ms | worst solve p99 ms | worst backend median ms "
+        "| worst backend p99 ms | planner step median ms | planner step p99 ms |",
         "|---|---|---|---|---|---|---|",
     ]
-    for v in results["qp_replan_every_period"]:
+    for solver, s in results["summary"].items():
         lines.append(
-            f"| {v['name']} | {v['zmp_rms_m']:.4g} | {v['zmp_max_outside_m']:.4g} | "
-            f"{v['steps_outside']} | {v['torso_max_outside_m']:.4g} | "
-            f"{v['solve_ms_median']:.4g} | {v['solve_ms_p99']:.4g} |"
+            f"| {solver} | {s['worst_solve_median_ms']:.3f} | {s['worst_solve_p99_ms']:.3f} | "
+            f"{s['worst_backend_median_ms']:.3f} | {s['worst_backend_p99_ms']:.3f} | "
+            f"{s['planner_step_median_ms']:.3f} | {s['planner_step_p99_ms']:.3f} |"
         )
+    lines += [
+        "",
+        "`solver_failures`: hard-constrained solves that were infeasible (an unannounced "
+        "force step moves the ZMP past the sole); the controller then solves the "
+        "soft-constrained problem, else follows its last plan.",
+    ]
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="output directory")
-    parser.add_argument("--quick", action="store_true", help="CI size: 3 s per case, 4 cases")
-    parser.add_argument("--solver", default="osqp", choices=["osqp", "proxsuite", "casadi"])
+    parser.add_argument("--quick", action="store_true", help="CI size: 4 s per case, 4 cases")
+    parser.add_argument("--solvers", default=",".join(available_solvers()))
     parser.add_argument("--cases", type=Path, default=ROOT / "problems/torso/benchmark.toml")
     args = parser.parse_args(argv)
+    solvers = [s for s in args.solvers.split(",") if s]
     args.out.mkdir(parents=True, exist_ok=True)
     pinning = pin_to_one_core()
-
     model = ModelFile.load("talos")
     layer = TorsoLayerSettings.from_model(model)
+    grid = np.array(layer.tick_grid)
     scenarios = load_torso_cases(args.cases, model)
     if args.quick:
-        keep = {"nominal_walk", "push_100N_exact", "push_100N_reactive", "torso_bound_active"}
-        scenarios = [replace(s, duration=min(s.duration, 4.0)) for s in scenarios if s.name in keep]
-
-    settings = SolverSettings.realtime()
-    cases, variants, lq_steps, qp_solves, qp_steps = [], [], [], [], []
-    exact_outside = 0
+        scenarios = [
+            replace(s, duration=min(s.duration, 4.0)) for s in scenarios if s.name in QUICK
+        ]
+    load_before = load_average()
+    cases, planner = [], {s: [] for s in solvers}
     started = time.perf_counter()
     for scenario in scenarios:
         lq = LQPreviewController(scenario, layer.lq_period, layer.horizon, layer.lq_qe, layer.lq_r)
-
-        def qp_controller(replan_period, scenario=scenario):
-            return QPController(
+        lq_trace = run_torso_loop(scenario, lq)
+        traces = [lq_trace]
+        cases.append(lq_trace.metrics() | {"solver": "lq"})
+        for solver in solvers:
+            qp = QPController(
                 scenario,
-                layer.qp_period,
+                grid,
                 layer.horizon,
-                args.solver,
-                settings,
-                replan_period=replan_period,
+                solver,
+                SETTINGS.get(solver),
                 qe=layer.qe,
-                r=layer.qp_r,
+                r=layer.tick_r,
                 slack_weight=layer.slack_weight,
             )
-
-        qp, slow = qp_controller(None), qp_controller(layer.qp_period)
-        traces = [run_torso_loop(scenario, lq), run_torso_loop(scenario, qp)]
-        variant = run_torso_loop(scenario, slow).metrics()
-        variants.append(variant | {"replan_period_s": layer.qp_period})
-        for trace in traces:
-            metrics = trace.metrics()
+            trace = run_torso_loop(scenario, qp)
+            if solver == solvers[0]:
+                traces.append(trace)
+            metrics = trace.metrics() | {"solver": solver}
             cases.append(metrics)
-            if trace.controller == "qp":
-                qp_solves.append(trace.solve_times)
-                qp_steps.append(trace.step_times)
-                if scenario.prediction == "exact":
-                    exact_outside += metrics["steps_outside"]
-            else:
-                lq_steps.append(trace.step_times)
+            planner[solver].append(planner_steps(scenario, layer, solver, lq_trace))
+        for m in cases[-len(solvers) - 1 :]:
             print(
-                f"{metrics['name']:>22} {metrics['controller']}: zmp rms "
-                f"{metrics['zmp_rms_m'] * 1e3:6.2f} mm, outside {metrics['steps_outside']:4d} "
-                f"steps (max {metrics['zmp_max_outside_m'] * 1e3:6.2f} mm), solve median "
-                f"{metrics['solve_ms_median']:.3f} ms",
+                f"{m['name']:>20} {m['solver']:>6}: zmp rms {m['zmp_rms_m'] * 1e3:6.3f} mm, "
+                f"outside {m['steps_outside']:4d} (max {m['zmp_max_outside_m'] * 1e3:6.2f} mm), "
+                f"torso past {m['torso_max_outside_m'] * 1e3:6.2f} mm, solve median "
+                f"{m['solve_ms_median']:.3f} p99 {m['solve_ms_p99']:.3f} ms",
                 flush=True,
             )
         plot_case(args.out / f"zmp_{scenario.name}.png", traces, scenario.plan)
-
-    qp_solve = np.concatenate(qp_solves) * 1e3
-    lq_step = np.concatenate(lq_steps) * 1e3
+    summary = {}
+    for solver in solvers:
+        rows = [c for c in cases if c["solver"] == solver]
+        steps = np.concatenate(planner[solver]) * 1e3
+        summary[solver] = {
+            "worst_solve_median_ms": max(c["solve_ms_median"] for c in rows),
+            "worst_solve_p99_ms": max(c["solve_ms_p99"] for c in rows),
+            "worst_backend_median_ms": max(c["backend_ms_median"] for c in rows),
+            "worst_backend_p99_ms": max(c["backend_ms_p99"] for c in rows),
+            "planner_step_median_ms": float(np.median(steps)),
+            "planner_step_p99_ms": float(np.percentile(steps, 99)),
+        }
     results = {
         "machine": f"{platform.machine()} python {sys.version.split()[0]}",
         "pinning": pinning,
-        "solver": args.solver,
-        "qp_period_s": layer.qp_period,
+        "load": f"{load_before} before, {load_average()} after",
+        "solvers": solvers,
+        "tick_grid": "+".join(
+            f"{int(c)}x{h * 1e3:g}ms"
+            for h, c in zip(*np.unique(grid, return_counts=True), strict=True)
+        ),
+        "tick_steps": int(grid.size),
+        "tick_r": layer.tick_r,
+        "planner_period_s": layer.qp_period,
         "lq_period_s": layer.lq_period,
         "horizon_s": layer.horizon,
+        "targets": TARGETS,
         "wall_time_s": time.perf_counter() - started,
         "cases": cases,
-        "qp_replan_every_period": variants,
-        "summary": {
-            "qp_solve_ms_median": float(np.median(qp_solve)),
-            "qp_solve_ms_p99": float(np.percentile(qp_solve, 99)),
-            "qp_step_ms_median": float(np.median(np.concatenate(qp_steps)) * 1e3),
-            "lq_step_ms_median": float(np.median(lq_step)),
-            "qp_over_lq_median": float(np.median(qp_solve) / np.median(lq_step)),
-            "qp_steps_outside_exact": int(exact_outside),
-        },
+        "summary": summary,
     }
     (args.out / "results.json").write_text(json.dumps(results, indent=2))
     (args.out / "results.md").write_text(markdown(results))

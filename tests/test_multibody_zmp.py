@@ -83,7 +83,7 @@ def test_lipm_com_reproduces_its_zmp(robot):
 def test_correction_loop_shrinks_the_multibody_zmp_error(robot):
     """Sec. VII: offsetting the reference by the model error, twice, cuts the
     whole-body ZMP tracking error by about ten each time."""
-    ik = WholeBodyIK(robot, "proxsuite-warm")
+    ik = WholeBodyIK(robot, "proxqp-warm")
     case = make_case("step_in_place", ik)
     period, height, gravity = 0.05, robot.description.com_height, 9.81
     times = np.arange(41) * period

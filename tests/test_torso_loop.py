@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from tests.torso_fixtures import PARAMS, walk
-from wbmpc.qp.torso_backends import SolverSettings
 from wbmpc.torso_layer.cart_table_loop import (
     LQPreviewController,
     QPController,
@@ -14,6 +13,7 @@ from wbmpc.torso_layer.cart_table_loop import (
     run_torso_loop,
 )
 from wbmpc.torso_layer.cases import force_step
+from wbmpc.torso_layer.problem import horizon_periods
 
 # Hands at 0.68 m: a 100 N step moves the ZMP by 7.7 cm, which the QP can
 # absorb within the sole and the LQ law cannot. (At Talos's nominal 0.90 m
@@ -28,10 +28,10 @@ def scenario(**changes):
     return replace(base, **changes)
 
 
-def run(sc, controller):
+def run(sc, controller, period=0.05, solver="daqp"):
     if controller == "lq":
         return run_torso_loop(sc, LQPreviewController(sc, 0.005, 2.0))
-    return run_torso_loop(sc, QPController(sc, 0.05, 2.0, settings=SolverSettings.realtime()))
+    return run_torso_loop(sc, QPController(sc, period, 2.0, solver))
 
 
 @pytest.mark.parametrize("controller", ["lq", "qp"])
@@ -50,9 +50,24 @@ def test_unannounced_100N_step_pushes_lq_out_but_not_the_qp():
     assert qp["steps_outside"] == 0
 
 
+def test_a_fine_then_coarse_grid_tracks_closer_than_the_coarse_one():
+    sc = scenario(prediction="exact", duration=2.0)
+    coarse = run(sc, "qp").metrics()
+    fine = run(sc, "qp", horizon_periods(2.0, 0.05, 0.005, 0.05)).metrics()
+    assert fine["horizon_s"] == pytest.approx(2.0)
+    assert fine["zmp_rms_m"] < coarse["zmp_rms_m"]
+    assert fine["steps_outside"] == 0
+
+
+def test_two_runs_in_one_process_are_identical():
+    first, second = (run(scenario(duration=1.0), "qp") for _ in range(2))
+    np.testing.assert_array_equal(first.states, second.states)
+
+
 def test_trace_has_consistent_shapes_and_timings():
     trace = run(scenario(duration=0.5), "qp")
     n = round(0.5 / 0.005)
     assert trace.states.shape == (n + 1, 2, 3) and trace.zmp.shape == (n + 1, 2)
     assert trace.solve_times.shape == (n,) and np.all(trace.solve_times <= trace.step_times)
+    assert np.all(trace.backend_times <= trace.solve_times)
     assert trace.metrics()["horizon_s"] == pytest.approx(2.0)

@@ -7,16 +7,20 @@ from tests.torso_fixtures import FOOT, problem, walk
 from wbmpc import InfeasibleProblemError, InvalidProblemError, SolverError
 from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
-from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
+from wbmpc.qp import QpSettings, available_solvers
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
-from wbmpc.torso_layer.problem import constraint_margins
+from wbmpc.torso_layer.problem import constraint_margins, horizon_periods
 from wbmpc.torso_layer.qp import QpStructure, TorsoQP
+from wbmpc.torso_layer.solve import TorsoSolver, solve_torso_horizon
 
-TIGHT = SolverSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
+SOLVERS = available_solvers()
+# OSQP: 1e-7 with polishing (1e-9 ran out of iterations on the soft problem, whose
+# slack costs are 1e4 times larger; the polished answer agrees with DAQP to 1e-10).
+TIGHT = {"osqp": QpSettings(eps_abs=1e-7), "proxqp": QpSettings(eps_abs=1e-10)}
 
 
-def fresh(p, solver, settings=TIGHT):
-    return TorsoQP(QpStructure.of(p), solver, settings).solve(p)
+def fresh(p, solver):
+    return TorsoQP(QpStructure.of(p), solver, TIGHT.get(solver), warm_start=False).solve(p)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -42,6 +46,7 @@ def constrained_problems():
         "torso_bound": problem(t0=0.0, state=np.zeros((2, 3)), torso_bounds=corridor),
         "force_ramp": problem(t0=0.4, predicted_force=force),
         "rest": problem(plan=walk(steps=2), t0=1.0, terminal="rest"),
+        "soft": problem(plan=narrow, t0=0.4, soft_constraints=True, slack_weight=1e4),
     }
 
 
@@ -49,18 +54,18 @@ def constrained_problems():
 def test_backends_agree_on_constrained_problems(name):
     p = constrained_problems()[name]
     solutions = {solver: fresh(p, solver) for solver in SOLVERS}
-    reference = solutions["osqp"]
+    reference = solutions["daqp"]
     for solver, solution in solutions.items():
         np.testing.assert_allclose(
-            solution.com_positions, reference.com_positions, atol=1e-5, err_msg=solver
+            solution.com_positions, reference.com_positions, atol=1e-6, err_msg=solver
         )
-        np.testing.assert_allclose(solution.zmp, reference.zmp, atol=1e-5, err_msg=solver)
+        np.testing.assert_allclose(solution.zmp, reference.zmp, atol=1e-6, err_msg=solver)
 
 
 @pytest.mark.parametrize("name", list(constrained_problems()))
 def test_hard_constraints_hold_at_every_sample(name):
     p = constrained_problems()[name]
-    solution = fresh(p, "osqp")
+    solution = fresh(p, "daqp")
     support, torso = constraint_margins(p, solution.states)
     assert support[1:].max() <= 1e-7
     assert torso[1:].max() <= 1e-7
@@ -79,34 +84,68 @@ def infeasible_problem():
     return problem(t0=0.0, steps=5, state=state, terminal="rest")
 
 
-def test_infeasible_problem_raises_a_typed_error_carrying_the_problem():
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_infeasible_problem_raises_a_typed_error_carrying_the_problem(solver):
     p = infeasible_problem()
     with pytest.raises(InfeasibleProblemError) as err:
-        fresh(p, "osqp", SolverSettings())
+        fresh(p, solver)
     assert err.value.problem is p
-    assert err.value.solver == "osqp" and "infeasible" in err.value.status
+    assert err.value.solver == solver and "infeasible" in err.value.status
     assert isinstance(err.value, SolverError)
 
 
-def test_soft_constraints_degrade_instead_of_failing():
-    p = infeasible_problem().with_(soft_constraints=True)
-    solution = fresh(p, "osqp", SolverSettings())
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_soft_constraints_degrade_instead_of_failing(solver):
+    p = infeasible_problem().with_(soft_constraints=True, slack_weight=1e4)
+    solution = fresh(p, solver)
     assert solution.max_slack > 0.01
     assert np.all(np.isfinite(solution.states))
+    np.testing.assert_allclose(solution.max_slack, fresh(p, "daqp").max_slack, rtol=1e-4)
+
+
+def test_a_uniform_grid_given_as_step_periods_is_the_same_problem():
+    p = problem()
+    q = p.with_(step_periods=np.full(p.horizon_steps, p.period))
+    np.testing.assert_allclose(fresh(q, "daqp").states, fresh(p, "daqp").states, atol=1e-12)
+
+
+def test_a_two_rate_grid_samples_fine_near_now():
+    grid = horizon_periods(2.0, 0.05, 0.01, 0.2)
+    p = problem(period=grid, steps=grid.size, t0=0.6, state=problem(t0=0.6).initial_state)
+    assert p.horizon_steps == 56 and p.times[-1] == pytest.approx(2.6)
+    np.testing.assert_allclose(np.diff(p.times)[:20], 0.01)
+    solution = fresh(p, "daqp")
+    assert constraint_margins(p, solution.states)[0][1:].max() <= 1e-7
+    with pytest.raises(InvalidProblemError, match="step_periods"):
+        solve_lq_horizon(p)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_warm_started_resolves_match_cold_solves(solver):
+    solver_ = TorsoSolver(solver, TIGHT.get(solver))
+    for t0 in (0.5, 0.505, 0.55, 0.7):  # a tick, a period, three periods later
+        p = problem(t0=t0)
+        warm = solver_.solve(p)
+        np.testing.assert_allclose(warm.states, fresh(p, solver).states, atol=1e-7)
+
+
+def test_the_free_function_is_pure_and_the_solver_object_owns_its_state():
+    p, other = problem(t0=0.6), problem(t0=0.3, torso_bounds=None)
+    alone = solve_torso_horizon(p).states
+    solve_torso_horizon(other)
+    np.testing.assert_array_equal(solve_torso_horizon(p).states, alone)
+    first, second = TorsoSolver(), TorsoSolver()
+    for t0 in (0.5, 0.55, 0.6):
+        a, b = first.solve(problem(t0=t0)), second.solve(problem(t0=t0))
+        np.testing.assert_array_equal(a.states, b.states)
 
 
 def test_structure_mismatch_and_unknown_solver_are_refused():
     p = problem()
-    qp = TorsoQP(QpStructure.of(p), "osqp")
+    qp = TorsoQP(QpStructure.of(p))
     with pytest.raises(ValueError, match="structure"):
         qp.solve(problem(steps=20))
     with pytest.raises(InvalidProblemError, match="solver"):
-        TorsoQP(QpStructure.of(p), "gurobi").solve(p)
-
-
-def test_warm_started_resolve_matches_a_cold_solve():
-    p = problem(t0=0.6)
-    qp = TorsoQP(QpStructure.of(p), "osqp", TIGHT)
-    qp.solve(problem(t0=0.5))
-    warm = qp.solve(p)
-    np.testing.assert_allclose(warm.states, fresh(p, "osqp").states, atol=1e-7)
+        TorsoQP(QpStructure.of(p), "gurobi")
+    with pytest.raises(InvalidProblemError, match="solver"):
+        solve_torso_horizon(p, "qp", "gurobi")

@@ -37,7 +37,7 @@ def ik(request, robot):
 
 @pytest.fixture(scope="module")
 def cases(robot):
-    """Cases built once (with proxsuite) and reused by every solver."""
+    """Cases built once (with proxqp) and reused by every solver."""
     builder = WholeBodyIK(robot)
     return {name: make_case(name, builder) for name in CASES}
 
@@ -239,10 +239,10 @@ def test_unreachable_plan_is_rejected_with_reasons(robot, cases):
 
 
 def _compare_with_golden(name, q, solver):
-    """Every solver must reproduce the reference (written from proxsuite) to 1e-6."""
+    """Every solver must reproduce the reference (written from proxqp) to 1e-6."""
     path = DATA / f"ik_golden_{name}.npz"
     if REGENERATE:
-        if solver == "proxsuite":
+        if solver == "proxqp":
             DATA.mkdir(exist_ok=True)
             np.savez_compressed(path, q=q)
         return
@@ -268,11 +268,11 @@ def test_sole_pose_is_flat_at_its_height():
 @pytest.mark.skipif(REGENERATE, reason="regenerating the references")
 def test_golden_check_fails_loudly_when_missing_or_different(cases):
     with pytest.raises(pytest.fail.Exception, match="missing"):
-        _compare_with_golden("no_such_case", np.zeros((2, 39)), "proxsuite")
+        _compare_with_golden("no_such_case", np.zeros((2, 39)), "proxqp")
     reference = np.load(DATA / "ik_golden_step_in_place.npz")["q"]
-    _compare_with_golden("step_in_place", reference + 5e-7, "proxsuite")
+    _compare_with_golden("step_in_place", reference + 5e-7, "proxqp")
     with pytest.raises(AssertionError, match="differs"):
-        _compare_with_golden("step_in_place", reference + 2e-6, "proxsuite")
+        _compare_with_golden("step_in_place", reference + 2e-6, "proxqp")
 
 
 def test_torso_reference_from_the_planar_point_mass():

@@ -68,9 +68,9 @@ class RunSettings:
     scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
     control ticks per trace sample; ``progress``: None draws on a terminal only;
     ``exact_replay``: the run depends on its commands only, not on the wall clock or
-    on what ran before in the process (cached torso solvers are reset; a deadline
-    on the replan must not fire), so a replayed recording gives the same trace to
-    the last bit (docs/operator_interface.md, "Exact replay").
+    on what ran before in the process (the torso solver's warm start belongs to the
+    run's planner; a deadline on the replan must not fire), so a replayed recording
+    gives the same trace to the last bit (docs/operator_interface.md, "Exact replay").
 
     ``replan_deadline`` (s): a replan that took longer is abandoned for the previous plan
     (None: never; ignored with ``exact_replay``: wall time varies).
@@ -92,6 +92,7 @@ class RunSettings:
     exact_replay: bool = False
     replan_deadline: float | None = 0.15
     table_feedback: bool | None = None
+    corrections: int = 0  # Sec. VII multi-body ZMP corrections per replan (Planner)
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -116,8 +117,10 @@ class ClosedLoopPlanner(Planner):
     previews the force it predicts on the plan's object track.
     """
 
-    def __init__(self, robot, layer: ObjectLayer, controller: str, force_model: ForceModel):
-        super().__init__(robot, layer, torso_method=controller)
+    def __init__(
+        self, robot, layer: ObjectLayer, controller: str, force_model: ForceModel, corrections=0
+    ):
+        super().__init__(robot, layer, torso_method=controller, corrections=corrections)
         self.controller = controller
         self.force_model = force_model
         self.hand_offsets = None  # (plan, t) -> (2, 3) plan-frame offsets of free hands
@@ -284,7 +287,7 @@ class ClosedLoop:
         self.layer = ObjectLayer(self.constants, scenario.obj, scenario.interpretation)
         self.force_model = self._make_force_model()
         self.planner = ClosedLoopPlanner(
-            self.robot, self.layer, settings.controller, self.force_model
+            self.robot, self.layer, settings.controller, self.force_model, settings.corrections
         )
         self.scene = build_scene(table=table_config(scenario))
         self.executor = BalanceExecutor(

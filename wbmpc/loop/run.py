@@ -40,7 +40,6 @@ from wbmpc.reliability.guard import RunGuard
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import CommandSource, ScriptSource
-from wbmpc.torso_layer.solve import clear_solver_cache
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
@@ -69,8 +68,6 @@ def run_closed_loop(
         observers = (*observers, source)
     source = source or ScriptSource.from_scenario(scenario)
     setup_begin = clock.perf_counter()
-    if settings.exact_replay:
-        clear_solver_cache()
     loop = ClosedLoop(scenario, settings, source)
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)

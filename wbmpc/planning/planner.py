@@ -30,7 +30,7 @@ from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.scenario.plan_report import object_force
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
-from wbmpc.torso_layer.solve import TorsoLayerSettings, solve_torso_horizon
+from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
 from wbmpc.wholebody.horizon import (
     GraspOffsets,
     HorizonSolution,
@@ -92,8 +92,8 @@ class Planner:
         self,
         robot: RobotModel,
         layer: ObjectLayer,
-        ik_solver: str = "proxsuite-warm",
-        torso_solver: str = "osqp",
+        ik_solver: str = "proxqp-warm",
+        torso_solver: str = "daqp",
         corrections: int = 0,
         torso_method: str = "qp",
     ):
@@ -102,6 +102,7 @@ class Planner:
         self.ik = WholeBodyIK(robot, ik_solver)
         self.torso_solver = torso_solver
         self.torso_method = torso_method
+        self.torso = TorsoSolver(torso_solver, method=torso_method)  # this planner's warm start
         self.corrections = corrections
         self.settings = TorsoLayerSettings.from_model(robot.description.name)
         self.period = self.settings.qp_period
@@ -254,7 +255,7 @@ class Planner:
         )
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
             problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
-        return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
+        return self.torso.solve(problem)
 
     def _predicted_force(self, plan: ObjectPlan):
         """Force on the object along the horizon, ``times -> (n, 2)``: the object's

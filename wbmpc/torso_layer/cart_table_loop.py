@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,11 +28,11 @@ from wbmpc.core.errors import SolverError
 from wbmpc.core.geometry import ConvexPolygon, FloatArray
 from wbmpc.force.model import PlannedMotion, ReactiveForceModel, WrenchSample
 from wbmpc.object_layer.footsteps import FootstepPlan
-from wbmpc.qp.torso_backends import SolverSettings
+from wbmpc.qp import QpSettings
 from wbmpc.torso_layer.cart_table import CartTableParams, integrate
 from wbmpc.torso_layer.lq_preview import lq_increment, lq_preview_gains
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
-from wbmpc.torso_layer.solve import torso_qp_for
+from wbmpc.torso_layer.solve import DEFAULT_SOLVER, TorsoSolver
 
 ForceProfile = Callable[[FloatArray], FloatArray]
 PREDICTIONS = ("exact", "reactive")
@@ -69,9 +69,10 @@ class TorsoScenario:
 class TorsoLoopTrace:
     """Time series of a closed-loop run (plant samples) and per-step timings.
 
-    ``step_times`` is the wall time of each whole controller call (s),
-    ``solve_times`` that of the solver alone (the QP; for the closed-form law
-    the two are the same).
+    ``step_times`` is the wall time of each whole controller call (s: sampling the
+    plan, building the problem, solving), ``solve_times`` that of the QP solve
+    (forming the backend's problem, the backend, the states) and ``backend_times``
+    that of the QP backend alone; for the closed-form law all three are the same.
     """
 
     scenario: str
@@ -84,6 +85,7 @@ class TorsoLoopTrace:
     torso_margin: FloatArray
     step_times: FloatArray
     solve_times: FloatArray
+    backend_times: FloatArray
     horizon: float
     period: float
     solver_failures: tuple[str, ...] = ()
@@ -100,6 +102,8 @@ class TorsoLoopTrace:
             "torso_max_outside_m": float(max(0.0, self.torso_margin.max())),
             "solve_ms_median": float(np.median(self.solve_times) * 1e3),
             "solve_ms_p99": float(np.percentile(self.solve_times, 99) * 1e3),
+            "backend_ms_median": float(np.median(self.backend_times) * 1e3),
+            "backend_ms_p99": float(np.percentile(self.backend_times, 99) * 1e3),
             "step_ms_median": float(np.median(self.step_times) * 1e3),
             "step_ms_p99": float(np.percentile(self.step_times, 99) * 1e3),
             "horizon_s": self.horizon,
@@ -145,9 +149,11 @@ class LQPreviewController:
 class QPController:
     """The receding-horizon QP, re-solved every ``replan_period`` seconds.
 
-    A failed solve (infeasible, or past the settings' deadline) falls back to
-    the same problem with soft constraints, then to the last plan; each
-    failure is recorded in ``failures``.
+    A failed solve (an infeasible problem: an unannounced force step can move
+    the ZMP past the sole) falls back to the same problem with soft
+    constraints, then to the last plan; each failure is recorded in
+    ``failures``. No solver has a time limit: the run is the same on a fast or
+    a slow machine.
 
     ``replan_period=None`` re-solves at every call (every plant tick). Between
     re-solves the plan's own jerk sequence is applied, so the plant follows
@@ -163,28 +169,36 @@ class QPController:
     def __init__(
         self,
         scenario: TorsoScenario,
-        period: float,
+        period: float | FloatArray,
         horizon: float,
-        solver: str = "osqp",
-        settings: SolverSettings | None = None,
+        solver: str = DEFAULT_SOLVER,
+        settings: QpSettings | None = None,
         replan_period: float | None = None,
         **options,
     ):
         self.scenario = scenario
-        self.period = period
+        grid = np.asarray(period, dtype=float)
+        if grid.ndim == 1:  # a non-uniform grid: its periods, summing to the horizon
+            self.grid, self.steps, self.period = grid, grid.size, float(grid.max())
+        else:
+            self.period = float(period)
+            self.steps = round(horizon / self.period)
+            self.grid = self.period
         self.replan_period = 0.0 if replan_period is None else replan_period
-        self.steps = round(horizon / period)
         self.solver = solver
         self.settings = settings
         self.options = options
+        self._torso = TorsoSolver(solver, settings)
         self._jerk = np.zeros(2)
         self._plan: TorsoHorizonSolution | None = None
         self.solve_times: list[float] = []
+        self.backend_times: list[float] = []
         self.failures: list[str] = []
 
     def _follow_plan(self, now: float) -> FloatArray:
         plan = self._plan
-        k = min(int((now - plan.times[0]) / self.period + 1e-9), len(plan.jerks) - 1)
+        k = int(np.searchsorted(plan.times, now + 1e-9, side="right")) - 1
+        k = min(max(k, 0), len(plan.jerks) - 1)
         self._jerk = plan.jerks[k]
         return self._jerk
 
@@ -198,7 +212,7 @@ class QPController:
             now,
             state,
             self._jerk,
-            self.period,
+            self.grid,
             self.steps,
             sc.params,
             predicted_force=sc.predicted_force(now),
@@ -207,13 +221,15 @@ class QPController:
         )
         started = time.perf_counter()
         try:
-            self._plan = torso_qp_for(problem, self.solver, self.settings).solve(problem)
+            self._plan = self._torso.solve(problem)
         except SolverError as error:
             self.failures.append(f"{now:.3f} s: {error}")
             self._plan = self._fallback(problem, now)
             self.solve_times.append(time.perf_counter() - started)
+            self.backend_times.append(self.solve_times[-1])
             return self._jerk if self._plan is None else self._follow_plan(now)
         self.solve_times.append(self._plan.solve_time)
+        self.backend_times.append(self._plan.backend_time)
         self._jerk = self._plan.first_jerk
         return self._jerk
 
@@ -226,11 +242,8 @@ class QPController:
         """
         if not problem.soft_constraints:
             soft = problem.with_(soft_constraints=True)
-            # No deadline here: a cold soft solve takes ~0.1 s (1500 OSQP
-            # iterations), later ones are warm. Late beats diverging.
-            relaxed = replace(self.settings or SolverSettings(), time_limit=0.0)
             try:
-                return torso_qp_for(soft, self.solver, relaxed).solve(soft)
+                return self._torso.solve(soft)
             except SolverError as error:
                 self.failures.append(f"{now:.3f} s: soft: {error}")
         return self._plan
@@ -263,8 +276,13 @@ def run_torso_loop(
             bounds = scenario.torso_bounds(float(t))
             if bounds is not None:
                 torso[k] = bounds.signed_distance(states[k, :, 0])
-    horizon = getattr(controller, "steps", 0) * getattr(controller, "period", 0.0)
+    grid = getattr(controller, "grid", None)
+    if grid is not None and np.ndim(grid) == 1:
+        horizon = float(np.sum(grid))
+    else:
+        horizon = getattr(controller, "steps", 0) * getattr(controller, "period", 0.0)
     solve_times = np.asarray(getattr(controller, "solve_times", step_times))
+    backend_times = np.asarray(getattr(controller, "backend_times", solve_times))
     return TorsoLoopTrace(
         scenario=scenario.name,
         controller=getattr(controller, "name", type(controller).__name__),
@@ -276,6 +294,7 @@ def run_torso_loop(
         torso_margin=torso,
         step_times=step_times,
         solve_times=solve_times,
+        backend_times=backend_times,
         horizon=float(horizon),
         period=float(getattr(controller, "period", plant_period)),
         solver_failures=tuple(getattr(controller, "failures", ())),

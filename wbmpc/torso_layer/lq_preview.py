@@ -139,6 +139,8 @@ def solve_lq_horizon(problem: TorsoHorizonProblem) -> TorsoHorizonSolution:
     result so the solution reports where it leaves them. Past sample N the
     reference is held constant, as the preview law assumes.
     """
+    if not problem.uniform:
+        raise InvalidProblemError("step_periods", "the LQ preview law needs a uniform grid")
     started = time.perf_counter()
     n = problem.horizon_steps
     params = problem.params

@@ -1,9 +1,10 @@
 """Typed values of the torso layer: a horizon problem and its solution.
 
-Sample ``k`` of every per-step array is at time ``t0 + k T``, k = 0..N, with
-``T = period`` (s). Row 0 is "now": the QP cannot change it (it fixes the LQ
-law's current error), rows 1..N are the horizon. Axes are (x, y) in the
-world frame; states are ``[position, velocity, acceleration]`` of the point
+Sample ``k`` of every per-step array is at time ``t_k = t0 + h_0 + ... + h_{k-1}``,
+k = 0..N, with ``h_i = period`` (s) on a uniform grid or ``step_periods[i]`` on
+a non-uniform one (e.g. fine near now, coarse later). Row 0 is "now": the QP
+cannot change it (it fixes the LQ law's current error), rows 1..N are the horizon.
+Axes are (x, y) in the world frame; states are ``[position, velocity, acceleration]`` of the point
 mass ``p_r`` per axis (m, m/s, m/s^2); jerks are m/s^3; forces are the force
 the hands exert ON the object (N), see :mod:`wbmpc.torso_layer.cart_table`.
 """
@@ -43,7 +44,7 @@ class TorsoHorizonProblem:
     """One receding-horizon torso problem (paper Sec. VII, Eq. 3-7).
 
     Attributes:
-        period: sampling period T (s).
+        period: sampling period T (s); on a non-uniform grid the first one.
         initial_state: (2, 3) point-mass state now, rows x and y.
         previous_jerk: (2,) jerk applied over the last period (for R on Δu).
         zmp_reference: (N+1, 2) desired ZMP zmp_d (stance-foot centres).
@@ -60,6 +61,8 @@ class TorsoHorizonProblem:
         soft_constraints: replace hard ZMP/torso constraints by slacks with
             ``slack_weight`` (linear and quadratic), so that an infeasible
             problem degrades instead of failing.
+        step_periods: (N,) period of each step (s) of a non-uniform grid, or
+            None for the uniform grid of ``period``.
     """
 
     period: float
@@ -79,6 +82,7 @@ class TorsoHorizonProblem:
     soft_constraints: bool = False
     slack_weight: float = 1e6
     start_time: float = 0.0
+    step_periods: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.period) or self.period <= 0.0:
@@ -114,6 +118,12 @@ class TorsoHorizonProblem:
             raise InvalidProblemError("terminal_cost", f"expected one of {TERMINAL_COSTS}")
         if self.terminal_cost == "dare" and self.r <= 0.0:
             raise InvalidProblemError("r", "the DARE terminal cost needs r > 0")
+        if self.step_periods is not None:
+            set_("step_periods", (samples - 1,))
+            if np.any(self.step_periods <= 0.0):
+                raise InvalidProblemError("step_periods", "every period must be > 0")
+            if abs(self.step_periods[0] - self.period) > 1e-12:
+                raise InvalidProblemError("period", "must equal step_periods[0]")
 
     @staticmethod
     def _check_polygons(name: str, normals: FloatArray, offsets: FloatArray) -> None:
@@ -135,8 +145,21 @@ class TorsoHorizonProblem:
         return self.zmp_reference.shape[0] - 1
 
     @property
+    def periods(self) -> FloatArray:
+        """(N,) length of each step (s)."""
+        if self.step_periods is None:
+            return np.full(self.horizon_steps, self.period)
+        return self.step_periods
+
+    @property
+    def uniform(self) -> bool:
+        return self.step_periods is None or bool(np.all(self.step_periods == self.period))
+
+    @property
     def times(self) -> FloatArray:
-        return self.start_time + self.period * np.arange(self.horizon_steps + 1)
+        if self.step_periods is None:
+            return self.start_time + self.period * np.arange(self.horizon_steps + 1)
+        return self.start_time + np.concatenate([[0.0], np.cumsum(self.step_periods)])
 
     @property
     def beta_reference(self) -> FloatArray:
@@ -155,7 +178,7 @@ class TorsoHorizonProblem:
             if isinstance(value, CartTableParams):
                 for p in fields(value):
                     data[f"params.{p.name}"] = getattr(value, p.name)
-            else:
+            elif value is not None:
                 data[f.name] = value
         np.savez_compressed(path, **data)
 
@@ -192,6 +215,7 @@ class TorsoHorizonSolution:
         iterations: solver iterations (0 for the closed form).
         support_active, torso_active: (N+1,) samples with an active constraint.
         max_slack: largest constraint relaxation used (m); 0 when hard.
+        backend_time: wall time of the QP backend alone (s), within ``solve_time``.
     """
 
     times: FloatArray
@@ -206,6 +230,7 @@ class TorsoHorizonSolution:
     support_active: FloatArray
     torso_active: FloatArray
     max_slack: float = 0.0
+    backend_time: float = 0.0
 
     @property
     def com_positions(self) -> FloatArray:
@@ -217,23 +242,55 @@ class TorsoHorizonSolution:
         return self.jerks[0]
 
 
+def horizon_periods(
+    horizon: float, period: float, fine_period: float | None = None, fine_span: float = 0.0
+) -> FloatArray:
+    """Periods (s) of a grid over ``horizon``: ``fine_period`` steps over the first
+    ``fine_span`` seconds, then ``period`` steps (uniform when ``fine_span`` is 0).
+
+    Both spans must be whole multiples of their periods (to 1e-9 s).
+    """
+    parts = []
+    for span, step, name in (
+        (fine_span, fine_period, "fine_span"),
+        (horizon - fine_span, period, "horizon"),
+    ):
+        if span <= 0.0:
+            continue
+        if step is None or not step > 0.0:
+            raise InvalidProblemError(name, f"needs a period > 0, got {step}")
+        count = round(span / step)
+        if count < 1 or abs(count * step - span) > 1e-9:
+            raise InvalidProblemError(name, f"{span} s is not a whole number of {step} s steps")
+        parts.append(np.full(count, step))
+    if not parts:
+        raise InvalidProblemError("horizon", f"expected > 0, got {horizon}")
+    return np.concatenate(parts)
+
+
 def constraint_margins(
-    problem: TorsoHorizonProblem, states: FloatArray
+    problem: TorsoHorizonProblem, states: FloatArray, zmp: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """Largest half-plane violation per sample for the ZMP and the torso (m).
 
     Negative inside. Unused padding rows are ignored; a sample without torso
-    bounds gets ``-inf``.
+    bounds gets ``-inf``. ``zmp`` (N+1, 2): the states' ZMP, when already computed.
     """
-    zmp = problem.params.zmp(states, problem.predicted_force)
-    used = np.linalg.norm(problem.support_normals, axis=2) > 0.0
-    support = np.einsum("kmi,ki->km", problem.support_normals, zmp) - problem.support_offsets
-    support = np.where(used, support, -np.inf).max(axis=1)
-    if problem.torso_normals.shape[1] == 0:
-        return support, np.full(support.shape, -np.inf)
-    used_t = np.linalg.norm(problem.torso_normals, axis=2) > 0.0
-    torso = np.einsum("kmi,ki->km", problem.torso_normals, states[:, :, 0]) - problem.torso_offsets
-    return support, np.where(used_t, torso, -np.inf).max(axis=1)
+    if zmp is None:
+        zmp = problem.params.zmp(states, problem.predicted_force)
+    support = _halfplane_max(problem.support_normals, problem.support_offsets, zmp)
+    torso = _halfplane_max(problem.torso_normals, problem.torso_offsets, states[:, :, 0])
+    return support, torso
+
+
+def _halfplane_max(normals: FloatArray, offsets: FloatArray, points: FloatArray) -> FloatArray:
+    """max_m (n_m . p - o_m) per sample over the used rows (-inf where none is)."""
+    nx, ny = normals[:, :, 0], normals[:, :, 1]
+    values = nx * points[:, :1] + ny * points[:, 1:] - offsets
+    used = (nx != 0.0) | (ny != 0.0)
+    if used.shape[1] == 0:
+        return np.full(points.shape[0], -np.inf)
+    return np.where(used, values, -np.inf).max(axis=1)
 
 
 def build_torso_problem(
@@ -241,7 +298,7 @@ def build_torso_problem(
     start_time: float,
     initial_state: FloatArray,
     previous_jerk: FloatArray,
-    period: float,
+    period: float | FloatArray,
     steps: int,
     params: CartTableParams,
     predicted_force: Callable[[FloatArray], FloatArray] | FloatArray | None = None,
@@ -254,13 +311,22 @@ def build_torso_problem(
     """Sample a footstep plan into a horizon problem at ``start_time + k period``.
 
     Args:
+        period: the grid's period (s), or the (steps,) periods of a non-uniform grid.
         predicted_force: force on the object (N) as a function of the sample
             times returning (n, 2), or an (N+1, 2) array, or None for zero.
         torso_bounds: workspace polygon of the point mass at a time, or None.
         support_margin: shrink each support polygon by this much (m).
         options: further :class:`TorsoHorizonProblem` fields (qe, r, terminal...).
     """
-    times = start_time + period * np.arange(steps + 1)
+    grid = np.asarray(period, dtype=float)
+    if grid.ndim == 1:
+        if grid.size != steps:
+            raise InvalidProblemError("period", f"expected {steps} periods, got {grid.size}")
+        times = start_time + np.concatenate([[0.0], np.cumsum(grid)])
+        options = {"step_periods": grid, **options}
+        period = float(grid[0])
+    else:
+        times = start_time + float(period) * np.arange(steps + 1)
     polygons = plan.support_polygons(times)
     if support_margin > 0.0:
         polygons = [p.shrink(support_margin) for p in polygons]

@@ -1,11 +1,14 @@
-"""The torso layer's public entry point: solve a horizon by QP or by the LQ law.
+"""The torso layer's entry points: solve a horizon by QP or by the LQ law.
 
-    >>> solution = solve_torso_horizon(problem, method="qp", solver="osqp")
-    >>> solution.first_jerk            # what a receding-horizon loop applies now
+    >>> solution = solve_torso_horizon(problem)          # pure: a cold solve
+    >>> solver = TorsoSolver("daqp")                      # owned by a receding-horizon loop
+    >>> solution = solver.solve(problem)                  # warm-started from its last solve
+    >>> solution.first_jerk                               # what the loop applies now
 
-A :class:`TorsoQP` is built once per problem structure and cached here, so
-repeated calls with problems of the same shape reuse the casadi functions and
-the warm-started solver.
+:func:`solve_torso_horizon` gives the same answer for the same problem whatever
+ran before it in the process. A :class:`TorsoSolver` keeps one warm-started
+:class:`~wbmpc.torso_layer.qp.TorsoQP` per problem structure; its state belongs to
+the object, so two loops each with their own solver give identical results.
 """
 
 from __future__ import annotations
@@ -14,60 +17,82 @@ from dataclasses import dataclass
 
 from wbmpc.core.config import ModelFile
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
-from wbmpc.qp.torso_backends import SOLVERS, SolverSettings
+from wbmpc.qp import QpSettings, check_solver
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
 from wbmpc.torso_layer.qp import QpStructure, TorsoQP
 
 METHODS = ("qp", "lq")
-_CACHE: dict[tuple[QpStructure, str, SolverSettings], TorsoQP] = {}
-_CACHE_SIZE = 16
+DEFAULT_SOLVER = "daqp"
 
 
-def torso_qp_for(
-    problem: TorsoHorizonProblem, solver: str = "osqp", settings: SolverSettings | None = None
-) -> TorsoQP:
-    """The cached :class:`TorsoQP` for this problem's structure and solver."""
-    if solver not in SOLVERS:
-        raise InvalidProblemError("solver", f"unknown solver {solver!r}; expected one of {SOLVERS}")
-    settings = settings or SolverSettings()
-    key = (QpStructure.of(problem), solver, settings)
-    if key not in _CACHE:
-        if len(_CACHE) >= _CACHE_SIZE:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = TorsoQP(key[0], solver, settings)
-    return _CACHE[key]
-
-
-def clear_solver_cache() -> None:
-    """Forget the cached :class:`TorsoQP` solvers and their warm starts.
-
-    A cached OSQP solver starts its next solve from the previous one's solution, so a
-    second closed-loop run in the same process starts from the first run's last
-    iterate and differs from it by ~1e-13 m (within OSQP's tolerance, but not
-    bit-identical). Exact replays (``RunSettings.exact_replay``) clear it first.
-    """
-    _CACHE.clear()
+def _check_method(method: str) -> None:
+    if method not in METHODS:
+        raise InvalidProblemError("method", f"unknown method {method!r}; expected one of {METHODS}")
 
 
 def solve_torso_horizon(
     problem: TorsoHorizonProblem,
     method: str = "qp",
-    solver: str = "osqp",
-    settings: SolverSettings | None = None,
+    solver: str = DEFAULT_SOLVER,
+    settings: QpSettings | None = None,
 ) -> TorsoHorizonSolution:
-    """Torso trajectory over the horizon of ``problem``.
+    """Torso trajectory over the horizon of ``problem``, solved from scratch.
 
     Args:
         method: "qp" (receding-horizon QP with hard constraints) or "lq"
             (the closed-form LQ preview law, constraints only evaluated).
-        solver: QP backend, one of "osqp", "proxsuite", "casadi".
+        solver: QP backend, one of :func:`wbmpc.qp.available_solvers`.
     """
+    _check_method(method)
     if method == "lq":
         return solve_lq_horizon(problem)
-    if method != "qp":
-        raise InvalidProblemError("method", f"unknown method {method!r}; expected one of {METHODS}")
-    return torso_qp_for(problem, solver, settings).solve(problem)
+    check_solver(solver)
+    return TorsoQP(QpStructure.of(problem), solver, settings, warm_start=False).solve(problem)
+
+
+class TorsoSolver:
+    """A receding-horizon torso solver owned by its caller (one per loop).
+
+    Keeps up to ``capacity`` warm-started QPs, one per problem structure (the
+    oldest is dropped first).
+    """
+
+    def __init__(
+        self,
+        solver: str = DEFAULT_SOLVER,
+        settings: QpSettings | None = None,
+        method: str = "qp",
+        warm_start: bool = True,
+        capacity: int = 8,
+    ):
+        _check_method(method)
+        self.solver = check_solver(solver)
+        self.settings = settings
+        self.method = method
+        self.warm_start = warm_start
+        self.capacity = capacity
+        self._qps: dict[QpStructure, TorsoQP] = {}
+        self._last: TorsoQP | None = None
+
+    def qp_for(self, problem: TorsoHorizonProblem) -> TorsoQP:
+        """This solver's :class:`TorsoQP` for ``problem``'s structure."""
+        key = QpStructure.of(problem)
+        if self._last is not None and self._last.structure == key:
+            return self._last
+        qp = self._qps.get(key)
+        if qp is None:
+            if len(self._qps) >= self.capacity:
+                self._qps.pop(next(iter(self._qps)))
+            qp = self._qps[key] = TorsoQP(key, self.solver, self.settings, self.warm_start)
+        self._last = qp
+        return qp
+
+    def solve(self, problem: TorsoHorizonProblem) -> TorsoHorizonSolution:
+        """Solve ``problem`` with this solver's method, warm-started from its last solve."""
+        if self.method == "lq":
+            return solve_lq_horizon(problem)
+        return self.qp_for(problem).solve(problem, checked=True)
 
 
 @dataclass(frozen=True)
@@ -75,9 +100,11 @@ class TorsoLayerSettings:
     """Torso-layer constants of a robot model file (``[torso_layer]``, ``[lq_preview]``).
 
     Attributes:
-        qp_period, horizon: QP sampling period and horizon (s).
+        qp_period, horizon: the planner's QP sampling period and horizon (s).
         qe, qp_r, slack_weight: QP weights (Eq. 6) and the soft-constraint weight.
         lq_period, lq_qe, lq_r: the classical LQ preview law's period and weights.
+        tick_grid: (N,) periods (s) of a QP re-solved every control tick (fine near
+            now), summing to ``horizon``; tick_r: its jerk-change weight.
     """
 
     qp_period: float
@@ -88,6 +115,8 @@ class TorsoLayerSettings:
     lq_period: float
     lq_qe: float
     lq_r: float
+    tick_grid: tuple[float, ...] = ()
+    tick_r: float = 0.0
 
     @classmethod
     def from_model(cls, model: ModelFile | str = "talos") -> TorsoLayerSettings:
@@ -98,6 +127,22 @@ class TorsoLayerSettings:
             raise ModelFileError(
                 model.path, "lq_preview.preview", "must equal torso_layer.qp_horizon (same preview)"
             )
+        pairs = model.numbers("torso_layer.tick_qp_grid")
+        if len(pairs) % 2 or not pairs:
+            raise ModelFileError(
+                model.path, "torso_layer.tick_qp_grid", "expected period, steps pairs"
+            )
+        grid: list[float] = []
+        for period, steps in zip(pairs[::2], pairs[1::2], strict=True):
+            if not period > 0.0 or steps != int(steps) or steps < 1:
+                raise ModelFileError(
+                    model.path, "torso_layer.tick_qp_grid", f"bad pair ({period}, {steps})"
+                )
+            grid += [period] * int(steps)
+        if abs(sum(grid) - horizon) > 1e-9:
+            raise ModelFileError(
+                model.path, "torso_layer.tick_qp_grid", f"sums to {sum(grid)} s, not {horizon}"
+            )
         return cls(
             qp_period=n("torso_layer.qp_period"),
             horizon=horizon,
@@ -107,4 +152,6 @@ class TorsoLayerSettings:
             lq_period=n("lq_preview.period"),
             lq_qe=n("lq_preview.qe"),
             lq_r=n("lq_preview.r"),
+            tick_grid=tuple(grid),
+            tick_r=n("torso_layer.tick_qp_r"),
         )

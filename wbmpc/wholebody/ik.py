@@ -40,7 +40,8 @@ import qpsolvers
 from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
-from wbmpc.qp.ik_backends import SOLVERS, available_solvers, make_backend
+from wbmpc.qp import QpSettings, make_solver
+from wbmpc.qp import available_solvers as _available_qp
 from wbmpc.wholebody.types import (
     IKTargets,
     Kinematics,
@@ -50,6 +51,25 @@ from wbmpc.wholebody.types import (
     task_residuals,
     yaw_rotation,
 )
+
+# IK solver name -> (backend of wbmpc.qp, warm start): "proxqp" and "osqp" solve every QP
+# from scratch (the reference path), "proxqp-warm" keeps ProxQP's workspace between steps.
+_IK_SOLVERS = {
+    "proxqp": ("proxqp", False),
+    "osqp": ("osqp", False),
+    "proxqp-warm": ("proxqp", True),
+}
+SOLVERS = tuple(_IK_SOLVERS)
+# Tight tolerances: the stance equality must hold to well below 1e-6 m and the
+# backends must agree to 1e-6 on the golden trajectories.
+_QP_SETTINGS = QpSettings(eps_abs=1e-10, eps_rel=0.0, max_iter=50000, check_termination=25)
+
+
+def available_solvers() -> tuple[str, ...]:
+    """IK solver names whose QP backend is installed here."""
+    installed = _available_qp()
+    return tuple(name for name, (backend, _) in _IK_SOLVERS.items() if backend in installed)
+
 
 __all__ = [
     "SOLVERS",
@@ -89,8 +109,8 @@ class WholeBodyIK:
 
     Args:
         robot: loaded model; weights and tolerances come from its model file.
-        solver: ``"proxsuite"`` (default) or ``"osqp"``, called through qpsolvers,
-            or ``"proxsuite-warm"``, warm-started (see :mod:`wbmpc.qp.ik_backends`).
+        solver: ``"proxqp"`` (default) or ``"osqp"``, each QP from scratch, or
+            ``"proxqp-warm"``, warm-started (see :mod:`wbmpc.qp`).
         posture: reference configuration of the posture task (default: the
             model's reference posture).
         frozen_joints: joints that keep their current value (``dq = 0``), e.g.
@@ -100,7 +120,7 @@ class WholeBodyIK:
     def __init__(
         self,
         robot: RobotModel,
-        solver: str = "proxsuite",
+        solver: str = "proxqp",
         posture: FloatArray | None = None,
         frozen_joints: tuple[str, ...] = (),
     ):
@@ -125,7 +145,8 @@ class WholeBodyIK:
         s = self.settings
         self._hand_weights = np.repeat([s.hand_weight, s.hand_orientation_weight], 3)
         self._sqrt_cache: dict[int, tuple] = {}
-        self._backend = make_backend(solver)
+        backend, warm = _IK_SOLVERS[solver]
+        self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._frozen_v = np.array([robot.joint_v_index(j) for j in frozen_joints], dtype=int)
 
@@ -320,7 +341,8 @@ class WholeBodyIK:
     def solve_problem(self, problem: qpsolvers.Problem) -> FloatArray:
         """Solve with the selected backend; raise :class:`SolverError` on failure."""
         try:
-            x, found, status = self._backend.solve(problem)
+            result = self._backend.solve(problem)
+            x, found, status = result.x, result.found, result.status
         except Exception as exc:  # a backend's own exception, re-raised as ours
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
         if not found or x is None or not np.all(np.isfinite(x)):

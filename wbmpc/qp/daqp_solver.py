@@ -1,0 +1,163 @@
+"""DAQP (Arnström, Bemporad, Axehill 2022): a dual active-set method for dense QPs.
+
+DAQP turns the QP into a least-distance problem ``min 1/2 |v|^2  s.t.  M v <= d``
+with ``M = A R^-1`` (``H = R^T R``). That costs O(m n^2) when ``H`` is a full
+matrix but only O(m n) when ``H`` is diagonal, so a caller that already holds
+its problem in least-distance form (``P = I``, as the torso QP does) passes it
+as such. Warm start: a persistent ``daqp.Model`` keeps its active set from one
+solve to the next; a :class:`~wbmpc.qp.base.QpGuess` with multipliers ``z``
+replaces it by the rows with ``z > 0``. A warm start that DAQP refuses (an
+initial active set that is linearly dependent, or cycling) is retried from an
+empty active set, so the result never depends on how the previous solve ended.
+"""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+import qpsolvers
+
+from wbmpc.qp.base import QpGuess, QpResult, QpSolver, dense, dims
+
+_INF = 1e30  # DAQP's infinity
+_ACTIVE, _LOWER, _EQUALITY = 1, 2, 5
+_STATUS = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+}
+_RETRY = (-2, -6)
+
+
+class DaqpSolver(QpSolver):
+    """``daqp.Model``, dense; see the module docstring for the warm start."""
+
+    name = "daqp"
+
+    def __init__(self, settings=None, warm_start: bool = False):
+        super().__init__(settings, warm_start)
+        self._model: daqp.Model | None = None
+        self._key: tuple | None = None
+        self._last: dict[str, object] = {}
+
+    def reset(self) -> None:
+        self._model, self._key, self._last = None, None, {}
+
+    def _data(self, problem: qpsolvers.Problem, a: np.ndarray | None = None, out=None):
+        """DAQP's stacked form: simple bounds first, then ``G`` (upper only), then ``A``.
+
+        ``out``: the (upper, lower) arrays of the previous call, refilled in place.
+        """
+        n, n_in, n_eq = dims(problem)
+        ms = n if problem.lb is not None or problem.ub is not None else 0
+        if a is None:
+            a = np.vstack([dense(problem.G, n), dense(problem.A, n)])
+        m = ms + n_in + n_eq
+        upper, lower = out if out is not None else (np.empty(m), np.empty(m))
+        for target, bound, fill in ((upper, problem.ub, _INF), (lower, problem.lb, -_INF)):
+            if ms:
+                if bound is None:
+                    target[:ms] = fill
+                else:
+                    np.clip(bound, -_INF, _INF, out=target[:ms])
+            if n_eq:
+                target[ms + n_in :] = problem.b
+        if n_in:
+            np.clip(problem.h, -_INF, _INF, out=upper[ms : ms + n_in])
+            lower[ms : ms + n_in] = -_INF
+        sense = np.zeros(m, dtype=np.int32)
+        sense[ms + n_in :] = _EQUALITY
+        return a, upper, lower, sense, ms
+
+    def _new_model(self, problem, a, upper, lower, sense) -> daqp.Model:
+        model = daqp.Model()
+        s = self.settings
+        model.settings = {"primal_tol": s.primal_tol, "iter_limit": s.max_iter}
+        h = np.asarray(problem.P, dtype=float)
+        model.setup(h, np.asarray(problem.q, dtype=float), a, upper, lower, sense)
+        return model
+
+    def _solve_cold(self, problem, guess):
+        a, upper, lower, sense, ms = self._data(problem)
+        model = self._new_model(problem, a, upper, lower, self._guess_sense(sense, ms, guess))
+        return self._run(model, problem, ms, sense)
+
+    def _solve_warm(self, problem, guess):
+        n, n_in, n_eq = dims(problem)
+        key = (n, n_in, n_eq, problem.lb is not None or problem.ub is not None)
+        last = self._last
+        if self._model is None or key != self._key:
+            a, upper, lower, sense, ms = self._data(problem)
+            self._model = self._new_model(problem, a, upper, lower, sense)
+            self._key = key
+        else:
+            same_a = problem.G is last["G"] and problem.A is last["A"]
+            a, upper, lower, sense, ms = self._data(
+                problem, last["a"] if same_a else None, last["bounds"]
+            )
+            changes: dict[str, object] = {"bupper": upper, "blower": lower}
+            if problem.q is not last["q"]:
+                changes["f"] = np.asarray(problem.q, dtype=float)
+            if problem.P is not last["P"]:
+                changes["H"] = np.asarray(problem.P, dtype=float)
+            if not same_a:
+                changes["A"] = a
+                if guess is None:
+                    # DAQP marks zero rows as ignored; with new rows that mark must not stay
+                    guess = QpGuess(z=np.abs(last["lam"][ms : ms + n_in]), z_box=last["lam"][:ms])
+            self._model.update(**changes)
+        if guess is not None:
+            self._model.update(sense=self._guess_sense(sense, ms, guess))
+        result = self._run(self._model, problem, ms, sense)
+        self._last = {
+            "P": problem.P,
+            "q": problem.q,
+            "G": problem.G,
+            "A": problem.A,
+            "a": a,
+            "bounds": (upper, lower),
+            "lam": self._lam,
+        }
+        return result
+
+    @staticmethod
+    def _guess_sense(sense: np.ndarray, ms: int, guess: QpGuess | None) -> np.ndarray:
+        """``sense`` with the rows and bounds that have nonzero multipliers in ``guess`` active."""
+        if guess is None:
+            return sense
+        out = sense.copy()
+        if guess.z is not None:
+            z = np.asarray(guess.z)
+            out[ms : ms + z.size] = np.where(z > 0.0, _ACTIVE, 0)
+        if guess.z_box is not None and ms:
+            z = np.asarray(guess.z_box)[:ms]
+            out[:ms] = np.where(z > 0.0, _ACTIVE, np.where(z < 0.0, _ACTIVE | _LOWER, 0))
+        return out
+
+    def _run(self, model: daqp.Model, problem, ms: int, sense: np.ndarray) -> QpResult:
+        x, _, flag, info = model.solve()
+        iterations = int(info["iterations"])
+        if flag in _RETRY:  # a refused warm start: once more from an empty active set
+            model.update(sense=sense)
+            x, _, flag, info = model.solve()
+            iterations += int(info["iterations"])
+        n, n_in, _ = dims(problem)
+        lam = np.asarray(info["lam"], dtype=float)
+        self._lam = lam
+        z_box = np.zeros(n)
+        z_box[:ms] = lam[:ms]  # DAQP: > 0 at the upper, < 0 at the lower bound
+        return QpResult(
+            x=np.asarray(x, dtype=float),
+            z=lam[ms : ms + n_in],
+            y=lam[ms + n_in :],
+            z_box=z_box,
+            status=_STATUS.get(flag, f"exitflag {flag}"),
+            iterations=iterations,
+            found=flag in (1, 2),
+            infeasible=flag == -1,
+        )
