@@ -48,9 +48,14 @@ from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver  # noqa: E40
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ("nominal_walk", "push_100N_exact", "push_100N_reactive", "torso_bound_active")
 TARGETS = {"solve_median_ms": 0.15, "solve_p99_ms": 0.5, "planner_step_median_ms": 1.0}
-# Per backend, the settings of the closed loop. OSQP: 1e-6 m with polishing (a polished
-# solution is the active-set one; 1e-4 without polish left 0.13 mm past the torso bound).
-SETTINGS = {"osqp": QpSettings(eps_abs=1e-6, polish=True), "proxqp": QpSettings(eps_abs=1e-7)}
+# Per backend, the settings of the closed loop (DAQP: its defaults, exact on its active
+# set). OSQP: 1e-4 with polishing (the polished solution is the active-set one) and
+# rho 1: on torso_bound_active 2.7 ms median against 10 ms at 1e-5 and 25 ms at 1e-6,
+# no sample past the bound.
+SETTINGS = {
+    "osqp": QpSettings(eps_abs=1e-4, polish=True, rho=1.0),
+    "proxqp": QpSettings(eps_abs=1e-7),
+}
 COLUMNS = [
     "name",
     "controller",

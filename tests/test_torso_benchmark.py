@@ -9,12 +9,15 @@ ROOT = Path(__file__).resolve().parents[1]
 FIELDS = {
     "name",
     "controller",
+    "solver",
     "zmp_rms_m",
     "zmp_max_outside_m",
     "steps_outside",
     "torso_max_outside_m",
     "solve_ms_median",
     "solve_ms_p99",
+    "backend_ms_median",
+    "backend_ms_p99",
     "horizon_s",
     "period_s",
 }
@@ -28,21 +31,33 @@ def test_quick_benchmark_writes_json_markdown_and_plots(tmp_path):
             "--out",
             str(tmp_path),
             "--quick",
+            "--solvers",
+            "daqp",
         ],
         check=True,
         capture_output=True,
         timeout=600,
     )
     results = json.loads((tmp_path / "results.json").read_text())
-    assert {c["controller"] for c in results["cases"]} == {"lq", "qp"}
+    assert {(c["controller"], c["solver"]) for c in results["cases"]} == {
+        ("lq", "lq"),
+        ("qp", "daqp"),
+    }
     for case in results["cases"]:
         assert FIELDS <= case.keys()
         assert case["horizon_s"] == 2.0
     qp = {c["name"]: c for c in results["cases"] if c["controller"] == "qp"}
     lq = {c["name"]: c for c in results["cases"] if c["controller"] == "lq"}
-    assert qp["push_100N_exact"]["steps_outside"] == 0
-    # The active torso bound: the LQ law leaves it, the QP holds it (to solver tolerance).
+    # On the fine-then-coarse grid the QP tracks the ZMP no worse than the 5 ms LQ law.
+    for name in ("nominal_walk", "push_100N_exact"):
+        assert qp[name]["zmp_rms_m"] <= lq[name]["zmp_rms_m"]
+        assert qp[name]["steps_outside"] == 0
+    # The unannounced push and the active torso bound: the LQ law leaves, the QP holds.
+    assert lq["push_100N_reactive"]["zmp_max_outside_m"] > 0.05
+    assert qp["push_100N_reactive"]["zmp_max_outside_m"] < 1e-4
     assert lq["torso_bound_active"]["torso_max_outside_m"] > 0.01
-    assert qp["torso_bound_active"]["torso_max_outside_m"] < 5e-4
-    assert "| name | controller |" in (tmp_path / "results.md").read_text()
+    assert qp["torso_bound_active"]["torso_max_outside_m"] < 1e-6
+    assert set(results["summary"]) == {"daqp"}
+    text = (tmp_path / "results.md").read_text()
+    assert "| name | controller | solver |" in text and "| daqp |" in text
     assert sorted(p.name for p in tmp_path.glob("zmp_*.png"))

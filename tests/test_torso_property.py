@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import qpsolvers
 import scipy.optimize
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, event, given, settings
 from hypothesis import strategies as st
 
 from tests.torso_fixtures import PARAMS
@@ -228,6 +228,9 @@ def integrated(p: TorsoHorizonProblem, jerks: np.ndarray) -> np.ndarray:
 def test_every_backend_reaches_the_reference_optimum(problem):
     reference = Reference(problem)
     u_ref = reference.solve()
+    event("infeasible" if u_ref is None else "feasible")
+    event("torso bound" if problem.torso_normals.shape[1] else "no torso bound")
+    event("two-rate grid" if problem.step_periods is not None else "uniform grid")
     for solver in available_solvers():
         settings_ = ACCURATE.get(solver)
         if u_ref is None:
