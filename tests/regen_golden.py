@@ -13,7 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests import torso_golden  # noqa: E402
+from tests import torso_golden
 
 TARGETS = {"torso": torso_golden.write_references}
 

@@ -218,7 +218,7 @@ def integrated(p: TorsoHorizonProblem, jerks: np.ndarray) -> np.ndarray:
 
 
 @settings(
-    max_examples=40,
+    max_examples=100,
     deadline=None,
     derandomize=True,
     phases=(Phase.explicit, Phase.generate),  # shrinking these problems took minutes
