@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,11 @@ from wbmpc.torso_layer.cart_table import CartTableParams
 
 TERMINAL_CONDITIONS = ("none", "rest")
 TERMINAL_COSTS = ("none", "dare")
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
 
 
 def _array(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArray:
@@ -144,27 +150,34 @@ class TorsoHorizonProblem:
         """N, the number of controlled periods."""
         return self.zmp_reference.shape[0] - 1
 
-    @property
+    # Derived arrays are computed once per problem (a value: read-only, never stale).
+    @cached_property
     def periods(self) -> FloatArray:
         """(N,) length of each step (s)."""
         if self.step_periods is None:
-            return np.full(self.horizon_steps, self.period)
+            return _frozen(np.full(self.horizon_steps, self.period))
         return self.step_periods
 
     @property
     def uniform(self) -> bool:
         return self.step_periods is None or bool(np.all(self.step_periods == self.period))
 
-    @property
+    @cached_property
     def times(self) -> FloatArray:
+        """(N+1,) sample times (s)."""
         if self.step_periods is None:
-            return self.start_time + self.period * np.arange(self.horizon_steps + 1)
-        return self.start_time + np.concatenate([[0.0], np.cumsum(self.step_periods)])
+            return _frozen(self.start_time + self.period * np.arange(self.horizon_steps + 1))
+        return _frozen(self.start_time + np.concatenate([[0.0], np.cumsum(self.step_periods)]))
 
-    @property
+    @cached_property
     def beta_reference(self) -> FloatArray:
         """``β_d = zmp_d + z_o f / (m_r g)`` (N+1, 2), Eq. 5."""
-        return self.zmp_reference + self.params.force_to_zmp_shift(self.predicted_force)
+        return _frozen(self.zmp_reference + self.zmp_shift)
+
+    @cached_property
+    def zmp_shift(self) -> FloatArray:
+        """``z_o f / (m_r g)`` (N+1, 2): how far the predicted force moves the ZMP (m)."""
+        return _frozen(self.params.force_to_zmp_shift(self.predicted_force))
 
     def with_(self, **changes: object) -> TorsoHorizonProblem:
         """A copy with some fields replaced (validated again)."""

@@ -129,7 +129,7 @@ class _Condensed:
             problem.initial_state, problem.previous_jerk, problem.beta_reference
         )
         half = 0.5 if st.soft_constraints else 0.0
-        zmp0 = beta0 - problem.params.force_to_zmp_shift(problem.predicted_force[1:]).T  # (2, N)
+        zmp0 = beta0 - problem.zmp_shift[1:].T  # (2, N)
         h = _rhs(sn, problem.support_offsets[1:], zmp0, half)
         if st.torso_rows:
             h = np.concatenate([h, _rhs(tn, problem.torso_offsets[1:], x0, half)])
@@ -289,7 +289,7 @@ class TorsoQP:
         self._last = (times[1:], result)
         jerks, model, slacks = self.form.solution(result.x, context)
         states = model.states(problem.initial_state, jerks)
-        zmp = problem.params.zmp(states, problem.predicted_force)
+        zmp = states @ problem.params.output_row - problem.zmp_shift
         support, torso = self._margins(problem, states, zmp)
         return TorsoHorizonSolution(
             times=times,
