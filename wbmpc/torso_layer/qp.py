@@ -88,7 +88,7 @@ class QpStructure:
 
 
 class _Condensed:
-    """Least-distance form for the dense backends; ``G`` kept while the normals are."""
+    """The least-distance form of one structure; ``G`` is kept while the normals are."""
 
     def __init__(self, structure: QpStructure):
         self.structure = structure
@@ -141,8 +141,8 @@ class _Condensed:
         )
         return qp, (model, w)
 
-    def solution(self, x: np.ndarray, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """jerks (N, 2), states (N+1, 2, 3) without row 0 filled, slacks."""
+    def solution(self, x: np.ndarray, context):
+        """(jerks (N, 2), the condensed model, slacks (m)) of the least-distance solution."""
         model, w = context
         n = self.structure.steps
         jerks = model.jerks(x, w)
