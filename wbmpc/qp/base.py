@@ -44,6 +44,8 @@ class QpSettings:
         primal_tol: DAQP's primal feasibility tolerance.
         infeasible_tol: ProxQP's primal and dual infeasibility tolerances (its
             default, 1e-4, called a feasible soft-constrained torso QP infeasible).
+        duality_gap: ProxQP also stops on its duality gap (within eps_abs, eps_rel):
+            on residuals alone it stopped 6e-6 (relative) above a torso QP's optimum.
     """
 
     eps_abs: float = 1e-8
@@ -54,6 +56,7 @@ class QpSettings:
     rho: float = 0.1
     primal_tol: float = 1e-9
     infeasible_tol: float = 1e-9
+    duality_gap: bool = True
 
     def __post_init__(self) -> None:
         for name in ("eps_abs", "eps_rel", "primal_tol", "infeasible_tol"):

@@ -62,9 +62,7 @@ class ProxqpSolver(QpSolver):
             self.settings.max_iter,
         )
         s.eps_primal_inf = s.eps_dual_inf = self.settings.infeasible_tol
-        # the duality gap too: with small residuals alone, ProxQP stopped 6e-6 (relative)
-        # above the optimum on a random torso problem with an active corridor
-        s.check_duality_gap = True
+        s.check_duality_gap = self.settings.duality_gap
         s.eps_duality_gap_abs, s.eps_duality_gap_rel = self.settings.eps_abs, self.settings.eps_rel
         s.verbose = False
         if warm:

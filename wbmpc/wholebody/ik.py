@@ -62,7 +62,9 @@ _IK_SOLVERS = {
 SOLVERS = tuple(_IK_SOLVERS)
 # Tight tolerances: the stance equality must hold to well below 1e-6 m and the
 # backends must agree to 1e-6 on the golden trajectories.
-_QP_SETTINGS = QpSettings(eps_abs=1e-10, eps_rel=0.0, max_iter=50000, check_termination=25)
+_QP_SETTINGS = QpSettings(
+    eps_abs=1e-10, eps_rel=0.0, max_iter=50000, check_termination=25, duality_gap=False
+)
 
 
 def available_solvers() -> tuple[str, ...]:
