@@ -118,6 +118,7 @@ class ClosedLoop:
             self.robot,
             self.layer,
             torso_method=settings.controller,
+            corrections=settings.corrections,
             force_model=self.force_model,
             hands=self.hands,
         )

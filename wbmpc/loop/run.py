@@ -40,7 +40,6 @@ from wbmpc.scenario.file import Scenario
 from wbmpc.scenario.shipped import find_scenario
 from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import ScriptSource
-from wbmpc.torso_layer.solve import clear_solver_cache
 
 
 @dataclass(frozen=True)
@@ -133,7 +132,6 @@ def run_closed_loop(
         observers = (*observers, source)
     source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
-    clear_solver_cache()  # no run starts from another's warm start (until the cache goes)
     loop = ClosedLoop(scenario, settings, source)
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
     state = loop.planner.initial(teleop)

@@ -38,7 +38,7 @@ from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import HandsWhileGrasped, HandTargets, HeldHands
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
-from wbmpc.torso_layer.solve import TorsoLayerSettings, solve_torso_horizon
+from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
 from wbmpc.wholebody.horizon import (
     GraspOffsets,
     HorizonSolution,
@@ -118,7 +118,7 @@ class Planner:
         robot: RobotModel,
         layer: ObjectLayer,
         ik_solver: str = "daqp",
-        torso_solver: str = "osqp",
+        torso_solver: str = "daqp",
         corrections: int = 0,
         torso_method: str = "qp",
         force_model: ForceModel | None = None,
@@ -130,6 +130,7 @@ class Planner:
         self.ik = WholeBodyIK(robot, ik_solver)
         self.torso_solver = torso_solver
         self.torso_method = torso_method
+        self.torso = TorsoSolver(torso_solver, method=torso_method)  # this planner's warm start
         self.corrections = corrections
         if force_model is None:
             known = FrictionParams.from_object_spec(layer.obj) if layer.obj is not None else None
@@ -288,7 +289,7 @@ class Planner:
                 [np.interp(problem.times, errors["times"], errors["model"][:, i]) for i in (0, 1)]
             )
             problem = problem.with_(zmp_reference=problem.zmp_reference - model)
-        return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
+        return self.torso.solve(problem)
 
     def _solve_joints(
         self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None

@@ -32,7 +32,8 @@ import qpsolvers
 from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
-from wbmpc.qp.ik_backends import SOLVERS, available_solvers, make_backend
+from wbmpc.qp import QpSettings, make_solver
+from wbmpc.qp import available_solvers as _available_qp
 from wbmpc.wholebody.limits import ConfigurationLimit
 from wbmpc.wholebody.tasks import (
     ComTask,
@@ -51,6 +52,37 @@ from wbmpc.wholebody.types import (
     sole_pose,
     task_residuals,
 )
+
+# IK solver name -> (backend of wbmpc.qp, warm start). "daqp" (the default): DAQP's dense
+# active set, the exact optimum of these small QPs (38 variables, 6-12 equalities, the
+# joint box) in ~0.05 ms and the same to the bit whatever the process's memory layout
+# (ProxQP's differed by ~1e-14 between processes: closed-loop runs were not
+# repeatable). "proxqp" and "osqp" solve every QP from scratch (reference paths),
+# "proxqp-warm" keeps ProxQP's workspace between steps.
+_IK_SOLVERS = {
+    "daqp": ("daqp", False),
+    "proxqp": ("proxqp", False),
+    "osqp": ("osqp", False),
+    "proxqp-warm": ("proxqp", True),
+}
+SOLVERS = tuple(_IK_SOLVERS)
+# Tight tolerances: the stance equality must hold to well below 1e-6 m and the
+# backends must agree to 1e-6 on the golden trajectories.
+_QP_SETTINGS = QpSettings(
+    eps_abs=1e-10,
+    eps_rel=0.0,
+    max_iter=50000,
+    check_termination=25,
+    duality_gap=False,
+    primal_tol=1e-12,
+)
+
+
+def available_solvers() -> tuple[str, ...]:
+    """IK solver names whose QP backend is installed here."""
+    installed = _available_qp()
+    return tuple(name for name, (backend, _) in _IK_SOLVERS.items() if backend in installed)
+
 
 __all__ = [
     "SOLVERS",
@@ -91,9 +123,9 @@ class WholeBodyIK:
 
     Args:
         robot: loaded model; weights and tolerances come from its model file.
-        solver: a backend of :data:`SOLVERS` (:mod:`wbmpc.qp.ik_backends`): ``"daqp"``
-            (default), ``"proxsuite"`` or ``"osqp"`` through qpsolvers, or
-            ``"proxsuite-warm"``.
+        solver: one of :data:`SOLVERS` (backends of :mod:`wbmpc.qp`): ``"daqp"``
+            (default), ``"proxqp"`` or ``"osqp"`` from scratch each step, or
+            ``"proxqp-warm"``.
         posture: reference configuration of the posture task (default: the
             model's reference posture).
         frozen_joints: joints that keep their current value (``dq = 0``), e.g.
@@ -125,7 +157,8 @@ class WholeBodyIK:
         self._diagonal = np.diag_indices(robot.nv)
         self._layouts: dict[tuple, tuple[FloatArray, FloatArray]] = {}
         self._damping = np.full(robot.nv, self.settings.tikhonov_damping)
-        self._backend = make_backend(solver)
+        backend, warm = _IK_SOLVERS[solver]
+        self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._stance_data = robot.new_data()  # forward kinematics of the stance correction
 
@@ -242,7 +275,8 @@ class WholeBodyIK:
     def solve_problem(self, problem: qpsolvers.Problem) -> FloatArray:
         """Solve with the selected backend; raise :class:`SolverError` on failure."""
         try:
-            x, found, status = self._backend.solve(problem)
+            result = self._backend.solve(problem)
+            x, found, status = result.x, result.found, result.status
         except Exception as exc:  # a backend's own exception, re-raised as ours
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
         if not found or x is None or not math.isfinite(float(x.sum())):
