@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
 import tempfile
 import time as clock
@@ -159,6 +160,7 @@ def run_closed_loop(
         width, height = settings.video_size
         video = VideoWriter(out / "run.mp4", loop.scene.model, width=width, height=height)
     wall_begin = clock.perf_counter()
+    first_tick_s = process_age_s()  # wall time from the interpreter's start to the loop's
     object_start = loop.table_pose()
     with (
         TraceWriter(out / "trace", schema, meta) as trace,
@@ -178,12 +180,23 @@ def run_closed_loop(
                 video.close()
     wall_s = clock.perf_counter() - wall_begin
     summary = summarise(loop, runner, object_start, wall_s, setup_s)
+    summary["first_tick_s"] = first_tick_s
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     if report:
         _plots(out)
     if on_finish is not None:
         on_finish(loop)
     return summary
+
+
+def process_age_s() -> float:
+    """Wall time (s) since this process started (Linux ``/proc``; NaN elsewhere)."""
+    try:
+        start = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+    return uptime - start / os.sysconf("SC_CLK_TCK")
 
 
 def _plots(out: Path) -> None:
