@@ -128,3 +128,46 @@ def test_fresh_processes_give_the_same_trace_also_with_the_core_loaded(tmp_path)
     assert busy.returncode == 0, busy.stderr
     assert_same_trace(tmp_path / "quiet" / "trace", tmp_path / "busy" / "trace", 0.0)
     assert np.ptp(read_trace(tmp_path / "busy" / "trace")["object_pose"][:, 0]) > 0.01
+
+
+PUSH = scenario_text(
+    "push_on",
+    4.5,
+    """
+[[commands]]
+start = 0.0
+end = 4.5
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+""",
+)
+
+
+def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
+    tmp_path, monkeypatch
+):
+    """Every replan reported as taking 1 s (a machine far too slow for the 150 ms
+    period): the loop abandons late plans only while the current plan lasts, then
+    takes them late, so the operator's push goes on instead of the plan running out
+    (before: every cycle rejected as 'outside the current horizon')."""
+    from dataclasses import replace
+
+    from wbmpc.planning.planner import Planner
+
+    step = Planner.step
+
+    def slow(planner, state, command, now):
+        new, report = step(planner, state, command, now)
+        return new, replace(report, total_ms=1000.0)
+
+    monkeypatch.setattr(Planner, "step", slow)
+    path = tmp_path / "push.toml"
+    path.write_text(PUSH)
+    settings = RunSettings(progress=False, realtime_deadline=True)
+    s = run_closed_loop(path, tmp_path / "slow", settings, report=False)
+    assert not s["fell"] and s["plans_rejected"] == 0
+    assert s["replans_late"] == 30 and 0 < s["replans_abandoned"] < 30
+    assert s["object_displacement_m"] > 0.15  # m: the table is pushed all along
+    events = read_trace(tmp_path / "slow" / "trace").events
+    taken = [e.time for e in events if e.kind == "late"]
+    assert len(taken) >= 4 and max(taken) > 3.0  # late plans taken until the end
