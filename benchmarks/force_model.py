@@ -59,7 +59,7 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.summary import summary_line
 from wbmpc.record.trace import read_trace
 from wbmpc.scenario.file import Scenario
-from wbmpc.sim.scene import TableConfig
+from wbmpc.sim.table import TableConfig
 
 LOADS = (0.0, 25.0, 55.0, 90.0)  # kg on the table (its own 20 kg not included)
 FRICTIONS = {"low": (30.0, 20.0), "high": (150.0, 25.0)}  # (c N s/m, b N) on x and y

@@ -28,9 +28,10 @@ import pinocchio as pin
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import CASES, make_case
-from wbmpc.wholebody.horizon import TorsoReference, solve_horizon, targets_at
+from wbmpc.wholebody.horizon import solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK, available_solvers
 from wbmpc.wholebody.multibody_zmp import correct_zmp_reference, lipm_com_for_zmp, zmp_error
+from wbmpc.wholebody.references import TorsoReference, targets_at
 
 
 def _ms(samples: list[float]) -> dict[str, float]:

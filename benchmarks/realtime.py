@@ -50,8 +50,8 @@ from wbmpc.loop.summary import summary_line
 from wbmpc.planning.planner import Planner
 from wbmpc.scenario.file import Scenario
 from wbmpc.wholebody.cases import CASES, make_case
-from wbmpc.wholebody.horizon import targets_along
 from wbmpc.wholebody.ik import WholeBodyIK
+from wbmpc.wholebody.references import targets_along
 
 TABLE_SCENARIOS = (
     "push",

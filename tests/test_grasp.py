@@ -12,7 +12,8 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import RobotModel, load_robot
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.grasp import GraspConfig, GraspState
-from wbmpc.sim.scene import TableConfig, build_scene
+from wbmpc.sim.scene import build_scene
+from wbmpc.sim.table import TableConfig
 
 ZERO = np.zeros(2)
 

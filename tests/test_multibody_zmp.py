@@ -5,7 +5,7 @@ import pytest
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import make_case
-from wbmpc.wholebody.horizon import JointTrajectory, TorsoReference, solve_horizon
+from wbmpc.wholebody.horizon import JointTrajectory, solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import (
     correct_zmp_reference,
@@ -15,6 +15,7 @@ from wbmpc.wholebody.multibody_zmp import (
     point_mass_zmp,
     zmp_error,
 )
+from wbmpc.wholebody.references import TorsoReference
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,8 @@ import pytest
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import load_robot
-from wbmpc.sim.scene import Scene, TableConfig, build_scene
+from wbmpc.sim.scene import Scene, build_scene
+from wbmpc.sim.table import TableConfig
 
 OBJ = mujoco.mjtObj
 

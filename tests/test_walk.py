@@ -24,11 +24,13 @@ from wbmpc.core.robot import load_robot
 from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.grasp import GraspState
-from wbmpc.sim.scene import TableConfig, build_scene
+from wbmpc.sim.scene import build_scene
+from wbmpc.sim.table import TableConfig
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.cart_table_loop import LQPreviewController, TorsoScenario, run_torso_loop
-from wbmpc.wholebody.horizon import GraspOffsets, ObjectTrajectory, TorsoReference, solve_horizon
+from wbmpc.wholebody.horizon import solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK
+from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoReference
 
 HOLD, SINGLE, DOUBLE = 1.6, 0.6, 0.2  # s
 

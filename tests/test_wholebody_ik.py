@@ -276,7 +276,7 @@ def test_golden_check_fails_loudly_when_missing_or_different(cases):
 
 
 def test_torso_reference_from_the_planar_point_mass():
-    from wbmpc.wholebody.horizon import TorsoReference
+    from wbmpc.wholebody.references import TorsoReference
 
     times = np.array([0.0, 0.05, 0.1])
     reference = TorsoReference.from_planar(times, [[0, 0], [0.01, 0], [0.02, 0.01]], 0.87, 0.1)
@@ -287,7 +287,7 @@ def test_torso_reference_from_the_planar_point_mass():
 
 
 def test_hands_mode_moves_the_hands_with_the_legs_static(robot, cases):
-    from wbmpc.wholebody.horizon import resolved_rate_targets
+    from wbmpc.wholebody.references import resolved_rate_targets
 
     legs = robot.leg_joints()
     assert len(legs) == 12 and all(name.startswith("leg_") for name in legs)
@@ -320,7 +320,7 @@ def test_one_step_then_projection_meets_the_stance_tolerance(ik, cases):
 
 def test_targets_along_matches_targets_at(cases):
     """The horizon's targets, built in one pass, are those of :func:`targets_at`."""
-    from wbmpc.wholebody.horizon import targets_along, targets_at
+    from wbmpc.wholebody.references import targets_along, targets_at
 
     for case in cases.values():
         times = np.linspace(0.0, 2.0, 41)
@@ -340,7 +340,7 @@ def test_residuals_from_errors_match_the_task_terms(robot, cases):
     """``residuals`` (errors only, every sample) equals the norms of the QP's task terms."""
     import dataclasses
 
-    from wbmpc.wholebody.horizon import targets_at
+    from wbmpc.wholebody.references import targets_at
 
     ik = WholeBodyIK(robot)
     for case in cases.values():

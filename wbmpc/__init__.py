@@ -61,6 +61,7 @@ _LAZY = {
     "TorsoHorizonSolution": "wbmpc.torso_layer.problem",
     "build_torso_problem": "wbmpc.torso_layer.problem",
     "solve_torso_horizon": "wbmpc.torso_layer.solve",
+    "TorsoSolver": "wbmpc.torso_layer.solve",
     # whole-body IK (Sec. V)
     "WholeBodyIK": "wbmpc.wholebody.ik",
     "solve_horizon": "wbmpc.wholebody.horizon",
@@ -123,6 +124,6 @@ if TYPE_CHECKING:  # what type checkers and editors see
         TorsoHorizonSolution,
         build_torso_problem,
     )
-    from wbmpc.torso_layer.solve import solve_torso_horizon
+    from wbmpc.torso_layer.solve import TorsoSolver, solve_torso_horizon
     from wbmpc.wholebody.horizon import solve_horizon
     from wbmpc.wholebody.ik import WholeBodyIK

@@ -45,7 +45,8 @@ from wbmpc.scenario.file import Scenario
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.reach import GraspControl
-from wbmpc.sim.scene import TableConfig, build_scene
+from wbmpc.sim.scene import build_scene
+from wbmpc.sim.table import TableConfig
 from wbmpc.teleop.sources import ScriptSource
 
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts

@@ -2,7 +2,7 @@
 is given.
 
 While the hands hold the object, the IK keeps them at fixed offsets from it
-(:class:`~wbmpc.wholebody.horizon.GraspOffsets`, fixed when they closed). While they are
+(:class:`~wbmpc.wholebody.references.GraspOffsets`, fixed when they closed). While they are
 free, the planner asks its :class:`HandTargets` strategy:
 
 - :class:`HandsWhileGrasped` (the default): free hands are left to the posture task.
@@ -29,8 +29,8 @@ import numpy as np
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.object_layer.plan import ObjectPlan
-from wbmpc.wholebody.horizon import GraspOffsets, ObjectTrajectory
 from wbmpc.wholebody.ik import WholeBodyIK
+from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory
 
 #: (plan, t) -> (2, 3) plan-frame offsets moving the planned free hands onto the real
 #: handles, or None (no object, or nothing to aim at).

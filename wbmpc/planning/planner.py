@@ -40,17 +40,15 @@ from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
 from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
 from wbmpc.wholebody.horizon import (
-    GraspOffsets,
     HorizonSolution,
     JointTrajectory,
-    ObjectTrajectory,
     ResidualTrace,
-    TorsoReference,
     horizon_times,
     solve_horizon,
 )
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import zmp_error
+from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoReference
 from wbmpc.wholebody.types import IKTargets, sole_pose
 
 

@@ -77,7 +77,7 @@ class SceneSetup:
         urdf: the robot's URDF (its meshes under ``robots_data_dir()``).
         joint_names: ``q[7:]``'s joints, Pinocchio's order.
         table: the table's fields as ``trace.json`` meta ``"table"`` holds them
-            (:class:`wbmpc.sim.scene.TableConfig`), or None without a table.
+            (:class:`wbmpc.sim.table.TableConfig`), or None without a table.
         foot_size: sole (length, width), m.
     """
 

@@ -25,7 +25,7 @@ from wbmpc.reliability.faults import (
 )
 
 PUSH_BODY = "torso_2_link"
-LOAD_SIDE = 0.4  # m: the load is a 0.4 x 0.4 x 0.2 m box (wbmpc.sim.scene._add_table)
+LOAD_SIDE = 0.4  # m: the load is a 0.4 x 0.4 x 0.2 m box (wbmpc.sim.table.add_table)
 
 
 class FaultInjector:

@@ -35,7 +35,8 @@ import numpy as np
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.model import RobotModelFile, load_model_file
-from wbmpc.sim.scene import Scene, handle_body
+from wbmpc.sim.scene import Scene
+from wbmpc.sim.table import handle_body
 
 
 class GraspState(enum.Enum):

@@ -41,7 +41,7 @@ from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.sim.grasp import GraspState
-from wbmpc.sim.scene import handle_body
+from wbmpc.sim.table import handle_body
 
 REACH_RANGE = 0.15  # m: planned hands this close to a site's handles are aimed at the real ones
 MAX_RETRIES = 4  # closing attempts after a miss, per grasp

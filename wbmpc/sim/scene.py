@@ -37,16 +37,13 @@ import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.feet import SIDES, Side
-from wbmpc.core.model import RobotModelFile, TableModelFile, load_model_file, load_table_file
+from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.core.robot import robots_data_dir
+from wbmpc.sim.table import TableConfig, add_table, weld_name
 
 _MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
 SERVO_GROUPS = ("leg", "torso", "arm", "head", "gripper")
 FLOOR_BIT, ROBOT_BIT = 1, 2  # contype bits: sole boxes / other robot meshes
-# The table's geoms are for show; contype = conaffinity = 0 would make the compiler's
-# discardvisual drop them (the table was invisible in videos). This bit is in no
-# geom's contype, so they still touch nothing.
-SHOW_BIT = 1 << 5
 
 
 def example_robot_data_dir() -> Path:
@@ -73,59 +70,6 @@ class Servo:
     kp: float
     kv: float
     effort: tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class TableConfig:
-    """The table on casters (``models/table.toml``); see the file for units and meaning."""
-
-    base_mass: float
-    load_mass: float
-    top_size: tuple[float, float, float]
-    top_height: float
-    initial_pose: tuple[float, float, float]
-    damping: tuple[float, float, float]
-    frictionloss: tuple[float, float, float]
-    handle_height: float
-    handle_x: float
-    handle_half_spacing: float
-    handle_radius: float
-    handle_half_length: float
-    # Further grasp sites (table frame, m): ((left x, y, z), (right x, y, z)) each;
-    # site k >= 1 is the bodies handle_body(side, k) with welds grasp_<side>_<k>.
-    extra_handles: tuple = ()
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.load_mass <= 90.0:
-            raise InvalidProblemError("table.load_mass", f"expected 0-90 kg, got {self.load_mass}")
-        for name in ("damping", "frictionloss"):
-            if any(v < 0.0 for v in getattr(self, name)):
-                raise InvalidProblemError(f"table.{name}", "expected >= 0 on every axis")
-
-    @classmethod
-    def load(cls, name_or_path: str | Path = "table", **overrides: object) -> TableConfig:
-        """The table of ``models/<name>.toml`` (or a path), with fields ``overrides``."""
-        return cls.from_model(load_table_file(name_or_path), **overrides)
-
-    @classmethod
-    def from_model(cls, table_file: TableModelFile, **overrides: object) -> TableConfig:
-        t, h = table_file.table, table_file.table.handles
-        fields = {
-            "base_mass": t.base_mass,
-            "load_mass": t.load_mass,
-            "top_size": t.top_size,
-            "top_height": t.top_height,
-            "initial_pose": t.initial_pose,
-            "damping": t.damping,
-            "frictionloss": t.frictionloss,
-            "handle_height": h.height,
-            "handle_x": h.x,
-            "handle_half_spacing": h.half_spacing,
-            "handle_radius": h.radius,
-            "handle_half_length": h.half_length,
-        }
-        fields.update(overrides)
-        return cls(**fields)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -227,7 +171,7 @@ class Scene:
         return 1 + len(self.table.extra_handles)
 
     def grasp_equality(self, side: Side, site: int = 0) -> int:
-        return self.id(mujoco.mjtObj.mjOBJ_EQUALITY, _weld_name(side, site))
+        return self.id(mujoco.mjtObj.mjOBJ_EQUALITY, weld_name(side, site))
 
     def engage_grasp(self, data: mujoco.MjData, side: Side, site: int = 0) -> None:
         """Weld the ``side`` gripper to its handle at their current relative pose (no jump).
@@ -255,15 +199,6 @@ class Scene:
         """Release the ``side`` hand from whichever site holds it."""
         for site in range(self.grasp_sites):
             data.eq_active[self.grasp_equality(side, site)] = 0
-
-
-def handle_body(side: Side, site: int = 0) -> str:
-    """Name of the ``side`` handle body of grasp site ``site``."""
-    return f"table_handle_{side}" if site == 0 else f"table_handle_{side}_{site}"
-
-
-def _weld_name(side: Side, site: int) -> str:
-    return f"grasp_{side}" if site == 0 else f"grasp_{side}_{site}"
 
 
 def _servos(robot: RobotModelFile) -> dict[str, Servo]:
@@ -321,74 +256,6 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
                     objtype=mujoco.mjtObj.mjOBJ_SITE,
                     objname=f"{side}_{where}",
                 )
-
-
-def _add_table(spec: mujoco.MjSpec, table: TableConfig, robot: RobotModelFile) -> None:
-    x, y, _ = table.initial_pose  # the yaw is set in qpos by Scene.reset_half_sitting
-    length, width, thick = table.top_size
-    body = spec.worldbody.add_body(name="table", pos=[x, y, 0.0], mass=table.base_mass)
-    for axis, (jtype, direction) in enumerate(
-        (("x", [1, 0, 0]), ("y", [0, 1, 0]), ("yaw", [0, 0, 1]))
-    ):
-        body.add_joint(
-            name=f"table_{jtype}",
-            type=mujoco.mjtJoint.mjJNT_HINGE if jtype == "yaw" else mujoco.mjtJoint.mjJNT_SLIDE,
-            axis=direction,
-            damping=[table.damping[axis], 0.0, 0.0],
-            frictionloss=table.frictionloss[axis],
-        )
-    top_z = table.top_height - thick / 2.0
-    body.add_geom(
-        name="table_top",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[length / 2.0, width / 2.0, thick / 2.0],
-        pos=[0.0, 0.0, top_z],
-        contype=0,
-        conaffinity=SHOW_BIT,
-        rgba=[0.6, 0.45, 0.3, 1.0],
-    )
-    # Mass and inertia are given explicitly below; the geoms are for show.
-    body.explicitinertial = True
-    body.ipos = [0.0, 0.0, top_z / 2.0]
-    body.inertia = [table.base_mass * (width**2 + top_z**2) / 12.0,
-                    table.base_mass * (length**2 + top_z**2) / 12.0,
-                    table.base_mass * (length**2 + width**2) / 12.0]  # fmt: skip
-    load = body.add_body(name="table_load", pos=[0.0, 0.0, table.top_height + 0.1])
-    if table.load_mass > 0.0:
-        side = 0.4
-        load.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[side / 2.0, side / 2.0, 0.1],
-            contype=0,
-            conaffinity=SHOW_BIT,
-            mass=table.load_mass,
-            rgba=[0.3, 0.3, 0.35, 1.0],
-        )
-    first = tuple(
-        (table.handle_x, sign * table.handle_half_spacing, table.handle_height)
-        for sign in (1.0, -1.0)
-    )
-    for site, points in enumerate((first, *table.extra_handles)):
-        for side, point in zip(("left", "right"), points, strict=True):
-            handle = body.add_body(name=handle_body(side, site), pos=[float(v) for v in point])
-            handle.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[table.handle_radius, table.handle_half_length, 0.0],
-                quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0],  # cylinder axis along y
-                contype=0,
-                conaffinity=SHOW_BIT,
-                mass=0.2,
-            )
-            weld = spec.add_equality(
-                name=_weld_name(side, site),
-                type=mujoco.mjtEq.mjEQ_WELD,
-                objtype=mujoco.mjtObj.mjOBJ_BODY,
-                name1=getattr(robot.mujoco, f"{side}_grasp_body"),
-                name2=handle_body(side, site),
-                active=False,
-                solref=list(robot.mujoco.weld_solref),
-            )
-            weld.data[0:3] = 0.0
 
 
 def _add_looks(spec: mujoco.MjSpec) -> str:
@@ -475,7 +342,7 @@ def build_scene(
         for geom in [g for g in spec.geoms if g.contype == 0 and g.conaffinity == 0]:
             spec.delete(geom)
         spec.compiler.discardvisual = False
-    _add_table(spec, table, robot)
+    add_table(spec, table, robot)
     model = spec.compile()
     srdf = robots / robot.robot.srdf
     named = reference_posture(srdf, robot.robot.reference_posture)

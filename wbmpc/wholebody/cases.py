@@ -16,8 +16,8 @@ import numpy as np
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import RobotModel
 from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
-from wbmpc.wholebody.horizon import GraspOffsets, ObjectTrajectory, TorsoReference
 from wbmpc.wholebody.ik import IKTargets, WholeBodyIK, sole_pose
+from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoReference
 
 CASES = ("step_in_place", "grasped_push")
 

@@ -23,7 +23,6 @@ tasks and limits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -36,14 +35,12 @@ from wbmpc.qp import QpSettings, make_solver
 from wbmpc.qp import available_solvers as _available_qp
 from wbmpc.wholebody.limits import ConfigurationLimit
 from wbmpc.wholebody.tasks import (
-    ComTask,
-    HandTask,
-    PostureTask,
     SoleTask,
     Task,
-    TorsoOrientationTask,
+    default_tasks,
 )
 from wbmpc.wholebody.types import (
+    IKStep,
     IKTargets,
     Kinematics,
     TaskResiduals,
@@ -93,22 +90,8 @@ __all__ = [
     "TaskTerm",
     "WholeBodyIK",
     "available_solvers",
-    "default_tasks",
     "sole_pose",
 ]
-
-
-@dataclass(frozen=True)
-class IKStep:
-    """Result of one IK step: new configuration, displacement and the QP solved.
-
-    ``residuals`` are the task errors at the *input* configuration.
-    """
-
-    q: FloatArray
-    dq: FloatArray
-    residuals: TaskResiduals
-    problem: qpsolvers.Problem = field(repr=False)
 
 
 KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB each
@@ -424,15 +407,3 @@ class WholeBodyIK:
         return self.robot.clip_to_limits(pin.integrate(self.robot.model, kin.q, dq))
 
 
-def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
-    """The IK's tasks with the weights and gains of the robot's model file."""
-    s = robot.description.ik
-    return (
-        SoleTask("left", s.swing_foot_weight, s.swing_foot_gain),
-        HandTask("left", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
-        SoleTask("right", s.swing_foot_weight, s.swing_foot_gain),
-        HandTask("right", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
-        ComTask(s.com_weight, s.com_gain),
-        TorsoOrientationTask(s.torso_orientation_weight, s.torso_orientation_gain),
-        PostureTask(posture, s.posture_weight, s.posture_gain),
-    )

@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbmpc.core.geometry import FloatArray
+from wbmpc.core.robot import RobotModel
 from wbmpc.wholebody.types import IKTargets, Kinematics, TaskTerm, yaw_rotation
 
 
@@ -120,3 +121,17 @@ class PostureTask(Task):
     def term(self, kin, targets, jacobian=True):
         error = kin.q[7:] - self.posture[7:]
         return TaskTerm("posture", error, None, self.weight, self.gain, slice(6, None))
+
+
+def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
+    """The IK's tasks with the weights and gains of the robot's model file."""
+    s = robot.description.ik
+    return (
+        SoleTask("left", s.swing_foot_weight, s.swing_foot_gain),
+        HandTask("left", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
+        SoleTask("right", s.swing_foot_weight, s.swing_foot_gain),
+        HandTask("right", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
+        ComTask(s.com_weight, s.com_gain),
+        TorsoOrientationTask(s.torso_orientation_weight, s.torso_orientation_gain),
+        PostureTask(posture, s.posture_weight, s.posture_gain),
+    )

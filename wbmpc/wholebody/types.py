@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+import qpsolvers
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray, Pose2D
@@ -307,3 +308,16 @@ def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
     com = None if targets.com is None else (kin.com - targets.com).tolist()
     torso = pin.log3(yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation)
     return residuals_of(stance, swing, hands, com, torso.tolist())
+
+
+@dataclass(frozen=True)
+class IKStep:
+    """Result of one IK step: new configuration, displacement and the QP solved.
+
+    ``residuals`` are the task errors at the *input* configuration.
+    """
+
+    q: FloatArray
+    dq: FloatArray
+    residuals: TaskResiduals
+    problem: qpsolvers.Problem = field(repr=False)
