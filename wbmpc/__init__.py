@@ -49,6 +49,7 @@ _LAZY = {
     # object layer (Sec. III, IV, VI)
     "Mode": "wbmpc.object_layer.commands",
     "TeleopCommand": "wbmpc.object_layer.commands",
+    "Footstep": "wbmpc.object_layer.footsteps",
     "FootstepPlan": "wbmpc.object_layer.footsteps",
     "ObjectLayer": "wbmpc.object_layer.layer",
     "ObjectPlan": "wbmpc.object_layer.plan",
@@ -110,7 +111,7 @@ if TYPE_CHECKING:  # what type checkers and editors see
     from wbmpc.loop.run import RunResult, run_scenario
     from wbmpc.loop.settings import RunSettings
     from wbmpc.object_layer.commands import Mode, TeleopCommand
-    from wbmpc.object_layer.footsteps import FootstepPlan
+    from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
     from wbmpc.object_layer.layer import ObjectLayer
     from wbmpc.object_layer.plan import ObjectPlan
     from wbmpc.planning.planner import Planner
