@@ -16,6 +16,7 @@ from __future__ import annotations
 import daqp
 import numpy as np
 import qpsolvers
+import scipy.sparse as sp
 
 from wbmpc.qp.base import QpGuess, QpResult, QpSolver, dense, dims
 
@@ -56,7 +57,10 @@ class DaqpSolver(QpSolver):
         n, n_in, n_eq = dims(problem)
         ms = n if problem.lb is not None or problem.ub is not None else 0
         if a is None:
-            a = np.vstack([dense(problem.G, n), dense(problem.A, n)])
+            if problem.G is None and problem.A is not None and not sp.issparse(problem.A):
+                a = np.asarray(problem.A, dtype=float)  # no inequality rows: A as it is
+            else:
+                a = np.vstack([dense(problem.G, n), dense(problem.A, n)])
         m = ms + n_in + n_eq
         upper, lower = out if out is not None else (np.empty(m), np.empty(m))
         for target, bound, fill in ((upper, problem.ub, _INF), (lower, problem.lb, -_INF)):
@@ -84,8 +88,15 @@ class DaqpSolver(QpSolver):
 
     def _solve_cold(self, problem, guess):
         a, upper, lower, sense, ms = self._data(problem)
-        model = self._new_model(problem, a, upper, lower, self._guess_sense(sense, ms, guess))
-        return self._run(model, problem, ms, sense)
+        if guess is not None:
+            model = self._new_model(problem, a, upper, lower, self._guess_sense(sense, ms, guess))
+            return self._run(model, problem, ms, sense)
+        s = self.settings  # no workspace to keep: DAQP's one-shot call (a third cheaper)
+        x, _, flag, info = daqp.solve(
+            np.asarray(problem.P, dtype=float), np.asarray(problem.q, dtype=float), a,
+            upper, lower, sense, primal_tol=s.primal_tol, iter_limit=s.max_iter,
+        )  # fmt: skip
+        return self._result(problem, ms, x, flag, info, int(info["iterations"]))
 
     def _solve_warm(self, problem, guess):
         n, n_in, n_eq = dims(problem)
@@ -146,6 +157,9 @@ class DaqpSolver(QpSolver):
             model.update(sense=sense)
             x, _, flag, info = model.solve()
             iterations += int(info["iterations"])
+        return self._result(problem, ms, x, flag, info, iterations)
+
+    def _result(self, problem, ms: int, x, flag: int, info: dict, iterations: int) -> QpResult:
         n, n_in, _ = dims(problem)
         lam = np.asarray(info["lam"], dtype=float)
         self._lam = lam
