@@ -343,8 +343,8 @@ class WholeBodyIK:
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
         terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
-            current = self._step(kin, terms, period, anchor)[0]
-            current = self._stance_correction(current, terms[0], targets, period, anchor)
+            current, dq, problem = self._step(kin, terms, period, anchor)
+            current = self._stance_correction(current, dq, problem, terms[0], targets)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
             if iteration == max_iterations or residuals.within(self.settings, stance=False):
@@ -360,19 +360,20 @@ class WholeBodyIK:
     def _stance_correction(
         self,
         q: FloatArray,
+        dq: FloatArray,
+        problem: qpsolvers.Problem,
         hard: list[TaskTerm],
         targets: IKTargets,
-        period: float,
-        anchor: FloatArray,
     ) -> FloatArray:
-        """``q`` with the stance soles moved back onto their contacts after a step.
+        """``q = q_0 ⊕ dq`` with the stance soles moved back onto their contacts.
 
         The step's linearised equality ``J dq = -e`` leaves a second-order error
         (``|dq|^2``: micrometres) at ``q``. One Gauss-Newton correction with the step's
         own Jacobian ``J`` (not recomputed: its change over the step times the
         correction is far below the tolerance) removes it, from forward kinematics of
-        the stance frames alone: ``dq_c = -J^T (J J^T)^-1 e(q)``. Kept only when it
-        stays within the step's bounds (else the caller projects with fresh Jacobians).
+        the stance frames alone: ``dq_c = -J^T (J J^T)^-1 e(q)``. Kept only when
+        ``dq + dq_c`` stays in the step's box (joint coordinates add up exactly; else the
+        caller projects with fresh Jacobians).
         """
         model, data = self.robot.model, self._stance_data
         pin.forwardKinematics(model, data, q)
@@ -383,10 +384,12 @@ class WholeBodyIK:
         error = np.concatenate(errors)
         if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
             return q
-        jacobian = np.vstack([term.jacobian for term in hard])
-        dq = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
-        corrected = self.robot.clip_to_limits(pin.integrate(model, q, dq))
-        return corrected if self.limit.reachable(corrected, anchor, period) else q
+        jacobian = np.concatenate([term.jacobian for term in hard])
+        correction = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
+        total = dq[6:] + correction[6:]
+        if (total < problem.lb[6:]).any() or (total > problem.ub[6:]).any():
+            return q
+        return self.robot.clip_to_limits(pin.integrate(model, q, correction))
 
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
