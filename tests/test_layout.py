@@ -30,6 +30,7 @@ LAYERS = (
     "record",
     "scenario",
     "loop",
+    "sweep",
     "cli",
 )
 

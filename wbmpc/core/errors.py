@@ -139,3 +139,7 @@ class ViewerError(WbmpcError):
 
 class TeleopError(WbmpcError):
     """A live session cannot start as asked (no display, no keyboard without a viewer)."""
+
+
+class SweepError(WbmpcError):
+    """A sweep cannot run as asked (Ray missing or unreachable, no dashboard packages)."""

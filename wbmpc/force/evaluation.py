@@ -7,6 +7,12 @@ the object velocity actually recorded there (a perfect plan), and the
 prediction is compared with the force measured there. This isolates the force
 model from the planner; the closed-loop comparison (ZMP error, margins, force
 variance) needs the simulated robot (benchmarks/force_model.py).
+
+:func:`in_loop_errors` is that closed-loop comparison's force part: each grasped sample of
+a run against the force predicted for it by the plan being executed (the hand plan and
+the torso layer's force, 0 to 0.15 s ahead of the measurement that made it), and
+:func:`in_loop_rms` its RMS ``sqrt(mean |f̂ - f|²)`` (N): ``force_pred_rms_n`` of
+benchmarks/force_model.py and of every sweep row (:mod:`wbmpc.sweep`).
 """
 
 from __future__ import annotations
@@ -69,3 +75,51 @@ def replay_prediction_error(
     return ReplayErrors(
         model.name, float(lookahead), np.array(checked), np.array(errors).reshape(-1, 2)
     )
+
+
+SETTLE = 0.3  # s after the grasp closes: samples the learners reject (impact)
+
+
+def settled(samples: Sequence[WrenchSample], settle: float = SETTLE) -> list[WrenchSample]:
+    """The finite grasped samples at least ``settle`` s after the grasp closed (time order)."""
+    out, since = [], None
+    for s in samples:
+        since = (since if since is not None else s.time) if s.in_contact else None
+        if s.in_contact and s.finite and s.time - since >= settle:
+            out.append(s)
+    return out
+
+
+def in_loop_errors(
+    samples: Sequence[WrenchSample], plans: Sequence[tuple[FloatArray, FloatArray]]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Times (n,), measured and predicted net force (n, 2) of the plan being executed.
+
+    ``plans``: (times (m,), force (m, 2)) of each executed hand plan, in order. A
+    :func:`settled` sample at ``t`` is compared with the latest plan that starts at or
+    before ``t`` and covers it (the plan the hands and the torso acted on), its force
+    linearly interpolated at ``t``.
+    """
+    starts = np.array([p[0][0] for p in plans]) if plans else np.zeros(0)
+    times, measured, predicted = [], [], []
+    for s in settled(samples):
+        k = int(np.searchsorted(starts, s.time + 1e-9)) - 1
+        if k < 0:
+            continue
+        t, f = plans[k]
+        if s.time > t[-1]:
+            continue
+        times.append(s.time)
+        measured.append(s.force)
+        predicted.append([np.interp(s.time, t, f[:, 0]), np.interp(s.time, t, f[:, 1])])
+    return np.array(times), np.array(measured).reshape(-1, 2), np.array(predicted).reshape(-1, 2)
+
+
+def in_loop_rms(
+    samples: Sequence[WrenchSample], plans: Sequence[tuple[FloatArray, FloatArray]]
+) -> float:
+    """RMS of ``|f̂ - f|`` (N) over :func:`in_loop_errors`; NaN when nothing was grasped."""
+    _, measured, predicted = in_loop_errors(samples, plans)
+    if measured.shape[0] == 0:
+        return float("nan")
+    return float(np.sqrt(np.mean(np.sum((predicted - measured) ** 2, axis=1))))

@@ -65,7 +65,14 @@ class Scenario:
     def load(cls, path: str | Path) -> Scenario:
         """Read and validate a scenario file (:class:`ScenarioFile`)."""
         path = Path(path)
-        f = validate(ScenarioFile, read_toml(path, "scenario file not found"), path)
+        return cls.from_document(read_toml(path, "scenario file not found"), path)
+
+    @classmethod
+    def from_document(cls, document: dict, path: str | Path) -> Scenario:
+        """Validate a parsed scenario document (a TOML file's tables, perhaps edited: a
+        sweep's grid values) as :class:`ScenarioFile`; errors name ``path``, its source."""
+        path = Path(path)
+        f = validate(ScenarioFile, document, path)
         return cls(
             path=path,
             name=path.stem if f.name is None else f.name,
