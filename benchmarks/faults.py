@@ -1,12 +1,14 @@
 """Fault matrix: each ``problems/faults/*.toml`` closed loop, checked against its ``[expect]``.
 
     .venv/bin/python benchmarks/faults.py --out DIR [--quick] [--cases NAME ...]
-        [--problems DIR] [--duration S]
+        [--problems DIR] [--duration S] [--workers N] [--force]
 
 One case per scenario file (a single fault each: F/T noise, bias, dropouts, a jam,
 a load and a friction change, pushes on the torso, injected solver failures, bad
-commands), run one after the other through :func:`wbmpc.loop.run.run_closed_loop`, with
-the run directories kept under ``DIR/runs/<name>``. Writes ``DIR/results.json``::
+commands), run as a sweep on a local Ray instance (:mod:`wbmpc.sweep`, ``--workers`` at
+once, default every core; a case finished by an earlier call is kept unless
+``--force``), with the run directories (summary, row, trace) kept under
+``DIR/runs/<name>``. Writes ``DIR/results.json``::
 
     {"cases": [{"name", "fell", "trace_complete", "plans_rejected", "message",
                 "expected", "outcome", "passed", "replans_abandoned", ...}], ...}
@@ -26,11 +28,13 @@ from pathlib import Path
 
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.resources import models_dir
-from wbmpc.loop.run import run_closed_loop
+from wbmpc.core.schema import read_toml
 from wbmpc.loop.settings import RunSettings
 from wbmpc.record.trace import read_trace
 from wbmpc.reliability.faults import Expectation
 from wbmpc.scenario.file import Scenario
+from wbmpc.sweep.spec import SweepRun, make_run
+from wbmpc.sweep.sweep import run_sweep
 
 PROBLEMS = models_dir().parent / "problems" / "faults"
 QUICK_CASES, QUICK_DURATION = 3, 4.0
@@ -51,8 +55,21 @@ COLUMNS = (  # (header, key, format)
 )
 
 
-def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict:
-    """One fault scenario: its summary's main numbers, the trace's state and the verdict."""
+def sweep_run(path: Path, duration: float | None) -> SweepRun | None:
+    """The run of one fault scenario (None: the file is refused, see :func:`run_case`)."""
+    try:
+        document = read_toml(path, "scenario file not found")
+        settings = RunSettings(duration=duration, progress=False)
+        return make_run(path, document, settings, name=path.stem)
+    except WbmpcError:
+        return None
+
+
+def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: dict) -> dict:
+    """One fault scenario: its summary's main numbers, the trace's state and the verdict.
+
+    ``runs``: the sweep's rows by case name (the run's summary keys, ``status``,
+    ``message``; :mod:`wbmpc.sweep.worker`)."""
     row = {"name": path.stem, "file": str(path), "expected": None}
     try:
         scenario = Scenario.load(path)
@@ -63,16 +80,15 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict
     expect = scenario.expect or Expectation()
     run_dir = out / "runs" / path.stem
     row["expected"] = expect.outcome
-    try:
-        s = run_closed_loop(scenario, run_dir, RunSettings(duration=duration, progress=False))
-    except Exception as exc:  # a crash is a failed case, with what crashed
+    s = runs[path.stem]
+    if s["status"] != "done":  # a crash is a failed case, with what crashed
         row.update(
             fell=None,
             trace_complete=False,
             plans_rejected=None,
             outcome="crash",
             passed=False,
-            message=f"crashed: {type(exc).__name__}: {exc}"[:300],
+            message=f"crashed: {s['message']}"[:300],
         )
         return row
     try:
@@ -140,6 +156,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--cases", nargs="*", help="case names (file stems); default all")
     parser.add_argument("--problems", type=Path, default=PROBLEMS, help="scenario directory")
     parser.add_argument("--duration", type=float, help="plan seconds per case (default: file's)")
+    parser.add_argument("--workers", type=int, help="cases at once (default: every core)")
+    parser.add_argument("--force", action="store_true", help="rerun finished cases")
     args = parser.parse_args(argv)
     paths = sorted(args.problems.glob("*.toml"))
     if args.cases:
@@ -149,16 +167,20 @@ def main(argv: list[str] | None = None) -> dict:
         paths, duration, check = paths[:QUICK_CASES], duration or QUICK_DURATION, False
     args.out.mkdir(parents=True, exist_ok=True)
     begin = time.perf_counter()
+    runs = [run for run in (sweep_run(path, duration) for path in paths) if run is not None]
+    swept = run_sweep(runs, args.out, workers=args.workers, force=args.force, keep_traces=True,
+                      title="Fault matrix (the sweep's rows)")  # fmt: skip
+    done = {row["run"]: row for row in swept.rows}
     rows = []
     for path in paths:
-        rows.append(run_case(path, args.out, duration, check and args.duration is None))
+        rows.append(run_case(path, args.out, duration, check and args.duration is None, done))
         r = rows[-1]
         print(f"{r['name']}: {'PASS' if r['passed'] else 'FAIL'} ({r['message']})", flush=True)
     wall = time.perf_counter() - begin
     note = (
         f"`benchmarks/faults.py --out {args.out}{' --quick' if args.quick else ''}` on "
         f"{platform.machine()} ({platform.python_version()}), {wall:.0f} s wall for "
-        f"{len(rows)} cases; replan deadline 150 ms."
+        f"{len(rows)} cases on {swept.workers} workers; replan deadline 150 ms."
     )
     doc = {"cases": rows, "wall_time_s": wall, "quick": args.quick, "note": note}
     (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")

@@ -1,13 +1,16 @@
 """Force-model benchmark (issue 6, paper Sec. VIII-A and [29]): reactive vs learned friction.
 
     .venv/bin/python benchmarks/force_model.py --out DIR [--quick] [--duration-scale S]
+        [--workers N] [--force]
 
 One push/pull/rotate scenario (:func:`scenario_text`: push at half then full speed,
-pull back at full then half speed, turn in place, rest) is run in MuJoCo through
-:func:`wbmpc.loop.run.run_closed_loop` for loads of 0, 25, 55 and 90 kg on the 20 kg table
-and two friction settings of the simulated casters (``low``: c = 30 N s/m, b = 20 N,
-as the shipped scenarios; ``high``: c = 150 N s/m, b = 25 N, as ``models/table.toml``).
-For every load and friction, one simulation at a time:
+pull back at full then half speed, turn in place, rest) is run in MuJoCo for loads of
+0, 25, 55 and 90 kg on the 20 kg table and two friction settings of the simulated
+casters (``low``: c = 30 N s/m, b = 20 N, as the shipped scenarios; ``high``:
+c = 150 N s/m, b = 25 N, as ``models/table.toml``). The matrix runs as two sweeps on a
+local Ray instance (:mod:`wbmpc.sweep`, ``--workers`` simulations at once, default every
+core): first every setting's ``reactive`` run, then, from their fitted files, every
+``friction`` and ``online`` run. For every load and friction:
 
 1. ``reactive``: the last measured force held over the horizon. Its force samples
    (10 ms) are the data set: :func:`wbmpc.force.fit.fit_friction` solves Eq. 8 by least
@@ -29,8 +32,11 @@ own samples 0.15 s and 1 s ahead (the measured velocity as plan);
 ``zmp_rms_m``, ``zmp_min_margin_m``, ``object_path_rms_error_m`` from the run's
 summary (:func:`wbmpc.loop.summary.summarise`). Writes ``DIR/results.json``,
 ``DIR/results.md``, ``DIR/force_<load>kg_<friction>.png`` (predicted vs measured
-force, each model; the ZMP error over time), ``DIR/zmp_error.png``; runs in ``DIR/runs/``, models in
-``DIR/models/``. A finished case (its ``case.json``) is kept when rerun.
+force, each model; the ZMP error over time), ``DIR/zmp_error.png``; runs in ``DIR/runs/``
+(each with its trace, ``force_series.json`` and ``force_samples.json``: :class:`CaseMetrics`,
+run in the worker), models in ``DIR/models/``, the sweep's own ``DIR/results.parquet``
+and ``DIR/summary.md``. A finished case is kept when rerun (its sweep key: the
+scenario, the settings, the fitted file's content, the version) unless ``--force``.
 
 ``--quick``: 55 kg and ``low`` friction only. ``--duration-scale`` stretches or
 shrinks every segment of the scenario (tests use a short one).
@@ -42,29 +48,30 @@ import argparse
 import json
 import math
 import platform
+import shutil
 import time
+import tomllib
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from wbmpc.force.evaluation import replay_prediction_error
+from wbmpc.force.evaluation import in_loop_errors, replay_prediction_error, settled
 from wbmpc.force.files import load_force_model, model_path, save_force_model
 from wbmpc.force.fit import fit_friction
-from wbmpc.force.model import ForceModel, WrenchSample
+from wbmpc.force.model import WrenchSample
 from wbmpc.force.registry import make_force_model
 from wbmpc.loop.closed_loop import ClosedLoop
-from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.summary import summary_line
 from wbmpc.record.trace import read_trace
-from wbmpc.scenario.file import Scenario
 from wbmpc.sim.scene import TableConfig
+from wbmpc.sweep.spec import SweepRun, make_run
+from wbmpc.sweep.sweep import run_sweep
 
 LOADS = (0.0, 25.0, 55.0, 90.0)  # kg on the table (its own 20 kg not included)
 FRICTIONS = {"low": (30.0, 20.0), "high": (150.0, 25.0)}  # (c N s/m, b N) on x and y
 MODELS = ("reactive", "friction", "online")
-SETTLE = 0.3  # s after the grasp closes: samples the learners reject (impact)
 RIPPLE_WINDOW = 0.5  # s: the moving average the force ripple is taken about
 LOOKAHEADS = (0.15, 1.0)  # s: replayed prediction errors
 STEADY_WINDOW = 0.3  # s: velocity smoothing before the acceleration of the steady fit
@@ -138,39 +145,6 @@ def true_values(friction: str) -> dict[str, float]:
     }
 
 
-def settled(samples: list[WrenchSample]) -> list[WrenchSample]:
-    """The grasped samples at least :data:`SETTLE` after the grasp closed (time order)."""
-    out, since = [], None
-    for s in samples:
-        since = (since if since is not None else s.time) if s.in_contact else None
-        if s.in_contact and s.finite and s.time - since >= SETTLE:
-            out.append(s)
-    return out
-
-
-def in_loop_errors(
-    samples: list[WrenchSample], plans: list[tuple[np.ndarray, np.ndarray]]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Times, measured and predicted net force (n, 2) of the plan being executed.
-
-    A sample at ``t`` is compared with the latest hand plan that starts at or before
-    ``t`` and covers it (the plan the hands and the torso acted on).
-    """
-    starts = np.array([p[0][0] for p in plans]) if plans else np.zeros(0)
-    times, measured, predicted = [], [], []
-    for s in settled(samples):
-        k = int(np.searchsorted(starts, s.time + 1e-9)) - 1
-        if k < 0:
-            continue
-        t, f = plans[k]
-        if s.time > t[-1]:
-            continue
-        times.append(s.time)
-        measured.append(s.force)
-        predicted.append([np.interp(s.time, t, f[:, 0]), np.interp(s.time, t, f[:, 1])])
-    return np.array(times), np.array(measured).reshape(-1, 2), np.array(predicted).reshape(-1, 2)
-
-
 def steady(samples: list[WrenchSample]) -> list[WrenchSample]:
     """The samples at nearly constant velocity (inertia out of Eq. 8's data).
 
@@ -229,108 +203,155 @@ def ripple(samples: list[WrenchSample]) -> float:
     return float(np.sqrt(np.mean(np.sum(deviation**2, axis=1))))
 
 
-def rms(errors: np.ndarray) -> float:
-    """RMS of the rows' norms; NaN for none."""
-    if errors.shape[0] == 0:
-        return math.nan
-    return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
+FITTED, LEARNED = "fitted.force.json", "learned.force.json"  # written by CaseMetrics
+GRID_KEYS = ("load_kg", "friction", "force_model")  # the sweep's columns of a case
 
 
-def run_case(
-    out: Path, load: float, friction: str, name: str, settings: RunSettings, initial: ForceModel
-) -> tuple[dict, ClosedLoop | None]:
-    """One closed-loop run; the case's numbers and the finished loop."""
-    case_dir = out / "runs" / f"{load:g}kg_{friction}_{name}"
-    scenario = Scenario.load(out / "scenarios" / f"{load:g}kg_{friction}.toml")
-    finished: list[ClosedLoop] = []
-    summary = run_closed_loop(scenario, case_dir, settings, on_finish=finished.append)
-    print(summary_line(summary), flush=True)
-    loop = finished[0]
-    samples = loop.record.force_samples
-    times, measured, predicted = in_loop_errors(samples, loop.record.force_plans)
-    replay = {
-        f"{lookahead:g}": replay_prediction_error(initial, samples, lookahead).rms
-        for lookahead in LOOKAHEADS
-    }
-    case = {
-        "load_kg": load,
+class CaseMetrics:
+    """Run in the worker when a case finishes (:data:`wbmpc.sweep.spec.AfterRun`).
+
+    Returns the case's own numbers (``force_replay_rms_n`` of the run's initial model,
+    ``force_std_n``; ``force_pred_rms_n`` is every sweep row's) and writes into the run
+    directory ``force_series.json`` (time, measured and predicted force) and
+    ``force_samples.json``; for ``reactive`` also the Eq. 8 fit of its samples
+    (``fit``, the model in :data:`FITTED`), for ``online`` the learned model
+    (:data:`LEARNED`). ``fitted``: the model file a friction or online run starts from.
+
+    (A plain class: this file is loaded without being a module of ``sys.modules``, which
+    a dataclass needs; its ``repr`` is part of the runs' sweep keys.)
+    """
+
+    def __init__(self, obj: str, name: str, fitted: str | None = None):
+        self.obj, self.name, self.fitted = obj, name, fitted
+
+    def __repr__(self) -> str:
+        return f"CaseMetrics({self.obj!r}, {self.name!r}, {self.fitted!r})"
+
+    def __call__(self, loop: ClosedLoop, run_dir: Path) -> dict:
+        samples = loop.record.force_samples
+        if self.fitted is None:
+            initial = make_force_model(self.name)
+        else:
+            initial = make_force_model(self.name, path=Path(self.fitted))  # as the run starts
+        times, measured, predicted = in_loop_errors(samples, loop.record.force_plans)
+        extra = {
+            "force_replay_rms_n": {
+                f"{lookahead:g}": replay_prediction_error(initial, samples, lookahead).rms
+                for lookahead in LOOKAHEADS
+            },
+            "force_std_n": ripple(samples),
+        }
+        series = {
+            "time": times.tolist(),
+            "measured": measured.tolist(),
+            "predicted": predicted.tolist(),
+        }
+        (run_dir / "force_series.json").write_text(json.dumps(series) + "\n")
+        raw = [[s.time, *s.velocity, *s.force, s.torque, float(s.in_contact)] for s in samples]
+        (run_dir / "force_samples.json").write_text(
+            json.dumps({"columns": SAMPLE_COLUMNS, "rows": raw}, allow_nan=True) + "\n"
+        )
+        if self.name == "reactive":  # its samples are the data set of Eq. 8
+            fit = fit_friction(samples)
+            save_force_model(make_force_model("friction", params=fit.params),
+                             run_dir / FITTED, self.obj)  # fmt: skip
+            extra["fit"] = {
+                **fit_record(fit),
+                "steady_fit": fit_record(fit_friction(steady(samples))),
+            }
+        elif self.name == "online":  # the learned model, per object, for the next run
+            save_force_model(loop.planner.force_model, run_dir / LEARNED, self.obj)
+        return extra
+
+
+def object_name(load: float, friction: str) -> str:
+    return f"table-{load:g}kg-{friction}"
+
+
+def case_run(out: Path, load: float, friction: str, name: str, scale: float) -> SweepRun:
+    """The sweep run of one case (its scenario file written to ``DIR/scenarios``)."""
+    c, b = FRICTIONS[friction]
+    source = out / "scenarios" / f"{load:g}kg_{friction}.toml"
+    source.write_text(scenario_text(load, c, b, scale))
+    fitted = None
+    if name != "reactive":  # the model fitted on the reactive run, loaded from its file
+        fitted = model_path(out / "models", object_name(load, friction))
+    settings = RunSettings(force_model=name, force_model_path=fitted, progress=False)
+    return make_run(
+        source,
+        tomllib.loads(source.read_text()),
+        settings,
+        labels={"load_kg": load, "friction": friction, "force_model": name},
+        after=CaseMetrics(
+            object_name(load, friction), name, None if fitted is None else str(fitted)
+        ),
+        name=f"{load:g}kg_{friction}_{name}",
+    )
+
+
+def case_of(row: dict) -> dict:
+    """A finished case's numbers from its sweep row."""
+    friction = row["friction"]
+    return {
+        "load_kg": row["load_kg"],
         "friction": friction,
         "true_c": FRICTIONS[friction][0],
         "true_b": FRICTIONS[friction][1],
-        "force_model": name,
-        "fell": bool(summary["fell"]),
-        "fall_reason": summary["fall_reason"],
-        "force_pred_rms_n": rms(predicted - measured),
-        "force_replay_rms_n": replay,
-        "force_std_n": ripple(samples),
-        "zmp_rms_m": summary["zmp_rms_error_m"],
-        "zmp_min_margin_m": summary["zmp_min_margin_m"],
-        "zmp_outside_ms": summary["zmp_outside_ms"],
-        "object_path_rms_error_m": summary["object_path_rms_error_m"],
-        "sim_time_s": summary["sim_time_s"],
-        "wall_time_s": summary["wall_time_s"],
+        "force_model": row["force_model"],
+        "fell": bool(row["fell"]),
+        "fall_reason": row["fall_reason"],
+        "force_pred_rms_n": row["force_pred_rms_n"],
+        "force_replay_rms_n": row["force_replay_rms_n"],
+        "force_std_n": row["force_std_n"],
+        "zmp_rms_m": row["zmp_rms_error_m"],
+        "zmp_min_margin_m": row["zmp_min_margin_m"],
+        "zmp_outside_ms": row["zmp_outside_ms"],
+        "object_path_rms_error_m": row["object_path_rms_error_m"],
+        "sim_time_s": row["sim_time_s"],
+        "wall_time_s": row["wall_time_s"],
     }
-    series = {
-        "time": times.tolist(),
-        "measured": measured.tolist(),
-        "predicted": predicted.tolist(),
-    }
-    (case_dir / "force_series.json").write_text(json.dumps(series) + "\n")
-    raw = [[s.time, *s.velocity, *s.force, s.torque, float(s.in_contact)] for s in samples]
-    (case_dir / "force_samples.json").write_text(
-        json.dumps({"columns": SAMPLE_COLUMNS, "rows": raw}, allow_nan=True) + "\n"
-    )
-    (case_dir / "case.json").write_text(json.dumps(case, indent=2, allow_nan=True) + "\n")
-    return case, loop
 
 
-def load_case(out: Path, load: float, friction: str, name: str) -> dict | None:
-    """A case finished by an earlier run of the benchmark, or None."""
-    run = out / "runs" / f"{load:g}kg_{friction}_{name}"
-    if not (run / "case.json").is_file():
-        return None
-    case = json.loads((run / "case.json").read_text())
-    if "zmp_outside_ms" not in case:  # a case written before the field was added
-        case["zmp_outside_ms"] = json.loads((run / "summary.json").read_text())["zmp_outside_ms"]
-    return case
+def run_matrix(
+    out: Path, settings: list[tuple[float, str]], scale: float, workers: int | None, force: bool
+) -> tuple[list[dict], list[dict], list[dict], int]:
+    """Every case of ``settings`` ((load, friction) pairs) as two sweeps: the reactive runs,
+    then (once their fits are saved) the friction and online runs from the fitted files.
 
-
-def run_setting(out: Path, load: float, friction: str, scale: float) -> tuple[list[dict], dict]:
-    """The three models on one load and friction; the cases and the identification."""
+    Returns the finished cases (per setting: reactive, friction, online), the
+    identifications, the failed runs' rows and the workers used."""
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
-    c, b = FRICTIONS[friction]
-    text = scenario_text(load, c, b, scale)
-    (out / "scenarios" / f"{load:g}kg_{friction}.toml").write_text(text)
-    obj = f"table-{load:g}kg-{friction}"
-    fitted_path = model_path(out / "models", obj)
-    fit_path = out / "models" / f"{obj}.fit.json"
-    cases = []
-    case = load_case(out, load, friction, "reactive")
-    if case is None or not fitted_path.is_file():
-        settings = RunSettings(force_model="reactive", progress=False)
-        case, loop = run_case(
-            out, load, friction, "reactive", settings, make_force_model("reactive")
+    (out / "models").mkdir(parents=True, exist_ok=True)
+    sweep = {"workers": workers, "force": force, "keep_traces": True, "grid_keys": GRID_KEYS,
+             "title": "Force-model benchmark (the sweep's rows)"}  # fmt: skip
+    reactive = [case_run(out, load, friction, "reactive", scale) for load, friction in settings]
+    first = run_sweep(reactive, out, **sweep)
+    fits, learned = [], []
+    for (load, friction), row in zip(settings, first.rows, strict=True):
+        if row["status"] != "done":
+            continue
+        obj = object_name(load, friction)
+        fitted = model_path(out / "models", obj)
+        shutil.copyfile(out / "runs" / row["run"] / FITTED, fitted)
+        load_force_model(fitted, obj)  # the file (not the scenario's values) must load
+        record = {"object": obj, "true": true_values(friction), **row["fit"]}
+        (out / "models" / f"{obj}.fit.json").write_text(
+            json.dumps(record, indent=2, allow_nan=True) + "\n"
         )
-        samples = loop.record.force_samples
-        fit = fit_friction(samples)
-        save_force_model(make_force_model("friction", params=fit.params), fitted_path, obj)
-        record = {"object": obj, "true": true_values(friction), **fit_record(fit)}
-        record["steady_fit"] = fit_record(fit_friction(steady(samples)))
-        fit_path.write_text(json.dumps(record, indent=2, allow_nan=True) + "\n")
-    cases.append(case)
-    identification = json.loads(fit_path.read_text())
-    load_force_model(fitted_path, obj)  # the file (not the scenario's values) must load
-    for name in ("friction", "online"):
-        case = load_case(out, load, friction, name)
-        if case is None:
-            settings = RunSettings(force_model=name, force_model_path=fitted_path, progress=False)
-            initial = make_force_model(name, path=fitted_path)  # as the run starts
-            case, loop = run_case(out, load, friction, name, settings, initial)
-            if name == "online":  # the learned model, per object, for the next run
-                learned = model_path(out / "models", f"{obj}-online")
-                save_force_model(loop.planner.force_model, learned, obj)
-        cases.append(case)
-    return cases, identification
+        fits.append(record)
+        learned += [case_run(out, load, friction, name, scale) for name in MODELS[1:]]
+    both = run_sweep(reactive + learned, out, **sweep)  # the reactive runs: finished
+    for row in both.rows:
+        print(summary_line(row) if row["status"] == "done" else f"{row['run']}: {row['message']}")
+        if row["status"] == "done" and row["force_model"] == "online":
+            obj = object_name(row["load_kg"], row["friction"])
+            shutil.copyfile(out / "runs" / row["run"] / LEARNED,
+                            model_path(out / "models", f"{obj}-online"))  # fmt: skip
+    order = {s: i for i, s in enumerate(settings)}
+    done = [r for r in both.rows if r["status"] == "done"]
+    done.sort(key=lambda r: (order[r["load_kg"], r["friction"]], MODELS.index(r["force_model"])))
+    failed = [r for r in both.rows if r["status"] != "done"]
+    return [case_of(r) for r in done], fits, failed, max(first.workers, both.workers)
 
 
 def cell(value, scale: float = 1.0, fmt: str = "{:.1f}") -> str:
@@ -545,24 +566,25 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--duration-scale", type=float, default=1.0, help="scale of every scenario segment"
     )
+    parser.add_argument("--workers", type=int, help="simulations at once (default: every core)")
+    parser.add_argument("--force", action="store_true", help="rerun finished cases")
     args = parser.parse_args(argv)
     if not args.duration_scale > 0.0:
         parser.error(f"--duration-scale must be > 0, got {args.duration_scale}")
     args.out.mkdir(parents=True, exist_ok=True)
     loads, frictions = ((55.0,), ("low",)) if args.quick else (LOADS, tuple(FRICTIONS))
     begin = time.perf_counter()
-    cases, fits = [], []
-    for friction in frictions:
-        for load in loads:
-            new, fit = run_setting(args.out, load, friction, args.duration_scale)
-            cases += new
-            fits.append(fit)
-            doc = {"cases": cases, "identification": fits}
-            (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
+    settings = [(load, friction) for friction in frictions for load in loads]
+    cases, fits, failed, workers = run_matrix(
+        args.out, settings, args.duration_scale, args.workers, args.force
+    )
+    doc = {"cases": cases, "identification": fits, "failed": failed}
+    (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
     wall = time.perf_counter() - begin
     note = (
-        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, one "
-        f"simulation at a time, {wall:.0f} s wall; scenario segments x{args.duration_scale:g}. "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, "
+        f"{workers} simulations at a time (Ray), {wall:.0f} s wall; scenario segments "
+        f"x{args.duration_scale:g}. "
         "Force prediction RMS: the executed plan's net force (0-0.15 s ahead) vs the "
         "measured one, grasped samples after a 0.3 s settle; replay: "
         "force_eval.replay_prediction_error with the measured velocity as plan; "

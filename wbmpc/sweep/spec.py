@@ -215,7 +215,8 @@ def run_key(
     document: Mapping[str, Any], settings: RunSettings, seed: int = 0, after: AfterRun | None = None
 ) -> str:
     """SHA-256 (hex) of the resolved scenario, the settings, the force-model file's
-    content, the ``after`` hook's name and ``wbmpc.__version__``."""
+    content, the ``after`` hook (a function's qualified name, an object's ``repr``: give
+    it one made of its fields) and ``wbmpc.__version__``."""
     record = dataclasses.asdict(settings)
     record.pop("progress")
     model_file = settings.force_model_path
@@ -228,13 +229,22 @@ def run_key(
         "settings": record,
         "seed": seed,
         "force_model_file": digest,
-        "after": None if after is None else f"{after.__module__}.{after.__qualname__}",
+        "after": _hook_name(after),
     }
     text = json.dumps(payload, sort_keys=True, default=str, allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
 # ----------------------------------------------------------------------- internals
+def _hook_name(after: AfterRun | None) -> str | None:
+    if after is None:
+        return None
+    name = getattr(after, "__qualname__", None)
+    if name is not None:
+        return f"{after.__module__}.{name}"
+    return f"{type(after).__module__}.{after!r}"
+
+
 def _resolve(sweep: Path, source: Path, base: dict, fields: dict, settings: dict,
              faults: list[dict], index: dict[str, int]) -> SweepRun:  # fmt: skip
     """One grid point (``index``: each grid key's value index): ``base`` with ``fields``
