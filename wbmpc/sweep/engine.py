@@ -4,8 +4,9 @@
         for index, value in pool.map(function, items, progress=True):
             ...                                       # as they finish
 
-Without ``address`` :class:`RayPool` starts a local Ray instance in this process
-(``ray.init``; about 5 s), on ``workers`` CPUs (default: all of the machine's), that
+Without ``address`` :class:`RayPool` starts a new local Ray instance in this process
+(``ray.init(address="local")``, about 5 s: never one that ``ray start`` left running), on
+``workers`` CPUs (default: all of the machine's), that
 listens on localhost only (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` before Ray is
 imported: the node's address is the loopback one, as Ray does on a laptop) and starts
 no dashboard unless ``dashboard`` (``ray[default]`` needed). With ``address``
@@ -98,7 +99,8 @@ class RayPool:
         self.capacity = min(self._workers, cpus) if self._workers else cpus
         self._task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(_call)
         self.start_s = time.perf_counter() - begin
-        where = "a local Ray instance" if self.started else "Ray"
+        where = "the Ray cluster" if self._address is not None else "a local Ray instance"
+        where = where if self.started else "the running Ray instance"
         log.info("%s at %s: %d workers (%.1f s)", where, self.address, self.capacity,
                  self.start_s)  # fmt: skip
         return self
@@ -117,7 +119,8 @@ class RayPool:
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise SweepError(f"cannot join the Ray cluster at {self._address}: {exc}") from exc
             return
-        context = ray.init(num_cpus=self._workers or os.cpu_count() or 1, **options)
+        cpus = self._workers or os.cpu_count() or 1
+        context = ray.init(address="local", num_cpus=cpus, **options)  # never a running one
         host = context.address_info["node_ip_address"]
         if not ipaddress.ip_address(host).is_loopback:
             ray.shutdown()
