@@ -34,6 +34,11 @@ class AlwaysDies:
         os._exit(4)
 
 
+def _loopback(ip: str) -> bool:
+    address = ipaddress.ip_address(ip)
+    return (getattr(address, "ipv4_mapped", None) or address).is_loopback  # ::ffff:127.0.0.1
+
+
 @pytest.fixture(scope="module")
 def pool():
     with RayPool(workers=1) as pool:
@@ -47,6 +52,21 @@ def test_a_local_instance_listens_on_localhost_without_usage_stats(pool):
     assert ipaddress.ip_address(host).is_loopback and pool.started and pool.capacity == 1
     assert os.environ["RAY_USAGE_STATS_ENABLED"] == "0"
     assert ray.get(ray.remote(lambda: os.environ.get("RAY_USAGE_STATS_ENABLED")).remote()) == "0"
+
+
+def test_every_socket_of_the_local_instance_is_on_localhost(pool):
+    import psutil
+
+    ray_processes = psutil.Process().children(recursive=True)
+    assert any("raylet" in p.name() for p in ray_processes)
+    listening = [
+        (p.name(), c.laddr)
+        for p in ray_processes
+        for c in p.net_connections(kind="inet")
+        if c.status == psutil.CONN_LISTEN
+    ]
+    outside = [(name, a) for name, a in listening if not _loopback(a.ip)]
+    assert listening and outside == []
 
 
 def test_a_worker_lost_mid_task_is_retried_once(pool, tmp_path):

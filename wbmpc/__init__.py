@@ -15,7 +15,7 @@ The names below are the public API; each is loaded on first use, so ``import wbm
 stays light (neither MuJoCo nor matplotlib is imported until a run or a plot needs it).
 The layers themselves are the subpackages, bottom to top: ``core``, ``qp``,
 ``object_layer``, ``force``, ``torso_layer``, ``wholebody``, ``sim``, ``planning``,
-``teleop``, ``reliability``, ``record``, ``scenario``, ``loop``, ``cli``.
+``teleop``, ``reliability``, ``record``, ``scenario``, ``loop``, ``sweep``, ``cli``.
 """
 
 from __future__ import annotations

@@ -81,7 +81,10 @@ def run_sweep(
     begin = time.perf_counter()
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    unique = list({run.key: run for run in reversed(runs)}.values())[::-1]
+    first: dict[str, SweepRun] = {}
+    for run in runs:
+        first.setdefault(run.key, run)
+    unique = list(first.values())
     rows: dict[str, dict[str, Any]] = {}
     for run in unique:
         row = None if force else finished_row(out, run)
