@@ -5,7 +5,7 @@ import pytest
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import make_case
-from wbmpc.wholebody.horizon import JointTrajectory, TorsoReference, solve_horizon
+from wbmpc.wholebody.horizon import JointTrajectory, solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import (
     correct_zmp_reference,
@@ -15,6 +15,7 @@ from wbmpc.wholebody.multibody_zmp import (
     point_mass_zmp,
     zmp_error,
 )
+from wbmpc.wholebody.references import TorsoReference
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +95,7 @@ def test_second_differences_are_exact_for_a_parabola_on_a_non_uniform_grid():
 def test_correction_loop_shrinks_the_multibody_zmp_error(robot):
     """Sec. VII: offsetting the reference by the model error, twice, cuts the
     whole-body ZMP tracking error by about ten each time."""
-    ik = WholeBodyIK(robot, "proxsuite-warm")
+    ik = WholeBodyIK(robot, "proxqp-warm")
     case = make_case("step_in_place", ik)
     period, height, gravity = 0.05, robot.description.com_height, 9.81
     times = np.arange(41) * period

@@ -97,6 +97,28 @@ class TorsoLayerSection(Schema):
     qe: Positive
     qp_r: Positive
     slack_weight: Positive
+    tick_qp_grid: Numbers  # (period s, steps) pairs of the QP re-solved every control tick
+    tick_qp_r: Positive
+
+    @model_validator(mode="after")
+    def _a_tick_grid_over_the_horizon(self) -> TorsoLayerSection:
+        pairs = self.tick_qp_grid
+        if not pairs or len(pairs) % 2:
+            raise field_error("tick_qp_grid", "expected (period, steps) pairs")
+        total = 0.0
+        for period, steps in zip(pairs[::2], pairs[1::2], strict=True):
+            if not period > 0.0 or steps != int(steps) or steps < 1:
+                raise field_error("tick_qp_grid", f"bad pair ({period}, {steps})")
+            total += period * int(steps)
+        if abs(total - self.qp_horizon) > 1e-9:
+            raise field_error("tick_qp_grid", f"sums to {total} s, not qp_horizon")
+        return self
+
+    @property
+    def tick_grid(self) -> tuple[float, ...]:
+        """The tick QP's step periods (s), one per step, near first."""
+        pairs = self.tick_qp_grid
+        return tuple(p for p, n in zip(pairs[::2], pairs[1::2], strict=True) for _ in range(int(n)))
 
 
 class LqPreviewSection(Schema):

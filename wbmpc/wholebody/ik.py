@@ -23,7 +23,6 @@ tasks and limits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -32,17 +31,16 @@ import qpsolvers
 from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
-from wbmpc.qp.ik_backends import SOLVERS, available_solvers, make_backend
+from wbmpc.qp import QpSettings, make_solver
+from wbmpc.qp import available_solvers as _available_qp
 from wbmpc.wholebody.limits import ConfigurationLimit
 from wbmpc.wholebody.tasks import (
-    ComTask,
-    HandTask,
-    PostureTask,
     SoleTask,
     Task,
-    TorsoOrientationTask,
+    default_tasks,
 )
 from wbmpc.wholebody.types import (
+    IKStep,
     IKTargets,
     Kinematics,
     TaskResiduals,
@@ -51,6 +49,37 @@ from wbmpc.wholebody.types import (
     sole_pose,
     task_residuals,
 )
+
+# IK solver name -> (backend of wbmpc.qp, warm start). "daqp" (the default): DAQP's dense
+# active set, the exact optimum of these small QPs (38 variables, 6-12 equalities, the
+# joint box) in ~0.05 ms and the same to the bit whatever the process's memory layout
+# (ProxQP's differed by ~1e-14 between processes: closed-loop runs were not
+# repeatable). "proxqp" and "osqp" solve every QP from scratch (reference paths),
+# "proxqp-warm" keeps ProxQP's workspace between steps.
+_IK_SOLVERS = {
+    "daqp": ("daqp", False),
+    "proxqp": ("proxqp", False),
+    "osqp": ("osqp", False),
+    "proxqp-warm": ("proxqp", True),
+}
+SOLVERS = tuple(_IK_SOLVERS)
+# Tight tolerances: the stance equality must hold to well below 1e-6 m and the
+# backends must agree to 1e-6 on the golden trajectories.
+_QP_SETTINGS = QpSettings(
+    eps_abs=1e-10,
+    eps_rel=0.0,
+    max_iter=50000,
+    check_termination=25,
+    duality_gap=False,
+    primal_tol=1e-12,
+)
+
+
+def available_solvers() -> tuple[str, ...]:
+    """IK solver names whose QP backend is installed here."""
+    installed = _available_qp()
+    return tuple(name for name, (backend, _) in _IK_SOLVERS.items() if backend in installed)
+
 
 __all__ = [
     "SOLVERS",
@@ -61,22 +90,8 @@ __all__ = [
     "TaskTerm",
     "WholeBodyIK",
     "available_solvers",
-    "default_tasks",
     "sole_pose",
 ]
-
-
-@dataclass(frozen=True)
-class IKStep:
-    """Result of one IK step: new configuration, displacement and the QP solved.
-
-    ``residuals`` are the task errors at the *input* configuration.
-    """
-
-    q: FloatArray
-    dq: FloatArray
-    residuals: TaskResiduals
-    problem: qpsolvers.Problem = field(repr=False)
 
 
 KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB each
@@ -91,9 +106,9 @@ class WholeBodyIK:
 
     Args:
         robot: loaded model; weights and tolerances come from its model file.
-        solver: a backend of :data:`SOLVERS` (:mod:`wbmpc.qp.ik_backends`): ``"daqp"``
-            (default), ``"proxsuite"`` or ``"osqp"`` through qpsolvers, or
-            ``"proxsuite-warm"``.
+        solver: one of :data:`SOLVERS` (backends of :mod:`wbmpc.qp`): ``"daqp"``
+            (default), ``"proxqp"`` or ``"osqp"`` from scratch each step, or
+            ``"proxqp-warm"``.
         posture: reference configuration of the posture task (default: the
             model's reference posture).
         frozen_joints: joints that keep their current value (``dq = 0``), e.g.
@@ -125,7 +140,8 @@ class WholeBodyIK:
         self._diagonal = np.diag_indices(robot.nv)
         self._layouts: dict[tuple, tuple[FloatArray, FloatArray]] = {}
         self._damping = np.full(robot.nv, self.settings.tikhonov_damping)
-        self._backend = make_backend(solver)
+        backend, warm = _IK_SOLVERS[solver]
+        self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._stance_data = robot.new_data()  # forward kinematics of the stance correction
 
@@ -242,7 +258,8 @@ class WholeBodyIK:
     def solve_problem(self, problem: qpsolvers.Problem) -> FloatArray:
         """Solve with the selected backend; raise :class:`SolverError` on failure."""
         try:
-            x, found, status = self._backend.solve(problem)
+            result = self._backend.solve(problem)
+            x, found, status = result.x, result.found, result.status
         except Exception as exc:  # a backend's own exception, re-raised as ours
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
         if not found or x is None or not math.isfinite(float(x.sum())):
@@ -326,8 +343,8 @@ class WholeBodyIK:
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
         terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
-            current = self._step(kin, terms, period, anchor)[0]
-            current = self._stance_correction(current, terms[0], targets, period, anchor)
+            current, dq, problem = self._step(kin, terms, period, anchor)
+            current = self._stance_correction(current, dq, problem, terms[0], targets)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
             if iteration == max_iterations or residuals.within(self.settings, stance=False):
@@ -343,19 +360,20 @@ class WholeBodyIK:
     def _stance_correction(
         self,
         q: FloatArray,
+        dq: FloatArray,
+        problem: qpsolvers.Problem,
         hard: list[TaskTerm],
         targets: IKTargets,
-        period: float,
-        anchor: FloatArray,
     ) -> FloatArray:
-        """``q`` with the stance soles moved back onto their contacts after a step.
+        """``q = q_0 ⊕ dq`` with the stance soles moved back onto their contacts.
 
         The step's linearised equality ``J dq = -e`` leaves a second-order error
         (``|dq|^2``: micrometres) at ``q``. One Gauss-Newton correction with the step's
         own Jacobian ``J`` (not recomputed: its change over the step times the
         correction is far below the tolerance) removes it, from forward kinematics of
-        the stance frames alone: ``dq_c = -J^T (J J^T)^-1 e(q)``. Kept only when it
-        stays within the step's bounds (else the caller projects with fresh Jacobians).
+        the stance frames alone: ``dq_c = -J^T (J J^T)^-1 e(q)``. Kept only when
+        ``dq + dq_c`` stays in the step's box (joint coordinates add up exactly; else the
+        caller projects with fresh Jacobians).
         """
         model, data = self.robot.model, self._stance_data
         pin.forwardKinematics(model, data, q)
@@ -366,10 +384,12 @@ class WholeBodyIK:
         error = np.concatenate(errors)
         if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
             return q
-        jacobian = np.vstack([term.jacobian for term in hard])
-        dq = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
-        corrected = self.robot.clip_to_limits(pin.integrate(model, q, dq))
-        return corrected if self.limit.reachable(corrected, anchor, period) else q
+        jacobian = np.concatenate([term.jacobian for term in hard])
+        correction = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
+        total = dq[6:] + correction[6:]
+        if (total < problem.lb[6:]).any() or (total > problem.ub[6:]).any():
+            return q
+        return self.robot.clip_to_limits(pin.integrate(model, q, correction))
 
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
@@ -388,20 +408,3 @@ class WholeBodyIK:
             problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
             dq = self.solve_problem(problem)
         return self.robot.clip_to_limits(pin.integrate(self.robot.model, kin.q, dq))
-
-
-def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
-    """The IK's tasks with the weights and gains of the robot's model file."""
-    s = robot.description.ik
-    weight = np.full(robot.nv - 6, s.posture_weight)
-    if s.chest_free:  # the chest moves, pulled to the posture harder than the other joints
-        weight[np.array(robot.chest_v_indices, dtype=int) - 6] = s.chest_weight
-    return (
-        SoleTask("left", s.swing_foot_weight, s.swing_foot_gain),
-        HandTask("left", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
-        SoleTask("right", s.swing_foot_weight, s.swing_foot_gain),
-        HandTask("right", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
-        ComTask(s.com_weight, s.com_gain),
-        TorsoOrientationTask(s.torso_orientation_weight, s.torso_orientation_gain),
-        PostureTask(posture, weight if s.chest_free else s.posture_weight, s.posture_gain),
-    )
