@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from wbmpc.core.errors import InvalidProblemError
@@ -249,6 +249,7 @@ def check_plan(layer, state, reports, last_command, mode):
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(segment, min_size=1, max_size=3), st.sampled_from(list(Interpretation)))
+@example([((0.0, 0.0, 1e-8), 1.0)], Interpretation.BASELINE)  # 1 - cos(Δθ) once rounded to 0
 def test_random_object_commands_keep_every_constraint(segments, interpretation):
     layer, state = grasped(interpretation)
     segs = [(Mode.OBJECT, a, d) for a, d in segments]

@@ -62,6 +62,28 @@ def test_curve_is_the_line_for_a_translation_and_a_rotation_in_place():
         CommandCurve(start, (0.1, 0.0, 0.0), 0.0)
 
 
+@pytest.mark.parametrize("turn_rate", [2e-9, 1e-8, 1e-7, 3e-7, 1e-5, -1e-6])
+def test_curve_for_a_tiny_turn_stays_within_its_sagitta_of_the_line(turn_rate):
+    # A turn so small that 1 - cos(Δθ) rounds to 0 once divided by zero (CI found
+    # ω = 1e-8 rad/s standing still); the pose must stay finite and on the arc.
+    start = Pose2D(0.81, 0.0, 0.3)
+    for linear in ((0.0, 0.0), (0.1, -0.05)):
+        v = (*linear, turn_rate)
+        curve = CommandCurve(start, v, TAU)
+        s = np.linspace(0.0, 2 * TAU, 37)
+        poses = curve.poses(s)
+        assert np.isfinite(poses).all()
+        line = np.array([curve.line(float(x)).as_array() for x in s])
+        sagitta = np.hypot(*linear) * TAU * abs(turn_rate) * TAU / 8.0
+        # (plus the rounding of a rotation about a point |v| / |ω| away: a few ulps)
+        rounding = 1e-12 + 4 * np.finfo(float).eps * np.hypot(*linear) / abs(turn_rate)
+        gap = np.hypot(*(poses[:, :2] - line[:, :2]).T)
+        assert gap.max() <= sagitta + rounding
+        assert np.allclose(wrap_angle(poses[:, 2] - line[:, 2]), 0.0, atol=1e-12)
+        for x in s[::6]:
+            assert np.allclose(curve.pose(float(x)).as_array(), curve.poses(x)[0], atol=1e-12)
+
+
 # ---------------------------------------------------------------- P
 
 

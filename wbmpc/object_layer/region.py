@@ -30,9 +30,11 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import Side
 from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, rotation_2d, wrap_angle
 
-#: A piece whose rotation is below this (rad) is treated as a translation: the fixed
-#: point is then farther than |v| τ / 1e-9 and the straight line is within 1e-10 m.
-STRAIGHT = 1e-9
+#: A piece whose rotation Δθ is below this (rad) is treated as a translation. The
+#: straight line then leaves the arc by at most its sagitta, ℓ Δθ / 8 (ℓ the piece's
+#: length, so 1.25e-8 ℓ); a rotation about the fixed point, about ℓ / Δθ away, loses
+#: about ε ℓ / Δθ (ε = 2.2e-16) to rounding. 1e-7 keeps both near 1e-8 ℓ.
+STRAIGHT = 1e-7
 
 
 @dataclass(frozen=True)
@@ -77,8 +79,10 @@ class CommandCurve:
 
     def fixed_point(self, a: float, b: float) -> FloatArray | None:
         """The fixed point c (2,) of the piece [a, b], None for a translation:
-        ``c = (I - R(Δθ))^-1 (L(b)_xy - R(Δθ) L(a)_xy)``, Δθ = ω (b - a), with
-        ``(I - R)^-1 = [[1 - cos, -sin], [sin, 1 - cos]] / (2 (1 - cos))``."""
+        ``c = (I - R(Δθ))^-1 e``, ``e = L(b)_xy - R(Δθ) L(a)_xy``, Δθ = ω (b - a), with
+        ``(I - R)^-1 = [[1, -cot(Δθ/2)], [cot(Δθ/2), 1]] / 2`` (the half-angle form of
+        ``[[1 - cos, -sin], [sin, 1 - cos]] / (2 (1 - cos))``, which loses ``1 - cos``
+        to cancellation for a small turn)."""
         key = (a, b)
         cache = self._fixed
         if key in cache:
@@ -92,8 +96,8 @@ class CommandCurve:
         cos, sin = math.cos(turn), math.sin(turn)
         ex = start.x + (b - a) * vx - (cos * start.x - sin * start.y)
         ey = start.y + (b - a) * vy - (sin * start.x + cos * start.y)
-        det = 2.0 * (1.0 - cos)
-        c = np.array([((1 - cos) * ex - sin * ey) / det, (sin * ex + (1 - cos) * ey) / det])
+        cot = 1.0 / math.tan(0.5 * turn)
+        c = np.array([0.5 * (ex - cot * ey), 0.5 * (cot * ex + ey)])
         cache[key] = c
         return c
 
