@@ -1,27 +1,27 @@
-"""Safety: bad input reported once per kind, sensors held, plans degraded, a jam released."""
+"""Safety: bad input reported once per kind, plans degraded, a jam released (guard, supervisor).
+
+The sensor guard and the bias detector have their own files (tests/test_sensors.py,
+tests/test_bias.py)."""
 
 from __future__ import annotations
 
 import math
 from types import SimpleNamespace
 
-import mujoco
 import numpy as np
 import pytest
 
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
-from wbmpc.reliability.guard import (
+from wbmpc.reliability.guard import STOP_AFTER, Degrader, InputGuard
+from wbmpc.reliability.supervisor import (
+    JAM_PUSH_SHARE,
+    JAM_SPEED_RATIO,
     JAM_TIME,
-    STALE_TIME,
-    STOP_AFTER,
+    JAM_WINDOW,
     STOP_CYCLES,
-    Degrader,
-    InputGuard,
-    SensorGuard,
+    JamDetector,
     Supervisor,
 )
-from wbmpc.reliability.injector import FaultInjector
-from wbmpc.sim.scene import build_scene
 from wbmpc.teleop.sources import RecordingSource
 
 PERIOD = 0.15
@@ -142,92 +142,100 @@ def test_the_degrader_halves_per_rejection_stops_and_recovers():
     assert [e[1] for e in events] == ["safety"] * (2 * STOP_AFTER)
 
 
-@pytest.fixture(scope="module")
-def scene():
-    return build_scene()
-
-
-def test_the_sensor_guard_holds_the_last_good_reading(scene):
-    data = mujoco.MjData(scene.model)
-    mujoco.mj_forward(scene.model, data)
-    slices = FaultInjector((), scene, data).sensor_slices
-    data.sensordata[:] = 0.0
-    data.sensordata[slices["left_wrist", "force"]] = [1.0, 2.0, 3.0]
-    events = []
-    guard = SensorGuard(slices, data, events, 0.002)
-    assert not guard.check(0.0)
-    data.sensordata[slices["left_wrist", "force"]] = [np.nan, 0.0, 0.0]
-    data.sensordata[slices["right_sole", "force"]] = [0.0, 0.0, 1e5]  # implausible
-    assert not guard.check(0.002)
-    np.testing.assert_array_equal(data.sensordata[slices["left_wrist", "force"]], [1, 2, 3])
-    assert np.all(np.isfinite(data.sensordata))
-    assert [e[2].split(" F/T")[0] for e in events] == ["right_sole", "left_wrist"]
-    assert "not finite" in events[1][2] and "N >" in events[0][2]
-    t = 0.002
-    while t < 0.002 + STALE_TIME - 0.01:  # still bad: no new event, stale after STALE_TIME
-        t += 0.002
-        data.sensordata[slices["left_wrist", "force"]] = np.nan
-        assert not guard.check(t)
-    data.sensordata[slices["left_wrist", "force"]] = np.nan
-    assert guard.check(t + 0.02)
-    data.sensordata[slices["left_wrist", "force"]] = [4.0, 5.0, 6.0]
-    data.sensordata[slices["right_sole", "force"]] = [0.0, 0.0, 600.0]
-    assert not guard.check(t + 0.022)
-    assert len(events) == 4 and "good again" in events[-1][2]
-    assert guard.ticks_held["left_wrist"] > 200
+CHECK = 0.01  # s between two supervisor checks
 
 
 def _fake_loop(force):
-    wrench = SimpleNamespace(force=np.array(force))
-    sensors = SimpleNamespace(hand_wrench=lambda data, side: wrench)
+    """A loop whose hands push ``force`` (N, (3,), world, each hand) on a grasped table."""
     impedance = SimpleNamespace(force_limit=100.0)
-    executor = SimpleNamespace(
-        sensors=sensors, data=None, config=SimpleNamespace(impedance=impedance)
-    )
-    loop = SimpleNamespace(executor=executor, held=True)
+    executor = SimpleNamespace(config=SimpleNamespace(impedance=impedance))
+    loop = SimpleNamespace(executor=executor, held=True, force=np.array(force, dtype=float))
     loop.grasped = lambda: loop.held
     return loop
 
 
-def test_a_jam_stops_then_releases_and_ignores_the_operator():
+def _supervisor(loop, events, table_velocity=(0.0, 0.0)):
+    velocity = np.array(table_velocity, dtype=float)
+    return Supervisor(loop, events, CHECK, lambda side: loop.force[:2], lambda: velocity)
+
+
+def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
     loop = _fake_loop([60.0, 0.0, 0.0])  # two hands: 120 N net, over the 100 N limit
     events = []
-    s = Supervisor(loop, events)
+    s = _supervisor(loop, events)
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     t = 0.0
-    while t < JAM_TIME - 0.01:
-        s.after_tick(t, False)
-        t += 0.002
+    while t < JAM_TIME - 0.005:
+        s.check(t, None)  # no planned motion: only the force backstop can say a jam
+        t += CHECK
     assert s.jammed_at is None and s.filter(0.0, push, Mode.OBJECT) is push
-    s.after_tick(t + 0.01, False)
+    s.check(t + 0.01, None)
     assert s.jammed_at is not None and "jam" in events[-1][2]
+    assert events[-1][3]["detector"] == "jam"
     sent = [s.filter(k * PERIOD, push, Mode.OBJECT) for k in range(STOP_CYCLES + 3)]
     assert all(c.stop and c.mode is Mode.OBJECT and c.axes == (0, 0, 0) for c in sent[:2])
     assert all(c.mode is Mode.HANDS and c.axes == (0, 0, 0) for c in sent[STOP_CYCLES:])
     loop.held = False
-    s.after_tick(2.0, False)
+    s.check(2.0, None)
     assert s.released and events[-1][2] == "released the table after the jam"
 
 
 def test_a_short_force_peak_is_no_jam():
     loop = _fake_loop([80.0, 0.0, 0.0])
-    s = Supervisor(loop, [])
+    s = _supervisor(loop, [])
     for k in range(100):
-        loop.executor.sensors = SimpleNamespace(
-            hand_wrench=lambda d, side, k=k: SimpleNamespace(
-                force=np.array([80.0 if k % 50 < 40 else 20.0, 0.0, 0.0])
-            )
-        )
-        s.after_tick(k * 0.01, False)
+        loop.force[0] = 80.0 if k % 50 < 40 else 20.0
+        s.check(k * CHECK, None)
     assert s.jammed_at is None
 
 
+@pytest.mark.parametrize(
+    "measured, push, jammed",
+    [
+        (0.08, 40.0, False),  # the table follows the plan: pushing hard is no jam
+        (0.005, 40.0, True),  # it stopped while the hands push: jammed
+        (0.005, 5.0, False),  # it stopped but nothing pushes it (the hands gave way)
+        (0.3 * 0.08 + 0.002, 40.0, False),  # just over the ratio
+    ],
+)
+def test_the_jam_detector_compares_the_travel_with_the_plan(measured, push, jammed):
+    detector = JamDetector(round(JAM_WINDOW / CHECK), CHECK, 100.0)
+    planned, force = np.array([0.08, 0.0]), np.array([push / 2.0, 0.0])
+    said = [detector.sample(planned, np.array([measured, 0.0]), 2.0 * force) for _ in range(40)]
+    assert not any(said[: round(JAM_WINDOW / CHECK) - 1])  # a full window first
+    assert any(said) is jammed
+    travel, moved, pushed = detector.last
+    assert travel == pytest.approx(0.08 * JAM_WINDOW)
+    assert moved == pytest.approx(measured / 0.08) and pushed == pytest.approx(push)
+    assert (moved < JAM_SPEED_RATIO and pushed >= JAM_PUSH_SHARE * 100.0) is jammed
+
+
+def test_a_table_planned_still_is_never_jammed():
+    detector = JamDetector(25, CHECK, 100.0)
+    zero = np.zeros(2)
+    assert not any(detector.sample(zero, zero, np.array([90.0, 0.0])) for _ in range(50))
+
+
+def test_a_velocity_jam_is_said_within_the_window_and_stops():
+    loop = _fake_loop([25.0, 0.0, 0.0])  # 50 N net along the push
+    events = []
+    s = _supervisor(loop, events, table_velocity=(0.0016, 0.0))
+    planned = np.array([0.08, 0.0])
+    t = 0.0
+    while s.jammed_at is None and t < 1.0:
+        s.check(t, planned)
+        t += CHECK
+    assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK)
+    assert "moved 2% of its planned 20 mm" in events[-1][2] and "50 N" in events[-1][2]
+    assert s.filter(1.0, None, Mode.OBJECT).stop
+
+
 def test_a_stale_sensor_stops_until_it_is_good():
-    s = Supervisor(_fake_loop([0.0, 0.0, 0.0]), events := [])
+    s = _supervisor(_fake_loop([0.0, 0.0, 0.0]), events := [])
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
-    s.after_tick(0.0, True)
+    s.stale_changed(0.0, True)
     assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped
-    s.after_tick(1.0, False)
+    s.stale_changed(1.0, False)
     assert s.filter(1.0, push, Mode.OBJECT) is push
     assert [e[2] for e in events] == [
         "a sensor is stale: commanding a stop",

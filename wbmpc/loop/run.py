@@ -16,6 +16,7 @@ itself is :class:`wbmpc.loop.closed_loop.ClosedLoop`, its cycles and ticks
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import shutil
 import tempfile
@@ -121,7 +122,22 @@ def run_closed_loop(
     force-model samples and predictions: benchmarks/force_model.py). ``observers``
     see every cycle and tick (:mod:`wbmpc.planning.observer`: the live viewer, videos).
     ``report``: also write ``out/report`` and ``out/traces.png`` from the trace.
+
+    The run's objects form reference cycles (the grasp controller, the planner's table
+    feedback and the hands' aim point back at the loop), which CPython frees only at a
+    full collection of its cyclic garbage collector, often runs later: a finished run's
+    MuJoCo data, solvers and per-tick records (tens of MiB after 10 minutes) then lived
+    on beside the next run's, and a process running run after run grew by 20-30 MiB of
+    resident memory per 10-minute run (benchmarks/soak.py). They are collected here,
+    once the run's frame is gone.
     """
+    try:
+        return _run_closed_loop(scenario, out, settings, source, on_finish, observers, report)
+    finally:
+        gc.collect()
+
+
+def _run_closed_loop(scenario, out, settings, source, on_finish, observers, report) -> dict:
     settings = settings or RunSettings()
     if not isinstance(scenario, Scenario):
         scenario = Scenario.load(find_scenario(scenario))

@@ -103,6 +103,7 @@ class Runner:
                 return
             loop.grasp_control.follow(state.plan, now, self.events)
             hand_plan = loop.hand_plan(state)
+            self.guard.cycle(now, state, self.drift, ticks)  # the detectors' view of the plan
             self._landings(state, now, period)
             for i in range(ticks):
                 begin = clock.perf_counter()
@@ -225,8 +226,8 @@ class Runner:
         sole = loop.sole_margin(record.zmp.soles.values())
         if math.isfinite(sole):
             loop.record.sole_margins.append(sole)
-        if self.ticks % FORCE_SAMPLE_TICKS == 0:
-            loop.observe_force(t)
+        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self._wrists_trusted():
+            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
         for observer in self.observers:
@@ -244,6 +245,9 @@ class Runner:
             self.events.append((t, "fall", f"fell: {reason}", {}))
             return False
         return True
+
+    def _wrists_trusted(self) -> bool:
+        return self.guard.trusted("left_wrist") and self.guard.trusted("right_wrist")
 
     def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
         loop, plan = self.loop, state.plan

@@ -1,8 +1,9 @@
 """What keeps a run safe when its inputs fail: commands, sensors, plans, a jammed table.
 
 :class:`RunGuard` is the one object ``loop.runner.Runner`` calls: at each cycle
-(:meth:`~RunGuard.poll`, :meth:`~RunGuard.before_replan`, :meth:`~RunGuard.replan_done`)
-and after each control tick (:meth:`~RunGuard.after_tick`). Its parts:
+(:meth:`~RunGuard.poll`, :meth:`~RunGuard.cycle`, :meth:`~RunGuard.before_replan`,
+:meth:`~RunGuard.replan_done`) and after each control tick (:meth:`~RunGuard.after_tick`).
+Its parts:
 
 * :class:`InputGuard`, bad commands: a source that raises (NaN/inf axis, unknown
   mode or button: :class:`~wbmpc.object_layer.commands.InvalidCommandError`) gives no command that
@@ -11,26 +12,25 @@ and after each control tick (:meth:`~RunGuard.after_tick`). Its parts:
   than Δt keeps the latest (:class:`~wbmpc.teleop.sources.RecordingSource`); a gap
   of ``command_validity`` (2 s) after the last valid command says the robot comes to
   rest. Each kind of problem is one trace event (counted in ``input_problems``).
-* :class:`SensorGuard`: an F/T reading that is NaN/inf or implausible (force above
-  ``FORCE_LIMITS``, torque above ``TORQUE_LIMITS``) is replaced by that sensor's last
-  good reading before anything reads it, so no NaN reaches the stabilizer, the Eq. 9
-  impedance or the force model; one event when it starts holding and one when the
-  sensor is good again. A sensor held longer than ``STALE_TIME`` stops the robot.
+* :class:`~wbmpc.reliability.sensors.SensorGuard` (every tick): implausible or frozen F/T
+  readings are held at their last good value; a sensor held ``STALE_TIME`` stops the robot.
+* :class:`~wbmpc.reliability.bias.BiasDetector` (every ``CHECK_TICKS``): biased readings,
+  re-zeroed where the sensor can be told.
 * :class:`Degrader`, planning failures: after ``k`` consecutive rejected plans the
   command's axes are scaled by ``0.5**k``; at ``k = STOP_AFTER`` the command becomes
   a stop (walking plans zero velocity). Each accepted plan lowers ``k`` by one, so
-  the speed comes back doubling per cycle.
-* :class:`Supervisor`, a jam (Eq. 9's soft termination): the hands' measured net
-  horizontal force above ``force_limit`` (100 N) for ``JAM_TIME`` while grasping
-  means the table is blocked (a free 55 kg table on its casters takes 20-60 N);
-  pushing on would only load the arms. The commands become a stop for
-  ``STOP_CYCLES`` cycles, then HANDS with zero axes: the mode machine defers the
-  switch until the robot is at rest, and HANDS opens the grippers (release). The
-  operator's commands are ignored for the rest of the run.
+  the speed comes back doubling per cycle. When no plan can be made until the current
+  one runs out, the runner takes the planner's stop plan (``loop.runner``).
+* :class:`~wbmpc.reliability.supervisor.Supervisor` (every ``CHECK_TICKS``): a jammed table
+  (the table's travel against the plan's, and the hands' force) stops, then releases.
+
+Per tick the guard reads the 24 F/T readings once (one index array) and its clean path
+is a handful of numpy calls; the detectors that can wait run every ``CHECK_TICKS`` ticks
+(10 ms), far under their latencies (20 ms frozen, 0.25 s jam, 1 s bias).
 
 ``outcome`` in the summary: "release" (the supervisor let go), "stop" (a safety stop
-happened: STOP_AFTER rejections, a stale sensor or a jam without release), else
-"continue". See ``docs/reliability.md``.
+happened: STOP_AFTER rejections, a stale sensor, a stop plan, or a jam without release),
+else "continue". See ``docs/reliability.md``.
 """
 
 from __future__ import annotations
@@ -39,20 +39,20 @@ import math
 from collections import Counter
 from dataclasses import replace
 
+import mujoco
 import numpy as np
 
 from wbmpc.core.errors import InjectedSolverFailure
 from wbmpc.core.feet import SIDES
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
-from wbmpc.reliability.faults import SENSORS
+from wbmpc.reliability.bias import BiasDetector
 from wbmpc.reliability.injector import FaultInjector
+from wbmpc.reliability.sensors import CHECK_TICKS, MOVING_SPEED, SensorGuard
+from wbmpc.reliability.supervisor import Supervisor
 
-FORCE_LIMITS = {"sole": 5000.0, "wrist": 1500.0}  # N: above this a reading is implausible
-TORQUE_LIMITS = {"sole": 1000.0, "wrist": 300.0}  # N m
-STALE_TIME = 0.5  # s a sensor may be held before the robot is stopped
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
-JAM_TIME = 0.5  # s of the hands' net horizontal force above the limit that make a jam
-STOP_CYCLES = 2  # cycles of stop before the release is asked
+DETECTING = ("sensor", "input", "rejected")  # event kinds that say a fault was seen
+FINITE_DIFFERENCE = 0.005  # s: half the step of the plan's table velocity
 
 
 class InputGuard:
@@ -135,59 +135,6 @@ def _corrupted(command: TeleopCommand, value: str) -> TeleopCommand:
     return TeleopCommand(command.time, command.mode, tuple(axes), command.buttons)  # type: ignore[arg-type]
 
 
-class SensorGuard:
-    """Holds each F/T sensor's last good reading in ``MjData.sensordata`` (see module doc)."""
-
-    def __init__(self, slices: dict, data, events: list, period: float):
-        self.slices, self.data, self.events, self.period = slices, data, events, period
-        self.good = {key: data.sensordata[s].copy() for key, s in slices.items()}
-        self.held_since: dict[str, float] = {}
-        self.ticks_held: Counter = Counter()
-
-    def check(self, t: float) -> bool:
-        """Sanitise the readings of the tick at ``t``; True while a sensor is stale."""
-        sensed, stale = self.data.sensordata, False
-        for name in SENSORS:
-            where = name.split("_")[1]
-            force, torque = sensed[self.slices[name, "force"]], sensed[self.slices[name, "torque"]]
-            bad = ""
-            if not (np.all(np.isfinite(force)) and np.all(np.isfinite(torque))):
-                bad = "not finite"
-            elif np.linalg.norm(force) > FORCE_LIMITS[where]:
-                bad = f"force {np.linalg.norm(force):.0f} N > {FORCE_LIMITS[where]:.0f} N"
-            elif np.linalg.norm(torque) > TORQUE_LIMITS[where]:
-                bad = f"torque {np.linalg.norm(torque):.0f} N m > {TORQUE_LIMITS[where]:.0f} N m"
-            if bad:
-                for quantity in ("force", "torque"):
-                    sensed[self.slices[name, quantity]] = self.good[name, quantity]
-                self.ticks_held[name] += 1
-                if name not in self.held_since:
-                    self.held_since[name] = t
-                    self.events.append(
-                        (
-                            t,
-                            "sensor",
-                            f"{name} F/T reading {bad}: holding the last good value",
-                            {"sensor": name},
-                        )
-                    )
-                stale |= t - self.held_since[name] >= STALE_TIME - 1e-9
-                continue
-            for quantity in ("force", "torque"):
-                self.good[name, quantity] = sensed[self.slices[name, quantity]].copy()
-            if name in self.held_since:
-                since = self.held_since.pop(name)
-                self.events.append(
-                    (
-                        t,
-                        "sensor",
-                        f"{name} F/T reading good again after {t - since:.2f} s",
-                        {"sensor": name},
-                    )
-                )
-        return stale
-
-
 class Degrader:
     """Velocity scale ``0.5**k`` after ``k`` consecutive rejections; a stop at STOP_AFTER."""
 
@@ -219,82 +166,33 @@ class Degrader:
         self.level = level
 
 
-class Supervisor:
-    """Stops and releases on a jam; stops while a sensor is stale (see module doc)."""
-
-    def __init__(self, loop, events: list):
-        self.loop, self.events = loop, events
-        self.limit = loop.executor.config.impedance.force_limit
-        self.over_since: float | None = None
-        self.jammed_at: float | None = None
-        self.cycles_since_jam = 0
-        self.stale = False
-        self.stopped = False
-        self.released = False
-
-    def after_tick(self, t: float, stale: bool) -> None:
-        if stale and not self.stale:
-            self.events.append((t, "safety", "a sensor is stale: commanding a stop", {}))
-            self.stopped = True
-        elif self.stale and not stale:
-            self.events.append((t, "safety", "sensors good again: commands resume", {}))
-        self.stale = stale
-        loop = self.loop
-        if self.jammed_at is not None:
-            if not self.released and not loop.grasped():
-                self.released = True
-                self.events.append((t, "safety", "released the table after the jam", {}))
-            return
-        if not loop.grasped():
-            self.over_since = None
-            return
-        ex = loop.executor
-        net = sum(ex.sensors.hand_wrench(ex.data, s).force[:2] for s in SIDES)
-        force = float(np.hypot(*net))  # N: horizontal force of both hands on the table
-        if force <= self.limit:
-            self.over_since = None
-            return
-        if self.over_since is None:
-            self.over_since = t
-        elif t - self.over_since >= JAM_TIME - 1e-9:
-            self.jammed_at, self.stopped = t, True
-            self.events.append(
-                (
-                    t,
-                    "safety",
-                    f"jam: the hands' net force above {self.limit:.0f} N for "
-                    f"{JAM_TIME:g} s ({force:.0f} N now): stopping, then releasing",
-                    {"force": force},
-                )
-            )
-
-    def filter(self, now: float, command: TeleopCommand | None, mode: Mode | None):
-        if self.jammed_at is not None:
-            self.cycles_since_jam += 1
-            if self.cycles_since_jam <= STOP_CYCLES:
-                walking = mode if mode is not None and mode.walks else Mode.OBJECT
-                return TeleopCommand(now, walking, (0.0, 0.0, 0.0), frozenset({"stop"}))
-            return TeleopCommand(now, Mode.HANDS, (0.0, 0.0, 0.0))
-        if self.stale and command is not None:
-            return replace(command, axes=(0.0, 0.0, 0.0), buttons=command.buttons | {"stop"})
-        return command
-
-
 class RunGuard:
     """The run loop's single entry point for input, sensor, planning and jam safety."""
 
     def __init__(self, loop, faults, events: list):
         self.loop, self.events = loop, events
         ex = loop.executor
+        self.period = period = ex.config.control_period
         self.injector = FaultInjector(faults, loop.scene, ex.data)
         self.input = InputGuard(loop.source, events, loop.constants.gait.command_validity)
-        self.sensors = SensorGuard(
-            self.injector.sensor_slices, ex.data, events, ex.config.control_period
-        )
+        self.sensors = SensorGuard(self.injector.sensor_slices, ex.data, events, period)
+        self.bias = BiasDetector(loop.scene, ex.data, self.sensors, ex.grasp, events, period)
         self.degrader = Degrader(events)
-        self.supervisor = Supervisor(loop, events)
+        self.supervisor = Supervisor(loop, events, CHECK_TICKS * period, self._hand_push,
+                                     self._table_velocity, self._wrists_trusted)  # fmt: skip
+        m, obj = loop.scene.model, mujoco.mjtObj
+        self._wrist_site = {s: loop.scene.id(obj.mjOBJ_SITE, f"{s}_wrist") for s in SIDES}
+        table = [int(m.jnt_dofadr[loop.scene.id(obj.mjOBJ_JOINT, f"table_{a}")])
+                 for a in ("x", "y", "yaw")]  # fmt: skip
+        self._table_xy = np.array(table[:2])
+        self._robot_dofs = np.array([i for i in range(m.nv) if i not in table])
+        self._ticks = 0
+        self._in_cycle = 0  # ticks since the cycle began
+        self._planned_velocity: np.ndarray | None = None  # (ticks + 1, 2) m/s, world
+        self.first_fault = min((f.start for f in self.injector.faults), default=None)
         self.abandoned = 0
         self.late_count = 0
+        self.stop_plans = 0
         self.mode: Mode | None = None
 
     # -- per cycle -----------------------------------------------------------------
@@ -306,6 +204,22 @@ class RunGuard:
             self.mode = command.mode
         command = self.supervisor.filter(now, self.degrader.filter(command), self.mode)
         return replace(sample, command=command)
+
+    def cycle(self, now: float, state, drift, ticks: int) -> None:
+        """The cycle at ``now`` executes ``state``: the plan's table velocity (world) at each
+        of its ``ticks`` + 1 tick times, for the jam detector."""
+        self._in_cycle = 0
+        plan = state.plan
+        if plan.grasp is None or plan.object_track is None:
+            self._planned_velocity = None
+            return
+        times = now + self.period * np.arange(ticks + 1)
+        h = FINITE_DIFFERENCE
+        ahead, behind = plan.object_track.sample(times + h), plan.object_track.sample(times - h)
+        v = (ahead[:, :2] - behind[:, :2]) / (2.0 * h)
+        c, s = math.cos(drift.yaw), math.sin(drift.yaw)  # the plan's world -> the simulation's
+        self._planned_velocity = np.column_stack([c * v[:, 0] - s * v[:, 1],
+                                                  s * v[:, 0] + c * v[:, 1]])  # fmt: skip
 
     def before_replan(self, now: float) -> None:
         if self.injector.replan_fails(now):
@@ -323,38 +237,87 @@ class RunGuard:
     def abandon(self, now: float, took_ms: float, deadline: float) -> None:
         """A late plan was abandoned (real-time runs only)."""
         self.abandoned += 1
-        self.events.append(
-            (
-                now,
-                "abandoned",
-                f"replan took {took_ms:.0f} ms > {deadline * 1e3:.0f} ms: kept the previous plan",
-                {},
-            )
-        )
+        self.events.append((now, "abandoned", f"replan took {took_ms:.0f} ms > "
+                            f"{deadline * 1e3:.0f} ms: kept the previous plan", {}))  # fmt: skip
+
+    def stop_plan(self, now: float, message: str) -> None:
+        """The runner took the planner's stop plan at ``now`` (``message`` says why)."""
+        self.stop_plans += 1
+        self.events.append((now, "safety", message, {"detector": "stop plan"}))
 
     # -- per tick ------------------------------------------------------------------
     def after_tick(self, t_next: float) -> None:
-        """After the physics step: faults for the next tick, then the sensor guard."""
-        t_next = round(t_next, 9)
-        for message, data in self.injector.after_step(t_next):
-            self.events.append((t_next, "fault", message, data))
-        stale = self.sensors.check(t_next)
-        self.supervisor.after_tick(t_next, stale)
+        """After the physics step: faults for the next tick, then the sensor guard; every
+        ``CHECK_TICKS`` ticks the frozen, bias and jam detectors."""
+        t = round(t_next, 9)
+        if self.injector.faults:
+            for message, data in self.injector.after_step(t):
+                self.events.append((t, "fault", message, data))
+        stale = self.sensors.check(t)
+        if stale != self.supervisor.stale:
+            self.supervisor.stale_changed(t, bool(stale))
+        self._ticks += 1
+        self._in_cycle += 1
+        if self._ticks % CHECK_TICKS:
+            return
+        self.sensors.check_frozen(t, self._moving)
+        self.bias.check(t)
+        planned = self._planned_velocity
+        if planned is not None:
+            planned = planned[min(self._in_cycle, planned.shape[0] - 1)]
+        self.supervisor.check(t, planned)
+
+    def _moving(self) -> bool:
+        return float(np.abs(self.loop.executor.data.qvel[self._robot_dofs]).max()) > MOVING_SPEED
+
+    def _hand_push(self, side: str) -> np.ndarray:
+        """(R F_s)_xy: the horizontal force (N, world) of the ``side`` hand on what it holds."""
+        rows = self.loop.executor.data.site_xmat[self._wrist_site[side]].reshape(3, 3)[:2]
+        return rows @ self.sensors.reading(f"{side}_wrist")[:3]
+
+    def _table_velocity(self) -> np.ndarray:
+        return self.loop.executor.data.qvel[self._table_xy]
+
+    def _wrists_trusted(self) -> bool:
+        return self.sensors.trusted("left_wrist") and self.sensors.trusted("right_wrist")
+
+    def trusted(self, name: str) -> bool:
+        """The F/T sensor ``name`` reads good values now (not held)."""
+        return self.sensors.trusted(name)
+
+    # -- the record ------------------------------------------------------------------
+    def detections(self) -> list[tuple[float, str]]:
+        """(time, what) of each event that says a fault was seen, in time order."""
+        found = []
+        for t, kind, message, data in self.events:
+            if kind in DETECTING or (kind == "safety" and data.get("detector")):
+                found.append((t, f"{data.get('detector', kind)}: {message}"))
+        return sorted(found, key=lambda d: d[0])
 
     def summary(self) -> dict:
         s = self.supervisor
         outcome = "continue"
         if s.released:
             outcome = "release"
-        elif s.stopped or self.degrader.stopped:
+        elif s.stopped or self.degrader.stopped or self.stop_plans:
             outcome = "stop"
+        found = self.detections()
+        latency = None
+        if self.first_fault is not None:
+            after = [t for t, _ in found if t >= self.first_fault - 1e-9]
+            latency = round(after[0] - self.first_fault, 6) if after else None
         return {
             "outcome": outcome,
             "replans_late": self.late_count,
             "replans_abandoned": self.abandoned,
+            "stop_plans": self.stop_plans,
             "input_problems": dict(self.input.problems),
             "sensor_ticks_held": dict(self.sensors.ticks_held),
+            "sensor_offsets": {k: np.round(v, 3).tolist() for k, v in self.bias.offsets.items()},
             "faults": [f.describe() for f in self.injector.faults],
+            "first_fault_s": self.first_fault,
+            "detect_latency_s": latency,
+            "detections": [f"{t:.3f} s: {what}" for t, what in found][:20],
             "safety_events": [f"{e[0]:.2f} s: {e[2]}" for e in self.events if e[1] == "safety"][
                 :20
             ],

@@ -62,6 +62,13 @@ class FaultInjector:
         }
         self._frozen: dict[int, dict] = {}
         self._state: dict[int, bool] = {}  # fault -> was active
+        # Plan times at which some fault starts or ends (``Fault.active``'s bounds): between
+        # two of them the active set is fixed, so a tick only applies the active faults.
+        edges = {f.start - 1e-9 for f in self.faults} | {f.end - 1e-9 for f in self.faults}
+        self._edges = sorted(e for e in edges if np.isfinite(e))
+        self._next_edge = 0  # index of the first edge not yet passed
+        self._active: tuple[Fault, ...] = ()
+        self._forces = False  # some fault set xfrc_applied on the last tick
 
     def replan_fails(self, t: float) -> bool:
         return any(isinstance(f, SolverFailure) and f.active(t) for f in self.faults)
@@ -73,31 +80,49 @@ class FaultInjector:
         return None
 
     def after_step(self, t: float) -> list[tuple[str, dict]]:
-        """Apply every fault for the tick starting at plan time ``t``; the new lines."""
-        m, d = self.scene.model, self.data
+        """Apply every fault for the tick starting at plan time ``t``; the new lines.
+
+        The active set is recomputed only when ``t`` passes a fault's start or end (and
+        on the first call); a tick with no active fault costs one comparison."""
+        lines: list[tuple[str, dict]] = []
+        first = not self._state and self.faults
+        if first or (self._next_edge < len(self._edges) and t >= self._edges[self._next_edge]):
+            lines = self._switch(t)
+        if not self._active and not self._forces:
+            return lines
+        d = self.data
+        if self._forces:
+            d.xfrc_applied[self._table] = 0.0
+            d.xfrc_applied[self._torso] = 0.0
+            self._forces = False
+        for f in self._active:
+            if isinstance(f, TableJam):
+                if any(f.force):
+                    d.xfrc_applied[self._table, :2] += f.force
+                    self._forces = True
+            elif isinstance(f, TorsoPush):
+                d.xfrc_applied[self._torso, :2] += f.force * np.asarray(f.direction)
+                self._forces = True
+            elif isinstance(f, SensorNoise | SensorBias | SensorDropout):
+                self._corrupt(f)
+        return lines
+
+    def _switch(self, t: float) -> list[tuple[str, dict]]:
+        """The faults active at ``t``, each start or end said once; the jam damping set."""
+        while self._next_edge < len(self._edges) and t >= self._edges[self._next_edge]:
+            self._next_edge += 1
         lines = []
-        d.xfrc_applied[self._table] = 0.0
-        d.xfrc_applied[self._torso] = 0.0
-        jam_damping = 0.0
         for f in self.faults:
             on = f.active(t)
-            was = self._state.get(id(f), False)
-            if on != was:
-                self._state[id(f)] = on
+            if on != self._state.get(id(f), False):
                 verb = "starts" if on else "ends"
                 lines.append((f"fault {f.kind} {verb}: {f.describe()}", {"fault": f.kind}))
                 if on:
                     self._switch_on(f)
-            if not on:
-                continue
-            if isinstance(f, TableJam):
-                d.xfrc_applied[self._table, :2] += f.force
-                jam_damping += f.damping
-            elif isinstance(f, TorsoPush):
-                d.xfrc_applied[self._torso, :2] += f.force * np.asarray(f.direction)
-            elif isinstance(f, SensorNoise | SensorBias | SensorDropout):
-                self._corrupt(f)
-        m.dof_damping[self._table_dofs] = self._damping0 + jam_damping  # c, plus a jam's
+            self._state[id(f)] = on
+        self._active = tuple(f for f in self.faults if self._state[id(f)])
+        jam = sum(f.damping for f in self._active if isinstance(f, TableJam))
+        self.scene.model.dof_damping[self._table_dofs] = self._damping0 + jam  # c, plus a jam's
         return lines
 
     def _switch_on(self, f: Fault) -> None:

@@ -1,0 +1,204 @@
+"""Biased F/T sensors: a momentum check on the soles, zero checks where a reading is known.
+
+Run every ``CHECK_TICKS`` control ticks (10 ms) on the sanitised readings of
+:class:`~wbmpc.reliability.sensors.SensorGuard`:
+
+* **Momentum** (sensor unknown): the robot (mass ``M``, CoM vertical velocity ``v_z``)
+  obeys ``M dv_z/dt = N_l + N_r + F_hl,z + F_hr,z + M g_z`` (sole normal forces ``N``,
+  the hands' external vertical forces ``F_h,z``, ``g_z = -9.81``). Over a window of
+  ``BIAS_WINDOW`` s the residual ``r = mean(N + F_h,z + M g_z) - M (v_z(end) -
+  v_z(start)) / BIAS_WINDOW`` is the bias of the vertical readings (a free push has
+  |r| <= 2.5 N over 0.5 s; a jam, with 300 N on the hands, 12 N: the hands' static
+  model errs by a few per cent of their force). ``|r| > BIAS_FORCE + BIAS_HAND_SHARE *
+  mean|F_h,z|`` in ``BIAS_WINDOWS`` windows in a row is one ``sensor`` event.
+* **A sole in the air** (its site over ``AIR_HEIGHT``, measured) carries only its 0.01 kg
+  link: its mean reading over a swing (>= ``MIN_SAMPLES`` checks) is its offset.
+* **A free hand at rest** (gripper open, arm and base slower than ``REST_SPEED``, no
+  contact on the hand): the wrist sensor then carries only the hand subtree (mass
+  ``m_h``, CoM ``c``; sensor site ``s``, rotation ``R``): ``F_s = -R^T m_h g`` and
+  ``tau_s = R^T ((s - c) x m_h g)``; the mean difference over ``MIN_REST`` checks is its
+  offset ("a wrist offset at rest").
+
+An offset over ``OFFSET_FORCE`` N or ``OFFSET_TORQUE`` N m is one ``sensor`` event and
+is subtracted from that sensor's readings from then on (:meth:`SensorGuard.tare`): the
+sensor is re-zeroed, as a real one is at rest. SI units: N, N m, m, s, kg.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from wbmpc.core.feet import SIDES
+from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
+
+BIAS_WINDOW = 0.5  # s of the momentum check's window
+BIAS_WINDOWS = 2  # windows in a row over the threshold that say a bias
+BIAS_FORCE = 12.0  # N: momentum residual allowed without hand force
+BIAS_HAND_SHARE = 0.05  # and this share of the hands' mean vertical force
+AIR_HEIGHT = 0.02  # m: a sole site higher than this is in the air
+MIN_SAMPLES = 10  # checks (0.1 s) in the air that give a sole's offset
+MIN_REST = 20  # checks (0.2 s) at rest that give a wrist's offset
+REST_SPEED = 0.02  # rad/s, m/s: arm joints and base slower than this: at rest
+OFFSET_FORCE = 5.0  # N: a larger offset is a bias
+OFFSET_TORQUE = 1.0  # N m
+
+
+class BiasDetector:
+    """The momentum and zero checks of the module doc on one scene (ids resolved once)."""
+
+    def __init__(self, scene, data, guard: SensorGuard, grasp, events: list, period: float):
+        m, obj = scene.model, mujoco.mjtObj
+        self.data, self.guard, self.grasp, self.events = data, guard, grasp, events
+        self.dt = CHECK_TICKS * period  # s between two checks
+        self._root = scene.id(obj.mjOBJ_BODY, "base_link")
+        self.mass = float(m.body_subtreemass[self._root])
+        self.gravity = np.array(m.opt.gravity, dtype=float)
+        self._sole_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_sole") for s in SIDES}
+        self._wrist_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_wrist") for s in SIDES}
+        self._hand_body = {s: int(m.site_bodyid[self._wrist_site[s]]) for s in SIDES}
+        self._hand_mass = {s: float(m.body_subtreemass[b]) for s, b in self._hand_body.items()}
+        self._hand_bodies = {s: _subtree(m, b) for s, b in self._hand_body.items()}
+        self._geom_body = m.geom_bodyid.copy()
+        self._arm = {
+            s: np.array([int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"arm_{s}_{i}_joint")])
+                         for i in range(1, 8)]) for s in SIDES
+        }  # fmt: skip
+        self._window: list = []  # [t0, v0, sum e, sum |F_h,z|, n]
+        self._over = 0  # windows in a row over the threshold
+        self.flagged = False  # the momentum check says a bias now
+        self.residual = 0.0  # N: the momentum check's last residual
+        self._air = {s: [np.zeros(6), 0] for s in SIDES}  # sum, count over this swing
+        self._rest = {s: [np.zeros(6), 0] for s in SIDES}
+        self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
+
+    # -- the momentum check ---------------------------------------------------------
+    def check(self, t: float) -> None:
+        """One check at plan time ``t`` (call every ``CHECK_TICKS`` ticks)."""
+        d, guard = self.data, self.guard
+        soles = {s: guard.reading(f"{s}_sole") for s in SIDES}
+        wrists = {s: guard.reading(f"{s}_wrist") for s in SIDES}
+        normal = -(soles["left"][2] + soles["right"][2])  # contact = minus the reading
+        hands = 0.0
+        for s in SIDES:  # F_h,z = -(R F_s)_z - m_h g_z
+            row = d.site_xmat[self._wrist_site[s]][6:9]
+            hands += -float(row @ wrists[s][:3]) - self._hand_mass[s] * self.gravity[2]
+        if guard.held_since or normal < 0.5 * self.mass * -self.gravity[2]:
+            self._window = []  # a held sensor or a robot off its feet: no momentum check
+        else:
+            self._momentum(t, normal + hands + self.mass * self.gravity[2], abs(hands))
+        for s in SIDES:
+            sole = f"{s}_sole"
+            if not guard.trusted(sole):  # a held reading is no measurement of its offset
+                self._air[s] = [np.zeros(6), 0]
+            elif d.site_xpos[self._sole_site[s]][2] > AIR_HEIGHT:
+                self._accumulate(self._air[s], soles[s])
+            elif self._air[s][1]:
+                self._sole_landed(t, sole, self._air[s])
+            if guard.trusted(f"{s}_wrist"):
+                self._wrist_check(t, s, wrists[s])
+            else:
+                self._rest[s] = [np.zeros(6), 0]
+
+    def _momentum(self, t: float, e: float, hand_force: float) -> None:
+        vz = float(self.data.subtree_linvel[self._root][2])
+        w = self._window
+        if not w:
+            self._window = [t, vz, e, hand_force, 1]
+            return
+        if t - w[0] < BIAS_WINDOW - 1e-9:
+            w[2], w[3], w[4] = w[2] + e, w[3] + hand_force, w[4] + 1
+            return
+        residual = w[2] / w[4] - self.mass * (vz - w[1]) / (t - w[0])
+        self.residual = residual
+        allowed = BIAS_FORCE + BIAS_HAND_SHARE * w[3] / w[4]
+        self._window = [t, vz, e, hand_force, 1]
+        self._over = self._over + 1 if abs(residual) > allowed else 0
+        if self._over >= BIAS_WINDOWS and not self.flagged:
+            self.flagged = True
+            weight = -self.mass * self.gravity[2]
+            message = (
+                f"sole and hand forces sum to {weight + residual:.0f} N over {BIAS_WINDOW:g} s, "
+                f"the robot's weight and inertia need {weight:.0f} N: a bias of "
+                f"{residual:+.0f} N on a force sensor"
+            )
+            self.events.append((t, "sensor", message, {"detector": "bias", "residual": residual}))
+        elif self._over == 0 and self.flagged:
+            self.flagged = False
+            message = "sole and hand forces agree with the robot's weight again"
+            self.events.append((t, "sensor", message, {"detector": "bias"}))
+
+    # -- the zero checks ----------------------------------------------------------------
+    def _sole_landed(self, t: float, name: str, acc: list) -> None:
+        """A swing ended: its mean reading is the sole's offset, taken only when the momentum
+        check says a bias of that size (the contact normal is minus the reading's z)."""
+        total, n = acc
+        offset_z = float(total[2]) / n
+        agrees = self.flagged and abs(self.residual + offset_z) <= BIAS_FORCE
+        if agrees:
+            self._settle(t, name, acc, MIN_SAMPLES, "in the air")
+        acc[0], acc[1] = np.zeros(6), 0
+
+    @staticmethod
+    def _accumulate(acc: list, reading: np.ndarray) -> None:
+        acc[0] = acc[0] + reading
+        acc[1] += 1
+
+    def _settle(self, t: float, name: str, acc: list, enough: int, where: str) -> None:
+        """End of a zero interval: tare ``name`` by its mean offset when large enough."""
+        total, n = acc
+        acc[0], acc[1] = np.zeros(6), 0
+        if n < enough:
+            return
+        offset = total / n
+        force, torque = float(np.linalg.norm(offset[:3])), float(np.linalg.norm(offset[3:]))
+        if force <= OFFSET_FORCE and torque <= OFFSET_TORQUE:
+            return
+        self.guard.tare(name, offset)
+        self.offsets[name] = self.offsets.get(name, np.zeros(6)) + offset
+        message = (
+            f"{name} F/T reads {force:.1f} N, {torque:.2f} N m {where} where it should read "
+            f"none: a bias, subtracted from its readings from now on"
+        )
+        data = {"sensor": name, "detector": "bias", "offset": [float(v) for v in offset]}
+        self.events.append((t, "sensor", message, data))
+
+    def _wrist_check(self, t: float, side: str, reading: np.ndarray) -> None:
+        d, acc = self.data, self._rest[side]
+        at_rest = (
+            self.grasp.state[side].value == "open"
+            and np.abs(d.qvel[self._arm[side]]).max() < REST_SPEED
+            and np.abs(d.qvel[:6]).max() < REST_SPEED
+        )
+        if not at_rest:  # too short a rest says nothing: start again at the next
+            acc[0], acc[1] = np.zeros(6), 0
+            return
+        site, body = self._wrist_site[side], self._hand_body[side]
+        rot = d.site_xmat[site].reshape(3, 3)
+        weight = self._hand_mass[side] * self.gravity
+        expected_torque = np.cross(d.site_xpos[site] - d.subtree_com[body], weight)
+        expected = np.concatenate([-rot.T @ weight, rot.T @ expected_torque])
+        self._accumulate(acc, reading - expected)
+        if acc[1] >= MIN_REST:
+            if self._touching(side):  # a real force: no offset to learn here
+                acc[0], acc[1] = np.zeros(6), 0
+            else:
+                self._settle(t, f"{side}_wrist", acc, MIN_REST, "at rest with the hand free")
+
+    def _touching(self, side: str) -> bool:
+        """A MuJoCo contact on a body of the ``side`` hand (its reading is then a force)."""
+        d, bodies = self.data, self._hand_bodies[side]
+        for k in range(d.ncon):
+            c = d.contact[k]
+            if self._geom_body[c.geom1] in bodies or self._geom_body[c.geom2] in bodies:
+                return True
+        return False
+
+
+def _subtree(model, root: int) -> frozenset[int]:
+    """Ids of ``root`` and every body below it."""
+    inside = {root}
+    for b in range(root + 1, model.nbody):
+        if int(model.body_parentid[b]) in inside:
+            inside.add(b)
+    return frozenset(inside)

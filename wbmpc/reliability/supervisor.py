@@ -1,0 +1,144 @@
+"""A jammed table (Eq. 9's soft termination) and stale sensors: stop, then release.
+
+:class:`JamDetector`, run every ``CHECK_TICKS`` ticks (10 ms) while both hands hold the
+table, over the last ``JAM_WINDOW`` s: with the plan's table displacement ``P`` (world,
+the plan's velocity turned by the feet drift), the measured one ``M`` and the hands' mean
+horizontal force on the table ``F`` (``sum_s (R_s F_s)_xy``, the wrist readings turned
+to the world), the table is blocked when it was planned to travel (``|P| >=
+JAM_MIN_TRAVEL``), moved less than ``JAM_SPEED_RATIO`` of it along ``u = P/|P|`` and the
+hands push along it (``F . u >= JAM_PUSH_SHARE * force_limit``). The push of a free
+55 kg table keeps ``M . u`` near ``|P|`` (0.9-1.1 after its first step), a table that
+hits an obstacle drops to a tenth of it within 0.1 s. The earlier test stays as a
+backstop for a table that creeps: the net horizontal force above ``force_limit``
+(100 N) for ``JAM_TIME`` s.
+
+:class:`Supervisor`: on a jam the commands become a stop for ``STOP_CYCLES`` cycles, then
+HANDS with zero axes: the mode machine defers the switch until the robot is at rest,
+and HANDS opens the grippers (release); the operator's commands are ignored for the
+rest of the run. While a sensor is stale the commands are a stop. SI units.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import replace
+
+import numpy as np
+
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+
+JAM_TIME = 0.5  # s of the hands' net horizontal force above the limit that make a jam
+JAM_WINDOW = 0.25  # s of the table's planned and measured travel compared
+JAM_MIN_TRAVEL = 0.01  # m: planned travel over the window below which nothing is said
+JAM_SPEED_RATIO = 0.3  # the table moved less than this share of its planned travel
+JAM_PUSH_SHARE = 0.3  # and the hands pushed along it with this share of the force limit
+STOP_CYCLES = 2  # cycles of stop before the release is asked
+
+
+class JamDetector:
+    """The window test of the module doc; :meth:`sample` every check, :meth:`reset` when
+    the hands let go."""
+
+    def __init__(self, checks: int, period: float, force_limit: float):
+        self.period, self.force_limit = period, force_limit
+        self._samples: deque = deque(maxlen=checks)  # (v_plan, v_meas, force), each (2,)
+        self.last = (0.0, 0.0, 0.0)  # travel planned (m), share moved, push (N)
+
+    def reset(self) -> None:
+        self._samples.clear()
+
+    def sample(self, planned: np.ndarray, measured: np.ndarray, force: np.ndarray) -> bool:
+        """Add one check's velocities (m/s) and force (N, on the table); True: jammed."""
+        self._samples.append((planned, measured, force))
+        if len(self._samples) < self._samples.maxlen:
+            return False
+        p, m, f = (np.sum([s[i] for s in self._samples], axis=0) for i in range(3))
+        travel = float(np.hypot(*p)) * self.period
+        if travel < JAM_MIN_TRAVEL:
+            return False
+        u = p / np.hypot(*p)
+        moved = float(m @ u) * self.period / travel
+        push = float(f @ u) / len(self._samples)
+        self.last = (travel, moved, push)
+        return moved < JAM_SPEED_RATIO and push >= JAM_PUSH_SHARE * self.force_limit
+
+
+class Supervisor:
+    """Stops and releases on a jam; stops while a sensor is stale (see module doc).
+
+    ``wrist_force(side)``: the horizontal force (N, world, (2,)) of that hand on the table
+    from its sanitised wrist reading; ``table_velocity()``: the measured (vx, vy) (m/s);
+    ``wrists_trusted()``: neither wrist reading is held (a held force says nothing about
+    the table: no jam test then).
+    """
+
+    def __init__(self, loop, events: list, check_period: float, wrist_force, table_velocity,
+                 wrists_trusted=lambda: True):  # fmt: skip
+        self.loop, self.events = loop, events
+        self.limit = loop.executor.config.impedance.force_limit
+        self.wrist_force, self.table_velocity = wrist_force, table_velocity
+        self.wrists_trusted = wrists_trusted
+        self.check_period = check_period
+        self.jam = JamDetector(round(JAM_WINDOW / check_period), check_period, self.limit)
+        self.over_since: float | None = None
+        self.jammed_at: float | None = None
+        self.cycles_since_jam = 0
+        self.stale = False
+        self.stopped = False
+        self.released = False
+
+    def stale_changed(self, t: float, stale: bool) -> None:
+        if stale:
+            self.events.append((t, "safety", "a sensor is stale: commanding a stop",
+                                {"detector": "stale"}))  # fmt: skip
+            self.stopped = True
+        else:
+            self.events.append((t, "safety", "sensors good again: commands resume", {}))
+        self.stale = stale
+
+    def check(self, t: float, planned_velocity: np.ndarray | None) -> None:
+        """One check at plan time ``t``: ``planned_velocity`` the plan's table velocity now
+        (world, m/s; None without a grasp in the plan)."""
+        loop = self.loop
+        if self.jammed_at is not None:
+            if not self.released and not loop.grasped():
+                self.released = True
+                self.events.append((t, "safety", "released the table after the jam", {}))
+            return
+        if not loop.grasped() or not self.wrists_trusted():
+            self.over_since = None
+            self.jam.reset()
+            return
+        force = self.wrist_force("left") + self.wrist_force("right")
+        if planned_velocity is not None and self.jam.sample(
+            planned_velocity, self.table_velocity(), force
+        ):
+            travel, moved, push = self.jam.last
+            self._jammed(t, f"jam: the table moved {moved:.0%} of its planned {travel * 1e3:.0f} "
+                            f"mm in {JAM_WINDOW:g} s while the hands pushed {push:.0f} N",
+                         float(np.hypot(*force)))  # fmt: skip
+            return
+        net = float(np.hypot(*force))
+        if net <= self.limit:
+            self.over_since = None
+        elif self.over_since is None:
+            self.over_since = t
+        elif t - self.over_since >= JAM_TIME - 1e-9:
+            self._jammed(t, f"jam: the hands' net force above {self.limit:.0f} N for "
+                            f"{JAM_TIME:g} s ({net:.0f} N now)", net)  # fmt: skip
+
+    def _jammed(self, t: float, why: str, force: float) -> None:
+        self.jammed_at, self.stopped = t, True
+        self.events.append((t, "safety", f"{why}: stopping, then releasing",
+                            {"force": force, "detector": "jam"}))  # fmt: skip
+
+    def filter(self, now: float, command: TeleopCommand | None, mode: Mode | None):
+        if self.jammed_at is not None:
+            self.cycles_since_jam += 1
+            if self.cycles_since_jam <= STOP_CYCLES:
+                walking = mode if mode is not None and mode.walks else Mode.OBJECT
+                return TeleopCommand(now, walking, (0.0, 0.0, 0.0), frozenset({"stop"}))
+            return TeleopCommand(now, Mode.HANDS, (0.0, 0.0, 0.0))
+        if self.stale and command is not None:
+            return replace(command, axes=(0.0, 0.0, 0.0), buttons=command.buttons | {"stop"})
+        return command
