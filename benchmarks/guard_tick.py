@@ -41,6 +41,7 @@ from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.faults import SENSORS, SensorNoise
 from wbmpc.reliability.guard import RunGuard
+from wbmpc.reliability.sensors import CHECK_TICKS
 from wbmpc.scenario.file import Scenario
 
 TARGET_US = 50.0  # us per tick (issue 16: at most ~0.05 ms of the 0.3 ms tick)
@@ -73,6 +74,8 @@ def timed_case(name: str, duration: float, out: Path) -> dict:
     finally:
         RunGuard.after_tick = original  # type: ignore[method-assign]
     us = np.asarray(samples) * 1e6
+    checks = us[CHECK_TICKS - 1 :: CHECK_TICKS]  # the ticks that also run the detectors
+    plain = np.delete(us, np.arange(CHECK_TICKS - 1, us.size, CHECK_TICKS))
     return {
         "name": name,
         "scenario": relative,
@@ -81,19 +84,28 @@ def timed_case(name: str, duration: float, out: Path) -> dict:
         "after_tick_us_mean": float(np.mean(us)),
         "after_tick_us_p99": float(np.percentile(us, 99)),
         "after_tick_us_max": float(np.max(us)),
+        "plain_tick_us_median": float(np.median(plain)),
+        "check_tick_us_median": float(np.median(checks)),
+        # per tick, the median of each kind weighted by how often it comes
+        "amortised_us": float(
+            (np.median(plain) * (CHECK_TICKS - 1) + np.median(checks)) / CHECK_TICKS
+        ),
     }
 
 
 def markdown(rows: list[dict], note: str) -> str:
     lines = [
         f"# Run guard per tick\n\n{note}\n",
-        "| case | ticks | median us | mean us | p99 us | max us |",
-        "|---|---|---|---|---|---|",
+        "| case | ticks | median us | plain tick median us | detector tick median us "
+        "| amortised us | mean us | p99 us | max us |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['ticks']} | {r['after_tick_us_median']:.1f} | "
-            f"{r['after_tick_us_mean']:.1f} | {r['after_tick_us_p99']:.1f} | "
+            f"{r['plain_tick_us_median']:.1f} | {r['check_tick_us_median']:.1f} | "
+            f"{r['amortised_us']:.1f} | {r['after_tick_us_mean']:.1f} | "
+            f"{r['after_tick_us_p99']:.1f} | "
             f"{r['after_tick_us_max']:.0f} |"
         )
     return "\n".join(lines) + "\n"
@@ -108,8 +120,10 @@ def main(argv: list[str] | None = None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [timed_case(name, args.duration, args.out) for name in (args.cases or CASES)]
     for r in rows:
-        print(f"{r['name']}: after_tick median {r['after_tick_us_median']:.1f} us, "
-              f"mean {r['after_tick_us_mean']:.1f} us over {r['ticks']} ticks")  # fmt: skip
+        print(f"{r['name']}: after_tick median {r['after_tick_us_median']:.1f} us (plain "
+              f"{r['plain_tick_us_median']:.1f}, detectors {r['check_tick_us_median']:.1f}, "
+              f"amortised {r['amortised_us']:.1f}), mean {r['after_tick_us_mean']:.1f} us "
+              f"over {r['ticks']} ticks")  # fmt: skip
     note = (
         f"`benchmarks/guard_tick.py --out {args.out} --duration {args.duration:g}` on "
         f"{platform.machine()} (Python {platform.python_version()}); target "

@@ -145,47 +145,51 @@ def test_the_degrader_halves_per_rejection_stops_and_recovers():
 CHECK = 0.01  # s between two supervisor checks
 
 
-def _fake_loop(force):
-    """A loop whose hands push ``force`` (N, (3,), world, each hand) on a grasped table."""
+def _fake_loop():
+    """A loop whose hands hold the table (``held``), force limit 100 N."""
     impedance = SimpleNamespace(force_limit=100.0)
     executor = SimpleNamespace(config=SimpleNamespace(impedance=impedance))
-    loop = SimpleNamespace(executor=executor, held=True, force=np.array(force, dtype=float))
+    loop = SimpleNamespace(executor=executor, held=True)
     loop.grasped = lambda: loop.held
     return loop
 
 
-def _supervisor(loop, events, table_velocity=(0.0, 0.0)):
-    velocity = np.array(table_velocity, dtype=float)
-    return Supervisor(loop, events, CHECK, lambda side: loop.force[:2], lambda: velocity)
+STILL = np.zeros(2)
 
 
 def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
-    loop = _fake_loop([60.0, 0.0, 0.0])  # two hands: 120 N net, over the 100 N limit
+    loop = _fake_loop()
     events = []
-    s = _supervisor(loop, events)
+    s = Supervisor(loop, events, CHECK)
+    force = np.array([120.0, 0.0])  # both hands: 120 N net, over the 100 N limit
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     t = 0.0
     while t < JAM_TIME - 0.005:
-        s.check(t, None)  # no planned motion: only the force backstop can say a jam
+        s.check(t, None, STILL, force)  # no planned motion: only the force backstop
         t += CHECK
     assert s.jammed_at is None and s.filter(0.0, push, Mode.OBJECT) is push
-    s.check(t + 0.01, None)
+    s.check(t + 0.01, None, STILL, force)
     assert s.jammed_at is not None and "jam" in events[-1][2]
     assert events[-1][3]["detector"] == "jam"
     sent = [s.filter(k * PERIOD, push, Mode.OBJECT) for k in range(STOP_CYCLES + 3)]
     assert all(c.stop and c.mode is Mode.OBJECT and c.axes == (0, 0, 0) for c in sent[:2])
     assert all(c.mode is Mode.HANDS and c.axes == (0, 0, 0) for c in sent[STOP_CYCLES:])
     loop.held = False
-    s.check(2.0, None)
+    s.check(2.0, None, STILL, force)
     assert s.released and events[-1][2] == "released the table after the jam"
 
 
 def test_a_short_force_peak_is_no_jam():
-    loop = _fake_loop([80.0, 0.0, 0.0])
-    s = _supervisor(loop, [])
+    s = Supervisor(_fake_loop(), [], CHECK)
     for k in range(100):
-        loop.force[0] = 80.0 if k % 50 < 40 else 20.0
-        s.check(k * CHECK, None)
+        s.check(k * CHECK, None, STILL, np.array([160.0 if k % 50 < 40 else 40.0, 0.0]))
+    assert s.jammed_at is None
+
+
+def test_no_jam_is_said_from_held_wrist_readings():
+    s = Supervisor(_fake_loop(), [], CHECK)
+    for k in range(100):
+        s.check(k * CHECK, np.array([0.08, 0.0]), STILL, np.array([160.0, 0.0]), trusted=False)
     assert s.jammed_at is None
 
 
@@ -217,13 +221,12 @@ def test_a_table_planned_still_is_never_jammed():
 
 
 def test_a_velocity_jam_is_said_within_the_window_and_stops():
-    loop = _fake_loop([25.0, 0.0, 0.0])  # 50 N net along the push
     events = []
-    s = _supervisor(loop, events, table_velocity=(0.0016, 0.0))
-    planned = np.array([0.08, 0.0])
+    s = Supervisor(_fake_loop(), events, CHECK)
+    planned, measured, force = np.array([0.08, 0.0]), np.array([0.0016, 0.0]), np.array([50.0, 0])
     t = 0.0
     while s.jammed_at is None and t < 1.0:
-        s.check(t, planned)
+        s.check(t, planned, measured, force)
         t += CHECK
     assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK)
     assert "moved 2% of its planned 20 mm" in events[-1][2] and "50 N" in events[-1][2]
@@ -231,7 +234,7 @@ def test_a_velocity_jam_is_said_within_the_window_and_stops():
 
 
 def test_a_stale_sensor_stops_until_it_is_good():
-    s = _supervisor(_fake_loop([0.0, 0.0, 0.0]), events := [])
+    s = Supervisor(_fake_loop(), events := [], CHECK)
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     s.stale_changed(0.0, True)
     assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped

@@ -9,7 +9,13 @@ import pytest
 
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.injector import FaultInjector
-from wbmpc.reliability.sensors import FREEZE_TIME, STALE_TIME, SensorGuard, reading_index
+from wbmpc.reliability.sensors import (
+    CHECK_TICKS,
+    FREEZE_TIME,
+    STALE_TIME,
+    SensorGuard,
+    reading_index,
+)
 from wbmpc.sim.scene import build_scene
 
 DT = 0.002
@@ -94,13 +100,15 @@ def test_a_frozen_sensor_is_held_from_when_it_froze_while_the_robot_moves(setup)
             for quantity in ("force", "torque"):
                 data.sensordata[slices["right_wrist", quantity]] = [9.0, 9.0, 9.0]
         guard.check(k * DT)
-        guard.check_frozen(k * DT, lambda: moving[0])
+        if k % CHECK_TICKS == CHECK_TICKS - 1:
+            guard.check_frozen(k * DT, lambda: moving[0])
         held = [e for e in events if "frozen" in e[2]]
         if k * DT - frozen_at * DT <= FREEZE_TIME + 1e-9:
             assert not held, k
     (event,) = [e for e in events if "frozen" in e[2]]
-    assert FREEZE_TIME < event[0] - frozen_at * DT <= FREEZE_TIME + DT + 1e-9  # seen then
-    assert guard.held_since["right_wrist"] == pytest.approx(frozen_at * DT)  # held since
+    seen = event[0] - frozen_at * DT
+    assert FREEZE_TIME < seen <= FREEZE_TIME + 2 * CHECK_TICKS * DT + 1e-9  # within 40 ms
+    assert guard.held_since["right_wrist"] <= frozen_at * DT + CHECK_TICKS * DT
     assert event[3] == {"sensor": "right_wrist", "detector": "frozen"}
     assert not guard.trusted("right_wrist") and guard.trusted("left_wrist")
     _wiggle(data, slices, 99)  # it changes again: good again

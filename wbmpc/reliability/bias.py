@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.feet import SIDES
+from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 
 BIAS_WINDOW = 0.5  # s of the momentum check's window
@@ -60,6 +61,15 @@ class BiasDetector:
         self._hand_mass = {s: float(m.body_subtreemass[b]) for s, b in self._hand_body.items()}
         self._hand_bodies = {s: _subtree(m, b) for s, b in self._hand_body.items()}
         self._geom_body = m.geom_bodyid.copy()
+        self._sole_sites = np.array([self._sole_site[s] for s in SIDES])
+        self._wrist_sites = np.array([self._wrist_site[s] for s in SIDES])
+        self._xpos, self._xmat = data.site_xpos, data.site_xmat  # views: fetched once
+        self._qvel, self._linvel = data.qvel, data.subtree_linvel
+        index = {name: 6 * i for i, name in enumerate(SENSORS)}  # in SensorGuard.good
+        self._sole_z = [index[f"{s}_sole"] + 2 for s in SIDES]
+        self._wrist_force = np.concatenate([np.arange(3) + index[f"{s}_wrist"] for s in SIDES])
+        self.weight = -self.mass * float(m.opt.gravity[2])  # N
+        self._hands_weight_z = sum(self._hand_mass.values()) * float(m.opt.gravity[2])
         self._arm = {
             s: np.array([int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"arm_{s}_{i}_joint")])
                          for i in range(1, 8)]) for s in SIDES
@@ -73,35 +83,41 @@ class BiasDetector:
         self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
 
     # -- the momentum check ---------------------------------------------------------
-    def check(self, t: float) -> None:
-        """One check at plan time ``t`` (call every ``CHECK_TICKS`` ticks)."""
-        d, guard = self.data, self.guard
-        soles = {s: guard.reading(f"{s}_sole") for s in SIDES}
-        wrists = {s: guard.reading(f"{s}_wrist") for s in SIDES}
-        normal = -(soles["left"][2] + soles["right"][2])  # contact = minus the reading
-        hands = 0.0
-        for s in SIDES:  # F_h,z = -(R F_s)_z - m_h g_z
-            row = d.site_xmat[self._wrist_site[s]][6:9]
-            hands += -float(row @ wrists[s][:3]) - self._hand_mass[s] * self.gravity[2]
-        if guard.held_since or normal < 0.5 * self.mass * -self.gravity[2]:
+    def check(self, t: float, wrist_world: np.ndarray | None = None) -> None:
+        """One check at plan time ``t`` (call every ``CHECK_TICKS`` ticks). ``wrist_world``:
+        (2, 3), each wrist's force reading turned to the world, ``R F_s`` (computed here
+        when not given; :class:`~wbmpc.reliability.guard.RunGuard` shares it with the jam
+        test)."""
+        guard, x = self.guard, self.guard.good
+        if wrist_world is None:
+            wrist_world = self.wrist_world()
+        normal = -float(x[self._sole_z[0]] + x[self._sole_z[1]])  # contact: minus the reading
+        hands = -float(wrist_world[0, 2] + wrist_world[1, 2]) - self._hands_weight_z
+        if guard.held_since or normal < 0.5 * self.weight:
             self._window = []  # a held sensor or a robot off its feet: no momentum check
         else:
-            self._momentum(t, normal + hands + self.mass * self.gravity[2], abs(hands))
-        for s in SIDES:
+            self._momentum(t, normal + hands - self.weight, abs(hands))
+        heights = self._xpos[self._sole_sites, 2]
+        for k, s in enumerate(SIDES):
             sole = f"{s}_sole"
             if not guard.trusted(sole):  # a held reading is no measurement of its offset
                 self._air[s] = [np.zeros(6), 0]
-            elif d.site_xpos[self._sole_site[s]][2] > AIR_HEIGHT:
-                self._accumulate(self._air[s], soles[s])
+            elif heights[k] > AIR_HEIGHT:
+                self._accumulate(self._air[s], guard.reading(sole))
             elif self._air[s][1]:
                 self._sole_landed(t, sole, self._air[s])
-            if guard.trusted(f"{s}_wrist"):
-                self._wrist_check(t, s, wrists[s])
+            if self.grasp.state[s].value != "open" or not guard.trusted(f"{s}_wrist"):
+                self._rest[s][1] = 0  # a closed or held hand: no zero to learn
             else:
-                self._rest[s] = [np.zeros(6), 0]
+                self._wrist_check(t, s, guard.reading(f"{s}_wrist"))
+
+    def wrist_world(self) -> np.ndarray:
+        """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""
+        rot = self._xmat[self._wrist_sites].reshape(2, 3, 3)
+        return np.einsum("sij,sj->si", rot, self.guard.good[self._wrist_force].reshape(2, 3))
 
     def _momentum(self, t: float, e: float, hand_force: float) -> None:
-        vz = float(self.data.subtree_linvel[self._root][2])
+        vz = float(self._linvel[self._root, 2])
         w = self._window
         if not w:
             self._window = [t, vz, e, hand_force, 1]
@@ -116,7 +132,7 @@ class BiasDetector:
         self._over = self._over + 1 if abs(residual) > allowed else 0
         if self._over >= BIAS_WINDOWS and not self.flagged:
             self.flagged = True
-            weight = -self.mass * self.gravity[2]
+            weight = self.weight
             message = (
                 f"sole and hand forces sum to {weight + residual:.0f} N over {BIAS_WINDOW:g} s, "
                 f"the robot's weight and inertia need {weight:.0f} N: a bias of "
@@ -141,7 +157,8 @@ class BiasDetector:
 
     @staticmethod
     def _accumulate(acc: list, reading: np.ndarray) -> None:
-        acc[0] = acc[0] + reading
+        """``acc`` = [sum, count]; a count of 0 starts a new sum."""
+        acc[0] = acc[0] + reading if acc[1] else reading.copy()
         acc[1] += 1
 
     def _settle(self, t: float, name: str, acc: list, enough: int, where: str) -> None:
@@ -164,20 +181,21 @@ class BiasDetector:
         self.events.append((t, "sensor", message, data))
 
     def _wrist_check(self, t: float, side: str, reading: np.ndarray) -> None:
+        """A free hand (gripper open): accumulate its offset while the arm is at rest."""
         d, acc = self.data, self._rest[side]
         at_rest = (
-            self.grasp.state[side].value == "open"
-            and np.abs(d.qvel[self._arm[side]]).max() < REST_SPEED
-            and np.abs(d.qvel[:6]).max() < REST_SPEED
+            np.abs(self._qvel[self._arm[side]]).max() < REST_SPEED
+            and np.abs(self._qvel[:6]).max() < REST_SPEED
         )
         if not at_rest:  # too short a rest says nothing: start again at the next
             acc[0], acc[1] = np.zeros(6), 0
             return
         site, body = self._wrist_site[side], self._hand_body[side]
-        rot = d.site_xmat[site].reshape(3, 3)
+        rot = self._xmat[site].reshape(3, 3)
         weight = self._hand_mass[side] * self.gravity
-        expected_torque = np.cross(d.site_xpos[site] - d.subtree_com[body], weight)
-        expected = np.concatenate([-rot.T @ weight, rot.T @ expected_torque])
+        lever = self._xpos[site] - d.subtree_com[body]  # s - c; weight along z only:
+        torque = weight[2] * np.array([lever[1], -lever[0], 0.0])  # (s - c) x m_h g
+        expected = np.concatenate([-rot.T @ weight, rot.T @ torque])
         self._accumulate(acc, reading - expected)
         if acc[1] >= MIN_REST:
             if self._touching(side):  # a real force: no offset to learn here
@@ -187,18 +205,15 @@ class BiasDetector:
 
     def _touching(self, side: str) -> bool:
         """A MuJoCo contact on a body of the ``side`` hand (its reading is then a force)."""
-        d, bodies = self.data, self._hand_bodies[side]
-        for k in range(d.ncon):
-            c = d.contact[k]
-            if self._geom_body[c.geom1] in bodies or self._geom_body[c.geom2] in bodies:
-                return True
-        return False
+        contacts = self.data.contact
+        geoms = np.concatenate([contacts.geom1, contacts.geom2])
+        return bool(np.isin(self._geom_body[geoms], self._hand_bodies[side]).any())
 
 
-def _subtree(model, root: int) -> frozenset[int]:
+def _subtree(model, root: int) -> np.ndarray:
     """Ids of ``root`` and every body below it."""
     inside = {root}
     for b in range(root + 1, model.nbody):
         if int(model.body_parentid[b]) in inside:
             inside.add(b)
-    return frozenset(inside)
+    return np.array(sorted(inside))

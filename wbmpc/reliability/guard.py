@@ -43,7 +43,6 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.errors import InjectedSolverFailure
-from wbmpc.core.feet import SIDES
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.bias import BiasDetector
 from wbmpc.reliability.injector import FaultInjector
@@ -178,10 +177,9 @@ class RunGuard:
         self.sensors = SensorGuard(self.injector.sensor_slices, ex.data, events, period)
         self.bias = BiasDetector(loop.scene, ex.data, self.sensors, ex.grasp, events, period)
         self.degrader = Degrader(events)
-        self.supervisor = Supervisor(loop, events, CHECK_TICKS * period, self._hand_push,
-                                     self._table_velocity, self._wrists_trusted)  # fmt: skip
+        self.supervisor = Supervisor(loop, events, CHECK_TICKS * period)
         m, obj = loop.scene.model, mujoco.mjtObj
-        self._wrist_site = {s: loop.scene.id(obj.mjOBJ_SITE, f"{s}_wrist") for s in SIDES}
+        self._qvel = ex.data.qvel  # a view of MjData's buffer: fetched once
         table = [int(m.jnt_dofadr[loop.scene.id(obj.mjOBJ_JOINT, f"table_{a}")])
                  for a in ("x", "y", "yaw")]  # fmt: skip
         self._table_xy = np.array(table[:2])
@@ -261,25 +259,17 @@ class RunGuard:
         if self._ticks % CHECK_TICKS:
             return
         self.sensors.check_frozen(t, self._moving)
-        self.bias.check(t)
+        wrists = self.bias.wrist_world()  # R F_s of both wrists, shared by bias and jam tests
+        self.bias.check(t, wrists)
         planned = self._planned_velocity
         if planned is not None:
             planned = planned[min(self._in_cycle, planned.shape[0] - 1)]
-        self.supervisor.check(t, planned)
+        trusted = self.sensors.trusted("left_wrist") and self.sensors.trusted("right_wrist")
+        push = wrists[0, :2] + wrists[1, :2]  # the hands' horizontal force on the table
+        self.supervisor.check(t, planned, self._qvel[self._table_xy], push, trusted)
 
     def _moving(self) -> bool:
-        return float(np.abs(self.loop.executor.data.qvel[self._robot_dofs]).max()) > MOVING_SPEED
-
-    def _hand_push(self, side: str) -> np.ndarray:
-        """(R F_s)_xy: the horizontal force (N, world) of the ``side`` hand on what it holds."""
-        rows = self.loop.executor.data.site_xmat[self._wrist_site[side]].reshape(3, 3)[:2]
-        return rows @ self.sensors.reading(f"{side}_wrist")[:3]
-
-    def _table_velocity(self) -> np.ndarray:
-        return self.loop.executor.data.qvel[self._table_xy]
-
-    def _wrists_trusted(self) -> bool:
-        return self.sensors.trusted("left_wrist") and self.sensors.trusted("right_wrist")
+        return float(np.abs(self._qvel[self._robot_dofs]).max()) > MOVING_SPEED
 
     def trusted(self, name: str) -> bool:
         """The F/T sensor ``name`` reads good values now (not held)."""

@@ -60,7 +60,8 @@ class FaultInjector:
         self._rng = {
             id(f): np.random.default_rng(f.seed) for f in self.faults if isinstance(f, SensorNoise)
         }
-        self._frozen: dict[int, dict] = {}
+        self._frozen: dict[int, np.ndarray] = {}  # a freeze's readings at its start
+        self._corruption: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _targets
         self._state: dict[int, bool] = {}  # fault -> was active
         # Plan times at which some fault starts or ends (``Fault.active``'s bounds): between
         # two of them the active set is fixed, so a tick only applies the active faults.
@@ -138,22 +139,47 @@ class FaultInjector:
             m.dof_damping[self._table_dofs] = f.viscous
             m.dof_frictionloss[self._table_dofs] = f.coulomb
         elif isinstance(f, SensorDropout) and f.mode == "freeze":
-            self._frozen[id(f)] = {
-                key: self.data.sensordata[s].copy() for key, s in self.sensor_slices.items()
-            }
+            self._frozen[id(f)] = self.data.sensordata[self._targets(f)[0]].copy()
+
+    def _targets(self, f: Fault) -> tuple[np.ndarray, np.ndarray]:
+        """``sensordata`` indices a sensor fault rewrites (sensor by sensor, force then
+        torque) and, per index, its value: the noise's std, the bias (N or N m), else 0.
+        Noise keeps only the entries with a std > 0, so one draw of ``size`` standard
+        normals gives, in order, what a draw of 3 per sensor and quantity gave."""
+        key = id(f)
+        if key not in self._corruption:
+            index, value = [], []
+            for name in f.sensors:  # type: ignore[attr-defined]
+                for quantity in ("force", "torque"):
+                    s = self.sensor_slices[name, quantity]
+                    force = quantity == "force"
+                    if isinstance(f, SensorNoise):
+                        v = np.full(3, f.force_std if force else f.torque_std)
+                    elif isinstance(f, SensorBias):
+                        v = np.asarray(f.force if force else f.torque, dtype=float)
+                    else:
+                        v = np.zeros(3)
+                    if isinstance(f, SensorNoise) and v[0] <= 0.0:
+                        continue
+                    index.append(np.arange(s.start, s.stop))
+                    value.append(v)
+            empty = np.zeros(0)
+            self._corruption[key] = (
+                np.concatenate(index).astype(int) if index else empty.astype(int),
+                np.concatenate(value) if value else empty,
+            )
+        return self._corruption[key]
 
     def _corrupt(self, f: Fault) -> None:
         sensed = self.data.sensordata
-        for name in f.sensors:  # type: ignore[attr-defined]
-            for quantity in ("force", "torque"):
-                s = self.sensor_slices[name, quantity]
-                if isinstance(f, SensorNoise):
-                    std = f.force_std if quantity == "force" else f.torque_std
-                    if std > 0.0:
-                        sensed[s] += self._rng[id(f)].normal(0.0, std, 3)
-                elif isinstance(f, SensorBias):
-                    sensed[s] += np.asarray(f.force if quantity == "force" else f.torque)
-                elif f.mode == "nan":  # type: ignore[attr-defined]
-                    sensed[s] = np.nan
-                else:
-                    sensed[s] = self._frozen[id(f)][name, quantity]
+        index, value = self._targets(f)
+        if not index.size:
+            return
+        if isinstance(f, SensorNoise):
+            sensed[index] += self._rng[id(f)].standard_normal(index.size) * value
+        elif isinstance(f, SensorBias):
+            sensed[index] += value
+        elif f.mode == "nan":  # type: ignore[attr-defined]
+            sensed[index] = np.nan
+        else:
+            sensed[index] = self._frozen[id(f)]

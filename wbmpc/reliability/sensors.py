@@ -5,15 +5,17 @@ N, torque N m, sensor frame) are read from ``MjData.sensordata`` as one 24-vecto
 through one index array, once per tick, right after the fault injector:
 
 * **Implausible** (:meth:`SensorGuard.check`, every tick): a reading is good when its
-  force and torque norms are under ``FORCE_LIMITS`` / ``TORQUE_LIMITS``; the eight
-  squared norms are ``q[0::3] + q[1::3] + q[2::3]`` with ``q = x * x``, and a NaN fails
-  the comparison, so a clean tick is a handful of numpy calls on 24 numbers. A bad
-  sensor is *held*: its last good reading is written back before anything reads it.
-* **Frozen** (:meth:`SensorGuard.check_frozen`, every ``CHECK_TICKS``): ``run_i`` counts
-  the consecutive ticks reading ``i`` was bit-identical (``run <- (run + 1) * (x ==
-  x_prev)``, every tick); a sensor whose six readings all stayed identical for more than
-  ``FREEZE_TIME`` (20 ms) while the robot moves is frozen, and held from the tick its
-  readings stopped changing (the value is the same) until one changes again.
+  force and torque norms are under ``FORCE_LIMITS`` / ``TORQUE_LIMITS``. The clean path
+  tests ``|x_i| <= L / sqrt(3)`` on the 24 numbers at once (which bounds each norm by
+  its limit ``L``; a NaN fails it), four numpy calls; only a reading that fails it gets
+  the exact norms. A bad sensor is *held*: its last good reading is written back before
+  anything reads it.
+* **Frozen** (:meth:`SensorGuard.check_frozen`, every ``CHECK_TICKS`` = 10 ms): a sensor
+  whose six readings were bit-identical at this check and the checks before it, over
+  more than ``FREEZE_TIME`` (20 ms, so 30 ms: four checks) while the robot moves, is
+  frozen (a moving robot's readings never repeat to the bit; a live sensor's noise
+  neither), and held from the first of those checks (the value is the same) until a
+  reading changes again.
 * A sensor held for ``STALE_TIME`` is *stale*: :meth:`SensorGuard.check` says so and the
   supervisor stops the robot until it is good again.
 * **Bias**: :class:`~wbmpc.reliability.bias.BiasDetector` estimates offsets and hands them
@@ -68,42 +70,44 @@ class SensorGuard:
         offset: the 24-vector subtracted from the readings (:meth:`tare`).
         held_since: sensor -> plan time (s) since which it is held; ``why`` its reason.
         ticks_held: sensor -> ticks held in all.
-        run: per reading, the consecutive ticks it stayed bit-identical.
+        previous: the last tick's reading (after the tare, before any holding).
     """
 
     def __init__(self, slices: dict, data, events: list, period: float):
         self.data, self.events, self.period = data, events, period
+        self._sensed = data.sensordata  # a view of MjData's buffer: fetched once
         self.index = reading_index(slices)
-        self.good = data.sensordata[self.index].copy()
+        self.good = self._sensed[self.index].copy()
         self.offset = np.zeros(self.index.size)
         self.tared = False
         self.held_since: dict[str, float] = {}
         self.why: dict[str, str] = {}
         self.ticks_held: Counter = Counter()
         self.previous = self.good.copy()
-        self.run = np.zeros(self.index.size)
         self._limits = _limits()
+        # |x_i| <= limit / sqrt(3) for the three components bounds the norm by the limit
+        self._bounds = np.repeat(np.sqrt(self._limits / 3.0), 3)
+        self._sampled = self.good.copy()  # the reading at the last frozen check
+        self._same = np.zeros(N_SENSORS)  # frozen checks in a row each sensor read the same
 
     # -- every tick ------------------------------------------------------------
     def check(self, t: float) -> bool:
         """Sanitise the readings of the tick at ``t`` (tare, hold); True while one is stale."""
-        sensed = self.data.sensordata
-        x = sensed[self.index]
+        x = self._sensed[self.index]
         if self.tared:
             x -= self.offset
-        self.run = (self.run + 1.0) * (x == self.previous)
-        self.previous = x
-        q = x * x
-        squares = q[0::3] + q[1::3] + q[2::3]  # per force / torque: sensor 0 force, torque, ...
-        if self.held_since or not (squares <= self._limits).all():
-            return self._sanitise(t, x)
+        if self.held_since or not (np.abs(x) <= self._bounds).all():  # NaN fails too
+            stale = self._sanitise(t, x)
+            self.previous = x
+            return stale
         if self.tared:
-            sensed[self.index] = x
-        self.good = x
+            self._sensed[self.index] = x
+        self.good = self.previous = x
         return False
 
     def _sanitise(self, t: float, raw: np.ndarray) -> bool:
-        stale, x = False, raw.copy()  # ``raw`` stays the frozen check's previous reading
+        """The slow path: each sensor's exact norms; hold the bad and the still frozen."""
+        stale, x = False, raw.copy()  # ``raw`` stays the frozen check's reading
         self.good = self.good.copy()
         squares = (x * x).reshape(2 * N_SENSORS, 3).sum(axis=1)
         for i, name in enumerate(SENSORS):
@@ -111,7 +115,9 @@ class SensorGuard:
             plausible = squares[2 * i] <= self._limits[2 * i] and (
                 squares[2 * i + 1] <= self._limits[2 * i + 1]
             )
-            still_frozen = self.why.get(name) == "frozen" and self.run[block].min() > 0.0
+            still_frozen = self.why.get(name) == "frozen" and bool(
+                (raw[block] == self.previous[block]).all()
+            )
             if plausible and not still_frozen:
                 self.good[block] = x[block]
                 if name in self.held_since:
@@ -122,8 +128,8 @@ class SensorGuard:
             x[block] = self.good[block]
             self.ticks_held[name] += 1
             stale |= t - self.held_since[name] >= STALE_TIME - 1e-9
-        self.data.sensordata[self.index] = x
-        return stale
+        self._sensed[self.index] = x
+        return bool(stale)
 
     @staticmethod
     def _implausible(reading: np.ndarray, name: str) -> str:
@@ -151,18 +157,22 @@ class SensorGuard:
 
     # -- every CHECK_TICKS -------------------------------------------------------
     def check_frozen(self, t: float, moving: Callable[[], bool]) -> None:
-        """Hold each sensor whose readings all stayed identical for over ``FREEZE_TIME``
-        while the robot moves (``moving()``), from the tick they stopped changing."""
-        ticks = self.run.reshape(N_SENSORS, 6).min(axis=1)
-        if ticks.max() * self.period <= FREEZE_TIME + 1e-9 or not moving():
+        """Every ``CHECK_TICKS`` ticks: hold each sensor whose six readings were the same at
+        this check and the checks before it, over more than ``FREEZE_TIME``, while the robot
+        moves (``moving()``); held from the first of those checks."""
+        same = (self.previous == self._sampled).reshape(N_SENSORS, 6).all(axis=1)
+        self._sampled = self.previous
+        self._same = (self._same + 1.0) * same
+        span = CHECK_TICKS * self.period  # s between two checks
+        if self._same.max() * span <= FREEZE_TIME + 1e-9 or not moving():
             return
         for i, name in enumerate(SENSORS):
-            frozen_for = ticks[i] * self.period
+            frozen_for = float(self._same[i]) * span
             if frozen_for > FREEZE_TIME + 1e-9 and name not in self.held_since:
-                since = round(t - float(frozen_for), 9)
+                since = round(t - frozen_for, 9)
                 reason = f"frozen (identical for {frozen_for * 1e3:.0f} ms while the robot moves)"
                 self._hold(name, t, reason, "frozen", since)
-                self.ticks_held[name] += int(ticks[i])
+                self.ticks_held[name] += round(frozen_for / self.period)
 
     def tare(self, name: str, offset: np.ndarray) -> None:
         """Subtract ``offset`` (6: force N, torque N m, sensor frame) from ``name``'s readings
@@ -172,6 +182,7 @@ class SensorGuard:
         shift[6 * i : 6 * i + 6] = offset
         self.offset = self.offset + shift
         self.good, self.previous = self.good - shift, self.previous - shift
+        self._sampled = self._sampled - shift
         self.tared = True
 
     def reading(self, name: str) -> np.ndarray:

@@ -20,7 +20,7 @@ rest of the run. While a sensor is stale the commands are a stop. SI units.
 
 from __future__ import annotations
 
-from collections import deque
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -37,28 +37,40 @@ STOP_CYCLES = 2  # cycles of stop before the release is asked
 
 class JamDetector:
     """The window test of the module doc; :meth:`sample` every check, :meth:`reset` when
-    the hands let go."""
+    the hands let go. The window's samples live in a ring buffer with running sums."""
 
     def __init__(self, checks: int, period: float, force_limit: float):
-        self.period, self.force_limit = period, force_limit
-        self._samples: deque = deque(maxlen=checks)  # (v_plan, v_meas, force), each (2,)
+        self.period, self.force_limit, self.checks = period, force_limit, checks
+        self._buffer = np.zeros((checks, 6))  # v_plan (2), v_meas (2), force (2) per check
+        self._sums = np.zeros(6)
+        self._next, self._count = 0, 0
         self.last = (0.0, 0.0, 0.0)  # travel planned (m), share moved, push (N)
 
     def reset(self) -> None:
-        self._samples.clear()
+        self._sums[:] = 0.0
+        self._next = self._count = 0
 
     def sample(self, planned: np.ndarray, measured: np.ndarray, force: np.ndarray) -> bool:
         """Add one check's velocities (m/s) and force (N, on the table); True: jammed."""
-        self._samples.append((planned, measured, force))
-        if len(self._samples) < self._samples.maxlen:
+        row = self._buffer[self._next]
+        if self._count == self.checks:
+            self._sums -= row
+        row[0:2], row[2:4], row[4:6] = planned, measured, force
+        self._sums += row
+        self._next = (self._next + 1) % self.checks
+        self._count = min(self._count + 1, self.checks)
+        if self._next == 0:
+            self._sums = self._buffer.sum(axis=0) if self._count == self.checks else self._sums
+        if self._count < self.checks:
             return False
-        p, m, f = (np.sum([s[i] for s in self._samples], axis=0) for i in range(3))
-        travel = float(np.hypot(*p)) * self.period
+        px, py, mx, my, fx, fy = self._sums.tolist()
+        speed = math.hypot(px, py)
+        travel = speed * self.period
         if travel < JAM_MIN_TRAVEL:
             return False
-        u = p / np.hypot(*p)
-        moved = float(m @ u) * self.period / travel
-        push = float(f @ u) / len(self._samples)
+        ux, uy = px / speed, py / speed
+        moved = (mx * ux + my * uy) / speed
+        push = (fx * ux + fy * uy) / self.checks
         self.last = (travel, moved, push)
         return moved < JAM_SPEED_RATIO and push >= JAM_PUSH_SHARE * self.force_limit
 
@@ -66,18 +78,14 @@ class JamDetector:
 class Supervisor:
     """Stops and releases on a jam; stops while a sensor is stale (see module doc).
 
-    ``wrist_force(side)``: the horizontal force (N, world, (2,)) of that hand on the table
-    from its sanitised wrist reading; ``table_velocity()``: the measured (vx, vy) (m/s);
-    ``wrists_trusted()``: neither wrist reading is held (a held force says nothing about
-    the table: no jam test then).
+    :meth:`check` gets, every check, the plan's table velocity, the measured one and the
+    hands' horizontal force on the table (world), and whether the wrist readings are
+    trusted (a held force says nothing about the table: no jam test then).
     """
 
-    def __init__(self, loop, events: list, check_period: float, wrist_force, table_velocity,
-                 wrists_trusted=lambda: True):  # fmt: skip
+    def __init__(self, loop, events: list, check_period: float):
         self.loop, self.events = loop, events
         self.limit = loop.executor.config.impedance.force_limit
-        self.wrist_force, self.table_velocity = wrist_force, table_velocity
-        self.wrists_trusted = wrists_trusted
         self.check_period = check_period
         self.jam = JamDetector(round(JAM_WINDOW / check_period), check_period, self.limit)
         self.over_since: float | None = None
@@ -96,29 +104,28 @@ class Supervisor:
             self.events.append((t, "safety", "sensors good again: commands resume", {}))
         self.stale = stale
 
-    def check(self, t: float, planned_velocity: np.ndarray | None) -> None:
-        """One check at plan time ``t``: ``planned_velocity`` the plan's table velocity now
-        (world, m/s; None without a grasp in the plan)."""
+    def check(self, t: float, planned: np.ndarray | None, measured: np.ndarray,
+              force: np.ndarray, trusted: bool = True) -> None:  # fmt: skip
+        """One check at plan time ``t``: ``planned`` the plan's table velocity now (world,
+        m/s; None without a grasp in the plan), ``measured`` the table's, ``force`` (N,
+        (2,)) the hands' net horizontal force on it; ``trusted``: no wrist reading held."""
         loop = self.loop
         if self.jammed_at is not None:
             if not self.released and not loop.grasped():
                 self.released = True
                 self.events.append((t, "safety", "released the table after the jam", {}))
             return
-        if not loop.grasped() or not self.wrists_trusted():
+        if not trusted or not loop.grasped():
             self.over_since = None
             self.jam.reset()
             return
-        force = self.wrist_force("left") + self.wrist_force("right")
-        if planned_velocity is not None and self.jam.sample(
-            planned_velocity, self.table_velocity(), force
-        ):
+        if planned is not None and self.jam.sample(planned, measured, force):
             travel, moved, push = self.jam.last
             self._jammed(t, f"jam: the table moved {moved:.0%} of its planned {travel * 1e3:.0f} "
                             f"mm in {JAM_WINDOW:g} s while the hands pushed {push:.0f} N",
                          float(np.hypot(*force)))  # fmt: skip
             return
-        net = float(np.hypot(*force))
+        net = math.hypot(float(force[0]), float(force[1]))
         if net <= self.limit:
             self.over_since = None
         elif self.over_since is None:
