@@ -61,3 +61,42 @@ def test_an_invalid_plan_is_rejected_and_the_previous_kept(push):
     assert not report.accepted
     assert any(reason.startswith("hand residual") for reason in report.reasons)
     assert kept is state
+
+
+def test_a_stop_plan_lands_the_lifted_steps_and_stands_where_it_is(push):
+    """Planner.stop: no command, the steps lifted by t + Δt land, no later one is kept,
+    the ZMP returns between the feet and the table stops; and planning goes on from it,
+    past the end of the plan it stopped."""
+    scenario, planner, state = push
+    period = planner.command_period
+    for k in range(1, 9):  # pushing: steps planned ahead
+        state, report = planner.step(state, scenario.command_at(k * period), k * period)
+        assert report.accepted, report.reasons
+    now = 9 * period
+    start = now + period
+    assert any(r.footstep.lift_time >= start for r in state.teleop.steps)
+    stop, report = planner.stop(state, now)
+    assert report.accepted, report.reasons
+    kept = stop.teleop.steps
+    assert kept == state.teleop.steps[: len(kept)] and kept
+    assert all(r.footstep.lift_time < start for r in kept)
+    plan = stop.plan
+    rest = plan.rest_time
+    assert start < rest < float(stop.torso.times[-1]) - 0.5
+    feet = plan.feet_at(rest)
+    centre = (plan.footsteps.foot.centre(feet.left) + plan.footsteps.foot.centre(feet.right)) / 2
+    np.testing.assert_allclose(plan.zmp_reference(rest + 1.0), centre, atol=1e-12)
+    assert np.linalg.norm(stop.torso.zmp[-1] - centre) < 0.01  # m: the torso got there
+    assert plan.object_pose(rest) == plan.object_pose(rest + 10.0)
+    model = planner.robot.model
+    np.testing.assert_allclose(stop.trajectory.q[0], state.trajectory.at(model, start), atol=1e-12)
+    # a stop plan of the stop plan stands on, and replanning goes on past the old end
+    end = float(state.torso.times[-1])
+    later = round(end - 2 * period, 9)
+    again, report = planner.stop(stop, later)
+    assert report.accepted and again.teleop.steps == kept
+    after = round(end + period, 9)
+    assert not planner.covers(state, after + period) and planner.covers(again, after + period)
+    pushed, report = planner.step(again, scenario.command_at(after), after)
+    assert report.accepted, report.reasons
+    assert len(pushed.teleop.steps) > len(kept)  # the push goes on from where it stood

@@ -7,6 +7,7 @@ are abandoned until the current plan would run out, then taken (the loop stretch
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -128,3 +129,43 @@ def test_fresh_processes_give_the_same_trace_also_with_the_core_loaded(tmp_path)
     assert busy.returncode == 0, busy.stderr
     assert_same_trace(tmp_path / "quiet" / "trace", tmp_path / "busy" / "trace", 0.0)
     assert np.ptp(read_trace(tmp_path / "busy" / "trace")["object_pose"][:, 0]) > 0.01
+
+
+LONG_FAILURE = scenario_text(
+    "long_failure",
+    4.5,
+    """
+[[commands]]
+start = 0.0
+end = 4.5
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+
+[[faults]]
+kind = "solver_failure"
+start = 0.3
+duration = 2.7
+""",
+)
+
+
+def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsys):
+    """Every replan fails for 2.7 s, longer than the 2 s plan: the robot stands on a
+    stop plan (no exception, no fall), then pushes on; ``wbmpc run`` says the run failed
+    at its job (a stop it did not expect) in its last line and exits 3."""
+    from wbmpc.cli.main import main
+
+    path = tmp_path / "long_failure.toml"
+    path.write_text(LONG_FAILURE)
+    out = tmp_path / "run"
+    status = main(["run", str(path), "--out", str(out), "--no-progress"])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    s = json.loads((out / "summary.json").read_text())
+    assert not s["fell"] and s["stop_plans"] >= 1 and s["outcome"] == "stop"
+    assert not any("outside the current horizon" in r for r in s["rejection_reasons"])
+    assert s["object_displacement_after_faults_m"] > 0.01  # m: pushing again
+    assert status == 3 and not s["job_ok"]
+    assert last == f"long_failure: {s['job']}" and "safety stop it did not expect" in last
+    events = read_trace(out / "trace").events
+    (first, *_) = [e for e in events if "stopping on a stop plan" in e.message]
+    assert 1.5 <= first.time <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s

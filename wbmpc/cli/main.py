@@ -3,7 +3,8 @@
 Each subcommand is a module of this package with ``add_parser(subparsers)``, whose
 parser's ``func`` takes the parsed arguments and returns the exit status. Exit
 statuses: 0 done, 1 the robot fell, 2 bad input (file, field and what was expected on
-stderr, no traceback); a subcommand's help lists its own.
+stderr, no traceback), 3 (run, teleop) the run failed at its job
+(:mod:`wbmpc.reliability.verdict`); a subcommand's help lists its own.
 """
 
 from __future__ import annotations

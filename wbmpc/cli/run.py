@@ -12,8 +12,12 @@ def add_parser(subparsers) -> None:
         "run",
         help="run a scenario closed loop in MuJoCo (planner every 150 ms, 2 ms feedback)",
         description="Writes DIR/trace (see wbmpc.record.trace), DIR/summary.json, DIR/traces.png "
-        "(Fig. 5 style), DIR/report/ and with --video DIR/run.mp4. Exit status: 0 done, "
-        "1 the robot fell (recorded in summary.json), 2 bad scenario or arguments.",
+        "(Fig. 5 style), DIR/report/ and with --video DIR/run.mp4. The last line says whether "
+        "the run did its job. Exit status: 0 done, 1 the robot fell (recorded in "
+        "summary.json), 2 bad scenario or arguments, 3 the run failed at its job: the "
+        "scenario's [expect] not met, or without one a safety stop it did not expect or over "
+        "25% of its plans rejected or abandoned (summary.json job, job_ok; "
+        "docs/reliability.md).",
     )
     p.add_argument(
         "scenario",
@@ -75,7 +79,8 @@ def main(args: argparse.Namespace) -> int:
 
     from wbmpc.loop.run import run_closed_loop
     from wbmpc.loop.settings import RunSettings
-    from wbmpc.loop.summary import summary_line
+    from wbmpc.loop.summary import summary_line, verdict_line
+    from wbmpc.reliability.verdict import exit_status
 
     settings = RunSettings(
         controller=args.controller,
@@ -100,4 +105,5 @@ def main(args: argparse.Namespace) -> int:
         for observer in observers:
             observer.close()
     print(f"{summary_line(s)} -> {args.out}/summary.json")
-    return 1 if s["fell"] else 0
+    print(verdict_line(s))
+    return exit_status(s)

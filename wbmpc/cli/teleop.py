@@ -14,9 +14,11 @@ def add_parser(subparsers) -> None:
         description="The closed loop of wbmpc run with a live command source, paced to real "
         "time, with the operator display (Fig. 2) in the MuJoCo viewer. Close the window or "
         "press Ctrl-C to stop. Writes what wbmpc run writes and the recording "
-        "(default DIR/commands.jsonl; replay: wbmpc run SCENARIO --commands FILE). Exit "
-        "status: 0 done, 1 the robot fell, 2 no display (what to do on stderr), no pad, "
-        "bad scenario or arguments.",
+        "(default DIR/commands.jsonl; replay: wbmpc run SCENARIO --commands FILE). The last "
+        "line says whether the session did its job. Exit status: 0 done, 1 the robot fell, "
+        "2 no display (what to do on stderr), no pad, bad scenario or arguments, 3 the "
+        "session failed at its job (a safety stop it did not expect or over 25% of its "
+        "plans rejected or abandoned; summary.json job).",
     )
     which = p.add_mutually_exclusive_group()
     which.add_argument("--joystick", action="store_true", help="a pad through pygame/SDL2")
@@ -54,8 +56,9 @@ def main(args: argparse.Namespace) -> int:
         for name, value in HEADLESS_SDL.items():
             os.environ.setdefault(name, value)
     from wbmpc.loop.settings import RunSettings
-    from wbmpc.loop.summary import summary_line
+    from wbmpc.loop.summary import summary_line, verdict_line
     from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, teleop
+    from wbmpc.reliability.verdict import exit_status
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
     settings = RunSettings(
@@ -78,4 +81,5 @@ def main(args: argparse.Namespace) -> int:
         f"{scenario} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
         f"--out {args.out}-replay"
     )
-    return 1 if s["fell"] else 0
+    print(verdict_line(s))
+    return exit_status(s)

@@ -7,8 +7,11 @@ next cycle (a plan asked at t takes effect at t + Δt), whatever the replan's wa
 (see :class:`~wbmpc.loop.settings.RunSettings`: only a real-time run abandons late
 plans). A command whose cycle planned nothing (rejected, abandoned, failed) is carried
 to the next cycle that sends none, so no operator command is lost to a bad cycle; a
-newer command supersedes it (a stick's command is a state, not an event). Each tick
-samples the plan,
+newer command supersedes it (a stick's command is a state, not an event). When no plan
+is taken and less than ``STOP_LEAD`` of the current one would be left after the next
+cycle starts, the planner's stop plan (:meth:`~wbmpc.planning.planner.Planner.stop`)
+takes over: the robot comes to rest where it stands instead of running out of plan,
+and replans go on from there. Each tick samples the plan,
 moves it by the feet's drift, runs the executor, checks for a fall and writes the
 trace every ``trace_ticks`` ticks. SI units: m, s, rad, N.
 """
@@ -39,6 +42,7 @@ from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
+STOP_LEAD = 0.3  # s: a stop plan once less than this of the plan is left after next cycle
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
@@ -59,6 +63,7 @@ class Runner:
         self.drift = Pose2D(0.0, 0.0, 0.0)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
+        self.no_plan_since: float | None = None  # first cycle of a run of failed replans
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
 
@@ -95,8 +100,14 @@ class Runner:
                 command = replace(self.carried, time=now)
             self.command = loop.grasp_control.gate(state.plan, command, now, self.events)
             new, taken = self._replan(state, self.command, now)
-            self._plan_steps(new.plan)
             self.carried = None if taken else command
+            if taken:
+                self.no_plan_since = None
+            else:
+                self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
+                if not planner.covers(state, now + period + STOP_LEAD):
+                    new = self._stop(state, now)  # the plan runs out: stand on a stop plan
+            self._plan_steps(new.plan)
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
@@ -155,6 +166,32 @@ class Runner:
                                     f"{left + planner.command_period:.2f} s (the loop stretches)",
                                     {}))  # fmt: skip
         return new, True
+
+    def _stop(self, state, now: float):
+        """The planner's stop plan from ``state`` (taken whatever its wall time), or
+        ``state`` when it cannot be made (said as a rejection; tried again next cycle)."""
+        try:
+            stop, report = self.loop.planner.stop(state, now)
+        except Exception as exc:  # no failure may end the run
+            reason = f"stop plan: {type(exc).__name__}: {exc}"[:300]
+            self.loop.record.rejected[reason] += 1
+            self.events.append((now, "rejected", reason, {}))
+            return state
+        if not report.accepted:
+            reason = ("stop plan: " + "; ".join(report.reasons))[:300]
+            self.loop.record.rejected[reason] += 1
+            self.events.append((now, "rejected", reason, {}))
+            return state
+        end = float(state.torso.times[-1])
+        if self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
+            text = f"still no plan since {self.no_plan_since:.2f} s: the stop plan goes on"
+        else:
+            text = (f"no plan since {self.no_plan_since:.2f} s and the current one ends at "
+                    f"{end:.2f} s: stopping on a stop plan (feet placed, the ZMP back between "
+                    f"them, the hands holding what they hold)")  # fmt: skip
+        self.guard.stop_plan(now, text)
+        self.report = report
+        return stop
 
     def _plan_steps(self, plan) -> None:
         """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""

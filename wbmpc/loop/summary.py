@@ -12,6 +12,7 @@ import numpy as np
 from wbmpc.core.geometry import wrap_angle
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.runner import Runner
+from wbmpc.reliability.verdict import judge
 
 
 def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, setup_s: float):
@@ -25,7 +26,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
     sim_time = r.sim_time
     zmp_err = np.asarray(runner.zmp_errors)
     layers = np.asarray(r.layer_ms) if r.layer_ms else np.full((1, 3), math.nan)
-    return {
+    summary = {
         "scenario": loop.scenario.name,
         "controller": loop.settings.controller,
         "force_model": loop.settings.force_model,
@@ -53,6 +54,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "grasps": r.grasps,
         "grasped_at_end": loop.grasped(),
         "missed_grasps": r.missed_grasps,
+        "cycles": len(r.replan_ms),
         "plans_rejected": int(sum(1 for e in runner.events if e[1] == "rejected")),
         "rejection_reasons": dict(r.rejected.most_common(10)),
         "replan_ms_median": float(np.median(replan)),
@@ -65,6 +67,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "tick_ms_p99": _percentile(runner.tick_ms, 99),
         **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }
+    return {**summary, **judge(summary, loop.scenario.expect)}  # job_ok, job: the verdict
 
 
 def _median(values) -> float:
@@ -73,6 +76,11 @@ def _median(values) -> float:
 
 def _percentile(values, q: float) -> float:
     return float(np.percentile(values, q)) if len(values) else math.nan
+
+
+def verdict_line(s: dict) -> str:
+    """The run's last console line: whether it did its job (:mod:`wbmpc.reliability.verdict`)."""
+    return f"{s['scenario']}: {s.get('job', 'done')}"
 
 
 def summary_line(s: dict) -> str:

@@ -192,12 +192,49 @@ class Planner:
         table = self.table_in_plan() if self.table_in_plan is not None else None
         if table is not None and state.teleop.grasp is None:
             state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
-        start = now + self.command_period
         teleop, cycle = self.layer.step(state.teleop, command, now)
         # Steps that landed long before now are folded into the initial feet: the same
         # plan from now on, without rebuilding the whole history every cycle.
         plan = self.layer.plan(teleop, window_from=now)
+        return self._horizon(state, teleop, plan, cycle, now, begin, self.torso_method)
+
+    def stop(self, state: PlanState, now: float) -> tuple[PlanState, ReplanReport]:
+        """A stop plan from ``now + Δt`` made from ``state`` alone, no command: what the
+        run loop takes when no replan succeeds and ``state`` is about to run out.
+
+        The robot's planned state at ``now + Δt`` is kept: the steps that have lifted by
+        then land where they were planned, and no other is kept or added (feet placed);
+        the footstep plan's ZMP reference then returns between the feet and stays
+        (centred); grasped hands keep their offsets from the object, which stops where
+        the last kept step leaves it, and free hands stay where they are (holding what
+        they hold). The torso follows that reference by the LQ preview law (a linear
+        feedback: nothing to be infeasible), the joints by the whole-body IK over the
+        horizon, validated as any plan. A stop plan of a stop plan stands still longer,
+        so a run whose planning keeps failing keeps standing, and the next replan that
+        succeeds starts from where the robot stands."""
+        begin = clock.perf_counter()
+        start = now + self.command_period
+        teleop = state.teleop
+        kept = tuple(r for r in teleop.steps if r.footstep.lift_time < start - 1e-9)
+        teleop = replace(
+            teleop, time=max(teleop.time, now), steps=kept, velocity_bound=(0.0, 0.0, 0.0)
+        )
+        plan = self.layer.plan(teleop, window_from=now)
+        cycle = CycleReport(now, None, None)
+        return self._horizon(state, teleop, plan, cycle, now, begin, "lq")
+
+    def covers(self, state: PlanState, t: float) -> bool:
+        """``state``'s horizon holds ``t`` with at least one sample after it (a plan can
+        start there)."""
+        k = round((t - state.torso.times[0]) / self.period)
+        return 0 < k < state.torso.times.size
+
+    def _horizon(
+        self, state, teleop, plan, cycle, now: float, begin: float, method: str
+    ) -> tuple[PlanState, ReplanReport]:
+        """The torso and joint horizons of ``plan`` from ``now + Δt``, continuing ``state``."""
         after_object = clock.perf_counter()
+        start = now + self.command_period
         k = round((start - state.torso.times[0]) / self.period)
         if not 0 < k < state.torso.times.size:
             raise WbmpcError(f"cycle at {now} s is outside the current horizon")
@@ -208,7 +245,8 @@ class Planner:
             q_now = state.trajectory.at(self.robot.model, now)
             grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
         q0 = state.trajectory.at(self.robot.model, start)
-        torso = self._solve_torso(plan, start, state.torso.states[k], state.torso.jerks[k - 1])
+        state0, jerk0 = state.torso.states[k], state.torso.jerks[k - 1]
+        torso = self._solve_torso(plan, start, state0, jerk0, method=method)
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
@@ -218,9 +256,7 @@ class Planner:
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
             t1 = clock.perf_counter()
-            torso = self._solve_torso(
-                plan, start, state.torso.states[k], state.torso.jerks[k - 1], errors
-            )
+            torso = self._solve_torso(plan, start, state0, jerk0, errors, method=method)
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
                 plan, start, q0, torso, grasp, errors, warm=solution
@@ -263,7 +299,13 @@ class Planner:
         return start + self.period * np.arange(self.steps + 1)
 
     def _solve_torso(
-        self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
+        self,
+        plan: ObjectPlan,
+        start: float,
+        state0,
+        jerk0,
+        errors: dict | None = None,
+        method: str | None = None,
     ) -> TorsoHorizonSolution:
         problem = build_torso_problem(
             plan.footsteps,
@@ -282,7 +324,7 @@ class Planner:
         )
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
             problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
-        return solve_torso_horizon(problem, self.torso_method, self.torso_solver)
+        return solve_torso_horizon(problem, method or self.torso_method, self.torso_solver)
 
     def _solve_joints(
         self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None

@@ -148,13 +148,19 @@ class Expectation:
     ``outcome``: "continue" (keeps balance and goes on), "stop" (the safety layer
     brought the robot to rest, still grasping), "release" (it stopped and let go).
     Optional bounds: ``max_plans_rejected``, ``min_object_displacement`` and
-    ``max_object_displacement`` (m). A fall never passes.
+    ``max_object_displacement`` (m); ``detect_within`` (s): the guard said it saw a
+    fault (a ``sensor``, ``input`` or ``rejected`` event, or a safety stop with its
+    detector) at most this long after the first fault started; and
+    ``min_object_displacement_after_faults`` (m): the object moved at least this far
+    after the last fault ended (the robot went on). A fall never passes.
     """
 
     outcome: str = "continue"
     max_plans_rejected: int | None = None
     min_object_displacement: float | None = None
     max_object_displacement: float | None = None
+    detect_within: float | None = None
+    min_object_displacement_after_faults: float | None = None
 
     def check(self, summary: dict) -> tuple[bool, str]:
         """(passed, one line saying why) for a run's ``summary.json`` dictionary."""
@@ -176,6 +182,14 @@ class Expectation:
             moved is None or moved > self.max_object_displacement
         ):
             problems.append(f"object moved {moved} m > {self.max_object_displacement}")
+        latency = summary.get("detect_latency_s")
+        if self.detect_within is not None and (latency is None or latency > self.detect_within):
+            seen = "not detected" if latency is None else f"detected after {latency:.3f} s"
+            problems.append(f"fault {seen}, expected within {self.detect_within} s")
+        after = summary.get("object_displacement_after_faults_m")
+        least = self.min_object_displacement_after_faults
+        if least is not None and (after is None or after < least):
+            problems.append(f"object moved {after} m after the faults < {least}")
         if problems:
             return False, "; ".join(problems)
         return True, f"outcome {got} as expected"
@@ -335,6 +349,8 @@ class ExpectTable(Schema):
     max_plans_rejected: Index | None = None
     min_object_displacement: NonNegative | None = None
     max_object_displacement: NonNegative | None = None
+    detect_within: Positive | None = None
+    min_object_displacement_after_faults: NonNegative | None = None
 
     @model_validator(mode="after")
     def _bounds_ordered(self) -> ExpectTable:
@@ -349,4 +365,6 @@ class ExpectTable(Schema):
             self.max_plans_rejected,
             self.min_object_displacement,
             self.max_object_displacement,
+            self.detect_within,
+            self.min_object_displacement_after_faults,
         )

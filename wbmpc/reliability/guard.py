@@ -188,6 +188,9 @@ class RunGuard:
         self._in_cycle = 0  # ticks since the cycle began
         self._planned_velocity: np.ndarray | None = None  # (ticks + 1, 2) m/s, world
         self.first_fault = min((f.start for f in self.injector.faults), default=None)
+        ends = [f.end for f in self.injector.faults if math.isfinite(f.end)]
+        self.last_fault_end = max(ends) if len(ends) == len(self.injector.faults) else None
+        self.pose_after_faults: np.ndarray | None = None  # the table when the faults ended
         self.abandoned = 0
         self.late_count = 0
         self.stop_plans = 0
@@ -251,6 +254,9 @@ class RunGuard:
         if self.injector.faults:
             for message, data in self.injector.after_step(t):
                 self.events.append((t, "fault", message, data))
+            end = self.last_fault_end
+            if end is not None and self.pose_after_faults is None and t >= end - 1e-9:
+                self.pose_after_faults = self.loop.table_pose()
         stale = self.sensors.check(t)
         if stale != self.supervisor.stale:
             self.supervisor.stale_changed(t, bool(stale))
@@ -296,6 +302,10 @@ class RunGuard:
         if self.first_fault is not None:
             after = [t for t, _ in found if t >= self.first_fault - 1e-9]
             latency = round(after[0] - self.first_fault, 6) if after else None
+        after = None
+        if self.pose_after_faults is not None and self.loop.scenario.obj is not None:
+            moved = self.loop.table_pose()[:2] - self.pose_after_faults[:2]
+            after = float(np.hypot(*moved))
         return {
             "outcome": outcome,
             "replans_late": self.late_count,
@@ -307,6 +317,7 @@ class RunGuard:
             "faults": [f.describe() for f in self.injector.faults],
             "first_fault_s": self.first_fault,
             "detect_latency_s": latency,
+            "object_displacement_after_faults_m": after,
             "detections": [f"{t:.3f} s: {what}" for t, what in found][:20],
             "safety_events": [f"{e[0]:.2f} s: {e[2]}" for e in self.events if e[1] == "safety"][
                 :20
