@@ -9,7 +9,13 @@ commands), run one after the other through :func:`wbmpc.loop.run.run_closed_loop
 the run directories kept under ``DIR/runs/<name>``. Writes ``DIR/results.json``::
 
     {"cases": [{"name", "fell", "trace_complete", "plans_rejected", "message",
-                "expected", "outcome", "passed", "replans_abandoned", ...}], ...}
+                "expected", "outcome", "passed", "replans_abandoned",
+                "detect_latency_s", ...}], ...}
+
+``detect_latency_s``: for a case whose ``[expect]`` has ``detect_within``, the time from
+the first fault's start to the guard's first event that says it saw a fault (null when
+it saw none); null for the cases that expect no detection (an unexpected one is said
+in the message).
 
 and ``DIR/results.md`` (a table). ``passed``: no fall, the trace complete (closed
 and readable) and the scenario's ``[expect]`` met. ``--quick``: the first three
@@ -42,6 +48,7 @@ COLUMNS = (  # (header, key, format)
     ("fell", "fell", "{}"),
     ("trace complete", "trace_complete", "{}"),
     ("rejected", "plans_rejected", "{}"),
+    ("detected after s", "detect_latency_s", "{:.3f}"),
     ("abandoned", "replans_abandoned", "{}"),
     ("object moved m", "object_displacement_m", "{:.3f}"),
     ("ZMP min margin mm", "zmp_min_margin_mm", "{:+.1f}"),
@@ -89,6 +96,9 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict
         message += f"; F/T held {held} ticks ({', '.join(s['sensor_ticks_held'])})"
     if s["plans_rejected"]:
         message += f"; {s['plans_rejected']} plans rejected"
+    expects_detection = expect.detect_within is not None
+    if not expects_detection and s["detections"]:
+        message += f"; unexpected detection: {s['detections'][0]}"
     said = s["safety_events"]
     if said:  # what the safety layer did, first and last
         message += f"; {said[0]}" + (f" ... {said[-1]}" if len(said) > 1 else "")
@@ -99,6 +109,8 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool) -> dict
         trace_complete=complete,
         plans_rejected=s["plans_rejected"],
         replans_abandoned=s["replans_abandoned"],
+        detect_latency_s=s["detect_latency_s"] if expects_detection else None,
+        detections=s["detections"],
         rejection_reasons=s["rejection_reasons"],
         outcome=s["outcome"],
         passed=ok,

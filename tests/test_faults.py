@@ -113,6 +113,25 @@ def test_a_malformed_fault_names_file_and_field(tmp_path, old, new, field, expec
             "faults[0].mode",
             "one of",
         ),
+        # numbers that would run for ever or overflow
+        ('kind = "solver_failure"\nstart = 1e9\nduration = 1.0', "faults[0].start", "<= 3600"),
+        ('kind = "solver_failure"\nstart = 1.0\nduration = 1e9', "faults[0].duration", "<= 3600"),
+        ('kind = "push"\nstart = 1.0\nduration = 0.1\nforce = 1e12', "faults[0].force", "<= 5000"),
+        (
+            'kind = "table_jam"\nstart = 1.0\nduration = 1.0\ndamping = 1e300',
+            "faults[0].damping",
+            "<= 1e+06",
+        ),
+        (
+            'kind = "sensor_noise"\nstart = 1.0\nduration = 1.0\nseed = 9223372036854775807',
+            "faults[0].seed",
+            "<= 4.29497e+09",
+        ),
+        (
+            'kind = "sensor_bias"\nstart = 1.0\nduration = 1.0\nforce = [1e9, 0.0, 0.0]',
+            "faults[0].force",
+            "within +-100000 N",
+        ),
     ],
 )
 def test_kind_specific_fields_are_checked(tmp_path, table, field, expected):

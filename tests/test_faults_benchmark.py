@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = {"name", "fell", "trace_complete", "plans_rejected", "message", "expected", "outcome",
-          "passed", "replans_abandoned", "faults"}  # fmt: skip
+          "passed", "replans_abandoned", "faults", "detect_latency_s"}  # fmt: skip
 
 TINY = """
 name = "tiny"
@@ -33,6 +33,7 @@ force = [0.0, 0.0, 30.0]
 [expect]
 outcome = "continue"
 max_plans_rejected = 0
+detect_within = 1.5
 """
 
 
@@ -57,6 +58,7 @@ def test_the_matrix_writes_one_checked_row_per_case(tmp_path):
     assert tiny["fell"] is False and tiny["plans_rejected"] == 0 and tiny["outcome"] == "continue"
     assert tiny["message"] == "outcome continue as expected"
     assert tiny["faults"] == ["sensor_bias from 0.3 s to 1.2 s"]
+    assert 0.0 < tiny["detect_latency_s"] <= 1.5  # the momentum check saw the 30 N
     assert not broken["passed"] and "expect.outcome" in broken["message"]
     table = (tmp_path / "out" / "results.md").read_text()
     assert "| tiny | continue | continue | True | False | True | 0 |" in table

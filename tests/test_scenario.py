@@ -116,6 +116,47 @@ def test_malformed_files_name_the_field(tmp_path, old, new, field, expected):
     assert info.value.path == path
 
 
+@pytest.mark.parametrize(
+    "old, new, field, expected",
+    [
+        ("duration = 3.0", "duration = 1e9", "duration", "<= 3600"),  # would run for ever
+        ("duration = 3.0", "duration = inf", "duration", "finite number"),
+        ("pose = [0.0, 0.0, 0.0]", "pose = [1e300, 0.0, 0.0]", "robot.pose", "<= 1000 m"),
+        ("pose = [0.81, 0.0, 0.0]", "pose = [0.81, 0.0, 1e9]", "object.pose", "100 rad"),
+        ("mass = 55.0", "mass = 1e12", "object.mass", "<= 1000"),
+        ("viscous = 30.0", "viscous = 1e30", "object.viscous", "<= 10000"),
+        ("size = [0.8, 0.6, 0.75]", "size = [0.8, 1e6, 0.75]", "object.size", "<= 10 m"),
+        (
+            "[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]",
+            "[-0.45, 0.2, 1e9], [-0.45, -0.2, 0.9]",
+            "object.handles[0][0]",
+            "z <= 3 m",
+        ),
+        ("end = 1.5", "end = 1e12", "commands[0].end", "<= 3600"),
+    ],
+)
+def test_numbers_that_would_run_for_ever_or_overflow_are_refused(tmp_path, old, new, field,
+                                                                 expected):  # fmt: skip
+    assert old in GOOD
+    with pytest.raises(ModelFileError) as info:
+        Scenario.load(write(tmp_path, GOOD.replace(old, new, 1)))
+    assert info.value.field == field and expected in info.value.reason
+
+
+def test_too_many_entries_are_refused_by_their_count(tmp_path):
+    from wbmpc.core.schema import validate
+    from wbmpc.reliability.faults import MAX_FAULTS
+    from wbmpc.scenario.file import ScenarioFile
+
+    document = {"duration": 1.0, "robot": {"pose": [0.0, 0.0, 0.0]},
+                "faults": [{"kind": "solver_failure", "start": 0.0, "duration": 0.1}]
+                * (MAX_FAULTS + 1)}  # fmt: skip
+    with pytest.raises(ModelFileError) as info:
+        validate(ScenarioFile, document, tmp_path / "many.toml")
+    assert info.value.field == "faults"
+    assert info.value.reason == f"expected at most {MAX_FAULTS} entries, got {MAX_FAULTS + 1}"
+
+
 def test_overlapping_entries_and_grasp_without_object_are_refused(tmp_path):
     twice = GOOD + GOOD[GOOD.index("[[commands]]") :].replace("start = 0.0", "start = 1.0")
     with pytest.raises(ModelFileError) as info:

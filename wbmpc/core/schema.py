@@ -92,6 +92,42 @@ Vec3 = vector(3)
 Numbers = Annotated[tuple[float, ...], Reason("expected a list of finite numbers")]
 
 
+# ------------------------------------------------------------------- limits
+# Numbers a file may hold: beyond these a run would go on for ever (a duration of 1e9 s)
+# or its arithmetic overflow (a pose at 1e300 m); each is refused with its field named.
+MAX_DURATION = 3600.0  # s: a scenario's duration and any time in a file (an hour)
+MAX_DISTANCE = 1000.0  # m: |x|, |y| of a pose
+MAX_ANGLE = 100.0  # rad: |yaw| of a pose (it is wrapped where used)
+MAX_ENTRIES = 100_000  # entries of one list in a file (commands, tasks)
+MAX_SEED = 2**32 - 1
+
+
+def bounded(low: float, high: float, *, open_low: bool = False) -> Any:
+    """A finite number in [low, high] (``(low, high]`` with ``open_low``)."""
+    return Annotated[float, Field(gt=low, le=high) if open_low else Field(ge=low, le=high)]
+
+
+#: A time in a file (s): from 0 to MAX_DURATION.
+Seconds = bounded(0.0, MAX_DURATION)
+#: A duration (s): over 0, at most MAX_DURATION.
+Duration = bounded(0.0, MAX_DURATION, open_low=True)
+_Coordinate = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE)]
+_Angle = Annotated[float, Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
+#: A planar pose [x, y, yaw] (m, m, rad) within MAX_DISTANCE and MAX_ANGLE.
+Pose = Annotated[
+    tuple[_Coordinate, _Coordinate, _Angle],
+    Reason(
+        f"expected 3 finite numbers [x, y, yaw], |x| and |y| <= {MAX_DISTANCE:g} m, "
+        f"|yaw| <= {MAX_ANGLE:g} rad"
+    ),
+]
+
+
+def entries(item: Any, most: int = MAX_ENTRIES) -> Any:
+    """A list of at most ``most`` ``item`` entries."""
+    return Annotated[tuple[item, ...], Field(max_length=most)]
+
+
 # ----------------------------------------------------------------------- reading
 def read_toml(path: Path, missing: str = "file not found") -> dict[str, Any]:
     """The parsed TOML document at ``path``; ``ModelFileError`` on ``<file>`` otherwise."""
@@ -209,8 +245,8 @@ def _default_reason(kind: str, ctx: dict, value: Any, annotation: Any, msg: str)
         return f"expected a list, {got}"
     if kind == "too_short":
         return f"expected at least {ctx['min_length']} entries, {got}"
-    if kind == "too_long":
-        return f"expected at most {ctx['max_length']} entries, {got}"
+    if kind == "too_long":  # the list itself may be long: its length, not its text
+        return f"expected at most {ctx['max_length']} entries, got {ctx.get('actual_length')}"
     return f"{msg[:1].lower()}{msg[1:]}, {got}"
 
 

@@ -240,6 +240,10 @@ class Runner:
                 s: ex.sensors.hand_wrench(ex.data, s).force - stiffness * correction[s]
                 for s in SIDES
             }
+        if hands is not None and not self._wrists_trusted():
+            for s in SIDES:  # a held reading is no force: Eq. 9 sees no error, the hand relaxes
+                if not self.guard.trusted(f"{s}_wrist"):
+                    hands[s] = ex.sensors.hand_wrench(ex.data, s).force
         before = dict(ex.grasp.state)
         record = ex.tick(
             q,

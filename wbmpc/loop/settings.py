@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.schema import MAX_DURATION
 from wbmpc.force.registry import FORCE_MODELS
 from wbmpc.torso_layer.solve import METHODS
 
@@ -56,8 +57,10 @@ class RunSettings:
             raise InvalidProblemError(
                 "force_model", f"unknown {self.force_model!r}; expected one of {FORCE_MODELS}"
             )
-        if self.duration is not None and not self.duration > 0.0:
-            raise InvalidProblemError("duration", f"expected > 0 s, got {self.duration}")
+        if self.duration is not None and not 0.0 < self.duration <= MAX_DURATION:
+            raise InvalidProblemError(
+                "duration", f"expected > 0 and <= {MAX_DURATION:g} s, got {self.duration}"
+            )
         for name in ("replan_budget", "stretch_margin"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):

@@ -39,17 +39,24 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from wbmpc.core.schema import (
+    MAX_DISTANCE,
+    MAX_SEED,
+    Duration,
     Index,
-    NonNegative,
-    Positive,
     Reason,
     Schema,
-    Vec2,
-    Vec3,
+    Seconds,
+    bounded,
     field_error,
 )
 
 SENSORS = ("left_sole", "right_sole", "left_wrist", "right_wrist")
+MAX_FAULTS = 1000  # [[faults]] tables in one file
+MAX_FORCE = 1e5  # N: a bias, a jam's force
+MAX_PUSH = 5000.0  # N on the torso
+MAX_DAMPING = 1e6  # N s/m added by a jam
+MAX_FRICTION = 1e4  # N s/m (c) or N (b)
+MAX_NOISE = (1e4, 1e3)  # N, N m per axis
 OUTCOMES = ("continue", "stop", "release")
 BAD_VALUES = ("nan", "inf", "unknown_mode", "out_of_range")
 
@@ -196,6 +203,20 @@ class Expectation:
 
 
 # ------------------------------------------------------------------------ schema
+def _vector(size: int, most: float, unit: str):
+    item = Annotated[float, Field(ge=-most, le=most)]
+    return Annotated[
+        tuple[(item,) * size], Reason(f"expected {size} numbers within +-{most:g} {unit}")
+    ]
+
+
+Force3, Torque3 = _vector(3, MAX_FORCE, "N"), _vector(3, MAX_FORCE, "N m")
+Force2, Direction = _vector(2, MAX_FORCE, "N"), _vector(2, MAX_DISTANCE, "(a direction)")
+ForceStd, TorqueStd = bounded(0.0, MAX_NOISE[0]), bounded(0.0, MAX_NOISE[1])
+Damping, Viscous = bounded(0.0, MAX_DAMPING), bounded(0.0, MAX_FRICTION)
+Coulomb, Push = bounded(0.0, MAX_FRICTION), bounded(0.0, MAX_PUSH)
+Seed = Annotated[int, Field(ge=0, le=MAX_SEED)]
+
 #: ``sensors``: a non-empty list of F/T sensor names (duplicates dropped).
 Sensors = Annotated[
     tuple[Literal[SENSORS], ...],
@@ -207,9 +228,9 @@ Sensors = Annotated[
 class _Windowed(Schema):
     """A fault active on [start, start + duration) or [start, end) (s): one of the two."""
 
-    start: NonNegative
-    duration: Positive | None = None
-    end: float | None = None
+    start: Seconds
+    duration: Duration | None = None
+    end: Seconds | None = None
 
     @model_validator(mode="after")
     def _one_window(self) -> _Windowed:
@@ -227,7 +248,7 @@ class _Windowed(Schema):
 class _FromStart(Schema):
     """A fault that changes the model for good from ``start`` (s)."""
 
-    start: NonNegative
+    start: Seconds
 
     def window(self) -> dict[str, float]:
         return {"start": self.start, "end": math.inf}
@@ -236,9 +257,9 @@ class _FromStart(Schema):
 class SensorNoiseTable(_Windowed):
     kind: Literal["sensor_noise"]
     sensors: Sensors = SENSORS
-    force_std: NonNegative = 0.0
-    torque_std: NonNegative = 0.0
-    seed: Index = 0
+    force_std: ForceStd = 0.0
+    torque_std: TorqueStd = 0.0
+    seed: Seed = 0
 
     def build(self) -> Fault:
         sensors = tuple(dict.fromkeys(self.sensors))
@@ -249,8 +270,8 @@ class SensorNoiseTable(_Windowed):
 class SensorBiasTable(_Windowed):
     kind: Literal["sensor_bias"]
     sensors: Sensors = SENSORS
-    force: Vec3 = (0.0, 0.0, 0.0)
-    torque: Vec3 = (0.0, 0.0, 0.0)
+    force: Force3 = (0.0, 0.0, 0.0)
+    torque: Torque3 = (0.0, 0.0, 0.0)
 
     def build(self) -> Fault:
         sensors = tuple(dict.fromkeys(self.sensors))
@@ -269,8 +290,8 @@ class SensorDropoutTable(_Windowed):
 
 class TableJamTable(_Windowed):
     kind: Literal["table_jam"]
-    force: Vec2 = (0.0, 0.0)
-    damping: NonNegative = 0.0
+    force: Force2 = (0.0, 0.0)
+    damping: Damping = 0.0
 
     @model_validator(mode="after")
     def _jams(self) -> TableJamTable:
@@ -295,8 +316,8 @@ class LoadChangeTable(_FromStart):
 
 class FrictionChangeTable(_FromStart):
     kind: Literal["friction_change"]
-    viscous: NonNegative
-    coulomb: NonNegative
+    viscous: Viscous
+    coulomb: Coulomb
 
     def build(self) -> Fault:
         return FrictionChange(**self.window(), viscous=self.viscous, coulomb=self.coulomb)
@@ -304,8 +325,8 @@ class FrictionChangeTable(_FromStart):
 
 class TorsoPushTable(_Windowed):
     kind: Literal["push"]
-    force: NonNegative
-    direction: Vec2 = (1.0, 0.0)
+    force: Push
+    direction: Direction = (1.0, 0.0)
 
     @model_validator(mode="after")
     def _has_a_direction(self) -> TorsoPushTable:
@@ -342,15 +363,18 @@ FaultTable = Annotated[
 ]  # fmt: skip
 
 
+Distance = bounded(0.0, MAX_DISTANCE)
+
+
 class ExpectTable(Schema):
     """``[expect]``: what a fault scenario must end with (:class:`Expectation`)."""
 
     outcome: Literal[OUTCOMES] = "continue"
     max_plans_rejected: Index | None = None
-    min_object_displacement: NonNegative | None = None
-    max_object_displacement: NonNegative | None = None
-    detect_within: Positive | None = None
-    min_object_displacement_after_faults: NonNegative | None = None
+    min_object_displacement: Distance | None = None
+    max_object_displacement: Distance | None = None
+    detect_within: Duration | None = None
+    min_object_displacement_after_faults: Distance | None = None
 
     @model_validator(mode="after")
     def _bounds_ordered(self) -> ExpectTable:

@@ -286,6 +286,8 @@ class RunGuard:
         """(time, what) of each event that says a fault was seen, in time order."""
         found = []
         for t, kind, message, data in self.events:
+            if data.get("problem") == "gap":  # the end of a script, not a fault
+                continue
             if kind in DETECTING or (kind == "safety" and data.get("detector")):
                 found.append((t, f"{data.get('detector', kind)}: {message}"))
         return sorted(found, key=lambda d: d[0])

@@ -23,22 +23,24 @@ from pydantic import Field, model_validator
 from wbmpc.core.errors import ModelFileError
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.schema import (
+    Duration,
     Name,
-    NonNegative,
-    Positive,
+    Pose,
     Reason,
     Schema,
+    Seconds,
     Vec3,
+    bounded,
+    entries,
     field_error,
     read_toml,
     validate,
-    vector,
 )
 from wbmpc.object_layer.commands import KNOWN_BUTTONS, Mode, TeleopCommand
 from wbmpc.object_layer.layer import CycleReport, Interpretation, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
-from wbmpc.reliability.faults import Expectation, ExpectTable, Fault, FaultTable
+from wbmpc.reliability.faults import MAX_FAULTS, Expectation, ExpectTable, Fault, FaultTable
 from wbmpc.teleop.sources import CommandEntry
 from wbmpc.teleop.tasks import Axes, ReachTable, Task, TaskTable
 
@@ -65,7 +67,14 @@ class Scenario:
     def load(cls, path: str | Path) -> Scenario:
         """Read and validate a scenario file (:class:`ScenarioFile`)."""
         path = Path(path)
-        f = validate(ScenarioFile, read_toml(path, "scenario file not found"), path)
+        return cls.from_document(read_toml(path, "scenario file not found"), path)
+
+    @classmethod
+    def from_document(cls, document: dict, path: str | Path) -> Scenario:
+        """Validate a parsed scenario document (a TOML file's tables, perhaps edited: a
+        sweep's grid values) as :class:`ScenarioFile`; errors name ``path``, its source."""
+        path = Path(path)
+        f = validate(ScenarioFile, document, path)
         return cls(
             path=path,
             name=path.stem if f.name is None else f.name,
@@ -101,12 +110,23 @@ Buttons = Annotated[
     tuple[Literal[tuple(sorted(KNOWN_BUTTONS))], ...],
     Reason(f"expected names in {sorted(KNOWN_BUTTONS)}"),
 ]
-Size = vector(3, positive=True)
+MAX_SIZE = 10.0  # m: an object's length, width or height
+MAX_MASS = 1000.0  # kg
+MAX_FRICTION = 1e4  # N s/m (c) or N (b)
+MAX_HANDLE_HEIGHT = 3.0  # m
+MAX_SITES = 64
+_Side = Annotated[float, Field(gt=0.0, le=MAX_SIZE)]
+Size = Annotated[
+    tuple[_Side, _Side, _Side], Reason(f"expected 3 finite numbers > 0 and <= {MAX_SIZE:g} m")
+]
+Mass = bounded(0.0, MAX_MASS, open_low=True)
+Viscous, Coulomb = bounded(0.0, MAX_FRICTION), bounded(0.0, MAX_FRICTION)
+
 #: Grasp sites: (left, right) pairs of handle points (x, y, z) in the object frame (m).
 Handles = Annotated[
     tuple[tuple[Vec3, Vec3], ...],
-    Field(min_length=1),
-    Reason("expected [[[x, y, z], [x, y, z]], ...] (left, right)"),
+    Field(min_length=1, max_length=MAX_SITES),
+    Reason(f"expected [[[x, y, z], [x, y, z]], ...] (left, right), 1 to {MAX_SITES} sites"),
 ]
 
 
@@ -115,7 +135,7 @@ class RobotTable(Schema):
 
     model: Name = "talos"
     """Robot model: a name in ``models/`` or a path to a ``.toml`` model file."""
-    pose: Vec3
+    pose: Pose
     """Initial p_R (x, y, yaw) in the world (m, rad)."""
     grasping: bool = False
     """True: the hands start closed on the object's first grasp site (needs [object])."""
@@ -124,16 +144,16 @@ class RobotTable(Schema):
 class ObjectTable(Schema):
     """``[object]``: the table on casters, f = c v + b (Eq. 8)."""
 
-    mass: Positive
+    mass: Mass
     """kg"""
-    viscous: NonNegative
+    viscous: Viscous
     """c, N s/m"""
-    coulomb: NonNegative
+    coulomb: Coulomb
     """b, N"""
     size: Size
     """(length, width, height) of its box (m)."""
     handles: Handles
-    pose: Vec3
+    pose: Pose
     """Initial p_O (x, y, yaw) in the world (m, rad)."""
 
     @model_validator(mode="after")
@@ -142,11 +162,12 @@ class ObjectTable(Schema):
         half = (self.size[0] / 2.0 + HANDLE_REACH, self.size[1] / 2.0 + HANDLE_REACH)
         for i, pair in enumerate(self.handles):
             for j, (x, y, z) in enumerate(pair):
-                if z <= 0.0 or abs(x) > half[0] or abs(y) > half[1]:
+                if not 0.0 < z <= MAX_HANDLE_HEIGHT or abs(x) > half[0] or abs(y) > half[1]:
                     raise field_error(
                         f"handles[{i}][{j}]",
-                        f"expected a point above the floor within {HANDLE_REACH} m of the "
-                        f"table top (|x| <= {half[0]:g}, |y| <= {half[1]:g}), got {[x, y, z]}",
+                        f"expected a point above the floor (0 < z <= {MAX_HANDLE_HEIGHT:g} m) "
+                        f"within {HANDLE_REACH} m of the table top (|x| <= {half[0]:g}, "
+                        f"|y| <= {half[1]:g}), got {[x, y, z]}",
                     )
             if math.dist(pair[0], pair[1]) < HANDLE_SPACING:
                 reason = f"expected left and right handles >= {HANDLE_SPACING} m apart"
@@ -161,8 +182,8 @@ class ObjectTable(Schema):
 class CommandTable(Schema):
     """One ``[[commands]]`` entry: send mode/axes/buttons at every cycle in [start, end)."""
 
-    start: NonNegative
-    end: float
+    start: Seconds
+    end: Seconds
     mode: Mode
     axes: Axes
     buttons: Buttons = ()
@@ -174,20 +195,24 @@ class CommandTable(Schema):
         return self
 
 
+Commands, Tasks = entries(CommandTable), entries(TaskTable)
+Faults = entries(FaultTable, MAX_FAULTS)
+
+
 class ScenarioFile(Schema):
     """A scenario file (``problems/scenarios/*.toml``; docs/scenarios.md)."""
 
     name: str | None = None
     """Default: the file's stem."""
     description: str = ""
-    duration: Positive
-    """Seconds of plan time to play."""
+    duration: Duration
+    """Seconds of plan time to play (at most an hour: ``MAX_DURATION``)."""
     interpretation: Interpretation = Interpretation.BOUNDED
     robot: RobotTable
     object: ObjectTable | None = None
-    commands: tuple[CommandTable, ...] = ()
-    tasks: tuple[TaskTable, ...] = ()
-    faults: tuple[FaultTable, ...] = ()
+    commands: Commands = ()
+    tasks: Tasks = ()
+    faults: Faults = ()
     expect: ExpectTable | None = None
 
     @model_validator(mode="after")

@@ -28,7 +28,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field
 
 from wbmpc.core.geometry import Pose2D
-from wbmpc.core.schema import Positive, Reason, Schema, Vec3, field_error, vector
+from wbmpc.core.schema import Duration, Pose, Reason, Schema, Vec3, field_error, vector
 from wbmpc.object_layer.commands import Mode
 
 TASK_KINDS = ("hold", "rest", "walk_to", "reach")
@@ -68,7 +68,7 @@ class HoldTable(Schema):
     kind: Literal["hold"]
     mode: Mode
     axes: Axes
-    seconds: Positive
+    seconds: Duration
     frame: Annotated[Literal["world", "robot"], Reason('expected "world" or "robot"')] = "world"
 
     def build(self) -> Task:
@@ -88,9 +88,9 @@ class WalkToTable(Schema):
     """Walk to ``pose`` [x, y, yaw] in the table's frame, within ``tolerance`` [m, rad]."""
 
     kind: Literal["walk_to"]
-    pose: Vec3
+    pose: Pose
     tolerance: Tolerance = (0.01, 0.02)
-    limit: Positive = 60.0
+    limit: Duration = 60.0
 
     def build(self) -> Task:
         return Task(self.kind, pose=Pose2D(*self.pose), tolerance=self.tolerance, limit=self.limit)
@@ -101,7 +101,7 @@ class ReachTable(Schema):
 
     kind: Literal["reach"]
     site: int
-    limit: Positive = 10.0
+    limit: Duration = 10.0
 
     def build(self) -> Task:
         return Task(self.kind, site=self.site, limit=self.limit)
