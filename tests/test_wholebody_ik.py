@@ -1,12 +1,11 @@
 """Whole-body QP IK: task Jacobians, the QP step, limits, the 2 s horizon, golden trajectories.
 
-Golden references live in ``tests/data/ik_golden_<case>.npz``. After an
-intended change, regenerate them with ``WBMPC_REGEN_GOLDEN=1 pytest
-tests/test_wholebody_ik.py`` and commit the new files with the reason.
+Golden references live in ``tests/data/ik_golden_<case>.npz``. A missing or different
+reference fails; the tests never write one. After an intended change, regenerate them
+with ``python tests/regen_golden.py ik`` and commit the new files with the reason.
 """
 
 import itertools
-import os
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,6 @@ from wbmpc.wholebody.horizon import InvalidTrajectoryError, solve_horizon
 from wbmpc.wholebody.ik import IKTargets, WholeBodyIK, available_solvers, sole_pose
 
 DATA = Path(__file__).parent / "data"
-REGENERATE = os.environ.get("WBMPC_REGEN_GOLDEN") == "1"
 SOLVERS = available_solvers()
 
 
@@ -241,15 +239,10 @@ def test_unreachable_plan_is_rejected_with_reasons(robot, cases):
 def _compare_with_golden(name, q, solver):
     """Every solver must reproduce the reference (written from proxsuite) to 1e-6."""
     path = DATA / f"ik_golden_{name}.npz"
-    if REGENERATE:
-        if solver == "proxsuite":
-            DATA.mkdir(exist_ok=True)
-            np.savez_compressed(path, q=q)
-        return
     if not path.is_file():
         pytest.fail(
-            f"golden reference {path} is missing: run WBMPC_REGEN_GOLDEN=1 pytest {__file__} "
-            "and commit it"
+            f"golden reference {path} is missing: regenerate it on purpose with "
+            "`python tests/regen_golden.py ik` and commit it"
         )
     reference = np.load(path)["q"]
     assert reference.shape == q.shape, f"{path}: shape {reference.shape} != {q.shape}"
@@ -265,7 +258,6 @@ def test_sole_pose_is_flat_at_its_height():
     assert np.allclose(pose[2, :3], (0.0, 0.0, 1.0))
 
 
-@pytest.mark.skipif(REGENERATE, reason="regenerating the references")
 def test_golden_check_fails_loudly_when_missing_or_different(cases):
     with pytest.raises(pytest.fail.Exception, match="missing"):
         _compare_with_golden("no_such_case", np.zeros((2, 39)), "proxsuite")
