@@ -1,4 +1,4 @@
-"""Soak: the 10-minute ``long_mixed`` scenario several times, seeded F/T noise, memory use.
+"""Soak: the 10-minute ``long_mixed`` scenario run after run in one process, F/T noise, memory.
 
     .venv/bin/python benchmarks/soak.py --out DIR [--runs 3] [--duration S]
         [--force-std N] [--torque-std NM]
@@ -6,21 +6,35 @@
 Run ``k`` (0-based) plays ``problems/scenarios/long_mixed.toml`` with a
 ``sensor_noise`` fault on every F/T sensor for the whole run (``--force-std`` N and
 ``--torque-std`` N m per axis, seed ``k``), one run after the other in this process,
-so a leak shows as a resident set (RSS) that grows from run to run. Records per run
-the RSS at its start and end (``/proc/self/statm``), falls, the real-time factor,
-``plans_rejected``, ``replans_abandoned`` and the outcome; writes ``DIR/soak.json``
-and ``DIR/soak.md``, the runs under ``DIR/run_<k>``. Offline runs never abandon a
-late replan (RunSettings), so the result does not depend on the machine's load.
+so a leak shows as memory that grows from run to run. Writes ``DIR/results.json``::
+
+    {"runs": [{"seed", "duration_s", "fell", "rss_start_mib", "rss_end_mib",
+               "python_heap_mib", "malloc_in_use_mib", "malloc_free_mib", ...}], ...}
+
+and ``DIR/results.md``, both rewritten after each run (the runs under ``DIR/run_<k>``).
+Per run: the resident set (RSS, ``/proc/self/statm``) at its start and end, the peak RSS
+of the process so far; ``python_heap_mib``, the bytes in CPython's allocated small-object
+blocks at the run's end (``sys._debugmallocstats``: every Python object under 512 bytes);
+``malloc_in_use_mib`` and ``malloc_free_mib``, glibc's ``mallinfo2`` bytes in use (native
+libraries, numpy data, large Python objects) and held free by the allocator; falls, the
+real-time factor, ``plans_rejected``, ``replans_abandoned``, the outcome and the verdict.
+Offline runs never abandon a late replan (RunSettings), so the result does not depend on
+the machine's load. The growth that counts is from the end of one run to the end of the
+next after the first: ``rss_growth_mib`` (the first run also loads the libraries).
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import math
 import os
 import platform
+import re
 import resource
+import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -32,12 +46,47 @@ from wbmpc.reliability.faults import SENSORS, SensorNoise
 from wbmpc.scenario.file import Scenario
 
 SCENARIO = models_dir().parent / "problems" / "scenarios" / "long_mixed.toml"
+MIB = 2.0**20
 
 
 def rss_mib() -> float:
     """Resident set size of this process now (MiB), from ``/proc/self/statm``."""
     pages = int(Path("/proc/self/statm").read_text().split()[1])
-    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    return pages * os.sysconf("SC_PAGE_SIZE") / MIB
+
+
+def python_heap_mib() -> float:
+    """MiB in CPython's allocated small-object blocks (``sys._debugmallocstats``, which
+    writes to the C stderr: read back through a temporary file)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+") as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            sys._debugmallocstats()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        text = capture.read()
+    found = re.search(r"# bytes in allocated blocks\s*=\s*([\d,]+)", text)
+    return int(found.group(1).replace(",", "")) / MIB if found else math.nan
+
+
+class _Mallinfo2(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_size_t) for name in ("arena", "ordblks", "smblks", "hblks",
+                "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]  # fmt: skip
+
+
+def malloc_mib() -> tuple[float, float]:
+    """(in use, held free) MiB of glibc's allocator (``mallinfo2``), NaN elsewhere."""
+    try:
+        call = ctypes.CDLL("libc.so.6").mallinfo2
+    except (OSError, AttributeError):
+        return math.nan, math.nan
+    call.restype = _Mallinfo2
+    info = call()
+    return (info.uordblks + info.hblkhd) / MIB, info.fordblks / MIB
 
 
 def soak_run(k: int, out: Path, args) -> dict:
@@ -48,12 +97,17 @@ def soak_run(k: int, out: Path, args) -> dict:
     start = rss_mib()
     begin = time.perf_counter()
     s = run_closed_loop(scenario, out / f"run_{k}", settings)
+    in_use, free = malloc_mib()
     return {
         "run": k,
         "seed": k,
+        "duration_s": s["plan_time_s"],
         "rss_start_mib": start,
         "rss_end_mib": rss_mib(),
         "max_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "python_heap_mib": python_heap_mib(),
+        "malloc_in_use_mib": in_use,
+        "malloc_free_mib": free,
         "wall_s": time.perf_counter() - begin,
         "fell": s["fell"],
         "fall_reason": s["fall_reason"],
@@ -62,6 +116,7 @@ def soak_run(k: int, out: Path, args) -> dict:
         "plans_rejected": s["plans_rejected"],
         "replans_abandoned": s["replans_abandoned"],
         "outcome": s["outcome"],
+        "job": s["job"],
         "zmp_min_margin_m": s["zmp_min_margin_m"],
         "grasps": s["grasps"],
         "missed_grasps": s["missed_grasps"],
@@ -70,18 +125,29 @@ def soak_run(k: int, out: Path, args) -> dict:
 
 def markdown(rows: list[dict], note: str) -> str:
     head = (
-        "| run | seed | fell | sim s | RTF | rejected | abandoned | outcome | RSS start MiB "
-        "| RSS end MiB | ZMP min margin mm |"
+        "| run | seed | fell | sim s | RTF | rejected | outcome | RSS start MiB | RSS end MiB "
+        "| peak RSS MiB | Python heap MiB | malloc in use MiB | malloc free MiB "
+        "| ZMP min margin mm |"
     )
-    lines = [f"# Soak\n\n{note}\n", head, "|" + "---|" * 11]
+    lines = [f"# Soak\n\n{note}\n", head, "|" + "---|" * 14]
     for r in rows:
         lines.append(
             f"| {r['run']} | {r['seed']} | {r['fell']} | {r['sim_time_s']:.1f} | "
-            f"{r['real_time_factor']:.2f} | {r['plans_rejected']} | {r['replans_abandoned']} | "
-            f"{r['outcome']} | {r['rss_start_mib']:.0f} | {r['rss_end_mib']:.0f} | "
-            f"{r['zmp_min_margin_m'] * 1e3:+.1f} |"
+            f"{r['real_time_factor']:.2f} | {r['plans_rejected']} | {r['outcome']} | "
+            f"{r['rss_start_mib']:.1f} | {r['rss_end_mib']:.1f} | {r['max_rss_mib']:.1f} | "
+            f"{r['python_heap_mib']:.1f} | {r['malloc_in_use_mib']:.1f} | "
+            f"{r['malloc_free_mib']:.1f} | {r['zmp_min_margin_m'] * 1e3:+.1f} |"
         )
+    growth = rss_growth(rows)
+    if growth:
+        lines.append(f"\nRSS growth from the end of one run to the next, after the first: "
+                     f"{', '.join(f'{g:+.1f}' for g in growth)} MiB.")  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def rss_growth(rows: list[dict]) -> list[float]:
+    """End RSS of run k minus that of run k - 1, for k >= 2 (MiB)."""
+    return [rows[k]["rss_end_mib"] - rows[k - 1]["rss_end_mib"] for k in range(2, len(rows))]
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -99,7 +165,9 @@ def main(argv: list[str] | None = None) -> dict:
         r = rows[-1]
         print(
             f"run {k}: fell {r['fell']}, RTF {r['real_time_factor']:.2f}, RSS "
-            f"{r['rss_start_mib']:.0f} -> {r['rss_end_mib']:.0f} MiB",
+            f"{r['rss_start_mib']:.1f} -> {r['rss_end_mib']:.1f} MiB, Python heap "
+            f"{r['python_heap_mib']:.1f} MiB, malloc {r['malloc_in_use_mib']:.1f} in use + "
+            f"{r['malloc_free_mib']:.1f} free MiB",
             flush=True,
         )
         note = (
@@ -108,9 +176,10 @@ def main(argv: list[str] | None = None) -> dict:
             f"{platform.machine()} (Python {platform.python_version()}); F/T noise "
             f"{args.force_std} N / {args.torque_std} N m per axis, seed = run."
         )
-        doc = {"runs": rows, "note": note, "scenario": str(SCENARIO)}
-        (args.out / "soak.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
-        (args.out / "soak.md").write_text(markdown(rows, note))  # after each run: partial ok
+        doc = {"runs": rows, "rss_growth_mib": rss_growth(rows), "note": note,
+               "scenario": str(SCENARIO)}  # fmt: skip
+        (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
+        (args.out / "results.md").write_text(markdown(rows, note))  # after each run: partial ok
     return doc
 
 

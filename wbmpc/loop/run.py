@@ -27,6 +27,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from wbmpc.core.memory import release_freed_memory
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.runner import Runner
 from wbmpc.loop.settings import RunSettings
@@ -129,12 +130,14 @@ def run_closed_loop(
     MuJoCo data, solvers and per-tick records (tens of MiB after 10 minutes) then lived
     on beside the next run's, and a process running run after run grew by 20-30 MiB of
     resident memory per 10-minute run (benchmarks/soak.py). They are collected here,
-    once the run's frame is gone.
+    once the run's frame is gone, and the allocator's free pages returned to the system
+    (:func:`wbmpc.core.memory.release_freed_memory`).
     """
     try:
         return _run_closed_loop(scenario, out, settings, source, on_finish, observers, report)
     finally:
         gc.collect()
+        release_freed_memory()
 
 
 def _run_closed_loop(scenario, out, settings, source, on_finish, observers, report) -> dict:

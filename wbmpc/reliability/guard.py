@@ -189,7 +189,8 @@ class RunGuard:
         self._planned_velocity: np.ndarray | None = None  # (ticks + 1, 2) m/s, world
         self.first_fault = min((f.start for f in self.injector.faults), default=None)
         ends = [f.end for f in self.injector.faults if math.isfinite(f.end)]
-        self.last_fault_end = max(ends) if len(ends) == len(self.injector.faults) else None
+        finite = ends and len(ends) == len(self.injector.faults)
+        self.last_fault_end = max(ends) if finite else None
         self.pose_after_faults: np.ndarray | None = None  # the table when the faults ended
         self.abandoned = 0
         self.late_count = 0
