@@ -1,6 +1,6 @@
 """Whole-body IK timings, residuals and multi-body ZMP error on the canonical IK cases.
 
-    python benchmarks/ik_step.py --out DIR [--solvers proxsuite,osqp,proxsuite-warm] [--repeat 5]
+    python benchmarks/ik_step.py --out DIR [--solvers proxqp,osqp,proxqp-warm] [--repeat 5]
 
 Writes ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
 workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
@@ -28,9 +28,10 @@ import pinocchio as pin
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import CASES, make_case
-from wbmpc.wholebody.horizon import TorsoReference, solve_horizon, targets_at
+from wbmpc.wholebody.horizon import solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK, available_solvers
 from wbmpc.wholebody.multibody_zmp import correct_zmp_reference, lipm_com_for_zmp, zmp_error
+from wbmpc.wholebody.references import TorsoReference, targets_at
 
 
 def _ms(samples: list[float]) -> dict[str, float]:
@@ -67,7 +68,7 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         solution = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj)
         horizon_s = time.perf_counter() - start
         traj = solution.trajectory
-        period = traj.period
+        period = float(traj.intervals[0])
         com = np.array([case.torso.at(t)[0] for t in traj.times])
         start = time.perf_counter()
         error, _ = zmp_error(robot, traj, com)

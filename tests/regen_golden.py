@@ -1,43 +1,48 @@
-"""Regenerate the golden references the tests compare against: on purpose, never from a test.
+"""Regenerate golden references on purpose (never from a test run).
 
-    python tests/regen_golden.py [ik|torso|all] [--check]
+    python tests/regen_golden.py {ik,torso,all} ... [--check]
 
 A golden test fails when its reference is missing or differs; it never writes one. After
-an intended change, run this script for the family that changed, look at what moved
-(``--check`` prints the largest difference to the references in place without writing),
-and commit the new files saying why. One function per family:
+an intended change, run this for the family that changed, look at what moved
+(``--check`` prints the largest difference to the references in place, writing
+nothing), and say in the commit why they moved and by how much. One function per family
+(each returns its files and their arrays, computed now):
 
-* :func:`ik`: ``tests/data/ik_golden_<case>.npz``, the joint trajectory ``q`` of the 2 s
-  horizon of each case of :data:`wbmpc.wholebody.cases.CASES`, solved with proxsuite
-  (every IK backend must reproduce it to 1e-6: tests/test_wholebody_ik.py).
-* :func:`torso`: ``tests/data/torso_golden/<problem>_<method>.npz``, the states, jerks and
-  ZMP of each canonical torso problem (``problems/torso/golden``) by the QP and the LQ
-  law, OSQP at 1e-9 (tests/test_torso.py).
+* ``ik``: ``tests/data/ik_golden_<case>.npz``, the joint trajectory ``q`` of the horizon
+  of each case of :data:`wbmpc.wholebody.cases.CASES`, solved with ProxQP (every IK
+  backend must reproduce it to 1e-6: tests/test_wholebody_ik.py).
+* ``torso``: ``tests/data/torso_golden`` from ``problems/torso/golden`` (see
+  tests/torso_golden.py, shared with tests/test_torso.py).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests import torso_golden  # noqa: E402
+
 DATA = ROOT / "tests" / "data"
-TORSO_PROBLEMS = ROOT / "problems" / "torso" / "golden"
-TORSO_REFERENCES = DATA / "torso_golden"
+IK_SOLVER = "proxqp"  # the IK references are written from this backend
+
+References = dict[Path, dict[str, np.ndarray]]
 
 
-def ik_references() -> dict[Path, dict[str, np.ndarray]]:
-    """The IK family's reference files and their arrays, computed now."""
+def ik_references() -> References:
+    """The IK family: each case's horizon, solved with :data:`IK_SOLVER`."""
     from wbmpc.core.robot import load_robot
     from wbmpc.wholebody.cases import CASES, make_case
     from wbmpc.wholebody.horizon import solve_horizon
     from wbmpc.wholebody.ik import WholeBodyIK
 
     robot = load_robot("talos")
-    builder, solver = WholeBodyIK(robot), WholeBodyIK(robot, solver="proxsuite")
+    builder, solver = WholeBodyIK(robot), WholeBodyIK(robot, solver=IK_SOLVER)
     out = {}
     for name in CASES:
         case = make_case(name, builder)
@@ -48,24 +53,18 @@ def ik_references() -> dict[Path, dict[str, np.ndarray]]:
     return out
 
 
-def torso_references() -> dict[Path, dict[str, np.ndarray]]:
-    """The torso family's reference files and their arrays, computed now."""
-    from wbmpc.qp.torso_backends import SolverSettings
-    from wbmpc.torso_layer.problem import TorsoHorizonProblem
-    from wbmpc.torso_layer.solve import solve_torso_horizon
-
-    accurate = SolverSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
+def torso_references() -> References:
+    """The torso family (:mod:`tests.torso_golden`)."""
     out = {}
-    for path in sorted(TORSO_PROBLEMS.glob("*.npz")):
-        problem = TorsoHorizonProblem.load(path)
-        for method in ("qp", "lq"):
-            s = solve_torso_horizon(problem, method, "osqp", accurate)
-            out[TORSO_REFERENCES / f"{path.stem}_{method}.npz"] = {
+    for path in torso_golden.PROBLEMS:
+        for method in torso_golden.METHODS:
+            s = torso_golden.solve_golden(path, method)
+            out[torso_golden.reference_path(path, method)] = {
                 "states": s.states, "jerks": s.jerks, "zmp": s.zmp}  # fmt: skip
     return out
 
 
-FAMILIES = {"ik": ik_references, "torso": torso_references}
+TARGETS: dict[str, Callable[[], References]] = {"ik": ik_references, "torso": torso_references}
 
 
 def _difference(path: Path, arrays: dict[str, np.ndarray]) -> float:
@@ -80,7 +79,7 @@ def _difference(path: Path, arrays: dict[str, np.ndarray]) -> float:
 def regenerate(family: str, check: bool = False) -> list[str]:
     """Write (or with ``check`` only compare) one family's references; one line per file."""
     lines = []
-    for path, arrays in FAMILIES[family]().items():
+    for path, arrays in TARGETS[family]().items():
         change = f"largest difference {_difference(path, arrays):.3g}" if path.is_file() else "new"
         if not check:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -89,17 +88,19 @@ def regenerate(family: str, check: bool = False) -> list[str]:
     return lines
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("family", nargs="?", default="all", choices=(*FAMILIES, "all"))
-    parser.add_argument("--check", action="store_true", help="compare only, write nothing")
-    args = parser.parse_args(argv)
-    for family in FAMILIES if args.family == "all" else (args.family,):
-        for line in regenerate(family, args.check):
+def main(argv: list[str]) -> int:
+    check = "--check" in argv
+    names = [a for a in argv if a != "--check"]
+    names = list(TARGETS) if names == ["all"] else names
+    if not names or any(a not in TARGETS for a in names):
+        print(f"usage: python tests/regen_golden.py {{{','.join([*TARGETS, 'all'])}}} ... "
+              "[--check]", file=sys.stderr)  # fmt: skip
+        return 2
+    for name in names:
+        for line in regenerate(name, check):
             print(line)
     return 0
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
-    sys.exit(main())
+    raise SystemExit(main(sys.argv[1:]))

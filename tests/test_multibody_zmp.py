@@ -5,7 +5,7 @@ import pytest
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import make_case
-from wbmpc.wholebody.horizon import JointTrajectory, TorsoReference, solve_horizon
+from wbmpc.wholebody.horizon import JointTrajectory, solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import (
     correct_zmp_reference,
@@ -15,6 +15,7 @@ from wbmpc.wholebody.multibody_zmp import (
     point_mass_zmp,
     zmp_error,
 )
+from wbmpc.wholebody.references import TorsoReference
 
 
 @pytest.fixture(scope="module")
@@ -76,14 +77,25 @@ def test_lipm_com_reproduces_its_zmp(robot):
     zmp = np.column_stack([0.1 * np.sin(times), 0.05 * np.sign(np.sin(3 * times))])
     com = lipm_com_for_zmp(zmp, 0.05, 0.87, 9.81, zmp[0], zmp[-1])
     com3 = np.column_stack([com, np.full(times.size, 0.87)])
-    acc = finite_difference_acceleration(com3, 0.05)
+    acc = finite_difference_acceleration(com3, times)
     assert np.allclose(point_mass_zmp(com3, acc, 9.81, 1.0)[1:-1], zmp[1:-1], atol=1e-12)
+
+
+def test_second_differences_are_exact_for_a_parabola_on_a_non_uniform_grid():
+    times = np.array([0.0, 0.05, 0.1, 0.15, 0.3, 0.45, 0.5])
+    values = np.column_stack([3.0 * times**2 - times, -0.5 * times**2 + 2.0])
+    acc = finite_difference_acceleration(values, times)
+    assert np.allclose(acc, [[6.0, -1.0]] * times.size, atol=1e-9)
+    uniform = np.arange(6) * 0.05
+    x = np.sin(uniform)[:, None]
+    expected = (x[2:] - 2 * x[1:-1] + x[:-2]) / 0.05**2
+    assert np.allclose(finite_difference_acceleration(x, uniform)[1:-1], expected, atol=1e-12)
 
 
 def test_correction_loop_shrinks_the_multibody_zmp_error(robot):
     """Sec. VII: offsetting the reference by the model error, twice, cuts the
     whole-body ZMP tracking error by about ten each time."""
-    ik = WholeBodyIK(robot, "proxsuite-warm")
+    ik = WholeBodyIK(robot, "proxqp-warm")
     case = make_case("step_in_place", ik)
     period, height, gravity = 0.05, robot.description.com_height, 9.81
     times = np.arange(41) * period

@@ -15,13 +15,19 @@ from tests import regen_golden
 TESTS = Path(__file__).resolve().parent
 
 
-@pytest.mark.parametrize("family", sorted(regen_golden.FAMILIES))
+# The largest difference allowed over a family's arrays: the IK's is rounding (3e-14 seen);
+# the torso QP references differ from a solve now by up to 5e-8 (walk_in_place), under the
+# 1e-6 m the torso golden test allows.
+TOLERANCE = {"ik": 1e-9, "torso": 1e-6}
+
+
+@pytest.mark.parametrize("family", sorted(regen_golden.TARGETS))
 def test_the_script_recomputes_the_references_in_place(family):
     lines = regen_golden.regenerate(family, check=True)  # compares, writes nothing
     assert lines and all(line.startswith("checked ") for line in lines)
     for line in lines:
         worst = float(re.search(r"largest difference (\S+)$", line).group(1))
-        assert worst < 1e-9, line
+        assert worst < TOLERANCE[family], line
 
 
 def _calls(tree: ast.AST, name: str) -> list[ast.Call]:

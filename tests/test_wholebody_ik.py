@@ -35,7 +35,7 @@ def ik(request, robot):
 
 @pytest.fixture(scope="module")
 def cases(robot):
-    """Cases built once (with proxsuite) and reused by every solver."""
+    """Cases built once (with proxqp) and reused by every solver."""
     builder = WholeBodyIK(robot)
     return {name: make_case(name, builder) for name in CASES}
 
@@ -204,7 +204,7 @@ def test_a_warm_start_keeps_the_samples_of_unchanged_targets(robot, cases):
     again = solve_horizon(*args, duration=1.0, warm_start=cold)
     assert again.report.valid and not again.iterations.any()
     assert np.array_equal(again.trajectory.q, cold.trajectory.q)
-    period = cold.trajectory.period
+    period = float(cold.trajectory.intervals[0])
     q1 = cold.trajectory.q[1]
     later = solve_horizon(
         ik, q1, case.plan, case.torso, period, case.grasp, case.obj, 1.0, warm_start=cold
@@ -237,7 +237,7 @@ def test_unreachable_plan_is_rejected_with_reasons(robot, cases):
 
 
 def _compare_with_golden(name, q, solver):
-    """Every solver must reproduce the reference (written from proxsuite) to 1e-6."""
+    """Every solver must reproduce the reference (written from proxqp) to 1e-6."""
     path = DATA / f"ik_golden_{name}.npz"
     if not path.is_file():
         pytest.fail(
@@ -260,15 +260,15 @@ def test_sole_pose_is_flat_at_its_height():
 
 def test_golden_check_fails_loudly_when_missing_or_different(cases):
     with pytest.raises(pytest.fail.Exception, match="missing"):
-        _compare_with_golden("no_such_case", np.zeros((2, 39)), "proxsuite")
+        _compare_with_golden("no_such_case", np.zeros((2, 39)), "proxqp")
     reference = np.load(DATA / "ik_golden_step_in_place.npz")["q"]
-    _compare_with_golden("step_in_place", reference + 5e-7, "proxsuite")
+    _compare_with_golden("step_in_place", reference + 5e-7, "proxqp")
     with pytest.raises(AssertionError, match="differs"):
-        _compare_with_golden("step_in_place", reference + 2e-6, "proxsuite")
+        _compare_with_golden("step_in_place", reference + 2e-6, "proxqp")
 
 
 def test_torso_reference_from_the_planar_point_mass():
-    from wbmpc.wholebody.horizon import TorsoReference
+    from wbmpc.wholebody.references import TorsoReference
 
     times = np.array([0.0, 0.05, 0.1])
     reference = TorsoReference.from_planar(times, [[0, 0], [0.01, 0], [0.02, 0.01]], 0.87, 0.1)
@@ -279,7 +279,7 @@ def test_torso_reference_from_the_planar_point_mass():
 
 
 def test_hands_mode_moves_the_hands_with_the_legs_static(robot, cases):
-    from wbmpc.wholebody.horizon import resolved_rate_targets
+    from wbmpc.wholebody.references import resolved_rate_targets
 
     legs = robot.leg_joints()
     assert len(legs) == 12 and all(name.startswith("leg_") for name in legs)
@@ -312,7 +312,7 @@ def test_one_step_then_projection_meets_the_stance_tolerance(ik, cases):
 
 def test_targets_along_matches_targets_at(cases):
     """The horizon's targets, built in one pass, are those of :func:`targets_at`."""
-    from wbmpc.wholebody.horizon import targets_along, targets_at
+    from wbmpc.wholebody.references import targets_along, targets_at
 
     for case in cases.values():
         times = np.linspace(0.0, 2.0, 41)
@@ -332,7 +332,7 @@ def test_residuals_from_errors_match_the_task_terms(robot, cases):
     """``residuals`` (errors only, every sample) equals the norms of the QP's task terms."""
     import dataclasses
 
-    from wbmpc.wholebody.horizon import targets_at
+    from wbmpc.wholebody.references import targets_at
 
     ik = WholeBodyIK(robot)
     for case in cases.values():

@@ -49,6 +49,7 @@ _LAZY = {
     # object layer (Sec. III, IV, VI)
     "Mode": "wbmpc.object_layer.commands",
     "TeleopCommand": "wbmpc.object_layer.commands",
+    "Footstep": "wbmpc.object_layer.footsteps",
     "FootstepPlan": "wbmpc.object_layer.footsteps",
     "ObjectLayer": "wbmpc.object_layer.layer",
     "ObjectPlan": "wbmpc.object_layer.plan",
@@ -61,6 +62,7 @@ _LAZY = {
     "TorsoHorizonSolution": "wbmpc.torso_layer.problem",
     "build_torso_problem": "wbmpc.torso_layer.problem",
     "solve_torso_horizon": "wbmpc.torso_layer.solve",
+    "TorsoSolver": "wbmpc.torso_layer.solve",
     # whole-body IK (Sec. V)
     "WholeBodyIK": "wbmpc.wholebody.ik",
     "solve_horizon": "wbmpc.wholebody.horizon",
@@ -109,7 +111,7 @@ if TYPE_CHECKING:  # what type checkers and editors see
     from wbmpc.loop.run import RunResult, run_scenario
     from wbmpc.loop.settings import RunSettings
     from wbmpc.object_layer.commands import Mode, TeleopCommand
-    from wbmpc.object_layer.footsteps import FootstepPlan
+    from wbmpc.object_layer.footsteps import Footstep, FootstepPlan
     from wbmpc.object_layer.layer import ObjectLayer
     from wbmpc.object_layer.plan import ObjectPlan
     from wbmpc.planning.planner import Planner
@@ -123,6 +125,6 @@ if TYPE_CHECKING:  # what type checkers and editors see
         TorsoHorizonSolution,
         build_torso_problem,
     )
-    from wbmpc.torso_layer.solve import solve_torso_horizon
+    from wbmpc.torso_layer.solve import TorsoSolver, solve_torso_horizon
     from wbmpc.wholebody.horizon import solve_horizon
     from wbmpc.wholebody.ik import WholeBodyIK

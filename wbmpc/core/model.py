@@ -97,6 +97,28 @@ class TorsoLayerSection(Schema):
     qe: Positive
     qp_r: Positive
     slack_weight: Positive
+    tick_qp_grid: Numbers  # (period s, steps) pairs of the QP re-solved every control tick
+    tick_qp_r: Positive
+
+    @model_validator(mode="after")
+    def _a_tick_grid_over_the_horizon(self) -> TorsoLayerSection:
+        pairs = self.tick_qp_grid
+        if not pairs or len(pairs) % 2:
+            raise field_error("tick_qp_grid", "expected (period, steps) pairs")
+        total = 0.0
+        for period, steps in zip(pairs[::2], pairs[1::2], strict=True):
+            if not period > 0.0 or steps != int(steps) or steps < 1:
+                raise field_error("tick_qp_grid", f"bad pair ({period}, {steps})")
+            total += period * int(steps)
+        if abs(total - self.qp_horizon) > 1e-9:
+            raise field_error("tick_qp_grid", f"sums to {total} s, not qp_horizon")
+        return self
+
+    @property
+    def tick_grid(self) -> tuple[float, ...]:
+        """The tick QP's step periods (s), one per step, near first."""
+        pairs = self.tick_qp_grid
+        return tuple(p for p, n in zip(pairs[::2], pairs[1::2], strict=True) for _ in range(int(n)))
 
 
 class LqPreviewSection(Schema):
@@ -143,6 +165,8 @@ class WholeBodyIKSection(Schema):
     velocity_limit_scale: NonNegative
     horizon_period: Positive
     horizon_duration: NonNegative
+    horizon_fine_duration: NonNegative
+    horizon_coarse_period: Positive
     iterations_per_sample: Annotated[int, Field(ge=1)]
     stance_foot_tolerance: NonNegative
     swing_foot_tolerance: NonNegative
@@ -150,6 +174,14 @@ class WholeBodyIKSection(Schema):
     com_tolerance: NonNegative
     torso_orientation_tolerance: NonNegative
     joint_limit_tolerance: NonNegative
+
+    @model_validator(mode="after")
+    def _a_grid_that_fits(self) -> WholeBodyIKSection:
+        if self.horizon_coarse_period < self.horizon_period:
+            raise field_error("horizon_coarse_period", "must be >= horizon_period")
+        if self.horizon_fine_duration > self.horizon_duration:
+            raise field_error("horizon_fine_duration", "must be <= horizon_duration")
+        return self
 
     @model_validator(mode="after")
     def _a_posture_per_chest_joint(self) -> WholeBodyIKSection:

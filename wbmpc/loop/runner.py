@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time as clock
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -40,6 +40,35 @@ from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
+
+
+@dataclass(frozen=True)
+class CycleSamples:
+    """What a cycle's ticks read of the plan they execute, sampled at once at the
+    cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
+    the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
+    or None. One vectorised interpolation per cycle instead of several per tick."""
+
+    times: np.ndarray
+    com: np.ndarray
+    com_velocity: np.ndarray
+    zmp: np.ndarray
+    polygons: list
+    hand_forces: np.ndarray | None
+
+    @classmethod
+    def of(cls, state, hand_plan, start: float, ticks: int, period: float) -> CycleSamples:
+        times = start + period * np.arange(ticks)
+        com, velocity, zmp = state.torso.interpolate(times)
+        forces = None
+        if hand_plan is not None:
+            plan_times, plan_forces = hand_plan
+            flat = plan_forces.reshape(len(plan_times), -1)
+            forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
+            forces = forces.reshape(ticks, *plan_forces.shape[1:])
+        polygons = state.plan.footsteps.support_polygons(times)
+        return cls(times, com, velocity, zmp, polygons, forces)
+
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 STOP_LEAD = 0.3  # s: a stop plan once less than this of the plan is left after next cycle
@@ -61,6 +90,7 @@ class Runner:
         self.command = None
         self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
+        self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
         self.no_plan_since: float | None = None  # first cycle of a run of failed replans
@@ -90,8 +120,8 @@ class Runner:
     # -- the 150 ms cycles -----------------------------------------------------------
     def cycles(self, state, duration: float) -> None:
         loop, planner = self.loop, self.loop.planner
-        period = planner.command_period
-        ticks = round(period / loop.executor.config.control_period)
+        period, control = planner.command_period, loop.executor.config.control_period
+        ticks = round(period / control)
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.guard.poll(now)  # never raises; bad input reported once per kind
@@ -113,12 +143,12 @@ class Runner:
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return
             loop.grasp_control.follow(state.plan, now, self.events)
-            hand_plan = loop.hand_plan(state)
             self.guard.cycle(now, state, self.drift, ticks)  # the detectors' view of the plan
             self._landings(state, now, period)
+            plan = CycleSamples.of(state, loop.hand_plan(state), now, ticks, control)
             for i in range(ticks):
                 begin = clock.perf_counter()
-                alive = self._tick(state, now + i * loop.executor.config.control_period, hand_plan)
+                alive = self._tick(state, plan, i)
                 self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
                 if not alive:
                     return
@@ -214,54 +244,46 @@ class Runner:
                                     {**data, **size}))  # fmt: skip
 
     # -- one control tick ----------------------------------------------------------------
-    def _tick(self, state, t: float, hand_plan) -> bool:
+    def _tick(self, state, samples: CycleSamples, i: int) -> bool:
         loop, ex = self.loop, self.loop.executor
-        plan = state.plan
-        com, velocity, zmp_plan = state.torso.interpolate(t)
+        plan, t = state.plan, float(samples.times[i])
+        com, velocity, zmp_plan = samples.com[i], samples.com_velocity[i], samples.zmp[i]
         feet = plan.feet_at(t)
         planned = {"left": feet.left, "right": feet.right}
         if self.ticks % DRIFT_TICKS == 0:
             self.drift = loop.grasp_control.drift = feet_drift(ex, planned)
+            self._drift_rotation = rotation_2d(self.drift.yaw)
         d = self.drift  # the plan moved to where the feet really are
         q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)
-        rotation = rotation_2d(d.yaw)
-        hands = None
+        rotation = self._drift_rotation
         grasped = loop.grasped()
-        if hand_plan is not None and grasped:
-            times, forces = hand_plan
-            hands = {
-                s: np.array([np.interp(t, times, forces[:, i, j]) for j in range(3)])
-                for i, s in enumerate(SIDES)
-            }
-        correction = loop.grasp_control.tick_correction(plan, t, q)
-        if correction is not None:  # Eq. 9 driven to the offset: f_plan = f_meas - k dx
-            stiffness = ex.config.impedance.stiffness
-            hands = {
-                s: ex.sensors.hand_wrench(ex.data, s).force - stiffness * correction[s]
-                for s in SIDES
-            }
-        if hands is not None and not self._wrists_trusted():
-            for s in SIDES:  # a held reading is no force: Eq. 9 sees no error, the hand relaxes
-                if not self.guard.trusted(f"{s}_wrist"):
-                    hands[s] = ex.sensors.hand_wrench(ex.data, s).force
+        hands = None
+        if samples.hand_forces is not None and grasped:
+            forces = samples.hand_forces[i]
+            hands = {s: forces[k] for k, s in enumerate(SIDES)}
+            if not self._wrists_trusted():
+                for s in SIDES:  # a held reading is no force: Eq. 9 sees no error, it relaxes
+                    if not self.guard.trusted(f"{s}_wrist"):
+                        hands[s] = ex.sensors.hand_wrench(ex.data, s).force
+        correction = loop.grasp_control.tick_correction(plan, t, q)  # Eq. 9 to the handles
         before = dict(ex.grasp.state)
         record = ex.tick(
             q,
-            d.transform_points(com)[0],
+            rotation @ com + d.position,
             rotation @ velocity,
-            d.transform_points(zmp_plan)[0],
+            rotation @ zmp_plan + d.position,
             {side: d.compose(pose) for side, pose in planned.items()},
             hands,
+            correction,
         )
         loop.grasp_control.count(before, t, self.events)
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
         zmp = record.zmp.zmp  # in the plan's world from here on
-        if np.all(np.isfinite(zmp)):
-            zmp = d.inverse().transform_points(zmp)[0]
         margin = math.nan
-        if np.all(np.isfinite(zmp)):
-            margin = -plan.support_polygon(t).signed_distance(zmp)
+        if math.isfinite(zmp[0]) and math.isfinite(zmp[1]):
+            zmp = rotation.T @ (zmp - d.position)
+            margin = -samples.polygons[i].signed_distance(zmp)
             loop.record.margins.append(margin)
             self.zmp_errors.append(float(np.linalg.norm(zmp - zmp_plan)))
         sole = loop.sole_margin(record.zmp.soles.values())

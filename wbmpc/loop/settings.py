@@ -33,7 +33,12 @@ class RunSettings:
     (default): on for live, recorded and task-driven operators, off for a scenario's own
     ``[[commands]]`` script, which was written against the plan's table (with feedback its reach
     would stop short of a table that moved, and the object layer would refuse the
-    grasp)."""
+    grasp).
+
+    ``corrections``: rounds of the Sec. VII multi-body ZMP correction per replan
+    (:class:`~wbmpc.planning.planner.Planner`); 0 by default: measured on push, walk
+    and push_pull, one round gained 0.2-0.5 mm of ZMP margin for twice the replan time
+    (docs/torso_layer.md)."""
 
     controller: str = "qp"
     duration: float | None = None
@@ -47,6 +52,7 @@ class RunSettings:
     realtime_deadline: bool = False
     stretch_margin: float = 1.0
     table_feedback: bool | None = None
+    corrections: int = 0  # Sec. VII multi-body ZMP corrections per replan (Planner)
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -60,6 +66,14 @@ class RunSettings:
         if self.duration is not None and not 0.0 < self.duration <= MAX_DURATION:
             raise InvalidProblemError(
                 "duration", f"expected > 0 and <= {MAX_DURATION:g} s, got {self.duration}"
+            )
+        if (
+            isinstance(self.corrections, bool)
+            or not isinstance(self.corrections, int)
+            or (self.corrections < 0)
+        ):
+            raise InvalidProblemError(
+                "corrections", f"expected an int >= 0, got {self.corrections!r}"
             )
         for name in ("replan_budget", "stretch_margin"):
             value = getattr(self, name)

@@ -38,18 +38,17 @@ from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import HandsWhileGrasped, HandTargets, HeldHands
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
-from wbmpc.torso_layer.solve import TorsoLayerSettings, solve_torso_horizon
+from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
 from wbmpc.wholebody.horizon import (
-    GraspOffsets,
     HorizonSolution,
     JointTrajectory,
-    ObjectTrajectory,
     ResidualTrace,
-    TorsoReference,
+    horizon_times,
     solve_horizon,
 )
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import zmp_error
+from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoReference
 from wbmpc.wholebody.types import IKTargets, sole_pose
 
 
@@ -116,8 +115,8 @@ class Planner:
         self,
         robot: RobotModel,
         layer: ObjectLayer,
-        ik_solver: str = "proxsuite-warm",
-        torso_solver: str = "osqp",
+        ik_solver: str = "daqp",
+        torso_solver: str = "daqp",
         corrections: int = 0,
         torso_method: str = "qp",
         force_model: ForceModel | None = None,
@@ -129,6 +128,8 @@ class Planner:
         self.ik = WholeBodyIK(robot, ik_solver)
         self.torso_solver = torso_solver
         self.torso_method = torso_method
+        self.torso = TorsoSolver(torso_solver, method=torso_method)  # this planner's warm start
+        self.stop_torso = TorsoSolver(torso_solver, method="lq")  # the stop plan's (see stop)
         self.corrections = corrections
         if force_model is None:
             known = FrictionParams.from_object_spec(layer.obj) if layer.obj is not None else None
@@ -196,22 +197,16 @@ class Planner:
         # Steps that landed long before now are folded into the initial feet: the same
         # plan from now on, without rebuilding the whole history every cycle.
         plan = self.layer.plan(teleop, window_from=now)
-        return self._horizon(state, teleop, plan, cycle, now, begin, self.torso_method)
+        return self._horizon(state, teleop, plan, cycle, now, begin, self.torso)
 
     def stop(self, state: PlanState, now: float) -> tuple[PlanState, ReplanReport]:
-        """A stop plan from ``now + Δt`` made from ``state`` alone, no command: what the
-        run loop takes when no replan succeeds and ``state`` is about to run out.
-
-        The robot's planned state at ``now + Δt`` is kept: the steps that have lifted by
-        then land where they were planned, and no other is kept or added (feet placed);
-        the footstep plan's ZMP reference then returns between the feet and stays
-        (centred); grasped hands keep their offsets from the object, which stops where
-        the last kept step leaves it, and free hands stay where they are (holding what
-        they hold). The torso follows that reference by the LQ preview law (a linear
-        feedback: nothing to be infeasible), the joints by the whole-body IK over the
-        horizon, validated as any plan. A stop plan of a stop plan stands still longer,
-        so a run whose planning keeps failing keeps standing, and the next replan that
-        succeeds starts from where the robot stands."""
+        """A stop plan from ``now + Δt`` made from ``state`` alone, no command (the run
+        loop takes it when no replan succeeds and ``state`` is about to run out): the
+        steps lifted by then land where planned and no other is kept or added; the ZMP
+        reference returns between the feet; grasped hands keep their offsets from the
+        object, which stops where the last kept step leaves it, free hands stay. Torso
+        by the LQ preview law (nothing to be infeasible), joints by the IK, validated.
+        A stop plan of a stop plan stands on; a later replan starts from it."""
         begin = clock.perf_counter()
         start = now + self.command_period
         teleop = state.teleop
@@ -221,7 +216,7 @@ class Planner:
         )
         plan = self.layer.plan(teleop, window_from=now)
         cycle = CycleReport(now, None, None)
-        return self._horizon(state, teleop, plan, cycle, now, begin, "lq")
+        return self._horizon(state, teleop, plan, cycle, now, begin, self.stop_torso)
 
     def covers(self, state: PlanState, t: float) -> bool:
         """``state``'s horizon holds ``t`` with at least one sample after it (a plan can
@@ -230,7 +225,7 @@ class Planner:
         return 0 < k < state.torso.times.size
 
     def _horizon(
-        self, state, teleop, plan, cycle, now: float, begin: float, method: str
+        self, state, teleop, plan, cycle, now: float, begin: float, solver: TorsoSolver
     ) -> tuple[PlanState, ReplanReport]:
         """The torso and joint horizons of ``plan`` from ``now + Δt``, continuing ``state``."""
         after_object = clock.perf_counter()
@@ -246,7 +241,7 @@ class Planner:
             grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
         q0 = state.trajectory.at(self.robot.model, start)
         state0, jerk0 = state.torso.states[k], state.torso.jerks[k - 1]
-        torso = self._solve_torso(plan, start, state0, jerk0, method=method)
+        torso = self._solve_torso(plan, start, state0, jerk0, solver=solver)
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
@@ -256,7 +251,7 @@ class Planner:
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
             t1 = clock.perf_counter()
-            torso = self._solve_torso(plan, start, state0, jerk0, errors, method=method)
+            torso = self._solve_torso(plan, start, state0, jerk0, errors, solver=solver)
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
                 plan, start, q0, torso, grasp, errors, warm=solution
@@ -296,6 +291,7 @@ class Planner:
         ).at(t)
 
     def _times(self, start: float) -> np.ndarray:
+        """The torso layer's sample times from ``start`` (its own grid)."""
         return start + self.period * np.arange(self.steps + 1)
 
     def _solve_torso(
@@ -305,7 +301,7 @@ class Planner:
         state0,
         jerk0,
         errors: dict | None = None,
-        method: str | None = None,
+        solver: TorsoSolver | None = None,
     ) -> TorsoHorizonSolution:
         problem = build_torso_problem(
             plan.footsteps,
@@ -323,8 +319,12 @@ class Planner:
             r=self.settings.qp_r,
         )
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
-            problem = problem.with_(zmp_reference=problem.zmp_reference - errors["model"])
-        return solve_torso_horizon(problem, method or self.torso_method, self.torso_solver)
+            # the error is measured on the IK's samples: onto the torso layer's grid
+            model = np.column_stack(
+                [np.interp(problem.times, errors["times"], errors["model"][:, i]) for i in (0, 1)]
+            )
+            problem = problem.with_(zmp_reference=problem.zmp_reference - model)
+        return (solver or self.torso).solve(problem)
 
     def _solve_joints(
         self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None
@@ -334,11 +334,11 @@ class Planner:
         Grasped hands keep ``grasp``'s offsets from the object's planned track; free
         hands go where :attr:`hands` says (held like a grasp to a frame of its own, or
         left to the posture task)."""
-        times = self._times(start)
+        times = horizon_times(start, self.ik.settings, self.settings.horizon)  # the IK's grid
         robot = plan.robot_track.sample(times)
-        reference = TorsoReference.from_planar(
-            times, torso.com_positions, self.params.com_height, robot[:, 2]
-        )
+        com = torso.com_positions
+        com = np.column_stack([np.interp(times, torso.times, com[:, i]) for i in (0, 1)])
+        reference = TorsoReference.from_planar(times, com, self.params.com_height, robot[:, 2])
         held = None
         if grasp is not None:
             self.hands.holding()
@@ -358,9 +358,8 @@ class Planner:
             start,
             held.offsets if held is not None else None,
             obj,
-            duration=self.settings.horizon,
-            period=self.period,
             warm_start=warm,
+            times=times,
         )
         if grasp is None and plan.obj is not None:
             self.hands.solved(solution.report.valid)
@@ -375,7 +374,8 @@ class Planner:
         tracking = [*previous["tracking"]] if previous else []
         tracking.append(float(np.abs(trace.zmp - planned)[1:-1].max()))
         zmp_ms = (clock.perf_counter() - begin) * 1e3 + (previous["zmp_ms"] if previous else 0.0)
-        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms}
+        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms,
+                  "times": times}  # fmt: skip
         return solution, errors
 
 
