@@ -12,7 +12,10 @@ Run every ``CHECK_TICKS`` control ticks (10 ms) on the sanitised readings of
   model errs by a few per cent of their force). ``|r| > BIAS_FORCE + BIAS_HAND_SHARE *
   mean|F_h,z|`` in ``BIAS_WINDOWS`` windows in a row is one ``sensor`` event.
 * **A sole in the air** (its site over ``AIR_HEIGHT``, measured) carries only its 0.01 kg
-  link: its mean reading over a swing (>= ``MIN_SAMPLES`` checks) is its offset.
+  link: its mean reading over a swing (>= ``MIN_SAMPLES`` checks) is its offset, taken
+  only when the momentum check says a bias of that size (``|r + offset_z| <=
+  BIAS_FORCE``: the contact normal is minus the reading, so a sole reading ``b`` too
+  much gives ``r = -b``); a foot that scuffs the floor in its swing is no bias.
 * **A free hand at rest** (gripper open, arm and base slower than ``REST_SPEED``, no
   contact on the hand): the wrist sensor then carries only the hand subtree (mass
   ``m_h``, CoM ``c``; sensor site ``s``, rotation ``R``): ``F_s = -R^T m_h g`` and
@@ -21,7 +24,8 @@ Run every ``CHECK_TICKS`` control ticks (10 ms) on the sanitised readings of
 
 An offset over ``OFFSET_FORCE`` N or ``OFFSET_TORQUE`` N m is one ``sensor`` event and
 is subtracted from that sensor's readings from then on (:meth:`SensorGuard.tare`): the
-sensor is re-zeroed, as a real one is at rest. SI units: N, N m, m, s, kg.
+sensor is re-zeroed, as a real one is at rest. A held sensor's readings teach nothing
+(its accumulations restart). SI units: N, N m, m, s, kg.
 """
 
 from __future__ import annotations
