@@ -14,6 +14,7 @@ import pytest
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.guard import STOP_AFTER, Degrader, InputGuard
 from wbmpc.reliability.supervisor import (
+    JAM_OBSTACLE_SHARE,
     JAM_PUSH_SHARE,
     JAM_SPEED_RATIO,
     JAM_TIME,
@@ -143,6 +144,7 @@ def test_the_degrader_halves_per_rejection_stops_and_recovers():
 
 
 CHECK = 0.01  # s between two supervisor checks
+TABLE = (55.0, 30.0, 20.0)  # kg, c N s/m, b N
 
 
 def _fake_loop():
@@ -160,7 +162,7 @@ STILL = np.zeros(2)
 def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
     loop = _fake_loop()
     events = []
-    s = Supervisor(loop, events, CHECK)
+    s = Supervisor(loop, events, CHECK, TABLE)
     force = np.array([120.0, 0.0])  # both hands: 120 N net, over the 100 N limit
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     t = 0.0
@@ -180,14 +182,14 @@ def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
 
 
 def test_a_short_force_peak_is_no_jam():
-    s = Supervisor(_fake_loop(), [], CHECK)
+    s = Supervisor(_fake_loop(), [], CHECK, TABLE)
     for k in range(100):
         s.check(k * CHECK, None, STILL, np.array([160.0 if k % 50 < 40 else 40.0, 0.0]))
     assert s.jammed_at is None
 
 
 def test_no_jam_is_said_from_held_wrist_readings():
-    s = Supervisor(_fake_loop(), [], CHECK)
+    s = Supervisor(_fake_loop(), [], CHECK, TABLE)
     for k in range(100):
         s.check(k * CHECK, np.array([0.08, 0.0]), STILL, np.array([160.0, 0.0]), trusted=False)
     assert s.jammed_at is None
@@ -196,33 +198,50 @@ def test_no_jam_is_said_from_held_wrist_readings():
 @pytest.mark.parametrize(
     "measured, push, jammed",
     [
-        (0.08, 40.0, False),  # the table follows the plan: pushing hard is no jam
-        (0.005, 40.0, True),  # it stopped while the hands push: jammed
+        (0.08, 60.0, False),  # the table follows the plan: pushing hard is no jam
+        (0.005, 60.0, True),  # it stopped while the hands push: jammed
         (0.005, 5.0, False),  # it stopped but nothing pushes it (the hands gave way)
-        (0.3 * 0.08 + 0.002, 40.0, False),  # just over the ratio
+        (0.005, 35.0, False),  # pushed, but no more than its casters may hold (b = 20 N)
+        (0.3 * 0.08 + 0.002, 60.0, False),  # just over the ratio
     ],
 )
 def test_the_jam_detector_compares_the_travel_with_the_plan(measured, push, jammed):
-    detector = JamDetector(round(JAM_WINDOW / CHECK), CHECK, 100.0)
+    detector = JamDetector(round(JAM_WINDOW / CHECK), CHECK, 100.0, TABLE)
     planned, force = np.array([0.08, 0.0]), np.array([push / 2.0, 0.0])
     said = [detector.sample(planned, np.array([measured, 0.0]), 2.0 * force) for _ in range(40)]
     assert not any(said[: round(JAM_WINDOW / CHECK) - 1])  # a full window first
     assert any(said) is jammed
-    travel, moved, pushed = detector.last
+    travel, moved, pushed, obstacle = detector.last
     assert travel == pytest.approx(0.08 * JAM_WINDOW)
     assert moved == pytest.approx(measured / 0.08) and pushed == pytest.approx(push)
-    assert (moved < JAM_SPEED_RATIO and pushed >= JAM_PUSH_SHARE * 100.0) is jammed
+    assert obstacle == pytest.approx(push - (30.0 * measured + 20.0))  # steady: no m a
+    strong = obstacle >= JAM_OBSTACLE_SHARE * 100.0
+    assert (moved < JAM_SPEED_RATIO and pushed >= JAM_PUSH_SHARE * 100.0 and strong) is jammed
+
+
+def test_a_table_being_turned_round_lags_the_plan_but_is_no_jam():
+    """From a push into a pull (soak, long_mixed at 51.9 s): the plan pulls at 0.064 m/s
+    while the table, still going the other way, speeds up towards it; the hands pull
+    31 N, of which its casters (c v + b) and its inertia (m a) take all but a few N."""
+    detector = JamDetector(round(JAM_WINDOW / CHECK), CHECK, 100.0, TABLE)
+    planned, force = np.array([-0.064, 0.0]), np.array([-31.0, 0.0])
+    n = round(JAM_WINDOW / CHECK)
+    velocities = np.linspace(-0.005, -0.030, n)  # speeding up towards the plan
+    said = [detector.sample(planned, np.array([v, 0.0]), force) for v in velocities]
+    _, moved, pushed, obstacle = detector.last
+    assert moved < JAM_SPEED_RATIO and pushed >= JAM_PUSH_SHARE * 100.0  # the old test: a jam
+    assert obstacle < JAM_OBSTACLE_SHARE * 100.0 and not any(said)
 
 
 def test_a_table_planned_still_is_never_jammed():
-    detector = JamDetector(25, CHECK, 100.0)
+    detector = JamDetector(25, CHECK, 100.0, TABLE)
     zero = np.zeros(2)
     assert not any(detector.sample(zero, zero, np.array([90.0, 0.0])) for _ in range(50))
 
 
 def test_a_velocity_jam_is_said_within_the_window_and_stops():
     events = []
-    s = Supervisor(_fake_loop(), events, CHECK)
+    s = Supervisor(_fake_loop(), events, CHECK, TABLE)
     planned, measured, force = np.array([0.08, 0.0]), np.array([0.0016, 0.0]), np.array([50.0, 0])
     t = 0.0
     while s.jammed_at is None and t < 1.0:
@@ -234,7 +253,7 @@ def test_a_velocity_jam_is_said_within_the_window_and_stops():
 
 
 def test_a_stale_sensor_stops_until_it_is_good():
-    s = Supervisor(_fake_loop(), events := [], CHECK)
+    s = Supervisor(_fake_loop(), events := [], CHECK, TABLE)
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     s.stale_changed(0.0, True)
     assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped

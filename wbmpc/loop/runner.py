@@ -219,6 +219,8 @@ class Runner:
             text = (f"no plan since {self.no_plan_since:.2f} s and the current one ends at "
                     f"{end:.2f} s: stopping on a stop plan (feet placed, the ZMP back between "
                     f"them, the hands holding what they hold)")  # fmt: skip
+        if report.reasons:  # accepted though it misses a tracking task by a little
+            text += f"; taken though {'; '.join(report.reasons)}"[:300]
         self.guard.stop_plan(now, text)
         self.report = report
         return stop

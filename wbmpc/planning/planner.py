@@ -36,6 +36,7 @@ from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import HandsWhileGrasped, HandTargets, HeldHands
+from wbmpc.planning.stop import halted, tolerable
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
 from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
@@ -205,33 +206,27 @@ class Planner:
         steps lifted by then land where planned and no other is kept or added; the ZMP
         reference returns between the feet; grasped hands keep their offsets from the
         object, which stops where the last kept step leaves it, free hands stay. Torso
-        by the LQ preview law (nothing to be infeasible), joints by the IK, validated.
-        A stop plan of a stop plan stands on; a later replan starts from it."""
+        by the LQ preview law (nothing to be infeasible), joints by the IK, validated;
+        accepted also when it misses tracking tasks by a little (:mod:`.stop`). A stop
+        plan of a stop plan stands on; a later replan starts from it."""
         begin = clock.perf_counter()
-        start = now + self.command_period
-        teleop = state.teleop
-        kept = tuple(r for r in teleop.steps if r.footstep.lift_time < start - 1e-9)
-        teleop = replace(
-            teleop, time=max(teleop.time, now), steps=kept, velocity_bound=(0.0, 0.0, 0.0)
-        )
+        teleop = halted(state.teleop, now, now + self.command_period)
         plan = self.layer.plan(teleop, window_from=now)
         cycle = CycleReport(now, None, None)
-        return self._horizon(state, teleop, plan, cycle, now, begin, self.stop_torso)
+        return self._horizon(state, teleop, plan, cycle, now, begin, self.stop_torso,
+                             lambda s: tolerable(s, self.ik.settings))  # fmt: skip
 
     def covers(self, state: PlanState, t: float) -> bool:
-        """``state``'s horizon holds ``t`` with at least one sample after it (a plan can
-        start there)."""
-        k = round((t - state.torso.times[0]) / self.period)
-        return 0 < k < state.torso.times.size
+        """``state``'s horizon holds ``t`` and a sample after it (a plan can start there)."""
+        return 0 < round((t - state.torso.times[0]) / self.period) < state.torso.times.size
 
-    def _horizon(
-        self, state, teleop, plan, cycle, now: float, begin: float, solver: TorsoSolver
-    ) -> tuple[PlanState, ReplanReport]:
-        """The torso and joint horizons of ``plan`` from ``now + Δt``, continuing ``state``."""
+    def _horizon(self, state, teleop, plan, cycle, now, begin, solver, tolerate=None):
+        """The torso and joint horizons of ``plan`` from ``now + Δt``, continuing ``state``
+        (``solver`` the torso's; ``tolerate(solution)``: accept it though invalid)."""
         after_object = clock.perf_counter()
         start = now + self.command_period
         k = round((start - state.torso.times[0]) / self.period)
-        if not 0 < k < state.torso.times.size:
+        if not self.covers(state, start):
             raise WbmpcError(f"cycle at {now} s is outside the current horizon")
         grasp = state.grasp
         if plan.grasp is None:
@@ -262,7 +257,7 @@ class Planner:
         reasons = solution.report.reasons
         if cycle.refused:
             reasons = (*reasons, f"object layer: {cycle.refused}")
-        accepted = solution.report.valid
+        accepted = solution.report.valid or (tolerate is not None and tolerate(solution))
         report = ReplanReport(
             now,
             accepted,

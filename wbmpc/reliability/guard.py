@@ -177,7 +177,9 @@ class RunGuard:
         self.sensors = SensorGuard(self.injector.sensor_slices, ex.data, events, period)
         self.bias = BiasDetector(loop.scene, ex.data, self.sensors, ex.grasp, events, period)
         self.degrader = Degrader(events)
-        self.supervisor = Supervisor(loop, events, CHECK_TICKS * period)
+        table = loop.scene.table  # as configured: what the robot is told of it
+        dynamics = (table.base_mass + table.load_mass, table.damping[0], table.frictionloss[0])
+        self.supervisor = Supervisor(loop, events, CHECK_TICKS * period, dynamics)
         m, obj = loop.scene.model, mujoco.mjtObj
         self._qvel = ex.data.qvel  # a view of MjData's buffer: fetched once
         table = [int(m.jnt_dofadr[loop.scene.id(obj.mjOBJ_JOINT, f"table_{a}")])

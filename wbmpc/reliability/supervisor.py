@@ -2,15 +2,26 @@
 
 :class:`JamDetector`, run every ``CHECK_TICKS`` ticks (10 ms) while both hands hold the
 table, over the last ``JAM_WINDOW`` s: with the plan's table displacement ``P`` (world,
-the plan's velocity turned by the feet drift), the measured one ``M`` and the hands' mean
-horizontal force on the table ``F`` (``sum_s (R_s F_s)_xy``, the wrist readings turned
-to the world), the table is blocked when it was planned to travel (``|P| >=
-JAM_MIN_TRAVEL``), moved less than ``JAM_SPEED_RATIO`` of it along ``u = P/|P|`` and the
-hands push along it (``F . u >= JAM_PUSH_SHARE * force_limit``). The push of a free
-55 kg table keeps ``M . u`` near ``|P|`` (0.9-1.1 after its first step), a table that
-hits an obstacle drops to a tenth of it within 0.1 s. The earlier test stays as a
-backstop for a table that creeps: the net horizontal force above ``force_limit``
-(100 N) for ``JAM_TIME`` s.
+the plan's velocity turned by the feet drift), the measured one ``M``, ``u = P/|P|``, and
+the hands' mean horizontal force on the table along ``u``, ``F`` (``sum_s (R_s F_s)_xy``,
+the wrist readings turned to the world), the table is blocked when all of
+
+* it was planned to travel (``|P| >= JAM_MIN_TRAVEL``) and moved less than
+  ``JAM_SPEED_RATIO`` of it (``M . u < 0.3 |P|``);
+* the hands push along it: ``F >= JAM_PUSH_SHARE * force_limit``;
+* something else resists: the table's own dynamics (mass ``m``, casters ``c``, ``b`` as
+  configured) explain less than ``F`` by ``JAM_OBSTACLE_SHARE * force_limit``:
+  ``F - (c max(v . u, 0) + b) - m a . u >= 20 N``, with ``v`` its mean velocity and
+  ``a`` its acceleration over the window (Coulomb counted in full: a table at rest may
+  hold up to ``b``).
+
+A free push keeps ``M . u`` near ``|P|`` (0.9-1.1 after its first step); a table that
+hits an obstacle drops to a tenth of it within 0.1 s while the hands push 40-100 N. The
+third test tells a jam from a table that lags the plan because it is being turned round
+(a 55 kg table from a push into a pull lags ~1 s, the hands pulling 31 N, of which its
+friction and inertia take all but ~4 N). The earlier test stays as a backstop for a
+table that creeps: the net horizontal force above ``force_limit`` (100 N) for
+``JAM_TIME`` s.
 
 :class:`Supervisor`: on a jam the commands become a stop for ``STOP_CYCLES`` cycles, then
 HANDS with zero axes: the mode machine defers the switch until the robot is at rest,
@@ -32,19 +43,23 @@ JAM_WINDOW = 0.25  # s of the table's planned and measured travel compared
 JAM_MIN_TRAVEL = 0.01  # m: planned travel over the window below which nothing is said
 JAM_SPEED_RATIO = 0.3  # the table moved less than this share of its planned travel
 JAM_PUSH_SHARE = 0.3  # and the hands pushed along it with this share of the force limit
+JAM_OBSTACLE_SHARE = 0.2  # of which this share of the limit is more than the table takes
 STOP_CYCLES = 2  # cycles of stop before the release is asked
 
 
 class JamDetector:
     """The window test of the module doc; :meth:`sample` every check, :meth:`reset` when
-    the hands let go. The window's samples live in a ring buffer with running sums."""
+    the hands let go. The window's samples live in a ring buffer with running sums.
+    ``table``: (mass kg, c N s/m, b N) of the table as configured."""
 
-    def __init__(self, checks: int, period: float, force_limit: float):
+    def __init__(self, checks: int, period: float, force_limit: float,
+                 table: tuple[float, float, float]):  # fmt: skip
         self.period, self.force_limit, self.checks = period, force_limit, checks
+        self.mass, self.viscous, self.coulomb = table
         self._buffer = np.zeros((checks, 6))  # v_plan (2), v_meas (2), force (2) per check
         self._sums = np.zeros(6)
         self._next, self._count = 0, 0
-        self.last = (0.0, 0.0, 0.0)  # travel planned (m), share moved, push (N)
+        self.last = (0.0, 0.0, 0.0, 0.0)  # planned travel (m), share moved, push, obstacle (N)
 
     def reset(self) -> None:
         self._sums[:] = 0.0
@@ -71,8 +86,21 @@ class JamDetector:
         ux, uy = px / speed, py / speed
         moved = (mx * ux + my * uy) / speed
         push = (fx * ux + fy * uy) / self.checks
-        self.last = (travel, moved, push)
-        return moved < JAM_SPEED_RATIO and push >= JAM_PUSH_SHARE * self.force_limit
+        first, last = (
+            self._buffer[self._next, 2:4].tolist(),
+            self._buffer[self._next - 1, 2:4].tolist(),
+        )
+        accel = ((last[0] - first[0]) * ux + (last[1] - first[1]) * uy) / (
+            (self.checks - 1) * self.period
+        )
+        mean = (mx * ux + my * uy) / self.checks
+        obstacle = push - (self.viscous * max(mean, 0.0) + self.coulomb) - self.mass * accel
+        self.last = (travel, moved, push, obstacle)
+        return (
+            moved < JAM_SPEED_RATIO
+            and push >= JAM_PUSH_SHARE * self.force_limit
+            and obstacle >= JAM_OBSTACLE_SHARE * self.force_limit
+        )
 
 
 class Supervisor:
@@ -83,11 +111,13 @@ class Supervisor:
     trusted (a held force says nothing about the table: no jam test then).
     """
 
-    def __init__(self, loop, events: list, check_period: float):
+    def __init__(self, loop, events: list, check_period: float,
+                 table: tuple[float, float, float]):  # fmt: skip
         self.loop, self.events = loop, events
         self.limit = loop.executor.config.impedance.force_limit
         self.check_period = check_period
-        self.jam = JamDetector(round(JAM_WINDOW / check_period), check_period, self.limit)
+        checks = round(JAM_WINDOW / check_period)
+        self.jam = JamDetector(checks, check_period, self.limit, table)
         self.over_since: float | None = None
         self.jammed_at: float | None = None
         self.cycles_since_jam = 0
@@ -120,10 +150,13 @@ class Supervisor:
             self.jam.reset()
             return
         if planned is not None and self.jam.sample(planned, measured, force):
-            travel, moved, push = self.jam.last
-            self._jammed(t, f"jam: the table moved {moved:.0%} of its planned {travel * 1e3:.0f} "
-                            f"mm in {JAM_WINDOW:g} s while the hands pushed {push:.0f} N",
-                         float(np.hypot(*force)))  # fmt: skip
+            travel, moved, push, obstacle = self.jam.last
+            why = (
+                f"jam: the table moved {moved:.0%} of its planned {travel * 1e3:.0f} mm in "
+                f"{JAM_WINDOW:g} s while the hands pushed {push:.0f} N, {obstacle:.0f} N more "
+                "than it takes"
+            )
+            self._jammed(t, why, float(np.hypot(*force)))
             return
         net = math.hypot(float(force[0]), float(force[1]))
         if net <= self.limit:

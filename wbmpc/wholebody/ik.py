@@ -408,5 +408,3 @@ class WholeBodyIK:
             problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
             dq = self.solve_problem(problem)
         return self.robot.clip_to_limits(pin.integrate(self.robot.model, kin.q, dq))
-
-
