@@ -11,7 +11,13 @@ once, default every core; a case finished by an earlier call is kept unless
 ``DIR/runs/<name>``. Writes ``DIR/results.json``::
 
     {"cases": [{"name", "fell", "trace_complete", "plans_rejected", "message",
-                "expected", "outcome", "passed", "replans_abandoned", ...}], ...}
+                "expected", "outcome", "passed", "replans_abandoned",
+                "detect_latency_s", ...}], ...}
+
+``detect_latency_s``: for a case whose ``[expect]`` has ``detect_within``, the time from
+the first fault's start to the guard's first event that says it saw a fault (null when
+it saw none); null for the cases that expect no detection (an unexpected one is said
+in the message).
 
 and ``DIR/results.md`` (a table). ``passed``: no fall, the trace complete (closed
 and readable) and the scenario's ``[expect]`` met. ``--quick``: the first three
@@ -35,6 +41,7 @@ from wbmpc.reliability.faults import Expectation
 from wbmpc.scenario.file import Scenario
 from wbmpc.sweep.spec import SweepRun, make_run
 from wbmpc.sweep.sweep import run_sweep
+from wbmpc.sweep.worker import execute
 
 PROBLEMS = models_dir().parent / "problems" / "faults"
 QUICK_CASES, QUICK_DURATION = 3, 4.0
@@ -46,6 +53,7 @@ COLUMNS = (  # (header, key, format)
     ("fell", "fell", "{}"),
     ("trace complete", "trace_complete", "{}"),
     ("rejected", "plans_rejected", "{}"),
+    ("detected after s", "detect_latency_s", "{:.3f}"),
     ("abandoned", "replans_abandoned", "{}"),
     ("object moved m", "object_displacement_m", "{:.3f}"),
     ("ZMP min margin mm", "zmp_min_margin_mm", "{:+.1f}"),
@@ -105,6 +113,9 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: d
         message += f"; F/T held {held} ticks ({', '.join(s['sensor_ticks_held'])})"
     if s["plans_rejected"]:
         message += f"; {s['plans_rejected']} plans rejected"
+    expects_detection = expect.detect_within is not None
+    if not expects_detection and s["detections"]:
+        message += f"; unexpected detection: {s['detections'][0]}"
     said = s["safety_events"]
     if said:  # what the safety layer did, first and last
         message += f"; {said[0]}" + (f" ... {said[-1]}" if len(said) > 1 else "")
@@ -115,6 +126,8 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: d
         trace_complete=complete,
         plans_rejected=s["plans_rejected"],
         replans_abandoned=s["replans_abandoned"],
+        detect_latency_s=s["detect_latency_s"] if expects_detection else None,
+        detections=s["detections"],
         rejection_reasons=s["rejection_reasons"],
         outcome=s["outcome"],
         passed=ok,
@@ -130,6 +143,20 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: d
         replan_ms_p99=s["replan_ms_p99"],
     )
     return row
+
+
+def run_one(path: Path, out: Path, duration: float | None, check: bool) -> dict:
+    """One case in this process (no Ray; the CI's fault matrix): :func:`run_case` on the
+    row of :func:`wbmpc.sweep.worker.execute`, its files written under ``out/runs``."""
+    run = sweep_run(path, duration)
+    if run is None:  # refused: run_case says why
+        return run_case(path, out, duration, check, {})
+    outcome = execute(run, keep_traces=True)
+    directory = out / "runs" / run.name
+    for relative, data in outcome.files.items():
+        (directory / relative).parent.mkdir(parents=True, exist_ok=True)
+        (directory / relative).write_bytes(data)
+    return run_case(path, out, duration, check, {path.stem: outcome.row})
 
 
 def markdown(rows: list[dict], note: str) -> str:

@@ -7,8 +7,11 @@ next cycle (a plan asked at t takes effect at t + Δt), whatever the replan's wa
 (see :class:`~wbmpc.loop.settings.RunSettings`: only a real-time run abandons late
 plans). A command whose cycle planned nothing (rejected, abandoned, failed) is carried
 to the next cycle that sends none, so no operator command is lost to a bad cycle; a
-newer command supersedes it (a stick's command is a state, not an event). Each tick
-samples the plan,
+newer command supersedes it (a stick's command is a state, not an event). When no plan
+is taken and less than ``STOP_LEAD`` of the current one would be left after the next
+cycle starts, the planner's stop plan (:meth:`~wbmpc.planning.planner.Planner.stop`)
+takes over: the robot comes to rest where it stands instead of running out of plan,
+and replans go on from there. Each tick samples the plan,
 moves it by the feet's drift, runs the executor, checks for a fall and writes the
 trace every ``trace_ticks`` ticks. SI units: m, s, rad, N.
 """
@@ -68,6 +71,7 @@ class CycleSamples:
 
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
+STOP_LEAD = 0.3  # s: a stop plan once less than this of the plan is left after next cycle
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
@@ -89,6 +93,7 @@ class Runner:
         self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
+        self.no_plan_since: float | None = None  # first cycle of a run of failed replans
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
 
@@ -125,13 +130,20 @@ class Runner:
                 command = replace(self.carried, time=now)
             self.command = loop.grasp_control.gate(state.plan, command, now, self.events)
             new, taken = self._replan(state, self.command, now)
-            self._plan_steps(new.plan)
             self.carried = None if taken else command
+            if taken:
+                self.no_plan_since = None
+            else:
+                self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
+                if not planner.covers(state, now + period + STOP_LEAD):
+                    new = self._stop(state, now)  # the plan runs out: stand on a stop plan
+            self._plan_steps(new.plan)
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return
             loop.grasp_control.follow(state.plan, now, self.events)
+            self.guard.cycle(now, state, self.drift, ticks)  # the detectors' view of the plan
             self._landings(state, now, period)
             plan = CycleSamples.of(state, loop.hand_plan(state), now, ticks, control)
             for i in range(ticks):
@@ -185,6 +197,34 @@ class Runner:
                                     {}))  # fmt: skip
         return new, True
 
+    def _stop(self, state, now: float):
+        """The planner's stop plan from ``state`` (taken whatever its wall time), or
+        ``state`` when it cannot be made (said as a rejection; tried again next cycle)."""
+        try:
+            stop, report = self.loop.planner.stop(state, now)
+        except Exception as exc:  # no failure may end the run
+            reason = f"stop plan: {type(exc).__name__}: {exc}"[:300]
+            self.loop.record.rejected[reason] += 1
+            self.events.append((now, "rejected", reason, {}))
+            return state
+        if not report.accepted:
+            reason = ("stop plan: " + "; ".join(report.reasons))[:300]
+            self.loop.record.rejected[reason] += 1
+            self.events.append((now, "rejected", reason, {}))
+            return state
+        end = float(state.torso.times[-1])
+        if self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
+            text = f"still no plan since {self.no_plan_since:.2f} s: the stop plan goes on"
+        else:
+            text = (f"no plan since {self.no_plan_since:.2f} s and the current one ends at "
+                    f"{end:.2f} s: stopping on a stop plan (feet placed, the ZMP back between "
+                    f"them, the hands holding what they hold)")  # fmt: skip
+        if report.reasons:  # accepted though it misses a tracking task by a little
+            text += f"; taken though {'; '.join(report.reasons)}"[:300]
+        self.guard.stop_plan(now, text)
+        self.report = report
+        return stop
+
     def _plan_steps(self, plan) -> None:
         """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""
         foot = self.loop.constants.foot
@@ -223,6 +263,10 @@ class Runner:
         if samples.hand_forces is not None and grasped:
             forces = samples.hand_forces[i]
             hands = {s: forces[k] for k, s in enumerate(SIDES)}
+            if not self._wrists_trusted():
+                for s in SIDES:  # a held reading is no force: Eq. 9 sees no error, it relaxes
+                    if not self.guard.trusted(f"{s}_wrist"):
+                        hands[s] = ex.sensors.hand_wrench(ex.data, s).force
         correction = loop.grasp_control.tick_correction(plan, t, q)  # Eq. 9 to the handles
         before = dict(ex.grasp.state)
         record = ex.tick(
@@ -247,8 +291,8 @@ class Runner:
         sole = loop.sole_margin(record.zmp.soles.values())
         if math.isfinite(sole):
             loop.record.sole_margins.append(sole)
-        if self.ticks % FORCE_SAMPLE_TICKS == 0:
-            loop.observe_force(t)
+        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self._wrists_trusted():
+            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
         for observer in self.observers:
@@ -266,6 +310,9 @@ class Runner:
             self.events.append((t, "fall", f"fell: {reason}", {}))
             return False
         return True
+
+    def _wrists_trusted(self) -> bool:
+        return self.guard.trusted("left_wrist") and self.guard.trusted("right_wrist")
 
     def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
         loop, plan = self.loop, state.plan

@@ -36,6 +36,7 @@ from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import HandsWhileGrasped, HandTargets, HeldHands
+from wbmpc.planning.stop import halted, tolerable
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
 from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
@@ -129,6 +130,7 @@ class Planner:
         self.torso_solver = torso_solver
         self.torso_method = torso_method
         self.torso = TorsoSolver(torso_solver, method=torso_method)  # this planner's warm start
+        self.stop_torso = TorsoSolver(torso_solver, method="lq")  # the stop plan's (see stop)
         self.corrections = corrections
         if force_model is None:
             known = FrictionParams.from_object_spec(layer.obj) if layer.obj is not None else None
@@ -192,14 +194,39 @@ class Planner:
         table = self.table_in_plan() if self.table_in_plan is not None else None
         if table is not None and state.teleop.grasp is None:
             state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
-        start = now + self.command_period
         teleop, cycle = self.layer.step(state.teleop, command, now)
         # Steps that landed long before now are folded into the initial feet: the same
         # plan from now on, without rebuilding the whole history every cycle.
         plan = self.layer.plan(teleop, window_from=now)
+        return self._horizon(state, teleop, plan, cycle, now, begin, self.torso)
+
+    def stop(self, state: PlanState, now: float) -> tuple[PlanState, ReplanReport]:
+        """A stop plan from ``now + Δt`` made from ``state`` alone, no command (the run
+        loop takes it when no replan succeeds and ``state`` is about to run out): the
+        steps lifted by then land where planned and no other is kept or added; the ZMP
+        reference returns between the feet; grasped hands keep their offsets from the
+        object, which stops where the last kept step leaves it, free hands stay. Torso
+        by the LQ preview law (nothing to be infeasible), joints by the IK, validated;
+        accepted also when it misses tracking tasks by a little (:mod:`.stop`). A stop
+        plan of a stop plan stands on; a later replan starts from it."""
+        begin = clock.perf_counter()
+        teleop = halted(state.teleop, now, now + self.command_period)
+        plan = self.layer.plan(teleop, window_from=now)
+        cycle = CycleReport(now, None, None)
+        return self._horizon(state, teleop, plan, cycle, now, begin, self.stop_torso,
+                             lambda s: tolerable(s, self.ik.settings))  # fmt: skip
+
+    def covers(self, state: PlanState, t: float) -> bool:
+        """``state``'s horizon holds ``t`` and a sample after it (a plan can start there)."""
+        return 0 < round((t - state.torso.times[0]) / self.period) < state.torso.times.size
+
+    def _horizon(self, state, teleop, plan, cycle, now, begin, solver, tolerate=None):
+        """The torso and joint horizons of ``plan`` from ``now + Δt``, continuing ``state``
+        (``solver`` the torso's; ``tolerate(solution)``: accept it though invalid)."""
         after_object = clock.perf_counter()
+        start = now + self.command_period
         k = round((start - state.torso.times[0]) / self.period)
-        if not 0 < k < state.torso.times.size:
+        if not self.covers(state, start):
             raise WbmpcError(f"cycle at {now} s is outside the current horizon")
         grasp = state.grasp
         if plan.grasp is None:
@@ -208,7 +235,8 @@ class Planner:
             q_now = state.trajectory.at(self.robot.model, now)
             grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
         q0 = state.trajectory.at(self.robot.model, start)
-        torso = self._solve_torso(plan, start, state.torso.states[k], state.torso.jerks[k - 1])
+        state0, jerk0 = state.torso.states[k], state.torso.jerks[k - 1]
+        torso = self._solve_torso(plan, start, state0, jerk0, solver=solver)
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
@@ -218,9 +246,7 @@ class Planner:
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
             t1 = clock.perf_counter()
-            torso = self._solve_torso(
-                plan, start, state.torso.states[k], state.torso.jerks[k - 1], errors
-            )
+            torso = self._solve_torso(plan, start, state0, jerk0, errors, solver=solver)
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
                 plan, start, q0, torso, grasp, errors, warm=solution
@@ -231,7 +257,7 @@ class Planner:
         reasons = solution.report.reasons
         if cycle.refused:
             reasons = (*reasons, f"object layer: {cycle.refused}")
-        accepted = solution.report.valid
+        accepted = solution.report.valid or (tolerate is not None and tolerate(solution))
         report = ReplanReport(
             now,
             accepted,
@@ -264,7 +290,13 @@ class Planner:
         return start + self.period * np.arange(self.steps + 1)
 
     def _solve_torso(
-        self, plan: ObjectPlan, start: float, state0, jerk0, errors: dict | None = None
+        self,
+        plan: ObjectPlan,
+        start: float,
+        state0,
+        jerk0,
+        errors: dict | None = None,
+        solver: TorsoSolver | None = None,
     ) -> TorsoHorizonSolution:
         problem = build_torso_problem(
             plan.footsteps,
@@ -287,7 +319,7 @@ class Planner:
                 [np.interp(problem.times, errors["times"], errors["model"][:, i]) for i in (0, 1)]
             )
             problem = problem.with_(zmp_reference=problem.zmp_reference - model)
-        return self.torso.solve(problem)
+        return (solver or self.torso).solve(problem)
 
     def _solve_joints(
         self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None

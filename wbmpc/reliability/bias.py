@@ -1,0 +1,223 @@
+"""Biased F/T sensors: a momentum check on the soles, zero checks where a reading is known.
+
+Run every ``CHECK_TICKS`` control ticks (10 ms) on the sanitised readings of
+:class:`~wbmpc.reliability.sensors.SensorGuard`:
+
+* **Momentum** (sensor unknown): the robot (mass ``M``, CoM vertical velocity ``v_z``)
+  obeys ``M dv_z/dt = N_l + N_r + F_hl,z + F_hr,z + M g_z`` (sole normal forces ``N``,
+  the hands' external vertical forces ``F_h,z``, ``g_z = -9.81``). Over a window of
+  ``BIAS_WINDOW`` s the residual ``r = mean(N + F_h,z + M g_z) - M (v_z(end) -
+  v_z(start)) / BIAS_WINDOW`` is the bias of the vertical readings (a free push has
+  |r| <= 2.5 N over 0.5 s; a jam, with 300 N on the hands, 12 N: the hands' static
+  model errs by a few per cent of their force). ``|r| > BIAS_FORCE + BIAS_HAND_SHARE *
+  mean|F_h,z|`` in ``BIAS_WINDOWS`` windows in a row is one ``sensor`` event.
+* **A sole in the air** (its site over ``AIR_HEIGHT``, measured) carries only its 0.01 kg
+  link: its mean reading over a swing (>= ``MIN_SAMPLES`` checks) is its offset, taken
+  only when the momentum check says a bias of that size (``|r + offset_z| <=
+  BIAS_FORCE``: the contact normal is minus the reading, so a sole reading ``b`` too
+  much gives ``r = -b``); a foot that scuffs the floor in its swing is no bias.
+* **A free hand at rest** (gripper open, arm and base slower than ``REST_SPEED``, no
+  contact on the hand): the wrist sensor then carries only the hand subtree (mass
+  ``m_h``, CoM ``c``; sensor site ``s``, rotation ``R``): ``F_s = -R^T m_h g`` and
+  ``tau_s = R^T ((s - c) x m_h g)``; the mean difference over ``MIN_REST`` checks is its
+  offset ("a wrist offset at rest").
+
+An offset over ``OFFSET_FORCE`` N or ``OFFSET_TORQUE`` N m is one ``sensor`` event and
+is subtracted from that sensor's readings from then on (:meth:`SensorGuard.tare`): the
+sensor is re-zeroed, as a real one is at rest. A held sensor's readings teach nothing
+(its accumulations restart). SI units: N, N m, m, s, kg.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from wbmpc.core.feet import SIDES
+from wbmpc.reliability.faults import SENSORS
+from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
+
+BIAS_WINDOW = 0.5  # s of the momentum check's window
+BIAS_WINDOWS = 2  # windows in a row over the threshold that say a bias
+BIAS_FORCE = 12.0  # N: momentum residual allowed without hand force
+BIAS_HAND_SHARE = 0.05  # and this share of the hands' mean vertical force
+AIR_HEIGHT = 0.02  # m: a sole site higher than this is in the air
+MIN_SAMPLES = 10  # checks (0.1 s) in the air that give a sole's offset
+MIN_REST = 20  # checks (0.2 s) at rest that give a wrist's offset
+REST_SPEED = 0.02  # rad/s, m/s: arm joints and base slower than this: at rest
+OFFSET_FORCE = 5.0  # N: a larger offset is a bias
+OFFSET_TORQUE = 1.0  # N m
+
+
+class BiasDetector:
+    """The momentum and zero checks of the module doc on one scene (ids resolved once)."""
+
+    def __init__(self, scene, data, guard: SensorGuard, grasp, events: list, period: float):
+        m, obj = scene.model, mujoco.mjtObj
+        self.data, self.guard, self.grasp, self.events = data, guard, grasp, events
+        self.dt = CHECK_TICKS * period  # s between two checks
+        self._root = scene.id(obj.mjOBJ_BODY, "base_link")
+        self.mass = float(m.body_subtreemass[self._root])
+        self.gravity = np.array(m.opt.gravity, dtype=float)
+        self._sole_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_sole") for s in SIDES}
+        self._wrist_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_wrist") for s in SIDES}
+        self._hand_body = {s: int(m.site_bodyid[self._wrist_site[s]]) for s in SIDES}
+        self._hand_mass = {s: float(m.body_subtreemass[b]) for s, b in self._hand_body.items()}
+        self._hand_bodies = {s: _subtree(m, b) for s, b in self._hand_body.items()}
+        self._geom_body = m.geom_bodyid.copy()
+        self._sole_sites = np.array([self._sole_site[s] for s in SIDES])
+        self._wrist_sites = np.array([self._wrist_site[s] for s in SIDES])
+        self._xpos, self._xmat = data.site_xpos, data.site_xmat  # views: fetched once
+        self._qvel, self._linvel = data.qvel, data.subtree_linvel
+        index = {name: 6 * i for i, name in enumerate(SENSORS)}  # in SensorGuard.good
+        self._sole_z = [index[f"{s}_sole"] + 2 for s in SIDES]
+        self._wrist_force = np.concatenate([np.arange(3) + index[f"{s}_wrist"] for s in SIDES])
+        self.weight = -self.mass * float(m.opt.gravity[2])  # N
+        self._hands_weight_z = sum(self._hand_mass.values()) * float(m.opt.gravity[2])
+        self._arm = {
+            s: np.array([int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"arm_{s}_{i}_joint")])
+                         for i in range(1, 8)]) for s in SIDES
+        }  # fmt: skip
+        self._window: list = []  # [t0, v0, sum e, sum |F_h,z|, n]
+        self._over = 0  # windows in a row over the threshold
+        self.flagged = False  # the momentum check says a bias now
+        self.residual = 0.0  # N: the momentum check's last residual
+        self._air = {s: [np.zeros(6), 0] for s in SIDES}  # sum, count over this swing
+        self._rest = {s: [np.zeros(6), 0] for s in SIDES}
+        self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
+
+    # -- the momentum check ---------------------------------------------------------
+    def check(self, t: float, wrist_world: np.ndarray | None = None) -> None:
+        """One check at plan time ``t`` (call every ``CHECK_TICKS`` ticks). ``wrist_world``:
+        (2, 3), each wrist's force reading turned to the world, ``R F_s`` (computed here
+        when not given; :class:`~wbmpc.reliability.guard.RunGuard` shares it with the jam
+        test)."""
+        guard, x = self.guard, self.guard.good
+        if wrist_world is None:
+            wrist_world = self.wrist_world()
+        normal = -float(x[self._sole_z[0]] + x[self._sole_z[1]])  # contact: minus the reading
+        hands = -float(wrist_world[0, 2] + wrist_world[1, 2]) - self._hands_weight_z
+        if guard.held_since or normal < 0.5 * self.weight:
+            self._window = []  # a held sensor or a robot off its feet: no momentum check
+        else:
+            self._momentum(t, normal + hands - self.weight, abs(hands))
+        heights = self._xpos[self._sole_sites, 2]
+        for k, s in enumerate(SIDES):
+            sole = f"{s}_sole"
+            if not guard.trusted(sole):  # a held reading is no measurement of its offset
+                self._air[s] = [np.zeros(6), 0]
+            elif heights[k] > AIR_HEIGHT:
+                self._accumulate(self._air[s], guard.reading(sole))
+            elif self._air[s][1]:
+                self._sole_landed(t, sole, self._air[s])
+            if self.grasp.state[s].value != "open" or not guard.trusted(f"{s}_wrist"):
+                self._rest[s][1] = 0  # a closed or held hand: no zero to learn
+            else:
+                self._wrist_check(t, s, guard.reading(f"{s}_wrist"))
+
+    def wrist_world(self) -> np.ndarray:
+        """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""
+        rot = self._xmat[self._wrist_sites].reshape(2, 3, 3)
+        return np.einsum("sij,sj->si", rot, self.guard.good[self._wrist_force].reshape(2, 3))
+
+    def _momentum(self, t: float, e: float, hand_force: float) -> None:
+        vz = float(self._linvel[self._root, 2])
+        w = self._window
+        if not w:
+            self._window = [t, vz, e, hand_force, 1]
+            return
+        if t - w[0] < BIAS_WINDOW - 1e-9:
+            w[2], w[3], w[4] = w[2] + e, w[3] + hand_force, w[4] + 1
+            return
+        residual = w[2] / w[4] - self.mass * (vz - w[1]) / (t - w[0])
+        self.residual = residual
+        allowed = BIAS_FORCE + BIAS_HAND_SHARE * w[3] / w[4]
+        self._window = [t, vz, e, hand_force, 1]
+        self._over = self._over + 1 if abs(residual) > allowed else 0
+        if self._over >= BIAS_WINDOWS and not self.flagged:
+            self.flagged = True
+            weight = self.weight
+            message = (
+                f"sole and hand forces sum to {weight + residual:.0f} N over {BIAS_WINDOW:g} s, "
+                f"the robot's weight and inertia need {weight:.0f} N: a bias of "
+                f"{residual:+.0f} N on a force sensor"
+            )
+            self.events.append((t, "sensor", message, {"detector": "bias", "residual": residual}))
+        elif self._over == 0 and self.flagged:
+            self.flagged = False
+            message = "sole and hand forces agree with the robot's weight again"
+            self.events.append((t, "sensor", message, {"detector": "bias"}))
+
+    # -- the zero checks ----------------------------------------------------------------
+    def _sole_landed(self, t: float, name: str, acc: list) -> None:
+        """A swing ended: its mean reading is the sole's offset, taken only when the momentum
+        check says a bias of that size (the contact normal is minus the reading's z)."""
+        total, n = acc
+        offset_z = float(total[2]) / n
+        agrees = self.flagged and abs(self.residual + offset_z) <= BIAS_FORCE
+        if agrees:
+            self._settle(t, name, acc, MIN_SAMPLES, "in the air")
+        acc[0], acc[1] = np.zeros(6), 0
+
+    @staticmethod
+    def _accumulate(acc: list, reading: np.ndarray) -> None:
+        """``acc`` = [sum, count]; a count of 0 starts a new sum."""
+        acc[0] = acc[0] + reading if acc[1] else reading.copy()
+        acc[1] += 1
+
+    def _settle(self, t: float, name: str, acc: list, enough: int, where: str) -> None:
+        """End of a zero interval: tare ``name`` by its mean offset when large enough."""
+        total, n = acc
+        acc[0], acc[1] = np.zeros(6), 0
+        if n < enough:
+            return
+        offset = total / n
+        force, torque = float(np.linalg.norm(offset[:3])), float(np.linalg.norm(offset[3:]))
+        if force <= OFFSET_FORCE and torque <= OFFSET_TORQUE:
+            return
+        self.guard.tare(name, offset)
+        self.offsets[name] = self.offsets.get(name, np.zeros(6)) + offset
+        message = (
+            f"{name} F/T reads {force:.1f} N, {torque:.2f} N m {where} where it should read "
+            f"none: a bias, subtracted from its readings from now on"
+        )
+        data = {"sensor": name, "detector": "bias", "offset": [float(v) for v in offset]}
+        self.events.append((t, "sensor", message, data))
+
+    def _wrist_check(self, t: float, side: str, reading: np.ndarray) -> None:
+        """A free hand (gripper open): accumulate its offset while the arm is at rest."""
+        d, acc = self.data, self._rest[side]
+        at_rest = (
+            np.abs(self._qvel[self._arm[side]]).max() < REST_SPEED
+            and np.abs(self._qvel[:6]).max() < REST_SPEED
+        )
+        if not at_rest:  # too short a rest says nothing: start again at the next
+            acc[0], acc[1] = np.zeros(6), 0
+            return
+        site, body = self._wrist_site[side], self._hand_body[side]
+        rot = self._xmat[site].reshape(3, 3)
+        weight = self._hand_mass[side] * self.gravity
+        lever = self._xpos[site] - d.subtree_com[body]  # s - c; weight along z only:
+        torque = weight[2] * np.array([lever[1], -lever[0], 0.0])  # (s - c) x m_h g
+        expected = np.concatenate([-rot.T @ weight, rot.T @ torque])
+        self._accumulate(acc, reading - expected)
+        if acc[1] >= MIN_REST:
+            if self._touching(side):  # a real force: no offset to learn here
+                acc[0], acc[1] = np.zeros(6), 0
+            else:
+                self._settle(t, f"{side}_wrist", acc, MIN_REST, "at rest with the hand free")
+
+    def _touching(self, side: str) -> bool:
+        """A MuJoCo contact on a body of the ``side`` hand (its reading is then a force)."""
+        contacts = self.data.contact
+        geoms = np.concatenate([contacts.geom1, contacts.geom2])
+        return bool(np.isin(self._geom_body[geoms], self._hand_bodies[side]).any())
+
+
+def _subtree(model, root: int) -> np.ndarray:
+    """Ids of ``root`` and every body below it."""
+    inside = {root}
+    for b in range(root + 1, model.nbody):
+        if int(model.body_parentid[b]) in inside:
+            inside.add(b)
+    return np.array(sorted(inside))
