@@ -5,6 +5,11 @@ here, before any test module imports it: EGL when there is no display (tests tha
 render skip themselves when EGL is not available either). Pads are read through SDL
 without a window (:data:`wbmpc.teleop.joystick.HEADLESS_SDL`, what ``wbmpc teleop``
 sets); the library itself never changes the environment.
+
+Property tests (hypothesis) draw the same examples on every run and machine (the
+``repeatable`` profile), so that CI's verdict is a function of the code; explore new
+ones with ``pytest --hypothesis-profile=explore`` (random draws, failures kept in
+``.hypothesis/``, which git ignores).
 """
 
 import os
@@ -17,6 +22,11 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("repeatable", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", print_blob=True)
+settings.load_profile("repeatable")
 
 
 @pytest.fixture(scope="session")
