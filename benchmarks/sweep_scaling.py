@@ -8,6 +8,8 @@ s each) is run twice with :func:`wbmpc.sweep.sweep.run_sweep`, each time from no
 (``DIR/parallel``). ``serial_s``, ``parallel_s``: the whole call's wall time (Ray's start,
 the workers' imports and every run included, as a user waits for it); ``speedup`` their
 ratio (the target on a 2-core machine: >= 1.7). ``*_runs_s`` leave Ray's start out.
+Each call pays Ray's start (3-5 s) and each worker its imports (~1.5 s) once, so the
+speedup grows with the runs' length: 12 s runs by default (docs/sweeps.md has both).
 
 The rows of the two sweeps are compared run by run (the same key): every key but the
 wall-clock ones (:data:`wbmpc.sweep.worker.WALL_CLOCK_KEYS`) must be the same, floats to
@@ -80,7 +82,7 @@ def _leaves(x, y):
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, type=Path)
-    parser.add_argument("--duration", type=float, default=6.0, help="plan seconds per run")
+    parser.add_argument("--duration", type=float, default=12.0, help="plan seconds per run")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "sweep.toml").write_text(SWEEP.format(duration=args.duration))
