@@ -9,13 +9,8 @@ import pytest
 
 from wbmpc import ModelFileError
 from wbmpc.core import model as model_module
-from wbmpc.core.model import (
-    GraspSection,
-    RobotModelFile,
-    WholeBodyIKSection,
-    load_model_file,
-    load_table_file,
-)
+from wbmpc.core.model import RobotModelFile, WholeBodyIKSection, load_model_file, load_table_file
+from wbmpc.core.model_sim import GraspSection
 from wbmpc.core.resources import models_dir
 from wbmpc.core.robot import IKSettings
 from wbmpc.sim.grasp import GraspConfig

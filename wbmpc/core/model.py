@@ -6,7 +6,9 @@ schemas of :mod:`wbmpc.core.schema` (unknown keys and wrong types refused, const
 checked, errors as ``ModelFileError(file, dotted field, reason)``). It is cached by
 file, so the layers that need the file's numbers (the robot model, the object layer's
 constants, the torso layer, the MuJoCo scene and executor) take this one value, or
-the section they need, and none of them opens the file. :func:`load_table_file` does
+the section they need, and none of them opens the file. The simulation's sections
+(``[mujoco]``, ``[stabilizer]``, ``[hand_impedance]``, ``[executor]``, ``[grasp]``) are
+in :mod:`wbmpc.core.model_sim`. :func:`load_table_file` does
 the same for a table file (``models/table.toml``).
 
 Each field's meaning and source are documented in the shipped files; SI units
@@ -24,6 +26,13 @@ from pydantic import AfterValidator, Field, PrivateAttr, model_validator
 
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.geometry import ConvexPolygon
+from wbmpc.core.model_sim import (
+    ExecutorSection,
+    GraspSection,
+    HandImpedanceSection,
+    MujocoSection,
+    StabilizerSection,
+)
 from wbmpc.core.resources import models_dir
 from wbmpc.core.schema import (
     Name,
@@ -192,59 +201,6 @@ class WholeBodyIKSection(Schema):
         return self
 
 
-class ServoSection(Schema):
-    """One joint group's position servo: kp (N m/rad), kv (N m s/rad), efforts (N m)."""
-
-    kp: Positive
-    kv: NonNegative
-    effort: Numbers
-
-
-class ServoGroups(Schema):
-    """``[mujoco.servo.<group>]``, one per joint group (the joint name's first word)."""
-
-    leg: ServoSection
-    torso: ServoSection
-    arm: ServoSection
-    head: ServoSection
-    gripper: ServoSection
-
-
-class MujocoSection(Schema):
-    """``[mujoco]``: the simulated robot (wbmpc.sim.scene)."""
-
-    timestep: Positive
-    armature: NonNegative
-    floor_friction: Positive
-    sole_box_height: Positive
-    left_wrist_body: Name
-    right_wrist_body: Name
-    left_grasp_body: Name
-    right_grasp_body: Name
-    hand_offset: Vec3
-    weld_solref: Vec2
-    servo: ServoGroups
-
-
-class StabilizerSection(Schema):
-    """``[stabilizer]``: DCM/ZMP feedback gains (1/s) and the CoM offset clip (m)."""
-
-    k_dcm: NonNegative
-    k_zmp: NonNegative
-    k_leak: NonNegative
-    max_offset: Positive
-
-
-class HandImpedanceSection(Schema):
-    """``[hand_impedance]``: Eq. 9 per world axis (kg, N/m, N s/m) and its limits."""
-
-    mass: Vec3
-    stiffness: Vec3
-    damping: Vec3
-    force_limit: Positive
-    max_vertical_offset: Positive
-
-
 class FootstepRegionSection(Schema):
     """``[footstep_region]``: P, the right swing sole in the left stance frame."""
 
@@ -296,27 +252,6 @@ class TeleopSection(Schema):
     robot_backward_speed: Positive | None = None
     robot_lateral_speed: Positive | None = None
     robot_angular_speed: Positive | None = None
-
-
-class ExecutorSection(Schema):
-    """``[executor]``: the feedback loop between the IK and MuJoCo (wbmpc.sim.executor)."""
-
-    control_period: Positive
-    fall_height: Positive
-    hand_damping: Positive
-    zmp_filter_time: NonNegative = 0.0
-
-
-class GraspSection(Schema):
-    """``[grasp]``: gripper positions (rad), finger model and grasp test (wbmpc.sim.grasp)."""
-
-    open_position: float
-    closed_position: float
-    contact_position: float
-    finger_stiffness: Positive
-    force_threshold: Positive
-    capture_distance: Positive
-    settled_error: Positive
 
 
 class RobotModelFile(Schema):
