@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 
 import mujoco
 import pytest
@@ -22,7 +23,7 @@ from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import models_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
-from wbmpc.loop.teleop_session import RealTimePacer, teleop
+from wbmpc.loop.teleop_session import RealTimePacer, teleop, unpaced_factor
 from wbmpc.record.trace import read_trace
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.sources import RecordingSource, ScriptSource
@@ -160,6 +161,13 @@ def test_the_pacer_sleeps_ahead_of_the_clock_and_lets_lost_time_go():
     assert pacer.behind_s == pytest.approx(0.4) and pacer.slips == 1 and said
     pacer.pace(0.3)  # re-anchored: no burst to catch up, it waits again
     assert slept[-1] == pytest.approx(0.1)
+    assert pacer.slept_s == pytest.approx(sum(slept)) == pytest.approx(0.2)
+
+
+def test_the_unpaced_factor_leaves_the_sleeps_out():
+    summary = {"sim_time_s": 3.0, "wall_time_s": 3.2}  # paced: a little behind
+    assert unpaced_factor(summary, slept_s=2.2) == pytest.approx(3.0)
+    assert math.isnan(unpaced_factor(summary, slept_s=3.2))
 
 
 def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():

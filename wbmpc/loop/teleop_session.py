@@ -73,7 +73,9 @@ class RealTimePacer:
     :meth:`pace` is called with the simulated time (s); it sleeps until the wall
     clock has caught up. Behind by more than ``slack`` (s), it re-anchors: the lost
     time is added to ``behind_s`` and counted in ``slips``, and ``say`` is told at
-    most every :data:`SAY_EVERY` s.
+    most every :data:`SAY_EVERY` s. ``slept_s``: the wall time it slept in all, so that
+    ``sim_time / (wall_time - slept_s)`` is the real-time factor the loop (viewer
+    included) would reach unpaced: its headroom.
     """
 
     def __init__(
@@ -89,6 +91,7 @@ class RealTimePacer:
         self._said = -np.inf
         self.behind_s = 0.0
         self.slips = 0
+        self.slept_s = 0.0
         self.lag = 0.0  # s the last pace was behind (0 when on time)
 
     def pace(self, sim_time: float) -> None:
@@ -99,6 +102,7 @@ class RealTimePacer:
         self.lag = max(0.0, -ahead)
         if ahead > 0.0:
             self._sleep(ahead)
+            self.slept_s += ahead
         elif -ahead > self.slack:
             self.behind_s += -ahead
             self.slips += 1
@@ -109,6 +113,13 @@ class RealTimePacer:
                     f"teleop: the loop cannot keep up with real time ({self.behind_s:.1f} s "
                     f"lost so far, {self.slips} slips); the simulation runs slower than the clock"
                 )
+
+
+def unpaced_factor(summary: dict, slept_s: float) -> float:
+    """``sim_time_s / (wall_time_s - slept_s)``: the real-time factor of a paced session
+    without its sleeps (NaN when nothing was timed)."""
+    busy = summary["wall_time_s"] - slept_s
+    return summary["sim_time_s"] / busy if busy > 0.0 else float("nan")
 
 
 class Paced(RunObserver):
@@ -319,6 +330,8 @@ def teleop(
         "viewer": viewer,
         "behind_real_time_s": watcher.pacer.behind_s,
         "real_time_slips": watcher.pacer.slips,
+        "slept_s": watcher.pacer.slept_s,
+        "unpaced_real_time_factor": unpaced_factor(summary, watcher.pacer.slept_s),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
