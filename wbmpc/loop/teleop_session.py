@@ -12,8 +12,9 @@ setup. Two observers (:mod:`wbmpc.planning.observer`) make it live:
   running faster than real time afterwards.
 - :class:`LiveViewer`: ``mujoco.viewer.launch_passive`` opened on the run's model
   and data; every frame draws the Fig. 2 display (:func:`~wbmpc.teleop.view.view_of`)
-  into ``viewer.user_scn`` under ``viewer.lock()``, sets the status texts and calls
-  ``viewer.sync()``. Closing the window ends the run at the next cycle.
+  into ``viewer.user_scn`` under ``viewer.lock()``, hands the status texts to a
+  :class:`TextPoster` and calls ``viewer.sync()``. Closing the window ends the run at
+  the next cycle.
 
 Ctrl-C ends the run at the next cycle too (a second Ctrl-C stops at once); either
 way the trace is closed and ``summary.json`` written. Every session is recorded
@@ -165,6 +166,8 @@ class LiveViewer(Paced):
         self.view: OperatorView | None = None
         self.cycle_time = 0.0
         self.frames = 0
+        self._texts: TextPoster | None = None
+        self._last_texts: tuple | None = None
 
     def on_cycle(self, event: CycleEvent) -> bool:
         from wbmpc.teleop.view import view_of
@@ -177,6 +180,8 @@ class LiveViewer(Paced):
                 raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
                                                      "any")) from exc  # fmt: skip
             _follow_robot(self.handle, event.loop.scene.model)
+            if hasattr(self.handle, "set_texts"):  # not in older MuJoCo releases
+                self._texts = TextPoster(self.handle)
         if self.stop.is_set() or not self.handle.is_running():
             return False
         self.view, self.cycle_time = view_of(event), event.time
@@ -192,15 +197,61 @@ class LiveViewer(Paced):
             view = replace(view, messages=(*view.messages, "behind real time"))
         with h.lock():
             draw_operator_display(h.user_scn, view, clear=True)
-        left, right = status_text(view, self.cycle_time)
-        if hasattr(h, "set_texts"):  # not in older MuJoCo releases
-            h.set_texts((None, None, left, right))
+        texts = (None, None, *status_text(view, self.cycle_time))
+        if self._texts is not None and texts != self._last_texts:
+            self._texts.post(texts)
+            self._last_texts = texts
         h.sync()
         self.frames += 1
 
     def close(self) -> None:
+        if self._texts is not None:
+            self._texts.close()
         if self.handle is not None:
             self.handle.close()
+
+
+class TextPoster:
+    """Sets the viewer's status texts from a thread of its own, the newest only.
+
+    ``Handle.set_texts`` returns once the viewer's render thread has drawn a frame with
+    the new texts (it releases the GIL meanwhile): one frame, 170-250 ms with Mesa's
+    software rasteriser under Xvfb, up to a display refresh on a GPU. Called by the loop
+    at every viewer frame it held a session to 0.15x real time under Xvfb. The loop only
+    hands the texts over (:meth:`post` never waits); texts posted while one is being set
+    replace each other, and :meth:`close` sets the last one before it returns.
+    """
+
+    def __init__(self, handle, join_timeout: float = 1.0):
+        self._handle, self._join_timeout = handle, join_timeout
+        self._ready = threading.Condition()
+        self._pending: tuple | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="wbmpc-viewer-texts", daemon=True)
+        self._thread.start()
+
+    def post(self, texts: tuple) -> None:
+        with self._ready:
+            self._pending = texts
+            self._ready.notify()
+
+    def close(self) -> None:
+        """Set what is pending, then stop (waits at most ``join_timeout`` s)."""
+        with self._ready:
+            self._closed = True
+            self._ready.notify()
+        self._thread.join(self._join_timeout)
+
+    def _run(self) -> None:
+        while True:
+            with self._ready:
+                while self._pending is None and not self._closed:
+                    self._ready.wait()
+                texts, self._pending = self._pending, None
+                if texts is None:  # closed with nothing left to set
+                    return
+            if self._handle.is_running():  # a closed window draws no frame to wait for
+                self._handle.set_texts(texts)
 
 
 def _follow_robot(handle, model) -> None:

@@ -1,0 +1,127 @@
+"""Live teleop's headroom: ``wbmpc teleop`` paced to real time, with and without the viewer.
+
+    xvfb-run -s "-screen 0 1280x720x24" .venv/bin/python benchmarks/teleop_viewer.py \\
+        --out DIR [--scenario push_pull] [--duration 15]
+
+Runs :func:`wbmpc.loop.teleop_session.teleop` twice on the scenario's own command script
+(the live source replaced by :class:`wbmpc.teleop.sources.ScriptSource`: what a pad
+sends, without a hand on it), in real-time mode (wall-clock replan deadline) and paced
+to the wall clock: once headless (``viewer=False``) and once with the MuJoCo viewer and
+the operator display open (needs a display: under Xvfb it renders with Mesa's software
+rasteriser, llvmpipe). A paced session runs at real time when it keeps up, so its
+headroom is the real-time factor it would reach without its sleeps:
+``unpaced_real_time_factor = sim_time_s / (wall_time_s - slept_s)`` (issue 13's target
+with the viewer open: >= 1.5). Writes ``DIR/results.json``::
+
+    {"cases": [{"name", "viewer", "unpaced_real_time_factor", "real_time_factor",
+                "behind_real_time_s", "real_time_slips", "replans_abandoned",
+                "replan_ms_median", "replan_ms_p99", "fell", ...}],
+     "display", "gl", "cpus", "affinity", "load_average"}
+
+and ``DIR/results.md``. Not pinned: the viewer's render thread and llvmpipe's threads
+share the machine's cores with the loop, as they would at a desk; say what else ran.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+from pathlib import Path
+
+KEYS = (
+    "unpaced_real_time_factor",
+    "real_time_factor",
+    "behind_real_time_s",
+    "real_time_slips",
+    "replans_abandoned",
+    "replans_late",
+    "replan_ms_median",
+    "replan_ms_p99",
+    "tick_ms_median",
+    "plans_rejected",
+    "fell",
+    "sim_time_s",
+    "wall_time_s",
+    "slept_s",
+)
+
+
+def run_case(scenario, out: Path, duration: float, viewer: bool) -> dict:
+    from wbmpc.loop.settings import RunSettings
+    from wbmpc.loop.teleop_session import teleop
+    from wbmpc.teleop.sources import ScriptSource
+
+    shutil.rmtree(out, ignore_errors=True)
+    settings = RunSettings(duration=duration, realtime_deadline=True, progress=False)
+    summary = teleop(scenario=scenario, out=out, settings=settings, viewer=viewer,
+                     source=ScriptSource(scenario.entries))  # fmt: skip
+    flat = {**summary, **summary["teleop"]}
+    return {"name": "viewer" if viewer else "headless", "viewer": viewer,
+            **{k: flat.get(k) for k in KEYS}}  # fmt: skip
+
+
+def markdown(doc: dict) -> str:
+    lines = [
+        "# Live teleop headroom\n",
+        doc["note"],
+        "",
+        "| case | unpaced RTF | paced RTF | behind s | slips | abandoned | replan p50 ms "
+        "| p99 ms | tick p50 ms | fell |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in doc["cases"]:
+        lines.append(
+            f"| {c['name']} | {c['unpaced_real_time_factor']:.2f} | "
+            f"{c['real_time_factor']:.2f} | {c['behind_real_time_s']:.2f} | "
+            f"{c['real_time_slips']} | {c['replans_abandoned']} | {c['replan_ms_median']:.1f} | "
+            f"{c['replan_ms_p99']:.1f} | {c['tick_ms_median']:.3f} | {c['fell']} |"
+        )
+    lines += ["", "Target (issue 13): unpaced real-time factor >= 1.5 with the viewer open."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--scenario", default="push_pull", help="a shipped name or a file")
+    parser.add_argument("--duration", type=float, default=15.0, help="simulated s per case")
+    args = parser.parse_args(argv)
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        parser.error("no display: run it under xvfb-run (see the module docstring)")
+    from wbmpc.scenario.file import Scenario
+    from wbmpc.scenario.shipped import find_scenario
+
+    scenario = Scenario.load(find_scenario(args.scenario))
+    load_before = os.getloadavg()
+    cases = [run_case(scenario, args.out / name, args.duration, viewer)
+             for name, viewer in (("headless", False), ("viewer", True))]  # fmt: skip
+    affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    doc = {
+        "cases": cases,
+        "scenario": args.scenario,
+        "display": os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"),
+        "gl": os.environ.get("MUJOCO_GL", "glfw"),
+        "cpus": os.cpu_count(),
+        "affinity": affinity,
+        "load_average": [load_before[0], os.getloadavg()[0]],
+        "python": platform.python_version(),
+    }
+    doc["note"] = (
+        f"`benchmarks/teleop_viewer.py --out {args.out} --scenario {args.scenario} "
+        f"--duration {args.duration:g}` on {platform.node()} ({doc['cpus']} CPUs, cores "
+        f"{affinity}), display {doc['display']}, load average before/after "
+        f"{doc['load_average'][0]:.2f}/{doc['load_average'][1]:.2f}; the scenario's script "
+        "as the live source, real-time deadline on, paced to the wall clock."
+    )
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
+    (args.out / "results.md").write_text(markdown(doc))
+    print(markdown(doc))
+    return doc
+
+
+if __name__ == "__main__":
+    main()
