@@ -225,6 +225,23 @@ def _pose(x, y, yaw):
     return Pose2D(x, y, yaw)
 
 
+def test_hand_forces_are_the_least_norm_split_of_every_sample():
+    rng = np.random.default_rng(4)
+    n = 25
+    force, torque = rng.normal(0.0, 40.0, (n, 2)), rng.normal(0.0, 15.0, n)
+    for offsets in (np.array([[-0.45, 0.2], [-0.45, -0.2]]),  # one grasp for all samples
+                    rng.uniform(-0.6, 0.6, (n, 2, 2))):  # fmt: skip
+        split = hand_forces(force, torque, offsets)
+        r = np.broadcast_to(offsets, (n, 2, 2))
+        for k in range(n):  # the minimum-norm solution of the 3 x 4 system, by SVD
+            (x1, y1), (x2, y2) = r[k]
+            a = np.array([[1, 0, 1, 0], [0, 1, 0, 1], [-y1, x1, -y2, x2]])
+            expected = np.linalg.pinv(a) @ [*force[k], torque[k]]
+            np.testing.assert_allclose(split[k].ravel(), expected, rtol=1e-9, atol=1e-9)
+    with pytest.raises(InvalidProblemError, match="coincide"):
+        hand_forces(force[:1], torque[:1], [[0.3, 0.1], [0.3, 0.1]])
+
+
 def test_hand_geometry_couple_and_measurement_convention():
     offsets = np.array([[-0.45, 0.2], [-0.45, -0.2]])
     f = hand_forces([[40.0, 0.0]], [16.0], offsets)[0]

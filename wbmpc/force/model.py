@@ -181,19 +181,23 @@ def hand_forces(force: FloatArray, torque: FloatArray, hand_offsets: FloatArray)
     ``hand_offsets`` (2, 2) or (n, 2, 2): the hands' positions relative to the
     object centre, world frame. Per sample, the least-norm ``(f_1, f_2)`` with
     ``f_1 + f_2 = f`` and ``r_1 × f_1 + r_2 × f_2 = τ``: the net force is
-    unchanged and the torque is carried by a couple (the grasp is rigid).
+    unchanged and the torque is carried by a couple (the grasp is rigid). With
+    ``A = [[1, 0, 1, 0], [0, 1, 0, 1], [-y_1, x_1, -y_2, x_2]]`` (full row rank while the
+    hands are apart), ``(f_1, f_2) = A^T (A A^T)^-1 (f, τ)``, all samples at once.
     """
     force = np.atleast_2d(np.asarray(force, dtype=float))
     torque = np.atleast_1d(np.asarray(torque, dtype=float))
-    r = np.broadcast_to(np.asarray(hand_offsets, dtype=float), (force.shape[0], 2, 2))
+    n = force.shape[0]
+    r = np.broadcast_to(np.asarray(hand_offsets, dtype=float), (n, 2, 2))
     if np.linalg.norm(r[:, 0] - r[:, 1], axis=1).min() < 1e-6:
         raise InvalidProblemError("hand_offsets", "the hands coincide: no couple can carry τ")
-    out = np.empty((force.shape[0], 2, 2))
-    for k in range(force.shape[0]):
-        (x1, y1), (x2, y2) = r[k]
-        a = np.array([[1, 0, 1, 0], [0, 1, 0, 1], [-y1, x1, -y2, x2]], dtype=float)
-        out[k] = (np.linalg.pinv(a) @ np.array([*force[k], torque[k]])).reshape(2, 2)
-    return out
+    a = np.zeros((n, 3, 4))
+    a[:, 0, 0] = a[:, 0, 2] = a[:, 1, 1] = a[:, 1, 3] = 1.0
+    a[:, 2, 0], a[:, 2, 1] = -r[:, 0, 1], r[:, 0, 0]
+    a[:, 2, 2], a[:, 2, 3] = -r[:, 1, 1], r[:, 1, 0]
+    rhs = np.concatenate([force[:, :2], torque[:, None]], axis=1)[..., None]  # (n, 3, 1)
+    at = a.transpose(0, 2, 1)
+    return (at @ np.linalg.solve(a @ at, rhs)).reshape(n, 2, 2)
 
 
 @dataclass(frozen=True)
