@@ -18,8 +18,10 @@ with the viewer open: >= 1.5). Writes ``DIR/results.json``::
                 "replan_ms_median", "replan_ms_p99", "fell", ...}],
      "display", "gl", "cpus", "affinity", "load_average"}
 
-and ``DIR/results.md``. Not pinned: the viewer's render thread and llvmpipe's threads
-share the machine's cores with the loop, as they would at a desk; say what else ran.
+and ``DIR/results.md``. Not pinned: the viewer's render thread shares the machine's
+cores with the loop, as it would at a desk; the environment ``wbmpc teleop`` sets for
+the viewer (:data:`wbmpc.loop.teleop_session.VIEWER_ENVIRONMENT`) is set here too unless
+given (``LP_NUM_THREADS=4`` measures llvmpipe with its worker threads); say what else ran.
 """
 
 from __future__ import annotations
@@ -91,8 +93,13 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         parser.error("no display: run it under xvfb-run (see the module docstring)")
+    from wbmpc.loop.teleop_session import VIEWER_ENVIRONMENT
     from wbmpc.scenario.file import Scenario
     from wbmpc.scenario.shipped import find_scenario
+
+    for name, value in VIEWER_ENVIRONMENT.items():  # as wbmpc teleop sets them
+        os.environ.setdefault(name, value)
+    gl_environment = {name: os.environ[name] for name in VIEWER_ENVIRONMENT}
 
     scenario = Scenario.load(find_scenario(args.scenario))
     load_before = os.getloadavg()
@@ -104,6 +111,7 @@ def main(argv: list[str] | None = None) -> dict:
         "scenario": args.scenario,
         "display": os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"),
         "gl": os.environ.get("MUJOCO_GL", "glfw"),
+        "gl_environment": gl_environment,
         "cpus": os.cpu_count(),
         "affinity": affinity,
         "load_average": [load_before[0], os.getloadavg()[0]],
@@ -112,7 +120,7 @@ def main(argv: list[str] | None = None) -> dict:
     doc["note"] = (
         f"`benchmarks/teleop_viewer.py --out {args.out} --scenario {args.scenario} "
         f"--duration {args.duration:g}` on {platform.node()} ({doc['cpus']} CPUs, cores "
-        f"{affinity}), display {doc['display']}, load average before/after "
+        f"{affinity}), display {doc['display']} ({gl_environment}), load average before/after "
         f"{doc['load_average'][0]:.2f}/{doc['load_average'][1]:.2f}; the scenario's script "
         "as the live source, real-time deadline on, paced to the wall clock."
     )

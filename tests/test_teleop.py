@@ -14,7 +14,6 @@ import contextlib
 import json
 import math
 import threading
-import time
 
 import mujoco
 import pytest
@@ -25,7 +24,7 @@ from wbmpc.core.errors import TeleopError
 from wbmpc.core.resources import models_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
-from wbmpc.loop.teleop_session import RealTimePacer, TextPoster, teleop, unpaced_factor
+from wbmpc.loop.teleop_session import RealTimePacer, teleop, unpaced_factor
 from wbmpc.record.trace import read_trace
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.sources import RecordingSource, ScriptSource
@@ -175,7 +174,6 @@ def test_the_unpaced_factor_leaves_the_sleeps_out():
 def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():
     import os
     import signal
-    import threading
 
     from wbmpc.loop.teleop_session import stop_on_interrupt
 
@@ -186,29 +184,3 @@ def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():
         with pytest.raises(KeyboardInterrupt):  # the second one interrupts
             os.kill(os.getpid(), signal.SIGINT)
     assert signal.getsignal(signal.SIGINT) is before
-
-
-def test_the_text_poster_never_waits_for_the_viewer_and_sets_the_newest():
-    # Handle.set_texts returns only once the viewer drew a frame (~0.2 s in software GL).
-    viewer_drew, got = threading.Event(), []
-
-    class BusyViewer:
-        def is_running(self):
-            return True
-
-        def set_texts(self, texts):
-            got.append(texts)
-            viewer_drew.wait(10.0)
-
-    poster = TextPoster(BusyViewer(), join_timeout=10.0)
-    poster.post(("a",))  # taken by the poster's thread, which then waits for the frame
-    for _ in range(1000):
-        if got:
-            break
-        time.sleep(0.01)
-    assert got == [("a",)]
-    poster.post(("b",))  # the loop goes on while the viewer is busy...
-    poster.post(("c",))  # ...and only the newest texts are kept
-    viewer_drew.set()
-    poster.close()
-    assert got == [("a",), ("c",)]

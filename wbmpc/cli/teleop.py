@@ -57,7 +57,13 @@ def main(args: argparse.Namespace) -> int:
             os.environ.setdefault(name, value)
     from wbmpc.loop.settings import RunSettings
     from wbmpc.loop.summary import summary_line, verdict_line
-    from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, teleop
+    from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, VIEWER_ENVIRONMENT, teleop
+
+    if not args.no_viewer:  # before the GL driver loads: software GL leaves the loop a core
+        import os
+
+        for name, value in VIEWER_ENVIRONMENT.items():
+            os.environ.setdefault(name, value)
     from wbmpc.reliability.verdict import exit_status
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None

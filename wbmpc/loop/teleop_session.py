@@ -44,11 +44,18 @@ from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
 from wbmpc.teleop.sources import KeyboardSource, Recorded
+from wbmpc.teleop.viewer_texts import TextPoster
 
 LOG = logging.getLogger("wbmpc.teleop")
 DEFAULT_SCENARIO = problems_dir() / "scenarios" / "push_pull.toml"
 DEFAULT_DURATION = 600.0  # s of simulated time when --duration is not given
 FRAME_RATE = 30.0  # Hz of simulated time: viewer frames and pacing points
+#: What ``wbmpc teleop`` sets (when unset) before the viewer opens. Under software GL
+#: (Mesa's llvmpipe: Xvfb, a VM, no GPU) the rasteriser's worker threads, one per core,
+#: compete with the loop for the cores: on 2 cores the headroom with the viewer open was
+#: 1.16x with them and 1.84x with the render thread rasterising alone (docs/realtime.md).
+#: GPU drivers ignore it.
+VIEWER_ENVIRONMENT = {"LP_NUM_THREADS": "0"}
 SAY_EVERY = 5.0  # s of wall time between two "behind real time" console lines
 
 
@@ -168,17 +175,20 @@ class LiveViewer(Paced):
         self.frames = 0
         self._texts: TextPoster | None = None
         self._last_texts: tuple | None = None
+        self._viewer_threads: list[threading.Thread] = []
 
     def on_cycle(self, event: CycleEvent) -> bool:
         from wbmpc.teleop.view import view_of
 
         if self.handle is None:
             data = event.loop.executor.data
+            before = set(threading.enumerate())
             try:
                 self.handle = self._launch(event.loop.scene.model, data, self.key_callback)
             except Exception as exc:  # GLFW and the GL driver raise their own types
                 raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
                                                      "any")) from exc  # fmt: skip
+            self._viewer_threads = [t for t in threading.enumerate() if t not in before]
             _follow_robot(self.handle, event.loop.scene.model)
             if hasattr(self.handle, "set_texts"):  # not in older MuJoCo releases
                 self._texts = TextPoster(self.handle)
@@ -204,54 +214,16 @@ class LiveViewer(Paced):
         h.sync()
         self.frames += 1
 
-    def close(self) -> None:
+    def close(self, join_timeout: float = 5.0) -> None:
+        """Close the window and wait (at most ``join_timeout`` s) for the viewer's render
+        thread to end: exiting while it still tears down its GL context crashed the
+        process (SIGSEGV at exit, 3 times in 4 under Xvfb; none in 5 with the wait)."""
         if self._texts is not None:
             self._texts.close()
         if self.handle is not None:
             self.handle.close()
-
-
-class TextPoster:
-    """Sets the viewer's status texts from a thread of its own, the newest only.
-
-    ``Handle.set_texts`` returns once the viewer's render thread has drawn a frame with
-    the new texts (it releases the GIL meanwhile): one frame, 170-250 ms with Mesa's
-    software rasteriser under Xvfb, up to a display refresh on a GPU. Called by the loop
-    at every viewer frame it held a session to 0.15x real time under Xvfb. The loop only
-    hands the texts over (:meth:`post` never waits); texts posted while one is being set
-    replace each other, and :meth:`close` sets the last one before it returns.
-    """
-
-    def __init__(self, handle, join_timeout: float = 1.0):
-        self._handle, self._join_timeout = handle, join_timeout
-        self._ready = threading.Condition()
-        self._pending: tuple | None = None
-        self._closed = False
-        self._thread = threading.Thread(target=self._run, name="wbmpc-viewer-texts", daemon=True)
-        self._thread.start()
-
-    def post(self, texts: tuple) -> None:
-        with self._ready:
-            self._pending = texts
-            self._ready.notify()
-
-    def close(self) -> None:
-        """Set what is pending, then stop (waits at most ``join_timeout`` s)."""
-        with self._ready:
-            self._closed = True
-            self._ready.notify()
-        self._thread.join(self._join_timeout)
-
-    def _run(self) -> None:
-        while True:
-            with self._ready:
-                while self._pending is None and not self._closed:
-                    self._ready.wait()
-                texts, self._pending = self._pending, None
-                if texts is None:  # closed with nothing left to set
-                    return
-            if self._handle.is_running():  # a closed window draws no frame to wait for
-                self._handle.set_texts(texts)
+        for thread in self._viewer_threads:
+            thread.join(join_timeout)
 
 
 def _follow_robot(handle, model) -> None:
