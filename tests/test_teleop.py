@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import threading
 
 import mujoco
@@ -139,6 +140,18 @@ def test_without_a_display_teleop_exits_2_and_says_what_to_do(monkeypatch, capsy
     err = capsys.readouterr().err
     assert "DISPLAY" in err and "--commands" in err and "--video" in err and "--no-viewer" in err
     assert not (tmp_path / "t").exists()  # refused before anything ran
+
+
+def test_teleop_leaves_the_loop_a_core_under_software_gl(monkeypatch, tmp_path):
+    import wbmpc.teleop.display as display
+
+    monkeypatch.setattr(display, "viewer_available", lambda: (False, "no display: set it"))
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    assert cli.main(["teleop", "--keyboard", "--out", str(tmp_path / "t")]) == 2
+    assert os.environ["LP_NUM_THREADS"] == "0"  # Mesa's rasteriser in the render thread only
+    monkeypatch.setenv("LP_NUM_THREADS", "4")  # the user's choice stands
+    assert cli.main(["teleop", "--keyboard", "--out", str(tmp_path / "t")]) == 2
+    assert os.environ["LP_NUM_THREADS"] == "4"
 
 
 def test_the_keyboard_needs_the_viewer():
