@@ -19,8 +19,11 @@ blocks at the run's end (``sys._debugmallocstats``: every Python object under 51
 libraries, numpy data, large Python objects) and held free by the allocator; falls, the
 real-time factor, ``plans_rejected``, ``replans_abandoned``, the outcome and the verdict.
 Offline runs never abandon a late replan (RunSettings), so the result does not depend on
-the machine's load. The growth that counts is from the end of one run to the end of the
-next after the first: ``rss_growth_mib`` (the first run also loads the libraries).
+the machine's load. The growth that counts is what each run after the first adds to
+the resident set, from the end of the run before to its own end: ``rss_growth_mib``
+(one value per run from the second on; the first run also loads the libraries). The
+process fixes glibc's mmap threshold as ``wbmpc`` does (:func:`wbmpc.core.memory.
+steady_allocator`; ``mmap_threshold_fixed``) unless ``--dynamic-mmap-threshold``.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from wbmpc.core.memory import steady_allocator
 from wbmpc.core.resources import models_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
@@ -140,14 +144,14 @@ def markdown(rows: list[dict], note: str) -> str:
         )
     growth = rss_growth(rows)
     if growth:
-        lines.append(f"\nRSS growth from the end of one run to the next, after the first: "
+        lines.append(f"\nRSS added by each run after the first (end to end): "
                      f"{', '.join(f'{g:+.1f}' for g in growth)} MiB.")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
 def rss_growth(rows: list[dict]) -> list[float]:
-    """End RSS of run k minus that of run k - 1, for k >= 2 (MiB)."""
-    return [rows[k]["rss_end_mib"] - rows[k - 1]["rss_end_mib"] for k in range(2, len(rows))]
+    """End RSS of run k minus that of run k - 1, for k >= 1 (MiB)."""
+    return [rows[k]["rss_end_mib"] - rows[k - 1]["rss_end_mib"] for k in range(1, len(rows))]
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -157,8 +161,14 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--duration", type=float, help="plan seconds per run (default 600)")
     parser.add_argument("--force-std", type=float, default=2.0, help="N per axis")
     parser.add_argument("--torque-std", type=float, default=0.2, help="N m per axis")
+    parser.add_argument(
+        "--dynamic-mmap-threshold",
+        action="store_true",
+        help="leave glibc's mmap threshold adjusting itself (as before)",
+    )
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    steady = False if args.dynamic_mmap_threshold else steady_allocator()  # as wbmpc does
     rows = []
     for k in range(args.runs):
         rows.append(soak_run(k, args.out, args))
@@ -174,9 +184,11 @@ def main(argv: list[str] | None = None) -> dict:
             f"`benchmarks/soak.py --out {args.out} --runs {args.runs}"
             f"{f' --duration {args.duration:g}' if args.duration else ''}` on "
             f"{platform.machine()} (Python {platform.python_version()}); F/T noise "
-            f"{args.force_std} N / {args.torque_std} N m per axis, seed = run."
+            f"{args.force_std} N / {args.torque_std} N m per axis, seed = run; glibc's mmap "
+            f"threshold {'fixed' if steady else 'dynamic'}."
         )
         doc = {"runs": rows, "rss_growth_mib": rss_growth(rows), "note": note,
+               "mmap_threshold_fixed": steady,
                "scenario": str(SCENARIO)}  # fmt: skip
         (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
         (args.out / "results.md").write_text(markdown(rows, note))  # after each run: partial ok

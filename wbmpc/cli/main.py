@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from wbmpc.cli import export, plan, report, run, scenarios, schema, sweep, teleop, view
 from wbmpc.core.errors import WbmpcError
+from wbmpc.core.memory import steady_allocator
 from wbmpc.core.version import __version__
 from wbmpc.record.progress import console_logging
 
@@ -32,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    steady_allocator()  # this process is the command's: no heap growth run after run
     try:
         with console_logging(f"wbmpc {args.command}"):  # the library's messages, as lines
             return args.func(args)

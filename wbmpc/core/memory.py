@@ -8,7 +8,20 @@ wandered by +-20 MiB from one run's end to the next with the memory in use flat
 (``mallinfo2``: 47 MiB in use, 65-116 MiB free). :func:`release_freed_memory` asks glibc
 to return the free pages (``malloc_trim(0)``), so the resident set after a run is what
 is in use. Elsewhere (another C library) it does nothing.
-"""
+
+
+:func:`steady_allocator` stops the growth that trimming cannot undo. glibc serves a
+large allocation (>= 128 KiB: the horizons' matrices, the records' arrays) with its own
+``mmap``, returned to the system when freed, but it raises that threshold to the size of
+each such block freed (up to 32 MiB), so from then on the same arrays come from the heap,
+where they fragment it and pin pages that ``malloc_trim`` cannot return: the resident
+set stepped up by 6-8 MiB in some 10-minute runs after the first with the memory in use
+flat. Fixing the threshold (``mallopt(M_MMAP_THRESHOLD, 128 KiB)``, which also turns the
+adjustment off) keeps every large array on ``mmap``: 60 s runs of long_mixed one after the
+other then grew +0.8, +0.0, +0.0 MiB instead of +5.7 (and 8 MiB less resident), at no
+measurable cost to the real-time factor. It changes the whole process's allocator, so
+the process's owner calls it (the ``wbmpc`` command, a sweep's workers, the soak); a
+program that embeds wbmpc decides for itself."""
 
 from __future__ import annotations
 
@@ -35,3 +48,21 @@ def release_freed_memory() -> bool:
         return False
     trim(0)
     return True
+
+
+M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter number (malloc.h)
+#: Bytes from which an allocation gets its own mapping: glibc's default starting value.
+MMAP_THRESHOLD = 128 * 1024
+
+
+@cache
+def steady_allocator(threshold: int = MMAP_THRESHOLD) -> bool:
+    """Fix glibc's mmap threshold at ``threshold`` bytes for this process (module doc);
+    True when glibc took it, False elsewhere. Once per process (later calls are no-ops)."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(M_MMAP_THRESHOLD, int(threshold)))

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from wbmpc.core.memory import steady_allocator
 from wbmpc.force.evaluation import in_loop_rms
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.scenario.file import Scenario
@@ -73,6 +74,7 @@ class Execute:
 
 def execute(run: SweepRun, keep_traces: bool = False) -> RunOutcome:
     """Run ``run`` closed loop in a scratch directory; its row and files."""
+    steady_allocator()  # a worker runs run after run (wbmpc.core.memory)
     begin = time.perf_counter()
     row: dict[str, Any] = {"run": run.name, "key": run.key, **run.labels}
     extra: dict[str, Any] = {}
