@@ -42,7 +42,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from wbmpc.core.memory import steady_allocator
+from wbmpc.core.memory import glibc_function, steady_allocator
 from wbmpc.core.resources import models_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
@@ -84,11 +84,9 @@ class _Mallinfo2(ctypes.Structure):
 
 def malloc_mib() -> tuple[float, float]:
     """(in use, held free) MiB of glibc's allocator (``mallinfo2``), NaN elsewhere."""
-    try:
-        call = ctypes.CDLL("libc.so.6").mallinfo2
-    except (OSError, AttributeError):
+    call = glibc_function("mallinfo2", (), _Mallinfo2)
+    if call is None:
         return math.nan, math.nan
-    call.restype = _Mallinfo2
     info = call()
     return (info.uordblks + info.hblkhd) / MIB, info.fordblks / MIB
 

@@ -9,7 +9,6 @@ wandered by +-20 MiB from one run's end to the next with the memory in use flat
 to return the free pages (``malloc_trim(0)``), so the resident set after a run is what
 is in use. Elsewhere (another C library) it does nothing.
 
-
 :func:`steady_allocator` stops the growth that trimming cannot undo. glibc serves a
 large allocation (>= 128 KiB: the horizons' matrices, the records' arrays) with its own
 ``mmap``, returned to the system when freed, but it raises that threshold to the size of
@@ -21,29 +20,32 @@ adjustment off) keeps every large array on ``mmap``: 60 s runs of long_mixed one
 other then grew +0.8, +0.0, +0.0 MiB instead of +5.7 (and 8 MiB less resident), at no
 measurable cost to the real-time factor. It changes the whole process's allocator, so
 the process's owner calls it (the ``wbmpc`` command, a sweep's workers, the soak); a
-program that embeds wbmpc decides for itself."""
+program that embeds wbmpc decides for itself.
+"""
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+from collections.abc import Callable
 from functools import cache
 
 
 @cache
-def _malloc_trim():
+def glibc_function(name: str, argtypes: tuple, restype: type) -> Callable | None:
+    """The C library's function ``name`` with its signature set; None when the C library
+    is not glibc or has no such function (each looked up once per process)."""
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        trim = libc.malloc_trim
+        function = getattr(ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6"), name)
     except (OSError, AttributeError):
         return None
-    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
-    return trim
+    function.argtypes, function.restype = argtypes, restype
+    return function
 
 
 def release_freed_memory() -> bool:
     """Return the allocator's free pages to the system; True when glibc did (or could)."""
-    trim = _malloc_trim()
+    trim = glibc_function("malloc_trim", (ctypes.c_size_t,), ctypes.c_int)
     if trim is None:
         return False
     trim(0)
@@ -59,10 +61,5 @@ MMAP_THRESHOLD = 128 * 1024
 def steady_allocator(threshold: int = MMAP_THRESHOLD) -> bool:
     """Fix glibc's mmap threshold at ``threshold`` bytes for this process (module doc);
     True when glibc took it, False elsewhere. Once per process (later calls are no-ops)."""
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(mallopt(M_MMAP_THRESHOLD, int(threshold)))
+    mallopt = glibc_function("mallopt", (ctypes.c_int, ctypes.c_int), ctypes.c_int)
+    return mallopt is not None and bool(mallopt(M_MMAP_THRESHOLD, int(threshold)))
