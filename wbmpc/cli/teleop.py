@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers
 
@@ -48,22 +49,18 @@ def main(args: argparse.Namespace) -> int:
 
     if args.scenario is not None:
         args.scenario = str(find_scenario(args.scenario))
-    if not args.keyboard:  # a pad may be read: SDL without a window, before pygame loads
-        import os
+    from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, VIEWER_ENVIRONMENT, teleop
+    from wbmpc.teleop.joystick import HEADLESS_SDL
 
-        from wbmpc.teleop.joystick import HEADLESS_SDL
-
-        for name, value in HEADLESS_SDL.items():
-            os.environ.setdefault(name, value)
+    environment = {}  # set where unset, before pygame and the GL driver load
+    if not args.keyboard:  # a pad may be read: SDL without a window
+        environment.update(HEADLESS_SDL)
+    if not args.no_viewer:  # software GL leaves the loop a core
+        environment.update(VIEWER_ENVIRONMENT)
+    for name, value in environment.items():
+        os.environ.setdefault(name, value)
     from wbmpc.loop.settings import RunSettings
     from wbmpc.loop.summary import summary_line, verdict_line
-    from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, VIEWER_ENVIRONMENT, teleop
-
-    if not args.no_viewer:  # before the GL driver loads: software GL leaves the loop a core
-        import os
-
-        for name, value in VIEWER_ENVIRONMENT.items():
-            os.environ.setdefault(name, value)
     from wbmpc.reliability.verdict import exit_status
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
