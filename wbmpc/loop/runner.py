@@ -263,7 +263,7 @@ class Runner:
         if samples.hand_forces is not None and grasped:
             forces = samples.hand_forces[i]
             hands = {s: forces[k] for k, s in enumerate(SIDES)}
-            if not self._wrists_trusted():
+            if not self.guard.wrists_trusted():
                 for s in SIDES:  # a held reading is no force: Eq. 9 sees no error, it relaxes
                     if not self.guard.trusted(f"{s}_wrist"):
                         hands[s] = ex.sensors.hand_wrench(ex.data, s).force
@@ -291,7 +291,7 @@ class Runner:
         sole = loop.sole_margin(record.zmp.soles.values())
         if math.isfinite(sole):
             loop.record.sole_margins.append(sole)
-        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self._wrists_trusted():
+        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
@@ -310,9 +310,6 @@ class Runner:
             self.events.append((t, "fall", f"fell: {reason}", {}))
             return False
         return True
-
-    def _wrists_trusted(self) -> bool:
-        return self.guard.trusted("left_wrist") and self.guard.trusted("right_wrist")
 
     def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
         loop, plan = self.loop, state.plan

@@ -273,9 +273,8 @@ class RunGuard:
         planned = self._planned_velocity
         if planned is not None:
             planned = planned[min(self._in_cycle, planned.shape[0] - 1)]
-        trusted = self.sensors.trusted("left_wrist") and self.sensors.trusted("right_wrist")
         push = wrists[0, :2] + wrists[1, :2]  # the hands' horizontal force on the table
-        self.supervisor.check(t, planned, self._qvel[self._table_xy], push, trusted)
+        self.supervisor.check(t, planned, self._qvel[self._table_xy], push, self.wrists_trusted())
 
     def _moving(self) -> bool:
         return float(np.abs(self._qvel[self._robot_dofs]).max()) > MOVING_SPEED
@@ -283,6 +282,10 @@ class RunGuard:
     def trusted(self, name: str) -> bool:
         """The F/T sensor ``name`` reads good values now (not held)."""
         return self.sensors.trusted(name)
+
+    def wrists_trusted(self) -> bool:
+        """Both wrist F/T sensors read good values now."""
+        return self.sensors.trusted("left_wrist") and self.sensors.trusted("right_wrist")
 
     # -- the record ------------------------------------------------------------------
     def detections(self) -> list[tuple[float, str]]:

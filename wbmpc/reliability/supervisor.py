@@ -84,7 +84,8 @@ class JamDetector:
         if travel < JAM_MIN_TRAVEL:
             return False
         ux, uy = px / speed, py / speed
-        moved = (mx * ux + my * uy) / speed
+        along = mx * ux + my * uy  # the measured velocities' sum along the plan's
+        moved = along / speed
         push = (fx * ux + fy * uy) / self.checks
         first, last = (
             self._buffer[self._next, 2:4].tolist(),
@@ -93,7 +94,7 @@ class JamDetector:
         accel = ((last[0] - first[0]) * ux + (last[1] - first[1]) * uy) / (
             (self.checks - 1) * self.period
         )
-        mean = (mx * ux + my * uy) / self.checks
+        mean = along / self.checks
         obstacle = push - (self.viscous * max(mean, 0.0) + self.coulomb) - self.mass * accel
         self.last = (travel, moved, push, obstacle)
         return (
@@ -115,7 +116,6 @@ class Supervisor:
                  table: tuple[float, float, float]):  # fmt: skip
         self.loop, self.events = loop, events
         self.limit = loop.executor.config.impedance.force_limit
-        self.check_period = check_period
         checks = round(JAM_WINDOW / check_period)
         self.jam = JamDetector(checks, check_period, self.limit, table)
         self.over_since: float | None = None
