@@ -260,7 +260,7 @@ class CaseMetrics:
                 "steady_fit": fit_record(fit_friction(steady(samples))),
             }
         elif self.name == "online":  # the learned model, per object, for the next run
-            save_force_model(loop.planner.force_model, run_dir / LEARNED, self.obj)
+            save_force_model(loop.force_model, run_dir / LEARNED, self.obj)
         return extra
 
 

@@ -39,15 +39,11 @@ class _FakeGrasp:
 
 def _control() -> tuple[GraspControl, _FakeGrasp]:
     grasp = _FakeGrasp()
-    loop = SimpleNamespace(
-        executor=SimpleNamespace(grasp=grasp, data=None),
-        grasped=lambda: all(grasp.state[s] is GraspState.GRASPED for s in SIDES),
-        robot=SimpleNamespace(
-            model=SimpleNamespace(createData=lambda: None),
-            frame_ids={"left_hand": 0, "right_hand": 1},
-        ),
+    robot = SimpleNamespace(
+        model=SimpleNamespace(createData=lambda: None),
+        frame_ids={"left_hand": 0, "right_hand": 1},
     )
-    return GraspControl(loop), grasp
+    return GraspControl(robot, scene=None, grippers=grasp, data=None), grasp
 
 
 HOLDING = SimpleNamespace(grasp=object(), obj=None)

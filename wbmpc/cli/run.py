@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers, video_size
+from wbmpc.cli.timing_options import add_timing, timing_settings
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "run",
-        help="run a scenario closed loop in MuJoCo (planner every 150 ms, 2 ms feedback)",
+        help="run a scenario closed loop in MuJoCo (planner every Δt = 150 ms beside the "
+        "2 ms feedback)",
         description="Writes DIR/trace (see wbmpc.record.trace), DIR/summary.json, DIR/traces.png "
         "(Fig. 5 style), DIR/report/ and with --video DIR/run.mp4. The last line says whether "
         "the run did its job. Exit status: 0 done, 1 the robot fell (recorded in "
@@ -51,11 +53,11 @@ def add_parser(subparsers) -> None:
         help="replay this recording (wbmpc teleop writes one) instead of the scenario's "
         "script, exactly: an offline run depends on its commands only",
     )
+    add_timing(p)
     p.add_argument(
         "--replan-budget",
         type=float,
-        default=0.15,
-        help="s of wall time a replan may take (default 0.15, the command period); offline, a "
+        help="s of wall time a replan may take (default: the planning delay); offline, a "
         "replan over it is only counted (replans_late in summary.json)",
     )
     p.add_argument(
@@ -92,6 +94,7 @@ def main(args: argparse.Namespace) -> int:
         progress=False if args.no_progress else None,
         replan_budget=args.replan_budget,
         realtime_deadline=args.realtime_deadline,
+        **timing_settings(args),
     )
     source = None
     if args.commands is not None:

@@ -6,6 +6,7 @@ import argparse
 import os
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers
+from wbmpc.cli.timing_options import add_timing, timing_settings
 
 
 def add_parser(subparsers) -> None:
@@ -41,6 +42,7 @@ def add_parser(subparsers) -> None:
         "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
     )
     add_rerun(p)
+    add_timing(p)
     p.set_defaults(func=main)
 
 
@@ -64,8 +66,9 @@ def main(args: argparse.Namespace) -> int:
     from wbmpc.reliability.verdict import exit_status
 
     kind = "joystick" if args.joystick else "keyboard" if args.keyboard else None
+    timing = timing_settings(args)
     settings = RunSettings(
-        controller=args.controller, duration=args.duration, realtime_deadline=True
+        controller=args.controller, duration=args.duration, realtime_deadline=True, **timing
     )
     observers = rerun_observers(args)
     try:
@@ -83,6 +86,11 @@ def main(args: argparse.Namespace) -> int:
         f"recorded {t['commands_recorded']} cycles to {t['recording']}; replay: wbmpc run "
         f"{scenario} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
         f"--out {args.out}-replay"
+        + "".join(
+            f" --{name.replace('_', '-')} {timing[name]:g}"
+            for name in ("command_period", "planning_delay")
+            if name in timing
+        )
     )
     print(verdict_line(s))
     return exit_status(s)

@@ -27,23 +27,28 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
 from wbmpc.force.model import (
-    ForceModel,
-    FrictionParams,
     PlannedMotion,
     WrenchSample,
     hand_forces,
     wrench_on_object,
 )
-from wbmpc.force.registry import make_force_model
+from wbmpc.loop.planner_service import (
+    InlinePlanner,
+    PlannerService,
+    shared_process_planner,
+)
+from wbmpc.loop.planner_setup import (
+    build_planner,
+    check_timing,
+    loop_constants,
+    make_run_force_model,
+)
 from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.layer import ObjectLayer
-from wbmpc.object_layer.workspaces import ObjectLayerConstants
-from wbmpc.planning.hands import ReachingHands
-from wbmpc.planning.planner import Planner, PlanState
+from wbmpc.planning.planner import Measurements, PlanState
 from wbmpc.scenario.file import Scenario
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
-from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.reach import GraspControl
 from wbmpc.sim.scene import build_scene
 from wbmpc.sim.table import TableConfig
@@ -53,7 +58,6 @@ SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
-MAX_HAND_STEP = 0.004  # m per replan: the most the free hands' offset from p_H changes
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
 
@@ -94,8 +98,6 @@ class LoopRecord:
     replan_ms: list[float] = field(default_factory=list)
     layer_ms: list[tuple[float, float, float]] = field(default_factory=list)  # object, torso, IK
     rejected: Counter = field(default_factory=Counter)
-    grasps: int = 0
-    missed_grasps: int = 0
     fell: bool = False
     fall_reason: str = ""
     sim_time: float = 0.0
@@ -106,23 +108,20 @@ class LoopRecord:
 
 
 class ClosedLoop:
-    """One closed-loop run of a scenario; :meth:`run` drives it, ``on_sample`` hooks write."""
+    """One closed-loop run of a scenario; :meth:`run` drives it, ``on_sample`` hooks write.
+
+    ``planner``: the service that plans (:mod:`wbmpc.loop.planner_service`): in this
+    thread (``settings.planner == "inline"``) or the process-wide planner process
+    (``"process"``), configured for this run. The loop keeps its own force model,
+    fed every measurement, and hands it to the planner with each request.
+    """
 
     def __init__(self, scenario: Scenario, settings: RunSettings, source: CommandSource):
         self.scenario, self.settings, self.source = scenario, settings, source
         self.robot = load_robot(scenario.model)
-        self.constants = ObjectLayerConstants.from_model(self.robot.model_file)
+        self.constants = loop_constants(scenario, settings)
         self.layer = ObjectLayer(self.constants, scenario.obj, scenario.interpretation)
-        self.force_model = self._make_force_model()
-        self.hands = ReachingHands(max_step=MAX_HAND_STEP)
-        self.planner = Planner(
-            self.robot,
-            self.layer,
-            torso_method=settings.controller,
-            corrections=settings.corrections,
-            force_model=self.force_model,
-            hands=self.hands,
-        )
+        self.force_model = make_run_force_model(scenario, settings)
         self.scene = build_scene(self.robot.model_file, table_config(scenario))
         self.executor = BalanceExecutor(
             self.scene, self.robot, ExecutorConfig.from_model_file(self.robot.model_file)
@@ -134,23 +133,37 @@ class ClosedLoop:
         self._table_v = [int(m.jnt_dofadr[i]) for i in ids]
         self._table_origin = np.array(self.scene.table.initial_pose, dtype=float)
         self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
-        self.grasp_control = GraspControl(self)
-        self.hands.aim = self.grasp_control.plan_offsets
+        self.grasp_control = GraspControl(
+            self.robot, self.scene, self.executor.grasp, self.executor.data
+        )
         feedback = settings.table_feedback
         if feedback is None:  # a scenario's own script was written against the plan's table
             feedback = not isinstance(source, ScriptSource)
-        if scenario.obj is not None and feedback:
-            self.planner.table_in_plan = self.table_in_plan
+        self.table_feedback = scenario.obj is not None and feedback
+        check_timing(
+            self.constants.gait.command_period,
+            settings.planning_delay,
+            self.executor.config.control_period,
+            live=settings.realtime_deadline,
+        )
+        self.planner = self._planner_service()
 
-    def _make_force_model(self) -> ForceModel:
-        s = self.settings
-        params = None
-        if s.force_model in ("friction", "online") and s.force_model_path is None:
-            if self.scenario.obj is not None:
-                params = FrictionParams.from_object_spec(self.scenario.obj)
-            elif s.force_model == "friction":
-                params = FrictionParams()
-        return make_force_model(s.force_model, params=params, path=s.force_model_path)
+    def _planner_service(self) -> PlannerService:
+        if self.settings.planner == "inline":
+            return InlinePlanner(build_planner(self.scenario, self.settings))
+        service = shared_process_planner(self.settings.planner_timeout)
+        service.configure(self.scenario, self.settings)
+        return service
+
+    def measurements(self) -> Measurements:
+        """What the planner reads of the run, measured now (the cycle's start)."""
+        obj = self.scenario.obj
+        handles = None if obj is None else self.grasp_control.handles_in_plan(len(obj.handles))
+        return Measurements(
+            force_model=self.force_model,
+            table_in_plan=self.table_in_plan() if self.table_feedback else None,
+            handles=handles,
+        )
 
     # -- measurements ------------------------------------------------------------
     def table_pose(self) -> np.ndarray:
@@ -173,8 +186,7 @@ class ClosedLoop:
         return np.array([d.qpos[0], d.qpos[1], yaw])
 
     def grasped(self) -> bool:
-        state = self.executor.grasp.state
-        return state["left"] is GraspState.GRASPED and state["right"] is GraspState.GRASPED
+        return self.grasp_control.grasped()
 
     # -- per-cycle hand plan ----------------------------------------------------------
     def hand_plan(self, state: PlanState) -> tuple[np.ndarray, np.ndarray] | None:
@@ -184,7 +196,7 @@ class ClosedLoop:
             return None
         times = state.torso.times
         motion = PlannedMotion.from_plan(plan, times)
-        prediction = self.planner.force_model.predict(motion)
+        prediction = self.force_model.predict(motion)
         centre = plan.object_pose(float(times[0])).position
         offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
         on_object = hand_forces(prediction.force, prediction.torque, offsets)
@@ -206,7 +218,7 @@ class ClosedLoop:
         )
         sample = WrenchSample(t, self.table_velocity(), force, torque, self.grasped())
         self.record.force_samples.append(sample)
-        self.planner.force_model = self.planner.force_model.observe(sample)
+        self.force_model = self.force_model.observe(sample)
 
     def sole_margin(self, soles) -> float:
         """Least distance (m) of a loaded sole's own CoP to the edge of that sole (> 0

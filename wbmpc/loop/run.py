@@ -30,11 +30,11 @@ from typing import Any
 
 from wbmpc.core.memory import release_freed_memory
 from wbmpc.loop.closed_loop import ClosedLoop
+from wbmpc.loop.planner_setup import loop_constants
 from wbmpc.loop.runner import Runner
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.summary import summarise
 from wbmpc.object_layer.commands import CommandSource
-from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.observer import RunObserver
 from wbmpc.record.progress import RunProgress
 from wbmpc.record.schema import configuration_meta
@@ -147,14 +147,14 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if source is None and scenario.tasks:  # a scripted operator that watches the run
-        constants = ObjectLayerConstants.load(scenario.model)
+        constants = loop_constants(scenario, settings)
         source = Autopilot(scenario.tasks, constants, scenario.obj)
         observers = (*observers, source)
     source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
     loop = ClosedLoop(scenario, settings, source)
     teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
-    state = loop.planner.initial(teleop)
+    state = loop.planner.initial(teleop, loop.measurements())
     loop.executor.reset(state.trajectory.q[0])
     joint_names = tuple(loop.robot.model.names[2:])  # Pinocchio's order, after the free flyer
     setup_s = clock.perf_counter() - setup_begin
@@ -165,6 +165,8 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
         "controller": settings.controller,
         "force_model": settings.force_model,
         "command_period": loop.planner.command_period,
+        "planning_delay": loop.planner.planning_delay,
+        "planner": settings.planner,
         "control_period": loop.executor.config.control_period,
         "interpretation": scenario.interpretation.value,
         "robot": {"model": scenario.model, "urdf": loop.scene.robot.robot.urdf},
@@ -195,6 +197,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
             runner.events.append((t, "crash", f"{type(exc).__name__}: {exc}"[:500], {}))
             raise
         finally:
+            loop.planner.close()
             if video is not None:
                 video.close()
     wall_s = clock.perf_counter() - wall_begin

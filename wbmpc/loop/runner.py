@@ -35,7 +35,9 @@ from wbmpc.loop.closed_loop import (
     drifted_configuration,
     feet_drift,
 )
+from wbmpc.loop.planner_service import PlannerDiedError
 from wbmpc.loop.settings import RunSettings
+from wbmpc.planning.cycle import PlanRequest
 from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
@@ -57,21 +59,23 @@ class CycleSamples:
     hand_forces: np.ndarray | None
 
     @classmethod
-    def of(cls, state, hand_plan, start: float, ticks: int, period: float) -> CycleSamples:
-        times = start + period * np.arange(ticks)
+    def of(
+        cls, state, hand_plan, start: float, ticks: int, period: float, first: int = 0
+    ) -> CycleSamples:
+        """Ticks ``first`` to ``ticks - 1`` of the cycle from ``start`` (s), ``period`` apart."""
+        times = start + period * np.arange(first, ticks)
         com, velocity, zmp = state.torso.interpolate(times)
         forces = None
         if hand_plan is not None:
             plan_times, plan_forces = hand_plan
             flat = plan_forces.reshape(len(plan_times), -1)
             forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
-            forces = forces.reshape(ticks, *plan_forces.shape[1:])
+            forces = forces.reshape(times.size, *plan_forces.shape[1:])
         polygons = state.plan.footsteps.support_polygons(times)
         return cls(times, com, velocity, zmp, polygons, forces)
 
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
-STOP_LEAD = 0.3  # s: a stop plan once less than this of the plan is left after next cycle
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
@@ -96,6 +100,7 @@ class Runner:
         self.no_plan_since: float | None = None  # first cycle of a run of failed replans
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
+        self.planner_restarts = 0  # planner processes that died or hung and were replaced
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -117,11 +122,14 @@ class Runner:
         loop.grasp_control.count(before, 0.0, self.events)
         loop.time_offset = float(ex.data.time)
 
-    # -- the 150 ms cycles -----------------------------------------------------------
+    # -- the command cycles ---------------------------------------------------------------
     def cycles(self, state, duration: float) -> None:
-        loop, planner = self.loop, self.loop.planner
-        period, control = planner.command_period, loop.executor.config.control_period
+        """Cycle after cycle for ``duration`` s: poll, ask the planner, run the ticks on
+        the current plan, take the new plan at ``t + planning_delay`` (module doc)."""
+        loop, service = self.loop, self.loop.planner
+        period, control = service.command_period, loop.executor.config.control_period
         ticks = round(period / control)
+        switch = round(service.planning_delay / control)  # ticks before the new plan
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.guard.poll(now)  # never raises; bad input reported once per kind
@@ -129,50 +137,90 @@ class Runner:
             if command is None and self.carried is not None:  # a bad cycle's command, again
                 command = replace(self.carried, time=now)
             self.command = loop.grasp_control.gate(state.plan, command, now, self.events)
-            new, taken = self._replan(state, self.command, now)
+            table, drift = loop.table_pose(), self.drift  # as the cycle starts
+            self._submit(state, self.command, now)
+            if not self._segment(state, now, 0, switch, ticks):
+                return
+            new, taken = self._collect(state, now)
             self.carried = None if taken else command
-            if taken:
-                self.no_plan_since = None
-            else:
-                self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
-                if not planner.covers(state, now + period + STOP_LEAD):
-                    new = self._stop(state, now)  # the plan runs out: stand on a stop plan
-            self._plan_steps(new.plan)
-            seen = CycleEvent(now, sample, state, new, self.report, self.rejected, self.drift, loop)
+            seen = CycleEvent(now, sample, state, new, self.report, self.rejected, drift, loop,
+                              table)  # fmt: skip
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return
-            loop.grasp_control.follow(state.plan, now, self.events)
-            self.guard.cycle(now, state, self.drift, ticks)  # the detectors' view of the plan
-            self._landings(state, now, period)
-            plan = CycleSamples.of(state, loop.hand_plan(state), now, ticks, control)
-            for i in range(ticks):
-                begin = clock.perf_counter()
-                alive = self._tick(state, plan, i)
-                self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
-                if not alive:
-                    return
+            if not self._segment(new, now, switch, ticks, ticks):
+                return
             state = new
             mode = state.plan.mode.value if state.plan.mode is not None else "none"
             self.progress.update(now + period, mode)
 
-    def _replan(self, state, command, now: float):
-        """The plan the next cycle executes, and whether it is this cycle's new one."""
-        record, begin = self.loop.record, clock.perf_counter()
-        planner = self.loop.planner
-        self.report, self.rejected = None, ""
+    def _segment(self, state, now: float, first: int, last: int, ticks: int) -> bool:
+        """Ticks ``first`` to ``last - 1`` of the cycle at ``now`` on ``state``'s plan (False:
+        the robot fell)."""
+        if last <= first:
+            return True
+        loop, control = self.loop, self.loop.executor.config.control_period
+        start = round(now + first * control, 9)
+        loop.grasp_control.follow(state.plan, start, self.events)
+        self.guard.cycle(start, state, self.drift, last - first)  # the detectors' view
+        self._landings(state, start, (last - first) * control)
+        plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first)
+        for i in range(last - first):
+            begin = clock.perf_counter()
+            alive = self._tick(state, plan, i)
+            self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
+            if not alive:
+                return False
+        return True
+
+    def _submit(self, state, command, now: float) -> None:
+        """Hand the planner this cycle's request (an injected solver failure: no replan)."""
+        failure = None
         try:
             self.guard.before_replan(now)  # a solver_failure fault raises here
-            new, report = self.loop.planner.step(state, command, now)
-        except Exception as exc:  # no solver failure may end the run
-            reason = self.rejected = f"{type(exc).__name__}: {exc}"[:300]
+        except Exception as exc:
+            failure = f"{type(exc).__name__}: {exc}"[:300]
+        request = PlanRequest(
+            time=now,
+            state=state,
+            command=command,
+            measured=self.loop.measurements(),
+            failure=failure,
+        )
+        try:
+            self.loop.planner.submit(request)
+        except PlannerDiedError:
+            pass  # said when the answer is due (_collect)
+
+    def _collect(self, state, now: float):
+        """The plan the rest of the cycle and the next execute, and whether it is this
+        cycle's new one: the planner's answer, or a stop plan without one."""
+        service, settings, record = self.loop.planner, self.settings, self.loop.record
+        self.report, self.rejected = None, ""
+        budget = settings.replan_budget
+        if budget is None:
+            budget = service.planning_delay
+        if settings.realtime_deadline and service.pipelined and not service.ready():
+            left = float(state.torso.times[-1]) - (now + service.command_period
+                                                   + service.planning_delay)  # fmt: skip
+            if left >= settings.stretch_margin:  # not there when due: keep the current plan
+                service.abandon()
+                self.guard.abandon(now, math.nan, budget)
+                self.rejected = f"abandoned: no plan after {budget * 1e3:.0f} ms"
+                return self._without_plan(state, now, None)
+        try:
+            result = service.result()
+        except PlannerDiedError as exc:
+            return self._planner_died(state, now, exc)
+        report = result.report
+        record.replan_ms.append(report.total_ms if report is not None else result.wall_ms)
+        if report is None:  # the planner raised, or was not asked (injected failure)
+            reason = self.rejected = result.error
             record.rejected[reason] += 1
-            record.replan_ms.append((clock.perf_counter() - begin) * 1e3)
             self.events.append((now, "rejected", reason, {}))
             self.solve_ms = (math.nan, math.nan, math.nan)
             self.guard.replan_done(now, accepted=False)
-            return state, False
-        record.replan_ms.append(report.total_ms)
+            return self._without_plan(state, now, result)
         record.layer_ms.append((report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms))
         self.report = report
         self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
@@ -182,36 +230,81 @@ class Runner:
                 record.rejected[reason] += 1
             self.rejected = "; ".join(report.reasons)[:500]
             self.events.append((now, "rejected", self.rejected, {}))
-            return new, False
-        budget = self.settings.replan_budget
+            return self._without_plan(state, now, result)
         if report.total_ms > budget * 1e3:
             self.guard.late(now, report.total_ms, budget)
-            if self.settings.realtime_deadline:
-                left = float(state.torso.times[-1]) - (now + 2.0 * planner.command_period)
-                if left >= self.settings.stretch_margin:  # too late to be used: keep the old
+            if settings.realtime_deadline and not service.pipelined:
+                left = float(state.torso.times[-1]) - (now + service.command_period
+                                                       + service.planning_delay)  # fmt: skip
+                if left >= settings.stretch_margin:  # too late to be used: keep the old
                     self.guard.abandon(now, report.total_ms, budget)
                     self.rejected = f"abandoned: {report.total_ms:.0f} ms > {budget * 1e3:.0f} ms"
-                    return state, False
+                    return self._without_plan(state, now, None)
                 self.events.append((now, "late", f"late plan taken: the current plan ends in "
-                                    f"{left + planner.command_period:.2f} s (the loop stretches)",
-                                    {}))  # fmt: skip
-        return new, True
+                                    f"{left + service.command_period:.2f} s (the loop "
+                                    f"stretches)", {}))  # fmt: skip
+        self.no_plan_since = None
+        self._plan_steps(result.plan.plan)
+        return result.plan, True
 
-    def _stop(self, state, now: float):
-        """The planner's stop plan from ``state`` (taken whatever its wall time), or
-        ``state`` when it cannot be made (said as a rejection; tried again next cycle)."""
+    def _without_plan(self, state, now: float, result):
+        """No new plan this cycle: ``state`` goes on, or the stop plan the planner made
+        with its answer because ``state`` would run out (:func:`plan_cycle`; an abandoned
+        plan, ``result`` None, leaves at least ``stretch_margin`` of it)."""
+        self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
+        if result is None or (result.stop is None and not result.stop_error):
+            return state, False
+        return self._take_stop(state, now, result), False
+
+    def _ask_stop(self, state, now: float):
+        """A stop plan from ``state`` asked at once (None: the planner is gone again)."""
+        service = self.loop.planner
+        request = PlanRequest(
+            time=now, state=state, command=None, measured=self.loop.measurements(), stop=True
+        )
         try:
-            stop, report = self.loop.planner.stop(state, now)
-        except Exception as exc:  # no failure may end the run
-            reason = f"stop plan: {type(exc).__name__}: {exc}"[:300]
+            service.submit(request)
+            return service.result()
+        except PlannerDiedError as exc:
+            reason = f"stop plan: {exc}"[:300]
             self.loop.record.rejected[reason] += 1
             self.events.append((now, "rejected", reason, {}))
+            return None
+
+    def _planner_died(self, state, now: float, error: PlannerDiedError):
+        """The planner process died or hung: said in one line, a new one started, and the
+        robot brought to rest on its stop plan (replans go on from there)."""
+        service = self.loop.planner
+        self.planner_restarts += 1
+        self.solve_ms = (math.nan, math.nan, math.nan)
+        self.rejected = str(error)
+        self.events.append((now, "planner", f"{error} at t = {now:.2f} s: a new planner is "
+                            f"started and the robot comes to rest on its stop plan",
+                            {"reason": error.reason}))  # fmt: skip
+        self.guard.replan_done(now, accepted=False)
+        service.restart()
+        self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
+        result = self._ask_stop(state, now)
+        if result is None:
+            return state, False
+        return self._take_stop(state, now, result), False
+
+    def _take_stop(self, state, now: float, result):
+        """``result``'s stop plan, or ``state`` when it could not be made (said as a
+        rejection; tried again next cycle)."""
+        record = self.loop.record
+        if result.stop_error:
+            reason = f"stop plan: {result.stop_error}"[:300]
+            record.rejected[reason] += 1
+            self.events.append((now, "rejected", reason, {}))
             return state
+        report = result.stop_report
         if not report.accepted:
             reason = ("stop plan: " + "; ".join(report.reasons))[:300]
-            self.loop.record.rejected[reason] += 1
+            record.rejected[reason] += 1
             self.events.append((now, "rejected", reason, {}))
             return state
+        stop = result.stop
         end = float(state.torso.times[-1])
         if self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
             text = f"still no plan since {self.no_plan_since:.2f} s: the stop plan goes on"
@@ -223,6 +316,7 @@ class Runner:
             text += f"; taken though {'; '.join(report.reasons)}"[:300]
         self.guard.stop_plan(now, text)
         self.report = report
+        self._plan_steps(stop.plan)
         return stop
 
     def _plan_steps(self, plan) -> None:

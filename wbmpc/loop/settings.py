@@ -11,6 +11,8 @@ from wbmpc.core.schema import MAX_DURATION
 from wbmpc.force.registry import FORCE_MODELS
 from wbmpc.torso_layer.solve import METHODS
 
+OPTIONAL_PERIODS = ("replan_budget", "command_period", "planning_delay")
+
 
 @dataclass(frozen=True)
 class RunSettings:
@@ -38,7 +40,23 @@ class RunSettings:
     ``corrections``: rounds of the Sec. VII multi-body ZMP correction per replan
     (:class:`~wbmpc.planning.planner.Planner`); 0 by default: measured on push, walk
     and push_pull, one round gained 0.2-0.5 mm of ZMP margin for twice the replan time
-    (docs/torso_layer.md)."""
+    (docs/torso_layer.md).
+
+    ``planner``: where the planner runs (:mod:`wbmpc.loop.planner_service`):
+    "process" (default), a process of its own beside the servo loop, whose ticks go on
+    while it plans; "inline", in the loop's thread (the loop stops for each replan).
+    Both give the same offline run to the bit. ``planner_timeout`` (s of wall time): an
+    answer later than this means the planner process hung; it is replaced.
+
+    ``command_period`` (s): Δt between commands and replans; None: the scenario's, else
+    the model file's ``[teleop] command_period`` (0.15 s, the paper's). It must be a
+    multiple of the control period. ``planning_delay`` (s): from asking for a plan at t
+    to taking it at t + delay; None: Δt (the paper's timing). Shorter cuts the
+    operator's latency; a multiple of the control period, at most Δt, and (live) above
+    the planner's wall time: a live plan later than it is handled as a late plan.
+    ``replan_budget`` defaults to the planning delay."""
+
+    PLANNERS = ("process", "inline")
 
     controller: str = "qp"
     duration: float | None = None
@@ -48,11 +66,15 @@ class RunSettings:
     video_size: tuple[int, int] = (640, 480)  # pixels (width, height) of --video frames
     trace_ticks: int = 5
     progress: bool | None = None
-    replan_budget: float = 0.15
+    replan_budget: float | None = None
     realtime_deadline: bool = False
     stretch_margin: float = 1.0
     table_feedback: bool | None = None
     corrections: int = 0  # Sec. VII multi-body ZMP corrections per replan (Planner)
+    planner: str = "process"
+    planner_timeout: float = 30.0
+    command_period: float | None = None
+    planning_delay: float | None = None
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -75,7 +97,31 @@ class RunSettings:
             raise InvalidProblemError(
                 "corrections", f"expected an int >= 0, got {self.corrections!r}"
             )
-        for name in ("replan_budget", "stretch_margin"):
+        if self.planner not in self.PLANNERS:
+            raise InvalidProblemError(
+                "planner", f"unknown {self.planner!r}; expected one of {self.PLANNERS}"
+            )
+        for name in (
+            "replan_budget", "stretch_margin", "planner_timeout", "command_period",
+            "planning_delay",
+        ):  # fmt: skip
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+            if value is None and name in OPTIONAL_PERIODS:
+                continue
+            if not (
+                isinstance(value, int | float)
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+                and value > 0.0
+            ):
                 raise InvalidProblemError(name, f"expected a finite number > 0 s, got {value!r}")
+        if (
+            self.command_period is not None
+            and self.planning_delay is not None
+            and self.planning_delay > self.command_period + 1e-12
+        ):
+            raise InvalidProblemError(
+                "planning_delay",
+                f"{self.planning_delay:g} s is longer than the command period "
+                f"{self.command_period:g} s: a plan must be taken before the next is asked",
+            )

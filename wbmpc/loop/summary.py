@@ -30,6 +30,10 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "scenario": loop.scenario.name,
         "controller": loop.settings.controller,
         "force_model": loop.settings.force_model,
+        "planner": loop.settings.planner,
+        "command_period_s": loop.planner.command_period,
+        "planning_delay_s": loop.planner.planning_delay,
+        "planner_restarts": runner.planner_restarts,
         "fell": r.fell,
         "fall_reason": r.fall_reason,
         "stopped_early": runner.stopped,  # an observer ended it (viewer closed, Ctrl-C)
@@ -51,9 +55,9 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         if r.path_errors
         else None,
         "robot_final_pose": [float(v) for v in loop.robot_pose()],
-        "grasps": r.grasps,
+        "grasps": loop.grasp_control.grasps,
         "grasped_at_end": loop.grasped(),
-        "missed_grasps": r.missed_grasps,
+        "missed_grasps": loop.grasp_control.missed_grasps,
         "cycles": len(r.replan_ms),
         "plans_rejected": int(sum(1 for e in runner.events if e[1] == "rejected")),
         "rejection_reasons": dict(r.rejected.most_common(10)),

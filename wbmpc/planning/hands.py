@@ -29,12 +29,9 @@ import numpy as np
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.sim.reach import handle_aim
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory
-
-#: (plan, t) -> (2, 3) plan-frame offsets moving the planned free hands onto the real
-#: handles, or None (no object, or nothing to aim at).
-HandAim = Callable[[ObjectPlan, float], FloatArray | None]
 
 
 @dataclass(frozen=True)
@@ -72,6 +69,11 @@ class HandTargets(Protocol):
         """This cycle the hands hold the object (:meth:`free_hands` is not asked)."""
         ...
 
+    def measure(self, handles: FloatArray | None) -> None:
+        """The real handles in the plan's frame, (sites, 2, 3) m, measured at the start
+        of the cycle about to be planned (None: none to aim at, or the hands hold them)."""
+        ...
+
 
 class HandsWhileGrasped:
     """The hands follow the plan only while they hold the object."""
@@ -81,6 +83,9 @@ class HandsWhileGrasped:
 
     def points(self, plan: ObjectPlan, t: float) -> FloatArray:
         return plan.hand_targets(t)
+
+    def measure(self, handles: FloatArray | None) -> None:
+        pass
 
     def free_hands(self, ik, plan, start, q0, height) -> HeldHands | None:
         return None
@@ -93,10 +98,11 @@ class HandsWhileGrasped:
 
 
 class ReachingHands:
-    """Free hands held at p_H plus ``aim``, moving at most ``max_step`` per cycle."""
+    """Free hands held at p_H plus the aim at the measured handles
+    (:func:`~wbmpc.sim.reach.handle_aim`), moving at most ``max_step`` (m) per cycle."""
 
-    def __init__(self, aim: HandAim | None = None, max_step: float = 0.004):
-        self.aim = aim
+    def __init__(self, max_step: float = 0.004):
+        self.handles: FloatArray | None = None  # (sites, 2, 3) m, see measure
         self.max_step = max_step
         self._kept: tuple[float, FloatArray, FloatArray] | None = None  # last valid plan
         self._pending: tuple[float, FloatArray, FloatArray] | None = None
@@ -106,7 +112,7 @@ class ReachingHands:
 
     def offsets(self, plan: ObjectPlan, t: float) -> FloatArray:
         """(2, 3) aim at ``t`` (zero without one)."""
-        aim = self.aim(plan, t) if self.aim is not None else None
+        aim = handle_aim(plan, t, self.handles)
         return np.zeros((2, 3)) if aim is None else aim
 
     def points(self, plan: ObjectPlan, t: float) -> FloatArray:
@@ -145,6 +151,9 @@ class ReachingHands:
 
     def holding(self) -> None:
         self._kept = self._pending = None  # the next free cycle starts from where they are
+
+    def measure(self, handles: FloatArray | None) -> None:
+        self.handles = None if handles is None else np.array(handles, dtype=float)
 
 
 def _hands_track(plan: ObjectPlan) -> Callable[[FloatArray], FloatArray]:

@@ -57,8 +57,14 @@ class CycleEvent:
         report: the planner's report; None when the planner raised (reason in
             ``rejected``).
         rejected: why the new plan was not taken ("" when it was).
-        drift: where the plan's world lies in the simulation (``real = drift * planned``).
+        drift: where the plan's world lies in the simulation (``real = drift * planned``),
+            as the cycle started.
         loop: the closed loop (model, data, measurements).
+        table_pose: the simulated table (x, y, yaw) in the world (m, rad) as the cycle
+            started, when the planner was asked.
+
+    The loop shows a cycle to its observers when it takes the new plan, at ``time +
+    planning_delay``; the planner worked while the ticks before it ran.
     """
 
     time: float
@@ -69,13 +75,15 @@ class CycleEvent:
     rejected: str
     drift: Pose2D
     loop: LoopView
+    table_pose: FloatArray
 
 
 class RunObserver:
     """Base class: override what you need; the defaults do nothing."""
 
     def on_cycle(self, event: CycleEvent) -> bool:
-        """After each replan, before the cycle's ticks; False ends the run now."""
+        """When the cycle's new plan is taken (before the ticks that execute it); False
+        ends the run now."""
         return True
 
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:

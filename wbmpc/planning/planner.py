@@ -23,7 +23,6 @@ at the midpoint of the hands.
 from __future__ import annotations
 
 import time as clock
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -64,6 +63,24 @@ class PlanState:
     torso: TorsoHorizonSolution
     grasp: GraspOffsets | None
     solution: HorizonSolution | None = None  # of ``trajectory``: seeds the next horizon
+
+
+@dataclass(frozen=True, kw_only=True)
+class Measurements:
+    """What the closed loop measured at a cycle's start, for :meth:`Planner.measure`.
+
+    Attributes:
+        force_model: the force model fed with every wrench measurement so far (None:
+            keep the planner's).
+        table_in_plan: the real table in the plan's frame, ``D^-1 T_real`` (None: no
+            table feedback).
+        handles: (sites, 2, 3) the real handles of every grasp site in the plan's
+            frame (m; None without an object or while both hands hold it).
+    """
+
+    force_model: ForceModel | None = None
+    table_in_plan: Pose2D | None = None
+    handles: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -107,9 +124,16 @@ class Planner:
             friction along its planned motion.
         hands: where free hands go (:class:`~wbmpc.planning.hands.HandsWhileGrasped`
             by default).
-        table_in_plan: ``() -> Pose2D | None``, the real table in the plan's frame: while
-            the hands are free the object layer's table is moved there before each
-            replan (the feedback the paper's operator gives by looking).
+        planning_delay: time (s) from asking for a plan at ``now`` to taking it: the
+            new horizon starts at ``now + planning_delay``. Default (None) the command
+            period Δt, the paper's timing; shorter cuts the operator's latency, and must
+            stay above what the planner takes (the run loop checks it).
+
+    What the closed loop measures reaches the planner as a value, through
+    :meth:`measure`: the force model fed with the run's wrench measurements, the real
+    table in the plan's frame (while the hands are free the object layer's table is
+    moved there before each replan: the feedback the paper's operator gives by
+    looking) and the real handles (the free hands' aim).
     """
 
     def __init__(
@@ -122,7 +146,7 @@ class Planner:
         torso_method: str = "qp",
         force_model: ForceModel | None = None,
         hands: HandTargets | None = None,
-        table_in_plan: Callable[[], Pose2D | None] | None = None,
+        planning_delay: float | None = None,
     ):
         self.robot = robot
         self.layer = layer
@@ -137,15 +161,29 @@ class Planner:
             force_model = FrictionForceModel(known or FrictionParams())
         self.force_model = force_model
         self.hands = hands if hands is not None else HandsWhileGrasped()
-        self.table_in_plan = table_in_plan
+        self.table_in_plan: Pose2D | None = None  # measured (see measure)
         self.settings = TorsoLayerSettings.from_model(robot.model_file)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
         self.command_period = layer.c.gait.command_period
+        self.planning_delay = self.command_period if planning_delay is None else planning_delay
+        if not 0.0 < self.planning_delay <= self.command_period + 1e-12:
+            raise WbmpcError(
+                f"planning_delay: expected in (0, {self.command_period:g}] s (the command "
+                f"period), got {self.planning_delay!r}"
+            )
         params = CartTableParams.from_model(robot.model_file)
         if layer.obj is not None:
             params = replace(params, hand_height=layer.obj.handle_height)
         self.params = params
+
+    def measure(self, measured: Measurements) -> None:
+        """Take the closed loop's measurements for the next :meth:`initial`,
+        :meth:`step` or :meth:`stop` (fields left None keep what the planner has)."""
+        if measured.force_model is not None:
+            self.force_model = measured.force_model
+        self.table_in_plan = measured.table_in_plan
+        self.hands.measure(measured.handles)
 
     # -- start -------------------------------------------------------------
     def initial(self, teleop: TeleopState) -> PlanState:
@@ -189,9 +227,9 @@ class Planner:
     def step(
         self, state: PlanState, command: TeleopCommand | None, now: float
     ) -> tuple[PlanState, ReplanReport]:
-        """Plan from ``now + Δt``; keep ``state`` when the new plan is invalid."""
+        """Plan from ``now + planning_delay``; keep ``state`` when the new plan is invalid."""
         begin = clock.perf_counter()
-        table = self.table_in_plan() if self.table_in_plan is not None else None
+        table = self.table_in_plan
         if table is not None and state.teleop.grasp is None:
             state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
         teleop, cycle = self.layer.step(state.teleop, command, now)
@@ -201,7 +239,7 @@ class Planner:
         return self._horizon(state, teleop, plan, cycle, now, begin, self.torso)
 
     def stop(self, state: PlanState, now: float) -> tuple[PlanState, ReplanReport]:
-        """A stop plan from ``now + Δt`` made from ``state`` alone, no command (the run
+        """A stop plan from ``now + planning_delay`` made from ``state`` alone, no command (the run
         loop takes it when no replan succeeds and ``state`` is about to run out): the
         steps lifted by then land where planned and no other is kept or added; the ZMP
         reference returns between the feet; grasped hands keep their offsets from the
@@ -210,7 +248,7 @@ class Planner:
         accepted also when it misses tracking tasks by a little (:mod:`.stop`). A stop
         plan of a stop plan stands on; a later replan starts from it."""
         begin = clock.perf_counter()
-        teleop = halted(state.teleop, now, now + self.command_period)
+        teleop = halted(state.teleop, now, now + self.planning_delay)
         plan = self.layer.plan(teleop, window_from=now)
         cycle = CycleReport(now, None, None)
         return self._horizon(state, teleop, plan, cycle, now, begin, self.stop_torso,
@@ -221,10 +259,10 @@ class Planner:
         return 0 < round((t - state.torso.times[0]) / self.period) < state.torso.times.size
 
     def _horizon(self, state, teleop, plan, cycle, now, begin, solver, tolerate=None):
-        """The torso and joint horizons of ``plan`` from ``now + Δt``, continuing ``state``
-        (``solver`` the torso's; ``tolerate(solution)``: accept it though invalid)."""
+        """The torso and joint horizons of ``plan`` from ``now + planning_delay``, continuing
+        ``state`` (``solver`` the torso's; ``tolerate(solution)``: accept it though invalid)."""
         after_object = clock.perf_counter()
-        start = now + self.command_period
+        start = now + self.planning_delay
         k = round((start - state.torso.times[0]) / self.period)
         if not self.covers(state, start):
             raise WbmpcError(f"cycle at {now} s is outside the current horizon")
@@ -235,7 +273,7 @@ class Planner:
             q_now = state.trajectory.at(self.robot.model, now)
             grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
         q0 = state.trajectory.at(self.robot.model, start)
-        state0, jerk0 = state.torso.states[k], state.torso.jerks[k - 1]
+        state0, jerk0 = torso_state_at(state.torso, start, k)
         torso = self._solve_torso(plan, start, state0, jerk0, solver=solver)
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
@@ -372,6 +410,29 @@ class Planner:
         errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms,
                   "times": times}  # fmt: skip
         return solution, errors
+
+
+def torso_state_at(torso: TorsoHorizonSolution, t: float, k: int):
+    """The point mass's state (2, 3) at ``t`` and the jerk (2,) applied just before it.
+
+    On the torso grid (``t = times[k]``) they are ``states[k]`` and ``jerks[k - 1]``;
+    between two samples (a planning delay that is not a multiple of the QP period) the
+    state is ``states[j]`` carried exactly over ``tau = t - times[j]`` by the constant
+    jerk ``jerks[j]`` of that interval: ``p + v tau + a tau^2/2 + j tau^3/6``, ``v + a tau
+    + j tau^2/2``, ``a + j tau``.
+    """
+    times = torso.times
+    if abs(t - times[k]) <= 1e-9:
+        return torso.states[k], torso.jerks[k - 1]
+    j = int(np.searchsorted(times, t, side="right")) - 1
+    tau, s, jerk = t - times[j], torso.states[j], torso.jerks[j]
+    p, v, a = s[:, 0], s[:, 1], s[:, 2]
+    state = np.column_stack([
+        p + v * tau + a * tau**2 / 2.0 + jerk * tau**3 / 6.0,
+        v + a * tau + jerk * tau**2 / 2.0,
+        a + jerk * tau,
+    ])  # fmt: skip
+    return state, jerk
 
 
 def _hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:

@@ -33,6 +33,7 @@ PROBLEM_KINDS = frozenset(
         "safety",
         "fall",
         "crash",
+        "planner",
     }
 )
 LOG = logging.getLogger("wbmpc.run")

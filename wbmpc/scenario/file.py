@@ -26,6 +26,7 @@ from wbmpc.core.schema import (
     Duration,
     Name,
     Pose,
+    Positive,
     Reason,
     Schema,
     Seconds,
@@ -62,6 +63,7 @@ class Scenario:
     ] = ()  # a scripted operator's tasks instead of entries (wbmpc.teleop.tasks)
     faults: tuple[Fault, ...] = ()  # [[faults]]: wbmpc.reliability.faults
     expect: Expectation | None = None  # [expect]: what a fault scenario must end with
+    command_period: float | None = None  # s: Δt of this scenario (None: the model file's)
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
@@ -92,6 +94,7 @@ class Scenario:
             tasks=tuple(t.build() for t in f.tasks),
             faults=tuple(fault.build() for fault in f.faults),
             expect=None if f.expect is None else f.expect.build(),
+            command_period=f.command_period,
         )
 
     def command_at(self, time: float) -> TeleopCommand | None:
@@ -208,6 +211,8 @@ class ScenarioFile(Schema):
     duration: Duration
     """Seconds of plan time to play (at most an hour: ``MAX_DURATION``)."""
     interpretation: Interpretation = Interpretation.BOUNDED
+    command_period: Positive | None = None
+    """Δt between commands and replans (s); default the robot model file's."""
     robot: RobotTable
     object: ObjectTable | None = None
     commands: Commands = ()

@@ -5,7 +5,7 @@ where pushing left it, and the robot's feet are centimetres off the plan after s
 walking (the *feet drift* ``D``: ``real = D * planned``). An operator watching the
 table closes that gap by eye. :class:`GraspControl` does it for the closed loop:
 
-* **Aim** (:meth:`GraspControl.plan_offsets`): while the hands are free, the robot is
+* **Aim** (:func:`handle_aim`): while the hands are free, the robot is
   not in ROBOT mode and the plan has them within ``REACH_RANGE`` of a grasp site, the
   whole-body IK aims each hand at the real handle expressed in the plan's frame,
   ``D^-1 h_real - h_planned``
@@ -49,71 +49,108 @@ SITE_PERIOD = 0.05  # s: how often the executor re-evaluates the nearest site an
 RETRY_WAIT = 1.0  # s: a retry closes anyway after this long, even if the hands are not back
 
 
-class GraspControl:
-    """Aim, close, retry and wait, for one :class:`~wbmpc.loop.closed_loop.ClosedLoop`."""
+def grasp_site(plan: ObjectPlan, t: float) -> tuple[int, float] | None:
+    """The grasp site nearest to the planned hands at ``t`` and its aim weight
+    ``w = clip(2 - gap / REACH_RANGE, 0, 1)`` (None: no object).
 
-    def __init__(self, loop):
-        self.loop = loop
-        self.drift = Pose2D(0.0, 0.0, 0.0)  # the feet drift, kept up to date by the runner
-        self._pdata = loop.robot.model.createData()
-        self._hand_frames = {s: loop.robot.frame_ids[f"{s}_hand"] for s in SIDES}
+    The weight is zero in ROBOT mode: walking past the table, the arms do not
+    reach for handles that happen to come within range (the IK strained and
+    its plans were rejected while the robot turned beside the table)."""
+    if plan.obj is None:
+        return None
+    if plan.mode is Mode.ROBOT:
+        return 0, 0.0
+    hands, pose = plan.hand_targets(t), plan.object_pose(t)
+    sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
+    gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
+    site = int(np.argmin(gaps))
+    return site, float(np.clip(2.0 - gaps[site] / REACH_RANGE, 0.0, 1.0))
+
+
+def handle_aim(plan: ObjectPlan, t: float, handles: np.ndarray | None) -> np.ndarray | None:
+    """(2, 3) offsets in the plan's frame that move the planned free hands onto the
+    real handles, ``w (D^-1 h_real - h_planned)`` at ``t``.
+
+    Args:
+        plan: the plan the hands follow.
+        t: plan time (s).
+        handles: (sites, 2, 3) the real handles (left, right) of every grasp site in the
+            plan's frame, ``D^-1 h_real`` (m), as measured at the cycle's start; None
+            without an object or while both hands hold it (then no aim).
+    """
+    found = grasp_site(plan, t)
+    if found is None or handles is None:
+        return None
+    site, weight = found
+    planned = plan.obj.handles_world(plan.object_pose(t), site)
+    return weight * (handles[site] - planned)
+
+
+class GraspControl:
+    """Aim, close, retry and wait, on the simulated grippers of one run.
+
+    Args:
+        robot: the robot model (its hand frames: the residual of :meth:`tick_correction`).
+        scene: the MuJoCo scene (the handles' bodies).
+        grippers: the executor's :class:`~wbmpc.sim.grasp.Grippers`.
+        data: the simulation's data (None in tests without one).
+
+    ``grasps`` and ``missed_grasps`` count what :meth:`count` saw.
+    """
+
+    def __init__(self, robot, scene, grippers, data):
+        self.scene, self.grippers, self.data = scene, grippers, data
+        self.drift = Pose2D(0.0, 0.0, 0.0)  # the feet's drift D (set by the run loop)
+        self._model = robot.model
+        self._pdata = robot.model.createData()
+        self._hand_frames = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
         self._retries = 0
         self._missed_at: float | None = None
         self._waiting = False
         self._site_cache: tuple | None = None  # (plan, time, (site, weight)) per tick_correction
-        if loop.executor.data is not None:  # handle positions valid before the first step
-            mujoco.mj_forward(loop.scene.model, loop.executor.data)
+        self.grasps = 0
+        self.missed_grasps = 0
+        if data is not None:  # handle positions valid before the first step
+            mujoco.mj_forward(scene.model, data)
+
+    def grasped(self) -> bool:
+        """Both welds engaged."""
+        return all(self.grippers.state[s] is GraspState.GRASPED for s in SIDES)
 
     # -- where the hands should go ------------------------------------------------------
-    def _site(self, plan: ObjectPlan, t: float) -> tuple[int, float] | None:
-        """The grasp site nearest to the planned hands and its weight (None: no object).
-
-        The weight is zero in ROBOT mode: walking past the table, the arms do not
-        reach for handles that happen to come within range (the IK strained and
-        its plans were rejected while the robot turned beside the table)."""
-        if plan.obj is None:
-            return None
-        if plan.mode is Mode.ROBOT:
-            return 0, 0.0
-        hands, pose = plan.hand_targets(t), plan.object_pose(t)
-        sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
-        gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
-        site = int(np.argmin(gaps))
-        return site, float(np.clip(2.0 - gaps[site] / REACH_RANGE, 0.0, 1.0))
-
     def real_handles(self, site: int) -> np.ndarray:
         """(2, 3) world positions of the simulated handles of ``site`` (left, right)."""
-        scene, d = self.loop.scene, self.loop.executor.data
-        ids = [scene.id(mujoco.mjtObj.mjOBJ_BODY, handle_body(s, site)) for s in SIDES]
-        return d.xpos[ids].copy()
+        ids = [self.scene.id(mujoco.mjtObj.mjOBJ_BODY, handle_body(s, site)) for s in SIDES]
+        return self.data.xpos[ids].copy()
 
-    def plan_offsets(self, plan: ObjectPlan, t: float) -> np.ndarray | None:
-        """(2, 3) offsets in the plan's frame that move the planned free hands onto the
-        real handles, ``w (D^-1 h_real - h_planned)``; None without an object or while
-        both hands hold it."""
-        found = self._site(plan, t)
-        if found is None or self.loop.grasped():
+    def handles_in_plan(self, sites: int) -> np.ndarray | None:
+        """(sites, 2, 3) the real handles of every site in the plan's frame, ``D^-1
+        h_real``, the measurement :func:`handle_aim` takes; None while both hands hold
+        the object."""
+        if self.grasped():
             return None
-        site, weight = found
-        planned = plan.obj.handles_world(plan.object_pose(t), site)
-        real = self.real_handles(site)
-        real[:, :2] = self.drift.inverse().transform_points(real[:, :2])
-        return weight * (real - planned)
+        out = np.empty((sites, 2, 3))
+        inverse = self.drift.inverse()
+        for site in range(sites):
+            real = self.real_handles(site)
+            real[:, :2] = inverse.transform_points(real[:, :2])
+            out[site] = real
+        return out
 
     def tick_correction(self, plan: ObjectPlan, t: float, q_target: np.ndarray) -> dict | None:
         """World offsets (m) from each executed hand ``FK(q_target)`` to its real handle,
-        weighted as :meth:`plan_offsets` (the site and weight re-evaluated every
+        weighted as :func:`handle_aim` (the site and weight re-evaluated every
         ``SITE_PERIOD``); None without an object or while grasped."""
-        if plan.obj is None or self.loop.grasped():
+        if plan.obj is None or self.grasped():
             return None
         cached = self._site_cache
         if cached is None or cached[0] is not plan or not 0.0 <= t - cached[1] < SITE_PERIOD:
-            self._site_cache = cached = (plan, t, self._site(plan, t))
+            self._site_cache = cached = (plan, t, grasp_site(plan, t))
         found = cached[2]
         site, weight = found
         if weight == 0.0:
             return {s: np.zeros(3) for s in SIDES}
-        model, data = self.loop.robot.model, self._pdata
+        model, data = self._model, self._pdata
         pin.forwardKinematics(model, data, q_target)
         real = self.real_handles(site)
         out = {}
@@ -126,7 +163,7 @@ class GraspControl:
     def follow(self, plan: ObjectPlan, t: float, events: list) -> None:
         """Close the grippers when the plan holds the object (retrying after a miss),
         open them when it lets go."""
-        g, d = self.loop.executor.grasp, self.loop.executor.data
+        g, d = self.grippers, self.data
         if plan.grasp is None:
             if any(g.state[s] in (GraspState.GRASPED, GraspState.CLOSING) for s in SIDES):
                 events.append((t, "grasp", "released", {}))
@@ -161,17 +198,17 @@ class GraspControl:
 
     def count(self, before: dict, t: float, events: list) -> None:
         """Count grasps (both welds engaged) and misses since ``before`` (grasp states)."""
-        loop, after = self.loop, self.loop.executor.grasp.state
+        after = self.grippers.state
         if before == after:
             return
-        if loop.grasped() and not all(before[s] == GraspState.GRASPED for s in SIDES):
-            loop.record.grasps += 1
+        if self.grasped() and not all(before[s] == GraspState.GRASPED for s in SIDES):
+            self.grasps += 1
             self._retries = 0
             events.append((t, "grasp", "both hands grasped (weld engaged)", {}))
         for s in SIDES:
             if after[s] == GraspState.MISSED and before[s] != GraspState.MISSED:
-                loop.record.missed_grasps += 1
-                distance = loop.executor.grasp.handle_distance(loop.executor.data, s)
+                self.missed_grasps += 1
+                distance = self.grippers.handle_distance(self.data, s)
                 events.append((t, "grasp", f"{s} hand missed the handle ({distance * 100:.1f} cm)",
                                {"distance": distance}))  # fmt: skip
 
@@ -180,7 +217,7 @@ class GraspControl:
     ) -> TeleopCommand | None:
         """``command`` with its axes zeroed while the plan holds the object but the hands
         have not both caught it (OBJECT mode only); said once per wait."""
-        waiting = plan.grasp is not None and not self.loop.grasped()
+        waiting = plan.grasp is not None and not self.grasped()
         if waiting and not self._waiting:
             events.append((t, "grasp", "object motion held until both hands grasp", {}))
         self._waiting = waiting

@@ -54,7 +54,7 @@ class Autopilot(CommandSource, RunObserver):
     def on_cycle(self, event: CycleEvent) -> bool:
         self.view = event
         if self.obj is not None:
-            self.table = event.drift.inverse().compose(Pose2D(*event.loop.table_pose()))
+            self.table = event.drift.inverse().compose(Pose2D(*event.table_pose))
         return True
 
     # -- what it sends --------------------------------------------------------------

@@ -1,0 +1,334 @@
+"""The planner beside the servo loop: in the loop's thread, or in a process of its own.
+
+Every command period the run loop :meth:`~PlannerService.submit` s one
+:class:`~wbmpc.planning.cycle.PlanRequest` (the plan being executed, the command and
+what was measured), executes the current plan's ticks, and takes the answer with
+:meth:`~PlannerService.result` when the plan is due (``t + planning_delay``). Both
+services run the same :func:`~wbmpc.planning.cycle.plan_cycle` on a planner built by
+the same function from the same scenario and settings, so an offline run gives the
+same trace with either:
+
+* :class:`InlinePlanner` plans at :meth:`submit`, in the loop's thread (the servo loop
+  stops for the replan; ``--planner inline``).
+* :class:`ProcessPlanner` plans in a child process (``--planner process``, the
+  default): the loop's ticks run while it works. The child is started once and reused
+  run after run (:func:`shared_process_planner`: once per process, so once per sweep
+  worker); each run configures it anew. It keeps the full plans it made (with the
+  IK's warm start) and the loop only the lean ones it executes, so a cycle sends a
+  key instead of a plan. A child that dies or does not answer within ``timeout`` s
+  raises :class:`PlannerDiedError` in :meth:`result`; :meth:`restart` starts a new one.
+
+The child is a *spawned* process (a fresh interpreter: nothing of the loop's MuJoCo or
+viewer state is inherited). SI units: s.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing as mp
+import os
+import traceback
+from collections import OrderedDict
+from dataclasses import replace
+
+from wbmpc.core.errors import WbmpcError
+from wbmpc.planning.cycle import PlanRequest, PlanResult, lean_state, plan_cycle
+from wbmpc.planning.planner import Measurements, Planner, PlanState
+
+KEPT_PLANS = 8  # plans the child keeps by key (the loop refers to the last two or three)
+
+
+class PlannerDiedError(WbmpcError):
+    """The planner process exited or stopped answering.
+
+    Attributes:
+        reason: what was seen ("exited with code -9", "no answer within 30 s").
+    """
+
+    def __init__(self, reason: str):
+        self.reason = reason
+        super().__init__(f"the planner process {reason}")
+
+
+class PlannerService:
+    """What the run loop asks of a planner (see the module docstring)."""
+
+    pipelined = False  # whether the loop's ticks run while it plans
+    pid: int | None = None
+
+    def __init__(self, command_period: float, planning_delay: float):
+        self.command_period = command_period
+        self.planning_delay = planning_delay
+
+    def initial(self, teleop, measured: Measurements) -> PlanState:
+        """The first plan (:meth:`Planner.initial`)."""
+        raise NotImplementedError
+
+    def submit(self, request: PlanRequest) -> None:
+        """Start planning ``request``'s cycle."""
+        raise NotImplementedError
+
+    def ready(self) -> bool:
+        """Whether the answer to the last :meth:`submit` is there (never waits)."""
+        return True
+
+    def result(self) -> PlanResult:
+        """The answer to the oldest submitted request not yet taken (waits for it)."""
+        raise NotImplementedError
+
+    def abandon(self) -> None:
+        """Drop the answer to the oldest outstanding request when it arrives."""
+
+    def restart(self) -> None:
+        """Start a new planner after :class:`PlannerDiedError` (same configuration)."""
+
+    def close(self) -> None:
+        """End this run's use of the service."""
+
+
+class InlinePlanner(PlannerService):
+    """Plans in the caller's thread, at :meth:`submit`."""
+
+    def __init__(self, planner: Planner):
+        super().__init__(planner.command_period, planner.planning_delay)
+        self.planner = planner
+        self._answers: list[PlanResult] = []
+
+    def initial(self, teleop, measured: Measurements) -> PlanState:
+        self.planner.measure(measured)
+        return self.planner.initial(teleop)
+
+    def submit(self, request: PlanRequest) -> None:
+        self._answers.append(plan_cycle(self.planner, request))
+
+    def result(self) -> PlanResult:
+        return self._answers.pop(0)
+
+
+class ProcessPlanner(PlannerService):
+    """Plans in a child process; see the module docstring.
+
+    Args:
+        timeout: wall time (s) an answer may take before the child is taken for hung.
+    """
+
+    pipelined = True
+
+    def __init__(self, timeout: float = 30.0):
+        super().__init__(0.0, 0.0)
+        self.timeout = timeout
+        self._process = None
+        self._conn = None
+        self._configuration: tuple | None = None
+        self._keys: OrderedDict[int, tuple[PlanState, int]] = OrderedDict()  # id -> (plan, key)
+        self._outstanding = 0  # submitted, not yet answered
+        self._discard = 0  # of those, answers to drop (abandoned)
+        self._dead: str | None = None
+
+    # -- the child ----------------------------------------------------------------------
+    @property
+    def pid(self) -> int | None:
+        return self._process.pid if self._process is not None else None
+
+    def _start(self) -> None:
+        context = mp.get_context("spawn")
+        parent, child = context.Pipe(duplex=True)
+        self._process = context.Process(
+            target=_serve, args=(child,), name="wbmpc-planner", daemon=True
+        )
+        self._process.start()
+        child.close()
+        self._conn, self._dead = parent, None
+        self._keys.clear()
+        self._outstanding = self._discard = 0
+
+    def _ask(self, *message):
+        self._send(*message)
+        return self._receive()
+
+    def _send(self, *message) -> None:
+        if self._dead is not None:
+            return
+        try:
+            self._conn.send(message)
+        except (OSError, EOFError, ValueError) as exc:
+            self._dead = self._exit_reason(f"could not be reached ({exc})")
+
+    def _receive(self):
+        if self._dead is None:
+            try:
+                if self._conn.poll(self.timeout):
+                    answer = self._conn.recv()
+                    if answer[0] == "error":
+                        _, error, text = answer
+                        raise error if error is not None else WbmpcError(text)
+                    return answer
+                self._dead = f"gave no answer within {self.timeout:g} s"
+                self._process.kill()
+            except (OSError, EOFError) as exc:
+                self._dead = self._exit_reason(f"could not be read ({exc})")
+        raise PlannerDiedError(self._dead)
+
+    def _exit_reason(self, fallback: str) -> str:
+        self._process.join(timeout=1.0)
+        code = self._process.exitcode
+        return f"exited with code {code}" if code is not None else fallback
+
+    def configure(self, scenario, settings) -> None:
+        """Build this run's planner in the child (started on first use)."""
+        if self._process is None or not self._process.is_alive() or self._dead is not None:
+            self._stop_child()
+            self._start()
+        self._configuration = (scenario, settings)
+        self._keys.clear()
+        _, self.command_period, self.planning_delay = self._ask("configure", scenario, settings)
+
+    def restart(self) -> None:
+        self._stop_child()
+        self._start()
+        scenario, settings = self._configuration
+        _, self.command_period, self.planning_delay = self._ask("configure", scenario, settings)
+
+    def _stop_child(self) -> None:
+        if self._process is None:
+            return
+        if self._process.is_alive():
+            try:
+                self._conn.send(("close",))
+            except (OSError, ValueError):
+                pass
+            self._process.join(timeout=2.0)
+            if self._process.is_alive():
+                self._process.kill()
+                self._process.join(timeout=2.0)
+        self._conn.close()
+        self._process = self._conn = None
+
+    def shutdown(self) -> None:
+        """End the child (at exit; a run only :meth:`close` s)."""
+        self._stop_child()
+
+    # -- the protocol -------------------------------------------------------------------
+    def _remember(self, plan: PlanState | None, key: int | None) -> None:
+        if plan is None or key is None:
+            return
+        self._keys[id(plan)] = (plan, key)
+        while len(self._keys) > KEPT_PLANS:
+            self._keys.popitem(last=False)
+
+    def initial(self, teleop, measured: Measurements) -> PlanState:
+        _, key, state = self._ask("initial", teleop, measured)
+        self._remember(state, key)
+        return state
+
+    def submit(self, request: PlanRequest) -> None:
+        known = self._keys.get(id(request.state))
+        key = known[1] if known is not None and known[0] is request.state else None
+        lean = replace(request, state=None) if key is not None else request
+        self._outstanding += 1
+        self._send("cycle", key, lean)
+
+    def ready(self) -> bool:
+        if self._dead is not None:
+            return True  # result() says so at once
+        try:
+            return self._discard == 0 and self._conn.poll(0)
+        except (OSError, EOFError):
+            return True
+
+    def abandon(self) -> None:
+        self._discard += 1
+
+    def result(self) -> PlanResult:
+        while True:
+            _, plan_key, stop_key, result = self._receive()
+            self._outstanding -= 1
+            if self._discard:
+                self._discard -= 1
+                continue
+            self._remember(result.plan, plan_key)
+            self._remember(result.stop, stop_key)
+            return result
+
+    def close(self) -> None:
+        # answers still on their way belong to this run: wait for them, keep the child
+        while self._outstanding and self._dead is None:
+            try:
+                self._receive()
+            except PlannerDiedError:
+                break
+            self._outstanding -= 1
+        self._outstanding = self._discard = 0
+        self._keys.clear()
+
+
+_SHARED: ProcessPlanner | None = None
+
+
+def shared_process_planner(timeout: float = 30.0) -> ProcessPlanner:
+    """This process's planner process, started on first use and ended at exit."""
+    global _SHARED
+    if _SHARED is None:
+        _SHARED = ProcessPlanner(timeout)
+        atexit.register(_SHARED.shutdown)
+    _SHARED.timeout = timeout
+    return _SHARED
+
+
+# -- in the child ------------------------------------------------------------------------
+def _serve(conn) -> None:
+    """The child's loop: configure, initial, cycle, close (see ProcessPlanner)."""
+    from wbmpc.core.memory import steady_allocator
+    from wbmpc.loop.planner_setup import build_planner
+
+    steady_allocator()
+    planner: Planner | None = None
+    plans: OrderedDict[int, PlanState] = OrderedDict()
+    counter = 0
+
+    def keep(plan: PlanState | None) -> int | None:
+        nonlocal counter
+        if plan is None:
+            return None
+        counter += 1
+        plans[counter] = plan
+        while len(plans) > KEPT_PLANS:
+            plans.popitem(last=False)
+        return counter
+
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return  # the loop is gone
+        kind = message[0]
+        try:
+            if kind == "close":
+                return
+            if kind == "configure":
+                planner = build_planner(*message[1:])
+                plans.clear()
+                conn.send(("ok", planner.command_period, planner.planning_delay))
+            elif kind == "initial":
+                _, teleop, measured = message
+                planner.measure(measured)
+                state = planner.initial(teleop)
+                key = keep(state)
+                conn.send(("state", key, lean_state(state)))
+            elif kind == "cycle":
+                _, key, request = message
+                if key is not None:
+                    request = replace(request, state=plans[key])
+                result = plan_cycle(planner, request)
+                plan_key = keep(result.plan) if result.accepted else key
+                if plan_key is None:  # a state the loop sent whole (after a restart)
+                    plan_key = keep(result.plan)
+                conn.send(("result", plan_key, keep(result.stop), result.lean()))
+            else:
+                raise WbmpcError(f"planner process: unknown message {kind!r}")
+        except Exception as exc:
+            text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+            try:
+                conn.send(("error", exc, text))
+            except Exception:  # an exception that does not pickle: its text
+                conn.send(("error", None, f"{text} (in the planner process {os.getpid()})"))
