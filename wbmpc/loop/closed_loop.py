@@ -122,10 +122,16 @@ class ClosedLoop:
         self.constants = loop_constants(scenario, settings)
         self.layer = ObjectLayer(self.constants, scenario.obj, scenario.interpretation)
         self.force_model = make_run_force_model(scenario, settings)
-        self.scene = build_scene(self.robot.model_file, table_config(scenario))
-        self.executor = BalanceExecutor(
-            self.scene, self.robot, ExecutorConfig.from_model_file(self.robot.model_file)
+        executor_config = ExecutorConfig.from_model_file(self.robot.model_file)
+        check_timing(
+            self.constants.gait.command_period,
+            settings.planning_delay,
+            executor_config.control_period,
+            live=settings.realtime_deadline,
         )
+        self.planner = self._planner_service()  # a planner process builds while we do
+        self.scene = build_scene(self.robot.model_file, table_config(scenario))
+        self.executor = BalanceExecutor(self.scene, self.robot, executor_config)
         self.record = LoopRecord()
         m, j = self.scene.model, mujoco.mjtObj.mjOBJ_JOINT
         ids = [self.scene.id(j, f"table_{a}") for a in ("x", "y", "yaw")]
@@ -140,13 +146,6 @@ class ClosedLoop:
         if feedback is None:  # a scenario's own script was written against the plan's table
             feedback = not isinstance(source, ScriptSource)
         self.table_feedback = scenario.obj is not None and feedback
-        check_timing(
-            self.constants.gait.command_period,
-            settings.planning_delay,
-            self.executor.config.control_period,
-            live=settings.realtime_deadline,
-        )
-        self.planner = self._planner_service()
 
     def _planner_service(self) -> PlannerService:
         if self.settings.planner == "inline":

@@ -124,6 +124,8 @@ class ProcessPlanner(PlannerService):
         self._outstanding = 0  # submitted, not yet answered
         self._discard = 0  # of those, answers to drop (abandoned)
         self._dead: str | None = None
+        self._configuring = False  # a configure sent, its answer not yet read
+        self._epoch = 0  # configurations sent; the child tags its answers with it
 
     # -- the child ----------------------------------------------------------------------
     @property
@@ -155,18 +157,24 @@ class ProcessPlanner(PlannerService):
             self._dead = self._exit_reason(f"could not be reached ({exc})")
 
     def _receive(self):
-        if self._dead is None:
+        """The child's next answer for this configuration (answers left over from an
+        earlier one, whose run ended in an error, are dropped)."""
+        while self._dead is None:
             try:
-                if self._conn.poll(self.timeout):
-                    answer = self._conn.recv()
-                    if answer[0] == "error":
-                        _, error, text = answer
-                        raise error if error is not None else WbmpcError(text)
-                    return answer
-                self._dead = f"gave no answer within {self.timeout:g} s"
-                self._process.kill()
+                if not self._conn.poll(self.timeout):
+                    self._dead = f"gave no answer within {self.timeout:g} s"
+                    self._process.kill()
+                    break
+                epoch, *answer = self._conn.recv()
             except (OSError, EOFError) as exc:
                 self._dead = self._exit_reason(f"could not be read ({exc})")
+                break
+            if epoch != self._epoch:
+                continue
+            if answer[0] == "error":
+                _, error, text = answer
+                raise error if error is not None else WbmpcError(text)
+            return answer
         raise PlannerDiedError(self._dead)
 
     def _exit_reason(self, fallback: str) -> str:
@@ -175,19 +183,30 @@ class ProcessPlanner(PlannerService):
         return f"exited with code {code}" if code is not None else fallback
 
     def configure(self, scenario, settings) -> None:
-        """Build this run's planner in the child (started on first use)."""
+        """Build this run's planner in the child (started on first use). The child builds
+        it while the loop builds its scene; :meth:`initial` waits for it."""
         if self._process is None or not self._process.is_alive() or self._dead is not None:
             self._stop_child()
             self._start()
         self._configuration = (scenario, settings)
         self._keys.clear()
-        _, self.command_period, self.planning_delay = self._ask("configure", scenario, settings)
+        self._outstanding = self._discard = 0
+        self._epoch += 1
+        self._send("configure", self._epoch, scenario, settings)
+        self._configuring = True
+
+    def _configured(self) -> None:
+        if self._configuring:
+            self._configuring = False
+            _, self.command_period, self.planning_delay = self._receive()
 
     def restart(self) -> None:
         self._stop_child()
         self._start()
-        scenario, settings = self._configuration
-        _, self.command_period, self.planning_delay = self._ask("configure", scenario, settings)
+        self._epoch += 1
+        self._send("configure", self._epoch, *self._configuration)
+        self._configuring = True
+        self._configured()
 
     def _stop_child(self) -> None:
         if self._process is None:
@@ -217,6 +236,7 @@ class ProcessPlanner(PlannerService):
             self._keys.popitem(last=False)
 
     def initial(self, teleop, measured: Measurements) -> PlanState:
+        self._configured()
         _, key, state = self._ask("initial", teleop, measured)
         self._remember(state, key)
         return state
@@ -284,7 +304,7 @@ def _serve(conn) -> None:
     steady_allocator()
     planner: Planner | None = None
     plans: OrderedDict[int, PlanState] = OrderedDict()
-    counter = 0
+    counter, epoch = 0, 0
 
     def keep(plan: PlanState | None) -> int | None:
         nonlocal counter
@@ -306,15 +326,16 @@ def _serve(conn) -> None:
             if kind == "close":
                 return
             if kind == "configure":
-                planner = build_planner(*message[1:])
+                epoch, planner = message[1], None
+                planner = build_planner(*message[2:])
                 plans.clear()
-                conn.send(("ok", planner.command_period, planner.planning_delay))
+                conn.send((epoch, "ok", planner.command_period, planner.planning_delay))
             elif kind == "initial":
                 _, teleop, measured = message
                 planner.measure(measured)
                 state = planner.initial(teleop)
                 key = keep(state)
-                conn.send(("state", key, lean_state(state)))
+                conn.send((epoch, "state", key, lean_state(state)))
             elif kind == "cycle":
                 _, key, request = message
                 if key is not None:
@@ -323,12 +344,12 @@ def _serve(conn) -> None:
                 plan_key = keep(result.plan) if result.accepted else key
                 if plan_key is None:  # a state the loop sent whole (after a restart)
                     plan_key = keep(result.plan)
-                conn.send(("result", plan_key, keep(result.stop), result.lean()))
+                conn.send((epoch, "result", plan_key, keep(result.stop), result.lean()))
             else:
                 raise WbmpcError(f"planner process: unknown message {kind!r}")
         except Exception as exc:
             text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
             try:
-                conn.send(("error", exc, text))
+                conn.send((epoch, "error", exc, text))
             except Exception:  # an exception that does not pickle: its text
-                conn.send(("error", None, f"{text} (in the planner process {os.getpid()})"))
+                conn.send((epoch, "error", None, f"{text} (in the planner process {os.getpid()})"))
