@@ -143,7 +143,7 @@ class Sampler(RunObserver):
 
     def on_cycle(self, event: CycleEvent) -> bool:
         loop = event.loop
-        pose = loop.table_pose() if self.mode is Mode.OBJECT else loop.robot_pose()
+        pose = event.table_pose if self.mode is Mode.OBJECT else loop.robot_pose()
         self.times.append(event.time)
         self.poses.append(np.asarray(pose, dtype=float))
         self.last = event.planned
@@ -194,9 +194,12 @@ def step_summary(records, part) -> dict:
     }
 
 
-def run_case(case: Case, out: Path, constants: ObjectLayerConstants, command_s=COMMAND_S):
+def run_case(
+    case: Case, out: Path, constants: ObjectLayerConstants, command_s=COMMAND_S, timing=None
+):
+    """``timing``: RunSettings' command_period and planning_delay (None: the model's)."""
     sampler = Sampler(case.mode)
-    settings = RunSettings(controller="qp", progress=False)
+    settings = RunSettings(controller="qp", progress=False, **(timing or {}))
     run_dir = out / "runs" / case.name
     shutil.rmtree(run_dir, ignore_errors=True)  # a case run again replaces its record
     part = steady(command_s)
@@ -322,6 +325,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--compare", type=Path, help="an earlier results.json (before)")
     parser.add_argument("--no-run", action="store_true", help="only write the report")
     parser.add_argument("--seconds", type=float, default=COMMAND_S, help="each command held")
+    parser.add_argument("--command-period", type=float, help="Δt in s (default: the model's)")
+    parser.add_argument("--planning-delay", type=float, help="s (default: Δt)")
     args = parser.parse_args(argv)
     all_cases = cases(args.seconds)
     part = steady(args.seconds)
@@ -340,7 +345,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 results.append(done[case.name])
             continue
         begin = time.perf_counter()
-        result = run_case(case, args.out, constants, args.seconds)
+        timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
+        timing = {k: v for k, v in timing.items() if v is not None}
+        result = run_case(case, args.out, constants, args.seconds, timing)
         results.append(result)
         print(
             f"{case.name}: ratio {result['ratio']:.2f} ({result['achieved']:+.3f} of "

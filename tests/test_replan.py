@@ -100,3 +100,31 @@ def test_a_stop_plan_lands_the_lifted_steps_and_stands_where_it_is(push):
     pushed, report = planner.step(again, scenario.command_at(after), after)
     assert report.accepted, report.reasons
     assert len(pushed.teleop.steps) > len(kept)  # the push goes on from where it stood
+
+
+def test_the_torso_state_between_samples_is_the_constant_jerk_carried_exactly(push):
+    from wbmpc.planning.planner import torso_state_at
+
+    _, planner, state = push
+    torso = state.torso
+    k = 3
+    on_grid = torso_state_at(torso, float(torso.times[k]), k)
+    assert np.array_equal(on_grid[0], torso.states[k]) and np.array_equal(on_grid[1], torso.jerks[k - 1])
+    # a full period from sample k lands on sample k + 1 (the QP's own discretisation)
+    nearly = float(torso.times[k + 1]) - 1e-7
+    carried, jerk = torso_state_at(torso, nearly, k + 1)
+    assert np.allclose(carried, torso.states[k + 1], atol=1e-6)
+    assert np.array_equal(jerk, torso.jerks[k])
+    middle, _ = torso_state_at(torso, float(torso.times[k]) + 0.02, k)
+    assert np.all(np.isfinite(middle))
+
+
+def test_a_planning_delay_starts_the_new_horizon_that_long_after_now(push):
+    scenario, planner, state = push
+    late = Planner(planner.robot, planner.layer, planning_delay=0.03)
+    assert late.planning_delay == 0.03 and late.command_period == planner.command_period
+    new, report = late.step(state, scenario.command_at(0.0), 0.0)
+    assert report.accepted, report.reasons
+    assert new.start == pytest.approx(0.03) and new.torso.times[0] == pytest.approx(0.03)
+    with pytest.raises(Exception, match="planning_delay"):
+        Planner(planner.robot, planner.layer, planning_delay=0.2)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from wbmpc.cli.timing_options import add_timing, timing_settings
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
@@ -37,19 +39,30 @@ def add_parser(subparsers) -> None:
         help="start Ray's dashboard on 127.0.0.1 with the local instance (needs ray[default])",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_timing(p, planner_default=None)
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from wbmpc.core.errors import SweepError
-    from wbmpc.sweep.spec import load_sweep
+    from wbmpc.sweep.spec import load_sweep, make_run
     from wbmpc.sweep.sweep import run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise SweepError(f"--workers: expected >= 1, got {args.workers}")
     sweep = load_sweep(args.sweep)
+    runs = sweep.runs
+    timing = timing_settings(args)
+    if timing:  # every run, on top of the sweep file's settings
+        runs = tuple(
+            make_run(r.source, r.scenario, dataclasses.replace(r.settings, **timing),
+                     seed=r.seed, labels=r.labels, after=r.after)
+            for r in runs
+        )  # fmt: skip
     result = run_sweep(
-        sweep.runs,
+        runs,
         args.out,
         address=args.address,
         workers=args.workers,

@@ -98,6 +98,9 @@ class LoopRecord:
     replan_ms: list[float] = field(default_factory=list)
     layer_ms: list[tuple[float, float, float]] = field(default_factory=list)  # object, torso, IK
     rejected: Counter = field(default_factory=Counter)
+    # per taken plan: stick read (s of plan time), read -> first tick in simulated and in
+    # wall time, read -> plan ready in wall time (s)
+    latencies: list[tuple[float, float, float, float]] = field(default_factory=list)
     fell: bool = False
     fall_reason: str = ""
     sim_time: float = 0.0

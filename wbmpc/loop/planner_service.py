@@ -27,6 +27,7 @@ from __future__ import annotations
 import atexit
 import multiprocessing as mp
 import os
+import signal
 import traceback
 from collections import OrderedDict
 from dataclasses import replace
@@ -301,6 +302,9 @@ def _serve(conn) -> None:
     from wbmpc.core.memory import steady_allocator
     from wbmpc.loop.planner_setup import build_planner
 
+    # Ctrl-C reaches the whole process group: the session stops at its next cycle and
+    # ends this child then (a live session's second Ctrl-C ends the loop, and so the pipe)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     steady_allocator()
     planner: Planner | None = None
     plans: OrderedDict[int, PlanState] = OrderedDict()

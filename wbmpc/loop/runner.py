@@ -101,6 +101,9 @@ class Runner:
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self.planner_restarts = 0  # planner processes that died or hung and were replaced
+        self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
+        self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
+        self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -137,12 +140,16 @@ class Runner:
             if command is None and self.carried is not None:  # a bad cycle's command, again
                 command = replace(self.carried, time=now)
             self.command = loop.grasp_control.gate(state.plan, command, now, self.events)
+            if sample.command is not None or self.carried is None:  # read now
+                self._read = (now, clock.perf_counter())
             table, drift = loop.table_pose(), self.drift  # as the cycle starts
             self._submit(state, self.command, now)
             if not self._segment(state, now, 0, switch, ticks):
                 return
             new, taken = self._collect(state, now)
             self.carried = None if taken else command
+            if taken:  # its first tick closes the latency (_segment)
+                self._latency_open = (*self._read, clock.perf_counter())
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, drift, loop,
                               table)  # fmt: skip
             if not all([o.on_cycle(seen) for o in self.observers]):
@@ -165,6 +172,8 @@ class Runner:
         self.guard.cycle(start, state, self.drift, last - first)  # the detectors' view
         self._landings(state, start, (last - first) * control)
         plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first)
+        if self._latency_open is not None:  # the first tick of the plan just taken
+            self._close_latency(start)
         for i in range(last - first):
             begin = clock.perf_counter()
             alive = self._tick(state, plan, i)
@@ -172,6 +181,14 @@ class Runner:
             if not alive:
                 return False
         return True
+
+    def _close_latency(self, start: float) -> None:
+        """The stick-to-motion latency of the plan whose first tick is at ``start``."""
+        read, read_wall, ready_wall = self._latency_open
+        self._latency_open = None
+        sim, wall = start - read, clock.perf_counter() - read_wall
+        self.latency = (sim, wall)
+        self.loop.record.latencies.append((read, sim, wall, ready_wall - read_wall))
 
     def _submit(self, state, command, now: float) -> None:
         """Hand the planner this cycle's request (an injected solver failure: no replan)."""
@@ -412,6 +429,7 @@ class Runner:
             loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
         d = loop.executor.data
         solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
+        latency, self.latency = self.latency, (math.nan, math.nan)
         command = self.command
         axes = np.asarray(command.axes) if command is not None else np.zeros(3)
         mode = plan.mode.value if plan.mode is not None else "none"
@@ -436,5 +454,7 @@ class Runner:
             solve_time_object=solve[0] / 1e3,
             solve_time_torso=solve[1] / 1e3,
             solve_time_ik=solve[2] / 1e3,
+            plan_latency=latency[0],
+            plan_latency_wall=latency[1],
             q=loop.executor.configuration(),
         )

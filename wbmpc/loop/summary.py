@@ -67,11 +67,25 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "object_ms_median": float(np.median(layers[:, 0])),
         "torso_ms_median": float(np.median(layers[:, 1])),
         "ik_ms_median": float(np.median(layers[:, 2])),
+        **_latency(r.latencies),
         "tick_ms_median": _median(runner.tick_ms),
         "tick_ms_p99": _percentile(runner.tick_ms, 99),
         **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }
     return {**summary, **judge(summary, loop.scenario.expect)}  # job_ok, job: the verdict
+
+
+def _latency(latencies) -> dict:
+    """Stick read -> first tick of the plan containing it, per taken plan (ms): in plan
+    time (deterministic: the planning delay, more after rejected cycles) and in wall time
+    (what a live operator lives with), and read -> plan ready (wall)."""
+    rows = np.asarray(latencies, dtype=float).reshape(-1, 4) * 1e3
+    out = {}
+    for key, column in (("plan_latency", 1), ("plan_latency_wall", 2), ("plan_ready_wall", 3)):
+        values = rows[:, column]
+        out[f"{key}_ms_median"] = _median(values)
+        out[f"{key}_ms_max"] = float(values.max()) if values.size else math.nan
+    return out
 
 
 def _median(values) -> float:

@@ -249,6 +249,10 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
         Column("solve_time_object", (), "s"),
         Column("solve_time_torso", (), "s"),
         Column("solve_time_ik", (), "s"),
+        # once per taken plan, on the first sample that executes it (NaN otherwise): from
+        # the stick read of its command to its first tick, in simulated and in wall time
+        Column("plan_latency", (), "s"),
+        Column("plan_latency_wall", (), "s"),
     ]
     if joint_names:
         columns.append(configuration_column(joint_names))

@@ -77,6 +77,10 @@ class RunTable(Schema):
     table_feedback: bool | None = None
     force_model_path: Name | None = None
     """A saved force model (JSON) to start from."""
+    command_period: Positive | None = None
+    """Δt between commands and replans (s; default the scenario's, else the model's)."""
+    planning_delay: Positive | None = None
+    """s from asking for a plan to taking it (default Δt)."""
 
 
 RUN_SETTINGS = tuple(RunTable.model_fields)
@@ -216,9 +220,11 @@ def run_key(
 ) -> str:
     """SHA-256 (hex) of the resolved scenario, the settings, the force-model file's
     content, the ``after`` hook (a function's qualified name, an object's ``repr``: give
-    it one made of its fields) and ``wbmpc.__version__``."""
+    it one made of its fields) and ``wbmpc.__version__``; not where the planner runs
+    (inline or in a process: the same run to the bit)."""
     record = dataclasses.asdict(settings)
-    record.pop("progress")
+    for same in ("progress", "planner", "planner_timeout"):  # the same run either way
+        record.pop(same)
     model_file = settings.force_model_path
     digest = None
     if model_file is not None and Path(model_file).is_file():
