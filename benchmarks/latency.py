@@ -7,10 +7,10 @@ Closed loop in MuJoCo, offline (simulated time: the numbers do not depend on the
 machine). Four cases step the stick: ``object_push`` (OBJECT, vx: the 55 kg table of
 the shipped push), ``object_rotate`` (OBJECT, ω), ``robot_walk`` (ROBOT, forward, free
 hands) and ``hands`` (HANDS from the push's grasp: the hands let go and draw back, -x;
-free hands without an object are left to the posture task in the closed loop). Each run holds the stick at zero for
-1 s, steps it to full at s0 = 1.013 s (off the cycle grid) and holds it; then, for the
-latency's spread over the cycle's phase, it switches between full and 60 % stick ten
-times at phases spread over Δt.
+free hands without an object are left to the posture task in the closed loop). Each
+run holds the stick at zero for 1 s, steps it to full at s0 = 1.013 s (off the cycle
+grid) and holds it; then, for the latency's spread over the cycle's phase, it switches
+between full and 60 % stick ten times at phases spread over Δt.
 
 Per case and period (``Δt:planning delay`` pairs; default the paper's 150 ms with the
 plan taken at t + Δt, and 50 ms with a 30 ms planning delay):
