@@ -111,13 +111,16 @@ class ProcessPlanner(PlannerService):
 
     Args:
         timeout: wall time (s) an answer may take before the child is taken for hung.
+        cpus: the cores the child may run on (None: the parent's); benchmarks give the
+            loop and the planner a core each.
     """
 
     pipelined = True
 
-    def __init__(self, timeout: float = 30.0):
+    def __init__(self, timeout: float = 30.0, cpus: set[int] | None = None):
         super().__init__(0.0, 0.0)
         self.timeout = timeout
+        self.cpus = cpus
         self._process = None
         self._conn = None
         self._configuration: tuple | None = None
@@ -141,6 +144,8 @@ class ProcessPlanner(PlannerService):
         )
         self._process.start()
         child.close()
+        if self.cpus is not None:
+            os.sched_setaffinity(self._process.pid, self.cpus)
         self._conn, self._dead = parent, None
         self._keys.clear()
         self._outstanding = self._discard = 0
