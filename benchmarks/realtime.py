@@ -137,7 +137,10 @@ def run_case(name: str, out: Path, max_duration: float) -> dict:
     scenario = scenario_of(name)
     duration = min(scenario.duration, max_duration)
     late = name.endswith("_late")
-    settings = RunSettings(duration=duration, progress=False, realtime_deadline=late)
+    settings = RunSettings(  # a patched Planner.step runs in this process only: inline
+        duration=duration, progress=False, realtime_deadline=late,
+        planner="inline" if late else "process",
+    )  # fmt: skip
     shutil.rmtree(out / name, ignore_errors=True)  # a run directory holds one trace
     step = Planner.step
     if late:

@@ -67,13 +67,13 @@ def test_a_planner_process_plans_what_the_inline_planner_plans_to_the_bit() -> N
 def test_timing_the_loop_cannot_honour_is_refused_naming_the_field() -> None:
     check_timing(0.05, 0.03, 0.002, live=True)
     check_timing(0.15, None, 0.002, live=False)
-    with pytest.raises(InvalidProblemError, match="command_period: 0.051 s is not a whole"):
+    with pytest.raises(InvalidProblemError, match=r"command_period: 0\.051 s is not a whole"):
         check_timing(0.051, None, 0.002, live=False)
-    with pytest.raises(InvalidProblemError, match="planning_delay: 0.0311 s is not a whole"):
+    with pytest.raises(InvalidProblemError, match=r"planning_delay: 0\.0311 s is not a whole"):
         check_timing(0.05, 0.0311, 0.002, live=False)
-    with pytest.raises(InvalidProblemError, match="planning_delay: 0.1 s is longer"):
+    with pytest.raises(InvalidProblemError, match=r"planning_delay: 0\.1 s is longer"):
         check_timing(0.05, 0.1, 0.002, live=False)
-    with pytest.raises(InvalidProblemError, match="planning_delay: 10 ms .* keeps up with live"):
+    with pytest.raises(InvalidProblemError, match=r"planning_delay: 10 ms .* keeps up with live"):
         check_timing(0.05, 0.01, 0.002, live=True)
     with pytest.raises(InvalidProblemError, match="command_period: 20 ms"):
         check_timing(0.02, None, 0.002, live=True)

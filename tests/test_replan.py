@@ -105,11 +105,11 @@ def test_a_stop_plan_lands_the_lifted_steps_and_stands_where_it_is(push):
 def test_the_torso_state_between_samples_is_the_constant_jerk_carried_exactly(push):
     from wbmpc.planning.planner import torso_state_at
 
-    _, planner, state = push
-    torso = state.torso
+    torso = push[2].torso
     k = 3
     on_grid = torso_state_at(torso, float(torso.times[k]), k)
-    assert np.array_equal(on_grid[0], torso.states[k]) and np.array_equal(on_grid[1], torso.jerks[k - 1])
+    assert np.array_equal(on_grid[0], torso.states[k])
+    assert np.array_equal(on_grid[1], torso.jerks[k - 1])
     # a full period from sample k lands on sample k + 1 (the QP's own discretisation)
     nearly = float(torso.times[k + 1]) - 1e-7
     carried, jerk = torso_state_at(torso, nearly, k + 1)

@@ -98,8 +98,8 @@ def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch)
             raise SolverError("osqp", "injected failure")
         return real(self, state, command, now)
 
-    monkeypatch.setattr(Planner, "step", failing)
-    summary, trace = run("stand", tmp_path, duration=1.5)
+    monkeypatch.setattr(Planner, "step", failing)  # in this process: the inline planner
+    summary, trace = run("stand", tmp_path, duration=1.5, planner="inline")
     assert not summary["fell"]
     assert summary["plans_rejected"] == len(calls) // 3 > 0
     assert any("injected failure" in reason for reason in summary["rejection_reasons"])

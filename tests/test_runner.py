@@ -183,10 +183,10 @@ def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
         new, report = step(planner, state, command, now)
         return new, replace(report, total_ms=1000.0)
 
-    monkeypatch.setattr(Planner, "step", slow)
+    monkeypatch.setattr(Planner, "step", slow)  # in this process: the inline planner
     path = tmp_path / "push.toml"
     path.write_text(PUSH)
-    settings = RunSettings(progress=False, realtime_deadline=True)
+    settings = RunSettings(progress=False, realtime_deadline=True, planner="inline")
     s = run_closed_loop(path, tmp_path / "slow", settings, report=False)
     assert not s["fell"] and s["plans_rejected"] == 0
     assert s["replans_late"] == 30 and 0 < s["replans_abandoned"] < 30
