@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shutil
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -154,6 +155,7 @@ def run_case(name: str, period: float, delay: float, out: Path, quick: bool) -> 
     settings = RunSettings(
         progress=False, command_period=period, planning_delay=delay, trace_ticks=5
     )
+    shutil.rmtree(out, ignore_errors=True)  # a run directory holds one trace
     begin = time.perf_counter()
     record = []
     s = run_closed_loop(
