@@ -17,6 +17,7 @@ from wbmpc.loop.run import run_closed_loop
 from wbmpc.planning.cycle import PlanRequest
 from wbmpc.planning.observer import RunObserver
 from wbmpc.planning.planner import Measurements
+from wbmpc.record.schema import WALL_CLOCK_COLUMNS
 from wbmpc.scenario.file import Scenario
 from wbmpc.scenario.shipped import find_scenario
 
@@ -85,7 +86,7 @@ def test_timing_the_loop_cannot_honour_is_refused_naming_the_field() -> None:
 
 
 def _columns(trace) -> dict:
-    return {k: np.asarray(v) for k, v in trace.columns.items() if not k.startswith("solve_time")}
+    return {k: np.asarray(v) for k, v in trace.columns.items() if k not in WALL_CLOCK_COLUMNS}
 
 
 @pytest.mark.slow

@@ -55,7 +55,11 @@ def test_offline_a_late_replan_is_counted_and_changes_nothing(tmp_path):
 
 
 def test_in_real_time_late_plans_are_abandoned_until_the_plan_would_run_out(tmp_path):
-    settings = RunSettings(progress=False, replan_budget=1e-4, realtime_deadline=True)
+    # the budget judges a plan made in the loop's thread (a planner process's plan is late
+    # when it is not there at t + planning delay: a matter of the wall clock)
+    settings = RunSettings(
+        progress=False, replan_budget=1e-4, realtime_deadline=True, planner="inline"
+    )
     s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings)
     # The initial plan covers [0, 2] s: abandoned at 0, ..., 0.6 s; at 0.75 s it would end
     # 1.25 s after the new plan's start, under the 1 s margin plus a cycle: taken; the

@@ -85,7 +85,9 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     moved = read_trace(live / "trace")["object_pose"][:, 0]
     assert moved[-1] - moved[0] > 0.02  # m: the table is being pushed
     recording = live / "commands.jsonl"
-    assert summary["teleop"]["commands_recorded"] == cycles + 1  # the stop cycle too
+    # the cycle whose observers end the run has run its ticks (a cycle is shown when its
+    # plan is taken): every recorded command's cycle is in the trace
+    assert summary["teleop"]["commands_recorded"] == cycles
     replay = tmp_path / "replay"  # wbmpc run --commands: offline, so exact
     args = ["run", str(SCENARIOS / "push_pull.toml"), "--commands", str(recording), "--out",
             str(replay), "--duration", repr(cycles * period), "--no-progress"]  # fmt: skip

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from wbmpc.record.schema import WALL_CLOCK_COLUMNS  # measured, never compared
 from wbmpc.record.trace import read_trace
-
-#: Columns that measure the wall clock (the planner's solve times): never compared.
-WALL_CLOCK_COLUMNS = ("solve_time_object", "solve_time_torso", "solve_time_ik")
 
 
 def assert_same_trace(a_dir, b_dir, tolerance: float = 1e-9) -> None:

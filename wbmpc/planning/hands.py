@@ -28,8 +28,8 @@ import numpy as np
 
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.object_layer.handles import handle_aim
 from wbmpc.object_layer.plan import ObjectPlan
-from wbmpc.sim.reach import handle_aim
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory
 
@@ -99,7 +99,7 @@ class HandsWhileGrasped:
 
 class ReachingHands:
     """Free hands held at p_H plus the aim at the measured handles
-    (:func:`~wbmpc.sim.reach.handle_aim`), moving at most ``max_step`` (m) per cycle."""
+    (:func:`~wbmpc.object_layer.handles.handle_aim`), moving at most ``max_step`` (m) per cycle."""
 
     def __init__(self, max_step: float = 0.004):
         self.handles: FloatArray | None = None  # (sites, 2, 3) m, see measure

@@ -261,6 +261,11 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
     return TraceSchema(tuple(columns))
 
 
+#: Columns that measure the wall clock, not the run: two runs of the same inputs differ
+#: there only (the planner's solve times, the wall-time latency).
+WALL_CLOCK_COLUMNS = ("solve_time_object", "solve_time_torso", "solve_time_ik", "plan_latency_wall")
+
+
 def padded_polygon(vertices: np.ndarray) -> np.ndarray:
     """Polygon vertices (k, 2), k <= :data:`SUPPORT_VERTICES`, padded with NaN rows."""
     v = np.asarray(vertices, dtype=float).reshape(-1, 2)

@@ -5,8 +5,8 @@ where pushing left it, and the robot's feet are centimetres off the plan after s
 walking (the *feet drift* ``D``: ``real = D * planned``). An operator watching the
 table closes that gap by eye. :class:`GraspControl` does it for the closed loop:
 
-* **Aim** (:func:`handle_aim`): while the hands are free, the robot is
-  not in ROBOT mode and the plan has them within ``REACH_RANGE`` of a grasp site, the
+* **Aim** (:func:`wbmpc.object_layer.handles.handle_aim`): while the hands are free, the robot is
+  not in ROBOT mode and the plan has them within ``REACH_RANGE`` (0.15 m) of a grasp site, the
   whole-body IK aims each hand at the real handle expressed in the plan's frame,
   ``D^-1 h_real - h_planned``
   (weighted ``w = clip(2 - gap / REACH_RANGE, 0, 1)``: full within the range, none at
@@ -39,51 +39,14 @@ import pinocchio as pin
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.handles import grasp_site
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.table import handle_body
 
-REACH_RANGE = 0.15  # m: planned hands this close to a site's handles are aimed at the real ones
 MAX_RETRIES = 4  # closing attempts after a miss, per grasp
 SITE_PERIOD = 0.05  # s: how often the executor re-evaluates the nearest site and its weight
 RETRY_WAIT = 1.0  # s: a retry closes anyway after this long, even if the hands are not back
-
-
-def grasp_site(plan: ObjectPlan, t: float) -> tuple[int, float] | None:
-    """The grasp site nearest to the planned hands at ``t`` and its aim weight
-    ``w = clip(2 - gap / REACH_RANGE, 0, 1)`` (None: no object).
-
-    The weight is zero in ROBOT mode: walking past the table, the arms do not
-    reach for handles that happen to come within range (the IK strained and
-    its plans were rejected while the robot turned beside the table)."""
-    if plan.obj is None:
-        return None
-    if plan.mode is Mode.ROBOT:
-        return 0, 0.0
-    hands, pose = plan.hand_targets(t), plan.object_pose(t)
-    sites = [plan.obj.handles_world(pose, k) for k in range(len(plan.obj.handles))]
-    gaps = [float(np.linalg.norm(hands - h, axis=1).max()) for h in sites]
-    site = int(np.argmin(gaps))
-    return site, float(np.clip(2.0 - gaps[site] / REACH_RANGE, 0.0, 1.0))
-
-
-def handle_aim(plan: ObjectPlan, t: float, handles: np.ndarray | None) -> np.ndarray | None:
-    """(2, 3) offsets in the plan's frame that move the planned free hands onto the
-    real handles, ``w (D^-1 h_real - h_planned)`` at ``t``.
-
-    Args:
-        plan: the plan the hands follow.
-        t: plan time (s).
-        handles: (sites, 2, 3) the real handles (left, right) of every grasp site in the
-            plan's frame, ``D^-1 h_real`` (m), as measured at the cycle's start; None
-            without an object or while both hands hold it (then no aim).
-    """
-    found = grasp_site(plan, t)
-    if found is None or handles is None:
-        return None
-    site, weight = found
-    planned = plan.obj.handles_world(plan.object_pose(t), site)
-    return weight * (handles[site] - planned)
 
 
 class GraspControl:
@@ -139,8 +102,8 @@ class GraspControl:
 
     def tick_correction(self, plan: ObjectPlan, t: float, q_target: np.ndarray) -> dict | None:
         """World offsets (m) from each executed hand ``FK(q_target)`` to its real handle,
-        weighted as :func:`handle_aim` (the site and weight re-evaluated every
-        ``SITE_PERIOD``); None without an object or while grasped."""
+        weighted as :func:`~wbmpc.object_layer.handles.handle_aim` (the site and weight
+        re-evaluated every ``SITE_PERIOD``); None without an object or while grasped."""
         if plan.obj is None or self.grasped():
             return None
         cached = self._site_cache

@@ -49,6 +49,10 @@ WALL_CLOCK_KEYS = (
     "ik_ms_median",
     "tick_ms_median",
     "tick_ms_p99",
+    "plan_latency_wall_ms_median",
+    "plan_latency_wall_ms_max",
+    "plan_ready_wall_ms_median",
+    "plan_ready_wall_ms_max",
     "worker",
     "run_wall_s",
 )
