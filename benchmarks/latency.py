@@ -20,9 +20,10 @@ plan taken at t + Δt, and 50 ms with a 30 ms planning delay):
   change, or later when that cycle's plan was rejected), over all the run's changes;
 - (b) ``velocity_50_s`` / ``velocity_90_s``: from s0 until the commanded frame (the
   table, the base, or the hands' midpoint) first moves at 50 % and 90 % of the
-  commanded velocity (trace samples every 10 ms; the base's velocity averaged over one
-  step period, the walk's sway; the hands' over 50 ms); null if it never does within
-  the hold (the bounded interpretation grants less).
+  commanded velocity (trace samples every 10 ms; the table's and the base's velocity
+  averaged over one step period centred on each sample, as both move step by step; the
+  hands' over 50 ms); null if it never does within the hold (what the bounded
+  interpretation grants is less, benchmarks/object_tracking.py has the ratios).
 
 Writes ``DIR/results.json`` (``{"cases": [...]}``) and ``DIR/results.md``. Run it on a
 quiet core (``taskset -c 1``); only the command line's ``wall_s`` depends on the machine.
@@ -113,12 +114,12 @@ def _frame_velocity(name: str, trace, constants: ObjectLayerConstants) -> np.nda
     _, mode, _, component = CASES[name]
     t = np.asarray(trace.time)
     k = {"x": 0, "y": 1, "yaw": 2}[component]
-    if mode is Mode.OBJECT:
-        return np.asarray(trace.columns["object_velocity"])[:, k]
-    if mode is Mode.ROBOT:
-        v = np.asarray(trace.columns["robot_velocity"])[:, k]
-        window = max(1, round(constants.gait.step_period / float(np.median(np.diff(t)))))
-        return np.convolve(v, np.ones(window) / window, mode="full")[: v.size]  # trailing mean
+    dt = float(np.median(np.diff(t)))
+    if mode is not Mode.HANDS:  # the table and the base move step by step: a step's mean
+        column = "object_velocity" if mode is Mode.OBJECT else "robot_velocity"
+        return centred_mean(
+            np.asarray(trace.columns[column])[:, k], constants.gait.step_period / dt
+        )
     robot = load_robot("talos")  # HANDS: the hands' midpoint, from the configurations
     data = robot.model.createData()
     frames = [robot.frame_ids[f"{s}_hand"] for s in ("left", "right")]
@@ -126,10 +127,14 @@ def _frame_velocity(name: str, trace, constants: ObjectLayerConstants) -> np.nda
     for q in np.asarray(trace.columns["q"]):
         pin.framesForwardKinematics(robot.model, data, q)
         points.append(np.mean([data.oMf[f].translation[k] for f in frames]))
-    x = np.asarray(points)
-    v = np.gradient(x, t)
-    window = max(1, round(0.05 / float(np.median(np.diff(t)))))
-    return np.convolve(v, np.ones(window) / window, mode="full")[: v.size]
+    return centred_mean(np.gradient(np.asarray(points), t), 0.05 / dt)
+
+
+def centred_mean(values: np.ndarray, window: float) -> np.ndarray:
+    """The mean of ``values`` over ``window`` samples centred on each (shorter at the ends)."""
+    n = max(1, round(window))
+    kernel = np.ones(n)
+    return np.convolve(values, kernel, "same") / np.convolve(np.ones(values.size), kernel, "same")
 
 
 def commanded_speed(name: str, constants: ObjectLayerConstants) -> float:

@@ -26,14 +26,18 @@ MAX_HAND_STEP = 0.004  # m per replan: the most the free hands' offset from p_H 
 
 def loop_constants(scenario: Scenario, settings: RunSettings) -> ObjectLayerConstants:
     """The object layer's constants of ``scenario``'s robot, with the run's command period
-    Δt (``settings.command_period``, else the scenario's, else the model file's)."""
+    Δt (``settings.command_period``, else the scenario's, else the model file's) and its
+    planning delay."""
     constants = ObjectLayerConstants.from_model(load_robot(scenario.model).model_file)
     period = settings.command_period
     if period is None:
         period = scenario.command_period
-    if period is None:
-        return constants
-    return replace(constants, gait=replace(constants.gait, command_period=float(period)))
+    gait = constants.gait
+    if period is not None:
+        gait = replace(gait, command_period=float(period))
+    if settings.planning_delay is not None:
+        gait = replace(gait, planning_delay=float(settings.planning_delay))
+    return replace(constants, gait=gait)
 
 
 def make_run_force_model(scenario: Scenario, settings: RunSettings) -> ForceModel:

@@ -303,6 +303,13 @@ class ObjectLayer:
         target = np.clip(now + velocity * dt, lim.hand_box_min, lim.hand_box_max)
         knots = tuple(k for k in state.hand_track if k[0] < state.time)
         knots += ((state.time, tuple(now)), (state.time + dt, tuple(map(float, target))))
+        lead = self.c.gait.takeover_delay
+        if lead < dt - 1e-12 and np.any(velocity != 0.0):
+            # this plan runs until the next one takes over, ``lead`` after t + Δt: the
+            # hands go on at the commanded velocity until then, where the next plan
+            # (from its own t + Δt, the target) has them (without it: stop and go)
+            ahead = np.clip(target + velocity * lead, lim.hand_box_min, lim.hand_box_max)
+            knots += ((state.time + dt + lead, tuple(map(float, ahead))),)
         return replace(state, hand_track=knots)
 
     def _close_hands(self, state: TeleopState) -> tuple[TeleopState, bool]:

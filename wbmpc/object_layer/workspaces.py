@@ -164,6 +164,12 @@ class GaitTiming:
     lift_height: float
     command_period: float
     command_validity: float
+    planning_delay: float | None = None  # s from asking for a plan to taking it (None: Δt)
+
+    @property
+    def takeover_delay(self) -> float:
+        """When a plan asked at t takes over, after t (s): the planning delay, else Δt."""
+        return self.command_period if self.planning_delay is None else self.planning_delay
 
     @property
     def single_support(self) -> float:
