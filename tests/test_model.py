@@ -12,7 +12,6 @@ from wbmpc.core import model as model_module
 from wbmpc.core.model import RobotModelFile, WholeBodyIKSection, load_model_file, load_table_file
 from wbmpc.core.model_sim import GraspSection
 from wbmpc.core.resources import models_dir
-from wbmpc.core.robot import IKSettings
 from wbmpc.sim.grasp import GraspConfig
 
 TALOS = (models_dir() / "talos.toml").read_text()
@@ -155,11 +154,18 @@ def test_the_table_file_is_typed_and_strict(tmp_path):
     assert refused(path, load_table_file).field == "table.load_mass"
 
 
-@pytest.mark.parametrize(
-    ("section", "dataclass"), [(WholeBodyIKSection, IKSettings), (GraspSection, GraspConfig)]
-)
-def test_sections_fill_their_dataclasses_field_for_field(section, dataclass):
-    assert list(section.model_fields) == [f.name for f in dataclasses.fields(dataclass)]
+def test_the_grasp_section_fills_its_dataclass_field_for_field():
+    assert list(GraspSection.model_fields) == [f.name for f in dataclasses.fields(GraspConfig)]
+
+
+def test_the_ik_settings_are_the_model_files_section_itself():
+    """One IK settings type: the robot's description holds the parsed section, no copy."""
+    model = load_model_file("talos")
+    from wbmpc.core.robot import RobotDescription
+
+    settings = RobotDescription.from_model_file(model).ik
+    assert settings is model.wholebody_ik and isinstance(settings, WholeBodyIKSection)
+    assert settings.chest_free == (settings.chest_weight is not None)
 
 
 def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):

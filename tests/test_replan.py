@@ -1,7 +1,5 @@
 """Replanning loop: object layer -> force -> torso QP -> whole-body IK, validated."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -55,7 +53,7 @@ def test_the_current_plan_seeds_the_next(push):
 def test_an_invalid_plan_is_rejected_and_the_previous_kept(push):
     scenario, planner, state = push
     strict = Planner(planner.robot, planner.layer)
-    strict.ik.settings = dataclasses.replace(strict.ik.settings, hand_tolerance=1e-12)
+    strict.ik.settings = strict.ik.settings.model_copy(update={"hand_tolerance": 1e-12})
     now = planner.command_period
     kept, report = strict.step(state, scenario.command_at(now), now)
     assert not report.accepted
@@ -100,3 +98,16 @@ def test_a_stop_plan_lands_the_lifted_steps_and_stands_where_it_is(push):
     pushed, report = planner.step(again, scenario.command_at(after), after)
     assert report.accepted, report.reasons
     assert len(pushed.teleop.steps) > len(kept)  # the push goes on from where it stood
+
+
+def test_each_correction_round_reports_its_multibody_zmp_error(push):
+    """Sec. VII corrections: one tracking error per round (before and after each
+    correction), each a finite distance, and the round's ZMP time inside the IK's."""
+    scenario, planner, state = push
+    corrected = Planner(planner.robot, planner.layer, corrections=2)
+    now = planner.command_period
+    _, report = corrected.step(state, scenario.command_at(now), now)
+    assert report.accepted, report.reasons
+    assert len(report.zmp_errors) == 3
+    assert all(np.isfinite(e) and 0.0 <= e < 0.1 for e in report.zmp_errors)
+    assert 0.0 < report.zmp_ms < report.total_ms

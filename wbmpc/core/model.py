@@ -153,7 +153,15 @@ class GaitSection(Schema):
 
 
 class WholeBodyIKSection(Schema):
-    """``[wholebody_ik]``: weights, gains (in (0, 1]), damping, horizon, tolerances."""
+    """``[wholebody_ik]``: the whole-body IK's settings, the one value its layer reads
+    (``RobotDescription.ik``).
+
+    Weights are per squared unit of task error (m^-2 or rad^-2); gains (in (0, 1]) are
+    the fraction of a task error removed by one IK step; ``tikhonov_damping`` is added
+    to the QP Hessian (rad^-2) and ``lm_damping`` multiplies the weighted squared task
+    error (Levenberg-Marquardt). Horizon periods and durations in s; tolerances in m
+    or rad.
+    """
 
     chest_joints: JointNames
     chest_posture: Numbers
@@ -184,6 +192,13 @@ class WholeBodyIKSection(Schema):
     torso_orientation_tolerance: NonNegative
     joint_limit_tolerance: NonNegative
     chest_weight: Positive | None = None  # None: the chest is held at chest_posture
+
+    @property
+    def chest_free(self) -> bool:
+        """Whether the chest joints move (the posture task pulls them to the reference
+        posture with ``chest_weight``) rather than being held at ``chest_posture`` (the
+        paper's constant chest)."""
+        return self.chest_weight is not None
 
     @model_validator(mode="after")
     def _a_grid_that_fits(self) -> WholeBodyIKSection:

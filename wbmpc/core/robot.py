@@ -15,7 +15,7 @@ humanoid is a new model file, not a code change. SI units: m, rad, kg, s.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
@@ -25,7 +25,7 @@ import pinocchio as pin
 from wbmpc.core.errors import FrameNotFoundError, ModelFileError
 from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import FloatArray, Pose2D
-from wbmpc.core.model import RobotModelFile, load_model_file
+from wbmpc.core.model import RobotModelFile, WholeBodyIKSection, load_model_file
 
 ROBOT_FRAMES = ("left_sole", "right_sole", "left_hand", "right_hand", "torso")
 
@@ -40,62 +40,6 @@ def robots_data_dir() -> Path:
         "example-robot-data not found: no sys.path entry p with "
         "p/../../../share/example-robot-data/robots (pip install example-robot-data)"
     )
-
-
-@dataclass(frozen=True)
-class IKSettings:
-    """Weights, gains, damping, limits and tolerances of the whole-body IK.
-
-    Weights are per squared unit of task error (m^-2 or rad^-2); gains are the
-    fraction of a task error removed by one IK step; ``tikhonov_damping`` is
-    added to the QP Hessian (rad^-2) and ``lm_damping`` multiplies the weighted
-    squared task error (Levenberg-Marquardt). Tolerances are in m or rad.
-    """
-
-    chest_joints: tuple[str, ...]
-    chest_posture: tuple[float, ...]
-    held_joints: tuple[str, ...]
-    swing_foot_weight: float
-    hand_weight: float
-    hand_orientation_weight: float
-    com_weight: float
-    torso_orientation_weight: float
-    posture_weight: float
-    swing_foot_gain: float
-    hand_gain: float
-    com_gain: float
-    torso_orientation_gain: float
-    posture_gain: float
-    tikhonov_damping: float
-    lm_damping: float
-    velocity_limit_scale: float
-    horizon_period: float
-    horizon_duration: float
-    horizon_fine_duration: float
-    horizon_coarse_period: float
-    iterations_per_sample: int
-    stance_foot_tolerance: float
-    swing_foot_tolerance: float
-    hand_tolerance: float
-    com_tolerance: float
-    torso_orientation_tolerance: float
-    joint_limit_tolerance: float
-    chest_weight: float | None = None  # None: the chest is held at chest_posture
-
-    @property
-    def chest_free(self) -> bool:
-        """Whether the chest joints move (the posture task pulls them to the reference
-        posture with ``chest_weight``) rather than being held at ``chest_posture`` (the
-        paper's constant chest)."""
-        return self.chest_weight is not None
-
-    @classmethod
-    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> IKSettings:
-        """The ``[wholebody_ik]`` section of a model file (validated there)."""
-        if not isinstance(model_file, RobotModelFile):
-            model_file = load_model_file(model_file)
-        section = model_file.wholebody_ik
-        return cls(**{f.name: getattr(section, f.name) for f in fields(cls)})
 
 
 @dataclass(frozen=True)
@@ -114,7 +58,7 @@ class RobotDescription:
     foot: FootGeometry
     com_height: float
     gravity: float
-    ik: IKSettings
+    ik: WholeBodyIKSection  # the [wholebody_ik] section as read: weights, horizon, tolerances
 
     @classmethod
     def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> RobotDescription:
@@ -138,7 +82,7 @@ class RobotDescription:
             foot=FootGeometry(foot.front, foot.back, foot.half_width),
             com_height=torso.com_height,
             gravity=torso.gravity,
-            ik=IKSettings.from_model_file(model_file),
+            ik=model_file.wholebody_ik,
         )
 
 

@@ -67,6 +67,27 @@ class PlanState:
 
 
 @dataclass(frozen=True)
+class ZmpFeedback:
+    """The multi-body ZMP error of one joint horizon (Sec. VII), what a correction round
+    takes.
+
+    Attributes:
+        times: (n,) the IK's sample times (s).
+        model: (n, 2) ``zmp_mb - zmp_pm`` of this round (m): the point-mass model's
+            error, which the next torso reference subtracts.
+        planned: (n, 2) the first round's point-mass ZMP (m), what the torso layer planned.
+        tracking: ``max |zmp_mb - planned|`` per round so far (m).
+        zmp_ms: time spent on the multi-body ZMP over the rounds so far (ms).
+    """
+
+    times: np.ndarray
+    model: np.ndarray
+    planned: np.ndarray
+    tracking: tuple[float, ...]
+    zmp_ms: float
+
+
+@dataclass(frozen=True)
 class ReplanReport:
     """One cycle: accepted or not (with reasons), time per layer (ms), IK work.
 
@@ -264,11 +285,11 @@ class Planner:
             reasons,
             (after_object - begin) * 1e3,
             torso_ms,
-            ik_ms - errors["zmp_ms"],
-            errors["zmp_ms"],
+            ik_ms - errors.zmp_ms,
+            errors.zmp_ms,
             (clock.perf_counter() - begin) * 1e3,
             steps,
-            tuple(errors["tracking"]),
+            errors.tracking,
             solution.residuals,
             solution.trajectory,
             cycle,
@@ -295,7 +316,7 @@ class Planner:
         start: float,
         state0,
         jerk0,
-        errors: dict | None = None,
+        errors: ZmpFeedback | None = None,
         solver: TorsoSolver | None = None,
     ) -> TorsoHorizonSolution:
         problem = build_torso_problem(
@@ -316,14 +337,21 @@ class Planner:
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
             # the error is measured on the IK's samples: onto the torso layer's grid
             model = np.column_stack(
-                [np.interp(problem.times, errors["times"], errors["model"][:, i]) for i in (0, 1)]
+                [np.interp(problem.times, errors.times, errors.model[:, i]) for i in (0, 1)]
             )
             problem = problem.with_(zmp_reference=problem.zmp_reference - model)
         return (solver or self.torso).solve(problem)
 
     def _solve_joints(
-        self, plan, start, q0, torso: TorsoHorizonSolution, grasp, previous=None, warm=None
-    ) -> tuple[HorizonSolution, dict]:
+        self,
+        plan,
+        start,
+        q0,
+        torso: TorsoHorizonSolution,
+        grasp,
+        previous: ZmpFeedback | None = None,
+        warm=None,
+    ) -> tuple[HorizonSolution, ZmpFeedback]:
         """The joint horizon from ``start`` and its multi-body ZMP error.
 
         Grasped hands keep ``grasp``'s offsets from the object's planned track; free
@@ -365,12 +393,18 @@ class Planner:
         model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
         # Error measured against the first round's point-mass ZMP (what the torso layer
         # planned); the next torso reference is zmp_d - (zmp_mb - zmp_pm) of this round.
-        planned = previous["planned"] if previous else trace.zmp - model
-        tracking = [*previous["tracking"]] if previous else []
-        tracking.append(float(np.abs(trace.zmp - planned)[1:-1].max()))
-        zmp_ms = (clock.perf_counter() - begin) * 1e3 + (previous["zmp_ms"] if previous else 0.0)
-        errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms,
-                  "times": times}  # fmt: skip
+        planned = previous.planned if previous is not None else trace.zmp - model
+        tracking = float(np.abs(trace.zmp - planned)[1:-1].max())
+        zmp_ms = (clock.perf_counter() - begin) * 1e3 + (
+            previous.zmp_ms if previous is not None else 0.0
+        )
+        errors = ZmpFeedback(
+            times=times,
+            model=model,
+            planned=planned,
+            tracking=(*previous.tracking, tracking) if previous is not None else (tracking,),
+            zmp_ms=zmp_ms,
+        )
         return solution, errors
 
 

@@ -45,6 +45,7 @@ class DaqpSolver(QpSolver):
         self._model: daqp.Model | None = None
         self._key: tuple | None = None
         self._last: dict[str, object] = {}
+        self._senses: dict[tuple[int, int], np.ndarray] = {}  # see _sense
 
     def reset(self) -> None:
         self._model, self._key, self._last = None, None, {}
@@ -78,6 +79,17 @@ class DaqpSolver(QpSolver):
         sense[ms + n_in :] = _EQUALITY
         return a, upper, lower, sense, ms
 
+    def _sense(self, rows: int, first_equality: int) -> np.ndarray:
+        """DAQP's row kinds (equalities from ``first_equality``), one array per layout, for
+        the one-shot ``daqp.solve`` only: it reads the array (a ``daqp.Model`` keeps its
+        own and marks its active set there, so :meth:`_data` gives it a fresh one)."""
+        key = (rows, first_equality)
+        sense = self._senses.get(key)
+        if sense is None:
+            sense = self._senses[key] = np.zeros(rows, dtype=np.int32)
+            sense[first_equality:] = _EQUALITY
+        return sense
+
     def _new_model(self, problem, a, upper, lower, sense) -> daqp.Model:
         model = daqp.Model()
         s = self.settings
@@ -87,6 +99,13 @@ class DaqpSolver(QpSolver):
         return model
 
     def _solve_cold(self, problem, guess):
+        if (
+            guess is None
+            and problem.G is None
+            and problem.lb is not None
+            and problem.ub is not None
+        ):
+            return self._solve_box_equality(problem)
         a, upper, lower, sense, ms = self._data(problem)
         if guess is not None:
             model = self._new_model(problem, a, upper, lower, self._guess_sense(sense, ms, guess))
@@ -97,6 +116,40 @@ class DaqpSolver(QpSolver):
             upper, lower, sense, primal_tol=s.primal_tol, iter_limit=s.max_iter,
         )  # fmt: skip
         return self._result(problem, ms, x, flag, info, int(info["iterations"]))
+
+    def _solve_box_equality(self, problem) -> QpResult:
+        """The whole-body IK's shape (``lb <= x <= ub``, ``A x = b``, no ``G``) from scratch:
+        :meth:`_data`'s arrays with fewer steps, the same numbers (a step's QP is tens of
+        microseconds, so the wrapper's own work counts)."""
+        n = problem.q.shape[0]
+        a = problem.A
+        if a is None:
+            a, b = np.zeros((0, n)), np.zeros(0)
+        else:
+            a, b = np.asarray(a, dtype=float), problem.b
+        m = n + a.shape[0]
+        upper, lower = np.empty(m), np.empty(m)
+        np.clip(problem.ub, -_INF, _INF, out=upper[:n])
+        np.clip(problem.lb, -_INF, _INF, out=lower[:n])
+        upper[n:] = b
+        lower[n:] = b
+        s = self.settings
+        x, _, flag, info = daqp.solve(
+            np.asarray(problem.P, dtype=float), np.asarray(problem.q, dtype=float), a,
+            upper, lower, self._sense(m, n), primal_tol=s.primal_tol, iter_limit=s.max_iter,
+        )  # fmt: skip
+        lam = info["lam"]
+        self._lam = lam
+        return QpResult(
+            x=x,
+            z=lam[n:n],
+            y=lam[n:],
+            z_box=lam[:n].copy(),
+            status=_STATUS.get(flag, f"exitflag {flag}"),
+            iterations=int(info["iterations"]),
+            found=flag in (1, 2),
+            infeasible=flag == -1,
+        )
 
     def _solve_warm(self, problem, guess):
         n, n_in, n_eq = dims(problem)

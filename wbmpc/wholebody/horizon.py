@@ -222,6 +222,15 @@ def _warm_samples(
     ]
 
 
+def _joint_steps(robot, trajectory: JointTrajectory) -> FloatArray:
+    """(n-1, nv-6) joint part of :meth:`JointTrajectory.displacements`: the plain
+    differences of the joint coordinates when every joint has one of each (Pinocchio's
+    ``difference`` is ``b - a`` for those, the same numbers), else from ``difference``."""
+    if robot.nq - 7 == robot.nv - 6:
+        return np.diff(trajectory.q[:, 7:], axis=0)
+    return trajectory.displacements(robot.model)[:, 6:]
+
+
 def validate(
     ik: WholeBodyIK, trajectory: JointTrajectory, residuals: ResidualTrace
 ) -> ValidationReport:
@@ -237,7 +246,7 @@ def validate(
         k = int(np.argmax(excess))
         reasons.append(f"joint limit exceeded by {excess[k]:.3g} rad at t={times[k]:.3f} s")
     if times.size > 1:
-        steps = np.abs(trajectory.displacements(robot.model)[:, 6:])
+        steps = np.abs(_joint_steps(robot, trajectory))
         speed = steps / trajectory.intervals[:, None]
         ratio = (speed / robot.velocity_limit[6:]).max(axis=1)
         if ratio.max() > 1.0 + 1e-6:

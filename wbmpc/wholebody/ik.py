@@ -144,6 +144,12 @@ class WholeBodyIK:
         self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._stance_data = robot.new_data()  # forward kinematics of the stance correction
+        # Read once: every attribute of a pin.Model is a fresh copy on each access.
+        self._model = robot.model
+        self._frames = tuple(robot.frame_ids.items())
+        self._q_lower = robot.model.lowerPositionLimit[7:].copy()
+        self._q_upper = robot.model.upperPositionLimit[7:].copy()
+        self._eq_checked = np.empty(0)
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
@@ -159,20 +165,21 @@ class WholeBodyIK:
         cached = cache.get(key)
         if cached is not None and q.shape == cached.q.shape:
             return cached
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
+        if q.shape != (self.robot.nq,) or not math.isfinite(float(q.sum())):
             raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
-        model, data = self.robot.model, self.data
+        model, data = self._model, self.data
         pin.computeJointJacobians(model, data, q)  # one pass: placements and joint Jacobians
         com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()  # sets data.com[0]
         com = data.com[0].copy()
         placements, jacobians = {}, {}
-        for role, fid in self.robot.frame_ids.items():  # only the task frames (of ~120)
+        local = pin.LOCAL
+        for role, fid in self._frames:  # only the task frames (of ~120)
             placements[role] = pin.updateFramePlacement(model, data, fid)  # a copy
-            jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # a new array
+            jacobians[role] = pin.getFrameJacobian(model, data, fid, local)  # a new array
         if len(cache) >= KINEMATICS_CACHE:
             del cache[next(iter(cache))]  # oldest first (dicts keep insertion order)
-        cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
-        return cache[key]
+        kin = cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        return kin
 
     def terms(
         self, kin: Kinematics, targets: IKTargets, jacobians: bool = True, stance_only=False
@@ -309,12 +316,18 @@ class WholeBodyIK:
     ) -> tuple[FloatArray, FloatArray, qpsolvers.Problem]:
         if not period > 0.0:
             raise InvalidProblemError("period", f"expected > 0 s, got {period}")
-        lb, ub = self.bounds(kin.q, anchor, period)
+        lb, ub = self.limit.bounds(kin.q, anchor, period)
         problem = self.build_problem(*terms, lb, ub)
         dq = self.solve_problem(problem)
-        q_next = pin.integrate(self.robot.model, kin.q, dq)
-        q_next = self.robot.clip_to_limits(q_next)  # removes sub-1e-8 solver overshoot only
+        q_next = self._clip(pin.integrate(self._model, kin.q, dq))  # sub-1e-8 overshoot only
         return q_next, dq, problem
+
+    def _clip(self, q: FloatArray) -> FloatArray:
+        """``q`` (a fresh array) with its joints clipped into the position limits, in place:
+        :meth:`RobotModel.clip_to_limits` without the copy and the model's array reads."""
+        joints = q[7:]
+        np.clip(joints, self._q_lower, self._q_upper, out=joints)
+        return q
 
     def within_bounds(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
         """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``
@@ -375,21 +388,24 @@ class WholeBodyIK:
         ``dq + dq_c`` stays in the step's box (joint coordinates add up exactly; else the
         caller projects with fresh Jacobians).
         """
-        model, data = self.robot.model, self._stance_data
+        model, data = self._model, self._stance_data
         pin.forwardKinematics(model, data, q)
-        errors = []
-        for term in hard:
-            placement = pin.updateFramePlacement(model, data, self.robot.frame_ids[term.name])
-            errors.append(pin.log6(targets.placement(term.name).actInv(placement)).vector)
-        error = np.concatenate(errors)
+        ids = self.robot.frame_ids
+        errors = [
+            pin.log6(
+                targets.placement(t.name).actInv(pin.updateFramePlacement(model, data, ids[t.name]))
+            ).vector
+            for t in hard
+        ]
+        error = np.concatenate(errors) if len(errors) > 1 else errors[0]
         if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
             return q
-        jacobian = np.concatenate([term.jacobian for term in hard])
+        jacobian = problem.A  # the hard terms' Jacobians, stacked (build_problem)
         correction = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
         total = dq[6:] + correction[6:]
         if (total < problem.lb[6:]).any() or (total > problem.ub[6:]).any():
             return q
-        return self.robot.clip_to_limits(pin.integrate(model, q, correction))
+        return self._clip(pin.integrate(model, q, correction))
 
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray

@@ -56,15 +56,17 @@ class ConfigurationLimit:
                 can correct (the box would be empty).
         """
         joints, reach = q[7:], self.velocity * period
-        lb, ub = self._lb.copy(), self._ub.copy()
+        lb, ub = np.empty(self._lb.size), np.empty(self._ub.size)
+        lb[:6], ub[:6] = -np.inf, np.inf
         start = q_anchor[7:] - joints
         np.maximum(self.lower - joints, start - reach, out=lb[6:])
         np.minimum(self.upper - joints, start + reach, out=ub[6:])
         held = np.clip(self.held_target - q[self.held_q], lb[self.held_v], ub[self.held_v])
         lb[self.held_v] = held
         ub[self.held_v] = held
-        lb[self.frozen_v] = 0.0
-        ub[self.frozen_v] = 0.0
+        if self.frozen_v.size:
+            lb[self.frozen_v] = 0.0
+            ub[self.frozen_v] = 0.0
         crossed = lb[6:] > ub[6:] + 1e-12
         if crossed.any():
             names = self.robot.model.names
@@ -79,12 +81,14 @@ class ConfigurationLimit:
         """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``:
         joints inside their position limits and within ``v_max T`` of the anchor, held
         and frozen joints where they must be (to :data:`HELD_TOLERANCE`)."""
-        joints, start = q_next[7:], q_anchor[7:]
-        if np.any(joints < self.lower) or np.any(joints > self.upper):
+        joints = q_next[7:]
+        if (joints < self.lower).any() or (joints > self.upper).any():
             return False
-        if np.any(np.abs(joints - start) > self.velocity * period):
+        if (np.abs(joints - q_anchor[7:]) > self.velocity * period).any():
             return False
-        if np.any(np.abs(q_next[self.held_q] - self.held_target) > HELD_TOLERANCE):
+        if (np.abs(q_next[self.held_q] - self.held_target) > HELD_TOLERANCE).any():
             return False
+        if not self.frozen_v.size:
+            return True
         frozen = self.frozen_v + 1
-        return not np.any(np.abs(q_next[frozen] - q_anchor[frozen]) > HELD_TOLERANCE)
+        return not (np.abs(q_next[frozen] - q_anchor[frozen]) > HELD_TOLERANCE).any()
