@@ -127,6 +127,11 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         "qp_solve": _ms(qp),
         "integrate": _ms(residuals),
     }
+    parts = {"kinematics": kinematics, "bounds_tasks_assembly": assemble, "qp_solve": qp}
+    parts["integrate"] = residuals
+    total = sum(sum(v) for v in parts.values())
+    # each part's share of the parts' summed time: ratios compare across machines and loads
+    out["breakdown_share"] = {k: sum(v) / total for k, v in parts.items()} if total else {}
     return out
 
 
@@ -140,10 +145,10 @@ def _markdown(results: dict) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for solver, r in results["solvers"].items():
-        b = r["breakdown_ms"]
+        b, share = r["breakdown_ms"], r["breakdown_share"]
         lines.append(
             f"| {solver} | {r['ik_step_ms']['median']:.3f} | {r['ik_step_ms']['p99']:.3f} | "
-            + " | ".join(f"{b[k]['median']:.3f}" for k in b)
+            + " | ".join(f"{b[k]['median']:.3f} ({100 * share.get(k, 0.0):.0f} %)" for k in b)
             + " |"
         )
     lines += [

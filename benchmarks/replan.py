@@ -15,6 +15,9 @@ error (max over the horizon of |zmp_mb - zmp_pm,0|, the whole-body ZMP against
 the torso layer's planned point-mass ZMP) is measured before and after one and
 two corrections on the first ``--correction-cycles`` cycles of each scenario,
 with a second planner (corrections cost two more torso + IK solves each).
+``layer_share`` (overall and per scenario) is each layer's share of the replan time
+summed over the cycles: object layer, torso QP, IK (with validation), multi-body ZMP
+and the rest; ratios, which compare across machines and loads where times do not.
 """
 
 from __future__ import annotations
@@ -47,6 +50,21 @@ def _stats(values) -> dict:
     if a.size == 0:
         return {"median": float("nan"), "p99": float("nan"), "n": 0}
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "n": int(a.size)}
+
+
+LAYERS = ("object_ms", "torso_ms", "ik_ms", "zmp_ms")
+
+
+def shares(loops: list[dict]) -> dict[str, float]:
+    """Each layer's share of the replan time summed over ``loops``' cycles (object layer,
+    torso QP, whole-body IK with validation, multi-body ZMP; ``other``: the rest, e.g.
+    the plan's bookkeeping): ratios, so they compare across machines and loads."""
+    total = sum(sum(loop["total_ms"]) for loop in loops)
+    if total <= 0.0:
+        return {}
+    out = {key[:-3]: sum(sum(loop[key]) for loop in loops) / total for key in LAYERS}
+    out["other"] = max(0.0, 1.0 - sum(out.values()))
+    return out
 
 
 def run(path: Path, duration: float | None, corrections: int, cycles: int | None) -> dict:
@@ -113,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         "object_ms_median": _stats(flat("object_ms"))["median"],
         "ik_ms_median": _stats(flat("ik_ms"))["median"],
         "multibody_zmp_ms_median": _stats(flat("zmp_ms"))["median"],
+        "layer_share": shares(loops),
         "plans_rejected": sum(loop["rejected"] for loop in loops),
         "cycles": sum(loop["cycles"] for loop in loops),
         "multibody_zmp_err_m": zmp,
@@ -121,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                 "cycles": loop["cycles"],
                 "rejected": loop["rejected"],
                 "reasons": loop["reasons"],
+                "layer_share": shares([loop]),
                 **{
                     key: _stats(loop[key])
                     for key in (
@@ -145,8 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "# Replanning loop benchmark",
         "",
-        f"Machine: {results['machine']}. Targets (issue 4): IK step median <= 0.2 ms; "
-        "replan median <= 30 ms, p99 <= 150 ms.",
+        f"Machine: {results['machine']}. Targets (issue 22, closed loop, idle machine): "
+        "replan median <= 10 ms, p99 <= 25 ms.",
         "",
         "| scenario | cycles | rejected | object ms | torso ms | IK ms | MB-ZMP ms "
         "| replan ms (median) | replan ms (p99) | IK step ms | IK steps |",
@@ -160,6 +180,22 @@ def main(argv: list[str] | None = None) -> int:
             f"{s['total_ms']['p99']:.1f} | "
             f"{s['ik_step_ms']['median']:.3f} | {s['ik_steps']['median']:.0f} |"
         )
+    lines += [
+        "",
+        "Share of each layer in the replan time (summed over cycles):",
+        "",
+        "| scenario | object | torso | IK | MB-ZMP | other |",
+        "|---|---|---|---|---|---|",
+    ]
+    rows = [*results["scenarios"].items(), ("all", results)]
+    for name, s in rows:
+        share = s["layer_share"]
+        if share:
+            lines.append(
+                f"| {name} | "
+                + " | ".join(f"{100 * share[k]:.0f} %" for k in ("object", "torso", "ik", "zmp"))
+                + f" | {100 * share['other']:.0f} % |"
+            )
     lines += [
         "",
         "Multi-body ZMP error max |zmp_mb - zmp_pm,0| (m), median over cycles: before, "

@@ -169,13 +169,15 @@ def markdown(results: dict) -> str:
         "torso step median <= 1 ms. Per backend, worst case over the cases:",
         "",
         "| solver | worst solve median ms | worst solve p99 ms | worst backend median ms "
-        "| worst backend p99 ms | planner step median ms | planner step p99 ms |",
-        "|---|---|---|---|---|---|---|",
+        "| worst backend p99 ms | backend share of the solve | planner step median ms "
+        "| planner step p99 ms |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for solver, s in results["summary"].items():
         lines.append(
             f"| {solver} | {s['worst_solve_median_ms']:.3f} | {s['worst_solve_p99_ms']:.3f} | "
             f"{s['worst_backend_median_ms']:.3f} | {s['worst_backend_p99_ms']:.3f} | "
+            f"{100 * s['backend_share']:.0f} % | "
             f"{s['planner_step_median_ms']:.3f} | {s['planner_step_p99_ms']:.3f} |"
         )
     lines += [
@@ -251,6 +253,11 @@ def main(argv: list[str] | None = None) -> int:
             "worst_backend_p99_ms": max(c["backend_ms_p99"] for c in rows),
             "planner_step_median_ms": float(np.median(steps)),
             "planner_step_p99_ms": float(np.percentile(steps, 99)),
+            # the backend's share of the whole solve (median over cases of the ratio of
+            # medians): the rest is Python around it (the problem's vectors, the states)
+            "backend_share": float(
+                np.median([c["backend_ms_median"] / c["solve_ms_median"] for c in rows])
+            ),
         }
     results = {
         "machine": f"{platform.machine()} python {sys.version.split()[0]}",

@@ -261,14 +261,24 @@ def ldp_problem(
     ``constants``: the identity, the zero vector and :func:`slack_bounds` (reused
     objects, so a warm backend sees them unchanged).
     """
-    n, nv = layout.steps, layout.variables
     identity, zeros, lb = constants
     a = b = None
     if layout.rest:
-        a = np.zeros((4, nv))
-        a[:2, :n] = model.w_rest
-        a[2:, n : 2 * n] = model.w_rest
+        a = rest_matrix(model, layout)
         b = np.concatenate(
             [model.w_rest @ w[axis] - model.rest_s @ initial_state[axis] for axis in range(2)]
         )
     return qpsolvers.Problem(identity, zeros, g, h, a, b, lb, None)
+
+
+@lru_cache(maxsize=32)
+def rest_matrix(model: CondensedModel, layout: LdpLayout) -> FloatArray:
+    """(4, variables) rows of the terminal rest ``xdot_N = xddot_N = 0`` (read-only): one
+    array per model and layout, so a warm backend sees the same rows and keeps its
+    factorisation and active set instead of taking new ones every solve."""
+    n = layout.steps
+    a = np.zeros((4, layout.variables))
+    a[:2, :n] = model.w_rest
+    a[2:, n : 2 * n] = model.w_rest
+    a.setflags(write=False)
+    return a

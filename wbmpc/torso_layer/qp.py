@@ -120,8 +120,8 @@ class _Condensed:
         if (
             last is None
             or problem.slack_weight != last[2]
-            or not np.array_equal(sn, last[0])
-            or not np.array_equal(tn, last[1])
+            or not _same(sn, last[0])
+            or not _same(tn, last[1])
         ):
             self._g = constraint_matrix(model, self.layout, sn, tn, problem.slack_weight)
             self._normals = (sn, tn, problem.slack_weight)
@@ -175,7 +175,7 @@ class _Margins:
     def __call__(self, problem: TorsoHorizonProblem, states: np.ndarray, zmp: np.ndarray):
         sn, tn = problem.support_normals, problem.torso_normals
         last = self._normals
-        if last is None or not (np.array_equal(sn, last[0]) and np.array_equal(tn, last[1])):
+        if last is None or not (_same(sn, last[0]) and _same(tn, last[1])):
             self._normals = (sn, tn)
             self._offsets = [
                 np.where((n[:, :, 0] != 0.0) | (n[:, :, 1] != 0.0), 0.0, np.inf) for n in (sn, tn)
@@ -190,6 +190,11 @@ class _Margins:
         return (normals[:, :, 0] * points[:, :1] + normals[:, :, 1] * points[:, 1:] - offsets).max(
             1
         )
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal`` of two float arrays in two steps (it runs on every solve)."""
+    return a is b or (a.shape == b.shape and bool((a == b).all()))
 
 
 def _rhs(normals: np.ndarray, offsets: np.ndarray, points: np.ndarray, half: float):
