@@ -129,8 +129,10 @@ class DaqpSolver(QpSolver):
             a, b = np.asarray(a, dtype=float), problem.b
         m = n + a.shape[0]
         upper, lower = np.empty(m), np.empty(m)
-        np.clip(problem.ub, -_INF, _INF, out=upper[:n])
-        np.clip(problem.lb, -_INF, _INF, out=lower[:n])
+        # np.clip's numbers in two ufunc calls each (the IK solves this a few thousand
+        # times a second)
+        np.minimum(np.maximum(problem.ub, -_INF, out=upper[:n]), _INF, out=upper[:n])
+        np.minimum(np.maximum(problem.lb, -_INF, out=lower[:n]), _INF, out=lower[:n])
         upper[n:] = b
         lower[n:] = b
         s = self.settings

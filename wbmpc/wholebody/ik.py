@@ -27,6 +27,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import qpsolvers
+from scipy.linalg.lapack import dgesv as _gesv
 
 from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
@@ -99,6 +100,14 @@ KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB
 
 def _norm(v: FloatArray) -> float:
     return math.sqrt(float(v @ v))
+
+
+def _solve(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
+    """``matrix^-1 rhs`` by LAPACK's ``gesv`` (what ``np.linalg.solve`` calls, the same
+    numbers) without numpy's per-call checks, a good part of a step's small solves;
+    ``np.linalg.solve`` when singular (it raises ``LinAlgError``)."""
+    _, _, x, info = _gesv(matrix, rhs)
+    return x if info == 0 else np.linalg.solve(matrix, rhs)
 
 
 class WholeBodyIK:
@@ -271,7 +280,9 @@ class WholeBodyIK:
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
         if not found or x is None or not math.isfinite(float(x.sum())):
             raise SolverError(self.solver, status, problem, "IK QP has no solution")
-        eq_residual = float(np.abs(problem.A @ x - problem.b).max())
+        residual = problem.A @ x
+        residual -= problem.b
+        eq_residual = float(np.abs(residual, out=residual).max())
         joints = x[6:]
         box = max(float((problem.lb[6:] - joints).max()), float((joints - problem.ub[6:]).max()))
         if eq_residual > 1e-8 or box > 1e-8:
@@ -326,8 +337,8 @@ class WholeBodyIK:
         """``q`` (a fresh array) with its joints clipped into the position limits, in place:
         :meth:`RobotModel.clip_to_limits` without the copy and the model's array reads."""
         joints = q[7:]
-        np.clip(joints, self._q_lower, self._q_upper, out=joints)
-        return q
+        np.minimum(np.maximum(joints, self._q_lower, out=joints), self._q_upper, out=joints)
+        return q  # (np.clip's numbers, without its Python layers: it runs twice a step)
 
     def within_bounds(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
         """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``
@@ -401,7 +412,7 @@ class WholeBodyIK:
         if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
             return q
         jacobian = problem.A  # the hard terms' Jacobians, stacked (build_problem)
-        correction = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
+        correction = jacobian.T @ _solve(jacobian @ jacobian.T, -error)
         total = dq[6:] + correction[6:]
         if (total < problem.lb[6:]).any() or (total > problem.ub[6:]).any():
             return q
@@ -418,7 +429,7 @@ class WholeBodyIK:
         lb, ub = self.bounds(kin.q, anchor, period)
         a_eq = np.vstack([t.jacobian for t in hard])
         b_eq = -np.concatenate([t.error for t in hard])
-        dq = a_eq.T @ np.linalg.solve(a_eq @ a_eq.T, b_eq)
+        dq = a_eq.T @ _solve(a_eq @ a_eq.T, b_eq)
         if np.any(dq[6:] < lb[6:]) or np.any(dq[6:] > ub[6:]):
             nv = self.robot.nv
             problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)

@@ -61,7 +61,8 @@ class ConfigurationLimit:
         start = q_anchor[7:] - joints
         np.maximum(self.lower - joints, start - reach, out=lb[6:])
         np.minimum(self.upper - joints, start + reach, out=ub[6:])
-        held = np.clip(self.held_target - q[self.held_q], lb[self.held_v], ub[self.held_v])
+        held = self.held_target - q[self.held_q]  # into the box (np.clip's numbers)
+        np.minimum(np.maximum(held, lb[self.held_v], out=held), ub[self.held_v], out=held)
         lb[self.held_v] = held
         ub[self.held_v] = held
         if self.frozen_v.size:
