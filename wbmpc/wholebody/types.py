@@ -157,22 +157,28 @@ class IKTargets:
         if not np.all(contacts.any(axis=1)):
             raise InvalidProblemError("contact", "at least one sole must support the robot")
         out = []
+        left, right = poses["left_sole"], poses["right_sole"]
+        hands = [(name, poses[name]) for name in ("left_hand", "right_hand") if name in poses]
+        left_hand, right_hand = poses.get("left_hand"), poses.get("right_hand")
+        flags, yaws = contacts.tolist(), yaw.tolist()
+        se3 = pin.SE3
         for k in range(n):
             target = cls.__new__(cls)  # values checked above: skip the per-target checks
-            rows = {name: stack[k] for name, stack in poses.items()}
-            values = {
-                "left_sole": rows["left_sole"],
-                "right_sole": rows["right_sole"],
-                "left_contact": bool(contacts[k, 0]),
-                "right_contact": bool(contacts[k, 1]),
-                "com": None if com is None else com[k],
-                "torso_yaw": float(yaw[k]),
-                "left_hand": rows.get("left_hand"),
-                "right_hand": rows.get("right_hand"),
-                "_placements": {name: pin.SE3(row) for name, row in rows.items()},
-            }
-            for name, value in values.items():
-                object.__setattr__(target, name, value)
+            placements = {"left_sole": se3(left[k]), "right_sole": se3(right[k])}
+            for name, stack in hands:
+                placements[name] = se3(stack[k])
+            # one update instead of a frozen setattr per field (the same attributes)
+            target.__dict__.update(
+                left_sole=left[k],
+                right_sole=right[k],
+                left_contact=flags[k][0],
+                right_contact=flags[k][1],
+                com=None if com is None else com[k],
+                torso_yaw=yaws[k],
+                left_hand=None if left_hand is None else left_hand[k],
+                right_hand=None if right_hand is None else right_hand[k],
+                _placements=placements,
+            )
             out.append(target)
         return out
 
