@@ -1,7 +1,7 @@
 """Full replanning loop (object layer, torso QP, whole-body IK over 2 s, validation).
 
     python benchmarks/replan.py --out DIR [--scenarios push,walk] [--duration 12]
-                                [--correction-cycles 4]
+                                [--correction-cycles 4] [--closed-loop]
 
 Plays each shipped scenario (``problems/scenarios/*.toml``) one command period
 at a time through :class:`wbmpc.planning.planner.Planner` and writes ``DIR/results.json``
@@ -15,6 +15,10 @@ error (max over the horizon of |zmp_mb - zmp_pm,0|, the whole-body ZMP against
 the torso layer's planned point-mass ZMP) is measured before and after one and
 two corrections on the first ``--correction-cycles`` cycles of each scenario,
 with a second planner (corrections cost two more torso + IK solves each).
+With ``--closed-loop`` each scenario runs in the MuJoCo closed loop instead (what the
+targets are about: there the previous plan's samples seed the IK but its targets have
+moved, so about one IK step per sample), the planner's reports collected by a
+:class:`~wbmpc.planning.observer.RunObserver`; no correction cycles then.
 ``layer_share`` (overall and per scenario) is each layer's share of the replan time
 summed over the cycles: object layer, torso QP, IK (with validation), multi-body ZMP
 and the rest; ratios, which compare across machines and loads where times do not.
@@ -37,8 +41,11 @@ import numpy as np
 
 from wbmpc.core.resources import models_dir
 from wbmpc.core.robot import load_robot
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
+from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.planning.planner import Planner
 from wbmpc.scenario.file import Scenario
 
@@ -67,6 +74,26 @@ def shares(loops: list[dict]) -> dict[str, float]:
     return out
 
 
+class _Reports(RunObserver):
+    """The planner's report of every cycle of a closed-loop run."""
+
+    def __init__(self) -> None:
+        self.reports = []
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        if event.report is not None:
+            self.reports.append(event.report)
+        return True
+
+
+def run_closed(path: Path, duration: float | None, out: Path) -> dict:
+    """:func:`run` in the closed loop (``wbmpc run``'s loop, no report files)."""
+    collector = _Reports()
+    settings = RunSettings(duration=duration, progress=False)
+    run_closed_loop(path, out / "runs" / path.stem, settings, observers=(collector,), report=False)
+    return _loop(Scenario.load(path).name, collector.reports)
+
+
 def run(path: Path, duration: float | None, corrections: int, cycles: int | None) -> dict:
     scenario = Scenario.load(path)
     constants = ObjectLayerConstants.load(scenario.model)
@@ -83,8 +110,12 @@ def run(path: Path, duration: float | None, corrections: int, cycles: int | None
         now = round(k * period, 9)
         state, report = planner.step(state, scenario.command_at(now), now)
         reports.append(report)
+    return _loop(scenario.name, reports)
+
+
+def _loop(name: str, reports: list) -> dict:
     return {
-        "scenario": scenario.name,
+        "scenario": name,
         "cycles": len(reports),
         "rejected": sum(not r.accepted for r in reports),
         "reasons": sorted({reason for r in reports for reason in r.reasons})[:10],
@@ -110,10 +141,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--duration", type=float, default=None, help="cap per scenario (s)")
     parser.add_argument("--correction-cycles", type=int, default=4)
+    parser.add_argument("--closed-loop", action="store_true", help="time the MuJoCo closed loop")
     args = parser.parse_args(argv)
     loops, corrected = [], []
     for name in args.scenarios.split(","):
         path = SCENARIOS / f"{name}.toml"
+        if args.closed_loop:
+            loops.append(run_closed(path, args.duration, args.out))
+            continue
         loops.append(run(path, args.duration, 0, None))
         if args.correction_cycles > 0:
             corrected.append(run(path, args.duration, 2, args.correction_cycles))
@@ -122,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     zmp = [float(np.median(rounds[:, i])) for i in range(rounds.shape[1])] if rounds.size else []
     results = {
         "machine": f"{platform.node()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+        "loop": "closed" if args.closed_loop else "offline",
         "ik_step_ms_median": _stats(flat("ik_step_ms"))["median"],
         "ik_step_ms_p99": _stats(flat("ik_step_ms"))["p99"],
         "ik_steps_per_cycle_median": _stats(flat("ik_steps"))["median"],
@@ -165,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "# Replanning loop benchmark",
         "",
-        f"Machine: {results['machine']}. Targets (issue 22, closed loop, idle machine): "
+        f"Machine: {results['machine']}; {results['loop']} loop. Targets (issue 22, closed "
+        "loop, idle machine): "
         "replan median <= 10 ms, p99 <= 25 ms.",
         "",
         "| scenario | cycles | rejected | object ms | torso ms | IK ms | MB-ZMP ms "
@@ -196,14 +233,15 @@ def main(argv: list[str] | None = None) -> int:
                 + " | ".join(f"{100 * share[k]:.0f} %" for k in ("object", "torso", "ik", "zmp"))
                 + f" | {100 * share['other']:.0f} % |"
             )
-    lines += [
-        "",
-        "Multi-body ZMP error max |zmp_mb - zmp_pm,0| (m), median over cycles: before, "
-        "after 1, after 2 corrections:",
-        "",
-    ]
-    for name, errors in results["multibody_zmp_err_m_per_scenario"].items():
-        lines.append(f"- {name}: " + ", ".join(f"{e:.4f}" for e in errors))
+    if results["multibody_zmp_err_m_per_scenario"]:
+        lines += [
+            "",
+            "Multi-body ZMP error max |zmp_mb - zmp_pm,0| (m), median over cycles: before, "
+            "after 1, after 2 corrections:",
+            "",
+        ]
+        for name, errors in results["multibody_zmp_err_m_per_scenario"].items():
+            lines.append(f"- {name}: " + ", ".join(f"{e:.4f}" for e in errors))
     (args.out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
