@@ -80,9 +80,10 @@ class ResidualTrace:
 
     @classmethod
     def stack(cls, rows: list[TaskResiduals]) -> ResidualTrace:
-        return cls(
-            **{f.name: np.array([getattr(r, f.name) for r in rows]) for f in fields(TaskResiduals)}
-        )
+        names = [f.name for f in fields(TaskResiduals)]
+        table = np.array([[getattr(r, n) for n in names] for r in rows], dtype=float)
+        table = table.reshape(len(rows), len(names))
+        return cls(**{n: table[:, i].copy() for i, n in enumerate(names)})
 
 
 @dataclass(frozen=True)

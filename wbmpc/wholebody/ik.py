@@ -232,7 +232,7 @@ class WholeBodyIK:
     def _row_factors(self, dense: list[TaskTerm]) -> tuple[FloatArray, FloatArray]:
         """``sqrt(w)`` (rows,) and the gains (rows,) of the stacked soft rows, cached per
         layout (the active tasks change with contacts and hand targets, not per step)."""
-        key = tuple((t.name, t.error.size, id(t.weight), t.gain) for t in dense)
+        key = tuple([t.name for t in dense])  # a name is one task of this IK: fixed rows
         cached = self._layouts.get(key)
         if cached is None:
             root = [np.broadcast_to(np.sqrt(t.weight), t.error.shape) for t in dense]

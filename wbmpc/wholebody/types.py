@@ -300,17 +300,15 @@ def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
     Jacobians): ``log6`` of the soles and hands, CoM offset, ``log3`` of the torso; the
     same norms as the IK's task terms give."""
     stance, swing, hands = [], [], []
-    for side in ("left", "right"):
-        sole = f"{side}_sole"
-        e = pin.log6(targets.placement(sole).actInv(kin.placements[sole])).vector.tolist()
-        (
-            stance if (targets.left_contact if side == "left" else targets.right_contact) else swing
-        ).append(e)
-        hand = f"{side}_hand"
-        if getattr(targets, hand) is not None:
-            hands.append(
-                pin.log6(targets.placement(hand).actInv(kin.placements[hand])).vector.tolist()
-            )
+    goals, at = targets._placements, kin.placements
+    log6 = pin.log6
+    for sole, hand, contact in (
+        ("left_sole", "left_hand", targets.left_contact),
+        ("right_sole", "right_hand", targets.right_contact),
+    ):
+        (stance if contact else swing).append(log6(goals[sole].actInv(at[sole])).vector.tolist())
+        if hand in goals:  # a hand target (placements hold the targets that are set)
+            hands.append(log6(goals[hand].actInv(at[hand])).vector.tolist())
     com = None if targets.com is None else (kin.com - targets.com).tolist()
     torso = pin.log3(yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation)
     return residuals_of(stance, swing, hands, com, torso.tolist())
