@@ -7,8 +7,10 @@ with the LQ law and with the QP on every backend (re-solved every tick on the
 model file's ``tick_qp_grid``), then times the planner's torso step (sampling the
 plan, building, solving: the shapes of ``Planner._solve_torso``, re-solved every
 150 ms), and writes ``results.json``, ``results.md`` and one ``zmp_<case>.png`` per
-case (ZMP against the support polygon's extent). Timings are taken on one core
-(the process is pinned and BLAS threads are limited); no solver has a time limit,
+case (ZMP against the support polygon's extent); ``backend_share`` per backend is the
+backend call's share of the whole solve (the rest is the Python around it). Timings are
+taken on one core (the process is pinned and BLAS threads are limited); no solver has a
+time limit,
 so every number but the timings is the same on any machine.
 """
 
