@@ -7,8 +7,8 @@ workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
 step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
 (kinematics, tasks and QP assembly, QP solve, integration, residuals) and
 the breakdown times its parts on the same pairs (``breakdown_share``: each part's share
-of their sum, which compares across machines and loads). Run it on an idle core: the numbers are
-wall-clock times of single-threaded Python + C++ (BLAS threads pinned to 1).
+of their sum, which compares across machines and loads). Run it on an idle core: the
+numbers are wall-clock times of single-threaded Python + C++ (BLAS threads pinned to 1).
 """
 
 from __future__ import annotations

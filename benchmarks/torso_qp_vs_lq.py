@@ -10,8 +10,7 @@ plan, building, solving: the shapes of ``Planner._solve_torso``, re-solved every
 case (ZMP against the support polygon's extent); ``backend_share`` per backend is the
 backend call's share of the whole solve (the rest is the Python around it). Timings are
 taken on one core (the process is pinned and BLAS threads are limited); no solver has a
-time limit,
-so every number but the timings is the same on any machine.
+time limit, so every number but the timings is the same on any machine.
 """
 
 from __future__ import annotations
