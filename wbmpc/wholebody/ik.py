@@ -98,10 +98,6 @@ __all__ = [
 KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB each
 
 
-def _norm(v: FloatArray) -> float:
-    return math.sqrt(float(v @ v))
-
-
 def _solve(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
     """``matrix^-1 rhs`` by LAPACK's ``gesv`` (what ``np.linalg.solve`` calls, the same
     numbers) without numpy's per-call checks, a good part of a step's small solves;
