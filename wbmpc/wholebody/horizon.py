@@ -155,7 +155,7 @@ def solve_horizon(
     looser reuse would put into its accelerations (hence the multi-body ZMP). From
     the first changed target on, every sample is solved (at least one step), starting
     from the old sample when a step from ``q_{k-1}`` may reach it
-    (:meth:`WholeBodyIK.within_bounds`), else from ``q_{k-1}``. Validation is the
+    (:meth:`WholeBodyIK.seed_bounds`), else from ``q_{k-1}``. Validation is the
     same either way.
     """
     settings = ik.settings
@@ -185,9 +185,9 @@ def solve_horizon(
         if same:
             q, steps = guess, 0
             residual = ik.residuals(ik.kinematics(q), targets)
-        elif guess is not None and ik.within_bounds(guess, q, period):
+        elif guess is not None and (box := ik.seed_bounds(guess, q, period)) is not None:
             q, residual, steps = ik.solve(
-                q, targets, period, settings.iterations_per_sample, start=guess
+                q, targets, period, settings.iterations_per_sample, start=guess, box=box
             )
         else:
             q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)

@@ -320,10 +320,11 @@ class WholeBodyIK:
         terms: tuple[list[TaskTerm], list[TaskTerm]],
         period: float,
         anchor: FloatArray,
+        box: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray, qpsolvers.Problem]:
         if not period > 0.0:
             raise InvalidProblemError("period", f"expected > 0 s, got {period}")
-        lb, ub = self.limit.bounds(kin.q, anchor, period)
+        lb, ub = self.limit.bounds(kin.q, anchor, period) if box is None else box
         problem = self.build_problem(*terms, lb, ub)
         dq = self.solve_problem(problem)
         q_next = self._clip(pin.integrate(self._model, kin.q, dq))  # sub-1e-8 overshoot only
@@ -341,6 +342,14 @@ class WholeBodyIK:
         (:meth:`ConfigurationLimit.reachable`)."""
         return self.limit.reachable(q_next, q_anchor, period)
 
+    def seed_bounds(
+        self, q_next: FloatArray, q_anchor: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """The box of a first step from the seed ``q_next`` when :meth:`within_bounds`
+        holds, else None (:meth:`ConfigurationLimit.reachable_bounds`): pass it to
+        :meth:`solve` as ``box``."""
+        return self.limit.reachable_bounds(q_next, q_anchor, period)
+
     def solve(
         self,
         q: FloatArray,
@@ -348,12 +357,15 @@ class WholeBodyIK:
         period: float,
         max_iterations: int,
         start: FloatArray | None = None,
+        box: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, TaskResiduals, int]:
         """At least one and at most ``max_iterations`` steps from ``start``
         (default ``q``), all within the velocity limits over ``period`` measured
         from ``q``; stops once every soft task is within tolerance. The stance soles,
         then still off by the second order of the last step (``|dq|^2``, a few
         micrometres), are projected back onto their contacts (:meth:`_project`).
+        ``box``: the first step's ``bounds(start, q, period)`` when the caller has it
+        (:meth:`seed_bounds`).
 
         Returns the configuration, its residuals and the number of steps.
         """
@@ -363,7 +375,8 @@ class WholeBodyIK:
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
         terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
-            current, dq, problem = self._step(kin, terms, period, anchor)
+            current, dq, problem = self._step(kin, terms, period, anchor, box)
+            box = None
             current = self._stance_correction(current, dq, problem, terms[0], targets)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed

@@ -55,19 +55,8 @@ class ConfigurationLimit:
             InvalidProblemError: a joint is further outside its limits than one period
                 can correct (the box would be empty).
         """
-        joints, reach = q[7:], self.velocity * period
-        lb, ub = np.empty(self._lb.size), np.empty(self._ub.size)
-        lb[:6], ub[:6] = -np.inf, np.inf
-        start = q_anchor[7:] - joints
-        np.maximum(self.lower - joints, start - reach, out=lb[6:])
-        np.minimum(self.upper - joints, start + reach, out=ub[6:])
-        held = self.held_target - q[self.held_q]  # into the box (np.clip's numbers)
-        np.minimum(np.maximum(held, lb[self.held_v], out=held), ub[self.held_v], out=held)
-        lb[self.held_v] = held
-        ub[self.held_v] = held
-        if self.frozen_v.size:
-            lb[self.frozen_v] = 0.0
-            ub[self.frozen_v] = 0.0
+        lb, ub = self._box(q, q_anchor, period)
+        self._hold(lb, ub, q)
         crossed = lb[6:] > ub[6:] + 1e-12
         if crossed.any():
             names = self.robot.model.names
@@ -77,6 +66,46 @@ class ConfigurationLimit:
             )
         np.maximum(ub, lb, out=ub)
         return lb, ub
+
+    def reachable_bounds(
+        self, q_next: FloatArray, q_anchor: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """:meth:`bounds` at ``q_next`` when :meth:`reachable` holds, else None: one pass
+        for a sample that starts from a seed (the decision is the same: ``a - b <= 0``
+        exactly when ``a <= b`` in floating point, so ``lb <= 0 <= ub`` before the held and
+        frozen joints are set is the position and velocity test of :meth:`reachable`)."""
+        lb, ub = self._box(q_next, q_anchor, period)
+        if (lb[6:] > 0.0).any() or (ub[6:] < 0.0).any():
+            return None
+        if (np.abs(q_next[self.held_q] - self.held_target) > HELD_TOLERANCE).any():
+            return None
+        if self.frozen_v.size:
+            frozen = self.frozen_v + 1
+            if (np.abs(q_next[frozen] - q_anchor[frozen]) > HELD_TOLERANCE).any():
+                return None
+        self._hold(lb, ub, q_next)  # lb <= 0 <= ub: nothing crossed
+        np.maximum(ub, lb, out=ub)
+        return lb, ub
+
+    def _box(self, q: FloatArray, q_anchor: FloatArray, period: float):
+        """Position and velocity limits of a step from ``q`` (fresh (nv,) arrays)."""
+        joints, reach = q[7:], self.velocity * period
+        lb, ub = np.empty(self._lb.size), np.empty(self._ub.size)
+        lb[:6], ub[:6] = -np.inf, np.inf
+        start = q_anchor[7:] - joints
+        np.maximum(self.lower - joints, start - reach, out=lb[6:])
+        np.minimum(self.upper - joints, start + reach, out=ub[6:])
+        return lb, ub
+
+    def _hold(self, lb: FloatArray, ub: FloatArray, q: FloatArray) -> None:
+        """Held joints driven to their constant (into the box), frozen ones kept."""
+        held = self.held_target - q[self.held_q]  # into the box (np.clip's numbers)
+        np.minimum(np.maximum(held, lb[self.held_v], out=held), ub[self.held_v], out=held)
+        lb[self.held_v] = held
+        ub[self.held_v] = held
+        if self.frozen_v.size:
+            lb[self.frozen_v] = 0.0
+            ub[self.frozen_v] = 0.0
 
     def reachable(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
         """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``:
