@@ -66,6 +66,20 @@ def _data(robot: RobotModel) -> pin.Data:
     return entry[1]
 
 
+def _mass_gravity(model: pin.Model) -> tuple[float, float]:
+    """Total mass (kg) and |g| (m/s^2) of ``model``, read once per model (each of its
+    inertias is a fresh Python object on every access)."""
+    entry = _CONSTANTS.get(id(model))
+    if entry is None or entry[0] is not model:
+        mass = float(sum(inertia.mass for inertia in model.inertias))
+        entry = (model, mass, float(np.linalg.norm(model.gravity.linear)))
+        _CONSTANTS[id(model)] = entry
+    return entry[1], entry[2]
+
+
+_CONSTANTS: dict[int, tuple[pin.Model, float, float]] = {}
+
+
 def finite_difference_acceleration(values: FloatArray, times: FloatArray) -> FloatArray:
     """Second differences of rows at ``times`` (n,), ends copied:
     ``2 ((x_{k+1} - x_k) / h_k - (x_k - x_{k-1}) / h_{k-1}) / (h_{k-1} + h_k)``, which is
@@ -117,16 +131,16 @@ def multibody_zmp(
     acceleration = np.empty((n, model.nv))
     acceleration[1:-1] = 2.0 * (steps[1:] - steps[:-1]) / (h[1:] + h[:-1])
     acceleration[0], acceleration[-1] = acceleration[1], acceleration[-2]
-    mass = float(sum(inertia.mass for inertia in model.inertias))
-    gravity = float(np.linalg.norm(model.gravity.linear))
+    mass, gravity = _mass_gravity(model)
     com = np.empty((n, 3))
     linear_rate = np.empty((n, 3))
     l_dot = np.empty((n, 3))
     for k in range(n):
         pin.computeCentroidalMomentumTimeVariation(model, data, q[k], velocity[k], acceleration[k])
         com[k] = data.com[0]
-        linear_rate[k] = data.dhg.linear
-        l_dot[k] = data.dhg.angular
+        rate = data.dhg  # one conversion of the momentum rate, both parts read from it
+        linear_rate[k] = rate.linear
+        l_dot[k] = rate.angular
     com_acc = linear_rate / mass
     total = linear_rate + np.array([0.0, 0.0, mass * gravity])
     f_feet = total - force
@@ -180,8 +194,7 @@ def zmp_error(
     com = np.asarray(point_mass_com, dtype=float)
     if com.shape != trace.com.shape:
         raise InvalidProblemError("point_mass_com", f"expected shape {trace.com.shape}")
-    gravity = float(np.linalg.norm(robot.model.gravity.linear))
-    mass = float(sum(inertia.mass for inertia in robot.model.inertias))
+    mass, gravity = _mass_gravity(robot.model)
     acc = finite_difference_acceleration(com, trajectory.times)
     point = _check_force("hand_point", hand_point, com.shape[0])
     force = _check_force("hand_force", hand_force, com.shape[0])
