@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -245,8 +246,7 @@ class Kinematics:
     com_jacobian: FloatArray  # (3, nv), world
 
 
-@dataclass(frozen=True)
-class TaskTerm:
+class TaskTerm(NamedTuple):
     """One task evaluated: error ``e`` (k,), Jacobian ``J`` (k, nv), weight and gain.
 
     ``weight`` is a scalar or one weight per row (k,).
@@ -254,6 +254,8 @@ class TaskTerm:
     A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
     those velocity indices (``jacobian`` is then ``None``): the posture task. A
     ``hard`` term is an equality ``J dq = -e`` (a stance sole), weight and gain unused.
+    A small immutable value built several times per IK step (a NamedTuple, as mink's
+    ``Objective``: a frozen dataclass's per-field setattr costs more than the term).
     """
 
     name: str
