@@ -104,6 +104,7 @@ class DaqpSolver(QpSolver):
             and problem.G is None
             and problem.lb is not None
             and problem.ub is not None
+            and not sp.issparse(problem.A)
         ):
             return self._solve_box_equality(problem)
         a, upper, lower, sense, ms = self._data(problem)
