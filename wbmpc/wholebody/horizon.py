@@ -81,7 +81,8 @@ class ResidualTrace:
     @classmethod
     def stack(cls, rows: list[TaskResiduals]) -> ResidualTrace:
         names = [f.name for f in fields(TaskResiduals)]
-        table = np.array([[getattr(r, n) for n in names] for r in rows], dtype=float)
+        # a frozen dataclass's __dict__ holds its fields in their order (set by __init__)
+        table = np.array([list(r.__dict__.values()) for r in rows], dtype=float)
         table = table.reshape(len(rows), len(names))
         return cls(**{n: table[:, i].copy() for i, n in enumerate(names)})
 

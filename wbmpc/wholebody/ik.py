@@ -151,6 +151,7 @@ class WholeBodyIK:
         self._stance_data = robot.new_data()  # forward kinematics of the stance correction
         # Read once: every attribute of a pin.Model is a fresh copy on each access.
         self._model = robot.model
+        self._q_shape = (robot.nq,)
         self._frames = tuple(robot.frame_ids.items())
         self._q_lower = robot.model.lowerPositionLimit[7:].copy()
         self._q_upper = robot.model.upperPositionLimit[7:].copy()
@@ -170,7 +171,7 @@ class WholeBodyIK:
         cached = cache.get(key)
         if cached is not None and q.shape == cached.q.shape:
             return cached
-        if q.shape != (self.robot.nq,) or not math.isfinite(float(q.sum())):
+        if q.shape != self._q_shape or not math.isfinite(float(q.sum())):
             raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
         model, data = self._model, self.data
         pin.computeJointJacobians(model, data, q)  # one pass: placements and joint Jacobians

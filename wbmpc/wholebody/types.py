@@ -225,14 +225,13 @@ class TaskResiduals:
         """True when every active task is within ``scale`` times its tolerance (the
         stance soles too unless ``stance`` is False)."""
         s = ik_settings
-        checks = (
-            (self.stance if stance else 0.0, s.stance_foot_tolerance),
-            (self.swing_position, s.swing_foot_tolerance),
-            (self.hand_position, s.hand_tolerance),
-            (self.com_horizontal, s.com_tolerance),
-            (self.torso_orientation, s.torso_orientation_tolerance),
+        return not (  # nan passes (every comparison with nan is False)
+            (stance and self.stance > scale * s.stance_foot_tolerance)
+            or self.swing_position > scale * s.swing_foot_tolerance
+            or self.hand_position > scale * s.hand_tolerance
+            or self.com_horizontal > scale * s.com_tolerance
+            or self.torso_orientation > scale * s.torso_orientation_tolerance
         )
-        return all(not (value > scale * tol) for value, tol in checks)  # nan passes
 
 
 @dataclass(frozen=True)
@@ -272,8 +271,12 @@ class TaskTerm(NamedTuple):
         return np.eye(nv)[self.columns]
 
 
-def _norm3(x: float, y: float, z: float) -> float:
-    return math.sqrt(x * x + y * y + z * z)
+def _norms(errors: list) -> tuple[list[float], list[float]]:
+    """Norms of the linear and the angular part of each ``log6`` error (6 numbers)."""
+    sqrt = math.sqrt
+    linear = [sqrt(a * a + b * b + c * c) for a, b, c, _, _, _ in errors]
+    angular = [sqrt(d * d + e * e + f * f) for _, _, _, d, e, f in errors]
+    return linear, angular
 
 
 def residuals_of(
@@ -283,17 +286,18 @@ def residuals_of(
     of the stance soles, the swing soles and the hands, the CoM offset (3 or None) and
     the torso's ``log3`` (3). Plain floats: this runs after every IK step."""
     nan = float("nan")
-    lin = [_norm3(*e[:3]) for e in swing], [_norm3(*e[:3]) for e in hands]
-    ang = [_norm3(*e[3:]) for e in swing], [_norm3(*e[3:]) for e in hands]
+    (swing_lin, swing_ang), (hand_lin, hand_ang) = _norms(swing), _norms(hands)
+    stance_lin, stance_ang = _norms(stance)
+    x, y, z = torso
     return TaskResiduals(
-        stance=max((max(_norm3(*e[:3]), _norm3(*e[3:])) for e in stance), default=0.0),
-        swing_position=max(lin[0], default=nan),
-        swing_orientation=max(ang[0], default=nan),
-        hand_position=max(lin[1], default=nan),
-        hand_orientation=max(ang[1], default=nan),
+        stance=max(map(max, stance_lin, stance_ang), default=0.0),
+        swing_position=max(swing_lin, default=nan),
+        swing_orientation=max(swing_ang, default=nan),
+        hand_position=max(hand_lin, default=nan),
+        hand_orientation=max(hand_ang, default=nan),
         com_horizontal=nan if com is None else math.hypot(com[0], com[1]),
         com_vertical=nan if com is None else abs(com[2]),
-        torso_orientation=_norm3(*torso),
+        torso_orientation=math.sqrt(x * x + y * y + z * z),
     )
 
 
