@@ -7,8 +7,10 @@ workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
 step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
 (kinematics, tasks and QP assembly, QP solve, integration, residuals) and
 the breakdown times its parts on the same pairs (``breakdown_share``: each part's share
-of their sum, which compares across machines and loads). Run it on an idle core: the
-numbers are wall-clock times of single-threaded Python + C++ (BLAS threads pinned to 1).
+of their sum, which compares across machines and loads; ``python_calls_per_ik_step``:
+the interpreter's calls per step of a cold horizon, the same on a busy machine). Run it
+on an idle core: the numbers are wall-clock times of single-threaded Python + C++ (BLAS
+threads pinned to 1).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -57,6 +60,25 @@ def _correction(robot, ik, case, period: float) -> list[float]:
 
     rounds = correct_zmp_reference(case.plan.zmp_reference(times), torso, joints, robot, 2)
     return [r.max_tracking_error for r in rounds]
+
+
+def python_calls(function, *args, **kwargs) -> int:
+    """Python and C function calls made by ``function(*args, **kwargs)`` as the profiler
+    sees them (Pinocchio's bindings are not among them): a count of the interpreter's
+    work that, unlike a time, is the same on a busy machine."""
+    count = [0]
+
+    def profile(frame, event, arg):
+        if event in ("call", "c_call"):
+            count[0] += 1
+
+    previous = sys.getprofile()
+    sys.setprofile(profile)
+    try:
+        function(*args, **kwargs)
+    finally:
+        sys.setprofile(previous)
+    return count[0]
 
 
 def bench_solver(robot, solver: str, repeat: int) -> dict:
@@ -96,6 +118,13 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
             },
         }
         out["cases"][name]["multibody_zmp_err_m"] = _correction(robot, ik, case, period)
+        ik._kinematics_cache.clear()
+        calls = python_calls(
+            solve_horizon, ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj
+        )
+        out["cases"][name]["python_calls_per_ik_step"] = calls / max(
+            int(solution.iterations.sum()), 1
+        )
         pairs = [
             (traj.q[k], targets_at(case.plan, case.torso, traj.times[k + 1], case.grasp, case.obj))
             for k in range(traj.times.size - 1)
@@ -154,15 +183,17 @@ def _markdown(results: dict) -> str:
         )
     lines += [
         "",
-        "| solver | case | valid | IK steps | horizon ms | stance res. | hand res. m "
-        "| CoM res. m | model ZMP err m | ZMP err m: before, 1, 2 corrections |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| solver | case | valid | IK steps | horizon ms | Python calls per step "
+        "| stance res. | hand res. m | CoM res. m | model ZMP err m "
+        "| ZMP err m: before, 1, 2 corrections |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for solver, r in results["solvers"].items():
         for name, c in r["cases"].items():
             m = c["max_residual"]
             lines.append(
                 f"| {solver} | {name} | {c['valid']} | {c['ik_steps']} | {c['horizon_ms']:.1f} | "
+                f"{c['python_calls_per_ik_step']:.0f} | "
                 f"{m['stance_m_or_rad']:.2e} | {m['hand_position_m']:.2e} | "
                 f"{m['com_horizontal_m']:.2e} | {c['multibody_zmp_error_m']['max']:.4f} | "
                 + ", ".join(f"{e:.4f}" for e in c["multibody_zmp_err_m"])
