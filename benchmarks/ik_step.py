@@ -6,8 +6,11 @@ Writes ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
 workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
 step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
 (kinematics, tasks and QP assembly, QP solve, integration, residuals) and
-the breakdown times its parts on the same pairs. Run it on an idle core: the numbers are
-wall-clock times of single-threaded Python + C++ (BLAS threads pinned to 1).
+the breakdown times its parts on the same pairs (``breakdown_share``: each part's share
+of their sum, which compares across machines and loads; ``python_calls_per_ik_step``:
+the interpreter's calls per step of a cold horizon, the same on a busy machine). Run it
+on an idle core: the numbers are wall-clock times of single-threaded Python + C++ (BLAS
+threads pinned to 1).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -56,6 +60,25 @@ def _correction(robot, ik, case, period: float) -> list[float]:
 
     rounds = correct_zmp_reference(case.plan.zmp_reference(times), torso, joints, robot, 2)
     return [r.max_tracking_error for r in rounds]
+
+
+def python_calls(function, *args, **kwargs) -> int:
+    """Python and C function calls made by ``function(*args, **kwargs)`` as the profiler
+    sees them (Pinocchio's bindings are not among them): a count of the interpreter's
+    work that, unlike a time, is the same on a busy machine."""
+    count = [0]
+
+    def profile(frame, event, arg):
+        if event in ("call", "c_call"):
+            count[0] += 1
+
+    previous = sys.getprofile()
+    sys.setprofile(profile)
+    try:
+        function(*args, **kwargs)
+    finally:
+        sys.setprofile(previous)
+    return count[0]
 
 
 def bench_solver(robot, solver: str, repeat: int) -> dict:
@@ -95,6 +118,13 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
             },
         }
         out["cases"][name]["multibody_zmp_err_m"] = _correction(robot, ik, case, period)
+        ik._kinematics_cache.clear()
+        calls = python_calls(
+            solve_horizon, ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj
+        )
+        out["cases"][name]["python_calls_per_ik_step"] = calls / max(
+            int(solution.iterations.sum()), 1
+        )
         pairs = [
             (traj.q[k], targets_at(case.plan, case.torso, traj.times[k + 1], case.grasp, case.obj))
             for k in range(traj.times.size - 1)
@@ -127,6 +157,11 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         "qp_solve": _ms(qp),
         "integrate": _ms(residuals),
     }
+    parts = {"kinematics": kinematics, "bounds_tasks_assembly": assemble, "qp_solve": qp}
+    parts["integrate"] = residuals
+    total = sum(sum(v) for v in parts.values())
+    # each part's share of the parts' summed time: ratios compare across machines and loads
+    out["breakdown_share"] = {k: sum(v) / total for k, v in parts.items()} if total else {}
     return out
 
 
@@ -140,23 +175,25 @@ def _markdown(results: dict) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for solver, r in results["solvers"].items():
-        b = r["breakdown_ms"]
+        b, share = r["breakdown_ms"], r["breakdown_share"]
         lines.append(
             f"| {solver} | {r['ik_step_ms']['median']:.3f} | {r['ik_step_ms']['p99']:.3f} | "
-            + " | ".join(f"{b[k]['median']:.3f}" for k in b)
+            + " | ".join(f"{b[k]['median']:.3f} ({100 * share.get(k, 0.0):.0f} %)" for k in b)
             + " |"
         )
     lines += [
         "",
-        "| solver | case | valid | IK steps | horizon ms | stance res. | hand res. m "
-        "| CoM res. m | model ZMP err m | ZMP err m: before, 1, 2 corrections |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| solver | case | valid | IK steps | horizon ms | Python calls per step "
+        "| stance res. | hand res. m | CoM res. m | model ZMP err m "
+        "| ZMP err m: before, 1, 2 corrections |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for solver, r in results["solvers"].items():
         for name, c in r["cases"].items():
             m = c["max_residual"]
             lines.append(
                 f"| {solver} | {name} | {c['valid']} | {c['ik_steps']} | {c['horizon_ms']:.1f} | "
+                f"{c['python_calls_per_ik_step']:.0f} | "
                 f"{m['stance_m_or_rad']:.2e} | {m['hand_position_m']:.2e} | "
                 f"{m['com_horizontal_m']:.2e} | {c['multibody_zmp_error_m']['max']:.4f} | "
                 + ", ".join(f"{e:.4f}" for e in c["multibody_zmp_err_m"])

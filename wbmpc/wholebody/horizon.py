@@ -80,9 +80,11 @@ class ResidualTrace:
 
     @classmethod
     def stack(cls, rows: list[TaskResiduals]) -> ResidualTrace:
-        return cls(
-            **{f.name: np.array([getattr(r, f.name) for r in rows]) for f in fields(TaskResiduals)}
-        )
+        names = [f.name for f in fields(TaskResiduals)]
+        # a frozen dataclass's __dict__ holds its fields in their order (set by __init__)
+        table = np.array([list(r.__dict__.values()) for r in rows], dtype=float)
+        table = table.reshape(len(rows), len(names))
+        return cls(**{n: table[:, i].copy() for i, n in enumerate(names)})
 
 
 @dataclass(frozen=True)
@@ -154,7 +156,7 @@ def solve_horizon(
     looser reuse would put into its accelerations (hence the multi-body ZMP). From
     the first changed target on, every sample is solved (at least one step), starting
     from the old sample when a step from ``q_{k-1}`` may reach it
-    (:meth:`WholeBodyIK.within_bounds`), else from ``q_{k-1}``. Validation is the
+    (:meth:`WholeBodyIK.seed_bounds`), else from ``q_{k-1}``. Validation is the
     same either way.
     """
     settings = ik.settings
@@ -184,9 +186,9 @@ def solve_horizon(
         if same:
             q, steps = guess, 0
             residual = ik.residuals(ik.kinematics(q), targets)
-        elif guess is not None and ik.within_bounds(guess, q, period):
+        elif guess is not None and (box := ik.seed_bounds(guess, q, period)) is not None:
             q, residual, steps = ik.solve(
-                q, targets, period, settings.iterations_per_sample, start=guess
+                q, targets, period, settings.iterations_per_sample, start=guess, box=box
             )
         else:
             q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)
@@ -222,6 +224,15 @@ def _warm_samples(
     ]
 
 
+def _joint_steps(robot, trajectory: JointTrajectory) -> FloatArray:
+    """(n-1, nv-6) joint part of :meth:`JointTrajectory.displacements`: the plain
+    differences of the joint coordinates when every joint has one of each (Pinocchio's
+    ``difference`` is ``b - a`` for those, the same numbers), else from ``difference``."""
+    if robot.nq - 7 == robot.nv - 6:
+        return np.diff(trajectory.q[:, 7:], axis=0)
+    return trajectory.displacements(robot.model)[:, 6:]
+
+
 def validate(
     ik: WholeBodyIK, trajectory: JointTrajectory, residuals: ResidualTrace
 ) -> ValidationReport:
@@ -237,7 +248,7 @@ def validate(
         k = int(np.argmax(excess))
         reasons.append(f"joint limit exceeded by {excess[k]:.3g} rad at t={times[k]:.3f} s")
     if times.size > 1:
-        steps = np.abs(trajectory.displacements(robot.model)[:, 6:])
+        steps = np.abs(_joint_steps(robot, trajectory))
         speed = steps / trajectory.intervals[:, None]
         ratio = (speed / robot.velocity_limit[6:]).max(axis=1)
         if ratio.max() > 1.0 + 1e-6:

@@ -27,6 +27,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import qpsolvers
+from scipy.linalg.lapack import dgesv as _gesv
 
 from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
@@ -97,8 +98,12 @@ __all__ = [
 KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB each
 
 
-def _norm(v: FloatArray) -> float:
-    return math.sqrt(float(v @ v))
+def _solve(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
+    """``matrix^-1 rhs`` by LAPACK's ``gesv`` (what ``np.linalg.solve`` calls, the same
+    numbers) without numpy's per-call checks, a good part of a step's small solves;
+    ``np.linalg.solve`` when singular (it raises ``LinAlgError``)."""
+    _, _, x, info = _gesv(matrix, rhs)
+    return x if info == 0 else np.linalg.solve(matrix, rhs)
 
 
 class WholeBodyIK:
@@ -144,6 +149,13 @@ class WholeBodyIK:
         self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._stance_data = robot.new_data()  # forward kinematics of the stance correction
+        # Read once: every attribute of a pin.Model is a fresh copy on each access.
+        self._model = robot.model
+        self._q_shape = (robot.nq,)
+        self._frames = tuple(robot.frame_ids.items())
+        self._q_lower = robot.model.lowerPositionLimit[7:].copy()
+        self._q_upper = robot.model.upperPositionLimit[7:].copy()
+        self._eq_checked = np.empty(0)
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
@@ -159,20 +171,21 @@ class WholeBodyIK:
         cached = cache.get(key)
         if cached is not None and q.shape == cached.q.shape:
             return cached
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
+        if q.shape != self._q_shape or not math.isfinite(float(q.sum())):
             raise InvalidProblemError("q", f"expected a finite ({self.robot.nq},) vector")
-        model, data = self.robot.model, self.data
+        model, data = self._model, self.data
         pin.computeJointJacobians(model, data, q)  # one pass: placements and joint Jacobians
         com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()  # sets data.com[0]
         com = data.com[0].copy()
         placements, jacobians = {}, {}
-        for role, fid in self.robot.frame_ids.items():  # only the task frames (of ~120)
+        local = pin.LOCAL
+        for role, fid in self._frames:  # only the task frames (of ~120)
             placements[role] = pin.updateFramePlacement(model, data, fid)  # a copy
-            jacobians[role] = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # a new array
+            jacobians[role] = pin.getFrameJacobian(model, data, fid, local)  # a new array
         if len(cache) >= KINEMATICS_CACHE:
             del cache[next(iter(cache))]  # oldest first (dicts keep insertion order)
-        cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
-        return cache[key]
+        kin = cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        return kin
 
     def terms(
         self, kin: Kinematics, targets: IKTargets, jacobians: bool = True, stance_only=False
@@ -216,7 +229,7 @@ class WholeBodyIK:
     def _row_factors(self, dense: list[TaskTerm]) -> tuple[FloatArray, FloatArray]:
         """``sqrt(w)`` (rows,) and the gains (rows,) of the stacked soft rows, cached per
         layout (the active tasks change with contacts and hand targets, not per step)."""
-        key = tuple((t.name, t.error.size, id(t.weight), t.gain) for t in dense)
+        key = tuple([t.name for t in dense])  # a name is one task of this IK: fixed rows
         cached = self._layouts.get(key)
         if cached is None:
             root = [np.broadcast_to(np.sqrt(t.weight), t.error.shape) for t in dense]
@@ -264,7 +277,9 @@ class WholeBodyIK:
             raise SolverError(self.solver, type(exc).__name__, problem, str(exc)) from exc
         if not found or x is None or not math.isfinite(float(x.sum())):
             raise SolverError(self.solver, status, problem, "IK QP has no solution")
-        eq_residual = float(np.abs(problem.A @ x - problem.b).max())
+        residual = problem.A @ x
+        residual -= problem.b
+        eq_residual = float(np.abs(residual, out=residual).max())
         joints = x[6:]
         box = max(float((problem.lb[6:] - joints).max()), float((joints - problem.ub[6:]).max()))
         if eq_residual > 1e-8 or box > 1e-8:
@@ -306,20 +321,35 @@ class WholeBodyIK:
         terms: tuple[list[TaskTerm], list[TaskTerm]],
         period: float,
         anchor: FloatArray,
+        box: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray, qpsolvers.Problem]:
         if not period > 0.0:
             raise InvalidProblemError("period", f"expected > 0 s, got {period}")
-        lb, ub = self.bounds(kin.q, anchor, period)
+        lb, ub = self.limit.bounds(kin.q, anchor, period) if box is None else box
         problem = self.build_problem(*terms, lb, ub)
         dq = self.solve_problem(problem)
-        q_next = pin.integrate(self.robot.model, kin.q, dq)
-        q_next = self.robot.clip_to_limits(q_next)  # removes sub-1e-8 solver overshoot only
+        q_next = self._clip(pin.integrate(self._model, kin.q, dq))  # sub-1e-8 overshoot only
         return q_next, dq, problem
+
+    def _clip(self, q: FloatArray) -> FloatArray:
+        """``q`` (a fresh array) with its joints clipped into the position limits, in place:
+        :meth:`RobotModel.clip_to_limits` without the copy and the model's array reads."""
+        joints = q[7:]
+        np.minimum(np.maximum(joints, self._q_lower, out=joints), self._q_upper, out=joints)
+        return q  # (np.clip's numbers, without its Python layers: it runs twice a step)
 
     def within_bounds(self, q_next: FloatArray, q_anchor: FloatArray, period: float) -> bool:
         """Whether a step from ``q_anchor`` over ``period`` (s) may reach ``q_next``
         (:meth:`ConfigurationLimit.reachable`)."""
         return self.limit.reachable(q_next, q_anchor, period)
+
+    def seed_bounds(
+        self, q_next: FloatArray, q_anchor: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """The box of a first step from the seed ``q_next`` when :meth:`within_bounds`
+        holds, else None (:meth:`ConfigurationLimit.reachable_bounds`): pass it to
+        :meth:`solve` as ``box``."""
+        return self.limit.reachable_bounds(q_next, q_anchor, period)
 
     def solve(
         self,
@@ -328,12 +358,15 @@ class WholeBodyIK:
         period: float,
         max_iterations: int,
         start: FloatArray | None = None,
+        box: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, TaskResiduals, int]:
         """At least one and at most ``max_iterations`` steps from ``start``
         (default ``q``), all within the velocity limits over ``period`` measured
         from ``q``; stops once every soft task is within tolerance. The stance soles,
         then still off by the second order of the last step (``|dq|^2``, a few
         micrometres), are projected back onto their contacts (:meth:`_project`).
+        ``box``: the first step's ``bounds(start, q, period)`` when the caller has it
+        (:meth:`seed_bounds`).
 
         Returns the configuration, its residuals and the number of steps.
         """
@@ -343,7 +376,8 @@ class WholeBodyIK:
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
         terms = self.terms(kin, targets)
         for iteration in range(1, max_iterations + 1):
-            current, dq, problem = self._step(kin, terms, period, anchor)
+            current, dq, problem = self._step(kin, terms, period, anchor, box)
+            box = None
             current = self._stance_correction(current, dq, problem, terms[0], targets)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
@@ -375,21 +409,24 @@ class WholeBodyIK:
         ``dq + dq_c`` stays in the step's box (joint coordinates add up exactly; else the
         caller projects with fresh Jacobians).
         """
-        model, data = self.robot.model, self._stance_data
+        model, data = self._model, self._stance_data
         pin.forwardKinematics(model, data, q)
-        errors = []
-        for term in hard:
-            placement = pin.updateFramePlacement(model, data, self.robot.frame_ids[term.name])
-            errors.append(pin.log6(targets.placement(term.name).actInv(placement)).vector)
-        error = np.concatenate(errors)
+        ids = self.robot.frame_ids
+        errors = [
+            pin.log6(
+                targets.placement(t.name).actInv(pin.updateFramePlacement(model, data, ids[t.name]))
+            ).vector
+            for t in hard
+        ]
+        error = np.concatenate(errors) if len(errors) > 1 else errors[0]
         if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
             return q
-        jacobian = np.concatenate([term.jacobian for term in hard])
-        correction = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, -error)
+        jacobian = problem.A  # the hard terms' Jacobians, stacked (build_problem)
+        correction = jacobian.T @ _solve(jacobian @ jacobian.T, -error)
         total = dq[6:] + correction[6:]
         if (total < problem.lb[6:]).any() or (total > problem.ub[6:]).any():
             return q
-        return self.robot.clip_to_limits(pin.integrate(model, q, correction))
+        return self._clip(pin.integrate(model, q, correction))
 
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
@@ -402,7 +439,7 @@ class WholeBodyIK:
         lb, ub = self.bounds(kin.q, anchor, period)
         a_eq = np.vstack([t.jacobian for t in hard])
         b_eq = -np.concatenate([t.error for t in hard])
-        dq = a_eq.T @ np.linalg.solve(a_eq @ a_eq.T, b_eq)
+        dq = a_eq.T @ _solve(a_eq @ a_eq.T, b_eq)
         if np.any(dq[6:] < lb[6:]) or np.any(dq[6:] > ub[6:]):
             nv = self.robot.nv
             problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)

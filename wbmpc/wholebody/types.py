@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -157,22 +158,28 @@ class IKTargets:
         if not np.all(contacts.any(axis=1)):
             raise InvalidProblemError("contact", "at least one sole must support the robot")
         out = []
+        left, right = poses["left_sole"], poses["right_sole"]
+        hands = [(name, poses[name]) for name in ("left_hand", "right_hand") if name in poses]
+        left_hand, right_hand = poses.get("left_hand"), poses.get("right_hand")
+        flags, yaws = contacts.tolist(), yaw.tolist()
+        se3 = pin.SE3
         for k in range(n):
             target = cls.__new__(cls)  # values checked above: skip the per-target checks
-            rows = {name: stack[k] for name, stack in poses.items()}
-            values = {
-                "left_sole": rows["left_sole"],
-                "right_sole": rows["right_sole"],
-                "left_contact": bool(contacts[k, 0]),
-                "right_contact": bool(contacts[k, 1]),
-                "com": None if com is None else com[k],
-                "torso_yaw": float(yaw[k]),
-                "left_hand": rows.get("left_hand"),
-                "right_hand": rows.get("right_hand"),
-                "_placements": {name: pin.SE3(row) for name, row in rows.items()},
-            }
-            for name, value in values.items():
-                object.__setattr__(target, name, value)
+            placements = {"left_sole": se3(left[k]), "right_sole": se3(right[k])}
+            for name, stack in hands:
+                placements[name] = se3(stack[k])
+            # one update instead of a frozen setattr per field (the same attributes)
+            target.__dict__.update(
+                left_sole=left[k],
+                right_sole=right[k],
+                left_contact=flags[k][0],
+                right_contact=flags[k][1],
+                com=None if com is None else com[k],
+                torso_yaw=yaws[k],
+                left_hand=None if left_hand is None else left_hand[k],
+                right_hand=None if right_hand is None else right_hand[k],
+                _placements=placements,
+            )
             out.append(target)
         return out
 
@@ -218,14 +225,13 @@ class TaskResiduals:
         """True when every active task is within ``scale`` times its tolerance (the
         stance soles too unless ``stance`` is False)."""
         s = ik_settings
-        checks = (
-            (self.stance if stance else 0.0, s.stance_foot_tolerance),
-            (self.swing_position, s.swing_foot_tolerance),
-            (self.hand_position, s.hand_tolerance),
-            (self.com_horizontal, s.com_tolerance),
-            (self.torso_orientation, s.torso_orientation_tolerance),
+        return not (  # nan passes (every comparison with nan is False)
+            (stance and self.stance > scale * s.stance_foot_tolerance)
+            or self.swing_position > scale * s.swing_foot_tolerance
+            or self.hand_position > scale * s.hand_tolerance
+            or self.com_horizontal > scale * s.com_tolerance
+            or self.torso_orientation > scale * s.torso_orientation_tolerance
         )
-        return all(not (value > scale * tol) for value, tol in checks)  # nan passes
 
 
 @dataclass(frozen=True)
@@ -239,8 +245,7 @@ class Kinematics:
     com_jacobian: FloatArray  # (3, nv), world
 
 
-@dataclass(frozen=True)
-class TaskTerm:
+class TaskTerm(NamedTuple):
     """One task evaluated: error ``e`` (k,), Jacobian ``J`` (k, nv), weight and gain.
 
     ``weight`` is a scalar or one weight per row (k,).
@@ -248,6 +253,8 @@ class TaskTerm:
     A term with ``columns`` set has the implicit Jacobian ``[0 I 0]`` selecting
     those velocity indices (``jacobian`` is then ``None``): the posture task. A
     ``hard`` term is an equality ``J dq = -e`` (a stance sole), weight and gain unused.
+    A small immutable value built several times per IK step (a NamedTuple, as mink's
+    ``Objective``: a frozen dataclass's per-field setattr costs more than the term).
     """
 
     name: str
@@ -264,8 +271,12 @@ class TaskTerm:
         return np.eye(nv)[self.columns]
 
 
-def _norm3(x: float, y: float, z: float) -> float:
-    return math.sqrt(x * x + y * y + z * z)
+def _norms(errors: list) -> tuple[list[float], list[float]]:
+    """Norms of the linear and the angular part of each ``log6`` error (6 numbers)."""
+    sqrt = math.sqrt
+    linear = [sqrt(a * a + b * b + c * c) for a, b, c, _, _, _ in errors]
+    angular = [sqrt(d * d + e * e + f * f) for _, _, _, d, e, f in errors]
+    return linear, angular
 
 
 def residuals_of(
@@ -275,17 +286,18 @@ def residuals_of(
     of the stance soles, the swing soles and the hands, the CoM offset (3 or None) and
     the torso's ``log3`` (3). Plain floats: this runs after every IK step."""
     nan = float("nan")
-    lin = [_norm3(*e[:3]) for e in swing], [_norm3(*e[:3]) for e in hands]
-    ang = [_norm3(*e[3:]) for e in swing], [_norm3(*e[3:]) for e in hands]
+    (swing_lin, swing_ang), (hand_lin, hand_ang) = _norms(swing), _norms(hands)
+    stance_lin, stance_ang = _norms(stance)
+    x, y, z = torso
     return TaskResiduals(
-        stance=max((max(_norm3(*e[:3]), _norm3(*e[3:])) for e in stance), default=0.0),
-        swing_position=max(lin[0], default=nan),
-        swing_orientation=max(ang[0], default=nan),
-        hand_position=max(lin[1], default=nan),
-        hand_orientation=max(ang[1], default=nan),
+        stance=max(map(max, stance_lin, stance_ang), default=0.0),
+        swing_position=max(swing_lin, default=nan),
+        swing_orientation=max(swing_ang, default=nan),
+        hand_position=max(hand_lin, default=nan),
+        hand_orientation=max(hand_ang, default=nan),
         com_horizontal=nan if com is None else math.hypot(com[0], com[1]),
         com_vertical=nan if com is None else abs(com[2]),
-        torso_orientation=_norm3(*torso),
+        torso_orientation=math.sqrt(x * x + y * y + z * z),
     )
 
 
@@ -294,17 +306,15 @@ def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
     Jacobians): ``log6`` of the soles and hands, CoM offset, ``log3`` of the torso; the
     same norms as the IK's task terms give."""
     stance, swing, hands = [], [], []
-    for side in ("left", "right"):
-        sole = f"{side}_sole"
-        e = pin.log6(targets.placement(sole).actInv(kin.placements[sole])).vector.tolist()
-        (
-            stance if (targets.left_contact if side == "left" else targets.right_contact) else swing
-        ).append(e)
-        hand = f"{side}_hand"
-        if getattr(targets, hand) is not None:
-            hands.append(
-                pin.log6(targets.placement(hand).actInv(kin.placements[hand])).vector.tolist()
-            )
+    goals, at = targets._placements, kin.placements
+    log6 = pin.log6
+    for sole, hand, contact in (
+        ("left_sole", "left_hand", targets.left_contact),
+        ("right_sole", "right_hand", targets.right_contact),
+    ):
+        (stance if contact else swing).append(log6(goals[sole].actInv(at[sole])).vector.tolist())
+        if hand in goals:  # a hand target (placements hold the targets that are set)
+            hands.append(log6(goals[hand].actInv(at[hand])).vector.tolist())
     com = None if targets.com is None else (kin.com - targets.com).tolist()
     torso = pin.log3(yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation)
     return residuals_of(stance, swing, hands, com, torso.tolist())
