@@ -148,10 +148,13 @@ class Runner:
                 return
             new, taken = self._collect(state, now)
             self.carried = None if taken else command
+            latency = (math.nan, math.nan)
             if taken:  # its first tick closes the latency (_segment)
                 self._latency_open = (*self._read, clock.perf_counter())
+                latency = (now + service.planning_delay - self._read[0],
+                           clock.perf_counter() - self._read[1])  # fmt: skip
             seen = CycleEvent(now, sample, state, new, self.report, self.rejected, drift, loop,
-                              table)  # fmt: skip
+                              table, latency)  # fmt: skip
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return

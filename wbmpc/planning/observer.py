@@ -62,6 +62,8 @@ class CycleEvent:
         loop: the closed loop (model, data, measurements).
         table_pose: the simulated table (x, y, yaw) in the world (m, rad) as the cycle
             started, when the planner was asked.
+        latency: (simulated, wall) s from reading the command of the plan just taken to
+            now, its first tick (NaN when no plan was taken this cycle).
 
     The loop shows a cycle to its observers when it takes the new plan, at ``time +
     planning_delay``; the planner worked while the ticks before it ran.
@@ -76,6 +78,7 @@ class CycleEvent:
     drift: Pose2D
     loop: LoopView
     table_pose: FloatArray
+    latency: tuple[float, float] = (float("nan"), float("nan"))
 
 
 class RunObserver:
