@@ -15,8 +15,9 @@ same trace with either:
   run after run (:func:`shared_process_planner`: once per process, so once per sweep
   worker); each run configures it anew. It keeps the full plans it made (with the
   IK's warm start) and the loop only the lean ones it executes, so a cycle sends a
-  key instead of a plan. A child that dies or does not answer within ``timeout`` s
-  raises :class:`PlannerDiedError` in :meth:`result`; :meth:`restart` starts a new one.
+  key instead of a plan. A child that dies or does not answer a cycle within ``timeout``
+  s (its start-up: :data:`STARTUP_TIMEOUT`) raises :class:`PlannerDiedError`;
+  :meth:`restart` starts a new one.
 
 The child is a *spawned* process (a fresh interpreter: nothing of the loop's MuJoCo or
 viewer state is inherited). SI units: s.
@@ -37,6 +38,7 @@ from wbmpc.planning.cycle import PlanRequest, PlanResult, lean_state, plan_cycle
 from wbmpc.planning.planner import Measurements, Planner, PlanState
 
 KEPT_PLANS = 8  # plans the child keeps by key (the loop refers to the last two or three)
+STARTUP_TIMEOUT = 300.0  # s: a new child's imports and planner set-up (slow on a busy machine)
 
 
 class PlannerDiedError(WbmpcError):
@@ -150,9 +152,9 @@ class ProcessPlanner(PlannerService):
         self._keys.clear()
         self._outstanding = self._discard = 0
 
-    def _ask(self, *message):
+    def _ask(self, *message, timeout: float | None = None):
         self._send(*message)
-        return self._receive()
+        return self._receive(timeout)
 
     def _send(self, *message) -> None:
         if self._dead is not None:
@@ -162,13 +164,15 @@ class ProcessPlanner(PlannerService):
         except (OSError, EOFError, ValueError) as exc:
             self._dead = self._exit_reason(f"could not be reached ({exc})")
 
-    def _receive(self):
+    def _receive(self, timeout: float | None = None):
         """The child's next answer for this configuration (answers left over from an
-        earlier one, whose run ended in an error, are dropped)."""
+        earlier one, whose run ended in an error, are dropped), waiting at most
+        ``timeout`` s (default :attr:`timeout`)."""
+        timeout = self.timeout if timeout is None else timeout
         while self._dead is None:
             try:
-                if not self._conn.poll(self.timeout):
-                    self._dead = f"gave no answer within {self.timeout:g} s"
+                if not self._conn.poll(timeout):
+                    self._dead = f"gave no answer within {timeout:g} s"
                     self._process.kill()
                     break
                 epoch, *answer = self._conn.recv()
@@ -204,7 +208,7 @@ class ProcessPlanner(PlannerService):
     def _configured(self) -> None:
         if self._configuring:
             self._configuring = False
-            _, self.command_period, self.planning_delay = self._receive()
+            _, self.command_period, self.planning_delay = self._receive(STARTUP_TIMEOUT)
 
     def restart(self) -> None:
         self._stop_child()
@@ -243,7 +247,7 @@ class ProcessPlanner(PlannerService):
 
     def initial(self, teleop, measured: Measurements) -> PlanState:
         self._configured()
-        _, key, state = self._ask("initial", teleop, measured)
+        _, key, state = self._ask("initial", teleop, measured, timeout=STARTUP_TIMEOUT)
         self._remember(state, key)
         return state
 
