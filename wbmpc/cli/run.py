@@ -64,6 +64,13 @@ def add_parser(subparsers) -> None:
         help="abandon a replan over budget for the previous plan, as a real-time loop must "
         "(the result then depends on the machine's speed); see docs/reliability.md",
     )
+    p.add_argument(
+        "--tick",
+        choices=("compiled", "python"),
+        default="compiled",
+        help="the 2 ms control tick: compiled with numba (default; the first run compiles "
+        "and caches it) or the Python reference (the same results to 1e-9)",
+    )
     p.set_defaults(func=main)
 
 
@@ -92,6 +99,7 @@ def main(args: argparse.Namespace) -> int:
         progress=False if args.no_progress else None,
         replan_budget=args.replan_budget,
         realtime_deadline=args.realtime_deadline,
+        tick=args.tick,
     )
     source = None
     if args.commands is not None:

@@ -31,6 +31,7 @@ from wbmpc.loop.closed_loop import (
     FORCE_SAMPLE_TICKS,
     GRASP_WAIT,
     SETTLE_TIME,
+    SOLE_LOADED,
     ClosedLoop,
     drifted_configuration,
     feet_drift,
@@ -40,6 +41,8 @@ from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
+from wbmpc.sim import kernels
+from wbmpc.sim.compiled import CompiledExecutor, CycleArrays
 
 
 @dataclass(frozen=True)
@@ -47,7 +50,9 @@ class CycleSamples:
     """What a cycle's ticks read of the plan they execute, sampled at once at the
     cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
     the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
-    or None. One vectorised interpolation per cycle instead of several per tick."""
+    or None. One vectorised interpolation per cycle instead of several per tick. Given
+    the robot's Pinocchio ``model``, also ``compiled``: the same with the planned feet
+    and configurations per tick, packed for the compiled ticks (``RunSettings.tick``)."""
 
     times: np.ndarray
     com: np.ndarray
@@ -55,9 +60,12 @@ class CycleSamples:
     zmp: np.ndarray
     polygons: list
     hand_forces: np.ndarray | None
+    compiled: CycleArrays | None = None
 
     @classmethod
-    def of(cls, state, hand_plan, start: float, ticks: int, period: float) -> CycleSamples:
+    def of(
+        cls, state, hand_plan, start: float, ticks: int, period: float, model=None
+    ) -> CycleSamples:
         times = start + period * np.arange(ticks)
         com, velocity, zmp = state.torso.interpolate(times)
         forces = None
@@ -67,7 +75,16 @@ class CycleSamples:
             forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
             forces = forces.reshape(ticks, *plan_forces.shape[1:])
         polygons = state.plan.footsteps.support_polygons(times)
-        return cls(times, com, velocity, zmp, polygons, forces)
+        compiled = None
+        if model is not None:
+            feet = np.empty((ticks, 2, 3))
+            q = np.empty((ticks, model.nq))
+            for k, t in enumerate(times.tolist()):
+                f = state.plan.feet_at(t)
+                feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
+                q[k] = state.trajectory.at(model, t)
+            compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
+        return cls(times, com, velocity, zmp, polygons, forces, compiled)
 
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
@@ -96,6 +113,7 @@ class Runner:
         self.no_plan_since: float | None = None  # first cycle of a run of failed replans
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
+        self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -145,7 +163,8 @@ class Runner:
             loop.grasp_control.follow(state.plan, now, self.events)
             self.guard.cycle(now, state, self.drift, ticks)  # the detectors' view of the plan
             self._landings(state, now, period)
-            plan = CycleSamples.of(state, loop.hand_plan(state), now, ticks, control)
+            model = loop.robot.model if self.settings.tick == "compiled" else None
+            plan = CycleSamples.of(state, loop.hand_plan(state), now, ticks, control, model)
             for i in range(ticks):
                 begin = clock.perf_counter()
                 alive = self._tick(state, plan, i)
@@ -247,6 +266,13 @@ class Runner:
 
     # -- one control tick ----------------------------------------------------------------
     def _tick(self, state, samples: CycleSamples, i: int) -> bool:
+        """Tick ``i`` of the cycle ``samples`` on ``state``'s plan; False once fallen."""
+        if self.settings.tick == "compiled":
+            return self._tick_compiled(state, samples, i)
+        return self._tick_python(state, samples, i)
+
+    def _tick_python(self, state, samples: CycleSamples, i: int) -> bool:
+        """The reference tick, in Python (``RunSettings.tick`` "python")."""
         loop, ex = self.loop, self.loop.executor
         plan, t = state.plan, float(samples.times[i])
         com, velocity, zmp_plan = samples.com[i], samples.com_velocity[i], samples.zmp[i]
@@ -294,10 +320,79 @@ class Runner:
         if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
-            self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
+            forces = np.array([record.hand_force[s] for s in SIDES])
+            self._sample(state, t, forces, zmp, zmp_plan, margin, grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
+        return not self._fell(t)
+
+    def _tick_compiled(self, state, samples: CycleSamples, i: int) -> bool:
+        """:meth:`_tick_python` with the executor's tick, the plan's drift and the margins
+        in one compiled call (:class:`~wbmpc.sim.compiled.CompiledExecutor`): the same
+        results to the last bits; Python keeps the guard, the grasp events, the trace."""
+        loop, ex, k = self.loop, self.loop.executor, kernels
+        compiled = self.compiled
+        if compiled is None:  # after the settle's reference ticks: take their state over
+            foot = loop.constants.foot
+            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), SOLE_LOADED)
+            compiled.load()
+            compiled.set_drift(self.drift)
+            self.compiled = compiled
+        cycle = samples.compiled
+        if cycle is None:  # sampled without the model (a caller of CycleSamples.of)
+            cycle = samples.compiled = CycleSamples.of(
+                state, None, float(samples.times[0]), len(samples.times),
+                float(samples.times[1] - samples.times[0]), loop.robot.model
+            ).compiled  # fmt: skip
+        plan, t = state.plan, float(samples.times[i])
+        flags = k.UPDATE_DRIFT if self.ticks % DRIFT_TICKS == 0 else 0
+        grasped = loop.grasped()
+        hands = 0
+        if samples.hand_forces is not None and grasped:
+            hands = k.HANDS_PLAN
+            if not self.guard.wrists_trusted():  # a held reading is no force: Eq. 9 relaxes
+                hands |= 0 if self.guard.trusted("left_wrist") else k.HELD_LEFT
+                hands |= 0 if self.guard.trusted("right_wrist") else k.HELD_RIGHT
+        before = dict(ex.grasp.state)
+        if plan.obj is not None and not grasped:  # reaching: Eq. 9 to the real handles
+            compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)
+            correction = loop.grasp_control.tick_correction(plan, t, compiled.q_target)
+            if correction is not None:
+                compiled.set_correction(correction)
+                hands = k.HANDS_CORRECTION
+            compiled.tick(k.EXECUTE_ONLY, hands, i, cycle)
+        else:
+            compiled.tick(flags, hands, i, cycle)
+        if flags:
+            self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)
+            self._drift_rotation = rotation_2d(self.drift.yaw)
+        loop.grasp_control.count(before, t, self.events)
+        self.ticks += 1
+        self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
+        rec, margin = compiled.rec, math.nan
+        if compiled.zmp_finite():
+            margin = float(rec[k.O_MARGIN])
+            loop.record.margins.append(margin)
+            self.zmp_errors.append(float(rec[k.O_ZMP_ERROR]))
+        sole = float(rec[k.O_SOLE_MARGIN])
+        if math.isfinite(sole):
+            loop.record.sole_margins.append(sole)
+        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
+            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
+        if self.ticks % self.settings.trace_ticks == 0:
+            forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
+            zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
+            self._sample(state, t, forces, zmp, samples.zmp[i], margin, grasped)
+        for observer in self.observers:
+            observer.on_tick(ex.data, rec[k.O_ZMP : k.O_ZMP + 2].copy())
+        loop.record.sim_time = float(ex.data.time)
+        return not self._fell(t)
+
+    def _fell(self, t: float) -> bool:
+        """After the tick at ``t``: the fall check (the base's height every tick, the
+        bodies on the floor every FALL_CHECK_TICKS); a fall is recorded."""
+        loop, ex = self.loop, self.loop.executor
         fallen = ex.data.qpos[2] < ex.config.fall_height or (
             self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
         )
@@ -308,10 +403,12 @@ class Runner:
             )
             loop.record.fell, loop.record.fall_reason = True, reason
             self.events.append((t, "fall", f"fell: {reason}", {}))
-            return False
-        return True
+            return True
+        return False
 
-    def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
+    def _sample(self, state, t, hand_force, zmp, zmp_plan, margin, grasped) -> None:
+        """One trace sample at ``t``: ``hand_force`` (2, 3) N measured ON the hands,
+        ``zmp`` measured (in the plan's frame when defined) and planned, ``margin``."""
         loop, plan = self.loop, state.plan
         if plan.grasp is not None and grasped:
             target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
@@ -332,7 +429,7 @@ class Runner:
             robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
             object_pose=loop.table_pose(),
             robot_pose=loop.robot_pose(),
-            hand_force=np.array([record.hand_force[s] for s in SIDES]),
+            hand_force=hand_force,
             zmp=zmp,
             zmp_planned=zmp_plan,
             support_margin=margin,

@@ -11,6 +11,8 @@ from wbmpc.core.schema import MAX_DURATION
 from wbmpc.force.registry import FORCE_MODELS
 from wbmpc.torso_layer.solve import METHODS
 
+TICKS = ("compiled", "python")  # RunSettings.tick
+
 
 @dataclass(frozen=True)
 class RunSettings:
@@ -38,7 +40,11 @@ class RunSettings:
     ``corrections``: rounds of the Sec. VII multi-body ZMP correction per replan
     (:class:`~wbmpc.planning.planner.Planner`); 0 by default: measured on push, walk
     and push_pull, one round gained 0.2-0.5 mm of ZMP margin for twice the replan time
-    (docs/torso_layer.md)."""
+    (docs/torso_layer.md).
+
+    ``tick``: how each control tick runs: "compiled" (default; the executor's feedback,
+    the plan's drift and the margins in one numba call, ``wbmpc.sim.compiled``) or
+    "python" (the reference it is checked against; the same results to 1e-9)."""
 
     controller: str = "qp"
     duration: float | None = None
@@ -53,6 +59,7 @@ class RunSettings:
     stretch_margin: float = 1.0
     table_feedback: bool | None = None
     corrections: int = 0  # Sec. VII multi-body ZMP corrections per replan (Planner)
+    tick: str = "compiled"  # the control tick: "compiled" (numba) or "python" (the reference)
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -75,6 +82,8 @@ class RunSettings:
             raise InvalidProblemError(
                 "corrections", f"expected an int >= 0, got {self.corrections!r}"
             )
+        if self.tick not in TICKS:
+            raise InvalidProblemError("tick", f"unknown {self.tick!r}; expected one of {TICKS}")
         for name in ("replan_budget", "stretch_margin"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):

@@ -109,7 +109,7 @@ class TickRecord:
 
 
 @dataclass(frozen=True)
-class _CorrectionMaps:
+class CorrectionMaps:
     """At one ``q_target``: CoM (x, y), its Jacobian, ``G^-1``, leg ``D``, arm DLS (7 x 3).
 
     The arm map takes a hand translation (m) to arm joint steps (rad) that
@@ -121,6 +121,21 @@ class _CorrectionMaps:
     shift_per_com: FloatArray
     legs_per_shift: dict[Side, FloatArray]
     arm_per_hand_move: dict[Side, FloatArray]
+
+
+@dataclass(frozen=True)
+class FeedbackState:
+    """The executor's filters between two ticks: the stabilizer's CoM offset (m), each
+    hand's Eq. 9 offset (m) and rate (m/s) as (2, 3) rows (left, right), the low-passed
+    ZMP (m; None: restarts), the correction maps with the ``q_target`` they were made at
+    (None: none yet) and the CoM (x, y) of the last ``q_target`` to first order (m)."""
+
+    com_offset: FloatArray
+    hand_offsets: FloatArray
+    hand_velocities: FloatArray
+    zmp_filtered: tuple[float, float] | None
+    maps: tuple[FloatArray, CorrectionMaps] | None
+    com: FloatArray
 
 
 class BalanceExecutor:
@@ -149,7 +164,7 @@ class BalanceExecutor:
                       for s in SIDES}  # fmt: skip
         self._sole_frame = {s: robot.frame_ids[f"{s}_sole"] for s in SIDES}
         self._hand_frame = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
-        self._cached: tuple[FloatArray, _CorrectionMaps] | None = None
+        self._cached: tuple[FloatArray, CorrectionMaps] | None = None
         self._com = np.zeros(2)  # CoM (x, y) of the last q_target, to first order
         self.hand_wrenches: dict[Side, Wrench] = {}  # measured at the start of the last tick
         self._zmp_filtered: tuple[float, float] | None = None
@@ -194,8 +209,41 @@ class BalanceExecutor:
             self._zmp_filtered = (fx + a * (x - fx), fy + a * (y - fy))
         return np.array(self._zmp_filtered)
 
+    @property
+    def leg_columns(self) -> dict[Side, list[int]]:
+        """Velocity indices of each leg's joints (hip to ankle), as the pelvis shift uses them."""
+        return self._legs
+
+    @property
+    def arm_columns(self) -> dict[Side, list[int]]:
+        """Velocity indices of each arm's joints (shoulder to wrist)."""
+        return self._arms
+
+    def feedback_state(self) -> FeedbackState:
+        """A copy of the filters' state (:class:`FeedbackState`)."""
+        hands = [self.impedance[s] for s in SIDES]
+        cached = self._cached
+        return FeedbackState(
+            com_offset=self.stabilizer.offset.copy(),
+            hand_offsets=np.array([h.offset for h in hands]),
+            hand_velocities=np.array([h.velocity for h in hands]),
+            zmp_filtered=self._zmp_filtered,
+            maps=None if cached is None else (cached[0].copy(), cached[1]),
+            com=self._com.copy(),
+        )
+
+    def set_feedback_state(self, state: FeedbackState) -> None:
+        """Take over ``state`` (what another implementation of the tick left)."""
+        self.stabilizer.offset = np.array(state.com_offset, dtype=float)
+        for k, side in enumerate(SIDES):
+            self.impedance[side].offset = np.array(state.hand_offsets[k], dtype=float)
+            self.impedance[side].velocity = np.array(state.hand_velocities[k], dtype=float)
+        self._zmp_filtered = state.zmp_filtered
+        self._cached = None if state.maps is None else (state.maps[0].copy(), state.maps[1])
+        self._com = np.array(state.com, dtype=float)
+
     # -- the tick -------------------------------------------------------------
-    def _maps(self, q_target: FloatArray) -> _CorrectionMaps:
+    def _maps(self, q_target: FloatArray) -> CorrectionMaps:
         """Linear maps of the corrections at ``q_target``, recomputed when it changes."""
         if self._cached is not None:
             q_cached, maps = self._cached
@@ -204,6 +252,14 @@ class BalanceExecutor:
                 # First order in the step: the maps themselves barely change.
                 self._com = maps.com + maps.com_jacobian @ step
                 return maps
+        maps = self.compute_maps(q_target)
+        self._cached = (q_target.copy(), maps)
+        self._com = maps.com
+        return maps
+
+    def compute_maps(self, q_target: FloatArray) -> CorrectionMaps:
+        """The correction maps at ``q_target`` (Pinocchio): the CoM, its Jacobian, ``G^-1``,
+        the legs' ``D`` and the arms' damped least squares (see the module docstring)."""
         model, pdata = self.robot.model, self._pdata
         jcom = pin.jacobianCenterOfMass(model, pdata, q_target)
         pin.computeJointJacobians(model, pdata, q_target)
@@ -220,12 +276,9 @@ class BalanceExecutor:
             jhand = pin.getFrameJacobian(model, pdata, self._hand_frame[side], frame)[:, cols]
             damped = jhand @ jhand.T + self.config.hand_damping * np.eye(6)
             arms[side] = (jhand.T @ np.linalg.inv(damped))[:, :3]
-        maps = _CorrectionMaps(
+        return CorrectionMaps(
             pdata.com[0][:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms
         )
-        self._cached = (q_target.copy(), maps)
-        self._com = maps.com
-        return maps
 
     def tick(
         self,

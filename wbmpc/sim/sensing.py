@@ -71,6 +71,24 @@ class ZmpMeasurement:
     soles: dict[Side, SoleMeasurement]
 
 
+@dataclass(frozen=True)
+class SensorLayout:
+    """Where :class:`Sensors` reads, per side: the first ``sensordata`` index of each F/T
+    force and torque, the site and body ids, the root body and the hand subtree's weight
+    beyond each wrist sensor (N, world)."""
+
+    sole_force: dict[Side, int]
+    sole_torque: dict[Side, int]
+    wrist_force: dict[Side, int]
+    wrist_torque: dict[Side, int]
+    sole_site: dict[Side, int]
+    wrist_site: dict[Side, int]
+    hand_site: dict[Side, int]
+    wrist_body: dict[Side, int]
+    root: int
+    hand_weight: dict[Side, tuple[float, float, float]]
+
+
 def _planar_pose(xpos: np.ndarray, xmat: np.ndarray) -> Pose2D:
     """Position and yaw of a frame (``xmat`` row-major 9-vector)."""
     return Pose2D(float(xpos[0]), float(xpos[1]), math.atan2(float(xmat[3]), float(xmat[0])))
@@ -125,6 +143,21 @@ class Sensors:
         self._torque = {(s, w): sensor(f"{s}_{w}_torque") for s in SIDES for w in ("sole", "wrist")}
         self._root = scene.id(obj.mjOBJ_BODY, "base_link")
         self._sole_bodies = {int(m.geom_bodyid[g]) for g in scene.sole_geoms.values()}
+
+    def layout(self) -> SensorLayout:
+        """The indices and constants this class reads with, for a compiled reader."""
+        return SensorLayout(
+            sole_force={s: self._force[s, "sole"].start for s in SIDES},
+            sole_torque={s: self._torque[s, "sole"].start for s in SIDES},
+            wrist_force={s: self._force[s, "wrist"].start for s in SIDES},
+            wrist_torque={s: self._torque[s, "wrist"].start for s in SIDES},
+            sole_site=dict(self._sole_site),
+            wrist_site=dict(self._wrist_site),
+            hand_site=dict(self._hand_site),
+            wrist_body=dict(self._wrist_body),
+            root=self._root,
+            hand_weight={s: self._weight[s] for s in SIDES},
+        )
 
     # -- feet -----------------------------------------------------------------
     def sole_wrench(self, data: mujoco.MjData, side: Side) -> Wrench:

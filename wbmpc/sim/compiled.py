@@ -1,0 +1,234 @@
+"""The executor's tick as one compiled call: :class:`CompiledExecutor` (paper Sec. VIII-B).
+
+:class:`~wbmpc.sim.executor.BalanceExecutor` is the reference, in Python. This class runs
+the same math per tick through :func:`~wbmpc.sim.tick_kernel.tick_kernel` (numba) on
+preallocated arrays and views of ``MjData``: Python's share of a tick is one kernel call,
+``mj_subtreeVel``, the grippers (:class:`~wbmpc.sim.grasp.Grippers`, a state machine that
+switches welds) and ``mj_step``. Pinocchio runs only when the correction maps must be
+recomputed (``q_target`` moved past ``MAPS_TOLERANCE``). Per cycle the caller packs what
+the ticks read of the plan into :class:`CycleArrays` once.
+
+The filters' state lives in this class's arrays while it runs: :meth:`load` takes it
+from the executor (after ticks of the reference, e.g. the settle), :meth:`store` gives
+it back. numba compiles the kernel on first use and caches the machine code
+(``NUMBA_CACHE_DIR``, else beside the sources): :func:`compile_notice` says whether a
+run will compile. SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import FloatArray
+from wbmpc.sim import kernels as k
+from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
+from wbmpc.sim.sensing import CONTACT_FORCE_MIN
+from wbmpc.sim.tick_kernel import tick_kernel
+
+#: Rows a support polygon is padded to (n p - b with n = 0, b = inf never binds).
+POLYGON_ROWS = 8
+
+
+@dataclass(frozen=True)
+class CycleArrays:
+    """A cycle's plan as the compiled ticks read it, one row per tick: ``rows`` (n,
+    ``C_SIZE``: planned CoM, CoM velocity and ZMP (x, y), both planned sole frames
+    (x, y, yaw) and both hands' planned forces ON the robot), ``polygons`` (n, K, 3:
+    the support polygon's half-planes ``(n_x, n_y, b)``), ``q`` (n, nq: the planned
+    configurations, Pinocchio's order)."""
+
+    rows: FloatArray
+    polygons: FloatArray
+    q: FloatArray
+
+    @classmethod
+    def of(cls, com, velocity, zmp, feet, forces, polygons, q) -> CycleArrays:
+        """From (n, 2) CoM, velocity and ZMP, (n, 2, 3) feet, (n, 2, 3) forces or None,
+        n :class:`~wbmpc.core.geometry.ConvexPolygon` and (n, nq) configurations."""
+        n = len(polygons)
+        rows = np.zeros((n, k.C_SIZE))
+        rows[:, k.C_COM : k.C_COM + 2] = com
+        rows[:, k.C_VEL : k.C_VEL + 2] = velocity
+        rows[:, k.C_ZMP : k.C_ZMP + 2] = zmp
+        rows[:, k.C_FEET : k.C_FEET + 6] = np.asarray(feet).reshape(n, 6)
+        if forces is not None:
+            rows[:, k.C_FORCES : k.C_FORCES + 6] = np.asarray(forces).reshape(n, 6)
+        size = max([POLYGON_ROWS, *(len(p.vertices) for p in polygons)])
+        halfplanes = np.zeros((n, size, 3))
+        halfplanes[:, :, 2] = np.inf
+        packed: dict[int, np.ndarray] = {}  # a cycle shares few polygons
+        for i, polygon in enumerate(polygons):
+            rows_of = packed.get(id(polygon))
+            if rows_of is None:
+                normals, offsets = polygon.halfplanes
+                rows_of = packed[id(polygon)] = np.column_stack([normals, offsets])
+            halfplanes[i, : len(rows_of)] = rows_of
+        return cls(rows, halfplanes, np.ascontiguousarray(q, dtype=float))
+
+
+def compile_notice() -> str | None:
+    """A line to show before the first tick when numba has no cached machine code for
+    the kernel (it compiles then, several seconds); None when it is cached."""
+    try:
+        cached = bool(tick_kernel._cache._cache_file._load_index())  # numba's own index
+    except Exception:  # numba's internals moved: say it may compile
+        cached = False
+    if cached:
+        return None
+    return "compiling the control tick (numba, first run only: cached for the next ones)"
+
+
+class CompiledExecutor:
+    """Runs :class:`BalanceExecutor`'s tick through :func:`tick_kernel` (same results).
+
+    ``foot`` (front, back, half width; m) and ``sole_loaded`` (N) are the sole margin's
+    (``loop.closed_loop.ClosedLoop.sole_margin``)."""
+
+    def __init__(self, executor: BalanceExecutor, foot: tuple[float, float, float],
+                 sole_loaded: float):  # fmt: skip
+        ex, c = executor, executor.config
+        self.executor = ex
+        self.model, self.data = ex.scene.model, ex.data
+        nq, nv = ex.robot.model.nq, ex.robot.model.nv
+        if nq != nv + 1 or ex.robot.model.joints[1].shortname() != "JointModelFreeFlyer":
+            raise ValueError(f"expected a free flyer and 1-DoF joints, got nq {nq}, nv {nv}")
+        imp = c.impedance
+        p = np.zeros(k.P_SIZE)
+        p[[k.P_DT, k.P_OMEGA, k.P_K_DCM, k.P_K_ZMP, k.P_K_LEAK, k.P_MAX_OFFSET]] = (
+            c.control_period, c.stabilizer.omega, c.stabilizer.k_dcm, c.stabilizer.k_zmp,
+            c.stabilizer.k_leak, c.stabilizer.max_offset,
+        )  # fmt: skip
+        p[k.P_MASS : k.P_MASS + 3] = imp.mass
+        p[k.P_DAMPING : k.P_DAMPING + 3] = imp.damping
+        p[k.P_STIFFNESS : k.P_STIFFNESS + 3] = imp.stiffness
+        p[[k.P_MAX_HORIZONTAL, k.P_MAX_VERTICAL, k.P_ZMP_FILTER]] = (
+            imp.max_horizontal_offset, imp.max_vertical_offset, c.zmp_filter_time
+        )  # fmt: skip
+        p[[k.P_CONTACT_MIN, k.P_SOLE_LOADED, k.P_MAPS_TOLERANCE]] = (
+            CONTACT_FORCE_MIN, sole_loaded, MAPS_TOLERANCE
+        )  # fmt: skip
+        p[k.P_FOOT : k.P_FOOT + 3] = foot
+        lay = ex.sensors.layout()
+        for n, side in enumerate(SIDES):
+            p[k.P_WEIGHT + 3 * n : k.P_WEIGHT + 3 * n + 3] = lay.hand_weight[side]
+        self.P = p
+        ind = np.zeros(k.I_CTRL + nv - 6, dtype=np.int64)
+        for n, side in enumerate(SIDES):
+            ind[k.I_SOLE_FORCE + n], ind[k.I_SOLE_TORQUE + n] = (
+                lay.sole_force[side], lay.sole_torque[side]
+            )  # fmt: skip
+            ind[k.I_WRIST_FORCE + n], ind[k.I_WRIST_TORQUE + n] = (
+                lay.wrist_force[side], lay.wrist_torque[side]
+            )  # fmt: skip
+            ind[k.I_SOLE_SITE + n], ind[k.I_WRIST_SITE + n] = (
+                lay.sole_site[side], lay.wrist_site[side]
+            )  # fmt: skip
+            ind[k.I_HAND_SITE + n], ind[k.I_WRIST_BODY + n] = (
+                lay.hand_site[side], lay.wrist_body[side]
+            )  # fmt: skip
+            ind[k.I_LEGS + 6 * n : k.I_LEGS + 6 * n + 6] = ex.leg_columns[side]
+            ind[k.I_ARMS + 7 * n : k.I_ARMS + 7 * n + 7] = ex.arm_columns[side]
+        ind[k.I_ROOT] = lay.root
+        ind[k.I_CTRL :] = ex.joints.ctrl_index
+        self.ind = ind
+        self.S = np.zeros(k.S_SIZE)
+        self.M = np.zeros(k.maps_size(nq, nv))
+        self.rec = np.zeros(k.O_SIZE)
+        self.q_target = np.zeros(nq)
+        self._maps: CorrectionMaps | None = None
+        d = self.data  # views of MjData's buffers, fetched once
+        self._arrays = (self.S, self.M, self.P, self.ind, self.q_target, d.sensordata,
+                        d.site_xpos, d.site_xmat, d.subtree_com, d.subtree_linvel, d.ctrl,
+                        self.rec)  # fmt: skip
+        self._nq, self._nv = nq, nv
+
+    # -- the filters' state ------------------------------------------------------------
+    def load(self) -> None:
+        """Take the executor's filters (:meth:`BalanceExecutor.feedback_state`) over."""
+        f, S = self.executor.feedback_state(), self.S
+        S[k.S_OFFSET : k.S_OFFSET + 2] = f.com_offset
+        for n in range(2):
+            o = k.S_IMPEDANCE + 6 * n
+            S[o : o + 3], S[o + 3 : o + 6] = f.hand_offsets[n], f.hand_velocities[n]
+        S[k.S_FILTER : k.S_FILTER + 3] = (0.0, 0.0, 0.0) if f.zmp_filtered is None else (
+            *f.zmp_filtered, 1.0)  # fmt: skip
+        S[k.S_COM : k.S_COM + 2] = f.com
+        S[k.S_MAPS_VALID] = 0.0
+        if f.maps is not None:
+            self._write_maps(f.maps[0], f.maps[1])
+            S[k.S_COM : k.S_COM + 2] = f.com
+
+    def store(self) -> None:
+        """Give the filters back to the executor (:meth:`BalanceExecutor.set_feedback_state`)."""
+        S = self.S
+        hands = [S[k.S_IMPEDANCE + 6 * n : k.S_IMPEDANCE + 6 * n + 6] for n in range(2)]
+        maps = None
+        if S[k.S_MAPS_VALID] and self._maps is not None:
+            maps = (self.M[k.M_Q : k.M_Q + self._nq].copy(), self._maps)
+        filtered = (float(S[k.S_FILTER]), float(S[k.S_FILTER + 1])) if S[k.S_FILTER + 2] else None
+        self.executor.set_feedback_state(FeedbackState(
+            com_offset=S[k.S_OFFSET : k.S_OFFSET + 2].copy(),
+            hand_offsets=np.array([h[:3] for h in hands]),
+            hand_velocities=np.array([h[3:] for h in hands]),
+            zmp_filtered=filtered, maps=maps, com=S[k.S_COM : k.S_COM + 2].copy(),
+        ))  # fmt: skip
+
+    def _write_maps(self, q: FloatArray, maps: CorrectionMaps) -> None:
+        M, nq = self.M, self._nq
+        M[k.M_COM : k.M_COM + 2] = maps.com
+        M[k.M_GAIN : k.M_GAIN + 4] = maps.shift_per_com.ravel()
+        for n, side in enumerate(SIDES):
+            M[k.M_LEGS + 12 * n : k.M_LEGS + 12 * n + 12] = maps.legs_per_shift[side].ravel()
+            M[k.M_ARMS + 21 * n : k.M_ARMS + 21 * n + 21] = maps.arm_per_hand_move[side].ravel()
+        M[k.M_Q : k.M_Q + nq] = q
+        M[k.M_Q + nq :] = maps.com_jacobian.ravel()
+        self.S[k.S_COM : k.S_COM + 2] = maps.com
+        self.S[k.S_MAPS_VALID] = 1.0
+        self._maps = maps
+
+    # -- the tick ------------------------------------------------------------------------
+    def set_correction(self, correction) -> None:
+        """Each hand's world offset (m) for Eq. 9 to move it by (with HANDS_CORRECTION)."""
+        for n, side in enumerate(SIDES):
+            self.S[k.S_CORRECTION + 3 * n : k.S_CORRECTION + 3 * n + 3] = correction[side]
+
+    def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays) -> bool:
+        """Row ``i`` of ``cycle``: the targets, and unless TARGETS_ONLY the feedback,
+        the grippers and the physics step (``rec`` then holds what it measured). True
+        when the tick was executed."""
+        execute = not flags & k.TARGETS_ONLY
+        if execute:
+            mujoco.mj_subtreeVel(self.model, self.data)
+        plan = (cycle.rows, cycle.polygons, cycle.q)
+        code = tick_kernel(flags, hands, i, *plan, *self._arrays)
+        if code == k.MAPS_STALE:
+            self._write_maps(self.q_target.copy(), self.executor.compute_maps(self.q_target))
+            if not execute:
+                return False
+            tick_kernel(k.EXECUTE_ONLY, hands, i, *plan, *self._arrays)
+        elif not execute:
+            return False
+        self.executor.grasp.apply(self.data)  # gripper targets, the handle, weld switches
+        for _ in range(self.executor.substeps):
+            mujoco.mj_step(self.model, self.data)
+        return True
+
+    def set_drift(self, drift) -> None:
+        """The feet drift (a :class:`~wbmpc.core.geometry.Pose2D`) until the next update."""
+        S = self.S
+        S[k.S_DRIFT : k.S_DRIFT + 3] = (drift.x, drift.y, drift.yaw)
+        S[k.S_DRIFT + 3], S[k.S_DRIFT + 4] = math.cos(drift.yaw), math.sin(drift.yaw)
+
+    @property
+    def drift(self) -> tuple[float, float, float]:
+        """The feet drift the last tick used (x, y, yaw)."""
+        S = self.S
+        return float(S[k.S_DRIFT]), float(S[k.S_DRIFT + 1]), float(S[k.S_DRIFT + 2])
+
+    def zmp_finite(self) -> bool:
+        return math.isfinite(self.rec[k.O_ZMP]) and math.isfinite(self.rec[k.O_ZMP + 1])

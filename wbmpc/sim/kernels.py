@@ -1,0 +1,225 @@
+"""The control tick compiled (numba): the executor's math over MuJoCo's arrays, in one call.
+
+Each function here repeats, operation for operation, a Python reference of the sim layer
+(named in its docstring), on flat float64 arrays instead of dataclasses, so that
+:class:`~wbmpc.sim.compiled.CompiledExecutor` can run the whole feedback of a tick
+(:meth:`~wbmpc.sim.executor.BalanceExecutor.tick` with the runner's plan transform and
+margins) as one call of :func:`tick_kernel`. The results equal the reference's to the
+last bits (sums of products are plain loops here, BLAS kernels there: 1e-16 relative);
+``tests/test_kernels.py`` checks each function against its reference.
+
+The arrays, by what they hold (``P``: constants, ``ind``: indices, ``S``: feedback state
+and this tick's targets, ``M``: the correction maps, ``rec``: what the tick measured; the
+offsets below name their fields). SI units, world frame unless stated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# -- P: constants (float64) ------------------------------------------------------------
+P_DT, P_OMEGA, P_K_DCM, P_K_ZMP, P_K_LEAK, P_MAX_OFFSET = 0, 1, 2, 3, 4, 5
+P_MASS, P_DAMPING, P_STIFFNESS = 6, 9, 12  # 3 each: the hand impedance per world axis
+P_MAX_HORIZONTAL, P_MAX_VERTICAL, P_ZMP_FILTER = 15, 16, 17
+P_CONTACT_MIN, P_SOLE_LOADED, P_MAPS_TOLERANCE = 18, 19, 20
+P_FOOT = 21  # front, back, half width (m)
+P_WEIGHT = 24  # 2 x 3: the hand subtree's weight beyond each wrist sensor (N)
+P_SIZE = 30
+# -- ind: indices (int64) ----------------------------------------------------------------
+I_SOLE_FORCE, I_SOLE_TORQUE, I_WRIST_FORCE, I_WRIST_TORQUE = 0, 2, 4, 6  # sensordata, L/R
+I_SOLE_SITE, I_WRIST_SITE, I_HAND_SITE, I_WRIST_BODY, I_ROOT = 8, 10, 12, 14, 16
+I_LEGS, I_ARMS, I_CTRL = 17, 29, 43  # 2 x 6 and 2 x 7 velocity columns, then ctrl indices
+# -- S: feedback state and this tick's targets (float64) -------------------------------
+S_OFFSET = 0  # the stabilizer's CoM offset (2)
+S_IMPEDANCE = 2  # per hand: offset (3), velocity (3)
+S_FILTER = 14  # the low-passed ZMP (2) and whether it holds one (1)
+S_DRIFT = 17  # feet drift x, y, yaw; then its cos, sin
+S_COM = 22  # CoM (x, y) of q_target, to first order (BalanceExecutor._com)
+S_MAPS_VALID = 24  # 1 once M holds maps
+S_COM_REF, S_VEL_REF, S_ZMP_REF = 25, 27, 29  # this tick's references, in the world
+S_FRAMES = 31  # the planned sole frames moved by the drift, 2 x (x, y, yaw)
+S_CORRECTION = 37  # per hand, the world offset Eq. 9 moves it by (reaching; 2 x 3)
+S_SIZE = 44
+# -- C: one row per tick of the cycle (float64) ----------------------------------------
+C_COM, C_VEL, C_ZMP, C_FEET, C_FORCES = 0, 2, 4, 6, 12  # feet: 2 x (x, y, yaw); forces 2 x 3
+C_SIZE = 18
+# -- rec: what the tick measured and commanded (float64) ---------------------------------
+O_ZMP, O_NORMAL, O_COM, O_VEL, O_TARGET, O_COMMAND, O_SHIFT = 0, 2, 3, 6, 9, 11, 13
+O_FORCE, O_HAND_OFFSET, O_LIMITED = 15, 21, 27
+O_ZMP_PLAN, O_MARGIN, O_SOLE_MARGIN, O_ZMP_ERROR, O_SOLES = 28, 30, 31, 32, 33  # soles 2 x 6
+O_SIZE = 45
+# -- M: the correction maps at one q_target (float64) ------------------------------------
+M_COM, M_GAIN, M_LEGS, M_ARMS, M_Q = 0, 2, 6, 30, 72  # G^-1 2 x 2, D 2 x 6 x 2, arm 2 x 7 x 3
+# then q_cached (nq) and the CoM Jacobian (2 x nv) at M_Q + nq
+
+
+def maps_size(nq: int, nv: int) -> int:
+    return M_Q + nq + 2 * nv
+
+
+# -- flags and codes ---------------------------------------------------------------------
+UPDATE_DRIFT, TARGETS_ONLY, EXECUTE_ONLY = 1, 2, 4  # tick_kernel's flags
+HANDS_PLAN, HANDS_CORRECTION, HELD_LEFT, HELD_RIGHT = 1, 2, 4, 8  # its hands argument
+DONE, MAPS_STALE, TARGETS_READY = 0, 1, 2  # its return codes
+
+
+@njit(cache=True)
+def wrap_angle(a):
+    """:func:`wbmpc.core.geometry.wrap_angle` of a float: to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def sole_measure(sensordata, site_xpos, site_xmat, ind, P, side, out):
+    """:meth:`Sensors.sole`: ``out`` = normal force, sole-frame ZMP (x, y), pose (x, y, yaw)."""
+    f = ind[I_SOLE_FORCE + side]
+    tq = ind[I_SOLE_TORQUE + side]
+    fz = -sensordata[f + 2]
+    if fz > P[P_CONTACT_MIN]:
+        out[1] = sensordata[tq + 1] / fz
+        out[2] = -sensordata[tq] / fz
+    else:
+        out[1] = np.nan
+        out[2] = np.nan
+    out[0] = fz
+    site = ind[I_SOLE_SITE + side]
+    out[3] = site_xpos[site, 0]
+    out[4] = site_xpos[site, 1]
+    out[5] = math.atan2(site_xmat[site, 3], site_xmat[site, 0])
+
+
+@njit(cache=True)
+def feet_drift(soles, feet, P, out):
+    """``loop.closed_loop.feet_drift``: ``D`` (x, y, yaw) with ``real = D planned``, the
+    loaded soles' ``pose * planned^-1`` weighted by their normal force (``soles`` 2 x 6
+    from :func:`sole_measure`, ``feet`` the planned 2 x (x, y, yaw))."""
+    total = x = y = yaw = 0.0
+    for side in range(2):
+        w = soles[side, 0]
+        if w >= P[P_SOLE_LOADED]:
+            px, py, pyaw = feet[side, 0], feet[side, 1], feet[side, 2]
+            c, s = math.cos(pyaw), math.sin(pyaw)
+            ix, iy = -(c * px + s * py), -(-s * px + c * py)
+            iyaw = wrap_angle(-pyaw)
+            mx, my, myaw = soles[side, 3], soles[side, 4], soles[side, 5]
+            c, s = math.cos(myaw), math.sin(myaw)
+            dx, dy = mx + (c * ix - s * iy), my + (s * ix + c * iy)
+            dyaw = wrap_angle(myaw + iyaw)
+            total, x, y, yaw = total + w, x + w * dx, y + w * dy, yaw + w * dyaw
+    if total == 0.0:
+        out[0] = out[1] = out[2] = 0.0
+    else:
+        out[0], out[1], out[2] = x / total, y / total, yaw / total
+
+
+@njit(cache=True)
+def drifted_configuration(q, x, y, yaw, out):
+    """``loop.closed_loop.drifted_configuration``: ``q``'s floating base moved by (x, y, yaw)."""
+    out[:] = q
+    c, s = math.cos(yaw), math.sin(yaw)
+    bx, by, qx, qy, qz, qw = q[0], q[1], q[3], q[4], q[5], q[6]
+    out[0], out[1] = x + c * bx - s * by, y + s * bx + c * by
+    tw, tz = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
+    out[3], out[4] = tw * qx - tz * qy, tw * qy + tz * qx
+    out[5], out[6] = tw * qz + tz * qw, tw * qw - tz * qz
+
+
+@njit(cache=True)
+def zmp_of_soles(soles, frames, P, out):
+    """:meth:`Sensors.zmp`: the normal-force-weighted ZMP of the loaded soles, each mapped
+    through its ``frames`` row (x, y, yaw); ``out`` = ZMP (x, y) (NaN: none), total force."""
+    total = px = py = 0.0
+    for side in range(2):
+        f = soles[side, 0]
+        if not f > P[P_CONTACT_MIN]:
+            continue
+        cos, sin = math.cos(frames[side, 2]), math.sin(frames[side, 2])
+        lx, ly = soles[side, 1], soles[side, 2]
+        px += f * (frames[side, 0] + cos * lx - sin * ly)
+        py += f * (frames[side, 1] + sin * lx + cos * ly)
+        total += f
+    if total > 0.0:
+        out[0], out[1] = px / total, py / total
+    else:
+        out[0] = out[1] = np.nan
+    out[2] = total
+
+
+@njit(cache=True)
+def hand_force(sensordata, site_xpos, site_xmat, subtree_com, ind, P, side, out):
+    """The force of :meth:`Sensors.hand_wrench` (ON the robot at the hand, world; N)."""
+    site = ind[I_WRIST_SITE + side]
+    f = ind[I_WRIST_FORCE + side]
+    w = P_WEIGHT + 3 * side
+    for i in range(3):
+        r0, r1, r2 = site_xmat[site, 3 * i], site_xmat[site, 3 * i + 1], site_xmat[site, 3 * i + 2]
+        fi = r0 * sensordata[f] + r1 * sensordata[f + 1] + r2 * sensordata[f + 2]
+        out[i] = -fi - P[w + i]
+
+
+@njit(cache=True)
+def filter_zmp(S, P, zx, zy, out):
+    """``BalanceExecutor._filter_zmp``: the low-passed ZMP (restarts after a NaN)."""
+    tau = P[P_ZMP_FILTER]
+    if tau <= 0.0 or not (math.isfinite(zx) and math.isfinite(zy)):
+        S[S_FILTER + 2] = 0.0
+        out[0], out[1] = zx, zy
+        return
+    if S[S_FILTER + 2] == 0.0:
+        S[S_FILTER], S[S_FILTER + 1], S[S_FILTER + 2] = zx, zy, 1.0
+    else:
+        dt = P[P_DT]
+        a = dt / (tau + dt)
+        fx, fy = S[S_FILTER], S[S_FILTER + 1]
+        S[S_FILTER], S[S_FILTER + 1] = fx + a * (zx - fx), fy + a * (zy - fy)
+    out[0], out[1] = S[S_FILTER], S[S_FILTER + 1]
+
+
+@njit(cache=True)
+def stabilizer_step(S, P, com, velocity, com_ref, velocity_ref, zmp_ref, mx, my, rec):
+    """:meth:`DcmZmpStabilizer.step`: the offset in ``S``; CoM target, ZMP command in ``rec``."""
+    omega, dt, bound = P[P_OMEGA], P[P_DT], P[P_MAX_OFFSET]
+    gain = 1.0 + P[P_K_DCM] / omega
+    measured = math.isfinite(mx) and math.isfinite(my)
+    for i in range(2):
+        o, m = S[S_OFFSET + i], (mx if i == 0 else my)
+        xi = com[i] + velocity[i] / omega
+        xi_ref = com_ref[i] + velocity_ref[i] / omega
+        z = zmp_ref[i] + gain * (xi - xi_ref)
+        rate = -P[P_K_LEAK] * o
+        if measured:
+            rate = rate - P[P_K_ZMP] * (z - m)
+        rec[O_COMMAND + i] = z
+        S[S_OFFSET + i] = min(max(o + dt * rate, -bound), bound)
+    rec[O_TARGET] = com_ref[0] + S[S_OFFSET]
+    rec[O_TARGET + 1] = com_ref[1] + S[S_OFFSET + 1]
+
+
+@njit(cache=True)
+def impedance_step(S, P, side, fm, fp):
+    """:meth:`HandImpedance.step` (Eq. 9) of hand ``side``, its state in ``S``; True at the
+    force limit."""
+    dt, o, v = P[P_DT], S_IMPEDANCE + 6 * side, S_IMPEDANCE + 6 * side + 3
+    for i in range(3):
+        accel = (fm[i] - fp[i]) - P[P_DAMPING + i] * S[v + i] - P[P_STIFFNESS + i] * S[o + i]
+        accel = accel / P[P_MASS + i]
+        S[v + i] = S[v + i] + dt * accel
+        S[o + i] = S[o + i] + dt * S[v + i]
+    limited = False
+    limit = P[P_MAX_HORIZONTAL]
+    horizontal = math.hypot(S[o], S[o + 1])
+    if horizontal > limit:
+        scale = limit / horizontal
+        S[o], S[o + 1] = S[o] * scale, S[o + 1] * scale
+        norm = math.hypot(S[o], S[o + 1])
+        rx, ry = S[o] / norm, S[o + 1] / norm
+        outward = max(0.0, S[v] * rx + S[v + 1] * ry)
+        S[v], S[v + 1] = S[v] - outward * rx, S[v + 1] - outward * ry
+        limited = True
+    if abs(S[o + 2]) > P[P_MAX_VERTICAL]:
+        S[o + 2] = math.copysign(P[P_MAX_VERTICAL], S[o + 2])
+        S[v + 2] = 0.0
+    return limited

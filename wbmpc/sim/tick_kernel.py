@@ -1,0 +1,307 @@
+"""One control tick compiled (numba): :func:`tick_kernel` over MuJoCo's arrays.
+
+The tick of :meth:`~wbmpc.sim.executor.BalanceExecutor.tick` as the runner drives it
+(``loop.runner.Runner``: the plan moved by the feet drift, the measured ZMP's margin
+in the support polygon, the soles' own margins), built from :mod:`wbmpc.sim.kernels`;
+the correction maps' test of ``BalanceExecutor._maps`` (the free flyer's
+``pin.difference`` written out) decides when Python must recompute them with
+Pinocchio. The array layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from wbmpc.sim.kernels import (
+    C_COM,
+    C_FEET,
+    C_FORCES,
+    C_VEL,
+    C_ZMP,
+    DONE,
+    EXECUTE_ONLY,
+    HANDS_CORRECTION,
+    HANDS_PLAN,
+    HELD_LEFT,
+    HELD_RIGHT,
+    I_ARMS,
+    I_CTRL,
+    I_LEGS,
+    I_ROOT,
+    M_ARMS,
+    M_COM,
+    M_GAIN,
+    M_LEGS,
+    M_Q,
+    MAPS_STALE,
+    O_COM,
+    O_FORCE,
+    O_HAND_OFFSET,
+    O_LIMITED,
+    O_MARGIN,
+    O_NORMAL,
+    O_SHIFT,
+    O_SOLE_MARGIN,
+    O_SOLES,
+    O_TARGET,
+    O_VEL,
+    O_ZMP,
+    O_ZMP_ERROR,
+    O_ZMP_PLAN,
+    P_FOOT,
+    P_MAPS_TOLERANCE,
+    P_SOLE_LOADED,
+    P_STIFFNESS,
+    S_COM,
+    S_COM_REF,
+    S_CORRECTION,
+    S_DRIFT,
+    S_FRAMES,
+    S_IMPEDANCE,
+    S_MAPS_VALID,
+    S_VEL_REF,
+    S_ZMP_REF,
+    TARGETS_ONLY,
+    TARGETS_READY,
+    UPDATE_DRIFT,
+    drifted_configuration,
+    feet_drift,
+    filter_zmp,
+    hand_force,
+    impedance_step,
+    sole_measure,
+    stabilizer_step,
+    wrap_angle,
+    zmp_of_soles,
+)
+
+
+@njit(cache=True)
+def _rotation(qx, qy, qz, qw, R):
+    """The rotation matrix of a unit quaternion (x, y, z, w)."""
+    R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
+    R[0, 1] = 2.0 * (qx * qy - qz * qw)
+    R[0, 2] = 2.0 * (qx * qz + qy * qw)
+    R[1, 0] = 2.0 * (qx * qy + qz * qw)
+    R[1, 1] = 1.0 - 2.0 * (qx * qx + qz * qz)
+    R[1, 2] = 2.0 * (qy * qz - qx * qw)
+    R[2, 0] = 2.0 * (qx * qz - qy * qw)
+    R[2, 1] = 2.0 * (qy * qz + qx * qw)
+    R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def free_flyer_difference(q0, q1, out):
+    """``pin.difference`` of the free flyer: ``log6(M0^-1 M1)`` = (v, w) in ``out[:6]``,
+    then ``q1 - q0`` for the 1-DoF joints. Past a turn of 0.5 rad the angular part is
+    left at ``w = (0.5, 0, 0)``: the caller only compares the step with a tolerance far
+    under that, and the maps are recomputed."""
+    R0, R1 = np.empty((3, 3)), np.empty((3, 3))
+    _rotation(q0[3], q0[4], q0[5], q0[6], R0)
+    _rotation(q1[3], q1[4], q1[5], q1[6], R1)
+    R = R0.T @ R1
+    d = np.empty(3)
+    for i in range(3):
+        d[i] = q1[i] - q0[i]
+    p = R0.T @ d
+    cos_t = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
+    theta = math.acos(cos_t)
+    for k in range(7, q0.size):
+        out[k - 1] = q1[k] - q0[k]
+    if theta > 0.5:
+        out[0:6] = 0.0
+        out[3] = 0.5
+        return
+    if theta < 1e-4:  # Taylor: theta / (2 sin theta) and the log6 coefficients
+        f = 0.5 * (1.0 + theta * theta / 6.0)
+        alpha = 1.0 - theta * theta / 12.0 - theta**4 / 720.0
+        beta = 1.0 / 12.0 + theta * theta / 720.0
+    else:
+        st, ct = math.sin(theta), math.cos(theta)
+        f = theta / (2.0 * st)
+        alpha = theta * st / (2.0 * (1.0 - ct))
+        beta = 1.0 / (theta * theta) - st / (2.0 * theta * (1.0 - ct))
+    wx, wy, wz = f * (R[2, 1] - R[1, 2]), f * (R[0, 2] - R[2, 0]), f * (R[1, 0] - R[0, 1])
+    wp = wx * p[0] + wy * p[1] + wz * p[2]
+    out[0] = alpha * p[0] - 0.5 * (wy * p[2] - wz * p[1]) + beta * wp * wx
+    out[1] = alpha * p[1] - 0.5 * (wz * p[0] - wx * p[2]) + beta * wp * wy
+    out[2] = alpha * p[2] - 0.5 * (wx * p[1] - wy * p[0]) + beta * wp * wz
+    out[3], out[4], out[5] = wx, wy, wz
+
+
+@njit(cache=True)
+def maps_current(S, M, P, q_target):
+    """``BalanceExecutor._maps``' test: False when the maps must be recomputed at
+    ``q_target``; else the CoM of ``q_target`` to first order, ``c + J_com step``, in ``S``."""
+    if S[S_MAPS_VALID] == 0.0:
+        return False
+    nq = q_target.size
+    nv = nq - 1
+    step = np.empty(nv)
+    free_flyer_difference(M[M_Q : M_Q + nq], q_target, step)
+    if np.abs(step).max() > P[P_MAPS_TOLERANCE]:
+        return False
+    jac = M_Q + nq
+    for i in range(2):
+        acc = 0.0
+        for k in range(nv):
+            acc += M[jac + i * nv + k] * step[k]
+        S[S_COM + i] = M[M_COM + i] + acc
+    return True
+
+
+@njit(cache=True)
+def _times(A, a, rows, cols, x, y):
+    """``y = A x`` for the ``rows`` x ``cols`` matrix stored row-major at ``A[a:]``."""
+    for r in range(rows):
+        acc = 0.0
+        for k in range(cols):
+            acc += A[a + r * cols + k] * x[k]
+        y[r] = acc
+
+
+@njit(cache=True)
+def _targets(flags, row, q, S, M, P, sensordata, site_xpos, site_xmat, ind, qt, soles):
+    """The plan moved by the feet drift (updated first with UPDATE_DRIFT): ``q_target``
+    in ``qt``, the references and sole frames in ``S``; False when the maps are stale."""
+    if flags & UPDATE_DRIFT:
+        for side in range(2):
+            sole_measure(sensordata, site_xpos, site_xmat, ind, P, side, soles[side])
+        feet = np.empty((2, 3))
+        for k in range(6):
+            feet[k // 3, k % 3] = row[C_FEET + k]
+        drift = np.empty(3)
+        feet_drift(soles, feet, P, drift)
+        S[S_DRIFT], S[S_DRIFT + 1], S[S_DRIFT + 2] = drift[0], drift[1], drift[2]
+        S[S_DRIFT + 3], S[S_DRIFT + 4] = math.cos(drift[2]), math.sin(drift[2])
+    dx, dy, dyaw = S[S_DRIFT], S[S_DRIFT + 1], S[S_DRIFT + 2]
+    c, s = S[S_DRIFT + 3], S[S_DRIFT + 4]
+    drifted_configuration(q, dx, dy, dyaw, qt)
+    for k in range(3):  # the references: (com, +d), (velocity, no shift), (zmp, +d)
+        src, dst = (C_COM, C_VEL, C_ZMP)[k], (S_COM_REF, S_VEL_REF, S_ZMP_REF)[k]
+        x, y = row[src], row[src + 1]
+        S[dst], S[dst + 1] = c * x - s * y, s * x + c * y
+        if k != 1:
+            S[dst], S[dst + 1] = S[dst] + dx, S[dst + 1] + dy
+    cd, sd = math.cos(dyaw), math.sin(dyaw)  # Pose2D.compose(drift, planned foot)
+    for side in range(2):
+        px, py, pyaw = (
+            row[C_FEET + 3 * side],
+            row[C_FEET + 3 * side + 1],
+            row[C_FEET + 3 * side + 2],
+        )
+        f = S_FRAMES + 3 * side
+        S[f], S[f + 1] = dx + (cd * px - sd * py), dy + (sd * px + cd * py)
+        S[f + 2] = wrap_angle(dyaw + pyaw)
+    return maps_current(S, M, P, qt)
+
+
+@njit(cache=True)
+def tick_kernel(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xpos, site_xmat,
+                subtree_com, subtree_linvel, ctrl, rec):  # fmt: skip
+    """One control tick of the cycle's row ``i`` up to the physics step (``data`` is
+    ``MjData.sensordata``; ``mj_subtreeVel`` must have run). Returns MAPS_STALE (recompute
+    them into ``M``, call again with EXECUTE_ONLY), TARGETS_READY (with TARGETS_ONLY) or
+    DONE with ``ctrl`` written and ``rec`` filled."""
+    row = C[i]
+    soles = np.empty((2, 6))
+    if not flags & EXECUTE_ONLY:
+        if not _targets(flags, row, Q[i], S, M, P, data, site_xpos, site_xmat, ind, qt, soles):
+            return MAPS_STALE
+        if flags & TARGETS_ONLY:
+            return TARGETS_READY
+    # sensing: the soles' ZMP in the planned frames, the CoM, the hands' forces
+    for side in range(2):
+        sole_measure(data, site_xpos, site_xmat, ind, P, side, soles[side])
+        for k in range(6):
+            rec[O_SOLES + 6 * side + k] = soles[side, k]
+    frames = np.empty((2, 3))
+    for k in range(6):
+        frames[k // 3, k % 3] = S[S_FRAMES + k]
+    zmp = np.empty(3)
+    zmp_of_soles(soles, frames, P, zmp)
+    rec[O_ZMP], rec[O_ZMP + 1], rec[O_NORMAL] = zmp[0], zmp[1], zmp[2]
+    root = ind[I_ROOT]
+    com, velocity = subtree_com[root].copy(), subtree_linvel[root].copy()
+    force, planned = np.empty((2, 3)), np.empty((2, 3))
+    for side in range(2):
+        hand_force(data, site_xpos, site_xmat, subtree_com, ind, P, side, force[side])
+        for k in range(3):
+            rec[O_COM + k], rec[O_VEL + k] = com[k], velocity[k]
+            rec[O_FORCE + 3 * side + k] = force[side, k]
+            if hands & HANDS_CORRECTION:
+                planned[side, k] = (
+                    force[side, k] - P[P_STIFFNESS + k] * S[S_CORRECTION + 3 * side + k]
+                )
+            elif hands & (HELD_LEFT if side == 0 else HELD_RIGHT):
+                planned[side, k] = force[side, k]  # a held reading: no error, Eq. 9 relaxes
+            else:
+                planned[side, k] = row[C_FORCES + 3 * side + k]
+    # the stabilizer, the pelvis shift and the hands
+    filtered = np.empty(2)
+    filter_zmp(S, P, zmp[0], zmp[1], filtered)
+    stabilizer_step(S, P, com, velocity, S[S_COM_REF : S_COM_REF + 2], S[S_VEL_REF : S_VEL_REF + 2],
+                    S[S_ZMP_REF : S_ZMP_REF + 2], filtered[0], filtered[1], rec)  # fmt: skip
+    error, shift = np.empty(2), np.empty(2)
+    error[0], error[1] = rec[O_TARGET] - S[S_COM], rec[O_TARGET + 1] - S[S_COM + 1]
+    _times(M, M_GAIN, 2, 2, error, shift)
+    rec[O_SHIFT], rec[O_SHIFT + 1] = shift[0], shift[1]
+    nv = qt.size - 1
+    dq = np.zeros(nv)
+    leg, arm, move = np.empty(6), np.empty(7), np.empty(3)
+    for side in range(2):
+        _times(M, M_LEGS + 12 * side, 6, 2, shift, leg)
+        for k in range(6):
+            dq[ind[I_LEGS + 6 * side + k]] = leg[k]
+    limited = False
+    for side in range(2):
+        o = S_IMPEDANCE + 6 * side
+        if hands & (HANDS_PLAN | HANDS_CORRECTION):
+            limited |= impedance_step(S, P, side, force[side], planned[side])
+            for k in range(3):
+                rec[O_HAND_OFFSET + 3 * side + k] = S[o + k]
+            move[0], move[1], move[2] = S[o] - shift[0], S[o + 1] - shift[1], S[o + 2] - 0.0
+        else:
+            for k in range(3):
+                rec[O_HAND_OFFSET + 3 * side + k] = 0.0
+            move[0], move[1], move[2] = -shift[0], -shift[1], -0.0
+        _times(M, M_ARMS + 21 * side, 7, 3, move, arm)
+        for k in range(7):
+            dq[ind[I_ARMS + 7 * side + k]] = arm[k]
+    rec[O_LIMITED] = 1.0 if limited else 0.0
+    for j in range(nv - 6):
+        ctrl[ind[I_CTRL + j]] = qt[7 + j] + dq[6 + j]
+    _margins(row, polygons[i], S, P, rec)
+    return DONE
+
+
+@njit(cache=True)
+def _margins(row, polygon, S, P, rec):
+    """The runner's per-tick measures: the ZMP back in the plan's frame, its margin in the
+    support polygon (rows ``(n_x, n_y, b)``: ``n p <= b`` inside) and error to the plan,
+    and the least margin of a loaded sole's own CoP (NaN where undefined)."""
+    zx, zy = rec[O_ZMP], rec[O_ZMP + 1]
+    rec[O_ZMP_PLAN], rec[O_ZMP_PLAN + 1] = zx, zy
+    rec[O_MARGIN] = rec[O_ZMP_ERROR] = np.nan
+    if math.isfinite(zx) and math.isfinite(zy):
+        c, s = S[S_DRIFT + 3], S[S_DRIFT + 4]
+        ex, ey = zx - S[S_DRIFT], zy - S[S_DRIFT + 1]
+        px, py = c * ex + s * ey, -s * ex + c * ey
+        rec[O_ZMP_PLAN], rec[O_ZMP_PLAN + 1] = px, py
+        worst = -np.inf
+        for k in range(polygon.shape[0]):
+            worst = max(worst, polygon[k, 0] * px + polygon[k, 1] * py - polygon[k, 2])
+        rec[O_MARGIN] = -worst
+        ux, uy = px - row[C_ZMP], py - row[C_ZMP + 1]
+        rec[O_ZMP_ERROR] = math.sqrt(ux * ux + uy * uy)
+    margin = np.inf
+    front, back, half = P[P_FOOT], P[P_FOOT + 1], P[P_FOOT + 2]
+    for side in range(2):
+        f = O_SOLES + 6 * side
+        if rec[f] >= P[P_SOLE_LOADED]:
+            x, y = rec[f + 1], rec[f + 2]
+            margin = min(margin, front - x, x + back, half - abs(y))
+    rec[O_SOLE_MARGIN] = margin if math.isfinite(margin) else np.nan
