@@ -26,9 +26,15 @@ import numpy as np
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
 from wbmpc.sim import kernels as k
+from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
+from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
 from wbmpc.sim.tick_kernel import tick_kernel
+
+CODES = {GraspState.OPEN: k.OPEN, GraspState.CLOSING: k.CLOSING, GraspState.GRASPED: k.GRASPED,
+         GraspState.MISSED: k.MISSED, GraspState.OPENING: k.OPENING}  # fmt: skip
+STATES = {code: state for state, code in CODES.items()}
 
 #: Rows a support polygon is padded to (n p - b with n = 0, b = inf never binds).
 POLYGON_ROWS = 8
@@ -113,6 +119,11 @@ class CompiledExecutor:
             CONTACT_FORCE_MIN, sole_loaded, MAPS_TOLERANCE
         )  # fmt: skip
         p[k.P_FOOT : k.P_FOOT + 3] = foot
+        g = c.grasp
+        p[k.P_GRASP : k.P_GRASP + 7] = (
+            g.open_position, g.closed_position, g.contact_position, g.finger_stiffness,
+            g.force_threshold, g.capture_distance, g.settled_error,
+        )  # fmt: skip
         lay = ex.sensors.layout()
         for n, side in enumerate(SIDES):
             p[k.P_WEIGHT + 3 * n : k.P_WEIGHT + 3 * n + 3] = lay.hand_weight[side]
@@ -134,6 +145,16 @@ class CompiledExecutor:
             ind[k.I_LEGS + 6 * n : k.I_LEGS + 6 * n + 6] = ex.leg_columns[side]
             ind[k.I_ARMS + 7 * n : k.I_ARMS + 7 * n + 7] = ex.arm_columns[side]
         ind[k.I_ROOT] = lay.root
+        grippers = ex.grasp.layout()
+        sites = len(grippers["left"][4])
+        if sites > k.MAX_SITES:
+            raise ValueError(f"{sites} grasp sites: the compiled tick handles {k.MAX_SITES}")
+        ind[k.I_HANDLES] = sites
+        for n, side in enumerate(SIDES):
+            qpos, dof, actuator, hand, handles = grippers[side]
+            ind[k.I_GRIPPER + 4 * n : k.I_GRIPPER + 4 * n + 4] = (qpos, dof, actuator, hand)
+            at = k.I_HANDLES + 1 + k.MAX_SITES * n
+            ind[at : at + sites] = handles
         ind[k.I_CTRL :] = ex.joints.ctrl_index
         self.ind = ind
         self.S = np.zeros(k.S_SIZE)
@@ -141,11 +162,28 @@ class CompiledExecutor:
         self.rec = np.zeros(k.O_SIZE)
         self.q_target = np.zeros(nq)
         self._maps: CorrectionMaps | None = None
-        d = self.data  # views of MjData's buffers, fetched once
-        self._arrays = (self.S, self.M, self.P, self.ind, self.q_target, d.sensordata,
-                        d.site_xpos, d.site_xmat, d.subtree_com, d.subtree_linvel, d.ctrl,
-                        self.rec)  # fmt: skip
         self._nq, self._nv = nq, nv
+        # The kernel's arrays by address: these never move (written in place only), nor
+        # do MjData's buffers while ``data`` lives; a cycle's are set by _use.
+        d, addr = self.data, np.zeros(a.A_SIZE, dtype=np.int64)
+        arrays = [(a.A_S, self.S, False), (a.A_M, self.M, True), (a.A_P, self.P, False),
+                  (a.A_IND, self.ind, True), (a.A_REC, self.rec, False),
+                  (a.A_QT, self.q_target, False), (a.A_SENSORDATA, d.sensordata, True),
+                  (a.A_SITE_XPOS, d.site_xpos, False), (a.A_SITE_XMAT, d.site_xmat, False),
+                  (a.A_SUBTREE_COM, d.subtree_com, False),
+                  (a.A_SUBTREE_LINVEL, d.subtree_linvel, False), (a.A_XPOS, d.xpos, False),
+                  (a.A_CTRL, d.ctrl, True), (a.A_QPOS, d.qpos, True),
+                  (a.A_QFRC, d.qfrc_applied, True)]  # fmt: skip
+        for at, array, sized in arrays:
+            dtype = np.int64 if at == a.A_IND else np.float64
+            if not (array.flags.c_contiguous and array.dtype == dtype):
+                raise ValueError(f"array {at} of the compiled tick: expected contiguous {dtype}")
+            addr[at] = array.ctypes.data
+            if sized:
+                addr[at + 1] = array.size
+        addr[a.A_NQ], addr[a.A_NSITE], addr[a.A_NBODY] = nq, self.model.nsite, self.model.nbody
+        self.addr = addr
+        self._cycle: CycleArrays | None = None  # the cycle whose addresses addr holds
 
     # -- the filters' state ------------------------------------------------------------
     def load(self) -> None:
@@ -197,23 +235,48 @@ class CompiledExecutor:
         for n, side in enumerate(SIDES):
             self.S[k.S_CORRECTION + 3 * n : k.S_CORRECTION + 3 * n + 3] = correction[side]
 
+    def _use(self, cycle: CycleArrays) -> None:
+        """Point the kernel at ``cycle``'s arrays (kept referenced while in use)."""
+        for array in (cycle.rows, cycle.polygons, cycle.q):
+            if not (array.flags.c_contiguous and array.dtype == np.float64):
+                raise ValueError("the cycle's arrays must be contiguous float64")
+        addr = self.addr
+        addr[a.A_ROWS], addr[a.A_POLYGONS], addr[a.A_Q] = (
+            cycle.rows.ctypes.data, cycle.polygons.ctypes.data, cycle.q.ctypes.data
+        )  # fmt: skip
+        addr[a.A_POLYGONS + 1], addr[a.A_TICKS] = cycle.polygons.shape[1], cycle.rows.shape[0]
+        self._cycle = cycle
+
     def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays) -> bool:
         """Row ``i`` of ``cycle``: the targets, and unless TARGETS_ONLY the feedback,
         the grippers and the physics step (``rec`` then holds what it measured). True
         when the tick was executed."""
+        if cycle is not self._cycle:
+            self._use(cycle)
+        if not 0 <= i < cycle.rows.shape[0]:
+            raise IndexError(f"tick {i} of a cycle of {cycle.rows.shape[0]}")
         execute = not flags & k.TARGETS_ONLY
         if execute:
             mujoco.mj_subtreeVel(self.model, self.data)
-        plan = (cycle.rows, cycle.polygons, cycle.q)
-        code = tick_kernel(flags, hands, i, *plan, *self._arrays)
+        state = self.executor.grasp.state
+        left, right = CODES[state["left"]], CODES[state["right"]]
+        hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
+        code = tick_kernel(flags, hands, i, self.addr)
         if code == k.MAPS_STALE:
             self._write_maps(self.q_target.copy(), self.executor.compute_maps(self.q_target))
             if not execute:
                 return False
-            tick_kernel(k.EXECUTE_ONLY, hands, i, *plan, *self._arrays)
+            code = tick_kernel(k.EXECUTE_ONLY, hands, i, self.addr)
         elif not execute:
             return False
-        self.executor.grasp.apply(self.data)  # gripper targets, the handle, weld switches
+        if code == k.GRASP_ENGAGES:  # a weld engages: the reference switches it
+            self.executor.grasp.apply(self.data)
+        else:
+            rec = self.rec
+            if rec[k.O_GRASP] != left:
+                state["left"] = STATES[int(rec[k.O_GRASP])]
+            if rec[k.O_GRASP + 1] != right:
+                state["right"] = STATES[int(rec[k.O_GRASP + 1])]
         for _ in range(self.executor.substeps):
             mujoco.mj_step(self.model, self.data)
         return True

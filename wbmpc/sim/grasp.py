@@ -95,6 +95,12 @@ class Grippers:
         }
         self.state = dict.fromkeys(SIDES, GraspState.OPEN)
 
+    def layout(self) -> dict[Side, tuple[int, int, int, int, list[int]]]:
+        """Per side, what :meth:`apply` reads and writes: the gripper joint's ``qpos`` and
+        dof index, its actuator, the hand site and the handle bodies (one per grasp site)."""
+        return {s: (self._qpos[s], self._dof[s], self._actuator[s], self._hand[s],
+                    list(self._handles[s])) for s in SIDES}  # fmt: skip
+
     def close(self, side: Side) -> None:
         if self.state[side] in (GraspState.OPEN, GraspState.OPENING):
             self.state[side] = GraspState.CLOSING

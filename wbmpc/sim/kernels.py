@@ -27,11 +27,16 @@ P_MAX_HORIZONTAL, P_MAX_VERTICAL, P_ZMP_FILTER = 15, 16, 17
 P_CONTACT_MIN, P_SOLE_LOADED, P_MAPS_TOLERANCE = 18, 19, 20
 P_FOOT = 21  # front, back, half width (m)
 P_WEIGHT = 24  # 2 x 3: the hand subtree's weight beyond each wrist sensor (N)
-P_SIZE = 30
+P_GRASP = 30  # GraspConfig: open, closed, contact (rad), stiffness, threshold, capture, settled
+P_SIZE = 37
 # -- ind: indices (int64) ----------------------------------------------------------------
 I_SOLE_FORCE, I_SOLE_TORQUE, I_WRIST_FORCE, I_WRIST_TORQUE = 0, 2, 4, 6  # sensordata, L/R
 I_SOLE_SITE, I_WRIST_SITE, I_HAND_SITE, I_WRIST_BODY, I_ROOT = 8, 10, 12, 14, 16
-I_LEGS, I_ARMS, I_CTRL = 17, 29, 43  # 2 x 6 and 2 x 7 velocity columns, then ctrl indices
+I_LEGS, I_ARMS = 17, 29  # 2 x 6 and 2 x 7 velocity columns
+I_GRIPPER = 43  # per side: the gripper's qpos, dof and actuator, the hand site
+I_HANDLES = 51  # the number of grasp sites, then per side MAX_SITES handle bodies
+MAX_SITES = 8
+I_CTRL = I_HANDLES + 1 + 2 * MAX_SITES  # then the servos' ctrl indices (Pinocchio's order)
 # -- S: feedback state and this tick's targets (float64) -------------------------------
 S_OFFSET = 0  # the stabilizer's CoM offset (2)
 S_IMPEDANCE = 2  # per hand: offset (3), velocity (3)
@@ -50,7 +55,8 @@ C_SIZE = 18
 O_ZMP, O_NORMAL, O_COM, O_VEL, O_TARGET, O_COMMAND, O_SHIFT = 0, 2, 3, 6, 9, 11, 13
 O_FORCE, O_HAND_OFFSET, O_LIMITED = 15, 21, 27
 O_ZMP_PLAN, O_MARGIN, O_SOLE_MARGIN, O_ZMP_ERROR, O_SOLES = 28, 30, 31, 32, 33  # soles 2 x 6
-O_SIZE = 45
+O_GRASP = 45  # the grippers' states after the tick (GraspState codes, 2)
+O_SIZE = 47
 # -- M: the correction maps at one q_target (float64) ------------------------------------
 M_COM, M_GAIN, M_LEGS, M_ARMS, M_Q = 0, 2, 6, 30, 72  # G^-1 2 x 2, D 2 x 6 x 2, arm 2 x 7 x 3
 # then q_cached (nq) and the CoM Jacobian (2 x nv) at M_Q + nq
@@ -63,7 +69,9 @@ def maps_size(nq: int, nv: int) -> int:
 # -- flags and codes ---------------------------------------------------------------------
 UPDATE_DRIFT, TARGETS_ONLY, EXECUTE_ONLY = 1, 2, 4  # tick_kernel's flags
 HANDS_PLAN, HANDS_CORRECTION, HELD_LEFT, HELD_RIGHT = 1, 2, 4, 8  # its hands argument
-DONE, MAPS_STALE, TARGETS_READY = 0, 1, 2  # its return codes
+DONE, MAPS_STALE, TARGETS_READY, GRASP_ENGAGES = 0, 1, 2, 3  # its return codes
+OPEN, CLOSING, GRASPED, MISSED, OPENING = 0, 1, 2, 3, 4  # GraspState codes
+GRASP_SHIFT = 4  # hands >> (GRASP_SHIFT + 3 side) & 7: the state of side's gripper
 
 
 @njit(cache=True)
@@ -223,3 +231,43 @@ def impedance_step(S, P, side, fm, fp):
         S[o + 2] = math.copysign(P[P_MAX_VERTICAL], S[o + 2])
         S[v + 2] = 0.0
     return limited
+
+
+@njit(cache=True)
+def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
+    """:meth:`Grippers.apply` (states coded in ``hands``, new ones in ``rec``). False, with
+    nothing written, when a weld must engage: the caller runs the reference instead."""
+    target, press, state = np.empty(2), np.empty(2), np.empty(2, dtype=np.int64)
+    opened, closed, contact = P[P_GRASP], P[P_GRASP + 1], P[P_GRASP + 2]
+    capture, settled = P[P_GRASP + 5], P[P_GRASP + 6]
+    for side in range(2):
+        s = (hands >> (GRASP_SHIFT + 3 * side)) & 7
+        g = I_GRIPPER + 4 * side
+        q = qpos[ind[g]]
+        target[side] = closed if s in (CLOSING, GRASPED, MISSED) else opened
+        held = s == GRASPED
+        if s != OPENING and not held:
+            hand = ind[g + 3]
+            gap = np.inf
+            for site in range(ind[I_HANDLES]):
+                body = ind[I_HANDLES + 1 + MAX_SITES * side + site]
+                dx = xpos[body, 0] - site_xpos[hand, 0]
+                dy = xpos[body, 1] - site_xpos[hand, 1]
+                dz = xpos[body, 2] - site_xpos[hand, 2]
+                gap = min(gap, math.sqrt(dx * dx + dy * dy + dz * dz))
+            held = gap <= capture
+        press[side] = max(P[P_GRASP + 3] * (contact - q) if held else 0.0, 0.0)
+        if s == CLOSING:
+            if held and press[side] >= P[P_GRASP + 4]:
+                return False  # the weld engages at this tick
+            if abs(q - closed) <= settled:
+                s = MISSED
+        elif s == OPENING and abs(q - opened) <= settled:
+            s = OPEN
+        state[side] = s
+    for side in range(2):
+        g = I_GRIPPER + 4 * side
+        ctrl[ind[g + 2]] = target[side]
+        qfrc_applied[ind[g + 1]] = press[side]
+        rec[O_GRASP + side] = state[side]
+    return True

@@ -13,16 +13,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from wbmpc.sim.kernels import (
     C_COM,
     C_FEET,
     C_FORCES,
+    C_SIZE,
     C_VEL,
     C_ZMP,
     DONE,
     EXECUTE_ONLY,
+    GRASP_ENGAGES,
     HANDS_CORRECTION,
     HANDS_PLAN,
     HELD_LEFT,
@@ -44,6 +48,7 @@ from wbmpc.sim.kernels import (
     O_MARGIN,
     O_NORMAL,
     O_SHIFT,
+    O_SIZE,
     O_SOLE_MARGIN,
     O_SOLES,
     O_TARGET,
@@ -53,6 +58,7 @@ from wbmpc.sim.kernels import (
     O_ZMP_PLAN,
     P_FOOT,
     P_MAPS_TOLERANCE,
+    P_SIZE,
     P_SOLE_LOADED,
     P_STIFFNESS,
     S_COM,
@@ -62,6 +68,7 @@ from wbmpc.sim.kernels import (
     S_FRAMES,
     S_IMPEDANCE,
     S_MAPS_VALID,
+    S_SIZE,
     S_VEL_REF,
     S_ZMP_REF,
     TARGETS_ONLY,
@@ -70,6 +77,7 @@ from wbmpc.sim.kernels import (
     drifted_configuration,
     feet_drift,
     filter_zmp,
+    grippers,
     hand_force,
     impedance_step,
     sole_measure,
@@ -102,11 +110,12 @@ def free_flyer_difference(q0, q1, out):
     R0, R1 = np.empty((3, 3)), np.empty((3, 3))
     _rotation(q0[3], q0[4], q0[5], q0[6], R0)
     _rotation(q1[3], q1[4], q1[5], q1[6], R1)
-    R = R0.T @ R1
-    d = np.empty(3)
+    R, p = np.zeros((3, 3)), np.zeros(3)  # R0^T R1 and R0^T (p1 - p0), as plain sums
     for i in range(3):
-        d[i] = q1[i] - q0[i]
-    p = R0.T @ d
+        for j in range(3):
+            p[i] += R0[j, i] * (q1[j] - q0[j])
+            for m in range(3):
+                R[i, j] += R0[m, i] * R1[m, j]
     cos_t = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
     theta = math.acos(cos_t)
     for k in range(7, q0.size):
@@ -142,8 +151,9 @@ def maps_current(S, M, P, q_target):
     nv = nq - 1
     step = np.empty(nv)
     free_flyer_difference(M[M_Q : M_Q + nq], q_target, step)
-    if np.abs(step).max() > P[P_MAPS_TOLERANCE]:
-        return False
+    for k in range(nv):
+        if not abs(step[k]) <= P[P_MAPS_TOLERANCE]:  # a NaN too, as in the reference
+            return False
     jac = M_Q + nq
     for i in range(2):
         acc = 0.0
@@ -199,13 +209,68 @@ def _targets(flags, row, q, S, M, P, sensordata, site_xpos, site_xmat, ind, qt, 
     return maps_current(S, M, P, qt)
 
 
+# -- the addresses tick_kernel reads its arrays at (int64): address, then size where needed
+A_S, A_M, A_P, A_IND, A_REC, A_QT = 0, 1, 3, 4, 6, 7  # this module's arrays (M, ind: sized)
+A_ROWS, A_POLYGONS, A_Q = 8, 9, 11  # the cycle's (polygons: then rows per polygon)
+A_SENSORDATA, A_SITE_XPOS, A_SITE_XMAT, A_SUBTREE_COM, A_SUBTREE_LINVEL = 12, 14, 15, 16, 17
+A_XPOS, A_CTRL, A_QPOS, A_QFRC = 18, 19, 21, 23  # MjData's (ctrl, qpos, qfrc_applied: sized)
+A_TICKS, A_NQ, A_NSITE, A_NBODY = 25, 26, 27, 28
+A_SIZE = 29
+
+
+@intrinsic
+def _pointer(typingctx, address):
+    """The int64 ``address`` as a ``void *`` (for ``numba.carray``)."""
+    sig = types.voidptr(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return sig, codegen
+
+
 @njit(cache=True)
-def tick_kernel(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xpos, site_xmat,
+def tick_kernel(flags, hands, i, addr):
+    """:func:`tick_arrays` on the arrays whose addresses and sizes ``addr`` holds (see
+    ``A_*``: four arguments instead of twenty, numba's dispatch costs per argument),
+    then unless TARGETS_ONLY the grippers (:func:`~wbmpc.sim.kernels.grippers`).
+    Returns the code of :func:`tick_arrays`, or GRASP_ENGAGES when a weld engages (the
+    caller runs :meth:`~wbmpc.sim.grasp.Grippers.apply` then)."""
+    n, nq, nsite, nbody = addr[A_TICKS], addr[A_NQ], addr[A_NSITE], addr[A_NBODY]
+    S = carray(_pointer(addr[A_S]), (S_SIZE,), np.float64)
+    M = carray(_pointer(addr[A_M]), (addr[A_M + 1],), np.float64)
+    P = carray(_pointer(addr[A_P]), (P_SIZE,), np.float64)
+    ind = carray(_pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)
+    rec = carray(_pointer(addr[A_REC]), (O_SIZE,), np.float64)
+    qt = carray(_pointer(addr[A_QT]), (nq,), np.float64)
+    C = carray(_pointer(addr[A_ROWS]), (n, C_SIZE), np.float64)
+    polygons = carray(_pointer(addr[A_POLYGONS]), (n, addr[A_POLYGONS + 1], 3), np.float64)
+    Q = carray(_pointer(addr[A_Q]), (n, nq), np.float64)
+    sensordata = carray(_pointer(addr[A_SENSORDATA]), (addr[A_SENSORDATA + 1],), np.float64)
+    site_xpos = carray(_pointer(addr[A_SITE_XPOS]), (nsite, 3), np.float64)
+    site_xmat = carray(_pointer(addr[A_SITE_XMAT]), (nsite, 9), np.float64)
+    subtree_com = carray(_pointer(addr[A_SUBTREE_COM]), (nbody, 3), np.float64)
+    subtree_linvel = carray(_pointer(addr[A_SUBTREE_LINVEL]), (nbody, 3), np.float64)
+    xpos = carray(_pointer(addr[A_XPOS]), (nbody, 3), np.float64)
+    ctrl = carray(_pointer(addr[A_CTRL]), (addr[A_CTRL + 1],), np.float64)
+    qpos = carray(_pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
+    qfrc = carray(_pointer(addr[A_QFRC]), (addr[A_QFRC + 1],), np.float64)
+    code = tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata, site_xpos,
+                       site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
+    if code != DONE:
+        return code
+    if not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc, ind, P, rec):
+        return GRASP_ENGAGES
+    return DONE
+
+
+@njit(cache=True)
+def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xpos, site_xmat,
                 subtree_com, subtree_linvel, ctrl, rec):  # fmt: skip
-    """One control tick of the cycle's row ``i`` up to the physics step (``data`` is
-    ``MjData.sensordata``; ``mj_subtreeVel`` must have run). Returns MAPS_STALE (recompute
-    them into ``M``, call again with EXECUTE_ONLY), TARGETS_READY (with TARGETS_ONLY) or
-    DONE with ``ctrl`` written and ``rec`` filled."""
+    """One control tick of the cycle's row ``i`` up to the grippers and the physics step
+    (``data`` is ``MjData.sensordata``; ``mj_subtreeVel`` must have run). Returns
+    MAPS_STALE (recompute them into ``M``, call again with EXECUTE_ONLY), TARGETS_READY
+    (with TARGETS_ONLY) or DONE with ``ctrl`` written and ``rec`` filled."""
     row = C[i]
     soles = np.empty((2, 6))
     if not flags & EXECUTE_ONLY:

@@ -1,0 +1,103 @@
+"""The compiled tick against the reference executor: same MjData, same inputs, same result."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import ConvexPolygon, Pose2D
+from wbmpc.core.robot import RobotModel, load_robot
+from wbmpc.sim import kernels as k
+from wbmpc.sim.compiled import CompiledExecutor, CycleArrays, compile_notice
+from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.sim.scene import Scene, build_scene
+
+FOOT = (0.1, 0.12, 0.065)  # front, back, half width (m): only the sole margin reads them
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return build_scene()
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return load_robot("talos")
+
+
+def standing(scene: Scene, robot: RobotModel) -> tuple[BalanceExecutor, np.ndarray, np.ndarray]:
+    executor = BalanceExecutor(scene, robot, ExecutorConfig.from_model_file("talos"))
+    executor.reset()
+    q = executor.configuration()
+    q[7:] = robot.q_reference[7:]
+    com = pin.centerOfMass(robot.model, robot.new_data(), q)[:2].copy()
+    return executor, q, com
+
+
+def inputs(q: np.ndarray, com: np.ndarray, executor: BalanceExecutor, n: int):
+    """n ticks of a CoM reference swaying 2 cm, the arms and the hips moving (past the
+    maps' tolerance), the soles' frames where they stand and a hand force plan of +-40 N."""
+    sensors, d = executor.sensors, executor.data
+    feet = np.array([[*sensors.sole(d, s).pose.as_array()] for s in SIDES])
+    t = 0.002 * np.arange(n)
+    sway = 0.02 * np.sin(2.0 * math.pi * 0.5 * t)
+    refs = np.column_stack([com[0] + 0.3 * sway, com[1] + sway])
+    velocity = np.gradient(refs, t, axis=0)
+    qs = np.repeat(q[None], n, axis=0)
+    qs[:, 7 + 12 : 7 + 16] += 0.3 * np.sin(2.0 * math.pi * t)[:, None]  # torso and arms
+    forces = np.zeros((n, 2, 3))
+    forces[:, :, 0] = 40.0 * np.sin(2.0 * math.pi * 0.7 * t)[:, None]
+    box = ConvexPolygon.rectangle(Pose2D(*com, 0.0), 0.15, 0.15, 0.2)
+    return refs, velocity, feet, qs, forces, box
+
+
+@pytest.mark.parametrize("with_forces", [True, False])
+def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> None:
+    """300 ticks (0.6 s) on two MjData: the servo targets and the states agree to 1e-9."""
+    n = 300
+    ref, q, com = standing(scene, robot)
+    fast, _, _ = standing(scene, robot)
+    refs, velocity, feet, qs, forces, box = inputs(q, com, ref, n)
+    compiled = CompiledExecutor(fast, FOOT, 100.0)
+    compiled.load()
+    compiled.set_drift(Pose2D(0.0, 0.0, 0.0))
+    cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], n, axis=0),
+                           forces if with_forces else None, [box] * n, qs)  # fmt: skip
+    origin = Pose2D(0.0, 0.0, 0.0)
+    frames = {s: origin.compose(Pose2D(*feet[j])) for j, s in enumerate(SIDES)}
+    hands = k.HANDS_PLAN if with_forces else 0
+    recomputed, maps_at = 0, None
+    for i in range(n):
+        plan = {s: forces[i, j] for j, s in enumerate(SIDES)} if with_forces else None
+        record = ref.tick(qs[i], refs[i], velocity[i], refs[i], frames, plan)
+        compiled.tick(0, hands, i, cycle)
+        now_at = compiled.M[k.M_Q : k.M_Q + q.size].copy()
+        recomputed += int(maps_at is not None and not np.array_equal(now_at, maps_at))
+        maps_at = now_at
+        rec = compiled.rec
+        np.testing.assert_allclose(fast.data.ctrl, ref.data.ctrl, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(fast.data.qpos, ref.data.qpos, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(rec[k.O_ZMP : k.O_ZMP + 2], record.zmp.zmp, atol=1e-12)
+        np.testing.assert_allclose(rec[k.O_TARGET : k.O_TARGET + 2], record.com_target, atol=1e-12)
+        np.testing.assert_allclose(rec[k.O_SHIFT : k.O_SHIFT + 2], record.pelvis_shift, atol=1e-12)
+        force = np.array([record.hand_force[s] for s in SIDES]).ravel()
+        np.testing.assert_allclose(rec[k.O_FORCE : k.O_FORCE + 6], force, atol=1e-9)
+        offset = np.array([record.hand_offset[s] for s in SIDES]).ravel()
+        np.testing.assert_allclose(rec[k.O_HAND_OFFSET : k.O_HAND_OFFSET + 6], offset, atol=1e-12)
+        margin = -box.signed_distance(record.zmp.zmp)
+        assert rec[k.O_MARGIN] == pytest.approx(margin, abs=1e-12)
+    assert recomputed > 5  # the maps were recomputed along the way, not only once
+    compiled.store()  # the reference takes the compiled state back: they tick on alike
+    r1 = ref.tick(qs[-1], refs[-1], velocity[-1], refs[-1], frames)
+    r2 = fast.tick(qs[-1], refs[-1], velocity[-1], refs[-1], frames)
+    np.testing.assert_allclose(r2.com_target, r1.com_target, atol=1e-12)
+    np.testing.assert_allclose(fast.data.ctrl, ref.data.ctrl, atol=1e-9)
+
+
+def test_compile_notice_is_a_line_or_none() -> None:
+    notice = compile_notice()
+    assert notice is None or ("numba" in notice and "\n" not in notice)

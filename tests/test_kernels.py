@@ -1,0 +1,182 @@
+"""Each compiled kernel against the Python function it repeats (wbmpc.sim.kernels)."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import Pose2D, wrap_angle
+from wbmpc.core.robot import load_robot
+from wbmpc.loop.closed_loop import SOLE_LOADED, drifted_configuration, feet_drift
+from wbmpc.sim import kernels as k
+from wbmpc.sim.compiled import CompiledExecutor
+from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.sim.scene import build_scene
+from wbmpc.sim.stabilizer import DcmZmpStabilizer, HandImpedance, ImpedanceGains, StabilizerGains
+from wbmpc.sim.tick_kernel import free_flyer_difference
+
+RNG = np.random.default_rng(21)
+
+
+@pytest.fixture(scope="module")
+def executor() -> BalanceExecutor:
+    """Standing, pushed a little, with a force on one hand: every reading non-trivial."""
+    ex = BalanceExecutor(build_scene(), load_robot("talos"), ExecutorConfig.from_model_file())
+    ex.reset()
+    torso = ex.scene.id(mujoco.mjtObj.mjOBJ_BODY, "torso_2_link")
+    hand = ex.scene.id(mujoco.mjtObj.mjOBJ_BODY, "gripper_left_base_link")
+    ex.data.xfrc_applied[torso, :2] = (40.0, -25.0)
+    ex.data.xfrc_applied[hand, :3] = (15.0, 5.0, -10.0)
+    for _ in range(60):
+        mujoco.mj_step(ex.scene.model, ex.data)
+    mujoco.mj_subtreeVel(ex.scene.model, ex.data)
+    return ex
+
+
+@pytest.fixture(scope="module")
+def compiled(executor: BalanceExecutor) -> CompiledExecutor:
+    return CompiledExecutor(executor, (0.1, 0.12, 0.065), SOLE_LOADED)
+
+
+def soles_of(executor, compiled) -> np.ndarray:
+    d, out = executor.data, np.empty((2, 6))
+    for n in range(2):
+        k.sole_measure(d.sensordata, d.site_xpos, d.site_xmat, compiled.ind, compiled.P, n, out[n])
+    return out
+
+
+def test_wrap_angle_matches_python() -> None:
+    for a in [
+        0.0,
+        1.0,
+        -1.0,
+        math.pi,
+        -math.pi,
+        3.5,
+        -3.5,
+        12.0,
+        -12.0,
+        1e-17,
+        *RNG.normal(0, 9, 50),
+    ]:
+        assert k.wrap_angle(float(a)) == wrap_angle(float(a))
+
+
+def test_sole_measure_and_zmp_match_sensors(executor, compiled) -> None:
+    d, sensors = executor.data, executor.sensors
+    soles = soles_of(executor, compiled)
+    for n, side in enumerate(SIDES):
+        ref = sensors.sole(d, side)
+        assert soles[n, 0] == ref.normal_force > 100.0
+        np.testing.assert_array_equal(soles[n, 1:3], ref.zmp_local)
+        np.testing.assert_array_equal(soles[n, 3:], ref.pose.as_array())
+    frames = {"left": Pose2D(0.01, 0.1, 0.05), "right": Pose2D(-0.02, -0.1, -0.03)}
+    table = np.array([frames[s].as_array() for s in SIDES])
+    out = np.empty(3)
+    k.zmp_of_soles(soles, table, compiled.P, out)
+    ref = sensors.zmp(d, frames)
+    np.testing.assert_allclose(out[:2], ref.zmp, rtol=0, atol=1e-15)
+    assert out[2] == ref.normal_force
+    lifted = soles.copy()
+    lifted[:, 0] = 5.0  # neither sole loaded: no ZMP
+    k.zmp_of_soles(lifted, table, compiled.P, out)
+    assert np.isnan(out[:2]).all() and out[2] == 0.0
+
+
+def test_hand_force_matches_sensors(executor, compiled) -> None:
+    d, out = executor.data, np.empty((2, 3))
+    for n, side in enumerate(SIDES):
+        k.hand_force(d.sensordata, d.site_xpos, d.site_xmat, d.subtree_com, compiled.ind,
+                     compiled.P, n, out[n])  # fmt: skip
+        np.testing.assert_allclose(out[n], executor.sensors.hand_wrench(d, side).force, atol=1e-12)
+    assert np.linalg.norm(out[0]) > 5.0 > np.linalg.norm(out[1])  # the left hand is pushed
+
+
+@pytest.mark.parametrize("loaded", [(True, True), (True, False), (False, False)])
+def test_feet_drift_matches_the_loop(executor, compiled, loaded) -> None:
+    planned = {"left": Pose2D(0.03, 0.12, 0.04), "right": Pose2D(-0.01, -0.08, -0.02)}
+    soles = soles_of(executor, compiled)
+    for n in range(2):
+        soles[n, 0] = soles[n, 0] if loaded[n] else 50.0
+    out = np.empty(3)
+    k.feet_drift(soles, np.array([planned[s].as_array() for s in SIDES]), compiled.P, out)
+
+    class Fake:  # the executor as feet_drift reads it, with the same loads
+        sensors = executor.sensors
+
+        class data:
+            pass
+
+    if all(loaded):
+        ref = feet_drift(executor, planned)
+        np.testing.assert_allclose(out, ref.as_array(), rtol=0, atol=1e-15)
+    elif not any(loaded):
+        np.testing.assert_array_equal(out, 0.0)
+    else:  # one loaded sole: its own pose * planned^-1
+        pose = Pose2D(*soles[0, 3:])
+        ref = pose.compose(planned["left"].inverse())
+        np.testing.assert_allclose(out, ref.as_array(), rtol=0, atol=1e-15)
+
+
+def test_drifted_configuration_matches_the_loop() -> None:
+    q = load_robot("talos").q_reference.copy()
+    q[:3] = (0.1, -0.2, 1.0)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.01, -0.02, 0.3)).coeffs()
+    out = np.empty_like(q)
+    k.drifted_configuration(q, 0.03, -0.02, 0.07, out)
+    np.testing.assert_allclose(out, drifted_configuration(q, Pose2D(0.03, -0.02, 0.07)), atol=1e-16)
+
+
+def test_stabilizer_matches_the_reference(compiled) -> None:
+    gains = StabilizerGains.from_model_file("talos")
+    ref, S, rec = DcmZmpStabilizer(gains), np.zeros(k.S_SIZE), np.zeros(k.O_SIZE)
+    clipped = False
+    for i in range(600):
+        com, vel, cref, vref, zref = (RNG.normal(0, 0.05, 2) for _ in range(5))
+        bias = 0.3 if i > 200 else 0.0  # an unplanned ZMP shift: the offset runs to its clip
+        zmp = RNG.normal(bias, 0.05, 2) if i % 7 else np.full(2, np.nan)
+        out = ref.step(0.002, com, vel, cref, vref, zref, zmp)
+        k.stabilizer_step(S, compiled.P, com, vel, cref, vref, zref, zmp[0], zmp[1], rec)
+        np.testing.assert_allclose(S[k.S_OFFSET : k.S_OFFSET + 2], out.com_offset, atol=1e-15)
+        np.testing.assert_allclose(rec[k.O_TARGET : k.O_TARGET + 2], out.com_target, atol=1e-15)
+        np.testing.assert_allclose(rec[k.O_COMMAND : k.O_COMMAND + 2], out.zmp_command, atol=1e-15)
+        clipped |= bool(np.abs(ref.offset).max() == gains.max_offset)
+    assert clipped
+
+
+def test_impedance_matches_eq_9(compiled) -> None:
+    gains = ImpedanceGains.from_model_file("talos")
+    S, limited_seen = np.zeros(k.S_SIZE), False
+    hands = [HandImpedance(gains) for _ in SIDES]
+    for i in range(600):
+        for n, hand in enumerate(hands):
+            error = RNG.normal(0, 30, 3) + (150.0 if i > 300 else 0.0)  # then past the limit
+            fm, fp = RNG.normal(0, 20, 3), RNG.normal(0, 20, 3)
+            fm = fm + error
+            out = hand.step(0.002, fm, fp)
+            limited = k.impedance_step(S, compiled.P, n, fm, fp)
+            o = k.S_IMPEDANCE + 6 * n
+            np.testing.assert_allclose(S[o : o + 3], out.offset, atol=1e-15)
+            np.testing.assert_allclose(S[o + 3 : o + 6], out.velocity, atol=1e-13)
+            assert limited == out.at_force_limit
+            limited_seen |= limited
+    assert limited_seen
+
+
+def test_free_flyer_difference_matches_pinocchio() -> None:
+    model = load_robot("talos").model
+    out = np.empty(model.nv)
+    for scale in (0.0, 1e-6, 1e-3, 0.02, 0.1):  # turns under 0.5 rad: the exact log
+        q0 = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = RNG.normal(0, scale, model.nv)
+        q1 = pin.integrate(model, q0, v)
+        free_flyer_difference(q0, q1, out)
+        np.testing.assert_allclose(out, pin.difference(model, q0, q1), rtol=0, atol=1e-13)
+    q1 = pin.integrate(model, q0, np.r_[0, 0, 0, 1.0, 0, 0, np.zeros(model.nv - 6)])
+    free_flyer_difference(q0, q1, out)
+    assert np.abs(out).max() >= 0.5  # a large turn reads as far past any tolerance
