@@ -42,7 +42,7 @@ from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
 from wbmpc.sim import kernels
-from wbmpc.sim.compiled import CompiledExecutor, CycleArrays
+from wbmpc.sim.compiled import CompiledExecutor, CycleArrays, prepare_kernel
 
 
 @dataclass(frozen=True)
@@ -114,6 +114,9 @@ class Runner:
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
+        if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
+            say = getattr(progress, "write", None)
+            prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:

@@ -18,10 +18,12 @@ run will compile. SI units.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import types
 
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
@@ -87,6 +89,17 @@ def compile_notice() -> str | None:
     if cached:
         return None
     return "compiling the control tick (numba, first run only: cached for the next ones)"
+
+
+def prepare_kernel(say=None) -> float:
+    """Load the kernel's machine code now, compiling it if numba has none cached
+    (``say(line)`` is told so first); returns the wall time it took (s)."""
+    notice = compile_notice()
+    if notice is not None and say is not None:
+        say(notice)
+    begin = time.perf_counter()
+    tick_kernel.compile((types.int64, types.int64, types.int64, types.int64[::1]))
+    return time.perf_counter() - begin
 
 
 class CompiledExecutor:

@@ -126,7 +126,9 @@ def feet_drift(soles, feet, P, out):
 @njit(cache=True)
 def drifted_configuration(q, x, y, yaw, out):
     """``loop.closed_loop.drifted_configuration``: ``q``'s floating base moved by (x, y, yaw)."""
-    out[:] = q
+    for k in range(7, q.size):
+        out[k] = q[k]
+    out[2] = q[2]
     c, s = math.cos(yaw), math.sin(yaw)
     bx, by, qx, qy, qz, qw = q[0], q[1], q[3], q[4], q[5], q[6]
     out[0], out[1] = x + c * bx - s * by, y + s * bx + c * by
@@ -244,7 +246,7 @@ def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
         s = (hands >> (GRASP_SHIFT + 3 * side)) & 7
         g = I_GRIPPER + 4 * side
         q = qpos[ind[g]]
-        target[side] = closed if s in (CLOSING, GRASPED, MISSED) else opened
+        target[side] = closed if s == CLOSING or s == GRASPED or s == MISSED else opened
         held = s == GRASPED
         if s != OPENING and not held:
             hand = ind[g + 3]

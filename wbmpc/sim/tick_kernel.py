@@ -121,8 +121,8 @@ def free_flyer_difference(q0, q1, out):
     for k in range(7, q0.size):
         out[k - 1] = q1[k] - q0[k]
     if theta > 0.5:
-        out[0:6] = 0.0
-        out[3] = 0.5
+        for k in range(6):
+            out[k] = 0.5 if k == 3 else 0.0
         return
     if theta < 1e-4:  # Taylor: theta / (2 sin theta) and the log6 coefficients
         f = 0.5 * (1.0 + theta * theta / 6.0)
@@ -190,11 +190,11 @@ def _targets(flags, row, q, S, M, P, sensordata, site_xpos, site_xmat, ind, qt, 
     dx, dy, dyaw = S[S_DRIFT], S[S_DRIFT + 1], S[S_DRIFT + 2]
     c, s = S[S_DRIFT + 3], S[S_DRIFT + 4]
     drifted_configuration(q, dx, dy, dyaw, qt)
-    for k in range(3):  # the references: (com, +d), (velocity, no shift), (zmp, +d)
-        src, dst = (C_COM, C_VEL, C_ZMP)[k], (S_COM_REF, S_VEL_REF, S_ZMP_REF)[k]
+    for src, dst, shift in ((C_COM, S_COM_REF, 1.0), (C_VEL, S_VEL_REF, 0.0),
+                            (C_ZMP, S_ZMP_REF, 1.0)):  # fmt: skip
         x, y = row[src], row[src + 1]
         S[dst], S[dst + 1] = c * x - s * y, s * x + c * y
-        if k != 1:
+        if shift:  # positions move with the drift, the velocity only turns
             S[dst], S[dst + 1] = S[dst] + dx, S[dst + 1] + dy
     cd, sd = math.cos(dyaw), math.sin(dyaw)  # Pose2D.compose(drift, planned foot)
     for side in range(2):
@@ -290,7 +290,9 @@ def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xp
     zmp_of_soles(soles, frames, P, zmp)
     rec[O_ZMP], rec[O_ZMP + 1], rec[O_NORMAL] = zmp[0], zmp[1], zmp[2]
     root = ind[I_ROOT]
-    com, velocity = subtree_com[root].copy(), subtree_linvel[root].copy()
+    com, velocity = np.empty(3), np.empty(3)
+    for j in range(3):
+        com[j], velocity[j] = subtree_com[root, j], subtree_linvel[root, j]
     force, planned = np.empty((2, 3)), np.empty((2, 3))
     for side in range(2):
         hand_force(data, site_xpos, site_xmat, subtree_com, ind, P, side, force[side])
