@@ -1,7 +1,7 @@
 """Real-time benchmark: replan and tick times, real-time factor, on one core.
 
     .venv/bin/python benchmarks/realtime.py --out DIR [--cases push pull ...]
-        [--max-duration S]
+        [--max-duration S] [--tick compiled|python] [--quick]
 
 Runs each case closed loop in MuJoCo (:func:`wbmpc.loop.run.run_closed_loop`, one at a
 time, in this process pinned to one core with BLAS on one thread) and writes
@@ -10,7 +10,15 @@ time, in this process pinned to one core with BLAS on one thread) and writes
     {"ik_step_ms_median": x, "machine": {...},
      "cases": [{"name", "replan_ms_median", "replan_ms_p99", "ik_ms_median",
                 "torso_ms_median", "object_ms_median", "tick_ms_median",
-                "real_time_factor", "replans_late", "fell", ...}]}
+                "tick_ms_p99", "physics_step_ms", "real_time_factor", "replans_late",
+                "fell", ...}]}
+
+``physics_step_ms`` is the bare ``mj_step`` of the same scene in the same run: at every
+fourth cycle (outside the ticks' timing) the run's ``MjData`` is copied and stepped
+:data:`STEP_SAMPLES` times alone; the median of those steps. ``tick_over_step_median``
+and ``tick_over_step_p99`` divide the tick's median and 99th percentile by it (issue 21:
+<= 1.5 and <= 3). ``--tick`` chooses the control tick (``RunSettings.tick``); ``--quick``
+runs push and walk for 3 s each without the IK micro-benchmark (a check that it runs).
 
 and ``DIR/results.md``. Cases: every shipped closed-loop scenario with the table (the
 long ones cut to ``--max-duration`` simulated seconds), a 90 kg push and pull, a walk,
@@ -33,6 +41,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
+import copy
 import json
 import platform
 import shutil
@@ -40,6 +49,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from wbmpc.core.resources import problems_dir
@@ -47,6 +57,7 @@ from wbmpc.core.robot import load_robot
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.summary import summary_line
+from wbmpc.planning.observer import RunObserver
 from wbmpc.planning.planner import Planner
 from wbmpc.scenario.file import Scenario
 from wbmpc.wholebody.cases import CASES, make_case
@@ -73,6 +84,9 @@ KEYS = (
     "object_ms_median",
     "tick_ms_median",
     "tick_ms_p99",
+    "physics_step_ms",
+    "tick_over_step_median",
+    "tick_over_step_p99",
     "real_time_factor",
     "replans_late",
     "replans_abandoned",
@@ -83,6 +97,9 @@ KEYS = (
     "setup_time_s",
     "first_tick_s",
 )
+STEP_SAMPLES = 10  # bare mj_step calls timed every STEP_EVERY cycles
+STEP_EVERY = 4
+QUICK_CASES, QUICK_DURATION = ("push", "walk"), 3.0
 HIGH_FRICTION = {"viscous": 80.0, "coulomb": 40.0}  # N s/m, N: about twice the shipped casters
 
 
@@ -133,21 +150,47 @@ def ik_step_ms() -> float:
     return float(np.median(samples) * 1e3)
 
 
-def run_case(name: str, out: Path, max_duration: float) -> dict:
+class BareStep(RunObserver):
+    """Times the scene's bare ``mj_step`` during a run: every STEP_EVERY cycles, on a copy
+    of the run's ``MjData`` (the run itself is not touched), STEP_SAMPLES steps alone."""
+
+    def __init__(self):
+        self.cycles, self.seconds = 0, []
+
+    def on_cycle(self, event) -> bool:
+        self.cycles += 1
+        if self.cycles % STEP_EVERY == 1:
+            model, data = event.loop.scene.model, copy.copy(event.loop.executor.data)
+            for _ in range(STEP_SAMPLES):
+                begin = time.perf_counter()
+                mujoco.mj_step(model, data)
+                self.seconds.append(time.perf_counter() - begin)
+        return True
+
+    @property
+    def median_ms(self) -> float:
+        return float(np.median(self.seconds) * 1e3) if self.seconds else float("nan")
+
+
+def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled") -> dict:
     scenario = scenario_of(name)
     duration = min(scenario.duration, max_duration)
     late = name.endswith("_late")
-    settings = RunSettings(duration=duration, progress=False, realtime_deadline=late)
+    settings = RunSettings(duration=duration, progress=False, realtime_deadline=late, tick=tick)
     shutil.rmtree(out / name, ignore_errors=True)  # a run directory holds one trace
     step = Planner.step
     if late:
         Planner.step = every_second_late(step)
+    bare = BareStep()
     try:
-        summary = run_closed_loop(scenario, out / name, settings, report=False)
+        summary = run_closed_loop(scenario, out / name, settings, report=False, observers=[bare])
     finally:
         Planner.step = step
     print(summary_line(summary), flush=True)
-    row = {"name": name, **{k: summary.get(k) for k in KEYS}}
+    summary["physics_step_ms"] = step_ms = bare.median_ms
+    for stat in ("median", "p99"):
+        summary[f"tick_over_step_{stat}"] = summary[f"tick_ms_{stat}"] / step_ms
+    row = {"name": name, "tick": tick, **{k: summary.get(k) for k in KEYS}}
     row["duration_s"] = duration
     return row
 
@@ -161,22 +204,26 @@ def markdown(doc: dict) -> str:
         f"{doc['machine']['load_average']}.",
         f"One IK step: median {doc['ik_step_ms_median']:.3f} ms (target <= 0.2 ms).",
         "",
-        "| case | sim s | replan p50 ms | p99 ms | IK p50 | torso p50 | object p50 | "
-        "tick p50 ms | RTF | late | abandoned | fell | ZMP min margin mm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| case | tick | sim s | replan p50 ms | p99 ms | IK p50 | torso p50 | object p50 | "
+        "step ms | tick p50 ms | p99 ms | tick/step p50 | p99 | RTF | late | abandoned | "
+        "fell | ZMP min margin mm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in doc["cases"]:
         lines.append(
-            f"| {c['name']} | {c['plan_time_s']:.1f} | {c['replan_ms_median']:.1f} | "
-            f"{c['replan_ms_p99']:.1f} | {c['ik_ms_median']:.1f} | {c['torso_ms_median']:.1f} | "
-            f"{c['object_ms_median']:.1f} | {c['tick_ms_median']:.3f} | "
+            f"| {c['name']} | {c['tick']} | {c['plan_time_s']:.1f} | "
+            f"{c['replan_ms_median']:.1f} | {c['replan_ms_p99']:.1f} | {c['ik_ms_median']:.1f} | "
+            f"{c['torso_ms_median']:.1f} | {c['object_ms_median']:.1f} | "
+            f"{c['physics_step_ms']:.3f} | {c['tick_ms_median']:.3f} | {c['tick_ms_p99']:.3f} | "
+            f"{c['tick_over_step_median']:.2f} | {c['tick_over_step_p99']:.2f} | "
             f"{c['real_time_factor']:.2f} | {c['replans_late']} | {c['replans_abandoned']} | "
             f"{c['fell']} | {c['zmp_min_margin_m'] * 1e3:+.1f} |"
         )
     lines += [
         "",
         "Targets (issue 13): replan median <= 20 ms and p99 <= 50 ms, tick median <= 0.3 ms, "
-        "real-time factor >= 3 in every case; pull_70kg_late: ZMP min margin >= -15 mm.",
+        "real-time factor >= 3 in every case; pull_70kg_late: ZMP min margin >= -15 mm. "
+        "Issue 21: tick median <= 1.5x and p99 <= 3x the bare step (step ms).",
     ]
     return "\n".join(lines) + "\n"
 
@@ -186,7 +233,11 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--cases", nargs="+", default=[*TABLE_SCENARIOS, *VARIANTS])
     parser.add_argument("--max-duration", type=float, default=30.0, help="s simulated per case")
+    parser.add_argument("--tick", choices=("compiled", "python"), default="compiled")
+    parser.add_argument("--quick", action="store_true", help="push and walk, 3 s, no IK bench")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.cases, args.max_duration = list(QUICK_CASES), QUICK_DURATION
     unknown = sorted(set(args.cases) - {*TABLE_SCENARIOS, *VARIANTS})
     if unknown:
         parser.error(f"unknown cases {unknown}; known: {[*TABLE_SCENARIOS, *VARIANTS]}")
@@ -195,9 +246,9 @@ def main(argv=None) -> int:
     if len(affinity) > 1:  # one core, the last (the first often takes the interrupts)
         os.sched_setaffinity(0, {affinity[-1]})
     load_before = os.getloadavg()[0]
-    doc = {"ik_step_ms_median": ik_step_ms(), "cases": []}
+    doc = {"ik_step_ms_median": float("nan") if args.quick else ik_step_ms(), "cases": []}
     for name in args.cases:
-        doc["cases"].append(run_case(name, args.out, args.max_duration))
+        doc["cases"].append(run_case(name, args.out, args.max_duration, args.tick))
     doc["machine"] = {
         "node": platform.node(),
         "python": platform.python_version(),

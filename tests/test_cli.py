@@ -150,3 +150,15 @@ def test_schema_prints_the_json_schema_of_a_file_kind(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["schema", "spreadsheet"])
     assert exit_.value.code == 2
+
+
+def test_run_takes_the_tick_compiled_by_default_or_python(capsys):
+    from wbmpc.cli.main import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["run", "push", "--out", "x"]).tick == "compiled"
+    assert parser.parse_args(["run", "push", "--out", "x", "--tick", "python"]).tick == "python"
+    with pytest.raises(SystemExit) as exit_:
+        parser.parse_args(["run", "push", "--out", "x", "--tick", "numba"])
+    assert exit_.value.code == 2
+    assert "--tick" in capsys.readouterr().err

@@ -234,3 +234,20 @@ def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsy
     events = read_trace(out / "trace").events
     (first, *_) = [e for e in events if "stopping on a stop plan" in e.message]
     assert 1.5 <= first.time <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s
+
+
+@pytest.mark.slow
+def test_the_compiled_tick_gives_the_python_ticks_results(tmp_path):
+    """A 6 s push (the step, the grasp, the push) with each tick: every trace column
+    within 1e-9 (the wall clock's solve times aside), the same events, the same
+    margins in the summary."""
+    summaries = {}
+    for tick in ("python", "compiled"):
+        settings = RunSettings(duration=6.0, progress=False, tick=tick)
+        summaries[tick] = run_closed_loop("push", tmp_path / tick, settings, report=False)
+    assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
+    python, compiled = summaries["python"], summaries["compiled"]
+    assert python["grasps"] == compiled["grasps"] == 1 and not compiled["fell"]
+    for key in ("zmp_min_margin_m", "sole_cop_min_margin_m", "zmp_rms_error_m",
+                "object_path_rms_error_m", "zmp_outside_ms"):  # fmt: skip
+        assert compiled[key] == pytest.approx(python[key], abs=1e-9), key
