@@ -180,3 +180,27 @@ def test_free_flyer_difference_matches_pinocchio() -> None:
     q1 = pin.integrate(model, q0, np.r_[0, 0, 0, 1.0, 0, 0, np.zeros(model.nv - 6)])
     free_flyer_difference(q0, q1, out)
     assert np.abs(out).max() >= 0.5  # a large turn reads as far past any tolerance
+
+
+def test_correction_maps_match_the_executors(executor, compiled) -> None:
+    """The compiled algebra on Pinocchio's Jacobians gives BalanceExecutor.compute_maps."""
+    q0 = executor.configuration()
+    for step in (0.0, 0.05, 0.2):
+        q = q0.copy()
+        q[7:] += step * RNG.normal(0, 1, q.size - 7)
+        ref = executor.compute_maps(q)
+        M, S = np.zeros_like(compiled.M), np.zeros(k.S_SIZE)
+        k.correction_maps(*executor.maps_jacobians(q), compiled.ind, compiled.P, q, M, S)
+        nq, nv = q.size, q.size - 1
+        np.testing.assert_array_equal(M[k.M_Q : k.M_Q + nq], q)
+        np.testing.assert_allclose(M[k.M_COM : k.M_COM + 2], ref.com, atol=1e-15)
+        np.testing.assert_allclose(S[k.S_COM : k.S_COM + 2], ref.com, atol=1e-15)
+        np.testing.assert_allclose(M[k.M_Q + nq :].reshape(2, nv), ref.com_jacobian, atol=1e-15)
+        gain = M[k.M_GAIN : k.M_GAIN + 4].reshape(2, 2)
+        np.testing.assert_allclose(gain, ref.shift_per_com, rtol=1e-12, atol=1e-14)
+        for n, side in enumerate(SIDES):
+            legs = M[k.M_LEGS + 12 * n : k.M_LEGS + 12 * n + 12].reshape(6, 2)
+            arms = M[k.M_ARMS + 21 * n : k.M_ARMS + 21 * n + 21].reshape(7, 3)
+            np.testing.assert_allclose(legs, ref.legs_per_shift[side], rtol=1e-11, atol=1e-13)
+            np.testing.assert_allclose(arms, ref.arm_per_hand_move[side], rtol=1e-11, atol=1e-12)
+        assert S[k.S_MAPS_VALID] == 1.0

@@ -81,9 +81,10 @@ class CycleArrays:
 
 def compile_notice() -> str | None:
     """A line to show before the first tick when numba has no cached machine code for
-    the kernel (it compiles then, several seconds); None when it is cached."""
-    try:
-        cached = bool(tick_kernel._cache._cache_file._load_index())  # numba's own index
+    the kernels (it compiles then, several seconds); None when it is cached."""
+    try:  # numba's own index of cached signatures
+        kernels = (tick_kernel, k.correction_maps)
+        cached = all(bool(f._cache._cache_file._load_index()) for f in kernels)
     except Exception:  # numba's internals moved: say it may compile
         cached = False
     if cached:
@@ -99,6 +100,9 @@ def prepare_kernel(say=None) -> float:
         say(notice)
     begin = time.perf_counter()
     tick_kernel.compile((types.int64, types.int64, types.int64, types.int64[::1]))
+    vector, matrix, stack = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+    k.correction_maps.compile((vector, matrix, stack, types.int64[::1], vector, vector, vector,
+                               vector))  # fmt: skip
     return time.perf_counter() - begin
 
 
@@ -132,6 +136,7 @@ class CompiledExecutor:
             CONTACT_FORCE_MIN, sole_loaded, MAPS_TOLERANCE
         )  # fmt: skip
         p[k.P_FOOT : k.P_FOOT + 3] = foot
+        p[k.P_HAND_DAMPING] = c.hand_damping
         g = c.grasp
         p[k.P_GRASP : k.P_GRASP + 7] = (
             g.open_position, g.closed_position, g.contact_position, g.finger_stiffness,
@@ -219,8 +224,9 @@ class CompiledExecutor:
         S = self.S
         hands = [S[k.S_IMPEDANCE + 6 * n : k.S_IMPEDANCE + 6 * n + 6] for n in range(2)]
         maps = None
-        if S[k.S_MAPS_VALID] and self._maps is not None:
-            maps = (self.M[k.M_Q : k.M_Q + self._nq].copy(), self._maps)
+        if S[k.S_MAPS_VALID]:
+            made = self._maps if self._maps is not None else self._maps_of_arrays()
+            maps = (self.M[k.M_Q : k.M_Q + self._nq].copy(), made)
         filtered = (float(S[k.S_FILTER]), float(S[k.S_FILTER + 1])) if S[k.S_FILTER + 2] else None
         self.executor.set_feedback_state(FeedbackState(
             com_offset=S[k.S_OFFSET : k.S_OFFSET + 2].copy(),
@@ -241,6 +247,23 @@ class CompiledExecutor:
         self.S[k.S_COM : k.S_COM + 2] = maps.com
         self.S[k.S_MAPS_VALID] = 1.0
         self._maps = maps
+
+    def _recompute_maps(self) -> None:
+        """The maps at ``q_target``: Pinocchio's Jacobians, then the algebra compiled."""
+        com, jcom, jacobians = self.executor.maps_jacobians(self.q_target)
+        jcom = np.ascontiguousarray(jcom)  # Eigen's column-major: one signature compiled
+        k.correction_maps(com, jcom, jacobians, self.ind, self.P, self.q_target, self.M, self.S)
+        self._maps = None  # made from M when asked (store)
+
+    def _maps_of_arrays(self) -> CorrectionMaps:
+        M, nq, nv = self.M, self._nq, self._nv
+        legs = {s: M[k.M_LEGS + 12 * n : k.M_LEGS + 12 * n + 12].reshape(6, 2).copy()
+                for n, s in enumerate(SIDES)}  # fmt: skip
+        arms = {s: M[k.M_ARMS + 21 * n : k.M_ARMS + 21 * n + 21].reshape(7, 3).copy()
+                for n, s in enumerate(SIDES)}  # fmt: skip
+        jacobian = M[k.M_Q + nq : k.M_Q + nq + 2 * nv].reshape(2, nv).copy()
+        gain = M[k.M_GAIN : k.M_GAIN + 4].reshape(2, 2).copy()
+        return CorrectionMaps(M[k.M_COM : k.M_COM + 2].copy(), jacobian, gain, legs, arms)
 
     # -- the tick ------------------------------------------------------------------------
     def set_correction(self, correction) -> None:
@@ -276,7 +299,7 @@ class CompiledExecutor:
         hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
         code = tick_kernel(flags, hands, i, self.addr)
         if code == k.MAPS_STALE:
-            self._write_maps(self.q_target.copy(), self.executor.compute_maps(self.q_target))
+            self._recompute_maps()
             if not execute:
                 return False
             code = tick_kernel(k.EXECUTE_ONLY, hands, i, self.addr)

@@ -257,28 +257,35 @@ class BalanceExecutor:
         self._com = maps.com
         return maps
 
-    def compute_maps(self, q_target: FloatArray) -> CorrectionMaps:
-        """The correction maps at ``q_target`` (Pinocchio): the CoM, its Jacobian, ``G^-1``,
-        the legs' ``D`` and the arms' damped least squares (see the module docstring)."""
+    def maps_jacobians(self, q_target: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """What the correction maps are made of, at ``q_target`` (Pinocchio): the CoM (3),
+        its Jacobian (3 x nv) and the world-aligned frame Jacobians (4, 6, nv) of the left
+        and right soles, then of the left and right hands."""
         model, pdata = self.robot.model, self._pdata
         jcom = pin.jacobianCenterOfMass(model, pdata, q_target)
         pin.computeJointJacobians(model, pdata, q_target)
         pin.updateFramePlacements(model, pdata)
+        frames = [*(self._sole_frame[s] for s in SIDES), *(self._hand_frame[s] for s in SIDES)]
         frame = pin.LOCAL_WORLD_ALIGNED
+        jacobians = np.array([pin.getFrameJacobian(model, pdata, f, frame) for f in frames])
+        return pdata.com[0].copy(), jcom, jacobians
+
+    def compute_maps(self, q_target: FloatArray) -> CorrectionMaps:
+        """The correction maps at ``q_target``: the CoM, its Jacobian, ``G^-1``, the legs'
+        ``D`` and the arms' damped least squares (see the module docstring)."""
+        com, jcom, jacobians = self.maps_jacobians(q_target)
         gain, legs, arms = np.eye(2), {}, {}
-        for side, cols in self._legs.items():
-            jleg = pin.getFrameJacobian(model, pdata, self._sole_frame[side], frame)[:, cols]
+        for k, (side, cols) in enumerate(self._legs.items()):
+            jleg = jacobians[k][:, cols]
             legs[side] = np.linalg.solve(jleg, -_PLANAR)
             gain += jcom[:2, cols] @ legs[side]
-        for side, cols in self._arms.items():
+        for k, (side, cols) in enumerate(self._arms.items()):
             # Position moves with the hand's orientation held: a welded hand that
             # turned would twist the object, and the wrists would ring against it.
-            jhand = pin.getFrameJacobian(model, pdata, self._hand_frame[side], frame)[:, cols]
+            jhand = jacobians[2 + k][:, cols]
             damped = jhand @ jhand.T + self.config.hand_damping * np.eye(6)
             arms[side] = (jhand.T @ np.linalg.inv(damped))[:, :3]
-        return CorrectionMaps(
-            pdata.com[0][:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms
-        )
+        return CorrectionMaps(com[:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms)
 
     def tick(
         self,

@@ -28,7 +28,8 @@ P_CONTACT_MIN, P_SOLE_LOADED, P_MAPS_TOLERANCE = 18, 19, 20
 P_FOOT = 21  # front, back, half width (m)
 P_WEIGHT = 24  # 2 x 3: the hand subtree's weight beyond each wrist sensor (N)
 P_GRASP = 30  # GraspConfig: open, closed, contact (rad), stiffness, threshold, capture, settled
-P_SIZE = 37
+P_HAND_DAMPING = 37  # the arms' damped least squares (m^2)
+P_SIZE = 38
 # -- ind: indices (int64) ----------------------------------------------------------------
 I_SOLE_FORCE, I_SOLE_TORQUE, I_WRIST_FORCE, I_WRIST_TORQUE = 0, 2, 4, 6  # sensordata, L/R
 I_SOLE_SITE, I_WRIST_SITE, I_HAND_SITE, I_WRIST_BODY, I_ROOT = 8, 10, 12, 14, 16
@@ -273,3 +274,96 @@ def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
         qfrc_applied[ind[g + 1]] = press[side]
         rec[O_GRASP + side] = state[side]
     return True
+
+
+@njit(cache=True)
+def _solve(A, B, X):
+    """``X = A^-1 B`` by Gaussian elimination with partial pivoting (``A`` n x n)."""
+    n, m = A.shape[0], B.shape[1]
+    a, b = np.empty((n, n)), np.empty((n, m))
+    for r in range(n):
+        for c in range(n):
+            a[r, c] = A[r, c]
+        for c in range(m):
+            b[r, c] = B[r, c]
+    for c in range(n):
+        pivot = c
+        for r in range(c + 1, n):
+            if abs(a[r, c]) > abs(a[pivot, c]):
+                pivot = r
+        for j in range(n):
+            a[c, j], a[pivot, j] = a[pivot, j], a[c, j]
+        for j in range(m):
+            b[c, j], b[pivot, j] = b[pivot, j], b[c, j]
+        for r in range(c + 1, n):
+            f = a[r, c] / a[c, c]
+            for j in range(c, n):
+                a[r, j] -= f * a[c, j]
+            for j in range(m):
+                b[r, j] -= f * b[c, j]
+    for r in range(n - 1, -1, -1):
+        for j in range(m):
+            acc = b[r, j]
+            for c in range(r + 1, n):
+                acc -= a[r, c] * X[c, j]
+            X[r, j] = acc / a[r, r]
+
+
+@njit(cache=True)
+def correction_maps(com, jcom, jacobians, ind, P, q, M, S):
+    """:meth:`BalanceExecutor.compute_maps` from its Jacobians (``maps_jacobians``) into
+    ``M`` (the layout above), with ``q`` as the configuration they were made at:
+    ``D = J_leg^-1 (-[I_2; 0])``, ``G^-1 = (I + sum J_com,leg D)^-1`` and the arm's
+    ``J^T (J J^T + lambda I)^-1`` first three columns (``J^T Y`` with ``(J J^T +
+    lambda I) Y = [I_3; 0]``)."""
+    nv = jcom.shape[1]
+    gain = np.eye(2)
+    planar = np.zeros((6, 2))
+    planar[0, 0] = planar[1, 1] = -1.0
+    jleg, legs = np.empty((6, 6)), np.empty((6, 2))
+    for side in range(2):
+        for r in range(6):
+            for c in range(6):
+                jleg[r, c] = jacobians[side, r, ind[I_LEGS + 6 * side + c]]
+        _solve(jleg, planar, legs)
+        for r in range(6):
+            for c in range(2):
+                M[M_LEGS + 12 * side + 2 * r + c] = legs[r, c]
+        for r in range(2):
+            for c in range(2):
+                acc = 0.0
+                for j in range(6):
+                    acc += jcom[r, ind[I_LEGS + 6 * side + j]] * legs[j, c]
+                gain[r, c] += acc
+    det = gain[0, 0] * gain[1, 1] - gain[0, 1] * gain[1, 0]
+    M[M_GAIN], M[M_GAIN + 1] = gain[1, 1] / det, -gain[0, 1] / det
+    M[M_GAIN + 2], M[M_GAIN + 3] = -gain[1, 0] / det, gain[0, 0] / det
+    jhand, damped = np.empty((6, 7)), np.empty((6, 6))
+    unit, y = np.zeros((6, 3)), np.empty((6, 3))
+    unit[0, 0] = unit[1, 1] = unit[2, 2] = 1.0
+    for side in range(2):
+        for r in range(6):
+            for c in range(7):
+                jhand[r, c] = jacobians[2 + side, r, ind[I_ARMS + 7 * side + c]]
+        for r in range(6):
+            for c in range(6):
+                acc = 0.0
+                for j in range(7):
+                    acc += jhand[r, j] * jhand[c, j]
+                damped[r, c] = acc + (P[P_HAND_DAMPING] if r == c else 0.0)
+        _solve(damped, unit, y)
+        for r in range(7):
+            for c in range(3):
+                acc = 0.0
+                for j in range(6):
+                    acc += jhand[j, r] * y[j, c]
+                M[M_ARMS + 21 * side + 3 * r + c] = acc
+    nq = q.size
+    for j in range(nq):
+        M[M_Q + j] = q[j]
+    for r in range(2):
+        M[M_COM + r] = com[r]
+        S[S_COM + r] = com[r]
+        for c in range(nv):
+            M[M_Q + nq + r * nv + c] = jcom[r, c]
+    S[S_MAPS_VALID] = 1.0
