@@ -114,6 +114,10 @@ class Runner:
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
+        self._tick_of_setting = (
+            self._tick_compiled if settings.tick == "compiled" else self._tick_python
+        )
+        self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
@@ -270,9 +274,7 @@ class Runner:
     # -- one control tick ----------------------------------------------------------------
     def _tick(self, state, samples: CycleSamples, i: int) -> bool:
         """Tick ``i`` of the cycle ``samples`` on ``state``'s plan; False once fallen."""
-        if self.settings.tick == "compiled":
-            return self._tick_compiled(state, samples, i)
-        return self._tick_python(state, samples, i)
+        return self._tick_of_setting(state, samples, i)
 
     def _tick_python(self, state, samples: CycleSamples, i: int) -> bool:
         """The reference tick, in Python (``RunSettings.tick`` "python")."""
@@ -370,12 +372,13 @@ class Runner:
         if flags:
             self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)
             self._drift_rotation = rotation_2d(self.drift.yaw)
-        loop.grasp_control.count(before, t, self.events)
+        if ex.grasp.state != before:
+            loop.grasp_control.count(before, t, self.events)
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
-        rec, margin = compiled.rec, math.nan
-        if compiled.zmp_finite():
-            margin = float(rec[k.O_MARGIN])
+        rec = compiled.rec
+        margin = float(rec[k.O_MARGIN])  # NaN exactly when the ZMP is (no sole loaded)
+        if margin == margin:
             loop.record.margins.append(margin)
             self.zmp_errors.append(float(rec[k.O_ZMP_ERROR]))
         sole = float(rec[k.O_SOLE_MARGIN])
@@ -396,7 +399,7 @@ class Runner:
         """After the tick at ``t``: the fall check (the base's height every tick, the
         bodies on the floor every FALL_CHECK_TICKS); a fall is recorded."""
         loop, ex = self.loop, self.loop.executor
-        fallen = ex.data.qpos[2] < ex.config.fall_height or (
+        fallen = self._qpos[2] < ex.config.fall_height or (
             self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
         )
         if fallen:

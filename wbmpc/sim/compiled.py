@@ -202,6 +202,8 @@ class CompiledExecutor:
         addr[a.A_NQ], addr[a.A_NSITE], addr[a.A_NBODY] = nq, self.model.nsite, self.model.nbody
         self.addr = addr
         self._cycle: CycleArrays | None = None  # the cycle whose addresses addr holds
+        self._ticks = 0  # its rows
+        self._substeps = ex.substeps
 
     # -- the filters' state ------------------------------------------------------------
     def load(self) -> None:
@@ -281,7 +283,7 @@ class CompiledExecutor:
             cycle.rows.ctypes.data, cycle.polygons.ctypes.data, cycle.q.ctypes.data
         )  # fmt: skip
         addr[a.A_POLYGONS + 1], addr[a.A_TICKS] = cycle.polygons.shape[1], cycle.rows.shape[0]
-        self._cycle = cycle
+        self._cycle, self._ticks = cycle, cycle.rows.shape[0]
 
     def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays) -> bool:
         """Row ``i`` of ``cycle``: the targets, and unless TARGETS_ONLY the feedback,
@@ -289,8 +291,8 @@ class CompiledExecutor:
         when the tick was executed."""
         if cycle is not self._cycle:
             self._use(cycle)
-        if not 0 <= i < cycle.rows.shape[0]:
-            raise IndexError(f"tick {i} of a cycle of {cycle.rows.shape[0]}")
+        if not 0 <= i < self._ticks:
+            raise IndexError(f"tick {i} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
         if execute:
             mujoco.mj_subtreeVel(self.model, self.data)
@@ -313,8 +315,7 @@ class CompiledExecutor:
                 state["left"] = STATES[int(rec[k.O_GRASP])]
             if rec[k.O_GRASP + 1] != right:
                 state["right"] = STATES[int(rec[k.O_GRASP + 1])]
-        for _ in range(self.executor.substeps):
-            mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, self._substeps)
         return True
 
     def set_drift(self, drift) -> None:
@@ -328,6 +329,3 @@ class CompiledExecutor:
         """The feet drift the last tick used (x, y, yaw)."""
         S = self.S
         return float(S[k.S_DRIFT]), float(S[k.S_DRIFT + 1]), float(S[k.S_DRIFT + 2])
-
-    def zmp_finite(self) -> bool:
-        return math.isfinite(self.rec[k.O_ZMP]) and math.isfinite(self.rec[k.O_ZMP + 1])
