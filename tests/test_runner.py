@@ -251,3 +251,43 @@ def test_the_compiled_tick_gives_the_python_ticks_results(tmp_path):
     for key in ("zmp_min_margin_m", "sole_cop_min_margin_m", "zmp_rms_error_m",
                 "object_path_rms_error_m", "zmp_outside_ms"):  # fmt: skip
         assert compiled[key] == pytest.approx(python[key], abs=1e-9), key
+
+
+REACH = scenario_text(
+    "reach_and_grasp",
+    3.0,
+    """
+[[commands]]
+start = 0.0
+end = 0.3
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+
+[[commands]]
+start = 0.45
+end = 3.0
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+""",
+    grasping=False,
+)
+
+
+@pytest.mark.slow
+def test_the_compiled_tick_reaches_and_grasps_as_the_python_tick(tmp_path, monkeypatch):
+    """Free hands reach for a table standing 8 cm off the plan (Eq. 9 moving the hands
+    onto the real handles, the tick's other path) and the welds engage during the
+    cycles: both ticks give the same trace within 1e-9 and the same grasp events."""
+    from tests.scenario_text import displace_table
+
+    path = tmp_path / "reach.toml"
+    path.write_text(REACH)
+    displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
+    for tick in ("python", "compiled"):
+        settings = RunSettings(progress=False, tick=tick)
+        s = run_closed_loop(path, tmp_path / tick, settings, report=False)
+        assert s["grasps"] == 1 and not s["fell"], tick
+    assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
+    grasped = [e.time for e in read_trace(tmp_path / "compiled" / "trace").events
+               if e.message == "both hands grasped (weld engaged)"]  # fmt: skip
+    assert len(grasped) == 1 and grasped[0] > 0.3  # in the cycles, not the settle
