@@ -276,7 +276,7 @@ def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _solve(A, B, X):
     """``X = A^-1 B`` by Gaussian elimination with partial pivoting (``A`` n x n)."""
     n, m = A.shape[0], B.shape[1]

@@ -87,7 +87,7 @@ from wbmpc.sim.kernels import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _rotation(qx, qy, qz, qw, R):
     """The rotation matrix of a unit quaternion (x, y, z, w)."""
     R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
@@ -141,7 +141,7 @@ def free_flyer_difference(q0, q1, out):
     out[3], out[4], out[5] = wx, wy, wz
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def maps_current(S, M, P, q_target):
     """``BalanceExecutor._maps``' test: False when the maps must be recomputed at
     ``q_target``; else the CoM of ``q_target`` to first order, ``c + J_com step``, in ``S``."""
@@ -163,7 +163,7 @@ def maps_current(S, M, P, q_target):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _times(A, a, rows, cols, x, y):
     """``y = A x`` for the ``rows`` x ``cols`` matrix stored row-major at ``A[a:]``."""
     for r in range(rows):
@@ -173,7 +173,7 @@ def _times(A, a, rows, cols, x, y):
         y[r] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _targets(flags, row, q, S, M, P, sensordata, site_xpos, site_xmat, ind, qt, soles):
     """The plan moved by the feet drift (updated first with UPDATE_DRIFT): ``q_target``
     in ``qt``, the references and sole frames in ``S``; False when the maps are stale."""
@@ -264,7 +264,7 @@ def tick_kernel(flags, hands, i, addr):
     return DONE
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xpos, site_xmat,
                 subtree_com, subtree_linvel, ctrl, rec):  # fmt: skip
     """One control tick of the cycle's row ``i`` up to the grippers and the physics step
@@ -345,7 +345,7 @@ def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xp
     return DONE
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _margins(row, polygon, S, P, rec):
     """The runner's per-tick measures: the ZMP back in the plan's frame, its margin in the
     support polygon (rows ``(n_x, n_y, b)``: ``n p <= b`` inside) and error to the plan,
