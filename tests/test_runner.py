@@ -238,3 +238,60 @@ def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsy
     events = read_trace(out / "trace").events
     (first, *_) = [e for e in events if "stopping on a stop plan" in e.message]
     assert 1.5 <= first.time <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s
+
+
+@pytest.mark.slow
+def test_the_compiled_tick_gives_the_python_ticks_results(tmp_path):
+    """A 6 s push (the step, the grasp, the push) with each tick: every trace column
+    within 1e-9 (the wall clock's solve times aside), the same events, the same
+    margins in the summary."""
+    summaries = {}
+    for tick in ("python", "compiled"):
+        settings = RunSettings(duration=6.0, progress=False, tick=tick)
+        summaries[tick] = run_closed_loop("push", tmp_path / tick, settings, report=False)
+    assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
+    python, compiled = summaries["python"], summaries["compiled"]
+    assert python["grasps"] == compiled["grasps"] == 1 and not compiled["fell"]
+    for key in ("zmp_min_margin_m", "sole_cop_min_margin_m", "zmp_rms_error_m",
+                "object_path_rms_error_m", "zmp_outside_ms"):  # fmt: skip
+        assert compiled[key] == pytest.approx(python[key], abs=1e-9), key
+
+
+REACH = scenario_text(
+    "reach_and_grasp",
+    3.0,
+    """
+[[commands]]
+start = 0.0
+end = 0.3
+mode = "hands"
+axes = [0.0, 0.0, 0.0]
+
+[[commands]]
+start = 0.45
+end = 3.0
+mode = "object"
+axes = [1.0, 0.0, 0.0]
+""",
+    grasping=False,
+)
+
+
+@pytest.mark.slow
+def test_the_compiled_tick_reaches_and_grasps_as_the_python_tick(tmp_path, monkeypatch):
+    """Free hands reach for a table standing 8 cm off the plan (Eq. 9 moving the hands
+    onto the real handles, the tick's other path) and the welds engage during the
+    cycles: both ticks give the same trace within 1e-9 and the same grasp events."""
+    from tests.scenario_text import displace_table
+
+    path = tmp_path / "reach.toml"
+    path.write_text(REACH)
+    displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
+    for tick in ("python", "compiled"):
+        settings = RunSettings(progress=False, tick=tick)
+        s = run_closed_loop(path, tmp_path / tick, settings, report=False)
+        assert s["grasps"] == 1 and not s["fell"], tick
+    assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
+    grasped = [e.time for e in read_trace(tmp_path / "compiled" / "trace").events
+               if e.message == "both hands grasped (weld engaged)"]  # fmt: skip
+    assert len(grasped) == 1 and grasped[0] > 0.3  # in the cycles, not the settle

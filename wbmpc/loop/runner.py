@@ -31,6 +31,7 @@ from wbmpc.loop.closed_loop import (
     FORCE_SAMPLE_TICKS,
     GRASP_WAIT,
     SETTLE_TIME,
+    SOLE_LOADED,
     ClosedLoop,
     drifted_configuration,
     feet_drift,
@@ -42,6 +43,8 @@ from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
+from wbmpc.sim import kernels
+from wbmpc.sim.compiled import CompiledExecutor, CycleArrays, prepare_kernel
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,9 @@ class CycleSamples:
     """What a cycle's ticks read of the plan they execute, sampled at once at the
     cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
     the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
-    or None. One vectorised interpolation per cycle instead of several per tick."""
+    or None. One vectorised interpolation per cycle instead of several per tick. Given
+    the robot's Pinocchio ``model``, also ``compiled``: the same with the planned feet
+    and configurations per tick, packed for the compiled ticks (``RunSettings.tick``)."""
 
     times: np.ndarray
     com: np.ndarray
@@ -57,10 +62,12 @@ class CycleSamples:
     zmp: np.ndarray
     polygons: list
     hand_forces: np.ndarray | None
+    compiled: CycleArrays | None = None
 
     @classmethod
     def of(
-        cls, state, hand_plan, start: float, ticks: int, period: float, first: int = 0
+        cls, state, hand_plan, start: float, ticks: int, period: float, first: int = 0,
+        model=None,
     ) -> CycleSamples:
         """Ticks ``first`` to ``ticks - 1`` of the cycle from ``start`` (s), ``period`` apart."""
         times = start + period * np.arange(first, ticks)
@@ -72,7 +79,16 @@ class CycleSamples:
             forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
             forces = forces.reshape(times.size, *plan_forces.shape[1:])
         polygons = state.plan.footsteps.support_polygons(times)
-        return cls(times, com, velocity, zmp, polygons, forces)
+        compiled = None
+        if model is not None:
+            feet = np.empty((times.size, 2, 3))
+            q = np.empty((times.size, model.nq))
+            for k, t in enumerate(times.tolist()):
+                f = state.plan.feet_at(t)
+                feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
+                q[k] = state.trajectory.at(model, t)
+            compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
+        return cls(times, com, velocity, zmp, polygons, forces, compiled)
 
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
@@ -104,6 +120,14 @@ class Runner:
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
         self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
+        self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
+        self._tick_of_setting = (
+            self._tick_compiled if settings.tick == "compiled" else self._tick_python
+        )
+        self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
+        if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
+            say = getattr(progress, "write", None)
+            prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
@@ -174,7 +198,8 @@ class Runner:
         loop.grasp_control.follow(state.plan, start, self.events)
         self.guard.cycle(start, state, self.drift, last - first)  # the detectors' view
         self._landings(state, start, (last - first) * control)
-        plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first)
+        model = loop.robot.model if self.settings.tick == "compiled" else None
+        plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first, model)
         if self._latency_open is not None:  # the first tick of the plan just taken
             self._close_latency(start)
         for i in range(last - first):
@@ -361,6 +386,11 @@ class Runner:
 
     # -- one control tick ----------------------------------------------------------------
     def _tick(self, state, samples: CycleSamples, i: int) -> bool:
+        """Tick ``i`` of the cycle ``samples`` on ``state``'s plan; False once fallen."""
+        return self._tick_of_setting(state, samples, i)
+
+    def _tick_python(self, state, samples: CycleSamples, i: int) -> bool:
+        """The reference tick, in Python (``RunSettings.tick`` "python")."""
         loop, ex = self.loop, self.loop.executor
         plan, t = state.plan, float(samples.times[i])
         com, velocity, zmp_plan = samples.com[i], samples.com_velocity[i], samples.zmp[i]
@@ -408,11 +438,81 @@ class Runner:
         if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
-            self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
+            forces = np.array([record.hand_force[s] for s in SIDES])
+            self._sample(state, t, forces, zmp, zmp_plan, margin, grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
-        fallen = ex.data.qpos[2] < ex.config.fall_height or (
+        return not self._fell(t)
+
+    def _tick_compiled(self, state, samples: CycleSamples, i: int) -> bool:
+        """:meth:`_tick_python` with the executor's tick, the plan's drift and the margins
+        in one compiled call (:class:`~wbmpc.sim.compiled.CompiledExecutor`): the same
+        results to the last bits; Python keeps the guard, the grasp events, the trace."""
+        loop, ex, k = self.loop, self.loop.executor, kernels
+        compiled = self.compiled
+        if compiled is None:  # after the settle's reference ticks: take their state over
+            foot = loop.constants.foot
+            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), SOLE_LOADED)
+            compiled.load()
+            compiled.set_drift(self.drift)
+            self.compiled = compiled
+        cycle = samples.compiled
+        if cycle is None:  # sampled without the model (a caller of CycleSamples.of)
+            cycle = samples.compiled = CycleSamples.of(
+                state, None, float(samples.times[0]), len(samples.times),
+                ex.config.control_period, model=loop.robot.model,
+            ).compiled  # fmt: skip
+        plan, t = state.plan, float(samples.times[i])
+        flags = k.UPDATE_DRIFT if self.ticks % DRIFT_TICKS == 0 else 0
+        grasped = loop.grasped()
+        hands = 0
+        if samples.hand_forces is not None and grasped:
+            hands = k.HANDS_PLAN
+            if not self.guard.wrists_trusted():  # a held reading is no force: Eq. 9 relaxes
+                hands |= 0 if self.guard.trusted("left_wrist") else k.HELD_LEFT
+                hands |= 0 if self.guard.trusted("right_wrist") else k.HELD_RIGHT
+        before = dict(ex.grasp.state)
+        if plan.obj is not None and not grasped:  # reaching: Eq. 9 to the real handles
+            compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)
+            correction = loop.grasp_control.tick_correction(plan, t, compiled.q_target)
+            if correction is not None:
+                compiled.set_correction(correction)
+                hands = k.HANDS_CORRECTION
+            compiled.tick(k.EXECUTE_ONLY, hands, i, cycle)
+        else:
+            compiled.tick(flags, hands, i, cycle)
+        if flags:
+            self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)
+            self._drift_rotation = rotation_2d(self.drift.yaw)
+        if ex.grasp.state != before:
+            loop.grasp_control.count(before, t, self.events)
+        self.ticks += 1
+        self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
+        rec = compiled.rec
+        margin = float(rec[k.O_MARGIN])  # NaN exactly when the ZMP is (no sole loaded)
+        if margin == margin:
+            loop.record.margins.append(margin)
+            self.zmp_errors.append(float(rec[k.O_ZMP_ERROR]))
+        sole = float(rec[k.O_SOLE_MARGIN])
+        if math.isfinite(sole):
+            loop.record.sole_margins.append(sole)
+        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
+            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
+        if self.ticks % self.settings.trace_ticks == 0:
+            forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
+            zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
+            self._sample(state, t, forces, zmp, samples.zmp[i], margin, grasped)
+        for observer in self.observers:
+            observer.on_tick(ex.data, rec[k.O_ZMP : k.O_ZMP + 2].copy())
+        loop.record.sim_time = float(ex.data.time)
+        return not self._fell(t)
+
+    def _fell(self, t: float) -> bool:
+        """After the tick at ``t``: the fall check (the base's height every tick, the
+        bodies on the floor every FALL_CHECK_TICKS); a fall is recorded."""
+        loop, ex = self.loop, self.loop.executor
+        fallen = self._qpos[2] < ex.config.fall_height or (
             self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
         )
         if fallen:
@@ -422,10 +522,12 @@ class Runner:
             )
             loop.record.fell, loop.record.fall_reason = True, reason
             self.events.append((t, "fall", f"fell: {reason}", {}))
-            return False
-        return True
+            return True
+        return False
 
-    def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
+    def _sample(self, state, t, hand_force, zmp, zmp_plan, margin, grasped) -> None:
+        """One trace sample at ``t``: ``hand_force`` (2, 3) N measured ON the hands,
+        ``zmp`` measured (in the plan's frame when defined) and planned, ``margin``."""
         loop, plan = self.loop, state.plan
         if plan.grasp is not None and grasped:
             target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
@@ -447,7 +549,7 @@ class Runner:
             robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
             object_pose=loop.table_pose(),
             robot_pose=loop.robot_pose(),
-            hand_force=np.array([record.hand_force[s] for s in SIDES]),
+            hand_force=hand_force,
             zmp=zmp,
             zmp_planned=zmp_plan,
             support_margin=margin,

@@ -12,6 +12,7 @@ from wbmpc.force.registry import FORCE_MODELS
 from wbmpc.torso_layer.solve import METHODS
 
 OPTIONAL_PERIODS = ("replan_budget", "command_period", "planning_delay")
+TICKS = ("compiled", "python")  # RunSettings.tick
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,11 @@ class RunSettings:
     to taking it at t + delay; None: Δt (the paper's timing). Shorter cuts the
     operator's latency; a multiple of the control period, at most Δt, and (live) above
     the planner's wall time: a live plan later than it is handled as a late plan.
-    ``replan_budget`` defaults to the planning delay."""
+    ``replan_budget`` defaults to the planning delay.
+
+    ``tick``: how each control tick runs: "compiled" (default; the executor's feedback,
+    the plan's drift and the margins in one numba call, ``wbmpc.sim.compiled``) or
+    "python" (the reference it is checked against; the same results to 1e-9)."""
 
     PLANNERS = ("process", "inline")
 
@@ -75,6 +80,7 @@ class RunSettings:
     planner_timeout: float = 30.0
     command_period: float | None = None
     planning_delay: float | None = None
+    tick: str = "compiled"  # the control tick: "compiled" (numba) or "python" (the reference)
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:
@@ -101,6 +107,8 @@ class RunSettings:
             raise InvalidProblemError(
                 "planner", f"unknown {self.planner!r}; expected one of {self.PLANNERS}"
             )
+        if self.tick not in TICKS:
+            raise InvalidProblemError("tick", f"unknown {self.tick!r}; expected one of {TICKS}")
         for name in (
             "replan_budget", "stretch_margin", "planner_timeout", "command_period",
             "planning_delay",
