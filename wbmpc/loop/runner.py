@@ -1,26 +1,27 @@
 """The cycle and tick loops of a closed-loop run (paper Sec. IV, VIII-B).
 
 Every command period Δt the :class:`Runner` polls the command source (through the run
-guard), replans, shows the cycle to the observers and then runs the cycle's control
-ticks (2 ms) on the plan being executed; the plan made this cycle takes over at the
-next cycle (a plan asked at t takes effect at t + Δt), whatever the replan's wall time
-(see :class:`~wbmpc.loop.settings.RunSettings`: only a real-time run abandons late
-plans). A command whose cycle planned nothing (rejected, abandoned, failed) is carried
-to the next cycle that sends none, so no operator command is lost to a bad cycle; a
-newer command supersedes it (a stick's command is a state, not an event). When no plan
-is taken and less than ``STOP_LEAD`` of the current one would be left after the next
-cycle starts, the planner's stop plan (:meth:`~wbmpc.planning.planner.Planner.stop`)
-takes over: the robot comes to rest where it stands instead of running out of plan,
-and replans go on from there. Each tick samples the plan,
-moves it by the feet's drift, runs the executor, checks for a fall and writes the
-trace every ``trace_ticks`` ticks. SI units: m, s, rad, N.
+guard), hands the planner the cycle's request (:class:`~wbmpc.loop.plan_taking.PlanTaking`)
+and runs the cycle's control ticks (2 ms) on the plan being executed while the planner
+works; at ``t + planning_delay`` (default Δt: a plan asked at t takes effect at t + Δt)
+it takes the new plan, shows the cycle to the observers and runs the rest of the
+cycle's ticks on it, whatever the replan's wall time (see
+:class:`~wbmpc.loop.settings.RunSettings`: only a real-time run abandons late plans). A
+command whose cycle planned nothing (rejected, abandoned, failed) is carried to the next
+cycle that sends none, so no operator command is lost to a bad cycle; a newer command
+supersedes it (a stick's command is a state, not an event). When no plan is taken and
+less than ``STOP_LEAD`` of the current one would be left after the next cycle starts,
+the planner's stop plan (:meth:`~wbmpc.planning.planner.Planner.stop`) takes over: the
+robot comes to rest where it stands instead of running out of plan, and replans go on
+from there. Each tick samples the plan, moves it by the feet's drift, runs the executor
+(compiled, or the Python reference), checks for a fall and writes the trace every
+``trace_ticks`` ticks. SI units: m, s, rad, N.
 """
-
 from __future__ import annotations
 
 import math
 import time as clock
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -36,66 +37,21 @@ from wbmpc.loop.closed_loop import (
     drifted_configuration,
     feet_drift,
 )
-from wbmpc.loop.planner_service import PlannerDiedError
+from wbmpc.loop.cycle_samples import CycleSamples
+from wbmpc.loop.plan_taking import PlanTaking
 from wbmpc.loop.settings import RunSettings
-from wbmpc.planning.cycle import PlanRequest
 from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
 from wbmpc.sim import kernels
-from wbmpc.sim.compiled import CompiledExecutor, CycleArrays, prepare_kernel
-
-
-@dataclass(frozen=True)
-class CycleSamples:
-    """What a cycle's ticks read of the plan they execute, sampled at once at the
-    cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
-    the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
-    or None. One vectorised interpolation per cycle instead of several per tick. Given
-    the robot's Pinocchio ``model``, also ``compiled``: the same with the planned feet
-    and configurations per tick, packed for the compiled ticks (``RunSettings.tick``)."""
-
-    times: np.ndarray
-    com: np.ndarray
-    com_velocity: np.ndarray
-    zmp: np.ndarray
-    polygons: list
-    hand_forces: np.ndarray | None
-    compiled: CycleArrays | None = None
-
-    @classmethod
-    def of(
-        cls, state, hand_plan, start: float, ticks: int, period: float, first: int = 0,
-        model=None,
-    ) -> CycleSamples:
-        """Ticks ``first`` to ``ticks - 1`` of the cycle from ``start`` (s), ``period`` apart."""
-        times = start + period * np.arange(first, ticks)
-        com, velocity, zmp = state.torso.interpolate(times)
-        forces = None
-        if hand_plan is not None:
-            plan_times, plan_forces = hand_plan
-            flat = plan_forces.reshape(len(plan_times), -1)
-            forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
-            forces = forces.reshape(times.size, *plan_forces.shape[1:])
-        polygons = state.plan.footsteps.support_polygons(times)
-        compiled = None
-        if model is not None:
-            feet = np.empty((times.size, 2, 3))
-            q = np.empty((times.size, model.nq))
-            for k, t in enumerate(times.tolist()):
-                f = state.plan.feet_at(t)
-                feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
-                q[k] = state.trajectory.at(model, t)
-            compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
-        return cls(times, com, velocity, zmp, polygons, forces, compiled)
-
+from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
-class Runner:
+class Runner(PlanTaking):
     """The tick and cycle loops over one :class:`ClosedLoop` (state between them)."""
 
     def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
@@ -217,152 +173,6 @@ class Runner:
         sim, wall = start - read, clock.perf_counter() - read_wall
         self.latency = (sim, wall)
         self.loop.record.latencies.append((read, sim, wall, ready_wall - read_wall))
-
-    def _submit(self, state, command, now: float) -> None:
-        """Hand the planner this cycle's request (an injected solver failure: no replan)."""
-        failure = None
-        try:
-            self.guard.before_replan(now)  # a solver_failure fault raises here
-        except Exception as exc:
-            failure = f"{type(exc).__name__}: {exc}"[:300]
-        request = PlanRequest(
-            time=now,
-            state=state,
-            command=command,
-            measured=self.loop.measurements(),
-            failure=failure,
-        )
-        try:
-            self.loop.planner.submit(request)
-        except PlannerDiedError:
-            pass  # said when the answer is due (_collect)
-
-    def _collect(self, state, now: float):
-        """The plan the rest of the cycle and the next execute, and whether it is this
-        cycle's new one: the planner's answer, or a stop plan without one."""
-        service, settings, record = self.loop.planner, self.settings, self.loop.record
-        self.report, self.rejected = None, ""
-        budget = settings.replan_budget
-        if budget is None:
-            budget = service.planning_delay
-        if settings.realtime_deadline and service.pipelined and not service.ready():
-            left = float(state.torso.times[-1]) - (now + service.command_period
-                                                   + service.planning_delay)  # fmt: skip
-            if left >= settings.stretch_margin:  # not there when due: keep the current plan
-                service.abandon()
-                self.guard.abandon(now, math.nan, budget)
-                self.rejected = f"abandoned: no plan after {budget * 1e3:.0f} ms"
-                return self._without_plan(state, now, None)
-        try:
-            result = service.result()
-        except PlannerDiedError as exc:
-            return self._planner_died(state, now, exc)
-        report = result.report
-        record.replan_ms.append(report.total_ms if report is not None else result.wall_ms)
-        if report is None:  # the planner raised, or was not asked (injected failure)
-            reason = self.rejected = result.error
-            record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
-            self.solve_ms = (math.nan, math.nan, math.nan)
-            self.guard.replan_done(now, accepted=False)
-            return self._without_plan(state, now, result)
-        record.layer_ms.append((report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms))
-        self.report = report
-        self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
-        self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals
-        if not report.accepted:
-            for reason in report.reasons:
-                record.rejected[reason] += 1
-            self.rejected = "; ".join(report.reasons)[:500]
-            self.events.append((now, "rejected", self.rejected, {}))
-            return self._without_plan(state, now, result)
-        if report.total_ms > budget * 1e3:
-            self.guard.late(now, report.total_ms, budget)
-            if settings.realtime_deadline and not service.pipelined:
-                left = float(state.torso.times[-1]) - (now + service.command_period
-                                                       + service.planning_delay)  # fmt: skip
-                if left >= settings.stretch_margin:  # too late to be used: keep the old
-                    self.guard.abandon(now, report.total_ms, budget)
-                    self.rejected = f"abandoned: {report.total_ms:.0f} ms > {budget * 1e3:.0f} ms"
-                    return self._without_plan(state, now, None)
-                self.events.append((now, "late", f"late plan taken: the current plan ends in "
-                                    f"{left + service.command_period:.2f} s (the loop "
-                                    f"stretches)", {}))  # fmt: skip
-        self.no_plan_since = None
-        self._plan_steps(result.plan.plan)
-        return result.plan, True
-
-    def _without_plan(self, state, now: float, result):
-        """No new plan this cycle: ``state`` goes on, or the stop plan the planner made
-        with its answer because ``state`` would run out (:func:`plan_cycle`; an abandoned
-        plan, ``result`` None, leaves at least ``stretch_margin`` of it)."""
-        self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
-        if result is None or (result.stop is None and not result.stop_error):
-            return state, False
-        return self._take_stop(state, now, result), False
-
-    def _ask_stop(self, state, now: float):
-        """A stop plan from ``state`` asked at once (None: the planner is gone again)."""
-        service = self.loop.planner
-        request = PlanRequest(
-            time=now, state=state, command=None, measured=self.loop.measurements(), stop=True
-        )
-        try:
-            service.submit(request)
-            return service.result()
-        except PlannerDiedError as exc:
-            reason = f"stop plan: {exc}"[:300]
-            self.loop.record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
-            return None
-
-    def _planner_died(self, state, now: float, error: PlannerDiedError):
-        """The planner process died or hung: said in one line, a new one started, and the
-        robot brought to rest on its stop plan (replans go on from there)."""
-        service = self.loop.planner
-        self.planner_restarts += 1
-        self.solve_ms = (math.nan, math.nan, math.nan)
-        self.rejected = str(error)
-        self.events.append((now, "planner", f"{error} at t = {now:.2f} s: a new planner is "
-                            f"started and the robot comes to rest on its stop plan",
-                            {"reason": error.reason}))  # fmt: skip
-        self.guard.replan_done(now, accepted=False)
-        service.restart()
-        self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
-        result = self._ask_stop(state, now)
-        if result is None:
-            return state, False
-        return self._take_stop(state, now, result), False
-
-    def _take_stop(self, state, now: float, result):
-        """``result``'s stop plan, or ``state`` when it could not be made (said as a
-        rejection; tried again next cycle)."""
-        record = self.loop.record
-        if result.stop_error:
-            reason = f"stop plan: {result.stop_error}"[:300]
-            record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
-            return state
-        report = result.stop_report
-        if not report.accepted:
-            reason = ("stop plan: " + "; ".join(report.reasons))[:300]
-            record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
-            return state
-        stop = result.stop
-        end = float(state.torso.times[-1])
-        if self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
-            text = f"still no plan since {self.no_plan_since:.2f} s: the stop plan goes on"
-        else:
-            text = (f"no plan since {self.no_plan_since:.2f} s and the current one ends at "
-                    f"{end:.2f} s: stopping on a stop plan (feet placed, the ZMP back between "
-                    f"them, the hands holding what they hold)")  # fmt: skip
-        if report.reasons:  # accepted though it misses a tracking task by a little
-            text += f"; taken though {'; '.join(report.reasons)}"[:300]
-        self.guard.stop_plan(now, text)
-        self.report = report
-        self._plan_steps(stop.plan)
-        return stop
 
     def _plan_steps(self, plan) -> None:
         """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""

@@ -1,0 +1,59 @@
+"""What a cycle's ticks read of the plan they execute, sampled at once (paper Sec. VIII-B)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wbmpc.sim.compiled import CycleArrays
+
+
+@dataclass(frozen=True)
+class CycleSamples:
+    """What a cycle's ticks read of the plan they execute, sampled at once at the
+    cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
+    the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
+    or None. One vectorised interpolation per cycle instead of several per tick. Given
+    the robot's Pinocchio ``model``, also ``compiled``: the same with the planned feet
+    and configurations per tick, packed for the compiled ticks (``RunSettings.tick``)."""
+
+    times: np.ndarray
+    com: np.ndarray
+    com_velocity: np.ndarray
+    zmp: np.ndarray
+    polygons: list
+    hand_forces: np.ndarray | None
+    compiled: CycleArrays | None = None
+
+    @classmethod
+    def of(
+        cls,
+        state,
+        hand_plan,
+        start: float,
+        ticks: int,
+        period: float,
+        first: int = 0,
+        model=None,
+    ) -> CycleSamples:
+        """Ticks ``first`` to ``ticks - 1`` of the cycle from ``start`` (s), ``period`` apart."""
+        times = start + period * np.arange(first, ticks)
+        com, velocity, zmp = state.torso.interpolate(times)
+        forces = None
+        if hand_plan is not None:
+            plan_times, plan_forces = hand_plan
+            flat = plan_forces.reshape(len(plan_times), -1)
+            forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
+            forces = forces.reshape(times.size, *plan_forces.shape[1:])
+        polygons = state.plan.footsteps.support_polygons(times)
+        compiled = None
+        if model is not None:
+            feet = np.empty((times.size, 2, 3))
+            q = np.empty((times.size, model.nq))
+            for k, t in enumerate(times.tolist()):
+                f = state.plan.feet_at(t)
+                feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
+                q[k] = state.trajectory.at(model, t)
+            compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
+        return cls(times, com, velocity, zmp, polygons, forces, compiled)
