@@ -25,6 +25,7 @@ import pinocchio as pin
 from wbmpc.core.errors import InvalidProblemError, InvalidTrajectoryError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.object_layer.footsteps import FootstepPlan
+from wbmpc.wholebody.batch import first_steps
 from wbmpc.wholebody.ik import IKTargets, TaskResiduals, WholeBodyIK
 from wbmpc.wholebody.references import (
     GraspOffsets,
@@ -139,6 +140,7 @@ def solve_horizon(
     period: float | None = None,
     warm_start: HorizonSolution | None = None,
     times: FloatArray | None = None,
+    batched: bool | None = None,
 ) -> HorizonSolution:
     """Joint trajectory from ``q0`` at ``start_time`` over ``duration`` (s).
 
@@ -157,7 +159,9 @@ def solve_horizon(
     the first changed target on, every sample is solved (at least one step), starting
     from the old sample when a step from ``q_{k-1}`` may reach it
     (:meth:`WholeBodyIK.seed_bounds`), else from ``q_{k-1}``. Validation is the
-    same either way.
+    same either way. ``batched`` (default ``ik.batched``): the seeded samples' first
+    steps assembled and solved at once (:mod:`wbmpc.wholebody.batch`: the same optimum of
+    each QP, to the backend's tolerance), else one after another.
     """
     settings = ik.settings
     if times is None:
@@ -180,15 +184,28 @@ def solve_horizon(
     iterations = [0]
     old = _warm_samples(warm_start, times)
     same = old[0] is not None and np.allclose(old[0][0], q, rtol=0.0, atol=1e-12)
-    for targets, previous, period in zip(every[1:], old[1:], periods, strict=True):
+    kept = []  # whether each sample keeps the warm start's (a prefix: targets alone decide)
+    for targets, previous in zip(every[1:], old[1:], strict=True):
         guess, old_targets = previous if previous is not None else (None, None)
         same = same and guess is not None and targets.close_to(old_targets, SAME_TARGETS)
+        kept.append(same)
+    batched = ik.batched if batched is None else batched
+    first = [None] * len(kept)
+    if batched:  # the seeded samples' first steps at once (wbmpc.wholebody.batch)
+        seeded = [k for k, p in enumerate(old[1:]) if p is not None and not kept[k]]
+        steps = first_steps(ik, [(old[k + 1][0], every[k + 1]) for k in seeded])
+        for k, step in zip(seeded, steps, strict=True):
+            first[k] = step
+    for targets, previous, period, same, batch in zip(
+        every[1:], old[1:], periods, kept, first, strict=True
+    ):
+        guess = previous[0] if previous is not None else None
         if same:
             q, steps = guess, 0
             residual = ik.residuals(ik.kinematics(q), targets)
         elif guess is not None and (box := ik.seed_bounds(guess, q, period)) is not None:
             q, residual, steps = ik.solve(
-                q, targets, period, settings.iterations_per_sample, start=guess, box=box
+                q, targets, period, settings.iterations_per_sample, guess, box, batch
             )
         else:
             q, residual, steps = ik.solve(q, targets, period, settings.iterations_per_sample)

@@ -34,6 +34,7 @@ from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
 from wbmpc.qp import QpSettings, make_solver
 from wbmpc.qp import available_solvers as _available_qp
+from wbmpc.wholebody.batch import FirstStep
 from wbmpc.wholebody.limits import ConfigurationLimit
 from wbmpc.wholebody.tasks import (
     SoleTask,
@@ -119,6 +120,10 @@ class WholeBodyIK:
         frozen_joints: joints that keep their current value (``dq = 0``), e.g.
             the legs in HANDS mode (resolved-rate hands, legs static).
         tasks: the tasks (default :func:`default_tasks` from the model file).
+        batched: whether :func:`~wbmpc.wholebody.horizon.solve_horizon` assembles and
+            solves the first steps of its seeded samples in batch
+            (:mod:`wbmpc.wholebody.batch`; the same optimum, to the QP's tolerance) or
+            one sample after another (the reference path).
     """
 
     def __init__(
@@ -128,11 +133,13 @@ class WholeBodyIK:
         posture: FloatArray | None = None,
         frozen_joints: tuple[str, ...] = (),
         tasks: tuple[Task, ...] | None = None,
+        batched: bool = False,
     ):
         if solver not in SOLVERS:
             raise InvalidProblemError("solver", f"expected one of {SOLVERS}, got {solver!r}")
         self.robot = robot
         self.solver = solver
+        self.batched = batched
         self.settings = robot.description.ik
         self.data = robot.new_data()
         self.posture = robot.q_reference.copy() if posture is None else np.asarray(posture)
@@ -144,7 +151,7 @@ class WholeBodyIK:
         self.limit = ConfigurationLimit(robot, frozen)
         self._diagonal = np.diag_indices(robot.nv)
         self._layouts: dict[tuple, tuple[FloatArray, FloatArray]] = {}
-        self._damping = np.full(robot.nv, self.settings.tikhonov_damping)
+        self.damping = np.full(robot.nv, self.settings.tikhonov_damping)  # mu's floor
         backend, warm = _IK_SOLVERS[solver]
         self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
@@ -226,7 +233,7 @@ class WholeBodyIK:
         """Box ``lb <= dq <= ub`` (:meth:`ConfigurationLimit.bounds`)."""
         return self.limit.bounds(q, q_anchor, period)
 
-    def _row_factors(self, dense: list[TaskTerm]) -> tuple[FloatArray, FloatArray]:
+    def row_factors(self, dense: list[TaskTerm]) -> tuple[FloatArray, FloatArray]:
         """``sqrt(w)`` (rows,) and the gains (rows,) of the stacked soft rows, cached per
         layout (the active tasks change with contacts and hand targets, not per step)."""
         key = tuple([t.name for t in dense])  # a name is one task of this IK: fixed rows
@@ -247,7 +254,7 @@ class WholeBodyIK:
         posture's identity Jacobian adds to the diagonal only.
         """
         dense = [t for t in soft if t.columns is None]
-        root, gain = self._row_factors(dense)
+        root, gain = self.row_factors(dense)
         stacked = np.concatenate([t.jacobian for t in dense])
         stacked *= root[:, None]
         scaled = np.concatenate([t.error for t in dense])
@@ -255,7 +262,7 @@ class WholeBodyIK:
         hessian = stacked.T @ stacked
         linear = stacked.T @ (gain * scaled)
         weighted_error = float(scaled @ scaled)
-        damping = self._damping.copy()
+        damping = self.damping.copy()
         for term in soft:
             if term.columns is not None:  # implicit identity Jacobian (posture)
                 damping[term.columns] += term.weight
@@ -359,6 +366,7 @@ class WholeBodyIK:
         max_iterations: int,
         start: FloatArray | None = None,
         box: tuple[FloatArray, FloatArray] | None = None,
+        first: FirstStep | None = None,
     ) -> tuple[FloatArray, TaskResiduals, int]:
         """At least one and at most ``max_iterations`` steps from ``start``
         (default ``q``), all within the velocity limits over ``period`` measured
@@ -366,7 +374,9 @@ class WholeBodyIK:
         then still off by the second order of the last step (``|dq|^2``, a few
         micrometres), are projected back onto their contacts (:meth:`_project`).
         ``box``: the first step's ``bounds(start, q, period)`` when the caller has it
-        (:meth:`seed_bounds`).
+        (:meth:`seed_bounds`). ``first``: the first step's terms and QP from
+        :func:`~wbmpc.wholebody.batch.first_steps` at ``start`` (its ``dq`` taken when
+        it lies in the box, else the QP solved by the backend).
 
         Returns the configuration, its residuals and the number of steps.
         """
@@ -374,11 +384,21 @@ class WholeBodyIK:
             raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
         anchor = np.asarray(q, dtype=float).copy()
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
-        terms = self.terms(kin, targets)
+        terms = self.terms(kin, targets) if first is None else first.terms
         for iteration in range(1, max_iterations + 1):
-            current, dq, problem = self._step(kin, terms, period, anchor, box)
+            if first is not None:  # the batch's QP (module wbmpc.wholebody.batch)
+                lb, ub = self.limit.bounds(kin.q, anchor, period) if box is None else box
+                if first.accepts(lb, ub):
+                    dq = first.dq
+                else:
+                    dq = self.solve_problem(first.problem(lb, ub))
+                current = self._clip(pin.integrate(self._model, kin.q, dq))
+                a_eq, first = first.a_eq, None
+            else:
+                current, dq, problem = self._step(kin, terms, period, anchor, box)
+                a_eq, lb, ub = problem.A, problem.lb, problem.ub
             box = None
-            current = self._stance_correction(current, dq, problem, terms[0], targets)
+            current = self._stance_correction(current, dq, a_eq, lb, ub, terms[0], targets)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
             if iteration == max_iterations or residuals.within(self.settings, stance=False):
@@ -395,7 +415,9 @@ class WholeBodyIK:
         self,
         q: FloatArray,
         dq: FloatArray,
-        problem: qpsolvers.Problem,
+        a_eq: FloatArray,
+        lb: FloatArray,
+        ub: FloatArray,
         hard: list[TaskTerm],
         targets: IKTargets,
     ) -> FloatArray:
@@ -421,10 +443,10 @@ class WholeBodyIK:
         error = np.concatenate(errors) if len(errors) > 1 else errors[0]
         if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
             return q
-        jacobian = problem.A  # the hard terms' Jacobians, stacked (build_problem)
+        jacobian = a_eq  # the hard terms' Jacobians, stacked (build_problem)
         correction = jacobian.T @ _solve(jacobian @ jacobian.T, -error)
         total = dq[6:] + correction[6:]
-        if (total < problem.lb[6:]).any() or (total > problem.ub[6:]).any():
+        if (total < lb[6:]).any() or (total > ub[6:]).any():
             return q
         return self._clip(pin.integrate(model, q, correction))
 

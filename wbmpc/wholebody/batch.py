@@ -1,0 +1,188 @@
+"""The first IK step of a horizon's seeded samples, assembled and solved in batch (issue 22).
+
+A sample seeded from the previous horizon (:func:`~wbmpc.wholebody.horizon.solve_horizon`)
+starts its first step at the seed ``q_s``, so its QP (the module docstring of
+:mod:`wbmpc.wholebody.ik`)
+
+    minimize    1/2 dq^T H dq + c^T dq
+    subject to  A dq = b,   lb <= dq <= ub
+
+has ``H, c, A, b`` that depend on ``q_s`` and the sample's targets alone; only the box
+depends on the previous sample ``q_{k-1}`` (the velocity limits ``|q - q_{k-1}| <= v_max T``).
+So the matrices of every seeded sample are built at once as (n, ...) arrays
+(``H = S^T S + diag(mu)``, ``c = S^T (g * s)`` over the batch), and each QP is solved on a
+predicted active set ``W``: the held and frozen joints, and the joints whose position limit
+the step reaches (a joint at its limit stays there: the wrists in the closed loop). With
+``dq_W`` fixed at those bounds, the KKT system
+
+    [ H_F  A^T_F ] [dq]   [-c_F]        rows F: the joints not in W
+    [ A    0     ] [ y] = [ b  ],       rows W: dq_j = bound_j
+
+is one ``np.linalg.solve`` on (n, nv + m, nv + m); a few rounds add the violated position
+bounds and drop those whose multiplier ``mu_j = -(H dq + c + A^T y)_j`` has the wrong sign
+(``>= 0`` at an upper bound, ``<= 0`` at a lower one). The result is the QP's optimum when,
+later and in order, it also lies in the sample's true box (:meth:`BatchedSteps.step`):
+then the KKT conditions of that QP hold, and a strictly convex QP (``mu > 0``) has one
+optimum, the one the QP backend finds, to its tolerance. Otherwise the caller solves the
+sample's QP with the backend, as the sequential path does: exact either way.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import qpsolvers
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray
+from wbmpc.wholebody.types import IKTargets, Kinematics, TaskTerm
+
+ACTIVE_SET_ROUNDS = 4  # batched primal active-set rounds before a sample goes to the backend
+
+
+class FirstStep(NamedTuple):
+    """A seeded sample's first step: its terms and, when the batch solved it, its ``dq``
+    (nv,) with the QP's matrices (``problem``: ``P, q, A, b``; the box is the caller's)."""
+
+    terms: tuple[list[TaskTerm], list[TaskTerm]]
+    hessian: FloatArray
+    linear: FloatArray
+    a_eq: FloatArray
+    b_eq: FloatArray
+    dq: FloatArray | None
+
+    def problem(self, lb: FloatArray, ub: FloatArray) -> qpsolvers.Problem:
+        """The sample's QP with the box ``lb <= dq <= ub`` (what the backend solves)."""
+        return qpsolvers.Problem(
+            self.hessian, self.linear, None, None, self.a_eq, self.b_eq, lb, ub
+        )
+
+    def accepts(self, lb: FloatArray, ub: FloatArray) -> bool:
+        """Whether the batched ``dq`` lies in the true box (then it is the QP's optimum)."""
+        dq = self.dq
+        return dq is not None and bool((lb <= dq).all()) and bool((dq <= ub).all())
+
+
+def first_steps(ik, seeds: list[tuple[FloatArray, IKTargets]]) -> list[FirstStep | None]:
+    """The first step of each ``(seed, targets)``, assembled and solved in batch (module
+    docstring); None for a seed the IK refuses (not a finite configuration)."""
+    out: list[FirstStep | None] = [None] * len(seeds)
+    groups: dict[tuple, list[int]] = {}
+    evaluated: list[tuple[Kinematics, tuple] | None] = []
+    for index, (seed, targets) in enumerate(seeds):
+        try:
+            kin = ik.kinematics(seed)
+        except InvalidProblemError:
+            evaluated.append(None)
+            continue
+        hard, soft = ik.terms(kin, targets)
+        evaluated.append((kin, (hard, soft)))
+        key = (tuple([t.name for t in hard]), tuple([t.name for t in soft]))
+        groups.setdefault(key, []).append(index)
+    for members in groups.values():
+        rows = [evaluated[i] for i in members]
+        for i, step in zip(members, _solve_group(ik, rows), strict=True):
+            out[i] = step
+    return out
+
+
+def _solve_group(ik, rows: list[tuple[Kinematics, tuple]]) -> list[FirstStep]:
+    """:func:`first_steps` for samples with the same tasks (the same QP layout)."""
+    nv = ik.robot.nv
+    n = len(rows)
+    hard0, soft0 = rows[0][1]
+    dense_index = [i for i, t in enumerate(soft0) if t.columns is None]
+    implicit = [i for i, t in enumerate(soft0) if t.columns is not None]
+    root, gain = ik.row_factors([soft0[i] for i in dense_index])
+    r = root.size
+    stacked = np.concatenate([s[i].jacobian for _, (_, s) in rows for i in dense_index])
+    stacked = stacked.reshape(n, r, nv)
+    stacked *= root[:, None]
+    scaled = np.concatenate([s[i].error for _, (_, s) in rows for i in dense_index])
+    scaled = scaled.reshape(n, r)
+    scaled *= root
+    transposed = stacked.transpose(0, 2, 1)
+    hessian = transposed @ stacked
+    linear = (transposed @ (gain * scaled)[:, :, None])[:, :, 0]
+    weighted = np.einsum("ki,ki->k", scaled, scaled)
+    damping = np.broadcast_to(ik.damping, (n, nv)).copy()
+    for i in implicit:
+        term = soft0[i]
+        errors = np.array([s[i].error for _, (_, s) in rows])
+        damping[:, term.columns] += term.weight
+        linear[:, term.columns] += term.weight * term.gain * errors
+        weighted += np.einsum("ki,ki->k", term.weight * errors, errors)
+    damping += ik.settings.lm_damping * weighted[:, None]
+    diagonal = np.arange(nv)
+    hessian[:, diagonal, diagonal] += damping
+    m = sum(t.error.size for t in hard0)
+    a_eq = np.concatenate([t.jacobian for _, (h, _) in rows for t in h]).reshape(n, m, nv)
+    b_eq = -np.concatenate([t.error for _, (h, _) in rows for t in h]).reshape(n, m)
+    joints = np.array([kin.q[7:] for kin, _ in rows])
+    dq = _active_set(ik, hessian, linear, a_eq, b_eq, joints)
+    return [FirstStep(rows[k][1], hessian[k], linear[k], a_eq[k], b_eq[k], dq[k]) for k in range(n)]
+
+
+def _active_set(
+    ik, hessian: FloatArray, linear: FloatArray, a_eq: FloatArray, b_eq: FloatArray,
+    joints: FloatArray,
+) -> list[FloatArray | None]:  # fmt: skip
+    """Each QP's ``dq`` on its predicted active set within the position limits (module
+    docstring), or None where the rounds did not settle or the system is singular."""
+    n, nv = linear.shape
+    m = b_eq.shape[1]
+    limit = ik.limit
+    lower = np.full((n, nv), -np.inf)
+    upper = np.full((n, nv), np.inf)
+    lower[:, 6:] = limit.lower - joints  # the position part of the box (anchor-free)
+    upper[:, 6:] = limit.upper - joints
+    fixed = np.zeros((n, nv), dtype=bool)  # held and frozen joints: always in W
+    held_value = np.zeros((n, nv))
+    fixed[:, limit.held_v] = True
+    held_value[:, limit.held_v] = limit.held_target - joints[:, limit.held_v - 6]
+    if limit.frozen_v.size:
+        fixed[:, limit.frozen_v] = True
+        held_value[:, limit.frozen_v] = 0.0
+    at_upper = (upper <= 0.0) & ~fixed  # a joint at its limit stays there
+    at_lower = (lower >= 0.0) & ~fixed & ~at_upper
+    kkt = np.zeros((n, nv + m, nv + m))
+    kkt[:, :nv, :nv] = hessian
+    kkt[:, :nv, nv:] = a_eq.transpose(0, 2, 1)
+    kkt[:, nv:, :nv] = a_eq
+    rhs0 = np.concatenate([-linear, b_eq], axis=1)
+    settled = np.zeros(n, dtype=bool)
+    x = np.zeros((n, nv))
+    scale = 1.0 + np.abs(linear).max(axis=1)
+    for _ in range(ACTIVE_SET_ROUNDS):
+        active = fixed | at_upper | at_lower
+        value = np.where(at_upper, upper, np.where(at_lower, lower, held_value))
+        system, rhs = kkt.copy(), rhs0.copy()
+        s, j = np.nonzero(active)
+        system[s, j, :] = 0.0
+        system[s, j, j] = 1.0
+        rhs[s, j] = value[s, j]
+        try:
+            solution = np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            return [None] * n  # a degenerate layout (e.g. frozen legs): the backend decides
+        x = solution[:, :nv]
+        x[active] = value[active]  # exactly at the bounds
+        y = solution[:, nv:]
+        stationarity = np.einsum("kij,kj->ki", hessian, x) + linear
+        stationarity += np.einsum("kji,kj->ki", a_eq, y)
+        multiplier = -stationarity  # > 0 pushes down: an upper bound's
+        free_error = np.where(active, 0.0, np.abs(stationarity)).max(axis=1)
+        equality = np.abs(np.einsum("kij,kj->ki", a_eq, x) - b_eq).max(axis=1, initial=0.0)
+        accurate = (free_error <= 1e-9 * scale) & (equality <= 1e-10)
+        wrong_upper = at_upper & (multiplier < 0.0)
+        wrong_lower = at_lower & (multiplier > 0.0)
+        over = (x > upper) & ~active
+        under = (x < lower) & ~active
+        change = wrong_upper | wrong_lower | over | under
+        settled = accurate & ~change.any(axis=1)
+        if settled.all():
+            break
+        at_upper = (at_upper & ~wrong_upper) | over
+        at_lower = (at_lower & ~wrong_lower) | under
+    return [x[k].copy() if settled[k] else None for k in range(n)]
