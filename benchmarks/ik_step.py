@@ -8,7 +8,10 @@ step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
 (kinematics, tasks and QP assembly, QP solve, integration, residuals) and
 the breakdown times its parts on the same pairs (``breakdown_share``: each part's share
 of their sum, which compares across machines and loads; ``python_calls_per_ik_step``:
-the interpreter's calls per step of a cold horizon, the same on a busy machine). Run it
+the interpreter's calls per step of a cold horizon, the same on a busy machine).
+``batched``: the seeded replans of the closed loop (:func:`seeded_replans`) solved with
+the batched first steps and sequentially, interleaved: Python calls per replan, the time
+ratio batched / sequential and the largest difference of their trajectories. Run it
 on an idle core: the numbers are wall-clock times of single-threaded Python + C++ (BLAS
 threads pinned to 1).
 """
@@ -32,7 +35,7 @@ import pinocchio as pin
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import CASES, make_case
-from wbmpc.wholebody.horizon import solve_horizon
+from wbmpc.wholebody.horizon import horizon_times, solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK, available_solvers
 from wbmpc.wholebody.multibody_zmp import correct_zmp_reference, lipm_com_for_zmp, zmp_error
 from wbmpc.wholebody.references import TorsoReference, targets_at
@@ -165,6 +168,77 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
     return out
 
 
+def seeded_replans(ik, name: str, count: int) -> list[tuple[tuple, dict]]:
+    """``count`` replans of case ``name`` one command period (0.15 s) apart, each from the
+    previous horizon's sample at its start and seeded by that horizon, its CoM reference
+    moved by 2 mm in a new direction each time: the closed loop's situation (seeded
+    samples whose targets moved, about one QP step each). Returns the
+    :func:`solve_horizon` arguments of each replan, the chain solved sequentially."""
+    period = 0.15
+    case = make_case(name, ik, duration=ik.settings.horizon_duration + period * (count + 1))
+    settings = ik.settings
+    previous = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj,
+                             times=horizon_times(0.0, settings), batched=False)  # fmt: skip
+    out = []
+    for j in range(1, count + 1):
+        start = round(j * period, 9)
+        angle = 2.0 * j
+        shift = 0.002 * j * np.array([np.cos(angle), np.sin(angle), 0.0]) / count
+        torso = TorsoReference(case.torso.times, case.torso.com + shift, case.torso.yaw)
+        old = previous.trajectory
+        q0 = old.q[int(np.argmin(np.abs(old.times - start)))]
+        args = (ik, q0, case.plan, torso, start, case.grasp, case.obj)
+        kwargs = {"warm_start": previous, "times": horizon_times(start, settings)}
+        out.append((args, kwargs))
+        previous = solve_horizon(*args, **kwargs, batched=False)
+    return out
+
+
+def bench_batched(robot, repeat: int, count: int = 10) -> dict:
+    """Batched against sequential first steps (``solve_horizon(batched=)``) on the seeded
+    replans of each case (:func:`seeded_replans`): both on the same replan, interleaved
+    (the order alternates), ``repeat`` times, each after the warm start's kinematics are
+    in the IK's cache (as in the closed loop, where they are the previous replan's). The
+    time ratio and the Python calls per replan compare on a busy machine; the times
+    themselves do not."""
+    ik = WholeBodyIK(robot)
+    out: dict = {}
+    for name in CASES:
+        replans = seeded_replans(ik, name, count)
+        times = {False: [], True: []}
+        calls = {False: [], True: []}
+        worst = 0.0
+        steps = []
+        for args, kwargs in replans:
+            results = {b: solve_horizon(*args, **kwargs, batched=b) for b in (False, True)}
+            steps.append(int(results[False].iterations.sum()))
+            difference = results[True].trajectory.q - results[False].trajectory.q
+            worst = max(worst, float(np.abs(difference).max()))
+            for b in (False, True):
+                calls[b].append(python_calls(solve_horizon, *args, **kwargs, batched=b))
+        for r in range(repeat):
+            for i, (args, kwargs) in enumerate(replans):
+                for b in (False, True) if (i + r) % 2 == 0 else (True, False):
+                    for q in kwargs["warm_start"].trajectory.q:
+                        ik.kinematics(q)
+                    start = time.perf_counter()
+                    solve_horizon(*args, **kwargs, batched=b)
+                    times[b].append(time.perf_counter() - start)
+        sequential, batched = np.array(times[False]), np.array(times[True])
+        out[name] = {
+            "replans": len(replans),
+            "ik_steps_per_replan": float(np.mean(steps)),
+            "max_q_difference": worst,
+            "python_calls_per_replan": {
+                "sequential": float(np.median(calls[False])),
+                "batched": float(np.median(calls[True])),
+            },
+            "replan_ms": {"sequential": _ms(list(sequential)), "batched": _ms(list(batched))},
+            "time_ratio_batched_over_sequential": float(np.median(batched / sequential)),
+        }
+    return out
+
+
 def _markdown(results: dict) -> str:
     lines = [
         "# Whole-body IK benchmark",
@@ -199,6 +273,25 @@ def _markdown(results: dict) -> str:
                 + ", ".join(f"{e:.4f}" for e in c["multibody_zmp_err_m"])
                 + " |"
             )
+    if "batched" in results:
+        lines += [
+            "",
+            "Seeded replans (the closed loop's case): batched against sequential first steps,",
+            "interleaved on the same replans; the time ratio is the median of per-replan",
+            "ratios (comparable on a busy machine), the times are not.",
+            "",
+            "| case | replans | IK steps per replan | Python calls seq. | Python calls batched "
+            "| median ms seq. | median ms batched | time ratio | max abs q difference |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for name, c in results["batched"].items():
+            calls, ms = c["python_calls_per_replan"], c["replan_ms"]
+            lines.append(
+                f"| {name} | {c['replans']} | {c['ik_steps_per_replan']:.1f} | "
+                f"{calls['sequential']:.0f} | {calls['batched']:.0f} | "
+                f"{ms['sequential']['median']:.2f} | {ms['batched']['median']:.2f} | "
+                f"{c['time_ratio_batched_over_sequential']:.3f} | {c['max_q_difference']:.1e} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -216,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     for solver in args.solvers.split(","):
         results["solvers"][solver] = bench_solver(robot, solver, args.repeat)
+    results["batched"] = bench_batched(robot, args.repeat)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "ik_results.json").write_text(json.dumps(results, indent=2))
     (args.out / "ik_results.md").write_text(_markdown(results))

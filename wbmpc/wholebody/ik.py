@@ -121,9 +121,9 @@ class WholeBodyIK:
             the legs in HANDS mode (resolved-rate hands, legs static).
         tasks: the tasks (default :func:`default_tasks` from the model file).
         batched: whether :func:`~wbmpc.wholebody.horizon.solve_horizon` assembles and
-            solves the first steps of its seeded samples in batch
-            (:mod:`wbmpc.wholebody.batch`; the same optimum, to the QP's tolerance) or
-            one sample after another (the reference path).
+            solves the first steps of its seeded samples in batch (default;
+            :mod:`wbmpc.wholebody.batch`: the same optimum, to the QP's tolerance) or
+            one sample after another (False: the reference path).
     """
 
     def __init__(
@@ -133,7 +133,7 @@ class WholeBodyIK:
         posture: FloatArray | None = None,
         frozen_joints: tuple[str, ...] = (),
         tasks: tuple[Task, ...] | None = None,
-        batched: bool = False,
+        batched: bool = True,
     ):
         if solver not in SOLVERS:
             raise InvalidProblemError("solver", f"expected one of {SOLVERS}, got {solver!r}")
