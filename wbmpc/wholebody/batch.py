@@ -80,15 +80,33 @@ def first_steps(ik, seeds: list[tuple[FloatArray, IKTargets]]) -> list[FirstStep
         evaluated.append((kin, (hard, soft)))
         key = (tuple([t.name for t in hard]), tuple([t.name for t in soft]))
         groups.setdefault(key, []).append(index)
-    for members in groups.values():
-        rows = [evaluated[i] for i in members]
-        for i, step in zip(members, _solve_group(ik, rows), strict=True):
-            out[i] = step
+    if not groups:
+        return out
+    parts = [_assemble(ik, [evaluated[i] for i in members]) for members in groups.values()]
+    hessian, linear, joints = (np.concatenate([p[k] for p in parts]) for k in (0, 1, 4))
+    n, nv = linear.shape
+    m = max(p[3].shape[1] for p in parts)  # equality rows padded to the most (zero rows)
+    a_eq, b_eq = np.zeros((n, m, nv)), np.zeros((n, m))
+    padded = np.zeros((n, m), dtype=bool)
+    start = 0
+    for _, _, a, b, _ in parts:
+        end, rows = start + len(a), b.shape[1]
+        a_eq[start:end, :rows], b_eq[start:end, :rows] = a, b
+        padded[start:end, rows:] = True
+        start = end
+    dq = _active_set(ik, hessian, linear, a_eq, b_eq, joints, padded)
+    start = 0
+    for members, (_, _, a, b, _) in zip(groups.values(), parts, strict=True):
+        for offset, i in enumerate(members):
+            k = start + offset
+            out[i] = FirstStep(evaluated[i][1], hessian[k], linear[k], a[offset], b[offset], dq[k])
+        start += len(members)
     return out
 
 
-def _solve_group(ik, rows: list[tuple[Kinematics, tuple]]) -> list[FirstStep]:
-    """:func:`first_steps` for samples with the same tasks (the same QP layout)."""
+def _assemble(ik, rows: list[tuple[Kinematics, tuple]]) -> tuple[FloatArray, ...]:
+    """``(H, c, A, b, joints)`` as (n, ...) arrays for samples with the same tasks (the
+    same QP layout)."""
     nv = ik.robot.nv
     n = len(rows)
     hard0, soft0 = rows[0][1]
@@ -120,16 +138,17 @@ def _solve_group(ik, rows: list[tuple[Kinematics, tuple]]) -> list[FirstStep]:
     a_eq = np.concatenate([t.jacobian for _, (h, _) in rows for t in h]).reshape(n, m, nv)
     b_eq = -np.concatenate([t.error for _, (h, _) in rows for t in h]).reshape(n, m)
     joints = np.array([kin.q[7:] for kin, _ in rows])
-    dq = _active_set(ik, hessian, linear, a_eq, b_eq, joints)
-    return [FirstStep(rows[k][1], hessian[k], linear[k], a_eq[k], b_eq[k], dq[k]) for k in range(n)]
+    return hessian, linear, a_eq, b_eq, joints
 
 
 def _active_set(
     ik, hessian: FloatArray, linear: FloatArray, a_eq: FloatArray, b_eq: FloatArray,
-    joints: FloatArray,
+    joints: FloatArray, padded: FloatArray,
 ) -> list[FloatArray | None]:  # fmt: skip
     """Each QP's ``dq`` on its predicted active set within the position limits (module
-    docstring), or None where the rounds did not settle or the system is singular."""
+    docstring), or None where the rounds did not settle or the system is singular.
+    ``padded`` (n, m): the zero rows of ``A`` that make every layout one size (their
+    multipliers held at 0), so that one solve takes the whole horizon."""
     n, nv = linear.shape
     m = b_eq.shape[1]
     limit = ik.limit
@@ -150,6 +169,8 @@ def _active_set(
     kkt[:, :nv, :nv] = hessian
     kkt[:, :nv, nv:] = a_eq.transpose(0, 2, 1)
     kkt[:, nv:, :nv] = a_eq
+    s, i = np.nonzero(padded)
+    kkt[s, nv + i, nv + i] = 1.0  # y_i = 0 on a padding row
     rhs0 = np.concatenate([-linear, b_eq], axis=1)
     settled = np.zeros(n, dtype=bool)
     x = np.zeros((n, nv))
