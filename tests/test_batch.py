@@ -114,3 +114,22 @@ def test_a_wrong_prediction_goes_to_the_backend(robot, replans):
     other = ik.solve_problem(step.problem(lb, ub))
     assert abs(other[moving]) <= half + 1e-9
     assert np.abs(other - step.dq).max() > 1e-6
+
+
+def test_frozen_legs_exact_either_way(robot):
+    """Frozen legs under two stance soles make the fixed-variable KKT system degenerate
+    (the stance rows see only the free-flyer): whatever the batch returns is DAQP's
+    optimum when it passes the box, else the backend solves the QP."""
+    ik = WholeBodyIK(robot, frozen_joints=robot.leg_joints())
+    case = make_case("grasped_push", WholeBodyIK(robot))
+    legs = [robot.joint_v_index(j) for j in robot.leg_joints()]
+    for count in (4, 6):
+        times = np.linspace(0.0, 0.5, count)
+        targets = targets_along(case.plan, case.torso, times, case.grasp, case.obj)
+        steps = first_steps(ik, [(case.q0, t) for t in targets])
+        lb, ub = ik.bounds(case.q0, case.q0, 0.05)
+        for step in steps:
+            reference = ik.solve_problem(step.problem(lb, ub))
+            np.testing.assert_array_equal(reference[legs], 0.0)
+            if step.accepts(lb, ub):
+                np.testing.assert_allclose(step.dq, reference, rtol=0, atol=1e-9)
