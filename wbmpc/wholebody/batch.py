@@ -18,13 +18,16 @@ the step reaches (a joint at its limit stays there: the wrists in the closed loo
     [ H_F  A^T_F ] [dq]   [-c_F]        rows F: the joints not in W
     [ A    0     ] [ y] = [ b  ],       rows W: dq_j = bound_j
 
-is one ``np.linalg.solve`` on (n, nv + m, nv + m); a few rounds add the violated position
-bounds and drop those whose multiplier ``mu_j = -(H dq + c + A^T y)_j`` has the wrong sign
-(``>= 0`` at an upper bound, ``<= 0`` at a lower one). The result is the QP's optimum when,
-later and in order, it also lies in the sample's true box (:meth:`BatchedSteps.step`):
-then the KKT conditions of that QP hold, and a strictly convex QP (``mu > 0``) has one
-optimum, the one the QP backend finds, to its tolerance. Otherwise the caller solves the
-sample's QP with the backend, as the sequential path does: exact either way.
+is one ``np.linalg.solve`` on (n, nv + m, nv + m) for the whole horizon (layouts with fewer
+equality rows padded with zero rows whose multipliers are held at 0); further rounds add
+the violated position bounds and drop those whose multiplier ``mu_j = -(H dq + c + A^T y)_j``
+has the wrong sign (``>= 0`` at an upper bound, ``<= 0`` at a lower one). The result is the
+QP's optimum when, later and in order, it also lies in the sample's true box
+(:meth:`FirstStep.accepts`, with ``q_{k-1}`` known): then the KKT conditions of that QP
+hold, and a strictly convex QP (``mu > 0``) has one optimum, the one the QP backend finds,
+to its tolerance. Otherwise the caller solves the sample's QP with the backend, as the
+sequential path does: exact either way. Only the first step is batched; a sample that
+needs more (:meth:`~wbmpc.wholebody.ik.WholeBodyIK.solve`) goes on from its result.
 """
 
 from __future__ import annotations
