@@ -87,6 +87,75 @@ def test_a_gap_says_once_that_the_robot_comes_to_rest():
     assert "comes to rest" in gaps[0][2] and guard.problems["gap"] == 2
 
 
+def test_the_end_of_a_script_is_no_input_problem():
+    from wbmpc.teleop.sources import CommandEntry, ScriptSource
+
+    forward = (Mode.OBJECT, (1.0, 0.0, 0.0), frozenset())
+    entries = [CommandEntry(0.0, 1.0, *forward), CommandEntry(4.0, 5.0, *forward)]
+    events = []
+    guard = InputGuard(ScriptSource(entries), events, validity=2.0)
+    samples = cycles(guard, 60)
+    assert guard.problems == {}  # neither the pause nor the end is a problem of the input
+    assert [(round(e[0], 2), e[1]) for e in events] == [(3.0, "commands"), (5.1, "commands")]
+    assert "the script pauses (its last command at 0.90 s)" in events[0][2]
+    assert events[1][2] == "the commands ended (the last at 4.95 s): the robot is coming to rest"
+    assert samples[-1].ended and not samples[20].ended  # 3.0 s: paused, not ended
+    assert all(not s.rest_now for s in samples)
+
+
+def test_the_end_of_a_recording_is_no_input_problem_but_its_gaps_are():
+    sent = [CommandSample(t, TeleopCommand(t, Mode.OBJECT, (0.5, 0, 0))) for t in (0.0, 3.0)]
+    events = []
+    guard = InputGuard(RecordingSource(sent), events, 2.0)
+    cycles(guard, 40)
+    assert [(round(e[0], 2), e[1], e[3]) for e in events] == [
+        (2.1, "input", {"problem": "gap"}),  # a gap in the live session it recorded
+        (3.15, "commands", {"end": True}),
+    ]
+    assert guard.problems == {"gap": 1}
+
+
+class Unplugged(CommandSource):
+    """A pad pushing forward that is unplugged in [1.0, 2.0) s (the source says so)."""
+
+    def poll(self, time: float) -> CommandSample:
+        if 1.0 <= time < 2.0:
+            return CommandSample(time, rest_now=True, rest_reason="joystick disconnected")
+        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (1.0, 0.0, 0.0)))
+
+
+class Stalls(CommandSource):
+    """A device whose driver fails from 0.5 s on (not a bad command: the input stalls)."""
+
+    def poll(self, time: float) -> CommandSample:
+        if time >= 0.5:
+            raise OSError("device read timed out")
+        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (1.0, 0.0, 0.0)))
+
+
+def test_an_unplugged_pad_says_rest_now_at_once_while_it_lasts():
+    events = []
+    guard = InputGuard(Unplugged(), events, validity=2.0)
+    samples = cycles(guard, 20)
+    lost = [s for s in samples if s.rest_now]
+    assert [round(s.time, 2) for s in lost] == [1.05, 1.2, 1.35, 1.5, 1.65, 1.8, 1.95]
+    assert all(s.command is None and s.rest_reason == "joystick disconnected" for s in lost)
+    assert [(round(e[0], 2), e[1]) for e in events] == [(1.05, "input"), (2.1, "source")]
+    assert events[0][2] == "joystick disconnected: the robot comes to rest now"
+    assert guard.problems == {"lost": 1}  # no 2 s gap warning on top of it
+    assert samples[-1].command is not None and not samples[-1].rest_now
+
+
+def test_a_source_that_stalls_says_rest_now_and_never_raises():
+    events = []
+    guard = InputGuard(Stalls(), events, validity=2.0)
+    samples = cycles(guard, 30)
+    assert [s.rest_now for s in samples[:5]] == [False] * 4 + [True]
+    assert all(s.rest_now and s.command is None for s in samples[4:])
+    assert "input failed (OSError: device read timed out)" in samples[-1].rest_reason
+    assert len(events) == 1 and guard.problems == {"lost": 1} and guard.lost
+
+
 def test_a_burst_from_a_recording_is_one_event():
     burst = [TeleopCommand(t, Mode.OBJECT, (0.5, 0.0, 0.0)) for t in (0.01, 0.02, 0.03)]
     samples = [CommandSample(c.time, c) for c in burst] * 1

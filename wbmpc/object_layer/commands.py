@@ -187,17 +187,32 @@ def _name(mode: Mode | None) -> str:
 
 @dataclass(frozen=True)
 class CommandSample:
-    """What a source gave for one cycle: ``command`` (None: nothing sent) and messages."""
+    """What a source gave for one cycle: ``command`` (None: nothing sent) and messages.
+
+    ``ended``: the source has no command left to send, ever (a script or recording
+    played to its end): no command from here on is the stream's end, not a gap.
+    ``rest_now``: the input is lost (a pad unplugged, a device that stalled): the robot
+    must come to rest at once on a stop plan instead of holding the last command for its
+    validity; ``rest_reason`` says why, for the operator. It holds while the loss lasts.
+    """
 
     time: float
     command: TeleopCommand | None = None
     messages: tuple[str, ...] = ()
+    ended: bool = False
+    rest_now: bool = False
+    rest_reason: str = ""
 
 
 class CommandSource(ABC):
-    """Polled once per command cycle, with non-decreasing times (s)."""
+    """Polled once per command cycle, with non-decreasing times (s).
+
+    ``live``: an operator's input (a pad, the keyboard, a recording of one), whose silence
+    for the command validity is a gap worth a warning; a script's silence is its pause.
+    """
 
     name: str = "source"
+    live: bool = True
 
     @abstractmethod
     def poll(self, time: float) -> CommandSample:

@@ -11,7 +11,13 @@ Its parts:
   and comes to rest 2 s after it); out-of-range axes arrive clipped; a burst faster
   than Δt keeps the latest (:class:`~wbmpc.teleop.sources.RecordingSource`); a gap
   of ``command_validity`` (2 s) after the last valid command says the robot comes to
-  rest. Each kind of problem is one trace event (counted in ``input_problems``).
+  rest. Each kind of problem is one trace event (counted in ``input_problems``). The
+  end of a script or recording (``CommandSample.ended``) is no problem: one "commands"
+  event says the commands ended and the robot comes to rest; so does a pause of a
+  script (a source that is not ``live``). A lost input (a sample's
+  ``rest_now``: a pad unplugged) or a live source that fails (raises anything but a bad
+  command: the device stalled) is one "input" event per loss, and the polled sample
+  carries ``rest_now`` with the reason while it lasts (the runner takes the stop plan).
 * :class:`~wbmpc.reliability.sensors.SensorGuard` (every tick): implausible or frozen F/T
   readings are held at their last good value; a sensor held ``STALE_TIME`` stops the robot.
 * :class:`~wbmpc.reliability.bias.BiasDetector` (every ``CHECK_TICKS``): biased readings,
@@ -62,6 +68,8 @@ class InputGuard:
         self.problems: Counter = Counter()
         self.last_valid: float | None = None
         self._gap_reported = False
+        self._ended_reported = False
+        self._lost: str = ""  # why the input is lost now ("": it is not)
         self._deferred = False  # a deferred mode switch is pending (reported once)
 
     def report(self, now: float, kind: str, message: str) -> None:
@@ -94,6 +102,10 @@ class InputGuard:
             field = getattr(exc, "field", type(exc).__name__)
             self.report(now, f"invalid {field}", f"command refused, none sent this cycle: {exc}")
             sample = CommandSample(now)
+        except Exception as exc:  # the device or its driver failed: the input stalled
+            reason = f"input failed ({type(exc).__name__}: {exc})"[:200]
+            sample = CommandSample(now, rest_now=True, rest_reason=reason)
+        sample = self._loss(now, sample)
         for message in sample.messages:
             if "commands within one cycle" in message:
                 self.report(now, "burst", message)
@@ -105,9 +117,20 @@ class InputGuard:
                 self.report(
                     now, "axes out of range", f"axes outside [-1, 1] clipped to {command.axes}"
                 )
-            self.last_valid, self._gap_reported = now, False
-        elif self.last_valid is not None and not self._gap_reported:
-            if now - self.last_valid >= self.validity - 1e-9:
+            self.last_valid, self._gap_reported, self._ended_reported = now, False, False
+        elif sample.ended and self.last_valid is not None:
+            if not self._ended_reported:  # the stream's end, not a problem of the input
+                self._ended_reported = self._gap_reported = True
+                text = f"the commands ended (the last at {self.last_valid:.2f} s)"
+                self.events.append((now, "commands", f"{text}: the robot is coming to rest",
+                                    {"end": True}))  # fmt: skip
+        elif self.last_valid is not None and not self._gap_reported and not sample.rest_now:
+            if now - self.last_valid >= self.validity - 1e-9 and not self.source.live:
+                self._gap_reported = True  # a pause the script holds: not an input problem
+                text = f"the script pauses (its last command at {self.last_valid:.2f} s)"
+                self.events.append((now, "commands", f"{text}: the robot is coming to rest",
+                                    {"pause": True}))  # fmt: skip
+            elif now - self.last_valid >= self.validity - 1e-9:
                 self._gap_reported = True
                 self.problems["gap"] += 1
                 self.events.append(
@@ -120,6 +143,27 @@ class InputGuard:
                     )
                 )
         return replace(sample, messages=())
+
+    def _loss(self, now: float, sample: CommandSample) -> CommandSample:
+        """One "input" event when the input is lost, one "source" event when it is back;
+        while lost, the sample sends nothing and says ``rest_now``."""
+        if sample.rest_now:
+            reason = sample.rest_reason or "input lost"
+            if not self._lost:
+                self.problems["lost"] += 1
+                self.events.append((now, "input", f"{reason}: the robot comes to rest now",
+                                    {"problem": "lost"}))  # fmt: skip
+            self._lost = reason
+            return replace(sample, command=None, rest_reason=reason)
+        if self._lost:
+            self.events.append((now, "source", f"input back after: {self._lost}", {}))
+            self._lost = ""
+        return sample
+
+    @property
+    def lost(self) -> str:
+        """Why the input is lost now ("": it is not)."""
+        return self._lost
 
 
 def _corrupted(command: TeleopCommand, value: str) -> TeleopCommand:

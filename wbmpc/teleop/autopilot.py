@@ -41,6 +41,7 @@ class Autopilot(CommandSource, RunObserver):
     """Send ``tasks`` one after the other, steering by what the last cycle showed."""
 
     name = "autopilot"
+    live = False  # its pauses are its tasks' own
 
     def __init__(self, tasks: tuple[Task, ...], constants: ObjectLayerConstants, obj=None):
         self.tasks, self.c, self.obj = tasks, constants, obj
@@ -75,7 +76,8 @@ class Autopilot(CommandSource, RunObserver):
                 self._next()
                 continue
             return CommandSample(time, command, tuple(messages))
-        return CommandSample(time, None, tuple(messages))
+        ended = self.view is not None and self.index >= len(self.tasks)
+        return CommandSample(time, None, tuple(messages), ended=ended)
 
     def _next(self) -> None:
         self.index, self.started, self.axes = self.index + 1, None, None

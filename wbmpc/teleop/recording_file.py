@@ -41,3 +41,5 @@ class RecordingLine(Schema):
     t: NonNegative
     command: RecordedCommand | None = None
     messages: tuple[str, ...] = ()
+    rest_now: str | None = None
+    """Why the input was lost this cycle (the robot came to rest at once); absent: it was not."""

@@ -15,10 +15,11 @@ messages for the operator. Sources:
 
 Recording format (JSON lines, UTF-8): the first line is a header
 ``{"format": "wbmpc-commands", "version": 1, "source": str, "created": ISO time}``;
-then one line per cycle that sent a command or a message::
+then one line per cycle that sent a command or a message, or lost its input::
 
     {"t": 1.05, "command": {"mode": "object", "axes": [1.0, 0.0, 0.0],
-     "buttons": [], "clipped": false} | null, "messages": ["..."]}
+     "buttons": [], "clipped": false} | null, "messages": ["..."],
+     "rest_now": "joystick disconnected"}   # only when the input was lost
 
 Floats are written with Python's shortest round-trip repr, so a replay sends the
 very same numbers. Lines are flushed as written; a last line cut by a crash is
@@ -65,17 +66,19 @@ class ScriptSource(CommandSource):
     [start, end) (same rule and 1e-9 s tolerance as :meth:`Scenario.command_at`)."""
 
     name = "script"
+    live = False
 
     def __init__(self, entries: Sequence[CommandEntry]):
         self.entries = tuple(entries)
         self._starts = [e.start - 1e-9 for e in self.entries]
+        self._end = max((e.end for e in self.entries), default=0.0)
 
     def poll(self, time: float) -> CommandSample:
         i = bisect.bisect_right(self._starts, time) - 1
         if i >= 0 and time < self.entries[i].end - 1e-9:
             e = self.entries[i]
             return CommandSample(time, TeleopCommand(time, e.mode, e.axes, e.buttons))
-        return CommandSample(time)
+        return CommandSample(time, ended=time >= self._end - 1e-9)
 
 
 # ------------------------------------------------------------------- recording
@@ -96,8 +99,9 @@ class Recorder:
         self.count = 0
 
     def record(self, sample: CommandSample) -> None:
-        """Write ``sample`` unless it sent nothing and said nothing."""
-        if sample.command is None and not sample.messages:
+        """Write ``sample`` unless it sent nothing and said nothing (``rest_now`` is
+        written, as its reason, so that a replay stops where the session stopped)."""
+        if sample.command is None and not sample.messages and not sample.rest_now:
             return
         c = sample.command
         command = None
@@ -108,7 +112,10 @@ class Recorder:
                 "buttons": sorted(c.buttons),
                 "clipped": c.clipped,
             }
-        self._write({"t": sample.time, "command": command, "messages": list(sample.messages)})
+        line = {"t": sample.time, "command": command, "messages": list(sample.messages)}
+        if sample.rest_now:
+            line["rest_now"] = sample.rest_reason or "input lost"
+        self._write(line)
         self.count += 1
 
     def _write(self, document: Mapping) -> None:
@@ -132,6 +139,7 @@ class Recorded(CommandSource):
     def __init__(self, source: CommandSource, path: str | Path):
         self.source = source
         self.name = f"{source.name} (recorded to {path})"
+        self.live = source.live
         self.recorder = Recorder(path, source.name)
 
     def poll(self, time: float) -> CommandSample:
@@ -202,7 +210,16 @@ class RecordingSource(CommandSource):
                 f"{len(commands)} commands within one cycle at t = {time:.3f} s: "
                 f"kept the latest, dropped {len(commands) - 1}"
             )
-        return CommandSample(time, commands[-1] if commands else None, tuple(messages))
+        rest = [s.rest_reason for s in due if s.rest_now]
+        ended = not commands and self._next >= len(self.samples)
+        return CommandSample(
+            time,
+            commands[-1] if commands else None,
+            tuple(messages),
+            ended=ended,
+            rest_now=bool(rest),
+            rest_reason=rest[-1] if rest else "",
+        )
 
 
 def _json_line(path: Path, lines: list[str], index: int) -> dict:
@@ -226,7 +243,9 @@ def _sample(path: Path, index: int, document: dict) -> CommandSample:
             command = TeleopCommand(line.t, c.mode, c.axes, frozenset(c.buttons), c.clipped)
         except InvalidCommandError as exc:
             raise ModelFileError(path, f"{where}.command.{exc.field}", str(exc)) from exc
-    return CommandSample(line.t, command, line.messages)
+    rest = line.rest_now
+    return CommandSample(line.t, command, line.messages, rest_now=rest is not None,
+                         rest_reason=rest or "")  # fmt: skip
 
 
 # -------------------------------------------------------------------- keyboard
