@@ -200,12 +200,14 @@ def pad(sdl_dummy):
 
 
 def virtual_config():
-    """The default mapping, restricted to the SDL virtual pad (a real pad may be plugged in)."""
+    """The default mapping's raw indices, restricted to the SDL virtual pad (a real pad may be
+    plugged in). SDL knows the virtual pad as a game controller: without ``controller=None``
+    it would take the [controller] layout (tests/test_joystick.py)."""
     from dataclasses import replace
 
     from wbmpc.teleop.joystick import JoystickConfig
 
-    return replace(JoystickConfig.load(), name="virtual")
+    return replace(JoystickConfig.load(), name="virtual", controller=None)
 
 
 def test_shaping_is_continuous_and_reaches_one():
@@ -245,9 +247,11 @@ def test_joystick_maps_axes_and_buttons_and_a_disconnect_is_a_zero_command(pad):
     pad.detach()
     lost = source.poll(0.75)
     assert lost.command == TeleopCommand(0.75, Mode.OBJECT, (0.0, 0.0, 0.0))
-    assert any("disconnected" in m and "rest" in m for m in lost.messages)
+    assert any("disconnected" in m and "rest now" in m for m in lost.messages)
+    assert lost.rest_now and lost.rest_reason == "joystick disconnected"
     again = source.poll(0.9)
     assert again.command.axes == (0.0, 0.0, 0.0) and again.messages == ()
+    assert again.rest_now  # while it lasts
     source.close()
 
 

@@ -16,6 +16,15 @@ across pads, and between wired and Bluetooth), by default
     object = 1
     robot = 2
     stop = 5
+    [controller]                 # optional: pads SDL knows by name (wbmpc.teleop.controller)
+    x = { axis = "lefty", invert = true }
+    ...
+    [rumble]                     # optional: wbmpc.teleop.rumble
+    enabled = true
+
+A pad SDL's game-controller database knows (Xbox, PlayStation, Switch, ...) takes the
+``[controller]`` layout, resolved to its raw indices by SDL's mapping; any other pad,
+or a file without ``[controller]``, takes ``[axes]`` and ``[buttons]``.
 
 Every :meth:`JoystickSource.poll` pumps SDL's event queue and updates the pad's
 state from its events (axis motion, buttons, device added/removed), so state
@@ -23,14 +32,16 @@ injected with ``pygame.event.post`` and SDL virtual joysticks behave like a pad.
 A command is sent while exactly one mode button is held. A pad that disconnects
 sends zero commands in the last mode (the walk plans zero velocity and the robot
 is at rest within the 2 s command validity) and says so once; it is picked up
-again when it reconnects. No window is opened: ``SDL_VIDEODRIVER`` defaults to
-``dummy`` and background joystick events are allowed.
+again when it reconnects. While it is unplugged each sample says ``rest_now`` (the
+robot comes to rest at once on a stop plan, not after the 2 s validity). No window is
+opened: ``SDL_VIDEODRIVER`` defaults to ``dummy`` and background joystick events are
+allowed.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated
 
@@ -40,6 +51,8 @@ from wbmpc.core.errors import NoJoystickError
 from wbmpc.core.resources import models_dir
 from wbmpc.core.schema import Index, Positive, Schema, field_error, read_toml, validate
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
+from wbmpc.teleop.controller import ControllerLayout, ControllerTable, resolve_layout, sdl_mapping
+from wbmpc.teleop.rumble import RumbleConfig, RumbleTable
 
 DEFAULT_CONFIG = models_dir() / "joystick_default.toml"
 #: The SDL environment a pad needs to be read without a window (no video output, events
@@ -63,7 +76,8 @@ class AxisMap:
 
 @dataclass(frozen=True)
 class JoystickConfig:
-    """Pad mapping; see the module docstring for the file format."""
+    """Pad mapping; see the module docstring for the file format. ``controller``: the
+    layout for pads SDL knows (None: raw indices for every pad)."""
 
     axes: tuple[AxisMap, AxisMap, AxisMap]
     mode_buttons: tuple[tuple[int, Mode], ...]
@@ -71,6 +85,8 @@ class JoystickConfig:
     deadzone: float = 0.1
     exponent: float = 1.0
     name: str = ""
+    controller: ControllerLayout | None = None
+    rumble: RumbleConfig = field(default_factory=RumbleConfig)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> JoystickConfig:
@@ -82,7 +98,29 @@ class JoystickConfig:
         f = validate(JoystickFile, read_toml(path, "joystick mapping file not found"), path)
         axes = tuple(AxisMap(a.index, a.invert) for a in (f.axes.x, f.axes.y, f.axes.z))
         modes = tuple((getattr(f.buttons, mode.value), mode) for mode in Mode)
-        return cls(axes, modes, f.buttons.stop, f.deadzone, f.exponent, f.name)  # type: ignore[arg-type]
+        return cls(
+            axes,  # type: ignore[arg-type]
+            modes,
+            f.buttons.stop,
+            f.deadzone,
+            f.exponent,
+            f.name,
+            controller=f.controller.layout() if f.controller is not None else None,
+            rumble=f.rumble.config(),
+        )
+
+    def for_pad(self, mapping: dict[str, str] | None) -> tuple[JoystickConfig, str]:
+        """This mapping for a pad whose SDL game-controller mapping is ``mapping`` (None:
+        SDL does not know it), and which layout it took, in words."""
+        if self.controller is None or mapping is None:
+            return self, "the mapping file's indices"
+        resolved = resolve_layout(self.controller, mapping)
+        if isinstance(resolved, str):
+            return self, f"the mapping file's indices ({resolved})"
+        axes, modes, stop = resolved
+        maps = tuple(AxisMap(i, inv) for i, inv in axes)
+        raw = replace(self, axes=maps, mode_buttons=modes, stop_button=stop)
+        return raw, "SDL's game-controller layout"
 
 
 # ------------------------------------------------------------------------ schema
@@ -128,6 +166,9 @@ class JoystickFile(Schema):
     """> 1: finer control near the centre."""
     axes: AxesTable
     buttons: ButtonsTable
+    controller: ControllerTable | None = None
+    """The layout for pads SDL knows by name (absent: the indices above for every pad)."""
+    rumble: RumbleTable = Field(default_factory=RumbleTable)
 
 
 def shape_axis(raw: float, deadzone: float, exponent: float) -> float:
@@ -185,6 +226,7 @@ class JoystickSource(CommandSource):
             ) from exc
         pygame.joystick.init()
         self._pad = None
+        self.active, self.layout = self.config, "the mapping file's indices"
         self._axes: dict[int, float] = {}
         self._pressed: set[int] = set()
         self._last_mode: Mode | None = None
@@ -206,6 +248,11 @@ class JoystickSource(CommandSource):
     def connected(self) -> bool:
         return self._pad is not None
 
+    @property
+    def pad_name(self) -> str:
+        """SDL's name of the pad in use ("" when none is)."""
+        return self._pad.get_name() if self._pad is not None else ""
+
     def _device_name(self, index: int) -> str:
         try:
             return self._pg.joystick.Joystick(index).get_name()
@@ -223,12 +270,13 @@ class JoystickSource(CommandSource):
         self._seen = True
         self._axes = {i: pad.get_axis(i) for i in range(pad.get_numaxes())}
         self._pressed = {i for i in range(pad.get_numbuttons()) if pad.get_button(i)}
+        self.active, self.layout = self.config.for_pad(sdl_mapping(self._pg, index))
         self._messages.append(
             f"joystick: using {pad.get_name()!r} ({pad.get_numaxes()} axes, "
-            f"{pad.get_numbuttons()} buttons)"
+            f"{pad.get_numbuttons()} buttons) with {self.layout}"
         )
-        missing_axes = [a.index for a in self.config.axes if a.index >= pad.get_numaxes()]
-        buttons = [b for b, _ in self.config.mode_buttons] + [self.config.stop_button]
+        missing_axes = [a.index for a in self.active.axes if a.index >= pad.get_numaxes()]
+        buttons = [b for b, _ in self.active.mode_buttons] + [self.active.stop_button]
         missing = [b for b in buttons if b is not None and b >= pad.get_numbuttons()]
         if missing_axes or missing:
             self._messages.append(
@@ -261,8 +309,8 @@ class JoystickSource(CommandSource):
                     self._pad = None
                     self._axes, self._pressed = {}, set()
                     self._messages.append(
-                        "joystick disconnected: sending zero commands, the robot comes to rest "
-                        "within 2 s; reconnect the pad to go on"
+                        "joystick disconnected: the robot comes to rest now; reconnect the "
+                        "pad to go on"
                     )
             elif not self._ours(event):
                 continue
@@ -275,19 +323,35 @@ class JoystickSource(CommandSource):
 
     def poll(self, time: float) -> CommandSample:
         self.pump()
+        lost = self._pad is None and self._seen
         if self._pad is None:
             command = None
             if self._last_mode is not None:
                 command = TeleopCommand(time, self._last_mode, (0.0, 0.0, 0.0))
         else:
-            command, message = pad_command(self.config, self._axes, self._pressed, time)
+            command, message = pad_command(self.active, self._axes, self._pressed, time)
             if message and not self._said_ambiguous:
                 self._messages.append(message)
             self._said_ambiguous = message is not None
             if command is not None:
                 self._last_mode = command.mode
         messages, self._messages = tuple(self._messages), []
-        return CommandSample(time, command, messages)
+        reason = "joystick disconnected" if lost else ""
+        return CommandSample(time, command, messages, rest_now=lost, rest_reason=reason)
+
+    def state(self) -> tuple[dict[int, float], set[int]]:
+        """The pad's raw axes (by index) and held buttons after the last pump."""
+        return dict(self._axes), set(self._pressed)
+
+    def rumble(self, low: float, high: float, duration_ms: int) -> bool:
+        """Rumble the pad (motor levels in [0, 1]) for ``duration_ms``; False when the pad
+        is gone or has no rumble motors."""
+        if self._pad is None:
+            return False
+        try:
+            return bool(self._pad.rumble(low, high, int(duration_ms)))
+        except self._pg.error:
+            return False
 
     def close(self) -> None:
         self._pad = None

@@ -12,7 +12,9 @@ object layer's :class:`~wbmpc.object_layer.layer.CycleReport` (carried to the lo
 - "refused: OBJECT needs a grasp (use HANDS)" (``CycleReport.refused``);
 - "plan rejected: ..." when the new plan failed validation or the solver raised
   (the previous plan goes on);
-- "axes clipped to [-1, 1]" when the source sent a larger axis.
+- "axes clipped to [-1, 1]" when the source sent a larger axis;
+- "input lost (joystick disconnected): coming to rest now" while the polled sample says
+  ``rest_now`` (:class:`~wbmpc.object_layer.commands.CommandSample`).
 
 :func:`view_of` builds the Fig. 2 view of a :class:`~wbmpc.planning.observer.CycleEvent`
 in the simulation's world: plan quantities are moved by the loop's feet drift
@@ -98,6 +100,8 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
     polygon = d.transform_points(executing.plan.support_polygon(t).vertices)
     _, _, planned_zmp = executing.torso.interpolate(t)
     notes = cycle_notes(event.report.cycle if event.report else None, command, commanded)
+    if event.sample.rest_now:
+        notes = (f"input lost ({event.sample.rest_reason}): coming to rest now", *notes)
     if event.rejected:
         notes = (*notes, f"plan rejected: {event.rejected}"[:160])
     measured = None

@@ -1,0 +1,153 @@
+"""Rumble: the pad tells the operator how hard the hands push and how close balance is.
+
+Two measures drive the pad's two motors (SDL: ``low`` is the heavy, low-frequency motor,
+``high`` the light buzz), each a ramp from 0 at ``start`` to 1 at ``full``:
+
+- the hands' excess force, ``e = |f_meas| - |f_need|`` (N): the horizontal force both
+  hands put on the table, measured at the wrists, against the net force the force model
+  (Sec. VIII-A) predicts the table needs for the planned motion now. A table that moves
+  as planned needs what the model says; a jammed table or an obstacle takes more;
+- the ZMP's support margin ``m`` (m, the measured ZMP's distance inside the support
+  polygon, negative outside; its least over the last cycle): the ramp rises as the
+  margin shrinks from ``margin_start`` to ``margin_full``.
+
+:func:`rumble_strength` is the mapping, a pure function of the two measures and the
+pad mapping file's ``[rumble]`` table (:class:`RumbleConfig`)::
+
+    [rumble]
+    enabled = true        # false (or wbmpc teleop --no-rumble): never rumble
+    strength = 1.0        # scale of both motors, in [0, 1]
+    force_start = 20.0    # N of excess force where the force ramp starts ...
+    force_full = 100.0    # ... and where it is full
+    force_motor = "low"
+    margin_start = 0.04   # m of support margin where the balance ramp starts ...
+    margin_full = 0.01    # ... and where it is full (closer to the edge)
+    margin_motor = "high"
+
+Two measures on one motor take the larger. :class:`RumbleObserver` reads the measures
+from the loop once per command cycle and calls ``pad.rumble(low, high, ms)`` (pygame's
+``Joystick.rumble``) for :data:`PULSE_MS`, longer than a cycle, so the feel holds until
+the next one; once both are back to 0 it sends one (0, 0) call, then nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Literal, Protocol
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from wbmpc.core.feet import SIDES
+from wbmpc.core.schema import NonNegative, Positive, Schema, field_error
+from wbmpc.planning.observer import CycleEvent, RunObserver
+
+PULSE_MS = 250  # ms each rumble call lasts: over one command cycle (150 ms)
+
+
+@dataclass(frozen=True)
+class RumbleConfig:
+    """The ``[rumble]`` table; see the module docstring (N, m)."""
+
+    enabled: bool = True
+    strength: float = 1.0
+    force_start: float = 20.0
+    force_full: float = 100.0
+    force_motor: str = "low"
+    margin_start: float = 0.04
+    margin_full: float = 0.01
+    margin_motor: str = "high"
+
+
+class RumbleTable(Schema):
+    """``[rumble]`` in a pad mapping file."""
+
+    enabled: bool = True
+    """False: the pad never rumbles (as ``wbmpc teleop --no-rumble``)."""
+    strength: Annotated[float, Field(ge=0.0, le=1.0)] = 1.0
+    force_start: NonNegative = 20.0
+    """N of excess force (measured over predicted) where the force ramp starts."""
+    force_full: Positive = 100.0
+    force_motor: Literal["low", "high"] = "low"
+    margin_start: float = 0.04
+    """m of ZMP support margin where the balance ramp starts."""
+    margin_full: float = 0.01
+    margin_motor: Literal["low", "high"] = "high"
+
+    @model_validator(mode="after")
+    def _ramps_rise(self) -> RumbleTable:
+        if self.force_full <= self.force_start:
+            raise field_error("force_full", f"expected > force_start {self.force_start}")
+        if self.margin_full >= self.margin_start:
+            raise field_error("margin_full", f"expected < margin_start {self.margin_start}")
+        return self
+
+    def config(self) -> RumbleConfig:
+        return RumbleConfig(**self.model_dump())
+
+
+def _ramp(value: float, start: float, full: float) -> float:
+    """0 at ``start``, 1 at ``full`` (either direction), clipped; 0 for NaN."""
+    if not math.isfinite(value):
+        return 0.0
+    return min(1.0, max(0.0, (value - start) / (full - start)))
+
+
+def rumble_strength(
+    config: RumbleConfig, excess_force: float, margin: float
+) -> tuple[float, float]:
+    """(low, high) motor levels in [0, 1] for the hands' excess force (N) and the ZMP's
+    support margin (m); (0, 0) when rumble is off."""
+    if not config.enabled or config.strength <= 0.0:
+        return 0.0, 0.0
+    levels = {"low": 0.0, "high": 0.0}
+    force = _ramp(excess_force, config.force_start, config.force_full)
+    balance = _ramp(margin, config.margin_start, config.margin_full)
+    levels[config.force_motor] = max(levels[config.force_motor], force)
+    levels[config.margin_motor] = max(levels[config.margin_motor], balance)
+    return config.strength * levels["low"], config.strength * levels["high"]
+
+
+class Rumbler(Protocol):
+    """A pad that can rumble (``JoystickSource``; pygame's ``Joystick``)."""
+
+    def rumble(self, low: float, high: float, duration_ms: int) -> bool: ...
+
+
+def cycle_measures(event: CycleEvent, margins_from: int = 0) -> tuple[float, float]:
+    """(excess force N, least support margin m) of the loop at ``event``: the hands'
+    measured horizontal force on the table against the force model's prediction now, and
+    the least measured margin since entry ``margins_from`` of the loop's margins."""
+    loop = event.loop
+    excess = math.nan
+    wrenches = getattr(loop.executor, "hand_wrenches", {})
+    plans = loop.record.force_plans
+    if event.executing.plan.grasp is not None and wrenches and plans:
+        measured = sum(np.asarray(wrenches[s].force, float)[:2] for s in SIDES)
+        times, force = plans[-1]
+        need = np.array([np.interp(event.time, times, force[:, k]) for k in range(2)])
+        excess = float(np.linalg.norm(measured) - np.linalg.norm(need))
+    recent = loop.record.margins[margins_from:]
+    margin = float(min(recent)) if recent else math.nan
+    return excess, margin
+
+
+class RumbleObserver(RunObserver):
+    """Rumbles ``pad`` once per cycle from :func:`cycle_measures` (module docstring)."""
+
+    def __init__(self, pad: Rumbler, config: RumbleConfig):
+        self.pad, self.config = pad, config
+        self.sent = (0.0, 0.0)
+        self.calls = 0
+        self._margins = 0
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        excess, margin = cycle_measures(event, self._margins)
+        self._margins = len(event.loop.record.margins)
+        levels = rumble_strength(self.config, excess, margin)
+        if levels == (0.0, 0.0) == self.sent:
+            return True
+        self.pad.rumble(levels[0], levels[1], PULSE_MS)  # (0, 0): stops what still plays
+        self.sent, self.calls = levels, self.calls + 1
+        return True
