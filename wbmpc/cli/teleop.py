@@ -40,6 +40,9 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--no-viewer", action="store_true", help="no window (a pad only): recording, progress bar"
     )
+    p.add_argument("--no-rumble", action="store_true", help="the pad never rumbles")
+    p.add_argument("--dataset", metavar="DIR", help="append the session to this LeRobot v3.0 "
+                   "dataset (the video rendered offscreen once the session ends)")  # fmt: skip
     add_rerun(p)
     p.set_defaults(func=main)
 
@@ -57,6 +60,8 @@ def main(args: argparse.Namespace) -> int:
         environment.update(HEADLESS_SDL)
     if not args.no_viewer:  # software GL leaves the loop a core
         environment.update(VIEWER_ENVIRONMENT)
+    elif args.dataset:  # the dataset's video renders offscreen
+        environment["MUJOCO_GL"] = "egl"
     for name, value in environment.items():
         os.environ.setdefault(name, value)
     from wbmpc.loop.settings import RunSettings
@@ -70,7 +75,8 @@ def main(args: argparse.Namespace) -> int:
     observers = rerun_observers(args)
     try:
         s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
-                   viewer=not args.no_viewer, observers=observers)  # fmt: skip
+                   viewer=not args.no_viewer, observers=observers, rumble=not args.no_rumble,
+                   dataset=args.dataset)  # fmt: skip
     finally:
         for observer in observers:
             observer.close()
@@ -84,5 +90,7 @@ def main(args: argparse.Namespace) -> int:
         f"{scenario} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
         f"--out {args.out}-replay"
     )
+    if t["dataset"] is not None:
+        print(f"dataset: episode {s.get('dataset_episode')} appended to {t['dataset']}")
     print(verdict_line(s))
     return exit_status(s)

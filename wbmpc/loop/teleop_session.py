@@ -43,6 +43,8 @@ from wbmpc.object_layer.commands import CommandSource
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
+from wbmpc.teleop.health import BehindWarning
+from wbmpc.teleop.rumble import RumbleConfig, rumble_observer
 from wbmpc.teleop.sources import KeyboardSource, Recorded
 from wbmpc.teleop.viewer_texts import TextPoster
 
@@ -176,6 +178,7 @@ class LiveViewer(Paced):
         self._texts: TextPoster | None = None
         self._last_texts: tuple | None = None
         self._viewer_threads: list[threading.Thread] = []
+        self._behind = BehindWarning()
 
     def on_cycle(self, event: CycleEvent) -> bool:
         from wbmpc.teleop.view import view_of
@@ -203,8 +206,10 @@ class LiveViewer(Paced):
             return
         finite = zmp is not None and np.all(np.isfinite(zmp))
         view = replace(self.view, zmp=(float(zmp[0]), float(zmp[1])) if finite else None)
-        if self.pacer.lag > self.pacer.slack:
-            view = replace(view, messages=(*view.messages, "behind real time"))
+        p = self.pacer
+        behind = self._behind.note(float(data.time), p.slips, p.behind_s, p.lag, p.slack)
+        if behind:
+            view = replace(view, messages=(*view.messages, behind))
         with h.lock():
             draw_operator_display(h.user_scn, view, clear=True)
         texts = (None, None, *status_text(view, self.cycle_time))
@@ -297,6 +302,8 @@ def teleop(
     launch: Callable | None = None,
     source: CommandSource | None = None,
     observers: Sequence[RunObserver] = (),
+    rumble: RumbleConfig | bool = True,
+    dataset: str | Path | None = None,
 ) -> dict:
     """Run a live session; returns the run's summary with a ``"teleop"`` section.
 
@@ -311,6 +318,8 @@ def teleop(
         viewer: open the MuJoCo viewer (needs a display); False runs headless (a pad).
         launch: viewer launcher (tests); source: a live source built elsewhere (tests).
         observers: more run observers (``--rerun``: :class:`wbmpc.record.rerun_live.RerunObserver`).
+        rumble: False: never rumble (``--no-rumble``); a config: instead of the mapping's.
+        dataset: append the session to this LeRobot dataset (:mod:`wbmpc.record.dataset`).
 
     Raises:
         TeleopError: no display for the viewer, or the keyboard without a viewer.
@@ -337,11 +346,19 @@ def teleop(
     key = live.on_key if isinstance(live, KeyboardSource) else None
     watcher = LiveViewer(key, launch, stop=stop) if viewer else Paced(stop=stop)
     recorded = Recorded(live, record)
+    feel = [o for o in (rumble_observer(live, rumble),) if o is not None]
+    capture = []
+    if dataset is not None:
+        from wbmpc.record.dataset_capture import DatasetRecorder
+
+        capture = [DatasetRecorder()]
     try:
         with stop_on_interrupt(stop):
-            summary = run_closed_loop(
-                scenario, out, settings, recorded, observers=[watcher, *observers]
-            )
+            summary = run_closed_loop(scenario, out, settings, recorded,
+                                      observers=[watcher, *feel, *capture, *observers])  # fmt: skip
+        for recorder in capture:
+            summary["dataset_episode"] = recorder.write(dataset, scenario.description or
+                                                        scenario.name)  # fmt: skip
     finally:
         recorded.close()
         if isinstance(watcher, LiveViewer):
@@ -355,6 +372,8 @@ def teleop(
         "real_time_slips": watcher.pacer.slips,
         "slept_s": watcher.pacer.slept_s,
         "unpaced_real_time_factor": unpaced_factor(summary, watcher.pacer.slept_s),
+        "rumble_calls": feel[0].calls if feel else 0,
+        "dataset": str(dataset) if dataset is not None else None,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary

@@ -151,3 +151,17 @@ class RumbleObserver(RunObserver):
         self.pad.rumble(levels[0], levels[1], PULSE_MS)  # (0, 0): stops what still plays
         self.sent, self.calls = levels, self.calls + 1
         return True
+
+
+def rumble_observer(source, setting: RumbleConfig | bool = True) -> RumbleObserver | None:
+    """The rumble for a live ``source``: None when it cannot rumble (no ``rumble`` method)
+    or ``setting`` is False (``--no-rumble``) or its mapping's ``[rumble]`` is off; a
+    :class:`RumbleConfig` ``setting`` replaces the mapping's."""
+    if setting is False or not callable(getattr(source, "rumble", None)):
+        return None
+    config = setting if isinstance(setting, RumbleConfig) else None
+    if config is None:
+        config = getattr(getattr(source, "config", None), "rumble", None)
+    if config is None or not config.enabled:
+        return None
+    return RumbleObserver(source, config)

@@ -1,0 +1,110 @@
+"""Dataset frames from a trace (wbmpc export --to lerobot) and from a live session
+(wbmpc teleop --dataset, with the rumble of a fake pad): wbmpc.record.dataset_capture."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from wbmpc.cli import main as cli
+from wbmpc.core.resources import problems_dir
+from wbmpc.record.dataset import CAMERA, read_stats
+from wbmpc.record.dataset_capture import FPS, action_names, state_names
+from wbmpc.record.trace import read_trace
+
+SIZE = (48, 64)  # (height, width): small frames keep the offscreen rendering short
+
+
+def frames_in(video) -> int:
+    import imageio.v3 as iio
+
+    return sum(1 for _ in iio.imiter(video))
+
+
+def test_a_run_exports_as_episodes_of_one_dataset(push_run, tmp_path, capsys):
+    out = tmp_path / "ds"
+    args = ["export", str(push_run), "--to", "lerobot", "--out", str(out), "--video-size", "64x48"]
+    assert cli.main(args) == 0
+    said = capsys.readouterr().out
+    assert "no joint targets" in said and "episode 0" in said
+    assert cli.main(args) == 0  # the same run again: a second episode
+    info = json.loads((out / "meta/info.json").read_text())
+    trace = read_trace(push_run / "trace")
+    joints = trace.meta["configuration"]["joints"]
+    n = int(np.floor(trace.time[-1] * FPS + 1e-9)) + 1
+    assert info["total_episodes"] == 2 and info["total_frames"] == 2 * n
+    assert info["features"]["observation.state"]["names"] == list(state_names(joints))
+    assert info["features"]["action"]["names"] == list(action_names(joints))
+    data = pq.read_table(out / "data/chunk-000/file-000.parquet")
+    state = np.array(data["observation.state"].to_pylist())[:n]
+    rows = np.searchsorted(trace.time, np.arange(n) / FPS - 1e-9)
+    q = trace["q"][rows]
+    assert np.allclose(state[:, : len(joints)], q[:, 7:], atol=1e-6)  # float32 of the trace
+    assert np.allclose(state[:, len(joints) + 7 : len(joints) + 10], trace["object_pose"][rows],
+                       atol=1e-5)  # fmt: skip
+    action = np.array(data["action"].to_pylist())[:n]
+    assert set(action[:, 0]) <= {0.0, 1.0, 2.0, 3.0} and np.isnan(action[:, 4:]).all()
+    assert np.allclose(action[:, 1:4], trace["command_axes"][rows])
+    assert frames_in(out / f"videos/{CAMERA}/chunk-000/file-001.mp4") == n
+    tasks = pq.read_table(out / "meta/tasks.parquet").to_pylist()
+    assert len(tasks) == 1 and tasks[0]["task"].startswith("Push")  # the scenario's description
+    assert read_stats(out)["observation.state"]["count"].tolist() == [2 * n]
+
+
+class PadScript:
+    """A scripted pad: the scenario's commands, and motors that record their calls."""
+
+    name = "scripted pad"
+    live = True
+
+    def __init__(self, entries):
+        from wbmpc.teleop.sources import ScriptSource
+
+        self.script = ScriptSource(entries)
+        self.calls: list[tuple[float, float, int]] = []
+
+    def poll(self, time):
+        return self.script.poll(time)
+
+    def close(self):
+        pass
+
+    def rumble(self, low, high, duration_ms):
+        self.calls.append((low, high, duration_ms))
+        return True
+
+
+@pytest.mark.slow  # a closed loop (0.9 s, paced to real time)
+def test_a_live_session_appends_its_episode_and_rumbles(tmp_path, monkeypatch):
+    from wbmpc.loop.settings import RunSettings
+    from wbmpc.loop.teleop_session import teleop
+    from wbmpc.record import dataset_capture
+    from wbmpc.scenario.file import Scenario
+    from wbmpc.teleop.rumble import RumbleConfig
+
+    monkeypatch.setattr(dataset_capture, "VIDEO_SIZE", SIZE)
+    monkeypatch.setattr(dataset_capture.DatasetRecorder.write, "__defaults__", (SIZE,))
+    scenario = Scenario.load(problems_dir() / "scenarios" / "push_pull.toml")
+    pad = PadScript(scenario.entries)
+    always = RumbleConfig(force_start=0.0, force_full=1000.0, margin_start=1.0, margin_full=0.0)
+    out, ds = tmp_path / "live", tmp_path / "ds"
+    settings = RunSettings(progress=False, duration=0.9)
+    summary = teleop(scenario=scenario, out=out, settings=settings, viewer=False, source=pad,
+                     rumble=always, dataset=ds)  # fmt: skip
+    assert not summary["fell"] and summary["dataset_episode"] == 0
+    assert summary["teleop"]["rumble_calls"] == len(pad.calls) == 5  # each cycle after the first
+    # (the first cycle comes before any tick: nothing measured, nothing felt)
+    assert all(0.0 < high <= 1.0 and 0.0 <= low <= 1.0 for low, high, _ in pad.calls)
+    data = pq.read_table(ds / "data/chunk-000/file-000.parquet")
+    state = np.array(data["observation.state"].to_pylist())
+    action = np.array(data["action"].to_pylist())
+    joints = state.shape[1] - 16  # then 7 base, 3 table, 6 forces
+    assert len(state) == 23 and np.isfinite(action).all()  # frames at 0, 0.04, ..., 0.88 s
+    assert set(action[:, 0]) == {2.0} and action[0, 1] > 0.0  # OBJECT, pushing
+    gap = np.abs(action[:, 4:] - state[:, :joints])  # rad: the servos track their targets,
+    assert np.median(gap) < 0.01 and gap.max() > 0.1  # but a gripper closed on a handle not
+    assert np.abs(state[:, joints + 10 :]).max() > 1.0  # N: the hands feel the table
+    assert frames_in(ds / f"videos/{CAMERA}/chunk-000/file-000.mp4") == len(state)
