@@ -110,3 +110,30 @@ def test_viewer_availability_says_what_to_do_without_a_display(monkeypatch):
     ok, message = viewer_available({})
     assert not ok and "DISPLAY" in message and "MUJOCO_GL=egl" in message
     assert viewer_available({"DISPLAY": ":0"})[0]
+
+
+def test_the_ghost_draws_the_plans_paths_hand_targets_and_the_granted_bars(scene):
+    draw_operator_display(scene, view())
+    plain = scene.ngeom
+    path = np.column_stack([np.linspace(1.0, 1.2, 5), np.zeros(5), np.full(5, 0.9)])
+    ghost = view(
+        object_path=path,
+        com_path=path[:, :2] - [0.5, 0.0],
+        zmp_path=path[:, :2] - [0.6, 0.0],
+        hand_targets=np.array([[0.7, 0.2, 0.8], [0.7, -0.2, 0.8]]),
+        asked=(1.0, 0.5, 0.0),
+        granted=(0.62, 1.0, 1.0),
+    )
+    assert draw_operator_display(scene, ghost, clear=True) == 0
+    extra = geoms(scene)[plain:]
+    lines = [g for g in extra if g.type == LINE]
+    assert len(lines) == 3 * 4  # three paths of 5 points
+    hands = [g for g in extra if g.type == SPHERE]
+    np.testing.assert_allclose(sorted(h.pos[1] for h in hands), [-0.2, 0.2])
+    bars = [g for g in extra if g.type == BOX]
+    assert len(bars) == 4  # vx asked + granted, vy asked + granted; ω asks nothing
+    vx_asked, vx_granted = bars[0].size[2], bars[1].size[2]
+    assert vx_granted / vx_asked == pytest.approx(0.62)  # the cut the operator sees
+    assert bars[3].size[2] == pytest.approx(bars[2].size[2])  # vy granted in full
+    ball = np.array([1.2, 0.0, 0.9])
+    assert all(b.pos[2] > ball[2] for b in bars)  # above the ball, which shows the command

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from wbmpc.object_layer.commands import Mode, ModeDecision, TeleopCommand
 from wbmpc.object_layer.layer import CycleReport
@@ -40,3 +41,17 @@ def test_clipped_axes_are_said_even_without_a_cycle_report():
     command = TeleopCommand(1.05, Mode.ROBOT, (1.5, 0.0, 0.0))
     assert command.clipped
     assert cycle_notes(None, command, ASKED) == ("axes clipped to [-1, 1]",)
+
+
+def test_the_granted_share_is_the_bound_over_the_command_per_axis():
+    from wbmpc.teleop.view import granted_share
+
+    command = TeleopCommand(1.05, Mode.OBJECT, (1.0, -0.5, 0.0))
+    asked = np.array([0.2, -0.1, 0.0])
+    cut = report(command, ModeDecision(apply=True), velocity_bound=(0.124, -0.1, 0.0))
+    axes, share = granted_share(cut, command, asked)
+    assert axes == (1.0, 0.5, 0.0) and share == pytest.approx((0.62, 1.0, 1.0))
+    hands = TeleopCommand(1.05, Mode.HANDS, (1.0, 0.0, 0.0))
+    assert granted_share(report(hands, ModeDecision(apply=True)), hands, asked) == (None, None)
+    deferred = report(command, ModeDecision(apply=False, deferred=True))
+    assert granted_share(deferred, command, asked) == (None, None)

@@ -158,6 +158,9 @@ def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
     missing = [e for e in ENTITIES if e not in rows]
     assert not missing, missing
     assert rows["/events"] == len(trace.events)
+    cycles = 3  # 0.45 s of 150 ms cycles: the plan's ghost once per cycle
+    for ghost in ("com_path", "zmp_path", "object_path", "hand_targets", "asked", "granted"):
+        assert rows[f"/world/plan/{ghost}"] == cycles, ghost
 
 
 def test_viewer_processes_run_with_reruns_analytics_off(tmp_path):

@@ -4,9 +4,12 @@
 the entities of :class:`~wbmpc.record.rerun_scene.RunScene` (those of ``wbmpc view``):
 each cycle the Fig. 2 view of :func:`wbmpc.teleop.view.view_of` (footsteps ahead,
 support polygon, planned ZMP, controlled frame and commanded velocity, all in the
-simulation's world) and the cycle's solve times; every ``1 / rate`` s of simulated
-time the robot's configuration, the table, the measured ZMP, the hand forces and
-the plotted velocities, sent in one call per quantity at the next cycle; and the
+simulation's world), the ghost of the plan's next 2 s (:func:`log_ghost`:
+``/world/plan/object_path``, ``com_path``, ``zmp_path``, ``hand_targets``), the bars
+of the velocity asked and granted by the bounded interpretation above the command's ball
+(``/world/plan/asked``, ``/world/plan/granted``) and the cycle's solve times; every
+``1 / rate`` s of simulated time the robot's configuration, the table, the measured ZMP,
+the hand forces and the plotted velocities, sent in one call per quantity at the next cycle; and the
 run's events as they are appended (it is an ``on_event`` listener of
 :class:`~wbmpc.record.events.EventLog`). It changes nothing in the simulation: a run
 with or without it writes the same trace.
@@ -111,6 +114,7 @@ class RerunObserver(RunObserver):
         planned = view.zmp_planned if view.zmp_planned is not None else (np.nan, np.nan)
         scene.zmp(t, None, np.reshape(planned, (1, 2)))
         scene.command(t, [_frame(view)])
+        log_ghost(scene.rec, event.time, view)
         command = loop_command(event)
         names = tuple(f"commanded_velocity_{k}" for k in range(3))
         scene.scalars("velocity/commanded_velocity", t, command[None], names)
@@ -193,6 +197,53 @@ class RerunObserver(RunObserver):
         if self.scene is not None:
             self.scene.rec.disconnect()
         self._work.cleanup()
+
+
+def log_ghost(rec, t: float, view) -> None:
+    """The plan's ghost and the asked/granted bars of an
+    :class:`~wbmpc.teleop.display.OperatorView` at plan time ``t`` (an empty entity where
+    the view has none, so an old ghost does not linger)."""
+    import rerun as rr
+
+    from wbmpc.record.rerun_scene import TIMELINE
+    from wbmpc.teleop.display import BAR_ABOVE, BAR_LENGTH, BAR_WIDTH, RGBA
+
+    rec.set_time(TIMELINE, duration=t)
+    floor = 0.006
+    paths = {
+        "object_path": np.asarray(view.object_path, float).reshape(-1, 3),
+        "com_path": _lift(view.com_path, floor),
+        "zmp_path": _lift(view.zmp_path, floor),
+    }
+    for name, points in paths.items():
+        strips = [points] if len(points) > 1 else []
+        rec.log(f"/world/plan/{name}", rr.LineStrips3D(strips, colors=_rgb(RGBA[name]),
+                                                       radii=0.008))  # fmt: skip
+    hands = np.asarray(view.hand_targets, float).reshape(-1, 3)
+    rec.log("/world/plan/hand_targets", rr.Points3D(hands, colors=_rgb(RGBA["hand_target"]),
+                                                    radii=0.03))  # fmt: skip
+    ball = np.asarray(view.frame_position, float) + np.asarray(view.linear_velocity) * 2.0
+    for name in ("asked", "granted"):
+        centres, sizes = [], []
+        if view.mode is not None and view.asked is not None and view.granted is not None:
+            for i, (asked, share) in enumerate(zip(view.asked, view.granted, strict=True)):
+                height = BAR_LENGTH * min(1.0, abs(asked) * (share if name == "granted" else 1))
+                if height > 1e-4:
+                    x = ball[0] + (i - 1) * 2.5 * BAR_WIDTH
+                    centres.append([x, ball[1], ball[2] + BAR_ABOVE + height / 2])
+                    sizes.append([BAR_WIDTH / 2, BAR_WIDTH / 2, height / 2])
+        rec.log(f"/world/plan/{name}", rr.Boxes3D(centers=np.reshape(centres, (-1, 3)),
+                half_sizes=np.reshape(sizes, (-1, 3)), colors=_rgb(RGBA[name]),
+                fill_mode="solid"))  # fmt: skip
+
+
+def _lift(points, height: float) -> np.ndarray:
+    p = np.asarray(points, float).reshape(-1, 2)
+    return np.column_stack([p, np.full(len(p), height)])
+
+
+def _rgb(rgba) -> list[int]:
+    return [round(255 * c) for c in rgba]
 
 
 def loop_command(event: CycleEvent) -> np.ndarray:

@@ -11,7 +11,14 @@ It draws
   seconds (Sec. IV: a command holds 2 s), joined by an arrow, and the rotation
   rate as a vertical arrow on the ball (up: counter-clockwise), as in Fig. 2;
 - the planned footsteps (left blue, right red), the support polygon, and the
-  measured (red) and planned (cyan) ZMP on the floor.
+  measured (red) and planned (cyan) ZMP on the floor;
+- the ghost of the plan, its next ``preview`` seconds: the object's planned path
+  (violet, at the controlled frame's height), the CoM (orange) and ZMP (cyan) paths on
+  the floor, and the hands' targets at its end (white spheres);
+- beside the ball, one bar per command axis (vx, vy, ω): the grey bar is what the
+  stick asks, the green one what the bounded interpretation grants (Sec. VI's cut of
+  the velocity; full when nothing is cut), so the operator sees when the robot cannot
+  follow. The ball keeps showing the command.
 
 :func:`status_text` gives the two text columns for ``viewer.set_texts``: the mode,
 the command, and why a command was bounded or deferred. Units: m, rad, s.
@@ -19,6 +26,7 @@ the command, and why a command was bounded or deferred. Units: m, rad, s.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -32,7 +40,7 @@ AXIS_WIDTH = 0.012  # m
 BALL_RADIUS = 0.04  # m
 RATE_SCALE = 0.15  # m of vertical arrow per rad of rotation over the preview
 FLOOR = 0.003  # m above the floor for footsteps, polygon and ZMP
-_RGBA = {
+RGBA = {
     "x": (0.9, 0.1, 0.1, 1.0),
     "y": (0.1, 0.8, 0.1, 1.0),
     "z": (0.1, 0.3, 0.95, 1.0),
@@ -42,7 +50,16 @@ _RGBA = {
     "polygon": (0.1, 0.1, 0.1, 1.0),
     "zmp": (0.95, 0.05, 0.05, 1.0),
     "zmp_planned": (0.0, 0.8, 0.9, 1.0),
+    "object_path": (0.6, 0.2, 0.9, 0.9),
+    "com_path": (1.0, 0.55, 0.0, 0.9),
+    "zmp_path": (0.0, 0.8, 0.9, 0.6),
+    "hand_target": (1.0, 1.0, 1.0, 0.8),
+    "asked": (0.5, 0.5, 0.5, 0.45),
+    "granted": (0.1, 0.85, 0.2, 0.95),
 }
+BAR_LENGTH = 0.25  # m: the bar of an axis the stick pushes fully
+BAR_WIDTH = 0.025  # m
+BAR_ABOVE = 0.12  # m above the ball
 
 
 @dataclass(frozen=True)
@@ -72,6 +89,12 @@ class OperatorView:
         zmp_planned: planned ZMP (m), (2,), or None.
         messages: lines for the operator (bounded, deferred, refused, disconnected).
         preview: seconds of commanded motion the ball shows (the command validity).
+        object_path: the object's planned path over the preview (m), (k, 3).
+        com_path, zmp_path: the planned CoM and ZMP over the preview (m), (k, 2).
+        hand_targets: the hands' targets at the preview's end (m), (2, 3), or empty.
+        asked: the stick's axes (|value| in [0, 1] per vx, vy, ω), or None.
+        granted: the share of each asked axis the bounded interpretation grants
+            (in [0, 1]), or None (nothing walks: no bars).
     """
 
     mode: Mode | None
@@ -86,6 +109,12 @@ class OperatorView:
     zmp_planned: tuple[float, float] | None = None
     messages: tuple[str, ...] = ()
     preview: float = 2.0
+    object_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    com_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    zmp_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    hand_targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    asked: tuple[float, float, float] | None = None
+    granted: tuple[float, float, float] | None = None
 
 
 def _rotz(yaw: float) -> np.ndarray:
@@ -113,7 +142,7 @@ class _Painter:
     def shape(self, kind, size, pos, mat, colour) -> None:
         geom = self._next()
         if geom is not None:
-            rgba = np.array(_RGBA[colour], dtype=np.float32)
+            rgba = np.array(RGBA[colour], dtype=np.float32)
             mujoco.mjv_initGeom(
                 geom, kind, np.asarray(size, float), np.asarray(pos, float), mat.ravel(), rgba
             )
@@ -121,7 +150,7 @@ class _Painter:
     def connector(self, kind, width, start, end, colour) -> None:
         geom = self._next()
         if geom is not None:
-            rgba = np.array(_RGBA[colour], dtype=np.float32)
+            rgba = np.array(RGBA[colour], dtype=np.float32)
             mujoco.mjv_initGeom(geom, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
             a, b = np.asarray(start, float), np.asarray(end, float)
             mujoco.mjv_connector(geom, kind, width, a, b)
@@ -169,7 +198,40 @@ def draw_operator_display(scene: mujoco.MjvScene, view: OperatorView, clear: boo
             paint.shape(
                 mujoco.mjtGeom.mjGEOM_SPHERE, [0.02, 0, 0], [*point, FLOOR], np.eye(3), colour
             )
+    _draw_ghost(paint, view, ball)
     return paint.dropped
+
+
+def _draw_ghost(paint: _Painter, view: OperatorView, ball: np.ndarray) -> None:
+    """The plan's next seconds (paths, hand targets) and the asked/granted bars."""
+    line = mujoco.mjtGeom.mjGEOM_LINE
+    paths = (
+        (np.asarray(view.object_path, float).reshape(-1, 3), "object_path"),
+        (_on_floor(view.com_path, 2 * FLOOR), "com_path"),
+        (_on_floor(view.zmp_path, 2 * FLOOR), "zmp_path"),
+    )
+    for points, colour in paths:
+        for a, b in itertools.pairwise(points):
+            if np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.any(a != b):
+                paint.connector(line, 4.0, a, b, colour)
+    for hand in np.asarray(view.hand_targets, float).reshape(-1, 3):
+        paint.shape(mujoco.mjtGeom.mjGEOM_SPHERE, [0.03, 0, 0], hand, np.eye(3), "hand_target")
+    if view.mode is None or view.asked is None or view.granted is None:
+        return
+    box, up = mujoco.mjtGeom.mjGEOM_BOX, np.array([0.0, 0.0, 1.0])
+    for i, (asked, share) in enumerate(zip(view.asked, view.granted, strict=True)):
+        base = ball + (BAR_ABOVE + 0.0) * up + np.array([(i - 1) * 2.5 * BAR_WIDTH, 0.0, 0.0])
+        for length, colour, grow in ((abs(asked), "asked", 1.02), (abs(asked) * share, "granted",
+                                                                     1.0)):  # fmt: skip
+            height = BAR_LENGTH * min(1.0, length)
+            if height > 1e-4:
+                size = [grow * BAR_WIDTH / 2, grow * BAR_WIDTH / 2, height / 2]
+                paint.shape(box, size, base + (height / 2) * up, np.eye(3), colour)
+
+
+def _on_floor(points, height: float) -> np.ndarray:
+    p = np.asarray(points, float).reshape(-1, 2)
+    return np.column_stack([p, np.full(len(p), height)])
 
 
 def status_text(view: OperatorView, sim_time: float | None = None) -> tuple[str, str]:

@@ -35,6 +35,7 @@ from wbmpc.planning.observer import CycleEvent
 from wbmpc.teleop.display import OperatorView, footprints
 
 OBJECT_FRAME_ABOVE = 0.3  # m: p_O is drawn this high above the table top (clear of the load)
+GHOST_STEP = 0.1  # s between two points of the plan's ghost (its preview: 2 s)
 BOUND_TOLERANCE = 1e-3  # a velocity below (1 - this) of the command's is "bounded"
 
 
@@ -107,6 +108,9 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
     measured = None
     if zmp is not None and np.all(np.isfinite(zmp)):
         measured = (float(zmp[0]), float(zmp[1]))
+    ghost = plan_ghost(event, float(position[2]) if mode is Mode.OBJECT else None)
+    asked, granted = granted_share(event.report.cycle if event.report else None, command,
+                                   commanded)  # fmt: skip
     return OperatorView(
         mode=mode,
         frame_position=tuple(float(v) for v in position),
@@ -119,7 +123,48 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
         zmp=measured,
         zmp_planned=tuple(float(v) for v in d.transform_points(planned_zmp)[0]),
         messages=notes,
+        asked=asked,
+        granted=granted,
+        **ghost,
     )
+
+
+def plan_ghost(event: CycleEvent, object_height: float | None, preview: float = 2.0) -> dict:
+    """The plan made this cycle over its next ``preview`` s, in the simulation's world:
+    the object's path (at ``object_height``; None: no object drawn), the CoM and ZMP
+    paths and the hands' targets at the end (:class:`OperatorView` fields)."""
+    state, d, t = event.planned, event.drift, event.time
+    end = min(t + preview, float(state.torso.times[-1]))
+    times = np.arange(t, end + 1e-9, GHOST_STEP)
+    com, _, zmp = state.torso.interpolate(times)
+    plan = state.plan
+    out = {"com_path": d.transform_points(com), "zmp_path": d.transform_points(zmp)}
+    if object_height is not None and plan.object_track is not None:
+        path = np.array([plan.object_pose(float(s)).position for s in times])
+        xy = d.transform_points(path[:, :2])
+        out["object_path"] = np.column_stack([xy, np.full(len(xy), object_height)])
+    if plan.grasp is not None or plan.mode is Mode.HANDS:
+        hands = np.asarray(plan.hand_targets(float(times[-1])), float)
+        out["hand_targets"] = np.column_stack([d.transform_points(hands[:, :2]), hands[:, 2]])
+    return out
+
+
+def granted_share(
+    cycle: CycleReport | None, command: TeleopCommand | None, commanded: np.ndarray
+) -> tuple[tuple[float, float, float] | None, tuple[float, float, float] | None]:
+    """(|axes| asked, share granted per axis) of a walking command: the share is
+    ``|velocity_bound_i| / |commanded_i|`` clipped to [0, 1] (1 where nothing is asked);
+    (None, None) when the command does not walk or the object layer said nothing."""
+    walks = command is not None and command.mode.walks and not command.stop
+    if not walks or cycle is None or cycle.refused or cycle.decision is None:
+        return None, None
+    if not cycle.decision.apply:
+        return None, None
+    bound = np.abs(np.asarray(cycle.velocity_bound, float))
+    asked = np.abs(np.asarray(commanded, float))
+    share = np.where(asked > 1e-9, np.minimum(1.0, bound / np.maximum(asked, 1e-12)), 1.0)
+    axes = tuple(min(1.0, abs(float(a))) for a in command.axes)
+    return axes, tuple(float(v) for v in share)
 
 
 def _rotate(xy, yaw: float) -> tuple[float, float]:
