@@ -126,8 +126,8 @@ def test_the_ghost_draws_the_plans_paths_hand_targets_and_the_granted_bars(scene
     )
     assert draw_operator_display(scene, ghost, clear=True) == 0
     extra = geoms(scene)[plain:]
-    lines = [g for g in extra if g.type == LINE]
-    assert len(lines) == 3 * 4  # three paths of 5 points
+    tubes = [g for g in extra if g.type == mujoco.mjtGeom.mjGEOM_CAPSULE]
+    assert len(tubes) == 3 * 4  # three paths of 5 points
     hands = [g for g in extra if g.type == SPHERE]
     np.testing.assert_allclose(sorted(h.pos[1] for h in hands), [-0.2, 0.2])
     bars = [g for g in extra if g.type == BOX]

@@ -109,9 +109,22 @@ def test_wbmpc_pad_learns_a_virtual_pad_and_shows_it(virtual_pad, tmp_path, caps
     assert config.stop_button == 9 and "Virtual" in config.name
     text = capsys.readouterr().out
     assert "got x: axis 1 inverted" in text and f"wrote {out}" in text
+
+
+def test_wbmpc_pad_shows_the_pad_as_the_operator_gets_it(virtual_pad, tmp_path, capsys,
+                                                          monkeypatch):  # fmt: skip
+    import wbmpc.cli.pad as cli
+    from wbmpc.cli.main import main
+
+    learner = MappingLearner()
+    for state in script():
+        learner.feed(*state)
+    mapping = tmp_path / "pad.toml"
+    mapping.write_text(mapping_toml(learner, name="Virtual"))
     virtual_pad.axis(1, -1.0)
-    virtual_pad.button(4, True)
+    virtual_pad.button(4, True)  # OBJECT in the learnt mapping
     monkeypatch.setattr(cli.time, "sleep", lambda s: None)
-    assert main(["pad", "--config", str(out), "--seconds", "0.05"]) == 0
+    assert main(["pad", "--config", str(mapping), "--seconds", "0.05"]) == 0
     lines = capsys.readouterr().out.splitlines()
+    assert "the mapping file's indices" in lines[0]  # a learnt file has no [controller]
     assert any(line.startswith("x +1.00 y +0.00 z +0.00  mode OBJECT") for line in lines)

@@ -1,12 +1,14 @@
 """Regenerate docs/images/rerun_view.png: rerun's viewer showing ``wbmpc view`` of a push.
 
-    python docs/images/make_rerun_view.py [--time 2.0] [--duration 3] [--out FILE]
+    python docs/images/make_rerun_view.py [--time 2.0] [--duration 3] [--out FILE] [--live]
 
 Runs problems/scenarios/push.toml closed loop for ``--duration`` s, writes its
 recording (:func:`wbmpc.record.rerun_view.write_rrd`), opens it in rerun's viewer in
 headless mode (``rerun.Viewer.spawn(headless=True)``, analytics off), moves the time
 cursor to plan time ``--time`` and saves a screenshot, reduced to ``--width`` pixels
-and 256 colours. The headless viewer needs a Vulkan or GL adapter; on a machine
+and 256 colours. With ``--live`` the recording is the one ``wbmpc run --rerun`` streams
+(:class:`wbmpc.record.rerun_live.RerunObserver` to an .rrd, with the plan's ghost and the
+asked/granted bars; default ``docs/images/rerun_live.png``). The headless viewer needs a Vulkan or GL adapter; on a machine
 without a GPU, Mesa's software one: ``apt-get install mesa-vulkan-drivers``.
 """
 
@@ -35,13 +37,26 @@ def main() -> None:
     parser.add_argument("--time", type=float, default=2.0, help="plan time shown (s)")
     parser.add_argument("--duration", type=float, default=3.0, help="simulated s of the run")
     parser.add_argument("--width", type=int, default=1200, help="width of the PNG (pixels)")
-    parser.add_argument("--out", type=Path, default=HERE / "rerun_view.png")
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--live", action="store_true", help="the live stream, with the ghost")
     args = parser.parse_args()
+    if args.out is None:
+        args.out = HERE / ("rerun_live.png" if args.live else "rerun_view.png")
     with tempfile.TemporaryDirectory(prefix="wbmpc-picture-") as work:
         run = Path(work) / "push"
-        settings = RunSettings(duration=args.duration, progress=False, replan_deadline=None)
-        run_closed_loop(SCENARIO, run, settings)
-        rrd = write_rrd(run, Path(work) / "push.rrd")
+        settings = RunSettings(duration=args.duration, progress=False)
+        if args.live:
+            from wbmpc.record.rerun_live import RerunObserver
+
+            rrd = Path(work) / "push.rrd"
+            live = RerunObserver(str(rrd))
+            try:
+                run_closed_loop(SCENARIO, run, settings, observers=[live])
+            finally:
+                live.close()
+        else:
+            run_closed_loop(SCENARIO, run, settings)
+            rrd = write_rrd(run, Path(work) / "push.rrd")
         os.environ.update(viewer_environment())  # the spawned viewer inherits it
         viewer = rr.Viewer.spawn(headless=True, port=9877, hide_welcome_screen=True,
                                  extra_args=["--window-size", "1600x900"])  # fmt: skip

@@ -57,6 +57,7 @@ RGBA = {
     "asked": (0.5, 0.5, 0.5, 0.45),
     "granted": (0.1, 0.85, 0.2, 0.95),
 }
+PATH_RADIUS = 0.01  # m: the ghost's paths
 BAR_LENGTH = 0.25  # m: the bar of an axis the stick pushes fully
 BAR_WIDTH = 0.025  # m
 BAR_ABOVE = 0.12  # m above the ball
@@ -204,7 +205,7 @@ def draw_operator_display(scene: mujoco.MjvScene, view: OperatorView, clear: boo
 
 def _draw_ghost(paint: _Painter, view: OperatorView, ball: np.ndarray) -> None:
     """The plan's next seconds (paths, hand targets) and the asked/granted bars."""
-    line = mujoco.mjtGeom.mjGEOM_LINE
+    tube = mujoco.mjtGeom.mjGEOM_CAPSULE  # lines are a pixel wide offscreen: tubes show
     paths = (
         (np.asarray(view.object_path, float).reshape(-1, 3), "object_path"),
         (_on_floor(view.com_path, 2 * FLOOR), "com_path"),
@@ -213,7 +214,7 @@ def _draw_ghost(paint: _Painter, view: OperatorView, ball: np.ndarray) -> None:
     for points, colour in paths:
         for a, b in itertools.pairwise(points):
             if np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.any(a != b):
-                paint.connector(line, 4.0, a, b, colour)
+                paint.connector(tube, PATH_RADIUS, a, b, colour)
     for hand in np.asarray(view.hand_targets, float).reshape(-1, 3):
         paint.shape(mujoco.mjtGeom.mjGEOM_SPHERE, [0.03, 0, 0], hand, np.eye(3), "hand_target")
     if view.mode is None or view.asked is None or view.granted is None:
