@@ -9,7 +9,8 @@ cursor to plan time ``--time`` and saves a screenshot, reduced to ``--width`` pi
 and 256 colours. With ``--live`` the recording is the one ``wbmpc run --rerun`` streams
 (:class:`wbmpc.record.rerun_live.RerunObserver` to an .rrd, with the plan's ghost and the
 asked/granted bars; default ``docs/images/rerun_live.png``). The headless viewer needs a
-Vulkan or GL adapter; on a machine without a GPU, Mesa's software one: ``apt-get install mesa-vulkan-drivers``.
+Vulkan or GL adapter; on a machine without a GPU, Mesa's software one: ``apt-get install
+mesa-vulkan-drivers``.
 """
 
 from __future__ import annotations
