@@ -20,8 +20,10 @@ from wbmpc.planning.cycle import PlanRequest
 class PlanTaking:
     """The planner side of :class:`~wbmpc.loop.runner.Runner` (see the module doc)."""
 
-    def _submit(self, state, command, now: float) -> None:
-        """Hand the planner this cycle's request (an injected solver failure: no replan)."""
+    def _submit(self, state, command, now: float, *, stop: bool = False) -> None:
+        """Hand the planner this cycle's request (an injected solver failure: no replan;
+        ``stop``: the stop plan only, the input is lost)."""
+        self._asked_stop = stop
         failure = None
         try:
             self.guard.before_replan(now)  # a solver_failure fault raises here
@@ -33,6 +35,7 @@ class PlanTaking:
             command=command,
             measured=self.loop.measurements(),
             failure=failure,
+            stop=stop,
         )
         try:
             self.loop.planner.submit(request)
@@ -59,6 +62,13 @@ class PlanTaking:
             result = service.result()
         except PlannerDiedError as exc:
             return self._planner_died(state, now, exc)
+        if self._asked_stop:  # the input is lost: rest at once, on the stop plan
+            self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
+            self.solve_ms = (math.nan, math.nan, math.nan)
+            self.guard.replan_done(now, accepted=False)
+            held = self._stop_goes_on(state, result)
+            why = None if held else "the input is lost: coming to rest now on a stop plan"
+            return self._take_stop(state, now, result, why), False
         report = result.report
         record.replan_ms.append(report.total_ms if report is not None else result.wall_ms)
         if report is None:  # the planner raised, or was not asked (injected failure)
@@ -93,6 +103,13 @@ class PlanTaking:
         self.no_plan_since = None
         self._plan_steps(result.plan.plan)
         return result.plan, True
+
+    def _stop_goes_on(self, state, result) -> bool:
+        """Whether ``result``'s stop plan only goes on with the one being executed."""
+        stop = result.stop
+        return stop is not None and self.guard.stop_plans > 0 and (
+            state.teleop.steps == stop.teleop.steps
+        )
 
     def _without_plan(self, state, now: float, result):
         """No new plan this cycle: ``state`` goes on, or the stop plan the planner made
@@ -136,9 +153,10 @@ class PlanTaking:
             return state, False
         return self._take_stop(state, now, result), False
 
-    def _take_stop(self, state, now: float, result):
+    def _take_stop(self, state, now: float, result, why: str | None = None):
         """``result``'s stop plan, or ``state`` when it could not be made (said as a
-        rejection; tried again next cycle)."""
+        rejection; tried again next cycle). ``why``: the reason to say (default: no plan
+        and the current one runs out)."""
         record = self.loop.record
         if result.stop_error:
             reason = f"stop plan: {result.stop_error}"[:300]
@@ -153,7 +171,9 @@ class PlanTaking:
             return state
         stop = result.stop
         end = float(state.torso.times[-1])
-        if self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
+        if why is not None:
+            text = why
+        elif self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
             text = f"still no plan since {self.no_plan_since:.2f} s: the stop plan goes on"
         else:
             text = (f"no plan since {self.no_plan_since:.2f} s and the current one ends at "

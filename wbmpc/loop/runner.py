@@ -73,6 +73,7 @@ class Runner(PlanTaking):
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self.planner_restarts = 0  # planner processes that died or hung and were replaced
+        self._asked_stop = False  # the last request asked for the stop plan only
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
         self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
@@ -123,7 +124,7 @@ class Runner(PlanTaking):
             if sample.command is not None or self.carried is None:  # read now
                 self._read = (now, clock.perf_counter())
             table, drift = loop.table_pose(), self.drift  # as the cycle starts
-            self._submit(state, self.command, now)
+            self._submit(state, self.command, now, stop=sample.rest_now)
             if not self._segment(state, now, 0, switch, ticks):
                 return
             new, taken = self._collect(state, now)
