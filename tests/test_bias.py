@@ -30,7 +30,7 @@ class Bench:
     def __init__(self, scene, grasp_state=GraspState.OPEN):
         m = scene.model
         self.scene, self.data = scene, mujoco.MjData(m)
-        scene.reset_half_sitting(self.data)
+        scene.reset_standing(self.data)
         mujoco.mj_forward(m, self.data)
         self.data.qvel[:] = 0.0
         self.slices = FaultInjector((), scene, self.data).sensor_slices

@@ -11,7 +11,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import RobotModel, load_robot
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
-from wbmpc.sim.grasp import GraspConfig, GraspState
+from wbmpc.sim.grasp import GraspConfig, GraspState, Gripper
 from wbmpc.sim.scene import build_scene
 from wbmpc.sim.table import TableConfig
 
@@ -100,11 +100,16 @@ def test_closing_on_nothing_misses(robot: RobotModel) -> None:
 
 def test_grasp_config_is_validated() -> None:
     config = GraspConfig.from_model_file("talos")
-    assert config.closed_position < config.contact_position < config.open_position
-    with pytest.raises(InvalidProblemError, match="contact_position"):
-        GraspConfig(0.0, -1.0, 0.5, 50.0, 0.5, 0.03, 0.05)
+    hand = config.hands["left"]
+    assert hand.closed[0] < hand.contact < hand.open[0] and hand.opening == 1.0
+    with pytest.raises(InvalidProblemError, match="contact"):
+        Gripper(("g",), (0.0,), (-1.0,), 0.5)
+    with pytest.raises(InvalidProblemError, match="joints"):
+        Gripper(("g", "h"), (0.0,), (-1.0,), -0.5)
+    # A hand closing towards larger angles (the G1's right fingers) opens the other way.
+    assert Gripper(("g",), (0.0,), (1.5,), 0.6).opening == -1.0
     with pytest.raises(InvalidProblemError, match="force_threshold"):
-        GraspConfig(0.0, -1.0, -0.4, 50.0, 0.0, 0.03, 0.05)
+        GraspConfig({"left": hand, "right": hand}, 50.0, 0.0, 0.03, 0.05)
 
 
 def test_holds_the_55_kg_table_against_a_push(robot: RobotModel) -> None:

@@ -39,7 +39,7 @@ def test_talos_model_file_loads_with_typed_sections():
     assert model.frames.left_sole == "left_sole_link"
     assert model.wholebody_ik.iterations_per_sample == 3
     assert type(model.wholebody_ik.iterations_per_sample) is int
-    assert model.mujoco.servo.arm.effort == (100.0, 100.0, 60.0, 60.0, 30.0, 30.0, 30.0)
+    assert model.mujoco.servo["arm"].effort == (100.0, 100.0, 60.0, 60.0, 30.0, 30.0, 30.0)
     assert model.hands.nominal == (0.359, 0.0, 0.90) and model.executor.zmp_filter_time == 0.005
     with pytest.raises(ValueError, match="frozen"):
         model.robot.mass = 1.0  # type: ignore[misc]
@@ -155,11 +155,11 @@ def test_the_table_file_is_typed_and_strict(tmp_path):
     assert refused(path, load_table_file).field == "table.load_mass"
 
 
-@pytest.mark.parametrize(
-    ("section", "dataclass"), [(WholeBodyIKSection, IKSettings), (GraspSection, GraspConfig)]
-)
-def test_sections_fill_their_dataclasses_field_for_field(section, dataclass):
-    assert list(section.model_fields) == [f.name for f in dataclasses.fields(dataclass)]
+def test_sections_fill_their_dataclasses_field_for_field():
+    assert list(WholeBodyIKSection.model_fields) == [f.name for f in dataclasses.fields(IKSettings)]
+    # [grasp.left] and [grasp.right] become GraspConfig.hands; the rest field for field.
+    grasp = [f.name for f in dataclasses.fields(GraspConfig)]
+    assert ["left", "right", *grasp[1:]] == list(GraspSection.model_fields)
 
 
 def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):

@@ -50,7 +50,7 @@ def test_model_compiles_with_the_documented_parts(scene: Scene) -> None:
 def test_reference_posture_matches_pinocchio(scene: Scene, pinocchio_model: pin.Model) -> None:
     q_ref = load_robot("talos").q_reference
     jmap = scene.joint_map(list(pinocchio_model.names)[2:])
-    expected = [scene.half_sitting[n] for n in jmap.names]
+    expected = [scene.posture[n] for n in jmap.names]
     np.testing.assert_allclose(q_ref[7:], expected, atol=1e-12)
 
 
@@ -100,7 +100,7 @@ def test_table_reproduces_viscous_plus_coulomb_force(scene: Scene) -> None:
     for axis, pushes in ((0, (40.0, 70.0, -55.0)), (2, (14.0, -20.0))):
         speeds = []
         for push in pushes:
-            scene.reset_half_sitting(d)
+            scene.reset_standing(d)
             # x: a force at the CoM; yaw: a torque about the vertical through the centre.
             d.xfrc_applied[table, 0 if axis == 0 else 5] = push
             for _ in range(int(2.5 / m.opt.timestep)):  # 5 time constants M / c
@@ -115,7 +115,7 @@ def test_table_reproduces_viscous_plus_coulomb_force(scene: Scene) -> None:
 
 def test_weld_engages_and_releases_without_jump(scene: Scene) -> None:
     m, d = scene.model, mujoco.MjData(scene.model)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     for _ in range(100):
         mujoco.mj_step(m, d)
     hand = scene.id(OBJ.mjOBJ_BODY, "gripper_left_base_link")
@@ -179,8 +179,8 @@ def test_the_looks_change_nothing_the_physics_reads(scene: Scene) -> None:
     ):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name  # fmt: skip
     da, db = mujoco.MjData(a), mujoco.MjData(b)
-    scene.reset_half_sitting(da)
-    plain.reset_half_sitting(db)
+    scene.reset_standing(da)
+    plain.reset_standing(db)
     for _ in range(300):  # 0.3 s of standing on the servos: contacts, sensors, actuators
         mujoco.mj_step(a, da)
         mujoco.mj_step(b, db)

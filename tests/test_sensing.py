@@ -39,7 +39,7 @@ def standing(scene: Scene) -> StandingTrace:
     robot = load_model_file("talos")
     foot = FootGeometry(robot.foot.front, robot.foot.back, robot.foot.half_width)
     m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     heights, zmps, contact, margins, forces, on_floor = [], [], [], [], [], set()
     start = time.perf_counter()
     for step in range(1000):
@@ -84,7 +84,7 @@ def test_ft_zmp_agrees_with_contact_forces(standing: StandingTrace) -> None:
 def test_zmp_uses_the_named_sole_frames(scene: Scene) -> None:
     """Each sole's ZMP is mapped through the frame the caller names, weighted by its force."""
     m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     for _ in range(50):
         mujoco.mj_step(m, d)
     mujoco.mj_forward(m, d)
@@ -102,7 +102,7 @@ def test_zmp_uses_the_named_sole_frames(scene: Scene) -> None:
 def test_hand_wrench_reads_the_force_on_the_hand(scene: Scene) -> None:
     """A known force on the gripper reads back as the force on the robot, torque about the hand."""
     m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     gripper = scene.id(mujoco.mjtObj.mjOBJ_BODY, "gripper_left_base_link")
     push = np.array([20.0, 0.0, -10.0])
     d.xfrc_applied[gripper, :3] = push
@@ -119,7 +119,7 @@ def test_hand_wrench_reads_the_force_on_the_hand(scene: Scene) -> None:
 def test_com_velocity_is_filled(scene: Scene) -> None:
     """``subtree_linvel`` is zero unless mj_subtreeVel runs: Sensors.com runs it."""
     m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     d.qvel[0] = 0.3  # the whole robot drifting forward at 0.3 m/s
     mujoco.mj_forward(m, d)
     com, velocity = sensors.com(d)
@@ -130,7 +130,7 @@ def test_com_velocity_is_filled(scene: Scene) -> None:
 def test_zmp_without_hands_is_the_gravito_inertial_zmp(scene: Scene) -> None:
     """A steady 30 N forward, 20 N down on a hand: the sole ZMP shifts, p_gi stays under the CoM."""
     m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     gripper = scene.id(mujoco.mjtObj.mjOBJ_BODY, "gripper_left_base_link")
     d.xfrc_applied[gripper, :3] = (30.0, 0.0, -20.0)
     shifted, without, com = [], [], []

@@ -67,13 +67,28 @@ Polygon = Annotated[Numbers, AfterValidator(_polygon)]
 
 
 class RobotSection(Schema):
-    """``[robot]``: the URDF/SRDF under example-robot-data's ``robots/`` and the mass."""
+    """``[robot]``: the URDF (and SRDF, if any) under example-robot-data's ``robots/``, the
+    reference posture's name and the mass (kg).
+
+    With an ``srdf`` the reference posture is its ``group_state`` named
+    ``reference_posture``; without one, the model file's ``[posture]`` table.
+    """
 
     name: Name
     urdf: Name
-    srdf: Name
     reference_posture: Name
     mass: Positive
+    srdf: Name | None = None
+
+
+class AddedFrame(Schema):
+    """``[[frames.added]]``: a frame the URDF lacks (e.g. a sole under the ankle), fixed to
+    the body ``parent`` at ``position`` (m, in the parent's frame, same orientation). It is
+    added to the Pinocchio model and, as a massless body, to the MuJoCo scene."""
+
+    name: Name
+    parent: Name
+    position: Vec3
 
 
 class FramesSection(Schema):
@@ -84,6 +99,17 @@ class FramesSection(Schema):
     left_hand: Name
     right_hand: Name
     torso: Name
+    added: tuple[AddedFrame, ...] = ()
+
+
+class ChainsSection(Schema):
+    """``[chains]``: the joints of each leg (root to sole: the executor's pelvis shift) and of
+    each arm (chest to hand: its hand corrections), in any order."""
+
+    left_leg: JointNames
+    right_leg: JointNames
+    left_arm: JointNames
+    right_arm: JointNames
 
 
 class FootSection(Schema):
@@ -262,6 +288,7 @@ class RobotModelFile(Schema):
 
     robot: RobotSection
     frames: FramesSection
+    chains: ChainsSection
     foot: FootSection
     torso_layer: TorsoLayerSection
     lq_preview: LqPreviewSection
@@ -277,11 +304,22 @@ class RobotModelFile(Schema):
     teleop: TeleopSection
     executor: ExecutorSection
     grasp: GraspSection
+    posture: dict[str, float] | None = None
+    """``[posture]``: joint name -> rad of the reference posture when there is no SRDF
+    (joints left out stay at 0)."""
     _path: Path = PrivateAttr(default=Path("<memory>"))
 
     @property
     def path(self) -> Path:
         return self._path
+
+    @model_validator(mode="after")
+    def _a_reference_posture(self) -> RobotModelFile:
+        if self.robot.srdf is None and self.posture is None:
+            raise field_error("posture", "required without robot.srdf (the reference posture)")
+        if self.robot.srdf is not None and self.posture is not None:
+            raise field_error("posture", "not allowed with robot.srdf (the SRDF holds it)")
+        return self
 
     @model_validator(mode="after")
     def _one_preview(self) -> RobotModelFile:

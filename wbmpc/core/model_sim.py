@@ -3,34 +3,61 @@
 into :class:`~wbmpc.core.model.RobotModelFile`; used by :mod:`wbmpc.sim`).
 
 SI units throughout (m, s, kg, N, rad); each field's meaning is documented in
-``models/talos.toml``.
+``models/talos.toml`` and ``docs/robots.md``.
 """
 
 from __future__ import annotations
 
-from wbmpc.core.schema import Name, NonNegative, Numbers, Positive, Schema, Vec2, Vec3
+from typing import Annotated
+
+from pydantic import Field, model_validator
+
+from wbmpc.core.schema import (
+    Name,
+    NonNegative,
+    Numbers,
+    Positive,
+    Reason,
+    Schema,
+    Vec2,
+    Vec3,
+    field_error,
+)
+
+#: Joint names, at least one.
+JointList = Annotated[
+    tuple[Name, ...], Field(min_length=1), Reason("expected a non-empty list of joint names")
+]
+#: Joint name patterns (``fnmatch``: ``*`` any text), at least one.
+JointPatterns = Annotated[
+    tuple[Name, ...], Field(min_length=1), Reason("expected a non-empty list of joint patterns")
+]
 
 
 class ServoSection(Schema):
-    """One joint group's position servo: kp (N m/rad), kv (N m s/rad), efforts (N m)."""
+    """One joint group's position servo: kp (N m/rad), kv (N m s/rad) and, per joint name
+    pattern of ``joints`` (``fnmatch``, e.g. ``leg_*_1_joint``), its effort limit (N m)."""
 
     kp: Positive
     kv: NonNegative
-    effort: Numbers
+    joints: JointPatterns
+    effort: Annotated[tuple[Positive, ...], Reason("expected a list of numbers > 0")]
 
-
-class ServoGroups(Schema):
-    """``[mujoco.servo.<group>]``, one per joint group (the joint name's first word)."""
-
-    leg: ServoSection
-    torso: ServoSection
-    arm: ServoSection
-    head: ServoSection
-    gripper: ServoSection
+    @model_validator(mode="after")
+    def _an_effort_per_pattern(self) -> ServoSection:
+        if len(self.effort) != len(self.joints):
+            reason = f"expected {len(self.joints)} numbers (one per joints pattern)"
+            raise field_error("effort", f"{reason}, got {len(self.effort)}")
+        return self
 
 
 class MujocoSection(Schema):
-    """``[mujoco]``: the simulated robot (wbmpc.sim.scene)."""
+    """``[mujoco]``: the simulated robot (wbmpc.sim.scene).
+
+    ``servo`` maps group names to servos; every hinge of the URDF matches exactly one
+    pattern of one group. ``foot_bodies``: the bodies whose collision geoms the sole
+    boxes replace (the ankle meshes). ``push_body``: the body a push fault hits.
+    """
 
     timestep: Positive
     armature: NonNegative
@@ -42,7 +69,9 @@ class MujocoSection(Schema):
     right_grasp_body: Name
     hand_offset: Vec3
     weld_solref: Vec2
-    servo: ServoGroups
+    foot_bodies: Annotated[tuple[Name, ...], Reason("expected a list of body names")]
+    push_body: Name
+    servo: Annotated[dict[str, ServoSection], Field(min_length=1)]
 
 
 class StabilizerSection(Schema):
@@ -73,12 +102,35 @@ class ExecutorSection(Schema):
     zmp_filter_time: NonNegative = 0.0
 
 
-class GraspSection(Schema):
-    """``[grasp]``: gripper positions (rad), finger model and grasp test (wbmpc.sim.grasp)."""
+class GripperSection(Schema):
+    """``[grasp.left]`` / ``[grasp.right]``: one hand's finger joints, each with its open and
+    closed position (rad), and ``contact``: where the first (driving) joint meets a handle."""
 
-    open_position: float
-    closed_position: float
-    contact_position: float
+    joints: JointList
+    open: Numbers
+    closed: Numbers
+    contact: float
+
+    @model_validator(mode="after")
+    def _a_position_per_joint(self) -> GripperSection:
+        for key in ("open", "closed"):
+            if len(getattr(self, key)) != len(self.joints):
+                count = f"got {len(getattr(self, key))}"
+                raise field_error(
+                    key, f"expected {len(self.joints)} numbers (one per joint), {count}"
+                )
+        low, high = sorted((self.open[0], self.closed[0]))
+        if not low < self.contact < high:
+            reason = f"expected strictly between open[0] and closed[0] ({low}, {high})"
+            raise field_error("contact", f"{reason}, got {self.contact}")
+        return self
+
+
+class GraspSection(Schema):
+    """``[grasp]``: both hands' fingers, the finger model and grasp test (wbmpc.sim.grasp)."""
+
+    left: GripperSection
+    right: GripperSection
     finger_stiffness: Positive
     force_threshold: Positive
     capture_distance: Positive

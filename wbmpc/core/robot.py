@@ -15,6 +15,7 @@ humanoid is a new model file, not a code change. SI units: m, rad, kg, s.
 from __future__ import annotations
 
 import sys
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, fields
 from functools import cache
 from pathlib import Path
@@ -28,6 +29,7 @@ from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.core.model import RobotModelFile, load_model_file
 
 ROBOT_FRAMES = ("left_sole", "right_sole", "left_hand", "right_hand", "torso")
+CHAINS = ("left_leg", "right_leg", "left_arm", "right_arm")
 
 
 def robots_data_dir() -> Path:
@@ -40,6 +42,27 @@ def robots_data_dir() -> Path:
         "example-robot-data not found: no sys.path entry p with "
         "p/../../../share/example-robot-data/robots (pip install example-robot-data)"
     )
+
+
+def reference_joint_values(model_file: RobotModelFile) -> dict[str, float]:
+    """The reference posture's joint values (rad) by joint name, root joint excluded: the
+    SRDF ``group_state`` named ``robot.reference_posture``, or the model file's
+    ``[posture]`` without an SRDF. Joints it leaves out are at 0 (Pinocchio's neutral)."""
+    robot = model_file.robot
+    if robot.srdf is None:
+        return dict(model_file.posture or {})
+    srdf = robots_data_dir() / robot.srdf
+    if not srdf.is_file():
+        raise ModelFileError(model_file.path, "robot.srdf", f"{srdf} does not exist")
+    for state in ET.parse(srdf).getroot().iter("group_state"):
+        if state.get("name") == robot.reference_posture:
+            return {
+                j.get("name", ""): float(j.get("value", "nan"))
+                for j in state.iter("joint")
+                if j.get("name") != "root_joint"
+            }
+    reason = f"no group_state {robot.reference_posture!r} in {srdf}"
+    raise ModelFileError(model_file.path, "robot.reference_posture", reason)
 
 
 @dataclass(frozen=True)
@@ -107,7 +130,7 @@ class RobotDescription:
 
     name: str
     urdf: Path
-    srdf: Path
+    srdf: Path | None
     reference_posture: str
     mass: float
     frames: dict[str, str]
@@ -122,8 +145,10 @@ class RobotDescription:
             model_file = load_model_file(model_file)
         robot, foot, torso = model_file.robot, model_file.foot, model_file.torso_layer
         robots = robots_data_dir()
-        paths = {}
+        paths = {"srdf": None}
         for key in ("urdf", "srdf"):
+            if getattr(robot, key) is None:
+                continue
             path = robots / getattr(robot, key)
             if not path.is_file():
                 raise ModelFileError(model_file.path, f"robot.{key}", f"{path} does not exist")
@@ -156,6 +181,8 @@ class RobotModel:
         frame_ids: role in :data:`ROBOT_FRAMES` -> frame index.
         chest_v_indices: velocity indices of the chest joints.
         held_v_indices: velocity indices of the joints held at ``q_reference``.
+        chain_v_indices: role in :data:`CHAINS` (``"left_leg"`` ...) -> velocity
+            indices of that chain's joints (the model file's ``[chains]``).
         lower, upper: position limits of the joints in tangent coordinates
             (shape (nv,), -inf/+inf on the six free-flyer entries).
         velocity_limit: shape (nv,), rad/s (inf on the free flyer).
@@ -168,6 +195,7 @@ class RobotModel:
     frame_ids: dict[str, int]
     chest_v_indices: tuple[int, ...]
     held_v_indices: tuple[int, ...]
+    chain_v_indices: dict[str, tuple[int, ...]]
     lower: FloatArray
     upper: FloatArray
     velocity_limit: FloatArray
@@ -246,14 +274,10 @@ def load_robot(name: str = "talos") -> RobotModel:
     model_file = load_model_file(name)
     description = RobotDescription.from_model_file(model_file)
     model = pin.buildModelFromUrdf(str(description.urdf), pin.JointModelFreeFlyer())
-    pin.loadReferenceConfigurations(model, str(description.srdf), False)
-    if description.reference_posture not in model.referenceConfigurations:
-        raise ModelFileError(
-            model_file.path,
-            "robot.reference_posture",
-            f"{description.reference_posture!r} not in {list(model.referenceConfigurations)}",
-        )
-    q_reference = np.array(model.referenceConfigurations[description.reference_posture])
+    if model.nq != model.nv + 1 or model.joints[1].shortname() != "JointModelFreeFlyer":
+        raise ModelFileError(model_file.path, "robot.urdf", "expected a free-flyer root")
+    _add_frames(model, model_file)
+    q_reference = _reference_configuration(model, description, model_file)
     frame_ids = {}
     valid = [f.name for f in model.frames]
     for role, frame in description.frames.items():
@@ -263,18 +287,19 @@ def load_robot(name: str = "talos") -> RobotModel:
             )
         frame_ids[role] = model.getFrameId(frame)
     v_indices = {}
-    for key in ("chest_joints", "held_joints"):
-        v_indices[key] = []
-        for joint in getattr(description.ik, key):
-            if not model.existJointName(joint):
-                raise ModelFileError(
-                    model_file.path,
-                    f"wholebody_ik.{key}",
-                    f"no joint {joint!r}; valid joints: {list(model.names)}",
-                )
-            v_indices[key].append(model.joints[model.getJointId(joint)].idx_v)
-    if model.nq != model.nv + 1 or model.joints[1].shortname() != "JointModelFreeFlyer":
-        raise ModelFileError(model_file.path, "robot.urdf", "expected a free-flyer root")
+    named = {"chest_joints": description.ik.chest_joints, "held_joints": description.ik.held_joints}
+    named |= {f"chains.{c}": getattr(model_file.chains, c) for c in CHAINS}
+    for key, joints in named.items():
+        field = key if key.startswith("chains.") else f"wholebody_ik.{key}"
+        v_indices[key] = tuple(_joint_v_index(model, joint, model_file, field) for joint in joints)
+    for chain in CHAINS:
+        # Each chain's joints must move its end frame (the sole or hand of its side).
+        end = frame_ids[chain.replace("_leg", "_sole").replace("_arm", "_hand")]
+        support = set(model.supports[model.frames[end].parentJoint])
+        for joint in getattr(model_file.chains, chain):
+            if model.getJointId(joint) not in support:
+                reason = f"{joint!r} does not move frame {model.frames[end].name!r}"
+                raise ModelFileError(model_file.path, f"chains.{chain}", reason)
     lower = np.concatenate([np.full(6, -np.inf), model.lowerPositionLimit[7:]])
     upper = np.concatenate([np.full(6, np.inf), model.upperPositionLimit[7:]])
     velocity = np.concatenate([np.full(6, np.inf), model.velocityLimit[6:]])
@@ -283,10 +308,60 @@ def load_robot(name: str = "talos") -> RobotModel:
         description=description,
         q_reference=q_reference,
         frame_ids=frame_ids,
-        chest_v_indices=tuple(v_indices["chest_joints"]),
-        held_v_indices=tuple(v_indices["held_joints"]),
+        chest_v_indices=v_indices["chest_joints"],
+        held_v_indices=v_indices["held_joints"],
+        chain_v_indices={c: v_indices[f"chains.{c}"] for c in CHAINS},
         lower=lower,
         upper=upper,
         velocity_limit=velocity * description.ik.velocity_limit_scale,
         model_file=model_file,
     )
+
+
+def _joint_v_index(model: pin.Model, joint: str, model_file: RobotModelFile, field: str) -> int:
+    if not model.existJointName(joint):
+        reason = f"no joint {joint!r}; valid joints: {list(model.names)[1:]}"
+        raise ModelFileError(model_file.path, field, reason)
+    return model.joints[model.getJointId(joint)].idx_v
+
+
+def _add_frames(model: pin.Model, model_file: RobotModelFile) -> None:
+    """The model file's ``[[frames.added]]``, fixed to their parent bodies (same orientation)."""
+    for i, frame in enumerate(model_file.frames.added):
+        if not model.existBodyName(frame.parent):
+            bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            reason = f"no body {frame.parent!r}; valid bodies: {bodies}"
+            raise ModelFileError(model_file.path, f"frames.added[{i}].parent", reason)
+        parent_id = model.getBodyId(frame.parent)
+        parent = model.frames[parent_id]
+        offset = pin.SE3(np.eye(3), np.array(frame.position, dtype=float))
+        model.addFrame(
+            pin.Frame(frame.name, parent.parentJoint, parent_id, parent.placement * offset,
+                      pin.FrameType.OP_FRAME)
+        )  # fmt: skip
+
+
+def _reference_configuration(
+    model: pin.Model, description: RobotDescription, model_file: RobotModelFile
+) -> FloatArray:
+    """The reference posture as a configuration (base at the origin, upright)."""
+    if description.srdf is not None:
+        pin.loadReferenceConfigurations(model, str(description.srdf), False)
+        if description.reference_posture not in model.referenceConfigurations:
+            raise ModelFileError(
+                model_file.path,
+                "robot.reference_posture",
+                f"{description.reference_posture!r} not in {list(model.referenceConfigurations)}",
+            )
+        return np.array(model.referenceConfigurations[description.reference_posture])
+    q = pin.neutral(model)
+    for joint, value in reference_joint_values(model_file).items():
+        index = _joint_v_index(model, joint, model_file, f"posture.{joint}")
+        if model.joints[model.getJointId(joint)].nq != 1:
+            raise ModelFileError(model_file.path, f"posture.{joint}", "not a one-DoF joint")
+        q[index + 1] = value  # one-DoF joints after the free flyer: idx_q = idx_v + 1
+        lo, hi = model.lowerPositionLimit[index + 1], model.upperPositionLimit[index + 1]
+        if not lo <= value <= hi:
+            reason = f"{value} rad outside the joint's limits [{lo}, {hi}]"
+            raise ModelFileError(model_file.path, f"posture.{joint}", reason)
+    return q

@@ -66,7 +66,6 @@ COLOURS = {  # RGBA, those of the MuJoCo operator display (wbmpc.teleop.display)
     "handle": (180, 180, 190, 255),
 }
 _PACKAGE = "package://example-robot-data/"
-TRACKED = "/robot/talos/visual_geometries/base_link"  # the camera follows the pelvis
 
 
 @dataclass(frozen=True)
@@ -105,8 +104,15 @@ def visual_urdf(urdf: Path, out: Path) -> Path:
     return path
 
 
-def blueprint() -> rrb.Blueprint:
-    """The layout: the 3-D view (camera on the robot) beside the plots and the event log."""
+def tracked_entity(robot_name: str, root_link: str) -> str:
+    """The entity the camera follows: the URDF's root link (the pelvis) of robot ``robot_name``
+    (the URDF's ``<robot name>``)."""
+    return f"/robot/{robot_name}/visual_geometries/{root_link}"
+
+
+def blueprint(tracked: str = tracked_entity("talos", "base_link")) -> rrb.Blueprint:
+    """The layout: the 3-D view (camera on ``tracked``, the robot's root link) beside the
+    plots and the event log."""
     plots = [
         rrb.TimeSeriesView(origin=f"/plots/{name}", name=title)
         for name, title in (
@@ -120,7 +126,7 @@ def blueprint() -> rrb.Blueprint:
         position=(0.3, -2.3, 2.1),
         look_target=(0.35, 0.0, 0.35),
         eye_up=(0.0, 0.0, 1.0),
-        tracking_entity=TRACKED,
+        tracking_entity=tracked,
     )
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -141,6 +147,7 @@ class RunScene:
         self.rec, self.setup = rec, setup
         self._tree = rr.urdf.UrdfTree.from_file_path(visual_urdf(setup.urdf, workdir), "robot")
         self._root = self._tree.root_link().name
+        self._name = ET.parse(setup.urdf).getroot().get("name", "robot")
         self.joints = JointTable.of(self._tree, setup.joint_names)
         self._named: set[str] = set()
 
@@ -153,7 +160,7 @@ class RunScene:
         table = self.setup.table
         if table is not None:
             self._table_parts(table)
-        rec.send_blueprint(blueprint())
+        rec.send_blueprint(blueprint(tracked_entity(self._name, self._root)))
 
     def _table_parts(self, table: Mapping) -> None:
         length, width, thick = table["top_size"]

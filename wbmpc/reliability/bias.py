@@ -56,7 +56,7 @@ class BiasDetector:
         m, obj = scene.model, mujoco.mjtObj
         self.data, self.guard, self.grasp, self.events = data, guard, grasp, events
         self.dt = CHECK_TICKS * period  # s between two checks
-        self._root = scene.id(obj.mjOBJ_BODY, "base_link")
+        self._root = scene.id(obj.mjOBJ_BODY, scene.root_body)
         self.mass = float(m.body_subtreemass[self._root])
         self.gravity = np.array(m.opt.gravity, dtype=float)
         self._sole_site = {s: scene.id(obj.mjOBJ_SITE, f"{s}_sole") for s in SIDES}
@@ -74,10 +74,11 @@ class BiasDetector:
         self._wrist_force = np.concatenate([np.arange(3) + index[f"{s}_wrist"] for s in SIDES])
         self.weight = -self.mass * float(m.opt.gravity[2])  # N
         self._hands_weight_z = sum(self._hand_mass.values()) * float(m.opt.gravity[2])
+        arms = {s: getattr(scene.robot.chains, f"{s}_arm") for s in SIDES}  # model file
         self._arm = {
-            s: np.array([int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"arm_{s}_{i}_joint")])
-                         for i in range(1, 8)]) for s in SIDES
-        }  # fmt: skip
+            s: np.array([int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, j)]) for j in arms[s]])
+            for s in SIDES
+        }
         self._window: list = []  # [t0, v0, sum e, sum |F_h,z|, n]
         self._over = 0  # windows in a row over the threshold
         self.flagged = False  # the momentum check says a bias now

@@ -24,7 +24,6 @@ from wbmpc.reliability.faults import (
     TorsoPush,
 )
 
-PUSH_BODY = "torso_2_link"
 LOAD_SIDE = 0.4  # m: the load is a 0.4 x 0.4 x 0.2 m box (wbmpc.sim.table.add_table)
 
 
@@ -53,7 +52,7 @@ class FaultInjector:
                 )
         self._table = scene.id(obj.mjOBJ_BODY, "table")
         self._load = scene.id(obj.mjOBJ_BODY, "table_load")
-        self._torso = scene.id(obj.mjOBJ_BODY, PUSH_BODY)
+        self._torso = scene.id(obj.mjOBJ_BODY, scene.robot.mujoco.push_body)  # model file
         dofs = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"table_{a}")]) for a in ("x", "y")]
         self._table_dofs = dofs
         self._damping0 = m.dof_damping[dofs].copy()

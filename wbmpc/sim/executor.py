@@ -143,10 +143,9 @@ class BalanceExecutor:
         self.impedance = {s: HandImpedance(config.impedance) for s in SIDES}
         self.grasp = Grippers(scene, config.grasp)
         self._pdata = robot.new_data()
-        self._legs = {s: [robot.joint_v_index(f"leg_{s}_{i}_joint") for i in range(1, 7)]
-                      for s in SIDES}  # fmt: skip
-        self._arms = {s: [robot.joint_v_index(f"arm_{s}_{i}_joint") for i in range(1, 8)]
-                      for s in SIDES}  # fmt: skip
+        # The model file's [chains]: each leg root to sole, each arm chest to hand.
+        self._legs = {s: list(robot.chain_v_indices[f"{s}_leg"]) for s in SIDES}
+        self._arms = {s: list(robot.chain_v_indices[f"{s}_arm"]) for s in SIDES}
         self._sole_frame = {s: robot.frame_ids[f"{s}_sole"] for s in SIDES}
         self._hand_frame = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
         self._cached: tuple[FloatArray, _CorrectionMaps] | None = None
@@ -156,8 +155,9 @@ class BalanceExecutor:
 
     # -- state ----------------------------------------------------------------
     def reset(self, q: FloatArray | None = None) -> None:
-        """Half-sitting on the floor (or Pinocchio ``q``, servos holding it); feedback reset."""
-        self.scene.reset_half_sitting(self.data)
+        """The reference posture on the floor (or Pinocchio ``q``, servos holding it); feedback
+        reset."""
+        self.scene.reset_standing(self.data)
         if q is not None:
             self.joints.to_mujoco(np.asarray(q, dtype=float), self.data.qpos)
             self.joints.ctrl_from_joints(np.asarray(q, dtype=float)[7:], self.data.ctrl)

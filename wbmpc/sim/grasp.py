@@ -6,28 +6,30 @@ Per hand, a small state machine driven at every control tick::
                       |  gripper closed, nothing between the fingers
                       +--> MISSED --open--> OPENING
 
-* The gripper joint is position-servoed towards ``closed_position`` while
-  closing and ``open_position`` otherwise (its servo target from the IK is
-  overridden).
+* The hand's finger joints (``[grasp.left]`` / ``[grasp.right]`` ``joints``) are
+  position-servoed towards their ``closed`` positions while closing and ``open``
+  otherwise (their servo targets from the IK are overridden).
 * The handle's resistance: while the handle origin lies within
   ``capture_distance`` of the hand frame, a penalty torque
-  ``finger_stiffness * (contact_position - q)`` acts on the gripper joint
-  past ``contact_position`` (``talos_reduced`` has fixed fingertips, so MuJoCo
+  ``finger_stiffness * (contact - q)`` (signed towards opening) acts on the
+  first, driving finger joint past its ``contact`` position (the robot does not
+  collide with the table, and ``talos_reduced`` has fixed fingertips, so MuJoCo
   contacts cannot provide it). That torque is the reaction of the handle on
   the finger, what the paper's strain gauge measures: the grasp is confirmed
   when it passes ``force_threshold`` (the motor torque cannot tell: it
-  saturates while the gripper closes freely).
+  saturates while the gripper closes freely). A hand whose driving joint
+  reaches ``closed`` within ``settled_error`` without it has missed.
 * At that tick the weld engages at the current relative pose
   (:meth:`~wbmpc.sim.scene.Scene.engage_grasp`): no jump. Opening releases the
   weld at once, so the hand leaves with whatever it carries: no jump either.
 
-Constants: ``models/talos.toml`` ``[grasp]``; SI units (rad, N m, m).
+Constants: the robot model file's ``[grasp]``; SI units (rad, N m, m).
 """
 
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -48,23 +50,42 @@ class GraspState(enum.Enum):
 
 
 @dataclass(frozen=True)
-class GraspConfig:
-    """Gripper positions (rad), finger stiffness (N m/rad), threshold (N m), capture (m)."""
+class Gripper:
+    """One hand's finger joints with their open and closed positions (rad), and ``contact``:
+    where the first (driving) joint meets a handle (rad)."""
 
-    open_position: float
-    closed_position: float
-    contact_position: float
+    joints: tuple[str, ...]
+    open: tuple[float, ...]
+    closed: tuple[float, ...]
+    contact: float
+
+    def __post_init__(self) -> None:
+        if not self.joints or not len(self.joints) == len(self.open) == len(self.closed):
+            raise InvalidProblemError("grasp.joints", "expected one open and closed per joint")
+        low, high = sorted((self.open[0], self.closed[0]))
+        if not low < self.contact < high:
+            raise InvalidProblemError(
+                "grasp.contact", "expected strictly between open[0] and closed[0]"
+            )
+
+    @property
+    def opening(self) -> float:
+        """+1 when the driving joint opens towards larger angles, else -1."""
+        return 1.0 if self.open[0] > self.closed[0] else -1.0
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """Both hands' fingers, finger stiffness (N m/rad), threshold (N m), capture (m), settled
+    error (rad)."""
+
+    hands: dict[Side, Gripper]
     finger_stiffness: float
     force_threshold: float
     capture_distance: float
     settled_error: float
 
     def __post_init__(self) -> None:
-        if not self.closed_position < self.contact_position < self.open_position:
-            raise InvalidProblemError(
-                "grasp.contact_position",
-                "expected closed_position < contact_position < open_position",
-            )
         for name in ("finger_stiffness", "force_threshold", "capture_distance", "settled_error"):
             if not getattr(self, name) > 0.0:
                 raise InvalidProblemError(
@@ -75,7 +96,13 @@ class GraspConfig:
     def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> GraspConfig:
         """``[grasp]`` of a model file (or its name or path)."""
         f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
-        return cls(**{k.name: getattr(f.grasp, k.name) for k in fields(cls)})
+        g = f.grasp
+        hands = {}
+        for side in SIDES:
+            h = getattr(g, side)
+            hands[side] = Gripper(h.joints, h.open, h.closed, h.contact)
+        return cls(hands, g.finger_stiffness, g.force_threshold, g.capture_distance,
+                   g.settled_error)  # fmt: skip
 
 
 class Grippers:
@@ -84,10 +111,15 @@ class Grippers:
     def __init__(self, scene: Scene, config: GraspConfig):
         self.scene, self.config = scene, config
         m, obj = scene.model, mujoco.mjtObj
-        joint = {s: scene.id(obj.mjOBJ_JOINT, f"gripper_{s}_joint") for s in SIDES}
+        hands = config.hands
+        joint = {s: scene.id(obj.mjOBJ_JOINT, hands[s].joints[0]) for s in SIDES}  # driving
         self._qpos = {s: int(m.jnt_qposadr[joint[s]]) for s in SIDES}
         self._dof = {s: int(m.jnt_dofadr[joint[s]]) for s in SIDES}
-        self._actuator = {s: scene.id(obj.mjOBJ_ACTUATOR, f"gripper_{s}_joint") for s in SIDES}
+        self._actuators = {
+            s: np.array([scene.id(obj.mjOBJ_ACTUATOR, j) for j in hands[s].joints]) for s in SIDES
+        }
+        self._open = {s: np.array(hands[s].open) for s in SIDES}
+        self._closed = {s: np.array(hands[s].closed) for s in SIDES}
         self._hand = {s: scene.id(obj.mjOBJ_SITE, f"{s}_hand") for s in SIDES}
         self._handles = {
             s: [scene.id(obj.mjOBJ_BODY, handle_body(s, k)) for k in range(scene.grasp_sites)]
@@ -123,28 +155,29 @@ class Grippers:
 
     def closing_torque(self, data: mujoco.MjData, side: Side) -> float:
         """N m, the handle's reaction on the finger (the strain gauge), as last applied."""
-        return float(data.qfrc_applied[self._dof[side]])
+        return float(data.qfrc_applied[self._dof[side]]) * self.config.hands[side].opening
 
     def apply(self, data: mujoco.MjData) -> dict[Side, GraspState]:
         """Set gripper targets and the handle's torque; switch states; engage welds."""
         c = self.config
         for side in SIDES:
+            hand = c.hands[side]
             state, q = self.state[side], float(data.qpos[self._qpos[side]])
             closing = state in (GraspState.CLOSING, GraspState.GRASPED, GraspState.MISSED)
-            target = c.closed_position if closing else c.open_position
-            data.ctrl[self._actuator[side]] = target
+            data.ctrl[self._actuators[side]] = self._closed[side] if closing else self._open[side]
             held = state != GraspState.OPENING and (
                 state == GraspState.GRASPED
                 or self.handle_distance(data, side) <= c.capture_distance
             )
-            press = c.finger_stiffness * (c.contact_position - q) if held else 0.0
-            data.qfrc_applied[self._dof[side]] = max(press, 0.0)
+            # Past contact the handle pushes the driving finger back open.
+            press = c.finger_stiffness * (hand.contact - q) * hand.opening if held else 0.0
+            data.qfrc_applied[self._dof[side]] = max(press, 0.0) * hand.opening
             if state == GraspState.CLOSING:
                 if held and self.closing_torque(data, side) >= c.force_threshold:
                     self.scene.engage_grasp(data, side, self.nearest_site(data, side))
                     self.state[side] = GraspState.GRASPED
-                elif abs(q - c.closed_position) <= c.settled_error:
+                elif abs(q - hand.closed[0]) <= c.settled_error:
                     self.state[side] = GraspState.MISSED
-            elif state == GraspState.OPENING and abs(q - c.open_position) <= c.settled_error:
+            elif state == GraspState.OPENING and abs(q - hand.open[0]) <= c.settled_error:
                 self.state[side] = GraspState.OPEN
         return dict(self.state)

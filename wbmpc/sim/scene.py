@@ -1,24 +1,29 @@
-"""The MuJoCo scene: Talos from example-robot-data, a floor, and a table on casters.
+"""The MuJoCo scene: a humanoid from example-robot-data, a floor, and a table on casters.
 
 The model is built at run time with ``MjSpec`` from the same URDF that the
 Pinocchio IK model loads (no generated XML is stored: its mesh paths are
-machine paths). Constants live in ``models/talos.toml`` ``[mujoco]`` and
-``models/table.toml``; SI units throughout (m, s, kg, N, rad).
+machine paths). Every robot constant comes from its model file
+(``models/<robot>.toml``: ``[frames]``, ``[foot]``, ``[mujoco]``, the reference
+posture) and the table's from ``models/table.toml`` or the scenario; SI units
+throughout (m, s, kg, N, rad).
 
 What the conversion adds to the URDF:
 
-* a free joint on ``base_link``; a floor plane (with a grid texture, a sky and a
-  sun for pictures: :func:`_add_looks`, which the physics does not read);
-* a box sole on ``left_sole_link`` / ``right_sole_link`` matching ``[foot]``,
-  its bottom face on the sole plane, and the only robot geom that touches the
-  floor with friction (the other collision meshes touch the floor only, so a
-  fall can be detected; the robot does not collide with itself or the table);
+* a free joint on the URDF's root body; a floor plane (with a grid texture, a sky
+  and a sun for pictures: :func:`_add_looks`, which the physics does not read);
+* the model file's ``[[frames.added]]`` as massless bodies (e.g. the G1's soles
+  under its ankles);
+* a box sole on each ``[frames]`` sole body matching ``[foot]``, its bottom face on
+  the sole plane, and the only robot geom that touches the floor with friction
+  (the collision geoms of ``[mujoco] foot_bodies`` are dropped; the other ones
+  touch the floor only, so a fall can be detected; the robot does not collide
+  with itself or the table);
 * sites and 6-axis force/torque sensors at both soles (``left_sole`` ...) and
-  at both wrist F/T bodies (``left_wrist`` ...), plus hand sites at the
-  Pinocchio frames ``gripper_*_joint`` (``left_hand``, ``right_hand``);
+  at both wrist bodies (``left_wrist`` ...), plus hand sites at the Pinocchio
+  hand frames (``left_hand``, ``right_hand``: ``hand_offset`` in the grasp body);
 * one position servo per hinge, ``tau = kp (q_ref - q) - kv qdot`` clipped to
-  the effort limits of ``[mujoco.servo.*]`` (the arm limits are raised above
-  the URDF's: see the comments there);
+  the effort limits of ``[mujoco.servo.*]`` (each hinge matches one joint
+  pattern there);
 * the table (:mod:`models/table.toml`) on slide-x / slide-y / hinge-yaw joints
   with damping ``c`` and frictionloss ``b``: ``f = c v + b sign(v)``;
 * one weld equality per hand (``grasp_left``, ``grasp_right``) between the
@@ -27,8 +32,8 @@ What the conversion adds to the URDF:
 
 from __future__ import annotations
 
+import fnmatch
 import re
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,29 +43,16 @@ import numpy as np
 from wbmpc.core.errors import InvalidProblemError, ModelFileError
 from wbmpc.core.feet import SIDES, Side
 from wbmpc.core.model import RobotModelFile, load_model_file
-from wbmpc.core.robot import robots_data_dir
+from wbmpc.core.robot import reference_joint_values, robots_data_dir
 from wbmpc.sim.table import TableConfig, add_table, weld_name
 
-_MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z_]+/meshes/")
-SERVO_GROUPS = ("leg", "torso", "arm", "head", "gripper")
+_MESH_PREFIX = re.compile(r"package://example-robot-data/robots/[a-z0-9_]+/meshes/")
 FLOOR_BIT, ROBOT_BIT = 1, 2  # contype bits: sole boxes / other robot meshes
 
 
 def example_robot_data_dir() -> Path:
     """``share/example-robot-data/robots``: the same files the Pinocchio model loads."""
     return robots_data_dir()
-
-
-def reference_posture(srdf: Path, name: str) -> dict[str, float]:
-    """Joint values of the SRDF ``group_state`` ``name`` (radians), root joint excluded."""
-    for state in ET.parse(srdf).getroot().iter("group_state"):
-        if state.get("name") == name:
-            return {
-                j.get("name", ""): float(j.get("value", "nan"))
-                for j in state.iter("joint")
-                if j.get("name") != "root_joint"
-            }
-    raise ModelFileError(srdf, f"group_state {name!r}", "not found in the SRDF")
 
 
 @dataclass(frozen=True)
@@ -122,10 +114,11 @@ class Scene:
     model: mujoco.MjModel
     robot: RobotModelFile
     table: TableConfig
-    half_sitting: dict[str, float]
+    posture: dict[str, float]  # the reference posture by hinge name (rad)
     hinge_names: tuple[str, ...]
     floor_geom: int
     sole_geoms: dict[Side, int]
+    root_body: str  # the body of the free joint (the URDF's root link)
 
     def joint_map(self, pinocchio_names: tuple[str, ...] | list[str]) -> JointMap:
         """Index maps for Pinocchio's 1-DoF joint names (``model.names[2:]``)."""
@@ -149,11 +142,12 @@ class Scene:
             raise InvalidProblemError("name", f"no {kind.name} named {name!r} in the scene")
         return index
 
-    def reset_half_sitting(self, data: mujoco.MjData) -> None:
-        """Half-sitting with both soles on the floor (z = 0), servos holding it, table at rest."""
+    def reset_standing(self, data: mujoco.MjData) -> None:
+        """The reference posture with both soles on the floor (z = 0), servos holding it,
+        table at rest."""
         m = self.model
         mujoco.mj_resetData(m, data)
-        for name, value in self.half_sitting.items():
+        for name, value in self.posture.items():
             j = self.id(mujoco.mjtObj.mjOBJ_JOINT, name)
             data.qpos[m.jnt_qposadr[j]] = value
             data.ctrl[self.id(mujoco.mjtObj.mjOBJ_ACTUATOR, name)] = value
@@ -201,22 +195,20 @@ class Scene:
             data.eq_active[self.grasp_equality(side, site)] = 0
 
 
-def _servos(robot: RobotModelFile) -> dict[str, Servo]:
-    sections = {group: getattr(robot.mujoco.servo, group) for group in SERVO_GROUPS}
-    return {group: Servo(s.kp, s.kv, s.effort) for group, s in sections.items()}
-
-
-def _servo_for(joint: str, servos: dict[str, Servo], robot: RobotModelFile) -> tuple[Servo, float]:
-    """The group servo of ``joint`` and its effort limit (by the joint's index in the chain)."""
-    group = joint.split("_")[0]
-    if group not in servos:
-        raise ModelFileError(robot.path, f"mujoco.servo.{group}", f"no servo for {joint}")
-    digits = re.findall(r"_(\d)_joint$", joint)
-    index = int(digits[0]) - 1 if digits else 0
-    servo = servos[group]
-    if index >= len(servo.effort):
-        raise ModelFileError(robot.path, f"mujoco.servo.{group}.effort", f"none for {joint}")
-    return servo, servo.effort[index]
+def _servo_for(joint: str, robot: RobotModelFile) -> tuple[Servo, float]:
+    """The servo of the one ``[mujoco.servo.<group>]`` pattern ``joint`` matches, and that
+    pattern's effort limit (N m)."""
+    found = [
+        (group, Servo(s.kp, s.kv, s.effort), effort)
+        for group, s in robot.mujoco.servo.items()
+        for pattern, effort in zip(s.joints, s.effort, strict=True)
+        if fnmatch.fnmatchcase(joint, pattern)
+    ]
+    if len(found) != 1:
+        groups = [group for group, _, _ in found]
+        reason = f"joint {joint!r} matches {len(found)} patterns (groups {groups}), not one"
+        raise ModelFileError(robot.path, "mujoco.servo", reason)
+    return found[0][1], found[0][2]
 
 
 def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
@@ -224,13 +216,14 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
     half = sim.sole_box_height / 2.0
     front, back, half_width = robot.foot.front, robot.foot.back, robot.foot.half_width
     friction = sim.floor_friction
+    feet = set(sim.foot_bodies)
     for geom in spec.geoms:
         geom.contype, geom.conaffinity = ROBOT_BIT, 0
-        if geom.parent.name.startswith("leg_") and geom.parent.name.endswith("_6_link"):
-            geom.contype = 0  # the ankle mesh: the sole box replaces it
+        if geom.parent.name in feet:
+            geom.contype = 0  # the ankle's collision geoms: the sole box replaces them
     offset = sim.hand_offset
     for side in SIDES:
-        sole = spec.body(getattr(robot.frames, f"{side}_sole"))
+        sole = _body(spec, robot, f"frames.{side}_sole", getattr(robot.frames, f"{side}_sole"))
         sole.add_geom(
             name=f"{side}_sole_box",
             type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -242,11 +235,10 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
             friction=[friction, 0.005, 0.0001],
         )
         sole.add_site(name=f"{side}_sole")
-        wrist = spec.body(getattr(sim, f"{side}_wrist_body"))
+        wrist = _body(spec, robot, f"mujoco.{side}_wrist_body", getattr(sim, f"{side}_wrist_body"))
         wrist.add_site(name=f"{side}_wrist")
-        spec.body(getattr(sim, f"{side}_grasp_body")).add_site(
-            name=f"{side}_hand", pos=list(offset)
-        )
+        grasp = _body(spec, robot, f"mujoco.{side}_grasp_body", getattr(sim, f"{side}_grasp_body"))
+        grasp.add_site(name=f"{side}_hand", pos=list(offset))
         for kind, quantity in ((mujoco.mjtSensor.mjSENS_FORCE, "force"),
                                (mujoco.mjtSensor.mjSENS_TORQUE, "torque")):  # fmt: skip
             for where in ("sole", "wrist"):
@@ -256,6 +248,22 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
                     objtype=mujoco.mjtObj.mjOBJ_SITE,
                     objname=f"{side}_{where}",
                 )
+
+
+def _body(spec: mujoco.MjSpec, robot: RobotModelFile, field: str, name: str) -> mujoco.MjsBody:
+    """The spec's body ``name`` (named by the model file's ``field``)."""
+    body = spec.body(name)
+    if body is None:
+        valid = [b.name for b in spec.bodies if b.name != "world"]
+        raise ModelFileError(robot.path, field, f"no body {name!r}; valid bodies: {valid}")
+    return body
+
+
+def _add_frames(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
+    """``[[frames.added]]`` as massless bodies fixed to their parents (no joint)."""
+    for i, frame in enumerate(robot.frames.added):
+        parent = _body(spec, robot, f"frames.added[{i}].parent", frame.parent)
+        parent.add_body(name=frame.name, pos=list(frame.position))
 
 
 def _add_looks(spec: mujoco.MjSpec) -> str:
@@ -291,7 +299,7 @@ def build_scene(
 ) -> Scene:
     """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile.
     ``looks`` adds the sky, floor grid and lights of :func:`_add_looks` (rendering only)."""
-    robot = robot or load_model_file("talos")
+    robot = robot or load_model_file()
     table = table or TableConfig.load()
     robots = example_robot_data_dir()
     urdf = robots / robot.robot.urdf
@@ -309,12 +317,14 @@ def build_scene(
     spec.option.timestep = robot.mujoco.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.body("base_link").add_freejoint(name="root_joint")
+    root = spec.worldbody.first_body()  # the URDF's root link
+    root.add_freejoint(name="root_joint")
+    _add_frames(spec, robot)
     _add_robot_parts(spec, robot)
-    servos, armature = _servos(robot), robot.mujoco.armature
+    armature = robot.mujoco.armature
     hinges = tuple(j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE)
     for name in hinges:
-        servo, effort = _servo_for(name, servos, robot)
+        servo, effort = _servo_for(name, robot)
         joint = spec.joint(name)
         joint.armature = armature
         # The URDF importer also clamps the joint's total actuator force at the
@@ -344,10 +354,9 @@ def build_scene(
         spec.compiler.discardvisual = False
     add_table(spec, table, robot)
     model = spec.compile()
-    srdf = robots / robot.robot.srdf
-    named = reference_posture(srdf, robot.robot.reference_posture)
-    # Joints the SRDF leaves out (the grippers) stay at 0, Pinocchio's neutral.
+    named = reference_joint_values(robot)
+    # Joints the posture leaves out (Talos's grippers) stay at 0, Pinocchio's neutral.
     posture = {n: named.get(n, 0.0) for n in hinges}
     geom = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("floor",)}
     soles = {s: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}_sole_box") for s in SIDES}
-    return Scene(model, robot, table, posture, hinges, geom["floor"], soles)
+    return Scene(model, robot, table, posture, hinges, geom["floor"], soles, root.name)

@@ -123,7 +123,7 @@ class Sensors:
         }
         self._force = {(s, w): sensor(f"{s}_{w}_force") for s in SIDES for w in ("sole", "wrist")}
         self._torque = {(s, w): sensor(f"{s}_{w}_torque") for s in SIDES for w in ("sole", "wrist")}
-        self._root = scene.id(obj.mjOBJ_BODY, "base_link")
+        self._root = scene.id(obj.mjOBJ_BODY, scene.root_body)
         self._sole_bodies = {int(m.geom_bodyid[g]) for g in scene.sole_geoms.values()}
 
     # -- feet -----------------------------------------------------------------

@@ -87,7 +87,7 @@ def weld_name(side: Side, site: int) -> str:
 
 
 def add_table(spec: mujoco.MjSpec, table: TableConfig, robot: RobotModelFile) -> None:
-    x, y, _ = table.initial_pose  # the yaw is set in qpos by Scene.reset_half_sitting
+    x, y, _ = table.initial_pose  # the yaw is set in qpos by Scene.reset_standing
     length, width, thick = table.top_size
     body = spec.worldbody.add_body(name="table", pos=[x, y, 0.0], mass=table.base_mass)
     for axis, (jtype, direction) in enumerate(
