@@ -82,3 +82,105 @@ def test_errors_live_in_one_tree():
     assert ik_horizon.InvalidTrajectoryError is errors.InvalidTrajectoryError
     assert issubclass(errors.FrameNotFoundError, errors.InvalidProblemError)
     assert issubclass(errors.InvalidTrajectoryError, errors.WbmpcError)
+
+
+# ---- both robots through one code path: every robot-dependent value from its model file
+ROBOTS = ("talos", "g1")
+DIMENSIONS = {"talos": (39, 38), "g1": (50, 49)}  # DESIGN.md: nq, nv of each URDF
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_every_robot_value_comes_from_its_model_file(name):
+    import pinocchio as pin
+
+    from wbmpc.core.model import load_model_file
+    from wbmpc.core.robot import CHAINS, reference_joint_values
+
+    robot, f = load_robot(name), load_model_file(name)
+    assert robot.model_file is f and (robot.nq, robot.nv) == DIMENSIONS[name]
+    mass = sum(inertia.mass for inertia in robot.model.inertias)
+    assert mass == pytest.approx(f.robot.mass, abs=1e-5)
+    for role in ROBOT_FRAMES:
+        assert robot.model.frames[robot.frame_ids[role]].name == getattr(f.frames, role)
+    model = robot.model
+
+    def v_index(joint):
+        return model.joints[model.getJointId(joint)].idx_v
+
+    for chain in CHAINS:
+        expected = tuple(v_index(j) for j in getattr(f.chains, chain))
+        assert robot.chain_v_indices[chain] == expected and len(expected) >= 6
+    assert robot.chest_v_indices == tuple(v_index(j) for j in f.wholebody_ik.chest_joints)
+    assert robot.held_v_indices == tuple(v_index(j) for j in f.wholebody_ik.held_joints)
+    # The reference posture: the SRDF's (Talos) or the model file's [posture] (G1).
+    posture = reference_joint_values(f)
+    assert posture and (f.robot.srdf is None) == (f.posture is not None)
+    for joint in model.names[2:]:
+        assert robot.q_reference[v_index(joint) + 1] == pytest.approx(posture.get(joint, 0.0))
+    # The torso layer's point mass and the stance width are those of that posture.
+    data = robot.new_data()
+    pin.framesForwardKinematics(model, data, robot.q_reference)
+    soles = [data.oMf[robot.frame_ids[s]].translation for s in ("left_sole", "right_sole")]
+    com = pin.centerOfMass(model, data, robot.q_reference)
+    assert com[2] - soles[0][2] == pytest.approx(f.torso_layer.com_height, abs=5e-4)
+    assert (soles[0][1] - soles[1][1]) / 2 == pytest.approx(f.foot.half_stance_width, abs=1e-3)
+    assert robot.description.foot.front == f.foot.front
+
+
+def test_added_frames_sit_on_their_parent_bodies():
+    """The G1's soles and grasp frames: [[frames.added]], at their offsets."""
+    import pinocchio as pin
+
+    robot = load_robot("g1")
+    data = robot.new_data()
+    pin.framesForwardKinematics(robot.model, data, robot.q_reference)
+    for added in robot.model_file.frames.added:
+        parent = data.oMf[robot.model.getBodyId(added.parent)]
+        frame = data.oMf[robot.model.getFrameId(added.name)]
+        np.testing.assert_allclose(parent.actInv(frame).translation, added.position, atol=1e-12)
+        np.testing.assert_allclose(parent.actInv(frame).rotation, np.eye(3), atol=1e-12)
+
+
+def _edited(tmp_path: Path, name: str, old: str, new: str) -> Path:
+    text = (models_dir() / f"{name}.toml").read_text()
+    assert old in text
+    path = tmp_path / f"edited_{name}.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("name", "old", "new", "field"),
+    [
+        ("g1", 'parent = "left_ankle_roll_link"', 'parent = "left_foot"', "frames.added[0].parent"),
+        ("g1", "left_knee_joint = 0.6", "left_kneee_joint = 0.6", "posture.left_kneee_joint"),
+        ("g1", "left_knee_joint = 0.6", "left_knee_joint = 3.5", "posture.left_knee_joint"),
+        ("g1", '"left_wrist_yaw_joint"]', '"right_wrist_yaw_joint"]', "chains.left_arm"),
+        (
+            "g1",
+            '"left_hip_pitch_joint", "left_hip',
+            '"left_hip_pich_joint", "left_hip',
+            "chains.left_leg",
+        ),
+        ("talos", '"arm_left_7_joint"]', '"arm_left_8_joint"]', "chains.left_arm"),
+    ],
+)
+def test_a_wrong_robot_field_is_named(tmp_path: Path, name, old, new, field):
+    with pytest.raises(ModelFileError) as caught:
+        load_robot(str(_edited(tmp_path, name, old, new)))
+    assert caught.value.field == field and "edited_" in str(caught.value.path)
+
+
+def test_a_reference_posture_is_required(tmp_path: Path):
+    from wbmpc.core.model import load_model_file
+
+    path = _edited(tmp_path, "g1", "[posture]", "[unused]")
+    with pytest.raises(ModelFileError) as caught:
+        load_model_file(path)
+    assert caught.value.field in ("unused", "posture")
+    text = (models_dir() / "g1.toml").read_text()
+    start, end = text.index("\n[posture]\n"), text.index("\n[frames]\n")
+    path.write_text(text[:start] + text[end:])
+    with pytest.raises(ModelFileError) as caught:
+        load_model_file(path)
+    assert caught.value.field == "posture" and "robot.srdf" in caught.value.reason

@@ -72,6 +72,7 @@ def test_a_good_file_loads_with_defaults(tmp_path):
         ("end = 1.5", "end = 0.0", "commands[0].end", "> start"),
         ("pose = [0.0, 0.0, 0.0]", "pose = [0.0, 0.0]", "robot.pose", "3 finite"),
         ("grasping = true", "grasping = 1", "robot.grasping", "bool"),
+        ("[robot]", '[robot]\nmodel = "atlas"', "robot.model", "unknown robot 'atlas'"),
         ("[robot]", "[robot]\ncolour = 1", "robot.colour", "unknown field"),
         (
             "handles = [[[-0.45, 0.2, 0.9], [-0.45, -0.2, 0.9]]]",

@@ -187,3 +187,80 @@ def test_the_looks_change_nothing_the_physics_reads(scene: Scene) -> None:
     assert da.ncon > 0
     np.testing.assert_array_equal(da.qpos, db.qpos)
     np.testing.assert_array_equal(da.sensordata, db.sensordata)
+
+
+# ---- both robots through one code path: the scene's robot values from the model file
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_the_scene_of_each_robot_is_built_from_its_model_file(name: str) -> None:
+    import fnmatch
+
+    from wbmpc.core.model import load_model_file
+
+    f, robot = load_model_file(name), load_robot(name)
+    scene = build_scene(f, looks=False)
+    m = scene.model
+    # The free joint sits on the URDF's root link, the one Pinocchio's free flyer moves.
+    assert scene.root_body == robot.model.frames[robot.model.getFrameId(scene.root_body)].name
+    assert robot.model.frames[robot.model.getFrameId(scene.root_body)].parentJoint == 1
+    assert m.body_subtreemass[scene.id(OBJ.mjOBJ_BODY, scene.root_body)] == pytest.approx(
+        f.robot.mass, abs=1e-4
+    )
+    # Every hinge has a servo from its one [mujoco.servo] pattern.
+    assert set(scene.hinge_names) == set(robot.model.names[2:]) and m.nu == len(scene.hinge_names)
+    for joint in scene.hinge_names:
+        a = scene.id(OBJ.mjOBJ_ACTUATOR, joint)
+        matches = [
+            (s, e)
+            for s in f.mujoco.servo.values()
+            for p, e in zip(s.joints, s.effort, strict=True)
+            if fnmatch.fnmatchcase(joint, p)
+        ]
+        assert len(matches) == 1
+        servo, effort = matches[0]
+        assert m.actuator_gainprm[a, 0] == servo.kp and m.actuator_forcerange[a].tolist() == [
+            -effort,
+            effort,
+        ]
+    # Soles: [foot]'s box on the sole frame's body; the foot bodies' own geoms off.
+    for side in SIDES:
+        box = scene.sole_geoms[side]
+        body = m.body(int(m.geom_bodyid[box])).name
+        assert body == robot.model.frames[robot.frame_ids[f"{side}_sole"]].name
+        np.testing.assert_allclose(
+            m.geom_size[box],
+            [
+                (f.foot.front + f.foot.back) / 2,
+                f.foot.half_width,
+                f.mujoco.sole_box_height / 2,
+            ],
+        )
+    for foot in f.mujoco.foot_bodies:
+        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == scene.id(OBJ.mjOBJ_BODY, foot)]
+        assert all(m.geom_contype[g] == 0 for g in geoms)
+    # The reference posture on the floor: the MuJoCo sole and hand sites where Pinocchio
+    # puts its sole and hand frames (same URDF, the same added frames).
+    data = mujoco.MjData(m)
+    scene.reset_standing(data)
+    jmap = scene.joint_map(list(robot.model.names)[2:])
+    q = jmap.from_mujoco(data.qpos)
+    np.testing.assert_allclose(q[7:], robot.q_reference[7:], atol=1e-12)
+    pdata = robot.new_data()
+    pin.framesForwardKinematics(robot.model, pdata, q)
+    for side in SIDES:
+        for role in ("sole", "hand"):
+            site = data.site_xpos[scene.id(OBJ.mjOBJ_SITE, f"{side}_{role}")]
+            frame = pdata.oMf[robot.frame_ids[f"{side}_{role}"]].translation
+            np.testing.assert_allclose(site, frame, atol=1e-9)
+        assert data.site_xpos[scene.id(OBJ.mjOBJ_SITE, f"{side}_sole"), 2] == pytest.approx(0.0)
+
+
+def test_a_hinge_without_a_servo_is_named(tmp_path) -> None:
+    from wbmpc.core.model import load_model_file
+    from wbmpc.core.resources import models_dir
+
+    text = (models_dir() / "g1.toml").read_text()
+    path = tmp_path / "g1_no_waist.toml"
+    path.write_text(text.replace('joints = ["waist_yaw_joint", ', 'joints = ["waist_yow_joint", '))
+    with pytest.raises(ModelFileError) as caught:
+        build_scene(load_model_file(path), looks=False)
+    assert caught.value.field == "mujoco.servo" and "waist_yaw_joint" in caught.value.reason

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers, video_size
+from wbmpc.cli.robot_option import add_robot, with_robot
 
 
 def add_parser(subparsers) -> None:
@@ -25,6 +26,7 @@ def add_parser(subparsers) -> None:
         "(see docs/scenarios.md)",
     )
     p.add_argument("--out", required=True, help="output directory")
+    add_robot(p)
     p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
     p.add_argument("--video", action="store_true", help="render DIR/run.mp4 offscreen (EGL)")
@@ -73,6 +75,7 @@ def main(args: argparse.Namespace) -> int:
     from wbmpc.scenario.shipped import find_scenario
 
     args.scenario = str(find_scenario(args.scenario))
+    scenario = with_robot(args.scenario, args.robot)
     if args.video:  # before MuJoCo is imported: offscreen rendering without a display
         os.environ.setdefault("MUJOCO_GL", "egl")
     from pathlib import Path
@@ -100,7 +103,7 @@ def main(args: argparse.Namespace) -> int:
         source = RecordingSource.load(args.commands)
     observers = rerun_observers(args)
     try:
-        s = run_closed_loop(args.scenario, args.out, settings, source, observers=observers)
+        s = run_closed_loop(scenario, args.out, settings, source, observers=observers)
     finally:
         for observer in observers:
             observer.close()

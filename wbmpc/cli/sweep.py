@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from wbmpc.cli.robot_option import add_robot
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
@@ -37,6 +39,7 @@ def add_parser(subparsers) -> None:
         help="start Ray's dashboard on 127.0.0.1 with the local instance (needs ray[default])",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_robot(p)
     p.set_defaults(func=main)
 
 
@@ -48,8 +51,9 @@ def main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise SweepError(f"--workers: expected >= 1, got {args.workers}")
     sweep = load_sweep(args.sweep)
+    runs = sweep.runs if args.robot is None else tuple(robot_runs(sweep.runs, args.robot))
     result = run_sweep(
-        sweep.runs,
+        runs,
         args.out,
         address=args.address,
         workers=args.workers,
@@ -68,3 +72,13 @@ def main(args: argparse.Namespace) -> int:
         f"{args.out}/results.parquet, {args.out}/summary.md"
     )
     return 1 if failed else 0
+
+
+def robot_runs(runs, robot: str):
+    """``runs`` with every scenario's ``robot.model`` set to ``robot`` (a new key each)."""
+    from wbmpc.sweep.spec import make_run
+
+    for run in runs:
+        document = {**run.scenario, "robot": {**run.scenario.get("robot", {}), "model": robot}}
+        yield make_run(run.source, document, run.settings, seed=run.seed,
+                       labels={**run.labels, "robot": robot}, after=run.after)  # fmt: skip

@@ -6,6 +6,7 @@ import argparse
 import os
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers
+from wbmpc.cli.robot_option import add_robot, with_robot
 
 
 def add_parser(subparsers) -> None:
@@ -30,6 +31,7 @@ def add_parser(subparsers) -> None:
         "--scenario",
         help="robot and table setup: a shipped scenario's name or a file (default push_pull)",
     )
+    add_robot(p)
     p.add_argument("--record", help="recording file (default DIR/commands.jsonl)")
     p.add_argument("--out", default="runs/teleop", help="output directory (default runs/teleop)")
     p.add_argument("--controller", choices=("qp", "lq"), default="qp", help="torso layer")
@@ -50,6 +52,8 @@ def main(args: argparse.Namespace) -> int:
     if args.scenario is not None:
         args.scenario = str(find_scenario(args.scenario))
     from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, VIEWER_ENVIRONMENT, teleop
+
+    scenario = with_robot(args.scenario or DEFAULT_SCENARIO, args.robot)
     from wbmpc.teleop.joystick import HEADLESS_SDL
 
     environment = {}  # set where unset, before pygame and the GL driver load
@@ -69,7 +73,7 @@ def main(args: argparse.Namespace) -> int:
     )
     observers = rerun_observers(args)
     try:
-        s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
+        s = teleop(kind, scenario, args.out, args.record, settings, args.joystick_config,
                    viewer=not args.no_viewer, observers=observers)  # fmt: skip
     finally:
         for observer in observers:
@@ -79,9 +83,10 @@ def main(args: argparse.Namespace) -> int:
     if t["behind_real_time_s"] > 0.0:
         print(f"wbmpc teleop: {t['behind_real_time_s']:.1f} s behind real time in total")
     scenario = args.scenario or DEFAULT_SCENARIO
+    robot = f" --robot {args.robot}" if args.robot else ""
     print(
         f"recorded {t['commands_recorded']} cycles to {t['recording']}; replay: wbmpc run "
-        f"{scenario} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
+        f"{scenario}{robot} --commands {t['recording']} --duration {s['plan_time_s']:.2f} "
         f"--out {args.out}-replay"
     )
     print(verdict_line(s))

@@ -22,6 +22,7 @@ from pydantic import Field, model_validator
 
 from wbmpc.core.errors import ModelFileError
 from wbmpc.core.geometry import Pose2D
+from wbmpc.core.model import model_file_path
 from wbmpc.core.schema import (
     Duration,
     Name,
@@ -139,6 +140,15 @@ class RobotTable(Schema):
     """Initial p_R (x, y, yaw) in the world (m, rad)."""
     grasping: bool = False
     """True: the hands start closed on the object's first grasp site (needs [object])."""
+
+    @model_validator(mode="after")
+    def _a_known_robot(self) -> RobotTable:
+        """An unknown robot is refused here, with the scenario file and ``robot.model``."""
+        try:
+            model_file_path(self.model)
+        except ModelFileError as exc:
+            raise field_error("model", f"unknown robot {self.model!r}: {exc.reason}") from None
+        return self
 
 
 class ObjectTable(Schema):

@@ -233,6 +233,7 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
             conaffinity=0,
             condim=3,
             friction=[friction, 0.005, 0.0001],
+            density=0.0,  # contact only: the URDF's inertias are the robot's mass
         )
         sole.add_site(name=f"{side}_sole")
         wrist = _body(spec, robot, f"mujoco.{side}_wrist_body", getattr(sim, f"{side}_wrist_body"))
