@@ -202,8 +202,12 @@ def test_the_scene_of_each_robot_is_built_from_its_model_file(name: str) -> None
     # The free joint sits on the URDF's root link, the one Pinocchio's free flyer moves.
     assert scene.root_body == robot.model.frames[robot.model.getFrameId(scene.root_body)].name
     assert robot.model.frames[robot.model.getFrameId(scene.root_body)].parentJoint == 1
+    # The URDF's mass, plus the sole boxes on added sole bodies (no URDF inertia: the box
+    # gives them its own, 0.15 kg on the G1, so their F/T read the foot plate in the air).
+    added = [scene.id(OBJ.mjOBJ_BODY, a.name) for a in f.frames.added]
+    assert all(m.body_mass[b] < 0.2 for b in added)
     assert m.body_subtreemass[scene.id(OBJ.mjOBJ_BODY, scene.root_body)] == pytest.approx(
-        f.robot.mass, abs=1e-4
+        f.robot.mass + sum(m.body_mass[b] for b in added), abs=1e-4
     )
     # Every hinge has a servo from its one [mujoco.servo] pattern.
     assert set(scene.hinge_names) == set(robot.model.names[2:]) and m.nu == len(scene.hinge_names)

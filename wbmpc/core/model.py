@@ -84,7 +84,7 @@ class RobotSection(Schema):
 class AddedFrame(Schema):
     """``[[frames.added]]``: a frame the URDF lacks (e.g. a sole under the ankle), fixed to
     the body ``parent`` at ``position`` (m, in the parent's frame, same orientation). It is
-    added to the Pinocchio model and, as a massless body, to the MuJoCo scene."""
+    added to the Pinocchio model and, as a body without inertia, to the MuJoCo scene."""
 
     name: Name
     parent: Name

@@ -11,8 +11,10 @@ What the conversion adds to the URDF:
 
 * a free joint on the URDF's root body; a floor plane (with a grid texture, a sky
   and a sun for pictures: :func:`_add_looks`, which the physics does not read);
-* the model file's ``[[frames.added]]`` as massless bodies (e.g. the G1's soles
-  under its ankles);
+* the model file's ``[[frames.added]]`` as bodies without inertia of their own
+  (e.g. the G1's soles under its ankles: the sole box gives them its mass, 0.15 kg,
+  so that their F/T read a foot plate's weight in the air, as a real one does and the
+  sensor guard's frozen test expects);
 * a box sole on each ``[frames]`` sole body matching ``[foot]``, its bottom face on
   the sole plane, and the only robot geom that touches the floor with friction
   (the collision geoms of ``[mujoco] foot_bodies`` are dropped; the other ones
@@ -233,7 +235,6 @@ def _add_robot_parts(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
             conaffinity=0,
             condim=3,
             friction=[friction, 0.005, 0.0001],
-            density=0.0,  # contact only: the URDF's inertias are the robot's mass
         )
         sole.add_site(name=f"{side}_sole")
         wrist = _body(spec, robot, f"mujoco.{side}_wrist_body", getattr(sim, f"{side}_wrist_body"))
@@ -261,7 +262,7 @@ def _body(spec: mujoco.MjSpec, robot: RobotModelFile, field: str, name: str) -> 
 
 
 def _add_frames(spec: mujoco.MjSpec, robot: RobotModelFile) -> None:
-    """``[[frames.added]]`` as massless bodies fixed to their parents (no joint)."""
+    """``[[frames.added]]`` as bodies fixed to their parents (no joint, no inertia)."""
     for i, frame in enumerate(robot.frames.added):
         parent = _body(spec, robot, f"frames.added[{i}].parent", frame.parent)
         parent.add_body(name=frame.name, pos=list(frame.position))
