@@ -13,13 +13,24 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from wbmpc.cli import export, plan, report, run, scenarios, schema, sweep, teleop, view
+from wbmpc.cli import (
+    export,
+    plan,
+    report,
+    run,
+    scenarios,
+    schema,
+    sweep,
+    teleop,
+    view,
+    workspaces,
+)
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.memory import steady_allocator
 from wbmpc.core.version import __version__
 from wbmpc.record.progress import console_logging
 
-SUBCOMMANDS = (run, plan, teleop, report, view, export, sweep, scenarios, schema)
+SUBCOMMANDS = (run, plan, teleop, report, view, export, sweep, scenarios, schema, workspaces)
 
 
 def build_parser() -> argparse.ArgumentParser:

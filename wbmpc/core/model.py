@@ -33,6 +33,7 @@ from wbmpc.core.model_sim import (
     MujocoSection,
     StabilizerSection,
 )
+from wbmpc.core.model_workspaces import WorkspacesSection
 from wbmpc.core.resources import models_dir
 from wbmpc.core.schema import (
     Name,
@@ -304,6 +305,7 @@ class RobotModelFile(Schema):
     teleop: TeleopSection
     executor: ExecutorSection
     grasp: GraspSection
+    workspaces: WorkspacesSection | None = None  # [workspaces]: wbmpc workspaces only
     posture: dict[str, float] | None = None
     """``[posture]``: joint name -> rad of the reference posture when there is no SRDF
     (joints left out stay at 0)."""

@@ -1,0 +1,78 @@
+"""The footstep region P from the legs' reach (wbmpc.wholebody.footstep_reach): its parts
+on small cases, the collision bound of Talos's P, and one leg solved for each robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbmpc.core.errors import ModelFileError
+from wbmpc.core.robot import load_robot
+from wbmpc.wholebody.footstep_reach import (
+    FootstepReach,
+    collision_free_lateral,
+    largest_rectangle,
+    rectangles_overlap,
+    sole_rectangle,
+    solve_leg,
+    workspaces_section,
+)
+
+
+def test_largest_rectangle_finds_the_all_true_block():
+    mask = np.zeros((6, 7), dtype=bool)
+    mask[1:5, 2:6] = True
+    mask[0, 0] = mask[5, 6] = True  # isolated cells, smaller
+    assert largest_rectangle(mask) == (1, 4, 2, 5)
+
+
+def test_rectangles_overlap_by_separating_axes():
+    a = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+    assert rectangles_overlap(a, a + np.array([0.9, 0.9]))
+    assert not rectangles_overlap(a, a + np.array([1.1, 0.0]))
+    diamond = np.array([[1.6, 0.5], [2.2, 1.1], [1.6, 1.7], [1.0, 1.1]])
+    assert not rectangles_overlap(a, diamond)  # only the diamond's own axes separate them
+
+
+def test_talos_soles_need_0_1607_m_apart_as_its_model_file_says():
+    """models/talos.toml [footstep_region]: |y| >= 0.161 from this bisection (0.1607 m)."""
+    robot = load_robot("talos")
+    foot, ws = robot.description.foot, workspaces_section(robot)
+    lateral = collision_free_lateral((-0.20, 0.30), 0.2, foot, ws.clearance)
+    assert lateral == pytest.approx(0.1607, abs=5e-5)
+    right = sole_rectangle(foot, 0.3, -lateral - 1e-4, 0.2)
+    assert not rectangles_overlap(sole_rectangle(foot, 0, 0, 0, grow=ws.clearance), right)
+
+
+def test_the_polygon_is_rounded_inwards_to_the_millimetre():
+    reach = FootstepReach((-0.4, 0.4), (0.1, 0.5), (-0.2, 0.3), (0.16071, 0.4), 0.8, 0.2)
+    assert reach.polygon() == [-0.2, -0.4, 0.3, -0.4, 0.3, -0.161, -0.2, -0.161]
+
+
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_a_leg_reaches_a_step_through_its_model_file_chain(name):
+    """The right leg of each robot, from its [chains], lands a 0.1 m forward step."""
+    robot = load_robot(name)
+    ws, model = workspaces_section(robot), robot.model
+    data = robot.new_data()
+    q = robot.q_reference.copy()
+    pin.framesForwardKinematics(model, data, q)
+    start = data.oMf[robot.frame_ids["right_sole"]]
+    target = pin.SE3(start.rotation, start.translation + np.array([0.1, 0.0, 0.0]))
+    v = list(robot.chain_v_indices["right_leg"])
+    assert solve_leg(robot, data, q, "right_sole", target, [i + 1 for i in v], v, ws)
+    pin.framesForwardKinematics(model, data, q)
+    assert np.linalg.norm(data.oMf[robot.frame_ids["right_sole"]].translation
+                          - target.translation) < 1e-3  # fmt: skip
+
+
+def test_sampling_needs_the_workspaces_table(tmp_path):
+    from wbmpc.core.resources import models_dir
+
+    text = (models_dir() / "g1.toml").read_text()
+    path = tmp_path / "g1_no_ws.toml"
+    path.write_text(text[: text.index("\n[workspaces]\n")])
+    with pytest.raises(ModelFileError) as caught:
+        workspaces_section(load_robot(str(path)))
+    assert caught.value.field == "workspaces" and caught.value.path == path

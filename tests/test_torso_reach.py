@@ -1,0 +1,51 @@
+"""The torso workspace W_T (wbmpc.wholebody.torso_reach): the inscribed polygon on known
+masks, and the sampler's nominal grasp for each robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbmpc.core.geometry import ConvexPolygon
+from wbmpc.core.robot import load_robot
+from wbmpc.wholebody.torso_reach import WorkspaceSampler, inscribed_polygon
+
+OFFSETS = np.round(np.arange(-0.2, 0.2 + 1e-9, 0.01), 6)
+
+
+def _cells(mask):
+    xs, ys = np.meshgrid(OFFSETS, OFFSETS, indexing="ij")
+    return np.column_stack([xs[mask], ys[mask]])
+
+
+def test_the_polygon_of_a_full_square_is_the_square():
+    mask = np.zeros((len(OFFSETS),) * 2, dtype=bool)
+    mask[5:36, 10:31] = True  # x in [-0.15, 0.15], y in [-0.10, 0.10]
+    v = inscribed_polygon(OFFSETS, mask, 16)
+    assert v[:, 0].min() == pytest.approx(-0.15) and v[:, 0].max() == pytest.approx(0.15)
+    assert v[:, 1].min() == pytest.approx(-0.10) and v[:, 1].max() == pytest.approx(0.10)
+
+
+def test_the_polygon_holds_no_unreached_cell_and_most_of_a_disc():
+    xs, ys = np.meshgrid(OFFSETS, OFFSETS, indexing="ij")
+    mask = np.hypot(xs - 0.03, ys) <= 0.15 + 1e-9
+    polygon = ConvexPolygon(inscribed_polygon(OFFSETS, mask, 16))
+    unreached = _cells(~mask)
+    assert not any(polygon.contains(p) for p in unreached)
+    reached = _cells(mask)
+    inside = np.mean([polygon.contains(p, tolerance=1e-9) for p in reached])
+    assert inside > 0.85  # a 16-gon inside a disc of cells
+
+
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_the_sampler_settles_on_each_robots_nominal_grasp(name):
+    robot = load_robot(name)
+    sampler = WorkspaceSampler(robot)
+    f = robot.model_file
+    q, ok = sampler.reach(sampler.q_nominal.copy(), 0.0, 0.0)
+    assert ok  # the nominal cell is reached: W_T is not empty
+    kin = sampler.ik.kinematics(q)
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        hand = kin.placements[f"{side}_hand"].translation
+        expected = [f.hands.nominal[0], sign * f.hands.half_span, f.hands.nominal[2]]
+        np.testing.assert_allclose(hand, expected, atol=f.wholebody_ik.hand_tolerance)

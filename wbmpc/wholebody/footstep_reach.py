@@ -1,0 +1,174 @@
+"""The footstep region P from the legs' reach (paper Sec. VI-A), for any robot model.
+
+The left sole is the stance foot at the origin; the right sole is placed on a grid of
+(x, y) (``[workspaces]`` ``region_x``, ``region_y``, ``region_step``) for five relative
+yaws in ``[footstep_region]``'s bounds. The base is put above the midpoint of the soles
+at the reference posture's standing height with the mean yaw (double support at
+touchdown). Each leg (its ``[chains]`` joints) is solved by damped least squares for the
+6-D sole pose,
+
+    dq = J^T (J J^T + 1e-4 I)^-1 e,   e = log6(T_sole^-1 T_target),
+
+and a sample is reachable when both legs converge (1 mm, 0.01 rad) inside the joint
+limits less ``limit_margin``. The region kept is the largest rectangle of cells reachable
+for every sampled yaw, then capped by what the closed loop walks (``region_caps``) and by
+foot collision: the sole rectangles (``[foot]``), one grown by ``clearance``, may not
+overlap for any x in the region and yaw in the bounds (separating-axis bisection).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from wbmpc.core.errors import ModelFileError
+from wbmpc.core.model_workspaces import WorkspacesSection
+from wbmpc.core.robot import RobotModel
+
+YAWS = 5  # relative yaws sampled in the bounds
+
+
+@dataclass(frozen=True)
+class FootstepReach:
+    """P as sampled: the legs' reachable rectangle and the capped, collision-free one.
+
+    ``legs_x``, ``legs_y``: the largest rectangle both legs reach for every yaw (m; y as
+    |y|); ``x``, ``y``: after the caps and the collision bound; ``fraction``: share of
+    reachable samples; ``yaw``: the sampled bound (rad).
+    """
+
+    legs_x: tuple[float, float]
+    legs_y: tuple[float, float]
+    x: tuple[float, float]
+    y: tuple[float, float]
+    fraction: float
+    yaw: float
+
+    def polygon(self) -> list[float]:
+        """``[footstep_region] polygon`` (right swing sole, left stance frame), rounded to
+        the millimetre inwards."""
+        x0, x1 = np.ceil(self.x[0] * 1e3) / 1e3, np.floor(self.x[1] * 1e3) / 1e3
+        y0, y1 = np.ceil(self.y[0] * 1e3) / 1e3, np.floor(self.y[1] * 1e3) / 1e3
+        return [float(v) for v in (x0, -y1, x1, -y1, x1, -y0, x0, -y0)]
+
+
+def workspaces_section(robot: RobotModel) -> WorkspacesSection:
+    """The model file's ``[workspaces]``, or an error naming the file and the section."""
+    section = robot.model_file.workspaces
+    if section is None:
+        raise ModelFileError(robot.model_file.path, "workspaces", "missing table (see docs)")
+    return section
+
+
+def sample_footstep_region(robot: RobotModel) -> FootstepReach:
+    """P for ``robot`` (see the module doc)."""
+    ws, region = workspaces_section(robot), robot.model_file.footstep_region
+    yaw_bound = max(-region.yaw_min, region.yaw_max)
+    model, data = robot.model, robot.new_data()
+    q0 = robot.q_reference.copy()
+    pin.framesForwardKinematics(model, data, q0)
+    soles = [data.oMf[robot.frame_ids[s]].translation[2] for s in ("left_sole", "right_sole")]
+    base_height = q0[2] - float(np.mean(soles))  # the soles on the floor
+    legs = {}
+    for side in ("left", "right"):
+        v = list(robot.chain_v_indices[f"{side}_leg"])
+        legs[side] = ([i + 1 for i in v], v)  # one-DoF joints: idx_q = idx_v + 1
+    xs = np.arange(ws.region_x[0], ws.region_x[1] + 1e-4, ws.region_step)
+    ys = np.arange(ws.region_y[0], ws.region_y[1] + 1e-4, ws.region_step)
+    reach = np.ones((len(xs), len(ys)), dtype=bool)
+    left = pin.SE3.Identity()
+    for yaw in np.linspace(-yaw_bound, yaw_bound, YAWS):
+        for i, x in enumerate(xs):
+            for j, y in enumerate(ys):
+                if not reach[i, j]:
+                    continue
+                q = q0.copy()
+                q[:3] = [x / 2.0, y / 2.0, base_height]
+                q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0, 0, yaw / 2.0)).coeffs()
+                right = pin.SE3(pin.rpy.rpyToMatrix(0, 0, yaw), np.array([x, y, 0.0]))
+                ok = solve_leg(robot, data, q, "left_sole", left, *legs["left"], ws)
+                reach[i, j] = ok and solve_leg(
+                    robot, data, q, "right_sole", right, *legs["right"], ws
+                )
+    i0, i1, j0, j1 = largest_rectangle(reach)
+    legs_x, legs_y = (float(xs[i0]), float(xs[i1])), (float(-ys[j1]), float(-ys[j0]))
+    forward, backward, lateral = ws.region_caps
+    x = (max(legs_x[0], -backward), min(legs_x[1], forward))
+    y_hi = min(legs_y[1], lateral)
+    foot = robot.description.foot
+    y_lo = max(legs_y[0], collision_free_lateral(x, yaw_bound, foot, ws.clearance))
+    return FootstepReach(legs_x, legs_y, x, (y_lo, y_hi), float(reach.mean()), yaw_bound)
+
+
+def solve_leg(robot, data, q, role, target: pin.SE3, qi, vi, ws, iterations=80) -> bool:
+    """Damped least squares on one leg; ``q`` is modified in place."""
+    model, fid = robot.model, robot.frame_ids[role]
+    lower = model.lowerPositionLimit[qi] + ws.limit_margin
+    upper = model.upperPositionLimit[qi] - ws.limit_margin
+    for _ in range(iterations):
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacement(model, data, fid)
+        err = pin.log6(data.oMf[fid].actInv(target)).vector
+        if np.linalg.norm(err[:3]) < 1e-3 and np.linalg.norm(err[3:]) < 1e-2:
+            return True
+        jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)[:, vi]
+        dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), err)
+        q[qi] = np.clip(q[qi] + dq, lower, upper)
+    return False
+
+
+def largest_rectangle(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """(i0, i1, j0, j1) inclusive of the largest all-True sub-rectangle (brute force)."""
+    best, area = (0, -1, 0, -1), 0
+    n, m = mask.shape
+    for i0 in range(n):
+        column_ok = np.ones(m, dtype=bool)
+        for i1 in range(i0, n):
+            column_ok &= mask[i1]
+            run = 0
+            for j in range(m):
+                run = run + 1 if column_ok[j] else 0
+                if run and (i1 - i0 + 1) * run > area:
+                    area = (i1 - i0 + 1) * run
+                    best = (i0, i1, j - run + 1, j)
+    return best
+
+
+def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex polygons (vertices (n, 2))."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for nx, ny in np.column_stack([edges[:, 1], -edges[:, 0]]):
+            pa, pb = a @ [nx, ny], b @ [nx, ny]
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
+
+
+def sole_rectangle(foot, x: float, y: float, yaw: float, grow: float = 0.0) -> np.ndarray:
+    """Corners (4, 2) of the sole rectangle ``foot`` at (x, y, yaw), grown by ``grow``."""
+    front, back, half = foot.front, foot.back, foot.half_width
+    local = np.array([[-back, -half], [front, -half], [front, half], [-back, half]])
+    local = local + grow * np.sign(local)
+    c, s = np.cos(yaw), np.sin(yaw)
+    return local @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def collision_free_lateral(x_range, yaw_bound: float, foot, clearance: float) -> float:
+    """Smallest |y| such that a right sole at (x, -|y|, yaw), any x in ``x_range`` and
+    |yaw| <= ``yaw_bound``, never overlaps the left sole grown by ``clearance``."""
+    stance = sole_rectangle(foot, 0.0, 0.0, 0.0, grow=clearance)
+    worst = 0.0
+    for x in np.linspace(x_range[0], x_range[1], 101):
+        for yaw in np.linspace(-yaw_bound, yaw_bound, 41):
+            lo, hi = 0.0, 0.5  # bisection on the separation
+            for _ in range(40):
+                mid = (lo + hi) / 2
+                if rectangles_overlap(stance, sole_rectangle(foot, x, -mid, yaw)):
+                    lo = mid
+                else:
+                    hi = mid
+            worst = max(worst, hi)
+    return worst
