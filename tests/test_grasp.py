@@ -24,20 +24,21 @@ def robot() -> RobotModel:
 
 
 def executor_with_handles_at_the_hands(robot: RobotModel, at_hands: bool) -> BalanceExecutor:
-    """A scene whose table handles sit on the half_sitting hand frames (or stay far away)."""
-    config = ExecutorConfig.from_model_file("talos")
-    scene = build_scene()
+    """A scene whose table handles sit on the reference posture's hand frames (or stay far away)."""
+    config = ExecutorConfig.from_model_file(robot.model_file)
+    scene = build_scene(robot.model_file)
     if at_hands:
         probe = BalanceExecutor(scene, robot, config)
         probe.reset()
         hand = probe.sensors.hand_position(probe.data, "left")
         table = TableConfig.load()
         scene = build_scene(
+            robot.model_file,
             table=TableConfig.load(
                 handle_height=float(hand[2]),
                 handle_half_spacing=float(hand[1]),
                 initial_pose=(float(hand[0]) - table.handle_x, 0.0, 0.0),
-            )
+            ),
         )
     executor = BalanceExecutor(scene, robot, config)
     executor.reset()
@@ -52,10 +53,15 @@ def tick(executor: BalanceExecutor, robot: RobotModel, seconds: float) -> None:
         executor.tick(q_target, com, ZERO, com)
 
 
-def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: RobotModel) -> None:
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(name: str) -> None:
+    """Talos's one gripper joint and the G1's seven finger joints per hand, one code path."""
+    robot = load_robot(name)
     executor = executor_with_handles_at_the_hands(robot, at_hands=True)
     grasp, data = executor.grasp, executor.data
-    assert all(grasp.handle_distance(data, s) < 1e-6 for s in SIDES)
+    # The handles sit on the hands (symmetric about y = 0: the G1's URDF arms differ by
+    # 1e-5 m, Talos's not at all).
+    assert all(grasp.handle_distance(data, s) < 2e-5 for s in SIDES)
     tick(executor, robot, 0.3)  # the servos settle under gravity first
     for side in SIDES:
         grasp.close(side)
@@ -86,7 +92,9 @@ def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: Robo
     assert not executor.fallen()
 
 
-def test_closing_on_nothing_misses(robot: RobotModel) -> None:
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_closing_on_nothing_misses(name: str) -> None:
+    robot = load_robot(name)
     executor = executor_with_handles_at_the_hands(robot, at_hands=False)
     executor.grasp.close("left")
     tick(executor, robot, 1.0)
