@@ -30,7 +30,7 @@ def add_parser(subparsers) -> None:
 
 
 def polygon_line(flat) -> str:
-    return "polygon = [" + ", ".join(f"{v:.3f}" for v in flat) + "]"
+    return "polygon = [" + ", ".join(f"{round(v, 3) + 0.0:.3f}" for v in flat) + "]"  # no -0.000
 
 
 def replace_in_section(text: str, section: str, line: str) -> str:
