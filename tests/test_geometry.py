@@ -48,6 +48,24 @@ def test_hull_of_two_feet_and_shrink():
     )
 
 
+def test_shrinking_drops_an_edge_shorter_than_the_margin_allows():
+    """A square with a 1.4 cm cut corner (the G1's W_T has two) shrunk by 2 cm: the cut
+    vanishes and the result is the moved half-planes' intersection, a square."""
+    cut = ConvexPolygon(np.array([[0, 0], [0.3, 0], [0.3, 0.29], [0.29, 0.3], [0, 0.3]]))
+    inner = cut.shrink(0.02)
+    np.testing.assert_allclose(
+        sorted(map(tuple, inner.vertices)),
+        sorted([(0.02, 0.02), (0.28, 0.02), (0.28, 0.28), (0.02, 0.28)]),
+        atol=1e-12,
+    )
+    for p in inner.vertices:  # every corner 2 cm inside the original
+        assert cut.signed_distance(p) == pytest.approx(-0.02, abs=1e-9) or (
+            cut.signed_distance(p) < -0.02
+        )
+    with pytest.raises(InvalidProblemError, match="shrinks to nothing"):
+        cut.shrink(0.2)
+
+
 @pytest.mark.parametrize(
     "vertices",
     [[[0, 0], [1, 0]], [[0, 0], [0, 1], [1, 0]], [[0, 0], [1, 0], [0.5, 0.1], [1, 1], [0, 1]]],

@@ -176,7 +176,12 @@ class ConvexPolygon:
         return self.signed_distance(point) <= tolerance
 
     def shrink(self, margin: float) -> ConvexPolygon:
-        """Polygon with every edge moved inwards by ``margin`` metres."""
+        """Polygon with every edge moved inwards by ``margin`` metres.
+
+        Adjacent edges meet where their moved lines cross; an edge shorter than the margin
+        allows (a cut corner) then vanishes, and the polygon is the intersection of the
+        moved half-planes ``normals @ p <= offsets - margin`` instead (its corners: the
+        lines' crossings that satisfy them all)."""
         normals, offsets = self.halfplanes
         offsets = offsets - margin
         n = len(offsets)
@@ -185,7 +190,22 @@ class ConvexPolygon:
             j = (i - 1) % n
             a = np.array([normals[j], normals[i]])
             vertices.append(np.linalg.solve(a, [offsets[j], offsets[i]]))
-        return ConvexPolygon(np.array(vertices))
+        try:
+            return ConvexPolygon(np.array(vertices))
+        except InvalidProblemError:
+            pass
+        corners = []
+        for i in range(n):
+            for j in range(i + 1, n):
+                a = np.array([normals[i], normals[j]])
+                if abs(np.linalg.det(a)) < 1e-12:
+                    continue
+                p = np.linalg.solve(a, [offsets[i], offsets[j]])
+                if np.all(normals @ p <= offsets + 1e-9):
+                    corners.append(p)
+        if len(corners) < 3:
+            raise InvalidProblemError("polygon", f"shrinks to nothing by {margin} m")
+        return ConvexPolygon.hull(corners)
 
     @property
     def centroid(self) -> FloatArray:
