@@ -104,3 +104,29 @@ def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch)
     assert summary["plans_rejected"] == len(calls) // 3 > 0
     assert any("injected failure" in reason for reason in summary["rejection_reasons"])
     assert any(e.kind == "rejected" for e in trace.events)
+
+
+# ---- the Unitree G1 (models/g1.toml): the same loop, another model file
+@pytest.mark.slow
+def test_the_g1_walks_forward_and_turns(tmp_path):
+    """g1_walk's first 12 s: 6 s of full forward stick (0.2 m/s), 6 s of turning left."""
+    summary, trace = run("g1_walk", tmp_path, duration=12.0)
+    assert not summary["fell"] and summary["plans_rejected"] == 0
+    pose = trace["robot_pose"]
+    at_6 = pose[np.searchsorted(trace.time, 6.0)]
+    assert at_6[0] > 0.9 and abs(at_6[1]) < 0.15  # 1.06 m measured
+    assert wrap_angle(pose[-1][2] - at_6[2]) > 0.8  # 1.1 rad measured
+    # Not yet Talos's -1 cm for 1 % of the run: the G1's ZMP left the planned support by
+    # up to 19 mm for 1.3 % of the 20 s g1_walk (its 7.4 cm wide feet; docs/robots.md).
+    assert summary["zmp_min_margin_m"] > -0.025
+    assert summary["zmp_outside_ms"] <= 0.02 * summary["plan_time_s"] * 1e3
+    assert np.nanmedian(trace["support_margin"]) > 0.02
+
+
+@pytest.mark.slow
+def test_the_g1_pushes_its_table(tmp_path):
+    """g1_push: the 25 kg table held from the start, pushed straight ahead."""
+    summary, _ = run("g1_push", tmp_path)
+    assert not summary["fell"] and summary["grasped_at_end"] and summary["missed_grasps"] == 0
+    assert summary["object_displacement_m"] > 0.15  # 0.23 m measured: W_T binds (robots.md)
+    assert summary["job"] == "done"
