@@ -128,5 +128,5 @@ def test_the_g1_pushes_its_table(tmp_path):
     """g1_push: the 25 kg table held from the start, pushed straight ahead."""
     summary, _ = run("g1_push", tmp_path)
     assert not summary["fell"] and summary["grasped_at_end"] and summary["missed_grasps"] == 0
-    assert summary["object_displacement_m"] > 0.15  # 0.23 m measured: W_T binds (robots.md)
+    assert summary["object_displacement_m"] > 0.25  # 0.33 m measured: W_T binds (robots.md)
     assert summary["job"] == "done"
