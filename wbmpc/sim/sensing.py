@@ -14,8 +14,8 @@ Conventions, stated once (SI units):
   footstep) or, by default, the measured sole pose. Mapping through the plan
   keeps slip and yaw drift of a foot out of the ZMP error (DESIGN.md).
 * A hand wrench is the force ON the robot at the hand site (the Pinocchio
-  frame ``gripper_*_joint``), in the world frame, torque about the hand site,
-  with the static weight of the links beyond the wrist sensor removed.
+  hand frame of the model file's ``[frames]``), in the world frame, torque about the
+  hand site, with the static weight of the links beyond the wrist sensor removed.
 * The hands' share of the sole ZMP (:func:`zmp_without_hands`): with hand
   forces ``f_h`` and torques ``tau_h`` at points ``h``, moment balance about the
   world origin gives ``p R_z = m g p_gi + A`` with
