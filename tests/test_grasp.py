@@ -11,7 +11,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES
 from wbmpc.core.robot import RobotModel, load_robot
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
-from wbmpc.sim.grasp import GraspConfig, GraspState
+from wbmpc.sim.grasp import GraspConfig, GraspState, Gripper
 from wbmpc.sim.scene import build_scene
 from wbmpc.sim.table import TableConfig
 
@@ -24,20 +24,21 @@ def robot() -> RobotModel:
 
 
 def executor_with_handles_at_the_hands(robot: RobotModel, at_hands: bool) -> BalanceExecutor:
-    """A scene whose table handles sit on the half_sitting hand frames (or stay far away)."""
-    config = ExecutorConfig.from_model_file("talos")
-    scene = build_scene()
+    """A scene whose table handles sit on the reference posture's hand frames (or stay far away)."""
+    config = ExecutorConfig.from_model_file(robot.model_file)
+    scene = build_scene(robot.model_file)
     if at_hands:
         probe = BalanceExecutor(scene, robot, config)
         probe.reset()
         hand = probe.sensors.hand_position(probe.data, "left")
         table = TableConfig.load()
         scene = build_scene(
+            robot.model_file,
             table=TableConfig.load(
                 handle_height=float(hand[2]),
                 handle_half_spacing=float(hand[1]),
                 initial_pose=(float(hand[0]) - table.handle_x, 0.0, 0.0),
-            )
+            ),
         )
     executor = BalanceExecutor(scene, robot, config)
     executor.reset()
@@ -52,10 +53,15 @@ def tick(executor: BalanceExecutor, robot: RobotModel, seconds: float) -> None:
         executor.tick(q_target, com, ZERO, com)
 
 
-def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: RobotModel) -> None:
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(name: str) -> None:
+    """Talos's one gripper joint and the G1's seven finger joints per hand, one code path."""
+    robot = load_robot(name)
     executor = executor_with_handles_at_the_hands(robot, at_hands=True)
     grasp, data = executor.grasp, executor.data
-    assert all(grasp.handle_distance(data, s) < 1e-6 for s in SIDES)
+    # The handles sit on the hands (symmetric about y = 0: the G1's URDF arms differ by
+    # 1e-5 m, Talos's not at all).
+    assert all(grasp.handle_distance(data, s) < 2e-5 for s in SIDES)
     tick(executor, robot, 0.3)  # the servos settle under gravity first
     for side in SIDES:
         grasp.close(side)
@@ -86,7 +92,9 @@ def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: Robo
     assert not executor.fallen()
 
 
-def test_closing_on_nothing_misses(robot: RobotModel) -> None:
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_closing_on_nothing_misses(name: str) -> None:
+    robot = load_robot(name)
     executor = executor_with_handles_at_the_hands(robot, at_hands=False)
     executor.grasp.close("left")
     tick(executor, robot, 1.0)
@@ -100,11 +108,16 @@ def test_closing_on_nothing_misses(robot: RobotModel) -> None:
 
 def test_grasp_config_is_validated() -> None:
     config = GraspConfig.from_model_file("talos")
-    assert config.closed_position < config.contact_position < config.open_position
-    with pytest.raises(InvalidProblemError, match="contact_position"):
-        GraspConfig(0.0, -1.0, 0.5, 50.0, 0.5, 0.03, 0.05)
+    hand = config.hands["left"]
+    assert hand.closed[0] < hand.contact < hand.open[0] and hand.opening == 1.0
+    with pytest.raises(InvalidProblemError, match="contact"):
+        Gripper(("g",), (0.0,), (-1.0,), 0.5)
+    with pytest.raises(InvalidProblemError, match="joints"):
+        Gripper(("g", "h"), (0.0,), (-1.0,), -0.5)
+    # A hand closing towards larger angles (the G1's right fingers) opens the other way.
+    assert Gripper(("g",), (0.0,), (1.5,), 0.6).opening == -1.0
     with pytest.raises(InvalidProblemError, match="force_threshold"):
-        GraspConfig(0.0, -1.0, -0.4, 50.0, 0.0, 0.03, 0.05)
+        GraspConfig({"left": hand, "right": hand}, 50.0, 0.0, 0.03, 0.05)
 
 
 def test_holds_the_55_kg_table_against_a_push(robot: RobotModel) -> None:
