@@ -138,10 +138,17 @@ class CompiledExecutor:
         p[k.P_FOOT : k.P_FOOT + 3] = foot
         p[k.P_HAND_DAMPING] = c.hand_damping
         g = c.grasp
-        p[k.P_GRASP : k.P_GRASP + 7] = (
-            g.open_position, g.closed_position, g.contact_position, g.finger_stiffness,
-            g.force_threshold, g.capture_distance, g.settled_error,
-        )  # fmt: skip
+        left, right = g.hands["left"], g.hands["right"]
+        one_joint = all(len(h.joints) == 1 and h.opening == 1.0 for h in (left, right))
+        if one_joint and (left.open, left.closed, left.contact) == (
+            right.open, right.closed, right.contact
+        ):  # the kernel's grippers: one driving joint each, alike
+            p[k.P_GRASP : k.P_GRASP + 7] = (
+                left.open[0], left.closed[0], left.contact, g.finger_stiffness,
+                g.force_threshold, g.capture_distance, g.settled_error,
+            )  # fmt: skip
+        else:  # fingers of several joints (the G1's hands): Grippers.apply every tick
+            p[k.P_PYTHON_GRIPPERS] = 1.0
         lay = ex.sensors.layout()
         for n, side in enumerate(SIDES):
             p[k.P_WEIGHT + 3 * n : k.P_WEIGHT + 3 * n + 3] = lay.hand_weight[side]

@@ -128,9 +128,10 @@ class Grippers:
         self.state = dict.fromkeys(SIDES, GraspState.OPEN)
 
     def layout(self) -> dict[Side, tuple[int, int, int, int, list[int]]]:
-        """Per side, what :meth:`apply` reads and writes: the gripper joint's ``qpos`` and
-        dof index, its actuator, the hand site and the handle bodies (one per grasp site)."""
-        return {s: (self._qpos[s], self._dof[s], self._actuator[s], self._hand[s],
+        """Per side, what :meth:`apply` reads and writes: the driving finger joint's
+        ``qpos`` and dof index, its actuator, the hand site and the handle bodies (one per
+        grasp site)."""
+        return {s: (self._qpos[s], self._dof[s], int(self._actuators[s][0]), self._hand[s],
                     list(self._handles[s])) for s in SIDES}  # fmt: skip
 
     def close(self, side: Side) -> None:

@@ -29,7 +29,8 @@ P_FOOT = 21  # front, back, half width (m)
 P_WEIGHT = 24  # 2 x 3: the hand subtree's weight beyond each wrist sensor (N)
 P_GRASP = 30  # GraspConfig: open, closed, contact (rad), stiffness, threshold, capture, settled
 P_HAND_DAMPING = 37  # the arms' damped least squares (m^2)
-P_SIZE = 38
+P_PYTHON_GRIPPERS = 38  # 1: the grippers are not one joint each: Grippers.apply runs them
+P_SIZE = 39
 # -- ind: indices (int64) ----------------------------------------------------------------
 I_SOLE_FORCE, I_SOLE_TORQUE, I_WRIST_FORCE, I_WRIST_TORQUE = 0, 2, 4, 6  # sensordata, L/R
 I_SOLE_SITE, I_WRIST_SITE, I_HAND_SITE, I_WRIST_BODY, I_ROOT = 8, 10, 12, 14, 16

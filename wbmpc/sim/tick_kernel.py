@@ -58,6 +58,7 @@ from wbmpc.sim.kernels import (
     O_ZMP_PLAN,
     P_FOOT,
     P_MAPS_TOLERANCE,
+    P_PYTHON_GRIPPERS,
     P_SIZE,
     P_SOLE_LOADED,
     P_STIFFNESS,
@@ -259,8 +260,9 @@ def tick_kernel(flags, hands, i, addr):
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
     if code != DONE:
         return code
-    if not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc, ind, P, rec):
-        return GRASP_ENGAGES
+    if P[P_PYTHON_GRIPPERS] > 0.0 or not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc,
+                                                   ind, P, rec):  # fmt: skip
+        return GRASP_ENGAGES  # the reference runs the grippers (and switches a weld)
     return DONE
 
 
