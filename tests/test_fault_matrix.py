@@ -1,5 +1,5 @@
 """The fault matrix in CI: every ``problems/faults/*.toml`` case closed loop, cut to 10 s of
-simulated time at most, must meet its ``[expect]`` (benchmarks/faults.py's ``run_one``:
+simulated time at most, must meet its ``[expect]`` (``wbmpc.sweep.matrix.run_one``:
 the case in this process, not on Ray).
 
 Each case is one test (~10-15 s of wall time on one core). The full-length matrix with
@@ -8,23 +8,16 @@ its table is ``benchmarks/faults.py --out DIR`` (docs/reliability.md).
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
 from wbmpc.scenario.file import Scenario
+from wbmpc.sweep import matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = sorted((ROOT / "problems" / "faults").glob("*.toml"))
 CI_DURATION = 10.0  # s of simulated time at most per case
-
-
-def _benchmark():
-    spec = importlib.util.spec_from_file_location("faults_bench", ROOT / "benchmarks/faults.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_every_case_fits_the_ci_budget_or_is_cut_to_it():
@@ -38,7 +31,7 @@ def test_every_case_fits_the_ci_budget_or_is_cut_to_it():
 @pytest.mark.parametrize("path", CASES, ids=lambda p: p.stem)
 def test_the_case_meets_its_expectation(path, tmp_path):
     duration = min(CI_DURATION, Scenario.load(path).duration)
-    row = _benchmark().run_one(path, tmp_path, duration, check=True)
+    row = matrix.run_one(path, tmp_path, duration, check=True)
     assert row["trace_complete"], row["message"]
     assert row["fell"] is False, row["message"]
     assert row["passed"], row["message"]

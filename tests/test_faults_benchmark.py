@@ -1,12 +1,11 @@
-"""The fault-matrix benchmark (benchmarks/faults.py) on one tiny case: schema and files."""
+"""The fault matrix (wbmpc.sweep.matrix, benchmarks/faults.py) on one tiny case: schema, files."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from wbmpc.sweep import matrix
+
 FIELDS = {"name", "fell", "trace_complete", "plans_rejected", "message", "expected", "outcome",
           "passed", "replans_abandoned", "faults", "detect_latency_s"}  # fmt: skip
 
@@ -37,19 +36,12 @@ detect_within = 1.5
 """
 
 
-def _benchmark():
-    spec = importlib.util.spec_from_file_location("faults_bench", ROOT / "benchmarks/faults.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_matrix_writes_one_checked_row_per_case(tmp_path):
     problems = tmp_path / "problems"
     problems.mkdir()
     (problems / "tiny.toml").write_text(TINY)
     (problems / "broken.toml").write_text(TINY.replace('outcome = "continue"', "outcome = 3"))
-    doc = _benchmark().main(["--out", str(tmp_path / "out"), "--problems", str(problems)])
+    doc = matrix.main(["--out", str(tmp_path / "out"), "--problems", str(problems)])
     written = json.loads((tmp_path / "out" / "results.json").read_text())
     assert written["cases"] == json.loads(json.dumps(doc["cases"]))
     broken, tiny = written["cases"]

@@ -3,6 +3,9 @@
     .venv/bin/python benchmarks/faults.py --out DIR [--quick] [--cases NAME ...]
         [--problems DIR] [--duration S] [--workers N] [--force]
 
+(``benchmarks/faults.py`` calls :func:`main`; :func:`run_one` runs one case in this
+process, as the CI's fault matrix does, tests/test_fault_matrix.py.)
+
 One case per scenario file (a single fault each: F/T noise, bias, dropouts, a jam,
 a load and a friction change, pushes on the torso, injected solver failures, bad
 commands), run as a sweep on a local Ray instance (:mod:`wbmpc.sweep`, ``--workers`` at
@@ -33,7 +36,7 @@ import time
 from pathlib import Path
 
 from wbmpc.core.errors import WbmpcError
-from wbmpc.core.resources import models_dir
+from wbmpc.core.resources import problems_dir
 from wbmpc.core.schema import read_toml
 from wbmpc.loop.settings import RunSettings
 from wbmpc.record.trace import read_trace
@@ -43,7 +46,7 @@ from wbmpc.sweep.spec import SweepRun, make_run
 from wbmpc.sweep.sweep import run_sweep
 from wbmpc.sweep.worker import execute
 
-PROBLEMS = models_dir().parent / "problems" / "faults"
+PROBLEMS = problems_dir() / "faults"
 QUICK_CASES, QUICK_DURATION = 3, 4.0
 COLUMNS = (  # (header, key, format)
     ("case", "name", "{}"),
@@ -213,7 +216,3 @@ def main(argv: list[str] | None = None) -> dict:
     (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
     (args.out / "results.md").write_text(markdown(rows, note))
     return doc
-
-
-if __name__ == "__main__":
-    main()
