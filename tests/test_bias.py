@@ -69,7 +69,7 @@ class Bench:
             self.t = round(self.t + CHECK, 9)
 
     def said(self, words: str) -> list:
-        return [e for e in self.events if words in e[2]]
+        return [e for e in self.events if words in e.message]
 
 
 def test_balanced_readings_say_nothing(scene):
@@ -86,14 +86,14 @@ def test_a_sole_bias_is_seen_by_the_momentum_check_then_told_in_the_air(scene):
     start = bench.t
     bench.run(BIAS_WINDOW * (BIAS_WINDOWS + 1) + CHECK)
     (seen,) = bench.said("a bias of -20 N on a force sensor")
-    assert seen[3]["detector"] == "bias" and bench.detector.flagged
-    assert start < seen[0] <= start + BIAS_WINDOW * (BIAS_WINDOWS + 1) + 1e-9
+    assert seen.data["detector"] == "bias" and bench.detector.flagged
+    assert start < seen.t <= start + BIAS_WINDOW * (BIAS_WINDOWS + 1) + 1e-9
     bench.air = "right"  # a swing: in the air the sole reads its offset
     bench.run(0.2)
     bench.air = None
     bench.run(0.05)
     (told,) = bench.said("right_sole F/T reads 20.0 N")
-    assert "subtracted" in told[2]
+    assert "subtracted" in told.message
     np.testing.assert_allclose(bench.detector.offsets["right_sole"], [0, 0, 20, 0, 0, 0])
     bench.run(BIAS_WINDOW * 2 + CHECK)  # tared: the forces balance again
     assert bench.said("agree with the robot's weight again") and not bench.detector.flagged
@@ -120,7 +120,7 @@ def test_a_wrist_offset_at_rest_with_the_hand_free_is_told_and_subtracted(scene)
     bench.bias["left_wrist", "force"] = np.array([8.0, 0.0, 0.0])
     bench.run(2 * MIN_REST * CHECK + CHECK)  # within two rest intervals
     (told,) = bench.said("left_wrist F/T reads 8.0 N")
-    assert "at rest with the hand free" in told[2]
+    assert "at rest with the hand free" in told.message
     np.testing.assert_allclose(bench.detector.offsets["left_wrist"][:3], [8, 0, 0], atol=1e-9)
     assert not bench.said("right_wrist")
 

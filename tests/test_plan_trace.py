@@ -28,8 +28,8 @@ def test_record_a_scripted_run_replay_it_and_get_the_same_trace(tmp_path: Path):
     np.testing.assert_allclose(a.time, b.time, atol=1e-9, rtol=0)
     for name in a.columns:
         np.testing.assert_allclose(a[name], b[name], atol=1e-9, rtol=0, equal_nan=True)
-    assert [(e.time, e.kind, e.message) for e in a.events] == [
-        (e.time, e.kind, e.message) for e in b.events
+    assert [(e.t, e.kind, e.message) for e in a.events] == [
+        (e.t, e.kind, e.message) for e in b.events
     ]
 
 

@@ -63,7 +63,7 @@ def test_in_real_time_late_plans_are_abandoned_until_the_plan_would_run_out(tmp_
     assert s["replans_late"] == 7 and s["replans_abandoned"] == 6 and not s["fell"]
     events = read_trace(tmp_path / "rt" / "trace").events
     taken = [e for e in events if e.kind == "late"]
-    assert [round(e.time, 2) for e in taken] == [0.75] and "stretches" in taken[0].message
+    assert [round(e.t, 2) for e in taken] == [0.75] and "stretches" in taken[0].message
     assert sum(e.kind == "abandoned" for e in events) == 6
 
 
@@ -192,7 +192,7 @@ def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
     assert s["replans_late"] == 30 and 0 < s["replans_abandoned"] < 30
     assert s["object_displacement_m"] > 0.15  # m: the table is pushed all along
     events = read_trace(tmp_path / "slow" / "trace").events
-    taken = [e.time for e in events if e.kind == "late"]
+    taken = [e.t for e in events if e.kind == "late"]
     assert len(taken) >= 4 and max(taken) > 3.0  # late plans taken until the end
 
 
@@ -233,4 +233,4 @@ def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsy
     assert last == f"long_failure: {s['job']}" and "safety stop it did not expect" in last
     events = read_trace(out / "trace").events
     (first, *_) = [e for e in events if "stopping on a stop plan" in e.message]
-    assert 1.5 <= first.time <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s
+    assert 1.5 <= first.t <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s

@@ -64,7 +64,7 @@ def test_a_bad_command_is_one_event_however_long_it_lasts(corrupt, problem, word
     events = []
     guard = InputGuard(Steady(), events, validity=2.0)
     samples = cycles(guard, 10, corrupt)
-    assert len(events) == 1 and events[0][1] == "input" and words in events[0][2]
+    assert len(events) == 1 and events[0].kind == "input" and words in events[0].message
     assert guard.problems == {problem: 10}
     if corrupt == "out_of_range":  # clipped, still sent
         assert all(s.command.axes == (1.0, 0.0, 0.0) for s in samples)
@@ -82,9 +82,9 @@ def test_a_gap_says_once_that_the_robot_comes_to_rest():
     events = []
     guard = InputGuard(Steady(silent=[(1.0, 5.0), (6.0, 9.0)]), events, validity=2.0)
     cycles(guard, 70)
-    gaps = [e for e in events if e[3].get("problem") == "gap"]
-    assert [round(e[0], 2) for e in gaps] == [3.0, 7.95]  # first polls 2 s after 0.9, 5.85 s
-    assert "comes to rest" in gaps[0][2] and guard.problems["gap"] == 2
+    gaps = [e for e in events if e.data.get("problem") == "gap"]
+    assert [round(e.t, 2) for e in gaps] == [3.0, 7.95]  # first polls 2 s after 0.9, 5.85 s
+    assert "comes to rest" in gaps[0].message and guard.problems["gap"] == 2
 
 
 def test_a_burst_from_a_recording_is_one_event():
@@ -98,7 +98,7 @@ def test_a_burst_from_a_recording_is_one_event():
     guard = InputGuard(RecordingSource(samples + later), events, 2.0)
     got = cycles(guard, 4)
     assert got[1].command.time == 0.03 and got[3].command.time == pytest.approx(0.33)
-    assert len(events) == 1 and "kept the latest" in events[0][2]
+    assert len(events) == 1 and "kept the latest" in events[0].message
     assert guard.problems["burst"] == 2
 
 
@@ -118,7 +118,7 @@ def test_a_switch_asked_mid_stride_is_one_event_and_refusals_one_per_kind():
         guard.cycle(
             1.5 + k * PERIOD, CycleReport(1.5, None, applied, refused="OBJECT needs a grasp")
         )
-    assert [(e[1], e[2]) for e in events] == [
+    assert [(e.kind, e.message) for e in events] == [
         ("mode", "switch object -> hands deferred"),
         ("mode", "robot at rest"),
         ("input", "command refused: OBJECT needs a grasp"),
@@ -140,7 +140,7 @@ def test_the_degrader_halves_per_rejection_stops_and_recovers():
     assert speeds[STOP_AFTER + 2] == (0.125, False)  # the first accepted plan: back up
     assert speeds[-1] == (1.0, False) and d.stopped
     assert d.filter(None) is None
-    assert [e[1] for e in events] == ["safety"] * (2 * STOP_AFTER)
+    assert [e.kind for e in events] == ["safety"] * (2 * STOP_AFTER)
 
 
 CHECK = 0.01  # s between two supervisor checks
@@ -171,14 +171,14 @@ def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
         t += CHECK
     assert s.jammed_at is None and s.filter(0.0, push, Mode.OBJECT) is push
     s.check(t + 0.01, None, STILL, force)
-    assert s.jammed_at is not None and "jam" in events[-1][2]
-    assert events[-1][3]["detector"] == "jam"
+    assert s.jammed_at is not None and "jam" in events[-1].message
+    assert events[-1].data["detector"] == "jam"
     sent = [s.filter(k * PERIOD, push, Mode.OBJECT) for k in range(STOP_CYCLES + 3)]
     assert all(c.stop and c.mode is Mode.OBJECT and c.axes == (0, 0, 0) for c in sent[:2])
     assert all(c.mode is Mode.HANDS and c.axes == (0, 0, 0) for c in sent[STOP_CYCLES:])
     loop.held = False
     s.check(2.0, None, STILL, force)
-    assert s.released and events[-1][2] == "released the table after the jam"
+    assert s.released and events[-1].message == "released the table after the jam"
 
 
 def test_a_short_force_peak_is_no_jam():
@@ -248,7 +248,7 @@ def test_a_velocity_jam_is_said_within_the_window_and_stops():
         s.check(t, planned, measured, force)
         t += CHECK
     assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK)
-    assert "moved 2% of its planned 20 mm" in events[-1][2] and "50 N" in events[-1][2]
+    assert "moved 2% of its planned 20 mm" in events[-1].message and "50 N" in events[-1].message
     assert s.filter(1.0, None, Mode.OBJECT).stop
 
 
@@ -259,7 +259,7 @@ def test_a_stale_sensor_stops_until_it_is_good():
     assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped
     s.stale_changed(1.0, False)
     assert s.filter(1.0, push, Mode.OBJECT) is push
-    assert [e[2] for e in events] == [
+    assert [e.message for e in events] == [
         "a sensor is stale: commanding a stop",
         "sensors good again: commands resume",
     ]
@@ -312,4 +312,4 @@ def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
     kinds = [e.kind for e in trace.events]
     assert kinds.count("sensor") == 8 and kinds.count("fault") == 4
     assert kinds.count("rejected") == 4 and kinds.count("safety") == 2 * STOP_AFTER
-    assert [e.time for e in trace.events] == sorted(e.time for e in trace.events)
+    assert [e.t for e in trace.events] == sorted(e.t for e in trace.events)

@@ -62,8 +62,8 @@ def test_the_sensor_guard_holds_the_last_good_reading(setup):
     assert not guard.check(0.002)
     np.testing.assert_array_equal(data.sensordata[slices["left_wrist", "force"]], [1, 2, 3])
     assert np.all(np.isfinite(data.sensordata))
-    assert [e[2].split(" F/T")[0] for e in events] == ["right_sole", "left_wrist"]
-    assert "not finite" in events[1][2] and "N >" in events[0][2]
+    assert [e.message.split(" F/T")[0] for e in events] == ["right_sole", "left_wrist"]
+    assert "not finite" in events[1].message and "N >" in events[0].message
     assert not guard.trusted("left_wrist") and guard.trusted("left_sole")
     t = 0.002
     while t < 0.002 + STALE_TIME - 0.01:  # still bad: no new event, stale after STALE_TIME
@@ -75,7 +75,7 @@ def test_the_sensor_guard_holds_the_last_good_reading(setup):
     data.sensordata[slices["left_wrist", "force"]] = [4.0, 5.0, 6.0]
     data.sensordata[slices["right_sole", "force"]] = [0.0, 0.0, 600.0]
     assert not guard.check(t + 0.022)
-    assert len(events) == 4 and "good again" in events[-1][2]
+    assert len(events) == 4 and "good again" in events[-1].message
     assert guard.ticks_held["left_wrist"] > 200
     np.testing.assert_array_equal(guard.reading("left_wrist")[:3], [4.0, 5.0, 6.0])
 
@@ -85,7 +85,7 @@ def test_an_infinite_reading_is_held_too(setup):
     guard = SensorGuard(slices, data, events := [], DT)
     data.sensordata[slices["left_sole", "torque"]] = [np.inf, 0.0, 0.0]
     guard.check(0.0)
-    assert np.all(np.isfinite(data.sensordata)) and "not finite" in events[0][2]
+    assert np.all(np.isfinite(data.sensordata)) and "not finite" in events[0].message
 
 
 def test_a_frozen_sensor_is_held_from_when_it_froze_while_the_robot_moves(setup):
@@ -102,18 +102,18 @@ def test_a_frozen_sensor_is_held_from_when_it_froze_while_the_robot_moves(setup)
         guard.check(k * DT)
         if k % CHECK_TICKS == CHECK_TICKS - 1:
             guard.check_frozen(k * DT, lambda: moving[0])
-        held = [e for e in events if "frozen" in e[2]]
+        held = [e for e in events if "frozen" in e.message]
         if k * DT - frozen_at * DT <= FREEZE_TIME + 1e-9:
             assert not held, k
-    (event,) = [e for e in events if "frozen" in e[2]]
-    seen = event[0] - frozen_at * DT
+    (event,) = [e for e in events if "frozen" in e.message]
+    seen = event.t - frozen_at * DT
     assert FREEZE_TIME < seen <= FREEZE_TIME + 2 * CHECK_TICKS * DT + 1e-9  # within 40 ms
     assert guard.held_since["right_wrist"] <= frozen_at * DT + CHECK_TICKS * DT
-    assert event[3] == {"sensor": "right_wrist", "detector": "frozen"}
+    assert event.data == {"sensor": "right_wrist", "detector": "frozen"}
     assert not guard.trusted("right_wrist") and guard.trusted("left_wrist")
     _wiggle(data, slices, 99)  # it changes again: good again
     guard.check(0.2)
-    assert guard.trusted("right_wrist") and "good again" in events[-1][2]
+    assert guard.trusted("right_wrist") and "good again" in events[-1].message
 
 
 def test_a_robot_at_rest_may_read_the_same_values(setup):

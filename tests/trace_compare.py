@@ -24,6 +24,6 @@ def assert_same_trace(a_dir, b_dir, tolerance: float = 1e-9) -> None:
         x, y = a[name], b[name]
         assert np.array_equal(np.isnan(x), np.isnan(y)), name
         assert np.nanmax(np.abs(x - y), initial=0.0) <= tolerance, name
-    assert [(e.time, e.kind, e.message) for e in a.events] == [
-        (e.time, e.kind, e.message) for e in b.events
+    assert [(e.t, e.kind, e.message) for e in a.events] == [
+        (e.t, e.kind, e.message) for e in b.events
     ]

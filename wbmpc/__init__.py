@@ -76,6 +76,8 @@ _LAZY = {
     "RunResult": "wbmpc.loop.run",
     "run_scenario": "wbmpc.loop.run",
     "read_trace": "wbmpc.record.trace",
+    "Event": "wbmpc.record.events",
+    "Kind": "wbmpc.record.events",
 }
 
 __all__ = [
@@ -115,6 +117,7 @@ if TYPE_CHECKING:  # what type checkers and editors see
     from wbmpc.object_layer.layer import ObjectLayer
     from wbmpc.object_layer.plan import ObjectPlan
     from wbmpc.planning.planner import Planner
+    from wbmpc.record.events import Event, Kind
     from wbmpc.record.trace import read_trace
     from wbmpc.scenario.file import Scenario
     from wbmpc.scenario.shipped import find_scenario, shipped_scenarios

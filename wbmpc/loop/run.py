@@ -28,6 +28,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.core.memory import release_freed_memory
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.runner import Runner
@@ -192,7 +193,8 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
             runner.cycles(state, duration)
         except Exception as exc:  # recorded before the trace closes, then raised
             t = float(loop.executor.data.time) - loop.time_offset
-            runner.events.append((t, "crash", f"{type(exc).__name__}: {exc}"[:500], {}))
+            message = f"{type(exc).__name__}: {exc}"[:500]
+            runner.events.append(Event(t=t, kind=Kind.CRASH, message=message))
             raise
         finally:
             if video is not None:

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from wbmpc.core.events import Kind
 from wbmpc.core.geometry import wrap_angle
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.runner import Runner
@@ -55,7 +56,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "grasped_at_end": loop.grasped(),
         "missed_grasps": r.missed_grasps,
         "cycles": len(r.replan_ms),
-        "plans_rejected": int(sum(1 for e in runner.events if e[1] == "rejected")),
+        "plans_rejected": runner.events.by_kind()[Kind.REJECTED],
         "rejection_reasons": dict(r.rejected.most_common(10)),
         "replan_ms_median": float(np.median(replan)),
         "replan_ms_p99": float(np.percentile(replan, 99)),

@@ -29,7 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.errors import ViewerError
-from wbmpc.record.events import PROBLEM_KINDS
 from wbmpc.record.trace import Column, Trace
 
 TOPICS = {  # MCAP topic -> trace columns
@@ -61,9 +60,7 @@ def flat_columns(trace: Trace) -> list[tuple[str, Column, int | None]]:
 
 
 def _events_json(trace: Trace) -> str:
-    return json.dumps(
-        [{"t": e.time, "kind": e.kind, "message": e.message, "data": e.data} for e in trace.events]
-    )
+    return json.dumps([e.as_json() for e in trace.events])
 
 
 def export_parquet(trace: Trace, path: str | Path) -> Path:
@@ -158,7 +155,7 @@ def export_mcap(trace: Trace, path: str | Path) -> McapExport:
         from mcap.writer import Writer
     except ImportError as exc:
         raise ViewerError("--to mcap needs mcap (pip install 'wbmpc[view]')") from exc
-    times = [*trace.time.tolist(), *(e.time for e in trace.events)]
+    times = [*trace.time.tolist(), *(e.t for e in trace.events)]
     origin = min(0.0, *times) if times else 0.0
 
     def stamp(t: float) -> int:
@@ -196,12 +193,12 @@ def export_mcap(trace: Trace, path: str | Path) -> McapExport:
             schema = writer.register_schema("foxglove.Log", "jsonschema", log)
             channel = writer.register_channel(EVENTS_TOPIC, "json", schema)
             for k, e in enumerate(trace.events):
-                ns = stamp(e.time)
+                ns = stamp(e.t)
                 message = {
                     "timestamp": {"sec": ns // 10**9, "nsec": ns % 10**9},
-                    "level": 3 if e.kind in PROBLEM_KINDS else 2,
+                    "level": 3 if e.is_problem else 2,
                     "message": e.message,
-                    "name": e.kind,
+                    "name": e.kind.value,
                     "file": "",
                     "line": 0,
                 }

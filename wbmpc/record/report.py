@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wbmpc.core.events import Kind
 from wbmpc.record.trace import HEADER, Trace, read_trace
 
 MODE_COLOURS = {"hands": "tab:green", "object": "tab:orange", "robot": "tab:blue"}
@@ -181,7 +182,7 @@ def _zmp_support(trace: Trace, path: Path) -> str | None:
 
 
 def _top_view(trace: Trace, path: Path) -> str | None:
-    steps = [e for e in trace.events if e.kind == "footstep"]
+    steps = [e for e in trace.events if e.kind is Kind.FOOTSTEP]
     paths = [c for c in ("object_pose", "robot_pose") if trace.has_data(c)]
     if not steps and not paths:
         return "no object_pose/robot_pose data and no footstep events"
@@ -311,14 +312,14 @@ def _page(trace: Trace, source: Path, plots: list[Path], skipped: list[str]) -> 
     kinds = Counter(e.kind for e in trace.events)
     lines += ["## Events", ""]
     if kinds:
-        lines.append(", ".join(f"{k}: {n}" for k, n in sorted(kinds.items())))
+        lines.append(", ".join(f"{k.value}: {n}" for k, n in sorted(kinds.items())))
         lines.append("")
-    shown = [e for e in trace.events if e.kind != "footstep"]
+    shown = [e for e in trace.events if e.kind is not Kind.FOOTSTEP]
     if len(shown) > MAX_EVENTS_LISTED:
         half = MAX_EVENTS_LISTED // 2
         shown = [*shown[:half], None, *shown[-half:]]
     for e in shown:
-        lines.append("- ..." if e is None else f"- {e.time:8.3f} s [{e.kind}] {e.message}")
+        lines.append("- ..." if e is None else f"- {e.t:8.3f} s [{e.kind.value}] {e.message}")
     if not trace.events:
         lines.append("(none)")
     return "\n".join(lines) + "\n"

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.errors import ViewerError
+from wbmpc.core.events import Event
 from wbmpc.core.feet import SIDES
 from wbmpc.planning.observer import CycleEvent, RunObserver
 
@@ -49,7 +50,7 @@ class RerunObserver(RunObserver):
         self._polygon = None
         self._kinematics = None
         self._rows: list[tuple] = []
-        self._events: list[tuple[float, str, str]] = []  # until the stream is open
+        self._events: list[Event] = []  # until the stream is open
         self._work = tempfile.TemporaryDirectory(prefix="wbmpc-rerun-")
         self.start_s = 0.0  # s of wall time to open the stream and log the static scene
         self.log_s = 0.0  # s of wall time in on_cycle / on_tick after that
@@ -172,16 +173,15 @@ class RerunObserver(RunObserver):
             scene.scalars(f"velocity/{name}", t, value, entries)
         scene.scalars("zmp_margin/support_margin", t, margin)
 
-    def on_event(self, t: float, kind: str, message: str, data) -> None:
+    def on_event(self, event: Event) -> None:
         """An event of the run's :class:`~wbmpc.record.events.EventLog`, as it is appended."""
-        self._events.append((t, kind, message))
+        self._events.append(event)
         if self.scene is not None:
             self._send_events()
 
     def _send_events(self) -> None:
-        times, kinds, messages = zip(*self._events, strict=True)
-        self.scene.events(list(times), list(kinds), list(messages))
-        self._events.clear()
+        self.scene.events(self._events)
+        self._events = []
 
     def close(self) -> None:
         """Flush the stream; a web viewer keeps serving until Ctrl-C (see ViewerProcess)."""

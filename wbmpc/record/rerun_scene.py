@@ -42,6 +42,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from wbmpc.core.events import Event
 from wbmpc.core.robot import robots_data_dir
 from wbmpc.record.rerun_joints import JointTable
 
@@ -304,15 +305,13 @@ class RunScene:
             columns = rr.Scalars.columns(scalars=values.ravel())
             self._send(path, times, columns.partition([values.shape[1]] * len(times)))
 
-    def events(self, times: Sequence[float], kinds: Sequence[str], texts: Sequence[str]) -> None:
+    def events(self, events: Sequence[Event]) -> None:
         """The run's events as a text log (problems as warnings)."""
-        from wbmpc.record.events import PROBLEM_KINDS
-
-        if not len(times):
+        if not len(events):
             return
-        levels = ["WARN" if k in PROBLEM_KINDS else "INFO" for k in kinds]
-        lines = [f"[{k}] {m}" for k, m in zip(kinds, texts, strict=True)]
-        self._send("/events", np.asarray(times, dtype=float),
+        levels = ["WARN" if e.is_problem else "INFO" for e in events]
+        lines = [f"[{e.kind.value}] {e.message}" for e in events]
+        self._send("/events", np.asarray([e.t for e in events], dtype=float),
                    rr.TextLog.columns(text=lines, level=levels))  # fmt: skip
 
     def _batches(self, entity, times, batches, archetype, field, **extra) -> None:

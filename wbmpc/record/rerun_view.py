@@ -98,8 +98,7 @@ def log_trace(trace: Trace, rec, workdir: Path, rate: float = DEFAULT_RATE) -> N
     if "mode" in trace:
         scene.command(ts, _command_frames(trace, k, drift, hands))
     _plots(scene, trace)
-    events = trace.events
-    scene.events([e.time for e in events], [e.kind for e in events], [e.message for e in events])
+    scene.events(trace.events)
 
 
 def _column(trace: Trace, name: str, shape: tuple[int, ...], fill: float = np.nan) -> np.ndarray:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -143,16 +143,6 @@ class TraceSchema:
             if c.name == name:
                 return c
         raise TraceError(name, f"no such column; columns are {list(self.names)}")
-
-
-@dataclass(frozen=True)
-class TraceEvent:
-    """A string event: ``kind`` (e.g. ``"mode"``, ``"refused"``, ``"footstep"``) and ``data``."""
-
-    time: float
-    kind: str
-    message: str
-    data: Mapping[str, Any] = field(default_factory=dict)
 
 
 def encode(column: Column, value: Any) -> np.ndarray:

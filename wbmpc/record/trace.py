@@ -2,8 +2,9 @@
 
 A closed-loop run writes one sample per tick it chooses (a control tick, a command
 cycle): a time (s) and named float arrays declared in a :class:`TraceSchema` when
-the trace is opened, plus string events (mode switches, refused commands, solver
-failures, footsteps). SI units: each column states its unit once, in the schema.
+the trace is opened, plus events (:class:`~wbmpc.core.events.Event`: mode switches,
+refused commands, solver failures, footsteps). SI units: each column states its unit
+once, in the schema.
 
 On-disk format (version 1), three files in the run directory, chosen so that a
 crash or Ctrl-C leaves a readable record:
@@ -24,9 +25,12 @@ crash or Ctrl-C leaves a readable record:
     last record can be cut by a crash; the reader drops that partial record.
 ``events.jsonl``
     Append-only, one JSON object per line: ``{"t": s, "kind": str, "message": str,
-    "data": {...}}``, in the order they were written (a run writes each as it
-    happens; a footstep is announced before its time); the reader sorts them by
-    time (stable) and ignores a last line cut by a crash.
+    "data": {...}}`` (``kind`` a :class:`~wbmpc.core.events.Kind` value), in the
+    order they were written (a run writes each as it happens; a footstep is
+    announced before its time); the reader returns :class:`~wbmpc.core.events.Event`
+    values sorted by time (stable), ignores a last line cut by a crash and skips, with
+    a note, a line whose kind it does not know. The format is that of the runs before
+    typed events (tests/data/old_run_trace).
 
 Both data files are flushed (and fsync'ed) whenever ``flush_interval`` of wall time
 (default 0.5 s, at most 1 s) has passed since the last flush, at the next
@@ -50,9 +54,9 @@ from typing import Any
 import numpy as np
 
 from wbmpc.core.errors import TraceError
+from wbmpc.core.events import Event, EventError, Kind
 from wbmpc.record.schema import (
     Column,
-    TraceEvent,
     TraceSchema,
     encode,
     run_schema,
@@ -64,7 +68,6 @@ __all__ = [
     "SAMPLES",
     "Column",
     "Trace",
-    "TraceEvent",
     "TraceSchema",
     "TraceWriter",
     "read_trace",
@@ -146,15 +149,23 @@ class TraceWriter:
         self._maybe_flush()
 
     def event(
-        self, time: float, message: str, kind: str = "message", data: Mapping | None = None
+        self,
+        time: float,
+        message: str,
+        kind: Kind | str = Kind.MESSAGE,
+        data: Mapping | None = None,
     ) -> None:
-        """A string event; ``data`` must be JSON-serialisable."""
+        """An event (:class:`~wbmpc.core.events.Event`'s fields); ``data`` must be
+        JSON-serialisable.
+
+        Raises:
+            EventError: ``kind`` is not a :class:`~wbmpc.core.events.Kind`.
+            TraceError: ``data`` is not JSON-serialisable.
+        """
         self._check_open()
         try:
-            line = json.dumps(
-                {"t": float(time), "kind": str(kind), "message": str(message), "data": data or {}},
-                allow_nan=True,
-            )
+            record = {"t": float(time), "kind": Kind(kind).value, "message": str(message)}
+            line = json.dumps({**record, "data": data or {}}, allow_nan=True)
         except (TypeError, ValueError) as exc:
             raise TraceError("event.data", f"not JSON-serialisable: {exc}") from exc
         self._events.append(line + "\n")
@@ -225,7 +236,7 @@ class Trace:
     meta: Mapping[str, Any]
     time: np.ndarray
     columns: Mapping[str, np.ndarray]
-    events: tuple[TraceEvent, ...]
+    events: tuple[Event, ...]
     complete: bool
     notes: tuple[str, ...] = ()
 
@@ -306,7 +317,7 @@ def read_trace(directory: str | Path) -> Trace:
     )
 
 
-def _read_events(path: Path, notes: list[str]) -> list[TraceEvent]:
+def _read_events(path: Path, notes: list[str]) -> list[Event]:
     if not path.exists():
         return []
     events = []
@@ -316,8 +327,10 @@ def _read_events(path: Path, notes: list[str]) -> list[TraceEvent]:
             continue
         try:
             e = json.loads(line)
-            events.append(TraceEvent(float(e["t"]), str(e["kind"]), str(e["message"]), e["data"]))
+            events.append(Event(t=e["t"], kind=e["kind"], message=e["message"], data=e["data"]))
+        except EventError as exc:  # a kind this version does not know: said, not guessed
+            notes.append(f"{EVENTS}:{number}: {exc}; skipped")
         except (json.JSONDecodeError, KeyError, TypeError, ValueError):
             last = number == len(lines)
             notes.append(f"{EVENTS}:{number}: {'cut last line' if last else 'bad line'} skipped")
-    return sorted(events, key=lambda e: e.time)  # written as they happen, read in time order
+    return sorted(events, key=lambda e: e.t)  # written as they happen, read in time order

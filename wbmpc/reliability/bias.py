@@ -33,6 +33,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
@@ -142,11 +143,20 @@ class BiasDetector:
                 f"the robot's weight and inertia need {weight:.0f} N: a bias of "
                 f"{residual:+.0f} N on a force sensor"
             )
-            self.events.append((t, "sensor", message, {"detector": "bias", "residual": residual}))
+            self.events.append(
+                Event(
+                    t=t,
+                    kind=Kind.SENSOR,
+                    message=message,
+                    data={"detector": "bias", "residual": residual},
+                )
+            )
         elif self._over == 0 and self.flagged:
             self.flagged = False
             message = "sole and hand forces agree with the robot's weight again"
-            self.events.append((t, "sensor", message, {"detector": "bias"}))
+            self.events.append(
+                Event(t=t, kind=Kind.SENSOR, message=message, data={"detector": "bias"})
+            )
 
     # -- the zero checks ----------------------------------------------------------------
     def _sole_landed(self, t: float, name: str, acc: list) -> None:
@@ -182,7 +192,7 @@ class BiasDetector:
             f"none: a bias, subtracted from its readings from now on"
         )
         data = {"sensor": name, "detector": "bias", "offset": [float(v) for v in offset]}
-        self.events.append((t, "sensor", message, data))
+        self.events.append(Event(t=t, kind=Kind.SENSOR, message=message, data=data))
 
     def _wrist_check(self, t: float, side: str, reading: np.ndarray) -> None:
         """A free hand (gripper open): accumulate its offset while the arm is at rest."""

@@ -43,6 +43,7 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.errors import InjectedSolverFailure
+from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.bias import BiasDetector
 from wbmpc.reliability.injector import FaultInjector
@@ -50,7 +51,7 @@ from wbmpc.reliability.sensors import CHECK_TICKS, MOVING_SPEED, SensorGuard
 from wbmpc.reliability.supervisor import Supervisor
 
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
-DETECTING = ("sensor", "input", "rejected")  # event kinds that say a fault was seen
+DETECTING = (Kind.SENSOR, Kind.INPUT, Kind.REJECTED)  # event kinds that say a fault was seen
 FINITE_DIFFERENCE = 0.005  # s: half the step of the plan's table velocity
 
 
@@ -66,7 +67,9 @@ class InputGuard:
 
     def report(self, now: float, kind: str, message: str) -> None:
         if kind not in self.problems:
-            self.events.append((now, "input", message, {"problem": kind}))
+            self.events.append(
+                Event(t=now, kind=Kind.INPUT, message=message, data={"problem": kind})
+            )
         self.problems[kind] += 1
 
     def cycle(self, now: float, cycle) -> None:
@@ -78,9 +81,9 @@ class InputGuard:
         decision = cycle.decision
         deferred = decision is not None and decision.deferred
         if deferred and not self._deferred:
-            self.events.append((now, "mode", decision.message, {}))
+            self.events.append(Event(t=now, kind=Kind.MODE, message=decision.message))
         elif decision is not None and not deferred and decision.message:
-            self.events.append((now, "mode", decision.message, {}))
+            self.events.append(Event(t=now, kind=Kind.MODE, message=decision.message))
         self._deferred = deferred or (self._deferred and decision is None)
         if cycle.refused:
             self.report(now, f"refused: {cycle.refused}", f"command refused: {cycle.refused}")
@@ -98,7 +101,7 @@ class InputGuard:
             if "commands within one cycle" in message:
                 self.report(now, "burst", message)
             else:
-                self.events.append((now, "source", message, {}))
+                self.events.append(Event(t=now, kind=Kind.SOURCE, message=message))
         command = sample.command
         if command is not None:
             if command.clipped:
@@ -111,12 +114,12 @@ class InputGuard:
                 self._gap_reported = True
                 self.problems["gap"] += 1
                 self.events.append(
-                    (
-                        now,
-                        "input",
-                        f"no valid command for {self.validity:g} s "
+                    Event(
+                        t=now,
+                        kind=Kind.INPUT,
+                        message=f"no valid command for {self.validity:g} s "
                         f"(last at {self.last_valid:.2f} s): the robot comes to rest",
-                        {"problem": "gap"},
+                        data={"problem": "gap"},
                     )
                 )
         return replace(sample, messages=())
@@ -161,7 +164,7 @@ class Degrader:
                     f"commanded velocity x{0.5**level:g} ({'after' if not accepted else 'back to'}"
                 )
                 text += f" {level} consecutive rejection{'s' if level > 1 else ''})"
-            self.events.append((now, "safety", text, {"level": level}))
+            self.events.append(Event(t=now, kind=Kind.SAFETY, message=text, data={"level": level}))
         self.level = level
 
 
@@ -241,13 +244,15 @@ class RunGuard:
     def abandon(self, now: float, took_ms: float, deadline: float) -> None:
         """A late plan was abandoned (real-time runs only)."""
         self.abandoned += 1
-        self.events.append((now, "abandoned", f"replan took {took_ms:.0f} ms > "
-                            f"{deadline * 1e3:.0f} ms: kept the previous plan", {}))  # fmt: skip
+        message = f"replan took {took_ms:.0f} ms > {deadline * 1e3:.0f} ms: kept the previous plan"
+        self.events.append(Event(t=now, kind=Kind.ABANDONED, message=message))
 
     def stop_plan(self, now: float, message: str) -> None:
         """The runner took the planner's stop plan at ``now`` (``message`` says why)."""
         self.stop_plans += 1
-        self.events.append((now, "safety", message, {"detector": "stop plan"}))
+        self.events.append(
+            Event(t=now, kind=Kind.SAFETY, message=message, data={"detector": "stop plan"})
+        )
 
     # -- per tick ------------------------------------------------------------------
     def after_tick(self, t_next: float) -> None:
@@ -256,7 +261,7 @@ class RunGuard:
         t = round(t_next, 9)
         if self.injector.faults:
             for message, data in self.injector.after_step(t):
-                self.events.append((t, "fault", message, data))
+                self.events.append(Event(t=t, kind=Kind.FAULT, message=message, data=data))
             end = self.last_fault_end
             if end is not None and self.pose_after_faults is None and t >= end - 1e-9:
                 self.pose_after_faults = self.loop.table_pose()
@@ -291,15 +296,16 @@ class RunGuard:
     def detections(self) -> list[tuple[float, str]]:
         """(time, what) of each event that says a fault was seen, in time order."""
         found = []
-        for t, kind, message, data in self.events:
-            if data.get("problem") == "gap":  # the end of a script, not a fault
+        for e in map(Event.of, self.events):  # Event.of: a plain list may still hold tuples
+            if e.data.get("problem") == "gap":  # the end of a script, not a fault
                 continue
-            if kind in DETECTING or (kind == "safety" and data.get("detector")):
-                found.append((t, f"{data.get('detector', kind)}: {message}"))
+            if e.kind in DETECTING or (e.kind is Kind.SAFETY and e.data.get("detector")):
+                found.append((e.t, f"{e.data.get('detector', e.kind.value)}: {e.message}"))
         return sorted(found, key=lambda d: d[0])
 
     def summary(self) -> dict:
         s = self.supervisor
+        safety = [e for e in map(Event.of, self.events) if e.kind is Kind.SAFETY]
         outcome = "continue"
         if s.released:
             outcome = "release"
@@ -327,7 +333,5 @@ class RunGuard:
             "detect_latency_s": latency,
             "object_displacement_after_faults_m": after,
             "detections": [f"{t:.3f} s: {what}" for t, what in found][:20],
-            "safety_events": [f"{e[0]:.2f} s: {e[2]}" for e in self.events if e[1] == "safety"][
-                :20
-            ],
+            "safety_events": [f"{e.t:.2f} s: {e.message}" for e in safety][:20],
         }

@@ -32,6 +32,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.reliability.faults import SENSORS
 
 FORCE_LIMITS = {"sole": 5000.0, "wrist": 1500.0}  # N: above this a reading is implausible
@@ -147,13 +148,17 @@ class SensorGuard:
         self.held_since[name] = t if since is None else since
         self.why[name] = detector
         message = f"{name} F/T reading {reason}: holding the last good value"
-        self.events.append((t, "sensor", message, {"sensor": name, "detector": detector}))
+        self.events.append(
+            Event(
+                t=t, kind=Kind.SENSOR, message=message, data={"sensor": name, "detector": detector}
+            )
+        )
 
     def _release(self, name: str, t: float) -> None:
         since = self.held_since.pop(name)
         self.why.pop(name, None)
         message = f"{name} F/T reading good again after {t - since:.2f} s"
-        self.events.append((t, "sensor", message, {"sensor": name}))
+        self.events.append(Event(t=t, kind=Kind.SENSOR, message=message, data={"sensor": name}))
 
     # -- every CHECK_TICKS -------------------------------------------------------
     def check_frozen(self, t: float, moving: Callable[[], bool]) -> None:

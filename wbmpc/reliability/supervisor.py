@@ -36,6 +36,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 
 JAM_TIME = 0.5  # s of the hands' net horizontal force above the limit that make a jam
@@ -127,11 +128,15 @@ class Supervisor:
 
     def stale_changed(self, t: float, stale: bool) -> None:
         if stale:
-            self.events.append((t, "safety", "a sensor is stale: commanding a stop",
-                                {"detector": "stale"}))  # fmt: skip
+            message = "a sensor is stale: commanding a stop"
+            self.events.append(
+                Event(t=t, kind=Kind.SAFETY, message=message, data={"detector": "stale"})
+            )
             self.stopped = True
         else:
-            self.events.append((t, "safety", "sensors good again: commands resume", {}))
+            self.events.append(
+                Event(t=t, kind=Kind.SAFETY, message="sensors good again: commands resume")
+            )
         self.stale = stale
 
     def check(self, t: float, planned: np.ndarray | None, measured: np.ndarray,
@@ -143,7 +148,9 @@ class Supervisor:
         if self.jammed_at is not None:
             if not self.released and not loop.grasped():
                 self.released = True
-                self.events.append((t, "safety", "released the table after the jam", {}))
+                self.events.append(
+                    Event(t=t, kind=Kind.SAFETY, message="released the table after the jam")
+                )
             return
         if not trusted or not loop.grasped():
             self.over_since = None
@@ -169,8 +176,8 @@ class Supervisor:
 
     def _jammed(self, t: float, why: str, force: float) -> None:
         self.jammed_at, self.stopped = t, True
-        self.events.append((t, "safety", f"{why}: stopping, then releasing",
-                            {"force": force, "detector": "jam"}))  # fmt: skip
+        message, data = f"{why}: stopping, then releasing", {"force": force, "detector": "jam"}
+        self.events.append(Event(t=t, kind=Kind.SAFETY, message=message, data=data))
 
     def filter(self, now: float, command: TeleopCommand | None, mode: Mode | None):
         if self.jammed_at is not None:

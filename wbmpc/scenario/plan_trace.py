@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.record.trace import TraceWriter, run_schema
@@ -105,18 +106,21 @@ def write_plan_trace(run: ScenarioRun, directory: str | Path, sample_period: flo
         for r in run.reports:
             d = r.decision
             if d is not None and d.message:
-                events.append((r.time, "deferred" if d.deferred else "mode", d.message, {}))
+                events.append(
+                    Event(
+                        t=r.time, kind=Kind.DEFERRED if d.deferred else Kind.MODE, message=d.message
+                    )
+                )
             if r.refused:
-                events.append((r.time, "refused", r.refused, {}))
+                events.append(Event(t=r.time, kind=Kind.REFUSED, message=r.refused))
             if r.grasped is not None:
                 events.append(
-                    (
-                        r.time,
-                        "grasp",
-                        "hands closed on a handle: grasped"
+                    Event(
+                        t=r.time,
+                        kind=Kind.GRASP,
+                        message="hands closed on a handle: grasped"
                         if r.grasped
                         else "hands closed, no handle in reach: released",
-                        {},
                     )
                 )
         foot = layer.c.foot
@@ -125,7 +129,9 @@ def write_plan_trace(run: ScenarioRun, directory: str | Path, sample_period: flo
             f = record.footstep
             x, y = foot.centre(f.pose)
             data = {"side": f.side, "x": float(x), "y": float(y), "yaw": f.pose.yaw, **size}
-            events.append((f.land_time, "footstep", f"{f.side} foot lands", data))
-        for t, kind, message, data in sorted(events, key=lambda e: e[0]):
-            trace.event(t, message, kind, data)
+            events.append(
+                Event(t=f.land_time, kind=Kind.FOOTSTEP, message=f"{f.side} foot lands", data=data)
+            )
+        for e in sorted(events, key=lambda e: e.t):
+            trace.event(e.t, e.message, e.kind, e.data)
     return directory
