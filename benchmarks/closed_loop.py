@@ -113,7 +113,9 @@ def main() -> None:
                         progress=False,
                         corrections=corrections,
                     )
-                    summary = run_closed_loop(SCENARIOS / f"{name}.toml", run_dir, settings)
+                    summary = run_closed_loop(
+                        SCENARIOS / f"{name}.toml", run_dir, settings=settings
+                    )
                 summary = summary | {"corrections": corrections}
                 if suffix:
                     summary["controller"] = f"{controller} corr={corrections}"

@@ -69,8 +69,12 @@ def timed_case(name: str, duration: float, out: Path) -> dict:
 
     RunGuard.after_tick = after_tick  # type: ignore[method-assign]
     try:
-        run_closed_loop(scenario, out / name, RunSettings(duration=duration, progress=False),
-                        report=False)  # fmt: skip
+        run_closed_loop(
+            scenario,
+            out / name,
+            settings=RunSettings(duration=duration, progress=False),
+            report=False,
+        )
     finally:
         RunGuard.after_tick = original  # type: ignore[method-assign]
     us = np.asarray(samples) * 1e6

@@ -117,9 +117,13 @@ def table(load_kg: float) -> ObjectSpec:
     """The shipped 55 kg table with ``load_kg`` on it (c and b in proportion)."""
     scale = load_kg / BASE["mass"]
     return ObjectSpec(
-        load_kg, BASE["c"] * scale, BASE["b"] * scale, (0.8, 0.6, 0.75),
-        (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),), Pose2D(0.81, 0.0, 0.0),
-    )  # fmt: skip
+        mass=load_kg,
+        viscous=BASE["c"] * scale,
+        coulomb=BASE["b"] * scale,
+        size=(0.8, 0.6, 0.75),
+        handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
+        pose=Pose2D(0.81, 0.0, 0.0),
+    )
 
 
 def scenario(case: Case, command_s: float = COMMAND_S) -> Scenario:
@@ -200,8 +204,9 @@ def run_case(case: Case, out: Path, constants: ObjectLayerConstants, command_s=C
     run_dir = out / "runs" / case.name
     shutil.rmtree(run_dir, ignore_errors=True)  # a case run again replaces its record
     part = steady(command_s)
-    summary = run_closed_loop(scenario(case, command_s), run_dir, settings, None, None, (sampler,),
-                              report=False)  # fmt: skip
+    summary = run_closed_loop(
+        scenario(case, command_s), run_dir, settings=settings, observers=(sampler,), report=False
+    )
     times, poses = np.array(sampler.times), np.array(sampler.poses)
     poses[:, 2] = np.unwrap(poses[:, 2])
     asked = commanded_velocity(case, constants, part)

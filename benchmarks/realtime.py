@@ -143,7 +143,7 @@ def run_case(name: str, out: Path, max_duration: float) -> dict:
     if late:
         Planner.step = every_second_late(step)
     try:
-        summary = run_closed_loop(scenario, out / name, settings, report=False)
+        summary = run_closed_loop(scenario, out / name, settings=settings, report=False)
     finally:
         Planner.step = step
     print(summary_line(summary), flush=True)

@@ -54,7 +54,7 @@ def run(path: Path, duration: float | None, corrections: int, cycles: int | None
     constants = ObjectLayerConstants.load(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(load_robot(scenario.model), layer, corrections=corrections)
-    state = planner.initial(layer.initial_state(scenario.robot_pose, scenario.grasping))
+    state = planner.initial(layer.initial_state(scenario.robot_pose, grasping=scenario.grasping))
     period = constants.gait.command_period
     end = scenario.duration if duration is None else min(duration, scenario.duration)
     count = math.floor(end / period + 1e-9)

@@ -38,7 +38,7 @@ def one_run(scenario: Path, out: Path, duration: float, live: bool, rate: float)
     settings = RunSettings(duration=duration, progress=False)
     observers = [RerunObserver(str(out / "live.rrd"), rate=rate)] if live else []
     try:
-        s = run_closed_loop(scenario, out, settings, observers=observers)
+        s = run_closed_loop(scenario, out, settings=settings, observers=observers)
     finally:
         for o in observers:
             o.close()

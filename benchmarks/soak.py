@@ -98,7 +98,7 @@ def soak_run(k: int, out: Path, args) -> dict:
     settings = RunSettings(duration=args.duration, progress=False)
     start = rss_mib()
     begin = time.perf_counter()
-    s = run_closed_loop(scenario, out / f"run_{k}", settings)
+    s = run_closed_loop(scenario, out / f"run_{k}", settings=settings)
     in_use, free = malloc_mib()
     return {
         "run": k,

@@ -39,5 +39,5 @@ def push_run(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("push_run")
     scenario = problems_dir() / "scenarios" / "push.toml"
-    run_closed_loop(scenario, out, RunSettings(duration=1.2, progress=False))
+    run_closed_loop(scenario, out, settings=RunSettings(duration=1.2, progress=False))
     return out

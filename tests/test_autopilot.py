@@ -52,7 +52,7 @@ def test_walks_to_and_grasps_the_table_where_it_really_is(tmp_path, monkeypatch)
     path = tmp_path / "walk_to_the_real_table.toml"
     path.write_text(SCENARIO)
     displace_table(monkeypatch, dy=0.07, dyaw=0.05)
-    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
+    s = run_closed_loop(path, tmp_path / "run", settings=RunSettings(progress=False))
     assert not s["fell"], s["fall_reason"]
     assert s["grasps"] == 1 and s["missed_grasps"] == 0 and s["grasped_at_end"]
     assert s["object_displacement_m"] > 0.05  # pushed

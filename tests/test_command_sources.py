@@ -318,7 +318,7 @@ def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
 
     def plan_with(source):
         layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
-        state = layer.initial_state(scenario.robot_pose, scenario.grasping)
+        state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
         for t in cycles(scenario.duration):
             state, _ = layer.step(state, source.poll(t).command, t)
         return layer.plan(state)

@@ -123,7 +123,7 @@ KILLED = """
 import sys
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.run import run_closed_loop
-run_closed_loop(sys.argv[1], sys.argv[2], RunSettings(progress=False))
+run_closed_loop(sys.argv[1], sys.argv[2], settings=RunSettings(progress=False))
 """
 
 SCENARIO = """
@@ -198,7 +198,7 @@ def test_an_exception_in_a_tick_is_recorded_and_the_trace_stays_readable(tmp_pat
     scenario = tmp_path / "s.toml"
     scenario.write_text(SCENARIO.replace("duration = 60.0", "duration = 2.0"))
     with pytest.raises(FloatingPointError):
-        run_closed_loop(scenario, tmp_path / "run", RunSettings(progress=False))
+        run_closed_loop(scenario, tmp_path / "run", settings=RunSettings(progress=False))
     trace = read_trace(tmp_path / "run" / "trace")
     assert trace.complete and 0.45 < trace.time[-1] <= 0.5
     crash = [e for e in trace.events if e.kind == "crash"]

@@ -58,7 +58,7 @@ def test_a_fault_and_an_expectation_parse(tmp_path):
     (fault,) = s.faults
     assert fault == SensorNoise(1.0, 3.0, ("left_wrist",), 5.0, 0.0, 3)
     assert fault.active(1.0) and not fault.active(3.0) and fault.kind == "sensor_noise"
-    assert s.expect == Expectation("stop", 3)
+    assert s.expect == Expectation(outcome="stop", max_plans_rejected=3)
     assert load(tmp_path, "").faults == () and load(tmp_path, "").expect is None
 
 
@@ -155,7 +155,7 @@ def test_a_malformed_expect_table_is_refused(tmp_path):
 
 
 def test_the_expectation_checks_fall_outcome_and_bounds():
-    e = Expectation("release", max_plans_rejected=2, min_object_displacement=0.1)
+    e = Expectation(outcome="release", max_plans_rejected=2, min_object_displacement=0.1)
     good = {"fell": False, "outcome": "release", "plans_rejected": 1, "object_displacement_m": 0.2}
     assert e.check(good) == (True, "outcome release as expected")
     ok, why = e.check({**good, "fell": True, "fall_reason": "base at 0.3 m"})

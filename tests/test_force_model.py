@@ -204,7 +204,14 @@ def _friction_by_hand(spec, track, times):
 def test_known_parameters_give_viscous_plus_coulomb_along_the_plan():
     from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
 
-    spec = ObjectSpec(75.0, 150.0, 25.0, (0.8, 0.7, 0.72), (((0, 0.2, 0.9), (0, -0.2, 0.9)),), None)
+    spec = ObjectSpec(
+        mass=75.0,
+        viscous=150.0,
+        coulomb=25.0,
+        size=(0.8, 0.7, 0.72),
+        handles=(((0, 0.2, 0.9), (0, -0.2, 0.9)),),
+        pose=None,
+    )
     track = PoseTrack(
         [(0.0, _pose(0, 0, 0)), (1.0, _pose(0.3, 0.1, 0.2)), (2.0, _pose(0.3, 0.1, 0.2))]
     )

@@ -102,9 +102,25 @@ def test_grasp_config_is_validated() -> None:
     config = GraspConfig.from_model_file("talos")
     assert config.closed_position < config.contact_position < config.open_position
     with pytest.raises(InvalidProblemError, match="contact_position"):
-        GraspConfig(0.0, -1.0, 0.5, 50.0, 0.5, 0.03, 0.05)
+        GraspConfig(
+            open_position=0.0,
+            closed_position=-1.0,
+            contact_position=0.5,
+            finger_stiffness=50.0,
+            force_threshold=0.5,
+            capture_distance=0.03,
+            settled_error=0.05,
+        )
     with pytest.raises(InvalidProblemError, match="force_threshold"):
-        GraspConfig(0.0, -1.0, -0.4, 50.0, 0.0, 0.03, 0.05)
+        GraspConfig(
+            open_position=0.0,
+            closed_position=-1.0,
+            contact_position=-0.4,
+            finger_stiffness=50.0,
+            force_threshold=0.0,
+            capture_distance=0.03,
+            settled_error=0.05,
+        )
 
 
 def test_holds_the_55_kg_table_against_a_push(robot: RobotModel) -> None:

@@ -19,10 +19,13 @@ from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangl
 C = ObjectLayerConstants.load("talos")
 DT = C.gait.command_period
 TABLE = ObjectSpec(
-    55.0, 30.0, 20.0, (0.8, 0.6, 0.75),
-    (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)), ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))),
-    Pose2D(0.81, 0.0, 0.0),
-)  # fmt: skip
+    mass=55.0,
+    viscous=30.0,
+    coulomb=20.0,
+    size=(0.8, 0.6, 0.75),
+    handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)), ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))),
+    pose=Pose2D(0.81, 0.0, 0.0),
+)
 
 
 def run(layer, state, segments, t0=0.0, tail=4.0):
@@ -385,7 +388,14 @@ def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     handles = (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),)
-    spec = ObjectSpec(55.0, 30.0, 20.0, (0.8, 0.6, 0.75), handles, Pose2D(0.81, 0.0, 0.0))
+    spec = ObjectSpec(
+        mass=55.0,
+        viscous=30.0,
+        coulomb=20.0,
+        size=(0.8, 0.6, 0.75),
+        handles=handles,
+        pose=Pose2D(0.81, 0.0, 0.0),
+    )
     layer = ObjectLayer(ObjectLayerConstants.load("talos"), spec)
     free = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
     seen = Pose2D(0.84, 0.05, 0.1)

@@ -138,7 +138,7 @@ def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkey
     path = tmp_path / "grasp_offset_table.toml"
     path.write_text(SCENARIO)
     displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
-    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
+    s = run_closed_loop(path, tmp_path / "run", settings=RunSettings(progress=False))
     assert not s["fell"], s["fall_reason"]
     assert s["grasps"] == 1 and s["missed_grasps"] == 0 and not s["grasped_at_end"]
     assert s["plans_rejected"] == 0, s["rejection_reasons"]

@@ -21,7 +21,7 @@ def push():
     constants = ObjectLayerConstants.load(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(load_robot(scenario.model), layer)
-    state = planner.initial(layer.initial_state(scenario.robot_pose, scenario.grasping))
+    state = planner.initial(layer.initial_state(scenario.robot_pose, grasping=scenario.grasping))
     return scenario, planner, state
 
 

@@ -133,8 +133,8 @@ class Untouched:
         np.testing.assert_array_equal(self.state(data), before)
         self.calls += 1
 
-    def on_event(self, t, kind, message, data) -> None:
-        self.inner.on_event(t, kind, message, data)
+    def on_event(self, event) -> None:
+        self.inner.on_event(event)
 
 
 def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
@@ -148,7 +148,7 @@ def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
     live = RerunObserver(str(tmp_path / "live.rrd"), rate=25.0)
     checked = Untouched(live)
     try:
-        run_closed_loop(scenario, tmp_path / "live", settings, observers=[checked])
+        run_closed_loop(scenario, tmp_path / "live", settings=settings, observers=[checked])
     finally:
         live.close()
     trace = read_trace(tmp_path / "live" / "trace")

@@ -28,7 +28,9 @@ SCENARIOS = models_dir().parent / "problems" / "scenarios"
 
 def run(name: str, tmp_path, **settings) -> tuple[dict, object]:
     summary = run_closed_loop(
-        SCENARIOS / f"{name}.toml", tmp_path / name, RunSettings(progress=False, **settings)
+        SCENARIOS / f"{name}.toml",
+        tmp_path / name,
+        settings=RunSettings(progress=False, **settings),
     )
     assert json.loads((tmp_path / name / "summary.json").read_text())["fell"] == summary["fell"]
     assert (tmp_path / name / "traces.png").is_file()

@@ -46,17 +46,19 @@ def _stand(tmp_path: Path) -> Path:
 
 def test_offline_a_late_replan_is_counted_and_changes_nothing(tmp_path):
     path = _stand(tmp_path)
-    late = run_closed_loop(path, tmp_path / "late", RunSettings(progress=False, replan_budget=1e-4))
+    late = run_closed_loop(
+        path, tmp_path / "late", settings=RunSettings(progress=False, replan_budget=1e-4)
+    )
     assert late["replans_late"] == 7 and late["replans_abandoned"] == 0
     assert late["plans_rejected"] == 0 and not late["fell"]
-    on_time = run_closed_loop(path, tmp_path / "on_time", RunSettings(progress=False))
+    on_time = run_closed_loop(path, tmp_path / "on_time", settings=RunSettings(progress=False))
     assert on_time["replans_late"] < 7
     assert_same_trace(tmp_path / "late" / "trace", tmp_path / "on_time" / "trace", 0.0)
 
 
 def test_in_real_time_late_plans_are_abandoned_until_the_plan_would_run_out(tmp_path):
     settings = RunSettings(progress=False, replan_budget=1e-4, realtime_deadline=True)
-    s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings)
+    s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings=settings)
     # The initial plan covers [0, 2] s: abandoned at 0, ..., 0.6 s; at 0.75 s it would end
     # 1.25 s after the new plan's start, under the 1 s margin plus a cycle: taken; the
     # plan taken then covers [0.9, 2.9] s, so the replan at 0.9 s is abandoned again.
@@ -105,14 +107,16 @@ def test_the_command_of_a_failed_cycle_is_applied_by_the_next(tmp_path):
     path = tmp_path / "press.toml"
     path.write_text(ONE_PRESS)
     failed = _LastPlan()
-    s = run_closed_loop(path, tmp_path / "failed", RunSettings(progress=False), None, None,
-                        (failed,))  # fmt: skip
+    s = run_closed_loop(
+        path, tmp_path / "failed", settings=RunSettings(progress=False), observers=(failed,)
+    )
     assert s["plans_rejected"] == 1
     clean = tmp_path / "clean.toml"
     clean.write_text(ONE_PRESS[: ONE_PRESS.index("[[faults]]")])
     seen = _LastPlan()
-    c = run_closed_loop(clean, tmp_path / "clean", RunSettings(progress=False), None, None,
-                        (seen,))  # fmt: skip
+    c = run_closed_loop(
+        clean, tmp_path / "clean", settings=RunSettings(progress=False), observers=(seen,)
+    )
     assert c["plans_rejected"] == 0
     assert failed.moved == pytest.approx(seen.moved, abs=1e-9) and failed.moved > 0.05
     moved = s["object_displacement_m"]
@@ -125,7 +129,8 @@ DETERMINISM = """
 import sys
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
-run_closed_loop(sys.argv[1], sys.argv[2], RunSettings(progress=False, duration=1.5), report=False)
+run_closed_loop(sys.argv[1], sys.argv[2], settings=RunSettings(progress=False, duration=1.5),
+                report=False)
 """
 
 
@@ -187,7 +192,7 @@ def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
     path = tmp_path / "push.toml"
     path.write_text(PUSH)
     settings = RunSettings(progress=False, realtime_deadline=True)
-    s = run_closed_loop(path, tmp_path / "slow", settings, report=False)
+    s = run_closed_loop(path, tmp_path / "slow", settings=settings, report=False)
     assert not s["fell"] and s["plans_rejected"] == 0
     assert s["replans_late"] == 30 and 0 < s["replans_abandoned"] < 30
     assert s["object_displacement_m"] > 0.15  # m: the table is pushed all along

@@ -299,7 +299,7 @@ def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
 
     path = tmp_path / "s.toml"
     path.write_text(STAND_WITH_FAULTS)
-    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
+    s = run_closed_loop(path, tmp_path / "run", settings=RunSettings(progress=False))
     assert not s["fell"]
     assert s["sensor_ticks_held"] == {
         name: 100 for name in ("left_sole", "right_sole", "left_wrist", "right_wrist")

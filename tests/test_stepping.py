@@ -20,9 +20,13 @@ from wbmpc.object_layer.workspaces import (
 C = ObjectLayerConstants.load("talos")
 DT, TAU = C.gait.command_period, C.gait.step_period
 TABLE = ObjectSpec(
-    55.0, 30.0, 20.0, (0.8, 0.6, 0.75), (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
-    Pose2D(0.81, 0.0, 0.0),
-)  # fmt: skip
+    mass=55.0,
+    viscous=30.0,
+    coulomb=20.0,
+    size=(0.8, 0.6, 0.75),
+    handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
+    pose=Pose2D(0.81, 0.0, 0.0),
+)
 
 
 def walk(layer, state, mode, axes, seconds):

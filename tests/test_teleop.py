@@ -114,7 +114,7 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
         pad.button(1, True)  # OBJECT held
         pad.axis(1, -0.8)  # stick forward
         settings = RunSettings(progress=False, duration=0.9)
-        summary = teleop("joystick", SCENARIOS / "push_pull.toml", out, settings=settings,
+        summary = teleop("joystick", SCENARIOS / "push_pull.toml", out=out, settings=settings,
                          mapping=mapping, viewer=False)  # fmt: skip
     finally:
         pad.detach()
@@ -127,8 +127,12 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
     assert len(sent) == 6 and all(c["mode"] == "object" and c["axes"][0] > 0.5 for c in sent)
     replay = tmp_path / "replay"
     settings = RunSettings(progress=False, duration=0.9)
-    run_closed_loop(SCENARIOS / "push_pull.toml", replay, settings,
-                    RecordingSource.load(out / "commands.jsonl"))  # fmt: skip
+    run_closed_loop(
+        SCENARIOS / "push_pull.toml",
+        replay,
+        settings=settings,
+        source=RecordingSource.load(out / "commands.jsonl"),
+    )
     assert_same_trace(out / "trace", replay / "trace")
 
 

@@ -30,9 +30,9 @@ def test_an_unexpected_safety_stop_is_a_failed_job_an_expected_one_is_not():
     verdict = judge(stopped, None)
     assert not verdict["job_ok"]
     assert "safety release it did not expect (3.20 s: jam: ...)" in verdict["job"]
-    expected = judge(stopped, Expectation("release"))
+    expected = judge(stopped, Expectation(outcome="release"))
     assert expected == {"job_ok": True, "job": "[expect] met: outcome release as expected"}
-    missed = judge(stopped, Expectation("release", min_object_displacement=0.8))
+    missed = judge(stopped, Expectation(outcome="release", min_object_displacement=0.8))
     assert not missed["job_ok"] and "[expect] not met: object moved 0.5 m < 0.8" in missed["job"]
 
 
@@ -44,7 +44,7 @@ def test_a_fall_is_status_one_whatever_else():
 
 
 def test_the_expectation_checks_detection_and_motion_after_the_faults():
-    e = Expectation("stop", detect_within=0.5, min_object_displacement_after_faults=0.1)
+    e = Expectation(outcome="stop", detect_within=0.5, min_object_displacement_after_faults=0.1)
     s = {**GOOD, "outcome": "stop", "detect_latency_s": 0.2,
          "object_displacement_after_faults_m": 0.14}  # fmt: skip
     assert e.check(s)[0]

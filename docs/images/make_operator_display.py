@@ -32,7 +32,7 @@ def main() -> None:
     args = parser.parse_args()
     snapshot = Snapshot(args.out, args.time)
     settings = RunSettings(duration=args.time + 0.5, progress=False)
-    run_closed_loop(SCENARIO, args.run_dir, settings, observers=[snapshot])
+    run_closed_loop(SCENARIO, args.run_dir, settings=settings, observers=[snapshot])
     if not snapshot.taken:
         raise SystemExit(f"the run ended before {args.time} s: no picture")
     print(f"{args.out} ({args.out.stat().st_size / 1024:.0f} KB)")

@@ -40,7 +40,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="wbmpc-picture-") as work:
         run = Path(work) / "push"
         settings = RunSettings(duration=args.duration, progress=False, replan_deadline=None)
-        run_closed_loop(SCENARIO, run, settings)
+        run_closed_loop(SCENARIO, run, settings=settings)
         rrd = write_rrd(run, Path(work) / "push.rrd")
         os.environ.update(viewer_environment())  # the spawned viewer inherits it
         viewer = rr.Viewer.spawn(headless=True, port=9877, hide_welcome_screen=True,

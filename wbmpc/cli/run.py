@@ -100,7 +100,9 @@ def main(args: argparse.Namespace) -> int:
         source = RecordingSource.load(args.commands)
     observers = rerun_observers(args)
     try:
-        s = run_closed_loop(args.scenario, args.out, settings, source, observers=observers)
+        s = run_closed_loop(
+            args.scenario, args.out, settings=settings, source=source, observers=observers
+        )
     finally:
         for observer in observers:
             observer.close()

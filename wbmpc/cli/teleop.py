@@ -69,8 +69,9 @@ def main(args: argparse.Namespace) -> int:
     )
     observers = rerun_observers(args)
     try:
-        s = teleop(kind, args.scenario, args.out, args.record, settings, args.joystick_config,
-                   viewer=not args.no_viewer, observers=observers)  # fmt: skip
+        s = teleop(kind, args.scenario, out=args.out, record=args.record, settings=settings,
+                   mapping=args.joystick_config, viewer=not args.no_viewer,
+                   observers=observers)  # fmt: skip
     finally:
         for observer in observers:
             observer.close()

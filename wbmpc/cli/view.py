@@ -32,7 +32,9 @@ def add_parser(subparsers) -> None:
 def main(args: argparse.Namespace) -> int:
     from wbmpc.record.rerun_view import view_run
 
-    path = view_run(args.dir, args.save, args.web, args.bind, args.analytics, args.rate)
+    path = view_run(
+        args.dir, args.save, web=args.web, bind=args.bind, analytics=args.analytics, rate=args.rate
+    )
     if path is not None:
         print(f"{path} (check: python -m rerun rrd verify {path}; open: python -m rerun {path})")
     return 0

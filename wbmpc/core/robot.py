@@ -98,7 +98,7 @@ class IKSettings:
         return cls(**{f.name: getattr(section, f.name) for f in fields(cls)})
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RobotDescription:
     """Names and constants of one humanoid, as read from its model file.
 
@@ -142,7 +142,7 @@ class RobotDescription:
         )
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class RobotModel:
     """A Pinocchio model with its description, frame ids and reference posture.
 

@@ -46,7 +46,7 @@ from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import ScriptSource
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RunResult:
     """How a closed-loop run ended (:func:`run_scenario`).
 
@@ -93,9 +93,18 @@ def run_scenario(
     """
     if out is None:
         with tempfile.TemporaryDirectory(prefix="wbmpc-run-") as scratch:
-            summary = run_closed_loop(scenario, scratch, settings, source, None, observers, False)
+            summary = run_closed_loop(
+                scenario,
+                scratch,
+                settings=settings,
+                source=source,
+                observers=observers,
+                report=False,
+            )
     else:
-        summary = run_closed_loop(scenario, out, settings, source, None, observers)
+        summary = run_closed_loop(
+            scenario, out, settings=settings, source=source, observers=observers
+        )
     return RunResult(
         scenario=summary["scenario"],
         controller=summary["controller"],
@@ -112,6 +121,7 @@ def run_scenario(
 def run_closed_loop(
     scenario: Scenario | str | Path,
     out: str | Path,
+    *,
     settings: RunSettings | None = None,
     source: CommandSource | None = None,
     on_finish: Callable[[ClosedLoop], None] | None = None,
@@ -120,9 +130,11 @@ def run_closed_loop(
 ) -> dict:
     """Run ``scenario`` closed loop, write ``out``; returns the summary (also in JSON).
 
-    ``on_finish(loop)``, when given, sees the finished loop (its ``record`` holds the
-    force-model samples and predictions: benchmarks/force_model.py). ``observers``
-    see every cycle and tick (:mod:`wbmpc.planning.observer`: the live viewer, videos).
+    ``settings`` default to :class:`RunSettings()`; ``source`` is the command source
+    (default: the scenario's script or its operator tasks). ``on_finish(loop)``, when
+    given, sees the finished loop (its ``record`` holds the force-model samples and
+    predictions: benchmarks/force_model.py). ``observers`` see every cycle and tick
+    (:mod:`wbmpc.planning.observer`: the live viewer, videos).
     ``report``: also write ``out/report`` and ``out/traces.png`` from the trace.
 
     The run's objects form reference cycles (the grasp controller, the planner's table
@@ -154,7 +166,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
     loop = ClosedLoop(scenario, settings, source)
-    teleop = loop.layer.initial_state(scenario.robot_pose, scenario.grasping)
+    teleop = loop.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     state = loop.planner.initial(teleop)
     loop.executor.reset(state.trajectory.q[0])
     joint_names = tuple(loop.robot.model.names[2:])  # Pinocchio's order, after the free flyer

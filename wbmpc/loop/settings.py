@@ -12,7 +12,7 @@ from wbmpc.force.registry import FORCE_MODELS
 from wbmpc.torso_layer.solve import METHODS
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
     ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("friction" uses the

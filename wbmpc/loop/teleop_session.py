@@ -289,6 +289,7 @@ def open_live_source(kind: str | None, mapping: str | Path | None, viewer: bool)
 def teleop(
     kind: str | None = None,
     scenario: str | Path | Scenario | None = None,
+    *,
     out: str | Path = "runs/teleop",
     record: str | Path | None = None,
     settings: RunSettings | None = None,
@@ -340,7 +341,7 @@ def teleop(
     try:
         with stop_on_interrupt(stop):
             summary = run_closed_loop(
-                scenario, out, settings, recorded, observers=[watcher, *observers]
+                scenario, out, settings=settings, source=recorded, observers=[watcher, *observers]
             )
     finally:
         recorded.close()

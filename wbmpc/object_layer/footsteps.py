@@ -45,7 +45,7 @@ class Footstep:
             )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FeetState:
     """Both feet at one instant: poses, heights (m) and contact flags."""
 
@@ -181,12 +181,12 @@ class FootstepPlan:
             heights[swing.side] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
             contact[swing.side] = False
         return FeetState(
-            poses["left"],
-            poses["right"],
-            heights["left"],
-            heights["right"],
-            contact["left"],
-            contact["right"],
+            left=poses["left"],
+            right=poses["right"],
+            left_height=heights["left"],
+            right_height=heights["right"],
+            left_contact=contact["left"],
+            right_contact=contact["right"],
         )
 
     @cached_property

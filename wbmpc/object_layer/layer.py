@@ -36,7 +36,7 @@ __all__ = ["CycleReport", "Interpretation", "ObjectLayer", "TeleopState", "large
 _OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TeleopState:
     """Everything the object layer remembers between cycles (a value; never mutated)."""
 
@@ -83,7 +83,12 @@ class ObjectLayer:
 
     # ----------------------------------------------------------------- state
     def initial_state(
-        self, robot: Pose2D, grasping: bool = False, time: float = 0.0, hands: Vec3 | None = None
+        self,
+        robot: Pose2D,
+        *,
+        grasping: bool = False,
+        time: float = 0.0,
+        hands: Vec3 | None = None,
     ) -> TeleopState:
         """Robot standing at p_R = ``robot`` with both soles at T_R^F p_R (Eq. 1)."""
         left = robot.compose(self.c.foot_offset("left"))
@@ -102,7 +107,15 @@ class ObjectLayer:
         if np.any(np.asarray(hands) < lo - 1e-9) or np.any(np.asarray(hands) > hi + 1e-9):
             raise InvalidProblemError("hands", f"p_H {hands} outside the hand box [{lo}, {hi}]")
         return TeleopState(
-            time, ModeState(), time, left, right, robot, (), ((time, tuple(hands)),), grasp
+            time=time,
+            modes=ModeState(),
+            start_time=time,
+            initial_left=left,
+            initial_right=right,
+            initial_robot=robot,
+            steps=(),
+            hand_track=((time, tuple(hands)),),
+            grasp=grasp,
         )
 
     def plan(self, state: TeleopState, window_from: float | None = None) -> ObjectPlan:
@@ -143,18 +156,20 @@ class ObjectLayer:
             initial_zmp,
         )
         return ObjectPlan(
-            state.time,
-            footsteps,
-            records,
-            self._track(state, robot=True, since=since),
-            self._track(state, robot=False, since=since) if self.obj is not None else None,
-            self._rectangles(state, since),
-            state.hand_track,
-            self.obj,
-            state.grasp,
-            self.c.teleop.hand_half_span,
-            state.velocity_bound,
-            state.modes.active,
+            time=state.time,
+            footsteps=footsteps,
+            records=records,
+            robot_track=self._track(state, robot=True, since=since),
+            object_track=self._track(state, robot=False, since=since)
+            if self.obj is not None
+            else None,
+            rectangles=self._rectangles(state, since),
+            hand_track=state.hand_track,
+            obj=self.obj,
+            grasp=state.grasp,
+            hand_half_span=self.c.teleop.hand_half_span,
+            velocity_bound=state.velocity_bound,
+            mode=state.modes.active,
         )
 
     def reanchor(self, state: TeleopState, pose: Pose2D, time: float) -> TeleopState:
@@ -357,9 +372,16 @@ class ObjectLayer:
                 break
             sides = [side] if side is not None else ["left", "right"]
             ctx = StepContext(
-                feet, target, adjusted, offset, v if moving else 0 * v, next_lift, mode,
-                new[-1] if new else last, plan,
-            )  # fmt: skip
+                feet=feet,
+                target=target,
+                adjusted=adjusted,
+                offset=offset,
+                velocity=v if moving else 0 * v,
+                lift=next_lift,
+                mode=mode,
+                previous=new[-1] if new else last,
+                plan=plan,
+            )
             record = max((self.stepper.plan(ctx, s) for s in sides), key=lambda r: r.fraction)
             if bound is None and moving:
                 # p† moves by (s_{k-1} + s_k) v / 2 over the period ending at this knot.

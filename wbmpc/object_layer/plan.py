@@ -35,7 +35,7 @@ from wbmpc.object_layer.footsteps import FeetState, Footstep, FootstepPlan
 Vec3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ObjectSpec:
     """The manipulated object (a table on casters).
 
@@ -82,7 +82,7 @@ class ObjectSpec:
         return ConvexPolygon.rectangle(pose, self.size[0] / 2, self.size[0] / 2, self.size[1] / 2)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StepRecord:
     """One planned footstep with its poses and constraint checks (see module docstring).
 
@@ -156,7 +156,7 @@ class Grasp:
     site: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ObjectPlan:
     """Output of one object-layer cycle, valid from ``time``.
 

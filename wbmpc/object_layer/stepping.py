@@ -121,7 +121,7 @@ def _lerp(a: FloatArray, b: FloatArray, t: float) -> FloatArray:
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StepContext:
     """What one step is planned from: the feet, the reference and the plan so far.
 
@@ -347,6 +347,16 @@ class _Candidates:
             self.stance_centre, c.foot.centre(swing), robot.yaw, c.control_margin, lean
         )
         return StepRecord(
-            step, ctx.mode, self.stance, tgt, adj, robot, self.knot, s / g.step_period,
-            p_viol, w_viol, rect, limit,
-        )  # fmt: skip
+            footstep=step,
+            mode=ctx.mode,
+            stance=self.stance,
+            target=tgt,
+            adjusted=adj,
+            robot=robot,
+            knot_time=self.knot,
+            fraction=s / g.step_period,
+            region_violation=p_viol,
+            workspace_violation=w_viol,
+            rectangle=rect,
+            limit=limit,
+        )

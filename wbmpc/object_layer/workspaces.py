@@ -155,7 +155,7 @@ def control_rectangles(
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GaitTiming:
     """Constant step timing (paper Sec. IV): one landing every ``step_period`` (s)."""
 
@@ -175,7 +175,7 @@ class GaitTiming:
         return self.double_support
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TeleopLimits:
     """Axis scales and hand limits (m/s, rad/s, m).
 
@@ -239,7 +239,7 @@ class TeleopLimits:
         return self.velocity(command.mode, command.axes, heading)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ObjectLayerConstants:
     """Everything robot-specific the object layer reads from ``models/<robot>.toml``."""
 
@@ -268,45 +268,42 @@ class ObjectLayerConstants:
         """The object layer's constants from a model file (its sections are validated
         there); refused when the nominal stance is not a valid landing in P."""
         foot, hands, teleop = m.foot, m.hands, m.teleop
-        robot_speeds = (
-            teleop.robot_forward_speed or teleop.max_linear_speed,
-            teleop.robot_backward_speed or teleop.max_linear_speed,
-            teleop.robot_lateral_speed or teleop.max_linear_speed,
-            teleop.robot_angular_speed or teleop.max_angular_speed,
-        )
         constants = cls(
-            FootGeometry(foot.front, foot.back, foot.half_width),
-            foot.half_stance_width,
-            FootstepRegion(
+            foot=FootGeometry(foot.front, foot.back, foot.half_width),
+            half_stance_width=foot.half_stance_width,
+            region=FootstepRegion(
                 _polygon(m.footstep_region.polygon),
                 m.footstep_region.yaw_min,
                 m.footstep_region.yaw_max,
             ),
-            TorsoWorkspace(
+            workspace=TorsoWorkspace(
                 _polygon(m.torso_workspace.polygon),
                 m.torso_workspace.safety_margin,
                 hands.nominal,
             ),
-            m.torso_workspace.control_margin,
-            GaitTiming(
-                m.gait.step_period,
-                m.gait.double_support,
-                m.swing.lift_height,
-                teleop.command_period,
-                teleop.command_validity,
+            control_margin=m.torso_workspace.control_margin,
+            gait=GaitTiming(
+                step_period=m.gait.step_period,
+                double_support=m.gait.double_support,
+                lift_height=m.swing.lift_height,
+                command_period=teleop.command_period,
+                command_validity=teleop.command_validity,
             ),
-            TeleopLimits(
-                teleop.max_linear_speed,
-                teleop.max_angular_speed,
-                teleop.max_hand_speed,
-                hands.box_min,
-                hands.box_max,
-                hands.half_span,
-                hands.grasp_tolerance,
-                *robot_speeds,
+            teleop=TeleopLimits(
+                max_linear_speed=teleop.max_linear_speed,
+                max_angular_speed=teleop.max_angular_speed,
+                max_hand_speed=teleop.max_hand_speed,
+                hand_box_min=hands.box_min,
+                hand_box_max=hands.box_max,
+                hand_half_span=hands.half_span,
+                grasp_tolerance=hands.grasp_tolerance,
+                robot_forward_speed=teleop.robot_forward_speed or teleop.max_linear_speed,
+                robot_backward_speed=teleop.robot_backward_speed or teleop.max_linear_speed,
+                robot_lateral_speed=teleop.robot_lateral_speed or teleop.max_linear_speed,
+                robot_angular_speed=teleop.robot_angular_speed or teleop.max_angular_speed,
             ),
-            m.robot.mass,
-            m.torso_layer.gravity,
+            robot_mass=m.robot.mass,
+            gravity=m.torso_layer.gravity,
         )
         left, right = constants.foot_offset("left"), constants.foot_offset("right")
         if constants.region.violation(left, "right", right) > 0.0:

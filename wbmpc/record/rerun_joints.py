@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class JointTable:
     """The URDF's revolute joints that ``q`` moves, for transforms of many rows at once.
 
@@ -39,12 +39,12 @@ class JointTable:
         joints = [j for j in tree.joints() if j.name in index and j.joint_type != "fixed"]
         axes = np.array([j.axis for j in joints], dtype=float).reshape(-1, 3)
         return cls(
-            np.array([index[j.name] for j in joints], dtype=int),
-            np.array([j.origin_xyz for j in joints], dtype=float).reshape(-1, 3),
-            np.array([_rpy_quaternion(*j.origin_rpy) for j in joints]).reshape(-1, 4),
-            axes / np.linalg.norm(axes, axis=1, keepdims=True).clip(1e-12),
-            [j.parent_link for j in joints],
-            [j.child_link for j in joints],
+            columns=np.array([index[j.name] for j in joints], dtype=int),
+            origins=np.array([j.origin_xyz for j in joints], dtype=float).reshape(-1, 3),
+            rotations=np.array([_rpy_quaternion(*j.origin_rpy) for j in joints]).reshape(-1, 4),
+            axes=axes / np.linalg.norm(axes, axis=1, keepdims=True).clip(1e-12),
+            parents=[j.parent_link for j in joints],
+            children=[j.child_link for j in joints],
         )
 
     def transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

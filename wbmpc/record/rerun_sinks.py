@@ -33,7 +33,7 @@ def _cache_dir() -> Path:
     return Path(base) / "wbmpc" / "rerun-config"
 
 
-def viewer_environment(analytics: bool = False, config: Path | None = None) -> dict[str, str]:
+def viewer_environment(*, analytics: bool = False, config: Path | None = None) -> dict[str, str]:
     """The environment for rerun's viewer processes: analytics off unless ``analytics``.
 
     ``config`` (default ``~/.cache/wbmpc/rerun-config``) becomes ``XDG_CONFIG_HOME``;
@@ -66,11 +66,11 @@ def web_url(bind: str, web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT) -> 
     return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
 
 
-def open_file_viewer(path: Path, web: bool = False, bind: str = "127.0.0.1",
+def open_file_viewer(path: Path, *, web: bool = False, bind: str = "127.0.0.1",
                      analytics: bool = False) -> int:  # fmt: skip
     """Show the ``.rrd`` file ``path`` in rerun's viewer, or serve it to the web viewer on
     ``bind``; blocks until the viewer is closed (web: Ctrl-C). Returns its exit status."""
-    env = viewer_environment(analytics)
+    env = viewer_environment(analytics=analytics)
     if web:
         args = rerun_command("--serve-web", "--bind", bind, "--port", str(GRPC_PORT),
                              "--web-viewer-port", str(WEB_PORT), str(path))  # fmt: skip
@@ -95,7 +95,7 @@ class ViewerProcess:
 
     def __init__(self, web: bool = False, bind: str = "127.0.0.1", analytics: bool = False,
                  grpc_port: int = GRPC_PORT, web_port: int = WEB_PORT):  # fmt: skip
-        env = viewer_environment(analytics)
+        env = viewer_environment(analytics=analytics)
         if web:
             args = rerun_command("--serve-web", "--bind", bind, "--port", str(grpc_port),
                                  "--web-viewer-port", str(web_port))  # fmt: skip

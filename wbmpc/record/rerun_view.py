@@ -213,6 +213,7 @@ def write_rrd(run: str | Path, path: str | Path, rate: float = DEFAULT_RATE) -> 
 def view_run(
     run: str | Path,
     save: str | Path | None = None,
+    *,
     web: bool = False,
     bind: str = "127.0.0.1",
     analytics: bool = False,

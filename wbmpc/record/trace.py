@@ -222,7 +222,7 @@ def _write_json_atomic(path: Path, document: Mapping) -> None:
 
 
 # ---------------------------------------------------------------------- reading
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Trace:
     """A trace read back: ``time`` (n,), ``columns[name]`` (n, *shape), events.
 
@@ -306,14 +306,14 @@ def read_trace(directory: str | Path) -> Trace:
     if not closed:
         notes.append("the trace was not closed: the run crashed, was killed or is still running")
     return Trace(
-        directory,
-        schema,
-        header.get("meta", {}),
-        data[:, 0].copy(),
-        columns,
-        tuple(events),
-        closed and not notes,
-        tuple(notes),
+        directory=directory,
+        schema=schema,
+        meta=header.get("meta", {}),
+        time=data[:, 0].copy(),
+        columns=columns,
+        events=tuple(events),
+        complete=closed and not notes,
+        notes=tuple(notes),
     )
 
 

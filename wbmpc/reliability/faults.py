@@ -148,7 +148,7 @@ _KINDS: dict[str, type[Fault]] = {
 _KIND_OF = {cls: name for name, cls in _KINDS.items()}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Expectation:
     """What a fault scenario must end with.
 
@@ -385,10 +385,10 @@ class ExpectTable(Schema):
 
     def build(self) -> Expectation:
         return Expectation(
-            self.outcome,
-            self.max_plans_rejected,
-            self.min_object_displacement,
-            self.max_object_displacement,
-            self.detect_within,
-            self.min_object_displacement_after_faults,
+            outcome=self.outcome,
+            max_plans_rejected=self.max_plans_rejected,
+            min_object_displacement=self.min_object_displacement,
+            max_object_displacement=self.max_object_displacement,
+            detect_within=self.detect_within,
+            min_object_displacement_after_faults=self.min_object_displacement_after_faults,
         )

@@ -45,7 +45,7 @@ from wbmpc.teleop.sources import CommandEntry
 from wbmpc.teleop.tasks import Axes, ReachTable, Task, TaskTable
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     path: Path
     name: str
@@ -175,8 +175,14 @@ class ObjectTable(Schema):
         return self
 
     def build(self) -> ObjectSpec:
-        return ObjectSpec(self.mass, self.viscous, self.coulomb, self.size, self.handles,
-                          Pose2D(*self.pose))  # fmt: skip
+        return ObjectSpec(
+            mass=self.mass,
+            viscous=self.viscous,
+            coulomb=self.coulomb,
+            size=self.size,
+            handles=self.handles,
+            pose=Pose2D(*self.pose),
+        )
 
 
 class CommandTable(Schema):
@@ -231,7 +237,7 @@ class ScenarioFile(Schema):
         return self
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ScenarioRun:
     """Every cycle's report and the final state and plan."""
 
@@ -253,11 +259,13 @@ def plan_script(scenario: Scenario, constants: ObjectLayerConstants | None = Non
         )
     constants = constants or ObjectLayerConstants.load(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
-    state = layer.initial_state(scenario.robot_pose, scenario.grasping)
+    state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     reports = []
     period = constants.gait.command_period
     for k in range(math.floor(scenario.duration / period + 1e-9) + 1):
         t = round(k * period, 9)
         state, report = layer.step(state, scenario.command_at(t), t)
         reports.append(report)
-    return ScenarioRun(scenario, layer, tuple(reports), state, layer.plan(state))
+    return ScenarioRun(
+        scenario=scenario, layer=layer, reports=tuple(reports), state=state, plan=layer.plan(state)
+    )

@@ -95,7 +95,9 @@ def run_ik_loop(scenario: Scenario, duration: float | None = None) -> dict:
         "tolerances": tolerances,
     }
     try:
-        state = planner.initial(layer.initial_state(scenario.robot_pose, scenario.grasping))
+        state = planner.initial(
+            layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
+        )
     except WbmpcError as exc:  # InvalidTrajectoryError, SolverError, ...
         section |= {"error": f"initial plan: {exc}", "cycles": [], "summary": None}
         return section

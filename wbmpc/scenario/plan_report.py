@@ -32,7 +32,7 @@ def planned_friction(plan: ObjectPlan, times: FloatArray) -> FloatArray:
     return FrictionParams.from_object_spec(plan.obj).along(plan.object_track, times)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoCheck:
     method: str
     max_support_violation: float
@@ -91,11 +91,11 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
         trace = run_torso_loop(scenario, controller, settings.qp_period)
     error = trace.zmp - trace.zmp_reference
     return TorsoCheck(
-        method,
-        float(np.max(trace.support_margin)),
-        float(np.max(trace.torso_margin)),
-        float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
-        end - start,
+        method=method,
+        max_support_violation=float(np.max(trace.support_margin)),
+        max_torso_violation=float(np.max(trace.torso_margin)),
+        zmp_rms_error=float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
+        duration=end - start,
     )
 
 

@@ -36,7 +36,7 @@ def run_from_source(
 
     constants = constants or ObjectLayerConstants.load(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
-    state = layer.initial_state(scenario.robot_pose, scenario.grasping)
+    state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     period = constants.gait.command_period
     reports, messages = [], []
     for k in range(math.floor(scenario.duration / period + 1e-9) + 1):
@@ -45,7 +45,9 @@ def run_from_source(
         messages.extend(f"{t:.3f} s: {m}" for m in sample.messages)
         state, report = layer.step(state, sample.command, t)
         reports.append(report)
-    run = ScenarioRun(scenario, layer, tuple(reports), state, layer.plan(state))
+    run = ScenarioRun(
+        scenario=scenario, layer=layer, reports=tuple(reports), state=state, plan=layer.plan(state)
+    )
     return run, tuple(messages)
 
 

@@ -47,7 +47,7 @@ class GraspState(enum.Enum):
     OPENING = "opening"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GraspConfig:
     """Gripper positions (rad), finger stiffness (N m/rad), threshold (N m), capture (m)."""
 

@@ -24,7 +24,7 @@ from wbmpc.core.model import RobotModelFile, TableModelFile, load_table_file
 SHOW_BIT = 1 << 5
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TableConfig:
     """The table on casters (``models/table.toml``); see the file for units and meaning."""
 

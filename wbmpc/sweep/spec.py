@@ -123,7 +123,7 @@ class SweepFile(Schema):
         return self
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SweepRun:
     """One run of a sweep: a resolved scenario document and the settings it runs with.
 

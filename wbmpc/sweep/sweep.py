@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 FINISHED = ("done", "error")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SweepResult:
     """How a sweep went.
 
@@ -108,8 +108,15 @@ def run_sweep(
         f"{platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}."
     )
     files = write_results(out, ordered, tuple(grid_keys), title, note)
-    return SweepResult(ordered, tuple(r.key for r in todo), skipped, wall, start_s, capacity,
-                       files)  # fmt: skip
+    return SweepResult(
+        rows=ordered,
+        ran=tuple(r.key for r in todo),
+        skipped=skipped,
+        wall_s=wall,
+        start_s=start_s,
+        workers=capacity,
+        files=files,
+    )
 
 
 def finished_row(out: Path, run: SweepRun) -> dict[str, Any] | None:

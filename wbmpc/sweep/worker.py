@@ -69,10 +69,10 @@ class Execute:
     keep_traces: bool = False
 
     def __call__(self, run: SweepRun) -> RunOutcome:
-        return execute(run, self.keep_traces)
+        return execute(run, keep_traces=self.keep_traces)
 
 
-def execute(run: SweepRun, keep_traces: bool = False) -> RunOutcome:
+def execute(run: SweepRun, *, keep_traces: bool = False) -> RunOutcome:
     """Run ``run`` closed loop in a scratch directory; its row and files."""
     steady_allocator()  # a worker runs run after run (wbmpc.core.memory)
     begin = time.perf_counter()
@@ -89,8 +89,9 @@ def execute(run: SweepRun, keep_traces: bool = False) -> RunOutcome:
         scratch = Path(name)
         try:
             scenario = Scenario.from_document(dict(run.scenario), run.source)
-            summary = run_closed_loop(scenario, scratch, run.settings, on_finish=finished,
-                                      report=False)  # fmt: skip
+            summary = run_closed_loop(
+                scenario, scratch, settings=run.settings, on_finish=finished, report=False
+            )
             row.update(summary)
             row.update(extra)
             fell = f"fell: {summary['fall_reason']}" if summary["fell"] else ""
