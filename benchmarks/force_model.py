@@ -135,7 +135,7 @@ def scenario_text(load: float, viscous: float, coulomb: float, scale: float = 1.
 
 def true_values(friction: str) -> dict[str, float]:
     """The simulated casters' c, b (x, y) and the table's own rotation c_ω, b_ω."""
-    table = TableConfig.load()
+    table = TableConfig.from_model_file()
     c, b = FRICTIONS[friction]
     return {
         "viscous": c,

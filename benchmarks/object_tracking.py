@@ -333,7 +333,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.no_run:
         args.cases = []
     args.out.mkdir(parents=True, exist_ok=True)
-    constants = ObjectLayerConstants.load("talos")
+    constants = ObjectLayerConstants.from_model_file("talos")
     done_path = args.out / "results.json"
     done = {}
     if done_path.is_file():  # resume: keep the cases already run

@@ -51,7 +51,7 @@ def _stats(values) -> dict:
 
 def run(path: Path, duration: float | None, corrections: int, cycles: int | None) -> dict:
     scenario = Scenario.load(path)
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(load_robot(scenario.model), layer, corrections=corrections)
     state = planner.initial(layer.initial_state(scenario.robot_pose, grasping=scenario.grasping))

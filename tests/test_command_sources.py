@@ -314,7 +314,7 @@ def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     scenario = Scenario.load(SCENARIOS / "push.toml")
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
 
     def plan_with(source):
         layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)

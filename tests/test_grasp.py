@@ -31,9 +31,9 @@ def executor_with_handles_at_the_hands(robot: RobotModel, at_hands: bool) -> Bal
         probe = BalanceExecutor(scene, robot, config)
         probe.reset()
         hand = probe.sensors.hand_position(probe.data, "left")
-        table = TableConfig.load()
+        table = TableConfig.from_model_file()
         scene = build_scene(
-            table=TableConfig.load(
+            table=TableConfig.from_model_file(
                 handle_height=float(hand[2]),
                 handle_half_spacing=float(hand[1]),
                 initial_pose=(float(hand[0]) - table.handle_x, 0.0, 0.0),

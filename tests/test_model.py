@@ -178,11 +178,25 @@ def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):
     robot = load_robot(str(path))
     model = robot.model_file
     assert model is load_model_file(path) and robot.description.mass == 90.25
-    constants = ObjectLayerConstants.from_model(model)
-    assert constants.robot_mass == ObjectLayerConstants.load(path).robot_mass == 90.25
-    assert constants.gait == ObjectLayerConstants.load("talos").gait
+    constants = ObjectLayerConstants.from_model_file(model)
+    assert constants.robot_mass == ObjectLayerConstants.from_model_file(path).robot_mass == 90.25
+    assert constants.gait == ObjectLayerConstants.from_model_file("talos").gait
     assert TorsoLayerSettings.from_model(model) == TorsoLayerSettings.from_model("talos")
     assert CartTableParams.from_model(model).mass == 90.25
     assert ExecutorConfig.from_model_file(model).grasp == ExecutorConfig.from_model_file().grasp
     assert build_scene(model).robot is model
     assert reads.count(path) == 1  # (the talos comparisons may read models/talos.toml)
+
+
+def test_one_way_to_read_a_model_file_a_value_a_name_or_a_path():
+    from wbmpc.object_layer.workspaces import ObjectLayerConstants
+    from wbmpc.sim.grasp import GraspConfig
+    from wbmpc.sim.table import TableConfig
+
+    model = load_model_file("talos")
+    assert load_model_file(model) is model is load_model_file(model.path)
+    assert GraspConfig.from_model_file(model) == GraspConfig.from_model_file("talos")
+    by_name = ObjectLayerConstants.from_model_file("talos")
+    alias = ObjectLayerConstants.from_model(model)
+    assert alias.gait == by_name.gait and alias.teleop == by_name.teleop
+    assert TableConfig.load(load_mass=10.0) == TableConfig.from_model_file(load_mass=10.0)

@@ -16,7 +16,7 @@ from wbmpc.object_layer.layer import Interpretation, ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
 
-C = ObjectLayerConstants.load("talos")
+C = ObjectLayerConstants.from_model_file("talos")
 DT = C.gait.command_period
 TABLE = ObjectSpec(
     mass=55.0,
@@ -396,7 +396,7 @@ def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
         handles=handles,
         pose=Pose2D(0.81, 0.0, 0.0),
     )
-    layer = ObjectLayer(ObjectLayerConstants.load("talos"), spec)
+    layer = ObjectLayer(ObjectLayerConstants.from_model_file("talos"), spec)
     free = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
     seen = Pose2D(0.84, 0.05, 0.1)
     moved = layer.plan(layer.reanchor(free, seen, 0.0), window_from=0.0)

@@ -10,7 +10,7 @@ from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.object_layer.region import CommandCurve
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
-C = ObjectLayerConstants.load("talos")
+C = ObjectLayerConstants.from_model_file("talos")
 TAU = C.gait.step_period
 
 

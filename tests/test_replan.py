@@ -18,7 +18,7 @@ PUSH = models_dir().parent / "problems" / "scenarios" / "push.toml"
 @pytest.fixture(scope="module")
 def push():
     scenario = Scenario.load(PUSH)
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(load_robot(scenario.model), layer)
     state = planner.initial(layer.initial_state(scenario.robot_pose, grasping=scenario.grasping))

@@ -151,13 +151,13 @@ def test_weld_engages_and_releases_without_jump(scene: Scene) -> None:
 
 
 def test_table_config_is_validated() -> None:
-    assert TableConfig.load(load_mass=0.0).load_mass == 0.0
+    assert TableConfig.from_model_file(load_mass=0.0).load_mass == 0.0
     with pytest.raises(InvalidProblemError, match="load_mass"):
-        TableConfig.load(load_mass=120.0)
+        TableConfig.from_model_file(load_mass=120.0)
     with pytest.raises(InvalidProblemError, match="damping"):
-        TableConfig.load(damping=(-1.0, 0.0, 0.0))
+        TableConfig.from_model_file(damping=(-1.0, 0.0, 0.0))
     with pytest.raises(ModelFileError, match="not found"):
-        TableConfig.load("no_such_table")
+        TableConfig.from_model_file("no_such_table")
 
 
 def test_the_looks_change_nothing_the_physics_reads(scene: Scene) -> None:

@@ -17,7 +17,7 @@ from wbmpc.object_layer.workspaces import (
     control_rectangles,
 )
 
-C = ObjectLayerConstants.load("talos")
+C = ObjectLayerConstants.from_model_file("talos")
 DT, TAU = C.gait.command_period, C.gait.step_period
 TABLE = ObjectSpec(
     mass=55.0,

@@ -177,8 +177,8 @@ def test_pushes_the_55_kg_table_and_lets_go() -> None:
     """
     probe = make_executor()
     hand = probe.sensors.hand_position(probe.data, "left")
-    default = TableConfig.load()
-    table = TableConfig.load(
+    default = TableConfig.from_model_file()
+    table = TableConfig.from_model_file(
         handle_height=float(hand[2]),
         handle_half_spacing=float(hand[1]),
         initial_pose=(float(hand[0]) - default.handle_x, 0.0, 0.0),

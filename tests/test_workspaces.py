@@ -10,7 +10,7 @@ from wbmpc.core.geometry import Pose2D, rotation_2d
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle_vertices
 
-C = ObjectLayerConstants.load("talos")
+C = ObjectLayerConstants.from_model_file("talos")
 LIM = C.teleop
 
 

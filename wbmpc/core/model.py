@@ -11,6 +11,18 @@ the section they need, and none of them opens the file. The simulation's section
 in :mod:`wbmpc.core.model_sim`. :func:`load_table_file` does
 the same for a table file (``models/table.toml``).
 
+Loading a model: one way. The robot itself (Pinocchio model, frames, posture, limits)
+is :func:`wbmpc.core.robot.load_robot` (``wbmpc.load_robot("talos")``). Every typed
+value read from a model file is built by its class method
+``from_model_file(model_file)``, where ``model_file`` is a :class:`RobotModelFile`, a
+shipped model's name (``"talos"``) or a ``.toml`` path, all resolved by
+:func:`load_model_file`: ``RobotDescription``, ``IKSettings``, ``ObjectLayerConstants``,
+``ExecutorConfig``, ``StabilizerGains``, ``ImpedanceGains``, ``GraspConfig``, and
+``TableConfig`` for a table file. (``ObjectLayerConstants.from_model`` and
+``TableConfig.load`` remain as aliases for the modules not yet moved over; the torso
+layer's ``CartTableParams.from_model`` and ``TorsoLayerSettings.from_model`` are to
+be renamed the same way.)
+
 Each field's meaning and source are documented in the shipped files; SI units
 throughout (m, s, kg, N, rad).
 """
@@ -336,14 +348,20 @@ def model_file_path(name_or_path: str | Path) -> Path:
     return path
 
 
-def load_model_file(name_or_path: str | Path = "talos") -> RobotModelFile:
-    """The robot model file ``models/<name>.toml`` (or a path), read once per file."""
-    return _load(RobotModelFile, model_file_path(name_or_path))
+def load_model_file(model: RobotModelFile | str | Path = "talos") -> RobotModelFile:
+    """The robot model file ``models/<name>.toml`` (or a ``.toml`` path), read once per
+    file; an already loaded :class:`RobotModelFile` is returned as it is."""
+    if isinstance(model, RobotModelFile):
+        return model
+    return _load(RobotModelFile, model_file_path(model))
 
 
-def load_table_file(name_or_path: str | Path = "table") -> TableModelFile:
-    """The table model file ``models/<name>.toml`` (or a path), read once per file."""
-    return _load(TableModelFile, model_file_path(name_or_path))
+def load_table_file(table: TableModelFile | str | Path = "table") -> TableModelFile:
+    """The table model file ``models/<name>.toml`` (or a ``.toml`` path), read once per
+    file; an already loaded :class:`TableModelFile` is returned as it is."""
+    if isinstance(table, TableModelFile):
+        return table
+    return _load(TableModelFile, model_file_path(table))
 
 
 def _load(schema: type[RobotModelFile] | type[TableModelFile], path: Path):

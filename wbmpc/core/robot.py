@@ -90,11 +90,9 @@ class IKSettings:
         return self.chest_weight is not None
 
     @classmethod
-    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> IKSettings:
+    def from_model_file(cls, model_file: RobotModelFile | str | Path = "talos") -> IKSettings:
         """The ``[wholebody_ik]`` section of a model file (validated there)."""
-        if not isinstance(model_file, RobotModelFile):
-            model_file = load_model_file(model_file)
-        section = model_file.wholebody_ik
+        section = load_model_file(model_file).wholebody_ik
         return cls(**{f.name: getattr(section, f.name) for f in fields(cls)})
 
 
@@ -117,9 +115,9 @@ class RobotDescription:
     ik: IKSettings
 
     @classmethod
-    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> RobotDescription:
-        if not isinstance(model_file, RobotModelFile):
-            model_file = load_model_file(model_file)
+    def from_model_file(cls, model_file: RobotModelFile | str | Path = "talos") -> RobotDescription:
+        """Names and constants of a model file (or its name or path)."""
+        model_file = load_model_file(model_file)
         robot, foot, torso = model_file.robot, model_file.foot, model_file.torso_layer
         robots = robots_data_dir()
         paths = {}

@@ -160,7 +160,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if source is None and scenario.tasks:  # a scripted operator that watches the run
-        constants = ObjectLayerConstants.load(scenario.model)
+        constants = ObjectLayerConstants.from_model_file(scenario.model)
         source = Autopilot(scenario.tasks, constants, scenario.obj)
         observers = (*observers, source)
     source = source or ScriptSource(scenario.entries)

@@ -259,14 +259,13 @@ class ObjectLayerConstants:
         return Pose2D(0.0, sign * self.half_stance_width, 0.0)
 
     @classmethod
-    def load(cls, name_or_path: str | Path = "talos") -> ObjectLayerConstants:
-        """The constants of ``models/<name>.toml`` (or a path): :meth:`from_model`."""
-        return cls.from_model(load_model_file(name_or_path))
-
-    @classmethod
-    def from_model(cls, m: RobotModelFile) -> ObjectLayerConstants:
-        """The object layer's constants from a model file (its sections are validated
-        there); refused when the nominal stance is not a valid landing in P."""
+    def from_model_file(
+        cls, model_file: RobotModelFile | str | Path = "talos"
+    ) -> ObjectLayerConstants:
+        """The object layer's constants from a model file, its name or its path (its
+        sections are validated there); refused when the nominal stance is not a valid
+        landing in P."""
+        m = load_model_file(model_file)
         foot, hands, teleop = m.foot, m.hands, m.teleop
         constants = cls(
             foot=FootGeometry(foot.front, foot.back, foot.half_width),
@@ -309,6 +308,11 @@ class ObjectLayerConstants:
         if constants.region.violation(left, "right", right) > 0.0:
             raise ModelFileError(m.path, "footstep_region", "the nominal stance is not inside P")
         return constants
+
+    @classmethod
+    def from_model(cls, m: RobotModelFile) -> ObjectLayerConstants:
+        """Alias of :meth:`from_model_file`, for wbmpc.loop.closed_loop until it moves over."""
+        return cls.from_model_file(m)
 
 
 def _polygon(flat: tuple[float, ...]) -> ConvexPolygon:

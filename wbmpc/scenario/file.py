@@ -257,7 +257,7 @@ def plan_script(scenario: Scenario, constants: ObjectLayerConstants | None = Non
         raise ModelFileError(
             scenario.path, "tasks", "operator tasks steer by the simulated robot: use `wbmpc run`"
         )
-    constants = constants or ObjectLayerConstants.load(scenario.model)
+    constants = constants or ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     reports = []

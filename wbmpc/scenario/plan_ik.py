@@ -84,7 +84,7 @@ def _cycle(robot: RobotModel, report: ReplanReport) -> dict:
 def run_ik_loop(scenario: Scenario, duration: float | None = None) -> dict:
     """The ``"ik"`` section of plan.json: settings, one entry per cycle and a summary."""
     robot = load_robot(scenario.model)
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(robot, layer)
     tolerances = {name: getattr(robot.description.ik, field) for name, field in CHECKS.items()}

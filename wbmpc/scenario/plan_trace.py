@@ -34,7 +34,7 @@ def run_from_source(
     Δt; returns the run and the source's messages (prefixed with their time)."""
     from wbmpc.object_layer.layer import ObjectLayer
 
-    constants = constants or ObjectLayerConstants.load(scenario.model)
+    constants = constants or ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     period = constants.gait.command_period

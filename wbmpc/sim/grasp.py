@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, fields
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -72,10 +73,10 @@ class GraspConfig:
                 )
 
     @classmethod
-    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> GraspConfig:
+    def from_model_file(cls, model_file: RobotModelFile | str | Path = "talos") -> GraspConfig:
         """``[grasp]`` of a model file (or its name or path)."""
-        f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
-        return cls(**{k.name: getattr(f.grasp, k.name) for k in fields(cls)})
+        section = load_model_file(model_file).grasp
+        return cls(**{k.name: getattr(section, k.name) for k in fields(cls)})
 
 
 class Grippers:

@@ -52,13 +52,13 @@ class TableConfig:
                 raise InvalidProblemError(f"table.{name}", "expected >= 0 on every axis")
 
     @classmethod
-    def load(cls, name_or_path: str | Path = "table", **overrides: object) -> TableConfig:
-        """The table of ``models/<name>.toml`` (or a path), with fields ``overrides``."""
-        return cls.from_model(load_table_file(name_or_path), **overrides)
-
-    @classmethod
-    def from_model(cls, table_file: TableModelFile, **overrides: object) -> TableConfig:
-        t, h = table_file.table, table_file.table.handles
+    def from_model_file(
+        cls, table_file: TableModelFile | str | Path = "table", **overrides: object
+    ) -> TableConfig:
+        """The table of a table model file, its name (``models/<name>.toml``) or its path,
+        with fields ``overrides``."""
+        t = load_table_file(table_file).table
+        h = t.handles
         fields = {
             "base_mass": t.base_mass,
             "load_mass": t.load_mass,
@@ -75,6 +75,12 @@ class TableConfig:
         }
         fields.update(overrides)
         return cls(**fields)  # type: ignore[arg-type]
+
+    @classmethod
+    def load(cls, name_or_path: str | Path = "table", **overrides: object) -> TableConfig:
+        """Alias of :meth:`from_model_file`, for the scene and the closed loop until they
+        move over."""
+        return cls.from_model_file(name_or_path, **overrides)
 
 
 def handle_body(side: Side, site: int = 0) -> str:
