@@ -55,3 +55,26 @@ def test_hull_of_two_feet_and_shrink():
 def test_nonconvex_or_clockwise_polygons_are_refused(vertices):
     with pytest.raises(InvalidProblemError, match="polygon"):
         ConvexPolygon(np.array(vertices, dtype=float))
+
+
+def test_yaw_of_a_quaternion_in_mujoco_order():
+    from wbmpc.core.geometry import yaw_of_quaternion
+
+    for yaw in (-3.0, -0.4, 0.0, 1.2, 3.1):
+        half = yaw / 2.0
+        assert yaw_of_quaternion([np.cos(half), 0.0, 0.0, np.sin(half)]) == pytest.approx(yaw)
+    tilted = [np.cos(0.2), np.sin(0.2), 0.0, 0.0]  # 0.4 rad of roll only: no yaw
+    assert yaw_of_quaternion(tilted) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_interp_columns_is_np_interp_per_column_held_at_the_ends():
+    from wbmpc.core.geometry import interp_columns
+
+    times = np.array([0.0, 1.0, 3.0])
+    values = np.array([[0.0, 10.0, -1.0], [1.0, 20.0, -2.0], [5.0, 0.0, -3.0]])
+    t = np.array([-1.0, 0.5, 2.0, 4.0])
+    expected = np.column_stack([np.interp(t, times, values[:, i]) for i in range(3)])
+    np.testing.assert_array_equal(interp_columns(t, times, values), expected)
+    np.testing.assert_array_equal(interp_columns(2.0, times, values), [3.0, 10.0, -2.5])
+    assert interp_columns(0.5, times, values[:, 0]) == 0.5
+    assert interp_columns(t, times, values[:, :2]).shape == (4, 2)

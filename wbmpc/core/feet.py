@@ -31,6 +31,11 @@ class FootGeometry:
             if not np.isfinite(value) or value <= 0.0:
                 raise InvalidProblemError(f"foot.{name}", f"expected > 0, got {value}")
 
+    @property
+    def size(self) -> tuple[float, float]:
+        """``(length, width)`` of the sole rectangle (m): ``front + back``, ``2 half_width``."""
+        return self.front + self.back, 2 * self.half_width
+
     def polygon(self, pose: Pose2D) -> ConvexPolygon:
         return ConvexPolygon.rectangle(pose, self.front, self.back, self.half_width)
 

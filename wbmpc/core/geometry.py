@@ -26,6 +26,30 @@ def wrap_angle(angle: ArrayLike) -> FloatArray | float:
     return float(wrapped) if wrapped.ndim == 0 else wrapped
 
 
+def yaw_of_quaternion(wxyz: ArrayLike) -> float:
+    """Yaw (rad, about world z) of a unit quaternion in MuJoCo's ``(w, x, y, z)`` order:
+    ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))``."""
+    w, x, y, z = wxyz
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def interp_columns(t: ArrayLike, times: ArrayLike, values: ArrayLike) -> FloatArray:
+    """Each column of ``values`` (n, k) linear in ``times`` (n,), at ``t``: ``np.interp``
+    per column (held constant outside ``times``).
+
+    Returns:
+        shape (m, k) for ``t`` of shape (m,), (k,) for a scalar ``t``; for 1-D
+        ``values``, ``np.interp(t, times, values)``.
+    """
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        return np.interp(t, times, values)
+    if np.ndim(t) == 0:  # one time: no stacking (the object layer's inner loops)
+        return np.array([np.interp(t, times, column) for column in values.T])
+    at = np.asarray(t, dtype=float).ravel()
+    return np.column_stack([np.interp(at, times, column) for column in values.T])
+
+
 def rotation_2d(yaw: float) -> FloatArray:
     """Rotation matrix R(yaw) in SO(2)."""
     c, s = np.cos(yaw), np.sin(yaw)

@@ -21,7 +21,7 @@ import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, FootGeometry, Side
-from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D
+from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, interp_columns
 
 
 @dataclass(frozen=True)
@@ -147,10 +147,8 @@ class FootstepPlan:
 
     def zmp_reference(self, times: FloatArray | float) -> FloatArray:
         """Desired ZMP ``zmp_d`` at ``times``: shape (n, 2) (or (2,) for a scalar)."""
-        t = np.asarray(times, dtype=float)
         wt, wp = self._waypoints
-        out = np.column_stack([np.interp(t.ravel(), wt, wp[:, i]) for i in range(2)])
-        return out[0] if t.ndim == 0 else out
+        return interp_columns(times, wt, wp[:, :2])
 
     def _active_step(self, t: float) -> Footstep | None:
         for step in self.steps:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, wrap_angle
+from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, interp_columns, wrap_angle
 from wbmpc.object_layer.commands import Mode
 from wbmpc.object_layer.footsteps import FeetState, Footstep, FootstepPlan
 
@@ -128,14 +128,13 @@ class PoseTrack:
         self.times, self.poses = times, poses
 
     def __call__(self, t: float) -> Pose2D:
-        x, y, yaw = (float(np.interp(t, self.times, self.poses[:, i])) for i in range(3))
+        x, y, yaw = (float(v) for v in interp_columns(t, self.times, self.poses))
         return Pose2D(x, y, float(wrap_angle(yaw)))
 
     def sample(self, times: FloatArray) -> FloatArray:
         """Poses ``(x, y, yaw)`` at each of ``times``, shape (n, 3): ``self(t)`` for many t
         (yaw wrapped the same way)."""
-        t = np.asarray(times, dtype=float)
-        out = np.column_stack([np.interp(t, self.times, self.poses[:, i]) for i in range(3)])
+        out = interp_columns(np.asarray(times, dtype=float), self.times, self.poses)
         out[:, 2] = wrap_angle(out[:, 2])
         return out
 
@@ -207,7 +206,7 @@ class ObjectPlan:
         """p_H(t) in the p_R frame, linear between knots."""
         times = np.array([k[0] for k in self.hand_track])
         values = np.array([k[1] for k in self.hand_track])
-        return np.array([np.interp(t, times, values[:, i]) for i in range(3)])
+        return interp_columns(t, times, values)
 
     def hand_targets(self, t: float) -> FloatArray:
         """Left and right hand points (2, 3) in the world."""

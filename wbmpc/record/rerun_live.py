@@ -80,7 +80,7 @@ class RerunObserver(RunObserver):
             robots_data_dir() / loop.scene.robot.robot.urdf,
             tuple(loop.robot.model.names[2:]),
             dataclasses.asdict(loop.scene.table),
-            (foot.front + foot.back, 2 * foot.half_width),
+            foot.size,
         )
         self.scene = RunScene(rec, setup, Path(self._work.name))
         self.scene.static()

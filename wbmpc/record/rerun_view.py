@@ -58,7 +58,7 @@ def scene_setup(trace: Trace):
     if "q" in trace:
         named = trace.meta.get("configuration", {}).get("joints", ())
         joints = tuple(trace.schema.column("q").components[7:]) or tuple(named)
-    foot = (model.foot.front + model.foot.back, 2 * model.foot.half_width)
+    foot = model.foot.size
     return SceneSetup(urdf, joints, trace.meta.get("table"), foot)
 
 

@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.errors import WbmpcError
+from wbmpc.core.geometry import yaw_of_quaternion
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.frame_text import TextOverlay
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
@@ -45,8 +46,7 @@ class FollowCamera:
         self._heading = 0.0  # deg, smoothed
 
     def update(self, data: mujoco.MjData, offset=(0.0, 0.0)) -> None:
-        w, x, y, z = data.qpos[3:7]
-        heading = np.degrees(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        heading = np.degrees(yaw_of_quaternion(data.qpos[3:7]))
         target = np.array([data.qpos[0] + offset[0], data.qpos[1] + offset[1], LOOK_HEIGHT])
         if self._time is None or data.time < self._time:
             gain, self._heading = 1.0, heading
@@ -201,8 +201,7 @@ class Snapshot(_ViewFollower):
             return
         import matplotlib.image
 
-        w, x, y, z = data.qpos[3:7]
-        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        yaw = yaw_of_quaternion(data.qpos[3:7])
         ahead = self.look_ahead * np.array([np.cos(yaw), np.sin(yaw)])
         frame = self._frames.render(data, self.current(zmp), self.cycle_time, ahead)
         self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.errors import SolverError
-from wbmpc.core.geometry import FloatArray
+from wbmpc.core.geometry import FloatArray, interp_columns
 from wbmpc.force.model import FrictionParams
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.scenario.file import Scenario, ScenarioRun, plan_script
@@ -67,8 +67,7 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
     force_grid = planned_friction(plan, grid)
 
     def force(times: FloatArray) -> FloatArray:
-        t = np.asarray(times, dtype=float)
-        return np.column_stack([np.interp(t, grid, force_grid[:, i]) for i in range(2)])
+        return interp_columns(np.asarray(times, dtype=float), grid, force_grid[:, :2])
 
     scenario = TorsoScenario(
         run.scenario.name, plan.footsteps, params, end - start, force, "exact", plan.torso_bounds

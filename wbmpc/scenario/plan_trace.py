@@ -126,7 +126,8 @@ def write_plan_trace(run: ScenarioRun, directory: str | Path, sample_period: flo
                     )
                 )
         foot = layer.c.foot
-        size = {"length": foot.front + foot.back, "width": 2 * foot.half_width}
+        length, width = foot.size
+        size = {"length": length, "width": width}
         for record in plan.records:
             f = record.footstep
             x, y = foot.centre(f.pose)
