@@ -1,15 +1,14 @@
 """The force-model benchmark (issue 6) at test size: schema, files, its own metrics."""
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
+from benchmarks import force_model as bench
+from wbmpc.force.evaluation import in_loop_errors
 from wbmpc.force.model import WrenchSample
 
-ROOT = Path(__file__).resolve().parents[1]
 FIELDS = {
     "load_kg",
     "friction",
@@ -23,13 +22,6 @@ FIELDS = {
 }
 
 
-def _benchmark():
-    spec = importlib.util.spec_from_file_location("force_bench", ROOT / "benchmarks/force_model.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def _samples(forces, period=0.01, since=0.0):
     return [
         WrenchSample(since + k * period, np.array([0.05, 0.0, 0.0]), np.asarray(f), 0.0, True)
@@ -38,7 +30,6 @@ def _samples(forces, period=0.01, since=0.0):
 
 
 def test_ripple_is_the_noise_about_the_moving_average():
-    bench = _benchmark()
     rng = np.random.default_rng(3)
     slow = np.column_stack([np.linspace(20.0, 40.0, 600), np.zeros(600)])  # a slow push
     noise = rng.normal(0.0, 3.0, (600, 2))
@@ -47,13 +38,12 @@ def test_ripple_is_the_noise_about_the_moving_average():
 
 
 def test_in_loop_errors_use_the_plan_being_executed():
-    bench = _benchmark()
     samples = _samples([[10.0, 0.0]] * 100)  # 0 .. 0.99 s, settled from 0.3 s
     plans = [
         (np.array([0.0, 0.5, 2.0]), np.full((3, 2), 12.0)),
         (np.array([0.6, 1.0, 2.6]), np.array([[10.0, 0.0], [14.0, 0.0], [14.0, 0.0]])),
     ]
-    times, measured, predicted = bench.in_loop_errors(samples, plans)
+    times, measured, predicted = in_loop_errors(samples, plans)
     assert times[0] >= 0.3 - 1e-9 and times.size == 70
     early, late = times < 0.6 - 1e-9, times >= 0.6 - 1e-9
     assert np.allclose(predicted[early], 12.0)
@@ -62,7 +52,6 @@ def test_in_loop_errors_use_the_plan_being_executed():
 
 
 def test_quick_benchmark_writes_results_table_and_plots(tmp_path):
-    bench = _benchmark()
     bench.main(["--out", str(tmp_path), "--quick", "--duration-scale", "0.12"])
     doc = json.loads((tmp_path / "results.json").read_text())
     cases = doc["cases"]

@@ -116,3 +116,40 @@ def test_no_import_cycle():
         if module not in state:
             visit(module, [module])
     assert not cycles, "import cycles:\n" + "\n".join(cycles)
+
+
+def _private_imports(path: Path) -> list[str]:
+    """``from wbmpc... import _x`` and ``import wbmpc..._m`` in ``path`` (dunders allowed)."""
+
+    def private(name: str) -> bool:
+        return name.startswith("_") and not name.startswith("__")
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "wbmpc":
+            names = [a.name for a in node.names]
+            if any(map(private, names)) or any(map(private, node.module.split("."))):
+                found.append(f"{path}:{node.lineno}: from {node.module} import {', '.join(names)}")
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                parts = a.name.split(".")
+                if parts[0] == "wbmpc" and any(map(private, parts)):
+                    found.append(f"{path}:{node.lineno}: import {a.name}")
+    return found
+
+
+def test_tests_benchmarks_and_examples_import_public_names_only():
+    root = PACKAGE.parent
+    paths = [p for d in ("tests", "benchmarks", "examples") for p in (root / d).rglob("*.py")]
+    assert len(paths) > 50
+    found = [line for path in sorted(paths) for line in _private_imports(path)]
+    assert not found, "private names imported from the package:\n" + "\n".join(found)
+
+
+def test_the_private_import_check_sees_one(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("from wbmpc.core.model import _cached, load_model_file\nimport wbmpc._api\n")
+    assert [line.split(": ", 1)[1] for line in _private_imports(bad)] == [
+        "from wbmpc.core.model import _cached, load_model_file",
+        "import wbmpc._api",
+    ]

@@ -2,29 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks import object_tracking as bench
+
 KEYS = {"name", "mode", "load_kg", "commanded", "achieved", "ratio", "fell", "zmp_min_margin_m"}
 
 
-def _benchmark():
-    path = ROOT / "benchmarks/object_tracking.py"
-    spec = importlib.util.spec_from_file_location("object_tracking", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_cases_are_the_issue_s():
-    bench = _benchmark()
     names = {c.name for c in bench.CASES}
     assert {"push", "pull", "sideways_left", "sideways_right", "rotate_left", "rotate_right",
             "push_and_turn", "zigzag", "push_70kg", "pull_70kg", "push_90kg", "pull_90kg",
@@ -41,7 +29,6 @@ def test_the_cases_are_the_issue_s():
 
 
 def test_one_short_case_writes_the_results(tmp_path):
-    bench = _benchmark()
     out = tmp_path / "out"
     results = bench.main(["--out", str(out), "--cases", "robot_forward", "--seconds", "2.4"])
     written = json.loads((out / "results.json").read_text())["cases"]
