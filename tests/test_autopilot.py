@@ -45,6 +45,7 @@ kind = "rest"
 )
 
 
+@pytest.mark.slow
 def test_walks_to_and_grasps_the_table_where_it_really_is(tmp_path, monkeypatch) -> None:
     """The simulated table stands 7 cm to the side of the scenario's (and turned 0.05
     rad): the operator's "walk to 0.81 m behind the table" is taken relative to the

@@ -38,6 +38,7 @@ def scenario(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_plan_writes_json_and_picture(scenario, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["plan", str(scenario), "--out", str(out), "--torso", "none"]) == 0
@@ -58,6 +59,7 @@ def test_plan_writes_json_and_picture(scenario, tmp_path, capsys):
     assert "all valid: True" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_plan_runs_the_torso_layer(scenario, tmp_path):
     out = tmp_path / "out"
     assert main(["plan", str(scenario), "--out", str(out), "--torso", "lq"]) == 0
@@ -77,6 +79,7 @@ def test_bad_scenario_exits_non_zero_with_the_field(tmp_path, capsys):
     assert not (tmp_path / "o" / "plan.json").exists()
 
 
+@pytest.mark.slow
 def test_console_script_entry_point(tmp_path):
     missing = tmp_path / "missing.toml"
     proc = subprocess.run(
@@ -107,6 +110,7 @@ def test_scenarios_lists_the_shipped_ones_with_descriptions(capsys):
     assert "push it 0.5 m" in push_pull
 
 
+@pytest.mark.slow
 def test_commands_take_a_shipped_scenarios_name(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["plan", "push", "--out", str(out), "--torso", "none"]) == 0
@@ -122,6 +126,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_an_unknown_key_in_a_scenario_or_model_file_exits_2_naming_file_and_key(tmp_path):
     from wbmpc.core.resources import models_dir
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pyarrow.parquet as pq
+import pytest
 
 from wbmpc.cli.main import main
 
@@ -29,6 +30,7 @@ def test_a_bad_sweep_file_is_refused_with_its_field(tmp_path, capsys):
     assert "--workers: expected >= 1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_one_run_sweep_from_the_command_line(tmp_path, capsys):
     path = tmp_path / "sweep.toml"
     path.write_text(ONE)

@@ -89,6 +89,7 @@ def test_returning_to_the_walking_mode_cancels_the_pending_switch():
 modes = st.sampled_from(list(Mode))
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.tuples(modes, st.booleans()), min_size=1, max_size=30))
 def test_mode_machine_invariants(sequence):

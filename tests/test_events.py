@@ -147,6 +147,7 @@ force = 20.0
 """
 
 
+@pytest.mark.slow
 def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
     """SIGKILL (no cleanup at all) after the first event and 1 s of samples."""
     scenario = tmp_path / "killed.toml"
@@ -180,6 +181,7 @@ def test_a_run_killed_midway_leaves_a_trace_with_its_events(tmp_path):
     assert not (out / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_an_exception_in_a_tick_is_recorded_and_the_trace_stays_readable(tmp_path, monkeypatch):
     import pytest
 

@@ -57,6 +57,7 @@ def run(executor: BalanceExecutor, q_target, com_ref, zmp_ref, seconds, disturb=
     return records
 
 
+@pytest.mark.slow
 def test_stands_still_for_5_s(scene: Scene, robot: RobotModel, config: ExecutorConfig) -> None:
     executor, q_target, com = standing(scene, robot, config)
     height = executor.data.qpos[2]
@@ -70,6 +71,7 @@ def test_stands_still_for_5_s(scene: Scene, robot: RobotModel, config: ExecutorC
     print(f"standing 5 s under the executor: RTF {rtf:.1f}x")
 
 
+@pytest.mark.slow
 def test_recovers_from_a_push_that_fells_it_open_loop(
     scene: Scene, robot: RobotModel, config: ExecutorConfig
 ) -> None:
@@ -89,6 +91,7 @@ def test_recovers_from_a_push_that_fells_it_open_loop(
     assert executor.fallen()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("planned", [True, False])
 def test_leans_into_a_hand_force(
     scene: Scene, robot: RobotModel, config: ExecutorConfig, planned: bool
@@ -118,6 +121,7 @@ def test_leans_into_a_hand_force(
         assert last.zmp.zmp[0] - com[0] == pytest.approx(delta + expected, rel=0.1)
 
 
+@pytest.mark.slow
 def test_hand_yields_by_eq_9(scene: Scene, robot: RobotModel, config: ExecutorConfig) -> None:
     """30 N on the left hand that its plan does not have: a 3 cm offset along the force."""
     executor, q_target, com = standing(scene, robot, config)

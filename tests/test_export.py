@@ -23,6 +23,7 @@ def _same(a, b) -> bool:
     return (math.isnan(a) and math.isnan(b)) or a == b
 
 
+@pytest.mark.slow
 def test_parquet_holds_one_row_per_sample_with_named_columns_and_units(push_run, tmp_path):
     trace = read_trace(push_run / "trace")
     assert (
@@ -52,6 +53,7 @@ def test_parquet_holds_one_row_per_sample_with_named_columns_and_units(push_run,
     assert meta["configuration"]["base_quaternion"].startswith("x, y, z, w")
 
 
+@pytest.mark.slow
 def test_mcap_has_a_topic_per_group_and_the_events_as_a_log(push_run, tmp_path):
     trace = read_trace(push_run / "trace")
     path = export_run(push_run, "mcap", tmp_path / "r.mcap")
@@ -91,6 +93,7 @@ def test_mcap_has_a_topic_per_group_and_the_events_as_a_log(push_run, tmp_path):
     assert all(m["level"] in (2, 3) for m in log)
 
 
+@pytest.mark.slow
 def test_an_unknown_format_is_refused(push_run, tmp_path):
     with pytest.raises(ViewerError, match="parquet"):
         export_run(push_run, "csv", tmp_path / "r.csv")

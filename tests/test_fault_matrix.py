@@ -28,6 +28,7 @@ def test_every_case_fits_the_ci_budget_or_is_cut_to_it():
         assert scenario.duration > 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", CASES, ids=lambda p: p.stem)
 def test_the_case_meets_its_expectation(path, tmp_path):
     duration = min(CI_DURATION, Scenario.load(path).duration)

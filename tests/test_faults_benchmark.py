@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from wbmpc.sweep import matrix
 
 FIELDS = {"name", "fell", "trace_complete", "plans_rejected", "message", "expected", "outcome",
@@ -36,6 +38,7 @@ detect_within = 1.5
 """
 
 
+@pytest.mark.slow
 def test_the_matrix_writes_one_checked_row_per_case(tmp_path):
     problems = tmp_path / "problems"
     problems.mkdir()

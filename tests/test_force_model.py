@@ -100,6 +100,7 @@ def first_converged(model, samples, target, tol=0.05):
     return (bad[-1] if bad else samples[0].time), model
 
 
+@pytest.mark.slow
 def test_rls_learns_from_nothing_then_a_load_step_within_a_few_seconds():
     model = OnlineForceModel.start()
     t_first, model = first_converged(model, push_pull(TRUE, 10.0), TRUE)
@@ -111,6 +112,7 @@ def test_rls_learns_from_nothing_then_a_load_step_within_a_few_seconds():
     assert model.translation.resets == 1
 
 
+@pytest.mark.slow
 def test_rls_without_the_change_detector_follows_the_forgetting_time():
     settings = OnlineSettings(persist_time=1e9, max_pending=1, gate=1e9)
     model = feed(OnlineForceModel.start(settings), push_pull(TRUE, 10.0))
@@ -391,6 +393,7 @@ def smooth_run(params, duration, mass=75.0, noise=4.0, rate=100.0, seed=0):
     ]
 
 
+@pytest.mark.slow
 def test_friction_model_predicts_the_horizon_better_than_holding_the_force():
     run = smooth_run(TRUE, 30.0)
     fit = fit_friction(run[:1500])

@@ -4,6 +4,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from benchmarks import force_model as bench
 from wbmpc.force.evaluation import in_loop_errors
@@ -51,6 +52,7 @@ def test_in_loop_errors_use_the_plan_being_executed():
     assert np.allclose(measured, [10.0, 0.0])
 
 
+@pytest.mark.slow
 def test_quick_benchmark_writes_results_table_and_plots(tmp_path):
     bench.main(["--out", str(tmp_path), "--quick", "--duration-scale", "0.12"])
     doc = json.loads((tmp_path / "results.json").read_text())

@@ -52,6 +52,7 @@ def tick(executor: BalanceExecutor, robot: RobotModel, seconds: float) -> None:
         executor.tick(q_target, com, ZERO, com)
 
 
+@pytest.mark.slow
 def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: RobotModel) -> None:
     executor = executor_with_handles_at_the_hands(robot, at_hands=True)
     grasp, data = executor.grasp, executor.data
@@ -86,6 +87,7 @@ def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(robot: Robo
     assert not executor.fallen()
 
 
+@pytest.mark.slow
 def test_closing_on_nothing_misses(robot: RobotModel) -> None:
     executor = executor_with_handles_at_the_hands(robot, at_hands=False)
     executor.grasp.close("left")
@@ -123,6 +125,7 @@ def test_grasp_config_is_validated() -> None:
         )
 
 
+@pytest.mark.slow
 def test_holds_the_55_kg_table_against_a_push(robot: RobotModel) -> None:
     """Both hands welded to the loaded table, the stabilizer and Eq. 9 on: 40 N pushing
     the table towards the robot for 2 s is shared by the hands without ringing or a fall.

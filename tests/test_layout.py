@@ -9,6 +9,7 @@ and no two modules may import each other through any chain.
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 import wbmpc
@@ -71,6 +72,7 @@ def _layer(module: str) -> str | None:
     return parts[1] if len(parts) > 2 or (len(parts) == 2 and parts[1] in LAYERS) else None
 
 
+@cache  # parsed once for the tests below
 def _graph() -> dict[str, set[str]]:
     modules = _modules()
     return {name: _imports(name, path, modules) for name, path in modules.items()}

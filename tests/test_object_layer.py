@@ -250,6 +250,7 @@ def check_plan(layer, state, reports, last_command, mode):
     return plan
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(segment, min_size=1, max_size=3), st.sampled_from(list(Interpretation)))
 @example([((0.0, 0.0, 1e-8), 1.0)], Interpretation.BASELINE)  # 1 - cos(Δθ) once rounded to 0
@@ -351,6 +352,7 @@ def test_the_com_leans_into_a_push():
     assert np.allclose(rect.vertices.max(axis=0), [0.23, 0.1])
 
 
+@pytest.mark.slow
 def test_a_windowed_plan_is_the_plan_from_its_window_on():
     """``plan(state, window_from=t)`` drops the history, not the future: through two walks
     with a long rest between them (the folded steps leave the ZMP on a sole), poses, ZMP

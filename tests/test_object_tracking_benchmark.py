@@ -28,6 +28,7 @@ def test_the_cases_are_the_issue_s():
     )
 
 
+@pytest.mark.slow
 def test_one_short_case_writes_the_results(tmp_path):
     out = tmp_path / "out"
     results = bench.main(["--out", str(out), "--cases", "robot_forward", "--seconds", "2.4"])

@@ -26,6 +26,7 @@ def planned(tmp_path_factory) -> tuple[int, dict, str]:
     return code, json.loads((root / "out" / "plan.json").read_text()), out.getvalue()
 
 
+@pytest.mark.slow
 def test_every_cycle_is_planned_validated_and_reported(planned):
     code, doc, out = planned
     assert code == 0, out
@@ -68,6 +69,7 @@ def test_rejections_make_the_command_fail_with_the_reasons():
     assert not ok and "initial plan" in line
 
 
+@pytest.mark.slow
 def test_no_ik_section_without_the_option(tmp_path: Path):
     scenario = tmp_path / "short.toml"
     scenario.write_text(SHORT)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from wbmpc.record.report import write_report
 from wbmpc.record.trace import read_trace
@@ -33,6 +34,7 @@ def test_record_a_scripted_run_replay_it_and_get_the_same_trace(tmp_path: Path):
     ]
 
 
+@pytest.mark.slow
 def test_the_plan_trace_matches_the_plan(tmp_path: Path):
     scenario = Scenario.load(PUSH)
     run, _ = run_from_source(scenario, ScriptSource(scenario.entries))

@@ -130,6 +130,7 @@ axes = [-1.0, 0.0, 0.0]
 )
 
 
+@pytest.mark.slow
 def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkeypatch) -> None:
     """The simulated table stands 8.5 cm and 0.1 rad off the plan's (the handles 5-10 cm
     from the planned ones, beyond the 3 cm capture distance): the hands are aimed at

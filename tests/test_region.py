@@ -102,6 +102,7 @@ def test_region_holds_the_nominal_stance_and_mirrors():
     assert C.region.violation(left, "right", Pose2D(0.0, -0.085, beyond)) == pytest.approx(0.1)
 
 
+@pytest.mark.slow
 def test_region_excludes_foot_collision():
     rng = np.random.default_rng(0)
     lo, hi = C.region.polygon.vertices.min(axis=0), C.region.polygon.vertices.max(axis=0)
@@ -137,6 +138,7 @@ def _dense_search(stance, side, curve, landing, upper, n=2001):
     return float(s[np.argmax(bad) - 1]) if any(bad) else upper
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["translation", "rotation", "both"])
 def test_closed_form_region_bound_agrees_with_a_dense_search(kind):
     """FootstepRegion.largest_step (linear or sinusoidal on every piece of the curve)

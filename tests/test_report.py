@@ -54,6 +54,7 @@ def synthetic_run(directory: Path, duration: float = 12.0, close: bool = True) -
     return w
 
 
+@pytest.mark.slow
 def test_report_writes_every_plot_and_a_page(tmp_path: Path):
     synthetic_run(tmp_path / "run")
     files = write_report(tmp_path / "run")
@@ -79,6 +80,7 @@ def test_summary_numbers(tmp_path: Path):
     assert s["solve_time_ik_max"] == pytest.approx(3e-2)
 
 
+@pytest.mark.slow
 def test_report_on_a_partial_trace(tmp_path: Path):
     writer = synthetic_run(tmp_path / "run", close=False)  # the run "crashed"
     data = (tmp_path / "run" / SAMPLES).read_bytes()
@@ -103,6 +105,7 @@ def test_report_skips_plots_without_data_and_handles_an_empty_trace(tmp_path: Pa
     assert empty.plots == () and "0 samples" in empty.page.read_text()
 
 
+@pytest.mark.slow
 def test_cli_report(tmp_path: Path, capsys):
     synthetic_run(tmp_path / "run" / "trace")  # a run directory with a trace/ inside
     assert main(["report", str(tmp_path / "run"), "--out", str(tmp_path / "r")]) == 0

@@ -57,6 +57,7 @@ def rrd_rows(path: Path) -> dict[str, int]:
     return rows
 
 
+@pytest.mark.slow
 def test_view_save_writes_a_recording_with_the_runs_entities(push_run, tmp_path):
     trace = read_trace(push_run / "trace")
     path = tmp_path / "push.rrd"
@@ -137,6 +138,7 @@ class Untouched:
         self.inner.on_event(event)
 
 
+@pytest.mark.slow
 def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
     from wbmpc.core.resources import models_dir
     from wbmpc.loop.run import run_closed_loop
@@ -160,6 +162,7 @@ def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
     assert rows["/events"] == len(trace.events)
 
 
+@pytest.mark.slow
 def test_viewer_processes_run_with_reruns_analytics_off(tmp_path):
     env = viewer_environment(config=tmp_path / "config")
     assert env["XDG_CONFIG_HOME"] == str(tmp_path / "config")

@@ -44,6 +44,7 @@ def check_zmp(summary: dict, trace, median_margin: float) -> None:
     assert np.nanmedian(margin) > median_margin
 
 
+@pytest.mark.slow
 def test_stands_still_for_5_s(tmp_path) -> None:
     summary, _ = run("stand", tmp_path)
     assert not summary["fell"]
@@ -55,6 +56,7 @@ def test_stands_still_for_5_s(tmp_path) -> None:
     assert summary["plans_rejected"] == 0
 
 
+@pytest.mark.slow
 def test_walks_1_m_forward_and_turns_90_degrees(tmp_path) -> None:
     scenario = Scenario.load(SCENARIOS / "walk_forward_turn.toml")
     plan = plan_script(scenario).plan
@@ -69,6 +71,7 @@ def test_walks_1_m_forward_and_turns_90_degrees(tmp_path) -> None:
     assert summary["plans_rejected"] == 0
 
 
+@pytest.mark.slow
 def test_grasps_pushes_pulls_back_and_releases_the_55_kg_table(tmp_path) -> None:
     summary, trace = run("push_pull", tmp_path)
     assert not summary["fell"], summary["fall_reason"]
@@ -81,6 +84,7 @@ def test_grasps_pushes_pulls_back_and_releases_the_55_kg_table(tmp_path) -> None
     check_zmp(summary, trace, 0.02)
 
 
+@pytest.mark.slow
 def test_regrasps_after_stepping_back_and_returning(tmp_path) -> None:
     summary, _ = run("regrasp", tmp_path)
     assert not summary["fell"], summary["fall_reason"]
@@ -88,6 +92,7 @@ def test_regrasps_after_stepping_back_and_returning(tmp_path) -> None:
     assert summary["grasped_at_end"]
 
 
+@pytest.mark.slow
 def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch) -> None:
     from wbmpc.core.errors import SolverError
     from wbmpc.planning.planner import Planner

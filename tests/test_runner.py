@@ -44,6 +44,7 @@ def _stand(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_offline_a_late_replan_is_counted_and_changes_nothing(tmp_path):
     path = _stand(tmp_path)
     late = run_closed_loop(
@@ -56,6 +57,7 @@ def test_offline_a_late_replan_is_counted_and_changes_nothing(tmp_path):
     assert_same_trace(tmp_path / "late" / "trace", tmp_path / "on_time" / "trace", 0.0)
 
 
+@pytest.mark.slow
 def test_in_real_time_late_plans_are_abandoned_until_the_plan_would_run_out(tmp_path):
     settings = RunSettings(progress=False, replan_budget=1e-4, realtime_deadline=True)
     s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings=settings)
@@ -99,6 +101,7 @@ class _LastPlan(RunObserver):
         return plan.object_pose(plan.rest_time).x - plan.object_pose(0.0).x
 
 
+@pytest.mark.slow
 def test_the_command_of_a_failed_cycle_is_applied_by_the_next(tmp_path):
     """One cycle of OBJECT at 0.6 s whose replan fails: the next cycle (which sends
     nothing) plans it, so the table is planned to move as far as without the failure
@@ -134,6 +137,7 @@ run_closed_loop(sys.argv[1], sys.argv[2], settings=RunSettings(progress=False, d
 """
 
 
+@pytest.mark.slow
 def test_fresh_processes_give_the_same_trace_also_with_the_core_loaded(tmp_path):
     """The same run twice in fresh processes, the second beside a process that keeps the
     same core busy: every physical column identical, bit for bit."""
@@ -171,6 +175,7 @@ axes = [1.0, 0.0, 0.0]
 )
 
 
+@pytest.mark.slow
 def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
     tmp_path, monkeypatch
 ):
@@ -219,6 +224,7 @@ duration = 2.7
 )
 
 
+@pytest.mark.slow
 def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsys):
     """Every replan fails for 2.7 s, longer than the 2 s plan: the robot stands on a
     stop plan (no exception, no fall), then pushes on; ``wbmpc run`` says the run failed

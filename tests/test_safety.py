@@ -292,6 +292,7 @@ duration = 0.6
 """
 
 
+@pytest.mark.slow
 def test_nan_readings_and_failing_solvers_in_the_closed_loop(tmp_path):
     from wbmpc.loop.run import run_closed_loop
     from wbmpc.loop.settings import RunSettings

@@ -24,6 +24,7 @@ import tomllib
 from dataclasses import replace
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -95,6 +96,7 @@ def _plan_or_refuse(document: dict, path: Path) -> str:
     return "planned"
 
 
+@pytest.mark.slow
 @settings(max_examples=80, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
 @given(st.data())
@@ -118,6 +120,7 @@ def test_a_mutated_shipped_scenario_is_planned_or_refused_in_one_line(data):
         signal.signal(signal.SIGALRM, previous)
 
 
+@pytest.mark.slow
 def test_every_shipped_file_plans_unmutated():
     for path, document in DOCUMENTS.items():
         assert _plan_or_refuse(copy.deepcopy(document), path) in (

@@ -60,6 +60,7 @@ def _differences(a, b, where=""):
     return [] if (type(a), a) == (type(b), b) else [f"{where}: {a!r} != {b!r}"]
 
 
+@pytest.mark.slow
 def test_a_tiny_sweep_writes_a_row_per_run_and_skips_them_next_time(ray_pool, tmp_path):
     (tmp_path / "sweep.toml").write_text(TINY)
     sweep = load_sweep(tmp_path / "sweep.toml")
@@ -96,6 +97,7 @@ def test_a_tiny_sweep_writes_a_row_per_run_and_skips_them_next_time(ray_pool, tm
     assert _plain(again.rows) == _plain(first.rows)
 
 
+@pytest.mark.slow
 def test_a_row_is_the_same_whichever_worker_ran_it(ray_pool, tmp_path):
     push = find_scenario("push")
     document = __import__("tomllib").loads(push.read_text())

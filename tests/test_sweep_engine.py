@@ -45,6 +45,7 @@ def pool():
         yield pool
 
 
+@pytest.mark.slow
 def test_a_local_instance_listens_on_localhost_without_usage_stats(pool):
     import ray
 
@@ -54,6 +55,7 @@ def test_a_local_instance_listens_on_localhost_without_usage_stats(pool):
     assert ray.get(ray.remote(lambda: os.environ.get("RAY_USAGE_STATS_ENABLED")).remote()) == "0"
 
 
+@pytest.mark.slow
 def test_every_socket_of_the_local_instance_is_on_localhost(pool):
     import psutil
 
@@ -69,6 +71,7 @@ def test_every_socket_of_the_local_instance_is_on_localhost(pool):
     assert listening and outside == []
 
 
+@pytest.mark.slow
 def test_a_worker_lost_mid_task_is_retried_once(pool, tmp_path):
     results = dict(pool.map(DiesOnce(str(tmp_path)), [0, 1, 2, 3], progress=False))
     assert sorted(results) == [0, 1, 2, 3]
@@ -76,6 +79,7 @@ def test_a_worker_lost_mid_task_is_retried_once(pool, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["1.started", "3.started"]
 
 
+@pytest.mark.slow
 def test_a_worker_lost_twice_is_reported_and_the_rest_goes_on(pool, tmp_path):
     results = dict(pool.map(AlwaysDies(), [0], progress=False))
     assert isinstance(results[0], Lost) and results[0].message
@@ -83,6 +87,7 @@ def test_a_worker_lost_twice_is_reported_and_the_rest_goes_on(pool, tmp_path):
     assert (index, square) == (0, 4)  # the pool still works
 
 
+@pytest.mark.slow
 def test_ray_is_not_imported_by_the_package_or_the_help():
     code = (
         "import sys, wbmpc, wbmpc.sweep.sweep, wbmpc.cli.main as m; "

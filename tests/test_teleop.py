@@ -61,6 +61,7 @@ class FakeViewer:
         self.closes_after = 0
 
 
+@pytest.mark.slow
 def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path):
     scenario = Scenario.load(SCENARIOS / "push_pull.toml")  # grasped: the push starts at 0
     viewers: list[FakeViewer] = []
@@ -96,6 +97,7 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     assert_same_trace(live / "trace", replay / "trace")
 
 
+@pytest.mark.slow
 def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkeypatch):
     import pygame
 
@@ -146,6 +148,7 @@ def test_without_a_display_teleop_exits_2_and_says_what_to_do(monkeypatch, capsy
     assert not (tmp_path / "t").exists()  # refused before anything ran
 
 
+@pytest.mark.slow
 def test_teleop_leaves_the_loop_a_core_under_software_gl(monkeypatch, tmp_path):
     import wbmpc.teleop.display as display
 

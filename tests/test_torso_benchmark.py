@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = {
     "name",
@@ -23,6 +25,7 @@ FIELDS = {
 }
 
 
+@pytest.mark.slow
 def test_quick_benchmark_writes_json_markdown_and_plots(tmp_path):
     subprocess.run(
         [

@@ -34,6 +34,7 @@ def run(sc, controller, period=0.05, solver="daqp"):
     return run_torso_loop(sc, QPController(sc, period, 2.0, solver))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["lq", "qp"])
 def test_correct_prediction_keeps_the_zmp_inside(controller):
     # Starting from rest 0.5 s before the first lift, both track to ~1 cm RMS
@@ -43,6 +44,7 @@ def test_correct_prediction_keeps_the_zmp_inside(controller):
     assert metrics["zmp_rms_m"] < 0.015
 
 
+@pytest.mark.slow
 def test_unannounced_100N_step_pushes_lq_out_but_not_the_qp():
     lq = run(scenario(prediction="reactive"), "lq").metrics()
     qp = run(scenario(prediction="reactive"), "qp").metrics()
@@ -50,6 +52,7 @@ def test_unannounced_100N_step_pushes_lq_out_but_not_the_qp():
     assert qp["steps_outside"] == 0
 
 
+@pytest.mark.slow
 def test_a_fine_then_coarse_grid_tracks_closer_than_the_coarse_one():
     sc = scenario(prediction="exact", duration=2.0)
     coarse = run(sc, "qp").metrics()

@@ -217,6 +217,7 @@ def integrated(p: TorsoHorizonProblem, jerks: np.ndarray) -> np.ndarray:
     return np.array(states)
 
 
+@pytest.mark.slow
 @settings(
     max_examples=100,
     deadline=None,

@@ -123,6 +123,7 @@ def execute(executor, plan, end, force=None, obj=None, grasp=None, q0=None) -> d
     }
 
 
+@pytest.mark.slow
 def test_walks_1_m_in_0_2_m_steps() -> None:
     executor = make_executor()
     plan = plan_for(executor, 0.2, 4)
@@ -167,6 +168,7 @@ def move_table(executor, table, length: float, count: int, height: float, q_star
     return float(data.qpos[joint]) - before, float(x[-1] - x[0]), result
 
 
+@pytest.mark.slow
 def test_pushes_the_55_kg_table_and_lets_go() -> None:
     """Grasp, push the 55 kg table 0.65 m in four 0.2 m steps, release.
 
