@@ -38,7 +38,8 @@ from wbmpc.core.version import __version__
 # the command line shows them as console lines (wbmpc.record.progress.console_logging).
 logging.getLogger("wbmpc").addHandler(logging.NullHandler())
 
-#: Public name -> the module that defines it (imported on first access).
+#: Public name -> the module that defines it (imported on first access); ``"module:attr"``
+#: where the module's own name for it differs.
 _LAZY = {
     # geometry and the robot
     "Pose2D": "wbmpc.core.geometry",
@@ -66,6 +67,8 @@ _LAZY = {
     # whole-body IK (Sec. V)
     "WholeBodyIK": "wbmpc.wholebody.ik",
     "solve_horizon": "wbmpc.wholebody.horizon",
+    "TorsoReference": "wbmpc.wholebody.references",
+    "ik_case": "wbmpc.wholebody.cases:make_case",  # the IK's canonical plans (goldens)
     # the 150 ms replan
     "Planner": "wbmpc.planning.planner",
     # scenarios and runs
@@ -78,6 +81,9 @@ _LAZY = {
     "read_trace": "wbmpc.record.trace",
     "Event": "wbmpc.record.events",
     "Kind": "wbmpc.record.events",
+    # sweeps on Ray (Ray itself is imported when a sweep starts)
+    "load_sweep": "wbmpc.sweep.spec",
+    "run_sweep": "wbmpc.sweep.sweep",
 }
 
 __all__ = [
@@ -93,10 +99,11 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
+    where = _LAZY.get(name)
+    if where is None:
         raise AttributeError(f"module 'wbmpc' has no attribute {name!r}")
-    value = getattr(import_module(module), name)
+    module, _, attr = where.partition(":")
+    value = getattr(import_module(module), attr or name)
     globals()[name] = value  # later lookups skip this function
     return value
 
@@ -121,6 +128,8 @@ if TYPE_CHECKING:  # what type checkers and editors see
     from wbmpc.record.trace import read_trace
     from wbmpc.scenario.file import Scenario
     from wbmpc.scenario.shipped import find_scenario, shipped_scenarios
+    from wbmpc.sweep.spec import load_sweep
+    from wbmpc.sweep.sweep import run_sweep
     from wbmpc.torso_layer.cart_table import CartTableParams
     from wbmpc.torso_layer.lq_preview import lq_preview_gains
     from wbmpc.torso_layer.problem import (
@@ -129,5 +138,7 @@ if TYPE_CHECKING:  # what type checkers and editors see
         build_torso_problem,
     )
     from wbmpc.torso_layer.solve import TorsoSolver, solve_torso_horizon
+    from wbmpc.wholebody.cases import make_case as ik_case
     from wbmpc.wholebody.horizon import solve_horizon
     from wbmpc.wholebody.ik import WholeBodyIK
+    from wbmpc.wholebody.references import TorsoReference
