@@ -82,14 +82,8 @@ class ObjectLayer:
         self.stepper = StepPlanner(constants, obj, interpretation)
 
     # ----------------------------------------------------------------- state
-    def initial_state(
-        self,
-        robot: Pose2D,
-        *,
-        grasping: bool = False,
-        time: float = 0.0,
-        hands: Vec3 | None = None,
-    ) -> TeleopState:
+    def initial_state(self, robot: Pose2D, *, grasping: bool = False, time: float = 0.0,
+                      hands: Vec3 | None = None) -> TeleopState:  # fmt: skip
         """Robot standing at p_R = ``robot`` with both soles at T_R^F p_R (Eq. 1)."""
         left = robot.compose(self.c.foot_offset("left"))
         right = robot.compose(self.c.foot_offset("right"))
@@ -106,17 +100,9 @@ class ObjectLayer:
         lo, hi = np.array(self.c.teleop.hand_box_min), np.array(self.c.teleop.hand_box_max)
         if np.any(np.asarray(hands) < lo - 1e-9) or np.any(np.asarray(hands) > hi + 1e-9):
             raise InvalidProblemError("hands", f"p_H {hands} outside the hand box [{lo}, {hi}]")
-        return TeleopState(
-            time=time,
-            modes=ModeState(),
-            start_time=time,
-            initial_left=left,
-            initial_right=right,
-            initial_robot=robot,
-            steps=(),
-            hand_track=((time, tuple(hands)),),
-            grasp=grasp,
-        )
+        return TeleopState(time=time, modes=ModeState(), start_time=time, initial_left=left,
+                           initial_right=right, initial_robot=robot, steps=(),
+                           hand_track=((time, tuple(hands)),), grasp=grasp)  # fmt: skip
 
     def plan(self, state: TeleopState, window_from: float | None = None) -> ObjectPlan:
         """The plan of ``state``; with ``window_from``, footsteps landing before
@@ -371,17 +357,9 @@ class ObjectLayer:
             if not moving and self._nominal(feet, target, offset):
                 break
             sides = [side] if side is not None else ["left", "right"]
-            ctx = StepContext(
-                feet=feet,
-                target=target,
-                adjusted=adjusted,
-                offset=offset,
-                velocity=v if moving else 0 * v,
-                lift=next_lift,
-                mode=mode,
-                previous=new[-1] if new else last,
-                plan=plan,
-            )
+            ctx = StepContext(feet=feet, target=target, adjusted=adjusted, offset=offset,
+                              velocity=v if moving else 0 * v, lift=next_lift, mode=mode,
+                              previous=new[-1] if new else last, plan=plan)  # fmt: skip
             record = max((self.stepper.plan(ctx, s) for s in sides), key=lambda r: r.fraction)
             if bound is None and moving:
                 # p† moves by (s_{k-1} + s_k) v / 2 over the period ending at this knot.
