@@ -47,6 +47,7 @@ PLOTS = {  # group -> ((column, series name of a scalar column or None), ...)
 def scene_setup(trace: Trace):
     """The :class:`~wbmpc.record.rerun_scene.SceneSetup` of ``trace`` (robot, joints, table,
     feet), from its header; older traces fall back on ``models/talos.toml``."""
+    from wbmpc.core.feet import FootGeometry
     from wbmpc.core.model import load_model_file
     from wbmpc.core.robot import robots_data_dir
     from wbmpc.record.rerun_scene import SceneSetup
@@ -58,7 +59,8 @@ def scene_setup(trace: Trace):
     if "q" in trace:
         named = trace.meta.get("configuration", {}).get("joints", ())
         joints = tuple(trace.schema.column("q").components[7:]) or tuple(named)
-    foot = model.foot.size
+    sole = model.foot  # the model file's [foot] section
+    foot = FootGeometry(sole.front, sole.back, sole.half_width).size
     return SceneSetup(urdf, joints, trace.meta.get("table"), foot)
 
 
