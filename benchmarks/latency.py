@@ -166,7 +166,7 @@ def run_case(name: str, period: float, delay: float, out: Path, quick: bool) -> 
     s = run_closed_loop(
         case,
         out,
-        settings,
+        settings=settings,
         on_finish=lambda loop: record.extend(loop.record.latencies),
         report=False,
     )

@@ -186,7 +186,9 @@ def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled") 
         Planner.step = every_second_late(step)
     bare = BareStep()
     try:
-        summary = run_closed_loop(scenario, out / name, settings, report=False, observers=[bare])
+        summary = run_closed_loop(
+            scenario, out / name, settings=settings, report=False, observers=[bare]
+        )
     finally:
         Planner.step = step
     print(summary_line(summary), flush=True)

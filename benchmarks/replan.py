@@ -90,16 +90,18 @@ def run_closed(path: Path, duration: float | None, out: Path) -> dict:
     """:func:`run` in the closed loop (``wbmpc run``'s loop, no report files)."""
     collector = _Reports()
     settings = RunSettings(duration=duration, progress=False)
-    run_closed_loop(path, out / "runs" / path.stem, settings, observers=(collector,), report=False)
+    run_closed_loop(
+        path, out / "runs" / path.stem, settings=settings, observers=(collector,), report=False
+    )
     return _loop(Scenario.load(path).name, collector.reports)
 
 
 def run(path: Path, duration: float | None, corrections: int, cycles: int | None) -> dict:
     scenario = Scenario.load(path)
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(load_robot(scenario.model), layer, corrections=corrections)
-    state = planner.initial(layer.initial_state(scenario.robot_pose, scenario.grasping))
+    state = planner.initial(layer.initial_state(scenario.robot_pose, grasping=scenario.grasping))
     period = constants.gait.command_period
     end = scenario.duration if duration is None else min(duration, scenario.duration)
     count = math.floor(end / period + 1e-9)

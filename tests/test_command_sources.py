@@ -318,11 +318,11 @@ def test_a_replayed_recording_plans_the_same_footsteps(tmp_path: Path):
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     scenario = Scenario.load(SCENARIOS / "push.toml")
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
 
     def plan_with(source):
         layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
-        state = layer.initial_state(scenario.robot_pose, scenario.grasping)
+        state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
         for t in cycles(scenario.duration):
             state, _ = layer.step(state, source.poll(t).command, t)
         return layer.plan(state)

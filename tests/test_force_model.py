@@ -100,6 +100,7 @@ def first_converged(model, samples, target, tol=0.05):
     return (bad[-1] if bad else samples[0].time), model
 
 
+@pytest.mark.slow
 def test_rls_learns_from_nothing_then_a_load_step_within_a_few_seconds():
     model = OnlineForceModel.start()
     t_first, model = first_converged(model, push_pull(TRUE, 10.0), TRUE)
@@ -111,6 +112,7 @@ def test_rls_learns_from_nothing_then_a_load_step_within_a_few_seconds():
     assert model.translation.resets == 1
 
 
+@pytest.mark.slow
 def test_rls_without_the_change_detector_follows_the_forgetting_time():
     settings = OnlineSettings(persist_time=1e9, max_pending=1, gate=1e9)
     model = feed(OnlineForceModel.start(settings), push_pull(TRUE, 10.0))
@@ -204,7 +206,14 @@ def _friction_by_hand(spec, track, times):
 def test_known_parameters_give_viscous_plus_coulomb_along_the_plan():
     from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
 
-    spec = ObjectSpec(75.0, 150.0, 25.0, (0.8, 0.7, 0.72), (((0, 0.2, 0.9), (0, -0.2, 0.9)),), None)
+    spec = ObjectSpec(
+        mass=75.0,
+        viscous=150.0,
+        coulomb=25.0,
+        size=(0.8, 0.7, 0.72),
+        handles=(((0, 0.2, 0.9), (0, -0.2, 0.9)),),
+        pose=None,
+    )
     track = PoseTrack(
         [(0.0, _pose(0, 0, 0)), (1.0, _pose(0.3, 0.1, 0.2)), (2.0, _pose(0.3, 0.1, 0.2))]
     )
@@ -384,6 +393,7 @@ def smooth_run(params, duration, mass=75.0, noise=4.0, rate=100.0, seed=0):
     ]
 
 
+@pytest.mark.slow
 def test_friction_model_predicts_the_horizon_better_than_holding_the_force():
     run = smooth_run(TRUE, 30.0)
     fit = fit_friction(run[:1500])
@@ -414,7 +424,7 @@ def test_on_an_object_layer_plan_into_the_torso_problem():
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
     from wbmpc.torso_layer.problem import build_torso_problem
 
-    layer = ObjectLayer(ObjectLayerConstants.load("talos"), TABLE)
+    layer = ObjectLayer(ObjectLayerConstants.from_model_file("talos"), TABLE)
     state = layer.initial_state(_pose(0.0, 0.0, 0.0), grasping=True)
     state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 2.0)], tail=0.0)
     plan = layer.plan(state)

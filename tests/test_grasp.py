@@ -31,10 +31,10 @@ def executor_with_handles_at_the_hands(robot: RobotModel, at_hands: bool) -> Bal
         probe = BalanceExecutor(scene, robot, config)
         probe.reset()
         hand = probe.sensors.hand_position(probe.data, "left")
-        table = TableConfig.load()
+        table = TableConfig.from_model_file()
         scene = build_scene(
             robot.model_file,
-            table=TableConfig.load(
+            table=TableConfig.from_model_file(
                 handle_height=float(hand[2]),
                 handle_half_spacing=float(hand[1]),
                 initial_pose=(float(hand[0]) - table.handle_x, 0.0, 0.0),
@@ -53,6 +53,7 @@ def tick(executor: BalanceExecutor, robot: RobotModel, seconds: float) -> None:
         executor.tick(q_target, com, ZERO, com)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["talos", "g1"])
 def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(name: str) -> None:
     """Talos's one gripper joint and the G1's seven finger joints per hand, one code path."""
@@ -92,6 +93,7 @@ def test_grasp_engages_on_the_strain_gauge_and_releases_without_jump(name: str) 
     assert not executor.fallen()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["talos", "g1"])
 def test_closing_on_nothing_misses(name: str) -> None:
     robot = load_robot(name)
@@ -120,6 +122,7 @@ def test_grasp_config_is_validated() -> None:
         GraspConfig({"left": hand, "right": hand}, 50.0, 0.0, 0.03, 0.05)
 
 
+@pytest.mark.slow
 def test_holds_the_55_kg_table_against_a_push(robot: RobotModel) -> None:
     """Both hands welded to the loaded table, the stabilizer and Eq. 9 on: 40 N pushing
     the table towards the robot for 2 s is shared by the hands without ringing or a fall.

@@ -16,13 +16,16 @@ from wbmpc.object_layer.layer import Interpretation, ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
 
-C = ObjectLayerConstants.load("talos")
+C = ObjectLayerConstants.from_model_file("talos")
 DT = C.gait.command_period
 TABLE = ObjectSpec(
-    55.0, 30.0, 20.0, (0.8, 0.6, 0.75),
-    (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)), ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))),
-    Pose2D(0.81, 0.0, 0.0),
-)  # fmt: skip
+    mass=55.0,
+    viscous=30.0,
+    coulomb=20.0,
+    size=(0.8, 0.6, 0.75),
+    handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)), ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))),
+    pose=Pose2D(0.81, 0.0, 0.0),
+)
 
 
 def run(layer, state, segments, t0=0.0, tail=4.0):
@@ -247,6 +250,7 @@ def check_plan(layer, state, reports, last_command, mode):
     return plan
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(segment, min_size=1, max_size=3), st.sampled_from(list(Interpretation)))
 @example([((0.0, 0.0, 1e-8), 1.0)], Interpretation.BASELINE)  # 1 - cos(Δθ) once rounded to 0
@@ -348,6 +352,7 @@ def test_the_com_leans_into_a_push():
     assert np.allclose(rect.vertices.max(axis=0), [0.23, 0.1])
 
 
+@pytest.mark.slow
 def test_a_windowed_plan_is_the_plan_from_its_window_on():
     """``plan(state, window_from=t)`` drops the history, not the future: through two walks
     with a long rest between them (the folded steps leave the ZMP on a sole), poses, ZMP
@@ -385,8 +390,15 @@ def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     handles = (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),)
-    spec = ObjectSpec(55.0, 30.0, 20.0, (0.8, 0.6, 0.75), handles, Pose2D(0.81, 0.0, 0.0))
-    layer = ObjectLayer(ObjectLayerConstants.load("talos"), spec)
+    spec = ObjectSpec(
+        mass=55.0,
+        viscous=30.0,
+        coulomb=20.0,
+        size=(0.8, 0.6, 0.75),
+        handles=handles,
+        pose=Pose2D(0.81, 0.0, 0.0),
+    )
+    layer = ObjectLayer(ObjectLayerConstants.from_model_file("talos"), spec)
     free = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
     seen = Pose2D(0.84, 0.05, 0.1)
     moved = layer.plan(layer.reanchor(free, seen, 0.0), window_from=0.0)

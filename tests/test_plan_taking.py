@@ -35,12 +35,12 @@ def test_lost_input_brings_the_robot_to_rest_on_a_stop_plan_at_once(tmp_path, pl
     scenario = Scenario.load(find_scenario("push"))
     source = _Unplugged(scenario.entries, at=1.0)
     settings = RunSettings(progress=False, duration=3.0, planner=planner)
-    s = run_closed_loop(replace(scenario, duration=3.0), tmp_path / "run", settings,
+    s = run_closed_loop(replace(scenario, duration=3.0), tmp_path / "run", settings=settings,
                         source=source, report=False)  # fmt: skip
     assert not s["fell"] and s["grasped_at_end"]
     events = read_trace(tmp_path / "run" / "trace").events
     rests = [e for e in events if e.kind == "safety" and "input is lost" in e.message]
-    assert rests and rests[0].time == pytest.approx(1.05)  # the first cycle at or after 1 s
+    assert rests and rests[0].t == pytest.approx(1.05)  # the first cycle at or after 1 s
     assert s["plans_rejected"] == 0  # resting is no rejection
     moved = read_trace(tmp_path / "run" / "trace")["object_velocity"][-50:, 0]
     assert abs(moved).max() < 0.02  # m/s: the table has come to rest with the robot

@@ -97,7 +97,7 @@ def test_inline_and_process_runs_give_every_trace_column_to_the_bit(
     runs = {}
     for planner in ("inline", "process"):
         settings = RunSettings(progress=False, planner=planner, duration=duration)
-        summary = run_closed_loop(name, tmp_path / planner, settings, report=False)
+        summary = run_closed_loop(name, tmp_path / planner, settings=settings, report=False)
         assert not summary["fell"] and summary["planner"] == planner
         runs[planner] = (summary, read_trace(tmp_path / planner / "trace"))
     (a, ta), (b, tb) = runs["inline"], runs["process"]
@@ -106,8 +106,8 @@ def test_inline_and_process_runs_give_every_trace_column_to_the_bit(
     assert ca.keys() == cb.keys()
     for key in ca:
         assert np.array_equal(ca[key], cb[key], equal_nan=True), key
-    assert [(e.time, e.kind, e.message) for e in ta.events] == [
-        (e.time, e.kind, e.message) for e in tb.events
+    assert [(e.t, e.kind, e.message) for e in ta.events] == [
+        (e.t, e.kind, e.message) for e in tb.events
     ]
     for key in ("zmp_min_margin_m", "object_path_rms_error_m", "grasps", "plans_rejected"):
         assert a[key] == b[key], key
@@ -130,7 +130,9 @@ class _KillPlanner(RunObserver):
 def test_a_killed_planner_is_said_replaced_and_the_robot_rests_on_a_stop_plan(tmp_path) -> None:
     killer = _KillPlanner(at=1.5)
     settings = RunSettings(progress=False, planner="process", duration=4.0)
-    summary = run_closed_loop("push", tmp_path / "run", settings, observers=[killer], report=False)
+    summary = run_closed_loop(
+        "push", tmp_path / "run", settings=settings, observers=[killer], report=False
+    )
     assert killer.killed is not None
     assert not summary["fell"]
     assert summary["planner_restarts"] == 1
@@ -139,6 +141,6 @@ def test_a_killed_planner_is_said_replaced_and_the_robot_rests_on_a_stop_plan(tm
     assert trace.time[-1] >= 3.9
     said = [e for e in trace.events if e.kind == "planner"]
     assert len(said) == 1 and "exited with code -9" in said[0].message
-    assert said[0].time >= 1.5
+    assert said[0].t >= 1.5
     stops = [e for e in trace.events if e.kind == "safety" and "stop plan" in e.message]
-    assert stops and stops[0].time == said[0].time
+    assert stops and stops[0].t == said[0].t

@@ -126,6 +126,7 @@ axes = [-1.0, 0.0, 0.0]
 )
 
 
+@pytest.mark.slow
 def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkeypatch) -> None:
     """The simulated table stands 8.5 cm and 0.1 rad off the plan's (the handles 5-10 cm
     from the planned ones, beyond the 3 cm capture distance): the hands are aimed at
@@ -134,7 +135,7 @@ def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkey
     path = tmp_path / "grasp_offset_table.toml"
     path.write_text(SCENARIO)
     displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
-    s = run_closed_loop(path, tmp_path / "run", RunSettings(progress=False))
+    s = run_closed_loop(path, tmp_path / "run", settings=RunSettings(progress=False))
     assert not s["fell"], s["fall_reason"]
     assert s["grasps"] == 1 and s["missed_grasps"] == 0 and not s["grasped_at_end"]
     assert s["plans_rejected"] == 0, s["rejection_reasons"]

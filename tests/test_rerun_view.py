@@ -57,6 +57,7 @@ def rrd_rows(path: Path) -> dict[str, int]:
     return rows
 
 
+@pytest.mark.slow
 def test_view_save_writes_a_recording_with_the_runs_entities(push_run, tmp_path):
     trace = read_trace(push_run / "trace")
     path = tmp_path / "push.rrd"
@@ -133,10 +134,11 @@ class Untouched:
         np.testing.assert_array_equal(self.state(data), before)
         self.calls += 1
 
-    def on_event(self, t, kind, message, data) -> None:
-        self.inner.on_event(t, kind, message, data)
+    def on_event(self, event) -> None:
+        self.inner.on_event(event)
 
 
+@pytest.mark.slow
 def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
     from wbmpc.core.resources import models_dir
     from wbmpc.loop.run import run_closed_loop
@@ -148,7 +150,7 @@ def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
     live = RerunObserver(str(tmp_path / "live.rrd"), rate=25.0)
     checked = Untouched(live)
     try:
-        run_closed_loop(scenario, tmp_path / "live", settings, observers=[checked])
+        run_closed_loop(scenario, tmp_path / "live", settings=settings, observers=[checked])
     finally:
         live.close()
     trace = read_trace(tmp_path / "live" / "trace")
@@ -163,6 +165,7 @@ def test_a_live_recording_changes_nothing_in_the_simulation(tmp_path):
         assert rows[f"/world/plan/{ghost}"] == cycles, ghost
 
 
+@pytest.mark.slow
 def test_viewer_processes_run_with_reruns_analytics_off(tmp_path):
     env = viewer_environment(config=tmp_path / "config")
     assert env["XDG_CONFIG_HOME"] == str(tmp_path / "config")

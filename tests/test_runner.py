@@ -44,30 +44,34 @@ def _stand(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_offline_a_late_replan_is_counted_and_changes_nothing(tmp_path):
     path = _stand(tmp_path)
-    late = run_closed_loop(path, tmp_path / "late", RunSettings(progress=False, replan_budget=1e-4))
+    late = run_closed_loop(
+        path, tmp_path / "late", settings=RunSettings(progress=False, replan_budget=1e-4)
+    )
     assert late["replans_late"] == 7 and late["replans_abandoned"] == 0
     assert late["plans_rejected"] == 0 and not late["fell"]
-    on_time = run_closed_loop(path, tmp_path / "on_time", RunSettings(progress=False))
+    on_time = run_closed_loop(path, tmp_path / "on_time", settings=RunSettings(progress=False))
     assert on_time["replans_late"] < 7
     assert_same_trace(tmp_path / "late" / "trace", tmp_path / "on_time" / "trace", 0.0)
 
 
+@pytest.mark.slow
 def test_in_real_time_late_plans_are_abandoned_until_the_plan_would_run_out(tmp_path):
     # the budget judges a plan made in the loop's thread (a planner process's plan is late
     # when it is not there at t + planning delay: a matter of the wall clock)
     settings = RunSettings(
         progress=False, replan_budget=1e-4, realtime_deadline=True, planner="inline"
     )
-    s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings)
+    s = run_closed_loop(_stand(tmp_path), tmp_path / "rt", settings=settings)
     # The initial plan covers [0, 2] s: abandoned at 0, ..., 0.6 s; at 0.75 s it would end
     # 1.25 s after the new plan's start, under the 1 s margin plus a cycle: taken; the
     # plan taken then covers [0.9, 2.9] s, so the replan at 0.9 s is abandoned again.
     assert s["replans_late"] == 7 and s["replans_abandoned"] == 6 and not s["fell"]
     events = read_trace(tmp_path / "rt" / "trace").events
     taken = [e for e in events if e.kind == "late"]
-    assert [round(e.time, 2) for e in taken] == [0.75] and "stretches" in taken[0].message
+    assert [round(e.t, 2) for e in taken] == [0.75] and "stretches" in taken[0].message
     assert sum(e.kind == "abandoned" for e in events) == 6
 
 
@@ -101,6 +105,7 @@ class _LastPlan(RunObserver):
         return plan.object_pose(plan.rest_time).x - plan.object_pose(0.0).x
 
 
+@pytest.mark.slow
 def test_the_command_of_a_failed_cycle_is_applied_by_the_next(tmp_path):
     """One cycle of OBJECT at 0.6 s whose replan fails: the next cycle (which sends
     nothing) plans it, so the table is planned to move as far as without the failure
@@ -109,14 +114,16 @@ def test_the_command_of_a_failed_cycle_is_applied_by_the_next(tmp_path):
     path = tmp_path / "press.toml"
     path.write_text(ONE_PRESS)
     failed = _LastPlan()
-    s = run_closed_loop(path, tmp_path / "failed", RunSettings(progress=False), None, None,
-                        (failed,))  # fmt: skip
+    s = run_closed_loop(
+        path, tmp_path / "failed", settings=RunSettings(progress=False), observers=(failed,)
+    )
     assert s["plans_rejected"] == 1
     clean = tmp_path / "clean.toml"
     clean.write_text(ONE_PRESS[: ONE_PRESS.index("[[faults]]")])
     seen = _LastPlan()
-    c = run_closed_loop(clean, tmp_path / "clean", RunSettings(progress=False), None, None,
-                        (seen,))  # fmt: skip
+    c = run_closed_loop(
+        clean, tmp_path / "clean", settings=RunSettings(progress=False), observers=(seen,)
+    )
     assert c["plans_rejected"] == 0
     assert failed.moved == pytest.approx(seen.moved, abs=1e-9) and failed.moved > 0.05
     moved = s["object_displacement_m"]
@@ -129,10 +136,12 @@ DETERMINISM = """
 import sys
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
-run_closed_loop(sys.argv[1], sys.argv[2], RunSettings(progress=False, duration=1.5), report=False)
+run_closed_loop(sys.argv[1], sys.argv[2], settings=RunSettings(progress=False, duration=1.5),
+                report=False)
 """
 
 
+@pytest.mark.slow
 def test_fresh_processes_give_the_same_trace_also_with_the_core_loaded(tmp_path):
     """The same run twice in fresh processes, the second beside a process that keeps the
     same core busy: every physical column identical, bit for bit."""
@@ -170,6 +179,7 @@ axes = [1.0, 0.0, 0.0]
 )
 
 
+@pytest.mark.slow
 def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
     tmp_path, monkeypatch
 ):
@@ -191,12 +201,12 @@ def test_in_real_time_a_planner_too_slow_for_every_cycle_still_pushes_the_table(
     path = tmp_path / "push.toml"
     path.write_text(PUSH)
     settings = RunSettings(progress=False, realtime_deadline=True, planner="inline")
-    s = run_closed_loop(path, tmp_path / "slow", settings, report=False)
+    s = run_closed_loop(path, tmp_path / "slow", settings=settings, report=False)
     assert not s["fell"] and s["plans_rejected"] == 0
     assert s["replans_late"] == 30 and 0 < s["replans_abandoned"] < 30
     assert s["object_displacement_m"] > 0.15  # m: the table is pushed all along
     events = read_trace(tmp_path / "slow" / "trace").events
-    taken = [e.time for e in events if e.kind == "late"]
+    taken = [e.t for e in events if e.kind == "late"]
     assert len(taken) >= 4 and max(taken) > 3.0  # late plans taken until the end
 
 
@@ -218,6 +228,7 @@ duration = 2.7
 )
 
 
+@pytest.mark.slow
 def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsys):
     """Every replan fails for 2.7 s, longer than the 2 s plan: the robot stands on a
     stop plan (no exception, no fall), then pushes on; ``wbmpc run`` says the run failed
@@ -237,7 +248,7 @@ def test_planning_that_fails_past_the_horizon_stops_then_goes_on(tmp_path, capsy
     assert last == f"long_failure: {s['job']}" and "safety stop it did not expect" in last
     events = read_trace(out / "trace").events
     (first, *_) = [e for e in events if "stopping on a stop plan" in e.message]
-    assert 1.5 <= first.time <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s
+    assert 1.5 <= first.t <= 2.3  # s: the first plan made at 0.15 s ends at 2.3 s
 
 
 @pytest.mark.slow
@@ -248,7 +259,7 @@ def test_the_compiled_tick_gives_the_python_ticks_results(tmp_path):
     summaries = {}
     for tick in ("python", "compiled"):
         settings = RunSettings(duration=6.0, progress=False, tick=tick)
-        summaries[tick] = run_closed_loop("push", tmp_path / tick, settings, report=False)
+        summaries[tick] = run_closed_loop("push", tmp_path / tick, settings=settings, report=False)
     assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
     python, compiled = summaries["python"], summaries["compiled"]
     assert python["grasps"] == compiled["grasps"] == 1 and not compiled["fell"]
@@ -289,9 +300,9 @@ def test_the_compiled_tick_reaches_and_grasps_as_the_python_tick(tmp_path, monke
     displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
     for tick in ("python", "compiled"):
         settings = RunSettings(progress=False, tick=tick)
-        s = run_closed_loop(path, tmp_path / tick, settings, report=False)
+        s = run_closed_loop(path, tmp_path / tick, settings=settings, report=False)
         assert s["grasps"] == 1 and not s["fell"], tick
     assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
-    grasped = [e.time for e in read_trace(tmp_path / "compiled" / "trace").events
+    grasped = [e.t for e in read_trace(tmp_path / "compiled" / "trace").events
                if e.message == "both hands grasped (weld engaged)"]  # fmt: skip
     assert len(grasped) == 1 and grasped[0] > 0.3  # in the cycles, not the settle

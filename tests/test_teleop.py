@@ -61,6 +61,7 @@ class FakeViewer:
         self.closes_after = 0
 
 
+@pytest.mark.slow
 def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path):
     scenario = Scenario.load(SCENARIOS / "push_pull.toml")  # grasped: the push starts at 0
     viewers: list[FakeViewer] = []
@@ -98,6 +99,7 @@ def test_a_session_closed_in_the_viewer_is_recorded_and_replays_exactly(tmp_path
     assert_same_trace(live / "trace", replay / "trace")
 
 
+@pytest.mark.slow
 def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkeypatch):
     import pygame
 
@@ -116,7 +118,7 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
         pad.button(1, True)  # OBJECT held
         pad.axis(1, -0.8)  # stick forward
         settings = RunSettings(progress=False, duration=0.9)
-        summary = teleop("joystick", SCENARIOS / "push_pull.toml", out, settings=settings,
+        summary = teleop("joystick", SCENARIOS / "push_pull.toml", out=out, settings=settings,
                          mapping=mapping, viewer=False)  # fmt: skip
     finally:
         pad.detach()
@@ -129,8 +131,12 @@ def test_a_headless_pad_session_writes_a_recording_that_replays(tmp_path, monkey
     assert len(sent) == 6 and all(c["mode"] == "object" and c["axes"][0] > 0.5 for c in sent)
     replay = tmp_path / "replay"
     settings = RunSettings(progress=False, duration=0.9)
-    run_closed_loop(SCENARIOS / "push_pull.toml", replay, settings,
-                    RecordingSource.load(out / "commands.jsonl"))  # fmt: skip
+    run_closed_loop(
+        SCENARIOS / "push_pull.toml",
+        replay,
+        settings=settings,
+        source=RecordingSource.load(out / "commands.jsonl"),
+    )
     assert_same_trace(out / "trace", replay / "trace")
 
 
@@ -144,6 +150,7 @@ def test_without_a_display_teleop_exits_2_and_says_what_to_do(monkeypatch, capsy
     assert not (tmp_path / "t").exists()  # refused before anything ran
 
 
+@pytest.mark.slow
 def test_teleop_leaves_the_loop_a_core_under_software_gl(monkeypatch, tmp_path):
     import wbmpc.teleop.display as display
 

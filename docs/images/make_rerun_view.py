@@ -52,11 +52,11 @@ def main() -> None:
             rrd = Path(work) / "push.rrd"
             live = RerunObserver(str(rrd))
             try:
-                run_closed_loop(SCENARIO, run, settings, observers=[live])
+                run_closed_loop(SCENARIO, run, settings=settings, observers=[live])
             finally:
                 live.close()
         else:
-            run_closed_loop(SCENARIO, run, settings)
+            run_closed_loop(SCENARIO, run, settings=settings)
             rrd = write_rrd(run, Path(work) / "push.rrd")
         os.environ.update(viewer_environment())  # the spawned viewer inherits it
         viewer = rr.Viewer.spawn(headless=True, port=9877, hide_welcome_screen=True,

@@ -81,8 +81,9 @@ def main(args: argparse.Namespace) -> int:
     )
     observers = rerun_observers(args)
     try:
-        s = teleop(kind, scenario, args.out, args.record, settings, args.joystick_config,
-                   viewer=not args.no_viewer, observers=observers, rumble=not args.no_rumble,
+        s = teleop(kind, scenario, out=args.out, record=args.record, settings=settings,
+                   mapping=args.joystick_config, viewer=not args.no_viewer,
+                   observers=observers, rumble=not args.no_rumble,
                    dataset=args.dataset)  # fmt: skip
     finally:
         for observer in observers:

@@ -65,7 +65,7 @@ def reference_joint_values(model_file: RobotModelFile) -> dict[str, float]:
     raise ModelFileError(model_file.path, "robot.reference_posture", reason)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RobotDescription:
     """Names and constants of one humanoid, as read from its model file.
 
@@ -84,9 +84,9 @@ class RobotDescription:
     ik: WholeBodyIKSection  # the [wholebody_ik] section as read: weights, horizon, tolerances
 
     @classmethod
-    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> RobotDescription:
-        if not isinstance(model_file, RobotModelFile):
-            model_file = load_model_file(model_file)
+    def from_model_file(cls, model_file: RobotModelFile | str | Path = "talos") -> RobotDescription:
+        """Names and constants of a model file (or its name or path)."""
+        model_file = load_model_file(model_file)
         robot, foot, torso = model_file.robot, model_file.foot, model_file.torso_layer
         robots = robots_data_dir()
         paths = {"srdf": None}
@@ -111,7 +111,7 @@ class RobotDescription:
         )
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class RobotModel:
     """A Pinocchio model with its description, frame ids and reference posture.
 

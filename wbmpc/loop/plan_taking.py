@@ -107,8 +107,10 @@ class PlanTaking:
     def _stop_goes_on(self, state, result) -> bool:
         """Whether ``result``'s stop plan only goes on with the one being executed."""
         stop = result.stop
-        return stop is not None and self.guard.stop_plans > 0 and (
-            state.teleop.steps == stop.teleop.steps
+        return (
+            stop is not None
+            and self.guard.stop_plans > 0
+            and (state.teleop.steps == stop.teleop.steps)
         )
 
     def _without_plan(self, state, now: float, result):

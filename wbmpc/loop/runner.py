@@ -17,6 +17,7 @@ from there. Each tick samples the plan, moves it by the feet's drift, runs the e
 (compiled, or the Python reference), checks for a fall and writes the trace every
 ``trace_ticks`` ticks. SI units: m, s, rad, N.
 """
+
 from __future__ import annotations
 
 import math

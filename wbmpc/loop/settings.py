@@ -15,7 +15,7 @@ OPTIONAL_PERIODS = ("replan_budget", "command_period", "planning_delay")
 TICKS = ("compiled", "python")  # RunSettings.tick
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
     ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("friction" uses the

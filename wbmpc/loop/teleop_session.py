@@ -294,6 +294,7 @@ def open_live_source(kind: str | None, mapping: str | Path | None, viewer: bool)
 def teleop(
     kind: str | None = None,
     scenario: str | Path | Scenario | None = None,
+    *,
     out: str | Path = "runs/teleop",
     record: str | Path | None = None,
     settings: RunSettings | None = None,
@@ -354,8 +355,10 @@ def teleop(
         capture = [DatasetRecorder()]
     try:
         with stop_on_interrupt(stop):
-            summary = run_closed_loop(scenario, out, settings, recorded,
-                                      observers=[watcher, *feel, *capture, *observers])  # fmt: skip
+            summary = run_closed_loop(
+                scenario, out, settings=settings, source=recorded,
+                observers=[watcher, *feel, *capture, *observers],
+            )  # fmt: skip
         for recorder in capture:
             summary["dataset_episode"] = recorder.write(dataset, scenario.description or
                                                         scenario.name)  # fmt: skip

@@ -21,7 +21,7 @@ import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, FootGeometry, Side
-from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D
+from wbmpc.core.geometry import ConvexPolygon, FloatArray, Pose2D, interp_columns
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class Footstep:
             )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FeetState:
     """Both feet at one instant: poses, heights (m) and contact flags."""
 
@@ -147,10 +147,8 @@ class FootstepPlan:
 
     def zmp_reference(self, times: FloatArray | float) -> FloatArray:
         """Desired ZMP ``zmp_d`` at ``times``: shape (n, 2) (or (2,) for a scalar)."""
-        t = np.asarray(times, dtype=float)
         wt, wp = self._waypoints
-        out = np.column_stack([np.interp(t.ravel(), wt, wp[:, i]) for i in range(2)])
-        return out[0] if t.ndim == 0 else out
+        return interp_columns(times, wt, wp[:, :2])
 
     def _active_step(self, t: float) -> Footstep | None:
         for step in self.steps:
@@ -181,12 +179,12 @@ class FootstepPlan:
             heights[swing.side] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
             contact[swing.side] = False
         return FeetState(
-            poses["left"],
-            poses["right"],
-            heights["left"],
-            heights["right"],
-            contact["left"],
-            contact["right"],
+            left=poses["left"],
+            right=poses["right"],
+            left_height=heights["left"],
+            right_height=heights["right"],
+            left_contact=contact["left"],
+            right_contact=contact["right"],
         )
 
     @cached_property

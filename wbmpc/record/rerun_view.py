@@ -47,6 +47,7 @@ PLOTS = {  # group -> ((column, series name of a scalar column or None), ...)
 def scene_setup(trace: Trace):
     """The :class:`~wbmpc.record.rerun_scene.SceneSetup` of ``trace`` (robot, joints, table,
     feet), from its header; older traces fall back on ``models/talos.toml``."""
+    from wbmpc.core.feet import FootGeometry
     from wbmpc.core.model import load_model_file
     from wbmpc.core.robot import robots_data_dir
     from wbmpc.record.rerun_scene import SceneSetup
@@ -58,7 +59,8 @@ def scene_setup(trace: Trace):
     if "q" in trace:
         named = trace.meta.get("configuration", {}).get("joints", ())
         joints = tuple(trace.schema.column("q").components[7:]) or tuple(named)
-    foot = (model.foot.front + model.foot.back, 2 * model.foot.half_width)
+    sole = model.foot  # the model file's [foot] section
+    foot = FootGeometry(sole.front, sole.back, sole.half_width).size
     return SceneSetup(urdf, joints, trace.meta.get("table"), foot)
 
 
@@ -98,8 +100,7 @@ def log_trace(trace: Trace, rec, workdir: Path, rate: float = DEFAULT_RATE) -> N
     if "mode" in trace:
         scene.command(ts, _command_frames(trace, k, drift, hands))
     _plots(scene, trace)
-    events = trace.events
-    scene.events([e.time for e in events], [e.kind for e in events], [e.message for e in events])
+    scene.events(trace.events)
 
 
 def _column(trace: Trace, name: str, shape: tuple[int, ...], fill: float = np.nan) -> np.ndarray:
@@ -214,6 +215,7 @@ def write_rrd(run: str | Path, path: str | Path, rate: float = DEFAULT_RATE) -> 
 def view_run(
     run: str | Path,
     save: str | Path | None = None,
+    *,
     web: bool = False,
     bind: str = "127.0.0.1",
     analytics: bool = False,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.errors import SolverError
-from wbmpc.core.geometry import FloatArray
+from wbmpc.core.geometry import FloatArray, interp_columns
 from wbmpc.force.model import FrictionParams
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.scenario.file import Scenario, ScenarioRun, plan_script
@@ -32,7 +32,7 @@ def planned_friction(plan: ObjectPlan, times: FloatArray) -> FloatArray:
     return FrictionParams.from_object_spec(plan.obj).along(plan.object_track, times)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoCheck:
     method: str
     max_support_violation: float
@@ -67,8 +67,7 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
     force_grid = planned_friction(plan, grid)
 
     def force(times: FloatArray) -> FloatArray:
-        t = np.asarray(times, dtype=float)
-        return np.column_stack([np.interp(t, grid, force_grid[:, i]) for i in range(2)])
+        return interp_columns(np.asarray(times, dtype=float), grid, force_grid[:, :2])
 
     scenario = TorsoScenario(
         run.scenario.name, plan.footsteps, params, end - start, force, "exact", plan.torso_bounds
@@ -91,11 +90,11 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
         trace = run_torso_loop(scenario, controller, settings.qp_period)
     error = trace.zmp - trace.zmp_reference
     return TorsoCheck(
-        method,
-        float(np.max(trace.support_margin)),
-        float(np.max(trace.torso_margin)),
-        float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
-        end - start,
+        method=method,
+        max_support_violation=float(np.max(trace.support_margin)),
+        max_torso_violation=float(np.max(trace.torso_margin)),
+        zmp_rms_error=float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
+        duration=end - start,
     )
 
 

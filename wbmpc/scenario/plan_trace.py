@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.record.trace import TraceWriter, run_schema
@@ -33,9 +34,9 @@ def run_from_source(
     Δt; returns the run and the source's messages (prefixed with their time)."""
     from wbmpc.object_layer.layer import ObjectLayer
 
-    constants = constants or ObjectLayerConstants.load(scenario.model)
+    constants = constants or ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
-    state = layer.initial_state(scenario.robot_pose, scenario.grasping)
+    state = layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     period = constants.gait.command_period
     reports, messages = [], []
     for k in range(math.floor(scenario.duration / period + 1e-9) + 1):
@@ -44,7 +45,9 @@ def run_from_source(
         messages.extend(f"{t:.3f} s: {m}" for m in sample.messages)
         state, report = layer.step(state, sample.command, t)
         reports.append(report)
-    run = ScenarioRun(scenario, layer, tuple(reports), state, layer.plan(state))
+    run = ScenarioRun(
+        scenario=scenario, layer=layer, reports=tuple(reports), state=state, plan=layer.plan(state)
+    )
     return run, tuple(messages)
 
 
@@ -105,27 +108,33 @@ def write_plan_trace(run: ScenarioRun, directory: str | Path, sample_period: flo
         for r in run.reports:
             d = r.decision
             if d is not None and d.message:
-                events.append((r.time, "deferred" if d.deferred else "mode", d.message, {}))
+                events.append(
+                    Event(
+                        t=r.time, kind=Kind.DEFERRED if d.deferred else Kind.MODE, message=d.message
+                    )
+                )
             if r.refused:
-                events.append((r.time, "refused", r.refused, {}))
+                events.append(Event(t=r.time, kind=Kind.REFUSED, message=r.refused))
             if r.grasped is not None:
                 events.append(
-                    (
-                        r.time,
-                        "grasp",
-                        "hands closed on a handle: grasped"
+                    Event(
+                        t=r.time,
+                        kind=Kind.GRASP,
+                        message="hands closed on a handle: grasped"
                         if r.grasped
                         else "hands closed, no handle in reach: released",
-                        {},
                     )
                 )
         foot = layer.c.foot
-        size = {"length": foot.front + foot.back, "width": 2 * foot.half_width}
+        length, width = foot.size
+        size = {"length": length, "width": width}
         for record in plan.records:
             f = record.footstep
             x, y = foot.centre(f.pose)
             data = {"side": f.side, "x": float(x), "y": float(y), "yaw": f.pose.yaw, **size}
-            events.append((f.land_time, "footstep", f"{f.side} foot lands", data))
-        for t, kind, message, data in sorted(events, key=lambda e: e[0]):
-            trace.event(t, message, kind, data)
+            events.append(
+                Event(t=f.land_time, kind=Kind.FOOTSTEP, message=f"{f.side} foot lands", data=data)
+            )
+        for e in sorted(events, key=lambda e: e.t):
+            trace.event(e.t, e.message, e.kind, e.data)
     return directory

@@ -141,7 +141,9 @@ class CompiledExecutor:
         left, right = g.hands["left"], g.hands["right"]
         one_joint = all(len(h.joints) == 1 and h.opening == 1.0 for h in (left, right))
         if one_joint and (left.open, left.closed, left.contact) == (
-            right.open, right.closed, right.contact
+            right.open,
+            right.closed,
+            right.contact,
         ):  # the kernel's grippers: one driving joint each, alike
             p[k.P_GRASP : k.P_GRASP + 7] = (
                 left.open[0], left.closed[0], left.contact, g.finger_stiffness,

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -93,10 +94,9 @@ class GraspConfig:
                 )
 
     @classmethod
-    def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> GraspConfig:
+    def from_model_file(cls, model_file: RobotModelFile | str | Path = "talos") -> GraspConfig:
         """``[grasp]`` of a model file (or its name or path)."""
-        f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
-        g = f.grasp
+        g = load_model_file(model_file).grasp
         hands = {}
         for side in SIDES:
             h = getattr(g, side)
