@@ -24,7 +24,7 @@ from wbmpc.scenario.shipped import find_scenario
 
 def _cycles(service, scenario, settings, count: int):
     planner = build_planner(scenario, settings)  # the loop's own view: constants, layer
-    teleop = planner.layer.initial_state(scenario.robot_pose, scenario.grasping)
+    teleop = planner.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     measured = Measurements(force_model=None)
     state = service.initial(teleop, measured)
     out = [state]

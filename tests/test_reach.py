@@ -56,7 +56,7 @@ def test_object_commands_wait_for_both_welds_and_the_wait_is_said_once() -> None
     events: list = []
     held = [control.gate(HOLDING, replace(push, time=t), t, events) for t in (1.0, 1.15)]
     assert all(c.axes == (0.0, 0.0, 0.0) and c.mode is Mode.OBJECT for c in held)
-    assert [e[2] for e in events] == ["object motion held until both hands grasp"]
+    assert [e.message for e in events] == ["object motion held until both hands grasp"]
     hands = TeleopCommand(1.3, Mode.HANDS, (0.5, 0.0, 0.0))
     assert control.gate(HOLDING, hands, 1.3, events).axes == hands.axes
     grasp.state = dict.fromkeys(SIDES, GraspState.GRASPED)
@@ -80,7 +80,7 @@ def test_a_missed_grasp_reopens_and_closes_again_once_the_hand_is_back() -> None
     grasp.distance["left"] = 0.02
     control.follow(HOLDING, 0.45, events)
     assert grasp.state["left"] is GraspState.CLOSING
-    assert [e[2] for e in events] == ["closing again (retry 1): left 2.0 cm"]
+    assert [e.message for e in events] == ["closing again (retry 1): left 2.0 cm"]
 
 
 def test_retries_are_bounded_and_a_release_resets_them() -> None:

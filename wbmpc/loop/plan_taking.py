@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.loop.planner_service import PlannerDiedError
 from wbmpc.planning.cycle import PlanRequest
 
@@ -74,7 +75,7 @@ class PlanTaking:
         if report is None:  # the planner raised, or was not asked (injected failure)
             reason = self.rejected = result.error
             record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
+            self.events.append(Event(t=now, kind=Kind.REJECTED, message=reason))
             self.solve_ms = (math.nan, math.nan, math.nan)
             self.guard.replan_done(now, accepted=False)
             return self._without_plan(state, now, result)
@@ -86,7 +87,7 @@ class PlanTaking:
             for reason in report.reasons:
                 record.rejected[reason] += 1
             self.rejected = "; ".join(report.reasons)[:500]
-            self.events.append((now, "rejected", self.rejected, {}))
+            self.events.append(Event(t=now, kind=Kind.REJECTED, message=self.rejected))
             return self._without_plan(state, now, result)
         if report.total_ms > budget * 1e3:
             self.guard.late(now, report.total_ms, budget)
@@ -97,9 +98,11 @@ class PlanTaking:
                     self.guard.abandon(now, report.total_ms, budget)
                     self.rejected = f"abandoned: {report.total_ms:.0f} ms > {budget * 1e3:.0f} ms"
                     return self._without_plan(state, now, None)
-                self.events.append((now, "late", f"late plan taken: the current plan ends in "
-                                    f"{left + service.command_period:.2f} s (the loop "
-                                    f"stretches)", {}))  # fmt: skip
+                ends = left + service.command_period
+                message = (
+                    f"late plan taken: the current plan ends in {ends:.2f} s (the loop stretches)"
+                )
+                self.events.append(Event(t=now, kind=Kind.LATE, message=message))
         self.no_plan_since = None
         self._plan_steps(result.plan.plan)
         return result.plan, True
@@ -134,7 +137,7 @@ class PlanTaking:
         except PlannerDiedError as exc:
             reason = f"stop plan: {exc}"[:300]
             self.loop.record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
+            self.events.append(Event(t=now, kind=Kind.REJECTED, message=reason))
             return None
 
     def _planner_died(self, state, now: float, error: PlannerDiedError):
@@ -144,9 +147,13 @@ class PlanTaking:
         self.planner_restarts += 1
         self.solve_ms = (math.nan, math.nan, math.nan)
         self.rejected = str(error)
-        self.events.append((now, "planner", f"{error} at t = {now:.2f} s: a new planner is "
-                            f"started and the robot comes to rest on its stop plan",
-                            {"reason": error.reason}))  # fmt: skip
+        message = (
+            f"{error} at t = {now:.2f} s: a new planner is started and the robot comes to "
+            "rest on its stop plan"
+        )
+        self.events.append(
+            Event(t=now, kind=Kind.PLANNER, message=message, data={"reason": error.reason})
+        )
         self.guard.replan_done(now, accepted=False)
         service.restart()
         self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
@@ -163,13 +170,13 @@ class PlanTaking:
         if result.stop_error:
             reason = f"stop plan: {result.stop_error}"[:300]
             record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
+            self.events.append(Event(t=now, kind=Kind.REJECTED, message=reason))
             return state
         report = result.stop_report
         if not report.accepted:
             reason = ("stop plan: " + "; ".join(report.reasons))[:300]
             record.rejected[reason] += 1
-            self.events.append((now, "rejected", reason, {}))
+            self.events.append(Event(t=now, kind=Kind.REJECTED, message=reason))
             return state
         stop = result.stop
         end = float(state.torso.times[-1])

@@ -27,6 +27,7 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, rotation_2d
 from wbmpc.loop.closed_loop import (
@@ -193,8 +194,11 @@ class Runner(PlanTaking):
                 self.landed.add(key)
                 x, y = foot.centre(step.pose)
                 data = {"side": step.side, "x": float(x), "y": float(y), "yaw": step.pose.yaw}
-                self.events.append((step.land_time, "footstep", f"{step.side} foot lands",
-                                    {**data, **size}))  # fmt: skip
+                message = f"{step.side} foot lands"
+                self.events.append(
+                    Event(t=step.land_time, kind=Kind.FOOTSTEP, message=message,
+                          data={**data, **size})
+                )  # fmt: skip
 
     # -- one control tick ----------------------------------------------------------------
     def _tick(self, state, samples: CycleSamples, i: int) -> bool:
@@ -333,7 +337,7 @@ class Runner(PlanTaking):
                 f", on the floor: {', '.join(on_floor)}" if on_floor else ""
             )
             loop.record.fell, loop.record.fall_reason = True, reason
-            self.events.append((t, "fall", f"fell: {reason}", {}))
+            self.events.append(Event(t=t, kind=Kind.FALL, message=f"fell: {reason}"))
             return True
         return False
 

@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
@@ -129,7 +130,7 @@ class GraspControl:
         g, d = self.grippers, self.data
         if plan.grasp is None:
             if any(g.state[s] in (GraspState.GRASPED, GraspState.CLOSING) for s in SIDES):
-                events.append((t, "grasp", "released", {}))
+                events.append(Event(t=t, kind=Kind.GRASP, message="released"))
             for side in SIDES:
                 g.open(d, side)
             self._retries, self._missed_at = 0, None
@@ -155,7 +156,14 @@ class GraspControl:
             self._retries += 1
             gaps = {s: g.handle_distance(d, s) for s in retried}
             text = ", ".join(f"{s} {gap * 100:.1f} cm" for s, gap in gaps.items())
-            events.append((t, "grasp", f"closing again (retry {self._retries}): {text}", gaps))
+            events.append(
+                Event(
+                    t=t,
+                    kind=Kind.GRASP,
+                    message=f"closing again (retry {self._retries}): {text}",
+                    data=gaps,
+                )
+            )
         if all(g.state[s] in (GraspState.CLOSING, GraspState.GRASPED) for s in SIDES):
             self._missed_at = None  # every retry has started
 
@@ -167,13 +175,15 @@ class GraspControl:
         if self.grasped() and not all(before[s] == GraspState.GRASPED for s in SIDES):
             self.grasps += 1
             self._retries = 0
-            events.append((t, "grasp", "both hands grasped (weld engaged)", {}))
+            events.append(Event(t=t, kind=Kind.GRASP, message="both hands grasped (weld engaged)"))
         for s in SIDES:
             if after[s] == GraspState.MISSED and before[s] != GraspState.MISSED:
                 self.missed_grasps += 1
                 distance = self.grippers.handle_distance(self.data, s)
-                events.append((t, "grasp", f"{s} hand missed the handle ({distance * 100:.1f} cm)",
-                               {"distance": distance}))  # fmt: skip
+                message = f"{s} hand missed the handle ({distance * 100:.1f} cm)"
+                events.append(
+                    Event(t=t, kind=Kind.GRASP, message=message, data={"distance": distance})
+                )
 
     def gate(
         self, plan: ObjectPlan, command: TeleopCommand | None, t: float, events: list
@@ -182,7 +192,9 @@ class GraspControl:
         have not both caught it (OBJECT mode only); said once per wait."""
         waiting = plan.grasp is not None and not self.grasped()
         if waiting and not self._waiting:
-            events.append((t, "grasp", "object motion held until both hands grasp", {}))
+            events.append(
+                Event(t=t, kind=Kind.GRASP, message="object motion held until both hands grasp")
+            )
         self._waiting = waiting
         if not waiting or command is None or command.mode is not Mode.OBJECT:
             return command
