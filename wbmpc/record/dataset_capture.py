@@ -191,7 +191,7 @@ def _scene_of(meta):
     origin = np.array(scene.table.initial_pose, dtype=float)
     n = len(joints.names)
     data = mujoco.MjData(m)
-    scene.reset_half_sitting(data)
+    scene.reset_standing(data)
     rest = data.qpos.copy()
 
     def to_qpos(q: np.ndarray, state: np.ndarray) -> np.ndarray:
