@@ -50,6 +50,9 @@ def test_stands_still_for_5_s(tmp_path) -> None:
     assert abs(summary["robot_final_pose"][2]) < 0.01  # rad
     assert summary["zmp_outside_ms"] == 0.0
     assert summary["zmp_min_margin_m"] > 0.05  # m: the ZMP stays between the feet
+    assert summary["zmp_outside_real_ms"] == 0.0  # and inside the soles' real contacts
+    assert summary["zmp_min_margin_real_m"] > 0.05
+    assert summary["touchdowns_matched"] == summary["touchdowns_unmatched"] == 0  # no step
     assert summary["plans_rejected"] == 0
 
 

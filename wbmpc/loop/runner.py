@@ -40,6 +40,7 @@ from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
+from wbmpc.sim.support import RealSupport
 
 
 @dataclass(frozen=True)
@@ -84,7 +85,9 @@ class Runner:
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
         self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
+        self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
         self.zmp_errors: list[float] = []
+        self.support = RealSupport(loop.scene)  # the real-support margin, the touchdowns
         self.ticks = 0
         self.last_plan = None
         self.command = None
@@ -240,6 +243,7 @@ class Runner:
             key = (step.side, round(step.land_time, 6))
             if now <= step.land_time < now + period and key not in self.landed:
                 self.landed.add(key)
+                self.lifts.append((step.side, step.lift_time))
                 x, y = foot.centre(step.pose)
                 data = {"side": step.side, "x": float(x), "y": float(y), "yaw": step.pose.yaw}
                 self.events.append((step.land_time, "footstep", f"{step.side} foot lands",
@@ -269,6 +273,7 @@ class Runner:
                         hands[s] = ex.sensors.hand_wrench(ex.data, s).force
         correction = loop.grasp_control.tick_correction(plan, t, q)  # Eq. 9 to the handles
         before = dict(ex.grasp.state)
+        real = self.support.measure(ex.data, t)  # contacts and F/T of the instant ex.tick reads
         record = ex.tick(
             q,
             rotation @ com + d.position,
@@ -294,7 +299,7 @@ class Runner:
         if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
-            self._sample(state, t, record, zmp, zmp_plan, margin, grasped)
+            self._sample(state, t, record, zmp, zmp_plan, (margin, real), grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
@@ -311,7 +316,7 @@ class Runner:
             return False
         return True
 
-    def _sample(self, state, t, record, zmp, zmp_plan, margin, grasped) -> None:
+    def _sample(self, state, t, record, zmp, zmp_plan, margins, grasped) -> None:
         loop, plan = self.loop, state.plan
         if plan.grasp is not None and grasped:
             target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
@@ -335,7 +340,8 @@ class Runner:
             hand_force=np.array([record.hand_force[s] for s in SIDES]),
             zmp=zmp,
             zmp_planned=zmp_plan,
-            support_margin=margin,
+            support_margin=margins[0],
+            support_margin_real=margins[1],
             support_polygon=padded_polygon(plan.support_polygon(t).vertices),
             plan_drift=self.drift.as_array(),
             footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),

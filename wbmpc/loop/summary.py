@@ -1,5 +1,15 @@
 """A closed-loop run's numbers: ``summary.json`` and its console line.
 
+Two balance measures, kept apart: ``zmp_min_margin_m`` / ``zmp_outside_ms``, the
+measured ZMP against the *planned* support polygon (it switches at the planned
+touchdown), and ``zmp_min_margin_real_m`` / ``zmp_outside_real_ms``, against the
+support the robot really stands on at that tick (the hull of its sole contacts,
+:mod:`wbmpc.sim.support`). The contact switches compared with the plan, per step:
+``touchdown_delay_ms_*`` (measured touchdown minus planned landing; > 0 late) and
+``liftoff_delay_ms_*`` (measured lift-off minus planned lift), the median and the
+worst (largest in magnitude, with its sign), each planned switch matched to the
+nearest measured one of that foot within :data:`SWITCH_WINDOW`.
+
 SI units; ``*_ms`` keys are in milliseconds.
 """
 
@@ -14,11 +24,14 @@ from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.runner import Runner
 from wbmpc.reliability.verdict import judge
 
+SWITCH_WINDOW = 0.3  # s: a measured contact switch is matched to a planned one this close
+
 
 def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, setup_s: float):
     """The run's numbers (SI units; ``*_ms`` in milliseconds)."""
     r = loop.record
     margins = np.asarray(r.margins)
+    real = np.asarray(runner.support.margins)
     period = loop.executor.config.control_period
     replan = np.asarray(r.replan_ms) if r.replan_ms else np.full(1, math.nan)
     has_object = loop.scenario.obj is not None
@@ -40,6 +53,10 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "real_time_factor": sim_time / wall_s if wall_s > 0 else math.nan,
         "zmp_min_margin_m": float(margins.min()) if margins.size else math.nan,
         "zmp_outside_ms": float(np.sum(margins < 0.0) * period * 1e3),
+        "zmp_min_margin_real_m": float(real.min()) if real.size else math.nan,
+        "zmp_outside_real_ms": float(np.sum(real < 0.0) * period * 1e3),
+        **switch_delays("touchdown", runner.landed, runner.support.touchdowns),
+        **switch_delays("liftoff", runner.lifts, runner.support.liftoffs),
         "sole_cop_min_margin_m": float(np.min(r.sole_margins)) if r.sole_margins else math.nan,
         "zmp_rms_error_m": float(np.sqrt(np.mean(zmp_err**2))) if zmp_err.size else math.nan,
         "object_displacement_m": float(np.linalg.norm(end[:2] - object_start[:2]))
@@ -70,6 +87,27 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
     return {**summary, **judge(summary, loop.scenario.expect)}  # job_ok, job: the verdict
 
 
+def switch_delays(kind: str, planned, measured) -> dict:
+    """``{kind}_delay_ms_median``, ``_worst`` and ``{kind}s_matched`` / ``_unmatched``:
+    each planned ``(side, time)`` against the nearest ``measured[side]`` time within
+    :data:`SWITCH_WINDOW` (ms, > 0: the measured switch came later)."""
+    delays, missing = [], 0
+    for side, at in sorted(planned, key=lambda p: p[1]):
+        times = np.asarray(measured.get(side, ()), dtype=float)
+        near = times[np.abs(times - at) <= SWITCH_WINDOW] if times.size else times
+        if near.size == 0:
+            missing += 1
+            continue
+        delays.append(float(near[np.argmin(np.abs(near - at))] - at) * 1e3)
+    worst = max(delays, key=abs) if delays else math.nan
+    return {
+        f"{kind}_delay_ms_median": _median(delays),
+        f"{kind}_delay_ms_worst": worst,
+        f"{kind}s_matched": len(delays),
+        f"{kind}s_unmatched": missing,
+    }
+
+
 def _median(values) -> float:
     return float(np.median(values)) if len(values) else math.nan
 
@@ -91,7 +129,8 @@ def summary_line(s: dict) -> str:
     return (
         f"{s['scenario']} ({s['controller']}): {fell}, {s['sim_time_s']:.1f} s sim in "
         f"{s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.2f}), ZMP min margin "
-        f"{s['zmp_min_margin_m'] * 1e3:+.1f} mm ({s['zmp_outside_ms']:.0f} ms outside), "
+        f"{s['zmp_min_margin_m'] * 1e3:+.1f} mm ({s['zmp_outside_ms']:.0f} ms outside; real "
+        f"support {s['zmp_min_margin_real_m'] * 1e3:+.1f} mm, {s['zmp_outside_real_ms']:.0f} ms), "
         f"object path RMS {path_text}, grasps {s['grasps']}, plans rejected "
         f"{s['plans_rejected']}, replan median {s['replan_ms_median']:.0f} ms, "
         f"p99 {s['replan_ms_p99']:.0f} ms"

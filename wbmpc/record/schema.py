@@ -203,7 +203,10 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
     ``commanded_velocity`` is the hand frame's (vx, vy, vz) relative to p_R (m/s).
     ``hand_force`` is the force ON the robot at each hand (left, right) in the
     world (N). ``support_margin``: signed distance from the measured ZMP to the
-    support polygon's boundary, positive inside (m).
+    planned support polygon's boundary, positive inside (m). ``support_margin_real``:
+    the same for the support the robot really stands on, the convex hull of the
+    soles' contacts with the floor in the simulation, the ZMP mapped through the
+    measured sole poses (m; :mod:`wbmpc.sim.support`, NaN with no contact).
 
     Frames: ``q``, ``robot_pose``, ``object_pose`` and the velocities are in the
     simulation's world; ``zmp``, ``zmp_planned`` and ``support_polygon`` (its
@@ -243,6 +246,7 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
         Column("zmp", (2,), "m", components=("x", "y")),
         Column("zmp_planned", (2,), "m", components=("x", "y")),
         Column("support_margin", (), "m"),
+        Column("support_margin_real", (), "m"),
         Column("support_polygon", (SUPPORT_VERTICES, 2), "m", components=corners),
         Column("plan_drift", (3,), "m, rad", **planar),
         Column("footsteps_planned", (FOOTSTEPS_AHEAD, 4), "m, rad", **steps),
