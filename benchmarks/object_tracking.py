@@ -13,8 +13,10 @@ grows with the load); ROBOT cases walk with free hands.
 (``steady``): achieved is the least-squares slope of the measured table pose (OBJECT) or
 base pose (ROBOT, whose sway averages out over the fit) along the case's axis; ``ratio``
 = achieved / commanded. A case with two axes (push and turn) reports the worse ratio,
-both under ``axes``. ``fell`` and ``zmp_min_margin_m`` (the worst tick's measured ZMP
-to the planned support polygon, m, < 0 outside) are the run's summary. ``steps`` tells
+both under ``axes``. ``fell``, ``zmp_min_margin_m`` (the worst tick's measured ZMP
+to the planned support polygon, m, < 0 outside) and ``zmp_min_margin_real_m`` (the same
+against the support the robot really stands on, the hull of its sole contacts) are the
+run's summary. ``steps`` tells
 what bounded the plan over the steady part: per moving step its fraction of the
 command and, for a step cut short, the constraint that cut it (a constraint of P or
 W_T, ``wbmpc.object_layer.plan.StepRecord``) with its violation at the commanded step.
@@ -222,6 +224,7 @@ def run_case(case: Case, out: Path, constants: ObjectLayerConstants, command_s=C
         "ratio": worst["ratio"],
         "fell": bool(summary["fell"]),
         "zmp_min_margin_m": float(summary["zmp_min_margin_m"]),
+        "zmp_min_margin_real_m": float(summary["zmp_min_margin_real_m"]),
         "axes": axes,
         "target": TARGETS.get(case.name),
         "steps": step_summary(records, part),
@@ -253,9 +256,9 @@ def markdown(cases: list[dict], old: dict[str, dict], note: str) -> str:
         "| case | mode | load kg | axis | commanded | achieved | ratio | target | "
         + ("achieved before | " if old else "")
         + "fell | ZMP min margin mm | " + ("before mm | " if old else "")
-        + "verdict | what bounded the plan |",
+        + "real support mm | verdict | what bounded the plan |",
         "|---|---|---|---|---|---|---|---|" + ("---|" if old else "") + "---|---|"
-        + ("---|" if old else "") + "---|---|",
+        + ("---|" if old else "") + "---|---|---|",
     ]  # fmt: skip
     for c in cases:
         axis = "/".join(a["axis"] for a in c["axes"])
@@ -280,7 +283,8 @@ def markdown(cases: list[dict], old: dict[str, dict], note: str) -> str:
         cells += [str(c["fell"]), f"{c['zmp_min_margin_m'] * 1e3:+.1f}"]
         if old:
             cells.append(f"{before['zmp_min_margin_m'] * 1e3:+.1f}" if before else "-")
-        cells += [verdict(c), bound]
+        real = c.get("zmp_min_margin_real_m")  # absent from results made before it was
+        cells += [f"{real * 1e3:+.1f}" if real is not None else "-", verdict(c), bound]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     return "\n".join(lines)
@@ -345,7 +349,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(
             f"{case.name}: ratio {result['ratio']:.2f} ({result['achieved']:+.3f} of "
             f"{result['commanded']:+.3f}), fell {result['fell']}, ZMP margin "
-            f"{result['zmp_min_margin_m'] * 1e3:+.1f} mm [{time.perf_counter() - begin:.0f} s]",
+            f"{result['zmp_min_margin_m'] * 1e3:+.1f} mm (real support "
+            f"{result['zmp_min_margin_real_m'] * 1e3:+.1f} mm) "
+            f"[{time.perf_counter() - begin:.0f} s]",
             flush=True,
         )
         done_path.write_text(json.dumps({"cases": results}, indent=2) + "\n")

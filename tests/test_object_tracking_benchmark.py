@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = {"name", "mode", "load_kg", "commanded", "achieved", "ratio", "fell", "zmp_min_margin_m"}
+KEYS = {"name", "mode", "load_kg", "commanded", "achieved", "ratio", "fell", "zmp_min_margin_m",
+        "zmp_min_margin_real_m"}  # fmt: skip
 
 
 def _benchmark():

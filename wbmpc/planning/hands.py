@@ -15,6 +15,18 @@ free, the planner asks its :class:`HandTargets` strategy:
   would fail the horizon's first-sample check and be rejected every cycle (the robot
   never let go).
 
+  p_H is placed from p_R, but the body does not stay at p_R while it walks: the CoM
+  sways onto each stance sole, up to half the stance width from the feet's midpoint
+  (0.2 m in the 0.40 m sideways stances of ROBOT mode). Hands held still in the world
+  then ask the arms to take that sway back: in the Fig. 5 sequence's sideways walk
+  around the table a shoulder sat at its joint limit, a wrist at its velocity limit,
+  and the IK missed the CoM and the hands by 2-7 mm (plans rejected, a safety stop,
+  the script's next grasp out of reach). So free hands ride with the body: the whole
+  free-hands frame is moved by the *sway* ``s(t) = c(t) - m(t)``, the planned CoM
+  ``c`` (the torso layer's) from the midpoint ``m`` of the two planned sole centres.
+  At rest ``s = 0`` (the CoM settles between the feet), so standing hands, the aim at
+  the handles and the grasps are as before.
+
 SI units: m, s, rad.
 """
 
@@ -31,6 +43,9 @@ from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory
+
+#: times (n,) -> (n, 2) planar points (m), e.g. the torso layer's planned CoM.
+PlanarTrack = Callable[[FloatArray], FloatArray]
 
 #: (plan, t) -> (2, 3) plan-frame offsets moving the planned free hands onto the real
 #: handles, or None (no object, or nothing to aim at).
@@ -58,10 +73,17 @@ class HandTargets(Protocol):
         ...
 
     def free_hands(
-        self, ik: WholeBodyIK, plan: ObjectPlan, start: float, q0: FloatArray, height: float
+        self,
+        ik: WholeBodyIK,
+        plan: ObjectPlan,
+        start: float,
+        q0: FloatArray,
+        height: float,
+        com: PlanarTrack | None = None,
     ) -> HeldHands | None:
         """Targets of free hands over the horizon from ``start`` (``q0`` the configuration
-        there, ``height`` the handles' height), or None to leave them to the posture."""
+        there, ``height`` the handles' height, ``com`` the planned CoM ``times -> (n, 2)``
+        when known), or None to leave them to the posture."""
         ...
 
     def solved(self, valid: bool) -> None:
@@ -82,7 +104,7 @@ class HandsWhileGrasped:
     def points(self, plan: ObjectPlan, t: float) -> FloatArray:
         return plan.hand_targets(t)
 
-    def free_hands(self, ik, plan, start, q0, height) -> HeldHands | None:
+    def free_hands(self, ik, plan, start, q0, height, com=None) -> HeldHands | None:
         return None
 
     def solved(self, valid: bool) -> None:
@@ -112,11 +134,12 @@ class ReachingHands:
     def points(self, plan: ObjectPlan, t: float) -> FloatArray:
         return plan.hand_targets(t) + self.offsets(plan, t)
 
-    def free_hands(self, ik, plan, start, q0, height) -> HeldHands | None:
+    def free_hands(self, ik, plan, start, q0, height, com=None) -> HeldHands | None:
         if plan.obj is None:
             self._kept = self._pending = None
             return None
-        base = plan.hand_targets(start)
+        sway = _sway(plan, com)
+        base = plan.hand_targets(start) + sway(np.array([start]))[0]
         kept = self._kept  # (start, offset before, offset) of the last valid plan
         # a second solve of the same cycle (a correction round) starts from the same offset
         previous = None if kept is None else (kept[1] if abs(kept[0] - start) < 1e-9 else kept[2])
@@ -126,7 +149,7 @@ class ReachingHands:
         step = self.offsets(plan, start) - previous
         length = np.linalg.norm(step, axis=1, keepdims=True)
         offset = previous + step * np.minimum(1.0, self.max_step / np.maximum(length, 1e-12))
-        track = _hands_track(plan)
+        track = _hands_track(plan, sway)
         frame = ObjectTrajectory(np.array([start]), track(np.array([start])), height).at(start)
         held = GraspOffsets.at(ik, q0, frame)  # orientations as they are at q0
         inverse = np.linalg.inv(frame)
@@ -147,14 +170,37 @@ class ReachingHands:
         self._kept = self._pending = None  # the next free cycle starts from where they are
 
 
-def _hands_track(plan: ObjectPlan) -> Callable[[FloatArray], FloatArray]:
-    """The free hands' frame: the midpoint of the planned hands p_H with the robot's yaw.
-    It has no velocity of its own, so no object force is planned while the hands are free."""
+def _sway(plan: ObjectPlan, com: PlanarTrack | None) -> Callable[[FloatArray], FloatArray]:
+    """``times -> (n, 3)``: the body's sway ``(c - m, 0)``, the planned CoM from the
+    midpoint of the planned sole centres (zero without a CoM plan; see the module doc)."""
+    foot = plan.footsteps.foot
 
     def sample(times: FloatArray) -> FloatArray:
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        out = np.zeros((times.size, 3))
+        if com is None:
+            return out
+        feet = [plan.feet_at(float(t)) for t in times]
+        middle = np.array([(foot.centre(f.left) + foot.centre(f.right)) / 2.0 for f in feet])
+        out[:, :2] = np.asarray(com(times), dtype=float).reshape(-1, 2) - middle
+        return out
+
+    return sample
+
+
+def _hands_track(
+    plan: ObjectPlan, sway: Callable[[FloatArray], FloatArray]
+) -> Callable[[FloatArray], FloatArray]:
+    """The free hands' frame: the midpoint of the planned hands p_H moved by the body's
+    ``sway``, with the robot's yaw. It has no velocity of its own, so no object force is
+    planned while the hands are free."""
+
+    def sample(times: FloatArray) -> FloatArray:
+        times = np.atleast_1d(times)
+        shift = sway(times)
         out = []
-        for t in np.atleast_1d(times):
-            middle = plan.hand_targets(float(t))[:, :2].mean(axis=0)
+        for t, d in zip(times, shift, strict=True):
+            middle = plan.hand_targets(float(t))[:, :2].mean(axis=0) + d[:2]
             out.append(Pose2D(float(middle[0]), float(middle[1]), plan.robot_pose(t).yaw))
         return np.array([p.as_array() for p in out])
 

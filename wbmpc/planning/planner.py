@@ -341,7 +341,7 @@ class Planner:
             held = HeldHands(grasp, track.sample)
         elif plan.obj is not None:
             height = self.layer.obj.handle_height
-            held = self.hands.free_hands(self.ik, plan, start, q0, height)
+            held = self.hands.free_hands(self.ik, plan, start, q0, height, torso_com(torso))
         obj = None
         if held is not None:
             obj = ObjectTrajectory(times, held.track(times), self.layer.obj.handle_height)
@@ -372,6 +372,17 @@ class Planner:
         errors = {"model": model, "planned": planned, "tracking": tracking, "zmp_ms": zmp_ms,
                   "times": times}  # fmt: skip
         return solution, errors
+
+
+def torso_com(torso: TorsoHorizonSolution):
+    """``times -> (n, 2)``: the torso layer's planned CoM, linear between its samples."""
+    com = torso.com_positions
+
+    def sample(times):
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        return np.column_stack([np.interp(times, torso.times, com[:, i]) for i in (0, 1)])
+
+    return sample
 
 
 def _hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
