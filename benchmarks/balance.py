@@ -1,0 +1,190 @@
+"""Balance benchmark: the two ZMP margins, the contact-switch timing and every excursion's cause.
+
+    .venv/bin/python benchmarks/balance.py --out DIR [--cases push walk table_jam ...]
+        [--include RUN_DIR ...] [--no-run]
+
+Plays each shipped scenario (``problems/scenarios``, but the two 10-minute soaks) and
+each fault case (``problems/faults``) closed loop at full length through
+:func:`wbmpc.loop.run.run_closed_loop`, one at a time, each run kept under
+``DIR/runs/<name>``; ``--include`` takes runs made earlier (directories holding
+``summary.json`` and ``trace``) instead of running them again. Writes
+``DIR/results.json`` and ``DIR/results.md``, per case:
+
+* the measured ZMP against the planned support polygon (``zmp_min_margin_m``,
+  ``zmp_outside_ms``) and against the real support, the hull of the sole contacts
+  (``zmp_min_margin_real_m``, ``zmp_outside_real_ms``, and ``real_under_10mm_ms``: the
+  time spent less than :data:`REAL_TARGET` inside it, from the trace's samples);
+* the planned against the measured contact switches (``touchdown_delay_ms_*``,
+  ``liftoff_delay_ms_*``; > 0: the measured switch came later);
+* every planned-support excursion deeper than :data:`EXCURSION` (a run of trace
+  samples with ``support_margin < -EXCURSION``), with its cause at its worst sample:
+  ``touchdown timing`` when the real support holds the ZMP at least
+  :data:`EXCURSION` better than the plan's and a planned switch is within
+  ``SWITCH_WINDOW`` (the plan's support switched, the feet's had not, or the other
+  way round), ``drift`` when it does but no switch is near (the feet are not where
+  the plan put them), ``force error`` when the two supports agree and the hands hold
+  the table (the ZMP itself left: the hand force differed from the plan's), and
+  ``ZMP tracking`` when they agree and the hands are free.
+
+Margins in m in the JSON, mm in the table; times in ms. The runs made here trace every
+tick (``trace_ticks=1``, 2 ms); an included run traces what it was run with (``wbmpc
+run``: every 10 ms), and an excursion shorter than that may be missed there (the
+summary's per-tick numbers are not).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wbmpc.core.resources import models_dir
+from wbmpc.loop.run import run_closed_loop
+from wbmpc.loop.settings import RunSettings
+from wbmpc.loop.summary import SWITCH_WINDOW
+from wbmpc.record.trace import read_trace
+
+ROOT = models_dir().parent / "problems"
+SOAK = {"long_mixed", "long_mixed_operator"}  # benchmarks/soak.py plays these
+EXCURSION = 0.005  # m: planned-support excursions deeper than this are explained
+REAL_TARGET = 0.010  # m: the real-support margin every tick should keep (issue 23)
+LIFT_BEFORE_LAND = 0.7  # s: a step lifts this long before it lands (step 0.9 - double 0.2)
+KEYS = (
+    "fell", "job_ok", "plan_time_s", "zmp_min_margin_m", "zmp_outside_ms",
+    "zmp_min_margin_real_m", "zmp_outside_real_ms", "touchdown_delay_ms_median",
+    "touchdown_delay_ms_worst", "touchdowns_matched", "touchdowns_unmatched",
+    "liftoff_delay_ms_median", "liftoff_delay_ms_worst", "liftoffs_matched",
+    "grasps", "missed_grasps", "plans_rejected",
+)  # fmt: skip
+
+
+def cases() -> dict[str, Path]:
+    """Every shipped scenario but the soaks, then every fault case: name -> file."""
+    out = {p.stem: p for p in sorted((ROOT / "scenarios").glob("*.toml")) if p.stem not in SOAK}
+    out.update({p.stem: p for p in sorted((ROOT / "faults").glob("*.toml"))})
+    return out
+
+
+def excursions(trace) -> list[dict]:
+    """The planned-support excursions deeper than :data:`EXCURSION`, each with its cause."""
+    t = trace["time"]
+    planned, real = trace["support_margin"], trace["support_margin_real"]
+    modes = trace.labels("mode")
+    switches = []
+    for e in trace.events:
+        if e.kind == "footstep":
+            switches += [e.time, e.time - LIFT_BEFORE_LAND]
+    switches = np.array(sorted(switches)) if switches else np.zeros(0)
+    out = []
+    deep = np.nan_to_num(planned, nan=1.0) < -EXCURSION
+    k = 0
+    while k < len(t):
+        if not deep[k]:
+            k += 1
+            continue
+        end = k
+        while end < len(t) and deep[end]:
+            end += 1
+        worst = k + int(np.argmin(planned[k:end]))
+        near = float(np.min(np.abs(switches - t[worst]))) if switches.size else math.inf
+        better = real[worst] - planned[worst]
+        if math.isfinite(better) and better >= EXCURSION:
+            cause = "touchdown timing" if near <= SWITCH_WINDOW else "drift"
+        else:
+            cause = "force error" if modes[worst] == "object" else "ZMP tracking"
+        out.append({
+            "start_s": float(t[k]), "end_s": float(t[end - 1]), "worst_s": float(t[worst]),
+            "planned_m": float(planned[worst]), "real_m": float(real[worst]),
+            "nearest_switch_ms": near * 1e3, "mode": modes[worst], "cause": cause,
+        })  # fmt: skip
+        k = end
+    return out
+
+
+def measure(name: str, run_dir: Path) -> dict:
+    summary = json.loads((run_dir / "summary.json").read_text())
+    trace = read_trace(run_dir / "trace")
+    real = trace["support_margin_real"]
+    period = float(np.median(np.diff(trace["time"]))) if len(trace) > 1 else math.nan
+    row = {"name": name, **{k: summary.get(k) for k in KEYS}}
+    row["real_under_10mm_ms"] = float(np.sum(real < REAL_TARGET) * period * 1e3)
+    row["excursions"] = excursions(trace)
+    return row
+
+
+def mm(value, fmt: str = "{:+.1f}") -> str:
+    return "-" if value is None or not math.isfinite(value) else fmt.format(value * 1e3)
+
+
+def ms(value) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:+.0f}"
+
+
+def markdown(rows: list[dict], note: str) -> str:
+    lines = [
+        "# Balance: the measured ZMP in the planned and in the real support",
+        "",
+        note,
+        "",
+        "| case | fell | job | planned min mm | planned outside ms | real min mm | real outside "
+        "ms | real < 10 mm ms | touchdown median / worst ms | lift-off median / worst ms | "
+        "excursions > 5 mm (cause x count) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        causes: dict[str, int] = {}
+        for e in r["excursions"]:
+            causes[e["cause"]] = causes.get(e["cause"], 0) + 1
+        text = ", ".join(f"{c} x{n}" for c, n in sorted(causes.items())) or "none"
+        lines.append(
+            f"| {r['name']} | {r['fell']} | {'ok' if r['job_ok'] else 'FAILED'} | "
+            f"{mm(r['zmp_min_margin_m'])} | {r['zmp_outside_ms']:.0f} | "
+            f"{mm(r['zmp_min_margin_real_m'])} | {r['zmp_outside_real_ms']:.0f} | "
+            f"{r['real_under_10mm_ms']:.0f} | {ms(r['touchdown_delay_ms_median'])} / "
+            f"{ms(r['touchdown_delay_ms_worst'])} | {ms(r['liftoff_delay_ms_median'])} / "
+            f"{ms(r['liftoff_delay_ms_worst'])} | {text} |"
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--cases", nargs="*", default=None, help="default: all (see above)")
+    parser.add_argument("--include", nargs="*", default=[], type=Path, help="earlier run dirs")
+    parser.add_argument("--no-run", action="store_true", help="only measure --include")
+    args = parser.parse_args(argv)
+    known = cases()
+    included = {}
+    for run_dir in args.include:
+        included[json.loads((run_dir / "summary.json").read_text())["scenario"]] = run_dir
+    names = args.cases if args.cases is not None else list(known)
+    rows = []
+    for name in names:
+        run_dir = included.get(name)
+        if run_dir is None and not args.no_run:
+            run_dir = args.out / "runs" / name
+            begin = time.perf_counter()
+            run_closed_loop(known[name], run_dir, RunSettings(progress=False, trace_ticks=1))
+            print(f"{name}: run in {time.perf_counter() - begin:.0f} s", flush=True)
+        if run_dir is not None:
+            rows.append(measure(name, run_dir))
+            r = rows[-1]
+            print(f"{name}: planned {mm(r['zmp_min_margin_m'])} mm, real "
+                  f"{mm(r['zmp_min_margin_real_m'])} mm", flush=True)  # fmt: skip
+    note = (f"{platform.node()}, {time.strftime('%Y-%m-%d %H:%M')}; margins > 0 inside; "
+            "excursions from the trace's samples (2 ms here, 10 ms in included runs)")  # fmt: skip
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps({"cases": rows}, indent=1) + "\n")
+    (args.out / "results.md").write_text(markdown(rows, note))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
