@@ -113,6 +113,7 @@ def measure(name: str, run_dir: Path) -> dict:
     period = float(np.median(np.diff(trace["time"]))) if len(trace) > 1 else math.nan
     row = {"name": name, **{k: summary.get(k) for k in KEYS}}
     row["real_under_10mm_ms"] = float(np.sum(real < REAL_TARGET) * period * 1e3)
+    row["refused"] = [k for k in summary.get("input_problems", {}) if k.startswith("refused")]
     row["excursions"] = excursions(trace)
     return row
 
@@ -131,10 +132,10 @@ def markdown(rows: list[dict], note: str) -> str:
         "",
         note,
         "",
-        "| case | fell | job | planned min mm | planned outside ms | real min mm | real outside "
-        "ms | real < 10 mm ms | touchdown median / worst ms | lift-off median / worst ms | "
+        "| case | fell | job | grasps (missed) | planned min mm | planned outside ms | "
+        "real min mm | real outside ms | real < 10 mm ms | touchdown median / worst ms | lift-off median / worst ms | "
         "excursions > 5 mm (cause x count) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         causes: dict[str, int] = {}
@@ -143,6 +144,7 @@ def markdown(rows: list[dict], note: str) -> str:
         text = ", ".join(f"{c} x{n}" for c, n in sorted(causes.items())) or "none"
         lines.append(
             f"| {r['name']} | {r['fell']} | {'ok' if r['job_ok'] else 'FAILED'} | "
+            f"{r['grasps']} ({r['missed_grasps']}) | "
             f"{mm(r['zmp_min_margin_m'])} | {r['zmp_outside_ms']:.0f} | "
             f"{mm(r['zmp_min_margin_real_m'])} | {r['zmp_outside_real_ms']:.0f} | "
             f"{r['real_under_10mm_ms']:.0f} | {ms(r['touchdown_delay_ms_median'])} / "
