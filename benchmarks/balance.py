@@ -133,8 +133,8 @@ def markdown(rows: list[dict], note: str) -> str:
         note,
         "",
         "| case | fell | job | grasps (missed) | planned min mm | planned outside ms | "
-        "real min mm | real outside ms | real < 10 mm ms | touchdown median / worst ms | lift-off median / worst ms | "
-        "excursions > 5 mm (cause x count) |",
+        "real min mm | real outside ms | real < 10 mm ms | touchdown median / worst ms | "
+        "lift-off median / worst ms | excursions > 5 mm (cause x count) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
