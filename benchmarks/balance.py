@@ -164,8 +164,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     args = parser.parse_args(argv)
     known = cases()
     included = {}
-    for run_dir in args.include:
+    for run_dir in args.include:  # by the scenario's name and by the directory's
         included[json.loads((run_dir / "summary.json").read_text())["scenario"]] = run_dir
+        included.setdefault(run_dir.name, run_dir)
     names = args.cases if args.cases is not None else list(known)
     rows = []
     for name in names:
