@@ -18,13 +18,14 @@ each fault case (``problems/faults``) closed loop at full length through
   ``liftoff_delay_ms_*``; > 0: the measured switch came later);
 * every planned-support excursion deeper than :data:`EXCURSION` (a run of trace
   samples with ``support_margin < -EXCURSION``), with its cause at its worst sample:
-  ``touchdown timing`` when the real support holds the ZMP at least
-  :data:`EXCURSION` better than the plan's and a planned switch is within
-  ``SWITCH_WINDOW`` (the plan's support switched, the feet's had not, or the other
-  way round), ``drift`` when it does but no switch is near (the feet are not where
-  the plan put them), ``force error`` when the two supports agree and the hands hold
-  the table (the ZMP itself left: the hand force differed from the plan's), and
-  ``ZMP tracking`` when they agree and the hands are free.
+  ``touchdown timing`` or ``lift-off timing`` when the real support holds the ZMP at
+  least :data:`EXCURSION` better than the plan's and a planned landing or lift is
+  within ``SWITCH_WINDOW`` (the nearest one names it: the plan's support switched, the
+  feet's had not, or the other way round), ``drift`` when it does but no switch is
+  near (the feet are not where the plan put them), ``force error`` when the two
+  supports agree and the hands hold the table (the ZMP itself left: the hand force
+  differed from the plan's), and ``ZMP tracking`` when they agree and the hands are
+  free.
 
 Margins in m in the JSON, mm in the table; times in ms. The runs made here trace every
 tick (``trace_ticks=1``, 2 ms); an included run traces what it was run with (``wbmpc
@@ -75,11 +76,8 @@ def excursions(trace) -> list[dict]:
     t = trace["time"]
     planned, real = trace["support_margin"], trace["support_margin_real"]
     modes = trace.labels("mode")
-    switches = []
-    for e in trace.events:
-        if e.kind == "footstep":
-            switches += [e.time, e.time - LIFT_BEFORE_LAND]
-    switches = np.array(sorted(switches)) if switches else np.zeros(0)
+    lands = np.array([e.time for e in trace.events if e.kind == "footstep"])
+    switches = np.concatenate([lands, lands - LIFT_BEFORE_LAND])  # landings, then lifts
     out = []
     deep = np.nan_to_num(planned, nan=1.0) < -EXCURSION
     k = 0
@@ -91,10 +89,13 @@ def excursions(trace) -> list[dict]:
         while end < len(t) and deep[end]:
             end += 1
         worst = k + int(np.argmin(planned[k:end]))
-        near = float(np.min(np.abs(switches - t[worst]))) if switches.size else math.inf
+        gaps = np.abs(switches - t[worst])
+        nearest = int(np.argmin(gaps)) if switches.size else -1
+        near = float(gaps[nearest]) if switches.size else math.inf
         better = real[worst] - planned[worst]
         if math.isfinite(better) and better >= EXCURSION:
-            cause = "touchdown timing" if near <= SWITCH_WINDOW else "drift"
+            timing = "touchdown timing" if nearest < lands.size else "lift-off timing"
+            cause = timing if near <= SWITCH_WINDOW else "drift"
         else:
             cause = "force error" if modes[worst] == "object" else "ZMP tracking"
         out.append({

@@ -60,6 +60,8 @@ def test_each_excursion_gets_its_cause():
     assert found[0]["planned_m"] == -0.012 and found[0]["worst_s"] == 0.02
     far = bench.excursions(FakeTrace(planned, real, modes, landings=[5.0]))
     assert far[0]["cause"] == "drift"  # the real support holds it, no switch near
+    lifted = bench.excursions(FakeTrace(planned, real, modes, landings=[0.71]))  # lift 0.01
+    assert lifted[0]["cause"] == "lift-off timing"
 
 
 def test_a_short_push_is_measured(push_run, tmp_path):
