@@ -115,7 +115,8 @@ class HandsWhileGrasped:
 
 
 class ReachingHands:
-    """Free hands held at p_H plus ``aim``, moving at most ``max_step`` per cycle."""
+    """Free hands held at p_H plus ``aim``, moving at most ``max_step`` per cycle, their
+    frame moved by the body's sway when the planner gives the planned CoM (module doc)."""
 
     def __init__(self, aim: HandAim | None = None, max_step: float = 0.004):
         self.aim = aim
