@@ -9,7 +9,8 @@ import pytest
 
 from benchmarks import object_tracking as bench
 
-KEYS = {"name", "mode", "load_kg", "commanded", "achieved", "ratio", "fell", "zmp_min_margin_m"}
+KEYS = {"name", "mode", "load_kg", "commanded", "achieved", "ratio", "fell", "zmp_min_margin_m",
+        "zmp_min_margin_real_m"}  # fmt: skip
 
 
 def test_the_cases_are_the_issue_s():

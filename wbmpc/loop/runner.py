@@ -48,6 +48,7 @@ from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
+from wbmpc.sim.support import RealSupport
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
@@ -62,7 +63,9 @@ class Runner(PlanTaking):
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
         self.guard = RunGuard(loop, loop.scenario.faults, self.events)
         self.landed: set[tuple[str, float]] = set()
+        self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
         self.zmp_errors: list[float] = []
+        self.support = RealSupport(loop.scene)  # the real-support margin, the touchdowns
         self.ticks = 0
         self.last_plan = None
         self.command = None
@@ -192,6 +195,7 @@ class Runner(PlanTaking):
             key = (step.side, round(step.land_time, 6))
             if now <= step.land_time < now + period and key not in self.landed:
                 self.landed.add(key)
+                self.lifts.append((step.side, step.lift_time))
                 x, y = foot.centre(step.pose)
                 data = {"side": step.side, "x": float(x), "y": float(y), "yaw": step.pose.yaw}
                 message = f"{step.side} foot lands"
@@ -229,6 +233,7 @@ class Runner(PlanTaking):
                         hands[s] = ex.sensors.hand_wrench(ex.data, s).force
         correction = loop.grasp_control.tick_correction(plan, t, q)  # Eq. 9 to the handles
         before = dict(ex.grasp.state)
+        real = self.support.measure(ex.data, t)  # contacts and F/T of the instant ex.tick reads
         record = ex.tick(
             q,
             rotation @ com + d.position,
@@ -255,7 +260,7 @@ class Runner(PlanTaking):
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             forces = np.array([record.hand_force[s] for s in SIDES])
-            self._sample(state, t, forces, zmp, zmp_plan, margin, grasped)
+            self._sample(state, t, forces, zmp, zmp_plan, (margin, real), grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
@@ -289,6 +294,7 @@ class Runner(PlanTaking):
                 hands |= 0 if self.guard.trusted("left_wrist") else k.HELD_LEFT
                 hands |= 0 if self.guard.trusted("right_wrist") else k.HELD_RIGHT
         before = dict(ex.grasp.state)
+        real = self.support.measure(ex.data, t)  # contacts and F/T of the instant it reads
         if plan.obj is not None and not grasped:  # reaching: Eq. 9 to the real handles
             compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)
             correction = loop.grasp_control.tick_correction(plan, t, compiled.q_target)
@@ -318,7 +324,7 @@ class Runner(PlanTaking):
         if self.ticks % self.settings.trace_ticks == 0:
             forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
             zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
-            self._sample(state, t, forces, zmp, samples.zmp[i], margin, grasped)
+            self._sample(state, t, forces, zmp, samples.zmp[i], (margin, real), grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, rec[k.O_ZMP : k.O_ZMP + 2].copy())
         loop.record.sim_time = float(ex.data.time)
@@ -341,9 +347,10 @@ class Runner(PlanTaking):
             return True
         return False
 
-    def _sample(self, state, t, hand_force, zmp, zmp_plan, margin, grasped) -> None:
+    def _sample(self, state, t, hand_force, zmp, zmp_plan, margins, grasped) -> None:
         """One trace sample at ``t``: ``hand_force`` (2, 3) N measured ON the hands,
-        ``zmp`` measured (in the plan's frame when defined) and planned, ``margin``."""
+        ``zmp`` measured (in the plan's frame when defined) and planned, ``margins``: to
+        the planned support polygon and to the real support (m)."""
         loop, plan = self.loop, state.plan
         if plan.grasp is not None and grasped:
             target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
@@ -368,7 +375,8 @@ class Runner(PlanTaking):
             hand_force=hand_force,
             zmp=zmp,
             zmp_planned=zmp_plan,
-            support_margin=margin,
+            support_margin=margins[0],
+            support_margin_real=margins[1],
             support_polygon=padded_polygon(plan.support_polygon(t).vertices),
             plan_drift=self.drift.as_array(),
             footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
