@@ -14,11 +14,14 @@ import pytest
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.guard import STOP_AFTER, Degrader, InputGuard
 from wbmpc.reliability.supervisor import (
+    JAM_DWELL,
     JAM_OBSTACLE_SHARE,
     JAM_PUSH_SHARE,
+    JAM_RECENT,
     JAM_SPEED_RATIO,
     JAM_TIME,
     JAM_WINDOW,
+    JAM_YIELD_SHARE,
     STOP_CYCLES,
     JamDetector,
     Supervisor,
@@ -149,11 +152,15 @@ TABLE = (55.0, 30.0, 20.0)  # kg, c N s/m, b N
 
 def _fake_loop():
     """A loop whose hands hold the table (``held``), force limit 100 N."""
-    impedance = SimpleNamespace(force_limit=100.0)
-    executor = SimpleNamespace(config=SimpleNamespace(impedance=impedance))
-    loop = SimpleNamespace(executor=executor, held=True)
+    loop = SimpleNamespace(held=True)
     loop.grasped = lambda: loop.held
     return loop
+
+
+def _supervisor(loop, events):
+    """The supervisor of ``loop``: force limit and largest push 100 N."""
+    return Supervisor(events, CHECK, TABLE, force_limit=100.0, grasped=loop.grasped,
+                      max_push=100.0)  # fmt: skip
 
 
 STILL = np.zeros(2)
@@ -162,7 +169,7 @@ STILL = np.zeros(2)
 def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
     loop = _fake_loop()
     events = []
-    s = Supervisor(loop, events, CHECK, TABLE)
+    s = _supervisor(loop, events)
     force = np.array([120.0, 0.0])  # both hands: 120 N net, over the 100 N limit
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     t = 0.0
@@ -182,14 +189,14 @@ def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
 
 
 def test_a_short_force_peak_is_no_jam():
-    s = Supervisor(_fake_loop(), [], CHECK, TABLE)
+    s = _supervisor(_fake_loop(), [])
     for k in range(100):
         s.check(k * CHECK, None, STILL, np.array([160.0 if k % 50 < 40 else 40.0, 0.0]))
     assert s.jammed_at is None
 
 
 def test_no_jam_is_said_from_held_wrist_readings():
-    s = Supervisor(_fake_loop(), [], CHECK, TABLE)
+    s = _supervisor(_fake_loop(), [])
     for k in range(100):
         s.check(k * CHECK, np.array([0.08, 0.0]), STILL, np.array([160.0, 0.0]), trusted=False)
     assert s.jammed_at is None
@@ -198,8 +205,9 @@ def test_no_jam_is_said_from_held_wrist_readings():
 @pytest.mark.parametrize(
     "measured, push, jammed",
     [
-        (0.08, 60.0, False),  # the table follows the plan: pushing hard is no jam
-        (0.005, 60.0, True),  # it stopped while the hands push: jammed
+        (0.08, 90.0, False),  # the table follows the plan: pushing hard is no jam
+        (0.005, 90.0, True),  # it stopped while the hands push near the most: jammed
+        (0.005, 60.0, False),  # stopped at 60 N: harder to push (issue 25), the hands go on
         (0.005, 5.0, False),  # it stopped but nothing pushes it (the hands gave way)
         (0.005, 35.0, False),  # pushed, but no more than its casters may hold (b = 20 N)
         (0.3 * 0.08 + 0.002, 60.0, False),  # just over the ratio
@@ -216,7 +224,10 @@ def test_the_jam_detector_compares_the_travel_with_the_plan(measured, push, jamm
     assert moved == pytest.approx(measured / 0.08) and pushed == pytest.approx(push)
     assert obstacle == pytest.approx(push - (30.0 * measured + 20.0))  # steady: no m a
     strong = obstacle >= JAM_OBSTACLE_SHARE * 100.0
-    assert (moved < JAM_SPEED_RATIO and pushed >= JAM_PUSH_SHARE * 100.0 and strong) is jammed
+    most = pushed >= JAM_YIELD_SHARE * 100.0  # the largest push (max_push = the limit here)
+    assert (moved < JAM_SPEED_RATIO and pushed >= JAM_PUSH_SHARE * 100.0 and strong and most) is (
+        jammed
+    )
 
 
 def test_a_table_being_turned_round_lags_the_plan_but_is_no_jam():
@@ -241,19 +252,56 @@ def test_a_table_planned_still_is_never_jammed():
 
 def test_a_velocity_jam_is_said_within_the_window_and_stops():
     events = []
-    s = Supervisor(_fake_loop(), events, CHECK, TABLE)
-    planned, measured, force = np.array([0.08, 0.0]), np.array([0.0016, 0.0]), np.array([50.0, 0])
+    s = _supervisor(_fake_loop(), events)
+    planned, measured, force = np.array([0.08, 0.0]), np.array([0.0016, 0.0]), np.array([90.0, 0])
     t = 0.0
     while s.jammed_at is None and t < 1.0:
         s.check(t, planned, measured, force)
         t += CHECK
-    assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK)
-    assert "moved 2% of its planned 20 mm" in events[-1][2] and "50 N" in events[-1][2]
+    assert s.jammed_at == pytest.approx(JAM_WINDOW + JAM_DWELL - 2 * CHECK)
+    assert "moved 2% of its planned 20 mm" in events[-1][2] and "90 N" in events[-1][2]
     assert s.filter(1.0, None, Mode.OBJECT).stop
 
 
+def test_a_table_that_stopped_under_a_moderate_push_is_no_jam_until_pushed_to_the_most():
+    """Issue 25: casters on a carpet stop the table at 60 N (its Coulomb friction rose);
+    the online model pushes harder. Only at the largest push, still not yielding for
+    JAM_DWELL, is it a jam."""
+    events = []
+    s = _supervisor(_fake_loop(), events)
+    planned, still = np.array([0.08, 0.0]), np.array([0.001, 0.0])
+    for k in range(60):
+        s.check(k * CHECK, planned, still, np.array([60.0, 0.0]))
+    assert s.jammed_at is None
+    start = 60 * CHECK
+    for k in range(30):
+        s.check(start + k * CHECK, planned, still, np.array([95.0, 0.0]))
+    assert s.jammed_at is not None
+    assert start + JAM_DWELL - 1e-9 <= s.jammed_at <= start + JAM_DWELL + JAM_RECENT + 1e-9
+    assert "does not yield at" in events[-1][2]
+
+
+def test_a_table_that_yields_at_the_larger_push_is_no_jam():
+    s = _supervisor(_fake_loop(), [])
+    planned = np.array([0.08, 0.0])
+    for k in range(40):
+        s.check(k * CHECK, planned, np.array([0.001, 0.0]), np.array([60.0, 0.0]))
+    for k in range(40, 100):  # pushed to 95 N it moves again, at 40 % then at the plan's speed
+        speed = 0.04 if k < 60 else 0.08
+        s.check(k * CHECK, planned, np.array([speed, 0.0]), np.array([95.0, 0.0]))
+    assert s.jammed_at is None
+
+
+def test_a_table_pushed_back_against_the_hands_is_a_jam_at_once():
+    s = _supervisor(_fake_loop(), events := [])
+    planned, back = np.array([0.08, 0.0]), np.array([-0.03, 0.0])
+    for k in range(round(JAM_WINDOW / CHECK)):
+        s.check(k * CHECK, planned, back, np.array([50.0, 0.0]))
+    assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK) and events[-1][3]["detector"] == "jam"
+
+
 def test_a_stale_sensor_stops_until_it_is_good():
-    s = Supervisor(_fake_loop(), events := [], CHECK, TABLE)
+    s = _supervisor(_fake_loop(), events := [])
     push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
     s.stale_changed(0.0, True)
     assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped

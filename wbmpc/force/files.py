@@ -144,6 +144,11 @@ class SettingsTable(Schema):
     min_samples: int
     min_span: float
     max_pending: int
+    stall_margin: float = 5.0  # absent from files written before the stall floor
+    stall_speed: float = 0.02
+    stall_delay: float = 0.0
+    stall_ramp: float = 600.0
+    max_force: float = 120.0
     screen: ScreenTable
 
 

@@ -27,6 +27,17 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   of motion; shorter runs of outliers are dropped.
 * Until a channel has ``min_samples`` over ``min_span`` seconds (after a start
   from nothing or a reset) the model predicts that channel reactively.
+* A stall (issue 25: a table that got harder to push): a still or creeping sample (``s <
+  stall_speed``, 2 cm/s) that the hands push with ``|f| > b̂ + stall_margin`` says the
+  table's static friction is more than the model's Coulomb ``b̂``, but a still table
+  gives no regressor (``c`` and ``b`` cannot be told apart). Once that lasts
+  ``stall_delay`` s (a table being started moves within it), its Coulomb floor ``b_s``
+  rises from ``|f|`` at ``stall_ramp`` N/s for as long as the table stays still under
+  that push, up to ``max_force``; the prediction uses ``max(b̂, b_s)``, so the
+  planner pushes harder until the table yields. Once it moves, each sample lowers the
+  floor to what it measured, ``b_s <- min(b_s, f·t - ĉ s)`` (0 once ``b̂`` explains it),
+  while the RLS learns the new ``c, b`` (a change: reset and replay). The predicted
+  force is kept within ``max_force`` (the largest push the balance allows).
 """
 
 from __future__ import annotations
@@ -50,11 +61,21 @@ from wbmpc.force.model import (
 
 Pending = tuple[tuple[float, float, float], ...]
 
+#: N: the largest net push on the table the balance allows, the default of
+#: ``OnlineSettings.max_force`` and of the jam detector's ``max_push``. At the handles'
+#: 0.9 m a 120 N push asks for a 12 cm CoM lean (``z_h f / (m g)``, Talos 90.3 kg), the
+#: most the shipped torso box and the stabilizer's 8 cm offset clip keep inside the feet
+#: with margin, and 60 N per hand, well within the hands' 100 N Eq. 9 force limit.
+MAX_PUSH = 120.0
+
 
 @dataclass(frozen=True)
 class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
-    units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable."""
+    units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable.
+    ``stall_margin`` (N), ``stall_speed`` (m/s), ``stall_delay`` (s), ``stall_ramp``
+    (N/s), ``max_force`` (N): the stall floor and the largest predicted force (module
+    docstring)."""
 
     forgetting_time: float = 2.0
     initial_covariance: float = 100.0
@@ -66,12 +87,20 @@ class OnlineSettings:
     min_samples: int = 10
     min_span: float = 0.5
     max_pending: int = 2000
+    stall_margin: float = 5.0
+    stall_speed: float = 0.02
+    stall_delay: float = 0.0
+    stall_ramp: float = 600.0
+    max_force: float = MAX_PUSH
     screen: SampleScreen = field(default_factory=SampleScreen)
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name != "screen" and (not math.isfinite(value) or value <= 0):
+            if f.name == "screen":
+                continue
+            low = value < 0 if f.name == "stall_delay" else value <= 0
+            if not math.isfinite(value) or low:
                 raise InvalidProblemError(f.name, f"expected a finite value > 0, got {value}")
 
 
@@ -183,6 +212,9 @@ class OnlineForceModel(ForceModel):
     contact_since: float | None = None
     counts: dict[str, int] = field(default_factory=dict)
     last_reason: str = ""
+    stall_floor: float = 0.0  # b_s, N (module docstring)
+    stall_time: float | None = None  # s: the latest still sample that raised it
+    stall_since: float | None = None  # s: the first still sample pushed over b
     name = "online"
 
     @classmethod
@@ -214,6 +246,9 @@ class OnlineForceModel(ForceModel):
             contact_since=None,
             counts={},
             last_reason="",
+            stall_floor=0.0,
+            stall_time=None,
+            stall_since=None,
         )
 
     @property
@@ -223,6 +258,7 @@ class OnlineForceModel(ForceModel):
         lin = self.translation.theta if self.translation.ready(s) else (p.viscous, p.coulomb)
         rot = self.rotation.theta if self.rotation.ready(s) else (p.rot_viscous, p.rot_coulomb)
         c, b, cw, bw = (max(float(v), 0.0) for v in (*lin, *rot))
+        b = max(b, self.stall_floor)
         return replace(p, viscous=c, coulomb=b, rot_viscous=cw, rot_coulomb=bw)
 
     def observe(self, sample: WrenchSample) -> OnlineForceModel:
@@ -246,10 +282,42 @@ class OnlineForceModel(ForceModel):
                     changes[name], why = getattr(self, name).update(sample.time, *row, s, floor)
                     reasons.append(why)
             reasons = reasons or ["still"]
+        if reason is None:
+            changes.update(self._stall(sample, changes.get("translation", self.translation)))
+            if changes.get("stall_time") == sample.time:
+                reasons.append("stall")
         counts = dict(self.counts)
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
         return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
+
+    def _stall(self, sample: WrenchSample, translation: RLSChannel) -> dict[str, object]:
+        """The stall floor after ``sample`` (module docstring)."""
+        s = self.settings
+        ready = translation.ready(s)
+        c, b = translation.theta if ready else (self.prior.viscous, self.prior.coulomb)
+        c, b = max(c, 0.0), max(b, 0.0)
+        vx, vy, _ = sample.velocity.tolist()
+        fx, fy = sample.force.tolist()
+        speed, push = math.hypot(vx, vy), math.hypot(fx, fy)
+        floor = self.stall_floor
+        if speed < s.stall_speed:
+            if push <= b + s.stall_margin:  # held, not pushed: the floor stays, no ramp
+                return {} if self.stall_since is None else {"stall_since": None, "stall_time": None}
+            if self.stall_since is None:
+                return {"stall_since": sample.time}
+            if sample.time - self.stall_since < s.stall_delay - 1e-9:
+                return {}
+            if self.stall_time is None:
+                return {"stall_floor": min(max(floor, push), s.max_force),
+                        "stall_time": sample.time}  # fmt: skip
+            dt = max(sample.time - self.stall_time, 0.0)
+            raised = min(max(floor, push) + s.stall_ramp * dt, s.max_force)
+            return {"stall_floor": raised, "stall_time": sample.time}
+        along = (fx * vx + fy * vy) / speed
+        lowered = min(floor, max(along - c * speed, 0.0))
+        return {"stall_floor": 0.0 if lowered <= b else lowered, "stall_time": None,
+                "stall_since": None}  # fmt: skip
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None
@@ -258,11 +326,16 @@ class OnlineForceModel(ForceModel):
         model = friction_prediction(self.params, motion, measured)
         lin_ready = self.translation.ready(self.settings)
         rot_ready = self.rotation.ready(self.settings)
-        if lin_ready and rot_ready:
-            return model
-        reactive = ReactiveForceModel().predict(motion, measured)
-        return ForcePrediction(
-            motion.times,
-            model.force if lin_ready else reactive.force,
-            model.torque if rot_ready else reactive.torque,
-        )
+        force = model.force
+        if not (lin_ready and rot_ready):
+            reactive = ReactiveForceModel().predict(motion, measured)
+            force = model.force if lin_ready else reactive.force
+            model = ForcePrediction(
+                motion.times, force, model.torque if rot_ready else reactive.torque
+            )
+        size = np.hypot(force[:, 0], force[:, 1])
+        most = self.settings.max_force
+        if np.any(size > most):  # no more than the balance allows
+            scale = np.where(size > most, most / np.maximum(size, 1e-12), 1.0)
+            model = ForcePrediction(motion.times, force * scale[:, None], model.torque)
+        return model

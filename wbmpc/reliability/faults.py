@@ -159,7 +159,11 @@ class Expectation:
     fault (a ``sensor``, ``input`` or ``rejected`` event, or a safety stop with its
     detector) at most this long after the first fault started; and
     ``min_object_displacement_after_faults`` (m): the object moved at least this far
-    after the last fault ended (the robot went on). A fall never passes.
+    after the last fault ended (the robot went on). For a step of the table (a
+    ``friction_change`` or ``load_change``, :mod:`wbmpc.reliability.adaptation`):
+    ``min_step_speed_share``, the table's speed 1.5 s after the step over the commanded
+    one, and ``max_step_force_error``, the planned and measured push apart 1 s after it
+    (a share of the measured; the worst step of the run). A fall never passes.
     """
 
     outcome: str = "continue"
@@ -168,6 +172,8 @@ class Expectation:
     max_object_displacement: float | None = None
     detect_within: float | None = None
     min_object_displacement_after_faults: float | None = None
+    min_step_speed_share: float | None = None
+    max_step_force_error: float | None = None
 
     def check(self, summary: dict) -> tuple[bool, str]:
         """(passed, one line saying why) for a run's ``summary.json`` dictionary."""
@@ -197,6 +203,14 @@ class Expectation:
         least = self.min_object_displacement_after_faults
         if least is not None and (after is None or after < least):
             problems.append(f"object moved {after} m after the faults < {least}")
+        share, least = summary.get("step_speed_share"), self.min_step_speed_share
+        if least is not None and (share is None or share < least):
+            problems.append(f"table at {share} of the commanded speed 1.5 s after the step "
+                            f"< {least}")  # fmt: skip
+        error, most = summary.get("step_force_error"), self.max_step_force_error
+        if most is not None and (error is None or error > most):
+            problems.append(f"planned and measured push {error} apart 1 s after the step "
+                            f"> {most}")  # fmt: skip
         if problems:
             return False, "; ".join(problems)
         return True, f"outcome {got} as expected"
@@ -375,6 +389,8 @@ class ExpectTable(Schema):
     max_object_displacement: Distance | None = None
     detect_within: Duration | None = None
     min_object_displacement_after_faults: Distance | None = None
+    min_step_speed_share: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
+    max_step_force_error: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
 
     @model_validator(mode="after")
     def _bounds_ordered(self) -> ExpectTable:
@@ -391,4 +407,6 @@ class ExpectTable(Schema):
             self.max_object_displacement,
             self.detect_within,
             self.min_object_displacement_after_faults,
+            self.min_step_speed_share,
+            self.max_step_force_error,
         )

@@ -37,13 +37,17 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import replace
 
 import mujoco
 import numpy as np
 
 from wbmpc.core.errors import InjectedSolverFailure
+from wbmpc.force.model import ForceModel
+from wbmpc.force.online import MAX_PUSH
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
+from wbmpc.reliability.adaptation import STEP_KINDS, AdaptationRecord, ForceWatch, worst
 from wbmpc.reliability.bias import BiasDetector
 from wbmpc.reliability.injector import FaultInjector
 from wbmpc.reliability.sensors import CHECK_TICKS, MOVING_SPEED, SensorGuard
@@ -166,23 +170,43 @@ class Degrader:
 
 
 class RunGuard:
-    """The run loop's single entry point for input, sensor, planning and jam safety."""
+    """The run loop's single entry point for input, sensor, planning and jam safety.
 
-    def __init__(self, loop, faults, events: list):
-        self.loop, self.events = loop, events
-        ex = loop.executor
+    It takes values, not the run loop (issue 21): ``faults`` and the run's ``events``
+    list; the ``executor`` (its MjData, grasp and config), the ``scene``, the command
+    ``source`` and ``command_validity`` (s); ``table_pose()`` ((x, y, yaw) of the table
+    in the world) and ``grasped()`` (both hands hold it); ``has_object`` (the scenario
+    has a table); ``force_model()``: the force model the planner uses now (None: no
+    force-model events); ``max_push`` (N): the largest push the balance allows (default
+    :data:`wbmpc.force.online.MAX_PUSH`).
+    """
+
+    def __init__(self, faults, events: list, *, executor, scene, source: CommandSource,
+                 command_validity: float, table_pose: Callable[[], np.ndarray],
+                 grasped: Callable[[], bool], has_object: bool,
+                 force_model: Callable[[], ForceModel] | None = None,
+                 max_push: float | None = None):  # fmt: skip
+        self.events, self.table_pose, self.has_object = events, table_pose, has_object
+        self.force_model = force_model
+        ex = executor
         self.period = period = ex.config.control_period
-        self.injector = FaultInjector(faults, loop.scene, ex.data)
-        self.input = InputGuard(loop.source, events, loop.constants.gait.command_validity)
+        self.injector = FaultInjector(faults, scene, ex.data)
+        self.input = InputGuard(source, events, command_validity)
         self.sensors = SensorGuard(self.injector.sensor_slices, ex.data, events, period)
-        self.bias = BiasDetector(loop.scene, ex.data, self.sensors, ex.grasp, events, period)
+        self.bias = BiasDetector(scene, ex.data, self.sensors, ex.grasp, events, period)
         self.degrader = Degrader(events)
-        table = loop.scene.table  # as configured: what the robot is told of it
+        table = scene.table  # as configured: what the robot is told of it
         dynamics = (table.base_mass + table.load_mass, table.damping[0], table.frictionloss[0])
-        self.supervisor = Supervisor(loop, events, CHECK_TICKS * period, dynamics)
-        m, obj = loop.scene.model, mujoco.mjtObj
+        most = MAX_PUSH if max_push is None else max_push
+        self.supervisor = Supervisor(events, CHECK_TICKS * period, dynamics,
+                                     force_limit=ex.config.impedance.force_limit,
+                                     grasped=grasped, max_push=most)  # fmt: skip
+        self.watch = ForceWatch(events)
+        self.adaptation = AdaptationRecord()
+        self._planned_push = 0.0  # N: the push the current cycle plans (ForceWatch)
+        m, obj = scene.model, mujoco.mjtObj
         self._qvel = ex.data.qvel  # a view of MjData's buffer: fetched once
-        table = [int(m.jnt_dofadr[loop.scene.id(obj.mjOBJ_JOINT, f"table_{a}")])
+        table = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"table_{a}")])
                  for a in ("x", "y", "yaw")]  # fmt: skip
         self._table_xy = np.array(table[:2])
         self._robot_dofs = np.array([i for i in range(m.nv) if i not in table])
@@ -214,6 +238,8 @@ class RunGuard:
         of its ``ticks`` + 1 tick times, for the jam detector."""
         self._in_cycle = 0
         plan = state.plan
+        if self.force_model is not None:
+            self._planned_push = self.watch.cycle(now, plan, self.force_model()) or 0.0
         if plan.grasp is None or plan.object_track is None:
             self._planned_velocity = None
             return
@@ -259,7 +285,7 @@ class RunGuard:
                 self.events.append((t, "fault", message, data))
             end = self.last_fault_end
             if end is not None and self.pose_after_faults is None and t >= end - 1e-9:
-                self.pose_after_faults = self.loop.table_pose()
+                self.pose_after_faults = self.table_pose()
         stale = self.sensors.check(t)
         if stale != self.supervisor.stale:
             self.supervisor.stale_changed(t, bool(stale))
@@ -274,7 +300,11 @@ class RunGuard:
         if planned is not None:
             planned = planned[min(self._in_cycle, planned.shape[0] - 1)]
         push = wrists[0, :2] + wrists[1, :2]  # the hands' horizontal force on the table
-        self.supervisor.check(t, planned, self._qvel[self._table_xy], push, self.wrists_trusted())
+        measured = self._qvel[self._table_xy]
+        trusted = self.wrists_trusted()
+        self.supervisor.check(t, planned, measured, push, trusted)
+        if planned is not None and trusted and self.supervisor.grasped():
+            self.adaptation.add(t, planned, measured, push, self._planned_push)
 
     def _moving(self) -> bool:
         return float(np.abs(self._qvel[self._robot_dofs]).max()) > MOVING_SPEED
@@ -311,9 +341,11 @@ class RunGuard:
             after = [t for t, _ in found if t >= self.first_fault - 1e-9]
             latency = round(after[0] - self.first_fault, 6) if after else None
         after = None
-        if self.pose_after_faults is not None and self.loop.scenario.obj is not None:
-            moved = self.loop.table_pose()[:2] - self.pose_after_faults[:2]
+        if self.pose_after_faults is not None and self.has_object:
+            moved = self.table_pose()[:2] - self.pose_after_faults[:2]
             after = float(np.hypot(*moved))
+        steps = [self.adaptation.step_metrics(f.start) for f in self.injector.faults
+                 if f.kind in STEP_KINDS]  # fmt: skip
         return {
             "outcome": outcome,
             "replans_late": self.late_count,
@@ -326,6 +358,9 @@ class RunGuard:
             "first_fault_s": self.first_fault,
             "detect_latency_s": latency,
             "object_displacement_after_faults_m": after,
+            "table_steps": steps,
+            "step_speed_share": worst(steps, "speed_share", largest=False) if steps else None,
+            "step_force_error": worst(steps, "force_error_after", largest=True) if steps else None,
             "detections": [f"{t:.3f} s: {what}" for t, what in found][:20],
             "safety_events": [f"{e[0]:.2f} s: {e[2]}" for e in self.events if e[1] == "safety"][
                 :20

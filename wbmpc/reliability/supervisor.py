@@ -13,15 +13,25 @@ the wrist readings turned to the world), the table is blocked when all of
   configured) explain less than ``F`` by ``JAM_OBSTACLE_SHARE * force_limit``:
   ``F - (c max(v . u, 0) + b) - m a . u >= 20 N``, with ``v`` its mean velocity and
   ``a`` its acceleration over the window (Coulomb counted in full: a table at rest may
-  hold up to ``b``).
+  hold up to ``b``);
+* and it does not yield (issue 25: a table that got harder to push is no jam): for
+  ``JAM_DWELL`` s in a row the hands' force over the last ``JAM_RECENT`` s was at least
+  ``JAM_YIELD_SHARE`` of the largest push the balance allows (``max_push``, N: the online
+  force model and the hands' Eq. 9 push up to it when the table lags) while the table's
+  speed over those ``JAM_RECENT`` s stayed under ``JAM_SPEED_RATIO`` of the plan's; or
+  the table moves against the push (``v . u <= -JAM_BACK_SPEED``: something pushes it
+  back).
 
 A free push keeps ``M . u`` near ``|P|`` (0.9-1.1 after its first step); a table that
-hits an obstacle drops to a tenth of it within 0.1 s while the hands push 40-100 N. The
-third test tells a jam from a table that lags the plan because it is being turned round
-(a 55 kg table from a push into a pull lags ~1 s, the hands pulling 31 N, of which its
-friction and inertia take all but ~4 N). The earlier test stays as a backstop for a
-table that creeps: the net horizontal force above ``force_limit`` (100 N) for
-``JAM_TIME`` s.
+hits an obstacle drops to a tenth of it within 0.1 s while the hands push 40-100 N. A
+table whose casters reach a carpet (friction x4) drops as fast, to rest: its Coulomb
+friction (80 N) holds it until the hands push harder, and at 90-100 N it moves again;
+only the force it is pushed with tells the two apart. The third test tells a jam from
+a table that lags the plan because it is being turned round (a 55 kg table from a
+push into a pull lags ~1 s, the hands pulling 31 N, of which its friction and inertia
+take all but ~4 N). The earlier test stays as a backstop for a table that creeps: the
+net horizontal force above ``max_push`` for ``JAM_TIME`` s while the table moved less
+than ``JAM_SPEED_RATIO`` of its plan.
 
 :class:`Supervisor`: on a jam the commands become a stop for ``STOP_CYCLES`` cycles, then
 HANDS with zero axes: the mode machine defers the switch until the robot is at rest,
@@ -32,6 +42,7 @@ rest of the run. While a sensor is stale the commands are a stop. SI units.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -44,26 +55,36 @@ JAM_MIN_TRAVEL = 0.01  # m: planned travel over the window below which nothing i
 JAM_SPEED_RATIO = 0.3  # the table moved less than this share of its planned travel
 JAM_PUSH_SHARE = 0.3  # and the hands pushed along it with this share of the force limit
 JAM_OBSTACLE_SHARE = 0.2  # of which this share of the limit is more than the table takes
+JAM_YIELD_SHARE = 0.8  # of the largest push the balance allows, reached without yielding
+JAM_RECENT = 0.1  # s: the hands' force that must reach it, averaged over this
+JAM_BACK_SPEED = 0.01  # m/s: the table moving against the push this fast is pushed back
+JAM_DWELL = 0.1  # s the table must not yield at that push (its speed over JAM_RECENT)
 STOP_CYCLES = 2  # cycles of stop before the release is asked
 
 
 class JamDetector:
     """The window test of the module doc; :meth:`sample` every check, :meth:`reset` when
     the hands let go. The window's samples live in a ring buffer with running sums.
-    ``table``: (mass kg, c N s/m, b N) of the table as configured."""
+    ``table``: (mass kg, c N s/m, b N) of the table as configured; ``max_push`` (N): the
+    largest push the balance allows (default ``force_limit``)."""
 
     def __init__(self, checks: int, period: float, force_limit: float,
-                 table: tuple[float, float, float]):  # fmt: skip
+                 table: tuple[float, float, float], max_push: float | None = None):  # fmt: skip
         self.period, self.force_limit, self.checks = period, force_limit, checks
+        self.max_push = force_limit if max_push is None else max_push
+        self.recent = max(round(JAM_RECENT / period), 1)
         self.mass, self.viscous, self.coulomb = table
         self._buffer = np.zeros((checks, 6))  # v_plan (2), v_meas (2), force (2) per check
         self._sums = np.zeros(6)
         self._next, self._count = 0, 0
         self.last = (0.0, 0.0, 0.0, 0.0)  # planned travel (m), share moved, push, obstacle (N)
+        self.recent_push = 0.0  # N along the plan over the last JAM_RECENT s (when tested)
+        self._held = 0  # checks in a row the table did not yield at the largest push
 
     def reset(self) -> None:
         self._sums[:] = 0.0
-        self._next = self._count = 0
+        self._next = self._count = self._held = 0
+        self.last = (0.0, 0.0, 0.0, 0.0)
 
     def sample(self, planned: np.ndarray, measured: np.ndarray, force: np.ndarray) -> bool:
         """Add one check's velocities (m/s) and force (N, on the table); True: jammed."""
@@ -97,11 +118,24 @@ class JamDetector:
         mean = along / self.checks
         obstacle = push - (self.viscous * max(mean, 0.0) + self.coulomb) - self.mass * accel
         self.last = (travel, moved, push, obstacle)
-        return (
+        if not (
             moved < JAM_SPEED_RATIO
             and push >= JAM_PUSH_SHARE * self.force_limit
             and obstacle >= JAM_OBSTACLE_SHARE * self.force_limit
-        )
+        ):
+            return False
+        rows = self._buffer[(self._next - 1 - np.arange(self.recent)) % self.checks]
+        planned_speed = float(np.mean(rows[:, 0] * ux + rows[:, 1] * uy))
+        recent = float(np.mean(rows[:, 4] * ux + rows[:, 5] * uy))  # the latest push along u
+        yielded = float(np.mean(rows[:, 2] * ux + rows[:, 3] * uy)) / max(planned_speed, 1e-9)
+        self.recent_push = recent
+        if mean <= -JAM_BACK_SPEED:  # pushed back: nothing to wait for
+            return True
+        held = recent >= JAM_YIELD_SHARE * self.max_push and yielded < JAM_SPEED_RATIO
+        self._held = self._held + 1 if held else 0
+        return self._held * self.period >= JAM_DWELL - 1e-9
+        # (the dwell: a table whose friction rose starts to move within ~0.1 s of the
+        # push passing its Coulomb friction; a jammed one does not)
 
 
 class Supervisor:
@@ -110,14 +144,24 @@ class Supervisor:
     :meth:`check` gets, every check, the plan's table velocity, the measured one and the
     hands' horizontal force on the table (world), and whether the wrist readings are
     trusted (a held force says nothing about the table: no jam test then).
+
+    Args:
+        events: the run's event list (appended to).
+        check_period: s between checks.
+        table: (mass kg, c N s/m, b N) of the table as configured.
+        force_limit: N, the hands' Eq. 9 force limit (the executor's impedance).
+        grasped: whether both hands hold the table now.
+        max_push: N, the largest push the balance allows (default ``force_limit``).
     """
 
-    def __init__(self, loop, events: list, check_period: float,
-                 table: tuple[float, float, float]):  # fmt: skip
-        self.loop, self.events = loop, events
-        self.limit = loop.executor.config.impedance.force_limit
+    def __init__(self, events: list, check_period: float, table: tuple[float, float, float],
+                 *, force_limit: float, grasped: Callable[[], bool],
+                 max_push: float | None = None):  # fmt: skip
+        self.events, self.grasped = events, grasped
+        self.limit = force_limit
+        self.max_push = force_limit if max_push is None else max_push
         checks = round(JAM_WINDOW / check_period)
-        self.jam = JamDetector(checks, check_period, self.limit, table)
+        self.jam = JamDetector(checks, check_period, self.limit, table, self.max_push)
         self.over_since: float | None = None
         self.jammed_at: float | None = None
         self.cycles_since_jam = 0
@@ -139,13 +183,12 @@ class Supervisor:
         """One check at plan time ``t``: ``planned`` the plan's table velocity now (world,
         m/s; None without a grasp in the plan), ``measured`` the table's, ``force`` (N,
         (2,)) the hands' net horizontal force on it; ``trusted``: no wrist reading held."""
-        loop = self.loop
         if self.jammed_at is not None:
-            if not self.released and not loop.grasped():
+            if not self.released and not self.grasped():
                 self.released = True
                 self.events.append((t, "safety", "released the table after the jam", {}))
             return
-        if not trusted or not loop.grasped():
+        if not trusted or not self.grasped():
             self.over_since = None
             self.jam.reset()
             return
@@ -154,17 +197,20 @@ class Supervisor:
             why = (
                 f"jam: the table moved {moved:.0%} of its planned {travel * 1e3:.0f} mm in "
                 f"{JAM_WINDOW:g} s while the hands pushed {push:.0f} N, {obstacle:.0f} N more "
-                "than it takes"
+                f"than it takes; it does not yield at {self.jam.recent_push:.0f} N (the most "
+                f"the balance allows: {self.max_push:.0f} N)"
             )
             self._jammed(t, why, float(np.hypot(*force)))
             return
         net = math.hypot(float(force[0]), float(force[1]))
-        if net <= self.limit:
+        travel, moved = self.jam.last[:2]
+        following = planned is not None and travel >= JAM_MIN_TRAVEL and moved >= JAM_SPEED_RATIO
+        if net <= self.max_push or following:  # pushing hard on a table that follows: no jam
             self.over_since = None
         elif self.over_since is None:
             self.over_since = t
         elif t - self.over_since >= JAM_TIME - 1e-9:
-            self._jammed(t, f"jam: the hands' net force above {self.limit:.0f} N for "
+            self._jammed(t, f"jam: the hands' net force above {self.max_push:.0f} N for "
                             f"{JAM_TIME:g} s ({net:.0f} N now)", net)  # fmt: skip
 
     def _jammed(self, t: float, why: str, force: float) -> None:

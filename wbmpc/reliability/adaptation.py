@@ -1,0 +1,145 @@
+"""A table that got harder (or easier) to push: told to the operator, and measured.
+
+:class:`ForceWatch` (issue 25) runs once per cycle on the plan being executed and the
+force model the planner uses. The push it plans, ``F = |f̂(v_plan)|`` (N, the model's
+prediction at the plan's table velocity now, on the object), is compared with the push
+last told to the operator, ``F_0`` (the first planned push after the grasp): once
+``|F - F_0| >= WATCH_SHARE F_0`` and ``>= WATCH_FORCE`` for ``WATCH_CYCLES`` cycles in
+a row, the same way, the run gets one event of kind
+``"force_model"`` (``(t, "force_model", message, data)``; the display line is its
+message, "the table got heavier: pushing with 85 N") and ``F_0 <- F``.
+
+:class:`AdaptationRecord` keeps, every check (10 ms) while both hands hold the table,
+the plan's table speed ``s_p``, the measured one along the plan ``s_m`` (m/s), the
+hands' measured push along the plan ``F_m`` and the planned one ``F_p`` (N). For each
+step of the table (a ``friction_change`` or ``load_change`` fault at ``t_s``)
+:meth:`~AdaptationRecord.step_metrics` gives
+
+* ``force_error_before``: ``|mean F_p - mean F_m| / mean F_m`` over ``[t_s - 1, t_s)``;
+* ``force_error_after``: the same over ``[t_s + 1, t_s + 1.5)`` (the issue's "1 s after");
+* ``time_to_adapt_s``: from ``t_s`` to the first check from which the error over a
+  sliding ``ERROR_WINDOW`` is at most ``ADAPTED_ERROR`` (15 %) for the rest of the
+  1.5 s after the step (None: not within it);
+* ``speed_share``: mean ``s_m`` over ``[t_s + 1.25, t_s + 1.5)`` over the plan's
+  speed before the step (mean ``s_p`` over ``[t_s - 0.5, t_s)``): the share of the
+  commanded speed reached 1.5 s after the step.
+
+Means of the force, not of its error, because the measured push carries 20-40 N of
+step-cycle ripple at 1-3 Hz. SI units: s, m/s, N.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wbmpc.force.model import ForceModel, PlannedMotion
+
+WATCH_SHARE = 0.25  # of the push last told: a change this large is told again
+WATCH_FORCE = 10.0  # N: and at least this large
+WATCH_CYCLES = 3  # cycles in a row (0.45 s): a planned push that flickers is not told
+ERROR_WINDOW = 0.25  # s: the force error is a mean over this
+ADAPTED_ERROR = 0.15  # planned and measured push within this share: adapted
+STEP_KINDS = ("friction_change", "load_change")
+
+
+class ForceWatch:
+    """Says when the planned push changed (module doc); ``told`` is ``F_0`` (N)."""
+
+    def __init__(self, events: list):
+        self.events = events
+        self.told: float | None = None
+        self._cycles, self._sign = 0, 0  # cycles in a row the change held, its sign
+
+    def cycle(self, now: float, plan, model: ForceModel) -> float | None:
+        """The planned push now (N; None without a grasp or planned motion)."""
+        if plan.grasp is None or plan.object_track is None:
+            self.told = None
+            return None
+        motion = PlannedMotion.from_plan(plan, np.array([now]))
+        if float(np.hypot(*motion.velocity[0, :2])) < 1e-3:
+            return None
+        push = float(np.hypot(*model.predict(motion).force[0]))
+        if self.told is None:
+            self.told = push
+            return push
+        change = push - self.told
+        if abs(change) < max(WATCH_SHARE * self.told, WATCH_FORCE):
+            self._cycles = 0
+            return push
+        sign = 1 if change > 0 else -1
+        self._cycles = self._cycles + 1 if sign == self._sign else 1
+        self._sign = sign
+        if self._cycles >= WATCH_CYCLES:
+            self._cycles = 0
+            word = "heavier" if change > 0 else "lighter"
+            self.events.append(
+                (now, "force_model", f"the table got {word}: pushing with {push:.0f} N",
+                 {"force": push, "before": self.told, "model": model.name})
+            )  # fmt: skip
+            self.told = push
+        return push
+
+
+class AdaptationRecord:
+    """Per-check speeds and pushes while grasped; per-step metrics (module doc)."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, float, float, float, float]] = []  # t, s_p, s_m, F_m, F_p
+
+    def add(self, t: float, planned: np.ndarray, measured: np.ndarray, push: np.ndarray,
+            planned_push: float) -> None:  # fmt: skip
+        speed = float(np.hypot(*planned))
+        if speed < 1e-6:
+            self.rows.append((t, 0.0, 0.0, float(np.hypot(*push)), planned_push))
+            return
+        u = planned / speed
+        self.rows.append((t, speed, float(measured @ u), float(push @ u), planned_push))
+
+    def step_metrics(self, start: float) -> dict:
+        """The metrics of a step at ``start`` (s); None where there are no samples."""
+        if not self.rows:
+            return {"step_s": start}
+        a = np.asarray(self.rows)
+        t = a[:, 0]
+
+        def mean(column: int, lo: float, hi: float) -> float | None:
+            sel = (t >= lo - 1e-9) & (t < hi - 1e-9)
+            return float(a[sel, column].mean()) if sel.any() else None
+
+        def error(lo: float, hi: float) -> float | None:
+            measured, planned = mean(3, lo, hi), mean(4, lo, hi)
+            if measured is None or planned is None or abs(measured) < 1e-6:
+                return None
+            return abs(planned - measured) / abs(measured)
+
+        adapted = None
+        end = start + 1.5
+        for k in np.nonzero((t >= start) & (t < end - ERROR_WINDOW))[0]:
+            lo = float(t[k])
+            errors = [error(s, s + ERROR_WINDOW) for s in np.arange(lo, end - ERROR_WINDOW, 0.05)]
+            if all(e is not None and e <= ADAPTED_ERROR for e in errors):
+                adapted = round(lo + ERROR_WINDOW - start, 3)
+                break
+        commanded, reached = mean(1, start - 0.5, start), mean(2, start + 1.25, end)
+        share = None
+        if commanded is not None and reached is not None and commanded > 1e-6:
+            share = reached / commanded
+        return {
+            "step_s": start,
+            "force_error_before": error(start - 1.0, start),
+            "force_error_after": error(start + 1.0, end),
+            "time_to_adapt_s": adapted,
+            "speed_share": share,
+            "push_before_n": mean(3, start - 1.0, start),
+            "push_after_n": mean(3, start + 1.0, end),
+        }
+
+
+def worst(steps: list[dict], key: str, largest: bool) -> float | None:
+    """The worst value of ``key`` over ``steps`` (largest or smallest; None if missing)."""
+    values = [s.get(key) for s in steps]
+    if any(v is None for v in values) or not values:
+        return None
+    return float(max(values) if largest else min(values)) if values else math.nan
