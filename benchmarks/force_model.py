@@ -2,6 +2,10 @@
 
     .venv/bin/python benchmarks/force_model.py --out DIR [--quick] [--duration-scale S]
         [--workers N] [--force]
+    .venv/bin/python benchmarks/force_model.py --step --out DIR [--case NAME] [--duration S]
+
+``--step``: a friction step in the closed loop, the three models side by side
+(benchmarks/force_step.py, docs/force_model.md).
 
 One push/pull/rotate scenario (:func:`scenario_text`: push at half then full speed,
 pull back at full then half speed, turn in place, rest) is run in MuJoCo for loads of
@@ -568,7 +572,19 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--workers", type=int, help="simulations at once (default: every core)")
     parser.add_argument("--force", action="store_true", help="rerun finished cases")
+    parser.add_argument("--step", action="store_true", help="a friction step (force_step.py)")
+    parser.add_argument("--case", default=None, help="--step: the fault case (a file stem)")
+    parser.add_argument("--duration", type=float, help="--step: plan seconds per run")
     args = parser.parse_args(argv)
+    if args.step:  # issue 25: one fault case, reactive vs fixed vs online, in sequence
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("force_step", Path(__file__).with_name(
+            "force_step.py"))  # fmt: skip
+        step = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(step)
+        step.main(args.out, args.case or step.DEFAULT_CASE, args.duration)
+        return
     if not args.duration_scale > 0.0:
         parser.error(f"--duration-scale must be > 0, got {args.duration_scale}")
     args.out.mkdir(parents=True, exist_ok=True)

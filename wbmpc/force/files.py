@@ -87,6 +87,10 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "contact_since": model.contact_since,
                 "counts": model.counts,
                 "last_reason": model.last_reason,
+                "stall_floor": model.stall_floor,
+                "stall_time": model.stall_time,
+                "stall_since": model.stall_since,
+                "push_mean": list(model.push_mean),
             },
         )
     else:
@@ -144,10 +148,11 @@ class SettingsTable(Schema):
     min_samples: int
     min_span: float
     max_pending: int
-    stall_margin: float = 5.0  # absent from files written before the stall floor
+    stall_margin: float = 10.0  # absent from files written before the stall floor
     stall_speed: float = 0.02
-    stall_delay: float = 0.0
-    stall_ramp: float = 600.0
+    stall_delay: float = 0.05
+    stall_ramp: float = 1000.0
+    track_time: float = 0.3
     max_force: float = 120.0
     screen: ScreenTable
 
@@ -184,6 +189,10 @@ class RunTable(Schema):
     contact_since: float | None
     counts: Annotated[dict[str, Index], Reason("expected a table of counts >= 0")]
     last_reason: str
+    stall_floor: float = 0.0  # the Coulomb floor (absent from older files)
+    stall_time: float | None = None
+    stall_since: float | None = None
+    push_mean: tuple[float, float] = (0.0, 0.0)
 
 
 class _Document(Schema):
@@ -249,4 +258,8 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         run.contact_since,
         dict(run.counts),
         run.last_reason,
+        run.stall_floor,
+        run.stall_time,
+        run.stall_since,
+        tuple(run.push_mean),
     )

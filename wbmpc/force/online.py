@@ -27,17 +27,18 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   of motion; shorter runs of outliers are dropped.
 * Until a channel has ``min_samples`` over ``min_span`` seconds (after a start
   from nothing or a reset) the model predicts that channel reactively.
-* A stall (issue 25: a table that got harder to push): a still or creeping sample (``s <
-  stall_speed``, 2 cm/s) that the hands push with ``|f| > b̂ + stall_margin`` says the
-  table's static friction is more than the model's Coulomb ``b̂``, but a still table
-  gives no regressor (``c`` and ``b`` cannot be told apart). Once that lasts
-  ``stall_delay`` s (a table being started moves within it), its Coulomb floor ``b_s``
-  rises from ``|f|`` at ``stall_ramp`` N/s for as long as the table stays still under
-  that push, up to ``max_force``; the prediction uses ``max(b̂, b_s)``, so the
-  planner pushes harder until the table yields. Once it moves, each sample lowers the
-  floor to what it measured, ``b_s <- min(b_s, f·t - ĉ s)`` (0 once ``b̂`` explains it),
-  while the RLS learns the new ``c, b`` (a change: reset and replay). The predicted
-  force is kept within ``max_force`` (the largest push the balance allows).
+* A Coulomb floor ``b_s`` (issue 25: a table that got harder to push) follows a step of
+  the friction within ``track_time`` instead of the RLS's ``T_f``. A still or creeping
+  sample (``s < stall_speed``, 2 cm/s) that the hands push with ``|f| > b̂ + stall_margin``
+  says the static friction is more than ``b̂``, though a still table gives no regressor:
+  once such samples have lasted ``stall_delay`` s (a ripple of the push is no stall),
+  ``b_s`` rises from ``max(b_s, b̂)`` at ``stall_ramp`` N/s for as long as the table
+  stays still under that push. A moving sample pulls it towards the Coulomb it needs,
+  ``b_s <- b_s + (Δt / track_time) (f·t - ĉ s - b_s)`` (started at ``b̂`` once that is
+  more than ``b̂ + stall_margin``); it is dropped (0) once ``b̂`` explains it. The model
+  uses ``max(b̂, b_s)``; ``b_s`` and every predicted force stay within ``max_force``
+  (the largest push the balance allows), so the planner pushes harder until the table
+  yields, and no harder than balance allows.
 """
 
 from __future__ import annotations
@@ -74,7 +75,8 @@ class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
     units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable.
     ``stall_margin`` (N), ``stall_speed`` (m/s), ``stall_delay`` (s), ``stall_ramp``
-    (N/s), ``max_force`` (N): the stall floor and the largest predicted force (module
+    (N/s), ``track_time`` (s),
+    ``max_force`` (N): the Coulomb floor and the largest predicted force (module
     docstring)."""
 
     forgetting_time: float = 2.0
@@ -87,10 +89,11 @@ class OnlineSettings:
     min_samples: int = 10
     min_span: float = 0.5
     max_pending: int = 2000
-    stall_margin: float = 5.0
+    stall_margin: float = 10.0
     stall_speed: float = 0.02
-    stall_delay: float = 0.0
-    stall_ramp: float = 600.0
+    stall_delay: float = 0.05
+    stall_ramp: float = 1000.0
+    track_time: float = 0.3
     max_force: float = MAX_PUSH
     screen: SampleScreen = field(default_factory=SampleScreen)
 
@@ -99,8 +102,7 @@ class OnlineSettings:
             value = getattr(self, f.name)
             if f.name == "screen":
                 continue
-            low = value < 0 if f.name == "stall_delay" else value <= 0
-            if not math.isfinite(value) or low:
+            if not math.isfinite(value) or value <= 0:
                 raise InvalidProblemError(f.name, f"expected a finite value > 0, got {value}")
 
 
@@ -213,8 +215,9 @@ class OnlineForceModel(ForceModel):
     counts: dict[str, int] = field(default_factory=dict)
     last_reason: str = ""
     stall_floor: float = 0.0  # b_s, N (module docstring)
-    stall_time: float | None = None  # s: the latest still sample that raised it
-    stall_since: float | None = None  # s: the first still sample pushed over b
+    stall_time: float | None = None  # s: the latest sample that moved it
+    stall_since: float | None = None  # s: the first of a run of still, pushed samples
+    push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over stall_delay
     name = "online"
 
     @classmethod
@@ -249,6 +252,7 @@ class OnlineForceModel(ForceModel):
             stall_floor=0.0,
             stall_time=None,
             stall_since=None,
+            push_mean=(0.0, 0.0),
         )
 
     @property
@@ -284,40 +288,46 @@ class OnlineForceModel(ForceModel):
             reasons = reasons or ["still"]
         if reason is None:
             changes.update(self._stall(sample, changes.get("translation", self.translation)))
-            if changes.get("stall_time") == sample.time:
-                reasons.append("stall")
+            if changes.get("stall_floor", 0.0) > 0.0:
+                reasons.append("floor")
         counts = dict(self.counts)
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
         return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
 
     def _stall(self, sample: WrenchSample, translation: RLSChannel) -> dict[str, object]:
-        """The stall floor after ``sample`` (module docstring)."""
+        """The Coulomb floor after ``sample`` (module docstring)."""
         s = self.settings
         ready = translation.ready(s)
         c, b = translation.theta if ready else (self.prior.viscous, self.prior.coulomb)
         c, b = max(c, 0.0), max(b, 0.0)
         vx, vy, _ = sample.velocity.tolist()
         fx, fy = sample.force.tolist()
-        speed, push = math.hypot(vx, vy), math.hypot(fx, fy)
-        floor = self.stall_floor
+        speed = math.hypot(vx, vy)
+        floor, last = self.stall_floor, self.stall_time
+        dt = 0.0 if last is None else min(max(sample.time - last, 0.0), s.track_time)
+        step = 0.0 if self.last_time is None else min(max(sample.time - self.last_time, 0.0), 1.0)
+        gain = min(step / s.stall_delay, 1.0)
+        mx, my = self.push_mean
+        mean = (mx + gain * (fx - mx), my + gain * (fy - my))
+        push = math.hypot(*mean)  # the push filtered over ~stall_delay: no ripple
         if speed < s.stall_speed:
             if push <= b + s.stall_margin:  # held, not pushed: the floor stays, no ramp
-                return {} if self.stall_since is None else {"stall_since": None, "stall_time": None}
-            if self.stall_since is None:
-                return {"stall_since": sample.time}
-            if sample.time - self.stall_since < s.stall_delay - 1e-9:
-                return {}
-            if self.stall_time is None:
-                return {"stall_floor": min(max(floor, push), s.max_force),
-                        "stall_time": sample.time}  # fmt: skip
-            dt = max(sample.time - self.stall_time, 0.0)
-            raised = min(max(floor, push) + s.stall_ramp * dt, s.max_force)
-            return {"stall_floor": raised, "stall_time": sample.time}
-        along = (fx * vx + fy * vy) / speed
-        lowered = min(floor, max(along - c * speed, 0.0))
-        return {"stall_floor": 0.0 if lowered <= b else lowered, "stall_time": None,
-                "stall_since": None}  # fmt: skip
+                return {"stall_time": None, "stall_since": None, "push_mean": mean}
+            since = sample.time if self.stall_since is None else self.stall_since
+            if sample.time - since < s.stall_delay - 1e-9:
+                return {"stall_time": sample.time, "stall_since": since, "push_mean": mean}
+            raised = max(floor, b) + s.stall_ramp * dt
+            return {"stall_floor": min(raised, s.max_force), "stall_time": sample.time,
+                    "stall_since": since, "push_mean": mean}  # fmt: skip
+        implied = (fx * vx + fy * vy) / speed - c * speed  # the Coulomb this sample needs
+        base = floor if floor > 0.0 else b
+        if floor == 0.0 and implied <= b + s.stall_margin:
+            return {"stall_time": sample.time, "stall_since": None, "push_mean": mean}
+        tracked = base + (dt / s.track_time) * (implied - base)
+        tracked = min(tracked, s.max_force)
+        return {"stall_floor": tracked if tracked > b else 0.0, "stall_time": sample.time,
+                "stall_since": None, "push_mean": mean}  # fmt: skip
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None

@@ -1,0 +1,106 @@
+"""The operator is told when the table got heavier, and a step of the table is measured
+(wbmpc.reliability.adaptation)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from wbmpc.force.model import FrictionForceModel, FrictionParams
+from wbmpc.reliability.adaptation import (
+    ADAPTED_ERROR,
+    ERROR_WINDOW,
+    WATCH_CYCLES,
+    AdaptationRecord,
+    ForceWatch,
+    worst,
+)
+
+NOMINAL = FrictionForceModel(FrictionParams(viscous=30.0, coulomb=20.0))
+HEAVY = FrictionForceModel(FrictionParams(viscous=120.0, coulomb=80.0))
+
+
+class Track:
+    """An object track moving at 0.1 m/s along x."""
+
+    def velocity(self, t: float):
+        return (0.1, 0.0, 0.0)
+
+
+PLAN = SimpleNamespace(grasp=object(), object_track=Track())
+
+
+def test_a_heavier_table_is_told_once_after_it_held_for_some_cycles():
+    events: list = []
+    watch = ForceWatch(events)
+    assert watch.cycle(0.0, PLAN, NOMINAL) == pytest.approx(23.0)  # 30 * 0.1 + 20
+    for k in range(1, WATCH_CYCLES):
+        watch.cycle(0.15 * k, PLAN, HEAVY)
+    assert events == []  # not yet: a planned push that flickers is not told
+    watch.cycle(0.15 * WATCH_CYCLES, PLAN, HEAVY)
+    assert len(events) == 1
+    when, kind, message, data = events[0]
+    assert when == pytest.approx(0.15 * WATCH_CYCLES) and kind == "force_model"
+    assert message == "the table got heavier: pushing with 92 N"
+    assert data["force"] == pytest.approx(92.0) and data["before"] == pytest.approx(23.0)
+    for k in range(10):
+        watch.cycle(1.0 + 0.15 * k, PLAN, HEAVY)
+    assert len(events) == 1  # told once
+    for k in range(WATCH_CYCLES):
+        watch.cycle(3.0 + 0.15 * k, PLAN, NOMINAL)
+    assert events[-1][2] == "the table got lighter: pushing with 23 N"
+
+
+def test_a_flickering_prediction_is_not_told():
+    events: list = []
+    watch = ForceWatch(events)
+    for k in range(30):
+        watch.cycle(0.15 * k, PLAN, HEAVY if k % 2 else NOMINAL)
+    assert events == []
+
+
+def test_nothing_is_said_without_a_grasp():
+    watch = ForceWatch(events := [])
+    free = SimpleNamespace(grasp=None, object_track=None)
+    assert watch.cycle(0.0, free, HEAVY) is None and events == []
+
+
+def _record(adapt_at: float, speed_after: float) -> AdaptationRecord:
+    """Checks every 10 ms, a step at 4 s: the measured push 25 -> 90 N at once, the
+    planned one 25 N until ``adapt_at``, then 90 N; the table at 0.1 m/s, then
+    ``speed_after``."""
+    record = AdaptationRecord()
+    planned = np.array([0.1, 0.0])
+    for t in np.arange(300, 700) / 100.0:
+        after = t >= 4.0
+        push = np.array([90.0 if after else 25.0, 0.0])
+        speed = speed_after if t >= 4.5 else 0.1
+        record.add(float(t), planned, np.array([speed, 0.0]), push, 90.0 if t >= adapt_at else 25.0)
+    return record
+
+
+def test_the_step_metrics_say_when_it_adapted_and_how_fast_the_table_went():
+    m = _record(adapt_at=4.4, speed_after=0.06).step_metrics(4.0)
+    assert m["force_error_before"] == pytest.approx(0.0)
+    assert m["force_error_after"] == pytest.approx(0.0)
+    # the first 0.25 s window within 15 %: at most 13.5/65 of it before 4.4 s, from 4.35 s
+    least = 4.4 - ERROR_WINDOW * (ADAPTED_ERROR * 90.0 / 65.0)
+    assert m["time_to_adapt_s"] == pytest.approx(np.ceil(least * 100) / 100 + ERROR_WINDOW - 4.0)
+    assert m["speed_share"] == pytest.approx(0.6)
+    assert m["push_after_n"] == pytest.approx(90.0)
+
+
+def test_a_model_that_never_adapts_has_no_time_to_adapt_and_a_large_error():
+    m = _record(adapt_at=99.0, speed_after=0.02).step_metrics(4.0)
+    assert m["time_to_adapt_s"] is None
+    assert m["force_error_after"] == pytest.approx(65.0 / 90.0)
+    assert m["speed_share"] == pytest.approx(0.2)
+
+
+def test_worst_of_the_steps():
+    steps = [{"speed_share": 0.7, "e": 0.1}, {"speed_share": 0.5, "e": 0.2}]
+    assert worst(steps, "speed_share", largest=False) == 0.5
+    assert worst(steps, "e", largest=True) == 0.2
+    assert worst([{"e": None}], "e", largest=True) is None
