@@ -87,7 +87,8 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "contact_since": model.contact_since,
                 "counts": model.counts,
                 "last_reason": model.last_reason,
-                "stall_floor": model.stall_floor,
+                "track_force": model.track_force,
+                "track_speed": model.track_speed,
                 "stall_time": model.stall_time,
                 "stall_since": model.stall_since,
                 "push_mean": list(model.push_mean),
@@ -189,7 +190,8 @@ class RunTable(Schema):
     contact_since: float | None
     counts: Annotated[dict[str, Index], Reason("expected a table of counts >= 0")]
     last_reason: str
-    stall_floor: float = 0.0  # the Coulomb floor (absent from older files)
+    track_force: float | None = None  # the tracked push (absent from older files)
+    track_speed: float = 0.0
     stall_time: float | None = None
     stall_since: float | None = None
     push_mean: tuple[float, float] = (0.0, 0.0)
@@ -258,7 +260,8 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         run.contact_since,
         dict(run.counts),
         run.last_reason,
-        run.stall_floor,
+        run.track_force,
+        run.track_speed,
         run.stall_time,
         run.stall_since,
         tuple(run.push_mean),

@@ -27,18 +27,19 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   of motion; shorter runs of outliers are dropped.
 * Until a channel has ``min_samples`` over ``min_span`` seconds (after a start
   from nothing or a reset) the model predicts that channel reactively.
-* A Coulomb floor ``b_s`` (issue 25: a table that got harder to push) follows a step of
-  the friction within ``track_time`` instead of the RLS's ``T_f``. A still or creeping
-  sample (``s < stall_speed``, 2 cm/s) that the hands push with ``|f| > b̂ + stall_margin``
-  says the static friction is more than ``b̂``, though a still table gives no regressor:
-  once such samples have lasted ``stall_delay`` s (a ripple of the push is no stall),
-  ``b_s`` rises from ``max(b_s, b̂)`` at ``stall_ramp`` N/s for as long as the table
-  stays still under that push. A moving sample pulls it towards the Coulomb it needs,
-  ``b_s <- b_s + (Δt / track_time) (f·t - ĉ s - b_s)`` (started at ``b̂`` once that is
-  more than ``b̂ + stall_margin``); it is dropped (0) once ``b̂`` explains it. The model
-  uses ``max(b̂, b_s)``; ``b_s`` and every predicted force stay within ``max_force``
-  (the largest push the balance allows), so the planner pushes harder until the table
-  yields, and no harder than balance allows.
+* A tracked operating point (issue 25: a table that got harder, or easier, to push)
+  follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
+  each moving sample the hands push (``f·t > 0``) pulls the low-passed speed and push
+  ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)``, and the model
+  predicts with the RLS's slope ``ĉ`` through that point: Coulomb ``f̄ - ĉ s̄`` instead
+  of ``b̂`` (so a late change of ``ĉ`` moves the line about the point, not the point).
+  A still or creeping sample (``s < stall_speed``, 2 cm/s) that the hands push, filtered
+  over ``stall_delay``, with ``|f| > b + stall_margin`` says the static friction is more
+  than the Coulomb in use, though a still table gives no regressor: once that lasts
+  ``stall_delay`` s (a ripple of the push is no stall) the Coulomb rises at
+  ``stall_ramp`` N/s for as long as the table stays still under that push. It and every
+  predicted force stay within ``max_force`` (the largest push the balance allows), so
+  the planner pushes harder until the table yields, and no harder than balance allows.
 """
 
 from __future__ import annotations
@@ -214,7 +215,8 @@ class OnlineForceModel(ForceModel):
     contact_since: float | None = None
     counts: dict[str, int] = field(default_factory=dict)
     last_reason: str = ""
-    stall_floor: float = 0.0  # b_s, N (module docstring)
+    track_force: float | None = None  # f̄, N (module docstring; None: not tracked yet)
+    track_speed: float = 0.0  # s̄, m/s
     stall_time: float | None = None  # s: the latest sample that moved it
     stall_since: float | None = None  # s: the first of a run of still, pushed samples
     push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over stall_delay
@@ -249,7 +251,8 @@ class OnlineForceModel(ForceModel):
             contact_since=None,
             counts={},
             last_reason="",
-            stall_floor=0.0,
+            track_force=None,
+            track_speed=0.0,
             stall_time=None,
             stall_since=None,
             push_mean=(0.0, 0.0),
@@ -261,8 +264,8 @@ class OnlineForceModel(ForceModel):
         p, s = self.prior, self.settings
         lin = self.translation.theta if self.translation.ready(s) else (p.viscous, p.coulomb)
         rot = self.rotation.theta if self.rotation.ready(s) else (p.rot_viscous, p.rot_coulomb)
-        c, b, cw, bw = (max(float(v), 0.0) for v in (*lin, *rot))
-        b = max(b, self.stall_floor)
+        c, _, cw, bw = (max(float(v), 0.0) for v in (*lin, *rot))
+        b = self.coulomb()
         return replace(p, viscous=c, coulomb=b, rot_viscous=cw, rot_coulomb=bw)
 
     def observe(self, sample: WrenchSample) -> OnlineForceModel:
@@ -288,46 +291,62 @@ class OnlineForceModel(ForceModel):
             reasons = reasons or ["still"]
         if reason is None:
             changes.update(self._stall(sample, changes.get("translation", self.translation)))
-            if changes.get("stall_floor", 0.0) > 0.0:
-                reasons.append("floor")
+            if changes.get("track_force") is not None and changes.get("stall_since"):
+                reasons.append("stall")
         counts = dict(self.counts)
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
         return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
 
-    def _stall(self, sample: WrenchSample, translation: RLSChannel) -> dict[str, object]:
-        """The Coulomb floor after ``sample`` (module docstring)."""
-        s = self.settings
+    def coulomb(self, translation: RLSChannel | None = None) -> float:
+        """The Coulomb the model predicts with (N): ``f̄ - ĉ s̄`` of the tracked operating
+        point once there is one, else the RLS's ``b̂`` (module docstring)."""
+        s, p = self.settings, self.prior
+        translation = translation or self.translation
         ready = translation.ready(s)
-        c, b = translation.theta if ready else (self.prior.viscous, self.prior.coulomb)
-        c, b = max(c, 0.0), max(b, 0.0)
+        c, b = translation.theta if ready else (p.viscous, p.coulomb)
+        if self.track_force is None:
+            return max(b, 0.0)
+        return min(max(self.track_force - max(c, 0.0) * self.track_speed, 0.0), s.max_force)
+
+    def _stall(self, sample: WrenchSample, translation: RLSChannel) -> dict[str, object]:
+        """The tracked operating point ``(s̄, f̄)`` after ``sample`` (module docstring)."""
+        s = self.settings
+        used = self.coulomb(translation)
         vx, vy, _ = sample.velocity.tolist()
         fx, fy = sample.force.tolist()
         speed = math.hypot(vx, vy)
-        floor, last = self.stall_floor, self.stall_time
+        force, last = self.track_force, self.stall_time
         dt = 0.0 if last is None else min(max(sample.time - last, 0.0), s.track_time)
         step = 0.0 if self.last_time is None else min(max(sample.time - self.last_time, 0.0), 1.0)
         gain = min(step / s.stall_delay, 1.0)
         mx, my = self.push_mean
         mean = (mx + gain * (fx - mx), my + gain * (fy - my))
         push = math.hypot(*mean)  # the push filtered over ~stall_delay: no ripple
+        keep = {"stall_time": None, "stall_since": None, "push_mean": mean}
         if speed < s.stall_speed:
-            if push <= b + s.stall_margin:  # held, not pushed: the floor stays, no ramp
-                return {"stall_time": None, "stall_since": None, "push_mean": mean}
+            if push <= used + s.stall_margin:  # held, not pushed: nothing learned, no ramp
+                return keep
             since = sample.time if self.stall_since is None else self.stall_since
             if sample.time - since < s.stall_delay - 1e-9:
-                return {"stall_time": sample.time, "stall_since": since, "push_mean": mean}
-            raised = max(floor, b) + s.stall_ramp * dt
-            return {"stall_floor": min(raised, s.max_force), "stall_time": sample.time,
-                    "stall_since": since, "push_mean": mean}  # fmt: skip
-        implied = (fx * vx + fy * vy) / speed - c * speed  # the Coulomb this sample needs
-        base = floor if floor > 0.0 else b
-        if floor == 0.0 and implied <= b + s.stall_margin:
-            return {"stall_time": sample.time, "stall_since": None, "push_mean": mean}
-        tracked = base + (dt / s.track_time) * (implied - base)
-        tracked = min(tracked, s.max_force)
-        return {"stall_floor": tracked if tracked > b else 0.0, "stall_time": sample.time,
-                "stall_since": None, "push_mean": mean}  # fmt: skip
+                return {**keep, "stall_time": sample.time, "stall_since": since}
+            raised = min(used + s.stall_ramp * dt, s.max_force)  # f̄ - ĉ s̄ rises at the ramp
+            c = max(self.params.viscous, 0.0)
+            return {"track_force": raised + c * speed, "track_speed": speed, "push_mean": mean,
+                    "stall_time": sample.time, "stall_since": since}  # fmt: skip
+        along = (fx * vx + fy * vy) / speed
+        if along <= 0.0:  # the hands brake the table: nothing said of its friction
+            return keep
+        k = dt / s.track_time
+        if force is None:  # the first point: where the table is now
+            force, tracked_speed = along, speed
+        else:
+            force, tracked_speed = (
+                force + k * (along - force),
+                self.track_speed + k * (speed - self.track_speed),
+            )
+        return {"track_force": force, "track_speed": tracked_speed,
+                "stall_time": sample.time, "stall_since": None, "push_mean": mean}  # fmt: skip
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None

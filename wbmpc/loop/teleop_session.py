@@ -44,6 +44,7 @@ from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.scenario.file import Scenario
 from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
 from wbmpc.teleop.sources import KeyboardSource, Recorded
+from wbmpc.teleop.view import EventNotes
 from wbmpc.teleop.viewer_texts import TextPoster
 
 LOG = logging.getLogger("wbmpc.teleop")
@@ -175,6 +176,7 @@ class LiveViewer(Paced):
         self.frames = 0
         self._texts: TextPoster | None = None
         self._last_texts: tuple | None = None
+        self.notes = EventNotes()  # "the table got heavier: pushing with 85 N" (issue 25)
         self._viewer_threads: list[threading.Thread] = []
 
     def on_cycle(self, event: CycleEvent) -> bool:
@@ -194,8 +196,14 @@ class LiveViewer(Paced):
                 self._texts = TextPoster(self.handle)
         if self.stop.is_set() or not self.handle.is_running():
             return False
-        self.view, self.cycle_time = view_of(event), event.time
+        view = view_of(event)
+        view = replace(view, messages=(*view.messages, *self.notes.at(event.time)))
+        self.view, self.cycle_time = view, event.time
         return True
+
+    def on_event(self, t: float, kind: str, message: str, data) -> None:
+        """The run's events (the event log's listener): the ones the display shows."""
+        self.notes.on_event(t, kind, message, data)
 
     def frame(self, data, zmp: np.ndarray) -> None:
         h = self.handle

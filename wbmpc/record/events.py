@@ -33,6 +33,7 @@ PROBLEM_KINDS = frozenset(
         "safety",
         "fall",
         "crash",
+        "force_model",  # not a problem: the operator is told the table got heavier (issue 25)
     }
 )
 LOG = logging.getLogger("wbmpc.run")

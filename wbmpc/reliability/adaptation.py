@@ -15,7 +15,9 @@ hands' measured push along the plan ``F_m`` and the planned one ``F_p`` (N). For
 step of the table (a ``friction_change`` or ``load_change`` fault at ``t_s``)
 :meth:`~AdaptationRecord.step_metrics` gives
 
-* ``force_error_before``: ``|mean F_p - mean F_m| / mean F_m`` over ``[t_s - 1, t_s)``;
+* ``force_error_before``: ``|mean F_p - mean F_m| / max(mean F_m, FORCE_FLOOR)`` over
+  ``[t_s - 1, t_s)`` (15 % of the 6 N a table needs at friction x0.25 is under 1 N, well
+  inside the wrists' ripple: the error of a push under 10 N is counted against 10 N);
 * ``force_error_after``: the same over ``[t_s + 1, t_s + 1.5)`` (the issue's "1 s after");
 * ``time_to_adapt_s``: from ``t_s`` to the first check from which the error over a
   sliding ``ERROR_WINDOW`` is at most ``ADAPTED_ERROR`` (15 %) for the rest of the
@@ -42,6 +44,7 @@ WATCH_CYCLES = 3  # cycles in a row (0.45 s): a planned push that flickers is no
 ERROR_WINDOW = 0.25  # s: the force error is a mean over this
 ADAPTED_ERROR = 0.15  # planned and measured push within this share: adapted
 STEP_KINDS = ("friction_change", "load_change")
+FORCE_FLOOR = 10.0  # N: a force error is a share of the measured push, or of this if less
 
 
 class ForceWatch:
@@ -110,9 +113,9 @@ class AdaptationRecord:
 
         def error(lo: float, hi: float) -> float | None:
             measured, planned = mean(3, lo, hi), mean(4, lo, hi)
-            if measured is None or planned is None or abs(measured) < 1e-6:
+            if measured is None or planned is None:
                 return None
-            return abs(planned - measured) / abs(measured)
+            return abs(planned - measured) / max(abs(measured), FORCE_FLOOR)
 
         adapted = None
         end = start + 1.5

@@ -14,6 +14,10 @@ object layer's :class:`~wbmpc.object_layer.layer.CycleReport` (carried to the lo
   (the previous plan goes on);
 - "axes clipped to [-1, 1]" when the source sent a larger axis.
 
+:class:`EventNotes` keeps the lines the run told the operator as events (kind
+``"force_model"``, issue 25: "the table got heavier: pushing with 85 N") on the display
+for ``NOTE_TIME`` s of plan time.
+
 :func:`view_of` builds the Fig. 2 view of a :class:`~wbmpc.planning.observer.CycleEvent`
 in the simulation's world: plan quantities are moved by the loop's feet drift
 (``real = drift * planned``, see :func:`wbmpc.loop.closed_loop.feet_drift`) so the
@@ -34,6 +38,24 @@ from wbmpc.teleop.display import OperatorView, footprints
 
 OBJECT_FRAME_ABOVE = 0.3  # m: p_O is drawn this high above the table top (clear of the load)
 BOUND_TOLERANCE = 1e-3  # a velocity below (1 - this) of the command's is "bounded"
+NOTE_TIME = 3.0  # s of plan time an event told to the operator stays on the display
+NOTE_KINDS = ("force_model",)  # event kinds shown as display lines
+
+
+class EventNotes:
+    """The latest event of each of :data:`NOTE_KINDS`, shown for ``NOTE_TIME`` s; an
+    ``on_event`` listener of the run's event log."""
+
+    def __init__(self) -> None:
+        self._latest: dict[str, tuple[float, str]] = {}
+
+    def on_event(self, t: float, kind: str, message: str, data) -> None:
+        if kind in NOTE_KINDS:
+            self._latest[kind] = (t, message)
+
+    def at(self, now: float) -> tuple[str, ...]:
+        """The lines to show at plan time ``now`` (s)."""
+        return tuple(m for t, m in self._latest.values() if t - 1e-9 <= now <= t + NOTE_TIME)
 
 
 def cycle_notes(
