@@ -91,6 +91,7 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "track_speed": model.track_speed,
                 "stall_time": model.stall_time,
                 "stall_since": model.stall_since,
+                "stall_push": model.stall_push,
                 "push_mean": list(model.push_mean),
             },
         )
@@ -194,6 +195,7 @@ class RunTable(Schema):
     track_speed: float = 0.0
     stall_time: float | None = None
     stall_since: float | None = None
+    stall_push: float = 0.0
     push_mean: tuple[float, float] = (0.0, 0.0)
 
 
@@ -264,5 +266,6 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         run.track_speed,
         run.stall_time,
         run.stall_since,
+        run.stall_push,
         tuple(run.push_mean),
     )

@@ -37,7 +37,8 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   over ``stall_delay``, with ``|f| > b + stall_margin`` says the static friction is more
   than the Coulomb in use, though a still table gives no regressor: once that lasts
   ``stall_delay`` s (a ripple of the push is no stall) the Coulomb rises at
-  ``stall_ramp`` N/s for as long as the table stays still under that push. It and every
+  ``stall_ramp`` N/s for as long as the table stays still and the hands push at least
+  as hard as when it stalled (less ``stall_margin``). It and every
   predicted force stay within ``max_force`` (the largest push the balance allows), so
   the planner pushes harder until the table yields, and no harder than balance allows.
 """
@@ -219,6 +220,7 @@ class OnlineForceModel(ForceModel):
     track_speed: float = 0.0  # s̄, m/s
     stall_time: float | None = None  # s: the latest sample that moved it
     stall_since: float | None = None  # s: the first of a run of still, pushed samples
+    stall_push: float = 0.0  # N: the filtered push when that run began
     push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over stall_delay
     name = "online"
 
@@ -255,6 +257,7 @@ class OnlineForceModel(ForceModel):
             track_speed=0.0,
             stall_time=None,
             stall_since=None,
+            stall_push=0.0,
             push_mean=(0.0, 0.0),
         )
 
@@ -325,8 +328,14 @@ class OnlineForceModel(ForceModel):
         push = math.hypot(*mean)  # the push filtered over ~stall_delay: no ripple
         keep = {"stall_time": None, "stall_since": None, "push_mean": mean}
         if speed < s.stall_speed:
-            if push <= used + s.stall_margin:  # held, not pushed: nothing learned, no ramp
+            # a stall starts with a push over the Coulomb in use and goes on while the hands
+            # push as hard as they did then (the Coulomb may run ahead of the push: the
+            # hands follow the plan's force a cycle later)
+            stalled = self.stall_since is not None and push >= self.stall_push - s.stall_margin
+            if not stalled and push <= used + s.stall_margin:  # held, not pushed
                 return keep
+            if self.stall_since is None:
+                keep = {**keep, "stall_push": push}
             since = sample.time if self.stall_since is None else self.stall_since
             if sample.time - since < s.stall_delay - 1e-9:
                 return {**keep, "stall_time": sample.time, "stall_since": since}

@@ -18,7 +18,7 @@ the wrist readings turned to the world), the table is blocked when all of
   ``JAM_DWELL`` s in a row the hands' force over the last ``JAM_RECENT`` s was at least
   ``JAM_YIELD_SHARE`` of the largest push the balance allows (``max_push``, N: the online
   force model and the hands' Eq. 9 push up to it when the table lags) while the table's
-  speed over those ``JAM_RECENT`` s stayed under ``JAM_SPEED_RATIO`` of the plan's; or
+  speed over those ``JAM_RECENT`` s stayed under ``JAM_YIELD_RATIO`` of the plan's; or
   the table moves against the push (``v . u <= -JAM_BACK_SPEED``: something pushes it
   back).
 
@@ -26,7 +26,10 @@ A free push keeps ``M . u`` near ``|P|`` (0.9-1.1 after its first step); a table
 hits an obstacle drops to a tenth of it within 0.1 s while the hands push 40-100 N. A
 table whose casters reach a carpet (friction x4) drops as fast, to rest: its Coulomb
 friction (80 N) holds it until the hands push harder, and at 90-100 N it moves again;
-only the force it is pushed with tells the two apart. The third test tells a jam from
+only the force it is pushed with tells the two apart. Measured (the fault matrix's
+``table_jam``, 5000 N s/m, and ``step_friction_x4_push``): once the push passes 96 N the
+jammed table creeps at 15-17 % of the plan's speed, flat, while the carpeted one goes
+from 15 % to 40 % within 60 ms. The third test tells a jam from
 a table that lags the plan because it is being turned round (a 55 kg table from a
 push into a pull lags ~1 s, the hands pulling 31 N, of which its friction and inertia
 take all but ~4 N). The earlier test stays as a backstop for a table that creeps: the
@@ -58,7 +61,8 @@ JAM_OBSTACLE_SHARE = 0.2  # of which this share of the limit is more than the ta
 JAM_YIELD_SHARE = 0.8  # of the largest push the balance allows, reached without yielding
 JAM_RECENT = 0.1  # s: the hands' force that must reach it, averaged over this
 JAM_BACK_SPEED = 0.01  # m/s: the table moving against the push this fast is pushed back
-JAM_DWELL = 0.1  # s the table must not yield at that push (its speed over JAM_RECENT)
+JAM_DWELL = 0.08  # s the table must not yield at that push (its speed over JAM_RECENT)
+JAM_YIELD_RATIO = 0.2  # "does not yield": under this share of the plan's speed meanwhile
 STOP_CYCLES = 2  # cycles of stop before the release is asked
 
 
@@ -131,11 +135,9 @@ class JamDetector:
         self.recent_push = recent
         if mean <= -JAM_BACK_SPEED:  # pushed back: nothing to wait for
             return True
-        held = recent >= JAM_YIELD_SHARE * self.max_push and yielded < JAM_SPEED_RATIO
+        held = recent >= JAM_YIELD_SHARE * self.max_push and yielded < JAM_YIELD_RATIO
         self._held = self._held + 1 if held else 0
         return self._held * self.period >= JAM_DWELL - 1e-9
-        # (the dwell: a table whose friction rose starts to move within ~0.1 s of the
-        # push passing its Coulomb friction; a jammed one does not)
 
 
 class Supervisor:
