@@ -163,3 +163,14 @@ def test_the_expectation_checks_fall_outcome_and_bounds():
     ok, why = e.check({**good, "outcome": "continue", "plans_rejected": 5})
     assert not ok and "expected release" in why and "5 plans rejected" in why
     assert not e.check({**good, "object_displacement_m": 0.05})[0]
+
+
+def test_the_expectation_checks_a_step_of_the_table():
+    e = Expectation("continue", min_step_speed_share=0.5, max_step_force_error=0.15)
+    good = {"fell": False, "outcome": "continue", "step_speed_share": 0.8, "step_force_error": 0.1}
+    assert e.check(good)[0]
+    ok, why = e.check({**good, "step_speed_share": 0.3})
+    assert not ok and "0.3 of the commanded speed" in why
+    ok, why = e.check({**good, "step_force_error": 0.2})
+    assert not ok and "0.2 apart" in why
+    assert not e.check({**good, "step_speed_share": None})[0]  # no step measured: not met

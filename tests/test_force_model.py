@@ -440,3 +440,57 @@ def test_on_an_object_layer_plan_into_the_torso_problem():
     split = hand_forces(turn.force, turn.torque, offsets)
     np.testing.assert_allclose(split.sum(axis=1), 0.0, atol=1e-9)
     assert np.abs(split).max() > 2.0
+
+
+# ---------------------------------------------------- issue 25: a table that got harder to push
+NOMINAL = FrictionParams(viscous=30.0, coulomb=20.0)
+
+
+def _steady(params, start, duration, speed=0.1, rate=100.0):
+    """Samples of a table pushed along x at ``speed`` with the force ``params`` ask for."""
+    times = start + np.arange(round(duration * rate)) / rate
+    v = np.array([speed, 0.0, 0.0])
+    return [WrenchSample(t, v, params.force(v), 0.0) for t in times]
+
+
+def _push_at(model, speed=0.1):
+    motion = PlannedMotion(np.array([0.0]), np.array([[speed, 0.0, 0.0]]))
+    return float(np.hypot(*model.predict(motion).force[0]))
+
+
+def test_a_step_of_the_friction_is_followed_within_half_a_second():
+    model = feed(OnlineForceModel.start(prior=NOMINAL), _steady(NOMINAL, 0.0, 3.0))
+    assert _push_at(model) == pytest.approx(23.0, rel=0.02)
+    carpet = FrictionParams(viscous=120.0, coulomb=80.0)  # x4: 92 N at 0.1 m/s
+    stepped = feed(model, _steady(carpet, 3.0, 0.5))
+    assert _push_at(stepped) == pytest.approx(92.0, rel=0.15)  # measured: 79 N
+    assert _push_at(feed(stepped, _steady(carpet, 3.5, 1.0))) == pytest.approx(92.0, rel=0.02)
+    ice = FrictionParams(viscous=7.5, coulomb=5.0)  # x0.25: 5.75 N
+    eased = feed(model, _steady(ice, 3.0, 1.0))
+    assert _push_at(eased) == pytest.approx(5.75, abs=1.0)
+
+
+def test_a_stalled_table_is_pushed_harder_up_to_the_most_the_balance_allows():
+    model = feed(OnlineForceModel.start(prior=NOMINAL), _steady(NOMINAL, 0.0, 2.0))
+    settings = model.settings
+    still = np.zeros(3)
+    pushed = [WrenchSample(2.0 + k / 100.0, still, [60.0, 0.0], 0.0) for k in range(40)]
+    short = feed(model, pushed[: round(settings.stall_delay * 100)])
+    assert short.params.coulomb == pytest.approx(model.params.coulomb)  # a ripple, no stall
+    ramped = feed(model, pushed[:15])  # 0.1 s after a 0.05 s delay: +50 N at 1000 N/s
+    assert ramped.params.coulomb > model.params.coulomb + 30.0
+    assert "stall" in ramped.last_reason
+    full = feed(model, pushed)
+    assert full.params.coulomb == pytest.approx(settings.max_force)
+    assert _push_at(full) == pytest.approx(settings.max_force)  # never more than that
+    held = [WrenchSample(2.0 + k / 100.0, still, [10.0, 0.0], 0.0) for k in range(40)]
+    assert feed(model, held).params.coulomb == pytest.approx(model.params.coulomb)
+    moving = feed(full, _steady(FrictionParams(viscous=120.0, coulomb=80.0), 2.4, 1.5))
+    assert _push_at(moving) == pytest.approx(92.0, rel=0.05)  # it yielded: what it needs
+
+
+def test_no_prediction_passes_the_largest_push():
+    model = OnlineForceModel.start(prior=FrictionParams(viscous=2000.0, coulomb=20.0))
+    assert _push_at(model, speed=0.1) == pytest.approx(model.settings.max_force)
+    assert _push_at(model, speed=0.05) == pytest.approx(model.settings.max_force)
+    assert _push_at(model, speed=0.001) == 0.0

@@ -6,7 +6,7 @@ import numpy as np
 
 from wbmpc.object_layer.commands import Mode, ModeDecision, TeleopCommand
 from wbmpc.object_layer.layer import CycleReport
-from wbmpc.teleop.view import cycle_notes
+from wbmpc.teleop.view import NOTE_TIME, EventNotes, cycle_notes
 
 ASKED = np.array([0.2, 0.0, 0.0])  # m/s, rad/s: what the axes ask for
 
@@ -40,3 +40,17 @@ def test_clipped_axes_are_said_even_without_a_cycle_report():
     command = TeleopCommand(1.05, Mode.ROBOT, (1.5, 0.0, 0.0))
     assert command.clipped
     assert cycle_notes(None, command, ASKED) == ("axes clipped to [-1, 1]",)
+
+
+def test_a_force_model_event_is_a_display_line_for_a_few_seconds():
+    notes = EventNotes()
+    notes.on_event(4.2, "safety", "a sensor is stale: commanding a stop", {})
+    assert notes.at(4.2) == ()  # other kinds have their own lines
+    notes.on_event(4.5, "force_model", "the table got heavier: pushing with 85 N", {})
+    assert notes.at(4.4) == ()
+    assert (
+        notes.at(4.5) == notes.at(4.5 + NOTE_TIME) == ("the table got heavier: pushing with 85 N",)
+    )
+    assert notes.at(4.5 + NOTE_TIME + 0.01) == ()
+    notes.on_event(6.0, "force_model", "the table got lighter: pushing with 30 N", {})
+    assert notes.at(6.1) == ("the table got lighter: pushing with 30 N",)  # the latest only
