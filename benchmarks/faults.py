@@ -59,6 +59,8 @@ COLUMNS = (  # (header, key, format)
     ("ZMP min margin mm", "zmp_min_margin_mm", "{:+.1f}"),
     ("ZMP outside ms", "zmp_outside_ms", "{:.0f}"),
     ("RTF", "real_time_factor", "{:.2f}"),
+    ("step speed share", "step_speed_share", "{:.2f}"),
+    ("step force error", "step_force_error", "{:.2f}"),
     ("message", "message", "{}"),
 )
 
@@ -141,6 +143,9 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: d
         real_time_factor=s["real_time_factor"],
         sim_time_s=s["sim_time_s"],
         replan_ms_p99=s["replan_ms_p99"],
+        table_steps=s.get("table_steps"),  # issue 25: per friction or load step
+        step_speed_share=s.get("step_speed_share"),
+        step_force_error=s.get("step_force_error"),
     )
     return row
 

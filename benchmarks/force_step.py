@@ -78,6 +78,7 @@ def run_model(case: Path, model: str, out: Path, duration: float | None) -> dict
         "zmp_outside_after_ms": float(np.sum(margin[after] < 0.0) * period * 1e3),
         "speed_share": steps[0].get("speed_share"),
         "time_to_adapt_s": steps[0].get("time_to_adapt_s"),
+        "time_to_agree_s": steps[0].get("time_to_agree_s"),
         "force_error_after": steps[0].get("force_error_after"),
         "detections": summary["detections"][:3],
         "series": {
@@ -137,6 +138,7 @@ COLUMNS = (
     ("ZMP outside after ms", "zmp_outside_after_ms", "{:.0f}"),
     ("speed share 1.5 s", "speed_share", "{:.2f}"),
     ("adapted after s", "time_to_adapt_s", "{:.2f}"),
+    ("agree after s", "time_to_agree_s", "{:.2f}"),
 )
 
 

@@ -87,14 +87,15 @@ def test_the_step_metrics_say_when_it_adapted_and_how_fast_the_table_went():
     assert m["force_error_after"] == pytest.approx(0.0)
     # the first 0.25 s window within 15 %: at most 13.5/65 of it before 4.4 s, from 4.35 s
     least = 4.4 - ERROR_WINDOW * (ADAPTED_ERROR * 90.0 / 65.0)
-    assert m["time_to_adapt_s"] == pytest.approx(np.ceil(least * 100) / 100 + ERROR_WINDOW - 4.0)
+    assert m["time_to_agree_s"] == pytest.approx(np.ceil(least * 100) / 100 + ERROR_WINDOW - 4.0)
+    assert m["time_to_adapt_s"] == pytest.approx(0.4)  # the planned push is the new one
     assert m["speed_share"] == pytest.approx(0.6)
     assert m["push_after_n"] == pytest.approx(90.0)
 
 
 def test_a_model_that_never_adapts_has_no_time_to_adapt_and_a_large_error():
     m = _record(adapt_at=99.0, speed_after=0.02).step_metrics(4.0)
-    assert m["time_to_adapt_s"] is None
+    assert m["time_to_adapt_s"] is None and m["time_to_agree_s"] is None
     assert m["force_error_after"] == pytest.approx(65.0 / 90.0)
     assert m["speed_share"] == pytest.approx(0.2)
 

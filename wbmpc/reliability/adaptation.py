@@ -19,9 +19,13 @@ step of the table (a ``friction_change`` or ``load_change`` fault at ``t_s``)
   ``[t_s - 1, t_s)`` (15 % of the 6 N a table needs at friction x0.25 is under 1 N, well
   inside the wrists' ripple: the error of a push under 10 N is counted against 10 N);
 * ``force_error_after``: the same over ``[t_s + 1, t_s + 1.5)`` (the issue's "1 s after");
-* ``time_to_adapt_s``: from ``t_s`` to the first check from which the error over a
-  sliding ``ERROR_WINDOW`` is at most ``ADAPTED_ERROR`` (15 %) for the rest of the
-  1.5 s after the step (None: not within it);
+* ``time_to_adapt_s``: from ``t_s`` to the first check at which the planned push is
+  within ``ADAPTED_ERROR`` (15 %) of the measured one after it (the mean over
+  ``[t_s + 1, t_s + 1.5)``): how long the model took to learn the new table;
+* ``time_to_agree_s``: from ``t_s`` to the first check from which the error over a
+  sliding ``ERROR_WINDOW`` is at most ``ADAPTED_ERROR`` for the rest of the 1.5 s after
+  the step (None: not within it): the plan and the hands agree again (the table has
+  caught up what it fell behind meanwhile);
 * ``speed_share``: mean ``s_m`` over ``[t_s + 1.25, t_s + 1.5)`` over the plan's
   speed before the step (mean ``s_p`` over ``[t_s - 0.5, t_s)``): the share of the
   commanded speed reached 1.5 s after the step.
@@ -117,14 +121,20 @@ class AdaptationRecord:
                 return None
             return abs(planned - measured) / max(abs(measured), FORCE_FLOOR)
 
-        adapted = None
+        agreed = None
         end = start + 1.5
         for k in np.nonzero((t >= start) & (t < end - ERROR_WINDOW))[0]:
             lo = float(t[k])
             errors = [error(s, s + ERROR_WINDOW) for s in np.arange(lo, end - ERROR_WINDOW, 0.05)]
             if all(e is not None and e <= ADAPTED_ERROR for e in errors):
-                adapted = round(lo + ERROR_WINDOW - start, 3)
+                agreed = round(lo + ERROR_WINDOW - start, 3)
                 break
+        after = mean(3, start + 1.0, end)
+        adapted = None
+        if after is not None:
+            sel = (t >= start) & (t < end)
+            near = np.abs(a[sel, 4] - after) <= ADAPTED_ERROR * max(abs(after), FORCE_FLOOR)
+            adapted = round(float(t[sel][near][0]) - start, 3) if near.any() else None
         commanded, reached = mean(1, start - 0.5, start), mean(2, start + 1.25, end)
         share = None
         if commanded is not None and reached is not None and commanded > 1e-6:
@@ -134,9 +144,10 @@ class AdaptationRecord:
             "force_error_before": error(start - 1.0, start),
             "force_error_after": error(start + 1.0, end),
             "time_to_adapt_s": adapted,
+            "time_to_agree_s": agreed,
             "speed_share": share,
             "push_before_n": mean(3, start - 1.0, start),
-            "push_after_n": mean(3, start + 1.0, end),
+            "push_after_n": after,
         }
 
 
