@@ -29,7 +29,7 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   from nothing or a reset) the model predicts that channel reactively.
 * A tracked operating point (issue 25: a table that got harder, or easier, to push)
   follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
-  each moving sample the hands push (``f·t > 0``) pulls the low-passed speed and push
+  each moving sample pulls the low-passed speed and push
   ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)``, and the model
   predicts with the RLS's slope ``ĉ`` through that point: Coulomb ``f̄ - ĉ s̄`` instead
   of ``b̂`` (so a late change of ``ĉ`` moves the line about the point, not the point).
@@ -66,9 +66,12 @@ Pending = tuple[tuple[float, float, float], ...]
 
 #: N: the largest net push on the table the balance allows, the default of
 #: ``OnlineSettings.max_force`` and of the jam detector's ``max_push``. At the handles'
-#: 0.9 m a 120 N push asks for a 12 cm CoM lean (``z_h f / (m g)``, Talos 90.3 kg), the
-#: most the shipped torso box and the stabilizer's 8 cm offset clip keep inside the feet
-#: with margin, and 60 N per hand, well within the hands' 100 N Eq. 9 force limit.
+#: 0.9 m a 120 N push asks for a 12 cm static CoM lean ahead of the ZMP (``z_h f / (m
+#: g)``, Talos 90.3 kg), inside the shipped torso workspace (0.39 m forwards), and 60 N
+#: per hand, within the hands' 100 N Eq. 9 force limit. Not more: the jam detector
+#: must tell the fault matrix's jam (5000 N s/m) from a table that got harder to push,
+#: and at 150 N that jam creeps at 25-30 % of the plan's speed (measured: not detected
+#: within 5 s), while at 96-120 N it creeps at 15-17 %.
 MAX_PUSH = 120.0
 
 
@@ -343,9 +346,7 @@ class OnlineForceModel(ForceModel):
             c = max(self.params.viscous, 0.0)
             return {"track_force": raised + c * speed, "track_speed": speed, "push_mean": mean,
                     "stall_time": sample.time, "stall_since": since}  # fmt: skip
-        along = (fx * vx + fy * vy) / speed
-        if along <= 0.0:  # the hands brake the table: nothing said of its friction
-            return keep
+        along = (fx * vx + fy * vy) / speed  # braking (< 0) too: the mean must not be biased
         k = dt / s.track_time
         if force is None:  # the first point: where the table is now
             force, tracked_speed = along, speed
