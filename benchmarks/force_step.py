@@ -131,7 +131,7 @@ COLUMNS = (
     ("model", "model", "{}"),
     ("outcome", "outcome", "{}"),
     ("fell", "fell", "{}"),
-    ("RMS |f̂-f| before N", "force_rms_before_n", "{:.1f}"),
+    ("RMS error before N", "force_rms_before_n", "{:.1f}"),
     ("first 0.5 s N", "force_rms_first_0p5s_n", "{:.1f}"),
     ("0.5-2 s after N", "force_rms_after_n", "{:.1f}"),
     ("ZMP min after mm", "zmp_min_margin_after_mm", "{:+.1f}"),
