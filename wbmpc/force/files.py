@@ -93,6 +93,8 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "stall_since": model.stall_since,
                 "stall_push": model.stall_push,
                 "push_mean": list(model.push_mean),
+                "moving_since": model.moving_since,
+                "moved_at": model.moved_at,
             },
         )
     else:
@@ -153,6 +155,7 @@ class SettingsTable(Schema):
     stall_margin: float = 10.0  # absent from files written before the stall floor
     stall_speed: float = 0.02
     stall_delay: float = 0.05
+    start_delay: float = 0.3
     stall_ramp: float = 1000.0
     track_time: float = 0.3
     max_force: float = 120.0
@@ -197,6 +200,8 @@ class RunTable(Schema):
     stall_since: float | None = None
     stall_push: float = 0.0
     push_mean: tuple[float, float] = (0.0, 0.0)
+    moving_since: float | None = None
+    moved_at: float | None = None
 
 
 class _Document(Schema):
@@ -268,4 +273,6 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         run.stall_since,
         run.stall_push,
         tuple(run.push_mean),
+        run.moving_since,
+        run.moved_at,
     )

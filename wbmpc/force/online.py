@@ -29,14 +29,17 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   from nothing or a reset) the model predicts that channel reactively.
 * A tracked operating point (issue 25: a table that got harder, or easier, to push)
   follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
-  each moving sample pulls the low-passed speed and push
+  each moving sample, once the table has moved for ``track_time`` (a start's push
+  carries the table's m a too), pulls the low-passed speed and push
   ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)``, and the model
   predicts with the RLS's slope ``ĉ`` through that point: Coulomb ``f̄ - ĉ s̄`` instead
   of ``b̂`` (so a late change of ``ĉ`` moves the line about the point, not the point).
   A still or creeping sample (``s < stall_speed``, 2 cm/s) that the hands push, filtered
-  over ``stall_delay``, with ``|f| > b + stall_margin`` says the static friction is more
-  than the Coulomb in use, though a still table gives no regressor: once that lasts
-  ``stall_delay`` s (a ripple of the push is no stall) the Coulomb rises at
+  over 50 ms, with ``|f| > b + stall_margin`` says the static friction is more than the
+  Coulomb in use, though a still table gives no regressor: once that lasts
+  ``stall_delay`` s for a table that moved within ``start_delay`` s (a ripple of the push
+  is no stall), ``start_delay`` s for one being started from rest (it needs m a to
+  start, and a start is no stall), the Coulomb rises at
   ``stall_ramp`` N/s for as long as the table stays still and the hands push at least
   as hard as when it stalled (less ``stall_margin``). It and every
   predicted force stay within ``max_force`` (the largest push the balance allows), so
@@ -73,14 +76,15 @@ Pending = tuple[tuple[float, float, float], ...]
 #: and at 150 N that jam creeps at 25-30 % of the plan's speed (measured: not detected
 #: within 5 s), while at 96-120 N it creeps at 15-17 %.
 MAX_PUSH = 120.0
+PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
 
 
 @dataclass(frozen=True)
 class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
     units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable.
-    ``stall_margin`` (N), ``stall_speed`` (m/s), ``stall_delay`` (s), ``stall_ramp``
-    (N/s), ``track_time`` (s),
+    ``stall_margin`` (N), ``stall_speed`` (m/s), ``stall_delay`` and ``start_delay`` (s),
+    ``stall_ramp`` (N/s), ``track_time`` (s),
     ``max_force`` (N): the Coulomb floor and the largest predicted force (module
     docstring)."""
 
@@ -97,6 +101,7 @@ class OnlineSettings:
     stall_margin: float = 10.0
     stall_speed: float = 0.02
     stall_delay: float = 0.05
+    start_delay: float = 0.3
     stall_ramp: float = 1000.0
     track_time: float = 0.3
     max_force: float = MAX_PUSH
@@ -224,7 +229,9 @@ class OnlineForceModel(ForceModel):
     stall_time: float | None = None  # s: the latest sample that moved it
     stall_since: float | None = None  # s: the first of a run of still, pushed samples
     stall_push: float = 0.0  # N: the filtered push when that run began
-    push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over stall_delay
+    push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over PUSH_FILTER
+    moving_since: float | None = None  # s: the start of the current run of motion
+    moved_at: float | None = None  # s: the latest moving sample
     name = "online"
 
     @classmethod
@@ -262,6 +269,8 @@ class OnlineForceModel(ForceModel):
             stall_since=None,
             stall_push=0.0,
             push_mean=(0.0, 0.0),
+            moving_since=None,
+            moved_at=None,
         )
 
     @property
@@ -325,12 +334,13 @@ class OnlineForceModel(ForceModel):
         force, last = self.track_force, self.stall_time
         dt = 0.0 if last is None else min(max(sample.time - last, 0.0), s.track_time)
         step = 0.0 if self.last_time is None else min(max(sample.time - self.last_time, 0.0), 1.0)
-        gain = min(step / s.stall_delay, 1.0)
+        gain = min(step / PUSH_FILTER, 1.0)
         mx, my = self.push_mean
         mean = (mx + gain * (fx - mx), my + gain * (fy - my))
-        push = math.hypot(*mean)  # the push filtered over ~stall_delay: no ripple
+        push = math.hypot(*mean)  # the push filtered over ~PUSH_FILTER: no ripple
         keep = {"stall_time": None, "stall_since": None, "push_mean": mean}
         if speed < s.stall_speed:
+            keep["moving_since"] = None
             # a stall starts with a push over the Coulomb in use and goes on while the hands
             # push as hard as they did then (the Coulomb may run ahead of the push: the
             # hands follow the plan's force a cycle later)
@@ -340,12 +350,18 @@ class OnlineForceModel(ForceModel):
             if self.stall_since is None:
                 keep = {**keep, "stall_push": push}
             since = sample.time if self.stall_since is None else self.stall_since
-            if sample.time - since < s.stall_delay - 1e-9:
+            recent = self.moved_at is not None and sample.time - self.moved_at <= s.start_delay
+            delay = s.stall_delay if recent else s.start_delay  # stopped, or never started
+            if sample.time - since < delay - 1e-9:
                 return {**keep, "stall_time": sample.time, "stall_since": since}
             raised = min(used + s.stall_ramp * dt, s.max_force)  # f̄ - ĉ s̄ rises at the ramp
             c = max(self.params.viscous, 0.0)
-            return {"track_force": raised + c * speed, "track_speed": speed, "push_mean": mean,
+            return {**keep, "track_force": raised + c * speed, "track_speed": speed,
                     "stall_time": sample.time, "stall_since": since}  # fmt: skip
+        moving = self.moving_since if self.moving_since is not None else sample.time
+        keep.update(moving_since=moving, moved_at=sample.time)
+        if sample.time - moving < s.track_time - 1e-9:  # starting: the push carries m a too
+            return keep
         along = (fx * vx + fy * vy) / speed  # braking (< 0) too: the mean must not be biased
         k = dt / s.track_time
         if force is None:  # the first point: where the table is now
@@ -355,8 +371,8 @@ class OnlineForceModel(ForceModel):
                 force + k * (along - force),
                 self.track_speed + k * (speed - self.track_speed),
             )
-        return {"track_force": force, "track_speed": tracked_speed,
-                "stall_time": sample.time, "stall_since": None, "push_mean": mean}  # fmt: skip
+        return {**keep, "track_force": force, "track_speed": tracked_speed,
+                "stall_time": sample.time}  # fmt: skip
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None
