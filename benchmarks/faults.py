@@ -69,7 +69,8 @@ def sweep_run(path: Path, duration: float | None) -> SweepRun | None:
     """The run of one fault scenario (None: the file is refused, see :func:`run_case`)."""
     try:
         document = read_toml(path, "scenario file not found")
-        settings = RunSettings(duration=duration, progress=False)
+        # issue 25: the online force model, which the friction and load steps need
+        settings = RunSettings(duration=duration, progress=False, force_model="online")
         return make_run(path, document, settings, name=path.stem)
     except WbmpcError:
         return None

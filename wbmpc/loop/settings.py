@@ -42,7 +42,7 @@ class RunSettings:
 
     controller: str = "qp"
     duration: float | None = None
-    force_model: str = "online"
+    force_model: str = "friction"
     force_model_path: Path | None = None
     video: bool = False
     video_size: tuple[int, int] = (640, 480)  # pixels (width, height) of --video frames
