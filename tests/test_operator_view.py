@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import Mode, ModeDecision, TeleopCommand
 from wbmpc.object_layer.layer import CycleReport
-from wbmpc.teleop.view import cycle_notes
+from wbmpc.teleop.view import NOTE_TIME, EventNotes, cycle_notes
 
 ASKED = np.array([0.2, 0.0, 0.0])  # m/s, rad/s: what the axes ask for
 
@@ -55,3 +56,19 @@ def test_the_granted_share_is_the_bound_over_the_command_per_axis():
     assert granted_share(report(hands, ModeDecision(apply=True)), hands, asked) == (None, None)
     deferred = report(command, ModeDecision(apply=False, deferred=True))
     assert granted_share(deferred, command, asked) == (None, None)
+
+
+def test_a_force_model_event_is_a_display_line_for_a_few_seconds():
+    notes = EventNotes()
+    notes.on_event(Event(t=4.2, kind=Kind.SAFETY, message="a sensor is stale: commanding a stop"))
+    assert notes.at(4.2) == ()  # other kinds have their own lines
+    heavier = "the table got heavier: pushing with 85 N"
+    notes.on_event(Event(t=4.5, kind=Kind.FORCE_MODEL, message=heavier))
+    assert notes.at(4.4) == ()
+    assert (
+        notes.at(4.5) == notes.at(4.5 + NOTE_TIME) == ("the table got heavier: pushing with 85 N",)
+    )
+    assert notes.at(4.5 + NOTE_TIME + 0.01) == ()
+    lighter = "the table got lighter: pushing with 30 N"
+    notes.on_event(Event(t=6.0, kind=Kind.FORCE_MODEL, message=lighter))
+    assert notes.at(6.1) == ("the table got lighter: pushing with 30 N",)  # the latest only

@@ -53,6 +53,7 @@ class Kind(StrEnum):
     CRASH = "crash"  # the run raised
     PLANNER = "planner"  # the planner process died or hung and was replaced
     COMMANDS = "commands"  # a script's commands paused or ended (no input problem)
+    FORCE_MODEL = "force_model"  # the table got heavier or lighter: the push planned now
 
     @classmethod
     def _missing_(cls, value: object) -> Kind:
@@ -75,6 +76,7 @@ PROBLEM_KINDS = frozenset(
         Kind.FALL,
         Kind.CRASH,
         Kind.PLANNER,
+        Kind.FORCE_MODEL,  # not a fault: the operator is told on the console too (issue 25)
     }
 )
 

@@ -87,6 +87,14 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "contact_since": model.contact_since,
                 "counts": model.counts,
                 "last_reason": model.last_reason,
+                "track_force": model.track_force,
+                "track_speed": model.track_speed,
+                "stall_time": model.stall_time,
+                "stall_since": model.stall_since,
+                "stall_push": model.stall_push,
+                "push_mean": list(model.push_mean),
+                "moving_since": model.moving_since,
+                "moved_at": model.moved_at,
             },
         )
     else:
@@ -144,6 +152,13 @@ class SettingsTable(Schema):
     min_samples: int
     min_span: float
     max_pending: int
+    stall_margin: float = 10.0  # absent from files written before the stall floor
+    stall_speed: float = 0.02
+    stall_delay: float = 0.05
+    start_delay: float = 0.3
+    stall_ramp: float = 1000.0
+    track_time: float = 0.3
+    max_force: float = 120.0
     screen: ScreenTable
 
 
@@ -179,6 +194,14 @@ class RunTable(Schema):
     contact_since: float | None
     counts: Annotated[dict[str, Index], Reason("expected a table of counts >= 0")]
     last_reason: str
+    track_force: float | None = None  # the tracked push (absent from older files)
+    track_speed: float = 0.0
+    stall_time: float | None = None
+    stall_since: float | None = None
+    stall_push: float = 0.0
+    push_mean: tuple[float, float] = (0.0, 0.0)
+    moving_since: float | None = None
+    moved_at: float | None = None
 
 
 class _Document(Schema):
@@ -244,4 +267,12 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         run.contact_since,
         dict(run.counts),
         run.last_reason,
+        run.track_force,
+        run.track_speed,
+        run.stall_time,
+        run.stall_since,
+        run.stall_push,
+        tuple(run.push_mean),
+        run.moving_since,
+        run.moved_at,
     )

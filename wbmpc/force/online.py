@@ -27,6 +27,23 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   of motion; shorter runs of outliers are dropped.
 * Until a channel has ``min_samples`` over ``min_span`` seconds (after a start
   from nothing or a reset) the model predicts that channel reactively.
+* A tracked operating point (issue 25: a table that got harder, or easier, to push)
+  follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
+  each moving sample, once the table has moved for ``track_time`` (a start's push
+  carries the table's m a too), pulls the low-passed speed and push
+  ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)``, and the model
+  predicts with the RLS's slope ``ĉ`` through that point: Coulomb ``f̄ - ĉ s̄`` instead
+  of ``b̂`` (so a late change of ``ĉ`` moves the line about the point, not the point).
+  A still or creeping sample (``s < stall_speed``, 2 cm/s) that the hands push, filtered
+  over 50 ms, with ``|f| > b + stall_margin`` says the static friction is more than the
+  Coulomb in use, though a still table gives no regressor: once that lasts
+  ``stall_delay`` s for a table that moved within ``start_delay`` s (a ripple of the push
+  is no stall), ``start_delay`` s for one being started from rest (it needs m a to
+  start, and a start is no stall), the Coulomb rises at
+  ``stall_ramp`` N/s for as long as the table stays still and the hands push at least
+  as hard as when it stalled (less ``stall_margin``). It and every
+  predicted force stay within ``max_force`` (the largest push the balance allows), so
+  the planner pushes harder until the table yields, and no harder than balance allows.
 """
 
 from __future__ import annotations
@@ -50,11 +67,26 @@ from wbmpc.force.model import (
 
 Pending = tuple[tuple[float, float, float], ...]
 
+#: N: the largest net push on the table the balance allows, the default of
+#: ``OnlineSettings.max_force`` and of the jam detector's ``max_push``. At the handles'
+#: 0.9 m a 120 N push asks for a 12 cm static CoM lean ahead of the ZMP (``z_h f / (m
+#: g)``, Talos 90.3 kg), inside the shipped torso workspace (0.39 m forwards), and 60 N
+#: per hand, within the hands' 100 N Eq. 9 force limit. Not more: the jam detector
+#: must tell the fault matrix's jam (5000 N s/m) from a table that got harder to push,
+#: and at 150 N that jam creeps at 25-30 % of the plan's speed (measured: not detected
+#: within 5 s), while at 96-120 N it creeps at 15-17 %.
+MAX_PUSH = 120.0
+PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
+
 
 @dataclass(frozen=True)
 class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
-    units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable."""
+    units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable.
+    ``stall_margin`` (N), ``stall_speed`` (m/s), ``stall_delay`` and ``start_delay`` (s),
+    ``stall_ramp`` (N/s), ``track_time`` (s),
+    ``max_force`` (N): the Coulomb floor and the largest predicted force (module
+    docstring)."""
 
     forgetting_time: float = 2.0
     initial_covariance: float = 100.0
@@ -66,12 +98,21 @@ class OnlineSettings:
     min_samples: int = 10
     min_span: float = 0.5
     max_pending: int = 2000
+    stall_margin: float = 10.0
+    stall_speed: float = 0.02
+    stall_delay: float = 0.05
+    start_delay: float = 0.3
+    stall_ramp: float = 1000.0
+    track_time: float = 0.3
+    max_force: float = MAX_PUSH
     screen: SampleScreen = field(default_factory=SampleScreen)
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name != "screen" and (not math.isfinite(value) or value <= 0):
+            if f.name == "screen":
+                continue
+            if not math.isfinite(value) or value <= 0:
                 raise InvalidProblemError(f.name, f"expected a finite value > 0, got {value}")
 
 
@@ -183,6 +224,14 @@ class OnlineForceModel(ForceModel):
     contact_since: float | None = None
     counts: dict[str, int] = field(default_factory=dict)
     last_reason: str = ""
+    track_force: float | None = None  # f̄, N (module docstring; None: not tracked yet)
+    track_speed: float = 0.0  # s̄, m/s
+    stall_time: float | None = None  # s: the latest sample that moved it
+    stall_since: float | None = None  # s: the first of a run of still, pushed samples
+    stall_push: float = 0.0  # N: the filtered push when that run began
+    push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over PUSH_FILTER
+    moving_since: float | None = None  # s: the start of the current run of motion
+    moved_at: float | None = None  # s: the latest moving sample
     name = "online"
 
     @classmethod
@@ -214,6 +263,14 @@ class OnlineForceModel(ForceModel):
             contact_since=None,
             counts={},
             last_reason="",
+            track_force=None,
+            track_speed=0.0,
+            stall_time=None,
+            stall_since=None,
+            stall_push=0.0,
+            push_mean=(0.0, 0.0),
+            moving_since=None,
+            moved_at=None,
         )
 
     @property
@@ -222,7 +279,8 @@ class OnlineForceModel(ForceModel):
         p, s = self.prior, self.settings
         lin = self.translation.theta if self.translation.ready(s) else (p.viscous, p.coulomb)
         rot = self.rotation.theta if self.rotation.ready(s) else (p.rot_viscous, p.rot_coulomb)
-        c, b, cw, bw = (max(float(v), 0.0) for v in (*lin, *rot))
+        c, _, cw, bw = (max(float(v), 0.0) for v in (*lin, *rot))
+        b = self.coulomb()
         return replace(p, viscous=c, coulomb=b, rot_viscous=cw, rot_coulomb=bw)
 
     def observe(self, sample: WrenchSample) -> OnlineForceModel:
@@ -246,10 +304,75 @@ class OnlineForceModel(ForceModel):
                     changes[name], why = getattr(self, name).update(sample.time, *row, s, floor)
                     reasons.append(why)
             reasons = reasons or ["still"]
+        if reason is None:
+            changes.update(self._stall(sample, changes.get("translation", self.translation)))
+            if changes.get("track_force") is not None and changes.get("stall_since"):
+                reasons.append("stall")
         counts = dict(self.counts)
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
         return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
+
+    def coulomb(self, translation: RLSChannel | None = None) -> float:
+        """The Coulomb the model predicts with (N): ``f̄ - ĉ s̄`` of the tracked operating
+        point once there is one, else the RLS's ``b̂`` (module docstring)."""
+        s, p = self.settings, self.prior
+        translation = translation or self.translation
+        ready = translation.ready(s)
+        c, b = translation.theta if ready else (p.viscous, p.coulomb)
+        if self.track_force is None:
+            return max(b, 0.0)
+        return min(max(self.track_force - max(c, 0.0) * self.track_speed, 0.0), s.max_force)
+
+    def _stall(self, sample: WrenchSample, translation: RLSChannel) -> dict[str, object]:
+        """The tracked operating point ``(s̄, f̄)`` after ``sample`` (module docstring)."""
+        s = self.settings
+        used = self.coulomb(translation)
+        vx, vy, _ = sample.velocity.tolist()
+        fx, fy = sample.force.tolist()
+        speed = math.hypot(vx, vy)
+        force, last = self.track_force, self.stall_time
+        dt = 0.0 if last is None else min(max(sample.time - last, 0.0), s.track_time)
+        step = 0.0 if self.last_time is None else min(max(sample.time - self.last_time, 0.0), 1.0)
+        gain = min(step / PUSH_FILTER, 1.0)
+        mx, my = self.push_mean
+        mean = (mx + gain * (fx - mx), my + gain * (fy - my))
+        push = math.hypot(*mean)  # the push filtered over ~PUSH_FILTER: no ripple
+        keep = {"stall_time": None, "stall_since": None, "push_mean": mean}
+        if speed < s.stall_speed:
+            keep["moving_since"] = None
+            # a stall starts with a push over the Coulomb in use and goes on while the hands
+            # push as hard as they did then (the Coulomb may run ahead of the push: the
+            # hands follow the plan's force a cycle later)
+            stalled = self.stall_since is not None and push >= self.stall_push - s.stall_margin
+            if not stalled and push <= used + s.stall_margin:  # held, not pushed
+                return keep
+            if self.stall_since is None:
+                keep = {**keep, "stall_push": push}
+            since = sample.time if self.stall_since is None else self.stall_since
+            recent = self.moved_at is not None and sample.time - self.moved_at <= s.start_delay
+            delay = s.stall_delay if recent else s.start_delay  # stopped, or never started
+            if sample.time - since < delay - 1e-9:
+                return {**keep, "stall_time": sample.time, "stall_since": since}
+            raised = min(used + s.stall_ramp * dt, s.max_force)  # f̄ - ĉ s̄ rises at the ramp
+            c = max(self.params.viscous, 0.0)
+            return {**keep, "track_force": raised + c * speed, "track_speed": speed,
+                    "stall_time": sample.time, "stall_since": since}  # fmt: skip
+        moving = self.moving_since if self.moving_since is not None else sample.time
+        keep.update(moving_since=moving, moved_at=sample.time)
+        if sample.time - moving < s.track_time - 1e-9:  # starting: the push carries m a too
+            return keep
+        along = (fx * vx + fy * vy) / speed  # braking (< 0) too: the mean must not be biased
+        k = dt / s.track_time
+        if force is None:  # the first point: where the table is now
+            force, tracked_speed = along, speed
+        else:
+            force, tracked_speed = (
+                force + k * (along - force),
+                self.track_speed + k * (speed - self.track_speed),
+            )
+        return {**keep, "track_force": force, "track_speed": tracked_speed,
+                "stall_time": sample.time}  # fmt: skip
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None
@@ -258,11 +381,16 @@ class OnlineForceModel(ForceModel):
         model = friction_prediction(self.params, motion, measured)
         lin_ready = self.translation.ready(self.settings)
         rot_ready = self.rotation.ready(self.settings)
-        if lin_ready and rot_ready:
-            return model
-        reactive = ReactiveForceModel().predict(motion, measured)
-        return ForcePrediction(
-            motion.times,
-            model.force if lin_ready else reactive.force,
-            model.torque if rot_ready else reactive.torque,
-        )
+        force = model.force
+        if not (lin_ready and rot_ready):
+            reactive = ReactiveForceModel().predict(motion, measured)
+            force = model.force if lin_ready else reactive.force
+            model = ForcePrediction(
+                motion.times, force, model.torque if rot_ready else reactive.torque
+            )
+        size = np.hypot(force[:, 0], force[:, 1])
+        most = self.settings.max_force
+        if np.any(size > most):  # no more than the balance allows
+            scale = np.where(size > most, most / np.maximum(size, 1e-12), 1.0)
+            model = ForcePrediction(motion.times, force * scale[:, None], model.torque)
+        return model

@@ -62,6 +62,8 @@ COLUMNS = (  # (header, key, format)
     ("ZMP min margin mm", "zmp_min_margin_mm", "{:+.1f}"),
     ("ZMP outside ms", "zmp_outside_ms", "{:.0f}"),
     ("RTF", "real_time_factor", "{:.2f}"),
+    ("step speed share", "step_speed_share", "{:.2f}"),
+    ("step force error", "step_force_error", "{:.2f}"),
     ("message", "message", "{}"),
 )
 
@@ -70,7 +72,8 @@ def sweep_run(path: Path, duration: float | None) -> SweepRun | None:
     """The run of one fault scenario (None: the file is refused, see :func:`run_case`)."""
     try:
         document = read_toml(path, "scenario file not found")
-        settings = RunSettings(duration=duration, progress=False)
+        # issue 25: the online force model, which the friction and load steps need
+        settings = RunSettings(duration=duration, progress=False, force_model="online")
         return make_run(path, document, settings, name=path.stem)
     except WbmpcError:
         return None
@@ -144,6 +147,9 @@ def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: d
         real_time_factor=s["real_time_factor"],
         sim_time_s=s["sim_time_s"],
         replan_ms_p99=s["replan_ms_p99"],
+        table_steps=s.get("table_steps"),  # issue 25: per friction or load step
+        step_speed_share=s.get("step_speed_share"),
+        step_force_error=s.get("step_force_error"),
     )
     return row
 
