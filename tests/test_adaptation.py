@@ -41,7 +41,7 @@ def test_a_heavier_table_is_told_once_after_it_held_for_some_cycles():
     assert events == []  # not yet: a planned push that flickers is not told
     watch.cycle(0.15 * WATCH_CYCLES, PLAN, HEAVY)
     assert len(events) == 1
-    when, kind, message, data = events[0]
+    when, kind, message, data = events[0].t, events[0].kind, events[0].message, events[0].data
     assert when == pytest.approx(0.15 * WATCH_CYCLES) and kind == "force_model"
     assert message == "the table got heavier: pushing with 92 N"
     assert data["force"] == pytest.approx(92.0) and data["before"] == pytest.approx(23.0)
@@ -50,7 +50,7 @@ def test_a_heavier_table_is_told_once_after_it_held_for_some_cycles():
     assert len(events) == 1  # told once
     for k in range(WATCH_CYCLES):
         watch.cycle(3.0 + 0.15 * k, PLAN, NOMINAL)
-    assert events[-1][2] == "the table got lighter: pushing with 23 N"
+    assert events[-1].message == "the table got lighter: pushing with 23 N"
 
 
 def test_a_flickering_prediction_is_not_told():

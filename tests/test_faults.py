@@ -166,7 +166,7 @@ def test_the_expectation_checks_fall_outcome_and_bounds():
 
 
 def test_the_expectation_checks_a_step_of_the_table():
-    e = Expectation("continue", min_step_speed_share=0.5, max_step_force_error=0.15)
+    e = Expectation(outcome="continue", min_step_speed_share=0.5, max_step_force_error=0.15)
     good = {"fell": False, "outcome": "continue", "step_speed_share": 0.8, "step_force_error": 0.1}
     assert e.check(good)[0]
     ok, why = e.check({**good, "step_speed_share": 0.3})

@@ -99,9 +99,11 @@ def test_the_end_of_a_script_is_no_input_problem():
     guard = InputGuard(ScriptSource(entries), events, validity=2.0)
     samples = cycles(guard, 60)
     assert guard.problems == {}  # neither the pause nor the end is a problem of the input
-    assert [(round(e[0], 2), e[1]) for e in events] == [(3.0, "commands"), (5.1, "commands")]
-    assert "the script pauses (its last command at 0.90 s)" in events[0][2]
-    assert events[1][2] == "the commands ended (the last at 4.95 s): the robot is coming to rest"
+    assert [(round(e.t, 2), e.kind) for e in events] == [(3.0, "commands"), (5.1, "commands")]
+    assert "the script pauses (its last command at 0.90 s)" in events[0].message
+    assert (
+        events[1].message == "the commands ended (the last at 4.95 s): the robot is coming to rest"
+    )
     assert samples[-1].ended and not samples[20].ended  # 3.0 s: paused, not ended
     assert all(not s.rest_now for s in samples)
 
@@ -111,7 +113,7 @@ def test_the_end_of_a_recording_is_no_input_problem_but_its_gaps_are():
     events = []
     guard = InputGuard(RecordingSource(sent), events, 2.0)
     cycles(guard, 40)
-    assert [(round(e[0], 2), e[1], e[3]) for e in events] == [
+    assert [(round(e.t, 2), e.kind, dict(e.data)) for e in events] == [
         (2.1, "input", {"problem": "gap"}),  # a gap in the live session it recorded
         (3.15, "commands", {"end": True}),
     ]
@@ -143,8 +145,8 @@ def test_an_unplugged_pad_says_rest_now_at_once_while_it_lasts():
     lost = [s for s in samples if s.rest_now]
     assert [round(s.time, 2) for s in lost] == [1.05, 1.2, 1.35, 1.5, 1.65, 1.8, 1.95]
     assert all(s.command is None and s.rest_reason == "joystick disconnected" for s in lost)
-    assert [(round(e[0], 2), e[1]) for e in events] == [(1.05, "input"), (2.1, "source")]
-    assert events[0][2] == "joystick disconnected: the robot comes to rest now"
+    assert [(round(e.t, 2), e.kind) for e in events] == [(1.05, "input"), (2.1, "source")]
+    assert events[0].message == "joystick disconnected: the robot comes to rest now"
     assert guard.problems == {"lost": 1}  # no 2 s gap warning on top of it
     assert samples[-1].command is not None and not samples[-1].rest_now
 
@@ -347,7 +349,7 @@ def test_a_table_that_stopped_under_a_moderate_push_is_no_jam_until_pushed_to_th
         s.check(start + k * CHECK, planned, still, np.array([95.0, 0.0]))
     assert s.jammed_at is not None
     assert start + JAM_DWELL - 1e-9 <= s.jammed_at <= start + JAM_DWELL + JAM_RECENT + 1e-9
-    assert "does not yield at" in events[-1][2]
+    assert "does not yield at" in events[-1].message
 
 
 def test_a_table_that_yields_at_the_larger_push_is_no_jam():
@@ -366,7 +368,7 @@ def test_a_table_pushed_back_against_the_hands_is_a_jam_at_once():
     planned, back = np.array([0.08, 0.0]), np.array([-0.03, 0.0])
     for k in range(round(JAM_WINDOW / CHECK)):
         s.check(k * CHECK, planned, back, np.array([50.0, 0.0]))
-    assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK) and events[-1][3]["detector"] == "jam"
+    assert s.jammed_at == pytest.approx(JAM_WINDOW - CHECK) and events[-1].data["detector"] == "jam"
 
 
 def test_a_stale_sensor_stops_until_it_is_good():

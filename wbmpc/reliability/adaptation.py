@@ -5,9 +5,9 @@ force model the planner uses. The push it plans, ``F = |f̂(v_plan)|`` (N, the m
 prediction at the plan's table velocity now, on the object), is compared with the push
 last told to the operator, ``F_0`` (the first planned push after the grasp): once
 ``|F - F_0| >= WATCH_SHARE F_0`` and ``>= WATCH_FORCE`` for ``WATCH_CYCLES`` cycles in
-a row, the same way, the run gets one event of kind
-``"force_model"`` (``(t, "force_model", message, data)``; the display line is its
-message, "the table got heavier: pushing with 85 N") and ``F_0 <- F``.
+a row, the same way, the run gets one event of kind ``"force_model"`` (an
+:class:`~wbmpc.core.events.Event`; the display line is its message, "the table got
+heavier: pushing with 85 N") and ``F_0 <- F``.
 
 :class:`AdaptationRecord` keeps, every check (10 ms) while both hands hold the table,
 the plan's table speed ``s_p``, the measured one along the plan ``s_m`` (m/s), the
@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from wbmpc.core.events import Event, Kind
 from wbmpc.force.model import ForceModel, PlannedMotion
 
 WATCH_SHARE = 0.25  # of the push last told: a change this large is told again
@@ -81,10 +82,9 @@ class ForceWatch:
         if self._cycles >= WATCH_CYCLES:
             self._cycles = 0
             word = "heavier" if change > 0 else "lighter"
-            self.events.append(
-                (now, "force_model", f"the table got {word}: pushing with {push:.0f} N",
-                 {"force": push, "before": self.told, "model": model.name})
-            )  # fmt: skip
+            message = f"the table got {word}: pushing with {push:.0f} N"
+            data = {"force": push, "before": self.told, "model": model.name}
+            self.events.append(Event(t=now, kind=Kind.FORCE_MODEL, message=message, data=data))
             self.told = push
         return push
 

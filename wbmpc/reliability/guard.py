@@ -129,14 +129,26 @@ class InputGuard:
             if not self._ended_reported:  # the stream's end, not a problem of the input
                 self._ended_reported = self._gap_reported = True
                 text = f"the commands ended (the last at {self.last_valid:.2f} s)"
-                self.events.append((now, "commands", f"{text}: the robot is coming to rest",
-                                    {"end": True}))  # fmt: skip
+                self.events.append(
+                    Event(
+                        t=now,
+                        kind=Kind.COMMANDS,
+                        message=f"{text}: the robot is coming to rest",
+                        data={"end": True},
+                    )
+                )
         elif self.last_valid is not None and not self._gap_reported and not sample.rest_now:
             if now - self.last_valid >= self.validity - 1e-9 and not self.source.live:
                 self._gap_reported = True  # a pause the script holds: not an input problem
                 text = f"the script pauses (its last command at {self.last_valid:.2f} s)"
-                self.events.append((now, "commands", f"{text}: the robot is coming to rest",
-                                    {"pause": True}))  # fmt: skip
+                self.events.append(
+                    Event(
+                        t=now,
+                        kind=Kind.COMMANDS,
+                        message=f"{text}: the robot is coming to rest",
+                        data={"pause": True},
+                    )
+                )
             elif now - self.last_valid >= self.validity - 1e-9:
                 self._gap_reported = True
                 self.problems["gap"] += 1
@@ -158,12 +170,20 @@ class InputGuard:
             reason = sample.rest_reason or "input lost"
             if not self._lost:
                 self.problems["lost"] += 1
-                self.events.append((now, "input", f"{reason}: the robot comes to rest now",
-                                    {"problem": "lost"}))  # fmt: skip
+                self.events.append(
+                    Event(
+                        t=now,
+                        kind=Kind.INPUT,
+                        message=f"{reason}: the robot comes to rest now",
+                        data={"problem": "lost"},
+                    )
+                )
             self._lost = reason
             return replace(sample, command=None, rest_reason=reason)
         if self._lost:
-            self.events.append((now, "source", f"input back after: {self._lost}", {}))
+            self.events.append(
+                Event(t=now, kind=Kind.SOURCE, message=f"input back after: {self._lost}")
+            )
             self._lost = ""
         return sample
 
