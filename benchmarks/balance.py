@@ -175,7 +175,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
         if run_dir is None and not args.no_run:
             run_dir = args.out / "runs" / name
             begin = time.perf_counter()
-            run_closed_loop(known[name], run_dir, settings=RunSettings(progress=False, trace_ticks=1))
+            run_closed_loop(
+                known[name], run_dir, settings=RunSettings(progress=False, trace_ticks=1)
+            )
             print(f"{name}: run in {time.perf_counter() - begin:.0f} s", flush=True)
         if run_dir is not None:
             rows.append(measure(name, run_dir))
