@@ -31,6 +31,11 @@ Times are wall-clock (``time.perf_counter``) of one core; the numbers move with 
 else the machine runs, which ``machine.load_average`` records. No result of the
 simulation depends on them (offline runs never abandon a plan) except in
 ``pull_70kg_late``, whose abandoned plans are chosen by count, not by the clock.
+
+Each case runs with each of ``--planners`` (default both): ``real_time_factor_inline``
+with the planner in the loop's thread, ``real_time_factor_pipelined`` with it in its
+own process on the other core (issue 21; the loop keeps the last core); the tick and
+replan columns are the last run's (the pipelined one: the servo loop as it runs).
 """
 
 from __future__ import annotations
@@ -54,6 +59,7 @@ import numpy as np
 
 from wbmpc.core.resources import problems_dir
 from wbmpc.core.robot import load_robot
+from wbmpc.loop.planner_service import shared_process_planner
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.summary import summary_line
@@ -76,6 +82,7 @@ TABLE_SCENARIOS = (
     "long_mixed_operator",
 )
 VARIANTS = ("push_90kg", "pull_90kg", "walk", "pull_70kg_late")
+PLANNERS = ("inline", "process")  # --planners: the in-line loop, then the pipelined one
 KEYS = (
     "replan_ms_median",
     "replan_ms_p99",
@@ -172,13 +179,14 @@ class BareStep(RunObserver):
         return float(np.median(self.seconds) * 1e3) if self.seconds else float("nan")
 
 
-def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled") -> dict:
+def run_once(name: str, out: Path, duration: float, tick: str, planner: str) -> dict:
+    """One closed-loop run of ``name`` with ``planner`` ("inline" or "process"): its summary
+    and the bare step measured beside it."""
     scenario = scenario_of(name)
-    duration = min(scenario.duration, max_duration)
     late = name.endswith("_late")
     settings = RunSettings(  # a patched Planner.step runs in this process only: inline
         duration=duration, progress=False, realtime_deadline=late, tick=tick,
-        planner="inline" if late else "process",
+        planner="inline" if late else planner,
     )  # fmt: skip
     shutil.rmtree(out / name, ignore_errors=True)  # a run directory holds one trace
     step = Planner.step
@@ -191,11 +199,25 @@ def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled") 
         )
     finally:
         Planner.step = step
-    print(summary_line(summary), flush=True)
-    summary["physics_step_ms"] = step_ms = bare.median_ms
+    print(f"[{planner}] {summary_line(summary)}", flush=True)
+    summary["physics_step_ms"] = bare.median_ms
+    return summary
+
+
+def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled",
+             planners: tuple[str, ...] = PLANNERS) -> dict:  # fmt: skip
+    """``name`` with each planner: the servo loop's tick and the replan from the last run
+    (the pipelined one by default), the real-time factor of each."""
+    duration = min(scenario_of(name).duration, max_duration)
+    runs = {p: run_once(name, out, duration, tick, p) for p in planners}
+    summary = runs[planners[-1]]
+    step_ms = summary["physics_step_ms"]
     for stat in ("median", "p99"):
         summary[f"tick_over_step_{stat}"] = summary[f"tick_ms_{stat}"] / step_ms
     row = {"name": name, "tick": tick, **{k: summary.get(k) for k in KEYS}}
+    for planner, key in (("inline", "real_time_factor_inline"),
+                         ("process", "real_time_factor_pipelined")):  # fmt: skip
+        row[key] = runs[planner]["real_time_factor"] if planner in runs else None
     row["duration_s"] = duration
     return row
 
@@ -211,8 +233,8 @@ def markdown(doc: dict) -> str:
         "",
         "| case | tick | sim s | replan p50 ms | p99 ms | IK p50 | torso p50 | object p50 | "
         "step ms | tick p50 ms | p99 ms | tick/step p50 | p99 | RTF | late | abandoned | "
-        "fell | ZMP min margin mm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "fell | ZMP min margin mm | RTF inline | RTF pipelined |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in doc["cases"]:
         lines.append(
@@ -222,7 +244,8 @@ def markdown(doc: dict) -> str:
             f"{c['physics_step_ms']:.3f} | {c['tick_ms_median']:.3f} | {c['tick_ms_p99']:.3f} | "
             f"{c['tick_over_step_median']:.2f} | {c['tick_over_step_p99']:.2f} | "
             f"{c['real_time_factor']:.2f} | {c['replans_late']} | {c['replans_abandoned']} | "
-            f"{c['fell']} | {c['zmp_min_margin_m'] * 1e3:+.1f} |"
+            f"{c['fell']} | {c['zmp_min_margin_m'] * 1e3:+.1f} | "
+            f"{_ratio(c['real_time_factor_inline'])} | {_ratio(c['real_time_factor_pipelined'])} |"
         )
     lines += [
         "",
@@ -233,6 +256,10 @@ def markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _ratio(value) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, type=Path)
@@ -240,6 +267,13 @@ def main(argv=None) -> int:
     parser.add_argument("--max-duration", type=float, default=30.0, help="s simulated per case")
     parser.add_argument("--tick", choices=("compiled", "python"), default="compiled")
     parser.add_argument("--quick", action="store_true", help="push and walk, 3 s, no IK bench")
+    parser.add_argument(
+        "--planners",
+        nargs="+",
+        choices=PLANNERS,
+        default=list(PLANNERS),
+        help="run each case with these planners (the last gives the tick)",
+    )
     args = parser.parse_args(argv)
     if args.quick:
         args.cases, args.max_duration = list(QUICK_CASES), QUICK_DURATION
@@ -248,12 +282,15 @@ def main(argv=None) -> int:
         parser.error(f"unknown cases {unknown}; known: {[*TABLE_SCENARIOS, *VARIANTS]}")
     args.out.mkdir(parents=True, exist_ok=True)
     affinity = sorted(os.sched_getaffinity(0))
-    if len(affinity) > 1:  # one core, the last (the first often takes the interrupts)
-        os.sched_setaffinity(0, {affinity[-1]})
+    if len(affinity) > 1:  # one core, the last (the first often takes the interrupts);
+        os.sched_setaffinity(0, {affinity[-1]})  # a planner process gets another one
+        shared_process_planner().cpus = {affinity[0]}
     load_before = os.getloadavg()[0]
     doc = {"ik_step_ms_median": float("nan") if args.quick else ik_step_ms(), "cases": []}
     for name in args.cases:
-        doc["cases"].append(run_case(name, args.out, args.max_duration, args.tick))
+        doc["cases"].append(
+            run_case(name, args.out, args.max_duration, args.tick, tuple(args.planners))
+        )
     doc["machine"] = {
         "node": platform.node(),
         "python": platform.python_version(),
