@@ -61,7 +61,18 @@ class Runner(PlanTaking):
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
-        self.guard = RunGuard(loop.scenario.faults, self.events, executor=loop.executor, scene=loop.scene, source=loop.source, command_validity=loop.constants.gait.command_validity, table_pose=loop.table_pose, grasped=loop.grasped, has_object=loop.scenario.obj is not None, force_model=lambda: loop.planner.force_model)  # fmt: skip  # noqa: E501
+        self.guard = RunGuard(
+            loop.scenario.faults,
+            self.events,
+            executor=loop.executor,
+            scene=loop.scene,
+            source=loop.source,
+            command_validity=loop.constants.gait.command_validity,
+            table_pose=loop.table_pose,
+            grasped=loop.grasped,
+            has_object=loop.scenario.obj is not None,
+            force_model=lambda: loop.force_model,  # the loop's own, fed every measurement
+        )
         self.landed: set[tuple[str, float]] = set()
         self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
         self.zmp_errors: list[float] = []
