@@ -76,7 +76,7 @@ def excursions(trace) -> list[dict]:
     t = trace["time"]
     planned, real = trace["support_margin"], trace["support_margin_real"]
     modes = trace.labels("mode")
-    lands = np.array([e.time for e in trace.events if e.kind == "footstep"])
+    lands = np.array([e.t for e in trace.events if e.kind == "footstep"])
     switches = np.concatenate([lands, lands - LIFT_BEFORE_LAND])  # landings, then lifts
     out = []
     deep = np.nan_to_num(planned, nan=1.0) < -EXCURSION

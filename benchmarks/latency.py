@@ -172,7 +172,7 @@ def run_case(name: str, period: float, delay: float, out: Path, quick: bool) -> 
     )
     wall = time.perf_counter() - begin
     trace = read_trace(out / "trace")
-    constants = ObjectLayerConstants.load("talos")
+    constants = ObjectLayerConstants.from_model_file("talos")
     latency = np.asarray(plan_latencies(changes, record)) * 1e3
     hold_end = STEP_AT + HOLD_S[name] * (0.6 if quick else 1.0)
     speed = frame_speed(name, trace, constants)

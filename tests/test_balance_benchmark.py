@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wbmpc.record.schema import TraceEvent
+from wbmpc.core.events import Event, Kind
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,9 @@ class FakeTrace:
             "support_margin_real": np.asarray(real, dtype=float),
         }
         self.modes = modes
-        self.events = [TraceEvent(t, "footstep", "left foot lands") for t in landings]
+        self.events = [
+            Event(t=t, kind=Kind.FOOTSTEP, message="left foot lands") for t in landings
+        ]
 
     def __getitem__(self, name):
         return self.columns[name]

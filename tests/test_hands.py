@@ -24,7 +24,7 @@ SCENARIOS = models_dir().parent / "problems" / "scenarios"
 def released():
     """The push scenario's table with the hands free (not grasping): planner, state."""
     scenario = Scenario.load(SCENARIOS / "push.toml")
-    constants = ObjectLayerConstants.load(scenario.model)
+    constants = ObjectLayerConstants.from_model_file(scenario.model)
     layer = ObjectLayer(constants, scenario.obj, scenario.interpretation)
     planner = Planner(load_robot(scenario.model), layer, hands=ReachingHands())
     state = planner.initial(layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False))

@@ -57,7 +57,7 @@ def standing():
     """Half-sitting in the scene after 0.4 s of settling: data, support, sensors."""
     scene = build_scene()
     m, d = scene.model, mujoco.MjData(scene.model)
-    scene.reset_half_sitting(d)
+    scene.reset_standing(d)
     for _ in range(200):
         mujoco.mj_step(m, d)
     return scene, d, RealSupport(scene), Sensors(scene)
