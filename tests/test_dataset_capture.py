@@ -95,8 +95,8 @@ def test_a_live_session_appends_its_episode_and_rumbles(tmp_path, monkeypatch):
     summary = teleop(scenario=scenario, out=out, settings=settings, viewer=False, source=pad,
                      rumble=always, dataset=ds)  # fmt: skip
     assert not summary["fell"] and summary["dataset_episode"] == 0
-    assert summary["teleop"]["rumble_calls"] == len(pad.calls) == 5  # each cycle after the first
-    # (the first cycle comes before any tick: nothing measured, nothing felt)
+    # each of the 6 cycles: a cycle is shown when its plan is taken, after ticks that measured
+    assert summary["teleop"]["rumble_calls"] == len(pad.calls) == 6
     assert all(0.0 < high <= 1.0 and 0.0 <= low <= 1.0 for low, high, _ in pad.calls)
     data = pq.read_table(ds / "data/chunk-000/file-000.parquet")
     state = np.array(data["observation.state"].to_pylist())
