@@ -34,9 +34,7 @@ class FakeTrace:
             "support_margin_real": np.asarray(real, dtype=float),
         }
         self.modes = modes
-        self.events = [
-            Event(t=t, kind=Kind.FOOTSTEP, message="left foot lands") for t in landings
-        ]
+        self.events = [Event(t=t, kind=Kind.FOOTSTEP, message="left foot lands") for t in landings]
 
     def __getitem__(self, name):
         return self.columns[name]

@@ -72,3 +72,10 @@ def test_a_force_model_event_is_a_display_line_for_a_few_seconds():
     lighter = "the table got lighter: pushing with 30 N"
     notes.on_event(Event(t=6.0, kind=Kind.FORCE_MODEL, message=lighter))
     assert notes.at(6.1) == ("the table got lighter: pushing with 30 N",)  # the latest only
+
+
+def test_the_display_says_the_latency_of_the_plan_just_taken():
+    from wbmpc.teleop.view import latency_note
+
+    assert latency_note((float("nan"), float("nan"))) is None
+    assert latency_note((0.06, 0.052)) == "stick to motion: 60 ms planned, 52 ms on the clock"

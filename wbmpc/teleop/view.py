@@ -29,6 +29,7 @@ OBJECT and the midpoint of the hands p_H in HANDS. Units: m, s, rad.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -60,6 +61,15 @@ class EventNotes:
     def at(self, now: float) -> tuple[str, ...]:
         """The lines to show at plan time ``now`` (s)."""
         return tuple(m for t, m in self._latest.values() if t - 1e-9 <= now <= t + NOTE_TIME)
+
+
+def latency_note(latency: tuple[float, float]) -> str | None:
+    """The display line of ``latency`` (s, planned and on the clock: stick read -> the
+    first tick of the plan containing it); None before the first plan."""
+    planned, clock = latency
+    if not (math.isfinite(planned) and math.isfinite(clock)):
+        return None
+    return f"stick to motion: {planned * 1e3:.0f} ms planned, {clock * 1e3:.0f} ms on the clock"
 
 
 def cycle_notes(
@@ -128,6 +138,9 @@ def view_of(event: CycleEvent, zmp: np.ndarray | None = None) -> OperatorView:
         notes = (f"input lost ({event.sample.rest_reason}): coming to rest now", *notes)
     if event.rejected:
         notes = (*notes, f"plan rejected: {event.rejected}"[:160])
+    latency = latency_note(event.latency)
+    if latency is not None:
+        notes = (*notes, latency)
     measured = None
     if zmp is not None and np.all(np.isfinite(zmp)):
         measured = (float(zmp[0]), float(zmp[1]))
