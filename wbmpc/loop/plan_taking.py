@@ -18,6 +18,13 @@ from wbmpc.loop.planner_service import PlannerDiedError
 from wbmpc.planning.cycle import PlanRequest
 
 
+def same_steps(a, b) -> bool:
+    """Whether two plans' step records place the same footsteps (side, pose, lift and
+    land times). By value: a plan from the planner process is a copy, and its records'
+    other fields (control rectangles) hold arrays, whose ``==`` is no truth value."""
+    return len(a) == len(b) and all(x is y or x.footstep == y.footstep for x, y in zip(a, b, strict=True))
+
+
 class PlanTaking:
     """The planner side of :class:`~wbmpc.loop.runner.Runner` (see the module doc)."""
 
@@ -113,7 +120,7 @@ class PlanTaking:
         return (
             stop is not None
             and self.guard.stop_plans > 0
-            and (state.teleop.steps == stop.teleop.steps)
+            and same_steps(state.teleop.steps, stop.teleop.steps)
         )
 
     def _without_plan(self, state, now: float, result):
@@ -182,7 +189,7 @@ class PlanTaking:
         end = float(state.torso.times[-1])
         if why is not None:
             text = why
-        elif self.guard.stop_plans and state.teleop.steps == stop.teleop.steps:
+        elif self.guard.stop_plans and same_steps(state.teleop.steps, stop.teleop.steps):
             text = f"still no plan since {self.no_plan_since:.2f} s: the stop plan goes on"
         else:
             text = (f"no plan since {self.no_plan_since:.2f} s and the current one ends at "
