@@ -22,7 +22,9 @@ def same_steps(a, b) -> bool:
     """Whether two plans' step records place the same footsteps (side, pose, lift and
     land times). By value: a plan from the planner process is a copy, and its records'
     other fields (control rectangles) hold arrays, whose ``==`` is no truth value."""
-    return len(a) == len(b) and all(x is y or x.footstep == y.footstep for x, y in zip(a, b, strict=True))
+    return len(a) == len(b) and all(
+        x is y or x.footstep == y.footstep for x, y in zip(a, b, strict=True)
+    )
 
 
 class PlanTaking:
