@@ -56,8 +56,9 @@ def event(t: float, measured: float, needed: float, margins: list[float]):
     force = SimpleNamespace(force=np.array([measured / 2, 0.0, 0.0]))
     record = SimpleNamespace(force_plans=[(np.array([0.0, 10.0]), np.array([[needed, 0.0]] * 2))],
                              margins=margins)  # fmt: skip
-    loop = SimpleNamespace(executor=SimpleNamespace(hand_wrenches={"left": force, "right": force}),
-                           record=record)  # fmt: skip
+    wrenches = {"left": force, "right": force}
+    executor = SimpleNamespace(hand_wrenches_now=lambda: wrenches)
+    loop = SimpleNamespace(executor=executor, record=record)
     executing = SimpleNamespace(plan=SimpleNamespace(grasp=object()))
     return SimpleNamespace(time=t, loop=loop, executing=executing)
 

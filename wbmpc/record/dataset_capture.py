@@ -87,9 +87,8 @@ class DatasetRecorder(RunObserver):
             return
         self._next += 1
         ex = loop.executor
-        forces = np.array([ex.hand_wrenches[s].force for s in SIDES]) if ex.hand_wrenches else (
-            np.zeros((2, 3))
-        )  # fmt: skip
+        wrenches = ex.hand_wrenches_now()
+        forces = np.array([wrenches[s].force for s in SIDES])
         self.states.append(_state(ex.configuration(), loop.table_pose(), forces))
         c = self._command
         mode = MODE_CODES[c.mode.value] if c is not None else MODE_CODES["none"]

@@ -183,6 +183,11 @@ class BalanceExecutor:
         for hand in self.impedance.values():
             hand.reset()
 
+    def hand_wrenches_now(self) -> dict[Side, Wrench]:
+        """The wrist F/T (the hands' wrench, gravity of the hand taken out) read now, with
+        either tick (the compiled tick does not fill :attr:`hand_wrenches`)."""
+        return {s: self.sensors.hand_wrench(self.data, s) for s in SIDES}
+
     def configuration(self) -> FloatArray:
         """The simulated robot's configuration in Pinocchio's order."""
         return self.joints.from_mujoco(self.data.qpos)

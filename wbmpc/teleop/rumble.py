@@ -121,7 +121,7 @@ def cycle_measures(event: CycleEvent, margins_from: int = 0) -> tuple[float, flo
     the least measured margin since entry ``margins_from`` of the loop's margins."""
     loop = event.loop
     excess = math.nan
-    wrenches = getattr(loop.executor, "hand_wrenches", {})
+    wrenches = loop.executor.hand_wrenches_now()
     plans = loop.record.force_plans
     if event.executing.plan.grasp is not None and wrenches and plans:
         measured = sum(np.asarray(wrenches[s].force, float)[:2] for s in SIDES)
