@@ -120,6 +120,13 @@ class Untouched:
         )
         return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])  # fmt: skip
 
+    def on_start(self, loop) -> None:
+        data = loop.executor.data
+        before = self.state(data)
+        self.inner.on_start(loop)
+        assert np.array_equal(before, self.state(data), equal_nan=True)
+        self.calls += 1
+
     def on_cycle(self, event) -> bool:
         data = event.loop.executor.data
         before = self.state(data)

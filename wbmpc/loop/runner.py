@@ -130,6 +130,10 @@ class Runner(PlanTaking):
         period, control = service.command_period, loop.executor.config.control_period
         ticks = round(period / control)
         switch = round(service.planning_delay / control)  # ticks before the new plan
+        for observer in self.observers:
+            start = getattr(observer, "on_start", None)  # duck-typed observers may lack it
+            if start is not None:
+                start(loop)
         for k in range(math.ceil(duration / period - 1e-9)):  # at least ``duration``
             now = round(k * period, 9)
             sample = self.guard.poll(now)  # never raises; bad input reported once per kind

@@ -84,6 +84,10 @@ class CycleEvent:
 class RunObserver:
     """Base class: override what you need; the defaults do nothing."""
 
+    def on_start(self, loop: LoopView) -> None:
+        """Once, before the first cycle's ticks (after the settle): set up what the ticks
+        need (the cycles are shown only when their plans are taken)."""
+
     def on_cycle(self, event: CycleEvent) -> bool:
         """When the cycle's new plan is taken (before the ticks that execute it); False
         ends the run now."""

@@ -92,6 +92,12 @@ class RerunObserver(RunObserver):
         self._loop = loop
         self._kinematics = loop.robot.new_data()
 
+    def on_start(self, loop) -> None:
+        begin = time.perf_counter()
+        if self.scene is None:  # before the first cycle's ticks: their frames are recorded
+            self._start(loop)
+            self.start_s = time.perf_counter() - begin
+
     def on_cycle(self, event: CycleEvent) -> bool:
         begin = time.perf_counter()
         if self.scene is None:

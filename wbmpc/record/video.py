@@ -184,15 +184,20 @@ class Snapshot(_ViewFollower):
         self._start = 0.0
         self.taken = False
 
-    def on_cycle(self, event: CycleEvent) -> bool:
-        super().on_cycle(event)
+    def on_start(self, loop) -> None:
         if self._frames is None:
-            model = copy.copy(event.loop.scene.model)  # brighter light for a still picture
+            model = copy.copy(loop.scene.model)  # brighter light for a still picture
             model.vis.headlight.ambient[:] = 0.45
             model.vis.headlight.diffuse[:] = 0.75
             self._frames = OverlayRenderer(model, *self.size, follow=False)
             c = self._frames.camera
             c.distance, c.azimuth, c.elevation = self.camera
+        self._start = loop.time_offset  # simulated time at plan time 0
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        super().on_cycle(event)
+        if self._frames is None:
+            self.on_start(event.loop)
         self._start = event.loop.time_offset  # simulated time at plan time 0
         return not self.taken
 
