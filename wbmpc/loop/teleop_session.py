@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.errors import TeleopError
+from wbmpc.core.events import Event
 from wbmpc.core.resources import problems_dir
 from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import CommandSource
@@ -204,9 +205,9 @@ class LiveViewer(Paced):
         self.view, self.cycle_time = view, event.time
         return True
 
-    def on_event(self, t: float, kind: str, message: str, data) -> None:
+    def on_event(self, event: Event) -> None:
         """The run's events (the event log's listener): the ones the display shows."""
-        self.notes.on_event(t, kind, message, data)
+        self.notes.on_event(event)
 
     def frame(self, data, zmp: np.ndarray) -> None:
         h = self.handle
