@@ -238,19 +238,19 @@ class Planner:
             reasons = (*reasons, f"object layer: {cycle.refused}")
         accepted = solution.report.valid or (tolerate is not None and tolerate(solution))
         report = ReplanReport(
-            now,
-            accepted,
-            reasons,
-            (after_object - begin) * 1e3,
-            torso_ms,
-            ik_ms - errors.zmp_ms,
-            errors.zmp_ms,
-            (clock.perf_counter() - begin) * 1e3,
-            steps,
-            errors.tracking,
-            solution.residuals,
-            solution.trajectory,
-            cycle,
+            time=now,
+            accepted=accepted,
+            reasons=reasons,
+            object_ms=(after_object - begin) * 1e3,
+            torso_ms=torso_ms,
+            ik_ms=ik_ms - errors.zmp_ms,
+            zmp_ms=errors.zmp_ms,
+            total_ms=(clock.perf_counter() - begin) * 1e3,
+            ik_steps=steps,
+            zmp_errors=errors.tracking,
+            residuals=solution.residuals,
+            trajectory=solution.trajectory,
+            cycle=cycle,
         )
         if not accepted:
             return state, report

@@ -69,7 +69,7 @@ class ZmpFeedback:
     zmp_ms: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ReplanReport:
     """One cycle: accepted or not (with reasons), time per layer (ms), IK work.
 
