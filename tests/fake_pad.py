@@ -61,3 +61,22 @@ class VirtualPad:
             self._sdl.SDL_JoystickClose(self._handle)
             self._sdl.SDL_JoystickDetachVirtual(self.index)
             self.attached = False
+
+
+def attached_virtual_pad(monkeypatch, *, axes: int, buttons: int):
+    """A :class:`VirtualPad` attached for one test (SDL without a window), detached and
+    SDL's joysticks and events cleared after it; the test is skipped where SDL has no
+    virtual joystick. For a generator fixture: ``yield from attached_virtual_pad(...)``."""
+    import pytest
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    import pygame
+
+    try:
+        pad = VirtualPad(axes=axes, buttons=buttons)
+    except (OSError, RuntimeError, AttributeError) as exc:
+        pytest.skip(f"no SDL virtual joystick: {exc}")
+    yield pad
+    pad.detach()
+    pygame.joystick.quit()
+    pygame.event.clear()

@@ -61,19 +61,9 @@ def test_a_bad_controller_name_is_refused_with_its_field(tmp_path: Path):
 
 @pytest.fixture
 def controller_pad(monkeypatch):
-    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    import pygame
+    from tests.fake_pad import attached_virtual_pad
 
-    from tests.fake_pad import VirtualPad
-
-    try:
-        pad = VirtualPad(axes=6, buttons=15)
-    except (OSError, RuntimeError, AttributeError) as exc:
-        pytest.skip(f"no SDL virtual joystick: {exc}")
-    yield pad
-    pad.detach()
-    pygame.joystick.quit()
-    pygame.event.clear()
+    yield from attached_virtual_pad(monkeypatch, axes=6, buttons=15)
 
 
 def test_a_pad_sdl_knows_drives_with_the_layout_by_name(controller_pad):

@@ -68,19 +68,9 @@ def test_no_stop_button_is_skipped_and_a_missing_mode_ends_the_session():
 
 @pytest.fixture
 def virtual_pad(monkeypatch):
-    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    import pygame
+    from tests.fake_pad import attached_virtual_pad
 
-    from tests.fake_pad import VirtualPad
-
-    try:
-        pad = VirtualPad(axes=6, buttons=12)
-    except (OSError, RuntimeError, AttributeError) as exc:
-        pytest.skip(f"no SDL virtual joystick: {exc}")
-    yield pad
-    pad.detach()
-    pygame.joystick.quit()
-    pygame.event.clear()
+    yield from attached_virtual_pad(monkeypatch, axes=6, buttons=12)
 
 
 def test_wbmpc_pad_learns_a_virtual_pad_and_shows_it(virtual_pad, tmp_path, capsys, monkeypatch):
