@@ -165,6 +165,17 @@ def test_the_expectation_checks_fall_outcome_and_bounds():
     assert not e.check({**good, "object_displacement_m": 0.05})[0]
 
 
+def test_rejected_plans_are_bounded_in_time_at_any_command_period():
+    e = Expectation(outcome="stop", max_rejected_time=1.35)  # 9 plans at 150 ms
+    at = {"fell": False, "outcome": "stop"}
+    assert e.check({**at, "plans_rejected": 9, "command_period_s": 0.15})[0]
+    assert e.check({**at, "plans_rejected": 27, "command_period_s": 0.05})[0]
+    ok, why = e.check({**at, "plans_rejected": 28, "command_period_s": 0.05})
+    assert not ok and "28 plans rejected x 50 ms = 1.40 s > 1.35 s" in why
+    ok, why = e.check({**at, "plans_rejected": 1})
+    assert not ok and "no command_period_s" in why
+
+
 def test_the_expectation_checks_a_step_of_the_table():
     e = Expectation(outcome="continue", min_step_speed_share=0.5, max_step_force_error=0.15)
     good = {"fell": False, "outcome": "continue", "step_speed_share": 0.8, "step_force_error": 0.1}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -219,3 +220,40 @@ def test_the_plan_columns_are_padded_with_nan():
     assert steps.shape == (FOOTSTEPS_AHEAD, 4) and steps[1, 3] == 1.0 and steps[0, 3] == 0.0
     with pytest.raises(TraceError, match="support_polygon"):
         padded_polygon(np.zeros((9, 2)))
+
+
+def test_a_background_writer_flushes_off_the_callers_thread_and_on_close(tmp_path: Path):
+    clock = FakeClock()
+    w = TraceWriter(tmp_path, SCHEMA, flush_interval=1.0, clock=clock, background=True)
+    record = SCHEMA.record_floats * 8
+    for k in range(10):
+        w.append(k * 0.002, zmp=[0.0, 0.0])
+    assert (tmp_path / SAMPLES).stat().st_size == 0
+    clock.now = 1.0
+    w.append(0.02, zmp=[0.0, 0.0])  # handed to the writer thread
+    w.event(0.02, "after")
+    w.flush()  # returns once the thread has written and fsynced it all
+    assert (tmp_path / SAMPLES).stat().st_size == 11 * record
+    assert read_trace(tmp_path).events[0].message == "after"
+    w.append(0.03, zmp=[1.0, 0.0])
+    w.close()
+    trace = read_trace(tmp_path)
+    assert trace.complete and len(trace) == 12 and trace["zmp"][-1, 0] == 1.0
+
+
+def test_a_background_write_error_is_raised_by_the_next_call(tmp_path: Path, monkeypatch):
+    clock = FakeClock()
+    w = TraceWriter(tmp_path, SCHEMA, flush_interval=1.0, clock=clock, background=True)
+
+    def disk_gone(fd):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(os, "fsync", disk_gone)  # the disk goes away under the thread
+    w.append(0.0, zmp=[0.0, 0.0])
+    clock.now = 1.0
+    w.append(0.002, zmp=[0.0, 0.0])
+    with pytest.raises(TraceError, match="writing"):
+        w.flush()
+    with pytest.raises(TraceError, match="writing"):
+        w.close()
+    assert not read_trace(tmp_path).complete

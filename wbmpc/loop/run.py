@@ -197,7 +197,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     first_tick_s = process_age_s()  # wall time from the interpreter's start to the loop's
     object_start = loop.table_pose()
     with (
-        TraceWriter(out / "trace", schema, meta) as trace,
+        TraceWriter(out / "trace", schema, meta, background=True) as trace,
         RunProgress(duration, settings.progress) as progress,
     ):
         watchers = [*observers, *([video] if video is not None else [])]

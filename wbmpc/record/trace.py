@@ -37,6 +37,10 @@ Both data files are flushed (and fsync'ed) whenever ``flush_interval`` of wall t
 :meth:`~TraceWriter.append` or :meth:`~TraceWriter.event`, and on close; the
 writer is a context manager, so an exception or a KeyboardInterrupt closes it.
 A hard crash thus loses at most the samples of the last second of wall time.
+With ``background=True`` (the closed loop's: no disk write or fsync in the servo
+loop) the periodic flush hands the bytes to a writer thread, which writes and
+fsyncs them; :meth:`~TraceWriter.flush` and :meth:`~TraceWriter.close` still
+return only once everything is on disk, and a write error is raised by the next call.
 """
 
 from __future__ import annotations
@@ -44,6 +48,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import queue
+import threading
 import time as _time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -85,7 +91,7 @@ class TraceWriter:
     """Appends samples and events to a run directory; see the module docstring.
 
     Use as a context manager, or call :meth:`close`. ``clock`` (wall time, s) is
-    injectable for tests.
+    injectable for tests; ``background``: periodic flushes by a writer thread.
     """
 
     def __init__(
@@ -95,6 +101,8 @@ class TraceWriter:
         meta: Mapping[str, Any] | None = None,
         flush_interval: float = 0.5,
         clock: Callable[[], float] = _time.monotonic,
+        *,
+        background: bool = False,
     ):
         if not 0.0 < flush_interval <= MAX_FLUSH_INTERVAL:
             raise TraceError("flush_interval", f"expected in (0, 1] s, got {flush_interval}")
@@ -126,6 +134,13 @@ class TraceWriter:
         self._jsonl = (self.directory / EVENTS).open("a", encoding="utf-8")
         self._opened = self._last_flush = clock()
         self.closed = False
+        self._writes: queue.Queue | None = None  # (bytes, text) for the writer thread
+        self._write_error: BaseException | None = None
+        if background:
+            self._writes = queue.Queue()
+            self._writer = threading.Thread(target=self._write_loop, name="trace-writer",
+                                            daemon=True)  # fmt: skip
+            self._writer.start()
 
     # ------------------------------------------------------------------ writing
     def append(self, time: float, **values: Any) -> None:
@@ -173,25 +188,65 @@ class TraceWriter:
 
     def flush(self) -> None:
         """Write buffered samples and events to disk now (fsync'ed)."""
-        if self._buffer:
-            self._bin.write(np.asarray(self._buffer, dtype=_DTYPE).tobytes())
-            self._buffer.clear()
-        if self._events:
-            self._jsonl.write("".join(self._events))
-            self._events.clear()
+        self._hand_off()
+        if self._writes is not None:
+            self._writes.join()  # the writer thread has written and fsynced it all
+            self._raise_write_error()
+
+    def _hand_off(self) -> None:
+        """The buffered samples and events to the disk: now, or by the writer thread."""
+        samples = np.asarray(self._buffer, dtype=_DTYPE).tobytes() if self._buffer else b""
+        text = "".join(self._events)
+        self._buffer.clear()
+        self._events.clear()
+        self._last_flush = self._clock()
+        if self._writes is not None:
+            self._writes.put((samples, text))
+        else:
+            self._write(samples, text)
+
+    def _write(self, samples: bytes, text: str) -> None:
+        if samples:
+            self._bin.write(samples)
+        if text:
+            self._jsonl.write(text)
         for stream in (self._bin, self._jsonl):
             stream.flush()
             os.fsync(stream.fileno())
-        self._last_flush = self._clock()
+
+    def _write_loop(self) -> None:
+        """The writer thread: each handed-off chunk written and fsynced, in order; None
+        ends it. The first error is kept (raised by the caller's next call) and the
+        chunks after it are dropped."""
+        while True:
+            chunk = self._writes.get()
+            try:
+                if chunk is None:
+                    return
+                if self._write_error is None:
+                    self._write(*chunk)
+            except BaseException as exc:  # raised in the loop's thread, not lost here
+                self._write_error = exc
+            finally:
+                self._writes.task_done()
+
+    def _raise_write_error(self) -> None:
+        if self._write_error is not None:
+            raise TraceError("writer", f"writing {self.directory} failed: {self._write_error}")
 
     def close(self) -> None:
         """Flush, and mark the header closed (a trace without the mark is partial)."""
         if self.closed:
             return
-        self.flush()
-        self._bin.close()
-        self._jsonl.close()
-        self.closed = True
+        try:
+            self.flush()
+        finally:  # a failed write leaves the header open: the trace reads as partial
+            if self._writes is not None:
+                self._writes.put(None)
+                self._writer.join()
+            self._bin.close()
+            self._jsonl.close()
+            self.closed = True
         header = dict(self._header, closed=True, samples=self._samples)
         header["wall_time"] = self._clock() - self._opened
         _write_json_atomic(self.directory / HEADER, header)
@@ -208,11 +263,12 @@ class TraceWriter:
 
     def _maybe_flush(self) -> None:
         if self._clock() - self._last_flush >= self.flush_interval:
-            self.flush()
+            self._hand_off()
 
     def _check_open(self) -> None:
         if self.closed:
             raise TraceError("writer", "the trace is closed")
+        self._raise_write_error()
 
 
 def _write_json_atomic(path: Path, document: Mapping) -> None:

@@ -154,7 +154,9 @@ class Expectation:
 
     ``outcome``: "continue" (keeps balance and goes on), "stop" (the safety layer
     brought the robot to rest, still grasping), "release" (it stopped and let go).
-    Optional bounds: ``max_plans_rejected``, ``min_object_displacement`` and
+    Optional bounds: ``max_plans_rejected``; ``max_rejected_time`` (s): the plans
+    rejected times the run's command period Δt (the time the robot went without a new
+    plan; unlike the count it does not grow when Δt shrinks); ``min_object_displacement`` and
     ``max_object_displacement`` (m); ``detect_within`` (s): the guard said it saw a
     fault (a ``sensor``, ``input`` or ``rejected`` event, or a safety stop with its
     detector) at most this long after the first fault started; and
@@ -168,6 +170,7 @@ class Expectation:
 
     outcome: str = "continue"
     max_plans_rejected: int | None = None
+    max_rejected_time: float | None = None
     min_object_displacement: float | None = None
     max_object_displacement: float | None = None
     detect_within: float | None = None
@@ -186,6 +189,14 @@ class Expectation:
         rejected = summary.get("plans_rejected", 0)
         if self.max_plans_rejected is not None and rejected > self.max_plans_rejected:
             problems.append(f"{rejected} plans rejected > {self.max_plans_rejected}")
+        period = summary.get("command_period_s")
+        if self.max_rejected_time is not None and period is None:
+            problems.append("max_rejected_time: the summary has no command_period_s")
+        elif (
+            self.max_rejected_time is not None and rejected * period > self.max_rejected_time + 1e-9
+        ):
+            problems.append(f"{rejected} plans rejected x {period * 1e3:.0f} ms = "
+                            f"{rejected * period:.2f} s > {self.max_rejected_time} s")  # fmt: skip
         moved = summary.get("object_displacement_m")
         if self.min_object_displacement is not None and (
             moved is None or moved < self.min_object_displacement
@@ -385,6 +396,7 @@ class ExpectTable(Schema):
 
     outcome: Literal[OUTCOMES] = "continue"
     max_plans_rejected: Index | None = None
+    max_rejected_time: Duration | None = None
     min_object_displacement: Distance | None = None
     max_object_displacement: Distance | None = None
     detect_within: Duration | None = None
@@ -403,6 +415,7 @@ class ExpectTable(Schema):
         return Expectation(
             outcome=self.outcome,
             max_plans_rejected=self.max_plans_rejected,
+            max_rejected_time=self.max_rejected_time,
             min_object_displacement=self.min_object_displacement,
             max_object_displacement=self.max_object_displacement,
             detect_within=self.detect_within,

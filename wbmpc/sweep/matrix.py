@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/faults.py --out DIR [--quick] [--cases NAME ...]
         [--problems DIR] [--duration S] [--workers N] [--force]
+        [--command-period S] [--planning-delay S]
 
 (``benchmarks/faults.py`` calls :func:`main`; :func:`run_one` runs one case in this
 process, as the CI's fault matrix does, tests/test_fault_matrix.py.)
@@ -68,12 +69,23 @@ COLUMNS = (  # (header, key, format)
 )
 
 
-def sweep_run(path: Path, duration: float | None) -> SweepRun | None:
-    """The run of one fault scenario (None: the file is refused, see :func:`run_case`)."""
+def sweep_run(
+    path: Path, duration: float | None, *, command_period: float | None = None,
+    planning_delay: float | None = None,
+) -> SweepRun | None:  # fmt: skip
+    """The run of one fault scenario (None: the file is refused, see :func:`run_case`);
+    ``command_period`` and ``planning_delay`` (s) as :class:`RunSettings`' (None: the
+    scenario's or the model's)."""
     try:
         document = read_toml(path, "scenario file not found")
         # issue 25: the online force model, which the friction and load steps need
-        settings = RunSettings(duration=duration, progress=False, force_model="online")
+        settings = RunSettings(
+            duration=duration,
+            progress=False,
+            force_model="online",
+            command_period=command_period,
+            planning_delay=planning_delay,
+        )
         return make_run(path, document, settings, name=path.stem)
     except WbmpcError:
         return None
@@ -194,6 +206,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--duration", type=float, help="plan seconds per case (default: file's)")
     parser.add_argument("--workers", type=int, help="cases at once (default: every core)")
     parser.add_argument("--force", action="store_true", help="rerun finished cases")
+    parser.add_argument("--command-period", type=float, help="Δt in s (default: the model's)")
+    parser.add_argument("--planning-delay", type=float, help="s (default: Δt)")
     args = parser.parse_args(argv)
     paths = sorted(args.problems.glob("*.toml"))
     if args.cases:
@@ -203,7 +217,8 @@ def main(argv: list[str] | None = None) -> dict:
         paths, duration, check = paths[:QUICK_CASES], duration or QUICK_DURATION, False
     args.out.mkdir(parents=True, exist_ok=True)
     begin = time.perf_counter()
-    runs = [run for run in (sweep_run(path, duration) for path in paths) if run is not None]
+    timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
+    runs = [r for r in (sweep_run(p, duration, **timing) for p in paths) if r is not None]
     swept = run_sweep(runs, args.out, workers=args.workers, force=args.force, keep_traces=True,
                       title="Fault matrix (the sweep's rows)")  # fmt: skip
     done = {row["run"]: row for row in swept.rows}
@@ -213,10 +228,13 @@ def main(argv: list[str] | None = None) -> dict:
         r = rows[-1]
         print(f"{r['name']}: {'PASS' if r['passed'] else 'FAIL'} ({r['message']})", flush=True)
     wall = time.perf_counter() - begin
+    period = f"{args.command_period} s" if args.command_period else "the model file's"
+    delay = f"{args.planning_delay} s" if args.planning_delay else "the command period"
     note = (
         f"`benchmarks/faults.py --out {args.out}{' --quick' if args.quick else ''}` on "
         f"{platform.machine()} ({platform.python_version()}), {wall:.0f} s wall for "
-        f"{len(rows)} cases on {swept.workers} workers; replan deadline 150 ms."
+        f"{len(rows)} cases on {swept.workers} workers; command period {period}, "
+        f"planning delay {delay}."
     )
     doc = {"cases": rows, "wall_time_s": wall, "quick": args.quick, "note": note}
     (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
