@@ -17,6 +17,7 @@ given initial state and is checked for limits only.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -115,14 +116,31 @@ class HorizonSolution:
 
 def horizon_times(start: float, settings, duration: float | None = None) -> FloatArray:
     """The horizon's sample times from ``start`` (s): every ``horizon_period`` over the
-    first ``horizon_fine_duration``, then every ``horizon_coarse_period``, and the
-    horizon's end (``duration``, default ``horizon_duration``) as the last sample."""
+    first ``horizon_fine_duration`` and on to the next multiple of
+    ``horizon_coarse_period`` in absolute time, then on those multiples, and the
+    horizon's end (``duration``, default ``horizon_duration``) as the last sample.
+
+    The coarse samples sit on one absolute grid, so the horizon planned one command
+    period later has its samples where this one has them, whatever the period (with
+    Δt = 50 ms and a 0.15 s coarse grid relative to the start, two replans in three
+    found none of their coarse samples in the previous horizon and solved them cold).
+    When ``start + horizon_fine_duration`` is on that grid (a start on the 0.15 s
+    command grid), the samples are ``start`` plus the plain fine and coarse offsets."""
     duration = settings.horizon_duration if duration is None else duration
+    period, coarse = settings.horizon_period, settings.horizon_coarse_period
     fine = min(settings.horizon_fine_duration, duration)
-    near = settings.horizon_period * np.arange(round(fine / settings.horizon_period) + 1)
-    coarse = settings.horizon_coarse_period
-    far = near[-1] + coarse * np.arange(1, int((duration - near[-1]) / coarse + 1e-9) + 1)
-    offsets = np.concatenate([near, far])
+    near = period * np.arange(round(fine / period) + 1)
+    mark = math.ceil((start + near[-1]) / coarse - 1e-9) * coarse - start  # next grid mark
+    phase = mark - near[-1]
+    if phase < 1e-9 or mark > duration:  # on the grid (or the horizon ends first)
+        phase = 0.0
+    extra = near[-1] + period * np.arange(1, math.ceil(phase / period - 1e-9))
+    far = (
+        near[-1]
+        + phase
+        + coarse * np.arange(int((duration - near[-1] - phase) / coarse + 1e-9) + 1)
+    )
+    offsets = np.concatenate([near, extra, far[1:] if phase == 0.0 else far])
     if duration - offsets[-1] > 1e-9:
         offsets = np.append(offsets, duration)
     return start + offsets
