@@ -1,7 +1,8 @@
 """Live teleop's headroom: ``wbmpc teleop`` paced to real time, with and without the viewer.
 
     xvfb-run -s "-screen 0 1280x720x24" .venv/bin/python benchmarks/teleop_viewer.py \\
-        --out DIR [--scenario push_pull] [--duration 15]
+        --out DIR [--scenario push_pull] [--duration 15] [--command-period S]
+        [--planning-delay S]
 
 Runs :func:`wbmpc.loop.teleop_session.teleop` twice on the scenario's own command script
 (the live source replaced by :class:`wbmpc.teleop.sources.ScriptSource`: what a pad
@@ -51,13 +52,15 @@ KEYS = (
 )
 
 
-def run_case(scenario, out: Path, duration: float, viewer: bool) -> dict:
+def run_case(scenario, out: Path, duration: float, viewer: bool, timing=None) -> dict:
+    """One paced session; ``timing``: RunSettings' command_period and planning_delay."""
     from wbmpc.loop.settings import RunSettings
     from wbmpc.loop.teleop_session import teleop
     from wbmpc.teleop.sources import ScriptSource
 
     shutil.rmtree(out, ignore_errors=True)
-    settings = RunSettings(duration=duration, realtime_deadline=True, progress=False)
+    settings = RunSettings(duration=duration, realtime_deadline=True, progress=False,
+                           **(timing or {}))  # fmt: skip
     summary = teleop(scenario=scenario, out=out, settings=settings, viewer=viewer,
                      source=ScriptSource(scenario.entries))  # fmt: skip
     flat = {**summary, **summary["teleop"]}
@@ -81,7 +84,11 @@ def markdown(doc: dict) -> str:
             f"{c['real_time_slips']} | {c['replans_abandoned']} | {c['replan_ms_median']:.1f} | "
             f"{c['replan_ms_p99']:.1f} | {c['tick_ms_median']:.3f} | {c['fell']} |"
         )
-    lines += ["", "Target (issue 13): unpaced real-time factor >= 1.5 with the viewer open."]
+    lines += [
+        "",
+        "Targets, unpaced real-time factor with the viewer open: >= 4 (issue 21), "
+        ">= 2 at Δt = 50 ms (issue 22); issue 13's was >= 1.5.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -90,7 +97,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--scenario", default="push_pull", help="a shipped name or a file")
     parser.add_argument("--duration", type=float, default=15.0, help="simulated s per case")
+    parser.add_argument("--command-period", type=float, help="Δt in s (default: the model's)")
+    parser.add_argument("--planning-delay", type=float, help="s (default: Δt)")
     args = parser.parse_args(argv)
+    timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         parser.error("no display: run it under xvfb-run (see the module docstring)")
     from wbmpc.loop.teleop_session import VIEWER_ENVIRONMENT
@@ -103,7 +113,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     scenario = Scenario.load(find_scenario(args.scenario))
     load_before = os.getloadavg()
-    cases = [run_case(scenario, args.out / name, args.duration, viewer)
+    cases = [run_case(scenario, args.out / name, args.duration, viewer, timing)
              for name, viewer in (("headless", False), ("viewer", True))]  # fmt: skip
     affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     doc = {
@@ -116,10 +126,13 @@ def main(argv: list[str] | None = None) -> dict:
         "affinity": affinity,
         "load_average": [load_before[0], os.getloadavg()[0]],
         "python": platform.python_version(),
+        **timing,
     }
     doc["note"] = (
         f"`benchmarks/teleop_viewer.py --out {args.out} --scenario {args.scenario} "
-        f"--duration {args.duration:g}` on {platform.node()} ({doc['cpus']} CPUs, cores "
+        f"--duration {args.duration:g}"
+        + "".join(f" --{k.replace('_', '-')} {v:g}" for k, v in timing.items() if v)
+        + f"` on {platform.node()} ({doc['cpus']} CPUs, cores "
         f"{affinity}), display {doc['display']} ({gl_environment}), load average before/after "
         f"{doc['load_average'][0]:.2f}/{doc['load_average'][1]:.2f}; the scenario's script "
         "as the live source, real-time deadline on, paced to the wall clock."

@@ -230,7 +230,8 @@ class ProcessPlanner(PlannerService):
             if self._process.is_alive():
                 self._process.kill()
                 self._process.join(timeout=2.0)
-        self._conn.close()
+        if self._conn is not None:  # None when the child failed before its pipe was kept
+            self._conn.close()
         self._process = self._conn = None
 
     def shutdown(self) -> None:
