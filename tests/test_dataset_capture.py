@@ -29,7 +29,7 @@ def test_a_run_exports_as_episodes_of_one_dataset(push_run, tmp_path, capsys):
     args = ["export", str(push_run), "--to", "lerobot", "--out", str(out), "--video-size", "64x48"]
     assert cli.main(args) == 0
     said = capsys.readouterr().out
-    assert "no joint targets" in said and "episode 0" in said
+    assert "no joint targets" not in said and "episode 0" in said
     assert cli.main(args) == 0  # the same run again: a second episode
     info = json.loads((out / "meta/info.json").read_text())
     trace = read_trace(push_run / "trace")
@@ -46,12 +46,44 @@ def test_a_run_exports_as_episodes_of_one_dataset(push_run, tmp_path, capsys):
     assert np.allclose(state[:, len(joints) + 7 : len(joints) + 10], trace["object_pose"][rows],
                        atol=1e-5)  # fmt: skip
     action = np.array(data["action"].to_pylist())[:n]
-    assert set(action[:, 0]) <= {0.0, 1.0, 2.0, 3.0} and np.isnan(action[:, 4:]).all()
+    assert set(action[:, 0]) <= {0.0, 1.0, 2.0, 3.0}
+    targets = trace["q_target"][rows]  # rad: what the servos were sent at those ticks
+    assert np.isfinite(action[:, 4:]).all() and np.isfinite(targets).all()
+    np.testing.assert_array_equal(action[:, 4:], targets.astype(np.float32))
+    assert np.ptp(targets, axis=0).max() > 0.01  # rad: the joints moved: not one posture
     assert np.allclose(action[:, 1:4], trace["command_axes"][rows])
     assert frames_in(out / f"videos/{CAMERA}/chunk-000/file-001.mp4") == n
     tasks = pq.read_table(out / "meta/tasks.parquet").to_pylist()
     assert len(tasks) == 1 and tasks[0]["task"].startswith("Push")  # the scenario's description
     assert read_stats(out)["observation.state"]["count"].tolist() == [2 * n]
+
+
+def without_column(run, out, name: str):
+    """``run``'s trace rewritten without column ``name`` (as a run older than it wrote)."""
+    from wbmpc.record.schema import TraceSchema
+    from wbmpc.record.trace import TraceWriter
+
+    trace = read_trace(run / "trace")
+    schema = TraceSchema(tuple(c for c in trace.schema.columns if c.name != name))
+    values = {c.name: trace.labels(c.name) if c.labels else trace[c.name] for c in schema.columns}
+    with TraceWriter(out / "trace", schema, trace.meta) as writer:
+        for i, t in enumerate(trace.time):
+            writer.append(t, **{k: v[i] for k, v in values.items()})
+    return out
+
+
+def test_a_run_older_than_the_joint_targets_exports_them_as_nan_and_says_so(push_run, tmp_path):
+    from wbmpc.record.dataset_capture import episode_from_trace
+
+    old = without_column(push_run, tmp_path / "old", "q_target")
+    assert "q_target" not in read_trace(old / "trace")
+    _, episode, notes = episode_from_trace(old, video_size=None)
+    assert notes == ["the trace holds no joint targets (no q_target column: a run written "
+                     "before it existed): the action's joint-target entries are NaN"]  # fmt: skip
+    assert np.isnan(episode.action[:, 4:]).all() and np.isfinite(episode.action[:, :4]).all()
+    _, now, notes_now = episode_from_trace(push_run, video_size=None)
+    assert notes_now == [] and np.isfinite(now.action).all()
+    np.testing.assert_array_equal(episode.state, now.state)  # the rest is the same
 
 
 class PadScript:

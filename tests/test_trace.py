@@ -171,6 +171,7 @@ def test_run_schema_columns():
     assert schema.column("q").shape == (32,)
     assert schema.column("mode").labels == ("none", "hands", "object", "robot")
     assert "q" not in run_schema().names
+    assert "q_target" not in schema.names  # unnamed joints: no servo targets declared
 
 
 def test_columns_name_their_entries_and_units_in_the_header(tmp_path: Path):
@@ -181,6 +182,8 @@ def test_columns_name_their_entries_and_units_in_the_header(tmp_path: Path):
     assert q.components[:7] == ("base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz",
                                 "base_qw")  # fmt: skip
     assert q.components[7:] == joints and q.entry_units()[3:] == ("1",) * 4 + ("rad",) * 2
+    target = schema.column("q_target")  # the servo targets: the joints only, in q's order
+    assert target.shape == (2,) and target.components == joints and target.unit == "rad"
     assert schema.column("hand_force").entry_names()[3] == "right_x"
     assert schema.column("object_velocity").entry_units() == ("m/s", "m/s", "rad/s")
     with TraceWriter(tmp_path, schema) as w:

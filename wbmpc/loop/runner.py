@@ -401,4 +401,5 @@ class Runner(PlanTaking):
             plan_latency=latency[0],
             plan_latency_wall=latency[1],
             q=loop.executor.configuration(),
+            q_target=loop.executor.joint_targets(),
         )

@@ -7,14 +7,15 @@ Both sample the run at ``fps`` (default :data:`FPS`, the run video's rate) at pl
   (``wbmpc teleop --dataset DIR``): at each frame time it reads the simulation: the
   joint positions and base pose (Pinocchio's order), the table pose, the hands' measured
   forces (the wrist F/T of the tick), the command of the cycle and the joint targets the
-  tick sent to the servos (MuJoCo's ``ctrl``). It keeps MuJoCo's ``qpos`` per frame and
+  tick sent to the servos (:meth:`~wbmpc.sim.executor.BalanceExecutor.joint_targets`,
+  MuJoCo's ``ctrl``). It keeps MuJoCo's ``qpos`` per frame and
   renders the video once the session is over (:func:`render_video`), so the session
   itself pays only the copies.
 - :func:`episode_from_trace` (``wbmpc export RUN --to lerobot``): the trace's ``q``,
-  ``object_pose``, ``hand_force``, ``mode`` and ``command_axes`` at the frame times (the
-  nearest sample at or after each, 10 ms apart). A trace holds no joint targets: the
-  action's target entries are the trace's ``q_target`` column where a run writes one,
-  else NaN (said in the return value). The video is rendered from the trace's
+  ``object_pose``, ``hand_force``, ``mode``, ``command_axes`` and ``q_target`` (the same
+  servo targets, written with every sample) at the frame times (the nearest sample at or
+  after each, 10 ms apart). A run written before the trace had ``q_target`` gives NaN
+  joint targets, said in the returned notes. The video is rendered from the trace's
   configurations and table poses in the run's own scene (its robot and table, from the
   trace header).
 
@@ -93,7 +94,7 @@ class DatasetRecorder(RunObserver):
         c = self._command
         mode = MODE_CODES[c.mode.value] if c is not None else MODE_CODES["none"]
         axes = c.axes if c is not None else (0.0, 0.0, 0.0)
-        targets = data.ctrl[ex.joints.ctrl_index]
+        targets = ex.joint_targets()
         self.actions.append(np.concatenate([[mode], axes, targets]))
         self.qpos.append(data.qpos.copy())
 
@@ -156,8 +157,8 @@ def episode_from_trace(
         targets = trace["q_target"][rows]
     else:
         targets = np.full((len(rows), len(joints)), np.nan)
-        notes.append("the trace holds no joint targets (no q_target column): the action's "
-                     "joint-target entries are NaN")  # fmt: skip
+        notes.append("the trace holds no joint targets (no q_target column: a run written "
+                     "before it existed): the action's joint-target entries are NaN")  # fmt: skip
     action = np.column_stack([modes, trace["command_axes"][rows], targets])
     video = None
     if video_size is not None:

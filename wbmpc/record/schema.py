@@ -175,6 +175,14 @@ def configuration_column(joint_names: Sequence[str]) -> Column:
     )
 
 
+def joint_target_column(joint_names: Sequence[str]) -> Column:
+    """``q_target``: the position targets sent to the joints' servos at the sample's tick
+    (rad, Pinocchio's joint order, like ``q[7:]``): what the executor commanded, the plan's
+    joints plus its feedback corrections (``BalanceExecutor.joint_targets``)."""
+    names = tuple(joint_names)
+    return Column("q_target", (len(names),), "rad", components=names)
+
+
 def configuration_meta(joint_names: Sequence[str]) -> dict[str, Any]:
     """The trace header's word on ``q`` (``meta["configuration"]``)."""
     return {
@@ -207,9 +215,11 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
     centre (x, y, m), heading (rad) and side (0 left, 1 right, :data:`SIDE_CODES`),
     NaN rows past the last; plan world, like the ZMP.
 
-    ``q`` is Pinocchio's configuration (:func:`configuration_column`) when
-    ``joint_names`` are given; ``joints`` alone declares an unnamed ``q`` of that
-    size (old callers, tests).
+    ``q`` is Pinocchio's configuration (:func:`configuration_column`) and ``q_target``
+    the joints' servo targets of the sample's tick (:func:`joint_target_column`) when
+    ``joint_names`` are given; ``joints`` alone declares an unnamed ``q`` of that size
+    and no ``q_target`` (old callers, tests). Runs written before ``q_target`` existed
+    lack it: readers check ``"q_target" in trace``.
     """
     from wbmpc.object_layer.commands import Mode
 
@@ -250,6 +260,7 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
     ]
     if joint_names:
         columns.append(configuration_column(joint_names))
+        columns.append(joint_target_column(joint_names))
     elif joints:
         columns.append(Column("q", (joints,), "m, 1, rad"))
     return TraceSchema(tuple(columns))

@@ -192,6 +192,13 @@ class BalanceExecutor:
         """The simulated robot's configuration in Pinocchio's order."""
         return self.joints.from_mujoco(self.data.qpos)
 
+    def joint_targets(self) -> FloatArray:
+        """The position targets the last tick sent to the joints' servos (rad), in
+        Pinocchio's joint order (``model.names[2:]``): ``q_target + dq`` of step 5, the
+        grippers' from :class:`~wbmpc.sim.grasp.Grippers`. Read from MuJoCo's ``ctrl``,
+        which both ticks write (the compiled one through a view), so the two agree."""
+        return self.data.ctrl[self.joints.ctrl_index].copy()
+
     def fallen(self) -> bool:
         """Base under ``fall_height`` or a body other than the soles on the floor."""
         return bool(
