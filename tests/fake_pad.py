@@ -1,8 +1,9 @@
-"""An SDL2 virtual joystick (``SDL_JoystickAttachVirtual``) behind pygame, for tests.
+"""Fake pads for tests: an SDL2 virtual joystick behind pygame, and one that rumbles.
 
-pygame bundles its own libSDL2; loading that same library with ctypes gives the
-virtual-joystick calls pygame does not wrap. The pad's axis and button changes
-then reach pygame as real SDL events when the queue is pumped.
+:class:`VirtualPad` (``SDL_JoystickAttachVirtual``): pygame bundles its own libSDL2;
+loading that same library with ctypes gives the virtual-joystick calls pygame does not
+wrap. The pad's axis and button changes then reach pygame as real SDL events when the
+queue is pumped. :class:`RumblePad`: a source with motors that records each rumble call.
 """
 
 from __future__ import annotations
@@ -80,3 +81,18 @@ def attached_virtual_pad(monkeypatch, *, axes: int, buttons: int):
     pad.detach()
     pygame.joystick.quit()
     pygame.event.clear()
+
+
+class RumblePad:
+    """A pad with motors that records its rumble calls ``(low, high, duration_ms)``; its
+    mapping (``config``, with the ``[rumble]`` table) is the default file's."""
+
+    def __init__(self):
+        from wbmpc.teleop.joystick import JoystickConfig
+
+        self.calls: list[tuple[float, float, int]] = []
+        self.config = JoystickConfig.load()
+
+    def rumble(self, low: float, high: float, duration_ms: int) -> bool:
+        self.calls.append((low, high, duration_ms))
+        return True

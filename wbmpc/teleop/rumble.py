@@ -3,10 +3,22 @@
 Two measures drive the pad's two motors (SDL: ``low`` is the heavy, low-frequency motor,
 ``high`` the light buzz), each a ramp from 0 at ``start`` to 1 at ``full``:
 
-- the hands' excess force, ``e = |f_meas| - |f_need|`` (N): the horizontal force both
-  hands put on the table, measured at the wrists, against the net force the force model
-  (Sec. VIII-A) predicts the table needs for the planned motion now. A table that moves
-  as planned needs what the model says; a jammed table or an obstacle takes more;
+- the hands' excess force ``e = max(e_plan, e_table)`` (N), how much harder the table
+  is to push than expected, in two parts:
+
+  - ``e_plan = |f_meas| - |f_need|``: the horizontal force both hands put on the table,
+    measured at the wrists, against the net force the force model (Sec. VIII-A)
+    predicts the table needs for the planned motion now (the push planned for the
+    cycle's hands). A table that moves as planned needs what the model says; a jammed
+    table, an obstacle, or a table that got heavier before the model learned it takes
+    more;
+  - ``e_table = |f̂(v)| - |f̂_0(v)|``: how much more the force model now says the table
+    needs than the model the run started with, both at the plan's table velocity ``v``
+    now (their friction laws, Eq. 8, without the held residual of the last
+    measurement). The online model (``--force-model online``) learns a table that got
+    heavier (issue 25): ``e_plan`` falls back to 0 as it does, and ``e_table`` takes
+    over, so the pad keeps telling the operator what the display says ("the table got
+    heavier: pushing with 85 N"). A model that does not learn keeps ``e_table`` 0;
 - the ZMP's support margin ``m`` (m, the measured ZMP's distance inside the support
   polygon, negative outside; its least over the last cycle): the ramp rises as the
   margin shrinks from ``margin_start`` to ``margin_full``.
@@ -115,35 +127,62 @@ class Rumbler(Protocol):
     def rumble(self, low: float, high: float, duration_ms: int) -> bool: ...
 
 
-def cycle_measures(event: CycleEvent, margins_from: int = 0) -> tuple[float, float]:
-    """(excess force N, least support margin m) of the loop at ``event``: the hands'
-    measured horizontal force on the table against the force model's prediction now, and
-    the least measured margin since entry ``margins_from`` of the loop's margins."""
+def cycle_measures(
+    event: CycleEvent, margins_from: int = 0, start_model=None
+) -> tuple[float, float]:
+    """(excess force N, least support margin m) of the loop at ``event``: ``max(e_plan,
+    e_table)`` of the module docstring (NaN without a grasp; ``e_table`` needs
+    ``start_model``, the run's starting force model) and the least measured margin since
+    entry ``margins_from`` of the loop's margins."""
     loop = event.loop
     excess = math.nan
     wrenches = loop.executor.hand_wrenches_now()
     plans = loop.record.force_plans
-    if event.executing.plan.grasp is not None and wrenches and plans:
+    plan = event.executing.plan
+    if plan.grasp is not None and wrenches and plans:
         measured = sum(np.asarray(wrenches[s].force, float)[:2] for s in SIDES)
         times, force = plans[-1]
         need = np.array([np.interp(event.time, times, force[:, k]) for k in range(2)])
         excess = float(np.linalg.norm(measured) - np.linalg.norm(need))
+        grown = table_growth(start_model, getattr(loop, "force_model", None), plan, event.time)
+        excess = max(excess, grown)
     recent = loop.record.margins[margins_from:]
     margin = float(min(recent)) if recent else math.nan
     return excess, margin
 
 
+def table_growth(start_model, model, plan, t: float) -> float:
+    """``e_table = |f̂(v)| - |f̂_0(v)|`` (N) at the plan's table velocity ``v`` at ``t``:
+    ``model``'s friction law against ``start_model``'s (their ``params``, Eq. 8); 0
+    when either has none (the reactive model) or the plan has no table track."""
+    before, now = getattr(start_model, "params", None), getattr(model, "params", None)
+    track = getattr(plan, "object_track", None)
+    if before is None or now is None or track is None:
+        return 0.0
+    v = np.asarray(track.velocity(float(t)), dtype=float).reshape(1, 3)
+    return float(np.linalg.norm(now.force(v)[0]) - np.linalg.norm(before.force(v)[0]))
+
+
 class RumbleObserver(RunObserver):
-    """Rumbles ``pad`` once per cycle from :func:`cycle_measures` (module docstring)."""
+    """Rumbles ``pad`` once per cycle from :func:`cycle_measures` (module docstring);
+    the run's starting force model (``f̂_0``) is the loop's at :meth:`on_start`."""
 
     def __init__(self, pad: Rumbler, config: RumbleConfig):
         self.pad, self.config = pad, config
         self.sent = (0.0, 0.0)
         self.calls = 0
         self._margins = 0
+        self._started = False
+        self.start_model = None  # f̂_0: the loop's force model before the first cycle
+
+    def on_start(self, loop) -> None:
+        self.start_model = getattr(loop, "force_model", None)
+        self._started = True
 
     def on_cycle(self, event: CycleEvent) -> bool:
-        excess, margin = cycle_measures(event, self._margins)
+        if not self._started:  # run without on_start: the model of the first cycle
+            self.on_start(event.loop)
+        excess, margin = cycle_measures(event, self._margins, self.start_model)
         self._margins = len(event.loop.record.margins)
         levels = rumble_strength(self.config, excess, margin)
         if levels == (0.0, 0.0) == self.sent:
