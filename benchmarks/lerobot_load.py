@@ -5,81 +5,76 @@
 
 lerobot (0.4.4, the newest for Python 3.11) pulls in torch and pins rerun-sdk below
 0.27, so it cannot share the project's environment: the script makes a venv of its own
-(``python -m venv VENV``, default ``DIR/lerobot-venv``, reused when it exists) and
-installs ``torch==2.13.0`` first, then ``lerobot==0.4.4`` (each unless the venv has it).
-Without ``--dataset`` it makes one: ``wbmpc run SCENARIO`` for ``duration`` s, exported twice
-(``wbmpc export RUN --to lerobot``: two episodes of one dataset, 320x240 video). In the
-venv it opens the dataset with ``LeRobotDataset(repo_id, root=DS, video_backend=...)``
-(pyav), and reads the first and last frames of each episode (state, action, indices,
-the decoded camera picture; where the venv's torchvision does not load with its torch,
-lerobot runs with a stand-in torchvision, :data:`STUB`, and PyAV decodes the pictures:
-said in the result). Writes ``DIR/lerobot_load.json`` (what lerobot reported,
-or the install's or the load's error, verbatim) and ``DIR/lerobot_load.md``.
+(``python -m venv VENV``, default ``DIR/lerobot-venv``, reused when it exists) and,
+unless it has lerobot 0.4.4 already, installs CPU torch and torchvision within
+lerobot's pins (:data:`TORCH`) from PyTorch's CPU index, then ``lerobot==0.4.4``
+(which takes PyPI's torch where that index cannot be reached: CUDA builds, which run
+on the CPU). Without ``--dataset`` it makes one: ``wbmpc run SCENARIO`` for
+``duration`` s, exported twice (``wbmpc export RUN --to lerobot``: two episodes of one
+dataset, 320x240 video). In the venv it opens the dataset with
+``LeRobotDataset(repo_id, root=DS, video_backend="pyav")`` and takes ``ds[i]`` for the
+first and last frames of each episode: state, action, indices, task, and the camera
+picture lerobot decodes at the item's timestamp, compared with that frame of the
+episode's mp4 decoded by PyAV (``video_match``: the largest difference, 0 to 1).
+Writes ``DIR/lerobot_load.json`` (what lerobot reported, or the install's or the
+load's error, verbatim) and ``DIR/lerobot_load.md``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import subprocess
 import sys
 from pathlib import Path
 
 LEROBOT = "lerobot==0.4.4"
-TORCH = "torch==2.13.0"
-#: A stand-in for torchvision (what lerobot.datasets imports of it), for a machine whose
-#: torchvision wheels do not load with its torch (CUDA builds beside a CPU torch): the
-#: dataset is then opened by lerobot, and the video decoded by PyAV instead of ds[i].
-STUB = {
-    "torchvision/__init__.py": "from . import transforms\n__version__ = '0-stub'\n",
-    "torchvision/transforms/__init__.py": (
-        "class ToTensor:\n    def __call__(self, img):\n        import numpy, torch\n"
-        "        return torch.from_numpy(numpy.asarray(img)).permute(2, 0, 1).float() / 255\n"
-        "class _Any:\n    def __init__(self, *a, **k):\n        pass\n"
-        "def __getattr__(name):\n    return _Any\n"
-    ),
-    "torchvision/transforms/v2/__init__.py": (
-        "def __getattr__(name):\n    from .. import _Any\n    return _Any\n"
-    ),
-}
+#: lerobot 0.4.4's own pins on torch and torchvision (its package metadata).
+TORCH = ("torch>=2.2.1,<2.11", "torchvision>=0.21,<0.26")
+TORCH_CPU_INDEX = "https://download.pytorch.org/whl/cpu"
 LOADER = r"""
 import json, sys
-from lerobot.datasets.lerobot_dataset import LeRobotDataset
+import av, numpy as np, torch, torchvision
 import lerobot
-import torchvision
-root, stub = sys.argv[1], torchvision.__version__ == "0-stub"
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+root = sys.argv[1]
 ds = LeRobotDataset("wbmpc/session", root=root, video_backend="pyav")
-out = {"lerobot": getattr(lerobot, "__version__", "?"), "frames": len(ds), "stub": stub,
-       "episodes": ds.num_episodes, "fps": ds.fps, "features": sorted(ds.features),
+out = {"lerobot": getattr(lerobot, "__version__", "?"), "torch": torch.__version__,
+       "torchvision": torchvision.__version__, "frames": len(ds),
+       "episodes": ds.num_episodes, "fps": ds.fps,
+       "features": {k: {"dtype": v["dtype"], "shape": list(v["shape"])}
+                    for k, v in ds.features.items()},
        "camera_keys": list(ds.meta.camera_keys), "tasks": list(ds.meta.tasks.index),
        "samples": []}
+key = ds.meta.camera_keys[0]
 for ep in range(ds.num_episodes):
     first = int(ds.meta.episodes[ep]["dataset_from_index"])
     last = int(ds.meta.episodes[ep]["dataset_to_index"]) - 1
+    path = ds.root / ds.meta.get_video_file_path(ep, key)
+    with av.open(str(path)) as video:
+        frames = [f.to_ndarray(format="rgb24") for f in video.decode(video=0)]
     for i in (first, last):
-        item = ds.hf_dataset[i] if stub else ds[i]
+        item = ds[i]
         sample = {"index": i}
-        if stub:  # the camera's frame at the item's timestamp, decoded by PyAV
-            import av
-            key = ds.meta.camera_keys[0]
-            path = ds.root / ds.meta.get_video_file_path(ep, key)
-            with av.open(str(path)) as video:
-                frames = list(video.decode(video=0))
-            k = round(float(item["timestamp"]) * ds.fps)
-            sample[key] = [3, frames[k].height, frames[k].width]
-            sample["video_frames"] = len(frames)
-        for key, value in item.items():
-            shape = list(getattr(value, "shape", []))
-            if len(shape) > 1 or key.startswith("observation.images"):
-                sample[key] = shape
+        for name, value in item.items():
+            if name == key:
+                picture = value.numpy()  # (3, h, w), float in [0, 1]
+                k = int(item["frame_index"])
+                mine = frames[k].transpose(2, 0, 1) / 255.0
+                sample[name] = {"shape": list(picture.shape), "dtype": str(value.dtype),
+                                "mean": round(float(picture.mean()), 4),
+                                "video_match": round(float(np.abs(picture - mine).max()), 4),
+                                "video_frames": len(frames)}
+            elif hasattr(value, "shape") and value.ndim >= 1 and value.numel() > 1:
+                v = value.tolist()
+                sample[name] = {"shape": list(value.shape), "first": [round(x, 4) for x in v[:5]],
+                                "finite": bool(torch.isfinite(value).all())}
             else:
-                v = value.tolist() if hasattr(value, "tolist") else value
-                sample[key] = [round(x, 4) for x in v[:6]] if isinstance(v, list) else v
+                sample[name] = value.item() if hasattr(value, "item") else value
         out["samples"].append(sample)
 stats = ds.meta.stats["observation.state"]
-out["stats_state_mean_first"] = [float(x) for x in stats["mean"][:4]]
+out["stats_state_mean_first"] = [round(float(x), 4) for x in stats["mean"][:4]]
 print("RESULT " + json.dumps(out))
 """
 
@@ -127,24 +122,17 @@ def main() -> int:
         python = venv / "bin" / "python"
         if not python.exists():
             run([sys.executable, "-m", "venv", str(venv)], log)
-        for package, module in ((TORCH, "torch"), (LEROBOT, "lerobot")):
-            have = run([str(python), "-c", f"import {module}, importlib.metadata as m; "
-                        f"assert m.version({module!r}).startswith({package.split('==')[1]!r})"],
-                       log)  # fmt: skip
-            if have.returncode == 0:  # a reused venv: no second pass over the indexes
-                continue
-            done = run([str(python), "-m", "pip", "install", "-q", package], log)
+        have = run([str(python), "-c", "import importlib.metadata as m, lerobot, torchvision; "
+                    f"assert m.version('lerobot') == {LEROBOT.split('==')[1]!r}"], log)  # fmt: skip
+        if have.returncode != 0:  # a reused venv with lerobot: no second pass over the indexes
+            cpu = run([str(python), "-m", "pip", "install", "-q", "--index-url",
+                       TORCH_CPU_INDEX, *TORCH], log)  # fmt: skip
+            result["torch_cpu_index"] = "installed" if cpu.returncode == 0 else (
+                cpu.stderr.strip().splitlines() or ["failed"])[-1][:300]  # fmt: skip
+            done = run([str(python), "-m", "pip", "install", "-q", LEROBOT], log)
             if done.returncode != 0:
-                raise RuntimeError(f"pip install {package} failed: {done.stderr[-2000:]}")
+                raise RuntimeError(f"pip install {LEROBOT} failed: {done.stderr[-2000:]}")
         done = run([str(python), "-c", LOADER, str(dataset)], log, timeout=1800)
-        if done.returncode != 0 and "torchvision" in done.stderr:
-            result["torchvision"] = done.stderr.strip().splitlines()[-1][:300]
-            stub = args.out / "torchvision-stub"
-            for name, text in STUB.items():
-                (stub / name).parent.mkdir(parents=True, exist_ok=True)
-                (stub / name).write_text(text)
-            env = {**os.environ, "PYTHONPATH": str(stub)}
-            done = run([str(python), "-c", LOADER, str(dataset)], log, timeout=1800, env=env)
         lines = [x for x in done.stdout.splitlines() if x.startswith("RESULT ")]
         if done.returncode != 0 or not lines:
             raise RuntimeError(f"LeRobotDataset failed: {done.stderr[-3000:]}")
@@ -158,30 +146,36 @@ def main() -> int:
     return 0 if result["ok"] else 1
 
 
+def action_cell(action: dict) -> str:
+    finite = "all finite" if action.get("finite") else "NOT all finite"
+    return f"{action.get('first')} ({finite})"
+
+
 def markdown(result: dict) -> str:
     lines = ["# lerobot loads a wbmpc dataset", ""]
     if not result["ok"]:
         return "\n".join([*lines, f"Failed: {result['error']}", ""])
     got = result["loaded"]
-    if got.get("stub"):
-        lines += [
-            f"torchvision did not load with this torch ({result.get('torchvision')}): lerobot "
-            "ran with a stand-in torchvision (only its imports), so the frames below are "
-            "lerobot's rows and the camera pictures were decoded by PyAV at their timestamps.",
-            "",
-        ]
+    features = [f"`{k}` {v['dtype']} {v['shape']}" for k, v in got["features"].items()]
     lines += [
-        f"lerobot {got['lerobot']} (venv {result['venv']}) opened `{result['dataset']}`:",
+        f"lerobot {got['lerobot']} (torch {got['torch']}, torchvision {got['torchvision']}; "
+        f"venv {result['venv']}) opened `{result['dataset']}`:",
         f"{got['episodes']} episodes, {got['frames']} frames at {got['fps']} Hz, cameras "
         f"{got['camera_keys']}, tasks {got['tasks']}.",
         "",
-        "| index | episode | frame | timestamp | state (first entries) | camera |",
-        "|---|---|---|---|---|---|",
+        "Features: " + ", ".join(features) + ".",
+        "",
+        "| index | episode | frame | timestamp | task | state (first entries) | action "
+        "(first entries) | camera (decoded by lerobot) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for s in got["samples"]:
-        camera = next((v for k, v in s.items() if k.startswith("observation.images")), "-")
+        camera = next((v for k, v in s.items() if k.startswith("observation.images")), {})
+        picture = (f"{camera.get('shape')} {camera.get('dtype')}, mean {camera.get('mean')}, "
+                   f"max diff to the mp4's frame {camera.get('video_match')}")  # fmt: skip
         cells = (s["index"], s.get("episode_index"), s.get("frame_index"), s.get("timestamp"),
-                 s.get("observation.state"), camera)  # fmt: skip
+                 s.get("task"), s.get("observation.state", {}).get("first"),
+                 action_cell(s.get("action", {})), picture)  # fmt: skip
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
