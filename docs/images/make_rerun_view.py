@@ -1,6 +1,7 @@
 """Regenerate docs/images/rerun_view.png: rerun's viewer showing ``wbmpc view`` of a push.
 
     python docs/images/make_rerun_view.py [--time 2.0] [--duration 3] [--out FILE] [--live]
+        [--window 1280x720] [--wait 20]
 
 Runs problems/scenarios/push.toml closed loop for ``--duration`` s, writes its
 recording (:func:`wbmpc.record.rerun_view.write_rrd`), opens it in rerun's viewer in
@@ -10,7 +11,10 @@ and 256 colours. With ``--live`` the recording is the one ``wbmpc run --rerun`` 
 (:class:`wbmpc.record.rerun_live.RerunObserver` to an .rrd, with the plan's ghost and the
 asked/granted bars; default ``docs/images/rerun_live.png``). The headless viewer needs a
 Vulkan or GL adapter; on a machine without a GPU, Mesa's software one: ``apt-get install
-mesa-vulkan-drivers``.
+mesa-vulkan-drivers`` (llvmpipe; no X server needed). There a 1600x900 window on one
+busy core did not finish its screenshot in time (egui_kittest: "PollError: The requested
+Wait timed out before the submission was completed"); 1280x720 after a ``--wait`` of 20 s
+did (2026-12-24).
 """
 
 from __future__ import annotations
@@ -40,6 +44,9 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=1200, help="width of the PNG (pixels)")
     parser.add_argument("--out", type=Path)
     parser.add_argument("--live", action="store_true", help="the live stream, with the ghost")
+    parser.add_argument("--window", default="1280x720", help="the viewer's size (WxH pixels)")
+    parser.add_argument("--wait", type=float, default=20.0,
+                        help="s for the viewer to load the recording before the shot")  # fmt: skip
     args = parser.parse_args()
     if args.out is None:
         args.out = HERE / ("rerun_live.png" if args.live else "rerun_view.png")
@@ -60,10 +67,10 @@ def main() -> None:
             rrd = write_rrd(run, Path(work) / "push.rrd")
         os.environ.update(viewer_environment())  # the spawned viewer inherits it
         viewer = rr.Viewer.spawn(headless=True, port=9877, hide_welcome_screen=True,
-                                 extra_args=["--window-size", "1600x900"])  # fmt: skip
+                                 extra_args=["--window-size", args.window])  # fmt: skip
         try:
             viewer.open(str(rrd))
-            time.sleep(3.0)  # the meshes and chunks load
+            time.sleep(args.wait)  # the meshes and chunks load (software rendering: slow)
             viewer.set_time("time", duration=args.time, play_state="paused")
             time.sleep(2.0)
             shot = Path(work) / "shot.png"
