@@ -284,7 +284,8 @@ class Runner(PlanTaking):
     def _tick_compiled(self, state, samples: CycleSamples, i: int) -> bool:
         """:meth:`_tick_python` with the executor's tick, the plan's drift and the margins
         in one compiled call (:class:`~wbmpc.sim.compiled.CompiledExecutor`): the same
-        results to the last bits; Python keeps the guard, the grasp events, the trace."""
+        results to rounding (a 2 s push: q and q_target within 3e-14, the wrist forces
+        4e-11); Python keeps the guard, the grasp events, the trace."""
         loop, ex, k = self.loop, self.loop.executor, kernels
         compiled = self.compiled
         if compiled is None:  # after the settle's reference ticks: take their state over
