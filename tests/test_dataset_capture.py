@@ -86,6 +86,43 @@ def test_a_run_older_than_the_joint_targets_exports_them_as_nan_and_says_so(push
     np.testing.assert_array_equal(episode.state, now.state)  # the rest is the same
 
 
+def test_a_frame_takes_the_command_of_the_cycle_its_tick_is_in():
+    """The cycles are shown at their ends (planning delay = the cycle): each frame still
+    gets its own cycle's command, not the previous cycle's, and the frames before the
+    first cycle is shown are read at their times, not at 0.15 s all at once."""
+    from types import SimpleNamespace
+
+    from wbmpc.object_layer.commands import Mode, TeleopCommand
+    from wbmpc.record.dataset_capture import DatasetRecorder
+
+    wrench = SimpleNamespace(force=np.zeros(3))
+    clock = {"t": 0.0}  # the simulation's time (s), the loop's offset 0
+    executor = SimpleNamespace(
+        hand_wrenches_now=lambda: {"left": wrench, "right": wrench},
+        configuration=lambda: np.r_[np.zeros(7), clock["t"]],  # one joint: the time
+        joint_targets=lambda: np.array([10 * clock["t"]]),
+        config=SimpleNamespace(control_period=0.002),
+    )
+    loop = SimpleNamespace(executor=executor, time_offset=0.0, table_pose=lambda: np.zeros(3))
+    recorder = DatasetRecorder(fps=25)
+    recorder.on_start(loop)
+    pushes = [TeleopCommand(time=0.15 * k, mode=Mode.OBJECT, axes=(0.1 * k, 0.0, 0.0))
+              for k in range(4)]  # fmt: skip
+    data = SimpleNamespace(time=0.0, qpos=np.zeros(3))
+    for k, command in enumerate(pushes):
+        for _ in range(75):  # the cycle's ticks, then it is shown
+            clock["t"] = data.time = round(data.time + 0.002, 9)
+            recorder.on_tick(data, np.zeros(2))
+        sample = SimpleNamespace(command=command)
+        recorder.on_cycle(SimpleNamespace(time=0.15 * k, sample=sample, loop=loop))
+    action = recorder.actions()
+    read = np.maximum(np.arange(16) / 25, 0.002)  # s: the end of the tick each frame reads
+    assert len(action) == 16 and np.allclose(np.array(recorder.states)[:, 0], read)
+    cycle = np.floor((read - 0.002) / 0.15 + 1e-9)  # the cycle the tick started in
+    assert np.allclose(action[:, 1], 0.1 * cycle) and cycle[-1] == 3  # 0.6 s: the tick at 0.598
+    assert set(action[:, 0]) == {2.0} and np.allclose(action[:, 4], 10 * read)
+
+
 class PadScript:
     """A scripted pad: the scenario's commands, and motors that record their calls."""
 
@@ -138,5 +175,12 @@ def test_a_live_session_appends_its_episode_and_rumbles(tmp_path, monkeypatch):
     assert set(action[:, 0]) == {2.0} and action[0, 1] > 0.0  # OBJECT, pushing
     gap = np.abs(action[:, 4:] - state[:, :joints])  # rad: the servos track their targets,
     assert np.median(gap) < 0.01 and gap.max() > 0.1  # but a gripper closed on a handle not
+    # frame k >= 1 is read after the tick from k / FPS - 2 ms, which the trace samples too
+    trace = read_trace(out / "trace")
+    ticks = np.arange(1, len(state)) / FPS - 0.002
+    rows = np.searchsorted(trace.time, ticks - 1e-6)
+    assert np.allclose(trace.time[rows], ticks, atol=1e-6)
+    np.testing.assert_array_equal(action[1:, 4:], trace["q_target"][rows].astype(np.float32))
+    np.testing.assert_array_equal(action[1:, 1:4], trace["command_axes"][rows])  # that cycle's
     assert np.abs(state[:, joints + 10 :]).max() > 1.0  # N: the hands feel the table
     assert frames_in(ds / f"videos/{CAMERA}/chunk-000/file-000.mp4") == len(state)

@@ -6,7 +6,8 @@ Both sample the run at ``fps`` (default :data:`FPS`, the run video's rate) at pl
 - :class:`DatasetRecorder`, a :class:`~wbmpc.planning.observer.RunObserver`
   (``wbmpc teleop --dataset DIR``): at each frame time it reads the simulation: the
   joint positions and base pose (Pinocchio's order), the table pose, the hands' measured
-  forces (the wrist F/T of the tick), the command of the cycle and the joint targets the
+  forces (the wrist F/T of the tick), the command of the cycle the tick belongs to and
+  the joint targets the
   tick sent to the servos (:meth:`~wbmpc.sim.executor.BalanceExecutor.joint_targets`,
   MuJoCo's ``ctrl``). It keeps MuJoCo's ``qpos`` per frame and
   renders the video once the session is over (:func:`render_video`), so the session
@@ -64,19 +65,32 @@ def _state(q: FloatArray, table: FloatArray, forces: FloatArray) -> np.ndarray:
 
 
 class DatasetRecorder(RunObserver):
-    """Records a session at ``fps`` for :meth:`write` (see the module docstring)."""
+    """Records a session at ``fps`` for :meth:`write` (see the module docstring).
+
+    A frame is read after the first tick that ends at or past its time; its command is
+    the one of the cycle that tick belongs to (polled at the cycle's start), filled in
+    by :meth:`actions` once the cycle is shown, which is after the cycle's ticks when the
+    planning delay is the whole cycle. Frames of a cycle never shown have no command
+    (mode none, zero axes)."""
 
     def __init__(self, fps: int = FPS):
         self.fps = fps
         self.states: list[np.ndarray] = []
-        self.actions: list[np.ndarray] = []
+        self.targets: list[np.ndarray] = []
+        self.ticks: list[float] = []  # s: plan time each frame's tick started
         self.qpos: list[np.ndarray] = []
+        self.commands: list[tuple[float, object]] = []  # (cycle time s, its command)
         self._loop = None
-        self._command = None
         self._next = 0
 
+    def on_start(self, loop) -> None:
+        """Frames from the first tick: the first cycle is shown only when its plan is
+        taken (0.15 s in), and its frames would otherwise be read late, all at once."""
+        self._loop = loop
+
     def on_cycle(self, event: CycleEvent) -> bool:
-        self._loop, self._command = event.loop, event.sample.command
+        self._loop = event.loop
+        self.commands.append((event.time, event.sample.command))
         return True
 
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
@@ -91,12 +105,21 @@ class DatasetRecorder(RunObserver):
         wrenches = ex.hand_wrenches_now()
         forces = np.array([wrenches[s].force for s in SIDES])
         self.states.append(_state(ex.configuration(), loop.table_pose(), forces))
-        c = self._command
-        mode = MODE_CODES[c.mode.value] if c is not None else MODE_CODES["none"]
-        axes = c.axes if c is not None else (0.0, 0.0, 0.0)
-        targets = ex.joint_targets()
-        self.actions.append(np.concatenate([[mode], axes, targets]))
+        self.targets.append(ex.joint_targets())
+        self.ticks.append(t - ex.config.control_period)
         self.qpos.append(data.qpos.copy())
+
+    def actions(self) -> np.ndarray:
+        """(frames, 4 + joints): each frame's command (mode code, axes) and joint targets."""
+        times = np.array([c[0] for c in self.commands])
+        rows = []
+        for tick, targets in zip(self.ticks, self.targets, strict=True):
+            k = int(np.searchsorted(times, tick + 1e-9)) - 1  # the cycle holding the tick
+            c = self.commands[k][1] if k >= 0 else None
+            mode = MODE_CODES[c.mode.value] if c is not None else MODE_CODES["none"]
+            axes = c.axes if c is not None else (0.0, 0.0, 0.0)
+            rows.append(np.concatenate([[mode], axes, targets]))
+        return np.array(rows)
 
     def write(self, root: str | Path, task: str, video_size=VIDEO_SIZE) -> int | None:
         """Append the session to the dataset at ``root``; its episode index (None: no frame)."""
@@ -107,7 +130,7 @@ class DatasetRecorder(RunObserver):
         video = None
         if video_size is not None:
             video = list(render_video(loop.scene.model, self.qpos, video_size, self.fps))
-        episode = Episode(state=np.array(self.states), action=np.array(self.actions),
+        episode = Episode(state=np.array(self.states), action=self.actions(),
                           task=task, video=video)  # fmt: skip
         return DatasetWriter(root, spec_for(joints, self.fps, video_size)).append(episode)
 
