@@ -144,3 +144,23 @@ def test_control_period_must_be_a_multiple_of_the_step(
 ) -> None:
     with pytest.raises(InvalidProblemError, match="control_period"):
         BalanceExecutor(scene, robot, dataclasses.replace(config, control_period=0.003))
+
+
+def test_joint_targets_are_what_the_tick_sent_to_the_servos(
+    scene: Scene, robot: RobotModel, config: ExecutorConfig
+) -> None:
+    """In Pinocchio's joint order, the plan's joints plus the tick's feedback corrections:
+    off the plan's targets after a tick with a CoM error, yet each entry MuJoCo's ctrl."""
+    executor, q_target, com = standing(scene, robot, config)
+    executor.tick(q_target, com + np.array([0.02, 0.0]), ZERO, com)  # 2 cm: a pelvis shift
+    sent = executor.joint_targets()
+    assert sent.shape == (robot.model.nq - 7,)
+    names = robot.model.names[2:]
+    for i in (0, 6, len(names) - 1):  # a leg of each side, the last joint
+        actuator = scene.model.actuator(int(executor.joints.ctrl_index[i]))
+        assert scene.model.joint(int(actuator.trnid[0])).name == names[i]
+        assert sent[i] == executor.data.ctrl[executor.joints.ctrl_index[i]]
+    legs = [c - 6 for cols in executor.leg_columns.values() for c in cols]
+    assert np.abs(sent[legs] - q_target[7:][legs]).max() > 1e-4  # rad: the legs moved the base
+    sent[0] = 99.0
+    assert executor.joint_targets()[0] != 99.0  # a copy, not a view of ctrl
