@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from wbmpc.force.model import FrictionForceModel, FrictionParams
+from wbmpc.force.model import FrictionForceModel, FrictionParams, WrenchSample
 from wbmpc.reliability.adaptation import (
     ADAPTED_ERROR,
     ERROR_WINDOW,
@@ -51,6 +51,20 @@ def test_a_heavier_table_is_told_once_after_it_held_for_some_cycles():
     for k in range(WATCH_CYCLES):
         watch.cycle(3.0 + 0.15 * k, PLAN, NOMINAL)
     assert events[-1].message == "the table got lighter: pushing with 23 N"
+
+
+def test_a_start_push_read_before_the_table_moves_is_not_a_lighter_table():
+    """The plan holds the residual of the last reading (a still table's whole push,
+    its mass being started too); the table itself did not change: nothing is told."""
+    events: list = []
+    watch = ForceWatch(events)
+    starting = WrenchSample(0.0, np.zeros(3), np.array([45.0, 0.0]))  # still, pushed hard
+    start = NOMINAL.observe(starting)
+    assert watch.cycle(0.0, PLAN, start) == pytest.approx(68.0)  # 23 N + the 45 N held
+    moving = WrenchSample(0.1, np.array([0.1, 0.0, 0.0]), np.array([23.0, 0.0]))
+    for k in range(1, 3 * WATCH_CYCLES):
+        assert watch.cycle(0.15 * k, PLAN, start.observe(moving)) == pytest.approx(23.0)
+    assert events == []
 
 
 def test_a_flickering_prediction_is_not_told():

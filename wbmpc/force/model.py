@@ -277,6 +277,12 @@ class ForceModel(ABC):
         self, motion: PlannedMotion, measured: WrenchSample | None = None
     ) -> ForcePrediction: ...
 
+    def law_force(self, motion: PlannedMotion) -> FloatArray:
+        """(n, 2) N: the force the model's own law gives along ``motion``, without the
+        latest measurement's held residual (how hard it says this table is to move; the
+        reactive model has no law: its prediction)."""
+        return self.predict(motion).force
+
     def profile(
         self, plan: ObjectPlan, measured: WrenchSample | None = None
     ) -> Callable[[FloatArray], FloatArray]:
@@ -343,6 +349,9 @@ class FrictionForceModel(ForceModel):
 
     def predict(self, motion: PlannedMotion, measured: WrenchSample | None = None):
         return friction_prediction(self.params, motion, self._measured(measured))
+
+    def law_force(self, motion: PlannedMotion) -> FloatArray:
+        return friction_prediction(self.params, motion, None).force
 
 
 # -- factory ---------------------------------------------------------------------------------

@@ -54,6 +54,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.geometry import FloatArray
 from wbmpc.force.fit import SampleScreen
 from wbmpc.force.model import (
     ForceModel,
@@ -373,6 +374,16 @@ class OnlineForceModel(ForceModel):
             )
         return {**keep, "track_force": force, "track_speed": tracked_speed,
                 "stall_time": sample.time}  # fmt: skip
+
+    def law_force(self, motion: PlannedMotion) -> FloatArray:
+        """Eq. 8 with the current estimate (within ``max_force``) once the translation
+        channel is ready; before, the reactive prediction the planner uses."""
+        if not self.translation.ready(self.settings):
+            return self.predict(motion).force
+        force = friction_prediction(self.params, motion, None).force
+        size = np.hypot(force[:, 0], force[:, 1])
+        most = self.settings.max_force
+        return force * np.where(size > most, most / np.maximum(size, 1e-12), 1.0)[:, None]
 
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None

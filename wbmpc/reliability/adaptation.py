@@ -1,9 +1,12 @@
 """A table that got harder (or easier) to push: told to the operator, and measured.
 
 :class:`ForceWatch` (issue 25) runs once per cycle on the plan being executed and the
-force model the planner uses. The push it plans, ``F = |f̂(v_plan)|`` (N, the model's
-prediction at the plan's table velocity now, on the object), is compared with the push
-last told to the operator, ``F_0`` (the first planned push after the grasp): once
+force model the planner uses. What the model says the table needs, ``F = |f̂(v_plan)|``
+(N, its law at the plan's table velocity now, on the object:
+:meth:`~wbmpc.force.model.ForceModel.law_force`, without the residual of the latest
+reading that the plan also carries, so a start's push, which moves the table's mass too,
+is not told as a table that got lighter a second later), is compared with the one last
+told to the operator, ``F_0`` (the first after the grasp): once
 ``|F - F_0| >= WATCH_SHARE F_0`` and ``>= WATCH_FORCE`` for ``WATCH_CYCLES`` cycles in
 a row, the same way, the run gets one event of kind ``"force_model"`` (an
 :class:`~wbmpc.core.events.Event`; the display line is its message, "the table got
@@ -69,10 +72,11 @@ class ForceWatch:
         if float(np.hypot(*motion.velocity[0, :2])) < 1e-3:
             return None
         push = float(np.hypot(*model.predict(motion).force[0]))
+        need = float(np.hypot(*model.law_force(motion)[0]))  # the table, not the last reading
         if self.told is None:
-            self.told = push
+            self.told = need
             return push
-        change = push - self.told
+        change = need - self.told
         if abs(change) < max(WATCH_SHARE * self.told, WATCH_FORCE):
             self._cycles = 0
             return push
@@ -82,10 +86,10 @@ class ForceWatch:
         if self._cycles >= WATCH_CYCLES:
             self._cycles = 0
             word = "heavier" if change > 0 else "lighter"
-            message = f"the table got {word}: pushing with {push:.0f} N"
-            data = {"force": push, "before": self.told, "model": model.name}
+            message = f"the table got {word}: pushing with {need:.0f} N"
+            data = {"force": need, "before": self.told, "model": model.name}
             self.events.append(Event(t=now, kind=Kind.FORCE_MODEL, message=message, data=data))
-            self.told = push
+            self.told = need
         return push
 
 
