@@ -58,10 +58,10 @@ def test_a_start_push_read_before_the_table_moves_is_not_a_lighter_table():
     its mass being started too); the table itself did not change: nothing is told."""
     events: list = []
     watch = ForceWatch(events)
-    starting = WrenchSample(0.0, np.zeros(3), np.array([45.0, 0.0]))  # still, pushed hard
+    starting = WrenchSample(time=0.0, velocity=np.zeros(3), force=np.array([45.0, 0.0]))
     start = NOMINAL.observe(starting)
     assert watch.cycle(0.0, PLAN, start) == pytest.approx(68.0)  # 23 N + the 45 N held
-    moving = WrenchSample(0.1, np.array([0.1, 0.0, 0.0]), np.array([23.0, 0.0]))
+    moving = WrenchSample(time=0.1, velocity=np.array([0.1, 0.0, 0.0]), force=np.array([23.0, 0.0]))
     for k in range(1, 3 * WATCH_CYCLES):
         assert watch.cycle(0.15 * k, PLAN, start.observe(moving)) == pytest.approx(23.0)
     assert events == []
