@@ -108,7 +108,15 @@ def test_the_rumble_rises_as_the_online_model_learns_the_table_needs_more():
         for i in range(15):
             t = 0.15 * k + 0.01 * i
             push = 23.0 if t < 1.0 else 92.0  # N: what the table takes
-            model = model.observe(WrenchSample(t, velocity, np.array([push, 0.0]), 0.0, True))
+            model = model.observe(
+                WrenchSample(
+                    time=t,
+                    velocity=velocity,
+                    force=np.array([push, 0.0]),
+                    torque=0.0,
+                    in_contact=True,
+                )
+            )
         need = float(np.linalg.norm(model.params.force(velocity.reshape(1, 3))[0]))
         observer.on_cycle(event(0.15 * (k + 1), need, need, [0.1], model, speed=0.1))
         lows.append(observer.sent[0])
