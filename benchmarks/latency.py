@@ -83,7 +83,15 @@ def scenario(name: str, period: float, quick: bool) -> tuple[Scenario, list[floa
     end = changes[-1][0] + 1.0
     entries = []
     for (start, level), (stop, _) in zip(changes, [*changes[1:], (end, 0.0)], strict=True):
-        entries.append(CommandEntry(start, stop, mode, tuple(a * level for a in axes), frozenset()))
+        entries.append(
+            CommandEntry(
+                start=start,
+                end=stop,
+                mode=mode,
+                axes=tuple(a * level for a in axes),
+                buttons=frozenset(),
+            )
+        )
     return (
         replace(base, name=f"{name}_{period:g}", duration=end, entries=tuple(entries)),
         [t for t, _ in changes[1:]],

@@ -131,7 +131,8 @@ def table(load_kg: float) -> ObjectSpec:
 def scenario(case: Case, command_s: float = COMMAND_S) -> Scenario:
     obj = table(case.load_kg) if case.mode is Mode.OBJECT else None
     entries = tuple(
-        CommandEntry(a, b, case.mode, axes, frozenset()) for a, b, axes in case.segments
+        CommandEntry(start=a, end=b, mode=case.mode, axes=axes, buttons=frozenset())
+        for a, b, axes in case.segments
     )
     return Scenario(
         path=Path(f"{case.name}.toml"), name=case.name, description=f"benchmark {case.name}",

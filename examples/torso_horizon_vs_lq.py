@@ -33,7 +33,10 @@ def main(out: Path) -> Path:
         for k in range(4)
     )
     plan = wbmpc.FootstepPlan(
-        wbmpc.Pose2D(0.0, 0.085, 0.0), wbmpc.Pose2D(0.0, -0.085, 0.0), steps, foot
+        initial_left=wbmpc.Pose2D(0.0, 0.085, 0.0),
+        initial_right=wbmpc.Pose2D(0.0, -0.085, 0.0),
+        steps=steps,
+        foot=foot,
     )
 
     def push(t):  # N the hands exert on the object, per horizontal axis

@@ -76,7 +76,7 @@ def _difference(path: Path, arrays: dict[str, np.ndarray]) -> float:
         return max(float(np.abs(old[k] - v).max()) for k, v in arrays.items()) if shapes else np.inf
 
 
-def regenerate(family: str, check: bool = False) -> list[str]:
+def regenerate(family: str, *, check: bool = False) -> list[str]:
     """Write (or with ``check`` only compare) one family's references; one line per file."""
     lines = []
     for path, arrays in TARGETS[family]().items():
@@ -97,7 +97,7 @@ def main(argv: list[str]) -> int:
               "[--check]", file=sys.stderr)  # fmt: skip
         return 2
     for name in names:
-        for line in regenerate(name, check):
+        for line in regenerate(name, check=check):
             print(line)
     return 0
 

@@ -15,7 +15,7 @@ pose = [0.81, 0.0, 0.0]
 """
 
 
-def scenario_text(name: str, duration: float, commands: str, grasping: bool = True) -> str:
+def scenario_text(name: str, duration: float, commands: str, *, grasping: bool = True) -> str:
     """Talos in front of the 55 kg table (grasping it or not), with the given tables."""
     setup = (
         ROBOT_AND_TABLE

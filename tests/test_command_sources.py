@@ -62,10 +62,14 @@ def test_record_a_scripted_sequence_and_replay_it_identically(tmp_path: Path):
 
 def test_replay_is_bit_identical_with_awkward_floats(tmp_path: Path):
     axes = (1 / 3, -math.pi / 4, 1e-17)
-    sample = CommandSample(0.1 + 0.2, TeleopCommand(0.1 + 0.2, Mode.OBJECT, axes), ("hi",))
+    sample = CommandSample(
+        time=0.1 + 0.2,
+        command=TeleopCommand(time=0.1 + 0.2, mode=Mode.OBJECT, axes=axes),
+        messages=("hi",),
+    )
     with Recorder(tmp_path / "r.jsonl") as recorder:
         recorder.record(sample)
-        recorder.record(CommandSample(0.45))  # nothing sent, nothing said: not written
+        recorder.record(CommandSample(time=0.45))  # nothing sent, nothing said: not written
     replay = RecordingSource.load(tmp_path / "r.jsonl")
     assert len(replay.samples) == 1
     got = replay.poll(0.3)
@@ -75,16 +79,16 @@ def test_replay_is_bit_identical_with_awkward_floats(tmp_path: Path):
 
 
 def test_recording_keeps_the_clipped_flag(tmp_path: Path):
-    command = TeleopCommand(0.0, "robot", (2.0, 0.0, 0.0))
+    command = TeleopCommand(time=0.0, mode="robot", axes=(2.0, 0.0, 0.0))
     assert command.clipped
     with Recorder(tmp_path / "r.jsonl") as recorder:
-        recorder.record(CommandSample(0.0, command))
+        recorder.record(CommandSample(time=0.0, command=command))
     assert RecordingSource.load(tmp_path / "r.jsonl").poll(0.0).command.clipped
 
 
 def test_a_burst_within_one_cycle_keeps_the_latest_and_says_so():
     samples = [
-        CommandSample(t, TeleopCommand(t, Mode.ROBOT, (a, 0.0, 0.0)))
+        CommandSample(time=t, command=TeleopCommand(time=t, mode=Mode.ROBOT, axes=(a, 0.0, 0.0)))
         for t, a in ((0.0, 0.1), (0.05, 0.2), (0.1, 0.3))
     ]
     source = RecordingSource(samples)
@@ -98,7 +102,11 @@ def test_a_recording_cut_by_a_crash_is_replayed_up_to_the_cut(tmp_path: Path):
     path = tmp_path / "r.jsonl"
     with Recorder(path) as recorder:
         for t in (0.0, 0.15):
-            recorder.record(CommandSample(t, TeleopCommand(t, Mode.ROBOT, (1.0, 0.0, 0.0))))
+            recorder.record(
+                CommandSample(
+                    time=t, command=TeleopCommand(time=t, mode=Mode.ROBOT, axes=(1.0, 0.0, 0.0))
+                )
+            )
     path.write_text(path.read_text() + '{"t": 0.3, "comm')
     replay = RecordingSource.load(path)
     assert len(replay.samples) == 2
@@ -153,7 +161,7 @@ def test_keyboard_mapping_latches_axes_and_switches_modes():
     for key in (UP, UP, UP, UP, UP, LEFT, PAGE_UP, PAGE_UP, DOWN):
         state, _ = apply_key(state, key)
     assert state.axes == (0.75, 0.25, 0.5)  # forward clipped at 1 then one step back
-    assert state.command(1.5) == TeleopCommand(1.5, Mode.OBJECT, (0.75, 0.25, 0.5))
+    assert state.command(1.5) == TeleopCommand(time=1.5, mode=Mode.OBJECT, axes=(0.75, 0.25, 0.5))
     state, _ = apply_key(state, 325)  # keypad 5: zero
     assert state.axes == (0.0, 0.0, 0.0) and state.mode is Mode.OBJECT
     state, _ = apply_key(state, ord("3"))
@@ -169,7 +177,7 @@ def test_keyboard_source_is_fed_by_the_viewer_callback():
     source.on_key(ord("1"))
     source.on_key(PAGE_UP)
     sample = source.poll(0.3)
-    assert sample.command == TeleopCommand(0.3, Mode.HANDS, (0.0, 0.0, 0.25))
+    assert sample.command == TeleopCommand(time=0.3, mode=Mode.HANDS, axes=(0.0, 0.0, 0.25))
     assert len(sample.messages) == 2
     assert source.poll(0.45).messages == ()
     assert all(k in DEFAULT_KEYMAP for k in (ord("1"), UP, 325))
@@ -246,7 +254,7 @@ def test_joystick_maps_axes_and_buttons_and_a_disconnect_is_a_zero_command(pad):
     assert source.poll(0.6).command.mode is Mode.OBJECT
     pad.detach()
     lost = source.poll(0.75)
-    assert lost.command == TeleopCommand(0.75, Mode.OBJECT, (0.0, 0.0, 0.0))
+    assert lost.command == TeleopCommand(time=0.75, mode=Mode.OBJECT, axes=(0.0, 0.0, 0.0))
     assert any("disconnected" in m and "rest now" in m for m in lost.messages)
     assert lost.rest_now and lost.rest_reason == "joystick disconnected"
     again = source.poll(0.9)
@@ -271,7 +279,9 @@ def test_joystick_state_from_injected_pygame_events(pad):
     sample = source.poll(0.3)
     assert sample.command is None and "several mode buttons" in sample.messages[0]
     post(pygame.event.Event(pygame.JOYDEVICEREMOVED, instance_id=iid))
-    assert source.poll(0.45).command == TeleopCommand(0.45, Mode.ROBOT, (0.0, 0.0, 0.0))
+    assert source.poll(0.45).command == TeleopCommand(
+        time=0.45, mode=Mode.ROBOT, axes=(0.0, 0.0, 0.0)
+    )
     source.close()
 
 

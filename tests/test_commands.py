@@ -18,7 +18,7 @@ def test_non_finite_axis_is_refused_naming_the_axis(bad, index):
     axes = [0.0, 0.0, 0.0]
     axes[index] = bad
     with pytest.raises(InvalidCommandError) as info:
-        TeleopCommand(1.0, Mode.OBJECT, tuple(axes))
+        TeleopCommand(time=1.0, mode=Mode.OBJECT, axes=tuple(axes))
     assert info.value.field == f"axes[{index}]"
     assert "NaN/inf" in info.value.reason
     assert isinstance(info.value, WbmpcError)
@@ -43,25 +43,25 @@ def test_malformed_commands_are_refused(kwargs, field):
 
 
 def test_axes_are_clipped_and_flagged():
-    c = TeleopCommand(0.0, "object", (2.0, -3.0, 0.5), {"stop"})
+    c = TeleopCommand(time=0.0, mode="object", axes=(2.0, -3.0, 0.5), buttons={"stop"})
     assert c.axes == (1.0, -1.0, 0.5)
     assert c.clipped and c.stop and c.mode is Mode.OBJECT
-    inside = TeleopCommand(0.0, Mode.HANDS, (1.0, -1.0, 0.0))
+    inside = TeleopCommand(time=0.0, mode=Mode.HANDS, axes=(1.0, -1.0, 0.0))
     assert not inside.clipped and not inside.stop
 
 
 def test_mode_starts_from_rest_and_same_mode_applies():
     m = ModeMachine()
-    state, d = m.decide(ModeState(), TeleopCommand(0.0, Mode.OBJECT), at_rest=True)
+    state, d = m.decide(ModeState(), TeleopCommand(time=0.0, mode=Mode.OBJECT), at_rest=True)
     assert state.active is Mode.OBJECT and d.apply and d.started is Mode.OBJECT
-    state, d = m.decide(state, TeleopCommand(0.15, Mode.OBJECT), at_rest=False)
+    state, d = m.decide(state, TeleopCommand(time=0.15, mode=Mode.OBJECT), at_rest=False)
     assert d.apply and not d.deferred and d.started is None
 
 
 def test_switch_while_walking_is_deferred_until_rest():
     m = ModeMachine()
     state = ModeState(active=Mode.OBJECT)
-    state, d = m.decide(state, TeleopCommand(1.0, Mode.HANDS), at_rest=False)
+    state, d = m.decide(state, TeleopCommand(time=1.0, mode=Mode.HANDS), at_rest=False)
     assert d.deferred and not d.apply and "deferred" in d.message
     assert state.active is Mode.OBJECT and state.pending is Mode.HANDS
     # Not yet at rest: nothing happens.
@@ -74,7 +74,9 @@ def test_switch_while_walking_is_deferred_until_rest():
 
 def test_hands_may_end_at_any_time():
     m = ModeMachine()
-    state, d = m.decide(ModeState(active=Mode.HANDS), TeleopCommand(0, Mode.ROBOT), at_rest=False)
+    state, d = m.decide(
+        ModeState(active=Mode.HANDS), TeleopCommand(time=0, mode=Mode.ROBOT), at_rest=False
+    )
     assert d.apply and not d.deferred
     assert state.active is Mode.ROBOT and d.ended is Mode.HANDS
 
@@ -82,7 +84,7 @@ def test_hands_may_end_at_any_time():
 def test_returning_to_the_walking_mode_cancels_the_pending_switch():
     m = ModeMachine()
     state = ModeState(active=Mode.ROBOT, pending=Mode.HANDS)
-    state, d = m.decide(state, TeleopCommand(0, Mode.ROBOT), at_rest=False)
+    state, d = m.decide(state, TeleopCommand(time=0, mode=Mode.ROBOT), at_rest=False)
     assert d.apply and state.pending is None
 
 
@@ -100,7 +102,7 @@ def test_mode_machine_invariants(sequence):
     state = ModeState()
     for k, (mode, at_rest) in enumerate(sequence):
         before = state
-        state, d = m.decide(state, TeleopCommand(0.15 * k, mode), at_rest)
+        state, d = m.decide(state, TeleopCommand(time=0.15 * k, mode=mode), at_rest)
         settled = before.active if before.pending is None or not at_rest else before.pending
         walking = settled is not None and settled.walks and not at_rest
         assert d.deferred == (mode != settled and walking)

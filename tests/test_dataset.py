@@ -118,7 +118,15 @@ def test_an_episode_that_does_not_fit_is_refused(dataset):
     with pytest.raises(DatasetError, match=r"observation\.state"):
         DatasetWriter(root, other)
     with pytest.raises(DatasetError, match="fps 25, this episode 30"):
-        DatasetWriter(root, DatasetSpec(30, SPEC.state_names, SPEC.action_names, (48, 64)))
+        DatasetWriter(
+            root,
+            DatasetSpec(
+                fps=30,
+                state_names=SPEC.state_names,
+                action_names=SPEC.action_names,
+                video_size=(48, 64),
+            ),
+        )
     bad = episode(5, 0.0, "x")
     short = Episode(state=bad.state, action=bad.action, task="x", video=bad.video[:4])
     with pytest.raises(DatasetError, match="4 frames, the episode 5"):

@@ -40,7 +40,7 @@ def test_a_bad_event_names_what_was_wrong():
 
 
 def test_the_log_converts_an_old_tuple_and_refuses_an_unknown_kind(tmp_path):
-    with TraceWriter(tmp_path / "t", TraceSchema.of(Column("x"))) as trace:
+    with TraceWriter(tmp_path / "t", TraceSchema.of(Column(name="x"))) as trace:
         seen = []
 
         class Listener:
@@ -89,7 +89,7 @@ def test_events_written_now_read_as_an_old_run_wrote_them(tmp_path):
 
 
 def test_a_kind_this_version_does_not_know_is_skipped_with_a_note(tmp_path):
-    with TraceWriter(tmp_path / "t", TraceSchema.of(Column("x"))) as trace:
+    with TraceWriter(tmp_path / "t", TraceSchema.of(Column(name="x"))) as trace:
         trace.event(0.1, "kept", Kind.MODE)
     path = tmp_path / "t" / "events.jsonl"
     line = '{"t": 0.2, "kind": "teleport", "message": "from a newer version", "data": {}}\n'
@@ -101,7 +101,7 @@ def test_a_kind_this_version_does_not_know_is_skipped_with_a_note(tmp_path):
 
 def test_each_event_reaches_the_trace_and_a_problem_is_logged_once_per_kind(tmp_path, caplog):
     caplog.set_level(logging.WARNING, logger="wbmpc.run")
-    with TraceWriter(tmp_path / "t", TraceSchema.of(Column("x"))) as trace:
+    with TraceWriter(tmp_path / "t", TraceSchema.of(Column(name="x"))) as trace:
         log = EventLog(trace)
         log.append((0.3, "footstep", "left foot lands", {"x": 0.1}))  # announced early
         for k in range(5):

@@ -46,7 +46,14 @@ def test_talos_soles_need_0_1607_m_apart_as_its_model_file_says():
 
 
 def test_the_polygon_is_rounded_inwards_to_the_millimetre():
-    reach = FootstepReach((-0.4, 0.4), (0.1, 0.5), (-0.2, 0.3), (0.16071, 0.4), 0.8, 0.2)
+    reach = FootstepReach(
+        legs_x=(-0.4, 0.4),
+        legs_y=(0.1, 0.5),
+        x=(-0.2, 0.3),
+        y=(0.16071, 0.4),
+        fraction=0.8,
+        yaw=0.2,
+    )
     assert reach.polygon() == [-0.2, -0.4, 0.3, -0.4, 0.3, -0.161, -0.2, -0.161]
 
 

@@ -39,7 +39,12 @@ def test_overlapping_swings_are_refused():
     a = Footstep("right", Pose2D(0.2, -0.085, 0.0), 0.5, 1.2)
     b = Footstep("left", Pose2D(0.4, 0.085, 0.0), 1.0, 1.7)
     with pytest.raises(InvalidProblemError, match=r"steps\[1\]"):
-        FootstepPlan(Pose2D(0, 0.085, 0), Pose2D(0, -0.085, 0), (a, b), FOOT)
+        FootstepPlan(
+            initial_left=Pose2D(0, 0.085, 0),
+            initial_right=Pose2D(0, -0.085, 0),
+            steps=(a, b),
+            foot=FOOT,
+        )
 
 
 def test_bad_footstep_fields_are_refused():

@@ -38,7 +38,7 @@ def push_pull(params, duration, rate=100.0, start=0.0, noise=2.0, seed=0):
     for t, vk, wk in zip(times, v, w, strict=True):
         f = params.force(vk) + rng.normal(0.0, noise, 2)
         tau = float(params.torque(wk)) + rng.normal(0.0, noise / 2)
-        out.append(WrenchSample(t, [*vk, wk], f, tau))
+        out.append(WrenchSample(time=t, velocity=[*vk, wk], force=f, torque=tau))
     return out
 
 
@@ -78,7 +78,10 @@ def test_least_squares_ignores_spikes_and_refuses_a_single_speed():
 
 
 def test_standing_still_is_not_learned_from():
-    still = [WrenchSample(t, [0, 0, 0], [12.0, -3.0], 1.0) for t in np.arange(0, 5, 0.01)]
+    still = [
+        WrenchSample(time=t, velocity=[0, 0, 0], force=[12.0, -3.0], torque=1.0)
+        for t in np.arange(0, 5, 0.01)
+    ]
     fit = fit_friction(still)
     assert not fit.translation_identified and fit.params == FrictionParams()
     model = feed(OnlineForceModel.start(), push_pull(TRUE, 10.0))
@@ -166,8 +169,12 @@ def motion(velocities):
 
 
 def test_reactive_holds_the_last_measurement_over_the_horizon():
-    m = ReactiveForceModel().observe(WrenchSample(1.0, [0.2, 0, 0], [60.0, 5.0], 2.0))
-    m = m.observe(WrenchSample(1.01, [0.2, 0, 0], [np.nan, 5.0], 2.0))  # dropout: keep the last
+    m = ReactiveForceModel().observe(
+        WrenchSample(time=1.0, velocity=[0.2, 0, 0], force=[60.0, 5.0], torque=2.0)
+    )
+    m = m.observe(
+        WrenchSample(time=1.01, velocity=[0.2, 0, 0], force=[np.nan, 5.0], torque=2.0)
+    )  # dropout: keep the last
     p = m.predict(motion([[0.4, 0, 0]] * 41))
     assert p.force.shape == (41, 2)
     np.testing.assert_array_equal(p.force, np.tile([60.0, 5.0], (41, 1)))
@@ -177,7 +184,9 @@ def test_reactive_holds_the_last_measurement_over_the_horizon():
 
 def test_friction_predicts_along_the_motion_and_holds_the_lateral_residual():
     model = FrictionForceModel(TRUE)
-    measured = WrenchSample(0.0, [0.2, 0.0, 0.0], [61.0, 7.0], 0.0)  # model: 55 N along x
+    measured = WrenchSample(
+        time=0.0, velocity=[0.2, 0.0, 0.0], force=[61.0, 7.0], torque=0.0
+    )  # model: 55 N along x
     p = model.predict(
         motion([[0.2, 0, 0], [0, 0.3, 0], [-0.4, 0, 0], [0, 0, 0], [0, 0, -0.5]]), measured
     )
@@ -187,7 +196,10 @@ def test_friction_predicts_along_the_motion_and_holds_the_lateral_residual():
     np.testing.assert_allclose(p.force[3], [0.0, 7.0])
     np.testing.assert_allclose(p.torque, [0, 0, 0, 0, -23.0])
     # measured still: the whole measured force is held (reactive where the model is silent)
-    still = model.predict(motion([[0, 0, 0], [0.2, 0, 0]]), WrenchSample(0, [0, 0, 0], [10, 3], 1))
+    still = model.predict(
+        motion([[0, 0, 0], [0.2, 0, 0]]),
+        WrenchSample(time=0, velocity=[0, 0, 0], force=[10, 3], torque=1),
+    )
     np.testing.assert_allclose(still.force, [[10, 3], [65, 3]])
     np.testing.assert_allclose(still.torque, [1, 1])
 
@@ -374,10 +386,13 @@ def test_screen_settings_and_sample_shapes_are_validated():
     with pytest.raises(InvalidProblemError, match="forgetting_time"):
         OnlineSettings(forgetting_time=0.0)
     with pytest.raises(InvalidProblemError, match="velocity"):
-        WrenchSample(0.0, [0.0, 0.0], [0.0, 0.0])
+        WrenchSample(time=0.0, velocity=[0.0, 0.0], force=[0.0, 0.0])
     with pytest.raises(InvalidProblemError, match="viscous"):
         FrictionParams(viscous=np.nan)
-    assert SampleScreen().check(WrenchSample(0, [0.1, 0, 0], [1, 0]), None, 0.0) == "settling"
+    assert (
+        SampleScreen().check(WrenchSample(time=0, velocity=[0.1, 0, 0], force=[1, 0]), None, 0.0)
+        == "settling"
+    )
 
 
 def smooth_run(params, duration, mass=75.0, noise=4.0, rate=100.0, seed=0):
@@ -388,7 +403,11 @@ def smooth_run(params, duration, mass=75.0, noise=4.0, rate=100.0, seed=0):
     v = np.column_stack([vx, 0.05 * np.sin(2 * np.pi * t / 4.1)])
     a = np.gradient(v, t, axis=0)
     return [
-        WrenchSample(t[k], [*v[k], 0.0], params.force(v[k]) + mass * a[k] + rng.normal(0, noise, 2))
+        WrenchSample(
+            time=t[k],
+            velocity=[*v[k], 0.0],
+            force=params.force(v[k]) + mass * a[k] + rng.normal(0, noise, 2),
+        )
         for k in range(t.size)
     ]
 
@@ -460,7 +479,7 @@ def _steady(params, start, duration, speed=0.1, rate=100.0):
     """Samples of a table pushed along x at ``speed`` with the force ``params`` ask for."""
     times = start + np.arange(round(duration * rate)) / rate
     v = np.array([speed, 0.0, 0.0])
-    return [WrenchSample(t, v, params.force(v), 0.0) for t in times]
+    return [WrenchSample(time=t, velocity=v, force=params.force(v), torque=0.0) for t in times]
 
 
 def _push_at(model, speed=0.1):
@@ -484,7 +503,10 @@ def test_a_stalled_table_is_pushed_harder_up_to_the_most_the_balance_allows():
     model = feed(OnlineForceModel.start(prior=NOMINAL), _steady(NOMINAL, 0.0, 2.0))
     settings = model.settings
     still = np.zeros(3)
-    pushed = [WrenchSample(2.0 + k / 100.0, still, [60.0, 0.0], 0.0) for k in range(40)]
+    pushed = [
+        WrenchSample(time=2.0 + k / 100.0, velocity=still, force=[60.0, 0.0], torque=0.0)
+        for k in range(40)
+    ]
     short = feed(model, pushed[: round(settings.stall_delay * 100)])
     assert short.params.coulomb == pytest.approx(model.params.coulomb)  # a ripple, no stall
     ramped = feed(model, pushed[:15])  # 0.1 s after a 0.05 s delay: +50 N at 1000 N/s
@@ -493,7 +515,10 @@ def test_a_stalled_table_is_pushed_harder_up_to_the_most_the_balance_allows():
     full = feed(model, pushed)
     assert full.params.coulomb == pytest.approx(settings.max_force)
     assert _push_at(full) == pytest.approx(settings.max_force)  # never more than that
-    held = [WrenchSample(2.0 + k / 100.0, still, [10.0, 0.0], 0.0) for k in range(40)]
+    held = [
+        WrenchSample(time=2.0 + k / 100.0, velocity=still, force=[10.0, 0.0], torque=0.0)
+        for k in range(40)
+    ]
     assert feed(model, held).params.coulomb == pytest.approx(model.params.coulomb)
     moving = feed(full, _steady(FrictionParams(viscous=120.0, coulomb=80.0), 2.4, 1.5))
     assert _push_at(moving) == pytest.approx(92.0, rel=0.05)  # it yielded: what it needs

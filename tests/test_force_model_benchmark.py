@@ -25,7 +25,13 @@ FIELDS = {
 
 def _samples(forces, period=0.01, since=0.0):
     return [
-        WrenchSample(since + k * period, np.array([0.05, 0.0, 0.0]), np.asarray(f), 0.0, True)
+        WrenchSample(
+            time=since + k * period,
+            velocity=np.array([0.05, 0.0, 0.0]),
+            force=np.asarray(f),
+            torque=0.0,
+            in_contact=True,
+        )
         for k, f in enumerate(forces)
     ]
 

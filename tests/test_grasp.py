@@ -119,7 +119,13 @@ def test_grasp_config_is_validated() -> None:
     # A hand closing towards larger angles (the G1's right fingers) opens the other way.
     assert Gripper(("g",), (0.0,), (1.5,), 0.6).opening == -1.0
     with pytest.raises(InvalidProblemError, match="force_threshold"):
-        GraspConfig({"left": hand, "right": hand}, 50.0, 0.0, 0.03, 0.05)
+        GraspConfig(
+            hands={"left": hand, "right": hand},
+            finger_stiffness=50.0,
+            force_threshold=0.0,
+            capture_distance=0.03,
+            settled_error=0.05,
+        )
 
 
 @pytest.mark.slow

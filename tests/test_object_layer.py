@@ -33,7 +33,7 @@ def run(layer, state, segments, t0=0.0, tail=4.0):
     reports, t = [], t0
     for mode, axes, duration in segments:
         for _ in range(round(duration / DT)):
-            state, rep = layer.step(state, TeleopCommand(round(t, 9), mode, axes))
+            state, rep = layer.step(state, TeleopCommand(time=round(t, 9), mode=mode, axes=axes))
             reports.append(rep)
             t += DT
     last = t - DT
@@ -157,21 +157,25 @@ def test_velocity_bound_is_reported_and_never_above_the_command():
 def test_refusals_and_hands_mode():
     layer = ObjectLayer(C, TABLE)
     free = layer.initial_state(Pose2D(0.0, 0.0, 0.0))
-    _, rep = layer.step(free, TeleopCommand(0.0, Mode.OBJECT, (1, 0, 0)))
+    _, rep = layer.step(free, TeleopCommand(time=0.0, mode=Mode.OBJECT, axes=(1, 0, 0)))
     assert "grasp" in rep.refused and not rep.new_steps
     layer, state = grasped()
-    _, rep = layer.step(state, TeleopCommand(0.0, Mode.ROBOT, (1, 0, 0)))
+    _, rep = layer.step(state, TeleopCommand(time=0.0, mode=Mode.ROBOT, axes=(1, 0, 0)))
     assert "free hands" in rep.refused
     # HANDS opens the hands; moving them back 10 cm and closing does not grasp.
     state, _, _ = run(layer, state, [(Mode.HANDS, (-1.0, 0.0, 0.0), 1.05)], tail=0.0)
     assert state.grasp is None
     p_h = layer.plan(state).hands_offset(state.time + DT)
     assert p_h[0] == pytest.approx(TABLE.pose.x - 0.45 - C.teleop.max_hand_speed * 1.05, abs=1e-9)
-    state, rep = layer.step(state, TeleopCommand(state.time + DT, Mode.OBJECT, (1, 0, 0)))
+    state, rep = layer.step(
+        state, TeleopCommand(time=state.time + DT, mode=Mode.OBJECT, axes=(1, 0, 0))
+    )
     assert rep.grasped is False and "grasp" in rep.refused
     # Back to the handles: the grasp closes on the same site.
     state, _reps, _ = run(layer, state, [(Mode.HANDS, (1.0, 0.0, 0.0), 1.05)], t0=state.time + DT)
-    state, rep = layer.step(state, TeleopCommand(state.time + DT, Mode.OBJECT, (1, 0, 0)))
+    state, rep = layer.step(
+        state, TeleopCommand(time=state.time + DT, mode=Mode.OBJECT, axes=(1, 0, 0))
+    )
     assert rep.grasped is True and state.grasp.site == 0 and rep.new_steps
     # The hand box clips p_H.
     state, _, _ = run(layer, state, [(Mode.HANDS, (0.0, 0.0, 1.0), 6.0)], t0=state.time + 6.0)
@@ -278,7 +282,7 @@ def test_deferred_switch_happens_at_rest(walk_axes, walk_time, switch_delay):
     state, _, last = run(layer, state, [(Mode.OBJECT, walk_axes, walk_time)], tail=0.0)
     t = round(last + DT + round(switch_delay / DT) * DT, 9)
     walking = t < layer.rest_time(state) - 1e-9
-    state, rep = layer.step(state, TeleopCommand(t, Mode.HANDS, (0.0, 0.0, 0.0)))
+    state, rep = layer.step(state, TeleopCommand(time=t, mode=Mode.HANDS, axes=(0.0, 0.0, 0.0)))
     assert rep.decision.deferred == walking
     if not walking:
         return
@@ -363,7 +367,9 @@ def test_a_windowed_plan_is_the_plan_from_its_window_on():
     t = 0.0
     for axes, duration in script:
         for _ in range(round(duration / DT)):
-            state, _ = layer.step(state, TeleopCommand(round(t, 9), Mode.OBJECT, axes))
+            state, _ = layer.step(
+                state, TeleopCommand(time=round(t, 9), mode=Mode.OBJECT, axes=axes)
+            )
             t += DT
             full, window = layer.plan(state), layer.plan(state, window_from=state.time)
             for s in np.arange(state.time, state.time + 2.5, 0.1):
@@ -416,14 +422,18 @@ def test_stopping_pose_is_where_a_stop_comes_to_rest():
     state = layer.initial_state(Pose2D(0.0, 0.0, 0.0))
     gaps, t = [], 0.0
     for _ in range(round(4.0 / DT)):
-        state, _ = layer.step(state, TeleopCommand(round(t, 9), Mode.ROBOT, (1.0, 0.0, 0.0)))
+        state, _ = layer.step(
+            state, TeleopCommand(time=round(t, 9), mode=Mode.ROBOT, axes=(1.0, 0.0, 0.0))
+        )
         t += DT
         robot, obj = layer.stopping_pose(state, round(t, 9))
         assert obj == robot  # no object: p_O is p_R
         planned = layer.plan(state).robot_pose(layer.rest_time(state))
         gaps.append(planned.x - robot.x)
     assert min(gaps) > -1e-12 and max(gaps) > 0.1
-    stopped, _ = layer.step(state, TeleopCommand(round(t, 9), Mode.ROBOT, (0, 0, 0), {"stop"}))
+    stopped, _ = layer.step(
+        state, TeleopCommand(time=round(t, 9), mode=Mode.ROBOT, axes=(0, 0, 0), buttons={"stop"})
+    )
     stopped, _, _ = run(layer, stopped, [], t0=t + DT, tail=3.0)
     rest = layer.plan(stopped).robot_pose(layer.rest_time(stopped))
     assert np.allclose(rest.as_array(), robot.as_array(), atol=1e-12)

@@ -14,11 +14,11 @@ ASKED = np.array([0.2, 0.0, 0.0])  # m/s, rad/s: what the axes ask for
 
 
 def report(command, decision, **kw) -> CycleReport:
-    return CycleReport(1.05, command, decision, **kw)
+    return CycleReport(time=1.05, command=command, decision=decision, **kw)
 
 
 def test_a_walk_slower_than_commanded_is_bounded_by_the_footstep_region():
-    command = TeleopCommand(1.05, Mode.OBJECT, (1.0, 0.0, 0.0))
+    command = TeleopCommand(time=1.05, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
     bounded = report(command, ModeDecision(apply=True), velocity_bound=(0.124, 0.0, 0.0))
     assert cycle_notes(bounded, command, ASKED) == (
         "velocity bounded by footstep region: 62% of the command",
@@ -28,18 +28,18 @@ def test_a_walk_slower_than_commanded_is_bounded_by_the_footstep_region():
 
 
 def test_a_deferred_switch_and_a_refusal_are_said():
-    command = TeleopCommand(1.05, Mode.HANDS, (0.0, 0.0, 0.0))
+    command = TeleopCommand(time=1.05, mode=Mode.HANDS, axes=(0.0, 0.0, 0.0))
     message = "switch robot -> hands deferred: the robot is walking and comes to rest first"
     deferred = report(command, ModeDecision(apply=False, deferred=True, message=message))
     assert cycle_notes(deferred, command, np.zeros(3)) == (message,)
-    walk = TeleopCommand(1.05, Mode.OBJECT, (1.0, 0.0, 0.0))
+    walk = TeleopCommand(time=1.05, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
     refused = report(walk, ModeDecision(apply=True), refused="OBJECT needs a grasp (use HANDS)")
     notes = cycle_notes(refused, walk, ASKED)
     assert notes == ("refused: OBJECT needs a grasp (use HANDS)",)  # not "bounded" as well
 
 
 def test_clipped_axes_are_said_even_without_a_cycle_report():
-    command = TeleopCommand(1.05, Mode.ROBOT, (1.5, 0.0, 0.0))
+    command = TeleopCommand(time=1.05, mode=Mode.ROBOT, axes=(1.5, 0.0, 0.0))
     assert command.clipped
     assert cycle_notes(None, command, ASKED) == ("axes clipped to [-1, 1]",)
 
@@ -47,12 +47,12 @@ def test_clipped_axes_are_said_even_without_a_cycle_report():
 def test_the_granted_share_is_the_bound_over_the_command_per_axis():
     from wbmpc.teleop.view import granted_share
 
-    command = TeleopCommand(1.05, Mode.OBJECT, (1.0, -0.5, 0.0))
+    command = TeleopCommand(time=1.05, mode=Mode.OBJECT, axes=(1.0, -0.5, 0.0))
     asked = np.array([0.2, -0.1, 0.0])
     cut = report(command, ModeDecision(apply=True), velocity_bound=(0.124, -0.1, 0.0))
     axes, share = granted_share(cut, command, asked)
     assert axes == (1.0, 0.5, 0.0) and share == pytest.approx((0.62, 1.0, 1.0))
-    hands = TeleopCommand(1.05, Mode.HANDS, (1.0, 0.0, 0.0))
+    hands = TeleopCommand(time=1.05, mode=Mode.HANDS, axes=(1.0, 0.0, 0.0))
     assert granted_share(report(hands, ModeDecision(apply=True)), hands, asked) == (None, None)
     deferred = report(command, ModeDecision(apply=False, deferred=True))
     assert granted_share(deferred, command, asked) == (None, None)

@@ -25,7 +25,9 @@ class _Unplugged(ScriptSource):
 
     def poll(self, time: float) -> CommandSample:
         if time >= self.at - 1e-9:
-            return CommandSample(time, None, rest_now=True, rest_reason="the pad is unplugged")
+            return CommandSample(
+                time=time, command=None, rest_now=True, rest_reason="the pad is unplugged"
+            )
         return super().poll(time)
 
 

@@ -11,7 +11,7 @@ SETTINGS = QpSettings(eps_abs=1e-10, max_iter=100000)
 BACKENDS = available_solvers()
 
 
-def box_qp(target, upper=1.0, bounds=False):
+def box_qp(target, upper=1.0, *, bounds=False):
     """min |w - target|^2  s.t.  w0 + w1 = 1,  w <= upper (rows of G, or bounds)."""
     target = np.asarray(target, dtype=float)
     common = {"P": 2.0 * np.eye(2), "q": -2.0 * target, "A": np.ones((1, 2)), "b": np.ones(1)}
@@ -29,7 +29,9 @@ def test_the_registry_knows_the_installed_backends_by_qpsolvers_names():
 @pytest.mark.parametrize("bounds", [False, True])
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_solution_with_an_equality_and_an_active_bound(solver, bounds, warm):
-    result = make_solver(solver, SETTINGS, warm).solve(box_qp([2.0, 0.0], 0.8, bounds))
+    result = make_solver(solver, SETTINGS, warm_start=warm).solve(
+        box_qp([2.0, 0.0], 0.8, bounds=bounds)
+    )
     assert result.found and not result.infeasible
     np.testing.assert_allclose(result.x, [0.8, 0.2], atol=1e-6)
     # KKT: 2 (x - t) + A^T y + multipliers of the active upper bound on x0

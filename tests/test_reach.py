@@ -52,12 +52,12 @@ FREE = SimpleNamespace(grasp=None, obj=None)
 
 def test_object_commands_wait_for_both_welds_and_the_wait_is_said_once() -> None:
     control, grasp = _control()
-    push = TeleopCommand(1.0, Mode.OBJECT, (1.0, 0.0, 0.0))
+    push = TeleopCommand(time=1.0, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
     events: list = []
     held = [control.gate(HOLDING, replace(push, time=t), t, events) for t in (1.0, 1.15)]
     assert all(c.axes == (0.0, 0.0, 0.0) and c.mode is Mode.OBJECT for c in held)
     assert [e.message for e in events] == ["object motion held until both hands grasp"]
-    hands = TeleopCommand(1.3, Mode.HANDS, (0.5, 0.0, 0.0))
+    hands = TeleopCommand(time=1.3, mode=Mode.HANDS, axes=(0.5, 0.0, 0.0))
     assert control.gate(HOLDING, hands, 1.3, events).axes == hands.axes
     grasp.state = dict.fromkeys(SIDES, GraspState.GRASPED)
     assert control.gate(HOLDING, push, 1.45, events).axes == push.axes

@@ -14,7 +14,7 @@ from wbmpc.record.trace import SAMPLES, Column, TraceSchema, TraceWriter, read_t
 PLOTS = ("force_velocity.png", "zmp_support.png", "top_view.png", "solver_times.png")
 
 
-def synthetic_run(directory: Path, duration: float = 12.0, close: bool = True) -> TraceWriter:
+def synthetic_run(directory: Path, duration: float = 12.0, *, close: bool = True) -> TraceWriter:
     """Push 4 s (OBJECT), stand, adjust the hands (HANDS), walk (ROBOT); 20 Hz samples."""
     w = TraceWriter(directory, run_schema(joints=4), meta={"scenario": "synthetic"})
     for k in range(int(duration / 0.05)):
@@ -93,7 +93,9 @@ def test_report_on_a_partial_trace(tmp_path: Path):
 
 
 def test_report_skips_plots_without_data_and_handles_an_empty_trace(tmp_path: Path):
-    schema = TraceSchema.of(Column("support_margin", (), "m"), Column("other", (2,)))
+    schema = TraceSchema.of(
+        Column(name="support_margin", shape=(), unit="m"), Column(name="other", shape=(2,))
+    )
     with TraceWriter(tmp_path / "a", schema) as w:
         for k in range(10):
             w.append(k * 0.1, support_margin=0.02)

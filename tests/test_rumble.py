@@ -82,7 +82,7 @@ def test_the_observer_rumbles_each_cycle_and_stops_once():
 def test_no_rumble_flag_and_the_files_table(tmp_path: Path):
     pad = FakePad()
     assert isinstance(rumble_observer(pad), RumbleObserver)
-    assert rumble_observer(pad, False) is None  # --no-rumble
+    assert rumble_observer(pad, setting=False) is None  # --no-rumble
     assert rumble_observer(object()) is None  # a source without motors (keyboard, script)
     text = DEFAULT_CONFIG.read_text().replace("enabled = true", "enabled = false")
     (tmp_path / "off.toml").write_text(text)

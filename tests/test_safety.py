@@ -39,15 +39,19 @@ class Steady(CommandSource):
 
     def poll(self, time: float) -> CommandSample:
         if any(a <= time < b for a, b in self.silent):
-            return CommandSample(time)
-        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (1.0, 0.0, 0.0)))
+            return CommandSample(time=time)
+        return CommandSample(
+            time=time, command=TeleopCommand(time=time, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
+        )
 
 
 class Broken(CommandSource):
     """A live source whose device hands it NaN axes: building the command raises."""
 
     def poll(self, time: float) -> CommandSample:
-        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (math.nan, 0.0, 0.0)))
+        return CommandSample(
+            time=time, command=TeleopCommand(time=time, mode=Mode.OBJECT, axes=(math.nan, 0.0, 0.0))
+        )
 
 
 def cycles(guard: InputGuard, n: int, corrupt=None, start=0.0):
@@ -93,8 +97,11 @@ def test_a_gap_says_once_that_the_robot_comes_to_rest():
 def test_the_end_of_a_script_is_no_input_problem():
     from wbmpc.teleop.sources import CommandEntry, ScriptSource
 
-    forward = (Mode.OBJECT, (1.0, 0.0, 0.0), frozenset())
-    entries = [CommandEntry(0.0, 1.0, *forward), CommandEntry(4.0, 5.0, *forward)]
+    forward = {"mode": Mode.OBJECT, "axes": (1.0, 0.0, 0.0), "buttons": frozenset()}
+    entries = [
+        CommandEntry(start=0.0, end=1.0, **forward),
+        CommandEntry(start=4.0, end=5.0, **forward),
+    ]
     events = []
     guard = InputGuard(ScriptSource(entries), events, validity=2.0)
     samples = cycles(guard, 60)
@@ -109,7 +116,10 @@ def test_the_end_of_a_script_is_no_input_problem():
 
 
 def test_the_end_of_a_recording_is_no_input_problem_but_its_gaps_are():
-    sent = [CommandSample(t, TeleopCommand(t, Mode.OBJECT, (0.5, 0, 0))) for t in (0.0, 3.0)]
+    sent = [
+        CommandSample(time=t, command=TeleopCommand(time=t, mode=Mode.OBJECT, axes=(0.5, 0, 0)))
+        for t in (0.0, 3.0)
+    ]
     events = []
     guard = InputGuard(RecordingSource(sent), events, 2.0)
     cycles(guard, 40)
@@ -125,8 +135,10 @@ class Unplugged(CommandSource):
 
     def poll(self, time: float) -> CommandSample:
         if 1.0 <= time < 2.0:
-            return CommandSample(time, rest_now=True, rest_reason="joystick disconnected")
-        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (1.0, 0.0, 0.0)))
+            return CommandSample(time=time, rest_now=True, rest_reason="joystick disconnected")
+        return CommandSample(
+            time=time, command=TeleopCommand(time=time, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
+        )
 
 
 class Stalls(CommandSource):
@@ -135,7 +147,9 @@ class Stalls(CommandSource):
     def poll(self, time: float) -> CommandSample:
         if time >= 0.5:
             raise OSError("device read timed out")
-        return CommandSample(time, TeleopCommand(time, Mode.OBJECT, (1.0, 0.0, 0.0)))
+        return CommandSample(
+            time=time, command=TeleopCommand(time=time, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
+        )
 
 
 def test_an_unplugged_pad_says_rest_now_at_once_while_it_lasts():
@@ -162,10 +176,15 @@ def test_a_source_that_stalls_says_rest_now_and_never_raises():
 
 
 def test_a_burst_from_a_recording_is_one_event():
-    burst = [TeleopCommand(t, Mode.OBJECT, (0.5, 0.0, 0.0)) for t in (0.01, 0.02, 0.03)]
-    samples = [CommandSample(c.time, c) for c in burst] * 1
+    burst = [
+        TeleopCommand(time=t, mode=Mode.OBJECT, axes=(0.5, 0.0, 0.0)) for t in (0.01, 0.02, 0.03)
+    ]
+    samples = [CommandSample(time=c.time, command=c) for c in burst] * 1
     later = [
-        CommandSample(0.3 + c.time, TeleopCommand(0.3 + c.time, Mode.OBJECT, (0.5, 0, 0)))
+        CommandSample(
+            time=0.3 + c.time,
+            command=TeleopCommand(time=0.3 + c.time, mode=Mode.OBJECT, axes=(0.5, 0, 0)),
+        )
         for c in burst
     ]
     events = []
@@ -180,17 +199,18 @@ def test_a_switch_asked_mid_stride_is_one_event_and_refusals_one_per_kind():
     from wbmpc.object_layer.commands import ModeDecision
     from wbmpc.object_layer.layer import CycleReport
 
-    deferred = ModeDecision(False, deferred=True, message="switch object -> hands deferred")
-    done = ModeDecision(False, started=Mode.HANDS, ended=Mode.OBJECT, message="robot at rest")
-    applied = ModeDecision(True)
+    deferred = ModeDecision(apply=False, deferred=True, message="switch object -> hands deferred")
+    done = ModeDecision(apply=False, started=Mode.HANDS, ended=Mode.OBJECT, message="robot at rest")
+    applied = ModeDecision(apply=True)
     events = []
     guard = InputGuard(Steady(), events, 2.0)
     for k, decision in enumerate([applied, deferred, deferred, None, deferred, done, applied]):
-        guard.cycle(k * PERIOD, CycleReport(k * PERIOD, None, decision))
+        guard.cycle(k * PERIOD, CycleReport(time=k * PERIOD, command=None, decision=decision))
     guard.cycle(1.2, None)  # a replan that raised: no report
     for k in range(3):
         guard.cycle(
-            1.5 + k * PERIOD, CycleReport(1.5, None, applied, refused="OBJECT needs a grasp")
+            1.5 + k * PERIOD,
+            CycleReport(time=1.5, command=None, decision=applied, refused="OBJECT needs a grasp"),
         )
     assert [(e.kind, e.message) for e in events] == [
         ("mode", "switch object -> hands deferred"),
@@ -203,7 +223,7 @@ def test_a_switch_asked_mid_stride_is_one_event_and_refusals_one_per_kind():
 def test_the_degrader_halves_per_rejection_stops_and_recovers():
     events = []
     d = Degrader(events)
-    command = TeleopCommand(1.0, Mode.OBJECT, (1.0, 0.5, 0.0))
+    command = TeleopCommand(time=1.0, mode=Mode.OBJECT, axes=(1.0, 0.5, 0.0))
     speeds = []
     for accepted in [False] * (STOP_AFTER + 2) + [True] * (STOP_AFTER + 1):
         d.update(1.0, accepted)
@@ -242,7 +262,7 @@ def test_a_jam_by_force_stops_then_releases_and_ignores_the_operator():
     events = []
     s = _supervisor(loop, events)
     force = np.array([120.0, 0.0])  # both hands: 120 N net, over the 100 N limit
-    push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
+    push = TeleopCommand(time=0.0, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
     t = 0.0
     while t < JAM_TIME - 0.005:
         s.check(t, None, STILL, force)  # no planned motion: only the force backstop
@@ -373,7 +393,7 @@ def test_a_table_pushed_back_against_the_hands_is_a_jam_at_once():
 
 def test_a_stale_sensor_stops_until_it_is_good():
     s = _supervisor(_fake_loop(), events := [])
-    push = TeleopCommand(0.0, Mode.OBJECT, (1.0, 0.0, 0.0))
+    push = TeleopCommand(time=0.0, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
     s.stale_changed(0.0, True)
     assert s.filter(0.0, push, Mode.OBJECT).stop and s.stopped
     s.stale_changed(1.0, False)

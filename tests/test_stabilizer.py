@@ -145,6 +145,6 @@ def test_impedance_terminates_softly_at_the_force_limit(impedance: ImpedanceGain
 
 def test_impedance_gains_are_validated() -> None:
     with pytest.raises(InvalidProblemError, match="stiffness"):
-        ImpedanceGains(np.ones(3), np.ones(3), np.array([1.0, 0.0, 1.0]))
+        ImpedanceGains(mass=np.ones(3), damping=np.ones(3), stiffness=np.array([1.0, 0.0, 1.0]))
     with pytest.raises(InvalidProblemError, match="mass"):
-        ImpedanceGains(np.ones(2), np.ones(3), np.ones(3))
+        ImpedanceGains(mass=np.ones(2), damping=np.ones(3), stiffness=np.ones(3))

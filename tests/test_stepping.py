@@ -31,7 +31,7 @@ TABLE = ObjectSpec(
 
 def walk(layer, state, mode, axes, seconds):
     for k in range(round(seconds / DT)):
-        state, _ = layer.step(state, TeleopCommand(round(k * DT, 9), mode, axes))
+        state, _ = layer.step(state, TeleopCommand(time=round(k * DT, 9), mode=mode, axes=axes))
     return state
 
 

@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 from wbmpc.sweep.results import load_axis, markdown, write_results
 
 
-def _row(mass, controller, seed, margin, force, fell=False, status="done"):
+def _row(mass, controller, seed, margin, force, *, fell=False, status="done"):
     return {
         "run": f"r{mass}{controller}{seed}",
         "scenario": "push",

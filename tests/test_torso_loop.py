@@ -23,7 +23,11 @@ PARAMS_068 = replace(PARAMS, hand_height=0.68)
 
 def scenario(**changes):
     base = TorsoScenario(
-        "push", walk(steps=4), PARAMS_068, duration=3.5, actual_force=force_step(100.0, 2.0)
+        name="push",
+        plan=walk(steps=4),
+        params=PARAMS_068,
+        duration=3.5,
+        actual_force=force_step(100.0, 2.0),
     )
     return replace(base, **changes)
 

@@ -24,10 +24,10 @@ from wbmpc.record.trace import (
 )
 
 SCHEMA = TraceSchema.of(
-    Column("mode", labels=("none", "hands", "object", "robot")),
-    Column("zmp", (2,), "m"),
-    Column("hand_force", (2, 3), "N"),
-    Column("solve_time", (), "s"),
+    Column(name="mode", labels=("none", "hands", "object", "robot")),
+    Column(name="zmp", shape=(2,), unit="m"),
+    Column(name="hand_force", shape=(2, 3), unit="N"),
+    Column(name="solve_time", shape=(), unit="s"),
 )
 
 
@@ -116,13 +116,13 @@ os._exit(1)  # no close, no atexit: a hard crash
 
 def test_schema_errors_name_the_column():
     with pytest.raises(TraceError, match="time"):
-        Column("time")
+        Column(name="time")
     with pytest.raises(TraceError, match="shape"):
-        Column("zmp", (0,))
+        Column(name="zmp", shape=(0,))
     with pytest.raises(TraceError, match="twice"):
-        TraceSchema.of(Column("a"), Column("a"))
+        TraceSchema.of(Column(name="a"), Column(name="a"))
     with pytest.raises(TraceError, match="label"):
-        Column("mode", (2,), labels=("a", "b"))
+        Column(name="mode", shape=(2,), labels=("a", "b"))
 
 
 def test_samples_that_do_not_fit_are_refused(tmp_path: Path):
@@ -203,9 +203,9 @@ def test_a_header_without_components_still_reads(tmp_path: Path):
 
 def test_components_must_match_the_shape():
     with pytest.raises(TraceError, match="components: expected 2"):
-        Column("zmp", (2,), "m", components=("x",))
+        Column(name="zmp", shape=(2,), unit="m", components=("x",))
     with pytest.raises(TraceError, match="distinct"):
-        Column("zmp", (2,), "m", components=("x", "x"))
+        Column(name="zmp", shape=(2,), unit="m", components=("x", "x"))
 
 
 def test_the_plan_columns_are_padded_with_nan():

@@ -40,8 +40,8 @@ def test_a_frame_shows_the_display_and_its_status_text(renderer):
     frames.camera.distance = 1.5
     plain = frames.render(data).astype(int)
     view = OperatorView(
-        Mode.OBJECT,
-        (0.1, 0.0, 0.8),
+        mode=Mode.OBJECT,
+        frame_position=(0.1, 0.0, 0.8),
         linear_velocity=(0.1, 0.0, 0.0),
         footsteps=(Footprint(0.1, 0.1, 0.0, "left"),),
         support_polygon=np.array([[-0.1, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.1, 0.2]]),

@@ -44,10 +44,18 @@ def straight_walk(left: Pose2D, right: Pose2D, length: float, count: int, foot) 
         y = left.y if side == "left" else right.y
         steps.append(Footstep(side, Pose2D(ahead[side], y, 0.0), t, t + SINGLE))
         t += SINGLE + DOUBLE
-    return FootstepPlan(left, right, tuple(steps), foot, 0.0, DOUBLE, 0.05)
+    return FootstepPlan(
+        initial_left=left,
+        initial_right=right,
+        steps=tuple(steps),
+        foot=foot,
+        start_time=0.0,
+        transfer_time=DOUBLE,
+        lift_height=0.05,
+    )
 
 
-def make_executor(stabilized: bool = True, table: TableConfig | None = None) -> BalanceExecutor:
+def make_executor(*, stabilized: bool = True, table: TableConfig | None = None) -> BalanceExecutor:
     config = ExecutorConfig.from_model_file("talos")
     if not stabilized:
         off = dataclasses.replace(config.stabilizer, k_dcm=0.0, k_zmp=0.0)
@@ -75,7 +83,7 @@ def execute(executor, plan, end, force=None, obj=None, grasp=None, q0=None) -> d
     if obj is not None:
         params = dataclasses.replace(params, hand_height=obj.height)
     kwargs = {} if force is None else {"actual_force": force}
-    scenario = TorsoScenario("walk", plan, params, end + HOLD, **kwargs)
+    scenario = TorsoScenario(name="walk", plan=plan, params=params, duration=end + HOLD, **kwargs)
     torso = run_torso_loop(scenario, LQPreviewController(scenario, 0.005, HOLD), 0.005)
     times, com, velocity = torso.times, torso.states[:, :, 0], torso.states[:, :, 1]
     reference = TorsoReference(

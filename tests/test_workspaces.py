@@ -40,9 +40,11 @@ def test_axes_for_inverts_velocity():
 
 def test_commanded_velocity_is_zero_without_a_command_or_with_stop():
     assert np.all(LIM.commanded_velocity(None) == 0.0)
-    stop = TeleopCommand(0.0, Mode.ROBOT, (1.0, 0.0, 0.0), frozenset({"stop"}))
+    stop = TeleopCommand(
+        time=0.0, mode=Mode.ROBOT, axes=(1.0, 0.0, 0.0), buttons=frozenset({"stop"})
+    )
     assert np.all(LIM.commanded_velocity(stop, 0.3) == 0.0)
-    go = TeleopCommand(0.0, Mode.ROBOT, (1.0, 0.0, 0.0))
+    go = TeleopCommand(time=0.0, mode=Mode.ROBOT, axes=(1.0, 0.0, 0.0))
     assert np.allclose(LIM.commanded_velocity(go, np.pi / 2), [0.15, 0.0, 0.0])  # sideways
 
 

@@ -37,4 +37,4 @@ def rerun_observers(args: argparse.Namespace) -> list:
         return []
     from wbmpc.record.rerun_live import RerunObserver
 
-    return [RerunObserver(args.rerun, args.bind, args.analytics)]
+    return [RerunObserver(args.rerun, args.bind, analytics=args.analytics)]

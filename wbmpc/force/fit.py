@@ -21,7 +21,7 @@ from wbmpc.core.geometry import FloatArray
 from wbmpc.force.model import FrictionParams, WrenchSample
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SampleScreen:
     """Which measurements a learner may use (SI units).
 
@@ -81,7 +81,7 @@ class SampleScreen:
         return lin, rot
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FrictionFit:
     """Result of :func:`fit_friction`: parameters and what backed them.
 
@@ -165,4 +165,13 @@ def fit_friction(
         else:
             out.append((False, 0, float("nan")))
     (lin_ok, lin_n, lin_rms), (rot_ok, rot_n, rot_rms) = out
-    return FrictionFit(params, lin_ok, rot_ok, lin_n, rot_n, lin_rms, rot_rms, rejected)
+    return FrictionFit(
+        params=params,
+        translation_identified=lin_ok,
+        rotation_identified=rot_ok,
+        translation_samples=lin_n,
+        rotation_samples=rot_n,
+        translation_rms=lin_rms,
+        rotation_rms=rot_rms,
+        rejected=rejected,
+    )

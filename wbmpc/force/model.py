@@ -47,7 +47,7 @@ if TYPE_CHECKING:
     from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
 
 
-def _vector(name: str, value: object, shape: tuple[int, ...], finite: bool = True) -> FloatArray:
+def _vector(name: str, value: object, shape: tuple[int, ...], *, finite: bool = True) -> FloatArray:
     a = np.array(value, dtype=float)
     if a.shape != shape:
         raise InvalidProblemError(name, f"expected shape {shape}, got {a.shape}")
@@ -57,7 +57,7 @@ def _vector(name: str, value: object, shape: tuple[int, ...], finite: bool = Tru
     return a
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class WrenchSample:
     """One measurement: the object's velocity and the hands' wrench on it.
 
@@ -75,8 +75,8 @@ class WrenchSample:
     in_contact: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "velocity", _vector("velocity", self.velocity, (3,), False))
-        object.__setattr__(self, "force", _vector("force", self.force, (2,), False))
+        object.__setattr__(self, "velocity", _vector("velocity", self.velocity, (3,), finite=False))
+        object.__setattr__(self, "force", _vector("force", self.force, (2,), finite=False))
         object.__setattr__(self, "time", float(self.time))
         object.__setattr__(self, "torque", float(self.torque))
         values = (self.time, self.torque, *self.velocity.tolist(), *self.force.tolist())
@@ -200,7 +200,7 @@ def hand_forces(force: FloatArray, torque: FloatArray, hand_offsets: FloatArray)
     return (at @ np.linalg.solve(a @ at, rhs)).reshape(n, 2, 2)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FrictionParams:
     """Viscous friction of one object (Eq. 8), translation and rotation.
 

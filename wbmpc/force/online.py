@@ -79,7 +79,7 @@ MAX_PUSH = 120.0
 PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
     units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable.
@@ -116,7 +116,7 @@ class OnlineSettings:
                 raise InvalidProblemError(f.name, f"expected a finite value > 0, got {value}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RLSChannel:
     """The estimate of one channel: ``θ`` (2,), ``P`` as ``(p11, p12, p22)``, ``σ²``.
 
@@ -138,7 +138,13 @@ class RLSChannel:
 
     @classmethod
     def start(cls, theta, p0: float, noise_floor: float, identified: bool) -> RLSChannel:
-        return cls((float(theta[0]), float(theta[1])), (p0, 0.0, p0), noise_floor**2, 0, identified)
+        return cls(
+            theta=(float(theta[0]), float(theta[1])),
+            covariance=(p0, 0.0, p0),
+            noise_var=noise_floor**2,
+            accepted=0,
+            identified=identified,
+        )
 
     @property
     def matrix(self) -> np.ndarray:
@@ -163,16 +169,16 @@ class RLSChannel:
         if (a + d) / lam <= s.max_trace:
             a, b, d = a / lam, b / lam, d / lam
         return RLSChannel(
-            (self.theta[0] + k0 * e, self.theta[1] + k1 * e),
-            (a, b, d),
-            lam * self.noise_var + (1.0 - lam) * e * e / (1.0 + xpx),
-            self.accepted + 1,
-            self.identified,
-            t if self.first_time is None else self.first_time,
-            t,
-            None,
-            (),
-            self.resets,
+            theta=(self.theta[0] + k0 * e, self.theta[1] + k1 * e),
+            covariance=(a, b, d),
+            noise_var=lam * self.noise_var + (1.0 - lam) * e * e / (1.0 + xpx),
+            accepted=self.accepted + 1,
+            identified=self.identified,
+            first_time=t if self.first_time is None else self.first_time,
+            last_time=t,
+            outlier_since=None,
+            pending=(),
+            resets=self.resets,
         )
 
     def update(
@@ -205,7 +211,7 @@ class RLSChannel:
         return channel, "change"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OnlineForceModel(ForceModel):
     """The friction model of :mod:`wbmpc.force.model`, learned while it runs.
 
@@ -249,7 +255,7 @@ class OnlineForceModel(ForceModel):
         rot = RLSChannel.start(
             (prior.rot_viscous, prior.rot_coulomb), p0, settings.torque_noise_floor, identified
         )
-        return cls(settings, prior, lin, rot)
+        return cls(settings=settings, prior=prior, translation=lin, rotation=rot)
 
     def new_run(self) -> OnlineForceModel:
         """Keep what was learned, forget the run (times restart, no pending samples)."""

@@ -218,7 +218,13 @@ class ClosedLoop:
             np.array([w.torque for w in wrenches]),
             self.table_pose()[:2],
         )
-        sample = WrenchSample(t, self.table_velocity(), force, torque, self.grasped())
+        sample = WrenchSample(
+            time=t,
+            velocity=self.table_velocity(),
+            force=force,
+            torque=torque,
+            in_contact=self.grasped(),
+        )
         self.record.force_samples.append(sample)
         self.force_model = self.force_model.observe(sample)
 

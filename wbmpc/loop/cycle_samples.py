@@ -9,7 +9,7 @@ import numpy as np
 from wbmpc.sim.compiled import CycleArrays
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CycleSamples:
     """What a cycle's ticks read of the plan they execute, sampled at once at the
     cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
@@ -56,4 +56,12 @@ class CycleSamples:
                 feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
                 q[k] = state.trajectory.at(model, t)
             compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
-        return cls(times, com, velocity, zmp, polygons, forces, compiled)
+        return cls(
+            times=times,
+            com=com,
+            com_velocity=velocity,
+            zmp=zmp,
+            polygons=polygons,
+            hand_forces=forces,
+            compiled=compiled,
+        )

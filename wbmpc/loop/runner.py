@@ -154,8 +154,18 @@ class Runner(PlanTaking):
                 self._latency_open = (*self._read, clock.perf_counter())
                 latency = (now + service.planning_delay - self._read[0],
                            clock.perf_counter() - self._read[1])  # fmt: skip
-            seen = CycleEvent(now, sample, state, new, self.report, self.rejected, drift, loop,
-                              table, latency)  # fmt: skip
+            seen = CycleEvent(
+                time=now,
+                sample=sample,
+                executing=state,
+                planned=new,
+                report=self.report,
+                rejected=self.rejected,
+                drift=drift,
+                loop=loop,
+                table_pose=table,
+                latency=latency,
+            )
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return

@@ -356,7 +356,7 @@ def teleop(
     key = live.on_key if isinstance(live, KeyboardSource) else None
     watcher = LiveViewer(key, launch, stop=stop) if viewer else Paced(stop=stop)
     recorded = Recorded(live, record)
-    feel = [o for o in (rumble_observer(live, rumble),) if o is not None]
+    feel = [o for o in (rumble_observer(live, setting=rumble),) if o is not None]
     capture = []
     if dataset is not None:
         from wbmpc.record.dataset_capture import DatasetRecorder

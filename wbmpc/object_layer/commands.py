@@ -55,7 +55,7 @@ class Mode(Enum):
             raise InvalidCommandError("mode", f"expected one of {names}", value) from None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TeleopCommand:
     """One joystick sample, valid (walking modes) for the command validity after ``time``.
 
@@ -116,7 +116,7 @@ class ModeState:
     pending: Mode | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ModeDecision:
     """What the machine did with one command.
 
@@ -185,7 +185,7 @@ def _name(mode: Mode | None) -> str:
     return mode.value if mode is not None else "none"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CommandSample:
     """What a source gave for one cycle: ``command`` (None: nothing sent) and messages.
 

@@ -60,7 +60,7 @@ class FeetState:
         return self.left if side == "left" else self.right
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FootstepPlan:
     """Alternating contact sequence starting from both feet on the ground.
 

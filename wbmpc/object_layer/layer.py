@@ -53,7 +53,7 @@ class TeleopState:
     object_anchor: tuple[float, Pose2D] | None = None  # (time, pose) the object was seen at
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CycleReport:
     """What one cycle did: the mode decision, the steps planned, the velocity bound."""
 
@@ -132,14 +132,14 @@ class ObjectLayer:
                 initial_zmp = tuple(float(v) for v in self.c.foot.centre(support))
             records = tuple(keep)
         footsteps = FootstepPlan(
-            left,
-            right,
-            tuple(r.footstep for r in records),
-            self.c.foot,
-            start,
-            self.c.gait.transfer_time,
-            self.c.gait.lift_height,
-            initial_zmp,
+            initial_left=left,
+            initial_right=right,
+            steps=tuple(r.footstep for r in records),
+            foot=self.c.foot,
+            start_time=start,
+            transfer_time=self.c.gait.transfer_time,
+            lift_height=self.c.gait.lift_height,
+            initial_zmp=initial_zmp,
         )
         return ObjectPlan(
             time=state.time,
@@ -179,7 +179,9 @@ class ObjectLayer:
         by it."""
         mode = state.modes.active
         if mode is not None and mode.walks and time >= state.time - 1e-9:
-            state, _ = self.step(state, TeleopCommand(time, mode, (0.0, 0.0, 0.0), {"stop"}))
+            state, _ = self.step(
+                state, TeleopCommand(time=time, mode=mode, axes=(0.0, 0.0, 0.0), buttons={"stop"})
+            )
         plan, rest = self.plan(state), self.rest_time(state)
         return plan.robot_pose(rest), plan.object_pose(rest)
 
@@ -280,13 +282,17 @@ class ObjectLayer:
         time, unknown mode or button) is refused: the state, hence the last valid plan,
         is returned unchanged and the report says why."""
         try:
-            command = TeleopCommand(time, mode, tuple(axes), frozenset(buttons))
+            command = TeleopCommand(
+                time=time, mode=mode, axes=tuple(axes), buttons=frozenset(buttons)
+            )
         except InvalidCommandError as exc:
-            return state, CycleReport(state.time, None, None, refused=str(exc))
+            return state, CycleReport(
+                time=state.time, command=None, decision=None, refused=str(exc)
+            )
         return self.step(state, command)
 
     def _on_mode_change(self, state, decision: ModeDecision | None, command):
-        report = CycleReport(state.time, command, decision)
+        report = CycleReport(time=state.time, command=command, decision=decision)
         if decision is None:
             return state, report
         if decision.ended is Mode.HANDS:

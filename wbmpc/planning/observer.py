@@ -45,7 +45,7 @@ class LoopView(Protocol):
         ...
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CycleEvent:
     """One command cycle as the loop saw it.
 

@@ -144,13 +144,14 @@ class Planner:
                 hands[i] = pose
         com = np.array([*plan.zmp_reference(t0), self.params.com_height])
         targets = IKTargets(
-            sole_pose(feet.left),
-            sole_pose(feet.right),
-            True,
-            True,
-            com,
-            plan.robot_pose(t0).yaw,
-            *hands,
+            left_sole=sole_pose(feet.left),
+            right_sole=sole_pose(feet.right),
+            left_contact=True,
+            right_contact=True,
+            com=com,
+            torso_yaw=plan.robot_pose(t0).yaw,
+            left_hand=hands[0],
+            right_hand=hands[1],
         )
         for _ in range(100):
             q = self.ik.step(q, targets, 0.1).q
@@ -162,7 +163,15 @@ class Planner:
         torso = self._solve_torso(plan, t0, state0, np.zeros(2))
         solution, _ = self._solve_joints(plan, t0, q, torso, grasp)
         solution.require_valid()
-        return PlanState(t0, teleop, plan, solution.trajectory, torso, grasp, solution)
+        return PlanState(
+            start=t0,
+            teleop=teleop,
+            plan=plan,
+            trajectory=solution.trajectory,
+            torso=torso,
+            grasp=grasp,
+            solution=solution,
+        )
 
     # -- one cycle -----------------------------------------------------------
     def step(
@@ -191,7 +200,7 @@ class Planner:
         begin = clock.perf_counter()
         teleop = halted(state.teleop, now, now + self.planning_delay)
         plan = self.layer.plan(teleop, window_from=now)
-        cycle = CycleReport(now, None, None)
+        cycle = CycleReport(time=now, command=None, decision=None)
         return self._horizon(state, teleop, plan, cycle, now, begin, self.stop_torso,
                              lambda s: tolerable(s, self.ik.settings))  # fmt: skip
 
@@ -254,7 +263,15 @@ class Planner:
         )
         if not accepted:
             return state, report
-        state = PlanState(start, teleop, plan, solution.trajectory, torso, grasp, solution)
+        state = PlanState(
+            start=start,
+            teleop=teleop,
+            plan=plan,
+            trajectory=solution.trajectory,
+            torso=torso,
+            grasp=grasp,
+            solution=solution,
+        )
         return state, report
 
     # -- layers ------------------------------------------------------------------

@@ -17,7 +17,7 @@ from wbmpc.wholebody.horizon import HorizonSolution, JointTrajectory, ResidualTr
 from wbmpc.wholebody.references import GraspOffsets
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlanState:
     """The valid plan being executed, from ``start`` over the horizon."""
 
@@ -48,7 +48,7 @@ class Measurements:
     handles: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ZmpFeedback:
     """The multi-body ZMP error of one joint horizon (Sec. VII), what a correction round
     takes.

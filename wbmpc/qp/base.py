@@ -30,7 +30,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class QpSettings:
     """Tolerances shared by the backends (each uses those that apply to it).
 
@@ -81,7 +81,7 @@ class QpGuess:
     z_box: FloatArray | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class QpResult:
     """Primal solution and multipliers (``z`` >= 0 for ``G``, ``y`` for ``A``, ``z_box`` for the
     bounds, signed: > 0 at the upper bound), status and work done."""
@@ -101,7 +101,7 @@ class QpSolver:
 
     name = "base"
 
-    def __init__(self, settings: QpSettings | None = None, warm_start: bool = False):
+    def __init__(self, settings: QpSettings | None = None, *, warm_start: bool = False):
         self.settings = settings or QpSettings()
         self.warm_start = warm_start
 
@@ -142,4 +142,13 @@ def vector(value: FloatArray | None, size: int, fill: float) -> FloatArray:
 def empty_result(problem: qpsolvers.Problem, status: str, infeasible: bool) -> QpResult:
     n, n_in, n_eq = dims(problem)
     nan = np.full(n, np.nan)
-    return QpResult(nan, np.zeros(n_in), np.zeros(n_eq), np.zeros(n), status, 0, False, infeasible)
+    return QpResult(
+        x=nan,
+        z=np.zeros(n_in),
+        y=np.zeros(n_eq),
+        z_box=np.zeros(n),
+        status=status,
+        iterations=0,
+        found=False,
+        infeasible=infeasible,
+    )

@@ -40,7 +40,7 @@ class DaqpSolver(QpSolver):
 
     name = "daqp"
 
-    def __init__(self, settings=None, warm_start: bool = False):
+    def __init__(self, settings=None, *, warm_start: bool = False):
         super().__init__(settings, warm_start)
         self._model: daqp.Model | None = None
         self._key: tuple | None = None

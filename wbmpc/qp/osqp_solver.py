@@ -34,7 +34,7 @@ class OsqpSolver(QpSolver):
 
     name = "osqp"
 
-    def __init__(self, settings=None, warm_start: bool = False):
+    def __init__(self, settings=None, *, warm_start: bool = False):
         super().__init__(settings, warm_start)
         self.reset()
 

@@ -51,7 +51,7 @@ def check_solver(name: str) -> str:
 
 
 def make_solver(
-    name: str, settings: QpSettings | None = None, warm_start: bool = False
+    name: str, settings: QpSettings | None = None, *, warm_start: bool = False
 ) -> QpSolver:
     """A new solver object of backend ``name`` (see :class:`~wbmpc.qp.base.QpSolver`)."""
     return _CLASSES[check_solver(name)](settings, warm_start)

@@ -54,7 +54,7 @@ class DatasetError(WbmpcError):
     """A dataset cannot be written as asked (an episode that does not fit, a missing package)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DatasetSpec:
     """What every episode of one dataset shares.
 

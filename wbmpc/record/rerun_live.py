@@ -39,7 +39,7 @@ DEFAULT_LIVE_RATE = 25.0  # Hz of simulated time for the 3-D entities
 class RerunObserver(RunObserver):
     """Streams a run to rerun (see the module docstring)."""
 
-    def __init__(self, target: str = "viewer", bind: str = "127.0.0.1", analytics: bool = False,
+    def __init__(self, target: str = "viewer", bind: str = "127.0.0.1", *, analytics: bool = False,
                  rate: float = DEFAULT_LIVE_RATE):  # fmt: skip
         if target not in ("viewer", "web") and not str(target).endswith(".rrd"):
             raise ViewerError(f"--rerun: expected viewer, web or FILE.rrd, got {target!r}")
@@ -71,7 +71,9 @@ class RerunObserver(RunObserver):
             Path(self.target).parent.mkdir(parents=True, exist_ok=True)
             rec.save(self.target)
         else:
-            self.viewer = ViewerProcess(self.target == "web", self.bind, self.analytics)
+            self.viewer = ViewerProcess(
+                web=self.target == "web", bind=self.bind, analytics=self.analytics
+            )
             self.viewer.wait_ready()
             rec.connect_grpc(self.viewer.url)
             if self.viewer.web_url:

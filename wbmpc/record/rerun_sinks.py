@@ -93,7 +93,7 @@ def open_file_viewer(path: Path, *, web: bool = False, bind: str = "127.0.0.1",
 class ViewerProcess:
     """A rerun viewer (native, or the web viewer's server) that a live run streams to."""
 
-    def __init__(self, web: bool = False, bind: str = "127.0.0.1", analytics: bool = False,
+    def __init__(self, *, web: bool = False, bind: str = "127.0.0.1", analytics: bool = False,
                  grpc_port: int = GRPC_PORT, web_port: int = WEB_PORT):  # fmt: skip
         env = viewer_environment(analytics=analytics)
         if web:

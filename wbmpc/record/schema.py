@@ -29,7 +29,7 @@ FOOTSTEPS_AHEAD = 6  # planned footsteps a sample keeps (the next ones to land)
 SIDE_CODES = ("left", "right")  # ``footsteps_planned[:, 3]``: 0 left, 1 right
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Column:
     """One named float array per sample.
 
@@ -97,12 +97,12 @@ class Column:
     @classmethod
     def from_header(cls, entry: Mapping[str, Any]) -> Column:
         return cls(
-            entry["name"],
-            tuple(entry["shape"]),
-            entry.get("unit", ""),
-            tuple(entry.get("labels", ())),
-            tuple(entry.get("components", ())),
-            tuple(entry.get("component_units", ())),
+            name=entry["name"],
+            shape=tuple(entry["shape"]),
+            unit=entry.get("unit", ""),
+            labels=tuple(entry.get("labels", ())),
+            components=tuple(entry.get("components", ())),
+            component_units=tuple(entry.get("component_units", ())),
         )
 
 
@@ -167,9 +167,9 @@ def configuration_column(joint_names: Sequence[str]) -> Column:
     """``q``: Pinocchio's configuration, base position, xyzw quaternion, joint angles."""
     names = tuple(joint_names)
     return Column(
-        "q",
-        (7 + len(names),),
-        "m, 1, rad",
+        name="q",
+        shape=(7 + len(names),),
+        unit="m, 1, rad",
         components=(*BASE_COMPONENTS, *names),
         component_units=(*BASE_UNITS, *("rad",) * len(names)),
     )
@@ -225,33 +225,33 @@ def run_schema(joints: int = 0, joint_names: Sequence[str] = ()) -> TraceSchema:
         "component_units": ("m", "m", "rad", "") * FOOTSTEPS_AHEAD,
     }
     columns = [
-        Column("mode", (), "", ("none", *(m.value for m in Mode))),
-        Column("command_axes", (3,), "", components=command),
-        Column("commanded_velocity", (3,), "m/s, rad/s", components=command),
-        Column("object_velocity", (3,), "m/s, rad/s", **velocity),
-        Column("robot_velocity", (3,), "m/s, rad/s", **velocity),
-        Column("object_pose", (3,), "m, rad", **planar),
-        Column("robot_pose", (3,), "m, rad", **planar),
-        Column("hand_force", (2, 3), "N", components=hands),
-        Column("zmp", (2,), "m", components=("x", "y")),
-        Column("zmp_planned", (2,), "m", components=("x", "y")),
-        Column("support_margin", (), "m"),
-        Column("support_margin_real", (), "m"),
-        Column("support_polygon", (SUPPORT_VERTICES, 2), "m", components=corners),
-        Column("plan_drift", (3,), "m, rad", **planar),
-        Column("footsteps_planned", (FOOTSTEPS_AHEAD, 4), "m, rad", **steps),
-        Column("solve_time_object", (), "s"),
-        Column("solve_time_torso", (), "s"),
-        Column("solve_time_ik", (), "s"),
+        Column(name="mode", shape=(), unit="", labels=("none", *(m.value for m in Mode))),
+        Column(name="command_axes", shape=(3,), unit="", components=command),
+        Column(name="commanded_velocity", shape=(3,), unit="m/s, rad/s", components=command),
+        Column(name="object_velocity", shape=(3,), unit="m/s, rad/s", **velocity),
+        Column(name="robot_velocity", shape=(3,), unit="m/s, rad/s", **velocity),
+        Column(name="object_pose", shape=(3,), unit="m, rad", **planar),
+        Column(name="robot_pose", shape=(3,), unit="m, rad", **planar),
+        Column(name="hand_force", shape=(2, 3), unit="N", components=hands),
+        Column(name="zmp", shape=(2,), unit="m", components=("x", "y")),
+        Column(name="zmp_planned", shape=(2,), unit="m", components=("x", "y")),
+        Column(name="support_margin", shape=(), unit="m"),
+        Column(name="support_margin_real", shape=(), unit="m"),
+        Column(name="support_polygon", shape=(SUPPORT_VERTICES, 2), unit="m", components=corners),
+        Column(name="plan_drift", shape=(3,), unit="m, rad", **planar),
+        Column(name="footsteps_planned", shape=(FOOTSTEPS_AHEAD, 4), unit="m, rad", **steps),
+        Column(name="solve_time_object", shape=(), unit="s"),
+        Column(name="solve_time_torso", shape=(), unit="s"),
+        Column(name="solve_time_ik", shape=(), unit="s"),
         # once per taken plan, on the first sample that executes it (NaN otherwise): from
         # the stick read of its command to its first tick, in simulated and in wall time
-        Column("plan_latency", (), "s"),
-        Column("plan_latency_wall", (), "s"),
+        Column(name="plan_latency", shape=(), unit="s"),
+        Column(name="plan_latency_wall", shape=(), unit="s"),
     ]
     if joint_names:
         columns.append(configuration_column(joint_names))
     elif joints:
-        columns.append(Column("q", (joints,), "m, 1, rad"))
+        columns.append(Column(name="q", shape=(joints,), unit="m, 1, rad"))
     return TraceSchema(tuple(columns))
 
 

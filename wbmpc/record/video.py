@@ -66,7 +66,7 @@ class OverlayRenderer:
     the base from the fixed ``camera`` angles."""
 
     def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480,
-                 follow: bool = True):  # fmt: skip
+                 *, follow: bool = True):  # fmt: skip
         # The offscreen buffer must hold the frame (MuJoCo's default is 640 x 480);
         # a visual setting, the physics does not read it.
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
@@ -136,7 +136,7 @@ class VideoWriter(_ViewFollower):
     unless ``overlay`` is False."""
 
     def __init__(self, path: str | Path, model: mujoco.MjModel, fps: float = 25.0,
-                 width: int = 640, height: int = 480, overlay: bool = True):  # fmt: skip
+                 width: int = 640, height: int = 480, *, overlay: bool = True):  # fmt: skip
         super().__init__(overlay)
         try:
             import imageio.v2 as imageio

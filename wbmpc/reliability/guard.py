@@ -108,10 +108,10 @@ class InputGuard:
         except (ValueError, TypeError, KeyError) as exc:  # InvalidCommandError is a ValueError
             field = getattr(exc, "field", type(exc).__name__)
             self.report(now, f"invalid {field}", f"command refused, none sent this cycle: {exc}")
-            sample = CommandSample(now)
+            sample = CommandSample(time=now)
         except Exception as exc:  # the device or its driver failed: the input stalled
             reason = f"input failed ({type(exc).__name__}: {exc})"[:200]
-            sample = CommandSample(now, rest_now=True, rest_reason=reason)
+            sample = CommandSample(time=now, rest_now=True, rest_reason=reason)
         sample = self._loss(now, sample)
         for message in sample.messages:
             if "commands within one cycle" in message:
@@ -198,11 +198,17 @@ def _corrupted(command: TeleopCommand, value: str) -> TeleopCommand:
     axes = list(command.axes)
     if value == "out_of_range":
         big = tuple(3.0 * a for a in axes) if any(axes) else (2.0, 0.0, 0.0)
-        return TeleopCommand(command.time, command.mode, big, command.buttons)
+        return TeleopCommand(
+            time=command.time, mode=command.mode, axes=big, buttons=command.buttons
+        )
     if value == "unknown_mode":
-        return TeleopCommand(command.time, "jump", command.axes, command.buttons)  # type: ignore[arg-type]
+        return TeleopCommand(
+            time=command.time, mode="jump", axes=command.axes, buttons=command.buttons
+        )  # type: ignore[arg-type]
     axes[0] = math.nan if value == "nan" else math.inf
-    return TeleopCommand(command.time, command.mode, tuple(axes), command.buttons)  # type: ignore[arg-type]
+    return TeleopCommand(
+        time=command.time, mode=command.mode, axes=tuple(axes), buttons=command.buttons
+    )  # type: ignore[arg-type]
 
 
 class Degrader:
@@ -371,7 +377,7 @@ class RunGuard:
         push = wrists[0, :2] + wrists[1, :2]  # the hands' horizontal force on the table
         measured = self._qvel[self._table_xy]
         trusted = self.wrists_trusted()
-        self.supervisor.check(t, planned, measured, push, trusted)
+        self.supervisor.check(t, planned, measured, push, trusted=trusted)
         if planned is not None and trusted and self.supervisor.grasped():
             self.adaptation.add(t, planned, measured, push, self._planned_push)
 

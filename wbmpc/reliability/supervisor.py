@@ -186,7 +186,7 @@ class Supervisor:
         self.stale = stale
 
     def check(self, t: float, planned: np.ndarray | None, measured: np.ndarray,
-              force: np.ndarray, trusted: bool = True) -> None:  # fmt: skip
+              force: np.ndarray, *, trusted: bool = True) -> None:  # fmt: skip
         """One check at plan time ``t``: ``planned`` the plan's table velocity now (world,
         m/s; None without a grasp in the plan), ``measured`` the table's, ``force`` (N,
         (2,)) the hands' net horizontal force on it; ``trusted``: no wrist reading held."""
@@ -232,8 +232,10 @@ class Supervisor:
             self.cycles_since_jam += 1
             if self.cycles_since_jam <= STOP_CYCLES:
                 walking = mode if mode is not None and mode.walks else Mode.OBJECT
-                return TeleopCommand(now, walking, (0.0, 0.0, 0.0), frozenset({"stop"}))
-            return TeleopCommand(now, Mode.HANDS, (0.0, 0.0, 0.0))
+                return TeleopCommand(
+                    time=now, mode=walking, axes=(0.0, 0.0, 0.0), buttons=frozenset({"stop"})
+                )
+            return TeleopCommand(time=now, mode=Mode.HANDS, axes=(0.0, 0.0, 0.0))
         if self.stale and command is not None:
             return replace(command, axes=(0.0, 0.0, 0.0), buttons=command.buttons | {"stop"})
         return command

@@ -89,7 +89,9 @@ class Scenario:
             grasping=f.robot.grasping,
             obj=None if f.object is None else f.object.build(),
             entries=tuple(
-                CommandEntry(c.start, c.end, c.mode, c.axes, frozenset(c.buttons))
+                CommandEntry(
+                    start=c.start, end=c.end, mode=c.mode, axes=c.axes, buttons=frozenset(c.buttons)
+                )
                 for c in f.commands
             ),
             tasks=tuple(t.build() for t in f.tasks),
@@ -101,7 +103,7 @@ class Scenario:
     def command_at(self, time: float) -> TeleopCommand | None:
         for e in self.entries:
             if e.start - 1e-9 <= time < e.end - 1e-9:
-                return TeleopCommand(time, e.mode, e.axes, e.buttons)
+                return TeleopCommand(time=time, mode=e.mode, axes=e.axes, buttons=e.buttons)
         return None
 
 

@@ -70,7 +70,13 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
         return interp_columns(np.asarray(times, dtype=float), grid, force_grid[:, :2])
 
     scenario = TorsoScenario(
-        run.scenario.name, plan.footsteps, params, end - start, force, "exact", plan.torso_bounds
+        name=run.scenario.name,
+        plan=plan.footsteps,
+        params=params,
+        duration=end - start,
+        actual_force=force,
+        prediction="exact",
+        torso_bounds=plan.torso_bounds,
     )
     if method == "lq":
         controller = LQPreviewController(

@@ -274,7 +274,13 @@ class CompiledExecutor:
                 for n, s in enumerate(SIDES)}  # fmt: skip
         jacobian = M[k.M_Q + nq : k.M_Q + nq + 2 * nv].reshape(2, nv).copy()
         gain = M[k.M_GAIN : k.M_GAIN + 4].reshape(2, 2).copy()
-        return CorrectionMaps(M[k.M_COM : k.M_COM + 2].copy(), jacobian, gain, legs, arms)
+        return CorrectionMaps(
+            com=M[k.M_COM : k.M_COM + 2].copy(),
+            com_jacobian=jacobian,
+            shift_per_com=gain,
+            legs_per_shift=legs,
+            arm_per_hand_move=arms,
+        )
 
     # -- the tick ------------------------------------------------------------------------
     def set_correction(self, correction) -> None:

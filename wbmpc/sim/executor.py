@@ -53,7 +53,7 @@ MAPS_TOLERANCE = 0.02  # rad or m: the correction maps are recomputed past this 
 _PLANAR = np.vstack([np.eye(2), np.zeros((4, 2))])  # a base translation in x, y (6 x 2)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ExecutorConfig:
     """control_period (s), fall_height (m), hand_damping (m^2) and the feedback gains.
 
@@ -78,17 +78,17 @@ class ExecutorConfig:
         f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
         e = f.executor
         return cls(
-            e.control_period,
-            e.fall_height,
-            e.hand_damping,
-            StabilizerGains.from_model_file(f),
-            ImpedanceGains.from_model_file(f),
-            GraspConfig.from_model_file(f),
-            e.zmp_filter_time,
+            control_period=e.control_period,
+            fall_height=e.fall_height,
+            hand_damping=e.hand_damping,
+            stabilizer=StabilizerGains.from_model_file(f),
+            impedance=ImpedanceGains.from_model_file(f),
+            grasp=GraspConfig.from_model_file(f),
+            zmp_filter_time=e.zmp_filter_time,
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TickRecord:
     """What one tick measured and commanded (world frame; m, N).
 
@@ -108,7 +108,7 @@ class TickRecord:
     at_force_limit: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CorrectionMaps:
     """At one ``q_target``: CoM (x, y), its Jacobian, ``G^-1``, leg ``D``, arm DLS (7 x 3).
 
@@ -123,7 +123,7 @@ class CorrectionMaps:
     arm_per_hand_move: dict[Side, FloatArray]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FeedbackState:
     """The executor's filters between two ticks: the stabilizer's CoM offset (m), each
     hand's Eq. 9 offset (m) and rate (m/s) as (2, 3) rows (left, right), the low-passed
@@ -290,7 +290,13 @@ class BalanceExecutor:
             jhand = jacobians[2 + k][:, cols]
             damped = jhand @ jhand.T + self.config.hand_damping * np.eye(6)
             arms[side] = (jhand.T @ np.linalg.inv(damped))[:, :3]
-        return CorrectionMaps(com[:2].copy(), jcom[:2].copy(), np.linalg.inv(gain), legs, arms)
+        return CorrectionMaps(
+            com=com[:2].copy(),
+            com_jacobian=jcom[:2].copy(),
+            shift_per_com=np.linalg.inv(gain),
+            legs_per_shift=legs,
+            arm_per_hand_move=arms,
+        )
 
     def tick(
         self,
@@ -341,5 +347,14 @@ class BalanceExecutor:
         self.grasp.apply(d)  # gripper targets, the handle's resistance, weld switches
         for _ in range(self.substeps):
             mujoco.mj_step(self.scene.model, d)
-        return TickRecord(d.time, zmp, out.zmp_command, com, out.com_target, shift, forces,
-                          offsets, limited)  # fmt: skip
+        return TickRecord(
+            time=d.time,
+            zmp=zmp,
+            zmp_command=out.zmp_command,
+            com=com,
+            com_target=out.com_target,
+            pelvis_shift=shift,
+            hand_force=forces,
+            hand_offset=offsets,
+            at_force_limit=limited,
+        )

@@ -75,7 +75,7 @@ class Gripper:
         return 1.0 if self.open[0] > self.closed[0] else -1.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GraspConfig:
     """Both hands' fingers, finger stiffness (N m/rad), threshold (N m), capture (m), settled
     error (rad)."""
@@ -101,8 +101,13 @@ class GraspConfig:
         for side in SIDES:
             h = getattr(g, side)
             hands[side] = Gripper(h.joints, h.open, h.closed, h.contact)
-        return cls(hands, g.finger_stiffness, g.force_threshold, g.capture_distance,
-                   g.settled_error)  # fmt: skip
+        return cls(
+            hands=hands,
+            finger_stiffness=g.finger_stiffness,
+            force_threshold=g.force_threshold,
+            capture_distance=g.capture_distance,
+            settled_error=g.settled_error,
+        )
 
 
 class Grippers:

@@ -109,7 +109,7 @@ class JointMap:
         ctrl[self.ctrl_index] = joints
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scene:
     """A compiled model with the names and indices the executor and sensing need."""
 
@@ -297,7 +297,7 @@ def _add_looks(spec: mujoco.MjSpec) -> str:
 
 
 def build_scene(
-    robot: RobotModelFile | None = None, table: TableConfig | None = None, looks: bool = True
+    robot: RobotModelFile | None = None, table: TableConfig | None = None, *, looks: bool = True
 ) -> Scene:
     """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile.
     ``looks`` adds the sky, floor grid and lights of :func:`_add_looks` (rendering only)."""
@@ -361,4 +361,13 @@ def build_scene(
     posture = {n: named.get(n, 0.0) for n in hinges}
     geom = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("floor",)}
     soles = {s: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}_sole_box") for s in SIDES}
-    return Scene(model, robot, table, posture, hinges, geom["floor"], soles, root.name)
+    return Scene(
+        model=model,
+        robot=robot,
+        table=table,
+        posture=posture,
+        hinge_names=hinges,
+        floor_geom=geom["floor"],
+        sole_geoms=soles,
+        root_body=root.name,
+    )

@@ -71,7 +71,7 @@ class ZmpMeasurement:
     soles: dict[Side, SoleMeasurement]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SensorLayout:
     """Where :class:`Sensors` reads, per side: the first ``sensordata`` index of each F/T
     force and torque, the site and body ids, the root body and the hand subtree's weight

@@ -49,7 +49,7 @@ def _vector(name: str, value: object, size: int) -> FloatArray:
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StabilizerGains:
     """omega (1/s), k_dcm (1/s), k_zmp (1/s), k_leak (1/s), max_offset (m)."""
 
@@ -71,7 +71,9 @@ class StabilizerGains:
         f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
         s = f.stabilizer
         omega = math.sqrt(f.torso_layer.gravity / f.torso_layer.com_height)
-        return cls(omega, s.k_dcm, s.k_zmp, s.k_leak, s.max_offset)
+        return cls(
+            omega=omega, k_dcm=s.k_dcm, k_zmp=s.k_zmp, k_leak=s.k_leak, max_offset=s.max_offset
+        )
 
     def unplanned_offset_response(self, delta: float) -> float:
         """Steady CoM offset (m) for a steady unplanned ZMP shift ``delta`` (m)."""
@@ -132,7 +134,7 @@ class DcmZmpStabilizer:
         return StabilizerOutput(target, np.array(cmd), self.offset.copy())
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ImpedanceGains:
     """Per world axis: mass (kg), damping (N s/m), stiffness (N/m); force limit (N)."""
 
@@ -158,11 +160,11 @@ class ImpedanceGains:
         f = model_file if isinstance(model_file, RobotModelFile) else load_model_file(model_file)
         h = f.hand_impedance
         return cls(
-            np.array(h.mass),
-            np.array(h.damping),
-            np.array(h.stiffness),
-            h.force_limit,
-            h.max_vertical_offset,
+            mass=np.array(h.mass),
+            damping=np.array(h.damping),
+            stiffness=np.array(h.stiffness),
+            force_limit=h.force_limit,
+            max_vertical_offset=h.max_vertical_offset,
         )
 
     @property

@@ -70,7 +70,7 @@ class RayPool:
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None,
-                 dashboard: bool = False):  # fmt: skip
+                 *, dashboard: bool = False):  # fmt: skip
         if workers is not None and workers < 1:
             raise SweepError(f"workers: expected >= 1, got {workers}")
         self._address, self._workers, self._dashboard = address, workers, dashboard

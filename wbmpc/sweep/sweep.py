@@ -96,7 +96,7 @@ def run_sweep(
         log.info("%d of %d runs finished before: skipped", len(skipped), len(unique))
     start_s, capacity = 0.0, 0
     if todo:
-        with RayPool(address, workers, dashboard) as pool:
+        with RayPool(address, workers, dashboard=dashboard) as pool:
             start_s, capacity = pool.start_s, pool.capacity
             for index, value in pool.map(Execute(keep_traces), todo, progress=progress):
                 rows[todo[index].key] = _store(out, todo[index], value)

@@ -75,9 +75,9 @@ class Autopilot(CommandSource, RunObserver):
             if command is False:  # the task is done: the next one starts this cycle
                 self._next()
                 continue
-            return CommandSample(time, command, tuple(messages))
+            return CommandSample(time=time, command=command, messages=tuple(messages))
         ended = self.view is not None and self.index >= len(self.tasks)
-        return CommandSample(time, None, tuple(messages), ended=ended)
+        return CommandSample(time=time, command=None, messages=tuple(messages), ended=ended)
 
     def _next(self) -> None:
         self.index, self.started, self.axes = self.index + 1, None, None
@@ -97,7 +97,7 @@ class Autopilot(CommandSource, RunObserver):
         if task.kind == "hold":
             if time - self.started >= task.seconds - 1e-9:
                 return False
-            return TeleopCommand(time, task.mode, _joystick(self.axes))
+            return TeleopCommand(time=time, mode=task.mode, axes=_joystick(self.axes))
         if task.kind == "rest":
             return None if time < layer.rest_time(state.teleop) - 1e-9 else False
         lim = self.c.teleop
@@ -111,7 +111,9 @@ class Autopilot(CommandSource, RunObserver):
             # (a higher gain overshoots the rest pose and hunts about the goal).
             velocity = err / self.c.gait.command_validity
             return TeleopCommand(
-                time, Mode.ROBOT, _joystick(lim.axes_for(Mode.ROBOT, velocity, now.yaw))
+                time=time,
+                mode=Mode.ROBOT,
+                axes=_joystick(lim.axes_for(Mode.ROBOT, velocity, now.yaw)),
             )
         robot = plan.robot_pose(time)  # reach: the plan's handles (see the module doc)
         handles = self.obj.handles_world(plan.object_pose(time), task.site)
@@ -120,7 +122,7 @@ class Autopilot(CommandSource, RunObserver):
         if np.linalg.norm(err) < REACHED:
             return False
         axes = err / (lim.max_hand_speed * self.c.gait.command_period)
-        return TeleopCommand(time, Mode.HANDS, _joystick(axes))
+        return TeleopCommand(time=time, mode=Mode.HANDS, axes=_joystick(axes))
 
 
 def _joystick(axes) -> tuple[float, float, float]:

@@ -73,7 +73,7 @@ class Footprint:
     side: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OperatorView:
     """What the display shows for one frame.
 
@@ -157,7 +157,9 @@ class _Painter:
             mujoco.mjv_connector(geom, kind, width, a, b)
 
 
-def draw_operator_display(scene: mujoco.MjvScene, view: OperatorView, clear: bool = False) -> int:
+def draw_operator_display(
+    scene: mujoco.MjvScene, view: OperatorView, *, clear: bool = False
+) -> int:
     """Append the display's geoms to ``scene`` (after clearing it when ``clear``);
     returns how many geoms did not fit in ``scene.maxgeom``."""
     if clear:

@@ -74,7 +74,7 @@ class AxisMap:
     invert: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class JoystickConfig:
     """Pad mapping; see the module docstring for the file format. ``controller``: the
     layout for pads SDL knows (None: raw indices for every pad)."""
@@ -99,12 +99,12 @@ class JoystickConfig:
         axes = tuple(AxisMap(a.index, a.invert) for a in (f.axes.x, f.axes.y, f.axes.z))
         modes = tuple((getattr(f.buttons, mode.value), mode) for mode in Mode)
         return cls(
-            axes,  # type: ignore[arg-type]
-            modes,
-            f.buttons.stop,
-            f.deadzone,
-            f.exponent,
-            f.name,
+            axes=axes,  # type: ignore[arg-type]
+            mode_buttons=modes,
+            stop_button=f.buttons.stop,
+            deadzone=f.deadzone,
+            exponent=f.exponent,
+            name=f.name,
             controller=f.controller.layout() if f.controller is not None else None,
             rumble=f.rumble.config(),
         )
@@ -198,7 +198,7 @@ def pad_command(
         value = shape_axis(-raw if a.invert else raw, config.deadzone, config.exponent)
         values.append(value + 0.0)  # no -0.0 in the record
     buttons = frozenset({"stop"}) if config.stop_button in pressed else frozenset()
-    return TeleopCommand(time, held[0], tuple(values), buttons), None
+    return TeleopCommand(time=time, mode=held[0], axes=tuple(values), buttons=buttons), None
 
 
 class JoystickSource(CommandSource):
@@ -211,7 +211,7 @@ class JoystickSource(CommandSource):
 
     name = "joystick"
 
-    def __init__(self, config: JoystickConfig | None = None, require_pad: bool = True):
+    def __init__(self, config: JoystickConfig | None = None, *, require_pad: bool = True):
         import pygame
 
         self._pg = pygame
@@ -327,7 +327,7 @@ class JoystickSource(CommandSource):
         if self._pad is None:
             command = None
             if self._last_mode is not None:
-                command = TeleopCommand(time, self._last_mode, (0.0, 0.0, 0.0))
+                command = TeleopCommand(time=time, mode=self._last_mode, axes=(0.0, 0.0, 0.0))
         else:
             command, message = pad_command(self.active, self._axes, self._pressed, time)
             if message and not self._said_ambiguous:
@@ -337,7 +337,9 @@ class JoystickSource(CommandSource):
                 self._last_mode = command.mode
         messages, self._messages = tuple(self._messages), []
         reason = "joystick disconnected" if lost else ""
-        return CommandSample(time, command, messages, rest_now=lost, rest_reason=reason)
+        return CommandSample(
+            time=time, command=command, messages=messages, rest_now=lost, rest_reason=reason
+        )
 
     def state(self) -> tuple[dict[int, float], set[int]]:
         """The pad's raw axes (by index) and held buttons after the last pump."""

@@ -46,7 +46,7 @@ from wbmpc.planning.observer import CycleEvent, RunObserver
 PULSE_MS = 250  # ms each rumble call lasts: over one command cycle (150 ms)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RumbleConfig:
     """The ``[rumble]`` table; see the module docstring (N, m)."""
 
@@ -153,7 +153,7 @@ class RumbleObserver(RunObserver):
         return True
 
 
-def rumble_observer(source, setting: RumbleConfig | bool = True) -> RumbleObserver | None:
+def rumble_observer(source, *, setting: RumbleConfig | bool = True) -> RumbleObserver | None:
     """The rumble for a live ``source``: None when it cannot rumble (no ``rumble`` method)
     or ``setting`` is False (``--no-rumble``) or its mapping's ``[rumble]`` is off; a
     :class:`RumbleConfig` ``setting`` replaces the mapping's."""

@@ -50,7 +50,7 @@ TIME_TOLERANCE = 1e-6  # s: a recorded command belongs to the poll at its time +
 
 
 # ---------------------------------------------------------------------- script
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CommandEntry:
     """Send ``mode``/``axes``/``buttons`` at every cycle in [start, end) (s)."""
 
@@ -77,8 +77,11 @@ class ScriptSource(CommandSource):
         i = bisect.bisect_right(self._starts, time) - 1
         if i >= 0 and time < self.entries[i].end - 1e-9:
             e = self.entries[i]
-            return CommandSample(time, TeleopCommand(time, e.mode, e.axes, e.buttons))
-        return CommandSample(time, ended=time >= self._end - 1e-9)
+            return CommandSample(
+                time=time,
+                command=TeleopCommand(time=time, mode=e.mode, axes=e.axes, buttons=e.buttons),
+            )
+        return CommandSample(time=time, ended=time >= self._end - 1e-9)
 
 
 # ------------------------------------------------------------------- recording
@@ -213,9 +216,9 @@ class RecordingSource(CommandSource):
         rest = [s.rest_reason for s in due if s.rest_now]
         ended = not commands and self._next >= len(self.samples)
         return CommandSample(
-            time,
-            commands[-1] if commands else None,
-            tuple(messages),
+            time=time,
+            command=commands[-1] if commands else None,
+            messages=tuple(messages),
             ended=ended,
             rest_now=bool(rest),
             rest_reason=rest[-1] if rest else "",
@@ -240,12 +243,23 @@ def _sample(path: Path, index: int, document: dict) -> CommandSample:
     command, c = None, line.command
     if c is not None:
         try:
-            command = TeleopCommand(line.t, c.mode, c.axes, frozenset(c.buttons), c.clipped)
+            command = TeleopCommand(
+                time=line.t,
+                mode=c.mode,
+                axes=c.axes,
+                buttons=frozenset(c.buttons),
+                clipped=c.clipped,
+            )
         except InvalidCommandError as exc:
             raise ModelFileError(path, f"{where}.command.{exc.field}", str(exc)) from exc
     rest = line.rest_now
-    return CommandSample(line.t, command, line.messages, rest_now=rest is not None,
-                         rest_reason=rest or "")  # fmt: skip
+    return CommandSample(
+        time=line.t,
+        command=command,
+        messages=line.messages,
+        rest_now=rest is not None,
+        rest_reason=rest or "",
+    )
 
 
 # -------------------------------------------------------------------- keyboard
@@ -282,7 +296,9 @@ class KeyboardState:
     axes: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def command(self, time: float) -> TeleopCommand | None:
-        return None if self.mode is None else TeleopCommand(time, self.mode, self.axes)
+        return (
+            None if self.mode is None else TeleopCommand(time=time, mode=self.mode, axes=self.axes)
+        )
 
 
 def apply_key(
@@ -339,4 +355,4 @@ class KeyboardSource(CommandSource):
         with self._lock:
             state, messages = self.state, tuple(self._messages)
             self._messages.clear()
-        return CommandSample(time, state.command(time), messages)
+        return CommandSample(time=time, command=state.command(time), messages=messages)

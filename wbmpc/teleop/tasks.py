@@ -34,7 +34,7 @@ from wbmpc.object_layer.commands import Mode
 TASK_KINDS = ("hold", "rest", "walk_to", "reach")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Task:
     """One task; the fields a kind does not use keep their defaults."""
 
@@ -72,7 +72,9 @@ class HoldTable(Schema):
     frame: Annotated[Literal["world", "robot"], Reason('expected "world" or "robot"')] = "world"
 
     def build(self) -> Task:
-        return Task(self.kind, self.mode, self.axes, self.seconds, self.frame)
+        return Task(
+            kind=self.kind, mode=self.mode, axes=self.axes, seconds=self.seconds, frame=self.frame
+        )
 
 
 class RestTable(Schema):
@@ -81,7 +83,7 @@ class RestTable(Schema):
     kind: Literal["rest"]
 
     def build(self) -> Task:
-        return Task(self.kind)
+        return Task(kind=self.kind)
 
 
 class WalkToTable(Schema):
@@ -93,7 +95,9 @@ class WalkToTable(Schema):
     limit: Duration = 60.0
 
     def build(self) -> Task:
-        return Task(self.kind, pose=Pose2D(*self.pose), tolerance=self.tolerance, limit=self.limit)
+        return Task(
+            kind=self.kind, pose=Pose2D(*self.pose), tolerance=self.tolerance, limit=self.limit
+        )
 
 
 class ReachTable(Schema):
@@ -104,7 +108,7 @@ class ReachTable(Schema):
     limit: Duration = 10.0
 
     def build(self) -> Task:
-        return Task(self.kind, site=self.site, limit=self.limit)
+        return Task(kind=self.kind, site=self.site, limit=self.limit)
 
 
 #: One ``[[tasks]]`` table, by its ``kind``.

@@ -42,7 +42,7 @@ def no_force(times: FloatArray) -> FloatArray:
     return np.zeros((np.size(times), 2))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoScenario:
     """A footstep plan, the actual hand force, and how the force is predicted."""
 
@@ -59,13 +59,15 @@ class TorsoScenario:
         if self.prediction == "exact":
             return self.actual_force
         if self.prediction == "reactive":
-            measured = WrenchSample(now, np.zeros(3), self.actual_force(np.array([now]))[0])
+            measured = WrenchSample(
+                time=now, velocity=np.zeros(3), force=self.actual_force(np.array([now]))[0]
+            )
             model = ReactiveForceModel(measured)
             return lambda times: model.predict(PlannedMotion.still(times)).force
         raise ValueError(f"unknown prediction {self.prediction!r}; expected {PREDICTIONS}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoLoopTrace:
     """Time series of a closed-loop run (plant samples) and per-step timings.
 

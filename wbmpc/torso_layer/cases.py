@@ -72,10 +72,10 @@ def straight_walk(
         lift = start + k * step_period
         swings.append(Footstep(side, Pose2D(x, y, 0.0), lift, lift + step_period - double_support))
     return FootstepPlan(
-        Pose2D(0.0, half_stance_width, 0.0),
-        Pose2D(0.0, -half_stance_width, 0.0),
-        tuple(swings),
-        foot,
+        initial_left=Pose2D(0.0, half_stance_width, 0.0),
+        initial_right=Pose2D(0.0, -half_stance_width, 0.0),
+        steps=tuple(swings),
+        foot=foot,
         transfer_time=double_support,
     )
 

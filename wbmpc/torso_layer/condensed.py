@@ -47,7 +47,7 @@ from wbmpc.torso_layer.cart_table import discrete_model
 from wbmpc.torso_layer.lq_preview import lq_preview_gains
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CondensedKey:
     """What fixes the condensed model's numbers."""
 
@@ -192,7 +192,7 @@ def condensed_model(key: CondensedKey) -> CondensedModel:
     return CondensedModel(key)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LdpLayout:
     """Sizes of the least-distance problem: v = [v_x, v_y, v_σ, v_τ]."""
 

@@ -32,7 +32,7 @@ from wbmpc.torso_layer.cart_table import discrete_model, integrate, previous_sta
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution, constraint_margins
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LQPreviewGains:
     """Gains of the LQ preview law and the Riccati matrix they come from.
 
@@ -112,7 +112,17 @@ def _gains(
         arr.setflags(write=False)
     state = k[1:].copy()
     state.setflags(write=False)
-    return LQPreviewGains(float(k[0]), state, preview, p, period, com_height, gravity, qe, r)
+    return LQPreviewGains(
+        integral=float(k[0]),
+        state=state,
+        preview=preview,
+        riccati=p,
+        period=period,
+        com_height=com_height,
+        gravity=gravity,
+        qe=qe,
+        r=r,
+    )
 
 
 def lq_increment(

@@ -45,7 +45,7 @@ def _array(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArra
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoHorizonProblem:
     """One receding-horizon torso problem (paper Sec. VII, Eq. 3-7).
 
@@ -214,7 +214,7 @@ class TorsoHorizonProblem:
         return cls(**kwargs)  # type: ignore[arg-type]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoHorizonSolution:
     """Solution of a :class:`TorsoHorizonProblem`.
 

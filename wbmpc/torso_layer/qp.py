@@ -54,7 +54,7 @@ from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
 INFEASIBLE_SLACK = 1e-6  # m: a soft solve that needs more slack proves the hard one infeasible
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class QpStructure:
     """What fixes the QP's dimensions and model: a :class:`TorsoQP` serves one structure."""
 
@@ -71,19 +71,19 @@ class QpStructure:
     @classmethod
     def of(cls, problem: TorsoHorizonProblem) -> QpStructure:
         return cls(
-            problem.horizon_steps,
-            problem.support_normals.shape[1],
-            problem.torso_normals.shape[1],
-            (
+            steps=problem.horizon_steps,
+            support_rows=problem.support_normals.shape[1],
+            torso_rows=problem.torso_normals.shape[1],
+            periods=(
                 (problem.period,) * problem.horizon_steps
                 if problem.step_periods is None
                 else tuple(problem.step_periods.tolist())
             ),
-            problem.params.com_height,
-            problem.params.gravity,
-            problem.terminal,
-            problem.terminal_cost,
-            problem.soft_constraints,
+            com_height=problem.params.com_height,
+            gravity=problem.params.gravity,
+            terminal=problem.terminal,
+            terminal_cost=problem.terminal_cost,
+            soft_constraints=problem.soft_constraints,
         )
 
 
@@ -93,11 +93,11 @@ class _Condensed:
     def __init__(self, structure: QpStructure):
         self.structure = structure
         self.layout = LdpLayout(
-            structure.steps,
-            structure.support_rows,
-            structure.torso_rows,
-            structure.soft_constraints,
-            structure.terminal == "rest",
+            steps=structure.steps,
+            support_rows=structure.support_rows,
+            torso_rows=structure.torso_rows,
+            soft=structure.soft_constraints,
+            rest=structure.terminal == "rest",
         )
         self._identity = np.eye(self.layout.variables)
         self._zeros = np.zeros(self.layout.variables)
@@ -110,7 +110,12 @@ class _Condensed:
         st = self.structure
         if self._key is None or (problem.qe, problem.r) != (self._key.qe, self._key.r):
             key = CondensedKey(
-                st.periods, st.com_height, st.gravity, problem.qe, problem.r, st.terminal_cost
+                periods=st.periods,
+                com_height=st.com_height,
+                gravity=st.gravity,
+                qe=problem.qe,
+                r=problem.r,
+                terminal_cost=st.terminal_cost,
             )
             self._model, self._normals = condensed_model(key), None
             self._key = key
@@ -227,11 +232,12 @@ class TorsoQP:
         structure: QpStructure,
         solver: str = "daqp",
         settings: QpSettings | None = None,
+        *,
         warm_start: bool = True,
     ):
         self.structure = structure
         self.solver_name = solver
-        self.backend = make_solver(solver, settings, warm_start)
+        self.backend = make_solver(solver, settings, warm_start=warm_start)
         self.settings = self.backend.settings
         self.warm_start = warm_start
         self.form = _Condensed(structure)
@@ -270,7 +276,7 @@ class TorsoQP:
             _remap(result.z_box, box_blocks, source) if box_blocks else None,
         )
 
-    def solve(self, problem: TorsoHorizonProblem, checked: bool = False) -> TorsoHorizonSolution:
+    def solve(self, problem: TorsoHorizonProblem, *, checked: bool = False) -> TorsoHorizonSolution:
         """Solve ``problem`` (same structure), warm-started when this QP is.
 
         ``checked``: the caller has already compared the problem's structure.
@@ -320,7 +326,9 @@ class TorsoQP:
         if not problem.soft_constraints:
             soft = problem.with_(soft_constraints=True)
             try:
-                relaxed = TorsoQP(QpStructure.of(soft), name, self.settings, False).solve(soft)
+                relaxed = TorsoQP(
+                    QpStructure.of(soft), name, self.settings, warm_start=False
+                ).solve(soft)
             except SolverError:
                 relaxed = None
             if relaxed is not None and relaxed.max_slack > INFEASIBLE_SLACK:

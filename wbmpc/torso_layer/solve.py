@@ -63,6 +63,7 @@ class TorsoSolver:
         solver: str = DEFAULT_SOLVER,
         settings: QpSettings | None = None,
         method: str = "qp",
+        *,
         warm_start: bool = True,
         capacity: int = 8,
     ):
@@ -84,7 +85,9 @@ class TorsoSolver:
         if qp is None:
             if len(self._qps) >= self.capacity:
                 self._qps.pop(next(iter(self._qps)))
-            qp = self._qps[key] = TorsoQP(key, self.solver, self.settings, self.warm_start)
+            qp = self._qps[key] = TorsoQP(
+                key, self.solver, self.settings, warm_start=self.warm_start
+            )
         self._last = qp
         return qp
 
@@ -95,7 +98,7 @@ class TorsoSolver:
         return self.qp_for(problem).solve(problem, checked=True)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoLayerSettings:
     """Torso-layer constants of a robot model file (``[torso_layer]``, ``[lq_preview]``).
 

@@ -22,7 +22,7 @@ from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoRefe
 CASES = ("step_in_place", "grasped_push")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class IKCase:
     """Everything :func:`~wbmpc.wholebody.horizon.solve_horizon` needs, from t = 0 s."""
 
@@ -41,7 +41,13 @@ def _plan(robot: RobotModel, forward: float) -> FootstepPlan:
         Footstep("right", Pose2D(forward, -width, 0.0), 0.3, 0.9),
         Footstep("left", Pose2D(forward, width, 0.0), 1.1, 1.7),
     )
-    return FootstepPlan(left, right, steps, robot.description.foot, transfer_time=0.2)
+    return FootstepPlan(
+        initial_left=left,
+        initial_right=right,
+        steps=steps,
+        foot=robot.description.foot,
+        transfer_time=0.2,
+    )
 
 
 def _torso(robot: RobotModel, plan: FootstepPlan, duration: float) -> TorsoReference:
@@ -78,15 +84,17 @@ def make_case(name: str, ik: WholeBodyIK, duration: float = 2.0) -> IKCase:
     torso = _torso(robot, plan, duration)
     q = robot.standing_configuration(plan.initial_left, plan.initial_right)
     standing = IKTargets(
-        sole_pose(plan.initial_left),
-        sole_pose(plan.initial_right),
-        True,
-        True,
-        torso.com[0],
-        0.0,
+        left_sole=sole_pose(plan.initial_left),
+        right_sole=sole_pose(plan.initial_right),
+        left_contact=True,
+        right_contact=True,
+        com=torso.com[0],
+        torso_yaw=0.0,
     )
     if not push:
-        return IKCase(name, _settle(ik, q, standing), plan, torso, None, None)
+        return IKCase(
+            name=name, q0=_settle(ik, q, standing), plan=plan, torso=torso, grasp=None, obj=None
+        )
     # Hands on two handles 0.6 m apart, 0.3 m ahead of the feet, 0.8 m high.
     height = 0.8
     start = np.eye(4)
@@ -98,7 +106,14 @@ def make_case(name: str, ik: WholeBodyIK, duration: float = 2.0) -> IKCase:
         pose[:3, 3] = (0.3, y, height)
         hands.append(pose)
     reach = IKTargets(
-        standing.left_sole, standing.right_sole, True, True, standing.com, 0.0, *hands
+        left_sole=standing.left_sole,
+        right_sole=standing.right_sole,
+        left_contact=True,
+        right_contact=True,
+        com=standing.com,
+        torso_yaw=0.0,
+        left_hand=hands[0],
+        right_hand=hands[1],
     )
     q = _settle(ik, q, reach)
     grasp = GraspOffsets.at(ik, q, start)
@@ -106,4 +121,4 @@ def make_case(name: str, ik: WholeBodyIK, duration: float = 2.0) -> IKCase:
     s = np.clip((times - 0.2) / (duration - 0.4), 0.0, 1.0)
     x = 0.3 + 0.1 * (3.0 * s**2 - 2.0 * s**3)
     obj = ObjectTrajectory(times, np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), height)
-    return IKCase(name, q, plan, torso, grasp, obj)
+    return IKCase(name=name, q0=q, plan=plan, torso=torso, grasp=grasp, obj=obj)

@@ -30,7 +30,7 @@ from wbmpc.core.robot import RobotModel
 YAWS = 5  # relative yaws sampled in the bounds
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FootstepReach:
     """P as sampled: the legs' reachable rectangle and the capped, collision-free one.
 
@@ -99,7 +99,14 @@ def sample_footstep_region(robot: RobotModel) -> FootstepReach:
     y_hi = min(legs_y[1], lateral)
     foot = robot.description.foot
     y_lo = max(legs_y[0], collision_free_lateral(x, yaw_bound, foot, ws.clearance))
-    return FootstepReach(legs_x, legs_y, x, (y_lo, y_hi), float(reach.mean()), yaw_bound)
+    return FootstepReach(
+        legs_x=legs_x,
+        legs_y=legs_y,
+        x=x,
+        y=(y_lo, y_hi),
+        fraction=float(reach.mean()),
+        yaw=yaw_bound,
+    )
 
 
 def solve_leg(robot, data, q, role, target: pin.SE3, qi, vi, ws, iterations=80) -> bool:

@@ -66,7 +66,7 @@ class JointTrajectory:
         return pin.interpolate(model, self.q[k], self.q[k + 1], s)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ResidualTrace:
     """Task residuals per sample, one (n,) array per :class:`TaskResiduals` field."""
 
@@ -96,7 +96,7 @@ class ValidationReport:
     reasons: tuple[str, ...]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class HorizonSolution:
     """A joint trajectory, its task residuals, IK steps per sample and its validation."""
 
@@ -215,7 +215,13 @@ def solve_horizon(
     trajectory = JointTrajectory(times, np.array(configurations))
     trace = ResidualTrace.stack(residuals)
     report = validate(ik, trajectory, trace)
-    return HorizonSolution(trajectory, trace, np.array(iterations), report, tuple(every))
+    return HorizonSolution(
+        trajectory=trajectory,
+        residuals=trace,
+        iterations=np.array(iterations),
+        report=report,
+        targets=tuple(every),
+    )
 
 
 # Targets closer than this (m; rad; rotation-matrix entries) to the warm start's count as

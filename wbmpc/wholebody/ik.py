@@ -133,6 +133,7 @@ class WholeBodyIK:
         posture: FloatArray | None = None,
         frozen_joints: tuple[str, ...] = (),
         tasks: tuple[Task, ...] | None = None,
+        *,
         batched: bool = True,
     ):
         if solver not in SOLVERS:
@@ -191,18 +192,24 @@ class WholeBodyIK:
             jacobians[role] = pin.getFrameJacobian(model, data, fid, local)  # a new array
         if len(cache) >= KINEMATICS_CACHE:
             del cache[next(iter(cache))]  # oldest first (dicts keep insertion order)
-        kin = cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        kin = cache[key] = Kinematics(
+            q=q.copy(),
+            placements=placements,
+            jacobians=jacobians,
+            com=com,
+            com_jacobian=com_jacobian,
+        )
         return kin
 
     def terms(
-        self, kin: Kinematics, targets: IKTargets, jacobians: bool = True, stance_only=False
+        self, kin: Kinematics, targets: IKTargets, *, jacobians: bool = True, stance_only=False
     ) -> tuple[list[TaskTerm], list[TaskTerm]]:
         """(hard equality terms, soft cost terms) of :attr:`tasks` for ``targets`` at
         ``kin``; without ``jacobians`` only the errors (for residuals); with
         ``stance_only`` only the soles' terms."""
         hard, soft = [], []
         for task in self._soles if stance_only else self.tasks:
-            term = task.term(kin, targets, jacobians)
+            term = task.term(kin, targets, jacobian=jacobians)
             if term is not None:
                 (hard if term.hard else soft).append(term)
         return hard, soft

@@ -36,7 +36,7 @@ from wbmpc.core.robot import RobotModel
 from wbmpc.wholebody.horizon import JointTrajectory
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ZmpTrace:
     """Whole-body ZMP along a trajectory (all arrays have one row per sample).
 
@@ -151,7 +151,9 @@ def multibody_zmp(
             "trajectory", f"feet would pull on the floor at t={times[k]:.3f} s"
         )
     zmp = np.column_stack([-tau[:, 1] / f_feet[:, 2], tau[:, 0] / f_feet[:, 2]])
-    return ZmpTrace(times.copy(), zmp, com, com_acc, l_dot)
+    return ZmpTrace(
+        times=times.copy(), zmp=zmp, com=com, com_acceleration=com_acc, angular_momentum_rate=l_dot
+    )
 
 
 def point_mass_zmp(
@@ -235,7 +237,7 @@ def lipm_com_for_zmp(
     return scipy.linalg.solve_banded((1, 1), bands, rhs)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CorrectionRound:
     """One pass of the Sec. VII loop: reference used, torso CoM, whole-body ZMP.
 
@@ -283,12 +285,12 @@ def correct_zmp_reference(
         model_error, trace = zmp_error(robot, solution.trajectory, com)
         out.append(
             CorrectionRound(
-                reference,
-                com,
-                solution.trajectory,
-                trace.zmp - zmp_desired,
-                model_error,
-                solution.report.valid,
+                zmp_reference=reference,
+                com=com,
+                trajectory=solution.trajectory,
+                tracking_error=trace.zmp - zmp_desired,
+                model_error=model_error,
+                valid=solution.report.valid,
             )
         )
         reference = zmp_desired - model_error

@@ -35,13 +35,15 @@ class Task(ABC):
     name: str
 
     @abstractmethod
-    def term(self, kin: Kinematics, targets: IKTargets, jacobian: bool = True) -> TaskTerm | None:
+    def term(
+        self, kin: Kinematics, targets: IKTargets, *, jacobian: bool = True
+    ) -> TaskTerm | None:
         """The task at ``kin`` for ``targets`` (None when it has no target there);
         without ``jacobian`` only the error."""
 
 
 def pose_error(
-    kin: Kinematics, role: str, target: pin.SE3, jacobian: bool = True
+    kin: Kinematics, role: str, target: pin.SE3, *, jacobian: bool = True
 ) -> tuple[FloatArray, FloatArray | None]:
     """``e = log6(T_t^-1 T)`` (6,) of frame ``role`` and ``J = Jlog6 J_local`` (6, nv)."""
     relative = target.actInv(kin.placements[role])
@@ -57,8 +59,8 @@ class SoleTask(Task):
         self.weight, self.gain = swing_weight, swing_gain
         self._contact = f"{side}_contact"
 
-    def term(self, kin, targets, jacobian=True):
-        error, jac = pose_error(kin, self.name, targets.placement(self.name), jacobian)
+    def term(self, kin, targets, *, jacobian=True):
+        error, jac = pose_error(kin, self.name, targets.placement(self.name), jacobian=jacobian)
         if getattr(targets, self._contact):
             return TaskTerm(self.name, error, jac, hard=True)
         return TaskTerm(self.name, error, jac, self.weight, self.gain)
@@ -73,10 +75,10 @@ class HandTask(Task):
         self.weight = np.repeat([position, orientation], 3)
         self.gain = gain
 
-    def term(self, kin, targets, jacobian=True):
+    def term(self, kin, targets, *, jacobian=True):
         if getattr(targets, self.name) is None:
             return None
-        error, jac = pose_error(kin, self.name, targets.placement(self.name), jacobian)
+        error, jac = pose_error(kin, self.name, targets.placement(self.name), jacobian=jacobian)
         return TaskTerm(self.name, error, jac, self.weight, self.gain)
 
 
@@ -88,7 +90,7 @@ class ComTask(Task):
     def __init__(self, weight: float, gain: float):
         self.weight, self.gain = weight, gain
 
-    def term(self, kin, targets, jacobian=True):
+    def term(self, kin, targets, *, jacobian=True):
         if targets.com is None:
             return None
         return TaskTerm("com", kin.com - targets.com, kin.com_jacobian, self.weight, self.gain)
@@ -102,7 +104,7 @@ class TorsoOrientationTask(Task):
     def __init__(self, weight: float, gain: float):
         self.weight, self.gain = weight, gain
 
-    def term(self, kin, targets, jacobian=True):
+    def term(self, kin, targets, *, jacobian=True):
         relative = yaw_rotation(targets.torso_yaw).T @ kin.placements["torso"].rotation
         error = pin.log3(relative)
         jac = (pin.Jlog3(relative) @ kin.jacobians["torso"][3:]) if jacobian else None
@@ -119,7 +121,7 @@ class PostureTask(Task):
         self.posture = np.asarray(posture, dtype=float)
         self.weight, self.gain = weight, gain
 
-    def term(self, kin, targets, jacobian=True):
+    def term(self, kin, targets, *, jacobian=True):
         error = kin.q[7:] - self.posture[7:]
         return TaskTerm("posture", error, None, self.weight, self.gain, slice(6, None))
 

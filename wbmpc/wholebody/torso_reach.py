@@ -31,7 +31,7 @@ from wbmpc.wholebody.types import IKTargets, sole_pose
 SETTLE_STEPS = 100  # IK steps that settle the nominal grasp (as Planner.initial)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoReach:
     """W_T as sampled: ``offsets`` (m, the grid along x and y), ``reached`` (bool, x by
     y), the chest joints' angles per reached cell, the polygon (vertices (n, 2), p_R
@@ -87,7 +87,17 @@ class WorkspaceSampler:
         left = Pose2D(dx, dy + self.half_stance, 0.0)
         right = Pose2D(dx, dy - self.half_stance, 0.0)
         com = np.array([dx, dy, self.height])
-        return IKTargets(sole_pose(left), sole_pose(right), True, True, com, 0.0, *self.hands)
+        left_hand, right_hand = self.hands
+        return IKTargets(
+            left_sole=sole_pose(left),
+            right_sole=sole_pose(right),
+            left_contact=True,
+            right_contact=True,
+            com=com,
+            torso_yaw=0.0,
+            left_hand=left_hand,
+            right_hand=right_hand,
+        )
 
     def reach(self, q: FloatArray, dx: float, dy: float) -> tuple[FloatArray, bool]:
         targets = self.targets(dx, dy)
@@ -125,7 +135,14 @@ class WorkspaceSampler:
                     queue.append(((a, b), q))
         polygon = inscribed_polygon(offsets, reached, ws.normals)
         chest_nominal = self.q_nominal[self.chest].copy()
-        return TorsoReach(offsets, reached, chest, polygon, self.com_nominal, chest_nominal)
+        return TorsoReach(
+            offsets=offsets,
+            reached=reached,
+            chest=chest,
+            polygon=polygon,
+            com_nominal=self.com_nominal,
+            chest_nominal=chest_nominal,
+        )
 
 
 def inscribed_polygon(offsets: FloatArray, reached: np.ndarray, normals: int) -> FloatArray:

@@ -87,7 +87,7 @@ def check_pose_stack(stack: FloatArray, name: str) -> FloatArray:
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class IKTargets:
     """What one IK step aims at; poses are 4x4 world transforms (m).
 
@@ -203,7 +203,7 @@ class IKTargets:
         return self._placements[name]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TaskResiduals:
     """Task errors at one configuration: norms in m (positions) and rad (angles).
 
@@ -221,7 +221,7 @@ class TaskResiduals:
     com_vertical: float
     torso_orientation: float
 
-    def within(self, ik_settings, scale: float = 1.0, stance: bool = True) -> bool:
+    def within(self, ik_settings, scale: float = 1.0, *, stance: bool = True) -> bool:
         """True when every active task is within ``scale`` times its tolerance (the
         stance soles too unless ``stance`` is False)."""
         s = ik_settings
@@ -234,7 +234,7 @@ class TaskResiduals:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Kinematics:
     """Frame placements and Jacobians at one configuration (reused across targets)."""
 
