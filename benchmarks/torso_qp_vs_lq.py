@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     pinning = pin_to_one_core()
 
     model = load_model_file("talos")
-    layer = TorsoLayerSettings.from_model(model)
+    layer = TorsoLayerSettings.from_model_file(model)
     grid = np.array(layer.tick_grid)
     scenarios = load_torso_cases(args.cases, model)
     if args.quick:

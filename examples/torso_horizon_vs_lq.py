@@ -21,7 +21,7 @@ import wbmpc
 
 
 def main(out: Path) -> Path:
-    params = wbmpc.CartTableParams.from_model("talos")  # z_r, z_o, m_r, g: models/talos.toml
+    params = wbmpc.CartTableParams.from_model_file("talos")  # z_r, z_o, m_r, g: models/talos.toml
     foot = wbmpc.FootGeometry(front=0.104, back=0.116, half_width=0.067)  # m, sole frame
     steps = tuple(
         wbmpc.Footstep(

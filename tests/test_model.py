@@ -189,8 +189,8 @@ def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):
     constants = ObjectLayerConstants.from_model_file(model)
     assert constants.robot_mass == ObjectLayerConstants.from_model_file(path).robot_mass == 90.25
     assert constants.gait == ObjectLayerConstants.from_model_file("talos").gait
-    assert TorsoLayerSettings.from_model(model) == TorsoLayerSettings.from_model("talos")
-    assert CartTableParams.from_model(model).mass == 90.25
+    assert TorsoLayerSettings.from_model_file(model) == TorsoLayerSettings.from_model_file("talos")
+    assert CartTableParams.from_model_file(model).mass == 90.25
     assert ExecutorConfig.from_model_file(model).grasp == ExecutorConfig.from_model_file().grasp
     assert build_scene(model).robot is model
     assert reads.count(path) == 1  # (the talos comparisons may read models/talos.toml)
@@ -205,6 +205,11 @@ def test_one_way_to_read_a_model_file_a_value_a_name_or_a_path():
     assert load_model_file(model) is model is load_model_file(model.path)
     assert GraspConfig.from_model_file(model) == GraspConfig.from_model_file("talos")
     by_name = ObjectLayerConstants.from_model_file("talos")
-    alias = ObjectLayerConstants.from_model(model)
-    assert alias.gait == by_name.gait and alias.teleop == by_name.teleop
-    assert TableConfig.load(load_mass=10.0) == TableConfig.from_model_file(load_mass=10.0)
+    by_value = ObjectLayerConstants.from_model_file(model)
+    assert by_value.gait == by_name.gait and by_value.teleop == by_name.teleop
+    assert TableConfig.from_model_file(load_mass=10.0).load_mass == 10.0
+    from wbmpc.torso_layer.cart_table import CartTableParams
+    from wbmpc.torso_layer.solve import TorsoLayerSettings
+
+    for cls in (ObjectLayerConstants, TableConfig, CartTableParams, TorsoLayerSettings):
+        assert not hasattr(cls, "from_model") and not hasattr(cls, "load")  # no alias left

@@ -77,7 +77,7 @@ def test_unknown_method_is_refused():
 
 
 def test_talos_torso_layer_settings():
-    settings = TorsoLayerSettings.from_model("talos")
+    settings = TorsoLayerSettings.from_model_file("talos")
     assert settings.horizon == 2.0 and settings.qp_period == 0.05 and settings.lq_period == 0.005
     grid = np.array(settings.tick_grid)
     assert grid.sum() == pytest.approx(settings.horizon) and grid[-1] == settings.qp_period

@@ -79,7 +79,7 @@ def execute(executor, plan, end, force=None, obj=None, grasp=None, q0=None) -> d
     robot, config = executor.robot, executor.config
     q0 = executor.configuration() if q0 is None else q0
     height = pin.centerOfMass(robot.model, robot.new_data(), q0)[2]
-    params = CartTableParams.from_model("talos")
+    params = CartTableParams.from_model_file("talos")
     if obj is not None:
         params = dataclasses.replace(params, hand_height=obj.height)
     kwargs = {} if force is None else {"actual_force": force}

@@ -12,7 +12,7 @@ from wbmpc.torso_layer.lq_preview import solve_lq_horizon
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, build_torso_problem
 
 MODEL = load_model_file("talos")
-PARAMS = CartTableParams.from_model(MODEL)
+PARAMS = CartTableParams.from_model_file(MODEL)
 FOOT = FootGeometry(MODEL.foot.front, MODEL.foot.back, MODEL.foot.half_width)
 HALF_STANCE = MODEL.foot.half_stance_width
 

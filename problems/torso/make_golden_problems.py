@@ -26,7 +26,7 @@ PERIOD, STEPS = 0.05, 40
 
 def main() -> None:
     model = load_model_file("talos")
-    params = CartTableParams.from_model(model)
+    params = CartTableParams.from_model_file(model)
     foot = FootGeometry(model.foot.front, model.foot.back, model.foot.half_width)
     half = model.foot.half_stance_width
 

@@ -18,10 +18,8 @@ value read from a model file is built by its class method
 shipped model's name (``"talos"``) or a ``.toml`` path, all resolved by
 :func:`load_model_file`: ``RobotDescription``, ``IKSettings``, ``ObjectLayerConstants``,
 ``ExecutorConfig``, ``StabilizerGains``, ``ImpedanceGains``, ``GraspConfig``, and
-``TableConfig`` for a table file. (``ObjectLayerConstants.from_model`` and
-``TableConfig.load`` remain as aliases for the modules not yet moved over; the torso
-layer's ``CartTableParams.from_model`` and ``TorsoLayerSettings.from_model`` are to
-be renamed the same way.)
+the torso layer's ``CartTableParams`` and ``TorsoLayerSettings``, and
+``TableConfig`` for a table file. There is no other loader and no alias.
 
 Each field's meaning and source are documented in the shipped files; SI units
 throughout (m, s, kg, N, rad).

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.feet import SIDES
-from wbmpc.core.geometry import Pose2D
+from wbmpc.core.geometry import Pose2D, yaw_of_quaternion
 from wbmpc.core.robot import load_robot
 from wbmpc.force.model import (
     PlannedMotion,
@@ -67,7 +67,7 @@ def table_config(scenario: Scenario) -> TableConfig:
     The table's own rotational friction stays that of ``models/table.toml``; without an
     object the table is put far away (the scene always has one).
     """
-    default = TableConfig.load()
+    default = TableConfig.from_model_file()
     obj = scenario.obj
     if obj is None:
         return replace(default, initial_pose=FAR_AWAY)
@@ -183,9 +183,7 @@ class ClosedLoop:
     def robot_pose(self) -> np.ndarray:
         """(x, y, yaw) of the base in the world."""
         d = self.executor.data
-        w, x, y, z = d.qpos[3:7]
-        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        return np.array([d.qpos[0], d.qpos[1], yaw])
+        return np.array([d.qpos[0], d.qpos[1], yaw_of_quaternion(d.qpos[3:7])])
 
     def grasped(self) -> bool:
         return self.grasp_control.grasped()

@@ -28,7 +28,7 @@ def loop_constants(scenario: Scenario, settings: RunSettings) -> ObjectLayerCons
     """The object layer's constants of ``scenario``'s robot, with the run's command period
     Δt (``settings.command_period``, else the scenario's, else the model file's) and its
     planning delay."""
-    constants = ObjectLayerConstants.from_model(load_robot(scenario.model).model_file)
+    constants = ObjectLayerConstants.from_model_file(load_robot(scenario.model).model_file)
     period = settings.command_period
     if period is None:
         period = scenario.command_period

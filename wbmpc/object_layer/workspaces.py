@@ -315,11 +315,6 @@ class ObjectLayerConstants:
             raise ModelFileError(m.path, "footstep_region", "the nominal stance is not inside P")
         return constants
 
-    @classmethod
-    def from_model(cls, m: RobotModelFile) -> ObjectLayerConstants:
-        """Alias of :meth:`from_model_file`, for wbmpc.loop.closed_loop until it moves over."""
-        return cls.from_model_file(m)
-
 
 def _polygon(flat: tuple[float, ...]) -> ConvexPolygon:
     """The polygon of ``x0, y0, x1, y1, ...`` (checked convex by the model file's schema)."""

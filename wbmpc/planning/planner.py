@@ -28,7 +28,7 @@ from dataclasses import replace
 import numpy as np
 
 from wbmpc.core.errors import WbmpcError
-from wbmpc.core.geometry import Pose2D
+from wbmpc.core.geometry import Pose2D, interp_columns
 from wbmpc.core.robot import RobotModel
 from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams
 from wbmpc.object_layer.commands import TeleopCommand
@@ -103,7 +103,7 @@ class Planner:
         self.force_model = force_model
         self.hands = hands if hands is not None else HandsWhileGrasped()
         self.table_in_plan: Pose2D | None = None  # measured (see measure)
-        self.settings = TorsoLayerSettings.from_model(robot.model_file)
+        self.settings = TorsoLayerSettings.from_model_file(robot.model_file)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
         self.command_period = layer.c.gait.command_period
@@ -113,7 +113,7 @@ class Planner:
                 f"planning_delay: expected in (0, {self.command_period:g}] s (the command "
                 f"period), got {self.planning_delay!r}"
             )
-        params = CartTableParams.from_model(robot.model_file)
+        params = CartTableParams.from_model_file(robot.model_file)
         if layer.obj is not None:
             params = replace(params, hand_height=layer.obj.handle_height)
         self.params = params
@@ -311,9 +311,7 @@ class Planner:
         )
         if errors is not None:  # Sec. VII: aim the point mass so the whole body tracks zmp_d
             # the error is measured on the IK's samples: onto the torso layer's grid
-            model = np.column_stack(
-                [np.interp(problem.times, errors.times, errors.model[:, i]) for i in (0, 1)]
-            )
+            model = interp_columns(problem.times, errors.times, errors.model[:, :2])
             problem = problem.with_(zmp_reference=problem.zmp_reference - model)
         return (solver or self.torso).solve(problem)
 
@@ -335,7 +333,7 @@ class Planner:
         times = horizon_times(start, self.ik.settings, self.settings.horizon)  # the IK's grid
         robot = plan.robot_track.sample(times)
         com = torso.com_positions
-        com = np.column_stack([np.interp(times, torso.times, com[:, i]) for i in (0, 1)])
+        com = interp_columns(times, torso.times, com[:, :2])
         reference = TorsoReference.from_planar(times, com, self.params.com_height, robot[:, 2])
         held = None
         if grasp is not None:
@@ -412,7 +410,7 @@ def torso_com(torso: TorsoHorizonSolution):
 
     def sample(times):
         times = np.atleast_1d(np.asarray(times, dtype=float))
-        return np.column_stack([np.interp(times, torso.times, com[:, i]) for i in (0, 1)])
+        return interp_columns(times, torso.times, com[:, :2])
 
     return sample
 
@@ -427,7 +425,7 @@ def _hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> n
     else:
         knots = np.array([k[0] for k in plan.hand_track])
         values = np.array([k[1] for k in plan.hand_track])
-        offsets = np.column_stack([np.interp(times, knots, values[:, i]) for i in range(3)])
+        offsets = interp_columns(times, knots, values[:, :3])
         local, height, poses = offsets[:, :2], offsets[:, 2], robot
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     local = np.broadcast_to(local, (times.size, 2))

@@ -55,12 +55,12 @@ def run_torso(run: ScenarioRun, method: str) -> TorsoCheck | None:
     from wbmpc.torso_layer.solve import TorsoLayerSettings
 
     plan = run.plan
-    params = CartTableParams.from_model(run.scenario.model)
+    params = CartTableParams.from_model_file(run.scenario.model)
     if plan.obj is not None:
         params = CartTableParams(
             params.com_height, plan.obj.handle_height, params.mass, params.gravity
         )
-    settings = TorsoLayerSettings.from_model(run.scenario.model)
+    settings = TorsoLayerSettings.from_model_file(run.scenario.model)
     start = plan.footsteps.start_time
     end = max(plan.rest_time, run.scenario.duration) + 1.0
     grid = np.arange(start, end + settings.horizon + 0.01, 0.01)

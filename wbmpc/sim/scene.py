@@ -302,7 +302,7 @@ def build_scene(
     """Convert the URDF with MjSpec, add feet, sensors, servos, floor and table; compile.
     ``looks`` adds the sky, floor grid and lights of :func:`_add_looks` (rendering only)."""
     robot = robot or load_model_file()
-    table = table or TableConfig.load()
+    table = table or TableConfig.from_model_file()
     robots = example_robot_data_dir()
     urdf = robots / robot.robot.urdf
     if not urdf.is_file():

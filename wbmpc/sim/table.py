@@ -76,12 +76,6 @@ class TableConfig:
         fields.update(overrides)
         return cls(**fields)  # type: ignore[arg-type]
 
-    @classmethod
-    def load(cls, name_or_path: str | Path = "table", **overrides: object) -> TableConfig:
-        """Alias of :meth:`from_model_file`, for the scene and the closed loop until they
-        move over."""
-        return cls.from_model_file(name_or_path, **overrides)
-
 
 def handle_body(side: Side, site: int = 0) -> str:
     """Name of the ``side`` handle body of grasp site ``site``."""

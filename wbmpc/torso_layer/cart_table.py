@@ -48,7 +48,7 @@ class CartTableParams:
             raise InvalidProblemError("hand_height", f"expected >= 0, got {self.hand_height}")
 
     @classmethod
-    def from_model(cls, model: RobotModelFile | str = "talos") -> CartTableParams:
+    def from_model_file(cls, model: RobotModelFile | str = "talos") -> CartTableParams:
         """The point mass of a model file (or its name or path)."""
         if not isinstance(model, RobotModelFile):
             model = load_model_file(model)

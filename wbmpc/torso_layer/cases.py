@@ -97,7 +97,7 @@ def load_torso_cases(
     path = Path(path)
     model = model if isinstance(model, RobotModelFile) else load_model_file(model)
     cases = validate(TorsoCaseFile, read_toml(path, "case file not found"), path).case
-    params = CartTableParams.from_model(model)
+    params = CartTableParams.from_model_file(model)
     foot = FootGeometry(model.foot.front, model.foot.back, model.foot.half_width)
     scenarios = []
     for case in cases:

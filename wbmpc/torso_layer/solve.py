@@ -122,7 +122,7 @@ class TorsoLayerSettings:
     tick_r: float = 0.0
 
     @classmethod
-    def from_model(cls, model: RobotModelFile | str = "talos") -> TorsoLayerSettings:
+    def from_model_file(cls, model: RobotModelFile | str = "talos") -> TorsoLayerSettings:
         """``[torso_layer]`` and ``[lq_preview]`` of a model file (or its name or path)."""
         if not isinstance(model, RobotModelFile):
             model = load_model_file(model)
