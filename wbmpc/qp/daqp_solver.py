@@ -41,7 +41,7 @@ class DaqpSolver(QpSolver):
     name = "daqp"
 
     def __init__(self, settings=None, *, warm_start: bool = False):
-        super().__init__(settings, warm_start)
+        super().__init__(settings, warm_start=warm_start)
         self._model: daqp.Model | None = None
         self._key: tuple | None = None
         self._last: dict[str, object] = {}

@@ -35,7 +35,7 @@ class OsqpSolver(QpSolver):
     name = "osqp"
 
     def __init__(self, settings=None, *, warm_start: bool = False):
-        super().__init__(settings, warm_start)
+        super().__init__(settings, warm_start=warm_start)
         self.reset()
 
     def reset(self) -> None:

@@ -25,7 +25,7 @@ class ProxqpSolver(QpSolver):
     name = "proxqp"
 
     def __init__(self, settings=None, *, warm_start: bool = False):
-        super().__init__(settings, warm_start)
+        super().__init__(settings, warm_start=warm_start)
         self._qps: dict[tuple, object] = {}
 
     def reset(self) -> None:

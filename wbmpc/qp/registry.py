@@ -54,4 +54,4 @@ def make_solver(
     name: str, settings: QpSettings | None = None, *, warm_start: bool = False
 ) -> QpSolver:
     """A new solver object of backend ``name`` (see :class:`~wbmpc.qp.base.QpSolver`)."""
-    return _CLASSES[check_solver(name)](settings, warm_start)
+    return _CLASSES[check_solver(name)](settings, warm_start=warm_start)

@@ -137,7 +137,7 @@ class VideoWriter(_ViewFollower):
 
     def __init__(self, path: str | Path, model: mujoco.MjModel, fps: float = 25.0,
                  width: int = 640, height: int = 480, *, overlay: bool = True):  # fmt: skip
-        super().__init__(overlay)
+        super().__init__(overlay=overlay)
         try:
             import imageio.v2 as imageio
         except ImportError as exc:
