@@ -33,6 +33,23 @@ def yaw_of_quaternion(wxyz: ArrayLike) -> float:
     return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
+def halfplane_corners(normals: ArrayLike, offsets: ArrayLike) -> list[FloatArray]:
+    """The corners of ``{p : normals @ p <= offsets}`` (k half-planes, normals (k, 2)):
+    the crossing of each pair of non-parallel edge lines (|det| >= 1e-12) that lies in
+    every half-plane (to 1e-9 m), in pair order (i < j); unsorted, duplicates kept."""
+    normals, offsets = np.asarray(normals, dtype=float), np.asarray(offsets, dtype=float)
+    corners = []
+    for i in range(len(offsets)):
+        for j in range(i + 1, len(offsets)):
+            a = np.array([normals[i], normals[j]])
+            if abs(np.linalg.det(a)) < 1e-12:
+                continue
+            p = np.linalg.solve(a, [offsets[i], offsets[j]])
+            if np.all(normals @ p <= offsets + 1e-9):
+                corners.append(p)
+    return corners
+
+
 def interp_columns(t: ArrayLike, times: ArrayLike, values: ArrayLike) -> FloatArray:
     """Each column of ``values`` (n, k) linear in ``times`` (n,), at ``t``: ``np.interp``
     per column (held constant outside ``times``).
@@ -218,15 +235,7 @@ class ConvexPolygon:
             return ConvexPolygon(np.array(vertices))
         except InvalidProblemError:
             pass
-        corners = []
-        for i in range(n):
-            for j in range(i + 1, n):
-                a = np.array([normals[i], normals[j]])
-                if abs(np.linalg.det(a)) < 1e-12:
-                    continue
-                p = np.linalg.solve(a, [offsets[i], offsets[j]])
-                if np.all(normals @ p <= offsets + 1e-9):
-                    corners.append(p)
+        corners = halfplane_corners(normals, offsets)
         if len(corners) < 3:
             raise InvalidProblemError("polygon", f"shrinks to nothing by {margin} m")
         return ConvexPolygon.hull(corners)

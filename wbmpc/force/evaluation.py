@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.core.geometry import FloatArray
+from wbmpc.core.geometry import FloatArray, interp_columns
 from wbmpc.force.model import ForceModel, PlannedMotion, WrenchSample
 
 
@@ -111,7 +111,7 @@ def in_loop_errors(
             continue
         times.append(s.time)
         measured.append(s.force)
-        predicted.append([np.interp(s.time, t, f[:, 0]), np.interp(s.time, t, f[:, 1])])
+        predicted.append(interp_columns(s.time, t, f[:, :2]))
     return np.array(times), np.array(measured).reshape(-1, 2), np.array(predicted).reshape(-1, 2)
 
 

@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.core.geometry import FloatArray
+from wbmpc.core.geometry import FloatArray, interp_columns
 
 if TYPE_CHECKING:
     from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
@@ -149,7 +149,7 @@ class ForcePrediction:
 
         def force_at(times: FloatArray) -> FloatArray:
             t = np.atleast_1d(np.asarray(times, dtype=float))
-            return np.column_stack([np.interp(t, self.times, self.force[:, i]) for i in (0, 1)])
+            return interp_columns(t, self.times, self.force[:, :2])
 
         return force_at
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbmpc.core.geometry import interp_columns
 from wbmpc.sim.compiled import CycleArrays
 
 
@@ -44,7 +45,7 @@ class CycleSamples:
         if hand_plan is not None:
             plan_times, plan_forces = hand_plan
             flat = plan_forces.reshape(len(plan_times), -1)
-            forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
+            forces = interp_columns(times, plan_times, flat)
             forces = forces.reshape(times.size, *plan_forces.shape[1:])
         polygons = state.plan.footsteps.support_polygons(times)
         compiled = None

@@ -40,6 +40,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import interp_columns
 from wbmpc.core.schema import NonNegative, Positive, Schema, field_error
 from wbmpc.planning.observer import CycleEvent, RunObserver
 
@@ -126,7 +127,7 @@ def cycle_measures(event: CycleEvent, margins_from: int = 0) -> tuple[float, flo
     if event.executing.plan.grasp is not None and wrenches and plans:
         measured = sum(np.asarray(wrenches[s].force, float)[:2] for s in SIDES)
         times, force = plans[-1]
-        need = np.array([np.interp(event.time, times, force[:, k]) for k in range(2)])
+        need = interp_columns(event.time, times, force[:, :2])
         excess = float(np.linalg.norm(measured) - np.linalg.norm(need))
     recent = loop.record.margins[margins_from:]
     margin = float(min(recent)) if recent else math.nan

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.core.geometry import ConvexPolygon, FloatArray
+from wbmpc.core.geometry import ConvexPolygon, FloatArray, interp_columns
 from wbmpc.object_layer.footsteps import FootstepPlan, pad_halfplanes
 from wbmpc.torso_layer.cart_table import CartTableParams
 
@@ -259,13 +259,7 @@ class TorsoHorizonSolution:
         (n, 2) for n times; linear between samples, held beyond the horizon's ends."""
         s = self.states
         values = (s[:, :, 0], s[:, :, 1], self.zmp)
-        if np.ndim(t) == 0:
-            return tuple(  # type: ignore[return-value]
-                np.array([np.interp(t, self.times, v[:, i]) for i in (0, 1)]) for v in values
-            )
-        return tuple(  # type: ignore[return-value]
-            np.column_stack([np.interp(t, self.times, v[:, i]) for i in (0, 1)]) for v in values
-        )
+        return tuple(interp_columns(t, self.times, v[:, :2]) for v in values)  # type: ignore[return-value]
 
 
 def horizon_periods(

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.core.geometry import FloatArray
+from wbmpc.core.geometry import FloatArray, interp_columns
 from wbmpc.object_layer.footsteps import FootstepPlan
 from wbmpc.wholebody.ik import IKTargets, WholeBodyIK
 from wbmpc.wholebody.types import sole_pose, yaw_rotation
@@ -29,13 +29,6 @@ def check_times(name: str, times: FloatArray) -> FloatArray:
     if np.any(np.diff(times) <= 0.0):
         raise InvalidProblemError(name, "times must increase strictly")
     return times
-
-
-def _interp(times: FloatArray, values: FloatArray, t: float) -> FloatArray:
-    """Linear interpolation of rows of ``values``, held constant outside ``times``."""
-    if values.ndim == 1:
-        return np.interp(t, times, values)
-    return np.array([np.interp(t, times, values[:, i]) for i in range(values.shape[1])])
 
 
 @dataclass(frozen=True)
@@ -74,7 +67,7 @@ class TorsoReference:
         return cls(times, com, np.broadcast_to(np.asarray(yaw, dtype=float), (n,)).copy())
 
     def at(self, t: float) -> tuple[FloatArray, float]:
-        return _interp(self.times, self.com, t), float(np.interp(t, self.times, self.yaw))
+        return interp_columns(t, self.times, self.com), float(np.interp(t, self.times, self.yaw))
 
 
 @dataclass(frozen=True)
@@ -96,7 +89,7 @@ class ObjectTrajectory:
 
     def at(self, t: float) -> FloatArray:
         """4x4 world pose of the object frame at ``t``."""
-        x, y, yaw = _interp(self.times, self.poses, t)
+        x, y, yaw = interp_columns(t, self.times, self.poses)
         out = np.zeros((4, 4))
         out[:3, :3] = yaw_rotation(yaw)
         out[3, 3] = 1.0
@@ -179,11 +172,11 @@ def targets_along(
         heights = np.array([getattr(f, f"{side}_height") for f in feet])
         soles[side] = _planar_poses(poses, heights)
     contacts = np.array([(f.left_contact, f.right_contact) for f in feet])
-    com = np.column_stack([np.interp(times, torso.times, torso.com[:, i]) for i in range(3)])
+    com = interp_columns(times, torso.times, torso.com[:, :3])
     yaw = np.interp(times, torso.times, torso.yaw)
     hands: tuple[FloatArray | None, FloatArray | None] = (None, None)
     if grasp is not None:
-        planar = np.column_stack([np.interp(times, obj.times, obj.poses[:, i]) for i in range(3)])
+        planar = interp_columns(times, obj.times, obj.poses[:, :3])
         frames = _planar_poses(planar, np.full(times.size, obj.height))
         hands = (frames @ grasp.left, frames @ grasp.right)
     return IKTargets.sequence(

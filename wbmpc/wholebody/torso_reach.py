@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.geometry import FloatArray, Pose2D, halfplane_corners
 from wbmpc.core.robot import RobotModel
 from wbmpc.wholebody.footstep_reach import workspaces_section
 from wbmpc.wholebody.ik import WholeBodyIK
@@ -211,18 +211,7 @@ def _area(v: FloatArray) -> float:
 
 def _halfplanes_to_vertices(normals: FloatArray, h: FloatArray) -> FloatArray:
     """Vertices of {p : n_k . p <= h_k} (bounded, normals sorted by angle)."""
-    vertices = []
-    for k in range(len(h)):
-        for m in range(len(h)):
-            if m == k:
-                continue
-            a = np.array([normals[k], normals[m]])
-            if abs(np.linalg.det(a)) < 1e-12:
-                continue
-            p = np.linalg.solve(a, [h[k], h[m]])
-            if np.all(normals @ p <= h + 1e-9):
-                vertices.append(p)
-    v = np.unique(np.round(np.array(vertices), 6), axis=0)
+    v = np.unique(np.round(np.array(halfplane_corners(normals, h)), 6), axis=0)
     centre = v.mean(axis=0)
     v = v[np.argsort(np.arctan2(v[:, 1] - centre[1], v[:, 0] - centre[0]))]
     keep = [i for i in range(len(v)) if _turns(v[i - 1], v[i], v[(i + 1) % len(v)])]
