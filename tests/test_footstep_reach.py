@@ -14,7 +14,9 @@ from wbmpc.wholebody.footstep_reach import (
     collision_free_lateral,
     largest_rectangle,
     rectangles_overlap,
+    rectangles_overlap_each,
     sole_rectangle,
+    sole_rectangles,
     solve_leg,
     workspaces_section,
 )
@@ -33,6 +35,26 @@ def test_rectangles_overlap_by_separating_axes():
     assert not rectangles_overlap(a, a + np.array([1.1, 0.0]))
     diamond = np.array([[1.6, 0.5], [2.2, 1.1], [1.6, 1.7], [1.0, 1.1]])
     assert not rectangles_overlap(a, diamond)  # only the diamond's own axes separate them
+
+
+def test_the_batched_overlap_test_decides_as_the_single_one():
+    """collision_free_lateral bisects all (x, yaw) at once: the same corners and the same
+    separating-axis decision as one pair at a time, on poses around the boundary."""
+    foot = load_robot("talos").description.foot
+    stance = sole_rectangle(foot, 0.0, 0.0, 0.0, grow=0.01)
+    rng = np.random.default_rng(3)
+    x, y, yaw = (
+        rng.uniform(-0.3, 0.4, 400),
+        -rng.uniform(0.1, 0.25, 400),
+        rng.uniform(-0.3, 0.3, 400),
+    )
+    rects = sole_rectangles(foot, x, y, yaw)
+    each = rectangles_overlap_each(stance, rects)
+    assert 0 < each.sum() < each.size  # both outcomes met
+    for i in range(x.size):
+        single = sole_rectangle(foot, x[i], y[i], yaw[i])
+        np.testing.assert_array_equal(rects[i], single)
+        assert each[i] == rectangles_overlap(stance, single)
 
 
 def test_talos_soles_need_0_1607_m_apart_as_its_model_file_says():

@@ -163,19 +163,45 @@ def sole_rectangle(foot, x: float, y: float, yaw: float, grow: float = 0.0) -> n
     return local @ np.array([[c, s], [-s, c]]) + [x, y]
 
 
+def rectangles_overlap_each(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`rectangles_overlap` of ``a`` (n, 2) with each polygon of ``b`` (N, m, 2):
+    the same separating-axis test, on all N at once; (N,) bool."""
+    b = np.asarray(b, dtype=float)
+    a = np.broadcast_to(np.asarray(a, dtype=float), (b.shape[0], *np.shape(a)))
+    separated = np.zeros(b.shape[0], dtype=bool)
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=-2) - poly
+        normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-2)  # (N, 2, k)
+        pa, pb = a @ normals, b @ normals  # (N, n, k): projections on each axis
+        apart = (pa.max(axis=-2) < pb.min(axis=-2)) | (pb.max(axis=-2) < pa.min(axis=-2))
+        separated |= apart.any(axis=-1)
+    return ~separated
+
+
+def sole_rectangles(foot, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """:func:`sole_rectangle` at each of the N poses ``(x, y, yaw)``: corners (N, 4, 2)."""
+    front, back, half = foot.front, foot.back, foot.half_width
+    local = np.array([[-back, -half], [front, -half], [front, half], [-back, half]])
+    c, s = np.cos(yaw), np.sin(yaw)
+    rotation = np.moveaxis(np.array([[c, s], [-s, c]]), -1, 0)  # (N, 2, 2)
+    return local @ rotation + np.stack([x, y], axis=-1)[:, None, :]
+
+
 def collision_free_lateral(x_range, yaw_bound: float, foot, clearance: float) -> float:
     """Smallest |y| such that a right sole at (x, -|y|, yaw), any x in ``x_range`` and
-    |yaw| <= ``yaw_bound``, never overlaps the left sole grown by ``clearance``."""
+    |yaw| <= ``yaw_bound``, never overlaps the left sole grown by ``clearance``: a
+    40-step bisection on the separation at each of 101 x 41 (x, yaw), all bisected at
+    once, and the worst of them."""
     stance = sole_rectangle(foot, 0.0, 0.0, 0.0, grow=clearance)
-    worst = 0.0
-    for x in np.linspace(x_range[0], x_range[1], 101):
-        for yaw in np.linspace(-yaw_bound, yaw_bound, 41):
-            lo, hi = 0.0, 0.5  # bisection on the separation
-            for _ in range(40):
-                mid = (lo + hi) / 2
-                if rectangles_overlap(stance, sole_rectangle(foot, x, -mid, yaw)):
-                    lo = mid
-                else:
-                    hi = mid
-            worst = max(worst, hi)
-    return worst
+    x, yaw = np.meshgrid(
+        np.linspace(x_range[0], x_range[1], 101),
+        np.linspace(-yaw_bound, yaw_bound, 41),
+        indexing="ij",
+    )
+    x, yaw = x.ravel(), yaw.ravel()
+    lo, hi = np.zeros(x.size), np.full(x.size, 0.5)
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        hit = rectangles_overlap_each(stance, sole_rectangles(foot, x, -mid, yaw))
+        lo, hi = np.where(hit, mid, lo), np.where(hit, hi, mid)
+    return max(0.0, float(hi.max()))
