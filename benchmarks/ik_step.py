@@ -121,7 +121,7 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
             },
         }
         out["cases"][name]["multibody_zmp_err_m"] = _correction(robot, ik, case, period)
-        ik._kinematics_cache.clear()
+        ik.clear_kinematics_cache()
         calls = python_calls(
             solve_horizon, ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj
         )
@@ -134,10 +134,10 @@ def bench_solver(robot, solver: str, repeat: int) -> dict:
         ]
         for _ in range(repeat):
             for q, targets in pairs:
-                ik._kinematics_cache.clear()
+                ik.clear_kinematics_cache()
                 t0 = time.perf_counter()
                 ik.step(q, targets, period)
-                ik._kinematics_cache.clear()  # time a real evaluation, not the reuse
+                ik.clear_kinematics_cache()  # time a real evaluation, not the reuse
                 t1 = time.perf_counter()
                 kin = ik.kinematics(q)
                 t2 = time.perf_counter()

@@ -149,7 +149,7 @@ def ik_step_ms() -> float:
         q = case.q0
         for target in targets[1:]:
             for _ in range(3):
-                ik._kinematics_cache.clear()  # a step from a new configuration, uncached
+                ik.clear_kinematics_cache()  # a step from a new configuration, uncached
                 begin = time.perf_counter()
                 step = ik.step(q, target, 0.05)
                 samples.append(time.perf_counter() - begin)

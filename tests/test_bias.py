@@ -128,7 +128,7 @@ def test_a_wrist_offset_at_rest_with_the_hand_free_is_told_and_subtracted(scene)
 def test_a_moving_or_closed_hand_learns_no_offset(scene):
     bench = Bench(scene)
     bench.bias["left_wrist", "force"] = np.array([8.0, 0.0, 0.0])
-    arm = bench.detector._arm["left"]
+    arm = bench.detector.arm_dofs("left")
     bench.data.qvel[arm[0]] = 0.5  # the arm moves: its reading is no zero
     bench.run(1.0)
     assert not bench.said("left_wrist")

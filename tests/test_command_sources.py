@@ -268,7 +268,7 @@ def test_joystick_state_from_injected_pygame_events(pad):
 
     source = JoystickSource(virtual_config())
     source.poll(0.0)
-    iid = source._pad.get_instance_id()
+    iid = source.instance_id
     post = pygame.event.post
     post(pygame.event.Event(pygame.JOYBUTTONDOWN, joy=0, instance_id=iid, button=2))
     post(pygame.event.Event(pygame.JOYAXISMOTION, joy=0, instance_id=iid, axis=0, value=-1.0))

@@ -73,20 +73,25 @@ def test_physical_faults_change_the_model_and_the_applied_forces(scene):
         FrictionChange(1.5, math.inf, 60.0, 40.0),
         TorsoPush(1.0, 1.2, 50.0, (0.0, 1.0)),
     ]
+    import mujoco
+
     injector, data = _injector(scene, faults)
-    m = scene.model
-    c0 = m.dof_damping[injector._table_dofs].copy()
+    m, obj = scene.model, mujoco.mjtObj
+    table, load = scene.id(obj.mjOBJ_BODY, "table"), scene.id(obj.mjOBJ_BODY, "table_load")
+    torso = scene.id(obj.mjOBJ_BODY, scene.robot.mujoco.push_body)  # the model file's
+    table_dofs = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, f"table_{a}")]) for a in "xy"]
+    c0 = m.dof_damping[table_dofs].copy()
     injector.after_step(0.5)
     assert not np.any(data.xfrc_applied)
     injector.after_step(1.0)
-    np.testing.assert_allclose(data.xfrc_applied[injector._table, :3], [-300.0, 0.0, 0.0])
-    np.testing.assert_allclose(data.xfrc_applied[injector._torso, :3], [0.0, 50.0, 0.0])
-    np.testing.assert_allclose(m.dof_damping[injector._table_dofs], c0 + 1000.0)
-    assert m.body_mass[injector._load] == 80.0
+    np.testing.assert_allclose(data.xfrc_applied[table, :3], [-300.0, 0.0, 0.0])
+    np.testing.assert_allclose(data.xfrc_applied[torso, :3], [0.0, 50.0, 0.0])
+    np.testing.assert_allclose(m.dof_damping[table_dofs], c0 + 1000.0)
+    assert m.body_mass[load] == 80.0
     injector.after_step(1.5)  # the push is over; the friction changes
-    assert not np.any(data.xfrc_applied[injector._torso])
-    np.testing.assert_allclose(m.dof_damping[injector._table_dofs], 60.0 + 1000.0)
-    np.testing.assert_allclose(m.dof_frictionloss[injector._table_dofs], 40.0)
+    assert not np.any(data.xfrc_applied[torso])
+    np.testing.assert_allclose(m.dof_damping[table_dofs], 60.0 + 1000.0)
+    np.testing.assert_allclose(m.dof_frictionloss[table_dofs], 40.0)
     injector.after_step(2.0)  # the jam is over
     assert not np.any(data.xfrc_applied)
-    np.testing.assert_allclose(m.dof_damping[injector._table_dofs], 60.0)
+    np.testing.assert_allclose(m.dof_damping[table_dofs], 60.0)

@@ -140,12 +140,43 @@ def _private_imports(path: Path) -> list[str]:
     return found
 
 
-def test_tests_benchmarks_and_examples_import_public_names_only():
+# Private attributes that are public API elsewhere: the standard library's, namedtuple's.
+_PUBLIC_UNDERSCORED = {"os._exit", "sys._debugmallocstats", "sys._getframe"}
+_NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make"}
+
+
+def _private_attributes(path: Path) -> list[str]:
+    """``obj._x`` read on anything but ``self`` or ``cls`` in ``path`` (dunders allowed):
+    a test that reaches into a package object's private state."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Attribute):
+            continue
+        name = node.attr
+        if not name.startswith("_") or name.startswith("__") or name in _NAMEDTUPLE_API:
+            continue
+        owner = ast.unparse(node.value)
+        if owner in ("self", "cls") or f"{owner}.{name}" in _PUBLIC_UNDERSCORED:
+            continue
+        found.append(f"{path}:{node.lineno}: {owner}.{name}")
+    return found
+
+
+def _outside_the_package() -> list[Path]:
     root = PACKAGE.parent
     paths = [p for d in ("tests", "benchmarks", "examples") for p in (root / d).rglob("*.py")]
     assert len(paths) > 50
-    found = [line for path in sorted(paths) for line in _private_imports(path)]
+    return sorted(paths)
+
+
+def test_tests_benchmarks_and_examples_import_public_names_only():
+    found = [line for path in _outside_the_package() for line in _private_imports(path)]
     assert not found, "private names imported from the package:\n" + "\n".join(found)
+
+
+def test_tests_benchmarks_and_examples_read_no_private_attribute():
+    found = [line for path in _outside_the_package() for line in _private_attributes(path)]
+    assert not found, "private attributes read from outside:\n" + "\n".join(found)
 
 
 def test_the_private_import_check_sees_one(tmp_path):
@@ -155,3 +186,9 @@ def test_the_private_import_check_sees_one(tmp_path):
         "from wbmpc.core.model import _cached, load_model_file",
         "import wbmpc._api",
     ]
+
+
+def test_the_private_attribute_check_sees_one(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("x = ik._kinematics_cache\nself._y = os._exit\nz = row._asdict()\n")
+    assert [line.split(": ", 1)[1] for line in _private_attributes(bad)] == ["ik._kinematics_cache"]

@@ -94,10 +94,10 @@ def test_retries_are_bounded_and_a_release_resets_them() -> None:
         grasp.state = {s: GraspState.OPEN if v is GraspState.OPENING else v
                        for s, v in grasp.state.items()}  # fmt: skip
         t += 0.3
-    assert control._retries == MAX_RETRIES
+    assert control.retries == MAX_RETRIES
     assert all(grasp.state[s] is GraspState.MISSED for s in SIDES)  # gave up, stays closed
     control.follow(FREE, t, events)
-    assert control._retries == 0 and all(grasp.state[s] is GraspState.OPENING for s in SIDES)
+    assert control.retries == 0 and all(grasp.state[s] is GraspState.OPENING for s in SIDES)
 
 
 SCENARIO = scenario_text(

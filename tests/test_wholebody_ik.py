@@ -342,7 +342,7 @@ def test_residuals_from_errors_match_the_task_terms(robot, cases):
         for t in (0.0, 0.45, 0.9, 1.35):  # double support and swing phases
             targets = targets_at(case.plan, case.torso, t, case.grasp, case.obj)
             kin = ik.kinematics(_random_configuration(robot, seed=int(t * 100)))
-            fast, full = ik.residuals(kin, targets), ik._residuals(*ik.terms(kin, targets))
+            fast, full = ik.residuals(kin, targets), ik.residuals_of_terms(*ik.terms(kin, targets))
             for f in dataclasses.fields(fast):
                 a, b = getattr(fast, f.name), getattr(full, f.name)
                 assert (np.isnan(a) and np.isnan(b)) or a == pytest.approx(b, rel=1e-12, abs=1e-15)

@@ -88,6 +88,11 @@ class BiasDetector:
         self._rest = {s: [np.zeros(6), 0] for s in SIDES}
         self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
 
+    def arm_dofs(self, side: str) -> np.ndarray:
+        """MuJoCo's velocity indices of ``side``'s arm joints (the model file's chain):
+        a hand is at rest when all of them are slower than ``REST_SPEED``."""
+        return self._arm[side].copy()
+
     # -- the momentum check ---------------------------------------------------------
     def check(self, t: float, wrist_world: np.ndarray | None = None) -> None:
         """One check at plan time ``t`` (call every ``CHECK_TICKS`` ticks). ``wrist_world``:

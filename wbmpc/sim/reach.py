@@ -77,6 +77,11 @@ class GraspControl:
         if data is not None:  # handle positions valid before the first step
             mujoco.mj_forward(scene.model, data)
 
+    @property
+    def retries(self) -> int:
+        """Regrasps tried since the last grasp or release (at most ``MAX_RETRIES``)."""
+        return self._retries
+
     def grasped(self) -> bool:
         """Both welds engaged."""
         return all(self.grippers.state[s] is GraspState.GRASPED for s in SIDES)

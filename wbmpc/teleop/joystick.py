@@ -249,6 +249,11 @@ class JoystickSource(CommandSource):
         return self._pad is not None
 
     @property
+    def instance_id(self) -> int | None:
+        """SDL's instance id of the pad in use (its events carry it; None when none is)."""
+        return self._pad.get_instance_id() if self._pad is not None else None
+
+    @property
     def pad_name(self) -> str:
         """SDL's name of the pad in use ("" when none is)."""
         return self._pad.get_name() if self._pad is not None else ""

@@ -214,13 +214,18 @@ class WholeBodyIK:
                 (hard if term.hard else soft).append(term)
         return hard, soft
 
+    def clear_kinematics_cache(self) -> None:
+        """Forget the cached kinematics (:meth:`kinematics`): the next call at any ``q``
+        evaluates it anew (a benchmark timing a real evaluation)."""
+        self._kinematics_cache.clear()
+
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
         """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`): the
-        :meth:`_residuals` of :meth:`terms`, from the errors alone (every sample)."""
+        :meth:`residuals_of_terms` of :meth:`terms`, from the errors alone (every sample)."""
         return task_residuals(kin, targets)
 
     @staticmethod
-    def _residuals(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
+    def residuals_of_terms(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
         """Residuals from evaluated terms: norms of the linear (m) and angular
         (rad) parts of each ``log6`` error (to first order, the distance and the
         rotation angle to the target)."""
@@ -327,7 +332,7 @@ class WholeBodyIK:
         anchor = kin.q if q_anchor is None else np.asarray(q_anchor, dtype=float)
         terms = self.terms(kin, targets)
         q_next, dq, problem = self._step(kin, terms, period, anchor)
-        return IKStep(q_next, dq, self._residuals(*terms), problem)
+        return IKStep(q_next, dq, self.residuals_of_terms(*terms), problem)
 
     def _step(
         self,
