@@ -1,21 +1,31 @@
 """Asking the planner and taking its plans: the run loop's half that talks to it.
 
-:class:`PlanTaking` is mixed into :class:`~wbmpc.loop.runner.Runner` (it shares the
-runner's state: the report and rejection of the cycle, the time since the last plan,
-the planner restarts). Each cycle the runner :meth:`~PlanTaking._submit` s one
-:class:`~wbmpc.planning.cycle.PlanRequest` and, at ``t + planning_delay``,
-:meth:`~PlanTaking._collect` s the plan the rest of the run executes: the new one, the
-current one (rejected, abandoned), or a stop plan when the current one would run out
-or the planner process died (a new one is started). SI units: s, ms where named.
+The :class:`~wbmpc.loop.runner.Runner` holds one :class:`PlanTaker`. Each cycle it
+:meth:`~PlanTaker.submit` s one :class:`~wbmpc.planning.cycle.PlanRequest` and, at
+``t + planning_delay``, :meth:`~PlanTaker.collect` s a :class:`Taken`: the plan the rest
+of the run executes (the new one, the current one when rejected or abandoned, or a stop
+plan when the current one would run out or the planner process died: a new one is
+started), with the cycle's report, rejection and solve times for the trace and the
+observers. The taker keeps only its own state (the time since the last plan, the planner
+restarts); what it says goes to the run's event log and guard. SI units: s, ms where
+named.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from wbmpc.core.events import Event, Kind
-from wbmpc.loop.planner_service import PlannerDiedError
-from wbmpc.planning.cycle import PlanRequest
+from wbmpc.loop.closed_loop import LoopRecord
+from wbmpc.loop.planner_service import PlannerDiedError, PlannerService
+from wbmpc.loop.settings import RunSettings
+from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.planning.cycle import PlanRequest, PlanResult
+from wbmpc.planning.values import Measurements, PlanState, ReplanReport
+from wbmpc.record.events import EventLog
+from wbmpc.reliability.guard import RunGuard
 
 
 def same_steps(a, b) -> bool:
@@ -27,10 +37,52 @@ def same_steps(a, b) -> bool:
     )
 
 
-class PlanTaking:
-    """The planner side of :class:`~wbmpc.loop.runner.Runner` (see the module doc)."""
+@dataclass(frozen=True, kw_only=True)
+class Taken:
+    """What a cycle's answer leaves the run loop to execute and to show.
 
-    def _submit(self, state, command, now: float, *, stop: bool = False) -> None:
+    ``state`` the plan executed from now on; ``new`` whether it is this cycle's new plan
+    (not the current one going on, not a stop plan); ``report`` the replan's (or the stop
+    plan's) report, None without one; ``rejected`` why no new plan was taken ("" when one
+    was); ``solve_ms`` the object, torso and IK layers' times (ms; NaN when the replan
+    failed; None when this cycle timed none: the trace keeps what it had); ``steps`` the
+    plan whose footsteps are ahead from now (None: those shown so far still are).
+    """
+
+    state: PlanState
+    new: bool
+    report: ReplanReport | None
+    rejected: str
+    solve_ms: tuple[float, float, float] | None
+    steps: ObjectPlan | None
+
+
+class PlanTaker:
+    """The planner side of the run loop (see the module doc): ``service`` plans,
+    ``guard`` is told of each replan, ``events`` takes what is said, ``record`` the
+    replan times and rejections, ``measurements`` the robot's state for each request."""
+
+    def __init__(
+        self,
+        *,
+        service: PlannerService,
+        guard: RunGuard,
+        events: EventLog,
+        record: LoopRecord,
+        measurements: Callable[[], Measurements],
+        settings: RunSettings,
+    ):
+        self.service, self.guard, self.events, self.record = service, guard, events, record
+        self.measurements, self.settings = measurements, settings
+        self.planner_restarts = 0  # planner processes that died or hung and were replaced
+        self.no_plan_since: float | None = None  # first cycle of a run of failed replans
+        self._asked_stop = False  # the last request asked for the stop plan only
+        self._report: ReplanReport | None = None  # of the cycle being collected
+        self._rejected = ""
+        self._solve_ms: tuple[float, float, float] | None = None
+        self._steps: ObjectPlan | None = None
+
+    def submit(self, state: PlanState, command, now: float, *, stop: bool = False) -> None:
         """Hand the planner this cycle's request (an injected solver failure: no replan;
         ``stop``: the stop plan only, the input is lost)."""
         self._asked_stop = stop
@@ -43,20 +95,32 @@ class PlanTaking:
             time=now,
             state=state,
             command=command,
-            measured=self.loop.measurements(),
+            measured=self.measurements(),
             failure=failure,
             stop=stop,
         )
         try:
-            self.loop.planner.submit(request)
+            self.service.submit(request)
         except PlannerDiedError:
-            pass  # said when the answer is due (_collect)
+            pass  # said when the answer is due (collect)
 
-    def _collect(self, state, now: float):
+    def collect(self, state: PlanState, now: float) -> Taken:
+        """The plan the rest of the cycle and the next execute (module doc)."""
+        self._report, self._rejected, self._solve_ms, self._steps = None, "", None, None
+        plan, new = self._collect(state, now)
+        return Taken(
+            state=plan,
+            new=new,
+            report=self._report,
+            rejected=self._rejected,
+            solve_ms=self._solve_ms,
+            steps=self._steps,
+        )
+
+    def _collect(self, state: PlanState, now: float) -> tuple[PlanState, bool]:
         """The plan the rest of the cycle and the next execute, and whether it is this
         cycle's new one: the planner's answer, or a stop plan without one."""
-        service, settings, record = self.loop.planner, self.settings, self.loop.record
-        self.report, self.rejected = None, ""
+        service, settings, record = self.service, self.settings, self.record
         budget = settings.replan_budget
         if budget is None:
             budget = service.planning_delay
@@ -66,7 +130,7 @@ class PlanTaking:
             if left >= settings.stretch_margin:  # not there when due: keep the current plan
                 service.abandon()
                 self.guard.abandon(now, math.nan, budget)
-                self.rejected = f"abandoned: no plan after {budget * 1e3:.0f} ms"
+                self._rejected = f"abandoned: no plan after {budget * 1e3:.0f} ms"
                 return self._without_plan(state, now, None)
         try:
             result = service.result()
@@ -74,7 +138,7 @@ class PlanTaking:
             return self._planner_died(state, now, exc)
         if self._asked_stop:  # the input is lost: rest at once, on the stop plan
             self.no_plan_since = now if self.no_plan_since is None else self.no_plan_since
-            self.solve_ms = (math.nan, math.nan, math.nan)
+            self._solve_ms = (math.nan, math.nan, math.nan)
             self.guard.replan_done(now, accepted=False)
             held = self._stop_goes_on(state, result)
             why = None if held else "the input is lost: coming to rest now on a stop plan"
@@ -82,21 +146,21 @@ class PlanTaking:
         report = result.report
         record.replan_ms.append(report.total_ms if report is not None else result.wall_ms)
         if report is None:  # the planner raised, or was not asked (injected failure)
-            reason = self.rejected = result.error
+            reason = self._rejected = result.error
             record.rejected[reason] += 1
             self.events.append(Event(t=now, kind=Kind.REJECTED, message=reason))
-            self.solve_ms = (math.nan, math.nan, math.nan)
+            self._solve_ms = (math.nan, math.nan, math.nan)
             self.guard.replan_done(now, accepted=False)
             return self._without_plan(state, now, result)
         record.layer_ms.append((report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms))
-        self.report = report
-        self.solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
+        self._report = report
+        self._solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
         self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals
         if not report.accepted:
             for reason in report.reasons:
                 record.rejected[reason] += 1
-            self.rejected = "; ".join(report.reasons)[:500]
-            self.events.append(Event(t=now, kind=Kind.REJECTED, message=self.rejected))
+            self._rejected = "; ".join(report.reasons)[:500]
+            self.events.append(Event(t=now, kind=Kind.REJECTED, message=self._rejected))
             return self._without_plan(state, now, result)
         if report.total_ms > budget * 1e3:
             self.guard.late(now, report.total_ms, budget)
@@ -105,7 +169,7 @@ class PlanTaking:
                                                        + service.planning_delay)  # fmt: skip
                 if left >= settings.stretch_margin:  # too late to be used: keep the old
                     self.guard.abandon(now, report.total_ms, budget)
-                    self.rejected = f"abandoned: {report.total_ms:.0f} ms > {budget * 1e3:.0f} ms"
+                    self._rejected = f"abandoned: {report.total_ms:.0f} ms > {budget * 1e3:.0f} ms"
                     return self._without_plan(state, now, None)
                 ends = left + service.command_period
                 message = (
@@ -113,10 +177,10 @@ class PlanTaking:
                 )
                 self.events.append(Event(t=now, kind=Kind.LATE, message=message))
         self.no_plan_since = None
-        self._plan_steps(result.plan.plan)
+        self._take_steps(result.plan.plan)
         return result.plan, True
 
-    def _stop_goes_on(self, state, result) -> bool:
+    def _stop_goes_on(self, state: PlanState, result: PlanResult) -> bool:
         """Whether ``result``'s stop plan only goes on with the one being executed."""
         stop = result.stop
         return (
@@ -125,7 +189,9 @@ class PlanTaking:
             and same_steps(state.teleop.steps, stop.teleop.steps)
         )
 
-    def _without_plan(self, state, now: float, result):
+    def _without_plan(
+        self, state: PlanState, now: float, result: PlanResult | None
+    ) -> tuple[PlanState, bool]:
         """No new plan this cycle: ``state`` goes on, or the stop plan the planner made
         with its answer because ``state`` would run out (:func:`plan_cycle`; an abandoned
         plan, ``result`` None, leaves at least ``stretch_margin`` of it)."""
@@ -134,28 +200,30 @@ class PlanTaking:
             return state, False
         return self._take_stop(state, now, result), False
 
-    def _ask_stop(self, state, now: float):
+    def _ask_stop(self, state: PlanState, now: float) -> PlanResult | None:
         """A stop plan from ``state`` asked at once (None: the planner is gone again)."""
-        service = self.loop.planner
+        service = self.service
         request = PlanRequest(
-            time=now, state=state, command=None, measured=self.loop.measurements(), stop=True
+            time=now, state=state, command=None, measured=self.measurements(), stop=True
         )
         try:
             service.submit(request)
             return service.result()
         except PlannerDiedError as exc:
             reason = f"stop plan: {exc}"[:300]
-            self.loop.record.rejected[reason] += 1
+            self.record.rejected[reason] += 1
             self.events.append(Event(t=now, kind=Kind.REJECTED, message=reason))
             return None
 
-    def _planner_died(self, state, now: float, error: PlannerDiedError):
+    def _planner_died(
+        self, state: PlanState, now: float, error: PlannerDiedError
+    ) -> tuple[PlanState, bool]:
         """The planner process died or hung: said in one line, a new one started, and the
         robot brought to rest on its stop plan (replans go on from there)."""
-        service = self.loop.planner
+        service = self.service
         self.planner_restarts += 1
-        self.solve_ms = (math.nan, math.nan, math.nan)
-        self.rejected = str(error)
+        self._solve_ms = (math.nan, math.nan, math.nan)
+        self._rejected = str(error)
         message = (
             f"{error} at t = {now:.2f} s: a new planner is started and the robot comes to "
             "rest on its stop plan"
@@ -171,11 +239,13 @@ class PlanTaking:
             return state, False
         return self._take_stop(state, now, result), False
 
-    def _take_stop(self, state, now: float, result, why: str | None = None):
+    def _take_stop(
+        self, state: PlanState, now: float, result: PlanResult, why: str | None = None
+    ) -> PlanState:
         """``result``'s stop plan, or ``state`` when it could not be made (said as a
         rejection; tried again next cycle). ``why``: the reason to say (default: no plan
         and the current one runs out)."""
-        record = self.loop.record
+        record = self.record
         if result.stop_error:
             reason = f"stop plan: {result.stop_error}"[:300]
             record.rejected[reason] += 1
@@ -200,6 +270,10 @@ class PlanTaking:
         if report.reasons:  # accepted though it misses a tracking task by a little
             text += f"; taken though {'; '.join(report.reasons)}"[:300]
         self.guard.stop_plan(now, text)
-        self.report = report
-        self._plan_steps(stop.plan)
+        self._report = report
+        self._take_steps(stop.plan)
         return stop
+
+    def _take_steps(self, plan: ObjectPlan) -> None:
+        """``plan``'s footsteps are the ones ahead from now (the trace's)."""
+        self._steps = plan

@@ -1,7 +1,7 @@
 """The cycle and tick loops of a closed-loop run (paper Sec. IV, VIII-B).
 
 Every command period Δt the :class:`Runner` polls the command source (through the run
-guard), hands the planner the cycle's request (:class:`~wbmpc.loop.plan_taking.PlanTaking`)
+guard), hands the planner the cycle's request (its :class:`~wbmpc.loop.plan_taking.PlanTaker`)
 and runs the cycle's control ticks (2 ms) on the plan being executed while the planner
 works; at ``t + planning_delay`` (default Δt: a plan asked at t takes effect at t + Δt)
 it takes the new plan, shows the cycle to the observers and runs the rest of the
@@ -40,7 +40,7 @@ from wbmpc.loop.closed_loop import (
     feet_drift,
 )
 from wbmpc.loop.cycle_samples import CycleSamples
-from wbmpc.loop.plan_taking import PlanTaking
+from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.settings import RunSettings
 from wbmpc.planning.observer import CycleEvent
 from wbmpc.record.events import EventLog
@@ -54,7 +54,7 @@ FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 5
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
-class Runner(PlanTaking):
+class Runner:
     """The tick and cycle loops over one :class:`ClosedLoop` (state between them)."""
 
     def __init__(self, loop: ClosedLoop, trace, progress, observers, settings: RunSettings):
@@ -73,6 +73,9 @@ class Runner(PlanTaking):
             has_object=loop.scenario.obj is not None,
             force_model=lambda: loop.force_model,  # the loop's own, fed every measurement
         )
+        self.plans = PlanTaker(service=loop.planner, guard=self.guard, events=self.events,
+                               record=loop.record, measurements=loop.measurements,
+                               settings=settings)  # asks the planner, takes its plans  # fmt: skip
         self.landed: set[tuple[str, float]] = set()
         self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
         self.zmp_errors: list[float] = []
@@ -85,11 +88,8 @@ class Runner(PlanTaking):
         self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
-        self.no_plan_since: float | None = None  # first cycle of a run of failed replans
         self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
-        self.planner_restarts = 0  # planner processes that died or hung and were replaced
-        self._asked_stop = False  # the last request asked for the stop plan only
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
         self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
@@ -144,28 +144,25 @@ class Runner(PlanTaking):
             if sample.command is not None or self.carried is None:  # read now
                 self._read = (now, clock.perf_counter())
             table, drift = loop.table_pose(), self.drift  # as the cycle starts
-            self._submit(state, self.command, now, stop=sample.rest_now)
+            self.plans.submit(state, self.command, now, stop=sample.rest_now)
             if not self._segment(state, now, 0, switch, ticks):
                 return
-            new, taken = self._collect(state, now)
+            answer = self.plans.collect(state, now)
+            new, taken = answer.state, answer.new
+            self.report, self.rejected = answer.report, answer.rejected
+            if answer.solve_ms is not None:  # the trace's next sample shows it
+                self.solve_ms = answer.solve_ms
+            if answer.steps is not None:
+                self._plan_steps(answer.steps)
             self.carried = None if taken else command
             latency = (math.nan, math.nan)
             if taken:  # its first tick closes the latency (_segment)
                 self._latency_open = (*self._read, clock.perf_counter())
                 latency = (now + service.planning_delay - self._read[0],
                            clock.perf_counter() - self._read[1])  # fmt: skip
-            seen = CycleEvent(
-                time=now,
-                sample=sample,
-                executing=state,
-                planned=new,
-                report=self.report,
-                rejected=self.rejected,
-                drift=drift,
-                loop=loop,
-                table_pose=table,
-                latency=latency,
-            )
+            seen = CycleEvent(time=now, sample=sample, executing=state, planned=new,
+                              report=self.report, rejected=self.rejected, drift=drift,
+                              loop=loop, table_pose=table, latency=latency)  # fmt: skip
             if not all([o.on_cycle(seen) for o in self.observers]):
                 self.stopped = True  # the viewer was closed, Ctrl-C
                 return
@@ -215,7 +212,8 @@ class Runner(PlanTaking):
 
     def _landings(self, state, now: float, period: float) -> None:
         foot = self.loop.constants.foot
-        size = {"length": foot.front + foot.back, "width": 2 * foot.half_width}
+        length, width = foot.size
+        size = {"length": length, "width": width}
         for step in state.plan.steps:
             key = (step.side, round(step.land_time, 6))
             if now <= step.land_time < now + period and key not in self.landed:

@@ -47,7 +47,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "planner": loop.settings.planner,
         "command_period_s": loop.planner.command_period,
         "planning_delay_s": loop.planner.planning_delay,
-        "planner_restarts": runner.planner_restarts,
+        "planner_restarts": runner.plans.planner_restarts,
         "fell": r.fell,
         "fall_reason": r.fall_reason,
         "stopped_early": runner.stopped,  # an observer ended it (viewer closed, Ctrl-C)
