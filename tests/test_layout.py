@@ -9,6 +9,7 @@ and no two modules may import each other through any chain.
 from __future__ import annotations
 
 import ast
+import re
 from functools import cache
 from pathlib import Path
 
@@ -36,6 +37,23 @@ LAYERS = (
 )
 
 
+def _import_statements(path: Path):
+    """Every ``import`` and ``from ... import`` statement of ``path``, at any depth
+    (module level, in functions, classes, ``if``/``try``/``with`` blocks): a walk over
+    the statements only, not their expressions (an import is always a statement)."""
+    stack = list(ast.parse(path.read_text()).body)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+            continue
+        for _, value in ast.iter_fields(node):
+            if isinstance(value, list):
+                stack.extend(
+                    v for v in value if isinstance(v, (ast.stmt, ast.excepthandler, ast.match_case))
+                )
+
+
 def _modules() -> dict[str, Path]:
     out = {}
     for path in PACKAGE.rglob("*.py"):
@@ -48,7 +66,7 @@ def _modules() -> dict[str, Path]:
 def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
     """The package modules ``name`` imports (a package's own children excluded)."""
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _import_statements(path):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = name.split(".")
@@ -57,10 +75,8 @@ def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
             else:
                 target = node.module or ""
             candidates = [target, *(f"{target}.{a.name}" for a in node.names)]
-        elif isinstance(node, ast.Import):
-            candidates = [a.name for a in node.names]
         else:
-            continue
+            candidates = [a.name for a in node.names]
         for target in candidates:
             if target in modules and target != name and not target.startswith(name + "."):
                 found.add(target)
@@ -127,7 +143,7 @@ def _private_imports(path: Path) -> list[str]:
         return name.startswith("_") and not name.startswith("__")
 
     found = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _import_statements(path):
         if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "wbmpc":
             names = [a.name for a in node.names]
             if any(map(private, names)) or any(map(private, node.module.split("."))):
@@ -149,7 +165,10 @@ def _private_attributes(path: Path) -> list[str]:
     """``obj._x`` read on anything but ``self`` or ``cls`` in ``path`` (dunders allowed):
     a test that reaches into a package object's private state."""
     found = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    text = path.read_text()
+    if not re.search(r"\.\s*_[A-Za-z]", text):  # no ``._x`` anywhere: nothing to parse
+        return found
+    for node in ast.walk(ast.parse(text)):
         if not isinstance(node, ast.Attribute):
             continue
         name = node.attr
