@@ -41,17 +41,21 @@ def _import_statements(path: Path):
     """Every ``import`` and ``from ... import`` statement of ``path``, at any depth
     (module level, in functions, classes, ``if``/``try``/``with`` blocks): a walk over
     the statements only, not their expressions (an import is always a statement)."""
-    stack = list(ast.parse(path.read_text()).body)
+    stack = list(reversed(ast.parse(path.read_text()).body))  # popped in source order
     while stack:
         node = stack.pop()
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             yield node
             continue
-        for _, value in ast.iter_fields(node):
-            if isinstance(value, list):
-                stack.extend(
-                    v for v in value if isinstance(v, (ast.stmt, ast.excepthandler, ast.match_case))
-                )
+        blocks = (ast.stmt, ast.excepthandler, ast.match_case)
+        children = [
+            v
+            for _, value in ast.iter_fields(node)
+            if isinstance(value, list)
+            for v in value
+            if isinstance(v, blocks)
+        ]
+        stack.extend(reversed(children))
 
 
 def _modules() -> dict[str, Path]:
