@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 import wbmpc
 
 
@@ -24,6 +26,7 @@ def test_an_unknown_name_is_an_attribute_error():
         raise AssertionError("wbmpc.no_such_name resolved")
 
 
+@pytest.mark.slow  # a fresh interpreter
 def test_importing_wbmpc_loads_neither_mujoco_nor_matplotlib():
     code = (
         "import sys, wbmpc; wbmpc.lq_preview_gains; wbmpc.Planner; wbmpc.Scenario; "

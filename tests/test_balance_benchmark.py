@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from wbmpc.core.events import Event, Kind
 
@@ -64,6 +65,7 @@ def test_each_excursion_gets_its_cause():
     assert lifted[0]["cause"] == "lift-off timing"
 
 
+@pytest.mark.slow  # the closed-loop push_run
 def test_a_short_push_is_measured(push_run, tmp_path):
     bench = _benchmark()
     rows = bench.main(["--out", str(tmp_path), "--cases", "push", "--include", str(push_run)])

@@ -91,6 +91,7 @@ def test_console_script_entry_point(tmp_path):
     assert usage.returncode != 0 and "plan" in usage.stderr
 
 
+@pytest.mark.slow  # fresh interpreters
 def test_version_and_help_from_python_m():
     from wbmpc import __version__
 

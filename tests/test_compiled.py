@@ -55,6 +55,7 @@ def inputs(q: np.ndarray, com: np.ndarray, executor: BalanceExecutor, n: int):
     return refs, velocity, feet, qs, forces, box
 
 
+@pytest.mark.slow  # the compiled and the Python ticks side by side, seconds of simulation
 @pytest.mark.parametrize("with_forces", [True, False])
 def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> None:
     """300 ticks (0.6 s) on two MjData: the servo targets and the states agree to 1e-9."""

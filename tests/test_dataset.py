@@ -32,9 +32,9 @@ def episode(n: int, offset: float, task: str) -> Episode:
     return Episode(state=state, action=action, task=task, video=video)
 
 
-@pytest.fixture
-def dataset(tmp_path):
-    root = tmp_path / "ds"
+@pytest.fixture(scope="module")  # read by every test below; the last one's writes are refused
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("dataset") / "ds"
     first, second = episode(12, 0.0, "push the table"), episode(8, 5.0, "pull the table")
     assert DatasetWriter(root, SPEC).append(first) == 0
     assert DatasetWriter(root, SPEC).append(second) == 1  # a second session appends

@@ -24,6 +24,7 @@ def frames_in(video) -> int:
     return sum(1 for _ in iio.imiter(video))
 
 
+@pytest.mark.slow  # the closed-loop push_run, and videos encoded
 def test_a_run_exports_as_episodes_of_one_dataset(push_run, tmp_path, capsys):
     out = tmp_path / "ds"
     args = ["export", str(push_run), "--to", "lerobot", "--out", str(out), "--video-size", "64x48"]

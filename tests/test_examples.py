@@ -39,12 +39,14 @@ def test_examples_use_the_top_level_api_only():
         assert "import wbmpc." not in text, path.name
 
 
+@pytest.mark.slow  # the example in its own interpreter
 def test_the_torso_horizon_against_lq_writes_its_plot(tmp_path):
     out = _run("torso_horizon_vs_lq.py", env={"WBMPC_EXAMPLES_OUT": str(tmp_path)})
     assert "QP: optimal" in out and "LQ: closed_form" in out
     assert (tmp_path / "torso_horizon.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow  # the example in its own interpreter
 def test_one_ik_horizon_is_valid():
     out = _run("ik_horizon.py")
     assert "41 samples of nq = 39" in out and "valid: True" in out

@@ -50,6 +50,7 @@ def _same_plans(a, b) -> None:
         assert pickle.dumps(x.teleop) == pickle.dumps(y.teleop)  # the same values
 
 
+@pytest.mark.slow  # a planner process of its own, built from scratch
 def test_a_planner_process_plans_what_the_inline_planner_plans_to_the_bit() -> None:
     scenario = Scenario.load(find_scenario("push"))
     settings = RunSettings(progress=False)

@@ -38,7 +38,10 @@ def _calls(tree: ast.AST, name: str) -> list[ast.Call]:
 def test_importorskip_only_at_a_module_top_with_a_reason():
     misplaced = []
     for path in sorted(TESTS.glob("*.py")):
-        tree = ast.parse(path.read_text())
+        text = path.read_text()
+        if "importorskip" not in text:  # no call to check: not parsed
+            continue
+        tree = ast.parse(text)
         top = {id(n.value) for n in tree.body if isinstance(n, ast.Expr | ast.Assign)}
         for call in _calls(tree, "importorskip"):
             if id(call) not in top:

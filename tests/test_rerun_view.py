@@ -187,6 +187,7 @@ def test_viewer_processes_run_with_reruns_analytics_off(tmp_path):
     )
 
 
+@pytest.mark.slow  # fresh interpreters
 def test_wbmpc_and_its_help_import_none_of_the_heavy_packages():
     code = (
         "import sys, contextlib, io\n"

@@ -91,6 +91,7 @@ def test_joint_map_rejects_foreign_names(scene: Scene) -> None:
         scene.joint_map([*scene.hinge_names[1:], "not_a_joint"])
 
 
+@pytest.mark.slow  # 12.5 s of physics, 6250 steps of the full scene
 def test_table_reproduces_viscous_plus_coulomb_force(scene: Scene) -> None:
     """Constant push F until steady: the least-squares fit of F = c v + b sign(v) (Eq. 8)."""
     m, d = scene.model, mujoco.MjData(scene.model)
@@ -190,7 +191,10 @@ def test_the_looks_change_nothing_the_physics_reads(scene: Scene) -> None:
 
 
 # ---- both robots through one code path: the scene's robot values from the model file
-@pytest.mark.parametrize("name", ["talos", "g1"])
+@pytest.mark.parametrize(
+    "name",
+    ["talos", pytest.param("g1", marks=pytest.mark.slow)],  # the G1: its meshes compiled
+)
 def test_the_scene_of_each_robot_is_built_from_its_model_file(name: str) -> None:
     import fnmatch
 
