@@ -21,7 +21,7 @@ import wbmpc
 
 
 def main(out: Path) -> Path:
-    params = wbmpc.CartTableParams.from_model("talos")  # z_r, z_o, m_r, g: models/talos.toml
+    params = wbmpc.CartTableParams.from_model_file("talos")  # z_r, z_o, m_r, g: models/talos.toml
     foot = wbmpc.FootGeometry(front=0.104, back=0.116, half_width=0.067)  # m, sole frame
     steps = tuple(
         wbmpc.Footstep(
@@ -33,7 +33,10 @@ def main(out: Path) -> Path:
         for k in range(4)
     )
     plan = wbmpc.FootstepPlan(
-        wbmpc.Pose2D(0.0, 0.085, 0.0), wbmpc.Pose2D(0.0, -0.085, 0.0), steps, foot
+        initial_left=wbmpc.Pose2D(0.0, 0.085, 0.0),
+        initial_right=wbmpc.Pose2D(0.0, -0.085, 0.0),
+        steps=steps,
+        foot=foot,
     )
 
     def push(t):  # N the hands exert on the object, per horizontal axis

@@ -32,9 +32,9 @@ def episode(n: int, offset: float, task: str) -> Episode:
     return Episode(state=state, action=action, task=task, video=video)
 
 
-@pytest.fixture
-def dataset(tmp_path):
-    root = tmp_path / "ds"
+@pytest.fixture(scope="module")  # read by every test below; the last one's writes are refused
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("dataset") / "ds"
     first, second = episode(12, 0.0, "push the table"), episode(8, 5.0, "pull the table")
     assert DatasetWriter(root, SPEC).append(first) == 0
     assert DatasetWriter(root, SPEC).append(second) == 1  # a second session appends
@@ -118,7 +118,15 @@ def test_an_episode_that_does_not_fit_is_refused(dataset):
     with pytest.raises(DatasetError, match=r"observation\.state"):
         DatasetWriter(root, other)
     with pytest.raises(DatasetError, match="fps 25, this episode 30"):
-        DatasetWriter(root, DatasetSpec(30, SPEC.state_names, SPEC.action_names, (48, 64)))
+        DatasetWriter(
+            root,
+            DatasetSpec(
+                fps=30,
+                state_names=SPEC.state_names,
+                action_names=SPEC.action_names,
+                video_size=(48, 64),
+            ),
+        )
     bad = episode(5, 0.0, "x")
     short = Episode(state=bad.state, action=bad.action, task="x", video=bad.video[:4])
     with pytest.raises(DatasetError, match="4 frames, the episode 5"):

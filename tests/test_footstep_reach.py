@@ -14,7 +14,9 @@ from wbmpc.wholebody.footstep_reach import (
     collision_free_lateral,
     largest_rectangle,
     rectangles_overlap,
+    rectangles_overlap_each,
     sole_rectangle,
+    sole_rectangles,
     solve_leg,
     workspaces_section,
 )
@@ -35,6 +37,26 @@ def test_rectangles_overlap_by_separating_axes():
     assert not rectangles_overlap(a, diamond)  # only the diamond's own axes separate them
 
 
+def test_the_batched_overlap_test_decides_as_the_single_one():
+    """collision_free_lateral bisects all (x, yaw) at once: the same corners and the same
+    separating-axis decision as one pair at a time, on poses around the boundary."""
+    foot = load_robot("talos").description.foot
+    stance = sole_rectangle(foot, 0.0, 0.0, 0.0, grow=0.01)
+    rng = np.random.default_rng(3)
+    x, y, yaw = (
+        rng.uniform(-0.3, 0.4, 400),
+        -rng.uniform(0.1, 0.25, 400),
+        rng.uniform(-0.3, 0.3, 400),
+    )
+    rects = sole_rectangles(foot, x, y, yaw)
+    each = rectangles_overlap_each(stance, rects)
+    assert 0 < each.sum() < each.size  # both outcomes met
+    for i in range(x.size):
+        single = sole_rectangle(foot, x[i], y[i], yaw[i])
+        np.testing.assert_array_equal(rects[i], single)
+        assert each[i] == rectangles_overlap(stance, single)
+
+
 def test_talos_soles_need_0_1607_m_apart_as_its_model_file_says():
     """models/talos.toml [footstep_region]: |y| >= 0.161 from this bisection (0.1607 m)."""
     robot = load_robot("talos")
@@ -46,7 +68,14 @@ def test_talos_soles_need_0_1607_m_apart_as_its_model_file_says():
 
 
 def test_the_polygon_is_rounded_inwards_to_the_millimetre():
-    reach = FootstepReach((-0.4, 0.4), (0.1, 0.5), (-0.2, 0.3), (0.16071, 0.4), 0.8, 0.2)
+    reach = FootstepReach(
+        legs_x=(-0.4, 0.4),
+        legs_y=(0.1, 0.5),
+        x=(-0.2, 0.3),
+        y=(0.16071, 0.4),
+        fraction=0.8,
+        yaw=0.2,
+    )
     assert reach.polygon() == [-0.2, -0.4, 0.3, -0.4, 0.3, -0.161, -0.2, -0.161]
 
 

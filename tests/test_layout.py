@@ -9,6 +9,7 @@ and no two modules may import each other through any chain.
 from __future__ import annotations
 
 import ast
+import re
 from functools import cache
 from pathlib import Path
 
@@ -36,6 +37,27 @@ LAYERS = (
 )
 
 
+def _import_statements(path: Path):
+    """Every ``import`` and ``from ... import`` statement of ``path``, at any depth
+    (module level, in functions, classes, ``if``/``try``/``with`` blocks): a walk over
+    the statements only, not their expressions (an import is always a statement)."""
+    stack = list(reversed(ast.parse(path.read_text()).body))  # popped in source order
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+            continue
+        blocks = (ast.stmt, ast.excepthandler, ast.match_case)
+        children = [
+            v
+            for _, value in ast.iter_fields(node)
+            if isinstance(value, list)
+            for v in value
+            if isinstance(v, blocks)
+        ]
+        stack.extend(reversed(children))
+
+
 def _modules() -> dict[str, Path]:
     out = {}
     for path in PACKAGE.rglob("*.py"):
@@ -48,7 +70,7 @@ def _modules() -> dict[str, Path]:
 def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
     """The package modules ``name`` imports (a package's own children excluded)."""
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _import_statements(path):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = name.split(".")
@@ -57,10 +79,8 @@ def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
             else:
                 target = node.module or ""
             candidates = [target, *(f"{target}.{a.name}" for a in node.names)]
-        elif isinstance(node, ast.Import):
-            candidates = [a.name for a in node.names]
         else:
-            continue
+            candidates = [a.name for a in node.names]
         for target in candidates:
             if target in modules and target != name and not target.startswith(name + "."):
                 found.add(target)
@@ -127,7 +147,7 @@ def _private_imports(path: Path) -> list[str]:
         return name.startswith("_") and not name.startswith("__")
 
     found = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _import_statements(path):
         if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "wbmpc":
             names = [a.name for a in node.names]
             if any(map(private, names)) or any(map(private, node.module.split("."))):
@@ -140,12 +160,46 @@ def _private_imports(path: Path) -> list[str]:
     return found
 
 
-def test_tests_benchmarks_and_examples_import_public_names_only():
+# Private attributes that are public API elsewhere: the standard library's, namedtuple's.
+_PUBLIC_UNDERSCORED = {"os._exit", "sys._debugmallocstats", "sys._getframe"}
+_NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make"}
+
+
+def _private_attributes(path: Path) -> list[str]:
+    """``obj._x`` read on anything but ``self`` or ``cls`` in ``path`` (dunders allowed):
+    a test that reaches into a package object's private state."""
+    found = []
+    text = path.read_text()
+    if not re.search(r"\.\s*_[A-Za-z]", text):  # no ``._x`` anywhere: nothing to parse
+        return found
+    for node in ast.walk(ast.parse(text)):
+        if not isinstance(node, ast.Attribute):
+            continue
+        name = node.attr
+        if not name.startswith("_") or name.startswith("__") or name in _NAMEDTUPLE_API:
+            continue
+        owner = ast.unparse(node.value)
+        if owner in ("self", "cls") or f"{owner}.{name}" in _PUBLIC_UNDERSCORED:
+            continue
+        found.append(f"{path}:{node.lineno}: {owner}.{name}")
+    return found
+
+
+def _outside_the_package() -> list[Path]:
     root = PACKAGE.parent
     paths = [p for d in ("tests", "benchmarks", "examples") for p in (root / d).rglob("*.py")]
     assert len(paths) > 50
-    found = [line for path in sorted(paths) for line in _private_imports(path)]
+    return sorted(paths)
+
+
+def test_tests_benchmarks_and_examples_import_public_names_only():
+    found = [line for path in _outside_the_package() for line in _private_imports(path)]
     assert not found, "private names imported from the package:\n" + "\n".join(found)
+
+
+def test_tests_benchmarks_and_examples_read_no_private_attribute():
+    found = [line for path in _outside_the_package() for line in _private_attributes(path)]
+    assert not found, "private attributes read from outside:\n" + "\n".join(found)
 
 
 def test_the_private_import_check_sees_one(tmp_path):
@@ -155,3 +209,9 @@ def test_the_private_import_check_sees_one(tmp_path):
         "from wbmpc.core.model import _cached, load_model_file",
         "import wbmpc._api",
     ]
+
+
+def test_the_private_attribute_check_sees_one(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("x = ik._kinematics_cache\nself._y = os._exit\nz = row._asdict()\n")
+    assert [line.split(": ", 1)[1] for line in _private_attributes(bad)] == ["ik._kinematics_cache"]

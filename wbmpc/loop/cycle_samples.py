@@ -6,10 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbmpc.core.geometry import interp_columns
 from wbmpc.sim.compiled import CycleArrays
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CycleSamples:
     """What a cycle's ticks read of the plan they execute, sampled at once at the
     cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
@@ -44,7 +45,7 @@ class CycleSamples:
         if hand_plan is not None:
             plan_times, plan_forces = hand_plan
             flat = plan_forces.reshape(len(plan_times), -1)
-            forces = np.column_stack([np.interp(times, plan_times, f) for f in flat.T])
+            forces = interp_columns(times, plan_times, flat)
             forces = forces.reshape(times.size, *plan_forces.shape[1:])
         polygons = state.plan.footsteps.support_polygons(times)
         compiled = None
@@ -56,4 +57,12 @@ class CycleSamples:
                 feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
                 q[k] = state.trajectory.at(model, t)
             compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
-        return cls(times, com, velocity, zmp, polygons, forces, compiled)
+        return cls(
+            times=times,
+            com=com,
+            com_velocity=velocity,
+            zmp=zmp,
+            polygons=polygons,
+            hand_forces=forces,
+            compiled=compiled,
+        )

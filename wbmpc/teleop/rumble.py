@@ -52,13 +52,14 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from wbmpc.core.feet import SIDES
+from wbmpc.core.geometry import interp_columns
 from wbmpc.core.schema import NonNegative, Positive, Schema, field_error
 from wbmpc.planning.observer import CycleEvent, RunObserver
 
 PULSE_MS = 250  # ms each rumble call lasts: over one command cycle (150 ms)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RumbleConfig:
     """The ``[rumble]`` table; see the module docstring (N, m)."""
 
@@ -142,7 +143,7 @@ def cycle_measures(
     if plan.grasp is not None and wrenches and plans:
         measured = sum(np.asarray(wrenches[s].force, float)[:2] for s in SIDES)
         times, force = plans[-1]
-        need = np.array([np.interp(event.time, times, force[:, k]) for k in range(2)])
+        need = interp_columns(event.time, times, force[:, :2])
         excess = float(np.linalg.norm(measured) - np.linalg.norm(need))
         grown = table_growth(start_model, getattr(loop, "force_model", None), plan, event.time)
         excess = max(excess, grown)
@@ -192,7 +193,7 @@ class RumbleObserver(RunObserver):
         return True
 
 
-def rumble_observer(source, setting: RumbleConfig | bool = True) -> RumbleObserver | None:
+def rumble_observer(source, *, setting: RumbleConfig | bool = True) -> RumbleObserver | None:
     """The rumble for a live ``source``: None when it cannot rumble (no ``rumble`` method)
     or ``setting`` is False (``--no-rumble``) or its mapping's ``[rumble]`` is off; a
     :class:`RumbleConfig` ``setting`` replaces the mapping's."""

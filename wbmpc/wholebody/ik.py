@@ -133,6 +133,7 @@ class WholeBodyIK:
         posture: FloatArray | None = None,
         frozen_joints: tuple[str, ...] = (),
         tasks: tuple[Task, ...] | None = None,
+        *,
         batched: bool = True,
     ):
         if solver not in SOLVERS:
@@ -191,29 +192,40 @@ class WholeBodyIK:
             jacobians[role] = pin.getFrameJacobian(model, data, fid, local)  # a new array
         if len(cache) >= KINEMATICS_CACHE:
             del cache[next(iter(cache))]  # oldest first (dicts keep insertion order)
-        kin = cache[key] = Kinematics(q.copy(), placements, jacobians, com, com_jacobian)
+        kin = cache[key] = Kinematics(
+            q=q.copy(),
+            placements=placements,
+            jacobians=jacobians,
+            com=com,
+            com_jacobian=com_jacobian,
+        )
         return kin
 
     def terms(
-        self, kin: Kinematics, targets: IKTargets, jacobians: bool = True, stance_only=False
+        self, kin: Kinematics, targets: IKTargets, *, jacobians: bool = True, stance_only=False
     ) -> tuple[list[TaskTerm], list[TaskTerm]]:
         """(hard equality terms, soft cost terms) of :attr:`tasks` for ``targets`` at
         ``kin``; without ``jacobians`` only the errors (for residuals); with
         ``stance_only`` only the soles' terms."""
         hard, soft = [], []
         for task in self._soles if stance_only else self.tasks:
-            term = task.term(kin, targets, jacobians)
+            term = task.term(kin, targets, jacobian=jacobians)
             if term is not None:
                 (hard if term.hard else soft).append(term)
         return hard, soft
 
+    def clear_kinematics_cache(self) -> None:
+        """Forget the cached kinematics (:meth:`kinematics`): the next call at any ``q``
+        evaluates it anew (a benchmark timing a real evaluation)."""
+        self._kinematics_cache.clear()
+
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
         """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`): the
-        :meth:`_residuals` of :meth:`terms`, from the errors alone (every sample)."""
+        :meth:`residuals_of_terms` of :meth:`terms`, from the errors alone (every sample)."""
         return task_residuals(kin, targets)
 
     @staticmethod
-    def _residuals(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
+    def residuals_of_terms(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
         """Residuals from evaluated terms: norms of the linear (m) and angular
         (rad) parts of each ``log6`` error (to first order, the distance and the
         rotation angle to the target)."""
@@ -320,7 +332,7 @@ class WholeBodyIK:
         anchor = kin.q if q_anchor is None else np.asarray(q_anchor, dtype=float)
         terms = self.terms(kin, targets)
         q_next, dq, problem = self._step(kin, terms, period, anchor)
-        return IKStep(q_next, dq, self._residuals(*terms), problem)
+        return IKStep(q_next, dq, self.residuals_of_terms(*terms), problem)
 
     def _step(
         self,

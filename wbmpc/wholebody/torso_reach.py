@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.geometry import FloatArray, Pose2D, halfplane_corners
 from wbmpc.core.robot import RobotModel
 from wbmpc.wholebody.footstep_reach import workspaces_section
 from wbmpc.wholebody.ik import WholeBodyIK
@@ -31,7 +31,7 @@ from wbmpc.wholebody.types import IKTargets, sole_pose
 SETTLE_STEPS = 100  # IK steps that settle the nominal grasp (as Planner.initial)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TorsoReach:
     """W_T as sampled: ``offsets`` (m, the grid along x and y), ``reached`` (bool, x by
     y), the chest joints' angles per reached cell, the polygon (vertices (n, 2), p_R
@@ -87,7 +87,17 @@ class WorkspaceSampler:
         left = Pose2D(dx, dy + self.half_stance, 0.0)
         right = Pose2D(dx, dy - self.half_stance, 0.0)
         com = np.array([dx, dy, self.height])
-        return IKTargets(sole_pose(left), sole_pose(right), True, True, com, 0.0, *self.hands)
+        left_hand, right_hand = self.hands
+        return IKTargets(
+            left_sole=sole_pose(left),
+            right_sole=sole_pose(right),
+            left_contact=True,
+            right_contact=True,
+            com=com,
+            torso_yaw=0.0,
+            left_hand=left_hand,
+            right_hand=right_hand,
+        )
 
     def reach(self, q: FloatArray, dx: float, dy: float) -> tuple[FloatArray, bool]:
         targets = self.targets(dx, dy)
@@ -125,7 +135,14 @@ class WorkspaceSampler:
                     queue.append(((a, b), q))
         polygon = inscribed_polygon(offsets, reached, ws.normals)
         chest_nominal = self.q_nominal[self.chest].copy()
-        return TorsoReach(offsets, reached, chest, polygon, self.com_nominal, chest_nominal)
+        return TorsoReach(
+            offsets=offsets,
+            reached=reached,
+            chest=chest,
+            polygon=polygon,
+            com_nominal=self.com_nominal,
+            chest_nominal=chest_nominal,
+        )
 
 
 def inscribed_polygon(offsets: FloatArray, reached: np.ndarray, normals: int) -> FloatArray:
@@ -194,18 +211,7 @@ def _area(v: FloatArray) -> float:
 
 def _halfplanes_to_vertices(normals: FloatArray, h: FloatArray) -> FloatArray:
     """Vertices of {p : n_k . p <= h_k} (bounded, normals sorted by angle)."""
-    vertices = []
-    for k in range(len(h)):
-        for m in range(len(h)):
-            if m == k:
-                continue
-            a = np.array([normals[k], normals[m]])
-            if abs(np.linalg.det(a)) < 1e-12:
-                continue
-            p = np.linalg.solve(a, [h[k], h[m]])
-            if np.all(normals @ p <= h + 1e-9):
-                vertices.append(p)
-    v = np.unique(np.round(np.array(vertices), 6), axis=0)
+    v = np.unique(np.round(np.array(halfplane_corners(normals, h)), 6), axis=0)
     centre = v.mean(axis=0)
     v = v[np.argsort(np.arctan2(v[:, 1] - centre[1], v[:, 0] - centre[0]))]
     keep = [i for i in range(len(v)) if _turns(v[i - 1], v[i], v[(i + 1) % len(v)])]
