@@ -180,7 +180,7 @@ def joint_target_column(joint_names: Sequence[str]) -> Column:
     (rad, Pinocchio's joint order, like ``q[7:]``): what the executor commanded, the plan's
     joints plus its feedback corrections (``BalanceExecutor.joint_targets``)."""
     names = tuple(joint_names)
-    return Column("q_target", (len(names),), "rad", components=names)
+    return Column(name="q_target", shape=(len(names),), unit="rad", components=names)
 
 
 def configuration_meta(joint_names: Sequence[str]) -> dict[str, Any]:
