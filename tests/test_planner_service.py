@@ -11,7 +11,7 @@ import pytest
 
 from wbmpc import RunSettings, read_trace
 from wbmpc.core.errors import InvalidProblemError
-from wbmpc.loop.planner_service import InlinePlanner, ProcessPlanner
+from wbmpc.loop.planner_service import KEPT_PLANS, InlinePlanner, ProcessPlanner
 from wbmpc.loop.planner_setup import build_planner, check_timing
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.planning.cycle import PlanRequest
@@ -84,6 +84,33 @@ def test_timing_the_loop_cannot_honour_is_refused_naming_the_field() -> None:
         RunSettings(planner="thread")
     with pytest.raises(InvalidProblemError, match="planning_delay"):
         RunSettings(command_period=0.05, planning_delay=0.06)
+
+
+@pytest.mark.slow  # a planner process of its own
+def test_a_plan_executed_while_many_answers_are_dropped_stays_known_to_the_process() -> None:
+    """Live, late answers are abandoned and the loop plans again from the plan it
+    executes: 3 * KEPT_PLANS cycles of 50 ms from the same plan, all within its horizon
+    (it was forgotten after four: live teleop at 50 ms stopped with KeyError)."""
+    scenario = Scenario.load(find_scenario("push"))
+    settings = RunSettings(progress=False, command_period=0.05)
+    process = ProcessPlanner(timeout=120.0)
+    try:
+        process.configure(scenario, settings)
+        planner = build_planner(scenario, settings)
+        teleop = planner.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
+        measured = Measurements(force_model=None)
+        executing = process.initial(teleop, measured)
+        for k in range(3 * KEPT_PLANS + 1):
+            now = round(k * process.command_period, 9)
+            request = PlanRequest(time=now, state=executing, command=scenario.command_at(now),
+                                  measured=measured)  # fmt: skip
+            process.submit(request)
+            if k < 3 * KEPT_PLANS:
+                process.abandon()  # late: dropped unread, as live teleop does
+        result = process.result()  # raises if the child forgot the plan being executed
+        assert result.accepted and result.plan.start > executing.start
+    finally:
+        process.shutdown()
 
 
 def _columns(trace) -> dict:

@@ -37,7 +37,10 @@ from wbmpc.core.errors import WbmpcError
 from wbmpc.planning.cycle import PlanRequest, PlanResult, lean_state, plan_cycle
 from wbmpc.planning.planner import Measurements, Planner, PlanState
 
-KEPT_PLANS = 8  # plans the child keeps by key (the loop refers to the last two or three)
+#: Plans each side keeps by key, least recently used first out: the loop refers to the
+#: one it executes (refreshed at every cycle that plans from it, however many plans
+#: after it were abandoned or rejected) and the last two or three answers.
+KEPT_PLANS = 8
 STARTUP_TIMEOUT = 300.0  # s: a new child's imports and planner set-up (slow on a busy machine)
 
 
@@ -255,6 +258,8 @@ class ProcessPlanner(PlannerService):
     def submit(self, request: PlanRequest) -> None:
         known = self._keys.get(id(request.state))
         key = known[1] if known is not None and known[0] is request.state else None
+        if key is not None:  # in use: the last the child and this side forget (both LRU)
+            self._keys.move_to_end(id(request.state))
         lean = replace(request, state=None) if key is not None else request
         self._outstanding += 1
         self._send("cycle", key, lean)
@@ -353,6 +358,9 @@ def _serve(conn) -> None:
             elif kind == "cycle":
                 _, key, request = message
                 if key is not None:
+                    if key not in plans:
+                        raise WbmpcError(f"planner process: plan {key} is no longer kept")
+                    plans.move_to_end(key)  # the plan the loop executes is kept while it does
                     request = replace(request, state=plans[key])
                 result = plan_cycle(planner, request)
                 plan_key = keep(result.plan) if result.accepted else key
