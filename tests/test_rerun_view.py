@@ -121,6 +121,7 @@ class Untouched:
         return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])  # fmt: skip
 
     def on_start(self, loop) -> None:
+        self.loop = loop
         data = loop.executor.data
         before = self.state(data)
         self.inner.on_start(loop)
@@ -138,6 +139,13 @@ class Untouched:
     def on_tick(self, data, zmp) -> None:
         before = self.state(data)
         self.inner.on_tick(data, zmp)
+        np.testing.assert_array_equal(self.state(data), before)
+        self.calls += 1
+
+    def on_sample(self, t, sample) -> None:
+        data = self.loop.executor.data
+        before = self.state(data)
+        self.inner.on_sample(t, sample)
         np.testing.assert_array_equal(self.state(data), before)
         self.calls += 1
 

@@ -61,6 +61,7 @@ class Runner:
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
+        self._samplers = [o for o in observers if callable(getattr(o, "on_sample", None))]
         self.guard = RunGuard(
             loop.scenario.faults,
             self.events,
@@ -385,8 +386,7 @@ class Runner:
         command = self.command
         axes = np.asarray(command.axes) if command is not None else np.zeros(3)
         mode = plan.mode.value if plan.mode is not None else "none"
-        self.trace.append(
-            t,
+        sample = dict(
             mode=mode,
             command_axes=axes,
             commanded_velocity=loop.constants.teleop.commanded_velocity(
@@ -412,3 +412,6 @@ class Runner:
             q=loop.executor.configuration(),
             q_target=loop.executor.joint_targets(),
         )
+        self.trace.append(t, **sample)
+        for observer in self._samplers:  # the same values: sampled once, for all
+            observer.on_sample(t, sample)

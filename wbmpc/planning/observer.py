@@ -12,8 +12,9 @@ summary written (the viewer was closed, Ctrl-C).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -96,3 +97,8 @@ class RunObserver:
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
         """After each control tick: ``zmp`` is the measured ZMP in the simulation's
         world (m, (2,), NaN without contact)."""
+
+    def on_sample(self, t: float, sample: Mapping[str, Any]) -> None:
+        """After each trace sample: the values the trace was given at plan time ``t`` (s),
+        by column name (:func:`wbmpc.record.schema.run_schema`; the ZMP in the plan's
+        frame, the configuration ``q`` in the world). Read them, do not keep the arrays."""

@@ -56,7 +56,7 @@ class RerunObserver(RunObserver):
         self._events: list[Event] = []  # until the stream is open
         self._work = tempfile.TemporaryDirectory(prefix="wbmpc-rerun-")
         self.start_s = 0.0  # s of wall time to open the stream and log the static scene
-        self.log_s = 0.0  # s of wall time in on_cycle / on_tick after that
+        self.log_s = 0.0  # s of wall time in on_cycle / on_sample after that
         import wbmpc.record.rerun_scene  # noqa: F401  (rerun: ~1 s to import, before the run)
 
     # -- the stream ------------------------------------------------------------------
@@ -133,36 +133,27 @@ class RerunObserver(RunObserver):
                              ("ik", r.ik_ms + r.zmp_ms)):  # fmt: skip
                 scene.scalars(f"solve_time/{name}", t, np.array([ms / 1e3]))
 
-    def on_tick(self, data, zmp: np.ndarray) -> None:
-        loop = self._loop
-        if loop is None or data.time + 1e-9 < self._next:
+    def on_sample(self, t: float, sample) -> None:
+        """The run's trace sample at ``t``, one frame per ``1 / rate`` s of it (the values
+        the trace holds, so a live view and a replay of the trace show the same)."""
+        if self._loop is None or t + 1e-9 < self._next:
             return
-        self._next = data.time + self.period
+        self._next = t + self.period
         self.frames += 1
         begin = time.perf_counter()
-        self._frame(loop, data, zmp)
-        self.log_s += time.perf_counter() - begin
-
-    def _frame(self, loop, data, zmp: np.ndarray) -> None:
-        """One frame's values, kept until the next cycle sends them (:meth:`flush`)."""
-        q = loop.executor.configuration()
-        zmp = np.asarray(zmp, dtype=float).reshape(2)
-        margin = np.nan
-        if self._polygon is not None and len(self._polygon) >= 3 and np.all(np.isfinite(zmp)):
-            from wbmpc.core.geometry import ConvexPolygon
-
-            margin = -ConvexPolygon(self._polygon).signed_distance(zmp)
+        q = np.array(sample["q"], dtype=float)
         self._rows.append((
-            data.time - loop.time_offset,
+            t,
             q,
-            loop.table_pose(),
-            zmp,
-            _hands(loop.robot, self._kinematics, q),
-            np.array([loop.executor.sensors.hand_wrench(data, s).force for s in SIDES]),
-            loop.table_velocity(),
-            np.array([data.qvel[0], data.qvel[1], data.qvel[5]]),
-            margin,
+            np.array(sample["object_pose"], dtype=float),
+            np.array(sample["zmp"], dtype=float).reshape(2),
+            _hands(self._loop.robot, self._kinematics, q),
+            np.array(sample["hand_force"], dtype=float).reshape(len(SIDES), 3),
+            np.array(sample["object_velocity"], dtype=float),
+            np.array(sample["robot_velocity"], dtype=float),
+            float(sample["support_margin"]),
         ))  # fmt: skip
+        self.log_s += time.perf_counter() - begin
 
     def flush(self) -> None:
         """Send the frames kept since the last cycle, each quantity in one call (the
