@@ -45,16 +45,14 @@ from pathlib import Path
 import numpy as np
 
 from wbmpc.core.resources import models_dir
+from wbmpc.loop.balance_causes import excursions
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
-from wbmpc.loop.summary import SWITCH_WINDOW
 from wbmpc.record.trace import read_trace
 
 ROOT = models_dir().parent / "problems"
 SOAK = {"long_mixed", "long_mixed_operator"}  # benchmarks/soak.py plays these
-EXCURSION = 0.005  # m: planned-support excursions deeper than this are explained
 REAL_TARGET = 0.010  # m: the real-support margin every tick should keep (issue 23)
-LIFT_BEFORE_LAND = 0.7  # s: a step lifts this long before it lands (step 0.9 - double 0.2)
 KEYS = (
     "fell", "job_ok", "plan_time_s", "zmp_min_margin_m", "zmp_outside_ms",
     "zmp_min_margin_real_m", "zmp_outside_real_ms", "touchdown_delay_ms_median",
@@ -68,42 +66,6 @@ def cases() -> dict[str, Path]:
     """Every shipped scenario but the soaks, then every fault case: name -> file."""
     out = {p.stem: p for p in sorted((ROOT / "scenarios").glob("*.toml")) if p.stem not in SOAK}
     out.update({p.stem: p for p in sorted((ROOT / "faults").glob("*.toml"))})
-    return out
-
-
-def excursions(trace) -> list[dict]:
-    """The planned-support excursions deeper than :data:`EXCURSION`, each with its cause."""
-    t = trace["time"]
-    planned, real = trace["support_margin"], trace["support_margin_real"]
-    modes = trace.labels("mode")
-    lands = np.array([e.t for e in trace.events if e.kind == "footstep"])
-    switches = np.concatenate([lands, lands - LIFT_BEFORE_LAND])  # landings, then lifts
-    out = []
-    deep = np.nan_to_num(planned, nan=1.0) < -EXCURSION
-    k = 0
-    while k < len(t):
-        if not deep[k]:
-            k += 1
-            continue
-        end = k
-        while end < len(t) and deep[end]:
-            end += 1
-        worst = k + int(np.argmin(planned[k:end]))
-        gaps = np.abs(switches - t[worst])
-        nearest = int(np.argmin(gaps)) if switches.size else -1
-        near = float(gaps[nearest]) if switches.size else math.inf
-        better = real[worst] - planned[worst]
-        if math.isfinite(better) and better >= EXCURSION:
-            timing = "touchdown timing" if nearest < lands.size else "lift-off timing"
-            cause = timing if near <= SWITCH_WINDOW else "drift"
-        else:
-            cause = "force error" if modes[worst] == "object" else "ZMP tracking"
-        out.append({
-            "start_s": float(t[k]), "end_s": float(t[end - 1]), "worst_s": float(t[worst]),
-            "planned_m": float(planned[worst]), "real_m": float(real[worst]),
-            "nearest_switch_ms": near * 1e3, "mode": modes[worst], "cause": cause,
-        })  # fmt: skip
-        k = end
     return out
 
 
