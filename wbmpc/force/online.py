@@ -386,9 +386,15 @@ class OnlineForceModel(ForceModel):
         channel is ready; before, the reactive prediction the planner uses."""
         if not self.translation.ready(self.settings):
             return self.predict(motion).force
-        force = friction_prediction(self.params, motion, None).force
+        return self._within_balance(friction_prediction(self.params, motion, None).force)
+
+    def _within_balance(self, force: FloatArray) -> FloatArray:
+        """``force`` (n, 2) N, each sample no larger than ``max_force`` (the same array
+        when none is)."""
         size = np.hypot(force[:, 0], force[:, 1])
         most = self.settings.max_force
+        if not np.any(size > most):
+            return force
         return force * np.where(size > most, most / np.maximum(size, 1e-12), 1.0)[:, None]
 
     def predict(
@@ -405,9 +411,7 @@ class OnlineForceModel(ForceModel):
             model = ForcePrediction(
                 motion.times, force, model.torque if rot_ready else reactive.torque
             )
-        size = np.hypot(force[:, 0], force[:, 1])
-        most = self.settings.max_force
-        if np.any(size > most):  # no more than the balance allows
-            scale = np.where(size > most, most / np.maximum(size, 1e-12), 1.0)
-            model = ForcePrediction(motion.times, force * scale[:, None], model.torque)
+        capped = self._within_balance(force)  # no more than the balance allows
+        if capped is not force:
+            model = ForcePrediction(motion.times, capped, model.torque)
         return model
