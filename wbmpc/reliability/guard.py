@@ -100,6 +100,11 @@ class InputGuard:
         if cycle.refused:
             self.report(now, f"refused: {cycle.refused}", f"command refused: {cycle.refused}")
 
+    def _resting(self, now: float, why: str, data: dict) -> None:
+        """The commands stopped on purpose (a script's end or pause): said, not a problem."""
+        message = f"{why}: the robot is coming to rest"
+        self.events.append(Event(t=now, kind=Kind.COMMANDS, message=message, data=data))
+
     def poll(self, now: float, corrupt: str | None = None) -> CommandSample:
         try:
             sample = self.source.poll(now)
@@ -128,27 +133,13 @@ class InputGuard:
         elif sample.ended and self.last_valid is not None:
             if not self._ended_reported:  # the stream's end, not a problem of the input
                 self._ended_reported = self._gap_reported = True
-                text = f"the commands ended (the last at {self.last_valid:.2f} s)"
-                self.events.append(
-                    Event(
-                        t=now,
-                        kind=Kind.COMMANDS,
-                        message=f"{text}: the robot is coming to rest",
-                        data={"end": True},
-                    )
-                )
+                self._resting(now, f"the commands ended (the last at {self.last_valid:.2f} s)",
+                              {"end": True})  # fmt: skip
         elif self.last_valid is not None and not self._gap_reported and not sample.rest_now:
             if now - self.last_valid >= self.validity - 1e-9 and not self.source.live:
                 self._gap_reported = True  # a pause the script holds: not an input problem
-                text = f"the script pauses (its last command at {self.last_valid:.2f} s)"
-                self.events.append(
-                    Event(
-                        t=now,
-                        kind=Kind.COMMANDS,
-                        message=f"{text}: the robot is coming to rest",
-                        data={"pause": True},
-                    )
-                )
+                self._resting(now, f"the script pauses (its last command at "
+                              f"{self.last_valid:.2f} s)", {"pause": True})  # fmt: skip
             elif now - self.last_valid >= self.validity - 1e-9:
                 self._gap_reported = True
                 self.problems["gap"] += 1
