@@ -14,8 +14,10 @@ from wbmpc.sim.compiled import CycleArrays
 class CycleSamples:
     """What a cycle's ticks read of the plan they execute, sampled at once at the
     cycle's start: tick times (s), planned CoM position and velocity and ZMP (n, 2),
-    the support polygon per tick and the hands' planned forces ON the robot (n, 2, 3)
-    or None. One vectorised interpolation per cycle instead of several per tick. Given
+    the support polygon per tick, the hands' planned forces ON the robot (n, 2, 3) or
+    None, and the plan's robot and object poses ``(x, y, yaw)`` (n, 3) (the object's is
+    the robot's without an object track: :meth:`ObjectPlan.object_pose`) that the trace
+    reads. One vectorised interpolation per cycle instead of several per tick. Given
     the robot's Pinocchio ``model``, also ``compiled``: the same with the planned feet
     and configurations per tick, packed for the compiled ticks (``RunSettings.tick``)."""
 
@@ -25,6 +27,8 @@ class CycleSamples:
     zmp: np.ndarray
     polygons: list
     hand_forces: np.ndarray | None
+    robot_poses: np.ndarray
+    object_poses: np.ndarray
     compiled: CycleArrays | None = None
 
     @classmethod
@@ -48,6 +52,10 @@ class CycleSamples:
             forces = interp_columns(times, plan_times, flat)
             forces = forces.reshape(times.size, *plan_forces.shape[1:])
         polygons = state.plan.footsteps.support_polygons(times)
+        plan = state.plan
+        robot_poses = plan.robot_track.sample(times)
+        track = plan.object_track
+        object_poses = robot_poses if track is None else track.sample(times)
         compiled = None
         if model is not None:
             feet = np.empty((times.size, 2, 3))
@@ -64,5 +72,7 @@ class CycleSamples:
             zmp=zmp,
             polygons=polygons,
             hand_forces=forces,
+            robot_poses=robot_poses,
+            object_poses=object_poses,
             compiled=compiled,
         )

@@ -112,6 +112,12 @@ class TraceWriter:
         self._clock = clock
         self._offsets = schema.offsets()
         self._columns = {c.name: c for c in schema.columns}
+        self._record_floats = schema.record_floats
+        # where each column goes in a record: (column, start, end, shape) read once
+        self._slots = {
+            c.name: (c, self._offsets[c.name], self._offsets[c.name] + c.size, c.shape)
+            for c in schema.columns
+        }
         self._buffer: list[np.ndarray] = []
         self._events: list[str] = []
         self._samples = 0
@@ -150,14 +156,25 @@ class TraceWriter:
         t = float(time)
         if not math.isfinite(t) or t < self._last_time:
             raise TraceError("time", f"expected finite and >= {self._last_time}, got {time!r}")
-        record = np.full(self.schema.record_floats, np.nan)
+        record = np.full(self._record_floats, np.nan)
         record[0] = t
+        slots = self._slots
         for name, value in values.items():
-            column = self._columns.get(name)
-            if column is None:
+            slot = slots.get(name)
+            if slot is None:
                 raise TraceError(name, f"not in the schema; columns are {list(self.schema.names)}")
-            at = self._offsets[name]
-            record[at : at + column.size] = encode(column, value)
+            column, start, end, shape = slot
+            if (
+                type(value) is np.ndarray
+                and value.dtype == _DTYPE
+                and value.shape == shape
+                and not column.labels
+            ):
+                record[start:end] = value.ravel()  # numbers of the right shape: as encode
+            elif type(value) is float and shape == () and not column.labels:
+                record[start] = value
+            else:
+                record[start:end] = encode(column, value)
         self._last_time = t
         self._buffer.append(record)
         self._samples += 1
