@@ -41,7 +41,7 @@ from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.faults import SENSORS, SensorNoise
 from wbmpc.reliability.guard import RunGuard
-from wbmpc.reliability.sensors import CHECK_TICKS
+from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS
 from wbmpc.scenario.file import Scenario
 
 TARGET_US = 50.0  # us per tick (issue 16: at most ~0.05 ms of the 0.3 ms tick)
@@ -78,8 +78,9 @@ def timed_case(name: str, duration: float, out: Path) -> dict:
     finally:
         RunGuard.after_tick = original  # type: ignore[method-assign]
     us = np.asarray(samples) * 1e6
-    checks = us[CHECK_TICKS - 1 :: CHECK_TICKS]  # the ticks that also run the detectors
-    plain = np.delete(us, np.arange(CHECK_TICKS - 1, us.size, CHECK_TICKS))
+    first = (CHECK_PHASE - 1) % CHECK_TICKS  # call k counts tick k + 1: the detectors' ones
+    checks = us[first::CHECK_TICKS]  # the ticks that also run the detectors
+    plain = np.delete(us, np.arange(first, us.size, CHECK_TICKS))
     return {
         "name": name,
         "scenario": relative,

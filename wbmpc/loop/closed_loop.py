@@ -57,6 +57,7 @@ from wbmpc.teleop.sources import ScriptSource
 SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
+FORCE_SAMPLE_PHASE = 2  # the tick of each 5 they are taken on (the trace samples on 0)
 SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 

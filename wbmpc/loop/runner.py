@@ -15,7 +15,10 @@ the planner's stop plan (:meth:`~wbmpc.planning.planner.Planner.stop`) takes ove
 robot comes to rest where it stands instead of running out of plan, and replans go on
 from there. Each tick samples the plan, moves it by the feet's drift, runs the executor
 (compiled, or the Python reference), checks for a fall and writes the trace every
-``trace_ticks`` ticks. SI units: m, s, rad, N.
+``trace_ticks`` ticks. The jobs that run on one tick of every five take distinct ticks
+(the trace sample on the first, the force model's measurement on the third, the run
+guard's detectors on the fourth, the full fall check on the fifth), so that no tick
+carries two of them: they set the tick's p99. SI units: m, s, rad, N.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, rotation_2d
 from wbmpc.loop.closed_loop import (
+    FORCE_SAMPLE_PHASE,
     FORCE_SAMPLE_TICKS,
     GRASP_WAIT,
     SETTLE_TIME,
@@ -51,6 +55,7 @@ from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.support import RealSupport
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
+FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
@@ -280,11 +285,12 @@ class Runner:
         sole = loop.sole_margin(record.zmp.soles.values())
         if math.isfinite(sole):
             loop.record.sole_margins.append(sole)
-        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
+        force_tick = self.ticks % FORCE_SAMPLE_TICKS == FORCE_SAMPLE_PHASE
+        if force_tick and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             forces = np.array([record.hand_force[s] for s in SIDES])
-            self._sample(state, t, forces, zmp, zmp_plan, (margin, real), grasped)
+            self._sample(state, samples, i, forces, zmp, (margin, real), grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
@@ -344,12 +350,13 @@ class Runner:
         sole = float(rec[k.O_SOLE_MARGIN])
         if math.isfinite(sole):
             loop.record.sole_margins.append(sole)
-        if self.ticks % FORCE_SAMPLE_TICKS == 0 and self.guard.wrists_trusted():
+        force_tick = self.ticks % FORCE_SAMPLE_TICKS == FORCE_SAMPLE_PHASE
+        if force_tick and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
             zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
-            self._sample(state, t, forces, zmp, samples.zmp[i], (margin, real), grasped)
+            self._sample(state, samples, i, forces, zmp, (margin, real), grasped)
         for observer in self.observers:
             observer.on_tick(ex.data, rec[k.O_ZMP : k.O_ZMP + 2].copy())
         loop.record.sim_time = float(ex.data.time)
@@ -360,7 +367,7 @@ class Runner:
         bodies on the floor every FALL_CHECK_TICKS); a fall is recorded."""
         loop, ex = self.loop, self.loop.executor
         fallen = self._qpos[2] < ex.config.fall_height or (
-            self.ticks % FALL_CHECK_TICKS == 0 and ex.fallen()
+            self.ticks % FALL_CHECK_TICKS == FALL_CHECK_PHASE and ex.fallen()
         )
         if fallen:
             on_floor = ex.sensors.bodies_on_floor(ex.data)
@@ -372,13 +379,15 @@ class Runner:
             return True
         return False
 
-    def _sample(self, state, t, hand_force, zmp, zmp_plan, margins, grasped) -> None:
-        """One trace sample at ``t``: ``hand_force`` (2, 3) N measured ON the hands,
-        ``zmp`` measured (in the plan's frame when defined) and planned, ``margins``: to
-        the planned support polygon and to the real support (m)."""
+    def _sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped) -> None:
+        """One trace sample at tick ``i`` of the cycle ``samples`` (what it read of the
+        plan): ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in the
+        plan's frame when defined), ``margins``: to the planned support polygon and to
+        the real support (m)."""
         loop, plan = self.loop, state.plan
+        t = float(samples.times[i])
         if plan.grasp is not None and grasped:
-            target = self.drift.transform_points(plan.object_pose(t).position)[0]  # plan -> world
+            target = self.drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
             loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
         d = loop.executor.data
         solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
@@ -390,7 +399,7 @@ class Runner:
             mode=mode,
             command_axes=axes,
             commanded_velocity=loop.constants.teleop.commanded_velocity(
-                command, plan.robot_pose(t).yaw
+                command, float(samples.robot_poses[i, 2])
             ),
             object_velocity=loop.table_velocity(),
             robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
@@ -398,10 +407,10 @@ class Runner:
             robot_pose=loop.robot_pose(),
             hand_force=hand_force,
             zmp=zmp,
-            zmp_planned=zmp_plan,
+            zmp_planned=samples.zmp[i],
             support_margin=margins[0],
             support_margin_real=margins[1],
-            support_polygon=padded_polygon(plan.support_polygon(t).vertices),
+            support_polygon=padded_polygon(samples.polygons[i].vertices),
             plan_drift=self.drift.as_array(),
             footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
             solve_time_object=solve[0] / 1e3,

@@ -57,7 +57,7 @@ from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, Tele
 from wbmpc.reliability.adaptation import STEP_KINDS, AdaptationRecord, ForceWatch, worst
 from wbmpc.reliability.bias import BiasDetector
 from wbmpc.reliability.injector import FaultInjector
-from wbmpc.reliability.sensors import CHECK_TICKS, MOVING_SPEED, SensorGuard
+from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, MOVING_SPEED, SensorGuard
 from wbmpc.reliability.supervisor import Supervisor
 
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
@@ -357,7 +357,7 @@ class RunGuard:
             self.supervisor.stale_changed(t, bool(stale))
         self._ticks += 1
         self._in_cycle += 1
-        if self._ticks % CHECK_TICKS:
+        if self._ticks % CHECK_TICKS != CHECK_PHASE:
             return
         self.sensors.check_frozen(t, self._moving)
         wrists = self.bias.wrist_world()  # R F_s of both wrists, shared by bias and jam tests
