@@ -6,7 +6,7 @@ import argparse
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers, video_size
 from wbmpc.cli.robot_option import add_robot, with_robot
-from wbmpc.cli.timing_options import add_timing, timing_settings
+from wbmpc.cli.timing_options import add_timing, prestart_planner, timing_settings
 
 
 def add_parser(subparsers) -> None:
@@ -87,6 +87,7 @@ def main(args: argparse.Namespace) -> int:
     scenario = with_robot(args.scenario, args.robot)
     if args.video:  # before MuJoCo is imported: offscreen rendering without a display
         os.environ.setdefault("MUJOCO_GL", "egl")
+    prestart_planner(args)  # before the loop's own imports
     from pathlib import Path
 
     from wbmpc.loop.run import run_closed_loop

@@ -7,7 +7,7 @@ import os
 
 from wbmpc.cli.rerun_options import add_rerun, rerun_observers
 from wbmpc.cli.robot_option import add_robot, with_robot
-from wbmpc.cli.timing_options import add_timing, timing_settings
+from wbmpc.cli.timing_options import add_timing, prestart_planner, timing_settings
 
 
 def add_parser(subparsers) -> None:
@@ -56,6 +56,7 @@ def main(args: argparse.Namespace) -> int:
 
     if args.scenario is not None:
         args.scenario = str(find_scenario(args.scenario))
+    prestart_planner(args)  # before the loop's own imports (it needs no display)
     from wbmpc.loop.teleop_session import DEFAULT_SCENARIO, VIEWER_ENVIRONMENT, teleop
 
     scenario = with_robot(args.scenario or DEFAULT_SCENARIO, args.robot)

@@ -39,3 +39,12 @@ def timing_settings(args: argparse.Namespace) -> dict:
         "planning_delay": args.planning_delay,
     }
     return {k: v for k, v in out.items() if v is not None}
+
+
+def prestart_planner(args: argparse.Namespace) -> None:
+    """Start the planner's process now when the run will plan in one (``--planner
+    process``): its imports then run beside the loop's (:mod:`wbmpc.loop.planner_child`)."""
+    if args.planner == "process":
+        from wbmpc.loop.planner_child import prestart
+
+        prestart()

@@ -20,27 +20,23 @@ same trace with either:
   :meth:`restart` starts a new one.
 
 The child is a *spawned* process (a fresh interpreter: nothing of the loop's MuJoCo or
-viewer state is inherited). SI units: s.
+viewer state is inherited) running :func:`wbmpc.loop.planner_child.serve`; a command
+line may start it before its own imports (:func:`~wbmpc.loop.planner_child.prestart`).
+SI units: s.
 """
 
 from __future__ import annotations
 
 import atexit
-import multiprocessing as mp
 import os
-import signal
-import traceback
 from collections import OrderedDict
 from dataclasses import replace
 
 from wbmpc.core.errors import WbmpcError
-from wbmpc.planning.cycle import PlanRequest, PlanResult, lean_state, plan_cycle
+from wbmpc.loop.planner_child import KEPT_PLANS, spawn_child, take_prestarted
+from wbmpc.planning.cycle import PlanRequest, PlanResult, plan_cycle
 from wbmpc.planning.planner import Measurements, Planner, PlanState
 
-#: Plans each side keeps by key, least recently used first out: the loop refers to the
-#: one it executes (refreshed at every cycle that plans from it, however many plans
-#: after it were abandoned or rejected) and the last two or three answers.
-KEPT_PLANS = 8
 STARTUP_TIMEOUT = 300.0  # s: a new child's imports and planner set-up (slow on a busy machine)
 
 
@@ -142,13 +138,9 @@ class ProcessPlanner(PlannerService):
         return self._process.pid if self._process is not None else None
 
     def _start(self) -> None:
-        context = mp.get_context("spawn")
-        parent, child = context.Pipe(duplex=True)
-        self._process = context.Process(
-            target=_serve, args=(child,), name="wbmpc-planner", daemon=True
-        )
-        self._process.start()
-        child.close()
+        """A new child, or the one a command line started early
+        (:func:`~wbmpc.loop.planner_child.prestart`)."""
+        self._process, parent = take_prestarted() or spawn_child()
         if self.cpus is not None:
             os.sched_setaffinity(self._process.pid, self.cpus)
         self._conn, self._dead = parent, None
@@ -309,69 +301,3 @@ def shared_process_planner(timeout: float = 30.0) -> ProcessPlanner:
         atexit.register(_SHARED.shutdown)
     _SHARED.timeout = timeout
     return _SHARED
-
-
-# -- in the child ------------------------------------------------------------------------
-def _serve(conn) -> None:
-    """The child's loop: configure, initial, cycle, close (see ProcessPlanner)."""
-    from wbmpc.core.memory import steady_allocator
-    from wbmpc.loop.planner_setup import build_planner
-
-    # Ctrl-C reaches the whole process group: the session stops at its next cycle and
-    # ends this child then (a live session's second Ctrl-C ends the loop, and so the pipe)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    steady_allocator()
-    planner: Planner | None = None
-    plans: OrderedDict[int, PlanState] = OrderedDict()
-    counter, epoch = 0, 0
-
-    def keep(plan: PlanState | None) -> int | None:
-        nonlocal counter
-        if plan is None:
-            return None
-        counter += 1
-        plans[counter] = plan
-        while len(plans) > KEPT_PLANS:
-            plans.popitem(last=False)
-        return counter
-
-    while True:
-        try:
-            message = conn.recv()
-        except (EOFError, OSError):
-            return  # the loop is gone
-        kind = message[0]
-        try:
-            if kind == "close":
-                return
-            if kind == "configure":
-                epoch, planner = message[1], None
-                planner = build_planner(*message[2:])
-                plans.clear()
-                conn.send((epoch, "ok", planner.command_period, planner.planning_delay))
-            elif kind == "initial":
-                _, teleop, measured = message
-                planner.measure(measured)
-                state = planner.initial(teleop)
-                key = keep(state)
-                conn.send((epoch, "state", key, lean_state(state)))
-            elif kind == "cycle":
-                _, key, request = message
-                if key is not None:
-                    if key not in plans:
-                        raise WbmpcError(f"planner process: plan {key} is no longer kept")
-                    plans.move_to_end(key)  # the plan the loop executes is kept while it does
-                    request = replace(request, state=plans[key])
-                result = plan_cycle(planner, request)
-                plan_key = keep(result.plan) if result.accepted else key
-                if plan_key is None:  # a state the loop sent whole (after a restart)
-                    plan_key = keep(result.plan)
-                conn.send((epoch, "result", plan_key, keep(result.stop), result.lean()))
-            else:
-                raise WbmpcError(f"planner process: unknown message {kind!r}")
-        except Exception as exc:
-            text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-            try:
-                conn.send((epoch, "error", exc, text))
-            except Exception:  # an exception that does not pickle: its text
-                conn.send((epoch, "error", None, f"{text} (in the planner process {os.getpid()})"))
