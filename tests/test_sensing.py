@@ -13,6 +13,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
 from wbmpc.core.model import load_model_file
+from wbmpc.force.model import wrench_on_object
 from wbmpc.sim.scene import Scene, build_scene
 from wbmpc.sim.sensing import HeldForce, Sensors, zmp_without_hands
 
@@ -114,6 +115,30 @@ def test_hand_wrench_reads_the_force_on_the_hand(scene: Scene) -> None:
     lever = d.xipos[gripper] - sensors.hand_position(d, "left")
     np.testing.assert_allclose(left.torque, np.cross(lever, push), atol=0.05)
     np.testing.assert_allclose(right.force, 0.0, atol=0.5)  # gravity of the hand removed
+
+
+def test_object_wrench_is_the_hands_wrench_on_the_object(scene: Scene) -> None:
+    """Both hands' wrench ON the object about its centre: wrench_on_object of the two
+    hand wrenches, to the bit (the loop's force measurement takes this one call)."""
+    m, d, sensors = scene.model, mujoco.MjData(scene.model), Sensors(scene)
+    scene.reset_standing(d)
+    for name, push in (("gripper_left_base_link", [20.0, 5.0, -10.0]),
+                       ("gripper_right_base_link", [15.0, -8.0, 0.0])):  # fmt: skip
+        d.xfrc_applied[scene.id(mujoco.mjtObj.mjOBJ_BODY, name), :3] = push
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    centre = np.array([0.8, 0.05, 0.3])  # (x, y, yaw): the yaw is not read
+    force, torque = sensors.object_wrench(d, centre)
+    wrenches = [sensors.hand_wrench(d, s) for s in SIDES]
+    expected_force, expected_torque = wrench_on_object(
+        np.array([sensors.hand_position(d, s) for s in SIDES]),
+        np.array([w.force for w in wrenches]),
+        np.array([w.torque for w in wrenches]),
+        centre[:2],
+    )
+    assert force.tolist() == expected_force.tolist()
+    assert torque == expected_torque
+    np.testing.assert_allclose(force, [-35.0, 3.0], atol=1.0)  # -(F_l + F_r): on the object
 
 
 def test_com_velocity_is_filled(scene: Scene) -> None:

@@ -30,7 +30,6 @@ from wbmpc.force.model import (
     PlannedMotion,
     WrenchSample,
     hand_forces,
-    wrench_on_object,
 )
 from wbmpc.loop.planner_service import (
     InlinePlanner,
@@ -208,15 +207,7 @@ class ClosedLoop:
 
     def observe_force(self, t: float) -> None:
         """Feed the force model the hands' measured wrench on the object."""
-        sensors, d = self.executor.sensors, self.executor.data
-        wrenches = [sensors.hand_wrench(d, s) for s in SIDES]
-        points = np.array([sensors.hand_position(d, s) for s in SIDES])
-        force, torque = wrench_on_object(
-            points,
-            np.array([w.force for w in wrenches]),
-            np.array([w.torque for w in wrenches]),
-            self.table_pose()[:2],
-        )
+        force, torque = self.executor.sensors.object_wrench(self.executor.data, self.table_pose())
         sample = WrenchSample(
             time=t,
             velocity=self.table_velocity(),

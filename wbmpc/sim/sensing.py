@@ -252,26 +252,43 @@ class Sensors:
         ``F = -R F_s - m_h g``, ``tau_h = -R tau_s - (s - h) x R F_s - (c - h) x m_h g``.
         Written out in floats: it runs several times per 2 ms control tick.
         """
+        force, torque, _ = self._hand_wrench(data, side)
+        return Wrench(np.array(force), np.array(torque))
+
+    def _hand_wrench(self, data: mujoco.MjData, side: Side) -> tuple[list, list, list]:
+        """:meth:`hand_wrench`'s force and torque, and the hand's position, as floats."""
         site, body, weight = self._wrist_site[side], self._wrist_body[side], self._weight[side]
         r = data.site_xmat[site].tolist()
         fs = data.sensordata[self._force[side, "wrist"]].tolist()
         ts = data.sensordata[self._torque[side, "wrist"]].tolist()
         f = [r[3 * i] * fs[0] + r[3 * i + 1] * fs[1] + r[3 * i + 2] * fs[2] for i in range(3)]
         tau = [r[3 * i] * ts[0] + r[3 * i + 1] * ts[1] + r[3 * i + 2] * ts[2] for i in range(3)]
-        hx, hy, hz = data.site_xpos[self._hand_site[side]].tolist()
+        hand = data.site_xpos[self._hand_site[side]].tolist()
+        hx, hy, hz = hand
         sx, sy, sz = data.site_xpos[site].tolist()
         cx, cy, cz = data.subtree_com[body].tolist()
         a, c = (sx - hx, sy - hy, sz - hz), (cx - hx, cy - hy, cz - hz)
         wx, wy, wz = weight
-        force = np.array([-f[0] - wx, -f[1] - wy, -f[2] - wz])
-        torque = np.array(
-            [
-                -tau[0] - (a[1] * f[2] - a[2] * f[1]) - (c[1] * wz - c[2] * wy),
-                -tau[1] - (a[2] * f[0] - a[0] * f[2]) - (c[2] * wx - c[0] * wz),
-                -tau[2] - (a[0] * f[1] - a[1] * f[0]) - (c[0] * wy - c[1] * wx),
-            ]
-        )
-        return Wrench(force, torque)
+        force = [-f[0] - wx, -f[1] - wy, -f[2] - wz]
+        torque = [
+            -tau[0] - (a[1] * f[2] - a[2] * f[1]) - (c[1] * wz - c[2] * wy),
+            -tau[1] - (a[2] * f[0] - a[0] * f[2]) - (c[2] * wx - c[0] * wz),
+            -tau[2] - (a[0] * f[1] - a[1] * f[0]) - (c[0] * wy - c[1] * wx),
+        ]
+        return force, torque, hand
+
+    def object_wrench(self, data: mujoco.MjData, centre) -> tuple[FloatArray, float]:
+        """Net planar force (2,) N and torque (N m) about ``centre`` (x, y) ON the object
+        from both hands: :func:`wbmpc.force.model.wrench_on_object` of the two
+        :meth:`hand_wrench` es at the hands' positions, in floats (the same arithmetic,
+        so the same numbers): ``f = -sum F_i[:2]``, ``tau = sum (h_i - c) x (-F_i) - T_i,z``.
+        """
+        cx, cy = float(centre[0]), float(centre[1])
+        fl, tl, hl = self._hand_wrench(data, "left")
+        fr, tr, hr = self._hand_wrench(data, "right")
+        lx, ly, rx, ry = -fl[0], -fl[1], -fr[0], -fr[1]  # ON the object
+        moment = (hl[0] - cx) * ly - (hl[1] - cy) * lx + ((hr[0] - cx) * ry - (hr[1] - cy) * rx)
+        return np.array([lx + rx, ly + ry]), float(moment - (tl[2] + tr[2]))
 
     # -- centre of mass -------------------------------------------------------
     def com(self, data: mujoco.MjData) -> tuple[FloatArray, FloatArray]:
