@@ -185,3 +185,30 @@ def test_the_expectation_checks_a_step_of_the_table():
     ok, why = e.check({**good, "step_force_error": 0.2})
     assert not ok and "0.2 apart" in why
     assert not e.check({**good, "step_speed_share": None})[0]  # no step measured: not met
+
+
+def test_the_expectation_checks_a_table_held_at_rest():
+    """Issue 25, a table beyond what the balance allows: stopped, still held, at rest."""
+    e = Expectation(outcome="stop", grasped_at_end=True, max_final_object_speed=0.01)
+    good = {"fell": False, "outcome": "stop", "grasped_at_end": True,
+            "object_speed_final_mps": 0.002}  # fmt: skip
+    assert e.check(good) == (True, "outcome stop as expected")
+    ok, why = e.check({**good, "grasped_at_end": False})
+    assert not ok and "grasped at the end: False, expected True" in why
+    ok, why = e.check({**good, "object_speed_final_mps": 0.05})
+    assert not ok and "table at 0.05 m/s when the run ended > 0.01" in why
+    assert not e.check({**good, "object_speed_final_mps": None})[0]  # not measured: not met
+    assert not e.check({**good, "outcome": "release"})[0]
+
+
+def test_the_held_at_rest_fields_parse_and_are_checked(tmp_path):
+    text = '[expect]\noutcome = "stop"\ngrasped_at_end = true\nmax_final_object_speed = 0.01\n'
+    s = load(tmp_path, "", text)
+    assert s.expect == Expectation(outcome="stop", grasped_at_end=True, max_final_object_speed=0.01)
+    for bad, field in (
+        ("grasped_at_end = 1", "expect.grasped_at_end"),
+        ("max_final_object_speed = -0.1", "expect.max_final_object_speed"),
+    ):
+        with pytest.raises(ModelFileError) as info:
+            load(tmp_path, "", f"[expect]\n{bad}\n")
+        assert info.value.field == field

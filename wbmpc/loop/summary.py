@@ -69,6 +69,9 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         else None,
         "object_rotation_rad": float(wrap_angle(end[2] - object_start[2])) if has_object else None,
         "object_final_pose": [float(v) for v in end] if has_object else None,
+        "object_speed_final_mps": float(np.hypot(*loop.table_velocity()[:2]))
+        if has_object
+        else None,
         "object_path_rms_error_m": float(np.sqrt(np.mean(np.square(r.path_errors))))
         if r.path_errors
         else None,

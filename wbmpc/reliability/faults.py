@@ -165,7 +165,10 @@ class Expectation:
     ``friction_change`` or ``load_change``, :mod:`wbmpc.reliability.adaptation`):
     ``min_step_speed_share``, the table's speed 1.5 s after the step over the commanded
     one, and ``max_step_force_error``, the planned and measured push apart 1 s after it
-    (a share of the measured; the worst step of the run). A fall never passes.
+    (a share of the measured; the worst step of the run). For a table that needs more than
+    the balance allows (issue 25: come to rest still holding it): ``grasped_at_end``
+    (True: both hands hold the table when the run ends) and ``max_final_object_speed``
+    (m/s, the table's speed when the run ends). A fall never passes.
     """
 
     outcome: str = "continue"
@@ -177,6 +180,8 @@ class Expectation:
     min_object_displacement_after_faults: float | None = None
     min_step_speed_share: float | None = None
     max_step_force_error: float | None = None
+    grasped_at_end: bool | None = None
+    max_final_object_speed: float | None = None
 
     def check(self, summary: dict) -> tuple[bool, str]:
         """(passed, one line saying why) for a run's ``summary.json`` dictionary."""
@@ -222,6 +227,12 @@ class Expectation:
         if most is not None and (error is None or error > most):
             problems.append(f"planned and measured push {error} apart 1 s after the step "
                             f"> {most}")  # fmt: skip
+        held = summary.get("grasped_at_end")
+        if self.grasped_at_end is not None and held is not self.grasped_at_end:
+            problems.append(f"grasped at the end: {held}, expected {self.grasped_at_end}")
+        speed, most = summary.get("object_speed_final_mps"), self.max_final_object_speed
+        if most is not None and (speed is None or speed > most):
+            problems.append(f"table at {speed} m/s when the run ended > {most}")
         if problems:
             return False, "; ".join(problems)
         return True, f"outcome {got} as expected"
@@ -403,6 +414,8 @@ class ExpectTable(Schema):
     min_object_displacement_after_faults: Distance | None = None
     min_step_speed_share: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
     max_step_force_error: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
+    grasped_at_end: bool | None = None
+    max_final_object_speed: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
 
     @model_validator(mode="after")
     def _bounds_ordered(self) -> ExpectTable:
@@ -422,4 +435,6 @@ class ExpectTable(Schema):
             min_object_displacement_after_faults=self.min_object_displacement_after_faults,
             min_step_speed_share=self.min_step_speed_share,
             max_step_force_error=self.max_step_force_error,
+            grasped_at_end=self.grasped_at_end,
+            max_final_object_speed=self.max_final_object_speed,
         )

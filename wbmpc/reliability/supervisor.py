@@ -36,10 +36,30 @@ take all but ~4 N). The earlier test stays as a backstop for a table that creeps
 net horizontal force above ``max_push`` for ``JAM_TIME`` s while the table moved less
 than ``JAM_SPEED_RATIO`` of its plan.
 
+**A stall is no jam** (issue 25, friction x6: a Coulomb ``b`` = 120 N, the largest push
+itself). Such a table does not yield at the largest push either, and creeps there just as
+the fault matrix's jam does (1.6-2 cm/s at 110-135 N, measured): what tells the two apart
+is how the table stopped. Over the last ``DROP_HISTORY`` s of checks, the table's
+resistance ``R_k = F_k - m a_k`` (``a_k`` its acceleration along ``u`` since the check
+before) is fitted as ``R = c v + b`` on the latest run of checks that slowed it by at
+least ``DROP_DECEL`` at a speed within ``DROP_BAND`` of the plan's
+(:func:`drop_resistance`). A friction step stops the table at a constant rate: ``R`` is
+flat, ``c`` small (measured in the loop: x6 push c 179 N s/m, b 118 N over 8 checks; x6
+pull 105 N s/m, 121 N over 7); an obstacle that gives stops it in a few checks with
+``R`` rising steeply with the speed (the jam: ~3800 N s/m, b ~38 N, over 4 checks, when
+fitted). A table that does not yield at the largest push and whose drop fits
+``c < WALL_VISCOUS`` with ``b >= STALL_SHARE max_push`` is a **stall**: it needs more than
+the balance allows, and the robot stops and holds it. Anything else (no drop long enough
+to fit, a steep or a weak resistance, a table pushed back, the force backstop) is a jam.
+
 :class:`Supervisor`: on a jam the commands become a stop for ``STOP_CYCLES`` cycles, then
 HANDS with zero axes: the mode machine defers the switch until the robot is at rest,
 and HANDS opens the grippers (release); the operator's commands are ignored for the
-rest of the run. While a sensor is stale the commands are a stop. SI units.
+rest of the run. On a stall (an event with ``detector`` "stall") the command that pushed
+into it becomes a stop for as long as the operator keeps asking it (same mode and axes):
+the robot comes to rest still holding the table (outcome "stop"); any other command
+resumes (the window test starts afresh). While a sensor is stale the commands are a stop.
+SI units.
 """
 
 from __future__ import annotations
@@ -65,6 +85,47 @@ JAM_BACK_SPEED = 0.01  # m/s: the table moving against the push this fast is pus
 JAM_DWELL = 0.08  # s the table must not yield at that push (its speed over JAM_RECENT)
 JAM_YIELD_RATIO = 0.2  # "does not yield": under this share of the plan's speed meanwhile
 STOP_CYCLES = 2  # cycles of stop before the release is asked
+DROP_HISTORY = 0.5  # s of the table's measured speed and push kept for the drop's fit
+DROP_DECEL = 0.3  # m/s^2: a check slowing the table at least this fast is in its drop
+DROP_BAND = (0.1, 0.95)  # of the plan's speed: the drop's speeds that are fitted
+DROP_SAMPLES = 4  # checks in the drop, at least, for a fit
+DROP_SPREAD = 0.2  # of the plan's speed: the fitted speeds span at least this
+WALL_VISCOUS = 1000.0  # N s/m: a resistance rising faster with speed is an obstacle
+STALL_SHARE = 0.6  # of the largest push: a stall's Coulomb (the fit's b) is at least this
+
+
+def drop_resistance(speed: np.ndarray, push: np.ndarray, mass: float, period: float,
+                    plan_speed: float) -> tuple[int, float, float] | None:  # fmt: skip
+    """``(n, c, b)``: the table's resistance ``R = F - m a`` against its speed over the drop
+    that stopped it, fitted as ``R = c v + b`` (N s/m, N) on its ``n`` checks; None
+    without enough of a drop (module doc).
+
+    ``speed`` and ``push`` (N) are the table's measured speed and the hands' push along the
+    plan, one per check ``period`` s apart, oldest first; ``a_k = (v_k - v_{k-1}) / period``
+    at the speed ``(v_k + v_{k-1}) / 2`` between the two, pushed with ``F_k``.
+    The checks fitted are the latest run of checks in a row that slow the table at least
+    ``DROP_DECEL`` at a speed within ``DROP_BAND`` of ``plan_speed`` (m/s): at least
+    ``DROP_SAMPLES`` of them, spanning ``DROP_SPREAD`` of the plan's speed (a walking
+    ripple earlier, a table that stops in one check, or a table that never moved, give no
+    fit).
+    """
+    v = np.asarray(speed, dtype=float)
+    accel = np.diff(v) / period
+    v, force = (v[1:] + v[:-1]) / 2.0, np.asarray(push, dtype=float)[1:]
+    low, high = DROP_BAND
+    slowing = (accel <= -DROP_DECEL) & (v >= low * plan_speed) & (v <= high * plan_speed)
+    if not slowing.any():
+        return None
+    end = int(np.nonzero(slowing)[0][-1])  # the latest run of such checks: the drop
+    start = end
+    while start > 0 and slowing[start - 1]:
+        start -= 1
+    sel = slice(start, end + 1)
+    if end + 1 - start < DROP_SAMPLES or np.ptp(v[sel]) < DROP_SPREAD * plan_speed:
+        return None
+    resistance = force[sel] - mass * accel[sel]
+    c, b = np.polyfit(v[sel], resistance, 1)
+    return end + 1 - start, float(c), float(b)
 
 
 class JamDetector:
@@ -80,6 +141,10 @@ class JamDetector:
         self.recent = max(round(JAM_RECENT / period), 1)
         self.mass, self.viscous, self.coulomb = table
         self._buffer = np.zeros((checks, 6))  # v_plan (2), v_meas (2), force (2) per check
+        self._history = np.zeros((max(round(DROP_HISTORY / period), checks), 4))  # v_meas, F
+        self._kept = 0  # checks in the history (its newest row is _kept - 1 modulo its size)
+        self.kind = ""  # the latest True of sample: "jam", "pushed back" or "stall" (module doc)
+        self.drop: tuple[int, float, float] | None = None  # its drop's fit, (n, c N s/m, b N)
         self._sums = np.zeros(6)
         self._next, self._count = 0, 0
         self.last = (0.0, 0.0, 0.0, 0.0)  # planned travel (m), share moved, push, obstacle (N)
@@ -88,7 +153,7 @@ class JamDetector:
 
     def reset(self) -> None:
         self._sums[:] = 0.0
-        self._next = self._count = self._held = 0
+        self._next = self._count = self._held = self._kept = 0
         self.last = (0.0, 0.0, 0.0, 0.0)
 
     def sample(self, planned: np.ndarray, measured: np.ndarray, force: np.ndarray) -> bool:
@@ -98,6 +163,9 @@ class JamDetector:
             self._sums -= row
         row[0:2], row[2:4], row[4:6] = planned, measured, force
         self._sums += row
+        kept = self._history[self._kept % self._history.shape[0]]
+        kept[0:2], kept[2:4] = measured, force
+        self._kept += 1
         self._next = (self._next + 1) % self.checks
         self._count = min(self._count + 1, self.checks)
         if self._next == 0:
@@ -135,10 +203,26 @@ class JamDetector:
         yielded = float(np.mean(rows[:, 2] * ux + rows[:, 3] * uy)) / max(planned_speed, 1e-9)
         self.recent_push = recent
         if mean <= -JAM_BACK_SPEED:  # pushed back: nothing to wait for
+            self.kind, self.drop = "pushed back", None
             return True
         held = recent >= JAM_YIELD_SHARE * self.max_push and yielded < JAM_YIELD_RATIO
         self._held = self._held + 1 if held else 0
-        return self._held * self.period >= JAM_DWELL - 1e-9
+        if self._held * self.period < JAM_DWELL - 1e-9:
+            return False
+        self.drop = self._drop(ux, uy, planned_speed)
+        stall = self.drop is not None and self.drop[1] < WALL_VISCOUS
+        stall = stall and self.drop[2] >= STALL_SHARE * self.max_push
+        self.kind = "stall" if stall else "jam"
+        return True
+
+    def _drop(self, ux: float, uy: float, plan_speed: float) -> tuple[int, float, float] | None:
+        """:func:`drop_resistance` over the history, along ``u``."""
+        size = self._history.shape[0]
+        n = min(self._kept, size)
+        rows = self._history[(self._kept - n + np.arange(n)) % size]
+        speed = rows[:, 0] * ux + rows[:, 1] * uy
+        push = rows[:, 2] * ux + rows[:, 3] * uy
+        return drop_resistance(speed, push, self.mass, self.period, plan_speed)
 
 
 class Supervisor:
@@ -171,6 +255,9 @@ class Supervisor:
         self.stale = False
         self.stopped = False
         self.released = False
+        self.holding = False  # a stall: the operator's command that pushed into it is a stop
+        self.held_command: tuple | None = None  # (mode, axes) of that command
+        self.stalls = 0
 
     def stale_changed(self, t: float, stale: bool) -> None:
         if stale:
@@ -201,13 +288,17 @@ class Supervisor:
             self.over_since = None
             self.jam.reset()
             return
-        if planned is not None and self.jam.sample(planned, measured, force):
+        sampled = planned is not None and not self.holding  # holding: stopping at rest
+        if sampled and self.jam.sample(planned, measured, force):
             travel, moved, push, obstacle = self.jam.last
+            if self.jam.kind == "stall":
+                self._stalled(t, float(np.hypot(*force)))
+                return
             why = (
                 f"jam: the table moved {moved:.0%} of its planned {travel * 1e3:.0f} mm in "
                 f"{JAM_WINDOW:g} s while the hands pushed {push:.0f} N, {obstacle:.0f} N more "
                 f"than it takes; it does not yield at {self.jam.recent_push:.0f} N (the most "
-                f"the balance allows: {self.max_push:.0f} N)"
+                f"the balance allows: {self.max_push:.0f} N){self._drop_said()}"
             )
             self._jammed(t, why, float(np.hypot(*force)))
             return
@@ -221,6 +312,28 @@ class Supervisor:
         elif t - self.over_since >= JAM_TIME - 1e-9:
             self._jammed(t, f"jam: the hands' net force above {self.max_push:.0f} N for "
                             f"{JAM_TIME:g} s ({net:.0f} N now)", net)  # fmt: skip
+
+    def _drop_said(self) -> str:
+        """What the drop's fit says of a jam (module doc), for its event."""
+        if self.jam.kind == "pushed back":
+            return ", and it moves against the push"
+        if self.jam.drop is None:
+            return ", and no drop as it stopped tells friction from an obstacle"
+        n, c, b = self.jam.drop
+        return f"; as it stopped, it held back c v + b, c {c:.0f} N s/m, b {b:.0f} N ({n} checks)"
+
+    def _stalled(self, t: float, force: float) -> None:
+        n, c, b = self.jam.drop  # type: ignore[misc]
+        message = (
+            f"the table needs more than the balance allows: it does not yield at "
+            f"{self.jam.recent_push:.0f} N (the most: {self.max_push:.0f} N) and held it back "
+            f"with {b:.0f} N whatever its speed as it stopped ({c:.0f} N s/m over {n} checks: "
+            f"friction, not an obstacle): stopping, holding it"
+        )
+        data = {"force": force, "detector": "stall", "coulomb": b, "viscous": c}
+        self.events.append(Event(t=t, kind=Kind.SAFETY, message=message, data=data))
+        self.stopped, self.holding, self.held_command = True, True, None
+        self.stalls += 1
 
     def _jammed(self, t: float, why: str, force: float) -> None:
         self.jammed_at, self.stopped = t, True
@@ -236,6 +349,16 @@ class Supervisor:
                     time=now, mode=walking, axes=(0.0, 0.0, 0.0), buttons=frozenset({"stop"})
                 )
             return TeleopCommand(time=now, mode=Mode.HANDS, axes=(0.0, 0.0, 0.0))
+        if self.holding and command is not None:
+            asked = (command.mode, command.axes)
+            if self.held_command is None:  # the command that pushed into the stall
+                self.held_command = asked
+            if asked == self.held_command:
+                return replace(command, axes=(0.0, 0.0, 0.0), buttons=command.buttons | {"stop"})
+            self.holding, self.held_command = False, None  # the operator asks something else
+            self.jam.reset()
+            message = "the operator asks for another motion: commands resume after the stall"
+            self.events.append(Event(t=now, kind=Kind.SAFETY, message=message))
         if self.stale and command is not None:
             return replace(command, axes=(0.0, 0.0, 0.0), buttons=command.buttons | {"stop"})
         return command

@@ -1,0 +1,164 @@
+"""A stall is no jam (issue 25): the drop's fit, the detector's verdict, the hold.
+
+The jam detector's window tests and the release live in tests/test_safety.py; here the
+table is simulated in one dimension (mass 55 kg, pushed by the hands' force ``F`` along
+the plan) so that its speed falls the way a friction step or a viscous wall makes it fall.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wbmpc.core.events import Kind
+from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.reliability.supervisor import (
+    DROP_SAMPLES,
+    JAM_WINDOW,
+    STALL_SHARE,
+    WALL_VISCOUS,
+    JamDetector,
+    Supervisor,
+    drop_resistance,
+)
+
+CHECK = 0.01  # s between two checks
+MASS = 55.0  # kg
+TABLE = (MASS, 30.0, 20.0)  # the table as configured: kg, c N s/m, b N
+PLAN = 0.1  # m/s, the plan's table speed
+MOST = 120.0  # N, the largest push the balance allows
+
+
+def _table(viscous: float, coulomb: float, pushes, v0: float = PLAN) -> np.ndarray:
+    """The speed after each check of a table ``m v' = F - c v - b`` (sticking at rest while
+    ``F <= b``), the step solved exactly over each check (a stiff wall is no problem)."""
+    v, out = v0, []
+    for force in pushes:
+        if v <= 0.0 and force <= coulomb:
+            v = 0.0
+        else:
+            settle = (force - coulomb) / viscous
+            v = settle + (v - settle) * math.exp(-viscous * CHECK / MASS)
+            v = max(v, 0.0)
+        out.append(v)
+    return np.asarray(out)
+
+
+def _pushes(before: int, during: int, after: int, hard: float) -> np.ndarray:
+    """23 N while the table follows, 40 N while it drops, then ``hard``."""
+    return np.r_[np.full(before, 23.0), np.full(during, 40.0), np.full(after, hard)]
+
+
+def test_a_friction_step_stops_the_table_with_a_flat_resistance():
+    push = _pushes(10, 12, 0, 0.0)
+    speed = np.r_[np.full(10, PLAN), _table(180.0, 120.0, push[10:])]
+    n, c, b = drop_resistance(speed, push, MASS, CHECK, PLAN)
+    assert n >= DROP_SAMPLES
+    assert c == pytest.approx(180.0, abs=5.0) and b == pytest.approx(120.0, abs=1.0)
+    assert c < WALL_VISCOUS
+
+
+def test_a_viscous_wall_stops_it_with_a_steep_one():
+    push = _pushes(10, 12, 0, 0.0)
+    speed = np.r_[np.full(10, PLAN), _table(2000.0 + 30.0, 20.0, push[10:])]
+    n, c, b = drop_resistance(speed, push, MASS, CHECK, PLAN)
+    assert n >= DROP_SAMPLES and c > WALL_VISCOUS
+    assert b < STALL_SHARE * MOST
+
+
+def test_a_ripple_before_the_drop_is_not_fitted():
+    """The push case's walking ripple slows the table by 0.3-0.4 m/s^2 now and then: only
+    the latest run of slowing checks is the drop."""
+    ripple = PLAN * (0.8 + 0.05 * np.sin(np.arange(30) * 2.0 * np.pi / 12.0))
+    push = _pushes(30, 12, 0, 0.0)
+    speed = np.r_[ripple, _table(180.0, 120.0, push[30:], v0=ripple[-1])]
+    n, c, b = drop_resistance(speed, push, MASS, CHECK, PLAN)
+    assert n <= 12 and c == pytest.approx(180.0, abs=5.0) and b == pytest.approx(120.0, abs=1.0)
+
+
+@pytest.mark.parametrize(
+    "speed",
+    [
+        np.r_[np.full(10, PLAN), np.zeros(10)],  # stopped within one check: a rigid block
+        np.zeros(20),  # never moved
+        np.full(20, PLAN),  # never stopped
+    ],
+    ids=["one check", "still", "moving"],
+)
+def test_no_drop_no_fit(speed):
+    assert drop_resistance(speed, np.full(speed.size, 50.0), MASS, CHECK, PLAN) is None
+
+
+def _detect(viscous: float, coulomb: float, hard: float, extra: int = 40):
+    """Feed the detector a table that follows for 0.3 s, then meets ``viscous``/``coulomb``
+    while the hands push 40 N for 0.2 s, then ``hard`` N; the first check it fires at."""
+    detector = JamDetector(round(JAM_WINDOW / CHECK), CHECK, 100.0, TABLE, max_push=MOST)
+    push = _pushes(30, 20, extra, hard)
+    speed = np.r_[np.full(30, PLAN), _table(viscous, coulomb, push[30:])]
+    for k, (v, f) in enumerate(zip(speed, push, strict=True)):
+        if detector.sample(np.array([PLAN, 0.0]), np.array([v, 0.0]), np.array([f, 0.0])):
+            return k, detector
+    return None, detector
+
+
+def test_a_table_that_needs_more_than_the_balance_allows_is_a_stall():
+    """Friction x6 (c 180 N s/m, b 120 N): the hands push 118 N, the table stays still."""
+    k, detector = _detect(180.0, 120.0, 118.0)
+    assert k is not None and detector.kind == "stall"
+    n, c, b = detector.drop
+    assert c < WALL_VISCOUS and b == pytest.approx(120.0, abs=1.0) and n >= DROP_SAMPLES
+
+
+def test_a_stiff_wall_is_a_jam():
+    """5000 N s/m: stopped within 3 checks (too few to fit), creeping 1.8 cm/s at 110 N."""
+    k, detector = _detect(5030.0, 20.0, 110.0)
+    assert k is not None and detector.kind == "jam" and detector.drop is None
+
+
+def test_a_table_that_yields_at_the_largest_push_is_neither():
+    k, _ = _detect(120.0, 80.0, 110.0)  # friction x4: moving again at 110 N
+    assert k is None
+
+
+class Loop:
+    held = True
+
+    def grasped(self) -> bool:
+        return self.held
+
+
+def test_a_stall_stops_and_holds_until_the_operator_asks_something_else():
+    loop, events = Loop(), []
+    s = Supervisor(events, CHECK, TABLE, force_limit=100.0, grasped=loop.grasped, max_push=MOST)
+    push = _pushes(30, 20, 60, 118.0)
+    speed = np.r_[np.full(30, PLAN), _table(180.0, 120.0, push[30:])]
+    for k, (v, f) in enumerate(zip(speed, push, strict=True)):
+        s.check(k * CHECK, np.array([PLAN, 0.0]), np.array([v, 0.0]), np.array([f, 0.0]))
+    (said,) = [e for e in events if e.kind is Kind.SAFETY]
+    assert said.data["detector"] == "stall" and "holding it" in said.message
+    assert said.data["coulomb"] == pytest.approx(120.0, abs=1.0)
+    assert s.stopped and s.holding and s.jammed_at is None and s.stalls == 1
+    forward = TeleopCommand(time=1.0, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
+    for k in range(5):  # the operator keeps pushing: a stop, never HANDS (no release)
+        sent = s.filter(1.0 + 0.15 * k, forward, Mode.OBJECT)
+        assert sent.stop and sent.mode is Mode.OBJECT and sent.axes == (0.0, 0.0, 0.0)
+    for k in range(100):  # at rest, holding: nothing more is said, nothing released
+        s.check(2.0 + k * CHECK, np.zeros(2), np.zeros(2), np.array([118.0, 0.0]))
+    assert not s.released and len(events) == 1
+    back = TeleopCommand(time=3.0, mode=Mode.OBJECT, axes=(-1.0, 0.0, 0.0))
+    assert s.filter(3.0, back, Mode.OBJECT) is back  # something else: resumes
+    assert not s.holding and "commands resume" in events[-1].message
+    assert s.filter(3.15, forward, Mode.OBJECT) is forward  # the stall is over
+
+
+def test_a_jam_still_releases():
+    loop, events = Loop(), []
+    s = Supervisor(events, CHECK, TABLE, force_limit=100.0, grasped=loop.grasped, max_push=MOST)
+    push = _pushes(30, 20, 40, 110.0)
+    speed = np.r_[np.full(30, PLAN), _table(5030.0, 20.0, push[30:])]
+    for k, (v, f) in enumerate(zip(speed, push, strict=True)):
+        s.check(k * CHECK, np.array([PLAN, 0.0]), np.array([v, 0.0]), np.array([f, 0.0]))
+    assert s.jammed_at is not None and not s.holding
+    assert events[-1].data["detector"] == "jam" and "no drop" in events[-1].message
