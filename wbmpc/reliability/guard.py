@@ -36,7 +36,8 @@ is a handful of numpy calls; the detectors that can wait run every ``CHECK_TICKS
 
 ``outcome`` in the summary: "release" (the supervisor let go), "stop" (a safety stop
 happened: STOP_AFTER rejections, a stale sensor, a stop plan, a jam without release, or
-a stall: a table that needs more than the balance allows, held at rest), else "continue". See ``docs/reliability.md``.
+a stall: a table that needs more than the balance allows, held at rest), else
+"continue". See ``docs/reliability.md``.
 """
 
 from __future__ import annotations

@@ -46,7 +46,8 @@ least ``DROP_DECEL`` at a speed within ``DROP_BAND`` of the plan's
 (:func:`drop_resistance`). A friction step stops the table at a constant rate: ``R`` is
 flat, ``c`` small (measured in the loop: x6 push c 181 N s/m, b 117 N over 7 checks; x6
 pull 110 N s/m, 123 N over 7); an obstacle that gives stops it in a few checks with
-``R`` rising steeply with the speed (the jam: 3933 N s/m, b 34 N, over 5 checks). A table that does not yield at the largest push and whose drop fits
+``R`` rising steeply with the speed (the jam: 3933 N s/m, b 34 N, over 5 checks). A table
+that does not yield at the largest push and whose drop fits
 ``c < WALL_VISCOUS`` with ``b >= STALL_SHARE max_push`` is a **stall**: it needs more than
 the balance allows, and the robot stops and holds it. Anything else (no drop long enough
 to fit, a steep or a weak resistance, a table pushed back, the force backstop) is a jam.
