@@ -144,6 +144,8 @@ def test_a_stall_stops_and_holds_until_the_operator_asks_something_else():
     for k in range(5):  # the operator keeps pushing: a stop, never HANDS (no release)
         sent = s.filter(1.0 + 0.15 * k, forward, Mode.OBJECT)
         assert sent.stop and sent.mode is Mode.OBJECT and sent.axes == (0.0, 0.0, 0.0)
+    shaky = TeleopCommand(time=1.8, mode=Mode.OBJECT, axes=(0.93, 0.05, -0.02))  # a live stick
+    assert s.filter(1.8, shaky, Mode.OBJECT).stop and s.holding
     for k in range(100):  # at rest, holding: nothing more is said, nothing released
         s.check(2.0 + k * CHECK, np.zeros(2), np.zeros(2), np.array([118.0, 0.0]))
     assert not s.released and len(events) == 1
@@ -151,6 +153,20 @@ def test_a_stall_stops_and_holds_until_the_operator_asks_something_else():
     assert s.filter(3.0, back, Mode.OBJECT) is back  # something else: resumes
     assert not s.holding and "commands resume" in events[-1].message
     assert s.filter(3.15, forward, Mode.OBJECT) is forward  # the stall is over
+
+
+@pytest.mark.parametrize(
+    "mode, axes",
+    [(Mode.OBJECT, (0.0, 0.0, 0.0)), (Mode.OBJECT, (0.0, 1.0, 0.0)), (Mode.ROBOT, (1.0, 0, 0))],
+    ids=["let go", "sideways", "another mode"],
+)
+def test_a_hold_ends_when_the_operator_stops_asking_for_it(mode, axes):
+    s = Supervisor([], CHECK, TABLE, force_limit=100.0, grasped=Loop().grasped, max_push=MOST)
+    s.stopped = s.holding = True  # as _stalled leaves it
+    forward = TeleopCommand(time=1.0, mode=Mode.OBJECT, axes=(1.0, 0.0, 0.0))
+    assert s.filter(1.0, forward, Mode.OBJECT).stop
+    other = TeleopCommand(time=1.15, mode=mode, axes=axes)
+    assert s.filter(1.15, other, Mode.OBJECT) is other and not s.holding
 
 
 def test_a_jam_still_releases():

@@ -56,10 +56,11 @@ to fit, a steep or a weak resistance, a table pushed back, the force backstop) i
 HANDS with zero axes: the mode machine defers the switch until the robot is at rest,
 and HANDS opens the grippers (release); the operator's commands are ignored for the
 rest of the run. On a stall (an event with ``detector`` "stall") the command that pushed
-into it becomes a stop for as long as the operator keeps asking it (same mode and axes):
-the robot comes to rest still holding the table (outcome "stop"); any other command
-resumes (the window test starts afresh). While a sensor is stale the commands are a stop.
-SI units.
+into it becomes a stop for as long as the operator keeps asking for it (the same mode,
+axes the same way: a positive dot product with its axes): the robot comes to rest still
+holding the table (outcome "stop"); any other command (another mode, the stick let go,
+turned or reversed) resumes, the window test starting afresh. While a sensor is stale the
+commands are a stop. SI units.
 """
 
 from __future__ import annotations
@@ -350,10 +351,11 @@ class Supervisor:
                 )
             return TeleopCommand(time=now, mode=Mode.HANDS, axes=(0.0, 0.0, 0.0))
         if self.holding and command is not None:
-            asked = (command.mode, command.axes)
             if self.held_command is None:  # the command that pushed into the stall
-                self.held_command = asked
-            if asked == self.held_command:
+                self.held_command = (command.mode, command.axes)
+            mode, axes = self.held_command
+            same_way = float(np.dot(axes, command.axes)) > 0.0  # a live stick's noise too
+            if command.mode is mode and same_way:
                 return replace(command, axes=(0.0, 0.0, 0.0), buttons=command.buttons | {"stop"})
             self.holding, self.held_command = False, None  # the operator asks something else
             self.jam.reset()
