@@ -9,36 +9,6 @@ import numpy as np
 from wbmpc.core.geometry import interp_columns
 from wbmpc.sim.compiled import CycleArrays
 
-#: s over which the planned ZMP the stabilizer tracks passes from the plan executed before
-#: a switch to the plan taken (:class:`ZmpBlend`).
-BLEND_TIME = 0.05
-
-
-@dataclass(frozen=True)
-class ZmpBlend:
-    """The torso plan executed before the plan switch at ``start`` (s).
-
-    The new plan starts from the old one's point-mass state (position, velocity,
-    acceleration: its CoM is continuous), but its ZMP under the newly predicted hand force
-    (Eq. 4) is not: 9 mm median and 26 mm at worst between two plans at their switch in a
-    push. Tracked as a step, that ZMP jump kicks the stabilizer, and the hands, welded to
-    the table, feel it: a 10-25 N transient after every switch, which at Δt = 50 ms (three
-    switches where there was one) set the table surging 0.05-0.15 m/s under the online
-    force model. Over the next ``duration`` s the planned ZMP goes from the old plan's to
-    the new one's along the smoothstep ``w = 3 u^2 - 2 u^3``, ``u = (t - start) /
-    duration``: ``p(t) = (1 - w) p_old(t) + w p_new(t)``, continuous at both ends. CoM,
-    joints and hand forces are continuous at a switch already and are not blended."""
-
-    torso: object  # the previous plan's wbmpc.torso_layer.problem.TorsoHorizonSolution
-    start: float
-    duration: float = BLEND_TIME
-
-    def zmp(self, times: np.ndarray, zmp: np.ndarray) -> np.ndarray:
-        """The planned ZMP (n, 2) of the new plan at ``times`` (s), blended."""
-        u = np.clip((times - self.start) / self.duration, 0.0, 1.0)[:, None]
-        weight = u * u * (3.0 - 2.0 * u)
-        return (1.0 - weight) * self.torso.interpolate(times)[2] + weight * zmp
-
 
 @dataclass(frozen=True, kw_only=True)
 class CycleSamples:
@@ -71,14 +41,10 @@ class CycleSamples:
         period: float,
         first: int = 0,
         model=None,
-        blend: ZmpBlend | None = None,
     ) -> CycleSamples:
-        """Ticks ``first`` to ``ticks - 1`` of the cycle from ``start`` (s), ``period`` apart;
-        ``blend``: the plan before the last switch, while its ZMP blends out."""
+        """Ticks ``first`` to ``ticks - 1`` of the cycle from ``start`` (s), ``period`` apart."""
         times = start + period * np.arange(first, ticks)
         com, velocity, zmp = state.torso.interpolate(times)
-        if blend is not None:
-            zmp = blend.zmp(times, zmp)
         forces = None
         if hand_plan is not None:
             plan_times, plan_forces = hand_plan

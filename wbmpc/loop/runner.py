@@ -18,9 +18,7 @@ from there. Each tick samples the plan, moves it by the feet's drift, runs the e
 ``trace_ticks`` ticks. The jobs that run on one tick of every five take distinct ticks
 (the trace sample on the first, the force model's measurement on the third, the run
 guard's detectors on the fourth, the full fall check on the fifth), so that no tick
-carries two of them: they set the tick's p99. For 50 ms after a plan switch the planned
-ZMP the stabilizer tracks blends from the old plan's to the new one's
-(:class:`~wbmpc.loop.cycle_samples.ZmpBlend`). SI units: m, s, rad, N.
+carries two of them: they set the tick's p99. SI units: m, s, rad, N.
 """
 
 from __future__ import annotations
@@ -45,7 +43,7 @@ from wbmpc.loop.closed_loop import (
     drifted_configuration,
     feet_drift,
 )
-from wbmpc.loop.cycle_samples import CycleSamples, ZmpBlend
+from wbmpc.loop.cycle_samples import CycleSamples
 from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.settings import RunSettings
 from wbmpc.planning.observer import CycleEvent
@@ -100,8 +98,6 @@ class Runner:
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
-        self._executed = None  # the plan the last segment executed
-        self._blend: ZmpBlend | None = None  # from the plan before the last switch
         self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
         self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
         self._tick_of_setting = (
@@ -192,11 +188,8 @@ class Runner:
         loop.grasp_control.follow(state.plan, start, self.events)
         self.guard.cycle(start, state, self.drift, last - first)  # the detectors' view
         self._landings(state, start, (last - first) * control)
-        self._blend_for(state, start)
         model = loop.robot.model if self.settings.tick == "compiled" else None
-        plan = CycleSamples.of(
-            state, loop.hand_plan(state), now, last, control, first, model, self._blend
-        )
+        plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first, model)
         if self._latency_open is not None:  # the first tick of the plan just taken
             self._close_latency(start)
         for i in range(last - first):
@@ -206,16 +199,6 @@ class Runner:
             if not alive:
                 return False
         return True
-
-    def _blend_for(self, state, start: float) -> None:
-        """The planned ZMP blends from the plan executed before ``state`` was taken at
-        ``start`` (s) until the blend is over (:class:`~wbmpc.loop.cycle_samples.ZmpBlend`)."""
-        executed = self._executed
-        if executed is not None and state is not executed:
-            self._blend = ZmpBlend(executed.torso, start)
-        elif self._blend is not None and start >= self._blend.start + self._blend.duration:
-            self._blend = None
-        self._executed = state
 
     def _close_latency(self, start: float) -> None:
         """The stick-to-motion latency of the plan whose first tick is at ``start``."""
