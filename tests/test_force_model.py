@@ -11,14 +11,12 @@ from wbmpc.force.evaluation import replay_prediction_error
 from wbmpc.force.files import load_force_model, model_path, save_force_model
 from wbmpc.force.fit import SampleScreen, fit_friction, solve_eq8
 from wbmpc.force.model import (
-    HELD_FILTER,
     FrictionForceModel,
     FrictionParams,
     PlannedMotion,
     ReactiveForceModel,
     WrenchSample,
     hand_forces,
-    held_sample,
     wrench_on_object,
 )
 from wbmpc.force.online import OnlineForceModel, OnlineSettings
@@ -531,36 +529,3 @@ def test_no_prediction_passes_the_largest_push():
     assert _push_at(model, speed=0.1) == pytest.approx(model.settings.max_force)
     assert _push_at(model, speed=0.05) == pytest.approx(model.settings.max_force)
     assert _push_at(model, speed=0.001) == 0.0
-
-
-def _sample(t, force, velocity=(0.1, 0.0, 0.0), in_contact=True):
-    return WrenchSample(time=t, velocity=np.array(velocity), force=np.array(force),
-                        torque=0.0, in_contact=in_contact)  # fmt: skip
-
-
-def test_the_held_measurement_is_low_passed():
-    """A step in the measured force reaches the held one as 1 - exp(-t / T)."""
-    held = _sample(0.0, [20.0, 0.0])
-    for k in range(1, 31):  # 10 ms samples, 0.3 s
-        held = held_sample(held, _sample(0.01 * k, [20.0, 10.0]))
-    assert held.time == pytest.approx(0.3)
-    assert held.force[1] == pytest.approx(10.0 * (1.0 - np.exp(-0.3 / HELD_FILTER)), rel=1e-12)
-    assert held.force[0] == pytest.approx(20.0, rel=1e-12)
-
-
-def test_a_first_sample_a_gap_or_a_new_contact_is_held_as_it_is():
-    first = _sample(0.0, [5.0, 5.0])
-    assert held_sample(None, first) is first
-    late = _sample(10.0, [30.0, 0.0])
-    assert held_sample(first, late) is late  # more than 5 T since the last
-    released = _sample(0.01, [0.0, 0.0], in_contact=False)
-    assert held_sample(first, released) is released
-    assert held_sample(first, late, None) is late
-
-
-def test_the_friction_model_holds_the_low_passed_sample_and_the_reactive_the_raw_one():
-    a, b = _sample(0.0, [20.0, 0.0]), _sample(0.01, [20.0, 12.0])
-    friction = FrictionForceModel(FrictionParams(viscous=30.0, coulomb=20.0)).observe(a).observe(b)
-    reactive = ReactiveForceModel().observe(a).observe(b)
-    assert 0.0 < friction.latest.force[1] < 1.0  # 12 N x (1 - exp(-0.01 / 0.3))
-    assert reactive.latest is b  # the paper's baseline: the last measurement

@@ -257,39 +257,6 @@ class FrictionParams:
         )
 
 
-#: s: the time constant of the low-pass the measurement a model holds goes through
-#: (:func:`held_sample`).
-HELD_FILTER = 0.3
-
-
-def held_sample(previous: WrenchSample | None, sample: WrenchSample,
-                time_constant: float | None = HELD_FILTER) -> WrenchSample:  # fmt: skip
-    """The measurement a model holds after ``sample``: ``sample`` low-passed with the one
-    it held before, ``h <- h + α (x - h)``, ``α = 1 - exp(-Δt / T)`` (``T =
-    time_constant`` s, ``Δt`` since the previous) on the velocity, the force and the
-    torque. A single sample at the hands is noisy (the gait's ripple, tens of newtons):
-    held over a whole horizon, it moved each new plan's predicted force, and so its ZMP,
-    at the plan's start away from the previous plan's (in a push: 11 mm median, 26 mm
-    at worst; with T = 0.3 s, 1.8 and 4.0 mm). A first sample, one after a gap of more than
-    ``5 T``, a change of contact, or no ``time_constant`` (the reactive baseline) is taken
-    as it is."""
-    if time_constant is None or previous is None or not previous.finite:
-        return sample
-    if previous.in_contact != sample.in_contact:
-        return sample
-    dt = sample.time - previous.time
-    if not dt > 0.0 or dt > 5.0 * time_constant:
-        return sample
-    a = 1.0 - math.exp(-dt / time_constant)
-    return WrenchSample(
-        time=sample.time,
-        velocity=previous.velocity + a * (sample.velocity - previous.velocity),
-        force=previous.force + a * (sample.force - previous.force),
-        torque=previous.torque + a * (sample.torque - previous.torque),
-        in_contact=sample.in_contact,
-    )
-
-
 class ForceModel(ABC):
     """Predicts the hands' force on the object along the horizon.
 
@@ -299,16 +266,11 @@ class ForceModel(ABC):
 
     name: ClassVar[str]
     latest: WrenchSample | None
-    #: s: the low-pass of the held measurement (:func:`held_sample`); None: the raw sample
-    held_filter: ClassVar[float | None] = HELD_FILTER
 
     def observe(self, sample: WrenchSample) -> ForceModel:
         """The model after measuring ``sample`` (a non-finite or older sample is ignored)."""
         newer = self.latest is None or sample.time > self.latest.time
-        if not (sample.finite and newer):
-            return self
-        held = held_sample(self.latest, sample, self.held_filter)
-        return replace(self, latest=held)  # type: ignore[type-var]
+        return replace(self, latest=sample) if sample.finite and newer else self  # type: ignore[type-var]
 
     @abstractmethod
     def predict(
@@ -342,7 +304,6 @@ class ReactiveForceModel(ForceModel):
 
     latest: WrenchSample | None = None
     name: ClassVar[str] = "reactive"
-    held_filter: ClassVar[float | None] = None  # the paper's: the last measurement, raw
 
     def predict(self, motion: PlannedMotion, measured: WrenchSample | None = None):
         m = self._measured(measured)

@@ -64,7 +64,6 @@ from wbmpc.force.model import (
     ReactiveForceModel,
     WrenchSample,
     friction_prediction,
-    held_sample,
 )
 
 Pending = tuple[tuple[float, float, float], ...]
@@ -299,7 +298,7 @@ class OnlineForceModel(ForceModel):
             since = (since if since is not None else sample.time) if sample.in_contact else None
             changes["contact_since"] = since
             if self.last_time is None or sample.time > self.last_time:
-                changes.update(latest=held_sample(self.latest, sample), last_time=sample.time)
+                changes.update(latest=sample, last_time=sample.time)
         reason = screen.check(sample, self.last_time, since)
         reasons = [reason] if reason is not None else []
         if reason is None:
