@@ -397,6 +397,7 @@ class WholeBodyIK:
         anchor = np.asarray(q, dtype=float).copy()
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
         terms = self.terms(kin, targets) if first is None else first.terms
+        stance = self.settings.stance_foot_tolerance
         for iteration in range(1, max_iterations + 1):
             if first is not None:  # the batch's QP (module wbmpc.wholebody.batch)
                 lb, ub = self.limit.bounds(kin.q, anchor, period) if box is None else box
@@ -413,15 +414,33 @@ class WholeBodyIK:
             current = self._stance_correction(current, dq, a_eq, lb, ub, terms[0], targets)
             kin = self.kinematics(current)
             residuals = self.residuals(kin, targets)  # errors only: Jacobians if needed
-            if iteration == max_iterations or residuals.within(self.settings, stance=False):
+            projected = False
+            if residuals.within(self.settings, stance=False):
+                if residuals.stance <= stance:
+                    break
+                # The projection moves the soft tasks too (a seed far from the stance
+                # contacts: by millimetres); while it moves one out of its tolerance and
+                # steps remain, go on from the projected configuration.
+                current, kin, residuals = self._projected(kin, targets, period, anchor)
+                projected = True
+                if iteration == max_iterations or residuals.within(self.settings, stance=False):
+                    break
+            elif iteration == max_iterations:
                 break
             terms = self.terms(kin, targets)
-        if residuals.stance > self.settings.stance_foot_tolerance:  # rare: fresh Jacobians
-            hard = self.terms(kin, targets, stance_only=True)[0]
-            current = self._project(kin, hard, period, anchor)
-            kin = self.kinematics(current)
-            residuals = self.residuals(kin, targets)
+        if not projected and residuals.stance > stance:  # rare: fresh Jacobians
+            current, kin, residuals = self._projected(kin, targets, period, anchor)
         return current, residuals, iteration
+
+    def _projected(
+        self, kin: Kinematics, targets: IKTargets, period: float, anchor: FloatArray
+    ) -> tuple[FloatArray, Kinematics, TaskResiduals]:
+        """:meth:`_project` onto the stance contacts with fresh Jacobians, its kinematics
+        and residuals."""
+        hard = self.terms(kin, targets, stance_only=True)[0]
+        current = self._project(kin, hard, period, anchor)
+        kin = self.kinematics(current)
+        return current, kin, self.residuals(kin, targets)
 
     def _stance_correction(
         self,
