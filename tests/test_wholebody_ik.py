@@ -313,6 +313,25 @@ def test_one_step_then_projection_meets_the_stance_tolerance(ik, cases):
     assert steps == 1 and residuals.stance < 1e-6
 
 
+def test_solve_goes_on_when_the_projection_moves_a_soft_task_out(robot, cases):
+    """A seed off the stance contacts (the left leg's joints moved by centimetres of
+    radian, as a previous plan's sample where that foot stood elsewhere): its first step
+    meets every soft task but leaves the stance sole off; projecting it back moves the
+    CoM out of its tolerance. Solve takes its next step from there instead of returning
+    an invalid sample (the G1's rejected g1_rotate plans, docs/robots.md)."""
+    ik = WholeBodyIK(robot)
+    q = cases["step_in_place"].q0
+    targets = _targets_here(ik, q, com=ik.kinematics(q).com + np.array([-0.0089, -0.0201, 0.0]))
+    seed = q.copy()
+    legs = np.array(robot.chain_v_indices["left_leg"]) + 1
+    seed[legs] += 0.95 * np.array([-0.0321, -0.0145, 0.0059, 0.0067, -0.008, -0.0136])
+    _, one, _ = ik.solve(q, targets, 0.15, 1, start=seed)
+    assert one.stance <= ik.settings.stance_foot_tolerance  # projected
+    assert not one.within(ik.settings)  # ... and out of a soft tolerance
+    _, more, steps = ik.solve(q, targets, 0.15, 3, start=seed)
+    assert steps == 2 and more.within(ik.settings)
+
+
 def test_targets_along_matches_targets_at(cases):
     """The horizon's targets, built in one pass, are those of :func:`targets_at`."""
     from wbmpc.wholebody.references import targets_along, targets_at
