@@ -27,8 +27,6 @@ KNOWN = {
     "fig5_sequence": "the back-handle regrasp at 106.2 s misses by 6.2 cm: the feet have "
     "drifted 3-4 cm and 0.068 rad under the open-loop script and the hands' aim moves "
     "4 mm per cycle (issue 23, item 4)",
-    "g1_rotate": "the G1's first plan is rejected at 0 s and the degrader's half speed ends "
-    "it in a safety stop the scenario does not expect (issue 27, docs/robots.md)",
 }
 
 
