@@ -105,3 +105,34 @@ def test_sampling_needs_the_workspaces_table(tmp_path):
     with pytest.raises(ModelFileError) as caught:
         workspaces_section(load_robot(str(path)))
     assert caught.value.field == "workspaces" and caught.value.path == path
+
+
+def _single_support_reaches(robot, y: float) -> bool:
+    """Both legs of ``robot`` hold their soles flat with the pelvis over the left (stance)
+    sole at the standing height and the right sole at (0, -y) on the floor."""
+    ws, model = workspaces_section(robot), robot.model
+    data = robot.new_data()
+    q = robot.q_reference.copy()
+    pin.framesForwardKinematics(model, data, q)
+    soles = [data.oMf[robot.frame_ids[s]].translation[2] for s in ("left_sole", "right_sole")]
+    q[:3] = [0.0, 0.0, q[2] - float(np.mean(soles))]
+    q[3:7] = [0.0, 0.0, 0.0, 1.0]
+    ok = True
+    for side, target in (("left", pin.SE3.Identity()),
+                         ("right", pin.SE3(np.eye(3), np.array([0.0, -y, 0.0])))):  # fmt: skip
+        v = list(robot.chain_v_indices[f"{side}_leg"])
+        ok = ok and solve_leg(robot, data, q, f"{side}_sole", target, [i + 1 for i in v], v, ws)
+    return ok
+
+
+def test_the_g1s_lateral_cap_is_what_its_swing_leg_reaches_in_single_support():
+    """models/g1.toml caps P at |y| 0.25 m: with the pelvis over the stance sole its swing
+    leg keeps the sole flat there but not at the 0.275 m g1_rotate planned under the old
+    0.32 m cap (the ankle roll's +-0.262 rad; docs/robots.md). P's polygon is that cap."""
+    robot = load_robot("g1")
+    lateral = workspaces_section(robot).region_caps[2]
+    assert lateral == 0.25
+    assert _single_support_reaches(robot, lateral)
+    assert not _single_support_reaches(robot, 0.275)
+    ys = np.abs(np.asarray(robot.model_file.footstep_region.polygon[1::2]))
+    assert ys.max() == pytest.approx(lateral)
