@@ -21,6 +21,10 @@ what bounded the plan over the steady part: per moving step its fraction of the
 command and, for a step cut short, the constraint that cut it (a constraint of P or
 W_T, ``wbmpc.object_layer.plan.StepRecord``) with its violation at the commanded step.
 
+``--robot g1`` runs the same cases on the Unitree G1 (models/g1.toml) with its default
+table (the g1_* scenarios': 25 kg, c = 15 N s/m, b = 10 N, back handles at 0.78 m, 0.6 m
+ahead) and the targets of issue 27; the 70 and 90 kg cases are Talos's only.
+
 Writes ``DIR/results.json`` (``{"cases": [...]}``), ``DIR/results.md`` and
 ``DIR/tracking.png``; each run's directory (trace, summary) is kept under ``DIR/runs``.
 Run again with ``--cases``, only those are run again (the others are kept from
@@ -36,6 +40,7 @@ import json
 import math
 import platform
 import shutil
+import sys
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -65,6 +70,19 @@ TARGETS = {  # ratio the issue asks for (issue 15), per case
     "push_90kg": 0.5, "pull_90kg": 0.5,
 }  # fmt: skip
 ROBOT_FORWARD_TARGET = 0.25  # m/s achieved, ROBOT mode forward
+# Per robot: its default table (the shipped scenarios': mass kg, c N s/m, b N, size m,
+# handles and x ahead of p_R m), the targets and the ROBOT forward speed (m/s) asked.
+ROBOTS = {
+    "talos": dict(table=dict(mass=55.0, c=30.0, b=20.0, size=(0.8, 0.6, 0.75),
+                             handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),), x=0.81),
+                  targets=TARGETS, forward=ROBOT_FORWARD_TARGET),
+    "g1": dict(table=dict(mass=25.0, c=15.0, b=10.0, size=(0.6, 0.5, 0.6),
+                          handles=(((-0.33, 0.15, 0.78), (-0.33, -0.15, 0.78)),), x=0.6),
+               targets={"push": 0.9, "pull": 0.9, "sideways_left": 0.7, "sideways_right": 0.7,
+                        "rotate_left": 0.5, "rotate_right": 0.5},
+               forward=0.3),
+}  # fmt: skip
+HEAVY = ("push_70kg", "pull_70kg", "push_90kg", "pull_90kg")  # Talos's loads only
 
 
 @dataclass(frozen=True)
@@ -115,28 +133,30 @@ def cases(command_s: float = COMMAND_S) -> tuple[Case, ...]:
 CASES = cases()
 
 
-def table(load_kg: float) -> ObjectSpec:
-    """The shipped 55 kg table with ``load_kg`` on it (c and b in proportion)."""
+def table(load_kg: float, robot: str = "talos") -> ObjectSpec:
+    """The robot's default table, scaled to ``load_kg`` from Talos's 55 kg (c and b in
+    proportion): Talos's 55 kg table itself, the G1's 25 kg one at 55."""
+    base = ROBOTS[robot]["table"]
     scale = load_kg / BASE["mass"]
     return ObjectSpec(
-        mass=load_kg,
-        viscous=BASE["c"] * scale,
-        coulomb=BASE["b"] * scale,
-        size=(0.8, 0.6, 0.75),
-        handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
-        pose=Pose2D(0.81, 0.0, 0.0),
+        mass=base["mass"] * scale,
+        viscous=base["c"] * scale,
+        coulomb=base["b"] * scale,
+        size=base["size"],
+        handles=base["handles"],
+        pose=Pose2D(base["x"], 0.0, 0.0),
     )
 
 
-def scenario(case: Case, command_s: float = COMMAND_S) -> Scenario:
-    obj = table(case.load_kg) if case.mode is Mode.OBJECT else None
+def scenario(case: Case, command_s: float = COMMAND_S, robot: str = "talos") -> Scenario:
+    obj = table(case.load_kg, robot) if case.mode is Mode.OBJECT else None
     entries = tuple(
         CommandEntry(start=a, end=b, mode=case.mode, axes=axes, buttons=frozenset())
         for a, b, axes in case.segments
     )
     return Scenario(
         path=Path(f"{case.name}.toml"), name=case.name, description=f"benchmark {case.name}",
-        duration=command_s + REST_S, model="talos", interpretation=Interpretation.BOUNDED,
+        duration=command_s + REST_S, model=robot, interpretation=Interpretation.BOUNDED,
         robot_pose=Pose2D(0.0, 0.0, 0.0), grasping=obj is not None, obj=obj, entries=entries,
     )  # fmt: skip
 
@@ -202,7 +222,12 @@ def step_summary(records, part) -> dict:
 
 
 def run_case(
-    case: Case, out: Path, constants: ObjectLayerConstants, command_s=COMMAND_S, timing=None
+    case: Case,
+    out: Path,
+    constants: ObjectLayerConstants,
+    command_s=COMMAND_S,
+    timing=None,
+    robot: str = "talos",
 ):
     """``timing``: RunSettings' command_period and planning_delay (None: the model's)."""
     sampler = Sampler(case.mode)
@@ -211,7 +236,11 @@ def run_case(
     shutil.rmtree(run_dir, ignore_errors=True)  # a case run again replaces its record
     part = steady(command_s)
     summary = run_closed_loop(
-        scenario(case, command_s), run_dir, settings=settings, observers=(sampler,), report=False
+        scenario(case, command_s, robot),
+        run_dir,
+        settings=settings,
+        observers=(sampler,),
+        report=False,
     )
     times, poses = np.array(sampler.times), np.array(sampler.poses)
     poses[:, 2] = np.unwrap(poses[:, 2])
@@ -227,7 +256,8 @@ def run_case(
     return {
         "name": case.name,
         "mode": case.mode.value,
-        "load_kg": case.load_kg,
+        "robot": robot,
+        "load_kg": table(case.load_kg, robot).mass if case.load_kg is not None else None,
         "commanded": worst["commanded"],
         "achieved": worst["achieved"],
         "ratio": worst["ratio"],
@@ -235,7 +265,7 @@ def run_case(
         "zmp_min_margin_m": float(summary["zmp_min_margin_m"]),
         "zmp_min_margin_real_m": float(summary["zmp_min_margin_real_m"]),
         "axes": axes,
-        "target": TARGETS.get(case.name),
+        "target": ROBOTS[robot]["targets"].get(case.name),
         "steps": step_summary(records, part),
         "plans_rejected": summary["plans_rejected"],
         "object_ms_median": summary.get("object_ms_median"),
@@ -248,11 +278,16 @@ def verdict(case: dict) -> str:
     if case["fell"]:
         return "FELL"
     if case["name"] == "robot_forward":
-        return "ok" if case["achieved"] >= ROBOT_FORWARD_TARGET else "short"
+        return "ok" if case["achieved"] >= _forward_target(case) else "short"
     target = case.get("target")
     if target is None:
         return "-"
     return "ok" if case["ratio"] >= target else "short"
+
+
+def _forward_target(case: dict) -> float:
+    """m/s ROBOT forward must reach (results written before the robot column: Talos)."""
+    return ROBOTS[case.get("robot", "talos")]["forward"]
 
 
 def markdown(cases: list[dict], old: dict[str, dict], note: str) -> str:
@@ -275,7 +310,7 @@ def markdown(cases: list[dict], old: dict[str, dict], note: str) -> str:
         target = c.get("target")
         target_text = f">= {target:.1f}" if target is not None else "-"
         if c["name"] == "robot_forward":
-            target_text = f">= {ROBOT_FORWARD_TARGET} m/s"
+            target_text = f">= {_forward_target(c)} m/s"
         s = c["steps"]
         bound = ", ".join(
             f"{k} x{n} (by {s['largest_excess'][k]:+.3f})" for k, n in s["binding"].items()
@@ -314,7 +349,7 @@ def plot(cases: list[dict], old: dict[str, dict], path: Path) -> None:
     for k, c in enumerate(cases):
         target = c.get("target")
         if c["name"] == "robot_forward":
-            target = ROBOT_FORWARD_TARGET / c["commanded"]
+            target = _forward_target(c) / c["commanded"]
         if target is not None:
             ax.plot([k - 0.4, k + 0.4], [target, target], "k--", lw=1)
         if c["fell"]:
@@ -337,13 +372,20 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--seconds", type=float, default=COMMAND_S, help="each command held")
     parser.add_argument("--command-period", type=float, help="Δt in s (default: the model's)")
     parser.add_argument("--planning-delay", type=float, help="s (default: Δt)")
+    parser.add_argument("--robot", choices=sorted(ROBOTS), default="talos",
+                        help="robot model and its default table (default talos)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.robot != "talos":
+        if "--cases" not in (argv if argv is not None else sys.argv):
+            args.cases = [c for c in args.cases if c not in HEAVY]
+        if heavy := [c for c in args.cases if c in HEAVY]:
+            parser.error(f"--robot {args.robot}: {heavy} are Talos's loads only")
     all_cases = cases(args.seconds)
     part = steady(args.seconds)
     if args.no_run:
         args.cases = []
     args.out.mkdir(parents=True, exist_ok=True)
-    constants = ObjectLayerConstants.from_model_file("talos")
+    constants = ObjectLayerConstants.from_model_file(args.robot)
     done_path = args.out / "results.json"
     done = {}
     if done_path.is_file():  # resume: keep the cases already run
@@ -357,7 +399,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         begin = time.perf_counter()
         timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
         timing = {k: v for k, v in timing.items() if v is not None}
-        result = run_case(case, args.out, constants, args.seconds, timing)
+        result = run_case(case, args.out, constants, args.seconds, timing, args.robot)
         results.append(result)
         print(
             f"{case.name}: ratio {result['ratio']:.2f} ({result['achieved']:+.3f} of "
@@ -373,7 +415,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         old = {c["name"]: c for c in json.loads(args.compare.read_text())["cases"]}
     note = (
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or 'cpu'}"
-        f", one case at a time; speeds over [{part[0]:g}, {part[1]:g}] s (least-squares "
+        f", robot {args.robot}, one case at a time; speeds over [{part[0]:g}, {part[1]:g}] s "
+        "(least-squares "
         "slope of the measured table or base pose); loads 70 and 90 kg with c, b scaled "
         "from 55 kg (30 N s/m, 20 N) by the mass. 'What bounded the plan': moving steps "
         "landing in the steady part cut short by a constraint of P (right-swing frame, m "

@@ -29,6 +29,20 @@ def test_the_cases_are_the_issue_s():
     )
 
 
+def test_each_robot_gets_its_default_table_and_model():
+    """--robot g1: the G1's table (issue 27: 25 kg, 15 N s/m, 10 N, back handles at
+    (-0.33, +-0.15, 0.78) m, 0.6 m ahead) and models/g1.toml; Talos's stays the 55 kg one."""
+    push = next(c for c in bench.CASES if c.name == "push")
+    g1 = bench.scenario(push, robot="g1")
+    assert g1.model == "g1" and g1.obj.mass == 25.0
+    assert (g1.obj.viscous, g1.obj.coulomb, g1.obj.pose.x) == (15.0, 10.0, 0.6)
+    assert g1.obj.handles == (((-0.33, 0.15, 0.78), (-0.33, -0.15, 0.78)),)
+    talos = bench.scenario(push)
+    assert talos.model == "talos" and talos.obj.mass == 55.0 and talos.obj.pose.x == 0.81
+    with pytest.raises(SystemExit):  # the heavy loads are Talos's only
+        bench.main(["--out", "unused", "--robot", "g1", "--cases", "push_90kg"])
+
+
 @pytest.mark.slow
 def test_one_short_case_writes_the_results(tmp_path):
     out = tmp_path / "out"
