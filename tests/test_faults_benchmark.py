@@ -58,3 +58,22 @@ def test_the_matrix_writes_one_checked_row_per_case(tmp_path):
     table = (tmp_path / "out" / "results.md").read_text()
     assert "| tiny | continue | continue | True | False | True | 0 |" in table
     assert "1 of 2 cases passed." in table
+
+
+def test_robot_and_table_replace_only_those_tables():
+    """--robot g1 --table g1_push: each case's robot model and table are the G1's (the
+    g1_push scenario's [object]), its commands, faults and [expect] its own."""
+    from wbmpc.core.resources import problems_dir
+
+    path = problems_dir() / "faults" / "load_change.toml"
+    table = matrix.table_of("g1_push")
+    assert table["mass"] == 25 and table["pose"] == [0.6, 0, 0]
+    run = matrix.sweep_run(path, None, robot="g1", table=table)
+    assert run.scenario["robot"]["model"] == "g1" and run.scenario["object"] == table
+    talos = matrix.sweep_run(path, None)
+    assert talos.scenario["robot"]["model"] == "talos" and talos.scenario["object"]["mass"] == 55
+    for key in ("commands", "faults", "expect"):
+        assert run.scenario[key] == talos.scenario[key]
+    assert run.key != talos.key  # a run of its own, not the Talos one's cached result
+    hands_only = problems_dir() / "faults" / "torso_push.toml"  # no table: none added
+    assert "object" not in matrix.sweep_run(hands_only, None, robot="g1", table=table).scenario

@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/faults.py --out DIR [--quick] [--cases NAME ...]
         [--problems DIR] [--duration S] [--workers N] [--force]
-        [--command-period S] [--planning-delay S]
+        [--command-period S] [--planning-delay S] [--robot MODEL [--table SCENARIO]]
 
 (``benchmarks/faults.py`` calls :func:`main`; :func:`run_one` runs one case in this
 process, as the CI's fault matrix does, tests/test_fault_matrix.py.)
@@ -23,7 +23,11 @@ the first fault's start to the guard's first event that says it saw a fault (nul
 it saw none); null for the cases that expect no detection (an unexpected one is said
 in the message).
 
-and ``DIR/results.md`` (a table). ``passed``: no fall, the trace complete (closed
+and ``DIR/results.md`` (a table). ``--robot``: every case on that robot model (a name in
+``models/`` or a model file) instead of its file's; ``--table``: a scenario (a shipped
+name or a file) whose ``[object]`` replaces each case's table, e.g. ``g1_push`` for the
+G1's (Talos's table is out of the G1's reach); the faults and ``[expect]`` stay the
+case's. ``passed``: no fall, the trace complete (closed
 and readable) and the scenario's ``[expect]`` met. ``--quick``: the first three
 cases cut to 4 s of plan time (a smoke run: the expectations are not checked).
 """
@@ -43,6 +47,7 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.record.trace import read_trace
 from wbmpc.reliability.faults import Expectation
 from wbmpc.scenario.file import Scenario
+from wbmpc.scenario.shipped import find_scenario
 from wbmpc.sweep.spec import SweepRun, make_run
 from wbmpc.sweep.sweep import run_sweep
 from wbmpc.sweep.worker import execute
@@ -71,13 +76,14 @@ COLUMNS = (  # (header, key, format)
 
 def sweep_run(
     path: Path, duration: float | None, *, command_period: float | None = None,
-    planning_delay: float | None = None,
+    planning_delay: float | None = None, robot: str | None = None, table: dict | None = None,
 ) -> SweepRun | None:  # fmt: skip
     """The run of one fault scenario (None: the file is refused, see :func:`run_case`);
     ``command_period`` and ``planning_delay`` (s) as :class:`RunSettings`' (None: the
-    scenario's or the model's)."""
+    scenario's or the model's); ``robot`` the model instead of the file's, ``table`` an
+    ``[object]`` table instead of the file's (None: the file's)."""
     try:
-        document = read_toml(path, "scenario file not found")
+        document = on_robot(read_toml(path, "scenario file not found"), robot, table)
         # issue 25: the online force model, which the friction and load steps need
         settings = RunSettings(
             duration=duration,
@@ -89,6 +95,25 @@ def sweep_run(
         return make_run(path, document, settings, name=path.stem)
     except WbmpcError:
         return None
+
+
+def on_robot(document: dict, robot: str | None, table: dict | None) -> dict:
+    """A scenario file's tables with ``robot.model`` set to ``robot`` and its ``[object]``
+    (when it has one) replaced by ``table`` (either left as it is when None)."""
+    document = dict(document)
+    if robot is not None:
+        document["robot"] = {**document.get("robot", {}), "model": robot}
+    if table is not None and "object" in document:
+        document["object"] = dict(table)
+    return document
+
+
+def table_of(scenario: str) -> dict:
+    """The ``[object]`` table of a scenario (a shipped name or a file)."""
+    document = read_toml(find_scenario(scenario), "scenario file not found")
+    if "object" not in document:
+        raise WbmpcError(f"{scenario}: no [object] table to take the table from")
+    return document["object"]
 
 
 def run_case(path: Path, out: Path, duration: float | None, check: bool, runs: dict) -> dict:
@@ -208,7 +233,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--force", action="store_true", help="rerun finished cases")
     parser.add_argument("--command-period", type=float, help="Δt in s (default: the model's)")
     parser.add_argument("--planning-delay", type=float, help="s (default: Δt)")
+    parser.add_argument("--robot", help="robot model for every case (default: each file's)")
+    parser.add_argument("--table", help="scenario whose [object] is every case's table")
     args = parser.parse_args(argv)
+    table = table_of(args.table) if args.table else None
     paths = sorted(args.problems.glob("*.toml"))
     if args.cases:
         paths = [p for p in paths if p.stem in set(args.cases)]
@@ -218,7 +246,8 @@ def main(argv: list[str] | None = None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     begin = time.perf_counter()
     timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
-    runs = [r for r in (sweep_run(p, duration, **timing) for p in paths) if r is not None]
+    runs = [sweep_run(p, duration, **timing, robot=args.robot, table=table) for p in paths]
+    runs = [r for r in runs if r is not None]
     swept = run_sweep(runs, args.out, workers=args.workers, force=args.force, keep_traces=True,
                       title="Fault matrix (the sweep's rows)")  # fmt: skip
     done = {row["run"]: row for row in swept.rows}
@@ -234,7 +263,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"`benchmarks/faults.py --out {args.out}{' --quick' if args.quick else ''}` on "
         f"{platform.machine()} ({platform.python_version()}), {wall:.0f} s wall for "
         f"{len(rows)} cases on {swept.workers} workers; command period {period}, "
-        f"planning delay {delay}."
+        f"planning delay {delay}; robot {args.robot or 'the files'}, table "
+        f"{args.table or 'the files'}."
     )
     doc = {"cases": rows, "wall_time_s": wall, "quick": args.quick, "note": note}
     (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
