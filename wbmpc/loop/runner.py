@@ -15,11 +15,10 @@ the planner's stop plan (:meth:`~wbmpc.planning.planner.Planner.stop`) takes ove
 robot comes to rest where it stands instead of running out of plan, and replans go on
 from there. Each tick samples the plan, moves it by the feet's drift, runs the executor
 (compiled, or the Python reference), checks for a fall and writes the trace every
-``trace_ticks`` ticks. The jobs that run on one tick of every five are spread over two
-of them, the trace sample on the first and the force model's measurement with the run
-guard's detectors on the third (the full fall check, one tick in 25, on a fifth): no
-tick carries all of them (they set the tick's p99) and three ticks in five carry none
-(its median). SI units: m, s, rad, N.
+``trace_ticks`` ticks. The jobs that run on one tick of every five take distinct ticks
+(the trace sample on the first, the force model's measurement on the third, the run
+guard's detectors on the fourth, the full fall check on the fifth), so that no tick
+carries two of them: they set the tick's p99. SI units: m, s, rad, N.
 """
 
 from __future__ import annotations
@@ -56,7 +55,7 @@ from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.support import RealSupport
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
-FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace; 2: the force model and the guard)
+FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 

@@ -40,10 +40,9 @@ TORQUE_LIMITS = {"sole": 1000.0, "wrist": 300.0}  # N m
 STALE_TIME = 0.5  # s a sensor may be held before the robot is stopped
 FREEZE_TIME = 0.02  # s: identical readings for longer than this while moving: frozen
 CHECK_TICKS = 5  # control ticks between two runs of the slower detectors (10 ms)
-# The tick of each 5 the detectors run on: the force model's measurement's (2), not the
-# trace sample's (0), so that no tick carries both of the costly jobs (the tick's p99) and
-# three ticks in five carry none (its median).
-CHECK_PHASE = 2
+# The tick of each 5 the detectors run on: not the trace's sample (phase 0) nor the force
+# model's (2), so that no tick carries two of the periodic jobs (the tick's p99).
+CHECK_PHASE = 3
 MOVING_SPEED = 1e-3  # rad/s or m/s: the robot moves when a joint or the base is faster
 
 N_SENSORS = len(SENSORS)
