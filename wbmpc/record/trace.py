@@ -111,7 +111,6 @@ class TraceWriter:
         self.flush_interval = flush_interval
         self._clock = clock
         self._offsets = schema.offsets()
-        self._columns = {c.name: c for c in schema.columns}
         self._record_floats = schema.record_floats
         # where each column goes in a record: (column, start, end, shape) read once
         self._slots = {
