@@ -11,14 +11,20 @@ from wbmpc.scenario.file import Scenario
 from wbmpc.scenario.shipped import find_scenario
 
 
+def _end(early) -> None:
+    """Kill a child that :func:`take_prestarted` handed over and close its pipe."""
+    process, conn = early
+    process.kill()
+    process.join(5.0)
+    conn.close()
+
+
 @pytest.fixture(autouse=True)
 def _no_leftover():
     yield
     early = take_prestarted()
     if early is not None:
-        early[0].kill()
-        early[0].join(5.0)
-        early[1].close()
+        _end(early)
 
 
 def test_prestart_starts_once_and_hands_over_once():
@@ -30,9 +36,7 @@ def test_prestart_starts_once_and_hands_over_once():
     assert early is not None and early[0].is_alive()
     assert early[0] is first
     assert take_prestarted() is None and prestarted() is None  # handed over once
-    early[0].kill()
-    early[0].join(5.0)
-    early[1].close()
+    _end(early)
 
 
 def test_a_dead_prestarted_child_is_not_handed_over():

@@ -129,13 +129,21 @@ class Loop:
         return self.held
 
 
-def test_a_stall_stops_and_holds_until_the_operator_asks_something_else():
-    loop, events = Loop(), []
-    s = Supervisor(events, CHECK, TABLE, force_limit=100.0, grasped=loop.grasped, max_push=MOST)
-    push = _pushes(30, 20, 60, 118.0)
-    speed = np.r_[np.full(30, PLAN), _table(180.0, 120.0, push[30:])]
+def _driven(viscous: float, coulomb: float, end: int, last: float):
+    """A supervisor and its events after 30 checks of the table at the plan's speed, then
+    a table of ``viscous`` (N s/m) and ``coulomb`` (N) pushed as ``_pushes(30, 20, end,
+    last)``."""
+    events = []
+    s = Supervisor(events, CHECK, TABLE, force_limit=100.0, grasped=Loop().grasped, max_push=MOST)
+    push = _pushes(30, 20, end, last)
+    speed = np.r_[np.full(30, PLAN), _table(viscous, coulomb, push[30:])]
     for k, (v, f) in enumerate(zip(speed, push, strict=True)):
         s.check(k * CHECK, np.array([PLAN, 0.0]), np.array([v, 0.0]), np.array([f, 0.0]))
+    return s, events
+
+
+def test_a_stall_stops_and_holds_until_the_operator_asks_something_else():
+    s, events = _driven(180.0, 120.0, 60, 118.0)
     (said,) = [e for e in events if e.kind is Kind.SAFETY]
     assert said.data["detector"] == "stall" and "holding it" in said.message
     assert said.data["coulomb"] == pytest.approx(120.0, abs=1.0)
@@ -170,11 +178,6 @@ def test_a_hold_ends_when_the_operator_stops_asking_for_it(mode, axes):
 
 
 def test_a_jam_still_releases():
-    loop, events = Loop(), []
-    s = Supervisor(events, CHECK, TABLE, force_limit=100.0, grasped=loop.grasped, max_push=MOST)
-    push = _pushes(30, 20, 40, 110.0)
-    speed = np.r_[np.full(30, PLAN), _table(5030.0, 20.0, push[30:])]
-    for k, (v, f) in enumerate(zip(speed, push, strict=True)):
-        s.check(k * CHECK, np.array([PLAN, 0.0]), np.array([v, 0.0]), np.array([f, 0.0]))
+    s, events = _driven(5030.0, 20.0, 40, 110.0)
     assert s.jammed_at is not None and not s.holding
     assert events[-1].data["detector"] == "jam" and "no drop" in events[-1].message
