@@ -28,6 +28,27 @@ settings.register_profile("repeatable", derandomize=True, database=None, print_b
 settings.register_profile("explore", print_blob=True)
 settings.load_profile("repeatable")
 
+#: Test modules that start a local Ray instance (a sweep or its engine). Under pytest-xdist
+#: (``-n``, pyproject's addopts) they share one worker, one after another: two local
+#: instances at once would compete for the machine's cores and for each other's ports.
+RAY_MODULES = {"test_sweep", "test_sweep_engine", "test_cli_sweep", "test_examples"}
+#: Test modules that open SDL through pygame (virtual pads, rumble): one process's SDL
+#: state carries from one to the next (the pads attached, the subsystems started), so
+#: they run on one worker in the order they run in without xdist.
+SDL_MODULES = {
+    "test_command_sources", "test_controller", "test_pad_setup", "test_progress",
+    "test_rumble", "test_safety", "test_schema", "test_teleop",
+}  # fmt: skip
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1]
+        if module in RAY_MODULES:
+            item.add_marker(pytest.mark.xdist_group("ray"))
+        elif module in SDL_MODULES:
+            item.add_marker(pytest.mark.xdist_group("sdl"))
+
 
 @pytest.fixture(scope="session")
 def push_run(tmp_path_factory):
