@@ -13,7 +13,7 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import ConvexPolygon, Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.layer import Interpretation, ObjectLayer
-from wbmpc.object_layer.plan import ObjectSpec
+from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
 
 C = ObjectLayerConstants.from_model_file("talos")
@@ -437,3 +437,19 @@ def test_stopping_pose_is_where_a_stop_comes_to_rest():
     stopped, _, _ = run(layer, stopped, [], t0=t + DT, tail=3.0)
     rest = layer.plan(stopped).robot_pose(layer.rest_time(stopped))
     assert np.allclose(rest.as_array(), robot.as_array(), atol=1e-12)
+
+
+def test_a_tracks_velocities_are_its_velocity_at_each_time_to_the_bit():
+    """``PoseTrack.velocities`` (the force models' and the planner's, every cycle) is
+    ``velocity(t)`` row by row: before the first knot, on each segment, at a knot, on a
+    zero-length segment (a held pose) and after the last knot."""
+    track = PoseTrack(
+        [(0.0, Pose2D(0.0, 0.0, 0.0)), (0.4, Pose2D(0.05, 0.01, 0.1)),
+         (0.4, Pose2D(0.05, 0.01, 0.1)), (1.3, Pose2D(0.2, -0.03, 3.1)),
+         (2.0, Pose2D(0.31, -0.03, -3.0))]
+    )  # fmt: skip
+    times = np.array([-0.1, 0.0, 0.1, 0.4, 0.7, 1.3, 1.9999, 2.0, 2.5, *np.linspace(0, 2, 41)])
+    expected = np.array([track.velocity(float(t)) for t in times])
+    assert np.array_equal(track.velocities(times), expected)
+    assert np.any(expected != 0.0) and np.all(expected[[0, 7, 8]] == 0.0)
+    assert track.velocities(np.array([])).shape == (0, 3)

@@ -131,8 +131,7 @@ class PlannedMotion:
         times = np.atleast_1d(np.asarray(times, dtype=float))
         if plan.object_track is None or plan.grasp is None:
             return cls(times, np.zeros((times.size, 3)), np.zeros(times.size, bool))
-        velocity = np.array([plan.object_track.velocity(float(t)) for t in times])
-        return cls(times, velocity.reshape(times.size, 3))
+        return cls(times, plan.object_track.velocities(times))
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,12 +241,12 @@ class FrictionParams:
 
     def along(self, track, times: FloatArray) -> FloatArray:
         """:meth:`force` (n, 2) at the velocities of a planned ``track`` (any object with
-        ``velocity(t) -> (vx, vy, ω)``, e.g. :attr:`ObjectPlan.object_track`) at ``times``;
+        ``velocities(times) -> (n, 3)`` of ``(vx, vy, ω)``, e.g. :class:`PoseTrack`) at ``times``;
         zero without a track."""
         times = np.atleast_1d(np.asarray(times, dtype=float))
         if track is None:
             return np.zeros((times.size, 2))
-        return self.force(np.array([track.velocity(float(t)) for t in times]).reshape(-1, 3))
+        return self.force(track.velocities(times))
 
     def torque(self, rate: FloatArray) -> FloatArray:
         """``c_ω ω + b_ω sign(ω)``; 0 below ``min_rate``."""

@@ -146,6 +146,23 @@ class PoseTrack:
         dt = self.times[i] - self.times[i - 1]
         return (self.poses[i] - self.poses[i - 1]) / dt if dt > 0 else np.zeros(3)
 
+    def velocities(self, times: FloatArray) -> FloatArray:
+        """:meth:`velocity` at each of ``times``, shape (n, 3), in one pass (the same
+        numbers: each row the same difference over the same interval)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        out = np.zeros((times.size, 3))
+        n = len(self.times)
+        i = np.searchsorted(self.times, times, side="right")
+        rows = np.flatnonzero((i > 0) & (i < n))
+        if rows.size == 0:
+            return out
+        k = i[rows]
+        dt = self.times[k] - self.times[k - 1]
+        moving = dt > 0
+        rows, k, dt = rows[moving], k[moving], dt[moving]
+        out[rows] = (self.poses[k] - self.poses[k - 1]) / dt[:, None]
+        return out
+
 
 @dataclass(frozen=True)
 class Grasp:

@@ -238,7 +238,7 @@ def draw_footsteps(run: ScenarioRun, path: Path) -> None:
     # Object velocity (Fig. 3(c): constant while the feet alternate).
     track = plan.object_track if plan.object_track is not None else plan.robot_track
     vt = np.linspace(plan.footsteps.start_time, plan.rest_time, 800)
-    vel = np.array([track.velocity(float(x)) for x in vt])
+    vel = track.velocities(vt)
     ax_v.plot(vt, np.hypot(vel[:, 0], vel[:, 1]), "k-", lw=1, label="|v| of p_O† (m/s)")
     ax_v.plot(vt, vel[:, 2], color="tab:purple", lw=1, label="ω of p_O† (rad/s)")
     for r in plan.records:
