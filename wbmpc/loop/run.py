@@ -193,15 +193,17 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
 
         width, height = settings.video_size
         video = VideoWriter(out / "run.mp4", loop.scene.model, width=width, height=height)
-    wall_begin = clock.perf_counter()
     object_start = loop.table_pose()
     with (
         TraceWriter(out / "trace", schema, meta, background=True) as trace,
         RunProgress(duration, settings.progress) as progress,
     ):
         watchers = [*observers, *([video] if video is not None else [])]
+        loading = clock.perf_counter()
         runner = Runner(loop, trace, progress, watchers, settings)  # the tick's code loaded
+        setup_s += clock.perf_counter() - loading  # start-up too, not the loop's wall time
         first_tick_s = process_age_s()  # from the interpreter's start to the first tick
+        wall_begin = clock.perf_counter()
         try:
             runner.settle(state)
             runner.cycles(state, duration)
