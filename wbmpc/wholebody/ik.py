@@ -27,15 +27,15 @@ import math
 import numpy as np
 import pinocchio as pin
 import qpsolvers
-from scipy.linalg.lapack import dgesv as _gesv
 
 from wbmpc.core.errors import InvalidProblemError, SolverError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
-from wbmpc.qp import QpSettings, make_solver
-from wbmpc.qp import available_solvers as _available_qp
+from wbmpc.qp import make_solver
 from wbmpc.wholebody.batch import FirstStep
 from wbmpc.wholebody.limits import ConfigurationLimit
+from wbmpc.wholebody.solvers import IK_SOLVERS, QP_SETTINGS, SOLVERS, available_solvers
+from wbmpc.wholebody.stance import solve_linear, stance_correction
 from wbmpc.wholebody.tasks import (
     SoleTask,
     Task,
@@ -52,37 +52,6 @@ from wbmpc.wholebody.types import (
     task_residuals,
 )
 
-# IK solver name -> (backend of wbmpc.qp, warm start). "daqp" (the default): DAQP's dense
-# active set, the exact optimum of these small QPs (38 variables, 6-12 equalities, the
-# joint box) in ~0.05 ms and the same to the bit whatever the process's memory layout
-# (ProxQP's differed by ~1e-14 between processes: closed-loop runs were not
-# repeatable). "proxqp" and "osqp" solve every QP from scratch (reference paths),
-# "proxqp-warm" keeps ProxQP's workspace between steps.
-_IK_SOLVERS = {
-    "daqp": ("daqp", False),
-    "proxqp": ("proxqp", False),
-    "osqp": ("osqp", False),
-    "proxqp-warm": ("proxqp", True),
-}
-SOLVERS = tuple(_IK_SOLVERS)
-# Tight tolerances: the stance equality must hold to well below 1e-6 m and the
-# backends must agree to 1e-6 on the golden trajectories.
-_QP_SETTINGS = QpSettings(
-    eps_abs=1e-10,
-    eps_rel=0.0,
-    max_iter=50000,
-    check_termination=25,
-    duality_gap=False,
-    primal_tol=1e-12,
-)
-
-
-def available_solvers() -> tuple[str, ...]:
-    """IK solver names whose QP backend is installed here."""
-    installed = _available_qp()
-    return tuple(name for name, (backend, _) in _IK_SOLVERS.items() if backend in installed)
-
-
 __all__ = [
     "SOLVERS",
     "IKStep",
@@ -97,14 +66,6 @@ __all__ = [
 
 
 KINEMATICS_CACHE = 128  # configurations; about 3 horizons of 41 samples, ~10 kB each
-
-
-def _solve(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
-    """``matrix^-1 rhs`` by LAPACK's ``gesv`` (what ``np.linalg.solve`` calls, the same
-    numbers) without numpy's per-call checks, a good part of a step's small solves;
-    ``np.linalg.solve`` when singular (it raises ``LinAlgError``)."""
-    _, _, x, info = _gesv(matrix, rhs)
-    return x if info == 0 else np.linalg.solve(matrix, rhs)
 
 
 class WholeBodyIK:
@@ -153,8 +114,8 @@ class WholeBodyIK:
         self._diagonal = np.diag_indices(robot.nv)
         self._layouts: dict[tuple, tuple[FloatArray, FloatArray]] = {}
         self.damping = np.full(robot.nv, self.settings.tikhonov_damping)  # mu's floor
-        backend, warm = _IK_SOLVERS[solver]
-        self._backend = make_solver(backend, _QP_SETTINGS, warm_start=warm)
+        backend, warm = IK_SOLVERS[solver]
+        self._backend = make_solver(backend, QP_SETTINGS, warm_start=warm)
         self._kinematics_cache: dict[bytes, Kinematics] = {}
         self._stance_data = robot.new_data()  # forward kinematics of the stance correction
         # Read once: every attribute of a pin.Model is a fresh copy on each access.
@@ -442,44 +403,13 @@ class WholeBodyIK:
         kin = self.kinematics(current)
         return current, kin, self.residuals(kin, targets)
 
-    def _stance_correction(
-        self,
-        q: FloatArray,
-        dq: FloatArray,
-        a_eq: FloatArray,
-        lb: FloatArray,
-        ub: FloatArray,
-        hard: list[TaskTerm],
-        targets: IKTargets,
-    ) -> FloatArray:
-        """``q = q_0 ⊕ dq`` with the stance soles moved back onto their contacts.
-
-        The step's linearised equality ``J dq = -e`` leaves a second-order error
-        (``|dq|^2``: micrometres) at ``q``. One Gauss-Newton correction with the step's
-        own Jacobian ``J`` (not recomputed: its change over the step times the
-        correction is far below the tolerance) removes it, from forward kinematics of
-        the stance frames alone: ``dq_c = -J^T (J J^T)^-1 e(q)``. Kept only when
-        ``dq + dq_c`` stays in the step's box (joint coordinates add up exactly; else the
-        caller projects with fresh Jacobians).
-        """
-        model, data = self._model, self._stance_data
-        pin.forwardKinematics(model, data, q)
-        ids = self.robot.frame_ids
-        errors = [
-            pin.log6(
-                targets.placement(t.name).actInv(pin.updateFramePlacement(model, data, ids[t.name]))
-            ).vector
-            for t in hard
-        ]
-        error = np.concatenate(errors) if len(errors) > 1 else errors[0]
-        if np.abs(error).max() <= 0.1 * self.settings.stance_foot_tolerance:
-            return q
-        jacobian = a_eq  # the hard terms' Jacobians, stacked (build_problem)
-        correction = jacobian.T @ _solve(jacobian @ jacobian.T, -error)
-        total = dq[6:] + correction[6:]
-        if (total < lb[6:]).any() or (total > ub[6:]).any():
-            return q
-        return self._clip(pin.integrate(model, q, correction))
+    def _stance_correction(self, q, dq, a_eq, lb, ub, hard, targets) -> FloatArray:
+        """:func:`~wbmpc.wholebody.stance.stance_correction` with this IK's model, its own
+        data and frames."""
+        return stance_correction(
+            self._model, self._stance_data, self.robot.frame_ids, q, dq, a_eq, lb, ub, hard,
+            targets, self.settings.stance_foot_tolerance, self._clip,
+        )  # fmt: skip
 
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
@@ -492,7 +422,7 @@ class WholeBodyIK:
         lb, ub = self.bounds(kin.q, anchor, period)
         a_eq = np.vstack([t.jacobian for t in hard])
         b_eq = -np.concatenate([t.error for t in hard])
-        dq = a_eq.T @ _solve(a_eq @ a_eq.T, b_eq)
+        dq = a_eq.T @ solve_linear(a_eq @ a_eq.T, b_eq)
         if np.any(dq[6:] < lb[6:]) or np.any(dq[6:] > ub[6:]):
             nv = self.robot.nv
             problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
