@@ -529,3 +529,36 @@ def test_no_prediction_passes_the_largest_push():
     assert _push_at(model, speed=0.1) == pytest.approx(model.settings.max_force)
     assert _push_at(model, speed=0.05) == pytest.approx(model.settings.max_force)
     assert _push_at(model, speed=0.001) == 0.0
+
+
+def _reversal(params, mass, start, braking=0.5, rate=100.0):
+    """A table pushed at 0.1 m/s braked to rest in ``braking`` s and then pulled the other
+    way from rest (0.3 s still while the pull builds): the hands' force is its friction
+    plus ``m a`` (braking: the push goes negative though the table still moves forwards)."""
+    out, dt = [], 1.0 / rate
+    n = round(braking * rate)
+    for k in range(n):
+        v = np.array([0.1 * (1.0 - (k + 1) / n), 0.0, 0.0])
+        friction = params.force(v)[0] if v[0] >= params.min_speed else 0.0
+        out.append(
+            WrenchSample(
+                time=start + k * dt, velocity=v, force=[friction + mass * -0.1 / braking, 0.0]
+            )
+        )
+    for k in range(30):  # at rest, the pull building to 30 N against the Coulomb
+        out.append(WrenchSample(time=start + (n + k) * dt, velocity=np.zeros(3), force=[-k, 0.0]))
+    return out
+
+
+def test_a_reversal_is_no_stall_and_braking_is_no_lighter_table():
+    """Braking a 55 kg table at 0.2 m/s^2 needs 11 N less than its friction: with the
+    mass known that is inertia, not a lighter table; and the pull that then starts it the
+    other way is a start (``start_delay``), not a stall of the way it moved."""
+    model = feed(replace(OnlineForceModel.start(prior=NOMINAL), mass=55.0),
+                 _steady(NOMINAL, 0.0, 3.0))  # fmt: skip
+    before = model.params.coulomb
+    after = feed(model, _reversal(NOMINAL, 55.0, 3.0))
+    assert "stall" not in after.last_reason
+    assert after.params.coulomb == pytest.approx(before, abs=3.0)
+    blind = feed(replace(model, mass=0.0), _reversal(NOMINAL, 55.0, 3.0))  # m a left in
+    assert blind.params.coulomb < before - 5.0  # the braking read as a lighter table

@@ -95,6 +95,7 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "push_mean": list(model.push_mean),
                 "moving_since": model.moving_since,
                 "moved_at": model.moved_at,
+                "moved_along": list(model.moved_along),
             },
         )
     else:
@@ -202,6 +203,7 @@ class RunTable(Schema):
     push_mean: tuple[float, float] = (0.0, 0.0)
     moving_since: float | None = None
     moved_at: float | None = None
+    moved_along: tuple[float, float] = (0.0, 0.0)
 
 
 class _Document(Schema):
@@ -275,4 +277,5 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         push_mean=tuple(run.push_mean),
         moving_since=run.moving_since,
         moved_at=run.moved_at,
+        moved_along=tuple(run.moved_along),
     )

@@ -31,14 +31,17 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
   each moving sample, once the table has moved for ``track_time`` (a start's push
   carries the table's m a too), pulls the low-passed speed and push
-  ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)``, and the model
+  ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)`` (the push less
+  ``m a`` along the motion when the model knows the table's ``mass``, ``a`` from the
+  sample before: a braking push is no lower friction), and the model
   predicts with the RLS's slope ``ĉ`` through that point: Coulomb ``f̄ - ĉ s̄`` instead
   of ``b̂`` (so a late change of ``ĉ`` moves the line about the point, not the point).
   A still or creeping sample (``s < stall_speed``, 2 cm/s) that the hands push, filtered
   over 50 ms, with ``|f| > b + stall_margin`` says the static friction is more than the
   Coulomb in use, though a still table gives no regressor: once that lasts
-  ``stall_delay`` s for a table that moved within ``start_delay`` s (a ripple of the push
-  is no stall), ``start_delay`` s for one being started from rest (it needs m a to
+  ``stall_delay`` s for a table that moved the way it is pushed within ``start_delay`` s
+  (a ripple of the push is no stall), ``start_delay`` s for one being started from rest or
+  the other way (a reversal) (it needs m a to
   start, and a start is no stall), the Coulomb rises at
   ``stall_ramp`` N/s for as long as the table stays still and the hands push at least
   as hard as when it stalled (less ``stall_margin``). It and every
@@ -239,6 +242,8 @@ class OnlineForceModel(ForceModel):
     push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over PUSH_FILTER
     moving_since: float | None = None  # s: the start of the current run of motion
     moved_at: float | None = None  # s: the latest moving sample
+    moved_along: tuple[float, float] = (0.0, 0.0)  # its direction of motion (unit)
+    mass: float = 0.0  # kg: the table's, whose m a the push carries too (0: left in)
     name = "online"
 
     @classmethod
@@ -278,6 +283,7 @@ class OnlineForceModel(ForceModel):
             push_mean=(0.0, 0.0),
             moving_since=None,
             moved_at=None,
+            moved_along=(0.0, 0.0),
         )
 
     @property
@@ -303,6 +309,8 @@ class OnlineForceModel(ForceModel):
         reasons = [reason] if reason is not None else []
         if reason is None:
             lin, rot = screen.regressors(sample)
+            if lin is not None:  # what the friction takes: the push less the table's m a
+                lin = (lin[0], lin[1] - self._inertia(sample))
             for name, row, floor in (
                 ("translation", lin, s.force_noise_floor),
                 ("rotation", rot, s.torque_noise_floor),
@@ -319,6 +327,23 @@ class OnlineForceModel(ForceModel):
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
         return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
+
+    def _inertia(self, sample: WrenchSample) -> float:
+        """``m a`` (N) along the table's motion at ``sample``, ``a`` from the sample before
+        (0 without a ``mass``, a sample before or a speed): the part of a push that
+        accelerates the table, not its friction. Left in, a braking push (< 0) at a
+        reversal pulled the RLS's slope up (44 -> 213 N s/m) and the tracked Coulomb
+        down to 0 N, and the still table then looked stalled."""
+        previous = self.latest
+        if self.mass <= 0.0 or previous is None or not sample.time > previous.time:
+            return 0.0
+        vx, vy, _ = sample.velocity.tolist()
+        speed = math.hypot(vx, vy)
+        if speed <= 0.0:
+            return 0.0
+        pvx, pvy, _ = previous.velocity.tolist()
+        along = ((vx - pvx) * vx + (vy - pvy) * vy) / speed
+        return self.mass * along / (sample.time - previous.time)
 
     def coulomb(self, translation: RLSChannel | None = None) -> float:
         """The Coulomb the model predicts with (N): ``f̄ - ĉ s̄`` of the tracked operating
@@ -358,6 +383,10 @@ class OnlineForceModel(ForceModel):
                 keep = {**keep, "stall_push": push}
             since = sample.time if self.stall_since is None else self.stall_since
             recent = self.moved_at is not None and sample.time - self.moved_at <= s.start_delay
+            # pushed the way it moved: a stall; the other way it is being started anew (a
+            # reversal: the push must first carry m a, like a start from rest)
+            ux, uy = self.moved_along
+            recent = recent and mean[0] * ux + mean[1] * uy > 0.0
             delay = s.stall_delay if recent else s.start_delay  # stopped, or never started
             if sample.time - since < delay - 1e-9:
                 return {**keep, "stall_time": sample.time, "stall_since": since}
@@ -366,10 +395,11 @@ class OnlineForceModel(ForceModel):
             return {**keep, "track_force": raised + c * speed, "track_speed": speed,
                     "stall_time": sample.time, "stall_since": since}  # fmt: skip
         moving = self.moving_since if self.moving_since is not None else sample.time
-        keep.update(moving_since=moving, moved_at=sample.time)
+        keep.update(moving_since=moving, moved_at=sample.time, moved_along=(vx / speed, vy / speed))
         if sample.time - moving < s.track_time - 1e-9:  # starting: the push carries m a too
             return keep
-        along = (fx * vx + fy * vy) / speed  # braking (< 0) too: the mean must not be biased
+        # braking (< 0) too: the mean must not be biased; less the table's m a
+        along = (fx * vx + fy * vy) / speed - self._inertia(sample)
         k = dt / s.track_time
         if force is None:  # the first point: where the table is now
             force, tracked_speed = along, speed

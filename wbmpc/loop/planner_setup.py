@@ -13,6 +13,7 @@ from dataclasses import replace
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.robot import load_robot
 from wbmpc.force.model import ForceModel, FrictionParams
+from wbmpc.force.online import OnlineForceModel
 from wbmpc.force.registry import make_force_model
 from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.layer import ObjectLayer
@@ -49,7 +50,10 @@ def make_run_force_model(scenario: Scenario, settings: RunSettings) -> ForceMode
             params = FrictionParams.from_object_spec(scenario.obj)
         elif settings.force_model == "friction":
             params = FrictionParams()
-    return make_force_model(settings.force_model, params=params, path=settings.force_model_path)
+    model = make_force_model(settings.force_model, params=params, path=settings.force_model_path)
+    if isinstance(model, OnlineForceModel) and scenario.obj is not None:
+        model = replace(model, mass=float(scenario.obj.mass))  # the table's m a in its push
+    return model
 
 
 def build_planner(scenario: Scenario, settings: RunSettings) -> Planner:
