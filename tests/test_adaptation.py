@@ -28,6 +28,9 @@ class Track:
     def velocity(self, t: float):
         return (0.1, 0.0, 0.0)
 
+    def velocities(self, times):
+        return np.tile(self.velocity(0.0), (len(times), 1))
+
 
 PLAN = SimpleNamespace(grasp=object(), object_track=Track())
 
