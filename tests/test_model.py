@@ -102,6 +102,12 @@ def test_a_model_file_is_read_once_per_file_version(tmp_path):
             "expected 2 numbers",
         ),
         (
+            "chest_weight = 1.0",
+            "manipulation_chest_weight = 0.1",
+            "wholebody_ik.manipulation_chest_weight",
+            "needs chest_weight",
+        ),
+        (
             'chest_joints = ["torso_1_joint", "torso_2_joint"]',
             "chest_joints = [1, 2]",
             "wholebody_ik.chest_joints",
@@ -168,6 +174,8 @@ def test_the_ik_settings_are_the_model_files_section_itself():
     settings = RobotDescription.from_model_file(model).ik
     assert settings is model.wholebody_ik and isinstance(settings, WholeBodyIKSection)
     assert settings.chest_free == (settings.chest_weight is not None)
+    assert settings.manipulation_chest_weight is None  # Talos: one chest weight throughout
+    assert settings.chest_weight_with_hands == settings.chest_weight
 
 
 def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):

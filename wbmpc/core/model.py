@@ -229,6 +229,9 @@ class WholeBodyIKSection(Schema):
     torso_orientation_tolerance: NonNegative
     joint_limit_tolerance: NonNegative
     chest_weight: Positive | None = None  # None: the chest is held at chest_posture
+    # The chest's weight at samples with hand targets (a grasp, HANDS mode); None:
+    # chest_weight there too. Needs a free chest.
+    manipulation_chest_weight: Positive | None = None
 
     @property
     def chest_free(self) -> bool:
@@ -236,6 +239,20 @@ class WholeBodyIKSection(Schema):
         posture with ``chest_weight``) rather than being held at ``chest_posture`` (the
         paper's constant chest)."""
         return self.chest_weight is not None
+
+    @property
+    def chest_weight_with_hands(self) -> float | None:
+        """The chest's posture weight (rad^-2) at IK samples where a hand has a target:
+        ``manipulation_chest_weight``, else ``chest_weight``."""
+        if self.manipulation_chest_weight is not None:
+            return self.manipulation_chest_weight
+        return self.chest_weight
+
+    @model_validator(mode="after")
+    def _a_manipulation_weight_needs_a_free_chest(self) -> WholeBodyIKSection:
+        if self.manipulation_chest_weight is not None and self.chest_weight is None:
+            raise field_error("manipulation_chest_weight", "needs chest_weight (a free chest)")
+        return self
 
     @model_validator(mode="after")
     def _a_grid_that_fits(self) -> WholeBodyIKSection:

@@ -131,9 +131,10 @@ def _assemble(ik, rows: list[tuple[Kinematics, tuple]]) -> tuple[FloatArray, ...
     for i in implicit:
         term = soft0[i]
         errors = np.array([s[i].error for _, (_, s) in rows])
-        damping[:, term.columns] += term.weight
-        linear[:, term.columns] += term.weight * term.gain * errors
-        weighted += np.einsum("ki,ki->k", term.weight * errors, errors)
+        weight = np.array([np.broadcast_to(s[i].weight, term.error.shape) for _, (_, s) in rows])
+        damping[:, term.columns] += weight  # per row: the posture's weight may differ
+        linear[:, term.columns] += weight * term.gain * errors
+        weighted += np.einsum("ki,ki->k", weight * errors, errors)
     damping += ik.settings.lm_damping * weighted[:, None]
     diagonal = np.arange(nv)
     hessian[:, diagonal, diagonal] += damping

@@ -113,25 +113,38 @@ class TorsoOrientationTask(Task):
 
 class PostureTask(Task):
     """Joint positions towards ``posture`` (nq,): the joints' error, identity Jacobian;
-    ``weight`` a scalar or one per joint (nv - 6,) (a free chest weighs more)."""
+    ``weight`` a scalar or one per joint (nv - 6,) (a free chest weighs more), and
+    ``weight_with_hands`` the same at samples where a hand has a target (default
+    ``weight``): the chest can be stiff while walking and softer while manipulating."""
 
     name = "posture"
 
-    def __init__(self, posture: FloatArray, weight: float, gain: float):
+    def __init__(
+        self,
+        posture: FloatArray,
+        weight: float | FloatArray,
+        gain: float,
+        weight_with_hands: float | FloatArray | None = None,
+    ):
         self.posture = np.asarray(posture, dtype=float)
         self.weight, self.gain = weight, gain
+        self.weight_with_hands = weight if weight_with_hands is None else weight_with_hands
 
     def term(self, kin, targets, *, jacobian=True):
         error = kin.q[7:] - self.posture[7:]
-        return TaskTerm("posture", error, None, self.weight, self.gain, slice(6, None))
+        hands = targets.left_hand is not None or targets.right_hand is not None
+        weight = self.weight_with_hands if hands else self.weight
+        return TaskTerm("posture", error, None, weight, self.gain, slice(6, None))
 
 
 def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
     """The IK's tasks with the weights and gains of the robot's model file."""
     s = robot.description.ik
     weight = np.full(robot.nv - 6, s.posture_weight)
+    with_hands = weight.copy()
     if s.chest_free:  # the chest moves, pulled to the posture harder than the other joints
-        weight[np.array(robot.chest_v_indices, dtype=int) - 6] = s.chest_weight
+        chest = np.array(robot.chest_v_indices, dtype=int) - 6
+        weight[chest], with_hands[chest] = s.chest_weight, s.chest_weight_with_hands
     return (
         SoleTask("left", s.swing_foot_weight, s.swing_foot_gain),
         HandTask("left", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
@@ -139,5 +152,10 @@ def default_tasks(robot: RobotModel, posture: FloatArray) -> tuple[Task, ...]:
         HandTask("right", s.hand_weight, s.hand_orientation_weight, s.hand_gain),
         ComTask(s.com_weight, s.com_gain),
         TorsoOrientationTask(s.torso_orientation_weight, s.torso_orientation_gain),
-        PostureTask(posture, weight if s.chest_free else s.posture_weight, s.posture_gain),
+        PostureTask(
+            posture,
+            weight if s.chest_free else s.posture_weight,
+            s.posture_gain,
+            with_hands if s.chest_free else None,
+        ),
     )
