@@ -133,3 +133,28 @@ def test_frozen_legs_exact_either_way(robot):
             np.testing.assert_array_equal(reference[legs], 0.0)
             if step.accepts(lb, ub):
                 np.testing.assert_allclose(step.dq, reference, rtol=0, atol=1e-9)
+
+
+def test_each_batched_sample_has_its_own_posture_weight():
+    """The G1's chest weighs 0.1 at samples with hand targets and 1.0 without
+    (models/g1.toml): a batch of both builds each sample's QP as the sequential path."""
+    import dataclasses
+
+    from wbmpc.wholebody.torso_reach import WorkspaceSampler
+
+    robot = load_robot("g1")
+    sampler = WorkspaceSampler(robot)
+    ik = sampler.ik
+    held = [sampler.targets(-0.01 * k, 0.0) for k in range(3)]
+    free = [dataclasses.replace(t, left_hand=None, right_hand=None) for t in held]
+    seeds = [(sampler.q_nominal, t) for pair in zip(held, free, strict=True) for t in pair]
+    steps = first_steps(ik, seeds)
+    chest = np.array(robot.chest_v_indices) - 6
+    lb, ub = ik.bounds(sampler.q_nominal, sampler.q_nominal, 10.0)
+    for (q, targets), step in zip(seeds, steps, strict=True):
+        hard, soft = ik.terms(ik.kinematics(q), targets)
+        posture = next(t for t in soft if t.name == "posture")
+        assert np.all(posture.weight[chest] == (1.0 if targets.left_hand is None else 0.1))
+        reference = ik.build_problem(hard, soft, lb, ub)
+        np.testing.assert_allclose(step.hessian, reference.P, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(step.linear, reference.q, rtol=1e-12, atol=1e-12)
