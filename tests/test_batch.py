@@ -136,7 +136,7 @@ def test_frozen_legs_exact_either_way(robot):
 
 
 def test_each_batched_sample_has_its_own_posture_weight():
-    """The G1's chest weighs 0.1 at samples with hand targets and 1.0 without
+    """The G1's waist roll and pitch weigh 0.1 at samples with hand targets, 1.0 without
     (models/g1.toml): a batch of both builds each sample's QP as the sequential path."""
     import dataclasses
 
@@ -154,7 +154,8 @@ def test_each_batched_sample_has_its_own_posture_weight():
     for (q, targets), step in zip(seeds, steps, strict=True):
         hard, soft = ik.terms(ik.kinematics(q), targets)
         posture = next(t for t in soft if t.name == "posture")
-        assert np.all(posture.weight[chest] == (1.0 if targets.left_hand is None else 0.1))
+        expected = [1.0] * 3 if targets.left_hand is None else [1.0, 0.1, 0.1]  # yaw, roll, pitch
+        assert np.all(posture.weight[chest] == expected)
         reference = ik.build_problem(hard, soft, lb, ub)
         np.testing.assert_allclose(step.hessian, reference.P, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(step.linear, reference.q, rtol=1e-12, atol=1e-12)

@@ -108,6 +108,18 @@ def test_a_model_file_is_read_once_per_file_version(tmp_path):
             "needs chest_weight",
         ),
         (
+            "chest_weight = 1.0",
+            "chest_weight = 1.0\nmanipulation_chest_weight = [0.1]",
+            "wholebody_ik.manipulation_chest_weight",
+            "expected 1 or 2 numbers, got 1",
+        ),
+        (
+            "chest_weight = 1.0",
+            "chest_weight = 1.0\nmanipulation_chest_weight = [0.1, 0.0]",
+            "wholebody_ik.manipulation_chest_weight",
+            "> 0",
+        ),
+        (
             'chest_joints = ["torso_1_joint", "torso_2_joint"]',
             "chest_joints = [1, 2]",
             "wholebody_ik.chest_joints",
@@ -175,7 +187,7 @@ def test_the_ik_settings_are_the_model_files_section_itself():
     assert settings is model.wholebody_ik and isinstance(settings, WholeBodyIKSection)
     assert settings.chest_free == (settings.chest_weight is not None)
     assert settings.manipulation_chest_weight is None  # Talos: one chest weight throughout
-    assert settings.chest_weight_with_hands == settings.chest_weight
+    assert settings.chest_weight_with_hands == (settings.chest_weight,) * 2
 
 
 def test_the_layers_take_the_one_value_and_read_nothing(tmp_path, monkeypatch):

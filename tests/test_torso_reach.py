@@ -67,13 +67,16 @@ def _lean_back(ik: WholeBodyIK, sampler: WorkspaceSampler) -> float:
 
 
 def test_the_g1s_waist_is_soft_only_while_its_hands_have_targets():
-    """models/g1.toml: chest weight 1.0 walking (free hands), 0.1 with hand targets. With
-    the hands on the nominal grasp the CoM gets 9 cm behind p_R within the IK's
-    tolerance, where a chest weight of 1.0 throughout leaves it 2.15 mm off (docs/robots.md);
-    the free-hands posture term keeps 1.0."""
+    """models/g1.toml: chest weight 1.0 walking (free hands); with hand targets the waist
+    roll and pitch 0.1, its yaw 1.0. With the hands on the nominal grasp the CoM gets 9 cm
+    behind p_R within the IK's tolerance, where a chest weight of 1.0 throughout leaves it
+    2.15 mm off (docs/robots.md); the free-hands posture term keeps 1.0."""
     robot = load_robot("g1")
     s = robot.description.ik
-    assert (s.chest_weight, s.manipulation_chest_weight) == (1.0, 0.1)
+    assert robot.description.ik.chest_joints == (
+        "waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint"
+    )  # fmt: skip
+    assert (s.chest_weight, s.manipulation_chest_weight) == (1.0, (1.0, 0.1, 0.1))
     sampler = WorkspaceSampler(robot)
     ik = sampler.ik
     posture = next(t for t in ik.tasks if t.name == "posture")
@@ -81,7 +84,7 @@ def test_the_g1s_waist_is_soft_only_while_its_hands_have_targets():
     chest = np.array(robot.chest_v_indices) - 6
     held = sampler.targets(0.0, 0.0)
     free = dataclasses.replace(held, left_hand=None, right_hand=None)
-    for targets, expected in ((held, 0.1), (free, 1.0)):
+    for targets, expected in ((held, [1.0, 0.1, 0.1]), (free, 1.0)):
         weight = posture.term(kin, targets).weight
         assert np.all(weight[chest] == expected)
         assert np.all(np.delete(weight, chest) == s.posture_weight)

@@ -229,9 +229,9 @@ class WholeBodyIKSection(Schema):
     torso_orientation_tolerance: NonNegative
     joint_limit_tolerance: NonNegative
     chest_weight: Positive | None = None  # None: the chest is held at chest_posture
-    # The chest's weight at samples with hand targets (a grasp, HANDS mode); None:
-    # chest_weight there too. Needs a free chest.
-    manipulation_chest_weight: Positive | None = None
+    # The chest's weight at samples with hand targets (a grasp, HANDS mode): one number,
+    # or one per chest joint; None: chest_weight there too. Needs a free chest.
+    manipulation_chest_weight: Positive | Numbers | None = None
 
     @property
     def chest_free(self) -> bool:
@@ -241,17 +241,29 @@ class WholeBodyIKSection(Schema):
         return self.chest_weight is not None
 
     @property
-    def chest_weight_with_hands(self) -> float | None:
-        """The chest's posture weight (rad^-2) at IK samples where a hand has a target:
-        ``manipulation_chest_weight``, else ``chest_weight``."""
-        if self.manipulation_chest_weight is not None:
-            return self.manipulation_chest_weight
-        return self.chest_weight
+    def chest_weight_with_hands(self) -> tuple[float, ...] | None:
+        """The chest joints' posture weights (rad^-2) at IK samples where a hand has a
+        target: ``manipulation_chest_weight``, else ``chest_weight`` (None: held)."""
+        weight = self.manipulation_chest_weight
+        if weight is None:
+            weight = self.chest_weight
+        if weight is None:
+            return None
+        if isinstance(weight, tuple):
+            return weight
+        return (float(weight),) * len(self.chest_joints)
 
     @model_validator(mode="after")
-    def _a_manipulation_weight_needs_a_free_chest(self) -> WholeBodyIKSection:
-        if self.manipulation_chest_weight is not None and self.chest_weight is None:
-            raise field_error("manipulation_chest_weight", "needs chest_weight (a free chest)")
+    def _a_manipulation_weight_per_free_chest_joint(self) -> WholeBodyIKSection:
+        weight, name = self.manipulation_chest_weight, "manipulation_chest_weight"
+        if weight is not None and self.chest_weight is None:
+            raise field_error(name, "needs chest_weight (a free chest)")
+        if isinstance(weight, tuple):
+            if len(weight) != len(self.chest_joints):
+                expected = f"expected 1 or {len(self.chest_joints)} numbers, got {len(weight)}"
+                raise field_error(name, expected)
+            if not all(w > 0.0 for w in weight):
+                raise field_error(name, f"expected numbers > 0, got {list(weight)}")
         return self
 
     @model_validator(mode="after")
