@@ -138,5 +138,6 @@ def test_the_g1_pushes_its_table(tmp_path):
     """g1_push: the 25 kg table held from the start, pushed straight ahead."""
     summary, _ = run("g1_push", tmp_path)
     assert not summary["fell"] and summary["grasped_at_end"] and summary["missed_grasps"] == 0
-    assert summary["object_displacement_m"] > 0.25  # 0.33 m measured: W_T binds (robots.md)
+    # 0.76 m measured of 0.8 m commanded; 0.33 m when W_T ended 8 cm behind p_R (robots.md)
+    assert summary["object_displacement_m"] > 0.6
     assert summary["job"] == "done"
