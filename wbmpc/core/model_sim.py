@@ -91,6 +91,7 @@ class HandImpedanceSection(Schema):
     damping: Vec3
     force_limit: Positive
     max_vertical_offset: Positive
+    max_push: Positive  # N: the largest net push on the object the balance allows
 
 
 class ExecutorSection(Schema):

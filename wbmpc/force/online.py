@@ -71,14 +71,9 @@ from wbmpc.force.model import (
 
 Pending = tuple[tuple[float, float, float], ...]
 
-#: N: the largest net push on the table the balance allows, the default of
-#: ``OnlineSettings.max_force`` and of the jam detector's ``max_push``. At the handles'
-#: 0.9 m a 120 N push asks for a 12 cm static CoM lean ahead of the ZMP (``z_h f / (m
-#: g)``, Talos 90.3 kg), inside the shipped torso workspace (0.39 m forwards), and 60 N
-#: per hand, within the hands' 100 N Eq. 9 force limit. Not more: the jam detector
-#: must tell the fault matrix's jam (5000 N s/m) from a table that got harder to push,
-#: and at 150 N that jam creeps at 25-30 % of the plan's speed (measured: not detected
-#: within 5 s), while at 96-120 N it creeps at 15-17 %.
+#: N: the default of ``OnlineSettings.max_force`` and of the jam detector's ``max_push``,
+#: the largest net push on the table the balance allows. A run takes its robot's
+#: (``[hand_impedance] max_push`` of the model file: Talos 120 N, the G1 50 N, and why).
 MAX_PUSH = 120.0
 PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.model import load_model_file
 from wbmpc.core.robot import load_robot
 from wbmpc.force.model import ForceModel, FrictionParams
 from wbmpc.force.online import OnlineForceModel
@@ -51,8 +52,11 @@ def make_run_force_model(scenario: Scenario, settings: RunSettings) -> ForceMode
         elif settings.force_model == "friction":
             params = FrictionParams()
     model = make_force_model(settings.force_model, params=params, path=settings.force_model_path)
-    if isinstance(model, OnlineForceModel) and scenario.obj is not None:
-        model = replace(model, mass=float(scenario.obj.mass))  # the table's m a in its push
+    if isinstance(model, OnlineForceModel):  # the robot's most, the table's m a in its push
+        most = load_model_file(scenario.model).hand_impedance.max_push
+        model = replace(model, settings=replace(model.settings, max_force=most))
+        if scenario.obj is not None:
+            model = replace(model, mass=float(scenario.obj.mass))
     return model
 
 

@@ -78,6 +78,7 @@ class Runner:
             grasped=loop.grasped,
             has_object=loop.scenario.obj is not None,
             force_model=lambda: loop.force_model,  # the loop's own, fed every measurement
+            max_push=loop.robot.model_file.hand_impedance.max_push,
         )
         self.plans = PlanTaker(service=loop.planner, guard=self.guard, events=self.events,
                                record=loop.record, measurements=loop.measurements,
