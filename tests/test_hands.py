@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from wbmpc.core.errors import WbmpcError
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.resources import models_dir
 from wbmpc.core.robot import load_robot
@@ -53,13 +54,57 @@ def test_the_free_hands_frame_moves_by_the_com_sway_from_the_feet(released):
     assert moved[:, :2] == pytest.approx(np.tile(sway, (3, 1)), abs=1e-12)
     assert moved[:, 2] == pytest.approx(0.0)  # the heading stays the robot's
 
-    # at the horizon's start both start from where the hands are and move at most max_step
+    # at the horizon's start both start from where the hands are (no jump at sample 0)
     def start_target(held):
         frame = ObjectTrajectory(times[:1], held.track(times[:1]), height).at(start)
-        return (frame @ held.offsets.left)[:3, 3]
+        return np.array([(frame @ o)[:3, 3] for o in (held.offsets.left, held.offsets.right)])
 
-    gap = np.linalg.norm(start_target(riding) - start_target(still))
-    assert gap <= ReachingHands().max_step + 1e-12
+    kin = planner.ik.kinematics(q0)
+    hands = np.array([kin.placements[f"{s}_hand"].translation for s in ("left", "right")])
+    assert start_target(riding) == pytest.approx(hands, abs=1e-9)
+    assert start_target(still) == pytest.approx(hands, abs=1e-9)
+
+
+def _measured_off(plan, t: float, moved) -> np.ndarray:
+    """(sites, 2, 3) the plan's handles of every site at ``t`` moved by ``moved`` (m)."""
+    pose = plan.object_pose(t)
+    return np.array([plan.obj.handles_world(pose, k) + moved for k in range(len(plan.obj.handles))])
+
+
+def test_free_hands_close_in_on_the_measured_handles_at_their_speed(released):
+    """The offset from p_H moves from where the hands are towards the aim at ``speed``
+    along the horizon, each hand in a straight line, and the next cycle starts where the
+    kept plan has it: no jump at a horizon's start, 8 cm covered in 0.8 s, not 4 mm a cycle."""
+    planner, state = released
+    plan, start = state.plan, state.start
+    q0 = state.trajectory.at(planner.robot.model, start)
+    height = planner.layer.obj.handle_height
+    hands = ReachingHands(speed=0.1)
+    moved = np.array([-0.08, 0.03, 0.0])  # the real table 8 cm nearer and 3 cm to the left
+    hands.measure(_measured_off(plan, start, moved))
+    aim = hands.offsets(plan, start)
+    assert np.linalg.norm(aim, axis=1).min() > 0.05  # the plan's hands are in reach: aimed
+    held = hands.free_hands(planner.ik, plan, start, q0, height, None)
+    times = start + np.array([0.0, 0.05, 0.3, 0.6, 3.0])
+    shift = held.shift(times)
+    assert shift[0] == pytest.approx(np.zeros((2, 3)), abs=1e-12)
+    travelled = np.linalg.norm(shift, axis=2)  # (n, 2)
+    expected_travel = np.repeat(0.1 * (times[1:4, None] - start), 2, axis=1)
+    assert travelled[1:4] == pytest.approx(expected_travel, rel=1e-9)
+    kin = planner.ik.kinematics(q0)
+    at_q0 = np.array([kin.placements[f"{s}_hand"].translation for s in ("left", "right")])
+    origin = at_q0 - plan.hand_targets(start)
+    assert shift[-1] == pytest.approx(aim - origin, abs=1e-9)  # arrived, then held there
+    # a kept plan: the next cycle's hands start where it had them 150 ms on
+    hands.solved(True)
+    later = start + 0.15
+    again = hands.free_hands(planner.ik, plan, later, q0, height, None)
+    frame = ObjectTrajectory(np.array([later]), again.track(np.array([later])), height).at(later)
+    begin = np.array([(frame @ o)[:3, 3] for o in (again.offsets.left, again.offsets.right)])
+    expected = plan.hand_targets(later) + origin + held.shift(np.array([later]))[0]
+    assert begin == pytest.approx(expected, abs=1e-9)
+    with pytest.raises(WbmpcError, match="speed"):
+        ReachingHands(speed=0.0)
 
 
 def test_standing_the_planned_com_does_not_sway(released):

@@ -21,8 +21,6 @@ from wbmpc.planning.hands import ReachingHands
 from wbmpc.planning.planner import Planner
 from wbmpc.scenario.file import Scenario
 
-MAX_HAND_STEP = 0.004  # m per replan: the most the free hands' offset from p_H changes
-
 
 def loop_constants(scenario: Scenario, settings: RunSettings) -> ObjectLayerConstants:
     """The object layer's constants of ``scenario``'s robot, with the run's command period
@@ -63,7 +61,8 @@ def build_planner(scenario: Scenario, settings: RunSettings) -> Planner:
         torso_method=settings.controller,
         corrections=settings.corrections,
         force_model=make_run_force_model(scenario, settings),
-        hands=ReachingHands(max_step=MAX_HAND_STEP),
+        # free hands close in on the real handles as fast as the stick moves them
+        hands=ReachingHands(speed=layer.c.teleop.max_hand_speed),
         planning_delay=settings.planning_delay,
     )
 

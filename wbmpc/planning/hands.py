@@ -9,11 +9,19 @@ free, the planner asks its :class:`HandTargets` strategy:
 - :class:`ReachingHands` (the closed loop): free hands are held at the plan's hand
   midpoint p_H, moved by an aim at the real handles (:mod:`wbmpc.sim.reach`), so a
   released arm does not sag back to half-sitting, ~0.3 m from the handles, and miss
-  every regrasp. Their offset from p_H changes by at most ``max_step`` per cycle,
-  starting, on the first free cycle, from where the hands are: after a grasp aimed at
-  the real handles the hands are centimetres from the plan's p_H, and a jump there
-  would fail the horizon's first-sample check and be rejected every cycle (the robot
-  never let go).
+  every regrasp. Their offset from p_H starts each horizon where the kept plan has it
+  (on the first free cycle, where the hands are) and moves along the horizon towards
+  the aim at ``speed`` (m/s), each hand in a straight line:
+  ``o(t) = o_0 + (a - o_0) min(1, v (t - t_0) / |a - o_0|)``. Continuous at the
+  horizon's start: after a grasp aimed at the real handles the hands are centimetres
+  from the plan's p_H, and a jump there failed the horizon's first IK sample (the
+  release was rejected every cycle, the robot never let go). An earlier version held
+  the offset constant over the horizon and moved it 4 mm per cycle (2.7 cm/s) to keep
+  that jump small; in the Fig. 5 sequence the aim at the back handles after the walk
+  around the table was 8.9 cm, and the 7 cycles of HANDS before the grasp closed
+  realised 2.8 cm of it: the executor's linearised Eq. 9 correction was left 6 cm,
+  drove the left shoulder (``arm_left_2_joint``) into its 0 rad limit, and the left
+  hand missed its handle by 6.2 cm (four retries, 5.3-5.5 cm).
 
   p_H is placed from p_R, but the body does not stay at p_R while it walks: the CoM
   sways onto each stance sole, up to half the stance width from the feet's midpoint
@@ -38,6 +46,7 @@ from typing import Protocol
 
 import numpy as np
 
+from wbmpc.core.errors import WbmpcError
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.object_layer.handles import handle_aim
@@ -52,10 +61,12 @@ PlanarTrack = Callable[[FloatArray], FloatArray]
 @dataclass(frozen=True)
 class HeldHands:
     """Hands held at ``offsets`` from a frame that follows ``track`` (``times -> (n, 3)``
-    planar poses ``(x, y, yaw)``) at the object's handle height."""
+    planar poses ``(x, y, yaw)``) at the object's handle height, moved by ``shift``
+    (``times -> (n, 2, 3)`` world translations of the left and right hand, m) when given."""
 
     offsets: GraspOffsets
     track: Callable[[FloatArray], FloatArray]
+    shift: Callable[[FloatArray], FloatArray] | None = None
 
 
 class HandTargets(Protocol):
@@ -121,15 +132,17 @@ class HandsWhileGrasped:
 
 class ReachingHands:
     """Free hands held at p_H plus the aim at the measured handles
-    (:func:`~wbmpc.object_layer.handles.handle_aim`), moving at most ``max_step`` (m) per
-    cycle, their frame moved by the body's sway when the planner gives the planned CoM
-    (module doc)."""
+    (:func:`~wbmpc.object_layer.handles.handle_aim`), their offset from p_H moving towards
+    it at ``speed`` (m/s) along each horizon, from where the kept plan has it; their frame
+    moved by the body's sway when the planner gives the planned CoM (module doc)."""
 
-    def __init__(self, max_step: float = 0.004):
+    def __init__(self, speed: float = 0.1):
+        if not speed > 0.0:
+            raise WbmpcError(f"ReachingHands.speed: expected > 0 m/s, got {speed!r}")
         self.handles: FloatArray | None = None  # (sites, 2, 3) m, see measure
-        self.max_step = max_step
-        self._kept: tuple[float, FloatArray, FloatArray] | None = None  # last valid plan
-        self._pending: tuple[float, FloatArray, FloatArray] | None = None
+        self.speed = speed
+        self._kept: _Approach | None = None  # the last valid plan's
+        self._pending: _Approach | None = None
 
     def holds_initially(self, plan: ObjectPlan) -> bool:
         return plan.obj is not None
@@ -148,26 +161,27 @@ class ReachingHands:
             return None
         sway = _sway(plan, com)
         base = plan.hand_targets(start) + sway(np.array([start]))[0]
-        kept = self._kept  # (start, offset before, offset) of the last valid plan
+        kept = self._kept
         # a second solve of the same cycle (a correction round) starts from the same offset
-        previous = None if kept is None else (kept[1] if abs(kept[0] - start) < 1e-9 else kept[2])
-        if previous is None:
+        if kept is None:
             kin = ik.kinematics(q0)
             previous = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES]) - base
-        step = self.offsets(plan, start) - previous
-        length = np.linalg.norm(step, axis=1, keepdims=True)
-        offset = previous + step * np.minimum(1.0, self.max_step / np.maximum(length, 1e-12))
+        elif abs(kept.start - start) < 1e-9:
+            previous = kept.origin
+        else:
+            previous = kept.at(np.array([start]))[0]
+        approach = _Approach(start, previous, self.offsets(plan, start), self.speed)
         track = _hands_track(plan, sway)
         frame = ObjectTrajectory(np.array([start]), track(np.array([start])), height).at(start)
         held = GraspOffsets.at(ik, q0, frame)  # orientations as they are at q0
         inverse = np.linalg.inv(frame)
         poses = []
-        for pose, point in zip((held.left, held.right), base + offset, strict=True):
+        for pose, point in zip((held.left, held.right), base + previous, strict=True):
             pose = pose.copy()
             pose[:3, 3] = (inverse @ np.append(point, 1.0))[:3]  # positions: p_H + offset
             poses.append(pose)
-        self._pending = (start, previous, offset)
-        return HeldHands(GraspOffsets(*poses), track)
+        self._pending = approach
+        return HeldHands(GraspOffsets(*poses), track, approach.shift)
 
     def solved(self, valid: bool) -> None:
         if valid and self._pending is not None:
@@ -179,6 +193,29 @@ class ReachingHands:
 
     def measure(self, handles: FloatArray | None) -> None:
         self.handles = None if handles is None else np.array(handles, dtype=float)
+
+
+@dataclass(frozen=True)
+class _Approach:
+    """The free hands' offset from p_H over one horizon: from ``origin`` (2, 3) m at
+    ``start`` (s) towards ``aim`` (2, 3) m at ``speed`` (m/s), each hand on its own line."""
+
+    start: float
+    origin: FloatArray
+    aim: FloatArray
+    speed: float
+
+    def at(self, times: FloatArray) -> FloatArray:
+        """(n, 2, 3) the offset at ``times`` (held at ``origin`` before ``start``)."""
+        elapsed = np.maximum(np.atleast_1d(np.asarray(times, dtype=float)) - self.start, 0.0)
+        step = self.aim - self.origin
+        length = np.maximum(np.linalg.norm(step, axis=1), 1e-12)  # (2,)
+        share = np.minimum(1.0, self.speed * elapsed[:, None] / length)  # (n, 2)
+        return self.origin + share[:, :, None] * step
+
+    def shift(self, times: FloatArray) -> FloatArray:
+        """(n, 2, 3) how far each hand has moved from its place at ``start``."""
+        return self.at(times) - self.origin
 
 
 def _sway(plan: ObjectPlan, com: PlanarTrack | None) -> Callable[[FloatArray], FloatArray]:

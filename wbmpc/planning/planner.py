@@ -343,9 +343,10 @@ class Planner:
         elif plan.obj is not None:
             height = self.layer.obj.handle_height
             held = self.hands.free_hands(self.ik, plan, start, q0, height, torso_com(torso))
-        obj = None
+        obj = shift = None
         if held is not None:
             obj = ObjectTrajectory(times, held.track(times), self.layer.obj.handle_height)
+            shift = held.shift(times) if held.shift is not None else None
         solution = solve_horizon(
             self.ik,
             q0,
@@ -356,6 +357,7 @@ class Planner:
             obj,
             warm_start=warm,
             times=times,
+            hand_shift=shift,
         )
         if grasp is None and plan.obj is not None:
             self.hands.solved(solution.report.valid)

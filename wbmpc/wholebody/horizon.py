@@ -159,6 +159,7 @@ def solve_horizon(
     warm_start: HorizonSolution | None = None,
     times: FloatArray | None = None,
     batched: bool | None = None,
+    hand_shift: FloatArray | None = None,
 ) -> HorizonSolution:
     """Joint trajectory from ``q0`` at ``start_time`` over ``duration`` (s).
 
@@ -179,7 +180,8 @@ def solve_horizon(
     (:meth:`WholeBodyIK.seed_bounds`), else from ``q_{k-1}``. Validation is the
     same either way. ``batched`` (default ``ik.batched``): the seeded samples' first
     steps assembled and solved at once (:mod:`wbmpc.wholebody.batch`: the same optimum of
-    each QP, to the backend's tolerance), else one after another.
+    each QP, to the backend's tolerance), else one after another. ``hand_shift``
+    (n, 2, 3) m moves the hands' targets at ``times`` (:func:`targets_along`).
     """
     settings = ik.settings
     if times is None:
@@ -197,7 +199,7 @@ def solve_horizon(
     periods = np.diff(times)
     q = np.array(q0, dtype=float)
     configurations = [q]
-    every = targets_along(plan, torso, times, grasp, obj)
+    every = targets_along(plan, torso, times, grasp, obj, hand_shift)
     residuals = [ik.residuals(ik.kinematics(q), every[0])]
     iterations = [0]
     old = _warm_samples(warm_start, times)

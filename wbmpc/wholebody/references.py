@@ -160,8 +160,13 @@ def targets_along(
     times: FloatArray,
     grasp: GraspOffsets | None = None,
     obj: ObjectTrajectory | None = None,
+    hand_shift: FloatArray | None = None,
 ) -> list[IKTargets]:
-    """:func:`targets_at` at each of ``times``, built and checked in one pass."""
+    """:func:`targets_at` at each of ``times``, built and checked in one pass.
+
+    ``hand_shift`` (n, 2, 3): world translations (m) added to the left and right hand
+    positions ``obj(t) @ grasp`` at each of ``times`` (hands moving on a frame of their
+    own, e.g. free hands closing in on a handle); None: none."""
     if (grasp is None) != (obj is None):
         raise InvalidProblemError("grasp", "a grasp needs an object trajectory and vice versa")
     times = np.asarray(times, dtype=float)
@@ -179,6 +184,14 @@ def targets_along(
         planar = interp_columns(times, obj.times, obj.poses[:, :3])
         frames = _planar_poses(planar, np.full(times.size, obj.height))
         hands = (frames @ grasp.left, frames @ grasp.right)
+        if hand_shift is not None:
+            shift = np.asarray(hand_shift, dtype=float)
+            if shift.shape != (times.size, 2, 3) or not np.all(np.isfinite(shift)):
+                raise InvalidProblemError("hand_shift", f"expected finite ({times.size}, 2, 3) m")
+            for hand, moved in zip(hands, (shift[:, 0], shift[:, 1]), strict=True):
+                hand[:, :3, 3] += moved
+    elif hand_shift is not None:
+        raise InvalidProblemError("hand_shift", "a hand shift needs a grasp to shift")
     return IKTargets.sequence(
         soles["left"], soles["right"], contacts[:, 0], contacts[:, 1], com, yaw, *hands
     )
