@@ -350,6 +350,32 @@ def test_targets_along_matches_targets_at(cases):
             assert got.placement("left_sole").isApprox(want.placement("left_sole"), 1e-12)
 
 
+def test_a_hand_shift_moves_the_hand_targets_and_only_them(cases):
+    """``hand_shift`` adds its world translation to each hand's target position at each
+    time (orientations, soles, CoM unchanged); a wrong shape or a shift without a grasp
+    is refused, naming it."""
+    from wbmpc.wholebody.references import targets_along
+
+    case = next(c for c in cases.values() if c.grasp is not None)
+    times = np.linspace(0.0, 2.0, 5)
+    shift = np.zeros((times.size, 2, 3))
+    shift[:, 0] = np.outer(times, [0.01, -0.02, 0.005])  # left hand drifts, right stays
+    shift[:, 1, 1] = 0.03
+    plain = targets_along(case.plan, case.torso, times, case.grasp, case.obj)
+    moved = targets_along(case.plan, case.torso, times, case.grasp, case.obj, shift)
+    for k, (a, b) in enumerate(zip(plain, moved, strict=True)):
+        for i, name in enumerate(("left_hand", "right_hand")):
+            pa, pb = getattr(a, name), getattr(b, name)
+            assert pb[:3, 3] - pa[:3, 3] == pytest.approx(shift[k, i], abs=1e-12)
+            assert np.array_equal(pb[:3, :3], pa[:3, :3])
+        assert np.array_equal(a.com, b.com)
+        assert np.array_equal(a.left_sole, b.left_sole)
+    with pytest.raises(InvalidProblemError, match="hand_shift"):
+        targets_along(case.plan, case.torso, times, case.grasp, case.obj, shift[:-1])
+    with pytest.raises(InvalidProblemError, match="hand_shift"):
+        targets_along(case.plan, case.torso, times, None, None, shift)
+
+
 def test_residuals_from_errors_match_the_task_terms(robot, cases):
     """``residuals`` (errors only, every sample) equals the norms of the QP's task terms."""
     import dataclasses
