@@ -11,10 +11,12 @@ from wbmpc.core.errors import WbmpcError
 from wbmpc.core.geometry import Pose2D
 from wbmpc.core.resources import models_dir
 from wbmpc.core.robot import load_robot
+from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.hands import ReachingHands
 from wbmpc.planning.planner import Planner, torso_com
+from wbmpc.planning.values import Measurements
 from wbmpc.scenario.file import Scenario
 from wbmpc.wholebody.references import ObjectTrajectory
 
@@ -114,3 +116,25 @@ def test_standing_the_planned_com_does_not_sway(released):
     middle = np.array([_midpoint(state.plan, float(t)) for t in times])
     assert np.abs(com(times) - middle).max() < 2e-3
     assert math.isclose(float(com(state.torso.times[0])[0, 0]), state.torso.com_positions[0, 0])
+
+
+def test_a_grasp_the_plan_makes_waits_for_the_measured_hands(released):
+    """While the closed loop still measures the handles free (the welds not engaged: a
+    grasp closing or retried), the plan's hands go on closing in on them; the grasp's
+    offsets are fixed once the measurement says the hands hold the object."""
+    planner, _ = released
+    reaching = Planner(planner.robot, planner.layer, hands=ReachingHands())
+    state = reaching.initial(planner.layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False))
+    period = reaching.command_period
+    measured = _measured_off(state.plan, 0.0, np.array([0.02, -0.01, 0.0]))
+    reaching.measure(Measurements(handles=measured))
+    for k, mode in ((1, Mode.HANDS), (2, Mode.OBJECT)):
+        command = TeleopCommand(time=k * period, mode=mode, axes=(0.0, 0.0, 0.0))
+        state, report = reaching.step(state, command, k * period)
+        assert report.accepted, report.reasons
+    assert state.plan.grasp is not None  # the object layer has grasped
+    assert state.grasp is None  # the hands are still aimed at the measured handles
+    reaching.measure(Measurements(handles=None))  # both welds engaged
+    state, report = reaching.step(state, None, 3 * period)
+    assert report.accepted, report.reasons
+    assert state.grasp is not None

@@ -107,6 +107,11 @@ class HandTargets(Protocol):
         of the cycle about to be planned (None: none to aim at, or the hands hold them)."""
         ...
 
+    def reaching(self) -> bool:
+        """The hands still close in on measured handles: a grasp the plan has just made
+        keeps them free (aimed) until the measurement says they hold the object."""
+        ...
+
 
 class HandsWhileGrasped:
     """The hands follow the plan only while they hold the object."""
@@ -119,6 +124,9 @@ class HandsWhileGrasped:
 
     def measure(self, handles: FloatArray | None) -> None:
         pass
+
+    def reaching(self) -> bool:
+        return False
 
     def free_hands(self, ik, plan, start, q0, height, com=None) -> HeldHands | None:
         return None
@@ -193,6 +201,9 @@ class ReachingHands:
 
     def measure(self, handles: FloatArray | None) -> None:
         self.handles = None if handles is None else np.array(handles, dtype=float)
+
+    def reaching(self) -> bool:
+        return self.handles is not None
 
 
 @dataclass(frozen=True)

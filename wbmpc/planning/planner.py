@@ -219,7 +219,9 @@ class Planner:
         grasp = state.grasp
         if plan.grasp is None:
             grasp = None
-        elif grasp is None:  # hands just closed on the handles: fix the offsets now
+        elif grasp is None and not self.hands.reaching():
+            # the hands hold the handles: fix the offsets now (while the closed loop still
+            # measures them free, a closing or retried grasp, they go on closing in)
             q_now = state.trajectory.at(self.robot.model, now)
             grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
         q0 = state.trajectory.at(self.robot.model, start)
