@@ -14,7 +14,7 @@ from wbmpc.core.robot import load_robot
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
-from wbmpc.planning.hands import ReachingHands
+from wbmpc.planning.hands import GraspSettle, ReachingHands, fitted_frame_error
 from wbmpc.planning.planner import Planner, torso_com
 from wbmpc.planning.values import Measurements
 from wbmpc.scenario.file import Scenario
@@ -138,3 +138,64 @@ def test_a_grasp_the_plan_makes_waits_for_the_measured_hands(released):
     state, report = reaching.step(state, None, 3 * period)
     assert report.accepted, report.reasons
     assert state.grasp is not None
+
+
+def test_the_frame_error_fitted_from_two_handles_is_the_motion_that_moved_them() -> None:
+    frame = np.eye(4)
+    frame[:2, :2] = [[math.cos(0.7), -math.sin(0.7)], [math.sin(0.7), math.cos(0.7)]]
+    frame[:3, 3] = (1.2, -0.4, 0.9)
+    local = np.array([[-0.45, 0.2], [-0.45, -0.2]])  # the back handles in the object frame
+    motion = Pose2D(0.03, -0.06, 0.05)  # the table caught 3 cm ahead, 6 cm right, 0.05 rad
+
+    def world(points):
+        return (frame[:2, :2] @ np.asarray(points).T).T + frame[:2, 3]
+
+    caught = world(motion.transform_points(local))
+    error = fitted_frame_error(frame, world(local), caught)
+    assert error == pytest.approx(motion.as_array(), abs=1e-12)
+
+
+def test_a_settle_brings_the_caught_frame_onto_the_plans_linearly() -> None:
+    settle = GraspSettle(start=2.0, error=np.array([0.04, -0.02, 0.1]), duration=0.5)
+
+    def track(times):
+        times = np.atleast_1d(times)
+        return np.column_stack([times, np.zeros_like(times), np.full(times.size, 0.3)])
+
+    got = settle.track(track)(np.array([1.0, 2.0, 2.25, 2.5, 4.0]))
+    plan = track(np.array([1.0, 2.0, 2.25, 2.5, 4.0]))
+    for row, base, share in zip(got, plan, (1.0, 1.0, 0.5, 0.0, 0.0), strict=True):
+        want = Pose2D(*base).compose(Pose2D(*(share * settle.error))).as_array()
+        assert row == pytest.approx(want, abs=1e-12)
+
+
+def test_hands_that_caught_the_real_handles_off_the_plan_settle_onto_it(released):
+    """ReachingHands.grasp: the offsets hold the hands where they caught the handles (the
+    same targets at the weld), and once the settle is over they hold the plan's handles:
+    the table is brought where the plan has it, at the hands' speed."""
+    planner, state = released
+    plan, t = state.plan, state.start
+    site = 0
+    pose = plan.object_pose(t)
+    height = planner.layer.obj.handle_height
+    frame = ObjectTrajectory(np.array([t]), pose.as_array()[None], height).at(t)
+    planned = plan.obj.handles_world(pose, site)
+    # a configuration with the hands 4 cm nearer the robot than the plan's handles
+    q = state.trajectory.at(planner.robot.model, t)
+    kin = planner.ik.kinematics(q)
+    hands_at_q = np.array([kin.placements[f"{s}_hand"].translation for s in ("left", "right")])
+    hands = ReachingHands(speed=0.1)
+    offsets, settle = hands.grasp(planner.ik, plan, t, q, frame)
+    caught = fitted_frame_error(frame, planned[:, :2], hands_at_q[:, :2])
+    assert settle is not None and settle.error == pytest.approx(caught, abs=1e-12)
+    # at the weld the targets are where the hands are
+    start = settle.track(lambda ts: np.tile(pose.as_array(), (np.atleast_1d(ts).size, 1)))
+    at_weld = ObjectTrajectory(np.array([t]), start(np.array([t])), height).at(t)
+    for placement, side in zip(offsets.hands(at_weld), ("left", "right"), strict=True):
+        assert placement[:3, 3] == pytest.approx(kin.placements[f"{side}_hand"].translation)
+    # after the settle: on the plan's frame, the pair's midpoint at the planned handles'
+    done = offsets.hands(frame)
+    middle = (done[0][:2, 3] + done[1][:2, 3]) / 2.0
+    assert middle == pytest.approx(planned[:, :2].mean(axis=0), abs=1e-9)
+    moved = max(np.linalg.norm(d[:2, 3] - h[:2]) for d, h in zip(done, hands_at_q, strict=True))
+    assert settle.duration == pytest.approx(moved / 0.1)

@@ -2,8 +2,10 @@
 is given.
 
 While the hands hold the object, the IK keeps them at fixed offsets from it
-(:class:`~wbmpc.wholebody.references.GraspOffsets`, fixed when they closed). While they are
-free, the planner asks its :class:`HandTargets` strategy:
+(:class:`~wbmpc.wholebody.references.GraspOffsets`, fixed when they closed; the strategy's
+:meth:`HandTargets.grasp` says how, and whether a :class:`GraspSettle` then brings the
+object onto the plan's). While they are free, the planner asks its :class:`HandTargets`
+strategy:
 
 - :class:`HandsWhileGrasped` (the default): free hands are left to the posture task.
 - :class:`ReachingHands` (the closed loop): free hands are held at the plan's hand
@@ -112,6 +114,14 @@ class HandTargets(Protocol):
         keeps them free (aimed) until the measurement says they hold the object."""
         ...
 
+    def grasp(
+        self, ik: WholeBodyIK, plan: ObjectPlan, t: float, q: FloatArray, frame: FloatArray
+    ) -> tuple[GraspOffsets, GraspSettle | None]:
+        """The offsets of hands that hold the object at ``q`` at ``t`` (``frame``: the
+        plan's object frame there, 4x4), fixed from then on, and how the object they hold
+        is brought onto the plan's (None: it stays where the hands caught it)."""
+        ...
+
 
 class HandsWhileGrasped:
     """The hands follow the plan only while they hold the object."""
@@ -127,6 +137,9 @@ class HandsWhileGrasped:
 
     def reaching(self) -> bool:
         return False
+
+    def grasp(self, ik, plan, t, q, frame) -> tuple[GraspOffsets, GraspSettle | None]:
+        return GraspOffsets.at(ik, q, frame), None
 
     def free_hands(self, ik, plan, start, q0, height, com=None) -> HeldHands | None:
         return None
@@ -205,6 +218,26 @@ class ReachingHands:
     def reaching(self) -> bool:
         return self.handles is not None
 
+    def grasp(self, ik, plan, t, q, frame) -> tuple[GraspOffsets, GraspSettle | None]:
+        """Hands that caught the real handles away from the plan's: the offsets hold them
+        on the real table's frame as fitted from the hands, and the settle brings that
+        frame onto the plan's table at ``speed`` (module doc)."""
+        kin = ik.kinematics(q)
+        hands = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES])
+        site = plan.grasp.site if plan.grasp is not None else 0
+        planned = plan.obj.handles_world(plan.object_pose(t), site)
+        error = fitted_frame_error(frame, planned[:, :2], hands[:, :2])
+        caught = frame @ _planar_matrix(error)
+        offsets = GraspOffsets.at(ik, q, caught)
+        moves = [
+            np.linalg.norm((frame @ o)[:2, 3] - (caught @ o)[:2, 3])
+            for o in offsets.hands(np.eye(4))
+        ]
+        duration = max(moves) / self.speed
+        if duration <= 0.0:
+            return offsets, None
+        return offsets, GraspSettle(start=t, error=error, duration=duration)
+
 
 @dataclass(frozen=True)
 class _Approach:
@@ -227,6 +260,76 @@ class _Approach:
     def shift(self, times: FloatArray) -> FloatArray:
         """(n, 2, 3) how far each hand has moved from its place at ``start``."""
         return self.at(times) - self.origin
+
+
+@dataclass(frozen=True)
+class GraspSettle:
+    """A held object brought onto the plan's: the hands' frame is the plan's object frame
+    composed with ``error`` (planar ``(x, y, yaw)`` m, rad, in the object's frame) at
+    ``start`` (s), the error shrinking linearly to none over ``duration`` (s).
+
+    Hands aimed at the real handles catch the table where it stands, centimetres from
+    where an open-loop script's plan has it (the feet drift of the walk around it, plus
+    the table's own tracking error). Holding the hands at those offsets kept the plan's
+    table off the real one for the whole next push and turn, and the next regrasp's
+    aim had to take up both: in the Fig. 5 sequence the gap at each regrasp grew 4.5,
+    10.6, 15.4, 21 cm, the last beyond what the arms could push with. Settled, the hands
+    pull the table to the plan's pose relative to the feet, so a regrasp meets only the
+    drift of its own walk.
+    """
+
+    start: float
+    error: FloatArray
+    duration: float
+
+    def at(self, times: FloatArray) -> FloatArray:
+        """(n, 3) the error left at ``times`` (all of it before ``start``)."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        left = 1.0 - np.clip((times - self.start) / self.duration, 0.0, 1.0)
+        return left[:, None] * np.asarray(self.error, dtype=float)[None, :]
+
+    def track(
+        self, track: Callable[[FloatArray], FloatArray]
+    ) -> Callable[[FloatArray], FloatArray]:
+        """``track`` (``times -> (n, 3)`` planar poses) composed with the error left."""
+
+        def sample(times: FloatArray) -> FloatArray:
+            times = np.atleast_1d(np.asarray(times, dtype=float))
+            poses, errors = np.asarray(track(times), dtype=float), self.at(times)
+            return np.array(
+                [
+                    Pose2D(*p).compose(Pose2D(*e)).as_array()
+                    for p, e in zip(poses, errors, strict=True)
+                ]
+            ).reshape(-1, 3)
+
+        return sample
+
+
+def fitted_frame_error(frame: FloatArray, planned: FloatArray, caught: FloatArray) -> FloatArray:
+    """``(x, y, yaw)`` (m, rad) in the object frame ``frame`` (4x4) of the planar rigid
+    motion that takes the two ``planned`` handle points (2, 2) onto the two ``caught``
+    ones (2, 2): the yaw between the lines through each pair, the rest from their
+    midpoints."""
+    planned, caught = np.asarray(planned, dtype=float), np.asarray(caught, dtype=float)
+    a, b = planned[1] - planned[0], caught[1] - caught[0]
+    yaw = float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
+    rotation = frame[:2, :2]
+    local = rotation.T @ (planned - frame[:2, 3]).T  # (2, 2): columns are the points
+    moved = rotation.T @ (caught - frame[:2, 3]).T
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, -s], [s, c]])
+    shift = moved.mean(axis=1) - turn @ local.mean(axis=1)
+    return np.array([shift[0], shift[1], yaw])
+
+
+def _planar_matrix(pose: FloatArray) -> FloatArray:
+    """4x4 of a planar pose ``(x, y, yaw)``."""
+    out = np.eye(4)
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    out[:2, :2] = [[c, -s], [s, c]]
+    out[:2, 3] = pose[:2]
+    return out
 
 
 def _sway(plan: ObjectPlan, com: PlanarTrack | None) -> Callable[[FloatArray], FloatArray]:

@@ -34,7 +34,7 @@ from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams
 from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
-from wbmpc.planning.hands import HandsWhileGrasped, HandTargets, HeldHands
+from wbmpc.planning.hands import GraspSettle, HandsWhileGrasped, HandTargets, HeldHands
 from wbmpc.planning.stop import halted, tolerable
 from wbmpc.planning.values import Measurements, PlanState, ReplanReport, ZmpFeedback
 from wbmpc.torso_layer.cart_table import CartTableParams
@@ -216,14 +216,15 @@ class Planner:
         k = round((start - state.torso.times[0]) / self.period)
         if not self.covers(state, start):
             raise WbmpcError(f"cycle at {now} s is outside the current horizon")
-        grasp = state.grasp
+        grasp, settle = state.grasp, state.settle
         if plan.grasp is None:
-            grasp = None
+            grasp = settle = None
         elif grasp is None and not self.hands.reaching():
             # the hands hold the handles: fix the offsets now (while the closed loop still
             # measures them free, a closing or retried grasp, they go on closing in)
             q_now = state.trajectory.at(self.robot.model, now)
-            grasp = GraspOffsets.at(self.ik, q_now, self._object_frame(plan, now))
+            frame = self._object_frame(plan, now)
+            grasp, settle = self.hands.grasp(self.ik, plan, now, q_now, frame)
         q0 = state.trajectory.at(self.robot.model, start)
         state0, jerk0 = torso_state_at(state.torso, start, k)
         torso = self._solve_torso(plan, start, state0, jerk0, solver=solver)
@@ -231,7 +232,9 @@ class Planner:
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
         # the IK (kept while the targets are unchanged, see solve_horizon).
-        solution, errors = self._solve_joints(plan, start, q0, torso, grasp, warm=state.solution)
+        solution, errors = self._solve_joints(
+            plan, start, q0, torso, grasp, warm=state.solution, settle=settle
+        )
         ik_ms = (clock.perf_counter() - after_torso) * 1e3
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
@@ -239,7 +242,7 @@ class Planner:
             torso = self._solve_torso(plan, start, state0, jerk0, errors, solver=solver)
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
-                plan, start, q0, torso, grasp, errors, warm=solution
+                plan, start, q0, torso, grasp, errors, warm=solution, settle=settle
             )
             torso_ms += (t2 - t1) * 1e3
             ik_ms += (clock.perf_counter() - t2) * 1e3
@@ -273,6 +276,7 @@ class Planner:
             torso=torso,
             grasp=grasp,
             solution=solution,
+            settle=settle,
         )
         return state, report
 
@@ -326,12 +330,13 @@ class Planner:
         grasp,
         previous: ZmpFeedback | None = None,
         warm=None,
+        settle: GraspSettle | None = None,
     ) -> tuple[HorizonSolution, ZmpFeedback]:
         """The joint horizon from ``start`` and its multi-body ZMP error.
 
-        Grasped hands keep ``grasp``'s offsets from the object's planned track; free
-        hands go where :attr:`hands` says (held like a grasp to a frame of its own, or
-        left to the posture task)."""
+        Grasped hands keep ``grasp``'s offsets from the object's planned track (composed
+        with what is left of ``settle``); free hands go where :attr:`hands` says (held
+        like a grasp to a frame of its own, or left to the posture task)."""
         times = horizon_times(start, self.ik.settings, self.settings.horizon)  # the IK's grid
         robot = plan.robot_track.sample(times)
         com = torso.com_positions
@@ -341,7 +346,8 @@ class Planner:
         if grasp is not None:
             self.hands.holding()
             track = plan.object_track if plan.object_track is not None else plan.robot_track
-            held = HeldHands(grasp, track.sample)
+            sample = track.sample if settle is None else settle.track(track.sample)
+            held = HeldHands(grasp, sample)
         elif plan.obj is not None:
             height = self.layer.obj.handle_height
             held = self.hands.free_hands(self.ik, plan, start, q0, height, torso_com(torso))

@@ -12,6 +12,7 @@ from wbmpc.core.geometry import Pose2D
 from wbmpc.force.model import ForceModel
 from wbmpc.object_layer.layer import CycleReport, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.planning.hands import GraspSettle
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
 from wbmpc.wholebody.horizon import HorizonSolution, JointTrajectory, ResidualTrace
 from wbmpc.wholebody.references import GraspOffsets
@@ -28,6 +29,7 @@ class PlanState:
     torso: TorsoHorizonSolution
     grasp: GraspOffsets | None
     solution: HorizonSolution | None = None  # of ``trajectory``: seeds the next horizon
+    settle: GraspSettle | None = None  # how the held object is brought onto the plan's
 
 
 @dataclass(frozen=True, kw_only=True)
