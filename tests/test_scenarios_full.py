@@ -23,11 +23,7 @@ SCENARIOS = models_dir().parent / "problems" / "scenarios"
 SOAK = {"long_mixed", "long_mixed_operator"}  # benchmarks/soak.py plays these
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem not in SOAK)
 #: Known not to do its job yet, with why (docs/balance.md): expected to fail, and said so.
-KNOWN = {
-    "fig5_sequence": "the back-handle regrasp at 106.2 s misses by 6.2 cm: the feet have "
-    "drifted 3-4 cm and 0.068 rad under the open-loop script and the hands' aim moves "
-    "4 mm per cycle (issue 23, item 4)",
-}
+KNOWN: dict[str, str] = {}
 
 
 @pytest.mark.slow
