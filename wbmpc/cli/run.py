@@ -43,9 +43,9 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--force-model",
         choices=("reactive", "friction", "online"),
-        default="friction",
-        help="force input to the torso layer and the hands (default friction: the "
-        "scenario's c, b unless --force-model-file names a fitted model)",
+        default="online",
+        help="force input to the torso layer and the hands (default online: learnt while "
+        "it runs from the scenario's c, b or --force-model-file; friction: those fixed)",
     )
     p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -18,8 +18,9 @@ TICKS = ("compiled", "python")  # RunSettings.tick
 @dataclass(frozen=True, kw_only=True)
 class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
-    ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("friction" uses the
-    scenario's c, b unless ``force_model_path`` names a fitted model); ``trace_ticks``:
+    ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("online", the
+    default, learns from the scenario's c, b, "friction" holds them, unless
+    ``force_model_path`` names a fitted model); ``trace_ticks``:
     control ticks per trace sample; ``progress``: None draws on a terminal only;
     ``replan_budget`` (s, the command period): the wall time a replan may take. An
     offline run (the default) depends on its inputs only, never on the machine's speed:
@@ -65,7 +66,7 @@ class RunSettings:
 
     controller: str = "qp"
     duration: float | None = None
-    force_model: str = "friction"
+    force_model: str = "online"
     force_model_path: Path | None = None
     video: bool = False
     video_size: tuple[int, int] = (640, 480)  # pixels (width, height) of --video frames
