@@ -43,9 +43,10 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--force-model",
         choices=("reactive", "friction", "online"),
-        default="online",
-        help="force input to the torso layer and the hands (default online: learnt while "
-        "it runs from the scenario's c, b or --force-model-file; friction: those fixed)",
+        default=None,
+        help="force input to the torso layer and the hands (default: the robot model "
+        "file's, Talos online: learnt while it runs from the scenario's c, b or "
+        "--force-model-file; friction: those fixed)",
     )
     p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

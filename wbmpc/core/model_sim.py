@@ -8,7 +8,7 @@ SI units throughout (m, s, kg, N, rad); each field's meaning is documented in
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -92,6 +92,8 @@ class HandImpedanceSection(Schema):
     force_limit: Positive
     max_vertical_offset: Positive
     max_push: Positive  # N: the largest net push on the object the balance allows
+    # the force model a run of this robot uses unless told (wbmpc run --force-model)
+    force_model: Literal["reactive", "friction", "online"] = "online"
 
 
 class ExecutorSection(Schema):

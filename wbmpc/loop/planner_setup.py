@@ -40,16 +40,24 @@ def loop_constants(scenario: Scenario, settings: RunSettings) -> ObjectLayerCons
     return replace(constants, gait=gait)
 
 
+def run_force_model_name(scenario: Scenario, settings: RunSettings) -> str:
+    """The force model a run uses: ``settings.force_model``, else its robot's
+    (``[hand_impedance] force_model`` of the model file)."""
+    if settings.force_model is not None:
+        return settings.force_model
+    return load_model_file(scenario.model).hand_impedance.force_model
+
+
 def make_run_force_model(scenario: Scenario, settings: RunSettings) -> ForceModel:
-    """The force model a run starts with (``settings.force_model``; "friction" and
+    """The force model a run starts with (:func:`run_force_model_name`; "friction" and
     "online" start from the scenario's object unless a fitted model file is named)."""
-    params = None
-    if settings.force_model in ("friction", "online") and settings.force_model_path is None:
+    name, params = run_force_model_name(scenario, settings), None
+    if name in ("friction", "online") and settings.force_model_path is None:
         if scenario.obj is not None:
             params = FrictionParams.from_object_spec(scenario.obj)
-        elif settings.force_model == "friction":
+        elif name == "friction":
             params = FrictionParams()
-    model = make_force_model(settings.force_model, params=params, path=settings.force_model_path)
+    model = make_force_model(name, params=params, path=settings.force_model_path)
     if isinstance(model, OnlineForceModel):  # the robot's most, the table's m a in its push
         most = load_model_file(scenario.model).hand_impedance.max_push
         model = replace(model, settings=replace(model.settings, max_force=most))

@@ -31,7 +31,7 @@ from typing import Any
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.memory import release_freed_memory
 from wbmpc.loop.closed_loop import ClosedLoop
-from wbmpc.loop.planner_setup import loop_constants
+from wbmpc.loop.planner_setup import loop_constants, run_force_model_name
 from wbmpc.loop.runner import Runner
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.summary import summarise
@@ -176,7 +176,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
         "scenario": scenario.name,
         "source": f"wbmpc run (MuJoCo closed loop, {source.name})",
         "controller": settings.controller,
-        "force_model": settings.force_model,
+        "force_model": run_force_model_name(scenario, settings),
         "command_period": loop.planner.command_period,
         "planning_delay": loop.planner.planning_delay,
         "planner": settings.planner,

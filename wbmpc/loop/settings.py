@@ -18,9 +18,10 @@ TICKS = ("compiled", "python")  # RunSettings.tick
 @dataclass(frozen=True, kw_only=True)
 class RunSettings:
     """``controller``: torso layer "qp" or "lq"; ``duration`` (s, None: the scenario's);
-    ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("online", the
-    default, learns from the scenario's c, b, "friction" holds them, unless
-    ``force_model_path`` names a fitted model); ``trace_ticks``:
+    ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("online" learns
+    from the scenario's c, b, "friction" holds them, unless ``force_model_path`` names a
+    fitted model; None: the robot model file's ``[hand_impedance] force_model``, Talos
+    "online"); ``trace_ticks``:
     control ticks per trace sample; ``progress``: None draws on a terminal only;
     ``replan_budget`` (s, the command period): the wall time a replan may take. An
     offline run (the default) depends on its inputs only, never on the machine's speed:
@@ -66,7 +67,7 @@ class RunSettings:
 
     controller: str = "qp"
     duration: float | None = None
-    force_model: str = "online"
+    force_model: str | None = None
     force_model_path: Path | None = None
     video: bool = False
     video_size: tuple[int, int] = (640, 480)  # pixels (width, height) of --video frames
@@ -88,7 +89,7 @@ class RunSettings:
             raise InvalidProblemError(
                 "controller", f"unknown {self.controller!r}; expected one of {METHODS}"
             )
-        if self.force_model not in FORCE_MODELS:
+        if self.force_model is not None and self.force_model not in FORCE_MODELS:
             raise InvalidProblemError(
                 "force_model", f"unknown {self.force_model!r}; expected one of {FORCE_MODELS}"
             )

@@ -22,6 +22,7 @@ import numpy as np
 from wbmpc.core.events import Kind
 from wbmpc.core.geometry import wrap_angle
 from wbmpc.loop.closed_loop import ClosedLoop
+from wbmpc.loop.planner_setup import run_force_model_name
 from wbmpc.loop.runner import Runner
 from wbmpc.reliability.verdict import judge
 
@@ -43,7 +44,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
     summary = {
         "scenario": loop.scenario.name,
         "controller": loop.settings.controller,
-        "force_model": loop.settings.force_model,
+        "force_model": run_force_model_name(loop.scenario, loop.settings),
         "planner": loop.settings.planner,
         "command_period_s": loop.planner.command_period,
         "planning_delay_s": loop.planner.planning_delay,
