@@ -45,8 +45,8 @@ def add_parser(subparsers) -> None:
         choices=("reactive", "friction", "online"),
         default=None,
         help="force input to the torso layer and the hands (default: the robot model "
-        "file's, Talos online: learnt while it runs from the scenario's c, b or "
-        "--force-model-file; friction: those fixed)",
+        "file's, Talos friction: the scenario's c, b or --force-model-file as they are; "
+        "online: learnt from them while it runs)",
     )
     p.add_argument("--force-model-file", help="saved force model (JSON) to start from")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -21,7 +21,7 @@ class RunSettings:
     ``force_model``: one of :data:`wbmpc.force.registry.FORCE_MODELS` ("online" learns
     from the scenario's c, b, "friction" holds them, unless ``force_model_path`` names a
     fitted model; None: the robot model file's ``[hand_impedance] force_model``, Talos
-    "online"); ``trace_ticks``:
+    "friction", the G1 "online"); ``trace_ticks``:
     control ticks per trace sample; ``progress``: None draws on a terminal only;
     ``replan_budget`` (s, the command period): the wall time a replan may take. An
     offline run (the default) depends on its inputs only, never on the machine's speed:
