@@ -303,9 +303,10 @@ class OnlineForceModel(ForceModel):
         reason = screen.check(sample, self.last_time, since)
         reasons = [reason] if reason is not None else []
         if reason is None:
+            inertia = self._inertia(sample)  # what the friction takes: the push less m a
             lin, rot = screen.regressors(sample)
-            if lin is not None:  # what the friction takes: the push less the table's m a
-                lin = (lin[0], lin[1] - self._inertia(sample))
+            if lin is not None:
+                lin = (lin[0], lin[1] - inertia)
             for name, row, floor in (
                 ("translation", lin, s.force_noise_floor),
                 ("rotation", rot, s.torque_noise_floor),
@@ -314,8 +315,8 @@ class OnlineForceModel(ForceModel):
                     changes[name], why = getattr(self, name).update(sample.time, *row, s, floor)
                     reasons.append(why)
             reasons = reasons or ["still"]
-        if reason is None:
-            changes.update(self._stall(sample, changes.get("translation", self.translation)))
+            translation = changes.get("translation", self.translation)
+            changes.update(self._stall(sample, translation, inertia))
             if changes.get("track_force") is not None and changes.get("stall_since"):
                 reasons.append("stall")
         counts = dict(self.counts)
@@ -351,8 +352,11 @@ class OnlineForceModel(ForceModel):
             return max(b, 0.0)
         return min(max(self.track_force - max(c, 0.0) * self.track_speed, 0.0), s.max_force)
 
-    def _stall(self, sample: WrenchSample, translation: RLSChannel) -> dict[str, object]:
-        """The tracked operating point ``(s̄, f̄)`` after ``sample`` (module docstring)."""
+    def _stall(
+        self, sample: WrenchSample, translation: RLSChannel, inertia: float
+    ) -> dict[str, object]:
+        """The tracked operating point ``(s̄, f̄)`` after ``sample`` (module docstring);
+        ``inertia``: the sample's :meth:`_inertia` (N), left out of the push it tracks."""
         s = self.settings
         used = self.coulomb(translation)
         vx, vy, _ = sample.velocity.tolist()
@@ -394,7 +398,7 @@ class OnlineForceModel(ForceModel):
         if sample.time - moving < s.track_time - 1e-9:  # starting: the push carries m a too
             return keep
         # braking (< 0) too: the mean must not be biased; less the table's m a
-        along = (fx * vx + fy * vy) / speed - self._inertia(sample)
+        along = (fx * vx + fy * vy) / speed - inertia
         k = dt / s.track_time
         if force is None:  # the first point: where the table is now
             force, tracked_speed = along, speed
