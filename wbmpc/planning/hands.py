@@ -50,7 +50,7 @@ import numpy as np
 
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.feet import SIDES
-from wbmpc.core.geometry import FloatArray, Pose2D
+from wbmpc.core.geometry import FloatArray, Pose2D, rotation_2d
 from wbmpc.object_layer.handles import handle_aim
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.wholebody.ik import WholeBodyIK
@@ -185,8 +185,7 @@ class ReachingHands:
         kept = self._kept
         # a second solve of the same cycle (a correction round) starts from the same offset
         if kept is None:
-            kin = ik.kinematics(q0)
-            previous = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES]) - base
+            previous = _hand_positions(ik, q0) - base
         elif abs(kept.start - start) < 1e-9:
             previous = kept.origin
         else:
@@ -222,8 +221,7 @@ class ReachingHands:
         """Hands that caught the real handles away from the plan's: the offsets hold them
         on the real table's frame as fitted from the hands, and the settle brings that
         frame onto the plan's table at ``speed`` (module doc)."""
-        kin = ik.kinematics(q)
-        hands = np.array([kin.placements[f"{s}_hand"].translation for s in SIDES])
+        hands = _hand_positions(ik, q)
         site = plan.grasp.site if plan.grasp is not None else 0
         planned = plan.obj.handles_world(plan.object_pose(t), site)
         error = fitted_frame_error(frame, planned[:, :2], hands[:, :2])
@@ -317,19 +315,22 @@ def fitted_frame_error(frame: FloatArray, planned: FloatArray, caught: FloatArra
     rotation = frame[:2, :2]
     local = rotation.T @ (planned - frame[:2, 3]).T  # (2, 2): columns are the points
     moved = rotation.T @ (caught - frame[:2, 3]).T
-    c, s = np.cos(yaw), np.sin(yaw)
-    turn = np.array([[c, -s], [s, c]])
-    shift = moved.mean(axis=1) - turn @ local.mean(axis=1)
+    shift = moved.mean(axis=1) - rotation_2d(yaw) @ local.mean(axis=1)
     return np.array([shift[0], shift[1], yaw])
 
 
 def _planar_matrix(pose: FloatArray) -> FloatArray:
     """4x4 of a planar pose ``(x, y, yaw)``."""
     out = np.eye(4)
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    out[:2, :2] = [[c, -s], [s, c]]
+    out[:2, :2] = rotation_2d(pose[2])
     out[:2, 3] = pose[:2]
     return out
+
+
+def _hand_positions(ik: WholeBodyIK, q: FloatArray) -> FloatArray:
+    """(2, 3) world positions (m) of the left and right hand frames at ``q``."""
+    kin = ik.kinematics(q)
+    return np.array([kin.placements[f"{side}_hand"].translation for side in SIDES])
 
 
 def _sway(plan: ObjectPlan, com: PlanarTrack | None) -> Callable[[FloatArray], FloatArray]:
