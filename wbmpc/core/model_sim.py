@@ -62,6 +62,9 @@ class MujocoSection(Schema):
     timestep: Positive
     armature: NonNegative
     floor_friction: Positive
+    # MuJoCo's frictional-to-normal impedance ratio (elliptic cones): 1 is MuJoCo's
+    # default, larger holds a loaded sole with less creep (option.impratio)
+    impratio: Positive = 1.0
     sole_box_height: Positive
     left_wrist_body: Name
     right_wrist_body: Name

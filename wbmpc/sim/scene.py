@@ -319,6 +319,7 @@ def build_scene(
     spec.option.timestep = robot.mujoco.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = robot.mujoco.impratio
     root = spec.worldbody.first_body()  # the URDF's root link
     root.add_freejoint(name="root_joint")
     _add_frames(spec, robot)
