@@ -10,7 +10,9 @@ scenarios'; 70 and 90 kg with c and b in proportion to the mass, as rolling resi
 grows with the load); ROBOT cases walk with free hands.
 
 ``commanded`` and ``achieved`` are speeds (m/s or rad/s) over the steady part, [2, 8] s
-(``steady``): achieved is the least-squares slope of the measured table pose (OBJECT) or
+(``steady``): achieved is the least-squares slope of the measured table pose (OBJECT; at
+the robot's grasp point ``table T_O^R`` when the model file turns the table about the
+robot, ``[teleop] rotation_pivot = "robot"``, the point the command moves) or
 base pose (ROBOT, whose sway averages out over the fit) along the case's axis; ``ratio``
 = achieved / commanded. A case with two axes (push and turn) reports the worse ratio,
 both under ``axes``. ``fell``, ``zmp_min_margin_m`` (the worst tick's measured ZMP
@@ -163,14 +165,19 @@ def scenario(case: Case, command_s: float = COMMAND_S, robot: str = "talos") -> 
 
 class Sampler(RunObserver):
     """The measured pose of the table (OBJECT) or the base (ROBOT) every cycle, and the
-    last plan (its footstep records)."""
+    last plan (its footstep records). With ``pivot`` "robot" (the model file's
+    ``[teleop] rotation_pivot``: OBJECT mode's command is the table's twist about p_R),
+    the table's pose is taken at that point, ``table T_O^R`` of the grasp."""
 
-    def __init__(self, mode: Mode):
-        self.mode, self.times, self.poses, self.last = mode, [], [], None
+    def __init__(self, mode: Mode, pivot: str = "object"):
+        self.mode, self.pivot, self.times, self.poses, self.last = mode, pivot, [], [], None
 
     def on_cycle(self, event: CycleEvent) -> bool:
         loop = event.loop
         pose = event.table_pose if self.mode is Mode.OBJECT else loop.robot_pose()
+        grasp = event.executing.teleop.grasp
+        if self.mode is Mode.OBJECT and self.pivot == "robot" and grasp is not None:
+            pose = Pose2D.from_array(np.asarray(pose)).compose(grasp.robot_in_object).as_array()
         self.times.append(event.time)
         self.poses.append(np.asarray(pose, dtype=float))
         self.last = event.planned
@@ -230,7 +237,7 @@ def run_case(
     robot: str = "talos",
 ):
     """``timing``: RunSettings' command_period and planning_delay (None: the model's)."""
-    sampler = Sampler(case.mode)
+    sampler = Sampler(case.mode, constants.teleop.rotation_pivot)
     settings = RunSettings(controller="qp", progress=False, **(timing or {}))
     run_dir = out / "runs" / case.name
     shutil.rmtree(run_dir, ignore_errors=True)  # a case run again replaces its record

@@ -443,7 +443,10 @@ def test_on_an_object_layer_plan_into_the_torso_problem():
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
     from wbmpc.torso_layer.problem import build_torso_problem
 
-    layer = ObjectLayer(ObjectLayerConstants.from_model_file("talos"), TABLE)
+    talos = ObjectLayerConstants.from_model_file("talos")
+    # turning about the table's centre, a pure torque (Talos turns it about the robot)
+    centre = replace(talos, teleop=replace(talos.teleop, rotation_pivot="object"))
+    layer = ObjectLayer(centre, TABLE)
     state = layer.initial_state(_pose(0.0, 0.0, 0.0), grasping=True)
     state, _, _ = run(layer, state, [(Mode.OBJECT, (1.0, 0.0, 0.0), 2.0)], tail=0.0)
     plan = layer.plan(state)

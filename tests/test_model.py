@@ -138,6 +138,13 @@ def test_a_model_file_is_read_once_per_file_version(tmp_path):
             "below step_period",
         ),
         ("preview = 2.0", "preview = 1.5", "lq_preview.preview", "torso_layer.qp_horizon"),
+        (
+            'rotation_pivot = "robot"',
+            'rotation_pivot = "hands"',
+            "teleop.rotation_pivot",
+            "expected one of ['object', 'robot']",
+        ),
+        ("impratio = 10.0", "impratio = 0.0", "mujoco.impratio", "> 0"),
         ("yaw_max = 0.2", "yaw_max = -0.3", "footstep_region.yaw_max", "> yaw_min"),
         (
             "polygon = [-0.20, -0.40, 0.30, -0.40, 0.30, -0.161, -0.20, -0.161]",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -44,8 +45,8 @@ def run(layer, state, segments, t0=0.0, tail=4.0):
     return state, reports, last
 
 
-def grasped(interpretation=Interpretation.BOUNDED):
-    layer = ObjectLayer(C, TABLE, interpretation)
+def grasped(interpretation=Interpretation.BOUNDED, constants=C):
+    layer = ObjectLayer(constants, TABLE, interpretation)
     return layer, layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
 
 
@@ -97,8 +98,11 @@ def test_history_adjustment_is_the_midpoint():
 
 def test_rotation_alternates_feet_at_constant_object_velocity():
     """Fig. 3(c): a pure rotation command; the right foot moves out sideways on odd steps,
-    the left foot comes beside it on even steps, yet p_O† turns at a constant rate."""
-    layer, state = grasped()
+    the left foot comes beside it on even steps, yet p_O† turns at a constant rate
+    (turning about the table's centre, as the paper; Talos's file turns it about the
+    robot, tests/test_stepping.py)."""
+    centre = replace(C, teleop=replace(C.teleop, rotation_pivot="object"))
+    layer, state = grasped(constants=centre)
     state, _, _ = run(layer, state, [(Mode.OBJECT, (0.0, 0.0, 1.0), 12.0)])
     plan = layer.plan(state)
     moving = [r for r in state.steps if r.fraction > 0.0]
@@ -232,8 +236,10 @@ def check_plan(layer, state, reports, last_command, mode):
         got = plan.feet_at(plan.rest_time + 1.0).pose(side)
         assert np.allclose(want.position, got.position, atol=1e-9)
         assert abs(wrap_angle(want.yaw - got.yaw)) < 1e-9
-    # The commanded velocity is never exceeded by the planned reference.
-    track = plan.object_track if mode is Mode.OBJECT else plan.robot_track
+    # The commanded velocity is never exceeded by the planned reference (in OBJECT mode
+    # the table's about the point it turns about: p_R when the file says "robot").
+    about_centre = mode is Mode.OBJECT and layer.c.teleop.rotation_pivot == "object"
+    track = plan.object_track if about_centre else plan.robot_track
     speeds = np.diff(track.poses, axis=0) / np.maximum(np.diff(track.times), 1e-12)[:, None]
     lim = C.teleop
     linear, angular = (

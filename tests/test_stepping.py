@@ -3,6 +3,8 @@ the vectorised checks against their one-at-a-time forms."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -10,14 +12,15 @@ from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec
-from wbmpc.object_layer.stepping import largest_valid, lean
+from wbmpc.object_layer.stepping import about_pivot, largest_valid, lean
 from wbmpc.object_layer.workspaces import (
     ObjectLayerConstants,
     control_rectangle_vertices,
     control_rectangles,
 )
 
-C = ObjectLayerConstants.from_model_file("talos")
+C = ObjectLayerConstants.from_model_file("talos")  # turns the table about the robot
+CENTRE = replace(C, teleop=replace(C.teleop, rotation_pivot="object"))  # the paper's
 DT, TAU = C.gait.command_period, C.gait.step_period
 TABLE = ObjectSpec(
     mass=55.0,
@@ -75,8 +78,9 @@ def test_lean_of_many_velocities_is_the_lean_of_each():
 def test_catch_up_after_a_short_closing_step_keeps_p_dagger_within_the_command(axes):
     """Sideways and turning: the closing step can hardly move the object (the soles may
     not collide), so the opening step after it makes up the shortfall (fraction > 1);
-    s_k + s_{k-1} <= 2 τ keeps p_O† never faster than the command."""
-    layer = ObjectLayer(C, TABLE)
+    s_k + s_{k-1} <= 2 τ keeps p_O† never faster than the command. (Turning about the
+    table's centre: about the robot, every step of a turn is whole, below.)"""
+    layer = ObjectLayer(CENTRE, TABLE)
     state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
     state = walk(layer, state, Mode.OBJECT, axes, 8.0)
     moving = [r for r in state.steps if r.limit > 0.0]
@@ -103,3 +107,38 @@ def test_a_transient_cut_does_not_lock_the_walk_into_long_and_short_steps():
             continue
         cut = a.fraction < a.limit - 1e-9
         assert b.limit == pytest.approx(2.0 - a.fraction if cut else min(1.0, 2.0 - a.fraction))
+
+
+def test_about_pivot_turns_about_the_pivot_and_moves_it_by_the_command():
+    target, pivot = Pose2D(0.81, 0.2, 0.3), Pose2D(0.05, 0.1, 0.3)
+    v = np.array([0.1, -0.05, 0.2])
+    curve = about_pivot(v, target, pivot, TAU)
+    turn = np.array([[np.cos(TAU * v[2]), -np.sin(TAU * v[2])],
+                     [np.sin(TAU * v[2]), np.cos(TAU * v[2])]])  # fmt: skip
+    want = pivot.position + TAU * v[:2] + turn @ (target.position - pivot.position)
+    assert np.allclose(target.position + TAU * curve[:2], want, atol=1e-12)
+    assert curve[2] == v[2]
+    assert np.array_equal(about_pivot(np.array([0.1, 0.0, 0.0]), target, pivot, TAU),
+                          [0.1, 0.0, 0.0])  # fmt: skip
+
+
+@pytest.mark.parametrize("constants", [C, CENTRE], ids=["about_robot", "about_centre"])
+def test_turning_the_table_about_the_robot_turns_in_place(constants):
+    """OBJECT mode's ω about p_R (Talos's model file): the robot stays where it is and
+    every step of the turn is whole; about the table's centre the robot sidesteps and
+    the closing steps are cut (the soles' separation)."""
+    layer = ObjectLayer(constants, TABLE)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
+    state = walk(layer, state, Mode.OBJECT, (0.0, 0.0, 1.0), 8.0)
+    plan = layer.plan(state)
+    moving = [r for r in state.steps if r.limit > 0.0]
+    robot, table = plan.robot_track.poses, plan.object_track.poses
+    turned = np.unwrap(table[:, 2])[-1] - table[0, 2]
+    if constants is C:
+        assert all(r.fraction == pytest.approx(1.0) for r in moving)
+        assert np.abs(robot[:, :2] - robot[0, :2]).max() < 0.01  # p_R stays put
+        assert turned == pytest.approx(len(moving) * TAU * C.teleop.max_angular_speed, rel=1e-6)
+    else:
+        assert np.abs(table[:, :2] - table[0, :2]).max() < 0.01  # the centre stays put
+        assert min(r.fraction for r in moving) < 1.0
+        assert np.abs(robot[:, :2] - robot[0, :2]).max() > 0.2

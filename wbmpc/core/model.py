@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import AfterValidator, Field, PrivateAttr, model_validator
@@ -333,6 +333,8 @@ class TeleopSection(Schema):
     robot_backward_speed: Positive | None = None
     robot_lateral_speed: Positive | None = None
     robot_angular_speed: Positive | None = None
+    # OBJECT mode's twist is about the object's centre or about the robot (p_R)
+    rotation_pivot: Literal["object", "robot"] = "object"
 
 
 class RobotModelFile(Schema):

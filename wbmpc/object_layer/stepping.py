@@ -24,6 +24,14 @@ can hardly move the reference, then keeps the commanded speed as long as the ope
 step fits). Otherwise s_max = min(τ, 2τ - s_{k-1}), and the first step of a walk has
 s_max = τ.
 
+Rotation pivot (``TeleopLimits.rotation_pivot``): the commanded (vx, vy, ω) is the
+object's twist about its centre ("object", the paper's), or about the robot's p_R
+("robot"), the point the robot holds the object from: the robot then turns in place
+where the object's centre would have swung it sideways (0.81 m ahead, Talos's table
+turning at ω asks a sidestep of 0.81 ω). The curve's velocity for a step from the
+target q (centre c, pivot p = q T_O^R) is then the chord that rotates about p:
+``v_c = v + (R(τ ω) - I)(c - p) / τ``, so p moves by exactly τ v over the step.
+
 A landing is valid when it lies in P(stance) and, holding an object, when the control
 rectangles lie in the shrunk W_T at every object pose of their interval (checked at the
 ends of the linear pieces: exact for translations, Sec. VI-A's "small rotations"
@@ -40,7 +48,7 @@ from enum import Enum
 import numpy as np
 
 from wbmpc.core.feet import Side
-from wbmpc.core.geometry import FloatArray, Pose2D, wrap_angle
+from wbmpc.core.geometry import FloatArray, Pose2D, rotation_2d, wrap_angle
 from wbmpc.object_layer.commands import Mode
 from wbmpc.object_layer.footsteps import Footstep
 from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec, StepRecord
@@ -97,6 +105,19 @@ def lean(obj: ObjectSpec | None, velocity: FloatArray, mass: float, gravity: flo
     unit = np.divide(v, speed, out=np.zeros_like(v), where=speed >= 1e-9)
     force = obj.viscous * v + obj.coulomb * unit
     return np.where(speed >= 1e-9, obj.handle_height * force / (mass * gravity), 0.0)
+
+
+def about_pivot(velocity, target: Pose2D, pivot: Pose2D, period: float) -> FloatArray:
+    """The object's curve velocity (vx, vy, ω) (world, m/s, rad/s) that turns it about
+    ``pivot`` (a world pose; its position is the fixed point) while the pivot moves at
+    ``velocity``'s (vx, vy): ``v_c = v + (R(τ ω) - I)(c - p) / τ``, c the ``target``'s
+    centre, τ = ``period`` (s). Exact at s = τ (the pivot moved by τ v, turned by τ ω)."""
+    v = np.asarray(velocity, dtype=float)
+    if v[2] == 0.0:
+        return v
+    turn = rotation_2d(period * v[2]) - np.eye(2)
+    chord = v[:2] + turn @ (target.position - pivot.position) / period
+    return np.array([chord[0], chord[1], v[2]])
 
 
 def _compose(poses: FloatArray, other: Pose2D) -> FloatArray:
@@ -209,7 +230,10 @@ class StepPlanner:
         tau = g.step_period
         stance = ctx.feet[_OTHER[side]]
         knot = ctx.lift + g.single_support + g.double_support / 2.0
-        curve = CommandCurve(ctx.target, tuple(ctx.velocity), tau)
+        velocity = ctx.velocity
+        if ctx.mode is Mode.OBJECT and c.teleop.rotation_pivot == "robot":
+            velocity = about_pivot(velocity, ctx.target, ctx.target.compose(ctx.offset), tau)
+        curve = CommandCurve(ctx.target, tuple(velocity), tau)
         moving = curve.moving
         limit = self.limit(ctx, knot) if moving else 0.0
         checks = _Candidates(self, ctx, side, stance, knot, curve)

@@ -191,6 +191,10 @@ class TeleopLimits:
     s_x = ``robot_forward_speed`` forwards (b_x >= 0) and ``robot_backward_speed``
     backwards, and ω = a_ω ``robot_angular_speed``: full stick walks faster forwards
     than sideways or backwards, whichever way the robot faces.
+
+    ``rotation_pivot``: the point OBJECT mode's (vx, vy, ω) is the twist of, "object"
+    (the object's centre) or "robot" (p_R, where the robot holds it from:
+    :func:`wbmpc.object_layer.stepping.about_pivot`).
     """
 
     max_linear_speed: float
@@ -204,6 +208,7 @@ class TeleopLimits:
     robot_backward_speed: float = 0.1
     robot_lateral_speed: float = 0.1
     robot_angular_speed: float = 0.2
+    rotation_pivot: str = "object"
 
     def velocity(self, mode: Mode, axes, heading: float = 0.0) -> FloatArray:
         """The velocity ``axes`` (3,) ask for in ``mode`` with the robot heading ``heading``
@@ -306,6 +311,7 @@ class ObjectLayerConstants:
                 robot_backward_speed=teleop.robot_backward_speed or teleop.max_linear_speed,
                 robot_lateral_speed=teleop.robot_lateral_speed or teleop.max_linear_speed,
                 robot_angular_speed=teleop.robot_angular_speed or teleop.max_angular_speed,
+                rotation_pivot=teleop.rotation_pivot,
             ),
             robot_mass=m.robot.mass,
             gravity=m.torso_layer.gravity,
