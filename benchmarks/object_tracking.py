@@ -66,10 +66,10 @@ REST_S = 3.0  # s after it (the robot comes to rest)
 SETTLE_S = 2.0  # s: the speeds are measured over [SETTLE_S, COMMAND_S] (shorter: a quarter)
 AXES = {"x": 0, "y": 1, "yaw": 2}
 BASE = dict(c=30.0, b=20.0, mass=55.0)  # the shipped tables' casters
-TARGETS = {  # ratio the issue asks for (issue 15), per case
-    "push": 0.8, "pull": 0.8, "sideways_left": 0.5, "sideways_right": 0.5,
-    "rotate_left": 0.5, "rotate_right": 0.5, "push_and_turn": 0.5, "zigzag": 0.5,
-    "push_90kg": 0.5, "pull_90kg": 0.5,
+TARGETS = {  # ratio the issues ask for, per case (15: push, pull, 90 kg; 23: the others)
+    "push": 0.8, "pull": 0.8, "sideways_left": 0.9, "sideways_right": 0.9,
+    "rotate_left": 0.8, "rotate_right": 0.8, "push_and_turn": 0.6, "zigzag": 0.8,
+    "push_90kg": 0.5, "pull_90kg": 0.5, "robot_turning": 0.8,
 }  # fmt: skip
 ROBOT_FORWARD_TARGET = 0.25  # m/s achieved, ROBOT mode forward
 # Per robot: its default table (the shipped scenarios': mass kg, c N s/m, b N, size m,
@@ -313,7 +313,8 @@ def markdown(cases: list[dict], old: dict[str, dict], note: str) -> str:
     ]  # fmt: skip
     for c in cases:
         axis = "/".join(a["axis"] for a in c["axes"])
-        units = unit[c["axes"][0]["axis"]]
+        worst = next((a for a in c["axes"] if a["ratio"] == c["ratio"]), c["axes"][0])
+        units = unit[worst["axis"]]  # commanded and achieved are the worst axis's
         target = c.get("target")
         target_text = f">= {target:.1f}" if target is not None else "-"
         if c["name"] == "robot_forward":
