@@ -562,33 +562,3 @@ def test_a_reversal_is_no_stall_and_braking_is_no_lighter_table():
     assert after.params.coulomb == pytest.approx(before, abs=3.0)
     blind = feed(replace(model, mass=0.0), _reversal(NOMINAL, 55.0, 3.0))  # m a left in
     assert blind.params.coulomb < before - 5.0  # the braking read as a lighter table
-
-
-def _rippled(params, start, duration, side=0.0, ripple=15.0, hz=2.0, rate=100.0):
-    """:func:`_steady` with a sideways push ``side + ripple sin(2π hz t)`` (N): the gait's."""
-    samples = _steady(params, start, duration, rate=rate)
-    out = []
-    for s in samples:
-        y = side + ripple * np.sin(2 * np.pi * hz * s.time)
-        out.append(replace(s, force=s.force + np.array([0.0, y])))
-    return out
-
-
-def test_the_held_lateral_residual_is_the_low_passed_push_not_the_last_ripple():
-    """The latest 10 ms reading's 15 N sideways ripple at 2 Hz is not planned over the
-    horizon (a first-order low-pass over ``hold_time`` = 0.3 s leaves ~4 N of it); a
-    steady sideways push still is, and a still table's whole latest residual is held."""
-    model = OnlineForceModel.start(prior=NOMINAL)
-    worst = 0.0
-    for sample in _rippled(NOMINAL, 0.0, 4.0):
-        model = model.observe(sample)
-        if sample.time > 2.0:
-            motion = PlannedMotion(np.array([0.0]), np.array([[0.1, 0.0, 0.0]]))
-            worst = max(worst, abs(float(model.predict(motion).force[0, 1])))
-    assert 2.0 < worst < 5.0  # the raw reading's would reach 15 N
-    steady = feed(OnlineForceModel.start(prior=NOMINAL), _rippled(NOMINAL, 0.0, 3.0, 8.0, 0.0))
-    motion = PlannedMotion(np.array([0.0]), np.array([[0.1, 0.0, 0.0]]))
-    assert steady.predict(motion).force[0, 1] == pytest.approx(8.0, abs=0.1)
-    still = WrenchSample(time=3.0, velocity=np.zeros(3), force=np.array([5.0, 3.0]), torque=0.0)
-    held = steady.observe(still).predict(PlannedMotion.still(np.array([0.0]))).force[0]
-    assert held == pytest.approx([5.0, 3.0], abs=1e-9)

@@ -96,7 +96,6 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "moving_since": model.moving_since,
                 "moved_at": model.moved_at,
                 "moved_along": list(model.moved_along),
-                "held_force": None if model.held_force is None else list(model.held_force),
             },
         )
     else:
@@ -160,7 +159,6 @@ class SettingsTable(Schema):
     start_delay: float = 0.3
     stall_ramp: float = 1000.0
     track_time: float = 0.3
-    hold_time: float = 0.3  # absent from older files
     max_force: float = 120.0
     screen: ScreenTable
 
@@ -206,7 +204,6 @@ class RunTable(Schema):
     moving_since: float | None = None
     moved_at: float | None = None
     moved_along: tuple[float, float] = (0.0, 0.0)
-    held_force: tuple[float, float] | None = None  # absent from older files
 
 
 class _Document(Schema):
@@ -281,5 +278,4 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         moving_since=run.moving_since,
         moved_at=run.moved_at,
         moved_along=tuple(run.moved_along),
-        held_force=None if run.held_force is None else tuple(run.held_force),
     )

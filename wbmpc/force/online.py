@@ -47,10 +47,6 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   as hard as when it stalled (less ``stall_margin``). It and every
   predicted force stay within ``max_force`` (the largest push the balance allows), so
   the planner pushes harder until the table yields, and no harder than balance allows.
-* The lateral residual the prediction holds (:func:`wbmpc.force.model.friction_prediction`)
-  is taken, while the table moves, from the push low-passed over ``hold_time``
-  (``h <- h + min(Δt / hold_time, 1)(f - h)``), not from the latest 10 ms reading alone:
-  that one carries the gait's sideways ripple (issue 25, Δt = 50 ms).
 """
 
 from __future__ import annotations
@@ -87,7 +83,7 @@ class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
     units of ``(Σ x x^T)^-1``). ``screen`` decides which samples are usable.
     ``stall_margin`` (N), ``stall_speed`` (m/s), ``stall_delay`` and ``start_delay`` (s),
-    ``stall_ramp`` (N/s), ``track_time`` and ``hold_time`` (s),
+    ``stall_ramp`` (N/s), ``track_time`` (s),
     ``max_force`` (N): the Coulomb floor and the largest predicted force (module
     docstring)."""
 
@@ -107,7 +103,6 @@ class OnlineSettings:
     start_delay: float = 0.3
     stall_ramp: float = 1000.0
     track_time: float = 0.3
-    hold_time: float = 0.3
     max_force: float = MAX_PUSH
     screen: SampleScreen = field(default_factory=SampleScreen)
 
@@ -244,7 +239,6 @@ class OnlineForceModel(ForceModel):
     moved_at: float | None = None  # s: the latest moving sample
     moved_along: tuple[float, float] = (0.0, 0.0)  # its direction of motion (unit)
     mass: float = 0.0  # kg: the table's, whose m a the push carries too (0: left in)
-    held_force: tuple[float, float] | None = None  # N, world: the push over hold_time
     name = "online"
 
     @classmethod
@@ -285,7 +279,6 @@ class OnlineForceModel(ForceModel):
             moving_since=None,
             moved_at=None,
             moved_along=(0.0, 0.0),
-            held_force=None,
         )
 
     @property
@@ -307,7 +300,6 @@ class OnlineForceModel(ForceModel):
             changes["contact_since"] = since
             if self.last_time is None or sample.time > self.last_time:
                 changes.update(latest=sample, last_time=sample.time)
-                changes["held_force"] = self._low_pass(sample)
         reason = screen.check(sample, self.last_time, since)
         reasons = [reason] if reason is not None else []
         if reason is None:
@@ -331,33 +323,6 @@ class OnlineForceModel(ForceModel):
         for why in reasons:
             counts[why] = counts.get(why, 0) + 1
         return replace(self, counts=counts, last_reason="+".join(reasons), **changes)
-
-    def _held(self, measured: WrenchSample | None) -> WrenchSample | None:
-        """The reading whose lateral residual the prediction holds: the latest one with
-        its push low-passed over ``hold_time`` (:attr:`held_force`) while the table
-        moves; ``measured`` itself when it was given, or the table is still (the whole
-        residual is held then, what the stall and the jam detector plan with).
-
-        The latest 10 ms reading carries the gait's 1-3 Hz ripple, 10-20 N sideways: held
-        over the horizon as it was, a 6 N pull was planned at 11 N at Δt = 50 ms
-        (friction x0.25, issue 25)."""
-        if measured is None or measured is not self.latest or self.held_force is None:
-            return measured
-        if float(np.hypot(*measured.velocity[:2])) < self.prior.min_speed:
-            return measured
-        return replace(measured, force=np.array(self.held_force))
-
-    def _low_pass(self, sample: WrenchSample) -> tuple[float, float] | None:
-        """:attr:`held_force` after ``sample``: ``h <- h + min(Δt / hold_time, 1)(f - h)``
-        while the hands hold the table, None without contact."""
-        if not sample.in_contact:
-            return None
-        fx, fy = sample.force.tolist()
-        if self.held_force is None or self.last_time is None:
-            return (fx, fy)
-        gain = min((sample.time - self.last_time) / self.settings.hold_time, 1.0)
-        hx, hy = self.held_force
-        return (hx + gain * (fx - hx), hy + gain * (fy - hy))
 
     def _inertia(self, sample: WrenchSample) -> float:
         """``m a`` (N) along the table's motion at ``sample``, ``a`` from the sample before
@@ -465,7 +430,7 @@ class OnlineForceModel(ForceModel):
         self, motion: PlannedMotion, measured: WrenchSample | None = None
     ) -> ForcePrediction:
         measured = self._measured(measured)
-        model = friction_prediction(self.params, motion, self._held(measured))
+        model = friction_prediction(self.params, motion, measured)
         lin_ready = self.translation.ready(self.settings)
         rot_ready = self.rotation.ready(self.settings)
         force = model.force
