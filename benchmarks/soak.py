@@ -1,9 +1,10 @@
 """Soak: the 10-minute ``long_mixed`` scenario run after run in one process, F/T noise, memory.
 
     .venv/bin/python benchmarks/soak.py --out DIR [--runs 3] [--duration S]
-        [--force-std N] [--torque-std NM]
+        [--force-std N] [--torque-std NM] [--scenario long_mixed]
 
-Run ``k`` (0-based) plays ``problems/scenarios/long_mixed.toml`` with a
+Run ``k`` (0-based) plays ``problems/scenarios/long_mixed.toml`` (``--scenario``: another
+shipped scenario, e.g. ``g1_long_mixed``, the G1's 10-minute run) with a
 ``sensor_noise`` fault on every F/T sensor for the whole run (``--force-std`` N and
 ``--torque-std`` N m per axis, seed ``k``), one run after the other in this process,
 so a leak shows as memory that grows from run to run. Writes ``DIR/results.json``::
@@ -49,7 +50,8 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.faults import SENSORS, SensorNoise
 from wbmpc.scenario.file import Scenario
 
-SCENARIO = models_dir().parent / "problems" / "scenarios" / "long_mixed.toml"
+SCENARIOS = models_dir().parent / "problems" / "scenarios"
+SCENARIO = SCENARIOS / "long_mixed.toml"
 MIB = 2.0**20
 
 
@@ -92,7 +94,7 @@ def malloc_mib() -> tuple[float, float]:
 
 
 def soak_run(k: int, out: Path, args) -> dict:
-    scenario = Scenario.load(SCENARIO)
+    scenario = Scenario.load(args.scenario)
     noise = SensorNoise(0.0, math.inf, SENSORS, args.force_std, args.torque_std, seed=k)
     scenario = replace(scenario, faults=(*scenario.faults, noise))
     settings = RunSettings(duration=args.duration, progress=False)
@@ -164,7 +166,13 @@ def main(argv: list[str] | None = None) -> dict:
         action="store_true",
         help="leave glibc's mmap threshold adjusting itself (as before)",
     )
+    parser.add_argument(
+        "--scenario", default="long_mixed", help="a shipped scenario's name (default long_mixed)"
+    )
     args = parser.parse_args(argv)
+    args.scenario = SCENARIOS / f"{args.scenario}.toml"
+    if not args.scenario.is_file():
+        parser.error(f"no scenario {args.scenario}")
     args.out.mkdir(parents=True, exist_ok=True)
     steady = False if args.dynamic_mmap_threshold else steady_allocator()  # as wbmpc does
     rows = []
@@ -180,14 +188,15 @@ def main(argv: list[str] | None = None) -> dict:
         )
         note = (
             f"`benchmarks/soak.py --out {args.out} --runs {args.runs}"
-            f"{f' --duration {args.duration:g}' if args.duration else ''}` on "
+            f"{f' --duration {args.duration:g}' if args.duration else ''}"
+            f"{f' --scenario {args.scenario.stem}' if args.scenario != SCENARIO else ''}` on "
             f"{platform.machine()} (Python {platform.python_version()}); F/T noise "
             f"{args.force_std} N / {args.torque_std} N m per axis, seed = run; glibc's mmap "
             f"threshold {'fixed' if steady else 'dynamic'}."
         )
         doc = {"runs": rows, "rss_growth_mib": rss_growth(rows), "note": note,
                "mmap_threshold_fixed": steady,
-               "scenario": str(SCENARIO)}  # fmt: skip
+               "scenario": str(args.scenario)}  # fmt: skip
         (args.out / "results.json").write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
         (args.out / "results.md").write_text(markdown(rows, note))  # after each run: partial ok
     return doc

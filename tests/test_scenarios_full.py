@@ -1,9 +1,10 @@
 """Every shipped scenario played closed loop to its end (``wbmpc run NAME``, full length).
 
 Slow (minutes each; fig5_sequence and fig5_operator 4-5 minutes of simulated time):
-marked ``slow``. The two 10-minute runs (``long_mixed``, ``long_mixed_operator``) are
-left to ``benchmarks/soak.py``. A run does its job when it does not fall, its verdict
-is "done" (exit status 0: no safety stop it did not expect, at most a quarter of its
+marked ``slow``. The 10-minute runs (``long_mixed``, ``long_mixed_operator`` and the G1's
+``g1_long_mixed``) are left to ``benchmarks/soak.py`` (``--scenario g1_long_mixed``). A
+run does its job when it does not fall, its verdict is "done" (exit status 0: no safety
+stop it did not expect, at most a quarter of its
 plans rejected; :mod:`wbmpc.reliability.verdict`), every grasp it closed caught its
 handles, and no command of its script was refused (a refused OBJECT command is a
 grasp the script counted on and did not get: the rest of the script walks beside the
@@ -20,7 +21,7 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.scenario.file import Scenario
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
-SOAK = {"long_mixed", "long_mixed_operator"}  # benchmarks/soak.py plays these
+SOAK = {"long_mixed", "long_mixed_operator", "g1_long_mixed"}  # benchmarks/soak.py plays these
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem not in SOAK)
 #: Known not to do its job yet, with why (docs/balance.md): expected to fail, and said so.
 KNOWN: dict[str, str] = {}

@@ -27,12 +27,19 @@ from wbmpc.object_layer.workspaces import ObjectLayerConstants
 BACK = ((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9))
 # Side handles on the table's -y side, for a robot facing +y (its left is world -x).
 SIDE = ((-0.2, -0.35, 0.9), (0.2, -0.35, 0.9))
-TABLE = ObjectSpec(55.0, 30.0, 20.0, (0.8, 0.6, 0.75), (BACK, SIDE), Pose2D(0.81, 0.0, 0.0))
+TABLE = ObjectSpec(
+    mass=55.0,
+    viscous=30.0,
+    coulomb=20.0,
+    size=(0.8, 0.6, 0.75),
+    handles=(BACK, SIDE),
+    pose=Pose2D(0.81, 0.0, 0.0),
+)
 
 
 class Operator:
     def __init__(self) -> None:
-        self.c = ObjectLayerConstants.load("talos")
+        self.c = ObjectLayerConstants.from_model_file("talos")
         self.layer = ObjectLayer(self.c, TABLE)
         self.state = self.layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=True)
         self.t = 0.0
@@ -44,7 +51,9 @@ class Operator:
             self.state, _ = self.layer.step(self.state, None, t)
         else:
             axes = tuple(float(np.clip(np.round(a * 100) / 100, -1, 1)) for a in axes)
-            self.state, report = self.layer.step(self.state, TeleopCommand(t, mode, axes))
+            self.state, report = self.layer.step(
+                self.state, TeleopCommand(time=t, mode=mode, axes=axes)
+            )
             if report.refused or report.decision.deferred:
                 raise RuntimeError(f"{t}: {report.refused or report.decision.message}")
             self.sent.append((t, mode, axes))

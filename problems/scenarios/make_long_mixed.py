@@ -7,6 +7,12 @@ turn it left and right 4 s each, turn it back square, come to rest, release (han
 back 10 cm), step back 0.4 m and return, reach the handles and grasp them again;
 until 10 minutes have passed. Only the back handles
 are used (the MuJoCo table has one handle pair).
+
+``make_long_mixed.py g1`` writes ``g1_long_mixed.toml`` instead: the same cycle as
+operator tasks (:func:`task_list`) on the Unitree G1 (``models/g1.toml``) with its table
+(:data:`ROBOTS`: its stand behind the table's centre, its step back, its turns). The
+recorded form is Talos's only: its scripted operator plans with Talos's object layer.
+Not shipped yet: the G1 falls in it (docs/robots.md, "Ten minutes").
 """
 
 from __future__ import annotations
@@ -23,6 +29,36 @@ from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode
 
 DURATION = 600.0  # s
+
+#: Per robot: where it stands to grasp the back handles (m behind the table's centre,
+#: the table's pose in the scenario), how far it steps back, the walk back's tolerance
+#: (m, rad; None: the task's default), the stick of its left and right turns, and its
+#: table's ``[object]`` block.
+ROBOTS = {
+    "talos": dict(stand=0.81, step_back=0.4, tolerance=[0.004, 0.01], turn=1, table=None),
+    "g1": dict(
+        stand=0.6,
+        step_back=0.4,
+        # Half stick, as g1_rotate.toml: at full stick the G1 loses the table's centre
+        # (docs/robots.md).
+        turn=0.5,
+        # The autopilot's default (1 cm, 0.02 rad), as g1_regrasp.toml says why: with
+        # [0.004, 0.01] the G1's stick rounds to zero inside that band and never regrasps.
+        tolerance=None,
+        table=[
+            "# The G1's default table (docs/robots.md): 25 kg, f = 15 v + 10 N, 0.6 x 0.5 x",
+            "# 0.6 m, 0.6 m ahead of p_R. Grasp sites: back handles (left, right), side",
+            "# handles (left, right).",
+            "mass = 25",
+            "viscous = 15",
+            "coulomb = 10",
+            "size = [0.6, 0.5, 0.6]",
+            "handles = [[[-0.33, 0.15, 0.78], [-0.33, -0.15, 0.78]], "
+            "[[-0.12, -0.28, 0.78], [0.12, -0.28, 0.78]]]",
+            "pose = [0.6, 0, 0]",
+        ],
+    ),
+}
 
 
 def square_up(op: Operator, limit: float = 20.0) -> None:
@@ -65,21 +101,28 @@ def record() -> Operator:
     return op
 
 
-def task_list(cycles: int = 17) -> list[dict]:
-    """The same cycle as operator tasks (wbmpc.teleop.tasks) for ``long_mixed_operator.toml``:
-    the step back and return are taken from the real table (0.81 m behind its centre),
-    so no square-up is needed; ``cycles`` of about 34 s, then a last push and pull."""
+def task_list(cycles: int = 17, robot: str = "talos") -> list[dict]:
+    """The same cycle as operator tasks (wbmpc.teleop.tasks) for ``long_mixed_operator.toml``
+    (``robot`` "talos") and ``g1_long_mixed.toml`` ("g1"): the step back and return are
+    taken from the real table (``ROBOTS[robot]["stand"]`` behind its centre), so no
+    square-up is needed; ``cycles`` of about 34 s, then a last push and pull."""
+    r = ROBOTS[robot]
+    stand, back = -r["stand"], -r["stand"] - r["step_back"]
+    walk_back = dict(kind="walk_to", pose=[stand, 0, 0])
+    if r["tolerance"] is not None:
+        walk_back["tolerance"] = r["tolerance"]
     tasks: list[dict] = []
     for _ in range(cycles):
-        for axes, seconds in (([1, 0, 0], 5.0), ([-1, 0, 0], 5.0), ([0, 0, 1], 4.0),
-                              ([0, 0, -1], 4.0)):  # fmt: skip
+        turn = r["turn"]
+        for axes, seconds in (([1, 0, 0], 5.0), ([-1, 0, 0], 5.0), ([0, 0, turn], 4.0),
+                              ([0, 0, -turn], 4.0)):  # fmt: skip
             tasks.append(dict(kind="hold", mode="object", axes=axes, seconds=seconds,
                               frame="robot"))  # fmt: skip
         tasks += [
             dict(kind="rest"),
             dict(kind="hold", mode="hands", axes=[-1, 0, 0], seconds=1.05),
-            dict(kind="walk_to", pose=[-1.21, 0, 0]),
-            dict(kind="walk_to", pose=[-0.81, 0, 0], tolerance=[0.004, 0.01]),
+            dict(kind="walk_to", pose=[round(back, 9), 0, 0]),
+            dict(walk_back),
             dict(kind="rest"),
             dict(kind="reach", site=0),
             dict(kind="hold", mode="object", axes=[0, 0, 0], seconds=0.3),
@@ -89,7 +132,41 @@ def task_list(cycles: int = 17) -> list[dict]:
     return [*tasks, dict(kind="rest")]
 
 
-if __name__ == "__main__":
+def g1_long_mixed(duration: int = 607) -> str:
+    """``g1_long_mixed.toml``: :func:`task_list` on the G1 with its table; ``duration``
+    (s) as ``long_mixed.toml``'s, lengthened by 13 % as ``long_mixed_operator.toml``'s
+    (``to_tasks_toml``: the operator's pace varies)."""
+    head = [
+        "# The Unitree G1 (models/g1.toml) in long_mixed_operator.toml's 10-minute cycle, as",
+        "# operator tasks, written by make_long_mixed.py (rerun it to regenerate): push/pull,",
+        "# turn left/right, release, step back 0.4 m and return (0.6 m behind the table's",
+        "# centre), reach the back handles and grasp again; repeated, with the G1's table.",
+        'name = "g1_long_mixed"',
+        'description = "G1: 10 minutes: push, pull, turn, release, step back, regrasp; repeated."',
+        f"duration = {duration}",
+        'interpretation = "bounded"',
+        "",
+        "[robot]",
+        'model = "g1"',
+        "pose = [0, 0, 0]",
+        "grasping = true",
+        "",
+        "[object]",
+        *ROBOTS["g1"]["table"],
+        "",
+        "[[commands]]",
+    ]
+    return to_tasks_toml("\n".join(head) + "\n", task_list(robot="g1"))
+
+
+def main(argv: list[str]) -> None:
+    if argv == ["g1"]:  # not shipped yet: the G1 falls in it (docs/robots.md)
+        out = Path(__file__).with_name("g1_long_mixed.toml")
+        out.write_text(g1_long_mixed())
+        print(f"{out}: {out.read_text().count('[[tasks]]')} tasks")
+        return
+    if argv:
+        raise SystemExit("usage: make_long_mixed.py [g1]")
     operator = record()
     text = to_toml(operator).splitlines()
     body = text[text.index('interpretation = "bounded"') :]
@@ -109,3 +186,7 @@ if __name__ == "__main__":
     out.with_name("long_mixed_operator.toml").write_text(tasks)
     print(f"{out}: {len(operator.sent)} commands, {len(operator.state.steps)} footsteps, "
           f"{operator.t:.1f} s")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
