@@ -49,7 +49,7 @@ def test_the_g1s_cycle_is_at_its_stand_with_its_table(generator, tmp_path):
     tasks = generator.task_list(robot="g1")
     walks = [t for t in tasks if t["kind"] == "walk_to"]
     assert {tuple(t["pose"]) for t in walks} == {(-1.0, 0, 0), (-0.6, 0, 0)}
-    assert all("tolerance" not in t for t in walks)  # the autopilot's default (g1_regrasp)
+    assert [t.get("tolerance") for t in walks][:2] == [None, [0.02, 0.02]]  # as g1_regrasp
     turns = {t["axes"][2] for t in tasks if t["kind"] == "hold" and t["axes"][2] != 0}
     assert turns == {0.5, -0.5}  # half stick, as g1_rotate
     path = tmp_path / "g1_long_mixed.toml"

@@ -453,3 +453,25 @@ def test_a_tracks_velocities_are_its_velocity_at_each_time_to_the_bit():
     assert np.array_equal(track.velocities(times), expected)
     assert np.any(expected != 0.0) and np.all(expected[[0, 7, 8]] == 0.0)
     assert track.velocities(np.array([])).shape == (0, 3)
+
+
+def test_a_walk_from_standing_lifts_a_foot_after_the_models_transfer():
+    """[gait] transfer: the ZMP's shift from standing to the first lift (and back to
+    standing after the last landing); without it the double support (Talos). The G1
+    takes 0.35 s: with 0.2 s its first step at the 0.6 s period left the planned support
+    by 33 mm (19 mm with 0.35 in g1_walk; docs/robots.md)."""
+    g1 = ObjectLayerConstants.from_model_file("g1")
+    assert C.gait.transfer is None and C.gait.transfer_time == C.gait.double_support
+    assert g1.gait.transfer_time == 0.35 != g1.gait.double_support
+    for constants in (C, g1):
+        layer = ObjectLayer(constants, None)
+        state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
+        dt = constants.gait.command_period
+        state, _ = layer.step(state, TeleopCommand(time=0.0, mode=Mode.ROBOT, axes=(1.0, 0, 0)))
+        first = state.steps[0].footstep
+        assert first.lift_time == pytest.approx(dt + constants.gait.transfer_time)
+        plan = layer.plan(state)
+        shift = plan.footsteps.zmp_reference(np.array([first.lift_time - 1e-6]))[0]
+        support = constants.foot.centre(plan.footsteps.initial_right if first.side == "left"
+                                        else plan.footsteps.initial_left)  # fmt: skip
+        assert np.allclose(shift, support, atol=1e-4)  # the shift done at the lift

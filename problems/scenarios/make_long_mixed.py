@@ -42,9 +42,8 @@ ROBOTS = {
         # Half stick, as g1_rotate.toml: at full stick the G1 loses the table's centre
         # (docs/robots.md).
         turn=0.5,
-        # The autopilot's default (1 cm, 0.02 rad), as g1_regrasp.toml says why: with
-        # [0.004, 0.01] the G1's stick rounds to zero inside that band and never regrasps.
-        tolerance=None,
+        # As g1_regrasp.toml, which says why: inside 1.6 cm the G1's stick rounds to zero.
+        tolerance=[0.02, 0.02],
         table=[
             "# The G1's default table (docs/robots.md): 25 kg, f = 15 v + 10 N, 0.6 x 0.5 x",
             "# 0.6 m, 0.6 m ahead of p_R. Grasp sites: back handles (left, right), side",

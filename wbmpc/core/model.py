@@ -177,10 +177,13 @@ class LqPreviewSection(Schema):
 
 
 class GaitSection(Schema):
-    """``[gait]``: constant stance period and its double support (s)."""
+    """``[gait]``: constant stance period and its double support (s); ``transfer``: the ZMP
+    shift from standing to the first lift and from the last landing to standing (s; None:
+    the double support)."""
 
     step_period: Positive
     double_support: Positive
+    transfer: Positive | None = None
 
     @model_validator(mode="after")
     def _double_support_below_step_period(self) -> GaitSection:

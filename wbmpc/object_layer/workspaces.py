@@ -165,6 +165,7 @@ class GaitTiming:
     command_period: float
     command_validity: float
     planning_delay: float | None = None  # s from asking for a plan to taking it (None: Δt)
+    transfer: float | None = None  # s of the ZMP shift from and to standing (None: the DS)
 
     @property
     def takeover_delay(self) -> float:
@@ -178,7 +179,7 @@ class GaitTiming:
     @property
     def transfer_time(self) -> float:
         """ZMP shift before the first lift and after the last landing (s)."""
-        return self.double_support
+        return self.double_support if self.transfer is None else self.transfer
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -290,6 +291,7 @@ class ObjectLayerConstants:
             gait=GaitTiming(
                 step_period=m.gait.step_period,
                 double_support=m.gait.double_support,
+                transfer=m.gait.transfer,
                 lift_height=m.swing.lift_height,
                 command_period=teleop.command_period,
                 command_validity=teleop.command_validity,
