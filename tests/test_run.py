@@ -119,15 +119,16 @@ def test_a_solver_exception_keeps_the_plan_and_is_counted(tmp_path, monkeypatch)
 # ---- the Unitree G1 (models/g1.toml): the same loop, another model file
 @pytest.mark.slow
 def test_the_g1_walks_forward_and_turns(tmp_path):
-    """g1_walk's first 12 s: 6 s of full forward stick (0.2 m/s), 6 s of turning left."""
+    """g1_walk's first 12 s: 6 s of full forward stick (0.32 m/s), 6 s of turning left."""
     summary, trace = run("g1_walk", tmp_path, duration=12.0)
     assert not summary["fell"] and summary["plans_rejected"] == 0
     pose = trace["robot_pose"]
     at_6 = pose[np.searchsorted(trace.time, 6.0)]
-    assert at_6[0] > 0.9 and abs(at_6[1]) < 0.15  # 1.06 m measured
-    assert wrap_angle(pose[-1][2] - at_6[2]) > 0.8  # 1.1 rad measured
+    assert at_6[0] > 1.5 and abs(at_6[1]) < 0.15  # 1.72 m measured (1.06 at 0.2 m/s)
+    assert wrap_angle(pose[-1][2] - at_6[2]) > 0.8  # 1.77 rad measured (1.1 at 0.9 s)
     # Not yet Talos's -1 cm for 1 % of the run: the G1's ZMP left the planned support by
-    # up to 19 mm for 266 ms of these 12 s (2.2 %; its 7.4 cm wide feet; docs/robots.md).
+    # up to 19 mm at the first step's touchdown (30 mm with a 0.3 s transfer), 22 ms in
+    # all (266 ms with the 0.9 s gait; its 7.4 cm wide feet; docs/robots.md).
     assert summary["zmp_min_margin_m"] > -0.025
     assert summary["zmp_outside_ms"] <= 300.0
     assert np.nanmedian(trace["support_margin"]) > 0.02
