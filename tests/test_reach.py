@@ -130,8 +130,9 @@ axes = [-1.0, 0.0, 0.0]
 def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkeypatch) -> None:
     """The simulated table stands 8.5 cm and 0.1 rad off the plan's (the handles 5-10 cm
     from the planned ones, beyond the 3 cm capture distance): the hands are aimed at
-    the real handles, catch them first time, push the table forward and let it go
-    (the release plan starts from hands that are not where the plan's p_H is)."""
+    the real handles, catch them first time, bring it back onto the plan, push it forward
+    and let it go (the release plan starts from hands that are not where the plan's p_H
+    is)."""
     path = tmp_path / "grasp_offset_table.toml"
     path.write_text(SCENARIO)
     displace_table(monkeypatch, dx=-0.03, dy=0.08, dyaw=0.1)
@@ -140,5 +141,7 @@ def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkey
     assert s["grasps"] == 1 and s["missed_grasps"] == 0 and not s["grasped_at_end"]
     assert s["plans_rejected"] == 0, s["rejection_reasons"]
     assert s["object_displacement_m"] > 0.05
-    assert s["object_final_pose"][1] == pytest.approx(0.08, abs=0.03)  # pushed straight on
+    # Caught 8 cm to the side of the plan's table, it is brought back onto the plan's
+    # pose (planning.hands.GraspSettle) and pushed on: it ends nearer the plan's y = 0.
+    assert -0.03 < s["object_final_pose"][1] < 0.05
     assert np.isfinite(s["object_path_rms_error_m"])
