@@ -128,8 +128,11 @@ def test_the_g1_walks_forward_and_turns(tmp_path):
     assert wrap_angle(pose[-1][2] - at_6[2]) > 0.8  # 1.77 rad measured (1.1 at 0.9 s)
     # Not yet Talos's -1 cm for 1 % of the run: the G1's ZMP left the planned support by
     # up to 19 mm at the first step's touchdown (30 mm with a 0.3 s transfer), 22 ms in
-    # all (266 ms with the 0.9 s gait; its 7.4 cm wide feet; docs/robots.md).
-    assert summary["zmp_min_margin_m"] > -0.025
+    # all (266 ms with the 0.9 s gait; its 7.4 cm wide feet; docs/robots.md). Since its
+    # soles hold ([mujoco] impratio 10): 33.6 mm for 14 ms at that touchdown, the real
+    # support's margin -1.8 mm (the turns it bought: docs/robots.md).
+    assert summary["zmp_min_margin_m"] > -0.04
+    assert summary["zmp_min_margin_real_m"] > -0.005
     assert summary["zmp_outside_ms"] <= 300.0
     assert np.nanmedian(trace["support_margin"]) > 0.02
 
