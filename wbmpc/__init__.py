@@ -24,6 +24,7 @@ import logging
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
+from wbmpc.core import started
 from wbmpc.core.errors import (
     InfeasibleProblemError,
     InvalidProblemError,

@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import gc
 import json
-import os
 import shutil
 import tempfile
 import time as clock
@@ -30,6 +29,7 @@ from typing import Any
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.memory import release_freed_memory
+from wbmpc.core.started import seconds_since_import
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.planner_setup import loop_constants, run_force_model_name
 from wbmpc.loop.runner import Runner
@@ -202,7 +202,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
         loading = clock.perf_counter()
         runner = Runner(loop, trace, progress, watchers, settings)  # the tick's code loaded
         setup_s += clock.perf_counter() - loading  # start-up too, not the loop's wall time
-        first_tick_s = process_age_s()  # from the interpreter's start to the first tick
+        first_tick_s = seconds_since_import()  # from wbmpc's import to the first tick
         wall_begin = clock.perf_counter()
         try:
             runner.settle(state)
@@ -225,16 +225,6 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     if on_finish is not None:
         on_finish(loop)
     return summary
-
-
-def process_age_s() -> float:
-    """Wall time (s) since this process started (Linux ``/proc``; NaN elsewhere)."""
-    try:
-        start = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
-        uptime = float(Path("/proc/uptime").read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        return float("nan")
-    return uptime - start / os.sysconf("SC_CLK_TCK")
 
 
 def _plots(out: Path) -> None:
