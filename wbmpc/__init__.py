@@ -24,7 +24,7 @@ import logging
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
-from wbmpc.core import started
+from wbmpc.core import started  # the first wbmpc import: first_tick_s counts from it
 from wbmpc.core.errors import (
     InfeasibleProblemError,
     InvalidProblemError,
