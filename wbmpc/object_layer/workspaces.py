@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -209,7 +210,7 @@ class TeleopLimits:
     robot_backward_speed: float = 0.1
     robot_lateral_speed: float = 0.1
     robot_angular_speed: float = 0.2
-    rotation_pivot: str = "object"
+    rotation_pivot: Literal["object", "robot"] = "object"
 
     def velocity(self, mode: Mode, axes, heading: float = 0.0) -> FloatArray:
         """The velocity ``axes`` (3,) ask for in ``mode`` with the robot heading ``heading``
