@@ -19,6 +19,7 @@ from wbmpc.wholebody.footstep_reach import (
     sole_rectangles,
     solve_leg,
     workspaces_section,
+    yaw_halfplanes,
 )
 
 
@@ -136,3 +137,21 @@ def test_the_g1s_lateral_cap_is_what_its_swing_leg_reaches_in_single_support():
     assert not _single_support_reaches(robot, 0.275)
     ys = np.abs(np.asarray(robot.model_file.footstep_region.polygon[1::2]))
     assert ys.max() == pytest.approx(lateral)
+
+
+def test_talos_yaw_half_planes_keep_a_turned_sole_clear_as_its_model_file_says():
+    """models/talos.toml: up to |yaw| 0.2 the polygon's 0.161 m keeps the soles apart,
+    beyond it the half-planes |y| >= 0.1430 + 0.0910 |yaw|: above the bisection's
+    separation on all of [0.2, 0.4] and within a millimetre of it."""
+    robot = load_robot("talos")
+    foot, ws = robot.description.foot, workspaces_section(robot)
+    region = robot.model_file.footstep_region
+    assert ws.polygon_yaw == 0.2 and region.yaw_max == 0.4
+    planes = yaw_halfplanes((-0.20, 0.30), 0.2, 0.4, foot, ws.clearance)
+    np.testing.assert_allclose(planes, region.yaw_halfplanes, atol=5e-5)
+    (_, _, slope, offset), (_, _, mirrored, same) = planes
+    assert mirrored == -slope and same == offset
+    for yaw in np.linspace(0.2, 0.4, 11):
+        needed = collision_free_lateral((-0.20, 0.30), yaw, foot, ws.clearance)
+        line = -offset + slope * yaw
+        assert needed - 1e-9 <= line <= needed + 1e-3

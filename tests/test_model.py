@@ -145,7 +145,13 @@ def test_a_model_file_is_read_once_per_file_version(tmp_path):
             "expected one of ['object', 'robot']",
         ),
         ("impratio = 10.0", "impratio = 0.0", "mujoco.impratio", "> 0"),
-        ("yaw_max = 0.2", "yaw_max = -0.3", "footstep_region.yaw_max", "> yaw_min"),
+        ("yaw_max = 0.4", "yaw_max = -0.5", "footstep_region.yaw_max", "> yaw_min"),
+        (
+            "yaw_halfplanes = [[0.0000, 1.0000, 0.0910, -0.1430], ",
+            "yaw_halfplanes = [[0.0000, 1.0000, 0.0910], ",
+            "footstep_region.yaw_halfplanes[0]",
+            "4",
+        ),
         (
             "polygon = [-0.20, -0.40, 0.30, -0.40, 0.30, -0.161, -0.20, -0.161]",
             "polygon = [-0.20, -0.30, 0.30]",

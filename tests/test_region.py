@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -113,10 +115,23 @@ def test_region_excludes_foot_collision():
             rng.uniform(C.region.yaw_min, C.region.yaw_max, 3000),
         ]
     )
+    inside = 0
     for x, y, yaw in samples:
         swing = Pose2D(x, y, yaw)
-        assert C.region.contains(Pose2D(0, 0, 0), "right", swing)
+        if not C.region.contains(Pose2D(0, 0, 0), "right", swing):
+            continue  # only the yaw half-planes cut the polygon x yaw box
+        inside += 1
         assert not overlap(C.foot.polygon(Pose2D(0, 0, 0)).vertices, C.foot.polygon(swing).vertices)
+    assert inside > 0.9 * len(samples)
+    # The half-planes are what keeps a turned sole clear: without them it collides.
+    free = replace(C.region, yaw_planes=np.zeros((0, 4)))
+    inner = C.region.polygon.vertices[:, 1].max() - 1e-4
+    turned = [Pose2D(x, inner, yaw) for x in np.linspace(-0.2, 0.3, 51) for yaw in (-0.4, 0.4)]
+    hits = [q for q in turned if overlap(C.foot.polygon(Pose2D(0, 0, 0)).vertices,
+                                         C.foot.polygon(q).vertices)]  # fmt: skip
+    assert len(hits) > 10
+    assert all(free.contains(Pose2D(0, 0, 0), "right", q) for q in hits)
+    assert not any(C.region.contains(Pose2D(0, 0, 0), "right", q) for q in hits)
 
 
 def test_region_allows_the_robot_mode_steps():
@@ -182,3 +197,36 @@ def test_worst_names_the_violated_constraint_of_p():
     )
     assert name == f"x <= {front:.3f}" and value == pytest.approx(0.2)
     assert right.y < 0.0
+
+
+def test_the_yaw_half_planes_widen_the_stance_a_turned_sole_needs():
+    """models/talos.toml: |y| >= 0.161 up to |yaw| 0.2, then |y| >= 0.1430 + 0.0910 |yaw|
+    (the yaw half-planes): a sole turned 0.4 rad needs 0.1794 m."""
+    left = C.foot_offset("left")  # the stance at the origin's left: y = +0.085
+    assert C.region.contains(left, "right", Pose2D(0.0, 0.085 - 0.162, 0.2))
+    assert not C.region.contains(left, "right", Pose2D(0.0, 0.085 - 0.178, 0.4))
+    assert C.region.contains(left, "right", Pose2D(0.0, 0.085 - 0.180, 0.4))
+    assert C.region.contains(left, "right", Pose2D(0.0, 0.085 - 0.180, -0.4))  # toe-out too
+    name, value = C.region.worst(left, "right", Pose2D(0.0, 0.085 - 0.170, 0.4))
+    assert "yaw <=" in name and name.startswith("+0.000 x +1.000 y +0.091")
+    assert value == pytest.approx(0.1794 - 0.170, abs=1e-4)
+
+
+def test_a_turn_in_place_stops_where_a_yaw_half_plane_binds():
+    """ROBOT mode turning at 0.5 rad/s from the nominal stance: the toe-in landing at
+    0.17 m would meet the half-plane at 0.297 rad, before the 0.4 rad yaw bound: the
+    closed form (a sinusoid plus a line on that piece) stops there."""
+    right = C.foot_offset("right")
+    curve = CommandCurve(Pose2D(0.0, 0.0, 0.0), (0.0, 0.0, 0.5), TAU)
+    s = C.region.largest_step(right, "left", curve, C.foot_offset("left"), TAU)
+    assert 0.25 / 0.5 < s < 0.35 / 0.5
+    at, after = curve.pose(s), curve.pose(s + 1e-6)
+    landing = C.foot_offset("left")
+    assert C.region.violation(right, "left", at.compose(landing)) <= 1e-9
+    assert C.region.violation(right, "left", after.compose(landing)) > 0.0
+    assert C.region.worst(right, "left", after.compose(landing))[0].startswith("+0.000 x")
+
+
+def test_a_bad_yaw_half_plane_is_refused_naming_the_field():
+    with pytest.raises(InvalidProblemError, match="yaw_halfplanes"):
+        replace(C.region, yaw_planes=np.array([[0.0, 0.0, 1.0, 0.1]]))

@@ -10,14 +10,17 @@ import pytest
 
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.landing import about_pivot
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec
-from wbmpc.object_layer.stepping import about_pivot, largest_valid, lean
+from wbmpc.object_layer.region import FootstepRegion
+from wbmpc.object_layer.stepping import largest_valid, lean
 from wbmpc.object_layer.workspaces import (
     ObjectLayerConstants,
     control_rectangle_vertices,
     control_rectangles,
 )
+from wbmpc.wholebody.footstep_reach import rectangles_overlap as overlap
 
 C = ObjectLayerConstants.from_model_file("talos")  # turns the table about the robot
 CENTRE = replace(C, teleop=replace(C.teleop, rotation_pivot="object"))  # the paper's
@@ -142,3 +145,30 @@ def test_turning_the_table_about_the_robot_turns_in_place(constants):
         assert np.abs(table[:, :2] - table[0, :2]).max() < 0.01  # the centre stays put
         assert min(r.fraction for r in moving) < 1.0
         assert np.abs(robot[:, :2] - robot[0, :2]).max() > 0.2
+
+
+def test_turning_in_place_widens_the_stance_the_turned_soles_need():
+    """ROBOT mode at full turning stick (0.5 rad/s): each step turns the swing sole to P's
+    0.4 rad yaw bound (0.889 of the 0.45 rad command step), landing outwards of the
+    nominal stance by what the yaw half-planes ask, so that the soles stay clear (at
+    the nominal 0.17 m stance the half-planes would stop a toe-in step at 0.297 rad)."""
+    layer = ObjectLayer(C, None)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
+    state = walk(layer, state, Mode.ROBOT, (0.0, 0.0, 1.0), 6.0)
+    moving = [r for r in state.steps if r.fraction > 0.0]
+    assert len(moving) >= 5
+    limit = C.region.yaw_max / (C.teleop.robot_angular_speed * TAU)
+    for r in moving:
+        assert r.fraction == pytest.approx(limit, abs=1e-3)
+        assert C.region.contains(r.stance, r.footstep.side, r.footstep.pose)
+        relative = FootstepRegion.relative(r.stance, r.footstep.side, r.footstep.pose)
+        assert abs(relative.yaw) == pytest.approx(C.region.yaw_max, abs=1e-6)
+        assert -relative.y > 2 * C.half_stance_width + 0.005  # wider than nominal
+        assert not overlap(C.foot.polygon(r.stance).vertices,
+                           C.foot.polygon(r.footstep.pose).vertices)  # fmt: skip
+    # A straight walk keeps the nominal stance: Eq. 2 with T_R^sw as in the model file.
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
+    state = walk(layer, state, Mode.ROBOT, (1.0, 0.0, 0.0), 4.0)
+    for r in state.steps:
+        want = r.target.compose(C.foot_offset(r.footstep.side))
+        assert np.allclose(want.as_array(), r.footstep.pose.as_array(), atol=1e-12)

@@ -33,16 +33,23 @@ def polygon_line(flat) -> str:
     return "polygon = [" + ", ".join(f"{round(v, 3) + 0.0:.3f}" for v in flat) + "]"  # no -0.000
 
 
-def replace_in_section(text: str, section: str, line: str) -> str:
-    """``text`` with the ``polygon = ...`` line of TOML table ``[section]`` set to ``line``."""
+def replace_in_section(text: str, section: str, line: str, *, insert: bool = False) -> str:
+    """``text`` with the one-line ``key = [...]`` of TOML table ``[section]`` set to
+    ``line`` (the key is ``line``'s); with ``insert``, a table without that key gets the
+    line after its last ``key = value`` line."""
+    key = line.split("=", 1)[0].strip()
     start = re.search(rf"^\[{re.escape(section)}\]\s*$", text, flags=re.M)
     if start is None:
         raise ValueError(f"no [{section}] table")
     end = re.search(r"^\[", text[start.end() :], flags=re.M)
     stop = start.end() + (end.start() if end else len(text) - start.end())
-    body, count = re.subn(r"^polygon = \[[^\]]*\]", line, text[start.end() : stop], flags=re.M)
+    pattern = rf"^{re.escape(key)} = \[.*\](?=[ \t]*(#[^\n]*)?$)"  # a comment kept
+    body, count = re.subn(pattern, lambda _: line, text[start.end() : stop], flags=re.M)
+    if count == 0 and insert:
+        last = list(re.finditer(r"^\w+ = .*$", body, flags=re.M))[-1]
+        body, count = body[: last.end()] + "\n" + line + body[last.end() :], 1
     if count != 1:
-        raise ValueError(f"[{section}] has {count} polygon lines, not one")
+        raise ValueError(f"[{section}] has {count} {key} lines, not one")
     return text[: start.end()] + body + text[stop:]
 
 
@@ -69,9 +76,13 @@ def main(args: argparse.Namespace) -> int:
               f"|y| [{p.y[0]:.4f}, {p.y[1]:.4f}]")  # fmt: skip
         print("[footstep_region]")
         print(polygon_line(p.polygon()))
-        lines["footstep_region"] = polygon_line(p.polygon())
+        lines["footstep_region"] = [polygon_line(p.polygon())]
+        if p.yaw_planes:
+            print(p.yaw_halfplanes_line())
+            lines["footstep_region"].append(p.yaw_halfplanes_line())
         out["footstep_region"] = {"legs_reach": {"x": p.legs_x, "y": p.legs_y}, "x": p.x,
-                                  "y": p.y, "yaw": p.yaw, "polygon": p.polygon()}  # fmt: skip
+                                  "y": p.y, "yaw": p.yaw, "polygon": p.polygon(),
+                                  "yaw_halfplanes": p.yaw_planes}  # fmt: skip
     if not args.skip_torso:
         t = WorkspaceSampler(robot).sample()
         np.set_printoptions(precision=4, suppress=True)
@@ -82,7 +93,7 @@ def main(args: argparse.Namespace) -> int:
         flat = [float(v) for v in t.polygon.ravel()]
         print("[torso_workspace]")
         print(polygon_line(flat))
-        lines["torso_workspace"] = polygon_line(flat)
+        lines["torso_workspace"] = [polygon_line(flat)]
         out["torso_workspace"] = {
             "polygon": t.polygon.round(4).tolist(),
             "offsets": t.offsets.tolist(),
@@ -94,8 +105,10 @@ def main(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(out))
     if args.write:
         text = path.read_text()
-        for section, line in lines.items():
-            text = replace_in_section(text, section, line)
+        for section, section_lines in lines.items():
+            for line in section_lines:
+                text = replace_in_section(text, section, line, insert=True)
         path.write_text(text)
-        print(f"wrote {', '.join(f'[{s}] polygon' for s in lines)} into {path}")
+        written = [f"[{s}] {line.split(' =')[0]}" for s, ls in lines.items() for line in ls]
+        print(f"wrote {', '.join(written)} into {path}")
     return 0

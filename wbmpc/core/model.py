@@ -57,9 +57,11 @@ from wbmpc.core.schema import (
     field_error,
     read_toml,
     validate,
+    vector,
 )
 
 Gain = Annotated[float, Field(gt=0.0, le=1.0)]
+Vec4 = vector(4)
 JointNames = Annotated[tuple[str, ...], Reason("expected joint names")]
 
 
@@ -286,11 +288,14 @@ class WholeBodyIKSection(Schema):
 
 
 class FootstepRegionSection(Schema):
-    """``[footstep_region]``: P, the right swing sole in the left stance frame."""
+    """``[footstep_region]``: P, the right swing sole in the left stance frame;
+    ``yaw_halfplanes``: rows ``(n_x, n_y, n_yaw, b)`` with ``n_x x + n_y y + n_yaw yaw <=
+    b`` (m, rad), the room a turned sole needs beside the other (``wbmpc workspaces``)."""
 
     polygon: Polygon
     yaw_min: float
     yaw_max: float
+    yaw_halfplanes: tuple[Vec4, ...] = ()
 
     @model_validator(mode="after")
     def _yaw_bounds_ordered(self) -> FootstepRegionSection:

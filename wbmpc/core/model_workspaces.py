@@ -26,7 +26,9 @@ class WorkspacesSection(Schema):
     lateral: what the closed loop walks) and by the soles' collision with ``clearance``.
     W_T: CoM offsets on a ``com_step`` grid out to ``com_range``, ``ik_steps`` whole-body
     IK steps per cell, the hands turned by at most ``hand_rotation``; the polygon has
-    ``normals`` half-plane directions.
+    ``normals`` half-plane directions. ``polygon_yaw`` (rad; default the yaw bound): the
+    relative yaw up to which P's polygon alone keeps the soles apart; beyond it, up to
+    the bound, yaw half-planes widen the stance (:mod:`wbmpc.wholebody.footstep_reach`).
     """
 
     region_x: Vec2
@@ -40,6 +42,7 @@ class WorkspacesSection(Schema):
     com_range: Positive
     ik_steps: Annotated[int, Field(ge=1)]
     normals: Annotated[int, Field(ge=3)]
+    polygon_yaw: NonNegative | None = None
 
     @model_validator(mode="after")
     def _ordered_ranges(self) -> WorkspacesSection:

@@ -147,16 +147,39 @@ class FootstepRegion:
     """P: right swing sole pose (x, y, yaw) in the left stance sole frame.
 
     A landing ``q = stance^-1 * swing`` (mirrored for a left swing) is valid when
-    ``polygon.contains(q.xy)`` and ``yaw_min <= q.yaw <= yaw_max``.
+    ``polygon.contains(q.xy)``, ``yaw_min <= q.yaw <= yaw_max`` and, for each row
+    ``(n_x, n_y, n_yaw, b)`` of ``yaw_planes`` (k, 4), ``n_x x + n_y y + n_yaw yaw <= b``:
+    half-spaces that couple the yaw to the position, such as the wider stance a sole
+    turned in or out needs to keep clear of the other (``[footstep_region]
+    yaw_halfplanes``, from :func:`wbmpc.wholebody.footstep_reach.sample_footstep_region`).
     """
 
     polygon: ConvexPolygon
     yaw_min: float
     yaw_max: float
+    yaw_planes: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
 
     def __post_init__(self) -> None:
         if not self.yaw_min < self.yaw_max:
             raise InvalidProblemError("footstep_region.yaw", f"{self.yaw_min} >= {self.yaw_max}")
+        planes = np.array(self.yaw_planes, dtype=float).reshape(-1, 4)
+        if not np.all(np.isfinite(planes)) or np.any(np.hypot(planes[:, 0], planes[:, 1]) == 0):
+            raise InvalidProblemError(
+                "footstep_region.yaw_halfplanes",
+                f"expected rows (n_x, n_y, n_yaw, b), finite, (n_x, n_y) != 0; got {planes}",
+            )
+        object.__setattr__(self, "yaw_planes", planes)
+
+    def _values(self, q: Pose2D) -> FloatArray:
+        """Every constraint's value at ``q`` (right-swing frame): the polygon's
+        half-planes, ``yaw_min - yaw``, ``yaw - yaw_max``, then the yaw planes; <= 0 inside."""
+        normals, offsets = self._halfplanes
+        planes = self.yaw_planes
+        return np.concatenate([
+            normals @ [q.x, q.y] - offsets,
+            [self.yaw_min - q.yaw, q.yaw - self.yaw_max],
+            planes[:, :3] @ [q.x, q.y, q.yaw] - planes[:, 3],
+        ])  # fmt: skip
 
     @staticmethod
     def relative(stance: Pose2D, swing_side: Side, swing: Pose2D) -> Pose2D:
@@ -170,10 +193,7 @@ class FootstepRegion:
 
     def violation(self, stance: Pose2D, swing_side: Side, swing: Pose2D) -> float:
         """Largest constraint violation (m for x, y; rad for yaw); <= 0 inside P."""
-        q = self.relative(stance, swing_side, swing)
-        normals, offsets = self._halfplanes
-        distance = float(np.max(normals @ [q.x, q.y] - offsets))
-        return max(distance, self.yaw_min - q.yaw, q.yaw - self.yaw_max)
+        return float(np.max(self._values(self.relative(stance, swing_side, swing))))
 
     def contains(self, stance: Pose2D, swing_side: Side, swing: Pose2D, tol: float = 1e-9) -> bool:
         return self.violation(stance, swing_side, swing) <= tol
@@ -181,14 +201,16 @@ class FootstepRegion:
     def worst(self, stance: Pose2D, swing_side: Side, swing: Pose2D) -> tuple[str, float]:
         """The most violated constraint of P and its violation (m or rad): ``"x <= 0.300"``
         for a half-plane (right-swing frame: y is negative outwards), ``"yaw <= 0.250"``."""
-        q = self.relative(stance, swing_side, swing)
+        values = self._values(self.relative(stance, swing_side, swing))
         normals, offsets = self._halfplanes
-        values = [*(normals @ [q.x, q.y] - offsets), self.yaw_min - q.yaw, q.yaw - self.yaw_max]
         k = int(np.argmax(values))
         if k == len(offsets):
             return f"yaw >= {self.yaw_min:.3f}", float(values[k])
         if k == len(offsets) + 1:
             return f"yaw <= {self.yaw_max:.3f}", float(values[k])
+        if k >= len(offsets) + 2:
+            nx, ny, nyaw, b = self.yaw_planes[k - len(offsets) - 2]
+            return f"{nx:+.3f} x {ny:+.3f} y {nyaw:+.3f} yaw <= {b:.3f}", float(values[k])
         (nx, ny), b = normals[k], offsets[k]
         if abs(nx) < 1e-9 or abs(ny) < 1e-9:  # an axis-aligned edge: "y >= -0.400"
             axis, sign = ("y", ny) if abs(nx) < 1e-9 else ("x", nx)
@@ -225,6 +247,8 @@ class FootstepRegion:
         normals, offsets = self._halfplanes
         r_st = rotation_2d(stance.yaw)
         planes = (r_st @ (normals * [1.0, mirror]).T).T  # the a of each half-plane
+        coupled = (r_st @ (self.yaw_planes[:, :2] * [1.0, mirror]).T).T  # and of a yaw plane's
+        coupled_b = self.yaw_planes[:, 3]
         vx, vy, w = curve.velocity
         for a_end, b_end in curve.pieces(upper):
             start = curve.line(a_end)
@@ -242,11 +266,27 @@ class FootstepRegion:
             if c is None:
                 constant = planes @ (point - stance.position) - offsets
                 slope = planes @ [vx, vy]
+                if coupled.size:  # + n_yaw (yaw0 + rate u): still linear in u
+                    constant = np.concatenate(
+                        [
+                            constant,
+                            coupled @ (point - stance.position)
+                            + self.yaw_planes[:, 2] * yaw0
+                            - coupled_b,
+                        ]
+                    )
+                    slope = np.concatenate([slope, coupled @ [vx, vy]
+                                            + self.yaw_planes[:, 2] * rate])  # fmt: skip
                 grows = slope > 1e-15  # (a numerically flat one never crosses in [0, τ])
                 if grows.any():
                     best = min(best, float(np.min(-constant[grows] / slope[grows])))
             else:
                 best = min(best, _first_sinusoid_root(planes, offsets, c, point, stance, w, best))
+                if coupled.size:
+                    yaw_terms = (self.yaw_planes[:, 2] * yaw0, self.yaw_planes[:, 2] * rate)
+                    best = _first_coupled_root(
+                        coupled, coupled_b, yaw_terms, c, point, stance, w, best
+                    )
             best = max(0.0, best)
             if best < length:
                 return a_end + best
@@ -280,6 +320,43 @@ def _first_sinusoid_root(planes, offsets, c, point, stance, omega: float, upper:
                 best = min(best, root)
                 break
     return best
+
+
+#: Samples of a piece in :func:`_first_coupled_root`: a crossing between two of them is
+#: missed only if the constraint rises and falls back within one interval h, by at most
+#: its curvature bound ``ω |v| h² / 8`` (|v| the landing point's speed): ~25 um at
+#: 0.5 rad/s, 0.5 m/s over a 0.9 s piece.
+COUPLED_SAMPLES = 32
+
+
+def _first_coupled_root(
+    planes, offsets, yaw_terms, c, point, stance, omega: float, upper: float
+) -> float:
+    """Smallest u in [0, upper] at which some yaw plane ``g_i(u) = a_i.(c - p_st) - b_i +
+    a_i . R(ω u) r + n_yaw,i (yaw0 + rate u)`` becomes positive (``upper`` if none does;
+    every g_i(0) <= 0): the sinusoid plus a line has no closed-form root, so the first
+    sample past zero (:data:`COUPLED_SAMPLES` over the piece) is bisected to 1e-12 s."""
+    r = point - c
+    constant = planes @ (c - stance.position) - offsets + yaw_terms[0]
+
+    def values(u: FloatArray) -> FloatArray:  # (len(u), k)
+        cos, sin = np.cos(omega * u)[:, None], np.sin(omega * u)[:, None]
+        turned = planes @ r * cos + (planes[:, 1] * r[0] - planes[:, 0] * r[1]) * sin
+        return constant + turned + yaw_terms[1] * u[:, None]
+
+    grid = np.linspace(0.0, upper, COUPLED_SAMPLES + 1)
+    above = (values(grid) > 0.0).any(axis=1)
+    if not above.any():
+        return upper
+    hi = int(np.argmax(above))
+    lo_u, hi_u = grid[max(hi - 1, 0)], grid[hi]
+    while hi_u - lo_u > 1e-12:
+        mid = 0.5 * (lo_u + hi_u)
+        if (values(np.array([mid])) > 0.0).any():
+            hi_u = mid
+        else:
+            lo_u = mid
+    return float(lo_u)
 
 
 def _angle_roots(phase0: float, omega: float, alpha: float, upper: float) -> list[float]:

@@ -3,7 +3,8 @@
 A step k lifts at ``lift``, lands at ``lift + single_support`` and has its knot at
 ``knot = land + double_support / 2``. It moves the reference q (p_O in OBJECT, p_R in
 ROBOT) from the previous target ``p^{k-1}`` along the :class:`CommandCurve` by s:
-``p^k = curve(s)``, and places the swing sole by Eq. 2, ``p_sw = p^k T_O^R T_R^sw``.
+``p^k = curve(s)``, and places the swing sole by Eq. 2, ``p_sw = p^k T_O^R T_R^sw``
+(T_R^sw widened where a turned sole needs it: :func:`~wbmpc.object_layer.landing.turned_landing`).
 
 Interpretations:
 
@@ -48,9 +49,10 @@ from enum import Enum
 import numpy as np
 
 from wbmpc.core.feet import Side
-from wbmpc.core.geometry import FloatArray, Pose2D, rotation_2d, wrap_angle
+from wbmpc.core.geometry import FloatArray, Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode
 from wbmpc.object_layer.footsteps import Footstep
+from wbmpc.object_layer.landing import about_pivot, turned_landing
 from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec, StepRecord
 from wbmpc.object_layer.region import CommandCurve
 from wbmpc.object_layer.workspaces import (
@@ -105,19 +107,6 @@ def lean(obj: ObjectSpec | None, velocity: FloatArray, mass: float, gravity: flo
     unit = np.divide(v, speed, out=np.zeros_like(v), where=speed >= 1e-9)
     force = obj.viscous * v + obj.coulomb * unit
     return np.where(speed >= 1e-9, obj.handle_height * force / (mass * gravity), 0.0)
-
-
-def about_pivot(velocity, target: Pose2D, pivot: Pose2D, period: float) -> FloatArray:
-    """The object's curve velocity (vx, vy, ω) (world, m/s, rad/s) that turns it about
-    ``pivot`` (a world pose; its position is the fixed point) while the pivot moves at
-    ``velocity``'s (vx, vy): ``v_c = v + (R(τ ω) - I)(c - p) / τ``, c the ``target``'s
-    centre, τ = ``period`` (s). Exact at s = τ (the pivot moved by τ v, turned by τ ω)."""
-    v = np.asarray(velocity, dtype=float)
-    if v[2] == 0.0:
-        return v
-    turn = rotation_2d(period * v[2]) - np.eye(2)
-    chord = v[:2] + turn @ (target.position - pivot.position) / period
-    return np.array([chord[0], chord[1], v[2]])
 
 
 def _compose(poses: FloatArray, other: Pose2D) -> FloatArray:
@@ -236,14 +225,17 @@ class StepPlanner:
         curve = CommandCurve(ctx.target, tuple(velocity), tau)
         moving = curve.moving
         limit = self.limit(ctx, knot) if moving else 0.0
-        checks = _Candidates(self, ctx, side, stance, knot, curve)
+        foot = c.foot_offset(side)
+        if moving and self.interpretation is Interpretation.BOUNDED:
+            foot = turned_landing(c, stance, side, curve, ctx.offset, limit * tau)
+        checks = _Candidates(self, ctx, side, stance, knot, curve, foot)
         w = None  # the W_T violation at s, when the search found it
         if not moving or limit == 0.0:
             s = 0.0
         elif self.interpretation is Interpretation.BOUNDED:
             # The constraints' bound is searched up to at least the full command step, so
             # that a step they cut short says so even when its limit is smaller.
-            landing = ctx.offset.compose(c.foot_offset(side))
+            landing = ctx.offset.compose(foot)
             full = max(limit, 1.0) * tau
             s_p = c.region.largest_step(stance, side, curve, landing, full)
             s_c = s_p
@@ -268,7 +260,7 @@ class StepPlanner:
 class _Candidates:
     """The landing, poses, rectangles and checks of one step for many s at once."""
 
-    def __init__(self, planner: StepPlanner, ctx, side, stance, knot, curve):
+    def __init__(self, planner: StepPlanner, ctx, side, stance, knot, curve, foot: Pose2D):
         self.p, self.ctx, self.side, self.stance, self.knot, self.curve = (
             planner,
             ctx,
@@ -277,6 +269,7 @@ class _Candidates:
             knot,
             curve,
         )
+        self.foot = foot  # T_R^sw of the landing (landing.turned_landing)
         c, tau = planner.c, planner.c.gait.step_period
         previous = ctx.previous
         prev_knot = previous.knot_time if previous is not None else None
@@ -289,7 +282,7 @@ class _Candidates:
         self.stance_centre = c.foot.centre(stance)
         self.hands = ctx.plan.hands_offset(ctx.plan.time) if ctx.mode is Mode.OBJECT else None
         self.bounded = planner.interpretation is Interpretation.BOUNDED
-        self.swing_offset = ctx.offset.compose(c.foot_offset(side))
+        self.swing_offset = ctx.offset.compose(foot)
         self.centre = Pose2D((c.foot.front - c.foot.back) / 2.0, 0.0, 0.0)
 
     def poses(self, s: FloatArray) -> dict[str, FloatArray]:
@@ -359,7 +352,7 @@ class _Candidates:
         c, g, ctx = self.p.c, self.p.c.gait, self.ctx
         tgt = self.curve.pose(s)
         adj = ctx.target.interpolate(tgt, 0.5) if self.bounded else tgt
-        swing = tgt.compose(ctx.offset).compose(c.foot_offset(self.side))
+        swing = tgt.compose(ctx.offset).compose(self.foot)
         robot = adj.compose(ctx.offset)
         p_viol = c.region.violation(self.stance, self.side, swing)
         lean, w_viol = None, float("nan")

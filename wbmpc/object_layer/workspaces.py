@@ -196,7 +196,7 @@ class TeleopLimits:
 
     ``rotation_pivot``: the point OBJECT mode's (vx, vy, ω) is the twist of, "object"
     (the object's centre) or "robot" (p_R, where the robot holds it from:
-    :func:`wbmpc.object_layer.stepping.about_pivot`).
+    :func:`wbmpc.object_layer.landing.about_pivot`).
     """
 
     max_linear_speed: float
@@ -287,6 +287,7 @@ class ObjectLayerConstants:
                 _polygon(m.footstep_region.polygon),
                 m.footstep_region.yaw_min,
                 m.footstep_region.yaw_max,
+                np.array(m.footstep_region.yaw_halfplanes, dtype=float).reshape(-1, 4),
             ),
             workspace=TorsoWorkspace(
                 _polygon(m.torso_workspace.polygon),

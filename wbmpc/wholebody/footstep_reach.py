@@ -14,6 +14,13 @@ limits less ``limit_margin``. The region kept is the largest rectangle of cells 
 for every sampled yaw, then capped by what the closed loop walks (``region_caps``) and by
 foot collision: the sole rectangles (``[foot]``), one grown by ``clearance``, may not
 overlap for any x in the region and yaw in the bounds (separating-axis bisection).
+
+With ``[workspaces] polygon_yaw`` below the yaw bound Y, the polygon's inner edge keeps
+the soles apart only for |yaw| <= ``polygon_yaw`` (a narrow stance stays allowed where
+the soles are near parallel), and the wider stance a sole turned further needs is a pair
+of yaw half-planes (:func:`yaw_halfplanes`): ``|y| >= s_m + k (|yaw| - yaw_m)``, the
+tangent at the midpoint yaw_m of the separation s(|yaw|) that
+:func:`collision_free_lateral` gives, raised to lie above s on all of [polygon_yaw, Y].
 """
 
 from __future__ import annotations
@@ -45,6 +52,15 @@ class FootstepReach:
     y: tuple[float, float]
     fraction: float
     yaw: float
+    yaw_planes: tuple[tuple[float, float, float, float], ...] = ()
+
+    def yaw_halfplanes_line(self) -> str:
+        """``[footstep_region] yaw_halfplanes = [...]`` (rows n_x, n_y, n_yaw, b)."""
+        rows = ", ".join(
+            "[" + ", ".join(f"{round(v, 4) + 0.0:.4f}" for v in row) + "]"
+            for row in self.yaw_planes
+        )
+        return f"yaw_halfplanes = [{rows}]"
 
     def polygon(self) -> list[float]:
         """``[footstep_region] polygon`` (right swing sole, left stance frame), rounded to
@@ -98,7 +114,9 @@ def sample_footstep_region(robot: RobotModel) -> FootstepReach:
     x = (max(legs_x[0], -backward), min(legs_x[1], forward))
     y_hi = min(legs_y[1], lateral)
     foot = robot.description.foot
-    y_lo = max(legs_y[0], collision_free_lateral(x, yaw_bound, foot, ws.clearance))
+    free = yaw_bound if ws.polygon_yaw is None else min(ws.polygon_yaw, yaw_bound)
+    y_lo = max(legs_y[0], collision_free_lateral(x, free, foot, ws.clearance))
+    planes = yaw_halfplanes(x, free, yaw_bound, foot, ws.clearance) if free < yaw_bound else ()
     return FootstepReach(
         legs_x=legs_x,
         legs_y=legs_y,
@@ -106,7 +124,29 @@ def sample_footstep_region(robot: RobotModel) -> FootstepReach:
         y=(y_lo, y_hi),
         fraction=float(reach.mean()),
         yaw=yaw_bound,
+        yaw_planes=planes,
     )
+
+
+def yaw_halfplanes(
+    x_range, free: float, bound: float, foot, clearance: float, samples: int = 9
+) -> tuple[tuple[float, float, float, float], ...]:
+    """The yaw half-planes of P for |yaw| in [``free``, ``bound``] (module docstring):
+    with s(Y) = :func:`collision_free_lateral` (x_range, Y), the line ``L(Y) = s(Y_m) + k
+    (Y - Y_m)``, k the central difference at Y_m = (free + bound)/2, raised by the most
+    that s exceeds it at ``samples`` yaws in the interval; in the right-swing frame
+    (y < 0) ``|y| >= L(|yaw|)`` is ``y ± k yaw <= -(L(0))``, two rows (0, 1, ±k, b)."""
+    mid, eps = 0.5 * (free + bound), 1e-3
+
+    def s(yaw: float) -> float:
+        return collision_free_lateral(x_range, yaw, foot, clearance)
+
+    slope = (s(mid + eps) - s(mid - eps)) / (2 * eps)
+    yaws = np.linspace(free, bound, samples)
+    line = s(mid) + slope * (yaws - mid)
+    lift = max(0.0, max(s(y) - v for y, v in zip(yaws, line, strict=True)))
+    offset = -(s(mid) - slope * mid + lift)  # b: -L(0)
+    return ((0.0, 1.0, slope, offset), (0.0, 1.0, -slope, offset))
 
 
 def solve_leg(robot, data, q, role, target: pin.SE3, qi, vi, ws, iterations=80) -> bool:

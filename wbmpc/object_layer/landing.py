@@ -1,0 +1,79 @@
+"""Where a step's swing sole lands beyond Eq. 2's fixed offsets (paper Sec. VI-B).
+
+Eq. 2 places the swing sole at ``p_sw = p^k T_O^R T_R^sw`` with T_R^sw the nominal foot
+offset, and the commanded curve moves the object's centre. Two refinements of it:
+
+- :func:`about_pivot`: with ``[teleop] rotation_pivot = "robot"`` the commanded twist
+  turns the object about the robot's p_R, the point the robot holds it from, not about
+  its centre: the curve's velocity is the chord that rotates about p_R.
+- :func:`turned_landing`: a sole turned far (beyond ``[workspaces] polygon_yaw``) needs a
+  wider stance to stay clear of the other (P's yaw half-planes). Where those half-planes,
+  and not P's polygon or yaw bounds, would cut a step short, T_R^sw moves outwards by
+  what they ask: a turn in place then reaches P's yaw bound every step.
+
+Units: metres, radians, seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from wbmpc.core.feet import Side
+from wbmpc.core.geometry import FloatArray, Pose2D, rotation_2d, wrap_angle
+from wbmpc.object_layer.region import CommandCurve
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
+
+
+def about_pivot(velocity, target: Pose2D, pivot: Pose2D, period: float) -> FloatArray:
+    """The object's curve velocity (vx, vy, ω) (world, m/s, rad/s) that turns it about
+    ``pivot`` (a world pose; its position is the fixed point) while the pivot moves at
+    ``velocity``'s (vx, vy): ``v_c = v + (R(τ ω) - I)(c - p) / τ``, c the ``target``'s
+    centre, τ = ``period`` (s). Exact at s = τ (the pivot moved by τ v, turned by τ ω)."""
+    v = np.asarray(velocity, dtype=float)
+    if v[2] == 0.0:
+        return v
+    turn = rotation_2d(period * v[2]) - np.eye(2)
+    chord = v[:2] + turn @ (target.position - pivot.position) / period
+    return np.array([chord[0], chord[1], v[2]])
+
+
+def turned_landing(
+    constants: ObjectLayerConstants,
+    stance: Pose2D,
+    side: Side,
+    curve: CommandCurve,
+    offset: Pose2D,
+    s: float,
+) -> Pose2D:
+    """T_R^sw for the step of ``side`` from ``stance`` along ``curve`` (``offset``: T_O^R):
+    the nominal one, or, when P's yaw half-planes would cut the step short of ``s_free``
+    (where P's polygon and yaw bounds alone would cut it, at most ``s``), the nominal one
+    moved outwards by just what they ask there. A wider stance changes the landing's
+    lateral coordinate y in the stance frame by ``d cos(θ_land - θ_st)``, so ``d = max_i
+    g_i / (|n_y,i| cos Δθ) + 1 mm`` (``g_i`` the planes' values at s_free); used only if
+    that landing is in P."""
+    nominal = constants.foot_offset(side)
+    region = constants.region
+    if region.yaw_planes.size == 0 or s <= 0.0:
+        return nominal
+    free = replace(region, yaw_planes=np.zeros((0, 4)))
+    s_free = free.largest_step(stance, side, curve, offset.compose(nominal), s)
+    if s_free <= 0.0:
+        return nominal
+    landing = curve.pose(s_free).compose(offset).compose(nominal)
+    q = region.relative(stance, side, landing)
+    planes = region.yaw_planes
+    excess = planes[:, :3] @ [q.x, q.y, q.yaw] - planes[:, 3]
+    lateral = np.abs(planes[:, 1]) > 1e-9
+    if not (excess[lateral] > 0.0).any():
+        return nominal
+    cos = max(math.cos(wrap_angle(landing.yaw - stance.yaw)), 0.5)
+    widen = float(np.max(excess[lateral] / np.abs(planes[lateral, 1]))) / cos + 1e-3
+    outward = 1.0 if side == "left" else -1.0
+    wide = Pose2D(nominal.x, nominal.y + outward * widen, nominal.yaw)
+    if region.violation(stance, side, curve.pose(s_free).compose(offset).compose(wide)) > 1e-9:
+        return nominal  # beyond the polygon's outer edge: the planes keep the step short
+    return wide
