@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import ConvexPolygon, Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.object_layer.landing import command_axis, split_velocity
 from wbmpc.object_layer.layer import Interpretation, ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
@@ -155,7 +156,10 @@ def test_velocity_bound_is_reported_and_never_above_the_command():
     assert np.all(np.abs(bounds) <= np.abs(asked) + 1e-12)
     assert np.any(bounds[:, 0] < asked[0] - 0.01)  # the bound is active
     assert np.all(bounds[:, 0] > 0.0) and np.all(bounds[:, 2] > 0.0)
-    assert np.allclose(bounds[:, 0] / asked[0], bounds[:, 2] / asked[2])  # along the command
+    # Along the command, but for the steps that split it (StepRecord.lateral_fraction):
+    # turned by more than 45 degrees, the push (world x) is the robot's lateral part.
+    whole = [np.allclose(b[0] / asked[0], b[2] / asked[2]) for b in bounds]
+    assert whole[0] and (all(whole) or any(r.lateral_fraction is not None for r in state.steps))
 
 
 def test_refusals_and_hands_mode():
@@ -318,34 +322,61 @@ def test_plan_value_for_the_torso_layer():
         assert np.allclose(plan.support_polygon(t).vertices, full.support_polygon(t).vertices)
 
 
+def _closed_form(stance, side, start: Pose2D, velocity, upper: float) -> float:
+    """The largest s <= ``upper`` with the landing ``start + s v`` (nominal foot) in P's
+    polygon: linear in s, one ratio per half-plane."""
+    normals, offsets = C.region.polygon.halfplanes
+    q0 = C.region.relative(stance, side, start.compose(C.foot_offset(side)))
+    w = stance.inverse().compose(Pose2D(*velocity[:2], 0.0)).position - stance.inverse().position
+    if side == "left":
+        w = w * [1.0, -1.0]
+    slack, rate = offsets - normals @ q0.position, normals @ w
+    limits = [sl / rt for sl, rt in zip(slack, rate, strict=True) if rt > 1e-12]
+    return max(min([upper, *limits]), 0.0)
+
+
 @pytest.mark.parametrize("axes", [(0.0, 1.0, 0.0), (1.0, -1.0, 0.0), (-1.0, 0.4, 0.0)])
 def test_bounded_displacement_matches_the_closed_form_for_translation(axes):
     """ROBOT mode, pure translation: P's half-planes are linear in s, so the largest valid
-    s has a closed form: the planner must find it (up to the step's catch-up limit)."""
+    s has a closed form: the planner must find it (up to the step's catch-up limit). A
+    step that splits the command (its lateral part in the robot's frame first, then the
+    rest from there) has that closed form for each part, each up to its own catch-up
+    limit (2 - the part's share of the step before, after a step a constraint cut)."""
     layer = ObjectLayer(C, None)
     state = layer.initial_state(Pose2D(0.0, 0.0, 0.4))
     state, _, last = run(layer, state, [(Mode.ROBOT, axes, 4.0)], tail=0.0)
-    v = C.teleop.velocity(Mode.ROBOT, axes, 0.4)[:2]
+    v = C.teleop.velocity(Mode.ROBOT, axes, 0.4)
     tau = C.gait.step_period
-    normals, offsets = C.region.polygon.halfplanes
     target = Pose2D(0.0, 0.0, 0.4)
-    checked = 0
+    checked = split = 0
+    previous = None
     for r in state.steps:
         if r.footstep.lift_time >= last + DT:
             break  # planned after the last command (closing steps)
-        d = C.foot_offset(r.footstep.side)
-        q0 = C.region.relative(r.stance, r.footstep.side, target.compose(d))
-        w = r.stance.inverse().compose(Pose2D(*v, 0.0)).position - r.stance.inverse().position
-        if r.footstep.side == "left":
-            w = w * [1.0, -1.0]
-        slack = offsets - normals @ q0.position
-        rate = normals @ w
-        limits = [sl / rt for sl, rt in zip(slack, rate, strict=True) if rt > 1e-12]
-        expected = min([r.limit * tau, *limits])
-        assert r.fraction * tau == pytest.approx(max(expected, 0.0), abs=1e-6)
-        checked += expected < r.limit * tau  # P binds on this step
-        target = r.target
+        side = r.footstep.side
+        if r.lateral_fraction is None:
+            expected = _closed_form(r.stance, side, target, v, r.limit * tau)
+            assert r.fraction * tau == pytest.approx(expected, abs=1e-6)
+            checked += expected < r.limit * tau  # P binds on this step
+        else:
+            split += 1
+            parallel, lateral = split_velocity(v, command_axis(0.4, r.stance.yaw))
+            upper = 1.0  # the first step of a walk
+            if previous is not None:
+                before = previous.lateral_fraction
+                rest = 2.0 - (previous.fraction if before is None else before)
+                upper = rest if previous.binding else min(1.0, rest)
+            b = _closed_form(r.stance, side, target, lateral, upper * tau)
+            assert r.lateral_fraction * tau == pytest.approx(b, abs=1e-6)
+            shifted = Pose2D(*(target.position + b * lateral[:2]), target.yaw)
+            a = _closed_form(r.stance, side, shifted, parallel, r.limit * tau)
+            assert r.fraction * tau == pytest.approx(a, abs=1e-6)
+            assert np.allclose(r.target.position, shifted.position + a * parallel[:2])
+            checked += b < upper * tau or a < r.limit * tau
+        target, previous = r.target, r
     assert checked >= 1
+    if axes != (0.0, 1.0, 0.0):  # a diagonal walk splits its closing steps
+        assert split >= 1
 
 
 def test_the_com_leans_into_a_push():

@@ -166,6 +166,16 @@ def test_turning_in_place_widens_the_stance_the_turned_soles_need():
         assert -relative.y > 2 * C.half_stance_width + 0.005  # wider than nominal
         assert not overlap(C.foot.polygon(r.stance).vertices,
                            C.foot.polygon(r.footstep.pose).vertices)  # fmt: skip
+    # The closing step squares the stance about the p_R the widened sole is nominal about.
+    rest = state.steps[-1]
+    assert rest.fraction == 0.0
+    plan = layer.plan(state)
+    robot = plan.robot_pose(plan.rest_time)
+    for side in ("left", "right"):
+        want = robot.compose(C.foot_offset(side))
+        got = plan.feet_at(plan.rest_time + 1.0).pose(side)
+        assert np.allclose(want.as_array(), got.as_array(), atol=1e-9)
+    assert np.hypot(*(robot.position - moving[-1].target.position)) < 0.02  # ~half the widening
     # A straight walk keeps the nominal stance: Eq. 2 with T_R^sw as in the model file.
     state = layer.initial_state(Pose2D(0.0, 0.0, 0.0), grasping=False)
     state = walk(layer, state, Mode.ROBOT, (1.0, 0.0, 0.0), 4.0)

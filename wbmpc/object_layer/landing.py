@@ -40,6 +40,25 @@ def about_pivot(velocity, target: Pose2D, pivot: Pose2D, period: float) -> Float
     return np.array([chord[0], chord[1], v[2]])
 
 
+def command_axis(frame_yaw: float, stance_yaw: float) -> float:
+    """Of the two axes of the command's frame (at ``frame_yaw``: the world's in OBJECT
+    mode, the robot's heading in ROBOT), the yaw of the frame whose y axis is nearer the
+    stance sole's: ``frame_yaw`` or ``frame_yaw + π/2``. Split along it
+    (:func:`split_velocity`), each part of the command stays one of its own axes."""
+    turn = wrap_angle(stance_yaw - frame_yaw)
+    return frame_yaw if abs(math.cos(turn)) >= abs(math.sin(turn)) else frame_yaw + math.pi / 2
+
+
+def split_velocity(velocity, yaw: float) -> tuple[FloatArray, FloatArray]:
+    """``(parallel, lateral)``: the command (vx, vy, ω) (world) as its translation along
+    the axis ``n = (-sin yaw, cos yaw)`` (a sole's y axis at ``yaw``), ``lateral = ((v .
+    n) n, 0)``, and the rest with the whole turn, ``parallel = (v - (v . n) n, ω)``."""
+    v = np.asarray(velocity, dtype=float)
+    n = np.array([-math.sin(yaw), math.cos(yaw)])
+    across = float(v[:2] @ n) * n
+    return np.array([*(v[:2] - across), v[2]]), np.array([*across, 0.0])
+
+
 def turned_landing(
     constants: ObjectLayerConstants,
     stance: Pose2D,

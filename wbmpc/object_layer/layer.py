@@ -27,6 +27,7 @@ from wbmpc.core.feet import Side
 from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
 from wbmpc.object_layer.footsteps import FootstepPlan
+from wbmpc.object_layer.landing import command_axis, split_velocity
 from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
 from wbmpc.object_layer.stepping import Interpretation, StepContext, StepPlanner, largest_valid
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
@@ -34,6 +35,13 @@ from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangl
 __all__ = ["CycleReport", "Interpretation", "ObjectLayer", "TeleopState", "largest_valid"]
 
 _OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
+
+
+def _share(record: StepRecord, lateral: bool) -> float:
+    """The share of the command's lateral part (or of the rest) ``record`` applied."""
+    if lateral and record.lateral_fraction is not None:
+        return record.lateral_fraction
+    return record.fraction
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -372,15 +380,25 @@ class ObjectLayer:
             sides = [side] if side is not None else ["left", "right"]
             ctx = StepContext(feet=feet, target=target, adjusted=adjusted, offset=offset,
                               velocity=v if moving else 0 * v, lift=next_lift, mode=mode,
-                              previous=new[-1] if new else last, plan=plan)  # fmt: skip
+                              previous=new[-1] if new else last, plan=plan,
+                              frame_yaw=heading if mode is Mode.ROBOT else 0.0)  # fmt: skip
             record = max((self.stepper.plan(ctx, s) for s in sides), key=lambda r: r.fraction)
             if bound is None and moving:
                 # p† moves by (s_{k-1} + s_k) v / 2 over the period ending at this knot.
+                # Per part of the command when a step split it (StepRecord.lateral_fraction).
                 continues = self.stepper.continues(ctx, record.knot_time)
-                before = ctx.previous.fraction if continues else 1.0
                 bounded = self.interpretation is Interpretation.BOUNDED
-                share = (before + record.fraction) / 2.0 if bounded else record.fraction
-                bound = tuple(float(x) for x in v * share)
+                shares = []
+                for lateral in (False, True):
+                    now = _share(record, lateral)
+                    before = _share(ctx.previous, lateral) if continues else 1.0
+                    shares.append((before + now) / 2.0 if bounded else now)
+                if shares[0] == shares[1]:
+                    bound = tuple(float(x) for x in v * shares[0])
+                else:
+                    axis = command_axis(ctx.frame_yaw, record.stance.yaw)
+                    parallel, across = split_velocity(v, axis)
+                    bound = tuple(float(x) for x in parallel * shares[0] + across * shares[1])
             new.append(record)
             feet[record.footstep.side] = record.footstep.pose
             target, adjusted = record.target, record.adjusted

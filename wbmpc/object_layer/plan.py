@@ -98,6 +98,10 @@ class StepRecord:
             or ``"W_T"``; "" otherwise. The next step may then catch up.
         excess: that constraint's violation at the commanded step, s = τ (m or rad; < 0
             when only a catch-up beyond the command was cut).
+        lateral_fraction: for a step that split the command (its lateral part, along
+            the stance sole's y axis, and the rest: :mod:`wbmpc.object_layer.stepping`),
+            the share of the lateral part applied; ``fraction`` is then the rest's.
+            None: one share for the whole command.
     """
 
     footstep: Footstep
@@ -114,6 +118,7 @@ class StepRecord:
     limit: float = 1.0
     binding: str = ""
     excess: float = 0.0
+    lateral_fraction: float | None = None
 
 
 class PoseTrack:

@@ -309,6 +309,10 @@ def _first_sinusoid_root(planes, offsets, c, point, stance, omega: float, upper:
     big_b = planes[:, 1] * r[0] - planes[:, 0] * r[1]
     best = upper
     for k in range(len(offsets)):
+        if constant[k] + big_a[k] > -1e-12:  # on the boundary at u = 0: leaving P?
+            slope, curvature = omega * big_b[k], -(omega**2) * big_a[k]
+            if slope > 1e-12 or (slope > -1e-12 and curvature > 0.0):
+                return 0.0  # g(0) = 0 and g' > 0, or g' = 0 and g'' > 0
         rho = math.hypot(big_a[k], big_b[k])
         if rho < 1e-15 or abs(constant[k] / rho) >= 1.0:
             continue  # never crosses the boundary (valid at u = 0, so always valid)

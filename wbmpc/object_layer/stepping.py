@@ -25,6 +25,17 @@ can hardly move the reference, then keeps the commanded speed as long as the ope
 step fits). Otherwise s_max = min(τ, 2τ - s_{k-1}), and the first step of a walk has
 s_max = τ.
 
+Split steps: one fraction for the whole command cuts a diagonal walk's closing step
+forwards as much as the soles' separation cuts it sideways (a zig-zag pushed at 0.6 of
+the stick). A step that P's lateral bounds cut (``binding`` "y ..."), or whose parts have
+different catch-up limits, is also planned with the command split along the axis of its
+frame (world in OBJECT, the heading in ROBOT) nearer the stance sole's y axis: first
+the lateral part as far as P allows, up to its limit, then the rest (and the whole
+turn) from there, as far as P and W_T allow, up to its own. It is taken when it goes at
+least as far along both parts and further along one (``StepRecord.lateral_fraction``);
+each part then has its own catch-up, ``s_k <= 2τ - s_{k-1}`` per part, and the velocity
+bound is the parts' sum.
+
 Rotation pivot (``TeleopLimits.rotation_pivot``): the commanded (vx, vy, ω) is the
 object's twist about its centre ("object", the paper's), or about the robot's p_R
 ("robot"), the point the robot holds the object from: the robot then turns in place
@@ -52,7 +63,12 @@ from wbmpc.core.feet import Side
 from wbmpc.core.geometry import FloatArray, Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode
 from wbmpc.object_layer.footsteps import Footstep
-from wbmpc.object_layer.landing import about_pivot, turned_landing
+from wbmpc.object_layer.landing import (
+    about_pivot,
+    command_axis,
+    split_velocity,
+    turned_landing,
+)
 from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec, StepRecord
 from wbmpc.object_layer.region import CommandCurve
 from wbmpc.object_layer.workspaces import (
@@ -140,6 +156,8 @@ class StepContext:
         offset: T_O^R in OBJECT, identity in ROBOT. velocity: (vx, vy, ω) commanded.
         lift: lift time of the step (s). mode: the walking mode. previous: the step
         before (None at the start of a walk). plan: the plan before this cycle's steps.
+        frame_yaw: the yaw of the command's axes (rad): 0 (world) in OBJECT mode, the
+        robot's heading in ROBOT mode (what a split step splits along).
     """
 
     feet: dict
@@ -151,6 +169,7 @@ class StepContext:
     mode: Mode
     previous: StepRecord | None
     plan: ObjectPlan
+    frame_yaw: float = 0.0
 
 
 class StepPlanner:
@@ -177,7 +196,7 @@ class StepPlanner:
             before = ctx.plan.torso_bounds(ctx.plan.time).vertices.tobytes()
         return (side, ctx.feet[_OTHER[side]], ctx.target, ctx.adjusted, ctx.offset,
                 tuple(float(v) for v in ctx.velocity), ctx.lift, ctx.mode,
-                id(ctx.previous), before, hands)  # fmt: skip
+                id(ctx.previous), before, hands, ctx.frame_yaw)  # fmt: skip
 
     def lean(self, velocity: FloatArray) -> FloatArray:
         return lean(self.obj, velocity, self.c.robot_mass, self.c.gravity)
@@ -193,13 +212,20 @@ class StepPlanner:
             and previous.limit > 0.0
         )
 
-    def limit(self, ctx: StepContext, knot: float) -> float:
-        """s_max / τ of the step with knot ``knot`` (catch-up, module docstring)."""
+    def limits(self, ctx: StepContext, knot: float) -> tuple[float, float]:
+        """s_max / τ of the step with knot ``knot`` for the command's parallel part and for
+        its lateral one (catch-up, module docstring): one each when the step before split
+        the command (``StepRecord.lateral_fraction``), else the same."""
         if not self.continues(ctx, knot):
-            return 1.0
+            return 1.0, 1.0
         previous = ctx.previous
-        rest = 2.0 - previous.fraction
-        return max(0.0, rest if previous.binding else min(1.0, rest))
+
+        def after(fraction: float) -> float:
+            rest = 2.0 - fraction
+            return max(0.0, rest if previous.binding else min(1.0, rest))
+
+        lateral = previous.lateral_fraction
+        return after(previous.fraction), after(previous.fraction if lateral is None else lateral)
 
     def plan(self, ctx: StepContext, side: Side) -> StepRecord:
         """The step of ``side`` from ``ctx`` (memoised, see the class docstring)."""
@@ -224,37 +250,106 @@ class StepPlanner:
             velocity = about_pivot(velocity, ctx.target, ctx.target.compose(ctx.offset), tau)
         curve = CommandCurve(ctx.target, tuple(velocity), tau)
         moving = curve.moving
-        limit = self.limit(ctx, knot) if moving else 0.0
+        limits = self.limits(ctx, knot) if moving else (0.0, 0.0)
+        limit = min(limits)
         foot = c.foot_offset(side)
-        if moving and self.interpretation is Interpretation.BOUNDED:
+        bounded = self.interpretation is Interpretation.BOUNDED
+        if moving and ctx.mode is Mode.ROBOT and bounded:
             foot = turned_landing(c, stance, side, curve, ctx.offset, limit * tau)
+        centred = None
+        if not moving and ctx.mode is Mode.ROBOT:  # a stance a turned landing widened
+            centred = self._centred(ctx.target, stance, side)
+            curve = CommandCurve(centred, (0.0, 0.0, 0.0), tau)
         checks = _Candidates(self, ctx, side, stance, knot, curve, foot)
-        w = None  # the W_T violation at s, when the search found it
-        if not moving or limit == 0.0:
-            s = 0.0
-        elif self.interpretation is Interpretation.BOUNDED:
-            # The constraints' bound is searched up to at least the full command step, so
-            # that a step they cut short says so even when its limit is smaller.
-            landing = ctx.offset.compose(foot)
-            full = max(limit, 1.0) * tau
-            s_p = c.region.largest_step(stance, side, curve, landing, full)
-            s_c = s_p
-            if ctx.mode is Mode.OBJECT and s_c > 0.0:
-                s_c, w = first_crossing(checks.workspace, s_c)
-            s = min(s_c, limit * tau)
-            if s < s_c:
-                w = None  # the violation found was at s_c
-            record = checks.record(s, limit, w)
-            if s_c < full - 1e-9:  # cut short by a constraint: which, by how much at s = τ
-                if s_c < s_p - 1e-9 or s_p >= full - 1e-9:
-                    excess = float(checks.workspace(np.array([tau]))[0])
-                    return replace(record, binding="W_T", excess=excess)
-                name, excess = c.region.worst(stance, side, curve.pose(tau).compose(landing))
-                return replace(record, binding=name, excess=excess)
+        if not moving or max(limits) == 0.0:
+            record = checks.record(0.0, limit)
+            if centred is not None and centred != ctx.target:  # p_R comes to rest there
+                record = replace(record, adjusted=centred, robot=centred)
             return record
-        else:
-            s = tau if checks.total(np.array([tau]))[0] <= 0.0 else 0.0
-        return checks.record(s, limit, w)
+        if self.interpretation is Interpretation.BOUNDED:
+            record = self._bounded(checks, limit)
+            if record.binding.startswith("y") or limits[0] != limits[1]:
+                split = self._split(ctx, side, stance, knot, foot, limits)
+                if split is not None and _dominates(split, record):
+                    return split
+            return record
+        s = tau if limit > 0.0 and checks.total(np.array([tau]))[0] <= 0.0 else 0.0
+        return checks.record(s, limit)
+
+    def _centred(self, target: Pose2D, stance: Pose2D, side: Side) -> Pose2D:
+        """ROBOT mode's p_R for a closing step of ``side``: ``target``, or, when the stance
+        sole is off its nominal offset from it (a turned landing set it wider), the p_R
+        it is nominal about: the closing step then squares the stance about it."""
+        nominal = self.c.foot_offset(_OTHER[side])
+        expected = target.compose(nominal)
+        if (
+            np.abs(expected.position - stance.position).max() < 1e-9
+            and abs(wrap_angle(expected.yaw - stance.yaw)) < 1e-9
+        ):
+            return target
+        return stance.compose(nominal.inverse())
+
+    def _split(self, ctx, side, stance, knot, foot, limits) -> StepRecord | None:
+        """The step with the command split (module docstring, "Split steps"): first its
+        lateral part, along the axis of the command's frame nearer the stance sole's y
+        axis (:func:`~wbmpc.object_layer.landing.command_axis`), as far as P allows up to
+        ``limits[1]``, then the rest (and the turn) from there, as far as P and W_T allow
+        up to ``limits[0]``; None when the command has no two parts to split."""
+        c, tau = self.c, self.c.gait.step_period
+        parallel, lateral = split_velocity(ctx.velocity, command_axis(ctx.frame_yaw, stance.yaw))
+        if np.hypot(*lateral[:2]) < 1e-9 or not np.any(np.abs(parallel) > 1e-9):
+            return None
+        landing = ctx.offset.compose(foot)
+        sideways = CommandCurve(ctx.target, tuple(lateral), tau)
+        b = c.region.largest_step(stance, side, sideways, landing, limits[1] * tau)
+        start = sideways.pose(b)
+        if ctx.mode is Mode.OBJECT and c.teleop.rotation_pivot == "robot":
+            parallel = about_pivot(parallel, start, start.compose(ctx.offset), tau)
+        curve = CommandCurve(start, tuple(parallel), tau)
+        record = self._bounded(_Candidates(self, ctx, side, stance, knot, curve, foot), limits[0])
+        if ctx.mode is Mode.OBJECT and not record.workspace_violation <= 0.0:
+            return None  # the lateral part alone leaves W_T
+        record = replace(record, lateral_fraction=b / tau)
+        if b < limits[1] * tau - 1e-9 and not record.binding:
+            name, excess = c.region.worst(stance, side, sideways.pose(tau).compose(landing))
+            record = replace(record, binding=name, excess=excess)
+        return record
+
+    def _bounded(self, checks: _Candidates, limit: float) -> StepRecord:
+        """The BOUNDED step along ``checks.curve`` up to ``limit`` τ, with what cut it."""
+        c, ctx, tau = self.c, checks.ctx, self.c.gait.step_period
+        stance, side, curve = checks.stance, checks.side, checks.curve
+        w = None  # the W_T violation at s, when the search found it
+        # The constraints' bound is searched up to at least the full command step, so
+        # that a step they cut short says so even when its limit is smaller.
+        landing = ctx.offset.compose(checks.foot)
+        full = max(limit, 1.0) * tau
+        s_p = c.region.largest_step(stance, side, curve, landing, full)
+        s_c = s_p
+        if ctx.mode is Mode.OBJECT and s_c > 0.0:
+            s_c, w = first_crossing(checks.workspace, s_c)
+        s = min(s_c, limit * tau)
+        if s < s_c:
+            w = None  # the violation found was at s_c
+        record = checks.record(s, limit, w)
+        if s_c < full - 1e-9:  # cut short by a constraint: which, by how much at s = τ
+            if s_c < s_p - 1e-9 or s_p >= full - 1e-9:
+                excess = float(checks.workspace(np.array([tau]))[0])
+                return replace(record, binding="W_T", excess=excess)
+            name, excess = c.region.worst(stance, side, curve.pose(tau).compose(landing))
+            return replace(record, binding=name, excess=excess)
+        return record
+
+
+def _dominates(split: StepRecord, single: StepRecord) -> bool:
+    """Whether the split step goes at least as far as the single one along both parts of
+    the command, and further along one."""
+    lateral = split.lateral_fraction
+    return (
+        split.fraction >= single.fraction - 1e-9
+        and lateral >= single.fraction - 1e-9
+        and split.fraction + lateral > 2.0 * single.fraction + 1e-6
+    )
 
 
 class _Candidates:

@@ -122,6 +122,7 @@ def plan_document(run: ScenarioRun, torso: TorsoCheck | None, sample: float = 0.
                 "yaw": f.pose.yaw,
                 "mode": r.mode.value,
                 "fraction": r.fraction,
+                "lateral_fraction": r.lateral_fraction,
                 "limit": r.limit,
                 "binding": r.binding,
                 "region_violation": r.region_violation,
