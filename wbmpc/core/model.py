@@ -8,7 +8,9 @@ file, so the layers that need the file's numbers (the robot model, the object la
 constants, the torso layer, the MuJoCo scene and executor) take this one value, or
 the section they need, and none of them opens the file. The simulation's sections
 (``[mujoco]``, ``[stabilizer]``, ``[hand_impedance]``, ``[executor]``, ``[grasp]``) are
-in :mod:`wbmpc.core.model_sim`. :func:`load_table_file` does
+in :mod:`wbmpc.core.model_sim`, the object layer's (``[gait]``, ``[footstep_region]``,
+``[hands]``, ``[torso_workspace]``, ``[swing]``, ``[teleop]``) in
+:mod:`wbmpc.core.model_object`. :func:`load_table_file` does
 the same for a table file (``models/table.toml``).
 
 Loading a model: one way. The robot itself (Pinocchio model, frames, posture, limits)
@@ -29,13 +31,19 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated
 
-import numpy as np
-from pydantic import AfterValidator, Field, PrivateAttr, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
-from wbmpc.core.errors import InvalidProblemError, ModelFileError
-from wbmpc.core.geometry import ConvexPolygon
+from wbmpc.core.errors import ModelFileError
+from wbmpc.core.model_object import (
+    FootstepRegionSection,
+    GaitSection,
+    HandsSection,
+    SwingSection,
+    TeleopSection,
+    TorsoWorkspaceSection,
+)
 from wbmpc.core.model_sim import (
     ExecutorSection,
     GraspSection,
@@ -52,31 +60,14 @@ from wbmpc.core.schema import (
     Positive,
     Reason,
     Schema,
-    Vec2,
     Vec3,
     field_error,
     read_toml,
     validate,
-    vector,
 )
 
 Gain = Annotated[float, Field(gt=0.0, le=1.0)]
-Vec4 = vector(4)
 JointNames = Annotated[tuple[str, ...], Reason("expected joint names")]
-
-
-def _polygon(flat: tuple[float, ...]) -> tuple[float, ...]:
-    if len(flat) < 6 or len(flat) % 2:
-        raise field_error("", f"expected x0, y0, x1, y1, ... (>= 3 vertices), got {list(flat)}")
-    try:
-        ConvexPolygon(np.reshape(flat, (-1, 2)))
-    except InvalidProblemError as exc:
-        raise field_error("", exc.reason) from None
-    return flat
-
-
-#: A convex polygon as its counter-clockwise vertices ``x0, y0, x1, y1, ...`` (m).
-Polygon = Annotated[Numbers, AfterValidator(_polygon)]
 
 
 class RobotSection(Schema):
@@ -178,22 +169,6 @@ class LqPreviewSection(Schema):
     r: Positive
 
 
-class GaitSection(Schema):
-    """``[gait]``: constant stance period and its double support (s); ``transfer``: the ZMP
-    shift from standing to the first lift and from the last landing to standing (s; None:
-    the double support)."""
-
-    step_period: Positive
-    double_support: Positive
-    transfer: Positive | None = None
-
-    @model_validator(mode="after")
-    def _double_support_below_step_period(self) -> GaitSection:
-        if self.double_support >= self.step_period:
-            raise field_error("double_support", "must be below step_period")
-        return self
-
-
 class WholeBodyIKSection(Schema):
     """``[wholebody_ik]``: the whole-body IK's settings, the one value its layer reads
     (``RobotDescription.ik``).
@@ -285,64 +260,6 @@ class WholeBodyIKSection(Schema):
             expected = f"expected {len(self.chest_joints)} numbers, got {len(self.chest_posture)}"
             raise field_error("chest_posture", expected)
         return self
-
-
-class FootstepRegionSection(Schema):
-    """``[footstep_region]``: P, the right swing sole in the left stance frame;
-    ``yaw_halfplanes``: rows ``(n_x, n_y, n_yaw, b)`` with ``n_x x + n_y y + n_yaw yaw <=
-    b`` (m, rad), the room a turned sole needs beside the other (``wbmpc workspaces``)."""
-
-    polygon: Polygon
-    yaw_min: float
-    yaw_max: float
-    yaw_halfplanes: tuple[Vec4, ...] = ()
-
-    @model_validator(mode="after")
-    def _yaw_bounds_ordered(self) -> FootstepRegionSection:
-        if not self.yaw_min < self.yaw_max:
-            raise field_error("yaw_max", f"expected > yaw_min ({self.yaw_min}), got {self.yaw_max}")
-        return self
-
-
-class HandsSection(Schema):
-    """``[hands]``: the nominal grasp and the HANDS-mode box, in the p_R frame (m)."""
-
-    nominal: Vec3
-    half_span: Positive
-    box_min: Vec3
-    box_max: Vec3
-    grasp_tolerance: Positive
-
-
-class TorsoWorkspaceSection(Schema):
-    """``[torso_workspace]``: W_T, its safety margin and the control rectangle's growth."""
-
-    polygon: Polygon
-    safety_margin: NonNegative
-    control_margin: Vec2
-
-
-class SwingSection(Schema):
-    """``[swing]``: apex height of the swing sole (m)."""
-
-    lift_height: Positive
-
-
-class TeleopSection(Schema):
-    """``[teleop]``: command period and validity (s), speed scales of the axes (OBJECT:
-    ``max_*``; ROBOT: ``robot_*`` in the robot's frame, default the OBJECT scales)."""
-
-    command_period: Positive
-    command_validity: Positive
-    max_linear_speed: Positive
-    max_angular_speed: Positive
-    max_hand_speed: Positive
-    robot_forward_speed: Positive | None = None
-    robot_backward_speed: Positive | None = None
-    robot_lateral_speed: Positive | None = None
-    robot_angular_speed: Positive | None = None
-    # OBJECT mode's twist is about the object's centre or about the robot (p_R)
-    rotation_pivot: Literal["object", "robot"] = "object"
 
 
 class RobotModelFile(Schema):
