@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -103,7 +104,8 @@ def test_feet_drift_matches_the_loop(executor, compiled, loaded) -> None:
     soles = soles_of(executor, compiled)
     for n in range(2):
         soles[n, 0] = soles[n, 0] if loaded[n] else 50.0
-    out = np.empty(3)
+    before = Pose2D(0.07, -0.03, -0.064)  # the drift before this update
+    out = before.as_array()
     k.feet_drift(soles, np.array([planned[s].as_array() for s in SIDES]), compiled.P, out)
 
     class Fake:  # the executor as feet_drift reads it, with the same loads
@@ -115,12 +117,25 @@ def test_feet_drift_matches_the_loop(executor, compiled, loaded) -> None:
     if all(loaded):
         ref = feet_drift(executor, planned)
         np.testing.assert_allclose(out, ref.as_array(), rtol=0, atol=1e-15)
-    elif not any(loaded):
-        np.testing.assert_array_equal(out, 0.0)
+    elif not any(loaded):  # no sole says where the plan lies: the drift is held
+        np.testing.assert_array_equal(out, before.as_array())
+        assert feet_drift(Lifted(), planned, before) == before
+        assert feet_drift(Lifted(), planned) == Pose2D(0.0, 0.0, 0.0)  # none before
     else:  # one loaded sole: its own pose * planned^-1
         pose = Pose2D(*soles[0, 3:])
         ref = pose.compose(planned["left"].inverse())
         np.testing.assert_allclose(out, ref.as_array(), rtol=0, atol=1e-15)
+
+
+class Lifted:
+    """An executor whose soles both carry 50 N, under ``SOLE_LOADED`` (read by feet_drift)."""
+
+    data = None
+
+    class sensors:
+        @staticmethod
+        def sole(data, side):
+            return SimpleNamespace(normal_force=50.0, pose=Pose2D(0.3, 0.1, 0.2))
 
 
 def test_drifted_configuration_matches_the_loop() -> None:

@@ -230,14 +230,23 @@ class ClosedLoop:
         return float(margin) if np.isfinite(margin) else float("nan")
 
 
-def feet_drift(executor: BalanceExecutor, planned: dict) -> Pose2D:
+NO_DRIFT = Pose2D(0.0, 0.0, 0.0)
+
+
+def feet_drift(executor: BalanceExecutor, planned: dict, previous: Pose2D = NO_DRIFT) -> Pose2D:
     """Where the plan's world lies in the simulation: ``D`` with ``real = D * planned`` for
-    the loaded soles (normal-force weighted; identity when neither is loaded).
+    the loaded soles (normal-force weighted; ``previous``, the drift before, when neither
+    is loaded).
 
     The soles land a few millimetres off the plan at every step (2-8 cm after a 1 m
     walk and a turn); the sole ZMP is measured in the planned sole frames while the CoM
     is measured in the world, so without this the stabilizer read the drift as a CoM
-    error, its offset ran into the clip while turning and the robot fell.
+    error, its offset ran into the clip while turning and the robot fell. With neither
+    sole loaded (a bounce at a touchdown, the hands taking weight on the object) the feet
+    say nothing of where the plan lies: the drift is held. Identity there moved every
+    target of the plan by the whole drift within 10 ms (g1_long_mixed, 7 cm and 0.064 rad
+    after a turn: the hands' targets jumped up to 11 cm, their forces to 100-300 N, and
+    the G1 fell after the hands had carried it on the table for 5 s).
     """
     total, x, y, yaw = 0.0, 0.0, 0.0, 0.0
     for side in SIDES:
@@ -247,7 +256,7 @@ def feet_drift(executor: BalanceExecutor, planned: dict) -> Pose2D:
             d = sole.pose.compose(planned[side].inverse())
             total, x, y, yaw = total + w, x + w * d.x, y + w * d.y, yaw + w * d.yaw
     if total == 0.0:
-        return Pose2D(0.0, 0.0, 0.0)
+        return previous
     return Pose2D(x / total, y / total, yaw / total)
 
 

@@ -247,7 +247,7 @@ class Runner:
         feet = plan.feet_at(t)
         planned = {"left": feet.left, "right": feet.right}
         if self.ticks % DRIFT_TICKS == 0:
-            self.drift = loop.grasp_control.drift = feet_drift(ex, planned)
+            self.drift = loop.grasp_control.drift = feet_drift(ex, planned, self.drift)
             self._drift_rotation = rotation_2d(self.drift.yaw)
         d = self.drift  # the plan moved to where the feet really are
         q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)

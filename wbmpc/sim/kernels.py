@@ -105,7 +105,8 @@ def sole_measure(sensordata, site_xpos, site_xmat, ind, P, side, out):
 def feet_drift(soles, feet, P, out):
     """``loop.closed_loop.feet_drift``: ``D`` (x, y, yaw) with ``real = D planned``, the
     loaded soles' ``pose * planned^-1`` weighted by their normal force (``soles`` 2 x 6
-    from :func:`sole_measure`, ``feet`` the planned 2 x (x, y, yaw))."""
+    from :func:`sole_measure`, ``feet`` the planned 2 x (x, y, yaw)); ``out`` is left as
+    it is (the drift before) when neither sole is loaded."""
     total = x = y = yaw = 0.0
     for side in range(2):
         w = soles[side, 0]
@@ -119,9 +120,7 @@ def feet_drift(soles, feet, P, out):
             dx, dy = mx + (c * ix - s * iy), my + (s * ix + c * iy)
             dyaw = wrap_angle(myaw + iyaw)
             total, x, y, yaw = total + w, x + w * dx, y + w * dy, yaw + w * dyaw
-    if total == 0.0:
-        out[0] = out[1] = out[2] = 0.0
-    else:
+    if total > 0.0:
         out[0], out[1], out[2] = x / total, y / total, yaw / total
 
 

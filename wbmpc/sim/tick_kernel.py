@@ -184,7 +184,7 @@ def _targets(flags, row, q, S, M, P, sensordata, site_xpos, site_xmat, ind, qt, 
         feet = np.empty((2, 3))
         for k in range(6):
             feet[k // 3, k % 3] = row[C_FEET + k]
-        drift = np.empty(3)
+        drift = S[S_DRIFT : S_DRIFT + 3].copy()  # kept while neither sole is loaded
         feet_drift(soles, feet, P, drift)
         S[S_DRIFT], S[S_DRIFT + 1], S[S_DRIFT + 2] = drift[0], drift[1], drift[2]
         S[S_DRIFT + 3], S[S_DRIFT + 4] = math.cos(drift[2]), math.sin(drift[2])
