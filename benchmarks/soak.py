@@ -22,7 +22,12 @@ real-time factor, ``plans_rejected``, ``replans_abandoned``, the outcome and the
 Offline runs never abandon a late replan (RunSettings), so the result does not depend on
 the machine's load. The growth that counts is what each run after the first adds to
 the resident set, from the end of the run before to its own end: ``rss_growth_mib``
-(one value per run from the second on; the first run also loads the libraries). The
+(one value per run from the second on; the first run also loads the libraries). Within
+a run, ``rss_by_minute_mib`` is ``[t, RSS, planner RSS]`` every ``RSS_PERIOD`` s of plan
+time (from the first cycle; the planner's child process, NaN when it plans in-line) and
+``rss_in_run_growth_mib`` / ``planner_rss_in_run_growth_mib`` what each process added
+after the run's first minute (its start-up, the numba code and the first solver
+warm-ups, done): a single 10-minute run shows whether its memory stays flat. The
 process fixes glibc's mmap threshold as ``wbmpc`` does (:func:`wbmpc.core.memory.
 steady_allocator`; ``mmap_threshold_fixed``) unless ``--dynamic-mmap-threshold``.
 """
@@ -47,17 +52,39 @@ from wbmpc.core.memory import glibc_function, steady_allocator
 from wbmpc.core.resources import models_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
+from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.reliability.faults import SENSORS, SensorNoise
 from wbmpc.scenario.file import Scenario
 
 SCENARIOS = models_dir().parent / "problems" / "scenarios"
 SCENARIO = SCENARIOS / "long_mixed.toml"
 MIB = 2.0**20
+RSS_PERIOD = 60.0  # s of plan time between the resident-set samples within a run
 
 
-def rss_mib() -> float:
-    """Resident set size of this process now (MiB), from ``/proc/self/statm``."""
-    pages = int(Path("/proc/self/statm").read_text().split()[1])
+class RssSampler(RunObserver):
+    """The resident set (MiB) at plan time 0, then every ``RSS_PERIOD`` s (the first
+    cycle shown at or after it), as ``samples`` [(t, this process MiB, planner process
+    MiB), ...] (the planner's NaN when it plans in this process)."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[float, float, float]] = []
+
+    def on_cycle(self, event: CycleEvent) -> bool:
+        if not self.samples or event.time >= self.samples[-1][0] + RSS_PERIOD - 1e-9:
+            pid = getattr(event.loop.planner, "pid", None)  # ProcessPlanner's child
+            child = rss_mib(pid) if pid is not None else math.nan
+            self.samples.append((round(event.time, 6), rss_mib(), child))
+        return True
+
+
+def rss_mib(pid: int | str = "self") -> float:
+    """Resident set size of this process (or of process ``pid``) now (MiB), from
+    ``/proc/PID/statm``; NaN when that process is gone."""
+    try:
+        pages = int(Path(f"/proc/{pid}/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return math.nan
     return pages * os.sysconf("SC_PAGE_SIZE") / MIB
 
 
@@ -100,14 +127,24 @@ def soak_run(k: int, out: Path, args) -> dict:
     settings = RunSettings(duration=args.duration, progress=False)
     start = rss_mib()
     begin = time.perf_counter()
-    s = run_closed_loop(scenario, out / f"run_{k}", settings=settings)
+    sampler = RssSampler()
+    s = run_closed_loop(scenario, out / f"run_{k}", settings=settings, observers=(sampler,))
     in_use, free = malloc_mib()
+    minutes = sampler.samples
+    after_first = [(mib, child) for t, mib, child in minutes if t >= RSS_PERIOD - 1e-9]
     return {
         "run": k,
         "seed": k,
         "duration_s": s["plan_time_s"],
         "rss_start_mib": start,
         "rss_end_mib": rss_mib(),
+        "rss_by_minute_mib": [[t, mib, child] for t, mib, child in minutes],
+        "rss_in_run_growth_mib": (
+            after_first[-1][0] - after_first[0][0] if after_first else math.nan
+        ),
+        "planner_rss_in_run_growth_mib": (
+            after_first[-1][1] - after_first[0][1] if after_first else math.nan
+        ),
         "max_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "python_heap_mib": python_heap_mib(),
         "malloc_in_use_mib": in_use,
@@ -131,16 +168,18 @@ def markdown(rows: list[dict], note: str) -> str:
     head = (
         "| run | seed | fell | sim s | RTF | rejected | outcome | RSS start MiB | RSS end MiB "
         "| peak RSS MiB | Python heap MiB | malloc in use MiB | malloc free MiB "
-        "| ZMP min margin mm |"
+        "| ZMP min margin mm | grasps (missed) | RSS added after minute 1 MiB (planner's) |"
     )
-    lines = [f"# Soak\n\n{note}\n", head, "|" + "---|" * 14]
+    lines = [f"# Soak\n\n{note}\n", head, "|" + "---|" * 16]
     for r in rows:
         lines.append(
             f"| {r['run']} | {r['seed']} | {r['fell']} | {r['sim_time_s']:.1f} | "
             f"{r['real_time_factor']:.2f} | {r['plans_rejected']} | {r['outcome']} | "
             f"{r['rss_start_mib']:.1f} | {r['rss_end_mib']:.1f} | {r['max_rss_mib']:.1f} | "
             f"{r['python_heap_mib']:.1f} | {r['malloc_in_use_mib']:.1f} | "
-            f"{r['malloc_free_mib']:.1f} | {r['zmp_min_margin_m'] * 1e3:+.1f} |"
+            f"{r['malloc_free_mib']:.1f} | {r['zmp_min_margin_m'] * 1e3:+.1f} | "
+            f"{r['grasps']} ({r['missed_grasps']}) | {r['rss_in_run_growth_mib']:+.1f} "
+            f"({r['planner_rss_in_run_growth_mib']:+.1f}) |"
         )
     growth = rss_growth(rows)
     if growth:
@@ -183,7 +222,10 @@ def main(argv: list[str] | None = None) -> dict:
             f"run {k}: fell {r['fell']}, RTF {r['real_time_factor']:.2f}, RSS "
             f"{r['rss_start_mib']:.1f} -> {r['rss_end_mib']:.1f} MiB, Python heap "
             f"{r['python_heap_mib']:.1f} MiB, malloc {r['malloc_in_use_mib']:.1f} in use + "
-            f"{r['malloc_free_mib']:.1f} free MiB",
+            f"{r['malloc_free_mib']:.1f} free MiB, added after minute 1 "
+            f"{r['rss_in_run_growth_mib']:+.1f} MiB (planner "
+            f"{r['planner_rss_in_run_growth_mib']:+.1f}); {r['outcome']}, {r['grasps']} grasps "
+            f"({r['missed_grasps']} missed)",
             flush=True,
         )
         note = (
