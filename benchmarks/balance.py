@@ -51,7 +51,7 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.record.trace import read_trace
 
 ROOT = models_dir().parent / "problems"
-SOAK = {"long_mixed", "long_mixed_operator"}  # benchmarks/soak.py plays these
+SOAK = {"long_mixed", "long_mixed_operator", "g1_long_mixed"}  # benchmarks/soak.py plays these
 REAL_TARGET = 0.010  # m: the real-support margin every tick should keep (issue 23)
 KEYS = (
     "fell", "job_ok", "plan_time_s", "zmp_min_margin_m", "zmp_outside_ms",

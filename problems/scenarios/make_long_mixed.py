@@ -12,7 +12,8 @@ are used (the MuJoCo table has one handle pair).
 operator tasks (:func:`task_list`) on the Unitree G1 (``models/g1.toml``) with its table
 (:data:`ROBOTS`: its stand behind the table's centre, its step back, its turns). The
 recorded form is Talos's only: its scripted operator plans with Talos's object layer.
-Not shipped yet: the G1 falls in it (docs/robots.md, "Ten minutes").
+Shipped; ``benchmarks/soak.py --scenario g1_long_mixed`` plays it (docs/robots.md, "Ten
+minutes").
 """
 
 from __future__ import annotations
@@ -159,7 +160,7 @@ def g1_long_mixed(duration: int = 607) -> str:
 
 
 def main(argv: list[str]) -> None:
-    if argv == ["g1"]:  # not shipped yet: the G1 falls in it (docs/robots.md)
+    if argv == ["g1"]:  # g1_long_mixed.toml, shipped (docs/robots.md "Ten minutes")
         out = Path(__file__).with_name("g1_long_mixed.toml")
         out.write_text(g1_long_mixed())
         print(f"{out}: {out.read_text().count('[[tasks]]')} tasks")
