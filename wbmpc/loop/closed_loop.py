@@ -26,6 +26,7 @@ import numpy as np
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, yaw_of_quaternion
 from wbmpc.core.robot import load_robot
+from wbmpc.force.bound import force_bound
 from wbmpc.force.model import (
     PlannedMotion,
     WrenchSample,
@@ -161,10 +162,13 @@ class ClosedLoop:
         """What the planner reads of the run, measured now (the cycle's start)."""
         obj = self.scenario.obj
         handles = None if obj is None else self.grasp_control.handles_in_plan(len(obj.handles))
+        limits = self.robot.model_file.hand_impedance  # the net push, and two hands' limit
+        allowed = min(limits.max_push, 2.0 * limits.force_limit)
         return Measurements(
             force_model=self.force_model,
             table_in_plan=self.table_in_plan() if self.table_feedback else None,
             handles=handles,
+            force_bound=force_bound(self.force_model, allowed) if self.grasped() else None,
         )
 
     # -- measurements ------------------------------------------------------------

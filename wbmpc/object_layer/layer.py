@@ -14,6 +14,9 @@ One cycle (every Δt = 150 ms) takes the state and a :class:`TeleopCommand`:
    it brings the swing sole beside the stance sole, so the feet and the object are
    still 2 s after the last command (the ZMP then returns between the feet over one
    transfer time).
+4. A :class:`~wbmpc.object_layer.force_bound.ForceBound` (measured: the force the held
+   object needs against the most the balance allows) scales an OBJECT command down to
+   the speed the balance can push (issue 25; the report's ``speed_share``).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from wbmpc.core.feet import Side
 from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
 from wbmpc.object_layer.footsteps import FootstepPlan
+from wbmpc.object_layer.force_bound import ForceBound, speed_share
 from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
 from wbmpc.object_layer.stepping import Interpretation, StepContext, StepPlanner, largest_valid
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
@@ -64,6 +68,7 @@ class CycleReport:
     new_steps: tuple[StepRecord, ...] = ()
     velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
     grasped: bool | None = None  # set when HANDS ended this cycle
+    speed_share: float = 1.0  # of the commanded object speed the force bound allowed
 
 
 class ObjectLayer:
@@ -249,9 +254,14 @@ class ObjectLayer:
 
     # ----------------------------------------------------------------- cycle
     def step(
-        self, state: TeleopState, command: TeleopCommand | None, time: float | None = None
+        self,
+        state: TeleopState,
+        command: TeleopCommand | None,
+        time: float | None = None,
+        force_bound: ForceBound | None = None,
     ) -> tuple[TeleopState, CycleReport]:
-        """One cycle at ``command.time`` (or ``time`` when no command arrived)."""
+        """One cycle at ``command.time`` (or ``time`` when no command arrived);
+        ``force_bound`` caps an OBJECT command's speed (module docstring, item 4)."""
         t = command.time if command is not None else time
         if t is None or t < state.time - 1e-9:
             raise InvalidProblemError("command.time", f"{t} is before the last cycle {state.time}")
@@ -272,8 +282,9 @@ class ObjectLayer:
             return state, replace(report, refused="ROBOT needs free hands: release (HANDS) first")
         if mode is Mode.HANDS:
             return self._move_hands(state, command), report
-        state, new = self._walk(state, command)
-        return state, replace(report, new_steps=new, velocity_bound=state.velocity_bound)
+        state, new, share = self._walk(state, command, force_bound)
+        return state, replace(report, new_steps=new, velocity_bound=state.velocity_bound,
+                              speed_share=share)  # fmt: skip
 
     def step_raw(
         self, state: TeleopState, time: float, mode, axes, buttons=()
@@ -336,7 +347,7 @@ class ObjectLayer:
         return replace(state, grasp=Grasp(robot.relative_to(obj), site)), True
 
     # ----------------------------------------------------------------- walking
-    def _walk(self, state: TeleopState, command: TeleopCommand):
+    def _walk(self, state: TeleopState, command: TeleopCommand, force_bound=None):
         g = self.c.gait
         t, dt = state.time, g.command_period
         mode = command.mode
@@ -360,6 +371,13 @@ class ObjectLayer:
                 next_lift, side = dropped[0].footstep.lift_time, dropped[0].footstep.side
         heading = target.compose(offset).yaw  # p_R's: ROBOT mode scales in its frame
         v = self.c.teleop.commanded_velocity(command, heading)
+        slowed = 1.0
+        if mode is Mode.OBJECT:  # the speed the balance can push, reached over a step
+            now = plan.object_track.velocity(t) if plan.object_track is not None else (0, 0)
+            planned = float(np.hypot(now[0], now[1]))  # the object's planned speed now
+            slowed = speed_share(force_bound, float(np.hypot(v[0], v[1])), g.step_period,
+                                 planned)  # fmt: skip
+            v = v * slowed
         deadline = t + g.command_validity
         new: list[StepRecord] = []
         feet = {"left": left, "right": right}
@@ -389,7 +407,7 @@ class ObjectLayer:
         if bound is None:  # no moving step fits this window: the last bound still holds
             bound = state.velocity_bound if np.any(v != 0.0) else (0.0, 0.0, 0.0)
         state = replace(state, steps=kept + tuple(new), velocity_bound=bound)
-        return state, tuple(new)
+        return state, tuple(new), slowed
 
     def lean(self, velocity) -> np.ndarray:
         """Static CoM lean ``z_o f / (m g)`` (m) for the object moving at ``velocity``

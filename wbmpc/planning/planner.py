@@ -32,6 +32,7 @@ from wbmpc.core.geometry import Pose2D, interp_columns
 from wbmpc.core.robot import RobotModel
 from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams
 from wbmpc.object_layer.commands import TeleopCommand
+from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import GraspSettle, HandsWhileGrasped, HandTargets, HeldHands
@@ -71,7 +72,8 @@ class Planner:
             stay above what the planner takes (the run loop checks it).
 
     What the closed loop measures reaches the planner as a value, through
-    :meth:`measure`: the force model fed with the run's wrench measurements, the real
+    :meth:`measure`: the force model fed with the run's wrench measurements (and the
+    force bound it gives, which caps the held object's speed), the real
     table in the plan's frame (while the hands are free the object layer's table is
     moved there before each replan: the feedback the paper's operator gives by
     looking) and the real handles (the free hands' aim).
@@ -103,6 +105,7 @@ class Planner:
         self.force_model = force_model
         self.hands = hands if hands is not None else HandsWhileGrasped()
         self.table_in_plan: Pose2D | None = None  # measured (see measure)
+        self.force_bound: ForceBound | None = None  # measured: caps the object's speed
         self.settings = TorsoLayerSettings.from_model_file(robot.model_file)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
@@ -124,6 +127,7 @@ class Planner:
         if measured.force_model is not None:
             self.force_model = measured.force_model
         self.table_in_plan = measured.table_in_plan
+        self.force_bound = measured.force_bound
         self.hands.measure(measured.handles)
 
     # -- start -------------------------------------------------------------
@@ -182,7 +186,7 @@ class Planner:
         table = self.table_in_plan
         if table is not None and state.teleop.grasp is None:
             state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
-        teleop, cycle = self.layer.step(state.teleop, command, now)
+        teleop, cycle = self.layer.step(state.teleop, command, now, self.force_bound)
         # Steps that landed long before now are folded into the initial feet: the same
         # plan from now on, without rebuilding the whole history every cycle.
         plan = self.layer.plan(teleop, window_from=now)

@@ -10,6 +10,7 @@ import numpy as np
 
 from wbmpc.core.geometry import Pose2D
 from wbmpc.force.model import ForceModel
+from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import GraspSettle
@@ -43,11 +44,14 @@ class Measurements:
             table feedback).
         handles: (sites, 2, 3) the real handles of every grasp site in the plan's
             frame (m; None without an object or while both hands hold it).
+        force_bound: what the held table needs against the most the balance allows
+            (:func:`wbmpc.force.bound.force_bound`; None: no bound, the command's speed).
     """
 
     force_model: ForceModel | None = None
     table_in_plan: Pose2D | None = None
     handles: np.ndarray | None = None
+    force_bound: ForceBound | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
