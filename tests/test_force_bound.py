@@ -113,3 +113,12 @@ def test_a_bound_of_no_speed_brings_the_object_to_rest():
     assert walked and all(r.speed_share == 0.0 for r in walked)
     assert abs(moved) < 1e-9  # the object stays where it is, still held
     assert state.grasp is not None
+
+
+def test_a_held_bound_slows_only_a_table_behind_the_plan():
+    held = ForceBound(viscous=30.0, coulomb=148.0, mass=55.0, allowed=120.0, speed=0.05,
+                      held=True)  # fmt: skip
+    assert speed_share(held, 0.1, 0.9, planned=0.1) == 0.0  # pushed past the limit, behind
+    assert speed_share(held, 0.1, 0.9, planned=0.04) == 1.0  # catching up: not held back
+    estimate = ForceBound(viscous=30.0, coulomb=148.0, mass=55.0, allowed=120.0, speed=0.05)
+    assert speed_share(estimate, 0.1, 0.9, planned=0.04) == 0.0  # an estimate always caps
