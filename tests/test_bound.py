@@ -64,8 +64,8 @@ def test_no_bound_from_a_start_a_stall_or_a_fixed_model():
 
 def test_a_push_at_the_limit_on_a_table_not_settled_is_a_held_bound():
     model = feed(OnlineForceModel.start(prior=PRIOR), 0.0, 2.0, 0.1, 23.0)
-    lurching = feed(model, 2.0, 0.3, 0.01, 150.0)  # creeping under 150 N
+    lurching = feed(model, 2.0, 1.5, 0.01, 150.0)  # creeping under 150 N
     bound = force_bound(lurching, 120.0)
     assert bound is not None and bound.held
-    assert bound.coulomb == pytest.approx(150.0 - bound.viscous * 0.01, abs=1.0)
+    assert bound.coulomb == pytest.approx(150.0 - bound.viscous * 0.01, abs=2.0)
     assert force_bound(lurching, 160.0) is None  # below that limit: the probe's business

@@ -16,7 +16,7 @@ then a moving table's push. While a table is still or creeping the model's Coulo
 the stall's probe (it rises at ``stall_ramp`` until the table yields, and stays there
 until the moving samples pull it back, over ``track_time``), not an estimate: a bound on
 it would stop a table that needed a harder push to break free. The exception: a table
-that the hands push at the limit (the push filtered over 50 ms at least ``allowed``)
+that the hands push at the limit (the push filtered over 0.3 s at least ``allowed``)
 before it is settled: a bound marked ``held`` whose Coulomb is that push, which the
 object layer applies only while the table is slower than the plan (held back, not
 catching up the plan with its m a). Without it the plan ran ahead of a table that
@@ -62,7 +62,7 @@ def force_bound(model: ForceModel, allowed: float) -> ForceBound | None:
     if settled and model.track_force is not None:
         coulomb = model.track_force - c * model.track_speed
     else:
-        push = math.hypot(*model.push_mean)  # filtered over 50 ms
+        push = math.hypot(*model.push_slow)  # filtered over 0.3 s: no ripple, no spike
         if push < allowed:  # not at the limit: the stall's probe finds the table's push
             return None
         coulomb, held = push - c * speed, True  # at the limit: held back if behind the plan

@@ -93,6 +93,7 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "stall_since": model.stall_since,
                 "stall_push": model.stall_push,
                 "push_mean": list(model.push_mean),
+                "push_slow": list(model.push_slow),
                 "moving_since": model.moving_since,
                 "moved_at": model.moved_at,
                 "moved_along": list(model.moved_along),
@@ -202,6 +203,7 @@ class RunTable(Schema):
     stall_since: float | None = None
     stall_push: float = 0.0
     push_mean: tuple[float, float] = (0.0, 0.0)
+    push_slow: tuple[float, float] = (0.0, 0.0)
     moving_since: float | None = None
     moved_at: float | None = None
     moved_along: tuple[float, float] = (0.0, 0.0)
@@ -277,6 +279,7 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         stall_since=run.stall_since,
         stall_push=run.stall_push,
         push_mean=tuple(run.push_mean),
+        push_slow=tuple(run.push_slow),
         moving_since=run.moving_since,
         moved_at=run.moved_at,
         moved_along=tuple(run.moved_along),

@@ -77,6 +77,9 @@ Pending = tuple[tuple[float, float, float], ...]
 #: (``[hand_impedance] max_push`` of the model file: Talos 120 N, the G1 50 N, and why).
 MAX_PUSH = 120.0
 PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
+#: s: ``push_slow`` is the push filtered over this (the gait's 1-3 Hz ripple mostly out):
+#: what :func:`wbmpc.force.bound.force_bound` judges a push at the balance's limit on
+SLOW_FILTER = 0.3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -236,6 +239,7 @@ class OnlineForceModel(ForceModel):
     stall_since: float | None = None  # s: the first of a run of still, pushed samples
     stall_push: float = 0.0  # N: the filtered push when that run began
     push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over PUSH_FILTER
+    push_slow: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over SLOW_FILTER
     moving_since: float | None = None  # s: the start of the current run of motion
     moved_at: float | None = None  # s: the latest moving sample
     moved_along: tuple[float, float] = (0.0, 0.0)  # its direction of motion (unit)
@@ -278,6 +282,7 @@ class OnlineForceModel(ForceModel):
             stall_since=None,
             stall_push=0.0,
             push_mean=(0.0, 0.0),
+            push_slow=(0.0, 0.0),
             moving_since=None,
             moved_at=None,
             moved_along=(0.0, 0.0),
@@ -372,7 +377,11 @@ class OnlineForceModel(ForceModel):
         mx, my = self.push_mean
         mean = (mx + gain * (fx - mx), my + gain * (fy - my))
         push = math.hypot(*mean)  # the push filtered over ~PUSH_FILTER: no ripple
-        keep = {"stall_time": None, "stall_since": None, "push_mean": mean}
+        slow = min(step / SLOW_FILTER, 1.0)
+        lx, ly = self.push_slow
+        lateral = (lx + slow * (fx - lx), ly + slow * (fy - ly))
+        keep = {"stall_time": None, "stall_since": None, "push_mean": mean,
+                "push_slow": lateral}  # fmt: skip
         if speed < s.stall_speed:
             keep["moving_since"] = None
             # a stall starts with a push over the Coulomb in use and goes on while the hands
@@ -438,7 +447,12 @@ class OnlineForceModel(ForceModel):
         self, motion: PlannedMotion, measured: WrenchSample | None = None
     ) -> ForcePrediction:
         measured = self._measured(measured)
-        model = friction_prediction(self.params, motion, measured)
+        held = measured
+        if measured is not None and measured is self.latest and measured.time == self.last_time:
+            moving = float(np.hypot(*measured.velocity[:2])) >= self.params.min_speed
+            if moving:  # the lateral residual of the push filtered over PUSH_FILTER
+                held = replace(measured, force=np.asarray(self.push_mean, dtype=float))
+        model = friction_prediction(self.params, motion, held)
         lin_ready = self.translation.ready(self.settings)
         rot_ready = self.rotation.ready(self.settings)
         force = model.force
