@@ -565,23 +565,3 @@ def test_a_reversal_is_no_stall_and_braking_is_no_lighter_table():
     assert after.params.coulomb == pytest.approx(before, abs=3.0)
     blind = feed(replace(model, mass=0.0), _reversal(NOMINAL, 55.0, 3.0))  # m a left in
     assert blind.params.coulomb < before - 5.0  # the braking read as a lighter table
-
-
-def test_a_table_that_breaks_free_of_a_stall_is_tracked_at_once():
-    """Friction x4 (c 120, b 80): the table stalls under 100 N, the stall's probe raises
-    the Coulomb to the 120 N bound; when it breaks free at 0.1 m/s (92 N) the moving
-    samples pull the planned push down from their first, not ``track_time`` later."""
-    carpet = FrictionParams(viscous=120.0, coulomb=80.0)
-    model = feed(replace(OnlineForceModel.start(prior=NOMINAL), mass=55.0),
-                 _steady(NOMINAL, 0.0, 3.0))  # fmt: skip
-    still = [WrenchSample(time=3.0 + k / 100.0, velocity=np.zeros(3),
-                          force=np.array([100.0, 0.0])) for k in range(30)]  # fmt: skip
-    stalled = feed(model, still)
-    assert stalled.probed and stalled.params.coulomb > 110.0  # the probe, near the bound
-    free = feed(stalled, _steady(carpet, 3.3, 0.2))  # 0.2 s < track_time after breaking free
-    assert not stalled.settings.track_time < 0.2
-    assert free.params.coulomb < stalled.params.coulomb - 15.0  # tracked from the start
-    assert _push_at(free) < _push_at(stalled) - 15.0
-    settled = feed(free, _steady(carpet, 3.5, 1.5))
-    assert not settled.probed
-    assert _push_at(settled) == pytest.approx(92.0, rel=0.1)

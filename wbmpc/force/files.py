@@ -97,7 +97,6 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "moving_since": model.moving_since,
                 "moved_at": model.moved_at,
                 "moved_along": list(model.moved_along),
-                "probed": model.probed,
             },
         )
     else:
@@ -207,7 +206,6 @@ class RunTable(Schema):
     moving_since: float | None = None
     moved_at: float | None = None
     moved_along: tuple[float, float] = (0.0, 0.0)
-    probed: bool = False
 
 
 class _Document(Schema):
@@ -283,5 +281,4 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         moving_since=run.moving_since,
         moved_at=run.moved_at,
         moved_along=tuple(run.moved_along),
-        probed=run.probed,
     )

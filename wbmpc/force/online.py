@@ -30,8 +30,7 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
 * A tracked operating point (issue 25: a table that got harder, or easier, to push)
   follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
   each moving sample, once the table has moved for ``track_time`` (a start's push
-  carries the table's m a too; one that breaks free of a stall's probe at once), pulls the
-  low-passed speed and push
+  carries the table's m a too), pulls the low-passed speed and push
   ``(s̄, f̄)`` towards its own, ``x <- x + (Δt / track_time)(x_k - x)`` (the push less
   ``m a`` along the motion when the model knows the table's ``mass``, ``a`` from the
   sample before: a braking push is no lower friction), and the model
@@ -244,7 +243,6 @@ class OnlineForceModel(ForceModel):
     moved_at: float | None = None  # s: the latest moving sample
     moved_along: tuple[float, float] = (0.0, 0.0)  # its direction of motion (unit)
     mass: float = 0.0  # kg: the table's, whose m a the push carries too (0: left in)
-    probed: bool = False  # the tracked point is a stall's probe, not tracked since
     name = "online"
 
     @classmethod
@@ -286,7 +284,6 @@ class OnlineForceModel(ForceModel):
             moving_since=None,
             moved_at=None,
             moved_along=(0.0, 0.0),
-            probed=False,
         )
 
     @property
@@ -404,15 +401,10 @@ class OnlineForceModel(ForceModel):
             raised = min(used + s.stall_ramp * dt, s.max_force)  # f̄ - ĉ s̄ rises at the ramp
             c = max(self.params.viscous, 0.0)
             return {**keep, "track_force": raised + c * speed, "track_speed": speed,
-                    "stall_time": sample.time, "stall_since": since, "probed": True}  # fmt: skip
+                    "stall_time": sample.time, "stall_since": since}  # fmt: skip
         moving = self.moving_since if self.moving_since is not None else sample.time
         keep.update(moving_since=moving, moved_at=sample.time, moved_along=(vx / speed, vy / speed))
-        # starting: the push carries m a too; but a tracked point a stall's probe set is no
-        # measurement: a table that broke free is tracked from its first moving sample (its
-        # m a taken out), else the probe's push (up to max_force) stayed planned for
-        # track_time after it broke free, then decayed over another (issue 25, Δt = 50 ms)
-        starting = sample.time - moving < s.track_time - 1e-9
-        if starting and not (self.probed and self.mass > 0.0):
+        if sample.time - moving < s.track_time - 1e-9:  # starting: the push carries m a too
             return keep
         # braking (< 0) too: the mean must not be biased; less the table's m a
         along = (fx * vx + fy * vy) / speed - inertia
@@ -425,7 +417,7 @@ class OnlineForceModel(ForceModel):
                 self.track_speed + k * (speed - self.track_speed),
             )
         return {**keep, "track_force": force, "track_speed": tracked_speed,
-                "stall_time": sample.time, "probed": self.probed and starting}  # fmt: skip
+                "stall_time": sample.time}  # fmt: skip
 
     def law_force(self, motion: PlannedMotion) -> FloatArray:
         """Eq. 8 with the current estimate (within ``max_force``) once the translation
