@@ -439,12 +439,7 @@ class OnlineForceModel(ForceModel):
         self, motion: PlannedMotion, measured: WrenchSample | None = None
     ) -> ForcePrediction:
         measured = self._measured(measured)
-        held = measured
-        if measured is not None and measured is self.latest and measured.time == self.last_time:
-            moving = float(np.hypot(*measured.velocity[:2])) >= self.params.min_speed
-            if moving:  # the lateral residual of the push filtered over PUSH_FILTER
-                held = replace(measured, force=np.asarray(self.push_mean, dtype=float))
-        model = friction_prediction(self.params, motion, held)
+        model = friction_prediction(self.params, motion, measured)
         lin_ready = self.translation.ready(self.settings)
         rot_ready = self.rotation.ready(self.settings)
         force = model.force
