@@ -116,6 +116,14 @@ class Pose2D:
             float(wrap_angle(float(-self.yaw))),
         )
 
+    def close_to(self, other: Pose2D, tolerance: float = 1e-9) -> bool:
+        """Whether ``other`` is within ``tolerance`` of this pose: m in position (the
+        distance), rad in yaw (wrapped)."""
+        return (
+            math.hypot(self.x - other.x, self.y - other.y) <= tolerance
+            and abs(float(wrap_angle(float(self.yaw - other.yaw)))) <= tolerance
+        )
+
     def relative_to(self, frame: Pose2D) -> Pose2D:
         """This pose expressed in ``frame``: ``frame^-1 * self``."""
         return frame.inverse().compose(self)

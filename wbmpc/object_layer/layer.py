@@ -27,7 +27,7 @@ import numpy as np
 
 from wbmpc.core.errors import InvalidCommandError, InvalidProblemError
 from wbmpc.core.feet import Side
-from wbmpc.core.geometry import Pose2D, wrap_angle
+from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
 from wbmpc.object_layer.footsteps import FootstepPlan
 from wbmpc.object_layer.force_bound import ForceBound, speed_share
@@ -434,12 +434,5 @@ class ObjectLayer:
 
     def _nominal(self, feet, target: Pose2D, offset: Pose2D) -> bool:
         robot = target.compose(offset)
-        for side in ("left", "right"):
-            want = robot.compose(self.c.foot_offset(side))
-            got = feet[side]
-            if (
-                np.linalg.norm(want.position - got.position) > 1e-9
-                or abs(wrap_angle(want.yaw - got.yaw)) > 1e-9
-            ):
-                return False
-        return True
+        return all(robot.compose(self.c.foot_offset(side)).close_to(feet[side])
+                   for side in ("left", "right"))  # fmt: skip

@@ -60,7 +60,7 @@ from enum import Enum
 import numpy as np
 
 from wbmpc.core.feet import Side
-from wbmpc.core.geometry import FloatArray, Pose2D, wrap_angle
+from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.object_layer.candidates import StepCandidates
 from wbmpc.object_layer.commands import Mode
 from wbmpc.object_layer.landing import (
@@ -262,11 +262,7 @@ class StepPlanner:
         sole is off its nominal offset from it (a turned landing set it wider), the p_R
         it is nominal about: the closing step then squares the stance about it."""
         nominal = self.c.foot_offset(_OTHER[side])
-        expected = target.compose(nominal)
-        if (
-            np.abs(expected.position - stance.position).max() < 1e-9
-            and abs(wrap_angle(expected.yaw - stance.yaw)) < 1e-9
-        ):
+        if target.compose(nominal).close_to(stance):
             return target
         return stance.compose(nominal.inverse())
 
