@@ -82,17 +82,16 @@ def turned_landing(
     s_free = free.largest_step(stance, side, curve, offset.compose(nominal), s)
     if s_free <= 0.0:
         return nominal
-    landing = curve.pose(s_free).compose(offset).compose(nominal)
-    q = region.relative(stance, side, landing)
-    planes = region.yaw_planes
-    excess = planes[:, :3] @ [q.x, q.y, q.yaw] - planes[:, 3]
-    lateral = np.abs(planes[:, 1]) > 1e-9
+    there = curve.pose(s_free).compose(offset)  # p_R where the step would end
+    landing = there.compose(nominal)
+    excess = region.plane_values(region.relative(stance, side, landing))
+    lateral = np.abs(region.yaw_planes[:, 1]) > 1e-9
     if not (excess[lateral] > 0.0).any():
         return nominal
     cos = max(math.cos(wrap_angle(landing.yaw - stance.yaw)), 0.5)
-    widen = float(np.max(excess[lateral] / np.abs(planes[lateral, 1]))) / cos + 1e-3
+    widen = float(np.max(excess[lateral] / np.abs(region.yaw_planes[lateral, 1]))) / cos + 1e-3
     outward = 1.0 if side == "left" else -1.0
     wide = Pose2D(nominal.x, nominal.y + outward * widen, nominal.yaw)
-    if region.violation(stance, side, curve.pose(s_free).compose(offset).compose(wide)) > 1e-9:
+    if region.violation(stance, side, there.compose(wide)) > 1e-9:
         return nominal  # beyond the polygon's outer edge: the planes keep the step short
     return wide

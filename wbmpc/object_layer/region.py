@@ -170,15 +170,19 @@ class FootstepRegion:
             )
         object.__setattr__(self, "yaw_planes", planes)
 
+    def plane_values(self, q: Pose2D) -> FloatArray:
+        """(k,) each yaw plane's ``n_x x + n_y y + n_yaw yaw - b`` at ``q`` (right-swing
+        frame, :meth:`relative`); <= 0 inside."""
+        return self.yaw_planes[:, :3] @ [q.x, q.y, q.yaw] - self.yaw_planes[:, 3]
+
     def _values(self, q: Pose2D) -> FloatArray:
         """Every constraint's value at ``q`` (right-swing frame): the polygon's
         half-planes, ``yaw_min - yaw``, ``yaw - yaw_max``, then the yaw planes; <= 0 inside."""
         normals, offsets = self._halfplanes
-        planes = self.yaw_planes
         return np.concatenate([
             normals @ [q.x, q.y] - offsets,
             [self.yaw_min - q.yaw, q.yaw - self.yaw_max],
-            planes[:, :3] @ [q.x, q.y, q.yaw] - planes[:, 3],
+            self.plane_values(q),
         ])  # fmt: skip
 
     @staticmethod
@@ -263,27 +267,19 @@ class FootstepRegion:
             elif rate < 0.0:
                 best = min(best, (self.yaw_min - yaw0) / rate)
             c = curve.fixed_point(a_end, a_end + curve.period)  # the whole piece's turn
-            if c is None:
-                constant = planes @ (point - stance.position) - offsets
-                slope = planes @ [vx, vy]
-                if coupled.size:  # + n_yaw (yaw0 + rate u): still linear in u
-                    constant = np.concatenate(
-                        [
-                            constant,
-                            coupled @ (point - stance.position)
-                            + self.yaw_planes[:, 2] * yaw0
-                            - coupled_b,
-                        ]
-                    )
-                    slope = np.concatenate([slope, coupled @ [vx, vy]
-                                            + self.yaw_planes[:, 2] * rate])  # fmt: skip
+            yaw_terms = (self.yaw_planes[:, 2] * yaw0, self.yaw_planes[:, 2] * rate)
+            if c is None:  # a yaw plane's n_yaw (yaw0 + rate u) is linear in u too
+                relative = point - stance.position
+                constant = np.concatenate(
+                    [planes @ relative - offsets, coupled @ relative + yaw_terms[0] - coupled_b]
+                )
+                slope = np.concatenate([planes @ [vx, vy], coupled @ [vx, vy] + yaw_terms[1]])
                 grows = slope > 1e-15  # (a numerically flat one never crosses in [0, τ])
                 if grows.any():
                     best = min(best, float(np.min(-constant[grows] / slope[grows])))
             else:
                 best = min(best, _first_sinusoid_root(planes, offsets, c, point, stance, w, best))
                 if coupled.size:
-                    yaw_terms = (self.yaw_planes[:, 2] * yaw0, self.yaw_planes[:, 2] * rate)
                     best = _first_coupled_root(
                         coupled, coupled_b, yaw_terms, c, point, stance, w, best
                     )
