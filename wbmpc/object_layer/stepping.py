@@ -226,16 +226,12 @@ class StepPlanner:
         tau = g.step_period
         stance = ctx.feet[_OTHER[side]]
         knot = ctx.lift + g.single_support + g.double_support / 2.0
-        velocity = ctx.velocity
-        if ctx.mode is Mode.OBJECT and c.teleop.rotation_pivot == "robot":
-            velocity = about_pivot(velocity, ctx.target, ctx.target.compose(ctx.offset), tau)
-        curve = CommandCurve(ctx.target, tuple(velocity), tau)
+        curve = self._curve(ctx, ctx.target, ctx.velocity)
         moving = curve.moving
         limits = self.limits(ctx, knot) if moving else (0.0, 0.0)
         limit = min(limits)
         foot = c.foot_offset(side)
-        bounded = self.interpretation is Interpretation.BOUNDED
-        if moving and ctx.mode is Mode.ROBOT and bounded:
+        if moving and ctx.mode is Mode.ROBOT and self.bounded:
             foot = turned_landing(c, stance, side, curve, ctx.offset, limit * tau)
         centred = None
         if not moving and ctx.mode is Mode.ROBOT:  # a stance a turned landing widened
@@ -247,7 +243,7 @@ class StepPlanner:
             if centred is not None and centred != ctx.target:  # p_R comes to rest there
                 record = replace(record, adjusted=centred, robot=centred)
             return record
-        if self.interpretation is Interpretation.BOUNDED:
+        if self.bounded:
             record = self._bounded(checks, limit)
             if record.binding.startswith("y") or limits[0] != limits[1]:
                 split = self._split(ctx, side, stance, knot, foot, limits)
@@ -256,6 +252,14 @@ class StepPlanner:
             return record
         s = tau if limit > 0.0 and checks.total(np.array([tau]))[0] <= 0.0 else 0.0
         return checks.record(s, limit)
+
+    def _curve(self, ctx: StepContext, start: Pose2D, velocity) -> CommandCurve:
+        """The commanded curve from ``start``: ``velocity`` turned about the robot's p_R
+        when the object is held and the file says so (:func:`about_pivot`)."""
+        tau = self.c.gait.step_period
+        if ctx.mode is Mode.OBJECT and self.c.teleop.rotation_pivot == "robot":
+            velocity = about_pivot(velocity, start, start.compose(ctx.offset), tau)
+        return CommandCurve(start, tuple(velocity), tau)
 
     def _centred(self, target: Pose2D, stance: Pose2D, side: Side) -> Pose2D:
         """ROBOT mode's p_R for a closing step of ``side``: ``target``, or, when the stance
@@ -279,10 +283,7 @@ class StepPlanner:
         landing = ctx.offset.compose(foot)
         sideways = CommandCurve(ctx.target, tuple(lateral), tau)
         b = c.region.largest_step(stance, side, sideways, landing, limits[1] * tau)
-        start = sideways.pose(b)
-        if ctx.mode is Mode.OBJECT and c.teleop.rotation_pivot == "robot":
-            parallel = about_pivot(parallel, start, start.compose(ctx.offset), tau)
-        curve = CommandCurve(start, tuple(parallel), tau)
+        curve = self._curve(ctx, sideways.pose(b), parallel)
         record = self._bounded(
             StepCandidates(self, ctx, side, stance, knot, curve, foot), limits[0]
         )

@@ -142,10 +142,11 @@ def yaw_halfplanes(
         return collision_free_lateral(x_range, yaw, foot, clearance)
 
     slope = (s(mid + eps) - s(mid - eps)) / (2 * eps)
+    at_mid = s(mid)
     yaws = np.linspace(free, bound, samples)
-    line = s(mid) + slope * (yaws - mid)
+    line = at_mid + slope * (yaws - mid)
     lift = max(0.0, max(s(y) - v for y, v in zip(yaws, line, strict=True)))
-    offset = -(s(mid) - slope * mid + lift)  # b: -L(0)
+    offset = -(at_mid - slope * mid + lift)  # b: -L(0)
     return ((0.0, 1.0, slope, offset), (0.0, 1.0, -slope, offset))
 
 
