@@ -81,6 +81,15 @@ PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
 SLOW_FILTER = 0.3
 
 
+def _low_pass(
+    mean: tuple[float, float], sample: tuple[float, float], step: float, period: float
+) -> tuple[float, float]:
+    """``mean`` moved towards ``sample`` by the share ``min(step / period, 1)`` (a
+    first-order filter over ``period`` s, sampled every ``step`` s)."""
+    gain = min(step / period, 1.0)
+    return (mean[0] + gain * (sample[0] - mean[0]), mean[1] + gain * (sample[1] - mean[1]))
+
+
 @dataclass(frozen=True, kw_only=True)
 class OnlineSettings:
     """RLS settings (s, N, N m; ``initial_covariance`` and ``max_trace`` are in the
@@ -370,15 +379,11 @@ class OnlineForceModel(ForceModel):
         force, last = self.track_force, self.stall_time
         dt = 0.0 if last is None else min(max(sample.time - last, 0.0), s.track_time)
         step = 0.0 if self.last_time is None else min(max(sample.time - self.last_time, 0.0), 1.0)
-        gain = min(step / PUSH_FILTER, 1.0)
-        mx, my = self.push_mean
-        mean = (mx + gain * (fx - mx), my + gain * (fy - my))
+        mean = _low_pass(self.push_mean, (fx, fy), step, PUSH_FILTER)
         push = math.hypot(*mean)  # the push filtered over ~PUSH_FILTER: no ripple
-        slow = min(step / SLOW_FILTER, 1.0)
-        lx, ly = self.push_slow
-        lateral = (lx + slow * (fx - lx), ly + slow * (fy - ly))
+        slow = _low_pass(self.push_slow, (fx, fy), step, SLOW_FILTER)
         keep = {"stall_time": None, "stall_since": None, "push_mean": mean,
-                "push_slow": lateral}  # fmt: skip
+                "push_slow": slow}  # fmt: skip
         if speed < s.stall_speed:
             keep["moving_since"] = None
             # a stall starts with a push over the Coulomb in use and goes on while the hands
