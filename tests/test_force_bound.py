@@ -7,24 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.object_fixtures import TABLE, C
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.force_bound import ForceBound, speed_cap, speed_share
 from wbmpc.object_layer.layer import ObjectLayer
-from wbmpc.object_layer.plan import ObjectSpec
-from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
-C = ObjectLayerConstants.from_model_file("talos")
 DT = C.gait.command_period
-TABLE = ObjectSpec(
-    mass=55.0,
-    viscous=30.0,
-    coulomb=20.0,
-    size=(0.8, 0.6, 0.75),
-    handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
-    pose=Pose2D(0.81, 0.0, 0.0),
-)
 
 
 def bound(c, b, *, mass=0.0, allowed=120.0, speed=0.0):

@@ -10,6 +10,8 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from tests.object_fixtures import TABLE as BACK_ONLY
+from tests.object_fixtures import C
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import ConvexPolygon, Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, TeleopCommand
@@ -18,16 +20,9 @@ from wbmpc.object_layer.layer import Interpretation, ObjectLayer
 from wbmpc.object_layer.plan import ObjectSpec, PoseTrack
 from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
 
-C = ObjectLayerConstants.from_model_file("talos")
 DT = C.gait.command_period
-TABLE = ObjectSpec(
-    mass=55.0,
-    viscous=30.0,
-    coulomb=20.0,
-    size=(0.8, 0.6, 0.75),
-    handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)), ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))),
-    pose=Pose2D(0.81, 0.0, 0.0),
-)
+SIDE = ((0.0, -0.5, 0.9), (0.4, -0.5, 0.9))
+TABLE = replace(BACK_ONLY, handles=(*BACK_ONLY.handles, SIDE))  # back and side handles
 
 
 def run(layer, state, segments, t0=0.0, tail=4.0):
@@ -429,7 +424,6 @@ def test_reanchor_moves_the_free_object_and_leaves_a_grasped_one() -> None:
     measured pose; while grasped the plan keeps its own account."""
     from wbmpc.core.geometry import Pose2D
     from wbmpc.object_layer.layer import ObjectLayer
-    from wbmpc.object_layer.plan import ObjectSpec
     from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
     handles = (((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),)

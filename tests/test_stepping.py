@@ -8,31 +8,21 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from tests.object_fixtures import TABLE, C
 from wbmpc.core.geometry import Pose2D
 from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.landing import about_pivot
 from wbmpc.object_layer.layer import ObjectLayer
-from wbmpc.object_layer.plan import ObjectSpec
 from wbmpc.object_layer.region import FootstepRegion
 from wbmpc.object_layer.stepping import largest_valid, lean
 from wbmpc.object_layer.workspaces import (
-    ObjectLayerConstants,
     control_rectangle_vertices,
     control_rectangles,
 )
 from wbmpc.wholebody.footstep_reach import rectangles_overlap as overlap
 
-C = ObjectLayerConstants.from_model_file("talos")  # turns the table about the robot
 CENTRE = replace(C, teleop=replace(C.teleop, rotation_pivot="object"))  # the paper's
 DT, TAU = C.gait.command_period, C.gait.step_period
-TABLE = ObjectSpec(
-    mass=55.0,
-    viscous=30.0,
-    coulomb=20.0,
-    size=(0.8, 0.6, 0.75),
-    handles=(((-0.45, 0.2, 0.9), (-0.45, -0.2, 0.9)),),
-    pose=Pose2D(0.81, 0.0, 0.0),
-)
 
 
 def walk(layer, state, mode, axes, seconds):
