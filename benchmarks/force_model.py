@@ -280,7 +280,9 @@ def case_run(out: Path, load: float, friction: str, name: str, scale: float) -> 
     fitted = None
     if name != "reactive":  # the model fitted on the reactive run, loaded from its file
         fitted = model_path(out / "models", object_name(load, friction))
-    settings = RunSettings(force_model=name, force_model_path=fitted, progress=False)
+    settings = RunSettings(
+        force_model=name, force_model_path=fitted, progress=False, keep_series=True
+    )
     return make_run(
         source,
         tomllib.loads(source.read_text()),

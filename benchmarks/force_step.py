@@ -49,7 +49,7 @@ def run_model(case: Path, model: str, out: Path, duration: float | None) -> dict
     scenario = Scenario.load(case)
     step = min(f.start for f in scenario.faults)
     kept = {}
-    settings = RunSettings(duration=duration, force_model=model, progress=False)
+    settings = RunSettings(duration=duration, force_model=model, progress=False, keep_series=True)
     summary = run_closed_loop(scenario, out, settings=settings, on_finish=lambda loop: kept.update(
         samples=list(loop.record.force_samples), plans=list(loop.record.force_plans),
         offset=loop.time_offset), report=False)  # fmt: skip

@@ -166,7 +166,11 @@ def reach_times(t: np.ndarray, speed: np.ndarray, commanded: float, end: float) 
 def run_case(name: str, period: float, delay: float, out: Path, quick: bool) -> dict:
     case, changes = scenario(name, period, quick)
     settings = RunSettings(
-        progress=False, command_period=period, planning_delay=delay, trace_ticks=5
+        progress=False,
+        command_period=period,
+        planning_delay=delay,
+        trace_ticks=5,
+        keep_series=True,
     )
     shutil.rmtree(out, ignore_errors=True)  # a run directory holds one trace
     begin = time.perf_counter()
@@ -175,7 +179,7 @@ def run_case(name: str, period: float, delay: float, out: Path, quick: bool) -> 
         case,
         out,
         settings=settings,
-        on_finish=lambda loop: record.extend(loop.record.latencies),
+        on_finish=lambda loop: record.extend(loop.record.latency_rows),
         report=False,
     )
     wall = time.perf_counter() - begin

@@ -122,3 +122,16 @@ def test_worst_of_the_steps():
     assert worst(steps, "speed_share", largest=False) == 0.5
     assert worst(steps, "e", largest=True) == 0.2
     assert worst([{"e": None}], "e", largest=True) is None
+
+
+def test_only_the_checks_near_a_step_are_kept():
+    record = AdaptationRecord(steps=(4.0,))
+    planned = np.array([0.1, 0.0])
+    for t in np.arange(0, 1000) / 100.0:
+        record.add(float(t), planned, planned, np.array([25.0, 0.0]), 25.0)
+    kept = np.array([row[0] for row in record.rows])
+    assert kept.min() == pytest.approx(3.0) and kept.max() == pytest.approx(5.5)
+    assert record.step_metrics(4.0)["speed_share"] == pytest.approx(1.0)
+    nothing = AdaptationRecord(steps=())
+    nothing.add(1.0, planned, planned, np.array([25.0, 0.0]), 25.0)
+    assert nothing.rows == []

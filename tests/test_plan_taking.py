@@ -9,7 +9,7 @@ import pytest
 
 from wbmpc import RunSettings, read_trace
 from wbmpc.core.events import Kind
-from wbmpc.loop.closed_loop import LoopRecord
+from wbmpc.loop.loop_record import LoopRecord
 from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.planner_service import PlannerDiedError
 from wbmpc.loop.run import run_closed_loop
@@ -79,7 +79,9 @@ def test_a_failed_replan_keeps_the_current_plan_and_says_why():
     assert taken.state is current and not taken.new and taken.report is None
     assert taken.rejected == "ValueError: no torso solution" and taken.steps is None
     assert all(math.isnan(v) for v in taken.solve_ms)
-    assert record.rejected == {"ValueError: no torso solution": 1} and record.replan_ms == [4.0]
+    assert record.rejected == {"ValueError: no torso solution": 1}
+    assert len(record.replan_ms) == 1  # its wall time in a 0.3 % bin:
+    assert record.replan_ms.median() == pytest.approx(4.0, rel=4e-3)
     assert [e.kind for e in events] == [Kind.REJECTED] and taker.no_plan_since == 0.3
     assert guard.told == [("before_replan", 0.3), ("replan_done", 0.3, False)]
 

@@ -13,6 +13,7 @@ from tests.fake_pad import RumblePad
 from wbmpc.core.errors import ModelFileError
 from wbmpc.force.model import FrictionForceModel, FrictionParams, WrenchSample
 from wbmpc.force.online import OnlineForceModel, OnlineSettings
+from wbmpc.loop.loop_record import LoopRecord
 from wbmpc.teleop.joystick import DEFAULT_CONFIG, JoystickConfig
 from wbmpc.teleop.rumble import (
     PULSE_MS,
@@ -49,8 +50,10 @@ def event(t: float, measured: float, needed: float, margins: list[float], model=
     with ``model`` (the loop's force model now) and ``speed``, a plan moving the table
     along x at ``speed`` m/s."""
     force = SimpleNamespace(force=np.array([measured / 2, 0.0, 0.0]))
-    record = SimpleNamespace(force_plans=[(np.array([0.0, 10.0]), np.array([[needed, 0.0]] * 2))],
-                             margins=margins)  # fmt: skip
+    record = LoopRecord()
+    record.add_force_plan(np.array([0.0, 10.0]), np.array([[needed, 0.0]] * 2))
+    for margin in margins:
+        record.margins.append(margin)
     wrenches = {"left": force, "right": force}
     executor = SimpleNamespace(hand_wrenches_now=lambda: wrenches)
     loop = SimpleNamespace(executor=executor, record=record, force_model=model)

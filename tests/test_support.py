@@ -74,7 +74,7 @@ def test_standing_support_is_both_soles_and_the_zmp_is_the_contacts(standing):
     contact_zmp = sensors.contact_zmp(d)
     assert margin == pytest.approx(-soles.signed_distance(contact_zmp), abs=2e-3)
     assert margin > 0.05  # standing: the ZMP well inside, between the feet
-    assert support.margins == [margin]
+    assert len(support.margins) == 1 and support.margins.minimum() == margin
     assert support.touchdowns == {s: [] for s in SIDES}
 
 
@@ -94,4 +94,5 @@ def test_a_lifted_foot_leaves_the_support_and_its_touchdown_is_stamped(standing)
     mujoco.mj_forward(scene.model, d2)
     assert support.measure(d2, 0.2) == pytest.approx(both, abs=1e-6)
     assert support.touchdowns == {"left": [0.2], "right": [0.2]}
-    assert len(support.margins) == 2  # the NaN tick is not kept
+    assert len(support.margins) == 2  # the NaN tick is not counted
+    assert support.margins.minimum() == pytest.approx(min(both, support.last_margin))

@@ -123,3 +123,54 @@ def in_loop_rms(
     if measured.shape[0] == 0:
         return float("nan")
     return float(np.sqrt(np.mean(np.sum((predicted - measured) ** 2, axis=1))))
+
+
+class InLoopErrorTally:
+    """:func:`in_loop_rms` as the run goes, in memory that does not grow with it.
+
+    Fed the samples and the plans in the order the loop makes them (the plans in order of
+    their start), it pairs each :func:`settled` sample with the plan :func:`in_loop_errors`
+    would pair it with: the latest that starts before ``t + 1e-9``. A sample waits until a
+    plan starting after it arrives (no later plan can then start before it) or until
+    :meth:`rms`; only the samples since the latest plan's start wait.
+    """
+
+    def __init__(self, settle: float = SETTLE):
+        self.settle = settle
+        self.count = 0
+        self.sum_squares = 0.0  # N²: Σ |f̂ - f|²
+        self._since: float | None = None  # s: the grasp closed (None: not grasped)
+        self._plan: tuple[FloatArray, FloatArray] | None = None
+        self._waiting: list[WrenchSample] = []
+
+    def add_sample(self, sample: WrenchSample) -> None:
+        since = self._since if self._since is not None else sample.time
+        self._since = since if sample.in_contact else None
+        if sample.in_contact and sample.finite and sample.time - since >= self.settle:
+            self._waiting.append(sample)
+
+    def add_plan(self, times: FloatArray, force: FloatArray) -> None:
+        """A hand plan: horizon ``times`` (m,) s, net ``force`` ON the object (m, 2+) N."""
+        start = float(times[0])
+        waiting = [s for s in self._waiting if s.time + 1e-9 > start]
+        for s in self._waiting:
+            if s.time + 1e-9 <= start:
+                self._compare(s)
+        self._waiting, self._plan = waiting, (times, force)
+
+    def _compare(self, s: WrenchSample) -> None:
+        if self._plan is None:
+            return
+        t, f = self._plan
+        if s.time > t[-1]:
+            return
+        error = interp_columns(s.time, t, f[:, :2]) - s.force
+        self.sum_squares += float(error @ error)
+        self.count += 1
+
+    def rms(self) -> float:
+        """RMS of ``|f̂ - f|`` (N) over the samples so far; NaN when none was compared."""
+        for s in self._waiting:
+            self._compare(s)
+        self._waiting = []
+        return float(np.sqrt(self.sum_squares / self.count)) if self.count else float("nan")

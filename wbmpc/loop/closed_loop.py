@@ -17,8 +17,7 @@ from __future__ import annotations
 
 import math
 import time as clock
-from collections import Counter
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -32,6 +31,7 @@ from wbmpc.force.model import (
     WrenchSample,
     hand_forces,
 )
+from wbmpc.loop.loop_record import LoopRecord
 from wbmpc.loop.planner_service import (
     InlinePlanner,
     PlannerService,
@@ -89,28 +89,6 @@ def table_config(scenario: Scenario) -> TableConfig:
     )
 
 
-@dataclass
-class LoopRecord:
-    """What the loop accumulates for the summary (filled while it runs)."""
-
-    margins: list[float] = field(default_factory=list)  # m, each tick with contact
-    sole_margins: list[float] = field(default_factory=list)  # m, each tick, loaded soles
-    path_errors: list[float] = field(default_factory=list)  # m, grasped ticks
-    replan_ms: list[float] = field(default_factory=list)
-    layer_ms: list[tuple[float, float, float]] = field(default_factory=list)  # object, torso, IK
-    rejected: Counter = field(default_factory=Counter)
-    # per taken plan: stick read (s of plan time), read -> first tick in simulated and in
-    # wall time, read -> plan ready in wall time (s)
-    latencies: list[tuple[float, float, float, float]] = field(default_factory=list)
-    fell: bool = False
-    fall_reason: str = ""
-    sim_time: float = 0.0
-    # every force-model measurement (10 ms), and per cycle the hand plan's horizon times
-    # (s) with the net force it predicted ON the object (n, 2) N: for benchmarks
-    force_samples: list[WrenchSample] = field(default_factory=list)
-    force_plans: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
-
-
 class ClosedLoop:
     """One closed-loop run of a scenario; :meth:`run` drives it, ``on_sample`` hooks write.
 
@@ -136,7 +114,7 @@ class ClosedLoop:
         self.planner = self._planner_service()  # a planner process builds while we do
         self.scene = build_scene(self.robot.model_file, table_config(scenario))
         self.executor = BalanceExecutor(self.scene, self.robot, executor_config)
-        self.record = LoopRecord()
+        self.record = LoopRecord(keep_series=settings.keep_series)
         m, j = self.scene.model, mujoco.mjtObj.mjOBJ_JOINT
         ids = [self.scene.id(j, f"table_{a}") for a in ("x", "y", "yaw")]
         self._table_q = [int(m.jnt_qposadr[i]) for i in ids]
@@ -204,7 +182,7 @@ class ClosedLoop:
         centre = plan.object_pose(float(times[0])).position
         offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
         on_object = hand_forces(prediction.force, prediction.torque, offsets)
-        self.record.force_plans.append((np.array(times, dtype=float), prediction.force.copy()))
+        self.record.add_force_plan(times, prediction.force)
         on_robot = np.zeros((times.size, 2, 3))
         on_robot[:, :, :2] = -on_object
         return times, on_robot
@@ -219,7 +197,7 @@ class ClosedLoop:
             torque=torque,
             in_contact=self.grasped(),
         )
-        self.record.force_samples.append(sample)
+        self.record.add_force_sample(sample)
         self.force_model = self.force_model.observe(sample)
 
     def sole_margin(self, soles) -> float:

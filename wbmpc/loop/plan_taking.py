@@ -152,7 +152,7 @@ class PlanTaker:
             self._solve_ms = (math.nan, math.nan, math.nan)
             self.guard.replan_done(now, accepted=False)
             return self._without_plan(state, now, result)
-        record.layer_ms.append((report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms))
+        record.add_layers(report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
         self._report = report
         self._solve_ms = (report.object_ms, report.torso_ms, report.ik_ms + report.zmp_ms)
         self.guard.replan_done(now, report.accepted, report.cycle)  # + mode switches, refusals

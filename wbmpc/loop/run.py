@@ -132,8 +132,9 @@ def run_closed_loop(
 
     ``settings`` default to :class:`RunSettings()`; ``source`` is the command source
     (default: the scenario's script or its operator tasks). ``on_finish(loop)``, when
-    given, sees the finished loop (its ``record`` holds the force-model samples and
-    predictions: benchmarks/force_model.py). ``observers`` see every cycle and tick
+    given, sees the finished loop (its ``record``: :mod:`wbmpc.loop.loop_record`; with
+    ``settings.keep_series`` it holds the force-model samples and predictions and the
+    latency rows: benchmarks/force_model.py). ``observers`` see every cycle and tick
     (:mod:`wbmpc.planning.observer`: the live viewer, videos).
     ``report``: also write ``out/report`` and ``out/traces.png`` from the trace.
 

@@ -33,6 +33,7 @@ import pinocchio as pin
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, rotation_2d
+from wbmpc.core.tally import DurationTally, SeriesTally
 from wbmpc.loop.closed_loop import (
     FORCE_SAMPLE_PHASE,
     FORCE_SAMPLE_TICKS,
@@ -85,7 +86,7 @@ class Runner:
                                settings=settings)  # asks the planner, takes its plans  # fmt: skip
         self.landed: set[tuple[str, float]] = set()
         self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
-        self.zmp_errors: list[float] = []
+        self.zmp_errors = SeriesTally()  # m: |measured - planned ZMP|, each tick with a ZMP
         self.support = RealSupport(loop.scene)  # the real-support margin, the touchdowns
         self.ticks = 0
         self.last_plan = None
@@ -95,7 +96,7 @@ class Runner:
         self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
-        self.tick_ms: list[float] = []  # wall time of each tick of the cycles (ms)
+        self.tick_ms = DurationTally()  # wall time of each tick of the cycles (ms)
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
@@ -207,7 +208,7 @@ class Runner:
         self._latency_open = None
         sim, wall = start - read, clock.perf_counter() - read_wall
         self.latency = (sim, wall)
-        self.loop.record.latencies.append((read, sim, wall, ready_wall - read_wall))
+        self.loop.record.add_latency(read, sim, wall, ready_wall - read_wall)
 
     def _plan_steps(self, plan) -> None:
         """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""

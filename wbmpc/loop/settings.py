@@ -61,7 +61,12 @@ class RunSettings:
 
     ``tick``: how each control tick runs: "compiled" (default; the executor's feedback,
     the plan's drift and the margins in one numba call, ``wbmpc.sim.compiled``) or
-    "python" (the reference it is checked against; the same results to 1e-9)."""
+    "python" (the reference it is checked against; the same results to 1e-9).
+
+    ``keep_series``: also keep the run's series in ``loop.record`` (every force
+    measurement, every hand plan, every taken plan's latency row: :mod:`wbmpc.loop.
+    loop_record`) for a benchmark that analyses them; off, the record holds their tallies
+    only and a ten-minute run's memory stays flat."""
 
     PLANNERS = ("process", "inline")
 
@@ -83,6 +88,7 @@ class RunSettings:
     command_period: float | None = None
     planning_delay: float | None = None
     tick: str = "compiled"  # the control tick: "compiled" (numba) or "python" (the reference)
+    keep_series: bool = False
 
     def __post_init__(self) -> None:
         if self.controller not in METHODS:

@@ -32,15 +32,11 @@ SWITCH_WINDOW = 0.3  # s: a measured contact switch is matched to a planned one 
 def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, setup_s: float):
     """The run's numbers (SI units; ``*_ms`` in milliseconds)."""
     r = loop.record
-    margins = np.asarray(r.margins)
-    real = np.asarray(runner.support.margins)
+    margins, real = r.margins, runner.support.margins
     period = loop.executor.config.control_period
-    replan = np.asarray(r.replan_ms) if r.replan_ms else np.full(1, math.nan)
     has_object = loop.scenario.obj is not None
     end = loop.table_pose()
     sim_time = r.sim_time
-    zmp_err = np.asarray(runner.zmp_errors)
-    layers = np.asarray(r.layer_ms) if r.layer_ms else np.full((1, 3), math.nan)
     summary = {
         "scenario": loop.scenario.name,
         "controller": loop.settings.controller,
@@ -57,14 +53,14 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "wall_time_s": wall_s,
         "setup_time_s": setup_s,
         "real_time_factor": sim_time / wall_s if wall_s > 0 else math.nan,
-        "zmp_min_margin_m": float(margins.min()) if margins.size else math.nan,
-        "zmp_outside_ms": float(np.sum(margins < 0.0) * period * 1e3),
-        "zmp_min_margin_real_m": float(real.min()) if real.size else math.nan,
-        "zmp_outside_real_ms": float(np.sum(real < 0.0) * period * 1e3),
+        "zmp_min_margin_m": margins.minimum(),
+        "zmp_outside_ms": margins.below_zero * period * 1e3,
+        "zmp_min_margin_real_m": real.minimum(),
+        "zmp_outside_real_ms": real.below_zero * period * 1e3,
         **switch_delays("touchdown", runner.landed, runner.support.touchdowns),
         **switch_delays("liftoff", runner.lifts, runner.support.liftoffs),
-        "sole_cop_min_margin_m": float(np.min(r.sole_margins)) if r.sole_margins else math.nan,
-        "zmp_rms_error_m": float(np.sqrt(np.mean(zmp_err**2))) if zmp_err.size else math.nan,
+        "sole_cop_min_margin_m": r.sole_margins.minimum(),
+        "zmp_rms_error_m": runner.zmp_errors.rms(),
         "object_displacement_m": float(np.linalg.norm(end[:2] - object_start[:2]))
         if has_object
         else None,
@@ -73,41 +69,31 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "object_speed_final_mps": float(np.hypot(*loop.table_velocity()[:2]))
         if has_object
         else None,
-        "object_path_rms_error_m": float(np.sqrt(np.mean(np.square(r.path_errors))))
-        if r.path_errors
-        else None,
+        "object_path_rms_error_m": r.path_errors.rms() if len(r.path_errors) else None,
         "robot_final_pose": [float(v) for v in loop.robot_pose()],
         "grasps": loop.grasp_control.grasps,
         "grasped_at_end": loop.grasped(),
         "missed_grasps": loop.grasp_control.missed_grasps,
-        "cycles": len(r.replan_ms),
+        "cycles": len(r.replan_ms),  # every cycle that asked for a plan
         "plans_rejected": runner.events.by_kind()[Kind.REJECTED],
         "rejection_reasons": dict(r.rejected.most_common(10)),
-        "replan_ms_median": float(np.median(replan)),
-        "replan_ms_p99": float(np.percentile(replan, 99)),
-        "replan_ms_max": float(np.max(replan)),
-        "object_ms_median": float(np.median(layers[:, 0])),
-        "torso_ms_median": float(np.median(layers[:, 1])),
-        "ik_ms_median": float(np.median(layers[:, 2])),
-        **_latency(r.latencies),
-        "tick_ms_median": _median(runner.tick_ms),
-        "tick_ms_p99": _percentile(runner.tick_ms, 99),
+        "replan_ms_median": r.replan_ms.median(),
+        "replan_ms_p99": r.replan_ms.percentile(99.0),
+        "replan_ms_max": r.replan_ms.maximum(),
+        "object_ms_median": r.layer_ms[0].median(),
+        "torso_ms_median": r.layer_ms[1].median(),
+        "ik_ms_median": r.layer_ms[2].median(),
+        "plan_latency_ms_median": r.plan_latency_ms.median(),
+        "plan_latency_ms_max": r.plan_latency_ms.maximum(),
+        "plan_latency_wall_ms_median": r.plan_latency_wall_ms.median(),
+        "plan_latency_wall_ms_max": r.plan_latency_wall_ms.maximum(),
+        "plan_ready_wall_ms_median": r.plan_ready_wall_ms.median(),
+        "plan_ready_wall_ms_max": r.plan_ready_wall_ms.maximum(),
+        "tick_ms_median": runner.tick_ms.median(),
+        "tick_ms_p99": runner.tick_ms.percentile(99.0),
         **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }
     return {**summary, **judge(summary, loop.scenario.expect)}  # job_ok, job: the verdict
-
-
-def _latency(latencies) -> dict:
-    """Stick read -> first tick of the plan containing it, per taken plan (ms): in plan
-    time (deterministic: the planning delay, more after rejected cycles) and in wall time
-    (what a live operator lives with), and read -> plan ready (wall)."""
-    rows = np.asarray(latencies, dtype=float).reshape(-1, 4) * 1e3
-    out = {}
-    for key, column in (("plan_latency", 1), ("plan_latency_wall", 2), ("plan_ready_wall", 3)):
-        values = rows[:, column]
-        out[f"{key}_ms_median"] = _median(values)
-        out[f"{key}_ms_max"] = float(values.max()) if values.size else math.nan
-    return out
 
 
 def switch_delays(kind: str, planned, measured) -> dict:
@@ -133,10 +119,6 @@ def switch_delays(kind: str, planned, measured) -> dict:
 
 def _median(values) -> float:
     return float(np.median(values)) if len(values) else math.nan
-
-
-def _percentile(values, q: float) -> float:
-    return float(np.percentile(values, q)) if len(values) else math.nan
 
 
 def verdict_line(s: dict) -> str:

@@ -93,14 +93,29 @@ class ForceWatch:
         return push
 
 
-class AdaptationRecord:
-    """Per-check speeds and pushes while grasped; per-step metrics (module doc)."""
+STEP_BEFORE, STEP_AFTER = 1.0, 1.5  # s: the metrics read the checks this near a step
 
-    def __init__(self) -> None:
+
+class AdaptationRecord:
+    """Per-check speeds and pushes while grasped; per-step metrics (module doc).
+
+    ``steps``: the times (s) of the table's steps; only the checks within
+    ``[t_s - STEP_BEFORE, t_s + STEP_AFTER]`` of one are kept (a ten-minute run without a
+    step keeps none). None keeps every check."""
+
+    def __init__(self, steps: tuple[float, ...] | None = None) -> None:
         self.rows: list[tuple[float, float, float, float, float]] = []  # t, s_p, s_m, F_m, F_p
+        self.steps = None if steps is None else tuple(sorted(float(s) for s in steps))
+
+    def _kept(self, t: float) -> bool:
+        if self.steps is None:
+            return True
+        return any(s - STEP_BEFORE - 1e-9 <= t <= s + STEP_AFTER + 1e-9 for s in self.steps)
 
     def add(self, t: float, planned: np.ndarray, measured: np.ndarray, push: np.ndarray,
             planned_push: float) -> None:  # fmt: skip
+        if not self._kept(t):
+            return
         speed = float(np.hypot(*planned))
         if speed < 1e-6:
             self.rows.append((t, 0.0, 0.0, float(np.hypot(*push)), planned_push))
@@ -126,7 +141,7 @@ class AdaptationRecord:
             return abs(planned - measured) / max(abs(measured), FORCE_FLOOR)
 
         agreed = None
-        end = start + 1.5
+        end = start + STEP_AFTER
         for k in np.nonzero((t >= start) & (t < end - ERROR_WINDOW))[0]:
             lo = float(t[k])
             errors = [error(s, s + ERROR_WINDOW) for s in np.arange(lo, end - ERROR_WINDOW, 0.05)]
@@ -145,12 +160,12 @@ class AdaptationRecord:
             share = reached / commanded
         return {
             "step_s": start,
-            "force_error_before": error(start - 1.0, start),
+            "force_error_before": error(start - STEP_BEFORE, start),
             "force_error_after": error(start + 1.0, end),
             "time_to_adapt_s": adapted,
             "time_to_agree_s": agreed,
             "speed_share": share,
-            "push_before_n": mean(3, start - 1.0, start),
+            "push_before_n": mean(3, start - STEP_BEFORE, start),
             "push_after_n": after,
         }
 

@@ -267,7 +267,9 @@ class RunGuard:
                                      force_limit=ex.config.impedance.force_limit,
                                      grasped=grasped, max_push=most)  # fmt: skip
         self.watch = ForceWatch(events)
-        self.adaptation = AdaptationRecord()
+        self.adaptation = AdaptationRecord(
+            tuple(f.start for f in self.injector.faults if f.kind in STEP_KINDS)
+        )
         self._planned_push = 0.0  # N: the push the current cycle plans (ForceWatch)
         m, obj = scene.model, mujoco.mjtObj
         self._qvel = ex.data.qvel  # a view of MjData's buffer: fetched once

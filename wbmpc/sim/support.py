@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from wbmpc.core.feet import SIDES
+from wbmpc.core.tally import SeriesTally
 from wbmpc.sim.scene import Scene
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
 
@@ -244,7 +245,7 @@ class RealSupport:
         self._torque = np.array([sensor(f"{s}_sole_torque") for s in SIDES], dtype=np.int64)
         self._points = np.zeros((MAX_CONTACTS, 2))
         self._normal = np.zeros(len(SIDES))
-        self.margins: list[float] = []
+        self.margins = SeriesTally()  # m: every margin's tally (its count, least, ...)
         self.touchdowns: dict[str, list[float]] = {s: [] for s in SIDES}
         self.liftoffs: dict[str, list[float]] = {s: [] for s in SIDES}
         self._loaded = [True] * len(SIDES)  # both soles start on the floor
@@ -264,6 +265,5 @@ class RealSupport:
             if loaded != self._loaded[i]:
                 (self.touchdowns if loaded else self.liftoffs)[side].append(time)
             self._loaded[i] = loaded
-        if math.isfinite(margin):
-            self.margins.append(margin)
+        self.margins.append(margin)  # a NaN (no contact) is not counted
         return margin

@@ -11,9 +11,9 @@ whose ``message`` says why it fell.
 
 The sweep's own columns: ``run`` (directory name), ``key``, ``status`` ("done",
 "error"; "lost" is set by the driver), ``message``, ``worker`` (host:pid), ``run_wall_s``
-(s of wall time in the worker) and ``force_pred_rms_n``
-(:func:`wbmpc.force.evaluation.in_loop_rms`: the executed plan's force against the
-measured one, N; NaN when nothing was grasped).
+(s of wall time in the worker) and ``force_pred_rms_n`` (the executed plan's force
+against the measured one, N, :func:`wbmpc.force.evaluation.in_loop_rms` as the run goes:
+``InLoopErrorTally``; NaN when nothing was grasped).
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 from wbmpc.core.memory import steady_allocator
-from wbmpc.force.evaluation import in_loop_rms
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.scenario.file import Scenario
 from wbmpc.sweep.spec import SweepRun
@@ -84,8 +83,7 @@ def execute(run: SweepRun, *, keep_traces: bool = False) -> RunOutcome:
     extra: dict[str, Any] = {}
 
     def finished(loop: Any) -> None:
-        extra["force_pred_rms_n"] = in_loop_rms(loop.record.force_samples,
-                                                loop.record.force_plans)  # fmt: skip
+        extra["force_pred_rms_n"] = loop.record.force_error.rms()
         if run.after is not None:
             extra.update(run.after(loop, scratch))
 

@@ -138,18 +138,16 @@ def cycle_measures(
     loop = event.loop
     excess = math.nan
     wrenches = loop.executor.hand_wrenches_now()
-    plans = loop.record.force_plans
+    last = loop.record.last_force_plan
     plan = event.executing.plan
-    if plan.grasp is not None and wrenches and plans:
+    if plan.grasp is not None and wrenches and last is not None:
         measured = sum(np.asarray(wrenches[s].force, float)[:2] for s in SIDES)
-        times, force = plans[-1]
+        times, force = last
         need = interp_columns(event.time, times, force[:, :2])
         excess = float(np.linalg.norm(measured) - np.linalg.norm(need))
         grown = table_growth(start_model, getattr(loop, "force_model", None), plan, event.time)
         excess = max(excess, grown)
-    recent = loop.record.margins[margins_from:]
-    margin = float(min(recent)) if recent else math.nan
-    return excess, margin
+    return excess, loop.record.margins.least_since(margins_from)
 
 
 def table_growth(start_model, model, plan, t: float) -> float:

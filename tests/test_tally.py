@@ -1,0 +1,70 @@
+"""The per-tick tallies (wbmpc.core.tally) against numpy over the whole series."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wbmpc.core.errors import InvalidProblemError
+from wbmpc.core.tally import (
+    DURATION_BINS_PER_DECADE,
+    CountTally,
+    DurationTally,
+    SeriesTally,
+)
+
+
+def test_a_series_tally_gives_what_numpy_gives_over_the_whole_series():
+    values = np.random.default_rng(0).normal(0.02, 0.03, 5000)
+    tally = SeriesTally(window=100)
+    for v in [*values[:2500], math.nan, *values[2500:]]:  # a NaN is no value
+        tally.append(float(v))
+    assert len(tally) == values.size
+    assert tally.minimum() == values.min()
+    assert tally.below_zero == int(np.sum(values < 0.0))
+    assert tally.rms() == pytest.approx(np.sqrt(np.mean(values**2)), rel=1e-12)
+
+
+def test_the_window_gives_the_least_of_the_recent_values_and_no_older_ones():
+    tally = SeriesTally(window=8)
+    for v in [-5.0, 3.0, 2.0, 4.0, 1.5, 6.0, 7.0, 8.0, 9.0, 2.5, 3.5]:
+        tally.append(v)
+    assert tally.least_since(9) == 2.5
+    assert tally.least_since(4) == 1.5
+    # -5 (index 0) has left the 8-value window: the least of those kept
+    assert tally.least_since(0) == 1.5 and tally.minimum() == -5.0
+    assert math.isnan(tally.least_since(11))
+
+
+def test_an_empty_tally_is_nan_and_a_negative_window_is_refused():
+    assert math.isnan(SeriesTally().minimum()) and math.isnan(SeriesTally().rms())
+    assert math.isnan(DurationTally().median()) and math.isnan(CountTally().median())
+    with pytest.raises(InvalidProblemError, match="window"):
+        SeriesTally(window=-1)
+
+
+def test_duration_percentiles_are_within_one_bin_of_the_exact_ones():
+    ms = np.random.default_rng(1).lognormal(np.log(0.3), 0.6, 20000)
+    tally = DurationTally()
+    for v in ms:
+        tally.append(float(v))
+    ratio = 10.0 ** (1.0 / DURATION_BINS_PER_DECADE)  # one bin's width
+    for q in (1.0, 50.0, 99.0):
+        exact = float(np.percentile(ms, q))
+        assert exact / ratio <= tally.percentile(q) <= exact * ratio
+    assert tally.maximum() == ms.max() and len(tally) == ms.size
+    with pytest.raises(InvalidProblemError, match="q"):
+        tally.percentile(101.0)
+
+
+def test_a_count_tally_gives_numpys_median_and_the_maximum_exactly():
+    rng = np.random.default_rng(2)
+    for n in (1, 2, 7, 500, 501):
+        values = 0.002 * rng.integers(10, 40, n) * 1e3  # ms on a 2 ms grid
+        tally = CountTally()
+        for v in values:
+            tally.append(float(v))
+        assert tally.median() == pytest.approx(float(np.median(values)), abs=1e-9)
+        assert tally.maximum() == pytest.approx(float(values.max()), abs=1e-9)
