@@ -13,7 +13,7 @@ import pytest
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.core.robot import load_robot
-from wbmpc.loop.closed_loop import SOLE_LOADED, drifted_configuration, feet_drift
+from wbmpc.loop.closed_loop import drifted_configuration, feet_drift
 from wbmpc.sim import kernels as k
 from wbmpc.sim.compiled import CompiledExecutor
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
@@ -41,7 +41,7 @@ def executor() -> BalanceExecutor:
 
 @pytest.fixture(scope="module")
 def compiled(executor: BalanceExecutor) -> CompiledExecutor:
-    return CompiledExecutor(executor, (0.1, 0.12, 0.065), SOLE_LOADED)
+    return CompiledExecutor(executor, (0.1, 0.12, 0.065), executor.config.sole_loaded)
 
 
 def soles_of(executor, compiled) -> np.ndarray:
@@ -128,9 +128,11 @@ def test_feet_drift_matches_the_loop(executor, compiled, loaded) -> None:
 
 
 class Lifted:
-    """An executor whose soles both carry 50 N, under ``SOLE_LOADED`` (read by feet_drift)."""
+    """An executor whose soles both carry 50 N, under its ``sole_loaded`` (read by
+    feet_drift)."""
 
     data = None
+    config = SimpleNamespace(sole_loaded=100.0)
 
     class sensors:
         @staticmethod

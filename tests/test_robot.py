@@ -125,6 +125,11 @@ def test_every_robot_value_comes_from_its_model_file(name):
     assert com[2] - soles[0][2] == pytest.approx(f.torso_layer.com_height, abs=5e-4)
     assert (soles[0][1] - soles[1][1]) / 2 == pytest.approx(f.foot.half_stance_width, abs=1e-3)
     assert robot.description.foot.front == f.foot.front
+    from wbmpc.sim.executor import ExecutorConfig
+
+    executor = ExecutorConfig.from_model_file(f)
+    assert executor.sole_loaded == f.executor.sole_loaded  # the soles the loop reads
+    assert executor.fall_height == f.executor.fall_height
 
 
 def test_added_frames_sit_on_their_parent_bodies():

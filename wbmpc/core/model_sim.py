@@ -106,6 +106,7 @@ class ExecutorSection(Schema):
     fall_height: Positive
     hand_damping: Positive
     zmp_filter_time: NonNegative = 0.0
+    sole_loaded: Positive  # N: a sole under it is landing or lifting (its CoP, pose unread)
 
 
 class GripperSection(Schema):

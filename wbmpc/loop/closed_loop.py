@@ -58,7 +58,6 @@ SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
 FORCE_SAMPLE_PHASE = 2  # the tick of each 5 they are taken on (the trace samples on 0)
-SOLE_LOADED = 100.0  # N: a sole carrying less is landing or lifting (its CoP is noise)
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
 
@@ -202,11 +201,13 @@ class ClosedLoop:
 
     def sole_margin(self, soles) -> float:
         """Least distance (m) of a loaded sole's own CoP to the edge of that sole (> 0
-        inside; the tipping margin). Soles under ``SOLE_LOADED`` N are skipped: their CoP
-        is noise while they land or lift. NaN when none is loaded."""
+        inside; the tipping margin). Soles under the model file's ``[executor]
+        sole_loaded`` N are skipped: their CoP is noise while they land or lift. NaN when
+        none is loaded."""
         foot, margin = self.constants.foot, np.inf
+        loaded = self.executor.config.sole_loaded
         for sole in soles:
-            if sole.normal_force >= SOLE_LOADED:
+            if sole.normal_force >= loaded:
                 x, y = sole.zmp_local
                 margin = min(margin, foot.front - x, x + foot.back, foot.half_width - abs(y))
         return float(margin) if np.isfinite(margin) else float("nan")
@@ -231,9 +232,10 @@ def feet_drift(executor: BalanceExecutor, planned: dict, previous: Pose2D = NO_D
     the G1 fell after the hands had carried it on the table for 5 s).
     """
     total, x, y, yaw = 0.0, 0.0, 0.0, 0.0
+    loaded = executor.config.sole_loaded
     for side in SIDES:
         sole = executor.sensors.sole(executor.data, side)
-        if sole.normal_force >= SOLE_LOADED:
+        if sole.normal_force >= loaded:
             w = sole.normal_force
             d = sole.pose.compose(planned[side].inverse())
             total, x, y, yaw = total + w, x + w * d.x, y + w * d.y, yaw + w * d.yaw

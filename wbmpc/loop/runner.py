@@ -39,7 +39,6 @@ from wbmpc.loop.closed_loop import (
     FORCE_SAMPLE_TICKS,
     GRASP_WAIT,
     SETTLE_TIME,
-    SOLE_LOADED,
     ClosedLoop,
     drifted_configuration,
     feet_drift,
@@ -307,7 +306,8 @@ class Runner:
         compiled = self.compiled
         if compiled is None:  # after the settle's reference ticks: take their state over
             foot = loop.constants.foot
-            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), SOLE_LOADED)
+            sole_loaded = ex.config.sole_loaded
+            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), sole_loaded)
             compiled.load()
             compiled.set_drift(self.drift)
             self.compiled = compiled

@@ -62,6 +62,10 @@ class ExecutorConfig:
     shift rang at the control rate (250 Hz, a sign flip every 2 ms tick) after each
     touchdown with the 55 kg table welded to the hands: hand forces +-100 N, ZMP
     RMS 4.9 cm on a push; 5 ms brings them to +-20 N and 2.1 cm.
+
+    ``sole_loaded`` (N): a sole carrying less is landing or lifting; its CoP is noise and
+    its pose says nothing of the plan's drift (the loop's sole margin and feet drift skip
+    it).
     """
 
     control_period: float
@@ -71,6 +75,7 @@ class ExecutorConfig:
     impedance: ImpedanceGains
     grasp: GraspConfig
     zmp_filter_time: float = 0.0
+    sole_loaded: float
 
     @classmethod
     def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> ExecutorConfig:
@@ -85,6 +90,7 @@ class ExecutorConfig:
             impedance=ImpedanceGains.from_model_file(f),
             grasp=GraspConfig.from_model_file(f),
             zmp_filter_time=e.zmp_filter_time,
+            sole_loaded=e.sole_loaded,
         )
 
 
