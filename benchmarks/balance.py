@@ -16,6 +16,10 @@ each fault case (``problems/faults``) closed loop at full length through
   time spent less than :data:`REAL_TARGET` inside it, from the trace's samples);
 * the planned against the measured contact switches (``touchdown_delay_ms_*``,
   ``liftoff_delay_ms_*``; > 0: the measured switch came later);
+* in a fault case whose fault was detected (at ``t_d = first_fault_s +
+  detect_latency_s``), ``real_recovered_s``: from ``t_d`` to the end of the last trace
+  sample under :data:`REAL_TARGET` within :data:`RECOVERY_WINDOW` after it (0: none
+  there; the issue's table_jam recovers within 0.5 s of the detection);
 * every planned-support excursion deeper than :data:`EXCURSION` (a run of trace
   samples with ``support_margin < -EXCURSION``), with its cause at its worst sample:
   ``touchdown timing`` or ``lift-off timing`` when the real support holds the ZMP at
@@ -53,6 +57,7 @@ from wbmpc.record.trace import read_trace
 ROOT = models_dir().parent / "problems"
 SOAK = {"long_mixed", "long_mixed_operator", "g1_long_mixed"}  # benchmarks/soak.py plays these
 REAL_TARGET = 0.010  # m: the real-support margin every tick should keep (issue 23)
+RECOVERY_WINDOW = 2.0  # s after a fault's detection in which the recovery is looked for
 KEYS = (
     "fell", "job_ok", "plan_time_s", "zmp_min_margin_m", "zmp_outside_ms",
     "zmp_min_margin_real_m", "zmp_outside_real_ms", "touchdown_delay_ms_median",
@@ -78,7 +83,19 @@ def measure(name: str, run_dir: Path) -> dict:
     row["real_under_10mm_ms"] = float(np.sum(real < REAL_TARGET) * period * 1e3)
     row["refused"] = [k for k in summary.get("input_problems", {}) if k.startswith("refused")]
     row["excursions"] = excursions(trace)
+    row["real_recovered_s"] = recovery(summary, np.asarray(trace["time"]), real, period)
     return row
+
+
+def recovery(summary: dict, times: np.ndarray, real: np.ndarray, period: float):
+    """``real_recovered_s`` of the module docstring (None without a detection)."""
+    first, latency = summary.get("first_fault_s"), summary.get("detect_latency_s")
+    if first is None or latency is None:
+        return None
+    detected = first + latency
+    window = (times >= detected - 1e-9) & (times <= detected + RECOVERY_WINDOW)
+    low = times[window & (real < REAL_TARGET)]
+    return float(low.max() + period - detected) if low.size else 0.0
 
 
 def mm(value, fmt: str = "{:+.1f}") -> str:
@@ -89,6 +106,10 @@ def ms(value) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:+.0f}"
 
 
+def seconds(value) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
 def markdown(rows: list[dict], note: str) -> str:
     lines = [
         "# Balance: the measured ZMP in the planned and in the real support",
@@ -97,8 +118,9 @@ def markdown(rows: list[dict], note: str) -> str:
         "",
         "| case | fell | job | grasps (missed) | planned min mm | planned outside ms | "
         "real min mm | real outside ms | real < 10 mm ms | touchdown median / worst ms | "
-        "lift-off median / worst ms | excursions > 5 mm (cause x count) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "lift-off median / worst ms | recovered after detection s | "
+        "excursions > 5 mm (cause x count) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         causes: dict[str, int] = {}
@@ -112,7 +134,8 @@ def markdown(rows: list[dict], note: str) -> str:
             f"{mm(r['zmp_min_margin_real_m'])} | {r['zmp_outside_real_ms']:.0f} | "
             f"{r['real_under_10mm_ms']:.0f} | {ms(r['touchdown_delay_ms_median'])} / "
             f"{ms(r['touchdown_delay_ms_worst'])} | {ms(r['liftoff_delay_ms_median'])} / "
-            f"{ms(r['liftoff_delay_ms_worst'])} | {text} |"
+            f"{ms(r['liftoff_delay_ms_worst'])} | {seconds(r.get('real_recovered_s'))} | "
+            f"{text} |"
         )
     lines.append("")
     return "\n".join(lines)

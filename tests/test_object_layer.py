@@ -506,3 +506,47 @@ def test_a_walk_from_standing_lifts_a_foot_after_the_models_transfer():
         support = constants.foot.centre(plan.footsteps.initial_right if first.side == "left"
                                         else plan.footsteps.initial_left)  # fmt: skip
         assert np.allclose(shift, support, atol=1e-4)  # the shift done at the lift
+
+
+def _object_cycles(layer, state, t, axes, cycles, mode=Mode.OBJECT):
+    for _ in range(cycles):
+        state, _ = layer.step(state, TeleopCommand(time=t, mode=mode, axes=axes))
+        t = round(t + DT, 9)
+    return state, t
+
+
+def test_a_held_object_goes_back_to_where_it_was_seen_and_stays_until_the_next_grasp():
+    """A jammed table (the run guard's jam): the plan's p_O† goes from its own pose to the
+    measured one at OBJECT mode's speed, and the steps planned afterwards leave it there;
+    a release and a new grasp let it move with the plan again."""
+    layer = ObjectLayer(C, BACK_ONLY)
+    push, rest = (1.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    state, t = _object_cycles(layer, layer.initial_state(Pose2D(0, 0, 0), grasping=True),
+                              0.0, push, 8)  # fmt: skip
+    planned = layer.plan(state, window_from=t).object_pose(t)
+    seen = Pose2D(planned.x - 0.03, planned.y + 0.01, planned.yaw)
+    assert layer.hold_object(layer.initial_state(Pose2D(0, 0, 0)), seen, t).object_held is None
+    held = layer.hold_object(state, seen, t)
+    ramp = np.hypot(0.03, 0.01) / C.teleop.max_linear_speed
+    track = layer.plan(held, window_from=t)
+    assert np.allclose(track.object_pose(t).as_array(), planned.as_array(), atol=1e-12)
+    assert np.allclose(track.object_pose(t + ramp).as_array(), seen.as_array(), atol=1e-12)
+    speed = np.hypot(*track.object_track.velocity(t + ramp / 2)[:2])
+    assert speed == pytest.approx(C.teleop.max_linear_speed)
+    pushed, later = _object_cycles(layer, held, t, push, 6)  # asked on: it stays
+    assert len(pushed.steps) > len(state.steps)
+    stays = layer.plan(pushed, window_from=later).object_pose(later + 2.0)
+    assert np.allclose(stays.as_array(), seen.as_array(), atol=1e-12)
+    # at rest, held 1 cm off; released and grasped again, it moves with the plan again
+    state, t = _object_cycles(layer, state, t, rest, 20)
+    at = layer.plan(state, window_from=t).object_pose(t)
+    held = layer.hold_object(state, Pose2D(at.x - 0.01, at.y, at.yaw), t)
+    held, t = _object_cycles(layer, held, t, rest, 4)
+    for _ in range(40):  # HANDS once at rest: the hands open
+        held, t = _object_cycles(layer, held, t, rest, 1, mode=Mode.HANDS)
+        if held.modes.active is Mode.HANDS:
+            break
+    assert held.grasp is None and held.object_held is not None
+    held, t = _object_cycles(layer, held, t, push, 12)
+    assert held.grasp is not None and held.object_held is None
+    assert layer.plan(held, window_from=t).object_pose(t + 1.0).x > at.x  # pushed on

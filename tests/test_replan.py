@@ -139,3 +139,28 @@ def test_each_correction_round_reports_its_multibody_zmp_error(push):
     assert len(report.zmp_errors) == 3
     assert all(np.isfinite(e) and 0.0 <= e < 0.1 for e in report.zmp_errors)
     assert 0.0 < report.zmp_ms < report.total_ms
+
+
+def test_a_stuck_table_is_held_where_it_was_measured(push):
+    """The run guard's jam: the plan's table goes back to the measured pose and stays
+    there, so the hands stop pushing on into it; the plan stays valid."""
+    from wbmpc.core.geometry import Pose2D
+    from wbmpc.planning.values import Measurements
+
+    scenario, planner, state = push
+    for k in (1, 2, 3):
+        now = k * planner.command_period
+        state, report = planner.step(state, scenario.command_at(now), now)
+    now = 4 * planner.command_period
+    planned = state.plan.object_pose(now)
+    stuck = Pose2D(planned.x - 0.01, planned.y, planned.yaw)
+    try:
+        planner.measure(Measurements(table_stuck=stuck))
+        held, report = planner.step(state, scenario.command_at(now), now)
+    finally:
+        planner.measure(Measurements())
+    assert report.accepted, report.reasons
+    end = held.trajectory.times[-1]
+    assert np.allclose(held.plan.object_pose(end).as_array(), stuck.as_array(), atol=1e-12)
+    moving, _ = planner.step(state, scenario.command_at(now), now)  # not stuck: pushed on
+    assert moving.plan.object_pose(end).x > planned.x + 0.05

@@ -81,7 +81,7 @@ class Runner:
             max_push=loop.robot.model_file.hand_impedance.max_push,
         )
         self.plans = PlanTaker(service=loop.planner, guard=self.guard, events=self.events,
-                               record=loop.record, measurements=loop.measurements,
+                               record=loop.record, measurements=self._measurements,
                                settings=settings)  # asks the planner, takes its plans  # fmt: skip
         self.landed: set[tuple[str, float]] = set()
         self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
@@ -108,6 +108,10 @@ class Runner:
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
+
+    def _measurements(self):
+        """What the planner reads at a cycle's start (a jammed table's pose held)."""
+        return self.loop.measurements(jammed=self.guard.table_jammed())
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:

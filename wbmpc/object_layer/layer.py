@@ -27,7 +27,7 @@ import numpy as np
 
 from wbmpc.core.errors import InvalidCommandError, InvalidProblemError
 from wbmpc.core.feet import Side
-from wbmpc.core.geometry import Pose2D
+from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
 from wbmpc.object_layer.footsteps import FootstepPlan
 from wbmpc.object_layer.force_bound import ForceBound, speed_share
@@ -63,6 +63,9 @@ class TeleopState:
     grasp: Grasp | None
     velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
     object_anchor: tuple[float, Pose2D] | None = None  # (time, pose) the object was seen at
+    # (time, pose) a grasped object is held at, reached from the anchor (a jam): no step
+    # moves it until the next grasp
+    object_held: tuple[float, Pose2D] | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -180,6 +183,23 @@ class ObjectLayer:
             return state
         return replace(state, object_anchor=(float(time), pose))
 
+    def hold_object(self, state: TeleopState, pose: Pose2D, time: float) -> TeleopState:
+        """``state`` with the grasped object brought to ``pose`` (measured, in the plan's
+        frame) and held there: a table that does not yield (a jam) is where it is. The
+        steps planned after ``time`` no longer move it, so the hands' targets go back to
+        its real handles instead of pushing on into it: from the plan's pose at ``time``,
+        at most at OBJECT mode's speeds (``max_linear_speed``, ``max_angular_speed``; a
+        jump there is more than the IK can follow). Until the next grasp."""
+        if self.obj is None or state.grasp is None:
+            return state
+        now = self.plan(state, window_from=time).object_pose(time)
+        lim = self.c.teleop
+        ramp = max(
+            float(np.hypot(pose.x - now.x, pose.y - now.y)) / lim.max_linear_speed,
+            abs(wrap_angle(pose.yaw - now.yaw)) / lim.max_angular_speed,
+        )
+        return replace(state, object_anchor=(float(time), now), object_held=(time + ramp, pose))
+
     def rest_time(self, state: TeleopState) -> float:
         if not state.steps:
             return state.start_time
@@ -222,6 +242,9 @@ class ObjectLayer:
             while later > 0 and records[later - 1].knot_time > state.object_anchor[0]:
                 later -= 1
             records = records[later:]
+            if state.object_held is not None:
+                knots.append(state.object_held)
+                return PoseTrack(knots)
         first = self._first_after(records, since, lambda r: robot or r.mode is Mode.OBJECT)
         if first > 0:
             r = records[first]
@@ -352,6 +375,8 @@ class ObjectLayer:
         if errors[site] > self.c.teleop.grasp_tolerance:
             return state, False
         robot = plan.robot_pose(state.time)
+        if state.object_held is not None:  # grasped again: it moves with the plan again
+            state = replace(state, object_anchor=(state.time, obj), object_held=None)
         return replace(state, grasp=Grasp(robot.relative_to(obj), site)), True
 
     # ----------------------------------------------------------------- walking

@@ -106,6 +106,7 @@ class Planner:
         self.hands = hands if hands is not None else HandsWhileGrasped()
         self.table_in_plan: Pose2D | None = None  # measured (see measure)
         self.force_bound: ForceBound | None = None  # measured: caps the object's speed
+        self.table_stuck: Pose2D | None = None  # measured: a jammed table, held there
         self.settings = TorsoLayerSettings.from_model_file(robot.model_file)
         self.period = self.settings.qp_period
         self.steps = round(self.settings.horizon / self.period)
@@ -128,6 +129,7 @@ class Planner:
             self.force_model = measured.force_model
         self.table_in_plan = measured.table_in_plan
         self.force_bound = measured.force_bound
+        self.table_stuck = measured.table_stuck
         self.hands.measure(measured.handles)
 
     # -- start -------------------------------------------------------------
@@ -186,6 +188,9 @@ class Planner:
         table = self.table_in_plan
         if table is not None and state.teleop.grasp is None:
             state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
+        if self.table_stuck is not None and state.teleop.grasp is not None:
+            held = self.layer.hold_object(state.teleop, self.table_stuck, now)
+            state = replace(state, teleop=held)
         teleop, cycle = self.layer.step(state.teleop, command, now, self.force_bound)
         # Steps that landed long before now are folded into the initial feet: the same
         # plan from now on, without rebuilding the whole history every cycle.

@@ -46,12 +46,16 @@ class Measurements:
             frame (m; None without an object or while both hands hold it).
         force_bound: what the held table needs against the most the balance allows
             (:func:`wbmpc.force.bound.force_bound`; None: no bound, the command's speed).
+        table_stuck: the real table in the plan's frame once the run guard found it
+            jammed while the hands hold it (None otherwise): the plan holds it there
+            (:meth:`~wbmpc.object_layer.layer.ObjectLayer.hold_object`).
     """
 
     force_model: ForceModel | None = None
     table_in_plan: Pose2D | None = None
     handles: np.ndarray | None = None
     force_bound: ForceBound | None = None
+    table_stuck: Pose2D | None = None
 
 
 @dataclass(frozen=True, kw_only=True)

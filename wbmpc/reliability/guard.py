@@ -387,6 +387,10 @@ class RunGuard:
         return self.sensors.trusted("left_wrist") and self.sensors.trusted("right_wrist")
 
     # -- the record ------------------------------------------------------------------
+    def table_jammed(self) -> bool:
+        """The jam detector has found the table jammed (it stops, then releases)."""
+        return self.supervisor.jammed_at is not None
+
     def detections(self) -> list[tuple[float, str]]:
         """(time, what) of each event that says a fault was seen, in time order."""
         found = []
