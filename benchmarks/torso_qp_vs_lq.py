@@ -1,8 +1,12 @@
 """Torso layer benchmark: receding-horizon QP against the LQ preview law, closed loop.
 
     python benchmarks/torso_qp_vs_lq.py --out results/torso [--quick] [--solvers daqp,osqp]
+        [--robots talos,g1]
 
-Runs every case of ``problems/torso/benchmark.toml`` on the cart-table plant (5 ms)
+Runs every case of ``problems/torso/benchmark.toml`` for each robot (``--robots``, both
+by default: its feet, stance, CoM height and torso-layer settings from its model file;
+every row and summary has a ``robot`` column; a case whose feet the robot cannot take is
+left out and named in its summary's ``cases_left_out``) on the cart-table plant (5 ms)
 with the LQ law and with the QP on every backend (re-solved every tick on the
 model file's ``tick_qp_grid``), then times the planner's torso step (sampling the
 plan, building, solving: the shapes of ``Planner._solve_torso``, re-solved every
@@ -58,6 +62,7 @@ SETTINGS = {
     "proxqp": QpSettings(eps_abs=1e-7),
 }
 COLUMNS = [
+    "robot",
     "name",
     "controller",
     "solver",
@@ -153,6 +158,7 @@ def markdown(results: dict) -> str:
         "# Torso layer: receding-horizon QP vs LQ preview (closed loop, cart-table plant)",
         "",
         f"Machine: {results['machine']}; {results['pinning']}; {results['load']}.",
+        f"Robots: {', '.join(results['robots'])} (the grid below is the first's).",
         f"QP: re-solved every 5 ms tick on {grid} over {results['horizon_s']} s "
         f"({results['tick_steps']} steps, r {results['tick_r']:g}); LQ: period "
         f"{results['lq_period_s']} s, preview {results['horizon_s']} s. Solve = the QP solve "
@@ -169,18 +175,20 @@ def markdown(results: dict) -> str:
         "Targets: QP solve median <= 0.15 ms and p99 <= 0.5 ms on every case; planner "
         "torso step median <= 1 ms. Per backend, worst case over the cases:",
         "",
-        "| solver | worst solve median ms | worst solve p99 ms | worst backend median ms "
-        "| worst backend p99 ms | backend share of the solve | planner step median ms "
-        "| planner step p99 ms |",
-        "|---|---|---|---|---|---|---|---|",
+        "| robot | solver | worst solve median ms | worst solve / LQ | worst solve p99 ms "
+        "| worst backend median ms | worst backend p99 ms | backend share of the solve "
+        "| planner step median ms | planner step p99 ms |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for solver, s in results["summary"].items():
-        lines.append(
-            f"| {solver} | {s['worst_solve_median_ms']:.3f} | {s['worst_solve_p99_ms']:.3f} | "
-            f"{s['worst_backend_median_ms']:.3f} | {s['worst_backend_p99_ms']:.3f} | "
-            f"{100 * s['backend_share']:.0f} % | "
-            f"{s['planner_step_median_ms']:.3f} | {s['planner_step_p99_ms']:.3f} |"
-        )
+    for robot, solvers in results["summary"].items():
+        for solver, s in solvers.items():
+            lines.append(
+                f"| {robot} | {solver} | {s['worst_solve_median_ms']:.3f} | "
+                f"{s['worst_solve_vs_lq']:.1f} | {s['worst_solve_p99_ms']:.3f} | "
+                f"{s['worst_backend_median_ms']:.3f} | {s['worst_backend_p99_ms']:.3f} | "
+                f"{100 * s['backend_share']:.0f} % | "
+                f"{s['planner_step_median_ms']:.3f} | {s['planner_step_p99_ms']:.3f} |"
+            )
     lines += [
         "",
         "`solver_failures`: hard-constrained solves that were infeasible (an unannounced "
@@ -196,75 +204,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="CI size: 4 s per case, 4 cases")
     parser.add_argument("--solvers", default=",".join(available_solvers()))
     parser.add_argument("--cases", type=Path, default=ROOT / "problems/torso/benchmark.toml")
+    parser.add_argument("--robots", default="talos,g1", help="model names, comma-separated")
     args = parser.parse_args(argv)
     solvers = [s for s in args.solvers.split(",") if s]
+    robots = [r for r in args.robots.split(",") if r]
     args.out.mkdir(parents=True, exist_ok=True)
     pinning = pin_to_one_core()
-
-    model = load_model_file("talos")
-    layer = TorsoLayerSettings.from_model_file(model)
-    grid = np.array(layer.tick_grid)
-    scenarios = load_torso_cases(args.cases, model)
-    if args.quick:
-        scenarios = [
-            replace(s, duration=min(s.duration, 4.0)) for s in scenarios if s.name in QUICK
-        ]
     load_before = load_average()
-    cases, planner = [], {s: [] for s in solvers}
     started = time.perf_counter()
-    for scenario in scenarios:
-        lq = LQPreviewController(scenario, layer.lq_period, layer.horizon, layer.lq_qe, layer.lq_r)
-        lq_trace = run_torso_loop(scenario, lq)
-        traces = [lq_trace]
-        cases.append(lq_trace.metrics() | {"solver": "lq"})
-        for solver in solvers:
-            qp = QPController(
-                scenario,
-                grid,
-                layer.horizon,
-                solver,
-                SETTINGS.get(solver),
-                qe=layer.qe,
-                r=layer.tick_r,
-                slack_weight=layer.slack_weight,
-            )
-            trace = run_torso_loop(scenario, qp)
-            if solver == solvers[0]:
-                traces.append(trace)
-            metrics = trace.metrics() | {"solver": solver}
-            cases.append(metrics)
-            planner[solver].append(planner_steps(scenario, layer, solver, lq_trace))
-        for m in cases[-len(solvers) - 1 :]:
-            print(
-                f"{m['name']:>20} {m['solver']:>6}: zmp rms {m['zmp_rms_m'] * 1e3:6.3f} mm, "
-                f"outside {m['steps_outside']:4d} (max {m['zmp_max_outside_m'] * 1e3:6.2f} mm), "
-                f"torso past {m['torso_max_outside_m'] * 1e3:6.2f} mm, solve median "
-                f"{m['solve_ms_median']:.3f} p99 {m['solve_ms_p99']:.3f} ms",
-                flush=True,
-            )
-        plot_case(args.out / f"zmp_{scenario.name}.png", traces, scenario.plan)
-    summary = {}
-    for solver in solvers:
-        rows = [c for c in cases if c["solver"] == solver]
-        steps = np.concatenate(planner[solver]) * 1e3
-        summary[solver] = {
-            "worst_solve_median_ms": max(c["solve_ms_median"] for c in rows),
-            "worst_solve_p99_ms": max(c["solve_ms_p99"] for c in rows),
-            "worst_backend_median_ms": max(c["backend_ms_median"] for c in rows),
-            "worst_backend_p99_ms": max(c["backend_ms_p99"] for c in rows),
-            "planner_step_median_ms": float(np.median(steps)),
-            "planner_step_p99_ms": float(np.percentile(steps, 99)),
-            # the backend's share of the whole solve (median over cases of the ratio of
-            # medians): the rest is Python around it (the problem's vectors, the states)
-            "backend_share": float(
-                np.median([c["backend_ms_median"] / c["solve_ms_median"] for c in rows])
-            ),
-        }
+    cases, summary = [], {}
+    for robot in robots:
+        model = load_model_file(robot)
+        rows, summary[robot] = run_robot(robot, model, args, solvers)
+        cases += rows
+    layer = TorsoLayerSettings.from_model_file(load_model_file(robots[0]))
+    grid = np.array(layer.tick_grid)
     results = {
         "machine": f"{platform.machine()} python {sys.version.split()[0]}",
         "pinning": pinning,
         "load": f"{load_before} before, {load_average()} after",
         "solvers": solvers,
+        "robots": robots,
         "tick_grid": "+".join(
             f"{int(c)}x{h * 1e3:g}ms"
             for h, c in zip(*np.unique(grid, return_counts=True), strict=True)
@@ -283,6 +243,76 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "results.md").write_text(markdown(results))
     print(markdown(results))
     return 0
+
+
+def run_robot(robot: str, model, args, solvers: list[str]) -> tuple[list[dict], dict]:
+    """Every case on ``robot`` (its model file ``model``): the rows and, per solver, the
+    worst medians and the planner step (module docstring)."""
+    layer = TorsoLayerSettings.from_model_file(model)
+    grid = np.array(layer.tick_grid)
+    unfit: list[tuple[str, str]] = []
+    scenarios = load_torso_cases(args.cases, model, unfit)
+    for name, reason in unfit:
+        print(f"{robot:>6} {name:>20}: left out, {reason}", flush=True)
+    if args.quick:
+        scenarios = [
+            replace(s, duration=min(s.duration, 4.0)) for s in scenarios if s.name in QUICK
+        ]
+    cases, planner = [], {s: [] for s in solvers}
+    for scenario in scenarios:
+        lq = LQPreviewController(scenario, layer.lq_period, layer.horizon, layer.lq_qe, layer.lq_r)
+        lq_trace = run_torso_loop(scenario, lq)
+        traces = [lq_trace]
+        cases.append({"robot": robot} | lq_trace.metrics() | {"solver": "lq"})
+        for solver in solvers:
+            qp = QPController(
+                scenario,
+                grid,
+                layer.horizon,
+                solver,
+                SETTINGS.get(solver),
+                qe=layer.qe,
+                r=layer.tick_r,
+                slack_weight=layer.slack_weight,
+            )
+            trace = run_torso_loop(scenario, qp)
+            if solver == solvers[0]:
+                traces.append(trace)
+            metrics = {"robot": robot} | trace.metrics() | {"solver": solver}
+            cases.append(metrics)
+            planner[solver].append(planner_steps(scenario, layer, solver, lq_trace))
+        for m in cases[-len(solvers) - 1 :]:
+            print(
+                f"{robot:>6} {m['name']:>20} {m['solver']:>6}: "
+                f"zmp rms {m['zmp_rms_m'] * 1e3:6.3f} mm, "
+                f"outside {m['steps_outside']:4d} (max {m['zmp_max_outside_m'] * 1e3:6.2f} mm), "
+                f"torso past {m['torso_max_outside_m'] * 1e3:6.2f} mm, solve median "
+                f"{m['solve_ms_median']:.3f} p99 {m['solve_ms_p99']:.3f} ms",
+                flush=True,
+            )
+        plot_case(args.out / f"zmp_{robot}_{scenario.name}.png", traces, scenario.plan)
+    summary = {}
+    lq = {c["name"]: c["solve_ms_median"] for c in cases if c["solver"] == "lq"}
+    for solver in solvers:
+        rows = [c for c in cases if c["solver"] == solver]
+        steps = np.concatenate(planner[solver]) * 1e3
+        summary[solver] = {
+            "worst_solve_median_ms": max(c["solve_ms_median"] for c in rows),
+            "worst_solve_p99_ms": max(c["solve_ms_p99"] for c in rows),
+            "worst_backend_median_ms": max(c["backend_ms_median"] for c in rows),
+            "worst_backend_p99_ms": max(c["backend_ms_p99"] for c in rows),
+            "planner_step_median_ms": float(np.median(steps)),
+            "planner_step_p99_ms": float(np.percentile(steps, 99)),
+            # the backend's share of the whole solve (median over cases of the ratio of
+            # medians): the rest is Python around it (the problem's vectors, the states)
+            "backend_share": float(
+                np.median([c["backend_ms_median"] / c["solve_ms_median"] for c in rows])
+            ),
+            # the QP's solve median over the LQ law's whole control call, same case and run
+            "worst_solve_vs_lq": max(c["solve_ms_median"] / lq[c["name"]] for c in rows),
+            "cases_left_out": [f"{name}: {reason}" for name, reason in unfit],
+        }
+    return cases, summary
 
 
 if __name__ == "__main__":

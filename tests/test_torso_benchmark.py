@@ -42,15 +42,19 @@ def test_quick_benchmark_writes_json_markdown_and_plots(tmp_path):
         timeout=600,
     )
     results = json.loads((tmp_path / "results.json").read_text())
-    assert {(c["controller"], c["solver"]) for c in results["cases"]} == {
-        ("lq", "lq"),
-        ("qp", "daqp"),
+    assert {(c["robot"], c["controller"], c["solver"]) for c in results["cases"]} == {
+        (robot, controller, solver)
+        for robot in ("talos", "g1")
+        for controller, solver in (("lq", "lq"), ("qp", "daqp"))
     }
     for case in results["cases"]:
         assert FIELDS <= case.keys()
         assert case["horizon_s"] == 2.0
-    qp = {c["name"]: c for c in results["cases"] if c["controller"] == "qp"}
-    lq = {c["name"]: c for c in results["cases"] if c["controller"] == "lq"}
+    assert set(results["summary"]) == {"talos", "g1"}
+    assert results["summary"]["g1"]["daqp"]["worst_solve_vs_lq"] > 0.0
+    talos = [c for c in results["cases"] if c["robot"] == "talos"]
+    qp = {c["name"]: c for c in talos if c["controller"] == "qp"}
+    lq = {c["name"]: c for c in talos if c["controller"] == "lq"}
     # On the fine-then-coarse grid the QP tracks the ZMP no worse than the 5 ms LQ law.
     for name in ("nominal_walk", "push_100N_exact"):
         assert qp[name]["zmp_rms_m"] <= lq[name]["zmp_rms_m"]
@@ -60,7 +64,7 @@ def test_quick_benchmark_writes_json_markdown_and_plots(tmp_path):
     assert qp["push_100N_reactive"]["zmp_max_outside_m"] < 1e-4
     assert lq["torso_bound_active"]["torso_max_outside_m"] > 0.01
     assert qp["torso_bound_active"]["torso_max_outside_m"] < 1e-6
-    assert set(results["summary"]) == {"daqp"}
+    assert set(results["summary"]["talos"]) == {"daqp"}
     text = (tmp_path / "results.md").read_text()
-    assert "| name | controller | solver |" in text and "| daqp |" in text
-    assert sorted(p.name for p in tmp_path.glob("zmp_*.png"))
+    assert "| robot | name | controller | solver |" in text and "| g1 | daqp |" in text
+    assert sorted(p.name for p in tmp_path.glob("zmp_g1_*.png"))

@@ -38,3 +38,19 @@ def test_bad_case_files_name_the_field(tmp_path, text, field):
     with pytest.raises(ModelFileError) as err:
         load_torso_cases(path)
     assert err.value.field == field and err.value.path == path
+
+
+def test_a_case_the_robots_feet_cannot_take_is_named_or_left_out():
+    """narrow_feet shrinks every sole edge by 4 cm: Talos's 6.7 cm half width takes it, the
+    G1's 3.7 cm cannot; the benchmark over robots leaves it out and says why."""
+    from wbmpc.core.errors import InvalidProblemError
+
+    path = Path(__file__).resolve().parents[1] / "problems/torso/benchmark.toml"
+    assert "narrow_feet" in {s.name for s in load_torso_cases(path, "talos")}
+    with pytest.raises(InvalidProblemError) as caught:
+        load_torso_cases(path, "g1")
+    assert caught.value.field.endswith("].foot_shrink")
+    unfit: list = []
+    g1 = load_torso_cases(path, "g1", unfit)
+    assert [name for name, _ in unfit] == ["narrow_feet"] and "no sole" in unfit[0][1]
+    assert "narrow_feet" not in {s.name for s in g1} and len(g1) >= 5

@@ -24,6 +24,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
+from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import FootGeometry
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
 from wbmpc.core.model import RobotModelFile, load_model_file
@@ -91,17 +92,30 @@ def force_step(magnitude: float, at: float):
 
 
 def load_torso_cases(
-    path: str | Path, model: RobotModelFile | str = "talos"
+    path: str | Path,
+    model: RobotModelFile | str = "talos",
+    unfit: list[tuple[str, str]] | None = None,
 ) -> list[TorsoScenario]:
-    """Read a case file into closed-loop scenarios (refusing bad fields by name)."""
+    """Read a case file into closed-loop scenarios (refusing bad fields by name).
+
+    A case the robot's feet cannot take (a ``foot_shrink`` that leaves no sole) raises
+    InvalidProblemError naming ``case[i].foot_shrink``; with an ``unfit`` list it is
+    left out and ``(name, reason)`` appended there instead (a benchmark over robots)."""
     path = Path(path)
     model = model if isinstance(model, RobotModelFile) else load_model_file(model)
     cases = validate(TorsoCaseFile, read_toml(path, "case file not found"), path).case
     params = CartTableParams.from_model_file(model)
     foot = FootGeometry(model.foot.front, model.foot.back, model.foot.half_width)
     scenarios = []
-    for case in cases:
-        case_foot = foot.shrink(case.foot_shrink) if case.foot_shrink else foot
+    for index, case in enumerate(cases):
+        try:
+            case_foot = foot.shrink(case.foot_shrink) if case.foot_shrink else foot
+        except InvalidProblemError as exc:
+            reason = f"foot_shrink {case.foot_shrink} m leaves no sole ({exc.reason})"
+            if unfit is None:
+                raise InvalidProblemError(f"case[{index}].foot_shrink", reason) from exc
+            unfit.append((case.name, reason))
+            continue
         plan = straight_walk(
             case.steps,
             case.step_length,
