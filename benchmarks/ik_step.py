@@ -1,8 +1,11 @@
 """Whole-body IK timings, residuals and multi-body ZMP error on the canonical IK cases.
 
     python benchmarks/ik_step.py --out DIR [--solvers proxqp,osqp,proxqp-warm] [--repeat 5]
+        [--robots talos,g1]
 
-Writes ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
+Each robot of ``--robots`` (both by default; ``ik_results.json``'s ``robots``: per robot
+its ``solvers`` and ``batched``, the Markdown tables a robot column). Writes
+``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
 workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
 step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
 (kinematics, tasks and QP assembly, QP solve, integration, residuals) and
@@ -239,55 +242,68 @@ def bench_batched(robot, repeat: int, count: int = 10) -> dict:
     return out
 
 
+def _rows(results: dict):
+    """(robot, solver, its results) over the robots and their solvers."""
+    for robot, r in results["robots"].items():
+        for solver, s in r["solvers"].items():
+            yield robot, solver, s
+
+
 def _markdown(results: dict) -> str:
     lines = [
         "# Whole-body IK benchmark",
         "",
         f"Machine: {results['machine']}. Target (issue 4): IK step median <= 0.2 ms.",
         "",
-        "| solver | step median ms | step p99 ms | kinematics | assembly | QP | integrate |",
-        "|---|---|---|---|---|---|---|",
+        "| robot | solver | step median ms | step p99 ms | kinematics | assembly | QP "
+        "| integrate |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for solver, r in results["solvers"].items():
+    for robot, solver, r in _rows(results):
         b, share = r["breakdown_ms"], r["breakdown_share"]
         lines.append(
-            f"| {solver} | {r['ik_step_ms']['median']:.3f} | {r['ik_step_ms']['p99']:.3f} | "
+            f"| {robot} | {solver} | {r['ik_step_ms']['median']:.3f} | "
+            f"{r['ik_step_ms']['p99']:.3f} | "
             + " | ".join(f"{b[k]['median']:.3f} ({100 * share.get(k, 0.0):.0f} %)" for k in b)
             + " |"
         )
     lines += [
         "",
-        "| solver | case | valid | IK steps | horizon ms | Python calls per step "
+        "| robot | solver | case | valid | IK steps | horizon ms | Python calls per step "
         "| stance res. | hand res. m | CoM res. m | model ZMP err m "
         "| ZMP err m: before, 1, 2 corrections |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for solver, r in results["solvers"].items():
+    for robot, solver, r in _rows(results):
         for name, c in r["cases"].items():
             m = c["max_residual"]
             lines.append(
-                f"| {solver} | {name} | {c['valid']} | {c['ik_steps']} | {c['horizon_ms']:.1f} | "
+                f"| {robot} | {solver} | {name} | {c['valid']} | {c['ik_steps']} | "
+                f"{c['horizon_ms']:.1f} | "
                 f"{c['python_calls_per_ik_step']:.0f} | "
                 f"{m['stance_m_or_rad']:.2e} | {m['hand_position_m']:.2e} | "
                 f"{m['com_horizontal_m']:.2e} | {c['multibody_zmp_error_m']['max']:.4f} | "
                 + ", ".join(f"{e:.4f}" for e in c["multibody_zmp_err_m"])
                 + " |"
             )
-    if "batched" in results:
+    if any("batched" in r for r in results["robots"].values()):
         lines += [
             "",
             "Seeded replans (the closed loop's case): batched against sequential first steps,",
             "interleaved on the same replans; the time ratio is the median of per-replan",
             "ratios (comparable on a busy machine), the times are not.",
             "",
-            "| case | replans | IK steps per replan | Python calls seq. | Python calls batched "
-            "| median ms seq. | median ms batched | time ratio | max abs q difference |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| robot | case | replans | IK steps per replan | Python calls seq. "
+            "| Python calls batched | median ms seq. | median ms batched | time ratio "
+            "| max abs q difference |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
-        for name, c in results["batched"].items():
+        batched = [(robot, name, c) for robot, r in results["robots"].items()
+                   for name, c in r.get("batched", {}).items()]  # fmt: skip
+        for robot, name, c in batched:
             calls, ms = c["python_calls_per_replan"], c["replan_ms"]
             lines.append(
-                f"| {name} | {c['replans']} | {c['ik_steps_per_replan']:.1f} | "
+                f"| {robot} | {name} | {c['replans']} | {c['ik_steps_per_replan']:.1f} | "
                 f"{calls['sequential']:.0f} | {calls['batched']:.0f} | "
                 f"{ms['sequential']['median']:.2f} | {ms['batched']['median']:.2f} | "
                 f"{c['time_ratio_batched_over_sequential']:.3f} | {c['max_q_difference']:.1e} |"
@@ -300,16 +316,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--solvers", default=",".join(available_solvers()))
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--robots", default="talos,g1", help="model names, comma-separated")
     args = parser.parse_args(argv)
-    robot = load_robot("talos")
-    results = {
+    results: dict = {
         "machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} CPUs, Python {platform.python_version()}",
-        "solvers": {},
+        "robots": {},
     }
-    for solver in args.solvers.split(","):
-        results["solvers"][solver] = bench_solver(robot, solver, args.repeat)
-    results["batched"] = bench_batched(robot, args.repeat)
+    for name in (r for r in args.robots.split(",") if r):
+        robot = load_robot(name)
+        solvers = {s: bench_solver(robot, s, args.repeat) for s in args.solvers.split(",")}
+        results["robots"][name] = {"solvers": solvers, "batched": bench_batched(robot, args.repeat)}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "ik_results.json").write_text(json.dumps(results, indent=2))
     (args.out / "ik_results.md").write_text(_markdown(results))

@@ -35,7 +35,7 @@ class IKCase:
 
 
 def _plan(robot: RobotModel, forward: float) -> FootstepPlan:
-    width = 0.085
+    width = robot.model_file.foot.half_stance_width  # m: the robot's standing stance
     left, right = Pose2D(0.0, width, 0.0), Pose2D(0.0, -width, 0.0)
     steps = (
         Footstep("right", Pose2D(forward, -width, 0.0), 0.3, 0.9),
@@ -95,7 +95,8 @@ def make_case(name: str, ik: WholeBodyIK, duration: float = 2.0) -> IKCase:
         return IKCase(
             name=name, q0=_settle(ik, q, standing), plan=plan, torso=torso, grasp=None, obj=None
         )
-    # Hands on two handles 0.6 m apart, 0.3 m ahead of the feet, 0.8 m high.
+    # Hands on two handles 0.6 m apart, 0.3 m ahead of the feet, 0.8 m high (the case's
+    # geometry, the same for every robot: a robot that cannot reach it settles nearest).
     height = 0.8
     start = np.eye(4)
     start[:3, 3] = (0.3, 0.0, height)
