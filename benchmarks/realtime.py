@@ -1,14 +1,14 @@
 """Real-time benchmark: replan and tick times, real-time factor, on one core.
 
     .venv/bin/python benchmarks/realtime.py --out DIR [--cases push pull ...]
-        [--max-duration S] [--tick compiled|python] [--quick]
+        [--max-duration S] [--tick compiled|python] [--quick] [--robots talos g1]
 
 Runs each case closed loop in MuJoCo (:func:`wbmpc.loop.run.run_closed_loop`, one at a
 time, in this process pinned to one core with BLAS on one thread) and writes
 ``DIR/results.json``::
 
-    {"ik_step_ms_median": x, "machine": {...},
-     "cases": [{"name", "replan_ms_median", "replan_ms_p99", "ik_ms_median",
+    {"ik_step_ms_median": {robot: x}, "machine": {...}, "left_out": [...],
+     "cases": [{"robot", "name", "replan_ms_median", "replan_ms_p99", "ik_ms_median",
                 "torso_ms_median", "object_ms_median", "tick_ms_median",
                 "tick_ms_p99", "physics_step_ms", "real_time_factor", "replans_late",
                 "fell", ...}]}
@@ -32,10 +32,15 @@ else the machine runs, which ``machine.load_average`` records. No result of the
 simulation depends on them (offline runs never abandon a plan) except in
 ``pull_70kg_late``, whose abandoned plans are chosen by count, not by the clock.
 
-Each case runs with each of ``--planners`` (default both): ``real_time_factor_inline``
-with the planner in the loop's thread, ``real_time_factor_pipelined`` with it in its
-own process on the other core (issue 21; the loop keeps the last core); the tick and
-replan columns are the last run's (the pipelined one: the servo loop as it runs).
+Each case runs on each robot of ``--robots`` (both by default; a ``robot`` column): Talos
+plays the case's scenario, another robot its own shipped ``<robot>_<case>`` scenario
+(``g1_push``, ``g1_walk``, ...: its table, handles and poses) where there is one; a case
+without one is left out for that robot and listed in ``results.json``'s ``left_out``.
+``ik_step_ms_median`` is per robot. Each case runs with each of ``--planners`` (default
+both): ``real_time_factor_inline`` with the planner in the loop's thread,
+``real_time_factor_pipelined`` with it in its own process on the other core (issue 21;
+the loop keeps the last core); the tick and replan columns are the last run's (the
+pipelined one: the servo loop as it runs).
 """
 
 from __future__ import annotations
@@ -110,8 +115,14 @@ QUICK_CASES, QUICK_DURATION = ("push", "walk"), 3.0
 HIGH_FRICTION = {"viscous": 80.0, "coulomb": 40.0}  # N s/m, N: about twice the shipped casters
 
 
-def scenario_of(name: str) -> Scenario:
-    """The case's scenario: a shipped one, or a variant of push/pull/walk."""
+def scenario_of(name: str, robot: str = "talos") -> Scenario:
+    """The case's scenario: a shipped one, or a variant of push/pull/walk; for a robot
+    other than Talos its own shipped ``<robot>_<name>`` (FileNotFoundError: none)."""
+    if robot != "talos":
+        path = problems_dir() / "scenarios" / f"{robot}_{name}.toml"
+        if not path.is_file():
+            raise FileNotFoundError(f"{robot} has no scenario for case {name!r} ({path.name})")
+        return Scenario.load(path)
     if name in TABLE_SCENARIOS or name == "walk":
         return Scenario.load(problems_dir() / "scenarios" / f"{name}.toml")
     base, _, rest = name.partition("_")
@@ -138,9 +149,9 @@ def every_second_late(step, late_ms: float = 1e3):
     return late_step
 
 
-def ik_step_ms() -> float:
+def ik_step_ms(robot: str = "talos") -> float:
     """Median wall time (ms) of one whole-body IK step over the canonical IK cases."""
-    ik = WholeBodyIK(load_robot("talos"))
+    ik = WholeBodyIK(load_robot(robot))
     samples = []
     for name in CASES:
         case = make_case(name, ik)
@@ -179,10 +190,11 @@ class BareStep(RunObserver):
         return float(np.median(self.seconds) * 1e3) if self.seconds else float("nan")
 
 
-def run_once(name: str, out: Path, duration: float, tick: str, planner: str) -> dict:
-    """One closed-loop run of ``name`` with ``planner`` ("inline" or "process"): its summary
-    and the bare step measured beside it."""
-    scenario = scenario_of(name)
+def run_once(name: str, out: Path, duration: float, tick: str, planner: str,
+             robot: str = "talos") -> dict:  # fmt: skip
+    """One closed-loop run of ``name`` on ``robot`` with ``planner`` ("inline" or
+    "process"): its summary and the bare step measured beside it."""
+    scenario = scenario_of(name, robot)
     late = name.endswith("_late")
     settings = RunSettings(  # a patched Planner.step runs in this process only: inline
         duration=duration, progress=False, realtime_deadline=late, tick=tick,
@@ -205,16 +217,16 @@ def run_once(name: str, out: Path, duration: float, tick: str, planner: str) -> 
 
 
 def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled",
-             planners: tuple[str, ...] = PLANNERS) -> dict:  # fmt: skip
-    """``name`` with each planner: the servo loop's tick and the replan from the last run
-    (the pipelined one by default), the real-time factor of each."""
-    duration = min(scenario_of(name).duration, max_duration)
-    runs = {p: run_once(name, out, duration, tick, p) for p in planners}
+             planners: tuple[str, ...] = PLANNERS, robot: str = "talos") -> dict:  # fmt: skip
+    """``name`` on ``robot`` with each planner: the servo loop's tick and the replan from
+    the last run (the pipelined one by default), the real-time factor of each."""
+    duration = min(scenario_of(name, robot).duration, max_duration)
+    runs = {p: run_once(name, out / robot, duration, tick, p, robot) for p in planners}
     summary = runs[planners[-1]]
     step_ms = summary["physics_step_ms"]
     for stat in ("median", "p99"):
         summary[f"tick_over_step_{stat}"] = summary[f"tick_ms_{stat}"] / step_ms
-    row = {"name": name, "tick": tick, **{k: summary.get(k) for k in KEYS}}
+    row = {"robot": robot, "name": name, "tick": tick, **{k: summary.get(k) for k in KEYS}}
     for planner, key in (("inline", "real_time_factor_inline"),
                          ("process", "real_time_factor_pipelined")):  # fmt: skip
         row[key] = runs[planner]["real_time_factor"] if planner in runs else None
@@ -229,16 +241,18 @@ def markdown(doc: dict) -> str:
         f"Machine: {doc['machine']['node']} ({doc['machine']['cpus']} CPUs), one core "
         f"(affinity {doc['machine']['affinity']}), load average before/after "
         f"{doc['machine']['load_average']}.",
-        f"One IK step: median {doc['ik_step_ms_median']:.3f} ms (target <= 0.2 ms).",
+        "One IK step: median "
+        + ", ".join(f"{r} {ms:.3f} ms" for r, ms in doc["ik_step_ms_median"].items())
+        + " (target <= 0.2 ms).",
         "",
-        "| case | tick | sim s | replan p50 ms | p99 ms | IK p50 | torso p50 | object p50 | "
-        "step ms | tick p50 ms | p99 ms | tick/step p50 | p99 | RTF | late | abandoned | "
-        "fell | ZMP min margin mm | RTF inline | RTF pipelined |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| robot | case | tick | sim s | replan p50 ms | p99 ms | IK p50 | torso p50 | "
+        "object p50 | step ms | tick p50 ms | p99 ms | tick/step p50 | p99 | RTF | late | "
+        "abandoned | fell | ZMP min margin mm | RTF inline | RTF pipelined |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in doc["cases"]:
         lines.append(
-            f"| {c['name']} | {c['tick']} | {c['plan_time_s']:.1f} | "
+            f"| {c['robot']} | {c['name']} | {c['tick']} | {c['plan_time_s']:.1f} | "
             f"{c['replan_ms_median']:.1f} | {c['replan_ms_p99']:.1f} | {c['ik_ms_median']:.1f} | "
             f"{c['torso_ms_median']:.1f} | {c['object_ms_median']:.1f} | "
             f"{c['physics_step_ms']:.3f} | {c['tick_ms_median']:.3f} | {c['tick_ms_p99']:.3f} | "
@@ -274,6 +288,7 @@ def main(argv=None) -> int:
         default=list(PLANNERS),
         help="run each case with these planners (the last gives the tick)",
     )
+    parser.add_argument("--robots", nargs="+", default=["talos", "g1"], help="model names")
     args = parser.parse_args(argv)
     if args.quick:
         args.cases, args.max_duration = list(QUICK_CASES), QUICK_DURATION
@@ -286,11 +301,19 @@ def main(argv=None) -> int:
         os.sched_setaffinity(0, {affinity[-1]})  # a planner process gets another one
         shared_process_planner().cpus = {affinity[0]}
     load_before = os.getloadavg()[0]
-    doc = {"ik_step_ms_median": float("nan") if args.quick else ik_step_ms(), "cases": []}
-    for name in args.cases:
-        doc["cases"].append(
-            run_case(name, args.out, args.max_duration, args.tick, tuple(args.planners))
-        )
+    doc: dict = {"ik_step_ms_median": {}, "cases": [], "left_out": []}
+    for robot in args.robots:
+        doc["ik_step_ms_median"][robot] = float("nan") if args.quick else ik_step_ms(robot)
+        for name in args.cases:
+            try:
+                scenario_of(name, robot)
+            except FileNotFoundError as exc:
+                doc["left_out"].append(str(exc))
+                continue
+            planners = tuple(args.planners)
+            doc["cases"].append(
+                run_case(name, args.out, args.max_duration, args.tick, planners, robot)
+            )
     doc["machine"] = {
         "node": platform.node(),
         "python": platform.python_version(),
