@@ -31,10 +31,11 @@ from wbmpc.core.geometry import Pose2D, wrap_angle
 from wbmpc.object_layer.commands import Mode, ModeDecision, ModeMachine, ModeState, TeleopCommand
 from wbmpc.object_layer.footsteps import FootstepPlan
 from wbmpc.object_layer.force_bound import ForceBound, speed_share
+from wbmpc.object_layer.history import TeleopState, compact, control_rectangles, pose_track
 from wbmpc.object_layer.landing import command_axis, split_velocity
-from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, PoseTrack, StepRecord, Vec3
+from wbmpc.object_layer.plan import Grasp, ObjectPlan, ObjectSpec, StepRecord, Vec3
 from wbmpc.object_layer.stepping import Interpretation, StepContext, StepPlanner, largest_valid
-from wbmpc.object_layer.workspaces import ObjectLayerConstants, control_rectangle
+from wbmpc.object_layer.workspaces import ObjectLayerConstants
 
 __all__ = ["CycleReport", "Interpretation", "ObjectLayer", "TeleopState", "largest_valid"]
 
@@ -46,26 +47,6 @@ def _share(record: StepRecord, lateral: bool) -> float:
     if lateral and record.lateral_fraction is not None:
         return record.lateral_fraction
     return record.fraction
-
-
-@dataclass(frozen=True, kw_only=True)
-class TeleopState:
-    """Everything the object layer remembers between cycles (a value; never mutated)."""
-
-    time: float
-    modes: ModeState
-    start_time: float
-    initial_left: Pose2D
-    initial_right: Pose2D
-    initial_robot: Pose2D
-    steps: tuple[StepRecord, ...]
-    hand_track: tuple[tuple[float, Vec3], ...]
-    grasp: Grasp | None
-    velocity_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    object_anchor: tuple[float, Pose2D] | None = None  # (time, pose) the object was seen at
-    # (time, pose) a grasped object is held at, reached from the anchor (a jam): no step
-    # moves it until the next grasp
-    object_held: tuple[float, Pose2D] | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -125,9 +106,9 @@ class ObjectLayer:
         ``window_from - 2 τ`` are folded into the initial feet, and the pose tracks and
         rectangles start at their last knot before that time: the same plan from
         ``window_from`` on, at a cost that does not grow with the session's length."""
-        records = state.steps
+        records, tau = state.steps, self.c.gait.step_period
         left, right, start = state.initial_left, state.initial_right, state.start_time
-        since = None if window_from is None else window_from - 2 * self.c.gait.step_period
+        since = None if window_from is None else window_from - 2 * tau
         initial_zmp = None  # the ZMP where the folded steps left it (same reference)
         if window_from is not None:
             keep = [
@@ -161,11 +142,11 @@ class ObjectLayer:
             time=state.time,
             footsteps=footsteps,
             records=records,
-            robot_track=self._track(state, robot=True, since=since),
-            object_track=self._track(state, robot=False, since=since)
+            robot_track=pose_track(state, state.initial_robot, tau, since=since),
+            object_track=pose_track(state, self.obj.pose, tau, since=since, robot=False)
             if self.obj is not None
             else None,
-            rectangles=self._rectangles(state, since),
+            rectangles=control_rectangles(state, self.c, since),
             hand_track=state.hand_track,
             obj=self.obj,
             grasp=state.grasp,
@@ -182,6 +163,12 @@ class ObjectLayer:
         if self.obj is None or state.grasp is not None:
             return state
         return replace(state, object_anchor=(float(time), pose))
+
+    def compact(self, state: TeleopState, before: float) -> TeleopState:
+        """``state`` without the history no plan from ``before`` on reads
+        (:func:`wbmpc.object_layer.history.compact`: the same plans, a state that does
+        not grow with the session)."""
+        return compact(state, before, self.c.gait.step_period)
 
     def hold_object(self, state: TeleopState, pose: Pose2D, time: float) -> TeleopState:
         """``state`` with the grasped object brought to ``pose`` (measured, in the plan's
@@ -217,71 +204,6 @@ class ObjectLayer:
             )
         plan, rest = self.plan(state), self.rest_time(state)
         return plan.robot_pose(rest), plan.object_pose(rest)
-
-    @staticmethod
-    def _first_after(records, since: float | None, keep=lambda r: True) -> int:
-        """Index of the last record kept by ``keep`` whose knot is before ``since`` (the
-        window's first), or 0 without a window or such a record."""
-        if since is None:
-            return 0
-        for i in range(len(records) - 1, -1, -1):
-            if records[i].knot_time < since and keep(records[i]):
-                return i
-        return 0
-
-    def _track(self, state: TeleopState, robot: bool, since: float | None = None) -> PoseTrack:
-        """p_R† (``robot``) or p_O† through the records' knots; with ``since``, from the
-        last knot before it (the same track after that knot)."""
-        tau = self.c.gait.step_period
-        pose = state.initial_robot if robot else self.obj.pose  # type: ignore[union-attr]
-        knots = [(state.start_time, pose)]
-        records = state.steps
-        if not robot and state.object_anchor is not None:  # seen there: that is its history
-            knots = [state.object_anchor]
-            later = len(records)
-            while later > 0 and records[later - 1].knot_time > state.object_anchor[0]:
-                later -= 1
-            records = records[later:]
-            if state.object_held is not None:
-                knots.append(state.object_held)
-                return PoseTrack(knots)
-        first = self._first_after(records, since, lambda r: robot or r.mode is Mode.OBJECT)
-        if first > 0:
-            r = records[first]
-            knots = [(r.knot_time, r.robot if robot else r.adjusted)]
-            records = records[first + 1 :]
-        for r in records:
-            if not robot and r.mode is not Mode.OBJECT:
-                continue
-            hold = max(r.knot_time - tau, knots[-1][0])
-            if hold > knots[-1][0]:
-                knots.append((hold, knots[-1][1]))
-            knots.append((r.knot_time, r.robot if robot else r.adjusted))
-        return PoseTrack(knots)
-
-    def _rectangles(self, state: TeleopState, since: float | None = None):
-        """``(start, control rectangle)`` per record after the standing one; with
-        ``since``, from the last record whose knot is before it."""
-        tau = self.c.gait.step_period
-        later, previous_knot = [], -np.inf
-        records = state.steps
-        start = self._first_after(records, since)
-        if start > 0:  # the standing rectangle and the records before ``start`` are over
-            previous_knot = records[start - 1].knot_time
-            records = records[start:]
-        for r in records:
-            # The first step of a walk takes over when the object starts moving (the CoM
-            # starts leaning into the hand force); later ones at mid-swing.
-            first = previous_knot < r.knot_time - tau - 1e-9
-            later.append((r.knot_time - (tau if first else tau / 2.0), r.rectangle))
-            previous_knot = r.knot_time
-        if later and len(records) < len(state.steps):
-            return tuple(later)
-        feet = [self.c.foot.centre(state.initial_left), self.c.foot.centre(state.initial_right)]
-        standing = control_rectangle(
-            feet[0], feet[1], state.initial_robot.yaw, self.c.control_margin
-        )
-        return ((state.start_time, standing), *later)
 
     # ----------------------------------------------------------------- cycle
     def step(

@@ -51,6 +51,8 @@ from wbmpc.wholebody.multibody_zmp import zmp_error
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoReference
 from wbmpc.wholebody.types import IKTargets, sole_pose
 
+HISTORY_KEPT = 1.0  # s: the object layer's state keeps what a plan from now - this reads
+
 
 class Planner:
     """Object layer + torso QP + whole-body IK, re-planned every command period.
@@ -193,7 +195,9 @@ class Planner:
             state = replace(state, teleop=held)
         teleop, cycle = self.layer.step(state.teleop, command, now, self.force_bound)
         # Steps that landed long before now are folded into the initial feet: the same
-        # plan from now on, without rebuilding the whole history every cycle.
+        # plan from now on, without rebuilding the whole history every cycle; and the
+        # state keeps no more of it than a plan from HISTORY_KEPT s before now reads.
+        teleop = self.layer.compact(teleop, now - HISTORY_KEPT)
         plan = self.layer.plan(teleop, window_from=now)
         return self._horizon(state, teleop, plan, cycle, now, begin, self.torso)
 
