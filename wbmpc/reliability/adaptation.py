@@ -14,7 +14,8 @@ heavier: pushing with 85 N") and ``F_0 <- F``.
 
 :class:`AdaptationRecord` keeps, every check (10 ms) while both hands hold the table,
 the plan's table speed ``s_p``, the measured one along the plan ``s_m`` (m/s), the
-hands' measured push along the plan ``F_m`` and the planned one ``F_p`` (N). For each
+hands' measured push along the plan ``F_m`` and the planned one along the plan ``F_p``
+(N, :meth:`ForceWatch.cycle`). For each
 step of the table (a ``friction_change`` or ``load_change`` fault at ``t_s``)
 :meth:`~AdaptationRecord.step_metrics` gives
 
@@ -64,14 +65,21 @@ class ForceWatch:
         self._cycles, self._sign = 0, 0  # cycles in a row the change held, its sign
 
     def cycle(self, now: float, plan, model: ForceModel) -> float | None:
-        """The planned push now (N; None without a grasp or planned motion)."""
+        """The planned push now along the plan's table velocity (N; None without a grasp
+        or planned motion): the component :class:`AdaptationRecord` compares with the
+        measured push along the plan. Not its norm: that also holds the lateral residual
+        of the latest reading (:func:`~wbmpc.force.model.friction_prediction`), whose
+        gait ripple (8-13 N rms at 0.1 m/s) put the norm 2-4 N above the push along the
+        plan, 10-15 % of a 23 N push, with the friction model exact along it."""
         if plan.grasp is None or plan.object_track is None:
             self.told = None
             return None
         motion = PlannedMotion.from_plan(plan, np.array([now]))
-        if float(np.hypot(*motion.velocity[0, :2])) < 1e-3:
+        velocity = motion.velocity[0, :2]
+        speed = float(np.hypot(*velocity))
+        if speed < 1e-3:
             return None
-        push = float(np.hypot(*model.predict(motion).force[0]))
+        push = float(model.predict(motion).force[0] @ velocity) / speed
         need = float(np.hypot(*model.law_force(motion)[0]))  # the table, not the last reading
         if self.told is None:
             self.told = need
