@@ -105,24 +105,33 @@ def drop_resistance(speed: np.ndarray, push: np.ndarray, mass: float, period: fl
     plan, one per check ``period`` s apart, oldest first; ``a_k = (v_k - v_{k-1}) / period``
     at the speed ``(v_k + v_{k-1}) / 2`` between the two, pushed with ``F_k``.
     The checks fitted are the latest run of checks in a row that slow the table at least
-    ``DROP_DECEL`` at a speed within ``DROP_BAND`` of ``plan_speed`` (m/s): at least
-    ``DROP_SAMPLES`` of them, spanning ``DROP_SPREAD`` of the plan's speed (a walking
-    ripple earlier, a table that stops in one check, or a table that never moved, give no
-    fit).
+    ``DROP_DECEL`` at a speed within ``DROP_BAND`` of ``plan_speed`` (m/s), of at least
+    ``DROP_SAMPLES`` checks spanning ``DROP_SPREAD`` of the plan's speed (a table that
+    stops in one check, or a table that never moved, give no fit). Shorter runs after it
+    are passed over: a table creeping at the limit after its drop jitters by 0.5-1 cm/s
+    in single checks (friction x6 at Δt = 50 ms: at 1 % of the plan's speed, inside the
+    band), and taken as the latest run they hid the drop, 0.3 s before.
     """
     v = np.asarray(speed, dtype=float)
     accel = np.diff(v) / period
     v, force = (v[1:] + v[:-1]) / 2.0, np.asarray(push, dtype=float)[1:]
     low, high = DROP_BAND
     slowing = (accel <= -DROP_DECEL) & (v >= low * plan_speed) & (v <= high * plan_speed)
-    if not slowing.any():
-        return None
-    end = int(np.nonzero(slowing)[0][-1])  # the latest run of such checks: the drop
-    start = end
-    while start > 0 and slowing[start - 1]:
-        start -= 1
-    sel = slice(start, end + 1)
-    if end + 1 - start < DROP_SAMPLES or np.ptp(v[sel]) < DROP_SPREAD * plan_speed:
+    sel = None
+    end = slowing.size - 1
+    while end >= 0:  # the latest run of such checks that can be fitted: the drop
+        if not slowing[end]:
+            end -= 1
+            continue
+        start = end
+        while start > 0 and slowing[start - 1]:
+            start -= 1
+        run = slice(start, end + 1)
+        if end + 1 - start >= DROP_SAMPLES and np.ptp(v[run]) >= DROP_SPREAD * plan_speed:
+            sel = run
+            break
+        end = start - 1  # too short or too narrow (a creeping table's jitter): further back
+    if sel is None:
         return None
     resistance = force[sel] - mass * accel[sel]
     c, b = np.polyfit(v[sel], resistance, 1)
