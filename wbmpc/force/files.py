@@ -94,6 +94,9 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
                 "stall_push": model.stall_push,
                 "push_mean": list(model.push_mean),
                 "push_slow": list(model.push_slow),
+                "push_hold": list(model.push_hold),
+                "probing": model.probing,
+                "probe_from": model.probe_from,
                 "moving_since": model.moving_since,
                 "moved_at": model.moved_at,
                 "moved_along": list(model.moved_along),
@@ -203,6 +206,9 @@ class RunTable(Schema):
     stall_push: float = 0.0
     push_mean: tuple[float, float] = (0.0, 0.0)
     push_slow: tuple[float, float] = (0.0, 0.0)
+    push_hold: tuple[float, float] = (0.0, 0.0)
+    probing: bool = False
+    probe_from: float = 0.0
     moving_since: float | None = None
     moved_at: float | None = None
     moved_along: tuple[float, float] = (0.0, 0.0)
@@ -278,6 +284,9 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
         stall_push=run.stall_push,
         push_mean=tuple(run.push_mean),
         push_slow=tuple(run.push_slow),
+        push_hold=tuple(run.push_hold),
+        probing=run.probing,
+        probe_from=run.probe_from,
         moving_since=run.moving_since,
         moved_at=run.moved_at,
         moved_along=tuple(run.moved_along),

@@ -27,6 +27,8 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   of motion; shorter runs of outliers are dropped.
 * Until a channel has ``min_samples`` over ``min_span`` seconds (after a start
   from nothing or a reset) the model predicts that channel reactively.
+* A still table's push, held over the plan as its residual (:meth:`predict`), is the
+  push filtered over ``HOLD_FILTER`` s, not the latest 10 ms reading.
 * A tracked operating point (issue 25: a table that got harder, or easier, to push)
   follows a step of the friction within ``track_time`` instead of the RLS's ``T_f``:
   each moving sample, once the table has moved for ``track_time`` (a start's push
@@ -44,7 +46,13 @@ so the memory is ``T_f`` seconds whatever the sample rate. Guards:
   the other way (a reversal) (it needs m a to
   start, and a start is no stall), the Coulomb rises at
   ``stall_ramp`` N/s for as long as the table stays still and the hands push at least
-  as hard as when it stalled (less ``stall_margin``). It and every
+  as hard as when it stalled (less ``stall_margin``). When the table breaks free (its
+  first moving sample after that rise) the tracked point is put at the push it yielded
+  to (along its motion, filtered over 50 ms; no lower than the Coulomb the rise began
+  from): the ramp runs ahead of the hands by the loop's delay (at Δt = 50 ms it had
+  reached the 120 N limit for a table that broke free at 100 N and needed 80, and the
+  extra 40 N for the 0.4 s before tracking set in threw the table 15 mm past its
+  plan). It and every
   predicted force stay within ``max_force`` (the largest push the balance allows), so
   the planner pushes harder until the table yields, and no harder than balance allows.
 """
@@ -79,6 +87,9 @@ PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
 #: s: ``push_slow`` is the push filtered over this (the gait's 1-3 Hz ripple mostly out):
 #: what :func:`wbmpc.force.bound.force_bound` judges a push at the balance's limit on
 SLOW_FILTER = 0.3
+#: s: a still table's push held over the plan (its reactive residual) is the push filtered
+#: over this, the paper's Δt (its reactive baseline held a reading for 0.15 s)
+HOLD_FILTER = 0.15
 
 
 def _low_pass(
@@ -248,10 +259,13 @@ class OnlineForceModel(ForceModel):
     stall_push: float = 0.0  # N: the filtered push when that run began
     push_mean: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over PUSH_FILTER
     push_slow: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over SLOW_FILTER
+    push_hold: tuple[float, float] = (0.0, 0.0)  # N, the force filtered over HOLD_FILTER
     moving_since: float | None = None  # s: the start of the current run of motion
     moved_at: float | None = None  # s: the latest moving sample
     moved_along: tuple[float, float] = (0.0, 0.0)  # its direction of motion (unit)
     mass: float = 0.0  # kg: the table's, whose m a the push carries too (0: left in)
+    probing: bool = False  # the stall's ramp raised the Coulomb since the table last moved
+    probe_from: float = 0.0  # N: the Coulomb that ramp rose from
     name = "online"
 
     @classmethod
@@ -290,9 +304,12 @@ class OnlineForceModel(ForceModel):
             stall_push=0.0,
             push_mean=(0.0, 0.0),
             push_slow=(0.0, 0.0),
+            push_hold=(0.0, 0.0),
             moving_since=None,
             moved_at=None,
             moved_along=(0.0, 0.0),
+            probing=False,
+            probe_from=0.0,
         )
 
     @property
@@ -382,8 +399,9 @@ class OnlineForceModel(ForceModel):
         mean = _low_pass(self.push_mean, (fx, fy), step, PUSH_FILTER)
         push = math.hypot(*mean)  # the push filtered over ~PUSH_FILTER: no ripple
         slow = _low_pass(self.push_slow, (fx, fy), step, SLOW_FILTER)
+        hold = _low_pass(self.push_hold, (fx, fy), step, HOLD_FILTER)
         keep = {"stall_time": None, "stall_since": None, "push_mean": mean,
-                "push_slow": slow}  # fmt: skip
+                "push_slow": slow, "push_hold": hold}  # fmt: skip
         if speed < s.stall_speed:
             keep["moving_since"] = None
             # a stall starts with a push over the Coulomb in use and goes on while the hands
@@ -405,10 +423,23 @@ class OnlineForceModel(ForceModel):
                 return {**keep, "stall_time": sample.time, "stall_since": since}
             raised = min(used + s.stall_ramp * dt, s.max_force)  # f̄ - ĉ s̄ rises at the ramp
             c = max(self.params.viscous, 0.0)
+            start = self.probe_from if self.probing else used
             return {**keep, "track_force": raised + c * speed, "track_speed": speed,
-                    "stall_time": sample.time, "stall_since": since}  # fmt: skip
+                    "stall_time": sample.time, "stall_since": since, "probing": True,
+                    "probe_from": start}  # fmt: skip
         moving = self.moving_since if self.moving_since is not None else sample.time
-        keep.update(moving_since=moving, moved_at=sample.time, moved_along=(vx / speed, vy / speed))
+        keep.update(moving_since=moving, moved_at=sample.time, moved_along=(vx / speed, vy / speed),
+                    probing=False)  # fmt: skip
+        if self.probing and force is not None:
+            # break-free (the first moving sample: a still one cleared moving_since): the
+            # table yielded to the push the hands gave along its motion, filtered over
+            # PUSH_FILTER (its m a in it too: an upper bound), not to the probe's Coulomb,
+            # which ran ahead of it by the loop's delay (the hands follow the plan's force
+            # a cycle later); no lower than the Coulomb the probe rose from (a reading
+            # swung by the plan switch is no measure of the table)
+            yielded = max((mean[0] * vx + mean[1] * vy) / speed, self.probe_from)
+            if yielded < force:
+                keep.update(track_force=yielded, track_speed=speed)
         if sample.time - moving < s.track_time - 1e-9:  # starting: the push carries m a too
             return keep
         # braking (< 0) too: the mean must not be biased; less the table's m a
@@ -423,6 +454,11 @@ class OnlineForceModel(ForceModel):
             )
         return {**keep, "track_force": force, "track_speed": tracked_speed,
                 "stall_time": sample.time}  # fmt: skip
+
+    def _still(self, sample: WrenchSample) -> bool:
+        """The table is still at ``sample`` in the sense of the residual (below the
+        prior's ``min_speed``)."""
+        return float(np.hypot(*sample.velocity[:2])) < self.prior.min_speed
 
     def law_force(self, motion: PlannedMotion) -> FloatArray:
         """Eq. 8 with the current estimate (within ``max_force``) once the translation
@@ -443,7 +479,23 @@ class OnlineForceModel(ForceModel):
     def predict(
         self, motion: PlannedMotion, measured: WrenchSample | None = None
     ) -> ForcePrediction:
+        """Eq. 8 with the current estimate plus the residual of ``measured`` (default: the
+        latest sample; :func:`~wbmpc.force.model.friction_prediction`), within
+        ``max_force``. A still table's residual is all of its push, held over the plan:
+        from this model's latest sample that is the push filtered over ``HOLD_FILTER`` s
+        (:attr:`push_hold`), not the one 10 ms reading taken just before the request.
+        Held from plan to plan, that reading made the plan's push a sampled integrator
+        of the hands' Eq. 9 push (plan <- last reading, reading = plan + k e on a table
+        lagging the plan by e), one step per cycle: three times as fast at Δt = 50 ms as
+        at 150 ms. On a stuck table (friction x6) the reading swings -360..+460 N at the
+        plan switches; the plan then pushed the wrong way every 50 ms, the stall's probe
+        and the jam detector never saw the push settle at the limit, and once the robot
+        stopped, the hands dragged the stalled table on. Filtered over a time in seconds,
+        the hold follows the push at one rate whatever the command period."""
+        own = measured is None and self.latest is not None
         measured = self._measured(measured)
+        if own and measured is not None and self._still(measured):
+            measured = replace(measured, force=np.array(self.push_hold, dtype=float))
         model = friction_prediction(self.params, motion, measured)
         lin_ready = self.translation.ready(self.settings)
         rot_ready = self.rotation.ready(self.settings)
