@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from wbmpc.force.model import FrictionForceModel, FrictionParams, WrenchSample
+from wbmpc.force.model import FrictionForceModel, FrictionParams, PlannedMotion, WrenchSample
 from wbmpc.reliability.adaptation import (
     ADAPTED_ERROR,
     ERROR_WINDOW,
@@ -54,6 +54,18 @@ def test_a_heavier_table_is_told_once_after_it_held_for_some_cycles():
     for k in range(WATCH_CYCLES):
         watch.cycle(3.0 + 0.15 * k, PLAN, NOMINAL)
     assert events[-1].message == "the table got lighter: pushing with 23 N"
+
+
+def test_the_planned_push_is_the_one_along_the_plan_without_the_lateral_residual():
+    """The plan holds the lateral residual of the latest reading (the gait's ripple);
+    the record compares the planned push with the measured one along the plan, so the
+    planned one is along the plan too: 23 N, not |(23, 7)| = 24 N."""
+    reading = WrenchSample(
+        time=0.0, velocity=np.array([0.1, 0.0, 0.0]), force=np.array([30.0, 7.0])
+    )
+    model = NOMINAL.observe(reading)
+    assert np.hypot(*model.predict(PlannedMotion.from_plan(PLAN, np.array([0.0]))).force[0]) > 24.0
+    assert ForceWatch([]).cycle(0.0, PLAN, model) == pytest.approx(23.0)
 
 
 def test_a_start_push_read_before_the_table_moves_is_not_a_lighter_table():

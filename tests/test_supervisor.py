@@ -78,6 +78,22 @@ def test_a_ripple_before_the_drop_is_not_fitted():
     assert n <= 12 and c == pytest.approx(180.0, abs=5.0) and b == pytest.approx(120.0, abs=1.0)
 
 
+def test_a_creeping_tables_jitter_after_the_drop_does_not_hide_it():
+    """At the limit a stalled table creeps and jitters by 0.5-1 cm/s in single checks
+    (friction x6 at Δt = 50 ms: 1 % of the plan's speed, inside the drop's band): those
+    lone slowing checks come after the drop, and the drop is still the one fitted."""
+    push = _pushes(10, 12, 0, 0.0)
+    drop = _table(180.0, 120.0, push[10:])
+    creep = np.array([0.002, 0.014, 0.008, 0.010, 0.008, 0.001, 0.013, 0.016, 0.009, 0.014])
+    speed = np.r_[np.full(10, PLAN), drop, creep]
+    push = np.r_[push, np.full(creep.size, 125.0)]
+    n, c, b = drop_resistance(speed, push, MASS, CHECK, PLAN)
+    assert n >= DROP_SAMPLES
+    assert c == pytest.approx(180.0, abs=5.0) and b == pytest.approx(120.0, abs=1.0)
+    assert drop_resistance(speed[-creep.size - 1 :], push[-creep.size - 1 :], MASS, CHECK,
+                           PLAN) is None  # fmt: skip  # the jitter alone is no drop
+
+
 @pytest.mark.parametrize(
     "speed",
     [
