@@ -53,7 +53,7 @@ import numpy as np
 from wbmpc.core.errors import InjectedSolverFailure
 from wbmpc.core.events import Event, Kind
 from wbmpc.force.model import ForceModel
-from wbmpc.force.online import MAX_PUSH
+from wbmpc.force.rls import MAX_PUSH
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
 from wbmpc.reliability.adaptation import STEP_KINDS, AdaptationRecord, ForceWatch, worst
 from wbmpc.reliability.bias import BiasDetector
@@ -243,7 +243,7 @@ class RunGuard:
     in the world) and ``grasped()`` (both hands hold it); ``has_object`` (the scenario
     has a table); ``force_model()``: the force model the planner uses now (None: no
     force-model events); ``max_push`` (N): the largest push the balance allows (default
-    :data:`wbmpc.force.online.MAX_PUSH`).
+    :data:`wbmpc.force.rls.MAX_PUSH`).
     """
 
     def __init__(self, faults, events: list, *, executor, scene, source: CommandSource,
