@@ -179,7 +179,8 @@ class ObjectLayer:
         jump there is more than the IK can follow). Until the next grasp."""
         if self.obj is None or state.grasp is None:
             return state
-        now = self.plan(state, window_from=time).object_pose(time)
+        tau = self.c.gait.step_period  # p_O† at ``time``, as a plan from ``time`` has it
+        now = pose_track(state, self.obj.pose, tau, since=time - 2 * tau, robot=False)(time)
         lim = self.c.teleop
         ramp = max(
             float(np.hypot(pose.x - now.x, pose.y - now.y)) / lim.max_linear_speed,

@@ -190,7 +190,7 @@ class Planner:
         table = self.table_in_plan
         if table is not None and state.teleop.grasp is None:
             state = replace(state, teleop=self.layer.reanchor(state.teleop, table, now))
-        if self.table_stuck is not None and state.teleop.grasp is not None:
+        if self.table_stuck is not None:  # (hold_object leaves free hands' table alone)
             held = self.layer.hold_object(state.teleop, self.table_stuck, now)
             state = replace(state, teleop=held)
         teleop, cycle = self.layer.step(state.teleop, command, now, self.force_bound)
