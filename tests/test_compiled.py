@@ -63,7 +63,7 @@ def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> 
     ref, q, com = standing(scene, robot)
     fast, _, _ = standing(scene, robot)
     refs, velocity, feet, qs, forces, box = inputs(q, com, ref, n)
-    compiled = CompiledExecutor(fast, FOOT, 100.0)
+    compiled = CompiledExecutor(fast, FOOT)
     compiled.load()
     compiled.set_drift(Pose2D(0.0, 0.0, 0.0))
     cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], n, axis=0),

@@ -41,7 +41,7 @@ def executor() -> BalanceExecutor:
 
 @pytest.fixture(scope="module")
 def compiled(executor: BalanceExecutor) -> CompiledExecutor:
-    return CompiledExecutor(executor, (0.1, 0.12, 0.065), executor.config.sole_loaded)
+    return CompiledExecutor(executor, (0.1, 0.12, 0.065))
 
 
 def soles_of(executor, compiled) -> np.ndarray:

@@ -310,8 +310,7 @@ class Runner:
         compiled = self.compiled
         if compiled is None:  # after the settle's reference ticks: take their state over
             foot = loop.constants.foot
-            sole_loaded = ex.config.sole_loaded
-            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), sole_loaded)
+            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width))
             compiled.load()
             compiled.set_drift(self.drift)
             self.compiled = compiled

@@ -109,11 +109,11 @@ def prepare_kernel(say=None) -> float:
 class CompiledExecutor:
     """Runs :class:`BalanceExecutor`'s tick through :func:`tick_kernel` (same results).
 
-    ``foot`` (front, back, half width; m) and ``sole_loaded`` (N) are the sole margin's
+    ``foot`` (front, back, half width; m) is the sole margin's, and the executor's
+    ``config.sole_loaded`` (N) the load it and the feet drift skip a sole under
     (``loop.closed_loop.ClosedLoop.sole_margin``)."""
 
-    def __init__(self, executor: BalanceExecutor, foot: tuple[float, float, float],
-                 sole_loaded: float):  # fmt: skip
+    def __init__(self, executor: BalanceExecutor, foot: tuple[float, float, float]):
         ex, c = executor, executor.config
         self.executor = ex
         self.model, self.data = ex.scene.model, ex.data
@@ -133,7 +133,7 @@ class CompiledExecutor:
             imp.max_horizontal_offset, imp.max_vertical_offset, c.zmp_filter_time
         )  # fmt: skip
         p[[k.P_CONTACT_MIN, k.P_SOLE_LOADED, k.P_MAPS_TOLERANCE]] = (
-            CONTACT_FORCE_MIN, sole_loaded, MAPS_TOLERANCE
+            CONTACT_FORCE_MIN, c.sole_loaded, MAPS_TOLERANCE
         )  # fmt: skip
         p[k.P_FOOT : k.P_FOOT + 3] = foot
         p[k.P_HAND_DAMPING] = c.hand_damping
