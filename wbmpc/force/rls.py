@@ -103,8 +103,8 @@ class RLSChannel:
         return self.identified or (self.accepted >= s.min_samples and span >= s.min_span)
 
     def _rls(self, t: float, x: float, y: float, s: OnlineSettings) -> RLSChannel:
-        """One RLS step (module docstring), in scalars: ``P = [[a, b], [b, d]]``, ``x = [x, 1]``;
-        clears any run of outliers."""
+        """One RLS step (:mod:`wbmpc.force.online`'s docstring), in scalars:
+        ``P = [[a, b], [b, d]]``, ``x = [x, 1]``; clears any run of outliers."""
         dt = 0.0 if self.last_time is None else max(t - self.last_time, 0.0)
         lam = math.exp(-dt / s.forgetting_time)
         a, b, d = self.covariance
