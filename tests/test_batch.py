@@ -23,7 +23,7 @@ def replans(robot):
     """Per case: a cold horizon, then the next replan's arguments (one command period
     later, from the first horizon's sample there, its CoM reference moved 2 mm ahead):
     the closed loop's situation, seeded samples whose targets moved."""
-    ik = WholeBodyIK(robot)
+    ik = WholeBodyIK(robot, compiled=False)
     out = {}
     for name in CASES:
         case = make_case(name, ik)
@@ -47,7 +47,7 @@ def _replan(ik, args, batched):
 
 @pytest.mark.parametrize("name", CASES)
 def test_batched_horizon_equals_sequential(robot, replans, name, monkeypatch):
-    ik = WholeBodyIK(robot)
+    ik = WholeBodyIK(robot, compiled=False)
     sequential = _replan(ik, replans[name], batched=False)
     taken = []
     accepts = batch.FirstStep.accepts
@@ -70,7 +70,7 @@ def test_batched_horizon_equals_sequential(robot, replans, name, monkeypatch):
 
 def test_batched_default_follows_the_ik(robot, replans):
     args = replans["grasped_push"]
-    on = WholeBodyIK(robot, batched=True)
+    on = WholeBodyIK(robot, batched=True, compiled=False)
     np.testing.assert_array_equal(
         _replan(on, args, None).trajectory.q, _replan(on, args, True).trajectory.q
     )
@@ -79,7 +79,7 @@ def test_batched_default_follows_the_ik(robot, replans):
 def test_first_steps_are_the_backend_optimum(robot, replans):
     """Each batched dq is the DAQP solution of the same QP (its box the position limits
     from the seed and a wide velocity budget), an active position bound included."""
-    ik = WholeBodyIK(robot)
+    ik = WholeBodyIK(robot, compiled=False)
     case, first, _, moved, _ = replans["grasped_push"]
     seeds = list(first.trajectory.q[1:])
     targets = targets_along(case.plan, moved, first.trajectory.times[1:], case.grasp, case.obj)
@@ -101,7 +101,7 @@ def test_first_steps_are_the_backend_optimum(robot, replans):
 def test_a_wrong_prediction_goes_to_the_backend(robot, replans):
     """A box that excludes the batched dq is refused by accepts; the backend's solution
     of that box then differs from the batch's (the batch was not the optimum there)."""
-    ik = WholeBodyIK(robot)
+    ik = WholeBodyIK(robot, compiled=False)
     case, first, _, moved, _ = replans["step_in_place"]
     targets = targets_along(case.plan, moved, first.trajectory.times[1:2], case.grasp, case.obj)
     (step,) = first_steps(ik, [(first.trajectory.q[1], targets[0])])
@@ -121,7 +121,7 @@ def test_frozen_legs_exact_either_way(robot):
     (the stance rows see only the free-flyer): whatever the batch returns is DAQP's
     optimum when it passes the box, else the backend solves the QP."""
     ik = WholeBodyIK(robot, frozen_joints=robot.leg_joints())
-    case = make_case("grasped_push", WholeBodyIK(robot))
+    case = make_case("grasped_push", WholeBodyIK(robot, compiled=False))
     legs = [robot.joint_v_index(j) for j in robot.leg_joints()]
     for count in (4, 6):
         times = np.linspace(0.0, 0.5, count)

@@ -178,7 +178,8 @@ def solve_horizon(
     the first changed target on, every sample is solved (at least one step), starting
     from the old sample when a step from ``q_{k-1}`` may reach it
     (:meth:`WholeBodyIK.seed_bounds`), else from ``q_{k-1}``. Validation is the
-    same either way. ``batched`` (default ``ik.batched``): the seeded samples' first
+    same either way. ``batched`` (default ``ik.batched``, off for a compiled IK, whose
+    samples need no batch: :mod:`wbmpc.wholebody.compiled_ik`): the seeded samples' first
     steps assembled and solved at once (:mod:`wbmpc.wholebody.batch`: the same optimum of
     each QP, to the backend's tolerance), else one after another. ``hand_shift``
     (n, 2, 3) m moves the hands' targets at ``times`` (:func:`targets_along`).
@@ -200,7 +201,7 @@ def solve_horizon(
     q = np.array(q0, dtype=float)
     configurations = [q]
     every = targets_along(plan, torso, times, grasp, obj, hand_shift)
-    residuals = [ik.residuals(ik.kinematics(q), every[0])]
+    residuals = [ik.residuals_at(q, every[0])]
     iterations = [0]
     old = _warm_samples(warm_start, times)
     same = old[0] is not None and np.allclose(old[0][0], q, rtol=0.0, atol=1e-12)
@@ -209,7 +210,7 @@ def solve_horizon(
         guess, old_targets = previous if previous is not None else (None, None)
         same = same and guess is not None and targets.close_to(old_targets, SAME_TARGETS)
         kept.append(same)
-    batched = ik.batched if batched is None else batched
+    batched = (ik.batched and ik.compiled is None) if batched is None else batched
     first = [None] * len(kept)
     if batched:  # the seeded samples' first steps at once (wbmpc.wholebody.batch)
         seeded = [k for k, p in enumerate(old[1:]) if p is not None and not kept[k]]
@@ -222,7 +223,7 @@ def solve_horizon(
         guess = previous[0] if previous is not None else None
         if same:
             q, steps = guess, 0
-            residual = ik.residuals(ik.kinematics(q), targets)
+            residual = ik.residuals_at(q, targets)
         elif guess is not None and (box := ik.seed_bounds(guess, q, period)) is not None:
             q, residual, steps = ik.solve(
                 q, targets, period, settings.iterations_per_sample, guess, box, batch

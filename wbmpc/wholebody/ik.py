@@ -33,6 +33,7 @@ from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
 from wbmpc.qp import make_solver
 from wbmpc.wholebody.batch import FirstStep
+from wbmpc.wholebody.compiled_ik import CompiledSteps, supports
 from wbmpc.wholebody.limits import ConfigurationLimit
 from wbmpc.wholebody.solvers import IK_SOLVERS, QP_SETTINGS, SOLVERS, available_solvers
 from wbmpc.wholebody.stance import solve_linear, stance_correction
@@ -85,6 +86,10 @@ class WholeBodyIK:
             solves the first steps of its seeded samples in batch (default;
             :mod:`wbmpc.wholebody.batch`: the same optimum, to the QP's tolerance) or
             one sample after another (False: the reference path).
+        compiled: whether :meth:`solve` runs its steps compiled
+            (:mod:`wbmpc.wholebody.compiled_ik`: the same optimum of each QP, to the
+            backend's tolerance; the batch is then not needed); default for the "daqp"
+            backend with the default tasks. False: the Python reference.
     """
 
     def __init__(
@@ -96,6 +101,7 @@ class WholeBodyIK:
         tasks: tuple[Task, ...] | None = None,
         *,
         batched: bool = True,
+        compiled: bool | None = None,
     ):
         if solver not in SOLVERS:
             raise InvalidProblemError("solver", f"expected one of {SOLVERS}, got {solver!r}")
@@ -125,6 +131,9 @@ class WholeBodyIK:
         self._q_lower = robot.model.lowerPositionLimit[7:].copy()
         self._q_upper = robot.model.upperPositionLimit[7:].copy()
         self._eq_checked = np.empty(0)
+        if compiled is None:
+            compiled = solver == "daqp" and supports(self.tasks)
+        self.compiled = CompiledSteps(self) if compiled else None
 
     # -- kinematics and tasks ------------------------------------------------
     def kinematics(self, q: FloatArray) -> Kinematics:
@@ -184,6 +193,12 @@ class WholeBodyIK:
         """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`): the
         :meth:`residuals_of_terms` of :meth:`terms`, from the errors alone (every sample)."""
         return task_residuals(kin, targets)
+
+    def residuals_at(self, q: FloatArray, targets: IKTargets) -> TaskResiduals:
+        """:meth:`residuals` of ``targets`` at ``q`` (compiled when :attr:`compiled`)."""
+        if self.compiled is not None:
+            return self.compiled.residuals_at(q, targets)
+        return self.residuals(self.kinematics(q), targets)
 
     @staticmethod
     def residuals_of_terms(hard: list[TaskTerm], soft: list[TaskTerm]) -> TaskResiduals:
@@ -329,6 +344,8 @@ class WholeBodyIK:
         """The box of a first step from the seed ``q_next`` when :meth:`within_bounds`
         holds, else None (:meth:`ConfigurationLimit.reachable_bounds`): pass it to
         :meth:`solve` as ``box``."""
+        if self.compiled is not None:
+            return self.compiled.bounds(q_next, q_anchor, period, seeded=True)
         return self.limit.reachable_bounds(q_next, q_anchor, period)
 
     def solve(
@@ -353,6 +370,8 @@ class WholeBodyIK:
 
         Returns the configuration, its residuals and the number of steps.
         """
+        if first is None and self.compiled is not None:
+            return self.compiled.solve(q, targets, period, max_iterations, start, box)
         if max_iterations < 1:
             raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
         anchor = np.asarray(q, dtype=float).copy()
@@ -392,6 +411,15 @@ class WholeBodyIK:
         if not projected and residuals.stance > stance:  # rare: fresh Jacobians
             current, kin, residuals = self._projected(kin, targets, period, anchor)
         return current, residuals, iteration
+
+    def project_onto_stance(
+        self, q: FloatArray, targets: IKTargets, period: float, anchor: FloatArray
+    ) -> tuple[FloatArray, TaskResiduals]:
+        """``q`` projected onto the stance contacts (:meth:`_project`, fresh Jacobians)
+        and its residuals: what :meth:`solve` does when a step leaves the stance soles
+        off their contacts."""
+        current, _, residuals = self._projected(self.kinematics(q), targets, period, anchor)
+        return current, residuals
 
     def _projected(
         self, kin: Kinematics, targets: IKTargets, period: float, anchor: FloatArray

@@ -120,12 +120,6 @@ class IKTargets:
             raise InvalidProblemError("torso_yaw", f"not finite: {self.torso_yaw}")
         if not (self.left_contact or self.right_contact):
             raise InvalidProblemError("contact", "at least one sole must support the robot")
-        placements = {
-            name: pin.SE3(getattr(self, name))
-            for name in ("left_sole", "right_sole", "left_hand", "right_hand")
-            if getattr(self, name) is not None
-        }
-        object.__setattr__(self, "_placements", placements)
 
     @classmethod
     def sequence(
@@ -159,15 +153,10 @@ class IKTargets:
             raise InvalidProblemError("contact", "at least one sole must support the robot")
         out = []
         left, right = poses["left_sole"], poses["right_sole"]
-        hands = [(name, poses[name]) for name in ("left_hand", "right_hand") if name in poses]
         left_hand, right_hand = poses.get("left_hand"), poses.get("right_hand")
         flags, yaws = contacts.tolist(), yaw.tolist()
-        se3 = pin.SE3
         for k in range(n):
             target = cls.__new__(cls)  # values checked above: skip the per-target checks
-            placements = {"left_sole": se3(left[k]), "right_sole": se3(right[k])}
-            for name, stack in hands:
-                placements[name] = se3(stack[k])
             # one update instead of a frozen setattr per field (the same attributes)
             target.__dict__.update(
                 left_sole=left[k],
@@ -178,7 +167,7 @@ class IKTargets:
                 torso_yaw=yaws[k],
                 left_hand=None if left_hand is None else left_hand[k],
                 right_hand=None if right_hand is None else right_hand[k],
-                _placements=placements,
+                _placements=None,
             )
             out.append(target)
         return out
@@ -198,9 +187,22 @@ class IKTargets:
                 return False
         return True
 
+    def placements(self) -> dict[str, pin.SE3]:
+        """The targets that are set, by name (``"left_sole"``, ..., ``"right_hand"``), as
+        Pinocchio SE3s: made on first use (the compiled IK reads the arrays alone)."""
+        placements = self._placements
+        if placements is None:
+            placements = {
+                name: pin.SE3(pose)
+                for name in ("left_sole", "right_sole", "left_hand", "right_hand")
+                if (pose := getattr(self, name)) is not None
+            }
+            object.__setattr__(self, "_placements", placements)
+        return placements
+
     def placement(self, name: str) -> pin.SE3:
         """Target of ``name`` (e.g. ``"left_hand"``) as a Pinocchio SE3."""
-        return self._placements[name]
+        return self.placements()[name]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -306,7 +308,7 @@ def task_residuals(kin: Kinematics, targets: IKTargets) -> TaskResiduals:
     Jacobians): ``log6`` of the soles and hands, CoM offset, ``log3`` of the torso; the
     same norms as the IK's task terms give."""
     stance, swing, hands = [], [], []
-    goals, at = targets._placements, kin.placements
+    goals, at = targets.placements(), kin.placements
     log6 = pin.log6
     for sole, hand, contact in (
         ("left_sole", "left_hand", targets.left_contact),

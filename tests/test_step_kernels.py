@@ -1,0 +1,103 @@
+"""One IK step compiled (wbmpc.wholebody.step_kernels): the Python QP's matrices, the QP
+backend's optimum, and the stance correction and projection of the Python IK."""
+
+import numpy as np
+import pytest
+import qpsolvers
+
+from wbmpc.core.robot import load_robot
+from wbmpc.wholebody import step_kernels as sk
+from wbmpc.wholebody.cases import CASES, make_case
+from wbmpc.wholebody.horizon import solve_horizon
+from wbmpc.wholebody.ik import WholeBodyIK
+
+
+@pytest.fixture(scope="module")
+def setup():
+    robot = load_robot("talos")
+    python, compiled = WholeBodyIK(robot, compiled=False), WholeBodyIK(robot)
+    samples = []
+    for name in CASES:
+        case = make_case(name, python)
+        solution = solve_horizon(python, case.q0, case.plan, case.torso, 0.0, case.grasp,
+                                 case.obj)  # fmt: skip
+        samples += list(zip(solution.trajectory.q[:-1:3], solution.targets[1::3], strict=True))
+    return robot, python, compiled, samples
+
+
+def _assembled(compiled, q, targets):
+    c = compiled.compiled
+    kin, packed = c.kinematics(q), c.pack(targets)
+    nv = q.size - 1
+    h, lin, a, b = np.empty((nv, nv)), np.empty(nv), np.empty((12, nv)), np.empty(12)
+    m = sk.assemble(kin.poses, kin.jacobians, kin.com, kin.com_jacobian, packed.poses,
+                    packed.com, packed.yaw, packed.flags, c.weights, packed.posture_weight,
+                    kin.q, compiled.tasks[-1].posture, compiled.damping,
+                    h, lin, a, b)  # fmt: skip
+    return h, lin, a[:m], b[:m]
+
+
+def test_assembled_qp_is_the_python_one(setup):
+    robot, python, compiled, samples = setup
+    layouts = set()
+    for q, targets in samples:
+        h, lin, a, b = _assembled(compiled, q, targets)
+        problem = python.build_problem(*python.terms(python.kinematics(q), targets),
+                                       np.zeros(robot.nv), np.zeros(robot.nv))  # fmt: skip
+        scale = np.abs(problem.P).max()
+        np.testing.assert_allclose(h, problem.P, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(lin, problem.q, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(a, problem.A, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(b, problem.b, rtol=0, atol=1e-15)
+        layouts.add((len(b), targets.left_hand is not None))
+    assert len(layouts) >= 3  # single and double support, with and without hands
+
+
+def test_box_qp_finds_the_backend_optimum(setup):
+    robot, python, compiled, samples = setup
+    wrist = robot.joint_v_index("arm_left_7_joint")
+    bounded, statuses = 0, []
+    for i, (q, targets) in enumerate(samples):
+        q = q.copy()
+        if i % 2:  # a joint at its upper limit: that bound is active
+            q[wrist + 1] = robot.upper[wrist]
+        h, lin, a, b = _assembled(compiled, q, targets)
+        lb, ub = python.bounds(q, q, 0.05 if i % 3 else 0.002)  # 2 ms: speeds bind
+        dq = np.empty(robot.nv)
+        status = sk.box_qp(h, lin, np.ascontiguousarray(a), len(b), b, lb, ub, dq)
+        statuses.append(status)
+        if status != sk.QP_SOLVED:  # handed back to the backend (the caller's fallback)
+            continue
+        reference = python.solve_problem(qpsolvers.Problem(h, lin, None, None, a, b, lb, ub))
+        np.testing.assert_allclose(dq, reference, rtol=0, atol=1e-9)
+        assert np.all(dq >= lb) and np.all(dq <= ub)
+        bounded += int(np.sum((dq == lb) | (dq == ub)) > len(python.limit.held_v))
+    assert statuses.count(sk.QP_SOLVED) >= 0.8 * len(samples)
+    assert bounded >= len(samples) // 3  # QPs with active bounds beyond the held joints
+
+
+def test_box_qp_hands_a_singular_system_back():
+    nv = 8
+    a = np.zeros((12, nv))
+    a[0, 0] = a[1, 0] = 1.0  # two equal rows: A A^T singular
+    dq = np.empty(nv)
+    status = sk.box_qp(np.eye(nv), np.zeros(nv), a, 2, np.array([1.0, 1.0]),
+                       np.full(nv, -1.0), np.full(nv, 1.0), dq)  # fmt: skip
+    assert status == sk.QP_SINGULAR
+
+
+def test_stance_projection_is_the_least_norm_step(setup):
+    robot, python, compiled, samples = setup
+    c = compiled.compiled
+    for q, targets in samples[:6]:
+        kin, packed = c.kinematics(q), c.pack(targets)
+        a, b = np.empty((12, robot.nv)), np.empty(12)
+        m = sk.stance_rows(kin.poses, kin.jacobians, packed.poses, packed.flags, a, b)
+        hard = python.terms(python.kinematics(q), targets, stance_only=True)[0]
+        a_ref = np.vstack([t.jacobian for t in hard])
+        np.testing.assert_allclose(a[:m], a_ref, rtol=0, atol=1e-13)
+        dq = np.empty(robot.nv)
+        assert sk.least_norm_step(a, m, b, dq)
+        b_ref = -np.concatenate([t.error for t in hard])
+        expected = a_ref.T @ np.linalg.solve(a_ref @ a_ref.T, b_ref)
+        np.testing.assert_allclose(dq, expected, rtol=0, atol=1e-13)
