@@ -59,12 +59,12 @@ def test_frame_jacobians_are_pinocchios_local_ones(solved):
         kin, reference = compiled.kinematics(q), ik.kinematics(q)
         for f, role in enumerate(ROLES):
             np.testing.assert_allclose(
-                kin.poses[f], reference.placements[role].homogeneous, rtol=0, atol=1e-15
+                kin.poses[f], reference.placements[role].homogeneous, rtol=0, atol=1e-14
             )
             np.testing.assert_allclose(
                 kin.jacobians[f], reference.jacobians[role], rtol=0, atol=1e-13
             )
-        np.testing.assert_array_equal(kin.com, reference.com)
+        np.testing.assert_allclose(kin.com, reference.com, rtol=0, atol=1e-15)
 
 
 def test_residuals_are_the_python_ones(solved):

@@ -1,5 +1,5 @@
 """One IK step compiled (wbmpc.wholebody.step_kernels): the Python QP's matrices, the QP
-backend's optimum, and the stance correction and projection of the Python IK."""
+backend's optimum."""
 
 import numpy as np
 import pytest
@@ -84,20 +84,3 @@ def test_box_qp_hands_a_singular_system_back():
     status = sk.box_qp(np.eye(nv), np.zeros(nv), a, 2, np.array([1.0, 1.0]),
                        np.full(nv, -1.0), np.full(nv, 1.0), dq)  # fmt: skip
     assert status == sk.QP_SINGULAR
-
-
-def test_stance_projection_is_the_least_norm_step(setup):
-    robot, python, compiled, samples = setup
-    c = compiled.compiled
-    for q, targets in samples[:6]:
-        kin, packed = c.kinematics(q), c.pack(targets)
-        a, b = np.empty((12, robot.nv)), np.empty(12)
-        m = sk.stance_rows(kin.poses, kin.jacobians, packed.poses, packed.flags, a, b)
-        hard = python.terms(python.kinematics(q), targets, stance_only=True)[0]
-        a_ref = np.vstack([t.jacobian for t in hard])
-        np.testing.assert_allclose(a[:m], a_ref, rtol=0, atol=1e-13)
-        dq = np.empty(robot.nv)
-        assert sk.least_norm_step(a, m, b, dq)
-        b_ref = -np.concatenate([t.error for t in hard])
-        expected = a_ref.T @ np.linalg.solve(a_ref @ a_ref.T, b_ref)
-        np.testing.assert_allclose(dq, expected, rtol=0, atol=1e-13)

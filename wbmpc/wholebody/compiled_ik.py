@@ -1,15 +1,16 @@
 """The whole-body IK's samples with their arithmetic compiled (issue 22).
 
 :class:`CompiledSteps` runs :meth:`WholeBodyIK.solve <wbmpc.wholebody.ik.WholeBodyIK.solve>`
-with the same steps, stopping rule and projections, but with each step's task terms, QP
-(assembled and solved on a primal active set), stance correction and residuals in one
-or two compiled calls (:mod:`wbmpc.wholebody.step_kernels`, :mod:`wbmpc.wholebody.ik_kernels`)
-over arrays read from Pinocchio once per configuration (:class:`FrameKinematics`). A QP
+with the same steps, stopping rule and projections, each iteration in two compiled calls
+(:mod:`wbmpc.wholebody.iteration_kernels`): the task terms and the QP, assembled and
+solved on a primal active set; then the step taken, the stance correction, the
+kinematics (:mod:`wbmpc.wholebody.fk_kernels`, Pinocchio's numbers for a tree of a free
+flyer and revolute joints) and the residuals at the result (:class:`FrameKinematics`). A QP
 the active set does not settle goes to the IK's backend, as every step does in the
 Python path, so both give the same optimum of each QP to the backend's tolerance; the
 Python path stays the reference (``WholeBodyIK(..., compiled=False)``,
 ``tests/test_compiled_ik.py``). Only the default tasks are compiled
-(:func:`~wbmpc.wholebody.tasks.default_tasks`): an IK with other tasks runs in Python.
+(:func:`~wbmpc.wholebody.tasks.default_tasks`) of such a tree: another IK runs in Python.
 """
 
 from __future__ import annotations
@@ -24,7 +25,10 @@ import qpsolvers
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.wholebody import box_kernels as bk
+from wbmpc.wholebody import fk_kernels as fk
 from wbmpc.wholebody import ik_kernels as k
+from wbmpc.wholebody import iteration_kernels as ik_step
+from wbmpc.wholebody import stance_kernels as stk
 from wbmpc.wholebody import step_kernels as sk
 from wbmpc.wholebody.tasks import (
     ComTask,
@@ -63,8 +67,11 @@ class PackedTargets(NamedTuple):
     posture_weight: FloatArray
 
 
-def supports(tasks) -> bool:
-    """Whether ``tasks`` are the default tasks' layout (what the kernels compute)."""
+def supports(tasks, model: pin.Model | None = None) -> bool:
+    """Whether ``tasks`` are the default tasks' layout and ``model`` (when given) a tree
+    :mod:`~wbmpc.wholebody.fk_kernels` takes: what the kernels compute."""
+    if model is not None and not fk.compiles(model):
+        return False
     if len(tasks) != len(DEFAULT_LAYOUT) + 1 or not isinstance(tasks[-1], PostureTask):
         return False
     sides = ("left", "left", "right", "right")
@@ -83,9 +90,8 @@ class CompiledSteps:
         self.ik = ik
         robot = ik.robot
         self._model = robot.model
-        self._data = robot.new_data()
-        self._stance_data = robot.new_data()
         self._frames = tuple(robot.frame_ids[r] for r in ROLES)
+        self._tree = fk.KinematicTree.of(robot.model, self._frames)  # raises for other joints
         sole, hand, _, _, com, torso, posture = ik.tasks
         weights = np.zeros(k.W_SIZE)
         weights[k.W_SWING], weights[k.W_SWING_GAIN] = sole.weight, sole.gain
@@ -108,7 +114,9 @@ class CompiledSteps:
         self._a_eq, self._b_eq = np.empty((12, nv)), np.empty(12)
         self._dq, self._correction = np.empty(nv), np.empty(nv)
         self._residual = np.empty(8)
-        self._stance_poses = np.tile(np.eye(4), (4, 1, 1))
+        self._o_m_i = np.empty((robot.model.njoints, 4, 4))
+        self._world = np.zeros((6, nv))
+        self._work_poses = np.empty((5, 4, 4))
         self._q_lower = robot.model.lowerPositionLimit[7:].copy()
         self._q_upper = robot.model.upperPositionLimit[7:].copy()
         self._support = np.zeros((5, robot.nv), dtype=np.bool_)
@@ -129,25 +137,28 @@ class CompiledSteps:
 
     # -- values ------------------------------------------------------------------------
     def kinematics(self, q: FloatArray) -> FrameKinematics:
-        """:meth:`WholeBodyIK.kinematics` as arrays (the same Pinocchio calls), cached by
-        the bytes of ``q``."""
+        """:meth:`WholeBodyIK.kinematics` as arrays (:func:`~wbmpc.wholebody.fk_kernels.
+        frame_kinematics`), cached by the bytes of ``q``."""
         key = q.tobytes()
         cached = self._kinematics.get(key)
         if cached is not None:
             return cached
         if q.shape != (self._nq,) or not math.isfinite(float(q.sum())):
             raise InvalidProblemError("q", f"expected a finite ({self._nq},) vector")
-        model, data = self._model, self._data
-        pin.computeJointJacobians(model, data, q)
-        com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()
-        com = data.com[0].copy()
-        update = pin.updateFramePlacement
-        poses = np.array([update(model, data, fid).homogeneous for fid in self._frames])
-        jacobians = np.empty((5, 6, com_jacobian.shape[1]))
-        k.local_jacobians(data.J, self._support, poses, jacobians)
+        kin = self._new(q.copy())
+        fk.frame_kinematics(kin.q, *self._tree, self._support, self._o_m_i, self._world,
+                            kin.poses, kin.jacobians, kin.com, kin.com_jacobian)  # fmt: skip
+        return self._cached(key, kin)
+
+    def _new(self, q: FloatArray) -> FrameKinematics:
+        nv = self._world.shape[1]
+        return FrameKinematics(q, np.empty((5, 4, 4)), np.empty((5, 6, nv)), np.empty(3),
+                               np.empty((3, nv)))  # fmt: skip
+
+    def _cached(self, key: bytes, kin: FrameKinematics) -> FrameKinematics:
         if len(self._kinematics) >= CACHED:
-            del self._kinematics[next(iter(self._kinematics))]
-        kin = self._kinematics[key] = FrameKinematics(q.copy(), poses, jacobians, com, com_jacobian)
+            del self._kinematics[next(iter(self._kinematics))]  # oldest first
+        self._kinematics[key] = kin
         return kin
 
     def pack(self, targets: IKTargets) -> PackedTargets:
@@ -179,10 +190,12 @@ class CompiledSteps:
 
     def residuals(self, kin: FrameKinematics, packed: PackedTargets) -> TaskResiduals:
         """:meth:`WholeBodyIK.residuals` of ``packed`` at ``kin``."""
-        out = self._residual
         k.residual_values(kin.poses, kin.com, packed.poses, packed.com, packed.yaw,
-                          packed.flags, out)  # fmt: skip
-        stance, sp, so, hp, ho, ch, cv, to = out.tolist()
+                          packed.flags, self._residual)  # fmt: skip
+        return self._residuals_read()
+
+    def _residuals_read(self) -> TaskResiduals:
+        stance, sp, so, hp, ho, ch, cv, to = self._residual.tolist()
         return TaskResiduals(
             stance=stance, swing_position=sp, swing_orientation=so, hand_position=hp,
             hand_orientation=ho, com_horizontal=ch, com_vertical=cv, torso_orientation=to,
@@ -209,41 +222,34 @@ class CompiledSteps:
         return self.ik.limit.bounds(q, anchor, period)  # raises, naming the joints
 
     def _step(self, kin: FrameKinematics, packed: PackedTargets, lb, ub) -> tuple[FloatArray, int]:
-        """One step's ``dq`` (a fresh array) and its equality rows ``m``."""
-        h, c, a, b = self._hessian, self._linear, self._a_eq, self._b_eq
-        m = sk.assemble(
+        """One step's ``dq`` (in a work array) and its equality rows ``m``."""
+        h, c, a, b, dq = self._hessian, self._linear, self._a_eq, self._b_eq, self._dq
+        status, m = ik_step.step(
             kin.poses, kin.jacobians, kin.com, kin.com_jacobian, packed.poses, packed.com,
             packed.yaw, packed.flags, self.weights, packed.posture_weight, kin.q,
-            self._posture, self.ik.damping, h, c, a, b,
+            self._posture, self.ik.damping, lb, ub, h, c, a, b, dq,
         )  # fmt: skip
-        dq = self._dq
-        if sk.box_qp(h, c, a, m, b, lb, ub, dq) == sk.QP_SOLVED:
-            return dq.copy(), m
-        self.backend_steps += 1
-        problem = qpsolvers.Problem(h.copy(), c.copy(), None, None, a[:m].copy(),
-                                    b[:m].copy(), lb, ub)  # fmt: skip
-        return self.ik.solve_problem(problem), m
+        if status != sk.QP_SOLVED:
+            self.backend_steps += 1
+            problem = qpsolvers.Problem(h.copy(), c.copy(), None, None, a[:m].copy(),
+                                        b[:m].copy(), lb, ub)  # fmt: skip
+            dq[:] = self.ik.solve_problem(problem)
+        return dq, m
 
-    def _clip(self, q: FloatArray) -> FloatArray:
-        joints = q[7:]
-        np.minimum(np.maximum(joints, self._q_lower, out=joints), self._q_upper, out=joints)
-        return q
-
-    def _stance_corrected(self, q, dq, m, lb, ub, packed: PackedTargets) -> FloatArray:
-        """:func:`~wbmpc.wholebody.stance.stance_correction` of the stepped ``q``."""
-        model, data = self._model, self._stance_data
-        pin.forwardKinematics(model, data, q)
-        poses = self._stance_poses
-        for frame, flag in ((k.F_LEFT_SOLE, k.T_LEFT_CONTACT), (k.F_RIGHT_SOLE, k.T_RIGHT_CONTACT)):
-            if packed.flags[flag]:
-                fid = self._frames[frame]
-                poses[frame] = pin.updateFramePlacement(model, data, fid).homogeneous
-        tolerance = self.ik.settings.stance_foot_tolerance
-        correction = self._correction
-        if not sk.stance_correction(poses, packed.poses, packed.flags, self._a_eq, m, dq, lb,
-                                    ub, tolerance, correction):  # fmt: skip
-            return q
-        return self._clip(pin.integrate(model, q, correction))
+    def _advance(
+        self, kin, dq, correct, lb, ub, m, packed
+    ) -> tuple[FrameKinematics, TaskResiduals]:
+        """:func:`~wbmpc.wholebody.iteration_kernels.advance` from ``kin``: the stepped
+        (and, with ``correct``, stance-corrected) configuration's kinematics and residuals."""
+        new = self._new(np.empty(self._nq))
+        ik_step.advance(
+            kin.q, dq, correct, lb, ub, self._a_eq, m, self._q_lower, self._q_upper,
+            self.ik.settings.stance_foot_tolerance, packed.poses, packed.com, packed.yaw,
+            packed.flags, *self._tree, self._support, self._o_m_i, self._world,
+            self._work_poses, self._correction,
+            new.q, new.poses, new.jacobians, new.com, new.com_jacobian, self._residual,
+        )  # fmt: skip
+        return self._cached(new.q.tobytes(), new), self._residuals_read()
 
     def solve(
         self,
@@ -269,10 +275,8 @@ class CompiledSteps:
             lb, ub = self.bounds(kin.q, anchor, period) if box is None else box
             box = None
             dq, m = self._step(kin, packed, lb, ub)
-            current = self._clip(pin.integrate(self._model, kin.q, dq))
-            current = self._stance_corrected(current, dq, m, lb, ub, packed)
-            kin = self.kinematics(current)
-            residuals = self.residuals(kin, packed)
+            kin, residuals = self._advance(kin, dq, True, lb, ub, m, packed)
+            current = kin.q
             projected = False
             if residuals.within(settings, stance=False):
                 if residuals.stance <= stance:
@@ -285,7 +289,7 @@ class CompiledSteps:
                 break
         if not projected and residuals.stance > stance:
             current, kin, residuals = self._projected(kin, packed, period, anchor)
-        return current, residuals, iteration
+        return current.copy(), residuals, iteration  # (the cache keeps its own)
 
     def _projected(
         self, kin: FrameKinematics, packed: PackedTargets, period: float, anchor: FloatArray
@@ -295,8 +299,8 @@ class CompiledSteps:
         ``min |dq|^2`` within the box when it leaves it), its kinematics and residuals."""
         lb, ub = self.bounds(kin.q, anchor, period)
         a, b, dq = self._a_eq, self._b_eq, self._dq
-        m = sk.stance_rows(kin.poses, kin.jacobians, packed.poses, packed.flags, a, b)
-        inside = sk.least_norm_step(a, m, b, dq)
+        m = stk.stance_rows(kin.poses, kin.jacobians, packed.poses, packed.flags, a, b)
+        inside = stk.least_norm_step(a, m, b, dq)
         if not inside or (dq[6:] < lb[6:]).any() or (dq[6:] > ub[6:]).any():
             nv = dq.size
             eye, zero = np.eye(nv), np.zeros(nv)
@@ -305,6 +309,5 @@ class CompiledSteps:
                 problem = qpsolvers.Problem(eye, zero, None, None, a[:m].copy(), b[:m].copy(),
                                             lb, ub)  # fmt: skip
                 dq = self.ik.solve_problem(problem)
-        current = self._clip(pin.integrate(self._model, kin.q, dq))
-        kin = self.kinematics(current)
-        return current, kin, self.residuals(kin, packed)
+        kin, residuals = self._advance(kin, dq, False, lb, ub, m, packed)
+        return kin.q, kin, residuals

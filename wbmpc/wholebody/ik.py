@@ -36,7 +36,7 @@ from wbmpc.wholebody.batch import FirstStep
 from wbmpc.wholebody.compiled_ik import CompiledSteps, supports
 from wbmpc.wholebody.limits import ConfigurationLimit
 from wbmpc.wholebody.solvers import IK_SOLVERS, QP_SETTINGS, SOLVERS, available_solvers
-from wbmpc.wholebody.stance import solve_linear, stance_correction
+from wbmpc.wholebody.stance import least_norm_projection, stance_correction
 from wbmpc.wholebody.tasks import (
     SoleTask,
     Task,
@@ -132,7 +132,7 @@ class WholeBodyIK:
         self._q_upper = robot.model.upperPositionLimit[7:].copy()
         self._eq_checked = np.empty(0)
         if compiled is None:
-            compiled = solver == "daqp" and supports(self.tasks)
+            compiled = solver == "daqp" and supports(self.tasks, robot.model)
         self.compiled = CompiledSteps(self) if compiled else None
 
     # -- kinematics and tasks ------------------------------------------------
@@ -412,15 +412,6 @@ class WholeBodyIK:
             current, kin, residuals = self._projected(kin, targets, period, anchor)
         return current, residuals, iteration
 
-    def project_onto_stance(
-        self, q: FloatArray, targets: IKTargets, period: float, anchor: FloatArray
-    ) -> tuple[FloatArray, TaskResiduals]:
-        """``q`` projected onto the stance contacts (:meth:`_project`, fresh Jacobians)
-        and its residuals: what :meth:`solve` does when a step leaves the stance soles
-        off their contacts."""
-        current, _, residuals = self._projected(self.kinematics(q), targets, period, anchor)
-        return current, residuals
-
     def _projected(
         self, kin: Kinematics, targets: IKTargets, period: float, anchor: FloatArray
     ) -> tuple[FloatArray, Kinematics, TaskResiduals]:
@@ -442,17 +433,8 @@ class WholeBodyIK:
     def _project(
         self, kin: Kinematics, hard: list[TaskTerm], period: float, anchor: FloatArray
     ) -> FloatArray:
-        """Smallest ``dq`` with ``J_st dq = -e_st``, within the bounds.
-
-        The least-norm step ``dq = -J^T (J J^T)^-1 e`` (a few micrometres and
-        microradians: what the step before left of second order) is taken when it
-        stays inside the box, else the QP ``min |dq|^2`` with the box decides."""
+        """Smallest ``dq`` with ``J_st dq = -e_st`` within the bounds, taken
+        (:func:`~wbmpc.wholebody.stance.least_norm_projection`)."""
         lb, ub = self.bounds(kin.q, anchor, period)
-        a_eq = np.vstack([t.jacobian for t in hard])
-        b_eq = -np.concatenate([t.error for t in hard])
-        dq = a_eq.T @ solve_linear(a_eq @ a_eq.T, b_eq)
-        if np.any(dq[6:] < lb[6:]) or np.any(dq[6:] > ub[6:]):
-            nv = self.robot.nv
-            problem = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
-            dq = self.solve_problem(problem)
+        dq = least_norm_projection(hard, lb, ub, self.solve_problem)
         return self.robot.clip_to_limits(pin.integrate(self.robot.model, kin.q, dq))

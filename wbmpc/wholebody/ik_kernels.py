@@ -271,28 +271,3 @@ def residual_values(poses, com, targets, com_target, yaw, flags, out):
     w = np.empty(3)
     torso_error(poses[F_TORSO], yaw, w)
     out[7] = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-
-
-@njit(cache=True)
-def local_jacobians(world, support, poses, out):
-    """Each frame's LOCAL Jacobian (6, nv) into ``out`` (5, 6, nv) from the joints' world
-    Jacobians ``world`` (6, nv: Pinocchio's ``data.J``, velocities at the world origin),
-    the frames' supporting columns ``support`` (5, nv) and their poses (5, 4, 4):
-    ``v_f = R^T (v_0 + w x p)``, ``w_f = R^T w`` on the supporting columns, 0 elsewhere
-    (``getFrameJacobian(..., LOCAL)``'s numbers, to rounding)."""
-    nv = world.shape[1]
-    for f in range(poses.shape[0]):
-        pose = poses[f]
-        px, py, pz = pose[0, 3], pose[1, 3], pose[2, 3]
-        for c in range(nv):
-            if not support[f, c]:
-                for r in range(6):
-                    out[f, r, c] = 0.0
-                continue
-            wx, wy, wz = world[3, c], world[4, c], world[5, c]
-            vx = world[0, c] + wy * pz - wz * py
-            vy = world[1, c] + wz * px - wx * pz
-            vz = world[2, c] + wx * py - wy * px
-            for r in range(3):
-                out[f, r, c] = pose[0, r] * vx + pose[1, r] * vy + pose[2, r] * vz
-                out[f, r + 3, c] = pose[0, r] * wx + pose[1, r] * wy + pose[2, r] * wz

@@ -2,8 +2,8 @@
 
 An IK step holds the stance soles by the linearised equality ``J dq = -e``, which leaves
 a second-order error (``|dq|^2``: micrometres) at ``q ⊕ dq``. :func:`stance_correction`
-removes it with one Gauss-Newton step; :func:`solve_linear` is the small dense solve both
-it and the IK's least-norm projection use.
+removes it with one Gauss-Newton step; :func:`least_norm_projection` is the IK's projection
+with fresh Jacobians, and :func:`solve_linear` the small dense solve both use.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
+import qpsolvers
 from scipy.linalg.lapack import dgesv as _gesv
 
 from wbmpc.core.geometry import FloatArray
@@ -68,3 +69,24 @@ def stance_correction(
     if (total < lb[6:]).any() or (total > ub[6:]).any():
         return q
     return clip(pin.integrate(model, q, correction))
+
+
+def least_norm_projection(
+    hard: list[TaskTerm],
+    lb: FloatArray,
+    ub: FloatArray,
+    solve_problem: Callable[[qpsolvers.Problem], FloatArray],
+) -> FloatArray:
+    """Smallest ``dq`` with ``J_st dq = -e_st`` (the ``hard`` terms), within the box.
+
+    The least-norm step ``dq = -J^T (J J^T)^-1 e`` (a few micrometres and microradians:
+    what the step before left of second order) when it stays inside ``lb <= dq <= ub``,
+    else the QP ``min |dq|^2`` with the box, by ``solve_problem``."""
+    a_eq = np.vstack([t.jacobian for t in hard])
+    b_eq = -np.concatenate([t.error for t in hard])
+    dq = a_eq.T @ solve_linear(a_eq @ a_eq.T, b_eq)
+    if np.any(dq[6:] < lb[6:]) or np.any(dq[6:] > ub[6:]):
+        nv = a_eq.shape[1]
+        box = qpsolvers.Problem(np.eye(nv), np.zeros(nv), None, None, a_eq, b_eq, lb, ub)
+        dq = solve_problem(box)
+    return dq

@@ -22,8 +22,7 @@ multiplier ``mu_j = -(H dq + c + A^T y)_j`` has the wrong sign (``< 0`` at an up
 ``> 0`` at a lower one), until the KKT conditions hold: then ``dq`` is the strictly convex
 QP's one optimum, the QP backend's answer to its tolerance. Otherwise (or singular) the
 caller hands the same QP to the backend, so the step is exact either way.
-:func:`stance_correction` is :func:`~wbmpc.wholebody.stance.stance_correction`'s
-arithmetic.
+The stance soles' correction and projection are :mod:`wbmpc.wholebody.stance_kernels`.
 """
 
 from __future__ import annotations
@@ -90,7 +89,7 @@ def _add_rows(jac, error, root, gain, hessian, linear):
 
 
 @njit(cache=True)
-def _pose_term(target, pose, jac_local, error, jac):
+def pose_term(target, pose, jac_local, error, jac):
     """``e = log6(T_t^-1 T)`` and ``J = Jlog6 J_local`` of one frame."""
     rotation, translation = np.empty((3, 3)), np.empty(3)
     relative_pose(target, pose, rotation, translation)
@@ -127,7 +126,7 @@ def assemble(
         (F_RIGHT_HAND, T_RIGHT_HAND, False),
     ):
         if is_sole:
-            _pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
+            pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
             if flags[flag]:  # stance: hard rows
                 for r in range(6):
                     a_eq[m + r, :] = jac[r, :]
@@ -137,7 +136,7 @@ def assemble(
                 root[:] = math.sqrt(weights[W_SWING])
                 weighted += _add_rows(jac, error, root, weights[W_SWING_GAIN], hessian, linear)
         elif flags[flag]:
-            _pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
+            pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
             root[:3] = math.sqrt(weights[W_HAND_POSITION])
             root[3:] = math.sqrt(weights[W_HAND_ORIENTATION])
             weighted += _add_rows(jac, error, root, weights[W_HAND_GAIN], hessian, linear)
@@ -173,7 +172,7 @@ def assemble(
 
 
 @njit(cache=True)
-def _cholesky(matrix, n):
+def cholesky(matrix, n):
     """Lower Cholesky factor of ``matrix[:n, :n]`` in place; False when not positive
     definite to :data:`PIVOT_FLOOR`."""
     largest = 0.0
@@ -197,7 +196,7 @@ def _cholesky(matrix, n):
 
 
 @njit(cache=True)
-def _cholesky_solve(factor, n, rhs):
+def cholesky_solve(factor, n, rhs):
     """``rhs`` (n,) overwritten with ``(L L^T)^-1 rhs``."""
     for i in range(n):
         s = rhs[i]
@@ -235,14 +234,14 @@ def _kkt(hessian, linear, a_eq, m, b_eq, value, active, x, y):
         r[a] = s
         for b in range(nf):
             h[a, b] = hessian[i, free[b]]
-    if not _cholesky(h, nf):
+    if not cholesky(h, nf):
         return False
-    _cholesky_solve(h, nf, r)  # u = H_FF^-1 r
+    cholesky_solve(h, nf, r)  # u = H_FF^-1 r
     z = np.empty((m, nf))  # rows: H_FF^-1 A_F^T, column by column
     for row in range(m):
         for a in range(nf):
             z[row, a] = a_eq[row, free[a]]
-        _cholesky_solve(h, nf, z[row])
+        cholesky_solve(h, nf, z[row])
     schur = np.empty((m, m))
     rhs = np.empty(m)
     for row in range(m):
@@ -258,9 +257,9 @@ def _kkt(hessian, linear, a_eq, m, b_eq, value, active, x, y):
             for a in range(nf):
                 t += a_eq[row, free[a]] * z[col, a]
             schur[row, col] = t
-    if not _cholesky(schur, m):
+    if not cholesky(schur, m):
         return False
-    _cholesky_solve(schur, m, rhs)
+    cholesky_solve(schur, m, rhs)
     for row in range(m):
         y[row] = rhs[row]
     for a in range(nf):
@@ -331,90 +330,3 @@ def box_qp(hessian, linear, a_eq, m, b_eq, lb, ub, x):
         if not changed:
             return QP_SOLVED if accurate else QP_UNSETTLED
     return QP_UNSETTLED
-
-
-@njit(cache=True)
-def stance_correction(poses, targets, flags, a_eq, m, dq, lb, ub, tolerance, correction):
-    """The Gauss-Newton correction ``dq_c = -J^T (J J^T)^-1 e(q)`` of the stance soles
-    (``poses``' soles at the stepped ``q``) into ``correction`` (nv,); returns whether
-    to apply it (False: the error is within a tenth of ``tolerance``, or ``dq + dq_c``
-    leaves the box)."""
-    error = np.empty(m)
-    e6 = np.empty(6)
-    rotation, translation = np.empty((3, 3)), np.empty(3)
-    row = 0
-    largest = 0.0
-    for frame, flag in ((F_LEFT_SOLE, T_LEFT_CONTACT), (F_RIGHT_SOLE, T_RIGHT_CONTACT)):
-        if flags[flag]:
-            relative_pose(targets[frame], poses[frame], rotation, translation)
-            log6(rotation, translation, e6)
-            for r in range(6):
-                error[row + r] = e6[r]
-                largest = max(largest, abs(e6[r]))
-            row += 6
-    if largest <= 0.1 * tolerance:
-        return False
-    nv = a_eq.shape[1]
-    gram = np.empty((m, m))
-    for i in range(m):
-        for j in range(m):
-            s = 0.0
-            for k in range(nv):
-                s += a_eq[i, k] * a_eq[j, k]
-            gram[i, j] = s
-        error[i] = -error[i]
-    if not _cholesky(gram, m):
-        return False
-    _cholesky_solve(gram, m, error)
-    for k in range(nv):
-        s = 0.0
-        for i in range(m):
-            s += a_eq[i, k] * error[i]
-        correction[k] = s
-    for k in range(6, nv):
-        total = dq[k] + correction[k]
-        if total < lb[k] or total > ub[k]:
-            return False
-    return True
-
-
-@njit(cache=True)
-def stance_rows(poses, jacobians, targets, flags, a_eq, b_eq):
-    """The stance soles' rows ``J dq = -e`` at ``poses`` (fresh Jacobians) into ``a_eq``,
-    ``b_eq``; returns their number ``m`` (the equality rows of :func:`assemble`)."""
-    nv = a_eq.shape[1]
-    error, jac = np.empty(6), np.empty((6, nv))
-    m = 0
-    for frame, flag in ((F_LEFT_SOLE, T_LEFT_CONTACT), (F_RIGHT_SOLE, T_RIGHT_CONTACT)):
-        if flags[flag]:
-            _pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
-            for r in range(6):
-                a_eq[m + r, :] = jac[r, :]
-                b_eq[m + r] = -error[r]
-            m += 6
-    return m
-
-
-@njit(cache=True)
-def least_norm_step(a_eq, m, b_eq, dq):
-    """The least-norm ``dq = A^T (A A^T)^-1 b`` (nv,) of the ``m`` rows into ``dq``;
-    False when ``A A^T`` is singular."""
-    nv = a_eq.shape[1]
-    gram = np.empty((m, m))
-    rhs = np.empty(m)
-    for i in range(m):
-        rhs[i] = b_eq[i]
-        for j in range(m):
-            s = 0.0
-            for k in range(nv):
-                s += a_eq[i, k] * a_eq[j, k]
-            gram[i, j] = s
-    if not _cholesky(gram, m):
-        return False
-    _cholesky_solve(gram, m, rhs)
-    for k in range(nv):
-        s = 0.0
-        for i in range(m):
-            s += a_eq[i, k] * rhs[i]
-        dq[k] = s
-    return True
