@@ -4,7 +4,7 @@
         [--robots talos,g1]
 
 Each robot of ``--robots`` (both by default; ``ik_results.json``'s ``robots``: per robot
-its ``solvers`` and ``batched``, the Markdown tables a robot column). Writes
+its ``solvers`` and ``replans``, the Markdown tables a robot column). Writes
 ``DIR/ik_results.json`` and ``DIR/ik_results.md``. The IK step
 workload is every (q_k, targets at t_k+1) pair of the two 2 s horizons, each
 step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
@@ -12,9 +12,10 @@ step timed ``--repeat`` times; "step" is the whole :meth:`WholeBodyIK.step`
 the breakdown times its parts on the same pairs (``breakdown_share``: each part's share
 of their sum, which compares across machines and loads; ``python_calls_per_ik_step``:
 the interpreter's calls per step of a cold horizon, the same on a busy machine).
-``batched``: the seeded replans of the closed loop (:func:`seeded_replans`) solved with
-the batched first steps and sequentially, interleaved: Python calls per replan, the time
-ratio batched / sequential and the largest difference of their trajectories. Run it
+``replans``: the seeded replans of the closed loop (:func:`seeded_replans`) solved by the
+Python IK sample after sample, with batched first steps, and compiled, interleaved: Python
+calls per replan, the time ratios over the sequential path and the largest difference of
+each trajectory from the sequential one. Run it
 on an idle core: the numbers are wall-clock times of single-threaded Python + C++ (BLAS
 threads pinned to 1).
 """
@@ -88,7 +89,9 @@ def python_calls(function, *args, **kwargs) -> int:
 
 
 def bench_solver(robot, solver: str, repeat: int) -> dict:
-    ik = WholeBodyIK(robot, solver)
+    """The Python IK with ``solver`` (the backends compared on the same steps; the
+    compiled samples are :func:`bench_replans`')."""
+    ik = WholeBodyIK(robot, solver, compiled=False)
     out: dict = {"cases": {}}
     step, kinematics, assemble, qp, residuals = [], [], [], [], []
     for name in CASES:
@@ -197,47 +200,66 @@ def seeded_replans(ik, name: str, count: int) -> list[tuple[tuple, dict]]:
     return out
 
 
-def bench_batched(robot, repeat: int, count: int = 10) -> dict:
-    """Batched against sequential first steps (``solve_horizon(batched=)``) on the seeded
-    replans of each case (:func:`seeded_replans`): both on the same replan, interleaved
-    (the order alternates), ``repeat`` times, each after the warm start's kinematics are
-    in the IK's cache (as in the closed loop, where they are the previous replan's). The
-    time ratio and the Python calls per replan compare on a busy machine; the times
-    themselves do not."""
-    ik = WholeBodyIK(robot)
+MODES = ("sequential", "batched", "compiled")  # bench_replans' three ways to solve a replan
+
+
+def _ik_of(robot, mode: str) -> WholeBodyIK:
+    """The Python IK one sample after another, with its batched first steps, or compiled."""
+    if mode == "compiled":
+        return WholeBodyIK(robot, compiled=True)
+    return WholeBodyIK(robot, compiled=False, batched=mode == "batched")
+
+
+def bench_replans(robot, repeat: int, count: int = 10) -> dict:
+    """The seeded replans of each case (:func:`seeded_replans`) solved three ways
+    (:data:`MODES`): the Python IK sample after sample, with its first steps batched, and
+    compiled (:mod:`wbmpc.wholebody.compiled_ik`), interleaved on the same replans (the
+    order rotates), ``repeat`` times, each after the warm start's kinematics are in its
+    IK's cache (as in the closed loop, where they are the previous replan's). The time
+    ratios over the sequential path and the Python calls per replan compare on a busy
+    machine; the times themselves do not."""
+    iks = {mode: _ik_of(robot, mode) for mode in MODES}
     out: dict = {}
     for name in CASES:
-        replans = seeded_replans(ik, name, count)
-        times = {False: [], True: []}
-        calls = {False: [], True: []}
-        worst = 0.0
+        replans = seeded_replans(iks["sequential"], name, count)
+
+        def solve(mode, args, kwargs):
+            return solve_horizon(iks[mode], *args[1:], **kwargs)
+
+        times = {m: [] for m in MODES}
+        calls = {m: [] for m in MODES}
+        worst = dict.fromkeys(MODES[1:], 0.0)
         steps = []
         for args, kwargs in replans:
-            results = {b: solve_horizon(*args, **kwargs, batched=b) for b in (False, True)}
-            steps.append(int(results[False].iterations.sum()))
-            difference = results[True].trajectory.q - results[False].trajectory.q
-            worst = max(worst, float(np.abs(difference).max()))
-            for b in (False, True):
-                calls[b].append(python_calls(solve_horizon, *args, **kwargs, batched=b))
+            results = {m: solve(m, args, kwargs) for m in MODES}
+            steps.append(int(results["sequential"].iterations.sum()))
+            for m in MODES[1:]:
+                difference = results[m].trajectory.q - results["sequential"].trajectory.q
+                worst[m] = max(worst[m], float(np.abs(difference).max()))
+            for m in MODES:
+                calls[m].append(python_calls(solve, m, args, kwargs))
         for r in range(repeat):
             for i, (args, kwargs) in enumerate(replans):
-                for b in (False, True) if (i + r) % 2 == 0 else (True, False):
+                shift = (i + r) % len(MODES)
+                for m in MODES[shift:] + MODES[:shift]:
                     for q in kwargs["warm_start"].trajectory.q:
-                        ik.kinematics(q)
+                        if iks[m].compiled is None:
+                            iks[m].kinematics(q)
+                        else:
+                            iks[m].compiled.kinematics(q)
                     start = time.perf_counter()
-                    solve_horizon(*args, **kwargs, batched=b)
-                    times[b].append(time.perf_counter() - start)
-        sequential, batched = np.array(times[False]), np.array(times[True])
+                    solve(m, args, kwargs)
+                    times[m].append(time.perf_counter() - start)
+        sequential = np.array(times["sequential"])
         out[name] = {
             "replans": len(replans),
             "ik_steps_per_replan": float(np.mean(steps)),
             "max_q_difference": worst,
-            "python_calls_per_replan": {
-                "sequential": float(np.median(calls[False])),
-                "batched": float(np.median(calls[True])),
+            "python_calls_per_replan": {m: float(np.median(calls[m])) for m in MODES},
+            "replan_ms": {m: _ms(times[m]) for m in MODES},
+            "time_ratio_over_sequential": {
+                m: float(np.median(np.array(times[m]) / sequential)) for m in MODES[1:]
             },
-            "replan_ms": {"sequential": _ms(list(sequential)), "batched": _ms(list(batched))},
-            "time_ratio_batched_over_sequential": float(np.median(batched / sequential)),
         }
     return out
 
@@ -286,27 +308,31 @@ def _markdown(results: dict) -> str:
                 + ", ".join(f"{e:.4f}" for e in c["multibody_zmp_err_m"])
                 + " |"
             )
-    if any("batched" in r for r in results["robots"].values()):
+    if any("replans" in r for r in results["robots"].values()):
         lines += [
             "",
-            "Seeded replans (the closed loop's case): batched against sequential first steps,",
-            "interleaved on the same replans; the time ratio is the median of per-replan",
-            "ratios (comparable on a busy machine), the times are not.",
+            "Seeded replans (the closed loop's case), solved three ways interleaved on the same",
+            "replans: the Python IK sample after sample, with batched first steps, and compiled.",
+            "The time ratios are medians of per-replan ratios over the sequential path",
+            "(comparable on a busy machine), the times are not.",
             "",
-            "| robot | case | replans | IK steps per replan | Python calls seq. "
-            "| Python calls batched | median ms seq. | median ms batched | time ratio "
-            "| max abs q difference |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "| robot | case | replans | IK steps per replan | Python calls seq. / batched / "
+            "compiled | median ms seq. / batched / compiled | ratio batched | ratio compiled "
+            "| max abs q difference batched / compiled |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
-        batched = [(robot, name, c) for robot, r in results["robots"].items()
-                   for name, c in r.get("batched", {}).items()]  # fmt: skip
-        for robot, name, c in batched:
+        replans = [(robot, name, c) for robot, r in results["robots"].items()
+                   for name, c in r.get("replans", {}).items()]  # fmt: skip
+        for robot, name, c in replans:
             calls, ms = c["python_calls_per_replan"], c["replan_ms"]
+            ratio, worst = c["time_ratio_over_sequential"], c["max_q_difference"]
             lines.append(
                 f"| {robot} | {name} | {c['replans']} | {c['ik_steps_per_replan']:.1f} | "
-                f"{calls['sequential']:.0f} | {calls['batched']:.0f} | "
-                f"{ms['sequential']['median']:.2f} | {ms['batched']['median']:.2f} | "
-                f"{c['time_ratio_batched_over_sequential']:.3f} | {c['max_q_difference']:.1e} |"
+                + " / ".join(f"{calls[m]:.0f}" for m in MODES)
+                + " | "
+                + " / ".join(f"{ms[m]['median']:.2f}" for m in MODES)
+                + f" | {ratio['batched']:.3f} | {ratio['compiled']:.3f} | "
+                f"{worst['batched']:.1e} / {worst['compiled']:.1e} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -326,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in (r for r in args.robots.split(",") if r):
         robot = load_robot(name)
         solvers = {s: bench_solver(robot, s, args.repeat) for s in args.solvers.split(",")}
-        results["robots"][name] = {"solvers": solvers, "batched": bench_batched(robot, args.repeat)}
+        results["robots"][name] = {"solvers": solvers, "replans": bench_replans(robot, args.repeat)}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "ik_results.json").write_text(json.dumps(results, indent=2))
     (args.out / "ik_results.md").write_text(_markdown(results))
