@@ -150,7 +150,9 @@ def every_second_late(step, late_ms: float = 1e3):
 
 
 def ik_step_ms(robot: str = "talos") -> float:
-    """Median wall time (ms) of one whole-body IK step over the canonical IK cases."""
+    """Median wall time (ms) of one whole-body IK step over the canonical IK cases: one
+    iteration of the closed loop's IK (compiled: ``solve`` with one iteration, its
+    kinematics, QP, step, stance correction and residuals) from an uncached configuration."""
     ik = WholeBodyIK(load_robot(robot))
     samples = []
     for name in CASES:
@@ -162,9 +164,9 @@ def ik_step_ms(robot: str = "talos") -> float:
             for _ in range(3):
                 ik.clear_kinematics_cache()  # a step from a new configuration, uncached
                 begin = time.perf_counter()
-                step = ik.step(q, target, 0.05)
+                stepped = ik.solve(q, target, 0.05, 1)[0]
                 samples.append(time.perf_counter() - begin)
-            q = step.q
+            q = stepped
     return float(np.median(samples) * 1e3)
 
 

@@ -150,6 +150,11 @@ class CompiledSteps:
                             kin.poses, kin.jacobians, kin.com, kin.com_jacobian)  # fmt: skip
         return self._cached(key, kin)
 
+    def clear_cache(self) -> None:
+        """Forget the cached kinematics and packed targets."""
+        self._kinematics.clear()
+        self._packed.clear()
+
     def _new(self, q: FloatArray) -> FrameKinematics:
         nv = self._world.shape[1]
         return FrameKinematics(q, np.empty((5, 4, 4)), np.empty((5, 6, nv)), np.empty(3),

@@ -188,6 +188,8 @@ class WholeBodyIK:
         """Forget the cached kinematics (:meth:`kinematics`): the next call at any ``q``
         evaluates it anew (a benchmark timing a real evaluation)."""
         self._kinematics_cache.clear()
+        if self.compiled is not None:
+            self.compiled.clear_cache()
 
     def residuals(self, kin: Kinematics, targets: IKTargets) -> TaskResiduals:
         """Task errors of ``targets`` at ``kin`` (see :class:`TaskResiduals`): the
