@@ -74,15 +74,21 @@ def _add_rows(jac, error, root, gain, hessian, linear):
     returns their ``sum w e^2``."""
     nv = hessian.shape[0]
     weighted = 0.0
+    columns = np.empty(nv, dtype=np.int64)  # a row's nonzero columns (a limb's joints)
     for r in range(jac.shape[0]):
         w = root[r] * root[r]
+        n = 0
         for i in range(nv):
+            if jac[r, i] != 0.0:
+                columns[n] = i
+                n += 1
+        for a in range(n):
+            i = columns[a]
             ji = jac[r, i]
-            if ji == 0.0:
-                continue
             linear[i] += gain * w * error[r] * ji
             wi = w * ji
-            for j in range(i, nv):
+            for b in range(a, n):
+                j = columns[b]
                 hessian[i, j] += wi * jac[r, j]
         weighted += w * error[r] * error[r]
     return weighted
@@ -211,9 +217,21 @@ def cholesky_solve(factor, n, rhs):
 
 
 @njit(cache=True)
+def _forward(factor, n, rhs):
+    """``rhs`` (n,) overwritten with ``L^-1 rhs``."""
+    for i in range(n):
+        s = rhs[i]
+        for k in range(i):
+            s -= factor[i, k] * rhs[k]
+        rhs[i] = s / factor[i, i]
+
+
+@njit(cache=True)
 def _kkt(hessian, linear, a_eq, m, b_eq, value, active, x, y):
     """Solve the KKT system on the free joints (module docstring) into ``x`` (nv,) and
-    ``y`` (m,); False when singular."""
+    ``y`` (m,); False when singular. With ``H_FF = L L^T``, ``W = L^-1 A_F^T`` and
+    ``t = L^-1 r``: ``(W^T W) y = W^T t - b'`` (the Schur complement), then
+    ``L^T dq_F = t - W y``."""
     nv = hessian.shape[0]
     free = np.empty(nv, dtype=np.int64)
     nf = 0
@@ -224,49 +242,56 @@ def _kkt(hessian, linear, a_eq, m, b_eq, value, active, x, y):
             free[nf] = j
             nf += 1
     h = np.empty((nf, nf))
-    r = np.empty(nf)
+    t = np.empty(nf)
     for a in range(nf):
         i = free[a]
         s = -linear[i]
         for j in range(nv):
             if active[j]:
                 s -= hessian[i, j] * x[j]
-        r[a] = s
-        for b in range(nf):
+        t[a] = s
+        for b in range(a + 1):
             h[a, b] = hessian[i, free[b]]
     if not cholesky(h, nf):
         return False
-    cholesky_solve(h, nf, r)  # u = H_FF^-1 r
-    z = np.empty((m, nf))  # rows: H_FF^-1 A_F^T, column by column
+    _forward(h, nf, t)
+    w = np.empty((m, nf))
     for row in range(m):
         for a in range(nf):
-            z[row, a] = a_eq[row, free[a]]
-        cholesky_solve(h, nf, z[row])
+            w[row, a] = a_eq[row, free[a]]
+        _forward(h, nf, w[row])
     schur = np.empty((m, m))
-    rhs = np.empty(m)
+    right = np.empty(m)
     for row in range(m):
         s = -b_eq[row]
         for j in range(nv):
             if active[j]:
                 s += a_eq[row, j] * x[j]
         for a in range(nf):
-            s += a_eq[row, free[a]] * r[a]
-        rhs[row] = s
-        for col in range(m):
-            t = 0.0
+            s += w[row, a] * t[a]
+        right[row] = s
+        for col in range(row + 1):
+            u = 0.0
             for a in range(nf):
-                t += a_eq[row, free[a]] * z[col, a]
-            schur[row, col] = t
+                u += w[row, a] * w[col, a]
+            schur[row, col] = u
+            schur[col, row] = u
     if not cholesky(schur, m):
         return False
-    cholesky_solve(schur, m, rhs)
+    cholesky_solve(schur, m, right)
     for row in range(m):
-        y[row] = rhs[row]
+        y[row] = right[row]
     for a in range(nf):
-        s = r[a]
+        s = t[a]
         for row in range(m):
-            s -= z[row, a] * y[row]
-        x[free[a]] = s
+            s -= w[row, a] * y[row]
+        t[a] = s
+    for a in range(nf - 1, -1, -1):  # L^T dq_F = t - W^T y
+        s = t[a]
+        for k in range(a + 1, nf):
+            s -= h[k, a] * t[k]
+        t[a] = s / h[a, a]
+        x[free[a]] = t[a]
     return True
 
 
