@@ -226,7 +226,9 @@ class CompiledSteps:
             return None
         return self.ik.limit.bounds(q, anchor, period)  # raises, naming the joints
 
-    def _step(self, kin: FrameKinematics, packed: PackedTargets, lb, ub) -> tuple[FloatArray, int]:
+    def step_of(
+        self, kin: FrameKinematics, packed: PackedTargets, lb, ub
+    ) -> tuple[FloatArray, int]:
         """One step's ``dq`` (in a work array) and its equality rows ``m``."""
         h, c, a, b, dq = self._hessian, self._linear, self._a_eq, self._b_eq, self._dq
         status, m = ik_step.step(
@@ -241,9 +243,7 @@ class CompiledSteps:
             dq[:] = self.ik.solve_problem(problem)
         return dq, m
 
-    def _advance(
-        self, kin, dq, correct, lb, ub, m, packed
-    ) -> tuple[FrameKinematics, TaskResiduals]:
+    def advance(self, kin, dq, correct, lb, ub, m, packed) -> tuple[FrameKinematics, TaskResiduals]:
         """:func:`~wbmpc.wholebody.iteration_kernels.advance` from ``kin``: the stepped
         (and, with ``correct``, stance-corrected) configuration's kinematics and residuals."""
         new = self._new(np.empty(self._nq))
@@ -279,8 +279,8 @@ class CompiledSteps:
         for iteration in range(1, max_iterations + 1):
             lb, ub = self.bounds(kin.q, anchor, period) if box is None else box
             box = None
-            dq, m = self._step(kin, packed, lb, ub)
-            kin, residuals = self._advance(kin, dq, True, lb, ub, m, packed)
+            dq, m = self.step_of(kin, packed, lb, ub)
+            kin, residuals = self.advance(kin, dq, True, lb, ub, m, packed)
             current = kin.q
             projected = False
             if residuals.within(settings, stance=False):
@@ -314,5 +314,5 @@ class CompiledSteps:
                 problem = qpsolvers.Problem(eye, zero, None, None, a[:m].copy(), b[:m].copy(),
                                             lb, ub)  # fmt: skip
                 dq = self.ik.solve_problem(problem)
-        kin, residuals = self._advance(kin, dq, False, lb, ub, m, packed)
+        kin, residuals = self.advance(kin, dq, False, lb, ub, m, packed)
         return kin.q, kin, residuals
