@@ -15,7 +15,8 @@ from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.hands import GraspSettle, ReachingHands, fitted_frame_error
-from wbmpc.planning.planner import Planner, torso_com
+from wbmpc.planning.planner import Planner
+from wbmpc.planning.sampling import torso_com
 from wbmpc.planning.values import Measurements
 from wbmpc.scenario.file import Scenario
 from wbmpc.wholebody.references import ObjectTrajectory

@@ -101,7 +101,7 @@ def test_a_stop_plan_lands_the_lifted_steps_and_stands_where_it_is(push):
 
 
 def test_the_torso_state_between_samples_is_the_constant_jerk_carried_exactly(push):
-    from wbmpc.planning.planner import torso_state_at
+    from wbmpc.planning.sampling import torso_state_at
 
     torso = push[2].torso
     k = 3

@@ -36,6 +36,7 @@ from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import GraspSettle, HandsWhileGrasped, HandTargets, HeldHands
+from wbmpc.planning.sampling import hand_midpoints, torso_com, torso_state_at
 from wbmpc.planning.stop import halted, tolerable
 from wbmpc.planning.values import Measurements, PlanState, ReplanReport, ZmpFeedback
 from wbmpc.torso_layer.cart_table import CartTableParams
@@ -385,7 +386,7 @@ class Planner:
         begin = clock.perf_counter()
         force = np.zeros((times.size, 3))
         force[:, :2] = -self.force_model.profile(plan)(times)  # on the robot
-        points = _hand_midpoints(plan, times, robot)
+        points = hand_midpoints(plan, times, robot)
         model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
         # Error measured against the first round's point-mass ZMP (what the torso layer
         # planned); the next torso reference is zmp_d - (zmp_mb - zmp_pm) of this round.
@@ -402,56 +403,3 @@ class Planner:
             zmp_ms=zmp_ms,
         )
         return solution, errors
-
-
-def torso_state_at(torso: TorsoHorizonSolution, t: float, k: int):
-    """The point mass's state (2, 3) at ``t`` and the jerk (2,) applied just before it.
-
-    On the torso grid (``t = times[k]``) they are ``states[k]`` and ``jerks[k - 1]``;
-    between two samples (a planning delay that is not a multiple of the QP period) the
-    state is ``states[j]`` carried exactly over ``tau = t - times[j]`` by the constant
-    jerk ``jerks[j]`` of that interval: ``p + v tau + a tau^2/2 + j tau^3/6``, ``v + a tau
-    + j tau^2/2``, ``a + j tau``.
-    """
-    times = torso.times
-    if abs(t - times[k]) <= 1e-9:
-        return torso.states[k], torso.jerks[k - 1]
-    j = int(np.searchsorted(times, t, side="right")) - 1
-    tau, s, jerk = t - times[j], torso.states[j], torso.jerks[j]
-    p, v, a = s[:, 0], s[:, 1], s[:, 2]
-    state = np.column_stack([
-        p + v * tau + a * tau**2 / 2.0 + jerk * tau**3 / 6.0,
-        v + a * tau + jerk * tau**2 / 2.0,
-        a + jerk * tau,
-    ])  # fmt: skip
-    return state, jerk
-
-
-def torso_com(torso: TorsoHorizonSolution):
-    """``times -> (n, 2)``: the torso layer's planned CoM, linear between its samples."""
-    com = torso.com_positions
-
-    def sample(times):
-        times = np.atleast_1d(np.asarray(times, dtype=float))
-        return interp_columns(times, torso.times, com[:, :2])
-
-    return sample
-
-
-def _hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
-    """Mean of ``plan.hand_targets(t)`` (n, 3) at ``times``, ``robot`` the p_R samples:
-    the grasped handle pair's midpoint on the object, else p_H placed from p_R."""
-    if plan.grasp is not None and plan.obj is not None:
-        handles = np.asarray(plan.obj.handles[plan.grasp.site], dtype=float)
-        local, height = handles[:, :2].mean(axis=0), float(handles[:, 2].mean())
-        poses = plan.object_track.sample(times) if plan.object_track is not None else robot
-    else:
-        knots = np.array([k[0] for k in plan.hand_track])
-        values = np.array([k[1] for k in plan.hand_track])
-        offsets = interp_columns(times, knots, values[:, :3])
-        local, height, poses = offsets[:, :2], offsets[:, 2], robot
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    local = np.broadcast_to(local, (times.size, 2))
-    x = poses[:, 0] + c * local[:, 0] - s * local[:, 1]
-    y = poses[:, 1] + s * local[:, 0] + c * local[:, 1]
-    return np.column_stack([x, y, np.broadcast_to(height, times.size)])
