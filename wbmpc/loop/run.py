@@ -19,6 +19,7 @@ import dataclasses
 import gc
 import json
 import shutil
+import sys
 import tempfile
 import time as clock
 from collections.abc import Callable, Mapping, Sequence
@@ -42,8 +43,10 @@ from wbmpc.record.schema import configuration_meta
 from wbmpc.record.trace import TraceWriter, run_schema
 from wbmpc.scenario.file import Scenario
 from wbmpc.scenario.shipped import find_scenario
+from wbmpc.sim.compiled import prepare_kernel
 from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import ScriptSource
+from wbmpc.wholebody.compiled_ik import compile_notice as ik_compile_notice
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -166,7 +169,14 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
         observers = (*observers, source)
     source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
+    say = (lambda line: print(f"wbmpc: {line}", file=sys.stderr, flush=True)) if (
+        settings.progress
+    ) else None  # fmt: skip
+    if say is not None and (notice := ik_compile_notice()) is not None:
+        say(notice)  # the planner's IK: in its process, beside the loop's set-up
     loop = ClosedLoop(scenario, settings, source)
+    if settings.tick == "compiled":  # while a planner process builds its planner
+        prepare_kernel(say)
     teleop = loop.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     state = loop.planner.initial(teleop, loop.measurements())
     loop.executor.reset(state.trajectory.q[0])

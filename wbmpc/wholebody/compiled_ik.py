@@ -67,6 +67,19 @@ class PackedTargets(NamedTuple):
     posture_weight: FloatArray
 
 
+def compile_notice() -> str | None:
+    """A line to show before the first plan when numba has no cached machine code for the
+    IK's kernels (it compiles them then, tens of seconds); None when it has."""
+    try:  # numba's own index of cached signatures
+        kernels = (ik_step.step, ik_step.advance, fk.frame_kinematics, bk.step_box)
+        cached = all(bool(f._cache._cache_file._load_index()) for f in kernels)
+    except Exception:  # numba's internals moved: say it may compile
+        cached = False
+    if cached:
+        return None
+    return "compiling the whole-body IK (numba, first run only: cached for the next ones)"
+
+
 def supports(tasks, model: pin.Model | None = None) -> bool:
     """Whether ``tasks`` are the default tasks' layout and ``model`` (when given) a tree
     :mod:`~wbmpc.wholebody.fk_kernels` takes: what the kernels compute."""
@@ -134,6 +147,27 @@ class CompiledSteps:
         self._kinematics: dict[bytes, FrameKinematics] = {}
         self._packed: dict[int, tuple[IKTargets, PackedTargets]] = {}
         self.backend_steps = 0  # steps whose QP went to the backend (not settled here)
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Every kernel called once, at the reference posture aiming where it stands: its
+        machine code loaded (compiled on a first run, then cached), so that no plan stops
+        for it later (a late plan in live teleop)."""
+        q = self.ik.robot.q_reference.copy()
+        kin = self.kinematics(q)
+        flags = np.ones(k.T_SIZE, dtype=np.int64)
+        packed = PackedTargets(kin.poses[:4].copy(), kin.com.copy(), 0.0, flags,
+                               self._posture_weights[1])  # fmt: skip
+        self.bounds(q, q, 0.05, seeded=True)
+        lb, ub = self.bounds(q, q, 0.05)
+        dq, m = self.step_of(kin, packed, lb, ub)
+        self.advance(kin, dq, True, lb, ub, m, packed)
+        self.residuals(kin, packed)
+        self._projected(kin, packed, 0.05, q)
+        nv = dq.size
+        sk.box_qp(np.eye(nv), np.zeros(nv), self._a_eq, m, self._b_eq, lb, ub, self._dq)
+        self.clear_cache()
+        self.backend_steps = 0
 
     # -- values ------------------------------------------------------------------------
     def kinematics(self, q: FloatArray) -> FrameKinematics:
