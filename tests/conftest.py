@@ -62,3 +62,24 @@ def push_run(tmp_path_factory):
     scenario = problems_dir() / "scenarios" / "push.toml"
     run_closed_loop(scenario, out, settings=RunSettings(duration=1.2, progress=False))
     return out
+
+
+@pytest.fixture(scope="module")
+def talos_ik_samples():
+    """Talos, its Python IK, its compiled IK and (q_k, targets at t_k+1) pairs every
+    third sample of both canonical IK cases' horizons (the Python IK's): what the
+    compiled kernels' tests compare against the Python path."""
+    from wbmpc.core.robot import load_robot
+    from wbmpc.wholebody.cases import CASES, make_case
+    from wbmpc.wholebody.horizon import solve_horizon
+    from wbmpc.wholebody.ik import WholeBodyIK
+
+    robot = load_robot("talos")
+    python, compiled = WholeBodyIK(robot, compiled=False), WholeBodyIK(robot)
+    samples = []
+    for name in CASES:
+        case = make_case(name, python)
+        solution = solve_horizon(python, case.q0, case.plan, case.torso, 0.0, case.grasp,
+                                 case.obj)  # fmt: skip
+        samples += list(zip(solution.trajectory.q[:-1:3], solution.targets[1::3], strict=True))
+    return robot, python, compiled, samples

@@ -5,25 +5,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wbmpc.core.robot import load_robot
 from wbmpc.wholebody import stance_kernels as stk
-from wbmpc.wholebody.cases import CASES, make_case
-from wbmpc.wholebody.horizon import solve_horizon
-from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.stance import stance_correction
 
 
 @pytest.fixture(scope="module")
-def setup():
-    robot = load_robot("talos")
-    python, compiled = WholeBodyIK(robot, compiled=False), WholeBodyIK(robot)
-    samples = []
-    for name in CASES:
-        case = make_case(name, python)
-        solution = solve_horizon(python, case.q0, case.plan, case.torso, 0.0, case.grasp,
-                                 case.obj)  # fmt: skip
-        samples += list(zip(solution.trajectory.q[:-1:3], solution.targets[1::3], strict=True))
-    return robot, python, compiled, samples
+def setup(talos_ik_samples):
+    return talos_ik_samples
 
 
 def test_correction_is_the_python_one(setup):

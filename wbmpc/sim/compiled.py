@@ -27,6 +27,7 @@ from numba import types
 
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
+from wbmpc.core.numba_cache import cached
 from wbmpc.sim import kernels as k
 from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
@@ -82,12 +83,7 @@ class CycleArrays:
 def compile_notice() -> str | None:
     """A line to show before the first tick when numba has no cached machine code for
     the kernels (it compiles then, several seconds); None when it is cached."""
-    try:  # numba's own index of cached signatures
-        kernels = (tick_kernel, k.correction_maps)
-        cached = all(bool(f._cache._cache_file._load_index()) for f in kernels)
-    except Exception:  # numba's internals moved: say it may compile
-        cached = False
-    if cached:
+    if cached((tick_kernel, k.correction_maps)):
         return None
     return "compiling the control tick (numba, first run only: cached for the next ones)"
 

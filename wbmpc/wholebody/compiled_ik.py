@@ -24,6 +24,7 @@ import qpsolvers
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
+from wbmpc.core.numba_cache import cached
 from wbmpc.wholebody import box_kernels as bk
 from wbmpc.wholebody import fk_kernels as fk
 from wbmpc.wholebody import ik_kernels as k
@@ -70,12 +71,7 @@ class PackedTargets(NamedTuple):
 def compile_notice() -> str | None:
     """A line to show before the first plan when numba has no cached machine code for the
     IK's kernels (it compiles them then, tens of seconds); None when it has."""
-    try:  # numba's own index of cached signatures
-        kernels = (ik_step.step, ik_step.advance, fk.frame_kinematics, bk.step_box)
-        cached = all(bool(f._cache._cache_file._load_index()) for f in kernels)
-    except Exception:  # numba's internals moved: say it may compile
-        cached = False
-    if cached:
+    if cached((ik_step.step, ik_step.advance, fk.frame_kinematics, bk.step_box)):
         return None
     return "compiling the whole-body IK (numba, first run only: cached for the next ones)"
 

@@ -106,6 +106,17 @@ def log3(rotation, out):
 
 
 @njit(cache=True)
+def _add_half_skew(v, out):
+    """``out += [v / 2]x`` (3, 3)."""
+    out[0, 1] -= 0.5 * v[2]
+    out[0, 2] += 0.5 * v[1]
+    out[1, 0] += 0.5 * v[2]
+    out[1, 2] -= 0.5 * v[0]
+    out[2, 0] -= 0.5 * v[1]
+    out[2, 1] += 0.5 * v[0]
+
+
+@njit(cache=True)
 def jlog3(theta, w, out):
     """Pinocchio's ``Jlog3`` (3, 3) at ``w = log3(R)`` of angle ``theta`` into ``out``."""
     if theta < PRECISION_3:
@@ -120,12 +131,7 @@ def jlog3(theta, w, out):
         for j in range(3):
             out[i, j] = alpha * w[i] * w[j]
         out[i, i] += diagonal
-    out[0, 1] -= 0.5 * w[2]
-    out[0, 2] += 0.5 * w[1]
-    out[1, 0] += 0.5 * w[2]
-    out[1, 2] -= 0.5 * w[0]
-    out[2, 0] -= 0.5 * w[1]
-    out[2, 1] += 0.5 * w[0]
+    _add_half_skew(w, out)
 
 
 @njit(cache=True)
@@ -181,12 +187,7 @@ def jlog6(rotation, p, out):
         for j in range(3):
             c[i, j] = v[i] * w[j] + beta * w[i] * p[j]
         c[i, i] += wp * beta
-    c[0, 1] -= 0.5 * p[2]
-    c[0, 2] += 0.5 * p[1]
-    c[1, 0] += 0.5 * p[2]
-    c[1, 2] -= 0.5 * p[0]
-    c[2, 0] -= 0.5 * p[1]
-    c[2, 1] += 0.5 * p[0]
+    _add_half_skew(p, c)
     for i in range(6):
         for j in range(6):
             out[i, j] = 0.0

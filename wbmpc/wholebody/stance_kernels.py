@@ -22,68 +22,6 @@ from wbmpc.wholebody.step_kernels import cholesky, cholesky_solve, pose_term
 
 
 @njit(cache=True)
-def stance_correction(poses, targets, flags, a_eq, m, dq, lb, ub, tolerance, correction):
-    """The Gauss-Newton correction ``dq_c = -J^T (J J^T)^-1 e(q)`` of the stance soles
-    (``poses``' soles at the stepped ``q``) into ``correction`` (nv,); returns whether
-    to apply it (False: the error is within a tenth of ``tolerance``, or ``dq + dq_c``
-    leaves the box)."""
-    error = np.empty(m)
-    e6 = np.empty(6)
-    rotation, translation = np.empty((3, 3)), np.empty(3)
-    row = 0
-    largest = 0.0
-    for frame, flag in ((F_LEFT_SOLE, T_LEFT_CONTACT), (F_RIGHT_SOLE, T_RIGHT_CONTACT)):
-        if flags[flag]:
-            relative_pose(targets[frame], poses[frame], rotation, translation)
-            log6(rotation, translation, e6)
-            for r in range(6):
-                error[row + r] = e6[r]
-                largest = max(largest, abs(e6[r]))
-            row += 6
-    if largest <= 0.1 * tolerance:
-        return False
-    nv = a_eq.shape[1]
-    gram = np.empty((m, m))
-    for i in range(m):
-        for j in range(m):
-            s = 0.0
-            for k in range(nv):
-                s += a_eq[i, k] * a_eq[j, k]
-            gram[i, j] = s
-        error[i] = -error[i]
-    if not cholesky(gram, m):
-        return False
-    cholesky_solve(gram, m, error)
-    for k in range(nv):
-        s = 0.0
-        for i in range(m):
-            s += a_eq[i, k] * error[i]
-        correction[k] = s
-    for k in range(6, nv):
-        total = dq[k] + correction[k]
-        if total < lb[k] or total > ub[k]:
-            return False
-    return True
-
-
-@njit(cache=True)
-def stance_rows(poses, jacobians, targets, flags, a_eq, b_eq):
-    """The stance soles' rows ``J dq = -e`` at ``poses`` (fresh Jacobians) into ``a_eq``,
-    ``b_eq``; returns their number ``m`` (the equality rows of :func:`assemble`)."""
-    nv = a_eq.shape[1]
-    error, jac = np.empty(6), np.empty((6, nv))
-    m = 0
-    for frame, flag in ((F_LEFT_SOLE, T_LEFT_CONTACT), (F_RIGHT_SOLE, T_RIGHT_CONTACT)):
-        if flags[flag]:
-            pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
-            for r in range(6):
-                a_eq[m + r, :] = jac[r, :]
-                b_eq[m + r] = -error[r]
-            m += 6
-    return m
-
-
-@njit(cache=True)
 def least_norm_step(a_eq, m, b_eq, dq):
     """The least-norm ``dq = A^T (A A^T)^-1 b`` (nv,) of the ``m`` rows into ``dq``;
     False when ``A A^T`` is singular."""
@@ -106,3 +44,52 @@ def least_norm_step(a_eq, m, b_eq, dq):
             s += a_eq[i, k] * rhs[i]
         dq[k] = s
     return True
+
+
+@njit(cache=True)
+def stance_correction(poses, targets, flags, a_eq, m, dq, lb, ub, tolerance, correction):
+    """The Gauss-Newton correction ``dq_c = -J^T (J J^T)^-1 e(q)`` of the stance soles
+    (``poses``' soles at the stepped ``q``) into ``correction`` (nv,); returns whether
+    to apply it (False: the error is within a tenth of ``tolerance``, or ``dq + dq_c``
+    leaves the box)."""
+    error = np.empty(m)
+    e6 = np.empty(6)
+    rotation, translation = np.empty((3, 3)), np.empty(3)
+    row = 0
+    largest = 0.0
+    for frame, flag in ((F_LEFT_SOLE, T_LEFT_CONTACT), (F_RIGHT_SOLE, T_RIGHT_CONTACT)):
+        if flags[flag]:
+            relative_pose(targets[frame], poses[frame], rotation, translation)
+            log6(rotation, translation, e6)
+            for r in range(6):
+                error[row + r] = e6[r]
+                largest = max(largest, abs(e6[r]))
+            row += 6
+    if largest <= 0.1 * tolerance:
+        return False
+    for i in range(m):
+        error[i] = -error[i]
+    if not least_norm_step(a_eq, m, error, correction):
+        return False
+    for k in range(6, a_eq.shape[1]):
+        total = dq[k] + correction[k]
+        if total < lb[k] or total > ub[k]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def stance_rows(poses, jacobians, targets, flags, a_eq, b_eq):
+    """The stance soles' rows ``J dq = -e`` at ``poses`` (fresh Jacobians) into ``a_eq``,
+    ``b_eq``; returns their number ``m`` (the equality rows of :func:`assemble`)."""
+    nv = a_eq.shape[1]
+    error, jac = np.empty(6), np.empty((6, nv))
+    m = 0
+    for frame, flag in ((F_LEFT_SOLE, T_LEFT_CONTACT), (F_RIGHT_SOLE, T_RIGHT_CONTACT)):
+        if flags[flag]:
+            pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
+            for r in range(6):
+                a_eq[m + r, :] = jac[r, :]
+                b_eq[m + r] = -error[r]
+            m += 6
+    return m

@@ -202,13 +202,18 @@ def cholesky(matrix, n):
 
 
 @njit(cache=True)
-def cholesky_solve(factor, n, rhs):
-    """``rhs`` (n,) overwritten with ``(L L^T)^-1 rhs``."""
+def _forward(factor, n, rhs):
+    """``rhs`` (n,) overwritten with ``L^-1 rhs``."""
     for i in range(n):
         s = rhs[i]
         for k in range(i):
             s -= factor[i, k] * rhs[k]
         rhs[i] = s / factor[i, i]
+
+
+@njit(cache=True)
+def _backward(factor, n, rhs):
+    """``rhs`` (n,) overwritten with ``L^-T rhs``."""
     for i in range(n - 1, -1, -1):
         s = rhs[i]
         for k in range(i + 1, n):
@@ -217,13 +222,10 @@ def cholesky_solve(factor, n, rhs):
 
 
 @njit(cache=True)
-def _forward(factor, n, rhs):
-    """``rhs`` (n,) overwritten with ``L^-1 rhs``."""
-    for i in range(n):
-        s = rhs[i]
-        for k in range(i):
-            s -= factor[i, k] * rhs[k]
-        rhs[i] = s / factor[i, i]
+def cholesky_solve(factor, n, rhs):
+    """``rhs`` (n,) overwritten with ``(L L^T)^-1 rhs``."""
+    _forward(factor, n, rhs)
+    _backward(factor, n, rhs)
 
 
 @njit(cache=True)
@@ -286,11 +288,8 @@ def _kkt(hessian, linear, a_eq, m, b_eq, value, active, x, y):
         for row in range(m):
             s -= w[row, a] * y[row]
         t[a] = s
-    for a in range(nf - 1, -1, -1):  # L^T dq_F = t - W^T y
-        s = t[a]
-        for k in range(a + 1, nf):
-            s -= h[k, a] * t[k]
-        t[a] = s / h[a, a]
+    _backward(h, nf, t)  # L^T dq_F = t - W^T y
+    for a in range(nf):
         x[free[a]] = t[a]
     return True
 
