@@ -45,6 +45,50 @@ import scipy.linalg
 from wbmpc.core.geometry import FloatArray
 from wbmpc.torso_layer.cart_table import discrete_model
 from wbmpc.torso_layer.lq_preview import lq_preview_gains
+from wbmpc.torso_layer.problem import TorsoHorizonProblem
+
+
+@dataclass(frozen=True, kw_only=True)
+class QpStructure:
+    """What fixes the QP's dimensions and model: a ``TorsoQP`` serves one structure."""
+
+    steps: int
+    support_rows: int
+    torso_rows: int
+    periods: tuple[float, ...]
+    com_height: float
+    gravity: float
+    terminal: str
+    terminal_cost: str
+    soft_constraints: bool
+
+    @classmethod
+    def of(cls, problem: TorsoHorizonProblem) -> QpStructure:
+        return cls(
+            steps=problem.horizon_steps,
+            support_rows=problem.support_normals.shape[1],
+            torso_rows=problem.torso_normals.shape[1],
+            periods=(
+                (problem.period,) * problem.horizon_steps
+                if problem.step_periods is None
+                else tuple(problem.step_periods.tolist())
+            ),
+            com_height=problem.params.com_height,
+            gravity=problem.params.gravity,
+            terminal=problem.terminal,
+            terminal_cost=problem.terminal_cost,
+            soft_constraints=problem.soft_constraints,
+        )
+
+    def layout(self) -> LdpLayout:
+        """The least-distance problem's sizes."""
+        return LdpLayout(
+            steps=self.steps,
+            support_rows=self.support_rows,
+            torso_rows=self.torso_rows,
+            soft=self.soft_constraints,
+            rest=self.terminal == "rest",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -147,13 +191,14 @@ class CondensedModel:
         for name in ("w_e", "w_x", "w_rest"):
             getattr(self, name).setflags(write=False)
         # w = L^-1 F p, β = E_s s0 - W_E w, x = X_s s0 - W_X w: one matrix on p
-        self._offset_map = np.vstack(
+        self.offset_map = np.vstack(
             [
                 self.w_map,
                 _pad(self.e_s, n + 5) - self.w_e @ self.w_map,
                 _pad(self.x_s, n + 5) - self.w_x @ self.w_map,
             ]
         ).T.copy()
+        self.offset_map.setflags(write=False)
 
     def offsets(self, initial_state: FloatArray, previous_jerk: FloatArray, beta_d: FloatArray):
         """``w`` (2, N) of the least-distance form and the constant parts of β, x (2, N)."""
@@ -162,7 +207,7 @@ class CondensedModel:
         p[:, :3] = initial_state
         p[:, 3] = previous_jerk
         p[:, 4:] = beta_d.T
-        out = p @ self._offset_map  # (2, 3N): w, β - W_E v, x - W_X v
+        out = p @ self.offset_map  # (2, 3N): w, β - W_E v, x - W_X v
         return out[:, :n], out[:, n : 2 * n], out[:, 2 * n :]
 
     def states(self, initial_state: FloatArray, jerks: FloatArray) -> FloatArray:
@@ -207,6 +252,52 @@ class LdpLayout:
         n = self.steps
         slacks = (n + (n if self.torso_rows else 0)) if self.soft else 0
         return 2 * n + slacks
+
+    def blocks(self):
+        """Per-sample layout of (x, z, y, z_box) of a solution (multipliers ``z`` of the
+        rows, ``z_box`` of the bounds): lists of (offset, entries per sample)."""
+        n, m, k = self.steps, self.support_rows, self.torso_rows
+        z = [(0, m)] + ([(n * m, k)] if k else [])
+        box = [(2 * n, 1)] + ([(3 * n, 1)] if k else []) if self.soft else []
+        return [], z, [], box
+
+
+def shift_source(
+    old_times: FloatArray, new_times: FloatArray, periods: FloatArray, coarsest: float
+) -> FloatArray | None:
+    """Which old sample each new one continues (-1: none within half its period), or None
+    when the old solution is best left as it is: the horizon moved by less than half the
+    coarsest period (a control tick: the backend's own warm start, row for row, is closer;
+    measured on the 5 ms fine grid, fewer iterations than moving the fine samples' active
+    set along) or not at all. ``old_times``, ``new_times``: samples 1..N (s)."""
+    if new_times[0] - old_times[0] < 0.5 * coarsest:
+        return None
+    index = np.clip(np.searchsorted(old_times, new_times), 1, old_times.size - 1)
+    nearer = np.where(
+        np.abs(old_times[index - 1] - new_times) <= np.abs(old_times[index] - new_times),
+        index - 1,
+        index,
+    )
+    far = np.abs(old_times[nearer] - new_times) > 0.5 * periods
+    source = np.where(far, -1, nearer)
+    if np.array_equal(source, np.arange(source.size)):
+        return None
+    return source
+
+
+def remap_blocks(values: FloatArray | None, blocks, source: FloatArray) -> FloatArray | None:
+    """``values`` with each per-sample block moved: new sample j takes old ``source[j]``."""
+    if values is None:
+        return None
+    out = values.copy()
+    n = source.size
+    valid = source >= 0
+    for offset, count in blocks:
+        old = values[offset : offset + n * count].reshape(n, count)
+        new = np.zeros_like(old)
+        new[valid] = old[source[valid]]
+        out[offset : offset + n * count] = new.ravel()
+    return out
 
 
 def constraint_matrix(

@@ -30,12 +30,16 @@ Warm start: a :class:`TorsoQP` built with ``warm_start=True`` keeps its
 backend's state and, when the new horizon starts later than the last one,
 hands the backend the last solution moved onto the new sample times (active
 set, primal and dual), so a receding horizon starts from what it had found.
+
+On DAQP warm (the closed loop's case) the solve takes the hot path of
+:mod:`wbmpc.torso_layer.qp_fast`: the same calls into DAQP with the same numbers,
+without building the problem's values each solve; ``fast=False`` keeps the path below
+(the reference the fast one is tested against, and every other backend's).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,48 +47,18 @@ from wbmpc.core.errors import InfeasibleProblemError, SolverError
 from wbmpc.qp import QpGuess, QpResult, QpSettings, make_solver
 from wbmpc.torso_layer.condensed import (
     CondensedKey,
-    LdpLayout,
+    QpStructure,
     condensed_model,
     constraint_matrix,
     ldp_problem,
+    remap_blocks,
+    shift_source,
     slack_bounds,
 )
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
+from wbmpc.torso_layer.qp_fast import FastDaqpQP
 
 INFEASIBLE_SLACK = 1e-6  # m: a soft solve that needs more slack proves the hard one infeasible
-
-
-@dataclass(frozen=True, kw_only=True)
-class QpStructure:
-    """What fixes the QP's dimensions and model: a :class:`TorsoQP` serves one structure."""
-
-    steps: int
-    support_rows: int
-    torso_rows: int
-    periods: tuple[float, ...]
-    com_height: float
-    gravity: float
-    terminal: str
-    terminal_cost: str
-    soft_constraints: bool
-
-    @classmethod
-    def of(cls, problem: TorsoHorizonProblem) -> QpStructure:
-        return cls(
-            steps=problem.horizon_steps,
-            support_rows=problem.support_normals.shape[1],
-            torso_rows=problem.torso_normals.shape[1],
-            periods=(
-                (problem.period,) * problem.horizon_steps
-                if problem.step_periods is None
-                else tuple(problem.step_periods.tolist())
-            ),
-            com_height=problem.params.com_height,
-            gravity=problem.params.gravity,
-            terminal=problem.terminal,
-            terminal_cost=problem.terminal_cost,
-            soft_constraints=problem.soft_constraints,
-        )
 
 
 class _Condensed:
@@ -92,13 +66,7 @@ class _Condensed:
 
     def __init__(self, structure: QpStructure):
         self.structure = structure
-        self.layout = LdpLayout(
-            steps=structure.steps,
-            support_rows=structure.support_rows,
-            torso_rows=structure.torso_rows,
-            soft=structure.soft_constraints,
-            rest=structure.terminal == "rest",
-        )
+        self.layout = structure.layout()
         self._identity = np.eye(self.layout.variables)
         self._zeros = np.zeros(self.layout.variables)
         self._constants: tuple | None = None
@@ -154,13 +122,6 @@ class _Condensed:
         slacks = x[2 * n :] / np.sqrt(2.0 * self._normals[2]) - 0.5 if x.size > 2 * n else x[:0]
         return jerks, model, slacks
 
-    def blocks(self):
-        """Per-sample layout of (x, z, y, z_box): lists of (offset, entries per sample)."""
-        n, m, k = self.structure.steps, self.structure.support_rows, self.structure.torso_rows
-        z = [(0, m)] + ([(n * m, k)] if k else [])
-        box = [(2 * n, 1)] + ([(3 * n, 1)] if k else []) if self.structure.soft_constraints else []
-        return [], z, [], box
-
     def cold_guess(self) -> QpGuess | None:
         """Soft problems start with every slack at zero (its bound active): far fewer
         iterations than adding the N bounds one by one (84 -> a few on the goldens)."""
@@ -209,21 +170,6 @@ def _rhs(normals: np.ndarray, offsets: np.ndarray, points: np.ndarray, half: flo
     return out.ravel()
 
 
-def _remap(values: np.ndarray | None, blocks, source: np.ndarray) -> np.ndarray | None:
-    """``values`` with each per-sample block moved: new sample j takes old ``source[j]``."""
-    if values is None:
-        return None
-    out = values.copy()
-    n = source.size
-    valid = source >= 0
-    for offset, count in blocks:
-        old = values[offset : offset + n * count].reshape(n, count)
-        new = np.zeros_like(old)
-        new[valid] = old[source[valid]]
-        out[offset : offset + n * count] = new.ravel()
-    return out
-
-
 class TorsoQP:
     """Receding-horizon QP for one :class:`QpStructure`, keeping the solver's state."""
 
@@ -234,6 +180,7 @@ class TorsoQP:
         settings: QpSettings | None = None,
         *,
         warm_start: bool = True,
+        fast: bool = True,
     ):
         self.structure = structure
         self.solver_name = solver
@@ -244,6 +191,9 @@ class TorsoQP:
         self._coarsest = max(structure.periods)
         self._last: tuple[np.ndarray, QpResult] | None = None
         self._margins = _Margins()
+        self.fast = None  # the hot path: warm DAQP (fast=False keeps the reference path)
+        if fast and solver == "daqp" and warm_start:
+            self.fast = FastDaqpQP(structure, self.settings, solver)
 
     def _guess(self, problem: TorsoHorizonProblem, times: np.ndarray) -> QpGuess | None:
         """The last solution moved onto ``problem``'s samples (None: keep the backend's own)."""
@@ -252,28 +202,15 @@ class TorsoQP:
         if not self.warm_start:
             return None
         old_times, result = self._last
-        new_times = times[1:]
-        if new_times[0] - old_times[0] < 0.5 * self._coarsest:
-            # Moved by less than half the coarsest period (a control tick): the backend's
-            # own warm start, row for row, is closer (measured on the 5 ms fine grid:
-            # fewer iterations than moving the fine samples' active set along).
+        source = shift_source(old_times, times[1:], problem.periods, self._coarsest)
+        if source is None:
             return None
-        index = np.clip(np.searchsorted(old_times, new_times), 1, old_times.size - 1)
-        nearer = np.where(
-            np.abs(old_times[index - 1] - new_times) <= np.abs(old_times[index] - new_times),
-            index - 1,
-            index,
-        )
-        far = np.abs(old_times[nearer] - new_times) > 0.5 * problem.periods
-        source = np.where(far, -1, nearer)
-        if np.array_equal(source, np.arange(source.size)):
-            return None
-        x_blocks, z_blocks, y_blocks, box_blocks = self.form.blocks()
+        x_blocks, z_blocks, y_blocks, box_blocks = self.form.layout.blocks()
         return QpGuess(
-            _remap(result.x, x_blocks, source) if x_blocks else None,
-            _remap(result.z, z_blocks, source),
-            _remap(result.y, y_blocks, source) if y_blocks else None,
-            _remap(result.z_box, box_blocks, source) if box_blocks else None,
+            remap_blocks(result.x, x_blocks, source) if x_blocks else None,
+            remap_blocks(result.z, z_blocks, source),
+            remap_blocks(result.y, y_blocks, source) if y_blocks else None,
+            remap_blocks(result.z_box, box_blocks, source) if box_blocks else None,
         )
 
     def solve(self, problem: TorsoHorizonProblem, *, checked: bool = False) -> TorsoHorizonSolution:
@@ -288,6 +225,11 @@ class TorsoQP:
         started = time.perf_counter()
         if not checked and QpStructure.of(problem) != self.structure:
             raise ValueError("problem structure differs from this TorsoQP's; build another")
+        if self.fast is not None:
+            solution = self.fast.solve(problem, started)
+            if isinstance(solution, QpResult):
+                self._raise(problem, solution)
+            return solution
         times = problem.times
         qp, context = self.form.problem(problem)
         guess = self._guess(problem, times)
