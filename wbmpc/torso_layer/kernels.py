@@ -142,3 +142,49 @@ def finite_max_slack(x, start, scale):
     for i in range(start, x.size):
         worst = max(worst, x[i] / scale - 0.5)
     return True, worst
+
+
+@njit(cache=True)
+def shift_source(source, old_times, new_times, periods, coarsest):
+    """Fill ``source`` (N,) with the old sample each new one continues (-1: none within
+    half its period); False when the old solution is best left as it is (moved by less
+    than half the coarsest period, or not at all). Reference: ``condensed.shift_source``."""
+    if new_times[0] - old_times[0] < 0.5 * coarsest:
+        return False
+    last = old_times.size - 1
+    moved = False
+    for j in range(new_times.size):
+        t = new_times[j]
+        index = min(max(np.searchsorted(old_times, t), 1), last)
+        nearer = index
+        if abs(old_times[index - 1] - t) <= abs(old_times[index] - t):
+            nearer = index - 1
+        source[j] = -1 if abs(old_times[nearer] - t) > 0.5 * periods[j] else nearer
+        moved = moved or source[j] != j
+    return moved
+
+
+@njit(cache=True)
+def moved_sense(sense, lam, source, ms, support_rows, torso_rows, soft):
+    """DAQP's row kinds of the last multipliers ``lam`` moved by ``source``: the rows (and,
+    soft, the slack bounds) of each new sample take its source sample's, active where the
+    multiplier is > 0 (a bound: > 0 upper, < 0 lower). Reference: ``TorsoQP._guess``
+    (``remap_blocks`` on the layout's blocks) then ``DaqpSolver._guess_sense``."""
+    n = source.size
+    blocks = ((0, support_rows), (n * support_rows, torso_rows))
+    for offset, count in blocks:
+        for j in range(n):
+            s = source[j]
+            for c in range(count):
+                z = lam[ms + offset + s * count + c] if s >= 0 else 0.0
+                sense[ms + offset + j * count + c] = 1 if z > 0.0 else 0
+    if soft and ms:
+        for i in range(2 * n):  # the jerks' bounds, not moved
+            z = lam[i]
+            sense[i] = 1 if z > 0.0 else (3 if z < 0.0 else 0)
+        slacks = 2 if torso_rows else 1
+        for b in range(slacks):
+            for j in range(n):
+                s = source[j]
+                z = lam[(2 + b) * n + s] if s >= 0 else 0.0
+                sense[(2 + b) * n + j] = 1 if z > 0.0 else (3 if z < 0.0 else 0)

@@ -39,9 +39,7 @@ from wbmpc.torso_layer.condensed import (
     CondensedModel,
     QpStructure,
     condensed_model,
-    remap_blocks,
     rest_matrix,
-    shift_source,
     slack_bounds,
 )
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
@@ -96,6 +94,7 @@ class FastDaqpQP:
         self._lam: np.ndarray | None = None  # DAQP's last multipliers
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # (times 1..N, lam)
         self._coarsest = max(structure.periods)
+        self._source = np.empty(n, dtype=np.intp)  # the sample each new one continues
         periods = np.asarray(structure.periods)
         self._uniform_times = periods[0] * np.arange(n + 1)  # TorsoHorizonProblem.times
         self._grid_times = np.concatenate([[0.0], np.cumsum(periods)])
@@ -139,7 +138,7 @@ class FastDaqpQP:
     def _guess(self, problem: TorsoHorizonProblem, times: np.ndarray) -> np.ndarray | None:
         """DAQP's row kinds to start from (None: keep its own active set), as the
         reference's ``TorsoQP._guess`` and ``DaqpSolver._guess_sense``."""
-        ms, n_in = self._ms, self._n_in
+        ms = self._ms
         if self._last is None:  # soft problems start with every slack at its bound
             if not ms:
                 return None
@@ -147,17 +146,13 @@ class FastDaqpQP:
             sense[2 * self._n : ms] = _ACTIVE | _LOWER
             return sense
         old_times, lam = self._last
-        source = shift_source(old_times, times[1:], problem.periods, self._coarsest)
-        if source is None:
+        source = self._source
+        if not kernels.shift_source(source, old_times, times[1:], problem.periods, self._coarsest):
             return None
-        _, z_blocks, _, box_blocks = self.layout.blocks()
-        z = remap_blocks(lam[ms : ms + n_in], z_blocks, source)
-        z_box = None
-        if box_blocks:
-            z_box = np.zeros(self.layout.variables)
-            z_box[:ms] = lam[:ms]
-            z_box = remap_blocks(z_box, box_blocks, source)
-        return self._sense_of(z, z_box)
+        st = self.structure
+        sense = self._sense.copy()
+        kernels.moved_sense(sense, lam, source, ms, st.support_rows, st.torso_rows, ms > 0)
+        return sense
 
     def _sense_of(self, z: np.ndarray, z_box: np.ndarray | None) -> np.ndarray:
         """The row kinds with the rows and bounds of nonzero multipliers active."""
