@@ -1,10 +1,13 @@
-"""The torso QP's per-solve vectors compiled (numba): :mod:`wbmpc.torso_layer.qp_fast`'s loops.
+"""The torso QP's per-solve loops compiled (numba): :mod:`wbmpc.torso_layer.qp_fast`'s.
 
-Each function repeats, operation for operation and in the same order, a numpy reference
-of the torso layer (named in its docstring), on the problem's arrays and preallocated
-outputs, so that the fast path's numbers equal the reference path's to the last bit (the
-matrix products stay numpy's, in :mod:`~wbmpc.torso_layer.qp_fast`).
-``tests/test_torso_qp_fast.py`` checks the whole path against the reference.
+Each function repeats a numpy reference of the torso layer (named in its docstring) on
+the problem's arrays and preallocated outputs. Those that make DAQP's data (the
+parameters, the bounds, the constraint rows, the warm start's row kinds) do it operation
+for operation in the same order, so DAQP gets the reference's numbers to the last bit;
+:func:`solution` sums the jerks and states in another order (equal to rounding).
+``tests/test_torso_qp_fast.py`` checks the whole path against the reference. No bounds
+are checked here: the callers size every array from the problem's structure (the tests
+also pass with ``NUMBA_BOUNDSCHECK=1``).
 
 Layouts: normals ``(N+1, M, 2)`` and offsets ``(N+1, M)`` as in
 :class:`~wbmpc.torso_layer.problem.TorsoHorizonProblem` (row 0 "now" is skipped where
@@ -188,3 +191,67 @@ def moved_sense(sense, lam, source, ms, support_rows, torso_rows, soft):
                 s = source[j]
                 z = lam[(2 + b) * n + s] if s >= 0 else 0.0
                 sense[(2 + b) * n + j] = 1 if z > 0.0 else (3 if z < 0.0 else 0)
+
+
+@njit(cache=True)
+def solution(jerks, states, zmp, x, w, inv_t, steps, initial_state, c2, shift):
+    """The solution of the least-distance answer ``x``: ``jerks`` (N, 2) ``= L^-T (v - w)``
+    (``inv_t`` upper triangular), ``states`` (N+1, 2, 3) integrated exactly from
+    ``initial_state`` (``steps`` (N, 3): h, h^2/2, h^3/6 of each period, the cart-table
+    model's A(h), B(h)) and ``zmp`` (N+1, 2) ``= x + c2 xddot - shift`` (c2 = -z_r/g).
+    Reference: ``CondensedModel.jerks``, ``CondensedModel.states`` (the same sums as its
+    condensed matrices, in another order: equal to rounding) and ``TorsoQP.solve``."""
+    n = steps.shape[0]
+    for axis in range(2):
+        for i in range(n):
+            total = 0.0
+            for j in range(i, n):
+                total += inv_t[i, j] * (x[axis * n + j] - w[axis, j])
+            jerks[i, axis] = total
+        p, v, a = initial_state[axis, 0], initial_state[axis, 1], initial_state[axis, 2]
+        states[0, axis, 0], states[0, axis, 1], states[0, axis, 2] = p, v, a
+        zmp[0, axis] = p + c2 * a - shift[0, axis]
+        for i in range(n):
+            h, h2, h3 = steps[i, 0], steps[i, 1], steps[i, 2]
+            u = jerks[i, axis]
+            p, v, a = p + h * v + h2 * a + h3 * u, v + h * a + h2 * u, a + h * u
+            states[i + 1, axis, 0], states[i + 1, axis, 1], states[i + 1, axis, 2] = p, v, a
+            zmp[i + 1, axis] = p + c2 * a - shift[i + 1, axis]
+
+
+def _frozen(a):
+    a.setflags(write=False)
+    return a
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel for the argument types the fast
+    path passes, on a 2-step problem's shapes: the first solve of a process, a planner's
+    initial plan, then does not stop to compile, nor its first moved warm start later."""
+    n, m, k = 2, 3, 1
+    ro = lambda shape: _frozen(np.zeros(shape))  # noqa: E731  (a problem's arrays)
+    p, shift, offsets = np.zeros((2, n + 5)), np.zeros((n + 1, 2)), np.zeros((2, 3 * n))
+    fill_parameters(p, shift, ro((2, 3)), ro(2), ro((n + 1, 2)), ro((n + 1, 2)), 0.5, 9.0)
+    support, torso = ro((n + 1, m, 2)), ro((n + 1, k, 2))
+    kept_support, kept_torso = np.zeros((n, m, 2)), np.zeros((n, k, 2))
+    same_rows(support, kept_support)
+    upper = np.zeros(4 * n + n * (m + k))
+    fill_rhs(upper, 4 * n, support, ro((n + 1, m)), torso, ro((n + 1, k)), offsets, shift, 0.5)
+    weights = ro((n, n))
+    a = np.zeros((n * (m + k), 4 * n))
+    fill_constraints(a, kept_support, kept_torso, weights, weights, True, -1.0)
+    times = _frozen(np.arange(n + 1.0))
+    source = np.zeros(n, dtype=np.intp)
+    shift_source(source, times[1:], _frozen(times[1:] + 1.0), ro(n), 1.0)
+    moved_sense(
+        np.zeros(upper.size, dtype=np.int32), np.zeros(upper.size), source, 4 * n, m, k, True
+    )
+    x = np.zeros(4 * n)
+    finite_max_slack(x, 2 * n, np.sqrt(2.0))
+    states, zmp = np.zeros((n + 1, 2, 3)), np.zeros((n + 1, 2))
+    inv_t = ro((n, n))  # L^-T: the transpose of scipy's (Fortran) L^-1
+    w = offsets[:, :n]
+    solution(np.zeros((n, 2)), states, zmp, x, w, inv_t, np.zeros((n, 3)), ro((2, 3)), -0.1, shift)
+    flags = np.zeros(n + 1, dtype=bool)
+    active_rows(flags, flags.copy(), support, ro((n + 1, m)), torso, ro((n + 1, k)), zmp,
+                states[:, :, 0])  # fmt: skip

@@ -3,21 +3,24 @@
 It solves the same least-distance problem as the reference path
 (:class:`~wbmpc.torso_layer.qp.TorsoQP` with ``fast=False``: ``_Condensed`` building a
 ``qpsolvers.Problem``, :class:`~wbmpc.qp.daqp_solver.DaqpSolver` in warm mode) and makes
-the same calls into DAQP in the same order with the same numbers, so its answers are the
-reference's to the last bit (``tests/test_torso_qp_fast.py``). What it does not redo each
-solve:
+the same calls into DAQP in the same order on the same numbers (bit for bit), so DAQP
+takes the same steps to the same answer; only the solution's jerks and states are
+summed in another order (a triangular product and the exact recursion instead of the
+condensed matrices): equal to rounding, at most 5.5e-13 on the benchmark's cases
+(``tests/test_torso_qp_fast.py`` holds them to 1e-9). What it does not redo each solve:
 
 * everything that depends on the structure only is built once: the condensed matrices,
   DAQP's bound arrays (the simple bounds and the rows' lower bounds filled once), the row
   kinds, the constraint matrix ``[G; A_rest]`` (its normal-dependent entries refilled in
-  place, and only when a normal changed) and one ``daqp.Model`` set up on them;
+  place, and only when a normal changed) and one ``daqp.Model`` set up on them, with no
+  linear cost (``f = None``: the least-distance cost has none, and DAQP then skips the
+  ``M v`` product of every bound update, half its time on these problems);
 * the per-solve vectors are one matrix product (``p @ offset_map``, the least-distance
   offsets of :meth:`~wbmpc.torso_layer.condensed.CondensedModel.offsets`) and numba loops
   over the problem's arrays (:mod:`wbmpc.torso_layer.kernels`) writing DAQP's upper bounds
   in place;
-* the solution is the jerks and states by the condensed model's products, the ZMP, and the
-  active samples by one loop; no ``qpsolvers.Problem``, ``QpGuess`` or ``QpResult`` is built
-  unless a solve fails.
+* the solution (jerks, states, ZMP) is one loop and the active samples another; no
+  ``qpsolvers.Problem``, ``QpGuess`` or ``QpResult`` is built unless a solve fails.
 
 Warm start, as the reference: DAQP keeps its active set; a horizon that moved by half the
 coarsest period or more starts from the last multipliers moved onto the new samples; new
@@ -34,6 +37,7 @@ import numpy as np
 
 from wbmpc.qp import QpResult, QpSettings
 from wbmpc.torso_layer import kernels
+from wbmpc.torso_layer.cart_table import discrete_model
 from wbmpc.torso_layer.condensed import (
     CondensedKey,
     CondensedModel,
@@ -59,10 +63,16 @@ _STATUS = {
 _RETRY = (-2, -6)
 
 
+_WARM: list[bool] = []  # kernels.warm_up has run in this process
+
+
 class FastDaqpQP:
     """The warm DAQP solve of one :class:`QpStructure` (the module docstring)."""
 
     def __init__(self, structure: QpStructure, settings: QpSettings, solver_name: str = "daqp"):
+        if not _WARM:
+            kernels.warm_up()
+            _WARM.append(True)
         self.structure = structure
         self.settings = settings
         self.solver_name = solver_name
@@ -98,6 +108,8 @@ class FastDaqpQP:
         periods = np.asarray(structure.periods)
         self._uniform_times = periods[0] * np.arange(n + 1)  # TorsoHorizonProblem.times
         self._grid_times = np.concatenate([[0.0], np.cumsum(periods)])
+        steps = [discrete_model(float(h))[1] for h in periods]  # B(h) = (h^3/6, h^2/2, h)
+        self._steps = np.array([[b[2], b[1], b[0]] for b in steps])  # h, h^2/2, h^3/6
 
     def _condensed(self, problem: TorsoHorizonProblem) -> tuple[CondensedModel, bool]:
         """The condensed model of ``problem``'s weights; True when it is a new one."""
@@ -258,9 +270,13 @@ class FastDaqpQP:
                 infeasible=flag == -1,
             )
         self._last = (times[1:], lam)
-        jerks = model.jerks(x, w)
-        states = model.states(problem.initial_state, jerks)
-        zmp = states @ _output_row(params) - shift
+        jerks = np.empty((n, 2))
+        states = np.empty((n + 1, 2, 3))
+        zmp = np.empty((n + 1, 2))
+        c2 = -params.com_height / params.gravity
+        kernels.solution(
+            jerks, states, zmp, x, w, model.inv_t, self._steps, problem.initial_state, c2, shift
+        )
         support = np.empty(n + 1, dtype=bool)
         torso = np.empty(n + 1, dtype=bool)
         kernels.active_rows(
@@ -288,16 +304,3 @@ class FastDaqpQP:
             max_slack=float(slack),
             backend_time=backend_time,
         )
-
-
-_ROWS: dict[tuple[float, float], np.ndarray] = {}
-
-
-def _output_row(params) -> np.ndarray:
-    """``params.output_row`` (C = [1, 0, -z_r/g]), one read-only array per (z_r, g)."""
-    key = (params.com_height, params.gravity)
-    row = _ROWS.get(key)
-    if row is None:
-        row = _ROWS[key] = params.output_row
-        row.setflags(write=False)
-    return row
