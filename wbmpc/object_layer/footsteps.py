@@ -247,9 +247,20 @@ def pad_halfplanes(
     true, so a QP built for ``rows`` half-planes per step accepts any polygon
     with at most that many edges.
     """
-    normals = np.zeros((len(polygons), rows, 2))
-    offsets = np.ones((len(polygons), rows))
+    # A horizon samples few distinct polygons (one per support phase): each is written
+    # once and the samples take its rows by index.
+    first: dict[int, int] = {}  # id of a polygon -> its row in the table
+    index = np.empty(len(polygons), dtype=np.intp)
+    distinct: list[tuple[int, ConvexPolygon | None]] = []
     for k, polygon in enumerate(polygons):
+        row = first.get(id(polygon))
+        if row is None:
+            row = first[id(polygon)] = len(distinct)
+            distinct.append((k, polygon))
+        index[k] = row
+    normals = np.zeros((len(distinct), rows, 2))
+    offsets = np.ones((len(distinct), rows))
+    for row, (k, polygon) in enumerate(distinct):
         if polygon is None:
             continue
         a, b = polygon.halfplanes
@@ -257,6 +268,6 @@ def pad_halfplanes(
             raise InvalidProblemError(
                 f"polygon[{k}]", f"has {len(b)} edges, more than the {rows} rows available"
             )
-        normals[k, : len(b)] = a
-        offsets[k, : len(b)] = b
-    return normals, offsets
+        normals[row, : len(b)] = a
+        offsets[row, : len(b)] = b
+    return normals[index], offsets[index]
