@@ -149,3 +149,15 @@ def test_structure_mismatch_and_unknown_solver_are_refused():
         TorsoQP(QpStructure.of(p), "gurobi")
     with pytest.raises(InvalidProblemError, match="solver"):
         solve_torso_horizon(p, "qp", "gurobi")
+
+
+def test_the_solver_object_keeps_one_qp_per_structure():
+    solver, p = TorsoSolver(), problem(t0=0.5)
+    first = solver.qp_for(p)
+    assert solver.qp_for(problem(t0=0.55)) is first  # a receding horizon: one structure
+    uniform = p.with_(step_periods=np.full(p.horizon_steps, p.period))  # the same grid
+    assert solver.qp_for(uniform) is first
+    soft, short = p.with_(soft_constraints=True), problem(steps=20)
+    assert len({id(solver.qp_for(q)) for q in (soft, short, p)}) == 3
+    assert solver.qp_for(soft).structure.soft_constraints
+    assert solver.qp_for(short).structure.steps == 20 and solver.qp_for(p) is first

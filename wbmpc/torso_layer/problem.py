@@ -39,7 +39,7 @@ def _array(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArra
     ):
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise InvalidProblemError(name, f"expected shape {want}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise InvalidProblemError(name, "contains NaN or inf")
     a.setflags(write=False)
     return a
@@ -134,14 +134,15 @@ class TorsoHorizonProblem:
     @staticmethod
     def _check_polygons(name: str, normals: FloatArray, offsets: FloatArray) -> None:
         """Each row is a unit normal or an unused ``0 . p <= c`` row with c >= 0."""
-        norms = np.linalg.norm(normals, axis=2)
+        nx, ny = normals[:, :, 0], normals[:, :, 1]
+        norms = np.sqrt(nx * nx + ny * ny)  # np.linalg.norm(normals, axis=2), fewer calls
         unused = norms < 1e-12
-        if np.any(unused & (offsets < 0.0)):
+        if (unused & (offsets < 0.0)).any():
             raise InvalidProblemError(f"{name}_offsets", "an all-zero row with a negative offset")
-        if np.any(~unused & (np.abs(norms - 1.0) > 1e-6)):
+        if (~unused & (np.abs(norms - 1.0) > 1e-6)).any():
             raise InvalidProblemError(f"{name}_normals", "normals must be unit vectors or zero")
         used = ~unused
-        if name == "support" and np.any(used.sum(axis=1) < 3):
+        if name == "support" and (used.sum(axis=1) < 3).any():
             k = int(np.argmax(used.sum(axis=1) < 3))
             raise InvalidProblemError(f"{name}_normals", f"sample {k} has fewer than 3 half-planes")
 

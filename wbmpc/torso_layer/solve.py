@@ -75,9 +75,27 @@ class TorsoSolver:
         self.capacity = capacity
         self._qps: dict[QpStructure, TorsoQP] = {}
         self._last: TorsoQP | None = None
+        self._cheap: tuple | None = None  # qp_for's key of the last structure
 
     def qp_for(self, problem: TorsoHorizonProblem) -> TorsoQP:
         """This solver's :class:`TorsoQP` for ``problem``'s structure."""
+        # What QpStructure.of reads, without building it: a receding horizon keeps one
+        # structure, so most solves end at this comparison.
+        periods = problem.step_periods
+        cheap = (
+            problem.zmp_reference.shape[0],
+            problem.support_normals.shape[1],
+            problem.torso_normals.shape[1],
+            problem.period if periods is None else periods.tobytes(),
+            problem.params.com_height,
+            problem.params.gravity,
+            problem.terminal,
+            problem.terminal_cost,
+            problem.soft_constraints,
+        )
+        if self._last is not None and cheap == self._cheap:
+            return self._last
+        self._cheap = cheap
         key = QpStructure.of(problem)
         if self._last is not None and self._last.structure == key:
             return self._last
