@@ -219,6 +219,29 @@ def solution(jerks, states, zmp, x, w, inv_t, steps, initial_state, c2, shift):
             zmp[i + 1, axis] = p + c2 * a - shift[i + 1, axis]
 
 
+@njit(cache=True)
+def prepare(upper, start, support_n, support_o, torso_n, torso_o, offsets, shift, half,
+            kept_support, kept_torso):  # fmt: skip
+    """:func:`fill_rhs`, then whether the normals equal the kept ones (:func:`same_rows`,
+    both compared, the kept ones updated): one call."""
+    fill_rhs(upper, start, support_n, support_o, torso_n, torso_o, offsets, shift, half)
+    same = same_rows(support_n, kept_support)
+    return same_rows(torso_n, kept_torso) and same
+
+
+@njit(cache=True)
+def finish(jerks, states, zmp, support, torso, x, w, inv_t, steps, initial_state, c2, shift,
+           support_n, support_o, torso_n, torso_o, slack_start, slack_scale):  # fmt: skip
+    """:func:`finite_max_slack`, then (finite) :func:`solution` and :func:`active_rows`:
+    one call; returns ``(finite, max_slack)``."""
+    finite, slack = finite_max_slack(x, slack_start, slack_scale)
+    if finite:
+        solution(jerks, states, zmp, x, w, inv_t, steps, initial_state, c2, shift)
+        positions = states[:, :, 0]
+        active_rows(support, torso, support_n, support_o, torso_n, torso_o, zmp, positions)
+    return finite, slack
+
+
 def _frozen(a):
     a.setflags(write=False)
     return a
@@ -234,9 +257,9 @@ def warm_up() -> None:
     fill_parameters(p, shift, ro((2, 3)), ro(2), ro((n + 1, 2)), ro((n + 1, 2)), 0.5, 9.0)
     support, torso = ro((n + 1, m, 2)), ro((n + 1, k, 2))
     kept_support, kept_torso = np.zeros((n, m, 2)), np.zeros((n, k, 2))
-    same_rows(support, kept_support)
     upper = np.zeros(4 * n + n * (m + k))
-    fill_rhs(upper, 4 * n, support, ro((n + 1, m)), torso, ro((n + 1, k)), offsets, shift, 0.5)
+    prepare(upper, 4 * n, support, ro((n + 1, m)), torso, ro((n + 1, k)), offsets, shift, 0.5,
+            kept_support, kept_torso)  # fmt: skip
     weights = ro((n, n))
     a = np.zeros((n * (m + k), 4 * n))
     fill_constraints(a, kept_support, kept_torso, weights, weights, True, -1.0)
@@ -247,11 +270,9 @@ def warm_up() -> None:
         np.zeros(upper.size, dtype=np.int32), np.zeros(upper.size), source, 4 * n, m, k, True
     )
     x = np.zeros(4 * n)
-    finite_max_slack(x, 2 * n, np.sqrt(2.0))
     states, zmp = np.zeros((n + 1, 2, 3)), np.zeros((n + 1, 2))
     inv_t = ro((n, n))  # L^-T: the transpose of scipy's (Fortran) L^-1
-    w = offsets[:, :n]
-    solution(np.zeros((n, 2)), states, zmp, x, w, inv_t, np.zeros((n, 3)), ro((2, 3)), -0.1, shift)
     flags = np.zeros(n + 1, dtype=bool)
-    active_rows(flags, flags.copy(), support, ro((n + 1, m)), torso, ro((n + 1, k)), zmp,
-                states[:, :, 0])  # fmt: skip
+    finish(np.zeros((n, 2)), states, zmp, flags, flags.copy(), x, offsets[:, :n], inv_t,
+           np.zeros((n, 3)), ro((2, 3)), -0.1, shift, support, ro((n + 1, m)), torso,
+           ro((n + 1, k)), 2 * n, np.sqrt(2.0))  # fmt: skip

@@ -105,7 +105,8 @@ class FastDaqpQP:
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # (times 1..N, lam)
         self._coarsest = max(structure.periods)
         self._source = np.empty(n, dtype=np.intp)  # the sample each new one continues
-        periods = np.asarray(structure.periods)
+        periods = self._periods = np.asarray(structure.periods)  # = TorsoHorizonProblem.periods
+        periods.setflags(write=False)
         self._uniform_times = periods[0] * np.arange(n + 1)  # TorsoHorizonProblem.times
         self._grid_times = np.concatenate([[0.0], np.cumsum(periods)])
         steps = [discrete_model(float(h))[1] for h in periods]  # B(h) = (h^3/6, h^2/2, h)
@@ -127,11 +128,10 @@ class FastDaqpQP:
         self._model, self._key = condensed_model(key), (problem.qe, problem.r)
         return self._model, True
 
-    def _constraints(self, problem: TorsoHorizonProblem, model: CondensedModel, new: bool):
-        """Refill ``[G; A_rest]`` when the normals, the slack weight or the model changed
-        (the lower bounds of the slacks with the weight); True when it did."""
-        same = kernels.same_rows(problem.support_normals, self._support_n)
-        same = kernels.same_rows(problem.torso_normals, self._torso_n) and same
+    def _constraints(self, problem, model: CondensedModel, new: bool, same: bool) -> bool:
+        """Refill ``[G; A_rest]`` when the normals (``same``: they did not), the slack weight
+        or the model changed (the lower bounds of the slacks with the weight); True when it
+        did."""
         weight = problem.slack_weight
         if same and not new and weight == self._slack_weight:
             return False
@@ -159,7 +159,7 @@ class FastDaqpQP:
             return sense
         old_times, lam = self._last
         source = self._source
-        if not kernels.shift_source(source, old_times, times[1:], problem.periods, self._coarsest):
+        if not kernels.shift_source(source, old_times, times[1:], self._periods, self._coarsest):
             return None
         st = self.structure
         sense = self._sense.copy()
@@ -232,10 +232,8 @@ class FastDaqpQP:
             params.mass * params.gravity,
         )
         np.matmul(p, model.offset_map, out=offsets)  # w, β0, x0 (CondensedModel.offsets)
-        changed = self._constraints(problem, model, new)
-        upper = self._upper
-        kernels.fill_rhs(
-            upper,
+        same = kernels.prepare(
+            self._upper,
             ms,
             problem.support_normals,
             problem.support_offsets,
@@ -244,7 +242,11 @@ class FastDaqpQP:
             offsets,
             shift,
             0.5 if ms else 0.0,
-        )
+            self._support_n,
+            self._torso_n,
+        )  # DAQP's upper bounds h (qp._rhs, clipped); the normals' change
+        changed = self._constraints(problem, model, new, same)
+        upper = self._upper
         w = offsets[:, :n]
         if self._n_eq:  # ldp_problem's terminal rest rows
             s0 = problem.initial_state
@@ -256,7 +258,29 @@ class FastDaqpQP:
         x, lam, flag, iterations = self._backend(changed, sense)
         backend_time = time.perf_counter() - backend_started
         status = _STATUS.get(flag, f"exitflag {flag}")
-        finite, slack = kernels.finite_max_slack(x, 2 * n, self._slack_scale)
+        jerks, states = np.empty((n, 2)), np.empty((n + 1, 2, 3))
+        zmp = np.empty((n + 1, 2))
+        support, torso = np.empty(n + 1, dtype=bool), np.empty(n + 1, dtype=bool)
+        finite, slack = kernels.finish(
+            jerks,
+            states,
+            zmp,
+            support,
+            torso,
+            x,
+            offsets[:, :n],  # w
+            model.inv_t,
+            self._steps,
+            problem.initial_state,
+            -params.com_height / params.gravity,
+            shift,
+            problem.support_normals,
+            problem.support_offsets,
+            problem.torso_normals,
+            problem.torso_offsets,
+            2 * n,
+            self._slack_scale,
+        )  # jerks, states, ZMP, active samples (when x is finite), largest slack
         if flag not in (1, 2) or not finite:
             self._last = None
             return QpResult(
@@ -270,25 +294,6 @@ class FastDaqpQP:
                 infeasible=flag == -1,
             )
         self._last = (times[1:], lam)
-        jerks = np.empty((n, 2))
-        states = np.empty((n + 1, 2, 3))
-        zmp = np.empty((n + 1, 2))
-        c2 = -params.com_height / params.gravity
-        kernels.solution(
-            jerks, states, zmp, x, w, model.inv_t, self._steps, problem.initial_state, c2, shift
-        )
-        support = np.empty(n + 1, dtype=bool)
-        torso = np.empty(n + 1, dtype=bool)
-        kernels.active_rows(
-            support,
-            torso,
-            problem.support_normals,
-            problem.support_offsets,
-            problem.torso_normals,
-            problem.torso_offsets,
-            zmp,
-            states[:, :, 0],
-        )
         return TorsoHorizonSolution(
             times=times,
             states=states,
