@@ -159,3 +159,14 @@ def test_the_solver_object_takes_the_hot_path_on_daqp_only_when_warm():
     assert TorsoSolver("daqp").qp_for(p).fast is not None
     assert TorsoQP(QpStructure.of(p), "daqp", warm_start=False).fast is None
     assert TorsoQP(QpStructure.of(p), "osqp").fast is None
+
+
+def test_arrays_in_any_memory_order_give_the_reference_answer():
+    p = problem(t0=0.6)
+    fortran = {
+        name: np.asfortranarray(getattr(p, name))
+        for name in ("support_normals", "support_offsets", "zmp_reference", "predicted_force")
+    }
+    q = p.with_(**fortran)
+    assert q.support_normals.flags.f_contiguous and not q.support_normals.flags.c_contiguous
+    assert_same_sequence([p, q, problem(t0=0.65).with_(**fortran)])

@@ -43,15 +43,16 @@ def fill_parameters(p, shift, initial_state, previous_jerk, zmp_reference, force
 
 @njit(cache=True)
 def same_rows(new, kept):
-    """``new`` equals ``kept`` (same shape; rows 1.. of a problem's normals); when not,
-    ``kept`` takes ``new``'s values. Reference: ``qp._same`` on ``normals[1:]``."""
-    flat_new, flat_kept = new.reshape(-1), kept.reshape(-1)
-    offset = flat_new.size - flat_kept.size  # row 0 of new is skipped
-    for i in range(flat_kept.size):
-        if flat_new[offset + i] != flat_kept[i]:
-            for j in range(flat_kept.size):
-                flat_kept[j] = flat_new[offset + j]
-            return False
+    """``new[1:]`` equals ``kept`` ((N+1, M, 2) and (N, M, 2): a problem's normals from
+    sample 1); when not, ``kept`` takes its values. Reference: ``qp._same`` on
+    ``normals[1:]``."""
+    n, rows = kept.shape[0], kept.shape[1]
+    for i in range(n):
+        for j in range(rows):
+            for c in range(2):
+                if new[i + 1, j, c] != kept[i, j, c]:
+                    kept[:, :, :] = new[1:]
+                    return False
     return True
 
 
