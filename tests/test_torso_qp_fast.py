@@ -123,8 +123,21 @@ def test_soft_planner_shape_matches_the_reference():
         for t0 in (0.3, 0.45, 0.6, 0.75, 0.9, 1.05, 1.2)
     ]
     assert_same_sequence(problems)
-    # weights changed between solves: a new condensed model, the same answers
-    assert_same_sequence([problems[0], problems[1].with_(qe=2.0), problems[2].with_(r=1e-5)])
+    # weights changed between solves: a new condensed model, new slack columns and
+    # bounds, the same answers
+    assert_same_sequence(
+        [
+            problems[0],
+            problems[1].with_(qe=2.0),
+            problems[2].with_(r=1e-5),
+            problems[3].with_(slack_weight=1e3),
+        ]
+    )
+    # soft without a torso corridor (one slack per sample), and with a terminal rest
+    for options in ({}, {"terminal": "rest"}):
+        assert_same_sequence(
+            [problem(t0=t0, soft_constraints=True, **options) for t0 in (0.3, 0.45, 0.6)]
+        )
 
 
 def test_terminal_rest_and_two_rate_grid_match_the_reference():
