@@ -33,8 +33,9 @@ set, primal and dual), so a receding horizon starts from what it had found.
 
 On DAQP warm (the closed loop's case) the solve takes the hot path of
 :mod:`wbmpc.torso_layer.qp_fast`: the same calls into DAQP with the same numbers,
-without building the problem's values each solve; ``fast=False`` keeps the path below
-(the reference the fast one is tested against, and every other backend's).
+without building the problem's values each solve (the solution's sums in another order:
+equal to rounding); ``fast=False`` keeps the path below (the reference the fast one is
+tested against, and every other backend's).
 """
 
 from __future__ import annotations
