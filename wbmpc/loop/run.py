@@ -46,6 +46,7 @@ from wbmpc.scenario.shipped import find_scenario
 from wbmpc.sim.compiled import prepare_kernel
 from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import ScriptSource
+from wbmpc.torso_layer.kernels import compile_notice as torso_compile_notice
 from wbmpc.wholebody.compiled_ik import compile_notice as ik_compile_notice
 
 
@@ -172,8 +173,9 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     say = (lambda line: print(f"wbmpc: {line}", file=sys.stderr, flush=True)) if (
         settings.progress
     ) else None  # fmt: skip
-    if say is not None and (notice := ik_compile_notice()) is not None:
-        say(notice)  # the planner's IK: in its process, beside the loop's set-up
+    for notice in (ik_compile_notice(), torso_compile_notice()) if say is not None else ():
+        if notice is not None:  # the planner's: in its process, beside the loop's set-up
+            say(notice)
     loop = ClosedLoop(scenario, settings, source)
     if settings.tick == "compiled":  # while a planner process builds its planner
         prepare_kernel(say)

@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from wbmpc.core.numba_cache import cached
+
 _INF = 1e30  # DAQP's infinity (wbmpc.qp.daqp_solver clips to it)
 
 
@@ -246,6 +248,14 @@ def finish(jerks, states, zmp, support, torso, x, w, inv_t, steps, initial_state
 def _frozen(a):
     a.setflags(write=False)
     return a
+
+
+def compile_notice() -> str | None:
+    """A line to show before the first plan when numba has no cached machine code for
+    these kernels (the planner compiles them then); None when it has."""
+    if cached((prepare, finish, moved_sense, fill_constraints)):
+        return None
+    return "compiling the torso QP's kernels (numba, first run only: cached for the next ones)"
 
 
 def warm_up() -> None:
