@@ -15,6 +15,7 @@ from wbmpc.sim import kernels as k
 from wbmpc.sim.compiled import CompiledExecutor, CycleArrays, compile_notice
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.scene import Scene, build_scene
+from wbmpc.sim.support import RealSupport
 
 FOOT = (0.1, 0.12, 0.065)  # front, back, half width (m): only the sole margin reads them
 
@@ -102,3 +103,49 @@ def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> 
 def test_compile_notice_is_a_line_or_none() -> None:
     notice = compile_notice()
     assert notice is None or ("numba" in notice and "\n" not in notice)
+
+
+def test_the_compiled_tick_measures_the_real_support_as_the_python_one() -> None:
+    """100 ticks standing and swaying: the kernel's real-support margin (read from the
+    mjData struct, wbmpc.sim.arena) equals RealSupport.measure's on the same instant to
+    the bit, and the margins folded from ``CycleArrays.measured`` give its tally."""
+    scene, robot = build_scene(), load_robot("talos")
+    n = 100
+    fast, q, com = standing(scene, robot)
+    refs, velocity, feet, qs, forces, box = inputs(q, com, fast, n)
+    mine, reference = RealSupport(scene), RealSupport(scene)
+    compiled = CompiledExecutor(fast, FOOT, mine)
+    assert compiled.measures_support
+    compiled.load()
+    compiled.set_drift(Pose2D(0.0, 0.0, 0.0))
+    cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], n, axis=0), forces,
+                           [box] * n, qs)  # fmt: skip
+    for i in range(n):
+        before = reference.loaded
+        expected = reference.measure(fast.data, 0.002 * i)
+        compiled.tick(0, k.HANDS_PLAN, i, cycle)
+        real = compiled.rec[k.O_REAL_MARGIN]
+        assert real == expected or (math.isnan(real) and math.isnan(expected))
+        switched = sum(1 << j for j in range(2) if before[j] != reference.loaded[j])
+        assert compiled.rec[k.O_REAL_SWITCH] == switched
+        if switched:
+            mine.loads(compiled.rec[k.O_REAL_NORMAL : k.O_REAL_NORMAL + 2], 0.002 * i)
+    assert mine.touchdowns == reference.touchdowns and mine.liftoffs == reference.liftoffs
+    assert np.isfinite(cycle.measured[:, k.T_REAL_MARGIN]).all()
+    mine.margins.extend(cycle.measured[:, k.T_REAL_MARGIN])
+    a, b = mine.margins, reference.margins
+    assert (a.count, a.least, a.below_zero, a.sum_squares) == (
+        b.count, b.least, b.below_zero, b.sum_squares)  # fmt: skip
+
+
+def test_without_a_support_the_kernel_leaves_the_real_margin_to_the_caller(scene, robot) -> None:
+    fast, q, com = standing(scene, robot)
+    refs, velocity, feet, qs, _, box = inputs(q, com, fast, 2)
+    compiled = CompiledExecutor(fast, FOOT)
+    assert not compiled.measures_support
+    compiled.load()
+    cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], 2, axis=0), None,
+                           [box] * 2, qs)  # fmt: skip
+    compiled.tick(0, 0, 0, cycle)
+    assert math.isnan(compiled.rec[k.O_REAL_MARGIN])
+    assert math.isfinite(cycle.measured[0, k.T_MARGIN]) and np.isnan(cycle.measured[1]).all()

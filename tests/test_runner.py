@@ -264,7 +264,8 @@ def test_the_compiled_tick_gives_the_python_ticks_results(tmp_path):
     python, compiled = summaries["python"], summaries["compiled"]
     assert python["grasps"] == compiled["grasps"] == 1 and not compiled["fell"]
     for key in ("zmp_min_margin_m", "sole_cop_min_margin_m", "zmp_rms_error_m",
-                "object_path_rms_error_m", "zmp_outside_ms"):  # fmt: skip
+                "object_path_rms_error_m", "zmp_outside_ms", "zmp_min_margin_real_m",
+                "zmp_outside_real_ms"):  # fmt: skip
         assert compiled[key] == pytest.approx(python[key], abs=1e-9), key
 
 

@@ -68,3 +68,31 @@ def test_a_count_tally_gives_numpys_median_and_the_maximum_exactly():
             tally.append(float(v))
         assert tally.median() == pytest.approx(float(np.median(values)), abs=1e-9)
         assert tally.maximum() == pytest.approx(float(values.max()), abs=1e-9)
+
+
+def test_extending_a_series_tally_is_appending_each_value_to_the_bit():
+    values = np.random.default_rng(1).normal(0.0, 0.03, 700)
+    values[[3, 50, 51, 400]] = math.nan  # skipped, as append skips them
+    one, batched = SeriesTally(window=64), SeriesTally(window=64)
+    for v in values:
+        one.append(float(v))
+    for chunk in np.array_split(values, 9):  # a cycle's ticks at a time
+        batched.extend(chunk)
+    assert (one.count, one.least, one.below_zero, one.sum_squares) == (
+        batched.count, batched.least, batched.below_zero, batched.sum_squares)  # fmt: skip
+    assert [one.least_since(i) for i in (0, 640, 690)] == [
+        batched.least_since(i) for i in (0, 640, 690)
+    ]
+
+
+def test_extending_a_duration_tally_bins_as_appending():
+    ms = np.random.default_rng(2).lognormal(-1.0, 1.0, 3000)
+    ms[:3] = (0.0, math.nan, 1e9)  # the lowest bin, the lowest bin, the highest
+    one, batched = DurationTally(), DurationTally()
+    for v in ms:
+        one.append(float(v))
+    batched.extend(ms[:1000])
+    batched.extend(ms[1000:])
+    assert batched.count == one.count and batched.maximum() == one.maximum()
+    for q in (1.0, 50.0, 99.0, 100.0):
+        assert batched.percentile(q) == one.percentile(q)

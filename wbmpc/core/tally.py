@@ -62,6 +62,25 @@ class SeriesTally:
         if value < 0.0:
             self.below_zero += 1
 
+    def extend(self, values) -> None:
+        """:meth:`append` of each of ``values`` in order (the same state to the bit: the sum
+        of squares is added in the same order), for a caller that collects a cycle's
+        values in an array."""
+        ring, window = self._ring, self._window
+        count, least, below, squares = self.count, self.least, self.below_zero, self.sum_squares
+        for value in np.asarray(values, dtype=float).tolist():
+            if value != value:
+                continue
+            if window:
+                ring[count % window] = value
+            count += 1
+            squares += value * value
+            if value < least:
+                least = value
+            if value < 0.0:
+                below += 1
+        self.count, self.least, self.below_zero, self.sum_squares = count, least, below, squares
+
     def __len__(self) -> int:
         return self.count
 
@@ -106,6 +125,21 @@ class DurationTally:
         self.count += 1
         if ms > self.largest:
             self.largest = ms
+
+    def extend(self, values) -> None:
+        """:meth:`append` of each of ``values`` (ms), binned at once (numpy's ``log10``: a
+        value on a bin's edge may land in the bin beside; wall time is not reproducible)."""
+        ms = np.asarray(values, dtype=float)
+        if not ms.size:
+            return
+        bins = np.zeros(ms.size, dtype=np.int64)
+        positive = ms > 0.0  # NaN, or a clock that did not move: the lowest bin
+        bins[positive] = ((np.log10(ms[positive]) - self._log_low) * self._scale).astype(np.int64)
+        np.add.at(self._counts, np.clip(bins, 0, self._counts.size - 1), 1)
+        self.count += ms.size
+        finite = ms[ms == ms]
+        if finite.size:
+            self.largest = max(self.largest, float(finite.max()))
 
     def __len__(self) -> int:
         return self.count

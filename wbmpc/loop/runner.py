@@ -105,6 +105,8 @@ class Runner:
             self._tick_compiled if settings.tick == "compiled" else self._tick_python
         )
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
+        self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
+        self._grasped = False  # both hands hold the object (the segment's ticks keep it)
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
@@ -197,13 +199,35 @@ class Runner:
         plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first, model)
         if self._latency_open is not None:  # the first tick of the plan just taken
             self._close_latency(start)
-        for i in range(last - first):
-            begin = clock.perf_counter()
-            alive = self._tick(state, plan, i)
-            self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
-            if not alive:
-                return False
-        return True
+        n = last - first
+        if self._elapsed.size < n:
+            self._elapsed = np.zeros(n)
+        elapsed, now_wall, tick = self._elapsed, clock.perf_counter, self._tick_of_setting
+        self._grasped = loop.grasped()  # kept by the compiled ticks (they see it change)
+        alive, done = True, 0
+        while alive and done < n:
+            begin = now_wall()
+            alive = tick(state, plan, done)
+            elapsed[done] = now_wall() - begin
+            done += 1
+        self.tick_ms.extend(elapsed[:done] * 1e3)
+        if plan.compiled is not None and self.compiled is not None:
+            self._tallies(plan.compiled.measured)
+        loop.record.sim_time = float(loop.executor.data.time)
+        return alive
+
+    def _tallies(self, measured: np.ndarray) -> None:
+        """A compiled segment's per-tick measures (``CycleArrays.measured``) into the
+        tallies, in tick order: the same tallies as :meth:`_tick_python`'s appends."""
+        k, record = kernels, self.loop.record
+        margins = measured[:, k.T_MARGIN]
+        with_zmp = margins == margins  # a NaN margin: no ZMP, neither is counted
+        record.margins.extend(margins[with_zmp])
+        self.zmp_errors.extend(measured[with_zmp, k.T_ZMP_ERROR])
+        soles = measured[:, k.T_SOLE_MARGIN]
+        record.sole_margins.extend(soles[np.isfinite(soles)])
+        if self.compiled.measures_support:
+            self.support.margins.extend(measured[:, k.T_REAL_MARGIN])
 
     def _close_latency(self, start: float) -> None:
         """The stick-to-motion latency of the plan whose first tick is at ``start``."""
@@ -310,7 +334,7 @@ class Runner:
         compiled = self.compiled
         if compiled is None:  # after the settle's reference ticks: take their state over
             foot = loop.constants.foot
-            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width))
+            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), self.support)
             compiled.load()
             compiled.set_drift(self.drift)
             self.compiled = compiled
@@ -322,15 +346,15 @@ class Runner:
             ).compiled  # fmt: skip
         plan, t = state.plan, float(samples.times[i])
         flags = k.UPDATE_DRIFT if self.ticks % DRIFT_TICKS == 0 else 0
-        grasped = loop.grasped()
+        grasped = self._grasped
         hands = 0
         if samples.hand_forces is not None and grasped:
             hands = k.HANDS_PLAN
             if not self.guard.wrists_trusted():  # a held reading is no force: Eq. 9 relaxes
                 hands |= 0 if self.guard.trusted("left_wrist") else k.HELD_LEFT
                 hands |= 0 if self.guard.trusted("right_wrist") else k.HELD_RIGHT
-        before = dict(ex.grasp.state)
-        real = self.support.measure(ex.data, t)  # contacts and F/T of the instant it reads
+        measured = compiled.measures_support  # else the support is read here, in Python
+        real = math.nan if measured else self.support.measure(ex.data, t)
         if plan.obj is not None and not grasped:  # reaching: Eq. 9 to the real handles
             compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)
             correction = loop.grasp_control.tick_correction(plan, t, compiled.q_target)
@@ -340,31 +364,32 @@ class Runner:
             compiled.tick(k.EXECUTE_ONLY, hands, i, cycle)
         else:
             compiled.tick(flags, hands, i, cycle)
+        rec = compiled.rec
+        if measured:
+            real = rec[k.O_REAL_MARGIN]
+            if rec[k.O_REAL_SWITCH]:
+                self.support.loads(rec[k.O_REAL_NORMAL : k.O_REAL_NORMAL + 2], t)
         if flags:
             self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)
             self._drift_rotation = rotation_2d(self.drift.yaw)
-        if ex.grasp.state != before:
-            loop.grasp_control.count(before, t, self.events)
+        if compiled.grasp_before is not None:
+            loop.grasp_control.count(compiled.grasp_before, t, self.events)
+            self._grasped = loop.grasped()
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
-        rec = compiled.rec
-        margin = float(rec[k.O_MARGIN])  # NaN exactly when the ZMP is (no sole loaded)
-        if margin == margin:
-            loop.record.margins.append(margin)
-            self.zmp_errors.append(float(rec[k.O_ZMP_ERROR]))
-        sole = float(rec[k.O_SOLE_MARGIN])
-        if math.isfinite(sole):
-            loop.record.sole_margins.append(sole)
+        # the tallies are fed once per segment from cycle.measured (_segment)
         force_tick = self.ticks % FORCE_SAMPLE_TICKS == FORCE_SAMPLE_PHASE
         if force_tick and self.guard.wrists_trusted():
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
             zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
-            self._sample(state, samples, i, forces, zmp, (margin, real), grasped)
-        for observer in self.observers:
-            observer.on_tick(ex.data, rec[k.O_ZMP : k.O_ZMP + 2].copy())
-        loop.record.sim_time = float(ex.data.time)
+            margin = float(rec[k.O_MARGIN])
+            self._sample(state, samples, i, forces, zmp, (margin, float(real)), grasped)
+        if self.observers:
+            zmp = rec[k.O_ZMP : k.O_ZMP + 2]
+            for observer in self.observers:
+                observer.on_tick(ex.data, zmp.copy())
         return not self._fell(t)
 
     def _fell(self, t: float) -> bool:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 
 import mujoco
 import numpy as np
@@ -29,9 +29,11 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
 from wbmpc.sim import kernels as k
 from wbmpc.sim import tick_kernel as a
+from wbmpc.sim.arena import contact_layout, data_address
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
+from wbmpc.sim.support import RealSupport
 from wbmpc.sim.tick_kernel import tick_kernel
 
 CODES = {GraspState.OPEN: k.OPEN, GraspState.CLOSING: k.CLOSING, GraspState.GRASPED: k.GRASPED,
@@ -48,11 +50,15 @@ class CycleArrays:
     ``C_SIZE``: planned CoM, CoM velocity and ZMP (x, y), both planned sole frames
     (x, y, yaw) and both hands' planned forces ON the robot), ``polygons`` (n, K, 3:
     the support polygon's half-planes ``(n_x, n_y, b)``), ``q`` (n, nq: the planned
-    configurations, Pinocchio's order)."""
+    configurations, Pinocchio's order); ``measured`` (n, ``T_SIZE``) is what the ticks
+    measured for the runner's tallies (the margins to the planned and the real support,
+    the ZMP error, the soles' margin; NaN where undefined or not ticked yet), which it
+    reads once per cycle."""
 
     rows: FloatArray
     polygons: FloatArray
     q: FloatArray
+    measured: FloatArray
 
     @classmethod
     def of(cls, com, velocity, zmp, feet, forces, polygons, q) -> CycleArrays:
@@ -76,7 +82,8 @@ class CycleArrays:
                 normals, offsets = polygon.halfplanes
                 rows_of = packed[id(polygon)] = np.column_stack([normals, offsets])
             halfplanes[i, : len(rows_of)] = rows_of
-        return cls(rows, halfplanes, np.ascontiguousarray(q, dtype=float))
+        measured = np.full((n, k.T_SIZE), np.nan)
+        return cls(rows, halfplanes, np.ascontiguousarray(q, dtype=float), measured)
 
 
 def compile_notice() -> str | None:
@@ -111,9 +118,15 @@ class CompiledExecutor:
 
     ``foot`` (front, back, half width; m) is the sole margin's, and the executor's
     ``config.sole_loaded`` (N) the load it and the feet drift skip a sole under
-    (``loop.closed_loop.ClosedLoop.sole_margin``)."""
+    (``loop.closed_loop.ClosedLoop.sole_margin``). With a ``support``, each tick also
+    measures :meth:`RealSupport.measure <wbmpc.sim.support.RealSupport.measure>`'s
+    margin (``rec[O_REAL_MARGIN]``) where MuJoCo's contacts can be read from the kernel
+    (:mod:`wbmpc.sim.arena`; :attr:`measures_support` says so; else the caller
+    measures); the caller hands the support the loads' switches (``O_REAL_SWITCH``)
+    and the margins (``CycleArrays.measured``)."""
 
-    def __init__(self, executor: BalanceExecutor, foot: tuple[float, float, float]):
+    def __init__(self, executor: BalanceExecutor, foot: tuple[float, float, float],
+                 support: RealSupport | None = None):  # fmt: skip
         ex, c = executor, executor.config
         self.executor = ex
         self.model, self.data = ex.scene.model, ex.data
@@ -183,6 +196,14 @@ class CompiledExecutor:
             at = k.I_HANDLES + 1 + k.MAX_SITES * n
             ind[at : at + sites] = handles
         ind[k.I_CTRL :] = ex.joints.ctrl_index
+        layout = None if support is None else contact_layout(self.data)
+        if layout is not None:
+            ind[k.I_FLOOR] = support.floor
+            ind[k.I_SOLE_GEOM : k.I_SOLE_GEOM + 2] = support.sole_geoms
+            ind[k.I_REAL_FORCE : k.I_REAL_FORCE + 2] = support.force_adr
+            ind[k.I_REAL_TORQUE : k.I_REAL_TORQUE + 2] = support.torque_adr
+            ind[k.I_REAL_SITE : k.I_REAL_SITE + 2] = support.sites
+        self.support, self.measures_support = support, layout is not None
         self.ind = ind
         self.S = np.zeros(k.S_SIZE)
         self.M = np.zeros(k.maps_size(nq, nv))
@@ -209,10 +230,14 @@ class CompiledExecutor:
             if sized:
                 addr[at + 1] = array.size
         addr[a.A_NQ], addr[a.A_NSITE], addr[a.A_NBODY] = nq, self.model.nsite, self.model.nbody
+        if layout is not None:
+            addr[a.A_DATA] = data_address(d)
+            addr[a.A_LAYOUT : a.A_LAYOUT + 8] = astuple(layout)
         self.addr = addr
         self._cycle: CycleArrays | None = None  # the cycle whose addresses addr holds
         self._ticks = 0  # its rows
         self._substeps = ex.substeps
+        self.grasp_before: dict | None = None  # the grippers' states before the last tick
 
     # -- the filters' state ------------------------------------------------------------
     def load(self) -> None:
@@ -226,6 +251,8 @@ class CompiledExecutor:
             *f.zmp_filtered, 1.0)  # fmt: skip
         S[k.S_COM : k.S_COM + 2] = f.com
         S[k.S_MAPS_VALID] = 0.0
+        if self.support is not None:
+            S[k.S_REAL_LOADED : k.S_REAL_LOADED + 2] = self.support.loaded
         if f.maps is not None:
             self._write_maps(f.maps[0], f.maps[1])
             S[k.S_COM : k.S_COM + 2] = f.com
@@ -290,10 +317,13 @@ class CompiledExecutor:
 
     def _use(self, cycle: CycleArrays) -> None:
         """Point the kernel at ``cycle``'s arrays (kept referenced while in use)."""
-        for array in (cycle.rows, cycle.polygons, cycle.q):
+        for array in (cycle.rows, cycle.polygons, cycle.q, cycle.measured):
             if not (array.flags.c_contiguous and array.dtype == np.float64):
                 raise ValueError("the cycle's arrays must be contiguous float64")
+        if cycle.measured.shape != (cycle.rows.shape[0], k.T_SIZE):
+            raise ValueError(f"measured {cycle.measured.shape}: expected one row per tick")
         addr = self.addr
+        addr[a.A_MEASURED] = cycle.measured.ctypes.data
         addr[a.A_ROWS], addr[a.A_POLYGONS], addr[a.A_Q] = (
             cycle.rows.ctypes.data, cycle.polygons.ctypes.data, cycle.q.ctypes.data
         )  # fmt: skip
@@ -303,12 +333,14 @@ class CompiledExecutor:
     def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays) -> bool:
         """Row ``i`` of ``cycle``: the targets, and unless TARGETS_ONLY the feedback,
         the grippers and the physics step (``rec`` then holds what it measured). True
-        when the tick was executed."""
+        when the tick was executed; :attr:`grasp_before` is then the grippers' states
+        before it where it changed one (``executor.grasp.state``), else None."""
         if cycle is not self._cycle:
             self._use(cycle)
         if not 0 <= i < self._ticks:
             raise IndexError(f"tick {i} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
+        self.grasp_before = None
         if execute:
             mujoco.mj_subtreeVel(self.model, self.data)
         state = self.executor.grasp.state
@@ -323,13 +355,16 @@ class CompiledExecutor:
         elif not execute:
             return False
         if code == k.GRASP_ENGAGES:  # a weld engages: the reference switches it
+            before = dict(state)
             self.executor.grasp.apply(self.data)
+            if state != before:
+                self.grasp_before = before
         else:
             rec = self.rec
-            if rec[k.O_GRASP] != left:
-                state["left"] = STATES[int(rec[k.O_GRASP])]
-            if rec[k.O_GRASP + 1] != right:
-                state["right"] = STATES[int(rec[k.O_GRASP + 1])]
+            new_left, new_right = rec[k.O_GRASP], rec[k.O_GRASP + 1]
+            if new_left != left or new_right != right:
+                self.grasp_before = dict(state)
+                state["left"], state["right"] = STATES[int(new_left)], STATES[int(new_right)]
         mujoco.mj_step(self.model, self.data, self._substeps)
         return True
 

@@ -38,7 +38,11 @@ I_LEGS, I_ARMS = 17, 29  # 2 x 6 and 2 x 7 velocity columns
 I_GRIPPER = 43  # per side: the gripper's qpos, dof and actuator, the hand site
 I_HANDLES = 51  # the number of grasp sites, then per side MAX_SITES handle bodies
 MAX_SITES = 8
-I_CTRL = I_HANDLES + 1 + 2 * MAX_SITES  # then the servos' ctrl indices (Pinocchio's order)
+# the real support (wbmpc.sim.support.RealSupport): the floor geom, per side the sole geom,
+# its force and torque sensors (sensordata) and its sole site
+I_FLOOR = I_HANDLES + 1 + 2 * MAX_SITES
+I_SOLE_GEOM, I_REAL_FORCE, I_REAL_TORQUE, I_REAL_SITE = (I_FLOOR + 1 + 2 * n for n in range(4))
+I_CTRL = I_FLOOR + 9  # then the servos' ctrl indices (Pinocchio's order)
 # -- S: feedback state and this tick's targets (float64) -------------------------------
 S_OFFSET = 0  # the stabilizer's CoM offset (2)
 S_IMPEDANCE = 2  # per hand: offset (3), velocity (3)
@@ -49,7 +53,8 @@ S_MAPS_VALID = 24  # 1 once M holds maps
 S_COM_REF, S_VEL_REF, S_ZMP_REF = 25, 27, 29  # this tick's references, in the world
 S_FRAMES = 31  # the planned sole frames moved by the drift, 2 x (x, y, yaw)
 S_CORRECTION = 37  # per hand, the world offset Eq. 9 moves it by (reaching; 2 x 3)
-S_SIZE = 44
+S_REAL_LOADED = 44  # per sole: 1 while its normal force is over CONTACT_FORCE_MIN (RealSupport)
+S_SIZE = 46
 # -- C: one row per tick of the cycle (float64) ----------------------------------------
 C_COM, C_VEL, C_ZMP, C_FEET, C_FORCES = 0, 2, 4, 6, 12  # feet: 2 x (x, y, yaw); forces 2 x 3
 C_SIZE = 18
@@ -58,7 +63,13 @@ O_ZMP, O_NORMAL, O_COM, O_VEL, O_TARGET, O_COMMAND, O_SHIFT = 0, 2, 3, 6, 9, 11,
 O_FORCE, O_HAND_OFFSET, O_LIMITED = 15, 21, 27
 O_ZMP_PLAN, O_MARGIN, O_SOLE_MARGIN, O_ZMP_ERROR, O_SOLES = 28, 30, 31, 32, 33  # soles 2 x 6
 O_GRASP = 45  # the grippers' states after the tick (GraspState codes, 2)
-O_SIZE = 47
+# the real support's margin (m), the soles' normal forces (N, 2) it read, and which soles'
+# loads crossed CONTACT_FORCE_MIN this tick (bit 0 left, bit 1 right)
+O_REAL_MARGIN, O_REAL_NORMAL, O_REAL_SWITCH = 47, 48, 50
+O_SIZE = 51
+# -- T: the runner's per-tick measures, one row per tick of the cycle (float64, NaN unset)
+T_MARGIN, T_ZMP_ERROR, T_SOLE_MARGIN, T_REAL_MARGIN = 0, 1, 2, 3
+T_SIZE = 4
 # -- M: the correction maps at one q_target (float64) ------------------------------------
 M_COM, M_GAIN, M_LEGS, M_ARMS, M_Q = 0, 2, 6, 30, 72  # G^-1 2 x 2, D 2 x 6 x 2, arm 2 x 7 x 3
 # then q_cached (nq) and the CoM Jacobian (2 x nv) at M_Q + nq

@@ -238,11 +238,11 @@ class RealSupport:
 
         self.floor = int(scene.floor_geom)
         self.sole_geoms = np.array([scene.sole_geoms[s] for s in SIDES], dtype=np.int64)
-        self._sites = np.array(
+        self.sites = np.array(
             [scene.id(obj.mjOBJ_SITE, f"{s}_sole") for s in SIDES], dtype=np.int64
-        )
-        self._force = np.array([sensor(f"{s}_sole_force") for s in SIDES], dtype=np.int64)
-        self._torque = np.array([sensor(f"{s}_sole_torque") for s in SIDES], dtype=np.int64)
+        )  # the sole sites, then the sole F/T sensors' sensordata addresses
+        self.force_adr = np.array([sensor(f"{s}_sole_force") for s in SIDES], dtype=np.int64)
+        self.torque_adr = np.array([sensor(f"{s}_sole_torque") for s in SIDES], dtype=np.int64)
         self._points = np.zeros((MAX_CONTACTS, 2))
         self._normal = np.zeros(len(SIDES))
         self.margins = SeriesTally()  # m: every margin's tally (its count, least, ...)
@@ -256,14 +256,25 @@ class RealSupport:
         stamps a touchdown seen now."""
         contact = data.contact
         margin = self.last_margin = support_margin(
-            data.sensordata, self._force, self._torque, data.site_xpos, data.site_xmat,
-            self._sites, contact.geom, contact.pos, contact.efc_address, data.efc_force,
+            data.sensordata, self.force_adr, self.torque_adr, data.site_xpos, data.site_xmat,
+            self.sites, contact.geom, contact.pos, contact.efc_address, data.efc_force,
             self.floor, self.sole_geoms, self._points, self._normal,
         )  # fmt: skip
+        self.loads(self._normal, time)
+        self.margins.append(margin)  # a NaN (no contact) is not counted
+        return margin
+
+    def loads(self, normal, time: float) -> None:
+        """The soles' normal forces (N, per side) read at ``time`` (s): a touchdown or a
+        lift-off where one crossed ``CONTACT_FORCE_MIN`` (a compiled tick that measures
+        itself calls this on the ticks where one did, and feeds :attr:`margins`)."""
         for i, side in enumerate(SIDES):
-            loaded = self._normal[i] > CONTACT_FORCE_MIN
+            loaded = bool(normal[i] > CONTACT_FORCE_MIN)
             if loaded != self._loaded[i]:
                 (self.touchdowns if loaded else self.liftoffs)[side].append(time)
             self._loaded[i] = loaded
-        self.margins.append(margin)  # a NaN (no contact) is not counted
-        return margin
+
+    @property
+    def loaded(self) -> tuple[bool, ...]:
+        """Per side: the sole's normal force was over ``CONTACT_FORCE_MIN`` when last read."""
+        return tuple(self._loaded)

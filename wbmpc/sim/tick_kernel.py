@@ -33,8 +33,13 @@ from wbmpc.sim.kernels import (
     HELD_RIGHT,
     I_ARMS,
     I_CTRL,
+    I_FLOOR,
     I_LEGS,
+    I_REAL_FORCE,
+    I_REAL_SITE,
+    I_REAL_TORQUE,
     I_ROOT,
+    I_SOLE_GEOM,
     M_ARMS,
     M_COM,
     M_GAIN,
@@ -47,6 +52,9 @@ from wbmpc.sim.kernels import (
     O_LIMITED,
     O_MARGIN,
     O_NORMAL,
+    O_REAL_MARGIN,
+    O_REAL_NORMAL,
+    O_REAL_SWITCH,
     O_SHIFT,
     O_SIZE,
     O_SOLE_MARGIN,
@@ -56,6 +64,7 @@ from wbmpc.sim.kernels import (
     O_ZMP,
     O_ZMP_ERROR,
     O_ZMP_PLAN,
+    P_CONTACT_MIN,
     P_FOOT,
     P_MAPS_TOLERANCE,
     P_PYTHON_GRIPPERS,
@@ -69,9 +78,15 @@ from wbmpc.sim.kernels import (
     S_FRAMES,
     S_IMPEDANCE,
     S_MAPS_VALID,
+    S_REAL_LOADED,
     S_SIZE,
     S_VEL_REF,
     S_ZMP_REF,
+    T_MARGIN,
+    T_REAL_MARGIN,
+    T_SIZE,
+    T_SOLE_MARGIN,
+    T_ZMP_ERROR,
     TARGETS_ONLY,
     TARGETS_READY,
     UPDATE_DRIFT,
@@ -86,6 +101,7 @@ from wbmpc.sim.kernels import (
     wrap_angle,
     zmp_of_soles,
 )
+from wbmpc.sim.support import MAX_CONTACTS, hull_margin, sole_zmp
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -216,7 +232,11 @@ A_ROWS, A_POLYGONS, A_Q = 8, 9, 11  # the cycle's (polygons: then rows per polyg
 A_SENSORDATA, A_SITE_XPOS, A_SITE_XMAT, A_SUBTREE_COM, A_SUBTREE_LINVEL = 12, 14, 15, 16, 17
 A_XPOS, A_CTRL, A_QPOS, A_QFRC = 18, 19, 21, 23  # MjData's (ctrl, qpos, qfrc_applied: sized)
 A_TICKS, A_NQ, A_NSITE, A_NBODY = 25, 26, 27, 28
-A_SIZE = 29
+A_MEASURED = 29  # the cycle's per-tick measures (ticks x T_SIZE)
+# the real support read in the kernel: the mjData struct's address (0: not read here), then
+# the offsets of wbmpc.sim.arena.ContactLayout in its field order
+A_DATA, A_LAYOUT = 30, 31
+A_SIZE = 39
 
 
 @intrinsic
@@ -260,10 +280,70 @@ def tick_kernel(flags, hands, i, addr):
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
     if code != DONE:
         return code
+    rec[O_REAL_MARGIN] = np.nan
+    if addr[A_DATA] != 0:  # the same MjData instant the tick read (nothing stepped yet)
+        _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec)
+    T = carray(_pointer(addr[A_MEASURED]), (n, T_SIZE), np.float64)
+    T[i, T_MARGIN], T[i, T_ZMP_ERROR] = rec[O_MARGIN], rec[O_ZMP_ERROR]
+    T[i, T_SOLE_MARGIN], T[i, T_REAL_MARGIN] = rec[O_SOLE_MARGIN], rec[O_REAL_MARGIN]
     if P[P_PYTHON_GRIPPERS] > 0.0 or not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc,
                                                    ind, P, rec):  # fmt: skip
         return GRASP_ENGAGES  # the reference runs the grippers (and switches a weld)
     return DONE
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _word(address, dtype):
+    return carray(_pointer(address), (1,), dtype)[0]
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec):
+    """:meth:`~wbmpc.sim.support.RealSupport.measure` on MuJoCo's contacts, read through
+    the mjData struct (``A_DATA``, ``A_LAYOUT``: :mod:`wbmpc.sim.arena`): the margin and
+    the soles' normal forces in ``rec``, their loads' switches (``O_REAL_SWITCH``; the
+    loads kept in ``S``). :func:`~wbmpc.sim.support.contact_points` over the raw
+    ``mjContact`` array, then the same :func:`~wbmpc.sim.support.sole_zmp` and
+    :func:`~wbmpc.sim.support.hull_margin`."""
+    base, lay = addr[A_DATA], A_LAYOUT
+    ncon, nefc = _word(base + addr[lay], np.int32), _word(base + addr[lay + 1], np.int32)
+    stride, pos, geom, efc_at = addr[lay + 4], addr[lay + 5], addr[lay + 6], addr[lay + 7]
+    normal = np.empty(2)
+    px, py = sole_zmp(sensordata, ind[I_REAL_FORCE : I_REAL_FORCE + 2],
+                      ind[I_REAL_TORQUE : I_REAL_TORQUE + 2], site_xpos, site_xmat,
+                      ind[I_REAL_SITE : I_REAL_SITE + 2], normal)  # fmt: skip
+    points = np.empty((MAX_CONTACTS, 2))
+    count = 0
+    if ncon > 0 and nefc > 0:
+        start = _word(base + addr[lay + 2], np.int64)
+        ints = carray(_pointer(start), (ncon * stride // 4,), np.int32)
+        floats = carray(_pointer(start), (ncon * stride // 8,), np.float64)
+        force = carray(_pointer(_word(base + addr[lay + 3], np.int64)), (nefc,), np.float64)
+        floor = ind[I_FLOOR]
+        for c in range(ncon):
+            g = (c * stride + geom) // 4
+            g1, g2 = ints[g], ints[g + 1]
+            other = g2 if g1 == floor else (g1 if g2 == floor else -1)
+            row = ints[(c * stride + efc_at) // 4]
+            if other < 0 or row < 0 or row >= nefc or force[row] <= 0.0:
+                continue
+            if count >= MAX_CONTACTS:
+                continue
+            for s in range(2):
+                if other == ind[I_SOLE_GEOM + s]:
+                    f = (c * stride + pos) // 8
+                    points[count, 0], points[count, 1] = floats[f], floats[f + 1]
+                    count += 1
+                    break
+    rec[O_REAL_MARGIN] = hull_margin(points, count, px, py)
+    switch = 0
+    for s in range(2):
+        rec[O_REAL_NORMAL + s] = normal[s]
+        loaded = 1.0 if normal[s] > P[P_CONTACT_MIN] else 0.0
+        if loaded != S[S_REAL_LOADED + s]:
+            switch |= 1 << s
+        S[S_REAL_LOADED + s] = loaded
+    rec[O_REAL_SWITCH] = switch
 
 
 @njit(cache=True, no_cpython_wrapper=True)
