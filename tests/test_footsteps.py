@@ -35,6 +35,17 @@ def test_swing_foot_lifts_and_lands_softly():
     assert plan.feet_at(step.land_time).right_contact
 
 
+def test_feet_poses_are_feet_at_to_the_bit():
+    plan = walk(steps=4, length=0.3)
+    times = np.arange(-0.2, plan.end_time + 0.5, 0.002)
+    poses = plan.feet_poses(times)
+    for k, t in enumerate(times.tolist()):
+        feet = plan.feet_at(t)
+        expected = [[feet.left.x, feet.left.y, feet.left.yaw],
+                    [feet.right.x, feet.right.y, feet.right.yaw]]  # fmt: skip
+        assert poses[k].tolist() == expected, t
+
+
 def test_overlapping_swings_are_refused():
     a = Footstep("right", Pose2D(0.2, -0.085, 0.0), 0.5, 1.2)
     b = Footstep("left", Pose2D(0.4, 0.085, 0.0), 1.0, 1.7)

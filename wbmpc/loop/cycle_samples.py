@@ -5,9 +5,31 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from wbmpc.core.geometry import interp_columns
 from wbmpc.sim.compiled import CycleArrays
+
+
+def configurations(trajectory, model, times: np.ndarray) -> np.ndarray:
+    """(n, nq): ``trajectory.at(model, t)`` at each of ``times`` (a
+    :class:`~wbmpc.wholebody.horizon.JointTrajectory`: held outside its samples, else
+    ``pin.interpolate`` between the two around ``t``), by the same arithmetic with one
+    ``searchsorted`` for all ``times``."""
+    known, q = trajectory.times, trajectory.q
+    out = np.empty((times.size, model.nq))
+    after = np.searchsorted(known, times, side="right") - 1
+    first, last = known[0], known[-1]
+    for k, t in enumerate(times.tolist()):
+        if t <= first:
+            out[k] = q[0]
+        elif t >= last:
+            out[k] = q[-1]
+        else:
+            j = int(after[k])
+            s = (t - known[j]) / (known[j + 1] - known[j])
+            out[k] = pin.interpolate(model, q[j], q[j + 1], s)
+    return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -58,12 +80,8 @@ class CycleSamples:
         object_poses = robot_poses if track is None else track.sample(times)
         compiled = None
         if model is not None:
-            feet = np.empty((times.size, 2, 3))
-            q = np.empty((times.size, model.nq))
-            for k, t in enumerate(times.tolist()):
-                f = state.plan.feet_at(t)
-                feet[k] = ((f.left.x, f.left.y, f.left.yaw), (f.right.x, f.right.y, f.right.yaw))
-                q[k] = state.trajectory.at(model, t)
+            feet = state.plan.footsteps.feet_poses(times)
+            q = configurations(state.trajectory, model, times)
             compiled = CycleArrays.of(com, velocity, zmp, feet, forces, polygons, q)
         return cls(
             times=times,

@@ -187,6 +187,32 @@ class FootstepPlan:
             right_contact=contact["right"],
         )
 
+    def feet_poses(self, times) -> FloatArray:
+        """(n, 2, 3): the left and right sole poses ``(x, y, yaw)`` of :meth:`feet_at` at
+        each of ``times`` (s), by the same arithmetic (the same numbers), without the
+        :class:`FeetState` of each (a cycle's ticks read only the poses)."""
+        out = np.empty((len(times), 2, 3))
+        for k, t in enumerate(np.asarray(times, dtype=float).tolist()):
+            left, right = self.initial_left, self.initial_right
+            swing = None
+            for step in self.steps:
+                if t >= step.land_time:
+                    left, right = (step.pose, right) if step.side == "left" else (left, step.pose)
+                elif t >= step.lift_time:
+                    swing = step
+                    break
+                else:
+                    break
+            if swing is not None:
+                s = (t - swing.lift_time) / (swing.land_time - swing.lift_time)
+                blend = 3.0 * s**2 - 2.0 * s**3
+                if swing.side == "left":
+                    left = left.interpolate(swing.pose, blend)
+                else:
+                    right = right.interpolate(swing.pose, blend)
+            out[k] = ((left.x, left.y, left.yaw), (right.x, right.y, right.yaw))
+        return out
+
     @cached_property
     def _phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:
         """Phase start times and their support polygons (constant within a phase).

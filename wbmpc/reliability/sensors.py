@@ -31,6 +31,7 @@ from collections import Counter
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.reliability.faults import SENSORS
@@ -56,6 +57,25 @@ def reading_index(slices: dict) -> np.ndarray:
     if index.size != 6 * N_SENSORS:
         raise ValueError(f"expected 3-D force and torque sensors, got {index.size} readings")
     return index
+
+
+@njit(cache=True)
+def clean_readings(sensed, index, offset, tared, bounds, out) -> bool:
+    """:meth:`SensorGuard.check`'s clean path in one call: ``out = sensed[index] - offset``
+    (the offset only when ``tared``); True when every ``|out_i| <= bounds_i`` (a NaN
+    fails), and then, when ``tared``, the re-zeroed readings are written back into
+    ``sensed``. False leaves ``sensed`` as it was (the caller takes the slow path)."""
+    for j in range(index.shape[0]):
+        value = sensed[index[j]]
+        if tared:
+            value -= offset[j]
+        if not abs(value) <= bounds[j]:
+            return False
+        out[j] = value
+    if tared:
+        for j in range(index.shape[0]):
+            sensed[index[j]] = out[j]
+    return True
 
 
 def _limits() -> np.ndarray:
@@ -97,6 +117,11 @@ class SensorGuard:
     # -- every tick ------------------------------------------------------------
     def check(self, t: float) -> bool:
         """Sanitise the readings of the tick at ``t`` (tare, hold); True while one is stale."""
+        if not self.held_since:  # the clean path compiled (clean_readings): the same values
+            x = np.empty(self.index.size)
+            if clean_readings(self._sensed, self.index, self.offset, self.tared, self._bounds, x):
+                self.good = self.previous = x
+                return False
         x = self._sensed[self.index]
         if self.tared:
             x -= self.offset
