@@ -14,6 +14,7 @@ from wbmpc.reliability.sensors import (
     FREEZE_TIME,
     STALE_TIME,
     SensorGuard,
+    clean_readings,
     reading_index,
 )
 from wbmpc.sim.scene import build_scene
@@ -141,3 +142,23 @@ def test_a_tared_offset_is_subtracted_from_every_later_reading(setup):
             np.testing.assert_allclose(data.sensordata[s], raw[s] - shift)
         s = slices["left_sole", "force"]
         np.testing.assert_array_equal(data.sensordata[s], raw[s])
+
+
+def test_the_compiled_clean_path_reads_as_numpy_and_writes_nothing_when_dirty(setup):
+    """clean_readings: the tared readings and their write-back as the Python path gives
+    them; a bad reading returns False with MjData untouched."""
+    data, slices = setup
+    index = reading_index(slices)
+    rng = np.random.default_rng(4)
+    data.sensordata[index] = rng.normal(0.0, 50.0, index.size)
+    raw = data.sensordata.copy()
+    offset = rng.normal(0.0, 1.0, index.size)
+    bounds = np.full(index.size, 1000.0)
+    out = np.empty(index.size)
+    assert clean_readings(data.sensordata, index, offset, True, bounds, out)
+    assert out.tolist() == (raw[index] - offset).tolist()
+    assert data.sensordata[index].tolist() == out.tolist()
+    data.sensordata[index[5]] = np.nan
+    before = data.sensordata.copy()
+    assert not clean_readings(data.sensordata, index, offset, True, bounds, out)
+    np.testing.assert_array_equal(data.sensordata, before)
