@@ -75,12 +75,17 @@ class WrenchSample:
     in_contact: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "velocity", _vector("velocity", self.velocity, (3,), finite=False))
-        object.__setattr__(self, "force", _vector("force", self.force, (2,), finite=False))
-        object.__setattr__(self, "time", float(self.time))
-        object.__setattr__(self, "torque", float(self.torque))
-        values = (self.time, self.torque, *self.velocity.tolist(), *self.force.tolist())
-        object.__setattr__(self, "_finite", all(math.isfinite(v) for v in values))
+        put, finite = object.__setattr__, math.isfinite  # one sample every 10 ms of a run
+        velocity = _vector("velocity", self.velocity, (3,), finite=False)
+        force = _vector("force", self.force, (2,), finite=False)
+        time, torque = float(self.time), float(self.torque)
+        put(self, "velocity", velocity)
+        put(self, "force", force)
+        put(self, "time", time)
+        put(self, "torque", torque)
+        (vx, vy, w), (fx, fy) = velocity.tolist(), force.tolist()
+        put(self, "_finite", finite(time) and finite(torque) and finite(vx) and finite(vy)
+            and finite(w) and finite(fx) and finite(fy))  # fmt: skip
 
     @property
     def finite(self) -> bool:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.feet import SIDES, Side
@@ -142,6 +143,15 @@ class Sensors:
         self._force = {(s, w): sensor(f"{s}_{w}_force") for s in SIDES for w in ("sole", "wrist")}
         self._torque = {(s, w): sensor(f"{s}_{w}_torque") for s in SIDES for w in ("sole", "wrist")}
         self._root = scene.id(obj.mjOBJ_BODY, scene.root_body)
+        # object_wrench_of's per side: wrist site, wrist body, hand site, the wrist
+        # sensors' force and torque addresses; the hand subtrees' weights
+        self._wrench_index = np.array(
+            [[self._wrist_site[s], self._wrist_body[s], self._hand_site[s],
+              self._force[s, "wrist"].start, self._torque[s, "wrist"].start] for s in SIDES],
+            dtype=np.int64,
+        )  # fmt: skip
+        self._wrench_weight = np.array([self._weight[s] for s in SIDES])
+        self._wrench_out = np.zeros(3)
         self._sole_bodies = {int(m.geom_bodyid[g]) for g in scene.sole_geoms.values()}
 
     def layout(self) -> SensorLayout:
@@ -283,12 +293,11 @@ class Sensors:
         :meth:`hand_wrench` es at the hands' positions, in floats (the same arithmetic,
         so the same numbers): ``f = -sum F_i[:2]``, ``tau = sum (h_i - c) x (-F_i) - T_i,z``.
         """
-        cx, cy = float(centre[0]), float(centre[1])
-        fl, tl, hl = self._hand_wrench(data, "left")
-        fr, tr, hr = self._hand_wrench(data, "right")
-        lx, ly, rx, ry = -fl[0], -fl[1], -fr[0], -fr[1]  # ON the object
-        moment = (hl[0] - cx) * ly - (hl[1] - cy) * lx + ((hr[0] - cx) * ry - (hr[1] - cy) * rx)
-        return np.array([lx + rx, ly + ry]), float(moment - (tl[2] + tr[2]))
+        out = self._wrench_out
+        object_wrench_of(data.sensordata, data.site_xmat, data.site_xpos, data.subtree_com,
+                         self._wrench_index, self._wrench_weight, float(centre[0]),
+                         float(centre[1]), out)  # fmt: skip
+        return out[:2].copy(), float(out[2])
 
     # -- centre of mass -------------------------------------------------------
     def com(self, data: mujoco.MjData) -> tuple[FloatArray, FloatArray]:
@@ -298,6 +307,35 @@ class Sensors:
         """
         mujoco.mj_subtreeVel(self.scene.model, data)
         return data.subtree_com[self._root].copy(), data.subtree_linvel[self._root].copy()
+
+
+@njit(cache=True)
+def object_wrench_of(sensordata, site_xmat, site_xpos, subtree_com, index, weight, cx, cy, out):
+    """:meth:`Sensors.object_wrench` compiled, operation for operation (the same numbers):
+    ``out`` = the net planar force (2) N and the torque (N m) about ``(cx, cy)`` ON the
+    object. ``index`` (2, 5): per side the wrist site, the wrist body, the hand site and
+    the wrist sensors' force and torque addresses in ``sensordata``; ``weight`` (2, 3) N."""
+    fx = fy = hx0 = hy0 = tz = 0.0
+    lx = ly = hlx = hly = tlz = 0.0
+    for side in range(2):
+        site, body, hand, fa, ta = index[side, 0], index[side, 1], index[side, 2], (
+            index[side, 3]), index[side, 4]  # fmt: skip
+        r = site_xmat[site]
+        f0 = r[0] * sensordata[fa] + r[1] * sensordata[fa + 1] + r[2] * sensordata[fa + 2]
+        f1 = r[3] * sensordata[fa] + r[4] * sensordata[fa + 1] + r[5] * sensordata[fa + 2]
+        t2 = r[6] * sensordata[ta] + r[7] * sensordata[ta + 1] + r[8] * sensordata[ta + 2]
+        hx, hy = site_xpos[hand, 0], site_xpos[hand, 1]
+        a0, a1 = site_xpos[site, 0] - hx, site_xpos[site, 1] - hy
+        c0, c1 = subtree_com[body, 0] - hx, subtree_com[body, 1] - hy
+        wx, wy = weight[side, 0], weight[side, 1]
+        force0, force1 = -f0 - wx, -f1 - wy
+        torque2 = -t2 - (a0 * f1 - a1 * f0) - (c0 * wy - c1 * wx)
+        if side == 0:
+            lx, ly, hlx, hly, tlz = -force0, -force1, hx, hy, torque2  # ON the object
+        else:
+            fx, fy, hx0, hy0, tz = -force0, -force1, hx, hy, torque2
+    moment = (hlx - cx) * ly - (hly - cy) * lx + ((hx0 - cx) * fy - (hy0 - cy) * fx)
+    out[0], out[1], out[2] = lx + fx, ly + fy, moment - (tlz + tz)
 
 
 class HeldForce:
