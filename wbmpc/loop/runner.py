@@ -370,8 +370,8 @@ class Runner:
             if rec[k.O_REAL_SWITCH]:
                 self.support.loads(rec[k.O_REAL_NORMAL : k.O_REAL_NORMAL + 2], t)
         if flags:
-            self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)
-            self._drift_rotation = rotation_2d(self.drift.yaw)
+            self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)  # (no rotation:
+            # the kernel moves the plan, only the Python tick reads _drift_rotation)
         if compiled.grasp_before is not None:
             loop.grasp_control.count(compiled.grasp_before, t, self.events)
             self._grasped = loop.grasped()

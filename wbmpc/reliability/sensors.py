@@ -78,6 +78,22 @@ def clean_readings(sensed, index, offset, tared, bounds, out) -> bool:
     return True
 
 
+@njit(cache=True)
+def frozen_runs(previous, sampled, same) -> float:
+    """:meth:`SensorGuard.check_frozen`'s count: per sensor (6 readings each), ``same``
+    becomes ``(same + 1) * [its readings in previous equal those in sampled]`` (in
+    place); returns the largest count."""
+    longest = 0.0
+    for i in range(same.shape[0]):
+        equal = True
+        for j in range(6 * i, 6 * i + 6):
+            if previous[j] != sampled[j]:
+                equal = False
+        same[i] = (same[i] + 1.0) * (1.0 if equal else 0.0)
+        longest = max(longest, same[i])
+    return longest
+
+
 def _limits() -> np.ndarray:
     limits = []
     for name in SENSORS:
@@ -193,11 +209,10 @@ class SensorGuard:
         """Every ``CHECK_TICKS`` ticks: hold each sensor whose six readings were the same at
         this check and the checks before it, over more than ``FREEZE_TIME``, while the robot
         moves (``moving()``); held from the first of those checks."""
-        same = (self.previous == self._sampled).reshape(N_SENSORS, 6).all(axis=1)
+        longest = frozen_runs(self.previous, self._sampled, self._same)
         self._sampled = self.previous
-        self._same = (self._same + 1.0) * same
         span = CHECK_TICKS * self.period  # s between two checks
-        if self._same.max() * span <= FREEZE_TIME + 1e-9 or not moving():
+        if longest * span <= FREEZE_TIME + 1e-9 or not moving():
             return
         for i, name in enumerate(SENSORS):
             frozen_for = float(self._same[i]) * span
