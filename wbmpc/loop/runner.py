@@ -107,6 +107,7 @@ class Runner:
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
         self._grasped = False  # both hands hold the object (the segment's ticks keep it)
+        self._last_padded: tuple = (None, None)  # (polygon, its padded vertices): _padded
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
@@ -409,6 +410,15 @@ class Runner:
             return True
         return False
 
+    def _padded(self, polygon) -> np.ndarray:
+        """``padded_polygon`` of ``polygon``'s vertices, once per polygon (a cycle's
+        samples share a few; the trace copies the values)."""
+        key, padded = self._last_padded
+        if key is not polygon:
+            padded = padded_polygon(polygon.vertices)
+            self._last_padded = (polygon, padded)
+        return padded
+
     def _sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped) -> None:
         """One trace sample at tick ``i`` of the cycle ``samples`` (what it read of the
         plan): ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in the
@@ -416,10 +426,11 @@ class Runner:
         the real support (m)."""
         loop, plan = self.loop, state.plan
         t = float(samples.times[i])
+        table = loop.table_pose()  # read once: nothing moves within the sample
         if plan.grasp is not None and grasped:
             target = self.drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
-            loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
-        d = loop.executor.data
+            loop.record.path_errors.append(float(np.linalg.norm(table[:2] - target)))
+        qvel = loop.executor.data.qvel
         solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
         latency, self.latency = self.latency, (math.nan, math.nan)
         command = self.command
@@ -432,15 +443,15 @@ class Runner:
                 command, float(samples.robot_poses[i, 2])
             ),
             object_velocity=loop.table_velocity(),
-            robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
-            object_pose=loop.table_pose(),
+            robot_velocity=np.array([qvel[0], qvel[1], qvel[5]]),
+            object_pose=table,
             robot_pose=loop.robot_pose(),
             hand_force=hand_force,
             zmp=zmp,
             zmp_planned=samples.zmp[i],
             support_margin=margins[0],
             support_margin_real=margins[1],
-            support_polygon=padded_polygon(samples.polygons[i].vertices),
+            support_polygon=self._padded(samples.polygons[i]),
             plan_drift=self.drift.as_array(),
             footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
             solve_time_object=solve[0] / 1e3,

@@ -39,6 +39,8 @@ from wbmpc.sim.tick_kernel import tick_kernel
 CODES = {GraspState.OPEN: k.OPEN, GraspState.CLOSING: k.CLOSING, GraspState.GRASPED: k.GRASPED,
          GraspState.MISSED: k.MISSED, GraspState.OPENING: k.OPENING}  # fmt: skip
 STATES = {code: state for state, code in CODES.items()}
+_CODE_OF = {id(state): code for state, code in CODES.items()}  # members are singletons; an
+# Enum's hash is Python code, twice a tick
 
 #: Rows a support polygon is padded to (n p - b with n = 0, b = inf never binds).
 POLYGON_ROWS = 8
@@ -344,7 +346,7 @@ class CompiledExecutor:
         if execute:
             mujoco.mj_subtreeVel(self.model, self.data)
         state = self.executor.grasp.state
-        left, right = CODES[state["left"]], CODES[state["right"]]
+        left, right = _CODE_OF[id(state["left"])], _CODE_OF[id(state["right"])]
         hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
         code = tick_kernel(flags, hands, i, self.addr)
         if code == k.MAPS_STALE:
