@@ -149,3 +149,29 @@ def test_without_a_support_the_kernel_leaves_the_real_margin_to_the_caller(scene
     compiled.tick(0, 0, 0, cycle)
     assert math.isnan(compiled.rec[k.O_REAL_MARGIN])
     assert math.isfinite(cycle.measured[0, k.T_MARGIN]) and np.isnan(cycle.measured[1]).all()
+
+
+def test_mujoco_called_from_the_kernel_steps_as_the_bindings_do(scene, robot) -> None:
+    """mj_subtreeVel and mj_step called by the kernel (direct) or by Python between two
+    kernel calls: the same states to the bit, tick after tick."""
+    n = 60
+    executors = [standing(scene, robot)[0] for _ in range(2)]
+    q, com = standing(scene, robot)[1:]
+    refs, velocity, feet, qs, forces, box = inputs(q, com, executors[0], n)
+    ticks = []
+    for executor, direct in zip(executors, (True, False), strict=True):
+        compiled = CompiledExecutor(executor, FOOT, direct=direct)
+        assert compiled.direct is direct
+        compiled.load()
+        compiled.set_drift(Pose2D(0.0, 0.0, 0.0))
+        cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], n, axis=0), forces,
+                               [box] * n, qs)  # fmt: skip
+        ticks.append((compiled, cycle))
+    for i in range(n):
+        for compiled, cycle in ticks:
+            compiled.tick(0, k.HANDS_PLAN, i, cycle)
+        a, b = executors
+        assert a.data.time == b.data.time and a.data.time > 0.0
+        assert a.data.qpos.tolist() == b.data.qpos.tolist()
+        assert a.data.subtree_linvel.tolist() == b.data.subtree_linvel.tolist()
+        assert np.array_equal(ticks[0][0].rec, ticks[1][0].rec, equal_nan=True)

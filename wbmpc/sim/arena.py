@@ -17,6 +17,8 @@ build), and the caller reads the bindings' views instead.
 from __future__ import annotations
 
 import ctypes
+import glob
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -110,6 +112,11 @@ def data_address(data: mujoco.MjData) -> int:
     return int(data._address)
 
 
+def model_address(model: mujoco.MjModel) -> int:
+    """The address of ``model``'s ``mjModel`` struct (the bindings' ``_address``)."""
+    return int(model._address)
+
+
 def contact_layout(data: mujoco.MjData) -> ContactLayout | None:
     """The offsets of :class:`ContactLayout` for ``data``'s MuJoCo build, checked on
     ``data``, which must hold contacts and constraints (the pointers and the stride are
@@ -147,3 +154,21 @@ def contact_layout(data: mujoco.MjData) -> ContactLayout | None:
     except (AttributeError, ValueError, TypeError, KeyError):  # the bindings changed
         return None
     return layout if all(checks) else None
+
+
+def mujoco_functions() -> tuple[int, int] | None:
+    """The addresses of ``mj_step`` and ``mj_subtreeVel`` in the MuJoCo library the
+    bindings load (the one ``libmujoco*`` beside the ``mujoco`` package, opened again:
+    the same mapping, so the same code and globals), for a compiled caller; None when
+    it cannot be found. Called so, an error MuJoCo raises (``mju_error``) is not turned
+    into a Python exception as the bindings' wrappers do."""
+    try:
+        found = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*")))
+        if len(found) != 1:
+            return None
+        library = ctypes.CDLL(found[0])
+        step = ctypes.cast(library.mj_step, ctypes.c_void_p).value
+        subtree = ctypes.cast(library.mj_subtreeVel, ctypes.c_void_p).value
+    except (OSError, AttributeError):
+        return None
+    return (int(step), int(subtree)) if step and subtree else None

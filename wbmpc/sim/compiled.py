@@ -29,7 +29,7 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
 from wbmpc.sim import kernels as k
 from wbmpc.sim import tick_kernel as a
-from wbmpc.sim.arena import contact_layout, data_address
+from wbmpc.sim.arena import contact_layout, data_address, model_address, mujoco_functions
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
@@ -125,10 +125,14 @@ class CompiledExecutor:
     margin (``rec[O_REAL_MARGIN]``) where MuJoCo's contacts can be read from the kernel
     (:mod:`wbmpc.sim.arena`; :attr:`measures_support` says so; else the caller
     measures); the caller hands the support the loads' switches (``O_REAL_SWITCH``)
-    and the margins (``CycleArrays.measured``)."""
+    and the margins (``CycleArrays.measured``). ``direct``: the kernel calls
+    ``mj_subtreeVel`` and ``mj_step`` itself (:func:`~wbmpc.sim.arena.mujoco_functions`;
+    :attr:`direct` says whether it could), not Python between two calls; the same
+    functions on the same data, without the bindings' wrappers (whose error handling
+    it then lacks: a MuJoCo error ends the process instead of raising)."""
 
     def __init__(self, executor: BalanceExecutor, foot: tuple[float, float, float],
-                 support: RealSupport | None = None):  # fmt: skip
+                 support: RealSupport | None = None, direct: bool = True):  # fmt: skip
         ex, c = executor, executor.config
         self.executor = ex
         self.model, self.data = ex.scene.model, ex.data
@@ -235,6 +239,12 @@ class CompiledExecutor:
         if layout is not None:
             addr[a.A_DATA] = data_address(d)
             addr[a.A_LAYOUT : a.A_LAYOUT + 8] = astuple(layout)
+        functions = mujoco_functions() if direct else None
+        self.direct = functions is not None  # MuJoCo called from the kernel (see tick)
+        if functions is not None:
+            addr[a.A_MJ_STEP], addr[a.A_MJ_SUBTREE] = functions
+            addr[a.A_MODEL], addr[a.A_MJDATA] = model_address(self.model), data_address(d)
+            addr[a.A_SUBSTEPS] = ex.substeps
         self.addr = addr
         self._cycle: CycleArrays | None = None  # the cycle whose addresses addr holds
         self._ticks = 0  # its rows
@@ -343,8 +353,12 @@ class CompiledExecutor:
             raise IndexError(f"tick {i} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
         self.grasp_before = None
-        if execute:
-            mujoco.mj_subtreeVel(self.model, self.data)
+        direct = self.direct
+        if execute:  # the CoM velocity first (mj_subtreeVel), in the kernel when direct
+            if direct:
+                flags |= k.SUBTREE_VEL | k.STEP
+            else:
+                mujoco.mj_subtreeVel(self.model, self.data)
         state = self.executor.grasp.state
         left, right = _CODE_OF[id(state["left"])], _CODE_OF[id(state["right"])]
         hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
@@ -353,21 +367,23 @@ class CompiledExecutor:
             self._recompute_maps()
             if not execute:
                 return False
-            code = tick_kernel(k.EXECUTE_ONLY, hands, i, self.addr)
+            code = tick_kernel(k.EXECUTE_ONLY | (k.STEP if direct else 0), hands, i, self.addr)
         elif not execute:
             return False
-        if code == k.GRASP_ENGAGES:  # a weld engages: the reference switches it
+        if code == k.GRASP_ENGAGES:  # a weld engages: the reference switches it, then steps
             before = dict(state)
             self.executor.grasp.apply(self.data)
             if state != before:
                 self.grasp_before = before
-        else:
-            rec = self.rec
-            new_left, new_right = rec[k.O_GRASP], rec[k.O_GRASP + 1]
-            if new_left != left or new_right != right:
-                self.grasp_before = dict(state)
-                state["left"], state["right"] = STATES[int(new_left)], STATES[int(new_right)]
-        mujoco.mj_step(self.model, self.data, self._substeps)
+            mujoco.mj_step(self.model, self.data, self._substeps)
+            return True
+        rec = self.rec
+        new_left, new_right = rec[k.O_GRASP], rec[k.O_GRASP + 1]
+        if new_left != left or new_right != right:
+            self.grasp_before = dict(state)
+            state["left"], state["right"] = STATES[int(new_left)], STATES[int(new_right)]
+        if not direct:
+            mujoco.mj_step(self.model, self.data, self._substeps)
         return True
 
     def set_drift(self, drift) -> None:

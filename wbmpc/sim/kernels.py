@@ -81,6 +81,9 @@ def maps_size(nq: int, nv: int) -> int:
 
 # -- flags and codes ---------------------------------------------------------------------
 UPDATE_DRIFT, TARGETS_ONLY, EXECUTE_ONLY = 1, 2, 4  # tick_kernel's flags
+# ... and MuJoCo called from the kernel (wbmpc.sim.arena.mujoco_functions): mj_subtreeVel
+# before the tick, mj_step after it (unless a weld engages: then the caller steps)
+SUBTREE_VEL, STEP = 8, 16
 HANDS_PLAN, HANDS_CORRECTION, HELD_LEFT, HELD_RIGHT = 1, 2, 4, 8  # its hands argument
 DONE, MAPS_STALE, TARGETS_READY, GRASP_ENGAGES = 0, 1, 2, 3  # its return codes
 OPEN, CLOSING, GRASPED, MISSED, OPENING = 0, 1, 2, 3, 4  # GraspState codes

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -82,6 +83,8 @@ from wbmpc.sim.kernels import (
     S_SIZE,
     S_VEL_REF,
     S_ZMP_REF,
+    STEP,
+    SUBTREE_VEL,
     T_MARGIN,
     T_REAL_MARGIN,
     T_SIZE,
@@ -236,7 +239,10 @@ A_MEASURED = 29  # the cycle's per-tick measures (ticks x T_SIZE)
 # the real support read in the kernel: the mjData struct's address (0: not read here), then
 # the offsets of wbmpc.sim.arena.ContactLayout in its field order
 A_DATA, A_LAYOUT = 30, 31
-A_SIZE = 39
+# MuJoCo called from the kernel (SUBTREE_VEL, STEP): mj_step's and mj_subtreeVel's
+# addresses, the mjModel's and the mjData's, the physics steps per tick
+A_MJ_STEP, A_MJ_SUBTREE, A_MODEL, A_MJDATA, A_SUBSTEPS = 39, 40, 41, 42, 43
+A_SIZE = 44
 
 
 @intrinsic
@@ -250,13 +256,31 @@ def _pointer(typingctx, address):
     return sig, codegen
 
 
+@intrinsic
+def _call_mujoco(typingctx, function, model, data):
+    """``function(model, data)``: a MuJoCo ``void f(const mjModel*, mjData*)`` at the
+    int64 address ``function`` (``mj_step``, ``mj_subtreeVel``), on int64 addresses."""
+    sig = types.void(function, model, data)
+
+    def codegen(context, builder, signature, args):
+        kind = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, cgutils.voidptr_t])
+        target = builder.inttoptr(args[0], kind.as_pointer())
+        builder.call(target, [builder.inttoptr(args[1], cgutils.voidptr_t),
+                              builder.inttoptr(args[2], cgutils.voidptr_t)])  # fmt: skip
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def tick_kernel(flags, hands, i, addr):
     """:func:`tick_arrays` on the arrays whose addresses and sizes ``addr`` holds (see
     ``A_*``: four arguments instead of twenty, numba's dispatch costs per argument),
-    then unless TARGETS_ONLY the grippers (:func:`~wbmpc.sim.kernels.grippers`).
-    Returns the code of :func:`tick_arrays`, or GRASP_ENGAGES when a weld engages (the
-    caller runs :meth:`~wbmpc.sim.grasp.Grippers.apply` then)."""
+    then unless TARGETS_ONLY the real support and the grippers
+    (:func:`~wbmpc.sim.kernels.grippers`); with SUBTREE_VEL ``mj_subtreeVel`` first,
+    with STEP the physics steps last. Returns the code of :func:`tick_arrays`, or
+    GRASP_ENGAGES when a weld engages (not stepped: the caller runs
+    :meth:`~wbmpc.sim.grasp.Grippers.apply`, then the physics)."""
     n, nq, nsite, nbody = addr[A_TICKS], addr[A_NQ], addr[A_NSITE], addr[A_NBODY]
     S = carray(_pointer(addr[A_S]), (S_SIZE,), np.float64)
     M = carray(_pointer(addr[A_M]), (addr[A_M + 1],), np.float64)
@@ -276,6 +300,8 @@ def tick_kernel(flags, hands, i, addr):
     ctrl = carray(_pointer(addr[A_CTRL]), (addr[A_CTRL + 1],), np.float64)
     qpos = carray(_pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
     qfrc = carray(_pointer(addr[A_QFRC]), (addr[A_QFRC + 1],), np.float64)
+    if flags & SUBTREE_VEL:  # the tick reads the CoM velocity: as mujoco.mj_subtreeVel
+        _call_mujoco(addr[A_MJ_SUBTREE], addr[A_MODEL], addr[A_MJDATA])
     code = tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata, site_xpos,
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
     if code != DONE:
@@ -289,6 +315,9 @@ def tick_kernel(flags, hands, i, addr):
     if P[P_PYTHON_GRIPPERS] > 0.0 or not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc,
                                                    ind, P, rec):  # fmt: skip
         return GRASP_ENGAGES  # the reference runs the grippers (and switches a weld)
+    if flags & STEP:  # as mujoco.mj_step(model, data, substeps)
+        for _ in range(addr[A_SUBSTEPS]):
+            _call_mujoco(addr[A_MJ_STEP], addr[A_MODEL], addr[A_MJDATA])
     return DONE
 
 
