@@ -153,20 +153,21 @@ class ClosedLoop:
     # -- measurements ------------------------------------------------------------
     def table_pose(self) -> np.ndarray:
         """(x, y, yaw) of the table in the world."""
-        q = self.executor.data.qpos[self._table_q]
-        return np.array([self._table_origin[0] + q[0], self._table_origin[1] + q[1], q[2]])
+        qpos, (x, y, yaw) = self.executor.data.qpos, self._table_q  # scalars: no fancy index
+        origin = self._table_origin
+        return np.array([origin[0] + qpos[x], origin[1] + qpos[y], qpos[yaw]])
 
     def table_in_plan(self) -> Pose2D:
         """The table's pose in the plan's frame, ``D^-1 T_real`` (D: the feet drift)."""
         return self.grasp_control.drift.inverse().compose(Pose2D(*self.table_pose()))
 
     def table_velocity(self) -> np.ndarray:
-        return self.executor.data.qvel[self._table_v].copy()
+        return self.executor.data.qvel[self._table_v]  # a fancy index: a copy already
 
     def robot_pose(self) -> np.ndarray:
         """(x, y, yaw) of the base in the world."""
-        d = self.executor.data
-        return np.array([d.qpos[0], d.qpos[1], yaw_of_quaternion(d.qpos[3:7])])
+        qpos = self.executor.data.qpos
+        return np.array([qpos[0], qpos[1], yaw_of_quaternion(qpos[3:7])])
 
     def grasped(self) -> bool:
         return self.grasp_control.grasped()

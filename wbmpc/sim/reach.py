@@ -84,7 +84,8 @@ class GraspControl:
 
     def grasped(self) -> bool:
         """Both welds engaged."""
-        return all(self.grippers.state[s] is GraspState.GRASPED for s in SIDES)
+        state = self.grippers.state  # (a few times a tick: no generator)
+        return state["left"] is GraspState.GRASPED and state["right"] is GraspState.GRASPED
 
     # -- where the hands should go ------------------------------------------------------
     def real_handles(self, site: int) -> np.ndarray:
