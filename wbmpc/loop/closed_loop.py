@@ -151,9 +151,10 @@ class ClosedLoop:
         )
 
     # -- measurements ------------------------------------------------------------
-    def table_pose(self) -> np.ndarray:
-        """(x, y, yaw) of the table in the world."""
-        qpos, (x, y, yaw) = self.executor.data.qpos, self._table_q  # scalars: no fancy index
+    def table_pose(self, qpos: np.ndarray | None = None) -> np.ndarray:
+        """(x, y, yaw) of the table in the world (of MjData's ``qpos``, or of a copy)."""
+        qpos = self.executor.data.qpos if qpos is None else qpos
+        x, y, yaw = self._table_q  # scalars: no fancy index
         origin = self._table_origin
         return np.array([origin[0] + qpos[x], origin[1] + qpos[y], qpos[yaw]])
 
@@ -161,12 +162,13 @@ class ClosedLoop:
         """The table's pose in the plan's frame, ``D^-1 T_real`` (D: the feet drift)."""
         return self.grasp_control.drift.inverse().compose(Pose2D(*self.table_pose()))
 
-    def table_velocity(self) -> np.ndarray:
-        return self.executor.data.qvel[self._table_v]  # a fancy index: a copy already
+    def table_velocity(self, qvel: np.ndarray | None = None) -> np.ndarray:
+        qvel = self.executor.data.qvel if qvel is None else qvel
+        return qvel[self._table_v]  # a fancy index: a copy already
 
-    def robot_pose(self) -> np.ndarray:
-        """(x, y, yaw) of the base in the world."""
-        qpos = self.executor.data.qpos
+    def robot_pose(self, qpos: np.ndarray | None = None) -> np.ndarray:
+        """(x, y, yaw) of the base in the world (of MjData's ``qpos``, or of a copy)."""
+        qpos = self.executor.data.qpos if qpos is None else qpos
         return np.array([qpos[0], qpos[1], yaw_of_quaternion(qpos[3:7])])
 
     def grasped(self) -> bool:
@@ -191,14 +193,20 @@ class ClosedLoop:
 
     def observe_force(self, t: float) -> None:
         """Feed the force model the hands' measured wrench on the object."""
+        self.feed_force(self.read_force(t))
+
+    def read_force(self, t: float) -> tuple:
+        """What :meth:`observe_force` measures at ``t``: (t, the table's velocity, the
+        hands' net force and torque on it, grasped), for :meth:`feed_force` (now, or
+        after the segment's ticks: nothing reads the force model within a segment)."""
         force, torque = self.executor.sensors.object_wrench(self.executor.data, self.table_pose())
-        sample = WrenchSample(
-            time=t,
-            velocity=self.table_velocity(),
-            force=force,
-            torque=torque,
-            in_contact=self.grasped(),
-        )
+        return t, self.table_velocity(), force, torque, self.grasped()
+
+    def feed_force(self, reading: tuple) -> None:
+        """The force model and the record take a :meth:`read_force` measurement."""
+        t, velocity, force, torque, grasped = reading
+        sample = WrenchSample(time=t, velocity=velocity, force=force, torque=torque,
+                              in_contact=grasped)  # fmt: skip
         self.record.add_force_sample(sample)
         self.force_model = self.force_model.observe(sample)
 

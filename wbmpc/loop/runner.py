@@ -18,7 +18,13 @@ from there. Each tick samples the plan, moves it by the feet's drift, runs the e
 ``trace_ticks`` ticks. The jobs that run on one tick of every five take distinct ticks
 (the trace sample on the first, the force model's measurement on the third, the run
 guard's detectors on the fourth, the full fall check on the fifth), so that no tick
-carries two of them: they set the tick's p99. SI units: m, s, rad, N.
+carries two of them: they set the tick's p99. The compiled ticks keep what the cycle
+only reads later out of the tick: the tallies (from ``CycleArrays.measured``), the
+force model's measurements (read at their tick, fed to the model after the segment:
+nothing reads the model within one) and, when no observer reads samples live, the
+trace samples (MjData's ``qpos``, ``qvel``, ``ctrl`` copied at their tick, written
+after the segment): the same values, and the same order, as the Python tick's.
+SI units: m, s, rad, N.
 """
 
 from __future__ import annotations
@@ -108,6 +114,8 @@ class Runner:
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
         self._grasped = False  # both hands hold the object (the segment's ticks keep it)
         self._last_padded: tuple = (None, None)  # (polygon, its padded vertices): _padded
+        self._pending: list[tuple] = []  # a compiled segment's trace samples (_sample's args)
+        self._forces: list[tuple] = []  # and its force measurements (ClosedLoop.read_force)
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
@@ -206,11 +214,19 @@ class Runner:
         elapsed, now_wall, tick = self._elapsed, clock.perf_counter, self._tick_of_setting
         self._grasped = loop.grasped()  # kept by the compiled ticks (they see it change)
         alive, done = True, 0
-        while alive and done < n:
-            begin = now_wall()
-            alive = tick(state, plan, done)
-            elapsed[done] = now_wall() - begin
-            done += 1
+        try:
+            while alive and done < n:
+                begin = now_wall()
+                alive = tick(state, plan, done)
+                elapsed[done] = now_wall() - begin
+                done += 1
+        finally:  # what the compiled ticks measured for the force model and the trace
+            forces, self._forces = self._forces, []  # (a fall, a crash: up to it)
+            for reading in forces:
+                loop.feed_force(reading)
+            pending, self._pending = self._pending, []
+            for sample in pending:
+                self._sample(*sample)
         self.tick_ms.extend(elapsed[:done] * 1e3)
         if plan.compiled is not None and self.compiled is not None:
             self._tallies(plan.compiled.measured)
@@ -378,15 +394,21 @@ class Runner:
             self._grasped = loop.grasped()
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
-        # the tallies are fed once per segment from cycle.measured (_segment)
+        # the tallies are fed once per segment from cycle.measured (_segment), and so is
+        # the force model (read now: a held wrist reading is no measurement, not fed)
         force_tick = self.ticks % FORCE_SAMPLE_TICKS == FORCE_SAMPLE_PHASE
         if force_tick and self.guard.wrists_trusted():
-            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
+            self._forces.append(loop.read_force(t))
         if self.ticks % self.settings.trace_ticks == 0:
             forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
             zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
-            margin = float(rec[k.O_MARGIN])
-            self._sample(state, samples, i, forces, zmp, (margin, float(real)), grasped)
+            margins = (float(rec[k.O_MARGIN]), float(real))
+            if self._samplers:  # a live view reads each sample at its tick
+                self._sample(state, samples, i, forces, zmp, margins, grasped)
+            else:  # what the sample reads of MjData, now; written after the segment
+                d = ex.data
+                snapshot = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), self.drift)
+                self._pending.append((state, samples, i, forces, zmp, margins, grasped, snapshot))
         if self.observers:
             zmp = rec[k.O_ZMP : k.O_ZMP + 2]
             for observer in self.observers:
@@ -419,18 +441,22 @@ class Runner:
             self._last_padded = (polygon, padded)
         return padded
 
-    def _sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped) -> None:
+    def _sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped,
+                snapshot=None) -> None:  # fmt: skip
         """One trace sample at tick ``i`` of the cycle ``samples`` (what it read of the
         plan): ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in the
         plan's frame when defined), ``margins``: to the planned support polygon and to
-        the real support (m)."""
-        loop, plan = self.loop, state.plan
+        the real support (m); of MjData now, or of ``snapshot`` (copies of its ``qpos``,
+        ``qvel``, ``ctrl`` and the feet drift at tick ``i``: a compiled segment writes
+        its samples after its ticks, when no observer reads them live; the same values,
+        out of the ticks' wall time)."""
+        loop, plan, ex = self.loop, state.plan, self.loop.executor
         t = float(samples.times[i])
-        table = loop.table_pose()  # read once: nothing moves within the sample
+        qpos, qvel, ctrl, drift = snapshot or (None, ex.data.qvel, None, self.drift)
+        table = loop.table_pose(qpos)  # read once: nothing moves within the sample
         if plan.grasp is not None and grasped:
-            target = self.drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
+            target = drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
             loop.record.path_errors.append(float(np.linalg.norm(table[:2] - target)))
-        qvel = loop.executor.data.qvel
         solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
         latency, self.latency = self.latency, (math.nan, math.nan)
         command = self.command
@@ -442,25 +468,25 @@ class Runner:
             commanded_velocity=loop.constants.teleop.commanded_velocity(
                 command, float(samples.robot_poses[i, 2])
             ),
-            object_velocity=loop.table_velocity(),
+            object_velocity=loop.table_velocity(qvel),
             robot_velocity=np.array([qvel[0], qvel[1], qvel[5]]),
             object_pose=table,
-            robot_pose=loop.robot_pose(),
+            robot_pose=loop.robot_pose(qpos),
             hand_force=hand_force,
             zmp=zmp,
             zmp_planned=samples.zmp[i],
             support_margin=margins[0],
             support_margin_real=margins[1],
             support_polygon=self._padded(samples.polygons[i]),
-            plan_drift=self.drift.as_array(),
+            plan_drift=drift.as_array(),
             footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
             solve_time_object=solve[0] / 1e3,
             solve_time_torso=solve[1] / 1e3,
             solve_time_ik=solve[2] / 1e3,
             plan_latency=latency[0],
             plan_latency_wall=latency[1],
-            q=loop.executor.configuration(),
-            q_target=loop.executor.joint_targets(),
+            q=ex.configuration(qpos),
+            q_target=ex.joint_targets(ctrl),
         )
         self.trace.append(t, **sample)
         for observer in self._samplers:  # the same values: sampled once, for all
