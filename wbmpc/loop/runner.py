@@ -52,7 +52,7 @@ from wbmpc.loop.closed_loop import (
 from wbmpc.loop.cycle_samples import CycleSamples
 from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.settings import RunSettings
-from wbmpc.planning.observer import CycleEvent
+from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.guard import RunGuard
@@ -65,6 +65,14 @@ FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 
 
+def _overrides(observer, name: str) -> bool:
+    """``observer`` has a method ``name`` that is not :class:`RunObserver`'s no-op."""
+    method = getattr(observer, name, None)
+    return callable(method) and getattr(type(observer), name, None) is not getattr(
+        RunObserver, name
+    )
+
+
 class Runner:
     """The tick and cycle loops over one :class:`ClosedLoop` (state between them)."""
 
@@ -72,7 +80,9 @@ class Runner:
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
-        self._samplers = [o for o in observers if callable(getattr(o, "on_sample", None))]
+        # the observers that do something per sample, per tick (not RunObserver's no-ops)
+        self._samplers = [o for o in observers if _overrides(o, "on_sample")]
+        self._tickers = [o for o in observers if _overrides(o, "on_tick")]
         self.guard = RunGuard(
             loop.scenario.faults,
             self.events,
@@ -409,9 +419,9 @@ class Runner:
                 d = ex.data
                 snapshot = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), self.drift)
                 self._pending.append((state, samples, i, forces, zmp, margins, grasped, snapshot))
-        if self.observers:
+        if self._tickers:
             zmp = rec[k.O_ZMP : k.O_ZMP + 2]
-            for observer in self.observers:
+            for observer in self._tickers:
                 observer.on_tick(ex.data, zmp.copy())
         return not self._fell(t)
 
