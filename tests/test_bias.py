@@ -9,7 +9,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbmpc.reliability.bias import BIAS_WINDOW, BIAS_WINDOWS, MIN_REST, BiasDetector
+from wbmpc.reliability.bias import (
+    BIAS_WINDOW,
+    BIAS_WINDOWS,
+    MIN_REST,
+    BiasDetector,
+    wrist_world_of,
+)
 from wbmpc.reliability.injector import FaultInjector
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 from wbmpc.sim.grasp import GraspState
@@ -136,3 +142,18 @@ def test_a_moving_or_closed_hand_learns_no_offset(scene):
     closed.bias["left_wrist", "force"] = np.array([8.0, 0.0, 0.0])
     closed.run(1.0)
     assert not closed.said("left_wrist")
+
+
+def test_the_wrists_in_the_world_are_numpys_einsum_to_the_bit():
+    """wrist_world_of sums each row as np.einsum("sij,sj->si") does (rotations and
+    readings of every scale: a different order would differ in the last bits)."""
+    rng = np.random.default_rng(5)
+    sites, force = np.array([3, 8]), np.concatenate([np.arange(3) + 6, np.arange(3) + 12])
+    for _ in range(2000):
+        xmat = rng.normal(size=(10, 9)) * rng.choice([1e-3, 1.0, 1e3])
+        good = rng.normal(size=24) * rng.choice([1e-2, 1.0, 1e3])
+        out = np.empty((2, 3))
+        wrist_world_of(xmat, sites, good, force, out)
+        rot = xmat[sites].reshape(2, 3, 3)
+        expected = np.einsum("sij,sj->si", rot, good[force].reshape(2, 3))
+        assert out.tolist() == expected.tolist()

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
@@ -48,6 +49,20 @@ MIN_REST = 20  # checks (0.2 s) at rest that give a wrist's offset
 REST_SPEED = 0.02  # rad/s, m/s: arm joints and base slower than this: at rest
 OFFSET_FORCE = 5.0  # N: a larger offset is a bias
 OFFSET_TORQUE = 1.0  # N m
+
+
+@njit(cache=True)
+def wrist_world_of(xmat, sites, good, force, out) -> None:
+    """:meth:`BiasDetector.wrist_world` compiled: ``out[s] = R_s F_s`` with ``R_s`` the
+    row-major ``xmat[sites[s]]`` and ``F_s = good[force[3 s : 3 s + 3]]``, each row's
+    three products summed as ``np.einsum("sij,sj->si", ...)`` sums them here,
+    ``(r_0 f_0 + r_2 f_2) + r_1 f_1`` (its two-lane loop: the same numbers; test_bias
+    checks it against einsum)."""
+    for s in range(2):
+        f0, f1, f2 = good[force[3 * s]], good[force[3 * s + 1]], good[force[3 * s + 2]]
+        r = xmat[sites[s]]
+        for i in range(3):
+            out[s, i] = (r[3 * i] * f0 + r[3 * i + 2] * f2) + r[3 * i + 1] * f1
 
 
 class BiasDetector:
@@ -124,8 +139,9 @@ class BiasDetector:
 
     def wrist_world(self) -> np.ndarray:
         """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""
-        rot = self._xmat[self._wrist_sites].reshape(2, 3, 3)
-        return np.einsum("sij,sj->si", rot, self.guard.good[self._wrist_force].reshape(2, 3))
+        out = np.empty((2, 3))
+        wrist_world_of(self._xmat, self._wrist_sites, self.guard.good, self._wrist_force, out)
+        return out
 
     def _momentum(self, t: float, e: float, hand_force: float) -> None:
         vz = float(self._linvel[self._root, 2])
