@@ -55,9 +55,12 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
 from wbmpc.record.schema import padded_footsteps, padded_polygon
+from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
+from wbmpc.reliability.sensors import clean_readings, frozen_runs
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
+from wbmpc.sim.sensing import object_wrench_of
 from wbmpc.sim.support import RealSupport
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
@@ -71,6 +74,19 @@ def _overrides(observer, name: str) -> bool:
     return callable(method) and getattr(type(observer), name, None) is not getattr(
         RunObserver, name
     )
+
+
+def _prepare_helpers() -> None:
+    """Load (or compile) the compiled helpers the ticks call now, on arrays of the types
+    the run gives them, not on their first tick (the sensor guard's, the force
+    measurement's, the bias detector's): a first run compiles them here."""
+    vector, index, matrix = np.zeros(6), np.arange(6, dtype=np.int64), np.zeros((4, 9))
+    clean_readings(vector, index, vector, False, np.ones(6), np.zeros(6))
+    frozen_runs(vector, vector, np.zeros(1))
+    sites = np.zeros((2, 5), dtype=np.int64)
+    object_wrench_of(vector, matrix, np.zeros((4, 3)), np.zeros((4, 3)), sites, np.zeros((2, 3)),
+                     0.0, 0.0, np.zeros(3))  # fmt: skip
+    wrist_world_of(matrix, np.zeros(2, dtype=np.int64), vector, index, np.zeros((2, 3)))
 
 
 class Runner:
@@ -129,6 +145,7 @@ class Runner:
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
+            _prepare_helpers()
 
     def _measurements(self):
         """What the planner reads at a cycle's start (a jammed table's pose held)."""
