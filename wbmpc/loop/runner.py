@@ -52,9 +52,9 @@ from wbmpc.loop.closed_loop import (
 from wbmpc.loop.cycle_samples import CycleSamples
 from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.settings import RunSettings
+from wbmpc.loop.trace_sampler import TraceSampler
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
-from wbmpc.record.schema import padded_footsteps, padded_polygon
 from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
 from wbmpc.reliability.sensors import clean_readings, frozen_runs
@@ -97,7 +97,8 @@ class Runner:
         self.settings = settings
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
         # the observers that do something per sample, per tick (not RunObserver's no-ops)
-        self._samplers = [o for o in observers if _overrides(o, "on_sample")]
+        samplers = [o for o in observers if _overrides(o, "on_sample")]
+        self.sampler = TraceSampler(loop, trace, samplers)  # the trace's samples
         self._tickers = [o for o in observers if _overrides(o, "on_tick")]
         self.guard = RunGuard(
             loop.scenario.faults,
@@ -122,16 +123,13 @@ class Runner:
         self.ticks = 0
         self.last_plan = None
         self.command = None
-        self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
         self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
         self.tick_ms = DurationTally()  # wall time of each tick of the cycles (ms)
-        self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
-        self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
         self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
         self._tick_of_setting = (
             self._tick_compiled if settings.tick == "compiled" else self._tick_python
@@ -139,8 +137,6 @@ class Runner:
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
         self._grasped = False  # both hands hold the object (the segment's ticks keep it)
-        self._last_padded: tuple = (None, None)  # (polygon, its padded vertices): _padded
-        self._pending: list[tuple] = []  # a compiled segment's trace samples (_sample's args)
         self._forces: list[tuple] = []  # and its force measurements (ClosedLoop.read_force)
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
@@ -200,9 +196,9 @@ class Runner:
             new, taken = answer.state, answer.new
             self.report, self.rejected = answer.report, answer.rejected
             if answer.solve_ms is not None:  # the trace's next sample shows it
-                self.solve_ms = answer.solve_ms
+                self.sampler.solve_ms = answer.solve_ms
             if answer.steps is not None:
-                self._plan_steps(answer.steps)
+                self.sampler.plan_steps(answer.steps)
             self.carried = None if taken else command
             latency = (math.nan, math.nan)
             if taken:  # its first tick closes the latency (_segment)
@@ -251,9 +247,7 @@ class Runner:
             forces, self._forces = self._forces, []  # (a fall, a crash: up to it)
             for reading in forces:
                 loop.feed_force(reading)
-            pending, self._pending = self._pending, []
-            for sample in pending:
-                self._sample(*sample)
+            self.sampler.flush()
         self.tick_ms.extend(elapsed[:done] * 1e3)
         if plan.compiled is not None and self.compiled is not None:
             self._tallies(plan.compiled.measured)
@@ -278,16 +272,8 @@ class Runner:
         read, read_wall, ready_wall = self._latency_open
         self._latency_open = None
         sim, wall = start - read, clock.perf_counter() - read_wall
-        self.latency = (sim, wall)
+        self.sampler.latency = (sim, wall)
         self.loop.record.add_latency(read, sim, wall, ready_wall - read_wall)
-
-    def _plan_steps(self, plan) -> None:
-        """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""
-        foot = self.loop.constants.foot
-        self.steps_ahead = [
-            (s.land_time, *(float(v) for v in foot.centre(s.pose)), s.pose.yaw, s.side)
-            for s in plan.steps
-        ]
 
     def _landings(self, state, now: float, period: float) -> None:
         foot = self.loop.constants.foot
@@ -307,10 +293,6 @@ class Runner:
                 )  # fmt: skip
 
     # -- one control tick ----------------------------------------------------------------
-    def _tick(self, state, samples: CycleSamples, i: int) -> bool:
-        """Tick ``i`` of the cycle ``samples`` on ``state``'s plan; False once fallen."""
-        return self._tick_of_setting(state, samples, i)
-
     def _tick_python(self, state, samples: CycleSamples, i: int) -> bool:
         """The reference tick, in Python (``RunSettings.tick`` "python")."""
         loop, ex = self.loop, self.loop.executor
@@ -363,7 +345,8 @@ class Runner:
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             forces = np.array([record.hand_force[s] for s in SIDES])
-            self._sample(state, samples, i, forces, zmp, (margin, real), grasped)
+            self.sampler.sample(state, samples, i, forces, zmp, (margin, real), grasped,
+                                self.command, self.drift)  # fmt: skip
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
@@ -430,12 +413,11 @@ class Runner:
             forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
             zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
             margins = (float(rec[k.O_MARGIN]), float(real))
-            if self._samplers:  # a live view reads each sample at its tick
-                self._sample(state, samples, i, forces, zmp, margins, grasped)
-            else:  # what the sample reads of MjData, now; written after the segment
-                d = ex.data
-                snapshot = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), self.drift)
-                self._pending.append((state, samples, i, forces, zmp, margins, grasped, snapshot))
+            sample = (state, samples, i, forces, zmp, margins, grasped, self.command, self.drift)
+            if self.sampler.live:  # a live view reads each sample at its tick
+                self.sampler.sample(*sample)
+            else:  # what the sample reads of MjData copied now, written after the segment
+                self.sampler.keep(*sample)
         if self._tickers:
             zmp = rec[k.O_ZMP : k.O_ZMP + 2]
             for observer in self._tickers:
@@ -458,63 +440,3 @@ class Runner:
             self.events.append(Event(t=t, kind=Kind.FALL, message=f"fell: {reason}"))
             return True
         return False
-
-    def _padded(self, polygon) -> np.ndarray:
-        """``padded_polygon`` of ``polygon``'s vertices, once per polygon (a cycle's
-        samples share a few; the trace copies the values)."""
-        key, padded = self._last_padded
-        if key is not polygon:
-            padded = padded_polygon(polygon.vertices)
-            self._last_padded = (polygon, padded)
-        return padded
-
-    def _sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped,
-                snapshot=None) -> None:  # fmt: skip
-        """One trace sample at tick ``i`` of the cycle ``samples`` (what it read of the
-        plan): ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in the
-        plan's frame when defined), ``margins``: to the planned support polygon and to
-        the real support (m); of MjData now, or of ``snapshot`` (copies of its ``qpos``,
-        ``qvel``, ``ctrl`` and the feet drift at tick ``i``: a compiled segment writes
-        its samples after its ticks, when no observer reads them live; the same values,
-        out of the ticks' wall time)."""
-        loop, plan, ex = self.loop, state.plan, self.loop.executor
-        t = float(samples.times[i])
-        qpos, qvel, ctrl, drift = snapshot or (None, ex.data.qvel, None, self.drift)
-        table = loop.table_pose(qpos)  # read once: nothing moves within the sample
-        if plan.grasp is not None and grasped:
-            target = drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
-            loop.record.path_errors.append(float(np.linalg.norm(table[:2] - target)))
-        solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
-        latency, self.latency = self.latency, (math.nan, math.nan)
-        command = self.command
-        axes = np.asarray(command.axes) if command is not None else np.zeros(3)
-        mode = plan.mode.value if plan.mode is not None else "none"
-        sample = dict(
-            mode=mode,
-            command_axes=axes,
-            commanded_velocity=loop.constants.teleop.commanded_velocity(
-                command, float(samples.robot_poses[i, 2])
-            ),
-            object_velocity=loop.table_velocity(qvel),
-            robot_velocity=np.array([qvel[0], qvel[1], qvel[5]]),
-            object_pose=table,
-            robot_pose=loop.robot_pose(qpos),
-            hand_force=hand_force,
-            zmp=zmp,
-            zmp_planned=samples.zmp[i],
-            support_margin=margins[0],
-            support_margin_real=margins[1],
-            support_polygon=self._padded(samples.polygons[i]),
-            plan_drift=drift.as_array(),
-            footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
-            solve_time_object=solve[0] / 1e3,
-            solve_time_torso=solve[1] / 1e3,
-            solve_time_ik=solve[2] / 1e3,
-            plan_latency=latency[0],
-            plan_latency_wall=latency[1],
-            q=ex.configuration(qpos),
-            q_target=ex.joint_targets(ctrl),
-        )
-        self.trace.append(t, **sample)
-        for observer in self._samplers:  # the same values: sampled once, for all
-            observer.on_sample(t, sample)
