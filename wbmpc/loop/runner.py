@@ -18,7 +18,13 @@ from there. Each tick samples the plan, moves it by the feet's drift, runs the e
 ``trace_ticks`` ticks. The jobs that run on one tick of every five take distinct ticks
 (the trace sample on the first, the force model's measurement on the third, the run
 guard's detectors on the fourth, the full fall check on the fifth), so that no tick
-carries two of them: they set the tick's p99. SI units: m, s, rad, N.
+carries two of them: they set the tick's p99. The compiled ticks keep what the cycle
+only reads later out of the tick: the tallies (from ``CycleArrays.measured``), the
+force model's measurements (read at their tick, fed to the model after the segment:
+nothing reads the model within one) and, when no observer reads samples live, the
+trace samples (MjData's ``qpos``, ``qvel``, ``ctrl`` copied at their tick, written
+after the segment): the same values, and the same order, as the Python tick's.
+SI units: m, s, rad, N.
 """
 
 from __future__ import annotations
@@ -46,17 +52,41 @@ from wbmpc.loop.closed_loop import (
 from wbmpc.loop.cycle_samples import CycleSamples
 from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.settings import RunSettings
-from wbmpc.planning.observer import CycleEvent
+from wbmpc.loop.trace_sampler import TraceSampler
+from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.record.events import EventLog
-from wbmpc.record.schema import padded_footsteps, padded_polygon
+from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
+from wbmpc.reliability.sensors import clean_readings, frozen_runs
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
+from wbmpc.sim.sensing import object_wrench_of
 from wbmpc.sim.support import RealSupport
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
+
+
+def _overrides(observer, name: str) -> bool:
+    """``observer`` has a method ``name`` that is not :class:`RunObserver`'s no-op."""
+    method = getattr(observer, name, None)
+    return callable(method) and getattr(type(observer), name, None) is not getattr(
+        RunObserver, name
+    )
+
+
+def _prepare_helpers() -> None:
+    """Load (or compile) the compiled helpers the ticks call now, on arrays of the types
+    the run gives them, not on their first tick (the sensor guard's, the force
+    measurement's, the bias detector's): a first run compiles them here."""
+    vector, index, matrix = np.zeros(6), np.arange(6, dtype=np.int64), np.zeros((4, 9))
+    clean_readings(vector, index, vector, False, np.ones(6), np.zeros(6))
+    frozen_runs(vector, vector, np.zeros(1))
+    sites = np.zeros((2, 5), dtype=np.int64)
+    object_wrench_of(vector, matrix, np.zeros((4, 3)), np.zeros((4, 3)), sites, np.zeros((2, 3)),
+                     0.0, 0.0, np.zeros(3))  # fmt: skip
+    wrist_world_of(matrix, np.zeros(2, dtype=np.int64), vector, index, np.zeros((2, 3)))
 
 
 class Runner:
@@ -66,7 +96,10 @@ class Runner:
         self.loop, self.trace, self.progress, self.observers = loop, trace, progress, observers
         self.settings = settings
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
-        self._samplers = [o for o in observers if callable(getattr(o, "on_sample", None))]
+        # the observers that do something per sample, per tick (not RunObserver's no-ops)
+        samplers = [o for o in observers if _overrides(o, "on_sample")]
+        self.sampler = TraceSampler(loop, trace, samplers)  # the trace's samples
+        self._tickers = [o for o in observers if _overrides(o, "on_tick")]
         self.guard = RunGuard(
             loop.scenario.faults,
             self.events,
@@ -90,24 +123,25 @@ class Runner:
         self.ticks = 0
         self.last_plan = None
         self.command = None
-        self.solve_ms = (math.nan, math.nan, math.nan)
         self.drift = Pose2D(0.0, 0.0, 0.0)
         self._drift_rotation = np.eye(2)
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
         self.tick_ms = DurationTally()  # wall time of each tick of the cycles (ms)
-        self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self._read = (0.0, 0.0)  # plan time and wall time the cycle's command was read
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
-        self.latency = (math.nan, math.nan)  # s: the last plan's, for the trace's next sample
         self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
         self._tick_of_setting = (
             self._tick_compiled if settings.tick == "compiled" else self._tick_python
         )
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
+        self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
+        self._grasped = False  # both hands hold the object (the segment's ticks keep it)
+        self._forces: list[tuple] = []  # and its force measurements (ClosedLoop.read_force)
         if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
+            _prepare_helpers()
 
     def _measurements(self):
         """What the planner reads at a cycle's start (a jammed table's pose held)."""
@@ -162,9 +196,9 @@ class Runner:
             new, taken = answer.state, answer.new
             self.report, self.rejected = answer.report, answer.rejected
             if answer.solve_ms is not None:  # the trace's next sample shows it
-                self.solve_ms = answer.solve_ms
+                self.sampler.solve_ms = answer.solve_ms
             if answer.steps is not None:
-                self._plan_steps(answer.steps)
+                self.sampler.plan_steps(answer.steps)
             self.carried = None if taken else command
             latency = (math.nan, math.nan)
             if taken:  # its first tick closes the latency (_segment)
@@ -197,29 +231,49 @@ class Runner:
         plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first, model)
         if self._latency_open is not None:  # the first tick of the plan just taken
             self._close_latency(start)
-        for i in range(last - first):
-            begin = clock.perf_counter()
-            alive = self._tick(state, plan, i)
-            self.tick_ms.append((clock.perf_counter() - begin) * 1e3)
-            if not alive:
-                return False
-        return True
+        n = last - first
+        if self._elapsed.size < n:
+            self._elapsed = np.zeros(n)
+        elapsed, now_wall, tick = self._elapsed, clock.perf_counter, self._tick_of_setting
+        self._grasped = loop.grasped()  # kept by the compiled ticks (they see it change)
+        alive, done = True, 0
+        try:
+            while alive and done < n:
+                begin = now_wall()
+                alive = tick(state, plan, done)
+                elapsed[done] = now_wall() - begin
+                done += 1
+        finally:  # what the compiled ticks measured for the force model and the trace
+            forces, self._forces = self._forces, []  # (a fall, a crash: up to it)
+            for reading in forces:
+                loop.feed_force(reading)
+            self.sampler.flush()
+        self.tick_ms.extend(elapsed[:done] * 1e3)
+        if plan.compiled is not None and self.compiled is not None:
+            self._tallies(plan.compiled.measured)
+        loop.record.sim_time = float(loop.executor.data.time)
+        return alive
+
+    def _tallies(self, measured: np.ndarray) -> None:
+        """A compiled segment's per-tick measures (``CycleArrays.measured``) into the
+        tallies, in tick order: the same tallies as :meth:`_tick_python`'s appends."""
+        k, record = kernels, self.loop.record
+        margins = measured[:, k.T_MARGIN]
+        with_zmp = margins == margins  # a NaN margin: no ZMP, neither is counted
+        record.margins.extend(margins[with_zmp])
+        self.zmp_errors.extend(measured[with_zmp, k.T_ZMP_ERROR])
+        soles = measured[:, k.T_SOLE_MARGIN]
+        record.sole_margins.extend(soles[np.isfinite(soles)])
+        if self.compiled.measures_support:
+            self.support.margins.extend(measured[:, k.T_REAL_MARGIN])
 
     def _close_latency(self, start: float) -> None:
         """The stick-to-motion latency of the plan whose first tick is at ``start``."""
         read, read_wall, ready_wall = self._latency_open
         self._latency_open = None
         sim, wall = start - read, clock.perf_counter() - read_wall
-        self.latency = (sim, wall)
+        self.sampler.latency = (sim, wall)
         self.loop.record.add_latency(read, sim, wall, ready_wall - read_wall)
-
-    def _plan_steps(self, plan) -> None:
-        """The footsteps of the plan made this cycle, for the trace's ``footsteps_planned``."""
-        foot = self.loop.constants.foot
-        self.steps_ahead = [
-            (s.land_time, *(float(v) for v in foot.centre(s.pose)), s.pose.yaw, s.side)
-            for s in plan.steps
-        ]
 
     def _landings(self, state, now: float, period: float) -> None:
         foot = self.loop.constants.foot
@@ -239,10 +293,6 @@ class Runner:
                 )  # fmt: skip
 
     # -- one control tick ----------------------------------------------------------------
-    def _tick(self, state, samples: CycleSamples, i: int) -> bool:
-        """Tick ``i`` of the cycle ``samples`` on ``state``'s plan; False once fallen."""
-        return self._tick_of_setting(state, samples, i)
-
     def _tick_python(self, state, samples: CycleSamples, i: int) -> bool:
         """The reference tick, in Python (``RunSettings.tick`` "python")."""
         loop, ex = self.loop, self.loop.executor
@@ -295,7 +345,8 @@ class Runner:
             loop.observe_force(t)  # a held wrist reading is no measurement: not fed
         if self.ticks % self.settings.trace_ticks == 0:
             forces = np.array([record.hand_force[s] for s in SIDES])
-            self._sample(state, samples, i, forces, zmp, (margin, real), grasped)
+            self.sampler.sample(state, samples, i, forces, zmp, (margin, real), grasped,
+                                self.command, self.drift)  # fmt: skip
         for observer in self.observers:
             observer.on_tick(ex.data, record.zmp.zmp)
         loop.record.sim_time = float(ex.data.time)
@@ -310,7 +361,7 @@ class Runner:
         compiled = self.compiled
         if compiled is None:  # after the settle's reference ticks: take their state over
             foot = loop.constants.foot
-            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width))
+            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), self.support)
             compiled.load()
             compiled.set_drift(self.drift)
             self.compiled = compiled
@@ -322,15 +373,15 @@ class Runner:
             ).compiled  # fmt: skip
         plan, t = state.plan, float(samples.times[i])
         flags = k.UPDATE_DRIFT if self.ticks % DRIFT_TICKS == 0 else 0
-        grasped = loop.grasped()
+        grasped = self._grasped
         hands = 0
         if samples.hand_forces is not None and grasped:
             hands = k.HANDS_PLAN
             if not self.guard.wrists_trusted():  # a held reading is no force: Eq. 9 relaxes
                 hands |= 0 if self.guard.trusted("left_wrist") else k.HELD_LEFT
                 hands |= 0 if self.guard.trusted("right_wrist") else k.HELD_RIGHT
-        before = dict(ex.grasp.state)
-        real = self.support.measure(ex.data, t)  # contacts and F/T of the instant it reads
+        measured = compiled.measures_support  # else the support is read here, in Python
+        real = math.nan if measured else self.support.measure(ex.data, t)
         if plan.obj is not None and not grasped:  # reaching: Eq. 9 to the real handles
             compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)
             correction = loop.grasp_control.tick_correction(plan, t, compiled.q_target)
@@ -340,31 +391,37 @@ class Runner:
             compiled.tick(k.EXECUTE_ONLY, hands, i, cycle)
         else:
             compiled.tick(flags, hands, i, cycle)
+        rec = compiled.rec
+        if measured:
+            real = rec[k.O_REAL_MARGIN]
+            if rec[k.O_REAL_SWITCH]:
+                self.support.loads(rec[k.O_REAL_NORMAL : k.O_REAL_NORMAL + 2], t)
         if flags:
-            self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)
-            self._drift_rotation = rotation_2d(self.drift.yaw)
-        if ex.grasp.state != before:
-            loop.grasp_control.count(before, t, self.events)
+            self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)  # (no rotation:
+            # the kernel moves the plan, only the Python tick reads _drift_rotation)
+        if compiled.grasp_before is not None:
+            loop.grasp_control.count(compiled.grasp_before, t, self.events)
+            self._grasped = loop.grasped()
         self.ticks += 1
         self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
-        rec = compiled.rec
-        margin = float(rec[k.O_MARGIN])  # NaN exactly when the ZMP is (no sole loaded)
-        if margin == margin:
-            loop.record.margins.append(margin)
-            self.zmp_errors.append(float(rec[k.O_ZMP_ERROR]))
-        sole = float(rec[k.O_SOLE_MARGIN])
-        if math.isfinite(sole):
-            loop.record.sole_margins.append(sole)
+        # the tallies are fed once per segment from cycle.measured (_segment), and so is
+        # the force model (read now: a held wrist reading is no measurement, not fed)
         force_tick = self.ticks % FORCE_SAMPLE_TICKS == FORCE_SAMPLE_PHASE
         if force_tick and self.guard.wrists_trusted():
-            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
+            self._forces.append(loop.read_force(t))
         if self.ticks % self.settings.trace_ticks == 0:
             forces = rec[k.O_FORCE : k.O_FORCE + 6].reshape(2, 3).copy()
             zmp = rec[k.O_ZMP_PLAN : k.O_ZMP_PLAN + 2].copy()
-            self._sample(state, samples, i, forces, zmp, (margin, real), grasped)
-        for observer in self.observers:
-            observer.on_tick(ex.data, rec[k.O_ZMP : k.O_ZMP + 2].copy())
-        loop.record.sim_time = float(ex.data.time)
+            margins = (float(rec[k.O_MARGIN]), float(real))
+            sample = (state, samples, i, forces, zmp, margins, grasped, self.command, self.drift)
+            if self.sampler.live:  # a live view reads each sample at its tick
+                self.sampler.sample(*sample)
+            else:  # what the sample reads of MjData copied now, written after the segment
+                self.sampler.keep(*sample)
+        if self._tickers:
+            zmp = rec[k.O_ZMP : k.O_ZMP + 2]
+            for observer in self._tickers:
+                observer.on_tick(ex.data, zmp.copy())
         return not self._fell(t)
 
     def _fell(self, t: float) -> bool:
@@ -383,49 +440,3 @@ class Runner:
             self.events.append(Event(t=t, kind=Kind.FALL, message=f"fell: {reason}"))
             return True
         return False
-
-    def _sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped) -> None:
-        """One trace sample at tick ``i`` of the cycle ``samples`` (what it read of the
-        plan): ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in the
-        plan's frame when defined), ``margins``: to the planned support polygon and to
-        the real support (m)."""
-        loop, plan = self.loop, state.plan
-        t = float(samples.times[i])
-        if plan.grasp is not None and grasped:
-            target = self.drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
-            loop.record.path_errors.append(float(np.linalg.norm(loop.table_pose()[:2] - target)))
-        d = loop.executor.data
-        solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
-        latency, self.latency = self.latency, (math.nan, math.nan)
-        command = self.command
-        axes = np.asarray(command.axes) if command is not None else np.zeros(3)
-        mode = plan.mode.value if plan.mode is not None else "none"
-        sample = dict(
-            mode=mode,
-            command_axes=axes,
-            commanded_velocity=loop.constants.teleop.commanded_velocity(
-                command, float(samples.robot_poses[i, 2])
-            ),
-            object_velocity=loop.table_velocity(),
-            robot_velocity=np.array([d.qvel[0], d.qvel[1], d.qvel[5]]),
-            object_pose=loop.table_pose(),
-            robot_pose=loop.robot_pose(),
-            hand_force=hand_force,
-            zmp=zmp,
-            zmp_planned=samples.zmp[i],
-            support_margin=margins[0],
-            support_margin_real=margins[1],
-            support_polygon=padded_polygon(samples.polygons[i].vertices),
-            plan_drift=self.drift.as_array(),
-            footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
-            solve_time_object=solve[0] / 1e3,
-            solve_time_torso=solve[1] / 1e3,
-            solve_time_ik=solve[2] / 1e3,
-            plan_latency=latency[0],
-            plan_latency_wall=latency[1],
-            q=loop.executor.configuration(),
-            q_target=loop.executor.joint_targets(),
-        )
-        self.trace.append(t, **sample)
-        for observer in self._samplers:  # the same values: sampled once, for all
-            observer.on_sample(t, sample)

@@ -31,6 +31,7 @@ from collections import Counter
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.reliability.faults import SENSORS
@@ -56,6 +57,41 @@ def reading_index(slices: dict) -> np.ndarray:
     if index.size != 6 * N_SENSORS:
         raise ValueError(f"expected 3-D force and torque sensors, got {index.size} readings")
     return index
+
+
+@njit(cache=True)
+def clean_readings(sensed, index, offset, tared, bounds, out) -> bool:
+    """:meth:`SensorGuard.check`'s clean path in one call: ``out = sensed[index] - offset``
+    (the offset only when ``tared``); True when every ``|out_i| <= bounds_i`` (a NaN
+    fails), and then, when ``tared``, the re-zeroed readings are written back into
+    ``sensed``. False leaves ``sensed`` as it was (the caller takes the slow path)."""
+    for j in range(index.shape[0]):
+        value = sensed[index[j]]
+        if tared:
+            value -= offset[j]
+        if not abs(value) <= bounds[j]:
+            return False
+        out[j] = value
+    if tared:
+        for j in range(index.shape[0]):
+            sensed[index[j]] = out[j]
+    return True
+
+
+@njit(cache=True)
+def frozen_runs(previous, sampled, same) -> float:
+    """:meth:`SensorGuard.check_frozen`'s count: per sensor (6 readings each), ``same``
+    becomes ``(same + 1) * [its readings in previous equal those in sampled]`` (in
+    place); returns the largest count."""
+    longest = 0.0
+    for i in range(same.shape[0]):
+        equal = True
+        for j in range(6 * i, 6 * i + 6):
+            if previous[j] != sampled[j]:
+                equal = False
+        same[i] = (same[i] + 1.0) * (1.0 if equal else 0.0)
+        longest = max(longest, same[i])
+    return longest
 
 
 def _limits() -> np.ndarray:
@@ -97,6 +133,11 @@ class SensorGuard:
     # -- every tick ------------------------------------------------------------
     def check(self, t: float) -> bool:
         """Sanitise the readings of the tick at ``t`` (tare, hold); True while one is stale."""
+        if not self.held_since:  # the clean path compiled (clean_readings): the same values
+            x = np.empty(self.index.size)
+            if clean_readings(self._sensed, self.index, self.offset, self.tared, self._bounds, x):
+                self.good = self.previous = x
+                return False
         x = self._sensed[self.index]
         if self.tared:
             x -= self.offset
@@ -168,11 +209,10 @@ class SensorGuard:
         """Every ``CHECK_TICKS`` ticks: hold each sensor whose six readings were the same at
         this check and the checks before it, over more than ``FREEZE_TIME``, while the robot
         moves (``moving()``); held from the first of those checks."""
-        same = (self.previous == self._sampled).reshape(N_SENSORS, 6).all(axis=1)
+        longest = frozen_runs(self.previous, self._sampled, self._same)
         self._sampled = self.previous
-        self._same = (self._same + 1.0) * same
         span = CHECK_TICKS * self.period  # s between two checks
-        if self._same.max() * span <= FREEZE_TIME + 1e-9 or not moving():
+        if longest * span <= FREEZE_TIME + 1e-9 or not moving():
             return
         for i, name in enumerate(SENSORS):
             frozen_for = float(self._same[i]) * span

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -33,8 +34,13 @@ from wbmpc.sim.kernels import (
     HELD_RIGHT,
     I_ARMS,
     I_CTRL,
+    I_FLOOR,
     I_LEGS,
+    I_REAL_FORCE,
+    I_REAL_SITE,
+    I_REAL_TORQUE,
     I_ROOT,
+    I_SOLE_GEOM,
     M_ARMS,
     M_COM,
     M_GAIN,
@@ -47,6 +53,9 @@ from wbmpc.sim.kernels import (
     O_LIMITED,
     O_MARGIN,
     O_NORMAL,
+    O_REAL_MARGIN,
+    O_REAL_NORMAL,
+    O_REAL_SWITCH,
     O_SHIFT,
     O_SIZE,
     O_SOLE_MARGIN,
@@ -56,6 +65,7 @@ from wbmpc.sim.kernels import (
     O_ZMP,
     O_ZMP_ERROR,
     O_ZMP_PLAN,
+    P_CONTACT_MIN,
     P_FOOT,
     P_MAPS_TOLERANCE,
     P_PYTHON_GRIPPERS,
@@ -69,9 +79,17 @@ from wbmpc.sim.kernels import (
     S_FRAMES,
     S_IMPEDANCE,
     S_MAPS_VALID,
+    S_REAL_LOADED,
     S_SIZE,
     S_VEL_REF,
     S_ZMP_REF,
+    STEP,
+    SUBTREE_VEL,
+    T_MARGIN,
+    T_REAL_MARGIN,
+    T_SIZE,
+    T_SOLE_MARGIN,
+    T_ZMP_ERROR,
     TARGETS_ONLY,
     TARGETS_READY,
     UPDATE_DRIFT,
@@ -86,6 +104,7 @@ from wbmpc.sim.kernels import (
     wrap_angle,
     zmp_of_soles,
 )
+from wbmpc.sim.support import MAX_CONTACTS, hull_margin, sole_zmp
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -216,7 +235,14 @@ A_ROWS, A_POLYGONS, A_Q = 8, 9, 11  # the cycle's (polygons: then rows per polyg
 A_SENSORDATA, A_SITE_XPOS, A_SITE_XMAT, A_SUBTREE_COM, A_SUBTREE_LINVEL = 12, 14, 15, 16, 17
 A_XPOS, A_CTRL, A_QPOS, A_QFRC = 18, 19, 21, 23  # MjData's (ctrl, qpos, qfrc_applied: sized)
 A_TICKS, A_NQ, A_NSITE, A_NBODY = 25, 26, 27, 28
-A_SIZE = 29
+A_MEASURED = 29  # the cycle's per-tick measures (ticks x T_SIZE)
+# the real support read in the kernel: the mjData struct's address (0: not read here), then
+# the offsets of wbmpc.sim.arena.ContactLayout in its field order
+A_DATA, A_LAYOUT = 30, 31
+# MuJoCo called from the kernel (SUBTREE_VEL, STEP): mj_step's and mj_subtreeVel's
+# addresses, the mjModel's and the mjData's, the physics steps per tick
+A_MJ_STEP, A_MJ_SUBTREE, A_MODEL, A_MJDATA, A_SUBSTEPS = 39, 40, 41, 42, 43
+A_SIZE = 44
 
 
 @intrinsic
@@ -230,13 +256,31 @@ def _pointer(typingctx, address):
     return sig, codegen
 
 
+@intrinsic
+def _call_mujoco(typingctx, function, model, data):
+    """``function(model, data)``: a MuJoCo ``void f(const mjModel*, mjData*)`` at the
+    int64 address ``function`` (``mj_step``, ``mj_subtreeVel``), on int64 addresses."""
+    sig = types.void(function, model, data)
+
+    def codegen(context, builder, signature, args):
+        kind = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, cgutils.voidptr_t])
+        target = builder.inttoptr(args[0], kind.as_pointer())
+        builder.call(target, [builder.inttoptr(args[1], cgutils.voidptr_t),
+                              builder.inttoptr(args[2], cgutils.voidptr_t)])  # fmt: skip
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def tick_kernel(flags, hands, i, addr):
     """:func:`tick_arrays` on the arrays whose addresses and sizes ``addr`` holds (see
     ``A_*``: four arguments instead of twenty, numba's dispatch costs per argument),
-    then unless TARGETS_ONLY the grippers (:func:`~wbmpc.sim.kernels.grippers`).
-    Returns the code of :func:`tick_arrays`, or GRASP_ENGAGES when a weld engages (the
-    caller runs :meth:`~wbmpc.sim.grasp.Grippers.apply` then)."""
+    then unless TARGETS_ONLY the real support and the grippers
+    (:func:`~wbmpc.sim.kernels.grippers`); with SUBTREE_VEL ``mj_subtreeVel`` first,
+    with STEP the physics steps last. Returns the code of :func:`tick_arrays`, or
+    GRASP_ENGAGES when a weld engages (not stepped: the caller runs
+    :meth:`~wbmpc.sim.grasp.Grippers.apply`, then the physics)."""
     n, nq, nsite, nbody = addr[A_TICKS], addr[A_NQ], addr[A_NSITE], addr[A_NBODY]
     S = carray(_pointer(addr[A_S]), (S_SIZE,), np.float64)
     M = carray(_pointer(addr[A_M]), (addr[A_M + 1],), np.float64)
@@ -256,14 +300,79 @@ def tick_kernel(flags, hands, i, addr):
     ctrl = carray(_pointer(addr[A_CTRL]), (addr[A_CTRL + 1],), np.float64)
     qpos = carray(_pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
     qfrc = carray(_pointer(addr[A_QFRC]), (addr[A_QFRC + 1],), np.float64)
+    if flags & SUBTREE_VEL:  # the tick reads the CoM velocity: as mujoco.mj_subtreeVel
+        _call_mujoco(addr[A_MJ_SUBTREE], addr[A_MODEL], addr[A_MJDATA])
     code = tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata, site_xpos,
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
     if code != DONE:
         return code
+    rec[O_REAL_MARGIN] = np.nan
+    if addr[A_DATA] != 0:  # the same MjData instant the tick read (nothing stepped yet)
+        _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec)
+    T = carray(_pointer(addr[A_MEASURED]), (n, T_SIZE), np.float64)
+    T[i, T_MARGIN], T[i, T_ZMP_ERROR] = rec[O_MARGIN], rec[O_ZMP_ERROR]
+    T[i, T_SOLE_MARGIN], T[i, T_REAL_MARGIN] = rec[O_SOLE_MARGIN], rec[O_REAL_MARGIN]
     if P[P_PYTHON_GRIPPERS] > 0.0 or not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc,
                                                    ind, P, rec):  # fmt: skip
         return GRASP_ENGAGES  # the reference runs the grippers (and switches a weld)
+    if flags & STEP:  # as mujoco.mj_step(model, data, substeps)
+        for _ in range(addr[A_SUBSTEPS]):
+            _call_mujoco(addr[A_MJ_STEP], addr[A_MODEL], addr[A_MJDATA])
     return DONE
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _word(address, dtype):
+    return carray(_pointer(address), (1,), dtype)[0]
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec):
+    """:meth:`~wbmpc.sim.support.RealSupport.measure` on MuJoCo's contacts, read through
+    the mjData struct (``A_DATA``, ``A_LAYOUT``: :mod:`wbmpc.sim.arena`): the margin and
+    the soles' normal forces in ``rec``, their loads' switches (``O_REAL_SWITCH``; the
+    loads kept in ``S``). :func:`~wbmpc.sim.support.contact_points` over the raw
+    ``mjContact`` array, then the same :func:`~wbmpc.sim.support.sole_zmp` and
+    :func:`~wbmpc.sim.support.hull_margin`."""
+    base, lay = addr[A_DATA], A_LAYOUT
+    ncon, nefc = _word(base + addr[lay], np.int32), _word(base + addr[lay + 1], np.int32)
+    stride, pos, geom, efc_at = addr[lay + 4], addr[lay + 5], addr[lay + 6], addr[lay + 7]
+    normal = np.empty(2)
+    px, py = sole_zmp(sensordata, ind[I_REAL_FORCE : I_REAL_FORCE + 2],
+                      ind[I_REAL_TORQUE : I_REAL_TORQUE + 2], site_xpos, site_xmat,
+                      ind[I_REAL_SITE : I_REAL_SITE + 2], normal)  # fmt: skip
+    points = np.empty((MAX_CONTACTS, 2))
+    count = 0
+    if ncon > 0 and nefc > 0:
+        start = _word(base + addr[lay + 2], np.int64)
+        ints = carray(_pointer(start), (ncon * stride // 4,), np.int32)
+        floats = carray(_pointer(start), (ncon * stride // 8,), np.float64)
+        force = carray(_pointer(_word(base + addr[lay + 3], np.int64)), (nefc,), np.float64)
+        floor = ind[I_FLOOR]
+        for c in range(ncon):
+            g = (c * stride + geom) // 4
+            g1, g2 = ints[g], ints[g + 1]
+            other = g2 if g1 == floor else (g1 if g2 == floor else -1)
+            row = ints[(c * stride + efc_at) // 4]
+            if other < 0 or row < 0 or row >= nefc or force[row] <= 0.0:
+                continue
+            if count >= MAX_CONTACTS:
+                continue
+            for s in range(2):
+                if other == ind[I_SOLE_GEOM + s]:
+                    f = (c * stride + pos) // 8
+                    points[count, 0], points[count, 1] = floats[f], floats[f + 1]
+                    count += 1
+                    break
+    rec[O_REAL_MARGIN] = hull_margin(points, count, px, py)
+    switch = 0
+    for s in range(2):
+        rec[O_REAL_NORMAL + s] = normal[s]
+        loaded = 1.0 if normal[s] > P[P_CONTACT_MIN] else 0.0
+        if loaded != S[S_REAL_LOADED + s]:
+            switch |= 1 << s
+        S[S_REAL_LOADED + s] = loaded
+    rec[O_REAL_SWITCH] = switch
 
 
 @njit(cache=True, no_cpython_wrapper=True)
