@@ -84,7 +84,7 @@ def compiles(model: pin.Model) -> bool:
     return bool(names) and names[0] == "JointModelFreeFlyer" and set(names[1:]) <= set(AXES)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _compose(a, b, out):
     """``out = a b`` (4x4 rigid transforms)."""
     for i in range(3):
@@ -94,7 +94,7 @@ def _compose(a, b, out):
     out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _quaternion_matrix(x, y, z, w, out):
     """Eigen's ``toRotationMatrix`` of the quaternion ``(x, y, z, w)`` into ``out[:3, :3]``."""
     tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
@@ -106,15 +106,18 @@ def _quaternion_matrix(x, y, z, w, out):
     out[2, 0], out[2, 1], out[2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def forward(q, parents, types, axes, placements, idx_q, o_m_i):
     """Every joint's world pose into ``o_m_i`` (nj, 4, 4) (``forwardKinematics``)."""
-    motion = np.eye(4)
-    local = np.empty((4, 4))
-    o_m_i[0] = np.eye(4)
+    motion = np.empty((4, 4))  # element loops, not array assignments: numba compiles
+    local = np.empty((4, 4))  # those with their shape errors' formatting (seconds)
+    for r in range(4):
+        for c in range(4):
+            o_m_i[0, r, c] = 1.0 if r == c else 0.0
     for i in range(1, parents.shape[0]):
-        motion[:, :] = 0.0
-        motion[3, 3] = 1.0
+        for r in range(4):
+            for c in range(4):
+                motion[r, c] = 1.0 if r == c and r == 3 else 0.0
         k = idx_q[i]
         if types[i] == J_FREE_FLYER:
             _quaternion_matrix(q[k + 3], q[k + 4], q[k + 5], q[k + 6], motion)
@@ -262,7 +265,7 @@ def frame_poses(q, parents, types, axes, placements, idx_q, frame_parents, frame
         _compose(o_m_i[frame_parents[f]], frame_placements[f], poses[f])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def local_jacobians(world, support, poses, out):
     """Each frame's LOCAL Jacobian (6, nv) into ``out`` (F, 6, nv) from the joints' world
     Jacobians ``world`` (6, nv: Pinocchio's ``data.J``, velocities at the world origin),

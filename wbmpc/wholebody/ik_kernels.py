@@ -99,13 +99,7 @@ def log3_angle(rotation, out):
     return theta
 
 
-@njit(cache=True)
-def log3(rotation, out):
-    """Pinocchio's ``log3(R)`` (rad) into ``out`` (3,)."""
-    log3_angle(rotation, out)
-
-
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _add_half_skew(v, out):
     """``out += [v / 2]x`` (3, 3)."""
     out[0, 1] -= 0.5 * v[2]
@@ -201,7 +195,7 @@ def jlog6(rotation, p, out):
             out[i, j + 3] = s
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def relative_pose(target, pose, rotation, translation):
     """``target^-1 pose`` (4x4 each) as its rotation (3, 3) and translation (3,)."""
     for i in range(3):
@@ -216,7 +210,7 @@ def relative_pose(target, pose, rotation, translation):
         translation[i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def pose_errors(poses, targets, out):
     """``log6(T_target^-1 T)`` (6,) of each of the four target frames into ``out`` (4, 6)
     (:func:`~wbmpc.wholebody.tasks.pose_error` without the Jacobian)."""

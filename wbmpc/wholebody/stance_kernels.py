@@ -89,7 +89,8 @@ def stance_rows(poses, jacobians, targets, flags, a_eq, b_eq):
         if flags[flag]:
             pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
             for r in range(6):
-                a_eq[m + r, :] = jac[r, :]
+                for c in range(nv):
+                    a_eq[m + r, c] = jac[r, c]
                 b_eq[m + r] = -error[r]
             m += 6
     return m

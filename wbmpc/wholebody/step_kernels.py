@@ -68,7 +68,7 @@ EQUALITY_TOLERANCE = 1e-10  # m, rad: the stance rows' residual
 PIVOT_FLOOR = 1e-13  # relative: a Cholesky pivot below it is singular
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _add_rows(jac, error, root, gain, hessian, linear):
     """Rows ``sqrt(w) J`` (k, nv) of one soft term into ``H`` (upper triangle) and ``c``;
     returns their ``sum w e^2``."""
@@ -94,7 +94,7 @@ def _add_rows(jac, error, root, gain, hessian, linear):
     return weighted
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def pose_term(target, pose, jac_local, error, jac):
     """``e = log6(T_t^-1 T)`` and ``J = Jlog6 J_local`` of one frame."""
     rotation, translation = np.empty((3, 3)), np.empty(3)
@@ -135,7 +135,8 @@ def assemble(
             pose_term(targets[frame], poses[frame], jacobians[frame], error, jac)
             if flags[flag]:  # stance: hard rows
                 for r in range(6):
-                    a_eq[m + r, :] = jac[r, :]
+                    for c in range(nv):
+                        a_eq[m + r, c] = jac[r, c]
                     b_eq[m + r] = -error[r]
                 m += 6
             else:
@@ -177,7 +178,7 @@ def assemble(
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def cholesky(matrix, n):
     """Lower Cholesky factor of ``matrix[:n, :n]`` in place; False when not positive
     definite to :data:`PIVOT_FLOOR`."""
@@ -201,7 +202,7 @@ def cholesky(matrix, n):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _forward(factor, n, rhs):
     """``rhs`` (n,) overwritten with ``L^-1 rhs``."""
     for i in range(n):
@@ -211,7 +212,7 @@ def _forward(factor, n, rhs):
         rhs[i] = s / factor[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _backward(factor, n, rhs):
     """``rhs`` (n,) overwritten with ``L^-T rhs``."""
     for i in range(n - 1, -1, -1):
@@ -221,14 +222,14 @@ def _backward(factor, n, rhs):
         rhs[i] = s / factor[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def cholesky_solve(factor, n, rhs):
     """``rhs`` (n,) overwritten with ``(L L^T)^-1 rhs``."""
     _forward(factor, n, rhs)
     _backward(factor, n, rhs)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _kkt(hessian, linear, a_eq, m, b_eq, value, active, x, y):
     """Solve the KKT system on the free joints (module docstring) into ``x`` (nv,) and
     ``y`` (m,); False when singular. With ``H_FF = L L^T``, ``W = L^-1 A_F^T`` and
