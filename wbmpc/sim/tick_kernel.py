@@ -13,10 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba import carray, njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import carray, njit
 
 from wbmpc.sim.kernels import (
     C_COM,
@@ -104,6 +101,7 @@ from wbmpc.sim.kernels import (
     wrap_angle,
     zmp_of_soles,
 )
+from wbmpc.sim.raw_memory import call_mujoco, pointer, word
 from wbmpc.sim.support import MAX_CONTACTS, hull_margin, sole_zmp
 
 
@@ -236,40 +234,11 @@ A_SENSORDATA, A_SITE_XPOS, A_SITE_XMAT, A_SUBTREE_COM, A_SUBTREE_LINVEL = 12, 14
 A_XPOS, A_CTRL, A_QPOS, A_QFRC = 18, 19, 21, 23  # MjData's (ctrl, qpos, qfrc_applied: sized)
 A_TICKS, A_NQ, A_NSITE, A_NBODY = 25, 26, 27, 28
 A_MEASURED = 29  # the cycle's per-tick measures (ticks x T_SIZE)
-# the real support read in the kernel: the mjData struct's address (0: not read here), then
-# the offsets of wbmpc.sim.arena.ContactLayout in its field order
+# the real support: the mjData struct's address (0: not read here), ContactLayout's offsets
 A_DATA, A_LAYOUT = 30, 31
-# MuJoCo called from the kernel (SUBTREE_VEL, STEP): mj_step's and mj_subtreeVel's
-# addresses, the mjModel's and the mjData's, the physics steps per tick
+# MuJoCo called here (SUBTREE_VEL, STEP): the functions', mjModel's, mjData's addresses, substeps
 A_MJ_STEP, A_MJ_SUBTREE, A_MODEL, A_MJDATA, A_SUBSTEPS = 39, 40, 41, 42, 43
 A_SIZE = 44
-
-
-@intrinsic
-def _pointer(typingctx, address):
-    """The int64 ``address`` as a ``void *`` (for ``numba.carray``)."""
-    sig = types.voidptr(address)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return sig, codegen
-
-
-@intrinsic
-def _call_mujoco(typingctx, function, model, data):
-    """``function(model, data)``: a MuJoCo ``void f(const mjModel*, mjData*)`` at the
-    int64 address ``function`` (``mj_step``, ``mj_subtreeVel``), on int64 addresses."""
-    sig = types.void(function, model, data)
-
-    def codegen(context, builder, signature, args):
-        kind = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, cgutils.voidptr_t])
-        target = builder.inttoptr(args[0], kind.as_pointer())
-        builder.call(target, [builder.inttoptr(args[1], cgutils.voidptr_t),
-                              builder.inttoptr(args[2], cgutils.voidptr_t)])  # fmt: skip
-        return context.get_dummy_value()
-
-    return sig, codegen
 
 
 @njit(cache=True)
@@ -282,26 +251,26 @@ def tick_kernel(flags, hands, i, addr):
     GRASP_ENGAGES when a weld engages (not stepped: the caller runs
     :meth:`~wbmpc.sim.grasp.Grippers.apply`, then the physics)."""
     n, nq, nsite, nbody = addr[A_TICKS], addr[A_NQ], addr[A_NSITE], addr[A_NBODY]
-    S = carray(_pointer(addr[A_S]), (S_SIZE,), np.float64)
-    M = carray(_pointer(addr[A_M]), (addr[A_M + 1],), np.float64)
-    P = carray(_pointer(addr[A_P]), (P_SIZE,), np.float64)
-    ind = carray(_pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)
-    rec = carray(_pointer(addr[A_REC]), (O_SIZE,), np.float64)
-    qt = carray(_pointer(addr[A_QT]), (nq,), np.float64)
-    C = carray(_pointer(addr[A_ROWS]), (n, C_SIZE), np.float64)
-    polygons = carray(_pointer(addr[A_POLYGONS]), (n, addr[A_POLYGONS + 1], 3), np.float64)
-    Q = carray(_pointer(addr[A_Q]), (n, nq), np.float64)
-    sensordata = carray(_pointer(addr[A_SENSORDATA]), (addr[A_SENSORDATA + 1],), np.float64)
-    site_xpos = carray(_pointer(addr[A_SITE_XPOS]), (nsite, 3), np.float64)
-    site_xmat = carray(_pointer(addr[A_SITE_XMAT]), (nsite, 9), np.float64)
-    subtree_com = carray(_pointer(addr[A_SUBTREE_COM]), (nbody, 3), np.float64)
-    subtree_linvel = carray(_pointer(addr[A_SUBTREE_LINVEL]), (nbody, 3), np.float64)
-    xpos = carray(_pointer(addr[A_XPOS]), (nbody, 3), np.float64)
-    ctrl = carray(_pointer(addr[A_CTRL]), (addr[A_CTRL + 1],), np.float64)
-    qpos = carray(_pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
-    qfrc = carray(_pointer(addr[A_QFRC]), (addr[A_QFRC + 1],), np.float64)
+    S = carray(pointer(addr[A_S]), (S_SIZE,), np.float64)
+    M = carray(pointer(addr[A_M]), (addr[A_M + 1],), np.float64)
+    P = carray(pointer(addr[A_P]), (P_SIZE,), np.float64)
+    ind = carray(pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)
+    rec = carray(pointer(addr[A_REC]), (O_SIZE,), np.float64)
+    qt = carray(pointer(addr[A_QT]), (nq,), np.float64)
+    C = carray(pointer(addr[A_ROWS]), (n, C_SIZE), np.float64)
+    polygons = carray(pointer(addr[A_POLYGONS]), (n, addr[A_POLYGONS + 1], 3), np.float64)
+    Q = carray(pointer(addr[A_Q]), (n, nq), np.float64)
+    sensordata = carray(pointer(addr[A_SENSORDATA]), (addr[A_SENSORDATA + 1],), np.float64)
+    site_xpos = carray(pointer(addr[A_SITE_XPOS]), (nsite, 3), np.float64)
+    site_xmat = carray(pointer(addr[A_SITE_XMAT]), (nsite, 9), np.float64)
+    subtree_com = carray(pointer(addr[A_SUBTREE_COM]), (nbody, 3), np.float64)
+    subtree_linvel = carray(pointer(addr[A_SUBTREE_LINVEL]), (nbody, 3), np.float64)
+    xpos = carray(pointer(addr[A_XPOS]), (nbody, 3), np.float64)
+    ctrl = carray(pointer(addr[A_CTRL]), (addr[A_CTRL + 1],), np.float64)
+    qpos = carray(pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
+    qfrc = carray(pointer(addr[A_QFRC]), (addr[A_QFRC + 1],), np.float64)
     if flags & SUBTREE_VEL:  # the tick reads the CoM velocity: as mujoco.mj_subtreeVel
-        _call_mujoco(addr[A_MJ_SUBTREE], addr[A_MODEL], addr[A_MJDATA])
+        call_mujoco(addr[A_MJ_SUBTREE], addr[A_MODEL], addr[A_MJDATA])
     code = tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata, site_xpos,
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
     if code != DONE:
@@ -309,7 +278,7 @@ def tick_kernel(flags, hands, i, addr):
     rec[O_REAL_MARGIN] = np.nan
     if addr[A_DATA] != 0:  # the same MjData instant the tick read (nothing stepped yet)
         _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec)
-    T = carray(_pointer(addr[A_MEASURED]), (n, T_SIZE), np.float64)
+    T = carray(pointer(addr[A_MEASURED]), (n, T_SIZE), np.float64)
     T[i, T_MARGIN], T[i, T_ZMP_ERROR] = rec[O_MARGIN], rec[O_ZMP_ERROR]
     T[i, T_SOLE_MARGIN], T[i, T_REAL_MARGIN] = rec[O_SOLE_MARGIN], rec[O_REAL_MARGIN]
     if P[P_PYTHON_GRIPPERS] > 0.0 or not grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc,
@@ -317,13 +286,8 @@ def tick_kernel(flags, hands, i, addr):
         return GRASP_ENGAGES  # the reference runs the grippers (and switches a weld)
     if flags & STEP:  # as mujoco.mj_step(model, data, substeps)
         for _ in range(addr[A_SUBSTEPS]):
-            _call_mujoco(addr[A_MJ_STEP], addr[A_MODEL], addr[A_MJDATA])
+            call_mujoco(addr[A_MJ_STEP], addr[A_MODEL], addr[A_MJDATA])
     return DONE
-
-
-@njit(cache=True, no_cpython_wrapper=True)
-def _word(address, dtype):
-    return carray(_pointer(address), (1,), dtype)[0]
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -335,7 +299,7 @@ def _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec):
     ``mjContact`` array, then the same :func:`~wbmpc.sim.support.sole_zmp` and
     :func:`~wbmpc.sim.support.hull_margin`."""
     base, lay = addr[A_DATA], A_LAYOUT
-    ncon, nefc = _word(base + addr[lay], np.int32), _word(base + addr[lay + 1], np.int32)
+    ncon, nefc = word(base + addr[lay], np.int32), word(base + addr[lay + 1], np.int32)
     stride, pos, geom, efc_at = addr[lay + 4], addr[lay + 5], addr[lay + 6], addr[lay + 7]
     normal = np.empty(2)
     px, py = sole_zmp(sensordata, ind[I_REAL_FORCE : I_REAL_FORCE + 2],
@@ -344,10 +308,10 @@ def _real_support(addr, sensordata, site_xpos, site_xmat, ind, P, S, rec):
     points = np.empty((MAX_CONTACTS, 2))
     count = 0
     if ncon > 0 and nefc > 0:
-        start = _word(base + addr[lay + 2], np.int64)
-        ints = carray(_pointer(start), (ncon * stride // 4,), np.int32)
-        floats = carray(_pointer(start), (ncon * stride // 8,), np.float64)
-        force = carray(_pointer(_word(base + addr[lay + 3], np.int64)), (nefc,), np.float64)
+        start = word(base + addr[lay + 2], np.int64)
+        ints = carray(pointer(start), (ncon * stride // 4,), np.int32)
+        floats = carray(pointer(start), (ncon * stride // 8,), np.float64)
+        force = carray(pointer(word(base + addr[lay + 3], np.int64)), (nefc,), np.float64)
         floor = ind[I_FLOOR]
         for c in range(ncon):
             g = (c * stride + geom) // 4

@@ -1,0 +1,48 @@
+"""Raw memory and MuJoCo's C functions from compiled code (numba): what lets the control
+tick (:mod:`wbmpc.sim.tick_kernel`) read MuJoCo's arrays and structs through their
+addresses (:mod:`wbmpc.sim.arena`) and call ``mj_step`` without the Python bindings.
+
+:func:`pointer` turns an int64 address into a ``void *`` for ``numba.carray``,
+:func:`word` reads one value there, :func:`call_mujoco` calls a
+``void f(const mjModel*, mjData*)`` at an address.
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import carray, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+
+@intrinsic
+def pointer(typingctx, address):
+    """The int64 ``address`` as a ``void *`` (for ``numba.carray``)."""
+    sig = types.voidptr(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return sig, codegen
+
+
+@intrinsic
+def call_mujoco(typingctx, function, model, data):
+    """``function(model, data)``: a MuJoCo ``void f(const mjModel*, mjData*)`` at the
+    int64 address ``function`` (``mj_step``, ``mj_subtreeVel``), on int64 addresses."""
+    sig = types.void(function, model, data)
+
+    def codegen(context, builder, signature, args):
+        kind = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, cgutils.voidptr_t])
+        target = builder.inttoptr(args[0], kind.as_pointer())
+        builder.call(target, [builder.inttoptr(args[1], cgutils.voidptr_t),
+                              builder.inttoptr(args[2], cgutils.voidptr_t)])  # fmt: skip
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def word(address, dtype):
+    """The ``dtype`` value at the int64 ``address``."""
+    return carray(pointer(address), (1,), dtype)[0]
