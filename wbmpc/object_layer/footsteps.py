@@ -156,24 +156,27 @@ class FootstepPlan:
                 return step
         return None
 
-    def feet_at(self, t: float) -> FeetState:
-        """Feet at time ``t``; the swing foot blends with 3s^2 - 2s^3 and lifts by
-        ``16 h s^2 (1 - s)^2`` (zero velocity at lift and touchdown)."""
+    def _stance_at(self, t: float):
+        """The sole poses at ``t`` with the swinging sole still where it lifted, the step
+        in swing (None) and its phase ``s`` in [0, 1)."""
         left, right = self.initial_left, self.initial_right
-        swing = None
         for step in self.steps:
             if t >= step.land_time:
                 left, right = (step.pose, right) if step.side == "left" else (left, step.pose)
             elif t >= step.lift_time:
-                swing = step
-                break
+                return left, right, step, (t - step.lift_time) / (step.land_time - step.lift_time)
             else:
                 break
+        return left, right, None, 0.0
+
+    def feet_at(self, t: float) -> FeetState:
+        """Feet at time ``t``; the swing foot blends with 3s^2 - 2s^3 and lifts by
+        ``16 h s^2 (1 - s)^2`` (zero velocity at lift and touchdown)."""
+        left, right, swing, s = self._stance_at(t)
         heights = {"left": 0.0, "right": 0.0}
         contact = {"left": True, "right": True}
         poses = {"left": left, "right": right}
         if swing is not None:
-            s = (t - swing.lift_time) / (swing.land_time - swing.lift_time)
             blend = 3.0 * s**2 - 2.0 * s**3
             poses[swing.side] = poses[swing.side].interpolate(swing.pose, blend)
             heights[swing.side] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
@@ -193,18 +196,8 @@ class FootstepPlan:
         :class:`FeetState` of each (a cycle's ticks read only the poses)."""
         out = np.empty((len(times), 2, 3))
         for k, t in enumerate(np.asarray(times, dtype=float).tolist()):
-            left, right = self.initial_left, self.initial_right
-            swing = None
-            for step in self.steps:
-                if t >= step.land_time:
-                    left, right = (step.pose, right) if step.side == "left" else (left, step.pose)
-                elif t >= step.lift_time:
-                    swing = step
-                    break
-                else:
-                    break
+            left, right, swing, s = self._stance_at(t)
             if swing is not None:
-                s = (t - swing.lift_time) / (swing.land_time - swing.lift_time)
                 blend = 3.0 * s**2 - 2.0 * s**3
                 if swing.side == "left":
                     left = left.interpolate(swing.pose, blend)
