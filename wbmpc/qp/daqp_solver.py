@@ -20,9 +20,9 @@ import scipy.sparse as sp
 
 from wbmpc.qp.base import QpGuess, QpResult, QpSolver, dense, dims
 
-_INF = 1e30  # DAQP's infinity
-_ACTIVE, _LOWER, _EQUALITY = 1, 2, 5
-_STATUS = {
+DAQP_INF = 1e30  # DAQP's infinity
+ROW_ACTIVE, ROW_LOWER, ROW_EQUALITY = 1, 2, 5  # DAQP's row kinds (sense flags)
+DAQP_STATUS = {
     1: "optimal",
     2: "soft optimal",
     -1: "infeasible",
@@ -32,7 +32,7 @@ _STATUS = {
     -5: "nonconvex",
     -6: "overdetermined initial active set",
 }
-_RETRY = (-2, -6)
+RETRY_STATUS = (-2, -6)  # cycling, overdetermined active set: solved again cold
 
 
 class DaqpSolver(QpSolver):
@@ -64,19 +64,19 @@ class DaqpSolver(QpSolver):
                 a = np.vstack([dense(problem.G, n), dense(problem.A, n)])
         m = ms + n_in + n_eq
         upper, lower = out if out is not None else (np.empty(m), np.empty(m))
-        for target, bound, fill in ((upper, problem.ub, _INF), (lower, problem.lb, -_INF)):
+        for target, bound, fill in ((upper, problem.ub, DAQP_INF), (lower, problem.lb, -DAQP_INF)):
             if ms:
                 if bound is None:
                     target[:ms] = fill
                 else:
-                    np.clip(bound, -_INF, _INF, out=target[:ms])
+                    np.clip(bound, -DAQP_INF, DAQP_INF, out=target[:ms])
             if n_eq:
                 target[ms + n_in :] = problem.b
         if n_in:
-            np.clip(problem.h, -_INF, _INF, out=upper[ms : ms + n_in])
-            lower[ms : ms + n_in] = -_INF
+            np.clip(problem.h, -DAQP_INF, DAQP_INF, out=upper[ms : ms + n_in])
+            lower[ms : ms + n_in] = -DAQP_INF
         sense = np.zeros(m, dtype=np.int32)
-        sense[ms + n_in :] = _EQUALITY
+        sense[ms + n_in :] = ROW_EQUALITY
         return a, upper, lower, sense, ms
 
     def _sense(self, rows: int, first_equality: int) -> np.ndarray:
@@ -87,7 +87,7 @@ class DaqpSolver(QpSolver):
         sense = self._senses.get(key)
         if sense is None:
             sense = self._senses[key] = np.zeros(rows, dtype=np.int32)
-            sense[first_equality:] = _EQUALITY
+            sense[first_equality:] = ROW_EQUALITY
         return sense
 
     def _new_model(self, problem, a, upper, lower, sense) -> daqp.Model:
@@ -132,8 +132,8 @@ class DaqpSolver(QpSolver):
         upper, lower = np.empty(m), np.empty(m)
         # np.clip's numbers in two ufunc calls each (the IK solves this a few thousand
         # times a second)
-        np.minimum(np.maximum(problem.ub, -_INF, out=upper[:n]), _INF, out=upper[:n])
-        np.minimum(np.maximum(problem.lb, -_INF, out=lower[:n]), _INF, out=lower[:n])
+        np.minimum(np.maximum(problem.ub, -DAQP_INF, out=upper[:n]), DAQP_INF, out=upper[:n])
+        np.minimum(np.maximum(problem.lb, -DAQP_INF, out=lower[:n]), DAQP_INF, out=lower[:n])
         upper[n:] = b
         lower[n:] = b
         s = self.settings
@@ -148,7 +148,7 @@ class DaqpSolver(QpSolver):
             z=lam[n:n],
             y=lam[n:],
             z_box=lam[:n].copy(),
-            status=_STATUS.get(flag, f"exitflag {flag}"),
+            status=DAQP_STATUS.get(flag, f"exitflag {flag}"),
             iterations=int(info["iterations"]),
             found=flag in (1, 2),
             infeasible=flag == -1,
@@ -200,16 +200,16 @@ class DaqpSolver(QpSolver):
         out = sense.copy()
         if guess.z is not None:
             z = np.asarray(guess.z)
-            out[ms : ms + z.size] = np.where(z > 0.0, _ACTIVE, 0)
+            out[ms : ms + z.size] = np.where(z > 0.0, ROW_ACTIVE, 0)
         if guess.z_box is not None and ms:
             z = np.asarray(guess.z_box)[:ms]
-            out[:ms] = np.where(z > 0.0, _ACTIVE, np.where(z < 0.0, _ACTIVE | _LOWER, 0))
+            out[:ms] = np.where(z > 0.0, ROW_ACTIVE, np.where(z < 0.0, ROW_ACTIVE | ROW_LOWER, 0))
         return out
 
     def _run(self, model: daqp.Model, problem, ms: int, sense: np.ndarray) -> QpResult:
         x, _, flag, info = model.solve()
         iterations = int(info["iterations"])
-        if flag in _RETRY:  # a refused warm start: once more from an empty active set
+        if flag in RETRY_STATUS:  # a refused warm start: once more from an empty active set
             model.update(sense=sense)
             x, _, flag, info = model.solve()
             iterations += int(info["iterations"])
@@ -226,7 +226,7 @@ class DaqpSolver(QpSolver):
             z=lam[ms : ms + n_in],
             y=lam[ms + n_in :],
             z_box=z_box,
-            status=_STATUS.get(flag, f"exitflag {flag}"),
+            status=DAQP_STATUS.get(flag, f"exitflag {flag}"),
             iterations=iterations,
             found=flag in (1, 2),
             infeasible=flag == -1,

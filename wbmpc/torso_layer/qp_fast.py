@@ -36,6 +36,14 @@ import daqp
 import numpy as np
 
 from wbmpc.qp import QpResult, QpSettings
+from wbmpc.qp.daqp_solver import (
+    DAQP_INF,
+    DAQP_STATUS,
+    RETRY_STATUS,
+    ROW_ACTIVE,
+    ROW_EQUALITY,
+    ROW_LOWER,
+)
 from wbmpc.torso_layer import kernels
 from wbmpc.torso_layer.cart_table import discrete_model
 from wbmpc.torso_layer.condensed import (
@@ -47,21 +55,6 @@ from wbmpc.torso_layer.condensed import (
     slack_bounds,
 )
 from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
-
-_INF = 1e30  # DAQP's infinity
-_ACTIVE, _LOWER, _EQUALITY = 1, 2, 5  # DAQP's row kinds (wbmpc.qp.daqp_solver)
-_STATUS = {
-    1: "optimal",
-    2: "soft optimal",
-    -1: "infeasible",
-    -2: "cycling",
-    -3: "unbounded",
-    -4: "iteration limit",
-    -5: "nonconvex",
-    -6: "overdetermined initial active set",
-}
-_RETRY = (-2, -6)
-
 
 _WARM: list[bool] = []  # kernels.warm_up has run in this process
 
@@ -85,10 +78,10 @@ class FastDaqpQP:
         self._n_eq = 4 if layout.rest else 0
         rows = self._ms + self._n_in + self._n_eq
         self._upper, self._lower = np.empty(rows), np.empty(rows)
-        self._upper[: self._ms] = _INF
-        self._lower[self._ms : self._ms + self._n_in] = -_INF
+        self._upper[: self._ms] = DAQP_INF
+        self._lower[self._ms : self._ms + self._n_in] = -DAQP_INF
         self._sense = np.zeros(rows, dtype=np.int32)
-        self._sense[self._ms + self._n_in :] = _EQUALITY
+        self._sense[self._ms + self._n_in :] = ROW_EQUALITY
         self._a = np.zeros((self._n_in + self._n_eq, nv))
         self._identity, self._zeros = np.eye(nv), np.zeros(nv)
         self._p = np.empty((2, n + 5))
@@ -136,7 +129,9 @@ class FastDaqpQP:
         if same and not new and weight == self._slack_weight:
             return False
         if weight != self._slack_weight and self._ms:
-            np.clip(slack_bounds(self.layout, weight), -_INF, _INF, out=self._lower[: self._ms])
+            np.clip(
+                slack_bounds(self.layout, weight), -DAQP_INF, DAQP_INF, out=self._lower[: self._ms]
+            )
         self._slack_weight = weight
         self._slack_scale = np.sqrt(2.0 * weight)  # v_σ = k (σ + 1/2), k = sqrt(2 w)
         slack = -1.0 / np.sqrt(2.0 * weight)
@@ -155,7 +150,7 @@ class FastDaqpQP:
             if not ms:
                 return None
             sense = self._sense.copy()
-            sense[2 * self._n : ms] = _ACTIVE | _LOWER
+            sense[2 * self._n : ms] = ROW_ACTIVE | ROW_LOWER
             return sense
         old_times, lam = self._last
         source = self._source
@@ -170,10 +165,10 @@ class FastDaqpQP:
         """The row kinds with the rows and bounds of nonzero multipliers active."""
         ms = self._ms
         sense = self._sense.copy()
-        sense[ms : ms + z.size] = np.where(z > 0.0, _ACTIVE, 0)
+        sense[ms : ms + z.size] = np.where(z > 0.0, ROW_ACTIVE, 0)
         if z_box is not None and ms:
             z = z_box[:ms]
-            sense[:ms] = np.where(z > 0.0, _ACTIVE, np.where(z < 0.0, _ACTIVE | _LOWER, 0))
+            sense[:ms] = np.where(z > 0.0, ROW_ACTIVE, np.where(z < 0.0, ROW_ACTIVE | ROW_LOWER, 0))
         return sense
 
     def _backend(self, changed: bool, sense: np.ndarray | None):
@@ -202,7 +197,7 @@ class FastDaqpQP:
             model.update(sense=sense)
         x, _, flag, info = model.solve()
         iterations = info["iterations"]
-        if flag in _RETRY:  # a refused warm start: once more from an empty active set
+        if flag in RETRY_STATUS:  # a refused warm start: once more from an empty active set
             model.update(sense=self._sense.copy())
             x, _, flag, info = model.solve()
             iterations += info["iterations"]
@@ -257,7 +252,7 @@ class FastDaqpQP:
         backend_started = time.perf_counter()
         x, lam, flag, iterations = self._backend(changed, sense)
         backend_time = time.perf_counter() - backend_started
-        status = _STATUS.get(flag, f"exitflag {flag}")
+        status = DAQP_STATUS.get(flag, f"exitflag {flag}")
         jerks, states = np.empty((n, 2)), np.empty((n + 1, 2, 3))
         zmp = np.empty((n + 1, 2))
         support, torso = np.empty(n + 1, dtype=bool), np.empty(n + 1, dtype=bool)
