@@ -90,6 +90,17 @@ class QpStructure:
             rest=self.terminal == "rest",
         )
 
+    def condensed_key(self, qe: float, r: float) -> CondensedKey:
+        """The condensed model's key for this structure with the weights ``qe``, ``r``."""
+        return CondensedKey(
+            periods=self.periods,
+            com_height=self.com_height,
+            gravity=self.gravity,
+            qe=qe,
+            r=r,
+            terminal_cost=self.terminal_cost,
+        )
+
 
 @dataclass(frozen=True, kw_only=True)
 class CondensedKey:

@@ -78,14 +78,7 @@ class _Condensed:
     def problem(self, problem: TorsoHorizonProblem):
         st = self.structure
         if self._key is None or (problem.qe, problem.r) != (self._key.qe, self._key.r):
-            key = CondensedKey(
-                periods=st.periods,
-                com_height=st.com_height,
-                gravity=st.gravity,
-                qe=problem.qe,
-                r=problem.r,
-                terminal_cost=st.terminal_cost,
-            )
+            key = st.condensed_key(problem.qe, problem.r)
             self._model, self._normals = condensed_model(key), None
             self._key = key
         model = self._model

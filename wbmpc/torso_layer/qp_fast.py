@@ -47,7 +47,6 @@ from wbmpc.qp.daqp_solver import (
 from wbmpc.torso_layer import kernels
 from wbmpc.torso_layer.cart_table import discrete_model
 from wbmpc.torso_layer.condensed import (
-    CondensedKey,
     CondensedModel,
     QpStructure,
     condensed_model,
@@ -109,15 +108,7 @@ class FastDaqpQP:
         """The condensed model of ``problem``'s weights; True when it is a new one."""
         if self._key == (problem.qe, problem.r):
             return self._model, False
-        st = self.structure
-        key = CondensedKey(
-            periods=st.periods,
-            com_height=st.com_height,
-            gravity=st.gravity,
-            qe=problem.qe,
-            r=problem.r,
-            terminal_cost=st.terminal_cost,
-        )
+        key = self.structure.condensed_key(problem.qe, problem.r)
         self._model, self._key = condensed_model(key), (problem.qe, problem.r)
         return self._model, True
 
