@@ -42,6 +42,7 @@ from wbmpc.wholebody.types import IKTargets, TaskResiduals
 
 ROLES = ("left_sole", "left_hand", "right_sole", "right_hand", "torso")  # kernels' F_* order
 DEFAULT_LAYOUT = (SoleTask, HandTask, SoleTask, HandTask, ComTask, TorsoOrientationTask)
+_WARM: list[bool] = []  # CompiledSteps._warm_up has run in this process
 CACHED = 128  # configurations and targets kept: about three horizons of samples, 11 kB each
 
 
@@ -143,7 +144,9 @@ class CompiledSteps:
         self._kinematics: dict[bytes, FrameKinematics] = {}
         self._packed: dict[int, tuple[IKTargets, PackedTargets]] = {}
         self.backend_steps = 0  # steps whose QP went to the backend (not settled here)
-        self._warm_up()
+        if not _WARM:  # once per process: the kernels' types are the same for any robot
+            self._warm_up()
+            _WARM.append(True)
 
     def _warm_up(self) -> None:
         """Every kernel called once, at the reference posture aiming where it stands: its
