@@ -170,15 +170,16 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
         observers = (*observers, source)
     source = source or ScriptSource(scenario.entries)
     setup_begin = clock.perf_counter()
-    say = (lambda line: print(f"wbmpc: {line}", file=sys.stderr, flush=True)) if (
-        settings.progress
-    ) else None  # fmt: skip
-    for notice in (ik_compile_notice(), torso_compile_notice()) if say is not None else ():
-        if notice is not None:  # the planner's: in its process, beside the loop's set-up
-            say(notice)
+
+    def say(line: str) -> None:
+        print(f"wbmpc: {line}", file=sys.stderr, flush=True)
+
+    notices = (ik_compile_notice(), torso_compile_notice()) if settings.progress else ()
+    for notice in filter(None, notices):  # the planner's: in its process, beside the loop's
+        say(notice)
     loop = ClosedLoop(scenario, settings, source)
     if settings.tick == "compiled":  # while a planner process builds its planner
-        prepare_kernel(say)
+        prepare_kernel(say if settings.progress else None)
     teleop = loop.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     state = loop.planner.initial(teleop, loop.measurements())
     loop.executor.reset(state.trajectory.q[0])
