@@ -99,7 +99,6 @@ class CompiledSteps:
             raise InvalidProblemError("tasks", "only the default tasks are compiled")
         self.ik = ik
         robot = ik.robot
-        self._model = robot.model
         self._frames = tuple(robot.frame_ids[r] for r in ROLES)
         self._tree = fk.KinematicTree.of(robot.model, self._frames)  # raises for other joints
         sole, hand, _, _, com, torso, posture = ik.tasks
