@@ -272,3 +272,11 @@ def test_a_hinge_without_a_servo_is_named(tmp_path) -> None:
     with pytest.raises(ModelFileError) as caught:
         build_scene(load_model_file(path), looks=False)
     assert caught.value.field == "mujoco.servo" and "waist_yaw_joint" in caught.value.reason
+
+
+def test_rows_from_mujoco_is_from_mujoco_of_each_row(scene: Scene, pinocchio_model: pin.Model):
+    jmap = scene.joint_map(list(pinocchio_model.names)[2:])
+    rng = np.random.default_rng(1)
+    qpos = rng.normal(size=(3, scene.model.nq))
+    rows = jmap.rows_from_mujoco(qpos)
+    np.testing.assert_array_equal(rows, np.array([jmap.from_mujoco(r) for r in qpos]))

@@ -260,3 +260,42 @@ def test_a_background_write_error_is_raised_by_the_next_call(tmp_path: Path, mon
     with pytest.raises(TraceError, match="writing"):
         w.close()
     assert not read_trace(tmp_path).complete
+
+
+def test_append_rows_writes_what_appending_each_row_writes(tmp_path: Path):
+    rng = np.random.default_rng(3)
+    times = np.array([0.0, 0.01, 0.01, 0.03])
+    zmp, force = rng.normal(size=(4, 2)), rng.normal(size=(4, 2, 3))
+    with TraceWriter(tmp_path / "rows", SCHEMA) as w:
+        modes = np.array([w.label_index("mode", m) for m in (Mode.OBJECT, None, "hands", "robot")])
+        w.append_rows(times, mode=modes, zmp=zmp, hand_force=force)
+        w.append_rows(np.zeros(0))  # nothing: no sample
+    with TraceWriter(tmp_path / "each", SCHEMA) as w:
+        for k, mode in enumerate((Mode.OBJECT, None, "hands", "robot")):
+            w.append(times[k], mode=mode, zmp=zmp[k], hand_force=force[k])
+    rows, each = read_trace(tmp_path / "rows"), read_trace(tmp_path / "each")
+    assert len(rows) == 4 and (tmp_path / "rows" / SAMPLES).read_bytes() == (
+        tmp_path / "each" / SAMPLES
+    ).read_bytes()
+    assert rows.labels("mode")[0] == "object" and np.all(np.isnan(rows["solve_time"]))
+    np.testing.assert_array_equal(each["hand_force"], force)
+
+
+def test_append_rows_refuses_what_append_refuses(tmp_path: Path):
+    with TraceWriter(tmp_path, SCHEMA) as w:
+        w.append_rows([0.5], zmp=np.zeros((1, 2)))
+        with pytest.raises(TraceError, match="zmp"):
+            w.append_rows([1.0, 2.0], zmp=np.zeros((2, 3)))  # rows of the wrong shape
+        with pytest.raises(TraceError, match="not in the schema"):
+            w.append_rows([1.0], nope=np.zeros(1))
+        with pytest.raises(TraceError, match="non-decreasing"):
+            w.append_rows([0.4])  # before the last sample
+        with pytest.raises(TraceError, match="non-decreasing"):
+            w.append_rows([1.0, 0.9])
+        with pytest.raises(TraceError, match="time"):
+            w.append_rows([np.nan])
+        with pytest.raises(TraceError, match="label column"):
+            w.label_index("zmp", "x")
+        with pytest.raises(TraceError, match="mode"):
+            w.label_index("mode", "flying")
+    assert len(read_trace(tmp_path)) == 1  # the refused calls wrote nothing

@@ -153,24 +153,28 @@ class InLoopErrorTally:
         """A hand plan: horizon ``times`` (m,) s, net ``force`` ON the object (m, 2+) N."""
         start = float(times[0])
         waiting = [s for s in self._waiting if s.time + 1e-9 > start]
-        for s in self._waiting:
-            if s.time + 1e-9 <= start:
-                self._compare(s)
+        self._compare([s for s in self._waiting if s.time + 1e-9 <= start])
         self._waiting, self._plan = waiting, (times, force)
 
-    def _compare(self, s: WrenchSample) -> None:
-        if self._plan is None:
+    def _compare(self, samples: list[WrenchSample]) -> None:
+        """``samples`` (time order) against the current plan, added to the sums in their
+        order; the plan's force interpolated at all their times at once (``np.interp``
+        gives each time the numbers it gives it alone)."""
+        if self._plan is None or not samples:
             return
         t, f = self._plan
-        if s.time > t[-1]:
+        covered = [s for s in samples if s.time <= t[-1]]
+        if not covered:
             return
-        error = interp_columns(s.time, t, f[:, :2]) - s.force
-        self.sum_squares += float(error @ error)
-        self.count += 1
+        at = np.array([s.time for s in covered])
+        predicted = interp_columns(at, t, f[:, :2])
+        for row, s in zip(predicted, covered, strict=True):
+            error = row - s.force
+            self.sum_squares += float(error @ error)
+        self.count += len(covered)
 
     def rms(self) -> float:
         """RMS of ``|f̂ - f|`` (N) over the samples so far; NaN when none was compared."""
-        for s in self._waiting:
-            self._compare(s)
+        self._compare(self._waiting)
         self._waiting = []
         return float(np.sqrt(self.sum_squares / self.count)) if self.count else float("nan")

@@ -158,6 +158,16 @@ class ClosedLoop:
         origin = self._table_origin
         return np.array([origin[0] + qpos[x], origin[1] + qpos[y], qpos[yaw]])
 
+    def table_poses(self, qpos: np.ndarray) -> np.ndarray:
+        """(n, 3): :meth:`table_pose` of each row of ``qpos`` (n, nq), the same numbers."""
+        x, y, yaw = self._table_q
+        origin = self._table_origin
+        return np.column_stack([origin[0] + qpos[:, x], origin[1] + qpos[:, y], qpos[:, yaw]])
+
+    def table_velocities(self, qvel: np.ndarray) -> np.ndarray:
+        """(n, 3): :meth:`table_velocity` of each row of ``qvel`` (n, nv)."""
+        return qvel[:, self._table_v]
+
     def table_in_plan(self) -> Pose2D:
         """The table's pose in the plan's frame, ``D^-1 T_real`` (D: the feet drift)."""
         return self.grasp_control.drift.inverse().compose(Pose2D(*self.table_pose()))
@@ -170,6 +180,12 @@ class ClosedLoop:
         """(x, y, yaw) of the base in the world (of MjData's ``qpos``, or of a copy)."""
         qpos = self.executor.data.qpos if qpos is None else qpos
         return np.array([qpos[0], qpos[1], yaw_of_quaternion(qpos[3:7])])
+
+    def robot_poses(self, qpos: np.ndarray) -> np.ndarray:
+        """(n, 3): :meth:`robot_pose` of each row of ``qpos`` (n, nq), the same numbers."""
+        w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
+        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return np.column_stack([qpos[:, 0], qpos[:, 1], yaw])
 
     def grasped(self) -> bool:
         return self.grasp_control.grasped()

@@ -31,6 +31,11 @@ class TraceSampler:
         self.steps_ahead: list[tuple[float, float, float, float, str]] = []  # land, x, y, yaw
         self._last_padded: tuple = (None, None)  # (polygon, its padded vertices)
         self._kept: list[tuple] = []  # sample()'s arguments, for flush()
+        self._modes: dict = {}  # a plan's mode -> its label index in the trace
+        self._mode_names: dict[int, str] = {}
+        self._last_steps: tuple = (None, None, None)  # (steps, which ahead, padded)
+        self._padded_shape = padded_polygon(np.zeros((0, 2))).shape
+        self._footsteps_shape = padded_footsteps([]).shape
 
     @property
     def live(self) -> bool:
@@ -54,10 +59,30 @@ class TraceSampler:
                            snapshot))  # fmt: skip
 
     def flush(self) -> None:
-        """Write the samples :meth:`keep` took, in their order."""
+        """Write the samples :meth:`keep` took, in their order, in one block."""
         kept, self._kept = self._kept, []
-        for arguments in kept:
-            self.sample(*arguments)
+        if kept:
+            self._write(kept)
+
+    def _mode_index(self, mode) -> float:
+        """The trace's label index of a plan's ``mode`` (None: "none")."""
+        index = self._modes.get(mode)
+        if index is None:
+            name = mode.value if mode is not None else "none"
+            index = self._modes[mode] = self.trace.label_index("mode", name)
+            self._mode_names[int(index)] = name
+        return index
+
+    def _footsteps_after(self, t: float) -> np.ndarray:
+        """``footsteps_planned`` at ``t``: the planned steps landing after it, padded
+        (once per set of steps: a cycle's samples share a few)."""
+        steps = self.steps_ahead
+        ahead = tuple(s[0] > t for s in steps)
+        last, last_ahead, padded = self._last_steps
+        if last is not steps or last_ahead != ahead:
+            padded = padded_footsteps([s[1:] for s in steps if s[0] > t])
+            self._last_steps = (steps, ahead, padded)
+        return padded
 
     def _padded(self, polygon) -> np.ndarray:
         """``padded_polygon`` of ``polygon``'s vertices, once per polygon (a cycle's
@@ -69,50 +94,89 @@ class TraceSampler:
         return padded
 
     def sample(self, state, samples: CycleSamples, i, hand_force, zmp, margins, grasped,
-               command, drift, snapshot=None) -> None:  # fmt: skip
+               command, drift) -> None:  # fmt: skip
         """One trace sample at tick ``i`` of the cycle ``samples`` (what it read of the
-        plan): ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in the
-        plan's frame when defined), ``margins``: to the planned support polygon and to
-        the real support (m), ``grasped``, the cycle's ``command`` and the feet ``drift``
-        at the tick; of MjData now, or of ``snapshot`` (:meth:`keep`'s copies of its
-        ``qpos``, ``qvel``, ``ctrl``)."""
-        loop, plan, ex = self.loop, state.plan, self.loop.executor
-        t = float(samples.times[i])
-        qpos, qvel, ctrl = snapshot or (None, ex.data.qvel, None)
-        table = loop.table_pose(qpos)  # read once: nothing moves within the sample
-        if plan.grasp is not None and grasped:
-            target = drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
-            loop.record.path_errors.append(float(np.linalg.norm(table[:2] - target)))
+        plan), now: ``hand_force`` (2, 3) N measured ON the hands, ``zmp`` measured (in
+        the plan's frame when defined), ``margins``: to the planned support polygon and
+        to the real support (m), ``grasped``, the cycle's ``command`` and the feet
+        ``drift`` at the tick; the rest read of MjData now."""
+        d = self.loop.executor.data
+        self._write([(state, samples, i, hand_force, zmp, margins, grasped, command, drift,
+                      (d.qpos, d.qvel, d.ctrl))])  # fmt: skip
+
+    def _write(self, kept: list[tuple]) -> None:
+        """The samples ``kept`` (:meth:`keep`'s tuples, in time order) to the trace in one
+        block, and each to the observers that read samples. What MjData gave is read for
+        all rows at once (the same arithmetic for one row as for many: a sample written
+        at its tick equals one kept and flushed, to the bit)."""
+        loop, ex, n = self.loop, self.loop.executor, len(kept)
+        qpos = np.array([k[9][0] for k in kept])
+        qvel = np.array([k[9][1] for k in kept])
+        ctrl = np.array([k[9][2] for k in kept])
+        tables = loop.table_poses(qpos)
+        times = np.empty(n)
+        modes, axes, commanded = np.empty(n), np.zeros((n, 3)), np.empty((n, 3))
+        zmp_planned, polygons = np.empty((n, 2)), np.empty((n, *self._padded_shape))
+        footsteps, drifts = np.empty((n, *self._footsteps_shape)), np.empty((n, 3))
+        margins = np.empty((n, 2))
+        for row, (state, samples, i, _, _, margin, grasped, command, drift, _) in enumerate(kept):
+            plan = state.plan
+            t = times[row] = float(samples.times[i])
+            if plan.grasp is not None and grasped:  # the table's error from its plan, world
+                px, py = samples.object_poses[i, :2].tolist()
+                c, s = math.cos(drift.yaw), math.sin(drift.yaw)  # the plan's point, drifted
+                dx = float(tables[row, 0]) - (c * px - s * py + drift.x)
+                dy = float(tables[row, 1]) - (s * px + c * py + drift.y)
+                loop.record.path_errors.append(math.sqrt(dx * dx + dy * dy))
+            modes[row] = self._mode_index(plan.mode)
+            if command is not None:
+                axes[row] = command.axes
+            heading = float(samples.robot_poses[i, 2])
+            commanded[row] = loop.constants.teleop.commanded_velocity(command, heading)
+            zmp_planned[row] = samples.zmp[i]
+            polygons[row] = self._padded(samples.polygons[i])
+            footsteps[row] = self._footsteps_after(t)
+            drifts[row] = drift.as_array()
+            margins[row] = margin
         solve, self.solve_ms = self.solve_ms, (math.nan,) * 3  # once per cycle, first sample
         latency, self.latency = self.latency, (math.nan, math.nan)
-        axes = np.asarray(command.axes) if command is not None else np.zeros(3)
-        mode = plan.mode.value if plan.mode is not None else "none"
-        sample = dict(
-            mode=mode,
+        first = np.full((n, 3), np.nan)
+        first[0] = solve
+        shown = np.full((n, 2), np.nan)
+        shown[0] = latency
+        columns = dict(
+            mode=modes,
             command_axes=axes,
-            commanded_velocity=loop.constants.teleop.commanded_velocity(
-                command, float(samples.robot_poses[i, 2])
-            ),
-            object_velocity=loop.table_velocity(qvel),
-            robot_velocity=np.array([qvel[0], qvel[1], qvel[5]]),
-            object_pose=table,
-            robot_pose=loop.robot_pose(qpos),
-            hand_force=hand_force,
-            zmp=zmp,
-            zmp_planned=samples.zmp[i],
-            support_margin=margins[0],
-            support_margin_real=margins[1],
-            support_polygon=self._padded(samples.polygons[i]),
-            plan_drift=drift.as_array(),
-            footsteps_planned=padded_footsteps([s[1:] for s in self.steps_ahead if s[0] > t]),
-            solve_time_object=solve[0] / 1e3,
-            solve_time_torso=solve[1] / 1e3,
-            solve_time_ik=solve[2] / 1e3,
-            plan_latency=latency[0],
-            plan_latency_wall=latency[1],
-            q=ex.configuration(qpos),
-            q_target=ex.joint_targets(ctrl),
+            commanded_velocity=commanded,
+            object_velocity=loop.table_velocities(qvel),
+            robot_velocity=qvel[:, [0, 1, 5]],
+            object_pose=tables,
+            robot_pose=loop.robot_poses(qpos),
+            hand_force=np.array([k[3] for k in kept]),
+            zmp=np.array([k[4] for k in kept]),
+            zmp_planned=zmp_planned,
+            support_margin=margins[:, 0],
+            support_margin_real=margins[:, 1],
+            support_polygon=polygons,
+            plan_drift=drifts,
+            footsteps_planned=footsteps,
+            solve_time_object=first[:, 0] / 1e3,
+            solve_time_torso=first[:, 1] / 1e3,
+            solve_time_ik=first[:, 2] / 1e3,
+            plan_latency=shown[:, 0],
+            plan_latency_wall=shown[:, 1],
+            q=ex.joints.rows_from_mujoco(qpos),
+            q_target=ctrl[:, ex.joints.ctrl_index],
         )
-        self.trace.append(t, **sample)
-        for observer in self.samplers:  # the same values: sampled once, for all
-            observer.on_sample(t, sample)
+        self.trace.append_rows(times, **columns)
+        if not self.samplers:
+            return
+        for row, t in enumerate(times.tolist()):  # the same values: sampled once, for all
+            sample = {name: value[row] for name, value in columns.items()}
+            sample["mode"] = self._mode_names[int(modes[row])]
+            for name in ("support_margin", "support_margin_real", "solve_time_object",
+                         "solve_time_torso", "solve_time_ik", "plan_latency",
+                         "plan_latency_wall"):  # fmt: skip
+                sample[name] = float(sample[name])
+            for observer in self.samplers:
+                observer.on_sample(t, sample)

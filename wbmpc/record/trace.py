@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from wbmpc.core.errors import TraceError
 from wbmpc.core.events import Event, EventError, Kind
@@ -178,6 +179,45 @@ class TraceWriter:
         self._buffer.append(record)
         self._samples += 1
         self._maybe_flush()
+
+    def append_rows(self, times: ArrayLike, **columns: Any) -> None:
+        """Samples at ``times`` (n,) s, non-decreasing, in one call: each column a float
+        array of shape (n, *its shape), a label column the labels' indices (n,) (see
+        :meth:`label_index`); a column left out is NaN. The same records as ``n`` calls
+        of :meth:`append` with the rows."""
+        self._check_open()
+        t = np.asarray(times, dtype=float)
+        n = t.size
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise TraceError("time", f"expected finite times (n,), got shape {t.shape}")
+        if n == 0:
+            return
+        if t[0] < self._last_time or np.any(np.diff(t) < 0.0):
+            raise TraceError("time", f"expected non-decreasing times from {self._last_time}")
+        block = np.full((n, self._record_floats), np.nan)
+        block[:, 0] = t
+        for name, value in columns.items():
+            slot = self._slots.get(name)
+            if slot is None:
+                raise TraceError(name, f"not in the schema; columns are {list(self.schema.names)}")
+            column, start, end, shape = slot
+            array = np.asarray(value, dtype=float)
+            expected = (n,) if column.labels else (n, *shape)
+            if array.shape != expected:
+                raise TraceError(name, f"expected shape {expected}, got {array.shape}")
+            block[:, start:end] = array.reshape(n, end - start)
+        self._last_time = float(t[-1])
+        self._buffer.extend(block)
+        self._samples += n
+        self._maybe_flush()
+
+    def label_index(self, name: str, label: Any) -> float:
+        """The index ``append_rows`` takes for ``label`` (or an Enum's value) in the label
+        column ``name``; NaN for None."""
+        slot = self._slots.get(name)
+        if slot is None or not slot[0].labels:
+            raise TraceError(name, "not a label column of the schema")
+        return float(encode(slot[0], label)[0])
 
     def event(
         self,

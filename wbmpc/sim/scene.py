@@ -94,6 +94,14 @@ class JointMap:
         q[7:] = qpos[self.qpos_index]
         return q
 
+    def rows_from_mujoco(self, qpos: np.ndarray) -> np.ndarray:
+        """(n, nq): :meth:`from_mujoco` of each row of ``qpos`` (n, MuJoCo's nq)."""
+        q = np.empty((qpos.shape[0], 7 + len(self.names)))
+        q[:, 0:3] = qpos[:, 0:3]
+        q[:, 3:6], q[:, 6] = qpos[:, 4:7], qpos[:, 3]
+        q[:, 7:] = qpos[:, self.qpos_index]
+        return q
+
     def velocity_from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """Pinocchio's ``v``: the free-flyer linear velocity rotated into the base frame."""
         rot = np.empty(9)
