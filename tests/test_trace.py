@@ -274,9 +274,10 @@ def test_append_rows_writes_what_appending_each_row_writes(tmp_path: Path):
         for k, mode in enumerate((Mode.OBJECT, None, "hands", "robot")):
             w.append(times[k], mode=mode, zmp=zmp[k], hand_force=force[k])
     rows, each = read_trace(tmp_path / "rows"), read_trace(tmp_path / "each")
-    assert len(rows) == 4 and (tmp_path / "rows" / SAMPLES).read_bytes() == (
-        tmp_path / "each" / SAMPLES
-    ).read_bytes()
+    assert (
+        len(rows) == 4
+        and (tmp_path / "rows" / SAMPLES).read_bytes() == (tmp_path / "each" / SAMPLES).read_bytes()
+    )
     assert rows.labels("mode")[0] == "object" and np.all(np.isnan(rows["solve_time"]))
     np.testing.assert_array_equal(each["hand_force"], force)
 
