@@ -1,12 +1,72 @@
-"""Whether numba holds cached machine code for compiled functions (a first run compiles).
+"""numba's cache of the project's kernels: where it lives, and whether it holds them.
 
 The layers that compile their hot code with numba (the control tick, the whole-body IK,
 the torso QP) say so on one line before they compile: :func:`cached` reads numba's own
-index of the signatures it has cached for each function (``NUMBA_CACHE_DIR``, else
-beside the sources).
+index of the signatures it has cached for each function.
+
+numba keys a cached function by its own source file only: a kernel that calls kernels
+of another module keeps, in its cache, the machine code of those callees (and the
+module constants it read) as they were when it was compiled, and an edit of the callee's
+module alone does not invalidate it (numba's documented limitation). So that an edited
+kernel is never run from stale machine code, :func:`configure` (run by ``import wbmpc``)
+points numba's cache at a directory named by a hash of every source file of the package
+that defines kernels (imports from numba): ``NUMBA_CACHE_DIR/wbmpc-<hash>`` when the user set
+``NUMBA_CACHE_DIR``, else ``wbmpc/__pycache__/numba-<hash>`` beside the sources (the
+user's cache directory, ``$XDG_CACHE_HOME/wbmpc`` or ``~/.cache/wbmpc``, when the package
+is not writable). Any edit of a kernel module compiles everything once more.
 """
 
 from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1]  # the wbmpc package directory
+KERNEL_MARK = b"from numba import"  # a source file holding it defines (or may define) kernels
+
+
+def sources_key(package: Path = PACKAGE) -> str:
+    """16 hex digits of the SHA-256 of the package's kernel sources (path and bytes of
+    each ``.py`` file that imports from numba, in path order; caches are skipped)."""
+    paths = []
+    for root, directories, files in os.walk(package):
+        directories[:] = [d for d in directories if d != "__pycache__"]
+        paths += [Path(root) / f for f in files if f.endswith(".py")]
+    digest = hashlib.sha256()
+    for path in sorted(paths):
+        text = path.read_bytes()
+        if KERNEL_MARK in text:
+            digest.update(path.relative_to(package).as_posix().encode() + b"\0" + text)
+    return digest.hexdigest()[:16]
+
+
+def cache_directory(key: str, environ=os.environ, package: Path = PACKAGE) -> Path:
+    """Where :func:`configure` puts numba's cache for the sources of ``key`` (module doc)."""
+    user = environ.get("NUMBA_CACHE_DIR")
+    if user:
+        base = Path(user)
+        return base if base.name == f"wbmpc-{key}" else base / f"wbmpc-{key}"  # (a child's)
+    beside = package / "__pycache__"
+    if os.access(package, os.W_OK) and (not beside.exists() or os.access(beside, os.W_OK)):
+        return beside / f"numba-{key}"
+    cache = environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "wbmpc" / f"numba-{key}"
+
+
+def configure(environ: dict | None = None) -> Path:
+    """Point numba's cache at :func:`cache_directory` of the current sources: in the
+    process's environment (so that the planner's process and a sweep's workers use it
+    too) and in numba's configuration when numba is already imported; or only in
+    ``environ`` when given. Returns the directory."""
+    target = os.environ if environ is None else environ
+    directory = cache_directory(sources_key(), target)
+    target["NUMBA_CACHE_DIR"] = str(directory)
+    config = sys.modules.get("numba.core.config")
+    if environ is None and config is not None:
+        config.CACHE_DIR = str(directory)
+    return directory
 
 
 def cached(functions) -> bool:
