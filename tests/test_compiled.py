@@ -175,3 +175,28 @@ def test_mujoco_called_from_the_kernel_steps_as_the_bindings_do(scene, robot) ->
         assert a.data.qpos.tolist() == b.data.qpos.tolist()
         assert a.data.subtree_linvel.tolist() == b.data.subtree_linvel.tolist()
         assert np.array_equal(ticks[0][0].rec, ticks[1][0].rec, equal_nan=True)
+
+
+def test_the_g1s_many_jointed_fingers_are_the_kernels():
+    """Each G1 hand drives seven finger joints, the left and right opening opposite ways:
+    the kernel's grippers take them all (no Python grippers per tick), with each hand's
+    targets and opening sign."""
+    from wbmpc.core.model import load_model_file
+
+    model_file = load_model_file("g1")
+    scene, robot = build_scene(model_file), load_robot("g1")
+    executor = BalanceExecutor(scene, robot, ExecutorConfig.from_model_file(model_file))
+    compiled = CompiledExecutor(executor, FOOT)
+    P, ind = compiled.P, compiled.ind
+    assert P[k.P_PYTHON_GRIPPERS] == 0.0
+    hands = ExecutorConfig.from_model_file(model_file).grasp.hands
+    for n, side in enumerate(SIDES):
+        at, hand = k.P_GRIPPERS + k.P_GRIPPER_SIZE * n, hands[side]
+        count = int(P[at + 4])
+        assert count == len(hand.joints) == 7 and P[at + 3] == hand.opening
+        np.testing.assert_array_equal(P[at + 5 : at + 5 + count], hand.open)
+        closed = P[at + 5 + k.MAX_FINGERS : at + 5 + k.MAX_FINGERS + count]
+        np.testing.assert_array_equal(closed, hand.closed)
+        fingers = ind[k.I_FINGERS + k.MAX_FINGERS * n : k.I_FINGERS + k.MAX_FINGERS * n + count]
+        np.testing.assert_array_equal(fingers, executor.grasp.finger_actuators(side))
+    assert hands["left"].opening == -hands["right"].opening

@@ -18,6 +18,7 @@ import pytest
 
 from tests.scenario_text import scenario_text
 from tests.trace_compare import assert_same_trace
+from wbmpc.core.resources import problems_dir
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.settings import RunSettings
 from wbmpc.planning.observer import RunObserver
@@ -267,6 +268,21 @@ def test_the_compiled_tick_gives_the_python_ticks_results(tmp_path):
                 "object_path_rms_error_m", "zmp_outside_ms", "zmp_min_margin_real_m",
                 "zmp_outside_real_ms"):  # fmt: skip
         assert compiled[key] == pytest.approx(python[key], abs=1e-9), key
+
+
+@pytest.mark.slow  # two 4 s G1 pushes
+def test_the_g1s_fingers_compiled_give_the_python_ticks_results(tmp_path):
+    """The G1's hands (seven finger joints each, their opening signs opposite) closed and
+    held by the kernel's grippers: every trace column within 1e-9 of the Python tick's,
+    the same grasp."""
+    summaries = {}
+    for tick in ("python", "compiled"):
+        settings = RunSettings(duration=4.0, progress=False, tick=tick, planner="inline")
+        path = problems_dir() / "scenarios" / "g1_push.toml"
+        summaries[tick] = run_closed_loop(path, tmp_path / tick, settings=settings, report=False)
+    assert_same_trace(tmp_path / "python" / "trace", tmp_path / "compiled" / "trace", 1e-9)
+    assert summaries["python"]["grasps"] == summaries["compiled"]["grasps"] == 1
+    assert not summaries["compiled"]["fell"]
 
 
 REACH = scenario_text(

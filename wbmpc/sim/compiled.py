@@ -153,19 +153,18 @@ class CompiledExecutor:
         p[k.P_FOOT : k.P_FOOT + 3] = foot
         p[k.P_HAND_DAMPING] = c.hand_damping
         g = c.grasp
-        left, right = g.hands["left"], g.hands["right"]
-        one_joint = all(len(h.joints) == 1 and h.opening == 1.0 for h in (left, right))
-        if one_joint and (left.open, left.closed, left.contact) == (
-            right.open,
-            right.closed,
-            right.contact,
-        ):  # the kernel's grippers: one driving joint each, alike
-            p[k.P_GRASP : k.P_GRASP + 7] = (
-                left.open[0], left.closed[0], left.contact, g.finger_stiffness,
-                g.force_threshold, g.capture_distance, g.settled_error,
-            )  # fmt: skip
-        else:  # fingers of several joints (the G1's hands): Grippers.apply every tick
+        p[k.P_GRASP : k.P_GRASP + 4] = (
+            g.finger_stiffness, g.force_threshold, g.capture_distance, g.settled_error
+        )  # fmt: skip
+        fingers = {side: ex.grasp.finger_actuators(side) for side in SIDES}
+        if max(len(a) for a in fingers.values()) > k.MAX_FINGERS:  # Grippers.apply every tick
             p[k.P_PYTHON_GRIPPERS] = 1.0
+        for n, side in enumerate(SIDES):
+            hand, at = g.hands[side], k.P_GRIPPERS + k.P_GRIPPER_SIZE * n
+            count = min(len(hand.joints), k.MAX_FINGERS)
+            p[at : at + 5] = (hand.open[0], hand.closed[0], hand.contact, hand.opening, count)
+            p[at + 5 : at + 5 + count] = hand.open[:count]
+            p[at + 5 + k.MAX_FINGERS : at + 5 + k.MAX_FINGERS + count] = hand.closed[:count]
         lay = ex.sensors.layout()
         for n, side in enumerate(SIDES):
             p[k.P_WEIGHT + 3 * n : k.P_WEIGHT + 3 * n + 3] = lay.hand_weight[side]
@@ -195,6 +194,9 @@ class CompiledExecutor:
         for n, side in enumerate(SIDES):
             qpos, dof, actuator, hand, handles = grippers[side]
             ind[k.I_GRIPPER + 4 * n : k.I_GRIPPER + 4 * n + 4] = (qpos, dof, actuator, hand)
+            actuators = fingers[side][: k.MAX_FINGERS]
+            start = k.I_FINGERS + k.MAX_FINGERS * n
+            ind[start : start + len(actuators)] = actuators
             at = k.I_HANDLES + 1 + k.MAX_SITES * n
             ind[at : at + sites] = handles
         ind[k.I_CTRL :] = ex.joints.ctrl_index

@@ -139,6 +139,11 @@ class Grippers:
         return {s: (self._qpos[s], self._dof[s], int(self._actuators[s][0]), self._hand[s],
                     list(self._handles[s])) for s in SIDES}  # fmt: skip
 
+    def finger_actuators(self, side: Side) -> np.ndarray:
+        """MuJoCo's actuator ids of ``side``'s finger joints, the driving one first: what
+        :meth:`apply` sends the open or closed targets to."""
+        return self._actuators[side].copy()
+
     def close(self, side: Side) -> None:
         if self.state[side] in (GraspState.OPEN, GraspState.OPENING):
             self.state[side] = GraspState.CLOSING

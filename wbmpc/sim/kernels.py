@@ -27,10 +27,14 @@ P_MAX_HORIZONTAL, P_MAX_VERTICAL, P_ZMP_FILTER = 15, 16, 17
 P_CONTACT_MIN, P_SOLE_LOADED, P_MAPS_TOLERANCE = 18, 19, 20
 P_FOOT = 21  # front, back, half width (m)
 P_WEIGHT = 24  # 2 x 3: the hand subtree's weight beyond each wrist sensor (N)
-P_GRASP = 30  # GraspConfig: open, closed, contact (rad), stiffness, threshold, capture, settled
-P_HAND_DAMPING = 37  # the arms' damped least squares (m^2)
-P_PYTHON_GRIPPERS = 38  # 1: the grippers are not one joint each: Grippers.apply runs them
-P_SIZE = 39
+P_GRASP = 30  # GraspConfig: stiffness (N m/rad), threshold (N m), capture (m), settled (rad)
+P_HAND_DAMPING = 34  # the arms' damped least squares (m^2)
+P_PYTHON_GRIPPERS = 35  # 1: a hand has more than MAX_FINGERS joints: Grippers.apply runs them
+MAX_FINGERS = 8  # finger joints (actuators) per hand the kernel's grippers drive
+P_GRIPPERS = 36  # per side a Gripper: open[0], closed[0], contact (rad), opening (+-1), the
+# number of finger actuators, then MAX_FINGERS open and MAX_FINGERS closed targets (rad)
+P_GRIPPER_SIZE = 5 + 2 * MAX_FINGERS
+P_SIZE = P_GRIPPERS + 2 * P_GRIPPER_SIZE
 # -- ind: indices (int64) ----------------------------------------------------------------
 I_SOLE_FORCE, I_SOLE_TORQUE, I_WRIST_FORCE, I_WRIST_TORQUE = 0, 2, 4, 6  # sensordata, L/R
 I_SOLE_SITE, I_WRIST_SITE, I_HAND_SITE, I_WRIST_BODY, I_ROOT = 8, 10, 12, 14, 16
@@ -42,7 +46,8 @@ MAX_SITES = 8
 # its force and torque sensors (sensordata) and its sole site
 I_FLOOR = I_HANDLES + 1 + 2 * MAX_SITES
 I_SOLE_GEOM, I_REAL_FORCE, I_REAL_TORQUE, I_REAL_SITE = (I_FLOOR + 1 + 2 * n for n in range(4))
-I_CTRL = I_FLOOR + 9  # then the servos' ctrl indices (Pinocchio's order)
+I_FINGERS = I_FLOOR + 9  # per side MAX_FINGERS finger actuators (the first: the driving one)
+I_CTRL = I_FINGERS + 2 * MAX_FINGERS  # then the servos' ctrl indices (Pinocchio's order)
 # -- S: feedback state and this tick's targets (float64) -------------------------------
 S_OFFSET = 0  # the stabilizer's CoM offset (2)
 S_IMPEDANCE = 2  # per hand: offset (3), velocity (3)
@@ -252,16 +257,19 @@ def impedance_step(S, P, side, fm, fp):
 
 @njit(cache=True)
 def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
-    """:meth:`Grippers.apply` (states coded in ``hands``, new ones in ``rec``). False, with
-    nothing written, when a weld must engage: the caller runs the reference instead."""
-    target, press, state = np.empty(2), np.empty(2), np.empty(2, dtype=np.int64)
-    opened, closed, contact = P[P_GRASP], P[P_GRASP + 1], P[P_GRASP + 2]
-    capture, settled = P[P_GRASP + 5], P[P_GRASP + 6]
+    """:meth:`Grippers.apply` (states coded in ``hands``, new ones in ``rec``), operation
+    for operation: each hand's finger actuators sent their open or closed targets, the
+    handle's press on the driving joint ``max(k (contact - q) o, 0) o`` (``o`` the
+    gripper's opening, +-1) while held, the state switched. False, with nothing written,
+    when a weld must engage: the caller runs the reference instead."""
+    press, state = np.empty(2), np.empty(2, dtype=np.int64)
+    stiffness, threshold = P[P_GRASP], P[P_GRASP + 1]
+    capture, settled = P[P_GRASP + 2], P[P_GRASP + 3]
     for side in range(2):
         s = (hands >> (GRASP_SHIFT + 3 * side)) & 7
-        g = I_GRIPPER + 4 * side
+        g, p = I_GRIPPER + 4 * side, P_GRIPPERS + P_GRIPPER_SIZE * side
+        opened, closed, contact, opening = P[p], P[p + 1], P[p + 2], P[p + 3]
         q = qpos[ind[g]]
-        target[side] = closed if s == CLOSING or s == GRASPED or s == MISSED else opened
         held = s == GRASPED
         if s != OPENING and not held:
             hand = ind[g + 3]
@@ -273,9 +281,9 @@ def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
                 dz = xpos[body, 2] - site_xpos[hand, 2]
                 gap = min(gap, math.sqrt(dx * dx + dy * dy + dz * dz))
             held = gap <= capture
-        press[side] = max(P[P_GRASP + 3] * (contact - q) if held else 0.0, 0.0)
+        press[side] = max(stiffness * (contact - q) * opening if held else 0.0, 0.0) * opening
         if s == CLOSING:
-            if held and press[side] >= P[P_GRASP + 4]:
+            if held and press[side] * opening >= threshold:
                 return False  # the weld engages at this tick
             if abs(q - closed) <= settled:
                 s = MISSED
@@ -283,8 +291,11 @@ def grippers(hands, qpos, xpos, site_xpos, ctrl, qfrc_applied, ind, P, rec):
             s = OPEN
         state[side] = s
     for side in range(2):
-        g = I_GRIPPER + 4 * side
-        ctrl[ind[g + 2]] = target[side]
+        g, p = I_GRIPPER + 4 * side, P_GRIPPERS + P_GRIPPER_SIZE * side
+        s = (hands >> (GRASP_SHIFT + 3 * side)) & 7
+        targets = p + 5 + (MAX_FINGERS if s == CLOSING or s == GRASPED or s == MISSED else 0)
+        for f in range(int(P[p + 4])):
+            ctrl[ind[I_FINGERS + MAX_FINGERS * side + f]] = P[targets + f]
         qfrc_applied[ind[g + 1]] = press[side]
         rec[O_GRASP + side] = state[side]
     return True
