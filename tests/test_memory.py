@@ -30,3 +30,21 @@ def test_the_wbmpc_command_fixes_the_threshold_for_its_process(monkeypatch, caps
     assert cli_main.main(["scenarios"]) == 0
     assert calls == [True]
     assert "push_pull" in capsys.readouterr().out
+
+
+def test_the_heap_is_frozen_within_the_block_only():
+    import gc
+
+    from wbmpc.core.memory import frozen_heap
+
+    before = gc.get_freeze_count()
+    with frozen_heap():
+        assert gc.get_freeze_count() > before  # everything alive now: out of the collector
+        inside = gc.get_freeze_count()
+    assert gc.get_freeze_count() == 0 and inside > 0
+    try:
+        with frozen_heap():
+            raise KeyError("stop")
+    except KeyError:
+        pass
+    assert gc.get_freeze_count() == 0  # unfrozen however the block ends

@@ -21,13 +21,24 @@ other then grew +0.8, +0.0, +0.0 MiB instead of +5.7 (and 8 MiB less resident), 
 measurable cost to the real-time factor. It changes the whole process's allocator, so
 the process's owner calls it (the ``wbmpc`` command, a sweep's workers, the soak); a
 program that embeds wbmpc decides for itself.
+
+:func:`frozen_heap` keeps CPython's cyclic garbage collector off what a run set up.
+A run's set-up leaves a few million Python objects (MuJoCo's and Pinocchio's bindings,
+casadi's functions, the planner's caches), and every full collection traverses them all:
+measured in an 8 s push in line, one full collection during the cycles, 96-125 ms, the
+servo loop stopped for that long. Collected once and then frozen (``gc.freeze``: moved
+to a generation the collector never traverses) before the cycles, the set-up costs no
+collection again; what the cycles allocate is collected as before, and the heap is
+unfrozen at the end, so that the run's own cycles are freed with it.
 """
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
-from collections.abc import Callable
+import gc
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from functools import cache
 
 
@@ -63,3 +74,15 @@ def steady_allocator(threshold: int = MMAP_THRESHOLD) -> bool:
     True when glibc took it, False elsewhere. Once per process (later calls are no-ops)."""
     mallopt = glibc_function("mallopt", (ctypes.c_int, ctypes.c_int), ctypes.c_int)
     return mallopt is not None and bool(mallopt(M_MMAP_THRESHOLD, int(threshold)))
+
+
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Collect, then freeze every object alive now for the block; unfreeze after it (the
+    module doc). Frozen objects are neither traversed nor freed by the collector."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()

@@ -12,6 +12,7 @@ this one (:func:`take_prestarted`). SI units: s.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import signal
@@ -97,9 +98,12 @@ def serve(conn: Connection) -> None:
             if kind == "close":
                 return
             if kind == "configure":
+                gc.unfreeze()  # the last run's set-up: collected with the planner it built
                 epoch, planner = message[1], None
-                planner = build_planner(*message[2:])
                 plans.clear()
+                planner = build_planner(*message[2:])
+                gc.collect()  # then frozen: no full collection traverses the set-up again
+                gc.freeze()  # (wbmpc.core.memory.frozen_heap, in the loop's process)
                 conn.send((epoch, "ok", planner.command_period, planner.planning_delay))
             elif kind == "initial":
                 _, teleop, measured = message

@@ -39,6 +39,7 @@ import pinocchio as pin
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import Pose2D, rotation_2d
+from wbmpc.core.memory import frozen_heap
 from wbmpc.core.tally import DurationTally, SeriesTally
 from wbmpc.loop.closed_loop import (
     FORCE_SAMPLE_PHASE,
@@ -170,7 +171,13 @@ class Runner:
     # -- the command cycles ---------------------------------------------------------------
     def cycles(self, state, duration: float) -> None:
         """Cycle after cycle for ``duration`` s: poll, ask the planner, run the ticks on
-        the current plan, take the new plan at ``t + planning_delay`` (module doc)."""
+        the current plan, take the new plan at ``t + planning_delay`` (module doc); the
+        set-up's objects frozen meanwhile (:func:`~wbmpc.core.memory.frozen_heap`: no
+        full collection stops the ticks to traverse them)."""
+        with frozen_heap():
+            self._cycles(state, duration)
+
+    def _cycles(self, state, duration: float) -> None:
         loop, service = self.loop, self.loop.planner
         period, control = service.command_period, loop.executor.config.control_period
         ticks = round(period / control)
