@@ -206,3 +206,23 @@ def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():
         with pytest.raises(KeyboardInterrupt):  # the second one interrupts
             os.kill(os.getpid(), signal.SIGINT)
     assert signal.getsignal(signal.SIGINT) is before
+
+
+@pytest.mark.skipif(not hasattr(os, "setpriority"), reason="per-thread priorities: Linux")
+def test_the_render_thread_yields_to_the_loop():
+    """The viewer's render thread is put at the lowest priority, itself only."""
+    import threading
+
+    from wbmpc.loop.teleop_session import RENDER_NICENESS, lower_priority
+
+    release = threading.Event()
+    thread = threading.Thread(target=release.wait, daemon=True)
+    thread.start()
+    try:
+        assert lower_priority(thread)
+        assert os.getpriority(os.PRIO_PROCESS, thread.native_id) == RENDER_NICENESS
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) < RENDER_NICENESS
+    finally:
+        release.set()
+        thread.join()
+    assert not lower_priority(threading.Thread(target=print))  # not started: no thread yet

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import threading
 import time as clock
@@ -195,6 +196,8 @@ class LiveViewer(Paced):
                 raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
                                                      "any")) from exc  # fmt: skip
             self._viewer_threads = [t for t in threading.enumerate() if t not in before]
+            for thread in self._viewer_threads:
+                lower_priority(thread)
             _follow_robot(self.handle, event.loop.scene.model)
             if hasattr(self.handle, "set_texts"):  # not in older MuJoCo releases
                 self._texts = TextPoster(self.handle)
@@ -238,6 +241,25 @@ class LiveViewer(Paced):
             self.handle.close()
         for thread in self._viewer_threads:
             thread.join(join_timeout)
+
+
+RENDER_NICENESS = 19  # the viewer's render thread: the lowest priority (Linux threads)
+
+
+def lower_priority(thread: threading.Thread, niceness: int = RENDER_NICENESS) -> bool:
+    """Give ``thread`` the scheduler's lowest share (its own nice value; Linux schedules
+    each thread apart). The passive viewer's render thread draws without pause, as fast
+    as it can: under software GL a whole core (measured: 4.9 s of CPU in 5 s, idle). At
+    the lowest priority it draws with the time the loop and the planner leave, instead
+    of taking it from them. False where the system cannot (not Linux, no permission)."""
+    native = getattr(thread, "native_id", None)
+    if native is None or not hasattr(os, "setpriority"):
+        return False
+    try:
+        os.setpriority(os.PRIO_PROCESS, native, niceness)
+    except OSError:
+        return False
+    return True
 
 
 def _follow_robot(handle, model) -> None:
