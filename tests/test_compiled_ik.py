@@ -59,35 +59,6 @@ def test_horizons_are_the_python_ones(robot_name, name):
     assert runs["compiled"][1].iterations.sum() >= 10  # the replan solved its samples
 
 
-@pytest.mark.parametrize("name", CASES)
-def test_a_sample_in_one_call_is_the_sample_step_by_step_to_the_bit(name, monkeypatch):
-    """The sample's kernel (wbmpc.wholebody.sample_kernels) against the same steps taken
-    one compiled call at a time (its fallback): cold, and warm-started with seeds."""
-    from wbmpc.wholebody import sample_kernels
-
-    robot = load_robot("talos")
-    runs = []
-    for stepwise in (False, True):
-        if stepwise:
-            monkeypatch.setattr(sample_kernels, "solve_sample",
-                                lambda *a: (sample_kernels.SAMPLE_PYTHON, 0))  # fmt: skip
-        ik = WholeBodyIK(robot)
-        case = make_case(name, ik)
-        times = horizon_times(0.0, ik.settings, 1.7)
-        first = solve_horizon(ik, case.q0, case.plan, case.torso, 0.0, case.grasp, case.obj,
-                              times=times)  # fmt: skip
-        moved = TorsoReference(case.torso.times, case.torso.com + np.array([0.003, -0.001, 0.0]),
-                               case.torso.yaw)  # fmt: skip
-        later = solve_horizon(ik, first.trajectory.q[3], case.plan, moved, float(times[3]),
-                              case.grasp, case.obj, warm_start=first,
-                              times=horizon_times(float(times[3]), ik.settings, 1.7))  # fmt: skip
-        runs.append((first, later))
-    for kernel, stepwise in zip(*runs, strict=True):
-        np.testing.assert_array_equal(kernel.trajectory.q, stepwise.trajectory.q)
-        np.testing.assert_array_equal(kernel.iterations, stepwise.iterations)
-        assert kernel.report == stepwise.report and kernel.iterations.sum() >= 10
-
-
 def test_frozen_legs_are_compiled_too():
     """HANDS mode's resolved rate (legs frozen, no CoM task): the same steps."""
     robot = load_robot("talos")

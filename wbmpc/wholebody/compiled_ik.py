@@ -29,7 +29,6 @@ from wbmpc.wholebody import box_kernels as bk
 from wbmpc.wholebody import fk_kernels as fk
 from wbmpc.wholebody import ik_kernels as k
 from wbmpc.wholebody import iteration_kernels as ik_step
-from wbmpc.wholebody import sample_kernels as sample
 from wbmpc.wholebody import stance_kernels as stk
 from wbmpc.wholebody import step_kernels as sk
 from wbmpc.wholebody.tasks import (
@@ -73,9 +72,7 @@ class PackedTargets(NamedTuple):
 def compile_notice() -> str | None:
     """A line to show before the first plan when numba has no cached machine code for the
     IK's kernels (it compiles them then, tens of seconds); None when it has."""
-    if cached(
-        (ik_step.step, ik_step.advance, fk.frame_kinematics, bk.step_box, sample.solve_sample)
-    ):
+    if cached((ik_step.step, ik_step.advance, fk.frame_kinematics, bk.step_box)):
         return None
     return "compiling the whole-body IK (numba, first run only: cached for the next ones)"
 
@@ -146,17 +143,6 @@ class CompiledSteps:
         self._kinematics: dict[bytes, FrameKinematics] = {}
         self._packed: dict[int, tuple[IKTargets, PackedTargets]] = {}
         self.backend_steps = 0  # steps whose QP went to the backend (not settled here)
-        settings = ik.settings
-        self._tolerances = np.array(
-            [
-                settings.stance_foot_tolerance,
-                settings.swing_foot_tolerance,
-                settings.hand_tolerance,
-                settings.com_tolerance,
-                settings.torso_orientation_tolerance,
-            ]
-        )  # fmt: skip (sample_kernels.TOL_* order)
-        self._no_box = np.zeros(nv)  # the first step's box when none is given
         if not _WARM:  # once per process: the kernels' types are the same for any robot
             self._warm_up()
             _WARM.append(True)
@@ -176,7 +162,6 @@ class CompiledSteps:
         self.advance(kin, dq, True, lb, ub, m, packed)
         self.residuals(kin, packed)
         self._projected(kin, packed, 0.05, q)
-        self._solve_packed(q, kin, packed, 0.05, 2, (lb, ub))
         nv = dq.size
         sk.box_qp(np.eye(nv), np.zeros(nv), self._a_eq, m, self._b_eq, lb, ub, self._dq)
         self.clear_cache()
@@ -312,44 +297,16 @@ class CompiledSteps:
         start: FloatArray | None = None,
         box: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, TaskResiduals, int]:
-        """:meth:`WholeBodyIK.solve` (its arguments, results and stopping rule): the sample
-        in one compiled call (:mod:`~wbmpc.wholebody.sample_kernels`)."""
+        """:meth:`WholeBodyIK.solve` (its arguments, results and stopping rule)."""
+        ik = self.ik
         if max_iterations < 1:
             raise InvalidProblemError("max_iterations", f"expected >= 1, got {max_iterations}")
         if not period > 0.0:
             raise InvalidProblemError("period", f"expected > 0 s, got {period}")
         anchor = np.asarray(q, dtype=float).copy()
         kin = self.kinematics(anchor if start is None else np.asarray(start, dtype=float))
-        return self._solve_packed(anchor, kin, self.pack(targets), period, max_iterations, box)
-
-    def _solve_packed(
-        self, anchor, kin, packed, period, max_iterations, box
-    ) -> tuple[FloatArray, TaskResiduals, int]:
-        """:meth:`solve` from the start kinematics ``kin`` towards ``packed``: the sample's
-        kernel, or step by step where it leaves the sample to Python."""
-        ik = self.ik
-        seeded = box is not None
-        lb, ub = box if seeded else (self._no_box, self._no_box)
-        out = self._new(np.empty(self._nq))
-        status, iterations = sample.solve_sample(
-            anchor, period, max_iterations, seeded, lb, ub, self._tolerances,
-            *kin, packed.poses, packed.com, packed.yaw, packed.flags, self.weights,
-            packed.posture_weight, self._posture, ik.damping, *self._box_arrays,
-            self._q_lower, self._q_upper, *self._tree, self._support, self._hessian,
-            self._linear, self._a_eq, self._b_eq, self._dq, self._correction, self._o_m_i,
-            self._world, self._work_poses, self._residual, *out,
-        )  # fmt: skip
-        if status == sample.SAMPLE_DONE:
-            self._cached(out.q.tobytes(), out)
-            return out.q.copy(), self._residuals_read(), iterations
-        return self._solve_stepwise(anchor, kin, packed, period, max_iterations, box)
-
-    def _solve_stepwise(
-        self, anchor, kin, packed, period, max_iterations, box
-    ) -> tuple[FloatArray, TaskResiduals, int]:
-        """:meth:`solve`'s iterations one compiled step at a time, with the backend for a
-        QP the active set does not settle (what the sample's kernel leaves to Python)."""
-        settings = self.ik.settings
+        packed = self.pack(targets)
+        settings = ik.settings
         stance = settings.stance_foot_tolerance
         for iteration in range(1, max_iterations + 1):
             lb, ub = self.bounds(kin.q, anchor, period) if box is None else box
