@@ -187,6 +187,33 @@ def test_the_pacer_sleeps_ahead_of_the_clock_and_lets_lost_time_go():
     assert pacer.slept_s == pytest.approx(sum(slept)) == pytest.approx(0.2)
 
 
+def test_a_plan_is_waited_for_until_the_clock_reaches_its_deadline():
+    """A loop ahead of the clock waits for its plan until the wall clock reaches the
+    simulated instant it is at (counted as sleep), no longer; behind, it does not wait."""
+    wall = [0.0]
+    pacer = RealTimePacer(clock_fn=lambda: wall[0], sleep=lambda s: None)
+    assert pacer.wait(1.0, lambda timeout: timeout == 0.0)  # not paced yet: no wait
+    pacer.pace(0.0)
+    asked = []
+
+    def arrives_after(delay):
+        def poll(timeout):
+            asked.append(timeout)
+            wall[0] += min(delay, timeout)
+            return delay <= timeout
+
+        return poll
+
+    wall[0] = 0.006  # 30 ms of simulation run in 6 ms: 24 ms ahead
+    assert pacer.wait(0.03, arrives_after(0.018))  # the plan comes 18 ms later: taken
+    assert asked[-1] == pytest.approx(0.024) and pacer.slept_s == pytest.approx(0.018)
+    wall[0] = 0.056
+    assert not pacer.wait(0.06, arrives_after(0.010))  # 4 ms left: too late
+    assert asked[-1] == pytest.approx(0.004) and pacer.slept_s == pytest.approx(0.022)
+    wall[0] = 0.2  # behind the clock: only what is there now
+    assert not pacer.wait(0.09, arrives_after(0.001)) and asked[-1] == 0.0
+
+
 def test_the_unpaced_factor_leaves_the_sleeps_out():
     summary = {"sim_time_s": 3.0, "wall_time_s": 3.2}  # paced: a little behind
     assert unpaced_factor(summary, slept_s=2.2) == pytest.approx(3.0)

@@ -71,9 +71,11 @@ class PlanTaker:
         record: LoopRecord,
         measurements: Callable[[], Measurements],
         settings: RunSettings,
+        wait_for_plan: Callable[[Callable[[float], bool]], bool] | None = None,
     ):
         self.service, self.guard, self.events, self.record = service, guard, events, record
         self.measurements, self.settings = measurements, settings
+        self.wait_for_plan = wait_for_plan  # live: wait on the wall clock (see _answered)
         self.planner_restarts = 0  # planner processes that died or hung and were replaced
         self.no_plan_since: float | None = None  # first cycle of a run of failed replans
         self._asked_stop = False  # the last request asked for the stop plan only
@@ -124,7 +126,7 @@ class PlanTaker:
         budget = settings.replan_budget
         if budget is None:
             budget = service.planning_delay
-        if settings.realtime_deadline and service.pipelined and not service.ready():
+        if settings.realtime_deadline and service.pipelined and not self._answered():
             left = float(state.torso.times[-1]) - (now + service.command_period
                                                    + service.planning_delay)  # fmt: skip
             if left >= settings.stretch_margin:  # not there when due: keep the current plan
@@ -179,6 +181,16 @@ class PlanTaker:
         self.no_plan_since = None
         self._take_steps(result.plan.plan)
         return result.plan, True
+
+    def _answered(self) -> bool:
+        """Live, pipelined: whether the planner answered by the plan's deadline. A loop
+        ahead of the wall clock (it runs in bursts between its pacing points) waits for the
+        answer until the clock reaches the simulated instant it is at, which is the
+        deadline: ``wait_for_plan(poll)`` (the pacer's) polls the answer until then;
+        without one, the answer must be there now."""
+        if self.wait_for_plan is None:
+            return self.service.ready()
+        return self.wait_for_plan(self.service.ready)
 
     def _stop_goes_on(self, state: PlanState, result: PlanResult) -> bool:
         """Whether ``result``'s stop plan only goes on with the one being executed."""

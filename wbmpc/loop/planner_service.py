@@ -70,8 +70,9 @@ class PlannerService:
         """Start planning ``request``'s cycle."""
         raise NotImplementedError
 
-    def ready(self) -> bool:
-        """Whether the answer to the last :meth:`submit` is there (never waits)."""
+    def ready(self, timeout: float = 0.0) -> bool:
+        """Whether the answer to the last :meth:`submit` is there, waiting for it at most
+        ``timeout`` s of wall time (0: not at all)."""
         return True
 
     def result(self) -> PlanResult:
@@ -256,11 +257,11 @@ class ProcessPlanner(PlannerService):
         self._outstanding += 1
         self._send("cycle", key, lean)
 
-    def ready(self) -> bool:
+    def ready(self, timeout: float = 0.0) -> bool:
         if self._dead is not None:
             return True  # result() says so at once
         try:
-            return self._discard == 0 and self._conn.poll(0)
+            return self._discard == 0 and self._conn.poll(max(timeout, 0.0))
         except (OSError, EOFError):
             return True
 

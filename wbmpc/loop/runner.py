@@ -114,9 +114,12 @@ class Runner:
             force_model=lambda: loop.force_model,  # the loop's own, fed every measurement
             max_push=loop.robot.model_file.hand_impedance.max_push,
         )
+        waits = [o.wait_for_plan for o in observers if hasattr(o, "wait_for_plan")]
+        data = loop.executor.data  # a live pacer waits for a plan until the clock reaches now
+        wait = (lambda poll: waits[0](float(data.time), poll)) if waits else None
         self.plans = PlanTaker(service=loop.planner, guard=self.guard, events=self.events,
                                record=loop.record, measurements=self._measurements,
-                               settings=settings)  # asks the planner, takes its plans  # fmt: skip
+                               settings=settings, wait_for_plan=wait)  # fmt: skip
         self.landed: set[tuple[str, float]] = set()
         self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
         self.zmp_errors = SeriesTally()  # m: |measured - planned ZMP|, each tick with a ZMP

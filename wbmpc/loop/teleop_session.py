@@ -127,6 +127,21 @@ class RealTimePacer:
                     f"lost so far, {self.slips} slips); the simulation runs slower than the clock"
                 )
 
+    def wait(self, sim_time: float, poll: Callable[[float], bool]) -> bool:
+        """Until the wall clock reaches ``sim_time`` (where :meth:`pace` would sleep to),
+        or sooner when ``poll(timeout)`` (waiting at most ``timeout`` s) says True; its
+        answer. The wait counts as sleep (``slept_s``): idle time of a loop ahead of the
+        clock, taken here instead of at its next pacing point."""
+        if self._anchor is None:
+            return poll(0.0)
+        now = self._clock()
+        ahead = sim_time - (now - self._anchor)
+        if ahead <= 0.0:
+            return poll(0.0)
+        answered = poll(ahead)
+        self.slept_s += max(0.0, min(self._clock() - now, ahead))
+        return answered
+
 
 def unpaced_factor(summary: dict, slept_s: float) -> float:
     """``sim_time_s / (wall_time_s - slept_s)``: the real-time factor of a paced session
@@ -145,6 +160,11 @@ class Paced(RunObserver):
 
     def on_cycle(self, event: CycleEvent) -> bool:
         return not self.stop.is_set()
+
+    def wait_for_plan(self, sim_time: float, poll: Callable[[float], bool]) -> bool:
+        """The runner's wait for a pipelined plan due at ``sim_time`` (MuJoCo's time, the
+        pacer's): :meth:`RealTimePacer.wait`."""
+        return self.pacer.wait(sim_time, poll)
 
     def on_tick(self, data, zmp: np.ndarray) -> None:
         if data.time + 1e-9 < self._next:
