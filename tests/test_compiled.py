@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -30,8 +31,16 @@ def robot() -> RobotModel:
     return load_robot("talos")
 
 
-def standing(scene: Scene, robot: RobotModel) -> tuple[BalanceExecutor, np.ndarray, np.ndarray]:
-    executor = BalanceExecutor(scene, robot, ExecutorConfig.from_model_file("talos"))
+def standing(
+    scene: Scene, robot: RobotModel, clamp_margin: float | None = None
+) -> tuple[BalanceExecutor, np.ndarray, np.ndarray]:
+    """Half-sitting; with ``clamp_margin`` (m) the stabilizer clamps its command into the
+    loaded soles shrunk by it."""
+    config = ExecutorConfig.from_model_file("talos")
+    if clamp_margin is not None:
+        gains = replace(config.stabilizer, clamp_to_support=True, support_margin=clamp_margin)
+        config = replace(config, stabilizer=gains)
+    executor = BalanceExecutor(scene, robot, config)
     executor.reset()
     q = executor.configuration()
     q[7:] = robot.q_reference[7:]
@@ -57,12 +66,20 @@ def inputs(q: np.ndarray, com: np.ndarray, executor: BalanceExecutor, n: int):
 
 
 @pytest.mark.slow  # the compiled and the Python ticks side by side, seconds of simulation
-@pytest.mark.parametrize("with_forces", [True, False])
-def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> None:
-    """300 ticks (0.6 s) on two MjData: the servo targets and the states agree to 1e-9."""
+@pytest.mark.parametrize(
+    ("with_forces", "clamp_margin"), [(True, None), (False, None), (True, 0.12), (True, 0.03)]
+)
+def test_compiled_ticks_match_the_reference(
+    scene, robot, with_forces: bool, clamp_margin: float | None
+) -> None:
+    """300 ticks (0.6 s) on two MjData: the servo targets and the states agree to 1e-9.
+
+    With the command clamp: a margin of 0.12 m collapses each sole to its centre, so the
+    command is clamped onto the segment between them at every tick; 0.03 m leaves an
+    area the command is inside of."""
     n = 300
-    ref, q, com = standing(scene, robot)
-    fast, _, _ = standing(scene, robot)
+    ref, q, com = standing(scene, robot, clamp_margin)
+    fast, _, _ = standing(scene, robot, clamp_margin)
     refs, velocity, feet, qs, forces, box = inputs(q, com, ref, n)
     compiled = CompiledExecutor(fast, FOOT)
     compiled.load()
@@ -73,10 +90,19 @@ def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> 
     frames = {s: origin.compose(Pose2D(*feet[j])) for j, s in enumerate(SIDES)}
     hands = k.HANDS_PLAN if with_forces else 0
     recomputed, maps_at = 0, None
+    front, back, _ = ref.config.stabilizer.sole
+    centres = np.array([Pose2D(*f).transform_points([((front - back) / 2, 0.0)])[0] for f in feet])
+    on_segment = 0  # ticks whose command lies on the segment between the soles' centres
     for i in range(n):
         plan = {s: forces[i, j] for j, s in enumerate(SIDES)} if with_forces else None
         record = ref.tick(qs[i], refs[i], velocity[i], refs[i], frames, plan)
         compiled.tick(0, hands, i, cycle)
+        command = record.zmp_command
+        np.testing.assert_allclose(compiled.rec[k.O_COMMAND : k.O_COMMAND + 2], command,
+                                   rtol=0, atol=1e-12)  # fmt: skip
+        a, b = centres
+        cross = (b[0] - a[0]) * (command[1] - a[1]) - (b[1] - a[1]) * (command[0] - a[0])
+        on_segment += int(abs(cross) < 1e-12)
         now_at = compiled.M[k.M_Q : k.M_Q + q.size].copy()
         recomputed += int(maps_at is not None and not np.array_equal(now_at, maps_at))
         maps_at = now_at
@@ -91,8 +117,9 @@ def test_compiled_ticks_match_the_reference(scene, robot, with_forces: bool) -> 
         offset = np.array([record.hand_offset[s] for s in SIDES]).ravel()
         np.testing.assert_allclose(rec[k.O_HAND_OFFSET : k.O_HAND_OFFSET + 6], offset, atol=1e-12)
         margin = -box.signed_distance(record.zmp.zmp)
-        assert rec[k.O_MARGIN] == pytest.approx(margin, abs=1e-12)
+        np.testing.assert_allclose(rec[k.O_MARGIN], margin, rtol=0, atol=1e-12)  # NaN: no sole
     assert recomputed > 5  # the maps were recomputed along the way, not only once
+    assert on_segment == (n if clamp_margin == 0.12 else 0)  # the clamp acted, or had no need
     compiled.store()  # the reference takes the compiled state back: they tick on alike
     r1 = ref.tick(qs[-1], refs[-1], velocity[-1], refs[-1], frames)
     r2 = fast.tick(qs[-1], refs[-1], velocity[-1], refs[-1], frames)

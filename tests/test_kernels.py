@@ -149,21 +149,30 @@ def test_drifted_configuration_matches_the_loop() -> None:
     np.testing.assert_allclose(out, drifted_configuration(q, Pose2D(0.03, -0.02, 0.07)), atol=1e-16)
 
 
-def test_stabilizer_matches_the_reference(compiled) -> None:
+@pytest.mark.parametrize("clamp", [False, True])
+def test_stabilizer_matches_the_reference(compiled, clamp: bool) -> None:
+    """With ``clamp`` the command is clamped into random supports (of 0-8 points)."""
     gains = StabilizerGains.from_model_file("talos")
     ref, S, rec = DcmZmpStabilizer(gains), np.zeros(k.S_SIZE), np.zeros(k.O_SIZE)
-    clipped = False
+    clipped, moved = False, 0
     for i in range(600):
         com, vel, cref, vref, zref = (RNG.normal(0, 0.05, 2) for _ in range(5))
         bias = 0.3 if i > 200 else 0.0  # an unplanned ZMP shift: the offset runs to its clip
         zmp = RNG.normal(bias, 0.05, 2) if i % 7 else np.full(2, np.nan)
-        out = ref.step(0.002, com, vel, cref, vref, zref, zmp)
-        k.stabilizer_step(S, compiled.P, com, vel, cref, vref, zref, zmp[0], zmp[1], rec)
+        support = RNG.uniform(-0.1, 0.1, (i % 9, 2)) if clamp else np.empty((0, 2))
+        out = ref.step(0.002, com, vel, cref, vref, zref, zmp, support if clamp else None)
+        k.stabilizer_step(S, compiled.P, com, vel, cref, vref, zref, zmp[0], zmp[1], rec,
+                          np.ascontiguousarray(support), len(support))  # fmt: skip
+        unclamped = zref + (1.0 + gains.k_dcm / gains.omega) * (
+            com + vel / gains.omega - cref - vref / gains.omega
+        )
+        moved += int(np.abs(out.zmp_command - unclamped).max() > 1e-9)
         np.testing.assert_allclose(S[k.S_OFFSET : k.S_OFFSET + 2], out.com_offset, atol=1e-15)
         np.testing.assert_allclose(rec[k.O_TARGET : k.O_TARGET + 2], out.com_target, atol=1e-15)
         np.testing.assert_allclose(rec[k.O_COMMAND : k.O_COMMAND + 2], out.zmp_command, atol=1e-15)
         clipped |= bool(np.abs(ref.offset).max() == gains.max_offset)
     assert clipped
+    assert (moved > 300) if clamp else moved == 0
 
 
 def test_impedance_matches_eq_9(compiled) -> None:

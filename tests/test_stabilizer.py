@@ -27,8 +27,29 @@ def gains() -> StabilizerGains:
 def test_gains_come_from_the_model_file(gains: StabilizerGains) -> None:
     assert gains.omega == pytest.approx(math.sqrt(9.81 / 0.8767))
     assert (gains.k_dcm, gains.k_zmp, gains.k_leak, gains.max_offset) == (2.0, 20.0, 1.0, 0.08)
+    assert (gains.clamp_to_support, gains.support_margin) == (False, 0.02)
+    assert gains.sole == (0.104, 0.116, 0.067)  # [foot]
     with pytest.raises(InvalidProblemError, match="omega"):
         StabilizerGains(omega=0.0)
+    with pytest.raises(InvalidProblemError, match="support_margin"):
+        StabilizerGains(omega=3.0, support_margin=-0.01)
+    with pytest.raises(InvalidProblemError, match="sole"):
+        StabilizerGains(omega=3.0, sole=(0.1, 0.0, 0.05))
+
+
+def test_a_command_outside_the_support_is_clamped_and_regulated_to(gains) -> None:
+    """A DCM error asking for a ZMP 5 cm past a 10 cm square: the command is its edge, and
+    the CoM offset integrates the clamped command's error, not the unreachable one."""
+    square = np.array([[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]])
+    free, clamped = DcmZmpStabilizer(gains), DcmZmpStabilizer(gains)
+    com = np.array([0.1 / (1.0 + gains.k_dcm / gains.omega), 0.0])  # xi - xi_ref: 10 cm gain'd
+    a = free.step(DT, com, ZERO, ZERO, ZERO, ZERO, ZERO)
+    b = clamped.step(DT, com, ZERO, ZERO, ZERO, ZERO, ZERO, square)
+    np.testing.assert_allclose(a.zmp_command, [0.1, 0.0], atol=1e-15)
+    np.testing.assert_allclose(b.zmp_command, [0.05, 0.0], atol=1e-15)
+    np.testing.assert_allclose(b.com_offset, -DT * gains.k_zmp * b.zmp_command, atol=1e-15)
+    inside = clamped.step(DT, 0.1 * com, ZERO, ZERO, ZERO, ZERO, ZERO, square)
+    np.testing.assert_allclose(inside.zmp_command, [0.01, 0.0], atol=1e-15)  # untouched
     with pytest.raises(InvalidProblemError, match="k_zmp"):
         StabilizerGains(omega=3.0, k_zmp=-1.0)
 

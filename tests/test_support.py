@@ -9,11 +9,17 @@ import numpy as np
 import pytest
 
 from wbmpc.core.feet import SIDES, FootGeometry
-from wbmpc.core.geometry import ConvexPolygon
+from wbmpc.core.geometry import ConvexPolygon, Pose2D
 from wbmpc.core.model import load_model_file
 from wbmpc.sim.scene import build_scene
 from wbmpc.sim.sensing import Sensors
-from wbmpc.sim.support import RealSupport, convex_hull, hull_margin
+from wbmpc.sim.support import (
+    RealSupport,
+    clamp_into_hull,
+    convex_hull,
+    hull_margin,
+    loaded_soles,
+)
 
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5], [1.0, 0.5]])
 
@@ -50,6 +56,46 @@ def test_margin_matches_the_planned_polygons_measure():
         assert hull_margin(points, len(points), *p) == pytest.approx(
             -polygon.signed_distance(p), abs=1e-12
         )
+
+
+def test_clamp_into_hull_is_the_projection():
+    """Inside: the point itself; outside: a hull point q with (p - q).(v - q) <= 0 for every
+    vertex v (the projection's optimality condition), on the boundary."""
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-0.1, 0.1, size=(8, 2))
+    outside = 0
+    for p in rng.uniform(-0.3, 0.3, size=(200, 2)):
+        q = np.array(clamp_into_hull(points, len(points), *p))
+        margin = hull_margin(points, len(points), *p)
+        if margin >= 0.0:
+            np.testing.assert_array_equal(q, p)
+            continue
+        outside += 1
+        assert hull_margin(points, len(points), *q) == pytest.approx(0.0, abs=1e-12)
+        assert np.all((points - q) @ (p - q) <= 1e-12)
+    assert outside > 100
+    # a segment and a point: the nearest point of the segment, the point
+    assert clamp_into_hull(SQUARE, 2, 0.5, 0.3) == pytest.approx((0.5, 0.0))
+    assert clamp_into_hull(SQUARE, 2, 1.5, 0.3) == pytest.approx((1.0, 0.0))
+    assert clamp_into_hull(SQUARE, 1, 0.3, 0.4) == pytest.approx((0.0, 0.0))
+    assert clamp_into_hull(SQUARE, 0, 0.3, 0.4) == (0.3, 0.4)
+
+
+def test_loaded_soles_are_the_soles_over_the_threshold_shrunk_by_the_margin():
+    frames = np.array([[0.0, 0.1, 0.2], [0.05, -0.1, -0.1]])
+    front, back, half = 0.104, 0.116, 0.067
+    for normals, count in (((300.0, 400.0), 8), ((300.0, 5.0), 4), ((0.0, 0.0), 0)):
+        out = np.empty((8, 2))
+        assert loaded_soles(frames, np.array(normals), 10.0, front, back, half, 0.02, out) == count
+        for j in range(count // 4):  # each corner 2 cm inside the two edges of its sole
+            local = Pose2D(*frames[j]).inverse().transform_points(out[4 * j : 4 * j + 4])
+            np.testing.assert_allclose(np.abs(local[:, 1]), half - 0.02, atol=1e-12)
+            xs = sorted({round(x, 12) for x in local[:, 0]})
+            np.testing.assert_allclose(xs, [-(back - 0.02), front - 0.02], atol=1e-12)
+    out = np.empty((8, 2))  # a margin past half the sole: each sole its middle point
+    assert loaded_soles(frames, np.array([50.0, 0.0]), 10.0, front, back, half, 0.2, out) == 4
+    middle = Pose2D(*frames[0]).transform_points([((front - back) / 2, 0.0)])[0]
+    np.testing.assert_allclose(out[:4], np.repeat(middle[None], 4, axis=0), atol=1e-15)
 
 
 @pytest.fixture(scope="module")

@@ -78,12 +78,16 @@ class MujocoSection(Schema):
 
 
 class StabilizerSection(Schema):
-    """``[stabilizer]``: DCM/ZMP feedback gains (1/s) and the CoM offset clip (m)."""
+    """``[stabilizer]``: DCM/ZMP feedback gains (1/s), the CoM offset clip (m), and the
+    ZMP command's clamp into the soles measured loaded, each shrunk by ``support_margin``
+    (m)."""
 
     k_dcm: NonNegative
     k_zmp: NonNegative
     k_leak: NonNegative
     max_offset: Positive
+    clamp_to_support: bool = False
+    support_margin: NonNegative = 0.02
 
 
 class HandImpedanceSection(Schema):

@@ -152,6 +152,10 @@ class CompiledExecutor:
         )  # fmt: skip
         p[k.P_FOOT : k.P_FOOT + 3] = foot
         p[k.P_HAND_DAMPING] = c.hand_damping
+        p[[k.P_SUPPORT_CLAMP, k.P_SUPPORT_MARGIN]] = (
+            float(c.stabilizer.clamp_to_support), c.stabilizer.support_margin
+        )  # fmt: skip
+        p[k.P_CLAMP_SOLE : k.P_CLAMP_SOLE + 3] = c.stabilizer.sole
         g = c.grasp
         left, right = g.hands["left"], g.hands["right"]
         one_joint = all(len(h.joints) == 1 and h.opening == 1.0 for h in (left, right))

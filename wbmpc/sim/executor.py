@@ -41,13 +41,14 @@ from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.core.robot import RobotModel
 from wbmpc.sim.grasp import GraspConfig, Grippers
 from wbmpc.sim.scene import Scene
-from wbmpc.sim.sensing import Sensors, Wrench, ZmpMeasurement
+from wbmpc.sim.sensing import CONTACT_FORCE_MIN, Sensors, Wrench, ZmpMeasurement
 from wbmpc.sim.stabilizer import (
     DcmZmpStabilizer,
     HandImpedance,
     ImpedanceGains,
     StabilizerGains,
 )
+from wbmpc.sim.support import loaded_soles
 
 MAPS_TOLERANCE = 0.02  # rad or m: the correction maps are recomputed past this change of q_target
 _PLANAR = np.vstack([np.eye(2), np.zeros((4, 2))])  # a base translation in x, y (6 x 2)
@@ -230,6 +231,25 @@ class BalanceExecutor:
             self._zmp_filtered = (fx + a * (x - fx), fy + a * (y - fy))
         return np.array(self._zmp_filtered)
 
+    def _command_support(
+        self, zmp: ZmpMeasurement, sole_frames: Mapping[Side, Pose2D] | None
+    ) -> FloatArray | None:
+        """The corners of the loaded soles (shrunk by ``support_margin``) in the frames the
+        ZMP was measured in, when the stabilizer clamps its command (else None)."""
+        gains = self.config.stabilizer
+        if not gains.clamp_to_support:
+            return None
+        frames = np.array(
+            [(sole_frames[s] if sole_frames is not None else zmp.soles[s].pose).as_array()
+             for s in SIDES]
+        )  # fmt: skip
+        normals = np.array([zmp.soles[s].normal_force for s in SIDES])
+        out = np.empty((8, 2))
+        front, back, half = gains.sole
+        count = loaded_soles(frames, normals, CONTACT_FORCE_MIN, front, back, half,
+                             gains.support_margin, out)  # fmt: skip
+        return out[:count]
+
     @property
     def leg_columns(self) -> dict[Side, list[int]]:
         """Velocity indices of each leg's joints (hip to ankle), as the pelvis shift uses them."""
@@ -338,8 +358,9 @@ class BalanceExecutor:
         if hand_correction is not None:
             k = self.config.impedance.stiffness
             hand_force_plan = {s: wrenches[s].force - k * hand_correction[s] for s in SIDES}
+        support = self._command_support(zmp, sole_frames)
         out = self.stabilizer.step(dt, com, com_velocity, com_ref, com_velocity_ref, zmp_ref,
-                                   self._filter_zmp(zmp.zmp))  # fmt: skip
+                                   self._filter_zmp(zmp.zmp), support)  # fmt: skip
         q_target = np.asarray(q_target, dtype=float)
         maps = self._maps(q_target)
         shift = maps.shift_per_com @ (out.com_target - self._com)

@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from wbmpc.sim.support import clamp_into_hull
+
 # -- P: constants (float64) ------------------------------------------------------------
 P_DT, P_OMEGA, P_K_DCM, P_K_ZMP, P_K_LEAK, P_MAX_OFFSET = 0, 1, 2, 3, 4, 5
 P_MASS, P_DAMPING, P_STIFFNESS = 6, 9, 12  # 3 each: the hand impedance per world axis
@@ -30,7 +32,10 @@ P_WEIGHT = 24  # 2 x 3: the hand subtree's weight beyond each wrist sensor (N)
 P_GRASP = 30  # GraspConfig: open, closed, contact (rad), stiffness, threshold, capture, settled
 P_HAND_DAMPING = 37  # the arms' damped least squares (m^2)
 P_PYTHON_GRIPPERS = 38  # 1: the grippers are not one joint each: Grippers.apply runs them
-P_SIZE = 39
+# the stabilizer's command clamp (StabilizerGains): 1 on, the soles' margin (m), the sole
+# rectangle (front, back, half width; m)
+P_SUPPORT_CLAMP, P_SUPPORT_MARGIN, P_CLAMP_SOLE = 39, 40, 41
+P_SIZE = 44
 # -- ind: indices (int64) ----------------------------------------------------------------
 I_SOLE_FORCE, I_SOLE_TORQUE, I_WRIST_FORCE, I_WRIST_TORQUE = 0, 2, 4, 6  # sensordata, L/R
 I_SOLE_SITE, I_WRIST_SITE, I_HAND_SITE, I_WRIST_BODY, I_ROOT = 8, 10, 12, 14, 16
@@ -204,16 +209,22 @@ def filter_zmp(S, P, zx, zy, out):
 
 
 @njit(cache=True)
-def stabilizer_step(S, P, com, velocity, com_ref, velocity_ref, zmp_ref, mx, my, rec):
-    """:meth:`DcmZmpStabilizer.step`: the offset in ``S``; CoM target, ZMP command in ``rec``."""
+def stabilizer_step(S, P, com, velocity, com_ref, velocity_ref, zmp_ref, mx, my, rec,
+                    support, count):  # fmt: skip
+    """:meth:`DcmZmpStabilizer.step`: the offset in ``S``; CoM target, ZMP command in ``rec``;
+    the command clamped into the hull of ``support[:count]`` (count 0: not clamped)."""
     omega, dt, bound = P[P_OMEGA], P[P_DT], P[P_MAX_OFFSET]
     gain = 1.0 + P[P_K_DCM] / omega
     measured = math.isfinite(mx) and math.isfinite(my)
+    cmd = np.empty(2)
     for i in range(2):
-        o, m = S[S_OFFSET + i], (mx if i == 0 else my)
         xi = com[i] + velocity[i] / omega
         xi_ref = com_ref[i] + velocity_ref[i] / omega
-        z = zmp_ref[i] + gain * (xi - xi_ref)
+        cmd[i] = zmp_ref[i] + gain * (xi - xi_ref)
+    if count > 0:
+        cmd[0], cmd[1] = clamp_into_hull(support, count, cmd[0], cmd[1])
+    for i in range(2):
+        o, m, z = S[S_OFFSET + i], (mx if i == 0 else my), cmd[i]
         rate = -P[P_K_LEAK] * o
         if measured:
             rate = rate - P[P_K_ZMP] * (z - m)

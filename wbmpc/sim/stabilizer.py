@@ -24,6 +24,16 @@ the loop stays stable but does not cancel the shift; unplanned forces must
 reach the plan (the reactive strategy, Sec. VIII-A). ``tests/test_stabilizer.py``
 checks this on a servo-tracked LIPM.
 
+With ``clamp_to_support`` the command is first clamped into the support the robot
+stands on by its *measured* contact state (``[stabilizer] clamp_to_support``):
+``p_cmd <- argmin_{p in H} |p - p_cmd|``, ``H`` the hull of the loaded soles'
+rectangles (normal force over ``CONTACT_FORCE_MIN``, the touchdown and lift-off
+threshold) each shrunk by ``support_margin``, in the frames the measured ZMP is
+mapped through (:func:`~wbmpc.sim.support.loaded_soles`). A sole that touches down
+early or lifts late is in ``H`` from its measured touchdown to its measured lift-off,
+not between the planned ones; a command outside ``H`` asks for a ZMP the feet cannot
+give (the integrator would wind on the edge).
+
 :class:`HandImpedance` is Eq. 9: the planned hand position is offset by
 ``dx`` with ``m ddx + d dx' + k dx = f_meas - f_plan`` (force ON the hand),
 clipped at ``force_limit / k`` horizontally, which the caller sees as a
@@ -40,6 +50,7 @@ import numpy as np
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.model import RobotModelFile, load_model_file
+from wbmpc.sim.support import clamp_into_hull
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -51,19 +62,28 @@ def _vector(name: str, value: object, size: int) -> FloatArray:
 
 @dataclass(frozen=True, kw_only=True)
 class StabilizerGains:
-    """omega (1/s), k_dcm (1/s), k_zmp (1/s), k_leak (1/s), max_offset (m)."""
+    """omega (1/s), k_dcm (1/s), k_zmp (1/s), k_leak (1/s), max_offset (m); the command's
+    clamp into the loaded soles (``clamp_to_support``), each shrunk by ``support_margin``
+    (m), ``sole`` = (front, back, half width) of the sole rectangle (m, ``[foot]``)."""
 
     omega: float
     k_dcm: float = 2.0
     k_zmp: float = 20.0
     k_leak: float = 1.0
     max_offset: float = 0.08
+    clamp_to_support: bool = False
+    support_margin: float = 0.02
+    sole: tuple[float, float, float] = (0.1, 0.1, 0.05)
 
     def __post_init__(self) -> None:
-        for name in ("omega", "k_dcm", "k_zmp", "k_leak", "max_offset"):
+        for name in ("omega", "k_dcm", "k_zmp", "k_leak", "max_offset", "support_margin"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0 or (name == "omega" and value == 0.0):
                 raise InvalidProblemError(f"stabilizer.{name}", f"expected >= 0, got {value}")
+        sole = tuple(float(v) for v in self.sole)
+        if len(sole) != 3 or not all(math.isfinite(v) and v > 0.0 for v in sole):
+            raise InvalidProblemError("stabilizer.sole", f"expected 3 lengths > 0, got {sole}")
+        object.__setattr__(self, "sole", sole)
 
     @classmethod
     def from_model_file(cls, model_file: RobotModelFile | str = "talos") -> StabilizerGains:
@@ -72,7 +92,14 @@ class StabilizerGains:
         s = f.stabilizer
         omega = math.sqrt(f.torso_layer.gravity / f.torso_layer.com_height)
         return cls(
-            omega=omega, k_dcm=s.k_dcm, k_zmp=s.k_zmp, k_leak=s.k_leak, max_offset=s.max_offset
+            omega=omega,
+            k_dcm=s.k_dcm,
+            k_zmp=s.k_zmp,
+            k_leak=s.k_leak,
+            max_offset=s.max_offset,
+            clamp_to_support=s.clamp_to_support,
+            support_margin=s.support_margin,
+            sole=(f.foot.front, f.foot.back, f.foot.half_width),
         )
 
     def unplanned_offset_response(self, delta: float) -> float:
@@ -108,10 +135,13 @@ class DcmZmpStabilizer:
         com_velocity_ref: FloatArray,
         zmp_ref: FloatArray,
         zmp_measured: FloatArray,
+        support: FloatArray | None = None,
     ) -> StabilizerOutput:
         """One tick of ``dt`` seconds; planar (x, y) inputs, first two entries used.
 
         A NaN ``zmp_measured`` (no sole loaded) skips the ZMP term; the offset only leaks.
+        ``support`` (k x 2, m): points whose hull the command is clamped into (the
+        module docstring; None or none: not clamped).
         """
         if not dt > 0.0:
             raise InvalidProblemError("dt", f"expected > 0, got {dt}")
@@ -120,14 +150,17 @@ class DcmZmpStabilizer:
         ox, oy = self.offset.tolist()
         mx, my = float(zmp_measured[0]), float(zmp_measured[1])
         cmd, new = [], []
-        for i, (o, m) in enumerate(((ox, mx), (oy, my))):  # per axis, in floats (each tick)
+        for i in range(2):  # per axis, in floats (each tick)
             xi = float(com[i]) + float(com_velocity[i]) / omega
             xi_ref = float(com_ref[i]) + float(com_velocity_ref[i]) / omega
-            z = float(zmp_ref[i]) + gain * (xi - xi_ref)
+            cmd.append(float(zmp_ref[i]) + gain * (xi - xi_ref))
+        if support is not None and len(support):
+            points = np.ascontiguousarray(support, dtype=float)
+            cmd = list(clamp_into_hull(points, len(points), cmd[0], cmd[1]))
+        for o, m, z in ((ox, mx, cmd[0]), (oy, my, cmd[1])):
             rate = -k.k_leak * o
             if math.isfinite(mx) and math.isfinite(my):
                 rate = rate - k.k_zmp * (z - m)
-            cmd.append(z)
             new.append(min(max(o + dt * rate, -k.max_offset), k.max_offset))
         self.offset = np.array(new)
         target = np.array([float(com_ref[0]) + new[0], float(com_ref[1]) + new[1]])

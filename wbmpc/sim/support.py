@@ -128,6 +128,68 @@ def hull_margin(points: np.ndarray, count: int, px: float, py: float) -> float:
 
 
 @njit(cache=True)
+def loaded_soles(
+    frames: np.ndarray,
+    normals: np.ndarray,
+    threshold: float,
+    front: float,
+    back: float,
+    half: float,
+    margin: float,
+    out: np.ndarray,
+) -> int:
+    """The corners (x, y) of the soles carrying more than ``threshold`` (N), each sole's
+    rectangle ``[-back, front] x [-half, half]`` shrunk by ``margin`` (m; an extent
+    shorter than twice it collapses to its middle) and placed at its ``frames`` row
+    (x, y, yaw); into ``out`` (>= 8 x 2), returns the count (4 per loaded sole).
+
+    The support the robot stands on by its measured contact state, in the frames the
+    executor maps the soles' ZMP through: their hull, less ``margin``, is where the
+    stabilizer may ask the ZMP to go (:meth:`~wbmpc.sim.stabilizer.DcmZmpStabilizer.step`).
+    """
+    count = 0
+    lx = max(front - margin, 0.5 * (front - back))
+    bx = min(-(back - margin), 0.5 * (front - back))
+    hy = max(half - margin, 0.0)
+    for side in range(frames.shape[0]):
+        if not normals[side] > threshold:
+            continue
+        c, s = math.cos(frames[side, 2]), math.sin(frames[side, 2])
+        for x, y in ((lx, hy), (bx, hy), (bx, -hy), (lx, -hy)):
+            out[count, 0] = frames[side, 0] + c * x - s * y
+            out[count, 1] = frames[side, 1] + s * x + c * y
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def clamp_into_hull(points: np.ndarray, count: int, px: float, py: float) -> tuple[float, float]:
+    """The point of the hull of ``points[:count]`` nearest to (px, py) (itself inside);
+    (px, py) unchanged without points or when it is not finite."""
+    if count == 0 or not (math.isfinite(px) and math.isfinite(py)):
+        return px, py
+    hull = np.empty((count, 2))
+    size = convex_hull(points, count, hull)
+    if size >= 3 and hull_margin(hull, size, px, py) >= 0.0:
+        return px, py
+    if size == 1:
+        return hull[0, 0], hull[0, 1]
+    best, bx, by = math.inf, px, py
+    edges = size if size >= 3 else 1
+    for e in range(edges):
+        ax, ay = hull[e, 0], hull[e, 1]
+        ex, ey = hull[(e + 1) % size, 0] - ax, hull[(e + 1) % size, 1] - ay
+        length2 = ex * ex + ey * ey
+        s = 0.0 if length2 <= 0.0 else ((px - ax) * ex + (py - ay) * ey) / length2
+        s = min(1.0, max(0.0, s))
+        qx, qy = ax + s * ex, ay + s * ey
+        d = (px - qx) * (px - qx) + (py - qy) * (py - qy)
+        if d < best:
+            best, bx, by = d, qx, qy
+    return bx, by
+
+
+@njit(cache=True)
 def contact_points(
     geoms: np.ndarray,
     positions: np.ndarray,

@@ -62,6 +62,7 @@ from wbmpc.sim.kernels import (
     O_ZMP,
     O_ZMP_ERROR,
     O_ZMP_PLAN,
+    P_CLAMP_SOLE,
     P_CONTACT_MIN,
     P_FOOT,
     P_MAPS_TOLERANCE,
@@ -69,6 +70,8 @@ from wbmpc.sim.kernels import (
     P_SIZE,
     P_SOLE_LOADED,
     P_STIFFNESS,
+    P_SUPPORT_CLAMP,
+    P_SUPPORT_MARGIN,
     S_COM,
     S_COM_REF,
     S_CORRECTION,
@@ -102,7 +105,7 @@ from wbmpc.sim.kernels import (
     zmp_of_soles,
 )
 from wbmpc.sim.raw_memory import call_mujoco, pointer, word
-from wbmpc.sim.support import MAX_CONTACTS, hull_margin, sole_zmp
+from wbmpc.sim.support import MAX_CONTACTS, hull_margin, loaded_soles, sole_zmp
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -385,8 +388,15 @@ def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xp
     # the stabilizer, the pelvis shift and the hands
     filtered = np.empty(2)
     filter_zmp(S, P, zmp[0], zmp[1], filtered)
+    support, normals, count = np.empty((8, 2)), np.empty(2), 0
+    if P[P_SUPPORT_CLAMP] > 0.0:  # BalanceExecutor._command_support: the loaded soles
+        normals[0], normals[1] = soles[0, 0], soles[1, 0]
+        count = loaded_soles(frames, normals, P[P_CONTACT_MIN], P[P_CLAMP_SOLE],
+                             P[P_CLAMP_SOLE + 1], P[P_CLAMP_SOLE + 2], P[P_SUPPORT_MARGIN],
+                             support)  # fmt: skip
     stabilizer_step(S, P, com, velocity, S[S_COM_REF : S_COM_REF + 2], S[S_VEL_REF : S_VEL_REF + 2],
-                    S[S_ZMP_REF : S_ZMP_REF + 2], filtered[0], filtered[1], rec)  # fmt: skip
+                    S[S_ZMP_REF : S_ZMP_REF + 2], filtered[0], filtered[1], rec, support,
+                    count)  # fmt: skip
     error, shift = np.empty(2), np.empty(2)
     error[0], error[1] = rec[O_TARGET] - S[S_COM], rec[O_TARGET + 1] - S[S_COM + 1]
     _times(M, M_GAIN, 2, 2, error, shift)
