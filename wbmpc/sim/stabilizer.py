@@ -64,7 +64,8 @@ def _vector(name: str, value: object, size: int) -> FloatArray:
 class StabilizerGains:
     """omega (1/s), k_dcm (1/s), k_zmp (1/s), k_leak (1/s), max_offset (m); the command's
     clamp into the loaded soles (``clamp_to_support``), each shrunk by ``support_margin``
-    (m), ``sole`` = (front, back, half width) of the sole rectangle (m, ``[foot]``)."""
+    (m), ``sole`` = (front, back, half width) of the sole rectangle (m; ``[foot]`` in
+    :meth:`from_model_file`, the default only for gains built by hand)."""
 
     omega: float
     k_dcm: float = 2.0
