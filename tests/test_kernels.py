@@ -19,7 +19,6 @@ from wbmpc.sim.compiled import CompiledExecutor
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.scene import build_scene
 from wbmpc.sim.stabilizer import DcmZmpStabilizer, HandImpedance, ImpedanceGains, StabilizerGains
-from wbmpc.sim.tick_kernel import free_flyer_difference
 
 RNG = np.random.default_rng(21)
 
@@ -192,20 +191,6 @@ def test_impedance_matches_eq_9(compiled) -> None:
             assert limited == out.at_force_limit
             limited_seen |= limited
     assert limited_seen
-
-
-def test_free_flyer_difference_matches_pinocchio() -> None:
-    model = load_robot("talos").model
-    out = np.empty(model.nv)
-    for scale in (0.0, 1e-6, 1e-3, 0.02, 0.1):  # turns under 0.5 rad: the exact log
-        q0 = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
-        v = RNG.normal(0, scale, model.nv)
-        q1 = pin.integrate(model, q0, v)
-        free_flyer_difference(q0, q1, out)
-        np.testing.assert_allclose(out, pin.difference(model, q0, q1), rtol=0, atol=1e-13)
-    q1 = pin.integrate(model, q0, np.r_[0, 0, 0, 1.0, 0, 0, np.zeros(model.nv - 6)])
-    free_flyer_difference(q0, q1, out)
-    assert np.abs(out).max() >= 0.5  # a large turn reads as far past any tolerance
 
 
 def test_correction_maps_match_the_executors(executor, compiled) -> None:

@@ -42,3 +42,14 @@ def test_the_cache_directory_is_the_users_keyed_once_or_beside_the_sources(tmp_p
     environ = dict(user)
     directory = configure(environ)
     assert environ["NUMBA_CACHE_DIR"] == str(directory) and directory.parent == tmp_path / "mine"
+
+
+def test_the_caches_of_earlier_sources_are_pruned_and_the_current_kept(tmp_path):
+    from wbmpc.core.numba_cache import prune_stale
+
+    current, old, other = (tmp_path / name for name in ("numba-new", "numba-old", "keep"))
+    for directory in (current, old, other):
+        (directory / "sub").mkdir(parents=True)
+        (directory / "sub" / "f.nbc").write_bytes(b"x")
+    assert prune_stale(current) == [old]
+    assert current.is_dir() and other.is_dir() and not old.exists()

@@ -13,13 +13,15 @@ points numba's cache at a directory named by a hash of every source file of the 
 that defines kernels (imports from numba): ``NUMBA_CACHE_DIR/wbmpc-<hash>`` when the user set
 ``NUMBA_CACHE_DIR``, else ``wbmpc/__pycache__/numba-<hash>`` beside the sources (the
 user's cache directory, ``$XDG_CACHE_HOME/wbmpc`` or ``~/.cache/wbmpc``, when the package
-is not writable). Any edit of a kernel module compiles everything once more.
+is not writable). Any edit of a kernel module compiles everything once more; the
+caches of earlier sources beside them are removed then (:func:`prune_stale`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -34,6 +36,7 @@ def sources_key(package: Path = PACKAGE) -> str:
     for root, directories, files in os.walk(package):
         directories[:] = [d for d in directories if d != "__pycache__"]
         paths += [Path(root) / f for f in files if f.endswith(".py")]
+    paths = [p for p in paths if p.resolve() != Path(__file__).resolve()]  # (names the mark)
     digest = hashlib.sha256()
     for path in sorted(paths):
         text = path.read_bytes()
@@ -55,6 +58,20 @@ def cache_directory(key: str, environ=os.environ, package: Path = PACKAGE) -> Pa
     return Path(cache) / "wbmpc" / f"numba-{key}"
 
 
+def prune_stale(directory: Path) -> list[Path]:
+    """Remove the caches of earlier sources beside ``directory`` (``numba-*`` siblings in
+    the package's own ``__pycache__``: an edited checkout's, which nothing else reads);
+    the ones removed. The user's ``NUMBA_CACHE_DIR`` and cache directory, which other
+    checkouts may share, are left alone (:func:`configure` prunes only beside the
+    sources)."""
+    removed = []
+    for stale in directory.parent.glob("numba-*"):
+        if stale != directory and stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+            removed.append(stale)
+    return removed
+
+
 def configure(environ: dict | None = None) -> Path:
     """Point numba's cache at :func:`cache_directory` of the current sources: in the
     process's environment (so that the planner's process and a sweep's workers use it
@@ -62,6 +79,8 @@ def configure(environ: dict | None = None) -> Path:
     ``environ`` when given. Returns the directory."""
     target = os.environ if environ is None else environ
     directory = cache_directory(sources_key(), target)
+    if environ is None and directory.parent == PACKAGE / "__pycache__":
+        prune_stale(directory)
     target["NUMBA_CACHE_DIR"] = str(directory)
     config = sys.modules.get("numba.core.config")
     if environ is None and config is not None:

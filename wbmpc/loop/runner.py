@@ -54,7 +54,7 @@ from wbmpc.loop.cycle_samples import CycleSamples
 from wbmpc.loop.plan_taking import PlanTaker
 from wbmpc.loop.settings import RunSettings
 from wbmpc.loop.trace_sampler import TraceSampler
-from wbmpc.planning.observer import CycleEvent, RunObserver
+from wbmpc.planning.observer import CycleEvent, overrides
 from wbmpc.record.events import EventLog
 from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
@@ -67,14 +67,6 @@ from wbmpc.sim.support import RealSupport
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
 DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
-
-
-def _overrides(observer, name: str) -> bool:
-    """``observer`` has a method ``name`` that is not :class:`RunObserver`'s no-op."""
-    method = getattr(observer, name, None)
-    return callable(method) and getattr(type(observer), name, None) is not getattr(
-        RunObserver, name
-    )
 
 
 def _prepare_helpers() -> None:
@@ -98,9 +90,9 @@ class Runner:
         self.settings = settings
         self.events = EventLog(trace, observers)  # (t, kind, message, data): trace, listeners
         # the observers that do something per sample, per tick (not RunObserver's no-ops)
-        samplers = [o for o in observers if _overrides(o, "on_sample")]
+        samplers = [o for o in observers if overrides(o, "on_sample")]
         self.sampler = TraceSampler(loop, trace, samplers)  # the trace's samples
-        self._tickers = [o for o in observers if _overrides(o, "on_tick")]
+        self._tickers = [o for o in observers if overrides(o, "on_tick")]
         self.guard = RunGuard(
             loop.scenario.faults,
             self.events,

@@ -102,3 +102,12 @@ class RunObserver:
         """After each trace sample: the values the trace was given at plan time ``t`` (s),
         by column name (:func:`wbmpc.record.schema.run_schema`; the ZMP in the plan's
         frame, the configuration ``q`` in the world). Read them, do not keep the arrays."""
+
+
+def overrides(observer, name: str) -> bool:
+    """``observer`` has a method ``name`` that is not :class:`RunObserver`'s no-op (the
+    run calls it: per sample, per tick)."""
+    method = getattr(observer, name, None)
+    return callable(method) and getattr(type(observer), name, None) is not getattr(
+        RunObserver, name
+    )

@@ -3,9 +3,8 @@
 The tick of :meth:`~wbmpc.sim.executor.BalanceExecutor.tick` as the runner drives it
 (``loop.runner.Runner``: the plan moved by the feet drift, the measured ZMP's margin
 in the support polygon, the soles' own margins), built from :mod:`wbmpc.sim.kernels`;
-the correction maps' test of ``BalanceExecutor._maps`` (the free flyer's
-``pin.difference`` written out) decides when Python must recompute them with
-Pinocchio. The array layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
+the correction maps' test (:mod:`wbmpc.sim.maps_kernels`) decides when Python must
+recompute them with Pinocchio. The array layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
 """
 
 from __future__ import annotations
@@ -39,10 +38,8 @@ from wbmpc.sim.kernels import (
     I_ROOT,
     I_SOLE_GEOM,
     M_ARMS,
-    M_COM,
     M_GAIN,
     M_LEGS,
-    M_Q,
     MAPS_STALE,
     O_COM,
     O_FORCE,
@@ -65,7 +62,6 @@ from wbmpc.sim.kernels import (
     P_CLAMP_SOLE,
     P_CONTACT_MIN,
     P_FOOT,
-    P_MAPS_TOLERANCE,
     P_PYTHON_GRIPPERS,
     P_SIZE,
     P_SOLE_LOADED,
@@ -78,7 +74,6 @@ from wbmpc.sim.kernels import (
     S_DRIFT,
     S_FRAMES,
     S_IMPEDANCE,
-    S_MAPS_VALID,
     S_REAL_LOADED,
     S_SIZE,
     S_VEL_REF,
@@ -104,94 +99,9 @@ from wbmpc.sim.kernels import (
     wrap_angle,
     zmp_of_soles,
 )
+from wbmpc.sim.maps_kernels import maps_current, times_matrix
 from wbmpc.sim.raw_memory import call_mujoco, pointer, word
 from wbmpc.sim.support import MAX_CONTACTS, hull_margin, loaded_soles, sole_zmp
-
-
-@njit(cache=True, no_cpython_wrapper=True)
-def _rotation(qx, qy, qz, qw, R):
-    """The rotation matrix of a unit quaternion (x, y, z, w)."""
-    R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
-    R[0, 1] = 2.0 * (qx * qy - qz * qw)
-    R[0, 2] = 2.0 * (qx * qz + qy * qw)
-    R[1, 0] = 2.0 * (qx * qy + qz * qw)
-    R[1, 1] = 1.0 - 2.0 * (qx * qx + qz * qz)
-    R[1, 2] = 2.0 * (qy * qz - qx * qw)
-    R[2, 0] = 2.0 * (qx * qz - qy * qw)
-    R[2, 1] = 2.0 * (qy * qz + qx * qw)
-    R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
-
-
-@njit(cache=True)
-def free_flyer_difference(q0, q1, out):
-    """``pin.difference`` of the free flyer: ``log6(M0^-1 M1)`` = (v, w) in ``out[:6]``,
-    then ``q1 - q0`` for the 1-DoF joints. Past a turn of 0.5 rad the angular part is
-    left at ``w = (0.5, 0, 0)``: the caller only compares the step with a tolerance far
-    under that, and the maps are recomputed."""
-    R0, R1 = np.empty((3, 3)), np.empty((3, 3))
-    _rotation(q0[3], q0[4], q0[5], q0[6], R0)
-    _rotation(q1[3], q1[4], q1[5], q1[6], R1)
-    R, p = np.zeros((3, 3)), np.zeros(3)  # R0^T R1 and R0^T (p1 - p0), as plain sums
-    for i in range(3):
-        for j in range(3):
-            p[i] += R0[j, i] * (q1[j] - q0[j])
-            for m in range(3):
-                R[i, j] += R0[m, i] * R1[m, j]
-    cos_t = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
-    theta = math.acos(cos_t)
-    for k in range(7, q0.size):
-        out[k - 1] = q1[k] - q0[k]
-    if theta > 0.5:
-        for k in range(6):
-            out[k] = 0.5 if k == 3 else 0.0
-        return
-    if theta < 1e-4:  # Taylor: theta / (2 sin theta) and the log6 coefficients
-        f = 0.5 * (1.0 + theta * theta / 6.0)
-        alpha = 1.0 - theta * theta / 12.0 - theta**4 / 720.0
-        beta = 1.0 / 12.0 + theta * theta / 720.0
-    else:
-        st, ct = math.sin(theta), math.cos(theta)
-        f = theta / (2.0 * st)
-        alpha = theta * st / (2.0 * (1.0 - ct))
-        beta = 1.0 / (theta * theta) - st / (2.0 * theta * (1.0 - ct))
-    wx, wy, wz = f * (R[2, 1] - R[1, 2]), f * (R[0, 2] - R[2, 0]), f * (R[1, 0] - R[0, 1])
-    wp = wx * p[0] + wy * p[1] + wz * p[2]
-    out[0] = alpha * p[0] - 0.5 * (wy * p[2] - wz * p[1]) + beta * wp * wx
-    out[1] = alpha * p[1] - 0.5 * (wz * p[0] - wx * p[2]) + beta * wp * wy
-    out[2] = alpha * p[2] - 0.5 * (wx * p[1] - wy * p[0]) + beta * wp * wz
-    out[3], out[4], out[5] = wx, wy, wz
-
-
-@njit(cache=True, no_cpython_wrapper=True)
-def maps_current(S, M, P, q_target):
-    """``BalanceExecutor._maps``' test: False when the maps must be recomputed at
-    ``q_target``; else the CoM of ``q_target`` to first order, ``c + J_com step``, in ``S``."""
-    if S[S_MAPS_VALID] == 0.0:
-        return False
-    nq = q_target.size
-    nv = nq - 1
-    step = np.empty(nv)
-    free_flyer_difference(M[M_Q : M_Q + nq], q_target, step)
-    for k in range(nv):
-        if not abs(step[k]) <= P[P_MAPS_TOLERANCE]:  # a NaN too, as in the reference
-            return False
-    jac = M_Q + nq
-    for i in range(2):
-        acc = 0.0
-        for k in range(nv):
-            acc += M[jac + i * nv + k] * step[k]
-        S[S_COM + i] = M[M_COM + i] + acc
-    return True
-
-
-@njit(cache=True, no_cpython_wrapper=True)
-def _times(A, a, rows, cols, x, y):
-    """``y = A x`` for the ``rows`` x ``cols`` matrix stored row-major at ``A[a:]``."""
-    for r in range(rows):
-        acc = 0.0
-        for k in range(cols):
-            acc += A[a + r * cols + k] * x[k]
-        y[r] = acc
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -399,13 +309,13 @@ def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xp
                     count)  # fmt: skip
     error, shift = np.empty(2), np.empty(2)
     error[0], error[1] = rec[O_TARGET] - S[S_COM], rec[O_TARGET + 1] - S[S_COM + 1]
-    _times(M, M_GAIN, 2, 2, error, shift)
+    times_matrix(M, M_GAIN, 2, 2, error, shift)
     rec[O_SHIFT], rec[O_SHIFT + 1] = shift[0], shift[1]
     nv = qt.size - 1
     dq = np.zeros(nv)
     leg, arm, move = np.empty(6), np.empty(7), np.empty(3)
     for side in range(2):
-        _times(M, M_LEGS + 12 * side, 6, 2, shift, leg)
+        times_matrix(M, M_LEGS + 12 * side, 6, 2, shift, leg)
         for k in range(6):
             dq[ind[I_LEGS + 6 * side + k]] = leg[k]
     limited = False
@@ -420,7 +330,7 @@ def tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, data, site_xp
             for k in range(3):
                 rec[O_HAND_OFFSET + 3 * side + k] = 0.0
             move[0], move[1], move[2] = -shift[0], -shift[1], -0.0
-        _times(M, M_ARMS + 21 * side, 7, 3, move, arm)
+        times_matrix(M, M_ARMS + 21 * side, 7, 3, move, arm)
         for k in range(7):
             dq[ind[I_ARMS + 7 * side + k]] = arm[k]
     rec[O_LIMITED] = 1.0 if limited else 0.0
