@@ -15,6 +15,7 @@ from wbmpc.teleop.display import (
     Footprint,
     OperatorView,
     draw_operator_display,
+    draw_zmp_marker,
     footprints,
     status_text,
 )
@@ -137,3 +138,23 @@ def test_the_ghost_draws_the_plans_paths_hand_targets_and_the_granted_bars(scene
     assert bars[3].size[2] == pytest.approx(bars[2].size[2])  # vy granted in full
     ball = np.array([1.2, 0.0, 0.9])
     assert all(b.pos[2] > ball[2] for b in bars)  # above the ball, which shows the command
+
+
+def test_the_display_without_the_zmp_and_its_marker_are_the_whole_display(scene):
+    """A live viewer draws the display once per plan (ZMP None) and the measured ZMP's
+    marker every frame: the same geoms as the display drawn whole."""
+    whole = mujoco.MjvScene(mujoco.MjModel.from_xml_string("<mujoco/>"), maxgeom=100)
+    draw_operator_display(whole, view())
+    draw_operator_display(scene, view(zmp=None))
+    static = scene.ngeom
+    assert draw_zmp_marker(scene, (0.1, 0.05)) == 0 and scene.ngeom == static + 1 == whole.ngeom
+    marker = scene.geoms[static]
+    assert marker.type == SPHERE
+    np.testing.assert_allclose(marker.pos[:2], (0.1, 0.05))
+    found = [g for g in geoms(whole) if g.type == SPHERE and np.allclose(g.pos, marker.pos)]
+    assert len(found) == 1 and np.array_equal(found[0].rgba, marker.rgba)
+    for nothing in (None, (np.nan, 0.0)):
+        draw_zmp_marker(scene, nothing)
+        assert scene.ngeom == static + 1  # no marker
+    scene.ngeom = scene.maxgeom
+    assert draw_zmp_marker(scene, (0.0, 0.0)) == 1  # a full scene: counted, not drawn

@@ -44,7 +44,12 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.planning.observer import CycleEvent, RunObserver
 from wbmpc.scenario.file import Scenario
-from wbmpc.teleop.display import OperatorView, draw_operator_display, status_text
+from wbmpc.teleop.display import (
+    OperatorView,
+    draw_operator_display,
+    draw_zmp_marker,
+    status_text,
+)
 from wbmpc.teleop.health import BehindWarning
 from wbmpc.teleop.rumble import RumbleConfig, rumble_observer
 from wbmpc.teleop.sources import KeyboardSource, Recorded
@@ -203,6 +208,8 @@ class LiveViewer(Paced):
         self.notes = EventNotes()  # "the table got heavier: pushing with 85 N" (issue 25)
         self._viewer_threads: list[threading.Thread] = []
         self._behind = BehindWarning()
+        self._drawn: OperatorView | None = None  # the view the user scene shows
+        self._static_geoms = 0  # its geoms before the measured ZMP's marker
 
     def on_cycle(self, event: CycleEvent) -> bool:
         from wbmpc.teleop.view import view_of
@@ -242,8 +249,12 @@ class LiveViewer(Paced):
         behind = self._behind.note(float(data.time), p.slips, p.behind_s, p.lag, p.slack)
         if behind:
             view = replace(view, messages=(*view.messages, behind))
-        with h.lock():
-            draw_operator_display(h.user_scn, view, clear=True)
+        with h.lock():  # the display drawn once per plan's view, the ZMP every frame
+            if self._drawn is not self.view:
+                draw_operator_display(h.user_scn, replace(self.view, zmp=None), clear=True)
+                self._drawn, self._static_geoms = self.view, h.user_scn.ngeom
+            h.user_scn.ngeom = self._static_geoms
+            draw_zmp_marker(h.user_scn, view.zmp)
         texts = (None, None, *status_text(view, self.cycle_time))
         if self._texts is not None and texts != self._last_texts:
             self._texts.post(texts)

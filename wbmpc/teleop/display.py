@@ -26,7 +26,6 @@ the command, and why a command was bounded or deferred. Units: m, rad, s.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -123,6 +122,10 @@ def _rotz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+_RGBA32 = {name: np.array(rgba, dtype=np.float32) for name, rgba in RGBA.items()}
+_ZERO3, _EYE9 = np.zeros(3), np.eye(3).ravel()  # read by mjv_initGeom, never written
+
+
 class _Painter:
     """Appends geoms to a scene until it is full, counting what did not fit."""
 
@@ -130,29 +133,27 @@ class _Painter:
         self.scene = scene
         self.added = 0
         self.dropped = 0
+        self._geoms, self._room = scene.geoms, scene.maxgeom  # read once: a draw's geoms
 
     def _next(self):
-        if self.scene.ngeom >= self.scene.maxgeom:
+        n = self.scene.ngeom
+        if n >= self._room:
             self.dropped += 1
             return None
-        geom = self.scene.geoms[self.scene.ngeom]
-        self.scene.ngeom += 1
+        self.scene.ngeom = n + 1
         self.added += 1
-        return geom
+        return self._geoms[n]
 
     def shape(self, kind, size, pos, mat, colour) -> None:
         geom = self._next()
         if geom is not None:
-            rgba = np.array(RGBA[colour], dtype=np.float32)
-            mujoco.mjv_initGeom(
-                geom, kind, np.asarray(size, float), np.asarray(pos, float), mat.ravel(), rgba
-            )
+            mujoco.mjv_initGeom(geom, kind, np.asarray(size, float), np.asarray(pos, float),
+                                mat.ravel(), _RGBA32[colour])  # fmt: skip
 
     def connector(self, kind, width, start, end, colour) -> None:
         geom = self._next()
         if geom is not None:
-            rgba = np.array(RGBA[colour], dtype=np.float32)
-            mujoco.mjv_initGeom(geom, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+            mujoco.mjv_initGeom(geom, kind, _ZERO3, _ZERO3, _EYE9, _RGBA32[colour])
             a, b = np.asarray(start, float), np.asarray(end, float)
             mujoco.mjv_connector(geom, kind, width, a, b)
 
@@ -197,12 +198,24 @@ def draw_operator_display(
         a, b = polygon[k], polygon[(k + 1) % len(polygon)]
         paint.connector(line, 3.0, [*a, FLOOR], [*b, FLOOR], "polygon")
     for point, colour in ((view.zmp, "zmp"), (view.zmp_planned, "zmp_planned")):
-        if point is not None and np.all(np.isfinite(point)):
-            paint.shape(
-                mujoco.mjtGeom.mjGEOM_SPHERE, [0.02, 0, 0], [*point, FLOOR], np.eye(3), colour
-            )
+        _marker(paint, point, colour)
     _draw_ghost(paint, view, ball)
     return paint.dropped
+
+
+def draw_zmp_marker(scene: mujoco.MjvScene, zmp: tuple[float, float] | None) -> int:
+    """Append the measured ZMP's marker to ``scene`` as :func:`draw_operator_display` draws
+    it (nothing for None or a NaN); returns how many geoms did not fit (0 or 1). A live
+    viewer draws the display once per plan (``zmp=None``) and the marker every frame."""
+    paint = _Painter(scene)
+    _marker(paint, zmp, "zmp")
+    return paint.dropped
+
+
+def _marker(paint: _Painter, point, colour: str) -> None:
+    """A ZMP marker: a sphere on the floor at ``point`` (x, y), when it is finite."""
+    if point is not None and np.all(np.isfinite(point)):
+        paint.shape(mujoco.mjtGeom.mjGEOM_SPHERE, [0.02, 0, 0], [*point, FLOOR], np.eye(3), colour)
 
 
 def _draw_ghost(paint: _Painter, view: OperatorView, ball: np.ndarray) -> None:
@@ -213,10 +226,11 @@ def _draw_ghost(paint: _Painter, view: OperatorView, ball: np.ndarray) -> None:
         (_on_floor(view.com_path, 2 * FLOOR), "com_path"),
         (_on_floor(view.zmp_path, 2 * FLOOR), "zmp_path"),
     )
-    for points, colour in paths:
-        for a, b in itertools.pairwise(points):
-            if np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.any(a != b):
-                paint.connector(tube, PATH_RADIUS, a, b, colour)
+    for points, colour in paths:  # the segments between finite, distinct points
+        finite = np.isfinite(points).all(axis=1)
+        drawn = finite[:-1] & finite[1:] & (points[:-1] != points[1:]).any(axis=1)
+        for k in np.flatnonzero(drawn).tolist():
+            paint.connector(tube, PATH_RADIUS, points[k], points[k + 1], colour)
     for hand in np.asarray(view.hand_targets, float).reshape(-1, 3):
         paint.shape(mujoco.mjtGeom.mjGEOM_SPHERE, [0.03, 0, 0], hand, np.eye(3), "hand_target")
     if view.mode is None or view.asked is None or view.granted is None:
