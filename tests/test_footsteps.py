@@ -46,6 +46,20 @@ def test_feet_poses_are_feet_at_to_the_bit():
         assert poses[k].tolist() == expected, t
 
 
+def test_feet_arrays_are_feet_at_to_the_bit():
+    plan = walk(steps=4, length=0.3)
+    times = np.arange(-0.2, plan.end_time + 0.5, 0.01)
+    poses, heights, contacts = plan.feet_arrays(times)
+    swinging = 0
+    for k, t in enumerate(times.tolist()):
+        feet = plan.feet_at(t)
+        assert poses[k].tolist() == [feet.left.as_array().tolist(), feet.right.as_array().tolist()]
+        assert heights[k].tolist() == [feet.left_height, feet.right_height], t
+        assert contacts[k].tolist() == [feet.left_contact, feet.right_contact], t
+        swinging += not (feet.left_contact and feet.right_contact)
+    assert swinging > 50  # the swings were sampled
+
+
 def test_overlapping_swings_are_refused():
     a = Footstep("right", Pose2D(0.2, -0.085, 0.0), 0.5, 1.2)
     b = Footstep("left", Pose2D(0.4, 0.085, 0.0), 1.0, 1.7)

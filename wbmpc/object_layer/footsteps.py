@@ -194,17 +194,28 @@ class FootstepPlan:
         """(n, 2, 3): the left and right sole poses ``(x, y, yaw)`` of :meth:`feet_at` at
         each of ``times`` (s), by the same arithmetic (the same numbers), without the
         :class:`FeetState` of each (a cycle's ticks read only the poses)."""
-        out = np.empty((len(times), 2, 3))
+        return self.feet_arrays(times)[0]
+
+    def feet_arrays(self, times) -> tuple[FloatArray, FloatArray, np.ndarray]:
+        """:meth:`feet_at` at each of ``times`` (s) as arrays, by the same arithmetic (the
+        same numbers): the sole poses ``(x, y, yaw)`` (n, 2, 3), the heights (n, 2) m and
+        the contacts (n, 2), left then right."""
+        n = len(times)
+        poses, heights = np.empty((n, 2, 3)), np.zeros((n, 2))
+        contacts = np.ones((n, 2), dtype=bool)
         for k, t in enumerate(np.asarray(times, dtype=float).tolist()):
             left, right, swing, s = self._stance_at(t)
             if swing is not None:
                 blend = 3.0 * s**2 - 2.0 * s**3
-                if swing.side == "left":
+                j = 0 if swing.side == "left" else 1
+                if j == 0:
                     left = left.interpolate(swing.pose, blend)
                 else:
                     right = right.interpolate(swing.pose, blend)
-            out[k] = ((left.x, left.y, left.yaw), (right.x, right.y, right.yaw))
-        return out
+                heights[k, j] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
+                contacts[k, j] = False
+            poses[k] = ((left.x, left.y, left.yaw), (right.x, right.y, right.yaw))
+        return poses, heights, contacts
 
     @cached_property
     def _phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:

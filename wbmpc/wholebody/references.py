@@ -170,13 +170,11 @@ def targets_along(
     if (grasp is None) != (obj is None):
         raise InvalidProblemError("grasp", "a grasp needs an object trajectory and vice versa")
     times = np.asarray(times, dtype=float)
-    feet = [plan.feet_at(float(t)) for t in times]
-    soles = {}
-    for side in ("left", "right"):
-        poses = np.array([getattr(f, side).as_array() for f in feet])
-        heights = np.array([getattr(f, f"{side}_height") for f in feet])
-        soles[side] = _planar_poses(poses, heights)
-    contacts = np.array([(f.left_contact, f.right_contact) for f in feet])
+    poses, heights, contacts = plan.feet_arrays(times)  # feet_at's numbers at each time
+    soles = {
+        side: _planar_poses(poses[:, j].copy(), heights[:, j].copy())
+        for j, side in enumerate(("left", "right"))
+    }
     com = interp_columns(times, torso.times, torso.com[:, :3])
     yaw = np.interp(times, torso.times, torso.yaw)
     hands: tuple[FloatArray | None, FloatArray | None] = (None, None)

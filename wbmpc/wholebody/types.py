@@ -137,7 +137,15 @@ class IKTargets:
         (n, 3) CoM), checked as :meth:`__post_init__` checks one, in one pass."""
         poses = {"left_sole": left_sole, "right_sole": right_sole}
         poses |= {"left_hand": left_hand, "right_hand": right_hand}
-        poses = {k: check_pose_stack(v, k) for k, v in poses.items() if v is not None}
+        poses = {k: np.asarray(v, dtype=float) for k, v in poses.items() if v is not None}
+        shapes = {v.shape for v in poses.values()}
+        if len(shapes) != 1 or not all(v.ndim == 3 for v in poses.values()):
+            poses = {k: check_pose_stack(v, k) for k, v in poses.items()}  # names the bad one
+        try:  # all the stacks checked in one pass; a failure is named by field below
+            check_pose_stack(np.concatenate(list(poses.values())), "targets")
+        except InvalidProblemError:
+            poses = {k: check_pose_stack(v, k) for k, v in poses.items()}
+            raise
         n = len(poses["left_sole"])
         contacts = np.column_stack([left_contact, right_contact]).astype(bool)
         yaw = np.asarray(torso_yaw, dtype=float)
