@@ -36,7 +36,10 @@ from wbmpc.core.errors import (
 from wbmpc.core.numba_cache import configure as _configure_numba_cache
 from wbmpc.core.version import __version__
 
-_configure_numba_cache()  # kernels cached by their sources' hash (wbmpc.core.numba_cache)
+try:  # kernels cached by their sources' hash (wbmpc.core.numba_cache)
+    _configure_numba_cache()
+except (OSError, RuntimeError):  # no sources to read, no home: numba's own default
+    pass
 
 # A library says what happens through the ``wbmpc`` loggers and prints nothing itself;
 # the command line shows them as console lines (wbmpc.record.progress.console_logging).
