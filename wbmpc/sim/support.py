@@ -93,13 +93,34 @@ def convex_hull(points: np.ndarray, count: int, out: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def _segment_distance(px, py, ax, ay, bx, by) -> float:
+def _segment_nearest(px, py, ax, ay, bx, by) -> tuple[float, float]:
+    """The point of the segment from (ax, ay) to (bx, by) nearest to (px, py)."""
     ex, ey = bx - ax, by - ay
     length2 = ex * ex + ey * ey
     s = 0.0 if length2 <= 0.0 else ((px - ax) * ex + (py - ay) * ey) / length2
     s = min(1.0, max(0.0, s))
-    dx, dy = px - (ax + s * ex), py - (ay + s * ey)
+    return ax + s * ex, ay + s * ey
+
+
+@njit(cache=True)
+def _segment_distance(px, py, ax, ay, bx, by) -> float:
+    qx, qy = _segment_nearest(px, py, ax, ay, bx, by)
+    dx, dy = px - qx, py - qy
     return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def _edges_margin(hull, size, px, py) -> float:
+    """``min_e`` of the inward distance of (px, py) to each edge's line of the
+    counter-clockwise ``hull[:size]`` (size >= 3)."""
+    margin = math.inf
+    for e in range(size):
+        ax, ay = hull[e, 0], hull[e, 1]
+        bx, by = hull[(e + 1) % size, 0], hull[(e + 1) % size, 1]
+        ex, ey = bx - ax, by - ay
+        inside = (ex * (py - ay) - ey * (px - ax)) / math.sqrt(ex * ex + ey * ey)
+        margin = min(margin, inside)
+    return margin
 
 
 @njit(cache=True)
@@ -117,14 +138,7 @@ def hull_margin(points: np.ndarray, count: int, px: float, py: float) -> float:
         return -math.hypot(px - hull[0, 0], py - hull[0, 1])
     if size == 2:
         return -_segment_distance(px, py, hull[0, 0], hull[0, 1], hull[1, 0], hull[1, 1])
-    margin = math.inf
-    for e in range(size):
-        ax, ay = hull[e, 0], hull[e, 1]
-        bx, by = hull[(e + 1) % size, 0], hull[(e + 1) % size, 1]
-        ex, ey = bx - ax, by - ay
-        inside = (ex * (py - ay) - ey * (px - ax)) / math.sqrt(ex * ex + ey * ey)
-        margin = min(margin, inside)
-    return margin
+    return _edges_margin(hull, size, px, py)
 
 
 @njit(cache=True)
@@ -170,19 +184,15 @@ def clamp_into_hull(points: np.ndarray, count: int, px: float, py: float) -> tup
         return px, py
     hull = np.empty((count, 2))
     size = convex_hull(points, count, hull)
-    if size >= 3 and hull_margin(hull, size, px, py) >= 0.0:
+    if size >= 3 and _edges_margin(hull, size, px, py) >= 0.0:
         return px, py
     if size == 1:
         return hull[0, 0], hull[0, 1]
     best, bx, by = math.inf, px, py
     edges = size if size >= 3 else 1
     for e in range(edges):
-        ax, ay = hull[e, 0], hull[e, 1]
-        ex, ey = hull[(e + 1) % size, 0] - ax, hull[(e + 1) % size, 1] - ay
-        length2 = ex * ex + ey * ey
-        s = 0.0 if length2 <= 0.0 else ((px - ax) * ex + (py - ay) * ey) / length2
-        s = min(1.0, max(0.0, s))
-        qx, qy = ax + s * ex, ay + s * ey
+        qx, qy = _segment_nearest(px, py, hull[e, 0], hull[e, 1], hull[(e + 1) % size, 0],
+                                  hull[(e + 1) % size, 1])  # fmt: skip
         d = (px - qx) * (px - qx) + (py - qy) * (py - qy)
         if d < best:
             best, bx, by = d, qx, qy
