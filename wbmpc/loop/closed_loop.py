@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from wbmpc.core.feet import SIDES
-from wbmpc.core.geometry import Pose2D, yaw_of_quaternion
+from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
 from wbmpc.force.bound import force_bound
 from wbmpc.force.model import (
@@ -151,10 +151,11 @@ class ClosedLoop:
         )
 
     # -- measurements ------------------------------------------------------------
-    def table_pose(self, qpos: np.ndarray | None = None) -> np.ndarray:
-        """(x, y, yaw) of the table in the world (of MjData's ``qpos``, or of a copy)."""
-        qpos = self.executor.data.qpos if qpos is None else qpos
-        x, y, yaw = self._table_q  # scalars: no fancy index
+    def table_pose(self) -> np.ndarray:
+        """(x, y, yaw) of the table in the world (read every force measurement: scalars,
+        no fancy index; :meth:`table_poses` for rows of ``qpos``)."""
+        qpos = self.executor.data.qpos
+        x, y, yaw = self._table_q
         origin = self._table_origin
         return np.array([origin[0] + qpos[x], origin[1] + qpos[y], qpos[yaw]])
 
@@ -172,17 +173,16 @@ class ClosedLoop:
         """The table's pose in the plan's frame, ``D^-1 T_real`` (D: the feet drift)."""
         return self.grasp_control.drift.inverse().compose(Pose2D(*self.table_pose()))
 
-    def table_velocity(self, qvel: np.ndarray | None = None) -> np.ndarray:
-        qvel = self.executor.data.qvel if qvel is None else qvel
-        return qvel[self._table_v]  # a fancy index: a copy already
+    def table_velocity(self) -> np.ndarray:
+        return self.executor.data.qvel[self._table_v]  # a fancy index: a copy already
 
-    def robot_pose(self, qpos: np.ndarray | None = None) -> np.ndarray:
-        """(x, y, yaw) of the base in the world (of MjData's ``qpos``, or of a copy)."""
-        qpos = self.executor.data.qpos if qpos is None else qpos
-        return np.array([qpos[0], qpos[1], yaw_of_quaternion(qpos[3:7])])
+    def robot_pose(self) -> np.ndarray:
+        """(x, y, yaw) of the base in the world."""
+        return self.robot_poses(self.executor.data.qpos[None])[0]
 
     def robot_poses(self, qpos: np.ndarray) -> np.ndarray:
-        """(n, 3): :meth:`robot_pose` of each row of ``qpos`` (n, nq), the same numbers."""
+        """(n, 3): (x, y, yaw) of the base in the world of each row of ``qpos`` (n, nq): the
+        yaw of its quaternion (:func:`~wbmpc.core.geometry.yaw_of_quaternion`'s formula)."""
         w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
         yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         return np.column_stack([qpos[:, 0], qpos[:, 1], yaw])

@@ -195,19 +195,16 @@ class BalanceExecutor:
         either tick (the compiled tick does not fill :attr:`hand_wrenches`)."""
         return {s: self.sensors.hand_wrench(self.data, s) for s in SIDES}
 
-    def configuration(self, qpos: FloatArray | None = None) -> FloatArray:
-        """The simulated robot's configuration in Pinocchio's order (of ``qpos``, a copy
-        of MjData's, when given)."""
-        return self.joints.from_mujoco(self.data.qpos if qpos is None else qpos)
+    def configuration(self) -> FloatArray:
+        """The simulated robot's configuration in Pinocchio's order."""
+        return self.joints.from_mujoco(self.data.qpos)
 
-    def joint_targets(self, ctrl: FloatArray | None = None) -> FloatArray:
+    def joint_targets(self) -> FloatArray:
         """The position targets the last tick sent to the joints' servos (rad), in
         Pinocchio's joint order (``model.names[2:]``): ``q_target + dq`` of step 5, the
         grippers' from :class:`~wbmpc.sim.grasp.Grippers`. Read from MuJoCo's ``ctrl``,
-        which both ticks write (the compiled one through a view), so the two agree (of
-        ``ctrl``, a copy of MjData's, when given)."""
-        ctrl = self.data.ctrl if ctrl is None else ctrl
-        return ctrl[self.joints.ctrl_index].copy()
+        which both ticks write (the compiled one through a view), so the two agree."""
+        return self.data.ctrl[self.joints.ctrl_index].copy()
 
     def fallen(self) -> bool:
         """Base under ``fall_height`` or a body other than the soles on the floor."""

@@ -88,11 +88,8 @@ class JointMap:
         qpos[self.qpos_index] = q[7:]
 
     def from_mujoco(self, qpos: np.ndarray) -> np.ndarray:
-        q = np.empty(7 + len(self.names))
-        q[0:3] = qpos[0:3]
-        q[3:7] = (qpos[4], qpos[5], qpos[6], qpos[3])
-        q[7:] = qpos[self.qpos_index]
-        return q
+        """Pinocchio's ``q`` of MuJoCo's ``qpos`` (xyzw quaternion, the joints reordered)."""
+        return self.rows_from_mujoco(np.asarray(qpos)[None])[0]
 
     def rows_from_mujoco(self, qpos: np.ndarray) -> np.ndarray:
         """(n, nq): :meth:`from_mujoco` of each row of ``qpos`` (n, MuJoCo's nq)."""
