@@ -76,12 +76,17 @@ def steady_allocator(threshold: int = MMAP_THRESHOLD) -> bool:
     return mallopt is not None and bool(mallopt(M_MMAP_THRESHOLD, int(threshold)))
 
 
-@contextmanager
-def frozen_heap() -> Iterator[None]:
-    """Collect, then freeze every object alive now for the block; unfreeze after it (the
-    module doc). Frozen objects are neither traversed nor freed by the collector."""
+def freeze_heap() -> None:
+    """Collect, then freeze every object alive now (the module doc): frozen objects are
+    neither traversed nor freed by the collector until :func:`gc.unfreeze`."""
     gc.collect()
     gc.freeze()
+
+
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """:func:`freeze_heap` for the block; unfrozen after it however it ends."""
+    freeze_heap()
     try:
         yield
     finally:

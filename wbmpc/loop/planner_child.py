@@ -66,7 +66,7 @@ def take_prestarted() -> tuple[mp.process.BaseProcess, Connection] | None:
 
 def serve(conn: Connection) -> None:
     """The child's loop: configure, initial, cycle, close (see ProcessPlanner)."""
-    from wbmpc.core.memory import steady_allocator
+    from wbmpc.core.memory import freeze_heap, steady_allocator
     from wbmpc.loop.planner_setup import build_planner
     from wbmpc.planning.cycle import lean_state, plan_cycle
 
@@ -102,8 +102,7 @@ def serve(conn: Connection) -> None:
                 epoch, planner = message[1], None
                 plans.clear()
                 planner = build_planner(*message[2:])
-                gc.collect()  # then frozen: no full collection traverses the set-up again
-                gc.freeze()  # (wbmpc.core.memory.frozen_heap, in the loop's process)
+                freeze_heap()  # no full collection traverses the set-up again (as the loop)
                 conn.send((epoch, "ok", planner.command_period, planner.planning_delay))
             elif kind == "initial":
                 _, teleop, measured = message
