@@ -123,11 +123,9 @@ class TraceSampler:
             plan = state.plan
             t = times[row] = float(samples.times[i])
             if plan.grasp is not None and grasped:  # the table's error from its plan, world
-                px, py = samples.object_poses[i, :2].tolist()
-                c, s = math.cos(drift.yaw), math.sin(drift.yaw)  # the plan's point, drifted
-                dx = float(tables[row, 0]) - (c * px - s * py + drift.x)
-                dy = float(tables[row, 1]) - (s * px + c * py + drift.y)
-                loop.record.path_errors.append(math.sqrt(dx * dx + dy * dy))
+                target = drift.transform_points(samples.object_poses[i, :2])[0]  # plan -> world
+                error = tables[row, :2] - target
+                loop.record.path_errors.append(math.sqrt(float(error @ error)))
             modes[row] = self._mode_index(plan.mode)
             if command is not None:
                 axes[row] = command.axes
