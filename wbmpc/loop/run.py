@@ -47,6 +47,7 @@ from wbmpc.sim.compiled import prepare_kernel
 from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import ScriptSource
 from wbmpc.torso_layer.kernels import compile_notice as torso_compile_notice
+from wbmpc.torso_layer.kernels import warm_up as warm_torso_kernels
 from wbmpc.wholebody.compiled_ik import compile_notice as ik_compile_notice
 
 
@@ -178,6 +179,9 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     for notice in filter(None, notices):  # the planner's: in its process, beside the loop's
         say(notice)
     loop = ClosedLoop(scenario, settings, source)
+    if settings.planner == "process" and torso_compile_notice() is not None:
+        warm_torso_kernels()  # here, while the planner's process compiles its IK (a first
+        # run): that process finds them in numba's cache when it builds its torso layer
     if settings.tick == "compiled":  # while a planner process builds its planner
         prepare_kernel(say if settings.progress else None)
     teleop = loop.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
