@@ -11,6 +11,7 @@ from wbmpc.force.evaluation import replay_prediction_error
 from wbmpc.force.files import load_force_model, model_path, save_force_model
 from wbmpc.force.fit import SampleScreen, fit_friction, solve_eq8
 from wbmpc.force.model import (
+    HOLD_FILTER,
     FrictionForceModel,
     FrictionParams,
     PlannedMotion,
@@ -300,10 +301,44 @@ def test_factory():
         make_force_model("reactive", forgetting_time=5.0)
 
 
+def test_a_still_tables_held_push_is_the_push_filtered_not_the_last_reading():
+    """One 10 ms reading of a still table swings by hundreds of newtons (push_pull at 50
+    ms: +175 N between -48 and +2 N); the plan holds the push filtered over HOLD_FILTER."""
+    still, rest = np.zeros(3), PlannedMotion(np.array([0.0]), np.zeros((1, 3)))
+    model = FrictionForceModel(TRUE).observe(WrenchSample(time=0.0, velocity=still,
+                                                          force=[40.0, 0.0]))  # fmt: skip
+    assert model.predict(rest).force[0, 0] == pytest.approx(40.0)  # the first: as read
+    for k in range(1, 101):  # 1 s of 60 N, a sample every 10 ms
+        model = model.observe(WrenchSample(time=0.01 * k, velocity=still, force=[60.0, 0.0]))
+    share = 0.01 / HOLD_FILTER  # one sample of a first-order filter
+    held = 60.0 - 20.0 * (1.0 - share) ** 100
+    assert model.predict(rest).force[0, 0] == pytest.approx(held, rel=1e-9)
+    swing = WrenchSample(time=1.01, velocity=still, force=[-300.0, 0.0])
+    swung = model.observe(swing)
+    assert swung.predict(rest).force[0, 0] == pytest.approx(held + share * (-300.0 - held))
+    assert swung.predict(rest, swing).force[0, 0] == pytest.approx(-300.0)  # passed: as is
+    assert FrictionForceModel(TRUE, latest=swing).predict(rest).force[0, 0] == -300.0
+    # moving, the residual is the latest reading's lateral part, as before
+    v = np.array([0.1, 0.0, 0.0])
+    moving = swung.observe(WrenchSample(time=1.02, velocity=v, force=[50.0, 10.0]))
+    ahead = moving.predict(PlannedMotion(np.array([0.0]), v[None, :])).force[0]
+    np.testing.assert_allclose(ahead, [TRUE.viscous * 0.1 + TRUE.coulomb, 10.0], atol=1e-9)
+    # released and grasped again, the hold starts over from the new grip's reading
+    free = moving.observe(WrenchSample(time=1.03, velocity=still, force=[0.0, 0.0],
+                                       in_contact=False))  # fmt: skip
+    again = free.observe(WrenchSample(time=1.04, velocity=still, force=[25.0, 5.0]))
+    np.testing.assert_allclose(again.predict(rest).force[0], [25.0, 5.0])
+
+
 def test_save_load_round_trip_is_identical(tmp_path):
     friction = FrictionForceModel(fit_friction(push_pull(TRUE, 5.0)).params)
     path = save_force_model(friction, model_path(tmp_path, "table-55kg"), "table-55kg")
     assert load_force_model(path, "table-55kg") == friction
+    fed = feed(friction, push_pull(TRUE, 1.0))
+    assert fed.push_hold is not None
+    save_force_model(fed, tmp_path / "fed.json", "table-55kg")
+    loaded = load_force_model(tmp_path / "fed.json")
+    assert loaded.push_hold == fed.push_hold and loaded.params == fed.params
     online = feed(OnlineForceModel.start(), push_pull(TRUE, 5.0) + bad_samples(5.0))
     assert online.translation.pending  # mid-spike: everything, transient state included
     save_force_model(online, tmp_path / "online.json", "table-55kg")

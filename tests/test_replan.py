@@ -119,11 +119,12 @@ def test_the_torso_state_between_samples_is_the_constant_jerk_carried_exactly(pu
 
 def test_a_planning_delay_starts_the_new_horizon_that_long_after_now(push):
     scenario, planner, state = push
-    late = Planner(planner.robot, planner.layer, planning_delay=0.03)
-    assert late.planning_delay == 0.03 and late.command_period == planner.command_period
-    new, report = late.step(state, scenario.command_at(0.0), 0.0)
-    assert report.accepted, report.reasons
-    assert new.start == pytest.approx(0.03) and new.torso.times[0] == pytest.approx(0.03)
+    for delay in (0.03, 0.02):  # 0.02: 0.4 of the QP's period, off its grid and below half
+        late = Planner(planner.robot, planner.layer, planning_delay=delay)
+        assert late.planning_delay == delay and late.command_period == planner.command_period
+        new, report = late.step(state, scenario.command_at(0.0), 0.0)
+        assert report.accepted, report.reasons
+        assert new.start == pytest.approx(delay) and new.torso.times[0] == pytest.approx(delay)
     with pytest.raises(Exception, match="planning_delay"):
         Planner(planner.robot, planner.layer, planning_delay=0.2)
 

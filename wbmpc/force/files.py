@@ -8,6 +8,8 @@ The file, SI units as in :mod:`wbmpc.force.model`::
      "params": {"viscous": c, "coulomb": b, "rot_viscous": c_ω, "rot_coulomb": b_ω,
                 "min_speed": ..., "min_rate": ...},      # online: the prior
      "latest": null | {"time", "velocity": [3], "force": [2], "torque", "in_contact"},
+     # friction only: the push held for a still table (absent from older files)
+     "push_hold": null | [2],
      # online only:
      "settings": {OnlineSettings fields, "screen": {SampleScreen fields}},
      "translation": {RLSChannel fields}, "rotation": {...},
@@ -73,7 +75,9 @@ def save_force_model(model: ForceModel, path: str | Path, object_name: str) -> P
     """Write ``model`` (friction or online) for ``object_name``; returns the path."""
     doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "object": object_name}
     if isinstance(model, FrictionForceModel):
-        doc.update(kind="friction", params=asdict(model.params), latest=_sample(model.latest))
+        hold = None if model.push_hold is None else list(model.push_hold)
+        doc.update(kind="friction", params=asdict(model.params), latest=_sample(model.latest),
+                   push_hold=hold)  # fmt: skip
     elif isinstance(model, OnlineForceModel):
         doc.update(
             kind="online",
@@ -226,6 +230,7 @@ class FrictionDocument(_Document):
     """A fitted friction model (``kind = "friction"``)."""
 
     kind: Literal["friction"]
+    push_hold: tuple[float, float] | None = None
 
 
 class OnlineDocument(_Document):
@@ -263,7 +268,8 @@ def load_force_model(path: str | Path, object_name: str | None = None) -> ForceM
     params = build(FrictionParams, doc.params, "params")
     latest = None if doc.latest is None else build(WrenchSample, doc.latest, "latest")
     if isinstance(doc, FrictionDocument):
-        return FrictionForceModel(params, latest)
+        hold = None if doc.push_hold is None else tuple(doc.push_hold)
+        return FrictionForceModel(params, latest, hold)
     screen = build(SampleScreen, doc.settings.screen, "settings.screen")
     settings = build(OnlineSettings, doc.settings, "settings", screen=screen)
     run = doc.run

@@ -19,9 +19,10 @@ Conventions, stated once (SI units: m, s, rad, N, N m):
   Coulomb friction plus any constant sensor bias along the motion.
 * Lateral forces (along ``n``, ``t`` turned by +90°) are not modelled: the
   lateral part of the latest measured residual is held, in the world frame,
-  over the horizon (handled reactively). The robot pulls the object sideways
-  only when the plan moves the centre sideways, e.g. rotating about a point
-  that is not the centre.
+  over the horizon (handled reactively). A still table has no direction to split
+  the residual by: all of its push is held, filtered over :data:`HOLD_FILTER` s.
+  The robot pulls the object sideways only when the plan moves the centre
+  sideways, e.g. rotating about a point that is not the centre.
 * A torque reaches the hands as a couple (:func:`hand_forces`), so it changes
   each hand's force but never the net force the torso layer balances.
 
@@ -45,6 +46,20 @@ from wbmpc.core.geometry import FloatArray, interp_columns
 
 if TYPE_CHECKING:
     from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
+
+
+#: s: a still table's push held over the plan (its reactive residual) is the push filtered
+#: over this, the paper's Δt (its reactive baseline held a reading for 0.15 s)
+HOLD_FILTER = 0.15
+
+
+def low_pass(
+    mean: tuple[float, float], sample: tuple[float, float], step: float, period: float
+) -> tuple[float, float]:
+    """``mean`` moved towards ``sample`` by the share ``min(step / period, 1)`` (a
+    first-order filter over ``period`` s, sampled every ``step`` s)."""
+    gain = min(step / period, 1.0)
+    return (mean[0] + gain * (sample[0] - mean[0]), mean[1] + gain * (sample[1] - mean[1]))
 
 
 def _vector(name: str, value: object, shape: tuple[int, ...], *, finite: bool = True) -> FloatArray:
@@ -345,14 +360,45 @@ def friction_prediction(
 
 @dataclass(frozen=True)
 class FrictionForceModel(ForceModel):
-    """The learned viscous friction model (Eq. 8) with reactive lateral forces."""
+    """The learned viscous friction model (Eq. 8) with reactive lateral forces.
+
+    ``push_hold`` (N) is the measured push filtered over :data:`HOLD_FILTER` s
+    (:meth:`observe`; None until a sample is observed, or from a file that has none):
+    what a still table's residual holds over the plan, not the one 10 ms reading
+    taken before the request. Held from plan to plan, that reading made the plan's
+    push a sampled integrator of the hands' Eq. 9 push, one step per cycle: at Δt =
+    50 ms with a 30 ms planning delay, push_pull's table, still as it reversed,
+    read +175 N for one sample between -48 and +2 N; the plan held it, its ZMP moved
+    20 cm back at once, the hands pulled 250 N and the robot fell.
+    """
 
     params: FrictionParams = FrictionParams()
     latest: WrenchSample | None = None
+    push_hold: tuple[float, float] | None = None
     name: ClassVar[str] = "friction"
 
+    def observe(self, sample: WrenchSample) -> FrictionForceModel:
+        """The model after ``sample`` (a non-finite or older one is ignored). The held
+        push restarts from the sample's own when nothing was held in contact before."""
+        last = self.latest
+        if not sample.finite or (last is not None and sample.time <= last.time):
+            return self
+        force = (float(sample.force[0]), float(sample.force[1]))
+        if self.push_hold is None or last is None or not last.in_contact:
+            hold = force
+        else:
+            hold = low_pass(self.push_hold, force, min(sample.time - last.time, 1.0), HOLD_FILTER)
+        return replace(self, latest=sample, push_hold=hold)
+
     def predict(self, motion: PlannedMotion, measured: WrenchSample | None = None):
-        return friction_prediction(self.params, motion, self._measured(measured))
+        own = measured is None
+        measured = self._measured(measured)
+        still = measured is not None and math.hypot(*measured.velocity[:2].tolist()) < (
+            self.params.min_speed
+        )
+        if own and still and self.push_hold is not None:
+            measured = replace(measured, force=np.array(self.push_hold, dtype=float))
+        return friction_prediction(self.params, motion, measured)
 
     def law_force(self, motion: PlannedMotion) -> FloatArray:
         return friction_prediction(self.params, motion, None).force

@@ -68,6 +68,7 @@ import numpy as np
 
 from wbmpc.core.geometry import FloatArray
 from wbmpc.force.model import (
+    HOLD_FILTER,
     ForceModel,
     ForcePrediction,
     FrictionParams,
@@ -75,6 +76,7 @@ from wbmpc.force.model import (
     ReactiveForceModel,
     WrenchSample,
     friction_prediction,
+    low_pass,
 )
 from wbmpc.force.rls import OnlineSettings, RLSChannel
 
@@ -82,18 +84,6 @@ PUSH_FILTER = 0.05  # s: the push a stall is judged on is filtered over this
 #: s: ``push_slow`` is the push filtered over this (the gait's 1-3 Hz ripple mostly out):
 #: what :func:`wbmpc.force.bound.force_bound` judges a push at the balance's limit on
 SLOW_FILTER = 0.3
-#: s: a still table's push held over the plan (its reactive residual) is the push filtered
-#: over this, the paper's Δt (its reactive baseline held a reading for 0.15 s)
-HOLD_FILTER = 0.15
-
-
-def _low_pass(
-    mean: tuple[float, float], sample: tuple[float, float], step: float, period: float
-) -> tuple[float, float]:
-    """``mean`` moved towards ``sample`` by the share ``min(step / period, 1)`` (a
-    first-order filter over ``period`` s, sampled every ``step`` s)."""
-    gain = min(step / period, 1.0)
-    return (mean[0] + gain * (sample[0] - mean[0]), mean[1] + gain * (sample[1] - mean[1]))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -259,10 +249,10 @@ class OnlineForceModel(ForceModel):
         force, last = self.track_force, self.stall_time
         dt = 0.0 if last is None else min(max(sample.time - last, 0.0), s.track_time)
         step = 0.0 if self.last_time is None else min(max(sample.time - self.last_time, 0.0), 1.0)
-        mean = _low_pass(self.push_mean, (fx, fy), step, PUSH_FILTER)
+        mean = low_pass(self.push_mean, (fx, fy), step, PUSH_FILTER)
         push = math.hypot(*mean)  # the push filtered over ~PUSH_FILTER: no ripple
-        slow = _low_pass(self.push_slow, (fx, fy), step, SLOW_FILTER)
-        hold = _low_pass(self.push_hold, (fx, fy), step, HOLD_FILTER)
+        slow = low_pass(self.push_slow, (fx, fy), step, SLOW_FILTER)
+        hold = low_pass(self.push_hold, (fx, fy), step, HOLD_FILTER)
         keep = {"stall_time": None, "stall_since": None, "push_mean": mean,
                 "push_slow": slow, "push_hold": hold}  # fmt: skip
         if speed < s.stall_speed:

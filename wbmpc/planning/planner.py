@@ -219,8 +219,16 @@ class Planner:
                              lambda s: tolerable(s, self.ik.settings))  # fmt: skip
 
     def covers(self, state: PlanState, t: float) -> bool:
-        """``state``'s horizon holds ``t`` and a sample after it (a plan can start there)."""
-        return 0 < round((t - state.torso.times[0]) / self.period) < state.torso.times.size
+        """``state``'s horizon holds ``t`` after its first sample, and a sample after it or
+        ``t`` on its last (a plan can start there). Off the QP grid (a planning delay that
+        is not a multiple of the QP period) ``t`` only has to lie between two samples: a
+        20 ms delay's first plan, 0.4 of a 50 ms period after the initial horizon's start,
+        was refused by a rounded index."""
+        offset = (t - state.torso.times[0]) / self.period
+        k = round(offset)
+        if abs(offset - k) < 1e-6:
+            return 0 < k < state.torso.times.size
+        return 0.0 < offset < state.torso.times.size - 1
 
     def _horizon(self, state, teleop, plan, cycle, now, begin, solver, tolerate=None):
         """The torso and joint horizons of ``plan`` from ``now + planning_delay``, continuing
