@@ -11,10 +11,13 @@ to the wall clock: once headless (``viewer=False``) and once with the MuJoCo vie
 the operator display open (needs a display: under Xvfb it renders with Mesa's software
 rasteriser, llvmpipe). A paced session runs at real time when it keeps up, so its
 headroom is the real-time factor it would reach without its sleeps:
-``unpaced_real_time_factor = sim_time_s / (wall_time_s - slept_s)`` (issue 13's target
-with the viewer open: >= 1.5). Writes ``DIR/results.json``::
+``unpaced_real_time_factor = sim_time_s / (wall_time_s - slept_s - viewer_opening_s)``
+(issue 13's target with the viewer open: >= 1.5); ``slept_s`` counts a sleep's late
+wake-up, ``viewer_opening_s`` is the window's opening (before the first cycle, start-up
+like the set-up). Writes ``DIR/results.json``::
 
-    {"cases": [{"name", "viewer", "unpaced_real_time_factor", "real_time_factor",
+    {"cases": [{"name", "viewer", "unpaced_real_time_factor", "viewer_opening_s",
+                "real_time_factor",
                 "behind_real_time_s", "real_time_slips", "replans_abandoned",
                 "replan_ms_median", "replan_ms_p99", "fell", ...}],
      "display", "gl", "cpus", "affinity", "load_average"}
@@ -49,6 +52,7 @@ KEYS = (
     "sim_time_s",
     "wall_time_s",
     "slept_s",
+    "viewer_opening_s",
 )
 
 
@@ -73,14 +77,15 @@ def markdown(doc: dict) -> str:
         "# Live teleop headroom\n",
         doc["note"],
         "",
-        "| case | unpaced RTF | paced RTF | behind s | slips | abandoned | replan p50 ms "
-        "| p99 ms | tick p50 ms | fell |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| case | unpaced RTF | window opening s | paced RTF | behind s | slips | abandoned "
+        "| replan p50 ms | p99 ms | tick p50 ms | fell |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in doc["cases"]:
         lines.append(
             f"| {c['name']} | {c['unpaced_real_time_factor']:.2f} | "
-            f"{c['real_time_factor']:.2f} | {c['behind_real_time_s']:.2f} | "
+            f"{c['viewer_opening_s'] or 0.0:.2f} | {c['real_time_factor']:.2f} | "
+            f"{c['behind_real_time_s']:.2f} | "
             f"{c['real_time_slips']} | {c['replans_abandoned']} | {c['replan_ms_median']:.1f} | "
             f"{c['replan_ms_p99']:.1f} | {c['tick_ms_median']:.3f} | {c['fell']} |"
         )

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import threading
+import time
 
 import mujoco
 import pytest
@@ -214,10 +215,49 @@ def test_a_plan_is_waited_for_until_the_clock_reaches_its_deadline():
     assert not pacer.wait(0.09, arrives_after(0.001)) and asked[-1] == 0.0
 
 
-def test_the_unpaced_factor_leaves_the_sleeps_out():
+def test_the_unpaced_factor_leaves_the_sleeps_and_the_windows_opening_out():
     summary = {"sim_time_s": 3.0, "wall_time_s": 3.2}  # paced: a little behind
     assert unpaced_factor(summary, slept_s=2.2) == pytest.approx(3.0)
+    assert unpaced_factor(summary, slept_s=2.2, opening_s=0.2) == pytest.approx(3.75)
     assert math.isnan(unpaced_factor(summary, slept_s=3.2))
+
+
+def test_a_late_wake_up_counts_as_sleep():
+    """The headroom is the loop's busy time: a sleep that ends late (the scheduler) was
+    idle too, not the loop's work."""
+    wall = [0.0]
+
+    def sleep(s):
+        wall[0] += s + 0.004  # woken 4 ms late
+
+    pacer = RealTimePacer(clock_fn=lambda: wall[0], sleep=sleep)
+    pacer.pace(0.0)
+    pacer.pace(0.1)
+    assert pacer.slept_s == pytest.approx(0.104)
+
+
+def test_the_viewer_opens_before_the_first_cycle_and_its_opening_is_timed():
+    """Opened at the first cycle, the window's 0.9 s (Xvfb) put a session behind real
+    time at once (a slip); now it opens in on_start, before the pacer's clock starts."""
+    from types import SimpleNamespace
+
+    from wbmpc.loop.teleop_session import LiveViewer
+
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody></mujoco>"
+    )
+    loop = SimpleNamespace(scene=SimpleNamespace(model=model),
+                           executor=SimpleNamespace(data=mujoco.MjData(model)))  # fmt: skip
+
+    def launch(model, data, key_callback):
+        time.sleep(0.02)  # a window that takes a while to open
+        return FakeViewer(model, data, key_callback, frames=1)
+
+    viewer = LiveViewer(launch=launch)
+    viewer.on_start(loop)
+    assert isinstance(viewer.handle, FakeViewer) and viewer.opening_s >= 0.02
+    assert viewer.pacer.slips == 0 and viewer.pacer.slept_s == 0.0  # no clock started yet
+    viewer.close()
 
 
 def test_ctrl_c_asks_the_run_to_stop_after_the_cycle():

@@ -231,6 +231,8 @@ class Runner:
         self._landings(state, start, (last - first) * control)
         model = loop.robot.model if self.settings.tick == "compiled" else None
         plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first, model)
+        if plan.compiled is not None and self.compiled is not None:
+            self.compiled.use(plan.compiled)  # the kernel on the cycle's arrays, before its ticks
         if self._latency_open is not None:  # the first tick of the plan just taken
             self._close_latency(start)
         n = last - first

@@ -120,7 +120,7 @@ class RealTimePacer:
         self.lag = max(0.0, -ahead)
         if ahead > 0.0:
             self._sleep(ahead)
-            self.slept_s += ahead
+            self.slept_s += max(ahead, self._clock() - now)  # woken late: idle too
         elif -ahead > self.slack:
             self.behind_s += -ahead
             self.slips += 1
@@ -148,10 +148,11 @@ class RealTimePacer:
         return answered
 
 
-def unpaced_factor(summary: dict, slept_s: float) -> float:
-    """``sim_time_s / (wall_time_s - slept_s)``: the real-time factor of a paced session
-    without its sleeps (NaN when nothing was timed)."""
-    busy = summary["wall_time_s"] - slept_s
+def unpaced_factor(summary: dict, slept_s: float, opening_s: float = 0.0) -> float:
+    """``sim_time_s / (wall_time_s - slept_s - opening_s)``: the real-time factor of a
+    paced session without its sleeps and without the viewer's opening (``opening_s``, a
+    start-up before the pacer's clock starts), NaN when nothing was timed."""
+    busy = summary["wall_time_s"] - slept_s - opening_s
     return summary["sim_time_s"] / busy if busy > 0.0 else float("nan")
 
 
@@ -210,24 +211,36 @@ class LiveViewer(Paced):
         self._behind = BehindWarning()
         self._drawn: OperatorView | None = None  # the view the user scene shows
         self._static_geoms = 0  # its geoms before the measured ZMP's marker
+        self.opening_s = 0.0  # s of wall time the window took to open (on_start)
+
+    def on_start(self, loop) -> None:
+        """Open the window before the first cycle, so before the pacer's clock starts:
+        opening it (0.9 s under Xvfb) no longer puts the session behind real time at
+        once; :attr:`opening_s` is that time, start-up rather than headroom."""
+        self._open(loop)
+
+    def _open(self, loop) -> None:
+        begin = clock.perf_counter()
+        before = set(threading.enumerate())
+        try:
+            self.handle = self._launch(loop.scene.model, loop.executor.data, self.key_callback)
+        except Exception as exc:  # GLFW and the GL driver raise their own types
+            raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
+                                                 "any")) from exc  # fmt: skip
+        self._viewer_threads = [t for t in threading.enumerate() if t not in before]
+        for thread in self._viewer_threads:
+            lower_priority(thread)
+        _follow_robot(self.handle, loop.scene.model)
+        if hasattr(self.handle, "set_texts"):  # not in older MuJoCo releases
+            self._texts = TextPoster(self.handle)
+            lower_priority(self._texts.thread)  # its waits for a frame spin (TEXT_PERIOD)
+        self.opening_s = clock.perf_counter() - begin
 
     def on_cycle(self, event: CycleEvent) -> bool:
         from wbmpc.teleop.view import view_of
 
-        if self.handle is None:
-            data = event.loop.executor.data
-            before = set(threading.enumerate())
-            try:
-                self.handle = self._launch(event.loop.scene.model, data, self.key_callback)
-            except Exception as exc:  # GLFW and the GL driver raise their own types
-                raise TeleopError(no_display_message(f"the viewer failed to open ({exc})",
-                                                     "any")) from exc  # fmt: skip
-            self._viewer_threads = [t for t in threading.enumerate() if t not in before]
-            for thread in self._viewer_threads:
-                lower_priority(thread)
-            _follow_robot(self.handle, event.loop.scene.model)
-            if hasattr(self.handle, "set_texts"):  # not in older MuJoCo releases
-                self._texts = TextPoster(self.handle)
+        if self.handle is None:  # a runner that did not call on_start
+            self._open(event.loop)
         if self.stop.is_set() or not self.handle.is_running():
             return False
         view = view_of(event)
@@ -428,6 +441,7 @@ def teleop(
         recorded.close()
         if isinstance(watcher, LiveViewer):
             watcher.close()
+    opening = watcher.opening_s if isinstance(watcher, LiveViewer) else 0.0
     summary["teleop"] = {
         "source": live.name,
         "recording": str(record),
@@ -436,7 +450,8 @@ def teleop(
         "behind_real_time_s": watcher.pacer.behind_s,
         "real_time_slips": watcher.pacer.slips,
         "slept_s": watcher.pacer.slept_s,
-        "unpaced_real_time_factor": unpaced_factor(summary, watcher.pacer.slept_s),
+        "viewer_opening_s": opening,
+        "unpaced_real_time_factor": unpaced_factor(summary, watcher.pacer.slept_s, opening),
         "rumble_calls": feel[0].calls if feel else 0,
         "dataset": str(dataset) if dataset is not None else None,
     }

@@ -220,7 +220,7 @@ class CompiledExecutor:
         self._maps: CorrectionMaps | None = None
         self._nq, self._nv = nq, nv
         # The kernel's arrays by address: these never move (written in place only), nor
-        # do MjData's buffers while ``data`` lives; a cycle's are set by _use.
+        # do MjData's buffers while ``data`` lives; a cycle's are set by use.
         d, addr = self.data, np.zeros(a.A_SIZE, dtype=np.int64)
         arrays = [(a.A_S, self.S, False), (a.A_M, self.M, True), (a.A_P, self.P, False),
                   (a.A_IND, self.ind, True), (a.A_REC, self.rec, False),
@@ -329,8 +329,9 @@ class CompiledExecutor:
         for n, side in enumerate(SIDES):
             self.S[k.S_CORRECTION + 3 * n : k.S_CORRECTION + 3 * n + 3] = correction[side]
 
-    def _use(self, cycle: CycleArrays) -> None:
-        """Point the kernel at ``cycle``'s arrays (kept referenced while in use)."""
+    def use(self, cycle: CycleArrays) -> None:
+        """Point the kernel at ``cycle``'s arrays (kept referenced while in use): cycle
+        work, done by the runner before the cycle's first tick (else by that tick)."""
         for array in (cycle.rows, cycle.polygons, cycle.q, cycle.measured):
             if not (array.flags.c_contiguous and array.dtype == np.float64):
                 raise ValueError("the cycle's arrays must be contiguous float64")
@@ -350,7 +351,7 @@ class CompiledExecutor:
         when the tick was executed; :attr:`grasp_before` is then the grippers' states
         before it where it changed one (``executor.grasp.state``), else None."""
         if cycle is not self._cycle:
-            self._use(cycle)
+            self.use(cycle)
         if not 0 <= i < self._ticks:
             raise IndexError(f"tick {i} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
