@@ -1,6 +1,6 @@
 """The loop's health on the operator display: a warning while the loop falls behind real time.
 
-A live session is paced to the wall clock (:class:`wbmpc.loop.teleop_session.RealTimePacer`).
+A live session is paced to the wall clock (:class:`wbmpc.loop.pacing.RealTimePacer`).
 When a stretch of the loop runs slower than real time the pacer lets the lost time go at
 once (it re-anchors), so "late right now" lasts a single frame: too short to read.
 :class:`BehindWarning` holds the note on the display for :data:`HOLD` s of simulated time
