@@ -318,11 +318,15 @@ def test_a_still_tables_held_push_is_the_push_filtered_not_the_last_reading():
     assert swung.predict(rest).force[0, 0] == pytest.approx(held + share * (-300.0 - held))
     assert swung.predict(rest, swing).force[0, 0] == pytest.approx(-300.0)  # passed: as is
     assert FrictionForceModel(TRUE, latest=swing).predict(rest).force[0, 0] == -300.0
-    # moving, the residual is the latest reading's lateral part, as before
+    # moving, the residual is the filtered push's lateral part: a spike is not held
     v = np.array([0.1, 0.0, 0.0])
-    moving = swung.observe(WrenchSample(time=1.02, velocity=v, force=[50.0, 10.0]))
+    moving = swung.observe(WrenchSample(time=1.02, velocity=v, force=[50.0, -420.0]))
+    held_y = moving.push_hold[1]
+    assert held_y == pytest.approx(swung.push_hold[1] + share * (-420.0 - swung.push_hold[1]))
     ahead = moving.predict(PlannedMotion(np.array([0.0]), v[None, :])).force[0]
-    np.testing.assert_allclose(ahead, [TRUE.viscous * 0.1 + TRUE.coulomb, 10.0], atol=1e-9)
+    np.testing.assert_allclose(ahead, [TRUE.viscous * 0.1 + TRUE.coulomb, held_y], atol=1e-9)
+    raw = moving.predict(PlannedMotion(np.array([0.0]), v[None, :]), moving.latest).force[0]
+    assert raw[1] == pytest.approx(-420.0)  # a reading passed in is taken as it is
     # released and grasped again, the hold starts over from the new grip's reading
     free = moving.observe(WrenchSample(time=1.03, velocity=still, force=[0.0, 0.0],
                                        in_contact=False))  # fmt: skip

@@ -364,12 +364,16 @@ class FrictionForceModel(ForceModel):
 
     ``push_hold`` (N) is the measured push filtered over :data:`HOLD_FILTER` s
     (:meth:`observe`; None until a sample is observed, or from a file that has none):
-    what a still table's residual holds over the plan, not the one 10 ms reading
-    taken before the request. Held from plan to plan, that reading made the plan's
-    push a sampled integrator of the hands' Eq. 9 push, one step per cycle: at Δt =
-    50 ms with a 30 ms planning delay, push_pull's table, still as it reversed,
-    read +175 N for one sample between -48 and +2 N; the plan held it, its ZMP moved
-    20 cm back at once, the hands pulled 250 N and the robot fell.
+    the residual held over the plan is taken from it (a moving table's lateral part,
+    a still table's whole push), not from the one 10 ms reading before the request.
+    Held from plan to plan, that reading made the plan's push a sampled integrator of
+    the hands' Eq. 9 push, one step per cycle, and held a spike for 2 s: at Δt = 50 ms
+    with a 30 ms planning delay push_pull's table, still as it reversed, read +175 N
+    once between -48 and +2 N; the plan's ZMP moved 20 cm back at once and the robot
+    fell. Turning at 50 ms, a -420 N reading of a table moving at 4 cm/s (its filtered
+    push: 8 N) put 310 N of lateral force over a plan: its torso QP needed 0.31 m of
+    slack and the IK missed the horizon's end, and each such rejection halved the
+    stick's velocity (rotate 0.58 and sideways 1.56 instead of 0.92 and 0.99).
     """
 
     params: FrictionParams = FrictionParams()
@@ -393,10 +397,7 @@ class FrictionForceModel(ForceModel):
     def predict(self, motion: PlannedMotion, measured: WrenchSample | None = None):
         own = measured is None
         measured = self._measured(measured)
-        still = measured is not None and math.hypot(*measured.velocity[:2].tolist()) < (
-            self.params.min_speed
-        )
-        if own and still and self.push_hold is not None:
+        if own and measured is not None and self.push_hold is not None:
             measured = replace(measured, force=np.array(self.push_hold, dtype=float))
         return friction_prediction(self.params, motion, measured)
 
