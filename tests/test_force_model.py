@@ -301,37 +301,37 @@ def test_factory():
         make_force_model("reactive", forgetting_time=5.0)
 
 
-def test_a_still_tables_held_push_is_the_push_filtered_not_the_last_reading():
-    """One 10 ms reading of a still table swings by hundreds of newtons (push_pull at 50
-    ms: +175 N between -48 and +2 N); the plan holds the push filtered over HOLD_FILTER."""
+def test_a_moving_tables_lateral_residual_is_the_filtered_push_a_still_ones_the_reading():
+    """One 10 ms reading swings by hundreds of newtons (turning at 50 ms: -420 N where the
+    filtered push was 8 N): a moving table's lateral residual, held over the whole plan,
+    comes from the push filtered over HOLD_FILTER. A still table's push is the latest
+    reading (its integrator ramps a jammed table's push to the limit: the jam detector)."""
     still, rest = np.zeros(3), PlannedMotion(np.array([0.0]), np.zeros((1, 3)))
-    model = FrictionForceModel(TRUE).observe(WrenchSample(time=0.0, velocity=still,
-                                                          force=[40.0, 0.0]))  # fmt: skip
-    assert model.predict(rest).force[0, 0] == pytest.approx(40.0)  # the first: as read
-    for k in range(1, 101):  # 1 s of 60 N, a sample every 10 ms
-        model = model.observe(WrenchSample(time=0.01 * k, velocity=still, force=[60.0, 0.0]))
-    share = 0.01 / HOLD_FILTER  # one sample of a first-order filter
-    held = 60.0 - 20.0 * (1.0 - share) ** 100
-    assert model.predict(rest).force[0, 0] == pytest.approx(held, rel=1e-9)
-    swing = WrenchSample(time=1.01, velocity=still, force=[-300.0, 0.0])
-    swung = model.observe(swing)
-    assert swung.predict(rest).force[0, 0] == pytest.approx(held + share * (-300.0 - held))
-    assert swung.predict(rest, swing).force[0, 0] == pytest.approx(-300.0)  # passed: as is
-    assert FrictionForceModel(TRUE, latest=swing).predict(rest).force[0, 0] == -300.0
-    # moving, the residual is the filtered push's lateral part: a spike is not held
     v = np.array([0.1, 0.0, 0.0])
-    moving = swung.observe(WrenchSample(time=1.02, velocity=v, force=[50.0, -420.0]))
-    held_y = moving.push_hold[1]
-    assert held_y == pytest.approx(swung.push_hold[1] + share * (-420.0 - swung.push_hold[1]))
-    ahead = moving.predict(PlannedMotion(np.array([0.0]), v[None, :])).force[0]
-    np.testing.assert_allclose(ahead, [TRUE.viscous * 0.1 + TRUE.coulomb, held_y], atol=1e-9)
-    raw = moving.predict(PlannedMotion(np.array([0.0]), v[None, :]), moving.latest).force[0]
-    assert raw[1] == pytest.approx(-420.0)  # a reading passed in is taken as it is
-    # released and grasped again, the hold starts over from the new grip's reading
-    free = moving.observe(WrenchSample(time=1.03, velocity=still, force=[0.0, 0.0],
-                                       in_contact=False))  # fmt: skip
-    again = free.observe(WrenchSample(time=1.04, velocity=still, force=[25.0, 5.0]))
-    np.testing.assert_allclose(again.predict(rest).force[0], [25.0, 5.0])
+    ahead = PlannedMotion(np.array([0.0]), v[None, :])
+    model = FrictionForceModel(TRUE).observe(WrenchSample(time=0.0, velocity=v,
+                                                          force=[40.0, 4.0]))  # fmt: skip
+    assert model.push_hold == (40.0, 4.0)  # the first: as read
+    for k in range(1, 101):  # 1 s of a 60 N push with 10 N sideways, every 10 ms
+        model = model.observe(WrenchSample(time=0.01 * k, velocity=v, force=[60.0, 10.0]))
+    share = 0.01 / HOLD_FILTER  # one sample of a first-order filter
+    held_y = 10.0 - 6.0 * (1.0 - share) ** 100
+    assert model.push_hold[1] == pytest.approx(held_y, rel=1e-9)
+    spike = WrenchSample(time=1.01, velocity=v, force=[50.0, -420.0])
+    spiked = model.observe(spike)
+    lateral = held_y + share * (-420.0 - held_y)
+    law = TRUE.viscous * 0.1 + TRUE.coulomb
+    np.testing.assert_allclose(spiked.predict(ahead).force[0], [law, lateral], atol=1e-9)
+    assert spiked.predict(ahead, spike).force[0, 1] == pytest.approx(-420.0)  # passed: as is
+    assert FrictionForceModel(TRUE, latest=spike).predict(ahead).force[0, 1] == -420.0
+    # still, the whole latest push is held, as read
+    stopped = spiked.observe(WrenchSample(time=1.02, velocity=still, force=[-300.0, 5.0]))
+    np.testing.assert_allclose(stopped.predict(rest).force[0], [-300.0, 5.0])
+    # released and grasped again, the filter starts over from the new grip's reading
+    free = stopped.observe(WrenchSample(time=1.03, velocity=still, force=[0.0, 0.0],
+                                        in_contact=False))  # fmt: skip
+    again = free.observe(WrenchSample(time=1.04, velocity=v, force=[25.0, 5.0]))
+    assert again.push_hold == (25.0, 5.0)
 
 
 def test_save_load_round_trip_is_identical(tmp_path):

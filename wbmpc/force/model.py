@@ -19,10 +19,11 @@ Conventions, stated once (SI units: m, s, rad, N, N m):
   Coulomb friction plus any constant sensor bias along the motion.
 * Lateral forces (along ``n``, ``t`` turned by +90°) are not modelled: the
   lateral part of the latest measured residual is held, in the world frame,
-  over the horizon (handled reactively). A still table has no direction to split
-  the residual by: all of its push is held, filtered over :data:`HOLD_FILTER` s.
-  The robot pulls the object sideways only when the plan moves the centre
-  sideways, e.g. rotating about a point that is not the centre.
+  over the horizon (handled reactively); :class:`FrictionForceModel` takes it from
+  the push filtered over :data:`HOLD_FILTER` s. A still table has no direction to
+  split the residual by: all of its latest push is held. The robot pulls the object
+  sideways only when the plan moves the centre sideways, e.g. rotating about a point
+  that is not the centre.
 * A torque reaches the hands as a couple (:func:`hand_forces`), so it changes
   each hand's force but never the net force the torso layer balances.
 
@@ -363,17 +364,17 @@ class FrictionForceModel(ForceModel):
     """The learned viscous friction model (Eq. 8) with reactive lateral forces.
 
     ``push_hold`` (N) is the measured push filtered over :data:`HOLD_FILTER` s
-    (:meth:`observe`; None until a sample is observed, or from a file that has none):
-    the residual held over the plan is taken from it (a moving table's lateral part,
-    a still table's whole push), not from the one 10 ms reading before the request.
-    Held from plan to plan, that reading made the plan's push a sampled integrator of
-    the hands' Eq. 9 push, one step per cycle, and held a spike for 2 s: at Δt = 50 ms
-    with a 30 ms planning delay push_pull's table, still as it reversed, read +175 N
-    once between -48 and +2 N; the plan's ZMP moved 20 cm back at once and the robot
-    fell. Turning at 50 ms, a -420 N reading of a table moving at 4 cm/s (its filtered
-    push: 8 N) put 310 N of lateral force over a plan: its torso QP needed 0.31 m of
-    slack and the IK missed the horizon's end, and each such rejection halved the
-    stick's velocity (rotate 0.58 and sideways 1.56 instead of 0.92 and 0.99).
+    (:meth:`observe`; None until a sample is observed, or from a file that has none).
+    A moving table's lateral residual, held over the whole plan, is taken from it,
+    not from the one 10 ms reading before the request: turning at Δt = 50 ms, a -420 N
+    reading of a table moving at 4 cm/s (its filtered push: 8 N) put 310 N of lateral
+    force over a plan; its torso QP needed 0.31 m of slack, the IK missed the
+    horizon's end, and each such rejection halved the stick's velocity (rotate 0.58
+    and sideways 1.56 instead of 0.92 and 0.99). A still table's push is the latest
+    reading, held: plan after plan, that is a sampled integrator of the hands' push,
+    which in a jam ramps the push to the balance's limit within 0.3 s, what the jam
+    detector judges a jam by (held filtered, 0.05 or 0.15 s, the table_jam fault was
+    seen after 0.55-0.58 s instead of 0.30 s, over its 0.5 s).
     """
 
     params: FrictionParams = FrictionParams()
@@ -398,7 +399,9 @@ class FrictionForceModel(ForceModel):
         own = measured is None
         measured = self._measured(measured)
         if own and measured is not None and self.push_hold is not None:
-            measured = replace(measured, force=np.array(self.push_hold, dtype=float))
+            speed = math.hypot(*measured.velocity[:2].tolist())
+            if speed >= self.params.min_speed:  # moving: the lateral residual, filtered
+                measured = replace(measured, force=np.array(self.push_hold, dtype=float))
         return friction_prediction(self.params, motion, measured)
 
     def law_force(self, motion: PlannedMotion) -> FloatArray:
