@@ -8,7 +8,7 @@ The file, SI units as in :mod:`wbmpc.force.model`::
      "params": {"viscous": c, "coulomb": b, "rot_viscous": c_ω, "rot_coulomb": b_ω,
                 "min_speed": ..., "min_rate": ...},      # online: the prior
      "latest": null | {"time", "velocity": [3], "force": [2], "torque", "in_contact"},
-     # friction only: the push held for a still table (absent from older files)
+     # friction only: the push filtered over HOLD_FILTER (absent from older files)
      "push_hold": null | [2],
      # online only:
      "settings": {OnlineSettings fields, "screen": {SampleScreen fields}},

@@ -49,8 +49,9 @@ if TYPE_CHECKING:
     from wbmpc.object_layer.plan import ObjectPlan, ObjectSpec
 
 
-#: s: a still table's push held over the plan (its reactive residual) is the push filtered
-#: over this, the paper's Δt (its reactive baseline held a reading for 0.15 s)
+#: s: the push a plan's held residual is taken from is filtered over this, the paper's Δt
+#: (its reactive baseline held a reading for 0.15 s): a moving table's lateral residual
+#: (:class:`FrictionForceModel`), a still table's whole push (the online model)
 HOLD_FILTER = 0.15
 
 
@@ -383,7 +384,7 @@ class FrictionForceModel(ForceModel):
     name: ClassVar[str] = "friction"
 
     def observe(self, sample: WrenchSample) -> FrictionForceModel:
-        """The model after ``sample`` (a non-finite or older one is ignored). The held
+        """The model after ``sample`` (a non-finite or older one is ignored). The filtered
         push restarts from the sample's own when nothing was held in contact before."""
         last = self.latest
         if not sample.finite or (last is not None and sample.time <= last.time):

@@ -19,9 +19,9 @@ class RealTimePacer:
     :meth:`pace` is called with the simulated time (s); it sleeps until the wall
     clock has caught up. Behind by more than ``slack`` (s), it re-anchors: the lost
     time is added to ``behind_s`` and counted in ``slips``, and ``say`` is told at
-    most every :data:`SAY_EVERY` s. ``slept_s``: the wall time it slept in all, so that
-    ``sim_time / (wall_time - slept_s)`` is the real-time factor the loop (viewer
-    included) would reach unpaced: its headroom.
+    most every :data:`SAY_EVERY` s. ``slept_s``: the wall time it slept in all (a late
+    wake-up included), from which :func:`unpaced_factor` gives the real-time factor the
+    loop (viewer included) would reach unpaced: its headroom.
     """
 
     def __init__(

@@ -175,11 +175,12 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     def say(line: str) -> None:
         print(f"wbmpc: {line}", file=sys.stderr, flush=True)
 
-    notices = (ik_compile_notice(), torso_compile_notice()) if settings.progress else ()
+    torso_notice = torso_compile_notice()  # None when numba has them cached
+    notices = (ik_compile_notice(), torso_notice) if settings.progress else ()
     for notice in filter(None, notices):  # the planner's: in its process, beside the loop's
         say(notice)
     loop = ClosedLoop(scenario, settings, source)
-    if settings.planner == "process" and torso_compile_notice() is not None:
+    if settings.planner == "process" and torso_notice is not None:
         warm_torso_kernels()  # here, while the planner's process compiles its IK (a first
         # run): that process finds them in numba's cache when it builds its torso layer
     if settings.tick == "compiled":  # while a planner process builds its planner
