@@ -7,7 +7,7 @@ import pinocchio as pin
 
 from wbmpc.core.robot import load_robot
 from wbmpc.loop.cycle_samples import configurations
-from wbmpc.wholebody.horizon import JointTrajectory
+from wbmpc.wholebody.trajectory import JointTrajectory
 
 
 def test_configurations_are_the_trajectory_at_each_tick_to_the_bit():

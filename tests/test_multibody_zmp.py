@@ -5,7 +5,7 @@ import pytest
 
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import make_case
-from wbmpc.wholebody.horizon import JointTrajectory, solve_horizon
+from wbmpc.wholebody.horizon import solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import (
     correct_zmp_reference,
@@ -16,6 +16,7 @@ from wbmpc.wholebody.multibody_zmp import (
     zmp_error,
 )
 from wbmpc.wholebody.references import TorsoReference
+from wbmpc.wholebody.trajectory import JointTrajectory
 
 
 @pytest.fixture(scope="module")

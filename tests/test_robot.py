@@ -76,10 +76,10 @@ def test_ik_settings_are_read_from_the_model_file(robot):
 def test_errors_live_in_one_tree():
     """The IK's errors are defined in wbmpc.core.errors and still importable from their modules."""
     from wbmpc.core import errors, robot
-    from wbmpc.wholebody import horizon as ik_horizon
+    from wbmpc.wholebody import trajectory
 
     assert robot.FrameNotFoundError is errors.FrameNotFoundError
-    assert ik_horizon.InvalidTrajectoryError is errors.InvalidTrajectoryError
+    assert trajectory.InvalidTrajectoryError is errors.InvalidTrajectoryError  # raised there
     assert issubclass(errors.FrameNotFoundError, errors.InvalidProblemError)
     assert issubclass(errors.InvalidTrajectoryError, errors.WbmpcError)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from wbmpc.planning.stop import STOP_SLACK, tolerable
-from wbmpc.wholebody.horizon import ResidualTrace, ValidationReport
+from wbmpc.wholebody.trajectory import ResidualTrace, ValidationReport
 
 SETTINGS = SimpleNamespace(stance_foot_tolerance=1e-6, swing_foot_tolerance=0.005,
                            hand_tolerance=0.005, com_tolerance=0.002,

@@ -13,10 +13,10 @@ import pinocchio as pin
 import pytest
 import qpsolvers
 
-from wbmpc.core.errors import InvalidProblemError, SolverError
+from wbmpc.core.errors import InvalidProblemError, InvalidTrajectoryError, SolverError
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody.cases import CASES, make_case
-from wbmpc.wholebody.horizon import InvalidTrajectoryError, solve_horizon
+from wbmpc.wholebody.horizon import solve_horizon
 from wbmpc.wholebody.ik import IKTargets, WholeBodyIK, available_solvers, sole_pose
 
 DATA = Path(__file__).parent / "data"

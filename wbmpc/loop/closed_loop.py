@@ -46,7 +46,7 @@ from wbmpc.loop.planner_setup import (
 from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.object_layer.layer import ObjectLayer
-from wbmpc.planning.planner import Measurements, PlanState
+from wbmpc.planning.values import Measurements, PlanState
 from wbmpc.scenario.file import Scenario
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.reach import GraspControl

@@ -31,11 +31,15 @@ import atexit
 import os
 from collections import OrderedDict
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from wbmpc.core.errors import WbmpcError
 from wbmpc.loop.planner_child import KEPT_PLANS, spawn_child, take_prestarted
 from wbmpc.planning.cycle import PlanRequest, PlanResult, plan_cycle
-from wbmpc.planning.planner import Measurements, Planner, PlanState
+from wbmpc.planning.values import Measurements, PlanState
+
+if TYPE_CHECKING:
+    from wbmpc.planning.planner import Planner
 
 STARTUP_TIMEOUT = 300.0  # s: a new child's imports and planner set-up (slow on a busy machine)
 

@@ -9,6 +9,7 @@ made from its scenario and :class:`~wbmpc.loop.settings.RunSettings`; the run lo
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.model import load_model_file
@@ -19,9 +20,10 @@ from wbmpc.force.registry import make_force_model
 from wbmpc.loop.settings import RunSettings
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
-from wbmpc.planning.hands import ReachingHands
-from wbmpc.planning.planner import Planner
 from wbmpc.scenario.file import Scenario
+
+if TYPE_CHECKING:
+    from wbmpc.planning.planner import Planner
 
 
 def loop_constants(scenario: Scenario, settings: RunSettings) -> ObjectLayerConstants:
@@ -68,7 +70,14 @@ def make_run_force_model(scenario: Scenario, settings: RunSettings) -> ForceMode
 
 def build_planner(scenario: Scenario, settings: RunSettings) -> Planner:
     """The planner of a run of ``scenario``: the same in the loop's thread and in a
-    planner process (:mod:`wbmpc.loop.planner_service`), so both plan alike."""
+    planner process (:mod:`wbmpc.loop.planner_service`), so both plan alike.
+
+    The planner's stack (the IK, the torso QP, their solvers) is imported here, by the
+    process that plans: a loop whose planner runs in a process of its own never imports
+    it (its first tick comes that much sooner)."""
+    from wbmpc.planning.hands import ReachingHands
+    from wbmpc.planning.planner import Planner
+
     robot = load_robot(scenario.model)
     layer = ObjectLayer(loop_constants(scenario, settings), scenario.obj, scenario.interpretation)
     return Planner(

@@ -48,7 +48,7 @@ from wbmpc.teleop.autopilot import Autopilot
 from wbmpc.teleop.sources import ScriptSource
 from wbmpc.torso_layer.kernels import compile_notice as torso_compile_notice
 from wbmpc.torso_layer.kernels import warm_up as warm_torso_kernels
-from wbmpc.wholebody.compiled_ik import compile_notice as ik_compile_notice
+from wbmpc.wholebody.iteration_kernels import compile_notice as ik_compile_notice
 
 
 @dataclass(frozen=True, kw_only=True)

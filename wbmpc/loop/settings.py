@@ -9,7 +9,7 @@ from pathlib import Path
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.schema import MAX_DURATION
 from wbmpc.force.registry import FORCE_MODELS
-from wbmpc.torso_layer.solve import METHODS
+from wbmpc.torso_layer.problem import METHODS
 
 OPTIONAL_PERIODS = ("replan_budget", "command_period", "planning_delay")
 TICKS = ("compiled", "python")  # RunSettings.tick

@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import time as clock
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from wbmpc.object_layer.commands import TeleopCommand
-from wbmpc.planning.planner import Measurements, Planner, PlanState, ReplanReport
+from wbmpc.planning.values import Measurements, PlanState, ReplanReport
+
+if TYPE_CHECKING:  # the planner is handed in: the loop's process need not import it
+    from wbmpc.planning.planner import Planner
 
 STOP_LEAD = 0.3  # s: a stop plan once less than this of the plan is left after next cycle
 

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -53,8 +53,10 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray, Pose2D, rotation_2d
 from wbmpc.object_layer.handles import handle_aim
 from wbmpc.object_layer.plan import ObjectPlan
-from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory
+
+if TYPE_CHECKING:
+    from wbmpc.wholebody.ik import WholeBodyIK
 
 #: times (n,) -> (n, 2) planar points (m), e.g. the torso layer's planned CoM.
 PlanarTrack = Callable[[FloatArray], FloatArray]

@@ -23,7 +23,7 @@ from wbmpc.core.robot import RobotModel
 from wbmpc.object_layer.commands import CommandSample
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
-from wbmpc.planning.planner import PlanState, ReplanReport
+from wbmpc.planning.values import PlanState, ReplanReport
 
 if TYPE_CHECKING:
     import mujoco

@@ -42,14 +42,11 @@ from wbmpc.planning.values import Measurements, PlanState, ReplanReport, ZmpFeed
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution, build_torso_problem
 from wbmpc.torso_layer.solve import TorsoLayerSettings, TorsoSolver
-from wbmpc.wholebody.horizon import (
-    HorizonSolution,
-    horizon_times,
-    solve_horizon,
-)
+from wbmpc.wholebody.horizon import horizon_times, solve_horizon
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.multibody_zmp import zmp_error
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoReference
+from wbmpc.wholebody.trajectory import HorizonSolution
 from wbmpc.wholebody.types import IKTargets, sole_pose
 
 HISTORY_KEPT = 1.0  # s: the object layer's state keeps what a plan from now - this reads

@@ -18,7 +18,7 @@ from dataclasses import replace
 import numpy as np
 
 from wbmpc.object_layer.layer import TeleopState
-from wbmpc.wholebody.horizon import HorizonSolution
+from wbmpc.wholebody.trajectory import HorizonSolution
 
 STOP_SLACK = 3.0  # a stop plan may miss a tracked task by this many tolerances
 FATAL = ("non-finite", "joint limit", "velocity limit")  # validation reasons never taken

@@ -15,8 +15,8 @@ from wbmpc.object_layer.layer import CycleReport, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import GraspSettle
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
-from wbmpc.wholebody.horizon import HorizonSolution, JointTrajectory, ResidualTrace
 from wbmpc.wholebody.references import GraspOffsets
+from wbmpc.wholebody.trajectory import HorizonSolution, JointTrajectory, ResidualTrace
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -28,7 +28,7 @@ from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.planner import Planner, ReplanReport
 from wbmpc.scenario.file import Scenario
-from wbmpc.wholebody.horizon import JointTrajectory, ResidualTrace
+from wbmpc.wholebody.trajectory import JointTrajectory, ResidualTrace
 
 # residual field -> tolerance field of the IK settings (the checks of ik_horizon.validate)
 CHECKS = {

@@ -27,6 +27,10 @@ TERMINAL_CONDITIONS = ("none", "rest")
 TERMINAL_COSTS = ("none", "dare")
 
 
+#: How a horizon is solved: the receding-horizon QP, or the LQ preview law (the baseline).
+METHODS = ("qp", "lq")
+
+
 def _frozen(a: FloatArray) -> FloatArray:
     a.setflags(write=False)
     return a

@@ -19,10 +19,9 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.qp import QpSettings, check_solver
 from wbmpc.torso_layer.lq_preview import solve_lq_horizon
-from wbmpc.torso_layer.problem import TorsoHorizonProblem, TorsoHorizonSolution
+from wbmpc.torso_layer.problem import METHODS, TorsoHorizonProblem, TorsoHorizonSolution
 from wbmpc.torso_layer.qp import QpStructure, TorsoQP
 
-METHODS = ("qp", "lq")
 DEFAULT_SOLVER = "daqp"
 
 

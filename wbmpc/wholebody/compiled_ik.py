@@ -24,7 +24,6 @@ import qpsolvers
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
-from wbmpc.core.numba_cache import cached
 from wbmpc.wholebody import box_kernels as bk
 from wbmpc.wholebody import fk_kernels as fk
 from wbmpc.wholebody import ik_kernels as k
@@ -67,14 +66,6 @@ class PackedTargets(NamedTuple):
     yaw: float
     flags: FloatArray
     posture_weight: FloatArray
-
-
-def compile_notice() -> str | None:
-    """A line to show before the first plan when numba has no cached machine code for the
-    IK's kernels (it compiles them then, tens of seconds); None when it has."""
-    if cached((ik_step.step, ik_step.advance, fk.frame_kinematics, bk.step_box)):
-        return None
-    return "compiling the whole-body IK (numba, first run only: cached for the next ones)"
 
 
 def supports(tasks, model: pin.Model | None = None) -> bool:

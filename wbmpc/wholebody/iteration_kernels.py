@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from wbmpc.core.numba_cache import cached
+from wbmpc.wholebody.box_kernels import step_box
 from wbmpc.wholebody.fk_kernels import clip_joints, frame_kinematics, frame_poses, integrate
 from wbmpc.wholebody.ik_kernels import residual_values
 from wbmpc.wholebody.stance_kernels import stance_correction
@@ -58,3 +60,12 @@ def advance(
                      frame_parents, frame_placements, support, o_m_i, world, poses, jacobians,
                      com, com_jacobian)  # fmt: skip
     residual_values(poses, com, targets, com_target, yaw, flags, residuals)
+
+
+def compile_notice() -> str | None:
+    """A line to show before the first plan when numba has no cached machine code for the
+    IK's kernels (it compiles them then, tens of seconds); None when it has. Asked by a
+    loop whose planner runs in another process: it needs none of the IK's Python."""
+    if cached((step, advance, frame_kinematics, step_box)):
+        return None
+    return "compiling the whole-body IK (numba, first run only: cached for the next ones)"

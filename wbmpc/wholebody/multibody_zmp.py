@@ -33,7 +33,7 @@ import pinocchio as pin
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.robot import RobotModel
-from wbmpc.wholebody.horizon import JointTrajectory
+from wbmpc.wholebody.trajectory import JointTrajectory
 
 
 @dataclass(frozen=True, kw_only=True)

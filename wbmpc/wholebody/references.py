@@ -10,6 +10,7 @@ built from them and the footstep plan (:func:`targets_along`). Poses are planar
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -17,8 +18,10 @@ import pinocchio as pin
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray, interp_columns
 from wbmpc.object_layer.footsteps import FootstepPlan
-from wbmpc.wholebody.ik import IKTargets, WholeBodyIK
-from wbmpc.wholebody.types import sole_pose, yaw_rotation
+from wbmpc.wholebody.types import IKTargets, sole_pose, yaw_rotation
+
+if TYPE_CHECKING:
+    from wbmpc.wholebody.ik import WholeBodyIK
 
 
 def check_times(name: str, times: FloatArray) -> FloatArray:

@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
-import qpsolvers
 
 from wbmpc.core.errors import InvalidProblemError
 from wbmpc.core.geometry import FloatArray, Pose2D
+
+if TYPE_CHECKING:
+    import qpsolvers
 
 _IDENTITY3 = np.eye(3)
 
