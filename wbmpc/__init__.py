@@ -33,6 +33,7 @@ from wbmpc.core.errors import (
     SolverError,
     WbmpcError,
 )
+from wbmpc.core.lazy import lazy_exports
 from wbmpc.core.numba_cache import configure as _configure_numba_cache
 from wbmpc.core.version import __version__
 
@@ -105,18 +106,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    where = _LAZY.get(name)
-    if where is None:
-        raise AttributeError(f"module 'wbmpc' has no attribute {name!r}")
-    module, _, attr = where.partition(":")
-    value = getattr(import_module(module), attr or name)
-    globals()[name] = value  # later lookups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 if TYPE_CHECKING:  # what type checkers and editors see
