@@ -12,12 +12,15 @@ from wbmpc.force.files import load_force_model, model_path, save_force_model
 from wbmpc.force.fit import SampleScreen, fit_friction, solve_eq8
 from wbmpc.force.model import (
     HOLD_FILTER,
+    UNLOAD_TIME,
+    ForcePrediction,
     FrictionForceModel,
     FrictionParams,
     PlannedMotion,
     ReactiveForceModel,
     WrenchSample,
     hand_forces,
+    unload_weight,
     wrench_on_object,
 )
 from wbmpc.force.online import OnlineForceModel, OnlineSettings
@@ -604,3 +607,15 @@ def test_a_reversal_is_no_stall_and_braking_is_no_lighter_table():
     assert after.params.coulomb == pytest.approx(before, abs=3.0)
     blind = feed(replace(model, mass=0.0), _reversal(NOMINAL, 55.0, 3.0))  # m a left in
     assert blind.params.coulomb < before - 5.0  # the braking read as a lighter table
+
+
+def test_an_unloading_prediction_ramps_to_zero_over_unload_time():
+    """A jammed table's push: all of it at the plan's start, none from UNLOAD_TIME on,
+    linear between; force and torque alike."""
+    times = np.array([1.0, 1.0 + UNLOAD_TIME / 2, 1.0 + UNLOAD_TIME, 3.0])
+    assert np.allclose(unload_weight(times, 1.0), [1.0, 0.5, 0.0, 0.0])
+    assert unload_weight(np.array([0.5]), 1.0)[0] == 1.0  # before the start: held
+    force = np.array([[40.0, -4.0]] * 4)
+    prediction = ForcePrediction(times, force, np.full(4, 2.0)).unloaded(1.0)
+    assert np.allclose(prediction.force, force * [[1.0], [0.5], [0.0], [0.0]])
+    assert np.allclose(prediction.torque, [2.0, 1.0, 0.0, 0.0])

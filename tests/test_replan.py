@@ -5,9 +5,11 @@ import pytest
 
 from wbmpc.core.resources import models_dir
 from wbmpc.core.robot import load_robot
+from wbmpc.force.model import UNLOAD_TIME, WrenchSample
 from wbmpc.object_layer.layer import ObjectLayer
 from wbmpc.object_layer.workspaces import ObjectLayerConstants
 from wbmpc.planning.planner import Planner
+from wbmpc.planning.values import Measurements
 from wbmpc.scenario.file import Scenario
 
 PUSH = models_dir().parent / "problems" / "scenarios" / "push.toml"
@@ -146,7 +148,6 @@ def test_a_stuck_table_is_held_where_it_was_measured(push):
     """The run guard's jam: the plan's table goes back to the measured pose and stays
     there, so the hands stop pushing on into it; the plan stays valid."""
     from wbmpc.core.geometry import Pose2D
-    from wbmpc.planning.values import Measurements
 
     scenario, planner, state = push
     for k in (1, 2, 3):
@@ -165,3 +166,36 @@ def test_a_stuck_table_is_held_where_it_was_measured(push):
     assert np.allclose(held.plan.object_pose(end).as_array(), stuck.as_array(), atol=1e-12)
     moving, _ = planner.step(state, scenario.command_at(now), now)  # not stuck: pushed on
     assert moving.plan.object_pose(end).x > planned.x + 0.05
+
+
+def test_a_stuck_tables_push_is_planned_down_to_zero_before_the_release(push):
+    """A jammed table: the hands stop pushing into it over UNLOAD_TIME, in the torso plan
+    (its ZMP is the point mass's alone from then on) and in the plan the loop's Eq. 9
+    follows (``unload_from``); a free-moving table's plan keeps its push."""
+    scenario, planner, state = push
+    for k in range(1, 4):
+        now = k * planner.command_period
+        state, _ = planner.step(state, scenario.command_at(now), now)
+    now = 4 * planner.command_period
+    model = planner.force_model
+    pushing = model.observe(WrenchSample(time=now, velocity=np.zeros(3), force=[90.0, 0.0]))
+    try:  # a still table the hands push 90 N into
+        stuck = state.plan.object_pose(now)
+        planner.measure(Measurements(table_stuck=stuck, force_model=pushing))
+        held, report = planner.step(state, scenario.command_at(now), now)
+    finally:
+        planner.measure(Measurements(force_model=model))
+    moving, _ = planner.step(state, scenario.command_at(now), now)
+    assert report.accepted, report.reasons
+    start = now + planner.planning_delay
+    assert held.unload_from == pytest.approx(start) and moving.unload_from is None
+
+    def force_shift(plan):  # the ZMP's shift by the predicted force (Eq. 4), (N+1, 2)
+        torso = plan.torso
+        return torso.zmp - planner.params.zmp(torso.states, np.zeros((torso.times.size, 2)))
+
+    unloaded = held.torso.times >= start + UNLOAD_TIME - 1e-9
+    assert unloaded.any() and not unloaded.all()
+    assert np.abs(force_shift(held)[unloaded]).max() < 1e-9
+    assert np.abs(force_shift(held)[0]).max() > 0.01  # 90 N at the start: > 1 cm of ZMP
+    assert np.abs(force_shift(moving)[unloaded]).max() > 1e-3  # the push, held: > 1 mm

@@ -54,6 +54,19 @@ if TYPE_CHECKING:
 #: (:class:`FrictionForceModel`), a still table's whole push (the online model)
 HOLD_FILTER = 0.15
 
+#: s: a jammed table's push is planned down to zero over this from a plan's start
+#: (:func:`unload_weight`): the hands stop pushing into an obstacle and the torso comes
+#: back over the feet while they still hold it, so letting go costs no balance
+UNLOAD_TIME = 0.5
+
+
+def unload_weight(times: FloatArray, start: float, over: float = UNLOAD_TIME) -> FloatArray:
+    """``w(t) = clip(1 - (t - start) / over, 0, 1)`` at each of ``times`` (s): the share of
+    the predicted hand force a plan from ``start`` keeps while it unloads a jammed table
+    (1 at its start, where the plan meets the measured push; 0 from ``start + over``)."""
+    t = np.atleast_1d(np.asarray(times, dtype=float))
+    return np.clip(1.0 - (t - start) / over, 0.0, 1.0)
+
 
 def low_pass(
     mean: tuple[float, float], sample: tuple[float, float], step: float, period: float
@@ -163,6 +176,11 @@ class ForcePrediction:
     times: FloatArray
     force: FloatArray
     torque: FloatArray
+
+    def unloaded(self, start: float) -> ForcePrediction:
+        """This prediction unloading from ``start`` (:func:`unload_weight`)."""
+        w = unload_weight(self.times, start)
+        return ForcePrediction(self.times, self.force * w[:, None], self.torque * w)
 
     def profile(self) -> Callable[[FloatArray], FloatArray]:
         """``times -> (n, 2)`` for :func:`wbmpc.torso_layer.problem.build_torso_problem`

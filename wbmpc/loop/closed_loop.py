@@ -199,6 +199,8 @@ class ClosedLoop:
         times = state.torso.times
         motion = PlannedMotion.from_plan(plan, times)
         prediction = self.force_model.predict(motion)
+        if state.unload_from is not None:  # a jammed table: as the planner planned it
+            prediction = prediction.unloaded(state.unload_from)
         centre = plan.object_pose(float(times[0])).position
         offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
         on_object = hand_forces(prediction.force, prediction.torque, offsets)

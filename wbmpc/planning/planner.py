@@ -30,7 +30,7 @@ import numpy as np
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.geometry import Pose2D, interp_columns
 from wbmpc.core.robot import RobotModel
-from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams
+from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams, unload_weight
 from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
@@ -296,6 +296,7 @@ class Planner:
             grasp=grasp,
             solution=solution,
             settle=settle,
+            unload_from=start if self.table_stuck is not None else None,
         )
         return state, report
 
@@ -305,6 +306,16 @@ class Planner:
         return ObjectTrajectory(
             np.array([t]), pose.as_array()[None], self.layer.obj.handle_height
         ).at(t)
+
+    def _force_profile(self, plan: ObjectPlan, start: float):
+        """``times -> (n, 2)``: the force model's prediction on ``plan``; for a jammed table
+        (:attr:`table_stuck`) unloading from the plan's ``start`` instead
+        (:func:`~wbmpc.force.model.unload_weight`): the hands stop pushing into it, the
+        torso leans for less and less, and the release that follows costs no balance."""
+        profile = self.force_model.profile(plan)
+        if self.table_stuck is None:
+            return profile
+        return lambda times: profile(times) * unload_weight(times, start)[:, None]
 
     def _times(self, start: float) -> np.ndarray:
         """The torso layer's sample times from ``start`` (its own grid)."""
@@ -327,7 +338,7 @@ class Planner:
             self.period,
             self.steps,
             self.params,
-            predicted_force=self.force_model.profile(plan),
+            predicted_force=self._force_profile(plan, start),
             torso_bounds=plan.torso_bounds,
             soft_constraints=True,
             slack_weight=self.settings.slack_weight,
@@ -390,7 +401,7 @@ class Planner:
             self.hands.solved(solution.report.valid)
         begin = clock.perf_counter()
         force = np.zeros((times.size, 3))
-        force[:, :2] = -self.force_model.profile(plan)(times)  # on the robot
+        force[:, :2] = -self._force_profile(plan, start)(times)  # on the robot
         points = hand_midpoints(plan, times, robot)
         model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
         # Error measured against the first round's point-mass ZMP (what the torso layer
