@@ -53,6 +53,7 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray, Pose2D, rotation_2d
 from wbmpc.object_layer.handles import handle_aim
 from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.planning.sampling import hand_midpoints
 from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory
 
 if TYPE_CHECKING:
@@ -345,8 +346,11 @@ def _sway(plan: ObjectPlan, com: PlanarTrack | None) -> Callable[[FloatArray], F
         out = np.zeros((times.size, 3))
         if com is None:
             return out
-        feet = [plan.feet_at(float(t)) for t in times]
-        middle = np.array([(foot.centre(f.left) + foot.centre(f.right)) / 2.0 for f in feet])
+        soles = plan.footsteps.feet_poses(times)  # (n, 2, 3), left then right
+        ahead = (foot.front - foot.back) / 2.0  # the sole rectangle's centre, in its frame
+        yaw = soles[:, :, 2]
+        centres = soles[:, :, :2] + ahead * np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
+        middle = (centres[:, 0] + centres[:, 1]) / 2.0
         out[:, :2] = np.asarray(com(times), dtype=float).reshape(-1, 2) - middle
         return out
 
@@ -361,12 +365,9 @@ def _hands_track(
     planned while the hands are free."""
 
     def sample(times: FloatArray) -> FloatArray:
-        times = np.atleast_1d(times)
-        shift = sway(times)
-        out = []
-        for t, d in zip(times, shift, strict=True):
-            middle = plan.hand_targets(float(t))[:, :2].mean(axis=0) + d[:2]
-            out.append(Pose2D(float(middle[0]), float(middle[1]), plan.robot_pose(t).yaw))
-        return np.array([p.as_array() for p in out])
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        robot = plan.robot_track.sample(times)  # p_R(t), its yaw wrapped as robot_pose's
+        middle = hand_midpoints(plan, times, robot)[:, :2] + sway(times)[:, :2]
+        return np.column_stack([middle, robot[:, 2]])
 
     return sample
