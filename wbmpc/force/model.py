@@ -333,6 +333,16 @@ class ForceModel(ABC):
         return m if m is not None and m.finite and m.in_contact else None
 
 
+def unloading(model: ForceModel, times: FloatArray, start: float) -> ForcePrediction:
+    """A stuck table's planned push (a jam, or a stall beyond the balance's limit): what
+    ``model`` says the hands push on it standing still (a still table's residual is all
+    of the measured push), unloading from ``start`` (:func:`unload_weight`). Not the
+    plan's own motion: a plan that holds the table where it was measured moves its
+    track back onto it, and the friction against that move pointed the push the wrong
+    way (a pull stalled at friction x6 planned +120 N instead of -120 N)."""
+    return model.predict(PlannedMotion.still(times)).unloaded(start)
+
+
 @dataclass(frozen=True)
 class ReactiveForceModel(ForceModel):
     """The paper's baseline: the last measured wrench held over the whole horizon.

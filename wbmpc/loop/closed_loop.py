@@ -30,6 +30,7 @@ from wbmpc.force.model import (
     PlannedMotion,
     WrenchSample,
     hand_forces,
+    unloading,
 )
 from wbmpc.loop.loop_record import LoopRecord
 from wbmpc.loop.planner_service import (
@@ -198,9 +199,10 @@ class ClosedLoop:
             return None
         times = state.torso.times
         motion = PlannedMotion.from_plan(plan, times)
-        prediction = self.force_model.predict(motion)
-        if state.unload_from is not None:  # a jammed table: as the planner planned it
-            prediction = prediction.unloaded(state.unload_from)
+        if state.unload_from is None:
+            prediction = self.force_model.predict(motion)
+        else:  # a stuck table: as the planner planned it
+            prediction = unloading(self.force_model, times, state.unload_from)
         centre = plan.object_pose(float(times[0])).position
         offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
         on_object = hand_forces(prediction.force, prediction.torque, offsets)

@@ -140,8 +140,10 @@ class Runner:
             _prepare_helpers()
 
     def _measurements(self):
-        """What the planner reads at a cycle's start (a jammed table's pose held)."""
-        return self.loop.measurements(jammed=self.guard.table_jammed())
+        """What the planner reads at a cycle's start (a jammed or a stalled table's pose
+        held: the robot stops pushing it)."""
+        stuck = self.guard.table_jammed() or self.guard.table_held()
+        return self.loop.measurements(jammed=stuck)
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:

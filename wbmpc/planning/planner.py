@@ -30,7 +30,7 @@ import numpy as np
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.geometry import Pose2D, interp_columns
 from wbmpc.core.robot import RobotModel
-from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams, unload_weight
+from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams, unloading
 from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
@@ -312,10 +312,9 @@ class Planner:
         (:attr:`table_stuck`) unloading from the plan's ``start`` instead
         (:func:`~wbmpc.force.model.unload_weight`): the hands stop pushing into it, the
         torso leans for less and less, and the release that follows costs no balance."""
-        profile = self.force_model.profile(plan)
-        if self.table_stuck is None:
-            return profile
-        return lambda times: profile(times) * unload_weight(times, start)[:, None]
+        if self.table_stuck is None or plan.grasp is None:
+            return self.force_model.profile(plan)
+        return lambda times: unloading(self.force_model, times, start).force
 
     def _times(self, start: float) -> np.ndarray:
         """The torso layer's sample times from ``start`` (its own grid)."""

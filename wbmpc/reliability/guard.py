@@ -391,6 +391,11 @@ class RunGuard:
         """The jam detector has found the table jammed (it stops, then releases)."""
         return self.supervisor.jammed_at is not None
 
+    def table_held(self) -> bool:
+        """The supervisor stopped on a stalled table it cannot move (friction beyond the
+        balance's limit) and holds it until the operator asks for another motion."""
+        return self.supervisor.holding
+
     def detections(self) -> list[tuple[float, str]]:
         """(time, what) of each event that says a fault was seen, in time order."""
         found = []
