@@ -271,6 +271,11 @@ class FrictionParams:
         """The object layer's known c and b (rotation unknown there: 0)."""
         return cls(viscous=spec.viscous, coulomb=spec.coulomb)
 
+    def moving(self, velocity: FloatArray) -> bool:
+        """Whether the measured ``velocity`` ``(v_x, v_y, ...)`` is motion in the sense of
+        the residual: a speed of at least ``min_speed`` (one test for every model)."""
+        return math.hypot(float(velocity[0]), float(velocity[1])) >= self.min_speed
+
     def force(self, velocity: FloatArray) -> FloatArray:
         """``(c s + b) v / s`` for (..., >=2) velocities; 0 below ``min_speed``."""
         v = np.asarray(velocity, dtype=float)[..., :2]
@@ -377,8 +382,8 @@ def friction_prediction(
     torque = params.torque(motion.velocity[:, 2])
     if measured is not None:
         r = measured.force - params.force(measured.velocity)
-        s = float(np.linalg.norm(measured.velocity[:2]))
-        if s >= params.min_speed:
+        if params.moving(measured.velocity):
+            s = float(np.linalg.norm(measured.velocity[:2]))
             n = np.array([-measured.velocity[1], measured.velocity[0]]) / s
             r = float(r @ n) * n
         force = force + r
@@ -428,8 +433,7 @@ class FrictionForceModel(ForceModel):
         own = measured is None
         measured = self._measured(measured)
         if own and measured is not None and self.push_hold is not None:
-            speed = math.hypot(*measured.velocity[:2].tolist())
-            if speed >= self.params.min_speed:  # moving: the lateral residual, filtered
+            if self.params.moving(measured.velocity):  # the lateral residual, filtered
                 measured = replace(measured, force=np.array(self.push_hold, dtype=float))
         return friction_prediction(self.params, motion, measured)
 

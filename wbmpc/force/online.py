@@ -311,7 +311,7 @@ class OnlineForceModel(ForceModel):
     def _still(self, sample: WrenchSample) -> bool:
         """The table is still at ``sample`` in the sense of the residual (below the
         prior's ``min_speed``)."""
-        return float(np.hypot(*sample.velocity[:2])) < self.prior.min_speed
+        return not self.prior.moving(sample.velocity)
 
     def law_force(self, motion: PlannedMotion) -> FloatArray:
         """Eq. 8 with the current estimate (within ``max_force``) once the translation
