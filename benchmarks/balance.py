@@ -4,7 +4,8 @@
         [--include RUN_DIR ...] [--no-run]
 
 Plays each shipped scenario (``problems/scenarios``, but the two 10-minute soaks) and
-each fault case (``problems/faults``) closed loop at full length through
+each fault case (``problems/faults``, with the fault matrix's online force model:
+:data:`FAULT_FORCE_MODEL`) closed loop at full length through
 :func:`wbmpc.loop.run.run_closed_loop`, one at a time, each run kept under
 ``DIR/runs/<name>``; ``--include`` takes runs made earlier (directories holding
 ``summary.json`` and ``trace``) instead of running them again. Writes
@@ -58,6 +59,9 @@ ROOT = models_dir().parent / "problems"
 SOAK = {"long_mixed", "long_mixed_operator", "g1_long_mixed"}  # benchmarks/soak.py plays these
 REAL_TARGET = 0.010  # m: the real-support margin every tick should keep (issue 23)
 RECOVERY_WINDOW = 2.0  # s after a fault's detection in which the recovery is looked for
+#: the fault cases' force model: the fault matrix's (wbmpc.sweep.matrix), whose friction
+#: and load steps need a model that learns; their [expect] is checked with it
+FAULT_FORCE_MODEL = "online"
 KEYS = (
     "fell", "job_ok", "plan_time_s", "zmp_min_margin_m", "zmp_outside_ms",
     "zmp_min_margin_real_m", "zmp_outside_real_ms", "touchdown_delay_ms_median",
@@ -160,9 +164,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
         if run_dir is None and not args.no_run:
             run_dir = args.out / "runs" / name
             begin = time.perf_counter()
-            run_closed_loop(
-                known[name], run_dir, settings=RunSettings(progress=False, trace_ticks=1)
-            )
+            fault = known[name].parent.name == "faults"
+            settings = RunSettings(progress=False, trace_ticks=1,
+                                   force_model=FAULT_FORCE_MODEL if fault else None)  # fmt: skip
+            run_closed_loop(known[name], run_dir, settings=settings)
             print(f"{name}: run in {time.perf_counter() - begin:.0f} s", flush=True)
         if run_dir is not None:
             rows.append(measure(name, run_dir))
