@@ -72,3 +72,18 @@ def test_break_free_takes_the_push_the_table_yielded_to_not_the_probes_ramp():
     assert swung.coulomb() == pytest.approx(  # no lower than where the probe began
         probed.probe_from - swung.params.viscous * 0.03, abs=0.5
     )
+
+
+def test_a_moving_tables_lateral_residual_is_the_filtered_push_not_the_last_reading():
+    """The gait's sideways ripple: one reading of a table moving at 0.1 m/s with -200 N
+    sideways (the filtered push: 0 N) is no lateral force for the whole next plan."""
+    model = _feed(OnlineForceModel.start(prior=NOMINAL), _moving(0.0, 2.0))
+    v = np.array([0.1, 0.0, 0.0])
+    jolt = WrenchSample(time=2.0, velocity=v, force=[NOMINAL.force(v)[0], -200.0], torque=0.0)
+    jolted = model.observe(jolt)
+    ahead = PlannedMotion(np.array([0.0]), v[None, :])
+    share = 1.0 / (RATE * HOLD_FILTER)
+    assert jolted.push_hold[1] == pytest.approx(share * -200.0, abs=1e-9)
+    lateral = float(jolted.predict(ahead).force[0, 1])
+    assert lateral == pytest.approx(share * -200.0, abs=1e-6)  # -13 N, not -200 N
+    assert jolted.predict(ahead, jolt).force[0, 1] < -100.0  # passed: the reading (capped)

@@ -334,20 +334,25 @@ class OnlineForceModel(ForceModel):
     ) -> ForcePrediction:
         """Eq. 8 with the current estimate plus the residual of ``measured`` (default: the
         latest sample; :func:`~wbmpc.force.model.friction_prediction`), within
-        ``max_force``. A still table's residual is all of its push, held over the plan:
-        from this model's latest sample that is the push filtered over ``HOLD_FILTER`` s
-        (:attr:`push_hold`), not the one 10 ms reading taken just before the request.
-        Held from plan to plan, that reading made the plan's push a sampled integrator
+        ``max_force``. A still table's residual is all of its push, a moving one's its
+        lateral part, held over the plan: from this model's latest sample, both of the
+        push filtered over ``HOLD_FILTER`` s (:attr:`push_hold`), not of the one 10 ms
+        reading taken just before the request. A still table's reading, held from plan to
+        plan, made the plan's push a sampled integrator
         of the hands' Eq. 9 push (plan <- last reading, reading = plan + k e on a table
         lagging the plan by e), one step per cycle: three times as fast at Δt = 50 ms as
         at 150 ms. On a stuck table (friction x6) the reading swings -360..+460 N at the
         plan switches; the plan then pushed the wrong way every 50 ms, the stall's probe
         and the jam detector never saw the push settle at the limit, and once the robot
         stopped, the hands dragged the stalled table on. Filtered over a time in seconds,
-        the hold follows the push at one rate whatever the command period."""
+        the hold follows the push at one rate whatever the command period. A moving table's
+        lateral residual from that reading carried the gait's sideways ripple (±10-20 N)
+        into every plan, which the hands' Eq. 9 and the torso then leaned for; filtered
+        (as the fixed friction model has it), the fault cases' and the G1's measured ZMP
+        keeps off the soles' edges (docs/force_model.md, 2026-12-25)."""
         own = measured is None and self.latest is not None
         measured = self._measured(measured)
-        if own and measured is not None and self._still(measured):
+        if own and measured is not None:  # still: all of it; moving: its lateral part
             measured = replace(measured, force=np.array(self.push_hold, dtype=float))
         model = friction_prediction(self.params, motion, measured)
         lin_ready = self.translation.ready(self.settings)
