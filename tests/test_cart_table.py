@@ -22,6 +22,17 @@ def test_zmp_formula_eq4():
     assert PARAMS.zmp(s) == pytest.approx(expected)
 
 
+def test_hand_force_is_the_force_a_zmp_was_computed_under():
+    """Eq. 4 solved for f: the inverse of zmp() on (n, 2, 3) states, per axis."""
+    rng = np.random.default_rng(5)
+    states, force = rng.normal(size=(7, 2, 3)), rng.normal(scale=50.0, size=(7, 2))
+    zmp = PARAMS.zmp(states, force)
+    np.testing.assert_allclose(PARAMS.hand_force(states, zmp), force, atol=1e-9)
+    # 1 mm of ZMP is z_o / (m_r g) of a newton
+    step = PARAMS.hand_force(states[0, 0], PARAMS.zmp(states[0, 0]) - 1e-3)
+    assert step == pytest.approx(1e-3 * PARAMS.mass * PARAMS.gravity / PARAMS.hand_height)
+
+
 def test_discrete_model_is_the_exact_sampling_of_the_triple_integrator():
     period = 0.05
     a, b = discrete_model(period)

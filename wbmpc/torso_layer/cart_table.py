@@ -69,6 +69,12 @@ class CartTableParams:
         states = np.asarray(states, dtype=float)
         return states @ self.output_row - self.force_to_zmp_shift(force)
 
+    def hand_force(self, states: FloatArray, zmp: FloatArray) -> FloatArray:
+        """The hand force (N, on the object) under which ``states`` ``(..., 3)`` have the
+        ZMP ``zmp`` (m): Eq. 4 solved for ``f``, :meth:`zmp`'s inverse."""
+        beta = np.asarray(states, dtype=float) @ self.output_row
+        return (beta - np.asarray(zmp, dtype=float)) * self.mass * self.gravity / self.hand_height
+
 
 def discrete_model(period: float) -> tuple[FloatArray, FloatArray]:
     """``(A, B)`` of the jerk-driven triple integrator sampled at ``period`` (exact)."""
