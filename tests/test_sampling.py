@@ -4,7 +4,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from wbmpc.planning.sampling import torso_com, torso_state_at
+from wbmpc.planning.sampling import continued_force, torso_com, torso_force_at, torso_state_at
+from wbmpc.torso_layer.cart_table import CartTableParams
 
 
 def _constant_jerk(period=0.05, n=6):
@@ -39,3 +40,23 @@ def test_com_is_linear_between_samples():
     middle = 0.5 * (torso.com_positions[1] + torso.com_positions[2])
     np.testing.assert_allclose(com(0.075)[0], middle, atol=1e-15)
     assert com(torso.times).shape == (torso.times.size, 2)
+
+
+def test_the_force_a_torso_plan_was_solved_under_between_its_samples():
+    torso = _constant_jerk()
+    params = CartTableParams(com_height=0.8767, hand_height=0.9, mass=90.27)
+    force = np.column_stack([np.linspace(10.0, 60.0, 6), np.linspace(-5.0, 5.0, 6)])
+    torso.zmp = params.zmp(torso.states, force)
+    np.testing.assert_allclose(torso_force_at(torso, params, 0.1), force[2], atol=1e-9)
+    np.testing.assert_allclose(torso_force_at(torso, params, 0.125), [35.0, 0.0], atol=1e-9)
+
+
+def test_a_continued_force_starts_at_the_old_one_and_is_the_model_after_the_blend():
+    model = lambda t: np.column_stack([20.0 + 10.0 * t, np.zeros_like(t)])  # noqa: E731
+    force = continued_force(model, 1.0, np.array([80.0, -6.0]), 0.15)
+    np.testing.assert_allclose(force(np.array([1.0]))[0], [80.0, -6.0])
+    jump = np.array([80.0, -6.0]) - model(np.array([1.0]))[0]
+    halfway = np.array([1.075])
+    np.testing.assert_allclose(force(halfway)[0], model(halfway)[0] + 0.5 * jump)
+    later = np.array([1.15, 1.5, 3.0])
+    np.testing.assert_allclose(force(later), model(later), atol=1e-12)

@@ -1,6 +1,8 @@
 """A plan's trajectories sampled where the planner needs them: the torso layer's point
-mass between its samples (:func:`torso_state_at`), its CoM (:func:`torso_com`) and the
-point where the hands' force acts (:func:`hand_midpoints`). SI units: m, s.
+mass between its samples (:func:`torso_state_at`), its CoM (:func:`torso_com`), the hand
+force it was planned under (:func:`torso_force_at`) and the point where the hands' force
+acts (:func:`hand_midpoints`); a force profile continued from the plan it replaces
+(:func:`continued_force`). SI units: m, s, N.
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ import numpy as np
 
 from wbmpc.core.geometry import interp_columns
 from wbmpc.object_layer.plan import ObjectPlan
+from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
 
 
@@ -44,6 +47,28 @@ def torso_com(torso: TorsoHorizonSolution):
         return interp_columns(times, torso.times, com[:, :2])
 
     return sample
+
+
+def torso_force_at(torso: TorsoHorizonSolution, params: CartTableParams, t: float) -> np.ndarray:
+    """The hand force (2,) N on the object the torso plan was solved under, at ``t``: Eq. 4
+    solved for it at the plan's samples (its ZMP is the point mass's under that force),
+    linear between them as the predicted force profile is (``params``: the plan's)."""
+    force = params.hand_force(torso.states, torso.zmp)
+    return interp_columns(np.array([float(t)]), torso.times, force)[0]
+
+
+def continued_force(profile, start: float, force0: np.ndarray, blend: float):
+    """``profile`` (``times -> (n, 2)`` N) made to start at ``force0`` (2,) at ``start``:
+    its jump there, ``force0 - profile(start)``, is added back and fades out linearly over
+    ``blend`` s. From ``start + blend`` on it is ``profile`` itself."""
+    jump = np.asarray(force0, dtype=float) - profile(np.array([float(start)]))[0]
+
+    def force_at(times):
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        left = np.clip(1.0 - (times - start) / blend, 0.0, 1.0)
+        return profile(times) + left[:, None] * jump
+
+    return force_at
 
 
 def hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
