@@ -165,3 +165,35 @@ def test_a_stuck_table_is_held_where_it_was_measured(push):
     assert np.allclose(held.plan.object_pose(end).as_array(), stuck.as_array(), atol=1e-12)
     moving, _ = planner.step(state, scenario.command_at(now), now)  # not stuck: pushed on
     assert moving.plan.object_pose(end).x > planned.x + 0.05
+
+
+def test_a_new_plan_continues_the_executed_plans_force_and_zmp(push):
+    """The force model's prediction jumps by 60 N (a still table's whole reading held, as
+    when a table breaks free): the new plan's force starts at the executed plan's at the
+    switch, so its ZMP does too (no step for the stabilizer), and it is the model's from
+    FORCE_BLEND on."""
+    from dataclasses import replace
+
+    from wbmpc.force.model import WrenchSample
+    from wbmpc.planning.planner import FORCE_BLEND
+    from wbmpc.planning.sampling import torso_force_at
+
+    scenario, planner, state = push
+    now = planner.command_period
+    start = now + planner.planning_delay
+    reading = WrenchSample(time=now, velocity=np.zeros(3), force=np.array([60.0, 0.0]))
+    jumped = replace(planner.force_model, latest=reading)
+    late = Planner(planner.robot, planner.layer, force_model=jumped)
+    new, report = late.step(state, scenario.command_at(now), now)
+    assert report.accepted, report.reasons
+    old = state.torso
+    force0 = torso_force_at(old, late.params, start)
+    model = jumped.profile(new.plan)
+    assert model(np.array([start]))[0][0] - force0[0] > 50.0  # the jump taken out
+    np.testing.assert_allclose(torso_force_at(new.torso, late.params, start), force0, atol=1e-6)
+    zmp0 = np.array([np.interp(start, old.times, old.zmp[:, i]) for i in range(2)])
+    np.testing.assert_allclose(new.torso.zmp[0], zmp0, atol=1e-6)
+    after = float(new.torso.times[new.torso.times >= start + FORCE_BLEND - 1e-9][0])
+    np.testing.assert_allclose(
+        torso_force_at(new.torso, late.params, after), model(np.array([after]))[0], atol=1e-6
+    )

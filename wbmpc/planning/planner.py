@@ -18,6 +18,15 @@ known friction along its planned motion), the strategy for the free hands
 Force convention: the torso layer takes ``f`` as the force the hands exert on
 the object; the multi-body ZMP takes the force on the robot, ``-f``, applied
 at the midpoint of the hands.
+
+A new plan's predicted force starts where the executed plan's is at the switch and goes
+over to the force model's in :data:`FORCE_BLEND` s (:func:`~.sampling.continued_force`).
+The point mass's state is continuous at the switch, so a jump of the force there was a
+jump of the planned ZMP (``z_o Δf / (m_r g)``, 1 mm per N), which the stabilizer tracked
+as a step: the force model's prediction jumps whenever its held residual does (a still
+table breaking free holds its whole push for one plan: +58 N for 0.15 s in a 70 kg push;
+a table stopping between still and moving samples), and each such switch put the stance
+foot on its edge (docs/balance.md, 2026-12-25).
 """
 
 from __future__ import annotations
@@ -36,7 +45,13 @@ from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import GraspSettle, HandsWhileGrasped, HandTargets, HeldHands
-from wbmpc.planning.sampling import hand_midpoints, torso_com, torso_state_at
+from wbmpc.planning.sampling import (
+    continued_force,
+    hand_midpoints,
+    torso_com,
+    torso_force_at,
+    torso_state_at,
+)
 from wbmpc.planning.stop import halted, tolerable
 from wbmpc.planning.values import Measurements, PlanState, ReplanReport, ZmpFeedback
 from wbmpc.torso_layer.cart_table import CartTableParams
@@ -53,6 +68,9 @@ from wbmpc.wholebody.references import GraspOffsets, ObjectTrajectory, TorsoRefe
 from wbmpc.wholebody.types import IKTargets, sole_pose
 
 HISTORY_KEPT = 1.0  # s: the object layer's state keeps what a plan from now - this reads
+#: s: a new plan's predicted force goes from the executed plan's at the switch over to the
+#: force model's in this long, linearly: the paper's Δt (the friction model's HOLD_FILTER)
+FORCE_BLEND = 0.15
 
 
 class Planner:
@@ -249,7 +267,8 @@ class Planner:
             grasp, settle = self.hands.grasp(self.ik, plan, now, q_now, frame)
         q0 = state.trajectory.at(self.robot.model, start)
         state0, jerk0 = torso_state_at(state.torso, start, k)
-        torso = self._solve_torso(plan, start, state0, jerk0, solver=solver)
+        force0 = torso_force_at(state.torso, self.params, start)  # what the ZMP continues
+        torso = self._solve_torso(plan, start, state0, jerk0, solver=solver, force0=force0)
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
@@ -261,7 +280,9 @@ class Planner:
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
             t1 = clock.perf_counter()
-            torso = self._solve_torso(plan, start, state0, jerk0, errors, solver=solver)
+            torso = self._solve_torso(
+                plan, start, state0, jerk0, errors, solver=solver, force0=force0
+            )
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
                 plan, start, q0, torso, grasp, errors, warm=solution, settle=settle
@@ -321,7 +342,14 @@ class Planner:
         jerk0,
         errors: ZmpFeedback | None = None,
         solver: TorsoSolver | None = None,
+        force0: np.ndarray | None = None,
     ) -> TorsoHorizonSolution:
+        """``force0`` (N): the executed plan's force at ``start``, where the predicted force
+        starts and from which it goes over to the model's in :data:`FORCE_BLEND` s (None:
+        the model's from the start, the first plan)."""
+        force = self.force_model.profile(plan)
+        if force0 is not None:
+            force = continued_force(force, start, force0, FORCE_BLEND)
         problem = build_torso_problem(
             plan.footsteps,
             start,
@@ -330,7 +358,7 @@ class Planner:
             self.period,
             self.steps,
             self.params,
-            predicted_force=self.force_model.profile(plan),
+            predicted_force=force,
             torso_bounds=plan.torso_bounds,
             soft_constraints=True,
             slack_weight=self.settings.slack_weight,
