@@ -66,6 +66,10 @@ def take_prestarted() -> tuple[mp.process.BaseProcess, Connection] | None:
 
 def serve(conn: Connection) -> None:
     """The child's loop: configure, initial, cycle, close (see ProcessPlanner)."""
+    # The planner's stack now, while the loop imports and builds its scene (build_planner
+    # imports it only when called, so that the loop's own process never does)
+    import wbmpc.planning.hands
+    import wbmpc.planning.planner  # noqa: F401
     from wbmpc.core.memory import freeze_heap, steady_allocator
     from wbmpc.loop.planner_setup import build_planner
     from wbmpc.planning.cycle import lean_state, plan_cycle
