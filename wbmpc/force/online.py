@@ -308,11 +308,6 @@ class OnlineForceModel(ForceModel):
         return {**keep, "track_force": force, "track_speed": tracked_speed,
                 "stall_time": sample.time}  # fmt: skip
 
-    def _still(self, sample: WrenchSample) -> bool:
-        """The table is still at ``sample`` in the sense of the residual (below the
-        prior's ``min_speed``)."""
-        return not self.prior.moving(sample.velocity)
-
     def law_force(self, motion: PlannedMotion) -> FloatArray:
         """Eq. 8 with the current estimate (within ``max_force``) once the translation
         channel is ready; before, the reactive prediction the planner uses."""
