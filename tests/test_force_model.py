@@ -19,8 +19,8 @@ from wbmpc.force.model import (
     PlannedMotion,
     ReactiveForceModel,
     WrenchSample,
+    fade_weight,
     hand_forces,
-    unload_weight,
     unloading,
     wrench_on_object,
 )
@@ -614,8 +614,8 @@ def test_an_unloading_prediction_ramps_to_zero_over_unload_time():
     """A jammed table's push: all of it at the plan's start, none from UNLOAD_TIME on,
     linear between; force and torque alike."""
     times = np.array([1.0, 1.0 + UNLOAD_TIME / 2, 1.0 + UNLOAD_TIME, 3.0])
-    assert np.allclose(unload_weight(times, 1.0), [1.0, 0.5, 0.0, 0.0])
-    assert unload_weight(np.array([0.5]), 1.0)[0] == 1.0  # before the start: held
+    assert np.allclose(fade_weight(times, 1.0, UNLOAD_TIME), [1.0, 0.5, 0.0, 0.0])
+    assert fade_weight(np.array([0.5]), 1.0, UNLOAD_TIME)[0] == 1.0  # before: held
     force = np.array([[40.0, -4.0]] * 4)
     prediction = ForcePrediction(times, force, np.full(4, 2.0)).unloaded(1.0)
     assert np.allclose(prediction.force, force * [[1.0], [0.5], [0.0], [0.0]])

@@ -55,15 +55,16 @@ if TYPE_CHECKING:
 HOLD_FILTER = 0.15
 
 #: s: a jammed table's push is planned down to zero over this from a plan's start
-#: (:func:`unload_weight`): the hands stop pushing into an obstacle and the torso comes
+#: (:meth:`ForcePrediction.unloaded`): the hands stop pushing into an obstacle and the torso comes
 #: back over the feet while they still hold it, so letting go costs no balance
 UNLOAD_TIME = 0.5
 
 
-def unload_weight(times: FloatArray, start: float, over: float = UNLOAD_TIME) -> FloatArray:
-    """``w(t) = clip(1 - (t - start) / over, 0, 1)`` at each of ``times`` (s): the share of
-    the predicted hand force a plan from ``start`` keeps while it unloads a jammed table
-    (1 at its start, where the plan meets the measured push; 0 from ``start + over``)."""
+def fade_weight(times: FloatArray, start: float, over: float) -> FloatArray:
+    """``w(t) = clip(1 - (t - start) / over, 0, 1)`` at each of ``times`` (s): the share left
+    of something fading out linearly from ``start`` (1 there and before) to 0 at
+    ``start + over``. A stuck table's push unloading (:meth:`ForcePrediction.unloaded`), a
+    new plan's force jump fading (:func:`wbmpc.planning.sampling.continued_force`)."""
     t = np.atleast_1d(np.asarray(times, dtype=float))
     return np.clip(1.0 - (t - start) / over, 0.0, 1.0)
 
@@ -178,8 +179,10 @@ class ForcePrediction:
     torque: FloatArray
 
     def unloaded(self, start: float) -> ForcePrediction:
-        """This prediction unloading from ``start`` (:func:`unload_weight`)."""
-        w = unload_weight(self.times, start)
+        """This prediction unloading from ``start``: times :func:`fade_weight` over
+        :data:`UNLOAD_TIME` (all of it at ``start``, where the plan meets the measured push;
+        none from ``start + UNLOAD_TIME``)."""
+        w = fade_weight(self.times, start, UNLOAD_TIME)
         return ForcePrediction(self.times, self.force * w[:, None], self.torque * w)
 
     def profile(self) -> Callable[[FloatArray], FloatArray]:
@@ -341,7 +344,7 @@ class ForceModel(ABC):
 def unloading(model: ForceModel, times: FloatArray, start: float) -> ForcePrediction:
     """A stuck table's planned push (a jam, or a stall beyond the balance's limit): what
     ``model`` says the hands push on it standing still (a still table's residual is all
-    of the measured push), unloading from ``start`` (:func:`unload_weight`). Not the
+    of the measured push), unloading from ``start`` (:meth:`ForcePrediction.unloaded`). Not the
     plan's own motion: a plan that holds the table where it was measured moves its
     track back onto it, and the friction against that move pointed the push the wrong
     way (a pull stalled at friction x6 planned +120 N instead of -120 N)."""

@@ -331,7 +331,7 @@ class Planner:
     def _force_profile(self, plan: ObjectPlan, start: float):
         """``times -> (n, 2)``: the force model's prediction on ``plan``; for a jammed table
         (:attr:`table_stuck`) unloading from the plan's ``start`` instead
-        (:func:`~wbmpc.force.model.unload_weight`): the hands stop pushing into it, the
+        (:func:`~wbmpc.force.model.unloading`): the hands stop pushing into it, the
         torso leans for less and less, and the release that follows costs no balance."""
         if self.table_stuck is None or plan.grasp is None:
             return self.force_model.profile(plan)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbmpc.core.geometry import interp_columns
+from wbmpc.force.model import fade_weight
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
@@ -65,8 +66,7 @@ def continued_force(profile, start: float, force0: np.ndarray, blend: float):
 
     def force_at(times):
         times = np.atleast_1d(np.asarray(times, dtype=float))
-        left = np.clip(1.0 - (times - start) / blend, 0.0, 1.0)
-        return profile(times) + left[:, None] * jump
+        return profile(times) + fade_weight(times, start, blend)[:, None] * jump
 
     return force_at
 

@@ -31,8 +31,8 @@ class PlanState:
     grasp: GraspOffsets | None
     solution: HorizonSolution | None = None  # of ``trajectory``: seeds the next horizon
     settle: GraspSettle | None = None  # how the held object is brought onto the plan's
-    # a jammed table's plan: its hand force unloads from this time (s) on, in the torso
-    # layer's plan and the hands' Eq. 9 alike (wbmpc.force.model.unload_weight); None: held
+    # a stuck table's plan: its hand force unloads from this time (s) on, in the torso
+    # layer's plan and the hands' Eq. 9 alike (wbmpc.force.model.unloading); None: held
     unload_from: float | None = None
 
 
