@@ -39,9 +39,21 @@ class FootGeometry:
     def polygon(self, pose: Pose2D) -> ConvexPolygon:
         return ConvexPolygon.rectangle(pose, self.front, self.back, self.half_width)
 
+    @property
+    def centre_offset(self) -> float:
+        """x (m) of the sole rectangle's centre in the sole frame: ``(front - back) / 2``."""
+        return (self.front - self.back) / 2.0
+
     def centre(self, pose: Pose2D) -> FloatArray:
         """World position of the sole rectangle's centre."""
-        return pose.transform_points([[(self.front - self.back) / 2.0, 0.0]])[0]
+        return pose.transform_points([[self.centre_offset, 0.0]])[0]
+
+    def centres(self, poses: FloatArray) -> FloatArray:
+        """:meth:`centre` of each of ``poses`` ``(..., 3)`` ``(x, y, yaw)`` at once: (..., 2)."""
+        poses = np.asarray(poses, dtype=float)
+        yaw = poses[..., 2]
+        ahead = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
+        return poses[..., :2] + self.centre_offset * ahead
 
     def shrink(self, margin: float) -> FootGeometry:
         return FootGeometry(self.front - margin, self.back - margin, self.half_width - margin)

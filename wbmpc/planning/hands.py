@@ -346,10 +346,7 @@ def _sway(plan: ObjectPlan, com: PlanarTrack | None) -> Callable[[FloatArray], F
         out = np.zeros((times.size, 3))
         if com is None:
             return out
-        soles = plan.footsteps.feet_poses(times)  # (n, 2, 3), left then right
-        ahead = (foot.front - foot.back) / 2.0  # the sole rectangle's centre, in its frame
-        yaw = soles[:, :, 2]
-        centres = soles[:, :, :2] + ahead * np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
+        centres = foot.centres(plan.footsteps.feet_poses(times))  # (n, 2, 2), left, right
         middle = (centres[:, 0] + centres[:, 1]) / 2.0
         out[:, :2] = np.asarray(com(times), dtype=float).reshape(-1, 2) - middle
         return out
