@@ -1,6 +1,6 @@
 """numba's cache, read (wbmpc.core.numba_cache)."""
 
-from wbmpc.core.numba_cache import cached
+from wbmpc.core.numba_cache import cached, compile_notice
 from wbmpc.core.robot import load_robot
 from wbmpc.wholebody import iteration_kernels
 from wbmpc.wholebody.ik import WholeBodyIK
@@ -10,6 +10,10 @@ def test_a_compiled_kernel_is_cached_and_anything_else_is_not():
     WholeBodyIK(load_robot("talos"))  # its kernels compiled (or loaded) and cached
     assert cached((iteration_kernels.step, iteration_kernels.advance))
     assert not cached((object(),))
+    kernels = (iteration_kernels.step, iteration_kernels.advance)
+    assert compile_notice(kernels, "the whole-body IK") is None
+    line = compile_notice((object(),), "the control tick")
+    assert line == "compiling the control tick (numba, first run only: cached for the next ones)"
 
 
 def test_the_cache_is_keyed_by_every_kernel_source_and_by_nothing_else(tmp_path):

@@ -88,6 +88,15 @@ def configure(environ: dict | None = None) -> Path:
     return directory
 
 
+def compile_notice(functions, what: str) -> str | None:
+    """The one progress line for ``what`` (e.g. "the control tick") when numba has no
+    cached machine code for ``functions`` (it compiles them at their first call); None
+    when every one is cached (:func:`cached`)."""
+    if cached(functions):
+        return None
+    return f"compiling {what} (numba, first run only: cached for the next ones)"
+
+
 def cached(functions) -> bool:
     """Whether every one of ``functions`` (numba dispatchers built with ``cache=True``)
     has machine code in numba's cache; False when numba's internals cannot tell."""

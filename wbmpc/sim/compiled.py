@@ -27,7 +27,7 @@ from numba import types
 
 from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
-from wbmpc.core.numba_cache import cached
+from wbmpc.core.numba_cache import compile_notice as numba_notice
 from wbmpc.sim import kernels as k
 from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.arena import contact_layout, data_address, model_address, mujoco_functions
@@ -92,9 +92,7 @@ class CycleArrays:
 def compile_notice() -> str | None:
     """A line to show before the first tick when numba has no cached machine code for
     the kernels (it compiles then, several seconds); None when it is cached."""
-    if cached((tick_kernel, k.correction_maps)):
-        return None
-    return "compiling the control tick (numba, first run only: cached for the next ones)"
+    return numba_notice((tick_kernel, k.correction_maps), "the control tick")
 
 
 def prepare_kernel(say=None) -> float:

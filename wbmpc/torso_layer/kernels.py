@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wbmpc.core.numba_cache import cached
+from wbmpc.core.numba_cache import compile_notice as numba_notice
 
 _INF = 1e30  # DAQP's infinity (wbmpc.qp.daqp_solver clips to it)
 
@@ -264,9 +264,7 @@ def _frozen(a):
 def compile_notice() -> str | None:
     """A line to show before the first plan when numba has no cached machine code for
     these kernels (the planner compiles them then); None when it has."""
-    if cached((prepare, finish, moved_sense, fill_constraints)):
-        return None
-    return "compiling the torso QP's kernels (numba, first run only: cached for the next ones)"
+    return numba_notice((prepare, finish, moved_sense, fill_constraints), "the torso QP's kernels")
 
 
 def warm_up() -> None:

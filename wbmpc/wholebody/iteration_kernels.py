@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from wbmpc.core.numba_cache import cached
+from wbmpc.core.numba_cache import compile_notice as numba_notice
 from wbmpc.wholebody.box_kernels import step_box
 from wbmpc.wholebody.fk_kernels import clip_joints, frame_kinematics, frame_poses, integrate
 from wbmpc.wholebody.ik_kernels import residual_values
@@ -66,6 +66,4 @@ def compile_notice() -> str | None:
     """A line to show before the first plan when numba has no cached machine code for the
     IK's kernels (it compiles them then, tens of seconds); None when it has. Asked by a
     loop whose planner runs in another process: it needs none of the IK's Python."""
-    if cached((step, advance, frame_kinematics, step_box)):
-        return None
-    return "compiling the whole-body IK (numba, first run only: cached for the next ones)"
+    return numba_notice((step, advance, frame_kinematics, step_box), "the whole-body IK")
