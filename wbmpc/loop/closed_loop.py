@@ -136,9 +136,10 @@ class ClosedLoop:
         service.configure(self.scenario, self.settings)
         return service
 
-    def measurements(self, jammed: bool = False) -> Measurements:
+    def measurements(self, stuck: bool = False) -> Measurements:
         """What the planner reads of the run, measured now (the cycle's start);
-        ``jammed``: the run guard found the table jammed (its pose is then held)."""
+        ``stuck``: the run guard found the table jammed, or holds it stalled (its pose is
+        then held and its push unloaded)."""
         obj = self.scenario.obj
         handles = None if obj is None else self.grasp_control.handles_in_plan(len(obj.handles))
         limits = self.robot.model_file.hand_impedance  # the net push, and two hands' limit
@@ -148,7 +149,7 @@ class ClosedLoop:
             table_in_plan=self.table_in_plan() if self.table_feedback else None,
             handles=handles,
             force_bound=force_bound(self.force_model, allowed) if self.grasped() else None,
-            table_stuck=self.table_in_plan() if jammed and self.grasped() else None,
+            table_stuck=self.table_in_plan() if stuck and self.grasped() else None,
         )
 
     # -- measurements ------------------------------------------------------------

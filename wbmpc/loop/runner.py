@@ -143,7 +143,7 @@ class Runner:
         """What the planner reads at a cycle's start (a jammed or a stalled table's pose
         held: the robot stops pushing it)."""
         stuck = self.guard.table_jammed() or self.guard.table_held()
-        return self.loop.measurements(jammed=stuck)
+        return self.loop.measurements(stuck=stuck)
 
     # -- standing on the initial plan (and closing the hands) ----------------------------
     def settle(self, state) -> None:
