@@ -60,3 +60,37 @@ def test_a_continued_force_starts_at_the_old_one_and_is_the_model_after_the_blen
     np.testing.assert_allclose(force(halfway)[0], model(halfway)[0] + 0.5 * jump)
     later = np.array([1.15, 1.5, 3.0])
     np.testing.assert_allclose(force(later), model(later), atol=1e-12)
+
+
+def test_a_profile_on_grids_is_each_grid_evaluated_alone():
+    """One evaluation on the joined grids gives every grid's rows to the bit, for every
+    force model (each predicts row by row) and for a stuck table's unloading; other
+    times are evaluated when asked."""
+    from tests.test_force_model import TRUE, _pose, feed, push_pull
+    from wbmpc.force.model import FrictionForceModel, ReactiveForceModel, unloading
+    from wbmpc.force.online import OnlineForceModel
+    from wbmpc.object_layer.plan import PoseTrack
+    from wbmpc.planning.sampling import ProfileOnGrids
+
+    track = PoseTrack(
+        [(0.0, _pose(0, 0, 0)), (1.0, _pose(0.3, 0.1, 0.2)), (2.0, _pose(0.3, 0.1, 0.2))]
+    )
+
+    class Plan:
+        obj, object_track, grasp = None, track, object()
+
+    samples = push_pull(TRUE, 3.0)
+    grids = (0.2 + 0.05 * np.arange(41), [0.2], np.array([0.2, 0.23, 0.31, 0.65, 1.4, 2.2]))
+    models = [
+        feed(m, samples)
+        for m in (ReactiveForceModel(), FrictionForceModel(TRUE), OnlineForceModel.start())
+    ]
+    profiles = [m.profile(Plan) for m in models]
+    profiles.append(lambda times: unloading(models[1], times, 0.2).force)
+    for profile in profiles:
+        joined = ProfileOnGrids(profile, grids)
+        for grid in grids:
+            assert np.array_equal(joined(np.asarray(grid, dtype=float)), profile(np.asarray(grid)))
+        other = np.array([0.21, 1.05])
+        assert np.array_equal(joined(other), profile(other))
+    assert np.abs(profiles[1](grids[0])).max() > 10.0  # a push worth comparing

@@ -46,6 +46,7 @@ from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.planning.hands import GraspSettle, HandsWhileGrasped, HandTargets, HeldHands
 from wbmpc.planning.sampling import (
+    ProfileOnGrids,
     continued_force,
     hand_midpoints,
     torso_com,
@@ -184,8 +185,9 @@ class Planner:
             grasp = GraspOffsets.at(self.ik, q, self._object_frame(plan, t0))
         state0 = np.zeros((2, 3))
         state0[:, 0] = self.ik.kinematics(q).com[:2]
-        torso = self._solve_torso(plan, t0, state0, np.zeros(2))
-        solution, _ = self._solve_joints(plan, t0, q, torso, grasp)
+        force = self._force_profile(plan, t0)
+        torso = self._solve_torso(plan, t0, state0, np.zeros(2), force)
+        solution, _ = self._solve_joints(plan, t0, q, torso, grasp, force)
         solution.require_valid()
         return PlanState(
             start=t0,
@@ -265,24 +267,25 @@ class Planner:
         q0 = state.trajectory.at(self.robot.model, start)
         state0, jerk0 = torso_state_at(state.torso, start, k)
         force0 = torso_force_at(state.torso, self.params, start)  # what the ZMP continues
-        torso = self._solve_torso(plan, start, state0, jerk0, solver=solver, force0=force0)
+        force = self._force_profile(plan, start)
+        torso = self._solve_torso(plan, start, state0, jerk0, force, solver=solver, force0=force0)
         after_torso = clock.perf_counter()
         torso_ms = (after_torso - after_object) * 1e3
         # The current plan covers all but the last Δt of the new horizon: its samples seed
         # the IK (kept while the targets are unchanged, see solve_horizon).
         solution, errors = self._solve_joints(
-            plan, start, q0, torso, grasp, warm=state.solution, settle=settle
+            plan, start, q0, torso, grasp, force, warm=state.solution, settle=settle
         )
         ik_ms = (clock.perf_counter() - after_torso) * 1e3
         steps = int(solution.iterations.sum())
         for _ in range(self.corrections):
             t1 = clock.perf_counter()
             torso = self._solve_torso(
-                plan, start, state0, jerk0, errors, solver=solver, force0=force0
+                plan, start, state0, jerk0, force, errors, solver=solver, force0=force0
             )
             t2 = clock.perf_counter()
             solution, errors = self._solve_joints(
-                plan, start, q0, torso, grasp, errors, warm=solution, settle=settle
+                plan, start, q0, torso, grasp, force, errors, warm=solution, settle=settle
             )
             torso_ms += (t2 - t1) * 1e3
             ik_ms += (clock.perf_counter() - t2) * 1e3
@@ -328,14 +331,19 @@ class Planner:
             np.array([t]), pose.as_array()[None], self.layer.obj.handle_height
         ).at(t)
 
-    def _force_profile(self, plan: ObjectPlan, start: float):
+    def _force_profile(self, plan: ObjectPlan, start: float) -> ProfileOnGrids:
         """``times -> (n, 2)``: the force model's prediction on ``plan``; for a jammed table
         (:attr:`table_stuck`) unloading from the plan's ``start`` instead
         (:func:`~wbmpc.force.model.unloading`): the hands stop pushing into it, the
-        torso leans for less and less, and the release that follows costs no balance."""
+        torso leans for less and less, and the release that follows costs no balance.
+        Evaluated once on the grids the horizon from ``start`` samples it on (the torso
+        layer's, ``start`` itself, the IK's)."""
         if self.table_stuck is None or plan.grasp is None:
-            return self.force_model.profile(plan)
-        return lambda times: unloading(self.force_model, times, start).force
+            profile = self.force_model.profile(plan)
+        else:
+            profile = lambda times: unloading(self.force_model, times, start).force  # noqa: E731
+        ik_times = horizon_times(start, self.ik.settings, self.settings.horizon)
+        return ProfileOnGrids(profile, (self._times(start), [start], ik_times))
 
     def _times(self, start: float) -> np.ndarray:
         """The torso layer's sample times from ``start`` (its own grid)."""
@@ -347,14 +355,15 @@ class Planner:
         start: float,
         state0,
         jerk0,
+        force: ProfileOnGrids,
         errors: ZmpFeedback | None = None,
         solver: TorsoSolver | None = None,
         force0: np.ndarray | None = None,
     ) -> TorsoHorizonSolution:
-        """``force0`` (N): the executed plan's force at ``start``, where the predicted force
-        starts and from which it goes over to the model's in :data:`FORCE_BLEND` s (None:
-        the model's from the start, the first plan)."""
-        force = self._force_profile(plan, start)
+        """``force``: :meth:`_force_profile` from ``start``. ``force0`` (N): the executed
+        plan's force at ``start``, where the predicted force starts and from which it goes
+        over to the model's in :data:`FORCE_BLEND` s (None: the model's from the start, the
+        first plan)."""
         if force0 is not None:
             force = continued_force(force, start, force0, FORCE_BLEND)
         problem = build_torso_problem(
@@ -385,6 +394,7 @@ class Planner:
         q0,
         torso: TorsoHorizonSolution,
         grasp,
+        force: ProfileOnGrids,
         previous: ZmpFeedback | None = None,
         warm=None,
         settle: GraspSettle | None = None,
@@ -427,10 +437,10 @@ class Planner:
         if grasp is None and plan.obj is not None:
             self.hands.solved(solution.report.valid)
         begin = clock.perf_counter()
-        force = np.zeros((times.size, 3))
-        force[:, :2] = -self._force_profile(plan, start)(times)  # on the robot
+        on_robot = np.zeros((times.size, 3))
+        on_robot[:, :2] = -force(times)
         points = hand_midpoints(plan, times, robot)
-        model, trace = zmp_error(self.robot, solution.trajectory, reference.com, force, points)
+        model, trace = zmp_error(self.robot, solution.trajectory, reference.com, on_robot, points)
         # Error measured against the first round's point-mass ZMP (what the torso layer
         # planned); the next torso reference is zmp_d - (zmp_mb - zmp_pm) of this round.
         planned = previous.planned if previous is not None else trace.zmp - model

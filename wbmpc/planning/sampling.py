@@ -2,7 +2,8 @@
 mass between its samples (:func:`torso_state_at`), its CoM (:func:`torso_com`), the hand
 force it was planned under (:func:`torso_force_at`) and the point where the hands' force
 acts (:func:`hand_midpoints`); a force profile continued from the plan it replaces
-(:func:`continued_force`). SI units: m, s, N.
+(:func:`continued_force`), and one evaluated once on the grids a replan samples it on
+(:class:`ProfileOnGrids`). SI units: m, s, N.
 """
 
 from __future__ import annotations
@@ -69,6 +70,33 @@ def continued_force(profile, start: float, force0: np.ndarray, blend: float):
         return profile(times) + fade_weight(times, start, blend)[:, None] * jump
 
     return force_at
+
+
+class ProfileOnGrids:
+    """A force profile ``times -> (n, 2)`` (N) evaluated once, on ``grids`` joined.
+
+    A replan samples the force model's prediction on three grids: the torso layer's, the
+    switch's one instant (:func:`continued_force`) and the whole-body IK's; each
+    prediction builds the planned motion, the friction law and the residual anew, about
+    10 % of a replan three times over. Every force model predicts row by row (a row's
+    force depends on its own time only), so the rows of one evaluation on the joined
+    grids are the same numbers as an evaluation on each grid alone. A call with one of
+    ``grids`` returns its rows (a copy); any other times are evaluated then.
+    """
+
+    def __init__(self, profile, grids):
+        self.profile = profile
+        self.grids = [np.atleast_1d(np.asarray(g, dtype=float)) for g in grids]
+        values = np.asarray(profile(np.concatenate(self.grids)), dtype=float)
+        ends = np.cumsum([g.size for g in self.grids])
+        self._values = np.split(values, ends[:-1])
+
+    def __call__(self, times) -> np.ndarray:
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        for grid, values in zip(self.grids, self._values, strict=True):
+            if grid.shape == times.shape and np.array_equal(grid, times):
+                return values.copy()
+        return self.profile(times)
 
 
 def hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
