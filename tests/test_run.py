@@ -46,7 +46,8 @@ def check_zmp(summary: dict, trace, median_margin: float) -> None:
 
 @pytest.mark.slow
 def test_stands_still_for_5_s(tmp_path) -> None:
-    summary, _ = run("stand", tmp_path)
+    summary, trace = run("stand", tmp_path)
+    assert trace.meta["numerics"]["blas"]  # the kernels its numbers came from
     assert not summary["fell"]
     assert 5.0 <= summary["plan_time_s"] < 5.2
     assert np.hypot(*summary["robot_final_pose"][:2]) < 0.01  # m

@@ -30,6 +30,7 @@ from typing import Any
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.memory import release_freed_memory
+from wbmpc.core.numerics import numerics_meta
 from wbmpc.core.started import seconds_since_import
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.planner_setup import loop_constants, run_force_model_name
@@ -204,6 +205,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
         "robot": {"model": scenario.model, "urdf": loop.scene.robot.robot.urdf},
         "table": dataclasses.asdict(loop.scene.table),
         "configuration": configuration_meta(joint_names),
+        "numerics": numerics_meta(),
     }
     schema = run_schema(joint_names=joint_names)
     video = None
