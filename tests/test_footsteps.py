@@ -86,3 +86,31 @@ def test_padding_keeps_unused_rows_trivially_true():
     assert np.all(normals[1] == 0.0) and np.all(offsets[1] == 1.0)
     with pytest.raises(InvalidProblemError, match="edges"):
         pad_halfplanes([plan.support_polygon(0.0)], 3)
+
+
+def test_stance_sag_moves_the_loaded_sole_down_and_the_free_one_up():
+    """``stance_sag`` δ: the sole carrying the weight targets δ/2 below the floor, the
+    free one δ/2 above (its swing profile on top), nothing standing evenly; continuous
+    through lift-off and touchdown, the loads moved with the planned ZMP in between."""
+    from dataclasses import replace
+
+    plain = walk(steps=2, length=0.2)
+    sag = 0.004
+    plan = replace(plain, stance_sag=sag)
+    step = plan.steps[0]  # the right foot swings first
+    standing = plan.feet_at(plan.start_time)
+    assert standing.left_height == standing.right_height == 0.0  # even: the ZMP between
+    mid = (step.lift_time + step.land_time) / 2
+    moved, bare = plan.feet_at(mid), plain.feet_at(mid)
+    assert moved.left_height == pytest.approx(-sag / 2)  # the stance, all the weight
+    assert moved.right_height == pytest.approx(bare.right_height + sag / 2)
+    times = np.arange(plan.start_time, plan.end_time + 0.3, 0.002)
+    heights = plan.feet_arrays(times)[1] - plain.feet_arrays(times)[1]
+    assert np.all(np.abs(heights) <= sag / 2 + 1e-12)
+    assert np.abs(np.diff(heights, axis=0)).max() < 0.05 * sag  # no jump at lift or landing
+    np.testing.assert_allclose(heights.sum(axis=1), 0.0, atol=1e-12)  # shares add up to one
+    for k, t in enumerate(times[::10].tolist()):  # feet_at's numbers, as without the sag
+        feet = plan.feet_at(t)
+        assert plan.feet_arrays(times[::10])[1][k].tolist() == [feet.left_height, feet.right_height]
+    with pytest.raises(InvalidProblemError, match="stance_sag"):
+        replace(plain, stance_sag=-0.001)

@@ -96,9 +96,12 @@ class TorsoWorkspaceSection(Schema):
 
 
 class SwingSection(Schema):
-    """``[swing]``: apex height of the swing sole (m)."""
+    """``[swing]``: apex height of the swing sole (m); ``stance_sag`` (m): how much lower a
+    leg stands under the whole weight than its joint targets put it, which the soles'
+    height targets make up for (:class:`wbmpc.object_layer.footsteps.FootstepPlan`)."""
 
     lift_height: Positive
+    stance_sag: NonNegative = 0.0
 
 
 class TeleopSection(Schema):

@@ -14,6 +14,7 @@ polygon: a segment between two foot centres lies in the hull of both feet.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 
@@ -72,6 +73,13 @@ class FootstepPlan:
         transfer_time: duration of the ZMP shift before the first lift and
             after the last landing (s).
         lift_height: apex of the swing foot (m).
+        stance_sag: how much lower a leg stands under the whole weight than its joint
+            targets put it (m; the position servos give under load). Each sole's height
+            target is moved by ``stance_sag (1/2 - f)``, ``f`` the share of the weight
+            it carries (:meth:`load_shares`): the loaded sole's target below the floor,
+            the unloaded one's above, so that a swing foot meets the floor when the plan
+            lands it and leaves it when the plan lifts it. Standing on both feet evenly
+            nothing moves. 0: the plain kinematic plan.
     """
 
     initial_left: Pose2D
@@ -81,6 +89,7 @@ class FootstepPlan:
     start_time: float = 0.0
     transfer_time: float = 0.2
     lift_height: float = 0.05
+    stance_sag: float = 0.0
     # ZMP (x, y) at ``start_time`` when this plan continues an earlier one whose last
     # step landed then (the earlier support sole's centre); None: between the feet.
     initial_zmp: tuple[float, float] | None = None
@@ -98,6 +107,10 @@ class FootstepPlan:
             previous_land = step.land_time
         if self.transfer_time <= 0.0:
             raise InvalidProblemError("transfer_time", f"expected > 0, got {self.transfer_time}")
+        if not (math.isfinite(self.stance_sag) and self.stance_sag >= 0.0):
+            raise InvalidProblemError(
+                "stance_sag", f"expected a finite value >= 0 m, got {self.stance_sag}"
+            )
         object.__setattr__(self, "_waypoints", self._zmp_waypoints())
 
     @property
@@ -181,6 +194,10 @@ class FootstepPlan:
             poses[swing.side] = poses[swing.side].interpolate(swing.pose, blend)
             heights[swing.side] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
             contact[swing.side] = False
+        if self.stance_sag > 0.0:
+            planar = np.array([[[p.x, p.y, p.yaw] for p in (poses["left"], poses["right"])]])
+            offsets = self.sag_offsets(np.array([t]), planar)[0]
+            heights = {"left": heights["left"] + offsets[0], "right": heights["right"] + offsets[1]}
         return FeetState(
             left=poses["left"],
             right=poses["right"],
@@ -215,7 +232,26 @@ class FootstepPlan:
                 heights[k, j] = 16.0 * self.lift_height * s**2 * (1.0 - s) ** 2
                 contacts[k, j] = False
             poses[k] = ((left.x, left.y, left.yaw), (right.x, right.y, right.yaw))
+        if self.stance_sag > 0.0:
+            heights = heights + self.sag_offsets(np.asarray(times, dtype=float), poses)
         return poses, heights, contacts
+
+    def load_shares(self, times, poses) -> FloatArray:
+        """(n, 2): the share of the weight each sole carries at ``times``, left then right,
+        from the planned ZMP ``z`` and the sole centres ``c`` of ``poses`` (n, 2, 3):
+        ``f_left = clip((z - c_R) . (c_L - c_R) / |c_L - c_R|^2, 0, 1)`` (statics of the
+        two contacts on their centre line), ``f_right = 1 - f_left``. In single support
+        the ZMP is on the stance sole's centre: 1 and 0."""
+        zmp = np.atleast_2d(self.zmp_reference(np.asarray(times, dtype=float)))
+        centres = self.foot.centres(poses)
+        span = centres[:, 0] - centres[:, 1]
+        reach = np.einsum("ij,ij->i", zmp - centres[:, 1], span)
+        share = np.clip(reach / np.maximum(np.einsum("ij,ij->i", span, span), 1e-12), 0.0, 1.0)
+        return np.column_stack([share, 1.0 - share])
+
+    def sag_offsets(self, times, poses) -> FloatArray:
+        """(n, 2) m: ``stance_sag (1/2 - f)`` of each sole (:attr:`stance_sag`)."""
+        return self.stance_sag * (0.5 - self.load_shares(times, poses))
 
     @cached_property
     def _phases(self) -> tuple[FloatArray, tuple[ConvexPolygon, ...]]:

@@ -136,6 +136,7 @@ class ObjectLayer:
             start_time=start,
             transfer_time=self.c.gait.transfer_time,
             lift_height=self.c.gait.lift_height,
+            stance_sag=self.c.gait.stance_sag,
             initial_zmp=initial_zmp,
         )
         return ObjectPlan(

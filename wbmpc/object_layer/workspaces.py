@@ -165,6 +165,7 @@ class GaitTiming:
     lift_height: float
     command_period: float
     command_validity: float
+    stance_sag: float = 0.0  # m: see FootstepPlan.stance_sag
     planning_delay: float | None = None  # s from asking for a plan to taking it (None: Δt)
     transfer: float | None = None  # s of the ZMP shift from and to standing (None: the DS)
 
@@ -300,6 +301,7 @@ class ObjectLayerConstants:
                 double_support=m.gait.double_support,
                 transfer=m.gait.transfer,
                 lift_height=m.swing.lift_height,
+                stance_sag=m.swing.stance_sag,
                 command_period=teleop.command_period,
                 command_validity=teleop.command_validity,
             ),
