@@ -20,13 +20,9 @@ the object; the multi-body ZMP takes the force on the robot, ``-f``, applied
 at the midpoint of the hands.
 
 A new plan's predicted force starts where the executed plan's is at the switch and goes
-over to the force model's in :data:`FORCE_BLEND` s (:func:`~.sampling.continued_force`).
-The point mass's state is continuous at the switch, so a jump of the force there was a
-jump of the planned ZMP (``z_o Δf / (m_r g)``, 1 mm per N), which the stabilizer tracked
-as a step: the force model's prediction jumps whenever its held residual does (a still
-table breaking free holds its whole push for one plan: +58 N for 0.15 s in a 70 kg push;
-a table stopping between still and moving samples), and each such switch put the stance
-foot on its edge (docs/balance.md, 2026-12-25).
+over to the force model's in :data:`FORCE_BLEND` s (:func:`~.sampling.continued_force`):
+the point mass's state is continuous there, so a jump of the force was a step of the
+planned ZMP (1 mm per N) that put the stance foot on its edge (docs/balance.md).
 """
 
 from __future__ import annotations
@@ -39,7 +35,7 @@ import numpy as np
 from wbmpc.core.errors import WbmpcError
 from wbmpc.core.geometry import Pose2D, interp_columns
 from wbmpc.core.robot import RobotModel
-from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams, unloading
+from wbmpc.force.model import ForceModel, FrictionForceModel, FrictionParams
 from wbmpc.object_layer.commands import TeleopCommand
 from wbmpc.object_layer.force_bound import ForceBound
 from wbmpc.object_layer.layer import CycleReport, ObjectLayer, TeleopState
@@ -49,6 +45,7 @@ from wbmpc.planning.sampling import (
     ProfileOnGrids,
     continued_force,
     hand_midpoints,
+    replan_force_profile,
     torso_com,
     torso_force_at,
     torso_state_at,
@@ -332,18 +329,12 @@ class Planner:
         ).at(t)
 
     def _force_profile(self, plan: ObjectPlan, start: float) -> ProfileOnGrids:
-        """``times -> (n, 2)``: the force model's prediction on ``plan``; for a jammed table
-        (:attr:`table_stuck`) unloading from the plan's ``start`` instead
-        (:func:`~wbmpc.force.model.unloading`): the hands stop pushing into it, the
-        torso leans for less and less, and the release that follows costs no balance.
-        Evaluated once on the grids the horizon from ``start`` samples it on (the torso
-        layer's, ``start`` itself, the IK's)."""
-        if self.table_stuck is None or plan.grasp is None:
-            profile = self.force_model.profile(plan)
-        else:
-            profile = lambda times: unloading(self.force_model, times, start).force  # noqa: E731
+        """:func:`~.sampling.replan_force_profile` on the grids the horizon from ``start``
+        samples it on: the torso layer's, ``start`` itself, the IK's."""
         ik_times = horizon_times(start, self.ik.settings, self.settings.horizon)
-        return ProfileOnGrids(profile, (self._times(start), [start], ik_times))
+        stuck = self.table_stuck is not None
+        grids = (self._times(start), [start], ik_times)
+        return replan_force_profile(self.force_model, plan, start, stuck, grids)
 
     def _times(self, start: float) -> np.ndarray:
         """The torso layer's sample times from ``start`` (its own grid)."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbmpc.core.geometry import interp_columns
-from wbmpc.force.model import fade_weight
+from wbmpc.force.model import ForceModel, fade_weight, unloading
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
@@ -97,6 +97,20 @@ class ProfileOnGrids:
             if grid.shape == times.shape and np.array_equal(grid, times):
                 return values.copy()
         return self.profile(times)
+
+
+def replan_force_profile(
+    model: ForceModel, plan: ObjectPlan, start: float, stuck: bool, grids
+) -> ProfileOnGrids:
+    """The force a replan from ``start`` plans for, on ``grids``: ``model``'s prediction on
+    ``plan``; for a ``stuck`` (jammed or held) grasped table unloading from ``start``
+    instead (:func:`~wbmpc.force.model.unloading`): the hands stop pushing into it, the
+    torso leans for less and less, and the release that follows costs no balance."""
+    if not stuck or plan.grasp is None:
+        profile = model.profile(plan)
+    else:
+        profile = lambda times: unloading(model, times, start).force  # noqa: E731
+    return ProfileOnGrids(profile, grids)
 
 
 def hand_midpoints(plan: ObjectPlan, times: np.ndarray, robot: np.ndarray) -> np.ndarray:
