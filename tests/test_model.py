@@ -246,3 +246,24 @@ def test_one_way_to_read_a_model_file_a_value_a_name_or_a_path():
 
     for cls in (ObjectLayerConstants, TableConfig, CartTableParams, TorsoLayerSettings):
         assert not hasattr(cls, "from_model") and not hasattr(cls, "load")  # no alias left
+
+
+def test_the_sole_margins_of_the_plan_are_read_and_refused_when_negative(tmp_path):
+    """``[torso_layer] support_margin`` and ``[swing] stance_sag`` (m): 0 when not given,
+    read where given, a negative value refused naming the field."""
+    from wbmpc.object_layer.workspaces import ObjectLayerConstants
+    from wbmpc.torso_layer.solve import TorsoLayerSettings
+
+    assert TorsoLayerSettings.from_model_file("talos").support_margin == 0.0
+    assert ObjectLayerConstants.from_model_file("talos").gait.stance_sag == 0.0
+    assert ObjectLayerConstants.from_model_file("g1").gait.stance_sag > 0.0  # measured, kept
+    path = edited(tmp_path, "slack_weight = 1.0e4", "slack_weight = 1.0e4\nsupport_margin = 0.01")
+    assert TorsoLayerSettings.from_model_file(str(path)).support_margin == 0.01
+    bad = edited(
+        tmp_path,
+        "slack_weight = 1.0e4",
+        "slack_weight = 1.0e4\nsupport_margin = -0.01",
+        name="bad.toml",
+    )
+    with pytest.raises(ModelFileError, match="support_margin"):
+        load_model_file(bad)

@@ -138,6 +138,7 @@ class TorsoLayerSection(Schema):
     slack_weight: Positive
     tick_qp_grid: Numbers  # (period s, steps) pairs of the QP re-solved every control tick
     tick_qp_r: Positive
+    support_margin: NonNegative = 0.0  # m: the planned ZMP kept this far inside each support
 
     @model_validator(mode="after")
     def _a_tick_grid_over_the_horizon(self) -> TorsoLayerSection:

@@ -368,6 +368,7 @@ class Planner:
             predicted_force=force,
             torso_bounds=plan.torso_bounds,
             soft_constraints=True,
+            support_margin=self.settings.support_margin,
             slack_weight=self.settings.slack_weight,
             qe=self.settings.qe,
             r=self.settings.qp_r,

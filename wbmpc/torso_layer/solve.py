@@ -125,6 +125,8 @@ class TorsoLayerSettings:
         lq_period, lq_qe, lq_r: the classical LQ preview law's period and weights.
         tick_grid: (N,) periods (s) of a QP re-solved every control tick (fine near
             now), summing to ``horizon``; tick_r: its jerk-change weight.
+        support_margin: the planner's support polygons shrunk by this much (m): its
+            ZMP kept that far inside every sole's edge.
     """
 
     qp_period: float
@@ -137,6 +139,7 @@ class TorsoLayerSettings:
     lq_r: float
     tick_grid: tuple[float, ...] = ()
     tick_r: float = 0.0
+    support_margin: float = 0.0
 
     @classmethod
     def from_model_file(cls, model: RobotModelFile | str = "talos") -> TorsoLayerSettings:
@@ -155,4 +158,5 @@ class TorsoLayerSettings:
             lq_r=lq.r,
             tick_grid=torso.tick_grid,
             tick_r=torso.tick_qp_r,
+            support_margin=torso.support_margin,
         )
