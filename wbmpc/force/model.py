@@ -351,6 +351,19 @@ def unloading(model: ForceModel, times: FloatArray, start: float) -> ForcePredic
     return model.predict(PlannedMotion.still(times)).unloaded(start)
 
 
+def planned_prediction(
+    model: ForceModel, plan: ObjectPlan, times: FloatArray, unload_from: float | None = None
+) -> ForcePrediction:
+    """What a plan has the hands push at ``times``: ``model``'s prediction along ``plan``'s
+    object track, or, for a stuck table's plan (``unload_from``, s: its start), the push
+    :func:`unloading` from then. The one choice the planner's torso plan
+    (:func:`wbmpc.planning.sampling.replan_force_profile`) and the loop's Eq. 9 hand plan
+    both make."""
+    if unload_from is None:
+        return model.predict(PlannedMotion.from_plan(plan, times))
+    return unloading(model, times, unload_from)
+
+
 @dataclass(frozen=True)
 class ReactiveForceModel(ForceModel):
     """The paper's baseline: the last measured wrench held over the whole horizon.

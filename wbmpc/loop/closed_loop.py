@@ -27,10 +27,9 @@ from wbmpc.core.geometry import Pose2D
 from wbmpc.core.robot import load_robot
 from wbmpc.force.bound import force_bound
 from wbmpc.force.model import (
-    PlannedMotion,
     WrenchSample,
     hand_forces,
-    unloading,
+    planned_prediction,
 )
 from wbmpc.loop.loop_record import LoopRecord
 from wbmpc.loop.planner_service import (
@@ -198,12 +197,8 @@ class ClosedLoop:
         plan = state.plan
         if plan.grasp is None or plan.obj is None:
             return None
-        times = state.torso.times
-        motion = PlannedMotion.from_plan(plan, times)
-        if state.unload_from is None:
-            prediction = self.force_model.predict(motion)
-        else:  # a stuck table: as the planner planned it
-            prediction = unloading(self.force_model, times, state.unload_from)
+        times = state.torso.times  # the push as the planner planned it (a stuck table's too)
+        prediction = planned_prediction(self.force_model, plan, times, state.unload_from)
         centre = plan.object_pose(float(times[0])).position
         offsets = plan.hand_targets(float(times[0]))[:, :2] - centre
         on_object = hand_forces(prediction.force, prediction.torque, offsets)

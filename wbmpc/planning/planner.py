@@ -317,7 +317,7 @@ class Planner:
             grasp=grasp,
             solution=solution,
             settle=settle,
-            unload_from=start if self.table_stuck is not None else None,
+            unload_from=self._unload_from(plan, start),
         )
         return state, report
 
@@ -328,17 +328,16 @@ class Planner:
             np.array([t]), pose.as_array()[None], self.layer.obj.handle_height
         ).at(t)
 
-    def _force_profile(self, plan: ObjectPlan, start: float) -> ProfileOnGrids:
-        """:func:`~.sampling.replan_force_profile` on the grids the horizon from ``start``
-        samples it on: the torso layer's, ``start`` itself, the IK's."""
-        ik_times = horizon_times(start, self.ik.settings, self.settings.horizon)
-        stuck = self.table_stuck is not None
-        grids = (self._times(start), [start], ik_times)
-        return replan_force_profile(self.force_model, plan, start, stuck, grids)
+    def _unload_from(self, plan: ObjectPlan, start: float) -> float | None:
+        """``start`` for a stuck grasped table (its push unloads from then), else None."""
+        return start if self.table_stuck is not None and plan.grasp is not None else None
 
-    def _times(self, start: float) -> np.ndarray:
-        """The torso layer's sample times from ``start`` (its own grid)."""
-        return start + self.period * np.arange(self.steps + 1)
+    def _force_profile(self, plan: ObjectPlan, start: float) -> ProfileOnGrids:
+        """The replan's force profile on the torso layer's grid, at ``start``, on the IK's."""
+        torso_times = start + self.period * np.arange(self.steps + 1)  # build_torso_problem's
+        ik_times = horizon_times(start, self.ik.settings, self.settings.horizon)
+        grids = (torso_times, [start], ik_times)
+        return replan_force_profile(self.force_model, plan, self._unload_from(plan, start), grids)
 
     def _solve_torso(
         self,

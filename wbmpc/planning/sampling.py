@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbmpc.core.geometry import interp_columns
-from wbmpc.force.model import ForceModel, fade_weight, unloading
+from wbmpc.force.model import ForceModel, fade_weight, planned_prediction
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
@@ -100,16 +100,16 @@ class ProfileOnGrids:
 
 
 def replan_force_profile(
-    model: ForceModel, plan: ObjectPlan, start: float, stuck: bool, grids
+    model: ForceModel, plan: ObjectPlan, unload_from: float | None, grids
 ) -> ProfileOnGrids:
-    """The force a replan from ``start`` plans for, on ``grids``: ``model``'s prediction on
-    ``plan``; for a ``stuck`` (jammed or held) grasped table unloading from ``start``
-    instead (:func:`~wbmpc.force.model.unloading`): the hands stop pushing into it, the
-    torso leans for less and less, and the release that follows costs no balance."""
-    if not stuck or plan.grasp is None:
-        profile = model.profile(plan)
-    else:
-        profile = lambda times: unloading(model, times, start).force  # noqa: E731
+    """The force a replan plans for (:func:`~wbmpc.force.model.planned_prediction`: the
+    model's prediction on ``plan``, or a stuck table's push unloading from
+    ``unload_from``: the hands stop pushing into it, the torso leans for less and less,
+    and the release that follows costs no balance), on ``grids``."""
+
+    def profile(times):
+        return planned_prediction(model, plan, times, unload_from).force
+
     return ProfileOnGrids(profile, grids)
 
 
