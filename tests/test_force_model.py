@@ -21,7 +21,6 @@ from wbmpc.force.model import (
     WrenchSample,
     fade_weight,
     hand_forces,
-    unloading,
     wrench_on_object,
 )
 from wbmpc.force.online import OnlineForceModel, OnlineSettings
@@ -620,13 +619,3 @@ def test_an_unloading_prediction_ramps_to_zero_over_unload_time():
     prediction = ForcePrediction(times, force, np.full(4, 2.0)).unloaded(1.0)
     assert np.allclose(prediction.force, force * [[1.0], [0.5], [0.0], [0.0]])
     assert np.allclose(prediction.torque, [2.0, 1.0, 0.0, 0.0])
-
-
-def test_a_stuck_tables_push_unloads_from_what_the_hands_push_now():
-    """:func:`unloading`: a still table's prediction (all of the measured push), whatever
-    way the plan's track moves, ramped from the plan's start to zero."""
-    model = FrictionForceModel(FrictionParams(viscous=30.0, coulomb=20.0))
-    model = model.observe(WrenchSample(time=1.0, velocity=np.zeros(3), force=[-130.0, 6.0]))
-    times = np.array([2.0, 2.0 + UNLOAD_TIME / 2, 2.0 + UNLOAD_TIME])
-    prediction = unloading(model, times, 2.0)
-    assert np.allclose(prediction.force, [[-130.0, 6.0], [-65.0, 3.0], [0.0, 0.0]])

@@ -67,8 +67,9 @@ def test_a_profile_on_grids_is_each_grid_evaluated_alone():
     force model (each predicts row by row) and for a stuck table's unloading; other
     times are evaluated when asked."""
     from tests.test_force_model import TRUE, _pose, feed, push_pull
-    from wbmpc.force.model import FrictionForceModel, ReactiveForceModel, unloading
+    from wbmpc.force.model import FrictionForceModel, ReactiveForceModel
     from wbmpc.force.online import OnlineForceModel
+    from wbmpc.force.planned import unloading
     from wbmpc.object_layer.plan import PoseTrack
     from wbmpc.planning.sampling import ProfileOnGrids
 

@@ -29,8 +29,8 @@ from wbmpc.force.bound import force_bound
 from wbmpc.force.model import (
     WrenchSample,
     hand_forces,
-    planned_prediction,
 )
+from wbmpc.force.planned import planned_prediction
 from wbmpc.loop.loop_record import LoopRecord
 from wbmpc.loop.planner_service import (
     InlinePlanner,

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from wbmpc.core.geometry import interp_columns
-from wbmpc.force.model import ForceModel, fade_weight, planned_prediction
+from wbmpc.force.model import ForceModel, fade_weight
+from wbmpc.force.planned import planned_prediction
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.torso_layer.cart_table import CartTableParams
 from wbmpc.torso_layer.problem import TorsoHorizonSolution
@@ -102,7 +103,7 @@ class ProfileOnGrids:
 def replan_force_profile(
     model: ForceModel, plan: ObjectPlan, unload_from: float | None, grids
 ) -> ProfileOnGrids:
-    """The force a replan plans for (:func:`~wbmpc.force.model.planned_prediction`: the
+    """The force a replan plans for (:func:`~wbmpc.force.planned.planned_prediction`: the
     model's prediction on ``plan``, or a stuck table's push unloading from
     ``unload_from``: the hands stop pushing into it, the torso leans for less and less,
     and the release that follows costs no balance), on ``grids``."""

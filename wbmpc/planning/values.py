@@ -32,7 +32,7 @@ class PlanState:
     solution: HorizonSolution | None = None  # of ``trajectory``: seeds the next horizon
     settle: GraspSettle | None = None  # how the held object is brought onto the plan's
     # a stuck table's plan: its hand force unloads from this time (s) on, in the torso
-    # layer's plan and the hands' Eq. 9 alike (wbmpc.force.model.unloading); None: held
+    # layer's plan and the hands' Eq. 9 alike (wbmpc.force.planned.unloading); None: held
     unload_from: float | None = None
 
 
