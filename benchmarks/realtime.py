@@ -1,7 +1,7 @@
 """Real-time benchmark: replan and tick times, real-time factor, on one core.
 
     .venv/bin/python benchmarks/realtime.py --out DIR [--cases push pull ...]
-        [--max-duration S] [--tick compiled|python] [--quick] [--robots talos g1]
+        [--max-duration S] [--tick compiled|single|python] [--quick] [--robots talos g1]
 
 Runs each case closed loop in MuJoCo (:func:`wbmpc.loop.run.run_closed_loop`, one at a
 time, in this process pinned to one core with BLAS on one thread) and writes
@@ -281,7 +281,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--cases", nargs="+", default=[*TABLE_SCENARIOS, *VARIANTS])
     parser.add_argument("--max-duration", type=float, default=30.0, help="s simulated per case")
-    parser.add_argument("--tick", choices=("compiled", "python"), default="compiled")
+    parser.add_argument("--tick", choices=("compiled", "single", "python"), default="compiled")
     parser.add_argument("--quick", action="store_true", help="push and walk, 3 s, no IK bench")
     parser.add_argument(
         "--planners",

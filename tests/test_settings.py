@@ -8,10 +8,11 @@ from wbmpc.core.errors import InvalidProblemError
 from wbmpc.loop.settings import TICKS, RunSettings
 
 
-def test_the_tick_is_compiled_by_default_and_python_on_request() -> None:
+def test_the_tick_is_compiled_by_default_and_single_or_python_on_request() -> None:
     assert RunSettings().tick == "compiled"
     assert RunSettings(tick="python").tick == "python"
-    assert TICKS == ("compiled", "python")
+    assert RunSettings(tick="single").tick == "single"
+    assert TICKS == ("compiled", "single", "python")
 
 
 @pytest.mark.parametrize("bad", ["numba", "", "Compiled", None])

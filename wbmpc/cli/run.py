@@ -71,10 +71,11 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument(
         "--tick",
-        choices=("compiled", "python"),
+        choices=("compiled", "single", "python"),
         default="compiled",
         help="the 2 ms control tick: compiled with numba (default; the first run compiles "
-        "and caches it) or the Python reference (the same results to 1e-9)",
+        "and caches it; quiet ticks run several to a call), 'single' (compiled, one tick "
+        "a call: the same results to the bit) or the Python reference (the same to 1e-9)",
     )
     p.set_defaults(func=main)
 

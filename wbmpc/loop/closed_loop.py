@@ -58,6 +58,7 @@ SETTLE_TIME = 0.4  # s of standing on the initial plan before the script starts
 GRASP_WAIT = 1.0  # s: most the initial grasp may take before the script starts
 FORCE_SAMPLE_TICKS = 5  # ticks between force-model measurements (10 ms)
 FORCE_SAMPLE_PHASE = 2  # the tick of each 5 they are taken on (the trace samples on 0)
+DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
 FAR_AWAY = (-30.0, 0.0, 0.0)  # table pose in scenarios without an object (m, rad)
 
 
@@ -152,6 +153,12 @@ class ClosedLoop:
         )
 
     # -- measurements ------------------------------------------------------------
+    @property
+    def table_layout(self) -> tuple[list[int], list[int], np.ndarray]:
+        """The table's x, y, yaw addresses in ``qpos`` and in ``qvel``, and its ``qpos``
+        origin (x, y, yaw: the pose at ``qpos`` zero)."""
+        return self._table_q, self._table_v, self._table_origin
+
     def table_pose(self) -> np.ndarray:
         """(x, y, yaw) of the table in the world (read every force measurement: scalars,
         no fancy index; :meth:`table_poses` for rows of ``qpos``)."""

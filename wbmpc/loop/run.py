@@ -35,7 +35,7 @@ from wbmpc.core.started import seconds_since_import
 from wbmpc.loop.closed_loop import ClosedLoop
 from wbmpc.loop.planner_setup import loop_constants, run_force_model_name
 from wbmpc.loop.runner import Runner
-from wbmpc.loop.settings import RunSettings
+from wbmpc.loop.settings import COMPILED_TICKS, RunSettings
 from wbmpc.loop.summary import summarise
 from wbmpc.object_layer.commands import CommandSource
 from wbmpc.planning.observer import RunObserver
@@ -184,7 +184,7 @@ def _run_closed_loop(scenario, out, settings, source, on_finish, observers, repo
     if settings.planner == "process" and torso_notice is not None:
         warm_torso_kernels()  # here, while the planner's process compiles its IK (a first
         # run): that process finds them in numba's cache when it builds its torso layer
-    if settings.tick == "compiled":  # while a planner process builds its planner
+    if settings.tick in COMPILED_TICKS:  # while a planner process builds its planner
         prepare_kernel(say if settings.progress else None)
     teleop = loop.layer.initial_state(scenario.robot_pose, grasping=scenario.grasping)
     state = loop.planner.initial(teleop, loop.measurements())

@@ -24,6 +24,11 @@ force model's measurements (read at their tick, fed to the model after the segme
 nothing reads the model within one) and, when no observer reads samples live, the
 trace samples (MjData's ``qpos``, ``qvel``, ``ctrl`` copied at their tick, written
 after the segment): the same values, and the same order, as the Python tick's.
+Where nothing needs Python between ticks (no fault, no held reading, not reaching, no
+observer per sample, and per tick only those that say when they next act: ``tick_due``),
+the ticks up to the guard's next check run several to one compiled call
+(:class:`~wbmpc.sim.tick_runs.TickRuns`; ``RunSettings.tick`` "single" runs them one a
+call, the same results to the bit); each tick of a run is timed as the run's mean.
 SI units: m, s, rad, N.
 """
 
@@ -37,36 +42,38 @@ import numpy as np
 import pinocchio as pin
 
 from wbmpc.core.events import Event, Kind
-from wbmpc.core.feet import SIDES
-from wbmpc.core.geometry import Pose2D, rotation_2d
+from wbmpc.core.geometry import Pose2D
 from wbmpc.core.memory import frozen_heap
 from wbmpc.core.tally import DurationTally, SeriesTally
 from wbmpc.loop.closed_loop import (
+    DRIFT_TICKS,
     FORCE_SAMPLE_PHASE,
     FORCE_SAMPLE_TICKS,
     GRASP_WAIT,
     SETTLE_TIME,
     ClosedLoop,
-    drifted_configuration,
-    feet_drift,
 )
 from wbmpc.loop.cycle_samples import CycleSamples
+from wbmpc.loop.landings import Landings
 from wbmpc.loop.plan_taking import PlanTaker
-from wbmpc.loop.settings import RunSettings
+from wbmpc.loop.reference_tick import python_tick
+from wbmpc.loop.run_rows import force_readings, trace_samples
+from wbmpc.loop.settings import COMPILED_TICKS, RunSettings
 from wbmpc.loop.trace_sampler import TraceSampler
 from wbmpc.planning.observer import CycleEvent, overrides
 from wbmpc.record.events import EventLog
 from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
-from wbmpc.reliability.sensors import clean_readings, frozen_runs
+from wbmpc.reliability.sensors import frozen_runs
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
-from wbmpc.sim.sensing import object_wrench_of
+from wbmpc.sim.sensing import clean_readings, object_wrench_of
 from wbmpc.sim.support import RealSupport
+from wbmpc.sim.tick_runs import TickRuns
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
-DRIFT_TICKS = 5  # ticks between updates of the feet's drift from the plan: 10 ms
+RUN_TICKS = 8  # most quiet ticks of one compiled run (the guard's check every 5 ends one)
 
 
 def _prepare_helpers() -> None:
@@ -112,15 +119,14 @@ class Runner:
         self.plans = PlanTaker(service=loop.planner, guard=self.guard, events=self.events,
                                record=loop.record, measurements=self._measurements,
                                settings=settings, wait_for_plan=wait)  # fmt: skip
-        self.landed: set[tuple[str, float]] = set()
-        self.lifts: list[tuple[str, float]] = []  # (side, planned lift time s) of the landed
+        self.landings = Landings(loop.constants.foot)  # the planned steps as they land
         self.zmp_errors = SeriesTally()  # m: |measured - planned ZMP|, each tick with a ZMP
         self.support = RealSupport(loop.scene)  # the real-support margin, the touchdowns
         self.ticks = 0
         self.last_plan = None
         self.command = None
         self.drift = Pose2D(0.0, 0.0, 0.0)
-        self._drift_rotation = np.eye(2)
+        self.drift_rotation = np.eye(2)  # rotation_2d(drift.yaw): the Python tick's
         self.report, self.rejected, self.stopped = None, "", False
         self.carried = None  # the command of a cycle that planned nothing (see module doc)
         self.tick_ms = DurationTally()  # wall time of each tick of the cycles (ms)
@@ -128,13 +134,16 @@ class Runner:
         self._latency_open: tuple[float, float, float] | None = None  # read, wall, ready
         self.compiled: CompiledExecutor | None = None  # the compiled ticks, from the first
         self._tick_of_setting = (
-            self._tick_compiled if settings.tick == "compiled" else self._tick_python
+            self._tick_compiled if settings.tick in COMPILED_TICKS else self._tick_python
         )
+        self.runs: TickRuns | None = None  # with the compiled ticks, where runs can go
+        self.use_runs = settings.tick == "compiled"  # quiet ticks several to a call (_run_length)
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
+        self._data = loop.executor.data
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
         self._grasped = False  # both hands hold the object (the segment's ticks keep it)
         self._forces: list[tuple] = []  # and its force measurements (ClosedLoop.read_force)
-        if settings.tick == "compiled":  # its machine code loaded (or compiled) up front
+        if settings.tick in COMPILED_TICKS:  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
             _prepare_helpers()
@@ -230,8 +239,8 @@ class Runner:
         start = round(now + first * control, 9)
         loop.grasp_control.follow(state.plan, start, self.events)
         self.guard.cycle(start, state, self.drift, last - first)  # the detectors' view
-        self._landings(state, start, (last - first) * control)
-        model = loop.robot.model if self.settings.tick == "compiled" else None
+        self.landings.segment(state.plan.steps, start, (last - first) * control, self.events)
+        model = loop.robot.model if self.settings.tick in COMPILED_TICKS else None
         plan = CycleSamples.of(state, loop.hand_plan(state), now, last, control, first, model)
         if plan.compiled is not None and self.compiled is not None:
             self.compiled.use(plan.compiled)  # the kernel on the cycle's arrays, before its ticks
@@ -244,11 +253,11 @@ class Runner:
         self._grasped = loop.grasped()  # kept by the compiled ticks (they see it change)
         alive, done = True, 0
         try:
-            while alive and done < n:
+            while alive and done < n:  # a tick, or a run of ticks in one compiled call
                 begin = now_wall()
-                alive = tick(state, plan, done)
-                elapsed[done] = now_wall() - begin
-                done += 1
+                alive, ran = tick(state, plan, done, n - done)
+                elapsed[done : done + ran] = (now_wall() - begin) / ran  # a run: its mean
+                done += ran
         finally:  # what the compiled ticks measured for the force model and the trace
             forces, self._forces = self._forces, []  # (a fall, a crash: up to it)
             for reading in forces:
@@ -281,104 +290,31 @@ class Runner:
         self.sampler.latency = (sim, wall)
         self.loop.record.add_latency(read, sim, wall, ready_wall - read_wall)
 
-    def _landings(self, state, now: float, period: float) -> None:
-        foot = self.loop.constants.foot
-        length, width = foot.size
-        size = {"length": length, "width": width}
-        for step in state.plan.steps:
-            key = (step.side, round(step.land_time, 6))
-            if now <= step.land_time < now + period and key not in self.landed:
-                self.landed.add(key)
-                self.lifts.append((step.side, step.lift_time))
-                x, y = foot.centre(step.pose)
-                data = {"side": step.side, "x": float(x), "y": float(y), "yaw": step.pose.yaw}
-                message = f"{step.side} foot lands"
-                self.events.append(
-                    Event(t=step.land_time, kind=Kind.FOOTSTEP, message=message,
-                          data={**data, **size})
-                )  # fmt: skip
-
     # -- one control tick ----------------------------------------------------------------
-    def _tick_python(self, state, samples: CycleSamples, i: int) -> bool:
-        """The reference tick, in Python (``RunSettings.tick`` "python")."""
-        loop, ex = self.loop, self.loop.executor
-        plan, t = state.plan, float(samples.times[i])
-        com, velocity, zmp_plan = samples.com[i], samples.com_velocity[i], samples.zmp[i]
-        feet = plan.feet_at(t)
-        planned = {"left": feet.left, "right": feet.right}
-        if self.ticks % DRIFT_TICKS == 0:
-            self.drift = loop.grasp_control.drift = feet_drift(ex, planned, self.drift)
-            self._drift_rotation = rotation_2d(self.drift.yaw)
-        d = self.drift  # the plan moved to where the feet really are
-        q = drifted_configuration(state.trajectory.at(loop.robot.model, t), d)
-        rotation = self._drift_rotation
-        grasped = loop.grasped()
-        hands = None
-        if samples.hand_forces is not None and grasped:
-            forces = samples.hand_forces[i]
-            hands = {s: forces[k] for k, s in enumerate(SIDES)}
-            if not self.guard.wrists_trusted():
-                for s in SIDES:  # a held reading is no force: Eq. 9 sees no error, it relaxes
-                    if not self.guard.trusted(f"{s}_wrist"):
-                        hands[s] = ex.sensors.hand_wrench(ex.data, s).force
-        correction = loop.grasp_control.tick_correction(plan, t, q)  # Eq. 9 to the handles
-        before = dict(ex.grasp.state)
-        real = self.support.measure(ex.data, t)  # contacts and F/T of the instant ex.tick reads
-        record = ex.tick(
-            q,
-            rotation @ com + d.position,
-            rotation @ velocity,
-            rotation @ zmp_plan + d.position,
-            {side: d.compose(pose) for side, pose in planned.items()},
-            hands,
-            correction,
-        )
-        loop.grasp_control.count(before, t, self.events)
-        self.ticks += 1
-        self.guard.after_tick(t + ex.config.control_period)  # faults, sensor guard, jam
-        zmp = record.zmp.zmp  # in the plan's world from here on
-        margin = math.nan
-        if math.isfinite(zmp[0]) and math.isfinite(zmp[1]):
-            zmp = rotation.T @ (zmp - d.position)
-            margin = -samples.polygons[i].signed_distance(zmp)
-            loop.record.margins.append(margin)
-            self.zmp_errors.append(float(np.linalg.norm(zmp - zmp_plan)))
-        sole = loop.sole_margin(record.zmp.soles.values())
-        if math.isfinite(sole):
-            loop.record.sole_margins.append(sole)
-        force_tick = self.ticks % FORCE_SAMPLE_TICKS == FORCE_SAMPLE_PHASE
-        if force_tick and self.guard.wrists_trusted():
-            loop.observe_force(t)  # a held wrist reading is no measurement: not fed
-        if self.ticks % self.settings.trace_ticks == 0:
-            forces = np.array([record.hand_force[s] for s in SIDES])
-            self.sampler.sample(state, samples, i, forces, zmp, (margin, real), grasped,
-                                self.command, self.drift)  # fmt: skip
-        for observer in self.observers:
-            observer.on_tick(ex.data, record.zmp.zmp)
-        loop.record.sim_time = float(ex.data.time)
-        return not self._fell(t)
+    def _tick_python(self, state, samples: CycleSamples, i: int, left: int) -> tuple[bool, int]:
+        """The reference tick (:func:`~wbmpc.loop.reference_tick.python_tick`): (alive, 1)."""
+        return python_tick(self, state, samples, i), 1
 
-    def _tick_compiled(self, state, samples: CycleSamples, i: int) -> bool:
-        """:meth:`_tick_python` with the executor's tick, the plan's drift and the margins
-        in one compiled call (:class:`~wbmpc.sim.compiled.CompiledExecutor`): the same
-        results to rounding (a 2 s push: q and q_target within 3e-14, the wrist forces
-        4e-11); Python keeps the guard, the grasp events, the trace."""
+    def _tick_compiled(self, state, samples: CycleSamples, i: int,
+                       left: int) -> tuple[bool, int]:  # fmt: skip
+        """:func:`~wbmpc.loop.reference_tick.python_tick` with the executor's tick, the
+        plan's drift and the margins in one compiled call
+        (:class:`~wbmpc.sim.compiled.CompiledExecutor`): the same results to rounding (a
+        2 s push: q and q_target within 3e-14, the wrist forces 4e-11); Python keeps the
+        guard, the grasp events, the trace. Where up to ``left`` ticks are quiet
+        (:meth:`_run_length`), a run of them in one call (:class:`~wbmpc.sim.tick_runs.
+        TickRuns`: the same results to the bit). Returns (alive, ticks done)."""
         loop, ex, k = self.loop, self.loop.executor, kernels
         compiled = self.compiled
         if compiled is None:  # after the settle's reference ticks: take their state over
-            foot = loop.constants.foot
-            compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), self.support)
-            compiled.load()
-            compiled.set_drift(self.drift)
-            self.compiled = compiled
+            compiled = self._start_compiled()
         cycle = samples.compiled
         if cycle is None:  # sampled without the model (a caller of CycleSamples.of)
             cycle = samples.compiled = CycleSamples.of(
                 state, None, float(samples.times[0]), len(samples.times),
                 ex.config.control_period, model=loop.robot.model,
             ).compiled  # fmt: skip
-        plan, t = state.plan, float(samples.times[i])
-        flags = k.UPDATE_DRIFT if self.ticks % DRIFT_TICKS == 0 else 0
+        plan = state.plan
         grasped = self._grasped
         hands = 0
         if samples.hand_forces is not None and grasped:
@@ -387,15 +323,20 @@ class Runner:
                 hands |= 0 if self.guard.trusted("left_wrist") else k.HELD_LEFT
                 hands |= 0 if self.guard.trusted("right_wrist") else k.HELD_RIGHT
         measured = compiled.measures_support  # else the support is read here, in Python
+        count = self._run_length(plan, grasped, hands, left)
+        quiet = self._run(state, samples, hands, i, count, grasped) if count > 1 else 0
+        i += quiet  # the pending tick of a run (stepped: CompiledExecutor.tick finished it)
+        t = float(samples.times[i])
+        flags = k.UPDATE_DRIFT if self.ticks % DRIFT_TICKS == 0 else 0
         real = math.nan if measured else self.support.measure(ex.data, t)
-        if plan.obj is not None and not grasped:  # reaching: Eq. 9 to the real handles
-            compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)
+        if count == 1 and plan.obj is not None and not grasped:  # reaching: Eq. 9 to the
+            compiled.tick(flags | k.TARGETS_ONLY, hands, i, cycle)  # real handles
             correction = loop.grasp_control.tick_correction(plan, t, compiled.q_target)
             if correction is not None:
                 compiled.set_correction(correction)
                 hands = k.HANDS_CORRECTION
             compiled.tick(k.EXECUTE_ONLY, hands, i, cycle)
-        else:
+        elif count == 1:
             compiled.tick(flags, hands, i, cycle)
         rec = compiled.rec
         if measured:
@@ -404,7 +345,7 @@ class Runner:
                 self.support.loads(rec[k.O_REAL_NORMAL : k.O_REAL_NORMAL + 2], t)
         if flags:
             self.drift = loop.grasp_control.drift = Pose2D(*compiled.drift)  # (no rotation:
-            # the kernel moves the plan, only the Python tick reads _drift_rotation)
+            # the kernel moves the plan, only the Python tick reads drift_rotation)
         if compiled.grasp_before is not None:
             loop.grasp_control.count(compiled.grasp_before, t, self.events)
             self._grasped = loop.grasped()
@@ -428,9 +369,69 @@ class Runner:
             zmp = rec[k.O_ZMP : k.O_ZMP + 2]
             for observer in self._tickers:
                 observer.on_tick(ex.data, zmp.copy())
-        return not self._fell(t)
+        return not self.fell(t), quiet + 1
 
-    def _fell(self, t: float) -> bool:
+    def _start_compiled(self) -> CompiledExecutor:
+        """The compiled ticks from the executor's state (after the settle's reference
+        ticks), and their runs where the kernel can do a quiet tick's whole work."""
+        loop, ex = self.loop, self.loop.executor
+        foot = loop.constants.foot
+        compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), self.support)
+        compiled.load()
+        compiled.set_drift(self.drift)
+        self.compiled = compiled
+        if compiled.direct and compiled.measures_support and not compiled.python_grippers:
+            self.runs = TickRuns(compiled, loop.table_layout, ex.config.fall_height,
+                                 drift_every=DRIFT_TICKS, force_every=FORCE_SAMPLE_TICKS,
+                                 force_phase=FORCE_SAMPLE_PHASE,
+                                 trace_every=self.settings.trace_ticks, rows=RUN_TICKS)  # fmt: skip
+        return compiled
+
+    def _run_length(self, plan, grasped: bool, hands: int, left: int) -> int:
+        """How many of the next ``left`` ticks one compiled call may run: 1 unless they
+        are quiet (no fault, no held reading, not reaching, no observer per tick or
+        sample), else up to the next tick Python must see: the guard's check, the full
+        fall check (:mod:`wbmpc.sim.run_kernel` stops earlier at any other)."""
+        if (self.runs is None or left < 2 or not self.use_runs or self.sampler.live
+                or hands & (kernels.HELD_LEFT | kernels.HELD_RIGHT)
+                or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
+            return 1
+        fall = (FALL_CHECK_PHASE - self.ticks - 1) % FALL_CHECK_TICKS + 1
+        count = min(left, fall, self.guard.ticks_to_check(), RUN_TICKS + 1)
+        if self._tickers:  # up to the first tick an observer acts at (RunObserver.on_tick)
+            if not all(hasattr(o, "tick_due") for o in self._tickers):
+                return 1
+            ahead = min(o.tick_due() for o in self._tickers) - float(self._data.time)
+            if not ahead > 0.0:
+                return 1
+            period = self.loop.executor.config.control_period  # never past it: one short
+            count = min(count, max(1, math.floor(ahead / period + 1e-6)))  # at worst
+        return count
+
+    def _run(self, state, samples: CycleSamples, hands: int, i: int, count: int,
+             grasped: bool) -> int:  # fmt: skip
+        """A run of up to ``count`` ticks from row ``i``; what its quiet ticks measured
+        into the runner's state in tick order (as :meth:`_tick_compiled`'s rest would
+        have, tick by tick). Returns the number of quiet ticks."""
+        loop, runs = self.loop, self.runs
+        index, offset, bounds, tared = self.guard.sensors.clean_path()
+        if not runs.sensing(offset, tared):
+            runs.sense(index, offset, bounds, tared)
+        runs.run(hands, i, count, self.ticks, samples.compiled)
+        quiet = self.compiled.quiet
+        if not quiet:
+            return 0
+        self.ticks += quiet
+        self.guard.after_quiet_ticks(quiet, runs.reading)
+        self.drift = loop.grasp_control.drift = Pose2D(*self.compiled.drift)
+        holding = loop.grasped()  # what read_force says: no gripper changed in the run
+        self._forces.extend(force_readings(runs.force_rows(), samples.times, holding))
+        for sample in trace_samples(runs.trace_rows(), loop.executor.data, state, samples,
+                                    grasped, self.command):  # fmt: skip
+            self.sampler.keep(*sample)
+        return quiet
+
+    def fell(self, t: float) -> bool:
         """After the tick at ``t``: the fall check (the base's height every tick, the
         bodies on the floor every FALL_CHECK_TICKS); a fall is recorded."""
         loop, ex = self.loop, self.loop.executor

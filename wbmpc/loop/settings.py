@@ -12,7 +12,8 @@ from wbmpc.force.registry import FORCE_MODELS
 from wbmpc.torso_layer.problem import METHODS
 
 OPTIONAL_PERIODS = ("replan_budget", "command_period", "planning_delay")
-TICKS = ("compiled", "python")  # RunSettings.tick
+TICKS = ("compiled", "single", "python")  # RunSettings.tick
+COMPILED_TICKS = ("compiled", "single")  # the ticks that run numba's kernel
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,8 +61,10 @@ class RunSettings:
     ``replan_budget`` defaults to the planning delay.
 
     ``tick``: how each control tick runs: "compiled" (default; the executor's feedback,
-    the plan's drift and the margins in one numba call, ``wbmpc.sim.compiled``) or
-    "python" (the reference it is checked against; the same results to 1e-9).
+    the plan's drift and the margins in one numba call, ``wbmpc.sim.compiled``, and
+    runs of quiet ticks several to a call, ``wbmpc.sim.tick_runs``), "single" (the same,
+    one tick a call: the runs' reference, the same results to the bit) or "python" (the
+    reference both are checked against; the same results to 1e-9).
 
     ``keep_series``: also keep the run's series in ``loop.record`` (every force
     measurement, every hand plan, every taken plan's latency row: :mod:`wbmpc.loop.
@@ -87,7 +90,7 @@ class RunSettings:
     planner_timeout: float = 30.0
     command_period: float | None = None
     planning_delay: float | None = None
-    tick: str = "compiled"  # the control tick: "compiled" (numba) or "python" (the reference)
+    tick: str = "compiled"  # the control tick: "compiled", "single" (numba) or "python"
     keep_series: bool = False
 
     def __post_init__(self) -> None:

@@ -57,8 +57,8 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "zmp_outside_ms": margins.below_zero * period * 1e3,
         "zmp_min_margin_real_m": real.minimum(),
         "zmp_outside_real_ms": real.below_zero * period * 1e3,
-        **switch_delays("touchdown", runner.landed, runner.support.touchdowns),
-        **switch_delays("liftoff", runner.lifts, runner.support.liftoffs),
+        **switch_delays("touchdown", runner.landings.landed, runner.support.touchdowns),
+        **switch_delays("liftoff", runner.landings.lifts, runner.support.liftoffs),
         "sole_cop_min_margin_m": r.sole_margins.minimum(),
         "zmp_rms_error_m": runner.zmp_errors.rms(),
         "object_displacement_m": float(np.linalg.norm(end[:2] - object_start[:2]))

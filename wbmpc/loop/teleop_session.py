@@ -101,6 +101,10 @@ class Paced(RunObserver):
         pacer's): :meth:`RealTimePacer.wait`."""
         return self.pacer.wait(sim_time, poll)
 
+    def tick_due(self) -> float:
+        """The MuJoCo time of the next pacing point (on_tick does nothing before it)."""
+        return self._next
+
     def on_tick(self, data, zmp: np.ndarray) -> None:
         if data.time + 1e-9 < self._next:
             return

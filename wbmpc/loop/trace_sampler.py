@@ -50,11 +50,13 @@ class TraceSampler:
             for s in plan.steps
         ]
 
-    def keep(self, state, samples, i, hand_force, zmp, margins, grasped, command, drift):
-        """:meth:`sample`'s arguments with what it reads of MjData copied now, for
-        :meth:`flush`."""
-        d = self.loop.executor.data
-        snapshot = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy())
+    def keep(self, state, samples, i, hand_force, zmp, margins, grasped, command, drift,
+             snapshot=None):  # fmt: skip
+        """:meth:`sample`'s arguments with what it reads of MjData copied now (or the
+        copies ``snapshot``: ``qpos``, ``qvel``, ``ctrl`` at tick ``i``), for :meth:`flush`."""
+        if snapshot is None:
+            d = self.loop.executor.data
+            snapshot = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy())
         self._kept.append((state, samples, i, hand_force, zmp, margins, grasped, command, drift,
                            snapshot))  # fmt: skip
 

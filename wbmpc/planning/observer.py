@@ -96,7 +96,10 @@ class RunObserver:
 
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
         """After each control tick: ``zmp`` is the measured ZMP in the simulation's
-        world (m, (2,), NaN without contact)."""
+        world (m, (2,), NaN without contact). An observer whose ``on_tick`` acts only
+        from a time on (a frame rate) may say when, with a method ``tick_due() ->
+        float`` (MuJoCo's ``data.time``, s): the loop may then skip calling it at ticks
+        that end before that time (running them several to a compiled call)."""
 
     def on_sample(self, t: float, sample: Mapping[str, Any]) -> None:
         """After each trace sample: the values the trace was given at plan time ``t`` (s),

@@ -26,6 +26,7 @@ no operator overlay: the pictures are observations), offscreen (``MUJOCO_GL=egl`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -92,6 +93,11 @@ class DatasetRecorder(RunObserver):
         self._loop = event.loop
         self.commands.append((event.time, event.sample.command))
         return True
+
+    def tick_due(self) -> float:
+        """The MuJoCo time of the next frame (on_tick does nothing before it)."""
+        loop = self._loop
+        return -math.inf if loop is None else loop.time_offset + self._next / self.fps
 
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
         loop = self._loop

@@ -150,6 +150,10 @@ class VideoWriter(_ViewFollower):
         self._next = 0.0
         self.frames = 0
 
+    def tick_due(self) -> float:
+        """The MuJoCo time of the next frame (on_tick does nothing before it)."""
+        return self._next
+
     def on_tick(self, data: mujoco.MjData, zmp: np.ndarray) -> None:
         self.maybe_frame(data, zmp)
 

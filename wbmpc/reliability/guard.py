@@ -375,6 +375,22 @@ class RunGuard:
         if planned is not None and trusted and self.supervisor.grasped():
             self.adaptation.add(t, planned, measured, push, self._planned_push)
 
+    # -- runs of ticks in one compiled call (wbmpc.sim.tick_runs) -------------------
+    def quiet(self) -> bool:
+        """No fault injected, no F/T reading held, none stale: until :meth:`ticks_to_check`
+        :meth:`after_tick` only counts and takes the sensor guard's clean path."""
+        return not (self.injector.faults or self.sensors.held_since or self.supervisor.stale)
+
+    def ticks_to_check(self) -> int:
+        """Ticks to the next whose :meth:`after_tick` runs the slower detectors (1: the next)."""
+        return (CHECK_PHASE - self._ticks - 1) % CHECK_TICKS + 1
+
+    def after_quiet_ticks(self, count: int, reading: np.ndarray) -> None:
+        """:meth:`after_tick` of ``count`` :meth:`quiet` ticks before the next check whose
+        readings took the clean path compiled, the last one's (tared) being ``reading``."""
+        self.sensors.good = self.sensors.previous = reading.copy()
+        self._ticks, self._in_cycle = self._ticks + count, self._in_cycle + count
+
     def _moving(self) -> bool:
         return float(np.abs(self._qvel[self._robot_dofs]).max()) > MOVING_SPEED
 

@@ -35,6 +35,7 @@ from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.reliability.faults import SENSORS
+from wbmpc.sim.sensing import clean_readings
 
 FORCE_LIMITS = {"sole": 5000.0, "wrist": 1500.0}  # N: above this a reading is implausible
 TORQUE_LIMITS = {"sole": 1000.0, "wrist": 300.0}  # N m
@@ -57,25 +58,6 @@ def reading_index(slices: dict) -> np.ndarray:
     if index.size != 6 * N_SENSORS:
         raise ValueError(f"expected 3-D force and torque sensors, got {index.size} readings")
     return index
-
-
-@njit(cache=True)
-def clean_readings(sensed, index, offset, tared, bounds, out) -> bool:
-    """:meth:`SensorGuard.check`'s clean path in one call: ``out = sensed[index] - offset``
-    (the offset only when ``tared``); True when every ``|out_i| <= bounds_i`` (a NaN
-    fails), and then, when ``tared``, the re-zeroed readings are written back into
-    ``sensed``. False leaves ``sensed`` as it was (the caller takes the slow path)."""
-    for j in range(index.shape[0]):
-        value = sensed[index[j]]
-        if tared:
-            value -= offset[j]
-        if not abs(value) <= bounds[j]:
-            return False
-        out[j] = value
-    if tared:
-        for j in range(index.shape[0]):
-            sensed[index[j]] = out[j]
-    return True
 
 
 @njit(cache=True)
@@ -149,6 +131,11 @@ class SensorGuard:
             self._sensed[self.index] = x
         self.good = self.previous = x
         return False
+
+    def clean_path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """:func:`~wbmpc.sim.sensing.clean_readings`'s arrays: the readings' index in
+        ``sensordata``, the tare offset, the bounds, and whether a tare applies."""
+        return self.index, self.offset, self._bounds, self.tared
 
     def _sanitise(self, t: float, raw: np.ndarray) -> bool:
         """The slow path: each sensor's exact norms; hold the bad and the still frozen."""

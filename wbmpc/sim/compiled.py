@@ -1,7 +1,7 @@
 """The executor's tick as one compiled call: :class:`CompiledExecutor` (paper Sec. VIII-B).
 
 :class:`~wbmpc.sim.executor.BalanceExecutor` is the reference, in Python. This class runs
-the same math per tick through :func:`~wbmpc.sim.tick_kernel.tick_kernel` (numba) on
+the same math per tick through :func:`~wbmpc.sim.run_kernel.tick_kernel` (numba) on
 preallocated arrays and views of ``MjData``: Python's share of a tick is one kernel call,
 ``mj_subtreeVel``, the grippers (:class:`~wbmpc.sim.grasp.Grippers`, a state machine that
 switches welds) and ``mj_step``. Pinocchio runs only when the correction maps must be
@@ -29,13 +29,14 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import FloatArray
 from wbmpc.core.numba_cache import compile_notice as numba_notice
 from wbmpc.sim import kernels as k
+from wbmpc.sim import run_kernel as r
 from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.arena import contact_layout, data_address, model_address, mujoco_functions
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
 from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.run_kernel import tick_kernel
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
 from wbmpc.sim.support import RealSupport
-from wbmpc.sim.tick_kernel import tick_kernel
 
 CODES = {GraspState.OPEN: k.OPEN, GraspState.CLOSING: k.CLOSING, GraspState.GRASPED: k.GRASPED,
          GraspState.MISSED: k.MISSED, GraspState.OPENING: k.OPENING}  # fmt: skip
@@ -219,7 +220,7 @@ class CompiledExecutor:
         self._nq, self._nv = nq, nv
         # The kernel's arrays by address: these never move (written in place only), nor
         # do MjData's buffers while ``data`` lives; a cycle's are set by use.
-        d, addr = self.data, np.zeros(a.A_SIZE, dtype=np.int64)
+        d, addr = self.data, np.zeros(r.R_SIZE, dtype=np.int64)
         arrays = [(a.A_S, self.S, False), (a.A_M, self.M, True), (a.A_P, self.P, False),
                   (a.A_IND, self.ind, True), (a.A_REC, self.rec, False),
                   (a.A_QT, self.q_target, False), (a.A_SENSORDATA, d.sensordata, True),
@@ -236,6 +237,7 @@ class CompiledExecutor:
             if sized:
                 addr[at + 1] = array.size
         addr[a.A_NQ], addr[a.A_NSITE], addr[a.A_NBODY] = nq, self.model.nsite, self.model.nbody
+        addr[r.R_COUNT] = 1  # one tick a call unless a run asks for more (tick's count)
         if layout is not None:
             addr[a.A_DATA] = data_address(d)
             addr[a.A_LAYOUT : a.A_LAYOUT + 8] = astuple(layout)
@@ -250,6 +252,7 @@ class CompiledExecutor:
         self._ticks = 0  # its rows
         self._substeps = ex.substeps
         self.grasp_before: dict | None = None  # the grippers' states before the last tick
+        self.quiet = 0  # the last call's ticks done in the kernel before the pending one
 
     # -- the filters' state ------------------------------------------------------------
     def load(self) -> None:
@@ -343,15 +346,20 @@ class CompiledExecutor:
         addr[a.A_POLYGONS + 1], addr[a.A_TICKS] = cycle.polygons.shape[1], cycle.rows.shape[0]
         self._cycle, self._ticks = cycle, cycle.rows.shape[0]
 
-    def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays) -> bool:
+    def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays, count: int = 1) -> bool:
         """Row ``i`` of ``cycle``: the targets, and unless TARGETS_ONLY the feedback,
         the grippers and the physics step (``rec`` then holds what it measured). True
         when the tick was executed; :attr:`grasp_before` is then the grippers' states
-        before it where it changed one (``executor.grasp.state``), else None."""
+        before it where it changed one (``executor.grasp.state``), else None.
+
+        ``count`` > 1: a run of up to ``count`` ticks in one call
+        (:mod:`wbmpc.sim.run_kernel`, set up by :class:`~wbmpc.sim.tick_runs.TickRuns`):
+        :attr:`quiet` ticks done in the kernel, then the pending tick ``i + quiet`` as
+        above (``flags`` without UPDATE_DRIFT: the kernel adds it by the count)."""
         if cycle is not self._cycle:
             self.use(cycle)
-        if not 0 <= i < self._ticks:
-            raise IndexError(f"tick {i} of a cycle of {self._ticks}")
+        if not (0 <= i and i + count <= self._ticks and count >= 1):
+            raise IndexError(f"ticks {i} to {i + count - 1} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
         self.grasp_before = None
         direct = self.direct
@@ -360,15 +368,24 @@ class CompiledExecutor:
                 flags |= k.SUBTREE_VEL | k.STEP
             else:
                 mujoco.mj_subtreeVel(self.model, self.data)
+        if count > 1 and not (direct and execute):
+            raise ValueError("a run of ticks needs MuJoCo called from the kernel and steps")
         state = self.executor.grasp.state
         left, right = _CODE_OF[id(state["left"])], _CODE_OF[id(state["right"])]
         hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
-        code = tick_kernel(flags, hands, i, self.addr)
+        addr = self.addr
+        addr[r.R_COUNT] = count
+        try:
+            code = tick_kernel(flags, hands, i, addr)
+        finally:
+            addr[r.R_COUNT] = 1
+        self.quiet = int(addr[r.R_QUIET]) if count > 1 else 0
+        i += self.quiet
         if code == k.MAPS_STALE:
             self._recompute_maps()
             if not execute:
                 return False
-            code = tick_kernel(k.EXECUTE_ONLY | (k.STEP if direct else 0), hands, i, self.addr)
+            code = tick_kernel(k.EXECUTE_ONLY | (k.STEP if direct else 0), hands, i, addr)
         elif not execute:
             return False
         if code == k.GRASP_ENGAGES:  # a weld engages: the reference switches it, then steps
@@ -386,6 +403,12 @@ class CompiledExecutor:
         if not direct:
             mujoco.mj_step(self.model, self.data, self._substeps)
         return True
+
+    @property
+    def python_grippers(self) -> bool:
+        """A hand has more fingers than the kernel drives: every tick returns GRASP_ENGAGES
+        and Python runs the grippers (:meth:`~wbmpc.sim.grasp.Grippers.apply`)."""
+        return bool(self.P[k.P_PYTHON_GRIPPERS])
 
     def set_drift(self, drift) -> None:
         """The feet drift (a :class:`~wbmpc.core.geometry.Pose2D`) until the next update."""

@@ -287,6 +287,11 @@ class Sensors:
         ]
         return force, torque, hand
 
+    def wrench_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`object_wrench_of`'s ``index`` (2 x 5, int64) and ``weight`` (2 x 3, N)
+        for this scene (the arrays themselves: read them, do not write)."""
+        return self._wrench_index, self._wrench_weight
+
     def object_wrench(self, data: mujoco.MjData, centre) -> tuple[FloatArray, float]:
         """Net planar force (2,) N and torque (N m) about ``centre`` (x, y) ON the object
         from both hands: :func:`wbmpc.force.model.wrench_on_object` of the two
@@ -336,6 +341,26 @@ def object_wrench_of(sensordata, site_xmat, site_xpos, subtree_com, index, weigh
             fx, fy, hx0, hy0, tz = -force0, -force1, hx, hy, torque2
     moment = (hlx - cx) * ly - (hly - cy) * lx + ((hx0 - cx) * fy - (hy0 - cy) * fx)
     out[0], out[1], out[2] = lx + fx, ly + fy, moment - (tlz + tz)
+
+
+@njit(cache=True)
+def clean_readings(sensed, index, offset, tared, bounds, out) -> bool:
+    """:meth:`wbmpc.reliability.sensors.SensorGuard.check`'s clean path in one call:
+    ``out = sensed[index] - offset`` (the offset only when ``tared``); True when every
+    ``|out_i| <= bounds_i`` (a NaN fails), and then, when ``tared``, the re-zeroed
+    readings are written back into ``sensed``. False leaves ``sensed`` as it was (the
+    caller takes the slow path)."""
+    for j in range(index.shape[0]):
+        value = sensed[index[j]]
+        if tared:
+            value -= offset[j]
+        if not abs(value) <= bounds[j]:
+            return False
+        out[j] = value
+    if tared:
+        for j in range(index.shape[0]):
+            sensed[index[j]] = out[j]
+    return True
 
 
 class HeldForce:

@@ -1,4 +1,4 @@
-"""One control tick compiled (numba): :func:`tick_kernel` over MuJoCo's arrays.
+"""One control tick compiled (numba): :func:`one_tick` over MuJoCo's arrays.
 
 The tick of :meth:`~wbmpc.sim.executor.BalanceExecutor.tick` as the runner drives it
 (``loop.runner.Runner``: the plan moved by the feet drift, the measured ZMP's margin
@@ -140,7 +140,7 @@ def _targets(flags, row, q, S, M, P, sensordata, site_xpos, site_xmat, ind, qt, 
     return maps_current(S, M, P, qt)
 
 
-# -- the addresses tick_kernel reads its arrays at (int64): address, then size where needed
+# -- the addresses one_tick reads its arrays at (int64): address, then size where needed
 A_S, A_M, A_P, A_IND, A_REC, A_QT = 0, 1, 3, 4, 6, 7  # this module's arrays (M, ind: sized)
 A_ROWS, A_POLYGONS, A_Q = 8, 9, 11  # the cycle's (polygons: then rows per polygon)
 A_SENSORDATA, A_SITE_XPOS, A_SITE_XMAT, A_SUBTREE_COM, A_SUBTREE_LINVEL = 12, 14, 15, 16, 17
@@ -154,8 +154,8 @@ A_MJ_STEP, A_MJ_SUBTREE, A_MODEL, A_MJDATA, A_SUBSTEPS = 39, 40, 41, 42, 43
 A_SIZE = 44
 
 
-@njit(cache=True)
-def tick_kernel(flags, hands, i, addr):
+@njit(cache=True, no_cpython_wrapper=True)
+def one_tick(flags, hands, i, addr):
     """:func:`tick_arrays` on the arrays whose addresses and sizes ``addr`` holds (see
     ``A_*``: four arguments instead of twenty, numba's dispatch costs per argument),
     then unless TARGETS_ONLY the real support and the grippers

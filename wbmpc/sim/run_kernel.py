@@ -1,0 +1,182 @@
+"""Several control ticks in one compiled call (numba): :func:`tick_kernel`.
+
+A tick is :func:`~wbmpc.sim.tick_kernel.one_tick` (the executor's feedback, the grippers,
+``mj_step``), then what the runner does after it (``loop.runner.Runner``): the sensor
+guard's clean path (:func:`~wbmpc.sim.sensing.clean_readings`), the force model's
+measurement every ``FORCE_EVERY`` ticks (:func:`~wbmpc.sim.sensing.object_wrench_of` about
+the table's centre, with the table's velocity) and the trace's sample every
+``TRACE_EVERY`` (copies of ``qpos``, ``qvel``, ``ctrl``, the drift and the tick's
+measures). Python's share of a run of ``n`` ticks is one call and, after it, the rows
+those ticks wrote (:class:`~wbmpc.sim.tick_runs.TickRuns`).
+
+Every tick but the last of a run is *quiet*: the kernel does all of the above for it.
+The run stops at a tick Python must finish itself, which it leaves *pending*: the last
+tick, always (after its physics step: the caller chooses the run so that the last tick
+is the one its slower checks run at), and any tick that
+
+- returns a code other than DONE from ``one_tick`` (the maps are stale, a weld engages):
+  it stopped where :meth:`~wbmpc.sim.compiled.CompiledExecutor.tick` goes on from;
+- changes a gripper's state, switches a sole's load in the real support, leaves the
+  base under the fall height, or reads a sensor off the guard's clean path: it has
+  stepped, and nothing after the step was done for it.
+
+``addr[R_QUIET]`` then holds the number of quiet ticks; the pending tick is ``i + quiet``.
+With ``addr[R_COUNT] == 1`` this is :func:`one_tick` itself (the flags as given).
+The quiet ticks' flags are the caller's with UPDATE_DRIFT every ``DRIFT_EVERY`` ticks of
+the runner's count (``R_COUNTER``, before tick ``i``). SI units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import carray, njit
+
+from wbmpc.sim.kernels import (
+    DONE,
+    GRASP_SHIFT,
+    O_FORCE,
+    O_GRASP,
+    O_MARGIN,
+    O_REAL_MARGIN,
+    O_REAL_SWITCH,
+    O_SIZE,
+    O_ZMP_PLAN,
+    S_DRIFT,
+    S_SIZE,
+    UPDATE_DRIFT,
+)
+from wbmpc.sim.raw_memory import pointer
+from wbmpc.sim.sensing import clean_readings, object_wrench_of
+from wbmpc.sim.tick_kernel import (
+    A_CTRL,
+    A_NBODY,
+    A_NSITE,
+    A_QPOS,
+    A_REC,
+    A_S,
+    A_SENSORDATA,
+    A_SITE_XMAT,
+    A_SITE_XPOS,
+    A_SIZE,
+    A_SUBTREE_COM,
+    one_tick,
+)
+
+# -- the run's slots in ``addr`` (int64), after one_tick's
+R_COUNT, R_COUNTER, R_QUIET = A_SIZE, A_SIZE + 1, A_SIZE + 2  # ticks asked, runner's count, done
+R_DRIFT_EVERY, R_FORCE_EVERY, R_FORCE_PHASE, R_TRACE_EVERY = (A_SIZE + 3, A_SIZE + 4,
+                                                              A_SIZE + 5, A_SIZE + 6)  # fmt: skip
+R_QVEL = A_SIZE + 7  # MjData's qvel: address, size
+# the sensor guard's clean path: reading index (address, size), offset, bounds, tared, out
+R_SENSE_INDEX, R_SENSE_OFFSET, R_SENSE_BOUNDS, R_SENSE_TARED, R_SENSE_OUT = (
+    A_SIZE + 9, A_SIZE + 11, A_SIZE + 12, A_SIZE + 13, A_SIZE + 14)  # fmt: skip
+R_TABLE_Q, R_TABLE_V = A_SIZE + 15, A_SIZE + 18  # the table's x, y, yaw in qpos, in qvel
+R_WRENCH_INDEX, R_WRENCH_WEIGHT = A_SIZE + 21, A_SIZE + 22  # object_wrench_of's (2 x 5, 2 x 3)
+R_FLOATS = A_SIZE + 23  # RF_* below
+R_FORCES, R_FORCE_ROWS = A_SIZE + 24, A_SIZE + 25  # rows of F_SIZE; rows written
+R_TRACE, R_TRACE_ROWS = A_SIZE + 26, A_SIZE + 27  # rows of trace_width(); rows written
+R_ROWS = A_SIZE + 28  # rows each of the two buffers holds
+R_SIZE = A_SIZE + 29
+
+RF_FALL, RF_ORIGIN = 0, 1  # floats: the fall height (m), the table's qpos origin (x, y)
+RF_SIZE = 3
+# a force row: the tick, the table's velocity (3), the hands' net force (2) and torque on it
+F_TICK, F_VELOCITY, F_FORCE, F_TORQUE = 0, 1, 4, 6
+F_SIZE = 7
+# a trace row: the tick, the drift (3), hand forces (2 x 3), ZMP in the plan (2), margins
+# (planned, real), then qpos, qvel, ctrl
+X_TICK, X_DRIFT, X_FORCE, X_ZMP, X_MARGIN, X_REAL, X_STATE = 0, 1, 4, 10, 12, 13, 14
+
+
+def trace_width(nq: int, nv: int, nu: int) -> int:
+    """The width of a trace row for MjData's ``nq``, ``nv``, ``nu``."""
+    return X_STATE + nq + nv + nu
+
+
+@njit(cache=True)
+def tick_kernel(flags, hands, i, addr):
+    """``addr[R_COUNT]`` ticks from row ``i`` of the cycle (module doc); returns the
+    pending tick's code (``one_tick``'s)."""
+    count = addr[R_COUNT]
+    if count <= 1:  # the run's slots untouched
+        return one_tick(flags, hands, i, addr)
+    addr[R_QUIET] = addr[R_FORCE_ROWS] = addr[R_TRACE_ROWS] = 0
+    rec = carray(pointer(addr[A_REC]), (O_SIZE,), np.float64)
+    S = carray(pointer(addr[A_S]), (S_SIZE,), np.float64)
+    qpos = carray(pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
+    fall = carray(pointer(addr[R_FLOATS]), (RF_SIZE,), np.float64)[RF_FALL]
+    sensordata = carray(pointer(addr[A_SENSORDATA]), (addr[A_SENSORDATA + 1],), np.float64)
+    n_sense = addr[R_SENSE_INDEX + 1]
+    s_index = carray(pointer(addr[R_SENSE_INDEX]), (n_sense,), np.int64)
+    s_offset = carray(pointer(addr[R_SENSE_OFFSET]), (n_sense,), np.float64)
+    s_bounds = carray(pointer(addr[R_SENSE_BOUNDS]), (n_sense,), np.float64)
+    s_out = carray(pointer(addr[R_SENSE_OUT]), (n_sense,), np.float64)
+    tared = addr[R_SENSE_TARED] != 0
+    left, right = (hands >> GRASP_SHIFT) & 7, (hands >> (GRASP_SHIFT + 3)) & 7
+    counter, drift_every = addr[R_COUNTER], addr[R_DRIFT_EVERY]
+    last = i + count - 1
+    for j in range(i, last + 1):
+        f = flags | (UPDATE_DRIFT if counter % drift_every == 0 else 0)
+        code = one_tick(f, hands, j, addr)
+        if code != DONE or j == last:
+            return code
+        if (rec[O_REAL_SWITCH] != 0.0 or rec[O_GRASP] != left or rec[O_GRASP + 1] != right
+                or qpos[2] < fall):  # fmt: skip
+            return code
+        if not clean_readings(sensordata, s_index, s_offset, tared, s_bounds, s_out):
+            return code  # untouched: the guard's slow path, in Python
+        counter += 1
+        addr[R_QUIET] = j - i + 1
+        if counter % addr[R_FORCE_EVERY] == addr[R_FORCE_PHASE]:
+            _force_row(j, addr, sensordata, qpos)
+        if counter % addr[R_TRACE_EVERY] == 0:
+            _trace_row(j, addr, rec, S, qpos)
+    return DONE
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _force_row(j, addr, sensordata, qpos):
+    """The force model's measurement after tick ``j`` (``ClosedLoop.read_force``)."""
+    nsite, nbody = addr[A_NSITE], addr[A_NBODY]
+    site_xpos = carray(pointer(addr[A_SITE_XPOS]), (nsite, 3), np.float64)
+    site_xmat = carray(pointer(addr[A_SITE_XMAT]), (nsite, 9), np.float64)
+    subtree_com = carray(pointer(addr[A_SUBTREE_COM]), (nbody, 3), np.float64)
+    qvel = carray(pointer(addr[R_QVEL]), (addr[R_QVEL + 1],), np.float64)
+    index = carray(pointer(addr[R_WRENCH_INDEX]), (2, 5), np.int64)
+    weight = carray(pointer(addr[R_WRENCH_WEIGHT]), (2, 3), np.float64)
+    floats = carray(pointer(addr[R_FLOATS]), (RF_SIZE,), np.float64)
+    rows = carray(pointer(addr[R_FORCES]), (addr[R_ROWS], F_SIZE), np.float64)
+    row = rows[addr[R_FORCE_ROWS]]
+    addr[R_FORCE_ROWS] += 1
+    cx = floats[RF_ORIGIN] + qpos[addr[R_TABLE_Q]]
+    cy = floats[RF_ORIGIN + 1] + qpos[addr[R_TABLE_Q + 1]]
+    out = np.empty(3)
+    object_wrench_of(sensordata, site_xmat, site_xpos, subtree_com, index, weight, cx, cy, out)
+    row[F_TICK] = j
+    for k in range(3):
+        row[F_VELOCITY + k] = qvel[addr[R_TABLE_V + k]]
+    row[F_FORCE], row[F_FORCE + 1], row[F_TORQUE] = out[0], out[1], out[2]
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _trace_row(j, addr, rec, S, qpos):
+    """What the trace's sample reads after tick ``j`` (``TraceSampler.keep``)."""
+    nq, nv, nu = addr[A_QPOS + 1], addr[R_QVEL + 1], addr[A_CTRL + 1]
+    qvel = carray(pointer(addr[R_QVEL]), (nv,), np.float64)
+    ctrl = carray(pointer(addr[A_CTRL]), (nu,), np.float64)
+    rows = carray(pointer(addr[R_TRACE]), (addr[R_ROWS], X_STATE + nq + nv + nu), np.float64)
+    row = rows[addr[R_TRACE_ROWS]]
+    addr[R_TRACE_ROWS] += 1
+    row[X_TICK] = j
+    for k in range(3):
+        row[X_DRIFT + k] = S[S_DRIFT + k]
+    for k in range(6):
+        row[X_FORCE + k] = rec[O_FORCE + k]
+    row[X_ZMP], row[X_ZMP + 1] = rec[O_ZMP_PLAN], rec[O_ZMP_PLAN + 1]
+    row[X_MARGIN], row[X_REAL] = rec[O_MARGIN], rec[O_REAL_MARGIN]
+    for k in range(nq):
+        row[X_STATE + k] = qpos[k]
+    for k in range(nv):
+        row[X_STATE + nq + k] = qvel[k]
+    for k in range(nu):
+        row[X_STATE + nq + nv + k] = ctrl[k]
