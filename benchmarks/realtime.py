@@ -17,8 +17,12 @@ time, in this process pinned to one core with BLAS on one thread) and writes
 fourth cycle (outside the ticks' timing) the run's ``MjData`` is copied and stepped
 :data:`STEP_SAMPLES` times alone; the median of those steps. ``tick_over_step_median``
 and ``tick_over_step_p99`` divide the tick's median and 99th percentile by it (issue 21:
-<= 1.5 and <= 3). ``--tick`` chooses the control tick (``RunSettings.tick``); ``--quick``
-runs push and walk for 3 s each without the IK micro-benchmark (a check that it runs).
+<= 1.5 and <= 3), ``tick_over_step_mean`` its mean (the servo loop's throughput). With
+``--tick compiled`` (default) quiet ticks run several to one compiled call
+(:mod:`wbmpc.sim.tick_runs`) and each is timed as its run's mean; ``--tick single``
+times every tick alone (the same results). ``--tick`` chooses the control tick
+(``RunSettings.tick``); ``--quick`` runs push and walk for 3 s each without the IK
+micro-benchmark (a check that it runs).
 
 and ``DIR/results.md``. Cases: every shipped closed-loop scenario with the table (the
 long ones cut to ``--max-duration`` simulated seconds), a 90 kg push and pull, a walk,
@@ -95,9 +99,11 @@ KEYS = (
     "torso_ms_median",
     "object_ms_median",
     "tick_ms_median",
+    "tick_ms_mean",
     "tick_ms_p99",
     "physics_step_ms",
     "tick_over_step_median",
+    "tick_over_step_mean",
     "tick_over_step_p99",
     "real_time_factor",
     "replans_late",
@@ -226,7 +232,7 @@ def run_case(name: str, out: Path, max_duration: float, tick: str = "compiled",
     runs = {p: run_once(name, out / robot, duration, tick, p, robot) for p in planners}
     summary = runs[planners[-1]]
     step_ms = summary["physics_step_ms"]
-    for stat in ("median", "p99"):
+    for stat in ("median", "mean", "p99"):
         summary[f"tick_over_step_{stat}"] = summary[f"tick_ms_{stat}"] / step_ms
     row = {"robot": robot, "name": name, "tick": tick, **{k: summary.get(k) for k in KEYS}}
     for planner, key in (("inline", "real_time_factor_inline"),
@@ -248,17 +254,19 @@ def markdown(doc: dict) -> str:
         + " (target <= 0.2 ms).",
         "",
         "| robot | case | tick | sim s | replan p50 ms | p99 ms | IK p50 | torso p50 | "
-        "object p50 | step ms | tick p50 ms | p99 ms | tick/step p50 | p99 | RTF | late | "
-        "abandoned | fell | ZMP min margin mm | RTF inline | RTF pipelined |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "object p50 | step ms | tick p50 ms | mean ms | p99 ms | tick/step p50 | mean | p99 | "
+        "RTF | late | abandoned | fell | ZMP min margin mm | RTF inline | RTF pipelined |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "---|",
     ]
     for c in doc["cases"]:
         lines.append(
             f"| {c['robot']} | {c['name']} | {c['tick']} | {c['plan_time_s']:.1f} | "
             f"{c['replan_ms_median']:.1f} | {c['replan_ms_p99']:.1f} | {c['ik_ms_median']:.1f} | "
             f"{c['torso_ms_median']:.1f} | {c['object_ms_median']:.1f} | "
-            f"{c['physics_step_ms']:.3f} | {c['tick_ms_median']:.3f} | {c['tick_ms_p99']:.3f} | "
-            f"{c['tick_over_step_median']:.2f} | {c['tick_over_step_p99']:.2f} | "
+            f"{c['physics_step_ms']:.3f} | {c['tick_ms_median']:.3f} | {c['tick_ms_mean']:.3f} | "
+            f"{c['tick_ms_p99']:.3f} | {c['tick_over_step_median']:.2f} | "
+            f"{c['tick_over_step_mean']:.2f} | {c['tick_over_step_p99']:.2f} | "
             f"{c['real_time_factor']:.2f} | {c['replans_late']} | {c['replans_abandoned']} | "
             f"{c['fell']} | {c['zmp_min_margin_m'] * 1e3:+.1f} | "
             f"{_ratio(c['real_time_factor_inline'])} | {_ratio(c['real_time_factor_pipelined'])} |"
@@ -267,7 +275,9 @@ def markdown(doc: dict) -> str:
         "",
         "Targets (issue 13): replan median <= 20 ms and p99 <= 50 ms, tick median <= 0.3 ms, "
         "real-time factor >= 3 in every case; pull_70kg_late: ZMP min margin >= -15 mm. "
-        "Issue 21: tick median <= 1.5x and p99 <= 3x the bare step (step ms).",
+        "Issue 21: tick median <= 1.5x and p99 <= 3x the bare step (step ms). A tick of a "
+        'run of quiet ticks in one compiled call (tick "compiled") is timed as its run\'s '
+        'mean; "single" times each tick alone.',
     ]
     return "\n".join(lines) + "\n"
 

@@ -55,6 +55,8 @@ def test_duration_percentiles_are_within_one_bin_of_the_exact_ones():
         exact = float(np.percentile(ms, q))
         assert exact / ratio <= tally.percentile(q) <= exact * ratio
     assert tally.maximum() == ms.max() and len(tally) == ms.size
+    assert tally.mean() == pytest.approx(float(ms.mean()), rel=1e-12)
+    assert math.isnan(DurationTally().mean())
     with pytest.raises(InvalidProblemError, match="q"):
         tally.percentile(101.0)
 
@@ -94,5 +96,7 @@ def test_extending_a_duration_tally_bins_as_appending():
     batched.extend(ms[:1000])
     batched.extend(ms[1000:])
     assert batched.count == one.count and batched.maximum() == one.maximum()
+    assert batched.mean() == pytest.approx(one.mean(), rel=1e-12)  # the NaN counted as 0
+    assert one.mean() == pytest.approx(float(np.nansum(ms)) / ms.size, rel=1e-12)
     for q in (1.0, 50.0, 99.0, 100.0):
         assert batched.percentile(q) == one.percentile(q)

@@ -10,7 +10,7 @@ from tests.trace_compare import assert_same_trace
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.runner import RUN_TICKS
 from wbmpc.loop.settings import RunSettings
-from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS
+from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_check
 from wbmpc.scenario.shipped import problems_dir
 from wbmpc.sim import run_kernel
 from wbmpc.sim.tick_runs import TickRuns
@@ -63,13 +63,9 @@ def test_runs_stop_where_the_grippers_change_and_give_the_same_regrasp(tmp_path,
 
 def test_the_guard_counts_ticks_to_its_next_check():
     """ticks_to_check: the next tick (1 = the next) whose count is CHECK_PHASE mod
-    CHECK_TICKS, as after_tick's test of its count."""
-    from wbmpc.reliability.guard import RunGuard
-
-    guard = RunGuard.__new__(RunGuard)  # only its tick count is read
+    CHECK_TICKS, as RunGuard.after_tick's test of its count."""
     for ticks in range(3 * CHECK_TICKS):
-        guard._ticks = ticks
-        c = guard.ticks_to_check()
+        c = ticks_to_check(ticks)
         assert 1 <= c <= CHECK_TICKS
         assert (ticks + c) % CHECK_TICKS == CHECK_PHASE
         assert all((ticks + e) % CHECK_TICKS != CHECK_PHASE for e in range(1, c))

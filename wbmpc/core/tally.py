@@ -8,9 +8,9 @@ a few numbers of each. The tallies here keep those numbers and nothing else:
 * :class:`SeriesTally`: the count ``n``, the least value, the number below zero, the sum
   of squares (``rms = sqrt(Σ v² / n)``), and the last ``window`` values for a reader of
   the recent ones (the rumble reads a cycle's);
-* :class:`DurationTally`: wall-clock durations (ms) in a histogram of geometrically
-  spaced bins, ``DURATION_BINS_PER_DECADE`` to a decade, from ``DURATION_LOW`` to
-  ``DURATION_HIGH`` ms; its percentiles are bin centres, within a relative
+* :class:`DurationTally`: wall-clock durations (ms), their sum (the mean) and a
+  histogram of geometrically spaced bins, ``DURATION_BINS_PER_DECADE`` to a decade,
+  from ``DURATION_LOW`` to ``DURATION_HIGH`` ms; its percentiles are bin centres, within a relative
   ``10^(1/(2 b)) - 1`` (0.3 % for b = 384) of the exact ones. Wall time is not
   reproducible anyway;
 * :class:`CountTally`: a series of few distinct values (a latency on the tick grid) as
@@ -103,9 +103,9 @@ class SeriesTally:
 
 
 class DurationTally:
-    """Durations (ms) in geometric bins (module doc): count, percentiles, maximum."""
+    """Durations (ms) in geometric bins (module doc): count, mean, percentiles, maximum."""
 
-    __slots__ = ("_counts", "_log_low", "_scale", "count", "largest")
+    __slots__ = ("_counts", "_log_low", "_scale", "count", "largest", "total")
 
     def __init__(self) -> None:
         self._log_low = math.log10(DURATION_LOW)
@@ -114,6 +114,7 @@ class DurationTally:
         self._counts = np.zeros(bins, dtype=np.int64)
         self.count = 0
         self.largest = -math.inf
+        self.total = 0.0  # ms: the sum of the finite values
 
     def append(self, ms: float) -> None:
         if not ms > 0.0:  # NaN, or a clock that did not move: the lowest bin
@@ -123,6 +124,8 @@ class DurationTally:
             k = min(max(k, 0), self._counts.size - 1)
         self._counts[k] += 1
         self.count += 1
+        if ms == ms:
+            self.total += ms
         if ms > self.largest:
             self.largest = ms
 
@@ -140,6 +143,7 @@ class DurationTally:
         finite = ms[ms == ms]
         if finite.size:
             self.largest = max(self.largest, float(finite.max()))
+            self.total += float(finite.sum())
 
     def __len__(self) -> int:
         return self.count
@@ -157,6 +161,10 @@ class DurationTally:
 
     def median(self) -> float:
         return self.percentile(50.0)
+
+    def mean(self) -> float:
+        """The mean of the values (ms; NaN when empty; NaN values count as 0)."""
+        return self.total / self.count if self.count else math.nan
 
     def maximum(self) -> float:
         return self.largest if self.count else math.nan

@@ -90,6 +90,7 @@ def summarise(loop: ClosedLoop, runner: Runner, object_start, wall_s: float, set
         "plan_ready_wall_ms_median": r.plan_ready_wall_ms.median(),
         "plan_ready_wall_ms_max": r.plan_ready_wall_ms.maximum(),
         "tick_ms_median": runner.tick_ms.median(),
+        "tick_ms_mean": runner.tick_ms.mean(),
         "tick_ms_p99": runner.tick_ms.percentile(99.0),
         **runner.guard.summary(),  # outcome, replans_abandoned, input_problems, ...
     }

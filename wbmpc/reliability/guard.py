@@ -58,7 +58,13 @@ from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, Tele
 from wbmpc.reliability.adaptation import STEP_KINDS, AdaptationRecord, ForceWatch, worst
 from wbmpc.reliability.bias import BiasDetector
 from wbmpc.reliability.injector import FaultInjector
-from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, MOVING_SPEED, SensorGuard
+from wbmpc.reliability.sensors import (
+    CHECK_PHASE,
+    CHECK_TICKS,
+    MOVING_SPEED,
+    SensorGuard,
+    ticks_to_check,
+)
 from wbmpc.reliability.supervisor import Supervisor
 
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
@@ -383,7 +389,7 @@ class RunGuard:
 
     def ticks_to_check(self) -> int:
         """Ticks to the next whose :meth:`after_tick` runs the slower detectors (1: the next)."""
-        return (CHECK_PHASE - self._ticks - 1) % CHECK_TICKS + 1
+        return ticks_to_check(self._ticks)
 
     def after_quiet_ticks(self, count: int, reading: np.ndarray) -> None:
         """:meth:`after_tick` of ``count`` :meth:`quiet` ticks before the next check whose

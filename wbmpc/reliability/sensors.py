@@ -60,6 +60,12 @@ def reading_index(slices: dict) -> np.ndarray:
     return index
 
 
+def ticks_to_check(ticks: int) -> int:
+    """After ``ticks`` ticks, how many more to the next whose count is ``CHECK_PHASE``
+    modulo ``CHECK_TICKS`` (the slower detectors' tick; 1: the next one)."""
+    return (CHECK_PHASE - ticks - 1) % CHECK_TICKS + 1
+
+
 @njit(cache=True)
 def frozen_runs(previous, sampled, same) -> float:
     """:meth:`SensorGuard.check_frozen`'s count: per sensor (6 readings each), ``same``

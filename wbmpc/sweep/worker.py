@@ -47,6 +47,7 @@ WALL_CLOCK_KEYS = (
     "torso_ms_median",
     "ik_ms_median",
     "tick_ms_median",
+    "tick_ms_mean",
     "tick_ms_p99",
     "plan_latency_wall_ms_median",
     "plan_latency_wall_ms_max",
