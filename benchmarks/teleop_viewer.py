@@ -2,7 +2,7 @@
 
     xvfb-run -s "-screen 0 1280x720x24" .venv/bin/python benchmarks/teleop_viewer.py \\
         --out DIR [--scenario push_pull] [--duration 15] [--command-period S]
-        [--planning-delay S]
+        [--planning-delay S] [--tick compiled|single|python]
 
 Runs :func:`wbmpc.loop.teleop_session.teleop` twice on the scenario's own command script
 (the live source replaced by :class:`wbmpc.teleop.sources.ScriptSource`: what a pad
@@ -56,15 +56,17 @@ KEYS = (
 )
 
 
-def run_case(scenario, out: Path, duration: float, viewer: bool, timing=None) -> dict:
-    """One paced session; ``timing``: RunSettings' command_period and planning_delay."""
+def run_case(scenario, out: Path, duration: float, viewer: bool, timing=None,
+             tick: str = "compiled") -> dict:  # fmt: skip
+    """One paced session; ``timing``: RunSettings' command_period and planning_delay;
+    ``tick``: RunSettings.tick."""
     from wbmpc.loop.settings import RunSettings
     from wbmpc.loop.teleop_session import teleop
     from wbmpc.teleop.sources import ScriptSource
 
     shutil.rmtree(out, ignore_errors=True)
     settings = RunSettings(duration=duration, realtime_deadline=True, progress=False,
-                           **(timing or {}))  # fmt: skip
+                           tick=tick, **(timing or {}))  # fmt: skip
     summary = teleop(scenario=scenario, out=out, settings=settings, viewer=viewer,
                      source=ScriptSource(scenario.entries))  # fmt: skip
     flat = {**summary, **summary["teleop"]}
@@ -104,6 +106,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--duration", type=float, default=15.0, help="simulated s per case")
     parser.add_argument("--command-period", type=float, help="Δt in s (default: the model's)")
     parser.add_argument("--planning-delay", type=float, help="s (default: Δt)")
+    parser.add_argument("--tick", choices=("compiled", "single", "python"), default="compiled",
+                        help="the control tick (RunSettings.tick)")  # fmt: skip
     args = parser.parse_args(argv)
     timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -118,7 +122,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     scenario = Scenario.load(find_scenario(args.scenario))
     load_before = os.getloadavg()
-    cases = [run_case(scenario, args.out / name, args.duration, viewer, timing)
+    cases = [run_case(scenario, args.out / name, args.duration, viewer, timing, args.tick)
              for name, viewer in (("headless", False), ("viewer", True))]  # fmt: skip
     affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     doc = {
@@ -131,11 +135,12 @@ def main(argv: list[str] | None = None) -> dict:
         "affinity": affinity,
         "load_average": [load_before[0], os.getloadavg()[0]],
         "python": platform.python_version(),
+        "tick": args.tick,
         **timing,
     }
     doc["note"] = (
         f"`benchmarks/teleop_viewer.py --out {args.out} --scenario {args.scenario} "
-        f"--duration {args.duration:g}"
+        f"--duration {args.duration:g} --tick {args.tick}"
         + "".join(f" --{k.replace('_', '-')} {v:g}" for k, v in timing.items() if v)
         + f"` on {platform.node()} ({doc['cpus']} CPUs, cores "
         f"{affinity}), display {doc['display']} ({gl_environment}), load average before/after "
