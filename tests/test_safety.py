@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from wbmpc.object_layer.commands import CommandSample, CommandSource, Mode, TeleopCommand
-from wbmpc.reliability.guard import STOP_AFTER, Degrader, InputGuard
+from wbmpc.reliability.guard import STOP_AFTER, Degrader
+from wbmpc.reliability.input_guard import InputGuard
 from wbmpc.reliability.supervisor import (
     JAM_DWELL,
     JAM_OBSTACLE_SHARE,
