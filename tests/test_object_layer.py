@@ -508,6 +508,38 @@ def test_a_walk_from_standing_lifts_a_foot_after_the_models_transfer():
         assert np.allclose(shift, support, atol=1e-4)  # the shift done at the lift
 
 
+def _restart_on_the_closing_landing(constants):
+    """Walk 2 s, then stop: the walk comes to rest with a closing step (the last step
+    planned); walk again from the cycle whose plan takes over as it lands: (that closing
+    step, the first step after it)."""
+    layer = ObjectLayer(constants, None)
+    state = layer.initial_state(Pose2D(0.0, 0.0, 0.0))
+    dt = constants.gait.command_period
+    t, walk, stop, closing = 0.0, (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), None
+    for k in range(round(6.0 / dt)):
+        last = state.steps[-1] if state.steps else None
+        if closing is None and k * dt > 2.0 and last.footstep.land_time <= t + dt + 1e-9:
+            assert last.fraction == 0.0  # a closing step, nothing planned after it
+            closing = last.footstep
+        axes = walk if k * dt < 2.0 or closing is not None else stop
+        state, _ = layer.step(state, TeleopCommand(time=t, mode=Mode.ROBOT, axes=axes))
+        t = round(t + dt, 9)
+    steps = [r.footstep for r in state.steps]
+    return closing, steps[steps.index(closing) + 1]
+
+
+def test_a_walk_started_again_as_a_stop_lands_waits_restart_wait():
+    """[gait] restart_wait: a walk commanded again as the last step of a stop lands (the
+    CoM still over the other sole) lifts restart_wait after the double support (0.2 s
+    after the landing, Talos's plan took its ZMP to the stance sole's edge in bad_command
+    and solver_failure: docs/balance.md)."""
+    for wait in (0.0, 0.1, 0.2):
+        constants = replace(C, gait=replace(C.gait, restart_wait=wait))
+        closing, first = _restart_on_the_closing_landing(constants)
+        assert first.side != closing.side
+        assert first.lift_time == pytest.approx(closing.land_time + C.gait.double_support + wait)
+
+
 def _object_cycles(layer, state, t, axes, cycles, mode=Mode.OBJECT):
     for _ in range(cycles):
         state, _ = layer.step(state, TeleopCommand(time=t, mode=mode, axes=axes))

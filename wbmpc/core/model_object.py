@@ -47,11 +47,14 @@ Polygon = Annotated[Numbers, AfterValidator(_polygon)]
 class GaitSection(Schema):
     """``[gait]``: constant stance period and its double support (s); ``transfer``: the ZMP
     shift from standing to the first lift and from the last landing to standing (s; None:
-    the double support)."""
+    the double support); ``restart_wait``: how much longer (s) than the double support a
+    walk started again on the landing of a walk's last step (nothing planned after it)
+    waits before its first lift (0: no longer)."""
 
     step_period: Positive
     double_support: Positive
     transfer: Positive | None = None
+    restart_wait: NonNegative = 0.0
 
     @model_validator(mode="after")
     def _double_support_below_step_period(self) -> GaitSection:

@@ -316,13 +316,19 @@ class ObjectLayer:
         offset = state.grasp.robot_in_object if mode is Mode.OBJECT else Pose2D(0.0, 0.0, 0.0)
         last = kept[-1] if kept else None
         walking = last is not None and last.footstep.land_time + g.double_support >= t + dt - 1e-9
+        # Nothing planned after ``last``: the walk was coming to rest with it, the CoM is
+        # still over the other sole; a walk started again lifts restart_wait later.
+        wait = g.restart_wait if walking and not dropped else 0.0
         if walking and last.mode is mode:
             target, adjusted = last.target, last.adjusted
             next_lift, side = last.footstep.land_time + g.double_support, _OTHER[last.footstep.side]
+            next_lift += wait
+            if dropped and dropped[0].footstep.lift_time > next_lift + 1e-9:
+                next_lift = dropped[0].footstep.lift_time  # a restart's lift, kept
         else:
             rest = plan.object_pose(t) if mode is Mode.OBJECT else plan.robot_pose(t)
             target = adjusted = rest
-            start = last.footstep.land_time + g.double_support if last else t
+            start = last.footstep.land_time + g.double_support + wait if last else t
             next_lift, side = max(t + dt + g.transfer_time, start), None
             if dropped:  # a walk announced last cycle keeps its start time and first foot
                 next_lift, side = dropped[0].footstep.lift_time, dropped[0].footstep.side

@@ -168,6 +168,8 @@ class GaitTiming:
     stance_sag: float = 0.0  # m: see FootstepPlan.stance_sag
     planning_delay: float | None = None  # s from asking for a plan to taking it (None: Δt)
     transfer: float | None = None  # s of the ZMP shift from and to standing (None: the DS)
+    restart_wait: float = 0.0  # s more before the first lift of a walk started again as
+    # the last step of a walk coming to rest lands (GaitSection.restart_wait)
 
     @property
     def takeover_delay(self) -> float:
@@ -300,6 +302,7 @@ class ObjectLayerConstants:
                 step_period=m.gait.step_period,
                 double_support=m.gait.double_support,
                 transfer=m.gait.transfer,
+                restart_wait=m.gait.restart_wait,
                 lift_height=m.swing.lift_height,
                 stance_sag=m.swing.stance_sag,
                 command_period=teleop.command_period,
