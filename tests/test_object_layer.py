@@ -532,7 +532,9 @@ def test_a_walk_started_again_as_a_stop_lands_waits_restart_wait():
     """[gait] restart_wait: a walk commanded again as the last step of a stop lands (the
     CoM still over the other sole) lifts restart_wait after the double support (0.2 s
     after the landing, Talos's plan took its ZMP to the stance sole's edge in bad_command
-    and solver_failure: docs/balance.md)."""
+    and solver_failure: docs/balance.md). Talos waits 0.2 s, the G1 not at all."""
+    assert C.gait.restart_wait == 0.2
+    assert ObjectLayerConstants.from_model_file("g1").gait.restart_wait == 0.0
     for wait in (0.0, 0.1, 0.2):
         constants = replace(C, gait=replace(C.gait, restart_wait=wait))
         closing, first = _restart_on_the_closing_landing(constants)
