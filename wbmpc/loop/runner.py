@@ -389,9 +389,10 @@ class Runner:
 
     def _run_length(self, plan, grasped: bool, hands: int, left: int) -> int:
         """How many of the next ``left`` ticks one compiled call may run: 1 unless they
-        are quiet (no fault, no held reading, not reaching, no observer per tick or
-        sample), else up to the next tick Python must see: the guard's check, the full
-        fall check (:mod:`wbmpc.sim.run_kernel` stops earlier at any other)."""
+        are quiet (no fault, no held reading, not reaching, no observer per sample, and
+        the observers per tick all saying when they next act: ``tick_due``), else up to
+        the next tick Python must see: the guard's check, the full fall check, an
+        observer's due tick (:mod:`wbmpc.sim.run_kernel` stops earlier at any other)."""
         if (self.runs is None or left < 2 or not self.use_runs or self.sampler.live
                 or hands & (kernels.HELD_LEFT | kernels.HELD_RIGHT)
                 or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
