@@ -10,7 +10,7 @@ from tests.trace_compare import assert_same_trace
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.runner import RUN_TICKS
 from wbmpc.loop.settings import RunSettings
-from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_check
+from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_check, ticks_to_phase
 from wbmpc.scenario.shipped import problems_dir
 from wbmpc.sim import run_kernel
 from wbmpc.sim.tick_runs import TickRuns
@@ -40,6 +40,8 @@ def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
         settings = RunSettings(duration=6.0, progress=False, tick=tick, planner="inline")
         path = problems_dir() / "scenarios" / "push.toml"
         summaries[tick] = run_closed_loop(path, tmp_path / tick, settings=settings, report=False)
+        if tick == "single":
+            assert not runs  # one tick a call
     assert_same_trace(tmp_path / "single" / "trace", tmp_path / "compiled" / "trace", 0.0)
     single, compiled = summaries["single"], summaries["compiled"]
     for key in ("zmp_min_margin_m", "zmp_min_margin_real_m", "object_path_rms_error_m",
@@ -69,6 +71,9 @@ def test_the_guard_counts_ticks_to_its_next_check():
         assert 1 <= c <= CHECK_TICKS
         assert (ticks + c) % CHECK_TICKS == CHECK_PHASE
         assert all((ticks + e) % CHECK_TICKS != CHECK_PHASE for e in range(1, c))
+    for ticks in range(60):  # the full fall check's: every 25 ticks, on the 5th
+        c = ticks_to_phase(ticks, 25, 4)
+        assert 1 <= c <= 25 and (ticks + c) % 25 == 4
 
 
 class _Compiled:

@@ -64,7 +64,7 @@ from wbmpc.planning.observer import CycleEvent, overrides
 from wbmpc.record.events import EventLog
 from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
-from wbmpc.reliability.sensors import frozen_runs
+from wbmpc.reliability.sensors import frozen_runs, ticks_to_phase
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.sensing import clean_readings, object_wrench_of
@@ -136,8 +136,7 @@ class Runner:
         self._tick_of_setting = (
             self._tick_compiled if settings.tick in COMPILED_TICKS else self._tick_python
         )
-        self.runs: TickRuns | None = None  # with the compiled ticks, where runs can go
-        self.use_runs = settings.tick == "compiled"  # quiet ticks several to a call (_run_length)
+        self.runs: TickRuns | None = None  # tick "compiled", where the kernel can run them
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
         self._data = loop.executor.data
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
@@ -380,7 +379,8 @@ class Runner:
         compiled.load()
         compiled.set_drift(self.drift)
         self.compiled = compiled
-        if compiled.direct and compiled.measures_support and not compiled.python_grippers:
+        runs = self.settings.tick == "compiled"  # "single": one tick a call
+        if runs and compiled.direct and compiled.measures_support and not compiled.python_grippers:
             self.runs = TickRuns(compiled, loop.table_layout, ex.config.fall_height,
                                  drift_every=DRIFT_TICKS, force_every=FORCE_SAMPLE_TICKS,
                                  force_phase=FORCE_SAMPLE_PHASE,
@@ -393,11 +393,11 @@ class Runner:
         the observers per tick all saying when they next act: ``tick_due``), else up to
         the next tick Python must see: the guard's check, the full fall check, an
         observer's due tick (:mod:`wbmpc.sim.run_kernel` stops earlier at any other)."""
-        if (self.runs is None or left < 2 or not self.use_runs or self.sampler.live
+        if (self.runs is None or left < 2 or self.sampler.live
                 or hands & (kernels.HELD_LEFT | kernels.HELD_RIGHT)
                 or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
             return 1
-        fall = (FALL_CHECK_PHASE - self.ticks - 1) % FALL_CHECK_TICKS + 1
+        fall = ticks_to_phase(self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)
         count = min(left, fall, self.guard.ticks_to_check(), RUN_TICKS + 1)
         if self._tickers:  # up to the first tick an observer acts at (RunObserver.on_tick)
             if not all(hasattr(o, "tick_due") for o in self._tickers):

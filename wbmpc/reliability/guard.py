@@ -258,7 +258,7 @@ class RunGuard:
     def after_quiet_ticks(self, count: int, reading: np.ndarray) -> None:
         """:meth:`after_tick` of ``count`` :meth:`quiet` ticks before the next check whose
         readings took the clean path compiled, the last one's (tared) being ``reading``."""
-        self.sensors.good = self.sensors.previous = reading.copy()
+        self.sensors.clean(reading.copy())
         self._ticks, self._in_cycle = self._ticks + count, self._in_cycle + count
 
     def _moving(self) -> bool:

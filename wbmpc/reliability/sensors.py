@@ -60,10 +60,16 @@ def reading_index(slices: dict) -> np.ndarray:
     return index
 
 
+def ticks_to_phase(ticks: int, every: int, phase: int) -> int:
+    """After ``ticks`` ticks, how many more to the next whose count is ``phase`` modulo
+    ``every`` (1: the next one)."""
+    return (phase - ticks - 1) % every + 1
+
+
 def ticks_to_check(ticks: int) -> int:
-    """After ``ticks`` ticks, how many more to the next whose count is ``CHECK_PHASE``
-    modulo ``CHECK_TICKS`` (the slower detectors' tick; 1: the next one)."""
-    return (CHECK_PHASE - ticks - 1) % CHECK_TICKS + 1
+    """:func:`ticks_to_phase` of the slower detectors' tick (``CHECK_PHASE`` modulo
+    ``CHECK_TICKS``)."""
+    return ticks_to_phase(ticks, CHECK_TICKS, CHECK_PHASE)
 
 
 @njit(cache=True)
@@ -124,7 +130,7 @@ class SensorGuard:
         if not self.held_since:  # the clean path compiled (clean_readings): the same values
             x = np.empty(self.index.size)
             if clean_readings(self._sensed, self.index, self.offset, self.tared, self._bounds, x):
-                self.good = self.previous = x
+                self.clean(x)
                 return False
         x = self._sensed[self.index]
         if self.tared:
@@ -135,8 +141,13 @@ class SensorGuard:
             return stale
         if self.tared:
             self._sensed[self.index] = x
-        self.good = self.previous = x
+        self.clean(x)
         return False
+
+    def clean(self, reading: np.ndarray) -> None:
+        """This tick's (tared) ``reading`` took the clean path: it is the good and the
+        previous reading (kept, not copied)."""
+        self.good = self.previous = reading
 
     def clean_path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """:func:`~wbmpc.sim.sensing.clean_readings`'s arrays: the readings' index in
