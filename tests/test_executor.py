@@ -164,3 +164,27 @@ def test_joint_targets_are_what_the_tick_sent_to_the_servos(
     assert np.abs(sent[legs] - q_target[7:][legs]).max() > 1e-4  # rad: the legs moved the base
     sent[0] = 99.0
     assert executor.joint_targets()[0] != 99.0  # a copy, not a view of ctrl
+
+
+def test_the_maps_jacobians_are_pinocchios_joint_jacobians_to_the_bit(
+    scene: Scene, robot: RobotModel, config: ExecutorConfig
+) -> None:
+    """``maps_jacobians`` takes the joint Jacobians ``jacobianCenterOfMass`` leaves in its
+    data (one forward pass less): the same floats as ``computeJointJacobians`` gives, at
+    configurations around the reference, on a fresh data each time."""
+    executor = BalanceExecutor(scene, robot, config)
+    model, rng = robot.model, np.random.default_rng(3)
+    frames = [robot.frame_ids[f"{s}_{part}"] for part in ("sole", "hand") for s in SIDES]
+    for _ in range(20):
+        q = pin.integrate(model, robot.q_reference, rng.normal(size=model.nv) * 0.3)
+        com, jcom, jacobians = executor.maps_jacobians(q)
+        data = model.createData()
+        expected_jcom = pin.jacobianCenterOfMass(model, data, q).copy()
+        expected_com = data.com[0].copy()
+        data = model.createData()  # the Jacobians from a data that never saw the CoM pass
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        expected = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames]
+        assert np.array_equal(jcom, expected_jcom)
+        assert np.array_equal(com, expected_com)
+        assert np.array_equal(jacobians, np.array(expected))

@@ -22,6 +22,7 @@ from wbmpc.reliability.supervisor import (
     JamDetector,
     Supervisor,
     drop_resistance,
+    window_add,
 )
 
 CHECK = 0.01  # s between two checks
@@ -197,3 +198,29 @@ def test_a_jam_still_releases():
     s, events = _driven(5030.0, 20.0, 40, 110.0)
     assert s.jammed_at is not None and not s.holding
     assert events[-1].data["detector"] == "jam" and "no drop" in events[-1].message
+
+
+def test_the_compiled_window_keeps_numpys_ring_buffer_to_the_bit() -> None:
+    """``window_add`` against the ring buffer it replaced, written in numpy: the rows, the
+    running sums (subtracted once full, made afresh as ``buffer.sum(axis=0)`` where the
+    ring wraps) and the history are the same floats after every check."""
+    rng = np.random.default_rng(7)
+    checks, size = 25, 40
+    buffer, history, sums = np.zeros((checks, 6)), np.zeros((size, 4)), np.zeros(6)
+    ref_buffer, ref_history, ref_sums = buffer.copy(), history.copy(), sums.copy()
+    at = count = kept = 0
+    for _ in range(3 * size + 7):
+        planned, measured = rng.normal(size=2) * 0.1, rng.normal(size=2) * 0.05
+        force = rng.normal(size=2) * rng.choice([1.0, 100.0])
+        window_add(buffer, history, sums, at, count, kept, planned, measured, force)
+        row = ref_buffer[at]
+        if count == checks:
+            ref_sums -= row
+        row[0:2], row[2:4], row[4:6] = planned, measured, force
+        ref_sums += row
+        ref_history[kept % size, 0:2], ref_history[kept % size, 2:4] = measured, force
+        kept, at, count = kept + 1, (at + 1) % checks, min(count + 1, checks)
+        if at == 0 and count == checks:
+            ref_sums = ref_buffer.sum(axis=0)
+        assert np.array_equal(buffer, ref_buffer) and np.array_equal(history, ref_history)
+        assert np.array_equal(sums, ref_sums)

@@ -38,6 +38,7 @@ from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
+from wbmpc.sim.grasp import GraspState
 
 BIAS_WINDOW = 0.5  # s of the momentum check's window
 BIAS_WINDOWS = 2  # windows in a row over the threshold that say a bias
@@ -81,7 +82,7 @@ class BiasDetector:
         self._hand_mass = {s: float(m.body_subtreemass[b]) for s, b in self._hand_body.items()}
         self._hand_bodies = {s: _subtree(m, b) for s, b in self._hand_body.items()}
         self._geom_body = m.geom_bodyid.copy()
-        self._sole_sites = np.array([self._sole_site[s] for s in SIDES])
+        self._per_side = tuple((s, self._sole_site[s], f"{s}_sole", f"{s}_wrist") for s in SIDES)
         self._wrist_sites = np.array([self._wrist_site[s] for s in SIDES])
         self._xpos, self._xmat = data.site_xpos, data.site_xmat  # views: fetched once
         self._qvel, self._linvel = data.qvel, data.subtree_linvel
@@ -123,19 +124,18 @@ class BiasDetector:
             self._window = []  # a held sensor or a robot off its feet: no momentum check
         else:
             self._momentum(t, normal + hands - self.weight, abs(hands))
-        heights = self._xpos[self._sole_sites, 2]
-        for k, s in enumerate(SIDES):
-            sole = f"{s}_sole"
-            if not guard.trusted(sole):  # a held reading is no measurement of its offset
+        xpos, held, state = self._xpos, guard.held_since, self.grasp.state
+        for s, site, sole, wrist in self._per_side:  # (the names made once: a check is hot)
+            if sole in held:  # a held reading is no measurement of its offset
                 self._air[s] = [np.zeros(6), 0]
-            elif heights[k] > AIR_HEIGHT:
+            elif xpos[site, 2] > AIR_HEIGHT:
                 self._accumulate(self._air[s], guard.reading(sole))
             elif self._air[s][1]:
                 self._sole_landed(t, sole, self._air[s])
-            if self.grasp.state[s].value != "open" or not guard.trusted(f"{s}_wrist"):
+            if state[s] is not GraspState.OPEN or wrist in held:
                 self._rest[s][1] = 0  # a closed or held hand: no zero to learn
             else:
-                self._wrist_check(t, s, guard.reading(f"{s}_wrist"))
+                self._wrist_check(t, s, guard.reading(wrist))
 
     def wrist_world(self) -> np.ndarray:
         """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""

@@ -70,6 +70,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
+from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import Mode, TeleopCommand
@@ -138,6 +139,36 @@ def drop_resistance(speed: np.ndarray, push: np.ndarray, mass: float, period: fl
     return end + 1 - start, float(c), float(b)
 
 
+@njit(cache=True)
+def window_add(buffer, history, sums, at, count, kept, planned, measured, force) -> None:
+    """:meth:`JamDetector.sample`'s ring buffers, one check added (compiled: a check is hot).
+
+    Row ``at`` of ``buffer`` (checks x 6) becomes (``planned``, ``measured``, ``force``),
+    each 2-D, and ``sums`` its column sums: the row replaced is subtracted once the window
+    holds ``count`` = all its checks, and where the ring wraps to row 0 with the window
+    full the sums are made afresh, row after row from the first (``buffer.sum(axis=0)``'s
+    order: the same numbers, test_supervisor checks it). Row ``kept`` modulo its size of
+    ``history`` becomes (``measured``, ``force``)."""
+    checks = buffer.shape[0]
+    row = buffer[at]
+    if count == checks:
+        for j in range(6):
+            sums[j] -= row[j]
+    for j in range(2):
+        row[j], row[2 + j], row[4 + j] = planned[j], measured[j], force[j]
+    for j in range(6):
+        sums[j] += row[j]
+    h = history[kept % history.shape[0]]
+    for j in range(2):
+        h[j], h[2 + j] = measured[j], force[j]
+    if (at + 1) % checks == 0 and min(count + 1, checks) == checks:
+        for j in range(6):
+            total = buffer[0, j]
+            for r in range(1, checks):
+                total += buffer[r, j]
+            sums[j] = total
+
+
 class JamDetector:
     """The window test of the module doc; :meth:`sample` every check, :meth:`reset` when
     the hands let go. The window's samples live in a ring buffer with running sums.
@@ -168,18 +199,11 @@ class JamDetector:
 
     def sample(self, planned: np.ndarray, measured: np.ndarray, force: np.ndarray) -> bool:
         """Add one check's velocities (m/s) and force (N, on the table); True: jammed."""
-        row = self._buffer[self._next]
-        if self._count == self.checks:
-            self._sums -= row
-        row[0:2], row[2:4], row[4:6] = planned, measured, force
-        self._sums += row
-        kept = self._history[self._kept % self._history.shape[0]]
-        kept[0:2], kept[2:4] = measured, force
+        window_add(self._buffer, self._history, self._sums, self._next, self._count,
+                   self._kept, planned, measured, force)  # fmt: skip
         self._kept += 1
         self._next = (self._next + 1) % self.checks
         self._count = min(self._count + 1, self.checks)
-        if self._next == 0:
-            self._sums = self._buffer.sum(axis=0) if self._count == self.checks else self._sums
         if self._count < self.checks:
             return False
         px, py, mx, my, fx, fy = self._sums.tolist()

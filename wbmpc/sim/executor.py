@@ -300,8 +300,9 @@ class BalanceExecutor:
         its Jacobian (3 x nv) and the world-aligned frame Jacobians (4, 6, nv) of the left
         and right soles, then of the left and right hands."""
         model, pdata = self.robot.model, self._pdata
+        # Pinocchio's documented side effect: jacobianCenterOfMass also computes every
+        # joint's Jacobian (data.J, computeJointJacobians' result, the same numbers)
         jcom = pin.jacobianCenterOfMass(model, pdata, q_target)
-        pin.computeJointJacobians(model, pdata, q_target)
         pin.updateFramePlacements(model, pdata)
         frames = [*(self._sole_frame[s] for s in SIDES), *(self._hand_frame[s] for s in SIDES)]
         frame = pin.LOCAL_WORLD_ALIGNED

@@ -153,6 +153,8 @@ class Sensors:
         self._wrench_weight = np.array([self._weight[s] for s in SIDES])
         self._wrench_out = np.zeros(3)
         self._sole_bodies = {int(m.geom_bodyid[g]) for g in scene.sole_geoms.values()}
+        self._off_soles = np.ones(m.nbody, dtype=bool)  # per body: not a sole's
+        self._off_soles[list(self._sole_bodies)] = False
 
     def layout(self) -> SensorLayout:
         """The indices and constants this class reads with, for a compiled reader."""
@@ -238,16 +240,11 @@ class Sensors:
     def bodies_on_floor(self, data: mujoco.MjData) -> list[str]:
         """Names of the bodies other than the soles that touch the floor (a fall when not empty)."""
         m, floor = self.scene.model, self.scene.floor_geom
-        names = set()
-        for k in range(data.ncon):
-            contact = data.contact[k]
-            if floor not in (contact.geom1, contact.geom2):
-                continue
-            other = contact.geom2 if contact.geom1 == floor else contact.geom1
-            body = int(m.geom_bodyid[other])
-            if body not in self._sole_bodies:
-                names.add(m.body(body).name)
-        return sorted(names)
+        first, second = data.contact.geom1, data.contact.geom2  # (ncon,): one call, no loop
+        other = np.where(first == floor, second, first)[(first == floor) | (second == floor)]
+        bodies = m.geom_bodyid[other]
+        bodies = bodies[self._off_soles[bodies]]
+        return sorted({m.body(int(b)).name for b in bodies})
 
     # -- hands ----------------------------------------------------------------
     def hand_position(self, data: mujoco.MjData, side: Side) -> FloatArray:
