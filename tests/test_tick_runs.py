@@ -21,8 +21,8 @@ def _runs_counted(monkeypatch) -> list[tuple[int, int]]:
     runs: list[tuple[int, int]] = []
     run = TickRuns.run
 
-    def counted(self, hands, i, count, counter, cycle):
-        executed = run(self, hands, i, count, counter, cycle)
+    def counted(self, hands, i, count, counter, cycle, checking=None):
+        executed = run(self, hands, i, count, counter, cycle, checking)
         runs.append((count, self.compiled.quiet))
         return executed
 

@@ -53,6 +53,7 @@ from wbmpc.loop.closed_loop import (
     SETTLE_TIME,
     ClosedLoop,
 )
+from wbmpc.loop.compiled_helpers import prepare_helpers
 from wbmpc.loop.cycle_samples import CycleSamples
 from wbmpc.loop.landings import Landings
 from wbmpc.loop.plan_taking import PlanTaker
@@ -62,31 +63,16 @@ from wbmpc.loop.settings import COMPILED_TICKS, RunSettings
 from wbmpc.loop.trace_sampler import TraceSampler
 from wbmpc.planning.observer import CycleEvent, overrides
 from wbmpc.record.events import EventLog
-from wbmpc.reliability.bias import wrist_world_of
 from wbmpc.reliability.guard import RunGuard
-from wbmpc.reliability.sensors import frozen_runs, ticks_to_phase
+from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_phase
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
-from wbmpc.sim.sensing import clean_readings, object_wrench_of
 from wbmpc.sim.support import RealSupport
-from wbmpc.sim.tick_runs import TickRuns
+from wbmpc.sim.tick_runs import CheckRun, TickRuns
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
-RUN_TICKS = 8  # most quiet ticks of one compiled run (the guard's check every 5 ends one)
-
-
-def _prepare_helpers() -> None:
-    """Load (or compile) the compiled helpers the ticks call now, on arrays of the types
-    the run gives them, not on their first tick (the sensor guard's, the force
-    measurement's, the bias detector's): a first run compiles them here."""
-    vector, index, matrix = np.zeros(6), np.arange(6, dtype=np.int64), np.zeros((4, 9))
-    clean_readings(vector, index, vector, False, np.ones(6), np.zeros(6))
-    frozen_runs(vector, vector, np.zeros(1))
-    sites = np.zeros((2, 5), dtype=np.int64)
-    object_wrench_of(vector, matrix, np.zeros((4, 3)), np.zeros((4, 3)), sites, np.zeros((2, 3)),
-                     0.0, 0.0, np.zeros(3))  # fmt: skip
-    wrist_world_of(matrix, np.zeros(2, dtype=np.int64), vector, index, np.zeros((2, 3)))
+RUN_TICKS = 24  # most quiet ticks of one compiled run (the full fall check ends one)
 
 
 class Runner:
@@ -137,6 +123,8 @@ class Runner:
             self._tick_compiled if settings.tick in COMPILED_TICKS else self._tick_python
         )
         self.runs: TickRuns | None = None  # tick "compiled", where the kernel can run them
+        self._checking = False  # the next run does the guard's checks (RunGuard.checks_compiled)
+        self._check_times = np.zeros(0)  # s: the guard's check time after each cycle row
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
         self._data = loop.executor.data
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
@@ -145,7 +133,7 @@ class Runner:
         if settings.tick in COMPILED_TICKS:  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
-            _prepare_helpers()
+            prepare_helpers()
 
     def _measurements(self):
         """What the planner reads at a cycle's start (a jammed or a stalled table's pose
@@ -250,6 +238,8 @@ class Runner:
             self._elapsed = np.zeros(n)
         elapsed, now_wall, tick = self._elapsed, clock.perf_counter, self._tick_of_setting
         self._grasped = loop.grasped()  # kept by the compiled ticks (they see it change)
+        if self.settings.tick == "compiled":  # the guard's check times (after_tick's rounding)
+            self._check_times = np.array([round(float(t) + control, 9) for t in plan.times])
         alive, done = True, 0
         try:
             while alive and done < n:  # a tick, or a run of ticks in one compiled call
@@ -385,6 +375,8 @@ class Runner:
                                  drift_every=DRIFT_TICKS, force_every=FORCE_SAMPLE_TICKS,
                                  force_phase=FORCE_SAMPLE_PHASE,
                                  trace_every=self.settings.trace_ticks, rows=RUN_TICKS)  # fmt: skip
+            self.runs.checks(CHECK_TICKS, CHECK_PHASE, *self.guard.check_layout(),
+                             self.guard.check_arrays())  # fmt: skip
         return compiled
 
     def _run_length(self, plan, grasped: bool, hands: int, left: int) -> int:
@@ -398,7 +390,9 @@ class Runner:
                 or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
             return 1
         fall = ticks_to_phase(self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)
-        count = min(left, fall, self.guard.ticks_to_check(), RUN_TICKS + 1)
+        self._checking = self.guard.checks_compiled()  # else a run ends at the next check
+        checks = RUN_TICKS + 1 if self._checking else self.guard.ticks_to_check()
+        count = min(left, fall, checks, RUN_TICKS + 1)
         if self._tickers:  # up to the first tick an observer acts at (RunObserver.on_tick)
             if not all(hasattr(o, "tick_due") for o in self._tickers):
                 return 1
@@ -418,7 +412,10 @@ class Runner:
         index, offset, bounds, tared = self.guard.sensors.clean_path()
         if not runs.sensing(offset, tared):
             runs.sense(index, offset, bounds, tared)
-        runs.run(hands, i, count, self.ticks, samples.compiled)
+        g = self.guard
+        checking = CheckRun(g.ticks_done, g.ticks_in_cycle, grasped, g.planned_velocity,
+                            self._check_times) if self._checking else None  # fmt: skip
+        runs.run(hands, i, count, self.ticks, samples.compiled, checking)
         quiet = self.compiled.quiet
         if not quiet:
             return 0

@@ -32,13 +32,13 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.guard_kernels import W_FORCE, W_N, W_OPEN, W_SIZE, W_SUM, W_T0, W_V0, wrist_world_of
 
 BIAS_WINDOW = 0.5  # s of the momentum check's window
 BIAS_WINDOWS = 2  # windows in a row over the threshold that say a bias
@@ -50,20 +50,6 @@ MIN_REST = 20  # checks (0.2 s) at rest that give a wrist's offset
 REST_SPEED = 0.02  # rad/s, m/s: arm joints and base slower than this: at rest
 OFFSET_FORCE = 5.0  # N: a larger offset is a bias
 OFFSET_TORQUE = 1.0  # N m
-
-
-@njit(cache=True)
-def wrist_world_of(xmat, sites, good, force, out) -> None:
-    """:meth:`BiasDetector.wrist_world` compiled: ``out[s] = R_s F_s`` with ``R_s`` the
-    row-major ``xmat[sites[s]]`` and ``F_s = good[force[3 s : 3 s + 3]]``, each row's
-    three products summed as ``np.einsum("sij,sj->si", ...)`` sums them here,
-    ``(r_0 f_0 + r_2 f_2) + r_1 f_1`` (its two-lane loop: the same numbers; test_bias
-    checks it against einsum)."""
-    for s in range(2):
-        f0, f1, f2 = good[force[3 * s]], good[force[3 * s + 1]], good[force[3 * s + 2]]
-        r = xmat[sites[s]]
-        for i in range(3):
-            out[s, i] = (r[3 * i] * f0 + r[3 * i + 2] * f2) + r[3 * i + 1] * f1
 
 
 class BiasDetector:
@@ -96,11 +82,14 @@ class BiasDetector:
             s: np.array([int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, j)]) for j in arms[s]])
             for s in SIDES
         }
-        self._window: list = []  # [t0, v0, sum e, sum |F_h,z|, n]
+        # the momentum window (wbmpc.sim.guard_kernels' W_*: open, t0, v0, sum e, sum
+        # |F_h,z|, n) and the soles' sums and counts over this swing: arrays, changed in
+        # place by the runs' compiled checks
+        self._window = np.zeros(W_SIZE)
+        self._air_sum, self._air_n = np.zeros((2, 6)), np.zeros(2)
         self._over = 0  # windows in a row over the threshold
         self.flagged = False  # the momentum check says a bias now
         self.residual = 0.0  # N: the momentum check's last residual
-        self._air = {s: [np.zeros(6), 0] for s in SIDES}  # sum, count over this swing
         self._rest = {s: [np.zeros(6), 0] for s in SIDES}
         self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
 
@@ -121,21 +110,57 @@ class BiasDetector:
         normal = -float(x[self._sole_z[0]] + x[self._sole_z[1]])  # contact: minus the reading
         hands = -float(wrist_world[0, 2] + wrist_world[1, 2]) - self._hands_weight_z
         if guard.held_since or normal < 0.5 * self.weight:
-            self._window = []  # a held sensor or a robot off its feet: no momentum check
+            self._window[W_OPEN] = 0.0  # a held sensor or a robot off its feet: no momentum
         else:
             self._momentum(t, normal + hands - self.weight, abs(hands))
         xpos, held, state = self._xpos, guard.held_since, self.grasp.state
-        for s, site, sole, wrist in self._per_side:  # (the names made once: a check is hot)
+        for k, (s, site, sole, wrist) in enumerate(self._per_side):  # (names made once)
             if sole in held:  # a held reading is no measurement of its offset
-                self._air[s] = [np.zeros(6), 0]
-            elif xpos[site, 2] > AIR_HEIGHT:
-                self._accumulate(self._air[s], guard.reading(sole))
-            elif self._air[s][1]:
-                self._sole_landed(t, sole, self._air[s])
+                self._air_sum[k], self._air_n[k] = 0.0, 0.0
+            elif xpos[site, 2] > AIR_HEIGHT:  # sum = reading, then sum + reading
+                reading = guard.reading(sole)
+                self._air_sum[k] = reading if self._air_n[k] == 0.0 else self._air_sum[k] + reading
+                self._air_n[k] += 1.0
+            elif self._air_n[k]:
+                acc = [self._air_sum[k].copy(), int(self._air_n[k])]
+                self._air_sum[k], self._air_n[k] = 0.0, 0.0
+                self._sole_landed(t, sole, acc)
             if state[s] is not GraspState.OPEN or wrist in held:
                 self._rest[s][1] = 0  # a closed or held hand: no zero to learn
             else:
                 self._wrist_check(t, s, guard.reading(wrist))
+
+    # -- the runs' compiled checks (wbmpc.sim.guard_kernels) ------------------------
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The momentum window (``W_*``), the soles' sums (2 x 6) and counts (2) over
+        their swings: changed in place by the compiled checks."""
+        return self._window, self._air_sum, self._air_n
+
+    def layout(self) -> dict:
+        """What the compiled checks read: the sole and wrist sites, the readings' indices
+        (in :attr:`SensorGuard.good`), the root body, and the check's constants."""
+        index = {name: 6 * i for i, name in enumerate(SENSORS)}
+        return {
+            "sole_site": [site for _, site, _, _ in self._per_side],
+            "sole_z": list(self._sole_z),
+            "sole_read": [index[sole] for _, _, sole, _ in self._per_side],
+            "wrist_site": self._wrist_sites.tolist(),
+            "wrist_force": self._wrist_force.tolist(),
+            "root": self._root,
+            "half_weight": 0.5 * self.weight,
+            "weight": self.weight,
+            "hands_weight_z": self._hands_weight_z,
+            "window_end": BIAS_WINDOW - 1e-9,
+            "air": AIR_HEIGHT,
+        }
+
+    def quiet_ready(self) -> bool:
+        """The compiled checks may run: the momentum window open, both hands closed with no
+        wrist zero being learnt (their checks then only keep the count at zero)."""
+        state = self.grasp.state
+        return bool(self._window[W_OPEN]) and all(
+            state[s] is not GraspState.OPEN and self._rest[s][1] == 0 for s in SIDES
+        )
 
     def wrist_world(self) -> np.ndarray:
         """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""
@@ -146,16 +171,18 @@ class BiasDetector:
     def _momentum(self, t: float, e: float, hand_force: float) -> None:
         vz = float(self._linvel[self._root, 2])
         w = self._window
-        if not w:
-            self._window = [t, vz, e, hand_force, 1]
+        if w[W_OPEN] == 0.0:
+            w[:] = (1.0, t, vz, e, hand_force, 1.0)
             return
-        if t - w[0] < BIAS_WINDOW - 1e-9:
-            w[2], w[3], w[4] = w[2] + e, w[3] + hand_force, w[4] + 1
+        if t - w[W_T0] < BIAS_WINDOW - 1e-9:
+            w[W_SUM] += e
+            w[W_FORCE] += hand_force
+            w[W_N] += 1.0
             return
-        residual = w[2] / w[4] - self.mass * (vz - w[1]) / (t - w[0])
+        residual = float(w[W_SUM] / w[W_N] - self.mass * (vz - w[W_V0]) / (t - w[W_T0]))
         self.residual = residual
-        allowed = BIAS_FORCE + BIAS_HAND_SHARE * w[3] / w[4]
-        self._window = [t, vz, e, hand_force, 1]
+        allowed = BIAS_FORCE + BIAS_HAND_SHARE * w[W_FORCE] / w[W_N]
+        w[:] = (1.0, t, vz, e, hand_force, 1.0)
         self._over = self._over + 1 if abs(residual) > allowed else 0
         if self._over >= BIAS_WINDOWS and not self.flagged:
             self.flagged = True
@@ -189,7 +216,6 @@ class BiasDetector:
         agrees = self.flagged and abs(self.residual + offset_z) <= BIAS_FORCE
         if agrees:
             self._settle(t, name, acc, MIN_SAMPLES, "in the air")
-        acc[0], acc[1] = np.zeros(6), 0
 
     @staticmethod
     def _accumulate(acc: list, reading: np.ndarray) -> None:

@@ -62,11 +62,13 @@ from wbmpc.reliability.input_guard import InputGuard
 from wbmpc.reliability.sensors import (
     CHECK_PHASE,
     CHECK_TICKS,
+    FREEZE_TIME,
     MOVING_SPEED,
     SensorGuard,
     ticks_to_check,
 )
 from wbmpc.reliability.supervisor import Supervisor
+from wbmpc.sim import guard_kernels as gk
 
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
 DETECTING = (Kind.SENSOR, Kind.INPUT, Kind.REJECTED)  # event kinds that say a fault was seen
@@ -260,6 +262,60 @@ class RunGuard:
         readings took the clean path compiled, the last one's (tared) being ``reading``."""
         self.sensors.clean(reading.copy())
         self._ticks, self._in_cycle = self._ticks + count, self._in_cycle + count
+
+    # -- the check ticks compiled too (wbmpc.sim.guard_kernels) ---------------------
+    def checks_compiled(self) -> bool:
+        """:meth:`quiet`, and the slower detectors' checks may be done compiled where
+        quiet (no sensor tared, no table step recorded, the bias and jam detectors'
+        :meth:`quiet_ready`): a run then goes on past a check that decides nothing."""
+        return (self.quiet() and not self.sensors.tared and not self.adaptation.steps
+                and self.bias.quiet_ready() and self.supervisor.quiet_ready())  # fmt: skip
+
+    def check_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """(``lay`` int64, ``par``) of :func:`~wbmpc.sim.guard_kernels.quiet_check`: the
+        sites and reading indices the checks read and their constants (made once)."""
+        b, j = self.bias.layout(), self.supervisor.layout()
+        lay = np.zeros(gk.L_SIZE, dtype=np.int64)
+        lay[gk.L_SOLE_SITE : gk.L_SOLE_SITE + 2] = b["sole_site"]
+        lay[gk.L_SOLE_Z : gk.L_SOLE_Z + 2] = b["sole_z"]
+        lay[gk.L_SOLE_READ : gk.L_SOLE_READ + 2] = b["sole_read"]
+        lay[gk.L_WRIST_SITE : gk.L_WRIST_SITE + 2] = b["wrist_site"]
+        lay[gk.L_WRIST_FORCE : gk.L_WRIST_FORCE + 6] = b["wrist_force"]
+        lay[gk.L_ROOT] = b["root"]
+        lay[gk.L_TABLE_V : gk.L_TABLE_V + 2] = self._table_xy
+        par = np.zeros(gk.P_SIZE)
+        par[gk.P_SPAN] = CHECK_TICKS * self.period  # as SensorGuard.check_frozen
+        par[gk.P_FREEZE] = FREEZE_TIME + 1e-9
+        par[gk.P_HALF_WEIGHT], par[gk.P_WEIGHT] = b["half_weight"], b["weight"]
+        par[gk.P_HANDS_WZ], par[gk.P_WINDOW_END] = b["hands_weight_z"], b["window_end"]
+        par[gk.P_AIR] = b["air"]
+        par[gk.P_JAM_PERIOD], par[gk.P_MIN_TRAVEL] = j["jam_period"], j["min_travel"]
+        par[gk.P_SPEED_RATIO], par[gk.P_PUSH_LIMIT] = j["speed_ratio"], j["push_limit"]
+        par[gk.P_OBSTACLE_LIMIT], par[gk.P_VISCOUS] = j["obstacle_limit"], j["viscous"]
+        par[gk.P_COULOMB], par[gk.P_TABLE_MASS] = j["coulomb"], j["table_mass"]
+        par[gk.P_MAX_PUSH] = j["max_push"]
+        return lay, par
+
+    def check_arrays(self) -> tuple[np.ndarray, ...]:
+        """The detectors' state the compiled checks change in place (TickRuns.checks)."""
+        return (*self.sensors.frozen_arrays(), *self.bias.arrays(),
+                *self.supervisor.jam.arrays())  # fmt: skip
+
+    @property
+    def ticks_done(self) -> int:
+        """Ticks :meth:`after_tick` (or :meth:`after_quiet_ticks`) has seen."""
+        return self._ticks
+
+    @property
+    def ticks_in_cycle(self) -> int:
+        """Ticks since the cycle began (:meth:`cycle`)."""
+        return self._in_cycle
+
+    @property
+    def planned_velocity(self) -> np.ndarray | None:
+        """The plan's table velocity (world, m/s) per tick of the cycle (None: no grasp
+        in the plan), read by the jam detector."""
+        return self._planned_velocity
 
     def _moving(self) -> bool:
         return float(np.abs(self._qvel[self._robot_dofs]).max()) > MOVING_SPEED

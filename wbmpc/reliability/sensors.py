@@ -214,7 +214,7 @@ class SensorGuard:
         this check and the checks before it, over more than ``FREEZE_TIME``, while the robot
         moves (``moving()``); held from the first of those checks."""
         longest = frozen_runs(self.previous, self._sampled, self._same)
-        self._sampled = self.previous
+        self._sampled[:] = self.previous  # in place: the runs' compiled checks write it too
         span = CHECK_TICKS * self.period  # s between two checks
         if longest * span <= FREEZE_TIME + 1e-9 or not moving():
             return
@@ -234,8 +234,13 @@ class SensorGuard:
         shift[6 * i : 6 * i + 6] = offset
         self.offset = self.offset + shift
         self.good, self.previous = self.good - shift, self.previous - shift
-        self._sampled = self._sampled - shift
+        self._sampled -= shift
         self.tared = True
+
+    def frozen_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The frozen check's reading at the last check (24) and counts (per sensor):
+        changed in place by the runs' compiled checks (wbmpc.sim.guard_kernels)."""
+        return self._sampled, self._same
 
     def reading(self, name: str) -> np.ndarray:
         """The sanitised 6 readings of ``name`` this tick (a view of :attr:`good`)."""

@@ -70,10 +70,10 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
-from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.sim.guard_kernels import J_COUNT, J_HELD, J_KEPT, J_NEXT, window_add
 
 JAM_TIME = 0.5  # s of the hands' net horizontal force above the limit that make a jam
 JAM_WINDOW = 0.25  # s of the table's planned and measured travel compared
@@ -139,36 +139,6 @@ def drop_resistance(speed: np.ndarray, push: np.ndarray, mass: float, period: fl
     return end + 1 - start, float(c), float(b)
 
 
-@njit(cache=True)
-def window_add(buffer, history, sums, at, count, kept, planned, measured, force) -> None:
-    """:meth:`JamDetector.sample`'s ring buffers, one check added (compiled: a check is hot).
-
-    Row ``at`` of ``buffer`` (checks x 6) becomes (``planned``, ``measured``, ``force``),
-    each 2-D, and ``sums`` its column sums: the row replaced is subtracted once the window
-    holds ``count`` = all its checks, and where the ring wraps to row 0 with the window
-    full the sums are made afresh, row after row from the first (``buffer.sum(axis=0)``'s
-    order: the same numbers, test_supervisor checks it). Row ``kept`` modulo its size of
-    ``history`` becomes (``measured``, ``force``)."""
-    checks = buffer.shape[0]
-    row = buffer[at]
-    if count == checks:
-        for j in range(6):
-            sums[j] -= row[j]
-    for j in range(2):
-        row[j], row[2 + j], row[4 + j] = planned[j], measured[j], force[j]
-    for j in range(6):
-        sums[j] += row[j]
-    h = history[kept % history.shape[0]]
-    for j in range(2):
-        h[j], h[2 + j] = measured[j], force[j]
-    if (at + 1) % checks == 0 and min(count + 1, checks) == checks:
-        for j in range(6):
-            total = buffer[0, j]
-            for r in range(1, checks):
-                total += buffer[r, j]
-            sums[j] = total
-
-
 class JamDetector:
     """The window test of the module doc; :meth:`sample` every check, :meth:`reset` when
     the hands let go. The window's samples live in a ring buffer with running sums.
@@ -183,31 +153,60 @@ class JamDetector:
         self.mass, self.viscous, self.coulomb = table
         self._buffer = np.zeros((checks, 6))  # v_plan (2), v_meas (2), force (2) per check
         self._history = np.zeros((max(round(DROP_HISTORY / period), checks), 4))  # v_meas, F
-        self._kept = 0  # checks in the history (its newest row is _kept - 1 modulo its size)
+        # the next row, the rows in the window, the checks in the history (its newest row
+        # is kept - 1 modulo its size), the checks held at the largest push: an array, as
+        # the sums and ``last``, for the runs' compiled checks (wbmpc.sim.guard_kernels)
+        self._at = np.zeros(4, dtype=np.int64)
+        self._last = np.zeros(4)
         self.kind = ""  # the latest True of sample: "jam", "pushed back" or "stall" (module doc)
         self.drop: tuple[int, float, float] | None = None  # its drop's fit, (n, c N s/m, b N)
         self._sums = np.zeros(6)
-        self._next, self._count = 0, 0
-        self.last = (0.0, 0.0, 0.0, 0.0)  # planned travel (m), share moved, push, obstacle (N)
         self.recent_push = 0.0  # N along the plan over the last JAM_RECENT s (when tested)
-        self._held = 0  # checks in a row the table did not yield at the largest push
+
+    @property
+    def last(self) -> tuple[float, float, float, float]:
+        """The last window test's planned travel (m), share moved, push and obstacle (N)."""
+        return tuple(self._last.tolist())
+
+    @property
+    def _next(self) -> int:
+        return int(self._at[J_NEXT])
+
+    @property
+    def _count(self) -> int:
+        return int(self._at[J_COUNT])
+
+    @property
+    def _kept(self) -> int:
+        return int(self._at[J_KEPT])
 
     def reset(self) -> None:
         self._sums[:] = 0.0
-        self._next = self._count = self._held = self._kept = 0
-        self.last = (0.0, 0.0, 0.0, 0.0)
+        self._at[:] = 0
+        self._last[:] = 0.0
+
+    def at_rest(self) -> bool:
+        """In :meth:`reset`'s state (a check without a grasp changes nothing then)."""
+        return not (self._at.any() or self._sums.any() or self._last.any())
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The window's state, changed in place by the runs' compiled checks: the ring
+        (checks x 6), the history (rows x 4), the sums (6), the counters (4, int64, the
+        ``J_*`` of :mod:`wbmpc.sim.guard_kernels`) and ``last`` (4)."""
+        return self._buffer, self._history, self._sums, self._at, self._last
 
     def sample(self, planned: np.ndarray, measured: np.ndarray, force: np.ndarray) -> bool:
         """Add one check's velocities (m/s) and force (N, on the table); True: jammed."""
-        window_add(self._buffer, self._history, self._sums, self._next, self._count,
-                   self._kept, planned, measured, force)  # fmt: skip
-        self._kept += 1
-        self._next = (self._next + 1) % self.checks
-        self._count = min(self._count + 1, self.checks)
+        at = self._at
+        window_add(self._buffer, self._history, self._sums, at[J_NEXT], at[J_COUNT],
+                   at[J_KEPT], planned, measured, force)  # fmt: skip
+        at[J_KEPT] += 1
+        at[J_NEXT] = (at[J_NEXT] + 1) % self.checks
+        at[J_COUNT] = min(at[J_COUNT] + 1, self.checks)
         if self._count < self.checks:
             return False
         px, py, mx, my, fx, fy = self._sums.tolist()
-        speed = math.hypot(px, py)
+        speed = math.sqrt(px * px + py * py)  # as the compiled checks compute it
         travel = speed * self.period
         if travel < JAM_MIN_TRAVEL:
             return False
@@ -224,7 +223,7 @@ class JamDetector:
         )
         mean = along / self.checks
         obstacle = push - (self.viscous * max(mean, 0.0) + self.coulomb) - self.mass * accel
-        self.last = (travel, moved, push, obstacle)
+        self._last[:] = (travel, moved, push, obstacle)
         if not (
             moved < JAM_SPEED_RATIO
             and push >= JAM_PUSH_SHARE * self.force_limit
@@ -240,8 +239,8 @@ class JamDetector:
             self.kind, self.drop = "pushed back", None
             return True
         held = recent >= JAM_YIELD_SHARE * self.max_push and yielded < JAM_YIELD_RATIO
-        self._held = self._held + 1 if held else 0
-        if self._held * self.period < JAM_DWELL - 1e-9:
+        at[J_HELD] = at[J_HELD] + 1 if held else 0
+        if int(at[J_HELD]) * self.period < JAM_DWELL - 1e-9:
             return False
         self.drop = self._drop(ux, uy, planned_speed)
         stall = self.drop is not None and self.drop[1] < WALL_VISCOUS
@@ -293,6 +292,28 @@ class Supervisor:
         self.held_command: tuple | None = None  # (mode, axes) of that command
         self.stalls = 0
 
+    def quiet_ready(self) -> bool:
+        """The runs' compiled checks may stand in for :meth:`check`: no jam, no stall
+        held, no force backstop counting, and without a grasp the window at rest."""
+        return (self.jammed_at is None and self.over_since is None and not self.holding
+                and (self.grasped() or self.jam.at_rest()))  # fmt: skip
+
+    def layout(self) -> dict:
+        """The jam window's constants for the compiled checks (``P_*`` of
+        :mod:`wbmpc.sim.guard_kernels`)."""
+        jam = self.jam
+        return {
+            "jam_period": jam.period,
+            "min_travel": JAM_MIN_TRAVEL,
+            "speed_ratio": JAM_SPEED_RATIO,
+            "push_limit": JAM_PUSH_SHARE * jam.force_limit,
+            "obstacle_limit": JAM_OBSTACLE_SHARE * jam.force_limit,
+            "viscous": jam.viscous,
+            "coulomb": jam.coulomb,
+            "table_mass": jam.mass,
+            "max_push": self.max_push,
+        }
+
     def stale_changed(self, t: float, stale: bool) -> None:
         if stale:
             message = "a sensor is stale: commanding a stop"
@@ -336,7 +357,8 @@ class Supervisor:
             )
             self._jammed(t, why, float(np.hypot(*force)))
             return
-        net = math.hypot(float(force[0]), float(force[1]))
+        fx, fy = float(force[0]), float(force[1])
+        net = math.sqrt(fx * fx + fy * fy)  # as the compiled checks compute it
         travel, moved = self.jam.last[:2]
         following = planned is not None and travel >= JAM_MIN_TRAVEL and moved >= JAM_SPEED_RATIO
         if net <= self.max_push or following:  # pushing hard on a table that follows: no jam

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import carray, njit
 
+from wbmpc.sim.guard_kernels import L_SIZE, P_SIZE, W_SIZE, quiet_check
 from wbmpc.sim.kernels import (
     DONE,
     GRASP_SHIFT,
@@ -76,7 +77,17 @@ R_FLOATS = A_SIZE + 23  # RF_* below
 R_FORCES, R_FORCE_ROWS = A_SIZE + 24, A_SIZE + 25  # rows of F_SIZE; rows written
 R_TRACE, R_TRACE_ROWS = A_SIZE + 26, A_SIZE + 27  # rows of trace_width(); rows written
 R_ROWS = A_SIZE + 28  # rows each of the two buffers holds
-R_SIZE = A_SIZE + 29
+# the guard's check ticks compiled (wbmpc.sim.guard_kernels): on (1/0), the guard's tick
+# count before tick i, its count in the cycle, the first of the checks' arrays (G_*
+# below: address, then size where one is needed), the reading of the tick being checked
+R_CHECKS, R_GUARD_TICKS, R_IN_CYCLE, R_CHECK_EVERY, R_CHECK_PHASE = (
+    A_SIZE + 29, A_SIZE + 30, A_SIZE + 31, A_SIZE + 32, A_SIZE + 33)  # fmt: skip
+R_G = A_SIZE + 34
+G_LAY, G_PAR, G_SAMPLED, G_SAME, G_WINDOW, G_AIR_SUM, G_AIR_N = 0, 1, 2, 4, 6, 7, 8
+G_BUFFER, G_HISTORY, G_SUMS, G_AT, G_LAST, G_PLANNED, G_TIMES, G_SCRATCH = (
+    9, 11, 13, 14, 15, 16, 18, 19)  # fmt: skip
+G_SIZE = 20
+R_SIZE = R_G + G_SIZE
 
 RF_FALL, RF_ORIGIN = 0, 1  # floats: the fall height (m), the table's qpos origin (x, y)
 RF_SIZE = 3
@@ -112,6 +123,9 @@ def tick_kernel(flags, hands, i, addr):
     s_bounds = carray(pointer(addr[R_SENSE_BOUNDS]), (n_sense,), np.float64)
     s_out = carray(pointer(addr[R_SENSE_OUT]), (n_sense,), np.float64)
     tared = addr[R_SENSE_TARED] != 0
+    scratch = carray(pointer(addr[R_G + G_SCRATCH]), (n_sense,), np.float64)  # this tick's
+    checks, guard_ticks = addr[R_CHECKS] != 0, addr[R_GUARD_TICKS]
+    every, phase = addr[R_CHECK_EVERY], addr[R_CHECK_PHASE]
     left, right = (hands >> GRASP_SHIFT) & 7, (hands >> (GRASP_SHIFT + 3)) & 7
     counter, drift_every = addr[R_COUNTER], addr[R_DRIFT_EVERY]
     last = i + count - 1
@@ -123,8 +137,15 @@ def tick_kernel(flags, hands, i, addr):
         if (rec[O_REAL_SWITCH] != 0.0 or rec[O_GRASP] != left or rec[O_GRASP + 1] != right
                 or qpos[2] < fall):  # fmt: skip
             return code
-        if not clean_readings(sensordata, s_index, s_offset, tared, s_bounds, s_out):
+        if not clean_readings(sensordata, s_index, s_offset, tared, s_bounds, scratch):
             return code  # untouched: the guard's slow path, in Python
+        done = j - i + 1  # the guard's count after this tick: guard_ticks + done
+        if (guard_ticks + done) % every == phase and not (
+            checks and _check(j, addr, addr[R_IN_CYCLE] + done, scratch)
+        ):
+            return code  # the check is Python's (tared: the run's preconditions exclude it)
+        for k in range(n_sense):
+            s_out[k] = scratch[k]
         counter += 1
         addr[R_QUIET] = j - i + 1
         if counter % addr[R_FORCE_EVERY] == addr[R_FORCE_PHASE]:
@@ -132,6 +153,36 @@ def tick_kernel(flags, hands, i, addr):
         if counter % addr[R_TRACE_EVERY] == 0:
             _trace_row(j, addr, rec, S, qpos)
     return DONE
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _check(j, addr, in_cycle, reading):
+    """The guard's check after tick ``j`` (its ``in_cycle``-th of the cycle) compiled:
+    :func:`~wbmpc.sim.guard_kernels.quiet_check` on the slots' arrays."""
+    g = R_G
+    nsite = addr[A_NSITE]
+    site_xpos = carray(pointer(addr[A_SITE_XPOS]), (nsite, 3), np.float64)
+    site_xmat = carray(pointer(addr[A_SITE_XMAT]), (nsite, 9), np.float64)
+    qvel = carray(pointer(addr[R_QVEL]), (addr[R_QVEL + 1],), np.float64)
+    lay = carray(pointer(addr[g + G_LAY]), (L_SIZE,), np.int64)
+    par = carray(pointer(addr[g + G_PAR]), (P_SIZE,), np.float64)
+    n = addr[g + G_SAMPLED + 1]
+    sampled = carray(pointer(addr[g + G_SAMPLED]), (n,), np.float64)
+    same = carray(pointer(addr[g + G_SAME]), (addr[g + G_SAME + 1],), np.float64)
+    window = carray(pointer(addr[g + G_WINDOW]), (W_SIZE,), np.float64)
+    air_sum = carray(pointer(addr[g + G_AIR_SUM]), (2, 6), np.float64)
+    air_n = carray(pointer(addr[g + G_AIR_N]), (2,), np.float64)
+    buffer = carray(pointer(addr[g + G_BUFFER]), (addr[g + G_BUFFER + 1], 6), np.float64)
+    history = carray(pointer(addr[g + G_HISTORY]), (addr[g + G_HISTORY + 1], 4), np.float64)
+    sums = carray(pointer(addr[g + G_SUMS]), (6,), np.float64)
+    at = carray(pointer(addr[g + G_AT]), (4,), np.int64)
+    last = carray(pointer(addr[g + G_LAST]), (4,), np.float64)
+    rows = max(addr[g + G_PLANNED + 1], 1)
+    planned = carray(pointer(addr[g + G_PLANNED]), (rows, 2), np.float64)
+    times = carray(pointer(addr[g + G_TIMES]), (j + 1,), np.float64)
+    return quiet_check(times[j], min(in_cycle, rows - 1), reading, site_xpos, site_xmat, qvel,
+                       lay, par, sampled, same, window, air_sum, air_n, buffer, history, sums,
+                       at, last, planned)  # fmt: skip
 
 
 @njit(cache=True, no_cpython_wrapper=True)

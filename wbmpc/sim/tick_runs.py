@@ -10,10 +10,27 @@ the same compiled functions on the same data in the same order
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from wbmpc.sim import guard_kernels as gk
 from wbmpc.sim import run_kernel as r
 from wbmpc.sim.compiled import CompiledExecutor, CycleArrays
+
+
+@dataclass(frozen=True)
+class CheckRun:
+    """What a run that does the guard's checks needs of its cycle: the guard's tick count
+    before the run (``ticks``) and in the cycle (``in_cycle``), whether both hands hold
+    the table, the plan's table velocity per tick of the cycle (None: no plan moves it)
+    and each row's check time (s, the guard's rounding)."""
+
+    ticks: int
+    in_cycle: int
+    grasped: bool
+    planned: np.ndarray | None
+    times: np.ndarray
 
 
 class TickRuns:
@@ -55,6 +72,42 @@ class TickRuns:
         addr[r.R_FORCES], addr[r.R_TRACE] = self.forces.ctypes.data, self.trace.ctypes.data
         addr[r.R_ROWS] = rows
         self._sense: tuple = ()
+        self._scratch = np.zeros(0)  # the reading of the tick being checked
+        self._checks: tuple = ()  # the guard's check arrays, kept referenced (checks)
+        self._no_plan = np.zeros((1, 2))  # the planned table velocity without a plan's
+        self._times = np.zeros(0)
+        addr[r.R_CHECK_EVERY], addr[r.R_CHECK_PHASE] = 1, -1  # no check tick till checks
+
+    def checks(self, every: int, phase: int, lay: np.ndarray, par: np.ndarray,
+               arrays: tuple[np.ndarray, ...]) -> None:  # fmt: skip
+        """The guard's check ticks (count % ``every`` == ``phase``) for the kernel to do
+        when quiet (:func:`~wbmpc.sim.guard_kernels.quiet_check`): its layout ``lay``
+        (``L_*``, int64), constants ``par`` (``P_*``) and the detectors' state ``arrays``
+        (sampled, same, window, air sums, air counts, ring, history, sums, counters,
+        last), changed in place; kept referenced. A run checks only when :meth:`run` is
+        given ``checking``; else it stops at each check tick as before."""
+        if every < 1:
+            raise ValueError(f"check every {every} ticks: expected >= 1")
+        sampled, same, window, air_sum, air_n, ring, history, sums, at, last = arrays
+        for a in (lay, par, *arrays):
+            if not a.flags.c_contiguous:
+                raise ValueError("the guard's check arrays must be contiguous")
+        if lay.dtype != np.int64 or at.dtype != np.int64:
+            raise ValueError("the check layout and counters must be int64")
+        if self._scratch.size != sampled.size:
+            self._scratch = np.zeros(sampled.size)
+        addr, g = self.compiled.addr, r.R_G
+        addr[r.R_CHECK_EVERY], addr[r.R_CHECK_PHASE] = every, phase
+        addr[g + r.G_LAY], addr[g + r.G_PAR] = lay.ctypes.data, par.ctypes.data
+        addr[g + r.G_SAMPLED], addr[g + r.G_SAMPLED + 1] = sampled.ctypes.data, sampled.size
+        addr[g + r.G_SAME], addr[g + r.G_SAME + 1] = same.ctypes.data, same.size
+        addr[g + r.G_WINDOW], addr[g + r.G_AIR_SUM] = window.ctypes.data, air_sum.ctypes.data
+        addr[g + r.G_AIR_N] = air_n.ctypes.data
+        addr[g + r.G_BUFFER], addr[g + r.G_BUFFER + 1] = ring.ctypes.data, ring.shape[0]
+        addr[g + r.G_HISTORY], addr[g + r.G_HISTORY + 1] = history.ctypes.data, history.shape[0]
+        addr[g + r.G_SUMS], addr[g + r.G_AT] = sums.ctypes.data, at.ctypes.data
+        addr[g + r.G_LAST], addr[g + r.G_SCRATCH] = last.ctypes.data, self._scratch.ctypes.data
+        self._checks = (lay, par, *arrays)
 
     def sense(self, index: np.ndarray, offset: np.ndarray, bounds: np.ndarray,
               tared: bool) -> None:  # fmt: skip
@@ -68,7 +121,10 @@ class TickRuns:
             raise ValueError("sensor index, offset and bounds differ in size")
         if self.reading.size != index.size:
             self.reading = np.zeros(index.size)
+        if self._scratch.size != index.size:
+            self._scratch = np.zeros(index.size)
         addr = self.compiled.addr
+        addr[r.R_G + r.G_SCRATCH] = self._scratch.ctypes.data
         addr[r.R_SENSE_INDEX], addr[r.R_SENSE_INDEX + 1] = index.ctypes.data, index.size
         addr[r.R_SENSE_OFFSET], addr[r.R_SENSE_BOUNDS] = offset.ctypes.data, bounds.ctypes.data
         addr[r.R_SENSE_TARED], addr[r.R_SENSE_OUT] = int(tared), self.reading.ctypes.data
@@ -80,16 +136,37 @@ class TickRuns:
         return bool(self._sense) and self._sense[1] is offset and (
             addr[r.R_SENSE_TARED] == int(tared))  # fmt: skip
 
-    def run(self, hands: int, i: int, count: int, counter: int, cycle: CycleArrays) -> bool:
+    def run(self, hands: int, i: int, count: int, counter: int, cycle: CycleArrays,
+            checking: CheckRun | None = None) -> bool:  # fmt: skip
         """Up to ``count`` (<= ``rows`` + 1) ticks from row ``i``, the runner's count
         ``counter`` before it: :meth:`CompiledExecutor.tick` with ``count``; then
         ``compiled.quiet`` ticks were done and :meth:`force_rows`, :meth:`trace_rows`
-        hold what they measured."""
+        hold what they measured. ``checking``: the guard's check ticks done compiled
+        where quiet (:meth:`checks` first), else the run stops at the first."""
         if not self._sense:
             raise RuntimeError("TickRuns.sense must be called before a run")
         if count > self.rows + 1:
             raise ValueError(f"a run of {count} ticks: the rows hold {self.rows} quiet ones")
-        self.compiled.addr[r.R_COUNTER] = counter
+        addr, g = self.compiled.addr, r.R_G
+        addr[r.R_COUNTER] = counter
+        addr[r.R_CHECKS] = 0
+        if checking is not None:
+            if not self._checks:
+                raise RuntimeError("TickRuns.checks must be called before a checking run")
+            if checking.times.size < i + count or checking.times.dtype != np.float64:
+                raise ValueError("the check times must cover the run's rows (float64)")
+            planned = self._no_plan if checking.planned is None else checking.planned
+            if planned.dtype != np.float64 or planned.ndim != 2 or planned.shape[1] != 2:
+                raise ValueError("the planned table velocity must be (rows, 2) float64")
+            planned = np.ascontiguousarray(planned)
+            lay = self._checks[0]
+            lay[gk.L_GRASPED] = int(checking.grasped)
+            lay[gk.L_MOVING] = int(checking.planned is not None)
+            addr[g + r.G_PLANNED], addr[g + r.G_PLANNED + 1] = planned.ctypes.data, planned.shape[0]
+            addr[g + r.G_TIMES] = checking.times.ctypes.data
+            addr[r.R_GUARD_TICKS], addr[r.R_IN_CYCLE] = checking.ticks, checking.in_cycle
+            addr[r.R_CHECKS] = 1
+            self._times = (checking.times, planned)  # referenced while the kernel reads them
         return self.compiled.tick(0, hands, i, cycle, count)
 
     def force_rows(self) -> np.ndarray:
