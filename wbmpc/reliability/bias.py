@@ -37,6 +37,7 @@ from numba import njit
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.reliability.faults import SENSORS
+from wbmpc.reliability.hand_wrench import HandWrenchCheck
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 
 BIAS_WINDOW = 0.5  # s of the momentum check's window
@@ -102,6 +103,7 @@ class BiasDetector:
         self._air = {s: [np.zeros(6), 0] for s in SIDES}  # sum, count over this swing
         self._rest = {s: [np.zeros(6), 0] for s in SIDES}
         self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
+        self.hands = HandWrenchCheck(scene, data, guard, grasp, events, period)
 
     def arm_dofs(self, side: str) -> np.ndarray:
         """MuJoCo's velocity indices of ``side``'s arm joints (the model file's chain):
@@ -136,6 +138,8 @@ class BiasDetector:
                 self._rest[s][1] = 0  # a closed or held hand: no zero to learn
             else:
                 self._wrist_check(t, s, guard.reading(f"{s}_wrist"))
+        for name, offset in self.hands.check(t):  # a grasped hand: its arm's joint torques
+            self.offsets[name] = self.offsets.get(name, np.zeros(6)) + offset
 
     def wrist_world(self) -> np.ndarray:
         """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""

@@ -1,0 +1,208 @@
+"""A wrist F/T bias while the hand holds: the arm's joint torques against the wrist reading.
+
+A grasped hand has no known reading, so the zero checks of :mod:`~wbmpc.reliability.bias`
+cannot tell its bias. Its arm can, as a torque-sensing robot tells a hand's external
+wrench: the rows of the arm's joints (the model file's chain, ``q_a``) in the equations
+of motion ``M(q) qdd + h(q, qd) = tau_act + tau_passive + sum_k J_k^T W_k`` give
+
+    ``r = (M qdd + h - tau_act - tau_passive)_a = J_a^T W``
+
+with ``W = (F, T)`` the table's wrench on the hand subtree about the wrist site ``s``
+(world frame) and ``J_a`` the site's 6-row Jacobian restricted to the arm's columns
+(MuJoCo's ``mj_jacSite``). Only what a robot knows enters: ``M qdd`` from MuJoCo's
+``mj_mulM`` with ``qdd`` the finite difference of the measured joint velocities across
+two checks (``CHECK_TICKS`` ticks, 10 ms; MuJoCo's own ``qacc`` would be the constraint
+forces by another name), ``h = qfrc_bias``, ``tau_passive = qfrc_passive`` (damping),
+``tau_act`` the actuator forces (``actuator_force`` times the joint transmission's gear),
+never the constraint forces.
+
+The wrist reading (force ``F_s``, torque ``T_s``, sensor frame, rotation ``R``) says the
+same wrench through the hand subtree's Newton equation (mass ``m_h``, CoM ``c`` with
+acceleration ``a_h``, the finite difference of its velocity; its rotational inertia
+neglected): ``F = m_h (a_h - g) - R F_s`` and ``T = (c - s) x m_h (a_h - g) - R T_s``. A
+reading biased by ``beta`` (force, sensor frame) makes the joint-space disagreement
+
+    ``e = r - J_a^T W(reading) = J_p^T R beta + (joint friction and noise)``
+
+(``J_p`` the Jacobian's three translational rows), so the window's mean ``e`` fitted by
+least squares to ``J_p^T b`` gives ``b = R beta`` and the offset ``beta = R^T b``.
+
+Force only, by measurement (2026-12-25, docs/reliability.md): the arm joints' Coulomb
+friction (``frictionloss`` 1 N m each on Talos, a constraint force the robot does not
+know) switches sign with the arm's vibration and is the estimate's noise; over a
+``WRENCH_WINDOW`` of samples every check it averages to ``|b| <= 5`` N on every unbiased
+grasp measured, while the torque part of a 6-D fit stays 1.6-3 N m off on the last
+joint. Sampled every 5th check (50 ms) instead, the vibration aliases and unbiased
+windows reach 33-58 N: the check samples every check.
+
+``|b| > WRENCH_FORCE`` in ``WRENCH_WINDOWS`` windows in a row whose offsets agree within
+``WRENCH_AGREE`` is a bias: one ``sensor`` event and their mean offset subtracted from
+the wrist's readings (:meth:`SensorGuard.tare`). A hand counts only while grasped,
+trusted and ``WRENCH_SETTLE`` after its grasp closed; anything else restarts its windows.
+SI units: N, N m, m, s, kg.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import mujoco
+import numpy as np
+
+from wbmpc.core.events import Event, Kind
+from wbmpc.core.feet import SIDES
+from wbmpc.reliability.faults import SENSORS
+from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
+
+WRENCH_WINDOW = 1.0  # s of one window of the joint-torque check
+WRENCH_WINDOWS = 2  # windows in a row over the threshold that say a bias
+WRENCH_FORCE = 8.0  # N: a larger force fit is a bias (unbiased grasps measured: <= 4.1 N)
+WRENCH_AGREE = 5.0  # N: the windows' offsets agree within this
+LEVER_MIN = 0.1  # m: rows of joints nearer the wrist site than this say too little of a force
+WRENCH_SETTLE = 0.5  # s after a grasp closes before its hand is sampled
+GRASPED = "grasped"  # wbmpc.sim.grasp.GraspState.GRASPED's value
+
+
+class HandWrenchCheck:
+    """The joint-torque check of the module doc for both hands of one scene (ids once)."""
+
+    def __init__(self, scene, data, guard: SensorGuard, grasp, events: list, period: float):
+        m, obj = scene.model, mujoco.mjtObj
+        self.model, self.data, self.guard, self.grasp, self.events = m, data, guard, grasp, events
+        self.dt = CHECK_TICKS * period  # s between two checks
+        self.gravity = np.array(m.opt.gravity, dtype=float)
+        dof_actuators: dict[int, list[tuple[int, float]]] = {}
+        for a in range(m.nu):
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+                dof = int(m.jnt_dofadr[m.actuator_trnid[a, 0]])
+                dof_actuators.setdefault(dof, []).append((a, float(m.actuator_gear[a, 0])))
+        self._dofs, self._drive, self._site, self._body = {}, {}, {}, {}
+        self._mass, self._reading, self._friction = {}, {}, {}
+        for s in SIDES:
+            chain = getattr(scene.robot.chains, f"{s}_arm")  # the model file's arm joints
+            dofs = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, j)]) for j in chain]
+            self._dofs[s] = np.array(dofs)
+            self._drive[s] = drive = np.zeros((len(dofs), m.nu))  # tau_act = drive @ forces
+            for k, dof in enumerate(dofs):
+                for a, gear in dof_actuators.get(dof, []):
+                    drive[k, a] = gear
+            self._site[s] = site = scene.id(obj.mjOBJ_SITE, f"{s}_wrist")
+            self._body[s] = body = int(m.site_bodyid[site])
+            self._mass[s] = float(m.body_subtreemass[body])
+            self._friction[s] = m.dof_frictionloss[self._dofs[s]].copy()  # N m
+            i = 6 * SENSORS.index(f"{s}_wrist")
+            self._reading[s] = slice(i, i + 6)
+        self._bodies = np.array([self._body[s] for s in SIDES])
+        self._jp, self._jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        self._mqdd = np.zeros(m.nv)
+        self._qvel, self._linvel = data.qvel, data.subtree_linvel  # views: fetched once
+        self._previous: tuple | None = None  # (t, qvel, hand CoM velocities) at the last check
+        self._since: dict[str, float | None] = {s: None for s in SIDES}  # grasped since (s)
+        self._window: dict[str, list] = {s: [] for s in SIDES}  # [t0, sum e, sum J_p, n]
+        self._over: dict[str, list] = {s: [] for s in SIDES}  # offsets of windows over
+        self.fits: deque = deque(maxlen=64)  # (t, side, beyond) of the latest windows
+
+    def check(self, t: float) -> list[tuple[str, np.ndarray]]:
+        """One check at plan time ``t`` (every ``CHECK_TICKS`` ticks); the tares it made,
+        (sensor, 6-vector offset) each."""
+        holding = [s for s in SIDES if self._holding(t, s)]
+        previous = self._previous
+        self._previous = None
+        if not holding:
+            return []
+        now = (t, self._qvel.copy(), self._linvel[self._bodies].copy())
+        self._previous = now
+        if previous is None or abs(t - previous[0] - self.dt) > 1e-9:
+            return []  # no velocity of the check before: no acceleration yet
+        qdd = (now[1] - previous[1]) / self.dt
+        mujoco.mj_mulM(self.model, self.data, self._mqdd, qdd)
+        tares = []
+        for s in holding:
+            hand_acc = (now[2][SIDES.index(s)] - previous[2][SIDES.index(s)]) / self.dt
+            e, jp = self.disagreement(s, hand_acc)
+            w = self._window[s]
+            if not w:
+                self._window[s] = [t, e, jp, 1]
+                continue
+            w[1], w[2], w[3] = w[1] + e, w[2] + jp, w[3] + 1
+            if t - w[0] >= WRENCH_WINDOW - 1e-9:
+                tare = self._window_done(t, s, w[1] / w[3], w[2] / w[3])
+                self._window[s] = []
+                if tare is not None:
+                    tares.append(tare)
+        return tares
+
+    def disagreement(self, side: str, hand_acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``e = r - J_a^T W(reading)`` (N m, one per arm joint) and ``J_p`` (3 x joints) at
+        this check, with ``M qdd`` already in ``self._mqdd`` and the hand subtree's CoM
+        acceleration ``hand_acc`` (m/s^2, world)."""
+        m, d, dofs = self.model, self.data, self._dofs[side]
+        r = self._mqdd[dofs] + d.qfrc_bias[dofs] - d.qfrc_passive[dofs]
+        r -= self._drive[side] @ d.actuator_force
+        site = self._site[side]
+        mujoco.mj_jacSite(m, d, self._jp, self._jr, site)
+        jp, jr = self._jp[:, dofs], self._jr[:, dofs]
+        rot = d.site_xmat[site].reshape(3, 3)
+        reading = self.guard.good[self._reading[side]]
+        inertial = self._mass[side] * (hand_acc - self.gravity)  # m_h (a_h - g)
+        force = inertial - rot @ reading[:3]
+        lever = d.subtree_com[self._body[side]] - d.site_xpos[site]  # c - s
+        torque = np.cross(lever, inertial) - rot @ reading[3:]
+        return r - jp.T @ force - jr.T @ torque, jp
+
+    def force_fit(self, side: str, e: np.ndarray, jp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Two fits of ``J_p^T b = e`` (``b`` in N, world) to a window's mean disagreement
+        ``e``, by least squares over the rows whose lever ``|J_p,j|`` is at least
+        ``LEVER_MIN`` (zeros when fewer than 3): ``(beyond, b)``. ``beyond`` fits each row
+        shrunk by its joint's Coulomb bound ``f_j``, ``sign(e_j) max(|e_j| - f_j, 0)``: the
+        force the friction cannot explain, what the test uses (an arm at rest holds its
+        friction anywhere in ``[-f_j, f_j]``: 12-14 N unshrunk, 0 shrunk). ``b`` fits ``e``
+        itself: the offset's value (the shrinking pulls it towards the friction box's
+        corners, 5 N off a 15 N bias; a moving arm's friction averages out)."""
+        rows = np.linalg.norm(jp, axis=0) >= LEVER_MIN
+        if int(rows.sum()) < 3:
+            return np.zeros(3), np.zeros(3)
+        shrunk = np.sign(e) * np.maximum(np.abs(e) - self._friction[side], 0.0)
+        rhs = np.column_stack([shrunk[rows], e[rows]])
+        both = np.linalg.lstsq(jp[:, rows].T, rhs, rcond=None)[0]
+        return both[:, 0], both[:, 1]
+
+    def _holding(self, t: float, side: str) -> bool:
+        """``side`` holds, trusted, ``WRENCH_SETTLE`` after its grasp closed; else its
+        windows restart."""
+        if self.grasp.state[side].value != GRASPED or not self.guard.trusted(f"{side}_wrist"):
+            self._since[side], self._window[side], self._over[side] = None, [], []
+            return False
+        if self._since[side] is None:
+            self._since[side] = t
+        return t - self._since[side] >= WRENCH_SETTLE - 1e-9
+
+    def _window_done(self, t: float, side: str, e: np.ndarray, jp: np.ndarray):
+        """A window's mean disagreement ``e`` and Jacobian ``J_p``: fit ``b``, decide."""
+        beyond, b = self.force_fit(side, e, jp)  # R beta, world (N)
+        self.fits.append((t, side, beyond))
+        over = self._over[side]
+        if float(np.linalg.norm(beyond)) <= WRENCH_FORCE:
+            over.clear()
+            return None
+        rot = self.data.site_xmat[self._site[side]].reshape(3, 3)
+        over.append(rot.T @ b)  # beta: the offset in the sensor frame
+        if len(over) < WRENCH_WINDOWS:
+            return None
+        recent = np.array(over[-WRENCH_WINDOWS:])
+        offset = recent.mean(axis=0)
+        if float(np.abs(recent - offset).max()) > WRENCH_AGREE:
+            return None  # over, but not steady: no bias told yet
+        over.clear()
+        self._window[side] = []
+        name = f"{side}_wrist"
+        full = np.concatenate([offset, np.zeros(3)])
+        self.guard.tare(name, full)
+        size = float(np.linalg.norm(offset))
+        message = (
+            f"{name} F/T reads {size:.1f} N more than the arm's joint torques say the hand "
+            f"takes while holding: a bias, subtracted from its readings from now on"
+        )
+        data = {"sensor": name, "detector": "bias", "offset": [float(v) for v in full]}
+        self.events.append(Event(t=t, kind=Kind.SENSOR, message=message, data=data))
+        return name, full
