@@ -86,7 +86,9 @@ def test_balanced_readings_say_nothing(scene):
 
 
 def test_a_sole_bias_is_seen_by_the_momentum_check_then_told_in_the_air(scene):
-    bench = Bench(scene, GraspState.GRASPED)  # grasping: no wrist check
+    # closing: neither wrist check (a grasped hand with these hand-set readings would
+    # disagree with its arm: test_hand_wrench)
+    bench = Bench(scene, GraspState.CLOSING)
     bench.run(1.0)
     bench.bias["right_sole", "force"] = np.array([0.0, 0.0, 20.0])  # reads 20 N less load
     start = bench.t
@@ -109,7 +111,7 @@ def test_a_sole_bias_is_seen_by_the_momentum_check_then_told_in_the_air(scene):
 
 
 def test_a_swing_reading_is_not_taken_for_a_bias_the_momentum_check_does_not_see(scene):
-    bench = Bench(scene, GraspState.GRASPED)
+    bench = Bench(scene, GraspState.CLOSING)
     bench.air = "left"
     bench.run(0.3)
     bench.bias["left_sole", "force"] = np.array([0.0, 0.0, -60.0])  # a scuff, say: no bias
@@ -142,6 +144,34 @@ def test_a_moving_or_closed_hand_learns_no_offset(scene):
     closed.bias["left_wrist", "force"] = np.array([8.0, 0.0, 0.0])
     closed.run(1.0)
     assert not closed.said("left_wrist")
+
+
+def test_a_held_wrist_bias_is_told_by_the_arm_and_counted_in_the_offsets(scene):
+    """Both hands welded to the table, the physics stepped: the left wrist's 15 N is told
+    by its arm's joint torques (wbmpc.reliability.hand_wrench), tared and counted in
+    ``offsets``, the summary's ``sensor_offsets``."""
+    m = scene.model
+    data = mujoco.MjData(m)
+    scene.reset_standing(data)
+    for side in ("left", "right"):
+        scene.engage_grasp(data, side)
+    slices = FaultInjector((), scene, data).sensor_slices
+    events: list = []
+    guard = SensorGuard(slices, data, events, DT)
+    grasp = SimpleNamespace(state={"left": GraspState.GRASPED, "right": GraspState.GRASPED})
+    detector = BiasDetector(scene, data, guard, grasp, events, DT)
+    for tick in range(1, round(3.0 / DT) + 1):
+        mujoco.mj_subtreeVel(m, data)
+        mujoco.mj_step(m, data)
+        data.sensordata[slices["left_wrist", "force"]] += [15.0, 0.0, 0.0]
+        t = round(tick * DT, 9)
+        guard.check(t)
+        if tick % CHECK_TICKS == 0:
+            detector.check(t)
+    (told,) = [e for e in events if e.data.get("sensor") == "left_wrist"]
+    assert "joint torques" in told.message
+    assert list(detector.offsets) == ["left_wrist"]
+    np.testing.assert_allclose(detector.offsets["left_wrist"], [15, 0, 0, 0, 0, 0], atol=1.0)
 
 
 def test_the_wrists_in_the_world_are_numpys_einsum_to_the_bit():

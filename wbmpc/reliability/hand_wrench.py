@@ -24,22 +24,32 @@ reading biased by ``beta`` (force, sensor frame) makes the joint-space disagreem
 
     ``e = r - J_a^T W(reading) = J_p^T R beta + (joint friction and noise)``
 
-(``J_p`` the Jacobian's three translational rows), so the window's mean ``e`` fitted by
-least squares to ``J_p^T b`` gives ``b = R beta`` and the offset ``beta = R^T b``.
+(``J_p`` the Jacobian's three translational rows): the window's mean ``e`` fitted to
+``J_p^T b`` gives ``b = R beta`` and the offset ``beta = R^T b``
+(:meth:`HandWrenchCheck.force_fit`). Only the rows of joints at least ``LEVER_MIN`` from
+the site (Talos: shoulder and elbow, 0.26-0.44 m; the wrist's three, 4-5 cm, turn 1 N m
+into 20-25 N).
 
-Force only, by measurement (2026-12-25, docs/reliability.md): the arm joints' Coulomb
-friction (``frictionloss`` 1 N m each on Talos, a constraint force the robot does not
-know) switches sign with the arm's vibration and is the estimate's noise; over a
-``WRENCH_WINDOW`` of samples every check it averages to ``|b| <= 5`` N on every unbiased
-grasp measured, while the torque part of a 6-D fit stays 1.6-3 N m off on the last
-joint. Sampled every 5th check (50 ms) instead, the vibration aliases and unbiased
-windows reach 33-58 N: the check samples every check.
+The noise is the arm joints' Coulomb friction (``frictionloss``, 1 N m each on Talos), a
+constraint force the robot does not know: it switches sign with the arm's vibration while
+the robot walks, and holds anywhere within its bound when the arm rests (12-14 N of force
+fitted by least squares). So the test takes the *smallest* force that leaves every row's
+rest within its joint's bound: 0 to 2.3 N on every unbiased grasp of the 33 cases
+measured (2026-12-25: the shipped scenarios and fault cases that hold the table, the
+G1's four, which have no joint friction, at 0.0), 10-14 N for sensor_bias's 15 N.
+Measured, not assumed: MuJoCo's ``qacc`` is the forward acceleration, not the step's
+(``implicitfast``: the velocity's change differs by up to half of it), and with it the
+residual is ``qfrc_constraint`` to rounding; and sampled every 5th check (50 ms) instead
+of every check, the arm's vibration aliases (an unbiased hand's 1 s windows fitted up to
+13 N by least squares, against 4.9 N every check). Force
+only: the torque part of a 6-D fit stays 1.6-3 N m off on the last joint (not
+explained; it grows to 5 N m when a stall loads the hands), and the fault is a force.
 
-``|b| > WRENCH_FORCE`` in ``WRENCH_WINDOWS`` windows in a row whose offsets agree within
-``WRENCH_AGREE`` is a bias: one ``sensor`` event and their mean offset subtracted from
-the wrist's readings (:meth:`SensorGuard.tare`). A hand counts only while grasped,
-trusted and ``WRENCH_SETTLE`` after its grasp closed; anything else restarts its windows.
-SI units: N, N m, m, s, kg.
+``|least| > WRENCH_FORCE`` in ``WRENCH_WINDOWS`` windows in a row whose offsets agree
+within ``WRENCH_AGREE`` is a bias: one ``sensor`` event and the windows' mean offset
+``beta`` subtracted from the wrist's force readings (:meth:`SensorGuard.tare`). A hand
+counts only while grasped, trusted and ``WRENCH_SETTLE`` after its grasp closed; anything
+else restarts its windows. SI units: N, N m, m, s, kg.
 """
 
 from __future__ import annotations
@@ -48,17 +58,20 @@ from collections import deque
 
 import mujoco
 import numpy as np
+from qpsolvers import Problem
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
+from wbmpc.qp.registry import make_solver
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 
 WRENCH_WINDOW = 1.0  # s of one window of the joint-torque check
 WRENCH_WINDOWS = 2  # windows in a row over the threshold that say a bias
-WRENCH_FORCE = 8.0  # N: a larger force fit is a bias (unbiased grasps measured: <= 4.1 N)
+WRENCH_FORCE = 6.0  # N: a larger least force is a bias (unbiased grasps measured: <= 2.3 N)
 WRENCH_AGREE = 5.0  # N: the windows' offsets agree within this
 LEVER_MIN = 0.1  # m: rows of joints nearer the wrist site than this say too little of a force
+TORQUE_FLOOR = 0.1  # N m: a row's rest allowed beyond its friction (the model's own error)
 WRENCH_SETTLE = 0.5  # s after a grasp closes before its hand is sampled
 GRASPED = "grasped"  # wbmpc.sim.grasp.GraspState.GRASPED's value
 
@@ -95,12 +108,13 @@ class HandWrenchCheck:
         self._bodies = np.array([self._body[s] for s in SIDES])
         self._jp, self._jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         self._mqdd = np.zeros(m.nv)
+        self._qp = make_solver("daqp")  # force_fit's smallest force
         self._qvel, self._linvel = data.qvel, data.subtree_linvel  # views: fetched once
         self._previous: tuple | None = None  # (t, qvel, hand CoM velocities) at the last check
         self._since: dict[str, float | None] = {s: None for s in SIDES}  # grasped since (s)
         self._window: dict[str, list] = {s: [] for s in SIDES}  # [t0, sum e, sum J_p, n]
         self._over: dict[str, list] = {s: [] for s in SIDES}  # offsets of windows over
-        self.fits: deque = deque(maxlen=64)  # (t, side, beyond) of the latest windows
+        self.fits: deque = deque(maxlen=64)  # (t, side, least) of the latest windows
 
     def check(self, t: float) -> list[tuple[str, np.ndarray]]:
         """One check at plan time ``t`` (every ``CHECK_TICKS`` ticks); the tares it made,
@@ -150,22 +164,32 @@ class HandWrenchCheck:
         torque = np.cross(lever, inertial) - rot @ reading[3:]
         return r - jp.T @ force - jr.T @ torque, jp
 
-    def force_fit(self, side: str, e: np.ndarray, jp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Two fits of ``J_p^T b = e`` (``b`` in N, world) to a window's mean disagreement
-        ``e``, by least squares over the rows whose lever ``|J_p,j|`` is at least
-        ``LEVER_MIN`` (zeros when fewer than 3): ``(beyond, b)``. ``beyond`` fits each row
-        shrunk by its joint's Coulomb bound ``f_j``, ``sign(e_j) max(|e_j| - f_j, 0)``: the
-        force the friction cannot explain, what the test uses (an arm at rest holds its
-        friction anywhere in ``[-f_j, f_j]``: 12-14 N unshrunk, 0 shrunk). ``b`` fits ``e``
-        itself: the offset's value (the shrinking pulls it towards the friction box's
-        corners, 5 N off a 15 N bias; a moving arm's friction averages out)."""
+    def force_fit(self, side: str, e: np.ndarray, jp: np.ndarray):
+        """Two fits of ``J_p^T b ~ e`` (``b`` in N, world) to a window's mean disagreement
+        ``e``, over the rows whose lever ``|J_p,j|`` is at least ``LEVER_MIN`` (zeros when
+        fewer than 3): ``(least, b)``.
+
+        ``least``, what the test uses: the smallest force that leaves each row's rest
+        within its joint's Coulomb bound, ``min |b|`` subject to ``|e_j - J_p,j^T b| <= f_j
+        + TORQUE_FLOOR`` (a 3-variable QP; 0 when ``b = 0`` already fits). An arm at rest
+        holds its friction anywhere in ``[-f_j, f_j]`` (least squares then fit 12-14 N,
+        measured); and as a true offset fits, ``least`` is never larger than it while the
+        friction keeps its bounds. None when no force fits: no force offset.
+
+        ``b``: the least-squares fit of ``e`` itself, the offset's value (a moving arm's
+        friction averages out; ``least`` stops short of the offset by the friction's share).
+        """
         rows = np.linalg.norm(jp, axis=0) >= LEVER_MIN
         if int(rows.sum()) < 3:
             return np.zeros(3), np.zeros(3)
-        shrunk = np.sign(e) * np.maximum(np.abs(e) - self._friction[side], 0.0)
-        rhs = np.column_stack([shrunk[rows], e[rows]])
-        both = np.linalg.lstsq(jp[:, rows].T, rhs, rcond=None)[0]
-        return both[:, 0], both[:, 1]
+        a, rest, bound = jp[:, rows].T, e[rows], self._friction[side][rows] + TORQUE_FLOOR
+        b = np.linalg.lstsq(a, rest, rcond=None)[0]
+        if (np.abs(rest) <= bound).all():
+            return np.zeros(3), b  # friction alone can explain it
+        problem = Problem(P=np.eye(3), q=np.zeros(3), G=np.vstack([a, -a]),
+                          h=np.concatenate([bound + rest, bound - rest]))  # fmt: skip
+        result = self._qp.solve(problem)
+        return (result.x.copy() if result.found else None), b
 
     def _holding(self, t: float, side: str) -> bool:
         """``side`` holds, trusted, ``WRENCH_SETTLE`` after its grasp closed; else its
@@ -179,10 +203,10 @@ class HandWrenchCheck:
 
     def _window_done(self, t: float, side: str, e: np.ndarray, jp: np.ndarray):
         """A window's mean disagreement ``e`` and Jacobian ``J_p``: fit ``b``, decide."""
-        beyond, b = self.force_fit(side, e, jp)  # R beta, world (N)
-        self.fits.append((t, side, beyond))
+        least, b = self.force_fit(side, e, jp)  # R beta, world (N)
+        self.fits.append((t, side, least))
         over = self._over[side]
-        if float(np.linalg.norm(beyond)) <= WRENCH_FORCE:
+        if least is None or float(np.linalg.norm(least)) <= WRENCH_FORCE:
             over.clear()
             return None
         rot = self.data.site_xmat[self._site[side]].reshape(3, 3)

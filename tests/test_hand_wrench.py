@@ -1,0 +1,162 @@
+"""The joint-torque check of a held hand's wrist (wbmpc.reliability.hand_wrench) on the
+built Talos scene: standing, both hands welded to the table, the servos holding the
+posture; the wrist readings MuJoCo's own (and biased by hand where a test says so)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbmpc.reliability.hand_wrench import (
+    WRENCH_FORCE,
+    WRENCH_SETTLE,
+    WRENCH_WINDOW,
+    HandWrenchCheck,
+)
+from wbmpc.reliability.injector import FaultInjector
+from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
+from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.scene import build_scene
+
+DT = 0.002
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(looks=False)
+
+
+class Held:
+    """Talos standing with both hands welded to the table where they are, stepped by
+    MuJoCo, the sensor guard every tick and the check every ``CHECK_TICKS`` ticks."""
+
+    def __init__(self, scene, *, friction: bool = True, state=GraspState.GRASPED):
+        m = scene.model
+        self.scene, self.data = scene, mujoco.MjData(m)
+        scene.reset_standing(self.data)
+        for side in ("left", "right"):
+            scene.engage_grasp(self.data, side)
+        self.friction = m.dof_frictionloss.copy() if friction else np.zeros(m.nv)
+        self.slices = FaultInjector((), scene, self.data).sensor_slices
+        self.events: list = []
+        self.guard = SensorGuard(self.slices, self.data, self.events, DT)
+        self.grasp = SimpleNamespace(state={"left": state, "right": state})
+        self.check = HandWrenchCheck(scene, self.data, self.guard, self.grasp, self.events, DT)
+        self.bias = np.zeros(3)  # N, sensor frame, on the left wrist's force
+        self.ticks = 0
+
+    def run(self, seconds: float) -> None:
+        m, d = self.scene.model, self.data
+        saved = m.dof_frictionloss.copy()
+        m.dof_frictionloss[:] = self.friction
+        try:
+            for _ in range(round(seconds / DT)):
+                mujoco.mj_subtreeVel(m, d)  # as the executor's tick does before its step
+                mujoco.mj_step(m, d)
+                self.ticks += 1
+                t = round(self.ticks * DT, 9)
+                d.sensordata[self.slices["left_wrist", "force"]] += self.bias
+                self.guard.check(t)
+                if self.ticks % CHECK_TICKS == 0:
+                    self.check.check(t)
+        finally:
+            m.dof_frictionloss[:] = saved
+
+    def wrist_offset(self, side: str) -> np.ndarray:
+        i = 6 * ("left_sole", "right_sole", "left_wrist", "right_wrist").index(f"{side}_wrist")
+        return self.guard.offset[i : i + 6]
+
+
+def test_the_arm_and_the_reading_agree_on_a_held_unbiased_hand(scene):
+    """Without the arms' friction the two estimates of each hand's force agree to 0.1 N at
+    every check (the model is the simulation's); with it or without, no window's smallest
+    force reaches 0.5 N, and nothing is told."""
+    held = Held(scene, friction=False)
+    samples = []
+    original = held.check.disagreement
+
+    def disagreement(side, hand_acc):
+        e, jp = original(side, hand_acc)
+        samples.append(held.check.force_fit(side, e, jp)[1])
+        return e, jp
+
+    held.check.disagreement = disagreement
+    held.run(2.0)
+    assert len(samples) > 2 * 100  # both hands, 1.5 s at every check
+    assert np.abs(samples).max() < 0.1  # measured 0.07 N: the hand's rotation neglected
+    for friction in (False, True):
+        held = Held(scene, friction=friction)
+        held.run(2.0 + WRENCH_WINDOW)
+        fits = [float(np.linalg.norm(b)) for _, _, b in held.check.fits]
+        assert len(fits) >= 4 and max(fits) < 0.5
+        assert held.events == [] and not held.guard.tared
+
+
+def test_a_biased_held_reading_is_told_and_tared(scene):
+    """15 N on the left wrist's x (sensor frame): told after two windows, subtracted; the
+    right hand, unbiased, untouched."""
+    held = Held(scene)
+    held.bias = np.array([15.0, 0.0, 0.0])
+    held.run(WRENCH_SETTLE + WRENCH_WINDOW + 0.1)
+    assert held.events == []  # one window over is no bias yet
+    held.run(WRENCH_WINDOW)
+    told = [e for e in held.events if e.data.get("sensor") == "left_wrist"]
+    assert len(told) == 1 and told[0].data["detector"] == "bias"
+    assert "15.0 N more than the arm's joint torques" in told[0].message
+    np.testing.assert_allclose(held.wrist_offset("left")[:3], [15.0, 0.0, 0.0], atol=1.0)
+    assert not held.wrist_offset("left")[3:].any()  # force only
+    assert not held.wrist_offset("right").any()
+    held.run(2 * WRENCH_WINDOW)  # re-zeroed: nothing more to tell
+    assert len(held.events) == 1
+    assert max(float(np.linalg.norm(b)) for _, _, b in list(held.check.fits)[-2:]) < 1.0
+
+
+def test_friction_alone_is_no_bias(scene):
+    """An arm at rest holds each joint's friction anywhere in ``[-f_j, f_j]`` (Talos: 1 N m):
+    a disagreement at the friction's bounds fits several newtons by least squares, and no
+    force at all as the smallest force; a true offset's smallest force is no larger than it."""
+    held = Held(scene)
+    held.run(WRENCH_SETTLE + 0.1)
+    captured = {}
+    original = held.check.disagreement
+
+    def disagreement(side, hand_acc):
+        captured[side] = original(side, hand_acc)
+        return captured[side]
+
+    held.check.disagreement = disagreement
+    held.run(CHECK_TICKS * DT)
+    jp = captured["left"][1]
+    arm = [scene.id(mujoco.mjtObj.mjOBJ_JOINT, j) for j in scene.robot.chains.left_arm]
+    friction = scene.model.dof_frictionloss[scene.model.jnt_dofadr[arm]]
+    assert friction.min() > 0.0
+    for signs in ([1, 1, -1, 1, 1, 1, 1], [1, -1, 1, -1, 1, -1, 1]):
+        least, b = held.check.force_fit("left", np.array(signs) * friction, jp)
+        assert np.linalg.norm(b) > 2.0 and not least.any()
+    offset = np.array([0.0, 20.0, 0.0])
+    least, b = held.check.force_fit("left", jp.T @ offset + 0.9 * friction, jp)
+    assert WRENCH_FORCE < np.linalg.norm(least) <= np.linalg.norm(offset) + 1e-6
+    least, b = held.check.force_fit("left", jp.T @ offset, jp)
+    np.testing.assert_allclose(b, offset, atol=1e-9)
+
+
+def test_a_hand_not_holding_is_not_sampled(scene):
+    """Open hands, and a grasp younger than WRENCH_SETTLE, give no window; a hand that
+    opens restarts its windows."""
+    held = Held(scene, state=GraspState.OPEN)
+    held.bias = np.array([15.0, 0.0, 0.0])
+    held.run(2.0 + WRENCH_WINDOW)
+    assert not held.check.fits and held.events == []
+    held.grasp.state["left"] = GraspState.GRASPED
+    held.run(WRENCH_SETTLE + WRENCH_WINDOW - 0.05)
+    assert not held.check.fits  # the first window is not full yet
+    held.run(0.1)
+    assert [s for _, s, _ in held.check.fits] == ["left"]
+    held.grasp.state["left"] = GraspState.OPENING
+    held.run(CHECK_TICKS * DT)
+    held.grasp.state["left"] = GraspState.GRASPED
+    held.run(WRENCH_SETTLE + WRENCH_WINDOW + 0.1)
+    assert held.events == []  # its over-threshold windows started again
