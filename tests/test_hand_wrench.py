@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from wbmpc.reliability.hand_wrench import (
+    SAMPLE_CHECKS,
     WRENCH_FORCE,
     WRENCH_SETTLE,
     WRENCH_WINDOW,
@@ -85,7 +86,7 @@ def test_the_arm_and_the_reading_agree_on_a_held_unbiased_hand(scene):
 
     held.check.disagreement = disagreement
     held.run(2.0)
-    assert len(samples) > 2 * 100  # both hands, 1.5 s at every check
+    assert len(samples) >= 2 * round(1.4 / (SAMPLE_CHECKS * CHECK_TICKS * DT))  # both hands
     assert np.abs(samples).max() < 0.1  # measured 0.07 N: the hand's rotation neglected
     for friction in (False, True):
         held = Held(scene, friction=friction)
@@ -128,7 +129,7 @@ def test_friction_alone_is_no_bias(scene):
         return captured[side]
 
     held.check.disagreement = disagreement
-    held.run(CHECK_TICKS * DT)
+    held.run(SAMPLE_CHECKS * CHECK_TICKS * DT)
     jp = captured["left"][1]
     arm = [scene.id(mujoco.mjtObj.mjOBJ_JOINT, j) for j in scene.robot.chains.left_arm]
     friction = scene.model.dof_frictionloss[scene.model.jnt_dofadr[arm]]
@@ -141,6 +142,27 @@ def test_friction_alone_is_no_bias(scene):
     assert WRENCH_FORCE < np.linalg.norm(least) <= np.linalg.norm(offset) + 1e-6
     least, b = held.check.force_fit("left", jp.T @ offset, jp)
     np.testing.assert_allclose(b, offset, atol=1e-9)
+
+
+def test_a_joint_at_its_limit_says_nothing(scene):
+    """A joint at a limit carries its stop's force, which the model does not know (fig5's
+    shoulders: 10-17 N m): its row is left out of the fit, not taken for a bias."""
+    held = Held(scene)
+    m, d = scene.model, held.data
+    jp = np.zeros((3, m.nv))
+    mujoco.mj_jacSite(
+        m, d, jp, np.zeros((3, m.nv)), scene.id(mujoco.mjtObj.mjOBJ_SITE, "left_wrist")
+    )
+    arm = [scene.id(mujoco.mjtObj.mjOBJ_JOINT, j) for j in scene.robot.chains.left_arm]
+    jp = jp[:, m.jnt_dofadr[arm]]
+    e = np.zeros(len(arm))
+    e[1] = 15.0  # the shoulder's roll against its stop
+    least, _ = held.check.force_fit("left", e, jp)
+    assert least is None  # no force explains one row alone (4 rows, 3 unknowns)
+    usable = np.ones(len(arm), dtype=bool)
+    usable[1] = False
+    least, _ = held.check.force_fit("left", e, jp, usable)
+    assert least is not None and not least.any()
 
 
 def test_a_hand_not_holding_is_not_sampled(scene):

@@ -34,9 +34,12 @@ The noise is the arm joints' Coulomb friction (``frictionloss``, 1 N m each on T
 constraint force the robot does not know: it switches sign with the arm's vibration while
 the robot walks, and holds anywhere within its bound when the arm rests (12-14 N of force
 fitted by least squares). So the test takes the *smallest* force that leaves every row's
-rest within its joint's bound: 0 to 2.3 N on every unbiased grasp of the 33 cases
-measured (2026-12-25: the shipped scenarios and fault cases that hold the table, the
-G1's four, which have no joint friction, at 0.0), 10-14 N for sensor_bias's 15 N.
+rest within its joint's bound, leaving out the rows of joints within ``LIMIT_GAP`` of a
+limit (the stop's force is a constraint force too: fig5_operator's shoulders, at their
+roll limit for seconds, made 10-17 N m of disagreement): 0 to 0.5 N on every unbiased
+grasp of the 35 cases measured (2026-12-25: every shipped scenario and fault case that
+holds the table, fig5_operator and fig5_sequence included, the G1's four, which have no
+joint friction, at 0.0-0.1), 10.7-13.4 N for sensor_bias's 15 N.
 Measured, not assumed: MuJoCo's ``qacc`` is the forward acceleration, not the step's
 (``implicitfast``: the velocity's change differs by up to half of it), and with it the
 residual is ``qfrc_constraint`` to rounding; and sampled every 5th check (50 ms) instead
@@ -67,9 +70,11 @@ from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 
 WRENCH_WINDOW = 1.0  # s of one window of the joint-torque check
+SAMPLE_CHECKS = 2  # checks per sample (20 ms; every 5th, 50 ms, aliases the arm's vibration)
 WRENCH_WINDOWS = 2  # windows in a row over the threshold that say a bias
-WRENCH_FORCE = 6.0  # N: a larger least force is a bias (unbiased grasps measured: <= 2.3 N)
+WRENCH_FORCE = 5.0  # N: a larger least force is a bias (unbiased grasps measured: <= 0.5 N)
 WRENCH_AGREE = 5.0  # N: the windows' offsets agree within this
+LIMIT_GAP = 0.02  # rad: a joint nearer a limit than this may be pushed by its stop
 LEVER_MIN = 0.1  # m: rows of joints nearer the wrist site than this say too little of a force
 TORQUE_FLOOR = 0.1  # N m: a row's rest allowed beyond its friction (the model's own error)
 WRENCH_SETTLE = 0.5  # s after a grasp closes before its hand is sampled
@@ -91,6 +96,7 @@ class HandWrenchCheck:
                 dof_actuators.setdefault(dof, []).append((a, float(m.actuator_gear[a, 0])))
         self._dofs, self._drive, self._site, self._body = {}, {}, {}, {}
         self._mass, self._reading, self._friction = {}, {}, {}
+        self._qadr, self._lower, self._upper = {}, {}, {}
         for s in SIDES:
             chain = getattr(scene.robot.chains, f"{s}_arm")  # the model file's arm joints
             dofs = [int(m.jnt_dofadr[scene.id(obj.mjOBJ_JOINT, j)]) for j in chain]
@@ -103,6 +109,11 @@ class HandWrenchCheck:
             self._body[s] = body = int(m.site_bodyid[site])
             self._mass[s] = float(m.body_subtreemass[body])
             self._friction[s] = m.dof_frictionloss[self._dofs[s]].copy()  # N m
+            joints = m.dof_jntid[self._dofs[s]]
+            self._qadr[s] = m.jnt_qposadr[joints]
+            limited = m.jnt_limited[joints].astype(bool)  # unlimited: never at a limit
+            self._lower[s] = np.where(limited, m.jnt_range[joints, 0], -np.inf)
+            self._upper[s] = np.where(limited, m.jnt_range[joints, 1], np.inf)
             i = 6 * SENSORS.index(f"{s}_wrist")
             self._reading[s] = slice(i, i + 6)
         self._bodies = np.array([self._body[s] for s in SIDES])
@@ -110,37 +121,47 @@ class HandWrenchCheck:
         self._mqdd = np.zeros(m.nv)
         self._qp = make_solver("daqp")  # force_fit's smallest force
         self._qvel, self._linvel = data.qvel, data.subtree_linvel  # views: fetched once
-        self._previous: tuple | None = None  # (t, qvel, hand CoM velocities) at the last check
+        self._qpos = data.qpos
+        self._previous: tuple | None = None  # (t, qvel, hand CoM velocities) kept for a sample
+        self._checks = 0
         self._since: dict[str, float | None] = {s: None for s in SIDES}  # grasped since (s)
-        self._window: dict[str, list] = {s: [] for s in SIDES}  # [t0, sum e, sum J_p, n]
+        self._window: dict[str, list] = {s: [] for s in SIDES}  # [t0, sum e, sum J_p, n, limit]
         self._over: dict[str, list] = {s: [] for s in SIDES}  # offsets of windows over
         self.fits: deque = deque(maxlen=64)  # (t, side, least) of the latest windows
 
     def check(self, t: float) -> list[tuple[str, np.ndarray]]:
         """One check at plan time ``t`` (every ``CHECK_TICKS`` ticks); the tares it made,
-        (sensor, 6-vector offset) each."""
+        (sensor, 6-vector offset) each. Every ``SAMPLE_CHECKS``-th check samples the holding
+        hands, with the velocities kept at the check before it."""
+        self._checks += 1
         holding = [s for s in SIDES if self._holding(t, s)]
-        previous = self._previous
-        self._previous = None
+        previous, self._previous = self._previous, None
         if not holding:
             return []
-        now = (t, self._qvel.copy(), self._linvel[self._bodies].copy())
-        self._previous = now
-        if previous is None or abs(t - previous[0] - self.dt) > 1e-9:
-            return []  # no velocity of the check before: no acceleration yet
+        if (self._checks + 1) % SAMPLE_CHECKS == 0:  # the next check samples: keep these
+            self._previous = (t, self._qvel.copy(), self._linvel[self._bodies].copy())
+        if (
+            self._checks % SAMPLE_CHECKS
+            or previous is None
+            or abs(t - previous[0] - self.dt) > 1e-9
+        ):
+            return []  # no sample here, or no velocity of the check before it
+        now = (t, self._qvel, self._linvel[self._bodies])
         qdd = (now[1] - previous[1]) / self.dt
         mujoco.mj_mulM(self.model, self.data, self._mqdd, qdd)
         tares = []
         for s in holding:
             hand_acc = (now[2][SIDES.index(s)] - previous[2][SIDES.index(s)]) / self.dt
             e, jp = self.disagreement(s, hand_acc)
+            q = self._qpos[self._qadr[s]]
+            limit = np.minimum(q - self._lower[s], self._upper[s] - q) < LIMIT_GAP
             w = self._window[s]
             if not w:
-                self._window[s] = [t, e, jp, 1]
+                self._window[s] = [t, e, jp, 1, limit]
                 continue
-            w[1], w[2], w[3] = w[1] + e, w[2] + jp, w[3] + 1
+            w[1], w[2], w[3], w[4] = w[1] + e, w[2] + jp, w[3] + 1, w[4] | limit
             if t - w[0] >= WRENCH_WINDOW - 1e-9:
-                tare = self._window_done(t, s, w[1] / w[3], w[2] / w[3])
+                tare = self._window_done(t, s, w[1] / w[3], w[2] / w[3], w[4])
                 self._window[s] = []
                 if tare is not None:
                     tares.append(tare)
@@ -164,10 +185,11 @@ class HandWrenchCheck:
         torque = np.cross(lever, inertial) - rot @ reading[3:]
         return r - jp.T @ force - jr.T @ torque, jp
 
-    def force_fit(self, side: str, e: np.ndarray, jp: np.ndarray):
+    def force_fit(self, side: str, e: np.ndarray, jp: np.ndarray, usable=None):
         """Two fits of ``J_p^T b ~ e`` (``b`` in N, world) to a window's mean disagreement
-        ``e``, over the rows whose lever ``|J_p,j|`` is at least ``LEVER_MIN`` (zeros when
-        fewer than 3): ``(least, b)``.
+        ``e``, over the rows whose lever ``|J_p,j|`` is at least ``LEVER_MIN``, of the
+        ``usable`` joints (default all; not a joint at its limit, whose stop's force the
+        model does not know), zeros when fewer than 3: ``(least, b)``.
 
         ``least``, what the test uses: the smallest force that leaves each row's rest
         within its joint's Coulomb bound, ``min |b|`` subject to ``|e_j - J_p,j^T b| <= f_j
@@ -180,6 +202,8 @@ class HandWrenchCheck:
         friction averages out; ``least`` stops short of the offset by the friction's share).
         """
         rows = np.linalg.norm(jp, axis=0) >= LEVER_MIN
+        if usable is not None:
+            rows &= usable
         if int(rows.sum()) < 3:
             return np.zeros(3), np.zeros(3)
         a, rest, bound = jp[:, rows].T, e[rows], self._friction[side][rows] + TORQUE_FLOOR
@@ -201,9 +225,10 @@ class HandWrenchCheck:
             self._since[side] = t
         return t - self._since[side] >= WRENCH_SETTLE - 1e-9
 
-    def _window_done(self, t: float, side: str, e: np.ndarray, jp: np.ndarray):
-        """A window's mean disagreement ``e`` and Jacobian ``J_p``: fit ``b``, decide."""
-        least, b = self.force_fit(side, e, jp)  # R beta, world (N)
+    def _window_done(self, t: float, side: str, e: np.ndarray, jp: np.ndarray, limit):
+        """A window's mean disagreement ``e`` and Jacobian ``J_p``, the joints at a limit in
+        it (``limit``): fit, decide."""
+        least, b = self.force_fit(side, e, jp, ~limit)  # R beta, world (N)
         self.fits.append((t, side, least))
         over = self._over[side]
         if least is None or float(np.linalg.norm(least)) <= WRENCH_FORCE:
