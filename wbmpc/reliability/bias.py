@@ -21,6 +21,8 @@ Run every ``CHECK_TICKS`` control ticks (10 ms) on the sanitised readings of
   ``m_h``, CoM ``c``; sensor site ``s``, rotation ``R``): ``F_s = -R^T m_h g`` and
   ``tau_s = R^T ((s - c) x m_h g)``; the mean difference over ``MIN_REST`` checks is its
   offset ("a wrist offset at rest").
+* **A held hand** (grasped): its arm's joint torques against its wrist reading,
+  :class:`~wbmpc.reliability.hand_wrench.HandWrenchCheck` (its own module doc).
 
 An offset over ``OFFSET_FORCE`` N or ``OFFSET_TORQUE`` N m is one ``sensor`` event and
 is subtracted from that sensor's readings from then on (:meth:`SensorGuard.tare`): the

@@ -43,8 +43,8 @@ joint friction, at 0.0-0.1), 10.7-13.4 N for sensor_bias's 15 N.
 Measured, not assumed: MuJoCo's ``qacc`` is the forward acceleration, not the step's
 (``implicitfast``: the velocity's change differs by up to half of it), and with it the
 residual is ``qfrc_constraint`` to rounding; and sampled every 5th check (50 ms) instead
-of every check, the arm's vibration aliases (an unbiased hand's 1 s windows fitted up to
-13 N by least squares, against 4.9 N every check). Force
+of every 2nd, the arm's vibration aliases (an unbiased hand's 1 s window needed 13.1 N
+of smallest force, against 0 every 2nd check; sensor_bias's log). Force
 only: the torque part of a 6-D fit stays 1.6-3 N m off on the last joint (not
 explained; it grows to 5 N m when a stall loads the hands), and the fault is a force.
 
