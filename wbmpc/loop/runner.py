@@ -64,7 +64,7 @@ from wbmpc.loop.trace_sampler import TraceSampler
 from wbmpc.planning.observer import CycleEvent, overrides
 from wbmpc.record.events import EventLog
 from wbmpc.reliability.guard import RunGuard
-from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_phase
+from wbmpc.reliability.sensors import ticks_to_phase
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.support import RealSupport
@@ -375,8 +375,7 @@ class Runner:
                                  drift_every=DRIFT_TICKS, force_every=FORCE_SAMPLE_TICKS,
                                  force_phase=FORCE_SAMPLE_PHASE,
                                  trace_every=self.settings.trace_ticks, rows=RUN_TICKS)  # fmt: skip
-            self.runs.checks(CHECK_TICKS, CHECK_PHASE, *self.guard.check_layout(),
-                             self.guard.check_arrays())  # fmt: skip
+            self.guard.register_checks(self.runs)  # the checks a run may do compiled
         return compiled
 
     def _run_length(self, plan, grasped: bool, hands: int, left: int) -> int:
@@ -390,7 +389,8 @@ class Runner:
                 or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
             return 1
         fall = ticks_to_phase(self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)
-        self._checking = self.guard.checks_compiled()  # else a run ends at the next check
+        checks = self.runs.hand_checks_ready and self.guard.checks_compiled()
+        self._checking = checks  # else a run ends at the next check
         checks = RUN_TICKS + 1 if self._checking else self.guard.ticks_to_check()
         count = min(left, fall, checks, RUN_TICKS + 1)
         if self._tickers:  # up to the first tick an observer acts at (RunObserver.on_tick)
@@ -413,8 +413,10 @@ class Runner:
         if not runs.sensing(offset, tared):
             runs.sense(index, offset, bounds, tared)
         g = self.guard
-        checking = CheckRun(g.ticks_done, g.ticks_in_cycle, grasped, g.planned_velocity,
-                            self._check_times) if self._checking else None  # fmt: skip
+        checking = None
+        if self._checking:  # the guard's checks in the run too (RunGuard.checks_compiled)
+            checking = CheckRun(g.ticks_done, g.ticks_in_cycle, grasped, g.planned_velocity,
+                                self._check_times, g.hands_held())  # fmt: skip
         runs.run(hands, i, count, self.ticks, samples.compiled, checking)
         quiet = self.compiled.quiet
         if not quiet:

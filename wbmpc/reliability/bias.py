@@ -21,6 +21,8 @@ Run every ``CHECK_TICKS`` control ticks (10 ms) on the sanitised readings of
   ``m_h``, CoM ``c``; sensor site ``s``, rotation ``R``): ``F_s = -R^T m_h g`` and
   ``tau_s = R^T ((s - c) x m_h g)``; the mean difference over ``MIN_REST`` checks is its
   offset ("a wrist offset at rest").
+* **A held hand** (grasped): its arm's joint torques against its wrist reading,
+  :class:`~wbmpc.reliability.hand_wrench.HandWrenchCheck` (its own module doc).
 
 An offset over ``OFFSET_FORCE`` N or ``OFFSET_TORQUE`` N m is one ``sensor`` event and
 is subtracted from that sensor's readings from then on (:meth:`SensorGuard.tare`): the
@@ -36,6 +38,7 @@ import numpy as np
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
 from wbmpc.reliability.faults import SENSORS
+from wbmpc.reliability.hand_wrench import HandWrenchCheck
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.guard_kernels import W_FORCE, W_N, W_OPEN, W_SIZE, W_SUM, W_T0, W_V0, wrist_world_of
@@ -92,6 +95,7 @@ class BiasDetector:
         self.residual = 0.0  # N: the momentum check's last residual
         self._rest = {s: [np.zeros(6), 0] for s in SIDES}
         self.offsets: dict[str, np.ndarray] = {}  # sensor -> offset tared in all
+        self.hands = HandWrenchCheck(scene, data, guard, grasp, events, period)
 
     def arm_dofs(self, side: str) -> np.ndarray:
         """MuJoCo's velocity indices of ``side``'s arm joints (the model file's chain):
@@ -129,6 +133,8 @@ class BiasDetector:
                 self._rest[s][1] = 0  # a closed or held hand: no zero to learn
             else:
                 self._wrist_check(t, s, guard.reading(wrist))
+        for name, offset in self.hands.check(t):  # a grasped hand: its arm's joint torques
+            self.offsets[name] = self.offsets.get(name, np.zeros(6)) + offset
 
     # -- the runs' compiled checks (wbmpc.sim.guard_kernels) ------------------------
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -158,8 +164,10 @@ class BiasDetector:
         """The compiled checks may run: the momentum window open, both hands closed with no
         wrist zero being learnt (their checks then only keep the count at zero)."""
         state = self.grasp.state
-        return bool(self._window[W_OPEN]) and all(
-            state[s] is not GraspState.OPEN and self._rest[s][1] == 0 for s in SIDES
+        return (
+            bool(self._window[W_OPEN])
+            and self.hands.quiet_ready()
+            and all(state[s] is not GraspState.OPEN and self._rest[s][1] == 0 for s in SIDES)
         )
 
     def wrist_world(self) -> np.ndarray:

@@ -69,6 +69,7 @@ from wbmpc.reliability.sensors import (
 )
 from wbmpc.reliability.supervisor import Supervisor
 from wbmpc.sim import guard_kernels as gk
+from wbmpc.sim.tick_runs import TickRuns, mujoco_functions_of_hands
 
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
 DETECTING = (Kind.SENSOR, Kind.INPUT, Kind.REJECTED)  # event kinds that say a fault was seen
@@ -300,6 +301,21 @@ class RunGuard:
         """The detectors' state the compiled checks change in place (TickRuns.checks)."""
         return (*self.sensors.frozen_arrays(), *self.bias.arrays(),
                 *self.supervisor.jam.arrays())  # fmt: skip
+
+    def register_checks(self, runs: TickRuns) -> None:
+        """Hand the runs of compiled ticks the layouts and arrays of the checks they may do
+        (:meth:`checks_compiled`); the held wrists' check (wbmpc.sim.hand_kernels) only
+        where MuJoCo's ``mj_mulM`` and ``mj_jacSite`` can be called from compiled code
+        (else a run does no check: ``TickRuns.hand_checks_ready``)."""
+        runs.checks(CHECK_TICKS, CHECK_PHASE, *self.check_layout(), self.check_arrays())
+        functions = mujoco_functions_of_hands()
+        if functions is not None:
+            hands = self.bias.hands
+            runs.hand_checks(*hands.layout(), hands.arrays(), functions)
+
+    def hands_held(self) -> tuple[bool, bool]:
+        """Whether each hand's grasp is closed, for the held wrists' check."""
+        return self.bias.hands.held()
 
     @property
     def ticks_done(self) -> int:

@@ -172,3 +172,16 @@ def mujoco_functions() -> tuple[int, int] | None:
     except (OSError, AttributeError):
         return None
     return (int(step), int(subtree)) if step and subtree else None
+
+
+def mujoco_function(name: str) -> int | None:
+    """The address of MuJoCo's C function ``name`` (``mj_mulM``, ``mj_jacSite``) in the
+    library the bindings load (as :func:`mujoco_functions`); None when not found."""
+    try:
+        found = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*")))
+        if len(found) != 1:
+            return None
+        address = ctypes.cast(getattr(ctypes.CDLL(found[0]), name), ctypes.c_void_p).value
+    except (OSError, AttributeError):
+        return None
+    return int(address) if address else None

@@ -42,6 +42,32 @@ def call_mujoco(typingctx, function, model, data):
     return sig, codegen
 
 
+@intrinsic
+def call_mujoco_arrays(typingctx, function, model, data, first, second, index):
+    """``function(model, data, first, second[, index])`` on int64 addresses: a MuJoCo
+    ``void f(const mjModel*, const mjData*, mjtNum*, mjtNum*)`` (``mj_mulM``: res, vec)
+    when ``index`` < 0, else ``void f(..., mjtNum*, mjtNum*, int)`` (``mj_jacSite``:
+    jacp, jacr, site)."""
+    sig = types.void(function, model, data, first, second, index)
+
+    def codegen(context, builder, signature, args):
+        ptr = cgutils.voidptr_t
+        f, m, d, a, b, k = args
+        two = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr, ptr])
+        three = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr, ptr, ir.IntType(32)])
+        pointers = [builder.inttoptr(x, ptr) for x in (m, d, a, b)]
+        negative = builder.icmp_signed("<", k, ir.Constant(k.type, 0))
+        with builder.if_else(negative) as (plain, indexed):
+            with plain:
+                builder.call(builder.inttoptr(f, two.as_pointer()), pointers)
+            with indexed:
+                site = builder.trunc(k, ir.IntType(32))
+                builder.call(builder.inttoptr(f, three.as_pointer()), [*pointers, site])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True, no_cpython_wrapper=True)
 def word(address, dtype):
     """The ``dtype`` value at the int64 ``address``."""

@@ -32,6 +32,7 @@ import numpy as np
 from numba import carray, njit
 
 from wbmpc.sim.guard_kernels import L_SIZE, P_SIZE, W_SIZE, quiet_check
+from wbmpc.sim.hand_kernels import H_SIZE, hand_quiet
 from wbmpc.sim.kernels import (
     DONE,
     GRASP_SHIFT,
@@ -60,6 +61,7 @@ from wbmpc.sim.tick_kernel import (
     A_SITE_XPOS,
     A_SIZE,
     A_SUBTREE_COM,
+    A_SUBTREE_LINVEL,
     one_tick,
 )
 
@@ -86,7 +88,14 @@ R_G = A_SIZE + 34
 G_LAY, G_PAR, G_SAMPLED, G_SAME, G_WINDOW, G_AIR_SUM, G_AIR_N = 0, 1, 2, 4, 6, 7, 8
 G_BUFFER, G_HISTORY, G_SUMS, G_AT, G_LAST, G_PLANNED, G_TIMES, G_SCRATCH = (
     9, 11, 13, 14, 15, 16, 18, 19)  # fmt: skip
-G_SIZE = 20
+# the held wrists' check (wbmpc.sim.hand_kernels): on (1/0), its state, windows (address,
+# rows, width), kept qvel, kept hand velocities, layout (address, size), constants,
+# the MuJoCo addresses (mj_mulM, mj_jacSite, mjModel, mjData), MjData's qfrc_bias,
+# qfrc_passive, actuator_force (address, size), and scratch M qdd, J_p, J_r
+G_HAND, G_H_STATE, G_H_WIN, G_H_QVEL, G_H_LINVEL, G_H_LAY, G_H_PAR, G_H_MUJOCO = (
+    20, 21, 22, 25, 26, 27, 29, 30)  # fmt: skip
+G_H_BIAS, G_H_PASSIVE, G_H_ACTUATOR, G_H_MQDD, G_H_JACP, G_H_JACR = 31, 32, 33, 35, 36, 37
+G_SIZE = 38
 R_SIZE = R_G + G_SIZE
 
 RF_FALL, RF_ORIGIN = 0, 1  # floats: the fall height (m), the table's qpos origin (x, y)
@@ -180,9 +189,47 @@ def _check(j, addr, in_cycle, reading):
     rows = max(addr[g + G_PLANNED + 1], 1)
     planned = carray(pointer(addr[g + G_PLANNED]), (rows, 2), np.float64)
     times = carray(pointer(addr[g + G_TIMES]), (j + 1,), np.float64)
-    return quiet_check(times[j], min(in_cycle, rows - 1), reading, site_xpos, site_xmat, qvel,
-                       lay, par, sampled, same, window, air_sum, air_n, buffer, history, sums,
-                       at, last, planned)  # fmt: skip
+    t = times[j]
+    hand = addr[g + G_HAND] != 0
+    if hand and not _hand(t, False, addr, reading):
+        return False
+    if not quiet_check(t, min(in_cycle, rows - 1), reading, site_xpos, site_xmat, qvel, lay,
+                       par, sampled, same, window, air_sum, air_n, buffer, history, sums, at,
+                       last, planned):  # fmt: skip
+        return False
+    if hand:
+        _hand(t, True, addr, reading)
+    return True
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _hand(t, commit, addr, reading):
+    """:func:`~wbmpc.sim.hand_kernels.hand_quiet` on the slots' arrays."""
+    g = R_G
+    nq, nv, nsite, nbody = addr[A_QPOS + 1], addr[R_QVEL + 1], addr[A_NSITE], addr[A_NBODY]
+    qpos = carray(pointer(addr[A_QPOS]), (nq,), np.float64)
+    qvel = carray(pointer(addr[R_QVEL]), (nv,), np.float64)
+    site_xpos = carray(pointer(addr[A_SITE_XPOS]), (nsite, 3), np.float64)
+    site_xmat = carray(pointer(addr[A_SITE_XMAT]), (nsite, 9), np.float64)
+    subtree_com = carray(pointer(addr[A_SUBTREE_COM]), (nbody, 3), np.float64)
+    linvel = carray(pointer(addr[A_SUBTREE_LINVEL]), (nbody, 3), np.float64)
+    st = carray(pointer(addr[g + G_H_STATE]), (H_SIZE,), np.float64)
+    win = carray(pointer(addr[g + G_H_WIN]), (addr[g + G_H_WIN + 1], addr[g + G_H_WIN + 2]),
+                 np.float64)  # fmt: skip
+    prev_qvel = carray(pointer(addr[g + G_H_QVEL]), (nv,), np.float64)
+    prev_linvel = carray(pointer(addr[g + G_H_LINVEL]), (2, 3), np.float64)
+    hl = carray(pointer(addr[g + G_H_LAY]), (addr[g + G_H_LAY + 1],), np.int64)
+    hp = carray(pointer(addr[g + G_H_PAR]), (addr[g + G_H_PAR + 1],), np.float64)
+    mj = carray(pointer(addr[g + G_H_MUJOCO]), (4,), np.int64)
+    bias = carray(pointer(addr[g + G_H_BIAS]), (nv,), np.float64)
+    passive = carray(pointer(addr[g + G_H_PASSIVE]), (nv,), np.float64)
+    actuator = carray(pointer(addr[g + G_H_ACTUATOR]), (addr[g + G_H_ACTUATOR + 1],), np.float64)
+    mqdd = carray(pointer(addr[g + G_H_MQDD]), (nv,), np.float64)
+    jacp = carray(pointer(addr[g + G_H_JACP]), (3, nv), np.float64)
+    jacr = carray(pointer(addr[g + G_H_JACR]), (3, nv), np.float64)
+    return hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, linvel,
+                      reading, bias, passive, actuator, site_xmat, site_xpos, subtree_com, mj,
+                      mqdd, jacp, jacr)  # fmt: skip
 
 
 @njit(cache=True, no_cpython_wrapper=True)

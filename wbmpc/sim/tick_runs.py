@@ -15,8 +15,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from wbmpc.sim import guard_kernels as gk
+from wbmpc.sim import hand_kernels as hk
 from wbmpc.sim import run_kernel as r
+from wbmpc.sim.arena import mujoco_function
 from wbmpc.sim.compiled import CompiledExecutor, CycleArrays
+from wbmpc.sim.tick_kernel import A_MJDATA, A_MODEL
+
+
+def mujoco_functions_of_hands() -> tuple[int, int] | None:
+    """The addresses of ``mj_mulM`` and ``mj_jacSite`` for :meth:`TickRuns.hand_checks`."""
+    found = mujoco_function("mj_mulM"), mujoco_function("mj_jacSite")
+    return None if None in found else found
 
 
 @dataclass(frozen=True)
@@ -24,13 +33,15 @@ class CheckRun:
     """What a run that does the guard's checks needs of its cycle: the guard's tick count
     before the run (``ticks``) and in the cycle (``in_cycle``), whether both hands hold
     the table, the plan's table velocity per tick of the cycle (None: no plan moves it)
-    and each row's check time (s, the guard's rounding)."""
+    and each row's check time (s, the guard's rounding); ``held``: each hand's grasp
+    closed, for the held wrists' check (None: the guard has none)."""
 
     ticks: int
     in_cycle: int
     grasped: bool
     planned: np.ndarray | None
     times: np.ndarray
+    held: tuple[bool, bool] | None = None  # each grasp closed: the wrists' check (None: off)
 
 
 class TickRuns:
@@ -74,6 +85,7 @@ class TickRuns:
         self._sense: tuple = ()
         self._scratch = np.zeros(0)  # the reading of the tick being checked
         self._checks: tuple = ()  # the guard's check arrays, kept referenced (checks)
+        self._hand: tuple = ()  # the held wrists' check arrays (hand_checks)
         self._no_plan = np.zeros((1, 2))  # the planned table velocity without a plan's
         self._times = np.zeros(0)
         addr[r.R_CHECK_EVERY], addr[r.R_CHECK_PHASE] = 1, -1  # no check tick till checks
@@ -108,6 +120,48 @@ class TickRuns:
         addr[g + r.G_SUMS], addr[g + r.G_AT] = sums.ctypes.data, at.ctypes.data
         addr[g + r.G_LAST], addr[g + r.G_SCRATCH] = last.ctypes.data, self._scratch.ctypes.data
         self._checks = (lay, par, *arrays)
+
+    def hand_checks(self, hl: np.ndarray, hp: np.ndarray, arrays: tuple[np.ndarray, ...],
+                    functions: tuple[int, int]) -> None:  # fmt: skip
+        """The held wrists' check in the runs' checks
+        (:func:`~wbmpc.sim.hand_kernels.hand_quiet`): its layout ``hl`` (int64), constants
+        ``hp``, state ``arrays`` (state, windows, kept qvel, kept hand velocities), the
+        addresses of ``mj_mulM`` and ``mj_jacSite`` (``wbmpc.sim.arena.mujoco_function``);
+        kept referenced."""
+        state, win, prev_qvel, prev_linvel = arrays
+        for a in (hl, hp, *arrays):
+            if not a.flags.c_contiguous:
+                raise ValueError("the hand check's arrays must be contiguous")
+        if hl.dtype != np.int64:
+            raise ValueError("the hand check's layout must be int64")
+        addr, g, d = self.compiled.addr, r.R_G, self.compiled.data
+        nv = d.qvel.size
+        self._hand_scratch = (np.zeros(nv), np.zeros((3, nv)), np.zeros((3, nv)))
+        self._mujoco = np.array([*functions, addr[A_MODEL], addr[A_MJDATA]], dtype=np.int64)
+        mqdd, jacp, jacr = self._hand_scratch
+        addr[g + r.G_H_STATE], addr[g + r.G_H_WIN] = state.ctypes.data, win.ctypes.data
+        addr[g + r.G_H_WIN + 1], addr[g + r.G_H_WIN + 2] = win.shape
+        addr[g + r.G_H_QVEL], addr[g + r.G_H_LINVEL] = (
+            prev_qvel.ctypes.data,
+            prev_linvel.ctypes.data,
+        )
+        addr[g + r.G_H_LAY], addr[g + r.G_H_LAY + 1] = hl.ctypes.data, hl.size
+        addr[g + r.G_H_PAR], addr[g + r.G_H_PAR + 1] = hp.ctypes.data, hp.size
+        addr[g + r.G_H_MUJOCO] = self._mujoco.ctypes.data
+        addr[g + r.G_H_BIAS], addr[g + r.G_H_PASSIVE] = (
+            d.qfrc_bias.ctypes.data,
+            d.qfrc_passive.ctypes.data,
+        )
+        addr[g + r.G_H_ACTUATOR] = d.actuator_force.ctypes.data
+        addr[g + r.G_H_ACTUATOR + 1] = d.actuator_force.size
+        addr[g + r.G_H_MQDD], addr[g + r.G_H_JACP] = mqdd.ctypes.data, jacp.ctypes.data
+        addr[g + r.G_H_JACR] = jacr.ctypes.data
+        self._hand = (hl, hp, *arrays)
+
+    @property
+    def hand_checks_ready(self) -> bool:
+        """:meth:`hand_checks` was called: the runs' checks can include the wrists'."""
+        return bool(self._hand)
 
     def sense(self, index: np.ndarray, offset: np.ndarray, bounds: np.ndarray,
               tared: bool) -> None:  # fmt: skip
@@ -166,6 +220,15 @@ class TickRuns:
             addr[g + r.G_TIMES] = checking.times.ctypes.data
             addr[r.R_GUARD_TICKS], addr[r.R_IN_CYCLE] = checking.ticks, checking.in_cycle
             addr[r.R_CHECKS] = 1
+            addr[g + r.G_HAND] = 0
+            if checking.held is not None:
+                if not self._hand:
+                    raise RuntimeError("TickRuns.hand_checks must be called before")
+                hl = self._hand[0]
+                arm = int(hl[hk.K_ARM])
+                for k, held in enumerate(checking.held):
+                    hl[hk.K_SIDE + k * (2 * arm + 4) + 2 * arm + 3] = int(held)
+                addr[g + r.G_HAND] = 1
             self._times = (checking.times, planned)  # referenced while the kernel reads them
         return self.compiled.tick(0, hands, i, cycle, count)
 
