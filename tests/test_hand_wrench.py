@@ -182,3 +182,61 @@ def test_a_hand_not_holding_is_not_sampled(scene):
     held.grasp.state["left"] = GraspState.GRASPED
     held.run(WRENCH_SETTLE + WRENCH_WINDOW + 0.1)
     assert held.events == []  # its over-threshold windows started again
+
+
+def test_the_runs_compiled_check_is_the_python_ones_or_leaves_it_to_python(scene):
+    """wbmpc.sim.hand_kernels.hand_quiet against HandWrenchCheck.check, check by check, on
+    a held scene whose left hand's grasp closes late and with a 15 N bias (windows open,
+    sample, end and tare): where the kernel says quiet its commit leaves the check's arrays
+    as the Python check does (the same floats); elsewhere it changes nothing, and the
+    Python check runs (its arrays then taken over, as a run's are the check's own)."""
+    from wbmpc.sim import hand_kernels as hk
+    from wbmpc.sim.arena import data_address, model_address
+    from wbmpc.sim.tick_runs import mujoco_functions_of_hands
+
+    functions = mujoco_functions_of_hands()
+    if functions is None:
+        pytest.skip("MuJoCo's library cannot be opened for its C functions")
+    held = Held(scene)
+    held.bias = np.array([15.0, 0.0, 0.0])
+    held.grasp.state["left"] = GraspState.CLOSING
+    m, d, check = scene.model, held.data, held.check
+    twin = HandWrenchCheck(scene, d, held.guard, held.grasp, [], DT)  # the kernel's arrays
+    hl, hp = twin.layout()
+    mj = np.array([*functions, model_address(m), data_address(d)], dtype=np.int64)
+    scratch = np.zeros(m.nv), np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    quiet = handed = 0
+    for k in range(round((2 * WRENCH_WINDOW + WRENCH_SETTLE + 0.6) / (CHECK_TICKS * DT))):
+        if k == 30:
+            held.grasp.state["left"] = GraspState.GRASPED
+        held.run(CHECK_TICKS * DT - DT)  # up to the tick before a check, then that tick
+        mujoco.mj_subtreeVel(m, d)
+        mujoco.mj_step(m, d)
+        held.ticks += 1
+        t = round(held.ticks * DT, 9)
+        d.sensordata[held.slices["left_wrist", "force"]] += held.bias
+        held.guard.check(t)
+        for i, closed in enumerate(twin.held()):
+            hl[hk.K_SIDE + i * (2 * twin.arm + 4) + 2 * twin.arm + 3] = int(closed)
+        args = (*twin.arrays(), hl, hp, d.qpos, d.qvel, d.subtree_linvel, held.guard.good,
+                d.qfrc_bias, d.qfrc_passive, d.actuator_force, d.site_xmat, d.site_xpos,
+                d.subtree_com, mj, *scratch)  # fmt: skip
+        before = [a.copy() for a in twin.arrays()]
+        ready = twin.quiet_ready()
+        ok = ready and hk.hand_quiet(t, 0, *args)
+        if ok:
+            hk.hand_quiet(t, 1, *args)
+        tares = check.check(t)
+        if ok:
+            quiet += 1
+            assert tares == []
+            for a, b in zip(twin.arrays(), check.arrays(), strict=True):
+                np.testing.assert_array_equal(a, b)
+        else:
+            handed += 1
+            for a, b in zip(twin.arrays(), before, strict=True):
+                np.testing.assert_array_equal(a, b)
+            for a, b in zip(twin.arrays(), check.arrays(), strict=True):
+                a[...] = b  # Python's turn: the run's arrays are the check's own
+    told = [e for e in held.events if e.data.get("sensor") == "left_wrist"]
+    assert quiet > 100 and handed >= 4 and told  # windows ended, the bias told

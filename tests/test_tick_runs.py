@@ -13,6 +13,7 @@ from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_check, ticks_to_phase
 from wbmpc.scenario.shipped import problems_dir
 from wbmpc.sim import run_kernel
+from wbmpc.sim.run_kernel import CHECKED_KERNEL
 from wbmpc.sim.tick_runs import TickRuns
 
 
@@ -33,7 +34,9 @@ def _runs_counted(monkeypatch) -> list[tuple[int, int]]:
 @pytest.mark.slow  # two 6 s pushes
 def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
     """A 6 s push: every trace column and event of the runs equal the single ticks' (bit
-    for bit), and most ticks ran quiet in runs."""
+    for bit), and most ticks ran quiet in runs, many past the guard's checks (compiled:
+    the checked kernel loaded first)."""
+    assert CHECKED_KERNEL.wait()
     runs = _runs_counted(monkeypatch)
     summaries = {}
     for tick in ("single", "compiled"):
@@ -50,10 +53,13 @@ def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
     quiet = sum(q for _, q in runs)
     assert runs and quiet > 0.6 * 6.0 / 0.002  # quiet ticks: most of the 3000
     assert all(0 <= q < count <= RUN_TICKS + 1 for count, q in runs)
+    past = sum(q for _, q in runs if q > CHECK_TICKS)  # quiet ticks of runs past a check
+    assert past > 0.4 * quiet  # the checks compiled, the held wrists' included
 
 
 @pytest.mark.slow  # two 8 s G1 regrasps: releases, reaches, welds engaging in the cycles
 def test_runs_stop_where_the_grippers_change_and_give_the_same_regrasp(tmp_path, monkeypatch):
+    assert CHECKED_KERNEL.wait()
     runs = _runs_counted(monkeypatch)
     for tick in ("single", "compiled"):
         settings = RunSettings(duration=8.0, progress=False, tick=tick, planner="inline")

@@ -4,7 +4,8 @@
 first run compiles them (and later runs load them from numba's cache) before the ticks
 start, not on the tick that first needs them: the sensor guard's clean path and frozen
 count, the force measurement, the bias detector's wrists in the world and the jam
-detector's window (:mod:`wbmpc.sim.guard_kernels`).
+detector's window (:mod:`wbmpc.sim.guard_kernels`), the held wrists' check's sample and
+window (:mod:`wbmpc.sim.hand_kernels`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from wbmpc.reliability.sensors import frozen_runs
 from wbmpc.sim.guard_kernels import window_add, wrist_world_of
+from wbmpc.sim.hand_kernels import hand_disagreement, window_sample
 from wbmpc.sim.sensing import clean_readings, object_wrench_of
 
 
@@ -28,3 +30,8 @@ def prepare_helpers() -> None:
     at = np.zeros(4, dtype=np.int64)  # JamDetector's counters: np.int64 scalars
     window_add(np.zeros((2, 6)), np.zeros((2, 4)), vector, at[0], at[1], at[2], vector[:2].copy(),
                vector[:2].copy(), vector[:2].copy())  # fmt: skip
+    e, jp, three = np.zeros(2), np.zeros((3, 2)), np.zeros(3)
+    hand_disagreement(vector, np.zeros((3, 6)), np.zeros((3, 6)), index[:2].copy(), vector,
+                      vector, np.zeros((2, 6)), vector, np.zeros(9), vector, 1.0, three,
+                      three, three, e, jp)  # fmt: skip
+    window_sample(np.zeros(13), 0.0, e, jp, np.zeros(2))

@@ -67,6 +67,7 @@ from wbmpc.reliability.guard import RunGuard
 from wbmpc.reliability.sensors import ticks_to_phase
 from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
+from wbmpc.sim.run_kernel import CHECKED_KERNEL
 from wbmpc.sim.support import RealSupport
 from wbmpc.sim.tick_runs import CheckRun, TickRuns
 
@@ -134,6 +135,7 @@ class Runner:
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
             prepare_helpers()
+            CHECKED_KERNEL.start()  # the runs' compiled check, beside the run (run_kernel)
 
     def _measurements(self):
         """What the planner reads at a cycle's start (a jammed or a stalled table's pose
@@ -389,8 +391,7 @@ class Runner:
                 or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
             return 1
         fall = ticks_to_phase(self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)
-        checks = self.runs.hand_checks_ready and self.guard.checks_compiled()
-        self._checking = checks  # else a run ends at the next check
+        self._checking = self.runs.hand_checks_ready and self.guard.checks_compiled()
         checks = RUN_TICKS + 1 if self._checking else self.guard.ticks_to_check()
         count = min(left, fall, checks, RUN_TICKS + 1)
         if self._tickers:  # up to the first tick an observer acts at (RunObserver.on_tick)

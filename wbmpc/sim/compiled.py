@@ -34,7 +34,7 @@ from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.arena import contact_layout, data_address, model_address, mujoco_functions
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
 from wbmpc.sim.grasp import GraspState
-from wbmpc.sim.run_kernel import tick_kernel
+from wbmpc.sim.run_kernel import KERNEL_SIGNATURE, tick_kernel
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
 from wbmpc.sim.support import RealSupport
 
@@ -98,12 +98,14 @@ def compile_notice() -> str | None:
 
 def prepare_kernel(say=None) -> float:
     """Load the kernel's machine code now, compiling it if numba has none cached
-    (``say(line)`` is told so first); returns the wall time it took (s)."""
+    (``say(line)`` is told so first); returns the wall time it took (s). The runs'
+    compiled check loads beside the run (``run_kernel.CHECKED_KERNEL.start``, once the
+    caller's own compiles are done: numba compiles one function at a time)."""
     notice = compile_notice()
     if notice is not None and say is not None:
         say(notice)
     begin = time.perf_counter()
-    tick_kernel.compile((types.int64, types.int64, types.int64, types.int64[::1]))
+    tick_kernel.compile(KERNEL_SIGNATURE)
     vector, matrix, stack = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
     k.correction_maps.compile((vector, matrix, stack, types.int64[::1], vector, vector, vector,
                                vector))  # fmt: skip

@@ -111,12 +111,12 @@ def window_sample(win, t, e, jp, limit) -> None:
         win[m] = limit[k] if opened else max(win[m], limit[k])
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, linvel, reading,
                qfrc_bias, qfrc_passive, actuator_force, site_xmat, site_xpos, subtree_com,
                mujoco, mqdd, jacp, jacr) -> bool:  # fmt: skip
-    """``HandWrenchCheck.check`` at ``t`` inside a run: with ``commit`` False only whether
-    it is quiet (module doc; nothing changed), with True done (after a quiet answer).
+    """``HandWrenchCheck.check`` at ``t`` inside a run: with ``commit`` 0 only whether it
+    is quiet (module doc; nothing changed), with 1 done (after a quiet answer).
     ``mujoco``: the addresses of ``mj_mulM``, ``mj_jacSite``, mjModel, mjData."""
     arm = hl[K_ARM]
     side_ints, side_floats = (
@@ -143,7 +143,7 @@ def hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, l
             w = win[s]
             if holding[s] and w[V_OPEN] != 0.0 and t - w[V_T0] >= hp[Q_WINDOW]:
                 return False  # the window ends: its fit is Python's
-    if not commit:
+    if commit == 0:
         return True
     prev_valid, prev_t = st[H_PREV] != 0.0, st[H_PREV_T]
     st[H_CHECKS] = checks

@@ -4,7 +4,8 @@ addresses (:mod:`wbmpc.sim.arena`) and call ``mj_step`` without the Python bindi
 
 :func:`pointer` turns an int64 address into a ``void *`` for ``numba.carray``,
 :func:`word` reads one value there, :func:`call_mujoco` calls a
-``void f(const mjModel*, mjData*)`` at an address.
+``void f(const mjModel*, mjData*)`` at an address (:func:`call_mujoco_arrays` two more
+kinds), :func:`call_int64` a compiled ``int64 f(int64, int64, int64)``.
 """
 
 from __future__ import annotations
@@ -64,6 +65,22 @@ def call_mujoco_arrays(typingctx, function, model, data, first, second, index):
                 site = builder.trunc(k, ir.IntType(32))
                 builder.call(builder.inttoptr(f, three.as_pointer()), [*pointers, site])
         return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def call_int64(typingctx, function, first, second, third):
+    """``function(first, second, third)``: an ``int64 f(int64, int64, int64)`` at the int64
+    address ``function`` (a numba ``cfunc`` compiled apart: its caller's compile does not
+    include it)."""
+    sig = types.int64(function, first, second, third)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        kind = ir.FunctionType(i64, [i64, i64, i64])
+        target = builder.inttoptr(args[0], kind.as_pointer())
+        return builder.call(target, list(args[1:]))
 
     return sig, codegen
 

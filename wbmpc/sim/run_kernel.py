@@ -28,8 +28,10 @@ the runner's count (``R_COUNTER``, before tick ``i``). SI units.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
-from numba import carray, njit
+from numba import carray, cfunc, njit, types
 
 from wbmpc.sim.guard_kernels import L_SIZE, P_SIZE, W_SIZE, quiet_check
 from wbmpc.sim.hand_kernels import H_SIZE, hand_quiet
@@ -47,7 +49,7 @@ from wbmpc.sim.kernels import (
     S_SIZE,
     UPDATE_DRIFT,
 )
-from wbmpc.sim.raw_memory import pointer
+from wbmpc.sim.raw_memory import call_int64, pointer
 from wbmpc.sim.sensing import clean_readings, object_wrench_of
 from wbmpc.sim.tick_kernel import (
     A_CTRL,
@@ -84,7 +86,8 @@ R_ROWS = A_SIZE + 28  # rows each of the two buffers holds
 # below: address, then size where one is needed), the reading of the tick being checked
 R_CHECKS, R_GUARD_TICKS, R_IN_CYCLE, R_CHECK_EVERY, R_CHECK_PHASE = (
     A_SIZE + 29, A_SIZE + 30, A_SIZE + 31, A_SIZE + 32, A_SIZE + 33)  # fmt: skip
-R_G = A_SIZE + 34
+R_SELF, R_CHECK_FN = A_SIZE + 34, A_SIZE + 35  # addr's own address, the compiled check's
+R_G = A_SIZE + 36
 G_LAY, G_PAR, G_SAMPLED, G_SAME, G_WINDOW, G_AIR_SUM, G_AIR_N = 0, 1, 2, 4, 6, 7, 8
 G_BUFFER, G_HISTORY, G_SUMS, G_AT, G_LAST, G_PLANNED, G_TIMES, G_SCRATCH = (
     9, 11, 13, 14, 15, 16, 18, 19)  # fmt: skip
@@ -115,8 +118,9 @@ def trace_width(nq: int, nv: int, nu: int) -> int:
 
 @njit(cache=True)
 def tick_kernel(flags, hands, i, addr):
-    """``addr[R_COUNT]`` ticks from row ``i`` of the cycle (module doc); returns the
-    pending tick's code (``one_tick``'s)."""
+    """``addr[R_COUNT]`` ticks from row ``i`` of the cycle (module doc), the guard's check
+    ticks done where quiet by the compiled check at ``addr[R_CHECK_FN]`` (0: none yet, a
+    run ends at the first check tick); returns the pending tick's code (``one_tick``'s)."""
     count = addr[R_COUNT]
     if count <= 1:  # the run's slots untouched
         return one_tick(flags, hands, i, addr)
@@ -133,7 +137,8 @@ def tick_kernel(flags, hands, i, addr):
     s_out = carray(pointer(addr[R_SENSE_OUT]), (n_sense,), np.float64)
     tared = addr[R_SENSE_TARED] != 0
     scratch = carray(pointer(addr[R_G + G_SCRATCH]), (n_sense,), np.float64)  # this tick's
-    checks, guard_ticks = addr[R_CHECKS] != 0, addr[R_GUARD_TICKS]
+    check = addr[R_CHECK_FN]  # the compiled check's address (CHECKED_KERNEL), 0: none
+    checks, guard_ticks = addr[R_CHECKS] != 0 and check != 0, addr[R_GUARD_TICKS]
     every, phase = addr[R_CHECK_EVERY], addr[R_CHECK_PHASE]
     left, right = (hands >> GRASP_SHIFT) & 7, (hands >> (GRASP_SHIFT + 3)) & 7
     counter, drift_every = addr[R_COUNTER], addr[R_DRIFT_EVERY]
@@ -150,7 +155,7 @@ def tick_kernel(flags, hands, i, addr):
             return code  # untouched: the guard's slow path, in Python
         done = j - i + 1  # the guard's count after this tick: guard_ticks + done
         if (guard_ticks + done) % every == phase and not (
-            checks and _check(j, addr, addr[R_IN_CYCLE] + done, scratch)
+            checks and call_int64(check, j, addr[R_SELF], addr[R_IN_CYCLE] + done) != 0
         ):
             return code  # the check is Python's (tared: the run's preconditions exclude it)
         for k in range(n_sense):
@@ -162,6 +167,14 @@ def tick_kernel(flags, hands, i, addr):
         if counter % addr[R_TRACE_EVERY] == 0:
             _trace_row(j, addr, rec, S, qpos)
     return DONE
+
+
+def _check_at(j, address, in_cycle):
+    """:func:`_check` on the ``addr`` array at ``address`` and its check reading: the body
+    of the compiled check (a ``cfunc``, :data:`CHECKED_KERNEL`), 1 when done, 0 if not."""
+    addr = carray(pointer(address), (R_SIZE,), np.int64)
+    reading = carray(pointer(addr[R_G + G_SCRATCH]), (addr[R_SENSE_INDEX + 1],), np.float64)
+    return 1 if _check(j, addr, in_cycle, reading) else 0
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -191,14 +204,14 @@ def _check(j, addr, in_cycle, reading):
     times = carray(pointer(addr[g + G_TIMES]), (j + 1,), np.float64)
     t = times[j]
     hand = addr[g + G_HAND] != 0
-    if hand and not _hand(t, False, addr, reading):
-        return False
-    if not quiet_check(t, min(in_cycle, rows - 1), reading, site_xpos, site_xmat, qvel, lay,
-                       par, sampled, same, window, air_sum, air_n, buffer, history, sums, at,
-                       last, planned):  # fmt: skip
-        return False
-    if hand:
-        _hand(t, True, addr, reading)
+    for stage in range(2):  # the wrists' check asked (0), the rest done, the wrists' done (1)
+        if stage == 1 and not quiet_check(t, min(in_cycle, rows - 1), reading, site_xpos,
+                                          site_xmat, qvel, lay, par, sampled, same, window,
+                                          air_sum, air_n, buffer, history, sums, at, last,
+                                          planned):  # fmt: skip
+            return False
+        if hand and not _hand(t, stage, addr, reading):  # one call: one compile
+            return False
     return True
 
 
@@ -278,3 +291,47 @@ def _trace_row(j, addr, rec, S, qpos):
         row[X_STATE + nq + k] = qvel[k]
     for k in range(nu):
         row[X_STATE + nq + nv + k] = ctrl[k]
+
+
+KERNEL_SIGNATURE = (types.int64, types.int64, types.int64, types.int64[::1])
+CHECK_SIGNATURE = types.int64(types.int64, types.int64, types.int64)
+
+
+class _CheckedKernel:
+    """The runs' compiled check (:func:`_check_at` as a ``cfunc``, called by
+    :func:`tick_kernel` through its address), loaded or compiled in a thread beside the
+    run. Until it is ready, ``addr[R_CHECK_FN]`` is 0 and a run ends at each check tick:
+    the same results (which one runs is no input to the simulation), fewer ticks per call.
+    A first run compiles it there (several seconds of CPU, sharing the interpreter with the
+    loop); later runs load it from numba's cache in a fraction of a second."""
+
+    def __init__(self):
+        self.ready = False
+        self.address = 0  # the compiled check's (``addr[R_CHECK_FN]``), 0 until ready
+        self.error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._load, name="wbmpc-checked-kernel",
+                                            daemon=True)  # fmt: skip
+            self._thread.start()
+
+    def _load(self) -> None:
+        try:
+            compiled = cfunc(CHECK_SIGNATURE, cache=True)(_check_at)
+            self._compiled = compiled  # kept: its address lives as long as it does
+            self.address = int(compiled.address)
+            self.ready = True
+        except BaseException as error:  # the plain kernel stays: slower runs, no failure
+            self.error = error
+
+    def wait(self) -> bool:
+        """Block until loaded (tests and benchmarks that time the runs); whether it is."""
+        self.start()
+        assert self._thread is not None
+        self._thread.join()
+        return self.ready
+
+
+CHECKED_KERNEL = _CheckedKernel()

@@ -82,6 +82,7 @@ class TickRuns:
         addr[r.R_FLOATS] = self._floats.ctypes.data
         addr[r.R_FORCES], addr[r.R_TRACE] = self.forces.ctypes.data, self.trace.ctypes.data
         addr[r.R_ROWS] = rows
+        addr[r.R_SELF] = addr.ctypes.data  # the compiled check reads the slots through it
         self._sense: tuple = ()
         self._scratch = np.zeros(0)  # the reading of the tick being checked
         self._checks: tuple = ()  # the guard's check arrays, kept referenced (checks)
@@ -220,6 +221,7 @@ class TickRuns:
             addr[g + r.G_TIMES] = checking.times.ctypes.data
             addr[r.R_GUARD_TICKS], addr[r.R_IN_CYCLE] = checking.ticks, checking.in_cycle
             addr[r.R_CHECKS] = 1
+            addr[r.R_CHECK_FN] = r.CHECKED_KERNEL.address  # 0 while it is being compiled
             addr[g + r.G_HAND] = 0
             if checking.held is not None:
                 if not self._hand:
