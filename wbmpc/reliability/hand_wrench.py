@@ -61,11 +61,9 @@ from collections import deque
 
 import mujoco
 import numpy as np
-from qpsolvers import Problem
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.core.feet import SIDES
-from wbmpc.qp.registry import make_solver
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
 from wbmpc.sim import hand_kernels as hk
@@ -124,7 +122,7 @@ class HandWrenchCheck:
         self.arm = arms.pop()
         self._jp, self._jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         self._mqdd = np.zeros(m.nv)
-        self._qp = make_solver("daqp")  # force_fit's smallest force
+        self._qp = None  # force_fit's smallest force (daqp): made at the first window's end
         self._qvel, self._linvel = data.qvel, data.subtree_linvel  # views: fetched once
         self._qpos = data.qpos
         # the state, in arrays the runs' compiled checks change in place too
@@ -221,6 +219,12 @@ class HandWrenchCheck:
         b = np.linalg.lstsq(a, rest, rcond=None)[0]
         if (np.abs(rest) <= bound).all():
             return np.zeros(3), b  # friction alone can explain it
+        from qpsolvers import Problem  # here: the servo loop's imports stay light (test_lazy)
+
+        if self._qp is None:
+            from wbmpc.qp.registry import make_solver
+
+            self._qp = make_solver("daqp")
         problem = Problem(P=np.eye(3), q=np.zeros(3), G=np.vstack([a, -a]),
                           h=np.concatenate([bound + rest, bound - rest]))  # fmt: skip
         result = self._qp.solve(problem)

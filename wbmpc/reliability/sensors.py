@@ -31,10 +31,10 @@ from collections import Counter
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.reliability.faults import SENSORS
+from wbmpc.sim.guard_kernels import frozen_counts
 from wbmpc.sim.sensing import clean_readings
 
 FORCE_LIMITS = {"sole": 5000.0, "wrist": 1500.0}  # N: above this a reading is implausible
@@ -72,20 +72,11 @@ def ticks_to_check(ticks: int) -> int:
     return ticks_to_phase(ticks, CHECK_TICKS, CHECK_PHASE)
 
 
-@njit(cache=True)
 def frozen_runs(previous, sampled, same) -> float:
     """:meth:`SensorGuard.check_frozen`'s count: per sensor (6 readings each), ``same``
     becomes ``(same + 1) * [its readings in previous equal those in sampled]`` (in
-    place); returns the largest count."""
-    longest = 0.0
-    for i in range(same.shape[0]):
-        equal = True
-        for j in range(6 * i, 6 * i + 6):
-            if previous[j] != sampled[j]:
-                equal = False
-        same[i] = (same[i] + 1.0) * (1.0 if equal else 0.0)
-        longest = max(longest, same[i])
-    return longest
+    place); returns the largest count (:func:`~wbmpc.sim.guard_kernels.frozen_counts`)."""
+    return frozen_counts(previous, sampled, same, same)
 
 
 def _limits() -> np.ndarray:

@@ -69,6 +69,22 @@ def wrist_world_of(xmat, sites, good, force, out) -> None:
 
 
 @njit(cache=True)
+def frozen_counts(previous, sampled, same, out) -> float:
+    """``SensorGuard.check_frozen``'s count: per sensor (6 readings each), ``out`` becomes
+    ``(same + 1) * [its readings in previous equal those in sampled]`` (``out`` may be
+    ``same``); returns the largest count."""
+    longest = 0.0
+    for i in range(same.shape[0]):
+        equal = True
+        for j in range(6 * i, 6 * i + 6):
+            if previous[j] != sampled[j]:
+                equal = False
+        out[i] = (same[i] + 1.0) * (1.0 if equal else 0.0)
+        longest = max(longest, out[i])
+    return longest
+
+
+@njit(cache=True)
 def window_add(buffer, history, sums, at, count, kept, planned, measured, force) -> None:
     """``JamDetector.sample``'s ring buffers, one check added (compiled: a check is hot).
 
@@ -157,15 +173,8 @@ def quiet_check(t, row, reading, site_xpos, site_xmat, qvel, lay, par, sampled, 
     ``reading``, done when quiet (module doc; True) or left untouched (False). ``row``:
     the row of ``planned`` (the plan's table velocity, world, m/s) for this tick."""
     n_sensors = same.shape[0]
-    counts = np.empty(n_sensors)  # SensorGuard.check_frozen (frozen_runs)
-    longest = 0.0
-    for s in range(n_sensors):
-        equal = True
-        for j in range(6 * s, 6 * s + 6):
-            if reading[j] != sampled[j]:
-                equal = False
-        counts[s] = (same[s] + 1.0) * (1.0 if equal else 0.0)
-        longest = max(longest, counts[s])
+    counts = np.empty(n_sensors)  # SensorGuard.check_frozen's counts, not yet kept
+    longest = frozen_counts(reading, sampled, same, counts)
     if not longest * par[P_SPAN] <= par[P_FREEZE]:
         return False
     wrists = np.empty((2, 3))  # BiasDetector.check: the momentum and the soles in the air
