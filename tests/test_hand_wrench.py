@@ -216,8 +216,7 @@ def test_the_runs_compiled_check_is_the_python_ones_or_leaves_it_to_python(scene
         t = round(held.ticks * DT, 9)
         d.sensordata[held.slices["left_wrist", "force"]] += held.bias
         held.guard.check(t)
-        for i, closed in enumerate(twin.held()):
-            hl[hk.K_SIDE + i * (2 * twin.arm + 4) + 2 * twin.arm + 3] = int(closed)
+        hl[hk.K_HELD : hk.K_HELD + 2] = twin.held()
         args = (*twin.arrays(), hl, hp, d.qpos, d.qvel, d.subtree_linvel, held.guard.good,
                 d.qfrc_bias, d.qfrc_passive, d.actuator_force, d.site_xmat, d.site_xpos,
                 d.subtree_com, mj, *scratch)  # fmt: skip

@@ -69,7 +69,7 @@ from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.run_kernel import CHECKED_KERNEL
 from wbmpc.sim.support import RealSupport
-from wbmpc.sim.tick_runs import CheckRun, TickRuns
+from wbmpc.sim.tick_runs import CheckRun, TickRuns, check_times
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
@@ -125,7 +125,7 @@ class Runner:
         )
         self.runs: TickRuns | None = None  # tick "compiled", where the kernel can run them
         self._checking = False  # the next run does the guard's checks (RunGuard.checks_compiled)
-        self._check_times = np.zeros(0)  # s: the guard's check time after each cycle row
+        self._check_times: np.ndarray | None = None  # s: the guard's after each cycle row
         self._qpos = loop.executor.data.qpos  # a view of MjData's buffer: fetched once
         self._data = loop.executor.data
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
@@ -239,9 +239,8 @@ class Runner:
         if self._elapsed.size < n:
             self._elapsed = np.zeros(n)
         elapsed, now_wall, tick = self._elapsed, clock.perf_counter, self._tick_of_setting
-        self._grasped = loop.grasped()  # kept by the compiled ticks (they see it change)
-        if self.settings.tick == "compiled":  # the guard's check times (after_tick's rounding)
-            self._check_times = np.array([round(float(t) + control, 9) for t in plan.times])
+        # both hands hold (the compiled ticks keep it); the check times: by the first run
+        self._grasped, self._check_times = loop.grasped(), None
         alive, done = True, 0
         try:
             while alive and done < n:  # a tick, or a run of ticks in one compiled call
@@ -413,9 +412,10 @@ class Runner:
         index, offset, bounds, tared = self.guard.sensors.clean_path()
         if not runs.sensing(offset, tared):
             runs.sense(index, offset, bounds, tared)
-        g = self.guard
-        checking = None
+        g, checking = self.guard, None
         if self._checking:  # the guard's checks in the run too (RunGuard.checks_compiled)
+            if self._check_times is None:  # each row's check time, made once a cycle
+                self._check_times = check_times(samples.times, loop.executor.config.control_period)
             checking = CheckRun(g.ticks_done, g.ticks_in_cycle, grasped, g.planned_velocity,
                                 self._check_times, g.hands_held())  # fmt: skip
         runs.run(hands, i, count, self.ticks, samples.compiled, checking)

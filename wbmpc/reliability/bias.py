@@ -40,6 +40,7 @@ from wbmpc.core.feet import SIDES
 from wbmpc.reliability.faults import SENSORS
 from wbmpc.reliability.hand_wrench import HandWrenchCheck
 from wbmpc.reliability.sensors import CHECK_TICKS, SensorGuard
+from wbmpc.sim import guard_kernels as gk
 from wbmpc.sim.grasp import GraspState
 from wbmpc.sim.guard_kernels import W_FORCE, W_N, W_OPEN, W_SIZE, W_SUM, W_T0, W_V0, wrist_world_of
 
@@ -142,23 +143,20 @@ class BiasDetector:
         their swings: changed in place by the compiled checks."""
         return self._window, self._air_sum, self._air_n
 
-    def layout(self) -> dict:
-        """What the compiled checks read: the sole and wrist sites, the readings' indices
-        (in :attr:`SensorGuard.good`), the root body, and the check's constants."""
+    def fill_layout(self, lay: np.ndarray, par: np.ndarray) -> None:
+        """What the compiled checks read into ``lay`` and ``par`` (``L_*``, ``P_*`` of
+        :mod:`wbmpc.sim.guard_kernels`): the sole and wrist sites, the readings' indices
+        (in :attr:`SensorGuard.good`), the root body, the check's constants."""
         index = {name: 6 * i for i, name in enumerate(SENSORS)}
-        return {
-            "sole_site": [site for _, site, _, _ in self._per_side],
-            "sole_z": list(self._sole_z),
-            "sole_read": [index[sole] for _, _, sole, _ in self._per_side],
-            "wrist_site": self._wrist_sites.tolist(),
-            "wrist_force": self._wrist_force.tolist(),
-            "root": self._root,
-            "half_weight": 0.5 * self.weight,
-            "weight": self.weight,
-            "hands_weight_z": self._hands_weight_z,
-            "window_end": BIAS_WINDOW - 1e-9,
-            "air": AIR_HEIGHT,
-        }
+        lay[gk.L_SOLE_SITE : gk.L_SOLE_SITE + 2] = [site for _, site, _, _ in self._per_side]
+        lay[gk.L_SOLE_Z : gk.L_SOLE_Z + 2] = self._sole_z
+        lay[gk.L_SOLE_READ : gk.L_SOLE_READ + 2] = [index[sole] for _, _, sole, _ in self._per_side]
+        lay[gk.L_WRIST_SITE : gk.L_WRIST_SITE + 2] = self._wrist_sites
+        lay[gk.L_WRIST_FORCE : gk.L_WRIST_FORCE + 6] = self._wrist_force
+        lay[gk.L_ROOT] = self._root
+        par[gk.P_HALF_WEIGHT], par[gk.P_WEIGHT] = 0.5 * self.weight, self.weight
+        par[gk.P_HANDS_WZ], par[gk.P_WINDOW_END] = self._hands_weight_z, BIAS_WINDOW - 1e-9
+        par[gk.P_AIR] = AIR_HEIGHT
 
     def quiet_ready(self) -> bool:
         """The compiled checks may run: the momentum window open, both hands closed with no

@@ -275,26 +275,12 @@ class RunGuard:
     def check_layout(self) -> tuple[np.ndarray, np.ndarray]:
         """(``lay`` int64, ``par``) of :func:`~wbmpc.sim.guard_kernels.quiet_check`: the
         sites and reading indices the checks read and their constants (made once)."""
-        b, j = self.bias.layout(), self.supervisor.layout()
-        lay = np.zeros(gk.L_SIZE, dtype=np.int64)
-        lay[gk.L_SOLE_SITE : gk.L_SOLE_SITE + 2] = b["sole_site"]
-        lay[gk.L_SOLE_Z : gk.L_SOLE_Z + 2] = b["sole_z"]
-        lay[gk.L_SOLE_READ : gk.L_SOLE_READ + 2] = b["sole_read"]
-        lay[gk.L_WRIST_SITE : gk.L_WRIST_SITE + 2] = b["wrist_site"]
-        lay[gk.L_WRIST_FORCE : gk.L_WRIST_FORCE + 6] = b["wrist_force"]
-        lay[gk.L_ROOT] = b["root"]
+        lay, par = np.zeros(gk.L_SIZE, dtype=np.int64), np.zeros(gk.P_SIZE)
+        self.bias.fill_layout(lay, par)
+        self.supervisor.fill_layout(par)
         lay[gk.L_TABLE_V : gk.L_TABLE_V + 2] = self._table_xy
-        par = np.zeros(gk.P_SIZE)
         par[gk.P_SPAN] = CHECK_TICKS * self.period  # as SensorGuard.check_frozen
         par[gk.P_FREEZE] = FREEZE_TIME + 1e-9
-        par[gk.P_HALF_WEIGHT], par[gk.P_WEIGHT] = b["half_weight"], b["weight"]
-        par[gk.P_HANDS_WZ], par[gk.P_WINDOW_END] = b["hands_weight_z"], b["window_end"]
-        par[gk.P_AIR] = b["air"]
-        par[gk.P_JAM_PERIOD], par[gk.P_MIN_TRAVEL] = j["jam_period"], j["min_travel"]
-        par[gk.P_SPEED_RATIO], par[gk.P_PUSH_LIMIT] = j["speed_ratio"], j["push_limit"]
-        par[gk.P_OBSTACLE_LIMIT], par[gk.P_VISCOUS] = j["obstacle_limit"], j["viscous"]
-        par[gk.P_COULOMB], par[gk.P_TABLE_MASS] = j["coulomb"], j["table_mass"]
-        par[gk.P_MAX_PUSH] = j["max_push"]
         return lay, par
 
     def check_arrays(self) -> tuple[np.ndarray, ...]:

@@ -267,23 +267,25 @@ class HandWrenchCheck:
         """(``hl`` int64, ``hp``) of :func:`~wbmpc.sim.hand_kernels.hand_quiet`."""
         a, nu = self.arm, self.model.nu
         hl = np.zeros(hk.layout_width(a), dtype=np.int64)
+        ints, floats = hk.side_ints(a), hk.side_constants(a, nu)
         hl[hk.K_ARM], hl[hk.K_EVERY] = a, SAMPLE_CHECKS
-        hp = np.zeros(hk.Q_SIDE + 2 * hk.side_constants(a, nu))
+        hl[hk.K_ISTRIDE], hl[hk.K_FSTRIDE] = ints, floats
+        hp = np.zeros(hk.Q_SIDE + 2 * floats)
         hp[hk.Q_DT], hp[hk.Q_SETTLE] = self.dt, WRENCH_SETTLE - 1e-9
         hp[hk.Q_WINDOW], hp[hk.Q_GAP] = WRENCH_WINDOW - 1e-9, LIMIT_GAP
         hp[hk.Q_GRAVITY : hk.Q_GRAVITY + 3] = self.gravity
         for k, s in enumerate(SIDES):
-            base = hk.K_SIDE + k * (2 * a + 4)
+            base = hk.K_SIDE + k * ints
             hl[base : base + a], hl[base + a : base + 2 * a] = self._dofs[s], self._qadr[s]
             hl[base + 2 * a : base + 2 * a + 3] = (self._site[s], self._body[s],
                                                    self._reading[s].start)  # fmt: skip
-            fb = hk.Q_SIDE + k * hk.side_constants(a, nu)
+            fb = hk.Q_SIDE + k * floats
             hp[fb] = self._mass[s]
             hp[fb + 1 : fb + 1 + a], hp[fb + 1 + a : fb + 1 + 2 * a] = (
                 self._lower[s],
                 self._upper[s],
             )
-            hp[fb + 1 + 2 * a : fb + hk.side_constants(a, nu)] = self._drive[s].ravel()
+            hp[fb + 1 + 2 * a : fb + floats] = self._drive[s].ravel()
         return hl, hp
 
     def _window_done(self, t: float, side: str, e: np.ndarray, jp: np.ndarray, limit):

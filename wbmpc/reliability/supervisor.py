@@ -73,6 +73,7 @@ import numpy as np
 
 from wbmpc.core.events import Event, Kind
 from wbmpc.object_layer.commands import Mode, TeleopCommand
+from wbmpc.sim import guard_kernels as gk
 from wbmpc.sim.guard_kernels import J_COUNT, J_HELD, J_KEPT, J_NEXT, window_add
 
 JAM_TIME = 0.5  # s of the hands' net horizontal force above the limit that make a jam
@@ -298,21 +299,17 @@ class Supervisor:
         return (self.jammed_at is None and self.over_since is None and not self.holding
                 and (self.grasped() or self.jam.at_rest()))  # fmt: skip
 
-    def layout(self) -> dict:
-        """The jam window's constants for the compiled checks (``P_*`` of
-        :mod:`wbmpc.sim.guard_kernels`)."""
+    def fill_layout(self, par: np.ndarray) -> None:
+        """The jam window's constants into ``par`` (``P_*`` of
+        :mod:`wbmpc.sim.guard_kernels`), for the compiled checks."""
         jam = self.jam
-        return {
-            "jam_period": jam.period,
-            "min_travel": JAM_MIN_TRAVEL,
-            "speed_ratio": JAM_SPEED_RATIO,
-            "push_limit": JAM_PUSH_SHARE * jam.force_limit,
-            "obstacle_limit": JAM_OBSTACLE_SHARE * jam.force_limit,
-            "viscous": jam.viscous,
-            "coulomb": jam.coulomb,
-            "table_mass": jam.mass,
-            "max_push": self.max_push,
-        }
+        par[gk.P_JAM_PERIOD], par[gk.P_MIN_TRAVEL] = jam.period, JAM_MIN_TRAVEL
+        par[gk.P_SPEED_RATIO] = JAM_SPEED_RATIO
+        par[gk.P_PUSH_LIMIT] = JAM_PUSH_SHARE * jam.force_limit
+        par[gk.P_OBSTACLE_LIMIT] = JAM_OBSTACLE_SHARE * jam.force_limit
+        par[gk.P_VISCOUS], par[gk.P_COULOMB], par[gk.P_TABLE_MASS] = (
+            jam.viscous, jam.coulomb, jam.mass)  # fmt: skip
+        par[gk.P_MAX_PUSH] = self.max_push
 
     def stale_changed(self, t: float, stale: bool) -> None:
         if stale:

@@ -34,16 +34,22 @@ def window_width(arm: int) -> int:
     return V_E + 5 * arm
 
 
-# hl: the arm's joints (A), the checks per sample, then per hand: its dofs (A), their qpos
-# addresses (A), the wrist site, the hand body, its first reading; held (1/0: the hand
-# grasped in this run)
-K_ARM, K_EVERY = 0, 1
-K_SIDE = 2  # per hand from here: 2 A + 4 ints
+# hl: the arm's joints (A), the checks per sample, each hand held (2; 1/0: its grasp closed
+# in this run), the strides of a hand's ints here and of its constants in hp, then per
+# hand: its dofs (A), their qpos addresses (A), the wrist site, the hand body, its first
+# reading
+K_ARM, K_EVERY, K_HELD, K_ISTRIDE, K_FSTRIDE = 0, 1, 2, 4, 5
+K_SIDE = 6  # per hand from here: side_ints(A) ints
+
+
+def side_ints(arm: int) -> int:
+    """Per hand in ``hl``: the dofs, their qpos addresses, the site, body and reading."""
+    return 2 * arm + 3
 
 
 def layout_width(arm: int) -> int:
     """``hl``'s width for ``arm`` joints per hand."""
-    return K_SIDE + 2 * (2 * arm + 4)
+    return K_SIDE + 2 * side_ints(arm)
 
 
 # hp: the checks' period (s), the settle time (s, with -1e-9), the window (s, with -1e-9),
@@ -118,16 +124,11 @@ def hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, l
     """``HandWrenchCheck.check`` at ``t`` inside a run: with ``commit`` 0 only whether it
     is quiet (module doc; nothing changed), with 1 done (after a quiet answer).
     ``mujoco``: the addresses of ``mj_mulM``, ``mj_jacSite``, mjModel, mjData."""
-    arm = hl[K_ARM]
-    side_ints, side_floats = (
-        2 * arm + 4,
-        1 + 2 * arm + arm * actuator_force.shape[0],
-    )  # side_constants
+    arm, istride, fstride = hl[K_ARM], hl[K_ISTRIDE], hl[K_FSTRIDE]
     checks = int(st[H_CHECKS]) + 1
     holding = np.zeros(2, dtype=np.bool_)
     for s in range(2):
-        base = K_SIDE + s * side_ints
-        if hl[base + 2 * arm + 3] != 0:  # held in this run
+        if hl[K_HELD + s] != 0:  # held in this run
             since = st[H_SINCE + s]
             if since != since:
                 return False  # its grasp time starts now: Python's
@@ -155,7 +156,7 @@ def hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, l
         for k in range(qvel.shape[0]):
             prev_qvel[k] = qvel[k]
         for s in range(2):
-            body = hl[K_SIDE + s * side_ints + 2 * arm + 1]
+            body = hl[K_SIDE + s * istride + 2 * arm + 1]
             for i in range(3):
                 prev_linvel[s, i] = linvel[body, i]
     if checks % hl[K_EVERY] or not prev_valid or abs(t - prev_t - hp[Q_DT]) > 1e-9:
@@ -169,7 +170,7 @@ def hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, l
     for s in range(2):
         if not holding[s]:
             continue
-        base, fb = K_SIDE + s * side_ints, Q_SIDE + s * side_floats
+        base, fb = K_SIDE + s * istride, Q_SIDE + s * fstride
         dofs, qadr = hl[base : base + arm], hl[base + arm : base + 2 * arm]
         site, body, first = hl[base + 2 * arm], hl[base + 2 * arm + 1], hl[base + 2 * arm + 2]
         call_mujoco_arrays(mujoco[1], mujoco[2], mujoco[3], jacp.ctypes.data,
@@ -177,7 +178,7 @@ def hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, l
         for i in range(3):
             hand_acc[i] = (linvel[body, i] - prev_linvel[s, i]) / hp[Q_DT]
             lever[i] = subtree_com[body, i] - site_xpos[site, i]
-        drive = hp[fb + 1 + 2 * arm : fb + side_floats].reshape(arm, actuator_force.shape[0])
+        drive = hp[fb + 1 + 2 * arm : fb + fstride].reshape(arm, actuator_force.shape[0])
         hand_disagreement(mqdd, jacp, jacr, dofs, qfrc_bias, qfrc_passive, drive,
                           actuator_force, site_xmat[site], reading[first : first + 6],
                           hp[fb], hand_acc, hp[Q_GRAVITY : Q_GRAVITY + 3], lever, e,

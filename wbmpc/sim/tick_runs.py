@@ -28,6 +28,12 @@ def mujoco_functions_of_hands() -> tuple[int, int] | None:
     return None if None in found else found
 
 
+def check_times(times: np.ndarray, period: float) -> np.ndarray:
+    """The guard's check time after each tick at ``times`` (s): ``round(t + period, 9)``
+    as ``RunGuard.after_tick`` rounds it (Python's decimal rounding, not numpy's)."""
+    return np.array([round(float(t) + period, 9) for t in times])
+
+
 @dataclass(frozen=True)
 class CheckRun:
     """What a run that does the guard's checks needs of its cycle: the guard's tick count
@@ -88,7 +94,7 @@ class TickRuns:
         self._checks: tuple = ()  # the guard's check arrays, kept referenced (checks)
         self._hand: tuple = ()  # the held wrists' check arrays (hand_checks)
         self._no_plan = np.zeros((1, 2))  # the planned table velocity without a plan's
-        self._times = np.zeros(0)
+        self._in_use: tuple = ()  # the check times and plan a checking run reads
         addr[r.R_CHECK_EVERY], addr[r.R_CHECK_PHASE] = 1, -1  # no check tick till checks
 
     def checks(self, every: int, phase: int, lay: np.ndarray, par: np.ndarray,
@@ -226,12 +232,9 @@ class TickRuns:
             if checking.held is not None:
                 if not self._hand:
                     raise RuntimeError("TickRuns.hand_checks must be called before")
-                hl = self._hand[0]
-                arm = int(hl[hk.K_ARM])
-                for k, held in enumerate(checking.held):
-                    hl[hk.K_SIDE + k * (2 * arm + 4) + 2 * arm + 3] = int(held)
+                self._hand[0][hk.K_HELD : hk.K_HELD + 2] = checking.held
                 addr[g + r.G_HAND] = 1
-            self._times = (checking.times, planned)  # referenced while the kernel reads them
+            self._in_use = (checking.times, planned)  # referenced while the kernel reads them
         return self.compiled.tick(0, hands, i, cycle, count)
 
     def force_rows(self) -> np.ndarray:
