@@ -13,6 +13,7 @@ from wbmpc.core.feet import SIDES
 from wbmpc.core.geometry import ConvexPolygon, Pose2D
 from wbmpc.core.robot import RobotModel, load_robot
 from wbmpc.sim import kernels as k
+from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.compiled import CompiledExecutor, CycleArrays, compile_notice
 from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
 from wbmpc.sim.scene import Scene, build_scene
@@ -227,3 +228,42 @@ def test_the_g1s_many_jointed_fingers_are_the_kernels():
         fingers = ind[k.I_FINGERS + k.MAX_FINGERS * n : k.I_FINGERS + k.MAX_FINGERS * n + count]
         np.testing.assert_array_equal(fingers, executor.grasp.finger_actuators(side))
     assert hands["left"].opening == -hands["right"].opening
+
+
+def test_the_kernel_recomputes_stale_maps_as_python_does(scene, robot) -> None:
+    """Stale correction maps recomputed in the kernel (``A_KIN`` set: the model's
+    kinematics compile) or by Python between two kernel calls (``A_KIN`` 0, as for a
+    model they do not): the same maps, states and records to the bit, tick after tick,
+    with the maps recomputed along the way; with TARGETS_ONLY too."""
+    n = 120
+    executors = [standing(scene, robot)[0] for _ in range(2)]
+    q, com = standing(scene, robot)[1:]
+    refs, velocity, feet, qs, forces, box = inputs(q, com, executors[0], n)
+    ticks = []
+    for executor, in_kernel in zip(executors, (True, False), strict=True):
+        compiled = CompiledExecutor(executor, FOOT)
+        assert compiled.addr[a.A_KIN] != 0  # Talos's kinematics compile
+        if not in_kernel:
+            compiled.addr[a.A_KIN] = 0
+        compiled.load()
+        compiled.set_drift(Pose2D(0.0, 0.0, 0.0))
+        cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], n, axis=0), forces,
+                               [box] * n, qs)  # fmt: skip
+        ticks.append((compiled, cycle))
+    recomputed, maps_at = 0, None
+    for i in range(n):
+        for compiled, cycle in ticks:
+            if i % 7 == 3:  # targets first, then the tick (the reach's way)
+                assert compiled.tick(k.TARGETS_ONLY, k.HANDS_PLAN, i, cycle) is False
+                compiled.tick(k.EXECUTE_ONLY, k.HANDS_PLAN, i, cycle)
+            else:
+                compiled.tick(0, k.HANDS_PLAN, i, cycle)
+        (c1, _), (c2, _) = ticks
+        assert np.array_equal(c1.M, c2.M)
+        assert np.array_equal(c1.S, c2.S, equal_nan=True)
+        assert np.array_equal(c1.rec, c2.rec, equal_nan=True)
+        assert executors[0].data.qpos.tolist() == executors[1].data.qpos.tolist()
+        now_at = c1.M[k.M_Q : k.M_Q + q.size].copy()
+        recomputed += int(maps_at is not None and not np.array_equal(now_at, maps_at))
+        maps_at = now_at
+    assert recomputed > 5

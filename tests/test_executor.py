@@ -166,25 +166,40 @@ def test_joint_targets_are_what_the_tick_sent_to_the_servos(
     assert executor.joint_targets()[0] != 99.0  # a copy, not a view of ctrl
 
 
-def test_the_maps_jacobians_are_pinocchios_joint_jacobians_to_the_bit(
+def _pinocchio_maps_jacobians(robot: RobotModel, q: np.ndarray, frames: list[int]):
+    """CoM, its Jacobian and the frames' world-aligned Jacobians, Pinocchio's way."""
+    model = robot.model
+    data = model.createData()
+    jcom = pin.jacobianCenterOfMass(model, data, q).copy()
+    com = data.com[0].copy()
+    data = model.createData()  # the Jacobians from a data that never saw the CoM pass
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    jacobians = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames]
+    return com, jcom, np.array(jacobians)
+
+
+def test_the_maps_jacobians_are_pinocchios(
     scene: Scene, robot: RobotModel, config: ExecutorConfig
 ) -> None:
-    """``maps_jacobians`` takes the joint Jacobians ``jacobianCenterOfMass`` leaves in its
-    data (one forward pass less): the same floats as ``computeJointJacobians`` gives, at
-    configurations around the reference, on a fresh data each time."""
+    """``maps_jacobians`` compiled (``maps_kinematics``, what the compiled tick recomputes
+    its maps with) gives Pinocchio's CoM and Jacobians to rounding; without it (a model the
+    compiled kinematics do not take) it takes the joint Jacobians ``jacobianCenterOfMass``
+    leaves in its data (one forward pass less): the same floats as
+    ``computeJointJacobians`` gives. At configurations around the reference."""
     executor = BalanceExecutor(scene, robot, config)
+    assert executor.maps_kinematics is not None  # Talos: a free flyer and x/y/z revolutes
     model, rng = robot.model, np.random.default_rng(3)
     frames = [robot.frame_ids[f"{s}_{part}"] for part in ("sole", "hand") for s in SIDES]
     for _ in range(20):
         q = pin.integrate(model, robot.q_reference, rng.normal(size=model.nv) * 0.3)
-        com, jcom, jacobians = executor.maps_jacobians(q)
-        data = model.createData()
-        expected_jcom = pin.jacobianCenterOfMass(model, data, q).copy()
-        expected_com = data.com[0].copy()
-        data = model.createData()  # the Jacobians from a data that never saw the CoM pass
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        expected = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames]
-        assert np.array_equal(jcom, expected_jcom)
-        assert np.array_equal(com, expected_com)
-        assert np.array_equal(jacobians, np.array(expected))
+        expected = _pinocchio_maps_jacobians(robot, q, frames)
+        compiled = executor.maps_jacobians(q)
+        for got, want in zip(compiled, expected, strict=True):
+            assert got.shape == want.shape
+            np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-13)
+        assert np.array_equal(executor.maps_kinematics.jacobians, compiled[2])  # its arrays
+        executor.maps_kinematics = None  # Pinocchio's path
+        for got, want in zip(executor.maps_jacobians(q), expected, strict=True):
+            assert np.array_equal(got, want)
+        executor.maps_kinematics = BalanceExecutor(scene, robot, config).maps_kinematics

@@ -4,8 +4,9 @@
 the same math per tick through :func:`~wbmpc.sim.run_kernel.tick_kernel` (numba) on
 preallocated arrays and views of ``MjData``: Python's share of a tick is one kernel call,
 ``mj_subtreeVel``, the grippers (:class:`~wbmpc.sim.grasp.Grippers`, a state machine that
-switches welds) and ``mj_step``. Pinocchio runs only when the correction maps must be
-recomputed (``q_target`` moved past ``MAPS_TOLERANCE``). Per cycle the caller packs what
+switches welds) and ``mj_step``; the kernel recomputes the correction maps itself when
+``q_target`` moved past ``MAPS_TOLERANCE`` (Python does, for a model whose kinematics do
+not compile: ``BalanceExecutor.maps_kinematics``). Per cycle the caller packs what
 the ticks read of the plan into :class:`CycleArrays` once.
 
 The filters' state lives in this class's arrays while it runs: :meth:`load` takes it
@@ -34,6 +35,7 @@ from wbmpc.sim import tick_kernel as a
 from wbmpc.sim.arena import contact_layout, data_address, model_address, mujoco_functions
 from wbmpc.sim.executor import MAPS_TOLERANCE, BalanceExecutor, CorrectionMaps, FeedbackState
 from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.maps_kernels import maps_kinematics
 from wbmpc.sim.run_kernel import KERNEL_SIGNATURE, tick_kernel
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
 from wbmpc.sim.support import RealSupport
@@ -93,7 +95,7 @@ class CycleArrays:
 def compile_notice() -> str | None:
     """A line to show before the first tick when numba has no cached machine code for
     the kernels (it compiles then, several seconds); None when it is cached."""
-    return numba_notice((tick_kernel, k.correction_maps), "the control tick")
+    return numba_notice((tick_kernel, k.correction_maps, maps_kinematics), "the control tick")
 
 
 def prepare_kernel(say=None) -> float:
@@ -105,10 +107,13 @@ def prepare_kernel(say=None) -> float:
     if notice is not None and say is not None:
         say(notice)
     begin = time.perf_counter()
-    tick_kernel.compile(KERNEL_SIGNATURE)
     vector, matrix, stack = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
-    k.correction_maps.compile((vector, matrix, stack, types.int64[::1], vector, vector, vector,
-                               vector))  # fmt: skip
+    ints = types.int64[::1]  # the kernel's callees first: it links their machine code
+    maps_kinematics.compile((vector, ints, ints, ints, stack, ints, ints, vector, matrix, ints,
+                             stack, types.bool_[:, ::1], stack, matrix, stack, stack, vector,
+                             matrix, stack))  # fmt: skip
+    k.correction_maps.compile((vector, matrix, stack, ints, vector, vector, vector, vector))
+    tick_kernel.compile(KERNEL_SIGNATURE)
     return time.perf_counter() - begin
 
 
@@ -218,7 +223,6 @@ class CompiledExecutor:
         self.M = np.zeros(k.maps_size(nq, nv))
         self.rec = np.zeros(k.O_SIZE)
         self.q_target = np.zeros(nq)
-        self._maps: CorrectionMaps | None = None
         self._nq, self._nv = nq, nv
         # The kernel's arrays by address: these never move (written in place only), nor
         # do MjData's buffers while ``data`` lives; a cycle's are set by use.
@@ -249,6 +253,14 @@ class CompiledExecutor:
             addr[a.A_MJ_STEP], addr[a.A_MJ_SUBTREE] = functions
             addr[a.A_MODEL], addr[a.A_MJDATA] = model_address(self.model), data_address(d)
             addr[a.A_SUBSTEPS] = ex.substeps
+        kinematics = ex.maps_kinematics  # the kernel recomputes stale maps (else Python)
+        if kinematics is not None:
+            kin_arrays = kinematics.arrays()
+            for n, array in enumerate(kin_arrays):
+                if not array.flags.c_contiguous:
+                    raise ValueError(f"the maps' kinematics array {n} is not contiguous")
+                addr[a.A_KIN + n] = array.ctypes.data
+            addr[a.A_NJOINTS] = kin_arrays[0].size
         self.addr = addr
         self._cycle: CycleArrays | None = None  # the cycle whose addresses addr holds
         self._ticks = 0  # its rows
@@ -279,9 +291,8 @@ class CompiledExecutor:
         S = self.S
         hands = [S[k.S_IMPEDANCE + 6 * n : k.S_IMPEDANCE + 6 * n + 6] for n in range(2)]
         maps = None
-        if S[k.S_MAPS_VALID]:
-            made = self._maps if self._maps is not None else self._maps_of_arrays()
-            maps = (self.M[k.M_Q : k.M_Q + self._nq].copy(), made)
+        if S[k.S_MAPS_VALID]:  # (the kernel may have recomputed them: read from M)
+            maps = (self.M[k.M_Q : k.M_Q + self._nq].copy(), self._maps_of_arrays())
         filtered = (float(S[k.S_FILTER]), float(S[k.S_FILTER + 1])) if S[k.S_FILTER + 2] else None
         self.executor.set_feedback_state(FeedbackState(
             com_offset=S[k.S_OFFSET : k.S_OFFSET + 2].copy(),
@@ -301,14 +312,13 @@ class CompiledExecutor:
         M[k.M_Q + nq :] = maps.com_jacobian.ravel()
         self.S[k.S_COM : k.S_COM + 2] = maps.com
         self.S[k.S_MAPS_VALID] = 1.0
-        self._maps = maps
 
     def _recompute_maps(self) -> None:
-        """The maps at ``q_target``: Pinocchio's Jacobians, then the algebra compiled."""
+        """The maps at ``q_target`` (a model whose kinematics do not compile: Pinocchio's
+        Jacobians, ``BalanceExecutor.maps_jacobians``), then the algebra compiled."""
         com, jcom, jacobians = self.executor.maps_jacobians(self.q_target)
         jcom = np.ascontiguousarray(jcom)  # Eigen's column-major: one signature compiled
         k.correction_maps(com, jcom, jacobians, self.ind, self.P, self.q_target, self.M, self.S)
-        self._maps = None  # made from M when asked (store)
 
     def _maps_of_arrays(self) -> CorrectionMaps:
         M, nq, nv = self.M, self._nq, self._nv

@@ -40,6 +40,7 @@ from wbmpc.core.geometry import FloatArray, Pose2D
 from wbmpc.core.model import RobotModelFile, load_model_file
 from wbmpc.core.robot import RobotModel
 from wbmpc.sim.grasp import GraspConfig, Grippers
+from wbmpc.sim.maps_kernels import MapsKinematics
 from wbmpc.sim.scene import Scene
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN, Sensors, Wrench, ZmpMeasurement
 from wbmpc.sim.stabilizer import (
@@ -170,6 +171,10 @@ class BalanceExecutor:
         self._arms = {s: list(robot.chain_v_indices[f"{s}_arm"]) for s in SIDES}
         self._sole_frame = {s: robot.frame_ids[f"{s}_sole"] for s in SIDES}
         self._hand_frame = {s: robot.frame_ids[f"{s}_hand"] for s in SIDES}
+        frames = (*(self._sole_frame[s] for s in SIDES), *(self._hand_frame[s] for s in SIDES))
+        #: The maps' kinematics compiled (None: the model's joints are not all x/y/z
+        #: revolutes, Pinocchio then); the compiled tick uses the same arrays and function.
+        self.maps_kinematics = MapsKinematics.of(robot.model, frames)
         self._cached: tuple[FloatArray, CorrectionMaps] | None = None
         self._com = np.zeros(2)  # CoM (x, y) of the last q_target, to first order
         self.hand_wrenches: dict[Side, Wrench] = {}  # measured at the start of the last tick
@@ -296,9 +301,13 @@ class BalanceExecutor:
         return maps
 
     def maps_jacobians(self, q_target: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """What the correction maps are made of, at ``q_target`` (Pinocchio): the CoM (3),
-        its Jacobian (3 x nv) and the world-aligned frame Jacobians (4, 6, nv) of the left
-        and right soles, then of the left and right hands."""
+        """What the correction maps are made of, at ``q_target``: the CoM (3), its
+        Jacobian (3 x nv) and the world-aligned frame Jacobians (4, 6, nv) of the left
+        and right soles, then of the left and right hands. Compiled
+        (:func:`~wbmpc.sim.maps_kernels.maps_kinematics`, as the compiled tick has them)
+        where :attr:`maps_kinematics` is, else Pinocchio's (the same to rounding)."""
+        if self.maps_kinematics is not None:
+            return self.maps_kinematics.at(q_target)
         model, pdata = self.robot.model, self._pdata
         # Pinocchio's documented side effect: jacobianCenterOfMass also computes every
         # joint's Jacobian (data.J, computeJointJacobians' result, the same numbers)

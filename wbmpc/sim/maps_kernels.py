@@ -1,5 +1,14 @@
-"""The correction maps' currency test of the compiled tick (numba): when Python must
-recompute them with Pinocchio.
+"""The correction maps of the compiled tick (numba): when they must be recomputed, and
+what they are made of.
+
+:func:`maps_kinematics` is what the maps are made of at ``q_target`` (``BalanceExecutor.
+maps_jacobians``): the CoM, its Jacobian and the soles' and hands' Jacobians in the world's
+axes at each frame (Pinocchio's ``LOCAL_WORLD_ALIGNED``), from the IK's compiled forward
+kinematics (:func:`~wbmpc.wholebody.fk_kernels.frame_kinematics`, Pinocchio's numbers to
+rounding). The world Jacobian's column of a joint is the twist ``(v_0, w)`` at the world's
+origin; at a frame's origin ``p`` it is ``(v_0 + w x p, w)``. The same function serves the
+Python reference and the kernel, which recomputes the maps itself when they are stale
+(:class:`MapsKinematics` holds its arrays).
 
 :func:`maps_current` is ``BalanceExecutor._maps``' test, with the free flyer's
 ``pin.difference`` written out (:func:`free_flyer_difference`): the maps hold while
@@ -14,9 +23,80 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 from numba import njit
 
+from wbmpc.core.geometry import FloatArray
 from wbmpc.sim.kernels import M_COM, M_Q, P_MAPS_TOLERANCE, S_COM, S_MAPS_VALID
+from wbmpc.wholebody.fk_kernels import KinematicTree, compiles, frame_kinematics
+
+#: The frames the maps read, in their order: the left and right soles, then hands.
+MAPS_FRAMES = 4
+
+
+class MapsKinematics:
+    """:func:`maps_kinematics`' arrays for one robot model: its :class:`~wbmpc.wholebody.
+    fk_kernels.KinematicTree` over the maps' frames and the work and result arrays, which
+    the compiled tick reads by address (they never move). :meth:`of` gives None for a
+    model the compiled kinematics do not take (the maps then come from Pinocchio)."""
+
+    def __init__(self, model: pin.Model, frame_ids: tuple[int, ...]):
+        if len(frame_ids) != MAPS_FRAMES:
+            raise ValueError(f"the maps read {MAPS_FRAMES} frames, got {len(frame_ids)}")
+        nv = model.nv
+        self.tree = KinematicTree.of(model, frame_ids)
+        self.support = np.zeros((MAPS_FRAMES, nv), dtype=np.bool_)
+        for f, fid in enumerate(frame_ids):
+            for joint in model.supports[model.frames[fid].parentJoint][1:]:
+                start = model.joints[joint].idx_v
+                self.support[f, start : start + model.joints[joint].nv] = True
+        self.o_m_i = np.empty((model.njoints, 4, 4))
+        self.world = np.zeros((6, nv))
+        self.poses = np.empty((MAPS_FRAMES, 4, 4))
+        self.local = np.empty((MAPS_FRAMES, 6, nv))
+        self.com = np.empty(3)
+        self.com_jacobian = np.empty((3, nv))
+        self.jacobians = np.empty((MAPS_FRAMES, 6, nv))
+
+    @classmethod
+    def of(cls, model: pin.Model, frame_ids: tuple[int, ...]) -> MapsKinematics | None:
+        return cls(model, frame_ids) if compiles(model) else None
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """:func:`maps_kinematics`' arguments after ``q``, in its order."""
+        return (*self.tree, self.support, self.o_m_i, self.world, self.poses, self.local,
+                self.com, self.com_jacobian, self.jacobians)  # fmt: skip
+
+    def at(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(CoM (3), its Jacobian (3, nv), the frames' Jacobians (4, 6, nv)) at ``q``
+        (copies: the arrays are overwritten by the next call, here or in the kernel)."""
+        maps_kinematics(np.ascontiguousarray(q, dtype=float), *self.arrays())
+        return self.com.copy(), self.com_jacobian.copy(), self.jacobians.copy()
+
+
+@njit(cache=True)
+def maps_kinematics(q, parents, types, axes, placements, idx_q, idx_v, masses, levers,
+                    frame_parents, frame_placements, support, o_m_i, world, poses, local, com,
+                    com_jacobian, jacobians):  # fmt: skip
+    """The CoM ``com`` (3), its Jacobian ``com_jacobian`` (3, nv) and the frames' Jacobians
+    in the world's axes ``jacobians`` (F, 6, nv) at ``q`` (module docstring); the others
+    are :func:`~wbmpc.wholebody.fk_kernels.frame_kinematics`' (``local``: its LOCAL ones)."""
+    frame_kinematics(q, parents, types, axes, placements, idx_q, idx_v, masses, levers,
+                     frame_parents, frame_placements, support, o_m_i, world, poses, local, com,
+                     com_jacobian)  # fmt: skip
+    nv = world.shape[1]
+    for f in range(poses.shape[0]):
+        px, py, pz = poses[f, 0, 3], poses[f, 1, 3], poses[f, 2, 3]
+        for c in range(nv):
+            if not support[f, c]:
+                for r in range(6):
+                    jacobians[f, r, c] = 0.0
+                continue
+            wx, wy, wz = world[3, c], world[4, c], world[5, c]
+            jacobians[f, 0, c] = world[0, c] + (wy * pz - wz * py)
+            jacobians[f, 1, c] = world[1, c] + (wz * px - wx * pz)
+            jacobians[f, 2, c] = world[2, c] + (wx * py - wy * px)
+            jacobians[f, 3, c], jacobians[f, 4, c], jacobians[f, 5, c] = wx, wy, wz
 
 
 @njit(cache=True, no_cpython_wrapper=True)

@@ -3,8 +3,9 @@
 The tick of :meth:`~wbmpc.sim.executor.BalanceExecutor.tick` as the runner drives it
 (``loop.runner.Runner``: the plan moved by the feet drift, the measured ZMP's margin
 in the support polygon, the soles' own margins), built from :mod:`wbmpc.sim.kernels`;
-the correction maps' test (:mod:`wbmpc.sim.maps_kernels`) decides when Python must
-recompute them with Pinocchio. The array layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
+the correction maps' test and their kinematics (:mod:`wbmpc.sim.maps_kernels`): stale
+maps are recomputed here where the model's kinematics compile (``A_KIN``), else by
+Python. The array layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ from wbmpc.sim.kernels import (
     TARGETS_ONLY,
     TARGETS_READY,
     UPDATE_DRIFT,
+    correction_maps,
     drifted_configuration,
     feet_drift,
     filter_zmp,
@@ -99,7 +101,7 @@ from wbmpc.sim.kernels import (
     wrap_angle,
     zmp_of_soles,
 )
-from wbmpc.sim.maps_kernels import maps_current, times_matrix
+from wbmpc.sim.maps_kernels import MAPS_FRAMES, maps_current, maps_kinematics, times_matrix
 from wbmpc.sim.raw_memory import call_mujoco, pointer, word
 from wbmpc.sim.support import MAX_CONTACTS, hull_margin, loaded_soles, sole_zmp
 
@@ -151,7 +153,10 @@ A_MEASURED = 29  # the cycle's per-tick measures (ticks x T_SIZE)
 A_DATA, A_LAYOUT = 30, 31
 # MuJoCo called here (SUBTREE_VEL, STEP): the functions', mjModel's, mjData's addresses, substeps
 A_MJ_STEP, A_MJ_SUBTREE, A_MODEL, A_MJDATA, A_SUBSTEPS = 39, 40, 41, 42, 43
-A_SIZE = 44
+# the maps' kinematics (MapsKinematics.arrays(): 18 addresses, then the joints' count; 0 at
+# A_KIN: stale maps are Python's to recompute)
+A_KIN, A_NJOINTS = 44, 62
+A_SIZE = 63
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -186,6 +191,13 @@ def one_tick(flags, hands, i, addr):
         call_mujoco(addr[A_MJ_SUBTREE], addr[A_MODEL], addr[A_MJDATA])
     code = tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata, site_xpos,
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
+    if code == MAPS_STALE and addr[A_KIN] != 0:  # as CompiledExecutor.tick: recompute, go on
+        _recompute_maps(addr, qt, M, S, P, ind)
+        if flags & TARGETS_ONLY:
+            return TARGETS_READY
+        code = tick_arrays(EXECUTE_ONLY, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata,
+                           site_xpos, site_xmat, subtree_com, subtree_linvel, ctrl,
+                           rec)  # fmt: skip
     if code != DONE:
         return code
     rec[O_REAL_MARGIN] = np.nan
@@ -201,6 +213,38 @@ def one_tick(flags, hands, i, addr):
         for _ in range(addr[A_SUBSTEPS]):
             call_mujoco(addr[A_MJ_STEP], addr[A_MODEL], addr[A_MJDATA])
     return DONE
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _recompute_maps(addr, qt, M, S, P, ind):
+    """The correction maps at ``qt`` into ``M`` (:meth:`~wbmpc.sim.compiled.
+    CompiledExecutor.tick`'s recompute, here): :func:`~wbmpc.sim.maps_kernels.
+    maps_kinematics` on the arrays at ``A_KIN``, then :func:`~wbmpc.sim.kernels.
+    correction_maps`."""
+    nj, nv, f, b = addr[A_NJOINTS], qt.size - 1, MAPS_FRAMES, A_KIN
+    ints, floats = np.int64, np.float64
+    parents = carray(pointer(addr[b]), (nj,), ints)
+    kinds = carray(pointer(addr[b + 1]), (nj,), ints)
+    axes = carray(pointer(addr[b + 2]), (nj,), ints)
+    placements = carray(pointer(addr[b + 3]), (nj, 4, 4), floats)
+    idx_q = carray(pointer(addr[b + 4]), (nj,), ints)
+    idx_v = carray(pointer(addr[b + 5]), (nj,), ints)
+    masses = carray(pointer(addr[b + 6]), (nj,), floats)
+    levers = carray(pointer(addr[b + 7]), (nj, 3), floats)
+    frame_parents = carray(pointer(addr[b + 8]), (f,), ints)
+    frame_placements = carray(pointer(addr[b + 9]), (f, 4, 4), floats)
+    support = carray(pointer(addr[b + 10]), (f, nv), np.bool_)
+    o_m_i = carray(pointer(addr[b + 11]), (nj, 4, 4), floats)
+    world = carray(pointer(addr[b + 12]), (6, nv), floats)
+    poses = carray(pointer(addr[b + 13]), (f, 4, 4), floats)
+    local = carray(pointer(addr[b + 14]), (f, 6, nv), floats)
+    com = carray(pointer(addr[b + 15]), (3,), floats)
+    com_jacobian = carray(pointer(addr[b + 16]), (3, nv), floats)
+    jacobians = carray(pointer(addr[b + 17]), (f, 6, nv), floats)
+    maps_kinematics(qt, parents, kinds, axes, placements, idx_q, idx_v, masses, levers,
+                    frame_parents, frame_placements, support, o_m_i, world, poses, local, com,
+                    com_jacobian, jacobians)  # fmt: skip
+    correction_maps(com, com_jacobian, jacobians, ind, P, qt, M, S)
 
 
 @njit(cache=True, no_cpython_wrapper=True)
