@@ -108,3 +108,37 @@ def test_a_landing_sole_or_a_closed_window_is_left_to_python() -> None:
     window[gk.W_OPEN] = 1.0  # and at the window's end
     assert not quiet_check(0.5, 0, reading + 1.0, *args, window, air_sum, air_n, *rest)
     assert air_n[0] == 4.0 and window[gk.W_N] == 2.0  # untouched
+
+
+def test_a_free_hand_at_rest_is_left_to_python_one_that_moves_is_not() -> None:
+    """An open gripper's wrist zero is learnt at rest (``BiasDetector._wrist_check``): with
+    its arm's joints and the base under ``REST_SPEED`` the check is Python's; with any of
+    them as fast (or NaN: not at rest, as in Python) the check is done compiled."""
+    lay, par, site_xpos, site_xmat = _scene()
+    lay[gk.L_GRASPED] = 0
+    lay[gk.L_OPEN : gk.L_OPEN + 2] = (0, 1)  # the right hand open
+    arm = gk.L_ARM + gk.MAX_ARM
+    lay[gk.L_ARM : gk.L_ARM + 2 * gk.MAX_ARM] = -1
+    lay[arm : arm + 3] = (9, 10, 11)  # its arm's qvel indices
+    par[gk.P_REST_SPEED] = 0.02
+    arrays = JamDetector(25, CHECK, LIMIT, TABLE).arrays()
+    reading = np.arange(24.0)
+    reading[2] = reading[8] = -500.0
+    window = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    qvel = np.zeros(14)
+    qvel[12] = 1.0  # not an arm joint of the right hand's: at rest still
+
+    def check(t):
+        sampled, same = np.zeros(24), np.zeros(4)
+        args = (site_xpos, site_xmat, qvel, lay, par, sampled, same, window)
+        return quiet_check(t, 0, reading, *args, np.zeros((2, 6)), np.zeros(2), *arrays,
+                           np.zeros((1, 2)))  # fmt: skip
+
+    assert not check(0.1)  # at rest: Python's
+    assert window[gk.W_N] == 1.0  # untouched
+    for moving, speed in ((10, 0.02), (3, -0.05), (11, np.nan)):
+        qvel[moving] = speed
+        assert check(0.1), moving
+        qvel[moving] = 0.0
+    lay[gk.L_OPEN + 1] = 0  # closed: its rest is no matter
+    assert check(0.2)

@@ -178,3 +178,19 @@ def test_an_observer_that_says_when_it_acts_gets_its_ticks_in_runs(tmp_path, mon
     assert len(frames["single"].frames) > 150  # 60 Hz over 3 s
     assert frames["compiled"].calls < 0.6 * frames["single"].calls  # quiet ticks skip it
     assert sum(q for _, q in runs) > 0.5 * 3.0 / 0.002
+
+
+@pytest.mark.slow  # two 6 s walks
+def test_a_walk_with_free_hands_runs_past_the_checks_to_the_bit(tmp_path, monkeypatch):
+    """A walk with both grippers open: the free wrists' zero is learnt only at rest, so the
+    checks of hands that move are done compiled (runs past them), the same trace."""
+    assert CHECKED_KERNEL.wait()
+    runs = _runs_counted(monkeypatch)
+    for tick in ("single", "compiled"):
+        settings = RunSettings(duration=6.0, progress=False, tick=tick, planner="inline")
+        path = problems_dir() / "scenarios" / "walk.toml"
+        run_closed_loop(path, tmp_path / tick, settings=settings, report=False)
+    assert_same_trace(tmp_path / "single" / "trace", tmp_path / "compiled" / "trace", 0.0)
+    quiet = sum(q for _, q in runs)
+    past = sum(q for _, q in runs if q > CHECK_TICKS)
+    assert quiet > 0.6 * 6.0 / 0.002 and past > 0.4 * quiet

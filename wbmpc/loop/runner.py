@@ -69,7 +69,7 @@ from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.run_kernel import CHECKED_KERNEL
 from wbmpc.sim.support import RealSupport
-from wbmpc.sim.tick_runs import CheckRun, TickRuns, check_times
+from wbmpc.sim.tick_runs import TickRuns, check_times
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
@@ -416,8 +416,7 @@ class Runner:
         if self._checking:  # the guard's checks in the run too (RunGuard.checks_compiled)
             if self._check_times is None:  # each row's check time, made once a cycle
                 self._check_times = check_times(samples.times, loop.executor.config.control_period)
-            checking = CheckRun(g.ticks_done, g.ticks_in_cycle, grasped, g.planned_velocity,
-                                self._check_times, g.hands_held())  # fmt: skip
+            checking = g.check_run(grasped, self._check_times)
         runs.run(hands, i, count, self.ticks, samples.compiled, checking)
         quiet = self.compiled.quiet
         if not quiet:

@@ -154,19 +154,33 @@ class BiasDetector:
         lay[gk.L_WRIST_SITE : gk.L_WRIST_SITE + 2] = self._wrist_sites
         lay[gk.L_WRIST_FORCE : gk.L_WRIST_FORCE + 6] = self._wrist_force
         lay[gk.L_ROOT] = self._root
+        for k, side in enumerate(SIDES):
+            arm = self._arm[side]
+            if arm.size > gk.MAX_ARM:
+                raise ValueError(f"{side} arm: {arm.size} joints, the compiled check takes "
+                                 f"{gk.MAX_ARM}")  # fmt: skip
+            at = gk.L_ARM + gk.MAX_ARM * k
+            lay[at : at + gk.MAX_ARM] = -1
+            lay[at : at + arm.size] = arm
+        par[gk.P_REST_SPEED] = REST_SPEED
         par[gk.P_HALF_WEIGHT], par[gk.P_WEIGHT] = 0.5 * self.weight, self.weight
         par[gk.P_HANDS_WZ], par[gk.P_WINDOW_END] = self._hands_weight_z, BIAS_WINDOW - 1e-9
         par[gk.P_AIR] = AIR_HEIGHT
 
     def quiet_ready(self) -> bool:
-        """The compiled checks may run: the momentum window open, both hands closed with no
-        wrist zero being learnt (their checks then only keep the count at zero)."""
-        state = self.grasp.state
+        """The compiled checks may run: the momentum window open, no wrist zero being
+        learnt (a closed hand's check then keeps its count at zero, an open one's too while
+        it moves: ``guard_kernels.quiet_check`` leaves a free hand at rest to Python)."""
         return (
             bool(self._window[W_OPEN])
             and self.hands.quiet_ready()
-            and all(state[s] is not GraspState.OPEN and self._rest[s][1] == 0 for s in SIDES)
+            and all(self._rest[s][1] == 0 for s in SIDES)
         )
+
+    def hands_open(self) -> tuple[bool, bool]:
+        """Whether each gripper is open (its wrist's zero is learnt at rest; a run keeps it)."""
+        state = self.grasp.state
+        return tuple(state[s] is GraspState.OPEN for s in SIDES)
 
     def wrist_world(self) -> np.ndarray:
         """(2, 3): ``R F_s`` of the left and right wrist readings (world frame, N)."""

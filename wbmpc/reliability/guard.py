@@ -69,7 +69,7 @@ from wbmpc.reliability.sensors import (
 )
 from wbmpc.reliability.supervisor import Supervisor
 from wbmpc.sim import guard_kernels as gk
-from wbmpc.sim.tick_runs import TickRuns, mujoco_functions_of_hands
+from wbmpc.sim.tick_runs import CheckRun, TickRuns, mujoco_functions_of_hands
 
 STOP_AFTER = 4  # consecutive rejected plans before the command becomes a stop
 DETECTING = (Kind.SENSOR, Kind.INPUT, Kind.REJECTED)  # event kinds that say a fault was seen
@@ -299,9 +299,13 @@ class RunGuard:
             hands = self.bias.hands
             runs.hand_checks(*hands.layout(), hands.arrays(), functions)
 
-    def hands_held(self) -> tuple[bool, bool]:
-        """Whether each hand's grasp is closed, for the held wrists' check."""
-        return self.bias.hands.held()
+    def check_run(self, grasped: bool, times: np.ndarray) -> CheckRun:
+        """What a run of ticks that does this guard's checks needs (:class:`~wbmpc.sim.
+        tick_runs.CheckRun`): the counts, ``grasped`` (both hands hold the table), the
+        plan's table velocity, each row's check time ``times``, each grasp closed (the
+        held wrists' check) and each gripper open (the free wrists' rest test)."""
+        return CheckRun(self.ticks_done, self.ticks_in_cycle, grasped, self.planned_velocity,
+                        times, self.bias.hands.held(), self.bias.hands_open())  # fmt: skip
 
     @property
     def ticks_done(self) -> int:

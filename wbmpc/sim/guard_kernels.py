@@ -11,8 +11,8 @@ to Python untouched (:func:`quiet_check` returns False and changes nothing): the
 is then the run's pending one, and ``after_tick`` runs the whole check on it.
 
 A check is quiet when, with the run's preconditions (``RunGuard.checks_compiled``: no
-fault, no held or tared sensor, no jam, stall or force backstop counting, both grippers
-closed with no wrist zero to learn, the momentum window open)
+fault, no held or tared sensor, no jam, stall or force backstop counting, no wrist zero
+being learnt, the momentum window open)
 
 - no sensor's readings were identical for longer than ``FREEZE_TIME``;
 - the robot stands on its feet (soles' normal force over half its weight), its momentum
@@ -20,7 +20,9 @@ closed with no wrist zero to learn, the momentum window open)
 - with both hands holding the table and the plan moving it: the jam window's tests fail
   before its yield test, and the hands' net force is within the largest push or the
   table follows the plan (no backstop count starts). Without a grasp the jam detector
-  is at rest (its reset state, a precondition) and nothing is done.
+  is at rest (its reset state, a precondition) and nothing is done;
+- an open hand is not at rest (its arm's joints or the base as fast as ``REST_SPEED``:
+  ``BiasDetector``'s wrist zero has nothing to add; its count is 0, a precondition).
 
 SI units: s, m, N. The layouts: ``lay`` (int64) ``L_*``, ``par`` (float) ``P_*``.
 """
@@ -34,19 +36,24 @@ from numba import njit
 
 # lay: sole sites (2), the soles' z readings (2), their first readings (2), wrist sites (2),
 # the wrists' force readings (6), the robot's root body, the table's x, y in qvel (2),
-# grasped (1: both hands hold the table), moving (1: the plan gives a table velocity)
+# grasped (1: both hands hold the table), moving (1: the plan gives a table velocity); per
+# hand: open (1: its gripper open, its wrist's zero learnt at rest), its arm's qvel indices
+# (MAX_ARM, -1 past its count)
 L_SOLE_SITE, L_SOLE_Z, L_SOLE_READ, L_WRIST_SITE, L_WRIST_FORCE = 0, 2, 4, 6, 8
-L_ROOT, L_TABLE_V, L_GRASPED, L_MOVING = 14, 15, 17, 18
-L_SIZE = 19
+L_ROOT, L_TABLE_V, L_GRASPED, L_MOVING, L_OPEN = 14, 15, 17, 18, 19
+MAX_ARM = 8
+L_ARM = 21
+L_SIZE = L_ARM + 2 * MAX_ARM
 # par: the checks' period (s), the frozen limit (s, with its 1e-9), half the robot's
 # weight and the weight (N), the hands' weight along z (N), the momentum window's end
 # (s, with its -1e-9), the mass (kg), the air height (m); the jam window's period (s),
 # minimum travel (m), speed ratio, push and obstacle limits (N), the table's c (N s/m),
-# b (N) and mass (kg), the largest push (N)
+# b (N) and mass (kg), the largest push (N); the speed under which a free hand is at rest
+# (rad/s, m/s)
 P_SPAN, P_FREEZE, P_HALF_WEIGHT, P_WEIGHT, P_HANDS_WZ, P_WINDOW_END, P_AIR = range(7)
 P_JAM_PERIOD, P_MIN_TRAVEL, P_SPEED_RATIO, P_PUSH_LIMIT, P_OBSTACLE_LIMIT = range(7, 12)
-P_VISCOUS, P_COULOMB, P_TABLE_MASS, P_MAX_PUSH = range(12, 16)
-P_SIZE = 16
+P_VISCOUS, P_COULOMB, P_TABLE_MASS, P_MAX_PUSH, P_REST_SPEED = range(12, 17)
+P_SIZE = 17
 # the momentum window: open (1/0), start time, start v_z, sum of residuals, of |F_h,z|, n
 W_OPEN, W_T0, W_V0, W_SUM, W_FORCE, W_N = range(6)
 W_SIZE = 6
@@ -165,6 +172,21 @@ def _jam_quiet(par, buffer, sums, at, last, planned, measured, force, new_last) 
     return 1
 
 
+@njit(cache=True, no_cpython_wrapper=True)
+def _at_rest(qvel, arm, speed) -> bool:
+    """``BiasDetector._wrist_check``'s rest test: every arm joint (``arm``'s indices up to
+    a -1 or MAX_ARM) and the base's six velocities under ``speed`` (a NaN is not)."""
+    for j in range(MAX_ARM):
+        if arm[j] < 0:
+            break
+        if not abs(qvel[arm[j]]) < speed:
+            return False
+    for j in range(6):
+        if not abs(qvel[j]) < speed:
+            return False
+    return True
+
+
 @njit(cache=True)
 def quiet_check(t, row, reading, site_xpos, site_xmat, qvel, lay, par, sampled, same,
                 window, air_sum, air_n, buffer, history, sums, at, last,
@@ -189,6 +211,8 @@ def quiet_check(t, row, reading, site_xpos, site_xmat, qvel, lay, par, sampled, 
     for k in range(2):
         if not site_xpos[lay[L_SOLE_SITE + k], 2] > par[P_AIR] and air_n[k] != 0.0:
             return False  # a sole landed: its swing's mean is Python's to weigh
+        if lay[L_OPEN + k] != 0 and _at_rest(qvel, lay[L_ARM + MAX_ARM * k :], par[P_REST_SPEED]):
+            return False  # a free hand at rest: its wrist's zero is Python's to learn
     force = np.empty(2)
     measured = np.empty(2)
     code = 0

@@ -40,7 +40,8 @@ class CheckRun:
     before the run (``ticks``) and in the cycle (``in_cycle``), whether both hands hold
     the table, the plan's table velocity per tick of the cycle (None: no plan moves it)
     and each row's check time (s, the guard's rounding); ``held``: each hand's grasp
-    closed, for the held wrists' check (None: the guard has none)."""
+    closed, for the held wrists' check (None: the guard has none); ``open``: each gripper
+    open (a free hand's wrist zero is learnt at rest: such a check is Python's)."""
 
     ticks: int
     in_cycle: int
@@ -48,6 +49,7 @@ class CheckRun:
     planned: np.ndarray | None
     times: np.ndarray
     held: tuple[bool, bool] | None = None  # each grasp closed: the wrists' check (None: off)
+    open: tuple[bool, bool] = (False, False)
 
 
 class TickRuns:
@@ -223,6 +225,7 @@ class TickRuns:
             lay = self._checks[0]
             lay[gk.L_GRASPED] = int(checking.grasped)
             lay[gk.L_MOVING] = int(checking.planned is not None)
+            lay[gk.L_OPEN : gk.L_OPEN + 2] = checking.open
             addr[g + r.G_PLANNED], addr[g + r.G_PLANNED + 1] = planned.ctypes.data, planned.shape[0]
             addr[g + r.G_TIMES] = checking.times.ctypes.data
             addr[r.R_GUARD_TICKS], addr[r.R_IN_CYCLE] = checking.ticks, checking.in_cycle
