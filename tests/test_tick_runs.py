@@ -3,17 +3,24 @@ ticks' results to the bit (tick "compiled" against "single")."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
 from tests.trace_compare import assert_same_trace
+from wbmpc.core.robot import load_robot
 from wbmpc.loop.run import run_closed_loop
 from wbmpc.loop.runner import RUN_TICKS
 from wbmpc.loop.settings import RunSettings
 from wbmpc.reliability.sensors import CHECK_PHASE, CHECK_TICKS, ticks_to_check, ticks_to_phase
 from wbmpc.scenario.shipped import problems_dir
 from wbmpc.sim import run_kernel
+from wbmpc.sim.compiled import CompiledExecutor
+from wbmpc.sim.executor import BalanceExecutor, ExecutorConfig
+from wbmpc.sim.kernels import I_FLOOR
 from wbmpc.sim.run_kernel import CHECKED_KERNEL
+from wbmpc.sim.scene import build_scene
+from wbmpc.sim.support import RealSupport
 from wbmpc.sim.tick_runs import TickRuns
 
 
@@ -194,3 +201,30 @@ def test_a_walk_with_free_hands_runs_past_the_checks_to_the_bit(tmp_path, monkey
     quiet = sum(q for _, q in runs)
     past = sum(q for _, q in runs if q > CHECK_TICKS)
     assert quiet > 0.6 * 6.0 / 0.002 and past > 0.4 * quiet
+
+
+def test_the_runs_fall_check_reads_the_floor_as_the_sensors_do():
+    """``run_kernel.floor_touched`` on the raw contact array says what
+    ``Sensors.bodies_on_floor`` says: standing, nothing; the robot let down until its
+    knees and hands meet the floor, a fall; and ``TickRuns.fall_checks`` refuses what is
+    not a per-geom int64 table."""
+    scene, robot = build_scene(), load_robot("talos")
+    executor = BalanceExecutor(scene, robot, ExecutorConfig.from_model_file("talos"))
+    executor.reset()
+    compiled = CompiledExecutor(executor, (0.1, 0.12, 0.065), RealSupport(scene))
+    runs = TickRuns(compiled, ([0, 1, 2], [0, 1, 2], np.zeros(3)), 0.3, drift_every=5,
+                    force_every=5, force_phase=2, trace_every=5, rows=4)  # fmt: skip
+    off = executor.sensors.off_sole_geoms()
+    with pytest.raises(ValueError, match="int64"):
+        runs.fall_checks(25, 4, off.astype(np.int32))
+    runs.fall_checks(25, 4, off)
+    assert runs.checks_fall
+    d, m, floor = executor.data, scene.model, int(compiled.ind[I_FLOOR])
+    seen = []
+    for drop in (0.0, 0.35, 0.6):  # m: the base lowered, the legs as they stand
+        executor.reset()
+        d.qpos[2] -= drop
+        mujoco.mj_forward(m, d)
+        seen.append(bool(executor.sensors.bodies_on_floor(d)))
+        assert run_kernel.floor_touched(compiled.addr, floor, off) == seen[-1], drop
+    assert seen[0] is False and seen[-1] is True

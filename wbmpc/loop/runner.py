@@ -73,7 +73,7 @@ from wbmpc.sim.tick_runs import TickRuns, check_times
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
 FALL_CHECK_PHASE = 4  # on the 5th tick of 5 (0: the trace, 2: the force model, 3: the guard)
-RUN_TICKS = 24  # most quiet ticks of one compiled run (the full fall check ends one)
+RUN_TICKS = 74  # most quiet ticks of one compiled run (a 150 ms cycle's 75 ticks in one call)
 
 
 class Runner:
@@ -364,8 +364,7 @@ class Runner:
     def _start_compiled(self) -> CompiledExecutor:
         """The compiled ticks from the executor's state (after the settle's reference
         ticks), and their runs where the kernel can do a quiet tick's whole work."""
-        loop, ex = self.loop, self.loop.executor
-        foot = loop.constants.foot
+        loop, ex, foot = self.loop, self.loop.executor, self.loop.constants.foot
         compiled = CompiledExecutor(ex, (foot.front, foot.back, foot.half_width), self.support)
         compiled.load()
         compiled.set_drift(self.drift)
@@ -377,6 +376,7 @@ class Runner:
                                  force_phase=FORCE_SAMPLE_PHASE,
                                  trace_every=self.settings.trace_ticks, rows=RUN_TICKS)  # fmt: skip
             self.guard.register_checks(self.runs)  # the checks a run may do compiled
+            self.runs.fall_checks(FALL_CHECK_TICKS, FALL_CHECK_PHASE, ex.sensors.off_sole_geoms())
         return compiled
 
     def _run_length(self, plan, grasped: bool, hands: int, left: int) -> int:
@@ -389,7 +389,8 @@ class Runner:
                 or hands & (kernels.HELD_LEFT | kernels.HELD_RIGHT)
                 or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
             return 1
-        fall = ticks_to_phase(self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)
+        fall = left if self.runs.checks_fall else ticks_to_phase(
+            self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)  # fmt: skip
         self._checking = self.runs.hand_checks_ready and self.guard.checks_compiled()
         checks = RUN_TICKS + 1 if self._checking else self.guard.ticks_to_check()
         count = min(left, fall, checks, RUN_TICKS + 1)

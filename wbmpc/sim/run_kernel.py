@@ -38,6 +38,7 @@ from wbmpc.sim.hand_kernels import H_SIZE, hand_quiet
 from wbmpc.sim.kernels import (
     DONE,
     GRASP_SHIFT,
+    I_FLOOR,
     O_FORCE,
     O_GRASP,
     O_MARGIN,
@@ -49,10 +50,13 @@ from wbmpc.sim.kernels import (
     S_SIZE,
     UPDATE_DRIFT,
 )
-from wbmpc.sim.raw_memory import call_int64, pointer
+from wbmpc.sim.raw_memory import call_int64, pointer, word
 from wbmpc.sim.sensing import clean_readings, object_wrench_of
 from wbmpc.sim.tick_kernel import (
     A_CTRL,
+    A_DATA,
+    A_IND,
+    A_LAYOUT,
     A_NBODY,
     A_NSITE,
     A_QPOS,
@@ -99,7 +103,11 @@ G_HAND, G_H_STATE, G_H_WIN, G_H_QVEL, G_H_LINVEL, G_H_LAY, G_H_PAR, G_H_MUJOCO =
     20, 21, 22, 25, 26, 27, 29, 30)  # fmt: skip
 G_H_BIAS, G_H_PASSIVE, G_H_ACTUATOR, G_H_MQDD, G_H_JACP, G_H_JACR = 31, 32, 33, 35, 36, 37
 G_SIZE = 38
-R_SIZE = R_G + G_SIZE
+# the full fall check compiled: every R_FALL_EVERY ticks of the runner's count (0: none,
+# the runs end there) at R_FALL_PHASE; per geom 1 where it is a body's off the soles
+# (int64: address, size)
+R_FALL_EVERY, R_FALL_PHASE, R_FALL_GEOMS = R_G + G_SIZE, R_G + G_SIZE + 1, R_G + G_SIZE + 2
+R_SIZE = R_G + G_SIZE + 4
 
 RF_FALL, RF_ORIGIN = 0, 1  # floats: the fall height (m), the table's qpos origin (x, y)
 RF_SIZE = 3
@@ -142,6 +150,9 @@ def tick_kernel(flags, hands, i, addr):
     every, phase = addr[R_CHECK_EVERY], addr[R_CHECK_PHASE]
     left, right = (hands >> GRASP_SHIFT) & 7, (hands >> (GRASP_SHIFT + 3)) & 7
     counter, drift_every = addr[R_COUNTER], addr[R_DRIFT_EVERY]
+    fall_every = addr[R_FALL_EVERY] if addr[A_DATA] != 0 else 0  # contacts read: see arena
+    floor = carray(pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)[I_FLOOR]
+    off_soles = carray(pointer(addr[R_FALL_GEOMS]), (addr[R_FALL_GEOMS + 1],), np.int64)
     last = i + count - 1
     for j in range(i, last + 1):
         f = flags | (UPDATE_DRIFT if counter % drift_every == 0 else 0)
@@ -158,6 +169,12 @@ def tick_kernel(flags, hands, i, addr):
             checks and call_int64(check, j, addr[R_SELF], addr[R_IN_CYCLE] + done) != 0
         ):
             return code  # the check is Python's (tared: the run's preconditions exclude it)
+        if (
+            fall_every > 0
+            and (counter + 1) % fall_every == addr[R_FALL_PHASE]
+            and floor_touched(addr, floor, off_soles)
+        ):
+            return code  # a body off the soles on the floor: Python's fall check records it
         for k in range(n_sense):
             s_out[k] = scratch[k]
         counter += 1
@@ -167,6 +184,26 @@ def tick_kernel(flags, hands, i, addr):
         if counter % addr[R_TRACE_EVERY] == 0:
             _trace_row(j, addr, rec, S, qpos)
     return DONE
+
+
+@njit(cache=True)
+def floor_touched(addr, floor, off_soles) -> bool:
+    """``Sensors.bodies_on_floor`` not empty: a MuJoCo contact of the ``floor`` geom with
+    a geom whose ``off_soles`` is 1, read from the raw ``mjContact`` array (``A_DATA``,
+    ``A_LAYOUT``: :mod:`wbmpc.sim.arena`)."""
+    base, lay = addr[A_DATA], A_LAYOUT
+    ncon = word(base + addr[lay], np.int32)
+    if ncon <= 0:
+        return False
+    stride, geom = addr[lay + 4], addr[lay + 6]
+    ints = carray(pointer(word(base + addr[lay + 2], np.int64)), (ncon * stride // 4,), np.int32)
+    for c in range(ncon):
+        g = (c * stride + geom) // 4
+        g1, g2 = ints[g], ints[g + 1]
+        other = g2 if g1 == floor else (g1 if g2 == floor else -1)
+        if other >= 0 and off_soles[other] != 0:
+            return True
+    return False
 
 
 def _check_at(j, address, in_cycle):

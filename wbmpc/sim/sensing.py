@@ -237,6 +237,11 @@ class Sensors:
             return np.full(2, np.nan)
         return np.array([-torque[1] / force[2], torque[0] / force[2]])
 
+    def off_sole_geoms(self) -> np.ndarray:
+        """Per geom (int64), 1 where its body is not a sole's: on the floor, a fall (the
+        compiled fall check's table, ``wbmpc.sim.run_kernel``)."""
+        return self._off_soles[self.scene.model.geom_bodyid].astype(np.int64)
+
     def bodies_on_floor(self, data: mujoco.MjData) -> list[str]:
         """Names of the bodies other than the soles that touch the floor (a fall when not empty)."""
         m, floor = self.scene.model, self.scene.floor_geom

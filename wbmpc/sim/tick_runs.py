@@ -97,6 +97,7 @@ class TickRuns:
         self._hand: tuple = ()  # the held wrists' check arrays (hand_checks)
         self._no_plan = np.zeros((1, 2))  # the planned table velocity without a plan's
         self._in_use: tuple = ()  # the check times and plan a checking run reads
+        self._off_soles = np.zeros(0, dtype=np.int64)  # the fall check's geoms (fall_checks)
         addr[r.R_CHECK_EVERY], addr[r.R_CHECK_PHASE] = 1, -1  # no check tick till checks
 
     def checks(self, every: int, phase: int, lay: np.ndarray, par: np.ndarray,
@@ -166,6 +167,28 @@ class TickRuns:
         addr[g + r.G_H_MQDD], addr[g + r.G_H_JACP] = mqdd.ctypes.data, jacp.ctypes.data
         addr[g + r.G_H_JACR] = jacr.ctypes.data
         self._hand = (hl, hp, *arrays)
+
+    def fall_checks(self, every: int, phase: int, off_soles: np.ndarray) -> None:
+        """The full fall check (a body other than the soles on the floor) at the runner's
+        count % ``every`` == ``phase``, done in the runs (:attr:`checks_fall`; the base's
+        height is checked every tick): ``off_soles`` (int64 per geom, 1 off the soles,
+        ``Sensors.off_sole_geoms``), kept referenced. Only where the kernel reads MuJoCo's
+        contacts (``CompiledExecutor.measures_support``); else the runs end there."""
+        if every < 1 or not 0 <= phase < every:
+            raise ValueError(f"a fall check every {every} ticks at {phase}")
+        if off_soles.dtype != np.int64 or off_soles.shape != (self.compiled.model.ngeom,):
+            raise ValueError(f"off_soles: expected ({self.compiled.model.ngeom},) int64")
+        if not self.compiled.measures_support:
+            return
+        addr, self._off_soles = self.compiled.addr, np.ascontiguousarray(off_soles)
+        addr[r.R_FALL_GEOMS], addr[r.R_FALL_GEOMS + 1] = self._off_soles.ctypes.data, off_soles.size
+        addr[r.R_FALL_PHASE], addr[r.R_FALL_EVERY] = phase, every
+
+    @property
+    def checks_fall(self) -> bool:
+        """:meth:`fall_checks` set: a run goes on past the full fall check where no body
+        but the soles touches the floor."""
+        return bool(self.compiled.addr[r.R_FALL_EVERY])
 
     @property
     def hand_checks_ready(self) -> bool:
