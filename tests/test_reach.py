@@ -145,3 +145,35 @@ def test_grasps_a_table_standing_off_from_where_the_plan_has_it(tmp_path, monkey
     # pose (planning.hands.GraspSettle) and pushed on: it ends nearer the plan's y = 0.
     assert -0.03 < s["object_final_pose"][1] < 0.05
     assert np.isfinite(s["object_path_rms_error_m"])
+
+
+def test_the_site_schedule_asks_the_plan_as_the_ticks_would(monkeypatch) -> None:
+    """``site_schedule``: each tick's site and weight, the plan asked at the first tick and
+    then every SITE_PERIOD (as ``tick_correction`` per tick), nothing kept until
+    ``keep_site``; a schedule after ``keep_site`` goes on from the kept tick."""
+    from wbmpc.sim import reach
+
+    asked: list[float] = []
+
+    def site(plan, t):
+        asked.append(t)
+        return int(t > 0.07), round(t, 3)
+
+    monkeypatch.setattr(reach, "grasp_site", site)
+    control, _ = _control()
+    plan = SimpleNamespace(obj=object())
+    times = 0.002 * np.arange(50)  # 0 to 0.098 s
+    sites, weights = np.zeros(50, np.int64), np.zeros(50)
+    caches = control.site_schedule(plan, times, sites, weights)
+    assert asked == pytest.approx([0.0, 0.05]) and len(caches) == 50
+    assert weights[:25].tolist() == [0.0] * 25 and weights[25:].tolist() == [0.05] * 25
+    assert sites.tolist() == [0] * 50  # the site of each asking time, kept between
+    asked.clear()
+    control.site_schedule(plan, times[:1], sites, weights)
+    assert asked == [0.0]  # nothing kept: the first tick asks again
+    control.keep_site(caches[30])
+    asked.clear()
+    control.site_schedule(plan, times[31:] + 0.011, sites, weights)  # 0.073 to 0.109 s
+    assert asked == pytest.approx([0.101])  # 0.05 s after the kept asking time
+    control.site_schedule(SimpleNamespace(obj=object()), times[31:], sites, weights)
+    assert asked[1:] == pytest.approx([0.062])  # another plan: asked anew

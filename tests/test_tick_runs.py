@@ -24,14 +24,17 @@ from wbmpc.sim.support import RealSupport
 from wbmpc.sim.tick_runs import TickRuns
 
 
-def _runs_counted(monkeypatch) -> list[tuple[int, int]]:
-    """(ticks asked, quiet ticks done) of every run, recorded."""
+def _runs_counted(monkeypatch, reaching: list[int] | None = None) -> list[tuple[int, int]]:
+    """(ticks asked, quiet ticks done) of every run, recorded; the quiet ticks of each
+    reaching run into ``reaching``."""
     runs: list[tuple[int, int]] = []
     run = TickRuns.run
 
-    def counted(self, hands, i, count, counter, cycle, checking=None):
-        executed = run(self, hands, i, count, counter, cycle, checking)
+    def counted(self, hands, i, count, counter, cycle, checking=None, reach=None):
+        executed = run(self, hands, i, count, counter, cycle, checking, reach)
         runs.append((count, self.compiled.quiet))
+        if reach is not None and reaching is not None:
+            reaching.append(self.compiled.quiet)
         return executed
 
     monkeypatch.setattr(TickRuns, "run", counted)
@@ -66,14 +69,18 @@ def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
 
 @pytest.mark.slow  # two 8 s G1 regrasps: releases, reaches, welds engaging in the cycles
 def test_runs_stop_where_the_grippers_change_and_give_the_same_regrasp(tmp_path, monkeypatch):
+    """The G1's regrasp: runs against single ticks to the bit; the runs stop where a gripper
+    changes, and the free hands' reaches (``reach_kernels``) run in runs."""
     assert CHECKED_KERNEL.wait()
-    runs = _runs_counted(monkeypatch)
+    reaching: list[int] = []
+    runs = _runs_counted(monkeypatch, reaching)
     for tick in ("single", "compiled"):
         settings = RunSettings(duration=8.0, progress=False, tick=tick, planner="inline")
         path = problems_dir() / "scenarios" / "g1_regrasp.toml"
         run_closed_loop(path, tmp_path / tick, settings=settings, report=False)
     assert_same_trace(tmp_path / "single" / "trace", tmp_path / "compiled" / "trace", 0.0)
     assert any(q < count - 1 for count, q in runs)  # stopped early at some tick
+    assert sum(reaching) > 0.1 * 8.0 / 0.002  # the free hands' reaches ran in runs too
 
 
 def test_the_guard_counts_ticks_to_its_next_check():

@@ -122,8 +122,9 @@ class ClosedLoop:
         self._table_origin = np.array(self.scene.table.initial_pose, dtype=float)
         self.time_offset = 0.0  # simulated time at plan time 0 (after the settle)
         self.grasp_control = GraspControl(
-            self.robot, self.scene, self.executor.grasp, self.executor.data
-        )
+            self.robot, self.scene, self.executor.grasp, self.executor.data,
+            self.executor.maps_kinematics,
+        )  # fmt: skip
         feedback = settings.table_feedback
         if feedback is None:  # a scenario's own script was written against the plan's table
             feedback = not isinstance(source, ScriptSource)

@@ -24,11 +24,11 @@ force model's measurements (read at their tick, fed to the model after the segme
 nothing reads the model within one) and, when no observer reads samples live, the
 trace samples (MjData's ``qpos``, ``qvel``, ``ctrl`` copied at their tick, written
 after the segment): the same values, and the same order, as the Python tick's.
-Where nothing needs Python between ticks (no fault, no held reading, not reaching, no
-observer per sample, and per tick only those that say when they next act: ``tick_due``),
-the ticks up to the guard's next check run several to one compiled call
-(:class:`~wbmpc.sim.tick_runs.TickRuns`; ``RunSettings.tick`` "single" runs them one a
-call, the same results to the bit); each tick of a run is timed as the run's mean.
+Where nothing needs Python between ticks (no fault, no held reading, no observer per
+sample, and per tick only those that say when they next act: ``tick_due``), the ticks of
+a segment run several to one compiled call (:class:`~wbmpc.sim.tick_runs.TickRuns`, free
+hands' reaches too; ``RunSettings.tick`` "single": one a call, the same results to the
+bit); each tick of a run is timed as the run's mean.
 SI units: m, s, rad, N.
 """
 
@@ -131,6 +131,7 @@ class Runner:
         self._elapsed = np.zeros(0)  # s: the wall time of each tick of a segment
         self._grasped = False  # both hands hold the object (the segment's ticks keep it)
         self._forces: list[tuple] = []  # and its force measurements (ClosedLoop.read_force)
+        self._sites = (np.zeros(RUN_TICKS + 1, np.int64), np.zeros(RUN_TICKS + 1))  # a reach's
         if settings.tick in COMPILED_TICKS:  # its machine code loaded (or compiled) up front
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
@@ -377,17 +378,19 @@ class Runner:
                                  trace_every=self.settings.trace_ticks, rows=RUN_TICKS)  # fmt: skip
             self.guard.register_checks(self.runs)  # the checks a run may do compiled
             self.runs.fall_checks(FALL_CHECK_TICKS, FALL_CHECK_PHASE, ex.sensors.off_sole_geoms())
+            self.runs.reaching(loop.grasp_control.handle_ids())
         return compiled
 
     def _run_length(self, plan, grasped: bool, hands: int, left: int) -> int:
         """How many of the next ``left`` ticks one compiled call may run: 1 unless they
-        are quiet (no fault, no held reading, not reaching, no observer per sample, and
+        are quiet (no fault, no held reading, no observer per sample, and
         the observers per tick all saying when they next act: ``tick_due``), else up to
         the next tick Python must see: the guard's check, the full fall check, an
         observer's due tick (:mod:`wbmpc.sim.run_kernel` stops earlier at any other)."""
         if (self.runs is None or left < 2 or self.sampler.live
                 or hands & (kernels.HELD_LEFT | kernels.HELD_RIGHT)
-                or (plan.obj is not None and not grasped) or not self.guard.quiet()):  # fmt: skip
+                or (plan.obj is not None and not grasped and not self.runs.reaches)
+                or not self.guard.quiet()):  # fmt: skip
             return 1
         fall = left if self.runs.checks_fall else ticks_to_phase(
             self.ticks, FALL_CHECK_TICKS, FALL_CHECK_PHASE)  # fmt: skip
@@ -418,8 +421,13 @@ class Runner:
             if self._check_times is None:  # each row's check time, made once a cycle
                 self._check_times = check_times(samples.times, loop.executor.config.control_period)
             checking = g.check_run(grasped, self._check_times)
-        runs.run(hands, i, count, self.ticks, samples.compiled, checking)
+        reach = self._sites if state.plan.obj is not None and not grasped else None
+        caches = None if reach is None else loop.grasp_control.site_schedule(  # free hands
+            state.plan, samples.times[i : i + count], *reach)  # aimed: reach_kernels  # fmt: skip
+        runs.run(hands, i, count, self.ticks, samples.compiled, checking, reach)
         quiet = self.compiled.quiet
+        if caches is not None:  # the site cache of the last tick done (the pending one)
+            loop.grasp_control.keep_site(caches[quiet])
         if not quiet:
             return 0
         self.ticks += quiet

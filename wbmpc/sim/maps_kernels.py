@@ -28,7 +28,7 @@ from numba import njit
 
 from wbmpc.core.geometry import FloatArray
 from wbmpc.sim.kernels import M_COM, M_Q, P_MAPS_TOLERANCE, S_COM, S_MAPS_VALID
-from wbmpc.wholebody.fk_kernels import KinematicTree, compiles, frame_kinematics
+from wbmpc.wholebody.fk_kernels import KinematicTree, compiles, frame_kinematics, frame_poses
 
 #: The frames the maps read, in their order: the left and right soles, then hands.
 MAPS_FRAMES = 4
@@ -73,6 +73,19 @@ class MapsKinematics:
         maps_kinematics(np.ascontiguousarray(q, dtype=float), *self.arrays())
         return self.com.copy(), self.com_jacobian.copy(), self.jacobians.copy()
 
+    def pose_arrays(self) -> tuple[np.ndarray, ...]:
+        """:func:`hand_residuals`' arguments after ``q`` up to the handles, in its order."""
+        t = self.tree
+        return (t.parents, t.types, t.axes, t.placements, t.idx_q, t.frame_parents,
+                t.frame_placements, self.o_m_i, self.poses)  # fmt: skip
+
+    def hand_residuals(self, q: FloatArray, handles: FloatArray, weight: float) -> FloatArray:
+        """(2, 3) :func:`hand_residuals` at ``q`` (a new array)."""
+        out = np.empty((2, 3))
+        hand_residuals(np.ascontiguousarray(q, dtype=float), *self.pose_arrays(),
+                       np.ascontiguousarray(handles, dtype=float), float(weight), out)  # fmt: skip
+        return out
+
 
 @njit(cache=True)
 def maps_kinematics(q, parents, types, axes, placements, idx_q, idx_v, masses, levers,
@@ -97,6 +110,25 @@ def maps_kinematics(q, parents, types, axes, placements, idx_q, idx_v, masses, l
             jacobians[f, 1, c] = world[1, c] + (wz * px - wx * pz)
             jacobians[f, 2, c] = world[2, c] + (wx * py - wy * px)
             jacobians[f, 3, c], jacobians[f, 4, c], jacobians[f, 5, c] = wx, wy, wz
+
+
+@njit(cache=True)
+def hand_residuals(q, parents, types, axes, placements, idx_q, frame_parents, frame_placements,
+                   o_m_i, poses, handles, weight, out):  # fmt: skip
+    """The reach's residual for Eq. 9 (``GraspControl.tick_correction``): ``out[s] = w (h_s
+    - p_s)`` for the left and right hands (``s`` = 0, 1: the maps' frames 2 and 3), ``p_s``
+    the hand's position at ``q`` (:func:`~wbmpc.wholebody.fk_kernels.frame_poses`), ``h_s``
+    the real handle (``handles`` (2, 3), m) and ``w`` the aim weight; zeros at ``w`` = 0."""
+    if weight == 0.0:
+        for s in range(2):
+            for k in range(3):
+                out[s, k] = 0.0
+        return
+    frame_poses(q, parents, types, axes, placements, idx_q, frame_parents, frame_placements,
+                o_m_i, poses)  # fmt: skip
+    for s in range(2):
+        for k in range(3):
+            out[s, k] = weight * (handles[s, k] - poses[2 + s, k, 3])
 
 
 @njit(cache=True, no_cpython_wrapper=True)

@@ -43,11 +43,20 @@ from wbmpc.object_layer.commands import Mode, TeleopCommand
 from wbmpc.object_layer.handles import grasp_site
 from wbmpc.object_layer.plan import ObjectPlan
 from wbmpc.sim.grasp import GraspState
+from wbmpc.sim.maps_kernels import MapsKinematics
 from wbmpc.sim.table import handle_body
 
 MAX_RETRIES = 4  # closing attempts after a miss, per grasp
 SITE_PERIOD = 0.05  # s: how often the executor re-evaluates the nearest site and its weight
 RETRY_WAIT = 1.0  # s: a retry closes anyway after this long, even if the hands are not back
+
+
+def _site_at(cached: tuple | None, plan: ObjectPlan, t: float) -> tuple:
+    """The site cache ``(plan, time, (site, weight))`` at ``t``: kept while it is of
+    ``plan`` and under ``SITE_PERIOD`` old, else :func:`grasp_site` anew."""
+    if cached is None or cached[0] is not plan or not 0.0 <= t - cached[1] < SITE_PERIOD:
+        return (plan, t, grasp_site(plan, t))
+    return cached
 
 
 class GraspControl:
@@ -58,12 +67,16 @@ class GraspControl:
         scene: the MuJoCo scene (the handles' bodies).
         grippers: the executor's :class:`~wbmpc.sim.grasp.Grippers`.
         data: the simulation's data (None in tests without one).
+        kinematics: the executor's compiled kinematics (``BalanceExecutor.
+            maps_kinematics``): the residual's hand positions from them, as the compiled
+            ticks' (:mod:`wbmpc.sim.reach_kernels`) have them; None: Pinocchio's.
 
     ``grasps`` and ``missed_grasps`` count what :meth:`count` saw.
     """
 
-    def __init__(self, robot, scene, grippers, data):
+    def __init__(self, robot, scene, grippers, data, kinematics: MapsKinematics | None = None):
         self.scene, self.grippers, self.data = scene, grippers, data
+        self.kinematics = kinematics
         self.drift = Pose2D(0.0, 0.0, 0.0)  # the feet's drift D (set by the run loop)
         self._model = robot.model
         self._pdata = robot.model.createData()
@@ -113,13 +126,13 @@ class GraspControl:
         re-evaluated every ``SITE_PERIOD``); None without an object or while grasped."""
         if plan.obj is None or self.grasped():
             return None
-        cached = self._site_cache
-        if cached is None or cached[0] is not plan or not 0.0 <= t - cached[1] < SITE_PERIOD:
-            self._site_cache = cached = (plan, t, grasp_site(plan, t))
-        found = cached[2]
-        site, weight = found
+        self._site_cache = cached = _site_at(self._site_cache, plan, t)
+        site, weight = cached[2]
         if weight == 0.0:
             return {s: np.zeros(3) for s in SIDES}
+        if self.kinematics is not None:
+            out = self.kinematics.hand_residuals(q_target, self.real_handles(site), weight)
+            return {side: out[i] for i, side in enumerate(SIDES)}
         model, data = self._model, self._pdata
         pin.forwardKinematics(model, data, q_target)
         real = self.real_handles(site)
@@ -128,6 +141,30 @@ class GraspControl:
             hand = pin.updateFramePlacement(model, data, self._hand_frames[side]).translation
             out[side] = weight * (real[i] - hand)
         return out
+
+    def site_schedule(self, plan: ObjectPlan, times: np.ndarray, sites: np.ndarray,
+                      weights: np.ndarray) -> list[tuple]:  # fmt: skip
+        """The site and weight :meth:`tick_correction` would use at each of ``times`` (into
+        ``sites``, ``weights``), asked in that order, without keeping them: returns the
+        site cache after each, one of which :meth:`keep_site` keeps (the compiled ticks
+        take the schedule; the cache then goes on from the last tick they did)."""
+        caches, cached = [], self._site_cache
+        for n, t in enumerate(times):
+            cached = _site_at(cached, plan, float(t))
+            sites[n], weights[n] = cached[2]
+            caches.append(cached)
+        return caches
+
+    def keep_site(self, cache: tuple) -> None:
+        """The site cache after the last tick done (one of :meth:`site_schedule`'s)."""
+        self._site_cache = cache
+
+    def handle_ids(self) -> np.ndarray:
+        """(sites, 2) int64: the MuJoCo bodies of each grasp site's handles (left, right)."""
+        sites = 1 + len(self.scene.table.extra_handles)
+        body = mujoco.mjtObj.mjOBJ_BODY
+        ids = [[self.scene.id(body, handle_body(s, k)) for s in SIDES] for k in range(sites)]
+        return np.array(ids, dtype=np.int64)
 
     # -- closing and opening --------------------------------------------------------------
     def follow(self, plan: ObjectPlan, t: float, events: list) -> None:

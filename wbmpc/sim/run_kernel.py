@@ -22,6 +22,8 @@ is the one its slower checks run at), and any tick that
 
 ``addr[R_QUIET]`` then holds the number of quiet ticks; the pending tick is ``i + quiet``.
 With ``addr[R_COUNT] == 1`` this is :func:`one_tick` itself (the flags as given).
+A reaching run (``addr[R_REACH]``: free hands, an object in the plan) does each tick as
+:func:`~wbmpc.sim.reach_kernels.reach_tick`, the runner's reaching tick.
 The quiet ticks' flags are the caller's with UPDATE_DRIFT every ``DRIFT_EVERY`` ticks of
 the runner's count (``R_COUNTER``, before tick ``i``). SI units.
 """
@@ -51,6 +53,7 @@ from wbmpc.sim.kernels import (
     UPDATE_DRIFT,
 )
 from wbmpc.sim.raw_memory import call_int64, pointer, word
+from wbmpc.sim.reach_kernels import REACH_ON, REACH_SLOTS, reach_tick
 from wbmpc.sim.sensing import clean_readings, object_wrench_of
 from wbmpc.sim.tick_kernel import (
     A_CTRL,
@@ -107,7 +110,8 @@ G_SIZE = 38
 # the runs end there) at R_FALL_PHASE; per geom 1 where it is a body's off the soles
 # (int64: address, size)
 R_FALL_EVERY, R_FALL_PHASE, R_FALL_GEOMS = R_G + G_SIZE, R_G + G_SIZE + 1, R_G + G_SIZE + 2
-R_SIZE = R_G + G_SIZE + 4
+R_REACH = R_G + G_SIZE + 4  # a reaching run's slots (reach_kernels.REACH_*)
+R_SIZE = R_REACH + REACH_SLOTS
 
 RF_FALL, RF_ORIGIN = 0, 1  # floats: the fall height (m), the table's qpos origin (x, y)
 RF_SIZE = 3
@@ -153,10 +157,13 @@ def tick_kernel(flags, hands, i, addr):
     fall_every = addr[R_FALL_EVERY] if addr[A_DATA] != 0 else 0  # contacts read: see arena
     floor = carray(pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)[I_FLOOR]
     off_soles = carray(pointer(addr[R_FALL_GEOMS]), (addr[R_FALL_GEOMS + 1],), np.int64)
-    last = i + count - 1
+    last, reach = i + count - 1, addr[R_REACH + REACH_ON] != 0
     for j in range(i, last + 1):
         f = flags | (UPDATE_DRIFT if counter % drift_every == 0 else 0)
-        code = one_tick(f, hands, j, addr)
+        if reach:  # the hands aimed at the real handles, as the runner's reaching tick
+            code = reach_tick(f, hands, j, j - i, addr, R_REACH)
+        else:
+            code = one_tick(f, hands, j, addr)
         if code != DONE or j == last:
             return code
         if (rec[O_REAL_SWITCH] != 0.0 or rec[O_GRASP] != left or rec[O_GRASP + 1] != right

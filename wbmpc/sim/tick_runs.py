@@ -16,10 +16,11 @@ import numpy as np
 
 from wbmpc.sim import guard_kernels as gk
 from wbmpc.sim import hand_kernels as hk
+from wbmpc.sim import reach_kernels as rk
 from wbmpc.sim import run_kernel as r
 from wbmpc.sim.arena import mujoco_function
 from wbmpc.sim.compiled import CompiledExecutor, CycleArrays
-from wbmpc.sim.tick_kernel import A_MJDATA, A_MODEL
+from wbmpc.sim.tick_kernel import A_KIN, A_MJDATA, A_MODEL
 
 
 def mujoco_functions_of_hands() -> tuple[int, int] | None:
@@ -98,6 +99,8 @@ class TickRuns:
         self._no_plan = np.zeros((1, 2))  # the planned table velocity without a plan's
         self._in_use: tuple = ()  # the check times and plan a checking run reads
         self._off_soles = np.zeros(0, dtype=np.int64)  # the fall check's geoms (fall_checks)
+        self._handles = np.zeros((0, 2), dtype=np.int64)  # the sites' handles (reaching)
+        self._reach: tuple = ()  # a reaching run's sites and weights
         addr[r.R_CHECK_EVERY], addr[r.R_CHECK_PHASE] = 1, -1  # no check tick till checks
 
     def checks(self, every: int, phase: int, lay: np.ndarray, par: np.ndarray,
@@ -222,13 +225,33 @@ class TickRuns:
         return bool(self._sense) and self._sense[1] is offset and (
             addr[r.R_SENSE_TARED] == int(tared))  # fmt: skip
 
+    def reaching(self, handles: np.ndarray) -> None:
+        """Let the runs reach (:meth:`run`'s ``reach``): the grasp sites' handle bodies
+        ``handles`` (sites x 2 int64, ``GraspControl.handle_ids``), kept referenced. Only
+        where the kernel has the maps' kinematics (:attr:`reaches`)."""
+        if handles.dtype != np.int64 or handles.ndim != 2 or handles.shape[1] != 2:
+            raise ValueError(f"handles: expected (sites, 2) int64, got {handles.shape}")
+        if not self.compiled.addr[A_KIN]:
+            return
+        addr, self._handles = self.compiled.addr, np.ascontiguousarray(handles)
+        at = r.R_REACH + rk.REACH_HANDLES
+        addr[at], addr[at + 1] = self._handles.ctypes.data, handles.shape[0]
+
+    @property
+    def reaches(self) -> bool:
+        """:meth:`reaching` set: a run may aim free hands at the handles."""
+        return bool(self.compiled.addr[r.R_REACH + rk.REACH_HANDLES])
+
     def run(self, hands: int, i: int, count: int, counter: int, cycle: CycleArrays,
-            checking: CheckRun | None = None) -> bool:  # fmt: skip
+            checking: CheckRun | None = None,
+            reach: tuple[np.ndarray, np.ndarray] | None = None) -> bool:  # fmt: skip
         """Up to ``count`` (<= ``rows`` + 1) ticks from row ``i``, the runner's count
         ``counter`` before it: :meth:`CompiledExecutor.tick` with ``count``; then
         ``compiled.quiet`` ticks were done and :meth:`force_rows`, :meth:`trace_rows`
         hold what they measured. ``checking``: the guard's check ticks done compiled
-        where quiet (:meth:`checks` first), else the run stops at the first."""
+        where quiet (:meth:`checks` first), else the run stops at the first. ``reach``:
+        the free hands aimed at the handles, each tick's site (int64) and weight from
+        the run's first (``GraspControl.site_schedule``; :meth:`reaching` first)."""
         if not self._sense:
             raise RuntimeError("TickRuns.sense must be called before a run")
         if count > self.rows + 1:
@@ -261,6 +284,22 @@ class TickRuns:
                 self._hand[0][hk.K_HELD : hk.K_HELD + 2] = checking.held
                 addr[g + r.G_HAND] = 1
             self._in_use = (checking.times, planned)  # referenced while the kernel reads them
+        addr[r.R_REACH + rk.REACH_ON] = 0
+        if reach is not None:
+            sites, weights = reach
+            if not self.reaches:
+                raise RuntimeError("TickRuns.reaching must be called before a reaching run")
+            if not (sites.dtype == np.int64 and weights.dtype == np.float64
+                    and sites.size >= count and weights.size >= count
+                    and sites.flags.c_contiguous and weights.flags.c_contiguous):  # fmt: skip
+                raise ValueError("a reach needs sites (int64), weights (float64) for the run")
+            if sites[:count].min() < 0 or sites[:count].max() >= self._handles.shape[0]:
+                raise ValueError(f"a site outside the {self._handles.shape[0]} of the table")
+            at = r.R_REACH
+            addr[at + rk.REACH_SITES], addr[at + rk.REACH_WEIGHTS] = (
+                sites.ctypes.data, weights.ctypes.data)  # fmt: skip
+            addr[at + rk.REACH_ON] = 1
+            self._reach = reach  # referenced while the kernel reads them
         return self.compiled.tick(0, hands, i, cycle, count)
 
     def force_rows(self) -> np.ndarray:
