@@ -433,7 +433,7 @@ class Runner:
         self.ticks += quiet
         self.guard.after_quiet_ticks(quiet, runs.reading)
         self.drift = loop.grasp_control.drift = Pose2D(*self.compiled.drift)
-        holding = loop.grasped()  # what read_force says: no gripper changed in the run
+        holding = grasped  # read_force's at the quiet ticks (a gripper changes only at the last)
         self._forces.extend(force_readings(runs.force_rows(), samples.times, holding))
         for sample in trace_samples(runs.trace_rows(), loop.executor.data, state, samples,
                                     grasped, self.command):  # fmt: skip
