@@ -76,6 +76,7 @@ from wbmpc.planning.observer import RunObserver
 from wbmpc.planning.planner import Planner
 from wbmpc.scenario.file import Scenario
 from wbmpc.sim.run_kernel import CHECKED_KERNEL
+from wbmpc.sim.tick_kernel import MAPS_KERNEL
 from wbmpc.wholebody.cases import CASES, make_case
 from wbmpc.wholebody.ik import WholeBodyIK
 from wbmpc.wholebody.references import targets_along
@@ -313,8 +314,9 @@ def main(argv=None) -> int:
     if len(affinity) > 1:  # one core, the last (the first often takes the interrupts);
         os.sched_setaffinity(0, {affinity[-1]})  # a planner process gets another one
         shared_process_planner().cpus = {affinity[0]}
-    if args.tick == "compiled" and not CHECKED_KERNEL.wait():  # loaded before any timing
-        print(f"the runs' compiled check failed to load: {CHECKED_KERNEL.error}", flush=True)
+    for apart in (MAPS_KERNEL, CHECKED_KERNEL) if args.tick != "python" else ():
+        if not apart.wait():  # loaded before any timing
+            print(f"{apart.name} failed to load: {apart.error}", flush=True)
     load_before = os.getloadavg()[0]
     doc: dict = {"ik_step_ms_median": {}, "cases": [], "left_out": []}
     for robot in args.robots:

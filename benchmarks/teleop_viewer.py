@@ -110,8 +110,10 @@ def main(argv: list[str] | None = None) -> dict:
                         help="the control tick (RunSettings.tick)")  # fmt: skip
     args = parser.parse_args(argv)
     from wbmpc.sim.run_kernel import CHECKED_KERNEL
+    from wbmpc.sim.tick_kernel import MAPS_KERNEL
 
-    CHECKED_KERNEL.wait()  # the runs' compiled check loaded before any timing
+    MAPS_KERNEL.wait()  # the maps' recompute and the runs' compiled check loaded before
+    CHECKED_KERNEL.wait()  # any timing
     timing = {"command_period": args.command_period, "planning_delay": args.planning_delay}
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         parser.error("no display: run it under xvfb-run (see the module docstring)")

@@ -231,10 +231,11 @@ def test_the_g1s_many_jointed_fingers_are_the_kernels():
 
 
 def test_the_kernel_recomputes_stale_maps_as_python_does(scene, robot) -> None:
-    """Stale correction maps recomputed in the kernel (``A_KIN`` set: the model's
-    kinematics compile) or by Python between two kernel calls (``A_KIN`` 0, as for a
-    model they do not): the same maps, states and records to the bit, tick after tick,
-    with the maps recomputed along the way; with TARGETS_ONLY too."""
+    """Stale correction maps recomputed in the kernel (``MAPS_KERNEL``, compiled apart) or
+    by Python between two kernel calls (``kernel_maps`` off, as before it is loaded or
+    for a model whose kinematics do not compile): the same maps, states and records to
+    the bit, tick after tick, with the maps recomputed along the way; TARGETS_ONLY too."""
+    assert a.MAPS_KERNEL.wait()
     n = 120
     executors = [standing(scene, robot)[0] for _ in range(2)]
     q, com = standing(scene, robot)[1:]
@@ -243,8 +244,8 @@ def test_the_kernel_recomputes_stale_maps_as_python_does(scene, robot) -> None:
     for executor, in_kernel in zip(executors, (True, False), strict=True):
         compiled = CompiledExecutor(executor, FOOT)
         assert compiled.addr[a.A_KIN] != 0  # Talos's kinematics compile
-        if not in_kernel:
-            compiled.addr[a.A_KIN] = 0
+        compiled.kernel_maps = in_kernel
+        assert compiled.recomputes_maps is in_kernel
         compiled.load()
         compiled.set_drift(Pose2D(0.0, 0.0, 0.0))
         cycle = CycleArrays.of(refs, velocity, refs, np.repeat(feet[None], n, axis=0), forces,

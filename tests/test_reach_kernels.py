@@ -12,6 +12,7 @@ from wbmpc.core.geometry import Pose2D
 from wbmpc.sim import kernels as k
 from wbmpc.sim.compiled import CompiledExecutor, CycleArrays
 from wbmpc.sim.reach import GraspControl
+from wbmpc.sim.tick_kernel import MAPS_KERNEL
 from wbmpc.sim.tick_runs import TickRuns
 
 RUN = 6  # ticks a run
@@ -39,6 +40,7 @@ def test_a_reaching_run_is_the_reaching_ticks_to_the_bit(scene, robot) -> None: 
     """Runs of six ticks with the hands aimed at the handles, weights 1, 0.4 and 0 in
     turn, against the same ticks one at a time as ``Runner._tick_compiled`` reaches:
     the same corrections, targets, states and records, tick after tick."""
+    assert MAPS_KERNEL.wait()  # reaching runs need the maps recomputed in the kernel
     n = 8 * RUN
     (runs_ex, cycle, grasp), (single, single_cycle, _) = _reaching(scene, robot, n)
     runs = TickRuns(runs_ex, ([0, 1, 2], [0, 1, 2], np.zeros(3)), 0.3, drift_every=5,
@@ -73,6 +75,7 @@ def test_a_reaching_run_is_the_reaching_ticks_to_the_bit(scene, robot) -> None: 
 
 
 def test_a_reaching_run_says_what_it_lacks(scene, robot) -> None:  # noqa: F811
+    assert MAPS_KERNEL.wait()
     (compiled, cycle, grasp), _ = _reaching(scene, robot, RUN)
     runs = TickRuns(compiled, ([0, 1, 2], [0, 1, 2], np.zeros(3)), 0.3, drift_every=5,
                     force_every=5, force_phase=2, trace_every=5, rows=RUN)  # fmt: skip

@@ -21,6 +21,7 @@ from wbmpc.sim.kernels import I_FLOOR
 from wbmpc.sim.run_kernel import CHECKED_KERNEL
 from wbmpc.sim.scene import build_scene
 from wbmpc.sim.support import RealSupport
+from wbmpc.sim.tick_kernel import MAPS_KERNEL
 from wbmpc.sim.tick_runs import TickRuns
 
 
@@ -46,7 +47,7 @@ def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
     """A 6 s push: every trace column and event of the runs equal the single ticks' (bit
     for bit), and most ticks ran quiet in runs, many past the guard's checks (compiled:
     the checked kernel loaded first)."""
-    assert CHECKED_KERNEL.wait()
+    assert CHECKED_KERNEL.wait() and MAPS_KERNEL.wait()
     runs = _runs_counted(monkeypatch)
     summaries = {}
     for tick in ("single", "compiled"):
@@ -71,7 +72,7 @@ def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
 def test_runs_stop_where_the_grippers_change_and_give_the_same_regrasp(tmp_path, monkeypatch):
     """The G1's regrasp: runs against single ticks to the bit; the runs stop where a gripper
     changes, and the free hands' reaches (``reach_kernels``) run in runs."""
-    assert CHECKED_KERNEL.wait()
+    assert CHECKED_KERNEL.wait() and MAPS_KERNEL.wait()
     reaching: list[int] = []
     runs = _runs_counted(monkeypatch, reaching)
     for tick in ("single", "compiled"):
@@ -198,7 +199,7 @@ def test_an_observer_that_says_when_it_acts_gets_its_ticks_in_runs(tmp_path, mon
 def test_a_walk_with_free_hands_runs_past_the_checks_to_the_bit(tmp_path, monkeypatch):
     """A walk with both grippers open: the free wrists' zero is learnt only at rest, so the
     checks of hands that move are done compiled (runs past them), the same trace."""
-    assert CHECKED_KERNEL.wait()
+    assert CHECKED_KERNEL.wait() and MAPS_KERNEL.wait()
     runs = _runs_counted(monkeypatch)
     for tick in ("single", "compiled"):
         settings = RunSettings(duration=6.0, progress=False, tick=tick, planner="inline")

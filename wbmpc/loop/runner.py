@@ -69,6 +69,7 @@ from wbmpc.sim import kernels
 from wbmpc.sim.compiled import CompiledExecutor, prepare_kernel
 from wbmpc.sim.run_kernel import CHECKED_KERNEL
 from wbmpc.sim.support import RealSupport
+from wbmpc.sim.tick_kernel import MAPS_KERNEL
 from wbmpc.sim.tick_runs import TickRuns, check_times
 
 FALL_CHECK_TICKS = 25  # ticks between full fall checks (bodies on the floor): 50 ms
@@ -136,7 +137,8 @@ class Runner:
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
             prepare_helpers()
-            CHECKED_KERNEL.start()  # the runs' compiled check, beside the run (run_kernel)
+            MAPS_KERNEL.start()  # the maps' recompute and the runs' compiled check,
+            CHECKED_KERNEL.start()  # beside the run (compiled_apart)
 
     def _measurements(self):
         """What the planner reads at a cycle's start (a jammed or a stalled table's pose

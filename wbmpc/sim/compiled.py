@@ -39,6 +39,7 @@ from wbmpc.sim.maps_kernels import maps_kinematics
 from wbmpc.sim.run_kernel import KERNEL_SIGNATURE, tick_kernel
 from wbmpc.sim.sensing import CONTACT_FORCE_MIN
 from wbmpc.sim.support import RealSupport
+from wbmpc.sim.tick_kernel import MAPS_KERNEL
 
 CODES = {GraspState.OPEN: k.OPEN, GraspState.CLOSING: k.CLOSING, GraspState.GRASPED: k.GRASPED,
          GraspState.MISSED: k.MISSED, GraspState.OPENING: k.OPENING}  # fmt: skip
@@ -100,9 +101,10 @@ def compile_notice() -> str | None:
 
 def prepare_kernel(say=None) -> float:
     """Load the kernel's machine code now, compiling it if numba has none cached
-    (``say(line)`` is told so first); returns the wall time it took (s). The runs'
-    compiled check loads beside the run (``run_kernel.CHECKED_KERNEL.start``, once the
-    caller's own compiles are done: numba compiles one function at a time)."""
+    (``say(line)`` is told so first); returns the wall time it took (s). The maps'
+    recompute and the runs' compiled check load beside the run (``tick_kernel.
+    MAPS_KERNEL.start``, ``run_kernel.CHECKED_KERNEL.start``, once the caller's own
+    compiles are done: numba compiles one function at a time)."""
     notice = compile_notice()
     if notice is not None and say is not None:
         say(notice)
@@ -261,6 +263,10 @@ class CompiledExecutor:
                     raise ValueError(f"the maps' kinematics array {n} is not contiguous")
                 addr[a.A_KIN + n] = array.ctypes.data
             addr[a.A_NJOINTS] = kin_arrays[0].size
+        addr[a.A_SELF] = addr.ctypes.data
+        #: The kernel recomputes stale maps itself once MAPS_KERNEL is loaded (the model's
+        #: kinematics compile); False: always Python (the same numbers).
+        self.kernel_maps = kinematics is not None
         self.addr = addr
         self._cycle: CycleArrays | None = None  # the cycle whose addresses addr holds
         self._ticks = 0  # its rows
@@ -314,8 +320,9 @@ class CompiledExecutor:
         self.S[k.S_MAPS_VALID] = 1.0
 
     def _recompute_maps(self) -> None:
-        """The maps at ``q_target`` (a model whose kinematics do not compile: Pinocchio's
-        Jacobians, ``BalanceExecutor.maps_jacobians``), then the algebra compiled."""
+        """The maps at ``q_target`` (``BalanceExecutor.maps_jacobians``: the compiled
+        kinematics, or Pinocchio's for a model they do not take), then the algebra
+        compiled: the kernel's arithmetic, for the ticks before MAPS_KERNEL is loaded."""
         com, jcom, jacobians = self.executor.maps_jacobians(self.q_target)
         jcom = np.ascontiguousarray(jcom)  # Eigen's column-major: one signature compiled
         k.correction_maps(com, jcom, jacobians, self.ind, self.P, self.q_target, self.M, self.S)
@@ -370,6 +377,9 @@ class CompiledExecutor:
         above (``flags`` without UPDATE_DRIFT: the kernel adds it by the count)."""
         if cycle is not self._cycle:
             self.use(cycle)
+        addr = self.addr
+        if not addr[a.A_MAPS_FN] and self.kernel_maps:  # loaded beside the run
+            addr[a.A_MAPS_FN] = MAPS_KERNEL.address
         if not (0 <= i and i + count <= self._ticks and count >= 1):
             raise IndexError(f"ticks {i} to {i + count - 1} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
@@ -385,7 +395,6 @@ class CompiledExecutor:
         state = self.executor.grasp.state
         left, right = _CODE_OF[id(state["left"])], _CODE_OF[id(state["right"])]
         hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
-        addr = self.addr
         addr[r.R_COUNT] = count
         try:
             code = tick_kernel(flags, hands, i, addr)
@@ -415,6 +424,14 @@ class CompiledExecutor:
         if not direct:
             mujoco.mj_step(self.model, self.data, self._substeps)
         return True
+
+    @property
+    def recomputes_maps(self) -> bool:
+        """The kernel recomputes stale maps itself (:data:`~wbmpc.sim.tick_kernel.
+        MAPS_KERNEL` loaded, :attr:`kernel_maps`); else Python does, between two calls."""
+        if not self.addr[a.A_MAPS_FN] and self.kernel_maps:
+            self.addr[a.A_MAPS_FN] = MAPS_KERNEL.address
+        return bool(self.addr[a.A_MAPS_FN])
 
     @property
     def python_grippers(self) -> bool:

@@ -30,11 +30,10 @@ the runner's count (``R_COUNTER``, before tick ``i``). SI units.
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
-from numba import carray, cfunc, njit, types
+from numba import carray, njit, types
 
+from wbmpc.sim.compiled_apart import CompiledApart
 from wbmpc.sim.guard_kernels import L_SIZE, P_SIZE, W_SIZE, quiet_check
 from wbmpc.sim.hand_kernels import H_SIZE, hand_quiet
 from wbmpc.sim.kernels import (
@@ -338,44 +337,8 @@ def _trace_row(j, addr, rec, S, qpos):
 
 
 KERNEL_SIGNATURE = (types.int64, types.int64, types.int64, types.int64[::1])
-CHECK_SIGNATURE = types.int64(types.int64, types.int64, types.int64)
 
 
-class _CheckedKernel:
-    """The runs' compiled check (:func:`_check_at` as a ``cfunc``, called by
-    :func:`tick_kernel` through its address), loaded or compiled in a thread beside the
-    run. Until it is ready, ``addr[R_CHECK_FN]`` is 0 and a run ends at each check tick:
-    the same results (which one runs is no input to the simulation), fewer ticks per call.
-    A first run compiles it there (several seconds of CPU, sharing the interpreter with the
-    loop); later runs load it from numba's cache in a fraction of a second."""
-
-    def __init__(self):
-        self.ready = False
-        self.address = 0  # the compiled check's (``addr[R_CHECK_FN]``), 0 until ready
-        self.error: BaseException | None = None
-        self._thread: threading.Thread | None = None
-
-    def start(self) -> None:
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._load, name="wbmpc-checked-kernel",
-                                            daemon=True)  # fmt: skip
-            self._thread.start()
-
-    def _load(self) -> None:
-        try:
-            compiled = cfunc(CHECK_SIGNATURE, cache=True)(_check_at)
-            self._compiled = compiled  # kept: its address lives as long as it does
-            self.address = int(compiled.address)
-            self.ready = True
-        except BaseException as error:  # the plain kernel stays: slower runs, no failure
-            self.error = error
-
-    def wait(self) -> bool:
-        """Block until loaded (tests and benchmarks that time the runs); whether it is."""
-        self.start()
-        assert self._thread is not None
-        self._thread.join()
-        return self.ready
-
-
-CHECKED_KERNEL = _CheckedKernel()
+#: The runs' compiled check (:func:`_check_at`, called by :func:`tick_kernel` through its
+#: address): until it is ready a run ends at each check tick (``addr[R_CHECK_FN]`` 0).
+CHECKED_KERNEL = CompiledApart(_check_at, "wbmpc-checked-kernel")

@@ -4,8 +4,9 @@ The tick of :meth:`~wbmpc.sim.executor.BalanceExecutor.tick` as the runner drive
 (``loop.runner.Runner``: the plan moved by the feet drift, the measured ZMP's margin
 in the support polygon, the soles' own margins), built from :mod:`wbmpc.sim.kernels`;
 the correction maps' test and their kinematics (:mod:`wbmpc.sim.maps_kernels`): stale
-maps are recomputed here where the model's kinematics compile (``A_KIN``), else by
-Python. The array layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
+maps are recomputed here where the model's kinematics compile (``A_KIN``) and their
+recompute, compiled apart (:data:`MAPS_KERNEL`), is loaded, else by Python. The array
+layouts are those of :mod:`wbmpc.sim.kernels`. SI units.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import math
 import numpy as np
 from numba import carray, njit
 
+from wbmpc.sim.compiled_apart import CompiledApart
 from wbmpc.sim.kernels import (
     C_COM,
     C_FEET,
@@ -102,7 +104,7 @@ from wbmpc.sim.kernels import (
     zmp_of_soles,
 )
 from wbmpc.sim.maps_kernels import MAPS_FRAMES, maps_current, maps_kinematics, times_matrix
-from wbmpc.sim.raw_memory import call_mujoco, pointer, word
+from wbmpc.sim.raw_memory import call_int64, call_mujoco, pointer, word
 from wbmpc.sim.support import MAX_CONTACTS, hull_margin, loaded_soles, sole_zmp
 
 
@@ -154,9 +156,10 @@ A_DATA, A_LAYOUT = 30, 31
 # MuJoCo called here (SUBTREE_VEL, STEP): the functions', mjModel's, mjData's addresses, substeps
 A_MJ_STEP, A_MJ_SUBTREE, A_MODEL, A_MJDATA, A_SUBSTEPS = 39, 40, 41, 42, 43
 # the maps' kinematics (MapsKinematics.arrays(): 18 addresses, then the joints' count; 0 at
-# A_KIN: stale maps are Python's to recompute)
-A_KIN, A_NJOINTS = 44, 62
-A_SIZE = 63
+# A_KIN: the model's kinematics do not compile), the maps' recompute compiled apart (its
+# address, MAPS_KERNEL's; 0: stale maps are Python's to recompute) and this array's address
+A_KIN, A_NJOINTS, A_MAPS_FN, A_SELF = 44, 62, 63, 64
+A_SIZE = 65
 
 
 @njit(cache=True, no_cpython_wrapper=True)
@@ -191,8 +194,8 @@ def one_tick(flags, hands, i, addr):
         call_mujoco(addr[A_MJ_SUBTREE], addr[A_MODEL], addr[A_MJDATA])
     code = tick_arrays(flags, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata, site_xpos,
                        site_xmat, subtree_com, subtree_linvel, ctrl, rec)  # fmt: skip
-    if code == MAPS_STALE and addr[A_KIN] != 0:  # as CompiledExecutor.tick: recompute, go on
-        _recompute_maps(addr, qt, M, S, P, ind)
+    if code == MAPS_STALE and addr[A_MAPS_FN] != 0:  # as CompiledExecutor.tick: recompute, go on
+        call_int64(addr[A_MAPS_FN], addr[A_SELF], 0, 0)
         if flags & TARGETS_ONLY:
             return TARGETS_READY
         code = tick_arrays(EXECUTE_ONLY, hands, i, C, polygons, Q, S, M, P, ind, qt, sensordata,
@@ -215,13 +218,19 @@ def one_tick(flags, hands, i, addr):
     return DONE
 
 
-@njit(cache=True, no_cpython_wrapper=True)
-def _recompute_maps(addr, qt, M, S, P, ind):
-    """The correction maps at ``qt`` into ``M`` (:meth:`~wbmpc.sim.compiled.
-    CompiledExecutor.tick`'s recompute, here): :func:`~wbmpc.sim.maps_kernels.
-    maps_kinematics` on the arrays at ``A_KIN``, then :func:`~wbmpc.sim.kernels.
-    correction_maps`."""
-    nj, nv, f, b = addr[A_NJOINTS], qt.size - 1, MAPS_FRAMES, A_KIN
+def _maps_at(address, _unused, _unused_too):
+    """The correction maps at ``q_target`` into ``M`` for the ``addr`` array at ``address``
+    (:meth:`~wbmpc.sim.compiled.CompiledExecutor.tick`'s recompute, here): :func:`~wbmpc.
+    sim.maps_kernels.maps_kinematics` on the arrays at ``A_KIN``, then :func:`~wbmpc.sim.
+    kernels.correction_maps`. The body of :data:`MAPS_KERNEL`; returns 1."""
+    addr = carray(pointer(address), (A_SIZE,), np.int64)
+    nq = addr[A_NQ]
+    qt = carray(pointer(addr[A_QT]), (nq,), np.float64)
+    M = carray(pointer(addr[A_M]), (addr[A_M + 1],), np.float64)
+    S = carray(pointer(addr[A_S]), (S_SIZE,), np.float64)
+    P = carray(pointer(addr[A_P]), (P_SIZE,), np.float64)
+    ind = carray(pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)
+    nj, nv, f, b = addr[A_NJOINTS], nq - 1, MAPS_FRAMES, A_KIN
     ints, floats = np.int64, np.float64
     parents = carray(pointer(addr[b]), (nj,), ints)
     kinds = carray(pointer(addr[b + 1]), (nj,), ints)
@@ -245,6 +254,12 @@ def _recompute_maps(addr, qt, M, S, P, ind):
                     frame_parents, frame_placements, support, o_m_i, world, poses, local, com,
                     com_jacobian, jacobians)  # fmt: skip
     correction_maps(com, com_jacobian, jacobians, ind, P, qt, M, S)
+    return 1
+
+
+#: Stale maps recomputed by the kernel (:func:`_maps_at` compiled apart: inside the kernel
+#: it lengthened the kernel's compile by ~6 s); until it is ready, by Python.
+MAPS_KERNEL = CompiledApart(_maps_at, "wbmpc-maps-kernel")
 
 
 @njit(cache=True, no_cpython_wrapper=True)

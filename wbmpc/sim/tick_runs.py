@@ -228,7 +228,7 @@ class TickRuns:
     def reaching(self, handles: np.ndarray) -> None:
         """Let the runs reach (:meth:`run`'s ``reach``): the grasp sites' handle bodies
         ``handles`` (sites x 2 int64, ``GraspControl.handle_ids``), kept referenced. Only
-        where the kernel has the maps' kinematics (:attr:`reaches`)."""
+        where the kernel has the maps' kinematics (then :attr:`reaches`)."""
         if handles.dtype != np.int64 or handles.ndim != 2 or handles.shape[1] != 2:
             raise ValueError(f"handles: expected (sites, 2) int64, got {handles.shape}")
         if not self.compiled.addr[A_KIN]:
@@ -239,8 +239,10 @@ class TickRuns:
 
     @property
     def reaches(self) -> bool:
-        """:meth:`reaching` set: a run may aim free hands at the handles."""
-        return bool(self.compiled.addr[r.R_REACH + rk.REACH_HANDLES])
+        """:meth:`reaching` set and the kernel recomputing stale maps itself
+        (``CompiledExecutor.recomputes_maps``): a run may aim free hands at the handles."""
+        return bool(self.compiled.addr[r.R_REACH + rk.REACH_HANDLES]) and (
+            self.compiled.recomputes_maps)  # fmt: skip
 
     def run(self, hands: int, i: int, count: int, counter: int, cycle: CycleArrays,
             checking: CheckRun | None = None,
