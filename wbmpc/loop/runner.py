@@ -89,18 +89,13 @@ class Runner:
         self.sampler = TraceSampler(loop, trace, samplers)  # the trace's samples
         self._tickers = [o for o in observers if overrides(o, "on_tick")]
         self.guard = RunGuard(
-            loop.scenario.faults,
-            self.events,
-            executor=loop.executor,
-            scene=loop.scene,
-            source=loop.source,
-            command_validity=loop.constants.gait.command_validity,
-            table_pose=loop.table_pose,
-            grasped=loop.grasped,
+            loop.scenario.faults, self.events, executor=loop.executor, scene=loop.scene,
+            source=loop.source, command_validity=loop.constants.gait.command_validity,
+            table_pose=loop.table_pose, grasped=loop.grasped,
             has_object=loop.scenario.obj is not None,
             force_model=lambda: loop.force_model,  # the loop's own, fed every measurement
             max_push=loop.robot.model_file.hand_impedance.max_push,
-        )
+        )  # fmt: skip
         waits = [o.wait_for_plan for o in observers if hasattr(o, "wait_for_plan")]
         data = loop.executor.data  # a live pacer waits for a plan until the clock reaches now
         wait = (lambda poll: waits[0](float(data.time), poll)) if waits else None
@@ -110,9 +105,7 @@ class Runner:
         self.landings = Landings(loop.constants.foot)  # the planned steps as they land
         self.zmp_errors = SeriesTally()  # m: |measured - planned ZMP|, each tick with a ZMP
         self.support = RealSupport(loop.scene)  # the real-support margin, the touchdowns
-        self.ticks = 0
-        self.last_plan = None
-        self.command = None
+        self.ticks, self.last_plan, self.command = 0, None, None
         self.drift = Pose2D(0.0, 0.0, 0.0)
         self.drift_rotation = np.eye(2)  # rotation_2d(drift.yaw): the Python tick's
         self.report, self.rejected, self.stopped = None, "", False
@@ -137,8 +130,7 @@ class Runner:
             say = getattr(progress, "write", None)
             prepare_kernel(None if say is None else lambda line: say(f"wbmpc: {line}"))
             prepare_helpers()
-            MAPS_KERNEL.start()  # the maps' recompute and the runs' compiled check,
-            CHECKED_KERNEL.start()  # beside the run (compiled_apart)
+            MAPS_KERNEL.start(), CHECKED_KERNEL.start()  # beside the run (compiled_apart)
 
     def _measurements(self):
         """What the planner reads at a cycle's start (a jammed or a stalled table's pose

@@ -363,6 +363,8 @@ class CompiledExecutor:
             cycle.rows.ctypes.data, cycle.polygons.ctypes.data, cycle.q.ctypes.data
         )  # fmt: skip
         addr[a.A_POLYGONS + 1], addr[a.A_TICKS] = cycle.polygons.shape[1], cycle.rows.shape[0]
+        if self.kernel_maps and not addr[a.A_MAPS_FN]:  # the maps' recompute, once loaded
+            addr[a.A_MAPS_FN] = MAPS_KERNEL.address  # beside the run (else Python's)
         self._cycle, self._ticks = cycle, cycle.rows.shape[0]
 
     def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays, count: int = 1) -> bool:
@@ -378,8 +380,6 @@ class CompiledExecutor:
         if cycle is not self._cycle:
             self.use(cycle)
         addr = self.addr
-        if not addr[a.A_MAPS_FN] and self.kernel_maps:  # loaded beside the run
-            addr[a.A_MAPS_FN] = MAPS_KERNEL.address
         if not (0 <= i and i + count <= self._ticks and count >= 1):
             raise IndexError(f"ticks {i} to {i + count - 1} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
