@@ -59,8 +59,10 @@ def test_runs_give_the_single_ticks_trace_to_the_bit(tmp_path, monkeypatch):
     assert_same_trace(tmp_path / "single" / "trace", tmp_path / "compiled" / "trace", 0.0)
     single, compiled = summaries["single"], summaries["compiled"]
     for key in ("zmp_min_margin_m", "zmp_min_margin_real_m", "object_path_rms_error_m",
-                "grasps", "fell", "zmp_outside_real_ms"):  # fmt: skip
-        assert compiled[key] == single[key], key
+                "grasps", "fell", "zmp_outside_real_ms", "touchdown_delay_ms_median",
+                "touchdown_delay_ms_worst", "liftoff_delay_ms_worst",
+                "touchdowns_matched"):  # fmt: skip
+        assert compiled[key] == single[key], key  # (the load switches: rows in the runs)
     quiet = sum(q for _, q in runs)
     assert runs and quiet > 0.6 * 6.0 / 0.002  # quiet ticks: most of the 3000
     assert all(0 <= q < count <= RUN_TICKS + 1 for count, q in runs)

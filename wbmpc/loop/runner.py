@@ -425,6 +425,8 @@ class Runner:
         if not quiet:
             return 0
         self.ticks += quiet
+        for row in runs.switch_rows():  # the touchdowns and lift-offs of the quiet ticks
+            self.support.loads(row[1:], float(samples.times[int(row[0])]))
         self.guard.after_quiet_ticks(quiet, runs.reading)
         self.drift = loop.grasp_control.drift = Pose2D(*self.compiled.drift)
         holding = grasped  # read_force's at the quiet ticks (a gripper changes only at the last)

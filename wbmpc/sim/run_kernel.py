@@ -16,9 +16,10 @@ is the one its slower checks run at), and any tick that
 
 - returns a code other than DONE from ``one_tick`` (the maps are stale, a weld engages):
   it stopped where :meth:`~wbmpc.sim.compiled.CompiledExecutor.tick` goes on from;
-- changes a gripper's state, switches a sole's load in the real support, leaves the
-  base under the fall height, or reads a sensor off the guard's clean path: it has
-  stepped, and nothing after the step was done for it.
+- changes a gripper's state, switches a sole's load in the real support (where no
+  switch rows are kept, ``R_SWITCHES``: else a row), leaves the base under the fall
+  height, or reads a sensor off the guard's clean path: it has stepped, and nothing
+  after the step was done for it.
 
 ``addr[R_QUIET]`` then holds the number of quiet ticks; the pending tick is ``i + quiet``.
 With ``addr[R_COUNT] == 1`` this is :func:`one_tick` itself (the flags as given).
@@ -44,6 +45,7 @@ from wbmpc.sim.kernels import (
     O_GRASP,
     O_MARGIN,
     O_REAL_MARGIN,
+    O_REAL_NORMAL,
     O_REAL_SWITCH,
     O_SIZE,
     O_ZMP_PLAN,
@@ -110,7 +112,10 @@ G_SIZE = 38
 # (int64: address, size)
 R_FALL_EVERY, R_FALL_PHASE, R_FALL_GEOMS = R_G + G_SIZE, R_G + G_SIZE + 1, R_G + G_SIZE + 2
 R_REACH = R_G + G_SIZE + 4  # a reaching run's slots (reach_kernels.REACH_*)
-R_SIZE = R_REACH + REACH_SLOTS
+# the real support's load switches of the quiet ticks: rows of (row i, the soles' normal
+# forces N) and rows written (0 at R_SWITCHES: a run stops at a switch, Python's)
+R_SWITCHES, R_SWITCH_ROWS = R_REACH + REACH_SLOTS, R_REACH + REACH_SLOTS + 1
+R_SIZE = R_REACH + REACH_SLOTS + 2
 
 RF_FALL, RF_ORIGIN = 0, 1  # floats: the fall height (m), the table's qpos origin (x, y)
 RF_SIZE = 3
@@ -135,7 +140,8 @@ def tick_kernel(flags, hands, i, addr):
     count = addr[R_COUNT]
     if count <= 1:  # the run's slots untouched
         return one_tick(flags, hands, i, addr)
-    addr[R_QUIET] = addr[R_FORCE_ROWS] = addr[R_TRACE_ROWS] = 0
+    addr[R_QUIET] = addr[R_FORCE_ROWS] = addr[R_TRACE_ROWS] = addr[R_SWITCH_ROWS] = 0
+    switches = addr[R_SWITCHES] != 0  # a load switch is a row, not the run's end
     rec = carray(pointer(addr[A_REC]), (O_SIZE,), np.float64)
     S = carray(pointer(addr[A_S]), (S_SIZE,), np.float64)
     qpos = carray(pointer(addr[A_QPOS]), (addr[A_QPOS + 1],), np.float64)
@@ -165,8 +171,8 @@ def tick_kernel(flags, hands, i, addr):
             code = one_tick(f, hands, j, addr)
         if code != DONE or j == last:
             return code
-        if (rec[O_REAL_SWITCH] != 0.0 or rec[O_GRASP] != left or rec[O_GRASP + 1] != right
-                or qpos[2] < fall):  # fmt: skip
+        if ((rec[O_REAL_SWITCH] != 0.0 and not switches) or rec[O_GRASP] != left
+                or rec[O_GRASP + 1] != right or qpos[2] < fall):  # fmt: skip
             return code
         if not clean_readings(sensordata, s_index, s_offset, tared, s_bounds, scratch):
             return code  # untouched: the guard's slow path, in Python
@@ -185,6 +191,8 @@ def tick_kernel(flags, hands, i, addr):
             s_out[k] = scratch[k]
         counter += 1
         addr[R_QUIET] = j - i + 1
+        if rec[O_REAL_SWITCH] != 0.0:  # (switches: else the run stopped above)
+            _switch_row(j, addr, rec)
         if counter % addr[R_FORCE_EVERY] == addr[R_FORCE_PHASE]:
             _force_row(j, addr, sensordata, qpos)
         if counter % addr[R_TRACE_EVERY] == 0:
@@ -286,6 +294,15 @@ def _hand(t, commit, addr, reading):
     return hand_quiet(t, commit, st, win, prev_qvel, prev_linvel, hl, hp, qpos, qvel, linvel,
                       reading, bias, passive, actuator, site_xmat, site_xpos, subtree_com, mj,
                       mqdd, jacp, jacr)  # fmt: skip
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _switch_row(j, addr, rec):
+    """Row ``j``'s load switch: (j, the soles' normal forces) into the switch rows."""
+    n = addr[R_SWITCH_ROWS]
+    rows = carray(pointer(addr[R_SWITCHES]), (addr[R_ROWS], 3), np.float64)
+    rows[n, 0], rows[n, 1], rows[n, 2] = j, rec[O_REAL_NORMAL], rec[O_REAL_NORMAL + 1]
+    addr[R_SWITCH_ROWS] = n + 1
 
 
 @njit(cache=True, no_cpython_wrapper=True)

@@ -90,6 +90,8 @@ class TickRuns:
         addr[r.R_WRENCH_WEIGHT] = self._weight.ctypes.data
         addr[r.R_FLOATS] = self._floats.ctypes.data
         addr[r.R_FORCES], addr[r.R_TRACE] = self.forces.ctypes.data, self.trace.ctypes.data
+        self.switches = np.zeros((rows, 3))  # the quiet ticks' load switches (switch_rows)
+        addr[r.R_SWITCHES] = self.switches.ctypes.data
         addr[r.R_ROWS] = rows
         addr[r.R_SELF] = addr.ctypes.data  # the compiled check reads the slots through it
         self._sense: tuple = ()
@@ -307,6 +309,11 @@ class TickRuns:
     def force_rows(self) -> np.ndarray:
         """The last run's force measurements (rows of ``run_kernel.F_*``)."""
         return self.forces[: self.compiled.addr[r.R_FORCE_ROWS]]
+
+    def switch_rows(self) -> np.ndarray:
+        """The last run's load switches in the real support: rows of (row, the soles'
+        normal forces N), for ``RealSupport.loads`` in tick order."""
+        return self.switches[: self.compiled.addr[r.R_SWITCH_ROWS]]
 
     def trace_rows(self) -> np.ndarray:
         """The last run's trace copies (rows of ``run_kernel.X_*``)."""
