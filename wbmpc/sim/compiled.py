@@ -110,12 +110,12 @@ def prepare_kernel(say=None) -> float:
         say(notice)
     begin = time.perf_counter()
     vector, matrix, stack = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
-    ints = types.int64[::1]  # the kernel's callees first: it links their machine code
+    ints = types.int64[::1]  # the maps' kinematics and algebra first (Python's recompute
     maps_kinematics.compile((vector, ints, ints, ints, stack, ints, ints, vector, matrix, ints,
                              stack, types.bool_[:, ::1], stack, matrix, stack, stack, vector,
                              matrix, stack))  # fmt: skip
     k.correction_maps.compile((vector, matrix, stack, ints, vector, vector, vector, vector))
-    tick_kernel.compile(KERNEL_SIGNATURE)
+    tick_kernel.compile(KERNEL_SIGNATURE)  # and MAPS_KERNEL's callees), then the tick
     return time.perf_counter() - begin
 
 
@@ -363,8 +363,7 @@ class CompiledExecutor:
             cycle.rows.ctypes.data, cycle.polygons.ctypes.data, cycle.q.ctypes.data
         )  # fmt: skip
         addr[a.A_POLYGONS + 1], addr[a.A_TICKS] = cycle.polygons.shape[1], cycle.rows.shape[0]
-        if self.kernel_maps and not addr[a.A_MAPS_FN]:  # the maps' recompute, once loaded
-            addr[a.A_MAPS_FN] = MAPS_KERNEL.address  # beside the run (else Python's)
+        self._take_maps_kernel()  # once it is loaded beside the run (else Python's)
         self._cycle, self._ticks = cycle, cycle.rows.shape[0]
 
     def tick(self, flags: int, hands: int, i: int, cycle: CycleArrays, count: int = 1) -> bool:
@@ -379,7 +378,6 @@ class CompiledExecutor:
         above (``flags`` without UPDATE_DRIFT: the kernel adds it by the count)."""
         if cycle is not self._cycle:
             self.use(cycle)
-        addr = self.addr
         if not (0 <= i and i + count <= self._ticks and count >= 1):
             raise IndexError(f"ticks {i} to {i + count - 1} of a cycle of {self._ticks}")
         execute = not flags & k.TARGETS_ONLY
@@ -395,6 +393,7 @@ class CompiledExecutor:
         state = self.executor.grasp.state
         left, right = _CODE_OF[id(state["left"])], _CODE_OF[id(state["right"])]
         hands |= (left << k.GRASP_SHIFT) | (right << (k.GRASP_SHIFT + 3))
+        addr = self.addr
         addr[r.R_COUNT] = count
         try:
             code = tick_kernel(flags, hands, i, addr)
@@ -429,9 +428,15 @@ class CompiledExecutor:
     def recomputes_maps(self) -> bool:
         """The kernel recomputes stale maps itself (:data:`~wbmpc.sim.tick_kernel.
         MAPS_KERNEL` loaded, :attr:`kernel_maps`); else Python does, between two calls."""
-        if not self.addr[a.A_MAPS_FN] and self.kernel_maps:
-            self.addr[a.A_MAPS_FN] = MAPS_KERNEL.address
-        return bool(self.addr[a.A_MAPS_FN])
+        return self._take_maps_kernel()
+
+    def _take_maps_kernel(self) -> bool:
+        """MAPS_KERNEL's address into the kernel's slot once it is loaded (with
+        :attr:`kernel_maps`); whether the slot holds one."""
+        addr = self.addr
+        if not addr[a.A_MAPS_FN] and self.kernel_maps:
+            addr[a.A_MAPS_FN] = MAPS_KERNEL.address
+        return bool(addr[a.A_MAPS_FN])
 
     @property
     def python_grippers(self) -> bool:

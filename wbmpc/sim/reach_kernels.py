@@ -33,9 +33,9 @@ from wbmpc.sim.kernels import (
     TARGETS_ONLY,
     TARGETS_READY,
 )
-from wbmpc.sim.maps_kernels import MAPS_FRAMES, hand_residuals
+from wbmpc.sim.maps_kernels import hand_residuals
 from wbmpc.sim.raw_memory import pointer
-from wbmpc.sim.tick_kernel import A_KIN, A_NBODY, A_NJOINTS, A_NQ, A_QT, A_S, A_XPOS, one_tick
+from wbmpc.sim.tick_kernel import A_NBODY, A_NQ, A_QT, A_S, A_XPOS, kinematic_arrays, one_tick
 
 #: The reach's slots in ``addr`` from ``at`` (module doc).
 REACH_ON, REACH_SITES, REACH_WEIGHTS, REACH_HANDLES = 0, 1, 2, 3
@@ -67,22 +67,10 @@ def _residual(row, addr, at):
     for s in range(2):
         for k in range(3):
             handles[s, k] = xpos[ids[site, s], k]
-    nj, f, b, ints, floats = addr[A_NJOINTS], MAPS_FRAMES, A_KIN, np.int64, np.float64
-    hand_residuals(
-        carray(pointer(addr[A_QT]), (addr[A_NQ],), floats),
-        carray(pointer(addr[b]), (nj,), ints),
-        carray(pointer(addr[b + 1]), (nj,), ints),
-        carray(pointer(addr[b + 2]), (nj,), ints),
-        carray(pointer(addr[b + 3]), (nj, 4, 4), floats),
-        carray(pointer(addr[b + 4]), (nj,), ints),
-        carray(pointer(addr[b + 8]), (f,), ints),
-        carray(pointer(addr[b + 9]), (f, 4, 4), floats),
-        carray(pointer(addr[b + 11]), (nj, 4, 4), floats),
-        carray(pointer(addr[b + 13]), (f, 4, 4), floats),
-        handles,
-        weight,
-        out,
-    )
+    qt = carray(pointer(addr[A_QT]), (addr[A_NQ],), np.float64)
+    kin = kinematic_arrays(addr)  # hand_residuals takes the tree's pose arrays of them
+    hand_residuals(qt, kin[0], kin[1], kin[2], kin[3], kin[4], kin[8], kin[9], kin[11],
+                   kin[13], handles, weight, out)  # fmt: skip
     for s in range(2):
         for k in range(3):
             S[S_CORRECTION + 3 * s + k] = out[s, k]

@@ -218,6 +218,34 @@ def one_tick(flags, hands, i, addr):
     return DONE
 
 
+@njit(cache=True, no_cpython_wrapper=True)
+def kinematic_arrays(addr):
+    """The maps' kinematic arrays at ``addr[A_KIN:]`` (``MapsKinematics.arrays()``' 18, in
+    its order: the tree, the support, then the work and result arrays)."""
+    nj, nv, f, b = addr[A_NJOINTS], addr[A_NQ] - 1, MAPS_FRAMES, A_KIN
+    ints, floats = np.int64, np.float64
+    return (
+        carray(pointer(addr[b]), (nj,), ints),  # parents
+        carray(pointer(addr[b + 1]), (nj,), ints),  # types
+        carray(pointer(addr[b + 2]), (nj,), ints),  # axes
+        carray(pointer(addr[b + 3]), (nj, 4, 4), floats),  # placements
+        carray(pointer(addr[b + 4]), (nj,), ints),  # idx_q
+        carray(pointer(addr[b + 5]), (nj,), ints),  # idx_v
+        carray(pointer(addr[b + 6]), (nj,), floats),  # masses
+        carray(pointer(addr[b + 7]), (nj, 3), floats),  # levers
+        carray(pointer(addr[b + 8]), (f,), ints),  # frame_parents
+        carray(pointer(addr[b + 9]), (f, 4, 4), floats),  # frame_placements
+        carray(pointer(addr[b + 10]), (f, nv), np.bool_),  # support
+        carray(pointer(addr[b + 11]), (nj, 4, 4), floats),  # o_m_i
+        carray(pointer(addr[b + 12]), (6, nv), floats),  # world
+        carray(pointer(addr[b + 13]), (f, 4, 4), floats),  # poses
+        carray(pointer(addr[b + 14]), (f, 6, nv), floats),  # local
+        carray(pointer(addr[b + 15]), (3,), floats),  # com
+        carray(pointer(addr[b + 16]), (3, nv), floats),  # com_jacobian
+        carray(pointer(addr[b + 17]), (f, 6, nv), floats),  # jacobians
+    )
+
+
 def _maps_at(address, _unused, _unused_too):
     """The correction maps at ``q_target`` into ``M`` for the ``addr`` array at ``address``
     (:meth:`~wbmpc.sim.compiled.CompiledExecutor.tick`'s recompute, here): :func:`~wbmpc.
@@ -230,30 +258,9 @@ def _maps_at(address, _unused, _unused_too):
     S = carray(pointer(addr[A_S]), (S_SIZE,), np.float64)
     P = carray(pointer(addr[A_P]), (P_SIZE,), np.float64)
     ind = carray(pointer(addr[A_IND]), (addr[A_IND + 1],), np.int64)
-    nj, nv, f, b = addr[A_NJOINTS], nq - 1, MAPS_FRAMES, A_KIN
-    ints, floats = np.int64, np.float64
-    parents = carray(pointer(addr[b]), (nj,), ints)
-    kinds = carray(pointer(addr[b + 1]), (nj,), ints)
-    axes = carray(pointer(addr[b + 2]), (nj,), ints)
-    placements = carray(pointer(addr[b + 3]), (nj, 4, 4), floats)
-    idx_q = carray(pointer(addr[b + 4]), (nj,), ints)
-    idx_v = carray(pointer(addr[b + 5]), (nj,), ints)
-    masses = carray(pointer(addr[b + 6]), (nj,), floats)
-    levers = carray(pointer(addr[b + 7]), (nj, 3), floats)
-    frame_parents = carray(pointer(addr[b + 8]), (f,), ints)
-    frame_placements = carray(pointer(addr[b + 9]), (f, 4, 4), floats)
-    support = carray(pointer(addr[b + 10]), (f, nv), np.bool_)
-    o_m_i = carray(pointer(addr[b + 11]), (nj, 4, 4), floats)
-    world = carray(pointer(addr[b + 12]), (6, nv), floats)
-    poses = carray(pointer(addr[b + 13]), (f, 4, 4), floats)
-    local = carray(pointer(addr[b + 14]), (f, 6, nv), floats)
-    com = carray(pointer(addr[b + 15]), (3,), floats)
-    com_jacobian = carray(pointer(addr[b + 16]), (3, nv), floats)
-    jacobians = carray(pointer(addr[b + 17]), (f, 6, nv), floats)
-    maps_kinematics(qt, parents, kinds, axes, placements, idx_q, idx_v, masses, levers,
-                    frame_parents, frame_placements, support, o_m_i, world, poses, local, com,
-                    com_jacobian, jacobians)  # fmt: skip
-    correction_maps(com, com_jacobian, jacobians, ind, P, qt, M, S)
+    kin = kinematic_arrays(addr)  # (..., com, com_jacobian, jacobians) last
+    maps_kinematics(qt, *kin)
+    correction_maps(kin[15], kin[16], kin[17], ind, P, qt, M, S)
     return 1
 
 

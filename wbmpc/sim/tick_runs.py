@@ -292,7 +292,10 @@ class TickRuns:
         if reach is not None:
             sites, weights = reach
             if not self.reaches:
-                raise RuntimeError("TickRuns.reaching must be called before a reaching run")
+                raise RuntimeError(
+                    "a reaching run needs TickRuns.reaching called and the "
+                    "maps' recompute loaded (MAPS_KERNEL)"
+                )
             if not (sites.dtype == np.int64 and weights.dtype == np.float64
                     and sites.size >= count and weights.size >= count
                     and sites.flags.c_contiguous and weights.flags.c_contiguous):  # fmt: skip
